@@ -1,1 +1,308 @@
-fn main() {}
+//! The `relight` command line: a thin layer over the library.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use relight::bake::{BakeOptions, Bake};
+use relight::cache::{term_weights, Model, TileIndex};
+use relight::scene::{load_scene, SceneOverrides, UvLayout};
+use relight::state::{apply_sets, LightingState};
+use relight::{bake, compose, encode, store, workflow};
+
+#[derive(Parser)]
+#[command(name = "relight", version, about = "Bake glTF light maps once, relight them live")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Bake a glTF scene into condition-keyed light terms (a .bake directory).
+    Bake {
+        scene: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
+        #[command(flatten)]
+        scene_args: SceneArgs,
+        #[command(flatten)]
+        bake_args: BakeArgs,
+    },
+    /// Compose the light map of one state from a bake.
+    Compose {
+        bake: PathBuf,
+        /// NAME.FIELD=VALUE: lamp.on=false, box_a.visible=false, ceiling.intensity=2,1.5,1
+        #[arg(long = "set")]
+        sets: Vec<String>,
+        /// .exr (linear) or .png (tone-mapped)
+        #[arg(short, long)]
+        output: PathBuf,
+        /// exact (condition-keyed terms) or paper (Öztürk & Akyüz 2017)
+        #[arg(long, default_value = "exact")]
+        model: Model,
+        #[command(flatten)]
+        output_args: OutputArgs,
+    },
+    /// Bake one state from scratch (the reference), without terms.
+    Rebake {
+        scene: PathBuf,
+        #[arg(long = "set")]
+        sets: Vec<String>,
+        #[arg(short, long)]
+        output: PathBuf,
+        #[command(flatten)]
+        scene_args: SceneArgs,
+        #[command(flatten)]
+        bake_args: BakeArgs,
+        #[command(flatten)]
+        output_args: OutputArgs,
+    },
+    /// Write the poster's B, C_l and S_{m→l} as layers of one EXR.
+    Export {
+        bake: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// Show a bake's lights, objects, terms and memory.
+    Inspect { bake: PathBuf },
+}
+
+#[derive(Args, Clone)]
+struct SceneArgs {
+    /// Exactly these mesh nodes are toggleable (replaces the file's marks; empty for none).
+    #[arg(long, value_delimiter = ',', num_args = 0..)]
+    toggleable: Option<Vec<String>>,
+    /// Exactly these lights are static (replaces the file's marks; empty for none).
+    #[arg(long = "static", value_delimiter = ',', num_args = 0..)]
+    static_lights: Option<Vec<String>>,
+    /// Atlas side in texels (default: the scene's relight_atlas_size, else 512).
+    #[arg(long)]
+    atlas_size: Option<u32>,
+    /// Tile side in texels (default: the scene's relight_tile_size, else 32).
+    #[arg(long)]
+    tile_size: Option<u32>,
+    /// atlas (TEXCOORD_1 is one shared atlas) or per_mesh (one UV square per mesh, packed).
+    #[arg(long)]
+    uv_layout: Option<UvLayout>,
+}
+
+impl SceneArgs {
+    fn overrides(&self) -> SceneOverrides {
+        let clean = |list: &Option<Vec<String>>| {
+            list.as_ref().map(|names| names.iter().filter(|n| !n.is_empty()).cloned().collect())
+        };
+        SceneOverrides {
+            toggleable: clean(&self.toggleable),
+            static_lights: clean(&self.static_lights),
+            atlas_size: self.atlas_size,
+            tile_size: self.tile_size,
+            uv_layout: self.uv_layout,
+        }
+    }
+}
+
+#[derive(Args, Clone)]
+struct BakeArgs {
+    /// Sub-texel samples per side (n² per texel).
+    #[arg(long, default_value_t = BakeOptions::default().subsamples)]
+    subsamples: u32,
+    /// Samples per sub-texel sample of every area light.
+    #[arg(long, default_value_t = BakeOptions::default().area_samples)]
+    area_samples: u32,
+    /// Samples of a directional light with an angular radius.
+    #[arg(long, default_value_t = BakeOptions::default().directional_samples)]
+    directional_samples: u32,
+    #[arg(long, default_value_t = BakeOptions::default().seed)]
+    seed: u32,
+    /// Texels of dilation into chart gutters.
+    #[arg(long, default_value_t = BakeOptions::default().dilation)]
+    dilation: u32,
+}
+
+impl BakeArgs {
+    fn options(&self) -> BakeOptions {
+        BakeOptions {
+            subsamples: self.subsamples,
+            area_samples: self.area_samples,
+            directional_samples: self.directional_samples,
+            seed: self.seed,
+            dilation: self.dilation,
+            ..BakeOptions::default()
+        }
+    }
+}
+
+#[derive(Args, Clone)]
+struct OutputArgs {
+    /// EXR as f16 (values above 65504 clamp to it).
+    #[arg(long)]
+    half: bool,
+    /// PNG exposure multiplier (default: the median lit texel maps to 0.5).
+    #[arg(long)]
+    exposure: Option<f32>,
+}
+
+fn main() {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
+        .with_writer(std::io::stderr)
+        .init();
+    if let Err(error) = run(Cli::parse()) {
+        eprintln!("error: {error:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Bake { scene, output, scene_args, bake_args } => run_bake(&scene, &output, &scene_args, &bake_args),
+        Command::Compose { bake, sets, output, model, output_args } => run_compose(&bake, &sets, &output, model, &output_args),
+        Command::Rebake { scene, sets, output, scene_args, bake_args, output_args } => {
+            let overrides = scene_args.overrides();
+            let options = bake_args.options();
+            options.validate().map_err(anyhow::Error::msg)?;
+            let scene_data = load_scene(&scene, &overrides)?;
+            let initial = LightingState::initial(scene_data.lights.len(), scene_data.objects.len());
+            let state = apply_sets(&scene_data, &initial, &sets)?;
+            let started = std::time::Instant::now();
+            let map = bake::rebake(&scene_data, &options, &state);
+            eprintln!("rebaked {}×{} in {:.2} s", map.width, map.height, started.elapsed().as_secs_f64());
+            write_output(&map, &output, &output_args)
+        }
+        Command::Export { bake, output } => {
+            let (baked, _) = store::load(&bake)?;
+            let layers = store::export::export_poster_exr(&baked, &output)?;
+            eprintln!("wrote {layers} layers (B, C(light), S(object->light)) to {}", output.display());
+            Ok(())
+        }
+        Command::Inspect { bake } => {
+            let (baked, manifest) = store::load(&bake)?;
+            print!("{}", inspect_text(&baked, &manifest));
+            Ok(())
+        }
+    }
+}
+
+fn run_bake(scene: &Path, output: &Path, scene_args: &SceneArgs, bake_args: &BakeArgs) -> Result<()> {
+    let overrides = scene_args.overrides();
+    let options = bake_args.options();
+    let preview = load_scene(scene, &overrides)?;
+    let bar = ProgressBar::new(preview.atlas.tile_count() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("baking {bar:40} {pos}/{len} tiles  {elapsed} (eta {eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    drop(preview);
+    let (baked, manifest, seconds) = workflow::bake_to_dir(scene, &overrides, &options, output, &|n| bar.inc(n))?;
+    bar.finish_and_clear();
+    let report = &baked.report;
+    println!("baked {} → {}", scene.display(), output.display());
+    println!(
+        "  atlas {}×{} in {}×{} tiles; {} texels covered, {} dilated",
+        baked.atlas.width, baked.atlas.height, baked.atlas.tiles_x(), baked.atlas.tiles_y(), report.covered_texels, report.dilated_texels
+    );
+    println!(
+        "  {} shadow rays in {seconds:.2} s ({:.2} M rays/s, {:.0} texels/s)",
+        report.shadow_rays,
+        report.shadow_rays as f64 / seconds / 1e6,
+        (report.covered_texels + report.dilated_texels) as f64 / seconds
+    );
+    println!(
+        "  {} lights, {} toggleable objects, {} terms in {} tile blocks, base map on {} tiles, {:.1} MiB",
+        baked.lights.len(),
+        baked.objects.len(),
+        baked.terms.len(),
+        baked.terms.iter().map(|t| t.blocks.len()).sum::<usize>(),
+        baked.base.len(),
+        manifest.files.iter().map(|f| f.bytes).sum::<u64>() as f64 / (1024.0 * 1024.0)
+    );
+    println!("  light-map layout: {}", report.uv_layout);
+    for light in baked.lights.iter().filter(|l| l.in_base) {
+        println!("  static light '{}' is folded into the base map", light.name);
+    }
+    for (mesh, slots) in &report.overlapping_charts {
+        println!("  warning: mesh '{mesh}' has overlapping light-map charts ({slots} sub-texel samples covered twice)");
+    }
+    if report.shared_slots > 0 {
+        println!("  warning: {} sub-texel samples are claimed by charts of two meshes", report.shared_slots);
+    }
+    if report.degenerate_triangles > 0 || report.zero_uv_area_triangles > 0 {
+        println!(
+            "  note: {} degenerate triangles and {} triangles with zero light-map UV area were skipped",
+            report.degenerate_triangles, report.zero_uv_area_triangles
+        );
+    }
+    for note in &report.notes {
+        println!("  note: {note}");
+    }
+    Ok(())
+}
+
+fn run_compose(bake_dir: &Path, sets: &[String], output: &Path, model: Model, output_args: &OutputArgs) -> Result<()> {
+    let (baked, _) = store::load(bake_dir)?;
+    let initial = LightingState::initial(baked.lights.len(), baked.objects.len());
+    let state = apply_sets(&baked, &initial, sets)?;
+    let index = TileIndex::new(&baked);
+    let weights = term_weights(&baked, &state, model);
+    let map = compose::compose_atlas(&baked, &index, &weights, &state.visible);
+    write_output(&map, output, output_args)
+}
+
+fn write_output(map: &relight::lightmap::LightMap, output: &Path, args: &OutputArgs) -> Result<()> {
+    let exposure = match args.exposure {
+        Some(e) if e.is_finite() && e > 0.0 => e,
+        Some(e) => bail!("--exposure {e} must be a positive number"),
+        None => encode::auto_exposure(&map.rgba),
+    };
+    encode::write_lightmap(map, output, args.half, exposure).with_context(|| format!("writing {}", output.display()))?;
+    eprintln!("wrote {}", output.display());
+    Ok(())
+}
+
+fn inspect_text(baked: &Bake, manifest: &store::Manifest) -> String {
+    use std::fmt::Write;
+    let mut text = String::new();
+    let block_bytes = baked.block_len() as u64 * 4;
+    let _ = writeln!(text, "bake of {} (scene hash {})", manifest.scene.path, manifest.scene.hash);
+    let _ = writeln!(text, "atlas {}×{}, tiles {}² ({} tiles)", baked.atlas.width, baked.atlas.height, baked.atlas.tile_size, baked.atlas.tile_count());
+    let _ = writeln!(text, "options {}", serde_json::to_string(&baked.options).unwrap_or_default());
+    let _ = writeln!(text, "lights:");
+    for (i, light) in baked.lights.iter().enumerate() {
+        let terms: Vec<_> = baked.terms.iter().filter(|t| t.light == i as u32).collect();
+        let blocks: usize = terms.iter().map(|t| t.blocks.len()).sum();
+        let state = if light.in_base { "static, in base map" } else if light.is_static { "static, shadowed by toggleables" } else { "modifiable" };
+        let _ = writeln!(
+            text,
+            "  {:<20} {:<12} {:<32} {:>5} terms {:>7} blocks {:>9.2} MiB",
+            light.name, light.kind, state, terms.len(), blocks, (blocks as u64 * block_bytes) as f64 / 1048576.0
+        );
+    }
+    let _ = writeln!(text, "objects:");
+    for (i, object) in baked.objects.iter().enumerate() {
+        let terms = baked.terms.iter().filter(|t| t.condition.mentions(i as u32)).count();
+        let _ = writeln!(text, "  {:<20} {} meshes, named by {terms} terms", object.name, object.meshes.len());
+    }
+    let _ = writeln!(text, "memory by term kind:");
+    let mut kinds: std::collections::BTreeMap<String, (usize, usize)> = Default::default();
+    for term in &baked.terms {
+        let kind = match term.condition.absent.len() {
+            0 if term.condition.present.is_empty() => "unshadowed by toggleables".to_string(),
+            0 => "emitted by a toggleable".to_string(),
+            1 => "behind 1 toggleable".to_string(),
+            n => format!("behind {n} toggleables"),
+        };
+        let entry = kinds.entry(kind).or_default();
+        entry.0 += 1;
+        entry.1 += term.blocks.len();
+    }
+    kinds.insert("base map".into(), (1, baked.base.len()));
+    for (kind, (terms, blocks)) in kinds {
+        let _ = writeln!(text, "  {kind:<28} {terms:>6} terms {blocks:>8} blocks {:>9.2} MiB", (blocks as u64 * block_bytes) as f64 / 1048576.0);
+    }
+    let total: u64 = manifest.files.iter().map(|f| f.bytes).sum();
+    let _ = writeln!(text, "on disk: {:.2} MiB in {} files", total as f64 / 1048576.0, manifest.files.len());
+    text
+}

@@ -1,0 +1,128 @@
+//! The direct-light integrator: for one texel, every light sample it takes, as a shadow ray
+//! and the irradiance that ray carries if nothing blocks it.
+//!
+//! A texel's value is the mean over its covered sub-texel slots of the mean over each light's
+//! samples: E_texel = 1/|S| Σ_{s∈S} Σ_l 1/N_l Σ_j E_l(s, u_j) · V(s, l, j). The integrator
+//! yields each term of that sum with its weight 1/(|S|·N_l) already applied; what V is — a
+//! condition on toggleable objects (bake) or a plain hit test (rebake) — is the caller's.
+
+use glam::{Vec2, Vec3, Vec3A};
+use obvhs::ray::Ray;
+
+use super::light_sample::{LightSampler, ShadingPoint};
+use super::raster::{TexelMap, NO_TEXEL, NO_TRIANGLE};
+use super::sampler;
+use super::BakeOptions;
+use crate::scene::Scene;
+
+pub struct Integrator<'a> {
+    pub scene: &'a Scene,
+    pub texels: &'a TexelMap,
+    pub samplers: Vec<LightSampler>,
+    /// Distance a shadow ray starts off the surface, along the geometric normal.
+    pub ray_offset: f32,
+    /// Closest distance at which a light's 1/d² is evaluated.
+    pub min_distance: f32,
+    /// Length of shadow rays towards directional lights (beyond the whole scene).
+    pub far: f32,
+    pub seed: u32,
+}
+
+/// One light sample of a texel.
+pub struct TexelSample {
+    pub light: u32,
+    pub ray: Ray,
+    /// E_l(s, u_j) / (|S| · N_l), lux per channel.
+    pub weighted_irradiance: Vec3,
+}
+
+impl<'a> Integrator<'a> {
+    pub fn new(scene: &'a Scene, texels: &'a TexelMap, options: &BakeOptions) -> Integrator<'a> {
+        let samplers = scene
+            .lights
+            .iter()
+            .map(|light| LightSampler::new(light, scene, options.area_samples, options.directional_samples))
+            .collect();
+        let extent = scene.extent();
+        Integrator {
+            scene,
+            texels,
+            samplers,
+            ray_offset: options.ray_offset * extent,
+            min_distance: options.min_light_distance * extent,
+            far: 4.0 * extent + scene.bounds_min.abs().max(scene.bounds_max.abs()).max_element() * 2.0,
+            seed: options.seed,
+        }
+    }
+
+    /// Calls `visit` for every light sample of `texel`, in a fixed order; returns the number.
+    pub fn for_each_sample(&self, texel: usize, mut visit: impl FnMut(&TexelSample)) -> u64 {
+        let source = self.texels.source[texel];
+        if source == NO_TEXEL {
+            return 0;
+        }
+        // A dilated texel takes its source texel's slots and random numbers: it is a copy.
+        let source = source as usize;
+        let slots = self.texels.slots_per_texel();
+        let slot_triangles = &self.texels.slot_triangle[source * slots..(source + 1) * slots];
+        let covered = slot_triangles.iter().filter(|&&t| t != NO_TRIANGLE).count();
+        if covered == 0 {
+            return 0;
+        }
+        let width = self.texels.atlas.width as usize;
+        let (x, y) = ((source % width) as u32, (source / width) as u32);
+        let mut count = 0;
+        for (k, &triangle) in slot_triangles.iter().enumerate() {
+            if triangle == NO_TRIANGLE {
+                continue;
+            }
+            let Some(point) = self.shading_point(triangle as usize, self.texels.slot_position(x, y, k as u32)) else {
+                continue;
+            };
+            let origin = Vec3A::from(point.position + point.offset_normal * self.ray_offset);
+            for (light, sampler) in self.samplers.iter().enumerate() {
+                let n = sampler.samples_per_point();
+                let weight = 1.0 / (covered as f32 * n as f32);
+                let rotation = sampler::unit_pair(&[self.seed, source as u32, k as u32, light as u32]);
+                for j in 0..n {
+                    let Some(sample) = sampler.sample(&point, sampler::r2(j, rotation), self.min_distance) else {
+                        continue;
+                    };
+                    if sample.irradiance.max_element() <= 0.0 {
+                        continue;
+                    }
+                    let tmax = if sample.distance.is_finite() {
+                        (sample.distance - 2.0 * self.ray_offset).max(0.0)
+                    } else {
+                        self.far
+                    };
+                    let ray = Ray::new(origin, Vec3A::from(sample.direction), 0.0, tmax);
+                    count += 1;
+                    visit(&TexelSample { light: light as u32, ray, weighted_irradiance: sample.irradiance * weight });
+                }
+            }
+        }
+        count
+    }
+
+    /// Position and normals at a point of a triangle given in atlas pixel coordinates.
+    fn shading_point(&self, triangle: usize, at: Vec2) -> Option<ShadingPoint> {
+        let t = &self.scene.triangles[triangle];
+        let size = Vec2::new(self.texels.atlas.width as f32, self.texels.atlas.height as f32);
+        let [a, b, c] = t.atlas_uv.map(|uv| uv * size);
+        // Barycentrics from signed areas: b_i = area(opposite sub-triangle) / area.
+        let area = (b - a).perp_dot(c - a);
+        if area == 0.0 {
+            return None;
+        }
+        let w1 = (at - a).perp_dot(c - a) / area;
+        let w2 = (b - a).perp_dot(at - a) / area;
+        let w0 = 1.0 - w1 - w2;
+        let position = t.positions[0] * w0 + t.positions[1] * w1 + t.positions[2] * w2;
+        let geometric = t.cross().normalize_or_zero();
+        let normal = (t.normals[0] * w0 + t.normals[1] * w1 + t.normals[2] * w2).normalize_or_zero();
+        let normal = if normal == Vec3::ZERO { geometric } else { normal };
+        let offset_normal = if geometric.dot(normal) < 0.0 { -geometric } else { geometric };
+        position.is_finite().then_some(ShadingPoint { position, normal, offset_normal })
+    }
+}

@@ -1,0 +1,375 @@
+//! Baking: the scene's direct light into condition-keyed terms.
+//!
+//! Every light sample a texel takes is a shadow ray; static geometry on it kills it, the set
+//! of toggleable objects on it becomes its condition (DESIGN.md). Samples of one light with
+//! one condition are summed into a term: a sparse RGB map, stored only on the tiles where it is
+//! non-zero. Static lights' unconditional terms fold into one base map B. The result, `Bake`,
+//! holds every term, so that any state's light map is a weighted sum of them.
+//!
+//! `rebake` is the independent reference: it traces one state's own scene directly.
+
+pub mod condition;
+pub mod integrator;
+pub mod light_sample;
+pub mod raster;
+pub mod rebake;
+pub mod sampler;
+pub mod tracer;
+
+use std::collections::BTreeMap;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+pub use condition::Condition;
+pub use integrator::Integrator;
+pub use raster::TexelMap;
+pub use rebake::rebake;
+
+use crate::scene::{AtlasSpec, LightKind, Scene, ToggleableObject};
+use tracer::SceneTracer;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BakeOptions {
+    /// Sub-texel samples per side: n² jittered slots per texel.
+    pub subsamples: u32,
+    /// Samples per slot of each area light.
+    pub area_samples: u32,
+    /// Samples per slot of a directional light with a non-zero angular radius.
+    pub directional_samples: u32,
+    /// How many texels charts are dilated into their gutters.
+    pub dilation: u32,
+    pub seed: u32,
+    /// Shadow-ray start offset, as a fraction of the scene's bounding-box diagonal.
+    pub ray_offset: f32,
+    /// Closest distance at which 1/d² is evaluated, as a fraction of the diagonal.
+    pub min_light_distance: f32,
+}
+
+impl Default for BakeOptions {
+    fn default() -> Self {
+        BakeOptions {
+            subsamples: 2,
+            area_samples: 16,
+            directional_samples: 8,
+            dilation: 2,
+            seed: 1,
+            ray_offset: 1e-4,
+            min_light_distance: 1e-3,
+        }
+    }
+}
+
+impl BakeOptions {
+    pub fn validate(&self) -> Result<(), String> {
+        if !(1..=8).contains(&self.subsamples) {
+            return Err(format!("subsamples {} must be 1..=8 per texel side", self.subsamples));
+        }
+        if !(1..=4096).contains(&self.area_samples) {
+            return Err(format!("area samples {} must be 1..=4096", self.area_samples));
+        }
+        if !(1..=4096).contains(&self.directional_samples) {
+            return Err(format!("directional samples {} must be 1..=4096", self.directional_samples));
+        }
+        if self.dilation > 16 {
+            return Err(format!("dilation {} must be at most 16 texels", self.dilation));
+        }
+        if !(self.ray_offset.is_finite() && self.ray_offset > 0.0 && self.ray_offset < 0.01) {
+            return Err(format!("ray offset {} must be in (0, 0.01) of the scene size", self.ray_offset));
+        }
+        if !(self.min_light_distance.is_finite() && self.min_light_distance > 0.0 && self.min_light_distance < 0.1) {
+            return Err(format!("min light distance {} must be in (0, 0.1) of the scene size", self.min_light_distance));
+        }
+        Ok(())
+    }
+}
+
+/// A tile's data for one term: `tile_size² × 3` floats (RGB) at `offset` in `Bake::data`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Block {
+    pub tile: u32,
+    pub offset: u64,
+}
+
+/// Σ of one light's samples under one condition, sparse over tiles.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Term {
+    pub light: u32,
+    pub condition: Condition,
+    pub blocks: Vec<Block>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BakedLight {
+    pub name: String,
+    pub kind: String,
+    pub is_static: bool,
+    /// Static and shadowed by no toggleable object: wholly folded into the base map.
+    pub in_base: bool,
+    /// colour × intensity as authored (cd, lux; 1 for area lights).
+    pub emission: [f32; 3],
+    pub position: Option<[f32; 3]>,
+    pub direction: Option<[f32; 3]>,
+    /// The toggleable object that emits it (an emissive toggleable mesh).
+    pub emitter_object: Option<u32>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BakedMesh {
+    pub name: String,
+    pub object: Option<u32>,
+    pub albedo: [f32; 3],
+    pub uv_scale_offset: [f32; 4],
+    pub area: f32,
+}
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct BakeReport {
+    pub covered_texels: u64,
+    pub dilated_texels: u64,
+    pub shadow_rays: u64,
+    pub uv_layout: String,
+    /// (mesh, slots) where a mesh's own charts overlap.
+    pub overlapping_charts: Vec<(String, u64)>,
+    pub shared_slots: u64,
+    pub degenerate_triangles: usize,
+    pub zero_uv_area_triangles: usize,
+    pub notes: Vec<String>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Bake {
+    pub atlas: AtlasSpec,
+    pub options: BakeOptions,
+    pub scene_hash: String,
+    pub lights: Vec<BakedLight>,
+    pub objects: Vec<ToggleableObject>,
+    pub meshes: Vec<BakedMesh>,
+    /// Owning mesh of each texel (u32::MAX: no mesh).
+    pub texel_mesh: Vec<u32>,
+    pub terms: Vec<Term>,
+    pub base: Vec<Block>,
+    pub data: Vec<f32>,
+    pub report: BakeReport,
+}
+
+impl Bake {
+    pub fn block_len(&self) -> usize {
+        (self.atlas.tile_size * self.atlas.tile_size * 3) as usize
+    }
+
+    pub fn block(&self, block: &Block) -> &[f32] {
+        let start = block.offset as usize;
+        &self.data[start..start + self.block_len()]
+    }
+
+    /// The toggleable object owning a texel, if any.
+    pub fn texel_object(&self, texel: usize) -> Option<u32> {
+        self.meshes.get(self.texel_mesh[texel] as usize).and_then(|m| m.object)
+    }
+}
+
+impl crate::state::StateNames for Bake {
+    fn light_names(&self) -> Vec<(&str, bool)> {
+        self.lights.iter().map(|l| (l.name.as_str(), l.is_static)).collect()
+    }
+    fn object_names(&self) -> Vec<&str> {
+        self.objects.iter().map(|o| o.name.as_str()).collect()
+    }
+}
+
+type TermKey = (u32, Condition);
+
+/// Bakes every term of the scene. `progress` is called with the number of tiles just done.
+pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync)) -> Bake {
+    let texels = TexelMap::build(scene, options.subsamples, options.dilation, options.seed);
+    let tracer = SceneTracer::new(scene);
+    let integrator = Integrator::new(scene, &texels, options);
+    let atlas = scene.atlas;
+    let emitter_object: Vec<Option<u32>> = scene.lights.iter().map(|l| emitter_of(scene, &l.kind)).collect();
+
+    let tile_outputs: Vec<(Vec<(TermKey, Vec<f32>)>, u64)> = (0..atlas.tile_count() as u32)
+        .into_par_iter()
+        .map(|tile| {
+            let output = bake_tile(&integrator, &tracer, &emitter_object, atlas, tile);
+            progress(1);
+            output
+        })
+        .collect();
+
+    // Gather per term, in tile order, then flatten: deterministic whatever the thread order.
+    let mut shadow_rays = 0;
+    let mut gathered: BTreeMap<TermKey, Vec<(u32, Vec<f32>)>> = BTreeMap::new();
+    for (tile, (entries, rays)) in tile_outputs.into_iter().enumerate() {
+        shadow_rays += rays;
+        for (key, values) in entries {
+            gathered.entry(key).or_default().push((tile as u32, values));
+        }
+    }
+    let block_len = (atlas.tile_size * atlas.tile_size * 3) as usize;
+    let mut data: Vec<f32> = Vec::new();
+    let mut base_tiles: BTreeMap<u32, Vec<f32>> = BTreeMap::new();
+    let mut terms = Vec::new();
+    let mut shadowed_static = vec![false; scene.lights.len()];
+    for ((light, condition), blocks) in gathered {
+        let is_static = scene.lights[light as usize].is_static;
+        if is_static && condition.is_unconditional() {
+            // B(x) = Σ over static lights' unconditional terms: nobody can change them.
+            for (tile, values) in blocks {
+                let sum = base_tiles.entry(tile).or_insert_with(|| vec![0.0; block_len]);
+                sum.iter_mut().zip(&values).for_each(|(s, v)| *s += v);
+            }
+            continue;
+        }
+        shadowed_static[light as usize] |= is_static;
+        let mut term = Term { light, condition, blocks: Vec::with_capacity(blocks.len()) };
+        for (tile, values) in blocks {
+            term.blocks.push(Block { tile, offset: data.len() as u64 });
+            data.extend_from_slice(&values);
+        }
+        terms.push(term);
+    }
+    let mut base = Vec::with_capacity(base_tiles.len());
+    for (tile, values) in base_tiles {
+        base.push(Block { tile, offset: data.len() as u64 });
+        data.extend_from_slice(&values);
+    }
+
+    let mut report = BakeReport {
+        covered_texels: texels.source.iter().enumerate().filter(|(i, &s)| s as usize == *i).count() as u64,
+        dilated_texels: texels.source.iter().enumerate().filter(|(i, &s)| s != raster::NO_TEXEL && s as usize != *i).count()
+            as u64,
+        shadow_rays,
+        uv_layout: scene.report.uv_layout.clone(),
+        overlapping_charts: scene
+            .meshes
+            .iter()
+            .zip(&texels.overlapping_slots)
+            .filter(|(_, &count)| count > 0)
+            .map(|(mesh, &count)| (mesh.name.clone(), count))
+            .collect(),
+        shared_slots: texels.shared_slots,
+        degenerate_triangles: scene.report.degenerate_triangles,
+        zero_uv_area_triangles: scene.report.zero_uv_area_triangles,
+        notes: scene.report.notes.clone(),
+    };
+    let lights = scene
+        .lights
+        .iter()
+        .enumerate()
+        .map(|(i, light)| {
+            if light.is_static && shadowed_static[i] {
+                report.notes.push(format!(
+                    "static light '{}' is shadowed by toggleable objects: it keeps its own conditioned terms (its unshadowed light is in the base map)",
+                    light.name
+                ));
+            }
+            let (position, direction) = match &light.kind {
+                LightKind::Point { position, .. } => (Some(*position), None),
+                LightKind::Spot { position, direction, .. } => (Some(*position), Some(*direction)),
+                LightKind::Directional { direction, .. } => (None, Some(*direction)),
+                LightKind::Area { .. } => (None, None),
+            };
+            BakedLight {
+                name: light.name.clone(),
+                kind: light.kind.name().to_string(),
+                is_static: light.is_static,
+                in_base: light.is_static && !shadowed_static[i],
+                emission: light.emission,
+                position,
+                direction,
+                emitter_object: emitter_object[i],
+            }
+        })
+        .collect();
+    Bake {
+        atlas,
+        options: options.clone(),
+        scene_hash: scene.content_hash.clone(),
+        lights,
+        objects: scene.objects.clone(),
+        meshes: scene
+            .meshes
+            .iter()
+            .map(|m| BakedMesh {
+                name: m.name.clone(),
+                object: m.object,
+                albedo: m.albedo,
+                uv_scale_offset: m.uv_scale_offset,
+                area: m.area,
+            })
+            .collect(),
+        texel_mesh: texels.owner_mesh.clone(),
+        terms,
+        base,
+        data,
+        report,
+    }
+}
+
+/// The toggleable object whose mesh emits an area light, if any (the light's P set).
+pub fn emitter_of(scene: &Scene, kind: &LightKind) -> Option<u32> {
+    match kind {
+        LightKind::Area { mesh, .. } => scene.meshes[*mesh as usize].object,
+        _ => None,
+    }
+}
+
+/// One texel's accumulated light under one (light, condition).
+struct TexelEntry {
+    light: u32,
+    condition: Condition,
+    value: glam::Vec3,
+}
+
+fn bake_tile(
+    integrator: &Integrator,
+    tracer: &SceneTracer,
+    emitter_object: &[Option<u32>],
+    atlas: AtlasSpec,
+    tile: u32,
+) -> (Vec<(TermKey, Vec<f32>)>, u64) {
+    let size = atlas.tile_size;
+    let (tx, ty) = (tile % atlas.tiles_x(), tile / atlas.tiles_x());
+    let mut tile_terms: BTreeMap<TermKey, Vec<f32>> = BTreeMap::new();
+    let mut entries: Vec<TexelEntry> = Vec::new();
+    let mut hits: Vec<u32> = Vec::new();
+    let mut rays = 0u64;
+    for local_y in 0..size {
+        for local_x in 0..size {
+            let (x, y) = (tx * size + local_x, ty * size + local_y);
+            if x >= atlas.width || y >= atlas.height {
+                continue;
+            }
+            entries.clear();
+            rays += integrator.for_each_sample((y * atlas.width + x) as usize, |sample| {
+                if tracer.static_blocked(sample.ray) {
+                    return;
+                }
+                tracer.toggleable_hits(sample.ray, &mut hits);
+                let present: &[u32] = match &emitter_object[sample.light as usize] {
+                    Some(object) => std::slice::from_ref(object),
+                    None => &[],
+                };
+                match entries.iter_mut().find(|e| {
+                    e.light == sample.light && e.condition.absent == hits && e.condition.present == present
+                }) {
+                    Some(entry) => entry.value += sample.weighted_irradiance,
+                    None => entries.push(TexelEntry {
+                        light: sample.light,
+                        condition: Condition { present: present.to_vec(), absent: hits.clone() },
+                        value: sample.weighted_irradiance,
+                    }),
+                }
+            });
+            let local = ((local_y * size + local_x) * 3) as usize;
+            for entry in entries.drain(..) {
+                let values = tile_terms
+                    .entry((entry.light, entry.condition))
+                    .or_insert_with(|| vec![0.0; (size * size * 3) as usize]);
+                values[local..local + 3].copy_from_slice(&entry.value.to_array());
+            }
+        }
+    }
+    (tile_terms.into_iter().collect(), rays)
+}

@@ -1,0 +1,14 @@
+//! The tile cache's bookkeeping: which terms live on which tiles (`TileIndex`), the weight
+//! every term has in a state (`weights`), which tiles a change of state dirties (`dirty`), and
+//! the versioned store of finished tiles that readers take consistent snapshots of
+//! (`TileStore`). It never composes a tile itself: `compose` does, from this index.
+
+pub mod dirty;
+pub mod tile_index;
+pub mod tile_store;
+pub mod weights;
+
+pub use dirty::dirty_tiles;
+pub use tile_index::TileIndex;
+pub use tile_store::{Snapshot, TileEntry, TileStore};
+pub use weights::{term_weights, Model, TermWeights};

@@ -1,0 +1,153 @@
+//! The versioned store of finished tiles. Every tile is an immutable `TileEntry` behind an
+//! `Arc`; a commit swaps all of a change's tiles and bumps the version under one write lock,
+//! so a reader's snapshot holds tiles of exactly one state, never a mix, and versions only
+//! grow. A bounded log of which tiles each version changed answers "what changed since V".
+
+use std::collections::VecDeque;
+use std::sync::{Arc, OnceLock, RwLock};
+
+/// One tile of the current light map: RGBA f32 texels and its encodings.
+#[derive(Debug)]
+pub struct TileEntry {
+    /// The version at which this tile last changed (its ETag).
+    pub version: u64,
+    pub rgba: Vec<f32>,
+    /// PNG at the store's default exposure, encoded when the tile was composed.
+    pub png: Vec<u8>,
+    /// EXR f32 and f16, encoded on first request.
+    pub exr: OnceLock<Vec<u8>>,
+    pub exr_half: OnceLock<Vec<u8>>,
+}
+
+impl TileEntry {
+    pub fn new(version: u64, rgba: Vec<f32>, png: Vec<u8>) -> TileEntry {
+        TileEntry { version, rgba, png, exr: OnceLock::new(), exr_half: OnceLock::new() }
+    }
+}
+
+/// All tiles at one version.
+#[derive(Clone, Debug)]
+pub struct Snapshot {
+    pub version: u64,
+    pub tiles: Vec<Arc<TileEntry>>,
+}
+
+/// Versions kept in the change log; older `since` values get every tile.
+pub const CHANGE_LOG_CAPACITY: usize = 4096;
+
+#[derive(Debug)]
+struct Inner {
+    version: u64,
+    tiles: Vec<Arc<TileEntry>>,
+    /// (version, tiles that version changed), oldest first.
+    log: VecDeque<(u64, Vec<u32>)>,
+}
+
+#[derive(Debug)]
+pub struct TileStore {
+    inner: RwLock<Inner>,
+}
+
+/// What changed after some version.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Changes {
+    pub version: u64,
+    pub tiles: Vec<u32>,
+    /// True when the asked version was too old for the log and every tile is listed.
+    pub complete_reload: bool,
+}
+
+impl TileStore {
+    pub fn new(tiles: Vec<TileEntry>) -> TileStore {
+        TileStore { inner: RwLock::new(Inner { version: 0, tiles: tiles.into_iter().map(Arc::new).collect(), log: VecDeque::new() }) }
+    }
+
+    fn read(&self) -> std::sync::RwLockReadGuard<'_, Inner> {
+        // A panic while holding the lock cannot leave a half-made commit (commit only swaps
+        // prepared Arcs), so a poisoned lock still holds a consistent state.
+        self.inner.read().unwrap_or_else(|poisoned| poisoned.into_inner())
+    }
+
+    pub fn version(&self) -> u64 {
+        self.read().version
+    }
+
+    pub fn tile_count(&self) -> usize {
+        self.read().tiles.len()
+    }
+
+    pub fn snapshot(&self) -> Snapshot {
+        let inner = self.read();
+        Snapshot { version: inner.version, tiles: inner.tiles.clone() }
+    }
+
+    /// One tile and the store version it was read at.
+    pub fn tile(&self, tile: usize) -> Option<(u64, Arc<TileEntry>)> {
+        let inner = self.read();
+        inner.tiles.get(tile).map(|entry| (inner.version, entry.clone()))
+    }
+
+    /// Makes a new version from `updates` (tile index, entry made for `next_version()`).
+    pub fn commit(&self, version: u64, updates: Vec<(u32, TileEntry)>) {
+        let prepared: Vec<(u32, Arc<TileEntry>)> = updates.into_iter().map(|(t, e)| (t, Arc::new(e))).collect();
+        let mut inner = self.inner.write().unwrap_or_else(|poisoned| poisoned.into_inner());
+        debug_assert!(version > inner.version);
+        let changed: Vec<u32> = prepared.iter().map(|(t, _)| *t).collect();
+        for (tile, entry) in prepared {
+            inner.tiles[tile as usize] = entry;
+        }
+        inner.version = version;
+        inner.log.push_back((version, changed));
+        while inner.log.len() > CHANGE_LOG_CAPACITY {
+            inner.log.pop_front();
+        }
+    }
+
+    /// Tiles changed after `since` (sorted, unique); every tile if the log no longer reaches back.
+    pub fn changes_since(&self, since: u64) -> Changes {
+        let inner = self.read();
+        let oldest_known = inner.log.front().map(|(v, _)| v - 1).unwrap_or(inner.version);
+        if since < oldest_known || since > inner.version {
+            return Changes { version: inner.version, tiles: (0..inner.tiles.len() as u32).collect(), complete_reload: true };
+        }
+        let mut tiles: Vec<u32> = inner.log.iter().filter(|(v, _)| *v > since).flat_map(|(_, t)| t.iter().copied()).collect();
+        tiles.sort_unstable();
+        tiles.dedup();
+        Changes { version: inner.version, tiles, complete_reload: false }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn entry(version: u64, value: f32) -> TileEntry {
+        TileEntry::new(version, vec![value; 4], Vec::new())
+    }
+
+    #[test]
+    fn commits_are_atomic_and_logged() {
+        let store = TileStore::new(vec![entry(0, 0.0), entry(0, 0.0), entry(0, 0.0)]);
+        store.commit(1, vec![(0, entry(1, 1.0)), (2, entry(1, 1.0))]);
+        store.commit(2, vec![(1, entry(2, 2.0))]);
+        let snapshot = store.snapshot();
+        assert_eq!(snapshot.version, 2);
+        assert_eq!(snapshot.tiles.iter().map(|t| t.version).collect::<Vec<_>>(), vec![1, 2, 1]);
+        assert_eq!(store.changes_since(0).tiles, vec![0, 1, 2]);
+        assert_eq!(store.changes_since(1).tiles, vec![1]);
+        assert!(store.changes_since(2).tiles.is_empty());
+        assert!(store.changes_since(7).complete_reload, "a version from the future is answered with everything");
+    }
+
+    #[test]
+    fn too_old_a_version_gets_every_tile() {
+        let store = TileStore::new(vec![entry(0, 0.0), entry(0, 0.0)]);
+        for version in 1..=(CHANGE_LOG_CAPACITY as u64 + 5) {
+            store.commit(version, vec![(0, entry(version, 1.0))]);
+        }
+        let changes = store.changes_since(1);
+        assert!(changes.complete_reload);
+        assert_eq!(changes.tiles, vec![0, 1]);
+        assert!(!store.changes_since(CHANGE_LOG_CAPACITY as u64).complete_reload);
+    }
+}

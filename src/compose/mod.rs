@@ -1,0 +1,114 @@
+//! Compositing: the light map of a state, one tile at a time, from the bake's terms.
+//!
+//! Exact model: L(x) = B(x) + Σ_terms w_term · v_term(x). Poster's model: L(x) = B(x) +
+//! Σ_l max(0, Σ_{terms of l} w_term · v_term(x)) (weights from `cache::weights`). Texels of a
+//! hidden object are masked: RGBA (0, 0, 0, 0); every other texel has alpha 1.
+
+use rayon::prelude::*;
+
+use crate::bake::Bake;
+use crate::cache::tile_index::NO_OBJECT;
+use crate::cache::{Model, TermWeights, TileIndex};
+use crate::lightmap::LightMap;
+
+/// Composes tile `tile` into `out` (tile_size² RGBA texels, row-major; texels past the
+/// atlas edge are left 0 with alpha 1).
+pub fn compose_tile(
+    bake: &Bake,
+    index: &TileIndex,
+    weights: &TermWeights,
+    visible: &[bool],
+    tile: u32,
+    out: &mut [f32],
+) {
+    let size = bake.atlas.tile_size as usize;
+    let texels = size * size;
+    debug_assert_eq!(out.len(), texels * 4);
+    let mut rgb = vec![0.0f32; texels * 3];
+    if let Some(offset) = index.tile_base[tile as usize] {
+        rgb.copy_from_slice(&bake.data[offset as usize..offset as usize + texels * 3]);
+    }
+    let terms = &index.tile_terms[tile as usize];
+    match weights.model {
+        Model::Exact => {
+            for tile_term in terms {
+                let w = weights.per_term[tile_term.term as usize];
+                if w == [0.0; 3] {
+                    continue;
+                }
+                let values = &bake.data[tile_term.offset as usize..tile_term.offset as usize + texels * 3];
+                accumulate(&mut rgb, values, w);
+            }
+        }
+        Model::Paper => {
+            // Terms are sorted by light: sum each light's group, clamp it at 0, add it.
+            let mut group = vec![0.0f32; texels * 3];
+            let mut start = 0;
+            while start < terms.len() {
+                let light = terms[start].light;
+                let end = start + terms[start..].iter().take_while(|t| t.light == light).count();
+                group.fill(0.0);
+                for tile_term in &terms[start..end] {
+                    let w = weights.per_term[tile_term.term as usize];
+                    let values = &bake.data[tile_term.offset as usize..tile_term.offset as usize + texels * 3];
+                    accumulate(&mut group, values, w);
+                }
+                rgb.iter_mut().zip(&group).for_each(|(out, g)| *out += g.max(0.0));
+                start = end;
+            }
+        }
+    }
+    let atlas = bake.atlas;
+    let (tx, ty) = (tile % atlas.tiles_x(), tile / atlas.tiles_x());
+    for local in 0..texels {
+        let (x, y) = (tx as usize * size + local % size, ty as usize * size + local / size);
+        let hidden = x < atlas.width as usize && y < atlas.height as usize && {
+            let object = index.texel_object[y * atlas.width as usize + x];
+            object != NO_OBJECT && !visible[object as usize]
+        };
+        let texel = &mut out[local * 4..local * 4 + 4];
+        if hidden {
+            texel.copy_from_slice(&[0.0; 4]);
+        } else {
+            texel.copy_from_slice(&[rgb[local * 3], rgb[local * 3 + 1], rgb[local * 3 + 2], 1.0]);
+        }
+    }
+}
+
+/// rgb += w ⊙ values, per texel.
+#[inline]
+fn accumulate(rgb: &mut [f32], values: &[f32], w: [f32; 3]) {
+    for (out, value) in rgb.chunks_exact_mut(3).zip(values.chunks_exact(3)) {
+        out[0] += w[0] * value[0];
+        out[1] += w[1] * value[1];
+        out[2] += w[2] * value[2];
+    }
+}
+
+/// A tile as a freshly allocated RGBA buffer.
+pub fn compose_tile_vec(bake: &Bake, index: &TileIndex, weights: &TermWeights, visible: &[bool], tile: u32) -> Vec<f32> {
+    let size = bake.atlas.tile_size as usize;
+    let mut out = vec![0.0f32; size * size * 4];
+    compose_tile(bake, index, weights, visible, tile, &mut out);
+    out
+}
+
+/// The whole atlas for a state, every tile composed in parallel.
+pub fn compose_atlas(bake: &Bake, index: &TileIndex, weights: &TermWeights, visible: &[bool]) -> LightMap {
+    let atlas = bake.atlas;
+    let tiles: Vec<Vec<f32>> = (0..atlas.tile_count() as u32)
+        .into_par_iter()
+        .map(|tile| compose_tile_vec(bake, index, weights, visible, tile))
+        .collect();
+    assemble(atlas, &tiles)
+}
+
+/// Lays tiles (RGBA, tile_size²) out as one light map.
+pub fn assemble<T: AsRef<[f32]>>(atlas: crate::scene::AtlasSpec, tiles: &[T]) -> LightMap {
+    let mut map = LightMap::new(atlas.width, atlas.height);
+    for (tile, rgba) in tiles.iter().enumerate() {
+        let (tx, ty) = (tile as u32 % atlas.tiles_x(), tile as u32 / atlas.tiles_x());
+        map.put_tile(tx * atlas.tile_size, ty * atlas.tile_size, atlas.tile_size, rgba.as_ref());
+    }
+    map
+}

@@ -1,0 +1,40 @@
+//! Encoding light maps and tiles for clients: EXR (linear f32, or f16 with values past the f16
+//! range clamped to its largest finite value) and PNG (exposure-scaled, tone-mapped,
+//! sRGB-encoded 8-bit RGBA, alpha from the mask). Decoders for both, used by tests and tools.
+
+pub mod exr_codec;
+pub mod png_codec;
+
+pub use exr_codec::{decode_exr, encode_exr, write_exr_file};
+pub use png_codec::{auto_exposure, decode_png, encode_png, tone_map};
+
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum EncodeError {
+    #[error("EXR: {0}")]
+    Exr(String),
+    #[error("PNG: {0}")]
+    Png(String),
+    #[error("{path}: {source}")]
+    Io { path: std::path::PathBuf, source: std::io::Error },
+}
+
+/// Writes a light map to `path` as EXR or PNG, chosen by the extension; atomically (a
+/// temporary file renamed into place).
+pub fn write_lightmap(map: &crate::lightmap::LightMap, path: &std::path::Path, half: bool, exposure: f32) -> Result<(), EncodeError> {
+    let extension = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let bytes = match extension.as_deref() {
+        Some("exr") => encode_exr(map.width, map.height, &map.rgba, half)?,
+        Some("png") => encode_png(map.width, map.height, &map.rgba, exposure)?,
+        _ => {
+            return Err(EncodeError::Io {
+                path: path.into(),
+                source: std::io::Error::other("the output must end in .exr or .png"),
+            })
+        }
+    };
+    let temporary = path.with_extension(format!("{}.tmp", extension.unwrap_or_default()));
+    std::fs::write(&temporary, &bytes).map_err(|source| EncodeError::Io { path: temporary.clone(), source })?;
+    std::fs::rename(&temporary, path).map_err(|source| EncodeError::Io { path: path.into(), source })
+}

@@ -1,0 +1,101 @@
+//! PNG through the `image` crate: the linear irradiance is scaled by an exposure, tone-mapped
+//! with the ACES filmic fit (Narkowicz 2015), sRGB-encoded, and written as 8-bit RGBA with
+//! fast compression (≈40× faster than the default level at 1024²).
+
+use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+use image::{ExtendedColorType, ImageEncoder};
+
+use super::EncodeError;
+
+/// ACES filmic fit: f(x) = x(2.51x + 0.03) / (x(2.43x + 0.59) + 0.14), clamped to [0, 1].
+#[inline]
+pub fn tone_map(x: f32) -> f32 {
+    let x = x.max(0.0);
+    ((x * (2.51 * x + 0.03)) / (x * (2.43 * x + 0.59) + 0.14)).clamp(0.0, 1.0)
+}
+
+/// sRGB transfer, encoding: 12.92·c below 0.0031308, else 1.055·c^(1/2.4) − 0.055.
+#[inline]
+fn linear_to_srgb(c: f32) -> f32 {
+    if c <= 0.003_130_8 {
+        12.92 * c
+    } else {
+        1.055 * c.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+#[inline]
+fn to_byte(linear: f32, exposure: f32) -> u8 {
+    let v = linear * exposure;
+    let v = if v.is_nan() { 0.0 } else { v };
+    (linear_to_srgb(tone_map(v)) * 255.0 + 0.5) as u8
+}
+
+pub fn encode_png(width: u32, height: u32, rgba: &[f32], exposure: f32) -> Result<Vec<u8>, EncodeError> {
+    if rgba.len() != width as usize * height as usize * 4 {
+        return Err(EncodeError::Png(format!("{} values for a {width}×{height} RGBA image", rgba.len())));
+    }
+    let bytes: Vec<u8> = rgba
+        .chunks_exact(4)
+        .flat_map(|t| {
+            [to_byte(t[0], exposure), to_byte(t[1], exposure), to_byte(t[2], exposure), if t[3] > 0.5 { 255 } else { 0 }]
+        })
+        .collect();
+    let mut out = Vec::new();
+    PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Up)
+        .write_image(&bytes, width, height, ExtendedColorType::Rgba8)
+        .map_err(|e| EncodeError::Png(e.to_string()))?;
+    Ok(out)
+}
+
+/// Decodes a PNG to (width, height, RGBA8).
+pub fn decode_png(bytes: &[u8]) -> Result<(u32, u32, Vec<u8>), EncodeError> {
+    let image = image::load_from_memory_with_format(bytes, image::ImageFormat::Png)
+        .map_err(|e| EncodeError::Png(e.to_string()))?
+        .to_rgba8();
+    Ok((image.width(), image.height(), image.into_raw()))
+}
+
+/// An exposure that puts the median lit texel's luminance at 0.5 before tone mapping
+/// (1.0 for a black map).
+pub fn auto_exposure(rgba: &[f32]) -> f32 {
+    let mut luminance: Vec<f32> = rgba
+        .chunks_exact(4)
+        .filter(|t| t[3] > 0.5)
+        .map(|t| 0.2126 * t[0] + 0.7152 * t[1] + 0.0722 * t[2])
+        .filter(|l| *l > 0.0 && l.is_finite())
+        .collect();
+    if luminance.is_empty() {
+        return 1.0;
+    }
+    let middle = luminance.len() / 2;
+    let (_, median, _) = luminance.select_nth_unstable_by(middle, f32::total_cmp);
+    0.5 / *median
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tone_map_is_monotonic_and_bounded() {
+        let mut last = -1.0;
+        for i in 0..1000 {
+            let v = tone_map(i as f32 * 0.05);
+            assert!(v >= last && (0.0..=1.0).contains(&v));
+            last = v;
+        }
+        assert_eq!(tone_map(-5.0), 0.0);
+        assert_eq!(tone_map(f32::INFINITY.min(1e30)), 1.0);
+    }
+
+    #[test]
+    fn round_trips_with_alpha_mask() {
+        let rgba = vec![0.0, 0.0, 0.0, 1.0, 1e6, 1e6, 1e6, 1.0, 0.5, 0.5, 0.5, 0.0];
+        let (w, h, bytes) = decode_png(&encode_png(3, 1, &rgba, 1.0).unwrap()).unwrap();
+        assert_eq!((w, h), (3, 1));
+        assert_eq!(&bytes[0..4], &[0, 0, 0, 255]);
+        assert_eq!(&bytes[4..8], &[255, 255, 255, 255]);
+        assert_eq!(bytes[11], 0, "masked texel is transparent");
+    }
+}

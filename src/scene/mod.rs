@@ -1,0 +1,142 @@
+//! The scene as the baker sees it: world-space triangles with light-map UVs in atlas space,
+//! the mesh instances and toggleable objects they belong to, and the lights.
+//!
+//! `load` reads glTF 2.0 into this form; `uv_layout` places per-mesh light-map UV squares
+//! into one atlas; `marks` reads the `relight_*` flags from node extras. Nothing here knows
+//! about baking: this is the first stage of scene → bake → store → cache → compose.
+
+pub mod light;
+pub mod load;
+pub mod marks;
+pub mod uv_layout;
+
+use glam::{Vec2, Vec3};
+use serde::{Deserialize, Serialize};
+
+pub use light::{Light, LightKind};
+pub use load::{load_scene, SceneError, SceneOverrides};
+pub use uv_layout::UvLayout;
+
+/// Index of a toggleable object in `Scene::objects`.
+pub type ObjectId = u32;
+
+/// One world-space triangle with its light-map UVs already mapped into the atlas ([0,1]²).
+#[derive(Clone, Debug)]
+pub struct SceneTriangle {
+    pub positions: [Vec3; 3],
+    pub normals: [Vec3; 3],
+    pub atlas_uv: [Vec2; 3],
+    /// Index into `Scene::meshes`.
+    pub mesh: u32,
+    /// Emitted luminance in cd/m² (emissiveFactor × emissive strength); zero if not emissive.
+    pub emission: Vec3,
+    /// Whether an emissive triangle emits from both faces (`doubleSided` material).
+    pub double_sided: bool,
+}
+
+impl SceneTriangle {
+    /// Geometric normal by winding (counter-clockwise front face, as glTF), not normalised.
+    pub fn cross(&self) -> Vec3 {
+        (self.positions[1] - self.positions[0]).cross(self.positions[2] - self.positions[0])
+    }
+
+    /// World-space area: |(p1 − p0) × (p2 − p0)| / 2.
+    pub fn area(&self) -> f32 {
+        0.5 * self.cross().length()
+    }
+}
+
+/// A node's mesh: the unit that owns light-map texels, addressed by its node name.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct MeshInstance {
+    pub name: String,
+    /// The toggleable object this mesh belongs to, if any.
+    pub object: Option<ObjectId>,
+    /// Mean albedo (base colour factor × mean base colour texture), linear RGB.
+    pub albedo: [f32; 3],
+    /// TEXCOORD_1 → atlas UV: `atlas = uv · (su, sv) + (ou, ov)`.
+    pub uv_scale_offset: [f32; 4],
+    /// World surface area in scene units².
+    pub area: f32,
+    /// Range of this mesh's triangles in `Scene::triangles`.
+    pub first_triangle: u32,
+    pub triangle_count: u32,
+}
+
+/// An object a user can show or hide: a node marked `relight_toggleable` and its subtree.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ToggleableObject {
+    pub name: String,
+    pub meshes: Vec<u32>,
+}
+
+/// Atlas resolution in texels and the tile size the cache cuts it into.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct AtlasSpec {
+    pub width: u32,
+    pub height: u32,
+    pub tile_size: u32,
+}
+
+impl AtlasSpec {
+    pub fn tiles_x(&self) -> u32 {
+        self.width.div_ceil(self.tile_size)
+    }
+    pub fn tiles_y(&self) -> u32 {
+        self.height.div_ceil(self.tile_size)
+    }
+    pub fn tile_count(&self) -> usize {
+        self.tiles_x() as usize * self.tiles_y() as usize
+    }
+    pub fn texel_count(&self) -> usize {
+        self.width as usize * self.height as usize
+    }
+}
+
+/// Things the loader noticed that are not errors but that a user should hear about.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct SceneReport {
+    /// Which light-map UV layout was used, and why.
+    pub uv_layout: String,
+    /// Triangles with (near) zero world area, skipped by the baker.
+    pub degenerate_triangles: usize,
+    /// Triangles with zero area in light-map UV space (they get no texels).
+    pub zero_uv_area_triangles: usize,
+    /// Static lights that a toggleable object can shadow (they keep their own terms).
+    pub notes: Vec<String>,
+}
+
+/// A loaded scene ready to bake.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub triangles: Vec<SceneTriangle>,
+    pub meshes: Vec<MeshInstance>,
+    pub objects: Vec<ToggleableObject>,
+    pub lights: Vec<Light>,
+    pub atlas: AtlasSpec,
+    pub bounds_min: Vec3,
+    pub bounds_max: Vec3,
+    /// xxh3-64 of the scene file and every file it references, as hex.
+    pub content_hash: String,
+    pub report: SceneReport,
+}
+
+impl Scene {
+    /// Length of the bounding box diagonal: the scene's scale, for scale-free epsilons.
+    pub fn extent(&self) -> f32 {
+        (self.bounds_max - self.bounds_min).length().max(f32::MIN_POSITIVE)
+    }
+
+    /// The toggleable object a triangle belongs to, if any.
+    pub fn triangle_object(&self, triangle: usize) -> Option<ObjectId> {
+        self.meshes[self.triangles[triangle].mesh as usize].object
+    }
+
+    pub fn light_index(&self, name: &str) -> Option<usize> {
+        self.lights.iter().position(|light| light.name == name)
+    }
+
+    pub fn object_index(&self, name: &str) -> Option<usize> {
+        self.objects.iter().position(|object| object.name == name)
+    }
+}
