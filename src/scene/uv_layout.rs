@@ -44,6 +44,7 @@ pub fn detect(mesh_uv_triangles: &[Vec<[Vec2; 3]>]) -> (UvLayout, String) {
     }
     // owner[cell] = first mesh covering the cell centre; shared counts cells claimed twice.
     let mut owner = vec![u32::MAX; DETECT_GRID * DETECT_GRID];
+    let mut shared_cell = vec![false; DETECT_GRID * DETECT_GRID];
     let (mut covered, mut shared) = (0usize, 0usize);
     for (mesh, triangles) in mesh_uv_triangles.iter().enumerate() {
         let mut seen = vec![false; DETECT_GRID * DETECT_GRID];
@@ -56,7 +57,8 @@ pub fn detect(mesh_uv_triangles: &[Vec<[Vec2; 3]>]) -> (UvLayout, String) {
                 if owner[cell] == u32::MAX {
                     owner[cell] = mesh as u32;
                     covered += 1;
-                } else if owner[cell] != mesh as u32 {
+                } else if owner[cell] != mesh as u32 && !shared_cell[cell] {
+                    shared_cell[cell] = true;
                     shared += 1;
                 }
             });

@@ -1,0 +1,127 @@
+//! Helpers for the server tests: a small gallery bake (baked once per test binary), a real
+//! server on an ephemeral port, a fixed-seed LCG, and the expected light maps of a state.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, OnceLock};
+
+use relight::bake::{self, Bake, BakeOptions};
+use relight::cache::{term_weights, Model, TileIndex};
+use relight::compose;
+use relight::lightmap::LightMap;
+use relight::scene::{load_scene, SceneOverrides};
+use relight::server::api::StateView;
+use relight::server::{AppState, Session};
+use relight::state::{LightSetting, LightingState};
+
+pub fn repo_path(relative: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(relative)
+}
+
+/// 256² atlas in 32² tiles: 64 tiles, fast in the test profile.
+pub fn small_overrides() -> SceneOverrides {
+    SceneOverrides { atlas_size: Some(256), tile_size: Some(32), ..Default::default() }
+}
+
+pub fn small_options() -> BakeOptions {
+    BakeOptions { area_samples: 4, subsamples: 1, ..Default::default() }
+}
+
+/// The gallery scene, baked small, once per test binary.
+pub fn gallery_bake() -> Bake {
+    static BAKE: OnceLock<Bake> = OnceLock::new();
+    BAKE.get_or_init(|| {
+        let path = repo_path("scenes/gallery.gltf");
+        let scene = load_scene(&path, &small_overrides()).unwrap_or_else(|e| panic!("loading {}: {e}", path.display()));
+        bake::bake(&scene, &small_options(), &|_| {})
+    })
+    .clone()
+}
+
+/// Knuth's MMIX LCG; the high bits are the random ones.
+pub struct Lcg(pub u64);
+
+impl Lcg {
+    pub fn next_u32(&mut self) -> u32 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (self.0 >> 33) as u32
+    }
+    pub fn below(&mut self, n: usize) -> usize {
+        (self.next_u32() as u64 * n as u64 >> 31) as usize
+    }
+    pub fn chance(&mut self, percent: u32) -> bool {
+        self.next_u32() % 100 < percent
+    }
+    pub fn unit(&mut self) -> f32 {
+        self.next_u32() as f32 / (1u64 << 31) as f32
+    }
+}
+
+/// The light map a state should have, composed from scratch.
+pub fn expected_atlas(bake: &Bake, index: &TileIndex, state: &LightingState, model: Model) -> LightMap {
+    compose::compose_atlas(bake, index, &term_weights(bake, state, model), &state.visible)
+}
+
+pub fn expected_tile(bake: &Bake, index: &TileIndex, state: &LightingState, model: Model, tile: u32) -> Vec<f32> {
+    compose::compose_tile_vec(bake, index, &term_weights(bake, state, model), &state.visible, tile)
+}
+
+/// The `LightingState` a `StateView` (as the API answers) describes.
+pub fn state_from_view(bake: &Bake, view: &StateView) -> LightingState {
+    LightingState {
+        lights: bake
+            .lights
+            .iter()
+            .map(|light| match view.lights.get(&light.name) {
+                Some(s) => LightSetting { on: s.on, intensity: s.intensity },
+                None => LightSetting::default(),
+            })
+            .collect(),
+        visible: bake.objects.iter().map(|o| view.objects.get(&o.name).map(|s| s.visible).unwrap_or(true)).collect(),
+    }
+}
+
+pub fn bits(values: &[f32]) -> Vec<u32> {
+    values.iter().map(|v| v.to_bits()).collect()
+}
+
+/// A server on 127.0.0.1:0 serving `session`, stopped when dropped.
+pub struct TestServer {
+    pub base: String,
+    pub app: Arc<AppState>,
+    pub client: reqwest::Client,
+    stop: Option<tokio::sync::oneshot::Sender<()>>,
+}
+
+impl TestServer {
+    pub async fn start(session: Session) -> TestServer {
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.expect("binding an ephemeral port");
+        let address = listener.local_addr().expect("local address");
+        let app = AppState::new(session);
+        let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+        let served = app.clone();
+        tokio::spawn(async move {
+            let shutdown = async move {
+                let _ = stopped.await;
+            };
+            relight::server::serve(listener, served, shutdown).await.expect("serving");
+        });
+        TestServer { base: format!("http://{address}"), app, client: reqwest::Client::new(), stop: Some(stop) }
+    }
+
+    pub fn url(&self, path: &str) -> String {
+        format!("{}{path}", self.base)
+    }
+
+    pub fn session(&self) -> &Session {
+        &self.app.session
+    }
+}
+
+impl Drop for TestServer {
+    fn drop(&mut self) {
+        if let Some(stop) = self.stop.take() {
+            let _ = stop.send(());
+        }
+    }
+}
