@@ -1,0 +1,17 @@
+//! relight: bake a glTF scene's light maps once, then relight them live.
+//!
+//! The data flows one way: `scene` (glTF → triangles, lights, marks) → `bake` (texels,
+//! shadow rays, condition-keyed terms) → `store` (the bake on disk) → `cache` (tiles, the
+//! term↔tile index, weights, dirty sets, versions) → `compose` (a tile for a state) →
+//! `encode` (EXR, PNG) → `server` (HTTP). `state` and `lightmap` are the shared vocabulary.
+
+pub mod bake;
+pub mod cache;
+pub mod compose;
+pub mod encode;
+pub mod lightmap;
+pub mod scene;
+pub mod server;
+pub mod state;
+pub mod store;
+pub mod workflow;

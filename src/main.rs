@@ -68,6 +68,29 @@ enum Command {
     },
     /// Show a bake's lights, objects, terms and memory.
     Inspect { bake: PathBuf },
+    /// Serve a bake over HTTP, recompositing only the tiles each change touches.
+    ///
+    /// SCENE_OR_BAKE is a .bake directory (loaded as is) or a scene file (baked into
+    /// --bake-dir, reused while the scene file, overrides and options are unchanged).
+    /// Without it: scenes/cornell.gltf, cached in out/cornell.bake.
+    Serve {
+        scene_or_bake: Option<PathBuf>,
+        #[arg(long, default_value = "127.0.0.1:8080")]
+        addr: std::net::SocketAddr,
+        /// exact (condition-keyed terms) or paper (Öztürk & Akyüz 2017)
+        #[arg(long, default_value = "exact")]
+        model: Model,
+        /// PNG exposure multiplier (default: the median lit texel of the initial state maps to 0.5).
+        #[arg(long)]
+        exposure: Option<f32>,
+        /// Where a scene's bake is cached (default: out/<scene>.bake).
+        #[arg(long)]
+        bake_dir: Option<PathBuf>,
+        #[command(flatten)]
+        scene_args: SceneArgs,
+        #[command(flatten)]
+        bake_args: BakeArgs,
+    },
 }
 
 #[derive(Args, Clone)]
@@ -183,7 +206,70 @@ fn run(cli: Cli) -> Result<()> {
             print!("{}", inspect_text(&baked, &manifest));
             Ok(())
         }
+        Command::Serve { scene_or_bake, addr, model, exposure, bake_dir, scene_args, bake_args } => {
+            run_serve(scene_or_bake.as_deref(), addr, model, exposure, bake_dir, &scene_args, &bake_args)
+        }
     }
+}
+
+fn run_serve(
+    scene_or_bake: Option<&Path>,
+    addr: std::net::SocketAddr,
+    model: Model,
+    exposure: Option<f32>,
+    bake_dir: Option<PathBuf>,
+    scene_args: &SceneArgs,
+    bake_args: &BakeArgs,
+) -> Result<()> {
+    use relight::server::bake_source::{obtain_bake, BakeSource, Provenance, DEFAULT_CACHE_DIR};
+    if let Some(e) = exposure.filter(|e| !(e.is_finite() && *e > 0.0)) {
+        bail!("--exposure {e} must be a positive number");
+    }
+    let mut source = BakeSource::from_argument(scene_or_bake, Path::new(DEFAULT_CACHE_DIR));
+    if let (BakeSource::Scene { bake_dir: cached, .. }, Some(chosen)) = (&mut source, bake_dir) {
+        *cached = chosen;
+    }
+    let started = std::time::Instant::now();
+    let bar = ProgressBar::hidden();
+    bar.set_style(
+        ProgressStyle::with_template("baking {bar:40} {pos}/{len} tiles  {elapsed} (eta {eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let progress = |n| {
+        if bar.is_hidden() {
+            bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+        }
+        bar.inc(n)
+    };
+    let (baked, provenance) = obtain_bake(&source, &scene_args.overrides(), &bake_args.options(), &progress)?;
+    bar.finish_and_clear();
+    let what = match (&source, &provenance) {
+        (BakeSource::Bake(dir), _) => format!("loaded {}", dir.display()),
+        (BakeSource::Scene { scene, bake_dir }, Provenance::Reused) => {
+            format!("reused the current bake of {} in {}", scene.display(), bake_dir.display())
+        }
+        (BakeSource::Scene { scene, bake_dir }, Provenance::Baked { seconds }) => {
+            format!("baked {} into {} in {seconds:.1} s", scene.display(), bake_dir.display())
+        }
+        (BakeSource::Scene { .. }, Provenance::Loaded) => "loaded the bake".to_string(),
+    };
+    tracing::info!("{what}");
+    let (width, height, tiles, terms) = (baked.atlas.width, baked.atlas.height, baked.atlas.tile_count(), baked.terms.len());
+    let session = relight::server::Session::new(baked, model, exposure).context("composing the initial light map")?;
+    tracing::info!(
+        "{width}×{height} atlas, {tiles} tiles, {terms} terms, model {}, PNG exposure {:.4}; ready in {:.2} s",
+        model.name(),
+        session.default_exposure(),
+        started.elapsed().as_secs_f64()
+    );
+    let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+    runtime.block_on(async {
+        let listener = tokio::net::TcpListener::bind(addr).await.with_context(|| format!("listening on {addr}"))?;
+        tracing::info!("serving on http://{}", listener.local_addr().unwrap_or(addr));
+        relight::server::serve(listener, relight::server::AppState::new(session), relight::server::ctrl_c())
+            .await
+            .context("serving")
+    })
 }
 
 fn run_bake(scene: &Path, output: &Path, scene_args: &SceneArgs, bake_args: &BakeArgs) -> Result<()> {

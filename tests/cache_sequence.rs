@@ -19,10 +19,19 @@ use server_support::{bits, expected_atlas, gallery_bake, Lcg};
 const STATE_CHANGES: usize = 500;
 
 /// A random change: a toggle, an intensity (often one already set), a visibility, or a batch.
-fn random_changes(rng: &mut Lcg, lights: &[String], objects: &[String], state: &LightingState, light_index: &[usize]) -> Vec<NamedChange> {
+fn random_changes(
+    rng: &mut Lcg,
+    lights: &[String],
+    objects: &[String],
+    state: &LightingState,
+    light_index: &[usize],
+) -> Vec<NamedChange> {
     let one = |rng: &mut Lcg| -> NamedChange {
         match rng.below(3) {
-            0 => NamedChange::new(lights[rng.below(lights.len())].clone(), Change::LightOn(rng.chance(50))),
+            0 => NamedChange::new(
+                lights[rng.below(lights.len())].clone(),
+                Change::LightOn(rng.chance(50)),
+            ),
             1 => {
                 let pick = rng.below(lights.len());
                 let intensity = match rng.below(4) {
@@ -33,7 +42,10 @@ fn random_changes(rng: &mut Lcg, lights: &[String], objects: &[String], state: &
                 };
                 NamedChange::new(lights[pick].clone(), Change::LightIntensity(intensity))
             }
-            _ => NamedChange::new(objects[rng.below(objects.len())].clone(), Change::ObjectVisible(rng.chance(50))),
+            _ => NamedChange::new(
+                objects[rng.below(objects.len())].clone(),
+                Change::ObjectVisible(rng.chance(50)),
+            ),
         }
     };
     if rng.chance(20) {
@@ -48,13 +60,25 @@ fn run_sequence(model: Model, seed: u64) {
     let session = Session::new(bake.clone(), model, None).expect("session");
     let index = session.index();
     let tile_count = bake.atlas.tile_count();
-    let modifiable: Vec<(usize, String)> =
-        bake.lights.iter().enumerate().filter(|(_, l)| !l.is_static).map(|(i, l)| (i, l.name.clone())).collect();
+    let modifiable: Vec<(usize, String)> = bake
+        .lights
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| !l.is_static)
+        .map(|(i, l)| (i, l.name.clone()))
+        .collect();
     let light_names: Vec<String> = modifiable.iter().map(|(_, n)| n.clone()).collect();
     let light_index: Vec<usize> = modifiable.iter().map(|(i, _)| *i).collect();
     let object_names: Vec<String> = bake.object_names().iter().map(|s| s.to_string()).collect();
-    let static_light = bake.lights.iter().find(|l| l.is_static).map(|l| l.name.clone());
-    assert!(light_names.len() >= 4 && object_names.len() >= 4, "the gallery has lights and objects to change");
+    let static_light = bake
+        .lights
+        .iter()
+        .find(|l| l.is_static)
+        .map(|l| l.name.clone());
+    assert!(
+        light_names.len() >= 4 && object_names.len() >= 4,
+        "the gallery has lights and objects to change"
+    );
 
     let mut rng = Lcg(seed);
     let mut expected_state = LightingState::initial(bake.lights.len(), bake.objects.len());
@@ -65,62 +89,115 @@ fn run_sequence(model: Model, seed: u64) {
     let mut step = 0;
     while state_changes < STATE_CHANGES {
         step += 1;
-        assert!(step < 10 * STATE_CHANGES, "the sequence keeps changing the state");
+        assert!(
+            step < 10 * STATE_CHANGES,
+            "the sequence keeps changing the state"
+        );
         let before = session.tiles().snapshot();
         let before_state = expected_state.clone();
 
         // Now and then a refused batch: a good change followed by a bad one changes nothing.
         if rng.chance(5) {
-            let good = NamedChange::new(light_names[0].clone(), Change::LightOn(!expected_state.lights[light_index[0]].on));
+            let good = NamedChange::new(
+                light_names[0].clone(),
+                Change::LightOn(!expected_state.lights[light_index[0]].on),
+            );
             let bad = match (rng.below(3), &static_light) {
                 (0, _) => NamedChange::new("no_such_light", Change::LightOn(false)),
                 (1, Some(name)) => NamedChange::new(name.clone(), Change::LightOn(false)),
-                _ => NamedChange::new(light_names[1].clone(), Change::LightIntensity([1.0, f32::NAN, 1.0])),
+                _ => NamedChange::new(
+                    light_names[1].clone(),
+                    Change::LightIntensity([1.0, f32::NAN, 1.0]),
+                ),
             };
-            let error = session.apply(&[good, bad]).expect_err("a batch with a bad change is refused");
+            let error = session
+                .apply(&[good, bad])
+                .expect_err("a batch with a bad change is refused");
             assert!(matches!(
                 error,
-                SessionError::State(StateError::UnknownLight(_) | StateError::StaticLight(_) | StateError::IntensityRange { .. })
+                SessionError::State(
+                    StateError::UnknownLight(_)
+                        | StateError::StaticLight(_)
+                        | StateError::IntensityRange { .. }
+                )
             ));
-            assert_eq!(session.tiles().version(), expected_version, "step {step}: a refused change keeps the version");
-            assert_eq!(session.current().state, expected_state, "step {step}: a refused change keeps the state");
+            assert_eq!(
+                session.tiles().version(),
+                expected_version,
+                "step {step}: a refused change keeps the version"
+            );
+            assert_eq!(
+                session.current().state,
+                expected_state,
+                "step {step}: a refused change keeps the state"
+            );
             refused += 1;
             continue;
         }
 
-        let changes = random_changes(&mut rng, &light_names, &object_names, &expected_state, &light_index);
+        let changes = random_changes(
+            &mut rng,
+            &light_names,
+            &object_names,
+            &expected_state,
+            &light_index,
+        );
         for named in &changes {
-            let target = state::resolve(&bake, &named.name, named.change).expect("the sequence names real lights and objects");
+            let target = state::resolve(&bake, &named.name, named.change)
+                .expect("the sequence names real lights and objects");
             state::apply(&mut expected_state, target, named.change);
         }
-        let applied = session.apply(&changes).unwrap_or_else(|e| panic!("step {step}: {e}"));
+        let applied = session
+            .apply(&changes)
+            .unwrap_or_else(|e| panic!("step {step}: {e}"));
         let after = session.tiles().snapshot();
-        assert_eq!(applied.state.state, expected_state, "step {step}: the session is in the state the changes describe");
+        assert_eq!(
+            applied.state.state, expected_state,
+            "step {step}: the session is in the state the changes describe"
+        );
         assert_eq!(after.version, applied.version);
 
         if expected_state == before_state {
-            assert!(!applied.changed && applied.dirty_tiles.is_empty(), "step {step}: a no-op dirties nothing");
-            assert_eq!(applied.version, expected_version, "step {step}: a no-op keeps the version");
+            assert!(
+                !applied.changed && applied.dirty_tiles.is_empty(),
+                "step {step}: a no-op dirties nothing"
+            );
+            assert_eq!(
+                applied.version, expected_version,
+                "step {step}: a no-op keeps the version"
+            );
             noops += 1;
         } else {
             expected_version += 1;
             assert!(applied.changed);
-            assert_eq!(applied.version, expected_version, "step {step}: one version per change");
+            assert_eq!(
+                applied.version, expected_version,
+                "step {step}: one version per change"
+            );
             state_changes += 1;
         }
         let dirty = &applied.dirty_tiles;
-        assert!(dirty.windows(2).all(|w| w[0] < w[1]), "the dirty set is sorted and unique");
+        assert!(
+            dirty.windows(2).all(|w| w[0] < w[1]),
+            "the dirty set is sorted and unique"
+        );
         for &tile in dirty {
             last_dirtied[tile as usize] = applied.version;
         }
         dirtied_total += dirty.len();
 
         // Every tile whose content changed was reported dirty.
-        for tile in 0..tile_count {
-            if bits(&before.tiles[tile].rgba) != bits(&after.tiles[tile].rgba) {
-                assert!(dirty.binary_search(&(tile as u32)).is_ok(), "step {step}: tile {tile} changed but was not reported dirty");
+        for (tile, (old, new)) in before.tiles.iter().zip(&after.tiles).enumerate() {
+            if bits(&old.rgba) != bits(&new.rgba) {
+                assert!(
+                    dirty.binary_search(&(tile as u32)).is_ok(),
+                    "step {step}: tile {tile} changed but was not reported dirty"
+                );
             }
-            assert_eq!(after.tiles[tile].version, last_dirtied[tile], "step {step}: tile {tile} carries the version that last dirtied it");
+            assert_eq!(
+                new.version, last_dirtied[tile],
+                "step {step}: tile {tile} carries the version that last dirtied it"
+            );
         }
         // Every reported tile has a reason: a term on it changed weight, or an object's texels
         // on it changed visibility.
@@ -135,27 +212,56 @@ fn run_sequence(model: Model, seed: u64) {
                 before_state.visible[object] != expected_state.visible[object]
                     && index.object_tiles[object].binary_search(&tile).is_ok()
             });
-            assert!(term_changed || mask_changed, "step {step}: tile {tile} was dirtied for no reason");
+            assert!(
+                term_changed || mask_changed,
+                "step {step}: tile {tile} was dirtied for no reason"
+            );
         }
 
         if step % 50 == 0 {
-            let held = compose::assemble(bake.atlas, &after.tiles.iter().map(|t| t.rgba.as_slice()).collect::<Vec<_>>());
-            assert_eq!(bits(&held.rgba), bits(&expected_atlas(&bake, index, &expected_state, model).rgba), "step {step}");
+            let held = compose::assemble(
+                bake.atlas,
+                &after
+                    .tiles
+                    .iter()
+                    .map(|t| t.rgba.as_slice())
+                    .collect::<Vec<_>>(),
+            );
+            assert_eq!(
+                bits(&held.rgba),
+                bits(&expected_atlas(&bake, index, &expected_state, model).rgba),
+                "step {step}"
+            );
         }
     }
 
     let snapshot = session.tiles().snapshot();
-    let held = compose::assemble(bake.atlas, &snapshot.tiles.iter().map(|t| t.rgba.as_slice()).collect::<Vec<_>>());
+    let held = compose::assemble(
+        bake.atlas,
+        &snapshot
+            .tiles
+            .iter()
+            .map(|t| t.rgba.as_slice())
+            .collect::<Vec<_>>(),
+    );
     let expected = expected_atlas(&bake, index, &expected_state, model);
-    assert_eq!(bits(&held.rgba), bits(&expected.rgba), "the cache's atlas equals a from-scratch compose, bit for bit");
+    assert_eq!(
+        bits(&held.rgba),
+        bits(&expected.rgba),
+        "the cache's atlas equals a from-scratch compose, bit for bit"
+    );
     // The cached tile PNGs are the encodings of the tiles they sit beside.
     let size = bake.atlas.tile_size;
     for (tile, entry) in snapshot.tiles.iter().enumerate() {
-        let png = encode::encode_png(size, size, &entry.rgba, session.default_exposure()).expect("encode");
+        let png = encode::encode_png(size, size, &entry.rgba, session.default_exposure())
+            .expect("encode");
         assert_eq!(entry.png, png, "tile {tile}'s PNG is its own");
     }
     assert!(noops > 20 && refused > 10, "the sequence exercised every path: {state_changes} changes, {noops} no-ops, {refused} refused");
-    assert!(dirtied_total > 0 && dirtied_total < state_changes * tile_count, "changes dirty some tiles, not all ({dirtied_total})");
+    assert!(
+        dirtied_total > 0 && dirtied_total < state_changes * tile_count,
+        "changes dirty some tiles, not all ({dirtied_total})"
+    );
     eprintln!("{model:?}: {state_changes} changes, {noops} no-ops, {refused} refused, {dirtied_total} tiles recomposited");
 }
 
@@ -173,7 +279,13 @@ fn random_sequence_paper_model() {
 fn setting_a_value_it_already_has_dirties_nothing() {
     let bake = gallery_bake();
     let session = Session::new(bake.clone(), Model::Exact, None).expect("session");
-    let light = bake.lights.iter().find(|l| !l.is_static).expect("a modifiable light").name.clone();
+    let light = bake
+        .lights
+        .iter()
+        .find(|l| !l.is_static)
+        .expect("a modifiable light")
+        .name
+        .clone();
     let object = bake.objects[0].name.clone();
     for change in [
         NamedChange::new(light.clone(), Change::LightOn(true)),
@@ -182,19 +294,39 @@ fn setting_a_value_it_already_has_dirties_nothing() {
         NamedChange::new(object.clone(), Change::ObjectVisible(true)),
     ] {
         let applied = session.apply(std::slice::from_ref(&change)).expect("apply");
-        assert!(!applied.changed && applied.dirty_tiles.is_empty() && applied.version == 0, "{change:?}");
+        assert!(
+            !applied.changed && applied.dirty_tiles.is_empty() && applied.version == 0,
+            "{change:?}"
+        );
     }
     // Off, then off again: the second dirties nothing. Dimming a light that is off changes
     // the state (a new version) but no tile.
-    let off = session.apply(&[NamedChange::new(light.clone(), Change::LightOn(false))]).expect("off");
+    let off = session
+        .apply(&[NamedChange::new(light.clone(), Change::LightOn(false))])
+        .expect("off");
     assert!(off.changed && !off.dirty_tiles.is_empty());
-    let again = session.apply(&[NamedChange::new(light.clone(), Change::LightOn(false))]).expect("off again");
+    let again = session
+        .apply(&[NamedChange::new(light.clone(), Change::LightOn(false))])
+        .expect("off again");
     assert!(!again.changed && again.dirty_tiles.is_empty() && again.version == off.version);
-    let dim = session.apply(&[NamedChange::new(light.clone(), Change::LightIntensity([0.5; 3]))]).expect("dim");
+    let dim = session
+        .apply(&[NamedChange::new(
+            light.clone(),
+            Change::LightIntensity([0.5; 3]),
+        )])
+        .expect("dim");
     assert!(dim.changed && dim.dirty_tiles.is_empty() && dim.version == off.version + 1);
     // Hiding an object dirties at least its own texels' tiles.
-    let hide = session.apply(&[NamedChange::new(object.clone(), Change::ObjectVisible(false))]).expect("hide");
+    let hide = session
+        .apply(&[NamedChange::new(
+            object.clone(),
+            Change::ObjectVisible(false),
+        )])
+        .expect("hide");
     for tile in &session.index().object_tiles[0] {
-        assert!(hide.dirty_tiles.contains(tile), "the hidden object's own tile {tile} is dirty");
+        assert!(
+            hide.dirty_tiles.contains(tile),
+            "the hidden object's own tile {tile} is dirty"
+        );
     }
 }

@@ -20,11 +20,19 @@ pub fn repo_path(relative: &str) -> PathBuf {
 
 /// 256² atlas in 32² tiles: 64 tiles, fast in the test profile.
 pub fn small_overrides() -> SceneOverrides {
-    SceneOverrides { atlas_size: Some(256), tile_size: Some(32), ..Default::default() }
+    SceneOverrides {
+        atlas_size: Some(256),
+        tile_size: Some(32),
+        ..Default::default()
+    }
 }
 
 pub fn small_options() -> BakeOptions {
-    BakeOptions { area_samples: 4, subsamples: 1, ..Default::default() }
+    BakeOptions {
+        area_samples: 4,
+        subsamples: 1,
+        ..Default::default()
+    }
 }
 
 /// The gallery scene, baked small, once per test binary.
@@ -32,7 +40,8 @@ pub fn gallery_bake() -> Bake {
     static BAKE: OnceLock<Bake> = OnceLock::new();
     BAKE.get_or_init(|| {
         let path = repo_path("scenes/gallery.gltf");
-        let scene = load_scene(&path, &small_overrides()).unwrap_or_else(|e| panic!("loading {}: {e}", path.display()));
+        let scene = load_scene(&path, &small_overrides())
+            .unwrap_or_else(|e| panic!("loading {}: {e}", path.display()));
         bake::bake(&scene, &small_options(), &|_| {})
     })
     .clone()
@@ -43,11 +52,14 @@ pub struct Lcg(pub u64);
 
 impl Lcg {
     pub fn next_u32(&mut self) -> u32 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (self.0 >> 33) as u32
     }
     pub fn below(&mut self, n: usize) -> usize {
-        (self.next_u32() as u64 * n as u64 >> 31) as usize
+        ((self.next_u32() as u64 * n as u64) >> 31) as usize
     }
     pub fn chance(&mut self, percent: u32) -> bool {
         self.next_u32() % 100 < percent
@@ -58,12 +70,34 @@ impl Lcg {
 }
 
 /// The light map a state should have, composed from scratch.
-pub fn expected_atlas(bake: &Bake, index: &TileIndex, state: &LightingState, model: Model) -> LightMap {
-    compose::compose_atlas(bake, index, &term_weights(bake, state, model), &state.visible)
+pub fn expected_atlas(
+    bake: &Bake,
+    index: &TileIndex,
+    state: &LightingState,
+    model: Model,
+) -> LightMap {
+    compose::compose_atlas(
+        bake,
+        index,
+        &term_weights(bake, state, model),
+        &state.visible,
+    )
 }
 
-pub fn expected_tile(bake: &Bake, index: &TileIndex, state: &LightingState, model: Model, tile: u32) -> Vec<f32> {
-    compose::compose_tile_vec(bake, index, &term_weights(bake, state, model), &state.visible, tile)
+pub fn expected_tile(
+    bake: &Bake,
+    index: &TileIndex,
+    state: &LightingState,
+    model: Model,
+    tile: u32,
+) -> Vec<f32> {
+    compose::compose_tile_vec(
+        bake,
+        index,
+        &term_weights(bake, state, model),
+        &state.visible,
+        tile,
+    )
 }
 
 /// The `LightingState` a `StateView` (as the API answers) describes.
@@ -73,11 +107,18 @@ pub fn state_from_view(bake: &Bake, view: &StateView) -> LightingState {
             .lights
             .iter()
             .map(|light| match view.lights.get(&light.name) {
-                Some(s) => LightSetting { on: s.on, intensity: s.intensity },
+                Some(s) => LightSetting {
+                    on: s.on,
+                    intensity: s.intensity,
+                },
                 None => LightSetting::default(),
             })
             .collect(),
-        visible: bake.objects.iter().map(|o| view.objects.get(&o.name).map(|s| s.visible).unwrap_or(true)).collect(),
+        visible: bake
+            .objects
+            .iter()
+            .map(|o| view.objects.get(&o.name).map(|s| s.visible).unwrap_or(true))
+            .collect(),
     }
 }
 
@@ -95,7 +136,9 @@ pub struct TestServer {
 
 impl TestServer {
     pub async fn start(session: Session) -> TestServer {
-        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.expect("binding an ephemeral port");
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
+            .await
+            .expect("binding an ephemeral port");
         let address = listener.local_addr().expect("local address");
         let app = AppState::new(session);
         let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
@@ -104,9 +147,16 @@ impl TestServer {
             let shutdown = async move {
                 let _ = stopped.await;
             };
-            relight::server::serve(listener, served, shutdown).await.expect("serving");
+            relight::server::serve(listener, served, shutdown)
+                .await
+                .expect("serving");
         });
-        TestServer { base: format!("http://{address}"), app, client: reqwest::Client::new(), stop: Some(stop) }
+        TestServer {
+            base: format!("http://{address}"),
+            app,
+            client: reqwest::Client::new(),
+            stop: Some(stop),
+        }
     }
 
     pub fn url(&self, path: &str) -> String {

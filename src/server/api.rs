@@ -1,0 +1,411 @@
+//! The JSON the API speaks: request bodies (with unknown fields refused, so a misspelt field
+//! is an error and not a silent no-op), response views, and the two extractors that turn a
+//! body or a query string into them with `{"error"}` refusals (`JsonBody`, `QueryParams`).
+//!
+//! `JsonBody` reads the body whatever its Content-Type (so `curl -d '{"on":false}'` works) and
+//! answers 400 for malformed JSON, 422 for JSON of the wrong shape, 413 over the body limit.
+
+use std::collections::BTreeMap;
+
+use axum::body::Bytes;
+use axum::extract::{FromRequest, FromRequestParts, Query, Request};
+use axum::http::request::Parts;
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+use super::error::ApiError;
+use super::session::{Applied, NamedChange, Session, VersionedState};
+use crate::state::Change;
+
+// ---- request bodies -------------------------------------------------------------------
+
+/// `PATCH /api/lights/{name}`, and one light of `POST /api/state`.
+#[derive(Clone, Debug, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LightPatch {
+    pub on: Option<bool>,
+    pub intensity: Option<[f32; 3]>,
+}
+
+/// `PATCH /api/objects/{name}`, and one object of `POST /api/state`.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectPatch {
+    pub visible: bool,
+}
+
+/// `POST /api/state`: many changes applied as one atomic step.
+#[derive(Clone, Debug, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StatePatch {
+    #[serde(default)]
+    pub lights: BTreeMap<String, LightPatch>,
+    #[serde(default)]
+    pub objects: BTreeMap<String, ObjectPatch>,
+}
+
+impl LightPatch {
+    pub fn changes(&self, name: &str) -> Result<Vec<NamedChange>, ApiError> {
+        let mut changes = Vec::new();
+        if let Some(on) = self.on {
+            changes.push(NamedChange::new(name, Change::LightOn(on)));
+        }
+        if let Some(intensity) = self.intensity {
+            changes.push(NamedChange::new(name, Change::LightIntensity(intensity)));
+        }
+        if changes.is_empty() {
+            return Err(ApiError::unprocessable(format!(
+                "nothing to change for light {name:?}: give \"on\" and/or \"intensity\""
+            )));
+        }
+        Ok(changes)
+    }
+}
+
+impl ObjectPatch {
+    pub fn change(&self, name: &str) -> NamedChange {
+        NamedChange::new(name, Change::ObjectVisible(self.visible))
+    }
+}
+
+impl StatePatch {
+    pub fn changes(&self) -> Result<Vec<NamedChange>, ApiError> {
+        let mut changes = Vec::new();
+        for (name, patch) in &self.lights {
+            changes.extend(patch.changes(name)?);
+        }
+        changes.extend(self.objects.iter().map(|(name, patch)| patch.change(name)));
+        Ok(changes)
+    }
+}
+
+// ---- response views -------------------------------------------------------------------
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct AtlasView {
+    pub width: u32,
+    pub height: u32,
+    pub tile_size: u32,
+    pub tiles_x: u32,
+    pub tiles_y: u32,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct LightView {
+    pub name: String,
+    /// point, spot, directional or area.
+    pub kind: String,
+    pub on: bool,
+    pub intensity: [f32; 3],
+    /// Static lights cannot be changed.
+    #[serde(rename = "static")]
+    pub is_static: bool,
+    /// Static and shadowed by no toggleable object: wholly folded into the base map.
+    pub in_base: bool,
+    /// Authored colour × intensity (cd or lux; 1 for area lights, whose strength is the mesh's).
+    pub emission: [f32; 3],
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub position: Option<[f32; 3]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub direction: Option<[f32; 3]>,
+    /// The toggleable object whose mesh emits this (area) light.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub emitter_object: Option<String>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ObjectView {
+    pub name: String,
+    pub visible: bool,
+    pub meshes: Vec<String>,
+    /// The tiles holding the object's own texels, as [tx, ty].
+    pub tiles: Vec<[u32; 2]>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct MeshView {
+    pub name: String,
+    pub uv_scale_offset: [f32; 4],
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub object: Option<String>,
+}
+
+/// `GET /api/scene`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SceneView {
+    pub version: u64,
+    pub model: String,
+    pub atlas: AtlasView,
+    /// The exposure tile PNGs are encoded at.
+    pub png_exposure: f32,
+    pub lights: Vec<LightView>,
+    pub objects: Vec<ObjectView>,
+    pub meshes: Vec<MeshView>,
+    pub terms: usize,
+}
+
+impl SceneView {
+    pub fn new(session: &Session) -> SceneView {
+        let bake = session.bake();
+        let current = session.current();
+        let state = &current.state;
+        let object_name = |object: u32| bake.objects.get(object as usize).map(|o| o.name.clone());
+        let atlas = bake.atlas;
+        SceneView {
+            version: current.version,
+            model: session.model().name().to_string(),
+            atlas: AtlasView {
+                width: atlas.width,
+                height: atlas.height,
+                tile_size: atlas.tile_size,
+                tiles_x: atlas.tiles_x(),
+                tiles_y: atlas.tiles_y(),
+            },
+            png_exposure: session.default_exposure(),
+            lights: bake
+                .lights
+                .iter()
+                .zip(&state.lights)
+                .map(|(light, setting)| LightView {
+                    name: light.name.clone(),
+                    kind: light.kind.clone(),
+                    on: setting.on,
+                    intensity: setting.intensity,
+                    is_static: light.is_static,
+                    in_base: light.in_base,
+                    emission: light.emission,
+                    position: light.position,
+                    direction: light.direction,
+                    emitter_object: light.emitter_object.and_then(object_name),
+                })
+                .collect(),
+            objects: bake
+                .objects
+                .iter()
+                .enumerate()
+                .map(|(i, object)| ObjectView {
+                    name: object.name.clone(),
+                    visible: state.visible[i],
+                    meshes: object
+                        .meshes
+                        .iter()
+                        .filter_map(|&m| bake.meshes.get(m as usize).map(|mesh| mesh.name.clone()))
+                        .collect(),
+                    tiles: session.index().object_tiles[i]
+                        .iter()
+                        .map(|&t| session.tile_coords(t))
+                        .collect(),
+                })
+                .collect(),
+            meshes: bake
+                .meshes
+                .iter()
+                .map(|mesh| MeshView {
+                    name: mesh.name.clone(),
+                    uv_scale_offset: mesh.uv_scale_offset,
+                    object: mesh.object.and_then(object_name),
+                })
+                .collect(),
+            terms: bake.terms.len(),
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LightStateView {
+    pub on: bool,
+    pub intensity: [f32; 3],
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ObjectStateView {
+    pub visible: bool,
+}
+
+/// `GET /api/state`: the same shape `POST /api/state` takes (static lights are left out:
+/// nobody can set them), plus the version.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StateView {
+    pub version: u64,
+    pub lights: BTreeMap<String, LightStateView>,
+    pub objects: BTreeMap<String, ObjectStateView>,
+}
+
+impl StateView {
+    pub fn new(session: &Session, versioned: &VersionedState) -> StateView {
+        let bake = session.bake();
+        let state = &versioned.state;
+        StateView {
+            version: versioned.version,
+            lights: bake
+                .lights
+                .iter()
+                .zip(&state.lights)
+                .filter(|(light, _)| !light.is_static)
+                .map(|(light, s)| {
+                    (
+                        light.name.clone(),
+                        LightStateView {
+                            on: s.on,
+                            intensity: s.intensity,
+                        },
+                    )
+                })
+                .collect(),
+            objects: bake
+                .objects
+                .iter()
+                .zip(&state.visible)
+                .map(|(object, &visible)| (object.name.clone(), ObjectStateView { visible }))
+                .collect(),
+        }
+    }
+}
+
+/// The answer to every change: `{"version", "dirty_tiles", "recomposite_ms"}`, plus whether
+/// anything changed and the state the version names.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct AppliedView {
+    pub version: u64,
+    pub changed: bool,
+    pub dirty_tiles: Vec<[u32; 2]>,
+    pub recomposite_ms: f64,
+    pub state: StateView,
+}
+
+impl AppliedView {
+    pub fn new(session: &Session, applied: &Applied) -> AppliedView {
+        AppliedView {
+            version: applied.version,
+            changed: applied.changed,
+            dirty_tiles: applied
+                .dirty_tiles
+                .iter()
+                .map(|&t| session.tile_coords(t))
+                .collect(),
+            recomposite_ms: applied.recomposite_ms,
+            state: StateView::new(session, &applied.state),
+        }
+    }
+}
+
+/// `GET /api/changes?since=V`, and every change event of `GET /api/events`.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ChangesView {
+    pub version: u64,
+    pub tiles: Vec<[u32; 2]>,
+    /// True when `since` was older than the change log (or from the future): every tile is
+    /// listed and a client should reload them all.
+    #[serde(default)]
+    pub complete_reload: bool,
+}
+
+impl ChangesView {
+    pub fn new(
+        session: &Session,
+        version: u64,
+        tiles: &[u32],
+        complete_reload: bool,
+    ) -> ChangesView {
+        ChangesView {
+            version,
+            tiles: tiles.iter().map(|&t| session.tile_coords(t)).collect(),
+            complete_reload,
+        }
+    }
+}
+
+// ---- extractors -----------------------------------------------------------------------
+
+/// A JSON request body of type `T`, read whatever the Content-Type says.
+pub struct JsonBody<T>(pub T);
+
+impl<S, T> FromRequest<S> for JsonBody<T>
+where
+    S: Send + Sync,
+    T: DeserializeOwned,
+{
+    type Rejection = ApiError;
+
+    async fn from_request(request: Request, state: &S) -> Result<Self, ApiError> {
+        let bytes = Bytes::from_request(request, state).await?;
+        serde_json::from_slice(&bytes)
+            .map(JsonBody)
+            .map_err(|e| ApiError::from_json(&e))
+    }
+}
+
+/// The query string as name=value pairs; each handler takes the parameters it knows and
+/// `finish` refuses any left over, naming them.
+pub struct QueryParams(Vec<(String, String)>);
+
+impl<S: Send + Sync> FromRequestParts<S> for QueryParams {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, ApiError> {
+        let Query(pairs) = Query::<Vec<(String, String)>>::from_request_parts(parts, state).await?;
+        Ok(QueryParams(pairs))
+    }
+}
+
+impl QueryParams {
+    fn take(&mut self, name: &str) -> Result<Option<String>, ApiError> {
+        let mut found = None;
+        while let Some(position) = self.0.iter().position(|(n, _)| n == name) {
+            if found.is_some() {
+                return Err(ApiError::bad_request(format!(
+                    "query parameter {name:?} is given twice"
+                )));
+            }
+            found = Some(self.0.remove(position).1);
+        }
+        Ok(found)
+    }
+
+    /// `exposure=E`: a finite number > 0.
+    pub fn exposure(&mut self) -> Result<Option<f32>, ApiError> {
+        self.take("exposure")?
+            .map(|text| match text.trim().parse::<f32>() {
+                Ok(e) if e.is_finite() && e > 0.0 => Ok(e),
+                _ => Err(ApiError::bad_request(format!(
+                    "exposure {text:?} must be a finite number greater than 0"
+                ))),
+            })
+            .transpose()
+    }
+
+    /// `half=true|false|1|0` (absent: false).
+    pub fn half(&mut self) -> Result<bool, ApiError> {
+        match self.take("half")?.as_deref() {
+            None | Some("false") | Some("0") => Ok(false),
+            Some("true") | Some("1") | Some("") => Ok(true),
+            Some(other) => Err(ApiError::bad_request(format!(
+                "half {other:?} must be true or false"
+            ))),
+        }
+    }
+
+    /// `since=V`, required: a non-negative integer version.
+    pub fn since(&mut self) -> Result<u64, ApiError> {
+        let text = self.take("since")?.ok_or_else(|| {
+            ApiError::bad_request(
+                "missing query parameter \"since\": the version you hold (0 for everything)",
+            )
+        })?;
+        text.trim().parse::<u64>().map_err(|_| {
+            ApiError::bad_request(format!(
+                "since {text:?} must be a non-negative integer version"
+            ))
+        })
+    }
+
+    /// Refuses parameters no one took.
+    pub fn finish(self) -> Result<(), ApiError> {
+        match self.0.first() {
+            None => Ok(()),
+            Some((name, _)) => Err(ApiError::bad_request(format!(
+                "unknown query parameter {name:?}"
+            ))),
+        }
+    }
+}

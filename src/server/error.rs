@@ -1,0 +1,131 @@
+//! `ApiError`: every refusal the HTTP API gives, as a status code and a JSON body
+//! `{"error": "..."}` that names the problem. Session errors map to their statuses here
+//! (unknown name 404, static light 409, bad intensity 422, encoding failure 500), and so do
+//! axum's own extractor rejections, so no plain-text error ever reaches a client.
+
+use axum::extract::rejection::{BytesRejection, PathRejection, QueryRejection};
+use axum::http::StatusCode;
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+
+use super::session::SessionError;
+use crate::state::StateError;
+
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ApiError {
+    pub status: StatusCode,
+    pub message: String,
+}
+
+impl ApiError {
+    pub fn new(status: StatusCode, message: impl Into<String>) -> ApiError {
+        ApiError {
+            status,
+            message: message.into(),
+        }
+    }
+
+    pub fn bad_request(message: impl Into<String>) -> ApiError {
+        ApiError::new(StatusCode::BAD_REQUEST, message)
+    }
+
+    pub fn not_found(message: impl Into<String>) -> ApiError {
+        ApiError::new(StatusCode::NOT_FOUND, message)
+    }
+
+    pub fn unprocessable(message: impl Into<String>) -> ApiError {
+        ApiError::new(StatusCode::UNPROCESSABLE_ENTITY, message)
+    }
+
+    pub fn internal(message: impl Into<String>) -> ApiError {
+        ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, message)
+    }
+
+    /// A body that is not JSON (400) or JSON of the wrong shape (422).
+    pub fn from_json(error: &serde_json::Error) -> ApiError {
+        use serde_json::error::Category;
+        match error.classify() {
+            Category::Data => ApiError::unprocessable(format!("invalid request body: {error}")),
+            Category::Eof if error.line() == 1 && error.column() == 0 => {
+                ApiError::bad_request("the request body is empty: expected a JSON object")
+            }
+            Category::Syntax | Category::Eof | Category::Io => {
+                ApiError::bad_request(format!("malformed JSON: {error}"))
+            }
+        }
+    }
+}
+
+impl std::fmt::Display for ApiError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} {}", self.status.as_u16(), self.message)
+    }
+}
+
+impl std::error::Error for ApiError {}
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        if self.status.is_server_error() {
+            tracing::error!(status = self.status.as_u16(), "{}", self.message);
+        } else {
+            tracing::debug!(status = self.status.as_u16(), "{}", self.message);
+        }
+        (
+            self.status,
+            Json(serde_json::json!({ "error": self.message })),
+        )
+            .into_response()
+    }
+}
+
+impl From<SessionError> for ApiError {
+    fn from(error: SessionError) -> ApiError {
+        let status = match &error {
+            SessionError::State(StateError::UnknownLight(_) | StateError::UnknownObject(_)) => {
+                StatusCode::NOT_FOUND
+            }
+            SessionError::State(StateError::StaticLight(_)) => StatusCode::CONFLICT,
+            SessionError::State(_) => StatusCode::UNPROCESSABLE_ENTITY,
+            SessionError::BadExposure(_) => StatusCode::BAD_REQUEST,
+            SessionError::Encode { .. } => StatusCode::INTERNAL_SERVER_ERROR,
+        };
+        ApiError::new(status, error.to_string())
+    }
+}
+
+/// The body could not be read: over the size limit (413) or a broken connection.
+impl From<BytesRejection> for ApiError {
+    fn from(rejection: BytesRejection) -> ApiError {
+        let status = rejection.status();
+        if status == StatusCode::PAYLOAD_TOO_LARGE {
+            ApiError::new(
+                status,
+                format!(
+                    "the request body is larger than the limit of {} bytes",
+                    super::routes::MAX_BODY_BYTES
+                ),
+            )
+        } else {
+            ApiError::new(
+                status,
+                format!("could not read the request body: {}", rejection.body_text()),
+            )
+        }
+    }
+}
+
+impl From<PathRejection> for ApiError {
+    fn from(rejection: PathRejection) -> ApiError {
+        ApiError::new(
+            rejection.status(),
+            format!("bad path: {}", rejection.body_text()),
+        )
+    }
+}
+
+impl From<QueryRejection> for ApiError {
+    fn from(rejection: QueryRejection) -> ApiError {
+        ApiError::bad_request(format!("bad query string: {}", rejection.body_text()))
+    }
+}

@@ -1,0 +1,255 @@
+//! The route handlers: each parses its input, calls the session, and shapes the answer.
+//! Changes and whole-atlas encodings run on `spawn_blocking` (they are CPU-bound); single
+//! tiles are served from the store directly. Tiles and the atlas carry an `ETag` (the
+//! version their content last changed at) and answer `If-None-Match` with 304; every image
+//! response also says the store version it was read at in `X-Relight-Version`.
+
+use std::sync::Arc;
+
+use axum::extract::rejection::PathRejection;
+use axum::extract::{Path, State};
+use axum::http::{header, HeaderMap, HeaderValue, Method, StatusCode, Uri};
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+
+use super::api::{
+    AppliedView, ChangesView, JsonBody, LightPatch, ObjectPatch, QueryParams, SceneView,
+    StatePatch, StateView,
+};
+use super::error::ApiError;
+use super::session::{AtlasFormat, Encoded, NamedChange};
+use super::AppState;
+
+/// Response header naming the store version an image was read at.
+pub const VERSION_HEADER: &str = "x-relight-version";
+
+const PNG: &str = "image/png";
+const EXR: &str = "image/x-exr";
+
+pub async fn health(State(app): State<Arc<AppState>>) -> Json<serde_json::Value> {
+    Json(serde_json::json!({ "status": "ok", "version": app.session.tiles().version() }))
+}
+
+pub async fn scene(State(app): State<Arc<AppState>>) -> Json<SceneView> {
+    Json(SceneView::new(&app.session))
+}
+
+pub async fn state(State(app): State<Arc<AppState>>) -> Json<StateView> {
+    Json(StateView::new(&app.session, &app.session.current()))
+}
+
+pub async fn patch_light(
+    State(app): State<Arc<AppState>>,
+    name: Result<Path<String>, PathRejection>,
+    JsonBody(patch): JsonBody<LightPatch>,
+) -> Result<Json<AppliedView>, ApiError> {
+    let Path(name) = name?;
+    let changes = patch.changes(&name)?;
+    apply(&app, changes).await
+}
+
+pub async fn patch_object(
+    State(app): State<Arc<AppState>>,
+    name: Result<Path<String>, PathRejection>,
+    JsonBody(patch): JsonBody<ObjectPatch>,
+) -> Result<Json<AppliedView>, ApiError> {
+    let Path(name) = name?;
+    apply(&app, vec![patch.change(&name)]).await
+}
+
+pub async fn post_state(
+    State(app): State<Arc<AppState>>,
+    JsonBody(patch): JsonBody<StatePatch>,
+) -> Result<Json<AppliedView>, ApiError> {
+    let changes = patch.changes()?;
+    apply(&app, changes).await
+}
+
+/// Runs a change off the async threads and records it in the metrics.
+async fn apply(
+    app: &Arc<AppState>,
+    changes: Vec<NamedChange>,
+) -> Result<Json<AppliedView>, ApiError> {
+    let worker = app.clone();
+    let applied = tokio::task::spawn_blocking(move || worker.session.apply(&changes))
+        .await
+        .map_err(|e| ApiError::internal(format!("the recomposite task failed: {e}")))??;
+    app.metrics.record_change(&applied);
+    Ok(Json(AppliedView::new(&app.session, &applied)))
+}
+
+pub async fn lightmap_exr(
+    State(app): State<Arc<AppState>>,
+    mut params: QueryParams,
+    headers: HeaderMap,
+) -> Result<Response, ApiError> {
+    let half = params.half()?;
+    params.finish()?;
+    atlas(app, AtlasFormat::Exr { half }, &headers, EXR).await
+}
+
+pub async fn lightmap_png(
+    State(app): State<Arc<AppState>>,
+    mut params: QueryParams,
+    headers: HeaderMap,
+) -> Result<Response, ApiError> {
+    let exposure = params.exposure()?.unwrap_or(app.session.default_exposure());
+    params.finish()?;
+    atlas(app, AtlasFormat::png(exposure), &headers, PNG).await
+}
+
+async fn atlas(
+    app: Arc<AppState>,
+    format: AtlasFormat,
+    headers: &HeaderMap,
+    content_type: &'static str,
+) -> Result<Response, ApiError> {
+    let (version, content_version) = app.session.atlas_versions();
+    if etag_matches(headers, content_version) {
+        return Ok(not_modified(version, content_version));
+    }
+    let encoded = tokio::task::spawn_blocking(move || app.session.atlas(format))
+        .await
+        .map_err(|e| ApiError::internal(format!("the encode task failed: {e}")))??;
+    Ok(image_response(encoded, content_type))
+}
+
+enum TileFormat {
+    Png,
+    Exr,
+}
+
+/// `GET /api/tiles/{tx}/{ty}.png|.exr` (the second segment is captured whole as `{file}`).
+pub async fn tile(
+    State(app): State<Arc<AppState>>,
+    path: Result<Path<(String, String)>, PathRejection>,
+    mut params: QueryParams,
+    headers: HeaderMap,
+) -> Result<Response, ApiError> {
+    let Path((tx_text, file)) = path?;
+    let (ty_text, format) = match file.rsplit_once('.') {
+        Some((ty, "png")) => (ty, TileFormat::Png),
+        Some((ty, "exr")) => (ty, TileFormat::Exr),
+        _ => {
+            return Err(ApiError::not_found(format!(
+                "no tile file {file:?}: tiles are /api/tiles/TX/TY.png or .exr"
+            )))
+        }
+    };
+    let parse = |axis: &str, text: &str| {
+        text.parse::<u32>().map_err(|_| {
+            ApiError::bad_request(format!(
+                "tile {axis} {text:?} must be a non-negative integer"
+            ))
+        })
+    };
+    let (tx, ty) = (parse("x", &tx_text)?, parse("y", ty_text)?);
+    let session = &app.session;
+    let atlas = session.bake().atlas;
+    let tile = session.tile_number(tx, ty).ok_or_else(|| {
+        ApiError::not_found(format!(
+            "tile ({tx}, {ty}) is outside the atlas's {}×{} tiles",
+            atlas.tiles_x(),
+            atlas.tiles_y()
+        ))
+    })?;
+    let (encoded, content_type) = match format {
+        TileFormat::Png => {
+            let exposure = params.exposure()?;
+            params.finish()?;
+            (session.tile_png(tile, exposure), PNG)
+        }
+        TileFormat::Exr => {
+            let half = params.half()?;
+            params.finish()?;
+            (session.tile_exr(tile, half), EXR)
+        }
+    };
+    let encoded = encoded?.ok_or_else(|| {
+        ApiError::internal(format!("tile ({tx}, {ty}) is missing from the store"))
+    })?;
+    if etag_matches(&headers, encoded.content_version) {
+        return Ok(not_modified(encoded.version, encoded.content_version));
+    }
+    Ok(image_response(encoded, content_type))
+}
+
+pub async fn changes(
+    State(app): State<Arc<AppState>>,
+    mut params: QueryParams,
+) -> Result<Json<ChangesView>, ApiError> {
+    let since = params.since()?;
+    params.finish()?;
+    let changes = app.session.changes_since(since);
+    Ok(Json(ChangesView::new(
+        &app.session,
+        changes.version,
+        &changes.tiles,
+        changes.complete_reload,
+    )))
+}
+
+pub async fn no_route(method: Method, uri: Uri) -> ApiError {
+    ApiError::not_found(format!("no route for {method} {}", uri.path()))
+}
+
+pub async fn method_not_allowed(method: Method, uri: Uri) -> ApiError {
+    ApiError::new(
+        StatusCode::METHOD_NOT_ALLOWED,
+        format!("{method} is not allowed on {}", uri.path()),
+    )
+}
+
+/// `"V"`: a strong entity tag for a content version.
+pub fn etag(content_version: u64) -> String {
+    format!("\"{content_version}\"")
+}
+
+/// Whether `If-None-Match` names this content version (or is `*`). Weak tags compare equal
+/// to strong ones, as RFC 9110 asks for `If-None-Match`.
+pub fn etag_matches(headers: &HeaderMap, content_version: u64) -> bool {
+    let ours = etag(content_version);
+    headers
+        .get_all(header::IF_NONE_MATCH)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .any(|value| {
+            value
+                .split(',')
+                .map(str::trim)
+                .any(|tag| tag == "*" || tag.strip_prefix("W/").unwrap_or(tag) == ours)
+        })
+}
+
+fn version_headers(version: u64, content_version: u64) -> [(header::HeaderName, HeaderValue); 3] {
+    let number =
+        |n: u64| HeaderValue::from_str(&n.to_string()).unwrap_or(HeaderValue::from_static("0"));
+    let tag =
+        HeaderValue::from_str(&etag(content_version)).unwrap_or(HeaderValue::from_static("\"0\""));
+    [
+        (header::ETAG, tag),
+        (header::CACHE_CONTROL, HeaderValue::from_static("no-cache")),
+        (
+            header::HeaderName::from_static(VERSION_HEADER),
+            number(version),
+        ),
+    ]
+}
+
+fn not_modified(version: u64, content_version: u64) -> Response {
+    (
+        StatusCode::NOT_MODIFIED,
+        version_headers(version, content_version),
+    )
+        .into_response()
+}
+
+fn image_response(encoded: Encoded, content_type: &'static str) -> Response {
+    let headers = version_headers(encoded.version, encoded.content_version);
+    (
+        headers,
+        [(header::CONTENT_TYPE, HeaderValue::from_static(content_type))],
+        encoded.bytes,
+    )
+        .into_response()
+}

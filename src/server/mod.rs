@@ -1,0 +1,78 @@
+//! The recomposite service: HTTP over a live `Session`.
+//!
+//! `session` holds the bake, the current state and the versioned tile store, and does the
+//! work (validate, dirty tiles, recomposite in parallel, commit atomically). `routes` declares
+//! every route; `handlers`, `events` (server-sent change feed) and `metrics` (Prometheus text)
+//! answer them; `api` is the JSON on the wire; `error` is the `{"error": "..."}` refusal;
+//! `bake_source` decides where `relight serve` gets its bake. All handlers share one
+//! `Arc<AppState>`.
+
+pub mod api;
+pub mod bake_source;
+pub mod error;
+pub mod events;
+pub mod handlers;
+pub mod metrics;
+pub mod routes;
+pub mod session;
+
+use std::future::Future;
+use std::sync::Arc;
+
+use tokio::net::TcpListener;
+use tokio::sync::watch;
+
+pub use error::ApiError;
+pub use metrics::Metrics;
+pub use routes::router;
+pub use session::{Applied, NamedChange, Session, SessionError};
+
+/// What every handler shares.
+pub struct AppState {
+    pub session: Session,
+    pub metrics: Metrics,
+    /// Flips to true when the server begins shutting down (ends the event streams).
+    shutdown: watch::Sender<bool>,
+}
+
+impl AppState {
+    pub fn new(session: Session) -> Arc<AppState> {
+        Arc::new(AppState {
+            session,
+            metrics: Metrics::default(),
+            shutdown: watch::Sender::new(false),
+        })
+    }
+
+    /// Ends every open event stream, so graceful shutdown is not held up by them.
+    pub fn begin_shutdown(&self) {
+        self.shutdown.send_replace(true);
+    }
+}
+
+/// Serves `app` on `listener` until `shutdown` completes, then finishes the requests in
+/// flight and returns.
+pub async fn serve(
+    listener: TcpListener,
+    app: Arc<AppState>,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> std::io::Result<()> {
+    let router = routes::router(app.clone());
+    axum::serve(listener, router)
+        .with_graceful_shutdown(async move {
+            shutdown.await;
+            app.begin_shutdown();
+        })
+        .await
+}
+
+/// Completes on Ctrl-C (or never, if the signal cannot be listened for).
+pub async fn ctrl_c() {
+    match tokio::signal::ctrl_c().await {
+        Ok(()) => tracing::info!("Ctrl-C: shutting down"),
+        Err(error) => {
+            tracing::warn!("cannot listen for Ctrl-C ({error}); stop the server another way");
+            std::future::pending::<()>().await
+        }
+    }
+}

@@ -1,0 +1,61 @@
+//! Every route of the service, in one place. Handlers live in `handlers`, `events` and
+//! `metrics`; this file only says which path and method go where, and which layers wrap
+//! them (request log, metrics, body limit). `/` is deliberately unrouted (the preview page
+//! is a later issue): add `.route("/", get(...))` here.
+//!
+//! | method | path                        | answers                                         |
+//! |--------|-----------------------------|-------------------------------------------------|
+//! | GET    | /api/health                 | `{"status": "ok", "version"}`                   |
+//! | GET    | /api/scene                  | atlas, lights, objects, meshes, version, model  |
+//! | GET    | /api/state                  | `{"version", "lights": {..}, "objects": {..}}`  |
+//! | POST   | /api/state                  | a batch of changes, applied atomically          |
+//! | PATCH  | /api/lights/{name}          | `{"on"?, "intensity"?}`                         |
+//! | PATCH  | /api/objects/{name}         | `{"visible"}`                                   |
+//! | GET    | /api/lightmap.exr           | the atlas, f32 RGBA (`?half=true`: f16)         |
+//! | GET    | /api/lightmap.png           | the atlas, tone-mapped (`?exposure=E`)          |
+//! | GET    | /api/tiles/{tx}/{ty}.png    | one tile (`?exposure=E`), ETag, 304             |
+//! | GET    | /api/tiles/{tx}/{ty}.exr    | one tile (`?half=true`), ETag, 304              |
+//! | GET    | /api/changes?since=V        | `{"version", "tiles", "complete_reload"}`       |
+//! | GET    | /api/events                 | server-sent events, one per change              |
+//! | GET    | /metrics                    | Prometheus text                                 |
+
+use std::sync::Arc;
+
+use axum::extract::DefaultBodyLimit;
+use axum::middleware;
+use axum::routing::{get, patch};
+use axum::Router;
+use tower_http::trace::TraceLayer;
+
+use super::{events, handlers, metrics, AppState};
+
+/// Largest request body accepted (413 above it): a batch of changes for hundreds of lights.
+pub const MAX_BODY_BYTES: usize = 64 * 1024;
+
+pub fn router(app: Arc<AppState>) -> Router {
+    Router::new()
+        .route("/api/health", get(handlers::health))
+        .route("/api/scene", get(handlers::scene))
+        .route(
+            "/api/state",
+            get(handlers::state).post(handlers::post_state),
+        )
+        .route("/api/lights/{name}", patch(handlers::patch_light))
+        .route("/api/objects/{name}", patch(handlers::patch_object))
+        .route("/api/lightmap.exr", get(handlers::lightmap_exr))
+        .route("/api/lightmap.png", get(handlers::lightmap_png))
+        // axum 0.8 cannot capture "{ty}.png": the handler splits "{file}" itself.
+        .route("/api/tiles/{tx}/{file}", get(handlers::tile))
+        .route("/api/changes", get(handlers::changes))
+        .route("/api/events", get(events::stream))
+        .route("/metrics", get(metrics::render))
+        .fallback(handlers::no_route)
+        .method_not_allowed_fallback(handlers::method_not_allowed)
+        .layer(middleware::from_fn_with_state(
+            app.clone(),
+            metrics::track_requests,
+        ))
+        .layer(DefaultBodyLimit::max(MAX_BODY_BYTES))
+        .layer(TraceLayer::new_for_http())
+        .with_state(app)
+}
