@@ -31,6 +31,8 @@ pub enum SceneError {
     Io { path: PathBuf, source: std::io::Error },
     #[error("{path} is not valid glTF 2.0: {source}")]
     Parse { path: PathBuf, source: gltf::Error },
+    #[error("{path} is a truncated .glb: {actual} bytes, {declared}")]
+    TruncatedGlb { path: PathBuf, actual: usize, declared: String },
     #[error("{path}: buffer {buffer} is truncated: {actual} bytes present, {declared} declared")]
     TruncatedBuffer { path: PathBuf, buffer: usize, actual: usize, declared: usize },
     #[error("{path}: buffer {buffer}: {reason}")]
@@ -74,6 +76,8 @@ pub const PACK_GUTTER: u32 = 4;
 
 pub fn load_scene(path: &Path, overrides: &SceneOverrides) -> Result<Scene, SceneError> {
     let bytes = std::fs::read(path).map_err(|source| SceneError::Io { path: path.into(), source })?;
+    check_glb_length(path, &bytes)?;
+    check_light_numbers(&bytes)?;
     let gltf = gltf::Gltf::from_slice(&bytes)
         .map_err(|source| SceneError::Parse { path: path.into(), source })?;
     let base_dir = path.parent().unwrap_or(Path::new("."));
@@ -102,6 +106,58 @@ pub fn load_scene(path: &Path, overrides: &SceneOverrides) -> Result<Scene, Scen
         }
     }
     loader.finish(&scene_extras)
+}
+
+/// A .glb header states the file's length: a shorter file was cut off.
+fn check_glb_length(path: &Path, bytes: &[u8]) -> Result<(), SceneError> {
+    if !bytes.starts_with(b"glTF") {
+        return Ok(());
+    }
+    let declared = bytes.get(8..12).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize);
+    match declared {
+        Some(declared) if declared <= bytes.len() => Ok(()),
+        _ => Err(SceneError::TruncatedGlb {
+            path: path.into(),
+            actual: bytes.len(),
+            declared: declared
+                .map(|d| format!("its header declares {d}"))
+                .unwrap_or_else(|| "shorter than the 12-byte header".into()),
+        }),
+    }
+}
+
+/// Light intensities the glTF parser would only call "invalid type" (a string "NaN", say)
+/// are reported by light name before parsing.
+fn check_light_numbers(bytes: &[u8]) -> Result<(), SceneError> {
+    let json_bytes = if bytes.starts_with(b"glTF") {
+        match gltf::binary::Glb::from_slice(bytes) {
+            Ok(glb) => glb.json.into_owned(),
+            Err(_) => return Ok(()),
+        }
+    } else {
+        bytes.to_vec()
+    };
+    let Ok(root) = serde_json::from_slice::<serde_json::Value>(&json_bytes) else { return Ok(()) };
+    let Some(lights) = root.pointer("/extensions/KHR_lights_punctual/lights").and_then(|l| l.as_array()) else {
+        return Ok(());
+    };
+    for (index, light) in lights.iter().enumerate() {
+        let Some(intensity) = light.get("intensity") else { continue };
+        if intensity.as_f64().is_some_and(|v| v.is_finite() && v >= 0.0) {
+            continue;
+        }
+        let node_name = root["nodes"].as_array().and_then(|nodes| {
+            nodes.iter().enumerate().find_map(|(i, node)| {
+                (node.pointer("/extensions/KHR_lights_punctual/light").and_then(|l| l.as_u64()) == Some(index as u64))
+                    .then(|| node["name"].as_str().map(str::to_string).unwrap_or_else(|| format!("node{i}")))
+            })
+        });
+        return Err(SceneError::BadLight {
+            light: node_name.unwrap_or_else(|| format!("light {index}")),
+            reason: format!("intensity {intensity} is negative or not a number"),
+        });
+    }
+    Ok(())
 }
 
 fn load_buffers(

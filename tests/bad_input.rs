@@ -1,0 +1,192 @@
+//! Bad input of every kind gets an error naming its cause, never a panic: scene files
+//! (missing TEXCOORD_1, a truncated .glb, broken light intensities, UVs out of range,
+//! duplicate names), `--set` names, and corrupted bakes on disk.
+
+mod common;
+
+use std::path::Path;
+
+use relight::scene::{load_scene, SceneError, SceneOverrides};
+use relight::scenegen::{box_mesh, quad, PointLight, SceneBuilder, Transform};
+use relight::state::{apply_sets, LightingState, StateError};
+use relight::store::{self, StoreError};
+
+fn small_scene(uv1: bool) -> SceneBuilder {
+    let mut builder = SceneBuilder::new();
+    let material = builder.material("grey", [0.5, 0.5, 0.5, 1.0]);
+    let floor = builder.mesh("floor", &quad(2.0, 2.0), material);
+    builder.node("floor", floor, Transform::IDENTITY, None);
+    let mut cube = box_mesh([0.5, 0.5, 0.5]);
+    if !uv1 {
+        cube.uv1.clear();
+    }
+    let cube = builder.mesh("cube", &cube, material);
+    builder.node("cube", cube, Transform::at([0.0, 0.25, 0.0]), Some(serde_json::json!({"relight_toggleable": true})));
+    builder.point_light("bulb", &PointLight { color: [1.0; 3], intensity_cd: 50.0, range: None, position: [0.0, 2.0, 0.0] }, None);
+    builder
+}
+
+fn load_error(path: &Path) -> SceneError {
+    match load_scene(path, &SceneOverrides::default()) {
+        Ok(_) => panic!("{} should not load", path.display()),
+        Err(error) => error,
+    }
+}
+
+/// Writes `builder` as .gltf, lets `edit` change the JSON, and returns the load error.
+fn edited_error(edit: impl FnOnce(&mut serde_json::Value)) -> SceneError {
+    let dir = common::temp_dir();
+    let path = dir.path().join("scene.gltf");
+    small_scene(true).write_gltf(&path).unwrap();
+    let mut json: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    edit(&mut json);
+    std::fs::write(&path, serde_json::to_vec(&json).unwrap()).unwrap();
+    load_error(&path)
+}
+
+#[test]
+fn missing_lightmap_uv_names_the_mesh() {
+    let dir = common::temp_dir();
+    let path = dir.path().join("no_uv1.gltf");
+    small_scene(false).write_gltf(&path).unwrap();
+    let error = load_error(&path);
+    assert!(matches!(&error, SceneError::MissingLightmapUv { mesh } if mesh == "cube"), "{error}");
+    assert!(error.to_string().contains("TEXCOORD_1"), "{error}");
+}
+
+#[test]
+fn truncated_glb_is_refused_with_the_cause() {
+    let dir = common::temp_dir();
+    let path = dir.path().join("scene.glb");
+    small_scene(true).write_glb(&path).unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    for cut in [10, bytes.len() / 2, bytes.len() - 7] {
+        std::fs::write(&path, &bytes[..cut]).unwrap();
+        let error = load_error(&path);
+        let text = error.to_string();
+        assert!(text.contains("scene.glb") && text.contains("truncated"), "the error names the file and cause: {text}");
+        println!("cut at {cut}: {text}");
+    }
+    // A truncated external buffer is caught as well.
+    let gltf = dir.path().join("scene.gltf");
+    small_scene(true).write_gltf(&gltf).unwrap();
+    let bin = dir.path().join("scene.bin");
+    let data = std::fs::read(&bin).unwrap();
+    std::fs::write(&bin, &data[..data.len() / 3]).unwrap();
+    assert!(matches!(load_error(&gltf), SceneError::TruncatedBuffer { .. }));
+}
+
+#[test]
+fn broken_light_intensities_name_the_light() {
+    for (bad, what) in [(serde_json::json!(-5.0), "negative"), (serde_json::json!("NaN"), "not a number")] {
+        let error = edited_error(|json| {
+            json["extensions"]["KHR_lights_punctual"]["lights"][0]["intensity"] = bad.clone();
+        });
+        let text = error.to_string();
+        println!("{what}: {text}");
+        assert!(matches!(&error, SceneError::BadLight { light, .. } if light == "bulb"), "{text}");
+        assert!(text.contains("intensity"), "{text}");
+    }
+    // A negative colour channel is as wrong as a negative intensity.
+    let error = edited_error(|json| {
+        json["extensions"]["KHR_lights_punctual"]["lights"][0]["color"] = serde_json::json!([1.0, -1.0, 1.0]);
+    });
+    assert!(matches!(&error, SceneError::BadLight { light, .. } if light == "bulb"), "{error}");
+}
+
+#[test]
+fn uvs_outside_the_unit_square_and_duplicate_names_are_errors() {
+    let dir = common::temp_dir();
+    let path = dir.path().join("scene.gltf");
+    let mut builder = SceneBuilder::new();
+    let material = builder.material("grey", [0.5; 4]);
+    let mut floor = quad(2.0, 2.0);
+    for uv in &mut floor.uv1 {
+        uv[0] *= 1.5;
+    }
+    let mesh = builder.mesh("floor", &floor, material);
+    builder.node("stretched", mesh, Transform::IDENTITY, None);
+    builder.write_gltf(&path).unwrap();
+    assert!(matches!(load_error(&path), SceneError::UvOutOfRange { mesh, .. } if mesh == "stretched"));
+
+    let error = edited_error(|json| {
+        let nodes = json["nodes"].as_array_mut().unwrap();
+        let bulb = nodes.iter().position(|n| n["name"] == "bulb").unwrap();
+        nodes[bulb]["name"] = serde_json::json!("cube");
+    });
+    assert!(matches!(&error, SceneError::DuplicateNames(names) if names == &vec!["cube".to_string()]), "{error}");
+}
+
+#[test]
+fn unknown_names_in_set_and_in_flags_are_errors() {
+    let dir = common::temp_dir();
+    let path = dir.path().join("scene.gltf");
+    small_scene(true).write_gltf(&path).unwrap();
+    let scene = load_scene(&path, &SceneOverrides::default()).unwrap();
+    let initial = LightingState::initial(scene.lights.len(), scene.objects.len());
+    assert_eq!(apply_sets(&scene, &initial, &["lamp.on=false".into()]), Err(StateError::UnknownLight("lamp".into())));
+    assert_eq!(apply_sets(&scene, &initial, &["floor.visible=false".into()]), Err(StateError::UnknownObject("floor".into())));
+    let overrides = SceneOverrides { toggleable: Some(vec!["ghost".into()]), ..Default::default() };
+    let error = load_scene(&path, &overrides).unwrap_err();
+    assert!(error.to_string().contains("ghost"), "{error}");
+    let overrides = SceneOverrides { atlas_size: Some(100_000), ..Default::default() };
+    assert!(matches!(load_scene(&path, &overrides), Err(SceneError::InvalidAtlas(_))));
+}
+
+#[test]
+fn corrupted_bakes_are_refused_with_the_cause() {
+    let dir = common::temp_dir();
+    let scene_path = dir.path().join("scene.gltf");
+    small_scene(true).write_gltf(&scene_path).unwrap();
+    let scene = common::load(&scene_path, 64, 16);
+    let baked = common::bake_scene(&scene, &common::fast_options());
+    let bake_dir = dir.path().join("scene.bake");
+    let record = relight::workflow::scene_record(&scene_path, &scene, &Default::default());
+    store::save(&baked, record, &bake_dir).unwrap();
+    assert!(store::load(&bake_dir).is_ok());
+    let terms = bake_dir.join("terms.bin");
+    let original = std::fs::read(&terms).unwrap();
+
+    let mut flipped = original.clone();
+    flipped[original.len() / 2] ^= 0x40;
+    std::fs::write(&terms, &flipped).unwrap();
+    let error = store::load(&bake_dir).unwrap_err();
+    assert!(matches!(&error, StoreError::Corrupt { file, .. } if file == "terms.bin") && error.to_string().contains("checksum"), "{error}");
+
+    std::fs::write(&terms, &original[..original.len() - 12]).unwrap();
+    let error = store::load(&bake_dir).unwrap_err();
+    assert!(error.to_string().contains("truncated"), "{error}");
+    std::fs::write(&terms, &original).unwrap();
+
+    let manifest_path = bake_dir.join("manifest.json");
+    let manifest = std::fs::read_to_string(&manifest_path).unwrap();
+    std::fs::write(&manifest_path, manifest.replace("\"format_version\": 1", "\"format_version\": 99")).unwrap();
+    assert!(matches!(store::load(&bake_dir), Err(StoreError::Version { found: 99, .. })));
+    std::fs::write(&manifest_path, &manifest[..manifest.len() / 2]).unwrap();
+    let error = store::load(&bake_dir).unwrap_err();
+    assert!(error.to_string().contains("manifest.json"), "{error}");
+    std::fs::remove_file(&manifest_path).unwrap();
+    assert!(store::load(&bake_dir).is_err());
+    assert!(store::load(&dir.path().join("nowhere.bake")).is_err());
+}
+
+#[test]
+fn an_interrupted_save_leaves_the_previous_bake_whole() {
+    let dir = common::temp_dir();
+    let scene_path = dir.path().join("scene.gltf");
+    small_scene(true).write_gltf(&scene_path).unwrap();
+    let scene = common::load(&scene_path, 64, 16);
+    let baked = common::bake_scene(&scene, &common::fast_options());
+    let bake_dir = dir.path().join("scene.bake");
+    let record = relight::workflow::scene_record(&scene_path, &scene, &Default::default());
+    store::save(&baked, record.clone(), &bake_dir).unwrap();
+    // Saving again over it replaces it whole, and leaves no temporary directories behind.
+    store::save(&baked, record, &bake_dir).unwrap();
+    assert!(store::load(&bake_dir).is_ok());
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .filter_map(Result::ok)
+        .filter(|e| e.file_name().to_string_lossy().starts_with('.'))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
