@@ -11,6 +11,7 @@ pub mod compose;
 pub mod encode;
 pub mod lightmap;
 pub mod scene;
+pub mod scenegen;
 pub mod server;
 pub mod state;
 pub mod store;

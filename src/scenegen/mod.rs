@@ -1,0 +1,28 @@
+//! Scene generation: a small glTF 2.0 writer (`SceneBuilder`), the flat-faced shapes the
+//! project's test scenes are built of, the shared light-map atlas layout, and the two scenes
+//! the project ships (`cornell`, `gallery`; `cargo run --example make_scenes` writes them).
+//!
+//! Scenes follow the conventions of DESIGN.md: metres, KHR_lights_punctual lights (candela,
+//! lux), emissive meshes as area lights (cd/m²), TEXCOORD_1 as the light-map UV, and marks in
+//! node `extras` (`relight_toggleable`, `relight_static`).
+
+mod atlas_layout;
+mod builder;
+mod glb;
+mod scenes;
+mod shapes;
+#[cfg(test)]
+mod test_support;
+mod transform;
+
+pub use atlas_layout::{AtlasLayout, ChartPlacement};
+pub use builder::{
+    DirectionalLight, MaterialId, MeshId, NodeId, PointLight, SceneBuilder, SpotLight,
+    KHR_LIGHTS_PUNCTUAL, KHR_MATERIALS_EMISSIVE_STRENGTH,
+};
+pub use scenes::{cornell, gallery, static_extras, toggleable_extras};
+pub use shapes::{
+    box_mesh, quad, quad_facing, room, wall_with_opening, MeshData, RoomMeshes, UvChart, UvRect,
+    CHART_MARGIN,
+};
+pub use transform::{rotation_from_direction, Transform};
