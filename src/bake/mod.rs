@@ -179,6 +179,8 @@ impl crate::state::StateNames for Bake {
 }
 
 type TermKey = (u32, Condition);
+/// One tile's bake: its (term, RGB block) pairs in key order, and the shadow rays it traced.
+type TileOutput = (Vec<(TermKey, Vec<f32>)>, u64);
 
 /// Bakes every term of the scene. `progress` is called with the number of tiles just done.
 pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync)) -> Bake {
@@ -188,7 +190,7 @@ pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync
     let atlas = scene.atlas;
     let emitter_object: Vec<Option<u32>> = scene.lights.iter().map(|l| emitter_of(scene, &l.kind)).collect();
 
-    let tile_outputs: Vec<(Vec<(TermKey, Vec<f32>)>, u64)> = (0..atlas.tile_count() as u32)
+    let tile_outputs: Vec<TileOutput> = (0..atlas.tile_count() as u32)
         .into_par_iter()
         .map(|tile| {
             let output = bake_tile(&integrator, &tracer, &emitter_object, atlas, tile);
@@ -328,7 +330,7 @@ fn bake_tile(
     emitter_object: &[Option<u32>],
     atlas: AtlasSpec,
     tile: u32,
-) -> (Vec<(TermKey, Vec<f32>)>, u64) {
+) -> TileOutput {
     let size = atlas.tile_size;
     let (tx, ty) = (tile % atlas.tiles_x(), tile / atlas.tiles_x());
     let mut tile_terms: BTreeMap<TermKey, Vec<f32>> = BTreeMap::new();

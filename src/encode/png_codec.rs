@@ -10,7 +10,8 @@ use super::EncodeError;
 /// ACES filmic fit: f(x) = x(2.51x + 0.03) / (x(2.43x + 0.59) + 0.14), clamped to [0, 1].
 #[inline]
 pub fn tone_map(x: f32) -> f32 {
-    let x = x.max(0.0);
+    // Past 1e4 the curve is flat at 1; clamping first keeps x² from overflowing to ∞/∞.
+    let x = x.clamp(0.0, 1.0e4);
     ((x * (2.51 * x + 0.03)) / (x * (2.43 * x + 0.59) + 0.14)).clamp(0.0, 1.0)
 }
 
@@ -86,7 +87,8 @@ mod tests {
             last = v;
         }
         assert_eq!(tone_map(-5.0), 0.0);
-        assert_eq!(tone_map(f32::INFINITY.min(1e30)), 1.0);
+        assert_eq!(tone_map(1e30), 1.0);
+        assert_eq!(tone_map(f32::INFINITY), 1.0);
     }
 
     #[test]

@@ -280,17 +280,13 @@ impl Loader<'_> {
         let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
         let name = node_name(node);
         let mut object = object;
-        if node.mesh().is_some() || node.children().len() > 0 {
-            if self.is_toggleable(node, &name) {
-                if let Some(outer) = object {
-                    return Err(SceneError::NestedToggleable {
-                        inner: name,
-                        outer: self.objects[outer as usize].name.clone(),
-                    });
-                }
-                self.objects.push(ToggleableObject { name: name.clone(), meshes: Vec::new() });
-                object = Some(self.objects.len() as u32 - 1);
+        let has_geometry = node.mesh().is_some() || node.children().len() > 0;
+        if has_geometry && self.is_toggleable(node, &name) {
+            if let Some(outer) = object {
+                return Err(SceneError::NestedToggleable { inner: name, outer: self.objects[outer as usize].name.clone() });
             }
+            self.objects.push(ToggleableObject { name: name.clone(), meshes: Vec::new() });
+            object = Some(self.objects.len() as u32 - 1);
         }
         if let Some(mesh) = node.mesh() {
             self.add_mesh(&name, &mesh, world, object)?;

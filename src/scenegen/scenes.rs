@@ -101,7 +101,7 @@ pub fn cornell() -> SceneBuilder {
         "lamp",
         &PointLight {
             color: LAMP_COLOR,
-            intensity_cd: 150.0,
+            intensity_cd: 1500.0,
             range: None,
             position: [-1.9, 3.5, -1.7],
         },
@@ -113,7 +113,7 @@ pub fn cornell() -> SceneBuilder {
         "spot",
         &SpotLight {
             color: WHITE,
-            intensity_cd: 500.0,
+            intensity_cd: 4000.0,
             range: Some(12.0),
             position: spot_position,
             direction: [0, 1, 2].map(|k| spot_target[k] - spot_position[k]),
@@ -617,11 +617,11 @@ mod tests {
         let (lamp, lamp_at, _) = parsed.light("lamp");
         assert_eq!(lamp["type"], "point");
         let lamp_cd = lamp["intensity"].as_f64().expect("intensity");
-        assert!((100.0..=200.0).contains(&lamp_cd));
+        assert!((1000.0..=2000.0).contains(&lamp_cd));
         assert!((lamp_at.y - 3.5).abs() < 0.2);
         let (spot, spot_at, spot_dir) = parsed.light("spot");
         assert_eq!(spot["type"], "spot");
-        assert_eq!(spot["intensity"], 500.0);
+        assert_eq!(spot["intensity"], 4000.0);
         assert_eq!(spot["range"], 12.0);
         assert_eq!(
             spot["spot"],
