@@ -10,7 +10,7 @@ use relight::cache::{term_weights, Model, TileIndex};
 use relight::compose;
 use relight::lightmap::LightMap;
 use relight::scene::{load_scene, SceneOverrides};
-use relight::server::api::StateView;
+use relight::server::api::{AppliedView, StateView};
 use relight::server::{AppState, Session};
 use relight::state::{LightSetting, LightingState};
 
@@ -165,6 +165,58 @@ impl TestServer {
 
     pub fn session(&self) -> &Session {
         &self.app.session
+    }
+
+    pub async fn get(&self, path: &str) -> reqwest::Response {
+        self.client
+            .get(self.url(path))
+            .send()
+            .await
+            .unwrap_or_else(|e| panic!("GET {path}: {e}"))
+    }
+
+    pub async fn get_json<T: serde::de::DeserializeOwned>(&self, path: &str) -> T {
+        let response = self.get(path).await;
+        assert_eq!(response.status(), reqwest::StatusCode::OK, "GET {path}");
+        response
+            .json()
+            .await
+            .unwrap_or_else(|e| panic!("GET {path}: {e}"))
+    }
+
+    pub async fn send(
+        &self,
+        method: reqwest::Method,
+        path: &str,
+        body: String,
+    ) -> reqwest::Response {
+        let request = self
+            .client
+            .request(method.clone(), self.url(path))
+            .body(body);
+        request
+            .send()
+            .await
+            .unwrap_or_else(|e| panic!("{method} {path}: {e}"))
+    }
+
+    /// A change that must succeed, answered with its `AppliedView`.
+    pub async fn change(
+        &self,
+        method: reqwest::Method,
+        path: &str,
+        body: serde_json::Value,
+    ) -> AppliedView {
+        let response = self.send(method.clone(), path, body.to_string()).await;
+        assert_eq!(
+            response.status(),
+            reqwest::StatusCode::OK,
+            "{method} {path} {body}"
+        );
+        response
+            .json()
+            .await
+            .unwrap_or_else(|e| panic!("{method} {path}: {e}"))
     }
 }
 

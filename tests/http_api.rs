@@ -1,0 +1,950 @@
+//! The HTTP API against a real server on an ephemeral port, with reqwest as the client:
+//! every route, EXR and PNG decoded and compared with a from-scratch compose, the ETag/304
+//! path, the change feed (`/api/changes` and the SSE stream), and every kind of bad input
+//! answered with its status and an `{"error"}` body, leaving the state and version as they
+//! were.
+
+mod server_support;
+
+use std::collections::BTreeSet;
+
+use relight::cache::Model;
+use relight::encode;
+use relight::server::api::{AppliedView, ChangesView, SceneView, StateView};
+use relight::server::Session;
+use reqwest::{Method, StatusCode};
+use serde_json::{json, Value};
+use server_support::{
+    bits, expected_atlas, expected_tile, gallery_bake, state_from_view, TestServer,
+};
+
+async fn start(model: Model) -> TestServer {
+    TestServer::start(Session::new(gallery_bake(), model, None).expect("session")).await
+}
+
+async fn get(server: &TestServer, path: &str) -> reqwest::Response {
+    server.get(path).await
+}
+
+async fn get_json<T: serde::de::DeserializeOwned>(server: &TestServer, path: &str) -> T {
+    server.get_json(path).await
+}
+
+async fn send(server: &TestServer, method: Method, path: &str, body: String) -> reqwest::Response {
+    server.send(method, path, body).await
+}
+
+async fn change(server: &TestServer, method: Method, path: &str, body: Value) -> AppliedView {
+    server.change(method, path, body).await
+}
+
+fn header(response: &reqwest::Response, name: &str) -> String {
+    response
+        .headers()
+        .get(name)
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or_default()
+        .to_string()
+}
+
+fn first_modifiable(scene: &SceneView) -> String {
+    scene
+        .lights
+        .iter()
+        .find(|l| !l.is_static)
+        .expect("a modifiable light")
+        .name
+        .clone()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn scene_state_health_and_metrics() {
+    let server = start(Model::Exact).await;
+    let bake = server.session().bake().clone();
+
+    let health: Value = get_json(&server, "/api/health").await;
+    assert_eq!(health, json!({"status": "ok", "version": 0}));
+
+    // The contract's field names, checked on the raw JSON.
+    let raw: Value = get_json(&server, "/api/scene").await;
+    assert_eq!(raw["version"], 0);
+    assert_eq!(raw["model"], "exact");
+    assert_eq!(raw["atlas"]["width"], 256);
+    assert_eq!(raw["atlas"]["height"], 256);
+    assert_eq!(raw["atlas"]["tile_size"], 32);
+    let light = &raw["lights"][0];
+    for field in [
+        "name",
+        "kind",
+        "on",
+        "intensity",
+        "static",
+        "in_base",
+        "emission",
+    ] {
+        assert!(light.get(field).is_some(), "light field {field}");
+    }
+    assert!(raw["objects"][0]["name"].is_string() && raw["objects"][0]["visible"] == true);
+    assert!(
+        raw["meshes"][0]["name"].is_string()
+            && raw["meshes"][0]["uv_scale_offset"].as_array().map(Vec::len) == Some(4)
+    );
+    let scene: SceneView = serde_json::from_value(raw).expect("scene view");
+    assert_eq!(scene.lights.len(), bake.lights.len());
+    assert_eq!(scene.objects.len(), bake.objects.len());
+    assert_eq!(scene.meshes.len(), bake.meshes.len());
+    assert_eq!((scene.atlas.tiles_x, scene.atlas.tiles_y), (8, 8));
+    assert!(
+        scene.objects.iter().all(|o| !o.tiles.is_empty()),
+        "every object owns texels on some tile"
+    );
+
+    let state: StateView = get_json(&server, "/api/state").await;
+    assert_eq!(state.version, 0);
+    assert_eq!(
+        state.lights.len(),
+        bake.lights.iter().filter(|l| !l.is_static).count(),
+        "static lights are not settable"
+    );
+    assert!(state
+        .lights
+        .values()
+        .all(|l| l.on && l.intensity == [1.0; 3]));
+    assert!(state.objects.values().all(|o| o.visible));
+
+    // A change, then the metrics count it.
+    let light = first_modifiable(&scene);
+    let applied = change(
+        &server,
+        Method::PATCH,
+        &format!("/api/lights/{light}"),
+        json!({"on": false}),
+    )
+    .await;
+    assert_eq!(applied.version, 1);
+    let response = get(&server, "/metrics").await;
+    assert!(header(&response, "content-type").starts_with("text/plain; version=0.0.4"));
+    let text = response.text().await.expect("text");
+    for needle in [
+        "relight_http_requests_total{method=\"GET\",route=\"/api/scene\",status=\"200\"} 1",
+        "relight_http_requests_total{method=\"PATCH\",route=\"/api/lights/{name}\",status=\"200\"} 1",
+        "relight_http_response_bytes_total{route=\"/api/scene\"}",
+        "relight_changes_total{changed=\"true\"} 1",
+        "relight_recomposite_seconds_count 1",
+        "relight_dirty_tiles_count 1",
+        "relight_version 1",
+        "relight_tiles 64",
+    ] {
+        assert!(text.contains(needle), "metrics lack {needle:?}:\n{text}");
+    }
+    // Every sample line is `name{labels} number` or `name number`.
+    for line in text.lines().filter(|l| !l.starts_with('#')) {
+        let value = line.rsplit(' ').next().unwrap_or_default();
+        assert!(value.parse::<f64>().is_ok(), "bad sample line {line:?}");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn changes_are_visible_to_the_next_get_in_every_format() {
+    for model in [Model::Exact, Model::Paper] {
+        let server = start(model).await;
+        let session = server.session();
+        let (bake, index) = (session.bake(), session.index());
+        let scene: SceneView = get_json(&server, "/api/scene").await;
+        let light = first_modifiable(&scene);
+        let object = scene.objects[2].name.clone();
+
+        change(
+            &server,
+            Method::PATCH,
+            &format!("/api/lights/{light}"),
+            json!({"intensity": [2.0, 0.5, 1.25]}),
+        )
+        .await;
+        change(
+            &server,
+            Method::PATCH,
+            &format!("/api/objects/{object}"),
+            json!({"visible": false}),
+        )
+        .await;
+        let applied = change(
+            &server,
+            Method::POST,
+            "/api/state",
+            json!({"lights": {scene.lights[2].name.clone(): {"on": false}}, "objects": {scene.objects[0].name.clone(): {"visible": false}}}),
+        )
+        .await;
+        assert_eq!(applied.version, 3);
+        let state: StateView = get_json(&server, "/api/state").await;
+        assert_eq!(state, applied.state);
+        assert_eq!(state.lights[&light].intensity, [2.0, 0.5, 1.25]);
+        assert!(!state.objects[&object].visible && !state.objects[&scene.objects[0].name].visible);
+        let expected = expected_atlas(bake, index, &state_from_view(bake, &state), model);
+
+        // EXR f32: bit for bit.
+        let response = get(&server, "/api/lightmap.exr").await;
+        assert_eq!(response.status(), StatusCode::OK);
+        assert_eq!(header(&response, "content-type"), "image/x-exr");
+        assert_eq!(header(&response, "x-relight-version"), "3");
+        let (w, h, rgba) = encode::decode_exr(&response.bytes().await.expect("body")).expect("EXR");
+        assert_eq!((w, h), (256, 256));
+        assert_eq!(
+            bits(&rgba),
+            bits(&expected.rgba),
+            "{model:?}: the served EXR is the state's compose"
+        );
+        // EXR f16: within f16 rounding.
+        let (_, _, half) = encode::decode_exr(
+            &get(&server, "/api/lightmap.exr?half=true")
+                .await
+                .bytes()
+                .await
+                .expect("body"),
+        )
+        .expect("EXR");
+        for (got, want) in half.iter().zip(&expected.rgba) {
+            let want = want.min(encode::exr_codec::F16_MAX);
+            assert!(
+                (got - want).abs() <= want.abs() * 1e-3 + 1e-7,
+                "f16 {got} vs {want}"
+            );
+        }
+        // PNG at the default and at a given exposure: the pixels of encoding the compose.
+        for (query, exposure) in [("", session.default_exposure()), ("?exposure=0.05", 0.05)] {
+            let response = get(&server, &format!("/api/lightmap.png{query}")).await;
+            assert_eq!(header(&response, "content-type"), "image/png");
+            let served = encode::decode_png(&response.bytes().await.expect("body")).expect("PNG");
+            let wanted = encode::decode_png(
+                &encode::encode_png(256, 256, &expected.rgba, exposure).expect("encode"),
+            )
+            .expect("PNG");
+            assert_eq!(served, wanted, "{model:?}: PNG{query}");
+        }
+        // Every tile, both formats.
+        let state = state_from_view(bake, &state);
+        for tile in 0..bake.atlas.tile_count() as u32 {
+            let [tx, ty] = session.tile_coords(tile);
+            let want = expected_tile(bake, index, &state, model, tile);
+            let exr = get(&server, &format!("/api/tiles/{tx}/{ty}.exr"))
+                .await
+                .bytes()
+                .await
+                .expect("body");
+            let (w, h, rgba) = encode::decode_exr(&exr).expect("tile EXR");
+            assert_eq!((w, h), (32, 32));
+            assert_eq!(bits(&rgba), bits(&want), "tile ({tx}, {ty}) EXR");
+            let png = get(&server, &format!("/api/tiles/{tx}/{ty}.png"))
+                .await
+                .bytes()
+                .await
+                .expect("body");
+            let wanted =
+                encode::encode_png(32, 32, &want, session.default_exposure()).expect("encode");
+            assert_eq!(
+                encode::decode_png(&png).expect("PNG"),
+                encode::decode_png(&wanted).expect("PNG"),
+                "tile ({tx}, {ty}) PNG"
+            );
+        }
+        // A tile at another exposure, and a tile as f16.
+        let png = get(&server, "/api/tiles/1/1.png?exposure=0.2")
+            .await
+            .bytes()
+            .await
+            .expect("body");
+        let want = expected_tile(bake, index, &state, model, 9);
+        assert_eq!(
+            png.as_ref(),
+            encode::encode_png(32, 32, &want, 0.2)
+                .expect("encode")
+                .as_slice()
+        );
+        let (_, _, half) = encode::decode_exr(
+            &get(&server, "/api/tiles/1/1.exr?half=true")
+                .await
+                .bytes()
+                .await
+                .expect("body"),
+        )
+        .expect("EXR");
+        assert!(half
+            .iter()
+            .zip(&want)
+            .all(|(g, w)| (g - w).abs() <= w.abs() * 1e-3 + 1e-7));
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn tiles_carry_their_version_and_answer_304() {
+    let server = start(Model::Exact).await;
+    let scene: SceneView = get_json(&server, "/api/scene").await;
+    // Hide an object: its own tiles change, and the tiles no term of it reaches do not.
+    let object = &scene.objects[0];
+    let applied = change(
+        &server,
+        Method::PATCH,
+        &format!("/api/objects/{}", object.name),
+        json!({"visible": false}),
+    )
+    .await;
+    let dirty: BTreeSet<[u32; 2]> = applied.dirty_tiles.iter().copied().collect();
+    assert!(object.tiles.iter().all(|t| dirty.contains(t)));
+    let clean = (0..8u32)
+        .flat_map(|ty| (0..8u32).map(move |tx| [tx, ty]))
+        .find(|t| !dirty.contains(t))
+        .expect("a clean tile");
+    let [dx, dy] = object.tiles[0];
+    let [cx, cy] = clean;
+
+    for extension in ["png", "exr"] {
+        let dirty_path = format!("/api/tiles/{dx}/{dy}.{extension}");
+        let clean_path = format!("/api/tiles/{cx}/{cy}.{extension}");
+        let response = get(&server, &dirty_path).await;
+        assert_eq!(
+            header(&response, "etag"),
+            "\"1\"",
+            "a dirtied tile's ETag is the version that changed it"
+        );
+        assert_eq!(header(&response, "x-relight-version"), "1");
+        let response = get(&server, &clean_path).await;
+        assert_eq!(
+            header(&response, "etag"),
+            "\"0\"",
+            "an untouched tile keeps version 0"
+        );
+
+        for tag in ["\"1\"", "W/\"1\"", "\"7\", \"1\"", "*"] {
+            let response = server
+                .client
+                .get(server.url(&dirty_path))
+                .header("If-None-Match", tag)
+                .send()
+                .await
+                .expect("GET");
+            assert_eq!(
+                response.status(),
+                StatusCode::NOT_MODIFIED,
+                "If-None-Match: {tag}"
+            );
+            assert_eq!(header(&response, "etag"), "\"1\"");
+            assert!(response.bytes().await.expect("body").is_empty());
+        }
+        let response = server
+            .client
+            .get(server.url(&dirty_path))
+            .header("If-None-Match", "\"0\"")
+            .send()
+            .await
+            .expect("GET");
+        assert_eq!(
+            response.status(),
+            StatusCode::OK,
+            "a stale ETag gets the new tile"
+        );
+    }
+    // Another change that does not touch the clean tile: it still answers 304 to "0".
+    let light = first_modifiable(&scene);
+    change(
+        &server,
+        Method::PATCH,
+        &format!("/api/lights/{light}"),
+        json!({"intensity": [1.5, 1.5, 1.5]}),
+    )
+    .await;
+    let stale = server
+        .client
+        .get(server.url(&format!("/api/tiles/{dx}/{dy}.png")))
+        .header("If-None-Match", "\"1\"")
+        .send()
+        .await
+        .expect("GET");
+    let etag = header(&stale, "etag");
+    assert_eq!(
+        stale.status() == StatusCode::NOT_MODIFIED,
+        etag == "\"1\"",
+        "304 exactly when the tile did not change again"
+    );
+    // The atlas carries the newest tile version as its ETag.
+    let response = get(&server, "/api/lightmap.exr").await;
+    let atlas_tag = header(&response, "etag");
+    assert_eq!(atlas_tag, "\"2\"");
+    let response = server
+        .client
+        .get(server.url("/api/lightmap.png"))
+        .header("If-None-Match", atlas_tag)
+        .send()
+        .await
+        .expect("GET");
+    assert_eq!(response.status(), StatusCode::NOT_MODIFIED);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn change_feed_lists_what_changed_and_streams_it() {
+    let server = start(Model::Exact).await;
+    let scene: SceneView = get_json(&server, "/api/scene").await;
+    let modifiable: Vec<String> = scene
+        .lights
+        .iter()
+        .filter(|l| !l.is_static)
+        .map(|l| l.name.clone())
+        .collect();
+
+    // Subscribe first; the stream opens with the version it starts from.
+    let mut events = get(&server, "/api/events").await;
+    assert_eq!(events.status(), StatusCode::OK);
+    assert!(header(&events, "content-type").starts_with("text/event-stream"));
+    let mut buffer = String::new();
+    let hello = next_event(&mut events, &mut buffer).await;
+    assert_eq!(hello, ("hello".to_string(), json!({"version": 0})));
+
+    let mut applied = Vec::new();
+    applied.push(
+        change(
+            &server,
+            Method::PATCH,
+            &format!("/api/lights/{}", modifiable[0]),
+            json!({"on": false}),
+        )
+        .await,
+    );
+    // A no-op: no version, no event.
+    applied.push(
+        change(
+            &server,
+            Method::PATCH,
+            &format!("/api/lights/{}", modifiable[0]),
+            json!({"on": false}),
+        )
+        .await,
+    );
+    applied.push(
+        change(
+            &server,
+            Method::PATCH,
+            &format!("/api/objects/{}", scene.objects[3].name),
+            json!({"visible": false}),
+        )
+        .await,
+    );
+    applied.push(change(&server, Method::POST, "/api/state", json!({"lights": {modifiable[1].clone(): {"intensity": [0.25, 0.25, 0.25]}, modifiable[0].clone(): {"on": true}}})).await);
+    assert_eq!(
+        applied.iter().map(|a| a.version).collect::<Vec<_>>(),
+        vec![1, 1, 2, 3]
+    );
+    assert!(!applied[1].changed && applied[1].dirty_tiles.is_empty());
+
+    // The stream: one event per version, carrying that version's dirty tiles.
+    for (version, expected) in [(1, &applied[0]), (2, &applied[2]), (3, &applied[3])] {
+        let (name, data) = next_event(&mut events, &mut buffer).await;
+        assert_eq!(name, "change");
+        let view: ChangesView = serde_json::from_value(data).expect("change event");
+        assert_eq!(view.version, version);
+        assert_eq!(view.tiles, expected.dirty_tiles);
+        assert!(!view.complete_reload);
+    }
+
+    // /api/changes: the union of the dirty sets after each version.
+    let union = |from: usize| -> Vec<[u32; 2]> {
+        let mut tiles: Vec<[u32; 2]> = applied[from..]
+            .iter()
+            .flat_map(|a| a.dirty_tiles.iter().copied())
+            .collect();
+        tiles.sort_by_key(|[tx, ty]| (*ty, *tx));
+        tiles.dedup();
+        tiles
+    };
+    for (since, from) in [(0, 0), (1, 2), (2, 3)] {
+        let changes: ChangesView = get_json(&server, &format!("/api/changes?since={since}")).await;
+        assert_eq!(changes.version, 3);
+        assert_eq!(changes.tiles, union(from), "since {since}");
+        assert!(!changes.complete_reload);
+    }
+    let changes: ChangesView = get_json(&server, "/api/changes?since=3").await;
+    assert!(changes.tiles.is_empty() && !changes.complete_reload);
+    let changes: ChangesView = get_json(&server, "/api/changes?since=99").await;
+    assert!(
+        changes.complete_reload && changes.tiles.len() == 64,
+        "a version from the future reloads everything"
+    );
+}
+
+/// Reads the next server-sent event (skipping keep-alive comments): (event name, JSON data).
+async fn next_event(response: &mut reqwest::Response, buffer: &mut String) -> (String, Value) {
+    loop {
+        if let Some(end) = buffer.find("\n\n") {
+            let block: String = buffer.drain(..end + 2).collect();
+            let mut name = String::from("message");
+            let mut data = String::new();
+            for line in block.lines() {
+                if let Some(value) = line.strip_prefix("event:") {
+                    name = value.trim().to_string();
+                } else if let Some(value) = line.strip_prefix("data:") {
+                    data.push_str(value.trim());
+                }
+            }
+            if data.is_empty() {
+                continue;
+            }
+            return (
+                name,
+                serde_json::from_str(&data).expect("event data is JSON"),
+            );
+        }
+        let chunk = tokio::time::timeout(std::time::Duration::from_secs(10), response.chunk())
+            .await
+            .expect("an event within 10 s")
+            .expect("stream")
+            .expect("the stream stays open");
+        buffer.push_str(&String::from_utf8_lossy(&chunk));
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_input_is_refused_by_name_and_changes_nothing() {
+    let server = start(Model::Exact).await;
+    let scene: SceneView = get_json(&server, "/api/scene").await;
+    let light = first_modifiable(&scene);
+    let static_light = scene
+        .lights
+        .iter()
+        .find(|l| l.is_static)
+        .expect("the gallery has a static light")
+        .name
+        .clone();
+    let object = scene.objects[0].name.clone();
+    // Move off the initial state first, so "unchanged" is not "initial".
+    change(
+        &server,
+        Method::PATCH,
+        &format!("/api/lights/{light}"),
+        json!({"intensity": [3.0, 2.0, 1.0]}),
+    )
+    .await;
+    let before: StateView = get_json(&server, "/api/state").await;
+    let before_tiles = server.session().tiles().snapshot();
+
+    let light_path = format!("/api/lights/{light}");
+    let object_path = format!("/api/objects/{object}");
+    let huge = format!(
+        "{{\"lights\": {{\"{light}\": {{\"on\": true}}}}, \"pad\": \"{}\"}}",
+        "x".repeat(100_000)
+    );
+    let cases: Vec<(Method, String, String, StatusCode, &str)> = vec![
+        (
+            Method::PATCH,
+            "/api/lights/no_such_light".into(),
+            r#"{"on": false}"#.into(),
+            StatusCode::NOT_FOUND,
+            "no_such_light",
+        ),
+        (
+            Method::PATCH,
+            "/api/objects/no_such_object".into(),
+            r#"{"visible": false}"#.into(),
+            StatusCode::NOT_FOUND,
+            "no_such_object",
+        ),
+        (
+            Method::PATCH,
+            format!("/api/lights/{object}"),
+            r#"{"on": false}"#.into(),
+            StatusCode::NOT_FOUND,
+            "no light",
+        ),
+        (
+            Method::PATCH,
+            format!("/api/lights/{static_light}"),
+            r#"{"on": false}"#.into(),
+            StatusCode::CONFLICT,
+            "static",
+        ),
+        (
+            Method::PATCH,
+            light_path.clone(),
+            r#"{"on": fal"#.into(),
+            StatusCode::BAD_REQUEST,
+            "malformed JSON",
+        ),
+        (
+            Method::PATCH,
+            light_path.clone(),
+            "".into(),
+            StatusCode::BAD_REQUEST,
+            "empty",
+        ),
+        (
+            Method::PATCH,
+            light_path.clone(),
+            r#"{"intensity": [NaN, 1, 1]}"#.into(),
+            StatusCode::BAD_REQUEST,
+            "malformed JSON",
+        ),
+        (
+            Method::PATCH,
+            light_path.clone(),
+            r#"[true]"#.into(),
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "JSON object",
+        ),
+        (
+            Method::PATCH,
+            light_path.clone(),
+            r#"{"on": "yes"}"#.into(),
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "expected a boolean",
+        ),
+        (
+            Method::PATCH,
+            light_path.clone(),
+            r#"{"onn": false}"#.into(),
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "unknown field `onn`",
+        ),
+        (
+            Method::PATCH,
+            light_path.clone(),
+            r#"{}"#.into(),
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "nothing to change",
+        ),
+        (
+            Method::PATCH,
+            light_path.clone(),
+            r#"{"intensity": [1, 2]}"#.into(),
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "invalid length 2",
+        ),
+        (
+            Method::PATCH,
+            light_path.clone(),
+            r#"{"intensity": 2}"#.into(),
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "invalid type",
+        ),
+        (
+            Method::PATCH,
+            light_path.clone(),
+            r#"{"intensity": [-1, 1, 1]}"#.into(),
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "intensity",
+        ),
+        (
+            Method::PATCH,
+            light_path.clone(),
+            r#"{"intensity": [1, 1, 1e7]}"#.into(),
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "1000000",
+        ),
+        (
+            Method::PATCH,
+            light_path.clone(),
+            r#"{"intensity": [1e39, 1, 1]}"#.into(),
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "inf",
+        ),
+        (
+            Method::PATCH,
+            light_path.clone(),
+            r#"{"on": false, "intensity": [1, -0.5, 1]}"#.into(),
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "intensity",
+        ),
+        (
+            Method::PATCH,
+            object_path.clone(),
+            r#"{"visible": 0}"#.into(),
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "expected a boolean",
+        ),
+        (
+            Method::PATCH,
+            object_path.clone(),
+            r#"{}"#.into(),
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "missing field `visible`",
+        ),
+        // A batch with one bad change applies none of it.
+        (
+            Method::POST,
+            "/api/state".into(),
+            format!(
+                r#"{{"lights": {{"{light}": {{"on": false}}, "no_such_light": {{"on": false}}}}}}"#
+            ),
+            StatusCode::NOT_FOUND,
+            "no_such_light",
+        ),
+        (
+            Method::POST,
+            "/api/state".into(),
+            format!(
+                r#"{{"lights": {{"{light}": {{"on": false}}, "{static_light}": {{"on": true}}}}}}"#
+            ),
+            StatusCode::CONFLICT,
+            "static",
+        ),
+        (
+            Method::POST,
+            "/api/state".into(),
+            format!(
+                r#"{{"lights": {{"{light}": {{"on": false}}}}, "objects": {{"{object}": {{"visible": "no"}}}}}}"#
+            ),
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "expected a boolean",
+        ),
+        (
+            Method::POST,
+            "/api/state".into(),
+            format!(
+                r#"{{"objects": {{"{object}": {{"visible": false}}}}, "lights": {{"{light}": {{"intensity": [1, 1, -1]}}}}}}"#
+            ),
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "intensity",
+        ),
+        (
+            Method::POST,
+            "/api/state".into(),
+            r#"{"lights": []}"#.into(),
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "invalid type",
+        ),
+        (
+            Method::POST,
+            "/api/state".into(),
+            huge,
+            StatusCode::PAYLOAD_TOO_LARGE,
+            "larger than the limit",
+        ),
+        // Reads.
+        (
+            Method::GET,
+            "/api/tiles/8/0.png".into(),
+            "".into(),
+            StatusCode::NOT_FOUND,
+            "outside the atlas",
+        ),
+        (
+            Method::GET,
+            "/api/tiles/0/8.exr".into(),
+            "".into(),
+            StatusCode::NOT_FOUND,
+            "outside the atlas",
+        ),
+        (
+            Method::GET,
+            "/api/tiles/4294967295/0.png".into(),
+            "".into(),
+            StatusCode::NOT_FOUND,
+            "outside the atlas",
+        ),
+        (
+            Method::GET,
+            "/api/tiles/x/0.png".into(),
+            "".into(),
+            StatusCode::BAD_REQUEST,
+            "tile x",
+        ),
+        (
+            Method::GET,
+            "/api/tiles/0/-1.png".into(),
+            "".into(),
+            StatusCode::BAD_REQUEST,
+            "tile y",
+        ),
+        (
+            Method::GET,
+            "/api/tiles/0/99999999999.png".into(),
+            "".into(),
+            StatusCode::BAD_REQUEST,
+            "tile y",
+        ),
+        (
+            Method::GET,
+            "/api/tiles/0/0.gif".into(),
+            "".into(),
+            StatusCode::NOT_FOUND,
+            "no tile file",
+        ),
+        (
+            Method::GET,
+            "/api/tiles/0/0".into(),
+            "".into(),
+            StatusCode::NOT_FOUND,
+            "no tile file",
+        ),
+        (
+            Method::GET,
+            "/api/tiles/0/0.png?exposure=-1".into(),
+            "".into(),
+            StatusCode::BAD_REQUEST,
+            "exposure",
+        ),
+        (
+            Method::GET,
+            "/api/tiles/0/0.exr?half=maybe".into(),
+            "".into(),
+            StatusCode::BAD_REQUEST,
+            "half",
+        ),
+        (
+            Method::GET,
+            "/api/tiles/0/0.exr?exposure=1".into(),
+            "".into(),
+            StatusCode::BAD_REQUEST,
+            "unknown query parameter",
+        ),
+        (
+            Method::GET,
+            "/api/lightmap.png?exposure=0".into(),
+            "".into(),
+            StatusCode::BAD_REQUEST,
+            "exposure",
+        ),
+        (
+            Method::GET,
+            "/api/lightmap.png?exposure=inf".into(),
+            "".into(),
+            StatusCode::BAD_REQUEST,
+            "exposure",
+        ),
+        (
+            Method::GET,
+            "/api/lightmap.png?exposure=bright".into(),
+            "".into(),
+            StatusCode::BAD_REQUEST,
+            "exposure",
+        ),
+        (
+            Method::GET,
+            "/api/lightmap.png?exposure=1&exposure=2".into(),
+            "".into(),
+            StatusCode::BAD_REQUEST,
+            "twice",
+        ),
+        (
+            Method::GET,
+            "/api/lightmap.exr?half=2".into(),
+            "".into(),
+            StatusCode::BAD_REQUEST,
+            "half",
+        ),
+        (
+            Method::GET,
+            "/api/lightmap.exr?format=tiff".into(),
+            "".into(),
+            StatusCode::BAD_REQUEST,
+            "unknown query parameter",
+        ),
+        (
+            Method::GET,
+            "/api/changes".into(),
+            "".into(),
+            StatusCode::BAD_REQUEST,
+            "since",
+        ),
+        (
+            Method::GET,
+            "/api/changes?since=abc".into(),
+            "".into(),
+            StatusCode::BAD_REQUEST,
+            "since",
+        ),
+        (
+            Method::GET,
+            "/api/changes?since=-1".into(),
+            "".into(),
+            StatusCode::BAD_REQUEST,
+            "since",
+        ),
+        (
+            Method::GET,
+            "/api/changes?since=1.5".into(),
+            "".into(),
+            StatusCode::BAD_REQUEST,
+            "since",
+        ),
+        (
+            Method::GET,
+            "/".into(),
+            "".into(),
+            StatusCode::NOT_FOUND,
+            "no route",
+        ),
+        (
+            Method::GET,
+            "/api/nothing".into(),
+            "".into(),
+            StatusCode::NOT_FOUND,
+            "no route",
+        ),
+        (
+            Method::DELETE,
+            "/api/state".into(),
+            "".into(),
+            StatusCode::METHOD_NOT_ALLOWED,
+            "not allowed",
+        ),
+        (
+            Method::GET,
+            "/api/lights/lamp".into(),
+            "".into(),
+            StatusCode::METHOD_NOT_ALLOWED,
+            "not allowed",
+        ),
+    ];
+    for (method, path, body, status, mention) in cases {
+        let response = send(&server, method.clone(), &path, body.clone()).await;
+        let got = response.status();
+        let text = response.text().await.expect("body");
+        let shown = if body.len() > 80 {
+            format!("{}…", &body[..80])
+        } else {
+            body
+        };
+        assert_eq!(got, status, "{method} {path} {shown} → {text}");
+        let error: Value = serde_json::from_str(&text)
+            .unwrap_or_else(|_| panic!("{method} {path}: not JSON: {text}"));
+        let message = error["error"]
+            .as_str()
+            .unwrap_or_else(|| panic!("{method} {path}: no \"error\": {text}"));
+        assert!(
+            message.contains(mention),
+            "{method} {path} {shown}: {message:?} should mention {mention:?}"
+        );
+    }
+
+    let after: StateView = get_json(&server, "/api/state").await;
+    assert_eq!(after, before, "refused requests changed nothing");
+    let after_tiles = server.session().tiles().snapshot();
+    assert_eq!(after_tiles.version, before_tiles.version);
+    assert!(
+        after_tiles
+            .tiles
+            .iter()
+            .zip(&before_tiles.tiles)
+            .all(|(a, b)| std::sync::Arc::ptr_eq(a, b)),
+        "no tile was replaced"
+    );
+    let health: Value = get_json(&server, "/api/health").await;
+    assert_eq!(health["version"], before.version);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn curl_style_form_content_type_is_accepted() {
+    // `curl -d '{"on":false}'` sends Content-Type: application/x-www-form-urlencoded.
+    let server = start(Model::Exact).await;
+    let scene: SceneView = get_json(&server, "/api/scene").await;
+    let light = first_modifiable(&scene);
+    let response = server
+        .client
+        .patch(server.url(&format!("/api/lights/{light}")))
+        .header("Content-Type", "application/x-www-form-urlencoded")
+        .body(r#"{"on":false}"#)
+        .send()
+        .await
+        .expect("PATCH");
+    assert_eq!(response.status(), StatusCode::OK);
+    let applied: AppliedView = response.json().await.expect("JSON");
+    assert_eq!(applied.version, 1);
+    assert!(!applied.state.lights[&light].on);
+}

@@ -1,0 +1,212 @@
+//! Many clients changing and reading at once against a real server. Every change response
+//! names a version and the state at it; afterwards every tile, atlas and state a client read
+//! is checked against a from-scratch compose of the state at the version it was tagged with
+//! (the tile's ETag, the atlas's ETag), and no client ever saw the store version go back.
+
+mod server_support;
+
+use std::collections::BTreeMap;
+use std::sync::{Arc, Mutex};
+
+use relight::cache::Model;
+use relight::encode;
+use relight::server::api::{SceneView, StateView};
+use relight::server::Session;
+use reqwest::{Method, StatusCode};
+use serde_json::json;
+use server_support::{
+    bits, expected_atlas, expected_tile, gallery_bake, state_from_view, Lcg, TestServer,
+};
+
+const CLIENTS: u64 = 8;
+const REQUESTS_PER_CLIENT: usize = 60;
+
+enum Read {
+    TilePng {
+        tile: u32,
+        etag: u64,
+        bytes: Vec<u8>,
+    },
+    TileExr {
+        tile: u32,
+        etag: u64,
+        bytes: Vec<u8>,
+    },
+    AtlasExr {
+        etag: u64,
+        bytes: Vec<u8>,
+    },
+    State(StateView),
+}
+
+fn parse_etag(response: &reqwest::Response) -> u64 {
+    let tag = response
+        .headers()
+        .get("etag")
+        .and_then(|v| v.to_str().ok())
+        .expect("an ETag");
+    tag.trim_matches('"').parse().expect("a numeric ETag")
+}
+
+fn store_version(response: &reqwest::Response) -> u64 {
+    let value = response
+        .headers()
+        .get("x-relight-version")
+        .and_then(|v| v.to_str().ok())
+        .expect("x-relight-version");
+    value.parse().expect("a numeric version")
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn concurrent_clients_see_only_states_the_server_passed_through() {
+    let server = Arc::new(
+        TestServer::start(Session::new(gallery_bake(), Model::Exact, None).expect("session")).await,
+    );
+    let scene: SceneView = server.get_json("/api/scene").await;
+    let lights: Arc<Vec<String>> = Arc::new(
+        scene
+            .lights
+            .iter()
+            .filter(|l| !l.is_static)
+            .map(|l| l.name.clone())
+            .collect(),
+    );
+    let objects: Arc<Vec<String>> =
+        Arc::new(scene.objects.iter().map(|o| o.name.clone()).collect());
+    let initial: StateView = server.get_json("/api/state").await;
+    let states: Arc<Mutex<BTreeMap<u64, StateView>>> =
+        Arc::new(Mutex::new(BTreeMap::from([(0, initial)])));
+
+    let mut clients = Vec::new();
+    for client in 0..CLIENTS {
+        let (server, lights, objects, states) = (
+            server.clone(),
+            lights.clone(),
+            objects.clone(),
+            states.clone(),
+        );
+        clients.push(tokio::spawn(async move {
+            let mut rng = Lcg(0xc0ffee + client);
+            let mut reads = Vec::new();
+            let mut newest_seen = 0u64;
+            let mut saw = |version: u64, what: &str| {
+                assert!(version >= newest_seen, "client {client}: {what} at version {version} after seeing {newest_seen}");
+                newest_seen = version;
+            };
+            for _ in 0..REQUESTS_PER_CLIENT {
+                match rng.below(10) {
+                    0..=3 => {
+                        let (path, body) = match rng.below(4) {
+                            0 => (format!("/api/lights/{}", lights[rng.below(lights.len())]), json!({"on": rng.chance(50)})),
+                            1 => (
+                                format!("/api/lights/{}", lights[rng.below(lights.len())]),
+                                json!({"intensity": [rng.unit() * 3.0, rng.unit() * 3.0, rng.unit() * 3.0]}),
+                            ),
+                            2 => (format!("/api/objects/{}", objects[rng.below(objects.len())]), json!({"visible": rng.chance(50)})),
+                            _ => (
+                                "/api/state".to_string(),
+                                json!({
+                                    "lights": {lights[rng.below(lights.len())].clone(): {"on": rng.chance(50)}},
+                                    "objects": {objects[rng.below(objects.len())].clone(): {"visible": rng.chance(50)}},
+                                }),
+                            ),
+                        };
+                        let method = if path == "/api/state" { Method::POST } else { Method::PATCH };
+                        let applied = server.change(method, &path, body).await;
+                        saw(applied.version, "a change");
+                        assert_eq!(applied.state.version, applied.version);
+                        let mut states = states.lock().expect("states");
+                        if let Some(known) = states.get(&applied.version) {
+                            assert_eq!(known, &applied.state, "one version, one state");
+                        }
+                        states.insert(applied.version, applied.state);
+                    }
+                    4..=6 => {
+                        let tile = rng.below(64) as u32;
+                        let (tx, ty) = (tile % 8, tile / 8);
+                        let png = rng.chance(50);
+                        let path = format!("/api/tiles/{tx}/{ty}.{}", if png { "png" } else { "exr" });
+                        let response = server.get(&path).await;
+                        assert_eq!(response.status(), StatusCode::OK);
+                        saw(store_version(&response), "a tile");
+                        let etag = parse_etag(&response);
+                        assert!(etag <= store_version(&response), "a tile is no newer than the store it came from");
+                        let bytes = response.bytes().await.expect("body").to_vec();
+                        reads.push(if png { Read::TilePng { tile, etag, bytes } } else { Read::TileExr { tile, etag, bytes } });
+                    }
+                    7 => {
+                        let response = server.get("/api/lightmap.exr").await;
+                        assert_eq!(response.status(), StatusCode::OK);
+                        saw(store_version(&response), "the atlas");
+                        let etag = parse_etag(&response);
+                        reads.push(Read::AtlasExr { etag, bytes: response.bytes().await.expect("body").to_vec() });
+                    }
+                    _ => {
+                        let state: StateView = server.get_json("/api/state").await;
+                        saw(state.version, "the state");
+                        reads.push(Read::State(state));
+                    }
+                }
+            }
+            reads
+        }));
+    }
+    let mut reads = Vec::new();
+    for client in clients {
+        reads.extend(client.await.expect("a client task"));
+    }
+
+    // Every version was answered to its writer, so every version has its state.
+    let states = states.lock().expect("states").clone();
+    let final_version = server.session().tiles().version();
+    assert_eq!(
+        states.keys().copied().collect::<Vec<_>>(),
+        (0..=final_version).collect::<Vec<_>>(),
+        "every version is known"
+    );
+    assert!(
+        final_version > 20,
+        "the clients changed the state many times ({final_version})"
+    );
+
+    let session = server.session();
+    let (bake, index) = (session.bake(), session.index());
+    let state_at = |version: u64| state_from_view(bake, &states[&version]);
+    let (mut tiles_checked, mut atlases_checked) = (0, 0);
+    for read in &reads {
+        match read {
+            Read::TilePng { tile, etag, bytes } => {
+                let want = expected_tile(bake, index, &state_at(*etag), Model::Exact, *tile);
+                let png =
+                    encode::encode_png(32, 32, &want, session.default_exposure()).expect("encode");
+                assert_eq!(bytes, &png, "tile {tile} PNG at version {etag}");
+                tiles_checked += 1;
+            }
+            Read::TileExr { tile, etag, bytes } => {
+                let want = expected_tile(bake, index, &state_at(*etag), Model::Exact, *tile);
+                let (_, _, rgba) = encode::decode_exr(bytes).expect("EXR");
+                assert_eq!(
+                    bits(&rgba),
+                    bits(&want),
+                    "tile {tile} EXR at version {etag}"
+                );
+                tiles_checked += 1;
+            }
+            Read::AtlasExr { etag, bytes } => {
+                let want = expected_atlas(bake, index, &state_at(*etag), Model::Exact);
+                let (_, _, rgba) = encode::decode_exr(bytes).expect("EXR");
+                assert_eq!(bits(&rgba), bits(&want.rgba), "atlas at version {etag}");
+                atlases_checked += 1;
+            }
+            Read::State(state) => assert_eq!(
+                state, &states[&state.version],
+                "state at version {}",
+                state.version
+            ),
+        }
+    }
+    assert!(
+        tiles_checked > 50 && atlases_checked > 5,
+        "{tiles_checked} tiles, {atlases_checked} atlases checked"
+    );
+}

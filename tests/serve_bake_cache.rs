@@ -1,0 +1,292 @@
+//! Where `relight serve` gets its bake: a scene's bake is cached on disk and reused while the
+//! scene file, the overrides and the bake options are unchanged, and baked again when any of
+//! them changes or the cached bake is unreadable; a `.bake` directory is loaded as it is.
+//! Then the binary itself: `relight serve` with no argument, in a directory holding
+//! `scenes/cornell.gltf`, bakes into `out/cornell.bake`, serves, shuts down on Ctrl-C (SIGINT),
+//! and reuses the bake on the next start.
+
+mod server_support;
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use relight::bake::BakeOptions;
+use relight::scene::SceneOverrides;
+use relight::server::bake_source::{obtain_bake, BakeSource, Provenance};
+use server_support::repo_path;
+
+fn tiny_options() -> BakeOptions {
+    BakeOptions {
+        area_samples: 2,
+        subsamples: 1,
+        ..Default::default()
+    }
+}
+
+fn tiny_overrides() -> SceneOverrides {
+    SceneOverrides {
+        atlas_size: Some(128),
+        tile_size: Some(32),
+        ..Default::default()
+    }
+}
+
+/// A copy of the cornell scene (gltf + bin) under `dir/scenes/`.
+fn copy_cornell(dir: &Path) -> std::path::PathBuf {
+    let scenes = dir.join("scenes");
+    std::fs::create_dir_all(&scenes).expect("mkdir");
+    for name in ["cornell.gltf", "cornell.bin"] {
+        std::fs::copy(repo_path(&format!("scenes/{name}")), scenes.join(name))
+            .expect("copy the scene");
+    }
+    scenes.join("cornell.gltf")
+}
+
+#[test]
+fn a_current_bake_is_reused_and_any_change_bakes_again() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let scene = copy_cornell(dir.path());
+    let source = BakeSource::from_argument(Some(&scene), &dir.path().join("out"));
+    let BakeSource::Scene { bake_dir, .. } = &source else {
+        panic!("a scene source")
+    };
+    assert_eq!(bake_dir, &dir.path().join("out/cornell.bake"));
+    let (options, overrides) = (tiny_options(), tiny_overrides());
+    let obtain = |overrides: &SceneOverrides, options: &BakeOptions| {
+        obtain_bake(&source, overrides, options, &|_| {}).expect("obtain")
+    };
+
+    let (first, provenance) = obtain(&overrides, &options);
+    assert!(
+        matches!(provenance, Provenance::Baked { .. }),
+        "nothing cached yet: {provenance:?}"
+    );
+    assert!(bake_dir.join("manifest.json").is_file());
+    let (again, provenance) = obtain(&overrides, &options);
+    assert_eq!(provenance, Provenance::Reused);
+    assert_eq!(again, first, "the reused bake is the one that was baked");
+
+    let other_options = BakeOptions {
+        seed: options.seed + 1,
+        ..options.clone()
+    };
+    assert!(
+        matches!(
+            obtain(&overrides, &other_options).1,
+            Provenance::Baked { .. }
+        ),
+        "other options bake again"
+    );
+    assert_eq!(obtain(&overrides, &other_options).1, Provenance::Reused);
+
+    let other_overrides = SceneOverrides {
+        atlas_size: Some(64),
+        ..overrides.clone()
+    };
+    assert!(
+        matches!(
+            obtain(&other_overrides, &other_options).1,
+            Provenance::Baked { .. }
+        ),
+        "other overrides bake again"
+    );
+    assert_eq!(
+        obtain(&other_overrides, &other_options).1,
+        Provenance::Reused
+    );
+
+    // The same scene with different bytes (trailing whitespace is still valid glTF).
+    let mut text = std::fs::read_to_string(&scene).expect("read");
+    text.push_str("\n ");
+    std::fs::write(&scene, text).expect("write");
+    assert!(
+        matches!(
+            obtain(&other_overrides, &other_options).1,
+            Provenance::Baked { .. }
+        ),
+        "a changed scene file bakes again"
+    );
+    assert_eq!(
+        obtain(&other_overrides, &other_options).1,
+        Provenance::Reused
+    );
+
+    // A damaged cache is baked again, not served and not fatal.
+    let terms = bake_dir.join("terms.bin");
+    let length = std::fs::metadata(&terms).expect("terms.bin").len();
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(&terms)
+        .and_then(|f| f.set_len(length / 2))
+        .expect("truncate");
+    assert!(
+        matches!(
+            obtain(&other_overrides, &other_options).1,
+            Provenance::Baked { .. }
+        ),
+        "a damaged bake is baked again"
+    );
+
+    // A .bake directory is loaded as it is, whatever the options say.
+    let direct = BakeSource::from_argument(Some(bake_dir), Path::new("unused"));
+    assert_eq!(direct, BakeSource::Bake(bake_dir.clone()));
+    let (loaded, provenance) = obtain_bake(
+        &direct,
+        &SceneOverrides::default(),
+        &BakeOptions::default(),
+        &|_| {},
+    )
+    .expect("load");
+    assert_eq!(provenance, Provenance::Loaded);
+    assert_eq!(loaded.atlas.width, 64);
+}
+
+#[test]
+fn a_missing_scene_or_bake_is_an_error_that_names_it() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let missing = dir.path().join("nowhere.gltf");
+    let source = BakeSource::from_argument(Some(&missing), dir.path());
+    let error = obtain_bake(
+        &source,
+        &SceneOverrides::default(),
+        &tiny_options(),
+        &|_| {},
+    )
+    .expect_err("no scene");
+    assert!(format!("{error:#}").contains("nowhere.gltf"), "{error:#}");
+    let source = BakeSource::from_argument(Some(&dir.path().join("nothing.bake")), dir.path());
+    let error = obtain_bake(
+        &source,
+        &SceneOverrides::default(),
+        &tiny_options(),
+        &|_| {},
+    )
+    .expect_err("no bake");
+    assert!(format!("{error:#}").contains("nothing.bake"), "{error:#}");
+}
+
+/// Runs `relight serve` with `args` in `cwd`, waits until it listens, GETs /api/health, sends
+/// SIGINT and returns everything it logged.
+fn serve_once(cwd: &Path, args: &[&str]) -> String {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_relight"))
+        .arg("serve")
+        .args(args)
+        .current_dir(cwd)
+        .env("RUST_LOG", "info")
+        .stderr(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .expect("starting relight serve");
+    let stderr = child.stderr.take().expect("stderr");
+    let (lines, received) = std::sync::mpsc::channel::<String>();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            if lines.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    let mut log = String::new();
+    let address = loop {
+        let line = match received.recv_timeout(Duration::from_secs(120)) {
+            Ok(line) => line,
+            Err(_) => {
+                let _ = child.kill();
+                panic!("relight serve did not start listening:\n{log}");
+            }
+        };
+        log.push_str(&line);
+        log.push('\n');
+        if let Some(rest) = line.split("serving on http://").nth(1) {
+            break rest
+                .chars()
+                .take_while(|c| c.is_ascii_digit() || *c == '.' || *c == ':')
+                .collect::<String>();
+        }
+    };
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .expect("runtime");
+    let health: serde_json::Value = runtime.block_on(async {
+        let response = reqwest::get(format!("http://{address}/api/health"))
+            .await
+            .expect("GET /api/health");
+        response.json().await.expect("JSON")
+    });
+    assert_eq!(health["status"], "ok");
+    let signalled = Command::new("kill")
+        .arg("-INT")
+        .arg(child.id().to_string())
+        .status()
+        .expect("kill -INT");
+    assert!(signalled.success());
+    let deadline = std::time::Instant::now() + Duration::from_secs(20);
+    let status = loop {
+        if let Some(status) = child.try_wait().expect("wait") {
+            break status;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "relight serve did not stop on SIGINT:\n{log}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    while let Ok(line) = received.recv_timeout(Duration::from_millis(200)) {
+        log.push_str(&line);
+        log.push('\n');
+    }
+    assert!(
+        status.success(),
+        "relight serve exited with {status}:\n{log}"
+    );
+    log
+}
+
+#[test]
+fn serve_with_no_argument_bakes_the_default_scene_once_and_reuses_it() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    copy_cornell(dir.path());
+    let args = [
+        "--addr",
+        "127.0.0.1:0",
+        "--atlas-size",
+        "128",
+        "--area-samples",
+        "2",
+        "--subsamples",
+        "1",
+    ];
+    let first = serve_once(dir.path(), &args);
+    assert!(
+        first.contains("baked scenes/cornell.gltf into out/cornell.bake"),
+        "{first}"
+    );
+    assert!(first.contains("shutting down"), "{first}");
+    assert!(dir.path().join("out/cornell.bake/manifest.json").is_file());
+    let second = serve_once(dir.path(), &args);
+    assert!(
+        second.contains("reused the current bake of scenes/cornell.gltf"),
+        "{second}"
+    );
+    // Other options: baked again.
+    let third = serve_once(
+        dir.path(),
+        &[
+            "--addr",
+            "127.0.0.1:0",
+            "--atlas-size",
+            "128",
+            "--area-samples",
+            "3",
+            "--subsamples",
+            "1",
+        ],
+    );
+    assert!(third.contains("baked scenes/cornell.gltf"), "{third}");
+    // The bake directory itself.
+    let fourth = serve_once(dir.path(), &["out/cornell.bake", "--addr", "127.0.0.1:0"]);
+    assert!(fourth.contains("loaded out/cornell.bake"), "{fourth}");
+}
