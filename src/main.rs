@@ -143,6 +143,9 @@ struct BakeArgs {
     /// Texels of dilation into chart gutters.
     #[arg(long, default_value_t = BakeOptions::default().dilation)]
     dilation: u32,
+    /// Drop term tiles whose peak is at most this fraction of their light's peak (0 keeps all).
+    #[arg(long, default_value_t = 0.0)]
+    prune: f32,
 }
 
 impl BakeArgs {
@@ -153,6 +156,7 @@ impl BakeArgs {
             directional_samples: self.directional_samples,
             seed: self.seed,
             dilation: self.dilation,
+            prune_threshold: self.prune,
             ..BakeOptions::default()
         }
     }
@@ -262,11 +266,16 @@ fn run_serve(
         session.default_exposure(),
         started.elapsed().as_secs_f64()
     );
+    let scene_glb = relight::server::preview::SceneGlb::for_source(&source);
+    if let relight::server::preview::SceneGlb::Unavailable(reason) = &scene_glb {
+        tracing::warn!("the preview page will show the atlas only: {reason}");
+    }
+    let app = relight::server::AppState::with_scene_glb(session, scene_glb);
     let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
     runtime.block_on(async {
         let listener = tokio::net::TcpListener::bind(addr).await.with_context(|| format!("listening on {addr}"))?;
         tracing::info!("serving on http://{}", listener.local_addr().unwrap_or(addr));
-        relight::server::serve(listener, relight::server::AppState::new(session), relight::server::ctrl_c())
+        relight::server::serve(listener, app, relight::server::ctrl_c())
             .await
             .context("serving")
     })
@@ -387,6 +396,15 @@ fn inspect_text(baked: &Bake, manifest: &store::Manifest) -> String {
     kinds.insert("base map".into(), (1, baked.base.len()));
     for (kind, (terms, blocks)) in kinds {
         let _ = writeln!(text, "  {kind:<28} {terms:>6} terms {blocks:>8} blocks {:>9.2} MiB", (blocks as u64 * block_bytes) as f64 / 1048576.0);
+    }
+    if baked.options.prune_threshold > 0.0 {
+        let _ = writeln!(
+            text,
+            "pruning: threshold {} of each light's peak dropped {} blocks; any texel of any state is off by at most {:.4} lux × the largest intensity multiplier",
+            baked.options.prune_threshold, baked.report.pruned_blocks, baked.report.pruned_error_bound
+        );
+    } else {
+        let _ = writeln!(text, "pruning: none (every term block kept; compose is exact)");
     }
     let total: u64 = manifest.files.iter().map(|f| f.bytes).sum();
     let _ = writeln!(text, "on disk: {:.2} MiB in {} files", total as f64 / 1048576.0, manifest.files.len());

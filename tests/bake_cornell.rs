@@ -122,3 +122,25 @@ fn two_bakes_are_byte_identical() {
     let (loaded, _) = relight::store::load(&a).unwrap();
     assert_eq!(loaded, first);
 }
+
+#[test]
+fn pruning_drops_blocks_within_its_reported_bound() {
+    let (scene, full) = cornell();
+    let options = relight::bake::BakeOptions { prune_threshold: 0.05, ..common::fast_options() };
+    let pruned = common::bake_scene(&scene, &options);
+    let blocks = |b: &Bake| b.terms.iter().map(|t| t.blocks.len()).sum::<usize>();
+    assert!(blocks(&pruned) < blocks(&full), "a 5% threshold drops some blocks");
+    assert_eq!(pruned.report.pruned_blocks as usize, blocks(&full) - blocks(&pruned));
+    let bound = pruned.report.pruned_error_bound;
+    assert!(bound > 0.0);
+    let mut worst = 0.0f32;
+    for state in states(pruned.objects.len(), pruned.lights.len()).into_iter().step_by(5) {
+        let largest = state.lights.iter().flat_map(|l| l.intensity).fold(1.0f32, f32::max);
+        let reference = bake::rebake(&scene, &options, &state);
+        let composed = common::compose_state(&pruned, &state, Model::Exact);
+        let error = reference.rgba.iter().zip(&composed.rgba).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        assert!(error <= bound * largest * 1.0001 + 1e-3, "error {error} above the bound {bound} × {largest}");
+        worst = worst.max(error / largest);
+    }
+    println!("pruning 5%: {} of {} blocks dropped, bound {bound} lux, worst seen {worst} lux", pruned.report.pruned_blocks, blocks(&full));
+}

@@ -44,6 +44,10 @@ pub struct BakeOptions {
     pub ray_offset: f32,
     /// Closest distance at which 1/d² is evaluated, as a fraction of the diagonal.
     pub min_light_distance: f32,
+    /// Term blocks whose largest value is at most this fraction of their light's peak texel
+    /// are dropped (0: keep everything). The error this implies is bounded and reported.
+    #[serde(default)]
+    pub prune_threshold: f32,
 }
 
 impl Default for BakeOptions {
@@ -56,6 +60,7 @@ impl Default for BakeOptions {
             seed: 1,
             ray_offset: 1e-4,
             min_light_distance: 1e-3,
+            prune_threshold: 0.0,
         }
     }
 }
@@ -79,6 +84,9 @@ impl BakeOptions {
         }
         if !(self.min_light_distance.is_finite() && self.min_light_distance > 0.0 && self.min_light_distance < 0.1) {
             return Err(format!("min light distance {} must be in (0, 0.1) of the scene size", self.min_light_distance));
+        }
+        if !(self.prune_threshold.is_finite() && (0.0..1.0).contains(&self.prune_threshold)) {
+            return Err(format!("prune threshold {} must be in [0, 1)", self.prune_threshold));
         }
         Ok(())
     }
@@ -132,6 +140,13 @@ pub struct BakeReport {
     /// (mesh, slots) where a mesh's own charts overlap.
     pub overlapping_charts: Vec<(String, u64)>,
     pub shared_slots: u64,
+    /// Term blocks dropped by pruning, and the largest sum over one texel of what they held
+    /// (lux at authored intensities, largest channel): no state's texel is off by more than
+    /// this times the largest intensity multiplier in it.
+    #[serde(default)]
+    pub pruned_blocks: u64,
+    #[serde(default)]
+    pub pruned_error_bound: f32,
     pub degenerate_triangles: usize,
     pub zero_uv_area_triangles: usize,
     pub notes: Vec<String>,
@@ -213,6 +228,8 @@ pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync
     let mut base_tiles: BTreeMap<u32, Vec<f32>> = BTreeMap::new();
     let mut terms = Vec::new();
     let mut shadowed_static = vec![false; scene.lights.len()];
+    let light_peaks = light_peaks(&gathered, scene.lights.len());
+    let mut pruned = Pruned::default();
     for ((light, condition), blocks) in gathered {
         let is_static = scene.lights[light as usize].is_static;
         if is_static && condition.is_unconditional() {
@@ -223,13 +240,20 @@ pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync
             }
             continue;
         }
-        shadowed_static[light as usize] |= is_static;
         let mut term = Term { light, condition, blocks: Vec::with_capacity(blocks.len()) };
+        let limit = options.prune_threshold * light_peaks[light as usize];
         for (tile, values) in blocks {
+            if options.prune_threshold > 0.0 && values.iter().fold(0.0f32, |m, v| m.max(*v)) <= limit {
+                pruned.add(tile, &values);
+                continue;
+            }
             term.blocks.push(Block { tile, offset: data.len() as u64 });
             data.extend_from_slice(&values);
         }
-        terms.push(term);
+        if !term.blocks.is_empty() {
+            shadowed_static[light as usize] |= is_static;
+            terms.push(term);
+        }
     }
     let mut base = Vec::with_capacity(base_tiles.len());
     for (tile, values) in base_tiles {
@@ -251,6 +275,8 @@ pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync
             .map(|(mesh, &count)| (mesh.name.clone(), count))
             .collect(),
         shared_slots: texels.shared_slots,
+        pruned_blocks: pruned.blocks,
+        pruned_error_bound: pruned.bound(),
         degenerate_triangles: scene.report.degenerate_triangles,
         zero_uv_area_triangles: scene.report.zero_uv_area_triangles,
         notes: scene.report.notes.clone(),
@@ -306,6 +332,39 @@ pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync
         base,
         data,
         report,
+    }
+}
+
+/// Each light's brightest texel value over all its terms (the scale pruning is relative to).
+fn light_peaks(gathered: &BTreeMap<TermKey, Vec<(u32, Vec<f32>)>>, light_count: usize) -> Vec<f32> {
+    let mut peaks = vec![0.0f32; light_count];
+    for ((light, _), blocks) in gathered {
+        for (_, values) in blocks {
+            let peak = &mut peaks[*light as usize];
+            *peak = values.iter().fold(*peak, |m, v| m.max(*v));
+        }
+    }
+    peaks
+}
+
+/// What pruning dropped: per tile, per texel, the sum of the largest channel of dropped values.
+#[derive(Default)]
+struct Pruned {
+    blocks: u64,
+    per_tile: BTreeMap<u32, Vec<f32>>,
+}
+
+impl Pruned {
+    fn add(&mut self, tile: u32, values: &[f32]) {
+        self.blocks += 1;
+        let sums = self.per_tile.entry(tile).or_insert_with(|| vec![0.0; values.len() / 3]);
+        for (sum, rgb) in sums.iter_mut().zip(values.chunks_exact(3)) {
+            *sum += rgb[0].max(rgb[1]).max(rgb[2]);
+        }
+    }
+
+    fn bound(&self) -> f32 {
+        self.per_tile.values().flatten().fold(0.0f32, |m, v| m.max(*v))
     }
 }
 
