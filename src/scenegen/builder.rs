@@ -630,11 +630,16 @@ impl SceneBuilder {
         Ok(())
     }
 
+    /// The scene as the bytes of one binary glTF file, in memory.
+    pub fn to_glb_bytes(&self) -> Result<Vec<u8>> {
+        let (json, bin) = self.to_gltf_json(None)?;
+        Ok(glb_bytes(&json, &bin))
+    }
+
     /// Writes the scene as one binary glTF file.
     pub fn write_glb(&self, path: impl AsRef<Path>) -> Result<()> {
         let path = path.as_ref();
-        let (json, bin) = self.to_gltf_json(None)?;
-        std::fs::write(path, glb_bytes(&json, &bin))
+        std::fs::write(path, self.to_glb_bytes()?)
             .with_context(|| format!("writing {}", path.display()))
     }
 }

@@ -4,7 +4,8 @@
 //! work (validate, dirty tiles, recomposite in parallel, commit atomically). `routes` declares
 //! every route; `handlers`, `events` (server-sent change feed) and `metrics` (Prometheus text)
 //! answer them; `api` is the JSON on the wire; `error` is the `{"error": "..."}` refusal;
-//! `bake_source` decides where `relight serve` gets its bake. All handlers share one
+//! `bake_source` decides where `relight serve` gets its bake; `preview` serves the preview
+//! page (embedded from `web/`) and the scene geometry it draws. All handlers share one
 //! `Arc<AppState>`.
 
 pub mod api;
@@ -13,6 +14,7 @@ pub mod error;
 pub mod events;
 pub mod handlers;
 pub mod metrics;
+pub mod preview;
 pub mod routes;
 pub mod session;
 
@@ -31,15 +33,26 @@ pub use session::{Applied, NamedChange, Session, SessionError};
 pub struct AppState {
     pub session: Session,
     pub metrics: Metrics,
+    /// The scene geometry `GET /api/scene.glb` answers, built once at start-up.
+    pub scene_glb: preview::SceneGlb,
     /// Flips to true when the server begins shutting down (ends the event streams).
     shutdown: watch::Sender<bool>,
 }
 
 impl AppState {
     pub fn new(session: Session) -> Arc<AppState> {
+        AppState::with_scene_glb(
+            session,
+            preview::SceneGlb::unavailable("the server was started without the scene geometry"),
+        )
+    }
+
+    /// `new`, with the geometry for the preview page's 3D view.
+    pub fn with_scene_glb(session: Session, scene_glb: preview::SceneGlb) -> Arc<AppState> {
         Arc::new(AppState {
             session,
             metrics: Metrics::default(),
+            scene_glb,
             shutdown: watch::Sender::new(false),
         })
     }

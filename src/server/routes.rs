@@ -1,7 +1,7 @@
 //! Every route of the service, in one place. Handlers live in `handlers`, `events` and
 //! `metrics`; this file only says which path and method go where, and which layers wrap
-//! them (request log, metrics, body limit). `/` is deliberately unrouted (the preview page
-//! is a later issue): add `.route("/", get(...))` here.
+//! them (request log, metrics, body limit). The preview page and its files are answered by
+//! `preview`.
 //!
 //! | method | path                        | answers                                         |
 //! |--------|-----------------------------|-------------------------------------------------|
@@ -18,6 +18,9 @@
 //! | GET    | /api/changes?since=V        | `{"version", "tiles", "complete_reload"}`       |
 //! | GET    | /api/events                 | server-sent events, one per change              |
 //! | GET    | /metrics                    | Prometheus text                                 |
+//! | GET    | /                           | the preview page (`web/index.html`, embedded)   |
+//! | GET    | /web/{file}                 | the page's scripts and style sheet              |
+//! | GET    | /api/scene.glb              | the scene geometry, atlas UVs, binary glTF      |
 
 use std::sync::Arc;
 
@@ -27,7 +30,7 @@ use axum::routing::{get, patch};
 use axum::Router;
 use tower_http::trace::TraceLayer;
 
-use super::{events, handlers, metrics, AppState};
+use super::{events, handlers, metrics, preview, AppState};
 
 /// Largest request body accepted (413 above it): a batch of changes for hundreds of lights.
 pub const MAX_BODY_BYTES: usize = 64 * 1024;
@@ -49,6 +52,9 @@ pub fn router(app: Arc<AppState>) -> Router {
         .route("/api/changes", get(handlers::changes))
         .route("/api/events", get(events::stream))
         .route("/metrics", get(metrics::render))
+        .route("/", get(preview::index))
+        .route("/web/{file}", get(preview::web_file))
+        .route("/api/scene.glb", get(preview::scene_glb))
         .fallback(handlers::no_route)
         .method_not_allowed_fallback(handlers::method_not_allowed)
         .layer(middleware::from_fn_with_state(

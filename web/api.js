@@ -1,0 +1,102 @@
+// Thin wrappers over the HTTP API of `relight serve` (see src/server/routes.rs for every
+// route). Every function either returns what the API answered or throws an ApiError that
+// carries the server's {"error": "..."} message.
+
+export class ApiError extends Error {
+  constructor(status, message) {
+    super(message);
+    this.status = status;
+  }
+}
+
+async function failure(response) {
+  let message = `${response.status} ${response.statusText}`;
+  try {
+    const body = await response.json();
+    if (body && typeof body.error === 'string') message = body.error;
+  } catch {
+    // Not JSON: keep the status line.
+  }
+  return new ApiError(response.status, message);
+}
+
+async function json(path, options = {}) {
+  const response = await fetch(path, { cache: 'no-store', ...options });
+  if (!response.ok) throw await failure(response);
+  return response.json();
+}
+
+function send(method, path, body) {
+  return json(path, {
+    method,
+    headers: { 'content-type': 'application/json' },
+    body: JSON.stringify(body),
+  });
+}
+
+/** GET /api/scene: atlas, lights, objects, meshes, version. */
+export const getScene = () => json('/api/scene');
+
+/** GET /api/state: `{version, lights: {name: {on, intensity}}, objects: {name: {visible}}}`. */
+export const getState = () => json('/api/state');
+
+/** GET /api/changes?since=V: `{version, tiles, complete_reload}`. */
+export const getChanges = (since) => json(`/api/changes?since=${since}`);
+
+/** PATCH /api/lights/{name} with `{on?, intensity?}`: `{version, dirty_tiles, recomposite_ms, state}`. */
+export const patchLight = (name, change) => send('PATCH', `/api/lights/${encodeURIComponent(name)}`, change);
+
+/** PATCH /api/objects/{name} with `{visible}`. */
+export const patchObject = (name, change) => send('PATCH', `/api/objects/${encodeURIComponent(name)}`, change);
+
+/** GET /api/scene.glb: the geometry, or `{error}` when the server has none (404). */
+export async function getSceneGlb() {
+  const response = await fetch('/api/scene.glb', { cache: 'no-store' });
+  if (!response.ok) throw await failure(response);
+  return response.arrayBuffer();
+}
+
+/** Decodes PNG bytes without colour conversion or premultiplication (the bytes are data). */
+function decode(blob) {
+  return createImageBitmap(blob, { premultiplyAlpha: 'none', colorSpaceConversion: 'none' });
+}
+
+/** GET /api/lightmap.png: the whole atlas at the server's exposure, and the version it is at. */
+export async function getLightmap() {
+  const response = await fetch('/api/lightmap.png', { cache: 'no-store' });
+  if (!response.ok) throw await failure(response);
+  const version = Number(response.headers.get('x-relight-version') ?? 0);
+  return { version, image: await decode(await response.blob()) };
+}
+
+function contentVersion(response) {
+  const tag = response.headers.get('etag') ?? '';
+  const number = Number(tag.replace(/^W\//, '').replaceAll('"', ''));
+  return Number.isFinite(number) ? number : 0;
+}
+
+/**
+ * GET /api/tiles/{tx}/{ty}.png, with `If-None-Match` when the page already holds content
+ * version `held`. Answers `{modified: false}` on 304, else `{modified: true, version, image}`
+ * where `version` is the tile's content version (its ETag).
+ */
+export async function getTile(tx, ty, held) {
+  const headers = held > 0 ? { 'if-none-match': `"${held}"` } : {};
+  const response = await fetch(`/api/tiles/${tx}/${ty}.png`, { cache: 'no-store', headers });
+  if (response.status === 304) return { modified: false, version: held };
+  if (!response.ok) throw await failure(response);
+  return { modified: true, version: contentVersion(response), image: await decode(await response.blob()) };
+}
+
+/**
+ * Follows GET /api/events. `onHello(version)` on every (re)connection, `onChange({version,
+ * tiles, complete_reload})` per change, `onTrouble(text)` when the stream drops (EventSource
+ * reconnects by itself).
+ */
+export function followEvents({ onHello, onChange, onTrouble }) {
+  const source = new EventSource('/api/events');
+  source.addEventListener('hello', (event) => onHello(JSON.parse(event.data).version));
+  source.addEventListener('change', (event) => onChange(JSON.parse(event.data)));
+  source.addEventListener('error', () => onTrouble('the change feed dropped; reconnecting…'));
+  return source;
+}
