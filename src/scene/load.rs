@@ -71,8 +71,15 @@ pub struct SceneOverrides {
     pub uv_layout: Option<UvLayout>,
 }
 
-/// Texels of gutter around every packed per-mesh square.
-pub const PACK_GUTTER: u32 = 4;
+/// Texels of gutter around every packed per-mesh square: 4 from 256² up, fewer below, so that
+/// tiny atlases still hold a few meshes.
+pub fn pack_gutter(atlas_size: u32) -> u32 {
+    match atlas_size {
+        256.. => 4,
+        64.. => 2,
+        _ => 1,
+    }
+}
 
 pub fn load_scene(path: &Path, overrides: &SceneOverrides) -> Result<Scene, SceneError> {
     let bytes = std::fs::read(path).map_err(|source| SceneError::Io { path: path.into(), source })?;
@@ -620,7 +627,7 @@ impl Loader<'_> {
         };
         if layout.0 == UvLayout::PerMesh {
             let areas: Vec<f32> = self.meshes.iter().map(|m| m.area).collect();
-            let packed = uv_layout::pack_per_mesh(&areas, atlas, PACK_GUTTER).map_err(SceneError::Layout)?;
+            let packed = uv_layout::pack_per_mesh(&areas, atlas, pack_gutter(atlas.width)).map_err(SceneError::Layout)?;
             for (mesh, scale_offset) in self.meshes.iter_mut().zip(packed) {
                 mesh.uv_scale_offset = scale_offset;
             }

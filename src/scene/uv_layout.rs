@@ -102,8 +102,15 @@ fn for_each_cell_centre(uv: &[Vec2; 3], grid: usize, mut visit: impl FnMut(usize
     }
 }
 
-/// Smallest side, in texels, that a mesh's square gets however small its area.
-const MIN_SIDE: i32 = 4;
+/// Smallest side, in texels, that a mesh's square gets however small its area (2 in atlases
+/// under 64², 4 above).
+fn min_side(atlas: AtlasSpec) -> i32 {
+    if atlas.width.min(atlas.height) < 64 {
+        2
+    } else {
+        4
+    }
+}
 
 /// Packs one square per mesh into the atlas, sides ∝ √(area) (equal texel density), each
 /// square surrounded by `gutter` texels that no other chart uses. Returns per mesh the map
@@ -118,18 +125,19 @@ pub fn pack_per_mesh(
     if mesh_areas.is_empty() {
         return Ok(Vec::new());
     }
-    // Side of mesh i at density d (texels per scene unit): s_i = max(MIN_SIDE, ⌊d·√A_i⌋).
+    let smallest_side = min_side(atlas);
+    // Side of mesh i at density d (texels per scene unit): s_i = max(min side, ⌊d·√A_i⌋).
     let sides_at = |density: f64| -> Vec<i32> {
         mesh_areas
             .iter()
-            .map(|area| ((density * (area.max(0.0) as f64).sqrt()) as i32).max(MIN_SIDE))
+            .map(|area| ((density * (area.max(0.0) as f64).sqrt()) as i32).max(smallest_side))
             .collect()
     };
     let upper = ((atlas.width as f64 * atlas.height as f64) / total_area.max(1e-30)).sqrt();
     let smallest = sides_at(0.0);
     let mut best = try_pack(&smallest, atlas, gutter).ok_or_else(|| {
         format!(
-            "the {}×{} atlas cannot hold {} meshes of at least {MIN_SIDE}×{MIN_SIDE} texels with a {gutter}-texel gutter; use a larger --atlas-size",
+            "the {}×{} atlas cannot hold {} meshes of at least {smallest_side}×{smallest_side} texels with a {gutter}-texel gutter; use a larger --atlas-size",
             atlas.width,
             atlas.height,
             mesh_areas.len()
