@@ -133,8 +133,8 @@ fn unknown_names_in_set_and_in_flags_are_errors() {
     assert!(matches!(load_scene(&path, &overrides), Err(SceneError::InvalidAtlas(_))));
 }
 
-#[test]
-fn corrupted_bakes_are_refused_with_the_cause() {
+/// The small scene baked and saved in a temporary directory: (dir, bake path, (bake, record)).
+fn saved_bake() -> (tempfile::TempDir, std::path::PathBuf, (relight::bake::Bake, store::SceneRecord)) {
     let dir = common::temp_dir();
     let scene_path = dir.path().join("scene.gltf");
     small_scene(true).write_gltf(&scene_path).unwrap();
@@ -142,7 +142,13 @@ fn corrupted_bakes_are_refused_with_the_cause() {
     let baked = common::bake_scene(&scene, &common::fast_options());
     let bake_dir = dir.path().join("scene.bake");
     let record = relight::workflow::scene_record(&scene_path, &scene, &Default::default());
-    store::save(&baked, record, &bake_dir).unwrap();
+    store::save(&baked, record.clone(), &bake_dir).unwrap();
+    (dir, bake_dir, (baked, record))
+}
+
+#[test]
+fn corrupted_bakes_are_refused_with_the_cause() {
+    let (dir, bake_dir, _) = saved_bake();
     assert!(store::load(&bake_dir).is_ok());
     let terms = bake_dir.join("terms.bin");
     let original = std::fs::read(&terms).unwrap();
@@ -172,14 +178,7 @@ fn corrupted_bakes_are_refused_with_the_cause() {
 
 #[test]
 fn an_interrupted_save_leaves_the_previous_bake_whole() {
-    let dir = common::temp_dir();
-    let scene_path = dir.path().join("scene.gltf");
-    small_scene(true).write_gltf(&scene_path).unwrap();
-    let scene = common::load(&scene_path, 64, 16);
-    let baked = common::bake_scene(&scene, &common::fast_options());
-    let bake_dir = dir.path().join("scene.bake");
-    let record = relight::workflow::scene_record(&scene_path, &scene, &Default::default());
-    store::save(&baked, record.clone(), &bake_dir).unwrap();
+    let (dir, bake_dir, (baked, record)) = saved_bake();
     // Saving again over it replaces it whole, and leaves no temporary directories behind.
     store::save(&baked, record, &bake_dir).unwrap();
     assert!(store::load(&bake_dir).is_ok());
