@@ -115,10 +115,12 @@ async function main() {
     try {
       const applied = await answer;
       pending.delete(answer);
+      // Ask for the tiles first: the panel can be updated while they are on their way.
+      const patched = applied.changed ? patchTiles(applied.version, applied.dirty_tiles) : null;
       panel.showMessage('');
       showState(applied.state);
       panel.showChange({ version: applied.version, dirty: applied.dirty_tiles.length, recompositeMs: applied.recomposite_ms, own: true });
-      if (applied.changed) await patchTiles(applied.version, applied.dirty_tiles);
+      await patched;
     } catch (error) {
       pending.delete(answer);
       report(error);

@@ -121,7 +121,7 @@ export class Viewer {
    * edge tiles included, fits whole, and the UVs are scaled to the atlas part of it.
    */
   constructor(canvas, atlas) {
-    const gl = canvas.getContext('webgl2', { antialias: true, preserveDrawingBuffer: true });
+    const gl = canvas.getContext('webgl2', { antialias: true });
     if (!gl) throw new Error('this browser has no WebGL2');
     this.canvas = canvas;
     this.gl = gl;

@@ -1,0 +1,297 @@
+// The preview page in a real headless Chromium, against a running `relight serve`
+// (RELIGHT_BASE_URL; tests/browser.rs bakes a small cornell, starts the server and runs this).
+//
+// Two pages are opened side by side. A light is switched off by clicking its checkbox in the
+// first, and the test asserts that
+//   1. the requests the first page made after the click were the PATCH and one GET of each
+//      tile the PATCH answer listed as dirty, nothing else;
+//   2. the atlas view's pixels (canvas readback) changed inside those tiles only, and are
+//      now exactly the server's whole light map (fetched by a third, helper page);
+//   3. the second page shows the same pixels and the light as off; and the other way round
+//      when the second page switches it back on.
+// Then every light and object is toggled off and on from the first page to measure bytes sent
+// per toggle (against the whole light map as PNG) and the time from click to tiles on screen.
+// Screenshots go to tests/browser/artifacts/ (or RELIGHT_ARTIFACTS).
+
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import fs from 'node:fs';
+import os from 'node:os';
+import path from 'node:path';
+import { fileURLToPath } from 'node:url';
+import { chromium } from 'playwright-core';
+
+const base = process.env.RELIGHT_BASE_URL;
+const chromiumPath = process.env.RELIGHT_CHROMIUM ?? '/usr/bin/chromium';
+const artifacts = process.env.RELIGHT_ARTIFACTS ?? path.join(path.dirname(fileURLToPath(import.meta.url)), 'artifacts');
+
+// Settle time after an update, so that a stray extra request would be seen.
+const SETTLE_MS = 400;
+// Poll on a timer: frame-driven polling stalls in a page that is not in front.
+const POLL = { polling: 10 };
+
+let context;
+let userDataDir;
+
+before(async () => {
+  assert.ok(base, 'set RELIGHT_BASE_URL to the address of a running `relight serve`');
+  fs.mkdirSync(artifacts, { recursive: true });
+  userDataDir = fs.mkdtempSync(path.join(os.tmpdir(), 'relight-chromium-'));
+  context = await chromium.launchPersistentContext(userDataDir, {
+    executablePath: chromiumPath,
+    headless: true,
+    viewport: { width: 1400, height: 760 },
+    args: [
+      '--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
+      '--disable-background-networking', '--disable-component-update', '--disable-sync',
+      // WebGL2 without a GPU: ANGLE on SwiftShader.
+      '--use-angle=swiftshader', '--enable-unsafe-swiftshader',
+    ],
+  });
+});
+
+after(async () => {
+  await context?.close();
+  if (userDataDir) fs.rmSync(userDataDir, { recursive: true, force: true });
+});
+
+/** A page on the preview, ready, with its errors collected. */
+async function openPreview(name) {
+  const page = await context.newPage();
+  page.errors = [];
+  page.on('pageerror', (error) => page.errors.push(`${name}: ${error.message}`));
+  page.on('console', (message) => {
+    if (message.type() === 'error') page.errors.push(`${name} console: ${message.text()}`);
+  });
+  await page.goto(`${base}/`);
+  await page.waitForFunction(() => window.__relight?.ready === true || window.__relight?.errors.length > 0, null, POLL);
+  assert.deepEqual(await page.evaluate(() => window.__relight.errors), [], `${name} failed to load`);
+  return page;
+}
+
+/** The page's atlas canvas as RGBA bytes. */
+async function readAtlas(page) {
+  const encoded = await page.evaluate(() => {
+    const pixels = window.__relight.readAtlas();
+    let text = '';
+    for (let at = 0; at < pixels.length; at += 0x8000) text += String.fromCharCode(...pixels.subarray(at, at + 0x8000));
+    return btoa(text);
+  });
+  return Buffer.from(encoded, 'base64');
+}
+
+/** The server's whole light map, decoded the same way the page decodes tiles. */
+async function serverLightmap(helper) {
+  const { encoded, version } = await helper.evaluate(async () => {
+    const response = await fetch('/api/lightmap.png', { cache: 'no-store' });
+    const image = await createImageBitmap(await response.blob(), { premultiplyAlpha: 'none', colorSpaceConversion: 'none' });
+    const canvas = new OffscreenCanvas(image.width, image.height);
+    const context2d = canvas.getContext('2d');
+    context2d.drawImage(image, 0, 0);
+    const pixels = context2d.getImageData(0, 0, image.width, image.height).data;
+    let text = '';
+    for (let at = 0; at < pixels.length; at += 0x8000) text += String.fromCharCode(...pixels.subarray(at, at + 0x8000));
+    return { encoded: btoa(text), version: Number(response.headers.get('x-relight-version')) };
+  });
+  return { pixels: Buffer.from(encoded, 'base64'), version };
+}
+
+/** The `tx,ty` keys of the tiles in which two RGBA images differ. */
+function changedTiles(before, after, atlas) {
+  const tiles = new Set();
+  for (let i = 0; i < before.length; i += 4) {
+    if (before[i] !== after[i] || before[i + 1] !== after[i + 1] || before[i + 2] !== after[i + 2] || before[i + 3] !== after[i + 3]) {
+      const texel = i / 4;
+      const x = texel % atlas.width;
+      const y = Math.floor(texel / atlas.width);
+      tiles.add(`${Math.floor(x / atlas.tile_size)},${Math.floor(y / atlas.tile_size)}`);
+    }
+  }
+  return tiles;
+}
+
+/** Records the requests `page` starts from now until `stop()`. */
+function recordRequests(page) {
+  const requests = [];
+  const listener = (request) => requests.push(request);
+  page.on('request', listener);
+  return {
+    requests,
+    stop: () => page.off('request', listener),
+  };
+}
+
+const describe = (request) => `${request.method()} ${new URL(request.url()).pathname}${new URL(request.url()).search}`;
+
+/** Response body and header bytes of finished requests. */
+async function bytesOf(requests) {
+  let body = 0;
+  let headers = 0;
+  for (const request of requests) {
+    await request.response();
+    const sizes = await request.sizes();
+    body += sizes.responseBodySize;
+    headers += sizes.responseHeadersSize;
+  }
+  return { body, headers };
+}
+
+/**
+ * Clicks `selector` on `page` and waits until the change is on screen there; answers the
+ * PATCH's JSON, the requests made, and the page's click-to-patch times.
+ */
+async function clickAndFollow(page, selector) {
+  // A page in the background gets its frames throttled: the clicked page is the one in front.
+  await page.bringToFront();
+  const recording = recordRequests(page);
+  const answer = page.waitForResponse((response) => response.request().method() === 'PATCH');
+  await page.locator(selector).click();
+  const applied = await (await answer).json();
+  assert.equal(applied.changed, true, `${selector}: the click changed nothing`);
+  await page.waitForFunction((version) => window.__relight.version >= version, applied.version, POLL);
+  await page.waitForFunction(() => window.__relight.lastFrameAt >= window.__relight.lastPatchedAt, null, POLL);
+  const times = await page.evaluate(() => ({
+    patched: window.__relight.lastPatchedAt - window.__relight.lastInputAt,
+    frame: window.__relight.lastFrameAt - window.__relight.lastInputAt,
+  }));
+  return { applied, recording, times };
+}
+
+const expectedRequests = (patchPath, tiles) =>
+  [`PATCH ${patchPath}`, ...tiles.map(([tx, ty]) => `GET /api/tiles/${tx}/${ty}.png`)].sort();
+
+test('the preview follows a light switched off, tile by tile, in both pages', async () => {
+  const scene = await (await fetch(`${base}/api/scene`)).json();
+  const atlas = scene.atlas;
+  const lights = scene.lights.filter((light) => !light.static);
+  assert.ok(lights.length > 0, 'the scene needs a light that can be switched');
+  // A spot light touches the fewest tiles, so "only those tiles" says the most.
+  const light = lights.find((l) => l.kind === 'spot') ?? lights[0];
+  const checkbox = `#light-${light.name}-on`;
+
+  const first = await openPreview('first page');
+  const second = await openPreview('second page');
+  const helper = await context.newPage();
+  await helper.goto(`${base}/api/health`);
+
+  assert.equal(await first.evaluate(() => window.__relight.meshCount), scene.meshes.length, 'the 3D view has every mesh of scene.glb');
+  const before = await readAtlas(first);
+  const initial = await serverLightmap(helper);
+  assert.ok(before.equals(initial.pixels), 'the first load shows the server\'s light map');
+  assert.ok((await readAtlas(second)).equals(before), 'both pages start alike');
+  await first.screenshot({ path: path.join(artifacts, '1-first-page-loaded.png') });
+
+  // Switch the light off from the first page.
+  const { applied, recording, times } = await clickAndFollow(first, checkbox);
+  await second.waitForFunction(
+    ([version, selector]) => window.__relight.version >= version && !document.querySelector(selector).checked,
+    [applied.version, checkbox],
+    POLL,
+  );
+  await first.waitForTimeout(SETTLE_MS);
+  recording.stop();
+  const dirty = applied.dirty_tiles;
+  const dirtyKeys = new Set(dirty.map(([tx, ty]) => `${tx},${ty}`));
+  assert.ok(dirty.length > 0 && dirty.length < atlas.tiles_x * atlas.tiles_y,
+    `switching ${light.name} off should dirty some tiles but not all (${dirty.length})`);
+
+  // 1. Exactly the PATCH and one GET per dirty tile.
+  assert.deepEqual(
+    recording.requests.map(describe).sort(),
+    expectedRequests(`/api/lights/${encodeURIComponent(light.name)}`, dirty),
+    'the first page\'s requests after the click',
+  );
+  const patch = recording.requests.find((r) => r.method() === 'PATCH');
+  assert.deepEqual(JSON.parse(patch.postData()), { on: false });
+
+  // 2. The atlas changed inside the dirty tiles only, and now is the server's light map.
+  const afterPixels = await readAtlas(first);
+  const changed = changedTiles(before, afterPixels, atlas);
+  assert.ok(changed.size > 0, 'the atlas view did not change');
+  const outside = [...changed].filter((key) => !dirtyKeys.has(key));
+  assert.deepEqual(outside, [], 'pixels changed outside the dirty tiles');
+  const now = await serverLightmap(helper);
+  assert.equal(now.version, applied.version);
+  assert.ok(afterPixels.equals(now.pixels), 'the atlas view is not the server\'s light map after the change');
+  await first.screenshot({ path: path.join(artifacts, '2-first-page-light-off.png') });
+
+  // 3. The second page followed.
+  assert.ok((await readAtlas(second)).equals(afterPixels), 'the second page shows other pixels');
+  await second.screenshot({ path: path.join(artifacts, '3-second-page-followed.png') });
+
+  // ... and the first follows the second.
+  const back = await clickAndFollow(second, checkbox);
+  back.recording.stop();
+  await first.waitForFunction(
+    ([version, selector]) => window.__relight.version >= version && document.querySelector(selector).checked,
+    [back.applied.version, checkbox],
+    POLL,
+  );
+  assert.ok((await readAtlas(first)).equals(before), 'switched back on, the first page should show the first light map');
+  await first.screenshot({ path: path.join(artifacts, '4-first-page-light-back-on.png') });
+
+  const whole = await fetch(`${base}/api/lightmap.png`);
+  const wholeBytes = (await whole.arrayBuffer()).byteLength;
+  const sent = await bytesOf(recording.requests);
+  console.log(
+    `figure: ${light.name} off: ${dirty.length}/${atlas.tiles_x * atlas.tiles_y} tiles dirty, ${recording.requests.length} requests, ` +
+    `${sent.body} B of bodies (+${sent.headers} B headers) vs whole light map PNG ${wholeBytes} B ` +
+    `(${(100 * sent.body / wholeBytes).toFixed(1)}%); click→tiles patched ${times.patched.toFixed(1)} ms, ` +
+    `→next frame ${times.frame.toFixed(1)} ms; server recomposite ${applied.recomposite_ms.toFixed(2)} ms`,
+  );
+
+  // Figures for every control: off and on again, from the first page.
+  const rows = [];
+  const controls = [
+    ...lights.map((l) => ({ what: `light ${l.name}`, selector: `#light-${l.name}-on` })),
+    ...scene.objects.map((o) => ({ what: `object ${o.name}`, selector: `#object-${o.name}-visible` })),
+  ];
+  for (const { what, selector } of controls) {
+    for (const step of ['off', 'on']) {
+      const run = await clickAndFollow(first, selector);
+      await first.waitForTimeout(SETTLE_MS);
+      run.recording.stop();
+      const patchPath = new URL(run.recording.requests.find((r) => r.method() === 'PATCH').url()).pathname;
+      assert.deepEqual(run.recording.requests.map(describe).sort(), expectedRequests(patchPath, run.applied.dirty_tiles), `${what} ${step}`);
+      const bytes = await bytesOf(run.recording.requests);
+      rows.push({ what, step, tiles: run.applied.dirty_tiles.length, ...bytes, ...run.times, recomposite: run.applied.recomposite_ms });
+    }
+  }
+  await first.screenshot({ path: path.join(artifacts, '5-first-page-after-all-toggles.png') });
+  assert.ok((await readAtlas(first)).equals(before), 'every control toggled off and on again: the first light map');
+  const median = (values) => [...values].sort((a, b) => a - b)[Math.floor(values.length / 2)];
+  console.log(`figure: whole light map as PNG: ${wholeBytes} B (${atlas.width}×${atlas.height}, ${atlas.tiles_x * atlas.tiles_y} tiles of ${atlas.tile_size}²)`);
+  for (const row of rows) {
+    console.log(
+      `figure: ${row.what.padEnd(16)} ${row.step.padEnd(3)} ${String(row.tiles).padStart(4)} tiles ${String(row.body).padStart(7)} B ` +
+      `(${(100 * row.body / wholeBytes).toFixed(1).padStart(5)}% of the PNG) click→patched ${row.patched.toFixed(1).padStart(6)} ms ` +
+      `→frame ${row.frame.toFixed(1).padStart(6)} ms recomposite ${row.recomposite.toFixed(2)} ms`,
+    );
+  }
+  console.log(
+    `figure: median over ${rows.length} toggles: ${median(rows.map((r) => r.body))} B per toggle vs ${wholeBytes} B whole PNG; ` +
+    `click→tiles patched ${median(rows.map((r) => r.patched)).toFixed(1)} ms, →next frame ${median(rows.map((r) => r.frame)).toFixed(1)} ms`,
+  );
+  fs.writeFileSync(path.join(artifacts, 'figures.json'), JSON.stringify({ wholeBytes, atlas, rows }, null, 2));
+
+  assert.deepEqual([...first.errors, ...second.errors], [], 'errors in the pages');
+});
+
+test('the page and its files are served, and unknown files are refused', async () => {
+  const html = await fetch(`${base}/`);
+  assert.equal(html.status, 200);
+  assert.match(html.headers.get('content-type'), /text\/html/);
+  assert.match(await html.text(), /<script type="module" src="\/web\/main.js">/);
+  for (const file of ['main.js', 'api.js', 'viewer.js', 'atlas.js', 'panel.js', 'glb.js', 'style.css']) {
+    const response = await fetch(`${base}/web/${file}`);
+    assert.equal(response.status, 200, file);
+  }
+  const missing = await fetch(`${base}/web/nothing.js`);
+  assert.equal(missing.status, 404);
+  assert.match((await missing.json()).error, /nothing\.js/);
+  const glb = await fetch(`${base}/api/scene.glb`);
+  assert.equal(glb.status, 200);
+  assert.equal(glb.headers.get('content-type'), 'model/gltf-binary');
+  const bytes = new Uint8Array(await glb.arrayBuffer());
+  assert.equal(new TextDecoder().decode(bytes.subarray(0, 4)), 'glTF');
+});
