@@ -9,6 +9,7 @@
 //      now exactly the server's whole light map (fetched by a third, helper page);
 //   3. the second page shows the same pixels and the light as off; and the other way round
 //      when the second page switches it back on.
+// It also checks that the 3D view holds every mesh of scene.glb and orbits and zooms.
 // Then every light and object is toggled off and on from the first page to measure bytes sent
 // per toggle (against the whole light map as PNG) and the time from click to tiles on screen.
 // Screenshots go to tests/browser/artifacts/ (or RELIGHT_ARTIFACTS).
@@ -230,6 +231,23 @@ test('the preview follows a light switched off, tile by tile, in both pages', as
   assert.ok((await readAtlas(first)).equals(before), 'switched back on, the first page should show the first light map');
   await first.screenshot({ path: path.join(artifacts, '4-first-page-light-back-on.png') });
 
+  // The 3D view orbits on a drag and zooms on the wheel.
+  await first.bringToFront();
+  const viewer = first.locator('#viewer');
+  const box = await viewer.boundingBox();
+  const still = await viewer.screenshot();
+  await first.mouse.move(box.x + box.width / 2, box.y + box.height / 2);
+  await first.mouse.down();
+  await first.mouse.move(box.x + box.width / 2 + 160, box.y + box.height / 2 + 40, { steps: 8 });
+  await first.mouse.up();
+  await first.waitForTimeout(100);
+  const orbited = await viewer.screenshot({ path: path.join(artifacts, '5-first-page-orbited.png') });
+  assert.ok(!orbited.equals(still), 'dragging did not orbit the 3D view');
+  await first.mouse.wheel(0, -400);
+  await first.waitForTimeout(100);
+  const zoomed = await viewer.screenshot({ path: path.join(artifacts, '6-first-page-zoomed.png') });
+  assert.ok(!zoomed.equals(orbited), 'the wheel did not zoom the 3D view');
+
   const whole = await fetch(`${base}/api/lightmap.png`);
   const wholeBytes = (await whole.arrayBuffer()).byteLength;
   const sent = await bytesOf(recording.requests);
@@ -257,7 +275,7 @@ test('the preview follows a light switched off, tile by tile, in both pages', as
       rows.push({ what, step, tiles: run.applied.dirty_tiles.length, ...bytes, ...run.times, recomposite: run.applied.recomposite_ms });
     }
   }
-  await first.screenshot({ path: path.join(artifacts, '5-first-page-after-all-toggles.png') });
+  await first.screenshot({ path: path.join(artifacts, '7-first-page-after-all-toggles.png') });
   assert.ok((await readAtlas(first)).equals(before), 'every control toggled off and on again: the first light map');
   const median = (values) => [...values].sort((a, b) => a - b)[Math.floor(values.length / 2)];
   console.log(`figure: whole light map as PNG: ${wholeBytes} B (${atlas.width}×${atlas.height}, ${atlas.tiles_x * atlas.tiles_y} tiles of ${atlas.tile_size}²)`);
