@@ -161,6 +161,11 @@ async function main() {
         firstHello = null;
         return;
       }
+      // Reconnected to a server that started again (its versions start over): load anew.
+      if (version < page.version) {
+        window.location.reload();
+        return;
+      }
       // Reconnected: catch up on whatever changed while the feed was down.
       const since = lastEventVersion ?? loadedVersion;
       if (version > since) api.getChanges(since).then(onChange, report);
