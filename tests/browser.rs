@@ -8,7 +8,7 @@
 //! `RELIGHT_BROWSER_ATLAS_SIZE` and `RELIGHT_BROWSER_TILE_SIZE` change the bake (default
 //! 128 and 16), for the figures at other sizes.
 
-use std::io::{BufRead, BufReader};
+use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::{mpsc, Arc, Mutex};
@@ -122,7 +122,11 @@ fn preview_page_in_headless_chromium() {
             std::env::var_os("RELIGHT_REQUIRE_BROWSER").is_none(),
             "RELIGHT_REQUIRE_BROWSER is set, but {what}"
         );
-        eprintln!("SKIPPED browser tests: {what} (set RELIGHT_REQUIRE_BROWSER=1 to fail instead)");
+        // Straight to stderr, not `eprintln!`: the test harness would hide that on success.
+        let _ = writeln!(
+            std::io::stderr(),
+            "SKIPPED browser tests: {what} (set RELIGHT_REQUIRE_BROWSER=1 to fail instead)"
+        );
         return;
     }
 
