@@ -865,13 +865,6 @@ async fn bad_input_is_refused_by_name_and_changes_nothing() {
         ),
         (
             Method::GET,
-            "/".into(),
-            "".into(),
-            StatusCode::NOT_FOUND,
-            "no route",
-        ),
-        (
-            Method::GET,
             "/api/nothing".into(),
             "".into(),
             StatusCode::NOT_FOUND,

@@ -1,0 +1,285 @@
+//! One light toggle on `gallery` (1024² atlas, 32² tiles, default bake options), three ways:
+//!
+//! - `toggle/<light>`: `Session::apply` of one on/off change: weights, dirty tiles,
+//!   recomposite and PNG-encode of the dirty tiles in parallel, atomic commit. This is the
+//!   work between an HTTP request arriving and its response, without the HTTP. Each
+//!   iteration flips the light, so every one is a real change. Benched for the light whose
+//!   toggle dirties the most tiles and for the one that dirties the fewest.
+//! - `recomposite/atlas`: a whole-atlas compose of the same state (what a cache-less server
+//!   would do per change), and `recomposite/atlas_and_tile_pngs` with every tile's PNG too.
+//! - `rebake/state`: `bake::rebake` of that state from scratch (the reference).
+//!
+//! The bake is cached in `out/gallery.bake` (the same cache `relight serve
+//! scenes/gallery.gltf` uses) and reused while current. After criterion's report, a summary
+//! prints medians of its own timing runs and the ratios.
+//!
+//! Run: `cargo bench --bench toggle`.
+
+use std::hint::black_box;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use criterion::Criterion;
+use rayon::prelude::*;
+use relight::bake::{self, BakeOptions};
+use relight::cache::{term_weights, Model};
+use relight::compose;
+use relight::encode;
+use relight::scene::{load_scene, Scene, SceneOverrides};
+use relight::server::bake_source::{obtain_bake, BakeSource};
+use relight::server::{NamedChange, Session};
+use relight::state::{Change, LightingState};
+
+struct Setup {
+    scene: Scene,
+    options: BakeOptions,
+    session: Session,
+    /// (light name, tiles its toggle dirties), most first.
+    lights: Vec<(String, usize)>,
+}
+
+fn setup() -> Setup {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let scene_path = root.join("scenes/gallery.gltf");
+    let (overrides, options) = (SceneOverrides::default(), BakeOptions::default());
+    let source = BakeSource::Scene {
+        scene: scene_path.clone(),
+        bake_dir: root.join("out/gallery.bake"),
+    };
+    let started = Instant::now();
+    let (baked, provenance) =
+        obtain_bake(&source, &overrides, &options, &|_| {}).expect("baking gallery");
+    println!(
+        "gallery bake: {provenance:?} in {:.1} s",
+        started.elapsed().as_secs_f64()
+    );
+    let scene = load_scene(&scene_path, &overrides).expect("loading gallery");
+    let atlas = baked.atlas;
+    println!(
+        "gallery: {}×{} atlas, {}² tiles ({} tiles), {} terms",
+        atlas.width,
+        atlas.height,
+        atlas.tile_size,
+        atlas.tile_count(),
+        baked.terms.len()
+    );
+    let session = Session::new(baked, Model::Exact, None).expect("session");
+    let mut lights: Vec<(String, usize)> = session
+        .bake()
+        .lights
+        .iter()
+        .filter(|l| !l.is_static)
+        .map(|light| {
+            let off = session
+                .apply(&[NamedChange::new(light.name.clone(), Change::LightOn(false))])
+                .expect("off");
+            session
+                .apply(&[NamedChange::new(light.name.clone(), Change::LightOn(true))])
+                .expect("on");
+            (light.name.clone(), off.dirty_tiles.len())
+        })
+        .collect();
+    lights.sort_by_key(|(_, dirty)| std::cmp::Reverse(*dirty));
+    for (name, dirty) in &lights {
+        println!(
+            "  toggling {name:<16} dirties {dirty:>5} of {} tiles",
+            atlas.tile_count()
+        );
+    }
+    Setup {
+        scene,
+        options,
+        session,
+        lights,
+    }
+}
+
+/// Flips `light` on each call: every call is a real change.
+fn toggler<'a>(session: &'a Session, light: &'a str) -> impl FnMut() -> usize + 'a {
+    let mut on = true;
+    move || {
+        on = !on;
+        let applied = session
+            .apply(&[NamedChange::new(light, Change::LightOn(on))])
+            .expect("toggle");
+        applied.dirty_tiles.len()
+    }
+}
+
+fn state_with_off(setup: &Setup, light: &str) -> LightingState {
+    let bake = setup.session.bake();
+    let mut state = LightingState::initial(bake.lights.len(), bake.objects.len());
+    let index = bake
+        .lights
+        .iter()
+        .position(|l| l.name == light)
+        .expect("light");
+    state.lights[index].on = false;
+    state
+}
+
+fn compose_atlas(setup: &Setup, state: &LightingState) -> relight::lightmap::LightMap {
+    let bake = setup.session.bake();
+    let weights = term_weights(bake, state, Model::Exact);
+    compose::compose_atlas(bake, setup.session.index(), &weights, &state.visible)
+}
+
+fn compose_atlas_and_pngs(setup: &Setup, state: &LightingState) -> usize {
+    let bake = setup.session.bake();
+    let weights = term_weights(bake, state, Model::Exact);
+    let size = bake.atlas.tile_size;
+    let exposure = setup.session.default_exposure();
+    (0..bake.atlas.tile_count() as u32)
+        .into_par_iter()
+        .map(|tile| {
+            let rgba = compose::compose_tile_vec(
+                bake,
+                setup.session.index(),
+                &weights,
+                &state.visible,
+                tile,
+            );
+            encode::encode_png(size, size, &rgba, exposure)
+                .expect("png")
+                .len()
+        })
+        .sum()
+}
+
+fn median(mut seconds: Vec<f64>) -> f64 {
+    seconds.sort_by(f64::total_cmp);
+    seconds[seconds.len() / 2]
+}
+
+fn load_average() -> String {
+    let text = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    text.split_whitespace()
+        .take(3)
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+fn main() {
+    let setup = setup();
+    let (widest, widest_dirty) = setup.lights.first().cloned().expect("a modifiable light");
+    let (narrowest, narrowest_dirty) = setup.lights.last().cloned().expect("a modifiable light");
+    let state = state_with_off(&setup, &widest);
+
+    let mut criterion = Criterion::default().configure_from_args();
+    {
+        let mut group = criterion.benchmark_group("toggle");
+        for light in [&widest, &narrowest] {
+            let mut toggle = toggler(&setup.session, light);
+            group.bench_function(light.as_str(), |b| b.iter(|| black_box(toggle())));
+        }
+        group.finish();
+    }
+    {
+        let mut group = criterion.benchmark_group("recomposite");
+        group.sample_size(20);
+        group.bench_function("atlas", |b| {
+            b.iter(|| black_box(compose_atlas(&setup, &state)))
+        });
+        group.bench_function("atlas_and_tile_pngs", |b| {
+            b.iter(|| black_box(compose_atlas_and_pngs(&setup, &state)))
+        });
+        group.finish();
+    }
+    {
+        let mut group = criterion.benchmark_group("rebake");
+        group
+            .sample_size(10)
+            .warm_up_time(Duration::from_secs(1))
+            .measurement_time(Duration::from_secs(10));
+        group.bench_function("state", |b| {
+            b.iter(|| black_box(bake::rebake(&setup.scene, &setup.options, &state)))
+        });
+        group.finish();
+    }
+    criterion.final_summary();
+
+    // Our own medians, for the ratios. The machine may be shared: the measurements are
+    // interleaved round by round, so a change in load hits all of them alike.
+    let load_before = load_average();
+    let mut samples: [Vec<f64>; 7] = Default::default();
+    let time = |samples: &mut Vec<f64>, run: &mut dyn FnMut()| {
+        let started = Instant::now();
+        run();
+        samples.push(started.elapsed().as_secs_f64());
+    };
+    const ROUNDS: usize = 15;
+    for round in 0..ROUNDS {
+        for (slot, light, on) in [
+            (0, &widest, false),
+            (1, &widest, true),
+            (2, &narrowest, false),
+            (3, &narrowest, true),
+        ] {
+            time(&mut samples[slot], &mut || {
+                black_box(
+                    setup
+                        .session
+                        .apply(&[NamedChange::new(light.as_str(), Change::LightOn(on))])
+                        .expect("toggle"),
+                );
+            });
+        }
+        time(&mut samples[4], &mut || {
+            black_box(compose_atlas(&setup, &state));
+        });
+        time(&mut samples[5], &mut || {
+            black_box(compose_atlas_and_pngs(&setup, &state));
+        });
+        if round % 5 == 2 {
+            time(&mut samples[6], &mut || {
+                black_box(bake::rebake(&setup.scene, &setup.options, &state));
+            });
+        }
+    }
+    let [wide_off, wide_on, narrow_off, narrow_on, atlas, atlas_pngs, rebake] = samples.map(median);
+    let toggle_wide = (wide_off + wide_on) / 2.0;
+    let toggle_narrow = (narrow_off + narrow_on) / 2.0;
+    let ms = |s: f64| s * 1e3;
+    let tiles = setup.session.bake().atlas.tile_count();
+    println!(
+        "\nsummary (medians of {ROUNDS} interleaved rounds, 3 for rebake; {} rayon threads; load average {load_before} before, {} after)",
+        rayon::current_num_threads(),
+        load_average()
+    );
+    println!(
+        "  toggle {widest:<16} ({widest_dirty:>4}/{tiles} tiles dirty)  {:>10.3} ms (off {:.3}, on {:.3})",
+        ms(toggle_wide),
+        ms(wide_off),
+        ms(wide_on)
+    );
+    println!(
+        "  toggle {narrowest:<16} ({narrowest_dirty:>4}/{tiles} tiles dirty)  {:>10.3} ms (off {:.3}, on {:.3})",
+        ms(toggle_narrow),
+        ms(narrow_off),
+        ms(narrow_on)
+    );
+    println!(
+        "  whole-atlas recomposite                  {:>10.3} ms",
+        ms(atlas)
+    );
+    println!(
+        "  whole-atlas recomposite + tile PNGs      {:>10.3} ms",
+        ms(atlas_pngs)
+    );
+    println!(
+        "  rebake of the state                      {:>10.3} ms",
+        ms(rebake)
+    );
+    println!("ratios:");
+    println!(
+        "  recomposite / toggle {widest}: {:.1}×   rebake / toggle {widest}: {:.0}×",
+        atlas / toggle_wide,
+        rebake / toggle_wide
+    );
+    println!(
+        "  recomposite / toggle {narrowest}: {:.1}×   rebake / toggle {narrowest}: {:.0}×",
+        atlas / toggle_narrow,
+        rebake / toggle_narrow
+    );
+    println!("  rebake / recomposite: {:.0}×", rebake / atlas);
+}
