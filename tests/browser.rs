@@ -2,9 +2,12 @@
 //! real binary, starts `relight serve` on an ephemeral port, and runs the Playwright tests in
 //! `tests/browser/` (`node --test`) against it in headless Chromium.
 //!
-//! Needs `/usr/bin/chromium` (or `RELIGHT_CHROMIUM`), `node`, and `tests/browser/node_modules`
-//! (`.ci/install-browser-deps` installs all three). Without them the test prints why and
-//! passes, unless `RELIGHT_REQUIRE_BROWSER` is set (CI sets it): then it fails.
+//! Needs `/usr/bin/chromium` (or `RELIGHT_CHROMIUM`), `node`, and `tests/browser/node_modules`.
+//! When any is missing the test first runs `.ci/install-browser-deps` itself (Debian's
+//! chromium and the pinned npm packages; skip that with `RELIGHT_NO_BROWSER_INSTALL=1`), so a
+//! plain `cargo test` on a fresh machine runs the browser tests too. If they are still missing
+//! the test prints why and passes, unless `RELIGHT_REQUIRE_BROWSER` is set (CI sets it): then
+//! it fails.
 //! `RELIGHT_BROWSER_ATLAS_SIZE` and `RELIGHT_BROWSER_TILE_SIZE` change the bake (default
 //! 128 and 16), for the figures at other sizes.
 
@@ -112,7 +115,15 @@ fn size_from_env(name: &str, default: u32) -> String {
 
 #[test]
 fn preview_page_in_headless_chromium() {
-    let missing = missing_prerequisites();
+    let mut missing = missing_prerequisites();
+    if !missing.is_empty() && std::env::var_os("RELIGHT_NO_BROWSER_INSTALL").is_none() {
+        let _ = writeln!(std::io::stderr(), "browser tests: installing {} with .ci/install-browser-deps", missing.join(", "));
+        let installed = Command::new("bash").arg(repo_path(".ci/install-browser-deps")).status();
+        if !installed.is_ok_and(|status| status.success()) {
+            let _ = writeln!(std::io::stderr(), "browser tests: .ci/install-browser-deps failed");
+        }
+        missing = missing_prerequisites();
+    }
     if !missing.is_empty() {
         let what = format!(
             "the browser tests need {}; run .ci/install-browser-deps",

@@ -272,8 +272,11 @@ fn no_acne_on_flat_floors_at_grazing_light_and_on_coplanar_surfaces() {
     }
 }
 
-/// A mesh of explicit triangles (positions, light-map UVs), flat normals.
-fn triangles_mesh(triangles: &[([[f32; 3]; 3], [[f32; 2]; 3])]) -> MeshData {
+/// One triangle: world positions and light-map UVs.
+type UvTriangle = ([[f32; 3]; 3], [[f32; 2]; 3]);
+
+/// A mesh of explicit triangles, flat normals.
+fn triangles_mesh(triangles: &[UvTriangle]) -> MeshData {
     let mut mesh = MeshData::default();
     for (positions, uvs) in triangles {
         let [a, b, c] = positions.map(glam::Vec3::from);
