@@ -71,7 +71,7 @@ pub enum StateError {
     UnknownLight(String),
     #[error("no toggleable object named {0:?}")]
     UnknownObject(String),
-    #[error("light {0:?} is static (baked into the base map) and cannot be changed")]
+    #[error("light {0:?} is static (marked relight_static or --static) and cannot be changed")]
     StaticLight(String),
 }
 

@@ -1,6 +1,13 @@
 //! PNG through the `image` crate: the linear irradiance is scaled by an exposure, tone-mapped
 //! with the ACES filmic fit (Narkowicz 2015), sRGB-encoded, and written as 8-bit RGBA with
 //! fast compression (≈40× faster than the default level at 1024²).
+//!
+//! The byte a value maps to depends only on the value (for one exposure) and never decreases
+//! with it, so instead of two `powf` per channel the encoder looks the byte up: a table of the
+//! 255 thresholds where the byte steps up (found once per exposure by bisection on the f32
+//! bit patterns), searched in 8 comparisons. It gives the very bytes the formula gives.
+
+use std::cell::RefCell;
 
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 use image::{ExtendedColorType, ImageEncoder};
@@ -25,6 +32,7 @@ fn linear_to_srgb(c: f32) -> f32 {
     }
 }
 
+/// The formula: byte = ⌊255 · srgb(tone_map(v · exposure)) + 0.5⌋, NaN as 0.
 #[inline]
 fn to_byte(linear: f32, exposure: f32) -> u8 {
     let v = linear * exposure;
@@ -32,16 +40,60 @@ fn to_byte(linear: f32, exposure: f32) -> u8 {
     (linear_to_srgb(tone_map(v)) * 255.0 + 0.5) as u8
 }
 
+/// thresholds[k − 1] = the smallest non-negative f32 v with to_byte(v, exposure) ≥ k.
+struct ByteTable {
+    exposure_bits: u32,
+    thresholds: [f32; 255],
+}
+
+impl ByteTable {
+    fn new(exposure: f32) -> ByteTable {
+        let mut thresholds = [f32::INFINITY; 255];
+        for (k, threshold) in thresholds.iter_mut().enumerate() {
+            let wanted = k as u8 + 1;
+            // Non-negative floats order like their bit patterns: bisect on the bits.
+            let (mut low, mut high) = (0u32, f32::MAX.to_bits());
+            if to_byte(f32::from_bits(high), exposure) < wanted {
+                continue;
+            }
+            while low < high {
+                let middle = low + (high - low) / 2;
+                if to_byte(f32::from_bits(middle), exposure) >= wanted {
+                    high = middle;
+                } else {
+                    low = middle + 1;
+                }
+            }
+            *threshold = f32::from_bits(low);
+        }
+        ByteTable { exposure_bits: exposure.to_bits(), thresholds }
+    }
+
+    #[inline]
+    fn byte(&self, linear: f32) -> u8 {
+        // NaN and negatives are below every threshold: 0, as the formula gives.
+        self.thresholds.partition_point(|&t| t <= linear) as u8
+    }
+}
+
+thread_local! {
+    static BYTE_TABLE: RefCell<Option<ByteTable>> = const { RefCell::new(None) };
+}
+
 pub fn encode_png(width: u32, height: u32, rgba: &[f32], exposure: f32) -> Result<Vec<u8>, EncodeError> {
     if rgba.len() != width as usize * height as usize * 4 {
         return Err(EncodeError::Png(format!("{} values for a {width}×{height} RGBA image", rgba.len())));
     }
-    let bytes: Vec<u8> = rgba
-        .chunks_exact(4)
-        .flat_map(|t| {
-            [to_byte(t[0], exposure), to_byte(t[1], exposure), to_byte(t[2], exposure), if t[3] > 0.5 { 255 } else { 0 }]
-        })
-        .collect();
+    let bytes: Vec<u8> = BYTE_TABLE.with(|cell| {
+        let mut cached = cell.borrow_mut();
+        let table = match cached.as_ref() {
+            Some(table) if table.exposure_bits == exposure.to_bits() => table,
+            _ => cached.insert(ByteTable::new(exposure)),
+        };
+        rgba.chunks_exact(4)
+            .flat_map(|t| [table.byte(t[0]), table.byte(t[1]), table.byte(t[2]), if t[3] > 0.5 { 255 } else { 0 }])
+            .collect()
+    });
     let mut out = Vec::new();
     PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Up)
         .write_image(&bytes, width, height, ExtendedColorType::Rgba8)
@@ -89,6 +141,23 @@ mod tests {
         assert_eq!(tone_map(-5.0), 0.0);
         assert_eq!(tone_map(1e30), 1.0);
         assert_eq!(tone_map(f32::INFINITY), 1.0);
+    }
+
+    #[test]
+    fn byte_table_gives_the_formulas_bytes() {
+        for exposure in [1.0f32, 0.0137, 250.0] {
+            let table = ByteTable::new(exposure);
+            let mut value = 1e-9f32;
+            while value < 1e7 {
+                for v in [value, value.next_up(), value * 1.0001] {
+                    assert_eq!(table.byte(v), to_byte(v, exposure), "value {v} at exposure {exposure}");
+                }
+                value *= 1.013;
+            }
+            for v in [0.0, -1.0, f32::NAN, f32::INFINITY, f32::MAX] {
+                assert_eq!(table.byte(v), to_byte(v, exposure), "value {v}");
+            }
+        }
     }
 
     #[test]
