@@ -27,25 +27,53 @@ fn gallery_path() -> std::path::PathBuf {
 fn bake_throughput(c: &mut Criterion) {
     let options = BakeOptions::default();
     let mut group = c.benchmark_group("bake");
-    group.sample_size(10).measurement_time(Duration::from_secs(20)).warm_up_time(Duration::from_secs(2));
-    let overrides = SceneOverrides { atlas_size: Some(512), ..Default::default() };
+    group
+        .sample_size(10)
+        .measurement_time(Duration::from_secs(20))
+        .warm_up_time(Duration::from_secs(2));
+    let overrides = SceneOverrides {
+        atlas_size: Some(512),
+        ..Default::default()
+    };
     let scene = load_scene(&gallery_path(), &overrides).expect("gallery loads");
     let probe = bake::bake(&scene, &options, &|_| {});
     let texels = probe.report.covered_texels + probe.report.dilated_texels;
-    println!("gallery 512²: {} shadow rays, {texels} lit texels per bake", probe.report.shadow_rays);
+    println!(
+        "gallery 512²: {} shadow rays, {texels} lit texels per bake",
+        probe.report.shadow_rays
+    );
     group.throughput(Throughput::Elements(probe.report.shadow_rays));
-    group.bench_function("gallery_512_rays", |b| b.iter(|| black_box(bake::bake(&scene, &options, &|_| {}))));
+    group.bench_function("gallery_512_rays", |b| {
+        b.iter(|| black_box(bake::bake(&scene, &options, &|_| {})))
+    });
     group.throughput(Throughput::Elements(texels));
-    group.bench_function("gallery_512_texels", |b| b.iter(|| black_box(bake::bake(&scene, &options, &|_| {}))));
+    group.bench_function("gallery_512_texels", |b| {
+        b.iter(|| black_box(bake::bake(&scene, &options, &|_| {})))
+    });
     group.finish();
 
     let mut group = c.benchmark_group("toggleables");
-    group.sample_size(10).measurement_time(Duration::from_secs(20)).warm_up_time(Duration::from_secs(2));
-    let none = SceneOverrides { atlas_size: Some(512), toggleable: Some(Vec::new()), ..Default::default() };
+    group
+        .sample_size(10)
+        .measurement_time(Duration::from_secs(20))
+        .warm_up_time(Duration::from_secs(2));
+    let none = SceneOverrides {
+        atlas_size: Some(512),
+        toggleable: Some(Vec::new()),
+        ..Default::default()
+    };
     let static_scene = load_scene(&gallery_path(), &none).expect("gallery loads");
-    println!("toggleable objects: {} (all) vs {} (none)", scene.objects.len(), static_scene.objects.len());
-    group.bench_function("all_toggleable", |b| b.iter(|| black_box(bake::bake(&scene, &options, &|_| {}))));
-    group.bench_function("none_toggleable", |b| b.iter(|| black_box(bake::bake(&static_scene, &options, &|_| {}))));
+    println!(
+        "toggleable objects: {} (all) vs {} (none)",
+        scene.objects.len(),
+        static_scene.objects.len()
+    );
+    group.bench_function("all_toggleable", |b| {
+        b.iter(|| black_box(bake::bake(&scene, &options, &|_| {})))
+    });
+    group.bench_function("none_toggleable", |b| {
+        b.iter(|| black_box(bake::bake(&static_scene, &options, &|_| {})))
+    });
     group.finish();
 }
 
@@ -65,7 +93,14 @@ fn compose_throughput(c: &mut Criterion) {
     group.sample_size(20);
     group.throughput(Throughput::Bytes(bytes));
     group.bench_function("atlas_1024", |b| {
-        b.iter(|| black_box(compose::compose_atlas(&baked, &index, &weights, &state.visible)))
+        b.iter(|| {
+            black_box(compose::compose_atlas(
+                &baked,
+                &index,
+                &weights,
+                &state.visible,
+            ))
+        })
     });
     let source = vec![1u8; bytes as usize];
     let mut target = vec![0u8; bytes as usize];
@@ -77,7 +112,14 @@ fn compose_throughput(c: &mut Criterion) {
     });
     group.throughput(Throughput::Elements(baked.atlas.texel_count() as u64));
     group.bench_function("atlas_1024_texels", |b| {
-        b.iter(|| black_box(compose::compose_atlas(&baked, &index, &weights, &state.visible)))
+        b.iter(|| {
+            black_box(compose::compose_atlas(
+                &baked,
+                &index,
+                &weights,
+                &state.visible,
+            ))
+        })
     });
     group.finish();
 }

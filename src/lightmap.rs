@@ -14,12 +14,21 @@ impl LightMap {
         for texel in rgba.chunks_exact_mut(4) {
             texel[3] = 1.0;
         }
-        LightMap { width, height, rgba }
+        LightMap {
+            width,
+            height,
+            rgba,
+        }
     }
 
     pub fn texel(&self, x: u32, y: u32) -> [f32; 4] {
         let i = (y as usize * self.width as usize + x as usize) * 4;
-        [self.rgba[i], self.rgba[i + 1], self.rgba[i + 2], self.rgba[i + 3]]
+        [
+            self.rgba[i],
+            self.rgba[i + 1],
+            self.rgba[i + 2],
+            self.rgba[i + 3],
+        ]
     }
 
     /// Copies a `size × size` tile (RGBA) whose top-left texel is (x0, y0); clipped at the edge.

@@ -19,7 +19,10 @@ pub struct LightSetting {
 
 impl Default for LightSetting {
     fn default() -> Self {
-        LightSetting { on: true, intensity: [1.0; 3] }
+        LightSetting {
+            on: true,
+            intensity: [1.0; 3],
+        }
     }
 }
 
@@ -43,7 +46,10 @@ pub struct LightingState {
 impl LightingState {
     /// Every light on as authored, every object visible.
     pub fn initial(light_count: usize, object_count: usize) -> Self {
-        LightingState { lights: vec![LightSetting::default(); light_count], visible: vec![true; object_count] }
+        LightingState {
+            lights: vec![LightSetting::default(); light_count],
+            visible: vec![true; object_count],
+        }
     }
 }
 
@@ -77,17 +83,27 @@ pub enum StateError {
 
 /// Checks an intensity triple: finite, non-negative, at most `MAX_INTENSITY`.
 pub fn validate_intensity(value: [f32; 3]) -> Result<[f32; 3], StateError> {
-    if value.iter().all(|c| c.is_finite() && *c >= 0.0 && *c <= MAX_INTENSITY) {
+    if value
+        .iter()
+        .all(|c| c.is_finite() && *c >= 0.0 && *c <= MAX_INTENSITY)
+    {
         Ok(value)
     } else {
-        Err(StateError::IntensityRange { value, max: MAX_INTENSITY })
+        Err(StateError::IntensityRange {
+            value,
+            max: MAX_INTENSITY,
+        })
     }
 }
 
 /// Parses `lamp.on=false`, `ceiling.intensity=2,1.5,1`, `box_a.visible=false`.
 pub fn parse_set(text: &str) -> Result<(String, Change), StateError> {
-    let (target, value) = text.split_once('=').ok_or_else(|| StateError::Syntax(text.into()))?;
-    let (name, field) = target.rsplit_once('.').ok_or_else(|| StateError::Syntax(text.into()))?;
+    let (target, value) = text
+        .split_once('=')
+        .ok_or_else(|| StateError::Syntax(text.into()))?;
+    let (name, field) = target
+        .rsplit_once('.')
+        .ok_or_else(|| StateError::Syntax(text.into()))?;
     if name.is_empty() {
         return Err(StateError::Syntax(text.into()));
     }
@@ -96,15 +112,24 @@ pub fn parse_set(text: &str) -> Result<(String, Change), StateError> {
         "on" => Change::LightOn(parse_bool(value)?),
         "visible" => Change::ObjectVisible(parse_bool(value)?),
         "intensity" => {
-            let parts: Result<Vec<f32>, _> = value.split(',').map(|p| p.trim().parse::<f32>()).collect();
-            let rgb = match parts.map_err(|_| StateError::BadIntensity(value.into()))?.as_slice() {
+            let parts: Result<Vec<f32>, _> =
+                value.split(',').map(|p| p.trim().parse::<f32>()).collect();
+            let rgb = match parts
+                .map_err(|_| StateError::BadIntensity(value.into()))?
+                .as_slice()
+            {
                 [v] => [*v; 3],
                 [r, g, b] => [*r, *g, *b],
                 _ => return Err(StateError::BadIntensity(value.into())),
             };
             Change::LightIntensity(validate_intensity(rgb)?)
         }
-        other => return Err(StateError::UnknownField { field: other.into(), text: text.into() }),
+        other => {
+            return Err(StateError::UnknownField {
+                field: other.into(),
+                text: text.into(),
+            })
+        }
     };
     Ok((name.to_string(), change))
 }
@@ -193,31 +218,78 @@ mod tests {
 
     #[test]
     fn parses_every_field() {
-        assert_eq!(parse_set("lamp.on=false"), Ok(("lamp".into(), Change::LightOn(false))));
-        assert_eq!(parse_set("a.b.intensity=2,1.5,1"), Ok(("a.b".into(), Change::LightIntensity([2.0, 1.5, 1.0]))));
-        assert_eq!(parse_set("lamp.intensity=3"), Ok(("lamp".into(), Change::LightIntensity([3.0; 3]))));
-        assert_eq!(parse_set("box_a.visible=0"), Ok(("box_a".into(), Change::ObjectVisible(false))));
+        assert_eq!(
+            parse_set("lamp.on=false"),
+            Ok(("lamp".into(), Change::LightOn(false)))
+        );
+        assert_eq!(
+            parse_set("a.b.intensity=2,1.5,1"),
+            Ok(("a.b".into(), Change::LightIntensity([2.0, 1.5, 1.0])))
+        );
+        assert_eq!(
+            parse_set("lamp.intensity=3"),
+            Ok(("lamp".into(), Change::LightIntensity([3.0; 3])))
+        );
+        assert_eq!(
+            parse_set("box_a.visible=0"),
+            Ok(("box_a".into(), Change::ObjectVisible(false)))
+        );
     }
 
     #[test]
     fn refuses_bad_input_by_cause() {
-        assert!(matches!(parse_set("lamp=false"), Err(StateError::Syntax(_))));
-        assert!(matches!(parse_set("lamp.colour=1"), Err(StateError::UnknownField { .. })));
-        assert!(matches!(parse_set("lamp.on=maybe"), Err(StateError::NotBool(_))));
-        assert!(matches!(parse_set("lamp.intensity=1,2"), Err(StateError::BadIntensity(_))));
-        assert!(matches!(parse_set("lamp.intensity=-1"), Err(StateError::IntensityRange { .. })));
-        assert!(matches!(parse_set("lamp.intensity=NaN"), Err(StateError::IntensityRange { .. })));
-        assert!(matches!(parse_set("lamp.intensity=1e7"), Err(StateError::IntensityRange { .. })));
+        assert!(matches!(
+            parse_set("lamp=false"),
+            Err(StateError::Syntax(_))
+        ));
+        assert!(matches!(
+            parse_set("lamp.colour=1"),
+            Err(StateError::UnknownField { .. })
+        ));
+        assert!(matches!(
+            parse_set("lamp.on=maybe"),
+            Err(StateError::NotBool(_))
+        ));
+        assert!(matches!(
+            parse_set("lamp.intensity=1,2"),
+            Err(StateError::BadIntensity(_))
+        ));
+        assert!(matches!(
+            parse_set("lamp.intensity=-1"),
+            Err(StateError::IntensityRange { .. })
+        ));
+        assert!(matches!(
+            parse_set("lamp.intensity=NaN"),
+            Err(StateError::IntensityRange { .. })
+        ));
+        assert!(matches!(
+            parse_set("lamp.intensity=1e7"),
+            Err(StateError::IntensityRange { .. })
+        ));
         let state = LightingState::initial(2, 1);
-        assert_eq!(apply_sets(&Names, &state, &["nope.on=false".into()]), Err(StateError::UnknownLight("nope".into())));
-        assert_eq!(apply_sets(&Names, &state, &["lamp.visible=false".into()]), Err(StateError::UnknownObject("lamp".into())));
-        assert_eq!(apply_sets(&Names, &state, &["sun.on=false".into()]), Err(StateError::StaticLight("sun".into())));
+        assert_eq!(
+            apply_sets(&Names, &state, &["nope.on=false".into()]),
+            Err(StateError::UnknownLight("nope".into()))
+        );
+        assert_eq!(
+            apply_sets(&Names, &state, &["lamp.visible=false".into()]),
+            Err(StateError::UnknownObject("lamp".into()))
+        );
+        assert_eq!(
+            apply_sets(&Names, &state, &["sun.on=false".into()]),
+            Err(StateError::StaticLight("sun".into()))
+        );
     }
 
     #[test]
     fn applies_in_order_on_a_copy() {
         let state = LightingState::initial(2, 1);
-        let next = apply_sets(&Names, &state, &["lamp.on=false".into(), "box_a.visible=false".into()]).unwrap();
+        let next = apply_sets(
+            &Names,
+            &state,
+            &["lamp.on=false".into(), "box_a.visible=false".into()],
+        )
+        .unwrap();
         assert!(!next.lights[0].on && !next.visible[0]);
         assert!(state.lights[0].on, "the input state is untouched");
     }

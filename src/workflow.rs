@@ -12,7 +12,10 @@ use crate::store::{self, Manifest, SceneRecord};
 
 impl crate::state::StateNames for Scene {
     fn light_names(&self) -> Vec<(&str, bool)> {
-        self.lights.iter().map(|l| (l.name.as_str(), l.is_static)).collect()
+        self.lights
+            .iter()
+            .map(|l| (l.name.as_str(), l.is_static))
+            .collect()
     }
     fn object_names(&self) -> Vec<&str> {
         self.objects.iter().map(|o| o.name.as_str()).collect()
@@ -35,7 +38,10 @@ pub fn bake_to_dir(
     out: &Path,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<(Bake, Manifest, f64)> {
-    options.validate().map_err(anyhow::Error::msg).context("bad bake options")?;
+    options
+        .validate()
+        .map_err(anyhow::Error::msg)
+        .context("bad bake options")?;
     let scene = load_scene(scene_path, overrides)?;
     let started = std::time::Instant::now();
     let baked = bake::bake(&scene, options, progress);
@@ -46,7 +52,12 @@ pub fn bake_to_dir(
 }
 
 /// Whether the bake at `bake_dir` was made from this very scene content, overrides and options.
-pub fn bake_is_current(bake_dir: &Path, scene: &Scene, overrides: &SceneOverrides, options: &BakeOptions) -> bool {
+pub fn bake_is_current(
+    bake_dir: &Path,
+    scene: &Scene,
+    overrides: &SceneOverrides,
+    options: &BakeOptions,
+) -> bool {
     match store::read_manifest(bake_dir) {
         Ok(manifest) => {
             manifest.scene.hash == scene.content_hash

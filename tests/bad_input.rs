@@ -21,8 +21,22 @@ fn small_scene(uv1: bool) -> SceneBuilder {
         cube.uv1.clear();
     }
     let cube = builder.mesh("cube", &cube, material);
-    builder.node("cube", cube, Transform::at([0.0, 0.25, 0.0]), Some(serde_json::json!({"relight_toggleable": true})));
-    builder.point_light("bulb", &PointLight { color: [1.0; 3], intensity_cd: 50.0, range: None, position: [0.0, 2.0, 0.0] }, None);
+    builder.node(
+        "cube",
+        cube,
+        Transform::at([0.0, 0.25, 0.0]),
+        Some(serde_json::json!({"relight_toggleable": true})),
+    );
+    builder.point_light(
+        "bulb",
+        &PointLight {
+            color: [1.0; 3],
+            intensity_cd: 50.0,
+            range: None,
+            position: [0.0, 2.0, 0.0],
+        },
+        None,
+    );
     builder
 }
 
@@ -38,7 +52,8 @@ fn edited_error(edit: impl FnOnce(&mut serde_json::Value)) -> SceneError {
     let dir = common::temp_dir();
     let path = dir.path().join("scene.gltf");
     small_scene(true).write_gltf(&path).unwrap();
-    let mut json: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    let mut json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
     edit(&mut json);
     std::fs::write(&path, serde_json::to_vec(&json).unwrap()).unwrap();
     load_error(&path)
@@ -50,7 +65,10 @@ fn missing_lightmap_uv_names_the_mesh() {
     let path = dir.path().join("no_uv1.gltf");
     small_scene(false).write_gltf(&path).unwrap();
     let error = load_error(&path);
-    assert!(matches!(&error, SceneError::MissingLightmapUv { mesh } if mesh == "cube"), "{error}");
+    assert!(
+        matches!(&error, SceneError::MissingLightmapUv { mesh } if mesh == "cube"),
+        "{error}"
+    );
     assert!(error.to_string().contains("TEXCOORD_1"), "{error}");
 }
 
@@ -64,7 +82,10 @@ fn truncated_glb_is_refused_with_the_cause() {
         std::fs::write(&path, &bytes[..cut]).unwrap();
         let error = load_error(&path);
         let text = error.to_string();
-        assert!(text.contains("scene.glb") && text.contains("truncated"), "the error names the file and cause: {text}");
+        assert!(
+            text.contains("scene.glb") && text.contains("truncated"),
+            "the error names the file and cause: {text}"
+        );
         println!("cut at {cut}: {text}");
     }
     // A truncated external buffer is caught as well.
@@ -73,25 +94,38 @@ fn truncated_glb_is_refused_with_the_cause() {
     let bin = dir.path().join("scene.bin");
     let data = std::fs::read(&bin).unwrap();
     std::fs::write(&bin, &data[..data.len() / 3]).unwrap();
-    assert!(matches!(load_error(&gltf), SceneError::TruncatedBuffer { .. }));
+    assert!(matches!(
+        load_error(&gltf),
+        SceneError::TruncatedBuffer { .. }
+    ));
 }
 
 #[test]
 fn broken_light_intensities_name_the_light() {
-    for (bad, what) in [(serde_json::json!(-5.0), "negative"), (serde_json::json!("NaN"), "not a number")] {
+    for (bad, what) in [
+        (serde_json::json!(-5.0), "negative"),
+        (serde_json::json!("NaN"), "not a number"),
+    ] {
         let error = edited_error(|json| {
             json["extensions"]["KHR_lights_punctual"]["lights"][0]["intensity"] = bad.clone();
         });
         let text = error.to_string();
         println!("{what}: {text}");
-        assert!(matches!(&error, SceneError::BadLight { light, .. } if light == "bulb"), "{text}");
+        assert!(
+            matches!(&error, SceneError::BadLight { light, .. } if light == "bulb"),
+            "{text}"
+        );
         assert!(text.contains("intensity"), "{text}");
     }
     // A negative colour channel is as wrong as a negative intensity.
     let error = edited_error(|json| {
-        json["extensions"]["KHR_lights_punctual"]["lights"][0]["color"] = serde_json::json!([1.0, -1.0, 1.0]);
+        json["extensions"]["KHR_lights_punctual"]["lights"][0]["color"] =
+            serde_json::json!([1.0, -1.0, 1.0]);
     });
-    assert!(matches!(&error, SceneError::BadLight { light, .. } if light == "bulb"), "{error}");
+    assert!(
+        matches!(&error, SceneError::BadLight { light, .. } if light == "bulb"),
+        "{error}"
+    );
 }
 
 #[test]
@@ -107,14 +141,19 @@ fn uvs_outside_the_unit_square_and_duplicate_names_are_errors() {
     let mesh = builder.mesh("floor", &floor, material);
     builder.node("stretched", mesh, Transform::IDENTITY, None);
     builder.write_gltf(&path).unwrap();
-    assert!(matches!(load_error(&path), SceneError::UvOutOfRange { mesh, .. } if mesh == "stretched"));
+    assert!(
+        matches!(load_error(&path), SceneError::UvOutOfRange { mesh, .. } if mesh == "stretched")
+    );
 
     let error = edited_error(|json| {
         let nodes = json["nodes"].as_array_mut().unwrap();
         let bulb = nodes.iter().position(|n| n["name"] == "bulb").unwrap();
         nodes[bulb]["name"] = serde_json::json!("cube");
     });
-    assert!(matches!(&error, SceneError::DuplicateNames(names) if names == &vec!["cube".to_string()]), "{error}");
+    assert!(
+        matches!(&error, SceneError::DuplicateNames(names) if names == &vec!["cube".to_string()]),
+        "{error}"
+    );
 }
 
 #[test]
@@ -124,17 +163,36 @@ fn unknown_names_in_set_and_in_flags_are_errors() {
     small_scene(true).write_gltf(&path).unwrap();
     let scene = load_scene(&path, &SceneOverrides::default()).unwrap();
     let initial = LightingState::initial(scene.lights.len(), scene.objects.len());
-    assert_eq!(apply_sets(&scene, &initial, &["lamp.on=false".into()]), Err(StateError::UnknownLight("lamp".into())));
-    assert_eq!(apply_sets(&scene, &initial, &["floor.visible=false".into()]), Err(StateError::UnknownObject("floor".into())));
-    let overrides = SceneOverrides { toggleable: Some(vec!["ghost".into()]), ..Default::default() };
+    assert_eq!(
+        apply_sets(&scene, &initial, &["lamp.on=false".into()]),
+        Err(StateError::UnknownLight("lamp".into()))
+    );
+    assert_eq!(
+        apply_sets(&scene, &initial, &["floor.visible=false".into()]),
+        Err(StateError::UnknownObject("floor".into()))
+    );
+    let overrides = SceneOverrides {
+        toggleable: Some(vec!["ghost".into()]),
+        ..Default::default()
+    };
     let error = load_scene(&path, &overrides).unwrap_err();
     assert!(error.to_string().contains("ghost"), "{error}");
-    let overrides = SceneOverrides { atlas_size: Some(100_000), ..Default::default() };
-    assert!(matches!(load_scene(&path, &overrides), Err(SceneError::InvalidAtlas(_))));
+    let overrides = SceneOverrides {
+        atlas_size: Some(100_000),
+        ..Default::default()
+    };
+    assert!(matches!(
+        load_scene(&path, &overrides),
+        Err(SceneError::InvalidAtlas(_))
+    ));
 }
 
 /// The small scene baked and saved in a temporary directory: (dir, bake path, (bake, record)).
-fn saved_bake() -> (tempfile::TempDir, std::path::PathBuf, (relight::bake::Bake, store::SceneRecord)) {
+fn saved_bake() -> (
+    tempfile::TempDir,
+    std::path::PathBuf,
+    (relight::bake::Bake, store::SceneRecord),
+) {
     let dir = common::temp_dir();
     let scene_path = dir.path().join("scene.gltf");
     small_scene(true).write_gltf(&scene_path).unwrap();
@@ -157,7 +215,11 @@ fn corrupted_bakes_are_refused_with_the_cause() {
     flipped[original.len() / 2] ^= 0x40;
     std::fs::write(&terms, &flipped).unwrap();
     let error = store::load(&bake_dir).unwrap_err();
-    assert!(matches!(&error, StoreError::Corrupt { file, .. } if file == "terms.bin") && error.to_string().contains("checksum"), "{error}");
+    assert!(
+        matches!(&error, StoreError::Corrupt { file, .. } if file == "terms.bin")
+            && error.to_string().contains("checksum"),
+        "{error}"
+    );
 
     std::fs::write(&terms, &original[..original.len() - 12]).unwrap();
     let error = store::load(&bake_dir).unwrap_err();
@@ -166,8 +228,15 @@ fn corrupted_bakes_are_refused_with_the_cause() {
 
     let manifest_path = bake_dir.join("manifest.json");
     let manifest = std::fs::read_to_string(&manifest_path).unwrap();
-    std::fs::write(&manifest_path, manifest.replace("\"format_version\": 1", "\"format_version\": 99")).unwrap();
-    assert!(matches!(store::load(&bake_dir), Err(StoreError::Version { found: 99, .. })));
+    std::fs::write(
+        &manifest_path,
+        manifest.replace("\"format_version\": 1", "\"format_version\": 99"),
+    )
+    .unwrap();
+    assert!(matches!(
+        store::load(&bake_dir),
+        Err(StoreError::Version { found: 99, .. })
+    ));
     std::fs::write(&manifest_path, &manifest[..manifest.len() / 2]).unwrap();
     let error = store::load(&bake_dir).unwrap_err();
     assert!(error.to_string().contains("manifest.json"), "{error}");

@@ -25,11 +25,18 @@ fn cornell() -> (Scene, Bake) {
 fn intensity_sets(light_count: usize) -> Vec<Vec<LightSetting>> {
     let authored = vec![LightSetting::default(); light_count];
     let mut mixed = authored.clone();
-    mixed[0] = LightSetting { on: true, intensity: [2.0, 1.5, 1.0] };
+    mixed[0] = LightSetting {
+        on: true,
+        intensity: [2.0, 1.5, 1.0],
+    };
     mixed[1 % light_count].on = false;
     let mut extreme = authored.clone();
     for (i, setting) in extreme.iter_mut().enumerate() {
-        setting.intensity = if i % 2 == 0 { [0.01, 0.02, 0.03] } else { [50.0, 0.0, 7.0] };
+        setting.intensity = if i % 2 == 0 {
+            [0.01, 0.02, 0.03]
+        } else {
+            [50.0, 0.0, 7.0]
+        };
     }
     vec![authored, mixed, extreme]
 }
@@ -60,7 +67,13 @@ fn exact_model_equals_rebake_in_every_state() {
             state.visible
         );
         // Masks agree too: alpha is exactly 0 or 1 in both.
-        for (a, b) in reference.rgba.iter().skip(3).step_by(4).zip(composed.rgba.iter().skip(3).step_by(4)) {
+        for (a, b) in reference
+            .rgba
+            .iter()
+            .skip(3)
+            .step_by(4)
+            .zip(composed.rgba.iter().skip(3).step_by(4))
+        {
             assert_eq!(a, b, "alpha differs in state {:?}", state.visible);
         }
         worst_overall = worst_overall.max(worst);
@@ -81,16 +94,24 @@ fn paper_model_is_exact_without_overlap_and_wrong_with_it() {
     // Only one object present: no sample can be shadowed twice, the poster's model is exact.
     for object in 0..baked.objects.len() {
         let visible = (0..baked.objects.len()).map(|m| m == object).collect();
-        let state = LightingState { lights: lights.clone(), visible };
+        let state = LightingState {
+            lights: lights.clone(),
+            visible,
+        };
         let reference = bake::rebake(&scene, &baked.options, &state);
         let paper = common::compose_state(&baked, &state, Model::Paper);
         let (worst, _) = common::worst_relative_error(&reference, &paper, FLOOR);
-        assert!(worst <= TOLERANCE, "only {object} visible: paper model off by {worst:e}");
+        assert!(
+            worst <= TOLERANCE,
+            "only {object} visible: paper model off by {worst:e}"
+        );
     }
 
     // Both objects of the overlapping term present: the poster subtracts twice and the clamp
     // hides it, so the paper model is darker than the truth where that term lives.
-    let visible: Vec<bool> = (0..baked.objects.len() as u32).map(|m| overlapping.condition.absent.contains(&m)).collect();
+    let visible: Vec<bool> = (0..baked.objects.len() as u32)
+        .map(|m| overlapping.condition.absent.contains(&m))
+        .collect();
     let state = LightingState { lights, visible };
     let reference = bake::rebake(&scene, &baked.options, &state);
     let paper = common::compose_state(&baked, &state, Model::Paper);
@@ -99,9 +120,15 @@ fn paper_model_is_exact_without_overlap_and_wrong_with_it() {
     let (paper_error, texel) = common::worst_relative_error(&reference, &paper, FLOOR);
     println!("overlap state {:?}: paper model worst relative error {paper_error:.3}, exact {exact_error:e}", state.visible);
     assert!(exact_error <= TOLERANCE);
-    assert!(paper_error > 100.0 * TOLERANCE, "the paper model should double-count, got {paper_error}");
+    assert!(
+        paper_error > 100.0 * TOLERANCE,
+        "the paper model should double-count, got {paper_error}"
+    );
     let (r, p) = (reference.rgba[texel * 4], paper.rgba[texel * 4]);
-    assert!(p < r, "double subtraction darkens: paper {p} vs reference {r}");
+    assert!(
+        p < r,
+        "double subtraction darkens: paper {p} vs reference {r}"
+    );
 }
 
 #[test]
@@ -110,12 +137,19 @@ fn two_bakes_are_byte_identical() {
     let second = common::bake_scene(&scene, &common::fast_options());
     assert_eq!(first, second);
     let dir = common::temp_dir();
-    let record = relight::workflow::scene_record(std::path::Path::new("scenes/cornell.gltf"), &scene, &Default::default());
+    let record = relight::workflow::scene_record(
+        std::path::Path::new("scenes/cornell.gltf"),
+        &scene,
+        &Default::default(),
+    );
     let (a, b) = (dir.path().join("a.bake"), dir.path().join("b.bake"));
     relight::store::save(&first, record.clone(), &a).unwrap();
     relight::store::save(&second, record, &b).unwrap();
     for file in ["manifest.json", "terms.bin", "texels.bin"] {
-        let (x, y) = (std::fs::read(a.join(file)).unwrap(), std::fs::read(b.join(file)).unwrap());
+        let (x, y) = (
+            std::fs::read(a.join(file)).unwrap(),
+            std::fs::read(b.join(file)).unwrap(),
+        );
         assert!(x == y, "{file} differs between two bakes");
     }
     // And a reload is the same bake.
@@ -126,21 +160,49 @@ fn two_bakes_are_byte_identical() {
 #[test]
 fn pruning_drops_blocks_within_its_reported_bound() {
     let (scene, full) = cornell();
-    let options = relight::bake::BakeOptions { prune_threshold: 0.05, ..common::fast_options() };
+    let options = relight::bake::BakeOptions {
+        prune_threshold: 0.05,
+        ..common::fast_options()
+    };
     let pruned = common::bake_scene(&scene, &options);
     let blocks = |b: &Bake| b.terms.iter().map(|t| t.blocks.len()).sum::<usize>();
-    assert!(blocks(&pruned) < blocks(&full), "a 5% threshold drops some blocks");
-    assert_eq!(pruned.report.pruned_blocks as usize, blocks(&full) - blocks(&pruned));
+    assert!(
+        blocks(&pruned) < blocks(&full),
+        "a 5% threshold drops some blocks"
+    );
+    assert_eq!(
+        pruned.report.pruned_blocks as usize,
+        blocks(&full) - blocks(&pruned)
+    );
     let bound = pruned.report.pruned_error_bound;
     assert!(bound > 0.0);
     let mut worst = 0.0f32;
-    for state in states(pruned.objects.len(), pruned.lights.len()).into_iter().step_by(5) {
-        let largest = state.lights.iter().flat_map(|l| l.intensity).fold(1.0f32, f32::max);
+    for state in states(pruned.objects.len(), pruned.lights.len())
+        .into_iter()
+        .step_by(5)
+    {
+        let largest = state
+            .lights
+            .iter()
+            .flat_map(|l| l.intensity)
+            .fold(1.0f32, f32::max);
         let reference = bake::rebake(&scene, &options, &state);
         let composed = common::compose_state(&pruned, &state, Model::Exact);
-        let error = reference.rgba.iter().zip(&composed.rgba).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
-        assert!(error <= bound * largest * 1.0001 + 1e-3, "error {error} above the bound {bound} × {largest}");
+        let error = reference
+            .rgba
+            .iter()
+            .zip(&composed.rgba)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max);
+        assert!(
+            error <= bound * largest * 1.0001 + 1e-3,
+            "error {error} above the bound {bound} × {largest}"
+        );
         worst = worst.max(error / largest);
     }
-    println!("pruning 5%: {} of {} blocks dropped, bound {bound} lux, worst seen {worst} lux", pruned.report.pruned_blocks, blocks(&full));
+    println!(
+        "pruning 5%: {} of {} blocks dropped, bound {bound} lux, worst seen {worst} lux",
+        pruned.report.pruned_blocks,
+        blocks(&full)
+    );
 }

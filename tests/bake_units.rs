@@ -10,7 +10,9 @@ use relight::scenegen::{quad, DirectionalLight, PointLight, SceneBuilder, SpotLi
 use relight::state::LightingState;
 
 /// A 2 m × 2 m floor at y = 0 with the given lights, written to a temporary .gltf.
-fn floor_scene(add_lights: impl FnOnce(&mut SceneBuilder)) -> (tempfile::TempDir, std::path::PathBuf) {
+fn floor_scene(
+    add_lights: impl FnOnce(&mut SceneBuilder),
+) -> (tempfile::TempDir, std::path::PathBuf) {
     let mut builder = SceneBuilder::new();
     let material = builder.material("grey", [0.5, 0.5, 0.5, 1.0]);
     let mesh = builder.mesh("floor", &quad(2.0, 2.0), material);
@@ -23,7 +25,11 @@ fn floor_scene(add_lights: impl FnOnce(&mut SceneBuilder)) -> (tempfile::TempDir
 }
 
 fn options() -> BakeOptions {
-    BakeOptions { subsamples: 1, dilation: 0, ..BakeOptions::default() }
+    BakeOptions {
+        subsamples: 1,
+        dilation: 0,
+        ..BakeOptions::default()
+    }
 }
 
 /// The light map of the initial state, and the centre texel's red channel.
@@ -42,7 +48,12 @@ fn point_light_gives_intensity_over_distance_squared() {
         let (_dir, path) = floor_scene(|b| {
             b.point_light(
                 "bulb",
-                &PointLight { color: [1.0; 3], intensity_cd: intensity, range: None, position: [0.0, height, 0.0] },
+                &PointLight {
+                    color: [1.0; 3],
+                    intensity_cd: intensity,
+                    range: None,
+                    position: [0.0, height, 0.0],
+                },
                 None,
             );
         });
@@ -59,7 +70,11 @@ fn directional_light_gives_its_illuminance_at_normal_incidence() {
     let (_dir, path) = floor_scene(|b| {
         b.directional_light(
             "sun",
-            &DirectionalLight { color: [1.0, 0.5, 0.25], illuminance_lux: 1000.0, direction: [0.0, -1.0, 0.0] },
+            &DirectionalLight {
+                color: [1.0, 0.5, 0.25],
+                illuminance_lux: 1000.0,
+                direction: [0.0, -1.0, 0.0],
+            },
             None,
         );
     });
@@ -67,13 +82,20 @@ fn directional_light_gives_its_illuminance_at_normal_incidence() {
     assert!((centre - 1000.0).abs() / 1000.0 < 0.005, "{centre}");
     // Every covered texel sees the same sun; colour scales the channels.
     let t = map.texel(10, 50);
-    assert!((t[1] - 500.0).abs() < 2.5 && (t[2] - 250.0).abs() < 1.25, "{t:?}");
+    assert!(
+        (t[1] - 500.0).abs() < 2.5 && (t[2] - 250.0).abs() < 1.25,
+        "{t:?}"
+    );
     // At 60° incidence: E·cos 60° = E/2.
     let (_dir, path) = floor_scene(|b| {
         let angle = 60f32.to_radians();
         b.directional_light(
             "sun",
-            &DirectionalLight { color: [1.0; 3], illuminance_lux: 1000.0, direction: [angle.sin(), -angle.cos(), 0.0] },
+            &DirectionalLight {
+                color: [1.0; 3],
+                illuminance_lux: 1000.0,
+                direction: [angle.sin(), -angle.cos(), 0.0],
+            },
             None,
         );
     });
@@ -99,17 +121,32 @@ fn spot_cone_and_range_cut_off_as_gltf_specifies() {
         );
     });
     let (map, centre) = centre_value(&path);
-    assert!((centre - 400.0).abs() / 400.0 < 0.005, "inside the inner cone the spot is a point light: {centre}");
+    assert!(
+        (centre - 400.0).abs() / 400.0 < 0.005,
+        "inside the inner cone the spot is a point light: {centre}"
+    );
     // A texel 0.9 m off-axis at 1 m height is at atan(0.9) ≈ 0.73 rad > outer cone: dark.
     assert_eq!(map.texel(61, 32)[0], 0.0);
 
     let (_dir, path) = floor_scene(|b| {
-        b.point_light("short", &PointLight { color: [1.0; 3], intensity_cd: 100.0, range: Some(1.5), position: [0.0, 1.0, 0.0] }, None);
+        b.point_light(
+            "short",
+            &PointLight {
+                color: [1.0; 3],
+                intensity_cd: 100.0,
+                range: Some(1.5),
+                position: [0.0, 1.0, 0.0],
+            },
+            None,
+        );
     });
     let (map, centre) = centre_value(&path);
     // window(d) = clamp(1 − (d/range)⁴, 0, 1): at d = 1, 1 − (1/1.5)⁴ ≈ 0.8025.
     let expected = 100.0 * (1.0 - (1.0f32 / 1.5).powi(4));
-    assert!((centre - expected).abs() / expected < 0.005, "{centre} vs {expected}");
+    assert!(
+        (centre - expected).abs() / expected < 0.005,
+        "{centre} vs {expected}"
+    );
     // The corner texel is at d ≈ √(1 + 2·0.97²) ≈ 1.7 m > range: nothing.
     assert_eq!(map.texel(0, 0)[0], 0.0);
 }

@@ -117,10 +117,19 @@ fn size_from_env(name: &str, default: u32) -> String {
 fn preview_page_in_headless_chromium() {
     let mut missing = missing_prerequisites();
     if !missing.is_empty() && std::env::var_os("RELIGHT_NO_BROWSER_INSTALL").is_none() {
-        let _ = writeln!(std::io::stderr(), "browser tests: installing {} with .ci/install-browser-deps", missing.join(", "));
-        let installed = Command::new("bash").arg(repo_path(".ci/install-browser-deps")).status();
+        let _ = writeln!(
+            std::io::stderr(),
+            "browser tests: installing {} with .ci/install-browser-deps",
+            missing.join(", ")
+        );
+        let installed = Command::new("bash")
+            .arg(repo_path(".ci/install-browser-deps"))
+            .status();
         if !installed.is_ok_and(|status| status.success()) {
-            let _ = writeln!(std::io::stderr(), "browser tests: .ci/install-browser-deps failed");
+            let _ = writeln!(
+                std::io::stderr(),
+                "browser tests: .ci/install-browser-deps failed"
+            );
         }
         missing = missing_prerequisites();
     }

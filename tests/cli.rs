@@ -8,37 +8,67 @@ use std::path::Path;
 use std::process::{Command, Output};
 
 fn relight(args: &[&str]) -> Output {
-    let output = Command::new(env!("CARGO_BIN_EXE_relight")).args(args).output().expect("run relight");
+    let output = Command::new(env!("CARGO_BIN_EXE_relight"))
+        .args(args)
+        .output()
+        .expect("run relight");
     output
 }
 
 fn ok(args: &[&str]) -> String {
     let output = relight(args);
     let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
-    assert!(output.status.success(), "relight {args:?} failed:\n{}\n{stdout}", String::from_utf8_lossy(&output.stderr));
+    assert!(
+        output.status.success(),
+        "relight {args:?} failed:\n{}\n{stdout}",
+        String::from_utf8_lossy(&output.stderr)
+    );
     stdout
 }
 
 fn read_exr(path: &Path) -> relight::lightmap::LightMap {
     let (width, height, rgba) = relight::encode::decode_exr(&std::fs::read(path).unwrap()).unwrap();
-    relight::lightmap::LightMap { width, height, rgba }
+    relight::lightmap::LightMap {
+        width,
+        height,
+        rgba,
+    }
 }
 
 #[test]
 fn bake_compose_rebake_export_inspect() {
     let dir = common::temp_dir();
     let out = |name: &str| dir.path().join(name).to_string_lossy().into_owned();
-    let scene = common::repo_path("scenes/cornell.gltf").to_string_lossy().into_owned();
-    let sample_flags = ["--atlas-size", "128", "--tile-size", "16", "--area-samples", "4"];
+    let scene = common::repo_path("scenes/cornell.gltf")
+        .to_string_lossy()
+        .into_owned();
+    let sample_flags = [
+        "--atlas-size",
+        "128",
+        "--tile-size",
+        "16",
+        "--area-samples",
+        "4",
+    ];
 
     let mut args = vec!["bake", scene.as_str(), "-o"];
     let bake_dir = out("cornell.bake");
     args.push(&bake_dir);
     args.extend(sample_flags);
     let summary = ok(&args);
-    assert!(summary.contains("shadow rays") && summary.contains("4 toggleable objects"), "{summary}");
+    assert!(
+        summary.contains("shadow rays") && summary.contains("4 toggleable objects"),
+        "{summary}"
+    );
 
-    let sets = ["--set", "lamp.on=false", "--set", "box_a.visible=false", "--set", "ceiling.intensity=2,1.5,1"];
+    let sets = [
+        "--set",
+        "lamp.on=false",
+        "--set",
+        "box_a.visible=false",
+        "--set",
+        "ceiling.intensity=2,1.5,1",
+    ];
     let composed = out("state.exr");
     let mut args = vec!["compose", bake_dir.as_str(), "-o", composed.as_str()];
     args.extend(sets);
@@ -48,11 +78,27 @@ fn bake_compose_rebake_export_inspect() {
     args.extend(sets);
     args.extend(sample_flags);
     ok(&args);
-    let (worst, _) = common::worst_relative_error(&read_exr(Path::new(&reference)), &read_exr(Path::new(&composed)), 1e-6);
-    assert!(worst <= 1e-5, "compose and rebake disagree through the CLI: {worst}");
+    let (worst, _) = common::worst_relative_error(
+        &read_exr(Path::new(&reference)),
+        &read_exr(Path::new(&composed)),
+        1e-6,
+    );
+    assert!(
+        worst <= 1e-5,
+        "compose and rebake disagree through the CLI: {worst}"
+    );
 
     let png = out("state.png");
-    ok(&["compose", &bake_dir, "--model", "paper", "--exposure", "0.01", "-o", &png]);
+    ok(&[
+        "compose",
+        &bake_dir,
+        "--model",
+        "paper",
+        "--exposure",
+        "0.01",
+        "-o",
+        &png,
+    ]);
     let (w, h, _) = relight::encode::decode_png(&std::fs::read(&png).unwrap()).unwrap();
     assert_eq!((w, h), (128, 128));
     let half = out("half.exr");
@@ -62,25 +108,67 @@ fn bake_compose_rebake_export_inspect() {
     let layers = out("layers.exr");
     ok(&["export", &bake_dir, "-o", &layers]);
     let image = exr::prelude::read_all_data_from_file(&layers).expect("export is a readable EXR");
-    let names: Vec<String> = image.layer_data.iter().filter_map(|l| l.attributes.layer_name.as_ref().map(|n| n.to_string())).collect();
-    assert!(names.contains(&"B".to_string()) && names.contains(&"C(lamp)".to_string()), "{names:?}");
-    assert!(names.iter().any(|n| n.starts_with("S(box_a->")), "{names:?}");
+    let names: Vec<String> = image
+        .layer_data
+        .iter()
+        .filter_map(|l| l.attributes.layer_name.as_ref().map(|n| n.to_string()))
+        .collect();
+    assert!(
+        names.contains(&"B".to_string()) && names.contains(&"C(lamp)".to_string()),
+        "{names:?}"
+    );
+    assert!(
+        names.iter().any(|n| n.starts_with("S(box_a->")),
+        "{names:?}"
+    );
 
     let inspect = ok(&["inspect", &bake_dir]);
-    assert!(inspect.contains("lamp") && inspect.contains("memory by term kind"), "{inspect}");
+    assert!(
+        inspect.contains("lamp") && inspect.contains("memory by term kind"),
+        "{inspect}"
+    );
 }
 
 #[test]
 fn bad_flags_are_explained() {
     let dir = common::temp_dir();
-    let scene = common::repo_path("scenes/cornell.gltf").to_string_lossy().into_owned();
-    let output = relight(&["rebake", &scene, "--atlas-size", "64", "--set", "nope.on=false", "-o", &dir.path().join("x.exr").to_string_lossy()]);
+    let scene = common::repo_path("scenes/cornell.gltf")
+        .to_string_lossy()
+        .into_owned();
+    let output = relight(&[
+        "rebake",
+        &scene,
+        "--atlas-size",
+        "64",
+        "--set",
+        "nope.on=false",
+        "-o",
+        &dir.path().join("x.exr").to_string_lossy(),
+    ]);
     assert!(!output.status.success());
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains("no light named \"nope\""), "{stderr}");
-    let output = relight(&["compose", &dir.path().join("missing.bake").to_string_lossy(), "-o", "x.exr"]);
-    assert!(!output.status.success() && String::from_utf8_lossy(&output.stderr).contains("not a directory"));
-    let output = relight(&["bake", &scene, "-o", &dir.path().join("a.bake").to_string_lossy(), "--subsamples", "0"]);
+    let output = relight(&[
+        "compose",
+        &dir.path().join("missing.bake").to_string_lossy(),
+        "-o",
+        "x.exr",
+    ]);
+    assert!(
+        !output.status.success()
+            && String::from_utf8_lossy(&output.stderr).contains("not a directory")
+    );
+    let output = relight(&[
+        "bake",
+        &scene,
+        "-o",
+        &dir.path().join("a.bake").to_string_lossy(),
+        "--subsamples",
+        "0",
+    ]);
     assert!(String::from_utf8_lossy(&output.stderr).contains("subsamples 0"));
-    assert!(!dir.path().join("a.bake").exists(), "a refused bake writes nothing");
+    assert!(
+        !dir.path().join("a.bake").exists(),
+        "a refused bake writes nothing"
+    );
 }

@@ -22,8 +22,16 @@ fn read_layers(path: &std::path::Path, width: usize, height: usize) -> HashMap<S
         .expect("export reads back");
     let mut layers = HashMap::new();
     for layer in &image.layer_data {
-        let name = layer.attributes.layer_name.as_ref().map(|n| n.to_string()).unwrap_or_default();
-        let (x0, y0) = (layer.attributes.layer_position.x() as usize, layer.attributes.layer_position.y() as usize);
+        let name = layer
+            .attributes
+            .layer_name
+            .as_ref()
+            .map(|n| n.to_string())
+            .unwrap_or_default();
+        let (x0, y0) = (
+            layer.attributes.layer_position.x() as usize,
+            layer.attributes.layer_position.y() as usize,
+        );
         let size = layer.size;
         let mut rgb = vec![0.0f32; width * height * 3];
         for channel in &layer.channel_data.list {
@@ -57,7 +65,10 @@ fn poster_layers_recompose_the_paper_model() {
 
     let mut lights = vec![LightSetting::default(); baked.lights.len()];
     lights[0].intensity = [2.0, 1.0, 0.5];
-    let state = LightingState { lights, visible: vec![true, true, false, true] };
+    let state = LightingState {
+        lights,
+        visible: vec![true, true, false, true],
+    };
     let composed = common::compose_state(&baked, &state, Model::Paper);
     let mut worst = 0.0f32;
     for texel in 0..w * h {
@@ -67,10 +78,15 @@ fn poster_layers_recompose_the_paper_model() {
         for channel in 0..3 {
             let mut value = layers["B"][texel * 3 + channel];
             for (l, light) in baked.lights.iter().enumerate() {
-                let Some(c) = layers.get(&format!("C({})", light.name)) else { continue };
+                let Some(c) = layers.get(&format!("C({})", light.name)) else {
+                    continue;
+                };
                 let mut net = c[texel * 3 + channel];
                 for (m, object) in baked.objects.iter().enumerate() {
-                    if let (true, Some(s)) = (state.visible[m], layers.get(&format!("S({}->{})", object.name, light.name))) {
+                    if let (true, Some(s)) = (
+                        state.visible[m],
+                        layers.get(&format!("S({}->{})", object.name, light.name)),
+                    ) {
                         net -= s[texel * 3 + channel];
                     }
                 }

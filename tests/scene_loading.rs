@@ -14,11 +14,29 @@ fn two_boxes() -> SceneBuilder {
     let grey = builder.material("grey", [0.5, 1.0, 1.0, 1.0]);
     let floor = builder.mesh("floor", &quad(4.0, 4.0), grey);
     builder.node("floor", floor, Transform::IDENTITY, None);
-    let parent = builder.group("shelf", Transform::at([1.0, 2.0, 0.0]).scaled([2.0, 2.0, 2.0]), None);
+    let parent = builder.group(
+        "shelf",
+        Transform::at([1.0, 2.0, 0.0]).scaled([2.0, 2.0, 2.0]),
+        None,
+    );
     let cube = builder.mesh("cube", &box_mesh([0.5, 0.5, 0.5]), grey);
-    let child = builder.node("cube", cube, Transform::at([0.5, 0.0, 0.0]), Some(serde_json::json!({"relight_toggleable": true})));
+    let child = builder.node(
+        "cube",
+        cube,
+        Transform::at([0.5, 0.0, 0.0]),
+        Some(serde_json::json!({"relight_toggleable": true})),
+    );
     builder.child_of(parent, child);
-    builder.point_light("bulb", &PointLight { color: [1.0; 3], intensity_cd: 10.0, range: None, position: [0.0, 3.0, 0.0] }, Some(serde_json::json!({"relight_static": true})));
+    builder.point_light(
+        "bulb",
+        &PointLight {
+            color: [1.0; 3],
+            intensity_cd: 10.0,
+            range: None,
+            position: [0.0, 3.0, 0.0],
+        },
+        Some(serde_json::json!({"relight_static": true})),
+    );
     builder
 }
 
@@ -38,12 +56,24 @@ fn glb_and_gltf_load_to_the_same_scene_with_hierarchy() {
     // The cube sits at shelf (1,2,0) + 2·(0.5,0,0) = (2,2,0), scaled ×2: 1 m on a side.
     let cube = a.meshes.iter().position(|m| m.name == "cube").unwrap();
     let cube_triangles = a.triangles.iter().filter(|t| t.mesh == cube as u32);
-    let (lo, hi) = cube_triangles.flat_map(|t| t.positions).fold((glam::Vec3::splat(f32::MAX), glam::Vec3::splat(f32::MIN)), |(lo, hi), p| (lo.min(p), hi.max(p)));
-    assert!((lo - glam::Vec3::new(1.5, 1.5, -0.5)).abs().max_element() < 1e-5, "{lo}");
-    assert!((hi - glam::Vec3::new(2.5, 2.5, 0.5)).abs().max_element() < 1e-5, "{hi}");
+    let (lo, hi) = cube_triangles.flat_map(|t| t.positions).fold(
+        (glam::Vec3::splat(f32::MAX), glam::Vec3::splat(f32::MIN)),
+        |(lo, hi), p| (lo.min(p), hi.max(p)),
+    );
+    assert!(
+        (lo - glam::Vec3::new(1.5, 1.5, -0.5)).abs().max_element() < 1e-5,
+        "{lo}"
+    );
+    assert!(
+        (hi - glam::Vec3::new(2.5, 2.5, 0.5)).abs().max_element() < 1e-5,
+        "{hi}"
+    );
     assert_eq!(a.objects.len(), 1);
     assert!(a.lights[0].is_static);
-    assert!((a.meshes[cube].area - 6.0).abs() < 1e-4, "world area after scaling");
+    assert!(
+        (a.meshes[cube].area - 6.0).abs() < 1e-4,
+        "world area after scaling"
+    );
 }
 
 #[test]
@@ -51,16 +81,40 @@ fn per_mesh_squares_are_packed_and_reported() {
     let dir = common::temp_dir();
     let path = dir.path().join("s.gltf");
     two_boxes().write_gltf(&path).unwrap();
-    let scene = load_scene(&path, &SceneOverrides { atlas_size: Some(256), ..Default::default() }).unwrap();
-    assert!(scene.report.uv_layout.starts_with("PerMesh"), "{}", scene.report.uv_layout);
+    let scene = load_scene(
+        &path,
+        &SceneOverrides {
+            atlas_size: Some(256),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(
+        scene.report.uv_layout.starts_with("PerMesh"),
+        "{}",
+        scene.report.uv_layout
+    );
     let [floor, cube] = [0, 1].map(|i| scene.meshes[i].uv_scale_offset);
     // Side ∝ √area: the floor (16 m²) against the cube (6 m²).
     let ratio = floor[0] / cube[0];
-    assert!((ratio - (16.0f32 / 6.0).sqrt()).abs() < 0.1, "ratio {ratio}");
+    assert!(
+        (ratio - (16.0f32 / 6.0).sqrt()).abs() < 0.1,
+        "ratio {ratio}"
+    );
     for t in &scene.triangles {
-        assert!(t.atlas_uv.iter().all(|uv| uv.min_element() >= 0.0 && uv.max_element() <= 1.0));
+        assert!(t
+            .atlas_uv
+            .iter()
+            .all(|uv| uv.min_element() >= 0.0 && uv.max_element() <= 1.0));
     }
-    let forced = load_scene(&path, &SceneOverrides { uv_layout: Some(UvLayout::SharedAtlas), ..Default::default() }).unwrap();
+    let forced = load_scene(
+        &path,
+        &SceneOverrides {
+            uv_layout: Some(UvLayout::SharedAtlas),
+            ..Default::default()
+        },
+    )
+    .unwrap();
     assert_eq!(forced.meshes[1].uv_scale_offset, [1.0, 1.0, 0.0, 0.0]);
 }
 
@@ -69,9 +123,20 @@ fn flags_replace_the_files_marks() {
     let dir = common::temp_dir();
     let path = dir.path().join("s.gltf");
     two_boxes().write_gltf(&path).unwrap();
-    let overrides = SceneOverrides { toggleable: Some(vec!["floor".into()]), static_lights: Some(vec![]), ..Default::default() };
+    let overrides = SceneOverrides {
+        toggleable: Some(vec!["floor".into()]),
+        static_lights: Some(vec![]),
+        ..Default::default()
+    };
     let scene = load_scene(&path, &overrides).unwrap();
-    assert_eq!(scene.objects.iter().map(|o| o.name.as_str()).collect::<Vec<_>>(), ["floor"]);
+    assert_eq!(
+        scene
+            .objects
+            .iter()
+            .map(|o| o.name.as_str())
+            .collect::<Vec<_>>(),
+        ["floor"]
+    );
     assert!(!scene.lights[0].is_static);
     assert!(matches!(scene.lights[0].kind, LightKind::Point { .. }));
 }
@@ -91,15 +156,23 @@ fn base_colour_texture_contributes_its_linear_mean() {
         image::ExtendedColorType::Rgb8,
     )
     .unwrap();
-    let uri = format!("data:image/png;base64,{}", base64::engine::general_purpose::STANDARD.encode(&png));
-    let mut json: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    let uri = format!(
+        "data:image/png;base64,{}",
+        base64::engine::general_purpose::STANDARD.encode(&png)
+    );
+    let mut json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
     json["images"] = serde_json::json!([{ "uri": uri }]);
     json["textures"] = serde_json::json!([{ "source": 0 }]);
-    json["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"] = serde_json::json!({ "index": 0 });
+    json["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"] =
+        serde_json::json!({ "index": 0 });
     std::fs::write(&path, serde_json::to_vec(&json).unwrap()).unwrap();
     let scene = load_scene(&path, &SceneOverrides::default()).unwrap();
     let grey = ((128.0f32 / 255.0 + 0.055) / 1.055).powf(2.4);
     let mean = (1.0 + grey) / 2.0;
     let albedo = scene.meshes[0].albedo;
-    assert!((albedo[0] - 0.5 * mean).abs() < 1e-4 && (albedo[1] - mean).abs() < 1e-4, "{albedo:?} vs factor × {mean}");
+    assert!(
+        (albedo[0] - 0.5 * mean).abs() < 1e-4 && (albedo[1] - mean).abs() < 1e-4,
+        "{albedo:?} vs factor × {mean}"
+    );
 }

@@ -50,7 +50,11 @@ fn with_floor(size: f32) -> SceneBuilder {
 /// An emissive panel facing down at `height`, `width` m wide.
 fn add_panel(builder: &mut SceneBuilder, height: f32, width: f32, nits: f32) {
     let glow = builder.emissive_material("glow", [1.0; 4], [1.0, 1.0, 1.0], nits, false);
-    let panel = builder.mesh("panel", &relight::scenegen::quad_facing(width, width, [0.0, -1.0, 0.0]), glow);
+    let panel = builder.mesh(
+        "panel",
+        &relight::scenegen::quad_facing(width, width, [0.0, -1.0, 0.0]),
+        glow,
+    );
     builder.node("panel", panel, Transform::at([0.0, height, 0.0]), None);
 }
 
@@ -58,7 +62,12 @@ fn add_boxes(builder: &mut SceneBuilder, boxes: &[([f32; 3], [f32; 3])]) {
     let white = builder.material("white", [0.8, 0.8, 0.8, 1.0]);
     for (i, (size, at)) in boxes.iter().enumerate() {
         let mesh = builder.mesh(format!("occluder_{i}"), &box_mesh(*size), white);
-        builder.node(format!("occluder_{i}"), mesh, Transform::at(*at), toggleable());
+        builder.node(
+            format!("occluder_{i}"),
+            mesh,
+            Transform::at(*at),
+            toggleable(),
+        );
     }
 }
 
@@ -82,19 +91,36 @@ struct Errors {
 /// holds to float rounding and that no value is negative or NaN in either model.
 fn check(label: &str, scene: &Scene, options: &BakeOptions, states: &[LightingState]) -> Errors {
     let baked = common::bake_scene(scene, options);
-    let mut errors = Errors { exact: 0.0, paper: 0.0 };
+    let mut errors = Errors {
+        exact: 0.0,
+        paper: 0.0,
+    };
     for state in states {
         let reference = bake::rebake(scene, options, state);
         let exact = common::compose_state(&baked, state, Model::Exact);
         let paper = common::compose_state(&baked, state, Model::Paper);
         for map in [&reference, &exact, &paper] {
-            assert!(map.rgba.iter().all(|v| v.is_finite() && *v >= 0.0), "{label}: negative or non-finite texel");
+            assert!(
+                map.rgba.iter().all(|v| v.is_finite() && *v >= 0.0),
+                "{label}: negative or non-finite texel"
+            );
         }
-        errors.exact = errors.exact.max(common::worst_relative_error(&reference, &exact, FLOOR).0);
-        errors.paper = errors.paper.max(common::worst_relative_error(&reference, &paper, FLOOR).0);
+        errors.exact = errors
+            .exact
+            .max(common::worst_relative_error(&reference, &exact, FLOOR).0);
+        errors.paper = errors
+            .paper
+            .max(common::worst_relative_error(&reference, &paper, FLOOR).0);
     }
-    println!("{label}: worst relative error against rebake — exact {:.2e}, paper {:.2e}", errors.exact, errors.paper);
-    assert!(errors.exact <= TOLERANCE, "{label}: exact model off by {}", errors.exact);
+    println!(
+        "{label}: worst relative error against rebake — exact {:.2e}, paper {:.2e}",
+        errors.exact, errors.paper
+    );
+    assert!(
+        errors.exact <= TOLERANCE,
+        "{label}: exact model off by {}",
+        errors.exact
+    );
     errors
 }
 
@@ -108,11 +134,25 @@ fn overlapping_penumbrae_of_one_area_light() {
     // shadows overlap, and some light samples pass through both (the poster subtracts twice).
     let mut two = with_floor(6.0);
     add_panel(&mut two, 3.0, 2.0, 2000.0);
-    add_boxes(&mut two, &[([0.5, 0.2, 0.5], [-0.2, 1.0, 0.0]), ([0.5, 0.2, 0.5], [0.2, 1.8, 0.0])]);
+    add_boxes(
+        &mut two,
+        &[
+            ([0.5, 0.2, 0.5], [-0.2, 1.0, 0.0]),
+            ([0.5, 0.2, 0.5], [0.2, 1.8, 0.0]),
+        ],
+    );
     let case = write(&two);
     let scene = load(&case, 96, 16);
-    let errors = check("penumbrae of two objects", &scene, &common::fast_options(), &all_visibility_states(&scene));
-    assert!(errors.paper > 100.0 * TOLERANCE, "with overlap the poster's model double-counts");
+    let errors = check(
+        "penumbrae of two objects",
+        &scene,
+        &common::fast_options(),
+        &all_visibility_states(&scene),
+    );
+    assert!(
+        errors.paper > 100.0 * TOLERANCE,
+        "with overlap the poster's model double-counts"
+    );
 
     // Five objects in a ring, 32 states.
     let mut five = with_floor(6.0);
@@ -120,13 +160,21 @@ fn overlapping_penumbrae_of_one_area_light() {
     let ring: Vec<([f32; 3], [f32; 3])> = (0..5)
         .map(|i| {
             let angle = i as f32 * std::f32::consts::TAU / 5.0;
-            ([0.35, 0.15, 0.35], [0.35 * angle.cos(), 1.0 + 0.1 * i as f32, 0.35 * angle.sin()])
+            (
+                [0.35, 0.15, 0.35],
+                [0.35 * angle.cos(), 1.0 + 0.1 * i as f32, 0.35 * angle.sin()],
+            )
         })
         .collect();
     add_boxes(&mut five, &ring);
     let case = write(&five);
     let scene = load(&case, 96, 16);
-    let errors = check("penumbrae of five objects", &scene, &common::fast_options(), &all_visibility_states(&scene));
+    let errors = check(
+        "penumbrae of five objects",
+        &scene,
+        &common::fast_options(),
+        &all_visibility_states(&scene),
+    );
     assert!(errors.paper > 100.0 * TOLERANCE);
 }
 
@@ -135,22 +183,53 @@ fn stacked_occluders_on_one_shadow_ray() {
     // Four thin plates stacked under a panel: many samples pass through several of them.
     let mut builder = with_floor(4.0);
     add_panel(&mut builder, 4.0, 1.5, 3000.0);
-    let plates: Vec<([f32; 3], [f32; 3])> =
-        (0..4).map(|i| ([0.6, 0.05, 0.6], [0.15 * i as f32 - 0.2, 0.8 + 0.5 * i as f32, 0.0])).collect();
+    let plates: Vec<([f32; 3], [f32; 3])> = (0..4)
+        .map(|i| {
+            (
+                [0.6, 0.05, 0.6],
+                [0.15 * i as f32 - 0.2, 0.8 + 0.5 * i as f32, 0.0],
+            )
+        })
+        .collect();
     add_boxes(&mut builder, &plates);
     let case = write(&builder);
     let scene = load(&case, 96, 16);
     let baked = common::bake_scene(&scene, &common::fast_options());
-    let deepest = baked.terms.iter().map(|t| t.condition.absent.len()).max().unwrap_or(0);
-    assert!(deepest >= 3, "some shadow ray crosses at least three plates (deepest {deepest})");
-    let errors = check("four stacked occluders", &scene, &common::fast_options(), &all_visibility_states(&scene));
-    assert!(errors.paper > 100.0 * TOLERANCE, "the poster subtracts stacked shadows several times");
+    let deepest = baked
+        .terms
+        .iter()
+        .map(|t| t.condition.absent.len())
+        .max()
+        .unwrap_or(0);
+    assert!(
+        deepest >= 3,
+        "some shadow ray crosses at least three plates (deepest {deepest})"
+    );
+    let errors = check(
+        "four stacked occluders",
+        &scene,
+        &common::fast_options(),
+        &all_visibility_states(&scene),
+    );
+    assert!(
+        errors.paper > 100.0 * TOLERANCE,
+        "the poster subtracts stacked shadows several times"
+    );
 }
 
 #[test]
 fn point_light_almost_touching_the_surface_is_bounded() {
     let mut builder = with_floor(2.0);
-    builder.point_light("close", &PointLight { color: [1.0; 3], intensity_cd: 100.0, range: None, position: [0.0, 1e-3, 0.0] }, None);
+    builder.point_light(
+        "close",
+        &PointLight {
+            color: [1.0; 3],
+            intensity_cd: 100.0,
+            range: None,
+            position: [0.0, 1e-3, 0.0],
+        },
+        None,
+    );
     let case = write(&builder);
     let scene = load(&case, 64, 16);
     let options = common::fast_options();
@@ -163,7 +242,10 @@ fn point_light_almost_touching_the_surface_is_bounded() {
     let map = bake::rebake(&scene, &options, &state[0]);
     let peak = map.rgba.iter().fold(0.0f32, |m, v| m.max(*v));
     println!("near-singular point light: peak {peak:.3e} lux, bound I/d_min² = {bound:.3e}");
-    assert!(peak.is_finite() && peak <= bound * 1.0001, "peak {peak} above the bound {bound}");
+    assert!(
+        peak.is_finite() && peak <= bound * 1.0001,
+        "peak {peak} above the bound {bound}"
+    );
 }
 
 #[test]
@@ -172,21 +254,45 @@ fn a_light_inside_a_toggleable_shade() {
     let white = builder.material("white", [0.8; 4]);
     let shade = builder.mesh("shade", &box_mesh([0.6, 0.6, 0.6]), white);
     builder.node("shade", shade, Transform::at([0.0, 1.5, 0.0]), toggleable());
-    builder.point_light("bulb", &PointLight { color: [1.0; 3], intensity_cd: 80.0, range: None, position: [0.0, 1.5, 0.0] }, None);
+    builder.point_light(
+        "bulb",
+        &PointLight {
+            color: [1.0; 3],
+            intensity_cd: 80.0,
+            range: None,
+            position: [0.0, 1.5, 0.0],
+        },
+        None,
+    );
     let case = write(&builder);
     let scene = load(&case, 64, 16);
     let states = all_visibility_states(&scene);
-    check("light inside a shade", &scene, &common::fast_options(), &states);
+    check(
+        "light inside a shade",
+        &scene,
+        &common::fast_options(),
+        &states,
+    );
     let baked = common::bake_scene(&scene, &common::fast_options());
     let floor_peak = |visible: bool| {
-        let state = LightingState { lights: vec![LightSetting::default()], visible: vec![visible] };
+        let state = LightingState {
+            lights: vec![LightSetting::default()],
+            visible: vec![visible],
+        };
         let map = common::compose_state(&baked, &state, Model::Exact);
         let floor_mesh = baked.meshes.iter().position(|m| m.name == "floor").unwrap() as u32;
-        map.rgba.chunks_exact(4).zip(&baked.texel_mesh).filter(|(_, &m)| m == floor_mesh).fold(0.0f32, |p, (t, _)| p.max(t[0]))
+        map.rgba
+            .chunks_exact(4)
+            .zip(&baked.texel_mesh)
+            .filter(|(_, &m)| m == floor_mesh)
+            .fold(0.0f32, |p, (t, _)| p.max(t[0]))
     };
     assert_eq!(floor_peak(true), 0.0, "the closed shade keeps every ray in");
     let open = floor_peak(false);
-    assert!((open - 80.0 / 2.25).abs() / (80.0 / 2.25) < 0.01, "hiding the shade lets I/d² out: {open}");
+    assert!(
+        (open - 80.0 / 2.25).abs() / (80.0 / 2.25) < 0.01,
+        "hiding the shade lets I/d² out: {open}"
+    );
 }
 
 #[test]
@@ -198,12 +304,27 @@ fn no_leak_through_a_wall_one_texel_thick() {
     let texel = 4.0 / 128.0;
     let wall = builder.mesh("wall", &box_mesh([texel, 1.0, 4.0]), white);
     builder.node("wall", wall, Transform::at([0.0, 0.5, 0.0]), None);
-    builder.point_light("lamp", &PointLight { color: [1.0; 3], intensity_cd: 50.0, range: None, position: [-0.5, 0.3, 0.0] }, None);
+    builder.point_light(
+        "lamp",
+        &PointLight {
+            color: [1.0; 3],
+            intensity_cd: 50.0,
+            range: None,
+            position: [-0.5, 0.3, 0.0],
+        },
+        None,
+    );
     let case = write(&builder);
     let scene = common::load(&case.path, 256, 32);
-    let map = bake::rebake(&scene, &common::fast_options(), &all_visibility_states(&scene)[0]);
+    let map = bake::rebake(
+        &scene,
+        &common::fast_options(),
+        &all_visibility_states(&scene)[0],
+    );
     let (dark, lit) = floor_sides(&scene, &map);
-    println!("thin wall: brightest floor texel behind the wall {dark:e} lux, in front {lit:.1} lux");
+    println!(
+        "thin wall: brightest floor texel behind the wall {dark:e} lux, in front {lit:.1} lux"
+    );
     assert!(lit > 1.0, "the lamp side is lit");
     assert_eq!(dark, 0.0, "light leaked through the wall");
 }
@@ -250,12 +371,19 @@ fn no_acne_on_flat_floors_at_grazing_light_and_on_coplanar_surfaces() {
         let angle = degrees.to_radians();
         builder.directional_light(
             "sun",
-            &relight::scenegen::DirectionalLight { color: [1.0; 3], illuminance_lux: 1000.0, direction: [angle.sin(), -angle.cos(), 0.0] },
+            &relight::scenegen::DirectionalLight {
+                color: [1.0; 3],
+                illuminance_lux: 1000.0,
+                direction: [angle.sin(), -angle.cos(), 0.0],
+            },
             None,
         );
         let case = write(&builder);
         let scene = load(&case, 128, 32);
-        let options = BakeOptions { dilation: 0, ..common::fast_options() };
+        let options = BakeOptions {
+            dilation: 0,
+            ..common::fast_options()
+        };
         let map = bake::rebake(&scene, &options, &all_visibility_states(&scene)[0]);
         let texels = bake::TexelMap::build(&scene, options.subsamples, 0, options.seed);
         let expected = 1000.0 * angle.cos();
@@ -281,7 +409,11 @@ fn triangles_mesh(triangles: &[UvTriangle]) -> MeshData {
     for (positions, uvs) in triangles {
         let [a, b, c] = positions.map(glam::Vec3::from);
         let normal = (b - a).cross(c - a).normalize_or_zero();
-        let normal = if normal == glam::Vec3::ZERO { glam::Vec3::Y } else { normal };
+        let normal = if normal == glam::Vec3::ZERO {
+            glam::Vec3::Y
+        } else {
+            normal
+        };
         for k in 0..3 {
             mesh.indices.push(mesh.positions.len() as u32);
             mesh.positions.push(positions[k]);
@@ -301,64 +433,153 @@ fn degenerate_geometry_and_awkward_uv_charts() {
     // Left half of the atlas: a floor of two triangles, plus a zero-area triangle, a triangle
     // with zero UV area, and a triangle overlapping the first one's chart (same mesh).
     let floor = triangles_mesh(&[
-        ([[-1.0, 0.0, -1.0], [-1.0, 0.0, 1.0], [0.0, 0.0, 1.0]], [[0.0, 0.0], [0.0, 1.0], [0.5, 1.0]]),
-        ([[-1.0, 0.0, -1.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]], [[0.0, 0.0], [0.5, 1.0], [0.5, 0.0]]),
-        ([[0.5, 0.0, 0.5], [0.5, 0.0, 0.5], [0.6, 0.0, 0.6]], [[0.1, 0.1], [0.2, 0.1], [0.1, 0.2]]),
-        ([[-0.5, 0.0, -0.5], [-0.4, 0.0, 0.5], [-0.4, 0.0, -0.5]], [[0.3, 0.3], [0.3, 0.3], [0.3, 0.3]]),
-        ([[-0.9, 0.0, -0.9], [-0.9, 0.0, -0.5], [-0.5, 0.0, -0.5]], [[0.05, 0.05], [0.05, 0.25], [0.25, 0.25]]),
+        (
+            [[-1.0, 0.0, -1.0], [-1.0, 0.0, 1.0], [0.0, 0.0, 1.0]],
+            [[0.0, 0.0], [0.0, 1.0], [0.5, 1.0]],
+        ),
+        (
+            [[-1.0, 0.0, -1.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]],
+            [[0.0, 0.0], [0.5, 1.0], [0.5, 0.0]],
+        ),
+        (
+            [[0.5, 0.0, 0.5], [0.5, 0.0, 0.5], [0.6, 0.0, 0.6]],
+            [[0.1, 0.1], [0.2, 0.1], [0.1, 0.2]],
+        ),
+        (
+            [[-0.5, 0.0, -0.5], [-0.4, 0.0, 0.5], [-0.4, 0.0, -0.5]],
+            [[0.3, 0.3], [0.3, 0.3], [0.3, 0.3]],
+        ),
+        (
+            [[-0.9, 0.0, -0.9], [-0.9, 0.0, -0.5], [-0.5, 0.0, -0.5]],
+            [[0.05, 0.05], [0.05, 0.25], [0.25, 0.25]],
+        ),
     ]);
     let floor = builder.mesh("floor", &floor, grey);
     builder.node("floor", floor, Transform::IDENTITY, None);
     // Right half: a second mesh whose chart touches the first at u = 0.5, toggleable.
     let right = triangles_mesh(&[
-        (up(0.0, 1.0, 1.0, -1.0), [[0.5, 1.0], [1.0, 0.0], [1.0, 1.0]]),
-        ([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [1.0, 0.0, -1.0]], [[0.5, 1.0], [0.5, 0.0], [1.0, 0.0]]),
+        (
+            up(0.0, 1.0, 1.0, -1.0),
+            [[0.5, 1.0], [1.0, 0.0], [1.0, 1.0]],
+        ),
+        (
+            [[0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [1.0, 0.0, -1.0]],
+            [[0.5, 1.0], [0.5, 0.0], [1.0, 0.0]],
+        ),
     ]);
     let right = builder.mesh("right", &right, grey);
-    builder.node("right", right, Transform::at([0.0, 0.001, 0.0]), toggleable());
+    builder.node(
+        "right",
+        right,
+        Transform::at([0.0, 0.001, 0.0]),
+        toggleable(),
+    );
     let white = builder.material("white", [0.8; 4]);
     let cube = builder.mesh("cube", &box_mesh([0.4, 0.4, 0.4]), white);
     builder.node("cube", cube, Transform::at([0.0, 1.0, 0.0]), toggleable());
-    builder.point_light("lamp", &PointLight { color: [1.0; 3], intensity_cd: 60.0, range: None, position: [0.2, 2.5, 0.1] }, None);
+    builder.point_light(
+        "lamp",
+        &PointLight {
+            color: [1.0; 3],
+            intensity_cd: 60.0,
+            range: None,
+            position: [0.2, 2.5, 0.1],
+        },
+        None,
+    );
     let case = write(&builder);
-    let overrides = SceneOverrides { atlas_size: Some(64), tile_size: Some(16), uv_layout: Some(relight::scene::UvLayout::SharedAtlas), ..Default::default() };
+    let overrides = SceneOverrides {
+        atlas_size: Some(64),
+        tile_size: Some(16),
+        uv_layout: Some(relight::scene::UvLayout::SharedAtlas),
+        ..Default::default()
+    };
     let scene = load_scene(&case.path, &overrides).unwrap();
-    assert_eq!(scene.report.degenerate_triangles, 1, "the zero-area triangle is counted");
-    assert!(scene.report.zero_uv_area_triangles >= 1, "the zero-UV-area triangle is counted");
+    assert_eq!(
+        scene.report.degenerate_triangles, 1,
+        "the zero-area triangle is counted"
+    );
+    assert!(
+        scene.report.zero_uv_area_triangles >= 1,
+        "the zero-UV-area triangle is counted"
+    );
     let baked = common::bake_scene(&scene, &common::fast_options());
     assert!(
-        baked.report.overlapping_charts.iter().any(|(mesh, slots)| mesh == "floor" && *slots > 0),
+        baked
+            .report
+            .overlapping_charts
+            .iter()
+            .any(|(mesh, slots)| mesh == "floor" && *slots > 0),
         "overlapping charts within the floor are reported: {:?}",
         baked.report.overlapping_charts
     );
-    check("degenerate triangles, zero-area and touching charts", &scene, &common::fast_options(), &all_visibility_states(&scene));
+    check(
+        "degenerate triangles, zero-area and touching charts",
+        &scene,
+        &common::fast_options(),
+        &all_visibility_states(&scene),
+    );
 }
 
 #[test]
 fn intensities_from_a_millionth_to_a_million() {
     let mut builder = with_floor(4.0);
     add_panel(&mut builder, 3.0, 1.0, 500.0);
-    add_boxes(&mut builder, &[([0.5, 0.5, 0.5], [0.0, 0.8, 0.0]), ([0.4, 0.2, 0.4], [0.2, 1.6, 0.1])]);
-    builder.point_light("lamp", &PointLight { color: [1.0; 3], intensity_cd: 100.0, range: None, position: [1.0, 2.0, 0.5] }, None);
+    add_boxes(
+        &mut builder,
+        &[
+            ([0.5, 0.5, 0.5], [0.0, 0.8, 0.0]),
+            ([0.4, 0.2, 0.4], [0.2, 1.6, 0.1]),
+        ],
+    );
+    builder.point_light(
+        "lamp",
+        &PointLight {
+            color: [1.0; 3],
+            intensity_cd: 100.0,
+            range: None,
+            position: [1.0, 2.0, 0.5],
+        },
+        None,
+    );
     let case = write(&builder);
     let scene = load(&case, 64, 16);
     let mut states = Vec::new();
     for scale in [1e-6f32, 1e-3, 1.0, 1e3, 1e6] {
         for visibility in all_visibility_states(&scene) {
             states.push(LightingState {
-                lights: vec![LightSetting { on: true, intensity: [scale; 3] }, LightSetting { on: true, intensity: [1e6 / scale, scale, 1.0] }],
+                lights: vec![
+                    LightSetting {
+                        on: true,
+                        intensity: [scale; 3],
+                    },
+                    LightSetting {
+                        on: true,
+                        intensity: [1e6 / scale, scale, 1.0],
+                    },
+                ],
                 visible: visibility.visible,
             });
         }
     }
-    check("intensities 1e-6 … 1e6", &scene, &common::fast_options(), &states);
+    check(
+        "intensities 1e-6 … 1e6",
+        &scene,
+        &common::fast_options(),
+        &states,
+    );
     // f16 EXR saturates instead of overflowing.
     let baked = common::bake_scene(&scene, &common::fast_options());
     let map = common::compose_state(&baked, &states.last().unwrap().clone(), Model::Exact);
-    assert!(map.rgba.iter().any(|v| *v > 65504.0), "the bright state exceeds the f16 range");
+    assert!(
+        map.rgba.iter().any(|v| *v > 65504.0),
+        "the bright state exceeds the f16 range"
+    );
     let bytes = relight::encode::encode_exr(map.width, map.height, &map.rgba, true).unwrap();
     let (_, _, half) = relight::encode::decode_exr(&bytes).unwrap();
-    assert!(half.iter().all(|v| v.is_finite() && *v >= 0.0 && *v <= 65504.0));
+    assert!(half
+        .iter()
+        .all(|v| v.is_finite() && *v >= 0.0 && *v <= 65504.0));
     assert!(half.contains(&65504.0));
 }
 
@@ -366,18 +587,44 @@ fn intensities_from_a_millionth_to_a_million() {
 fn tiny_atlases_bake_correctly_and_huge_ones_are_refused_up_front() {
     let mut builder = with_floor(2.0);
     add_boxes(&mut builder, &[([0.5, 0.5, 0.5], [0.0, 0.25, 0.0])]);
-    builder.point_light("lamp", &PointLight { color: [1.0; 3], intensity_cd: 10.0, range: None, position: [0.5, 2.0, 0.0] }, None);
+    builder.point_light(
+        "lamp",
+        &PointLight {
+            color: [1.0; 3],
+            intensity_cd: 10.0,
+            range: None,
+            position: [0.5, 2.0, 0.0],
+        },
+        None,
+    );
     let case = write(&builder);
     for (atlas, tile) in [(8, 4), (8, 8), (16, 4), (24, 16)] {
-        let overrides = SceneOverrides { atlas_size: Some(atlas), tile_size: Some(tile), ..Default::default() };
-        let scene = load_scene(&case.path, &overrides).unwrap_or_else(|e| panic!("{atlas}² should load: {e}"));
-        check(&format!("atlas {atlas}², tiles {tile}²"), &scene, &common::fast_options(), &all_visibility_states(&scene));
+        let overrides = SceneOverrides {
+            atlas_size: Some(atlas),
+            tile_size: Some(tile),
+            ..Default::default()
+        };
+        let scene = load_scene(&case.path, &overrides)
+            .unwrap_or_else(|e| panic!("{atlas}² should load: {e}"));
+        check(
+            &format!("atlas {atlas}², tiles {tile}²"),
+            &scene,
+            &common::fast_options(),
+            &all_visibility_states(&scene),
+        );
     }
     for (atlas, tile) in [(8192, 32), (4, 4), (64, 3), (64, 128)] {
         let started = std::time::Instant::now();
-        let overrides = SceneOverrides { atlas_size: Some(atlas), tile_size: Some(tile), ..Default::default() };
+        let overrides = SceneOverrides {
+            atlas_size: Some(atlas),
+            tile_size: Some(tile),
+            ..Default::default()
+        };
         let error = load_scene(&case.path, &overrides).expect_err("refused");
         assert!(matches!(error, SceneError::InvalidAtlas(_)), "{error}");
-        println!("atlas {atlas}², tiles {tile}²: refused in {:?}: {error}", started.elapsed());
+        println!(
+            "atlas {atlas}², tiles {tile}²: refused in {:?}: {error}",
+            started.elapsed()
+        );
     }
 }

@@ -19,7 +19,8 @@ impl Condition {
 
     /// P ⊆ E and A ∩ E = ∅, with E given as a visibility flag per object.
     pub fn holds(&self, visible: &[bool]) -> bool {
-        self.present.iter().all(|&m| visible[m as usize]) && !self.absent.iter().any(|&m| visible[m as usize])
+        self.present.iter().all(|&m| visible[m as usize])
+            && !self.absent.iter().any(|&m| visible[m as usize])
     }
 
     /// |A ∩ E|: how many visible objects this contribution passes through (the poster's model
@@ -40,7 +41,10 @@ mod tests {
 
     #[test]
     fn holds_exactly_when_present_visible_and_absent_hidden() {
-        let condition = Condition { present: vec![0], absent: vec![1, 2] };
+        let condition = Condition {
+            present: vec![0],
+            absent: vec![1, 2],
+        };
         assert!(condition.holds(&[true, false, false]));
         assert!(!condition.holds(&[false, false, false]));
         assert!(!condition.holds(&[true, true, false]));

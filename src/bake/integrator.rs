@@ -41,7 +41,14 @@ impl<'a> Integrator<'a> {
         let samplers = scene
             .lights
             .iter()
-            .map(|light| LightSampler::new(light, scene, options.area_samples, options.directional_samples))
+            .map(|light| {
+                LightSampler::new(
+                    light,
+                    scene,
+                    options.area_samples,
+                    options.directional_samples,
+                )
+            })
             .collect();
         let extent = scene.extent();
         Integrator {
@@ -50,7 +57,13 @@ impl<'a> Integrator<'a> {
             samplers,
             ray_offset: options.ray_offset * extent,
             min_distance: options.min_light_distance * extent,
-            far: 4.0 * extent + scene.bounds_min.abs().max(scene.bounds_max.abs()).max_element() * 2.0,
+            far: 4.0 * extent
+                + scene
+                    .bounds_min
+                    .abs()
+                    .max(scene.bounds_max.abs())
+                    .max_element()
+                    * 2.0,
             seed: options.seed,
         }
     }
@@ -76,16 +89,21 @@ impl<'a> Integrator<'a> {
             if triangle == NO_TRIANGLE {
                 continue;
             }
-            let Some(point) = self.shading_point(triangle as usize, self.texels.slot_position(x, y, k as u32)) else {
+            let Some(point) =
+                self.shading_point(triangle as usize, self.texels.slot_position(x, y, k as u32))
+            else {
                 continue;
             };
             let origin = Vec3A::from(point.position + point.offset_normal * self.ray_offset);
             for (light, sampler) in self.samplers.iter().enumerate() {
                 let n = sampler.samples_per_point();
                 let weight = 1.0 / (covered as f32 * n as f32);
-                let rotation = sampler::unit_pair(&[self.seed, source as u32, k as u32, light as u32]);
+                let rotation =
+                    sampler::unit_pair(&[self.seed, source as u32, k as u32, light as u32]);
                 for j in 0..n {
-                    let Some(sample) = sampler.sample(&point, sampler::r2(j, rotation), self.min_distance) else {
+                    let Some(sample) =
+                        sampler.sample(&point, sampler::r2(j, rotation), self.min_distance)
+                    else {
                         continue;
                     };
                     if sample.irradiance.max_element() <= 0.0 {
@@ -98,7 +116,11 @@ impl<'a> Integrator<'a> {
                     };
                     let ray = Ray::new(origin, Vec3A::from(sample.direction), 0.0, tmax);
                     count += 1;
-                    visit(&TexelSample { light: light as u32, ray, weighted_irradiance: sample.irradiance * weight });
+                    visit(&TexelSample {
+                        light: light as u32,
+                        ray,
+                        weighted_irradiance: sample.irradiance * weight,
+                    });
                 }
             }
         }
@@ -108,7 +130,10 @@ impl<'a> Integrator<'a> {
     /// Position and normals at a point of a triangle given in atlas pixel coordinates.
     fn shading_point(&self, triangle: usize, at: Vec2) -> Option<ShadingPoint> {
         let t = &self.scene.triangles[triangle];
-        let size = Vec2::new(self.texels.atlas.width as f32, self.texels.atlas.height as f32);
+        let size = Vec2::new(
+            self.texels.atlas.width as f32,
+            self.texels.atlas.height as f32,
+        );
         let [a, b, c] = t.atlas_uv.map(|uv| uv * size);
         // Barycentrics from signed areas: b_i = area(opposite sub-triangle) / area.
         let area = (b - a).perp_dot(c - a);
@@ -120,9 +145,22 @@ impl<'a> Integrator<'a> {
         let w0 = 1.0 - w1 - w2;
         let position = t.positions[0] * w0 + t.positions[1] * w1 + t.positions[2] * w2;
         let geometric = t.cross().normalize_or_zero();
-        let normal = (t.normals[0] * w0 + t.normals[1] * w1 + t.normals[2] * w2).normalize_or_zero();
-        let normal = if normal == Vec3::ZERO { geometric } else { normal };
-        let offset_normal = if geometric.dot(normal) < 0.0 { -geometric } else { geometric };
-        position.is_finite().then_some(ShadingPoint { position, normal, offset_normal })
+        let normal =
+            (t.normals[0] * w0 + t.normals[1] * w1 + t.normals[2] * w2).normalize_or_zero();
+        let normal = if normal == Vec3::ZERO {
+            geometric
+        } else {
+            normal
+        };
+        let offset_normal = if geometric.dot(normal) < 0.0 {
+            -geometric
+        } else {
+            geometric
+        };
+        position.is_finite().then_some(ShadingPoint {
+            position,
+            normal,
+            offset_normal,
+        })
     }
 }

@@ -29,10 +29,31 @@ pub struct LightSample {
 }
 
 pub enum LightSampler {
-    Point { position: Vec3, emission: Vec3, range: Option<f32> },
-    Spot { position: Vec3, direction: Vec3, emission: Vec3, range: Option<f32>, cos_outer: f32, angle_scale: f32 },
-    Directional { direction: Vec3, illuminance: Vec3, cos_radius: f32, samples: u32 },
-    Area { triangles: Vec<EmitterTriangle>, cumulative_area: Vec<f32>, total_area: f32, samples: u32 },
+    Point {
+        position: Vec3,
+        emission: Vec3,
+        range: Option<f32>,
+    },
+    Spot {
+        position: Vec3,
+        direction: Vec3,
+        emission: Vec3,
+        range: Option<f32>,
+        cos_outer: f32,
+        angle_scale: f32,
+    },
+    Directional {
+        direction: Vec3,
+        illuminance: Vec3,
+        cos_radius: f32,
+        samples: u32,
+    },
+    Area {
+        triangles: Vec<EmitterTriangle>,
+        cumulative_area: Vec<f32>,
+        total_area: f32,
+        samples: u32,
+    },
 }
 
 /// One emitting triangle, prepared for sampling.
@@ -57,13 +78,26 @@ fn range_window(distance: f32, range: Option<f32>) -> f32 {
 impl LightSampler {
     /// `area_samples` and `directional_samples` are the per-point sample counts of area
     /// lights and of suns with a non-zero angular radius.
-    pub fn new(light: &Light, scene: &Scene, area_samples: u32, directional_samples: u32) -> LightSampler {
+    pub fn new(
+        light: &Light,
+        scene: &Scene,
+        area_samples: u32,
+        directional_samples: u32,
+    ) -> LightSampler {
         let emission = light.emission();
         match &light.kind {
-            LightKind::Point { position, range } => {
-                LightSampler::Point { position: Vec3::from(*position), emission, range: *range }
-            }
-            LightKind::Spot { position, direction, inner_cone_angle, outer_cone_angle, range } => {
+            LightKind::Point { position, range } => LightSampler::Point {
+                position: Vec3::from(*position),
+                emission,
+                range: *range,
+            },
+            LightKind::Spot {
+                position,
+                direction,
+                inner_cone_angle,
+                outer_cone_angle,
+                range,
+            } => {
                 // glTF: attenuation = clamp(cos θ · s + o, 0, 1)², s = 1 / max(0.001, cos θ_i − cos θ_o),
                 // o = −cos θ_o · s.
                 let (cos_inner, cos_outer) = (inner_cone_angle.cos(), outer_cone_angle.cos());
@@ -76,11 +110,18 @@ impl LightSampler {
                     angle_scale: 1.0 / (cos_inner - cos_outer).max(0.001),
                 }
             }
-            LightKind::Directional { direction, angular_radius } => LightSampler::Directional {
+            LightKind::Directional {
+                direction,
+                angular_radius,
+            } => LightSampler::Directional {
                 direction: Vec3::from(*direction).normalize(),
                 illuminance: emission,
                 cos_radius: angular_radius.cos(),
-                samples: if *angular_radius > 0.0 { directional_samples.max(1) } else { 1 },
+                samples: if *angular_radius > 0.0 {
+                    directional_samples.max(1)
+                } else {
+                    1
+                },
             },
             LightKind::Area { triangles, .. } => {
                 let mut emitters = Vec::with_capacity(triangles.len());
@@ -105,7 +146,12 @@ impl LightSampler {
                         double_sided: triangle.double_sided,
                     });
                 }
-                LightSampler::Area { triangles: emitters, cumulative_area, total_area, samples: area_samples.max(1) }
+                LightSampler::Area {
+                    triangles: emitters,
+                    cumulative_area,
+                    total_area,
+                    samples: area_samples.max(1),
+                }
             }
         }
     }
@@ -114,41 +160,87 @@ impl LightSampler {
     pub fn samples_per_point(&self) -> u32 {
         match self {
             LightSampler::Point { .. } | LightSampler::Spot { .. } => 1,
-            LightSampler::Directional { samples, .. } | LightSampler::Area { samples, .. } => *samples,
+            LightSampler::Directional { samples, .. } | LightSampler::Area { samples, .. } => {
+                *samples
+            }
         }
     }
 
     /// One sample. `min_distance` bounds the 1/d² singularity: distances below it count as it.
     pub fn sample(&self, point: &ShadingPoint, u: Vec2, min_distance: f32) -> Option<LightSample> {
         match self {
-            LightSampler::Point { position, emission, range } => {
+            LightSampler::Point {
+                position,
+                emission,
+                range,
+            } => {
                 let (direction, distance, cos_theta) = towards(point, *position)?;
                 // E = I · cos θ / d² · window(d)
                 let d = distance.max(min_distance);
                 let irradiance = *emission * (cos_theta / (d * d) * range_window(distance, *range));
-                Some(LightSample { direction, distance, irradiance })
+                Some(LightSample {
+                    direction,
+                    distance,
+                    irradiance,
+                })
             }
-            LightSampler::Spot { position, direction: axis, emission, range, cos_outer, angle_scale } => {
+            LightSampler::Spot {
+                position,
+                direction: axis,
+                emission,
+                range,
+                cos_outer,
+                angle_scale,
+            } => {
                 let (direction, distance, cos_theta) = towards(point, *position)?;
                 let cone = ((axis.dot(-direction) - cos_outer) * angle_scale).clamp(0.0, 1.0);
                 let d = distance.max(min_distance);
-                let irradiance = *emission * (cos_theta * cone * cone / (d * d) * range_window(distance, *range));
-                Some(LightSample { direction, distance, irradiance })
+                let irradiance = *emission
+                    * (cos_theta * cone * cone / (d * d) * range_window(distance, *range));
+                Some(LightSample {
+                    direction,
+                    distance,
+                    irradiance,
+                })
             }
-            LightSampler::Directional { direction, illuminance, cos_radius, samples } => {
-                let to_light = if *samples > 1 { sample_cone(-*direction, *cos_radius, u) } else { -*direction };
+            LightSampler::Directional {
+                direction,
+                illuminance,
+                cos_radius,
+                samples,
+            } => {
+                let to_light = if *samples > 1 {
+                    sample_cone(-*direction, *cos_radius, u)
+                } else {
+                    -*direction
+                };
                 let cos_theta = point.normal.dot(to_light);
                 if cos_theta <= 0.0 {
                     return None;
                 }
                 // E = E⊥ · cos θ: the sun's illuminance at normal incidence, projected.
-                Some(LightSample { direction: to_light, distance: f32::INFINITY, irradiance: *illuminance * cos_theta })
+                Some(LightSample {
+                    direction: to_light,
+                    distance: f32::INFINITY,
+                    irradiance: *illuminance * cos_theta,
+                })
             }
-            LightSampler::Area { triangles, cumulative_area, total_area, .. } => {
+            LightSampler::Area {
+                triangles,
+                cumulative_area,
+                total_area,
+                ..
+            } => {
                 // Pick a triangle with probability ∝ area, reusing u.x within its slice.
                 let target = u.x * total_area;
-                let index = cumulative_area.partition_point(|&c| c <= target).min(triangles.len() - 1);
-                let start = if index == 0 { 0.0 } else { cumulative_area[index - 1] };
+                let index = cumulative_area
+                    .partition_point(|&c| c <= target)
+                    .min(triangles.len() - 1);
+                let start = if index == 0 {
+                    0.0
+                } else {
+                    cumulative_area[index - 1]
+                };
                 let slice = (cumulative_area[index] - start).max(f32::MIN_POSITIVE);
                 let ux = ((target - start) / slice).clamp(0.0, 0.999_999_94);
                 let emitter = &triangles[index];
@@ -157,14 +249,23 @@ impl LightSampler {
                 let q = emitter.p0 + emitter.edge1 * (1.0 - root) + emitter.edge2 * (u.y * root);
                 let (direction, distance, cos_theta) = towards(point, q)?;
                 let facing = -emitter.normal.dot(direction);
-                let cos_emitter = if emitter.double_sided { facing.abs() } else { facing };
+                let cos_emitter = if emitter.double_sided {
+                    facing.abs()
+                } else {
+                    facing
+                };
                 if cos_emitter <= 0.0 {
                     return None;
                 }
                 // E ≈ L · cos θ · cos θ_e / d² · A  (pdf 1/A for area-uniform sampling)
                 let d = distance.max(min_distance);
-                let irradiance = emitter.luminance * (cos_theta * cos_emitter / (d * d) * total_area);
-                Some(LightSample { direction, distance, irradiance })
+                let irradiance =
+                    emitter.luminance * (cos_theta * cos_emitter / (d * d) * total_area);
+                Some(LightSample {
+                    direction,
+                    distance,
+                    irradiance,
+                })
             }
         }
     }
@@ -189,5 +290,6 @@ fn sample_cone(axis: Vec3, cos_max: f32, u: Vec2) -> Vec3 {
     let sin_theta = (1.0 - cos_theta * cos_theta).max(0.0).sqrt();
     let phi = std::f32::consts::TAU * u.y;
     let (tangent, bitangent) = axis.any_orthonormal_pair();
-    (tangent * (sin_theta * phi.cos()) + bitangent * (sin_theta * phi.sin()) + axis * cos_theta).normalize()
+    (tangent * (sin_theta * phi.cos()) + bitangent * (sin_theta * phi.sin()) + axis * cos_theta)
+        .normalize()
 }

@@ -68,25 +68,49 @@ impl Default for BakeOptions {
 impl BakeOptions {
     pub fn validate(&self) -> Result<(), String> {
         if !(1..=8).contains(&self.subsamples) {
-            return Err(format!("subsamples {} must be 1..=8 per texel side", self.subsamples));
+            return Err(format!(
+                "subsamples {} must be 1..=8 per texel side",
+                self.subsamples
+            ));
         }
         if !(1..=4096).contains(&self.area_samples) {
-            return Err(format!("area samples {} must be 1..=4096", self.area_samples));
+            return Err(format!(
+                "area samples {} must be 1..=4096",
+                self.area_samples
+            ));
         }
         if !(1..=4096).contains(&self.directional_samples) {
-            return Err(format!("directional samples {} must be 1..=4096", self.directional_samples));
+            return Err(format!(
+                "directional samples {} must be 1..=4096",
+                self.directional_samples
+            ));
         }
         if self.dilation > 16 {
-            return Err(format!("dilation {} must be at most 16 texels", self.dilation));
+            return Err(format!(
+                "dilation {} must be at most 16 texels",
+                self.dilation
+            ));
         }
         if !(self.ray_offset.is_finite() && self.ray_offset > 0.0 && self.ray_offset < 0.01) {
-            return Err(format!("ray offset {} must be in (0, 0.01) of the scene size", self.ray_offset));
+            return Err(format!(
+                "ray offset {} must be in (0, 0.01) of the scene size",
+                self.ray_offset
+            ));
         }
-        if !(self.min_light_distance.is_finite() && self.min_light_distance > 0.0 && self.min_light_distance < 0.1) {
-            return Err(format!("min light distance {} must be in (0, 0.1) of the scene size", self.min_light_distance));
+        if !(self.min_light_distance.is_finite()
+            && self.min_light_distance > 0.0
+            && self.min_light_distance < 0.1)
+        {
+            return Err(format!(
+                "min light distance {} must be in (0, 0.1) of the scene size",
+                self.min_light_distance
+            ));
         }
         if !(self.prune_threshold.is_finite() && (0.0..1.0).contains(&self.prune_threshold)) {
-            return Err(format!("prune threshold {} must be in [0, 1)", self.prune_threshold));
+            return Err(format!(
+                "prune threshold {} must be in [0, 1)",
+                self.prune_threshold
+            ));
         }
         Ok(())
     }
@@ -180,13 +204,18 @@ impl Bake {
 
     /// The toggleable object owning a texel, if any.
     pub fn texel_object(&self, texel: usize) -> Option<u32> {
-        self.meshes.get(self.texel_mesh[texel] as usize).and_then(|m| m.object)
+        self.meshes
+            .get(self.texel_mesh[texel] as usize)
+            .and_then(|m| m.object)
     }
 }
 
 impl crate::state::StateNames for Bake {
     fn light_names(&self) -> Vec<(&str, bool)> {
-        self.lights.iter().map(|l| (l.name.as_str(), l.is_static)).collect()
+        self.lights
+            .iter()
+            .map(|l| (l.name.as_str(), l.is_static))
+            .collect()
     }
     fn object_names(&self) -> Vec<&str> {
         self.objects.iter().map(|o| o.name.as_str()).collect()
@@ -203,7 +232,11 @@ pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync
     let tracer = SceneTracer::new(scene);
     let integrator = Integrator::new(scene, &texels, options);
     let atlas = scene.atlas;
-    let emitter_object: Vec<Option<u32>> = scene.lights.iter().map(|l| emitter_of(scene, &l.kind)).collect();
+    let emitter_object: Vec<Option<u32>> = scene
+        .lights
+        .iter()
+        .map(|l| emitter_of(scene, &l.kind))
+        .collect();
 
     let tile_outputs: Vec<TileOutput> = (0..atlas.tile_count() as u32)
         .into_par_iter()
@@ -235,19 +268,30 @@ pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync
         if is_static && condition.is_unconditional() {
             // B(x) = Σ over static lights' unconditional terms: nobody can change them.
             for (tile, values) in blocks {
-                let sum = base_tiles.entry(tile).or_insert_with(|| vec![0.0; block_len]);
+                let sum = base_tiles
+                    .entry(tile)
+                    .or_insert_with(|| vec![0.0; block_len]);
                 sum.iter_mut().zip(&values).for_each(|(s, v)| *s += v);
             }
             continue;
         }
-        let mut term = Term { light, condition, blocks: Vec::with_capacity(blocks.len()) };
+        let mut term = Term {
+            light,
+            condition,
+            blocks: Vec::with_capacity(blocks.len()),
+        };
         let limit = options.prune_threshold * light_peaks[light as usize];
         for (tile, values) in blocks {
-            if options.prune_threshold > 0.0 && values.iter().fold(0.0f32, |m, v| m.max(*v)) <= limit {
+            if options.prune_threshold > 0.0
+                && values.iter().fold(0.0f32, |m, v| m.max(*v)) <= limit
+            {
                 pruned.add(tile, &values);
                 continue;
             }
-            term.blocks.push(Block { tile, offset: data.len() as u64 });
+            term.blocks.push(Block {
+                tile,
+                offset: data.len() as u64,
+            });
             data.extend_from_slice(&values);
         }
         if !term.blocks.is_empty() {
@@ -257,14 +301,26 @@ pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync
     }
     let mut base = Vec::with_capacity(base_tiles.len());
     for (tile, values) in base_tiles {
-        base.push(Block { tile, offset: data.len() as u64 });
+        base.push(Block {
+            tile,
+            offset: data.len() as u64,
+        });
         data.extend_from_slice(&values);
     }
 
     let mut report = BakeReport {
-        covered_texels: texels.source.iter().enumerate().filter(|(i, &s)| s as usize == *i).count() as u64,
-        dilated_texels: texels.source.iter().enumerate().filter(|(i, &s)| s != raster::NO_TEXEL && s as usize != *i).count()
-            as u64,
+        covered_texels: texels
+            .source
+            .iter()
+            .enumerate()
+            .filter(|(i, &s)| s as usize == *i)
+            .count() as u64,
+        dilated_texels: texels
+            .source
+            .iter()
+            .enumerate()
+            .filter(|(i, &s)| s != raster::NO_TEXEL && s as usize != *i)
+            .count() as u64,
         shadow_rays,
         uv_layout: scene.report.uv_layout.clone(),
         overlapping_charts: scene
@@ -357,14 +413,20 @@ struct Pruned {
 impl Pruned {
     fn add(&mut self, tile: u32, values: &[f32]) {
         self.blocks += 1;
-        let sums = self.per_tile.entry(tile).or_insert_with(|| vec![0.0; values.len() / 3]);
+        let sums = self
+            .per_tile
+            .entry(tile)
+            .or_insert_with(|| vec![0.0; values.len() / 3]);
         for (sum, rgb) in sums.iter_mut().zip(values.chunks_exact(3)) {
             *sum += rgb[0].max(rgb[1]).max(rgb[2]);
         }
     }
 
     fn bound(&self) -> f32 {
-        self.per_tile.values().flatten().fold(0.0f32, |m, v| m.max(*v))
+        self.per_tile
+            .values()
+            .flatten()
+            .fold(0.0f32, |m, v| m.max(*v))
     }
 }
 
@@ -413,12 +475,17 @@ fn bake_tile(
                     None => &[],
                 };
                 match entries.iter_mut().find(|e| {
-                    e.light == sample.light && e.condition.absent == hits && e.condition.present == present
+                    e.light == sample.light
+                        && e.condition.absent == hits
+                        && e.condition.present == present
                 }) {
                     Some(entry) => entry.value += sample.weighted_irradiance,
                     None => entries.push(TexelEntry {
                         light: sample.light,
-                        condition: Condition { present: present.to_vec(), absent: hits.clone() },
+                        condition: Condition {
+                            present: present.to_vec(),
+                            absent: hits.clone(),
+                        },
                         value: sample.weighted_irradiance,
                     }),
                 }

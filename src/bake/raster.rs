@@ -106,7 +106,10 @@ impl TexelMap {
                 }
             }
             // Majority mesh, ties to the lower mesh index.
-            let Some(&(owner, _)) = counts.iter().max_by_key(|(m, c)| (*c, std::cmp::Reverse(*m))) else {
+            let Some(&(owner, _)) = counts
+                .iter()
+                .max_by_key(|(m, c)| (*c, std::cmp::Reverse(*m)))
+            else {
                 continue;
             };
             for slot in texel_slots.iter_mut() {

@@ -26,7 +26,8 @@ pub fn rebake(scene: &Scene, options: &BakeOptions, state: &LightingState) -> Li
         .iter()
         .zip(&state.lights)
         .map(|(light, setting)| {
-            let emitter_hidden = emitter_of(scene, &light.kind).is_some_and(|m| !visible[m as usize]);
+            let emitter_hidden =
+                emitter_of(scene, &light.kind).is_some_and(|m| !visible[m as usize]);
             if emitter_hidden {
                 glam::Vec3::ZERO
             } else if light.is_static {
@@ -66,5 +67,9 @@ pub fn rebake(scene: &Scene, options: &BakeOptions, state: &LightingState) -> Li
             row
         })
         .collect();
-    LightMap { width: atlas.width, height: atlas.height, rgba: rows.concat() }
+    LightMap {
+        width: atlas.width,
+        height: atlas.height,
+        rgba: rows.concat(),
+    }
 }

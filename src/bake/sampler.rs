@@ -39,7 +39,10 @@ pub fn unit_pair(words: &[u32]) -> Vec2 {
 #[inline]
 pub fn stratified_offset(k: u32, n: u32, jitter: Vec2) -> Vec2 {
     let (i, j) = (k % n, k / n);
-    Vec2::new((i as f32 + jitter.x) / n as f32, (j as f32 + jitter.y) / n as f32)
+    Vec2::new(
+        (i as f32 + jitter.x) / n as f32,
+        (j as f32 + jitter.y) / n as f32,
+    )
 }
 
 /// R2 sequence point `i` rotated by `rotation` (Roberts 2018): x_i = frac(r + i·(1/φ₂, 1/φ₂²)),

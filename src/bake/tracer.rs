@@ -32,20 +32,34 @@ impl TriangleBvh {
         if triangles.is_empty() {
             return None;
         }
-        let bvh = build_cwbvh_from_tris(&triangles, BvhBuildParams::medium_build(), &mut Duration::default());
+        let bvh = build_cwbvh_from_tris(
+            &triangles,
+            BvhBuildParams::medium_build(),
+            &mut Duration::default(),
+        );
         let order = &bvh.primitive_indices;
         let triangles_in_order = order.iter().map(|&i| triangles[i as usize]).collect();
         let tags_in_order = order.iter().map(|&i| tags[i as usize]).collect();
-        Some(TriangleBvh { bvh, triangles: triangles_in_order, tags: tags_in_order })
+        Some(TriangleBvh {
+            bvh,
+            triangles: triangles_in_order,
+            tags: tags_in_order,
+        })
     }
 
     fn blocked(&self, ray: Ray) -> bool {
-        !self.bvh.ray_traverse_miss(ray, |ray, id| self.triangles[id].intersect(ray))
+        !self
+            .bvh
+            .ray_traverse_miss(ray, |ray, id| self.triangles[id].intersect(ray))
     }
 }
 
 fn to_obvhs(positions: &[glam::Vec3; 3]) -> Triangle {
-    Triangle { v0: Vec3A::from(positions[0]), v1: Vec3A::from(positions[1]), v2: Vec3A::from(positions[2]) }
+    Triangle {
+        v0: Vec3A::from(positions[0]),
+        v1: Vec3A::from(positions[1]),
+        v2: Vec3A::from(positions[2]),
+    }
 }
 
 /// Triangles the tracer can use: non-degenerate, finite.
@@ -83,14 +97,18 @@ impl SceneTracer {
 
     /// True if static geometry blocks the segment.
     pub fn static_blocked(&self, ray: Ray) -> bool {
-        self.static_geometry.as_ref().is_some_and(|g| g.blocked(ray))
+        self.static_geometry
+            .as_ref()
+            .is_some_and(|g| g.blocked(ray))
     }
 
     /// Every toggleable object the segment passes through, sorted and without repeats
     /// (a ray usually crosses a closed object twice).
     pub fn toggleable_hits(&self, ray: Ray, objects: &mut Vec<u32>) {
         objects.clear();
-        let Some(geometry) = &self.toggleable_geometry else { return };
+        let Some(geometry) = &self.toggleable_geometry else {
+            return;
+        };
         geometry.bvh.ray_traverse_anyhit(ray, |ray, id| {
             if geometry.triangles[id].intersect(ray) < f32::INFINITY {
                 objects.push(geometry.tags[id]);
@@ -114,12 +132,16 @@ impl StateTracer {
             .enumerate()
             .filter(|(index, triangle)| {
                 traceable(&triangle.positions)
-                    && scene.triangle_object(*index).is_none_or(|object| visible[object as usize])
+                    && scene
+                        .triangle_object(*index)
+                        .is_none_or(|object| visible[object as usize])
             })
             .map(|(_, triangle)| to_obvhs(&triangle.positions))
             .collect();
         let tags = vec![0; triangles.len()];
-        StateTracer { geometry: TriangleBvh::build(triangles, tags) }
+        StateTracer {
+            geometry: TriangleBvh::build(triangles, tags),
+        }
     }
 
     pub fn blocked(&self, ray: Ray) -> bool {

@@ -28,5 +28,10 @@ pub fn dirty_tiles(
             }
         }
     }
-    dirty.iter().enumerate().filter(|(_, &d)| d).map(|(tile, _)| tile as u32).collect()
+    dirty
+        .iter()
+        .enumerate()
+        .filter(|(_, &d)| d)
+        .map(|(tile, _)| tile as u32)
+        .collect()
 }

@@ -67,7 +67,13 @@ impl TileIndex {
             tiles.sort_unstable();
             tiles.dedup();
         }
-        TileIndex { tile_terms, tile_base, term_tiles, object_tiles, texel_object }
+        TileIndex {
+            tile_terms,
+            tile_base,
+            term_tiles,
+            object_tiles,
+            texel_object,
+        }
     }
 
     /// Bytes of term data a whole-atlas compose reads.

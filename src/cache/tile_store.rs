@@ -21,7 +21,13 @@ pub struct TileEntry {
 
 impl TileEntry {
     pub fn new(version: u64, rgba: Vec<f32>, png: Vec<u8>) -> TileEntry {
-        TileEntry { version, rgba, png, exr: OnceLock::new(), exr_half: OnceLock::new() }
+        TileEntry {
+            version,
+            rgba,
+            png,
+            exr: OnceLock::new(),
+            exr_half: OnceLock::new(),
+        }
     }
 }
 
@@ -59,13 +65,21 @@ pub struct Changes {
 
 impl TileStore {
     pub fn new(tiles: Vec<TileEntry>) -> TileStore {
-        TileStore { inner: RwLock::new(Inner { version: 0, tiles: tiles.into_iter().map(Arc::new).collect(), log: VecDeque::new() }) }
+        TileStore {
+            inner: RwLock::new(Inner {
+                version: 0,
+                tiles: tiles.into_iter().map(Arc::new).collect(),
+                log: VecDeque::new(),
+            }),
+        }
     }
 
     fn read(&self) -> std::sync::RwLockReadGuard<'_, Inner> {
         // A panic while holding the lock cannot leave a half-made commit (commit only swaps
         // prepared Arcs), so a poisoned lock still holds a consistent state.
-        self.inner.read().unwrap_or_else(|poisoned| poisoned.into_inner())
+        self.inner
+            .read()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
     }
 
     pub fn version(&self) -> u64 {
@@ -78,19 +92,29 @@ impl TileStore {
 
     pub fn snapshot(&self) -> Snapshot {
         let inner = self.read();
-        Snapshot { version: inner.version, tiles: inner.tiles.clone() }
+        Snapshot {
+            version: inner.version,
+            tiles: inner.tiles.clone(),
+        }
     }
 
     /// One tile and the store version it was read at.
     pub fn tile(&self, tile: usize) -> Option<(u64, Arc<TileEntry>)> {
         let inner = self.read();
-        inner.tiles.get(tile).map(|entry| (inner.version, entry.clone()))
+        inner
+            .tiles
+            .get(tile)
+            .map(|entry| (inner.version, entry.clone()))
     }
 
     /// Makes a new version from `updates` (tile index, entry made for `next_version()`).
     pub fn commit(&self, version: u64, updates: Vec<(u32, TileEntry)>) {
-        let prepared: Vec<(u32, Arc<TileEntry>)> = updates.into_iter().map(|(t, e)| (t, Arc::new(e))).collect();
-        let mut inner = self.inner.write().unwrap_or_else(|poisoned| poisoned.into_inner());
+        let prepared: Vec<(u32, Arc<TileEntry>)> =
+            updates.into_iter().map(|(t, e)| (t, Arc::new(e))).collect();
+        let mut inner = self
+            .inner
+            .write()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
         debug_assert!(version > inner.version);
         let changed: Vec<u32> = prepared.iter().map(|(t, _)| *t).collect();
         for (tile, entry) in prepared {
@@ -106,14 +130,31 @@ impl TileStore {
     /// Tiles changed after `since` (sorted, unique); every tile if the log no longer reaches back.
     pub fn changes_since(&self, since: u64) -> Changes {
         let inner = self.read();
-        let oldest_known = inner.log.front().map(|(v, _)| v - 1).unwrap_or(inner.version);
+        let oldest_known = inner
+            .log
+            .front()
+            .map(|(v, _)| v - 1)
+            .unwrap_or(inner.version);
         if since < oldest_known || since > inner.version {
-            return Changes { version: inner.version, tiles: (0..inner.tiles.len() as u32).collect(), complete_reload: true };
+            return Changes {
+                version: inner.version,
+                tiles: (0..inner.tiles.len() as u32).collect(),
+                complete_reload: true,
+            };
         }
-        let mut tiles: Vec<u32> = inner.log.iter().filter(|(v, _)| *v > since).flat_map(|(_, t)| t.iter().copied()).collect();
+        let mut tiles: Vec<u32> = inner
+            .log
+            .iter()
+            .filter(|(v, _)| *v > since)
+            .flat_map(|(_, t)| t.iter().copied())
+            .collect();
         tiles.sort_unstable();
         tiles.dedup();
-        Changes { version: inner.version, tiles, complete_reload: false }
+        Changes {
+            version: inner.version,
+            tiles,
+            complete_reload: false,
+        }
     }
 }
 
@@ -132,11 +173,17 @@ mod tests {
         store.commit(2, vec![(1, entry(2, 2.0))]);
         let snapshot = store.snapshot();
         assert_eq!(snapshot.version, 2);
-        assert_eq!(snapshot.tiles.iter().map(|t| t.version).collect::<Vec<_>>(), vec![1, 2, 1]);
+        assert_eq!(
+            snapshot.tiles.iter().map(|t| t.version).collect::<Vec<_>>(),
+            vec![1, 2, 1]
+        );
         assert_eq!(store.changes_since(0).tiles, vec![0, 1, 2]);
         assert_eq!(store.changes_since(1).tiles, vec![1]);
         assert!(store.changes_since(2).tiles.is_empty());
-        assert!(store.changes_since(7).complete_reload, "a version from the future is answered with everything");
+        assert!(
+            store.changes_since(7).complete_reload,
+            "a version from the future is answered with everything"
+        );
     }
 
     #[test]
@@ -148,6 +195,10 @@ mod tests {
         let changes = store.changes_since(1);
         assert!(changes.complete_reload);
         assert_eq!(changes.tiles, vec![0, 1]);
-        assert!(!store.changes_since(CHANGE_LOG_CAPACITY as u64).complete_reload);
+        assert!(
+            !store
+                .changes_since(CHANGE_LOG_CAPACITY as u64)
+                .complete_reload
+        );
     }
 }

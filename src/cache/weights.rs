@@ -27,7 +27,9 @@ impl std::str::FromStr for Model {
         match text {
             "exact" => Ok(Model::Exact),
             "paper" => Ok(Model::Paper),
-            other => Err(format!("unknown model '{other}' (expected 'exact' or 'paper')")),
+            other => Err(format!(
+                "unknown model '{other}' (expected 'exact' or 'paper')"
+            )),
         }
     }
 }
@@ -54,7 +56,10 @@ pub fn light_factors(bake: &Bake, state: &LightingState) -> Vec<[f32; 3]> {
         .iter()
         .zip(&state.lights)
         .map(|(light, setting)| {
-            if light.emitter_object.is_some_and(|m| !state.visible[m as usize]) {
+            if light
+                .emitter_object
+                .is_some_and(|m| !state.visible[m as usize])
+            {
                 [0.0; 3]
             } else if light.is_static {
                 [1.0; 3]

@@ -36,7 +36,8 @@ pub fn compose_tile(
                 if w == [0.0; 3] {
                     continue;
                 }
-                let values = &bake.data[tile_term.offset as usize..tile_term.offset as usize + texels * 3];
+                let values =
+                    &bake.data[tile_term.offset as usize..tile_term.offset as usize + texels * 3];
                 accumulate(&mut rgb, values, w);
             }
         }
@@ -46,14 +47,21 @@ pub fn compose_tile(
             let mut start = 0;
             while start < terms.len() {
                 let light = terms[start].light;
-                let end = start + terms[start..].iter().take_while(|t| t.light == light).count();
+                let end = start
+                    + terms[start..]
+                        .iter()
+                        .take_while(|t| t.light == light)
+                        .count();
                 group.fill(0.0);
                 for tile_term in &terms[start..end] {
                     let w = weights.per_term[tile_term.term as usize];
-                    let values = &bake.data[tile_term.offset as usize..tile_term.offset as usize + texels * 3];
+                    let values = &bake.data
+                        [tile_term.offset as usize..tile_term.offset as usize + texels * 3];
                     accumulate(&mut group, values, w);
                 }
-                rgb.iter_mut().zip(&group).for_each(|(out, g)| *out += g.max(0.0));
+                rgb.iter_mut()
+                    .zip(&group)
+                    .for_each(|(out, g)| *out += g.max(0.0));
                 start = end;
             }
         }
@@ -61,7 +69,10 @@ pub fn compose_tile(
     let atlas = bake.atlas;
     let (tx, ty) = (tile % atlas.tiles_x(), tile / atlas.tiles_x());
     for local in 0..texels {
-        let (x, y) = (tx as usize * size + local % size, ty as usize * size + local / size);
+        let (x, y) = (
+            tx as usize * size + local % size,
+            ty as usize * size + local / size,
+        );
         let hidden = x < atlas.width as usize && y < atlas.height as usize && {
             let object = index.texel_object[y * atlas.width as usize + x];
             object != NO_OBJECT && !visible[object as usize]
@@ -86,7 +97,13 @@ fn accumulate(rgb: &mut [f32], values: &[f32], w: [f32; 3]) {
 }
 
 /// A tile as a freshly allocated RGBA buffer.
-pub fn compose_tile_vec(bake: &Bake, index: &TileIndex, weights: &TermWeights, visible: &[bool], tile: u32) -> Vec<f32> {
+pub fn compose_tile_vec(
+    bake: &Bake,
+    index: &TileIndex,
+    weights: &TermWeights,
+    visible: &[bool],
+    tile: u32,
+) -> Vec<f32> {
     let size = bake.atlas.tile_size as usize;
     let mut out = vec![0.0f32; size * size * 4];
     compose_tile(bake, index, weights, visible, tile, &mut out);
@@ -94,7 +111,12 @@ pub fn compose_tile_vec(bake: &Bake, index: &TileIndex, weights: &TermWeights, v
 }
 
 /// The whole atlas for a state, every tile composed in parallel.
-pub fn compose_atlas(bake: &Bake, index: &TileIndex, weights: &TermWeights, visible: &[bool]) -> LightMap {
+pub fn compose_atlas(
+    bake: &Bake,
+    index: &TileIndex,
+    weights: &TermWeights,
+    visible: &[bool],
+) -> LightMap {
     let atlas = bake.atlas;
     let tiles: Vec<Vec<f32>> = (0..atlas.tile_count() as u32)
         .into_par_iter()
@@ -108,7 +130,12 @@ pub fn assemble<T: AsRef<[f32]>>(atlas: crate::scene::AtlasSpec, tiles: &[T]) ->
     let mut map = LightMap::new(atlas.width, atlas.height);
     for (tile, rgba) in tiles.iter().enumerate() {
         let (tx, ty) = (tile as u32 % atlas.tiles_x(), tile as u32 / atlas.tiles_x());
-        map.put_tile(tx * atlas.tile_size, ty * atlas.tile_size, atlas.tile_size, rgba.as_ref());
+        map.put_tile(
+            tx * atlas.tile_size,
+            ty * atlas.tile_size,
+            atlas.tile_size,
+            rgba.as_ref(),
+        );
     }
     map
 }

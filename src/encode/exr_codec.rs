@@ -11,27 +11,56 @@ use super::EncodeError;
 /// Largest finite f16: values above it are clamped to it instead of turning into infinity.
 pub const F16_MAX: f32 = 65504.0;
 
-pub fn encode_exr(width: u32, height: u32, rgba: &[f32], half: bool) -> Result<Vec<u8>, EncodeError> {
+pub fn encode_exr(
+    width: u32,
+    height: u32,
+    rgba: &[f32],
+    half: bool,
+) -> Result<Vec<u8>, EncodeError> {
     let (w, h) = (width as usize, height as usize);
     if rgba.len() != w * h * 4 {
-        return Err(EncodeError::Exr(format!("{} values for a {w}×{h} RGBA image", rgba.len())));
+        return Err(EncodeError::Exr(format!(
+            "{} values for a {w}×{h} RGBA image",
+            rgba.len()
+        )));
     }
     let mut bytes = Vec::new();
     let size = Vec2(w, h);
     let result = if half {
-        let to_half = |v: f32| f16::from_f32(if v.is_nan() { 0.0 } else { v.clamp(-F16_MAX, F16_MAX) });
+        let to_half = |v: f32| {
+            f16::from_f32(if v.is_nan() {
+                0.0
+            } else {
+                v.clamp(-F16_MAX, F16_MAX)
+            })
+        };
         let channels = SpecificChannels::rgba(|p: Vec2<usize>| {
             let i = (p.y() * w + p.x()) * 4;
-            (to_half(rgba[i]), to_half(rgba[i + 1]), to_half(rgba[i + 2]), to_half(rgba[i + 3]))
+            (
+                to_half(rgba[i]),
+                to_half(rgba[i + 1]),
+                to_half(rgba[i + 2]),
+                to_half(rgba[i + 3]),
+            )
         });
-        let image = Image::from_layer(Layer::new(size, LayerAttributes::default(), Encoding::FAST_LOSSLESS, channels));
+        let image = Image::from_layer(Layer::new(
+            size,
+            LayerAttributes::default(),
+            Encoding::FAST_LOSSLESS,
+            channels,
+        ));
         image.write().to_buffered(Cursor::new(&mut bytes))
     } else {
         let channels = SpecificChannels::rgba(|p: Vec2<usize>| {
             let i = (p.y() * w + p.x()) * 4;
             (rgba[i], rgba[i + 1], rgba[i + 2], rgba[i + 3])
         });
-        let image = Image::from_layer(Layer::new(size, LayerAttributes::default(), Encoding::FAST_LOSSLESS, channels));
+        let image = Image::from_layer(Layer::new(
+            size,
+            LayerAttributes::default(),
+            Encoding::FAST_LOSSLESS,
+            channels,
+        ));
         image.write().to_buffered(Cursor::new(&mut bytes))
     };
     result.map_err(|e| EncodeError::Exr(e.to_string()))?;
@@ -44,8 +73,15 @@ pub fn decode_exr(bytes: &[u8]) -> Result<(u32, u32, Vec<f32>), EncodeError> {
         .no_deep_data()
         .largest_resolution_level()
         .rgba_channels(
-            |resolution, _| (resolution.width(), vec![0.0f32; resolution.width() * resolution.height() * 4]),
-            |(width, pixels): &mut (usize, Vec<f32>), p: Vec2<usize>, (r, g, b, a): (f32, f32, f32, f32)| {
+            |resolution, _| {
+                (
+                    resolution.width(),
+                    vec![0.0f32; resolution.width() * resolution.height() * 4],
+                )
+            },
+            |(width, pixels): &mut (usize, Vec<f32>),
+             p: Vec2<usize>,
+             (r, g, b, a): (f32, f32, f32, f32)| {
                 let i = (p.y() * *width + p.x()) * 4;
                 pixels[i..i + 4].copy_from_slice(&[r, g, b, a]);
             },
@@ -55,12 +91,25 @@ pub fn decode_exr(bytes: &[u8]) -> Result<(u32, u32, Vec<f32>), EncodeError> {
         .from_buffered(Cursor::new(bytes))
         .map_err(|e| EncodeError::Exr(e.to_string()))?;
     let size = image.layer_data.size;
-    Ok((size.width() as u32, size.height() as u32, image.layer_data.channel_data.pixels.1))
+    Ok((
+        size.width() as u32,
+        size.height() as u32,
+        image.layer_data.channel_data.pixels.1,
+    ))
 }
 
-pub fn write_exr_file(path: &std::path::Path, width: u32, height: u32, rgba: &[f32], half: bool) -> Result<(), EncodeError> {
+pub fn write_exr_file(
+    path: &std::path::Path,
+    width: u32,
+    height: u32,
+    rgba: &[f32],
+    half: bool,
+) -> Result<(), EncodeError> {
     let bytes = encode_exr(width, height, rgba, half)?;
-    std::fs::write(path, bytes).map_err(|source| EncodeError::Io { path: path.into(), source })
+    std::fs::write(path, bytes).map_err(|source| EncodeError::Io {
+        path: path.into(),
+        source,
+    })
 }
 
 #[cfg(test)]

@@ -17,13 +17,24 @@ pub enum EncodeError {
     #[error("PNG: {0}")]
     Png(String),
     #[error("{path}: {source}")]
-    Io { path: std::path::PathBuf, source: std::io::Error },
+    Io {
+        path: std::path::PathBuf,
+        source: std::io::Error,
+    },
 }
 
 /// Writes a light map to `path` as EXR or PNG, chosen by the extension; atomically (a
 /// temporary file renamed into place).
-pub fn write_lightmap(map: &crate::lightmap::LightMap, path: &std::path::Path, half: bool, exposure: f32) -> Result<(), EncodeError> {
-    let extension = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+pub fn write_lightmap(
+    map: &crate::lightmap::LightMap,
+    path: &std::path::Path,
+    half: bool,
+    exposure: f32,
+) -> Result<(), EncodeError> {
+    let extension = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
     let bytes = match extension.as_deref() {
         Some("exr") => encode_exr(map.width, map.height, &map.rgba, half)?,
         Some("png") => encode_png(map.width, map.height, &map.rgba, exposure)?,
@@ -35,6 +46,12 @@ pub fn write_lightmap(map: &crate::lightmap::LightMap, path: &std::path::Path, h
         }
     };
     let temporary = path.with_extension(format!("{}.tmp", extension.unwrap_or_default()));
-    std::fs::write(&temporary, &bytes).map_err(|source| EncodeError::Io { path: temporary.clone(), source })?;
-    std::fs::rename(&temporary, path).map_err(|source| EncodeError::Io { path: path.into(), source })
+    std::fs::write(&temporary, &bytes).map_err(|source| EncodeError::Io {
+        path: temporary.clone(),
+        source,
+    })?;
+    std::fs::rename(&temporary, path).map_err(|source| EncodeError::Io {
+        path: path.into(),
+        source,
+    })
 }

@@ -66,7 +66,10 @@ impl ByteTable {
             }
             *threshold = f32::from_bits(low);
         }
-        ByteTable { exposure_bits: exposure.to_bits(), thresholds }
+        ByteTable {
+            exposure_bits: exposure.to_bits(),
+            thresholds,
+        }
     }
 
     #[inline]
@@ -80,9 +83,17 @@ thread_local! {
     static BYTE_TABLE: RefCell<Option<ByteTable>> = const { RefCell::new(None) };
 }
 
-pub fn encode_png(width: u32, height: u32, rgba: &[f32], exposure: f32) -> Result<Vec<u8>, EncodeError> {
+pub fn encode_png(
+    width: u32,
+    height: u32,
+    rgba: &[f32],
+    exposure: f32,
+) -> Result<Vec<u8>, EncodeError> {
     if rgba.len() != width as usize * height as usize * 4 {
-        return Err(EncodeError::Png(format!("{} values for a {width}×{height} RGBA image", rgba.len())));
+        return Err(EncodeError::Png(format!(
+            "{} values for a {width}×{height} RGBA image",
+            rgba.len()
+        )));
     }
     let bytes: Vec<u8> = BYTE_TABLE.with(|cell| {
         let mut cached = cell.borrow_mut();
@@ -91,7 +102,14 @@ pub fn encode_png(width: u32, height: u32, rgba: &[f32], exposure: f32) -> Resul
             _ => cached.insert(ByteTable::new(exposure)),
         };
         rgba.chunks_exact(4)
-            .flat_map(|t| [table.byte(t[0]), table.byte(t[1]), table.byte(t[2]), if t[3] > 0.5 { 255 } else { 0 }])
+            .flat_map(|t| {
+                [
+                    table.byte(t[0]),
+                    table.byte(t[1]),
+                    table.byte(t[2]),
+                    if t[3] > 0.5 { 255 } else { 0 },
+                ]
+            })
             .collect()
     });
     let mut out = Vec::new();
@@ -150,7 +168,11 @@ mod tests {
             let mut value = 1e-9f32;
             while value < 1e7 {
                 for v in [value, value.next_up(), value * 1.0001] {
-                    assert_eq!(table.byte(v), to_byte(v, exposure), "value {v} at exposure {exposure}");
+                    assert_eq!(
+                        table.byte(v),
+                        to_byte(v, exposure),
+                        "value {v} at exposure {exposure}"
+                    );
                 }
                 value *= 1.013;
             }

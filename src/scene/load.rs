@@ -28,19 +28,39 @@ const UV_TOLERANCE: f32 = 1e-4;
 #[derive(Debug, Error)]
 pub enum SceneError {
     #[error("cannot read {path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{path} is not valid glTF 2.0: {source}")]
     Parse { path: PathBuf, source: gltf::Error },
     #[error("{path} is a truncated .glb: {actual} bytes, {declared}")]
-    TruncatedGlb { path: PathBuf, actual: usize, declared: String },
+    TruncatedGlb {
+        path: PathBuf,
+        actual: usize,
+        declared: String,
+    },
     #[error("{path}: buffer {buffer} is truncated: {actual} bytes present, {declared} declared")]
-    TruncatedBuffer { path: PathBuf, buffer: usize, actual: usize, declared: usize },
+    TruncatedBuffer {
+        path: PathBuf,
+        buffer: usize,
+        actual: usize,
+        declared: usize,
+    },
     #[error("{path}: buffer {buffer}: {reason}")]
-    BadBuffer { path: PathBuf, buffer: usize, reason: String },
+    BadBuffer {
+        path: PathBuf,
+        buffer: usize,
+        reason: String,
+    },
     #[error("mesh '{mesh}' has no TEXCOORD_1 (the light-map UV set); unwrap it a second UV map and export again")]
     MissingLightmapUv { mesh: String },
     #[error("mesh '{mesh}' has TEXCOORD_1 outside [0,1] (range {min:?} .. {max:?})")]
-    UvOutOfRange { mesh: String, min: [f32; 2], max: [f32; 2] },
+    UvOutOfRange {
+        mesh: String,
+        min: [f32; 2],
+        max: [f32; 2],
+    },
     #[error("mesh '{mesh}': {reason}")]
     BadMesh { mesh: String, reason: String },
     #[error("light '{light}': {reason}")]
@@ -48,7 +68,11 @@ pub enum SceneError {
     #[error("names must be unique among lights and toggleable objects; duplicated: {}", .0.join(", "))]
     DuplicateNames(Vec<String>),
     #[error("{flag} names {name:?}, which is not {expected} in the scene")]
-    UnknownName { flag: &'static str, name: String, expected: &'static str },
+    UnknownName {
+        flag: &'static str,
+        name: String,
+        expected: &'static str,
+    },
     #[error("toggleable node '{inner}' is inside toggleable node '{outer}'; nested toggleable objects are not supported")]
     NestedToggleable { inner: String, outer: String },
     #[error("invalid atlas: {0}")]
@@ -82,11 +106,16 @@ pub fn pack_gutter(atlas_size: u32) -> u32 {
 }
 
 pub fn load_scene(path: &Path, overrides: &SceneOverrides) -> Result<Scene, SceneError> {
-    let bytes = std::fs::read(path).map_err(|source| SceneError::Io { path: path.into(), source })?;
+    let bytes = std::fs::read(path).map_err(|source| SceneError::Io {
+        path: path.into(),
+        source,
+    })?;
     check_glb_length(path, &bytes)?;
     check_light_numbers(&bytes)?;
-    let gltf = gltf::Gltf::from_slice(&bytes)
-        .map_err(|source| SceneError::Parse { path: path.into(), source })?;
+    let gltf = gltf::Gltf::from_slice(&bytes).map_err(|source| SceneError::Parse {
+        path: path.into(),
+        source,
+    })?;
     let base_dir = path.parent().unwrap_or(Path::new("."));
     let mut hasher = xxhash_rust::xxh3::Xxh3::new();
     hasher.update(&bytes);
@@ -106,7 +135,10 @@ pub fn load_scene(path: &Path, overrides: &SceneOverrides) -> Result<Scene, Scen
         hasher: &mut hasher,
     };
     let scene = gltf.default_scene().or_else(|| gltf.scenes().next());
-    let scene_extras = scene.as_ref().map(|s| marks::extras_value(s.extras())).unwrap_or_default();
+    let scene_extras = scene
+        .as_ref()
+        .map(|s| marks::extras_value(s.extras()))
+        .unwrap_or_default();
     if let Some(scene) = &scene {
         for node in scene.nodes() {
             loader.visit(&node, Mat4::IDENTITY, None)?;
@@ -120,7 +152,9 @@ fn check_glb_length(path: &Path, bytes: &[u8]) -> Result<(), SceneError> {
     if !bytes.starts_with(b"glTF") {
         return Ok(());
     }
-    let declared = bytes.get(8..12).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize);
+    let declared = bytes
+        .get(8..12)
+        .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize);
     match declared {
         Some(declared) if declared <= bytes.len() => Ok(()),
         _ => Err(SceneError::TruncatedGlb {
@@ -144,19 +178,37 @@ fn check_light_numbers(bytes: &[u8]) -> Result<(), SceneError> {
     } else {
         bytes.to_vec()
     };
-    let Ok(root) = serde_json::from_slice::<serde_json::Value>(&json_bytes) else { return Ok(()) };
-    let Some(lights) = root.pointer("/extensions/KHR_lights_punctual/lights").and_then(|l| l.as_array()) else {
+    let Ok(root) = serde_json::from_slice::<serde_json::Value>(&json_bytes) else {
+        return Ok(());
+    };
+    let Some(lights) = root
+        .pointer("/extensions/KHR_lights_punctual/lights")
+        .and_then(|l| l.as_array())
+    else {
         return Ok(());
     };
     for (index, light) in lights.iter().enumerate() {
-        let Some(intensity) = light.get("intensity") else { continue };
-        if intensity.as_f64().is_some_and(|v| v.is_finite() && v >= 0.0) {
+        let Some(intensity) = light.get("intensity") else {
+            continue;
+        };
+        if intensity
+            .as_f64()
+            .is_some_and(|v| v.is_finite() && v >= 0.0)
+        {
             continue;
         }
         let node_name = root["nodes"].as_array().and_then(|nodes| {
             nodes.iter().enumerate().find_map(|(i, node)| {
-                (node.pointer("/extensions/KHR_lights_punctual/light").and_then(|l| l.as_u64()) == Some(index as u64))
-                    .then(|| node["name"].as_str().map(str::to_string).unwrap_or_else(|| format!("node{i}")))
+                (node
+                    .pointer("/extensions/KHR_lights_punctual/light")
+                    .and_then(|l| l.as_u64())
+                    == Some(index as u64))
+                .then(|| {
+                    node["name"]
+                        .as_str()
+                        .map(str::to_string)
+                        .unwrap_or_else(|| format!("node{i}"))
+                })
             })
         });
         return Err(SceneError::BadLight {
@@ -176,14 +228,20 @@ fn load_buffers(
     let mut buffers = Vec::new();
     for buffer in gltf.buffers() {
         let data = match buffer.source() {
-            gltf::buffer::Source::Bin => gltf.blob.clone().ok_or_else(|| SceneError::BadBuffer {
-                path: path.into(),
-                buffer: buffer.index(),
-                reason: "refers to the GLB binary chunk, which is missing".into(),
-            })?,
-            gltf::buffer::Source::Uri(uri) => read_uri(uri, base_dir).map_err(|reason| {
-                SceneError::BadBuffer { path: path.into(), buffer: buffer.index(), reason }
-            })?,
+            gltf::buffer::Source::Bin => {
+                gltf.blob.clone().ok_or_else(|| SceneError::BadBuffer {
+                    path: path.into(),
+                    buffer: buffer.index(),
+                    reason: "refers to the GLB binary chunk, which is missing".into(),
+                })?
+            }
+            gltf::buffer::Source::Uri(uri) => {
+                read_uri(uri, base_dir).map_err(|reason| SceneError::BadBuffer {
+                    path: path.into(),
+                    buffer: buffer.index(),
+                    reason,
+                })?
+            }
         };
         if data.len() < buffer.length() {
             return Err(SceneError::TruncatedBuffer {
@@ -210,7 +268,9 @@ fn read_uri(uri: &str, base_dir: &Path) -> Result<Vec<u8>, String> {
             .map_err(|e| format!("bad base64 in data URI: {e}"));
     }
     if uri.contains("://") {
-        return Err(format!("'{uri}' is not a local file; only relative paths and data URIs are read"));
+        return Err(format!(
+            "'{uri}' is not a local file; only relative paths and data URIs are read"
+        ));
     }
     let decoded = percent_decode(uri);
     let file = base_dir.join(&decoded);
@@ -263,7 +323,9 @@ struct Loader<'a> {
 }
 
 fn node_name(node: &gltf::Node) -> String {
-    node.name().map(str::to_string).unwrap_or_else(|| format!("node{}", node.index()))
+    node.name()
+        .map(str::to_string)
+        .unwrap_or_else(|| format!("node{}", node.index()))
 }
 
 impl Loader<'_> {
@@ -290,9 +352,15 @@ impl Loader<'_> {
         let has_geometry = node.mesh().is_some() || node.children().len() > 0;
         if has_geometry && self.is_toggleable(node, &name) {
             if let Some(outer) = object {
-                return Err(SceneError::NestedToggleable { inner: name, outer: self.objects[outer as usize].name.clone() });
+                return Err(SceneError::NestedToggleable {
+                    inner: name,
+                    outer: self.objects[outer as usize].name.clone(),
+                });
             }
-            self.objects.push(ToggleableObject { name: name.clone(), meshes: Vec::new() });
+            self.objects.push(ToggleableObject {
+                name: name.clone(),
+                meshes: Vec::new(),
+            });
             object = Some(self.objects.len() as u32 - 1);
         }
         if let Some(mesh) = node.mesh() {
@@ -333,7 +401,10 @@ impl Loader<'_> {
             let reader = primitive.reader(|buffer| buffers.get(buffer.index()).map(Vec::as_slice));
             let positions: Vec<Vec3> = reader
                 .read_positions()
-                .ok_or_else(|| SceneError::BadMesh { mesh: name.into(), reason: "a primitive has no POSITION".into() })?
+                .ok_or_else(|| SceneError::BadMesh {
+                    mesh: name.into(),
+                    reason: "a primitive has no POSITION".into(),
+                })?
                 .map(Vec3::from)
                 .collect();
             let uvs: Vec<Vec2> = reader
@@ -342,7 +413,8 @@ impl Loader<'_> {
                 .into_f32()
                 .map(Vec2::from)
                 .collect();
-            let normals: Option<Vec<Vec3>> = reader.read_normals().map(|n| n.map(Vec3::from).collect());
+            let normals: Option<Vec<Vec3>> =
+                reader.read_normals().map(|n| n.map(Vec3::from).collect());
             let indices: Vec<u32> = match reader.read_indices() {
                 Some(indices) => indices.into_u32().collect(),
                 None => (0..positions.len() as u32).collect(),
@@ -350,13 +422,20 @@ impl Loader<'_> {
             if uvs.len() != positions.len() {
                 return Err(SceneError::BadMesh {
                     mesh: name.into(),
-                    reason: format!("TEXCOORD_1 has {} entries for {} positions", uvs.len(), positions.len()),
+                    reason: format!(
+                        "TEXCOORD_1 has {} entries for {} positions",
+                        uvs.len(),
+                        positions.len()
+                    ),
                 });
             }
             if let Some(bad) = indices.iter().find(|&&i| i as usize >= positions.len()) {
                 return Err(SceneError::BadMesh {
                     mesh: name.into(),
-                    reason: format!("index {bad} is out of range for {} vertices", positions.len()),
+                    reason: format!(
+                        "index {bad} is out of range for {} vertices",
+                        positions.len()
+                    ),
                 });
             }
             let (uv_min, uv_max) = uvs.iter().fold(
@@ -376,20 +455,30 @@ impl Loader<'_> {
                 });
             }
             if positions.iter().any(|p| !p.is_finite()) {
-                return Err(SceneError::BadMesh { mesh: name.into(), reason: "POSITION holds NaN or infinity".into() });
+                return Err(SceneError::BadMesh {
+                    mesh: name.into(),
+                    reason: "POSITION holds NaN or infinity".into(),
+                });
             }
             let material = primitive.material();
             let albedo = self.albedo(&material);
-            let emission = Vec3::from(material.emissive_factor()) * material.emissive_strength().unwrap_or(1.0);
+            let emission = Vec3::from(material.emissive_factor())
+                * material.emissive_strength().unwrap_or(1.0);
             if !emission.is_finite() || emission.min_element() < 0.0 {
                 return Err(SceneError::BadLight {
                     light: name.into(),
                     reason: format!("emission {emission} is negative or not finite"),
                 });
             }
-            let world_positions: Vec<Vec3> = positions.iter().map(|p| world.transform_point3(*p)).collect();
-            let world_normals: Option<Vec<Vec3>> = normals
-                .map(|ns| ns.iter().map(|n| (normal_matrix * *n).normalize_or_zero()).collect());
+            let world_positions: Vec<Vec3> = positions
+                .iter()
+                .map(|p| world.transform_point3(*p))
+                .collect();
+            let world_normals: Option<Vec<Vec3>> = normals.map(|ns| {
+                ns.iter()
+                    .map(|n| (normal_matrix * *n).normalize_or_zero())
+                    .collect()
+            });
             for corner in indices.chunks_exact(3) {
                 let mut order = [corner[0] as usize, corner[1] as usize, corner[2] as usize];
                 if mirrored {
@@ -398,7 +487,13 @@ impl Loader<'_> {
                 let p = order.map(|i| world_positions[i]);
                 let geometric = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
                 let n = match &world_normals {
-                    Some(ns) => order.map(|i| if ns[i] == Vec3::ZERO { geometric } else { ns[i] }),
+                    Some(ns) => order.map(|i| {
+                        if ns[i] == Vec3::ZERO {
+                            geometric
+                        } else {
+                            ns[i]
+                        }
+                    }),
                     None => [geometric; 3],
                 };
                 let triangle = RawTriangle {
@@ -419,7 +514,11 @@ impl Loader<'_> {
             }
         }
         let triangle_count = self.raw_triangles.len() as u32 - first_triangle;
-        let albedo = if area_sum > 0.0 { albedo_sum / area_sum } else { Vec3::splat(0.8) };
+        let albedo = if area_sum > 0.0 {
+            albedo_sum / area_sum
+        } else {
+            Vec3::splat(0.8)
+        };
         self.meshes.push(MeshInstance {
             name: name.to_string(),
             object,
@@ -442,7 +541,11 @@ impl Loader<'_> {
                 .sum();
             self.lights.push(Light {
                 name: name.to_string(),
-                kind: LightKind::Area { mesh: mesh_index, triangles: emission_triangles, area },
+                kind: LightKind::Area {
+                    mesh: mesh_index,
+                    triangles: emission_triangles,
+                    area,
+                },
                 emission: [1.0, 1.0, 1.0],
                 is_static: false,
             });
@@ -454,7 +557,9 @@ impl Loader<'_> {
     fn albedo(&mut self, material: &gltf::Material) -> Vec3 {
         let pbr = material.pbr_metallic_roughness();
         let factor = Vec4::from(pbr.base_color_factor()).truncate();
-        let Some(info) = pbr.base_color_texture() else { return factor };
+        let Some(info) = pbr.base_color_texture() else {
+            return factor;
+        };
         let image_index = info.texture().source().index();
         if let Some(mean) = self.albedo_cache.get(&image_index) {
             return factor * *mean;
@@ -474,10 +579,17 @@ impl Loader<'_> {
     }
 
     fn texture_mean(&mut self, image_index: usize) -> Result<Vec3, String> {
-        let image = self.gltf.images().nth(image_index).ok_or("image index out of range")?;
+        let image = self
+            .gltf
+            .images()
+            .nth(image_index)
+            .ok_or("image index out of range")?;
         let bytes: Vec<u8> = match image.source() {
             gltf::image::Source::View { view, .. } => {
-                let buffer = self.buffers.get(view.buffer().index()).ok_or("missing buffer")?;
+                let buffer = self
+                    .buffers
+                    .get(view.buffer().index())
+                    .ok_or("missing buffer")?;
                 buffer
                     .get(view.offset()..view.offset() + view.length())
                     .ok_or("image view outside its buffer")?
@@ -486,11 +598,17 @@ impl Loader<'_> {
             gltf::image::Source::Uri { uri, .. } => read_uri(uri, self.base_dir)?,
         };
         self.hasher.update(&bytes);
-        let decoded = image::load_from_memory(&bytes).map_err(|e| e.to_string())?.to_rgb32f();
+        let decoded = image::load_from_memory(&bytes)
+            .map_err(|e| e.to_string())?
+            .to_rgb32f();
         let pixel_count = (decoded.width() as usize * decoded.height() as usize).max(1);
         // Texels are sRGB-encoded: decode to linear before averaging.
         let sum = decoded.pixels().fold(Vec3::ZERO, |sum, pixel| {
-            sum + Vec3::new(srgb_to_linear(pixel[0]), srgb_to_linear(pixel[1]), srgb_to_linear(pixel[2]))
+            sum + Vec3::new(
+                srgb_to_linear(pixel[0]),
+                srgb_to_linear(pixel[1]),
+                srgb_to_linear(pixel[2]),
+            )
         });
         Ok(sum / pixel_count as f32)
     }
@@ -502,10 +620,15 @@ impl Loader<'_> {
         light: &gltf::khr_lights_punctual::Light,
         world: Mat4,
     ) -> Result<(), SceneError> {
-        let bad = |reason: String| SceneError::BadLight { light: name.into(), reason };
+        let bad = |reason: String| SceneError::BadLight {
+            light: name.into(),
+            reason,
+        };
         let intensity = light.intensity();
         if !intensity.is_finite() || intensity < 0.0 {
-            return Err(bad(format!("intensity {intensity} is negative or not a number")));
+            return Err(bad(format!(
+                "intensity {intensity} is negative or not a number"
+            )));
         }
         let color = Vec3::from(light.color());
         if !color.is_finite() || color.min_element() < 0.0 {
@@ -519,13 +642,20 @@ impl Loader<'_> {
         }
         let position = world.transform_point3(Vec3::ZERO).to_array();
         let direction = world.transform_vector3(Vec3::NEG_Z).normalize_or_zero();
-        if direction == Vec3::ZERO && !matches!(light.kind(), gltf::khr_lights_punctual::Kind::Point) {
-            return Err(bad("its node transform collapses the light's direction".into()));
+        if direction == Vec3::ZERO
+            && !matches!(light.kind(), gltf::khr_lights_punctual::Kind::Point)
+        {
+            return Err(bad(
+                "its node transform collapses the light's direction".into()
+            ));
         }
         let extras = marks::extras_value(node.extras());
         let kind = match light.kind() {
             gltf::khr_lights_punctual::Kind::Point => LightKind::Point { position, range },
-            gltf::khr_lights_punctual::Kind::Spot { inner_cone_angle, outer_cone_angle } => {
+            gltf::khr_lights_punctual::Kind::Spot {
+                inner_cone_angle,
+                outer_cone_angle,
+            } => {
                 if !(0.0..=std::f32::consts::FRAC_PI_2).contains(&outer_cone_angle)
                     || !(0.0..=outer_cone_angle).contains(&inner_cone_angle)
                 {
@@ -547,9 +677,14 @@ impl Loader<'_> {
                     .and_then(serde_json::Value::as_f64)
                     .unwrap_or(0.0) as f32;
                 if !(0.0..0.5).contains(&angular_radius) {
-                    return Err(bad(format!("relight_angular_radius {angular_radius} must be in [0, 0.5) radians")));
+                    return Err(bad(format!(
+                        "relight_angular_radius {angular_radius} must be in [0, 0.5) radians"
+                    )));
                 }
-                LightKind::Directional { direction: direction.to_array(), angular_radius }
+                LightKind::Directional {
+                    direction: direction.to_array(),
+                    angular_radius,
+                }
             }
         };
         let is_static = match &self.overrides.static_lights {
@@ -569,7 +704,11 @@ impl Loader<'_> {
         // Names given on the command line must exist.
         if let Some(list) = &self.overrides.toggleable {
             if let Some(name) = list.iter().find(|n| !self.used_toggleable.contains(*n)) {
-                return Err(SceneError::UnknownName { flag: "--toggleable", name: name.clone(), expected: "a mesh node" });
+                return Err(SceneError::UnknownName {
+                    flag: "--toggleable",
+                    name: name.clone(),
+                    expected: "a mesh node",
+                });
             }
         }
         if let Some(list) = &self.overrides.static_lights {
@@ -577,13 +716,22 @@ impl Loader<'_> {
                 match self.lights.iter_mut().find(|l| &l.name == name) {
                     Some(light) => light.is_static = true,
                     None => {
-                        return Err(SceneError::UnknownName { flag: "--static", name: name.clone(), expected: "a light" })
+                        return Err(SceneError::UnknownName {
+                            flag: "--static",
+                            name: name.clone(),
+                            expected: "a light",
+                        })
                     }
                 }
             }
         }
         let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
-        for name in self.lights.iter().map(|l| l.name.as_str()).chain(self.objects.iter().map(|o| o.name.as_str())) {
+        for name in self
+            .lights
+            .iter()
+            .map(|l| l.name.as_str())
+            .chain(self.objects.iter().map(|o| o.name.as_str()))
+        {
             *counts.entry(name).or_default() += 1;
         }
         // An emissive toggleable object is legitimately both a light and an object.
@@ -591,7 +739,9 @@ impl Loader<'_> {
             .lights
             .iter()
             .filter_map(|l| match &l.kind {
-                LightKind::Area { mesh, .. } => self.meshes[*mesh as usize].object.map(|_| l.name.as_str()),
+                LightKind::Area { mesh, .. } => {
+                    self.meshes[*mesh as usize].object.map(|_| l.name.as_str())
+                }
                 _ => None,
             })
             .collect();
@@ -611,13 +761,17 @@ impl Loader<'_> {
         let layout = match self.overrides.uv_layout {
             Some(layout) => (layout, "chosen by --uv-layout".to_string()),
             None => match marks::text(scene_extras, "relight_uv_layout") {
-                Some(text) => (text.parse().map_err(SceneError::Layout)?, "chosen by the scene's relight_uv_layout".to_string()),
+                Some(text) => (
+                    text.parse().map_err(SceneError::Layout)?,
+                    "chosen by the scene's relight_uv_layout".to_string(),
+                ),
                 None => {
                     let per_mesh: Vec<Vec<[Vec2; 3]>> = self
                         .meshes
                         .iter()
                         .map(|m| {
-                            let range = m.first_triangle as usize..(m.first_triangle + m.triangle_count) as usize;
+                            let range = m.first_triangle as usize
+                                ..(m.first_triangle + m.triangle_count) as usize;
                             self.raw_triangles[range].iter().map(|t| t.uv).collect()
                         })
                         .collect();
@@ -627,7 +781,8 @@ impl Loader<'_> {
         };
         if layout.0 == UvLayout::PerMesh {
             let areas: Vec<f32> = self.meshes.iter().map(|m| m.area).collect();
-            let packed = uv_layout::pack_per_mesh(&areas, atlas, pack_gutter(atlas.width)).map_err(SceneError::Layout)?;
+            let packed = uv_layout::pack_per_mesh(&areas, atlas, pack_gutter(atlas.width))
+                .map_err(SceneError::Layout)?;
             for (mesh, scale_offset) in self.meshes.iter_mut().zip(packed) {
                 mesh.uv_scale_offset = scale_offset;
             }
@@ -652,7 +807,9 @@ impl Loader<'_> {
                 emission: raw.emission,
                 double_sided: raw.double_sided,
             };
-            if triangle.area() <= f32::EPSILON * triangle.positions[0].abs().max_element().max(1.0).powi(2) {
+            if triangle.area()
+                <= f32::EPSILON * triangle.positions[0].abs().max_element().max(1.0).powi(2)
+            {
                 self.report.degenerate_triangles += 1;
             }
             let uv_area = (atlas_uv[1] - atlas_uv[0]).perp_dot(atlas_uv[2] - atlas_uv[0]);
@@ -662,7 +819,9 @@ impl Loader<'_> {
             triangles.push(triangle);
         }
         for light in &self.lights {
-            if let LightKind::Point { position, .. } | LightKind::Spot { position, .. } = &light.kind {
+            if let LightKind::Point { position, .. } | LightKind::Spot { position, .. } =
+                &light.kind
+            {
                 bounds_min = bounds_min.min(Vec3::from(*position));
                 bounds_max = bounds_max.max(Vec3::from(*position));
             }
@@ -690,7 +849,11 @@ impl Loader<'_> {
             None => marks::positive_integer(scene_extras, "relight_tile_size").unwrap_or(32),
         };
         validate_atlas(size, tile)?;
-        Ok(AtlasSpec { width: size as u32, height: size as u32, tile_size: tile as u32 })
+        Ok(AtlasSpec {
+            width: size as u32,
+            height: size as u32,
+            tile_size: tile as u32,
+        })
     }
 }
 

@@ -19,7 +19,9 @@ pub fn flag(extras: &Value, key: &str) -> bool {
     match extras.get(key) {
         Some(Value::Bool(value)) => *value,
         Some(Value::Number(number)) => number.as_f64().is_some_and(|v| v != 0.0),
-        Some(Value::String(text)) => matches!(text.to_ascii_lowercase().as_str(), "true" | "1" | "yes"),
+        Some(Value::String(text)) => {
+            matches!(text.to_ascii_lowercase().as_str(), "true" | "1" | "yes")
+        }
         _ => false,
     }
 }
@@ -49,10 +51,22 @@ mod tests {
 
     #[test]
     fn flags_accept_blender_styles() {
-        assert!(flag(&json!({"relight_toggleable": true}), "relight_toggleable"));
-        assert!(flag(&json!({"relight_toggleable": 1}), "relight_toggleable"));
-        assert!(flag(&json!({"relight_toggleable": "yes"}), "relight_toggleable"));
-        assert!(!flag(&json!({"relight_toggleable": 0}), "relight_toggleable"));
+        assert!(flag(
+            &json!({"relight_toggleable": true}),
+            "relight_toggleable"
+        ));
+        assert!(flag(
+            &json!({"relight_toggleable": 1}),
+            "relight_toggleable"
+        ));
+        assert!(flag(
+            &json!({"relight_toggleable": "yes"}),
+            "relight_toggleable"
+        ));
+        assert!(!flag(
+            &json!({"relight_toggleable": 0}),
+            "relight_toggleable"
+        ));
         assert!(!flag(&json!({}), "relight_toggleable"));
         assert!(!flag(&Value::Null, "relight_toggleable"));
     }

@@ -124,7 +124,9 @@ pub struct Scene {
 impl Scene {
     /// Length of the bounding box diagonal: the scene's scale, for scale-free epsilons.
     pub fn extent(&self) -> f32 {
-        (self.bounds_max - self.bounds_min).length().max(f32::MIN_POSITIVE)
+        (self.bounds_max - self.bounds_min)
+            .length()
+            .max(f32::MIN_POSITIVE)
     }
 
     /// The toggleable object a triangle belongs to, if any.

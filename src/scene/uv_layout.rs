@@ -40,7 +40,10 @@ const DETECT_GRID: usize = 128;
 /// than one mesh, the meshes each have their own square. Returns the layout and the reason.
 pub fn detect(mesh_uv_triangles: &[Vec<[Vec2; 3]>]) -> (UvLayout, String) {
     if mesh_uv_triangles.len() < 2 {
-        return (UvLayout::SharedAtlas, "one mesh: its TEXCOORD_1 is the atlas".into());
+        return (
+            UvLayout::SharedAtlas,
+            "one mesh: its TEXCOORD_1 is the atlas".into(),
+        );
     }
     // owner[cell] = first mesh covering the cell centre; shared counts cells claimed twice.
     let mut owner = vec![u32::MAX; DETECT_GRID * DETECT_GRID];
@@ -185,8 +188,16 @@ mod tests {
 
     fn square() -> Vec<[Vec2; 3]> {
         vec![
-            [Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(1.0, 1.0)],
-            [Vec2::new(0.0, 0.0), Vec2::new(1.0, 1.0), Vec2::new(0.0, 1.0)],
+            [
+                Vec2::new(0.0, 0.0),
+                Vec2::new(1.0, 0.0),
+                Vec2::new(1.0, 1.0),
+            ],
+            [
+                Vec2::new(0.0, 0.0),
+                Vec2::new(1.0, 1.0),
+                Vec2::new(0.0, 1.0),
+            ],
         ]
     }
 
@@ -206,7 +217,11 @@ mod tests {
 
     #[test]
     fn packed_squares_are_disjoint_with_gutter_and_sized_by_area() {
-        let atlas = AtlasSpec { width: 256, height: 256, tile_size: 32 };
+        let atlas = AtlasSpec {
+            width: 256,
+            height: 256,
+            tile_size: 32,
+        };
         let areas = [4.0, 1.0, 1.0, 0.25, 9.0, 0.0];
         let layout = pack_per_mesh(&areas, atlas, 4).expect("fits");
         let rects: Vec<[f32; 4]> = layout
@@ -214,11 +229,17 @@ mod tests {
             .map(|[su, sv, ou, ov]| [ou * 256.0, ov * 256.0, (ou + su) * 256.0, (ov + sv) * 256.0])
             .collect();
         for (i, a) in rects.iter().enumerate() {
-            assert!(a[0] >= 2.0 && a[1] >= 2.0 && a[2] <= 254.0 && a[3] <= 254.0, "{a:?}");
+            assert!(
+                a[0] >= 2.0 && a[1] >= 2.0 && a[2] <= 254.0 && a[3] <= 254.0,
+                "{a:?}"
+            );
             for b in &rects[i + 1..] {
                 let gap_x = (b[0] - a[2]).max(a[0] - b[2]);
                 let gap_y = (b[1] - a[3]).max(a[1] - b[3]);
-                assert!(gap_x >= 4.0 || gap_y >= 4.0, "{a:?} and {b:?} closer than the gutter");
+                assert!(
+                    gap_x >= 4.0 || gap_y >= 4.0,
+                    "{a:?} and {b:?} closer than the gutter"
+                );
             }
         }
         // Side ∝ √area: mesh 4 (area 9) is three times mesh 1 (area 1), within rounding.
@@ -228,7 +249,11 @@ mod tests {
 
     #[test]
     fn too_many_meshes_for_the_atlas_is_an_error() {
-        let atlas = AtlasSpec { width: 16, height: 16, tile_size: 8 };
+        let atlas = AtlasSpec {
+            width: 16,
+            height: 16,
+            tile_size: 8,
+        };
         let error = pack_per_mesh(&[1.0; 40], atlas, 4).unwrap_err();
         assert!(error.contains("cannot hold 40 meshes"), "{error}");
     }

@@ -34,9 +34,17 @@ pub fn poster_layers(bake: &Bake) -> Vec<(String, LayerTiles)> {
     let mut shadows: BTreeMap<(u32, u32), LayerTiles> = BTreeMap::new();
     for term in bake.terms.iter().filter(|t| t.condition.present.is_empty()) {
         for block in &term.blocks {
-            add_block(&mut per_light[term.light as usize], block.tile, bake.block(block));
+            add_block(
+                &mut per_light[term.light as usize],
+                block.tile,
+                bake.block(block),
+            );
             for &object in &term.condition.absent {
-                add_block(shadows.entry((object, term.light)).or_default(), block.tile, bake.block(block));
+                add_block(
+                    shadows.entry((object, term.light)).or_default(),
+                    block.tile,
+                    bake.block(block),
+                );
             }
         }
     }
@@ -47,7 +55,13 @@ pub fn poster_layers(bake: &Bake) -> Vec<(String, LayerTiles)> {
         }
     }
     for ((object, light), tiles) in shadows {
-        layers.push((format!("S({}->{})", bake.objects[object as usize].name, bake.lights[light as usize].name), tiles));
+        layers.push((
+            format!(
+                "S({}->{})",
+                bake.objects[object as usize].name, bake.lights[light as usize].name
+            ),
+            tiles,
+        ));
     }
     layers
 }
@@ -74,7 +88,10 @@ pub fn export_poster_exr(bake: &Bake, path: &Path) -> std::result::Result<usize,
         let (width, height) = (x1 - x0, y1 - y0);
         let mut pixels = vec![0.0f32; width * height * 3];
         for (&tile, values) in &tiles {
-            let (tx, ty) = ((tile % tiles_x) as usize * size, (tile / tiles_x) as usize * size);
+            let (tx, ty) = (
+                (tile % tiles_x) as usize * size,
+                (tile / tiles_x) as usize * size,
+            );
             for ly in 0..size {
                 for lx in 0..size {
                     let (x, y) = (tx + lx, ty + ly);
@@ -93,7 +110,12 @@ pub fn export_poster_exr(bake: &Bake, path: &Path) -> std::result::Result<usize,
             let i = (position.y() * width + position.x()) * 3;
             (pixels[i], pixels[i + 1], pixels[i + 2])
         });
-        layers.push(Layer::new(Vec2(width, height), attributes, Encoding::FAST_LOSSLESS, channels));
+        layers.push(Layer::new(
+            Vec2(width, height),
+            attributes,
+            Encoding::FAST_LOSSLESS,
+            channels,
+        ));
     }
     let count = layers.len();
     let display = IntegerBounds::from_dimensions(Vec2(atlas.width as usize, atlas.height as usize));
@@ -102,7 +124,13 @@ pub fn export_poster_exr(bake: &Bake, path: &Path) -> std::result::Result<usize,
     image
         .write()
         .to_file(&temporary)
-        .map_err(|e| StoreError::Io { path: path.into(), source: std::io::Error::other(e.to_string()) })?;
-    std::fs::rename(&temporary, path).map_err(|source| StoreError::Io { path: path.into(), source })?;
+        .map_err(|e| StoreError::Io {
+            path: path.into(),
+            source: std::io::Error::other(e.to_string()),
+        })?;
+    std::fs::rename(&temporary, path).map_err(|source| StoreError::Io {
+        path: path.into(),
+        source,
+    })?;
     Ok(count)
 }

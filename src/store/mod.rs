@@ -12,23 +12,35 @@ use std::path::{Path, PathBuf};
 use thiserror::Error;
 
 use crate::bake::{Bake, Block, Term};
+use manifest::{
+    FileRecord, TermRecord, FORMAT_NAME, FORMAT_VERSION, MANIFEST_FILE, TERMS_FILE, TEXELS_FILE,
+};
 pub use manifest::{Manifest, SceneRecord};
-use manifest::{FileRecord, TermRecord, FORMAT_NAME, FORMAT_VERSION, MANIFEST_FILE, TERMS_FILE, TEXELS_FILE};
 
 #[derive(Debug, Error)]
 pub enum StoreError {
     #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{path} is not a relight bake: {reason}")]
     NotABake { path: PathBuf, reason: String },
     #[error("{path}: bake format version {found} is not supported (this build reads version {FORMAT_VERSION}); bake the scene again")]
     Version { path: PathBuf, found: u32 },
     #[error("{path}: {file} is corrupt: {reason}")]
-    Corrupt { path: PathBuf, file: String, reason: String },
+    Corrupt {
+        path: PathBuf,
+        file: String,
+        reason: String,
+    },
 }
 
 fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> StoreError + '_ {
-    move |source| StoreError::Io { path: path.to_path_buf(), source }
+    move |source| StoreError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
 }
 
 fn checksum(bytes: &[u8]) -> String {
@@ -37,17 +49,34 @@ fn checksum(bytes: &[u8]) -> String {
 
 /// Writes `bake` to the directory `path` (replacing a previous bake there).
 pub fn save(bake: &Bake, scene: SceneRecord, path: &Path) -> Result<Manifest, StoreError> {
-    let parent = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let parent = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     std::fs::create_dir_all(parent).map_err(io_error(parent))?;
     let file_name = path
         .file_name()
-        .ok_or_else(|| StoreError::NotABake { path: path.into(), reason: "the output path has no file name".into() })?
+        .ok_or_else(|| StoreError::NotABake {
+            path: path.into(),
+            reason: "the output path has no file name".into(),
+        })?
         .to_string_lossy()
         .into_owned();
-    let unique = format!("{}-{}", std::process::id(), std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0));
+    let unique = format!(
+        "{}-{}",
+        std::process::id(),
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos())
+            .unwrap_or(0)
+    );
     let temporary = parent.join(format!(".{file_name}.tmp-{unique}"));
     let result = write_into(bake, scene, &temporary).and_then(|manifest| {
-        replace_dir(&temporary, path, &parent.join(format!(".{file_name}.old-{unique}")))?;
+        replace_dir(
+            &temporary,
+            path,
+            &parent.join(format!(".{file_name}.old-{unique}")),
+        )?;
         Ok(manifest)
     });
     if result.is_err() {
@@ -61,16 +90,28 @@ fn write_into(bake: &Bake, scene: SceneRecord, dir: &Path) -> Result<Manifest, S
     let mut files = Vec::new();
     // terms.bin: every term's blocks in order, then the base map's, as the manifest lists them.
     let mut terms_bytes = Vec::with_capacity(bake.data.len() * 4);
-    let blocks = bake.terms.iter().flat_map(|t| t.blocks.iter()).chain(bake.base.iter());
+    let blocks = bake
+        .terms
+        .iter()
+        .flat_map(|t| t.blocks.iter())
+        .chain(bake.base.iter());
     for block in blocks {
         for value in bake.block(block) {
             terms_bytes.extend_from_slice(&value.to_le_bytes());
         }
     }
-    let texel_bytes: Vec<u8> = bake.texel_mesh.iter().flat_map(|m| m.to_le_bytes()).collect();
+    let texel_bytes: Vec<u8> = bake
+        .texel_mesh
+        .iter()
+        .flat_map(|m| m.to_le_bytes())
+        .collect();
     for (name, bytes) in [(TERMS_FILE, &terms_bytes), (TEXELS_FILE, &texel_bytes)] {
         write_synced(&dir.join(name), bytes)?;
-        files.push(FileRecord { name: name.into(), bytes: bytes.len() as u64, xxh3: checksum(bytes) });
+        files.push(FileRecord {
+            name: name.into(),
+            bytes: bytes.len() as u64,
+            xxh3: checksum(bytes),
+        });
     }
     let manifest = Manifest {
         format: FORMAT_NAME.into(),
@@ -94,7 +135,10 @@ fn write_into(bake: &Bake, scene: SceneRecord, dir: &Path) -> Result<Manifest, S
         files,
         report: bake.report.clone(),
     };
-    let text = serde_json::to_vec_pretty(&manifest).map_err(|e| StoreError::NotABake { path: dir.into(), reason: e.to_string() })?;
+    let text = serde_json::to_vec_pretty(&manifest).map_err(|e| StoreError::NotABake {
+        path: dir.into(),
+        reason: e.to_string(),
+    })?;
     write_synced(&dir.join(MANIFEST_FILE), &text)?;
     Ok(manifest)
 }
@@ -116,7 +160,10 @@ fn replace_dir(temporary: &Path, target: &Path, aside: &Path) -> Result<(), Stor
         if had_old {
             let _ = std::fs::rename(aside, target);
         }
-        return Err(StoreError::Io { path: target.into(), source });
+        return Err(StoreError::Io {
+            path: target.into(),
+            source,
+        });
     }
     if had_old {
         let _ = std::fs::remove_dir_all(aside);
@@ -128,26 +175,49 @@ fn replace_dir(temporary: &Path, target: &Path, aside: &Path) -> Result<(), Stor
 pub fn read_manifest(path: &Path) -> Result<Manifest, StoreError> {
     let manifest_path = path.join(MANIFEST_FILE);
     if !path.is_dir() {
-        return Err(StoreError::NotABake { path: path.into(), reason: "not a directory".into() });
+        return Err(StoreError::NotABake {
+            path: path.into(),
+            reason: "not a directory".into(),
+        });
     }
     let text = std::fs::read(&manifest_path).map_err(io_error(&manifest_path))?;
-    let value: serde_json::Value = serde_json::from_slice(&text)
-        .map_err(|e| StoreError::Corrupt { path: path.into(), file: MANIFEST_FILE.into(), reason: e.to_string() })?;
+    let value: serde_json::Value =
+        serde_json::from_slice(&text).map_err(|e| StoreError::Corrupt {
+            path: path.into(),
+            file: MANIFEST_FILE.into(),
+            reason: e.to_string(),
+        })?;
     if value.get("format").and_then(|f| f.as_str()) != Some(FORMAT_NAME) {
-        return Err(StoreError::NotABake { path: path.into(), reason: format!("{MANIFEST_FILE} has no \"format\": \"{FORMAT_NAME}\"") });
+        return Err(StoreError::NotABake {
+            path: path.into(),
+            reason: format!("{MANIFEST_FILE} has no \"format\": \"{FORMAT_NAME}\""),
+        });
     }
-    let version = value.get("format_version").and_then(|v| v.as_u64()).unwrap_or(0) as u32;
+    let version = value
+        .get("format_version")
+        .and_then(|v| v.as_u64())
+        .unwrap_or(0) as u32;
     if version != FORMAT_VERSION {
-        return Err(StoreError::Version { path: path.into(), found: version });
+        return Err(StoreError::Version {
+            path: path.into(),
+            found: version,
+        });
     }
-    serde_json::from_value(value)
-        .map_err(|e| StoreError::Corrupt { path: path.into(), file: MANIFEST_FILE.into(), reason: e.to_string() })
+    serde_json::from_value(value).map_err(|e| StoreError::Corrupt {
+        path: path.into(),
+        file: MANIFEST_FILE.into(),
+        reason: e.to_string(),
+    })
 }
 
 /// Loads a bake, verifying every data file against the manifest.
 pub fn load(path: &Path) -> Result<(Bake, Manifest), StoreError> {
     let manifest = read_manifest(path)?;
-    let corrupt = |file: &str, reason: String| StoreError::Corrupt { path: path.into(), file: file.into(), reason };
+    let corrupt = |file: &str, reason: String| StoreError::Corrupt {
+        path: path.into(),
+        file: file.into(),
+        reason,
+    };
     let read_checked = |name: &str| -> Result<Vec<u8>, StoreError> {
         let record = manifest
             .files
@@ -157,11 +227,24 @@ pub fn load(path: &Path) -> Result<(Bake, Manifest), StoreError> {
         let file_path = path.join(name);
         let bytes = std::fs::read(&file_path).map_err(io_error(&file_path))?;
         if bytes.len() as u64 != record.bytes {
-            return Err(corrupt(name, format!("{} bytes, the manifest says {} (truncated?)", bytes.len(), record.bytes)));
+            return Err(corrupt(
+                name,
+                format!(
+                    "{} bytes, the manifest says {} (truncated?)",
+                    bytes.len(),
+                    record.bytes
+                ),
+            ));
         }
         let sum = checksum(&bytes);
         if sum != record.xxh3 {
-            return Err(corrupt(name, format!("checksum {sum} does not match the manifest's {}", record.xxh3)));
+            return Err(corrupt(
+                name,
+                format!(
+                    "checksum {sum} does not match the manifest's {}",
+                    record.xxh3
+                ),
+            ));
         }
         Ok(bytes)
     };
@@ -169,27 +252,67 @@ pub fn load(path: &Path) -> Result<(Bake, Manifest), StoreError> {
     crate::scene::load::validate_atlas(atlas.width as u64, atlas.tile_size as u64)
         .map_err(|e| corrupt(MANIFEST_FILE, e.to_string()))?;
     let block_len = (atlas.tile_size * atlas.tile_size * 3) as usize;
-    let block_count: usize = manifest.terms.iter().map(|t| t.tiles.len()).sum::<usize>() + manifest.base_tiles.len();
+    let block_count: usize =
+        manifest.terms.iter().map(|t| t.tiles.len()).sum::<usize>() + manifest.base_tiles.len();
     let term_bytes = read_checked(TERMS_FILE)?;
     if term_bytes.len() != block_count * block_len * 4 {
-        return Err(corrupt(TERMS_FILE, format!("{} bytes do not hold the {block_count} blocks the manifest lists", term_bytes.len())));
+        return Err(corrupt(
+            TERMS_FILE,
+            format!(
+                "{} bytes do not hold the {block_count} blocks the manifest lists",
+                term_bytes.len()
+            ),
+        ));
     }
     let texel_bytes = read_checked(TEXELS_FILE)?;
     if texel_bytes.len() != atlas.texel_count() * 4 {
-        return Err(corrupt(TEXELS_FILE, format!("{} bytes for a {}×{} atlas", texel_bytes.len(), atlas.width, atlas.height)));
+        return Err(corrupt(
+            TEXELS_FILE,
+            format!(
+                "{} bytes for a {}×{} atlas",
+                texel_bytes.len(),
+                atlas.width,
+                atlas.height
+            ),
+        ));
     }
-    let data: Vec<f32> = term_bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
-    let texel_mesh: Vec<u32> = texel_bytes.chunks_exact(4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
+    let data: Vec<f32> = term_bytes
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect();
+    let texel_mesh: Vec<u32> = texel_bytes
+        .chunks_exact(4)
+        .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect();
 
     let tile_count = atlas.tile_count() as u32;
-    let (light_count, object_count, mesh_count) = (manifest.lights.len() as u32, manifest.objects.len() as u32, manifest.meshes.len() as u32);
-    if let Some(bad) = texel_mesh.iter().find(|&&m| m != u32::MAX && m >= mesh_count) {
-        return Err(corrupt(TEXELS_FILE, format!("names mesh {bad} of {mesh_count}")));
-    }
-    if manifest.meshes.iter().any(|m| m.object.is_some_and(|o| o >= object_count))
-        || manifest.lights.iter().any(|l| l.emitter_object.is_some_and(|o| o >= object_count))
+    let (light_count, object_count, mesh_count) = (
+        manifest.lights.len() as u32,
+        manifest.objects.len() as u32,
+        manifest.meshes.len() as u32,
+    );
+    if let Some(bad) = texel_mesh
+        .iter()
+        .find(|&&m| m != u32::MAX && m >= mesh_count)
     {
-        return Err(corrupt(MANIFEST_FILE, "a mesh or light names an object out of range".into()));
+        return Err(corrupt(
+            TEXELS_FILE,
+            format!("names mesh {bad} of {mesh_count}"),
+        ));
+    }
+    if manifest
+        .meshes
+        .iter()
+        .any(|m| m.object.is_some_and(|o| o >= object_count))
+        || manifest
+            .lights
+            .iter()
+            .any(|l| l.emitter_object.is_some_and(|o| o >= object_count))
+    {
+        return Err(corrupt(
+            MANIFEST_FILE,
+            "a mesh or light names an object out of range".into(),
+        ));
     }
     let mut offset = 0u64;
     let mut next_blocks = |tiles: &[u32]| -> Result<Vec<Block>, StoreError> {
@@ -197,7 +320,10 @@ pub fn load(path: &Path) -> Result<(Bake, Manifest), StoreError> {
             .iter()
             .map(|&tile| {
                 if tile >= tile_count {
-                    return Err(corrupt(MANIFEST_FILE, format!("tile {tile} is outside the {tile_count} tiles")));
+                    return Err(corrupt(
+                        MANIFEST_FILE,
+                        format!("tile {tile} is outside the {tile_count} tiles"),
+                    ));
                 }
                 let block = Block { tile, offset };
                 offset += block_len as u64;
@@ -208,10 +334,26 @@ pub fn load(path: &Path) -> Result<(Bake, Manifest), StoreError> {
     let mut terms = Vec::with_capacity(manifest.terms.len());
     for record in &manifest.terms {
         let condition = &record.condition;
-        if record.light >= light_count || condition.present.iter().chain(&condition.absent).any(|&m| m >= object_count) {
-            return Err(corrupt(MANIFEST_FILE, format!("a term names light {} or objects out of range", record.light)));
+        if record.light >= light_count
+            || condition
+                .present
+                .iter()
+                .chain(&condition.absent)
+                .any(|&m| m >= object_count)
+        {
+            return Err(corrupt(
+                MANIFEST_FILE,
+                format!(
+                    "a term names light {} or objects out of range",
+                    record.light
+                ),
+            ));
         }
-        terms.push(Term { light: record.light, condition: record.condition.clone(), blocks: next_blocks(&record.tiles)? });
+        terms.push(Term {
+            light: record.light,
+            condition: record.condition.clone(),
+            blocks: next_blocks(&record.tiles)?,
+        });
     }
     let base = next_blocks(&manifest.base_tiles)?;
     let bake = Bake {

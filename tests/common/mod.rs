@@ -17,11 +17,20 @@ pub fn repo_path(relative: &str) -> PathBuf {
 
 /// Options small enough for debug-build tests.
 pub fn fast_options() -> BakeOptions {
-    BakeOptions { subsamples: 2, area_samples: 4, directional_samples: 4, ..BakeOptions::default() }
+    BakeOptions {
+        subsamples: 2,
+        area_samples: 4,
+        directional_samples: 4,
+        ..BakeOptions::default()
+    }
 }
 
 pub fn load(path: &Path, atlas_size: u32, tile_size: u32) -> Scene {
-    let overrides = SceneOverrides { atlas_size: Some(atlas_size), tile_size: Some(tile_size), ..Default::default() };
+    let overrides = SceneOverrides {
+        atlas_size: Some(atlas_size),
+        tile_size: Some(tile_size),
+        ..Default::default()
+    };
     load_scene(path, &overrides).unwrap_or_else(|e| panic!("loading {}: {e}", path.display()))
 }
 
@@ -31,19 +40,34 @@ pub fn bake_scene(scene: &Scene, options: &BakeOptions) -> Bake {
 
 pub fn compose_state(baked: &Bake, state: &LightingState, model: Model) -> LightMap {
     let index = TileIndex::new(baked);
-    compose::compose_atlas(baked, &index, &term_weights(baked, state, model), &state.visible)
+    compose::compose_atlas(
+        baked,
+        &index,
+        &term_weights(baked, state, model),
+        &state.visible,
+    )
 }
 
 /// Largest |a − b| / (max(|a|, |b|) + floor) over every channel of every texel, with
 /// `floor` = `absolute_floor` × the largest reference value; and where it happened.
-pub fn worst_relative_error(reference: &LightMap, candidate: &LightMap, absolute_floor: f32) -> (f32, usize) {
-    assert_eq!((reference.width, reference.height), (candidate.width, candidate.height));
+pub fn worst_relative_error(
+    reference: &LightMap,
+    candidate: &LightMap,
+    absolute_floor: f32,
+) -> (f32, usize) {
+    assert_eq!(
+        (reference.width, reference.height),
+        (candidate.width, candidate.height)
+    );
     let peak = reference.rgba.iter().fold(0.0f32, |m, v| m.max(v.abs()));
     let floor = absolute_floor * peak.max(f32::MIN_POSITIVE);
     let mut worst = (0.0f32, 0usize);
     for (i, (a, b)) in reference.rgba.iter().zip(&candidate.rgba).enumerate() {
         let error = (a - b).abs() / (a.abs().max(b.abs()) + floor);
-        assert!(a.is_finite() && b.is_finite(), "non-finite value at {i}: {a} vs {b}");
+        assert!(
+            a.is_finite() && b.is_finite(),
+            "non-finite value at {i}: {a} vs {b}"
+        );
         if error > worst.0 {
             worst = (error, i / 4);
         }
