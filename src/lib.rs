@@ -3,12 +3,14 @@
 //! The data flows one way: `scene` (glTF → triangles, lights, marks) → `bake` (texels,
 //! shadow rays, condition-keyed terms) → `store` (the bake on disk) → `cache` (tiles, the
 //! term↔tile index, weights, dirty sets, versions) → `compose` (a tile for a state) →
-//! `encode` (EXR, PNG) → `server` (HTTP). `state` and `lightmap` are the shared vocabulary.
+//! `encode` (EXR, PNG) → `server` (HTTP); `eval` sits beside `server` and measures speed
+//! against accuracy with all of them. `state` and `lightmap` are the shared vocabulary.
 
 pub mod bake;
 pub mod cache;
 pub mod compose;
 pub mod encode;
+pub mod eval;
 pub mod lightmap;
 pub mod scene;
 pub mod scenegen;

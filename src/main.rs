@@ -91,6 +91,23 @@ enum Command {
         #[command(flatten)]
         bake_args: BakeArgs,
     },
+    /// Measure speed against accuracy: bake sweeps, ways to reach a state, pruning, where the
+    /// poster's model fails; writes report.md, charts (PNG, SVG), heat maps, CSV and JSON.
+    ///
+    /// --atlas-size defaults to 256 here (64 with --quick), not to the scene's own size.
+    Eval {
+        scene: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Random states to reach (default 24; 4 with --quick).
+        #[arg(long)]
+        states: Option<usize>,
+        /// Tiny sizes and sample counts (for tests; the figures mean little).
+        #[arg(long)]
+        quick: bool,
+        #[command(flatten)]
+        scene_args: SceneArgs,
+    },
 }
 
 #[derive(Args, Clone)]
@@ -213,6 +230,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Serve { scene_or_bake, addr, model, exposure, bake_dir, scene_args, bake_args } => {
             run_serve(scene_or_bake.as_deref(), addr, model, exposure, bake_dir, &scene_args, &bake_args)
         }
+        Command::Eval { scene, output, states, quick, scene_args } => run_eval(&scene, &output, states, quick, &scene_args),
     }
 }
 
@@ -279,6 +297,41 @@ fn run_serve(
             .await
             .context("serving")
     })
+}
+
+fn run_eval(scene: &Path, output: &Path, states: Option<usize>, quick: bool, scene_args: &SceneArgs) -> Result<()> {
+    if states == Some(0) {
+        bail!("--states must be at least 1");
+    }
+    let options = relight::eval::EvalOptions { overrides: scene_args.overrides(), states, quick };
+    let bar = ProgressBar::new(0);
+    bar.set_style(
+        ProgressStyle::with_template("eval {bar:30} {pos}/{len} {elapsed_precise} {wide_msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let started = std::time::Instant::now();
+    let progress = |done: u64, total: u64, what: &str| {
+        bar.set_length(total);
+        bar.set_position(done);
+        bar.set_message(what.to_string());
+    };
+    let results = relight::eval::run(scene, output, &options, &progress)
+        .with_context(|| format!("evaluating {}", scene.display()))?;
+    bar.finish_and_clear();
+    let h = &results.headline;
+    eprintln!("evaluated {} in {:.0} s; wrote {} files to {}", scene.display(), started.elapsed().as_secs_f64(), results.files.len(), output.display());
+    println!("exact model vs rebake (same samples), worst relative error: {:.3e}", h.exact_worst_relative_same_samples);
+    println!(
+        "poster's model vs rebake (same samples): worst relative {:.3}, mean relative {:.4}",
+        h.paper_worst_relative_same_samples, h.paper_mean_relative_same_samples
+    );
+    println!("dirty-tile / whole-atlas recomposite time: {:.3} (median per state)", h.dirty_over_whole.median);
+    for (samples, ratio) in &h.dirty_over_rebake {
+        println!("dirty-tile recomposite / rebake at {samples} area samples: {:.2e}", ratio.median);
+    }
+    println!("pruning bounds hold: {}", h.prune_bounds_hold);
+    println!("report: {}", output.join("report.md").display());
+    Ok(())
 }
 
 fn run_bake(scene: &Path, output: &Path, scene_args: &SceneArgs, bake_args: &BakeArgs) -> Result<()> {

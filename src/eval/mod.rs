@@ -1,0 +1,283 @@
+//! `relight eval`: speed against accuracy, measured and drawn.
+//!
+//! One run bakes and rebakes a scene many times and writes, into one directory, `report.md`
+//! (the figures, the commands that reproduce them, what the charts mean), the charts as PNG and
+//! SVG, heat maps of where the poster's model fails, and every number as CSV and in
+//! `results.json`. `plan` chooses the sample counts, `states` the lighting states, `runs` does
+//! the four experiments, `metrics` measures errors, `charts` and `heatmap` draw, `figures`
+//! turns results into charts, `report` writes the text and the raw numbers.
+//!
+//! It sits at the end of the pipeline beside `server`, and uses the service's own `Session`
+//! for the dirty-tile recomposite, so the time measured is the time the service takes.
+
+pub mod charts;
+pub mod figures;
+pub mod heatmap;
+pub mod metrics;
+pub mod plan;
+pub mod report;
+pub mod runs;
+pub mod states;
+
+use std::path::Path;
+
+use anyhow::{anyhow, Context, Result};
+use serde::{Deserialize, Serialize};
+
+pub use plan::{EvalOptions, Plan};
+
+use crate::bake::{self, BakeReport};
+use crate::cache::TileIndex;
+use crate::scene::{load_scene, AtlasSpec, SceneOverrides};
+use crate::state::LightingState;
+use metrics::ErrorStats;
+use runs::{timed, BakeQualityRow, MethodRun, ModelErrors, PruneRow, Spread};
+use states::EvalState;
+
+/// A state with the `--set` arguments that reproduce it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StateRecord {
+    #[serde(flatten)]
+    pub state: EvalState,
+    pub sets: Vec<String>,
+}
+
+/// One method over every state: spreads of its time and errors.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MethodSummary {
+    pub method: String,
+    pub label: String,
+    pub seconds: Spread,
+    pub tiles: Option<Spread>,
+    pub rmse: Spread,
+    pub mean_relative: Spread,
+    pub worst_relative: Spread,
+    pub p99_relative: Spread,
+    /// Against the rebake with the bake's own samples (recomposite methods only).
+    pub same_samples_worst_relative: Option<f64>,
+    pub same_samples_mean_relative: Option<f64>,
+}
+
+/// The state of figure 4 and its heat maps.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Failure {
+    pub state: String,
+    pub description: String,
+    pub sets: Vec<String>,
+    pub paper: ErrorStats,
+    pub exact: ErrorStats,
+    pub scale: heatmap::HeatScale,
+    pub files: Vec<String>,
+}
+
+/// The figures the README and the issue ask for.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Headline {
+    /// Exact model (dirty tiles and whole atlas) against rebake with the same samples, over
+    /// every state tried: float rounding.
+    pub exact_worst_relative_same_samples: f64,
+    pub exact_max_abs_same_samples: f64,
+    /// Poster's model against rebake with the same samples, over every state tried.
+    pub paper_worst_relative_same_samples: f64,
+    pub paper_mean_relative_same_samples: f64,
+    /// Against the converged references (figure 2's states).
+    pub exact_mean_relative_converged: f64,
+    pub paper_worst_relative_converged: f64,
+    pub paper_mean_relative_converged: f64,
+    /// Per state, dirty-tile time over whole-atlas time.
+    pub dirty_over_whole: Spread,
+    /// Per rebake sample count, per state, dirty-tile time over rebake time.
+    pub dirty_over_rebake: Vec<(u32, Spread)>,
+    /// Figure 1, the bake's sub-texel count: RMSE ∝ time^slope (least squares in log–log).
+    pub rebake_rmse_time_slope: f64,
+    pub rebake_mean_relative_time_slope: f64,
+    /// Figure 2's rebakes: (area samples, median seconds, median mean relative error).
+    pub rebake_error_by_samples: Vec<(u32, f64, f64)>,
+    /// Every pruned bake's measured worst error is within its bound.
+    pub prune_bounds_hold: bool,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Results {
+    pub scene: String,
+    pub command: String,
+    pub plan: Plan,
+    pub atlas: AtlasSpec,
+    pub threads: usize,
+    pub lights: usize,
+    pub modifiable_lights: usize,
+    pub objects: usize,
+    pub terms: usize,
+    pub bake_seconds: f64,
+    pub bake_report: BakeReport,
+    pub reference_seconds: f64,
+    pub states: Vec<StateRecord>,
+    pub bake_quality: Vec<BakeQualityRow>,
+    pub methods: Vec<MethodRun>,
+    pub method_summary: Vec<MethodSummary>,
+    pub pruning: Vec<PruneRow>,
+    /// Both models against the same-samples rebake, every state tried (random and designed).
+    pub model_errors: Vec<ModelErrors>,
+    pub failure: Failure,
+    pub headline: Headline,
+    /// Every file written, relative to the output directory.
+    pub files: Vec<String>,
+}
+
+/// The command line that reproduces a run.
+pub fn command_line(scene_path: &Path, out: &Path, options: &EvalOptions, plan: &Plan) -> String {
+    let mut words = vec![
+        "relight eval".to_string(),
+        scene_path.display().to_string(),
+        "-o".into(),
+        out.display().to_string(),
+        format!("--atlas-size {}", plan.atlas_size),
+        format!("--states {}", plan.states),
+    ];
+    let o = &options.overrides;
+    if o.tile_size.is_some() {
+        words.push(format!("--tile-size {}", plan.tile_size));
+    }
+    if let Some(list) = &o.toggleable {
+        words.push(format!("--toggleable {}", list.join(",")));
+    }
+    if let Some(list) = &o.static_lights {
+        words.push(format!("--static {}", list.join(",")));
+    }
+    if let Some(layout) = o.uv_layout {
+        words.push(format!(
+            "--uv-layout {}",
+            serde_json::to_value(layout)
+                .ok()
+                .and_then(|v| v.as_str().map(String::from))
+                .unwrap_or_default()
+        ));
+    }
+    if plan.quick {
+        words.push("--quick".into());
+    }
+    words.join(" ")
+}
+
+/// Runs every experiment on `scene_path` and writes the report into `out`.
+/// `progress(done, total, what)` is called before each step.
+pub fn run(
+    scene_path: &Path,
+    out: &Path,
+    options: &EvalOptions,
+    progress: &dyn Fn(u64, u64, &str),
+) -> Result<Results> {
+    let mut plan = Plan::new(options);
+    for (what, o) in [
+        ("bake", &plan.bake),
+        ("reference", &plan.reference),
+        ("state reference", &plan.state_reference),
+    ] {
+        o.validate().map_err(|e| anyhow!("{what} options: {e}"))?;
+    }
+    let loading = || format!("loading {}", scene_path.display());
+    let mut overrides = options.overrides.clone();
+    if overrides.tile_size.is_none() {
+        let native = SceneOverrides {
+            atlas_size: None,
+            ..overrides.clone()
+        };
+        plan.resolve_tile_size(load_scene(scene_path, &native).with_context(loading)?.atlas);
+    }
+    overrides.atlas_size = Some(plan.atlas_size);
+    overrides.tile_size = Some(plan.tile_size);
+    let scene = load_scene(scene_path, &overrides).with_context(loading)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+
+    let total = plan.steps();
+    let mut done = 0u64;
+    let mut step = |what: &str| {
+        progress(done, total, what);
+        done += 1;
+    };
+    let initial = LightingState::initial(scene.lights.len(), scene.objects.len());
+
+    // 1. Bake quality against bake time.
+    step("converged reference of the initial state");
+    let (reference_seconds, reference) = timed(|| bake::rebake(&scene, &plan.reference, &initial));
+    let bake_quality = runs::bake_quality(&scene, &plan, &reference, &mut step);
+    drop(reference);
+
+    // 2. Ways to reach a new state.
+    step("the service's bake");
+    let (bake_seconds, baked) = timed(|| bake::bake(&scene, &plan.bake, &|_| {}));
+    let random = states::random_states(&baked, plan.states, plan.state_seed);
+    let methods = runs::ways_to_a_state(&scene, &plan, &baked, &random, &mut step)?;
+
+    // 3. Memory against accuracy, over the random states and the designed one.
+    let designed = states::all_on(&baked);
+    let mut every_state = random.clone();
+    every_state.push(designed.clone());
+    let pruning = runs::pruning(&scene, &plan, &baked, &every_state, &mut step);
+
+    // 4. Where the poster's model fails.
+    step("where the poster's model fails");
+    let index = TileIndex::new(&baked);
+    let designed_maps = runs::state_maps(&scene, &plan, &baked, &index, &designed.state);
+    let mut model_errors: Vec<ModelErrors> = random
+        .iter()
+        .filter_map(|s| {
+            let of = |method: &str| {
+                methods
+                    .iter()
+                    .find(|r| r.state == s.name && r.method == method)
+                    .and_then(|r| r.vs_same_samples)
+            };
+            Some(ModelErrors {
+                state: s.name.clone(),
+                paper: of("dirty_paper")?,
+                exact: of("dirty_exact")?,
+            })
+        })
+        .collect();
+    model_errors.push(runs::model_errors(&designed.name, &designed_maps));
+    let worst = runs::failure_state(&model_errors)
+        .context("no state was evaluated")?
+        .clone();
+    let worst_state = every_state
+        .iter()
+        .find(|s| s.name == worst.state)
+        .context("the failure state")?;
+    let failure_maps = if worst_state.name == designed.name {
+        designed_maps
+    } else {
+        runs::state_maps(&scene, &plan, &baked, &index, &worst_state.state)
+    };
+    let failure = figures::failure_figures(out, &baked, worst_state, &worst, &failure_maps)?;
+
+    let results = Results {
+        scene: scene_path.display().to_string(),
+        command: command_line(scene_path, out, options, &plan),
+        atlas: baked.atlas,
+        threads: rayon::current_num_threads(),
+        lights: baked.lights.len(),
+        modifiable_lights: baked.lights.iter().filter(|l| !l.is_static).count(),
+        objects: baked.objects.len(),
+        terms: baked.terms.len(),
+        bake_seconds,
+        bake_report: baked.report.clone(),
+        reference_seconds,
+        states: every_state
+            .iter()
+            .map(|s| StateRecord {
+                state: s.clone(),
+                sets: states::set_arguments(&baked, &s.state),
+            })
+            .collect(),
+        method_summary: report::summarise(&methods, &plan),
+        headline: report::headline(&plan, &bake_quality, &methods, &pruning, &model_errors),
+        bake_quality,
+        methods,
+        pruning,
+        model_errors,
+        failure,
+        files: Vec::new(),
+        plan,
+    };
+    report::write(out, results)
+}

@@ -1,0 +1,122 @@
+//! What one evaluation run does: the atlas, the states, the sample counts of every sweep and of
+//! the references, and the prune thresholds, chosen from the command's few options.
+//!
+//! The references are independent of what they judge: they use another seed (so another set
+//! of sub-texel positions and light-sample rotations), more sub-texel samples and many more
+//! light samples. Sharing the seed would make a 64-sample rebake the first quarter of a
+//! 256-sample reference (the R2 sequence is nested) and understate its error.
+
+use serde::{Deserialize, Serialize};
+
+use crate::bake::BakeOptions;
+use crate::scene::load::MIN_TILE_SIZE;
+use crate::scene::{AtlasSpec, SceneOverrides};
+
+/// The command's options.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct EvalOptions {
+    /// Scene overrides (toggleable objects, static lights, tile size, layout); `atlas_size`
+    /// here replaces the evaluation's default atlas.
+    pub overrides: SceneOverrides,
+    /// Random states to reach (default 24; quick 4).
+    pub states: Option<usize>,
+    /// Tiny sizes and counts, for tests.
+    pub quick: bool,
+}
+
+/// Seed of the references' samples: anything far from the bakes' seed.
+pub const REFERENCE_SEED: u32 = 0x00c0_ffee;
+/// Seed of the random states.
+pub const STATE_SEED: u64 = 2017;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Plan {
+    pub quick: bool,
+    pub atlas_size: u32,
+    /// Tile side: the override, else the scene's own tile scaled with the atlas (so a tile
+    /// covers the same part of the scene as in the scene's own atlas), at least 4 texels.
+    pub tile_size: u32,
+    pub states: usize,
+    pub state_seed: u64,
+    /// The bake the service would use: `BakeOptions::default()` (the states are reached from it).
+    pub bake: BakeOptions,
+    /// Figure 1: area-light samples × sub-texel samples per side, each a full bake.
+    pub sweep_area_samples: Vec<u32>,
+    pub sweep_subsamples: Vec<u32>,
+    /// Figure 1's converged reference of the initial state.
+    pub reference: BakeOptions,
+    /// Figures 2–4: each state's converged reference.
+    pub state_reference: BakeOptions,
+    /// Figure 2: rebake at these area-light sample counts (the bake's sub-texel samples).
+    pub rebake_area_samples: Vec<u32>,
+    /// Figure 3.
+    pub prune_thresholds: Vec<f32>,
+    /// Recomposite timings are the median of this many runs (they take milliseconds).
+    pub timing_repeats: usize,
+}
+
+impl Plan {
+    pub fn new(options: &EvalOptions) -> Plan {
+        let bake = BakeOptions::default();
+        let reference = |area_samples, subsamples| BakeOptions {
+            area_samples,
+            directional_samples: area_samples,
+            subsamples,
+            seed: REFERENCE_SEED,
+            ..BakeOptions::default()
+        };
+        if options.quick {
+            let bake = BakeOptions {
+                area_samples: 4,
+                ..bake
+            };
+            Plan {
+                quick: true,
+                atlas_size: options.overrides.atlas_size.unwrap_or(64),
+                tile_size: options.overrides.tile_size.unwrap_or(0),
+                states: options.states.unwrap_or(4),
+                state_seed: STATE_SEED,
+                sweep_area_samples: vec![1, 4, 16],
+                sweep_subsamples: vec![1, 2],
+                reference: reference(64, 4),
+                state_reference: reference(16, 4),
+                rebake_area_samples: vec![1, 4, 16],
+                prune_thresholds: vec![0.0, 1e-3, 1e-2, 1e-1],
+                timing_repeats: 2,
+                bake,
+            }
+        } else {
+            Plan {
+                quick: false,
+                atlas_size: options.overrides.atlas_size.unwrap_or(256),
+                tile_size: options.overrides.tile_size.unwrap_or(0),
+                states: options.states.unwrap_or(24),
+                state_seed: STATE_SEED,
+                sweep_area_samples: vec![1, 2, 4, 8, 16, 32, 64],
+                sweep_subsamples: vec![1, 2],
+                reference: reference(256, 4),
+                state_reference: reference(64, 4),
+                rebake_area_samples: vec![1, 4, 16, 64],
+                prune_thresholds: vec![0.0, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1],
+                timing_repeats: 5,
+                bake,
+            }
+        }
+    }
+
+    /// Without a tile-size override: the scene's own tile (in its own atlas `native`) scaled
+    /// to this plan's atlas, so the atlas keeps its number of tiles.
+    pub fn resolve_tile_size(&mut self, native: AtlasSpec) {
+        if self.tile_size == 0 {
+            let scaled = (native.tile_size as u64 * self.atlas_size as u64
+                / native.width.max(1) as u64) as u32;
+            self.tile_size = scaled.clamp(MIN_TILE_SIZE, self.atlas_size.max(MIN_TILE_SIZE));
+        }
+    }
+
+    /// The steps `run` reports progress over.
+    pub fn steps(&self) -> u64 {
+        let sweep = (self.sweep_area_samples.len() * self.sweep_subsamples.len()) as u64;
+        1 + sweep + 1 + self.states as u64 + 1 + self.prune_thresholds.len() as u64 + 1
+    }
+}

@@ -1,0 +1,799 @@
+//! The written report: summaries and headline figures computed from the experiments' rows,
+//! the raw numbers as CSV (one file per chart, plus the per-run rows) and `results.json`, the
+//! charts, and `report.md`, which holds the tables, the commands that reproduce them, links to
+//! the charts and a few sentences on what each one means.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use anyhow::{Context, Result};
+
+use super::charts::write_figure;
+use super::figures;
+use super::metrics::LIT_FLOOR;
+use super::plan::Plan;
+use super::runs::{
+    method_label, rebake_method, BakeQualityRow, MethodRun, ModelErrors, PruneRow, Spread,
+};
+use super::{Headline, MethodSummary, Results};
+
+/// The largest same-samples error the exact model may show and still be float rounding.
+pub const ROUNDING: f64 = 1e-5;
+
+fn method_order(plan: &Plan) -> Vec<String> {
+    let mut order: Vec<String> = ["dirty_exact", "dirty_paper", "whole_exact"]
+        .map(String::from)
+        .to_vec();
+    order.extend(plan.rebake_area_samples.iter().map(|&n| rebake_method(n)));
+    order
+}
+
+/// One summary per method, in the report's order.
+pub fn summarise(runs: &[MethodRun], plan: &Plan) -> Vec<MethodSummary> {
+    method_order(plan)
+        .into_iter()
+        .filter_map(|method| {
+            let of: Vec<&MethodRun> = runs.iter().filter(|r| r.method == method).collect();
+            if of.is_empty() {
+                return None;
+            }
+            let spread = |f: fn(&MethodRun) -> f64| Spread::of(of.iter().map(|r| f(r)));
+            let same: Vec<_> = of.iter().filter_map(|r| r.vs_same_samples).collect();
+            Some(MethodSummary {
+                label: method_label(&method),
+                seconds: spread(|r| r.seconds),
+                tiles: of
+                    .iter()
+                    .all(|r| r.tiles.is_some())
+                    .then(|| Spread::of(of.iter().filter_map(|r| r.tiles.map(|t| t as f64)))),
+                rmse: spread(|r| r.vs_reference.rmse),
+                mean_relative: spread(|r| r.vs_reference.mean_relative),
+                worst_relative: spread(|r| r.vs_reference.worst_relative),
+                p99_relative: spread(|r| r.vs_reference.p99_relative),
+                same_samples_worst_relative: (!same.is_empty())
+                    .then(|| same.iter().map(|s| s.worst_relative).fold(0.0, f64::max)),
+                same_samples_mean_relative: (!same.is_empty())
+                    .then(|| same.iter().map(|s| s.mean_relative).sum::<f64>() / same.len() as f64),
+                method,
+            })
+        })
+        .collect()
+}
+
+/// Least-squares slope of ln y against ln x over the positive pairs (0 if fewer than two).
+pub fn log_log_slope(points: &[(f64, f64)]) -> f64 {
+    let logs: Vec<(f64, f64)> = points
+        .iter()
+        .filter(|(x, y)| *x > 0.0 && *y > 0.0)
+        .map(|(x, y)| (x.ln(), y.ln()))
+        .collect();
+    if logs.len() < 2 {
+        return 0.0;
+    }
+    let n = logs.len() as f64;
+    let (mx, my) = (
+        logs.iter().map(|p| p.0).sum::<f64>() / n,
+        logs.iter().map(|p| p.1).sum::<f64>() / n,
+    );
+    let sxx: f64 = logs.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = logs.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    if sxx > 0.0 {
+        sxy / sxx
+    } else {
+        0.0
+    }
+}
+
+pub fn headline(
+    plan: &Plan,
+    bake_quality: &[BakeQualityRow],
+    runs: &[MethodRun],
+    pruning: &[PruneRow],
+    model_errors: &[ModelErrors],
+) -> Headline {
+    let mut h = Headline::default();
+    for run in runs
+        .iter()
+        .filter(|r| r.method == "dirty_exact" || r.method == "whole_exact")
+    {
+        if let Some(same) = run.vs_same_samples {
+            h.exact_worst_relative_same_samples =
+                h.exact_worst_relative_same_samples.max(same.worst_relative);
+            h.exact_max_abs_same_samples = h.exact_max_abs_same_samples.max(same.max_abs);
+        }
+    }
+    for errors in model_errors {
+        h.exact_worst_relative_same_samples = h
+            .exact_worst_relative_same_samples
+            .max(errors.exact.worst_relative);
+        h.exact_max_abs_same_samples = h.exact_max_abs_same_samples.max(errors.exact.max_abs);
+        h.paper_worst_relative_same_samples = h
+            .paper_worst_relative_same_samples
+            .max(errors.paper.worst_relative);
+    }
+    h.paper_mean_relative_same_samples =
+        Spread::of(model_errors.iter().map(|e| e.paper.mean_relative)).mean;
+    let of = |method: &str| runs_of(runs, method);
+    h.exact_mean_relative_converged =
+        Spread::of(of("dirty_exact").map(|r| r.vs_reference.mean_relative)).mean;
+    h.paper_mean_relative_converged =
+        Spread::of(of("dirty_paper").map(|r| r.vs_reference.mean_relative)).mean;
+    h.paper_worst_relative_converged = of("dirty_paper")
+        .map(|r| r.vs_reference.worst_relative)
+        .fold(0.0, f64::max);
+    let seconds =
+        |method: &str, state: &str| of(method).find(|r| r.state == state).map(|r| r.seconds);
+    let ratios = |other: &str| {
+        Spread::of(
+            of("dirty_exact")
+                .filter_map(|r| Some(r.seconds / seconds(other, &r.state)?))
+                .filter(|v| v.is_finite()),
+        )
+    };
+    h.dirty_over_whole = ratios("whole_exact");
+    h.dirty_over_rebake = plan
+        .rebake_area_samples
+        .iter()
+        .map(|&n| (n, ratios(&rebake_method(n))))
+        .collect();
+    let series: Vec<&BakeQualityRow> = bake_quality
+        .iter()
+        .filter(|r| r.subsamples == plan.bake.subsamples)
+        .collect();
+    h.rebake_rmse_time_slope = log_log_slope(
+        &series
+            .iter()
+            .map(|r| (r.bake_seconds, r.error.rmse))
+            .collect::<Vec<_>>(),
+    );
+    h.rebake_mean_relative_time_slope = log_log_slope(
+        &series
+            .iter()
+            .map(|r| (r.bake_seconds, r.error.mean_relative))
+            .collect::<Vec<_>>(),
+    );
+    h.rebake_error_by_samples = plan
+        .rebake_area_samples
+        .iter()
+        .map(|&n| {
+            let method = rebake_method(n);
+            let seconds = Spread::of(of(&method).map(|r| r.seconds)).median;
+            let error = Spread::of(of(&method).map(|r| r.vs_reference.mean_relative)).median;
+            (n, seconds, error)
+        })
+        .collect();
+    h.prune_bounds_hold = pruning.iter().all(|r| r.bound_holds);
+    h
+}
+
+fn runs_of<'a>(runs: &'a [MethodRun], method: &str) -> impl Iterator<Item = &'a MethodRun> + 'a {
+    let method = method.to_string();
+    runs.iter().filter(move |r| r.method == method)
+}
+
+/// A CSV field: numbers as they are, text quoted.
+fn text(value: &str) -> String {
+    format!("\"{}\"", value.replace('"', "\"\""))
+}
+
+fn write_file(dir: &Path, name: &str, contents: &str, files: &mut Vec<String>) -> Result<()> {
+    let path = dir.join(name);
+    std::fs::write(&path, contents).with_context(|| format!("writing {}", path.display()))?;
+    files.push(name.to_string());
+    Ok(())
+}
+
+fn csv_files(results: &Results) -> Vec<(&'static str, String)> {
+    let mut quality = String::from("subsamples,area_samples,bake_seconds,shadow_rays,rmse_lux,mean_relative,p99_relative,worst_relative,max_abs_lux,lit_texels\n");
+    for r in &results.bake_quality {
+        let e = &r.error;
+        let _ = writeln!(
+            quality,
+            "{},{},{},{},{},{},{},{},{},{}",
+            r.subsamples,
+            r.area_samples,
+            r.bake_seconds,
+            r.shadow_rays,
+            e.rmse,
+            e.mean_relative,
+            e.p99_relative,
+            e.worst_relative,
+            e.max_abs,
+            e.lit_texels
+        );
+    }
+    let mut runs = String::from(
+        "state,method,seconds,tiles,rmse_lux,mean_relative,p99_relative,worst_relative,max_abs_lux,same_samples_mean_relative,same_samples_worst_relative,same_samples_max_abs_lux\n",
+    );
+    for r in &results.methods {
+        let e = &r.vs_reference;
+        let same = |f: fn(&super::metrics::ErrorStats) -> f64| {
+            r.vs_same_samples
+                .as_ref()
+                .map(|s| f(s).to_string())
+                .unwrap_or_default()
+        };
+        let _ = writeln!(
+            runs,
+            "{},{},{},{},{},{},{},{},{},{},{},{}",
+            text(&r.state),
+            r.method,
+            r.seconds,
+            r.tiles.map(|t| t.to_string()).unwrap_or_default(),
+            e.rmse,
+            e.mean_relative,
+            e.p99_relative,
+            e.worst_relative,
+            e.max_abs,
+            same(|s| s.mean_relative),
+            same(|s| s.worst_relative),
+            same(|s| s.max_abs)
+        );
+    }
+    let mut summary = String::from(
+        "method,label,seconds_median,seconds_min,seconds_max,tiles_median,mean_relative_median,mean_relative_min,mean_relative_max,rmse_median_lux,p99_relative_median,worst_relative_max,same_samples_worst_relative,same_samples_mean_relative\n",
+    );
+    for s in &results.method_summary {
+        let opt = |v: Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
+        let _ = writeln!(
+            summary,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            s.method,
+            text(&s.label),
+            s.seconds.median,
+            s.seconds.min,
+            s.seconds.max,
+            opt(s.tiles.map(|t| t.median)),
+            s.mean_relative.median,
+            s.mean_relative.min,
+            s.mean_relative.max,
+            s.rmse.median,
+            s.p99_relative.median,
+            s.worst_relative.max,
+            opt(s.same_samples_worst_relative),
+            opt(s.same_samples_mean_relative)
+        );
+    }
+    let mut prune = String::from(
+        "threshold,term_bytes,blocks,pruned_blocks,bake_seconds,error_bound_lux,allowed_abs_lux,worst_abs_lux,worst_relative,mean_relative,bound_holds\n",
+    );
+    for r in &results.pruning {
+        let _ = writeln!(
+            prune,
+            "{},{},{},{},{},{},{},{},{},{},{}",
+            r.threshold,
+            r.term_bytes,
+            r.blocks,
+            r.pruned_blocks,
+            r.bake_seconds,
+            r.error_bound,
+            r.allowed_abs,
+            r.worst_abs,
+            r.worst_relative,
+            r.mean_relative,
+            r.bound_holds
+        );
+    }
+    let mut models = String::from("state,paper_rmse_lux,paper_mean_relative,paper_worst_relative,exact_rmse_lux,exact_mean_relative,exact_worst_relative\n");
+    for m in &results.model_errors {
+        let _ = writeln!(
+            models,
+            "{},{},{},{},{},{},{}",
+            text(&m.state),
+            m.paper.rmse,
+            m.paper.mean_relative,
+            m.paper.worst_relative,
+            m.exact.rmse,
+            m.exact.mean_relative,
+            m.exact.worst_relative
+        );
+    }
+    vec![
+        ("bake_quality.csv", quality),
+        ("ways_to_a_state.csv", summary),
+        ("ways_to_a_state_runs.csv", runs),
+        ("memory_accuracy.csv", prune),
+        ("model_errors.csv", models),
+    ]
+}
+
+/// Writes every chart, CSV, `results.json` and `report.md` into `out`; returns the results
+/// with `files` filled in.
+pub fn write(out: &Path, mut results: Results) -> Result<Results> {
+    let mut files = Vec::new();
+    for (stem, figure) in [
+        ("bake_quality", figures::bake_quality(&results.bake_quality)),
+        (
+            "ways_to_a_state",
+            figures::ways_to_a_state(&results.method_summary),
+        ),
+        (
+            "memory_accuracy",
+            figures::memory_accuracy(&results.pruning),
+        ),
+    ] {
+        files.extend(write_figure(&figure, out, stem).with_context(|| format!("drawing {stem}"))?);
+    }
+    files.extend(results.failure.files.iter().cloned());
+    for (name, contents) in csv_files(&results) {
+        write_file(out, name, &contents, &mut files)?;
+    }
+    files.push("results.json".into());
+    files.push("report.md".into());
+    results.files = files;
+    let json = serde_json::to_string_pretty(&results).context("serialising the results")?;
+    let mut ignored = Vec::new();
+    write_file(out, "results.json", &json, &mut ignored)?;
+    write_file(out, "report.md", &markdown(&results), &mut ignored)?;
+    Ok(results)
+}
+
+/// A number in a table: 3 significant digits, scientific below 1e-3 and from 1e5.
+pub fn sig(value: f64) -> String {
+    if value == 0.0 {
+        return "0".into();
+    }
+    if !value.is_finite() {
+        return value.to_string();
+    }
+    let magnitude = value.abs().log10().floor() as i32;
+    if !(-3..5).contains(&magnitude) {
+        format!("{value:.2e}")
+    } else {
+        let decimals = (2 - magnitude).max(0) as usize;
+        format!("{value:.decimals$}")
+    }
+}
+
+fn ms(seconds: f64) -> String {
+    if seconds < 1.0 {
+        format!("{} ms", sig(seconds * 1e3))
+    } else {
+        format!("{} s", sig(seconds))
+    }
+}
+
+fn ratio(value: f64) -> String {
+    if value > 0.0 && value < 1.0 {
+        format!("1/{}", sig(1.0 / value))
+    } else {
+        sig(value)
+    }
+}
+
+fn markdown(r: &Results) -> String {
+    let h = &r.headline;
+    let p = &r.plan;
+    let mut md = String::new();
+    let w = &mut md;
+    let _ = writeln!(w, "# Speed against accuracy: `{}`\n", r.scene);
+    let _ = writeln!(
+        w,
+        "Reproduce everything here (release build; figures vary ±20 % run to run, ratios less):\n"
+    );
+    let _ = writeln!(w, "    {}\n", r.command);
+    let _ = writeln!(
+        w,
+        "(from a checkout: `cargo run --release -- {}`).\n",
+        r.command.trim_start_matches("relight ")
+    );
+    let _ = writeln!(
+        w,
+        "Atlas {}×{} in {}² tiles ({} tiles), {} lights ({} modifiable), {} toggleable objects, {} terms; \
+         {} threads. The service's bake (`BakeOptions::default()`: {}² sub-texel samples, {} area-light samples) took {} s.\n",
+        r.atlas.width,
+        r.atlas.height,
+        r.atlas.tile_size,
+        r.atlas.tile_count(),
+        r.lights,
+        r.modifiable_lights,
+        r.objects,
+        r.terms,
+        r.threads,
+        p.bake.subsamples,
+        p.bake.area_samples,
+        sig(r.bake_seconds)
+    );
+
+    let _ = writeln!(w, "## The figures\n");
+    let states_tried = r.model_errors.len();
+    let rounding = if h.exact_worst_relative_same_samples <= ROUNDING {
+        "float rounding"
+    } else {
+        "**more than float rounding: a bug**"
+    };
+    let _ = writeln!(
+        w,
+        "- **Exact model against `rebake` with the same samples**, over all {states_tried} states tried \
+         ({} random and the designed one), dirty-tile and whole-atlas recomposite: worst relative error \
+         **{}**, largest texel difference {} lux ({rounding}).",
+        p.states,
+        sig(h.exact_worst_relative_same_samples),
+        sig(h.exact_max_abs_same_samples)
+    );
+    let _ = writeln!(
+        w,
+        "- **Poster's model** against the same rebakes: worst relative error **{}**, mean relative error **{}** \
+         (mean over the states of each state's mean over lit texels). Against the converged references: worst {}, mean {} \
+         (exact model: mean {}, which is the bake's own sampling noise).",
+        sig(h.paper_worst_relative_same_samples),
+        sig(h.paper_mean_relative_same_samples),
+        sig(h.paper_worst_relative_converged),
+        sig(h.paper_mean_relative_converged),
+        sig(h.exact_mean_relative_converged)
+    );
+    let summary = |method: &str| r.method_summary.iter().find(|s| s.method == method);
+    if let (Some(dirty), Some(whole)) = (summary("dirty_exact"), summary("whole_exact")) {
+        let tiles = dirty
+            .tiles
+            .map(|t| {
+                format!(
+                    "{} of {} tiles on median",
+                    sig(t.median),
+                    r.atlas.tile_count()
+                )
+            })
+            .unwrap_or_default();
+        let _ = writeln!(
+            w,
+            "- **Time**: dirty-tile recomposite (the service's `Session::apply`: weights, dirty set, compose and PNG-encode the dirty tiles, commit) \
+             takes {} median ({tiles}); whole-atlas recomposite {}. Dirty over whole: **{}** median per state (range {}–{}).",
+            ms(dirty.seconds.median),
+            ms(whole.seconds.median),
+            ratio(h.dirty_over_whole.median),
+            ratio(h.dirty_over_whole.min),
+            ratio(h.dirty_over_whole.max)
+        );
+    }
+    let rebakes: Vec<String> = h
+        .dirty_over_rebake
+        .iter()
+        .map(|(n, s)| {
+            let seconds = summary(&rebake_method(*n))
+                .map(|m| ms(m.seconds.median))
+                .unwrap_or_default();
+            format!("{n} samples ({seconds}): **{}**", ratio(s.median))
+        })
+        .collect();
+    let _ = writeln!(w, "- **Dirty-tile recomposite over `rebake`** (median per state), by rebake's area-light samples: {}.", rebakes.join("; "));
+    let falls: Vec<String> = h
+        .rebake_error_by_samples
+        .iter()
+        .map(|(n, s, e)| format!("{n} → {} in {}", sig(*e), ms(*s)))
+        .collect();
+    let _ = writeln!(
+        w,
+        "- **Rebake's error against bake time**: mean relative error against the converged reference, by area samples: {}. \
+         In figure 1 ({}² sub-texel samples), RMSE ∝ time^{} and mean relative error ∝ time^{} (least squares, log–log): \
+         {}.\n",
+        falls.join(", "),
+        p.bake.subsamples,
+        sig(h.rebake_rmse_time_slope),
+        sig(h.rebake_mean_relative_time_slope),
+        if h.rebake_rmse_time_slope < 0.0 {
+            format!("doubling the bake time divides the RMSE by {}", sig(2f64.powf(-h.rebake_rmse_time_slope)))
+        } else {
+            "the error does not fall with more samples here: it is dominated by what more samples cannot fix".to_string()
+        }
+    );
+
+    let _ = writeln!(w, "How errors are measured: per texel, the largest channel of |candidate − reference| in lux; texels masked (hidden objects) in both maps are skipped. RMSE and relative errors are over *lit* texels, whose reference is above {} × the mean reference texel; the largest absolute difference is over every texel. Times are wall clock on this machine; recomposite times are the median of {} runs each.\n", LIT_FLOOR, p.timing_repeats);
+
+    // 1.
+    let rf = &p.reference;
+    let _ = writeln!(w, "## 1. Bake quality against bake time\n");
+    let _ = writeln!(
+        w,
+        "![bake quality](bake_quality.png)\n\n[SVG](bake_quality.svg) · [CSV](bake_quality.csv)\n"
+    );
+    let _ = writeln!(
+        w,
+        "Each point is a full term bake (`bake::bake`) at the given area-light samples per sub-texel sample and sub-texel samples per side, composed in the initial state (exact model) and compared with a converged reference: `rebake` of the initial state at {} area samples and {}×{} sub-texel samples, with another seed (seed {}; {} s). Its own error is below the last points' differences only if the curves still fall at their right end.\n",
+        rf.area_samples, rf.subsamples, rf.subsamples, rf.seed, sig(r.reference_seconds)
+    );
+    let _ = writeln!(w, "| sub-texel | area samples | bake time | shadow rays | RMSE (lux) | mean relative | 99th-percentile relative |");
+    let _ = writeln!(w, "|---:|---:|---:|---:|---:|---:|---:|");
+    for row in &r.bake_quality {
+        let _ = writeln!(
+            w,
+            "| {0}×{0} | {1} | {2} | {3} | {4} | {5} | {6} |",
+            row.subsamples,
+            row.area_samples,
+            ms(row.bake_seconds),
+            row.shadow_rays,
+            sig(row.error.rmse),
+            sig(row.error.mean_relative),
+            sig(row.error.p99_relative)
+        );
+    }
+    let _ = writeln!(w, "\n{}\n", figure1_meaning(r));
+
+    // 2.
+    let sr = &p.state_reference;
+    let _ = writeln!(w, "## 2. Ways to reach a new state\n");
+    let _ = writeln!(w, "![ways to a state](ways_to_a_state.png)\n\n[SVG](ways_to_a_state.svg) · [CSV summary](ways_to_a_state.csv) · [CSV per run](ways_to_a_state_runs.csv)\n");
+    let _ = writeln!(
+        w,
+        "{} random states (seed {}; 1 to {} changes each from the initial state: a light switched off, a light dimmed to 20–90 % and sometimes tinted, an object hidden; listed below), each reached from the initial state. Converged reference per state: `rebake` at {} area samples, {}×{} sub-texel samples, seed {}. The recomposites use the service's bake ({} area samples, {}×{} sub-texel samples); the rebakes use its sub-texel samples and seed with the area samples shown.\n",
+        p.states,
+        p.state_seed,
+        super::states::MAX_CHANGES,
+        sr.area_samples,
+        sr.subsamples,
+        sr.subsamples,
+        sr.seed,
+        p.bake.area_samples,
+        p.bake.subsamples,
+        p.bake.subsamples
+    );
+    let _ = writeln!(w, "| method | time (median) | time (min–max) | tiles (median) | mean relative vs converged (median, min–max) | RMSE (lux, median) | 99th-percentile relative (median) | worst relative vs same samples |");
+    let _ = writeln!(w, "|---|---:|---:|---:|---:|---:|---:|---:|");
+    for s in &r.method_summary {
+        let _ = writeln!(
+            w,
+            "| {} | {} | {}–{} | {} | {} ({}–{}) | {} | {} | {} |",
+            s.label,
+            ms(s.seconds.median),
+            ms(s.seconds.min),
+            ms(s.seconds.max),
+            s.tiles.map(|t| sig(t.median)).unwrap_or_else(|| "–".into()),
+            sig(s.mean_relative.median),
+            sig(s.mean_relative.min),
+            sig(s.mean_relative.max),
+            sig(s.rmse.median),
+            sig(s.p99_relative.median),
+            s.same_samples_worst_relative
+                .map(sig)
+                .unwrap_or_else(|| "–".into())
+        );
+    }
+    let _ = writeln!(w, "\n{}\n", figure2_meaning(r));
+    let _ = writeln!(w, "<details><summary>The states</summary>\n");
+    let _ = writeln!(
+        w,
+        "| state | changes | reproduce with `relight rebake SCENE --set …` |"
+    );
+    let _ = writeln!(w, "|---|---|---|");
+    for s in &r.states {
+        let sets: Vec<String> = s.sets.iter().map(|a| format!("`--set {a}`")).collect();
+        let _ = writeln!(
+            w,
+            "| {} | {} | {} |",
+            s.state.name,
+            s.state.description,
+            sets.join(" ")
+        );
+    }
+    let _ = writeln!(w, "\n</details>\n");
+
+    // 3.
+    let _ = writeln!(w, "## 3. Memory against accuracy\n");
+    let _ = writeln!(w, "![memory against accuracy](memory_accuracy.png)\n\n[SVG](memory_accuracy.svg) · [CSV](memory_accuracy.csv)\n");
+    let _ = writeln!(
+        w,
+        "Each threshold is a full bake with `--prune T` (`BakeOptions::prune_threshold`: a term's tile block is dropped when its largest value is at most T × its light's brightest texel); composed in the exact model in all {} states and compared with the unpruned bake's exact compose. The bound is the bake's `pruned_error_bound` (kept in its manifest and shown by `relight inspect`) times the state's largest intensity multiplier.\n",
+        r.model_errors.len()
+    );
+    let _ = writeln!(w, "| threshold | term data | blocks | pruned blocks | bound (lux) | measured worst (lux) | bound holds | worst relative | mean relative |");
+    let _ = writeln!(w, "|---:|---:|---:|---:|---:|---:|---|---:|---:|");
+    for row in &r.pruning {
+        let _ = writeln!(
+            w,
+            "| {} | {} MiB | {} | {} | {} | {} | {} | {} | {} |",
+            row.threshold,
+            sig(row.term_bytes as f64 / 1048576.0),
+            row.blocks,
+            row.pruned_blocks,
+            sig(row.allowed_abs),
+            sig(row.worst_abs),
+            if row.bound_holds { "yes" } else { "**no**" },
+            sig(row.worst_relative),
+            sig(row.mean_relative)
+        );
+    }
+    let _ = writeln!(w, "\n{}\n", figure3_meaning(r));
+
+    // 4.
+    let f = &r.failure;
+    let _ = writeln!(w, "## 4. Where the poster's model fails\n");
+    let _ = writeln!(w, "![where the poster's model fails](failure_panel.png)\n");
+    let _ = writeln!(
+        w,
+        "Of the {} states tried (the random ones and the designed one: all objects visible, all lights on), the poster's model is furthest from `rebake` (RMSE against the rebake with the bake's own samples) in **{}** ({}). Heat maps of |model − rebake| per texel, largest channel, on one logarithmic scale from {} to {} lux (black: at or below {} lux, pale yellow: {} lux or more; white: no surface; grey: hidden): [paper_error.png](paper_error.png), [exact_error.png](exact_error.png), the rebake [reference.png](reference.png), the scale [error_scale.png](error_scale.png) ([SVG](error_scale.svg)). Per-state errors of both models: [model_errors.csv](model_errors.csv).\n",
+        r.model_errors.len(),
+        f.state,
+        f.description,
+        sig(f.scale.low as f64),
+        sig(f.scale.high as f64),
+        sig(f.scale.low as f64),
+        sig(f.scale.high as f64)
+    );
+    let _ = writeln!(w, "![error scale](error_scale.png)\n");
+    let _ = writeln!(
+        w,
+        "| model | RMSE (lux) | mean relative | worst relative | largest difference (lux) |"
+    );
+    let _ = writeln!(w, "|---|---:|---:|---:|---:|");
+    for (name, e) in [("poster's", &f.paper), ("exact", &f.exact)] {
+        let _ = writeln!(
+            w,
+            "| {name} | {} | {} | {} | {} |",
+            sig(e.rmse),
+            sig(e.mean_relative),
+            sig(e.worst_relative),
+            sig(e.max_abs)
+        );
+    }
+    let sets: Vec<String> = f.sets.iter().map(|a| format!("--set {a}")).collect();
+    let _ = writeln!(
+        w,
+        "\nReproduce the maps: `relight bake SCENE --atlas-size {} -o out/s.bake`, then `relight compose out/s.bake --model paper {} -o paper.exr` and `relight rebake SCENE --atlas-size {} {} -o rebake.exr`.\n",
+        r.atlas.width,
+        sets.join(" "),
+        r.atlas.width,
+        sets.join(" ")
+    );
+    let _ = writeln!(w, "{}", figure4_meaning(r));
+    md
+}
+
+fn figure1_meaning(r: &Results) -> String {
+    let n = r.plan.bake.subsamples;
+    let of = |sub: u32| r.bake_quality.iter().filter(move |q| q.subsamples == sub);
+    let mut text = String::from("What it means: ");
+    if let (Some(first), Some(last)) = (of(n).next(), of(n).next_back()) {
+        let _ = write!(
+            text,
+            "with {n}×{n} sub-texel samples, going from {} to {} area-light samples ({} → {}) cuts the RMSE from {} to {} lux and the mean relative error from {} to {}. ",
+            first.area_samples,
+            last.area_samples,
+            ms(first.bake_seconds),
+            ms(last.bake_seconds),
+            sig(first.error.rmse),
+            sig(last.error.rmse),
+            sig(first.error.mean_relative),
+            sig(last.error.mean_relative)
+        );
+    }
+    let fewer = r
+        .plan
+        .sweep_subsamples
+        .iter()
+        .copied()
+        .filter(|&s| s < n)
+        .max();
+    if let (Some(low), Some(first)) = (fewer.and_then(|s| of(s).next_back()), of(n).next()) {
+        let _ = write!(
+            text,
+            "With {0}×{0}, even {1} area samples ({2}) stay at {3} lux, above {4}×{4} with 1 sample ({5} lux): more light samples cannot fix what too few positions per texel miss (shadow edges, chart borders and the steep fall-off under the lamps inside one texel). ",
+            low.subsamples,
+            low.area_samples,
+            ms(low.bake_seconds),
+            sig(low.error.rmse),
+            n,
+            sig(first.error.rmse)
+        );
+    }
+    text.push_str("Where a curve flattens, what is left is that sub-texel error, which only more sub-texel samples remove, at 4× the time per step.");
+    text
+}
+
+fn figure2_meaning(r: &Results) -> String {
+    let find = |m: &str| r.method_summary.iter().find(|s| s.method == m);
+    let own = rebake_method(r.plan.bake.area_samples);
+    let mut text = String::from(
+        "What it means: in the left panel further left is faster and further down is closer to the truth. ",
+    );
+    if let (Some(dirty), Some(paper), Some(rebake)) =
+        (find("dirty_exact"), find("dirty_paper"), find(&own))
+    {
+        let _ = write!(
+            text,
+            "The exact dirty-tile recomposite has the error of a rebake with the bake's own {} samples (mean relative {} against {}) in {} of its time; the poster's model, as fast, adds its model error on top ({}): small on average, because double subtraction hits few texels, but whole texels go wrong (right panel). ",
+            r.plan.bake.area_samples,
+            sig(dirty.mean_relative.median),
+            sig(rebake.mean_relative.median),
+            ratio(dirty.seconds.median / rebake.seconds.median),
+            sig(paper.mean_relative.median)
+        );
+    }
+    if let Some(last) = r
+        .plan
+        .rebake_area_samples
+        .last()
+        .and_then(|&n| find(&rebake_method(n)))
+    {
+        let _ = write!(
+            text,
+            "Rebake gets below the bake's error only by spending more time: {} reaches {} in {}. ",
+            last.label,
+            sig(last.mean_relative.median),
+            ms(last.seconds.median)
+        );
+    }
+    let h = &r.headline;
+    let _ = write!(
+        text,
+        "The right panel takes sampling noise out: against a rebake with the same samples the exact model's worst error is {} ({}), the poster's model's {}.",
+        sig(h.exact_worst_relative_same_samples),
+        if h.exact_worst_relative_same_samples <= ROUNDING { "float rounding" } else { "more than float rounding" },
+        sig(h.paper_worst_relative_same_samples)
+    );
+    text
+}
+
+fn figure3_meaning(r: &Results) -> String {
+    let h = &r.headline;
+    let mut text = format!(
+        "What it means: pruning trades memory for a bounded error, and the measured worst texel error stays {} the bound the bake records. ",
+        if h.prune_bounds_hold { "within" } else { "**outside** (a bug)" }
+    );
+    let full = r
+        .pruning
+        .iter()
+        .find(|p| p.threshold == 0.0)
+        .map(|p| p.term_bytes as f64);
+    let good = r
+        .pruning
+        .iter()
+        .filter(|p| p.threshold > 0.0 && p.mean_relative < 0.01)
+        .max_by(|a, b| a.threshold.total_cmp(&b.threshold));
+    match (good, full) {
+        (Some(p), Some(full)) => {
+            let _ = write!(
+                text,
+                "Up to threshold {} the mean relative error stays below 1 % ({}), for {} % less term data. ",
+                p.threshold,
+                sig(p.mean_relative),
+                sig(100.0 * (1.0 - p.term_bytes as f64 / full))
+            );
+        }
+        _ => text.push_str("No threshold tried keeps the mean relative error below 1 %. "),
+    }
+    if let Some(p) = r.pruning.iter().find(|p| p.worst_relative >= 0.99) {
+        let _ = write!(
+            text,
+            "From threshold {} on, some texel loses all its light (worst relative error 1): a block that is dim next to its light's brightest texel (a hot spot on the wall beside a lamp) can be all the light a texel far from that light gets.",
+            p.threshold
+        );
+    }
+    text
+}
+
+fn figure4_meaning(r: &Results) -> String {
+    let f = &r.failure;
+    let mut text = String::from(
+        "What it means: the poster's formula subtracts each enabled object's shadow separately, so where two objects shadow the same light samples (overlapping penumbrae under an area light, occluders stacked on one ray to a point light) it subtracts twice, and the clamp at 0 turns the excess into texels that are too dark; the heat map lights up exactly there. ",
+    );
+    if f.exact.max_abs <= f.scale.low as f64 {
+        let _ = write!(
+            text,
+            "The exact model keys every sample by the set of objects it passes through; its largest difference, {} lux, is below the scale's low end, so its map is black: float rounding.",
+            sig(f.exact.max_abs)
+        );
+    } else {
+        let _ = write!(
+            text,
+            "The exact model's largest difference is {} lux (worst relative {}).",
+            sig(f.exact.max_abs),
+            sig(f.exact.worst_relative)
+        );
+    }
+    text
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slopes_and_numbers() {
+        assert!((log_log_slope(&[(1.0, 1.0), (4.0, 0.5), (16.0, 0.25)]) + 0.5).abs() < 1e-12);
+        assert_eq!(log_log_slope(&[(1.0, 1.0)]), 0.0);
+        assert_eq!(sig(0.012345), "0.0123");
+        assert_eq!(sig(1234.5), "1234");
+        assert_eq!(sig(2.5e-7), "2.50e-7");
+        assert_eq!(ratio(0.01), "1/100");
+        assert_eq!(text("a \"b\", c"), "\"a \"\"b\"\", c\"");
+    }
+}

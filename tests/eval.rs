@@ -1,0 +1,141 @@
+//! `relight eval` in quick mode on cornell at a tiny atlas: every file of the report is there
+//! and readable, and the figures say what the design promises (the exact model is float
+//! rounding against rebake, the poster's model is not, rebake converges, pruning's bound holds).
+
+mod common;
+
+use relight::eval::{self, EvalOptions};
+use relight::scene::SceneOverrides;
+use serde_json::Value;
+
+fn number(value: &Value, path: &[&str]) -> f64 {
+    let mut at = value;
+    for key in path {
+        at = &at[*key];
+    }
+    at.as_f64()
+        .unwrap_or_else(|| panic!("results.json has no number at {}", path.join(".")))
+}
+
+#[test]
+fn quick_eval_writes_a_complete_and_honest_report() {
+    let dir = common::temp_dir();
+    let out = dir.path().join("eval");
+    let options = EvalOptions {
+        overrides: SceneOverrides {
+            atlas_size: Some(48),
+            ..Default::default()
+        },
+        states: Some(3),
+        quick: true,
+    };
+    let results = eval::run(
+        &common::repo_path("scenes/cornell.gltf"),
+        &out,
+        &options,
+        &|_, _, _| {},
+    )
+    .expect("quick eval on cornell");
+
+    for chart in [
+        "bake_quality",
+        "ways_to_a_state",
+        "memory_accuracy",
+        "error_scale",
+    ] {
+        let png = out.join(format!("{chart}.png"));
+        let image =
+            image::open(&png).unwrap_or_else(|e| panic!("{} does not decode: {e}", png.display()));
+        assert!(
+            image.width() >= 400 && image.height() >= 100,
+            "{chart}.png is {}×{}",
+            image.width(),
+            image.height()
+        );
+        let svg =
+            std::fs::read_to_string(out.join(format!("{chart}.svg"))).expect("the chart's SVG");
+        assert!(
+            svg.contains("<svg") && svg.len() > 1000,
+            "{chart}.svg is not a drawing"
+        );
+    }
+    for map in ["paper_error", "exact_error", "reference"] {
+        let image = image::open(out.join(format!("{map}.png"))).expect("heat map decodes");
+        assert_eq!(
+            (image.width(), image.height()),
+            (48, 48),
+            "{map}.png is one pixel per texel"
+        );
+    }
+    let panel = image::open(out.join("failure_panel.png")).expect("the failure panel decodes");
+    assert!(panel.width() > 3 * 48);
+    for csv in [
+        "bake_quality.csv",
+        "ways_to_a_state.csv",
+        "ways_to_a_state_runs.csv",
+        "memory_accuracy.csv",
+        "model_errors.csv",
+    ] {
+        let text = std::fs::read_to_string(out.join(csv)).expect("the CSV");
+        assert!(text.lines().count() >= 2, "{csv} has no rows");
+    }
+    for file in &results.files {
+        assert!(out.join(file).is_file(), "{file} is listed but missing");
+    }
+    let report = std::fs::read_to_string(out.join("report.md")).expect("report.md");
+    for needle in [
+        "relight eval",
+        "bake_quality.png",
+        "ways_to_a_state.png",
+        "memory_accuracy.png",
+        "failure_panel.png",
+        "--quick",
+    ] {
+        assert!(
+            report.contains(needle),
+            "report.md does not mention {needle}"
+        );
+    }
+
+    let json: Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("results.json")).expect("results.json"),
+    )
+    .expect("results.json parses");
+    let exact = number(&json, &["headline", "exact_worst_relative_same_samples"]);
+    let paper = number(&json, &["headline", "paper_worst_relative_same_samples"]);
+    println!("exact model vs rebake, same samples: worst relative {exact:.3e}; poster's model {paper:.3e}");
+    assert!(
+        exact <= 1e-5,
+        "the exact model is {exact} from rebake with the same samples"
+    );
+    assert!(
+        paper > exact,
+        "the poster's model ({paper}) should be worse than the exact model ({exact})"
+    );
+
+    let by_samples = json["headline"]["rebake_error_by_samples"]
+        .as_array()
+        .expect("rebake errors");
+    let error_at = |i: usize| by_samples[i][2].as_f64().expect("an error");
+    let (first, last) = (error_at(0), error_at(by_samples.len() - 1));
+    println!("rebake mean relative error: {first:.4} at the fewest samples, {last:.4} at the most");
+    assert!(
+        last < first,
+        "rebake's error does not fall with samples: {first} → {last}"
+    );
+
+    let rows = json["pruning"].as_array().expect("pruning rows");
+    assert!(rows.len() >= 2);
+    for row in rows {
+        let (measured, bound) = (number(row, &["worst_abs"]), number(row, &["allowed_abs"]));
+        println!(
+            "prune {}: measured {measured:.4} lux, bound {bound:.4} lux",
+            row["threshold"]
+        );
+        assert!(
+            measured <= bound * (1.0 + 1e-5) + 1e-4,
+            "pruned error {measured} exceeds its bound {bound}"
+        );
+        assert_eq!(row["bound_holds"], Value::Bool(true));
+    }
+}
