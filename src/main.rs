@@ -6,14 +6,18 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use relight::bake::{BakeOptions, Bake};
+use relight::bake::{Bake, BakeOptions};
 use relight::cache::{term_weights, Model, TileIndex};
 use relight::scene::{load_scene, SceneOverrides, UvLayout};
 use relight::state::{apply_sets, LightingState};
 use relight::{bake, compose, encode, store, workflow};
 
 #[derive(Parser)]
-#[command(name = "relight", version, about = "Bake glTF light maps once, relight them live")]
+#[command(
+    name = "relight",
+    version,
+    about = "Bake glTF light maps once, relight them live"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -34,31 +38,21 @@ enum Command {
     /// Compose the light map of one state from a bake.
     Compose {
         bake: PathBuf,
-        /// NAME.FIELD=VALUE: lamp.on=false, box_a.visible=false, ceiling.intensity=2,1.5,1
-        #[arg(long = "set")]
-        sets: Vec<String>,
-        /// .exr (linear) or .png (tone-mapped)
-        #[arg(short, long)]
-        output: PathBuf,
         /// exact (condition-keyed terms) or paper (Öztürk & Akyüz 2017)
         #[arg(long, default_value = "exact")]
         model: Model,
         #[command(flatten)]
-        output_args: OutputArgs,
+        state_output: StateOutput,
     },
     /// Bake one state from scratch (the reference), without terms.
     Rebake {
         scene: PathBuf,
-        #[arg(long = "set")]
-        sets: Vec<String>,
-        #[arg(short, long)]
-        output: PathBuf,
         #[command(flatten)]
         scene_args: SceneArgs,
         #[command(flatten)]
         bake_args: BakeArgs,
         #[command(flatten)]
-        output_args: OutputArgs,
+        state_output: StateOutput,
     },
     /// Write the poster's B, C_l and S_{m→l} as layers of one EXR.
     Export {
@@ -132,7 +126,8 @@ struct SceneArgs {
 impl SceneArgs {
     fn overrides(&self) -> SceneOverrides {
         let clean = |list: &Option<Vec<String>>| {
-            list.as_ref().map(|names| names.iter().filter(|n| !n.is_empty()).cloned().collect())
+            list.as_ref()
+                .map(|names| names.iter().filter(|n| !n.is_empty()).cloned().collect())
         };
         SceneOverrides {
             toggleable: clean(&self.toggleable),
@@ -179,6 +174,19 @@ impl BakeArgs {
     }
 }
 
+/// A state to produce and where to write its light map.
+#[derive(Args, Clone)]
+struct StateOutput {
+    /// NAME.FIELD=VALUE: lamp.on=false, box_a.visible=false, ceiling.intensity=2,1.5,1
+    #[arg(long = "set")]
+    sets: Vec<String>,
+    /// .exr (linear) or .png (tone-mapped)
+    #[arg(short, long)]
+    output: PathBuf,
+    #[command(flatten)]
+    output_args: OutputArgs,
+}
+
 #[derive(Args, Clone)]
 struct OutputArgs {
     /// EXR as f16 (values above 65504 clamp to it).
@@ -191,7 +199,9 @@ struct OutputArgs {
 
 fn main() {
     tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
         .with_writer(std::io::stderr)
         .init();
     if let Err(error) = run(Cli::parse()) {
@@ -202,24 +212,46 @@ fn main() {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Bake { scene, output, scene_args, bake_args } => run_bake(&scene, &output, &scene_args, &bake_args),
-        Command::Compose { bake, sets, output, model, output_args } => run_compose(&bake, &sets, &output, model, &output_args),
-        Command::Rebake { scene, sets, output, scene_args, bake_args, output_args } => {
+        Command::Bake {
+            scene,
+            output,
+            scene_args,
+            bake_args,
+        } => run_bake(&scene, &output, &scene_args, &bake_args),
+        Command::Compose {
+            bake,
+            model,
+            state_output,
+        } => run_compose(&bake, model, &state_output),
+        Command::Rebake {
+            scene,
+            scene_args,
+            bake_args,
+            state_output,
+        } => {
             let overrides = scene_args.overrides();
             let options = bake_args.options();
             options.validate().map_err(anyhow::Error::msg)?;
             let scene_data = load_scene(&scene, &overrides)?;
             let initial = LightingState::initial(scene_data.lights.len(), scene_data.objects.len());
-            let state = apply_sets(&scene_data, &initial, &sets)?;
+            let state = apply_sets(&scene_data, &initial, &state_output.sets)?;
             let started = std::time::Instant::now();
             let map = bake::rebake(&scene_data, &options, &state);
-            eprintln!("rebaked {}×{} in {:.2} s", map.width, map.height, started.elapsed().as_secs_f64());
-            write_output(&map, &output, &output_args)
+            eprintln!(
+                "rebaked {}×{} in {:.2} s",
+                map.width,
+                map.height,
+                started.elapsed().as_secs_f64()
+            );
+            write_output(&map, &state_output)
         }
         Command::Export { bake, output } => {
             let (baked, _) = store::load(&bake)?;
             let layers = store::export::export_poster_exr(&baked, &output)?;
-            eprintln!("wrote {layers} layers (B, C(light), S(object->light)) to {}", output.display());
+            eprintln!(
+                "wrote {layers} layers (B, C(light), S(object->light)) to {}",
+                output.display()
+            );
             Ok(())
         }
         Command::Inspect { bake } => {
@@ -227,10 +259,30 @@ fn run(cli: Cli) -> Result<()> {
             print!("{}", inspect_text(&baked, &manifest));
             Ok(())
         }
-        Command::Serve { scene_or_bake, addr, model, exposure, bake_dir, scene_args, bake_args } => {
-            run_serve(scene_or_bake.as_deref(), addr, model, exposure, bake_dir, &scene_args, &bake_args)
-        }
-        Command::Eval { scene, output, states, quick, scene_args } => run_eval(&scene, &output, states, quick, &scene_args),
+        Command::Serve {
+            scene_or_bake,
+            addr,
+            model,
+            exposure,
+            bake_dir,
+            scene_args,
+            bake_args,
+        } => run_serve(
+            scene_or_bake.as_deref(),
+            addr,
+            model,
+            exposure,
+            bake_dir,
+            &scene_args,
+            &bake_args,
+        ),
+        Command::Eval {
+            scene,
+            output,
+            states,
+            quick,
+            scene_args,
+        } => run_eval(&scene, &output, states, quick, &scene_args),
     }
 }
 
@@ -248,7 +300,13 @@ fn run_serve(
         bail!("--exposure {e} must be a positive number");
     }
     let mut source = BakeSource::from_argument(scene_or_bake, Path::new(DEFAULT_CACHE_DIR));
-    if let (BakeSource::Scene { bake_dir: cached, .. }, Some(chosen)) = (&mut source, bake_dir) {
+    if let (
+        BakeSource::Scene {
+            bake_dir: cached, ..
+        },
+        Some(chosen),
+    ) = (&mut source, bake_dir)
+    {
         *cached = chosen;
     }
     let started = std::time::Instant::now();
@@ -263,21 +321,40 @@ fn run_serve(
         }
         bar.inc(n)
     };
-    let (baked, provenance) = obtain_bake(&source, &scene_args.overrides(), &bake_args.options(), &progress)?;
+    let (baked, provenance) = obtain_bake(
+        &source,
+        &scene_args.overrides(),
+        &bake_args.options(),
+        &progress,
+    )?;
     bar.finish_and_clear();
     let what = match (&source, &provenance) {
         (BakeSource::Bake(dir), _) => format!("loaded {}", dir.display()),
         (BakeSource::Scene { scene, bake_dir }, Provenance::Reused) => {
-            format!("reused the current bake of {} in {}", scene.display(), bake_dir.display())
+            format!(
+                "reused the current bake of {} in {}",
+                scene.display(),
+                bake_dir.display()
+            )
         }
         (BakeSource::Scene { scene, bake_dir }, Provenance::Baked { seconds }) => {
-            format!("baked {} into {} in {seconds:.1} s", scene.display(), bake_dir.display())
+            format!(
+                "baked {} into {} in {seconds:.1} s",
+                scene.display(),
+                bake_dir.display()
+            )
         }
         (BakeSource::Scene { .. }, Provenance::Loaded) => "loaded the bake".to_string(),
     };
     tracing::info!("{what}");
-    let (width, height, tiles, terms) = (baked.atlas.width, baked.atlas.height, baked.atlas.tile_count(), baked.terms.len());
-    let session = relight::server::Session::new(baked, model, exposure).context("composing the initial light map")?;
+    let (width, height, tiles, terms) = (
+        baked.atlas.width,
+        baked.atlas.height,
+        baked.atlas.tile_count(),
+        baked.terms.len(),
+    );
+    let session = relight::server::Session::new(baked, model, exposure)
+        .context("composing the initial light map")?;
     tracing::info!(
         "{width}×{height} atlas, {tiles} tiles, {terms} terms, model {}, PNG exposure {:.4}; ready in {:.2} s",
         model.name(),
@@ -291,19 +368,34 @@ fn run_serve(
     let app = relight::server::AppState::with_scene_glb(session, scene_glb);
     let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
     runtime.block_on(async {
-        let listener = tokio::net::TcpListener::bind(addr).await.with_context(|| format!("listening on {addr}"))?;
-        tracing::info!("serving on http://{}", listener.local_addr().unwrap_or(addr));
+        let listener = tokio::net::TcpListener::bind(addr)
+            .await
+            .with_context(|| format!("listening on {addr}"))?;
+        tracing::info!(
+            "serving on http://{}",
+            listener.local_addr().unwrap_or(addr)
+        );
         relight::server::serve(listener, app, relight::server::ctrl_c())
             .await
             .context("serving")
     })
 }
 
-fn run_eval(scene: &Path, output: &Path, states: Option<usize>, quick: bool, scene_args: &SceneArgs) -> Result<()> {
+fn run_eval(
+    scene: &Path,
+    output: &Path,
+    states: Option<usize>,
+    quick: bool,
+    scene_args: &SceneArgs,
+) -> Result<()> {
     if states == Some(0) {
         bail!("--states must be at least 1");
     }
-    let options = relight::eval::EvalOptions { overrides: scene_args.overrides(), states, quick };
+    let options = relight::eval::EvalOptions {
+        overrides: scene_args.overrides(),
+        states,
+        quick,
+    };
     let bar = ProgressBar::new(0);
     bar.set_style(
         ProgressStyle::with_template("eval {bar:30} {pos}/{len} {elapsed_precise} {wide_msg}")
@@ -319,22 +411,42 @@ fn run_eval(scene: &Path, output: &Path, states: Option<usize>, quick: bool, sce
         .with_context(|| format!("evaluating {}", scene.display()))?;
     bar.finish_and_clear();
     let h = &results.headline;
-    eprintln!("evaluated {} in {:.0} s; wrote {} files to {}", scene.display(), started.elapsed().as_secs_f64(), results.files.len(), output.display());
-    println!("exact model vs rebake (same samples), worst relative error: {:.3e}", h.exact_worst_relative_same_samples);
+    eprintln!(
+        "evaluated {} in {:.0} s; wrote {} files to {}",
+        scene.display(),
+        started.elapsed().as_secs_f64(),
+        results.files.len(),
+        output.display()
+    );
+    println!(
+        "exact model vs rebake (same samples), worst relative error: {:.3e}",
+        h.exact_worst_relative_same_samples
+    );
     println!(
         "poster's model vs rebake (same samples): worst relative {:.3}, mean relative {:.4}",
         h.paper_worst_relative_same_samples, h.paper_mean_relative_same_samples
     );
-    println!("dirty-tile / whole-atlas recomposite time: {:.3} (median per state)", h.dirty_over_whole.median);
+    println!(
+        "dirty-tile / whole-atlas recomposite time: {:.3} (median per state)",
+        h.dirty_over_whole.median
+    );
     for (samples, ratio) in &h.dirty_over_rebake {
-        println!("dirty-tile recomposite / rebake at {samples} area samples: {:.2e}", ratio.median);
+        println!(
+            "dirty-tile recomposite / rebake at {samples} area samples: {:.2e}",
+            ratio.median
+        );
     }
     println!("pruning bounds hold: {}", h.prune_bounds_hold);
     println!("report: {}", output.join("report.md").display());
     Ok(())
 }
 
-fn run_bake(scene: &Path, output: &Path, scene_args: &SceneArgs, bake_args: &BakeArgs) -> Result<()> {
+fn run_bake(
+    scene: &Path,
+    output: &Path,
+    scene_args: &SceneArgs,
+    bake_args: &BakeArgs,
+) -> Result<()> {
     let overrides = scene_args.overrides();
     let options = bake_args.options();
     let preview = load_scene(scene, &overrides)?;
@@ -344,13 +456,19 @@ fn run_bake(scene: &Path, output: &Path, scene_args: &SceneArgs, bake_args: &Bak
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     drop(preview);
-    let (baked, manifest, seconds) = workflow::bake_to_dir(scene, &overrides, &options, output, &|n| bar.inc(n))?;
+    let (baked, manifest, seconds) =
+        workflow::bake_to_dir(scene, &overrides, &options, output, &|n| bar.inc(n))?;
     bar.finish_and_clear();
     let report = &baked.report;
     println!("baked {} → {}", scene.display(), output.display());
     println!(
         "  atlas {}×{} in {}×{} tiles; {} texels covered, {} dilated",
-        baked.atlas.width, baked.atlas.height, baked.atlas.tiles_x(), baked.atlas.tiles_y(), report.covered_texels, report.dilated_texels
+        baked.atlas.width,
+        baked.atlas.height,
+        baked.atlas.tiles_x(),
+        baked.atlas.tiles_y(),
+        report.covered_texels,
+        report.dilated_texels
     );
     println!(
         "  {} shadow rays in {seconds:.2} s ({:.2} M rays/s, {:.0} texels/s)",
@@ -369,13 +487,19 @@ fn run_bake(scene: &Path, output: &Path, scene_args: &SceneArgs, bake_args: &Bak
     );
     println!("  light-map layout: {}", report.uv_layout);
     for light in baked.lights.iter().filter(|l| l.in_base) {
-        println!("  static light '{}' is folded into the base map", light.name);
+        println!(
+            "  static light '{}' is folded into the base map",
+            light.name
+        );
     }
     for (mesh, slots) in &report.overlapping_charts {
         println!("  warning: mesh '{mesh}' has overlapping light-map charts ({slots} sub-texel samples covered twice)");
     }
     if report.shared_slots > 0 {
-        println!("  warning: {} sub-texel samples are claimed by charts of two meshes", report.shared_slots);
+        println!(
+            "  warning: {} sub-texel samples are claimed by charts of two meshes",
+            report.shared_slots
+        );
     }
     if report.degenerate_triangles > 0 || report.zero_uv_area_triangles > 0 {
         println!(
@@ -389,23 +513,25 @@ fn run_bake(scene: &Path, output: &Path, scene_args: &SceneArgs, bake_args: &Bak
     Ok(())
 }
 
-fn run_compose(bake_dir: &Path, sets: &[String], output: &Path, model: Model, output_args: &OutputArgs) -> Result<()> {
+fn run_compose(bake_dir: &Path, model: Model, state_output: &StateOutput) -> Result<()> {
     let (baked, _) = store::load(bake_dir)?;
     let initial = LightingState::initial(baked.lights.len(), baked.objects.len());
-    let state = apply_sets(&baked, &initial, sets)?;
+    let state = apply_sets(&baked, &initial, &state_output.sets)?;
     let index = TileIndex::new(&baked);
     let weights = term_weights(&baked, &state, model);
     let map = compose::compose_atlas(&baked, &index, &weights, &state.visible);
-    write_output(&map, output, output_args)
+    write_output(&map, state_output)
 }
 
-fn write_output(map: &relight::lightmap::LightMap, output: &Path, args: &OutputArgs) -> Result<()> {
+fn write_output(map: &relight::lightmap::LightMap, state_output: &StateOutput) -> Result<()> {
+    let (output, args) = (&state_output.output, &state_output.output_args);
     let exposure = match args.exposure {
         Some(e) if e.is_finite() && e > 0.0 => e,
         Some(e) => bail!("--exposure {e} must be a positive number"),
         None => encode::auto_exposure(&map.rgba),
     };
-    encode::write_lightmap(map, output, args.half, exposure).with_context(|| format!("writing {}", output.display()))?;
+    encode::write_lightmap(map, output, args.half, exposure)
+        .with_context(|| format!("writing {}", output.display()))?;
     eprintln!("wrote {}", output.display());
     Ok(())
 }
@@ -414,24 +540,59 @@ fn inspect_text(baked: &Bake, manifest: &store::Manifest) -> String {
     use std::fmt::Write;
     let mut text = String::new();
     let block_bytes = baked.block_len() as u64 * 4;
-    let _ = writeln!(text, "bake of {} (scene hash {})", manifest.scene.path, manifest.scene.hash);
-    let _ = writeln!(text, "atlas {}×{}, tiles {}² ({} tiles)", baked.atlas.width, baked.atlas.height, baked.atlas.tile_size, baked.atlas.tile_count());
-    let _ = writeln!(text, "options {}", serde_json::to_string(&baked.options).unwrap_or_default());
+    let _ = writeln!(
+        text,
+        "bake of {} (scene hash {})",
+        manifest.scene.path, manifest.scene.hash
+    );
+    let _ = writeln!(
+        text,
+        "atlas {}×{}, tiles {}² ({} tiles)",
+        baked.atlas.width,
+        baked.atlas.height,
+        baked.atlas.tile_size,
+        baked.atlas.tile_count()
+    );
+    let _ = writeln!(
+        text,
+        "options {}",
+        serde_json::to_string(&baked.options).unwrap_or_default()
+    );
     let _ = writeln!(text, "lights:");
     for (i, light) in baked.lights.iter().enumerate() {
         let terms: Vec<_> = baked.terms.iter().filter(|t| t.light == i as u32).collect();
         let blocks: usize = terms.iter().map(|t| t.blocks.len()).sum();
-        let state = if light.in_base { "static, in base map" } else if light.is_static { "static, shadowed by toggleables" } else { "modifiable" };
+        let state = if light.in_base {
+            "static, in base map"
+        } else if light.is_static {
+            "static, shadowed by toggleables"
+        } else {
+            "modifiable"
+        };
         let _ = writeln!(
             text,
             "  {:<20} {:<12} {:<32} {:>5} terms {:>7} blocks {:>9.2} MiB",
-            light.name, light.kind, state, terms.len(), blocks, (blocks as u64 * block_bytes) as f64 / 1048576.0
+            light.name,
+            light.kind,
+            state,
+            terms.len(),
+            blocks,
+            (blocks as u64 * block_bytes) as f64 / 1048576.0
         );
     }
     let _ = writeln!(text, "objects:");
     for (i, object) in baked.objects.iter().enumerate() {
-        let terms = baked.terms.iter().filter(|t| t.condition.mentions(i as u32)).count();
-        let _ = writeln!(text, "  {:<20} {} meshes, named by {terms} terms", object.name, object.meshes.len());
+        let terms = baked
+            .terms
+            .iter()
+            .filter(|t| t.condition.mentions(i as u32))
+            .count();
+        let _ = writeln!(
+            text,
+            "  {:<20} {} meshes, named by {terms} terms",
+            object.name,
+            object.meshes.len()
+        );
     }
     let _ = writeln!(text, "memory by term kind:");
     let mut kinds: std::collections::BTreeMap<String, (usize, usize)> = Default::default();
@@ -448,7 +609,11 @@ fn inspect_text(baked: &Bake, manifest: &store::Manifest) -> String {
     }
     kinds.insert("base map".into(), (1, baked.base.len()));
     for (kind, (terms, blocks)) in kinds {
-        let _ = writeln!(text, "  {kind:<28} {terms:>6} terms {blocks:>8} blocks {:>9.2} MiB", (blocks as u64 * block_bytes) as f64 / 1048576.0);
+        let _ = writeln!(
+            text,
+            "  {kind:<28} {terms:>6} terms {blocks:>8} blocks {:>9.2} MiB",
+            (blocks as u64 * block_bytes) as f64 / 1048576.0
+        );
     }
     if baked.options.prune_threshold > 0.0 {
         let _ = writeln!(
@@ -457,9 +622,17 @@ fn inspect_text(baked: &Bake, manifest: &store::Manifest) -> String {
             baked.options.prune_threshold, baked.report.pruned_blocks, baked.report.pruned_error_bound
         );
     } else {
-        let _ = writeln!(text, "pruning: none (every term block kept; compose is exact)");
+        let _ = writeln!(
+            text,
+            "pruning: none (every term block kept; compose is exact)"
+        );
     }
     let total: u64 = manifest.files.iter().map(|f| f.bytes).sum();
-    let _ = writeln!(text, "on disk: {:.2} MiB in {} files", total as f64 / 1048576.0, manifest.files.len());
+    let _ = writeln!(
+        text,
+        "on disk: {:.2} MiB in {} files",
+        total as f64 / 1048576.0,
+        manifest.files.len()
+    );
     text
 }
