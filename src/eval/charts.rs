@@ -10,6 +10,7 @@ use std::path::Path;
 use std::sync::OnceLock;
 
 use anyhow::{anyhow, Context, Result};
+use plotters::coord::combinators::{LogCoord, WithKeyPoints};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -141,8 +142,8 @@ fn legend_layout(entries: &[Entry], width: u32) -> (Vec<(u32, i32)>, u32) {
     let mut places = Vec::new();
     let (mut row, mut x) = (0u32, 24i32);
     for (name, _, _) in entries {
-        // DejaVu Sans averages ≈ 0.55 em per character.
-        let item = 34 + (name.chars().count() as f64 * LEGEND_FONT as f64 * 0.56) as i32;
+        // DejaVu Sans averages about half an em per character.
+        let item = 34 + (name.chars().count() as f64 * LEGEND_FONT as f64 * 0.5) as i32;
         if x + item > width as i32 - 16 && x > 24 {
             row += 1;
             x = 24;
@@ -190,7 +191,8 @@ pub fn write_rgb_png(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Result
     std::fs::write(path, bytes).with_context(|| format!("writing {}", path.display()))
 }
 
-/// The smallest and largest positive values, widened so points sit inside the frame.
+/// The smallest and largest positive values, widened so points sit inside the frame (at
+/// least a factor 4 wide).
 fn log_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = values
         .filter(|v| v.is_finite() && *v > 0.0)
@@ -200,10 +202,44 @@ fn log_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     if !(lo.is_finite() && hi > 0.0) {
         return (0.1, 10.0);
     }
-    // At least a factor 4 wide, with a margin of 1.5× on both sides.
-    let middle = (lo * hi).sqrt();
-    let half_span = (hi / lo).sqrt().max(2.0) * 1.5;
-    (middle / half_span, middle * half_span)
+    let (lo, hi) = (lo / 1.5, hi * 1.5);
+    if hi / lo < 4.0 {
+        let middle = (lo * hi).sqrt();
+        (middle / 2.0, middle * 2.0)
+    } else {
+        (lo, hi)
+    }
+}
+
+/// Ticks of a log axis over [lo, hi]: labelled ones at 1, 2 and 5 times a power of ten (only
+/// the powers of ten past four decades), grid lines at every integer multiple (only the
+/// powers past eight decades).
+fn log_ticks(lo: f64, hi: f64) -> (Vec<f64>, Vec<f64>) {
+    let decades = (hi / lo).log10();
+    let labelled: &[f64] = if decades > 4.0 {
+        &[1.0]
+    } else {
+        &[1.0, 2.0, 5.0]
+    };
+    let lines: Vec<f64> = if decades > 8.0 {
+        vec![1.0]
+    } else {
+        (1..10).map(f64::from).collect()
+    };
+    let (mut bold, mut light) = (Vec::new(), Vec::new());
+    let mut decade = 10f64.powf(lo.log10().floor());
+    while decade <= hi {
+        for (set, multiples) in [(&mut bold, labelled), (&mut light, lines.as_slice())] {
+            set.extend(
+                multiples
+                    .iter()
+                    .map(|m| m * decade)
+                    .filter(|v| (lo..=hi).contains(v)),
+            );
+        }
+        decade *= 10.0;
+    }
+    (bold, light)
 }
 
 /// "1e-3", "0.02", "5", "300", "2e4": short labels for a log axis.
@@ -267,6 +303,15 @@ where
     root.present()
 }
 
+/// A log axis over [lo, hi] with `log_ticks`' labels and grid lines.
+pub fn log_axis(lo: f64, hi: f64) -> WithKeyPoints<LogCoord<f64>> {
+    let (bold, light) = log_ticks(lo, hi);
+    (lo..hi)
+        .log_scale()
+        .with_key_points(bold)
+        .with_light_points(light)
+}
+
 fn draw_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     panel: &Panel,
@@ -292,19 +337,17 @@ where
         .margin(14)
         .x_label_area_size(48)
         .y_label_area_size(72)
-        .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())?;
+        .build_cartesian_2d(log_axis(x0, x1), log_axis(y0, y1))?;
     chart
         .configure_mesh()
         .x_desc(panel.x_label.as_str())
         .y_desc(panel.y_label.as_str())
         .x_label_formatter(&|v| format_tick(*v))
         .y_label_formatter(&|v| format_tick(*v))
-        .x_labels(12)
-        .y_labels(12)
         .label_style((FONT, 13))
         .axis_desc_style((FONT, 15))
-        .light_line_style(RGBColor(235, 235, 235))
-        .bold_line_style(RGBColor(200, 200, 200))
+        .light_line_style(RGBColor(238, 238, 238))
+        .bold_line_style(RGBColor(205, 205, 205))
         .draw()?;
     let inside = |p: &&Point| p.x > 0.0 && p.y > 0.0 && p.x.is_finite() && p.y.is_finite();
     for (i, series) in panel.series.iter().enumerate() {
@@ -391,6 +434,10 @@ mod tests {
         assert!(lo < 1e-3 && hi > 5.0);
         let (lo, hi) = log_range([2.0, 2.0].into_iter());
         assert!(lo < 2.0 && hi > 2.0);
+        let (bold, light) = log_ticks(0.015, 0.3);
+        assert_eq!(bold, vec![0.02, 0.05, 0.1, 0.2]);
+        assert_eq!(light.len(), 8 + 2);
+        assert_eq!(log_ticks(1e-7, 1.0).0.len(), 8);
         assert_eq!(log_range(std::iter::empty()), (0.1, 10.0));
     }
 }

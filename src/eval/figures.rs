@@ -205,7 +205,7 @@ pub fn memory_accuracy(rows: &[PruneRow]) -> Figure {
                         |r| r.worst_abs,
                         Marker::Triangle,
                         false,
-                        3,
+                        1,
                         true,
                     ),
                 ],
@@ -259,7 +259,8 @@ pub fn failure_figures(
         .zip(&kinds)
         .flat_map(|(p, kind)| match kind {
             TexelKind::Hidden => heatmap::HIDDEN_COLOUR,
-            _ => [p[0], p[1], p[2]],
+            TexelKind::Empty => heatmap::EMPTY_COLOUR,
+            TexelKind::Surface => [p[0], p[1], p[2]],
         })
         .collect();
 

@@ -12,7 +12,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::charts::{format_tick, register_fonts, write_rgb_png, FONT};
+use super::charts::{format_tick, log_axis, register_fonts, write_rgb_png, FONT};
 
 /// (position, sRGB) control points of the ramp.
 const INFERNO: [(f32, [u8; 3]); 9] = [
@@ -51,10 +51,11 @@ pub struct HeatScale {
 }
 
 impl HeatScale {
-    /// Four decades below the largest error (or a unit scale if there is none).
+    /// Four decades, up to the power of ten at or above the largest error (a unit scale if
+    /// there is none).
     pub fn for_peak(peak: f32) -> HeatScale {
         let high = if peak.is_finite() && peak > 0.0 {
-            peak
+            10f32.powf(peak.log10().ceil())
         } else {
             1.0
         };
@@ -238,7 +239,7 @@ where
         .margin_right(40)
         .margin_top(8)
         .x_label_area_size(56)
-        .build_cartesian_2d((low..high).log_scale(), 0.0..1.0f64)?;
+        .build_cartesian_2d(log_axis(low, high), 0.0..1.0f64)?;
     chart
         .configure_mesh()
         .disable_y_mesh()
@@ -297,6 +298,7 @@ mod tests {
                 high: 1.0
             }
         );
+        assert_eq!(HeatScale::for_peak(16.9).high, 100.0);
     }
 
     #[test]

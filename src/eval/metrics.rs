@@ -159,7 +159,14 @@ mod tests {
         assert!((stats.mean_relative - 0.15).abs() < 1e-12);
         assert!((stats.rmse - ((1.0 + 16.0) / 2.0f64).sqrt()).abs() < 1e-12);
         assert!((stats.max_abs - 4.0).abs() < 1e-6);
-        assert_eq!(error_map(&reference, &candidate), vec![1.0, 4.0, 1.0]);
+        assert!((stats.p99_relative - 0.2).abs() < 1e-12);
+        let map = error_map(&reference, &candidate);
+        assert!(
+            map.iter()
+                .zip([1.0, 4.0, 1.0])
+                .all(|(a, b)| (a - b).abs() < 1e-5),
+            "{map:?}"
+        );
     }
 
     #[test]

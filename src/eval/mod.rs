@@ -111,6 +111,9 @@ pub struct Results {
     pub bake_seconds: f64,
     pub bake_report: BakeReport,
     pub reference_seconds: f64,
+    /// Figures 2–4's reference options in the initial state against figure 1's reference:
+    /// how far the per-state references themselves are from converged.
+    pub state_reference_check: ErrorStats,
     pub states: Vec<StateRecord>,
     pub bake_quality: Vec<BakeQualityRow>,
     pub methods: Vec<MethodRun>,
@@ -201,7 +204,10 @@ pub fn run(
     step("converged reference of the initial state");
     let (reference_seconds, reference) = timed(|| bake::rebake(&scene, &plan.reference, &initial));
     let bake_quality = runs::bake_quality(&scene, &plan, &reference, &mut step);
-    drop(reference);
+    step("the per-state references' own error");
+    let check = bake::rebake(&scene, &plan.state_reference, &initial);
+    let state_reference_check = metrics::compare(&reference, &check);
+    drop((reference, check));
 
     // 2. Ways to reach a new state.
     step("the service's bake");
@@ -262,6 +268,7 @@ pub fn run(
         bake_seconds,
         bake_report: baked.report.clone(),
         reference_seconds,
+        state_reference_check,
         states: every_state
             .iter()
             .map(|s| StateRecord {

@@ -117,6 +117,6 @@ impl Plan {
     /// The steps `run` reports progress over.
     pub fn steps(&self) -> u64 {
         let sweep = (self.sweep_area_samples.len() * self.sweep_subsamples.len()) as u64;
-        1 + sweep + 1 + self.states as u64 + 1 + self.prune_thresholds.len() as u64 + 1
+        1 + sweep + 1 + 1 + self.states as u64 + self.prune_thresholds.len() as u64 + 1
     }
 }

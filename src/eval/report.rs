@@ -8,7 +8,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 
-use super::charts::write_figure;
+use super::charts::{format_tick, write_figure};
 use super::figures;
 use super::metrics::LIT_FLOOR;
 use super::plan::Plan;
@@ -488,7 +488,7 @@ fn markdown(r: &Results) -> String {
     );
     let _ = writeln!(
         w,
-        "Each point is a full term bake (`bake::bake`) at the given area-light samples per sub-texel sample and sub-texel samples per side, composed in the initial state (exact model) and compared with a converged reference: `rebake` of the initial state at {} area samples and {}×{} sub-texel samples, with another seed (seed {}; {} s). Its own error is below the last points' differences only if the curves still fall at their right end.\n",
+        "Each point is a full term bake (`bake::bake`) at the given area-light samples per sub-texel sample and sub-texel samples per side, composed in the initial state (exact model) and compared with a converged reference: `rebake` of the initial state at {} area samples and {}×{} sub-texel samples, with another seed (seed {}; {} s). Where the curves still fall at their right end, the reference is better than the best bake; where they flatten, the rest is what the bakes lack, not the reference.\n",
         rf.area_samples, rf.subsamples, rf.subsamples, rf.seed, sig(r.reference_seconds)
     );
     let _ = writeln!(w, "| sub-texel | area samples | bake time | shadow rays | RMSE (lux) | mean relative | 99th-percentile relative |");
@@ -514,7 +514,7 @@ fn markdown(r: &Results) -> String {
     let _ = writeln!(w, "![ways to a state](ways_to_a_state.png)\n\n[SVG](ways_to_a_state.svg) · [CSV summary](ways_to_a_state.csv) · [CSV per run](ways_to_a_state_runs.csv)\n");
     let _ = writeln!(
         w,
-        "{} random states (seed {}; 1 to {} changes each from the initial state: a light switched off, a light dimmed to 20–90 % and sometimes tinted, an object hidden; listed below), each reached from the initial state. Converged reference per state: `rebake` at {} area samples, {}×{} sub-texel samples, seed {}. The recomposites use the service's bake ({} area samples, {}×{} sub-texel samples); the rebakes use its sub-texel samples and seed with the area samples shown.\n",
+        "{} random states (seed {}; 1 to {} changes each from the initial state: a light switched off, a light dimmed to 20–90 % and sometimes tinted, an object hidden; listed below), each reached from the initial state. Converged reference per state: `rebake` at {} area samples, {}×{} sub-texel samples, seed {}. The recomposites use the service's bake ({} area samples, {}×{} sub-texel samples); the rebakes use its sub-texel samples and seed with the area samples shown. These references are not exact either: in the initial state, one is {} mean relative ({} lux RMSE) from figure 1's reference, so differences below that in the left panel are not resolved.\n",
         p.states,
         p.state_seed,
         super::states::MAX_CHANGES,
@@ -524,7 +524,9 @@ fn markdown(r: &Results) -> String {
         sr.seed,
         p.bake.area_samples,
         p.bake.subsamples,
-        p.bake.subsamples
+        p.bake.subsamples,
+        sig(r.state_reference_check.mean_relative),
+        sig(r.state_reference_check.rmse)
     );
     let _ = writeln!(w, "| method | time (median) | time (min–max) | tiles (median) | mean relative vs converged (median, min–max) | RMSE (lux, median) | 99th-percentile relative (median) | worst relative vs same samples |");
     let _ = writeln!(w, "|---|---:|---:|---:|---:|---:|---:|---:|");
@@ -599,14 +601,14 @@ fn markdown(r: &Results) -> String {
     let _ = writeln!(w, "![where the poster's model fails](failure_panel.png)\n");
     let _ = writeln!(
         w,
-        "Of the {} states tried (the random ones and the designed one: all objects visible, all lights on), the poster's model is furthest from `rebake` (RMSE against the rebake with the bake's own samples) in **{}** ({}). Heat maps of |model − rebake| per texel, largest channel, on one logarithmic scale from {} to {} lux (black: at or below {} lux, pale yellow: {} lux or more; white: no surface; grey: hidden): [paper_error.png](paper_error.png), [exact_error.png](exact_error.png), the rebake [reference.png](reference.png), the scale [error_scale.png](error_scale.png) ([SVG](error_scale.svg)). Per-state errors of both models: [model_errors.csv](model_errors.csv).\n",
+        "Of the {} states tried (the random ones and the designed one: all objects visible, all lights on), the poster's model is furthest from `rebake` (RMSE against the rebake with the bake's own samples) in **{}** ({}). Heat maps of |model − rebake| per texel, largest channel, on one logarithmic scale from {} to {} lux (black: at or below {} lux, pale yellow: {} lux or more; light grey: no surface; mid grey: hidden objects): [paper_error.png](paper_error.png), [exact_error.png](exact_error.png), the rebake [reference.png](reference.png), the scale [error_scale.png](error_scale.png) ([SVG](error_scale.svg)). Per-state errors of both models: [model_errors.csv](model_errors.csv).\n",
         r.model_errors.len(),
         f.state,
         f.description,
-        sig(f.scale.low as f64),
-        sig(f.scale.high as f64),
-        sig(f.scale.low as f64),
-        sig(f.scale.high as f64)
+        format_tick(f.scale.low as f64),
+        format_tick(f.scale.high as f64),
+        format_tick(f.scale.low as f64),
+        format_tick(f.scale.high as f64)
     );
     let _ = writeln!(w, "![error scale](error_scale.png)\n");
     let _ = writeln!(
@@ -693,20 +695,25 @@ fn figure2_meaning(r: &Results) -> String {
             r.plan.bake.area_samples,
             sig(dirty.mean_relative.median),
             sig(rebake.mean_relative.median),
-            ratio(dirty.seconds.median / rebake.seconds.median),
+            ratio(
+                r.headline
+                    .dirty_over_rebake
+                    .iter()
+                    .find(|(n, _)| *n == r.plan.bake.area_samples)
+                    .map_or(dirty.seconds.median / rebake.seconds.median, |(_, s)| s.median)
+            ),
             sig(paper.mean_relative.median)
         );
     }
-    if let Some(last) = r
+    if let Some((n, last)) = r
         .plan
         .rebake_area_samples
         .last()
-        .and_then(|&n| find(&rebake_method(n)))
+        .and_then(|&n| Some((n, find(&rebake_method(n))?)))
     {
         let _ = write!(
             text,
-            "Rebake gets below the bake's error only by spending more time: {} reaches {} in {}. ",
-            last.label,
+            "Rebake gets below the bake's error only by spending more time: at {n} area samples it reaches {} in {}. ",
             sig(last.mean_relative.median),
             ms(last.seconds.median)
         );

@@ -152,6 +152,7 @@ pub fn method_label(method: &str) -> String {
         "dirty_paper" => "dirty tiles, poster's model".into(),
         "whole_exact" => "whole atlas, exact model".into(),
         other => match other.strip_prefix("rebake_") {
+            Some("1") => "rebake, 1 area sample".into(),
             Some(n) => format!("rebake, {n} area samples"),
             None => other.into(),
         },
@@ -443,5 +444,6 @@ mod tests {
         assert_eq!((s.min, s.median, s.mean, s.max), (1.0, 2.5, 4.0, 10.0));
         assert_eq!(Spread::of([]), Spread::default());
         assert_eq!(method_label("rebake_16"), "rebake, 16 area samples");
+        assert_eq!(method_label("rebake_1"), "rebake, 1 area sample");
     }
 }
