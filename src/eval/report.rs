@@ -414,11 +414,10 @@ fn markdown(r: &Results) -> String {
     let _ = writeln!(
         w,
         "- **Poster's model** against the same rebakes: worst relative error **{}**, mean relative error **{}** \
-         (mean over the states of each state's mean over lit texels). Against the converged references: worst {}, mean {} \
-         (exact model: mean {}, which is the bake's own sampling noise).",
+         (mean over the states of each state's mean over lit texels). Against the converged references: mean {} \
+         (exact model: mean {}, which is the bake's own sampling error).",
         sig(h.paper_worst_relative_same_samples),
         sig(h.paper_mean_relative_same_samples),
-        sig(h.paper_worst_relative_converged),
         sig(h.paper_mean_relative_converged),
         sig(h.exact_mean_relative_converged)
     );
@@ -452,7 +451,8 @@ fn markdown(r: &Results) -> String {
             let seconds = summary(&rebake_method(*n))
                 .map(|m| ms(m.seconds.median))
                 .unwrap_or_default();
-            format!("{n} samples ({seconds}): **{}**", ratio(s.median))
+            let samples = if *n == 1 { "sample" } else { "samples" };
+            format!("{n} {samples} ({seconds}): **{}**", ratio(s.median))
         })
         .collect();
     let _ = writeln!(w, "- **Dirty-tile recomposite over `rebake`** (median per state), by rebake's area-light samples: {}.", rebakes.join("; "));
