@@ -16,7 +16,7 @@ pub enum EncodeError {
     Exr(String),
     #[error("PNG: {0}")]
     Png(String),
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         path: std::path::PathBuf,
         source: std::io::Error,

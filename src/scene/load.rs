@@ -27,12 +27,12 @@ const UV_TOLERANCE: f32 = 1e-4;
 
 #[derive(Debug, Error)]
 pub enum SceneError {
-    #[error("cannot read {path}: {source}")]
+    #[error("cannot read {path}")]
     Io {
         path: PathBuf,
         source: std::io::Error,
     },
-    #[error("{path} is not valid glTF 2.0: {source}")]
+    #[error("{path} is not valid glTF 2.0")]
     Parse { path: PathBuf, source: gltf::Error },
     #[error("{path} is a truncated .glb: {actual} bytes, {declared}")]
     TruncatedGlb {

@@ -90,7 +90,14 @@ impl From<SessionError> for ApiError {
             SessionError::BadExposure(_) => StatusCode::BAD_REQUEST,
             SessionError::Encode { .. } => StatusCode::INTERNAL_SERVER_ERROR,
         };
-        ApiError::new(status, error.to_string())
+        // The message and every cause under it, as `anyhow`'s `{:#}` would print them.
+        let mut message = error.to_string();
+        let mut cause = std::error::Error::source(&error);
+        while let Some(inner) = cause {
+            message = format!("{message}: {inner}");
+            cause = inner.source();
+        }
+        ApiError::new(status, message)
     }
 }
 

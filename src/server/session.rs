@@ -84,7 +84,7 @@ pub enum SessionError {
     State(#[from] StateError),
     #[error("exposure {0} must be a finite number greater than 0")]
     BadExposure(f32),
-    #[error("encoding {what}: {source}")]
+    #[error("encoding {what}")]
     Encode { what: String, source: EncodeError },
 }
 

@@ -19,7 +19,7 @@ pub use manifest::{Manifest, SceneRecord};
 
 #[derive(Debug, Error)]
 pub enum StoreError {
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         path: PathBuf,
         source: std::io::Error,
