@@ -3,6 +3,8 @@
 // which the tiles of the last update flash. The light map canvas holds nothing but the
 // tiles, so reading it back gives the page's copy of the light map.
 
+import { fitToDisplay, frameRequester } from './canvas.js';
+
 const FLASH_MS = 1200;
 
 export class AtlasView {
@@ -14,7 +16,6 @@ export class AtlasView {
     this.map.imageSmoothingEnabled = false;
     this.overlay = overlayCanvas;
     this.flashes = [];
-    this.frameRequested = false;
     new ResizeObserver(() => this.drawOverlay()).observe(overlayCanvas);
   }
 
@@ -44,23 +45,13 @@ export class AtlasView {
   }
 
   requestFrame() {
-    if (this.frameRequested) return;
-    this.frameRequested = true;
-    requestAnimationFrame(() => {
-      this.frameRequested = false;
-      this.drawOverlay();
-    });
+    this.scheduleFrame ??= frameRequester(() => this.drawOverlay());
+    this.scheduleFrame();
   }
 
   drawOverlay() {
     const canvas = this.overlay;
-    const scale = window.devicePixelRatio || 1;
-    const width = Math.max(1, Math.round(canvas.clientWidth * scale));
-    const height = Math.max(1, Math.round(canvas.clientHeight * scale));
-    if (canvas.width !== width || canvas.height !== height) {
-      canvas.width = width;
-      canvas.height = height;
-    }
+    const [width, height] = fitToDisplay(canvas);
     const context = canvas.getContext('2d');
     const { width: atlasWidth, height: atlasHeight, tile_size: size, tiles_x: tilesX, tiles_y: tilesY } = this.atlas;
     const sx = width / atlasWidth;

@@ -10,6 +10,8 @@
 // never fetching anything but the cached tiles. Emissive meshes (area lights) add their own
 // emission, scaled like the light map, while their light is on.
 
+import { fitToDisplay, frameRequester } from './canvas.js';
+
 const VERTEX = `#version 300 es
 in vec3 a_position;
 in vec3 a_normal;
@@ -132,7 +134,6 @@ export class Viewer {
     this.exposure = 1;
     this.emissionScale = 0;
     this.hasLightmap = false;
-    this.frameRequested = false;
     this.camera = { yaw: 0, pitch: 0.25, distance: 1, target: [0, 0, 0], extent: 1 };
     const width = atlas.tiles_x * atlas.tile_size;
     const height = atlas.tiles_y * atlas.tile_size;
@@ -254,25 +255,15 @@ export class Viewer {
   }
 
   requestFrame() {
-    if (this.frameRequested) return;
-    this.frameRequested = true;
-    requestAnimationFrame(() => {
-      this.frameRequested = false;
-      this.render();
-    });
+    this.scheduleFrame ??= frameRequester(() => this.render());
+    this.scheduleFrame();
   }
 
   /** Draws now (tile patches call this directly, so they never wait for a frame callback). */
   render() {
     const gl = this.gl;
     const canvas = this.canvas;
-    const scale = window.devicePixelRatio || 1;
-    const width = Math.max(1, Math.round(canvas.clientWidth * scale));
-    const height = Math.max(1, Math.round(canvas.clientHeight * scale));
-    if (canvas.width !== width || canvas.height !== height) {
-      canvas.width = width;
-      canvas.height = height;
-    }
+    const [width, height] = fitToDisplay(canvas);
     gl.viewport(0, 0, width, height);
     gl.clearColor(0.08, 0.08, 0.1, 1);
     gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);

@@ -84,6 +84,11 @@ const ASSETS: &[Asset] = &[
         bytes: include_bytes!("../../web/panel.js"),
     },
     Asset {
+        name: "canvas.js",
+        content_type: JS,
+        bytes: include_bytes!("../../web/canvas.js"),
+    },
+    Asset {
         name: "glb.js",
         content_type: JS,
         bytes: include_bytes!("../../web/glb.js"),
