@@ -249,8 +249,10 @@ pub fn load(path: &Path) -> Result<(Bake, Manifest), StoreError> {
         Ok(bytes)
     };
     let atlas = manifest.atlas;
-    crate::scene::load::validate_atlas(atlas.width as u64, atlas.tile_size as u64)
-        .map_err(|e| corrupt(MANIFEST_FILE, e.to_string()))?;
+    for side in [atlas.width, atlas.height] {
+        crate::scene::load::validate_atlas(side as u64, atlas.tile_size as u64)
+            .map_err(|e| corrupt(MANIFEST_FILE, e.to_string()))?;
+    }
     let block_len = (atlas.tile_size * atlas.tile_size * 3) as usize;
     let block_count: usize =
         manifest.terms.iter().map(|t| t.tiles.len()).sum::<usize>() + manifest.base_tiles.len();
