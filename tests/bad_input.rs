@@ -237,6 +237,17 @@ fn corrupted_bakes_are_refused_with_the_cause() {
         store::load(&bake_dir),
         Err(StoreError::Version { found: 99, .. })
     ));
+    // A manifest edited to disagree with its data is refused, not trusted.
+    let mut tampered: serde_json::Value = serde_json::from_str(&manifest).unwrap();
+    tampered["atlas"]["height"] = serde_json::json!(0);
+    std::fs::write(&manifest_path, serde_json::to_vec(&tampered).unwrap()).unwrap();
+    let error = store::load(&bake_dir).unwrap_err();
+    assert!(error.to_string().contains("invalid atlas"), "{error}");
+    let mut tampered: serde_json::Value = serde_json::from_str(&manifest).unwrap();
+    tampered["terms"][0]["absent"] = serde_json::json!([99]);
+    std::fs::write(&manifest_path, serde_json::to_vec(&tampered).unwrap()).unwrap();
+    let error = store::load(&bake_dir).unwrap_err();
+    assert!(error.to_string().contains("out of range"), "{error}");
     std::fs::write(&manifest_path, &manifest[..manifest.len() / 2]).unwrap();
     let error = store::load(&bake_dir).unwrap_err();
     assert!(error.to_string().contains("manifest.json"), "{error}");
