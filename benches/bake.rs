@@ -24,13 +24,18 @@ fn gallery_path() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/gallery.gltf")
 }
 
-fn bake_throughput(c: &mut Criterion) {
-    let options = BakeOptions::default();
-    let mut group = c.benchmark_group("bake");
+/// Settings for groups whose one iteration is a whole bake (seconds).
+fn slow(group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>) {
     group
         .sample_size(10)
         .measurement_time(Duration::from_secs(20))
         .warm_up_time(Duration::from_secs(2));
+}
+
+fn bake_throughput(c: &mut Criterion) {
+    let options = BakeOptions::default();
+    let mut group = c.benchmark_group("bake");
+    slow(&mut group);
     let overrides = SceneOverrides {
         atlas_size: Some(512),
         ..Default::default()
@@ -53,10 +58,7 @@ fn bake_throughput(c: &mut Criterion) {
     group.finish();
 
     let mut group = c.benchmark_group("toggleables");
-    group
-        .sample_size(10)
-        .measurement_time(Duration::from_secs(20))
-        .warm_up_time(Duration::from_secs(2));
+    slow(&mut group);
     let none = SceneOverrides {
         atlas_size: Some(512),
         toggleable: Some(Vec::new()),

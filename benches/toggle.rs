@@ -119,9 +119,12 @@ fn state_with_off(setup: &Setup, light: &str) -> LightingState {
 }
 
 fn compose_atlas(setup: &Setup, state: &LightingState) -> relight::lightmap::LightMap {
-    let bake = setup.session.bake();
-    let weights = term_weights(bake, state, Model::Exact);
-    compose::compose_atlas(bake, setup.session.index(), &weights, &state.visible)
+    compose::compose_state(
+        setup.session.bake(),
+        setup.session.index(),
+        state,
+        Model::Exact,
+    )
 }
 
 fn compose_atlas_and_pngs(setup: &Setup, state: &LightingState) -> usize {

@@ -7,7 +7,7 @@ use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use relight::bake::{Bake, BakeOptions};
-use relight::cache::{term_weights, Model, TileIndex};
+use relight::cache::{Model, TileIndex};
 use relight::scene::{load_scene, SceneOverrides, UvLayout};
 use relight::state::{apply_sets, LightingState};
 use relight::{bake, compose, encode, store, workflow};
@@ -517,9 +517,7 @@ fn run_compose(bake_dir: &Path, model: Model, state_output: &StateOutput) -> Res
     let (baked, _) = store::load(bake_dir)?;
     let initial = LightingState::initial(baked.lights.len(), baked.objects.len());
     let state = apply_sets(&baked, &initial, &state_output.sets)?;
-    let index = TileIndex::new(&baked);
-    let weights = term_weights(&baked, &state, model);
-    let map = compose::compose_atlas(&baked, &index, &weights, &state.visible);
+    let map = compose::compose_state(&baked, &TileIndex::new(&baked), &state, model);
     write_output(&map, state_output)
 }
 

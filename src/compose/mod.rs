@@ -8,8 +8,9 @@ use rayon::prelude::*;
 
 use crate::bake::Bake;
 use crate::cache::tile_index::NO_OBJECT;
-use crate::cache::{Model, TermWeights, TileIndex};
+use crate::cache::{term_weights, Model, TermWeights, TileIndex};
 use crate::lightmap::LightMap;
+use crate::state::LightingState;
 
 /// Composes tile `tile` into `out` (tile_size² RGBA texels, row-major; texels past the
 /// atlas edge are left 0 with alpha 1).
@@ -123,6 +124,21 @@ pub fn compose_atlas(
         .map(|tile| compose_tile_vec(bake, index, weights, visible, tile))
         .collect();
     assemble(atlas, &tiles)
+}
+
+/// The whole atlas of a state under a model: `compose_atlas` with the state's term weights.
+pub fn compose_state(
+    bake: &Bake,
+    index: &TileIndex,
+    state: &LightingState,
+    model: Model,
+) -> LightMap {
+    compose_atlas(
+        bake,
+        index,
+        &term_weights(bake, state, model),
+        &state.visible,
+    )
 }
 
 /// Lays tiles (RGBA, tile_size²) out as one light map.

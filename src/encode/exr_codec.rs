@@ -26,42 +26,39 @@ pub fn encode_exr(
     }
     let mut bytes = Vec::new();
     let size = Vec2(w, h);
+    // One layer of RGBA samples converted by `$convert` (f32 → f32, or f32 → clamped f16): a
+    // macro, since the exr writer's bounds over the sample type do not fit a generic function.
+    macro_rules! write_rgba {
+        ($convert:expr) => {{
+            let convert = $convert;
+            let channels = SpecificChannels::rgba(|p: Vec2<usize>| {
+                let i = (p.y() * w + p.x()) * 4;
+                (
+                    convert(rgba[i]),
+                    convert(rgba[i + 1]),
+                    convert(rgba[i + 2]),
+                    convert(rgba[i + 3]),
+                )
+            });
+            let layer = Layer::new(
+                size,
+                LayerAttributes::default(),
+                Encoding::FAST_LOSSLESS,
+                channels,
+            );
+            Image::from_layer(layer)
+                .write()
+                .to_buffered(Cursor::new(&mut bytes))
+        }};
+    }
     let result = if half {
-        let to_half = |v: f32| {
-            f16::from_f32(if v.is_nan() {
-                0.0
-            } else {
-                v.clamp(-F16_MAX, F16_MAX)
-            })
-        };
-        let channels = SpecificChannels::rgba(|p: Vec2<usize>| {
-            let i = (p.y() * w + p.x()) * 4;
-            (
-                to_half(rgba[i]),
-                to_half(rgba[i + 1]),
-                to_half(rgba[i + 2]),
-                to_half(rgba[i + 3]),
-            )
-        });
-        let image = Image::from_layer(Layer::new(
-            size,
-            LayerAttributes::default(),
-            Encoding::FAST_LOSSLESS,
-            channels,
-        ));
-        image.write().to_buffered(Cursor::new(&mut bytes))
+        write_rgba!(|v: f32| f16::from_f32(if v.is_nan() {
+            0.0
+        } else {
+            v.clamp(-F16_MAX, F16_MAX)
+        }))
     } else {
-        let channels = SpecificChannels::rgba(|p: Vec2<usize>| {
-            let i = (p.y() * w + p.x()) * 4;
-            (rgba[i], rgba[i + 1], rgba[i + 2], rgba[i + 3])
-        });
-        let image = Image::from_layer(Layer::new(
-            size,
-            LayerAttributes::default(),
-            Encoding::FAST_LOSSLESS,
-            channels,
-        ));
-        image.write().to_buffered(Cursor::new(&mut bytes))
+        write_rgba!(|v: f32| v)
     };
     result.map_err(|e| EncodeError::Exr(e.to_string()))?;
     Ok(bytes)

@@ -77,12 +77,7 @@ pub fn compose_state(
     state: &LightingState,
     model: Model,
 ) -> LightMap {
-    compose::compose_atlas(
-        bake,
-        index,
-        &term_weights(bake, state, model),
-        &state.visible,
-    )
+    compose::compose_state(bake, index, state, model)
 }
 
 // ---- 1. Bake quality against bake time ----

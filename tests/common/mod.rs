@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use relight::bake::{self, Bake, BakeOptions};
-use relight::cache::{term_weights, Model, TileIndex};
+use relight::cache::{Model, TileIndex};
 use relight::compose;
 use relight::lightmap::LightMap;
 use relight::scene::{load_scene, Scene, SceneOverrides};
@@ -39,13 +39,7 @@ pub fn bake_scene(scene: &Scene, options: &BakeOptions) -> Bake {
 }
 
 pub fn compose_state(baked: &Bake, state: &LightingState, model: Model) -> LightMap {
-    let index = TileIndex::new(baked);
-    compose::compose_atlas(
-        baked,
-        &index,
-        &term_weights(baked, state, model),
-        &state.visible,
-    )
+    compose::compose_state(baked, &TileIndex::new(baked), state, model)
 }
 
 /// Largest |a − b| / (max(|a|, |b|) + floor) over every channel of every texel, with

@@ -76,12 +76,7 @@ pub fn expected_atlas(
     state: &LightingState,
     model: Model,
 ) -> LightMap {
-    compose::compose_atlas(
-        bake,
-        index,
-        &term_weights(bake, state, model),
-        &state.visible,
-    )
+    compose::compose_state(bake, index, state, model)
 }
 
 pub fn expected_tile(
