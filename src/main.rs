@@ -158,6 +158,15 @@ struct BakeArgs {
     /// Drop term tiles whose peak is at most this fraction of their light's peak (0 keeps all).
     #[arg(long, default_value_t = 0.0)]
     prune: f32,
+    /// Diffuse bounces of indirect light (0: direct light only).
+    #[arg(long, default_value_t = BakeOptions::default().bounces)]
+    bounces: u32,
+    /// Bounce rays per indirect cell.
+    #[arg(long, default_value_t = BakeOptions::default().indirect_samples)]
+    indirect_samples: u32,
+    /// Side, in texels, of the atlas blocks indirect cells are cut from.
+    #[arg(long, default_value_t = BakeOptions::default().indirect_cell)]
+    indirect_cell: u32,
 }
 
 impl BakeArgs {
@@ -169,6 +178,9 @@ impl BakeArgs {
             seed: self.seed,
             dilation: self.dilation,
             prune_threshold: self.prune,
+            bounces: self.bounces,
+            indirect_samples: self.indirect_samples,
+            indirect_cell: self.indirect_cell,
             ..BakeOptions::default()
         }
     }

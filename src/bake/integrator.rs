@@ -129,38 +129,6 @@ impl<'a> Integrator<'a> {
 
     /// Position and normals at a point of a triangle given in atlas pixel coordinates.
     fn shading_point(&self, triangle: usize, at: Vec2) -> Option<ShadingPoint> {
-        let t = &self.scene.triangles[triangle];
-        let size = Vec2::new(
-            self.texels.atlas.width as f32,
-            self.texels.atlas.height as f32,
-        );
-        let [a, b, c] = t.atlas_uv.map(|uv| uv * size);
-        // Barycentrics from signed areas: b_i = area(opposite sub-triangle) / area.
-        let area = (b - a).perp_dot(c - a);
-        if area == 0.0 {
-            return None;
-        }
-        let w1 = (at - a).perp_dot(c - a) / area;
-        let w2 = (b - a).perp_dot(at - a) / area;
-        let w0 = 1.0 - w1 - w2;
-        let position = t.positions[0] * w0 + t.positions[1] * w1 + t.positions[2] * w2;
-        let geometric = t.cross().normalize_or_zero();
-        let normal =
-            (t.normals[0] * w0 + t.normals[1] * w1 + t.normals[2] * w2).normalize_or_zero();
-        let normal = if normal == Vec3::ZERO {
-            geometric
-        } else {
-            normal
-        };
-        let offset_normal = if geometric.dot(normal) < 0.0 {
-            -geometric
-        } else {
-            geometric
-        };
-        position.is_finite().then_some(ShadingPoint {
-            position,
-            normal,
-            offset_normal,
-        })
+        ShadingPoint::at_atlas_position(&self.scene.triangles[triangle], self.texels.atlas, at)
     }
 }

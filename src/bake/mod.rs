@@ -8,7 +8,9 @@
 //!
 //! `rebake` is the independent reference: it traces one state's own scene directly.
 
+pub mod cells;
 pub mod condition;
+pub mod indirect;
 pub mod integrator;
 pub mod light_sample;
 pub mod raster;
@@ -22,6 +24,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 pub use condition::Condition;
+pub use indirect::Indirect;
 pub use integrator::Integrator;
 pub use raster::TexelMap;
 pub use rebake::rebake;
@@ -48,6 +51,29 @@ pub struct BakeOptions {
     /// are dropped (0: keep everything). The error this implies is bounded and reported.
     #[serde(default)]
     pub prune_threshold: f32,
+    /// Diffuse bounces of indirect light (0: direct light only). Bakes made before bounced
+    /// light existed read as 0.
+    #[serde(default)]
+    pub bounces: u32,
+    /// Bounce rays per cell (M).
+    #[serde(default = "default_indirect_samples")]
+    pub indirect_samples: u32,
+    /// Side of the blocks cells are cut from, in texels.
+    #[serde(default = "default_indirect_cell")]
+    pub indirect_cell: u32,
+}
+
+/// Three bounces: in a room of albedo 0.5 they hold 1 − 0.5³ = 87.5 % of all bounced light
+/// (the limit is ρ/(1 − ρ) of the direct light), and each further one costs a full gather
+/// pass on every change for an eighth of what is left.
+pub const DEFAULT_BOUNCES: u32 = 3;
+
+fn default_indirect_samples() -> u32 {
+    256
+}
+
+fn default_indirect_cell() -> u32 {
+    8
 }
 
 impl Default for BakeOptions {
@@ -61,6 +87,9 @@ impl Default for BakeOptions {
             ray_offset: 1e-4,
             min_light_distance: 1e-3,
             prune_threshold: 0.0,
+            bounces: DEFAULT_BOUNCES,
+            indirect_samples: default_indirect_samples(),
+            indirect_cell: default_indirect_cell(),
         }
     }
 }
@@ -104,6 +133,21 @@ impl BakeOptions {
             return Err(format!(
                 "min light distance {} must be in (0, 0.1) of the scene size",
                 self.min_light_distance
+            ));
+        }
+        if self.bounces > 16 {
+            return Err(format!("bounces {} must be at most 16", self.bounces));
+        }
+        if !(1..=16384).contains(&self.indirect_samples) {
+            return Err(format!(
+                "indirect samples {} must be 1..=16384 per cell",
+                self.indirect_samples
+            ));
+        }
+        if !(1..=32).contains(&self.indirect_cell) {
+            return Err(format!(
+                "indirect cell {} must be 1..=32 texels",
+                self.indirect_cell
             ));
         }
         if !(self.prune_threshold.is_finite() && (0.0..1.0).contains(&self.prune_threshold)) {
@@ -174,6 +218,15 @@ pub struct BakeReport {
     pub degenerate_triangles: usize,
     pub zero_uv_area_triangles: usize,
     pub notes: Vec<String>,
+    /// Bounced light: cells, bounce rays, candidate vertices, rays that reached no cell.
+    #[serde(default)]
+    pub indirect_cells: u64,
+    #[serde(default)]
+    pub bounce_rays: u64,
+    #[serde(default)]
+    pub bounce_candidates: u64,
+    #[serde(default)]
+    pub bounce_escaped: u64,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -189,6 +242,8 @@ pub struct Bake {
     pub terms: Vec<Term>,
     pub base: Vec<Block>,
     pub data: Vec<f32>,
+    /// Bounced light's gather table (None: direct light only).
+    pub indirect: Option<Indirect>,
     pub report: BakeReport,
 }
 
@@ -237,6 +292,29 @@ pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync
         .iter()
         .map(|l| emitter_of(scene, &l.kind))
         .collect();
+
+    let (indirect, indirect_stats) = if options.bounces > 0 {
+        let layout = cells::CellLayout::build(
+            scene,
+            &texels,
+            options.indirect_cell,
+            options.seed,
+            integrator.ray_offset,
+            integrator.far,
+        );
+        let (indirect, stats) = indirect::bake_indirect(
+            scene,
+            &texels,
+            &tracer,
+            layout,
+            options.indirect_samples,
+            options.bounces,
+            &|_| {},
+        );
+        (Some(indirect), stats)
+    } else {
+        (None, indirect::IndirectStats::default())
+    };
 
     let tile_outputs: Vec<TileOutput> = (0..atlas.tile_count() as u32)
         .into_par_iter()
@@ -336,6 +414,10 @@ pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync
         degenerate_triangles: scene.report.degenerate_triangles,
         zero_uv_area_triangles: scene.report.zero_uv_area_triangles,
         notes: scene.report.notes.clone(),
+        indirect_cells: indirect_stats.cells,
+        bounce_rays: indirect_stats.bounce_rays,
+        bounce_candidates: indirect_stats.candidates,
+        bounce_escaped: indirect_stats.escaped,
     };
     let lights = scene
         .lights
@@ -387,6 +469,7 @@ pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync
         terms,
         base,
         data,
+        indirect,
         report,
     }
 }

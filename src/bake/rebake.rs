@@ -3,9 +3,15 @@
 //! any-hit query on a BVH of exactly the present geometry. It shares the texel layout and the
 //! light samples with the term bake (so agreement means the terms are right), and nothing
 //! else: no conditions, no terms, no compositing.
+//!
+//! Bounced light likewise: the same cells and bounce rays (`CellLayout`), traced against the
+//! state's own geometry for the surface each ray reaches, and the bounces summed from this
+//! state's own direct light. No gather table, no conditions. It is deliberately independent
+//! of `compose` and `cache`: sharing them would make the comparison prove nothing.
 
 use rayon::prelude::*;
 
+use super::cells::CellLayout;
 use super::integrator::Integrator;
 use super::raster::TexelMap;
 use super::tracer::StateTracer;
@@ -38,18 +44,21 @@ pub fn rebake(scene: &Scene, options: &BakeOptions, state: &LightingState) -> Li
         })
         .collect();
     let atlas = scene.atlas;
+    let hidden_texel = |texel: usize| {
+        texels
+            .owner_mesh
+            .get(texel)
+            .and_then(|&m| scene.meshes.get(m as usize))
+            .and_then(|m| m.object)
+            .is_some_and(|object| !visible[object as usize])
+    };
     let rows: Vec<Vec<f32>> = (0..atlas.height)
         .into_par_iter()
         .map(|y| {
             let mut row = vec![0.0f32; atlas.width as usize * 4];
             for x in 0..atlas.width {
                 let texel = (y * atlas.width + x) as usize;
-                let hidden = texels
-                    .owner_mesh
-                    .get(texel)
-                    .and_then(|&m| scene.meshes.get(m as usize))
-                    .and_then(|m| m.object)
-                    .is_some_and(|object| !visible[object as usize]);
+                let hidden = hidden_texel(texel);
                 let out = &mut row[x as usize * 4..x as usize * 4 + 4];
                 if hidden {
                     out.copy_from_slice(&[0.0; 4]);
@@ -67,9 +76,86 @@ pub fn rebake(scene: &Scene, options: &BakeOptions, state: &LightingState) -> Li
             row
         })
         .collect();
-    LightMap {
+    let mut map = LightMap {
         width: atlas.width,
         height: atlas.height,
         rgba: rows.concat(),
+    };
+    if options.bounces > 0 {
+        let layout = CellLayout::build(
+            scene,
+            &texels,
+            options.indirect_cell,
+            options.seed,
+            integrator.ray_offset,
+            integrator.far,
+        );
+        let bounced = bounced_light(scene, &texels, &tracer, &layout, options, &map);
+        for (texel, stencil) in layout.field.stencils.iter().enumerate() {
+            if hidden_texel(texel) {
+                continue;
+            }
+            let value = stencil.read(&bounced);
+            for channel in 0..3 {
+                map.rgba[texel * 4 + channel] += value[channel];
+            }
+        }
     }
+    map
+}
+
+/// Per cell, the state's bounced light: X_0 the cell means of its direct light, then per
+/// bounce X_{k+1}(c) = 1/M Σ_j ρ(y_j) X_k(y_j) over the surfaces y_j its rays reach in this
+/// state, summed over `options.bounces` bounces.
+fn bounced_light(
+    scene: &Scene,
+    texels: &TexelMap,
+    tracer: &StateTracer,
+    layout: &CellLayout,
+    options: &BakeOptions,
+    direct: &LightMap,
+) -> Vec<[f32; 3]> {
+    let cells = layout.field.cell_count();
+    // Where each cell's rays land in this state, once for all bounces.
+    let landings: Vec<Vec<u32>> = (0..cells as u32)
+        .into_par_iter()
+        .map(|cell| {
+            (0..options.indirect_samples)
+                .filter_map(|j| {
+                    let ray = layout.bounce_ray(scene, texels, cell, j)?;
+                    let hit = tracer.closest(ray)?;
+                    layout.hit_cell(scene, texels, &ray, hit.triangle, hit.t)
+                })
+                .collect()
+        })
+        .collect();
+    let albedo: Vec<glam::Vec3> = layout
+        .field
+        .cell_mesh
+        .iter()
+        .map(|&m| glam::Vec3::from(scene.meshes[m as usize].albedo))
+        .collect();
+    let mut level: Vec<[f32; 3]> = layout.field.cell_means(|texel| {
+        let i = texel * 4;
+        [direct.rgba[i], direct.rgba[i + 1], direct.rgba[i + 2]]
+    });
+    let mut total = vec![[0.0f32; 3]; cells];
+    let inverse = 1.0 / options.indirect_samples as f32;
+    for _ in 0..options.bounces {
+        level = landings
+            .par_iter()
+            .map(|sources| {
+                let sum = sources.iter().fold(glam::Vec3::ZERO, |sum, &s| {
+                    sum + albedo[s as usize] * glam::Vec3::from(level[s as usize])
+                });
+                (sum * inverse).to_array()
+            })
+            .collect();
+        for (t, l) in total.iter_mut().zip(&level) {
+            for channel in 0..3 {
+                t[channel] += l[channel];
+            }
+        }
+    }
+    total
 }

@@ -25,10 +25,76 @@ struct TriangleBvh {
     triangles: Vec<Triangle>,
     /// For each triangle in BVH order, a caller-chosen tag (the object id for toggleables).
     tags: Vec<u32>,
+    /// For each triangle in BVH order, its index in `Scene::triangles`.
+    scene_triangles: Vec<u32>,
+}
+
+/// A ray's hit on the scene: distance along the ray and the `Scene::triangles` index.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SurfaceHit {
+    pub t: f32,
+    pub triangle: u32,
+}
+
+/// The first hit of a bounce ray on one toggleable object.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ObjectHit {
+    pub object: u32,
+    pub hit: SurfaceHit,
+}
+
+/// Geometry split for tracing: (triangles, object tags, scene indices) of the static part
+/// and of the toggleable part, skipping triangles the tracer cannot use.
+struct SplitGeometry {
+    fixed: (Vec<Triangle>, Vec<u32>, Vec<u32>),
+    toggle: (Vec<Triangle>, Vec<u32>, Vec<u32>),
+}
+
+impl SplitGeometry {
+    /// `keep_object` says which toggleable objects take part.
+    fn new(scene: &Scene, keep_object: impl Fn(u32) -> bool) -> SplitGeometry {
+        let mut split = SplitGeometry {
+            fixed: Default::default(),
+            toggle: Default::default(),
+        };
+        for (index, triangle) in scene.triangles.iter().enumerate() {
+            if !traceable(&triangle.positions) {
+                continue;
+            }
+            let (part, tag) = match scene.triangle_object(index) {
+                Some(object) if keep_object(object) => (&mut split.toggle, object),
+                Some(_) => continue,
+                None => (&mut split.fixed, 0),
+            };
+            part.0.push(to_obvhs(&triangle.positions));
+            part.1.push(tag);
+            part.2.push(index as u32);
+        }
+        split
+    }
+
+    /// The static and the kept toggleable triangles together, in scene order.
+    fn combined(
+        scene: &Scene,
+        keep_object: impl Fn(u32) -> bool,
+    ) -> (Vec<Triangle>, Vec<u32>, Vec<u32>) {
+        let mut part: (Vec<Triangle>, Vec<u32>, Vec<u32>) = Default::default();
+        for (index, triangle) in scene.triangles.iter().enumerate() {
+            let kept = scene.triangle_object(index).is_none_or(&keep_object);
+            if kept && traceable(&triangle.positions) {
+                part.0.push(to_obvhs(&triangle.positions));
+                part.1.push(0);
+                part.2.push(index as u32);
+            }
+        }
+        part
+    }
 }
 
 impl TriangleBvh {
-    fn build(triangles: Vec<Triangle>, tags: Vec<u32>) -> Option<TriangleBvh> {
+    fn build_from(
+        (triangles, tags, scene_triangles): (Vec<Triangle>, Vec<u32>, Vec<u32>),
+    ) -> Option<TriangleBvh> {
         if triangles.is_empty() {
             return None;
         }
@@ -40,10 +106,12 @@ impl TriangleBvh {
         let order = &bvh.primitive_indices;
         let triangles_in_order = order.iter().map(|&i| triangles[i as usize]).collect();
         let tags_in_order = order.iter().map(|&i| tags[i as usize]).collect();
+        let scene_in_order = order.iter().map(|&i| scene_triangles[i as usize]).collect();
         Some(TriangleBvh {
             bvh,
             triangles: triangles_in_order,
             tags: tags_in_order,
+            scene_triangles: scene_in_order,
         })
     }
 
@@ -51,6 +119,48 @@ impl TriangleBvh {
         !self
             .bvh
             .ray_traverse_miss(ray, |ray, id| self.triangles[id].intersect(ray))
+    }
+
+    /// The closest hit (obvhs keeps the first one found among equal distances; the BVH is
+    /// built the same way for the bake and the reference, so both see the same one).
+    fn closest(&self, ray: Ray) -> Option<SurfaceHit> {
+        let mut hit = obvhs::ray::RayHit::none();
+        self.bvh
+            .ray_traverse(ray, &mut hit, |ray, id| self.triangles[id].intersect(ray))
+            .then(|| SurfaceHit {
+                t: hit.t,
+                triangle: self.scene_triangles[hit.primitive_id as usize],
+            })
+    }
+
+    /// For every tagged object on the ray before `before` (exclusive), its first hit: the
+    /// smallest (t, triangle). Sorted by (t, object): an order that does not depend on the
+    /// BVH, so a BVH over fewer objects finds the same first hits.
+    fn first_hits_per_tag(&self, ray: Ray, before: f32, hits: &mut Vec<ObjectHit>) {
+        hits.clear();
+        self.bvh.ray_traverse_anyhit(ray, |ray, id| {
+            let t = self.triangles[id].intersect(ray);
+            if !(t < before) {
+                return;
+            }
+            let candidate = SurfaceHit {
+                t,
+                triangle: self.scene_triangles[id],
+            };
+            let object = self.tags[id];
+            match hits.iter_mut().find(|h| h.object == object) {
+                Some(existing) => {
+                    if (t, candidate.triangle) < (existing.hit.t, existing.hit.triangle) {
+                        existing.hit = candidate;
+                    }
+                }
+                None => hits.push(ObjectHit {
+                    object,
+                    hit: candidate,
+                }),
+            }
+        });
+        hits.sort_unstable_by(|a, b| a.hit.t.total_cmp(&b.hit.t).then(a.object.cmp(&b.object)));
     }
 }
 
@@ -75,23 +185,24 @@ pub struct SceneTracer {
 
 impl SceneTracer {
     pub fn new(scene: &Scene) -> SceneTracer {
-        let (mut fixed, mut toggle, mut toggle_tags) = (Vec::new(), Vec::new(), Vec::new());
-        for (index, triangle) in scene.triangles.iter().enumerate() {
-            if !traceable(&triangle.positions) {
-                continue;
-            }
-            match scene.triangle_object(index) {
-                Some(object) => {
-                    toggle.push(to_obvhs(&triangle.positions));
-                    toggle_tags.push(object);
-                }
-                None => fixed.push(to_obvhs(&triangle.positions)),
-            }
-        }
-        let fixed_tags = vec![0; fixed.len()];
+        let split = SplitGeometry::new(scene, |_| true);
         SceneTracer {
-            static_geometry: TriangleBvh::build(fixed, fixed_tags),
-            toggleable_geometry: TriangleBvh::build(toggle, toggle_tags),
+            static_geometry: TriangleBvh::build_from(split.fixed),
+            toggleable_geometry: TriangleBvh::build_from(split.toggle),
+        }
+    }
+
+    /// The closest static surface on the ray.
+    pub fn static_closest(&self, ray: Ray) -> Option<SurfaceHit> {
+        self.static_geometry.as_ref().and_then(|g| g.closest(ray))
+    }
+
+    /// Every toggleable object the ray meets before distance `before`, with its first hit,
+    /// nearest first: the candidate vertices of a bounce (docs/architecture.md, bounced light).
+    pub fn toggleable_first_hits(&self, ray: Ray, before: f32, hits: &mut Vec<ObjectHit>) {
+        hits.clear();
+        if let Some(geometry) = &self.toggleable_geometry {
+            geometry.first_hits_per_tag(ray, before, hits);
         }
     }
 
@@ -121,30 +232,36 @@ impl SceneTracer {
 
 pub struct StateTracer {
     geometry: Option<TriangleBvh>,
+    /// For closest hits: the static surfaces, and the visible toggleable ones apart, so that
+    /// a tie between the two resolves as the bake resolves it (the static surface wins).
+    static_surfaces: Option<TriangleBvh>,
+    visible_surfaces: Option<TriangleBvh>,
 }
 
 impl StateTracer {
     /// A BVH over the static geometry and the toggleable objects visible in `visible`.
     pub fn new(scene: &Scene, visible: &[bool]) -> StateTracer {
-        let triangles: Vec<Triangle> = scene
-            .triangles
-            .iter()
-            .enumerate()
-            .filter(|(index, triangle)| {
-                traceable(&triangle.positions)
-                    && scene
-                        .triangle_object(*index)
-                        .is_none_or(|object| visible[object as usize])
-            })
-            .map(|(_, triangle)| to_obvhs(&triangle.positions))
-            .collect();
-        let tags = vec![0; triangles.len()];
+        let keep = |object: u32| visible[object as usize];
+        let present = SplitGeometry::new(scene, keep);
         StateTracer {
-            geometry: TriangleBvh::build(triangles, tags),
+            geometry: TriangleBvh::build_from(SplitGeometry::combined(scene, keep)),
+            static_surfaces: TriangleBvh::build_from(present.fixed),
+            visible_surfaces: TriangleBvh::build_from(present.toggle),
         }
     }
 
     pub fn blocked(&self, ray: Ray) -> bool {
         self.geometry.as_ref().is_some_and(|g| g.blocked(ray))
+    }
+
+    /// The surface a ray hits first in this state.
+    pub fn closest(&self, ray: Ray) -> Option<SurfaceHit> {
+        let fixed = self.static_surfaces.as_ref().and_then(|g| g.closest(ray));
+        let before = fixed.map_or(f32::INFINITY, |hit| hit.t);
+        let mut hits = Vec::new();
+        if let Some(geometry) = &self.visible_surfaces {
+            geometry.first_hits_per_tag(ray, before, &mut hits);
+        }
+        hits.first().map(|h| h.hit).or(fixed)
     }
 }

@@ -4,6 +4,8 @@
 //! Σ_l max(0, Σ_{terms of l} w_term · v_term(x)) (weights from `cache::weights`). Texels of a
 //! hidden object are masked: RGBA (0, 0, 0, 0); every other texel has alpha 1.
 
+pub mod bounce;
+
 use rayon::prelude::*;
 
 use crate::bake::Bake;
@@ -126,19 +128,25 @@ pub fn compose_atlas(
     assemble(atlas, &tiles)
 }
 
-/// The whole atlas of a state under a model: `compose_atlas` with the state's term weights.
+/// The whole atlas of a state under a model: `compose_atlas` with the state's term weights,
+/// plus its bounced light when the bake has any.
 pub fn compose_state(
     bake: &Bake,
     index: &TileIndex,
     state: &LightingState,
     model: Model,
 ) -> LightMap {
-    compose_atlas(
+    let mut map = compose_atlas(
         bake,
         index,
         &term_weights(bake, state, model),
         &state.visible,
-    )
+    );
+    if let Some(indirect) = &bake.indirect {
+        let cells = bounce::bounced_cells(indirect, &map, &state.visible);
+        bounce::add_bounced(&indirect.field, &cells, &mut map);
+    }
+    map
 }
 
 /// Lays tiles (RGBA, tile_size²) out as one light map.

@@ -44,6 +44,29 @@ impl SceneTriangle {
     pub fn area(&self) -> f32 {
         0.5 * self.cross().length()
     }
+
+    /// Barycentric weights (w0, w1, w2) of a point on (or near) the triangle's plane:
+    /// w1 = ((p − p0)·(e1 (e2·e2) − e2 (e1·e2))) / D, w2 likewise, D = |e1|²|e2|² − (e1·e2)²
+    /// (least squares in the plane, so a point a rounding error off the plane still maps).
+    pub fn barycentric(&self, point: Vec3) -> Vec3 {
+        let e1 = self.positions[1] - self.positions[0];
+        let e2 = self.positions[2] - self.positions[0];
+        let d = point - self.positions[0];
+        let (d11, d12, d22) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
+        let (d1, d2) = (d.dot(e1), d.dot(e2));
+        let denominator = d11 * d22 - d12 * d12;
+        if denominator <= 0.0 || !denominator.is_finite() {
+            return Vec3::new(1.0, 0.0, 0.0);
+        }
+        let w1 = (d22 * d1 - d12 * d2) / denominator;
+        let w2 = (d11 * d2 - d12 * d1) / denominator;
+        Vec3::new(1.0 - w1 - w2, w1, w2)
+    }
+
+    /// Light-map UV (atlas, [0,1]²) at barycentric weights.
+    pub fn atlas_uv_at(&self, weights: Vec3) -> Vec2 {
+        self.atlas_uv[0] * weights.x + self.atlas_uv[1] * weights.y + self.atlas_uv[2] * weights.z
+    }
 }
 
 /// A node's mesh: the unit that owns light-map texels, addressed by its node name.

@@ -5,6 +5,7 @@
 //! and checksum, and the block layout, and names the cause of any mismatch.
 
 pub mod export;
+pub mod indirect_file;
 pub mod manifest;
 
 use std::path::{Path, PathBuf};
@@ -105,7 +106,12 @@ fn write_into(bake: &Bake, scene: SceneRecord, dir: &Path) -> Result<Manifest, S
         .iter()
         .flat_map(|m| m.to_le_bytes())
         .collect();
-    for (name, bytes) in [(TERMS_FILE, &terms_bytes), (TEXELS_FILE, &texel_bytes)] {
+    let indirect_bytes = bake.indirect.as_ref().map(indirect_file::encode);
+    let mut data_files = vec![(TERMS_FILE, &terms_bytes), (TEXELS_FILE, &texel_bytes)];
+    if let Some(bytes) = &indirect_bytes {
+        data_files.push((indirect_file::INDIRECT_FILE, bytes));
+    }
+    for (name, bytes) in data_files {
         write_synced(&dir.join(name), bytes)?;
         files.push(FileRecord {
             name: name.into(),
@@ -358,6 +364,20 @@ pub fn load(path: &Path) -> Result<(Bake, Manifest), StoreError> {
         });
     }
     let base = next_blocks(&manifest.base_tiles)?;
+    let indirect = if manifest.options.bounces > 0 {
+        let bytes = read_checked(indirect_file::INDIRECT_FILE)?;
+        let limits = indirect_file::Limits {
+            texels: atlas.texel_count(),
+            meshes: mesh_count,
+            objects: object_count,
+        };
+        Some(
+            indirect_file::decode(&bytes, &limits)
+                .map_err(|reason| corrupt(indirect_file::INDIRECT_FILE, reason))?,
+        )
+    } else {
+        None
+    };
     let bake = Bake {
         atlas,
         options: manifest.options.clone(),
@@ -369,6 +389,7 @@ pub fn load(path: &Path) -> Result<(Bake, Manifest), StoreError> {
         terms,
         base,
         data,
+        indirect,
         report: manifest.report.clone(),
     };
     Ok((bake, manifest))

@@ -1,0 +1,510 @@
+//! Cells: the coarse grid bounced light is gathered on.
+//!
+//! Bounced light is smooth, so it is estimated per cell rather than per texel: a cell is the
+//! set of covered texels of one `cell_size × cell_size` block of the atlas that belong to one
+//! mesh, face one way (normals within ≈45°) and lie together in the world (within two cell
+//! widths). Two sides of a thin wall, or two charts of a mesh packed side by side, therefore
+//! never share a cell, so bounced light does not bleed across them. A cell's bounce rays
+//! start from its texels' sub-texel slots.
+//!
+//! Each texel reads a cell field back through its `Stencil`: bilinear weights over the four
+//! block centres around it, each taken from the cell of that block that continues the
+//! texel's own surface (same mesh, same facing, near in the world), renormalised over the
+//! corners that have one. A dilated gutter texel reads as its source texel reads.
+//!
+//! The layout is shared by the term bake and by `rebake`, as the texel map is: both gather
+//! on the same cells with the same rays, so they can be compared to float rounding.
+
+use glam::{Vec2, Vec3, Vec3A};
+use obvhs::ray::Ray;
+use serde::{Deserialize, Serialize};
+
+use super::light_sample::ShadingPoint;
+use super::raster::{TexelMap, NO_TEXEL, NO_TRIANGLE};
+use super::sampler;
+use crate::scene::{AtlasSpec, Scene};
+
+pub const NO_CELL: u32 = u32::MAX;
+
+/// Normals of texels in one cell, and of a texel and the cells it reads, agree at least this
+/// much (cos 45°).
+const SAME_FACING: f32 = 0.7;
+/// Texels of one cell lie within this many cell widths (world length) of its first texel.
+const CELL_REACH: f32 = 2.0;
+
+/// How a texel reads a cell field: up to four cells and their weights (fixed point, summing
+/// to `STENCIL_ONE`; unused corners have weight 0 and cell `NO_CELL`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Stencil {
+    pub cells: [u32; 4],
+    pub weights: [u16; 4],
+}
+
+pub const STENCIL_ONE: u16 = u16::MAX;
+
+impl Stencil {
+    pub const EMPTY: Stencil = Stencil {
+        cells: [NO_CELL; 4],
+        weights: [0; 4],
+    };
+
+    /// Σ_i w_i · field[cell_i]: the texel's value of a per-cell RGB field.
+    #[inline]
+    pub fn read(&self, field: &[[f32; 3]]) -> [f32; 3] {
+        let mut sum = [0.0f32; 3];
+        for (&cell, &weight) in self.cells.iter().zip(&self.weights) {
+            if weight == 0 {
+                continue;
+            }
+            let w = weight as f32 * (1.0 / STENCIL_ONE as f32);
+            let value = field[cell as usize];
+            sum[0] += w * value[0];
+            sum[1] += w * value[1];
+            sum[2] += w * value[2];
+        }
+        sum
+    }
+}
+
+/// What the compositor needs of the cells, and what a bake stores.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CellField {
+    pub cell_size: u32,
+    /// Mesh of each cell.
+    pub cell_mesh: Vec<u32>,
+    /// Cell of each covered texel (`NO_CELL` for uncovered and dilated texels).
+    pub texel_cell: Vec<u32>,
+    /// Per texel, how it reads the cells (`Stencil::EMPTY` for texels of no mesh).
+    pub stencils: Vec<Stencil>,
+}
+
+impl CellField {
+    pub fn cell_count(&self) -> usize {
+        self.cell_mesh.len()
+    }
+
+    /// Per cell, the mean of `value(texel)` over its covered texels: X(c) = 1/|c| Σ_{t∈c} v(t).
+    pub fn cell_means(&self, value: impl Fn(usize) -> [f32; 3]) -> Vec<[f32; 3]> {
+        let mut sums = vec![[0.0f64; 3]; self.cell_count()];
+        let mut counts = vec![0u32; self.cell_count()];
+        for (texel, &cell) in self.texel_cell.iter().enumerate() {
+            if cell == NO_CELL {
+                continue;
+            }
+            let v = value(texel);
+            let sum = &mut sums[cell as usize];
+            sum[0] += v[0] as f64;
+            sum[1] += v[1] as f64;
+            sum[2] += v[2] as f64;
+            counts[cell as usize] += 1;
+        }
+        sums.iter()
+            .zip(&counts)
+            .map(|(sum, &count)| {
+                let inverse = 1.0 / count.max(1) as f64;
+                sum.map(|s| (s * inverse) as f32)
+            })
+            .collect()
+    }
+}
+
+/// The cells of a scene's atlas with what baking them needs: where each cell's bounce rays
+/// start and how they are drawn.
+pub struct CellLayout {
+    pub field: CellField,
+    /// Per cell, its (texel, slot) ray origins, in texel then slot order.
+    origins: Vec<Vec<(u32, u32)>>,
+    atlas: AtlasSpec,
+    seed: u32,
+    ray_offset: f32,
+    far: f32,
+}
+
+/// A covered texel's mean surface point.
+#[derive(Clone, Copy)]
+struct TexelSurface {
+    position: Vec3,
+    normal: Vec3,
+}
+
+impl CellLayout {
+    pub fn build(
+        scene: &Scene,
+        texels: &TexelMap,
+        cell_size: u32,
+        seed: u32,
+        ray_offset: f32,
+        far: f32,
+    ) -> CellLayout {
+        let atlas = texels.atlas;
+        let (width, height) = (atlas.width as usize, atlas.height as usize);
+        let surfaces = texel_surfaces(scene, texels);
+        let texel_length = mesh_texel_lengths(scene, &surfaces, &texels.owner_mesh);
+        let cs = cell_size.max(1) as usize;
+        let (blocks_x, blocks_y) = (width.div_ceil(cs), height.div_ceil(cs));
+
+        // Cells, block by block: each covered texel joins the first cell of its block that
+        // continues its surface, or starts one.
+        let mut cell_mesh = Vec::new();
+        let mut cell_first: Vec<TexelSurface> = Vec::new();
+        let mut cell_sum: Vec<(Vec3, Vec3, u32)> = Vec::new();
+        let mut block_cells = vec![0u32..0u32; blocks_x * blocks_y];
+        let mut texel_cell = vec![NO_CELL; width * height];
+        let mut origins: Vec<Vec<(u32, u32)>> = Vec::new();
+        let slots = texels.slots_per_texel();
+        for by in 0..blocks_y {
+            for bx in 0..blocks_x {
+                let first = cell_mesh.len() as u32;
+                for y in by * cs..((by + 1) * cs).min(height) {
+                    for x in bx * cs..((bx + 1) * cs).min(width) {
+                        let texel = y * width + x;
+                        let Some(surface) = surfaces[texel] else {
+                            continue;
+                        };
+                        let mesh = texels.owner_mesh[texel];
+                        let reach = CELL_REACH * cs as f32 * texel_length[mesh as usize];
+                        let joined = (first..cell_mesh.len() as u32).find(|&c| {
+                            let start = cell_first[c as usize];
+                            cell_mesh[c as usize] == mesh
+                                && start.normal.dot(surface.normal) > SAME_FACING
+                                && start.position.distance(surface.position) <= reach
+                        });
+                        let cell = joined.unwrap_or_else(|| {
+                            cell_mesh.push(mesh);
+                            cell_first.push(surface);
+                            cell_sum.push((Vec3::ZERO, Vec3::ZERO, 0));
+                            origins.push(Vec::new());
+                            cell_mesh.len() as u32 - 1
+                        });
+                        texel_cell[texel] = cell;
+                        let sum = &mut cell_sum[cell as usize];
+                        sum.0 += surface.position;
+                        sum.1 += surface.normal;
+                        sum.2 += 1;
+                        let cell_origins = &mut origins[cell as usize];
+                        for k in 0..slots {
+                            if texels.slot_triangle[texel * slots + k] != NO_TRIANGLE {
+                                cell_origins.push((texel as u32, k as u32));
+                            }
+                        }
+                    }
+                }
+                block_cells[by * blocks_x + bx] = first..cell_mesh.len() as u32;
+            }
+        }
+        let centroids: Vec<TexelSurface> = cell_sum
+            .iter()
+            .map(|&(position, normal, count)| TexelSurface {
+                position: position / count.max(1) as f32,
+                normal: normal.normalize_or_zero(),
+            })
+            .collect();
+
+        // Stencils: bilinear over the four block centres around a texel.
+        let mut stencils = vec![Stencil::EMPTY; width * height];
+        for y in 0..height {
+            for x in 0..width {
+                let texel = y * width + x;
+                let (Some(surface), cell) = (surfaces[texel], texel_cell[texel]) else {
+                    continue;
+                };
+                let mesh = cell_mesh[cell as usize];
+                let reach = CELL_REACH * cs as f32 * texel_length[mesh as usize];
+                // Block coordinates of the texel centre, relative to block centres.
+                let u = (x as f32 + 0.5) / cs as f32 - 0.5;
+                let v = (y as f32 + 0.5) / cs as f32 - 0.5;
+                let (bx0, by0) = (u.floor(), v.floor());
+                let (fx, fy) = (u - bx0, v - by0);
+                let mut corners = [(NO_CELL, 0.0f32); 4];
+                for (i, corner) in corners.iter_mut().enumerate() {
+                    let (dx, dy) = ((i % 2) as f32, (i / 2) as f32);
+                    let (cbx, cby) = (bx0 + dx, by0 + dy);
+                    if cbx < 0.0 || cby < 0.0 || cbx >= blocks_x as f32 || cby >= blocks_y as f32 {
+                        continue;
+                    }
+                    let (cbx, cby) = (cbx as usize, cby as usize);
+                    let weight = (if dx == 0.0 { 1.0 - fx } else { fx })
+                        * (if dy == 0.0 { 1.0 - fy } else { fy });
+                    let chosen = if (cbx, cby) == (x / cs, y / cs) {
+                        Some(cell)
+                    } else {
+                        block_cells[cby * blocks_x + cbx]
+                            .clone()
+                            .filter(|&c| {
+                                let centre = centroids[c as usize];
+                                cell_mesh[c as usize] == mesh
+                                    && centre.normal.dot(surface.normal) > SAME_FACING
+                                    && centre.position.distance(surface.position) <= reach
+                            })
+                            .min_by(|&a, &b| {
+                                let da = centroids[a as usize].position.distance(surface.position);
+                                let db = centroids[b as usize].position.distance(surface.position);
+                                da.total_cmp(&db).then(a.cmp(&b))
+                            })
+                    };
+                    if let Some(c) = chosen {
+                        *corner = (c, weight);
+                    }
+                }
+                stencils[texel] = fixed_point_stencil(corners, cell);
+            }
+        }
+        // Dilated texels read as their source texel reads.
+        for texel in 0..width * height {
+            let source = texels.source[texel];
+            if source != NO_TEXEL && source as usize != texel && surfaces[texel].is_none() {
+                stencils[texel] = stencils[source as usize];
+            }
+        }
+        CellLayout {
+            field: CellField {
+                cell_size: cs as u32,
+                cell_mesh,
+                texel_cell,
+                stencils,
+            },
+            origins,
+            atlas,
+            seed,
+            ray_offset,
+            far,
+        }
+    }
+
+    /// Bounce ray `j` of `cell`: from one of the cell's slots (cycled through from a per-cell
+    /// start), cosine-distributed about the shading normal (pdf cos θ / π), the direction an
+    /// R2 point with a per-cell rotation. None when the direction dips under the surface or
+    /// the slot has no shading point: such a sample carries nothing but still counts.
+    pub fn bounce_ray(&self, scene: &Scene, texels: &TexelMap, cell: u32, j: u32) -> Option<Ray> {
+        let origins = &self.origins[cell as usize];
+        if origins.is_empty() {
+            return None;
+        }
+        let start = sampler::hash(&[self.seed, 0xce11_0000, cell]) as usize;
+        let (texel, slot) = origins[(start + j as usize) % origins.len()];
+        let triangle =
+            texels.slot_triangle[texel as usize * texels.slots_per_texel() + slot as usize];
+        let width = self.atlas.width;
+        let at = texels.slot_position(texel % width, texel / width, slot);
+        let point =
+            ShadingPoint::at_atlas_position(&scene.triangles[triangle as usize], self.atlas, at)?;
+        let rotation = sampler::unit_pair(&[self.seed, 0xb0b0_0001, cell]);
+        let direction = cosine_direction(point.normal, sampler::r2(j, rotation));
+        if direction.dot(point.offset_normal) <= 0.0 {
+            return None;
+        }
+        let origin = point.position + point.offset_normal * self.ray_offset;
+        Some(Ray::new(
+            Vec3A::from(origin),
+            Vec3A::from(direction),
+            0.0,
+            self.far,
+        ))
+    }
+
+    /// The cell a ray's hit on `triangle` at distance `t` reads from, or None when the hit
+    /// is on the surface's back (the light map holds the front side's light only; the back
+    /// of a one-sided surface counts as black) or on no cell of its mesh.
+    pub fn hit_cell(
+        &self,
+        scene: &Scene,
+        texels: &TexelMap,
+        ray: &Ray,
+        triangle: u32,
+        t: f32,
+    ) -> Option<u32> {
+        let surface = &scene.triangles[triangle as usize];
+        let point = Vec3::from(ray.origin + ray.direction * t);
+        let weights = surface.barycentric(point);
+        let shading = ShadingPoint::on_triangle(surface, weights)?;
+        if Vec3::from(ray.direction).dot(shading.offset_normal) >= 0.0 {
+            return None;
+        }
+        let uv = surface.atlas_uv_at(weights);
+        self.cell_near(texels, surface.mesh, uv)
+    }
+
+    /// The cell of mesh `mesh` at atlas UV `uv`: the texel's own, its dilation source's, or
+    /// the nearest within two texels.
+    fn cell_near(&self, texels: &TexelMap, mesh: u32, uv: Vec2) -> Option<u32> {
+        let (width, height) = (self.atlas.width as i64, self.atlas.height as i64);
+        let x = ((uv.x * width as f32).floor() as i64).clamp(0, width - 1);
+        let y = ((uv.y * height as f32).floor() as i64).clamp(0, height - 1);
+        let field = &self.field;
+        let of = |texel: usize| {
+            let cell = field.texel_cell[texel];
+            (cell != NO_CELL && field.cell_mesh[cell as usize] == mesh).then_some(cell)
+        };
+        let texel = (y * width + x) as usize;
+        if let Some(cell) = of(texel) {
+            return Some(cell);
+        }
+        let source = texels.source[texel];
+        if source != NO_TEXEL {
+            if let Some(cell) = of(source as usize) {
+                return Some(cell);
+            }
+        }
+        for reach in 1..=2i64 {
+            for dy in -reach..=reach {
+                for dx in -reach..=reach {
+                    if dx.abs().max(dy.abs()) != reach {
+                        continue;
+                    }
+                    let (nx, ny) = (x + dx, y + dy);
+                    if nx < 0 || ny < 0 || nx >= width || ny >= height {
+                        continue;
+                    }
+                    if let Some(cell) = of((ny * width + nx) as usize) {
+                        return Some(cell);
+                    }
+                }
+            }
+        }
+        None
+    }
+}
+
+/// Cosine-weighted direction about `normal`: (√u·cos 2πv, √u·sin 2πv, √(1−u)) in its frame.
+fn cosine_direction(normal: Vec3, u: Vec2) -> Vec3 {
+    let radius = u.x.sqrt();
+    let phi = std::f32::consts::TAU * u.y;
+    let (tangent, bitangent) = normal.any_orthonormal_pair();
+    (tangent * (radius * phi.cos())
+        + bitangent * (radius * phi.sin())
+        + normal * (1.0 - u.x).max(0.0).sqrt())
+    .normalize()
+}
+
+/// Bilinear corner weights as fixed point summing to exactly `STENCIL_ONE`; with no corner,
+/// the texel's own cell alone.
+fn fixed_point_stencil(corners: [(u32, f32); 4], own: u32) -> Stencil {
+    let total: f32 = corners.iter().map(|c| c.1).sum();
+    if total <= 0.0 {
+        return Stencil {
+            cells: [own, NO_CELL, NO_CELL, NO_CELL],
+            weights: [STENCIL_ONE, 0, 0, 0],
+        };
+    }
+    let mut stencil = Stencil::EMPTY;
+    let mut given = 0u32;
+    let mut largest = 0;
+    for (i, &(cell, weight)) in corners.iter().enumerate() {
+        if cell == NO_CELL || weight <= 0.0 {
+            continue;
+        }
+        let fixed = (weight / total * STENCIL_ONE as f32).round() as u32;
+        stencil.cells[i] = cell;
+        stencil.weights[i] = fixed.min(STENCIL_ONE as u32) as u16;
+        given += stencil.weights[i] as u32;
+        if stencil.weights[i] > stencil.weights[largest] || stencil.cells[largest] == NO_CELL {
+            largest = i;
+        }
+    }
+    // Rounding leftovers go to the heaviest corner, so the weights sum to one exactly.
+    let rest = STENCIL_ONE as i64 - given as i64;
+    stencil.weights[largest] =
+        (stencil.weights[largest] as i64 + rest).clamp(0, STENCIL_ONE as i64) as u16;
+    stencil
+}
+
+/// Every covered texel's mean surface point over its slots (None where uncovered or where
+/// no slot has a shading point).
+fn texel_surfaces(scene: &Scene, texels: &TexelMap) -> Vec<Option<TexelSurface>> {
+    let atlas = texels.atlas;
+    let slots = texels.slots_per_texel();
+    (0..atlas.texel_count())
+        .map(|texel| {
+            if texels.source[texel] as usize != texel {
+                return None;
+            }
+            let (x, y) = (
+                (texel % atlas.width as usize) as u32,
+                (texel / atlas.width as usize) as u32,
+            );
+            let (mut position, mut normal, mut count) = (Vec3::ZERO, Vec3::ZERO, 0u32);
+            for k in 0..slots {
+                let triangle = texels.slot_triangle[texel * slots + k];
+                if triangle == NO_TRIANGLE {
+                    continue;
+                }
+                let at = texels.slot_position(x, y, k as u32);
+                if let Some(point) =
+                    ShadingPoint::at_atlas_position(&scene.triangles[triangle as usize], atlas, at)
+                {
+                    position += point.position;
+                    normal += point.normal;
+                    count += 1;
+                }
+            }
+            (count > 0).then(|| TexelSurface {
+                position: position / count as f32,
+                normal: normal.normalize_or_zero(),
+            })
+        })
+        .collect()
+}
+
+/// Per mesh, the world length of one texel side: √(area / covered texels).
+fn mesh_texel_lengths(
+    scene: &Scene,
+    surfaces: &[Option<TexelSurface>],
+    owner_mesh: &[u32],
+) -> Vec<f32> {
+    let mut counts = vec![0u64; scene.meshes.len()];
+    for (surface, &mesh) in surfaces.iter().zip(owner_mesh) {
+        if surface.is_some() {
+            counts[mesh as usize] += 1;
+        }
+    }
+    scene
+        .meshes
+        .iter()
+        .zip(&counts)
+        .map(|(mesh, &count)| {
+            (mesh.area / count.max(1) as f32)
+                .sqrt()
+                .max(f32::MIN_POSITIVE)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stencil_weights_sum_to_one_exactly() {
+        let stencil = fixed_point_stencil([(0, 0.3), (1, 0.3), (NO_CELL, 0.0), (2, 0.1)], 0);
+        let sum: u32 = stencil.weights.iter().map(|&w| w as u32).sum();
+        assert_eq!(sum, STENCIL_ONE as u32);
+        assert_eq!(stencil.cells[2], NO_CELL);
+        let alone = fixed_point_stencil([(NO_CELL, 0.0); 4], 7);
+        assert_eq!(alone.cells[0], 7);
+        assert_eq!(
+            alone.read(
+                &[[0.0; 3]; 7]
+                    .iter()
+                    .chain(&[[2.0, 3.0, 4.0]])
+                    .copied()
+                    .collect::<Vec<_>>()
+            ),
+            [2.0, 3.0, 4.0]
+        );
+    }
+
+    #[test]
+    fn cosine_directions_stay_in_the_hemisphere_with_mean_cosine_two_thirds() {
+        let normal = Vec3::new(0.3, -0.5, 0.8).normalize();
+        let n = 4096;
+        let mut mean = 0.0;
+        for j in 0..n {
+            let d = cosine_direction(normal, sampler::r2(j, Vec2::new(0.1, 0.2)));
+            let c = d.dot(normal);
+            assert!(c >= -1e-6, "{c}");
+            mean += c / n as f32;
+        }
+        // E[cos θ] under pdf cos θ/π is 2/3.
+        assert!((mean - 2.0 / 3.0).abs() < 0.01, "{mean}");
+    }
+}

@@ -1,0 +1,230 @@
+//! Bounced light's bake: where every cell's bounce rays land, and under which condition.
+//!
+//! Irradiance from one more bounce at a cell c, with cosine-distributed rays (pdf cos θ/π),
+//! is E_{k+1}(c) = 1/M Σ_j ρ(y_j) · E_k(y_j): the albedo at the point y_j the ray reaches,
+//! times the irradiance there (docs/architecture.md, "Bounced light"). E_0 is the direct
+//! light map, read per cell. Emission seen by a bounce ray is not counted: direct light
+//! already samples every emitter (next-event estimation).
+//!
+//! Which point a ray reaches depends on the state. A ray that passes toggleable objects
+//! t₁…t_k (nearest first) before its first static hit y has k + 1 candidate vertices: the
+//! first hit on tᵢ, which exists iff tᵢ is shown and t₁…tᵢ₋₁ are hidden (P = {tᵢ}, A =
+//! {t₁…tᵢ₋₁}), and y, which exists iff all of them are hidden (A = {t₁…t_k}). Recording
+//! every candidate with its condition makes the table serve every state exactly: under state
+//! E the entries whose condition holds are the hits a rebake of E finds with the same rays.
+//! Every bounce reads the same table, so every segment of a multi-bounce path is conditioned
+//! exactly, not only the first.
+//!
+//! The table is linear in the direct light, so light changes (on/off, intensity, colour)
+//! carry their bounced light with them for any number of bounces.
+
+use std::collections::HashMap;
+
+use rayon::prelude::*;
+
+use super::cells::{CellField, CellLayout};
+use super::condition::Condition;
+use super::raster::TexelMap;
+use super::tracer::{ObjectHit, SceneTracer};
+use crate::scene::Scene;
+
+/// `count` of a cell's M bounce rays reach cell `source` under condition `condition`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct GatherEntry {
+    pub source: u32,
+    pub condition: u32,
+    pub count: u32,
+}
+
+/// Everything composing bounced light needs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Indirect {
+    /// Bounces composed (1 = light reflected once before it reaches a texel).
+    pub bounces: u32,
+    /// Bounce rays per cell (M).
+    pub samples_per_cell: u32,
+    pub field: CellField,
+    /// Albedo of each cell's surface, linear RGB.
+    pub cell_albedo: Vec<[f32; 3]>,
+    /// The distinct conditions entries refer to.
+    pub conditions: Vec<Condition>,
+    /// Cell c's entries are `entries[entry_start[c] .. entry_start[c + 1]]`.
+    pub entry_start: Vec<u32>,
+    pub entries: Vec<GatherEntry>,
+}
+
+impl Indirect {
+    pub fn cell_entries(&self, cell: usize) -> &[GatherEntry] {
+        &self.entries[self.entry_start[cell] as usize..self.entry_start[cell + 1] as usize]
+    }
+
+    /// Bytes this takes in memory and on disk (roughly: the arrays' payloads).
+    pub fn data_bytes(&self) -> u64 {
+        let field = &self.field;
+        (field.cell_mesh.len() * 4
+            + field.texel_cell.len() * 4
+            + field.stencils.len() * 24
+            + self.cell_albedo.len() * 12
+            + self.entry_start.len() * 4
+            + self.entries.len() * 12
+            + self
+                .conditions
+                .iter()
+                .map(|c| 8 + 4 * (c.present.len() + c.absent.len()))
+                .sum::<usize>()) as u64
+    }
+}
+
+/// What baking bounced light did, for the report.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct IndirectStats {
+    pub cells: u64,
+    pub bounce_rays: u64,
+    /// Candidate vertices recorded (a ray past toggleable objects has several).
+    pub candidates: u64,
+    /// Rays that left the scene or met a surface's back.
+    pub escaped: u64,
+}
+
+/// Bakes the gather table on `layout`'s cells with `samples_per_cell` rays each.
+pub fn bake_indirect(
+    scene: &Scene,
+    texels: &TexelMap,
+    tracer: &SceneTracer,
+    layout: CellLayout,
+    samples_per_cell: u32,
+    bounces: u32,
+    progress: &(dyn Fn(u64) + Sync),
+) -> (Indirect, IndirectStats) {
+    let cell_count = layout.field.cell_count();
+    let per_cell: Vec<(Vec<(u32, Condition, u32)>, IndirectStats)> = (0..cell_count as u32)
+        .into_par_iter()
+        .map(|cell| {
+            let out = cell_candidates(scene, texels, tracer, &layout, cell, samples_per_cell);
+            if cell % 1024 == 1023 {
+                progress(1024);
+            }
+            out
+        })
+        .collect();
+    progress(cell_count as u64 % 1024);
+
+    // Conditions numbered in cell order: the same bake gives the same ids.
+    let mut ids: HashMap<Condition, u32> = HashMap::new();
+    let mut conditions = Vec::new();
+    let mut entry_start = Vec::with_capacity(cell_count + 1);
+    let mut entries = Vec::new();
+    let mut stats = IndirectStats {
+        cells: cell_count as u64,
+        ..IndirectStats::default()
+    };
+    entry_start.push(0);
+    for (candidates, cell_stats) in per_cell {
+        stats.bounce_rays += cell_stats.bounce_rays;
+        stats.candidates += cell_stats.candidates;
+        stats.escaped += cell_stats.escaped;
+        for (source, condition, count) in candidates {
+            let next = conditions.len() as u32;
+            let id = *ids.entry(condition.clone()).or_insert_with(|| {
+                conditions.push(condition);
+                next
+            });
+            entries.push(GatherEntry {
+                source,
+                condition: id,
+                count,
+            });
+        }
+        entry_start.push(entries.len() as u32);
+    }
+    let cell_albedo = layout
+        .field
+        .cell_mesh
+        .iter()
+        .map(|&mesh| scene.meshes[mesh as usize].albedo)
+        .collect();
+    (
+        Indirect {
+            bounces,
+            samples_per_cell,
+            field: layout.field,
+            cell_albedo,
+            conditions,
+            entry_start,
+            entries,
+        },
+        stats,
+    )
+}
+
+/// One cell's candidate vertices over its M rays, merged: (source cell, condition, count),
+/// sorted by source then condition.
+fn cell_candidates(
+    scene: &Scene,
+    texels: &TexelMap,
+    tracer: &SceneTracer,
+    layout: &CellLayout,
+    cell: u32,
+    samples: u32,
+) -> (Vec<(u32, Condition, u32)>, IndirectStats) {
+    let mut found: Vec<(u32, Condition)> = Vec::new();
+    let mut hits: Vec<ObjectHit> = Vec::new();
+    let mut stats = IndirectStats::default();
+    for j in 0..samples {
+        let Some(ray) = layout.bounce_ray(scene, texels, cell, j) else {
+            continue;
+        };
+        stats.bounce_rays += 1;
+        let fixed = tracer.static_closest(ray);
+        let before = fixed.map_or(f32::INFINITY, |hit| hit.t);
+        tracer.toggleable_first_hits(ray, before, &mut hits);
+        let mut passed: Vec<u32> = Vec::with_capacity(hits.len());
+        let mut landed = false;
+        for object_hit in &hits {
+            let source = layout.hit_cell(
+                scene,
+                texels,
+                &ray,
+                object_hit.hit.triangle,
+                object_hit.hit.t,
+            );
+            if let Some(source) = source {
+                let mut absent = passed.clone();
+                absent.sort_unstable();
+                found.push((
+                    source,
+                    Condition {
+                        present: vec![object_hit.object],
+                        absent,
+                    },
+                ));
+                landed = true;
+            }
+            passed.push(object_hit.object);
+        }
+        if let Some(hit) = fixed {
+            if let Some(source) = layout.hit_cell(scene, texels, &ray, hit.triangle, hit.t) {
+                passed.sort_unstable();
+                found.push((
+                    source,
+                    Condition {
+                        present: Vec::new(),
+                        absent: passed,
+                    },
+                ));
+                landed = true;
+            }
+        }
+        stats.escaped += !landed as u64;
+    }
+    stats.candidates = found.len() as u64;
+    found.sort_unstable();
+    let mut merged: Vec<(u32, Condition, u32)> = Vec::with_capacity(found.len());
+    for (source, condition) in found {
+        match merged.last_mut() {
+            Some(last) if last.0 == source && last.1 == condition => last.2 += 1,
+            _ => merged.push((source, condition, 1)),
+        }
+    }
+    (merged, stats)
+}

@@ -1,0 +1,251 @@
+//! `indirect.bin`: bounced light's cells and gather table, little-endian.
+//!
+//! Layout: seven u32 counts (bounces, samples per cell, cell size, cells C, texels T,
+//! conditions K, entries N), then per cell its mesh (u32) and albedo (3 × f32), per texel its
+//! cell (u32) and stencil (4 × u32 cells, 4 × u16 weights), per condition |P|, |A| and their
+//! object ids (u32 each), C + 1 entry offsets (u32), and N entries (source, condition,
+//! count: 3 × u32). Decoding checks every count against the file's length and every index
+//! against what it indexes, so a decoded table can be gathered without bounds surprises.
+
+use crate::bake::cells::{CellField, Stencil, NO_CELL, STENCIL_ONE};
+use crate::bake::indirect::{GatherEntry, Indirect};
+use crate::bake::Condition;
+
+pub const INDIRECT_FILE: &str = "indirect.bin";
+
+pub fn encode(indirect: &Indirect) -> Vec<u8> {
+    let field = &indirect.field;
+    let mut out = Vec::with_capacity(indirect.data_bytes() as usize + 64);
+    let put = |value: u32, out: &mut Vec<u8>| out.extend_from_slice(&value.to_le_bytes());
+    for count in [
+        indirect.bounces,
+        indirect.samples_per_cell,
+        field.cell_size,
+        field.cell_mesh.len() as u32,
+        field.texel_cell.len() as u32,
+        indirect.conditions.len() as u32,
+        indirect.entries.len() as u32,
+    ] {
+        put(count, &mut out);
+    }
+    for (mesh, albedo) in field.cell_mesh.iter().zip(&indirect.cell_albedo) {
+        put(*mesh, &mut out);
+        for channel in albedo {
+            out.extend_from_slice(&channel.to_le_bytes());
+        }
+    }
+    for (cell, stencil) in field.texel_cell.iter().zip(&field.stencils) {
+        put(*cell, &mut out);
+        for c in stencil.cells {
+            put(c, &mut out);
+        }
+        for w in stencil.weights {
+            out.extend_from_slice(&w.to_le_bytes());
+        }
+    }
+    for condition in &indirect.conditions {
+        put(condition.present.len() as u32, &mut out);
+        put(condition.absent.len() as u32, &mut out);
+        for &object in condition.present.iter().chain(&condition.absent) {
+            put(object, &mut out);
+        }
+    }
+    for &start in &indirect.entry_start {
+        put(start, &mut out);
+    }
+    for entry in &indirect.entries {
+        put(entry.source, &mut out);
+        put(entry.condition, &mut out);
+        put(entry.count, &mut out);
+    }
+    out
+}
+
+/// What the rest of the bake says the table must fit.
+pub struct Limits {
+    pub texels: usize,
+    pub meshes: u32,
+    pub objects: u32,
+}
+
+struct Reader<'a> {
+    bytes: &'a [u8],
+    at: usize,
+}
+
+impl Reader<'_> {
+    fn take(&mut self, n: usize) -> Result<&[u8], String> {
+        let end = self
+            .at
+            .checked_add(n)
+            .filter(|&end| end <= self.bytes.len())
+            .ok_or_else(|| format!("ends at byte {} before its data does", self.bytes.len()))?;
+        let slice = &self.bytes[self.at..end];
+        self.at = end;
+        Ok(slice)
+    }
+
+    fn u32(&mut self) -> Result<u32, String> {
+        let b = self.take(4)?;
+        Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    }
+
+    fn u16(&mut self) -> Result<u16, String> {
+        let b = self.take(2)?;
+        Ok(u16::from_le_bytes([b[0], b[1]]))
+    }
+
+    fn f32(&mut self) -> Result<f32, String> {
+        self.u32().map(f32::from_bits)
+    }
+
+    /// A count of items of at least `item_bytes` each that must still fit in the file.
+    fn count(&mut self, item_bytes: usize, what: &str) -> Result<usize, String> {
+        let count = self.u32()? as usize;
+        let left = self.bytes.len() - self.at;
+        if count.saturating_mul(item_bytes) > left {
+            return Err(format!(
+                "claims {count} {what}, more than its {left} bytes hold"
+            ));
+        }
+        Ok(count)
+    }
+}
+
+pub fn decode(bytes: &[u8], limits: &Limits) -> Result<Indirect, String> {
+    let mut r = Reader { bytes, at: 0 };
+    let bounces = r.u32()?;
+    let samples_per_cell = r.u32()?;
+    let cell_size = r.u32()?;
+    if bounces == 0 || bounces > 16 || samples_per_cell == 0 || cell_size == 0 {
+        return Err(format!(
+            "bounces {bounces}, samples {samples_per_cell} or cell size {cell_size} out of range"
+        ));
+    }
+    let cells = r.count(16, "cells")?;
+    let texels = r.count(28, "texels")?;
+    if texels != limits.texels {
+        return Err(format!("has {texels} texels, the atlas {}", limits.texels));
+    }
+    let condition_count = r.count(8, "conditions")?;
+    let entry_count = r.count(12, "entries")?;
+    let mut cell_mesh = Vec::with_capacity(cells);
+    let mut cell_albedo = Vec::with_capacity(cells);
+    for _ in 0..cells {
+        let mesh = r.u32()?;
+        if mesh >= limits.meshes {
+            return Err(format!("a cell names mesh {mesh} of {}", limits.meshes));
+        }
+        let albedo = [r.f32()?, r.f32()?, r.f32()?];
+        if !albedo.iter().all(|a| a.is_finite() && *a >= 0.0) {
+            return Err(format!("a cell has albedo {albedo:?}"));
+        }
+        cell_mesh.push(mesh);
+        cell_albedo.push(albedo);
+    }
+    let cell_index = |cell: u32| -> Result<u32, String> {
+        if cell as usize >= cells {
+            Err(format!("names cell {cell} of {cells}"))
+        } else {
+            Ok(cell)
+        }
+    };
+    let mut texel_cell = Vec::with_capacity(texels);
+    let mut stencils = Vec::with_capacity(texels);
+    for _ in 0..texels {
+        let cell = r.u32()?;
+        texel_cell.push(if cell == NO_CELL {
+            cell
+        } else {
+            cell_index(cell)?
+        });
+        let mut stencil = Stencil::EMPTY;
+        for c in stencil.cells.iter_mut() {
+            *c = r.u32()?;
+        }
+        for w in stencil.weights.iter_mut() {
+            *w = r.u16()?;
+        }
+        let mut sum = 0u32;
+        for (&c, &w) in stencil.cells.iter().zip(&stencil.weights) {
+            if w > 0 {
+                cell_index(c)?;
+                sum += w as u32;
+            }
+        }
+        if sum != 0 && sum != STENCIL_ONE as u32 {
+            return Err(format!(
+                "a stencil's weights sum to {sum}, not {STENCIL_ONE}"
+            ));
+        }
+        stencils.push(stencil);
+    }
+    let mut conditions = Vec::with_capacity(condition_count);
+    for _ in 0..condition_count {
+        let present = r.count(4, "present objects")?;
+        let absent = r.count(4, "absent objects")?;
+        let mut ids = |n: usize| -> Result<Vec<u32>, String> {
+            let list = (0..n)
+                .map(|_| r.u32())
+                .collect::<Result<Vec<u32>, String>>()?;
+            if list.iter().any(|&m| m >= limits.objects) || list.windows(2).any(|w| w[0] >= w[1]) {
+                return Err(format!(
+                    "a condition's objects {list:?} are not sorted ids below {}",
+                    limits.objects
+                ));
+            }
+            Ok(list)
+        };
+        let present = ids(present)?;
+        let absent = ids(absent)?;
+        conditions.push(Condition { present, absent });
+    }
+    let mut entry_start = Vec::with_capacity(cells + 1);
+    for _ in 0..=cells {
+        entry_start.push(r.u32()?);
+    }
+    if entry_start.first() != Some(&0)
+        || entry_start.last().copied() != Some(entry_count as u32)
+        || entry_start.windows(2).any(|w| w[0] > w[1])
+    {
+        return Err("entry offsets do not run from 0 to the entry count in order".into());
+    }
+    let mut entries = Vec::with_capacity(entry_count);
+    for _ in 0..entry_count {
+        let source = cell_index(r.u32()?)?;
+        let condition = r.u32()?;
+        if condition as usize >= condition_count {
+            return Err(format!(
+                "an entry names condition {condition} of {condition_count}"
+            ));
+        }
+        let count = r.u32()?;
+        if count == 0 || count > samples_per_cell {
+            return Err(format!(
+                "an entry counts {count} of {samples_per_cell} rays"
+            ));
+        }
+        entries.push(GatherEntry {
+            source,
+            condition,
+            count,
+        });
+    }
+    if r.at != bytes.len() {
+        return Err(format!("has {} bytes past its data", bytes.len() - r.at));
+    }
+    Ok(Indirect {
+        bounces,
+        samples_per_cell,
+        field: CellField {
+            cell_size,
+            cell_mesh,
+            texel_cell,
+            stencils,
+        },
+        cell_albedo,
+        conditions,
+        entry_start,
+        entries,
+    })
+}
