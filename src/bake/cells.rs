@@ -4,13 +4,14 @@
 //! set of covered texels of one `cell_size × cell_size` block of the atlas that belong to one
 //! mesh, face one way (normals within ≈45°) and lie together in the world (within two cell
 //! widths). Two sides of a thin wall, or two charts of a mesh packed side by side, therefore
-//! never share a cell, so bounced light does not bleed across them. A cell's bounce rays
-//! start from its texels' sub-texel slots.
+//! never share a cell, so bounced light does not bleed across them; nor do texels that
+//! cannot see each other (the floor on either side of a wall one texel thick). A cell's
+//! bounce rays start from its texels' sub-texel slots.
 //!
 //! Each texel reads a cell field back through its `Stencil`: bilinear weights over the four
 //! block centres around it, each taken from the cell of that block that continues the
-//! texel's own surface (same mesh, same facing, near in the world), renormalised over the
-//! corners that have one. A dilated gutter texel reads as its source texel reads.
+//! texel's own surface (same mesh, same facing, near in the world, in sight), renormalised
+//! over the corners that have one. A dilated gutter texel reads as its source texel reads.
 //!
 //! The layout is shared by the term bake and by `rebake`, as the texel map is: both gather
 //! on the same cells with the same rays, so they can be compared to float rounding.
@@ -22,6 +23,7 @@ use serde::{Deserialize, Serialize};
 use super::light_sample::ShadingPoint;
 use super::raster::{TexelMap, NO_TEXEL, NO_TRIANGLE};
 use super::sampler;
+use super::tracer::SceneTracer;
 use crate::scene::{AtlasSpec, Scene};
 
 pub const NO_CELL: u32 = u32::MAX;
@@ -127,10 +129,28 @@ struct TexelSurface {
     normal: Vec3,
 }
 
+impl TexelSurface {
+    /// Whether the segment between two surface points, each lifted off its surface by
+    /// `offset`, is clear of all geometry (toggleable included, so the layout is the same in
+    /// every state).
+    fn sees(&self, other: &TexelSurface, tracer: &SceneTracer, offset: f32) -> bool {
+        let from = self.position + self.normal * offset;
+        let to = other.position + other.normal * offset;
+        let span = to - from;
+        let length = span.length();
+        if length <= offset {
+            return true;
+        }
+        let ray = Ray::new(Vec3A::from(from), Vec3A::from(span / length), 0.0, length);
+        !tracer.any_blocked(ray)
+    }
+}
+
 impl CellLayout {
     pub fn build(
         scene: &Scene,
         texels: &TexelMap,
+        tracer: &SceneTracer,
         cell_size: u32,
         seed: u32,
         ray_offset: f32,
@@ -168,6 +188,7 @@ impl CellLayout {
                             cell_mesh[c as usize] == mesh
                                 && start.normal.dot(surface.normal) > SAME_FACING
                                 && start.position.distance(surface.position) <= reach
+                                && start.sees(&surface, tracer, ray_offset)
                         });
                         let cell = joined.unwrap_or_else(|| {
                             cell_mesh.push(mesh);
@@ -241,6 +262,7 @@ impl CellLayout {
                                 let db = centroids[b as usize].position.distance(surface.position);
                                 da.total_cmp(&db).then(a.cmp(&b))
                             })
+                            .filter(|&c| cell_first[c as usize].sees(&surface, tracer, ray_offset))
                     };
                     if let Some(c) = chosen {
                         *corner = (c, weight);

@@ -297,6 +297,7 @@ pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync
         let layout = cells::CellLayout::build(
             scene,
             &texels,
+            &tracer,
             options.indirect_cell,
             options.seed,
             integrator.ray_offset,

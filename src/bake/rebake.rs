@@ -14,7 +14,7 @@ use rayon::prelude::*;
 use super::cells::CellLayout;
 use super::integrator::Integrator;
 use super::raster::TexelMap;
-use super::tracer::StateTracer;
+use super::tracer::{SceneTracer, StateTracer};
 use super::{emitter_of, BakeOptions};
 use crate::lightmap::LightMap;
 use crate::scene::Scene;
@@ -82,9 +82,11 @@ pub fn rebake(scene: &Scene, options: &BakeOptions, state: &LightingState) -> Li
         rgba: rows.concat(),
     };
     if options.bounces > 0 {
+        // The layout is the bake's: cut with the whole scene's geometry, whatever the state.
         let layout = CellLayout::build(
             scene,
             &texels,
+            &SceneTracer::new(scene),
             options.indirect_cell,
             options.seed,
             integrator.ray_offset,

@@ -192,6 +192,15 @@ impl SceneTracer {
         }
     }
 
+    /// True if any geometry, static or toggleable, blocks the segment.
+    pub fn any_blocked(&self, ray: Ray) -> bool {
+        self.static_blocked(ray)
+            || self
+                .toggleable_geometry
+                .as_ref()
+                .is_some_and(|g| g.blocked(ray))
+    }
+
     /// The closest static surface on the ray.
     pub fn static_closest(&self, ray: Ray) -> Option<SurfaceHit> {
         self.static_geometry.as_ref().and_then(|g| g.closest(ray))

@@ -1,0 +1,362 @@
+//! Bounced light where it can go wrong: the furnace (energy over many bounces), colour
+//! bleeding, leaks through a wall one texel thick and across charts packed side by side, and
+//! bounds: no negative, non-finite or runaway texel.
+
+mod common;
+
+use std::path::PathBuf;
+
+use relight::bake::{Bake, BakeOptions};
+use relight::cache::{term_weights, Model, TileIndex};
+use relight::compose;
+use relight::lightmap::LightMap;
+use relight::scene::Scene;
+use relight::scenegen::{
+    box_mesh, quad, room, DirectionalLight, MeshData, PointLight, SceneBuilder, Transform,
+};
+use relight::state::LightingState;
+
+struct Case {
+    _dir: tempfile::TempDir,
+    path: PathBuf,
+}
+
+fn write(builder: &SceneBuilder) -> Case {
+    let dir = common::temp_dir();
+    let path = dir.path().join("case.gltf");
+    builder.write_gltf(&path).expect("write case scene");
+    Case { _dir: dir, path }
+}
+
+fn options(bounces: u32) -> BakeOptions {
+    BakeOptions {
+        subsamples: 1,
+        area_samples: 16,
+        bounces,
+        indirect_samples: 128,
+        indirect_cell: 4,
+        ..BakeOptions::default()
+    }
+}
+
+/// The initial state's light map, and its direct part alone.
+fn total_and_direct(baked: &Bake) -> (LightMap, LightMap) {
+    let index = TileIndex::new(baked);
+    let state = LightingState::initial(baked.lights.len(), baked.objects.len());
+    let total = compose::compose_state(baked, &index, &state, Model::Exact);
+    let weights = term_weights(baked, &state, Model::Exact);
+    let direct = compose::compose_atlas(baked, &index, &weights, &state.visible);
+    for map in [&total, &direct] {
+        assert!(
+            map.rgba.iter().all(|v| v.is_finite() && *v >= 0.0),
+            "negative or non-finite texel"
+        );
+    }
+    (total, direct)
+}
+
+/// Texels owned by the mesh named `name`, with their UV in that mesh's own TEXCOORD_1.
+fn mesh_texels(baked: &Bake, name: &str) -> Vec<(usize, [f32; 2])> {
+    let mesh = baked
+        .meshes
+        .iter()
+        .position(|m| m.name == name)
+        .unwrap_or_else(|| panic!("no mesh {name}")) as u32;
+    let [su, sv, ou, ov] = baked.meshes[mesh as usize].uv_scale_offset;
+    let width = baked.atlas.width as usize;
+    baked
+        .texel_mesh
+        .iter()
+        .enumerate()
+        .filter(|(_, &m)| m == mesh)
+        .map(|(texel, _)| {
+            let x = ((texel % width) as f32 + 0.5) / baked.atlas.width as f32;
+            let y = ((texel / width) as f32 + 0.5) / baked.atlas.height as f32;
+            (texel, [(x - ou) / su, (y - ov) / sv])
+        })
+        .collect()
+}
+
+fn rgb(map: &LightMap, texel: usize) -> [f32; 3] {
+    [
+        map.rgba[texel * 4],
+        map.rgba[texel * 4 + 1],
+        map.rgba[texel * 4 + 2],
+    ]
+}
+
+/// A closed 2 m room whose six inner faces all emit `nits` and reflect with albedo `rho`.
+fn furnace(rho: f32, nits: f32) -> SceneBuilder {
+    let mut builder = SceneBuilder::new();
+    let glow = builder.emissive_material("glow", [rho, rho, rho, 1.0], [1.0; 3], nits, false);
+    let faces = room([2.0, 2.0, 2.0]);
+    for (name, mesh) in [
+        ("floor", faces.floor),
+        ("ceiling", faces.ceiling),
+        ("back", faces.back),
+        ("front", faces.front),
+        ("left", faces.left),
+        ("right", faces.right),
+    ] {
+        let mesh = builder.mesh(name, &mesh, glow);
+        builder.node(name, mesh, Transform::IDENTITY, None);
+    }
+    builder
+}
+
+/// Furnace: E₀ = πL everywhere, and with N bounces of albedo ρ the total is E₀·Σ_{n≤N} ρⁿ
+/// (→ E₀/(1 − ρ)), measured as the mean over every covered texel.
+#[test]
+fn furnace_converges_to_the_geometric_series() {
+    let nits = 100.0;
+    for rho in [0.5f32, 0.9] {
+        let case = write(&furnace(rho, nits));
+        let scene: Scene = common::load(&case.path, 64, 16);
+        for bounces in [1u32, 3, 16] {
+            let baked = common::bake_scene(&scene, &options(bounces));
+            let (total, direct) = total_and_direct(&baked);
+            let covered: Vec<usize> = (0..baked.texel_mesh.len())
+                .filter(|&t| baked.texel_mesh[t] != u32::MAX)
+                .collect();
+            let mean = |map: &LightMap| {
+                covered.iter().map(|&t| rgb(map, t)[1] as f64).sum::<f64>() / covered.len() as f64
+            };
+            let (e_total, e_direct) = (mean(&total), mean(&direct));
+            let analytic = std::f64::consts::PI * nits as f64;
+            let series: f64 = (0..=bounces).map(|n| (rho as f64).powi(n as i32)).sum();
+            println!(
+                "furnace ρ={rho} N={bounces}: direct {e_direct:.2} (πL {analytic:.2}), total/direct {:.4} (Σρⁿ {series:.4}), limit 1/(1−ρ) = {:.2}",
+                e_total / e_direct,
+                1.0 / (1.0 - rho as f64)
+            );
+            assert!(
+                (e_direct / analytic - 1.0).abs() < 0.03,
+                "direct {e_direct} against πL = {analytic}"
+            );
+            assert!(
+                (e_total / e_direct / series - 1.0).abs() < 0.02,
+                "ρ={rho}, N={bounces}: total/direct {} against Σρⁿ = {series}",
+                e_total / e_direct
+            );
+        }
+    }
+}
+
+/// A white floor beside a red wall, lit from above: the floor's bounced light is red, by
+/// about the wall's red-to-green albedo ratio (8) or more (light that bounced twice off the
+/// wall is redder still); no texel's bounced light exceeds the brightest direct light times
+/// Σ_{k≤N} ρ_max^k.
+#[test]
+fn a_red_wall_bleeds_red_onto_a_white_floor_within_bounds() {
+    let mut builder = SceneBuilder::new();
+    let white = builder.material("white", [0.8, 0.8, 0.8, 1.0]);
+    let red = builder.material("red", [0.8, 0.1, 0.1, 1.0]);
+    let floor = builder.mesh("floor", &quad(4.0, 4.0), white);
+    builder.node("floor", floor, Transform::IDENTITY, None);
+    let mut wall = relight::scenegen::quad_facing(4.0, 2.0, [1.0, 0.0, 0.0]);
+    for p in &mut wall.positions {
+        p[0] -= 1.0;
+        p[1] += 1.0;
+    }
+    let wall = builder.mesh("wall", &wall, red);
+    builder.node("wall", wall, Transform::IDENTITY, None);
+    builder.point_light(
+        "lamp",
+        &PointLight {
+            color: [1.0; 3],
+            intensity_cd: 400.0,
+            range: None,
+            position: [0.0, 1.5, 0.0],
+        },
+        None,
+    );
+    let case = write(&builder);
+    let scene = common::load(&case.path, 64, 16);
+    let bounces = 3;
+    let baked = common::bake_scene(&scene, &options(bounces));
+    let (total, direct) = total_and_direct(&baked);
+    let (mut red_sum, mut green_sum) = (0.0f64, 0.0f64);
+    for (texel, _) in mesh_texels(&baked, "floor") {
+        let (t, d) = (rgb(&total, texel), rgb(&direct, texel));
+        red_sum += (t[0] - d[0]) as f64;
+        green_sum += (t[1] - d[1]) as f64;
+    }
+    let ratio = red_sum / green_sum;
+    println!("floor's bounced light R/G = {ratio:.2} (wall albedo ratio 8)");
+    assert!(red_sum > 0.0 && ratio > 7.0, "R/G {ratio}");
+
+    let peak_direct = direct.rgba.iter().fold(0.0f32, |m, v| m.max(*v));
+    let bound = peak_direct * (1..=bounces).map(|k| 0.8f32.powi(k as i32)).sum::<f32>();
+    for texel in 0..baked.texel_mesh.len() {
+        let (t, d) = (rgb(&total, texel), rgb(&direct, texel));
+        for channel in 0..3 {
+            let bounced = t[channel] - d[channel];
+            assert!(
+                (-1e-3..=bound).contains(&bounced),
+                "texel {texel}: bounced {bounced} outside [0, {bound}]"
+            );
+        }
+    }
+}
+
+/// A 4 × 2 × 2 m room split at x = 0 by a wall 1 cm thick (less than a texel), a lamp in
+/// the left half: the right half of the floor (one mesh with the left half) gets nothing,
+/// neither direct nor bounced light.
+#[test]
+fn no_light_leaks_through_a_wall_thinner_than_a_texel() {
+    let mut builder = SceneBuilder::new();
+    let white = builder.material("white", [0.8, 0.8, 0.8, 1.0]);
+    let faces = room([4.0, 2.0, 2.0]);
+    for (name, mesh) in [
+        ("floor", faces.floor),
+        ("ceiling", faces.ceiling),
+        ("back", faces.back),
+        ("front", faces.front),
+        ("left", faces.left),
+        ("right", faces.right),
+    ] {
+        let mesh = builder.mesh(name, &mesh, white);
+        builder.node(name, mesh, Transform::IDENTITY, None);
+    }
+    let divider = builder.mesh("divider", &box_mesh([0.01, 2.0, 2.0]), white);
+    builder.node("divider", divider, Transform::at([0.0, 1.0, 0.0]), None);
+    builder.point_light(
+        "lamp",
+        &PointLight {
+            color: [1.0; 3],
+            intensity_cd: 200.0,
+            range: None,
+            position: [-1.0, 1.0, 0.0],
+        },
+        None,
+    );
+    let case = write(&builder);
+    let scene = common::load(&case.path, 128, 16);
+    let baked = common::bake_scene(&scene, &options(3));
+    let (total, _) = total_and_direct(&baked);
+    let floor = mesh_texels(&baked, "floor");
+    let lit_left = floor
+        .iter()
+        .filter(|(_, uv)| uv[0] < 0.45)
+        .map(|&(t, _)| rgb(&total, t)[1])
+        .fold(0.0f32, f32::max);
+    let leaked_right = floor
+        .iter()
+        .filter(|(_, uv)| uv[0] > 0.55)
+        .map(|&(t, _)| rgb(&total, t)[1])
+        .fold(0.0f32, f32::max);
+    println!("thin wall: left floor up to {lit_left:.1} lux, right floor up to {leaked_right:e}");
+    assert!(lit_left > 10.0, "the lit side is lit: {lit_left}");
+    assert_eq!(leaked_right, 0.0, "light leaked through the wall");
+}
+
+/// One mesh with two charts side by side in its light-map square: chart A faces a bright
+/// emissive wall, chart B lies in a closed box no light reaches. No texel of B gets light,
+/// so bounced light does not cross the chart edge.
+#[test]
+fn bounced_light_does_not_bleed_across_a_chart_edge() {
+    let mut builder = SceneBuilder::new();
+    let white = builder.material("white", [0.8, 0.8, 0.8, 1.0]);
+    let glow = builder.emissive_material("glow", [0.8; 4], [1.0; 3], 500.0, false);
+    // Chart A: x ∈ [-3, -1], y = 0, facing +Y, under an emitter; chart B: x ∈ [1, 3] inside
+    // a closed box. UV: A in u ∈ [0, 0.5), B in u ∈ [0.5, 1], touching at u = 0.5.
+    let mut pair = MeshData::default();
+    for (x0, u0) in [(-3.0f32, 0.0f32), (1.0, 0.5)] {
+        let first = pair.positions.len() as u32;
+        for (dx, dz, du, dv) in [
+            (0.0, -1.0, 0.0, 0.0),
+            (2.0, -1.0, 0.5, 0.0),
+            (2.0, 1.0, 0.5, 1.0),
+            (0.0, 1.0, 0.0, 1.0),
+        ] {
+            pair.positions.push([x0 + dx, 0.0, dz]);
+            pair.normals.push([0.0, 1.0, 0.0]);
+            pair.uv0.push([u0 + du, dv]);
+            pair.uv1.push([u0 + du, dv]);
+        }
+        pair.indices
+            .extend([first, first + 2, first + 1, first, first + 3, first + 2]);
+    }
+    let pair = builder.mesh("pair", &pair, white);
+    builder.node("pair", pair, Transform::IDENTITY, None);
+    let mut emitter = relight::scenegen::quad_facing(2.0, 2.0, [0.0, -1.0, 0.0]);
+    for p in &mut emitter.positions {
+        p[0] -= 2.0;
+        p[1] += 0.5;
+    }
+    let emitter = builder.mesh("emitter", &emitter, glow);
+    builder.node("emitter", emitter, Transform::IDENTITY, None);
+    let enclosure = room([2.4, 0.6, 2.4]);
+    for (name, mesh) in [
+        ("box_floor", enclosure.floor),
+        ("box_top", enclosure.ceiling),
+        ("box_back", enclosure.back),
+        ("box_front", enclosure.front),
+        ("box_left", enclosure.left),
+        ("box_right", enclosure.right),
+    ] {
+        let mut mesh = mesh;
+        for p in &mut mesh.positions {
+            p[0] += 2.0;
+            p[1] -= 0.01;
+        }
+        let mesh = builder.mesh(name, &mesh, white);
+        builder.node(name, mesh, Transform::IDENTITY, None);
+    }
+    let case = write(&builder);
+    let scene = common::load(&case.path, 128, 16);
+    let baked = common::bake_scene(&scene, &options(3));
+    let (total, _) = total_and_direct(&baked);
+    let texels = mesh_texels(&baked, "pair");
+    let chart_a = texels
+        .iter()
+        .filter(|(_, uv)| uv[0] < 0.5)
+        .map(|&(t, _)| rgb(&total, t)[1])
+        .fold(0.0f32, f32::max);
+    let chart_b = texels
+        .iter()
+        .filter(|(_, uv)| uv[0] > 0.5)
+        .map(|&(t, _)| rgb(&total, t)[1])
+        .fold(0.0f32, f32::max);
+    println!("chart edge: chart A up to {chart_a:.1} lux, chart B up to {chart_b:e}");
+    assert!(chart_a > 100.0, "chart A is lit: {chart_a}");
+    assert_eq!(chart_b, 0.0, "bounced light crossed the chart edge");
+}
+
+/// A sun over a floor with a box: the box's shadowed faces get bounced light only, and the
+/// bake with `--bounces 0` has none of it (direct light is unchanged by bounces).
+#[test]
+fn bounces_zero_is_direct_light_only_and_bounces_add_to_it() {
+    let mut builder = SceneBuilder::new();
+    let white = builder.material("white", [0.8, 0.8, 0.8, 1.0]);
+    let floor = builder.mesh("floor", &quad(6.0, 6.0), white);
+    builder.node("floor", floor, Transform::IDENTITY, None);
+    let cube = builder.mesh("cube", &box_mesh([1.0, 1.0, 1.0]), white);
+    builder.node("cube", cube, Transform::at([0.0, 0.5, 0.0]), None);
+    builder.directional_light(
+        "sun",
+        &DirectionalLight {
+            color: [1.0; 3],
+            illuminance_lux: 1000.0,
+            direction: [-1.0, -0.5, 0.0],
+        },
+        None,
+    );
+    let case = write(&builder);
+    let scene = common::load(&case.path, 64, 16);
+    let direct_only = common::bake_scene(&scene, &options(0));
+    let bounced = common::bake_scene(&scene, &options(2));
+    assert!(direct_only.indirect.is_none());
+    let (total0, direct0) = total_and_direct(&direct_only);
+    let (total2, direct2) = total_and_direct(&bounced);
+    assert_eq!(total0.rgba, direct0.rgba, "bounces 0 adds nothing");
+    assert_eq!(
+        direct0.rgba, direct2.rgba,
+        "bounces leave direct light as it was"
+    );
+    let gained: f32 = mesh_texels(&bounced, "cube")
+        .iter()
+        .map(|&(t, _)| rgb(&total2, t)[1] - rgb(&direct2, t)[1])
+        .sum();
+    assert!(gained > 0.0, "the cube gets bounced light from the floor");
+}
