@@ -25,10 +25,10 @@ use relight::bake::{self, BakeOptions};
 use relight::cache::{term_weights, Model};
 use relight::compose;
 use relight::encode;
-use relight::scene::{load_scene, Scene, SceneOverrides};
-use relight::server::bake_source::{obtain_bake, BakeSource};
-use relight::server::{NamedChange, Session};
+use relight::live::{NamedChange, Session};
+use relight::scene::{Scene, SceneOverrides};
 use relight::state::{Change, LightingState};
+use relight::store::reuse::bake_or_reuse;
 
 struct Setup {
     scene: Scene,
@@ -42,18 +42,21 @@ fn setup() -> Setup {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let scene_path = root.join("scenes/gallery.gltf");
     let (overrides, options) = (SceneOverrides::default(), BakeOptions::default());
-    let source = BakeSource::Scene {
-        scene: scene_path.clone(),
-        bake_dir: root.join("out/gallery.bake"),
-    };
     let started = Instant::now();
-    let (baked, provenance) =
-        obtain_bake(&source, &overrides, &options, &|_| {}).expect("baking gallery");
+    let obtained = bake_or_reuse(
+        &scene_path,
+        &root.join("out/gallery.bake"),
+        &overrides,
+        &options,
+        &|_| {},
+    )
+    .expect("baking gallery");
     println!(
-        "gallery bake: {provenance:?} in {:.1} s",
+        "gallery bake: {:?} in {:.1} s",
+        obtained.provenance,
         started.elapsed().as_secs_f64()
     );
-    let scene = load_scene(&scene_path, &overrides).expect("loading gallery");
+    let (scene, baked) = (obtained.scene, obtained.bake);
     let atlas = baked.atlas;
     println!(
         "gallery: {}×{} atlas, {}² tiles ({} tiles), {} terms",

@@ -3,8 +3,10 @@
 //! The data flows one way: `scene` (glTF → triangles, lights, marks) → `bake` (texels,
 //! shadow rays, condition-keyed terms) → `store` (the bake on disk) → `cache` (tiles, the
 //! term↔tile index, weights, dirty sets, versions) → `compose` (a tile for a state) →
-//! `encode` (EXR, PNG) → `server` (HTTP); `eval` sits beside `server` and measures speed
-//! against accuracy with all of them. `state` and `lightmap` are the shared vocabulary.
+//! `live` (the session: a state, its dirty tiles, the versioned tile store) → `encode` (EXR,
+//! PNG) → `server` (HTTP over a live session); `eval` sits beside `server` and measures speed
+//! against accuracy with all of them. `state` and `lightmap` are the shared vocabulary. The
+//! command line (`src/cli/`, part of the binary) decides where bakes come from and go.
 
 pub mod bake;
 pub mod cache;
@@ -12,9 +14,9 @@ pub mod compose;
 pub mod encode;
 pub mod eval;
 pub mod lightmap;
+pub mod live;
 pub mod scene;
 pub mod scenegen;
 pub mod server;
 pub mod state;
 pub mod store;
-pub mod workflow;

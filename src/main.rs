@@ -10,7 +10,9 @@ use relight::bake::{Bake, BakeOptions};
 use relight::cache::{Model, TileIndex};
 use relight::scene::{load_scene, SceneOverrides, UvLayout};
 use relight::state::{apply_sets, LightingState};
-use relight::{bake, compose, encode, store, workflow};
+use relight::{bake, compose, encode, store};
+
+mod cli;
 
 #[derive(Parser)]
 #[command(
@@ -295,7 +297,9 @@ fn run_serve(
     scene_args: &SceneArgs,
     bake_args: &BakeArgs,
 ) -> Result<()> {
-    use relight::server::bake_source::{obtain_bake, BakeSource, Provenance, DEFAULT_CACHE_DIR};
+    use cli::source::{BakeSource, DEFAULT_CACHE_DIR};
+    use relight::server::preview::SceneGlb;
+    use relight::store::reuse::{bake_or_reuse, Provenance};
     if let Some(e) = exposure.filter(|e| !(e.is_finite() && *e > 0.0)) {
         bail!("--exposure {e} must be a positive number");
     }
@@ -321,31 +325,51 @@ fn run_serve(
         }
         bar.inc(n)
     };
-    let (baked, provenance) = obtain_bake(
-        &source,
-        &scene_args.overrides(),
-        &bake_args.options(),
-        &progress,
-    )?;
-    bar.finish_and_clear();
-    let what = match (&source, &provenance) {
-        (BakeSource::Bake(dir), _) => format!("loaded {}", dir.display()),
-        (BakeSource::Scene { scene, bake_dir }, Provenance::Reused) => {
-            format!(
-                "reused the current bake of {} in {}",
-                scene.display(),
-                bake_dir.display()
+    // The scene is parsed once: for a scene source, the preview geometry is built from the
+    // scene just baked or found current (unless the reused bake records another scene path,
+    // when the recorded file is what the light map belongs to).
+    let (baked, what, scene_glb): (Bake, String, Box<dyn FnOnce() -> SceneGlb>) = match &source {
+        BakeSource::Bake(dir) => {
+            let (baked, _) =
+                store::load(dir).with_context(|| format!("loading the bake {}", dir.display()))?;
+            let dir = dir.clone();
+            (
+                baked,
+                format!("loaded {}", dir.display()),
+                Box::new(move || SceneGlb::for_bake_dir(&dir)),
             )
         }
-        (BakeSource::Scene { scene, bake_dir }, Provenance::Baked { seconds }) => {
-            format!(
-                "baked {} into {} in {seconds:.1} s",
-                scene.display(),
-                bake_dir.display()
-            )
+        BakeSource::Scene { scene, bake_dir } => {
+            let obtained = bake_or_reuse(
+                scene,
+                bake_dir,
+                &scene_args.overrides(),
+                &bake_args.options(),
+                &progress,
+            )?;
+            let what = match obtained.provenance {
+                Provenance::Reused => format!(
+                    "reused the current bake of {} in {}",
+                    scene.display(),
+                    bake_dir.display()
+                ),
+                Provenance::Baked { seconds } => format!(
+                    "baked {} into {} in {seconds:.1} s",
+                    scene.display(),
+                    bake_dir.display()
+                ),
+            };
+            let recorded_here = obtained.manifest.scene.path == scene.display().to_string();
+            let (loaded, bake_dir) = (obtained.scene, bake_dir.clone());
+            let glb: Box<dyn FnOnce() -> SceneGlb> = if recorded_here {
+                Box::new(move || SceneGlb::for_scene(&loaded))
+            } else {
+                Box::new(move || SceneGlb::for_bake_dir(&bake_dir))
+            };
+            (obtained.bake, what, glb)
         }
-        (BakeSource::Scene { .. }, Provenance::Loaded) => "loaded the bake".to_string(),
     };
+    bar.finish_and_clear();
     tracing::info!("{what}");
     let (width, height, tiles, terms) = (
         baked.atlas.width,
@@ -353,7 +377,7 @@ fn run_serve(
         baked.atlas.tile_count(),
         baked.terms.len(),
     );
-    let session = relight::server::Session::new(baked, model, exposure)
+    let session = relight::live::Session::new(baked, model, exposure)
         .context("composing the initial light map")?;
     tracing::info!(
         "{width}×{height} atlas, {tiles} tiles, {terms} terms, model {}, PNG exposure {:.4}; ready in {:.2} s",
@@ -361,8 +385,8 @@ fn run_serve(
         session.default_exposure(),
         started.elapsed().as_secs_f64()
     );
-    let scene_glb = relight::server::preview::SceneGlb::for_source(&source);
-    if let relight::server::preview::SceneGlb::Unavailable(reason) = &scene_glb {
+    let scene_glb = scene_glb();
+    if let SceneGlb::Unavailable(reason) = &scene_glb {
         tracing::warn!("the preview page will show the atlas only: {reason}");
     }
     let app = relight::server::AppState::with_scene_glb(session, scene_glb);
@@ -449,15 +473,17 @@ fn run_bake(
 ) -> Result<()> {
     let overrides = scene_args.overrides();
     let options = bake_args.options();
-    let preview = load_scene(scene, &overrides)?;
-    let bar = ProgressBar::new(preview.atlas.tile_count() as u64);
+    let loaded = load_scene(scene, &overrides)?;
+    let bar = ProgressBar::new(loaded.atlas.tile_count() as u64);
     bar.set_style(
         ProgressStyle::with_template("baking {bar:40} {pos}/{len} tiles  {elapsed} (eta {eta})")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    drop(preview);
     let (baked, manifest, seconds) =
-        workflow::bake_to_dir(scene, &overrides, &options, output, &|n| bar.inc(n))?;
+        store::reuse::bake_into(scene, &loaded, &overrides, &options, output, &|n| {
+            bar.inc(n)
+        })?;
+    drop(loaded);
     bar.finish_and_clear();
     let report = &baked.report;
     println!("baked {} → {}", scene.display(), output.display());

@@ -148,6 +148,19 @@ pub trait StateNames {
     fn object_names(&self) -> Vec<&str>;
 }
 
+/// A scene is addressed as its bake will be (`rebake` resolves `--set` against the scene).
+impl StateNames for crate::scene::Scene {
+    fn light_names(&self) -> Vec<(&str, bool)> {
+        self.lights
+            .iter()
+            .map(|l| (l.name.as_str(), l.is_static))
+            .collect()
+    }
+    fn object_names(&self) -> Vec<&str> {
+        self.objects.iter().map(|o| o.name.as_str()).collect()
+    }
+}
+
 /// Resolves a named change to light or object indices, refusing unknown names and static lights.
 pub fn resolve(names: &dyn StateNames, name: &str, change: Change) -> Result<Target, StateError> {
     match change {

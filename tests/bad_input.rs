@@ -199,7 +199,7 @@ fn saved_bake() -> (
     let scene = common::load(&scene_path, 64, 16);
     let baked = common::bake_scene(&scene, &common::fast_options());
     let bake_dir = dir.path().join("scene.bake");
-    let record = relight::workflow::scene_record(&scene_path, &scene, &Default::default());
+    let record = relight::store::reuse::scene_record(&scene_path, &scene, &Default::default());
     store::save(&baked, record.clone(), &bake_dir).unwrap();
     (dir, bake_dir, (baked, record))
 }

@@ -137,7 +137,7 @@ fn two_bakes_are_byte_identical() {
     let second = common::bake_scene(&scene, &common::fast_options());
     assert_eq!(first, second);
     let dir = common::temp_dir();
-    let record = relight::workflow::scene_record(
+    let record = relight::store::reuse::scene_record(
         std::path::Path::new("scenes/cornell.gltf"),
         &scene,
         &Default::default(),

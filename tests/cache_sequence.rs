@@ -11,7 +11,7 @@ mod server_support;
 use relight::cache::{term_weights, Model};
 use relight::compose;
 use relight::encode;
-use relight::server::{NamedChange, Session, SessionError};
+use relight::live::{NamedChange, Session, SessionError};
 use relight::state::{self, Change, LightingState, StateError, StateNames};
 use server_support::{bits, expected_atlas, gallery_bake, Lcg};
 

@@ -10,8 +10,8 @@ use std::collections::BTreeSet;
 
 use relight::cache::Model;
 use relight::encode;
+use relight::live::Session;
 use relight::server::api::{AppliedView, ChangesView, SceneView, StateView};
-use relight::server::Session;
 use reqwest::{Method, StatusCode};
 use serde_json::{json, Value};
 use server_support::{

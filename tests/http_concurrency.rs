@@ -10,8 +10,8 @@ use std::sync::{Arc, Mutex};
 
 use relight::cache::Model;
 use relight::encode;
+use relight::live::Session;
 use relight::server::api::{SceneView, StateView};
-use relight::server::Session;
 use reqwest::{Method, StatusCode};
 use serde_json::json;
 use server_support::{

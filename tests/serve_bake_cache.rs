@@ -14,7 +14,7 @@ use std::time::Duration;
 
 use relight::bake::BakeOptions;
 use relight::scene::SceneOverrides;
-use relight::server::bake_source::{obtain_bake, BakeSource, Provenance};
+use relight::store::reuse::{bake_or_reuse, Provenance};
 use server_support::repo_path;
 
 fn tiny_options() -> BakeOptions {
@@ -48,14 +48,14 @@ fn copy_cornell(dir: &Path) -> std::path::PathBuf {
 fn a_current_bake_is_reused_and_any_change_bakes_again() {
     let dir = tempfile::tempdir().expect("temp dir");
     let scene = copy_cornell(dir.path());
-    let source = BakeSource::from_argument(Some(&scene), &dir.path().join("out"));
-    let BakeSource::Scene { bake_dir, .. } = &source else {
-        panic!("a scene source")
-    };
-    assert_eq!(bake_dir, &dir.path().join("out/cornell.bake"));
+    // How `relight serve` names the cache directory (`out/<stem>.bake`) is the binary's
+    // business and tested there (`cli::source`); this tests the reuse policy itself.
+    let bake_dir = &dir.path().join("out/cornell.bake");
     let (options, overrides) = (tiny_options(), tiny_overrides());
     let obtain = |overrides: &SceneOverrides, options: &BakeOptions| {
-        obtain_bake(&source, overrides, options, &|_| {}).expect("obtain")
+        let obtained =
+            bake_or_reuse(&scene, bake_dir, overrides, options, &|_| {}).expect("obtain");
+        (obtained.bake, obtained.provenance)
     };
 
     let (first, provenance) = obtain(&overrides, &options);
@@ -129,17 +129,9 @@ fn a_current_bake_is_reused_and_any_change_bakes_again() {
         "a damaged bake is baked again"
     );
 
-    // A .bake directory is loaded as it is, whatever the options say.
-    let direct = BakeSource::from_argument(Some(bake_dir), Path::new("unused"));
-    assert_eq!(direct, BakeSource::Bake(bake_dir.clone()));
-    let (loaded, provenance) = obtain_bake(
-        &direct,
-        &SceneOverrides::default(),
-        &BakeOptions::default(),
-        &|_| {},
-    )
-    .expect("load");
-    assert_eq!(provenance, Provenance::Loaded);
+    // A .bake directory is loaded as it is, whatever the options say (that a directory is
+    // taken for a bake is tested in `cli::source`; `relight serve out/cornell.bake` below).
+    let (loaded, _) = relight::store::load(bake_dir).expect("load");
     assert_eq!(loaded.atlas.width, 64);
 }
 
@@ -147,23 +139,17 @@ fn a_current_bake_is_reused_and_any_change_bakes_again() {
 fn a_missing_scene_or_bake_is_an_error_that_names_it() {
     let dir = tempfile::tempdir().expect("temp dir");
     let missing = dir.path().join("nowhere.gltf");
-    let source = BakeSource::from_argument(Some(&missing), dir.path());
-    let error = obtain_bake(
-        &source,
+    let error = bake_or_reuse(
+        &missing,
+        &dir.path().join("nowhere.bake"),
         &SceneOverrides::default(),
         &tiny_options(),
         &|_| {},
     )
-    .expect_err("no scene");
+    .err()
+    .expect("no scene");
     assert!(format!("{error:#}").contains("nowhere.gltf"), "{error:#}");
-    let source = BakeSource::from_argument(Some(&dir.path().join("nothing.bake")), dir.path());
-    let error = obtain_bake(
-        &source,
-        &SceneOverrides::default(),
-        &tiny_options(),
-        &|_| {},
-    )
-    .expect_err("no bake");
+    let error = relight::store::load(&dir.path().join("nothing.bake")).expect_err("no bake");
     assert!(format!("{error:#}").contains("nothing.bake"), "{error:#}");
 }
 

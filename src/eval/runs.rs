@@ -3,7 +3,7 @@
 //! 1. `bake_quality`: full bakes over area-light × sub-texel sample counts, timed, against a
 //!    converged rebake of the initial state.
 //! 2. `ways_to_a_state`: per random state, the service's dirty-tile recomposite (a real
-//!    `server::Session`, exact and paper model), a whole-atlas recomposite, and rebakes at
+//!    `live::Session`, exact and paper model), a whole-atlas recomposite, and rebakes at
 //!    several sample counts, timed, against a converged rebake of that state and against a
 //!    rebake with the bake's own samples.
 //! 3. `pruning`: bakes pruned at several thresholds against the unpruned exact compose.
@@ -24,8 +24,8 @@ use crate::cache::{term_weights, Model, TileIndex};
 use crate::compose;
 use crate::encode;
 use crate::lightmap::LightMap;
+use crate::live::Session;
 use crate::scene::Scene;
-use crate::server::Session;
 use crate::state::LightingState;
 
 /// Seconds a closure takes, and its result.

@@ -8,7 +8,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::bake::Bake;
-use crate::server::session::NamedChange;
+use crate::live::NamedChange;
 use crate::state::{Change, LightingState};
 
 /// The most changes one random state makes from the initial state.

@@ -14,7 +14,7 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use super::error::ApiError;
-use super::session::{Applied, NamedChange, Session, VersionedState};
+use crate::live::{Applied, NamedChange, Session, VersionedState};
 use crate::state::Change;
 
 // ---- request bodies -------------------------------------------------------------------

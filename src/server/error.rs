@@ -8,7 +8,7 @@ use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 
-use super::session::SessionError;
+use crate::live::SessionError;
 use crate::state::StateError;
 
 #[derive(Clone, Debug, PartialEq, Eq)]

@@ -16,8 +16,8 @@ use futures_util::stream::{self, Stream};
 use tokio::sync::{broadcast, watch};
 
 use super::api::ChangesView;
-use super::session::ChangeEvent;
 use super::AppState;
+use crate::live::ChangeEvent;
 
 struct Feed {
     app: Arc<AppState>,

@@ -17,8 +17,8 @@ use super::api::{
     StatePatch, StateView,
 };
 use super::error::ApiError;
-use super::session::{AtlasFormat, Encoded, NamedChange};
 use super::AppState;
+use crate::live::{AtlasFormat, Encoded, NamedChange};
 
 /// Response header naming the store version an image was read at.
 pub const VERSION_HEADER: &str = "x-relight-version";

@@ -20,8 +20,8 @@ use axum::http::{header, HeaderValue, Method, StatusCode};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 
-use super::session::{Applied, Session};
 use super::AppState;
+use crate::live::{Applied, Session};
 
 /// A cumulative histogram with fixed upper bounds.
 #[derive(Debug)]

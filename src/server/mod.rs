@@ -1,22 +1,20 @@
 //! The recomposite service: HTTP over a live `Session`.
 //!
-//! `session` holds the bake, the current state and the versioned tile store, and does the
-//! work (validate, dirty tiles, recomposite in parallel, commit atomically). `routes` declares
-//! every route; `handlers`, `events` (server-sent change feed) and `metrics` (Prometheus text)
+//! The work (validate, dirty tiles, recomposite in parallel, commit atomically) is done by
+//! `crate::live::Session`; this module only puts it on the wire. `routes` declares every
+//! route; `handlers`, `events` (server-sent change feed) and `metrics` (Prometheus text)
 //! answer them; `api` is the JSON on the wire; `error` is the `{"error": "..."}` refusal;
-//! `bake_source` decides where `relight serve` gets its bake; `preview` serves the preview
-//! page (embedded from `web/`) and the scene geometry it draws. All handlers share one
-//! `Arc<AppState>`.
+//! `preview` serves the preview page (embedded from `web/`) and the scene geometry it draws.
+//! All handlers share one `Arc<AppState>`. Where a bake comes from is the command line's
+//! business (`src/cli/`).
 
 pub mod api;
-pub mod bake_source;
 pub mod error;
 pub mod events;
 pub mod handlers;
 pub mod metrics;
 pub mod preview;
 pub mod routes;
-pub mod session;
 
 use std::future::Future;
 use std::sync::Arc;
@@ -27,7 +25,8 @@ use tokio::sync::watch;
 pub use error::ApiError;
 pub use metrics::Metrics;
 pub use routes::router;
-pub use session::{Applied, NamedChange, Session, SessionError};
+
+use crate::live::Session;
 
 /// What every handler shares.
 pub struct AppState {

@@ -19,15 +19,14 @@ use std::path::Path;
 use std::sync::Arc;
 
 use anyhow::{ensure, Context, Result};
-use axum::body::Bytes;
 use axum::extract::rejection::PathRejection;
 use axum::extract::{Path as UrlPath, State};
 use axum::http::{header, HeaderValue};
 use axum::response::{IntoResponse, Response};
+use bytes::Bytes;
 use glam::Vec3;
 use serde_json::json;
 
-use super::bake_source::BakeSource;
 use super::error::ApiError;
 use super::AppState;
 use crate::scene::{load_scene, LightKind, Scene, SceneOverrides};
@@ -103,13 +102,13 @@ pub enum SceneGlb {
 }
 
 impl SceneGlb {
-    /// The geometry of the scene the bake of `source` was made from.
-    pub fn for_source(source: &BakeSource) -> SceneGlb {
-        let dir = match source {
-            BakeSource::Bake(dir) => dir,
-            BakeSource::Scene { bake_dir, .. } => bake_dir,
-        };
-        SceneGlb::for_bake_dir(dir)
+    /// The geometry of `scene`, already known to be the scene a bake was made from (it was
+    /// just baked from it, or the bake was checked to be current for it).
+    pub fn for_scene(scene: &Scene) -> SceneGlb {
+        match scene_glb_bytes(scene) {
+            Ok(bytes) => SceneGlb::Ready(Bytes::from(bytes)),
+            Err(error) => SceneGlb::Unavailable(format!("{error:#}")),
+        }
     }
 
     /// Reads the bake's manifest, loads the scene file it records with the recorded
@@ -321,8 +320,11 @@ mod tests {
             ..Default::default()
         };
         let bake_dir = dir.path().join("cornell.bake");
-        let (bake, _, _) = crate::workflow::bake_to_dir(
-            &dir.path().join("cornell.gltf"),
+        let scene_path = dir.path().join("cornell.gltf");
+        let scene = load_scene(&scene_path, &overrides).expect("load");
+        let (bake, _, _) = crate::store::reuse::bake_into(
+            &scene_path,
+            &scene,
             &overrides,
             &options,
             &bake_dir,
@@ -334,7 +336,7 @@ mod tests {
 
     async fn answer(bake: crate::bake::Bake, glb: SceneGlb) -> (u16, Vec<u8>) {
         let session =
-            super::super::Session::new(bake, crate::cache::Model::Exact, None).expect("session");
+            crate::live::Session::new(bake, crate::cache::Model::Exact, None).expect("session");
         let app = AppState::with_scene_glb(session, glb);
         let response = scene_glb(State(app)).await.into_response();
         let status = response.status().as_u16();

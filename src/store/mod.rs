@@ -2,10 +2,12 @@
 //! checksummed in the manifest. Written into a temporary directory beside the target and
 //! renamed into place, so an interrupted write never leaves a half-written bake where a
 //! reader would take it for whole. Loading checks the format version, every file's length
-//! and checksum, and the block layout, and names the cause of any mismatch.
+//! and checksum, and the block layout, and names the cause of any mismatch. `reuse` bakes a
+//! scene into a directory and tells whether a bake there is still current for it.
 
 pub mod export;
 pub mod manifest;
+pub mod reuse;
 
 use std::path::{Path, PathBuf};
 

@@ -9,9 +9,10 @@ use relight::bake::{self, Bake, BakeOptions};
 use relight::cache::{term_weights, Model, TileIndex};
 use relight::compose;
 use relight::lightmap::LightMap;
+use relight::live::Session;
 use relight::scene::{load_scene, SceneOverrides};
 use relight::server::api::{AppliedView, StateView};
-use relight::server::{AppState, Session};
+use relight::server::AppState;
 use relight::state::{LightSetting, LightingState};
 
 pub fn repo_path(relative: &str) -> PathBuf {

@@ -1,17 +1,11 @@
 //! Where `relight serve` gets its bake. A `.bake` directory is loaded as it is. A scene file
 //! is baked into a cache directory (`out/<scene>.bake` by default), and that bake is reused
 //! for as long as it is current: same scene content (the scene file and everything it
-//! references, by hash), same overrides, same bake options (`workflow::bake_is_current`).
+//! references, by hash), same overrides, same bake options (`store::reuse::bake_or_reuse`).
 //! With no argument the default scene is served, `scenes/cornell.gltf`, cached in
 //! `out/cornell.bake`.
 
 use std::path::{Path, PathBuf};
-
-use anyhow::{Context, Result};
-
-use crate::bake::{Bake, BakeOptions};
-use crate::scene::{load_scene, SceneOverrides};
-use crate::{store, workflow};
 
 /// The scene `relight serve` serves when given none.
 pub const DEFAULT_SCENE: &str = "scenes/cornell.gltf";
@@ -24,17 +18,6 @@ pub enum BakeSource {
     Bake(PathBuf),
     /// A scene file, baked into `bake_dir` unless the bake there is current.
     Scene { scene: PathBuf, bake_dir: PathBuf },
-}
-
-/// How the bake came to be.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Provenance {
-    /// Loaded from a bake directory given directly.
-    Loaded,
-    /// The cached bake was current and was reused.
-    Reused,
-    /// Baked now (there was no current bake), in this many seconds.
-    Baked { seconds: f64 },
 }
 
 impl BakeSource {
@@ -71,46 +54,6 @@ impl BakeSource {
     }
 }
 
-/// Loads or bakes. `overrides` and `options` apply to a scene source only (a finished bake
-/// carries its own). `progress` gets the number of tiles just baked.
-pub fn obtain_bake(
-    source: &BakeSource,
-    overrides: &SceneOverrides,
-    options: &BakeOptions,
-    progress: &(dyn Fn(u64) + Sync),
-) -> Result<(Bake, Provenance)> {
-    match source {
-        BakeSource::Bake(dir) => {
-            let (bake, _) =
-                store::load(dir).with_context(|| format!("loading the bake {}", dir.display()))?;
-            Ok((bake, Provenance::Loaded))
-        }
-        BakeSource::Scene {
-            scene: scene_path,
-            bake_dir,
-        } => {
-            options
-                .validate()
-                .map_err(anyhow::Error::msg)
-                .context("bad bake options")?;
-            let scene = load_scene(scene_path, overrides)
-                .with_context(|| format!("loading {}", scene_path.display()))?;
-            if workflow::bake_is_current(bake_dir, &scene, overrides, options) {
-                match store::load(bake_dir) {
-                    Ok((bake, _)) => return Ok((bake, Provenance::Reused)),
-                    Err(error) => {
-                        tracing::warn!("the cached bake cannot be used ({error}); baking again")
-                    }
-                }
-            }
-            drop(scene);
-            let (bake, _, seconds) =
-                workflow::bake_to_dir(scene_path, overrides, options, bake_dir, progress)?;
-            Ok((bake, Provenance::Baked { seconds }))
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -143,5 +86,21 @@ mod tests {
                 bake_dir: "out/cornell-glb.bake".into()
             }
         );
+    }
+
+    /// Moved here from the integration test of bake reuse, which can no longer reach
+    /// `BakeSource` (it belongs to the binary): an existing directory is a bake whatever its
+    /// name, and a scene's cache is named by its stem.
+    #[test]
+    fn a_directory_is_a_bake_and_a_scene_is_cached_by_its_stem() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let scene = dir.path().join("scenes/cornell.gltf");
+        let source = BakeSource::from_argument(Some(&scene), &dir.path().join("out"));
+        let BakeSource::Scene { bake_dir, .. } = &source else {
+            panic!("a scene source")
+        };
+        assert_eq!(bake_dir, &dir.path().join("out/cornell.bake"));
+        let direct = BakeSource::from_argument(Some(dir.path()), Path::new("unused"));
+        assert_eq!(direct, BakeSource::Bake(dir.path().to_path_buf()));
     }
 }

@@ -18,7 +18,7 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex, RwLock};
 use std::time::Instant;
 
-use axum::body::Bytes;
+use bytes::Bytes;
 use rayon::prelude::*;
 use thiserror::Error;
 use tokio::sync::broadcast;

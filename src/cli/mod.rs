@@ -1,0 +1,3 @@
+//! The `relight` command line: argument types and one function per command, over the library.
+
+pub mod source;

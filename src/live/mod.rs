@@ -1,0 +1,14 @@
+//! The live engine: one bake being relit, independent of any transport.
+//!
+//! `session` holds the bake, its term↔tile index and model, the current lighting state with
+//! its term weights, and the versioned store of finished tiles; it validates changes,
+//! computes dirty tiles, recomposites and encodes them in parallel and commits them as one
+//! version. It sits between `compose`/`encode` and any front end (`server` over HTTP, `eval`
+//! measuring it, the benches); nothing in it knows about HTTP.
+
+pub mod session;
+
+pub use session::{
+    validate_exposure, Applied, AtlasFormat, ChangeEvent, Encoded, NamedChange, Session,
+    SessionError, VersionedState,
+};

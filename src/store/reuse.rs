@@ -1,0 +1,120 @@
+//! Baking a scene into a bake directory, and reusing that bake while it is current.
+//!
+//! A bake records where it came from (`SceneRecord`: the scene path, the content hash of the
+//! scene file and everything it references, the overrides) and its options; it is current for
+//! a scene as long as all of those are unchanged. These functions know no default paths: the
+//! command line (`src/cli/`) decides which scene and which directory.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+
+use crate::bake::{self, Bake, BakeOptions};
+use crate::scene::{load_scene, Scene, SceneOverrides};
+use crate::store::{self, Manifest, SceneRecord};
+
+/// How a bake of a scene came to be.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Provenance {
+    /// The cached bake was current and was reused.
+    Reused,
+    /// Baked now (there was no current bake), in this many seconds.
+    Baked { seconds: f64 },
+}
+
+/// A scene loaded once, and its bake.
+pub struct Obtained {
+    pub scene: Scene,
+    pub bake: Bake,
+    pub manifest: Manifest,
+    pub provenance: Provenance,
+}
+
+/// What a bake of `scene`, loaded from `scene_path` with `overrides`, records about its origin.
+pub fn scene_record(scene_path: &Path, scene: &Scene, overrides: &SceneOverrides) -> SceneRecord {
+    SceneRecord {
+        path: scene_path.display().to_string(),
+        hash: scene.content_hash.clone(),
+        overrides: serde_json::to_value(overrides).unwrap_or_default(),
+    }
+}
+
+/// Bakes `scene` (loaded from `scene_path` with `overrides`) into the directory `out`;
+/// returns the bake, its manifest and the seconds the bake took.
+pub fn bake_into(
+    scene_path: &Path,
+    scene: &Scene,
+    overrides: &SceneOverrides,
+    options: &BakeOptions,
+    out: &Path,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<(Bake, Manifest, f64)> {
+    options
+        .validate()
+        .map_err(anyhow::Error::msg)
+        .context("bad bake options")?;
+    let started = std::time::Instant::now();
+    let baked = bake::bake(scene, options, progress);
+    let seconds = started.elapsed().as_secs_f64();
+    let manifest = store::save(&baked, scene_record(scene_path, scene, overrides), out)
+        .with_context(|| format!("writing the bake to {}", out.display()))?;
+    Ok((baked, manifest, seconds))
+}
+
+/// Whether the bake at `bake_dir` was made from this very scene content, overrides and options.
+pub fn bake_is_current(
+    bake_dir: &Path,
+    scene: &Scene,
+    overrides: &SceneOverrides,
+    options: &BakeOptions,
+) -> bool {
+    match store::read_manifest(bake_dir) {
+        Ok(manifest) => {
+            manifest.scene.hash == scene.content_hash
+                && manifest.options == *options
+                && manifest.scene.overrides == serde_json::to_value(overrides).unwrap_or_default()
+        }
+        Err(_) => false,
+    }
+}
+
+/// Loads `scene_path` once, then loads the bake in `bake_dir` if it is current for it, or
+/// bakes it there (also when the cached bake is damaged). `progress` gets the number of tiles
+/// just baked.
+pub fn bake_or_reuse(
+    scene_path: &Path,
+    bake_dir: &Path,
+    overrides: &SceneOverrides,
+    options: &BakeOptions,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Obtained> {
+    options
+        .validate()
+        .map_err(anyhow::Error::msg)
+        .context("bad bake options")?;
+    let scene = load_scene(scene_path, overrides)
+        .with_context(|| format!("loading {}", scene_path.display()))?;
+    if bake_is_current(bake_dir, &scene, overrides, options) {
+        match store::load(bake_dir) {
+            Ok((bake, manifest)) => {
+                return Ok(Obtained {
+                    scene,
+                    bake,
+                    manifest,
+                    provenance: Provenance::Reused,
+                })
+            }
+            Err(error) => {
+                tracing::warn!("the cached bake cannot be used ({error}); baking again")
+            }
+        }
+    }
+    let (bake, manifest, seconds) =
+        bake_into(scene_path, &scene, overrides, options, bake_dir, progress)?;
+    Ok(Obtained {
+        scene,
+        bake,
+        manifest,
+        provenance: Provenance::Baked { seconds },
+    })
+}
