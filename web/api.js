@@ -40,10 +40,10 @@ export const getScene = () => json('/api/scene');
 /** GET /api/state: `{version, lights: {name: {on, intensity}}, objects: {name: {visible}}}`. */
 export const getState = () => json('/api/state');
 
-/** GET /api/changes?since=V: `{version, tiles, complete_reload}`. */
+/** GET /api/changes?since=V: `{version, tiles, png_tiles, complete_reload}`. */
 export const getChanges = (since) => json(`/api/changes?since=${since}`);
 
-/** PATCH /api/lights/{name} with `{on?, intensity?}`: `{version, dirty_tiles, recomposite_ms, state}`. */
+/** PATCH /api/lights/{name} with `{on?, intensity?}`: `{version, dirty_tiles, png_tiles, recomposite_ms, state}`. */
 export const patchLight = (name, change) => send('PATCH', `/api/lights/${encodeURIComponent(name)}`, change);
 
 /** PATCH /api/objects/{name} with `{visible}`. */

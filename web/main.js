@@ -116,7 +116,8 @@ async function main() {
       const applied = await answer;
       pending.delete(answer);
       // Ask for the tiles first: the panel can be updated while they are on their way.
-      const patched = applied.changed ? patchTiles(applied.version, applied.dirty_tiles) : null;
+      // Only tiles whose PNG changed: bounced light moves many tiles by less than one 8-bit step.
+      const patched = applied.changed ? patchTiles(applied.version, applied.png_tiles ?? applied.dirty_tiles) : null;
       panel.showMessage('');
       showState(applied.state);
       panel.showChange({ version: applied.version, dirty: applied.dirty_tiles.length, recompositeMs: applied.recomposite_ms, own: true });
@@ -148,7 +149,7 @@ async function main() {
       if (handled.has(change.version)) return;
       handled.add(change.version);
       panel.showChange({ version: change.version, dirty: change.tiles.length, recompositeMs: null, own: false });
-      await Promise.all([patchTiles(change.version, change.tiles), api.getState().then(showState)]);
+      await Promise.all([patchTiles(change.version, change.png_tiles ?? change.tiles), api.getState().then(showState)]);
     }).catch(report);
   };
   let firstHello = null;

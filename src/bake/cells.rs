@@ -18,6 +18,7 @@
 
 use glam::{Vec2, Vec3, Vec3A};
 use obvhs::ray::Ray;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::light_sample::ShadingPoint;
@@ -112,10 +113,14 @@ impl CellField {
 
 /// The cells of a scene's atlas with what baking them needs: where each cell's bounce rays
 /// start and how they are drawn.
-pub struct CellLayout {
+pub struct CellLayout<'a> {
     pub field: CellField,
     /// Per cell, its (texel, slot) ray origins, in texel then slot order.
     origins: Vec<Vec<(u32, u32)>>,
+    /// Per covered texel, its surface points (for mapping hits onto cells).
+    points: Vec<Option<TexelPoints>>,
+    /// The whole scene's geometry, for visibility between surface points.
+    tracer: &'a SceneTracer,
     atlas: AtlasSpec,
     seed: u32,
     ray_offset: f32,
@@ -127,6 +132,27 @@ pub struct CellLayout {
 struct TexelSurface {
     position: Vec3,
     normal: Vec3,
+}
+
+/// A covered texel's surface: its mean point, its first slot's point, and whether all its
+/// slots see each other. A texel that a wall crosses (slots on both sides) is not clean: it
+/// joins no cell, casts no bounce ray and is no source, so it cannot carry light across.
+#[derive(Clone, Copy)]
+struct TexelPoints {
+    mean: TexelSurface,
+    first: TexelSurface,
+    clean: bool,
+}
+
+impl TexelPoints {
+    /// The point the texel is represented by: its mean if clean, else its first slot.
+    fn surface(&self) -> TexelSurface {
+        if self.clean {
+            self.mean
+        } else {
+            self.first
+        }
+    }
 }
 
 impl TexelSurface {
@@ -146,20 +172,24 @@ impl TexelSurface {
     }
 }
 
-impl CellLayout {
+impl<'a> CellLayout<'a> {
     pub fn build(
         scene: &Scene,
         texels: &TexelMap,
-        tracer: &SceneTracer,
+        tracer: &'a SceneTracer,
         cell_size: u32,
         seed: u32,
         ray_offset: f32,
         far: f32,
-    ) -> CellLayout {
+    ) -> CellLayout<'a> {
         let atlas = texels.atlas;
         let (width, height) = (atlas.width as usize, atlas.height as usize);
-        let surfaces = texel_surfaces(scene, texels);
-        let texel_length = mesh_texel_lengths(scene, &surfaces, &texels.owner_mesh);
+        let points = texel_points(scene, texels, tracer, ray_offset);
+        let surfaces: Vec<Option<TexelSurface>> = points
+            .iter()
+            .map(|p| p.filter(|p| p.clean).map(|p| p.mean))
+            .collect();
+        let texel_length = mesh_texel_lengths(scene, &points, &texels.owner_mesh);
         let cs = cell_size.max(1) as usize;
         let (blocks_x, blocks_y) = (width.div_ceil(cs), height.div_ceil(cs));
 
@@ -226,10 +256,11 @@ impl CellLayout {
         for y in 0..height {
             for x in 0..width {
                 let texel = y * width + x;
-                let (Some(surface), cell) = (surfaces[texel], texel_cell[texel]) else {
+                let Some(texel_points) = points[texel] else {
                     continue;
                 };
-                let mesh = cell_mesh[cell as usize];
+                let (surface, cell) = (texel_points.surface(), texel_cell[texel]);
+                let mesh = texels.owner_mesh[texel];
                 let reach = CELL_REACH * cs as f32 * texel_length[mesh as usize];
                 // Block coordinates of the texel centre, relative to block centres.
                 let u = (x as f32 + 0.5) / cs as f32 - 0.5;
@@ -246,7 +277,7 @@ impl CellLayout {
                     let (cbx, cby) = (cbx as usize, cby as usize);
                     let weight = (if dx == 0.0 { 1.0 - fx } else { fx })
                         * (if dy == 0.0 { 1.0 - fy } else { fy });
-                    let chosen = if (cbx, cby) == (x / cs, y / cs) {
+                    let chosen = if (cbx, cby) == (x / cs, y / cs) && cell != NO_CELL {
                         Some(cell)
                     } else {
                         block_cells[cby * blocks_x + cbx]
@@ -274,7 +305,7 @@ impl CellLayout {
         // Dilated texels read as their source texel reads.
         for texel in 0..width * height {
             let source = texels.source[texel];
-            if source != NO_TEXEL && source as usize != texel && surfaces[texel].is_none() {
+            if source != NO_TEXEL && source as usize != texel && points[texel].is_none() {
                 stencils[texel] = stencils[source as usize];
             }
         }
@@ -286,6 +317,8 @@ impl CellLayout {
                 stencils,
             },
             origins,
+            points,
+            tracer,
             atlas,
             seed,
             ray_offset,
@@ -343,12 +376,17 @@ impl CellLayout {
             return None;
         }
         let uv = surface.atlas_uv_at(weights);
-        self.cell_near(texels, surface.mesh, uv)
+        let hit = TexelSurface {
+            position: shading.position,
+            normal: shading.offset_normal,
+        };
+        self.cell_near(texels, surface.mesh, uv, &hit)
     }
 
-    /// The cell of mesh `mesh` at atlas UV `uv`: the texel's own, its dilation source's, or
-    /// the nearest within two texels.
-    fn cell_near(&self, texels: &TexelMap, mesh: u32, uv: Vec2) -> Option<u32> {
+    /// The cell of mesh `mesh` for a hit at atlas UV `uv`: the texel's own; else (a texel a
+    /// wall crosses, or a gutter) the cell of the nearest texel within two texels, in the
+    /// world, that the hit point sees.
+    fn cell_near(&self, texels: &TexelMap, mesh: u32, uv: Vec2, hit: &TexelSurface) -> Option<u32> {
         let (width, height) = (self.atlas.width as i64, self.atlas.height as i64);
         let x = ((uv.x * width as f32).floor() as i64).clamp(0, width - 1);
         let y = ((uv.y * height as f32).floor() as i64).clamp(0, height - 1);
@@ -357,33 +395,35 @@ impl CellLayout {
             let cell = field.texel_cell[texel];
             (cell != NO_CELL && field.cell_mesh[cell as usize] == mesh).then_some(cell)
         };
-        let texel = (y * width + x) as usize;
-        if let Some(cell) = of(texel) {
+        if let Some(cell) = of((y * width + x) as usize) {
             return Some(cell);
         }
-        let source = texels.source[texel];
-        if source != NO_TEXEL {
-            if let Some(cell) = of(source as usize) {
-                return Some(cell);
-            }
-        }
-        for reach in 1..=2i64 {
-            for dy in -reach..=reach {
-                for dx in -reach..=reach {
-                    if dx.abs().max(dy.abs()) != reach {
-                        continue;
-                    }
-                    let (nx, ny) = (x + dx, y + dy);
-                    if nx < 0 || ny < 0 || nx >= width || ny >= height {
-                        continue;
-                    }
-                    if let Some(cell) = of((ny * width + nx) as usize) {
-                        return Some(cell);
-                    }
+        let mut candidates: Vec<(f32, usize, u32)> = Vec::new();
+        for dy in -2..=2i64 {
+            for dx in -2..=2i64 {
+                let (nx, ny) = (x + dx, y + dy);
+                if nx < 0 || ny < 0 || nx >= width || ny >= height {
+                    continue;
+                }
+                let texel = (ny * width + nx) as usize;
+                let texel = match texels.source[texel] {
+                    NO_TEXEL => continue,
+                    source => source as usize,
+                };
+                if let (Some(cell), Some(points)) = (of(texel), self.points[texel]) {
+                    let distance = points.mean.position.distance(hit.position);
+                    candidates.push((distance, texel, cell));
                 }
             }
         }
-        None
+        candidates.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        candidates.dedup_by_key(|c| c.1);
+        candidates
+            .into_iter()
+            .find(|&(_, texel, _)| {
+                self.points[texel].is_some_and(|p| hit.sees(&p.mean, self.tracer, self.ray_offset))
+            })
+            .map(|(_, _, cell)| cell)
     }
 }
 
@@ -402,6 +442,9 @@ fn cosine_direction(normal: Vec3, u: Vec2) -> Vec3 {
 /// the texel's own cell alone.
 fn fixed_point_stencil(corners: [(u32, f32); 4], own: u32) -> Stencil {
     let total: f32 = corners.iter().map(|c| c.1).sum();
+    if total <= 0.0 && own == NO_CELL {
+        return Stencil::EMPTY;
+    }
     if total <= 0.0 {
         return Stencil {
             cells: [own, NO_CELL, NO_CELL, NO_CELL],
@@ -430,21 +473,25 @@ fn fixed_point_stencil(corners: [(u32, f32); 4], own: u32) -> Stencil {
     stencil
 }
 
-/// Every covered texel's mean surface point over its slots (None where uncovered or where
-/// no slot has a shading point).
-fn texel_surfaces(scene: &Scene, texels: &TexelMap) -> Vec<Option<TexelSurface>> {
+/// Every covered texel's surface points over its slots (None where uncovered or where no
+/// slot has a shading point), with whether every slot sees the first one.
+fn texel_points(
+    scene: &Scene,
+    texels: &TexelMap,
+    tracer: &SceneTracer,
+    offset: f32,
+) -> Vec<Option<TexelPoints>> {
     let atlas = texels.atlas;
     let slots = texels.slots_per_texel();
     (0..atlas.texel_count())
+        .into_par_iter()
         .map(|texel| {
             if texels.source[texel] as usize != texel {
                 return None;
             }
-            let (x, y) = (
-                (texel % atlas.width as usize) as u32,
-                (texel / atlas.width as usize) as u32,
-            );
-            let (mut position, mut normal, mut count) = (Vec3::ZERO, Vec3::ZERO, 0u32);
+            let width = atlas.width as usize;
+            let (x, y) = ((texel % width) as u32, (texel / width) as u32);
+            let mut surfaces: Vec<TexelSurface> = Vec::with_capacity(slots);
             for k in 0..slots {
                 let triangle = texels.slot_triangle[texel * slots + k];
                 if triangle == NO_TRIANGLE {
@@ -454,15 +501,24 @@ fn texel_surfaces(scene: &Scene, texels: &TexelMap) -> Vec<Option<TexelSurface>>
                 if let Some(point) =
                     ShadingPoint::at_atlas_position(&scene.triangles[triangle as usize], atlas, at)
                 {
-                    position += point.position;
-                    normal += point.normal;
-                    count += 1;
+                    surfaces.push(TexelSurface {
+                        position: point.position,
+                        normal: point.offset_normal,
+                    });
                 }
             }
-            (count > 0).then(|| TexelSurface {
-                position: position / count as f32,
-                normal: normal.normalize_or_zero(),
-            })
+            let first = *surfaces.first()?;
+            let count = surfaces.len() as f32;
+            let mean = TexelSurface {
+                position: surfaces.iter().map(|s| s.position).sum::<Vec3>() / count,
+                normal: surfaces
+                    .iter()
+                    .map(|s| s.normal)
+                    .sum::<Vec3>()
+                    .normalize_or_zero(),
+            };
+            let clean = surfaces[1..].iter().all(|s| first.sees(s, tracer, offset));
+            Some(TexelPoints { mean, first, clean })
         })
         .collect()
 }
@@ -470,11 +526,11 @@ fn texel_surfaces(scene: &Scene, texels: &TexelMap) -> Vec<Option<TexelSurface>>
 /// Per mesh, the world length of one texel side: √(area / covered texels).
 fn mesh_texel_lengths(
     scene: &Scene,
-    surfaces: &[Option<TexelSurface>],
+    points: &[Option<TexelPoints>],
     owner_mesh: &[u32],
 ) -> Vec<f32> {
     let mut counts = vec![0u64; scene.meshes.len()];
-    for (surface, &mesh) in surfaces.iter().zip(owner_mesh) {
+    for (surface, &mesh) in points.iter().zip(owner_mesh) {
         if surface.is_some() {
             counts[mesh as usize] += 1;
         }

@@ -83,10 +83,11 @@ pub fn rebake(scene: &Scene, options: &BakeOptions, state: &LightingState) -> Li
     };
     if options.bounces > 0 {
         // The layout is the bake's: cut with the whole scene's geometry, whatever the state.
+        let whole_scene = SceneTracer::new(scene);
         let layout = CellLayout::build(
             scene,
             &texels,
-            &SceneTracer::new(scene),
+            &whole_scene,
             options.indirect_cell,
             options.seed,
             integrator.ray_offset,

@@ -2,6 +2,11 @@
 //! `Arc`; a commit swaps all of a change's tiles and bumps the version under one write lock,
 //! so a reader's snapshot holds tiles of exactly one state, never a mix, and versions only
 //! grow. A bounded log of which tiles each version changed answers "what changed since V".
+//!
+//! A tile has two versions: `version`, when its linear values last changed (the EXR's ETag),
+//! and `png_version`, when its PNG at the default exposure last changed. Bounced light moves
+//! almost every texel a little on every change, mostly below one 8-bit step: a thin client
+//! that follows `png_tiles` fetches only tiles that look different.
 
 use std::collections::VecDeque;
 use std::sync::{Arc, OnceLock, RwLock};
@@ -9,8 +14,10 @@ use std::sync::{Arc, OnceLock, RwLock};
 /// One tile of the current light map: RGBA f32 texels and its encodings.
 #[derive(Debug)]
 pub struct TileEntry {
-    /// The version at which this tile last changed (its ETag).
+    /// The version at which this tile's linear values last changed (the EXR ETag).
     pub version: u64,
+    /// The version at which its default-exposure PNG bytes last changed (the PNG ETag).
+    pub png_version: u64,
     pub rgba: Vec<f32>,
     /// PNG at the store's default exposure, encoded when the tile was composed.
     pub png: Vec<u8>,
@@ -20,9 +27,21 @@ pub struct TileEntry {
 }
 
 impl TileEntry {
-    pub fn new(version: u64, rgba: Vec<f32>, png: Vec<u8>) -> TileEntry {
+    /// A tile whose linear values are new at `version`; its PNG is new too unless it equals
+    /// `previous`'s bytes, in which case it keeps `previous`'s PNG version.
+    pub fn new(
+        version: u64,
+        rgba: Vec<f32>,
+        png: Vec<u8>,
+        previous: Option<&TileEntry>,
+    ) -> TileEntry {
+        let png_version = match previous {
+            Some(old) if old.png == png => old.png_version,
+            _ => version,
+        };
         TileEntry {
             version,
+            png_version,
             rgba,
             png,
             exr: OnceLock::new(),
@@ -45,8 +64,8 @@ pub const CHANGE_LOG_CAPACITY: usize = 4096;
 struct Inner {
     version: u64,
     tiles: Vec<Arc<TileEntry>>,
-    /// (version, tiles that version changed), oldest first.
-    log: VecDeque<(u64, Vec<u32>)>,
+    /// (version, tiles that version changed, tiles whose PNG it changed), oldest first.
+    log: VecDeque<(u64, Vec<u32>, Vec<u32>)>,
 }
 
 #[derive(Debug)]
@@ -59,6 +78,8 @@ pub struct TileStore {
 pub struct Changes {
     pub version: u64,
     pub tiles: Vec<u32>,
+    /// The tiles whose default-exposure PNG changed (a subset of `tiles`).
+    pub png_tiles: Vec<u32>,
     /// True when the asked version was too old for the log and every tile is listed.
     pub complete_reload: bool,
 }
@@ -117,11 +138,16 @@ impl TileStore {
             .unwrap_or_else(|poisoned| poisoned.into_inner());
         debug_assert!(version > inner.version);
         let changed: Vec<u32> = prepared.iter().map(|(t, _)| *t).collect();
+        let png_changed: Vec<u32> = prepared
+            .iter()
+            .filter(|(_, e)| e.png_version == version)
+            .map(|(t, _)| *t)
+            .collect();
         for (tile, entry) in prepared {
             inner.tiles[tile as usize] = entry;
         }
         inner.version = version;
-        inner.log.push_back((version, changed));
+        inner.log.push_back((version, changed, png_changed));
         while inner.log.len() > CHANGE_LOG_CAPACITY {
             inner.log.pop_front();
         }
@@ -133,26 +159,32 @@ impl TileStore {
         let oldest_known = inner
             .log
             .front()
-            .map(|(v, _)| v - 1)
+            .map(|(v, _, _)| v - 1)
             .unwrap_or(inner.version);
         if since < oldest_known || since > inner.version {
+            let every: Vec<u32> = (0..inner.tiles.len() as u32).collect();
             return Changes {
                 version: inner.version,
-                tiles: (0..inner.tiles.len() as u32).collect(),
+                tiles: every.clone(),
+                png_tiles: every,
                 complete_reload: true,
             };
         }
-        let mut tiles: Vec<u32> = inner
-            .log
-            .iter()
-            .filter(|(v, _)| *v > since)
-            .flat_map(|(_, t)| t.iter().copied())
-            .collect();
-        tiles.sort_unstable();
-        tiles.dedup();
+        let gather = |pick: fn(&(u64, Vec<u32>, Vec<u32>)) -> &Vec<u32>| {
+            let mut tiles: Vec<u32> = inner
+                .log
+                .iter()
+                .filter(|entry| entry.0 > since)
+                .flat_map(|entry| pick(entry).iter().copied())
+                .collect();
+            tiles.sort_unstable();
+            tiles.dedup();
+            tiles
+        };
         Changes {
             version: inner.version,
-            tiles,
+            tiles: gather(|entry| &entry.1),
+            png_tiles: gather(|entry| &entry.2),
             complete_reload: false,
         }
     }
@@ -163,7 +195,43 @@ mod tests {
     use super::*;
 
     fn entry(version: u64, value: f32) -> TileEntry {
-        TileEntry::new(version, vec![value; 4], Vec::new())
+        TileEntry::new(version, vec![value; 4], Vec::new(), None)
+    }
+
+    #[test]
+    fn a_tile_whose_png_is_unchanged_keeps_its_png_version() {
+        let first = TileEntry::new(1, vec![1.0; 4], vec![1, 2, 3], None);
+        let same_look = TileEntry::new(2, vec![1.001; 4], vec![1, 2, 3], Some(&first));
+        let new_look = TileEntry::new(3, vec![2.0; 4], vec![9], Some(&same_look));
+        assert_eq!((same_look.version, same_look.png_version), (2, 1));
+        assert_eq!((new_look.version, new_look.png_version), (3, 3));
+        let store = TileStore::new(vec![entry(0, 0.0), entry(0, 0.0)]);
+        let first_png = TileEntry::new(
+            1,
+            vec![1.0; 4],
+            vec![5],
+            store.tile(0).map(|t| t.1).as_deref(),
+        );
+        store.commit(1, vec![(0, first_png)]);
+        let previous = store.tile(0).map(|t| t.1);
+        store.commit(
+            2,
+            vec![(
+                0,
+                TileEntry::new(2, vec![1.5; 4], vec![5], previous.as_deref()),
+            )],
+        );
+        let changes = store.changes_since(0);
+        assert_eq!(
+            (changes.tiles.clone(), changes.png_tiles.clone()),
+            (vec![0], vec![0])
+        );
+        let changes = store.changes_since(1);
+        assert_eq!(changes.tiles, vec![0]);
+        assert!(
+            changes.png_tiles.is_empty(),
+            "the PNG did not change at version 2"
+        );
     }
 
     #[test]

@@ -4,8 +4,10 @@
 //! its term weights, and the versioned store of finished tiles; it validates changes,
 //! computes dirty tiles, recomposites and encodes them in parallel and commits them as one
 //! version. It sits between `compose`/`encode` and any front end (`server` over HTTP, `eval`
-//! measuring it, the benches); nothing in it knows about HTTP.
+//! measuring it, the benches); nothing in it knows about HTTP. `bounced` keeps the state's
+//! bounced light and says which tiles a change moves it in.
 
+pub mod bounced;
 pub mod session;
 
 pub use session::{

@@ -23,6 +23,7 @@ use rayon::prelude::*;
 use thiserror::Error;
 use tokio::sync::broadcast;
 
+use super::bounced::LiveBounce;
 use crate::bake::Bake;
 use crate::cache::tile_store::Changes;
 use crate::cache::{
@@ -59,8 +60,10 @@ pub struct VersionedState {
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ChangeEvent {
     pub version: u64,
-    /// Tile numbers (`ty * tiles_x + tx`), ascending.
+    /// Tile numbers (`ty * tiles_x + tx`) whose linear values changed, ascending.
     pub tiles: Vec<u32>,
+    /// Those of them whose default-exposure PNG changed, ascending.
+    pub png_tiles: Vec<u32>,
 }
 
 /// The answer to `apply`.
@@ -70,8 +73,10 @@ pub struct Applied {
     pub version: u64,
     /// Whether the state changed (false: nothing to do, the version is the old one).
     pub changed: bool,
-    /// Tile numbers recomposited, ascending.
+    /// Tile numbers recomposited (their linear values changed), ascending.
     pub dirty_tiles: Vec<u32>,
+    /// Those of them whose default-exposure PNG changed, ascending.
+    pub png_tiles: Vec<u32>,
     /// Weights, dirty set, recomposite, encode and commit, in milliseconds.
     pub recomposite_ms: f64,
     /// The state at `version`.
@@ -125,6 +130,8 @@ const ATLAS_CACHE_FORMATS: usize = 8;
 struct Writer {
     state: LightingState,
     weights: TermWeights,
+    /// The current bounced light, when the bake has any.
+    bounce: Option<LiveBounce>,
 }
 
 pub struct Session {
@@ -156,6 +163,14 @@ impl Session {
             .into_par_iter()
             .map(|tile| compose::compose_tile_vec(&bake, &index, &weights, &state.visible, tile))
             .collect();
+        let bounce = LiveBounce::new(&bake, &tiles_rgba, &state.visible);
+        let tiles_rgba: Vec<Vec<f32>> = match &bounce {
+            Some(live) => (0..tile_count)
+                .into_par_iter()
+                .map(|tile| live.tile(&bake, tile, Some(&tiles_rgba[tile as usize]), None))
+                .collect(),
+            None => tiles_rgba,
+        };
         let default_exposure = match exposure {
             Some(e) => validate_exposure(e)?,
             None => encode::auto_exposure(&compose::assemble(bake.atlas, &tiles_rgba).rgba),
@@ -172,7 +187,7 @@ impl Session {
                             source,
                         }
                     })?;
-                Ok(TileEntry::new(0, rgba, png))
+                Ok(TileEntry::new(0, rgba, png, None))
             })
             .collect::<Result<_, SessionError>>()?;
         let (events, _) = broadcast::channel(EVENT_BUFFER);
@@ -181,7 +196,11 @@ impl Session {
                 version: 0,
                 state: state.clone(),
             })),
-            writer: Mutex::new(Writer { state, weights }),
+            writer: Mutex::new(Writer {
+                state,
+                weights,
+                bounce,
+            }),
             tiles: TileStore::new(entries),
             bake,
             index,
@@ -267,21 +286,20 @@ impl Session {
                 version: self.tiles.version(),
                 changed: false,
                 dirty_tiles: Vec::new(),
+                png_tiles: Vec::new(),
                 recomposite_ms: started.elapsed().as_secs_f64() * 1e3,
                 state: self.current(),
             });
         }
         let weights = term_weights(&self.bake, &next, self.model);
-        let dirty = dirty_tiles(
+        let direct_dirty = dirty_tiles(
             &self.index,
             &writer.weights,
             &weights,
             &writer.state.visible,
             &next.visible,
         );
-        let version = self.tiles.version() + 1;
-        let size = self.bake.atlas.tile_size;
-        let updates: Vec<(u32, TileEntry)> = dirty
+        let new_direct: Vec<(u32, Vec<f32>)> = direct_dirty
             .par_iter()
             .map(|&tile| {
                 let rgba = compose::compose_tile_vec(
@@ -291,15 +309,54 @@ impl Session {
                     &next.visible,
                     tile,
                 );
+                (tile, rgba)
+            })
+            .collect();
+        // Bounced light moves wherever the direct light or the visibility moved it.
+        let plan = writer
+            .bounce
+            .as_ref()
+            .map(|live| live.plan(&self.bake, &new_direct, &next.visible));
+        let mut dirty = direct_dirty;
+        if let Some(plan) = &plan {
+            dirty.extend_from_slice(&plan.dirty_tiles);
+            dirty.sort_unstable();
+            dirty.dedup();
+        }
+        let version = self.tiles.version() + 1;
+        let size = self.bake.atlas.tile_size;
+        let updates: Vec<(u32, TileEntry)> = dirty
+            .par_iter()
+            .map(|&tile| {
+                let direct = new_direct
+                    .binary_search_by_key(&tile, |(t, _)| *t)
+                    .ok()
+                    .map(|i| new_direct[i].1.as_slice());
+                let rgba = match (&writer.bounce, direct) {
+                    (Some(live), direct) => live.tile(&self.bake, tile, direct, plan.as_ref()),
+                    (None, Some(direct)) => direct.to_vec(),
+                    (None, None) => {
+                        unreachable!("without bounced light every dirty tile is recomposited")
+                    }
+                };
                 let png = encode::encode_png(size, size, &rgba, self.default_exposure).map_err(
                     |source| SessionError::Encode {
                         what: format!("tile {:?} as PNG", self.tile_coords(tile)),
                         source,
                     },
                 )?;
-                Ok((tile, TileEntry::new(version, rgba, png)))
+                let previous = self.tiles.tile(tile as usize).map(|(_, entry)| entry);
+                Ok((
+                    tile,
+                    TileEntry::new(version, rgba, png, previous.as_deref()),
+                ))
             })
             .collect::<Result<_, SessionError>>()?;
+        let png_tiles: Vec<u32> = updates
+            .iter()
+            .filter(|(_, entry)| entry.png_version == version)
+            .map(|(tile, _)| *tile)
+            .collect();
         self.tiles.commit(version, updates);
         let published = Arc::new(VersionedState {
             version,
@@ -309,20 +366,27 @@ impl Session {
             .published
             .write()
             .unwrap_or_else(|poisoned| poisoned.into_inner()) = published.clone();
+        let mut bounce = writer.bounce.take();
+        if let (Some(live), Some(plan)) = (bounce.as_mut(), plan) {
+            live.commit(&self.bake, plan, &new_direct);
+        }
         *writer = Writer {
             state: next,
             weights,
+            bounce,
         };
         let recomposite_ms = started.elapsed().as_secs_f64() * 1e3;
         // Sent under the writer lock, so events leave in version order. No subscriber: fine.
         let _ = self.events.send(ChangeEvent {
             version,
             tiles: dirty.clone(),
+            png_tiles: png_tiles.clone(),
         });
         Ok(Applied {
             version,
             changed: true,
             dirty_tiles: dirty,
+            png_tiles,
             recomposite_ms,
             state: published,
         })
@@ -338,7 +402,9 @@ impl Session {
         let Some((version, entry)) = self.tiles.tile(tile as usize) else {
             return Ok(None);
         };
-        let bytes = match exposure {
+        // At the default exposure the ETag is the PNG's own version (it changes only when
+        // the bytes do); at another exposure, the tile's linear version.
+        let (bytes, content_version) = match exposure {
             Some(e) if e.to_bits() != self.default_exposure.to_bits() => {
                 let size = self.bake.atlas.tile_size;
                 let png = encode::encode_png(size, size, &entry.rgba, e).map_err(|source| {
@@ -347,13 +413,13 @@ impl Session {
                         source,
                     }
                 })?;
-                Bytes::from(png)
+                (Bytes::from(png), entry.version)
             }
-            _ => Bytes::copy_from_slice(&entry.png),
+            _ => (Bytes::copy_from_slice(&entry.png), entry.png_version),
         };
         Ok(Some(Encoded {
             version,
-            content_version: entry.version,
+            content_version,
             bytes,
         }))
     }

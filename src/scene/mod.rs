@@ -114,6 +114,17 @@ impl AtlasSpec {
     pub fn texel_count(&self) -> usize {
         self.width as usize * self.height as usize
     }
+    /// The tile holding texel (x, y): ty · tiles_x + tx.
+    pub fn tile_of(&self, x: u32, y: u32) -> u32 {
+        (y / self.tile_size) * self.tiles_x() + x / self.tile_size
+    }
+    /// The top-left texel [x, y] of a tile.
+    pub fn tile_origin(&self, tile: u32) -> [u32; 2] {
+        [
+            (tile % self.tiles_x()) * self.tile_size,
+            (tile / self.tiles_x()) * self.tile_size,
+        ]
+    }
 }
 
 /// Things the loader noticed that are not errors but that a user should hear about.

@@ -142,6 +142,8 @@ pub struct SceneView {
     pub objects: Vec<ObjectView>,
     pub meshes: Vec<MeshView>,
     pub terms: usize,
+    /// Diffuse bounces of indirect light in the light map (0: direct light only).
+    pub bounces: u32,
 }
 
 impl SceneView {
@@ -162,6 +164,7 @@ impl SceneView {
                 tiles_y: atlas.tiles_y(),
             },
             png_exposure: session.default_exposure(),
+            bounces: bake.indirect.as_ref().map_or(0, |i| i.bounces),
             lights: bake
                 .lights
                 .iter()
@@ -263,12 +266,14 @@ impl StateView {
 }
 
 /// The answer to every change: `{"version", "dirty_tiles", "recomposite_ms"}`, plus whether
-/// anything changed and the state the version names.
+/// anything changed, which of the dirty tiles' PNG changed (`png_tiles`: a client showing
+/// PNGs fetches only these) and the state the version names.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct AppliedView {
     pub version: u64,
     pub changed: bool,
     pub dirty_tiles: Vec<[u32; 2]>,
+    pub png_tiles: Vec<[u32; 2]>,
     pub recomposite_ms: f64,
     pub state: StateView,
 }
@@ -283,6 +288,11 @@ impl AppliedView {
                 .iter()
                 .map(|&t| session.tile_coords(t))
                 .collect(),
+            png_tiles: applied
+                .png_tiles
+                .iter()
+                .map(|&t| session.tile_coords(t))
+                .collect(),
             recomposite_ms: applied.recomposite_ms,
             state: StateView::new(session, &applied.state),
         }
@@ -293,7 +303,11 @@ impl AppliedView {
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ChangesView {
     pub version: u64,
+    /// Tiles whose linear values (EXR) changed.
     pub tiles: Vec<[u32; 2]>,
+    /// Those of them whose PNG at the default exposure changed.
+    #[serde(default)]
+    pub png_tiles: Vec<[u32; 2]>,
     /// True when `since` was older than the change log (or from the future): every tile is
     /// listed and a client should reload them all.
     #[serde(default)]
@@ -305,11 +319,13 @@ impl ChangesView {
         session: &Session,
         version: u64,
         tiles: &[u32],
+        png_tiles: &[u32],
         complete_reload: bool,
     ) -> ChangesView {
         ChangesView {
             version,
             tiles: tiles.iter().map(|&t| session.tile_coords(t)).collect(),
+            png_tiles: png_tiles.iter().map(|&t| session.tile_coords(t)).collect(),
             complete_reload,
         }
     }

@@ -58,14 +58,14 @@ async fn next_event(mut feed: Feed) -> Option<(Result<Event, Infallible>, Feed)>
             _ = feed.shutdown.wait_for(|stopping| *stopping) => return None,
             received = feed.receiver.recv() => match received {
                 Ok(event) if event.version <= feed.last_version => continue,
-                Ok(event) => ChangesView::new(&feed.app.session, event.version, &event.tiles, false),
+                Ok(event) => ChangesView::new(&feed.app.session, event.version, &event.tiles, &event.png_tiles, false),
                 Err(broadcast::error::RecvError::Lagged(missed)) => {
                     tracing::debug!(missed, "an event subscriber fell behind; sending what changed since");
                     let changes = feed.app.session.changes_since(feed.last_version);
                     if changes.version <= feed.last_version {
                         continue;
                     }
-                    ChangesView::new(&feed.app.session, changes.version, &changes.tiles, changes.complete_reload)
+                    ChangesView::new(&feed.app.session, changes.version, &changes.tiles, &changes.png_tiles, changes.complete_reload)
                 }
                 Err(broadcast::error::RecvError::Closed) => return None,
             },

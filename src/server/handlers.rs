@@ -185,6 +185,7 @@ pub async fn changes(
         &app.session,
         changes.version,
         &changes.tiles,
+        &changes.png_tiles,
         changes.complete_reload,
     )))
 }

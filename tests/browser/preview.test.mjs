@@ -270,7 +270,7 @@ test('the preview follows a light switched off, tile by tile, in both pages', as
       await first.waitForTimeout(SETTLE_MS);
       run.recording.stop();
       const patchPath = new URL(run.recording.requests.find((r) => r.method() === 'PATCH').url()).pathname;
-      assert.deepEqual(run.recording.requests.map(describe).sort(), expectedRequests(patchPath, run.applied.dirty_tiles), `${what} ${step}`);
+      assert.deepEqual(run.recording.requests.map(describe).sort(), expectedRequests(patchPath, run.applied.png_tiles), `${what} ${step}`);
       const bytes = await bytesOf(run.recording.requests);
       rows.push({ what, step, tiles: run.applied.dirty_tiles.length, ...bytes, ...run.times, recomposite: run.applied.recomposite_ms });
     }
