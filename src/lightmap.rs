@@ -31,6 +31,22 @@ impl LightMap {
         ]
     }
 
+    /// The `size × size` tile (RGBA) whose top-left texel is (x0, y0); texels past the edge
+    /// are 0 with alpha 1, as a composed tile has them.
+    pub fn tile(&self, x0: u32, y0: u32, size: u32) -> Vec<f32> {
+        let mut tile = vec![0.0f32; size as usize * size as usize * 4];
+        for texel in tile.chunks_exact_mut(4) {
+            texel[3] = 1.0;
+        }
+        let width = self.width.saturating_sub(x0).min(size) as usize;
+        for row in 0..size.min(self.height.saturating_sub(y0)) as usize {
+            let src = ((y0 as usize + row) * self.width as usize + x0 as usize) * 4;
+            let dst = row * size as usize * 4;
+            tile[dst..dst + width * 4].copy_from_slice(&self.rgba[src..src + width * 4]);
+        }
+        tile
+    }
+
     /// Copies a `size × size` tile (RGBA) whose top-left texel is (x0, y0); clipped at the edge.
     pub fn put_tile(&mut self, x0: u32, y0: u32, size: u32, tile: &[f32]) {
         let width = self.width.saturating_sub(x0).min(size) as usize;

@@ -13,7 +13,7 @@ use relight::compose;
 use relight::encode;
 use relight::live::{NamedChange, Session, SessionError};
 use relight::state::{self, Change, LightingState, StateError, StateNames};
-use server_support::{bits, expected_atlas, gallery_bake, Lcg};
+use server_support::{bits, expected_atlas, gallery_bake, gallery_bake_direct, Lcg};
 
 /// State-changing changes per run (no-ops and refused batches come on top).
 const STATE_CHANGES: usize = 500;
@@ -55,8 +55,18 @@ fn random_changes(
     }
 }
 
-fn run_sequence(model: Model, seed: u64) {
-    let bake = gallery_bake();
+/// `bounced`: bake with bounced light. Without it every dirty tile must have a direct reason
+/// (a term on it changed weight, or an object's texels on it changed visibility); with it,
+/// bounced light moves nearly everywhere, and the checks are that every changed tile is
+/// reported, that `png_tiles` names exactly the tiles whose PNG bytes changed, and that a
+/// tile whose PNG did not change keeps its PNG version (its ETag).
+fn run_sequence(model: Model, seed: u64, bounced: bool) {
+    let bake = if bounced {
+        gallery_bake()
+    } else {
+        gallery_bake_direct()
+    };
+    assert_eq!(bake.indirect.is_some(), bounced);
     let session = Session::new(bake.clone(), model, None).expect("session");
     let index = session.index();
     let tile_count = bake.atlas.tile_count();
@@ -85,6 +95,7 @@ fn run_sequence(model: Model, seed: u64) {
     let mut expected_version = 0u64;
     let mut last_dirtied = vec![0u64; tile_count];
     let (mut state_changes, mut noops, mut refused, mut dirtied_total) = (0, 0, 0, 0usize);
+    let mut png_total = 0usize;
 
     let mut step = 0;
     while state_changes < STATE_CHANGES {
@@ -199,11 +210,33 @@ fn run_sequence(model: Model, seed: u64) {
                 "step {step}: tile {tile} carries the version that last dirtied it"
             );
         }
-        // Every reported tile has a reason: a term on it changed weight, or an object's texels
-        // on it changed visibility.
+        assert!(
+            applied
+                .png_tiles
+                .iter()
+                .all(|t| dirty.binary_search(t).is_ok()),
+            "step {step}: png_tiles are dirty tiles"
+        );
+        for (tile, (old, new)) in before.tiles.iter().zip(&after.tiles).enumerate() {
+            let png_changed = old.png != new.png;
+            assert_eq!(
+                applied.png_tiles.binary_search(&(tile as u32)).is_ok(),
+                png_changed,
+                "step {step}: tile {tile} is in png_tiles exactly when its PNG changed"
+            );
+            if !png_changed {
+                assert_eq!(
+                    old.png_version, new.png_version,
+                    "step {step}: tile {tile}'s PNG ETag stays while its PNG does"
+                );
+            }
+        }
+        png_total += applied.png_tiles.len();
+        // Without bounced light, every reported tile has a reason: a term on it changed
+        // weight, or an object's texels on it changed visibility.
         let weights_before = term_weights(&bake, &before_state, model);
         let weights_after = term_weights(&bake, &expected_state, model);
-        for &tile in dirty {
+        for &tile in dirty.iter().filter(|_| !bounced) {
             let term_changed = index.tile_terms[tile as usize].iter().any(|t| {
                 let term = t.term as usize;
                 bits(&weights_before.per_term[term]) != bits(&weights_after.per_term[term])
@@ -259,20 +292,29 @@ fn run_sequence(model: Model, seed: u64) {
     }
     assert!(noops > 20 && refused > 10, "the sequence exercised every path: {state_changes} changes, {noops} no-ops, {refused} refused");
     assert!(
-        dirtied_total > 0 && dirtied_total < state_changes * tile_count,
+        dirtied_total > 0 && (bounced || dirtied_total < state_changes * tile_count),
         "changes dirty some tiles, not all ({dirtied_total})"
     );
-    eprintln!("{model:?}: {state_changes} changes, {noops} no-ops, {refused} refused, {dirtied_total} tiles recomposited");
+    assert!(
+        png_total > 0 && png_total <= dirtied_total,
+        "some PNGs change ({png_total} of {dirtied_total} recomposited tiles)"
+    );
+    eprintln!("{model:?}, bounced light {bounced}: {state_changes} changes, {noops} no-ops, {refused} refused, {dirtied_total} tiles recomposited, {png_total} PNGs changed");
 }
 
 #[test]
 fn random_sequence_exact_model() {
-    run_sequence(Model::Exact, 0x5eed_0001);
+    run_sequence(Model::Exact, 0x5eed_0001, false);
 }
 
 #[test]
 fn random_sequence_paper_model() {
-    run_sequence(Model::Paper, 0x5eed_0002);
+    run_sequence(Model::Paper, 0x5eed_0002, false);
+}
+
+#[test]
+fn random_sequence_with_bounced_light() {
+    run_sequence(Model::Exact, 0x5eed_0003, true);
 }
 
 #[test]

@@ -54,7 +54,12 @@ fn read_layers(path: &std::path::Path, width: usize, height: usize) -> HashMap<S
 #[test]
 fn poster_layers_recompose_the_paper_model() {
     let scene = common::load(&common::repo_path("scenes/cornell.gltf"), 128, 16);
-    let baked = common::bake_scene(&scene, &common::fast_options());
+    // The poster's layers are direct light (it has no bounced light).
+    let options = relight::bake::BakeOptions {
+        bounces: 0,
+        ..common::fast_options()
+    };
+    let baked = common::bake_scene(&scene, &options);
     let dir = common::temp_dir();
     let path = dir.path().join("layers.exr");
     let count = relight::store::export::export_poster_exr(&baked, &path).unwrap();

@@ -383,9 +383,9 @@ impl<'a> CellLayout<'a> {
         self.cell_near(texels, surface.mesh, uv, &hit)
     }
 
-    /// The cell of mesh `mesh` for a hit at atlas UV `uv`: the texel's own; else (a texel a
-    /// wall crosses, or a gutter) the cell of the nearest texel within two texels, in the
-    /// world, that the hit point sees.
+    /// The cell of mesh `mesh` for a hit at atlas UV `uv`: the texel's own if the hit point
+    /// sees its surface; else (a texel a wall crosses, or a gutter) the cell of the nearest
+    /// texel within two texels, in the world, that the hit point sees.
     fn cell_near(&self, texels: &TexelMap, mesh: u32, uv: Vec2, hit: &TexelSurface) -> Option<u32> {
         let (width, height) = (self.atlas.width as i64, self.atlas.height as i64);
         let x = ((uv.x * width as f32).floor() as i64).clamp(0, width - 1);
@@ -395,7 +395,13 @@ impl<'a> CellLayout<'a> {
             let cell = field.texel_cell[texel];
             (cell != NO_CELL && field.cell_mesh[cell as usize] == mesh).then_some(cell)
         };
-        if let Some(cell) = of((y * width + x) as usize) {
+        // The texel under the hit, if its surface is in sight of the hit point: a texel a
+        // wall crosses may have all its slots on the far side of it.
+        let in_sight = |texel: usize| {
+            self.points[texel].is_some_and(|p| hit.sees(&p.mean, self.tracer, self.ray_offset))
+        };
+        let under = (y * width + x) as usize;
+        if let Some(cell) = of(under).filter(|_| in_sight(under)) {
             return Some(cell);
         }
         let mut candidates: Vec<(f32, usize, u32)> = Vec::new();
@@ -420,9 +426,7 @@ impl<'a> CellLayout<'a> {
         candidates.dedup_by_key(|c| c.1);
         candidates
             .into_iter()
-            .find(|&(_, texel, _)| {
-                self.points[texel].is_some_and(|p| hit.sees(&p.mean, self.tracer, self.ray_offset))
-            })
+            .find(|&(_, texel, _)| texel != under && in_sight(texel))
             .map(|(_, _, cell)| cell)
     }
 }

@@ -411,7 +411,9 @@ pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync
             .collect(),
         shared_slots: texels.shared_slots,
         pruned_blocks: pruned.blocks,
-        pruned_error_bound: pruned.bound(),
+        // Bounced light carries a direct-light error e on: each bounce is a mean of ρ × the
+        // level below, so the total error is at most e · (1 + Σ_{k=1..N} ρ_max^k).
+        pruned_error_bound: pruned.bound() * bounce_gain(scene, options),
         degenerate_triangles: scene.report.degenerate_triangles,
         zero_uv_area_triangles: scene.report.zero_uv_area_triangles,
         notes: scene.report.notes.clone(),
@@ -473,6 +475,19 @@ pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync
         indirect,
         report,
     }
+}
+
+/// 1 + Σ_{k=1..N} ρ_max^k: how much N bounces can amplify an error in the direct light
+/// (ρ_max the largest albedo channel of any mesh).
+fn bounce_gain(scene: &Scene, options: &BakeOptions) -> f32 {
+    let rho = scene
+        .meshes
+        .iter()
+        .flat_map(|m| m.albedo)
+        .fold(0.0f32, f32::max);
+    1.0 + (1..=options.bounces)
+        .map(|k| rho.powi(k as i32))
+        .sum::<f32>()
 }
 
 /// Each light's brightest texel value over all its terms (the scale pruning is relative to).

@@ -277,26 +277,25 @@ fn through_session(
     Ok((median_of(times), tiles, map))
 }
 
-/// Every tile recomposited and PNG-encoded, as the service would without a dirty set.
+/// Every tile recomposited (with its bounced light) and PNG-encoded, as the service would
+/// without a dirty set.
 fn whole_atlas(
     bake: &Bake,
     index: &TileIndex,
     state: &LightingState,
     exposure: f32,
 ) -> Result<LightMap> {
-    let weights = term_weights(bake, state, Model::Exact);
+    let map = compose::compose_state(bake, index, state, Model::Exact);
     let size = bake.atlas.tile_size;
-    let tiles: Vec<(Vec<f32>, Vec<u8>)> = (0..bake.atlas.tile_count() as u32)
+    (0..bake.atlas.tile_count() as u32)
         .into_par_iter()
         .map(|tile| {
-            let rgba = compose::compose_tile_vec(bake, index, &weights, &state.visible, tile);
-            let png = encode::encode_png(size, size, &rgba, exposure)?;
-            Ok((rgba, png))
+            let [x0, y0] = bake.atlas.tile_origin(tile);
+            encode::encode_png(size, size, &map.tile(x0, y0, size), exposure).map(|_| ())
         })
-        .collect::<Result<_, encode::EncodeError>>()
+        .collect::<Result<(), encode::EncodeError>>()
         .context("encoding the whole atlas")?;
-    let rgba: Vec<&[f32]> = tiles.iter().map(|(rgba, _)| rgba.as_slice()).collect();
-    Ok(compose::assemble(bake.atlas, &rgba))
+    Ok(map)
 }
 
 // ---- 3. Memory against accuracy ----

@@ -21,6 +21,8 @@ pub fn fast_options() -> BakeOptions {
         subsamples: 2,
         area_samples: 4,
         directional_samples: 4,
+        indirect_samples: 32,
+        indirect_cell: 4,
         ..BakeOptions::default()
     }
 }

@@ -32,20 +32,35 @@ pub fn small_options() -> BakeOptions {
     BakeOptions {
         area_samples: 4,
         subsamples: 1,
+        indirect_samples: 32,
+        indirect_cell: 4,
         ..Default::default()
     }
 }
 
-/// The gallery scene, baked small, once per test binary.
+/// The gallery scene, baked small (with bounced light), once per test binary.
 pub fn gallery_bake() -> Bake {
     static BAKE: OnceLock<Bake> = OnceLock::new();
+    BAKE.get_or_init(|| bake_gallery(&small_options())).clone()
+}
+
+/// The gallery scene, baked small with direct light only, once per test binary.
+pub fn gallery_bake_direct() -> Bake {
+    static BAKE: OnceLock<Bake> = OnceLock::new();
     BAKE.get_or_init(|| {
-        let path = repo_path("scenes/gallery.gltf");
-        let scene = load_scene(&path, &small_overrides())
-            .unwrap_or_else(|e| panic!("loading {}: {e}", path.display()));
-        bake::bake(&scene, &small_options(), &|_| {})
+        bake_gallery(&BakeOptions {
+            bounces: 0,
+            ..small_options()
+        })
     })
     .clone()
+}
+
+fn bake_gallery(options: &BakeOptions) -> Bake {
+    let path = repo_path("scenes/gallery.gltf");
+    let scene = load_scene(&path, &small_overrides())
+        .unwrap_or_else(|e| panic!("loading {}: {e}", path.display()));
+    bake::bake(&scene, options, &|_| {})
 }
 
 /// Knuth's MMIX LCG; the high bits are the random ones.
@@ -87,13 +102,8 @@ pub fn expected_tile(
     model: Model,
     tile: u32,
 ) -> Vec<f32> {
-    compose::compose_tile_vec(
-        bake,
-        index,
-        &term_weights(bake, state, model),
-        &state.visible,
-        tile,
-    )
+    let [x0, y0] = bake.atlas.tile_origin(tile);
+    compose::compose_state(bake, index, state, model).tile(x0, y0, bake.atlas.tile_size)
 }
 
 /// The `LightingState` a `StateView` (as the API answers) describes.

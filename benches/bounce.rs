@@ -1,0 +1,185 @@
+//! Bounced light's budget on `gallery` (1024² atlas), measured in one run beside the
+//! direct-only bake of the same scene:
+//!
+//! - bake time: `bake::bake` with `--bounces 0` and with the default bounces (one bake each,
+//!   both timed in this process, one after the other);
+//! - bake size: both written with `store::save`, bytes on disk;
+//! - a light toggle and an object toggle through `Session::apply` on the bounced bake
+//!   (weights, dirty tiles, recomposite of direct light, the bounced light's gather passes,
+//!   PNG of every tile that changed, commit), against the direct-only bake's whole-atlas
+//!   recomposite (`compose::compose_atlas`, the figure the budget is set against) and its own
+//!   light toggle; medians of interleaved runs.
+//!
+//! Run: `cargo bench --bench bounce` (about three minutes here). Targets (issue 9): bake time
+//! ≤ 4×, bake size ≤ 3×, a toggle ≤ 3× the direct-only whole-atlas recomposite.
+
+use std::path::Path;
+use std::time::Instant;
+
+use relight::bake::{self, Bake, BakeOptions};
+use relight::cache::{term_weights, Model, TileIndex};
+use relight::compose;
+use relight::live::{NamedChange, Session};
+use relight::scene::{load_scene, SceneOverrides};
+use relight::state::{Change, LightingState};
+use relight::store::{self, SceneRecord};
+
+fn median(mut values: Vec<f64>) -> f64 {
+    values.sort_by(f64::total_cmp);
+    values[values.len() / 2]
+}
+
+fn directory_bytes(path: &Path) -> u64 {
+    std::fs::read_dir(path)
+        .map(|entries| {
+            entries
+                .filter_map(|e| e.ok())
+                .filter_map(|e| e.metadata().ok())
+                .map(|m| m.len())
+                .sum()
+        })
+        .unwrap_or(0)
+}
+
+fn timed_bake(scene: &relight::scene::Scene, options: &BakeOptions) -> (Bake, f64) {
+    let started = Instant::now();
+    let baked = bake::bake(scene, options, &|_| {});
+    (baked, started.elapsed().as_secs_f64())
+}
+
+/// Milliseconds of `apply` for a change that flips each call.
+fn flip(session: &Session, name: &str, light: bool, on: &mut bool) -> (f64, usize, usize) {
+    *on = !*on;
+    let change = if light {
+        Change::LightOn(*on)
+    } else {
+        Change::ObjectVisible(*on)
+    };
+    let started = Instant::now();
+    let applied = session
+        .apply(&[NamedChange::new(name, change)])
+        .expect("toggle");
+    (
+        started.elapsed().as_secs_f64() * 1e3,
+        applied.dirty_tiles.len(),
+        applied.png_tiles.len(),
+    )
+}
+
+fn main() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let scene_path = root.join("scenes/gallery.gltf");
+    let scene = load_scene(&scene_path, &SceneOverrides::default()).expect("gallery loads");
+    let bounced_options = BakeOptions::default();
+    let direct_options = BakeOptions {
+        bounces: 0,
+        ..bounced_options.clone()
+    };
+    println!(
+        "gallery {}×{}, {} bounces, {} rays per {}² cell; load average {}",
+        scene.atlas.width,
+        scene.atlas.height,
+        bounced_options.bounces,
+        bounced_options.indirect_samples,
+        bounced_options.indirect_cell,
+        std::fs::read_to_string("/proc/loadavg")
+            .unwrap_or_default()
+            .trim()
+    );
+    let (direct, direct_seconds) = timed_bake(&scene, &direct_options);
+    let (bounced, bounced_seconds) = timed_bake(&scene, &bounced_options);
+
+    let dir = tempfile::tempdir().expect("temporary directory");
+    let record = |options: &BakeOptions| SceneRecord {
+        path: scene_path.display().to_string(),
+        hash: scene.content_hash.clone(),
+        overrides: serde_json::to_value(options).unwrap_or_default(),
+    };
+    store::save(&direct, record(&direct_options), &dir.path().join("d.bake")).expect("save");
+    store::save(
+        &bounced,
+        record(&bounced_options),
+        &dir.path().join("b.bake"),
+    )
+    .expect("save");
+    let direct_bytes = directory_bytes(&dir.path().join("d.bake"));
+    let bounced_bytes = directory_bytes(&dir.path().join("b.bake"));
+
+    let indirect = bounced.indirect.as_ref().expect("bounced light");
+    println!(
+        "cells {}, gather entries {}, conditions {}, indirect data {:.1} MiB",
+        indirect.field.cell_count(),
+        indirect.entries.len(),
+        indirect.conditions.len(),
+        indirect.data_bytes() as f64 / (1 << 20) as f64
+    );
+
+    // Whole-atlas recomposite of the direct-only bake: the budget's yardstick.
+    let direct_index = TileIndex::new(&direct);
+    let initial = LightingState::initial(direct.lights.len(), direct.objects.len());
+    let weights = term_weights(&direct, &initial, Model::Exact);
+    let direct_session = Session::new(direct.clone(), Model::Exact, None).expect("session");
+    let bounced_session = Session::new(bounced.clone(), Model::Exact, None).expect("session");
+    let light = bounced
+        .lights
+        .iter()
+        .find(|l| !l.is_static && l.kind == "spot")
+        .or_else(|| bounced.lights.iter().find(|l| !l.is_static))
+        .expect("a modifiable light")
+        .name
+        .clone();
+    let object = bounced.objects[0].name.clone();
+
+    let (mut whole, mut direct_toggle, mut light_toggle, mut object_toggle) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut direct_on, mut light_on, mut object_on) = (true, true, true);
+    let (mut light_tiles, mut object_tiles) = ((0, 0), (0, 0));
+    for _ in 0..15 {
+        let started = Instant::now();
+        std::hint::black_box(compose::compose_atlas(
+            &direct,
+            &direct_index,
+            &weights,
+            &initial.visible,
+        ));
+        whole.push(started.elapsed().as_secs_f64() * 1e3);
+        direct_toggle.push(flip(&direct_session, &light, true, &mut direct_on).0);
+        let (ms, dirty, png) = flip(&bounced_session, &light, true, &mut light_on);
+        light_toggle.push(ms);
+        light_tiles = (dirty, png);
+        let (ms, dirty, png) = flip(&bounced_session, &object, false, &mut object_on);
+        object_toggle.push(ms);
+        object_tiles = (dirty, png);
+    }
+    let whole = median(whole);
+    let tiles = bounced.atlas.tile_count();
+    println!();
+    println!("| measure | direct only | with bounced light | ratio | target |");
+    println!("|---|---|---|---|---|");
+    println!(
+        "| bake time | {direct_seconds:.1} s | {bounced_seconds:.1} s | {:.2}× | ≤ 4× |",
+        bounced_seconds / direct_seconds
+    );
+    println!(
+        "| bake size | {:.1} MiB | {:.1} MiB | {:.2}× | ≤ 3× |",
+        direct_bytes as f64 / (1 << 20) as f64,
+        bounced_bytes as f64 / (1 << 20) as f64,
+        bounced_bytes as f64 / direct_bytes as f64
+    );
+    println!("| whole-atlas recomposite | {whole:.1} ms | | 1× | |");
+    println!(
+        "| toggle {light} (light) | {:.1} ms | {:.1} ms ({} of {tiles} tiles recomposited, {} PNGs changed) | {:.2}× | ≤ 3× |",
+        median(direct_toggle.clone()),
+        median(light_toggle.clone()),
+        light_tiles.0,
+        light_tiles.1,
+        median(light_toggle) / whole
+    );
+    println!(
+        "| toggle {object} (object) | | {:.1} ms ({} of {tiles} tiles recomposited, {} PNGs changed) | {:.2}× | ≤ 3× |",
+        median(object_toggle.clone()),
+        object_tiles.0,
+        object_tiles.1,
+        median(object_toggle) / whole
+    );
+}
