@@ -20,7 +20,7 @@ use super::plan::Plan;
 use super::states::{changes_between, EvalState};
 use crate::bake::{self, Bake, BakeOptions};
 use crate::cache::weights::light_factors;
-use crate::cache::{term_weights, Model, TileIndex};
+use crate::cache::{Model, TileIndex};
 use crate::compose;
 use crate::encode;
 use crate::lightmap::LightMap;

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
 
 use relight::bake::{self, Bake, BakeOptions};
-use relight::cache::{term_weights, Model, TileIndex};
+use relight::cache::{Model, TileIndex};
 use relight::compose;
 use relight::lightmap::LightMap;
 use relight::live::Session;
