@@ -1,3 +1,166 @@
-//! The `relight` command line: argument types and one function per command, over the library.
+//! The `relight` command line: the clap types and one module per command, over the library.
+//!
+//! `args` holds the argument groups commands share, `progress` the progress bars, `source`
+//! where `serve` gets its bake (and the default scene and cache paths). Each command loads
+//! its scene or bake once and threads it through.
 
-pub mod source;
+mod args;
+mod bake;
+mod compose;
+mod eval;
+mod export;
+mod inspect;
+mod progress;
+mod rebake;
+mod serve;
+mod source;
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+
+use relight::cache::Model;
+
+use args::{BakeArgs, SceneArgs, StateOutput};
+
+#[derive(Parser)]
+#[command(
+    name = "relight",
+    version,
+    about = "Bake glTF light maps once, relight them live"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Bake a glTF scene into condition-keyed light terms (a .bake directory).
+    Bake {
+        scene: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
+        #[command(flatten)]
+        scene_args: SceneArgs,
+        #[command(flatten)]
+        bake_args: BakeArgs,
+    },
+    /// Compose the light map of one state from a bake.
+    Compose {
+        bake: PathBuf,
+        /// exact (condition-keyed terms) or paper (Öztürk & Akyüz 2017)
+        #[arg(long, default_value = "exact")]
+        model: Model,
+        #[command(flatten)]
+        state_output: StateOutput,
+    },
+    /// Bake one state from scratch (the reference), without terms.
+    Rebake {
+        scene: PathBuf,
+        #[command(flatten)]
+        scene_args: SceneArgs,
+        #[command(flatten)]
+        bake_args: BakeArgs,
+        #[command(flatten)]
+        state_output: StateOutput,
+    },
+    /// Write the poster's B, C_l and S_{m→l} as layers of one EXR.
+    Export {
+        bake: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// Show a bake's lights, objects, terms and memory.
+    Inspect { bake: PathBuf },
+    /// Serve a bake over HTTP, recompositing only the tiles each change touches.
+    ///
+    /// SCENE_OR_BAKE is a .bake directory (loaded as is) or a scene file (baked into
+    /// --bake-dir, reused while the scene file, overrides and options are unchanged).
+    /// Without it: scenes/cornell.gltf, cached in out/cornell.bake.
+    Serve {
+        scene_or_bake: Option<PathBuf>,
+        #[arg(long, default_value = "127.0.0.1:8080")]
+        addr: std::net::SocketAddr,
+        /// exact (condition-keyed terms) or paper (Öztürk & Akyüz 2017)
+        #[arg(long, default_value = "exact")]
+        model: Model,
+        /// PNG exposure multiplier (default: the median lit texel of the initial state maps to 0.5).
+        #[arg(long)]
+        exposure: Option<f32>,
+        /// Where a scene's bake is cached (default: out/<scene>.bake).
+        #[arg(long)]
+        bake_dir: Option<PathBuf>,
+        #[command(flatten)]
+        scene_args: SceneArgs,
+        #[command(flatten)]
+        bake_args: BakeArgs,
+    },
+    /// Measure speed against accuracy: bake sweeps, ways to reach a state, pruning, where the
+    /// poster's model fails; writes report.md, charts (PNG, SVG), heat maps, CSV and JSON.
+    ///
+    /// --atlas-size defaults to 256 here (64 with --quick), not to the scene's own size.
+    Eval {
+        scene: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Random states to reach (default 24; 4 with --quick).
+        #[arg(long)]
+        states: Option<usize>,
+        /// Tiny sizes and sample counts (for tests; the figures mean little).
+        #[arg(long)]
+        quick: bool,
+        #[command(flatten)]
+        scene_args: SceneArgs,
+    },
+}
+
+/// Runs the command `cli` names.
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Bake {
+            scene,
+            output,
+            scene_args,
+            bake_args,
+        } => bake::run(&scene, &output, &scene_args, &bake_args),
+        Command::Compose {
+            bake,
+            model,
+            state_output,
+        } => compose::run(&bake, model, &state_output),
+        Command::Rebake {
+            scene,
+            scene_args,
+            bake_args,
+            state_output,
+        } => rebake::run(&scene, &scene_args, &bake_args, &state_output),
+        Command::Export { bake, output } => export::run(&bake, &output),
+        Command::Inspect { bake } => inspect::run(&bake),
+        Command::Serve {
+            scene_or_bake,
+            addr,
+            model,
+            exposure,
+            bake_dir,
+            scene_args,
+            bake_args,
+        } => serve::run(&serve::Serve {
+            scene_or_bake,
+            addr,
+            model,
+            exposure,
+            bake_dir,
+            scene_args,
+            bake_args,
+        }),
+        Command::Eval {
+            scene,
+            output,
+            states,
+            quick,
+            scene_args,
+        } => eval::run(&scene, &output, states, quick, &scene_args),
+    }
+}

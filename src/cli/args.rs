@@ -1,0 +1,121 @@
+//! The clap argument groups several commands share: scene overrides, bake options, and the
+//! state-and-output pair of `compose` and `rebake`.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+
+use relight::bake::BakeOptions;
+use relight::encode;
+use relight::lightmap::LightMap;
+use relight::scene::{SceneOverrides, UvLayout};
+
+#[derive(Args, Clone)]
+pub struct SceneArgs {
+    /// Exactly these mesh nodes are toggleable (replaces the file's marks; empty for none).
+    #[arg(long, value_delimiter = ',', num_args = 0..)]
+    toggleable: Option<Vec<String>>,
+    /// Exactly these lights are static (replaces the file's marks; empty for none).
+    #[arg(long = "static", value_delimiter = ',', num_args = 0..)]
+    static_lights: Option<Vec<String>>,
+    /// Atlas side in texels (default: the scene's relight_atlas_size, else 512).
+    #[arg(long)]
+    atlas_size: Option<u32>,
+    /// Tile side in texels (default: the scene's relight_tile_size, else 32).
+    #[arg(long)]
+    tile_size: Option<u32>,
+    /// atlas (TEXCOORD_1 is one shared atlas) or per_mesh (one UV square per mesh, packed).
+    #[arg(long)]
+    uv_layout: Option<UvLayout>,
+}
+
+impl SceneArgs {
+    pub fn overrides(&self) -> SceneOverrides {
+        let clean = |list: &Option<Vec<String>>| {
+            list.as_ref()
+                .map(|names| names.iter().filter(|n| !n.is_empty()).cloned().collect())
+        };
+        SceneOverrides {
+            toggleable: clean(&self.toggleable),
+            static_lights: clean(&self.static_lights),
+            atlas_size: self.atlas_size,
+            tile_size: self.tile_size,
+            uv_layout: self.uv_layout,
+        }
+    }
+}
+
+#[derive(Args, Clone)]
+pub struct BakeArgs {
+    /// Sub-texel samples per side (n² per texel).
+    #[arg(long, default_value_t = BakeOptions::default().subsamples)]
+    subsamples: u32,
+    /// Samples per sub-texel sample of every area light.
+    #[arg(long, default_value_t = BakeOptions::default().area_samples)]
+    area_samples: u32,
+    /// Samples of a directional light with an angular radius.
+    #[arg(long, default_value_t = BakeOptions::default().directional_samples)]
+    directional_samples: u32,
+    #[arg(long, default_value_t = BakeOptions::default().seed)]
+    seed: u32,
+    /// Texels of dilation into chart gutters.
+    #[arg(long, default_value_t = BakeOptions::default().dilation)]
+    dilation: u32,
+    /// Drop term tiles whose peak is at most this fraction of their light's peak (0 keeps all).
+    #[arg(long, default_value_t = 0.0)]
+    prune: f32,
+}
+
+impl BakeArgs {
+    pub fn options(&self) -> BakeOptions {
+        BakeOptions {
+            subsamples: self.subsamples,
+            area_samples: self.area_samples,
+            directional_samples: self.directional_samples,
+            seed: self.seed,
+            dilation: self.dilation,
+            prune_threshold: self.prune,
+            ..BakeOptions::default()
+        }
+    }
+}
+
+/// A state to produce and where to write its light map.
+#[derive(Args, Clone)]
+pub struct StateOutput {
+    /// NAME.FIELD=VALUE: lamp.on=false, box_a.visible=false, ceiling.intensity=2,1.5,1
+    #[arg(long = "set")]
+    pub sets: Vec<String>,
+    /// .exr (linear) or .png (tone-mapped)
+    #[arg(short, long)]
+    output: PathBuf,
+    #[command(flatten)]
+    output_args: OutputArgs,
+}
+
+#[derive(Args, Clone)]
+struct OutputArgs {
+    /// EXR as f16 (values above 65504 clamp to it).
+    #[arg(long)]
+    half: bool,
+    /// PNG exposure multiplier (default: the median lit texel maps to 0.5).
+    #[arg(long)]
+    exposure: Option<f32>,
+}
+
+impl StateOutput {
+    /// Writes `map` as EXR or PNG by the output's extension, and says so on stderr.
+    pub fn write(&self, map: &LightMap) -> Result<()> {
+        let (output, args) = (&self.output, &self.output_args);
+        let exposure = match args.exposure {
+            Some(e) if e.is_finite() && e > 0.0 => e,
+            Some(e) => bail!("--exposure {e} must be a positive number"),
+            None => encode::auto_exposure(&map.rgba),
+        };
+        encode::write_lightmap(map, output, args.half, exposure)
+            .with_context(|| format!("writing {}", output.display()))?;
+        eprintln!("wrote {}", output.display());
+        Ok(())
+    }
+}

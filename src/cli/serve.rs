@@ -1,0 +1,152 @@
+//! `relight serve [SCENE_OR_BAKE]`: get a bake (`source`: load it, reuse it or bake it), start a
+//! live session over it and serve it over HTTP until Ctrl-C. Its log lines keep the target
+//! `relight` they had when they were written in `main.rs`.
+
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+
+use relight::bake::Bake;
+use relight::cache::Model;
+use relight::live::Session;
+use relight::scene::Scene;
+use relight::server::preview::SceneGlb;
+use relight::server::AppState;
+use relight::store::{self, reuse};
+
+use super::args::{BakeArgs, SceneArgs};
+use super::progress;
+use super::source::{BakeSource, DEFAULT_CACHE_DIR};
+
+/// The `serve` command's arguments.
+pub struct Serve {
+    pub scene_or_bake: Option<PathBuf>,
+    pub addr: SocketAddr,
+    pub model: Model,
+    pub exposure: Option<f32>,
+    pub bake_dir: Option<PathBuf>,
+    pub scene_args: SceneArgs,
+    pub bake_args: BakeArgs,
+}
+
+/// Where the preview page's geometry comes from.
+enum Geometry {
+    /// The scene just baked from, or found current for the reused bake: no second parse.
+    Loaded(Scene),
+    /// The scene file the bake in this directory records (parsed and checked against it).
+    Recorded(PathBuf),
+}
+
+impl Geometry {
+    fn glb(self) -> SceneGlb {
+        match self {
+            Geometry::Loaded(scene) => SceneGlb::for_scene(&scene),
+            Geometry::Recorded(dir) => SceneGlb::for_bake_dir(&dir),
+        }
+    }
+}
+
+pub fn run(args: &Serve) -> Result<()> {
+    if let Some(e) = args.exposure.filter(|e| !(e.is_finite() && *e > 0.0)) {
+        bail!("--exposure {e} must be a positive number");
+    }
+    let mut source =
+        BakeSource::from_argument(args.scene_or_bake.as_deref(), Path::new(DEFAULT_CACHE_DIR));
+    if let (
+        BakeSource::Scene {
+            bake_dir: cached, ..
+        },
+        Some(chosen),
+    ) = (&mut source, &args.bake_dir)
+    {
+        *cached = chosen.clone();
+    }
+    let started = std::time::Instant::now();
+    let (baked, geometry) = obtain(&source, &args.scene_args, &args.bake_args)?;
+    let (width, height, tiles, terms) = (
+        baked.atlas.width,
+        baked.atlas.height,
+        baked.atlas.tile_count(),
+        baked.terms.len(),
+    );
+    let session = Session::new(baked, args.model, args.exposure)
+        .context("composing the initial light map")?;
+    tracing::info!(
+            target: "relight",
+        "{width}×{height} atlas, {tiles} tiles, {terms} terms, model {}, PNG exposure {:.4}; ready in {:.2} s",
+        args.model.name(),
+        session.default_exposure(),
+        started.elapsed().as_secs_f64()
+    );
+    let scene_glb = geometry.glb();
+    if let SceneGlb::Unavailable(reason) = &scene_glb {
+        tracing::warn!(target: "relight", "the preview page will show the atlas only: {reason}");
+    }
+    let app = AppState::with_scene_glb(session, scene_glb);
+    let addr = args.addr;
+    let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+    runtime.block_on(async {
+        let listener = tokio::net::TcpListener::bind(addr)
+            .await
+            .with_context(|| format!("listening on {addr}"))?;
+        tracing::info!(
+            target: "relight",
+            "serving on http://{}",
+            listener.local_addr().unwrap_or(addr)
+        );
+        relight::server::serve(listener, app, relight::server::ctrl_c())
+            .await
+            .context("serving")
+    })
+}
+
+/// Loads, reuses or bakes the bake of `source`, showing a progress bar only if it bakes, and
+/// logs which it did.
+fn obtain(
+    source: &BakeSource,
+    scene_args: &SceneArgs,
+    bake_args: &BakeArgs,
+) -> Result<(Bake, Geometry)> {
+    match source {
+        BakeSource::Bake(dir) => {
+            let (baked, _) =
+                store::load(dir).with_context(|| format!("loading the bake {}", dir.display()))?;
+            tracing::info!(target: "relight", "loaded {}", dir.display());
+            Ok((baked, Geometry::Recorded(dir.clone())))
+        }
+        BakeSource::Scene { scene, bake_dir } => {
+            let bar = progress::hidden_bake_bar();
+            let obtained = reuse::bake_or_reuse(
+                scene,
+                bake_dir,
+                &scene_args.overrides(),
+                &bake_args.options(),
+                &|n| progress::show_and_inc(&bar, n),
+            )?;
+            bar.finish_and_clear();
+            match obtained.provenance {
+                reuse::Provenance::Reused => tracing::info!(
+                target: "relight",
+                        "reused the current bake of {} in {}",
+                        scene.display(),
+                        bake_dir.display()
+                    ),
+                reuse::Provenance::Baked { seconds } => tracing::info!(
+                target: "relight",
+                        "baked {} into {} in {seconds:.1} s",
+                        scene.display(),
+                        bake_dir.display()
+                    ),
+            }
+            // A reused bake is current for this scene's content, but may record another path
+            // to it; the geometry is then taken from the recorded file, as the bake says.
+            let geometry = if obtained.manifest.scene.path == scene.display().to_string() {
+                Geometry::Loaded(obtained.scene)
+            } else {
+                Geometry::Recorded(bake_dir.clone())
+            };
+            Ok((obtained.bake, geometry))
+        }
+    }
+}
