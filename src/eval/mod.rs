@@ -28,7 +28,7 @@ pub use plan::{EvalOptions, Plan};
 
 use crate::bake::{self, BakeReport};
 use crate::cache::TileIndex;
-use crate::scene::{load_scene, AtlasSpec, SceneOverrides};
+use crate::scene::{self, AtlasSpec, SceneOverrides};
 use crate::state::LightingState;
 use metrics::ErrorStats;
 use runs::{timed, BakeQualityRow, MethodRun, ModelErrors, PruneRow, Spread};
@@ -180,16 +180,18 @@ pub fn run(
     }
     let loading = || format!("loading {}", scene_path.display());
     let mut overrides = options.overrides.clone();
+    // Parsed once; laid out at the scene's own atlas size first if the tile size follows it.
+    let parsed = scene::gltf::parse(scene_path, &overrides).with_context(loading)?;
     if overrides.tile_size.is_none() {
         let native = SceneOverrides {
             atlas_size: None,
             ..overrides.clone()
         };
-        plan.resolve_tile_size(load_scene(scene_path, &native).with_context(loading)?.atlas);
+        plan.resolve_tile_size(parsed.clone().lay_out(&native).with_context(loading)?.atlas);
     }
     overrides.atlas_size = Some(plan.atlas_size);
     overrides.tile_size = Some(plan.tile_size);
-    let scene = load_scene(scene_path, &overrides).with_context(loading)?;
+    let scene = parsed.lay_out(&overrides).with_context(loading)?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
 
     let total = plan.steps();

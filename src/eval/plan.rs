@@ -9,7 +9,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::bake::BakeOptions;
-use crate::scene::load::MIN_TILE_SIZE;
+use crate::scene::gltf::MIN_TILE_SIZE;
 use crate::scene::{AtlasSpec, SceneOverrides};
 
 /// The command's options.

@@ -361,11 +361,21 @@ fn ratio(value: f64) -> String {
     }
 }
 
+/// `report.md`: the introduction, the headline figures, then one section per chart.
 fn markdown(r: &Results) -> String {
-    let h = &r.headline;
-    let p = &r.plan;
     let mut md = String::new();
-    let w = &mut md;
+    intro(&mut md, r);
+    headline_figures(&mut md, r);
+    bake_quality_section(&mut md, r);
+    ways_to_a_state_section(&mut md, r);
+    memory_section(&mut md, r);
+    failure_section(&mut md, r);
+    md
+}
+
+/// The title, the command that reproduces the report, and the scene and bake.
+fn intro(w: &mut String, r: &Results) {
+    let p = &r.plan;
     let _ = writeln!(w, "# Speed against accuracy: `{}`\n", r.scene);
     let _ = writeln!(
         w,
@@ -394,7 +404,12 @@ fn markdown(r: &Results) -> String {
         p.bake.area_samples,
         sig(r.bake_seconds)
     );
+}
 
+/// "The figures": the headline numbers, and how errors are measured.
+fn headline_figures(w: &mut String, r: &Results) {
+    let h = &r.headline;
+    let p = &r.plan;
     let _ = writeln!(w, "## The figures\n");
     let states_tried = r.model_errors.len();
     let rounding = if h.exact_worst_relative_same_samples <= ROUNDING {
@@ -478,8 +493,11 @@ fn markdown(r: &Results) -> String {
     );
 
     let _ = writeln!(w, "How errors are measured: per texel, the largest channel of |candidate − reference| in lux; texels masked (hidden objects) in both maps are skipped. RMSE and relative errors are over *lit* texels, whose reference is above {} × the mean reference texel; the largest absolute difference is over every texel. Times are wall clock on this machine; recomposite times are the median of {} runs each.\n", LIT_FLOOR, p.timing_repeats);
+}
 
-    // 1.
+/// Section 1: bake quality against bake time (figure 1 and its table).
+fn bake_quality_section(w: &mut String, r: &Results) {
+    let p = &r.plan;
     let rf = &p.reference;
     let _ = writeln!(w, "## 1. Bake quality against bake time\n");
     let _ = writeln!(
@@ -507,8 +525,11 @@ fn markdown(r: &Results) -> String {
         );
     }
     let _ = writeln!(w, "\n{}\n", figure1_meaning(r));
+}
 
-    // 2.
+/// Section 2: ways to reach a new state (figure 2, its table and the states).
+fn ways_to_a_state_section(w: &mut String, r: &Results) {
+    let p = &r.plan;
     let sr = &p.state_reference;
     let _ = writeln!(w, "## 2. Ways to reach a new state\n");
     let _ = writeln!(w, "![ways to a state](ways_to_a_state.png)\n\n[SVG](ways_to_a_state.svg) · [CSV summary](ways_to_a_state.csv) · [CSV per run](ways_to_a_state_runs.csv)\n");
@@ -567,8 +588,10 @@ fn markdown(r: &Results) -> String {
         );
     }
     let _ = writeln!(w, "\n</details>\n");
+}
 
-    // 3.
+/// Section 3: memory against accuracy (figure 3 and the pruning table).
+fn memory_section(w: &mut String, r: &Results) {
     let _ = writeln!(w, "## 3. Memory against accuracy\n");
     let _ = writeln!(w, "![memory against accuracy](memory_accuracy.png)\n\n[SVG](memory_accuracy.svg) · [CSV](memory_accuracy.csv)\n");
     let _ = writeln!(
@@ -594,8 +617,10 @@ fn markdown(r: &Results) -> String {
         );
     }
     let _ = writeln!(w, "\n{}\n", figure3_meaning(r));
+}
 
-    // 4.
+/// Section 4: where the poster's model fails (figure 4, the heat maps).
+fn failure_section(w: &mut String, r: &Results) {
     let f = &r.failure;
     let _ = writeln!(w, "## 4. Where the poster's model fails\n");
     let _ = writeln!(w, "![where the poster's model fails](failure_panel.png)\n");
@@ -636,7 +661,6 @@ fn markdown(r: &Results) -> String {
         sets.join(" ")
     );
     let _ = writeln!(w, "{}", figure4_meaning(r));
-    md
 }
 
 fn figure1_meaning(r: &Results) -> String {

@@ -1,20 +1,23 @@
 //! The scene as the baker sees it: world-space triangles with light-map UVs in atlas space,
 //! the mesh instances and toggleable objects they belong to, and the lights.
 //!
-//! `load` reads glTF 2.0 into this form; `uv_layout` places per-mesh light-map UV squares
-//! into one atlas; `marks` reads the `relight_*` flags from node extras. Nothing here knows
-//! about baking: this is the first stage of scene → bake → store → cache → compose.
+//! `gltf` reads glTF 2.0 into this form (`error` is every way it can refuse a file);
+//! `uv_layout` places per-mesh light-map UV squares into one atlas; `marks` reads the
+//! `relight_*` flags from node extras. Nothing here knows about baking: this is the first
+//! stage of scene → bake → store → cache → compose.
 
+pub mod error;
+pub mod gltf;
 pub mod light;
-pub mod load;
 pub mod marks;
 pub mod uv_layout;
 
 use glam::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 
+pub use error::SceneError;
+pub use gltf::{load_scene, SceneOverrides};
 pub use light::{Light, LightKind};
-pub use load::{load_scene, SceneError, SceneOverrides};
 pub use uv_layout::UvLayout;
 
 /// Index of a toggleable object in `Scene::objects`.
@@ -43,6 +46,13 @@ impl SceneTriangle {
     /// World-space area: |(p1 − p0) × (p2 − p0)| / 2.
     pub fn area(&self) -> f32 {
         0.5 * self.cross().length()
+    }
+
+    /// Whether the triangle has (near) zero world area: at most f32::EPSILON × the square of
+    /// its first corner's largest coordinate (at least 1), so the test scales with the scene.
+    /// Counted in `SceneReport::degenerate_triangles`; the baker skips such triangles.
+    pub fn is_degenerate(&self) -> bool {
+        self.area() <= f32::EPSILON * self.positions[0].abs().max_element().max(1.0).powi(2)
     }
 }
 

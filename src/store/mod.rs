@@ -215,151 +215,32 @@ pub fn read_manifest(path: &Path) -> Result<Manifest, StoreError> {
 /// Loads a bake, verifying every data file against the manifest.
 pub fn load(path: &Path) -> Result<(Bake, Manifest), StoreError> {
     let manifest = read_manifest(path)?;
-    let corrupt = |file: &str, reason: String| StoreError::Corrupt {
-        path: path.into(),
-        file: file.into(),
-        reason,
-    };
-    let read_checked = |name: &str| -> Result<Vec<u8>, StoreError> {
-        let record = manifest
-            .files
-            .iter()
-            .find(|f| f.name == name)
-            .ok_or_else(|| corrupt(MANIFEST_FILE, format!("lists no file {name}")))?;
-        let file_path = path.join(name);
-        let bytes = std::fs::read(&file_path).map_err(io_error(&file_path))?;
-        if bytes.len() as u64 != record.bytes {
-            return Err(corrupt(
-                name,
-                format!(
-                    "{} bytes, the manifest says {} (truncated?)",
-                    bytes.len(),
-                    record.bytes
-                ),
-            ));
-        }
-        let sum = checksum(&bytes);
-        if sum != record.xxh3 {
-            return Err(corrupt(
-                name,
-                format!(
-                    "checksum {sum} does not match the manifest's {}",
-                    record.xxh3
-                ),
-            ));
-        }
-        Ok(bytes)
-    };
+    let corrupt = |file: &str, reason: String| corrupt(path, file, reason);
     let atlas = manifest.atlas;
     for side in [atlas.width, atlas.height] {
-        crate::scene::load::validate_atlas(side as u64, atlas.tile_size as u64)
+        crate::scene::gltf::validate_atlas(side as u64, atlas.tile_size as u64)
             .map_err(|e| corrupt(MANIFEST_FILE, e.to_string()))?;
     }
     let block_len = (atlas.tile_size * atlas.tile_size * 3) as usize;
-    let block_count: usize =
-        manifest.terms.iter().map(|t| t.tiles.len()).sum::<usize>() + manifest.base_tiles.len();
-    let term_bytes = read_checked(TERMS_FILE)?;
-    if term_bytes.len() != block_count * block_len * 4 {
-        return Err(corrupt(
-            TERMS_FILE,
-            format!(
-                "{} bytes do not hold the {block_count} blocks the manifest lists",
-                term_bytes.len()
-            ),
-        ));
-    }
-    let texel_bytes = read_checked(TEXELS_FILE)?;
-    if texel_bytes.len() != atlas.texel_count() * 4 {
-        return Err(corrupt(
-            TEXELS_FILE,
-            format!(
-                "{} bytes for a {}×{} atlas",
-                texel_bytes.len(),
-                atlas.width,
-                atlas.height
-            ),
-        ));
-    }
-    let data: Vec<f32> = term_bytes
-        .chunks_exact(4)
-        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-        .collect();
-    let texel_mesh: Vec<u32> = texel_bytes
-        .chunks_exact(4)
-        .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-        .collect();
-
-    let tile_count = atlas.tile_count() as u32;
-    let (light_count, object_count, mesh_count) = (
-        manifest.lights.len() as u32,
-        manifest.objects.len() as u32,
-        manifest.meshes.len() as u32,
-    );
-    if let Some(bad) = texel_mesh
-        .iter()
-        .find(|&&m| m != u32::MAX && m >= mesh_count)
-    {
-        return Err(corrupt(
-            TEXELS_FILE,
-            format!("names mesh {bad} of {mesh_count}"),
-        ));
-    }
-    if manifest
-        .meshes
-        .iter()
-        .any(|m| m.object.is_some_and(|o| o >= object_count))
-        || manifest
-            .lights
-            .iter()
-            .any(|l| l.emitter_object.is_some_and(|o| o >= object_count))
-    {
-        return Err(corrupt(
-            MANIFEST_FILE,
-            "a mesh or light names an object out of range".into(),
-        ));
-    }
-    let mut offset = 0u64;
-    let mut next_blocks = |tiles: &[u32]| -> Result<Vec<Block>, StoreError> {
-        tiles
-            .iter()
-            .map(|&tile| {
-                if tile >= tile_count {
-                    return Err(corrupt(
-                        MANIFEST_FILE,
-                        format!("tile {tile} is outside the {tile_count} tiles"),
-                    ));
-                }
-                let block = Block { tile, offset };
-                offset += block_len as u64;
-                Ok(block)
-            })
-            .collect()
+    let data = read_term_data(path, &manifest, block_len)?;
+    let texel_mesh = read_texel_meshes(path, &manifest)?;
+    check_references(path, &manifest, &texel_mesh)?;
+    let mut blocks = BlockLayout {
+        path,
+        tile_count: atlas.tile_count() as u32,
+        block_len: block_len as u64,
+        offset: 0,
     };
     let mut terms = Vec::with_capacity(manifest.terms.len());
     for record in &manifest.terms {
-        let condition = &record.condition;
-        if record.light >= light_count
-            || condition
-                .present
-                .iter()
-                .chain(&condition.absent)
-                .any(|&m| m >= object_count)
-        {
-            return Err(corrupt(
-                MANIFEST_FILE,
-                format!(
-                    "a term names light {} or objects out of range",
-                    record.light
-                ),
-            ));
-        }
+        check_term(path, &manifest, record)?;
         terms.push(Term {
             light: record.light,
             condition: record.condition.clone(),
-            blocks: next_blocks(&record.tiles)?,
+            blocks: blocks.next(&record.tiles)?,
         });
     }
-    let base = next_blocks(&manifest.base_tiles)?;
+    let base = blocks.next(&manifest.base_tiles)?;
     let bake = Bake {
         atlas,
         options: manifest.options.clone(),
@@ -374,4 +255,184 @@ pub fn load(path: &Path) -> Result<(Bake, Manifest), StoreError> {
         report: manifest.report.clone(),
     };
     Ok((bake, manifest))
+}
+
+fn corrupt(path: &Path, file: &str, reason: String) -> StoreError {
+    StoreError::Corrupt {
+        path: path.into(),
+        file: file.into(),
+        reason,
+    }
+}
+
+/// Reads the data file `name` of the bake at `path`, checking its length and checksum
+/// against the manifest.
+fn read_checked(path: &Path, manifest: &Manifest, name: &str) -> Result<Vec<u8>, StoreError> {
+    let record = manifest
+        .files
+        .iter()
+        .find(|f| f.name == name)
+        .ok_or_else(|| corrupt(path, MANIFEST_FILE, format!("lists no file {name}")))?;
+    let file_path = path.join(name);
+    let bytes = std::fs::read(&file_path).map_err(io_error(&file_path))?;
+    if bytes.len() as u64 != record.bytes {
+        return Err(corrupt(
+            path,
+            name,
+            format!(
+                "{} bytes, the manifest says {} (truncated?)",
+                bytes.len(),
+                record.bytes
+            ),
+        ));
+    }
+    let sum = checksum(&bytes);
+    if sum != record.xxh3 {
+        return Err(corrupt(
+            path,
+            name,
+            format!(
+                "checksum {sum} does not match the manifest's {}",
+                record.xxh3
+            ),
+        ));
+    }
+    Ok(bytes)
+}
+
+/// `terms.bin` as f32s: exactly the blocks the manifest lists, `block_len` values each.
+fn read_term_data(
+    path: &Path,
+    manifest: &Manifest,
+    block_len: usize,
+) -> Result<Vec<f32>, StoreError> {
+    let block_count: usize =
+        manifest.terms.iter().map(|t| t.tiles.len()).sum::<usize>() + manifest.base_tiles.len();
+    let term_bytes = read_checked(path, manifest, TERMS_FILE)?;
+    if term_bytes.len() != block_count * block_len * 4 {
+        return Err(corrupt(
+            path,
+            TERMS_FILE,
+            format!(
+                "{} bytes do not hold the {block_count} blocks the manifest lists",
+                term_bytes.len()
+            ),
+        ));
+    }
+    Ok(term_bytes
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect())
+}
+
+/// `texels.bin` as the mesh owning each texel (`u32::MAX`: none), one per atlas texel.
+fn read_texel_meshes(path: &Path, manifest: &Manifest) -> Result<Vec<u32>, StoreError> {
+    let atlas = manifest.atlas;
+    let texel_bytes = read_checked(path, manifest, TEXELS_FILE)?;
+    if texel_bytes.len() != atlas.texel_count() * 4 {
+        return Err(corrupt(
+            path,
+            TEXELS_FILE,
+            format!(
+                "{} bytes for a {}×{} atlas",
+                texel_bytes.len(),
+                atlas.width,
+                atlas.height
+            ),
+        ));
+    }
+    Ok(texel_bytes
+        .chunks_exact(4)
+        .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect())
+}
+
+/// Every mesh index in the texel map, and every object index of a mesh or light, is in range.
+fn check_references(
+    path: &Path,
+    manifest: &Manifest,
+    texel_mesh: &[u32],
+) -> Result<(), StoreError> {
+    let (object_count, mesh_count) = (manifest.objects.len() as u32, manifest.meshes.len() as u32);
+    if let Some(bad) = texel_mesh
+        .iter()
+        .find(|&&m| m != u32::MAX && m >= mesh_count)
+    {
+        return Err(corrupt(
+            path,
+            TEXELS_FILE,
+            format!("names mesh {bad} of {mesh_count}"),
+        ));
+    }
+    if manifest
+        .meshes
+        .iter()
+        .any(|m| m.object.is_some_and(|o| o >= object_count))
+        || manifest
+            .lights
+            .iter()
+            .any(|l| l.emitter_object.is_some_and(|o| o >= object_count))
+    {
+        return Err(corrupt(
+            path,
+            MANIFEST_FILE,
+            "a mesh or light names an object out of range".into(),
+        ));
+    }
+    Ok(())
+}
+
+/// A term's light and objects are in range.
+fn check_term(path: &Path, manifest: &Manifest, record: &TermRecord) -> Result<(), StoreError> {
+    let object_count = manifest.objects.len() as u32;
+    let condition = &record.condition;
+    if record.light >= manifest.lights.len() as u32
+        || condition
+            .present
+            .iter()
+            .chain(&condition.absent)
+            .any(|&m| m >= object_count)
+    {
+        return Err(corrupt(
+            path,
+            MANIFEST_FILE,
+            format!(
+                "a term names light {} or objects out of range",
+                record.light
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Hands out consecutive blocks of `terms.bin`, in manifest order.
+struct BlockLayout<'a> {
+    path: &'a Path,
+    tile_count: u32,
+    block_len: u64,
+    offset: u64,
+}
+
+impl BlockLayout<'_> {
+    /// The next blocks, one per tile of `tiles`, refusing tiles outside the atlas.
+    fn next(&mut self, tiles: &[u32]) -> Result<Vec<Block>, StoreError> {
+        tiles
+            .iter()
+            .map(|&tile| {
+                if tile >= self.tile_count {
+                    return Err(corrupt(
+                        self.path,
+                        MANIFEST_FILE,
+                        format!("tile {tile} is outside the {} tiles", self.tile_count),
+                    ));
+                }
+                let block = Block {
+                    tile,
+                    offset: self.offset,
+                };
+                self.offset += self.block_len;
+                Ok(block)
+            })
+            .collect()
+    }
 }

@@ -1,0 +1,167 @@
+//! From a parsed scene to a bakeable one: the atlas size and tile size (overrides, then the
+//! scene's marks, then 512 / 32, validated), the light-map UV layout (chosen, marked or
+//! detected; per-mesh squares packed by area), every triangle's TEXCOORD_1 mapped into the
+//! atlas, and the scene's bounds.
+
+use glam::{Vec2, Vec3};
+
+use super::ParsedScene;
+use crate::scene::uv_layout::{self, UvLayout};
+use crate::scene::{marks, AtlasSpec, Scene, SceneError, SceneOverrides, SceneTriangle};
+
+/// Largest atlas side the baker accepts; larger ones are refused before any allocation.
+pub const MAX_ATLAS_SIZE: u32 = 4096;
+/// Smallest atlas side and tile side.
+pub const MIN_ATLAS_SIZE: u32 = 8;
+pub const MIN_TILE_SIZE: u32 = 4;
+
+/// Texels of gutter around every packed per-mesh square: 4 from 256² up, fewer below, so that
+/// tiny atlases still hold a few meshes.
+pub fn pack_gutter(atlas_size: u32) -> u32 {
+    match atlas_size {
+        256.. => 4,
+        64.. => 2,
+        _ => 1,
+    }
+}
+
+/// Refuses atlas and tile sizes the baker cannot honour, before anything is allocated.
+pub fn validate_atlas(size: u64, tile: u64) -> Result<(), SceneError> {
+    if !(MIN_ATLAS_SIZE as u64..=MAX_ATLAS_SIZE as u64).contains(&size) {
+        return Err(SceneError::InvalidAtlas(format!(
+            "atlas size {size} is outside {MIN_ATLAS_SIZE}..={MAX_ATLAS_SIZE} texels"
+        )));
+    }
+    if tile < MIN_TILE_SIZE as u64 || tile > size {
+        return Err(SceneError::InvalidAtlas(format!(
+            "tile size {tile} must be between {MIN_TILE_SIZE} and the atlas size {size}"
+        )));
+    }
+    Ok(())
+}
+
+impl ParsedScene {
+    /// The atlas these sizes give (`None`: the scene's `relight_atlas_size` /
+    /// `relight_tile_size` marks, else 512 / 32), validated.
+    fn atlas_spec(
+        &self,
+        atlas_size: Option<u32>,
+        tile_size: Option<u32>,
+    ) -> Result<AtlasSpec, SceneError> {
+        let size = match atlas_size {
+            Some(size) => size as u64,
+            None => {
+                marks::positive_integer(&self.scene_extras, "relight_atlas_size").unwrap_or(512)
+            }
+        };
+        let tile = match tile_size {
+            Some(tile) => tile as u64,
+            None => marks::positive_integer(&self.scene_extras, "relight_tile_size").unwrap_or(32),
+        };
+        validate_atlas(size, tile)?;
+        Ok(AtlasSpec {
+            width: size as u32,
+            height: size as u32,
+            tile_size: tile as u32,
+        })
+    }
+
+    /// Places the scene in its atlas with the atlas settings and UV layout of `overrides`
+    /// (its other fields were used by `parse`).
+    pub fn lay_out(mut self, overrides: &SceneOverrides) -> Result<Scene, SceneError> {
+        let atlas = self.atlas_spec(overrides.atlas_size, overrides.tile_size)?;
+        let (layout, why) = self.choose_layout(overrides.uv_layout)?;
+        if layout == UvLayout::PerMesh {
+            let areas: Vec<f32> = self.meshes.iter().map(|m| m.area).collect();
+            let packed = uv_layout::pack_per_mesh(&areas, atlas, pack_gutter(atlas.width))
+                .map_err(SceneError::Layout)?;
+            for (mesh, scale_offset) in self.meshes.iter_mut().zip(packed) {
+                mesh.uv_scale_offset = scale_offset;
+            }
+        }
+        self.report.uv_layout = format!("{layout:?}: {why}");
+        let triangles = self.atlas_triangles(atlas);
+        let (bounds_min, bounds_max) = self.bounds(&triangles);
+        Ok(Scene {
+            triangles,
+            meshes: self.meshes,
+            objects: self.objects,
+            lights: self.lights,
+            atlas,
+            bounds_min,
+            bounds_max,
+            content_hash: self.content_hash,
+            report: self.report,
+        })
+    }
+
+    /// The layout `--uv-layout` chose, else the scene's `relight_uv_layout`, else detected
+    /// (meshes overlapping in UV space means per mesh), with why.
+    fn choose_layout(&self, chosen: Option<UvLayout>) -> Result<(UvLayout, String), SceneError> {
+        if let Some(layout) = chosen {
+            return Ok((layout, "chosen by --uv-layout".to_string()));
+        }
+        if let Some(text) = marks::text(&self.scene_extras, "relight_uv_layout") {
+            return Ok((
+                text.parse().map_err(SceneError::Layout)?,
+                "chosen by the scene's relight_uv_layout".to_string(),
+            ));
+        }
+        let per_mesh: Vec<Vec<[Vec2; 3]>> = self
+            .meshes
+            .iter()
+            .map(|m| {
+                let range =
+                    m.first_triangle as usize..(m.first_triangle + m.triangle_count) as usize;
+                self.raw_triangles[range].iter().map(|t| t.uv).collect()
+            })
+            .collect();
+        Ok(uv_layout::detect(&per_mesh))
+    }
+
+    /// Every triangle with TEXCOORD_1 mapped by its mesh's scale and offset, counting the
+    /// degenerate ones and those with no area in the atlas.
+    fn atlas_triangles(&mut self, atlas: AtlasSpec) -> Vec<SceneTriangle> {
+        let mut triangles = Vec::with_capacity(self.raw_triangles.len());
+        for raw in &self.raw_triangles {
+            let [su, sv, ou, ov] = self.meshes[raw.mesh as usize].uv_scale_offset;
+            let atlas_uv = raw.uv.map(|uv| Vec2::new(uv.x * su + ou, uv.y * sv + ov));
+            let triangle = SceneTriangle {
+                positions: raw.positions,
+                normals: raw.normals,
+                atlas_uv,
+                mesh: raw.mesh,
+                emission: raw.emission,
+                double_sided: raw.double_sided,
+            };
+            if triangle.is_degenerate() {
+                self.report.degenerate_triangles += 1;
+            }
+            let uv_area = (atlas_uv[1] - atlas_uv[0]).perp_dot(atlas_uv[2] - atlas_uv[0]);
+            if uv_area.abs() * (atlas.width as f32 * atlas.height as f32) < 1e-9 {
+                self.report.zero_uv_area_triangles += 1;
+            }
+            triangles.push(triangle);
+        }
+        triangles
+    }
+
+    /// The box around every triangle and every point and spot light.
+    fn bounds(&self, triangles: &[SceneTriangle]) -> (Vec3, Vec3) {
+        let mut bounds_min = Vec3::splat(f32::INFINITY);
+        let mut bounds_max = Vec3::splat(f32::NEG_INFINITY);
+        for p in triangles.iter().flat_map(|t| t.positions) {
+            bounds_min = bounds_min.min(p);
+            bounds_max = bounds_max.max(p);
+        }
+        for light in &self.lights {
+            if let crate::scene::LightKind::Point { position, .. }
+            | crate::scene::LightKind::Spot { position, .. } = &light.kind
+            {
+                bounds_min = bounds_min.min(Vec3::from(*position));
+                bounds_max = bounds_max.max(Vec3::from(*position));
+            }
+        }
+        (bounds_min, bounds_max)
+    }
+}

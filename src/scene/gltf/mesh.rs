@@ -1,0 +1,268 @@
+//! Mesh primitives → raw world-space triangles: POSITION, NORMAL and TEXCOORD_1 (the
+//! light-map UV) read and checked, transformed by the node's world matrix (mirrored
+//! transforms keep their winding), each mesh's albedo and area summed, and emissive meshes
+//! registered as area lights.
+
+use glam::{Mat3, Mat4, Vec2, Vec3};
+
+use super::Loader;
+use crate::scene::light::{Light, LightKind};
+use crate::scene::{MeshInstance, SceneError};
+
+/// How far outside [0,1] a TEXCOORD_1 value may stray (float noise from exporters).
+const UV_TOLERANCE: f32 = 1e-4;
+
+/// A triangle before the light-map layout is known: UVs are still TEXCOORD_1.
+#[derive(Clone)]
+pub(super) struct RawTriangle {
+    pub positions: [Vec3; 3],
+    pub normals: [Vec3; 3],
+    pub uv: [Vec2; 3],
+    pub mesh: u32,
+    pub emission: Vec3,
+    pub double_sided: bool,
+}
+
+/// One triangle primitive's vertex data in object space, checked.
+struct Primitive {
+    positions: Vec<Vec3>,
+    normals: Option<Vec<Vec3>>,
+    uvs: Vec<Vec2>,
+    indices: Vec<u32>,
+}
+
+/// A mesh's world transform: the matrix, its normal matrix, and whether it mirrors.
+struct Placement {
+    world: Mat4,
+    normal_matrix: Mat3,
+    mirrored: bool,
+}
+
+/// What one mesh's triangles add up to.
+#[derive(Default)]
+struct MeshSums {
+    albedo: Vec3,
+    area: f32,
+    emission_triangles: Vec<u32>,
+}
+
+impl Loader<'_> {
+    pub(super) fn add_mesh(
+        &mut self,
+        name: &str,
+        mesh: &gltf::Mesh,
+        world: Mat4,
+        object: Option<u32>,
+    ) -> Result<(), SceneError> {
+        let mesh_index = self.meshes.len() as u32;
+        let first_triangle = self.raw_triangles.len() as u32;
+        let placement = Placement {
+            world,
+            normal_matrix: Mat3::from_mat4(world).inverse().transpose(),
+            mirrored: Mat3::from_mat4(world).determinant() < 0.0,
+        };
+        let mut sums = MeshSums::default();
+        let buffers = self.buffers;
+        for primitive in mesh.primitives() {
+            if primitive.mode() != gltf::mesh::Mode::Triangles {
+                self.report.notes.push(format!(
+                    "mesh '{name}': a primitive of mode {:?} is not triangles and is ignored",
+                    primitive.mode()
+                ));
+                continue;
+            }
+            let data = read_primitive(name, &primitive, buffers)?;
+            let material = primitive.material();
+            let albedo = self.albedo(&material);
+            let emission = Vec3::from(material.emissive_factor())
+                * material.emissive_strength().unwrap_or(1.0);
+            if !emission.is_finite() || emission.min_element() < 0.0 {
+                return Err(SceneError::BadLight {
+                    light: name.into(),
+                    reason: format!("emission {emission} is negative or not finite"),
+                });
+            }
+            let template = RawTriangle {
+                positions: [Vec3::ZERO; 3],
+                normals: [Vec3::ZERO; 3],
+                uv: [Vec2::ZERO; 3],
+                mesh: mesh_index,
+                emission,
+                double_sided: material.double_sided(),
+            };
+            self.push_triangles(&data, &placement, template, albedo, &mut sums);
+        }
+        let triangle_count = self.raw_triangles.len() as u32 - first_triangle;
+        let albedo = if sums.area > 0.0 {
+            sums.albedo / sums.area
+        } else {
+            Vec3::splat(0.8)
+        };
+        self.meshes.push(MeshInstance {
+            name: name.to_string(),
+            object,
+            albedo: albedo.to_array(),
+            uv_scale_offset: [1.0, 1.0, 0.0, 0.0],
+            area: sums.area,
+            first_triangle,
+            triangle_count,
+        });
+        if let Some(object) = object {
+            self.objects[object as usize].meshes.push(mesh_index);
+        }
+        self.add_area_light(name, mesh_index, sums.emission_triangles);
+        Ok(())
+    }
+
+    /// Transforms a primitive's triangles to world space and appends them, like `template`.
+    fn push_triangles(
+        &mut self,
+        data: &Primitive,
+        placement: &Placement,
+        template: RawTriangle,
+        albedo: Vec3,
+        sums: &mut MeshSums,
+    ) {
+        let world_positions: Vec<Vec3> = data
+            .positions
+            .iter()
+            .map(|p| placement.world.transform_point3(*p))
+            .collect();
+        let world_normals: Option<Vec<Vec3>> = data.normals.as_ref().map(|ns| {
+            ns.iter()
+                .map(|n| (placement.normal_matrix * *n).normalize_or_zero())
+                .collect()
+        });
+        for corner in data.indices.chunks_exact(3) {
+            let mut order = [corner[0] as usize, corner[1] as usize, corner[2] as usize];
+            if placement.mirrored {
+                order.swap(1, 2);
+            }
+            let p = order.map(|i| world_positions[i]);
+            let geometric = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
+            let n = match &world_normals {
+                Some(ns) => order.map(|i| {
+                    if ns[i] == Vec3::ZERO {
+                        geometric
+                    } else {
+                        ns[i]
+                    }
+                }),
+                None => [geometric; 3],
+            };
+            let triangle = RawTriangle {
+                positions: p,
+                normals: n,
+                uv: order.map(|i| data.uvs[i]),
+                ..template
+            };
+            let area = 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length();
+            sums.area += area;
+            sums.albedo += albedo * area;
+            if triangle.emission.max_element() > 0.0 && area > 0.0 {
+                sums.emission_triangles
+                    .push(self.raw_triangles.len() as u32);
+            }
+            self.raw_triangles.push(triangle);
+        }
+    }
+
+    /// An emissive mesh (any triangle with emission and area) is an area light of its name.
+    fn add_area_light(&mut self, name: &str, mesh: u32, triangles: Vec<u32>) {
+        if triangles.is_empty() {
+            return;
+        }
+        let area = triangles
+            .iter()
+            .map(|&t| {
+                let p = self.raw_triangles[t as usize].positions;
+                0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length()
+            })
+            .sum();
+        self.lights.push(Light {
+            name: name.to_string(),
+            kind: LightKind::Area {
+                mesh,
+                triangles,
+                area,
+            },
+            emission: [1.0, 1.0, 1.0],
+            is_static: false,
+        });
+    }
+}
+
+/// Reads a triangle primitive's vertex data and refuses what the baker cannot use: no
+/// POSITION or TEXCOORD_1, mismatched lengths, indices out of range, UVs outside [0,1],
+/// positions that are not finite.
+fn read_primitive(
+    name: &str,
+    primitive: &gltf::Primitive,
+    buffers: &[Vec<u8>],
+) -> Result<Primitive, SceneError> {
+    let bad_mesh = |reason: String| SceneError::BadMesh {
+        mesh: name.into(),
+        reason,
+    };
+    let reader = primitive.reader(|buffer| buffers.get(buffer.index()).map(Vec::as_slice));
+    let positions: Vec<Vec3> = reader
+        .read_positions()
+        .ok_or_else(|| bad_mesh("a primitive has no POSITION".into()))?
+        .map(Vec3::from)
+        .collect();
+    let uvs: Vec<Vec2> = reader
+        .read_tex_coords(1)
+        .ok_or_else(|| SceneError::MissingLightmapUv { mesh: name.into() })?
+        .into_f32()
+        .map(Vec2::from)
+        .collect();
+    let normals: Option<Vec<Vec3>> = reader.read_normals().map(|n| n.map(Vec3::from).collect());
+    let indices: Vec<u32> = match reader.read_indices() {
+        Some(indices) => indices.into_u32().collect(),
+        None => (0..positions.len() as u32).collect(),
+    };
+    if uvs.len() != positions.len() {
+        return Err(bad_mesh(format!(
+            "TEXCOORD_1 has {} entries for {} positions",
+            uvs.len(),
+            positions.len()
+        )));
+    }
+    if let Some(bad) = indices.iter().find(|&&i| i as usize >= positions.len()) {
+        return Err(bad_mesh(format!(
+            "index {bad} is out of range for {} vertices",
+            positions.len()
+        )));
+    }
+    check_uv_range(name, &uvs)?;
+    if positions.iter().any(|p| !p.is_finite()) {
+        return Err(bad_mesh("POSITION holds NaN or infinity".into()));
+    }
+    Ok(Primitive {
+        positions,
+        normals,
+        uvs,
+        indices,
+    })
+}
+
+/// TEXCOORD_1 must lie in [0,1] (within `UV_TOLERANCE`) and be finite.
+fn check_uv_range(name: &str, uvs: &[Vec2]) -> Result<(), SceneError> {
+    let (uv_min, uv_max) = uvs.iter().fold(
+        (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)),
+        |(lo, hi), uv| (lo.min(*uv), hi.max(*uv)),
+    );
+    if !uvs.is_empty()
+        && (uv_min.min_element() < -UV_TOLERANCE
+            || uv_max.max_element() > 1.0 + UV_TOLERANCE
+            || !uv_min.is_finite()
+            || !uv_max.is_finite())
+    {
+        return Err(SceneError::UvOutOfRange {
+            mesh: name.into(),
+            min: uv_min.to_array(),
+            max: uv_max.to_array(),
+        });
+    }
+    Ok(())
+}

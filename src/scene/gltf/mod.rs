@@ -1,0 +1,186 @@
+//! glTF 2.0 (.gltf with external or data-URI buffers, or .glb) → `Scene`, in two steps.
+//!
+//! `parse` reads the file: it walks the default scene's node hierarchy with world transforms
+//! and reads every triangle primitive (`mesh`: POSITION, NORMAL, TEXCOORD_1, the light-map
+//! UV), its material (`material`: base colour; emissive × KHR_materials_emissive_strength),
+//! the KHR_lights_punctual lights (`lights`), the buffers they live in (`buffers`) and the
+//! `relight_*` marks, and checks the names (`names`). `ParsedScene::lay_out` then places it
+//! in the atlas (`layout`). `load_scene` does both. Every problem with the input is a
+//! `SceneError` naming its cause.
+
+mod buffers;
+mod layout;
+mod lights;
+mod material;
+mod mesh;
+mod names;
+
+use std::collections::{HashMap, HashSet};
+use std::path::Path;
+
+use glam::{Mat4, Vec3};
+
+use super::light::Light;
+use super::uv_layout::UvLayout;
+use super::{marks, MeshInstance, Scene, SceneError, SceneReport, ToggleableObject};
+pub use layout::{pack_gutter, validate_atlas, MAX_ATLAS_SIZE, MIN_ATLAS_SIZE, MIN_TILE_SIZE};
+pub use material::srgb_to_linear;
+use mesh::RawTriangle;
+
+/// Command-line overrides of what the file says.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SceneOverrides {
+    /// Replaces the file's `relight_toggleable` marks: exactly these mesh nodes are toggleable.
+    pub toggleable: Option<Vec<String>>,
+    /// Replaces the file's `relight_static` marks: exactly these lights are static.
+    pub static_lights: Option<Vec<String>>,
+    pub atlas_size: Option<u32>,
+    pub tile_size: Option<u32>,
+    pub uv_layout: Option<UvLayout>,
+}
+
+/// Reads `path` and lays it out in its atlas, both with `overrides`.
+pub fn load_scene(path: &Path, overrides: &SceneOverrides) -> Result<Scene, SceneError> {
+    parse(path, overrides)?.lay_out(overrides)
+}
+
+/// A scene file read and checked, not yet placed in an atlas: triangles still carry their
+/// TEXCOORD_1.
+#[derive(Clone)]
+pub struct ParsedScene {
+    meshes: Vec<MeshInstance>,
+    raw_triangles: Vec<RawTriangle>,
+    objects: Vec<ToggleableObject>,
+    lights: Vec<Light>,
+    report: SceneReport,
+    scene_extras: serde_json::Value,
+    content_hash: String,
+}
+
+/// Reads `path` with the marks `overrides` replace (toggleable objects, static lights); the
+/// atlas settings are `lay_out`'s.
+pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, SceneError> {
+    let bytes = std::fs::read(path).map_err(|source| SceneError::Io {
+        path: path.into(),
+        source,
+    })?;
+    buffers::check_glb_length(path, &bytes)?;
+    lights::check_light_numbers(&bytes)?;
+    let gltf = gltf::Gltf::from_slice(&bytes).map_err(|source| SceneError::Parse {
+        path: path.into(),
+        source,
+    })?;
+    let base_dir = path.parent().unwrap_or(Path::new("."));
+    let mut hasher = xxhash_rust::xxh3::Xxh3::new();
+    hasher.update(&bytes);
+    let buffers = buffers::load_buffers(&gltf, path, base_dir, &mut hasher)?;
+    let mut loader = Loader {
+        base_dir,
+        buffers: &buffers,
+        gltf: &gltf,
+        overrides,
+        meshes: Vec::new(),
+        raw_triangles: Vec::new(),
+        objects: Vec::new(),
+        lights: Vec::new(),
+        albedo_cache: HashMap::new(),
+        report: SceneReport::default(),
+        used_toggleable: HashSet::new(),
+        hasher: &mut hasher,
+    };
+    let scene = gltf.default_scene().or_else(|| gltf.scenes().next());
+    let scene_extras = scene
+        .as_ref()
+        .map(|s| marks::extras_value(s.extras()))
+        .unwrap_or_default();
+    if let Some(scene) = &scene {
+        for node in scene.nodes() {
+            loader.visit(&node, Mat4::IDENTITY, None)?;
+        }
+    }
+    loader.check_names()?;
+    if loader.raw_triangles.is_empty() {
+        return Err(SceneError::Empty);
+    }
+    Ok(ParsedScene {
+        meshes: loader.meshes,
+        raw_triangles: loader.raw_triangles,
+        objects: loader.objects,
+        lights: loader.lights,
+        report: loader.report,
+        scene_extras,
+        content_hash: format!("{:016x}", hasher.digest()),
+    })
+}
+
+/// The walk over the node hierarchy and what it has gathered so far.
+struct Loader<'a> {
+    base_dir: &'a Path,
+    buffers: &'a [Vec<u8>],
+    gltf: &'a gltf::Gltf,
+    overrides: &'a SceneOverrides,
+    meshes: Vec<MeshInstance>,
+    raw_triangles: Vec<RawTriangle>,
+    objects: Vec<ToggleableObject>,
+    lights: Vec<Light>,
+    /// Mean linear albedo per image index.
+    albedo_cache: HashMap<usize, Vec3>,
+    report: SceneReport,
+    used_toggleable: HashSet<String>,
+    hasher: &'a mut xxhash_rust::xxh3::Xxh3,
+}
+
+/// A node's name, or `node<index>` for an unnamed node.
+fn node_name(node: &gltf::Node) -> String {
+    node.name()
+        .map(str::to_string)
+        .unwrap_or_else(|| format!("node{}", node.index()))
+}
+
+impl Loader<'_> {
+    fn is_toggleable(&mut self, node: &gltf::Node, name: &str) -> bool {
+        let marked = match &self.overrides.toggleable {
+            Some(list) => list.iter().any(|n| n == name),
+            None => marks::flag(&marks::extras_value(node.extras()), "relight_toggleable"),
+        };
+        if marked {
+            self.used_toggleable.insert(name.to_string());
+        }
+        marked
+    }
+
+    fn visit(
+        &mut self,
+        node: &gltf::Node,
+        parent: Mat4,
+        object: Option<u32>,
+    ) -> Result<(), SceneError> {
+        let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
+        let name = node_name(node);
+        let mut object = object;
+        let has_geometry = node.mesh().is_some() || node.children().len() > 0;
+        if has_geometry && self.is_toggleable(node, &name) {
+            if let Some(outer) = object {
+                return Err(SceneError::NestedToggleable {
+                    inner: name,
+                    outer: self.objects[outer as usize].name.clone(),
+                });
+            }
+            self.objects.push(ToggleableObject {
+                name: name.clone(),
+                meshes: Vec::new(),
+            });
+            object = Some(self.objects.len() as u32 - 1);
+        }
+        if let Some(mesh) = node.mesh() {
+            self.add_mesh(&name, &mesh, world, object)?;
+        }
+        if let Some(light) = node.light() {
+            self.add_light(node, &name, &light, world)?;
+        }
+        for child in node.children() {
+            self.visit(&child, world, object)?;
+        }
+        Ok(())
+    }
+}
