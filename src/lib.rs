@@ -13,6 +13,7 @@ pub mod cache;
 pub mod compose;
 pub mod encode;
 pub mod eval;
+pub mod files;
 pub mod lightmap;
 pub mod live;
 pub mod scene;

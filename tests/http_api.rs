@@ -224,7 +224,7 @@ async fn changes_are_visible_to_the_next_get_in_every_format() {
         // Every tile, both formats.
         let state = state_from_view(bake, &state);
         for tile in 0..bake.atlas.tile_count() as u32 {
-            let [tx, ty] = session.tile_coords(tile);
+            let [tx, ty] = session.bake().atlas.tile_coords(tile);
             let want = expected_tile(bake, index, &state, model, tile);
             let exr = get(&server, &format!("/api/tiles/{tx}/{ty}.exr"))
                 .await

@@ -54,13 +54,12 @@ impl TileIndex {
             .map(|texel| bake.texel_object(texel).unwrap_or(NO_OBJECT))
             .collect();
         let mut object_tiles: Vec<Vec<u32>> = vec![Vec::new(); bake.objects.len()];
-        let tiles_x = atlas.tiles_x();
         for (texel, &object) in texel_object.iter().enumerate() {
             if object == NO_OBJECT {
                 continue;
             }
             let (x, y) = (texel as u32 % atlas.width, texel as u32 / atlas.width);
-            let tile = (y / atlas.tile_size) * tiles_x + x / atlas.tile_size;
+            let tile = atlas.tile_of(x, y);
             object_tiles[object as usize].push(tile);
         }
         for tiles in &mut object_tiles {

@@ -109,7 +109,7 @@ impl StateOutput {
     pub fn write(&self, map: &LightMap) -> Result<()> {
         let (output, args) = (&self.output, &self.output_args);
         let exposure = match args.exposure {
-            Some(e) if e.is_finite() && e > 0.0 => e,
+            Some(e) if encode::Exposure::new(e).is_some() => e,
             Some(e) => bail!("--exposure {e} must be a positive number"),
             None => encode::auto_exposure(&map.rgba),
         };

@@ -9,6 +9,7 @@ use anyhow::{bail, Context, Result};
 
 use relight::bake::Bake;
 use relight::cache::Model;
+use relight::encode::Exposure;
 use relight::live::Session;
 use relight::scene::Scene;
 use relight::server::preview::SceneGlb;
@@ -48,7 +49,7 @@ impl Geometry {
 }
 
 pub fn run(args: &Serve) -> Result<()> {
-    if let Some(e) = args.exposure.filter(|e| !(e.is_finite() && *e > 0.0)) {
+    if let Some(e) = args.exposure.filter(|e| Exposure::new(*e).is_none()) {
         bail!("--exposure {e} must be a positive number");
     }
     let mut source =

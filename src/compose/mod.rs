@@ -68,12 +68,9 @@ pub fn compose_tile(
         }
     }
     let atlas = bake.atlas;
-    let (tx, ty) = (tile % atlas.tiles_x(), tile / atlas.tiles_x());
+    let (x0, y0) = atlas.tile_origin(tile);
     for local in 0..texels {
-        let (x, y) = (
-            tx as usize * size + local % size,
-            ty as usize * size + local / size,
-        );
+        let (x, y) = (x0 as usize + local % size, y0 as usize + local / size);
         let hidden = x < atlas.width as usize && y < atlas.height as usize && {
             let object = index.texel_object[y * atlas.width as usize + x];
             object != NO_OBJECT && !visible[object as usize]
@@ -145,13 +142,8 @@ pub fn compose_state(
 pub fn assemble<T: AsRef<[f32]>>(atlas: crate::scene::AtlasSpec, tiles: &[T]) -> LightMap {
     let mut map = LightMap::new(atlas.width, atlas.height);
     for (tile, rgba) in tiles.iter().enumerate() {
-        let (tx, ty) = (tile as u32 % atlas.tiles_x(), tile as u32 / atlas.tiles_x());
-        map.put_tile(
-            tx * atlas.tile_size,
-            ty * atlas.tile_size,
-            atlas.tile_size,
-            rgba.as_ref(),
-        );
+        let (x, y) = atlas.tile_origin(tile as u32);
+        map.put_tile(x, y, atlas.tile_size, rgba.as_ref());
     }
     map
 }

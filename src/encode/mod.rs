@@ -6,7 +6,7 @@ pub mod exr_codec;
 pub mod png_codec;
 
 pub use exr_codec::{decode_exr, encode_exr, write_exr_file};
-pub use png_codec::{auto_exposure, decode_png, encode_png, tone_map};
+pub use png_codec::{auto_exposure, decode_png, encode_png, tone_map, Exposure};
 
 use thiserror::Error;
 
@@ -23,8 +23,8 @@ pub enum EncodeError {
     },
 }
 
-/// Writes a light map to `path` as EXR or PNG, chosen by the extension; atomically (a
-/// temporary file renamed into place).
+/// Writes a light map to `path` as EXR or PNG, chosen by the extension; atomically
+/// (`files::write_atomic`).
 pub fn write_lightmap(
     map: &crate::lightmap::LightMap,
     path: &std::path::Path,
@@ -45,13 +45,8 @@ pub fn write_lightmap(
             })
         }
     };
-    let temporary = path.with_extension(format!("{}.tmp", extension.unwrap_or_default()));
-    std::fs::write(&temporary, &bytes).map_err(|source| EncodeError::Io {
-        path: temporary.clone(),
-        source,
-    })?;
-    std::fs::rename(&temporary, path).map_err(|source| EncodeError::Io {
-        path: path.into(),
-        source,
+    crate::files::write_atomic(path, &bytes).map_err(|error| EncodeError::Io {
+        path: error.path,
+        source: error.source,
     })
 }

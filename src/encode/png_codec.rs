@@ -127,6 +127,22 @@ pub fn decode_png(bytes: &[u8]) -> Result<(u32, u32, Vec<u8>), EncodeError> {
     Ok((image.width(), image.height(), image.into_raw()))
 }
 
+/// A PNG exposure multiplier: finite and greater than 0. The one place that rule lives; the
+/// CLI, the HTTP query parser and the session each word their refusal for their own users.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Exposure(f32);
+
+impl Exposure {
+    /// `value` as an exposure, if it is finite and greater than 0.
+    pub fn new(value: f32) -> Option<Exposure> {
+        (value.is_finite() && value > 0.0).then_some(Exposure(value))
+    }
+
+    pub fn get(self) -> f32 {
+        self.0
+    }
+}
+
 /// An exposure that puts the median lit texel's luminance at 0.5 before tone mapping
 /// (1.0 for a black map).
 pub fn auto_exposure(rgba: &[f32]) -> f32 {

@@ -29,7 +29,7 @@ use crate::cache::{
     dirty_tiles, term_weights, Model, TermWeights, TileEntry, TileIndex, TileStore,
 };
 use crate::compose;
-use crate::encode::{self, EncodeError};
+use crate::encode::{self, EncodeError, Exposure};
 use crate::state::{self, Change, LightingState, StateError};
 
 /// One change addressed by the light's or object's glTF node name.
@@ -59,7 +59,7 @@ pub struct VersionedState {
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ChangeEvent {
     pub version: u64,
-    /// Tile numbers (`ty * tiles_x + tx`), ascending.
+    /// Tile numbers (`AtlasSpec::tile_at`), ascending.
     pub tiles: Vec<u32>,
 }
 
@@ -165,13 +165,7 @@ impl Session {
             .into_par_iter()
             .enumerate()
             .map(|(tile, rgba)| {
-                let png =
-                    encode::encode_png(size, size, &rgba, default_exposure).map_err(|source| {
-                        SessionError::Encode {
-                            what: format!("tile {tile} as PNG"),
-                            source,
-                        }
-                    })?;
+                let png = tile_png(size, &rgba, default_exposure, || format!("tile {tile}"))?;
                 Ok(TileEntry::new(0, rgba, png))
             })
             .collect::<Result<_, SessionError>>()?;
@@ -231,18 +225,6 @@ impl Session {
         self.tiles.changes_since(since)
     }
 
-    /// The tile number of tile column `tx`, row `ty`, if it is inside the atlas.
-    pub fn tile_number(&self, tx: u32, ty: u32) -> Option<u32> {
-        let atlas = self.bake.atlas;
-        (tx < atlas.tiles_x() && ty < atlas.tiles_y()).then(|| ty * atlas.tiles_x() + tx)
-    }
-
-    /// `[tx, ty]` of a tile number.
-    pub fn tile_coords(&self, tile: u32) -> [u32; 2] {
-        let tiles_x = self.bake.atlas.tiles_x();
-        [tile % tiles_x, tile / tiles_x]
-    }
-
     /// Applies a batch of changes as one step: all or nothing.
     pub fn apply(&self, changes: &[NamedChange]) -> Result<Applied, SessionError> {
         let mut writer = self
@@ -291,12 +273,9 @@ impl Session {
                     &next.visible,
                     tile,
                 );
-                let png = encode::encode_png(size, size, &rgba, self.default_exposure).map_err(
-                    |source| SessionError::Encode {
-                        what: format!("tile {:?} as PNG", self.tile_coords(tile)),
-                        source,
-                    },
-                )?;
+                let png = tile_png(size, &rgba, self.default_exposure, || {
+                    format!("tile {:?}", self.bake.atlas.tile_coords(tile))
+                })?;
                 Ok((tile, TileEntry::new(version, rgba, png)))
             })
             .collect::<Result<_, SessionError>>()?;
@@ -341,13 +320,7 @@ impl Session {
         let bytes = match exposure {
             Some(e) if e.to_bits() != self.default_exposure.to_bits() => {
                 let size = self.bake.atlas.tile_size;
-                let png = encode::encode_png(size, size, &entry.rgba, e).map_err(|source| {
-                    SessionError::Encode {
-                        what: format!("tile {tile} as PNG"),
-                        source,
-                    }
-                })?;
-                Bytes::from(png)
+                Bytes::from(tile_png(size, &entry.rgba, e, || format!("tile {tile}"))?)
             }
             _ => Bytes::copy_from_slice(&entry.png),
         };
@@ -461,11 +434,22 @@ fn content_version(tiles: &[Arc<TileEntry>]) -> u64 {
     tiles.iter().map(|t| t.version).max().unwrap_or(0)
 }
 
-/// A PNG exposure must be finite and positive.
+/// A PNG exposure must be finite and positive (`encode::Exposure`).
 pub fn validate_exposure(exposure: f32) -> Result<f32, SessionError> {
-    if exposure.is_finite() && exposure > 0.0 {
-        Ok(exposure)
-    } else {
-        Err(SessionError::BadExposure(exposure))
-    }
+    Exposure::new(exposure)
+        .map(Exposure::get)
+        .ok_or(SessionError::BadExposure(exposure))
+}
+
+/// One tile's RGBA as PNG at `exposure`; an error says which tile (`tile` names it).
+fn tile_png(
+    size: u32,
+    rgba: &[f32],
+    exposure: f32,
+    tile: impl FnOnce() -> String,
+) -> Result<Vec<u8>, SessionError> {
+    encode::encode_png(size, size, rgba, exposure).map_err(|source| SessionError::Encode {
+        what: format!("{} as PNG", tile()),
+        source,
+    })
 }

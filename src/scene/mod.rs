@@ -101,6 +101,29 @@ impl AtlasSpec {
     pub fn texel_count(&self) -> usize {
         self.width as usize * self.height as usize
     }
+
+    /// The number of the tile in column `tx`, row `ty` (row-major: `ty · tiles_x + tx`), if it
+    /// is inside the atlas. Tile numbers are what the bake, the cache and the API's change
+    /// lists count in; `[tx, ty]` is what the API shows.
+    pub fn tile_at(&self, tx: u32, ty: u32) -> Option<u32> {
+        (tx < self.tiles_x() && ty < self.tiles_y()).then(|| ty * self.tiles_x() + tx)
+    }
+
+    /// `[tx, ty]` of a tile number.
+    pub fn tile_coords(&self, tile: u32) -> [u32; 2] {
+        [tile % self.tiles_x(), tile / self.tiles_x()]
+    }
+
+    /// The texel `(x, y)` at a tile's top-left corner.
+    pub fn tile_origin(&self, tile: u32) -> (u32, u32) {
+        let [tx, ty] = self.tile_coords(tile);
+        (tx * self.tile_size, ty * self.tile_size)
+    }
+
+    /// The number of the tile holding texel `(x, y)`.
+    pub fn tile_of(&self, x: u32, y: u32) -> u32 {
+        (y / self.tile_size) * self.tiles_x() + x / self.tile_size
+    }
 }
 
 /// Things the loader noticed that are not errors but that a user should hear about.

@@ -14,6 +14,7 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use super::error::ApiError;
+use crate::encode::Exposure;
 use crate::live::{Applied, NamedChange, Session, VersionedState};
 use crate::state::Change;
 
@@ -193,7 +194,7 @@ impl SceneView {
                         .collect(),
                     tiles: session.index().object_tiles[i]
                         .iter()
-                        .map(|&t| session.tile_coords(t))
+                        .map(|&t| session.bake().atlas.tile_coords(t))
                         .collect(),
                 })
                 .collect(),
@@ -281,7 +282,7 @@ impl AppliedView {
             dirty_tiles: applied
                 .dirty_tiles
                 .iter()
-                .map(|&t| session.tile_coords(t))
+                .map(|&t| session.bake().atlas.tile_coords(t))
                 .collect(),
             recomposite_ms: applied.recomposite_ms,
             state: StateView::new(session, &applied.state),
@@ -309,7 +310,10 @@ impl ChangesView {
     ) -> ChangesView {
         ChangesView {
             version,
-            tiles: tiles.iter().map(|&t| session.tile_coords(t)).collect(),
+            tiles: tiles
+                .iter()
+                .map(|&t| session.bake().atlas.tile_coords(t))
+                .collect(),
             complete_reload,
         }
     }
@@ -372,7 +376,7 @@ impl QueryParams {
     pub fn exposure(&mut self) -> Result<Option<f32>, ApiError> {
         self.take("exposure")?
             .map(|text| match text.trim().parse::<f32>() {
-                Ok(e) if e.is_finite() && e > 0.0 => Ok(e),
+                Ok(e) if Exposure::new(e).is_some() => Ok(e),
                 _ => Err(ApiError::bad_request(format!(
                     "exposure {text:?} must be a finite number greater than 0"
                 ))),

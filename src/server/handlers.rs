@@ -146,7 +146,7 @@ pub async fn tile(
     let (tx, ty) = (parse("x", &tx_text)?, parse("y", ty_text)?);
     let session = &app.session;
     let atlas = session.bake().atlas;
-    let tile = session.tile_number(tx, ty).ok_or_else(|| {
+    let tile = atlas.tile_at(tx, ty).ok_or_else(|| {
         ApiError::not_found(format!(
             "tile ({tx}, {ty}) is outside the atlas's {}×{} tiles",
             atlas.tiles_x(),

@@ -70,17 +70,17 @@ pub fn poster_layers(bake: &Bake) -> Vec<(String, LayerTiles)> {
 pub fn export_poster_exr(bake: &Bake, path: &Path) -> std::result::Result<usize, StoreError> {
     let atlas = bake.atlas;
     let size = atlas.tile_size as usize;
-    let tiles_x = atlas.tiles_x();
     let mut layers = Vec::new();
     for (name, tiles) in poster_layers(bake) {
         // Data window: the bounding rectangle of the layer's tiles (one texel for an empty layer).
         let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
         for &tile in tiles.keys() {
-            let (tx, ty) = ((tile % tiles_x) as usize, (tile / tiles_x) as usize);
-            x0 = x0.min(tx * size);
-            y0 = y0.min(ty * size);
-            x1 = x1.max(((tx + 1) * size).min(atlas.width as usize));
-            y1 = y1.max(((ty + 1) * size).min(atlas.height as usize));
+            let (x, y) = atlas.tile_origin(tile);
+            let (x, y) = (x as usize, y as usize);
+            x0 = x0.min(x);
+            y0 = y0.min(y);
+            x1 = x1.max((x + size).min(atlas.width as usize));
+            y1 = y1.max((y + size).min(atlas.height as usize));
         }
         if tiles.is_empty() {
             (x0, y0, x1, y1) = (0, 0, 1, 1);
@@ -88,10 +88,8 @@ pub fn export_poster_exr(bake: &Bake, path: &Path) -> std::result::Result<usize,
         let (width, height) = (x1 - x0, y1 - y0);
         let mut pixels = vec![0.0f32; width * height * 3];
         for (&tile, values) in &tiles {
-            let (tx, ty) = (
-                (tile % tiles_x) as usize * size,
-                (tile / tiles_x) as usize * size,
-            );
+            let (tx, ty) = atlas.tile_origin(tile);
+            let (tx, ty) = (tx as usize, ty as usize);
             for ly in 0..size {
                 for lx in 0..size {
                     let (x, y) = (tx + lx, ty + ly);
@@ -120,17 +118,17 @@ pub fn export_poster_exr(bake: &Bake, path: &Path) -> std::result::Result<usize,
     let count = layers.len();
     let display = IntegerBounds::from_dimensions(Vec2(atlas.width as usize, atlas.height as usize));
     let image = Image::from_layers(ImageAttributes::new(display), layers);
-    let temporary = path.with_extension("exr.tmp");
+    let mut bytes = std::io::Cursor::new(Vec::new());
     image
         .write()
-        .to_file(&temporary)
+        .to_buffered(&mut bytes)
         .map_err(|e| StoreError::Io {
             path: path.into(),
             source: std::io::Error::other(e.to_string()),
         })?;
-    std::fs::rename(&temporary, path).map_err(|source| StoreError::Io {
+    crate::files::write_atomic(path, bytes.get_ref()).map_err(|error| StoreError::Io {
         path: path.into(),
-        source,
+        source: error.source,
     })?;
     Ok(count)
 }

@@ -170,7 +170,10 @@ fn replace_dir(temporary: &Path, target: &Path, aside: &Path) -> Result<(), Stor
     if had_old {
         let _ = std::fs::remove_dir_all(aside);
     }
-    Ok(())
+    crate::files::sync_parent(target).map_err(|error| StoreError::Io {
+        path: error.path,
+        source: error.source,
+    })
 }
 
 /// Reads only the manifest (cheap: to check whether a bake is current).
