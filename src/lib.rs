@@ -7,6 +7,8 @@
 //! PNG) → `server` (HTTP over a live session); `eval` sits beside `server` and measures speed
 //! against accuracy with all of them. `state` and `lightmap` are the shared vocabulary. The
 //! command line (`src/cli/`, part of the binary) decides where bakes come from and go.
+//! docs/architecture.md describes the model, the data flow, the module map and the
+//! invariants.
 
 pub mod bake;
 pub mod cache;

@@ -99,7 +99,7 @@ fn paper_model_is_exact_without_overlap_and_wrong_with_it() {
             visible,
         };
         let reference = bake::rebake(&scene, &baked.options, &state);
-        let paper = common::compose_state(&baked, &state, Model::Paper);
+        let paper = common::compose_state(&baked, &state, Model::Poster);
         let (worst, _) = common::worst_relative_error(&reference, &paper, FLOOR);
         assert!(
             worst <= TOLERANCE,
@@ -108,13 +108,13 @@ fn paper_model_is_exact_without_overlap_and_wrong_with_it() {
     }
 
     // Both objects of the overlapping term present: the poster subtracts twice and the clamp
-    // hides it, so the paper model is darker than the truth where that term lives.
+    // hides it, so the poster's model is darker than the truth where that term lives.
     let visible: Vec<bool> = (0..baked.objects.len() as u32)
         .map(|m| overlapping.condition.absent.contains(&m))
         .collect();
     let state = LightingState { lights, visible };
     let reference = bake::rebake(&scene, &baked.options, &state);
-    let paper = common::compose_state(&baked, &state, Model::Paper);
+    let paper = common::compose_state(&baked, &state, Model::Poster);
     let exact = common::compose_state(&baked, &state, Model::Exact);
     let (exact_error, _) = common::worst_relative_error(&reference, &exact, FLOOR);
     let (paper_error, texel) = common::worst_relative_error(&reference, &paper, FLOOR);

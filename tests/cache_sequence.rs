@@ -272,7 +272,7 @@ fn random_sequence_exact_model() {
 
 #[test]
 fn random_sequence_paper_model() {
-    run_sequence(Model::Paper, 0x5eed_0002);
+    run_sequence(Model::Poster, 0x5eed_0002);
 }
 
 #[test]

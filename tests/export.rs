@@ -1,6 +1,6 @@
 //! `export` writes the poster's representation, and it is the poster's model: recomputing
 //! L = B + Σ_l I_l · max(0, C_l − Σ_{m visible} S_{m→l}) from the EXR layers alone gives the
-//! paper-model compose of the same bake.
+//! poster's-model compose of the same bake.
 
 mod common;
 
@@ -69,7 +69,7 @@ fn poster_layers_recompose_the_paper_model() {
         lights,
         visible: vec![true, true, false, true],
     };
-    let composed = common::compose_state(&baked, &state, Model::Paper);
+    let composed = common::compose_state(&baked, &state, Model::Poster);
     let mut worst = 0.0f32;
     for texel in 0..w * h {
         if composed.rgba[texel * 4 + 3] == 0.0 {

@@ -146,7 +146,7 @@ async fn scene_state_health_and_metrics() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn changes_are_visible_to_the_next_get_in_every_format() {
-    for model in [Model::Exact, Model::Paper] {
+    for model in [Model::Exact, Model::Poster] {
         let server = start(model).await;
         let session = server.session();
         let (bake, index) = (session.bake(), session.index());

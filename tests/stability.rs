@@ -87,7 +87,7 @@ struct Errors {
     paper: f32,
 }
 
-/// Worst exact- and paper-model errors against rebake over `states`; asserts the exact model
+/// Worst exact- and poster's-model errors against rebake over `states`; asserts the exact model
 /// holds to float rounding and that no value is negative or NaN in either model.
 fn check(label: &str, scene: &Scene, options: &BakeOptions, states: &[LightingState]) -> Errors {
     let baked = common::bake_scene(scene, options);
@@ -98,7 +98,7 @@ fn check(label: &str, scene: &Scene, options: &BakeOptions, states: &[LightingSt
     for state in states {
         let reference = bake::rebake(scene, options, state);
         let exact = common::compose_state(&baked, state, Model::Exact);
-        let paper = common::compose_state(&baked, state, Model::Paper);
+        let paper = common::compose_state(&baked, state, Model::Poster);
         for map in [&reference, &exact, &paper] {
             assert!(
                 map.rgba.iter().all(|v| v.is_finite() && *v >= 0.0),

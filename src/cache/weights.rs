@@ -17,8 +17,10 @@ pub enum Model {
     /// Condition-keyed terms: equals a from-scratch bake of the state.
     #[default]
     Exact,
-    /// Öztürk & Akyüz 2017: per-light base minus per-object shadows, clamped.
-    Paper,
+    /// The poster's model (Öztürk & Akyüz 2017): per-light base minus per-object shadows,
+    /// clamped. Named `paper` on the command line, in the API and in bakes' reports.
+    #[serde(rename = "paper")]
+    Poster,
 }
 
 impl std::str::FromStr for Model {
@@ -26,7 +28,7 @@ impl std::str::FromStr for Model {
     fn from_str(text: &str) -> Result<Self, Self::Err> {
         match text {
             "exact" => Ok(Model::Exact),
-            "paper" => Ok(Model::Paper),
+            "paper" => Ok(Model::Poster),
             other => Err(format!(
                 "unknown model '{other}' (expected 'exact' or 'paper')"
             )),
@@ -38,7 +40,7 @@ impl Model {
     pub fn name(self) -> &'static str {
         match self {
             Model::Exact => "exact",
-            Model::Paper => "paper",
+            Model::Poster => "paper",
         }
     }
 }
@@ -79,10 +81,10 @@ pub fn term_weights(bake: &Bake, state: &LightingState, model: Model) -> TermWei
             let intensity = factors[term.light as usize];
             let scale = match model {
                 Model::Exact => term.condition.holds(&state.visible) as u32 as f32,
-                Model::Paper if term.condition.present.is_empty() => {
+                Model::Poster if term.condition.present.is_empty() => {
                     1.0 - term.condition.blocking_count(&state.visible) as f32
                 }
-                Model::Paper => term.condition.holds(&state.visible) as u32 as f32,
+                Model::Poster => term.condition.holds(&state.visible) as u32 as f32,
             };
             // 0 · anything is +0 here (no −0), so unchanged weights compare equal bit for bit.
             if scale == 0.0 {

@@ -42,7 +42,7 @@ pub fn compose_tile(
                 accumulate(&mut rgb, values, w);
             }
         }
-        Model::Paper => {
+        Model::Poster => {
             // Terms are sorted by light: sum each light's group, clamp it at 0, add it.
             let mut group = vec![0.0f32; texels * 3];
             let mut start = 0;

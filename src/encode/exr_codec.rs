@@ -95,20 +95,6 @@ pub fn decode_exr(bytes: &[u8]) -> Result<(u32, u32, Vec<f32>), EncodeError> {
     ))
 }
 
-pub fn write_exr_file(
-    path: &std::path::Path,
-    width: u32,
-    height: u32,
-    rgba: &[f32],
-    half: bool,
-) -> Result<(), EncodeError> {
-    let bytes = encode_exr(width, height, rgba, half)?;
-    std::fs::write(path, bytes).map_err(|source| EncodeError::Io {
-        path: path.into(),
-        source,
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -5,7 +5,7 @@
 pub mod exr_codec;
 pub mod png_codec;
 
-pub use exr_codec::{decode_exr, encode_exr, write_exr_file};
+pub use exr_codec::{decode_exr, encode_exr};
 pub use png_codec::{auto_exposure, decode_png, encode_png, tone_map, Exposure};
 
 use thiserror::Error;

@@ -9,7 +9,7 @@ use anyhow::{Context, Result};
 use super::charts::{Figure, Marker, Panel, Point, Series};
 use super::heatmap::{self, HeatScale, PanelImage, TexelKind};
 use super::metrics::error_map;
-use super::runs::{BakeQualityRow, ModelErrors, PruneRow, StateMaps};
+use super::runs::{BakeQualityRow, Method, ModelErrors, PruneRow, StateMaps};
 use super::states::{set_arguments, EvalState};
 use super::{Failure, MethodSummary};
 use crate::bake::Bake;
@@ -63,12 +63,12 @@ pub fn bake_quality(rows: &[BakeQualityRow]) -> Figure {
     }
 }
 
-fn marker_of(method: &str) -> Marker {
+fn marker_of(method: Method) -> Marker {
     match method {
-        "dirty_exact" => Marker::Circle,
-        "dirty_paper" => Marker::Triangle,
-        "whole_exact" => Marker::Square,
-        _ => Marker::Cross,
+        Method::DirtyExact => Marker::Circle,
+        Method::DirtyPoster => Marker::Triangle,
+        Method::WholeExact => Marker::Square,
+        Method::Rebake { .. } => Marker::Cross,
     }
 }
 
@@ -93,7 +93,7 @@ pub fn ways_to_a_state(summaries: &[MethodSummary]) -> Figure {
                 s.mean_relative.median,
                 (s.mean_relative.min, s.mean_relative.max),
             )],
-            marker: marker_of(&s.method),
+            marker: marker_of(s.method),
             colour: Some(i),
             ..Series::default()
         })
@@ -113,7 +113,7 @@ pub fn ways_to_a_state(summaries: &[MethodSummary]) -> Figure {
                     y_span: Some((mean, worst)),
                     label: None,
                 }],
-                marker: marker_of(&s.method),
+                marker: marker_of(s.method),
                 colour: Some(i),
                 ..Series::default()
             })
@@ -215,7 +215,7 @@ pub fn memory_accuracy(rows: &[PruneRow]) -> Figure {
     }
 }
 
-/// Figure 4: heat maps of |paper − rebake| and |exact − rebake| on one log scale, the
+/// Figure 4: heat maps of |poster − rebake| and |exact − rebake| on one log scale, the
 /// rebake itself, a colour bar, and a panel of the three side by side.
 pub fn failure_figures(
     out: &Path,

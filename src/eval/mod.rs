@@ -31,7 +31,7 @@ use crate::cache::TileIndex;
 use crate::scene::{self, AtlasSpec, SceneOverrides};
 use crate::state::LightingState;
 use metrics::ErrorStats;
-use runs::{timed, BakeQualityRow, MethodRun, ModelErrors, PruneRow, Spread};
+use runs::{timed, BakeQualityRow, Method, MethodRun, ModelErrors, PruneRow, Spread};
 use states::EvalState;
 
 /// A state with the `--set` arguments that reproduce it.
@@ -45,7 +45,7 @@ pub struct StateRecord {
 /// One method over every state: spreads of its time and errors.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MethodSummary {
-    pub method: String,
+    pub method: Method,
     pub label: String,
     pub seconds: Spread,
     pub tiles: Option<Spread>,
@@ -230,7 +230,7 @@ pub fn run(
     let mut model_errors: Vec<ModelErrors> = random
         .iter()
         .filter_map(|s| {
-            let of = |method: &str| {
+            let of = |method: Method| {
                 methods
                     .iter()
                     .find(|r| r.state == s.name && r.method == method)
@@ -238,8 +238,8 @@ pub fn run(
             };
             Some(ModelErrors {
                 state: s.name.clone(),
-                paper: of("dirty_paper")?,
-                exact: of("dirty_exact")?,
+                paper: of(Method::DirtyPoster)?,
+                exact: of(Method::DirtyExact)?,
             })
         })
         .collect();

@@ -12,19 +12,19 @@ use super::charts::{format_tick, write_figure};
 use super::figures;
 use super::metrics::LIT_FLOOR;
 use super::plan::Plan;
-use super::runs::{
-    method_label, rebake_method, BakeQualityRow, MethodRun, ModelErrors, PruneRow, Spread,
-};
+use super::runs::{BakeQualityRow, Method, MethodRun, ModelErrors, PruneRow, Spread};
 use super::{Headline, MethodSummary, Results};
 
 /// The largest same-samples error the exact model may show and still be float rounding.
 pub const ROUNDING: f64 = 1e-5;
 
-fn method_order(plan: &Plan) -> Vec<String> {
-    let mut order: Vec<String> = ["dirty_exact", "dirty_paper", "whole_exact"]
-        .map(String::from)
-        .to_vec();
-    order.extend(plan.rebake_area_samples.iter().map(|&n| rebake_method(n)));
+fn method_order(plan: &Plan) -> Vec<Method> {
+    let mut order = vec![Method::DirtyExact, Method::DirtyPoster, Method::WholeExact];
+    order.extend(
+        plan.rebake_area_samples
+            .iter()
+            .map(|&area_samples| Method::Rebake { area_samples }),
+    );
     order
 }
 
@@ -40,7 +40,7 @@ pub fn summarise(runs: &[MethodRun], plan: &Plan) -> Vec<MethodSummary> {
             let spread = |f: fn(&MethodRun) -> f64| Spread::of(of.iter().map(|r| f(r)));
             let same: Vec<_> = of.iter().filter_map(|r| r.vs_same_samples).collect();
             Some(MethodSummary {
-                label: method_label(&method),
+                label: method.label(),
                 seconds: spread(|r| r.seconds),
                 tiles: of
                     .iter()
@@ -94,7 +94,7 @@ pub fn headline(
     let mut h = Headline::default();
     for run in runs
         .iter()
-        .filter(|r| r.method == "dirty_exact" || r.method == "whole_exact")
+        .filter(|r| matches!(r.method, Method::DirtyExact | Method::WholeExact))
     {
         if let Some(same) = run.vs_same_samples {
             h.exact_worst_relative_same_samples =
@@ -113,28 +113,28 @@ pub fn headline(
     }
     h.paper_mean_relative_same_samples =
         Spread::of(model_errors.iter().map(|e| e.paper.mean_relative)).mean;
-    let of = |method: &str| runs_of(runs, method);
+    let of = |method: Method| runs_of(runs, method);
     h.exact_mean_relative_converged =
-        Spread::of(of("dirty_exact").map(|r| r.vs_reference.mean_relative)).mean;
+        Spread::of(of(Method::DirtyExact).map(|r| r.vs_reference.mean_relative)).mean;
     h.paper_mean_relative_converged =
-        Spread::of(of("dirty_paper").map(|r| r.vs_reference.mean_relative)).mean;
-    h.paper_worst_relative_converged = of("dirty_paper")
+        Spread::of(of(Method::DirtyPoster).map(|r| r.vs_reference.mean_relative)).mean;
+    h.paper_worst_relative_converged = of(Method::DirtyPoster)
         .map(|r| r.vs_reference.worst_relative)
         .fold(0.0, f64::max);
     let seconds =
-        |method: &str, state: &str| of(method).find(|r| r.state == state).map(|r| r.seconds);
-    let ratios = |other: &str| {
+        |method: Method, state: &str| of(method).find(|r| r.state == state).map(|r| r.seconds);
+    let ratios = |other: Method| {
         Spread::of(
-            of("dirty_exact")
+            of(Method::DirtyExact)
                 .filter_map(|r| Some(r.seconds / seconds(other, &r.state)?))
                 .filter(|v| v.is_finite()),
         )
     };
-    h.dirty_over_whole = ratios("whole_exact");
+    h.dirty_over_whole = ratios(Method::WholeExact);
     h.dirty_over_rebake = plan
         .rebake_area_samples
         .iter()
-        .map(|&n| (n, ratios(&rebake_method(n))))
+        .map(|&n| (n, ratios(Method::Rebake { area_samples: n })))
         .collect();
     let series: Vec<&BakeQualityRow> = bake_quality
         .iter()
@@ -156,9 +156,9 @@ pub fn headline(
         .rebake_area_samples
         .iter()
         .map(|&n| {
-            let method = rebake_method(n);
-            let seconds = Spread::of(of(&method).map(|r| r.seconds)).median;
-            let error = Spread::of(of(&method).map(|r| r.vs_reference.mean_relative)).median;
+            let method = Method::Rebake { area_samples: n };
+            let seconds = Spread::of(of(method).map(|r| r.seconds)).median;
+            let error = Spread::of(of(method).map(|r| r.vs_reference.mean_relative)).median;
             (n, seconds, error)
         })
         .collect();
@@ -166,8 +166,7 @@ pub fn headline(
     h
 }
 
-fn runs_of<'a>(runs: &'a [MethodRun], method: &str) -> impl Iterator<Item = &'a MethodRun> + 'a {
-    let method = method.to_string();
+fn runs_of(runs: &[MethodRun], method: Method) -> impl Iterator<Item = &MethodRun> + '_ {
     runs.iter().filter(move |r| r.method == method)
 }
 
@@ -436,8 +435,8 @@ fn headline_figures(w: &mut String, r: &Results) {
         sig(h.paper_mean_relative_converged),
         sig(h.exact_mean_relative_converged)
     );
-    let summary = |method: &str| r.method_summary.iter().find(|s| s.method == method);
-    if let (Some(dirty), Some(whole)) = (summary("dirty_exact"), summary("whole_exact")) {
+    let summary = |method: Method| r.method_summary.iter().find(|s| s.method == method);
+    if let (Some(dirty), Some(whole)) = (summary(Method::DirtyExact), summary(Method::WholeExact)) {
         let tiles = dirty
             .tiles
             .map(|t| {
@@ -463,7 +462,7 @@ fn headline_figures(w: &mut String, r: &Results) {
         .dirty_over_rebake
         .iter()
         .map(|(n, s)| {
-            let seconds = summary(&rebake_method(*n))
+            let seconds = summary(Method::Rebake { area_samples: *n })
                 .map(|m| ms(m.seconds.median))
                 .unwrap_or_default();
             let samples = if *n == 1 { "sample" } else { "samples" };
@@ -705,14 +704,18 @@ fn figure1_meaning(r: &Results) -> String {
 }
 
 fn figure2_meaning(r: &Results) -> String {
-    let find = |m: &str| r.method_summary.iter().find(|s| s.method == m);
-    let own = rebake_method(r.plan.bake.area_samples);
+    let find = |m: Method| r.method_summary.iter().find(|s| s.method == m);
+    let own = Method::Rebake {
+        area_samples: r.plan.bake.area_samples,
+    };
     let mut text = String::from(
         "What it means: in the left panel further left is faster and further down is closer to the truth. ",
     );
-    if let (Some(dirty), Some(paper), Some(rebake)) =
-        (find("dirty_exact"), find("dirty_paper"), find(&own))
-    {
+    if let (Some(dirty), Some(paper), Some(rebake)) = (
+        find(Method::DirtyExact),
+        find(Method::DirtyPoster),
+        find(own),
+    ) {
         let _ = write!(
             text,
             "The exact dirty-tile recomposite has the error of a rebake with the bake's own {} samples (mean relative {} against {}) in {} of its time; the poster's model, as fast, adds its model error on top ({}): small on average, because double subtraction hits few texels, but whole texels go wrong (right panel). ",
@@ -733,7 +736,7 @@ fn figure2_meaning(r: &Results) -> String {
         .plan
         .rebake_area_samples
         .last()
-        .and_then(|&n| Some((n, find(&rebake_method(n))?)))
+        .and_then(|&n| Some((n, find(Method::Rebake { area_samples: n })?)))
     {
         let _ = write!(
             text,

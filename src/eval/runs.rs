@@ -3,11 +3,11 @@
 //! 1. `bake_quality`: full bakes over area-light × sub-texel sample counts, timed, against a
 //!    converged rebake of the initial state.
 //! 2. `ways_to_a_state`: per random state, the service's dirty-tile recomposite (a real
-//!    `live::Session`, exact and paper model), a whole-atlas recomposite, and rebakes at
+//!    `live::Session`, exact and poster's model), a whole-atlas recomposite, and rebakes at
 //!    several sample counts, timed, against a converged rebake of that state and against a
 //!    rebake with the bake's own samples.
 //! 3. `pruning`: bakes pruned at several thresholds against the unpruned exact compose.
-//! 4. `failure_state`: the state where the paper model is furthest from rebake.
+//! 4. `failure_state`: the state where the poster's model is furthest from rebake.
 
 use std::time::Instant;
 
@@ -127,35 +127,87 @@ pub fn bake_quality(
 
 // ---- 2. Ways to reach a new state ----
 
+/// A way to reach a state's light map. Written as its identifier (`dirty_exact`,
+/// `dirty_paper`, `whole_exact`, `rebake_<area samples>`) in the CSV and JSON.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Method {
+    /// `Session::apply` of the change, exact model: only the dirty tiles.
+    DirtyExact,
+    /// The same in the poster's model.
+    DirtyPoster,
+    /// Every tile recomposited and encoded, exact model.
+    WholeExact,
+    /// `rebake` of the state at this many area-light samples.
+    Rebake { area_samples: u32 },
+}
+
+impl Method {
+    /// The identifier in CSV and JSON.
+    pub fn id(self) -> String {
+        match self {
+            Method::DirtyExact => "dirty_exact".into(),
+            Method::DirtyPoster => "dirty_paper".into(),
+            Method::WholeExact => "whole_exact".into(),
+            Method::Rebake { area_samples } => format!("rebake_{area_samples}"),
+        }
+    }
+
+    /// The identifier read back.
+    pub fn from_id(id: &str) -> Option<Method> {
+        match id {
+            "dirty_exact" => Some(Method::DirtyExact),
+            "dirty_paper" => Some(Method::DirtyPoster),
+            "whole_exact" => Some(Method::WholeExact),
+            other => other
+                .strip_prefix("rebake_")
+                .and_then(|n| n.parse().ok())
+                .map(|area_samples| Method::Rebake { area_samples }),
+        }
+    }
+
+    /// How the report names it.
+    pub fn label(self) -> String {
+        match self {
+            Method::DirtyExact => "dirty tiles, exact model".into(),
+            Method::DirtyPoster => "dirty tiles, poster's model".into(),
+            Method::WholeExact => "whole atlas, exact model".into(),
+            Method::Rebake { area_samples: 1 } => "rebake, 1 area sample".into(),
+            Method::Rebake { area_samples } => format!("rebake, {area_samples} area samples"),
+        }
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.id())
+    }
+}
+
+impl Serialize for Method {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_str(&self.id())
+    }
+}
+
+impl<'de> Deserialize<'de> for Method {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Method, D::Error> {
+        let id = String::deserialize(deserializer)?;
+        Method::from_id(&id)
+            .ok_or_else(|| serde::de::Error::custom(format!("unknown method {id:?}")))
+    }
+}
+
 /// One method's way to a state's light map.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MethodRun {
     pub state: String,
-    pub method: String,
+    pub method: Method,
     pub seconds: f64,
     /// Tiles recomposited (recomposite methods only).
     pub tiles: Option<usize>,
     pub vs_reference: ErrorStats,
     /// Against a rebake with the bake's own samples (recomposite methods only).
     pub vs_same_samples: Option<ErrorStats>,
-}
-
-/// A method's identifier and how the report names it.
-pub fn method_label(method: &str) -> String {
-    match method {
-        "dirty_exact" => "dirty tiles, exact model".into(),
-        "dirty_paper" => "dirty tiles, poster's model".into(),
-        "whole_exact" => "whole atlas, exact model".into(),
-        other => match other.strip_prefix("rebake_") {
-            Some("1") => "rebake, 1 area sample".into(),
-            Some(n) => format!("rebake, {n} area samples"),
-            None => other.into(),
-        },
-    }
-}
-
-pub fn rebake_method(area_samples: u32) -> String {
-    format!("rebake_{area_samples}")
 }
 
 /// Per state, each method's time and error. `bake` must have been made with `plan.bake`.
@@ -170,7 +222,7 @@ pub fn ways_to_a_state(
     let initial = LightingState::initial(bake.lights.len(), bake.objects.len());
     let exact = Session::new(bake.clone(), Model::Exact, None)
         .context("starting the exact-model session")?;
-    let paper = Session::new(bake.clone(), Model::Paper, None)
+    let poster = Session::new(bake.clone(), Model::Poster, None)
         .context("starting the paper-model session")?;
     let exposure = exact.default_exposure();
     let mut runs = Vec::new();
@@ -198,13 +250,13 @@ pub fn ways_to_a_state(
             None => bake::rebake(scene, &plan.bake, state),
         };
 
-        for (method, session) in [("dirty_exact", &exact), ("dirty_paper", &paper)] {
+        for (method, session) in [(Method::DirtyExact, &exact), (Method::DirtyPoster, &poster)] {
             let (seconds, tiles, map) =
                 through_session(session, bake, &initial, state, plan.timing_repeats)
                     .with_context(|| format!("{method} to state {}", eval_state.name))?;
             runs.push(MethodRun {
                 state: eval_state.name.clone(),
-                method: method.into(),
+                method,
                 seconds,
                 tiles: Some(tiles),
                 vs_reference: compare(&reference, &map),
@@ -222,7 +274,7 @@ pub fn ways_to_a_state(
         if let Some(map) = whole {
             runs.push(MethodRun {
                 state: eval_state.name.clone(),
-                method: "whole_exact".into(),
+                method: Method::WholeExact,
                 seconds: median_of(times),
                 tiles: Some(bake.atlas.tile_count()),
                 vs_reference: compare(&reference, &map),
@@ -233,7 +285,9 @@ pub fn ways_to_a_state(
         for (area_samples, seconds, map) in &rebakes {
             runs.push(MethodRun {
                 state: eval_state.name.clone(),
-                method: rebake_method(*area_samples),
+                method: Method::Rebake {
+                    area_samples: *area_samples,
+                },
                 seconds: *seconds,
                 tiles: None,
                 vs_reference: compare(&reference, map),
@@ -384,7 +438,7 @@ pub fn pruning(
 
 // ---- 4. Where the poster's model fails ----
 
-/// The paper and exact models of one state against rebake with the bake's own samples.
+/// The poster's and exact models of one state against rebake with the bake's own samples.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ModelErrors {
     pub state: String,
@@ -408,7 +462,7 @@ pub fn state_maps(
 ) -> StateMaps {
     StateMaps {
         rebake: bake::rebake(scene, &plan.bake, state),
-        paper: compose_state(bake, index, state, Model::Paper),
+        paper: compose_state(bake, index, state, Model::Poster),
         exact: compose_state(bake, index, state, Model::Exact),
     }
 }
@@ -422,7 +476,7 @@ pub fn model_errors(name: &str, maps: &StateMaps) -> ModelErrors {
     }
 }
 
-/// The state whose paper-model RMSE against the same-samples rebake is largest.
+/// The state whose poster's-model RMSE against the same-samples rebake is largest.
 pub fn failure_state(candidates: &[ModelErrors]) -> Option<&ModelErrors> {
     candidates
         .iter()
@@ -438,7 +492,25 @@ mod tests {
         let s = Spread::of([3.0, 1.0, 2.0, 10.0]);
         assert_eq!((s.min, s.median, s.mean, s.max), (1.0, 2.5, 4.0, 10.0));
         assert_eq!(Spread::of([]), Spread::default());
+        // Methods are an enum now; the labels are read from their identifiers as before.
+        let method_label = |id: &str| Method::from_id(id).map(Method::label).unwrap_or_default();
         assert_eq!(method_label("rebake_16"), "rebake, 16 area samples");
         assert_eq!(method_label("rebake_1"), "rebake, 1 area sample");
+    }
+
+    #[test]
+    fn method_identifiers_read_back() {
+        for method in [
+            Method::DirtyExact,
+            Method::DirtyPoster,
+            Method::WholeExact,
+            Method::Rebake { area_samples: 64 },
+        ] {
+            assert_eq!(Method::from_id(&method.id()), Some(method));
+            let json = serde_json::to_string(&method).expect("JSON");
+            assert_eq!(json, format!("\"{method}\""));
+            assert_eq!(serde_json::from_str::<Method>(&json).expect("back"), method);
+        }
+        assert_eq!(Method::DirtyPoster.id(), "dirty_paper");
     }
 }

@@ -166,12 +166,4 @@ impl Scene {
     pub fn triangle_object(&self, triangle: usize) -> Option<ObjectId> {
         self.meshes[self.triangles[triangle].mesh as usize].object
     }
-
-    pub fn light_index(&self, name: &str) -> Option<usize> {
-        self.lights.iter().position(|light| light.name == name)
-    }
-
-    pub fn object_index(&self, name: &str) -> Option<usize> {
-        self.objects.iter().position(|object| object.name == name)
-    }
 }

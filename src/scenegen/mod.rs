@@ -2,7 +2,7 @@
 //! project's test scenes are built of, the shared light-map atlas layout, and the two scenes
 //! the project ships (`cornell`, `gallery`; `cargo run --example make_scenes` writes them).
 //!
-//! Scenes follow the conventions of DESIGN.md: metres, KHR_lights_punctual lights (candela,
+//! Scenes follow the conventions of docs/architecture.md: metres, KHR_lights_punctual lights (candela,
 //! lux), emissive meshes as area lights (cd/m²), TEXCOORD_1 as the light-map UV, and marks in
 //! node `extras` (`relight_toggleable`, `relight_static`).
 

@@ -1,15 +1,15 @@
 #!/usr/bin/env bash
 # Load test of `relight serve` on loopback with wrk: tile GETs, and light toggles (PATCH).
 #
-#   bench/load.sh                      # defaults below; any can be set in the environment
-#   DURATION=30s LIGHT=lamp_row bench/load.sh
+#   benches/load/load.sh                      # defaults below; any can be set in the environment
+#   DURATION=30s LIGHT=lamp_row benches/load/load.sh
 #
 # Builds the release binary, starts `relight serve scenes/gallery.gltf` (baking it into
 # out/gallery.bake first if that bake is missing or stale), waits for /api/health, runs wrk
 # with --latency, prints the server's own counters (toggles that changed the state, mean
 # recomposite time), and stops the server with SIGINT.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 
 ADDR=${ADDR:-127.0.0.1:8089}
 DURATION=${DURATION:-15s}
@@ -52,8 +52,8 @@ for light in $LIGHTS; do
     sum_before=$(metric relight_recomposite_seconds_sum)
     dirty_before=$(metric relight_dirty_tiles_sum)
     echo
-    echo "== toggle $light: wrk -t$threads -c$connections -d$DURATION --latency -s bench/toggle.lua $BASE/api/lights/$light"
-    wrk -t"$threads" -c"$connections" -d"$DURATION" --latency -s bench/toggle.lua "$BASE/api/lights/$light"
+    echo "== toggle $light: wrk -t$threads -c$connections -d$DURATION --latency -s benches/load/toggle.lua $BASE/api/lights/$light"
+    wrk -t"$threads" -c"$connections" -d"$DURATION" --latency -s benches/load/toggle.lua "$BASE/api/lights/$light"
     changed=$(( $(metric 'relight_changes_total{changed="true"}') - changed_before ))
     noop=$(( $(metric 'relight_changes_total{changed="false"}') - noop_before ))
     awk -v c="$changed" -v n="$noop" -v s0="$sum_before" -v s1="$(metric relight_recomposite_seconds_sum)" \

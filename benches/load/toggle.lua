@@ -1,6 +1,6 @@
 -- wrk script: PATCH a light with a body alternating {"on":false} and {"on":true}.
 -- Each wrk thread alternates on its own, so with several connections some PATCHes find the
--- light already so (no-ops); bench/load.sh reads the server's metrics to say how many.
+-- light already so (no-ops); benches/load/load.sh reads the server's metrics to say how many.
 local count = 0
 
 request = function()
