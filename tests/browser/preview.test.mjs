@@ -1,5 +1,5 @@
 // The preview page in a real headless Chromium, against a running `relight serve`
-// (RELIGHT_BASE_URL; tests/browser.rs bakes a small cornell, starts the server and runs this).
+// (RELIGHT_BASE_URL; tests/it/browser.rs bakes a small cornell, starts the server and runs this).
 //
 // Two pages are opened side by side. A light is switched off by clicking its checkbox in the
 // first, and the test asserts that

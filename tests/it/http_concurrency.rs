@@ -3,20 +3,18 @@
 //! is checked against a from-scratch compose of the state at the version it was tagged with
 //! (the tile's ETag, the atlas's ETag), and no client ever saw the store version go back.
 
-mod server_support;
-
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
 
+use crate::support::{
+    bits, expected_atlas, expected_tile, gallery_bake, state_from_view, Lcg, TestServer,
+};
 use relight::cache::Model;
 use relight::encode;
 use relight::live::Session;
 use relight::server::api::{SceneView, StateView};
 use reqwest::{Method, StatusCode};
 use serde_json::json;
-use server_support::{
-    bits, expected_atlas, expected_tile, gallery_bake, state_from_view, Lcg, TestServer,
-};
 
 const CLIENTS: u64 = 8;
 const REQUESTS_PER_CLIENT: usize = 60;

@@ -2,7 +2,7 @@
 //! straight above a floor texel gives I/d² lux; a directional light of E lux at normal
 //! incidence gives E; spot cones and glTF ranges cut off where the spec says.
 
-mod common;
+use crate::support;
 
 use relight::bake::BakeOptions;
 use relight::cache::Model;
@@ -18,7 +18,7 @@ fn floor_scene(
     let mesh = builder.mesh("floor", &quad(2.0, 2.0), material);
     builder.node("floor", mesh, Transform::IDENTITY, None);
     add_lights(&mut builder);
-    let dir = common::temp_dir();
+    let dir = support::temp_dir();
     let path = dir.path().join("floor.gltf");
     builder.write_gltf(&path).expect("write scene");
     (dir, path)
@@ -34,10 +34,10 @@ fn options() -> BakeOptions {
 
 /// The light map of the initial state, and the centre texel's red channel.
 fn centre_value(path: &std::path::Path) -> (relight::lightmap::LightMap, f32) {
-    let scene = common::load(path, 64, 16);
-    let baked = common::bake_scene(&scene, &options());
+    let scene = support::load(path, 64, 16);
+    let baked = support::bake_scene(&scene, &options());
     let state = LightingState::initial(baked.lights.len(), baked.objects.len());
-    let map = common::compose_state(&baked, &state, Model::Exact);
+    let map = support::compose_state(&baked, &state, Model::Exact);
     let centre = map.texel(32, 32)[0];
     (map, centre)
 }

@@ -1,8 +1,6 @@
-//! Helpers for the server tests: a small gallery bake (baked once per test binary), a real
+//! Helpers for the server tests: a small gallery bake (baked once per test run), a real
 //! server on an ephemeral port, a fixed-seed LCG, and the expected light maps of a state.
-#![allow(dead_code)]
 
-use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
 
 use relight::bake::{self, Bake, BakeOptions};
@@ -15,9 +13,7 @@ use relight::server::api::{AppliedView, StateView};
 use relight::server::AppState;
 use relight::state::{LightSetting, LightingState};
 
-pub fn repo_path(relative: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(relative)
-}
+use super::repo_path;
 
 /// 256² atlas in 32² tiles: 64 tiles, fast in the test profile.
 pub fn small_overrides() -> SceneOverrides {
@@ -36,7 +32,7 @@ pub fn small_options() -> BakeOptions {
     }
 }
 
-/// The gallery scene, baked small, once per test binary.
+/// The gallery scene, baked small, once per test run.
 pub fn gallery_bake() -> Bake {
     static BAKE: OnceLock<Bake> = OnceLock::new();
     BAKE.get_or_init(|| {
@@ -221,5 +217,134 @@ impl Drop for TestServer {
         if let Some(stop) = self.stop.take() {
             let _ = stop.send(());
         }
+    }
+}
+
+/// The service's router in process, driven with `tower::ServiceExt::oneshot`: for tests of
+/// request and response shapes, where a socket would add nothing.
+pub struct TestApp {
+    pub app: Arc<AppState>,
+    router: axum::Router,
+}
+
+/// A response read whole: status, headers and body.
+pub struct Reply {
+    status: reqwest::StatusCode,
+    headers: axum::http::HeaderMap,
+    body: axum::body::Bytes,
+}
+
+impl Reply {
+    pub fn status(&self) -> reqwest::StatusCode {
+        self.status
+    }
+
+    pub fn headers(&self) -> &axum::http::HeaderMap {
+        &self.headers
+    }
+
+    pub async fn bytes(self) -> Result<axum::body::Bytes, std::convert::Infallible> {
+        Ok(self.body)
+    }
+
+    pub async fn text(self) -> Result<String, std::string::FromUtf8Error> {
+        String::from_utf8(self.body.to_vec())
+    }
+
+    pub async fn json<T: serde::de::DeserializeOwned>(self) -> Result<T, serde_json::Error> {
+        serde_json::from_slice(&self.body)
+    }
+}
+
+impl TestApp {
+    pub fn new(session: Session) -> TestApp {
+        let app = AppState::new(session);
+        TestApp {
+            router: relight::server::router(app.clone()),
+            app,
+        }
+    }
+
+    pub fn session(&self) -> &Session {
+        &self.app.session
+    }
+
+    /// One request through the router, with `headers`, answered whole.
+    pub async fn request(
+        &self,
+        method: reqwest::Method,
+        path: &str,
+        headers: &[(&str, &str)],
+        body: String,
+    ) -> Reply {
+        use tower::ServiceExt;
+        let mut request = axum::http::Request::builder()
+            .method(method.clone())
+            .uri(path);
+        for (name, value) in headers {
+            request = request.header(*name, *value);
+        }
+        let request = request
+            .body(axum::body::Body::from(body))
+            .unwrap_or_else(|e| panic!("{method} {path}: {e}"));
+        let response = self
+            .router
+            .clone()
+            .oneshot(request)
+            .await
+            .unwrap_or_else(|e| panic!("{method} {path}: {e}"));
+        let status = response.status();
+        let headers = response.headers().clone();
+        let body = axum::body::to_bytes(response.into_body(), usize::MAX)
+            .await
+            .unwrap_or_else(|e| panic!("{method} {path}: reading the body: {e}"));
+        Reply {
+            status,
+            headers,
+            body,
+        }
+    }
+
+    pub async fn get(&self, path: &str) -> Reply {
+        self.request(reqwest::Method::GET, path, &[], String::new())
+            .await
+    }
+
+    /// A GET with one request header (`If-None-Match`, say).
+    pub async fn get_with(&self, path: &str, header: (&str, &str)) -> Reply {
+        self.request(reqwest::Method::GET, path, &[header], String::new())
+            .await
+    }
+
+    pub async fn get_json<T: serde::de::DeserializeOwned>(&self, path: &str) -> T {
+        let response = self.get(path).await;
+        assert_eq!(response.status(), reqwest::StatusCode::OK, "GET {path}");
+        response
+            .json()
+            .await
+            .unwrap_or_else(|e| panic!("GET {path}: {e}"))
+    }
+
+    pub async fn send(&self, method: reqwest::Method, path: &str, body: String) -> Reply {
+        self.request(method, path, &[], body).await
+    }
+
+    /// A change that must succeed, answered with its `AppliedView`.
+    pub async fn change(
+        &self,
+        method: reqwest::Method,
+        path: &str,
+        body: serde_json::Value,
+    ) -> AppliedView {
+        let response = self.send(method.clone(), path, body.to_string()).await;
+        assert_eq!(
+            response.status(),
+            reqwest::StatusCode::OK,
+            "{method} {path} {body}"
+        );
+        response
+            .json()
+            .await
+            .unwrap_or_else(|e| panic!("{method} {path}: {e}"))
     }
 }

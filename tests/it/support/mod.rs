@@ -1,6 +1,10 @@
 //! Helpers shared by the integration tests: small bakes, scene files in temporary
-//! directories, and light-map comparison with a relative tolerance.
-#![allow(dead_code)]
+//! directories, and light-map comparison with a relative tolerance; `server` adds what the
+//! service tests need (re-exported here, so every test says `support::…`).
+
+mod server;
+
+pub use server::*;
 
 use std::path::{Path, PathBuf};
 

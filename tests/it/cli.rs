@@ -2,7 +2,7 @@
 //! rebake, export, inspect, on the shipped cornell scene at a small atlas; and the errors a
 //! user sees for bad flags.
 
-mod common;
+use crate::support;
 
 use std::path::Path;
 use std::process::{Command, Output};
@@ -37,9 +37,9 @@ fn read_exr(path: &Path) -> relight::lightmap::LightMap {
 
 #[test]
 fn bake_compose_rebake_export_inspect() {
-    let dir = common::temp_dir();
+    let dir = support::temp_dir();
     let out = |name: &str| dir.path().join(name).to_string_lossy().into_owned();
-    let scene = common::repo_path("scenes/cornell.gltf")
+    let scene = support::repo_path("scenes/cornell.gltf")
         .to_string_lossy()
         .into_owned();
     let sample_flags = [
@@ -78,7 +78,7 @@ fn bake_compose_rebake_export_inspect() {
     args.extend(sets);
     args.extend(sample_flags);
     ok(&args);
-    let (worst, _) = common::worst_relative_error(
+    let (worst, _) = support::worst_relative_error(
         &read_exr(Path::new(&reference)),
         &read_exr(Path::new(&composed)),
         1e-6,
@@ -131,8 +131,8 @@ fn bake_compose_rebake_export_inspect() {
 
 #[test]
 fn bad_flags_are_explained() {
-    let dir = common::temp_dir();
-    let scene = common::repo_path("scenes/cornell.gltf")
+    let dir = support::temp_dir();
+    let scene = support::repo_path("scenes/cornell.gltf")
         .to_string_lossy()
         .into_owned();
     let output = relight(&[

@@ -5,17 +5,15 @@
 //! `scenes/cornell.gltf`, bakes into `out/cornell.bake`, serves, shuts down on Ctrl-C (SIGINT),
 //! and reuses the bake on the next start.
 
-mod server_support;
-
 use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
+use crate::support::repo_path;
 use relight::bake::BakeOptions;
 use relight::scene::SceneOverrides;
 use relight::store::reuse::{bake_or_reuse, Provenance};
-use server_support::repo_path;
 
 fn tiny_options() -> BakeOptions {
     BakeOptions {

@@ -2,7 +2,7 @@
 //! L = B + Σ_l I_l · max(0, C_l − Σ_{m visible} S_{m→l}) from the EXR layers alone gives the
 //! poster's-model compose of the same bake.
 
-mod common;
+use crate::support;
 
 use std::collections::HashMap;
 
@@ -53,9 +53,9 @@ fn read_layers(path: &std::path::Path, width: usize, height: usize) -> HashMap<S
 
 #[test]
 fn poster_layers_recompose_the_paper_model() {
-    let scene = common::load(&common::repo_path("scenes/cornell.gltf"), 128, 16);
-    let baked = common::bake_scene(&scene, &common::fast_options());
-    let dir = common::temp_dir();
+    let scene = support::load(&support::repo_path("scenes/cornell.gltf"), 128, 16);
+    let baked = support::bake_scene(&scene, &support::fast_options());
+    let dir = support::temp_dir();
     let path = dir.path().join("layers.exr");
     let count = relight::store::export::export_poster_exr(&baked, &path).unwrap();
     let (w, h) = (baked.atlas.width as usize, baked.atlas.height as usize);
@@ -69,7 +69,7 @@ fn poster_layers_recompose_the_paper_model() {
         lights,
         visible: vec![true, true, false, true],
     };
-    let composed = common::compose_state(&baked, &state, Model::Poster);
+    let composed = support::compose_state(&baked, &state, Model::Poster);
     let mut worst = 0.0f32;
     for texel in 0..w * h {
         if composed.rgba[texel * 4 + 3] == 0.0 {

@@ -1,10 +1,9 @@
-//! The HTTP API against a real server on an ephemeral port, with reqwest as the client:
-//! every route, EXR and PNG decoded and compared with a from-scratch compose, the ETag/304
-//! path, the change feed (`/api/changes` and the SSE stream), and every kind of bad input
-//! answered with its status and an `{"error"}` body, leaving the state and version as they
-//! were.
-
-mod server_support;
+//! The HTTP API: every route, EXR and PNG decoded and compared with a from-scratch compose,
+//! the ETag/304 path, the change feed (`/api/changes` and the SSE stream), and every kind of
+//! bad input answered with its status and an `{"error"}` body, leaving the state and version
+//! as they were. Request and response shapes go through the router in process
+//! (`support::TestApp`, `tower::ServiceExt::oneshot`); the SSE stream, where the socket is the
+//! point, against a real server on an ephemeral port with reqwest as the client.
 
 use std::collections::BTreeSet;
 
@@ -14,33 +13,34 @@ use relight::live::Session;
 use relight::server::api::{AppliedView, ChangesView, SceneView, StateView};
 use reqwest::{Method, StatusCode};
 use serde_json::{json, Value};
-use server_support::{
-    bits, expected_atlas, expected_tile, gallery_bake, state_from_view, TestServer,
+
+use crate::support::{
+    bits, expected_atlas, expected_tile, gallery_bake, state_from_view, Reply, TestApp, TestServer,
 };
 
-async fn start(model: Model) -> TestServer {
-    TestServer::start(Session::new(gallery_bake(), model, None).expect("session")).await
+async fn start(model: Model) -> TestApp {
+    TestApp::new(Session::new(gallery_bake(), model, None).expect("session"))
 }
 
-async fn get(server: &TestServer, path: &str) -> reqwest::Response {
+async fn get(server: &TestApp, path: &str) -> Reply {
     server.get(path).await
 }
 
-async fn get_json<T: serde::de::DeserializeOwned>(server: &TestServer, path: &str) -> T {
+async fn get_json<T: serde::de::DeserializeOwned>(server: &TestApp, path: &str) -> T {
     server.get_json(path).await
 }
 
-async fn send(server: &TestServer, method: Method, path: &str, body: String) -> reqwest::Response {
+async fn send(server: &TestApp, method: Method, path: &str, body: String) -> Reply {
     server.send(method, path, body).await
 }
 
-async fn change(server: &TestServer, method: Method, path: &str, body: Value) -> AppliedView {
+async fn change(server: &TestApp, method: Method, path: &str, body: Value) -> AppliedView {
     server.change(method, path, body).await
 }
 
-fn header(response: &reqwest::Response, name: &str) -> String {
-    response
-        .headers()
+/// A response header as text ("" if absent), from either kind of response.
+fn header(headers: &axum::http::HeaderMap, name: &str) -> String {
+    headers
         .get(name)
         .and_then(|v| v.to_str().ok())
         .unwrap_or_default()
@@ -123,7 +123,7 @@ async fn scene_state_health_and_metrics() {
     .await;
     assert_eq!(applied.version, 1);
     let response = get(&server, "/metrics").await;
-    assert!(header(&response, "content-type").starts_with("text/plain; version=0.0.4"));
+    assert!(header(response.headers(), "content-type").starts_with("text/plain; version=0.0.4"));
     let text = response.text().await.expect("text");
     for needle in [
         "relight_http_requests_total{method=\"GET\",route=\"/api/scene\",status=\"200\"} 1",
@@ -185,8 +185,8 @@ async fn changes_are_visible_to_the_next_get_in_every_format() {
         // EXR f32: bit for bit.
         let response = get(&server, "/api/lightmap.exr").await;
         assert_eq!(response.status(), StatusCode::OK);
-        assert_eq!(header(&response, "content-type"), "image/x-exr");
-        assert_eq!(header(&response, "x-relight-version"), "3");
+        assert_eq!(header(response.headers(), "content-type"), "image/x-exr");
+        assert_eq!(header(response.headers(), "x-relight-version"), "3");
         let (w, h, rgba) = encode::decode_exr(&response.bytes().await.expect("body")).expect("EXR");
         assert_eq!((w, h), (256, 256));
         assert_eq!(
@@ -213,7 +213,7 @@ async fn changes_are_visible_to_the_next_get_in_every_format() {
         // PNG at the default and at a given exposure: the pixels of encoding the compose.
         for (query, exposure) in [("", session.default_exposure()), ("?exposure=0.05", 0.05)] {
             let response = get(&server, &format!("/api/lightmap.png{query}")).await;
-            assert_eq!(header(&response, "content-type"), "image/png");
+            assert_eq!(header(response.headers(), "content-type"), "image/png");
             let served = encode::decode_png(&response.bytes().await.expect("body")).expect("PNG");
             let wanted = encode::decode_png(
                 &encode::encode_png(256, 256, &expected.rgba, exposure).expect("encode"),
@@ -302,41 +302,31 @@ async fn tiles_carry_their_version_and_answer_304() {
         let clean_path = format!("/api/tiles/{cx}/{cy}.{extension}");
         let response = get(&server, &dirty_path).await;
         assert_eq!(
-            header(&response, "etag"),
+            header(response.headers(), "etag"),
             "\"1\"",
             "a dirtied tile's ETag is the version that changed it"
         );
-        assert_eq!(header(&response, "x-relight-version"), "1");
+        assert_eq!(header(response.headers(), "x-relight-version"), "1");
         let response = get(&server, &clean_path).await;
         assert_eq!(
-            header(&response, "etag"),
+            header(response.headers(), "etag"),
             "\"0\"",
             "an untouched tile keeps version 0"
         );
 
         for tag in ["\"1\"", "W/\"1\"", "\"7\", \"1\"", "*"] {
-            let response = server
-                .client
-                .get(server.url(&dirty_path))
-                .header("If-None-Match", tag)
-                .send()
-                .await
-                .expect("GET");
+            let response = server.get_with(&dirty_path, ("If-None-Match", tag)).await;
             assert_eq!(
                 response.status(),
                 StatusCode::NOT_MODIFIED,
                 "If-None-Match: {tag}"
             );
-            assert_eq!(header(&response, "etag"), "\"1\"");
+            assert_eq!(header(response.headers(), "etag"), "\"1\"");
             assert!(response.bytes().await.expect("body").is_empty());
         }
         let response = server
-            .client
-            .get(server.url(&dirty_path))
-            .header("If-None-Match", "\"0\"")
-            .send()
-            .await
-            .expect("GET");
+            .get_with(&dirty_path, ("If-None-Match", "\"0\""))
+            .await;
         assert_eq!(
             response.status(),
             StatusCode::OK,
@@ -353,13 +343,12 @@ async fn tiles_carry_their_version_and_answer_304() {
     )
     .await;
     let stale = server
-        .client
-        .get(server.url(&format!("/api/tiles/{dx}/{dy}.png")))
-        .header("If-None-Match", "\"1\"")
-        .send()
-        .await
-        .expect("GET");
-    let etag = header(&stale, "etag");
+        .get_with(
+            &format!("/api/tiles/{dx}/{dy}.png"),
+            ("If-None-Match", "\"1\""),
+        )
+        .await;
+    let etag = header(stale.headers(), "etag");
     assert_eq!(
         stale.status() == StatusCode::NOT_MODIFIED,
         etag == "\"1\"",
@@ -367,22 +356,20 @@ async fn tiles_carry_their_version_and_answer_304() {
     );
     // The atlas carries the newest tile version as its ETag.
     let response = get(&server, "/api/lightmap.exr").await;
-    let atlas_tag = header(&response, "etag");
+    let atlas_tag = header(response.headers(), "etag");
     assert_eq!(atlas_tag, "\"2\"");
     let response = server
-        .client
-        .get(server.url("/api/lightmap.png"))
-        .header("If-None-Match", atlas_tag)
-        .send()
-        .await
-        .expect("GET");
+        .get_with("/api/lightmap.png", ("If-None-Match", &atlas_tag))
+        .await;
     assert_eq!(response.status(), StatusCode::NOT_MODIFIED);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn change_feed_lists_what_changed_and_streams_it() {
-    let server = start(Model::Exact).await;
-    let scene: SceneView = get_json(&server, "/api/scene").await;
+    // A real server: the event stream is read from the socket as it arrives.
+    let server =
+        TestServer::start(Session::new(gallery_bake(), Model::Exact, None).expect("session")).await;
+    let scene: SceneView = server.get_json("/api/scene").await;
     let modifiable: Vec<String> = scene
         .lights
         .iter()
@@ -391,43 +378,43 @@ async fn change_feed_lists_what_changed_and_streams_it() {
         .collect();
 
     // Subscribe first; the stream opens with the version it starts from.
-    let mut events = get(&server, "/api/events").await;
+    let mut events = server.get("/api/events").await;
     assert_eq!(events.status(), StatusCode::OK);
-    assert!(header(&events, "content-type").starts_with("text/event-stream"));
+    assert!(header(events.headers(), "content-type").starts_with("text/event-stream"));
     let mut buffer = String::new();
     let hello = next_event(&mut events, &mut buffer).await;
     assert_eq!(hello, ("hello".to_string(), json!({"version": 0})));
 
     let mut applied = Vec::new();
     applied.push(
-        change(
-            &server,
-            Method::PATCH,
-            &format!("/api/lights/{}", modifiable[0]),
-            json!({"on": false}),
-        )
-        .await,
+        server
+            .change(
+                Method::PATCH,
+                &format!("/api/lights/{}", modifiable[0]),
+                json!({"on": false}),
+            )
+            .await,
     );
     // A no-op: no version, no event.
     applied.push(
-        change(
-            &server,
-            Method::PATCH,
-            &format!("/api/lights/{}", modifiable[0]),
-            json!({"on": false}),
-        )
-        .await,
+        server
+            .change(
+                Method::PATCH,
+                &format!("/api/lights/{}", modifiable[0]),
+                json!({"on": false}),
+            )
+            .await,
     );
     applied.push(
-        change(
-            &server,
-            Method::PATCH,
-            &format!("/api/objects/{}", scene.objects[3].name),
-            json!({"visible": false}),
-        )
-        .await,
+        server
+            .change(
+                Method::PATCH,
+                &format!("/api/objects/{}", scene.objects[3].name),
+                json!({"visible": false}),
+            )
+            .await,
     );
-    applied.push(change(&server, Method::POST, "/api/state", json!({"lights": {modifiable[1].clone(): {"intensity": [0.25, 0.25, 0.25]}, modifiable[0].clone(): {"on": true}}})).await);
+    applied.push(server.change(Method::POST, "/api/state", json!({"lights": {modifiable[1].clone(): {"intensity": [0.25, 0.25, 0.25]}, modifiable[0].clone(): {"on": true}}})).await);
     assert_eq!(
         applied.iter().map(|a| a.version).collect::<Vec<_>>(),
         vec![1, 1, 2, 3]
@@ -455,18 +442,56 @@ async fn change_feed_lists_what_changed_and_streams_it() {
         tiles
     };
     for (since, from) in [(0, 0), (1, 2), (2, 3)] {
-        let changes: ChangesView = get_json(&server, &format!("/api/changes?since={since}")).await;
+        let changes: ChangesView = server
+            .get_json(&format!("/api/changes?since={since}"))
+            .await;
         assert_eq!(changes.version, 3);
         assert_eq!(changes.tiles, union(from), "since {since}");
         assert!(!changes.complete_reload);
     }
-    let changes: ChangesView = get_json(&server, "/api/changes?since=3").await;
+    let changes: ChangesView = server.get_json("/api/changes?since=3").await;
     assert!(changes.tiles.is_empty() && !changes.complete_reload);
-    let changes: ChangesView = get_json(&server, "/api/changes?since=99").await;
+    let changes: ChangesView = server.get_json("/api/changes?since=99").await;
     assert!(
         changes.complete_reload && changes.tiles.len() == 64,
         "a version from the future reloads everything"
     );
+}
+
+/// A request the server must refuse, with its status and a word its error must mention.
+struct Refusal {
+    method: Method,
+    path: String,
+    body: String,
+    status: StatusCode,
+    mention: &'static str,
+}
+
+/// A request, to be completed by what the answer must be (`refused`).
+struct Request {
+    method: Method,
+    path: String,
+    body: String,
+}
+
+fn request(method: Method, path: impl Into<String>, body: impl Into<String>) -> Request {
+    Request {
+        method,
+        path: path.into(),
+        body: body.into(),
+    }
+}
+
+impl Request {
+    fn refused(self, status: StatusCode, mention: &'static str) -> Refusal {
+        Refusal {
+            method: self.method,
+            path: self.path,
+            body: self.body,
+            status,
+            mention,
+        }
+    }
 }
 
 /// Reads the next server-sent event (skipping keep-alive comments): (event name, JSON data).
@@ -530,362 +555,75 @@ async fn bad_input_is_refused_by_name_and_changes_nothing() {
         "{{\"lights\": {{\"{light}\": {{\"on\": true}}}}, \"pad\": \"{}\"}}",
         "x".repeat(100_000)
     );
-    let cases: Vec<(Method, String, String, StatusCode, &str)> = vec![
-        (
-            Method::PATCH,
-            "/api/lights/no_such_light".into(),
-            r#"{"on": false}"#.into(),
-            StatusCode::NOT_FOUND,
-            "no_such_light",
-        ),
-        (
-            Method::PATCH,
-            "/api/objects/no_such_object".into(),
-            r#"{"visible": false}"#.into(),
-            StatusCode::NOT_FOUND,
-            "no_such_object",
-        ),
-        (
-            Method::PATCH,
-            format!("/api/lights/{object}"),
-            r#"{"on": false}"#.into(),
-            StatusCode::NOT_FOUND,
-            "no light",
-        ),
-        (
-            Method::PATCH,
-            format!("/api/lights/{static_light}"),
-            r#"{"on": false}"#.into(),
-            StatusCode::CONFLICT,
-            "static",
-        ),
-        (
-            Method::PATCH,
-            light_path.clone(),
-            r#"{"on": fal"#.into(),
-            StatusCode::BAD_REQUEST,
-            "malformed JSON",
-        ),
-        (
-            Method::PATCH,
-            light_path.clone(),
-            "".into(),
-            StatusCode::BAD_REQUEST,
-            "empty",
-        ),
-        (
-            Method::PATCH,
-            light_path.clone(),
-            r#"{"intensity": [NaN, 1, 1]}"#.into(),
-            StatusCode::BAD_REQUEST,
-            "malformed JSON",
-        ),
-        (
-            Method::PATCH,
-            light_path.clone(),
-            r#"[true]"#.into(),
-            StatusCode::UNPROCESSABLE_ENTITY,
-            "JSON object",
-        ),
-        (
-            Method::PATCH,
-            light_path.clone(),
-            r#"{"on": "yes"}"#.into(),
-            StatusCode::UNPROCESSABLE_ENTITY,
-            "expected a boolean",
-        ),
-        (
-            Method::PATCH,
-            light_path.clone(),
-            r#"{"onn": false}"#.into(),
-            StatusCode::UNPROCESSABLE_ENTITY,
-            "unknown field `onn`",
-        ),
-        (
-            Method::PATCH,
-            light_path.clone(),
-            r#"{}"#.into(),
-            StatusCode::UNPROCESSABLE_ENTITY,
-            "nothing to change",
-        ),
-        (
-            Method::PATCH,
-            light_path.clone(),
-            r#"{"intensity": [1, 2]}"#.into(),
-            StatusCode::UNPROCESSABLE_ENTITY,
-            "invalid length 2",
-        ),
-        (
-            Method::PATCH,
-            light_path.clone(),
-            r#"{"intensity": 2}"#.into(),
-            StatusCode::UNPROCESSABLE_ENTITY,
-            "invalid type",
-        ),
-        (
-            Method::PATCH,
-            light_path.clone(),
-            r#"{"intensity": [-1, 1, 1]}"#.into(),
-            StatusCode::UNPROCESSABLE_ENTITY,
-            "intensity",
-        ),
-        (
-            Method::PATCH,
-            light_path.clone(),
-            r#"{"intensity": [1, 1, 1e7]}"#.into(),
-            StatusCode::UNPROCESSABLE_ENTITY,
-            "1000000",
-        ),
-        (
-            Method::PATCH,
-            light_path.clone(),
-            r#"{"intensity": [1e39, 1, 1]}"#.into(),
-            StatusCode::UNPROCESSABLE_ENTITY,
-            "inf",
-        ),
-        (
-            Method::PATCH,
-            light_path.clone(),
-            r#"{"on": false, "intensity": [1, -0.5, 1]}"#.into(),
-            StatusCode::UNPROCESSABLE_ENTITY,
-            "intensity",
-        ),
-        (
-            Method::PATCH,
-            object_path.clone(),
-            r#"{"visible": 0}"#.into(),
-            StatusCode::UNPROCESSABLE_ENTITY,
-            "expected a boolean",
-        ),
-        (
-            Method::PATCH,
-            object_path.clone(),
-            r#"{}"#.into(),
-            StatusCode::UNPROCESSABLE_ENTITY,
-            "missing field `visible`",
-        ),
+    let cases: Vec<Refusal> = vec![
+        request(Method::PATCH, "/api/lights/no_such_light", r#"{"on": false}"#).refused(StatusCode::NOT_FOUND, "no_such_light"),
+        request(Method::PATCH, "/api/objects/no_such_object", r#"{"visible": false}"#).refused(StatusCode::NOT_FOUND, "no_such_object"),
+        request(Method::PATCH, format!("/api/lights/{object}"), r#"{"on": false}"#).refused(StatusCode::NOT_FOUND, "no light"),
+        request(Method::PATCH, format!("/api/lights/{static_light}"), r#"{"on": false}"#).refused(StatusCode::CONFLICT, "static"),
+        request(Method::PATCH, &light_path, r#"{"on": fal"#).refused(StatusCode::BAD_REQUEST, "malformed JSON"),
+        request(Method::PATCH, &light_path, "").refused(StatusCode::BAD_REQUEST, "empty"),
+        request(Method::PATCH, &light_path, r#"{"intensity": [NaN, 1, 1]}"#).refused(StatusCode::BAD_REQUEST, "malformed JSON"),
+        request(Method::PATCH, &light_path, r#"[true]"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "JSON object"),
+        request(Method::PATCH, &light_path, r#"{"on": "yes"}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "expected a boolean"),
+        request(Method::PATCH, &light_path, r#"{"onn": false}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "unknown field `onn`"),
+        request(Method::PATCH, &light_path, r#"{}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "nothing to change"),
+        request(Method::PATCH, &light_path, r#"{"intensity": [1, 2]}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "invalid length 2"),
+        request(Method::PATCH, &light_path, r#"{"intensity": 2}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "invalid type"),
+        request(Method::PATCH, &light_path, r#"{"intensity": [-1, 1, 1]}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "intensity"),
+        request(Method::PATCH, &light_path, r#"{"intensity": [1, 1, 1e7]}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "1000000"),
+        request(Method::PATCH, &light_path, r#"{"intensity": [1e39, 1, 1]}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "inf"),
+        request(Method::PATCH, &light_path, r#"{"on": false, "intensity": [1, -0.5, 1]}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "intensity"),
+        request(Method::PATCH, &object_path, r#"{"visible": 0}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "expected a boolean"),
+        request(Method::PATCH, &object_path, r#"{}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "missing field `visible`"),
         // A batch with one bad change applies none of it.
-        (
-            Method::POST,
-            "/api/state".into(),
-            format!(
+        request(Method::POST, "/api/state", format!(
                 r#"{{"lights": {{"{light}": {{"on": false}}, "no_such_light": {{"on": false}}}}}}"#
-            ),
-            StatusCode::NOT_FOUND,
-            "no_such_light",
-        ),
-        (
-            Method::POST,
-            "/api/state".into(),
-            format!(
+            )).refused(StatusCode::NOT_FOUND, "no_such_light"),
+        request(Method::POST, "/api/state", format!(
                 r#"{{"lights": {{"{light}": {{"on": false}}, "{static_light}": {{"on": true}}}}}}"#
-            ),
-            StatusCode::CONFLICT,
-            "static",
-        ),
-        (
-            Method::POST,
-            "/api/state".into(),
-            format!(
+            )).refused(StatusCode::CONFLICT, "static"),
+        request(Method::POST, "/api/state", format!(
                 r#"{{"lights": {{"{light}": {{"on": false}}}}, "objects": {{"{object}": {{"visible": "no"}}}}}}"#
-            ),
-            StatusCode::UNPROCESSABLE_ENTITY,
-            "expected a boolean",
-        ),
-        (
-            Method::POST,
-            "/api/state".into(),
-            format!(
+            )).refused(StatusCode::UNPROCESSABLE_ENTITY, "expected a boolean"),
+        request(Method::POST, "/api/state", format!(
                 r#"{{"objects": {{"{object}": {{"visible": false}}}}, "lights": {{"{light}": {{"intensity": [1, 1, -1]}}}}}}"#
-            ),
-            StatusCode::UNPROCESSABLE_ENTITY,
-            "intensity",
-        ),
-        (
-            Method::POST,
-            "/api/state".into(),
-            r#"{"lights": []}"#.into(),
-            StatusCode::UNPROCESSABLE_ENTITY,
-            "invalid type",
-        ),
-        (
-            Method::POST,
-            "/api/state".into(),
-            huge,
-            StatusCode::PAYLOAD_TOO_LARGE,
-            "larger than the limit",
-        ),
+            )).refused(StatusCode::UNPROCESSABLE_ENTITY, "intensity"),
+        request(Method::POST, "/api/state", r#"{"lights": []}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "invalid type"),
+        request(Method::POST, "/api/state", huge).refused(StatusCode::PAYLOAD_TOO_LARGE, "larger than the limit"),
         // Reads.
-        (
-            Method::GET,
-            "/api/tiles/8/0.png".into(),
-            "".into(),
-            StatusCode::NOT_FOUND,
-            "outside the atlas",
-        ),
-        (
-            Method::GET,
-            "/api/tiles/0/8.exr".into(),
-            "".into(),
-            StatusCode::NOT_FOUND,
-            "outside the atlas",
-        ),
-        (
-            Method::GET,
-            "/api/tiles/4294967295/0.png".into(),
-            "".into(),
-            StatusCode::NOT_FOUND,
-            "outside the atlas",
-        ),
-        (
-            Method::GET,
-            "/api/tiles/x/0.png".into(),
-            "".into(),
-            StatusCode::BAD_REQUEST,
-            "tile x",
-        ),
-        (
-            Method::GET,
-            "/api/tiles/0/-1.png".into(),
-            "".into(),
-            StatusCode::BAD_REQUEST,
-            "tile y",
-        ),
-        (
-            Method::GET,
-            "/api/tiles/0/99999999999.png".into(),
-            "".into(),
-            StatusCode::BAD_REQUEST,
-            "tile y",
-        ),
-        (
-            Method::GET,
-            "/api/tiles/0/0.gif".into(),
-            "".into(),
-            StatusCode::NOT_FOUND,
-            "no tile file",
-        ),
-        (
-            Method::GET,
-            "/api/tiles/0/0".into(),
-            "".into(),
-            StatusCode::NOT_FOUND,
-            "no tile file",
-        ),
-        (
-            Method::GET,
-            "/api/tiles/0/0.png?exposure=-1".into(),
-            "".into(),
-            StatusCode::BAD_REQUEST,
-            "exposure",
-        ),
-        (
-            Method::GET,
-            "/api/tiles/0/0.exr?half=maybe".into(),
-            "".into(),
-            StatusCode::BAD_REQUEST,
-            "half",
-        ),
-        (
-            Method::GET,
-            "/api/tiles/0/0.exr?exposure=1".into(),
-            "".into(),
-            StatusCode::BAD_REQUEST,
-            "unknown query parameter",
-        ),
-        (
-            Method::GET,
-            "/api/lightmap.png?exposure=0".into(),
-            "".into(),
-            StatusCode::BAD_REQUEST,
-            "exposure",
-        ),
-        (
-            Method::GET,
-            "/api/lightmap.png?exposure=inf".into(),
-            "".into(),
-            StatusCode::BAD_REQUEST,
-            "exposure",
-        ),
-        (
-            Method::GET,
-            "/api/lightmap.png?exposure=bright".into(),
-            "".into(),
-            StatusCode::BAD_REQUEST,
-            "exposure",
-        ),
-        (
-            Method::GET,
-            "/api/lightmap.png?exposure=1&exposure=2".into(),
-            "".into(),
-            StatusCode::BAD_REQUEST,
-            "twice",
-        ),
-        (
-            Method::GET,
-            "/api/lightmap.exr?half=2".into(),
-            "".into(),
-            StatusCode::BAD_REQUEST,
-            "half",
-        ),
-        (
-            Method::GET,
-            "/api/lightmap.exr?format=tiff".into(),
-            "".into(),
-            StatusCode::BAD_REQUEST,
-            "unknown query parameter",
-        ),
-        (
-            Method::GET,
-            "/api/changes".into(),
-            "".into(),
-            StatusCode::BAD_REQUEST,
-            "since",
-        ),
-        (
-            Method::GET,
-            "/api/changes?since=abc".into(),
-            "".into(),
-            StatusCode::BAD_REQUEST,
-            "since",
-        ),
-        (
-            Method::GET,
-            "/api/changes?since=-1".into(),
-            "".into(),
-            StatusCode::BAD_REQUEST,
-            "since",
-        ),
-        (
-            Method::GET,
-            "/api/changes?since=1.5".into(),
-            "".into(),
-            StatusCode::BAD_REQUEST,
-            "since",
-        ),
-        (
-            Method::GET,
-            "/api/nothing".into(),
-            "".into(),
-            StatusCode::NOT_FOUND,
-            "no route",
-        ),
-        (
-            Method::DELETE,
-            "/api/state".into(),
-            "".into(),
-            StatusCode::METHOD_NOT_ALLOWED,
-            "not allowed",
-        ),
-        (
-            Method::GET,
-            "/api/lights/lamp".into(),
-            "".into(),
-            StatusCode::METHOD_NOT_ALLOWED,
-            "not allowed",
-        ),
+        request(Method::GET, "/api/tiles/8/0.png", "").refused(StatusCode::NOT_FOUND, "outside the atlas"),
+        request(Method::GET, "/api/tiles/0/8.exr", "").refused(StatusCode::NOT_FOUND, "outside the atlas"),
+        request(Method::GET, "/api/tiles/4294967295/0.png", "").refused(StatusCode::NOT_FOUND, "outside the atlas"),
+        request(Method::GET, "/api/tiles/x/0.png", "").refused(StatusCode::BAD_REQUEST, "tile x"),
+        request(Method::GET, "/api/tiles/0/-1.png", "").refused(StatusCode::BAD_REQUEST, "tile y"),
+        request(Method::GET, "/api/tiles/0/99999999999.png", "").refused(StatusCode::BAD_REQUEST, "tile y"),
+        request(Method::GET, "/api/tiles/0/0.gif", "").refused(StatusCode::NOT_FOUND, "no tile file"),
+        request(Method::GET, "/api/tiles/0/0", "").refused(StatusCode::NOT_FOUND, "no tile file"),
+        request(Method::GET, "/api/tiles/0/0.png?exposure=-1", "").refused(StatusCode::BAD_REQUEST, "exposure"),
+        request(Method::GET, "/api/tiles/0/0.exr?half=maybe", "").refused(StatusCode::BAD_REQUEST, "half"),
+        request(Method::GET, "/api/tiles/0/0.exr?exposure=1", "").refused(StatusCode::BAD_REQUEST, "unknown query parameter"),
+        request(Method::GET, "/api/lightmap.png?exposure=0", "").refused(StatusCode::BAD_REQUEST, "exposure"),
+        request(Method::GET, "/api/lightmap.png?exposure=inf", "").refused(StatusCode::BAD_REQUEST, "exposure"),
+        request(Method::GET, "/api/lightmap.png?exposure=bright", "").refused(StatusCode::BAD_REQUEST, "exposure"),
+        request(Method::GET, "/api/lightmap.png?exposure=1&exposure=2", "").refused(StatusCode::BAD_REQUEST, "twice"),
+        request(Method::GET, "/api/lightmap.exr?half=2", "").refused(StatusCode::BAD_REQUEST, "half"),
+        request(Method::GET, "/api/lightmap.exr?format=tiff", "").refused(StatusCode::BAD_REQUEST, "unknown query parameter"),
+        request(Method::GET, "/api/changes", "").refused(StatusCode::BAD_REQUEST, "since"),
+        request(Method::GET, "/api/changes?since=abc", "").refused(StatusCode::BAD_REQUEST, "since"),
+        request(Method::GET, "/api/changes?since=-1", "").refused(StatusCode::BAD_REQUEST, "since"),
+        request(Method::GET, "/api/changes?since=1.5", "").refused(StatusCode::BAD_REQUEST, "since"),
+        request(Method::GET, "/api/nothing", "").refused(StatusCode::NOT_FOUND, "no route"),
+        request(Method::DELETE, "/api/state", "").refused(StatusCode::METHOD_NOT_ALLOWED, "not allowed"),
+        request(Method::GET, "/api/lights/lamp", "").refused(StatusCode::METHOD_NOT_ALLOWED, "not allowed"),
     ];
-    for (method, path, body, status, mention) in cases {
+    for Refusal {
+        method,
+        path,
+        body,
+        status,
+        mention,
+    } in cases
+    {
         let response = send(&server, method.clone(), &path, body.clone()).await;
         let got = response.status();
         let text = response.text().await.expect("body");
@@ -929,13 +667,13 @@ async fn curl_style_form_content_type_is_accepted() {
     let scene: SceneView = get_json(&server, "/api/scene").await;
     let light = first_modifiable(&scene);
     let response = server
-        .client
-        .patch(server.url(&format!("/api/lights/{light}")))
-        .header("Content-Type", "application/x-www-form-urlencoded")
-        .body(r#"{"on":false}"#)
-        .send()
-        .await
-        .expect("PATCH");
+        .request(
+            Method::PATCH,
+            &format!("/api/lights/{light}"),
+            &[("Content-Type", "application/x-www-form-urlencoded")],
+            r#"{"on":false}"#.into(),
+        )
+        .await;
     assert_eq!(response.status(), StatusCode::OK);
     let applied: AppliedView = response.json().await.expect("JSON");
     assert_eq!(applied.version, 1);

@@ -17,11 +17,9 @@ use std::process::{Child, Command, Stdio};
 use std::sync::{mpsc, Arc, Mutex};
 use std::time::Duration;
 
-const DEFAULT_CHROMIUM: &str = "/usr/bin/chromium";
+use crate::support::repo_path;
 
-fn repo_path(relative: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(relative)
-}
+const DEFAULT_CHROMIUM: &str = "/usr/bin/chromium";
 
 fn chromium() -> PathBuf {
     std::env::var_os("RELIGHT_CHROMIUM")

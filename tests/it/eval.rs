@@ -2,7 +2,7 @@
 //! and readable, and the figures say what the design promises (the exact model is float
 //! rounding against rebake, the poster's model is not, rebake converges, pruning's bound holds).
 
-mod common;
+use crate::support;
 
 use relight::eval::{self, EvalOptions};
 use relight::scene::SceneOverrides;
@@ -19,7 +19,7 @@ fn number(value: &Value, path: &[&str]) -> f64 {
 
 #[test]
 fn quick_eval_writes_a_complete_and_honest_report() {
-    let dir = common::temp_dir();
+    let dir = support::temp_dir();
     let out = dir.path().join("eval");
     let options = EvalOptions {
         overrides: SceneOverrides {
@@ -30,7 +30,7 @@ fn quick_eval_writes_a_complete_and_honest_report() {
         quick: true,
     };
     let results = eval::run(
-        &common::repo_path("scenes/cornell.gltf"),
+        &support::repo_path("scenes/cornell.gltf"),
         &out,
         &options,
         &|_, _, _| {},

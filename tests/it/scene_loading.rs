@@ -3,7 +3,7 @@
 //! contribute their mean (decoded from sRGB), CLI marks replace file marks, and per-mesh UV
 //! squares are packed with their scale and offset recorded.
 
-mod common;
+use crate::support;
 
 use base64::Engine as _;
 use relight::scene::{load_scene, LightKind, SceneOverrides, UvLayout};
@@ -42,7 +42,7 @@ fn two_boxes() -> SceneBuilder {
 
 #[test]
 fn glb_and_gltf_load_to_the_same_scene_with_hierarchy() {
-    let dir = common::temp_dir();
+    let dir = support::temp_dir();
     let (gltf, glb) = (dir.path().join("s.gltf"), dir.path().join("s.glb"));
     two_boxes().write_gltf(&gltf).unwrap();
     two_boxes().write_glb(&glb).unwrap();
@@ -78,7 +78,7 @@ fn glb_and_gltf_load_to_the_same_scene_with_hierarchy() {
 
 #[test]
 fn per_mesh_squares_are_packed_and_reported() {
-    let dir = common::temp_dir();
+    let dir = support::temp_dir();
     let path = dir.path().join("s.gltf");
     two_boxes().write_gltf(&path).unwrap();
     let scene = load_scene(
@@ -120,7 +120,7 @@ fn per_mesh_squares_are_packed_and_reported() {
 
 #[test]
 fn flags_replace_the_files_marks() {
-    let dir = common::temp_dir();
+    let dir = support::temp_dir();
     let path = dir.path().join("s.gltf");
     two_boxes().write_gltf(&path).unwrap();
     let overrides = SceneOverrides {
@@ -143,7 +143,7 @@ fn flags_replace_the_files_marks() {
 
 #[test]
 fn base_colour_texture_contributes_its_linear_mean() {
-    let dir = common::temp_dir();
+    let dir = support::temp_dir();
     let path = dir.path().join("s.gltf");
     two_boxes().write_gltf(&path).unwrap();
     // A 2×1 sRGB texture: pure white and sRGB 128 grey (linear ≈ 0.2158).

@@ -3,7 +3,7 @@
 //! of that state to float rounding; the poster's model equals it where no two enabled objects
 //! shadow the same light sample, and falls short where they do.
 
-mod common;
+use crate::support;
 
 use relight::bake::{self, Bake};
 use relight::cache::Model;
@@ -15,8 +15,8 @@ const TOLERANCE: f32 = 1e-5;
 const FLOOR: f32 = 1e-6;
 
 fn cornell() -> (Scene, Bake) {
-    let scene = common::load(&common::repo_path("scenes/cornell.gltf"), 128, 16);
-    let baked = common::bake_scene(&scene, &common::fast_options());
+    let scene = support::load(&support::repo_path("scenes/cornell.gltf"), 128, 16);
+    let baked = support::bake_scene(&scene, &support::fast_options());
     (scene, baked)
 }
 
@@ -59,8 +59,8 @@ fn exact_model_equals_rebake_in_every_state() {
     let mut worst_overall = 0.0f32;
     for state in states(baked.objects.len(), baked.lights.len()) {
         let reference = bake::rebake(&scene, &baked.options, &state);
-        let composed = common::compose_state(&baked, &state, Model::Exact);
-        let (worst, texel) = common::worst_relative_error(&reference, &composed, FLOOR);
+        let composed = support::compose_state(&baked, &state, Model::Exact);
+        let (worst, texel) = support::worst_relative_error(&reference, &composed, FLOOR);
         assert!(
             worst <= TOLERANCE,
             "state {:?}: exact model differs from rebake by {worst:e} at texel {texel}",
@@ -99,8 +99,8 @@ fn paper_model_is_exact_without_overlap_and_wrong_with_it() {
             visible,
         };
         let reference = bake::rebake(&scene, &baked.options, &state);
-        let paper = common::compose_state(&baked, &state, Model::Poster);
-        let (worst, _) = common::worst_relative_error(&reference, &paper, FLOOR);
+        let paper = support::compose_state(&baked, &state, Model::Poster);
+        let (worst, _) = support::worst_relative_error(&reference, &paper, FLOOR);
         assert!(
             worst <= TOLERANCE,
             "only {object} visible: paper model off by {worst:e}"
@@ -114,10 +114,10 @@ fn paper_model_is_exact_without_overlap_and_wrong_with_it() {
         .collect();
     let state = LightingState { lights, visible };
     let reference = bake::rebake(&scene, &baked.options, &state);
-    let paper = common::compose_state(&baked, &state, Model::Poster);
-    let exact = common::compose_state(&baked, &state, Model::Exact);
-    let (exact_error, _) = common::worst_relative_error(&reference, &exact, FLOOR);
-    let (paper_error, texel) = common::worst_relative_error(&reference, &paper, FLOOR);
+    let paper = support::compose_state(&baked, &state, Model::Poster);
+    let exact = support::compose_state(&baked, &state, Model::Exact);
+    let (exact_error, _) = support::worst_relative_error(&reference, &exact, FLOOR);
+    let (paper_error, texel) = support::worst_relative_error(&reference, &paper, FLOOR);
     println!("overlap state {:?}: paper model worst relative error {paper_error:.3}, exact {exact_error:e}", state.visible);
     assert!(exact_error <= TOLERANCE);
     assert!(
@@ -134,9 +134,9 @@ fn paper_model_is_exact_without_overlap_and_wrong_with_it() {
 #[test]
 fn two_bakes_are_byte_identical() {
     let (scene, first) = cornell();
-    let second = common::bake_scene(&scene, &common::fast_options());
+    let second = support::bake_scene(&scene, &support::fast_options());
     assert_eq!(first, second);
-    let dir = common::temp_dir();
+    let dir = support::temp_dir();
     let record = relight::store::reuse::scene_record(
         std::path::Path::new("scenes/cornell.gltf"),
         &scene,
@@ -162,9 +162,9 @@ fn pruning_drops_blocks_within_its_reported_bound() {
     let (scene, full) = cornell();
     let options = relight::bake::BakeOptions {
         prune_threshold: 0.05,
-        ..common::fast_options()
+        ..support::fast_options()
     };
-    let pruned = common::bake_scene(&scene, &options);
+    let pruned = support::bake_scene(&scene, &options);
     let blocks = |b: &Bake| b.terms.iter().map(|t| t.blocks.len()).sum::<usize>();
     assert!(
         blocks(&pruned) < blocks(&full),
@@ -187,7 +187,7 @@ fn pruning_drops_blocks_within_its_reported_bound() {
             .flat_map(|l| l.intensity)
             .fold(1.0f32, f32::max);
         let reference = bake::rebake(&scene, &options, &state);
-        let composed = common::compose_state(&pruned, &state, Model::Exact);
+        let composed = support::compose_state(&pruned, &state, Model::Exact);
         let error = reference
             .rgba
             .iter()

@@ -6,14 +6,12 @@
 //! and the atlas held by the cache equals a from-scratch compose of the state, bit for bit
 //! (every 50 changes and at the end). Both models.
 
-mod server_support;
-
+use crate::support::{bits, expected_atlas, gallery_bake, Lcg};
 use relight::cache::{term_weights, Model};
 use relight::compose;
 use relight::encode;
 use relight::live::{NamedChange, Session, SessionError};
 use relight::state::{self, Change, LightingState, StateError, StateNames};
-use server_support::{bits, expected_atlas, gallery_bake, Lcg};
 
 /// State-changing changes per run (no-ops and refused batches come on top).
 const STATE_CHANGES: usize = 500;

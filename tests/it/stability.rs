@@ -7,7 +7,7 @@
 //! thin walls, coplanar surfaces and grazing light, degenerate geometry and UV charts, extreme
 //! intensities, and atlases from 8² to refused sizes.
 
-mod common;
+use crate::support;
 
 use std::path::PathBuf;
 
@@ -28,7 +28,7 @@ struct Case {
 }
 
 fn write(builder: &SceneBuilder) -> Case {
-    let dir = common::temp_dir();
+    let dir = support::temp_dir();
     let path = dir.path().join("case.gltf");
     builder.write_gltf(&path).expect("write case scene");
     Case { _dir: dir, path }
@@ -90,15 +90,15 @@ struct Errors {
 /// Worst exact- and poster's-model errors against rebake over `states`; asserts the exact model
 /// holds to float rounding and that no value is negative or NaN in either model.
 fn check(label: &str, scene: &Scene, options: &BakeOptions, states: &[LightingState]) -> Errors {
-    let baked = common::bake_scene(scene, options);
+    let baked = support::bake_scene(scene, options);
     let mut errors = Errors {
         exact: 0.0,
         paper: 0.0,
     };
     for state in states {
         let reference = bake::rebake(scene, options, state);
-        let exact = common::compose_state(&baked, state, Model::Exact);
-        let paper = common::compose_state(&baked, state, Model::Poster);
+        let exact = support::compose_state(&baked, state, Model::Exact);
+        let paper = support::compose_state(&baked, state, Model::Poster);
         for map in [&reference, &exact, &paper] {
             assert!(
                 map.rgba.iter().all(|v| v.is_finite() && *v >= 0.0),
@@ -107,10 +107,10 @@ fn check(label: &str, scene: &Scene, options: &BakeOptions, states: &[LightingSt
         }
         errors.exact = errors
             .exact
-            .max(common::worst_relative_error(&reference, &exact, FLOOR).0);
+            .max(support::worst_relative_error(&reference, &exact, FLOOR).0);
         errors.paper = errors
             .paper
-            .max(common::worst_relative_error(&reference, &paper, FLOOR).0);
+            .max(support::worst_relative_error(&reference, &paper, FLOOR).0);
     }
     println!(
         "{label}: worst relative error against rebake — exact {:.2e}, paper {:.2e}",
@@ -125,7 +125,7 @@ fn check(label: &str, scene: &Scene, options: &BakeOptions, states: &[LightingSt
 }
 
 fn load(case: &Case, atlas: u32, tile: u32) -> Scene {
-    common::load(&case.path, atlas, tile)
+    support::load(&case.path, atlas, tile)
 }
 
 #[test]
@@ -146,7 +146,7 @@ fn overlapping_penumbrae_of_one_area_light() {
     let errors = check(
         "penumbrae of two objects",
         &scene,
-        &common::fast_options(),
+        &support::fast_options(),
         &all_visibility_states(&scene),
     );
     assert!(
@@ -172,7 +172,7 @@ fn overlapping_penumbrae_of_one_area_light() {
     let errors = check(
         "penumbrae of five objects",
         &scene,
-        &common::fast_options(),
+        &support::fast_options(),
         &all_visibility_states(&scene),
     );
     assert!(errors.paper > 100.0 * TOLERANCE);
@@ -194,7 +194,7 @@ fn stacked_occluders_on_one_shadow_ray() {
     add_boxes(&mut builder, &plates);
     let case = write(&builder);
     let scene = load(&case, 96, 16);
-    let baked = common::bake_scene(&scene, &common::fast_options());
+    let baked = support::bake_scene(&scene, &support::fast_options());
     let deepest = baked
         .terms
         .iter()
@@ -208,7 +208,7 @@ fn stacked_occluders_on_one_shadow_ray() {
     let errors = check(
         "four stacked occluders",
         &scene,
-        &common::fast_options(),
+        &support::fast_options(),
         &all_visibility_states(&scene),
     );
     assert!(
@@ -232,7 +232,7 @@ fn point_light_almost_touching_the_surface_is_bounded() {
     );
     let case = write(&builder);
     let scene = load(&case, 64, 16);
-    let options = common::fast_options();
+    let options = support::fast_options();
     let state = all_visibility_states(&scene);
     check("point light 1 mm above the floor", &scene, &options, &state);
     // Documented bound: distances below min_light_distance × diagonal count as that distance,
@@ -270,16 +270,16 @@ fn a_light_inside_a_toggleable_shade() {
     check(
         "light inside a shade",
         &scene,
-        &common::fast_options(),
+        &support::fast_options(),
         &states,
     );
-    let baked = common::bake_scene(&scene, &common::fast_options());
+    let baked = support::bake_scene(&scene, &support::fast_options());
     let floor_peak = |visible: bool| {
         let state = LightingState {
             lights: vec![LightSetting::default()],
             visible: vec![visible],
         };
-        let map = common::compose_state(&baked, &state, Model::Exact);
+        let map = support::compose_state(&baked, &state, Model::Exact);
         let floor_mesh = baked.meshes.iter().position(|m| m.name == "floor").unwrap() as u32;
         map.rgba
             .chunks_exact(4)
@@ -315,10 +315,10 @@ fn no_leak_through_a_wall_one_texel_thick() {
         None,
     );
     let case = write(&builder);
-    let scene = common::load(&case.path, 256, 32);
+    let scene = support::load(&case.path, 256, 32);
     let map = bake::rebake(
         &scene,
-        &common::fast_options(),
+        &support::fast_options(),
         &all_visibility_states(&scene)[0],
     );
     let (dark, lit) = floor_sides(&scene, &map);
@@ -382,7 +382,7 @@ fn no_acne_on_flat_floors_at_grazing_light_and_on_coplanar_surfaces() {
         let scene = load(&case, 128, 32);
         let options = BakeOptions {
             dilation: 0,
-            ..common::fast_options()
+            ..support::fast_options()
         };
         let map = bake::rebake(&scene, &options, &all_visibility_states(&scene)[0]);
         let texels = bake::TexelMap::build(&scene, options.subsamples, 0, options.seed);
@@ -503,7 +503,7 @@ fn degenerate_geometry_and_awkward_uv_charts() {
         scene.report.zero_uv_area_triangles >= 1,
         "the zero-UV-area triangle is counted"
     );
-    let baked = common::bake_scene(&scene, &common::fast_options());
+    let baked = support::bake_scene(&scene, &support::fast_options());
     assert!(
         baked
             .report
@@ -516,7 +516,7 @@ fn degenerate_geometry_and_awkward_uv_charts() {
     check(
         "degenerate triangles, zero-area and touching charts",
         &scene,
-        &common::fast_options(),
+        &support::fast_options(),
         &all_visibility_states(&scene),
     );
 }
@@ -565,12 +565,12 @@ fn intensities_from_a_millionth_to_a_million() {
     check(
         "intensities 1e-6 … 1e6",
         &scene,
-        &common::fast_options(),
+        &support::fast_options(),
         &states,
     );
     // f16 EXR saturates instead of overflowing.
-    let baked = common::bake_scene(&scene, &common::fast_options());
-    let map = common::compose_state(&baked, &states.last().unwrap().clone(), Model::Exact);
+    let baked = support::bake_scene(&scene, &support::fast_options());
+    let map = support::compose_state(&baked, &states.last().unwrap().clone(), Model::Exact);
     assert!(
         map.rgba.iter().any(|v| *v > 65504.0),
         "the bright state exceeds the f16 range"
@@ -609,7 +609,7 @@ fn tiny_atlases_bake_correctly_and_huge_ones_are_refused_up_front() {
         check(
             &format!("atlas {atlas}², tiles {tile}²"),
             &scene,
-            &common::fast_options(),
+            &support::fast_options(),
             &all_visibility_states(&scene),
         );
     }

@@ -2,7 +2,7 @@
 //! (missing TEXCOORD_1, a truncated .glb, broken light intensities, UVs out of range,
 //! duplicate names), `--set` names, and corrupted bakes on disk.
 
-mod common;
+use crate::support;
 
 use std::path::Path;
 
@@ -49,7 +49,7 @@ fn load_error(path: &Path) -> SceneError {
 
 /// Writes `builder` as .gltf, lets `edit` change the JSON, and returns the load error.
 fn edited_error(edit: impl FnOnce(&mut serde_json::Value)) -> SceneError {
-    let dir = common::temp_dir();
+    let dir = support::temp_dir();
     let path = dir.path().join("scene.gltf");
     small_scene(true).write_gltf(&path).unwrap();
     let mut json: serde_json::Value =
@@ -61,7 +61,7 @@ fn edited_error(edit: impl FnOnce(&mut serde_json::Value)) -> SceneError {
 
 #[test]
 fn missing_lightmap_uv_names_the_mesh() {
-    let dir = common::temp_dir();
+    let dir = support::temp_dir();
     let path = dir.path().join("no_uv1.gltf");
     small_scene(false).write_gltf(&path).unwrap();
     let error = load_error(&path);
@@ -74,7 +74,7 @@ fn missing_lightmap_uv_names_the_mesh() {
 
 #[test]
 fn truncated_glb_is_refused_with_the_cause() {
-    let dir = common::temp_dir();
+    let dir = support::temp_dir();
     let path = dir.path().join("scene.glb");
     small_scene(true).write_glb(&path).unwrap();
     let bytes = std::fs::read(&path).unwrap();
@@ -130,7 +130,7 @@ fn broken_light_intensities_name_the_light() {
 
 #[test]
 fn uvs_outside_the_unit_square_and_duplicate_names_are_errors() {
-    let dir = common::temp_dir();
+    let dir = support::temp_dir();
     let path = dir.path().join("scene.gltf");
     let mut builder = SceneBuilder::new();
     let material = builder.material("grey", [0.5; 4]);
@@ -158,7 +158,7 @@ fn uvs_outside_the_unit_square_and_duplicate_names_are_errors() {
 
 #[test]
 fn unknown_names_in_set_and_in_flags_are_errors() {
-    let dir = common::temp_dir();
+    let dir = support::temp_dir();
     let path = dir.path().join("scene.gltf");
     small_scene(true).write_gltf(&path).unwrap();
     let scene = load_scene(&path, &SceneOverrides::default()).unwrap();
@@ -193,11 +193,11 @@ fn saved_bake() -> (
     std::path::PathBuf,
     (relight::bake::Bake, store::SceneRecord),
 ) {
-    let dir = common::temp_dir();
+    let dir = support::temp_dir();
     let scene_path = dir.path().join("scene.gltf");
     small_scene(true).write_gltf(&scene_path).unwrap();
-    let scene = common::load(&scene_path, 64, 16);
-    let baked = common::bake_scene(&scene, &common::fast_options());
+    let scene = support::load(&scene_path, 64, 16);
+    let baked = support::bake_scene(&scene, &support::fast_options());
     let bake_dir = dir.path().join("scene.bake");
     let record = relight::store::reuse::scene_record(&scene_path, &scene, &Default::default());
     store::save(&baked, record.clone(), &bake_dir).unwrap();

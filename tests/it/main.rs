@@ -1,0 +1,20 @@
+//! The integration tests, as one test binary (one link of the crate instead of thirteen):
+//! one module per area, and `support` for what they share.
+//!
+//! Run one area with its module name as the filter: `cargo test --test it http_api`.
+
+mod support;
+
+mod bad_input;
+mod bake_cornell;
+mod bake_units;
+mod browser;
+mod cache_sequence;
+mod cli;
+mod eval;
+mod export;
+mod http_api;
+mod http_concurrency;
+mod scene_loading;
+mod serve_bake_cache;
+mod stability;
