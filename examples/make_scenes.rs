@@ -4,7 +4,7 @@
 //! Usage: `cargo run --example make_scenes [-- OUT_DIR]` (default `scenes/`).
 
 use anyhow::{bail, Context, Result};
-use relight::scenegen;
+use relight_scenegen as scenegen;
 use std::path::PathBuf;
 
 fn main() -> Result<()> {

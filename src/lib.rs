@@ -19,7 +19,6 @@ pub mod files;
 pub mod lightmap;
 pub mod live;
 pub mod scene;
-pub mod scenegen;
 pub mod server;
 pub mod state;
 pub mod store;

@@ -4,13 +4,15 @@
 //! `crate::live::Session`; this module only puts it on the wire. `routes` declares every
 //! route; `handlers`, `events` (server-sent change feed) and `metrics` (Prometheus text)
 //! answer them; `api` is the JSON on the wire; `error` is the `{"error": "..."}` refusal;
-//! `preview` serves the preview page (embedded from `web/`) and the scene geometry it draws.
+//! `preview` serves the preview page (embedded from `web/`) and the scene geometry it draws,
+//! written by `glb`.
 //! All handlers share one `Arc<AppState>`. Where a bake comes from is the command line's
 //! business (`src/cli/`).
 
 pub mod api;
 pub mod error;
 pub mod events;
+pub mod glb;
 pub mod handlers;
 pub mod metrics;
 pub mod preview;

@@ -28,9 +28,9 @@ use glam::Vec3;
 use serde_json::json;
 
 use super::error::ApiError;
+use super::glb::{glb_bytes, GlbMaterial, GlbMesh, GlbNode};
 use super::AppState;
 use crate::scene::{load_scene, LightKind, Scene, SceneOverrides};
-use crate::scenegen::{MeshData, SceneBuilder, Transform};
 use crate::store;
 
 /// One file of the page, embedded at build time.
@@ -164,7 +164,7 @@ pub fn scene_glb_bytes(scene: &Scene) -> Result<Vec<u8>> {
             _ => None,
         })
         .collect();
-    let mut builder = SceneBuilder::new();
+    let mut nodes = Vec::new();
     for (index, mesh) in scene.meshes.iter().enumerate() {
         let first = mesh.first_triangle as usize;
         let Some(triangles) = scene
@@ -174,7 +174,7 @@ pub fn scene_glb_bytes(scene: &Scene) -> Result<Vec<u8>> {
         else {
             continue;
         };
-        let mut data = MeshData::default();
+        let mut data = GlbMesh::default();
         let mut emission = Vec3::ZERO;
         let mut double_sided = false;
         for triangle in triangles {
@@ -201,12 +201,21 @@ pub fn scene_glb_bytes(scene: &Scene) -> Result<Vec<u8>> {
         });
         let strength = emission.max_element();
         let material = if strength.is_finite() && strength > 0.0 {
-            let factor = (emission / strength)
-                .clamp(Vec3::ZERO, Vec3::ONE)
-                .to_array();
-            builder.emissive_material(&mesh.name, [r, g, b, 1.0], factor, strength, double_sided)
+            GlbMaterial {
+                base_color: [r, g, b, 1.0],
+                emissive_factor: (emission / strength)
+                    .clamp(Vec3::ZERO, Vec3::ONE)
+                    .to_array(),
+                emissive_strength: strength,
+                double_sided,
+            }
         } else {
-            builder.material(&mesh.name, [r, g, b, 1.0])
+            GlbMaterial {
+                base_color: [r, g, b, 1.0],
+                emissive_factor: [0.0; 3],
+                emissive_strength: 1.0,
+                double_sided: false,
+            }
         };
         let mut extras = json!({ "relight_mesh": index });
         if let Some(object) = mesh.object.and_then(|o| scene.objects.get(o as usize)) {
@@ -215,12 +224,14 @@ pub fn scene_glb_bytes(scene: &Scene) -> Result<Vec<u8>> {
         if let Some(light) = area_lights.get(&(index as u32)) {
             extras["relight_area_light"] = json!(light);
         }
-        let id = builder.mesh(&mesh.name, &data, material);
-        builder.node(&mesh.name, id, Transform::IDENTITY, Some(extras));
+        nodes.push(GlbNode {
+            name: mesh.name.clone(),
+            mesh: data,
+            material,
+            extras,
+        });
     }
-    builder
-        .to_glb_bytes()
-        .context("writing the scene geometry as glTF")
+    glb_bytes(&nodes).context("writing the scene geometry as glTF")
 }
 
 fn asset_response(asset: &Asset) -> Response {
@@ -378,6 +389,82 @@ mod tests {
 
         let (status, _) = runtime.block_on(answer(bake, SceneGlb::unavailable("none")));
         assert_eq!(status, 404);
+    }
+
+    /// The library's minimal GLB writer writes, byte for byte, what the scene generator's
+    /// `SceneBuilder` wrote for the same meshes (it did, before the generators left the
+    /// library).
+    #[test]
+    fn served_geometry_is_what_the_scene_generator_writes() {
+        use relight_scenegen::{MeshData, SceneBuilder, Transform};
+        for name in ["cornell", "gallery"] {
+            let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenes/{name}.gltf"));
+            let scene = load_scene(&path, &SceneOverrides::default()).expect("scene loads");
+            let area_lights: HashMap<u32, &str> = scene
+                .lights
+                .iter()
+                .filter_map(|light| match light.kind {
+                    LightKind::Area { mesh, .. } => Some((mesh, light.name.as_str())),
+                    _ => None,
+                })
+                .collect();
+            let mut builder = SceneBuilder::new();
+            for (index, mesh) in scene.meshes.iter().enumerate() {
+                let first = mesh.first_triangle as usize;
+                let triangles = &scene.triangles[first..first + mesh.triangle_count as usize];
+                if triangles.is_empty() {
+                    continue;
+                }
+                let mut data = MeshData::default();
+                let mut emission = Vec3::ZERO;
+                let mut double_sided = false;
+                for triangle in triangles {
+                    let face = triangle.cross().normalize_or(Vec3::Y);
+                    for k in 0..3 {
+                        data.positions.push(triangle.positions[k].to_array());
+                        data.normals
+                            .push(triangle.normals[k].normalize_or(face).to_array());
+                        data.uv0.push(triangle.atlas_uv[k].to_array());
+                        data.uv1.push(triangle.atlas_uv[k].to_array());
+                    }
+                    let base = data.indices.len() as u32;
+                    data.indices.extend([base, base + 1, base + 2]);
+                    emission = emission.max(triangle.emission);
+                    double_sided |= triangle.double_sided;
+                }
+                let [r, g, b] = mesh.albedo.map(|c| c.clamp(0.0, 1.0));
+                let strength = emission.max_element();
+                let material = if strength > 0.0 {
+                    let factor = (emission / strength)
+                        .clamp(Vec3::ZERO, Vec3::ONE)
+                        .to_array();
+                    builder.emissive_material(
+                        &mesh.name,
+                        [r, g, b, 1.0],
+                        factor,
+                        strength,
+                        double_sided,
+                    )
+                } else {
+                    builder.material(&mesh.name, [r, g, b, 1.0])
+                };
+                let mut extras = json!({ "relight_mesh": index });
+                if let Some(object) = mesh.object.and_then(|o| scene.objects.get(o as usize)) {
+                    extras["relight_object"] = json!(object.name);
+                }
+                if let Some(light) = area_lights.get(&(index as u32)) {
+                    extras["relight_area_light"] = json!(light);
+                }
+                let id = builder.mesh(&mesh.name, &data, material);
+                builder.node(&mesh.name, id, Transform::IDENTITY, Some(extras));
+            }
+            let generated = builder.to_glb_bytes().expect("SceneBuilder GLB");
+            let served = scene_glb_bytes(&scene).expect("served GLB");
+            assert!(
+                served == generated,
+                "{name}: the served GLB differs from SceneBuilder's"
+            );
+        }
     }
 
     #[test]

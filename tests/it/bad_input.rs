@@ -7,9 +7,9 @@ use crate::support;
 use std::path::Path;
 
 use relight::scene::{load_scene, SceneError, SceneOverrides};
-use relight::scenegen::{box_mesh, quad, PointLight, SceneBuilder, Transform};
 use relight::state::{apply_sets, LightingState, StateError};
 use relight::store::{self, StoreError};
+use relight_scenegen::{box_mesh, quad, PointLight, SceneBuilder, Transform};
 
 fn small_scene(uv1: bool) -> SceneBuilder {
     let mut builder = SceneBuilder::new();

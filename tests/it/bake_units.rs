@@ -6,8 +6,8 @@ use crate::support;
 
 use relight::bake::BakeOptions;
 use relight::cache::Model;
-use relight::scenegen::{quad, DirectionalLight, PointLight, SceneBuilder, SpotLight, Transform};
 use relight::state::LightingState;
+use relight_scenegen::{quad, DirectionalLight, PointLight, SceneBuilder, SpotLight, Transform};
 
 /// A 2 m × 2 m floor at y = 0 with the given lights, written to a temporary .gltf.
 fn floor_scene(

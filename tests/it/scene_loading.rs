@@ -7,7 +7,7 @@ use crate::support;
 
 use base64::Engine as _;
 use relight::scene::{load_scene, LightKind, SceneOverrides, UvLayout};
-use relight::scenegen::{box_mesh, quad, PointLight, SceneBuilder, Transform};
+use relight_scenegen::{box_mesh, quad, PointLight, SceneBuilder, Transform};
 
 fn two_boxes() -> SceneBuilder {
     let mut builder = SceneBuilder::new();

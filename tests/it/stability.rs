@@ -15,8 +15,8 @@ use relight::bake::{self, BakeOptions};
 use relight::cache::Model;
 use relight::lightmap::LightMap;
 use relight::scene::{load_scene, Scene, SceneError, SceneOverrides};
-use relight::scenegen::{box_mesh, quad, MeshData, PointLight, SceneBuilder, Transform};
 use relight::state::{LightSetting, LightingState};
+use relight_scenegen::{box_mesh, quad, MeshData, PointLight, SceneBuilder, Transform};
 use serde_json::json;
 
 const TOLERANCE: f32 = 1e-5;
@@ -52,7 +52,7 @@ fn add_panel(builder: &mut SceneBuilder, height: f32, width: f32, nits: f32) {
     let glow = builder.emissive_material("glow", [1.0; 4], [1.0, 1.0, 1.0], nits, false);
     let panel = builder.mesh(
         "panel",
-        &relight::scenegen::quad_facing(width, width, [0.0, -1.0, 0.0]),
+        &relight_scenegen::quad_facing(width, width, [0.0, -1.0, 0.0]),
         glow,
     );
     builder.node("panel", panel, Transform::at([0.0, height, 0.0]), None);
@@ -371,7 +371,7 @@ fn no_acne_on_flat_floors_at_grazing_light_and_on_coplanar_surfaces() {
         let angle = degrees.to_radians();
         builder.directional_light(
             "sun",
-            &relight::scenegen::DirectionalLight {
+            &relight_scenegen::DirectionalLight {
                 color: [1.0; 3],
                 illuminance_lux: 1000.0,
                 direction: [angle.sin(), -angle.cos(), 0.0],

@@ -1,8 +1,10 @@
-//! Scene generation: a small glTF 2.0 writer (`SceneBuilder`), the flat-faced shapes the
-//! project's test scenes are built of, the shared light-map atlas layout, and the two scenes
-//! the project ships (`cornell`, `gallery`; `cargo run --example make_scenes` writes them).
+//! Scene generation for relight's development (not part of the product, not published): a
+//! small glTF 2.0 writer (`SceneBuilder`), the flat-faced shapes the project's test scenes
+//! are built of, the shared light-map atlas layout, and the two scenes the project ships
+//! (`cornell`, `gallery`; `cargo run --example make_scenes` writes them). relight's tests and
+//! examples use it as a dev-dependency.
 //!
-//! Scenes follow the conventions of docs/architecture.md: metres, KHR_lights_punctual lights (candela,
+//! Scenes follow the conventions of docs/architecture.md and the README: metres, KHR_lights_punctual lights (candela,
 //! lux), emissive meshes as area lights (cd/m²), TEXCOORD_1 as the light-map UV, and marks in
 //! node `extras` (`relight_toggleable`, `relight_static`).
 

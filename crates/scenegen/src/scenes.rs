@@ -169,7 +169,36 @@ const _: () = assert!(
 pub fn gallery() -> Result<SceneBuilder> {
     let mut scene = SceneBuilder::new();
     scene.scene_extras(json!({"relight_atlas_size": GALLERY_ATLAS_SIZE, "relight_tile_size": 32}));
+    // The order of these steps is the order of the file's materials, meshes, nodes and lights.
+    let materials = gallery_materials(&mut scene);
+    gallery_hall(&mut scene, &materials)?;
+    gallery_lights(&mut scene, &materials);
+    gallery_sun_patch(&mut scene, &materials);
+    gallery_row(&mut scene, &materials);
+    gallery_cluster(&mut scene, &materials);
+    gallery_hanging(&mut scene, &materials);
+    gallery_plinths(&mut scene, &materials);
+    gallery_display(&mut scene, &materials);
+    gallery_benches(&mut scene, &materials);
+    scene.pack_shared_atlas(GALLERY_ATLAS_SIZE, GALLERY_CHART_GAP_TEXELS)?;
+    Ok(scene)
+}
 
+/// The gallery's materials, made in this order (their indices are part of the file).
+struct GalleryMaterials {
+    wall: MaterialId,
+    floor: MaterialId,
+    plinth: MaterialId,
+    terracotta: MaterialId,
+    bronze: MaterialId,
+    blue: MaterialId,
+    marble: MaterialId,
+    wood: MaterialId,
+    panel_west: MaterialId,
+    panel_east: MaterialId,
+}
+
+fn gallery_materials(scene: &mut SceneBuilder) -> GalleryMaterials {
     let wall = scene.material("wall_white", [0.7, 0.7, 0.7, 1.0]);
     let floor = scene.material("floor_grey", [0.5, 0.5, 0.5, 1.0]);
     let plinth = scene.material("plinth_white", [0.85, 0.85, 0.82, 1.0]);
@@ -179,7 +208,7 @@ pub fn gallery() -> Result<SceneBuilder> {
     let marble = scene.material("marble", [0.8, 0.78, 0.75, 1.0]);
     let wood = scene.material("bench_wood", [0.45, 0.3, 0.18, 1.0]);
     // 3000 cd/m² over 2.88 m² at 5.95 m: ≈ 250 lux below (red channel).
-    let panel_west_material = scene.emissive_material(
+    let panel_west = scene.emissive_material(
         "panel_west",
         [0.8, 0.8, 0.8, 1.0],
         WARM_WHITE,
@@ -187,18 +216,33 @@ pub fn gallery() -> Result<SceneBuilder> {
         false,
     );
     // Hanging at 4.2 m, lit on both faces: 2000 cd/m² over 2 m² gives ≈ 240 lux 4.2 m below.
-    let panel_east_material =
+    let panel_east =
         scene.emissive_material("panel_east", [0.8, 0.8, 0.8, 1.0], WHITE, 2000.0, true);
 
-    // The hall; the back wall has the window.
+    GalleryMaterials {
+        wall,
+        floor,
+        plinth,
+        terracotta,
+        bronze,
+        blue,
+        marble,
+        wood,
+        panel_west,
+        panel_east,
+    }
+}
+
+/// The hall's six surfaces; the back wall has the window.
+fn gallery_hall(scene: &mut SceneBuilder, m: &GalleryMaterials) -> Result<()> {
     let [width, height, depth] = GALLERY_SIZE;
     let surfaces = room(GALLERY_SIZE);
     for (name, mesh, material) in [
-        ("room_floor", &surfaces.floor, floor),
-        ("room_ceiling", &surfaces.ceiling, wall),
-        ("room_front", &surfaces.front, wall),
-        ("room_left", &surfaces.left, wall),
-        ("room_right", &surfaces.right, wall),
+        ("room_floor", &surfaces.floor, m.floor),
+        ("room_ceiling", &surfaces.ceiling, m.wall),
+        ("room_front", &surfaces.front, m.wall),
+        ("room_left", &surfaces.left, m.wall),
+        ("room_right", &surfaces.right, m.wall),
     ] {
         let mesh = scene.mesh(name, mesh, material);
         scene.node(name, mesh, Transform::IDENTITY, None);
@@ -209,7 +253,7 @@ pub fn gallery() -> Result<SceneBuilder> {
         height,
         [wx0 + 0.5 * width, wy0, wx1 + 0.5 * width, wy1],
     )?;
-    let back = scene.mesh("room_back", &back, wall);
+    let back = scene.mesh("room_back", &back, m.wall);
     scene.node(
         "room_back",
         back,
@@ -217,7 +261,12 @@ pub fn gallery() -> Result<SceneBuilder> {
         None,
     );
 
-    // Lights.
+    Ok(())
+}
+
+/// The sun (static), three lamps, two spots, and the two emissive panels.
+fn gallery_lights(scene: &mut SceneBuilder, m: &GalleryMaterials) {
+    let height = GALLERY_SIZE[1];
     scene.directional_light(
         "sun",
         &DirectionalLight {
@@ -272,7 +321,7 @@ pub fn gallery() -> Result<SceneBuilder> {
     let panel = scene.mesh(
         "panel_west",
         &quad_facing(2.4, 1.2, [0.0, -1.0, 0.0]),
-        panel_west_material,
+        m.panel_west,
     );
     scene.node(
         "panel_west",
@@ -283,31 +332,37 @@ pub fn gallery() -> Result<SceneBuilder> {
     let panel = scene.mesh(
         "panel_east",
         &quad_facing(2.0, 1.0, [0.0, -1.0, 0.0]),
-        panel_east_material,
+        m.panel_east,
     );
     scene.node("panel_east", panel, Transform::at([6.0, 4.2, -2.5]), None);
+}
 
+/// A plinth and a sculpture in the sun patch below the window.
+fn gallery_sun_patch(scene: &mut SceneBuilder, m: &GalleryMaterials) {
     // In the sun patch below the window.
     let size = [0.6, 1.0, 0.6];
     add_box(
-        &mut scene,
+        scene,
         "plinth_sun",
         size,
-        plinth,
+        m.plinth,
         standing(size, 1.0, 0.0, -3.0, 0.0),
         toggleable_extras(),
     );
     let size = [0.35, 0.6, 0.35];
     let on_top = standing(size, 1.0, 1.0, -3.0, 30.0);
     add_box(
-        &mut scene,
+        scene,
         "sculpture_sun",
         size,
-        bronze,
+        m.bronze,
         on_top,
         toggleable_extras(),
     );
+}
 
+/// Five pillars in a row behind lamp_row: one shadow ray crosses them all.
+fn gallery_row(scene: &mut SceneBuilder, m: &GalleryMaterials) {
     // A row of pillars leading away from lamp_row, shorter the farther they stand: behind the
     // row, one shadow ray from the floor to the lamp crosses all five.
     for (k, height) in [2.5, 2.2, 1.9, 1.6, 1.3].into_iter().enumerate() {
@@ -315,24 +370,27 @@ pub fn gallery() -> Result<SceneBuilder> {
         let x = 6.0 + 0.6 * k as f32;
         let name = format!("row_{}", k + 1);
         add_box(
-            &mut scene,
+            scene,
             &name,
             size,
-            marble,
+            m.marble,
             standing(size, x, 0.0, 4.0, 0.0),
             toggleable_extras(),
         );
     }
+}
 
+/// A tight cluster under panel_west, whose penumbrae overlap.
+fn gallery_cluster(scene: &mut SceneBuilder, m: &GalleryMaterials) {
     // A tight cluster under panel_west: its penumbrae overlap.
     for (name, size, x, z, degrees, material) in [
-        ("cluster_1", [0.5, 1.2, 0.5], -7.4, -0.35, 0.0, terracotta),
-        ("cluster_2", [0.6, 0.8, 0.6], -6.6, -0.3, 25.0, blue),
-        ("cluster_3", [0.4, 1.6, 0.4], -7.2, 0.45, 10.0, marble),
-        ("cluster_4", [0.7, 0.5, 0.5], -6.4, 0.6, -30.0, bronze),
+        ("cluster_1", [0.5, 1.2, 0.5], -7.4, -0.35, 0.0, m.terracotta),
+        ("cluster_2", [0.6, 0.8, 0.6], -6.6, -0.3, 25.0, m.blue),
+        ("cluster_3", [0.4, 1.6, 0.4], -7.2, 0.45, 10.0, m.marble),
+        ("cluster_4", [0.7, 0.5, 0.5], -6.4, 0.6, -30.0, m.bronze),
     ] {
         add_box(
-            &mut scene,
+            scene,
             name,
             size,
             material,
@@ -340,7 +398,10 @@ pub fn gallery() -> Result<SceneBuilder> {
             toggleable_extras(),
         );
     }
+}
 
+/// Three objects hanging in the air below panel_east.
+fn gallery_hanging(scene: &mut SceneBuilder, m: &GalleryMaterials) {
     // Objects hanging in the air below panel_east.
     for (name, size, center, degrees, material) in [
         (
@@ -348,28 +409,36 @@ pub fn gallery() -> Result<SceneBuilder> {
             [0.5, 0.5, 0.5],
             [5.6, 3.0, -2.7],
             15.0,
-            terracotta,
+            m.terracotta,
         ),
-        ("hanging_2", [0.4, 0.8, 0.4], [6.5, 2.8, -2.2], -20.0, blue),
-        ("hanging_3", [0.6, 0.3, 0.6], [6.1, 3.5, -3.3], 40.0, marble),
+        (
+            "hanging_2",
+            [0.4, 0.8, 0.4],
+            [6.5, 2.8, -2.2],
+            -20.0,
+            m.blue,
+        ),
+        (
+            "hanging_3",
+            [0.6, 0.3, 0.6],
+            [6.1, 3.5, -3.3],
+            40.0,
+            m.marble,
+        ),
     ] {
         let transform = Transform::at(center).rotated_y(f32::to_radians(degrees));
-        add_box(
-            &mut scene,
-            name,
-            size,
-            material,
-            transform,
-            toggleable_extras(),
-        );
+        add_box(scene, name, size, material, transform, toggleable_extras());
     }
+}
 
+/// Four plinths with sculptures along the side walls.
+fn gallery_plinths(scene: &mut SceneBuilder, m: &GalleryMaterials) {
     // Plinths with sculptures along the side walls.
     for (k, (x, z, sculpture_size, degrees, material)) in [
-        (-10.5, -5.5, [0.3, 0.7, 0.3], 20.0, bronze),
-        (-10.5, 5.5, [0.45, 0.45, 0.45], 45.0, terracotta),
-        (10.5, -5.5, [0.25, 0.9, 0.25], 10.0, marble),
-        (10.5, 1.0, [0.5, 0.3, 0.35], -25.0, blue),
+        (-10.5, -5.5, [0.3, 0.7, 0.3], 20.0, m.bronze),
+        (-10.5, 5.5, [0.45, 0.45, 0.45], 45.0, m.terracotta),
+        (10.5, -5.5, [0.25, 0.9, 0.25], 10.0, m.marble),
+        (10.5, 1.0, [0.5, 0.3, 0.35], -25.0, m.blue),
     ]
     .into_iter()
     .enumerate()
@@ -377,17 +446,17 @@ pub fn gallery() -> Result<SceneBuilder> {
         let size = [0.6, 1.0, 0.6];
         let name = format!("plinth_{}", k + 1);
         add_box(
-            &mut scene,
+            scene,
             &name,
             size,
-            plinth,
+            m.plinth,
             standing(size, x, 0.0, z, 0.0),
             toggleable_extras(),
         );
         let name = format!("sculpture_{}", k + 1);
         let on_top = standing(sculpture_size, x, 1.0, z, degrees);
         add_box(
-            &mut scene,
+            scene,
             &name,
             sculpture_size,
             material,
@@ -395,8 +464,11 @@ pub fn gallery() -> Result<SceneBuilder> {
             toggleable_extras(),
         );
     }
+}
 
-    // A display: a turned and scaled group holding a plinth, two sculptures and a nested,
+/// The display group: nested, turned and scaled groups of boxes.
+fn gallery_display(scene: &mut SceneBuilder, m: &GalleryMaterials) {
+    // A display: a turned and scaled group holding a m.plinth, two sculptures and a nested,
     // turned and scaled subgroup with a non-uniformly scaled box.
     let group_transform = Transform::at([-2.0, 0.0, 3.5])
         .rotated_y(30f32.to_radians())
@@ -404,30 +476,30 @@ pub fn gallery() -> Result<SceneBuilder> {
     let group = scene.group("display_group", group_transform, None);
     let size = [1.6, 0.6, 0.8];
     let child = add_box(
-        &mut scene,
+        scene,
         "display_plinth",
         size,
-        plinth,
+        m.plinth,
         standing(size, 0.0, 0.0, 0.0, 0.0),
         toggleable_extras(),
     );
     scene.child_of(group, child);
     let size = [0.4, 0.9, 0.4];
     let child = add_box(
-        &mut scene,
+        scene,
         "display_sculpture",
         size,
-        bronze,
+        m.bronze,
         standing(size, -0.4, 0.6, 0.0, 45.0),
         toggleable_extras(),
     );
     scene.child_of(group, child);
     let size = [0.5, 0.4, 0.5];
     let child = add_box(
-        &mut scene,
+        scene,
         "display_side",
         size,
-        terracotta,
+        m.terracotta,
         standing(size, 1.3, 0.0, 0.5, 15.0),
         toggleable_extras(),
     );
@@ -439,15 +511,18 @@ pub fn gallery() -> Result<SceneBuilder> {
     scene.child_of(group, subgroup);
     let top_transform = Transform::at([0.0, 0.3, 0.0]).scaled([1.0, 2.0, 1.0]);
     let child = add_box(
-        &mut scene,
+        scene,
         "display_top",
         [0.3, 0.3, 0.3],
-        blue,
+        m.blue,
         top_transform,
         toggleable_extras(),
     );
     scene.child_of(subgroup, child);
+}
 
+/// Three static benches.
+fn gallery_benches(scene: &mut SceneBuilder, m: &GalleryMaterials) {
     // Static benches.
     let size = [2.0, 0.45, 0.5];
     for (name, x, z, degrees) in [
@@ -456,17 +531,14 @@ pub fn gallery() -> Result<SceneBuilder> {
         ("bench_3", 8.0, 0.5, 0.0),
     ] {
         add_box(
-            &mut scene,
+            scene,
             name,
             size,
-            wood,
+            m.wood,
             standing(size, x, 0.0, z, degrees),
             None,
         );
     }
-
-    scene.pack_shared_atlas(GALLERY_ATLAS_SIZE, GALLERY_CHART_GAP_TEXELS)?;
-    Ok(scene)
 }
 
 #[cfg(test)]
