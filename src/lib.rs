@@ -7,16 +7,18 @@
 //! PNG) → `server` (HTTP over a live session); `eval` sits beside `server` and measures speed
 //! against accuracy with all of them. `state` and `lightmap` are the shared vocabulary. The
 //! command line (`src/cli/`, part of the binary) decides where bakes come from and go.
+//! docs/architecture.md describes the model, the data flow, the module map and the
+//! invariants.
 
 pub mod bake;
 pub mod cache;
 pub mod compose;
 pub mod encode;
 pub mod eval;
+pub mod files;
 pub mod lightmap;
 pub mod live;
 pub mod scene;
-pub mod scenegen;
 pub mod server;
 pub mod state;
 pub mod store;

@@ -102,7 +102,7 @@ impl LiveBounce {
     pub fn commit(&mut self, bake: &Bake, plan: BouncePlan, new_direct: &[(u32, Vec<f32>)]) {
         let atlas = bake.atlas;
         for (tile, rgba) in new_direct {
-            let [x0, y0] = atlas.tile_origin(*tile);
+            let (x0, y0) = atlas.tile_origin(*tile);
             self.direct.put_tile(x0, y0, atlas.tile_size, rgba);
         }
         self.cells = plan.cells;
@@ -119,7 +119,7 @@ impl LiveBounce {
     ) -> Vec<f32> {
         let atlas = bake.atlas;
         let size = atlas.tile_size as usize;
-        let [x0, y0] = atlas.tile_origin(tile);
+        let (x0, y0) = atlas.tile_origin(tile);
         let mut rgba = match direct {
             Some(rgba) => rgba.to_vec(),
             None => self.direct_tile(bake, tile),
@@ -146,7 +146,7 @@ impl LiveBounce {
     fn direct_tile(&self, bake: &Bake, tile: u32) -> Vec<f32> {
         let atlas = bake.atlas;
         let size = atlas.tile_size as usize;
-        let [x0, y0] = atlas.tile_origin(tile);
+        let (x0, y0) = atlas.tile_origin(tile);
         let mut rgba = vec![0.0f32; size * size * 4];
         for row in 0..size {
             let y = y0 as usize + row;

@@ -1,20 +1,23 @@
 //! The scene as the baker sees it: world-space triangles with light-map UVs in atlas space,
 //! the mesh instances and toggleable objects they belong to, and the lights.
 //!
-//! `load` reads glTF 2.0 into this form; `uv_layout` places per-mesh light-map UV squares
-//! into one atlas; `marks` reads the `relight_*` flags from node extras. Nothing here knows
-//! about baking: this is the first stage of scene → bake → store → cache → compose.
+//! `gltf` reads glTF 2.0 into this form (`error` is every way it can refuse a file);
+//! `uv_layout` places per-mesh light-map UV squares into one atlas; `marks` reads the
+//! `relight_*` flags from node extras. Nothing here knows about baking: this is the first
+//! stage of scene → bake → store → cache → compose.
 
+pub mod error;
+pub mod gltf;
 pub mod light;
-pub mod load;
 pub mod marks;
 pub mod uv_layout;
 
 use glam::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 
+pub use error::SceneError;
+pub use gltf::{load_scene, SceneOverrides};
 pub use light::{Light, LightKind};
-pub use load::{load_scene, SceneError, SceneOverrides};
 pub use uv_layout::UvLayout;
 
 /// Index of a toggleable object in `Scene::objects`.
@@ -67,6 +70,13 @@ impl SceneTriangle {
     pub fn atlas_uv_at(&self, weights: Vec3) -> Vec2 {
         self.atlas_uv[0] * weights.x + self.atlas_uv[1] * weights.y + self.atlas_uv[2] * weights.z
     }
+
+    /// Whether the triangle has (near) zero world area: at most f32::EPSILON × the square of
+    /// its first corner's largest coordinate (at least 1), so the test scales with the scene.
+    /// Counted in `SceneReport::degenerate_triangles`; the baker skips such triangles.
+    pub fn is_degenerate(&self) -> bool {
+        self.area() <= f32::EPSILON * self.positions[0].abs().max_element().max(1.0).powi(2)
+    }
 }
 
 /// A node's mesh: the unit that owns light-map texels, addressed by its node name.
@@ -114,16 +124,28 @@ impl AtlasSpec {
     pub fn texel_count(&self) -> usize {
         self.width as usize * self.height as usize
     }
-    /// The tile holding texel (x, y): ty · tiles_x + tx.
+
+    /// The number of the tile in column `tx`, row `ty` (row-major: `ty · tiles_x + tx`), if it
+    /// is inside the atlas. Tile numbers are what the bake, the cache and the API's change
+    /// lists count in; `[tx, ty]` is what the API shows.
+    pub fn tile_at(&self, tx: u32, ty: u32) -> Option<u32> {
+        (tx < self.tiles_x() && ty < self.tiles_y()).then(|| ty * self.tiles_x() + tx)
+    }
+
+    /// `[tx, ty]` of a tile number.
+    pub fn tile_coords(&self, tile: u32) -> [u32; 2] {
+        [tile % self.tiles_x(), tile / self.tiles_x()]
+    }
+
+    /// The texel `(x, y)` at a tile's top-left corner.
+    pub fn tile_origin(&self, tile: u32) -> (u32, u32) {
+        let [tx, ty] = self.tile_coords(tile);
+        (tx * self.tile_size, ty * self.tile_size)
+    }
+
+    /// The number of the tile holding texel `(x, y)`.
     pub fn tile_of(&self, x: u32, y: u32) -> u32 {
         (y / self.tile_size) * self.tiles_x() + x / self.tile_size
-    }
-    /// The top-left texel [x, y] of a tile.
-    pub fn tile_origin(&self, tile: u32) -> [u32; 2] {
-        [
-            (tile % self.tiles_x()) * self.tile_size,
-            (tile / self.tiles_x()) * self.tile_size,
-        ]
     }
 }
 
@@ -166,13 +188,5 @@ impl Scene {
     /// The toggleable object a triangle belongs to, if any.
     pub fn triangle_object(&self, triangle: usize) -> Option<ObjectId> {
         self.meshes[self.triangles[triangle].mesh as usize].object
-    }
-
-    pub fn light_index(&self, name: &str) -> Option<usize> {
-        self.lights.iter().position(|light| light.name == name)
-    }
-
-    pub fn object_index(&self, name: &str) -> Option<usize> {
-        self.objects.iter().position(|object| object.name == name)
     }
 }
