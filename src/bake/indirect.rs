@@ -97,7 +97,7 @@ pub fn bake_indirect(
     progress: &(dyn Fn(u64) + Sync),
 ) -> (Indirect, IndirectStats) {
     let cell_count = layout.field.cell_count();
-    let per_cell: Vec<(Vec<(u32, Condition, u32)>, IndirectStats)> = (0..cell_count as u32)
+    let per_cell: Vec<CellCandidates> = (0..cell_count as u32)
         .into_par_iter()
         .map(|cell| {
             let out = cell_candidates(scene, texels, tracer, &layout, cell, samples_per_cell);
@@ -158,6 +158,10 @@ pub fn bake_indirect(
 }
 
 /// One cell's candidate vertices over its M rays, merged: (source cell, condition, count),
+/// sorted by source then condition; and what its rays did.
+type CellCandidates = (Vec<(u32, Condition, u32)>, IndirectStats);
+
+/// One cell's candidate vertices over its M rays, merged: (source cell, condition, count),
 /// sorted by source then condition.
 fn cell_candidates(
     scene: &Scene,
@@ -166,7 +170,7 @@ fn cell_candidates(
     layout: &CellLayout,
     cell: u32,
     samples: u32,
-) -> (Vec<(u32, Condition, u32)>, IndirectStats) {
+) -> CellCandidates {
     let mut found: Vec<(u32, Condition)> = Vec::new();
     let mut hits: Vec<ObjectHit> = Vec::new();
     let mut stats = IndirectStats::default();

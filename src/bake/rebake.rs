@@ -99,8 +99,8 @@ pub fn rebake(scene: &Scene, options: &BakeOptions, state: &LightingState) -> Li
                 continue;
             }
             let value = stencil.read(&bounced);
-            for channel in 0..3 {
-                map.rgba[texel * 4 + channel] += value[channel];
+            for (out, add) in map.rgba[texel * 4..texel * 4 + 3].iter_mut().zip(value) {
+                *out += add;
             }
         }
     }

@@ -140,7 +140,8 @@ impl TriangleBvh {
         hits.clear();
         self.bvh.ray_traverse_anyhit(ray, |ray, id| {
             let t = self.triangles[id].intersect(ray);
-            if !(t < before) {
+            // A miss is ∞; NaN never counts as a hit.
+            if t >= before || t.is_nan() {
                 return;
             }
             let candidate = SurfaceHit {

@@ -64,8 +64,18 @@ pub const CHANGE_LOG_CAPACITY: usize = 4096;
 struct Inner {
     version: u64,
     tiles: Vec<Arc<TileEntry>>,
-    /// (version, tiles that version changed, tiles whose PNG it changed), oldest first.
-    log: VecDeque<(u64, Vec<u32>, Vec<u32>)>,
+    /// What each version changed, oldest first.
+    log: VecDeque<LogEntry>,
+}
+
+/// One version's entry in the change log.
+#[derive(Debug)]
+struct LogEntry {
+    version: u64,
+    /// Tiles whose linear values it changed.
+    tiles: Vec<u32>,
+    /// Tiles whose default-exposure PNG it changed.
+    png_tiles: Vec<u32>,
 }
 
 #[derive(Debug)]
@@ -147,7 +157,11 @@ impl TileStore {
             inner.tiles[tile as usize] = entry;
         }
         inner.version = version;
-        inner.log.push_back((version, changed, png_changed));
+        inner.log.push_back(LogEntry {
+            version,
+            tiles: changed,
+            png_tiles: png_changed,
+        });
         while inner.log.len() > CHANGE_LOG_CAPACITY {
             inner.log.pop_front();
         }
@@ -159,7 +173,7 @@ impl TileStore {
         let oldest_known = inner
             .log
             .front()
-            .map(|(v, _, _)| v - 1)
+            .map(|entry| entry.version - 1)
             .unwrap_or(inner.version);
         if since < oldest_known || since > inner.version {
             let every: Vec<u32> = (0..inner.tiles.len() as u32).collect();
@@ -170,11 +184,11 @@ impl TileStore {
                 complete_reload: true,
             };
         }
-        let gather = |pick: fn(&(u64, Vec<u32>, Vec<u32>)) -> &Vec<u32>| {
+        let gather = |pick: fn(&LogEntry) -> &Vec<u32>| {
             let mut tiles: Vec<u32> = inner
                 .log
                 .iter()
-                .filter(|entry| entry.0 > since)
+                .filter(|entry| entry.version > since)
                 .flat_map(|entry| pick(entry).iter().copied())
                 .collect();
             tiles.sort_unstable();
@@ -183,8 +197,8 @@ impl TileStore {
         };
         Changes {
             version: inner.version,
-            tiles: gather(|entry| &entry.1),
-            png_tiles: gather(|entry| &entry.2),
+            tiles: gather(|entry| &entry.tiles),
+            png_tiles: gather(|entry| &entry.png_tiles),
             complete_reload: false,
         }
     }

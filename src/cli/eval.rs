@@ -13,6 +13,7 @@ pub fn run(
     output: &Path,
     states: Option<usize>,
     quick: bool,
+    bounces: Option<u32>,
     scene_args: &SceneArgs,
 ) -> Result<()> {
     if states == Some(0) {
@@ -22,6 +23,7 @@ pub fn run(
         overrides: scene_args.overrides(),
         states,
         quick,
+        bounces,
     };
     let bar = progress::eval_bar();
     let started = std::time::Instant::now();

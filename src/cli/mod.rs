@@ -111,6 +111,9 @@ enum Command {
         /// Tiny sizes and sample counts (for tests; the figures mean little).
         #[arg(long)]
         quick: bool,
+        /// Diffuse bounces of the service's bake (the bounce sweep runs regardless).
+        #[arg(long)]
+        bounces: Option<u32>,
         #[command(flatten)]
         scene_args: SceneArgs,
     },
@@ -160,7 +163,8 @@ pub fn run(cli: Cli) -> Result<()> {
             output,
             states,
             quick,
+            bounces,
             scene_args,
-        } => eval::run(&scene, &output, states, quick, &scene_args),
+        } => eval::run(&scene, &output, states, quick, bounces, &scene_args),
     }
 }

@@ -10,6 +10,7 @@
 //! It sits at the end of the pipeline beside `server`, and uses the service's own `Session`
 //! for the dirty-tile recomposite, so the time measured is the time the service takes.
 
+pub mod bounces;
 pub mod charts;
 pub mod figures;
 pub mod heatmap;
@@ -122,6 +123,10 @@ pub struct Results {
     /// Both models against the same-samples rebake, every state tried (random and designed).
     pub model_errors: Vec<ModelErrors>,
     pub failure: Failure,
+    /// The indirect axis: bounce counts against bake time, memory and error.
+    pub bounces: Vec<bounces::BounceRow>,
+    /// Heat map of the service's bake's bounced share of each texel's light.
+    pub bounced_share_map: String,
     pub headline: Headline,
     /// Every file written, relative to the output directory.
     pub files: Vec<String>,
@@ -155,6 +160,9 @@ pub fn command_line(scene_path: &Path, out: &Path, options: &EvalOptions, plan: 
                 .and_then(|v| v.as_str().map(String::from))
                 .unwrap_or_default()
         ));
+    }
+    if let Some(bounces) = options.bounces {
+        words.push(format!("--bounces {bounces}"));
     }
     if plan.quick {
         words.push("--quick".into());
@@ -258,6 +266,10 @@ pub fn run(
     };
     let failure = figures::failure_figures(out, &baked, worst_state, &worst, &failure_maps)?;
 
+    // 5. Bounced light: how many bounces, at what cost, and where it lies.
+    let bounce_rows = bounces::bounce_sweep(&scene, &plan, &mut step);
+    let bounced_share_map = bounces::write_share_map(out, &baked)?;
+
     let results = Results {
         scene: scene_path.display().to_string(),
         command: command_line(scene_path, out, options, &plan),
@@ -285,6 +297,8 @@ pub fn run(
         pruning,
         model_errors,
         failure,
+        bounces: bounce_rows,
+        bounced_share_map,
         files: Vec::new(),
         plan,
     };

@@ -22,6 +22,8 @@ pub struct EvalOptions {
     pub states: Option<usize>,
     /// Tiny sizes and counts, for tests.
     pub quick: bool,
+    /// Bounces of the service's bake (default `bake::DEFAULT_BOUNCES`).
+    pub bounces: Option<u32>,
 }
 
 /// Seed of the references' samples: anything far from the bakes' seed.
@@ -53,17 +55,22 @@ pub struct Plan {
     pub prune_thresholds: Vec<f32>,
     /// Recomposite timings are the median of this many runs (they take milliseconds).
     pub timing_repeats: usize,
+    /// The indirect axis: bounce counts, each a full bake.
+    pub sweep_bounces: Vec<u32>,
 }
 
 impl Plan {
     pub fn new(options: &EvalOptions) -> Plan {
-        let bake = BakeOptions::default();
+        let bake = BakeOptions {
+            bounces: options.bounces.unwrap_or(crate::bake::DEFAULT_BOUNCES),
+            ..BakeOptions::default()
+        };
         let reference = |area_samples, subsamples| BakeOptions {
             area_samples,
             directional_samples: area_samples,
             subsamples,
             seed: REFERENCE_SEED,
-            ..BakeOptions::default()
+            ..bake.clone()
         };
         if options.quick {
             let bake = BakeOptions {
@@ -83,6 +90,7 @@ impl Plan {
                 rebake_area_samples: vec![1, 4, 16],
                 prune_thresholds: vec![0.0, 1e-3, 1e-2, 1e-1],
                 timing_repeats: 2,
+                sweep_bounces: vec![0, 1, 3],
                 bake,
             }
         } else {
@@ -99,6 +107,7 @@ impl Plan {
                 rebake_area_samples: vec![1, 4, 16, 64],
                 prune_thresholds: vec![0.0, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1],
                 timing_repeats: 5,
+                sweep_bounces: vec![0, 1, 2, 3, 4, 6],
                 bake,
             }
         }
@@ -117,6 +126,13 @@ impl Plan {
     /// The steps `run` reports progress over.
     pub fn steps(&self) -> u64 {
         let sweep = (self.sweep_area_samples.len() * self.sweep_subsamples.len()) as u64;
-        1 + sweep + 1 + 1 + self.states as u64 + self.prune_thresholds.len() as u64 + 1
+        1 + sweep
+            + 1
+            + 1
+            + self.states as u64
+            + self.prune_thresholds.len() as u64
+            + 1
+            + 1
+            + self.sweep_bounces.len() as u64
     }
 }

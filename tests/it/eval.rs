@@ -28,6 +28,7 @@ fn quick_eval_writes_a_complete_and_honest_report() {
         },
         states: Some(3),
         quick: true,
+        bounces: None,
     };
     let results = eval::run(
         &support::repo_path("scenes/cornell.gltf"),
@@ -82,6 +83,31 @@ fn quick_eval_writes_a_complete_and_honest_report() {
     for file in &results.files {
         assert!(out.join(file).is_file(), "{file} is listed but missing");
     }
+    for file in ["bounced_share.png", "bounces.csv"] {
+        assert!(
+            results.files.iter().any(|f| f == file),
+            "{file} is not listed"
+        );
+    }
+    // Bounced light in cornell is a large share: leaving it out is far from the reference,
+    // and three bounces come much closer than none.
+    let error_at = |bounces: u32| {
+        results
+            .bounces
+            .iter()
+            .find(|r| r.bounces == bounces)
+            .map(|r| r.error.mean_relative)
+            .expect("swept bounce count")
+    };
+    println!(
+        "bounce sweep: mean relative error {:.3} at 0 bounces, {:.3} at 3",
+        error_at(0),
+        error_at(3)
+    );
+    assert!(
+        error_at(3) < 0.5 * error_at(0),
+        "three bounces should halve the error at least"
+    );
     let report = std::fs::read_to_string(out.join("report.md")).expect("report.md");
     for needle in [
         "relight eval",
@@ -89,6 +115,8 @@ fn quick_eval_writes_a_complete_and_honest_report() {
         "ways_to_a_state.png",
         "memory_accuracy.png",
         "failure_panel.png",
+        "bounced_share.png",
+        "## Bounced light",
         "--quick",
     ] {
         assert!(

@@ -114,7 +114,25 @@ pub(super) fn csv_files(results: &Results) -> Vec<(&'static str, String)> {
             m.exact.worst_relative
         );
     }
+    let mut bounces = String::from("bounces,bake_seconds,direct_bytes,indirect_bytes,rmse_lux,mean_relative,p99_relative,worst_relative,mean_bounced_share\n");
+    for r in &results.bounces {
+        let e = &r.error;
+        let _ = writeln!(
+            bounces,
+            "{},{},{},{},{},{},{},{},{}",
+            r.bounces,
+            r.bake_seconds,
+            r.direct_bytes,
+            r.indirect_bytes,
+            e.rmse,
+            e.mean_relative,
+            e.p99_relative,
+            e.worst_relative,
+            r.mean_bounced_share
+        );
+    }
     vec![
+        ("bounces.csv", bounces),
         ("bake_quality.csv", quality),
         ("ways_to_a_state.csv", summary),
         ("ways_to_a_state_runs.csv", runs),

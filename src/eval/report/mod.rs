@@ -196,6 +196,7 @@ pub fn write(out: &Path, mut results: Results) -> Result<Results> {
         files.extend(write_figure(&figure, out, stem).with_context(|| format!("drawing {stem}"))?);
     }
     files.extend(results.failure.files.iter().cloned());
+    files.push(results.bounced_share_map.clone());
     for (name, contents) in csv::csv_files(&results) {
         write_file(out, name, &contents, &mut files)?;
     }
