@@ -2,8 +2,8 @@
 //! error, and where bounced light lies.
 //!
 //! Every bounce count N of the plan's sweep is baked in full (timed) and its initial state is
-//! composed and compared with one reference: a rebake of that state with the plan's most
-//! bounces, four times the bounce rays per cell and the references' seed. The service's bake
+//! composed and compared with one reference: a rebake of that state with twice the plan's
+//! most bounces, cells half as wide with four times the bounce rays, and the references' seed. The service's bake
 //! also yields a heat map of each texel's bounced share, (E − E_direct) / E.
 //!
 //! Object toggles are exact for every bounce (docs/architecture.md): their error against the
@@ -39,11 +39,14 @@ pub struct BounceRow {
     pub mean_bounced_share: f64,
 }
 
-/// The sweep's reference: the plan's most bounces, 4× the rays per cell, another seed.
+/// The sweep's reference: twice the plan's most bounces, cells half as wide with 4× the rays
+/// each, the references' sample counts and seed. Its difference from a bake is what too few
+/// bounces, the noise and the cell size cost together.
 pub fn reference_options(plan: &Plan) -> BakeOptions {
     BakeOptions {
-        bounces: plan.sweep_bounces.iter().copied().max().unwrap_or(0).max(1) * 2,
+        bounces: (plan.sweep_bounces.iter().copied().max().unwrap_or(0).max(1) * 2).min(16),
         indirect_samples: (plan.bake.indirect_samples * 4).min(16384),
+        indirect_cell: (plan.bake.indirect_cell / 2).max(1),
         ..plan.state_reference.clone()
     }
 }

@@ -215,6 +215,73 @@ pub fn memory_accuracy(rows: &[PruneRow]) -> Figure {
     }
 }
 
+/// Figure 5: bounced light, one point per bounce count (labels: bounces), against bake time
+/// and against memory, the error measured against the many-bounce reference.
+pub fn bounces(rows: &[crate::eval::bounces::BounceRow]) -> Figure {
+    use crate::eval::bounces::BounceRow;
+    let points = |x: fn(&BounceRow) -> f64, y: fn(&BounceRow) -> f64| -> Vec<Point> {
+        rows.iter()
+            .map(|r| Point {
+                label: Some(format!("{}", r.bounces)),
+                ..Point::new(x(r), y(r).max(1e-9))
+            })
+            .collect()
+    };
+    let series = |name: &str, points: Vec<Point>, marker, colour| Series {
+        name: name.into(),
+        points,
+        joined: true,
+        dashed: false,
+        marker,
+        colour: Some(colour),
+    };
+    let mib = |r: &BounceRow| (r.direct_bytes + r.indirect_bytes) as f64 / 1048576.0;
+    Figure {
+        title: "Bounced light: error against bake time and memory (labels: bounces)".into(),
+        panels: vec![
+            Panel {
+                title: "Error against bake time".into(),
+                x_label: "bake time (s)".into(),
+                y_label: "relative error against the reference".into(),
+                series: vec![
+                    series(
+                        "mean relative error",
+                        points(|r| r.bake_seconds, |r| r.error.mean_relative),
+                        Marker::Circle,
+                        0,
+                    ),
+                    series(
+                        "99th percentile",
+                        points(|r| r.bake_seconds, |r| r.error.p99_relative),
+                        Marker::Triangle,
+                        3,
+                    ),
+                ],
+            },
+            Panel {
+                title: "Error against bake size".into(),
+                x_label: "direct terms + bounced light (MiB)".into(),
+                y_label: "relative error against the reference".into(),
+                series: vec![
+                    series(
+                        "mean relative error",
+                        points(mib, |r| r.error.mean_relative),
+                        Marker::Circle,
+                        0,
+                    ),
+                    series(
+                        "99th percentile",
+                        points(mib, |r| r.error.p99_relative),
+                        Marker::Triangle,
+                        3,
+                    ),
+                ],
+            },
+        ],
+        panel_size: PANEL,
+    }
+}
+
 /// Figure 4: heat maps of |poster − rebake| and |exact − rebake| on one log scale, the
 /// rebake itself, a colour bar, and a panel of the three side by side.
 pub fn failure_figures(

@@ -360,3 +360,63 @@ fn bounces_zero_is_direct_light_only_and_bounces_add_to_it() {
         .sum();
     assert!(gained > 0.0, "the cube gets bounced light from the floor");
 }
+
+/// A closed 2 m white room lit by a point light at its centre: in the floor's corners the
+/// bounced light is no brighter than in the middle of the floor (a corner sees two walls
+/// close up, but no more light than the middle does; a leak or a gain at chart edges would
+/// show there first).
+#[test]
+fn a_corner_is_not_brighter_than_its_walls() {
+    let mut builder = SceneBuilder::new();
+    let white = builder.material("white", [0.7, 0.7, 0.7, 1.0]);
+    let faces = room([2.0, 2.0, 2.0]);
+    for (name, mesh) in [
+        ("floor", faces.floor),
+        ("ceiling", faces.ceiling),
+        ("back", faces.back),
+        ("front", faces.front),
+        ("left", faces.left),
+        ("right", faces.right),
+    ] {
+        let mesh = builder.mesh(name, &mesh, white);
+        builder.node(name, mesh, Transform::IDENTITY, None);
+    }
+    builder.point_light(
+        "lamp",
+        &PointLight {
+            color: [1.0; 3],
+            intensity_cd: 100.0,
+            range: None,
+            position: [0.0, 1.0, 0.0],
+        },
+        None,
+    );
+    let case = write(&builder);
+    let scene = support::load(&case.path, 128, 16);
+    let baked = support::bake_scene(&scene, &options(3));
+    let (total, direct) = total_and_direct(&baked);
+    let bounced = |texel: usize| rgb(&total, texel)[1] - rgb(&direct, texel)[1];
+    let floor = mesh_texels(&baked, "floor");
+    let mean_where = |keep: &dyn Fn([f32; 2]) -> bool| {
+        let picked: Vec<f32> = floor
+            .iter()
+            .filter(|(_, uv)| keep(*uv))
+            .map(|&(t, _)| bounced(t))
+            .collect();
+        assert!(!picked.is_empty());
+        picked.iter().sum::<f32>() / picked.len() as f32
+    };
+    let near = |v: f32| !(0.08..=0.92).contains(&v);
+    let corner = mean_where(&|uv| {
+        near(uv[0]) && near(uv[1]) && (0.0..=1.0).contains(&uv[0]) && (0.0..=1.0).contains(&uv[1])
+    });
+    let middle = mean_where(&|uv| (0.4..0.6).contains(&uv[0]) && (0.4..0.6).contains(&uv[1]));
+    println!(
+        "room: bounced light in the floor's corners {corner:.2} lux, in its middle {middle:.2} lux"
+    );
+    assert!(corner > 0.0 && middle > 0.0);
+    assert!(
+        corner <= 1.05 * middle,
+        "a corner is brighter than the middle: {corner} > {middle}"
+    );
+}

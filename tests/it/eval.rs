@@ -116,6 +116,7 @@ fn quick_eval_writes_a_complete_and_honest_report() {
         "memory_accuracy.png",
         "failure_panel.png",
         "bounced_share.png",
+        "bounces.png",
         "## Bounced light",
         "--quick",
     ] {

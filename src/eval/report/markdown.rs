@@ -33,12 +33,16 @@ fn bounces_section(w: &mut String, r: &Results) {
     let _ = writeln!(
         w,
         "Each row is a full bake with that many diffuse bounces, its initial state compared with a rebake \
-         with {} bounces, {} bounce rays per {}² cell and another seed (`bounces.csv`). Light changes and \
+         with {} bounces, {} bounce rays per {}² cell (half the bake's cell width) and another seed (`bounces.csv`). Light changes and \
          object toggles are exact for every bounce count (the exact-model error against the same-samples \
          rebake above includes bounced light); what is left is the error bounced light itself carries: \
          too few bounces (energy missing, as ρⁿ), and noise and the cell approximation. `{}` shows each \
          texel's bounced share of its light (log scale, 10⁻⁴ to 1).\n",
         reference.bounces, reference.indirect_samples, reference.indirect_cell, r.bounced_share_map
+    );
+    let _ = writeln!(
+        w,
+        "![Bounced light: error against bake time and memory](bounces.png)\n"
     );
     let _ = writeln!(
         w,

@@ -192,6 +192,7 @@ pub fn write(out: &Path, mut results: Results) -> Result<Results> {
             "memory_accuracy",
             figures::memory_accuracy(&results.pruning),
         ),
+        ("bounces", figures::bounces(&results.bounces)),
     ] {
         files.extend(write_figure(&figure, out, stem).with_context(|| format!("drawing {stem}"))?);
     }
