@@ -14,20 +14,9 @@ pub fn run(bake: &Path) -> Result<()> {
     Ok(())
 }
 
-/// The whole `inspect` text, section by section.
 fn inspect_text(baked: &Bake, manifest: &store::Manifest) -> String {
     let mut text = String::new();
-    header(&mut text, baked, manifest);
-    lights(&mut text, baked);
-    objects(&mut text, baked);
-    memory(&mut text, baked);
-    pruning(&mut text, baked);
-    on_disk(&mut text, manifest);
-    text
-}
-
-/// Where the bake came from, its atlas and its options.
-fn header(text: &mut String, baked: &Bake, manifest: &store::Manifest) {
+    let block_bytes = baked.block_len() as u64 * 4;
     let _ = writeln!(
         text,
         "bake of {} (scene hash {})",
@@ -46,11 +35,6 @@ fn header(text: &mut String, baked: &Bake, manifest: &store::Manifest) {
         "options {}",
         serde_json::to_string(&baked.options).unwrap_or_default()
     );
-}
-
-/// One line per light: kind, whether it can change, its terms and their memory.
-fn lights(text: &mut String, baked: &Bake) {
-    let block_bytes = baked.block_len() as u64 * 4;
     let _ = writeln!(text, "lights:");
     for (i, light) in baked.lights.iter().enumerate() {
         let terms: Vec<_> = baked.terms.iter().filter(|t| t.light == i as u32).collect();
@@ -73,10 +57,6 @@ fn lights(text: &mut String, baked: &Bake) {
             (blocks as u64 * block_bytes) as f64 / 1048576.0
         );
     }
-}
-
-/// One line per toggleable object: its meshes and the terms that name it.
-fn objects(text: &mut String, baked: &Bake) {
     let _ = writeln!(text, "objects:");
     for (i, object) in baked.objects.iter().enumerate() {
         let terms = baked
@@ -91,11 +71,6 @@ fn objects(text: &mut String, baked: &Bake) {
             object.meshes.len()
         );
     }
-}
-
-/// Terms and memory by what they are conditioned on, and the base map.
-fn memory(text: &mut String, baked: &Bake) {
-    let block_bytes = baked.block_len() as u64 * 4;
     let _ = writeln!(text, "memory by term kind:");
     let mut kinds: std::collections::BTreeMap<String, (usize, usize)> = Default::default();
     for term in &baked.terms {
@@ -117,10 +92,6 @@ fn memory(text: &mut String, baked: &Bake) {
             (blocks as u64 * block_bytes) as f64 / 1048576.0
         );
     }
-}
-
-/// What pruning dropped, and the error bound it implies.
-fn pruning(text: &mut String, baked: &Bake) {
     if baked.options.prune_threshold > 0.0 {
         let _ = writeln!(
             text,
@@ -133,10 +104,6 @@ fn pruning(text: &mut String, baked: &Bake) {
             "pruning: none (every term block kept; compose is exact)"
         );
     }
-}
-
-/// The bake's size on disk.
-fn on_disk(text: &mut String, manifest: &store::Manifest) {
     let total: u64 = manifest.files.iter().map(|f| f.bytes).sum();
     let _ = writeln!(
         text,
@@ -144,4 +111,5 @@ fn on_disk(text: &mut String, manifest: &store::Manifest) {
         total as f64 / 1048576.0,
         manifest.files.len()
     );
+    text
 }
