@@ -21,8 +21,8 @@ use obvhs::ray::Ray;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::light_sample::ShadingPoint;
 use super::raster::{TexelMap, NO_TEXEL, NO_TRIANGLE};
+use super::sampled_light::ShadingPoint;
 use super::sampler;
 use super::tracer::SceneTracer;
 use crate::scene::{AtlasSpec, Scene};

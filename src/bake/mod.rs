@@ -1,7 +1,7 @@
 //! Baking: the scene's direct light into condition-keyed terms.
 //!
 //! Every light sample a texel takes is a shadow ray; static geometry on it kills it, the set
-//! of toggleable objects on it becomes its condition (DESIGN.md). Samples of one light with
+//! of toggleable objects on it becomes its condition (docs/architecture.md). Samples of one light with
 //! one condition are summed into a term: a sparse RGB map, stored only on the tiles where it is
 //! non-zero. Static lights' unconditional terms fold into one base map B. The result, `Bake`,
 //! holds every term, so that any state's light map is a weighted sum of them.
@@ -10,11 +10,11 @@
 
 pub mod cells;
 pub mod condition;
+pub mod direct_lighting;
 pub mod indirect;
-pub mod integrator;
-pub mod light_sample;
 pub mod raster;
 pub mod rebake;
+pub mod sampled_light;
 pub mod sampler;
 pub mod tracer;
 
@@ -24,8 +24,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 pub use condition::Condition;
+pub use direct_lighting::DirectLighting;
 pub use indirect::Indirect;
-pub use integrator::Integrator;
 pub use raster::TexelMap;
 pub use rebake::rebake;
 
@@ -285,56 +285,130 @@ type TileOutput = (Vec<(TermKey, Vec<f32>)>, u64);
 pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync)) -> Bake {
     let texels = TexelMap::build(scene, options.subsamples, options.dilation, options.seed);
     let tracer = SceneTracer::new(scene);
-    let integrator = Integrator::new(scene, &texels, options);
-    let atlas = scene.atlas;
+    let lighting = DirectLighting::new(scene, &texels, options);
     let emitter_object: Vec<Option<u32>> = scene
         .lights
         .iter()
         .map(|l| emitter_of(scene, &l.kind))
         .collect();
+    let (indirect, indirect_stats) = bake_bounced(scene, options, &texels, &tracer, &lighting);
+    let (gathered, shadow_rays) = bake_tiles(scene, &lighting, &tracer, &emitter_object, progress);
+    let assembled = assemble_terms(scene, options, gathered);
+    let mut report = bake_report(scene, options, &texels, shadow_rays, &assembled.pruned);
+    report.indirect_cells = indirect_stats.cells;
+    report.bounce_rays = indirect_stats.bounce_rays;
+    report.bounce_candidates = indirect_stats.candidates;
+    report.bounce_escaped = indirect_stats.escaped;
+    let lights = baked_lights(
+        scene,
+        &emitter_object,
+        &assembled.shadowed_static,
+        &mut report.notes,
+    );
+    Bake {
+        atlas: scene.atlas,
+        options: options.clone(),
+        scene_hash: scene.content_hash.clone(),
+        lights,
+        objects: scene.objects.clone(),
+        meshes: scene
+            .meshes
+            .iter()
+            .map(|m| BakedMesh {
+                name: m.name.clone(),
+                object: m.object,
+                albedo: m.albedo,
+                uv_scale_offset: m.uv_scale_offset,
+                area: m.area,
+            })
+            .collect(),
+        texel_mesh: texels.owner_mesh.clone(),
+        terms: assembled.terms,
+        base: assembled.base,
+        data: assembled.data,
+        indirect,
+        report,
+    }
+}
 
-    let (indirect, indirect_stats) = if options.bounces > 0 {
-        let layout = cells::CellLayout::build(
-            scene,
-            &texels,
-            &tracer,
-            options.indirect_cell,
-            options.seed,
-            integrator.ray_offset,
-            integrator.far,
-        );
-        let (indirect, stats) = indirect::bake_indirect(
-            scene,
-            &texels,
-            &tracer,
-            layout,
-            options.indirect_samples,
-            options.bounces,
-            &|_| {},
-        );
-        (Some(indirect), stats)
-    } else {
-        (None, indirect::IndirectStats::default())
-    };
+/// Bounced light's cells and gather table, when the options ask for bounces.
+fn bake_bounced(
+    scene: &Scene,
+    options: &BakeOptions,
+    texels: &TexelMap,
+    tracer: &SceneTracer,
+    lighting: &DirectLighting,
+) -> (Option<Indirect>, indirect::IndirectStats) {
+    if options.bounces == 0 {
+        return (None, indirect::IndirectStats::default());
+    }
+    let layout = cells::CellLayout::build(
+        scene,
+        texels,
+        tracer,
+        options.indirect_cell,
+        options.seed,
+        lighting.ray_offset,
+        lighting.far,
+    );
+    let (indirect, stats) = indirect::bake_indirect(
+        scene,
+        texels,
+        tracer,
+        layout,
+        options.indirect_samples,
+        options.bounces,
+        &|_| {},
+    );
+    (Some(indirect), stats)
+}
 
+/// Every (light, condition)'s RGB blocks, per tile in tile order.
+type Gathered = BTreeMap<TermKey, Vec<(u32, Vec<f32>)>>;
+
+/// Direct light, tile by tile in parallel, gathered per term in tile order (deterministic
+/// whatever the thread order); and the shadow rays traced.
+fn bake_tiles(
+    scene: &Scene,
+    lighting: &DirectLighting,
+    tracer: &SceneTracer,
+    emitter_object: &[Option<u32>],
+    progress: &(dyn Fn(u64) + Sync),
+) -> (Gathered, u64) {
+    let atlas = scene.atlas;
     let tile_outputs: Vec<TileOutput> = (0..atlas.tile_count() as u32)
         .into_par_iter()
         .map(|tile| {
-            let output = bake_tile(&integrator, &tracer, &emitter_object, atlas, tile);
+            let output = bake_tile(lighting, tracer, emitter_object, atlas, tile);
             progress(1);
             output
         })
         .collect();
-
-    // Gather per term, in tile order, then flatten: deterministic whatever the thread order.
     let mut shadow_rays = 0;
-    let mut gathered: BTreeMap<TermKey, Vec<(u32, Vec<f32>)>> = BTreeMap::new();
+    let mut gathered: Gathered = BTreeMap::new();
     for (tile, (entries, rays)) in tile_outputs.into_iter().enumerate() {
         shadow_rays += rays;
         for (key, values) in entries {
             gathered.entry(key).or_default().push((tile as u32, values));
         }
     }
+    (gathered, shadow_rays)
+}
+
+/// The bake's terms, base map and data, laid out.
+struct Assembled {
+    terms: Vec<Term>,
+    base: Vec<Block>,
+    data: Vec<f32>,
+    /// Per light: static, and shadowed by a toggleable object (it keeps conditioned terms).
+    shadowed_static: Vec<bool>,
+    pruned: Pruned,
+}
+
+/// Folds static lights' unconditional light into the base map B, prunes, and lays every
+/// term's blocks out in one data array (terms first, then the base map).
+fn assemble_terms(scene: &Scene, options: &BakeOptions, gathered: Gathered) -> Assembled {
+    let atlas = scene.atlas;
     let block_len = (atlas.tile_size * atlas.tile_size * 3) as usize;
     let mut data: Vec<f32> = Vec::new();
     let mut base_tiles: BTreeMap<u32, Vec<f32>> = BTreeMap::new();
@@ -386,8 +460,24 @@ pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync
         });
         data.extend_from_slice(&values);
     }
+    Assembled {
+        terms,
+        base,
+        data,
+        shadowed_static,
+        pruned,
+    }
+}
 
-    let mut report = BakeReport {
+/// What the bake did, for its summary and the manifest (bounced light's figures aside).
+fn bake_report(
+    scene: &Scene,
+    options: &BakeOptions,
+    texels: &TexelMap,
+    shadow_rays: u64,
+    pruned: &Pruned,
+) -> BakeReport {
+    BakeReport {
         covered_texels: texels
             .source
             .iter()
@@ -417,18 +507,24 @@ pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync
         degenerate_triangles: scene.report.degenerate_triangles,
         zero_uv_area_triangles: scene.report.zero_uv_area_triangles,
         notes: scene.report.notes.clone(),
-        indirect_cells: indirect_stats.cells,
-        bounce_rays: indirect_stats.bounce_rays,
-        bounce_candidates: indirect_stats.candidates,
-        bounce_escaped: indirect_stats.escaped,
-    };
-    let lights = scene
+        ..BakeReport::default()
+    }
+}
+
+/// The bake's record of every light; a note for each static light that keeps terms.
+fn baked_lights(
+    scene: &Scene,
+    emitter_object: &[Option<u32>],
+    shadowed_static: &[bool],
+    notes: &mut Vec<String>,
+) -> Vec<BakedLight> {
+    scene
         .lights
         .iter()
         .enumerate()
         .map(|(i, light)| {
             if light.is_static && shadowed_static[i] {
-                report.notes.push(format!(
+                notes.push(format!(
                     "static light '{}' is shadowed by toggleable objects: it keeps its own conditioned terms (its unshadowed light is in the base map)",
                     light.name
                 ));
@@ -450,31 +546,7 @@ pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync
                 emitter_object: emitter_object[i],
             }
         })
-        .collect();
-    Bake {
-        atlas,
-        options: options.clone(),
-        scene_hash: scene.content_hash.clone(),
-        lights,
-        objects: scene.objects.clone(),
-        meshes: scene
-            .meshes
-            .iter()
-            .map(|m| BakedMesh {
-                name: m.name.clone(),
-                object: m.object,
-                albedo: m.albedo,
-                uv_scale_offset: m.uv_scale_offset,
-                area: m.area,
-            })
-            .collect(),
-        texel_mesh: texels.owner_mesh.clone(),
-        terms,
-        base,
-        data,
-        indirect,
-        report,
-    }
+        .collect()
 }
 
 /// 1 + Σ_{k=1..N} ρ_max^k: how much N bounces can amplify an error in the direct light
@@ -491,7 +563,7 @@ fn bounce_gain(scene: &Scene, options: &BakeOptions) -> f32 {
 }
 
 /// Each light's brightest texel value over all its terms (the scale pruning is relative to).
-fn light_peaks(gathered: &BTreeMap<TermKey, Vec<(u32, Vec<f32>)>>, light_count: usize) -> Vec<f32> {
+fn light_peaks(gathered: &Gathered, light_count: usize) -> Vec<f32> {
     let mut peaks = vec![0.0f32; light_count];
     for ((light, _), blocks) in gathered {
         for (_, values) in blocks {
@@ -545,26 +617,26 @@ struct TexelEntry {
 }
 
 fn bake_tile(
-    integrator: &Integrator,
+    lighting: &DirectLighting,
     tracer: &SceneTracer,
     emitter_object: &[Option<u32>],
     atlas: AtlasSpec,
     tile: u32,
 ) -> TileOutput {
     let size = atlas.tile_size;
-    let (tx, ty) = (tile % atlas.tiles_x(), tile / atlas.tiles_x());
+    let (x0, y0) = atlas.tile_origin(tile);
     let mut tile_terms: BTreeMap<TermKey, Vec<f32>> = BTreeMap::new();
     let mut entries: Vec<TexelEntry> = Vec::new();
     let mut hits: Vec<u32> = Vec::new();
     let mut rays = 0u64;
     for local_y in 0..size {
         for local_x in 0..size {
-            let (x, y) = (tx * size + local_x, ty * size + local_y);
+            let (x, y) = (x0 + local_x, y0 + local_y);
             if x >= atlas.width || y >= atlas.height {
                 continue;
             }
             entries.clear();
-            rays += integrator.for_each_sample((y * atlas.width + x) as usize, |sample| {
+            rays += lighting.for_each_sample((y * atlas.width + x) as usize, |sample| {
                 if tracer.static_blocked(sample.ray) {
                     return;
                 }

@@ -12,7 +12,7 @@
 use rayon::prelude::*;
 
 use super::cells::CellLayout;
-use super::integrator::Integrator;
+use super::direct_lighting::DirectLighting;
 use super::raster::TexelMap;
 use super::tracer::{SceneTracer, StateTracer};
 use super::{emitter_of, BakeOptions};
@@ -24,7 +24,7 @@ pub fn rebake(scene: &Scene, options: &BakeOptions, state: &LightingState) -> Li
     let texels = TexelMap::build(scene, options.subsamples, options.dilation, options.seed);
     let visible = &state.visible;
     let tracer = StateTracer::new(scene, visible);
-    let integrator = Integrator::new(scene, &texels, options);
+    let lighting = DirectLighting::new(scene, &texels, options);
     // Per light, the factor it is scaled by in this state (static lights stay as authored,
     // an area light whose emitting object is hidden is gone).
     let factors: Vec<glam::Vec3> = scene
@@ -65,7 +65,7 @@ pub fn rebake(scene: &Scene, options: &BakeOptions, state: &LightingState) -> Li
                     continue;
                 }
                 let mut sum = glam::Vec3::ZERO;
-                integrator.for_each_sample(texel, |sample| {
+                lighting.for_each_sample(texel, |sample| {
                     let factor = factors[sample.light as usize];
                     if factor != glam::Vec3::ZERO && !tracer.blocked(sample.ray) {
                         sum += sample.weighted_irradiance * factor;
@@ -90,8 +90,8 @@ pub fn rebake(scene: &Scene, options: &BakeOptions, state: &LightingState) -> Li
             &whole_scene,
             options.indirect_cell,
             options.seed,
-            integrator.ray_offset,
-            integrator.far,
+            lighting.ray_offset,
+            lighting.far,
         );
         let bounced = bounced_light(scene, &texels, &tracer, &layout, options, &map);
         for (texel, stencil) in layout.field.stencils.iter().enumerate() {

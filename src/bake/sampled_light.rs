@@ -1,6 +1,7 @@
-//! Sampling the irradiance a light sends to a surface point, before any visibility test.
+//! A light prepared for sampling (pbrt's `Light::SampleLi`): the irradiance it sends to a
+//! surface point, before any visibility test.
 //!
-//! One interface for every kind: `LightSampler::sample(point, u)` turns a point in [0,1)² into
+//! One interface for every kind: `SampledLight::sample_li(point, u)` turns a point in [0,1)² into
 //! a direction, a segment length to test for shadows, and the unoccluded irradiance E (lux,
 //! RGB) of that sample; the caller averages `samples_per_point()` of them. The bake and the
 //! reference rebake call the same samplers with the same `u`, so they see the same samples.
@@ -76,7 +77,7 @@ pub struct LightSample {
     pub irradiance: Vec3,
 }
 
-pub enum LightSampler {
+pub enum SampledLight {
     Point {
         position: Vec3,
         emission: Vec3,
@@ -123,7 +124,7 @@ fn range_window(distance: f32, range: Option<f32>) -> f32 {
     }
 }
 
-impl LightSampler {
+impl SampledLight {
     /// `area_samples` and `directional_samples` are the per-point sample counts of area
     /// lights and of suns with a non-zero angular radius.
     pub fn new(
@@ -131,10 +132,10 @@ impl LightSampler {
         scene: &Scene,
         area_samples: u32,
         directional_samples: u32,
-    ) -> LightSampler {
+    ) -> SampledLight {
         let emission = light.emission();
         match &light.kind {
-            LightKind::Point { position, range } => LightSampler::Point {
+            LightKind::Point { position, range } => SampledLight::Point {
                 position: Vec3::from(*position),
                 emission,
                 range: *range,
@@ -149,7 +150,7 @@ impl LightSampler {
                 // glTF: attenuation = clamp(cos θ · s + o, 0, 1)², s = 1 / max(0.001, cos θ_i − cos θ_o),
                 // o = −cos θ_o · s.
                 let (cos_inner, cos_outer) = (inner_cone_angle.cos(), outer_cone_angle.cos());
-                LightSampler::Spot {
+                SampledLight::Spot {
                     position: Vec3::from(*position),
                     direction: Vec3::from(*direction).normalize(),
                     emission,
@@ -161,7 +162,7 @@ impl LightSampler {
             LightKind::Directional {
                 direction,
                 angular_radius,
-            } => LightSampler::Directional {
+            } => SampledLight::Directional {
                 direction: Vec3::from(*direction).normalize(),
                 illuminance: emission,
                 cos_radius: angular_radius.cos(),
@@ -194,7 +195,7 @@ impl LightSampler {
                         double_sided: triangle.double_sided,
                     });
                 }
-                LightSampler::Area {
+                SampledLight::Area {
                     triangles: emitters,
                     cumulative_area,
                     total_area,
@@ -207,17 +208,22 @@ impl LightSampler {
     /// How many samples a point takes of this light (their mean is the estimate).
     pub fn samples_per_point(&self) -> u32 {
         match self {
-            LightSampler::Point { .. } | LightSampler::Spot { .. } => 1,
-            LightSampler::Directional { samples, .. } | LightSampler::Area { samples, .. } => {
+            SampledLight::Point { .. } | SampledLight::Spot { .. } => 1,
+            SampledLight::Directional { samples, .. } | SampledLight::Area { samples, .. } => {
                 *samples
             }
         }
     }
 
     /// One sample. `min_distance` bounds the 1/d² singularity: distances below it count as it.
-    pub fn sample(&self, point: &ShadingPoint, u: Vec2, min_distance: f32) -> Option<LightSample> {
+    pub fn sample_li(
+        &self,
+        point: &ShadingPoint,
+        u: Vec2,
+        min_distance: f32,
+    ) -> Option<LightSample> {
         match self {
-            LightSampler::Point {
+            SampledLight::Point {
                 position,
                 emission,
                 range,
@@ -232,7 +238,7 @@ impl LightSampler {
                     irradiance,
                 })
             }
-            LightSampler::Spot {
+            SampledLight::Spot {
                 position,
                 direction: axis,
                 emission,
@@ -251,7 +257,7 @@ impl LightSampler {
                     irradiance,
                 })
             }
-            LightSampler::Directional {
+            SampledLight::Directional {
                 direction,
                 illuminance,
                 cos_radius,
@@ -273,7 +279,7 @@ impl LightSampler {
                     irradiance: *illuminance * cos_theta,
                 })
             }
-            LightSampler::Area {
+            SampledLight::Area {
                 triangles,
                 cumulative_area,
                 total_area,

@@ -1,24 +1,24 @@
-//! The direct-light integrator: for one texel, every light sample it takes, as a shadow ray
+//! Direct lighting of texels: for one texel, every light sample it takes, as a shadow ray
 //! and the irradiance that ray carries if nothing blocks it.
 //!
 //! A texel's value is the mean over its covered sub-texel slots of the mean over each light's
-//! samples: E_texel = 1/|S| Σ_{s∈S} Σ_l 1/N_l Σ_j E_l(s, u_j) · V(s, l, j). The integrator
+//! samples: E_texel = 1/|S| Σ_{s∈S} Σ_l 1/N_l Σ_j E_l(s, u_j) · V(s, l, j). It
 //! yields each term of that sum with its weight 1/(|S|·N_l) already applied; what V is — a
 //! condition on toggleable objects (bake) or a plain hit test (rebake) — is the caller's.
 
 use glam::{Vec2, Vec3, Vec3A};
 use obvhs::ray::Ray;
 
-use super::light_sample::{LightSampler, ShadingPoint};
 use super::raster::{TexelMap, NO_TEXEL, NO_TRIANGLE};
+use super::sampled_light::{SampledLight, ShadingPoint};
 use super::sampler;
 use super::BakeOptions;
 use crate::scene::Scene;
 
-pub struct Integrator<'a> {
+pub struct DirectLighting<'a> {
     pub scene: &'a Scene,
     pub texels: &'a TexelMap,
-    pub samplers: Vec<LightSampler>,
+    pub lights: Vec<SampledLight>,
     /// Distance a shadow ray starts off the surface, along the geometric normal.
     pub ray_offset: f32,
     /// Closest distance at which a light's 1/d² is evaluated.
@@ -36,13 +36,17 @@ pub struct TexelSample {
     pub weighted_irradiance: Vec3,
 }
 
-impl<'a> Integrator<'a> {
-    pub fn new(scene: &'a Scene, texels: &'a TexelMap, options: &BakeOptions) -> Integrator<'a> {
-        let samplers = scene
+impl<'a> DirectLighting<'a> {
+    pub fn new(
+        scene: &'a Scene,
+        texels: &'a TexelMap,
+        options: &BakeOptions,
+    ) -> DirectLighting<'a> {
+        let lights = scene
             .lights
             .iter()
             .map(|light| {
-                LightSampler::new(
+                SampledLight::new(
                     light,
                     scene,
                     options.area_samples,
@@ -51,10 +55,10 @@ impl<'a> Integrator<'a> {
             })
             .collect();
         let extent = scene.extent();
-        Integrator {
+        DirectLighting {
             scene,
             texels,
-            samplers,
+            lights,
             ray_offset: options.ray_offset * extent,
             min_distance: options.min_light_distance * extent,
             far: 4.0 * extent
@@ -95,14 +99,14 @@ impl<'a> Integrator<'a> {
                 continue;
             };
             let origin = Vec3A::from(point.position + point.offset_normal * self.ray_offset);
-            for (light, sampler) in self.samplers.iter().enumerate() {
-                let n = sampler.samples_per_point();
+            for (index, light) in self.lights.iter().enumerate() {
+                let n = light.samples_per_point();
                 let weight = 1.0 / (covered as f32 * n as f32);
                 let rotation =
-                    sampler::unit_pair(&[self.seed, source as u32, k as u32, light as u32]);
+                    sampler::unit_pair(&[self.seed, source as u32, k as u32, index as u32]);
                 for j in 0..n {
                     let Some(sample) =
-                        sampler.sample(&point, sampler::r2(j, rotation), self.min_distance)
+                        light.sample_li(&point, sampler::r2(j, rotation), self.min_distance)
                     else {
                         continue;
                     };
@@ -117,7 +121,7 @@ impl<'a> Integrator<'a> {
                     let ray = Ray::new(origin, Vec3A::from(sample.direction), 0.0, tmax);
                     count += 1;
                     visit(&TexelSample {
-                        light: light as u32,
+                        light: index as u32,
                         ray,
                         weighted_irradiance: sample.irradiance * weight,
                     });
