@@ -85,12 +85,17 @@ fn rgb(map: &LightMap, texel: usize) -> [f32; 3] {
     ]
 }
 
-/// A closed 2 m room whose six inner faces all emit `nits` and reflect with albedo `rho`.
-fn furnace(rho: f32, nits: f32) -> SceneBuilder {
-    let mut builder = SceneBuilder::new();
-    let glow = builder.emissive_material("glow", [rho, rho, rho, 1.0], [1.0; 3], nits, false);
-    let faces = room([2.0, 2.0, 2.0]);
-    for (name, mesh) in [
+/// The six inner faces of a `size` room (floor at y = 0) moved by `offset`, as meshes and
+/// nodes named `{prefix}floor`, `{prefix}ceiling`, … of `material`.
+fn add_room(
+    builder: &mut SceneBuilder,
+    prefix: &str,
+    size: [f32; 3],
+    offset: [f32; 3],
+    material: relight_scenegen::MaterialId,
+) {
+    let faces = room(size);
+    for (name, mut mesh) in [
         ("floor", faces.floor),
         ("ceiling", faces.ceiling),
         ("back", faces.back),
@@ -98,9 +103,22 @@ fn furnace(rho: f32, nits: f32) -> SceneBuilder {
         ("left", faces.left),
         ("right", faces.right),
     ] {
-        let mesh = builder.mesh(name, &mesh, glow);
+        for p in &mut mesh.positions {
+            for (coordinate, shift) in p.iter_mut().zip(offset) {
+                *coordinate += shift;
+            }
+        }
+        let name = format!("{prefix}{name}");
+        let mesh = builder.mesh(name.clone(), &mesh, material);
         builder.node(name, mesh, Transform::IDENTITY, None);
     }
+}
+
+/// A closed 2 m room whose six inner faces all emit `nits` and reflect with albedo `rho`.
+fn furnace(rho: f32, nits: f32) -> SceneBuilder {
+    let mut builder = SceneBuilder::new();
+    let glow = builder.emissive_material("glow", [rho, rho, rho, 1.0], [1.0; 3], nits, false);
+    add_room(&mut builder, "", [2.0, 2.0, 2.0], [0.0; 3], glow);
     builder
 }
 
@@ -206,18 +224,7 @@ fn a_red_wall_bleeds_red_onto_a_white_floor_within_bounds() {
 fn no_light_leaks_through_a_wall_thinner_than_a_texel() {
     let mut builder = SceneBuilder::new();
     let white = builder.material("white", [0.8, 0.8, 0.8, 1.0]);
-    let faces = room([4.0, 2.0, 2.0]);
-    for (name, mesh) in [
-        ("floor", faces.floor),
-        ("ceiling", faces.ceiling),
-        ("back", faces.back),
-        ("front", faces.front),
-        ("left", faces.left),
-        ("right", faces.right),
-    ] {
-        let mesh = builder.mesh(name, &mesh, white);
-        builder.node(name, mesh, Transform::IDENTITY, None);
-    }
+    add_room(&mut builder, "", [4.0, 2.0, 2.0], [0.0; 3], white);
     let divider = builder.mesh("divider", &box_mesh([0.01, 2.0, 2.0]), white);
     builder.node("divider", divider, Transform::at([0.0, 1.0, 0.0]), None);
     builder.point_light(
@@ -286,23 +293,13 @@ fn bounced_light_does_not_bleed_across_a_chart_edge() {
     }
     let emitter = builder.mesh("emitter", &emitter, glow);
     builder.node("emitter", emitter, Transform::IDENTITY, None);
-    let enclosure = room([2.4, 0.6, 2.4]);
-    for (name, mesh) in [
-        ("box_floor", enclosure.floor),
-        ("box_top", enclosure.ceiling),
-        ("box_back", enclosure.back),
-        ("box_front", enclosure.front),
-        ("box_left", enclosure.left),
-        ("box_right", enclosure.right),
-    ] {
-        let mut mesh = mesh;
-        for p in &mut mesh.positions {
-            p[0] += 2.0;
-            p[1] -= 0.01;
-        }
-        let mesh = builder.mesh(name, &mesh, white);
-        builder.node(name, mesh, Transform::IDENTITY, None);
-    }
+    add_room(
+        &mut builder,
+        "box_",
+        [2.4, 0.6, 2.4],
+        [2.0, -0.01, 0.0],
+        white,
+    );
     let case = write(&builder);
     let scene = support::load(&case.path, 128, 16);
     let baked = support::bake_scene(&scene, &options(3));
@@ -369,18 +366,7 @@ fn bounces_zero_is_direct_light_only_and_bounces_add_to_it() {
 fn a_corner_is_not_brighter_than_its_walls() {
     let mut builder = SceneBuilder::new();
     let white = builder.material("white", [0.7, 0.7, 0.7, 1.0]);
-    let faces = room([2.0, 2.0, 2.0]);
-    for (name, mesh) in [
-        ("floor", faces.floor),
-        ("ceiling", faces.ceiling),
-        ("back", faces.back),
-        ("front", faces.front),
-        ("left", faces.left),
-        ("right", faces.right),
-    ] {
-        let mesh = builder.mesh(name, &mesh, white);
-        builder.node(name, mesh, Transform::IDENTITY, None);
-    }
+    add_room(&mut builder, "", [2.0, 2.0, 2.0], [0.0; 3], white);
     builder.point_light(
         "lamp",
         &PointLight {
