@@ -16,7 +16,7 @@ use std::path::Path;
 use anyhow::Result;
 use serde::{Deserialize, Serialize};
 
-use super::heatmap::{self, HeatScale, TexelKind};
+use super::heatmap;
 use super::metrics::{self, ErrorStats};
 use super::plan::Plan;
 use crate::bake::{self, Bake, BakeOptions};
@@ -122,35 +122,25 @@ fn mean_share(shares: &[f32]) -> f64 {
     lit.iter().sum::<f64>() / lit.len().max(1) as f64
 }
 
-/// Writes `bounced_share.png`: each texel's bounced share of its light on a log scale from
-/// 10⁻⁴ to 1 (empty texels grey). Returns the file name.
+/// Writes `bounced_share.png`: each texel's bounced share of its light on a linear ramp from
+/// 0 (black) to 1 (pale yellow); texels with no surface or no light grey. Returns the file name.
 pub fn write_share_map(out: &Path, baked: &Bake) -> Result<String> {
     let initial = LightingState::initial(baked.lights.len(), baked.objects.len());
     let (total, direct) = total_and_direct(baked, &initial);
     let shares = bounced_share(&total, &direct);
-    let kinds: Vec<TexelKind> = baked
+    let rgb: Vec<u8> = baked
         .texel_mesh
         .iter()
         .zip(&shares)
-        .map(|(&mesh, share)| {
+        .flat_map(|(&mesh, &share)| {
             if mesh == u32::MAX || !share.is_finite() {
-                TexelKind::Empty
+                heatmap::EMPTY_COLOUR
             } else {
-                TexelKind::Surface
+                heatmap::ramp(share)
             }
         })
         .collect();
     let name = "bounced_share.png";
-    heatmap::write_heatmap(
-        &out.join(name),
-        total.width,
-        total.height,
-        &shares
-            .iter()
-            .map(|s| if s.is_finite() { *s } else { 0.0 })
-            .collect::<Vec<_>>(),
-        &kinds,
-        HeatScale::for_peak(1.0),
-    )?;
+    super::charts::write_rgb_png(&out.join(name), total.width, total.height, &rgb)?;
     Ok(name.to_string())
 }

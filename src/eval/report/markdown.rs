@@ -37,7 +37,7 @@ fn bounces_section(w: &mut String, r: &Results) {
          object toggles are exact for every bounce count (the exact-model error against the same-samples \
          rebake above includes bounced light); what is left is the error bounced light itself carries: \
          too few bounces (energy missing, as ρⁿ), and noise and the cell approximation. `{}` shows each \
-         texel's bounced share of its light (log scale, 10⁻⁴ to 1).\n",
+         texel's bounced share of its light (linear, black 0 to pale yellow 1).\n",
         reference.bounces, reference.indirect_samples, reference.indirect_cell, r.bounced_share_map
     );
     let _ = writeln!(
