@@ -86,7 +86,8 @@ pub struct IndirectStats {
     pub escaped: u64,
 }
 
-/// Bakes the gather table on `layout`'s cells with `samples_per_cell` rays each.
+/// Bakes the gather table on `layout`'s cells with `samples_per_cell` rays each; reports
+/// `progress_units` in all, spread over the cells.
 pub fn bake_indirect(
     scene: &Scene,
     texels: &TexelMap,
@@ -94,20 +95,26 @@ pub fn bake_indirect(
     layout: CellLayout,
     samples_per_cell: u32,
     bounces: u32,
+    progress_units: u64,
     progress: &(dyn Fn(u64) + Sync),
 ) -> (Indirect, IndirectStats) {
     let cell_count = layout.field.cell_count();
+    // Cell c reports the units ⌊(c+1)·U/C⌋ − ⌊c·U/C⌋, so all cells together report U.
+    let units_through = |cells: u64| cells * progress_units / cell_count.max(1) as u64;
     let per_cell: Vec<CellCandidates> = (0..cell_count as u32)
         .into_par_iter()
         .map(|cell| {
             let out = cell_candidates(scene, texels, tracer, &layout, cell, samples_per_cell);
-            if cell % 1024 == 1023 {
-                progress(1024);
+            let units = units_through(cell as u64 + 1) - units_through(cell as u64);
+            if units > 0 {
+                progress(units);
             }
             out
         })
         .collect();
-    progress(cell_count as u64 % 1024);
+    if cell_count == 0 {
+        progress(progress_units);
+    }
 
     // Conditions numbered in cell order: the same bake gives the same ids.
     let mut ids: HashMap<Condition, u32> = HashMap::new();

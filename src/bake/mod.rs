@@ -281,7 +281,19 @@ type TermKey = (u32, Condition);
 /// One tile's bake: its (term, RGB block) pairs in key order, and the shadow rays it traced.
 type TileOutput = (Vec<(TermKey, Vec<f32>)>, u64);
 
-/// Bakes every term of the scene. `progress` is called with the number of tiles just done.
+/// The units `bake` reports progress in: one per tile of direct light, and as many again
+/// for bounced light's cells when there are bounces.
+pub fn progress_units(scene: &Scene, options: &BakeOptions) -> u64 {
+    let tiles = scene.atlas.tile_count() as u64;
+    if options.bounces > 0 {
+        2 * tiles
+    } else {
+        tiles
+    }
+}
+
+/// Bakes every term of the scene. `progress` is called with the units just done (see
+/// `progress_units`: a tile of direct light each, and bounced light's share).
 pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync)) -> Bake {
     let texels = TexelMap::build(scene, options.subsamples, options.dilation, options.seed);
     let tracer = SceneTracer::new(scene);
@@ -291,7 +303,8 @@ pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync
         .iter()
         .map(|l| emitter_of(scene, &l.kind))
         .collect();
-    let (indirect, indirect_stats) = bake_bounced(scene, options, &texels, &tracer, &lighting);
+    let (indirect, indirect_stats) =
+        bake_bounced(scene, options, &texels, &tracer, &lighting, progress);
     let (gathered, shadow_rays) = bake_tiles(scene, &lighting, &tracer, &emitter_object, progress);
     let assembled = assemble_terms(scene, options, gathered);
     let mut report = bake_report(scene, options, &texels, shadow_rays, &assembled.pruned);
@@ -338,6 +351,7 @@ fn bake_bounced(
     texels: &TexelMap,
     tracer: &SceneTracer,
     lighting: &DirectLighting,
+    progress: &(dyn Fn(u64) + Sync),
 ) -> (Option<Indirect>, indirect::IndirectStats) {
     if options.bounces == 0 {
         return (None, indirect::IndirectStats::default());
@@ -358,7 +372,8 @@ fn bake_bounced(
         layout,
         options.indirect_samples,
         options.bounces,
-        &|_| {},
+        scene.atlas.tile_count() as u64,
+        progress,
     );
     (Some(indirect), stats)
 }

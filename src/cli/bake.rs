@@ -21,7 +21,7 @@ pub fn run(
     let overrides = scene_args.overrides();
     let options = bake_args.options();
     let loaded = load_scene(scene, &overrides)?;
-    let bar = progress::bake_bar(loaded.atlas.tile_count() as u64);
+    let bar = progress::bake_bar(relight::bake::progress_units(&loaded, &options));
     let (baked, manifest, seconds) =
         store::reuse::bake_into(scene, &loaded, &overrides, &options, output, &|n| {
             bar.inc(n)

@@ -3,7 +3,9 @@
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-const BAKE_TEMPLATE: &str = "baking {bar:40} {pos}/{len} tiles  {elapsed} (eta {eta})";
+/// Units are tiles of direct light, then as many again for bounced light's cells
+/// (`bake::progress_units`).
+const BAKE_TEMPLATE: &str = "baking {bar:40} {pos}/{len}  {elapsed} (eta {eta})";
 const EVAL_TEMPLATE: &str = "eval {bar:30} {pos}/{len} {elapsed_precise} {wide_msg}";
 
 fn styled(bar: ProgressBar, template: &str) -> ProgressBar {
@@ -13,9 +15,9 @@ fn styled(bar: ProgressBar, template: &str) -> ProgressBar {
     bar
 }
 
-/// A bake bar over `tiles` tiles, drawn from the start.
-pub fn bake_bar(tiles: u64) -> ProgressBar {
-    styled(ProgressBar::new(tiles), BAKE_TEMPLATE)
+/// A bake bar over `units` (`bake::progress_units`), drawn from the start.
+pub fn bake_bar(units: u64) -> ProgressBar {
+    styled(ProgressBar::new(units), BAKE_TEMPLATE)
 }
 
 /// A bake bar that stays hidden until `show_and_inc` is first called (a reused bake shows
@@ -24,12 +26,12 @@ pub fn hidden_bake_bar() -> ProgressBar {
     styled(ProgressBar::hidden(), BAKE_TEMPLATE)
 }
 
-/// Counts `tiles` more baked tiles, drawing `bar` on stderr from the first call on.
-pub fn show_and_inc(bar: &ProgressBar, tiles: u64) {
+/// Counts `units` more of the bake, drawing `bar` on stderr from the first call on.
+pub fn show_and_inc(bar: &ProgressBar, units: u64) {
     if bar.is_hidden() {
         bar.set_draw_target(ProgressDrawTarget::stderr());
     }
-    bar.inc(tiles)
+    bar.inc(units)
 }
 
 /// The eval bar: its length and message are set as the steps go.

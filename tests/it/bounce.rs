@@ -406,3 +406,27 @@ fn a_corner_is_not_brighter_than_its_walls() {
         "a corner is brighter than the middle: {corner} > {middle}"
     );
 }
+
+/// The bake reports exactly `progress_units` of progress, with bounces and without.
+#[test]
+fn progress_adds_up_to_its_units() {
+    let scene = support::load(&support::repo_path("scenes/cornell.gltf"), 32, 8);
+    for bounces in [0, 2] {
+        let options = BakeOptions {
+            subsamples: 1,
+            area_samples: 1,
+            indirect_samples: 4,
+            bounces,
+            ..BakeOptions::default()
+        };
+        let done = std::sync::atomic::AtomicU64::new(0);
+        relight::bake::bake(&scene, &options, &|n| {
+            done.fetch_add(n, std::sync::atomic::Ordering::Relaxed);
+        });
+        assert_eq!(
+            done.into_inner(),
+            relight::bake::progress_units(&scene, &options),
+            "bounces {bounces}"
+        );
+    }
+}
