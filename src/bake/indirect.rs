@@ -26,6 +26,7 @@ use super::cells::{CellField, CellLayout};
 use super::condition::Condition;
 use super::raster::TexelMap;
 use super::tracer::{ObjectHit, SceneTracer};
+use super::BakeOptions;
 use crate::scene::Scene;
 
 /// `count` of a cell's M bounce rays reach cell `source` under condition `condition`.
@@ -86,18 +87,18 @@ pub struct IndirectStats {
     pub escaped: u64,
 }
 
-/// Bakes the gather table on `layout`'s cells with `samples_per_cell` rays each; reports
+/// Bakes the gather table on `layout`'s cells with `options.indirect_samples` rays each; reports
 /// `progress_units` in all, spread over the cells.
 pub fn bake_indirect(
     scene: &Scene,
     texels: &TexelMap,
     tracer: &SceneTracer,
     layout: CellLayout,
-    samples_per_cell: u32,
-    bounces: u32,
+    options: &BakeOptions,
     progress_units: u64,
     progress: &(dyn Fn(u64) + Sync),
 ) -> (Indirect, IndirectStats) {
+    let (samples_per_cell, bounces) = (options.indirect_samples, options.bounces);
     let cell_count = layout.field.cell_count();
     // Cell c reports the units ⌊(c+1)·U/C⌋ − ⌊c·U/C⌋, so all cells together report U.
     let units_through = |cells: u64| cells * progress_units / cell_count.max(1) as u64;

@@ -370,8 +370,7 @@ fn bake_bounced(
         texels,
         tracer,
         layout,
-        options.indirect_samples,
-        options.bounces,
+        options,
         scene.atlas.tile_count() as u64,
         progress,
     );
