@@ -103,12 +103,35 @@ impl CellField {
         }
         sums.iter()
             .zip(&counts)
-            .map(|(sum, &count)| {
-                let inverse = 1.0 / count.max(1) as f64;
-                sum.map(|s| (s * inverse) as f32)
-            })
+            .map(|(sum, &count)| mean(*sum, count))
             .collect()
     }
+
+    /// The mean of `value` over the given texels of one cell, in the order given (ascending,
+    /// as `cell_means` visits them): the same bits as `cell_means` gives for that cell.
+    pub fn cell_mean(
+        &self,
+        texels: impl Iterator<Item = usize>,
+        value: impl Fn(usize) -> [f32; 3],
+    ) -> [f32; 3] {
+        let mut sum = [0.0f64; 3];
+        let mut count = 0u32;
+        for texel in texels {
+            let v = value(texel);
+            sum[0] += v[0] as f64;
+            sum[1] += v[1] as f64;
+            sum[2] += v[2] as f64;
+            count += 1;
+        }
+        mean(sum, count)
+    }
+}
+
+/// Σ / n in f64, rounded to f32 (0 for an empty cell).
+#[inline]
+fn mean(sum: [f64; 3], count: u32) -> [f32; 3] {
+    let inverse = 1.0 / count.max(1) as f64;
+    sum.map(|s| (s * inverse) as f32)
 }
 
 /// The cells of a scene's atlas with what baking them needs: where each cell's bounce rays

@@ -10,7 +10,7 @@
 
 use rayon::prelude::*;
 
-use crate::bake::cells::CellField;
+use crate::bake::cells::{CellField, NO_CELL};
 use crate::bake::Bake;
 use crate::compose::bounce;
 use crate::lightmap::LightMap;
@@ -18,14 +18,22 @@ use crate::lightmap::LightMap;
 pub struct LiveBounce {
     /// The direct light of the current state, whole atlas.
     direct: LightMap,
+    /// X_0: the current direct light's mean per cell.
+    direct_cells: Vec<[f32; 3]>,
     /// The bounced light of the current state, per cell.
     cells: Vec<[f32; 3]>,
     /// Per cell, the tiles with a texel whose stencil reads it (ascending).
     cell_tiles: Vec<Vec<u32>>,
+    /// Per cell, its covered texels (ascending): `cell_texels[cell_start[c]..cell_start[c+1]]`.
+    cell_start: Vec<u32>,
+    cell_texels: Vec<u32>,
+    /// Per tile, the cells with a covered texel in it (ascending).
+    tile_cells: Vec<Vec<u32>>,
 }
 
 /// A change's bounced light, computed but not yet current.
 pub struct BouncePlan {
+    direct_cells: Vec<[f32; 3]>,
     cells: Vec<[f32; 3]>,
     /// Tiles whose bounced light changed (ascending).
     pub dirty_tiles: Vec<u32>,
@@ -36,11 +44,18 @@ impl LiveBounce {
     pub fn new(bake: &Bake, direct_tiles: &[Vec<f32>], visible: &[bool]) -> Option<LiveBounce> {
         let indirect = bake.indirect.as_ref()?;
         let direct = crate::compose::assemble(bake.atlas, direct_tiles);
-        let cells = bounce::bounced_cells(indirect, &direct, visible);
+        let direct_cells = bounce::direct_cells(&indirect.field, &direct);
+        let mask = bounce::condition_mask(indirect, visible);
+        let cells = bounce::propagate(indirect, &mask, &direct_cells);
+        let (cell_start, cell_texels, tile_cells) = cell_texels(bake, &indirect.field);
         Some(LiveBounce {
             direct,
+            direct_cells,
             cells,
             cell_tiles: cell_tiles(bake, &indirect.field),
+            cell_start,
+            cell_texels,
+            tile_cells,
         })
     }
 
@@ -54,6 +69,7 @@ impl LiveBounce {
     ) -> BouncePlan {
         let Some(indirect) = bake.indirect.as_ref() else {
             return BouncePlan {
+                direct_cells: Vec::new(),
                 cells: Vec::new(),
                 dirty_tiles: Vec::new(),
             };
@@ -65,7 +81,7 @@ impl LiveBounce {
         }
         let size = atlas.tile_size as usize;
         let width = atlas.width as usize;
-        let direct_cells = indirect.field.cell_means(|texel| {
+        let direct_value = |texel: usize| {
             let (x, y) = (texel % width, texel / width);
             let tile = atlas.tile_of(x as u32, y as u32) as usize;
             let i = match replaced[tile] {
@@ -80,7 +96,29 @@ impl LiveBounce {
                 self.direct.rgba[i + 1],
                 self.direct.rgba[i + 2],
             ]
-        });
+        };
+        // X_0 changes only in cells with a texel in a recomposited tile: recompute those (in
+        // parallel, each over its texels in the order `cell_means` takes them, so the bits are
+        // those of a full recompute).
+        let mut touched: Vec<u32> = new_direct
+            .iter()
+            .flat_map(|(tile, _)| self.tile_cells[*tile as usize].iter().copied())
+            .collect();
+        touched.sort_unstable();
+        touched.dedup();
+        let means: Vec<(u32, [f32; 3])> = touched
+            .par_iter()
+            .map(|&cell| {
+                let range = self.cell_start[cell as usize] as usize
+                    ..self.cell_start[cell as usize + 1] as usize;
+                let texels = self.cell_texels[range].iter().map(|&t| t as usize);
+                (cell, indirect.field.cell_mean(texels, direct_value))
+            })
+            .collect();
+        let mut direct_cells = self.direct_cells.clone();
+        for (cell, value) in means {
+            direct_cells[cell as usize] = value;
+        }
         let mask = bounce::condition_mask(indirect, visible);
         let cells = bounce::propagate(indirect, &mask, &direct_cells);
         let mut dirty: Vec<u32> = cells
@@ -93,6 +131,7 @@ impl LiveBounce {
         dirty.sort_unstable();
         dirty.dedup();
         BouncePlan {
+            direct_cells,
             cells,
             dirty_tiles: dirty,
         }
@@ -106,6 +145,7 @@ impl LiveBounce {
             self.direct.put_tile(x0, y0, atlas.tile_size, rgba);
         }
         self.cells = plan.cells;
+        self.direct_cells = plan.direct_cells;
     }
 
     /// Tile `tile`'s final RGBA: its direct light (`direct`, or the current direct light map
@@ -160,6 +200,39 @@ impl LiveBounce {
         }
         rgba
     }
+}
+
+/// Every cell's covered texels, ascending, as (offsets, texels); and every tile's cells.
+fn cell_texels(bake: &Bake, field: &CellField) -> (Vec<u32>, Vec<u32>, Vec<Vec<u32>>) {
+    let atlas = bake.atlas;
+    let width = atlas.width as usize;
+    let mut counts = vec![0u32; field.cell_count() + 1];
+    for &cell in &field.texel_cell {
+        if cell != NO_CELL {
+            counts[cell as usize + 1] += 1;
+        }
+    }
+    for i in 1..counts.len() {
+        counts[i] += counts[i - 1];
+    }
+    let start = counts.clone();
+    let mut next = counts;
+    let mut texels = vec![0u32; start.last().copied().unwrap_or(0) as usize];
+    let mut tile_cells: Vec<Vec<u32>> = vec![Vec::new(); atlas.tile_count()];
+    for (texel, &cell) in field.texel_cell.iter().enumerate() {
+        if cell == NO_CELL {
+            continue;
+        }
+        texels[next[cell as usize] as usize] = texel as u32;
+        next[cell as usize] += 1;
+        let tile = atlas.tile_of((texel % width) as u32, (texel / width) as u32);
+        tile_cells[tile as usize].push(cell);
+    }
+    tile_cells.par_iter_mut().for_each(|cells| {
+        cells.sort_unstable();
+        cells.dedup();
+    });
+    (start, texels, tile_cells)
 }
 
 /// For every cell, the tiles that read it.
