@@ -256,6 +256,49 @@ fn corrupted_bakes_are_refused_with_the_cause() {
     assert!(store::load(&dir.path().join("nowhere.bake")).is_err());
 }
 
+/// An `indirect.bin` whose checksum is right but whose content is not (a cell naming a mesh
+/// that does not exist, a header claiming more cells than the file holds) is refused naming
+/// the file and the cause.
+#[test]
+fn an_inconsistent_gather_table_is_refused() {
+    let (_dir, bake_dir, (baked, _)) = saved_bake();
+    assert!(baked.indirect.is_some(), "the small bake has bounced light");
+    let path = bake_dir.join("indirect.bin");
+    let manifest_path = bake_dir.join("manifest.json");
+    let original = std::fs::read(&path).unwrap();
+    let manifest = std::fs::read_to_string(&manifest_path).unwrap();
+    let write_checked = |bytes: &[u8]| {
+        std::fs::write(&path, bytes).unwrap();
+        let mut value: serde_json::Value = serde_json::from_str(&manifest).unwrap();
+        for file in value["files"].as_array_mut().unwrap() {
+            if file["name"] == "indirect.bin" {
+                file["bytes"] = serde_json::json!(bytes.len());
+                file["xxh3"] =
+                    serde_json::json!(format!("{:016x}", xxhash_rust::xxh3::xxh3_64(bytes)));
+            }
+        }
+        std::fs::write(&manifest_path, serde_json::to_vec(&value).unwrap()).unwrap();
+    };
+    // Bytes 28..32 are the first cell's mesh (after seven u32 counts).
+    let mut bad_mesh = original.clone();
+    bad_mesh[28..32].copy_from_slice(&999_999u32.to_le_bytes());
+    write_checked(&bad_mesh);
+    let error = store::load(&bake_dir).unwrap_err();
+    assert!(
+        matches!(&error, StoreError::Corrupt { file, .. } if file == "indirect.bin")
+            && error.to_string().contains("mesh 999999"),
+        "{error}"
+    );
+    // Bytes 12..16 are the cell count.
+    let mut too_many = original.clone();
+    too_many[12..16].copy_from_slice(&u32::MAX.to_le_bytes());
+    write_checked(&too_many);
+    let error = store::load(&bake_dir).unwrap_err();
+    assert!(error.to_string().contains("cells"), "{error}");
+    write_checked(&original);
+    assert!(store::load(&bake_dir).is_ok());
+}
+
 #[test]
 fn an_interrupted_save_leaves_the_previous_bake_whole() {
     let (dir, bake_dir, (baked, record)) = saved_bake();
