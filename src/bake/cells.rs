@@ -150,7 +150,8 @@ pub struct CellLayout<'a> {
     far: f32,
 }
 
-/// A covered texel's mean surface point.
+/// A point on a surface and the geometric normal (turned to the shading side) it is lifted
+/// along for visibility tests: a texel's mean or one of its slots, or a ray's hit.
 #[derive(Clone, Copy)]
 struct TexelSurface {
     position: Vec3,
