@@ -113,12 +113,28 @@ impl<'a> DirectLighting<'a> {
                     if sample.irradiance.max_element() <= 0.0 {
                         continue;
                     }
-                    let tmax = if sample.distance.is_finite() {
-                        (sample.distance - 2.0 * self.ray_offset).max(0.0)
+                    let ray = if sample.distance.is_finite() {
+                        // Aim from the lifted origin at the sampled point itself and stop short
+                        // of it: aiming along the direction seen from the surface would end
+                        // the segment past an emitter's plane when the light comes in at a
+                        // grazing angle (a ceiling lit by a panel below it), and the emitter
+                        // would shadow itself.
+                        let target =
+                            Vec3A::from(point.position + sample.direction * sample.distance);
+                        let span = target - origin;
+                        let length = span.length();
+                        if !(length > 0.0 && length.is_finite()) {
+                            continue;
+                        }
+                        Ray::new(
+                            origin,
+                            span / length,
+                            0.0,
+                            (length - 2.0 * self.ray_offset).max(0.0),
+                        )
                     } else {
-                        self.far
+                        Ray::new(origin, Vec3A::from(sample.direction), 0.0, self.far)
                     };
-                    let ray = Ray::new(origin, Vec3A::from(sample.direction), 0.0, tmax);
                     count += 1;
                     visit(&TexelSample {
                         light: index as u32,

@@ -150,3 +150,93 @@ fn spot_cone_and_range_cut_off_as_gltf_specifies() {
     // The corner texel is at d ≈ √(1 + 2·0.97²) ≈ 1.7 m > range: nothing.
     assert_eq!(map.texel(0, 0)[0], 0.0);
 }
+
+/// ∫ L cos θ cos θₑ / r² dA over a 2 m × 1 m emitter, by a fine midpoint rule, seen from a point
+/// of a surface facing −Y (the emitter's back is towards it).
+fn panel_back_irradiance(point: [f32; 3], panel_y: f32, luminance: f32) -> f32 {
+    let n = 400;
+    let mut sum = 0.0f64;
+    for i in 0..n {
+        for j in 0..n {
+            let x = -1.0 + 2.0 * (i as f64 + 0.5) / n as f64;
+            let z = -0.5 + (j as f64 + 0.5) / n as f64;
+            let d = [
+                x - point[0] as f64,
+                panel_y as f64 - point[1] as f64,
+                z - point[2] as f64,
+            ];
+            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            let r = r2.sqrt();
+            let cos = (-d[1] / r).max(0.0);
+            sum += cos * cos / r2 * (2.0 / (n * n) as f64);
+        }
+    }
+    (sum * luminance as f64) as f32
+}
+
+/// A double-sided emissive panel facing down lights a ceiling above it with its back face, as
+/// the integral says, right above it and off to the side at grazing angles.
+#[test]
+fn a_double_sided_panel_lights_the_ceiling_above_it() {
+    let mut builder = SceneBuilder::new();
+    let white = builder.material("white", [0.5, 0.5, 0.5, 1.0]);
+    let ceiling = builder.mesh(
+        "ceiling",
+        &relight_scenegen::quad_facing(12.0, 12.0, [0.0, -1.0, 0.0]),
+        white,
+    );
+    builder.node("ceiling", ceiling, Transform::at([0.0, 6.0, 0.0]), None);
+    let glow = builder.emissive_material("glow", [0.8; 4], [1.0; 3], 2000.0, true);
+    let panel = builder.mesh(
+        "panel",
+        &relight_scenegen::quad_facing(2.0, 1.0, [0.0, -1.0, 0.0]),
+        glow,
+    );
+    builder.node("panel", panel, Transform::at([0.0, 4.2, 0.0]), None);
+    let dir = support::temp_dir();
+    let path = dir.path().join("panel.gltf");
+    builder.write_gltf(&path).expect("write scene");
+    let scene = support::load(&path, 128, 16);
+    let options = BakeOptions {
+        subsamples: 1,
+        dilation: 0,
+        area_samples: 256,
+        bounces: 0,
+        ..BakeOptions::default()
+    };
+    let baked = support::bake_scene(&scene, &options);
+    let state = LightingState::initial(baked.lights.len(), baked.objects.len());
+    let map = support::compose_state(&baked, &state, Model::Exact);
+    let ceiling_mesh = baked
+        .meshes
+        .iter()
+        .position(|m| m.name == "ceiling")
+        .unwrap() as u32;
+    let [su, sv, ou, ov] = baked.meshes[ceiling_mesh as usize].uv_scale_offset;
+    // With one sub-texel slot, a texel holds the irradiance at its slot's point: find that
+    // point in the world and integrate there.
+    let texels = relight::bake::TexelMap::build(&scene, 1, 0, options.seed);
+    for u in [0.5f32, 0.6, 0.7, 0.8, 0.9] {
+        let (tx, ty) = (
+            ((u * su + ou) * 128.0) as u32,
+            ((0.5 * sv + ov) * 128.0) as u32,
+        );
+        let texel = (ty * 128 + tx) as usize;
+        let triangle = texels.slot_triangle[texel];
+        assert_ne!(triangle, u32::MAX, "the probe is on the ceiling");
+        let point = relight::bake::sampled_light::ShadingPoint::at_atlas_position(
+            &scene.triangles[triangle as usize],
+            scene.atlas,
+            texels.slot_position(tx, ty, 0),
+        )
+        .expect("a shading point");
+        let ours = map.texel(tx, ty)[0];
+        let expected = panel_back_irradiance(point.position.to_array(), 4.2, 2000.0);
+        let [x, _, z] = point.position.to_array();
+        println!("ceiling at x = {x:.2}, z = {z:.2}: {ours:.1} lux, integral {expected:.1}");
+        assert!(
+            (ours - expected).abs() <= 0.02 * expected + 0.1,
+            "at ({x}, {z}): {ours} against {expected}"
+        );
+    }
+}
