@@ -59,20 +59,29 @@ impl Indirect {
         &self.entries[self.entry_start[cell] as usize..self.entry_start[cell + 1] as usize]
     }
 
-    /// Bytes this takes in memory and on disk (roughly: the arrays' payloads).
-    pub fn data_bytes(&self) -> u64 {
+    /// Bytes of the cells, the per-texel cell index and the stencils.
+    pub fn field_bytes(&self) -> u64 {
         let field = &self.field;
         (field.cell_mesh.len() * 4
-            + field.texel_cell.len() * 4
-            + field.stencils.len() * 24
             + self.cell_albedo.len() * 12
-            + self.entry_start.len() * 4
+            + field.texel_cell.len() * 4
+            + field.stencils.len() * 24) as u64
+    }
+
+    /// Bytes of the gather table: entries, offsets and conditions.
+    pub fn table_bytes(&self) -> u64 {
+        (self.entry_start.len() * 4
             + self.entries.len() * 12
             + self
                 .conditions
                 .iter()
                 .map(|c| 8 + 4 * (c.present.len() + c.absent.len()))
                 .sum::<usize>()) as u64
+    }
+
+    /// Bytes this takes in memory and on disk (the arrays' payloads).
+    pub fn data_bytes(&self) -> u64 {
+        self.field_bytes() + self.table_bytes()
     }
 }
 

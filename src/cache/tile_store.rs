@@ -138,8 +138,9 @@ impl TileStore {
             .map(|entry| (inner.version, entry.clone()))
     }
 
-    /// Makes a new version from `updates` (tile index, entry made for `next_version()`).
-    pub fn commit(&self, version: u64, updates: Vec<(u32, TileEntry)>) {
+    /// Makes a new version from `updates` (tile index, entry made for `next_version()`);
+    /// returns the tiles whose PNG it changed, in the order given.
+    pub fn commit(&self, version: u64, updates: Vec<(u32, TileEntry)>) -> Vec<u32> {
         let prepared: Vec<(u32, Arc<TileEntry>)> =
             updates.into_iter().map(|(t, e)| (t, Arc::new(e))).collect();
         let mut inner = self
@@ -160,11 +161,12 @@ impl TileStore {
         inner.log.push_back(LogEntry {
             version,
             tiles: changed,
-            png_tiles: png_changed,
+            png_tiles: png_changed.clone(),
         });
         while inner.log.len() > CHANGE_LOG_CAPACITY {
             inner.log.pop_front();
         }
+        png_changed
     }
 
     /// Tiles changed after `since` (sorted, unique); every tile if the log no longer reaches back.

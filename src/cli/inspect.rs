@@ -117,9 +117,8 @@ fn inspect_text(baked: &Bake, manifest: &store::Manifest) -> String {
                 indirect.entries.len(),
                 indirect.conditions.len(),
                 indirect.data_bytes() as f64 / 1048576.0,
-                (field.texel_cell.len() * 4 + field.stencils.len() * 24 + field.cell_count() * 16) as f64
-                    / 1048576.0,
-                (indirect.entries.len() * 12 + indirect.entry_start.len() * 4) as f64 / 1048576.0,
+                indirect.field_bytes() as f64 / 1048576.0,
+                indirect.table_bytes() as f64 / 1048576.0,
             );
         }
         None => {

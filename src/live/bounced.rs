@@ -162,7 +162,7 @@ impl LiveBounce {
         let (x0, y0) = atlas.tile_origin(tile);
         let mut rgba = match direct {
             Some(rgba) => rgba.to_vec(),
-            None => self.direct_tile(bake, tile),
+            None => self.direct.tile(x0, y0, atlas.tile_size),
         };
         let Some(indirect) = bake.indirect.as_ref() else {
             return rgba;
@@ -178,25 +178,6 @@ impl LiveBounce {
             for channel in 0..3 {
                 rgba[local * 4 + channel] += bounced[channel];
             }
-        }
-        rgba
-    }
-
-    /// A tile of the current direct light map.
-    fn direct_tile(&self, bake: &Bake, tile: u32) -> Vec<f32> {
-        let atlas = bake.atlas;
-        let size = atlas.tile_size as usize;
-        let (x0, y0) = atlas.tile_origin(tile);
-        let mut rgba = vec![0.0f32; size * size * 4];
-        for row in 0..size {
-            let y = y0 as usize + row;
-            if y >= atlas.height as usize {
-                break;
-            }
-            let columns = (atlas.width as usize).saturating_sub(x0 as usize).min(size);
-            let from = (y * atlas.width as usize + x0 as usize) * 4;
-            rgba[row * size * 4..(row * size + columns) * 4]
-                .copy_from_slice(&self.direct.rgba[from..from + columns * 4]);
         }
         rgba
     }

@@ -337,12 +337,7 @@ impl Session {
                 ))
             })
             .collect::<Result<_, SessionError>>()?;
-        let png_tiles: Vec<u32> = updates
-            .iter()
-            .filter(|(_, entry)| entry.png_version == version)
-            .map(|(tile, _)| *tile)
-            .collect();
-        self.tiles.commit(version, updates);
+        let png_tiles = self.tiles.commit(version, updates);
         let published = Arc::new(VersionedState {
             version,
             state: next.clone(),
