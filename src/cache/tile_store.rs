@@ -96,9 +96,14 @@ pub struct Changes {
 
 impl TileStore {
     pub fn new(tiles: Vec<TileEntry>) -> TileStore {
+        TileStore::starting_at(0, tiles)
+    }
+
+    /// A store whose first version is `version` (a session resumed from a saved state).
+    pub fn starting_at(version: u64, tiles: Vec<TileEntry>) -> TileStore {
         TileStore {
             inner: RwLock::new(Inner {
-                version: 0,
+                version,
                 tiles: tiles.into_iter().map(Arc::new).collect(),
                 log: VecDeque::new(),
             }),

@@ -92,6 +92,14 @@ enum Command {
         /// Where a scene's bake is cached (default: out/<scene>.bake).
         #[arg(long)]
         bake_dir: Option<PathBuf>,
+        /// Where the lights and objects are saved after every change and resumed from at
+        /// start (default: NAME.state.json beside the bake directory NAME).
+        #[arg(long)]
+        state_file: Option<PathBuf>,
+        /// Start from the scene's own lights and objects, discarding the saved state (the
+        /// version keeps counting).
+        #[arg(long)]
+        reset_state: bool,
         #[command(flatten)]
         scene_args: SceneArgs,
         #[command(flatten)]
@@ -147,6 +155,8 @@ pub fn run(cli: Cli) -> Result<()> {
             model,
             exposure,
             bake_dir,
+            state_file,
+            reset_state,
             scene_args,
             bake_args,
         } => serve::run(&serve::Serve {
@@ -155,6 +165,8 @@ pub fn run(cli: Cli) -> Result<()> {
             model,
             exposure,
             bake_dir,
+            state_file,
+            reset_state,
             scene_args,
             bake_args,
         }),

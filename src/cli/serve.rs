@@ -1,6 +1,7 @@
 //! `relight serve [SCENE_OR_BAKE]`: get a bake (`source`: load it, reuse it or bake it), start a
-//! live session over it and serve it over HTTP until Ctrl-C. Its log lines keep the target
-//! `relight` they had when they were written in `main.rs`.
+//! live session over it (resumed from the state saved beside the bake) and serve it over HTTP
+//! until Ctrl-C. Its log lines keep the target `relight` they had when they were written in
+//! `main.rs`.
 
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -10,7 +11,7 @@ use anyhow::{bail, Context, Result};
 use relight::bake::Bake;
 use relight::cache::Model;
 use relight::encode::Exposure;
-use relight::live::Session;
+use relight::live::{Persistence, Restored, Session, StateFile};
 use relight::scene::Scene;
 use relight::server::preview::SceneGlb;
 use relight::server::AppState;
@@ -27,6 +28,8 @@ pub struct Serve {
     pub model: Model,
     pub exposure: Option<f32>,
     pub bake_dir: Option<PathBuf>,
+    pub state_file: Option<PathBuf>,
+    pub reset_state: bool,
     pub scene_args: SceneArgs,
     pub bake_args: BakeArgs,
 }
@@ -71,8 +74,21 @@ pub fn run(args: &Serve) -> Result<()> {
         baked.atlas.tile_count(),
         baked.terms.len(),
     );
-    let session = Session::new(baked, args.model, args.exposure)
+    let bake_dir = match &source {
+        BakeSource::Bake(dir) => dir,
+        BakeSource::Scene { bake_dir, .. } => bake_dir,
+    };
+    let state_path = args
+        .state_file
+        .clone()
+        .unwrap_or_else(|| StateFile::beside(bake_dir));
+    let persistence = Persistence::File {
+        file: StateFile::new(&state_path, &baked),
+        reset: args.reset_state,
+    };
+    let (session, restored) = Session::open(baked, args.model, args.exposure, persistence)
         .context("composing the initial light map")?;
+    log_restored(&state_path, restored.as_ref(), args.reset_state);
     tracing::info!(
             target: "relight",
         "{width}×{height} atlas, {tiles} tiles, {terms} terms, model {}, PNG exposure {:.4}; ready in {:.2} s",
@@ -100,6 +116,39 @@ pub fn run(args: &Serve) -> Result<()> {
             .await
             .context("serving")
     })
+}
+
+/// Says where the state came from: the saved file, or the scene (none saved, or a reset).
+fn log_restored(path: &Path, restored: Option<&Restored>, reset: bool) {
+    let path = path.display();
+    match restored {
+        Some(_) if reset => {
+            tracing::info!(target: "relight", "--reset-state: the state saved in {path} was discarded")
+        }
+        Some(restored) => {
+            tracing::info!(
+                target: "relight",
+                "resumed the state saved in {path} at version {}",
+                restored.version
+            );
+            if restored.other_bake {
+                tracing::warn!(
+                    target: "relight",
+                    "{path} was saved for another bake of this scene: its lights and objects were kept by name"
+                );
+            }
+            if !restored.dropped.is_empty() {
+                tracing::warn!(
+                    target: "relight",
+                    "{path} names what this bake cannot change, ignored: {}",
+                    restored.dropped.join(", ")
+                );
+            }
+        }
+        None => {
+            tracing::info!(target: "relight", "no saved state: starting from the scene's; saving to {path}")
+        }
+    }
 }
 
 /// Loads, reuses or bakes the bake of `source`, showing a progress bar only if it bakes, and

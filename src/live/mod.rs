@@ -5,12 +5,15 @@
 //! computes dirty tiles, recomposites and encodes them in parallel and commits them as one
 //! version. It sits between `compose`/`encode` and any front end (`server` over HTTP, `eval`
 //! measuring it, the benches); nothing in it knows about HTTP. `bounced` keeps the state's
-//! bounced light and says which tiles a change moves it in.
+//! bounced light and says which tiles a change moves it in; `persist` keeps the state on disk
+//! across restarts.
 
 pub mod bounced;
+pub mod persist;
 pub mod session;
 
+pub use persist::{PersistError, Restored, StateFile};
 pub use session::{
-    validate_exposure, Applied, AtlasFormat, ChangeEvent, Encoded, NamedChange, Session,
-    SessionError, VersionedState,
+    validate_exposure, Applied, AtlasFormat, ChangeEvent, Encoded, NamedChange, Persistence,
+    Session, SessionError, VersionedState,
 };

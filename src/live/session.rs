@@ -10,6 +10,16 @@
 //! a new version (even one that dirties no tile, such as dimming a light that is off), so a
 //! version always names exactly one state.
 //!
+//! With a `StateFile` (`Session::open`), every new state is written to disk before it is
+//! committed, and a restart resumes at the saved state and version (`persist`). Every start
+//! draws a new `epoch`, which prefixes the content tags (ETags) of what it serves: a tag never
+//! names other bytes than it named before a restart, even where recompositing from scratch
+//! rounds differently from the incremental path.
+//!
+//! The published state and the tile store move together: tiles are committed while the
+//! published state's write lock is held, so a reader that saw a tile at version V never reads
+//! a state older than V afterwards.
+//!
 //! Readers never composite: tiles come from the store, whole-atlas EXR/PNG are assembled from
 //! one store snapshot and cached per content version (the newest tile version in it).
 //! `apply` is CPU-bound and blocking: async callers run it on `spawn_blocking`.
@@ -24,6 +34,7 @@ use thiserror::Error;
 use tokio::sync::broadcast;
 
 use super::bounced::LiveBounce;
+use super::persist::{PersistError, Restored, StateFile};
 use crate::bake::Bake;
 use crate::cache::tile_store::Changes;
 use crate::cache::{
@@ -91,6 +102,18 @@ pub enum SessionError {
     BadExposure(f32),
     #[error("encoding {what}")]
     Encode { what: String, source: EncodeError },
+    #[error(transparent)]
+    Persist(#[from] PersistError),
+}
+
+/// Where a session's state comes from and is saved to.
+#[derive(Clone, Debug)]
+pub enum Persistence {
+    /// Start from the scene's authored state; nothing is saved.
+    None,
+    /// Resume from this file (or start from the authored state where there is none) and save
+    /// every change to it; with `reset`, start from the authored state whatever it holds.
+    File { file: StateFile, reset: bool },
 }
 
 /// A whole-atlas encoding a client can ask for.
@@ -146,6 +169,9 @@ pub struct Session {
     default_exposure: f32,
     atlas_cache: Mutex<HashMap<AtlasFormat, Encoded>>,
     events: broadcast::Sender<ChangeEvent>,
+    /// Drawn anew at every start: the prefix of every content tag served.
+    epoch: String,
+    state_file: Option<StateFile>,
 }
 
 /// Change events a slow subscriber may fall behind by before it is told to reload.
@@ -155,8 +181,59 @@ impl Session {
     /// Composes and encodes every tile of the initial state (all lights on as authored, all
     /// objects visible). The PNG exposure defaults to `encode::auto_exposure` of that atlas.
     pub fn new(bake: Bake, model: Model, exposure: Option<f32>) -> Result<Session, SessionError> {
+        Session::open(bake, model, exposure, Persistence::None).map(|(session, _)| session)
+    }
+
+    /// `new`, resuming from and saving to `persistence`; also says what was restored.
+    pub fn open(
+        bake: Bake,
+        model: Model,
+        exposure: Option<f32>,
+        persistence: Persistence,
+    ) -> Result<(Session, Option<Restored>), SessionError> {
+        let authored = LightingState::initial(bake.lights.len(), bake.objects.len());
+        let (state_file, restored, reset) = match persistence {
+            Persistence::None => (None, None, false),
+            Persistence::File { file, reset } => {
+                let restored = match file.read(&bake) {
+                    Ok(restored) => restored,
+                    // Discarding a state that cannot be read is what --reset-state asks for.
+                    Err(error) if reset => {
+                        tracing::warn!("{error}: starting from the scene's state");
+                        None
+                    }
+                    Err(error) => return Err(error.into()),
+                };
+                (Some(file), restored, reset)
+            }
+        };
+        let (version, state) = match &restored {
+            // Versions keep counting after a reset or a new bake, so that none is ever reused
+            // for another state or another light map.
+            Some(r) if reset => (r.version + 1, authored),
+            Some(r) if r.other_bake => (r.version + 1, r.state.clone()),
+            // The same bake and state: the version still names it.
+            Some(r) => (r.version, r.state.clone()),
+            None => (0, authored),
+        };
+        let session = Session::build(bake, model, exposure, version, state, state_file)?;
+        if let Some(file) = &session.state_file {
+            // Written at once: a state file that cannot be written fails the start, not the
+            // first change.
+            file.write(&session.bake, version, &session.current().state)?;
+        }
+        Ok((session, restored))
+    }
+
+    fn build(
+        bake: Bake,
+        model: Model,
+        exposure: Option<f32>,
+        version: u64,
+        state: LightingState,
+        state_file: Option<StateFile>,
+    ) -> Result<Session, SessionError> {
         let index = TileIndex::new(&bake);
-        let state = LightingState::initial(bake.lights.len(), bake.objects.len());
         let weights = term_weights(&bake, &state, model);
         let tile_count = bake.atlas.tile_count() as u32;
         let tiles_rgba: Vec<Vec<f32>> = (0..tile_count)
@@ -181,13 +258,14 @@ impl Session {
             .enumerate()
             .map(|(tile, rgba)| {
                 let png = tile_png(size, &rgba, default_exposure, || format!("tile {tile}"))?;
-                Ok(TileEntry::new(0, rgba, png, None))
+                Ok(TileEntry::new(version, rgba, png, None))
             })
             .collect::<Result<_, SessionError>>()?;
         let (events, _) = broadcast::channel(EVENT_BUFFER);
+        let epoch = new_epoch(&bake);
         Ok(Session {
             published: RwLock::new(Arc::new(VersionedState {
-                version: 0,
+                version,
                 state: state.clone(),
             })),
             writer: Mutex::new(Writer {
@@ -195,14 +273,31 @@ impl Session {
                 weights,
                 bounce,
             }),
-            tiles: TileStore::new(entries),
+            tiles: TileStore::starting_at(version, entries),
             bake,
             index,
             model,
             default_exposure,
             atlas_cache: Mutex::new(HashMap::new()),
             events,
+            epoch,
+            state_file,
         })
+    }
+
+    /// This start's epoch: a content tag is `EPOCH-VERSION`.
+    pub fn epoch(&self) -> &str {
+        &self.epoch
+    }
+
+    /// The tag naming content that last changed at `content_version`, unique across restarts.
+    pub fn content_tag(&self, content_version: u64) -> String {
+        format!("{}-{content_version}", self.epoch)
+    }
+
+    /// The file the state is saved to, if any.
+    pub fn state_file(&self) -> Option<&StateFile> {
+        self.state_file.as_ref()
     }
 
     pub fn bake(&self) -> &Bake {
@@ -337,15 +432,24 @@ impl Session {
                 ))
             })
             .collect::<Result<_, SessionError>>()?;
-        let png_tiles = self.tiles.commit(version, updates);
+        // On disk before anyone can see it: a change that was answered survives a kill.
+        if let Some(file) = &self.state_file {
+            file.write(&self.bake, version, &next)?;
+        }
         let published = Arc::new(VersionedState {
             version,
             state: next.clone(),
         });
-        *self
-            .published
-            .write()
-            .unwrap_or_else(|poisoned| poisoned.into_inner()) = published.clone();
+        let png_tiles = {
+            // Tiles and state in one step: a reader of the state waits for the tiles.
+            let mut current = self
+                .published
+                .write()
+                .unwrap_or_else(|poisoned| poisoned.into_inner());
+            let png_tiles = self.tiles.commit(version, updates);
+            *current = published.clone();
+            png_tiles
+        };
         let mut bounce = writer.bounce.take();
         if let (Some(live), Some(plan)) = (bounce.as_mut(), plan) {
             live.commit(&self.bake, plan, &new_direct);
@@ -497,6 +601,20 @@ impl Session {
             .lock()
             .unwrap_or_else(|poisoned| poisoned.into_inner())
     }
+}
+
+/// 12 hex digits no earlier start of this bake drew (time, process and bake hashed).
+fn new_epoch(bake: &Bake) -> String {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos())
+        .unwrap_or(0);
+    let seed = format!(
+        "{nanos}-{}-{}",
+        std::process::id(),
+        super::persist::bake_identity(bake)
+    );
+    format!("{:012x}", xxhash_rust::xxh3::xxh3_64(seed.as_bytes()) >> 16)
 }
 
 /// The newest tile version in a snapshot: two snapshots with the same one hold the same tiles.

@@ -89,6 +89,8 @@ impl From<SessionError> for ApiError {
             SessionError::State(_) => StatusCode::UNPROCESSABLE_ENTITY,
             SessionError::BadExposure(_) => StatusCode::BAD_REQUEST,
             SessionError::Encode { .. } => StatusCode::INTERNAL_SERVER_ERROR,
+            // The change could not be made durable, so it was not made.
+            SessionError::Persist(_) => StatusCode::SERVICE_UNAVAILABLE,
         };
         // The message and every cause under it, as `anyhow`'s `{:#}` would print them.
         let mut message = error.to_string();

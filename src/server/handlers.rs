@@ -1,7 +1,7 @@
 //! The route handlers: each parses its input, calls the session, and shapes the answer.
 //! Changes and whole-atlas encodings run on `spawn_blocking` (they are CPU-bound); single
-//! tiles are served from the store directly. Tiles and the atlas carry an `ETag` (the
-//! version their content last changed at) and answer `If-None-Match` with 304; every image
+//! tiles are served from the store directly. Tiles and the atlas carry an `ETag` (this
+//! start's epoch and the version their content last changed at) and answer `If-None-Match` with 304; every image
 //! response also says the store version it was read at in `X-Relight-Version`.
 
 use std::sync::Arc;
@@ -27,7 +27,11 @@ const PNG: &str = "image/png";
 const EXR: &str = "image/x-exr";
 
 pub async fn health(State(app): State<Arc<AppState>>) -> Json<serde_json::Value> {
-    Json(serde_json::json!({ "status": "ok", "version": app.session.tiles().version() }))
+    Json(serde_json::json!({
+        "status": "ok",
+        "version": app.session.tiles().version(),
+        "epoch": app.session.epoch(),
+    }))
 }
 
 pub async fn scene(State(app): State<Arc<AppState>>) -> Json<SceneView> {
@@ -105,13 +109,14 @@ async fn atlas(
     content_type: &'static str,
 ) -> Result<Response, ApiError> {
     let (version, content_version) = app.session.atlas_versions();
-    if etag_matches(headers, content_version) {
-        return Ok(not_modified(version, content_version));
+    if etag_matches(&app, headers, content_version) {
+        return Ok(not_modified(&app, version, content_version));
     }
-    let encoded = tokio::task::spawn_blocking(move || app.session.atlas(format))
+    let worker = app.clone();
+    let encoded = tokio::task::spawn_blocking(move || worker.session.atlas(format))
         .await
         .map_err(|e| ApiError::internal(format!("the encode task failed: {e}")))??;
-    Ok(image_response(encoded, content_type))
+    Ok(image_response(&app, encoded, content_type))
 }
 
 enum TileFormat {
@@ -168,10 +173,10 @@ pub async fn tile(
     let encoded = encoded?.ok_or_else(|| {
         ApiError::internal(format!("tile ({tx}, {ty}) is missing from the store"))
     })?;
-    if etag_matches(&headers, encoded.content_version) {
-        return Ok(not_modified(encoded.version, encoded.content_version));
+    if etag_matches(&app, &headers, encoded.content_version) {
+        return Ok(not_modified(&app, encoded.version, encoded.content_version));
     }
-    Ok(image_response(encoded, content_type))
+    Ok(image_response(&app, encoded, content_type))
 }
 
 pub async fn changes(
@@ -201,15 +206,16 @@ pub async fn method_not_allowed(method: Method, uri: Uri) -> ApiError {
     )
 }
 
-/// `"V"`: a strong entity tag for a content version.
-pub fn etag(content_version: u64) -> String {
-    format!("\"{content_version}\"")
+/// `"EPOCH-V"`: a strong entity tag for a content version, unique across restarts
+/// (`Session::content_tag`).
+pub fn etag(app: &AppState, content_version: u64) -> String {
+    format!("\"{}\"", app.session.content_tag(content_version))
 }
 
 /// Whether `If-None-Match` names this content version (or is `*`). Weak tags compare equal
 /// to strong ones, as RFC 9110 asks for `If-None-Match`.
-pub fn etag_matches(headers: &HeaderMap, content_version: u64) -> bool {
-    let ours = etag(content_version);
+pub fn etag_matches(app: &AppState, headers: &HeaderMap, content_version: u64) -> bool {
+    let ours = etag(app, content_version);
     headers
         .get_all(header::IF_NONE_MATCH)
         .iter()
@@ -222,11 +228,15 @@ pub fn etag_matches(headers: &HeaderMap, content_version: u64) -> bool {
         })
 }
 
-fn version_headers(version: u64, content_version: u64) -> [(header::HeaderName, HeaderValue); 3] {
+fn version_headers(
+    app: &AppState,
+    version: u64,
+    content_version: u64,
+) -> [(header::HeaderName, HeaderValue); 3] {
     let number =
         |n: u64| HeaderValue::from_str(&n.to_string()).unwrap_or(HeaderValue::from_static("0"));
-    let tag =
-        HeaderValue::from_str(&etag(content_version)).unwrap_or(HeaderValue::from_static("\"0\""));
+    let tag = HeaderValue::from_str(&etag(app, content_version))
+        .unwrap_or(HeaderValue::from_static("\"0\""));
     [
         (header::ETAG, tag),
         (header::CACHE_CONTROL, HeaderValue::from_static("no-cache")),
@@ -237,16 +247,16 @@ fn version_headers(version: u64, content_version: u64) -> [(header::HeaderName, 
     ]
 }
 
-fn not_modified(version: u64, content_version: u64) -> Response {
+fn not_modified(app: &AppState, version: u64, content_version: u64) -> Response {
     (
         StatusCode::NOT_MODIFIED,
-        version_headers(version, content_version),
+        version_headers(app, version, content_version),
     )
         .into_response()
 }
 
-fn image_response(encoded: Encoded, content_type: &'static str) -> Response {
-    let headers = version_headers(encoded.version, encoded.content_version);
+fn image_response(app: &AppState, encoded: Encoded, content_type: &'static str) -> Response {
+    let headers = version_headers(app, encoded.version, encoded.content_version);
     (
         headers,
         [(header::CONTENT_TYPE, HeaderValue::from_static(content_type))],

@@ -1,6 +1,7 @@
 //! `manifest.json`: everything about a bake except the bulk data, which lives in checksummed
 //! binary files beside it. Term blocks are laid out in `terms.bin` in manifest order (every
 //! term's tiles in turn, then the base map's), `tile_size² × 3` little-endian f32 each.
+//! `manifest.xxh3` beside it holds the manifest's own checksum.
 
 use serde::{Deserialize, Serialize};
 
@@ -8,8 +9,11 @@ use crate::bake::{BakeOptions, BakeReport, BakedLight, BakedMesh, Condition};
 use crate::scene::{AtlasSpec, ToggleableObject};
 
 pub const FORMAT_NAME: &str = "relight-bake";
-pub const FORMAT_VERSION: u32 = 1;
+/// 2: `manifest.xxh3` holds the manifest's checksum (bakes of version 1 are baked again).
+pub const FORMAT_VERSION: u32 = 2;
 pub const MANIFEST_FILE: &str = "manifest.json";
+/// The xxh3-64 of `manifest.json`'s bytes, hex, written after it.
+pub const MANIFEST_SUM_FILE: &str = "manifest.xxh3";
 pub const TERMS_FILE: &str = "terms.bin";
 pub const TEXELS_FILE: &str = "texels.bin";
 

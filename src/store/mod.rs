@@ -1,14 +1,18 @@
-//! The bake on disk: a directory holding `manifest.json` and binary data files, each
-//! checksummed in the manifest. Written into a temporary directory beside the target and
-//! renamed into place, so an interrupted write never leaves a half-written bake where a
-//! reader would take it for whole. Loading checks the format version, every file's length
-//! and checksum, and the block layout, and names the cause of any mismatch. `reuse` bakes a
-//! scene into a directory and tells whether a bake there is still current for it.
+//! The bake on disk: a directory holding `manifest.json` (checksummed in `manifest.xxh3`) and
+//! binary data files, each checksummed in the manifest. Written into a staging directory
+//! beside the target and swapped into place (`replace`), so neither an interrupted write nor
+//! a kill at any moment leaves a half-written bake, or none, where a reader would look.
+//! Loading reads only regular files no longer than the manifest says, checks the format
+//! version, the manifest's checksum and content (`validate`), every file's length and
+//! checksum and the block layout, and names the cause of any mismatch. `reuse` bakes a scene
+//! into a directory and tells whether a bake there is still current for it.
 
 pub mod export;
 pub mod indirect_file;
 pub mod manifest;
+pub mod replace;
 pub mod reuse;
+mod validate;
 
 use std::path::{Path, PathBuf};
 
@@ -16,7 +20,8 @@ use thiserror::Error;
 
 use crate::bake::{Bake, Block, Term};
 use manifest::{
-    FileRecord, TermRecord, FORMAT_NAME, FORMAT_VERSION, MANIFEST_FILE, TERMS_FILE, TEXELS_FILE,
+    FileRecord, TermRecord, FORMAT_NAME, FORMAT_VERSION, MANIFEST_FILE, MANIFEST_SUM_FILE,
+    TERMS_FILE, TEXELS_FILE,
 };
 pub use manifest::{Manifest, SceneRecord};
 
@@ -50,36 +55,27 @@ fn checksum(bytes: &[u8]) -> String {
     format!("{:016x}", xxhash_rust::xxh3::xxh3_64(bytes))
 }
 
-/// Writes `bake` to the directory `path` (replacing a previous bake there).
+/// Writes `bake` to the directory `path`, replacing a previous bake there so that a reader
+/// (or a crash at any moment) sees the old bake or the new one, whole (`replace`). Leftovers
+/// of earlier saves to `path` that died are cleaned up first.
 pub fn save(bake: &Bake, scene: SceneRecord, path: &Path) -> Result<Manifest, StoreError> {
+    let staging = replace::Staging::new(path)?;
     let parent = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
     std::fs::create_dir_all(parent).map_err(io_error(parent))?;
-    let file_name = path
-        .file_name()
-        .ok_or_else(|| StoreError::NotABake {
-            path: path.into(),
-            reason: "the output path has no file name".into(),
-        })?
-        .to_string_lossy()
-        .into_owned();
-    let unique = format!(
-        "{}-{}",
-        std::process::id(),
-        std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map(|d| d.as_nanos())
-            .unwrap_or(0)
-    );
-    let temporary = parent.join(format!(".{file_name}.tmp-{unique}"));
+    let recovered = replace::recover(path, true)?;
+    if recovered.removed > 0 {
+        tracing::info!(
+            "removed {} directories that interrupted saves of {} left",
+            recovered.removed,
+            path.display()
+        );
+    }
+    let temporary = staging.temporary();
     let result = write_into(bake, scene, &temporary).and_then(|manifest| {
-        replace_dir(
-            &temporary,
-            path,
-            &parent.join(format!(".{file_name}.old-{unique}")),
-        )?;
+        replace::replace_dir(&staging, path)?;
         Ok(manifest)
     });
     if result.is_err() {
@@ -115,6 +111,7 @@ fn write_into(bake: &Bake, scene: SceneRecord, dir: &Path) -> Result<Manifest, S
     }
     for (name, bytes) in data_files {
         write_synced(&dir.join(name), bytes)?;
+        replace::kill_point("staged");
         files.push(FileRecord {
             name: name.into(),
             bytes: bytes.len() as u64,
@@ -148,6 +145,10 @@ fn write_into(bake: &Bake, scene: SceneRecord, dir: &Path) -> Result<Manifest, S
         reason: e.to_string(),
     })?;
     write_synced(&dir.join(MANIFEST_FILE), &text)?;
+    write_synced(
+        &dir.join(MANIFEST_SUM_FILE),
+        format!("{}\n", checksum(&text)).as_bytes(),
+    )?;
     Ok(manifest)
 }
 
@@ -158,40 +159,31 @@ fn write_synced(path: &Path, bytes: &[u8]) -> Result<(), StoreError> {
     file.sync_all().map_err(io_error(path))
 }
 
-/// Moves `temporary` to `target`; an existing target is moved aside first and removed after.
-fn replace_dir(temporary: &Path, target: &Path, aside: &Path) -> Result<(), StoreError> {
-    let had_old = target.exists();
-    if had_old {
-        std::fs::rename(target, aside).map_err(io_error(target))?;
-    }
-    if let Err(source) = std::fs::rename(temporary, target) {
-        if had_old {
-            let _ = std::fs::rename(aside, target);
-        }
-        return Err(StoreError::Io {
-            path: target.into(),
-            source,
-        });
-    }
-    if had_old {
-        let _ = std::fs::remove_dir_all(aside);
-    }
-    crate::files::sync_parent(target).map_err(|error| StoreError::Io {
-        path: error.path,
-        source: error.source,
+/// Largest `manifest.json` read: a bake of 4096 lights and 10⁵ terms stays far below it.
+pub const MAX_MANIFEST_BYTES: u64 = 256 << 20;
+
+/// Reads one file of the bake at `path`: a regular file of at most `limit` bytes.
+fn read_file(path: &Path, name: &str, limit: u64) -> Result<Vec<u8>, StoreError> {
+    crate::files::read_bounded(&path.join(name), limit).map_err(|error| match error {
+        crate::files::ReadError::Io { path, source } => StoreError::Io { path, source },
+        other => corrupt(path, name, other.to_string()),
     })
 }
 
-/// Reads only the manifest (cheap: to check whether a bake is current).
+/// Reads only the manifest (cheap: to check whether a bake is current), after checking it
+/// against its checksum and its content for consistency (`validate`).
 pub fn read_manifest(path: &Path) -> Result<Manifest, StoreError> {
-    let manifest_path = path.join(MANIFEST_FILE);
+    if !path.exists() {
+        // A save that died between its two renames leaves the bake aside: put it back.
+        replace::recover(path, false)?;
+    }
     if !path.is_dir() {
         return Err(StoreError::NotABake {
             path: path.into(),
             reason: "not a directory".into(),
         });
     }
-    let text = std::fs::read(&manifest_path).map_err(io_error(&manifest_path))?;
+    let text = read_file(path, MANIFEST_FILE, MAX_MANIFEST_BYTES)?;
     let value: serde_json::Value =
         serde_json::from_slice(&text).map_err(|e| StoreError::Corrupt {
             path: path.into(),
@@ -207,18 +199,34 @@ pub fn read_manifest(path: &Path) -> Result<Manifest, StoreError> {
     let version = value
         .get("format_version")
         .and_then(|v| v.as_u64())
-        .unwrap_or(0) as u32;
+        .unwrap_or(0)
+        .min(u32::MAX as u64) as u32;
     if version != FORMAT_VERSION {
         return Err(StoreError::Version {
             path: path.into(),
             found: version,
         });
     }
-    serde_json::from_value(value).map_err(|e| StoreError::Corrupt {
+    let recorded = read_file(path, MANIFEST_SUM_FILE, 64)?;
+    let recorded = String::from_utf8_lossy(&recorded);
+    let sum = checksum(&text);
+    if recorded.trim() != sum {
+        return Err(corrupt(
+            path,
+            MANIFEST_FILE,
+            format!(
+                "checksum {sum} does not match the {:?} recorded in {MANIFEST_SUM_FILE} (edited after the bake?)",
+                recorded.trim()
+            ),
+        ));
+    }
+    let manifest: Manifest = serde_json::from_value(value).map_err(|e| StoreError::Corrupt {
         path: path.into(),
         file: MANIFEST_FILE.into(),
         reason: e.to_string(),
-    })
+    })?;
+    validate::check_manifest(path, &manifest)?;
+    Ok(manifest)
 }
 
 /// Loads a bake, verifying every data file against the manifest.
@@ -226,14 +234,10 @@ pub fn load(path: &Path) -> Result<(Bake, Manifest), StoreError> {
     let manifest = read_manifest(path)?;
     let corrupt = |file: &str, reason: String| corrupt(path, file, reason);
     let atlas = manifest.atlas;
-    for side in [atlas.width, atlas.height] {
-        crate::scene::gltf::validate_atlas(side as u64, atlas.tile_size as u64)
-            .map_err(|e| corrupt(MANIFEST_FILE, e.to_string()))?;
-    }
     let block_len = (atlas.tile_size * atlas.tile_size * 3) as usize;
     let data = read_term_data(path, &manifest, block_len)?;
     let texel_mesh = read_texel_meshes(path, &manifest)?;
-    check_references(path, &manifest, &texel_mesh)?;
+    validate::check_texel_meshes(path, &manifest, &texel_mesh)?;
     let mut blocks = BlockLayout {
         path,
         tile_count: atlas.tile_count() as u32,
@@ -242,7 +246,6 @@ pub fn load(path: &Path) -> Result<(Bake, Manifest), StoreError> {
     };
     let mut terms = Vec::with_capacity(manifest.terms.len());
     for record in &manifest.terms {
-        check_term(path, &manifest, record)?;
         terms.push(Term {
             light: record.light,
             condition: record.condition.clone(),
@@ -297,8 +300,8 @@ fn read_checked(path: &Path, manifest: &Manifest, name: &str) -> Result<Vec<u8>,
         .iter()
         .find(|f| f.name == name)
         .ok_or_else(|| corrupt(path, MANIFEST_FILE, format!("lists no file {name}")))?;
-    let file_path = path.join(name);
-    let bytes = std::fs::read(&file_path).map_err(io_error(&file_path))?;
+    // Never more than the manifest says: a longer file is refused unread.
+    let bytes = read_file(path, name, record.bytes)?;
     if bytes.len() as u64 != record.bytes {
         return Err(corrupt(
             path,
@@ -343,10 +346,18 @@ fn read_term_data(
             ),
         ));
     }
-    Ok(term_bytes
+    let data: Vec<f32> = term_bytes
         .chunks_exact(4)
         .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-        .collect())
+        .collect();
+    match data.iter().position(|v| !(v.is_finite() && *v >= 0.0)) {
+        Some(at) => Err(corrupt(
+            path,
+            TERMS_FILE,
+            format!("value {at} is {}, not a finite light ≥ 0", data[at]),
+        )),
+        None => Ok(data),
+    }
 }
 
 /// `texels.bin` as the mesh owning each texel (`u32::MAX`: none), one per atlas texel.
@@ -369,64 +380,6 @@ fn read_texel_meshes(path: &Path, manifest: &Manifest) -> Result<Vec<u32>, Store
         .chunks_exact(4)
         .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
         .collect())
-}
-
-/// Every mesh index in the texel map, and every object index of a mesh or light, is in range.
-fn check_references(
-    path: &Path,
-    manifest: &Manifest,
-    texel_mesh: &[u32],
-) -> Result<(), StoreError> {
-    let (object_count, mesh_count) = (manifest.objects.len() as u32, manifest.meshes.len() as u32);
-    if let Some(bad) = texel_mesh
-        .iter()
-        .find(|&&m| m != u32::MAX && m >= mesh_count)
-    {
-        return Err(corrupt(
-            path,
-            TEXELS_FILE,
-            format!("names mesh {bad} of {mesh_count}"),
-        ));
-    }
-    if manifest
-        .meshes
-        .iter()
-        .any(|m| m.object.is_some_and(|o| o >= object_count))
-        || manifest
-            .lights
-            .iter()
-            .any(|l| l.emitter_object.is_some_and(|o| o >= object_count))
-    {
-        return Err(corrupt(
-            path,
-            MANIFEST_FILE,
-            "a mesh or light names an object out of range".into(),
-        ));
-    }
-    Ok(())
-}
-
-/// A term's light and objects are in range.
-fn check_term(path: &Path, manifest: &Manifest, record: &TermRecord) -> Result<(), StoreError> {
-    let object_count = manifest.objects.len() as u32;
-    let condition = &record.condition;
-    if record.light >= manifest.lights.len() as u32
-        || condition
-            .present
-            .iter()
-            .chain(&condition.absent)
-            .any(|&m| m >= object_count)
-    {
-        return Err(corrupt(
-            path,
-            MANIFEST_FILE,
-            format!(
-                "a term names light {} or objects out of range",
-                record.light
-            ),
-        ));
-    }
-    Ok(())
 }
 
 /// Hands out consecutive blocks of `terms.bin`, in manifest order.

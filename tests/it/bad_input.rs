@@ -228,32 +228,125 @@ fn corrupted_bakes_are_refused_with_the_cause() {
 
     let manifest_path = bake_dir.join("manifest.json");
     let manifest = std::fs::read_to_string(&manifest_path).unwrap();
-    std::fs::write(
-        &manifest_path,
-        manifest.replace("\"format_version\": 1", "\"format_version\": 99"),
-    )
-    .unwrap();
+    write_manifest(
+        &bake_dir,
+        manifest.replace("\"format_version\": 2", "\"format_version\": 99"),
+    );
     assert!(matches!(
         store::load(&bake_dir),
         Err(StoreError::Version { found: 99, .. })
     ));
+    // An edit the checksum was not updated for is caught by the checksum.
+    write_manifest(&bake_dir, &manifest);
+    std::fs::write(
+        &manifest_path,
+        manifest.replace("\"seed\": ", "\"seed\": 1"),
+    )
+    .unwrap();
+    let error = store::load(&bake_dir).unwrap_err();
+    assert!(
+        error.to_string().contains("checksum") && error.to_string().contains("manifest.json"),
+        "{error}"
+    );
     // A manifest edited to disagree with its data is refused, not trusted.
     let mut tampered: serde_json::Value = serde_json::from_str(&manifest).unwrap();
     tampered["atlas"]["height"] = serde_json::json!(0);
-    std::fs::write(&manifest_path, serde_json::to_vec(&tampered).unwrap()).unwrap();
+    write_manifest(&bake_dir, serde_json::to_vec(&tampered).unwrap());
     let error = store::load(&bake_dir).unwrap_err();
     assert!(error.to_string().contains("invalid atlas"), "{error}");
     let mut tampered: serde_json::Value = serde_json::from_str(&manifest).unwrap();
     tampered["terms"][0]["absent"] = serde_json::json!([99]);
-    std::fs::write(&manifest_path, serde_json::to_vec(&tampered).unwrap()).unwrap();
+    write_manifest(&bake_dir, serde_json::to_vec(&tampered).unwrap());
     let error = store::load(&bake_dir).unwrap_err();
-    assert!(error.to_string().contains("out of range"), "{error}");
-    std::fs::write(&manifest_path, &manifest[..manifest.len() / 2]).unwrap();
+    assert!(error.to_string().contains("beyond the 1"), "{error}");
+    write_manifest(&bake_dir, &manifest[..manifest.len() / 2]);
     let error = store::load(&bake_dir).unwrap_err();
     assert!(error.to_string().contains("manifest.json"), "{error}");
     std::fs::remove_file(&manifest_path).unwrap();
     assert!(store::load(&bake_dir).is_err());
     assert!(store::load(&dir.path().join("nowhere.bake")).is_err());
+}
+
+/// Writes a bake's manifest with a matching `manifest.xxh3`, as a hand edit that knew of the
+/// checksum would.
+fn write_manifest(bake_dir: &Path, text: impl AsRef<[u8]>) {
+    let text = text.as_ref();
+    std::fs::write(bake_dir.join("manifest.json"), text).unwrap();
+    let sum = format!("{:016x}\n", xxhash_rust::xxh3::xxh3_64(text));
+    std::fs::write(bake_dir.join("manifest.xxh3"), sum).unwrap();
+}
+
+/// A manifest whose checksum is right but whose content no bake could have written is refused
+/// naming what is wrong: each edit below once loaded without complaint.
+#[test]
+fn a_manifest_no_bake_could_write_is_refused() {
+    let (_dir, bake_dir, _) = saved_bake();
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(bake_dir.join("manifest.json")).unwrap())
+            .unwrap();
+    type Edit = fn(&mut serde_json::Value);
+    let edits: [(&str, Edit, &str); 7] = [
+        (
+            "duplicate light names",
+            |m| {
+                let light = m["lights"][0].clone();
+                m["lights"].as_array_mut().unwrap().push(light);
+            },
+            "used twice",
+        ),
+        (
+            "an unknown light kind",
+            |m| m["lights"][0]["kind"] = "laser".into(),
+            "unknown kind \"laser\"",
+        ),
+        (
+            "an object pointing at mesh 999999",
+            |m| m["objects"][0]["meshes"] = serde_json::json!([999_999]),
+            "mesh 999999",
+        ),
+        (
+            "a term listed twice",
+            |m| {
+                let term = m["terms"][0].clone();
+                m["terms"].as_array_mut().unwrap().push(term);
+            },
+            "listed twice",
+        ),
+        (
+            "a static flag flipped",
+            |m| m["lights"][0]["is_static"] = true.into(),
+            "is static, yet has an unconditional term",
+        ),
+        (
+            "a data file listed twice",
+            |m| {
+                let file = m["files"][0].clone();
+                m["files"].as_array_mut().unwrap().push(file);
+            },
+            "listed twice",
+        ),
+        (
+            "a mesh of another object",
+            |m| m["meshes"][0]["object"] = serde_json::json!(0),
+            "does not list it",
+        ),
+    ];
+    for (what, edit, expected) in edits {
+        let mut tampered = manifest.clone();
+        edit(&mut tampered);
+        write_manifest(&bake_dir, serde_json::to_vec_pretty(&tampered).unwrap());
+        let error = store::load(&bake_dir).expect_err(what);
+        assert!(
+            matches!(&error, StoreError::Corrupt { file, .. } if file == "manifest.json")
+                && error.to_string().contains(expected),
+            "{what}: {error}"
+        );
+    }
+    write_manifest(&bake_dir, serde_json::to_vec_pretty(&manifest).unwrap());
+    assert!(
+        store::load(&bake_dir).is_ok(),
+        "the untouched manifest loads"
+    );
 }
 
 /// An `indirect.bin` whose checksum is right but whose content is not (a cell naming a mesh
@@ -277,7 +370,7 @@ fn an_inconsistent_gather_table_is_refused() {
                     serde_json::json!(format!("{:016x}", xxhash_rust::xxh3::xxh3_64(bytes)));
             }
         }
-        std::fs::write(&manifest_path, serde_json::to_vec(&value).unwrap()).unwrap();
+        write_manifest(&bake_dir, serde_json::to_vec(&value).unwrap());
     };
     // Bytes 28..32 are the first cell's mesh (after seven u32 counts).
     let mut bad_mesh = original.clone();

@@ -63,7 +63,10 @@ async fn scene_state_health_and_metrics() {
     let bake = server.session().bake().clone();
 
     let health: Value = get_json(&server, "/api/health").await;
-    assert_eq!(health, json!({"status": "ok", "version": 0}));
+    assert_eq!(
+        health,
+        json!({"status": "ok", "version": 0, "epoch": server.session().epoch()})
+    );
 
     // The contract's field names, checked on the raw JSON.
     let raw: Value = get_json(&server, "/api/scene").await;
@@ -279,6 +282,11 @@ async fn changes_are_visible_to_the_next_get_in_every_format() {
 async fn tiles_carry_their_version_and_answer_304() {
     let server = start(Model::Exact).await;
     let scene: SceneView = get_json(&server, "/api/scene").await;
+    // ETags are "EPOCH-VERSION", the epoch drawn anew at every start.
+    let health: serde_json::Value = get_json(&server, "/api/health").await;
+    let epoch = health["epoch"].as_str().expect("an epoch").to_string();
+    assert_eq!(epoch.len(), 12, "{epoch}");
+    let tag = |version: u64| format!("\"{epoch}-{version}\"");
     // Hide an object: its own tiles change, and the tiles no term of it reaches do not.
     let object = &scene.objects[0];
     let applied = change(
@@ -303,35 +311,45 @@ async fn tiles_carry_their_version_and_answer_304() {
         let response = get(&server, &dirty_path).await;
         assert_eq!(
             header(response.headers(), "etag"),
-            "\"1\"",
+            tag(1),
             "a dirtied tile's ETag is the version that changed it"
         );
         assert_eq!(header(response.headers(), "x-relight-version"), "1");
         let response = get(&server, &clean_path).await;
         assert_eq!(
             header(response.headers(), "etag"),
-            "\"0\"",
+            tag(0),
             "an untouched tile keeps version 0"
         );
 
-        for tag in ["\"1\"", "W/\"1\"", "\"7\", \"1\"", "*"] {
-            let response = server.get_with(&dirty_path, ("If-None-Match", tag)).await;
+        let matching = [
+            tag(1),
+            format!("W/{}", tag(1)),
+            format!("{}, {}", tag(7), tag(1)),
+            "*".to_string(),
+        ];
+        for condition in &matching {
+            let response = server
+                .get_with(&dirty_path, ("If-None-Match", condition))
+                .await;
             assert_eq!(
                 response.status(),
                 StatusCode::NOT_MODIFIED,
-                "If-None-Match: {tag}"
+                "If-None-Match: {condition}"
             );
-            assert_eq!(header(response.headers(), "etag"), "\"1\"");
+            assert_eq!(header(response.headers(), "etag"), tag(1));
             assert!(response.bytes().await.expect("body").is_empty());
         }
-        let response = server
-            .get_with(&dirty_path, ("If-None-Match", "\"0\""))
-            .await;
-        assert_eq!(
-            response.status(),
-            StatusCode::OK,
-            "a stale ETag gets the new tile"
-        );
+        for stale in [tag(0), "\"1\"".to_string(), "\"other-1\"".to_string()] {
+            let response = server
+                .get_with(&dirty_path, ("If-None-Match", &stale))
+                .await;
+            assert_eq!(
+                response.status(),
+                StatusCode::OK,
+                "a stale or foreign ETag {stale} gets the new tile"
+            );
+        }
     }
     // Another change that does not touch the clean tile: it still answers 304 to "0".
     let light = first_modifiable(&scene);
@@ -345,19 +363,19 @@ async fn tiles_carry_their_version_and_answer_304() {
     let stale = server
         .get_with(
             &format!("/api/tiles/{dx}/{dy}.png"),
-            ("If-None-Match", "\"1\""),
+            ("If-None-Match", &tag(1)),
         )
         .await;
     let etag = header(stale.headers(), "etag");
     assert_eq!(
         stale.status() == StatusCode::NOT_MODIFIED,
-        etag == "\"1\"",
+        etag == tag(1),
         "304 exactly when the tile did not change again"
     );
     // The atlas carries the newest tile version as its ETag.
     let response = get(&server, "/api/lightmap.exr").await;
     let atlas_tag = header(response.headers(), "etag");
-    assert_eq!(atlas_tag, "\"2\"");
+    assert_eq!(atlas_tag, tag(2));
     let response = server
         .get_with("/api/lightmap.png", ("If-None-Match", &atlas_tag))
         .await;

@@ -43,7 +43,12 @@ fn parse_etag(response: &reqwest::Response) -> u64 {
         .get("etag")
         .and_then(|v| v.to_str().ok())
         .expect("an ETag");
-    tag.trim_matches('"').parse().expect("a numeric ETag")
+    // "EPOCH-VERSION": the version after this start's epoch.
+    let (_, version) = tag
+        .trim_matches('"')
+        .rsplit_once('-')
+        .expect("an EPOCH-VERSION ETag");
+    version.parse().expect("a numeric version in the ETag")
 }
 
 fn store_version(response: &reqwest::Response) -> u64 {

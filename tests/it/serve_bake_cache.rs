@@ -5,12 +5,9 @@
 //! `scenes/cornell.gltf`, bakes into `out/cornell.bake`, serves, shuts down on Ctrl-C (SIGINT),
 //! and reuses the bake on the next start.
 
-use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Command, Stdio};
-use std::time::Duration;
 
-use crate::support::repo_path;
+use crate::support::{self, repo_path};
 use relight::bake::BakeOptions;
 use relight::scene::SceneOverrides;
 use relight::store::reuse::{bake_or_reuse, Provenance};
@@ -154,74 +151,19 @@ fn a_missing_scene_or_bake_is_an_error_that_names_it() {
 /// Runs `relight serve` with `args` in `cwd`, waits until it listens, GETs /api/health, sends
 /// SIGINT and returns everything it logged.
 fn serve_once(cwd: &Path, args: &[&str]) -> String {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_relight"))
-        .arg("serve")
-        .args(args)
-        .current_dir(cwd)
-        .env("RUST_LOG", "info")
-        .stderr(Stdio::piped())
-        .stdout(Stdio::null())
-        .spawn()
-        .expect("starting relight serve");
-    let stderr = child.stderr.take().expect("stderr");
-    let (lines, received) = std::sync::mpsc::channel::<String>();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-            if lines.send(line).is_err() {
-                break;
-            }
-        }
-    });
-    let mut log = String::new();
-    let address = loop {
-        let line = match received.recv_timeout(Duration::from_secs(120)) {
-            Ok(line) => line,
-            Err(_) => {
-                let _ = child.kill();
-                panic!("relight serve did not start listening:\n{log}");
-            }
-        };
-        log.push_str(&line);
-        log.push('\n');
-        if let Some(rest) = line.split("serving on http://").nth(1) {
-            break rest
-                .chars()
-                .take_while(|c| c.is_ascii_digit() || *c == '.' || *c == ':')
-                .collect::<String>();
-        }
-    };
+    let server = support::ServeProcess::start(cwd, args);
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
         .expect("runtime");
     let health: serde_json::Value = runtime.block_on(async {
-        let response = reqwest::get(format!("http://{address}/api/health"))
+        let response = reqwest::get(server.url("/api/health"))
             .await
             .expect("GET /api/health");
         response.json().await.expect("JSON")
     });
     assert_eq!(health["status"], "ok");
-    let signalled = Command::new("kill")
-        .arg("-INT")
-        .arg(child.id().to_string())
-        .status()
-        .expect("kill -INT");
-    assert!(signalled.success());
-    let deadline = std::time::Instant::now() + Duration::from_secs(20);
-    let status = loop {
-        if let Some(status) = child.try_wait().expect("wait") {
-            break status;
-        }
-        assert!(
-            std::time::Instant::now() < deadline,
-            "relight serve did not stop on SIGINT:\n{log}"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    };
-    while let Ok(line) = received.recv_timeout(Duration::from_millis(200)) {
-        log.push_str(&line);
-        log.push('\n');
-    }
+    let (status, log) = server.interrupt();
     assert!(
         status.success(),
         "relight serve exited with {status}:\n{log}"

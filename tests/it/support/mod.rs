@@ -2,8 +2,10 @@
 //! directories, and light-map comparison with a relative tolerance; `server` adds what the
 //! service tests need (re-exported here, so every test says `support::…`).
 
+mod process;
 mod server;
 
+pub use process::ServeProcess;
 pub use server::*;
 
 use std::path::{Path, PathBuf};

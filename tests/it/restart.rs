@@ -1,0 +1,346 @@
+//! Nothing acknowledged is lost across restarts and kills: `relight serve` saves the state
+//! before it answers a change and resumes from it; a `kill -9` at a random moment loses no
+//! acknowledged change; versions keep counting; and no ETag ever names other bytes after a
+//! restart than before. Also the library side: `--reset-state`, a state saved for another
+//! bake, an unreadable state file, and a change that cannot be saved.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use crate::support::{self, ServeProcess};
+use relight::bake::{Bake, BakeOptions};
+use relight::cache::Model;
+use relight::live::{NamedChange, Persistence, Session, SessionError, StateFile};
+use relight::state::Change;
+use relight::store;
+
+/// A small cornell bake saved in `dir` (64² atlas, direct light and one bounce).
+fn saved_cornell(dir: &Path, options: &BakeOptions) -> (PathBuf, Bake) {
+    let scene = support::load(&support::repo_path("scenes/cornell.gltf"), 64, 16);
+    let baked = support::bake_scene(&scene, options);
+    let bake_dir = dir.join("cornell.bake");
+    let record = store::reuse::scene_record(Path::new("cornell.gltf"), &scene, &Default::default());
+    store::save(&baked, record, &bake_dir).expect("saving the bake");
+    (bake_dir, baked)
+}
+
+fn small_options() -> BakeOptions {
+    BakeOptions {
+        bounces: 1,
+        ..support::fast_options()
+    }
+}
+
+fn changeable_lights(baked: &Bake) -> Vec<String> {
+    baked
+        .lights
+        .iter()
+        .filter(|l| !l.is_static)
+        .map(|l| l.name.clone())
+        .collect()
+}
+
+/// Deterministic pseudo-random numbers (xorshift), so a failure can be replayed.
+struct Dice(u64);
+
+impl Dice {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+    fn below(&mut self, n: u64) -> u64 {
+        self.next() % n
+    }
+}
+
+fn intensity_of(state: &serde_json::Value, light: &str) -> f64 {
+    state["lights"][light]["intensity"][0]
+        .as_f64()
+        .unwrap_or_else(|| panic!("no intensity of {light} in {state}"))
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn acknowledged_changes_survive_kill_9_and_no_etag_names_other_bytes() {
+    let dir = support::temp_dir();
+    let (bake_dir, baked) = saved_cornell(dir.path(), &small_options());
+    let lights = changeable_lights(&baked);
+    let bake_arg = bake_dir.display().to_string();
+    let args = ["--addr", "127.0.0.1:0", bake_arg.as_str()];
+    let client = reqwest::Client::new();
+    let mut dice = Dice(0x9e37_79b9_7f4a_7c15);
+    // What every light was last acknowledged at, and the version that acknowledged it.
+    let mut acknowledged: HashMap<String, f64> = HashMap::new();
+    let mut acknowledged_version = 0u64;
+    // Every ETag seen, and the bytes it came with.
+    let mut tagged: HashMap<String, Vec<u8>> = HashMap::new();
+    let mut next_value = 1.0f64;
+    let (mut total_acknowledged, mut unanswered_kept) = (0, 0);
+    let rounds = 4;
+    for round in 0..rounds {
+        let server = ServeProcess::start(dir.path(), &args);
+        let state: serde_json::Value = client
+            .get(server.url("/api/state"))
+            .send()
+            .await
+            .expect("GET /api/state")
+            .json()
+            .await
+            .expect("state JSON");
+        let version = state["version"].as_u64().expect("version");
+        // The one change that may have been in flight when the last server was killed.
+        let in_flight = (round > 0).then(|| (next_value - 1.0, lights.clone()));
+        if version == acknowledged_version {
+            for (light, value) in &acknowledged {
+                assert_eq!(
+                    intensity_of(&state, light),
+                    *value,
+                    "round {round}: {light}"
+                );
+            }
+        } else {
+            // Saved but not answered: it must be the last change sent, one version on.
+            assert_eq!(version, acknowledged_version + 1, "round {round}: {state}");
+            let (value, _) = in_flight.expect("a change was in flight");
+            assert!(
+                lights.iter().any(|l| intensity_of(&state, l) == value),
+                "round {round}: the unanswered change {value} is what moved the version"
+            );
+            for light in &lights {
+                acknowledged.insert(light.clone(), intensity_of(&state, light));
+            }
+            acknowledged_version = version;
+            unanswered_kept += 1;
+        }
+        // Old ETags get the tile again, never a 304 for what is now other content.
+        for (tag, _) in tagged.clone() {
+            let path = tag.split('|').next().expect("path");
+            let etag = tag.split('|').nth(1).expect("etag");
+            let response = client
+                .get(server.url(path))
+                .header("If-None-Match", etag)
+                .send()
+                .await
+                .expect("conditional GET");
+            assert_eq!(response.status(), 200, "round {round}: {path} {etag}");
+        }
+        // Changes, acknowledged one by one, while a kill comes at a random moment.
+        let pid = server.pid();
+        let delay = Duration::from_millis(50 + dice.below(400));
+        let killer = std::thread::spawn(move || {
+            std::thread::sleep(delay);
+            let _ = std::process::Command::new("kill")
+                .arg("-9")
+                .arg(pid.to_string())
+                .status();
+        });
+        let mut sent = 0;
+        loop {
+            let light = &lights[dice.below(lights.len() as u64) as usize];
+            let value = next_value;
+            next_value += 1.0;
+            let answer = client
+                .patch(server.url(&format!("/api/lights/{light}")))
+                .header("Content-Type", "application/json")
+                .body(serde_json::json!({ "intensity": [value, value, value] }).to_string())
+                .timeout(Duration::from_secs(10))
+                .send()
+                .await;
+            let Ok(response) = answer else { break };
+            if response.status() != 200 {
+                break;
+            }
+            let Ok(applied) = response.json::<serde_json::Value>().await else {
+                break;
+            };
+            acknowledged.insert(light.clone(), value);
+            acknowledged_version = applied["version"].as_u64().expect("version");
+            sent += 1;
+            // Read a tile now and then: its ETag and bytes are remembered.
+            if sent % 3 == 0 {
+                let path = format!("/api/tiles/{}/{}.png", dice.below(4), dice.below(4));
+                if let Ok(response) = client.get(server.url(&path)).send().await {
+                    let etag = response
+                        .headers()
+                        .get("etag")
+                        .and_then(|v| v.to_str().ok())
+                        .map(str::to_string);
+                    if let (Some(etag), Ok(bytes)) = (etag, response.bytes().await) {
+                        let seen = tagged
+                            .entry(format!("{path}|{etag}"))
+                            .or_insert_with(|| bytes.to_vec());
+                        assert_eq!(*seen, bytes.to_vec(), "{path}: {etag} named two images");
+                    }
+                }
+            }
+        }
+        killer.join().expect("killer thread");
+        server.kill_hard();
+        assert!(
+            sent > 0,
+            "round {round}: no change was acknowledged before the kill"
+        );
+        total_acknowledged += sent;
+    }
+    eprintln!(
+        "{rounds} kills: {total_acknowledged} acknowledged changes all kept, {unanswered_kept} \
+         saved-but-unanswered changes found on restart, {} ETags never reused",
+        tagged.len()
+    );
+    // A last clean start shows the last acknowledged state.
+    let server = ServeProcess::start(dir.path(), &args);
+    let state: serde_json::Value = client
+        .get(server.url("/api/state"))
+        .send()
+        .await
+        .expect("GET")
+        .json()
+        .await
+        .expect("JSON");
+    assert!(state["version"].as_u64().expect("version") >= acknowledged_version);
+    let (status, log) = server.interrupt();
+    assert!(status.success(), "{log}");
+    assert!(log.contains("resumed the state saved in"), "{log}");
+}
+
+/// Ctrl-C and start again: the state and version are back; `--reset-state` starts from the
+/// scene's lights with the next version, so no version names two states.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_clean_restart_resumes_and_reset_state_starts_over() {
+    let dir = support::temp_dir();
+    let (bake_dir, baked) = saved_cornell(dir.path(), &small_options());
+    let light = changeable_lights(&baked)[0].clone();
+    let bake_arg = bake_dir.display().to_string();
+    let client = reqwest::Client::new();
+    let get_state = |server: &ServeProcess| {
+        let request = client.get(server.url("/api/state"));
+        async move {
+            request
+                .send()
+                .await
+                .expect("GET")
+                .json::<serde_json::Value>()
+                .await
+                .expect("JSON")
+        }
+    };
+    let server = ServeProcess::start(dir.path(), &["--addr", "127.0.0.1:0", &bake_arg]);
+    for value in [2.0, 3.0] {
+        let response = client
+            .patch(server.url(&format!("/api/lights/{light}")))
+            .header("Content-Type", "application/json")
+            .body(
+                serde_json::json!({ "intensity": [value, value, value], "on": false }).to_string(),
+            )
+            .send()
+            .await
+            .expect("PATCH");
+        assert_eq!(response.status(), 200);
+    }
+    let before = get_state(&server).await;
+    let (status, log) = server.interrupt();
+    assert!(status.success(), "{log}");
+    assert!(StateFile::beside(&bake_dir).is_file());
+
+    let server = ServeProcess::start(dir.path(), &["--addr", "127.0.0.1:0", &bake_arg]);
+    let after = get_state(&server).await;
+    assert_eq!(after, before, "the restarted server serves the saved state");
+    let (_, log) = server.interrupt();
+    assert!(log.contains("resumed the state saved in"), "{log}");
+
+    let server = ServeProcess::start(
+        dir.path(),
+        &["--addr", "127.0.0.1:0", "--reset-state", &bake_arg],
+    );
+    let reset = get_state(&server).await;
+    assert_eq!(reset["version"], before["version"].as_u64().unwrap() + 1);
+    assert_eq!(reset["lights"][&light]["on"], true);
+    assert_eq!(intensity_of(&reset, &light), 1.0);
+    let (_, log) = server.interrupt();
+    assert!(log.contains("--reset-state"), "{log}");
+}
+
+fn change(name: &str, change: Change) -> Vec<NamedChange> {
+    vec![NamedChange::new(name, change)]
+}
+
+#[test]
+fn the_library_resumes_by_name_and_refuses_what_it_cannot_save() {
+    let dir = support::temp_dir();
+    let options = BakeOptions {
+        bounces: 0,
+        ..support::fast_options()
+    };
+    let (_, baked) = saved_cornell(dir.path(), &options);
+    let light = changeable_lights(&baked)[0].clone();
+    let object = baked.objects[0].name.clone();
+    let path = dir.path().join("state.json");
+    let open = |bake: Bake, reset: bool| {
+        let file = StateFile::new(&path, &bake);
+        Session::open(bake, Model::Exact, None, Persistence::File { file, reset })
+    };
+
+    let (session, restored) = open(baked.clone(), false).expect("first start");
+    assert!(restored.is_none());
+    session
+        .apply(&change(&light, Change::LightIntensity([4.0, 2.0, 1.0])))
+        .expect("change");
+    let applied = session
+        .apply(&change(&object, Change::ObjectVisible(false)))
+        .expect("change");
+    assert_eq!(applied.version, 2);
+    let epoch = session.epoch().to_string();
+    let saved_state = session.current().state.clone();
+    drop(session);
+
+    let (session, restored) = open(baked.clone(), false).expect("second start");
+    let restored = restored.expect("a saved state");
+    assert!(!restored.other_bake && restored.dropped.is_empty());
+    assert_eq!(session.current().version, 2);
+    assert_eq!(session.current().state, saved_state, "bit for bit");
+    assert_ne!(session.epoch(), epoch, "every start draws a new epoch");
+    drop(session);
+
+    // Another bake of the same scene (other options): kept by name, at a new version.
+    let mut rebaked = baked.clone();
+    rebaked.options.seed += 1;
+    let (session, restored) = open(rebaked, false).expect("start on another bake");
+    assert!(restored.expect("saved").other_bake);
+    assert_eq!(session.current().version, 3);
+    assert_eq!(session.current().state, saved_state);
+    drop(session);
+
+    // A change that cannot be made durable is refused, and nothing moves.
+    let (session, _) = open(baked.clone(), false).expect("start");
+    let version_before = session.current().version;
+    let tiles_before = session.tiles().snapshot();
+    std::fs::remove_file(&path).expect("remove the state file");
+    std::fs::create_dir(&path).expect("a directory where the state file was");
+    let error = session
+        .apply(&change(&light, Change::LightOn(false)))
+        .expect_err("the state cannot be saved");
+    assert!(matches!(error, SessionError::Persist(_)), "{error}");
+    assert!(error.to_string().contains("state.json"), "{error}");
+    assert_eq!(
+        session.current().version,
+        version_before,
+        "the version did not move"
+    );
+    assert_eq!(session.tiles().version(), tiles_before.version);
+    drop(session);
+    std::fs::remove_dir(&path).expect("remove the directory");
+
+    // A state file that is not one: a clear error naming --reset-state; the reset starts.
+    std::fs::write(&path, b"{\"format\": \"relight-state\", \"lights\": 7}").expect("write");
+    let error = open(baked.clone(), false)
+        .err()
+        .expect("an unreadable state");
+    assert!(
+        error.to_string().contains("--reset-state") && error.to_string().contains("state.json"),
+        "{error}"
+    );
+    let (session, _) = open(baked, true).expect("--reset-state starts anyway");
+    assert_eq!(session.current().version, 0);
+}
