@@ -213,3 +213,47 @@ async fn concurrent_clients_see_only_states_the_server_passed_through() {
         "{tiles_checked} tiles, {atlases_checked} atlases checked"
     );
 }
+
+/// Tiles and the state are published in one step: a reader that read a tile at version V
+/// never reads an older state after it (the session, without HTTP in between, so the window
+/// between the two would be as wide open as it can be).
+#[test]
+fn a_reader_never_sees_the_state_behind_a_tile_it_read() {
+    let session = Arc::new(
+        Session::new(crate::support::gallery_bake_direct(), Model::Exact, None).expect("session"),
+    );
+    let lights: Vec<String> = session
+        .bake()
+        .lights
+        .iter()
+        .filter(|l| !l.is_static)
+        .map(|l| l.name.clone())
+        .collect();
+    let done = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let reader = {
+        let (session, done) = (session.clone(), done.clone());
+        std::thread::spawn(move || {
+            let mut checked = 0u64;
+            while !done.load(std::sync::atomic::Ordering::Relaxed) {
+                let (tile_version, _) = session.tiles().tile(0).expect("tile 0");
+                let state_version = session.current().version;
+                assert!(
+                    state_version >= tile_version,
+                    "read a tile at version {tile_version}, then the state at {state_version}"
+                );
+                checked += 1;
+            }
+            checked
+        })
+    };
+    for step in 0..300 {
+        let light = &lights[step % lights.len()];
+        let change = relight::state::Change::LightOn(step % 2 == 0);
+        session
+            .apply(&[relight::live::NamedChange::new(light.as_str(), change)])
+            .expect("change");
+    }
+    done.store(true, std::sync::atomic::Ordering::Relaxed);
+    let checked = reader.join().expect("the reader saw the state behind a tile");
+    assert!(checked > 300, "the reader ran alongside ({checked} reads)");
+}
