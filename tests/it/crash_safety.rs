@@ -19,7 +19,14 @@ fn bake(cwd: &Path, out: &Path, seed: u32, env: &[(&str, &str)]) -> std::process
         .arg(&scene)
         .arg("-o")
         .arg(out)
-        .args(["--atlas-size", "64", "--subsamples", "1", "--area-samples", "1"])
+        .args([
+            "--atlas-size",
+            "64",
+            "--subsamples",
+            "1",
+            "--area-samples",
+            "1",
+        ])
         .args(["--bounces", "0", "--seed", &seed.to_string()])
         .current_dir(cwd)
         .env_remove(replace::KILL_AT_VARIABLE)
@@ -32,7 +39,11 @@ fn bake(cwd: &Path, out: &Path, seed: u32, env: &[(&str, &str)]) -> std::process
 
 /// The names beside `out` that saves of it use.
 fn leftovers(out: &Path) -> Vec<String> {
-    let name = out.file_name().expect("name").to_string_lossy().into_owned();
+    let name = out
+        .file_name()
+        .expect("name")
+        .to_string_lossy()
+        .into_owned();
     std::fs::read_dir(out.parent().expect("parent"))
         .expect("listing")
         .filter_map(Result::ok)
@@ -63,9 +74,13 @@ fn a_bake_killed_at_any_step_leaves_a_whole_bake_in_place() {
             assert!(!status.success(), "{step}: the bake was to be killed");
             // Whatever the step, a complete bake is at the path (after `aside`, the loader
             // puts back the bake the dead save had moved away).
-            let (_, manifest) = store::load(&out)
-                .unwrap_or_else(|e| panic!("{step} (exchange {exchange}): {e}"));
-            let expected = if step == "swapped" { new_seed } else { old_seed };
+            let (_, manifest) =
+                store::load(&out).unwrap_or_else(|e| panic!("{step} (exchange {exchange}): {e}"));
+            let expected = if step == "swapped" {
+                new_seed
+            } else {
+                old_seed
+            };
             assert_eq!(
                 manifest.options.seed, expected,
                 "{step} (exchange {exchange}): the old bake before the swap, the new after"

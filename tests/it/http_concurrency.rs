@@ -254,6 +254,8 @@ fn a_reader_never_sees_the_state_behind_a_tile_it_read() {
             .expect("change");
     }
     done.store(true, std::sync::atomic::Ordering::Relaxed);
-    let checked = reader.join().expect("the reader saw the state behind a tile");
+    let checked = reader
+        .join()
+        .expect("the reader saw the state behind a tile");
     assert!(checked > 300, "the reader ran alongside ({checked} reads)");
 }

@@ -15,6 +15,7 @@ mod cli;
 mod crash_safety;
 mod eval;
 mod export;
+mod fuzz_bake;
 mod http_api;
 mod http_concurrency;
 mod restart;

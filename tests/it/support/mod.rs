@@ -2,6 +2,7 @@
 //! directories, and light-map comparison with a relative tolerance; `server` adds what the
 //! service tests need (re-exported here, so every test says `support::…`).
 
+pub mod fuzz;
 mod process;
 mod server;
 
