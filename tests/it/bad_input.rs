@@ -267,6 +267,42 @@ fn corrupted_bakes_are_refused_with_the_cause() {
     assert!(store::load(&dir.path().join("nowhere.bake")).is_err());
 }
 
+/// A bake's files are read only if they are regular files no longer than the manifest says:
+/// a `terms.bin` symlinked to `/dev/zero` (once read forever), a named pipe for a manifest
+/// (once a hang) and a grown file are refused at once, naming the file.
+#[cfg(unix)]
+#[test]
+fn a_bake_file_that_is_not_a_regular_file_is_refused_unread() {
+    let (_dir, bake_dir, _) = saved_bake();
+    let terms = bake_dir.join("terms.bin");
+    let original = std::fs::read(&terms).unwrap();
+    std::fs::remove_file(&terms).unwrap();
+    std::os::unix::fs::symlink("/dev/zero", &terms).unwrap();
+    let started = std::time::Instant::now();
+    let error = store::load(&bake_dir).unwrap_err();
+    assert!(
+        error.to_string().contains("terms.bin") && error.to_string().contains("a device"),
+        "{error}"
+    );
+    assert!(started.elapsed() < std::time::Duration::from_secs(5));
+    std::fs::remove_file(&terms).unwrap();
+    let mut grown = original.clone();
+    grown.extend_from_slice(&[0; 64]);
+    std::fs::write(&terms, &grown).unwrap();
+    let error = store::load(&bake_dir).unwrap_err();
+    assert!(error.to_string().contains("larger than"), "{error}");
+    std::fs::write(&terms, &original).unwrap();
+    assert!(store::load(&bake_dir).is_ok());
+
+    let manifest = bake_dir.join("manifest.json");
+    std::fs::remove_file(&manifest).unwrap();
+    let made = std::process::Command::new("mkfifo").arg(&manifest).status();
+    if made.is_ok_and(|status| status.success()) {
+        let error = store::load(&bake_dir).unwrap_err();
+        assert!(error.to_string().contains("a named pipe"), "{error}");
+    }
+}
+
 /// Writes a bake's manifest with a matching `manifest.xxh3`, as a hand edit that knew of the
 /// checksum would.
 fn write_manifest(bake_dir: &Path, text: impl AsRef<[u8]>) {
