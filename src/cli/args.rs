@@ -1,5 +1,5 @@
 //! The clap argument groups several commands share: scene overrides, bake options, and the
-//! state-and-output pair of `compose` and `rebake`.
+//! state-and-output pair of `compose` and `rebake`; and `serve`'s network settings.
 
 use std::path::PathBuf;
 
@@ -10,6 +10,7 @@ use relight::bake::BakeOptions;
 use relight::encode;
 use relight::lightmap::LightMap;
 use relight::scene::{SceneOverrides, UvLayout};
+use relight::server::{guard, ServeConfig, Token};
 
 #[derive(Args, Clone)]
 pub struct SceneArgs {
@@ -129,5 +130,59 @@ impl StateOutput {
             .with_context(|| format!("writing {}", output.display()))?;
         eprintln!("wrote {}", output.display());
         Ok(())
+    }
+}
+
+/// `serve`'s network settings: who may change the state, how many connections, how long.
+#[derive(Args, Clone)]
+pub struct HttpArgs {
+    /// File holding the bearer token every change must carry (trimmed; at least 16 bytes).
+    /// Without it, the environment variable RELIGHT_TOKEN; a non-loopback --addr needs one.
+    #[arg(long, value_name = "PATH")]
+    token_file: Option<PathBuf>,
+    /// Another name the Host header may carry (repeatable): NAME (any port) or NAME:PORT.
+    #[arg(long = "allow-host", value_name = "NAME")]
+    allowed_hosts: Vec<String>,
+    /// An origin whose pages may call the API (repeatable), e.g. https://app.example: CORS
+    /// headers for it, and its changes accepted. None by default.
+    #[arg(long = "cors-origin", value_name = "ORIGIN")]
+    cors_origins: Vec<String>,
+    /// Connections open at once; past it the oldest idle one is closed, or the new one.
+    #[arg(long, default_value_t = relight::server::DEFAULT_MAX_CONNECTIONS)]
+    max_connections: usize,
+    /// Seconds a client has to send a request's headers (and to keep an idle connection).
+    #[arg(long, value_name = "SECONDS", default_value_t = relight::server::DEFAULT_TIMEOUT.as_secs())]
+    header_timeout: u64,
+    /// Seconds a change's body has to arrive in (408 after).
+    #[arg(long, value_name = "SECONDS", default_value_t = relight::server::DEFAULT_TIMEOUT.as_secs())]
+    body_timeout: u64,
+}
+
+impl HttpArgs {
+    /// The server's configuration for `addr`, refused (before anything is baked) if it must
+    /// not start so: a non-loopback address without a token, a bad name or origin.
+    pub fn config(&self, addr: std::net::SocketAddr) -> Result<ServeConfig> {
+        let token = match &self.token_file {
+            Some(path) => Some(Token::from_file(path).map_err(anyhow::Error::msg)?),
+            None => match std::env::var(guard::TOKEN_ENV) {
+                Ok(text) => Some(
+                    Token::new(&text).map_err(|e| anyhow::anyhow!("{}: {e}", guard::TOKEN_ENV))?,
+                ),
+                Err(std::env::VarError::NotPresent) => None,
+                Err(e) => bail!("{}: {e}", guard::TOKEN_ENV),
+            },
+        };
+        let config = ServeConfig {
+            token,
+            allowed_hosts: self.allowed_hosts.clone(),
+            cors_origins: self.cors_origins.clone(),
+            max_connections: self.max_connections,
+            header_timeout: std::time::Duration::from_secs(self.header_timeout),
+            body_timeout: std::time::Duration::from_secs(self.body_timeout),
+        };
+        if let Some(reason) = config.refusal(addr) {
+            bail!("{reason}");
+        }
+        Ok(config)
     }
 }

@@ -22,7 +22,7 @@ use clap::{Parser, Subcommand};
 
 use relight::cache::Model;
 
-use args::{BakeArgs, SceneArgs, StateOutput};
+use args::{BakeArgs, HttpArgs, SceneArgs, StateOutput};
 
 #[derive(Parser)]
 #[command(
@@ -96,6 +96,8 @@ enum Command {
         scene_args: SceneArgs,
         #[command(flatten)]
         bake_args: BakeArgs,
+        #[command(flatten)]
+        http_args: HttpArgs,
     },
     /// Measure speed against accuracy: bake sweeps, ways to reach a state, pruning, where the
     /// poster's model fails; writes report.md, charts (PNG, SVG), heat maps, CSV and JSON.
@@ -149,7 +151,9 @@ pub fn run(cli: Cli) -> Result<()> {
             bake_dir,
             scene_args,
             bake_args,
+            http_args,
         } => serve::run(&serve::Serve {
+            http: http_args.config(addr)?,
             scene_or_bake,
             addr,
             model,

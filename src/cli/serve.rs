@@ -29,6 +29,8 @@ pub struct Serve {
     pub bake_dir: Option<PathBuf>,
     pub scene_args: SceneArgs,
     pub bake_args: BakeArgs,
+    /// Token, Host names, CORS origins, connection limit and timeouts (checked already).
+    pub http: relight::server::ServeConfig,
 }
 
 /// Where the preview page's geometry comes from.
@@ -96,7 +98,10 @@ pub fn run(args: &Serve) -> Result<()> {
             "serving on http://{}",
             listener.local_addr().unwrap_or(addr)
         );
-        relight::server::serve(listener, app, relight::server::ctrl_c())
+        if args.http.token.is_some() {
+            tracing::info!(target: "relight", "changes need the bearer token; reads are open");
+        }
+        relight::server::serve_with(listener, app, args.http.clone(), relight::server::ctrl_c())
             .await
             .context("serving")
     })

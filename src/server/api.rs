@@ -2,18 +2,23 @@
 //! is an error and not a silent no-op), response views, and the two extractors that turn a
 //! body or a query string into them with `{"error"}` refusals (`JsonBody`, `QueryParams`).
 //!
-//! `JsonBody` reads the body whatever its Content-Type (so `curl -d '{"on":false}'` works) and
-//! answers 400 for malformed JSON, 422 for JSON of the wrong shape, 413 over the body limit.
+//! `JsonBody` takes a body sent as `Content-Type: application/json` (parameters such as
+//! `; charset=utf-8` allowed; anything else is 415: a cross-site form cannot send JSON without
+//! the browser asking first), within the guard's body deadline (408), and answers 400 for
+//! malformed JSON (its syntax), 422 for well-formed JSON of the wrong shape or out of range
+//! (a wrong type, `1e999`, four intensity channels), 413 over the body limit.
 
 use std::collections::BTreeMap;
 
 use axum::body::Bytes;
 use axum::extract::{FromRequest, FromRequestParts, Query, Request};
 use axum::http::request::Parts;
-use serde::de::DeserializeOwned;
-use serde::{Deserialize, Serialize};
+use axum::http::{header, HeaderMap, StatusCode};
+use serde::de::{DeserializeOwned, IgnoredAny};
+use serde::{Deserialize, Deserializer, Serialize};
 
 use super::error::ApiError;
+use super::guard::BodyDeadline;
 use crate::encode::Exposure;
 use crate::live::{Applied, NamedChange, Session, VersionedState};
 use crate::state::Change;
@@ -25,7 +30,23 @@ use crate::state::Change;
 #[serde(deny_unknown_fields)]
 pub struct LightPatch {
     pub on: Option<bool>,
+    #[serde(default, deserialize_with = "three_channels")]
     pub intensity: Option<[f32; 3]>,
+}
+
+/// `[r, g, b]`, naming the length when there are more or fewer channels (serde's own array
+/// reader calls a fourth element "trailing characters").
+fn three_channels<'de, D: Deserializer<'de>>(
+    deserializer: D,
+) -> Result<Option<[f32; 3]>, D::Error> {
+    let Some(channels) = Option::<Vec<f32>>::deserialize(deserializer)? else {
+        return Ok(None);
+    };
+    <[f32; 3]>::try_from(channels)
+        .map(Some)
+        .map_err(|channels| {
+            serde::de::Error::invalid_length(channels.len(), &"3 channels [r, g, b]")
+        })
 }
 
 /// `PATCH /api/objects/{name}`, and one object of `POST /api/state`.
@@ -340,8 +361,31 @@ impl ChangesView {
 
 // ---- extractors -----------------------------------------------------------------------
 
-/// A JSON request body of type `T`, read whatever the Content-Type says.
+/// A JSON request body of type `T`, sent as `application/json`.
 pub struct JsonBody<T>(pub T);
+
+/// Whether the Content-Type is `application/json` (any parameters).
+fn is_json(headers: &HeaderMap) -> Result<(), ApiError> {
+    let given = headers.get(header::CONTENT_TYPE).map(|v| v.to_str());
+    let essence = match given {
+        Some(Ok(value)) => value.split(';').next().unwrap_or_default().trim(),
+        Some(Err(_)) => "(not text)",
+        None => {
+            return Err(ApiError::new(
+                StatusCode::UNSUPPORTED_MEDIA_TYPE,
+                "a change must be sent with Content-Type: application/json (none was given)",
+            ))
+        }
+    };
+    if essence.eq_ignore_ascii_case("application/json") {
+        Ok(())
+    } else {
+        Err(ApiError::new(
+            StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            format!("a change must be sent with Content-Type: application/json, not {essence:?}"),
+        ))
+    }
+}
 
 impl<S, T> FromRequest<S> for JsonBody<T>
 where
@@ -351,7 +395,29 @@ where
     type Rejection = ApiError;
 
     async fn from_request(request: Request, state: &S) -> Result<Self, ApiError> {
-        let bytes = Bytes::from_request(request, state).await?;
+        is_json(request.headers())?;
+        let deadline = request.extensions().get::<BodyDeadline>().copied();
+        let bytes = match deadline {
+            Some(deadline) => {
+                tokio::time::timeout_at(deadline.at, Bytes::from_request(request, state))
+                    .await
+                    .map_err(|_| {
+                        ApiError::new(
+                            StatusCode::REQUEST_TIMEOUT,
+                            format!(
+                                "the request body did not arrive within {} s",
+                                deadline.timeout.as_secs_f64()
+                            ),
+                        )
+                    })??
+            }
+            None => Bytes::from_request(request, state).await?,
+        };
+        // Syntax first, skipping over values without converting them (so 1e999 is well-formed
+        // JSON here): malformed is 400, and whatever fails after that is the shape, 422.
+        if let Err(error) = serde_json::from_slice::<IgnoredAny>(&bytes) {
+            return Err(ApiError::from_json(&error));
+        }
         // serde takes a JSON array for a struct too (`[true]` as `{"on": true}`): refuse it.
         if bytes.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'[') {
             return Err(ApiError::unprocessable(
@@ -360,7 +426,7 @@ where
         }
         serde_json::from_slice(&bytes)
             .map(JsonBody)
-            .map_err(|e| ApiError::from_json(&e))
+            .map_err(|e| ApiError::unprocessable(format!("invalid request body: {e}")))
     }
 }
 

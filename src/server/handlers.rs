@@ -17,6 +17,7 @@ use super::api::{
     StatePatch, StateView,
 };
 use super::error::ApiError;
+use super::guard::Caller;
 use super::AppState;
 use crate::live::{AtlasFormat, Encoded, NamedChange};
 
@@ -40,42 +41,70 @@ pub async fn state(State(app): State<Arc<AppState>>) -> Json<StateView> {
 
 pub async fn patch_light(
     State(app): State<Arc<AppState>>,
+    caller: Caller,
     name: Result<Path<String>, PathRejection>,
     JsonBody(patch): JsonBody<LightPatch>,
 ) -> Result<Json<AppliedView>, ApiError> {
     let Path(name) = name?;
     let changes = patch.changes(&name)?;
-    apply(&app, changes).await
+    apply(&app, caller, changes).await
 }
 
 pub async fn patch_object(
     State(app): State<Arc<AppState>>,
+    caller: Caller,
     name: Result<Path<String>, PathRejection>,
     JsonBody(patch): JsonBody<ObjectPatch>,
 ) -> Result<Json<AppliedView>, ApiError> {
     let Path(name) = name?;
-    apply(&app, vec![patch.change(&name)]).await
+    apply(&app, caller, vec![patch.change(&name)]).await
 }
 
 pub async fn post_state(
     State(app): State<Arc<AppState>>,
+    caller: Caller,
     JsonBody(patch): JsonBody<StatePatch>,
 ) -> Result<Json<AppliedView>, ApiError> {
     let changes = patch.changes()?;
-    apply(&app, changes).await
+    apply(&app, caller, changes).await
 }
 
-/// Runs a change off the async threads and records it in the metrics.
+/// Runs a change off the async threads, records it in the metrics and logs who made it.
 async fn apply(
     app: &Arc<AppState>,
+    caller: Caller,
     changes: Vec<NamedChange>,
 ) -> Result<Json<AppliedView>, ApiError> {
     let worker = app.clone();
-    let applied = tokio::task::spawn_blocking(move || worker.session.apply(&changes))
-        .await
-        .map_err(|e| ApiError::internal(format!("the recomposite task failed: {e}")))??;
+    let (applied, changes) = tokio::task::spawn_blocking(move || {
+        let applied = worker.session.apply(&changes);
+        (applied, changes)
+    })
+    .await
+    .map_err(|e| ApiError::internal(format!("the recomposite task failed: {e}")))?;
+    let applied = applied?;
     app.metrics.record_change(&applied);
+    tracing::info!(
+        target: "relight",
+        peer = %caller,
+        token = caller.authenticated,
+        version = applied.version,
+        changed = applied.changed,
+        "change accepted: {}",
+        describe(&changes)
+    );
     Ok(Json(AppliedView::new(&app.session, &applied)))
+}
+
+/// `lamp.on=false, box.visible=true, ceiling.intensity=[2,1,1]`: the change list for the log.
+fn describe(changes: &[NamedChange]) -> String {
+    use crate::state::Change;
+    let one = |c: &NamedChange| match c.change {
+        Change::LightOn(on) => format!("{:?}.on={on}", c.name),
+        Change::LightIntensity([r, g, b]) => format!("{:?}.intensity=[{r},{g},{b}]", c.name),
+        Change::ObjectVisible(visible) => format!("{:?}.visible={visible}", c.name),
+    };
+    changes.iter().map(one).collect::<Vec<_>>().join(", ")
 }
 
 pub async fn lightmap_exr(

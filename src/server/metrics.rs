@@ -2,6 +2,10 @@
 //! written by hand: the format is a few lines per metric and a client crate would add a
 //! registry, global state and dependencies for no gain here.
 //!
+//! Every label takes a bounded set of values, whatever clients send: `method` is one of the
+//! nine standard methods or `other`, `route` a route template or `unmatched`, `status` a
+//! number.
+//!
 //! - `relight_http_requests_total{method, route, status}` and
 //!   `relight_http_response_bytes_total{route}` (bodies of known length; SSE streams are not
 //!   counted), `relight_http_request_duration_seconds` (histogram),
@@ -118,7 +122,11 @@ impl Metrics {
         let mut counters = self.lock();
         *counters
             .requests
-            .entry((method.to_string(), route.to_string(), status.as_u16()))
+            .entry((
+                method_label(method).to_string(),
+                route.to_string(),
+                status.as_u16(),
+            ))
             .or_default() += 1;
         if let Some(bytes) = bytes {
             *counters.bytes.entry(route.to_string()).or_default() += bytes;
@@ -219,6 +227,23 @@ impl Metrics {
             );
         }
         out
+    }
+}
+
+/// The `method` label: a standard method's name, or `other` for any extension method (a
+/// client may send any token as a method; storing it would let it grow the metrics at will).
+fn method_label(method: &Method) -> &'static str {
+    match *method {
+        Method::GET => "GET",
+        Method::HEAD => "HEAD",
+        Method::POST => "POST",
+        Method::PUT => "PUT",
+        Method::PATCH => "PATCH",
+        Method::DELETE => "DELETE",
+        Method::OPTIONS => "OPTIONS",
+        Method::CONNECT => "CONNECT",
+        Method::TRACE => "TRACE",
+        _ => "other",
     }
 }
 

@@ -5,7 +5,8 @@
 //! route; `handlers`, `events` (server-sent change feed) and `metrics` (Prometheus text)
 //! answer them; `api` is the JSON on the wire; `error` is the `{"error": "..."}` refusal;
 //! `preview` serves the preview page (embedded from `web/`) and the scene geometry it draws,
-//! written by `glb`.
+//! written by `glb`. `guard` refuses uninvited requests (Host, Origin, token, declared body
+//! size) before any handler; `listener` is the accept loop (connection limit, timeouts).
 //! All handlers share one `Arc<AppState>`. Where a bake comes from is the command line's
 //! business (`src/cli/`).
 
@@ -13,18 +14,22 @@ pub mod api;
 pub mod error;
 pub mod events;
 pub mod glb;
+pub mod guard;
 pub mod handlers;
+pub mod listener;
 pub mod metrics;
 pub mod preview;
 pub mod routes;
 
 use std::future::Future;
 use std::sync::Arc;
+use std::time::Duration;
 
 use tokio::net::TcpListener;
 use tokio::sync::watch;
 
 pub use error::ApiError;
+pub use guard::Token;
 pub use metrics::Metrics;
 pub use routes::router;
 
@@ -64,20 +69,100 @@ impl AppState {
     }
 }
 
-/// Serves `app` on `listener` until `shutdown` completes, then finishes the requests in
-/// flight and returns.
+/// How the server meets the network: who may change the state, and how long and how many
+/// connections it keeps. The default is what `relight serve` on loopback without flags has.
+#[derive(Clone, Debug)]
+pub struct ServeConfig {
+    /// The bearer token every change must carry; required to serve a non-loopback address.
+    pub token: Option<Token>,
+    /// More names the Host header may carry (`NAME`: any port, or `NAME:PORT`).
+    pub allowed_hosts: Vec<String>,
+    /// Origins that may call the API from a browser (CORS), and change it.
+    pub cors_origins: Vec<String>,
+    /// Connections open at once; over it the oldest idle one is closed, else the new one.
+    pub max_connections: usize,
+    /// Time to send a request's head; also how long an idle keep-alive connection is kept.
+    pub header_timeout: Duration,
+    /// Time for a change's body to arrive whole (408 after it).
+    pub body_timeout: Duration,
+}
+
+impl Default for ServeConfig {
+    fn default() -> Self {
+        ServeConfig {
+            token: None,
+            allowed_hosts: Vec::new(),
+            cors_origins: Vec::new(),
+            max_connections: DEFAULT_MAX_CONNECTIONS,
+            header_timeout: DEFAULT_TIMEOUT,
+            body_timeout: DEFAULT_TIMEOUT,
+        }
+    }
+}
+
+/// `ServeConfig::max_connections` by default: well under the usual 1024-descriptor limit
+/// with the bake's files and the runtime's own; raise `ulimit -n` to go higher.
+pub const DEFAULT_MAX_CONNECTIONS: usize = 512;
+/// The header and body timeouts by default: a loopback or LAN client sends a head or a
+/// 64 KiB body in milliseconds; ten seconds leaves room for a slow link.
+pub const DEFAULT_TIMEOUT: Duration = Duration::from_secs(10);
+
+impl ServeConfig {
+    /// Why the server must not start on `addr` with this configuration, if it must not.
+    pub fn refusal(&self, addr: std::net::SocketAddr) -> Option<String> {
+        if !addr.ip().is_loopback() && self.token.is_none() {
+            return Some(format!(
+                "{addr} is not a loopback address: anyone who can reach it could change the state, so a token is required (--token-file PATH, or the environment variable {})",
+                guard::TOKEN_ENV
+            ));
+        }
+        if self.max_connections < 2 {
+            return Some(format!(
+                "--max-connections {} is too few: at least 2",
+                self.max_connections
+            ));
+        }
+        if self.header_timeout.is_zero() || self.body_timeout.is_zero() {
+            return Some("the header and body timeouts must be longer than zero".into());
+        }
+        guard::Guard::new(self, Some(addr)).err()
+    }
+}
+
+/// Serves `app` on `listener` with the default `ServeConfig` until `shutdown` completes,
+/// then finishes the requests in flight and returns.
 pub async fn serve(
     listener: TcpListener,
     app: Arc<AppState>,
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> std::io::Result<()> {
-    let router = routes::router(app.clone());
-    axum::serve(listener, router)
-        .with_graceful_shutdown(async move {
-            shutdown.await;
-            app.begin_shutdown();
-        })
-        .await
+    serve_with(listener, app, ServeConfig::default(), shutdown).await
+}
+
+/// `serve` with `config`; refuses (`InvalidInput`) a configuration `ServeConfig::refusal`
+/// names a reason against.
+pub async fn serve_with(
+    listener: TcpListener,
+    app: Arc<AppState>,
+    config: ServeConfig,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> std::io::Result<()> {
+    let bound = listener.local_addr()?;
+    let invalid = |reason: String| std::io::Error::new(std::io::ErrorKind::InvalidInput, reason);
+    if let Some(reason) = config.refusal(bound) {
+        return Err(invalid(reason));
+    }
+    let guard = guard::Guard::new(&config, Some(bound)).map_err(invalid)?;
+    let router = routes::router_with(app.clone(), Arc::new(guard));
+    let limits = listener::Limits {
+        max_connections: config.max_connections,
+        header_timeout: config.header_timeout,
+    };
+    listener::run(listener, router, limits, async move {
+        shutdown.await;
+        app.begin_shutdown();
+    })
+    .await
 }
 
 /// Completes on Ctrl-C (or never, if the signal cannot be listened for).

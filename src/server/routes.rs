@@ -1,7 +1,7 @@
 //! Every route of the service, in one place. Handlers live in `handlers`, `events` and
 //! `metrics`; this file only says which path and method go where, and which layers wrap
-//! them (request log, metrics, body limit). The preview page and its files are answered by
-//! `preview`.
+//! them (request log, body limit, metrics, CORS when configured, and `guard`'s checks). The
+//! preview page and its files are answered by `preview`.
 //!
 //! | method | path                        | answers                                         |
 //! |--------|-----------------------------|-------------------------------------------------|
@@ -25,18 +25,31 @@
 use std::sync::Arc;
 
 use axum::extract::DefaultBodyLimit;
+use axum::http::{header, HeaderName, HeaderValue, Method};
 use axum::middleware;
 use axum::routing::{get, patch};
 use axum::Router;
+use tower_http::cors::{AllowOrigin, CorsLayer};
 use tower_http::trace::TraceLayer;
 
-use super::{events, handlers, metrics, preview, AppState};
+use super::guard::{self, Guard};
+use super::{events, handlers, metrics, preview, AppState, ServeConfig};
 
 /// Largest request body accepted (413 above it): a batch of changes for hundreds of lights.
 pub const MAX_BODY_BYTES: usize = 64 * 1024;
 
+/// The router with the default configuration, as if served on loopback (any port): for
+/// driving it in process. `serve` builds its own with `router_with`.
 pub fn router(app: Arc<AppState>) -> Router {
-    Router::new()
+    let guard = Guard::new(&ServeConfig::default(), None)
+        .unwrap_or_else(|never| unreachable!("the default configuration is valid: {never}"));
+    router_with(app, Arc::new(guard))
+}
+
+/// The router with `guard`'s checks (and CORS for its origins, if any).
+pub fn router_with(app: Arc<AppState>, guard: Arc<Guard>) -> Router {
+    let cors = cors(guard.cors_origins());
+    let routes = Router::new()
         .route("/api/health", get(handlers::health))
         .route("/api/scene", get(handlers::scene))
         .route(
@@ -57,6 +70,14 @@ pub fn router(app: Arc<AppState>) -> Router {
         .route("/api/scene.glb", get(preview::scene_glb))
         .fallback(handlers::no_route)
         .method_not_allowed_fallback(handlers::method_not_allowed)
+        .layer(middleware::from_fn_with_state(guard, guard::check));
+    // CORS outside the guard: a preflight is answered before any check, and a refusal still
+    // says which origins may read it.
+    let routes = match cors {
+        Some(cors) => routes.layer(cors),
+        None => routes,
+    };
+    routes
         .layer(middleware::from_fn_with_state(
             app.clone(),
             metrics::track_requests,
@@ -64,4 +85,30 @@ pub fn router(app: Arc<AppState>) -> Router {
         .layer(DefaultBodyLimit::max(MAX_BODY_BYTES))
         .layer(TraceLayer::new_for_http())
         .with_state(app)
+}
+
+/// CORS for exactly `origins` (none: no CORS headers at all, the browser's same-origin rule).
+fn cors(origins: &[String]) -> Option<CorsLayer> {
+    let origins: Vec<HeaderValue> = origins
+        .iter()
+        .filter_map(|o| HeaderValue::from_str(o).ok())
+        .collect();
+    if origins.is_empty() {
+        return None;
+    }
+    Some(
+        CorsLayer::new()
+            .allow_origin(AllowOrigin::list(origins))
+            .allow_methods([Method::GET, Method::HEAD, Method::POST, Method::PATCH])
+            .allow_headers([
+                header::CONTENT_TYPE,
+                header::AUTHORIZATION,
+                header::IF_NONE_MATCH,
+            ])
+            .expose_headers([
+                header::ETAG,
+                HeaderName::from_static(handlers::VERSION_HEADER),
+            ])
+            .max_age(std::time::Duration::from_secs(600)),
+    )
 }

@@ -572,6 +572,19 @@ async fn bad_input_is_refused_by_name_and_changes_nothing() {
         request(Method::PATCH, &light_path, r#"{"intensity": [-1, 1, 1]}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "intensity"),
         request(Method::PATCH, &light_path, r#"{"intensity": [1, 1, 1e7]}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "1000000"),
         request(Method::PATCH, &light_path, r#"{"intensity": [1e39, 1, 1]}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "inf"),
+        // Well-formed JSON out of any float's range, and a fourth channel: the shape, 422.
+        request(Method::PATCH, &light_path, r#"{"intensity": [1e999, 1, 1]}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "out of range"),
+        request(Method::PATCH, &light_path, r#"{"intensity": [1, 1, -1e999]}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "out of range"),
+        request(Method::PATCH, &light_path, r#"{"intensity": [1, 1, 1, 1]}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "invalid length 4"),
+        request(Method::PATCH, &light_path, r#"{"intensity": []}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "invalid length 0"),
+        request(Method::PATCH, &light_path, r#"{"intensity": [1, "2", 3]}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "invalid type"),
+        request(Method::PATCH, &light_path, r#"{"on": false, "on": true}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "duplicate field"),
+        request(Method::POST, "/api/state", format!(r#"{{"lights": {{"{light}": {{"intensity": [2, 2, 2, 2]}}}}}}"#)).refused(StatusCode::UNPROCESSABLE_ENTITY, "invalid length 4"),
+        // Malformed syntax stays 400, out-of-range numbers or not.
+        request(Method::PATCH, &light_path, r#"{"on": false} trailing"#).refused(StatusCode::BAD_REQUEST, "malformed JSON"),
+        request(Method::PATCH, &light_path, r#"{"intensity": [1e999, 1, 1]"#).refused(StatusCode::BAD_REQUEST, "malformed JSON"),
+        request(Method::PATCH, &light_path, r#"{"intensity": [1e, 1, 1]}"#).refused(StatusCode::BAD_REQUEST, "malformed JSON"),
+        request(Method::PATCH, &light_path, "   ").refused(StatusCode::BAD_REQUEST, "malformed JSON"),
         request(Method::PATCH, &light_path, r#"{"on": false, "intensity": [1, -0.5, 1]}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "intensity"),
         request(Method::PATCH, &object_path, r#"{"visible": 0}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "expected a boolean"),
         request(Method::PATCH, &object_path, r#"{}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "missing field `visible`"),
@@ -661,21 +674,81 @@ async fn bad_input_is_refused_by_name_and_changes_nothing() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn curl_style_form_content_type_is_accepted() {
-    // `curl -d '{"on":false}'` sends Content-Type: application/x-www-form-urlencoded.
+async fn a_change_must_be_sent_as_json() {
+    // `curl -d '{"on":false}'` sends Content-Type: application/x-www-form-urlencoded, as a
+    // cross-site form would: refused (415), and nothing changes. JSON with parameters passes.
     let server = start(Model::Exact).await;
     let scene: SceneView = get_json(&server, "/api/scene").await;
     let light = first_modifiable(&scene);
-    let response = server
-        .request(
+    let path = format!("/api/lights/{light}");
+    for (content_type, mention) in [
+        (
+            Some("application/x-www-form-urlencoded"),
+            "application/x-www-form-urlencoded",
+        ),
+        (Some("text/plain"), "text/plain"),
+        (
+            Some("multipart/form-data; boundary=x"),
+            "multipart/form-data",
+        ),
+        (Some("application/jsonp"), "application/jsonp"),
+        (None, "none was given"),
+    ] {
+        let headers: Vec<(&str, &str)> = content_type
+            .map(|t| vec![("Content-Type", t)])
+            .unwrap_or_default();
+        let response = server
+            .request(Method::PATCH, &path, &headers, r#"{"on":false}"#.into())
+            .await;
+        assert_eq!(
+            response.status(),
+            StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            "{content_type:?}"
+        );
+        let error: Value = response.json().await.expect("JSON");
+        let message = error["error"].as_str().expect("an error");
+        assert!(
+            message.contains("application/json") && message.contains(mention),
+            "{message}"
+        );
+    }
+    for (method, path, body) in [
+        (
             Method::PATCH,
-            &format!("/api/lights/{light}"),
-            &[("Content-Type", "application/x-www-form-urlencoded")],
-            r#"{"on":false}"#.into(),
-        )
-        .await;
-    assert_eq!(response.status(), StatusCode::OK);
-    let applied: AppliedView = response.json().await.expect("JSON");
-    assert_eq!(applied.version, 1);
-    assert!(!applied.state.lights[&light].on);
+            format!("/api/objects/{}", scene.objects[0].name),
+            r#"{"visible":false}"#,
+        ),
+        (Method::POST, "/api/state".to_string(), r#"{"objects":{}}"#),
+    ] {
+        let response = server
+            .request(
+                method.clone(),
+                &path,
+                &[("Content-Type", "text/plain")],
+                body.into(),
+            )
+            .await;
+        assert_eq!(
+            response.status(),
+            StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            "{method} {path}"
+        );
+    }
+    let state: StateView = get_json(&server, "/api/state").await;
+    assert_eq!(state.version, 0, "refused changes changed nothing");
+
+    for content_type in ["application/json", "Application/JSON; charset=utf-8"] {
+        let response = server
+            .request(
+                Method::PATCH,
+                &path,
+                &[("Content-Type", content_type)],
+                r#"{"on":false}"#.into(),
+            )
+            .await;
+        assert_eq!(response.status(), StatusCode::OK, "{content_type}");
+    }
+    let state: StateView = get_json(&server, "/api/state").await;
+    assert!(!state.lights[&light].on);
+    assert_eq!(state.version, 1);
 }

@@ -16,6 +16,7 @@ mod eval;
 mod export;
 mod http_api;
 mod http_concurrency;
+mod http_guard;
 mod scene_loading;
 mod serve_bake_cache;
 mod stability;

@@ -10,7 +10,7 @@ use relight::lightmap::LightMap;
 use relight::live::Session;
 use relight::scene::{load_scene, SceneOverrides};
 use relight::server::api::{AppliedView, StateView};
-use relight::server::AppState;
+use relight::server::{AppState, ServeConfig};
 use relight::state::{LightSetting, LightingState};
 
 use super::repo_path;
@@ -131,6 +131,7 @@ pub fn bits(values: &[f32]) -> Vec<u32> {
 /// A server on 127.0.0.1:0 serving `session`, stopped when dropped.
 pub struct TestServer {
     pub base: String,
+    pub address: std::net::SocketAddr,
     pub app: Arc<AppState>,
     pub client: reqwest::Client,
     stop: Option<tokio::sync::oneshot::Sender<()>>,
@@ -138,6 +139,11 @@ pub struct TestServer {
 
 impl TestServer {
     pub async fn start(session: Session) -> TestServer {
+        TestServer::start_with(session, ServeConfig::default()).await
+    }
+
+    /// `start` with a `ServeConfig` (token, limits, timeouts).
+    pub async fn start_with(session: Session, config: ServeConfig) -> TestServer {
         let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
             .await
             .expect("binding an ephemeral port");
@@ -149,12 +155,13 @@ impl TestServer {
             let shutdown = async move {
                 let _ = stopped.await;
             };
-            relight::server::serve(listener, served, shutdown)
+            relight::server::serve_with(listener, served, config, shutdown)
                 .await
                 .expect("serving");
         });
         TestServer {
             base: format!("http://{address}"),
+            address,
             app,
             client: reqwest::Client::new(),
             stop: Some(stop),
@@ -186,6 +193,7 @@ impl TestServer {
             .unwrap_or_else(|e| panic!("GET {path}: {e}"))
     }
 
+    /// A request with a JSON body (`Content-Type: application/json`).
     pub async fn send(
         &self,
         method: reqwest::Method,
@@ -195,6 +203,7 @@ impl TestServer {
         let request = self
             .client
             .request(method.clone(), self.url(path))
+            .header("content-type", "application/json")
             .body(body);
         request
             .send()
@@ -279,7 +288,8 @@ impl TestApp {
         &self.app.session
     }
 
-    /// One request through the router, with `headers`, answered whole.
+    /// One request through the router, with `headers` (and `Host: localhost` unless they
+    /// name one, as a client would send), answered whole.
     pub async fn request(
         &self,
         method: reqwest::Method,
@@ -291,6 +301,12 @@ impl TestApp {
         let mut request = axum::http::Request::builder()
             .method(method.clone())
             .uri(path);
+        if !headers
+            .iter()
+            .any(|(name, _)| name.eq_ignore_ascii_case("host"))
+        {
+            request = request.header("host", "localhost");
+        }
         for (name, value) in headers {
             request = request.header(*name, *value);
         }
@@ -335,8 +351,10 @@ impl TestApp {
             .unwrap_or_else(|e| panic!("GET {path}: {e}"))
     }
 
+    /// A request with a JSON body (`Content-Type: application/json`).
     pub async fn send(&self, method: reqwest::Method, path: &str, body: String) -> Reply {
-        self.request(method, path, &[], body).await
+        self.request(method, path, &[("content-type", "application/json")], body)
+            .await
     }
 
     /// A change that must succeed, answered with its `AppliedView`.
