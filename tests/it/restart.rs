@@ -78,7 +78,7 @@ async fn acknowledged_changes_survive_kill_9_and_no_etag_names_other_bytes() {
     let mut tagged: HashMap<String, Vec<u8>> = HashMap::new();
     let mut next_value = 1.0f64;
     let (mut total_acknowledged, mut unanswered_kept) = (0, 0);
-    let rounds = 4;
+    let rounds = 8;
     for round in 0..rounds {
         let server = ServeProcess::start(dir.path(), &args);
         let state: serde_json::Value = client
