@@ -1,7 +1,7 @@
 //! Nothing acknowledged is lost across restarts and kills: `relight serve` saves the state
-//! before it answers a change and resumes from it; a `kill -9` at a random moment loses no
-//! acknowledged change; versions keep counting; and no ETag ever names other bytes after a
-//! restart than before. Also the library side: `--reset-state`, a state saved for another
+//! before it answers a change and resumes from it; `kill -9` at random moments (eight of them)
+//! loses no acknowledged change; versions keep counting; and no ETag ever names other bytes
+//! after a restart than before. Also the library side: `--reset-state`, a state saved for another
 //! bake, an unreadable state file, and a change that cannot be saved.
 
 use std::collections::HashMap;
