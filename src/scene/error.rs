@@ -12,6 +12,8 @@ pub enum SceneError {
         path: PathBuf,
         source: std::io::Error,
     },
+    #[error("{path}: {reason}")]
+    BadSceneFile { path: PathBuf, reason: String },
     #[error("{path} is not valid glTF 2.0")]
     Parse { path: PathBuf, source: gltf::Error },
     #[error("{path} is a truncated .glb: {actual} bytes, {declared}")]
@@ -31,6 +33,25 @@ pub enum SceneError {
     BadBuffer {
         path: PathBuf,
         buffer: usize,
+        reason: String,
+    },
+    #[error("{path}: image {image}: {reason}")]
+    BadImage {
+        path: PathBuf,
+        image: usize,
+        reason: String,
+    },
+    #[error("mesh '{mesh}': {attribute} accessor {accessor}: {reason}")]
+    BadAccessor {
+        mesh: String,
+        attribute: String,
+        accessor: usize,
+        reason: String,
+    },
+    #[error("node {node} ('{name}'): {reason}")]
+    BadNode {
+        node: usize,
+        name: String,
         reason: String,
     },
     #[error("mesh '{mesh}' has no TEXCOORD_1 (the light-map UV set); unwrap it a second UV map and export again")]

@@ -2,7 +2,9 @@
 //! binary chunk, a data URI or a file beside the scene (percent-decoded), each added to the
 //! scene's content hash.
 
-use std::path::Path;
+use std::fs::File;
+use std::io::Read as _;
+use std::path::{Component, Path, PathBuf};
 
 use base64::Engine as _;
 
@@ -28,6 +30,73 @@ pub(super) fn check_glb_length(path: &Path, bytes: &[u8]) -> Result<(), SceneErr
     }
 }
 
+/// Largest scene file read. A .glb states its length in 32 bits (4 GiB at most) and a .gltf
+/// is parsed whole into memory, several times its size; 2 GiB is far beyond any scene whose
+/// light map fits the largest atlas, and keeps a runaway file from exhausting memory.
+pub(super) const MAX_SCENE_FILE_BYTES: u64 = 2 << 30;
+
+/// Largest image file read for a base colour texture: a 16k² RGBA PNG is well under it.
+pub(super) const MAX_IMAGE_BYTES: u64 = 256 << 20;
+
+/// Why a URI was not read: `refused` if it names something the loader will not read at all
+/// (outside the scene's folder, not a regular file, too large, another scheme), otherwise it
+/// could not be read (missing, unreadable, bad base64).
+#[derive(Debug)]
+pub(super) struct UriError {
+    pub refused: bool,
+    pub reason: String,
+}
+
+impl UriError {
+    fn refused(reason: String) -> Self {
+        UriError {
+            refused: true,
+            reason,
+        }
+    }
+    fn unreadable(reason: String) -> Self {
+        UriError {
+            refused: false,
+            reason,
+        }
+    }
+}
+
+/// Reads the scene file itself: a regular file (a named pipe or a device is refused before
+/// it can block or run forever) of at most `MAX_SCENE_FILE_BYTES`.
+pub(super) fn read_scene_file(path: &Path) -> Result<Vec<u8>, SceneError> {
+    let bad = |reason: String| SceneError::BadSceneFile {
+        path: path.into(),
+        reason,
+    };
+    let metadata = std::fs::metadata(path).map_err(|source| SceneError::Io {
+        path: path.into(),
+        source,
+    })?;
+    if !metadata.is_file() {
+        return Err(bad(format!("is {}", not_regular(&metadata))));
+    }
+    let file = open_regular(path).map_err(|e| match e {
+        OpenError::Io(source) => SceneError::Io {
+            path: path.into(),
+            source,
+        },
+        OpenError::NotRegular(what) => bad(format!("is {what}")),
+    })?;
+    let (bytes, longer) =
+        read_capped(file, MAX_SCENE_FILE_BYTES).map_err(|source| SceneError::Io {
+            path: path.into(),
+            source,
+        })?;
+    if longer {
+        return Err(bad(format!(
+            "is larger than {} MiB, the most a scene file may be",
+            MAX_SCENE_FILE_BYTES >> 20
+        )));
+    }
+    Ok(bytes)
+}
+
 pub(super) fn load_buffers(
     gltf: &gltf::Gltf,
     path: &Path,
@@ -45,11 +114,14 @@ pub(super) fn load_buffers(
                 })?
             }
             gltf::buffer::Source::Uri(uri) => {
-                read_uri(uri, base_dir).map_err(|reason| SceneError::BadBuffer {
-                    path: path.into(),
-                    buffer: buffer.index(),
-                    reason,
-                })?
+                // A file longer than its declared byteLength is allowed: read no more.
+                read_uri(uri, base_dir, buffer.length() as u64)
+                    .map_err(|e| SceneError::BadBuffer {
+                        path: path.into(),
+                        buffer: buffer.index(),
+                        reason: e.reason,
+                    })?
+                    .0
             }
         };
         if data.len() < buffer.length() {
@@ -66,34 +138,157 @@ pub(super) fn load_buffers(
     Ok(buffers)
 }
 
-/// Reads a `data:` URI (base64) or a file relative to the glTF file.
-pub(super) fn read_uri(uri: &str, base_dir: &Path) -> Result<Vec<u8>, String> {
+/// Reads a `data:` URI (base64) or a file inside the glTF file's folder (`base_dir`), at most
+/// `limit` bytes of it; the flag says whether the file held more.
+pub(super) fn read_uri(
+    uri: &str,
+    base_dir: &Path,
+    limit: u64,
+) -> Result<(Vec<u8>, bool), UriError> {
     if let Some(rest) = uri.strip_prefix("data:") {
         let (_, payload) = rest
             .split_once(";base64,")
-            .ok_or_else(|| "data URI is not base64".to_string())?;
-        return base64::engine::general_purpose::STANDARD
+            .ok_or_else(|| UriError::unreadable("data URI is not base64".into()))?;
+        let data = base64::engine::general_purpose::STANDARD
             .decode(payload)
-            .map_err(|e| format!("bad base64 in data URI: {e}"));
+            .map_err(|e| UriError::unreadable(format!("bad base64 in data URI: {e}")))?;
+        let longer = data.len() as u64 > limit;
+        return Ok((data, longer));
     }
-    if uri.contains("://") {
-        return Err(format!(
-            "'{uri}' is not a local file; only relative paths and data URIs are read"
-        ));
-    }
-    let decoded = percent_decode(uri);
-    let file = base_dir.join(&decoded);
-    std::fs::read(&file).map_err(|e| format!("cannot read {}: {e}", file.display()))
+    let file = confined_path(uri, base_dir).map_err(UriError::refused)?;
+    let opened = open_regular(&file).map_err(|e| match e {
+        OpenError::Io(e) => {
+            UriError::unreadable(format!("'{uri}': cannot read {}: {e}", file.display()))
+        }
+        OpenError::NotRegular(what) => UriError::refused(format!(
+            "'{uri}' is {what}; only regular files are read"
+        )),
+    })?;
+    read_capped(opened, limit)
+        .map_err(|e| UriError::unreadable(format!("'{uri}': cannot read {}: {e}", file.display())))
 }
 
-/// glTF URIs are percent-encoded (spaces as %20).
-fn percent_decode(uri: &str) -> String {
+/// The file a relative URI names inside `base_dir`: refused if the URI has a scheme, is an
+/// absolute path, or resolves (through `..` or a symbolic link) to somewhere outside
+/// `base_dir`.
+fn confined_path(uri: &str, base_dir: &Path) -> Result<PathBuf, String> {
+    if let Some((scheme, _)) = uri.split_once(':') {
+        let mut chars = scheme.chars();
+        let is_scheme = chars.next().is_some_and(|c| c.is_ascii_alphabetic())
+            && chars.all(|c| c.is_ascii_alphanumeric() || "+-.".contains(c));
+        if is_scheme {
+            return Err(format!(
+                "'{uri}' is not a local file ({scheme}: URI); only relative paths inside the                  scene's folder and data URIs are read"
+            ));
+        }
+    }
+    let decoded = percent_decode(uri)
+        .ok_or_else(|| format!("'{uri}' is not UTF-8 once percent-decoded"))?;
+    if decoded.contains('\0') || decoded.is_empty() {
+        return Err(format!("'{uri}' is not a file name"));
+    }
+    let relative = Path::new(&decoded);
+    let rooted = relative.has_root()
+        || relative
+            .components()
+            .any(|c| matches!(c, Component::Prefix(_) | Component::RootDir));
+    if rooted {
+        return Err(format!(
+            "'{uri}' is an absolute path; only files inside the scene's folder are read"
+        ));
+    }
+    let base = base_dir.canonicalize().map_err(|e| {
+        format!(
+            "cannot resolve the scene's folder {}: {e}",
+            base_dir.display()
+        )
+    })?;
+    let joined = base.join(relative);
+    let resolved = joined
+        .canonicalize()
+        .map_err(|e| format!("'{uri}': cannot read {}: {e}", joined.display()))?;
+    if !resolved.starts_with(&base) {
+        return Err(format!(
+            "'{uri}' resolves to {}, outside the scene's folder {}; only files inside it are              read",
+            resolved.display(),
+            base.display()
+        ));
+    }
+    Ok(resolved)
+}
+
+enum OpenError {
+    Io(std::io::Error),
+    NotRegular(&'static str),
+}
+
+/// What a file that is not a regular file is, for an error message.
+fn not_regular(metadata: &std::fs::Metadata) -> &'static str {
+    let kind = metadata.file_type();
+    if kind.is_dir() {
+        return "a directory";
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt as _;
+        if kind.is_fifo() {
+            return "a named pipe (FIFO)";
+        }
+        if kind.is_char_device() {
+            return "a character device";
+        }
+        if kind.is_block_device() {
+            return "a block device";
+        }
+        if kind.is_socket() {
+            return "a socket";
+        }
+    }
+    "not a regular file"
+}
+
+/// Opens `path` for reading if it is a regular file. On Unix it is opened non-blocking and
+/// without following a final symbolic link, so a path swapped for a named pipe after it was
+/// checked cannot block the open, and what was opened is checked again.
+fn open_regular(path: &Path) -> Result<File, OpenError> {
+    let metadata = std::fs::metadata(path).map_err(OpenError::Io)?;
+    if !metadata.is_file() {
+        return Err(OpenError::NotRegular(not_regular(&metadata)));
+    }
+    let mut options = std::fs::OpenOptions::new();
+    options.read(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt as _;
+        options.custom_flags(libc::O_NONBLOCK);
+    }
+    let file = options.open(path).map_err(OpenError::Io)?;
+    let opened = file.metadata().map_err(OpenError::Io)?;
+    if !opened.is_file() {
+        return Err(OpenError::NotRegular(not_regular(&opened)));
+    }
+    Ok(file)
+}
+
+/// The first `limit` bytes of `file`, and whether it holds more.
+fn read_capped(file: File, limit: u64) -> std::io::Result<(Vec<u8>, bool)> {
+    let expected = file.metadata().map(|m| m.len()).unwrap_or(0).min(limit);
+    let mut data = Vec::with_capacity(expected as usize);
+    file.take(limit.saturating_add(1)).read_to_end(&mut data)?;
+    let longer = data.len() as u64 > limit;
+    data.truncate(limit as usize);
+    Ok((data, longer))
+}
+
+/// glTF URIs are percent-encoded (spaces as %20); `None` if the bytes they decode to are not
+/// UTF-8.
+fn percent_decode(uri: &str) -> Option<String> {
     let bytes = uri.as_bytes();
     let mut out = Vec::with_capacity(bytes.len());
     let mut i = 0;
     while i < bytes.len() {
-        if bytes[i] == b'%' && i + 2 < bytes.len() {
-            let hex = std::str::from_utf8(&bytes[i + 1..i + 3]).ok();
+        if bytes[i] == b'%' {
+            let hex = bytes.get(i + 1..i + 3).and_then(|h| std::str::from_utf8(h).ok());
             if let Some(value) = hex.and_then(|h| u8::from_str_radix(h, 16).ok()) {
                 out.push(value);
                 i += 3;
@@ -103,5 +298,32 @@ fn percent_decode(uri: &str) -> String {
         out.push(bytes[i]);
         i += 1;
     }
-    String::from_utf8_lossy(&out).into_owned()
+    String::from_utf8(out).ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percent_decode_reads_escapes_up_to_the_last_byte() {
+        assert_eq!(percent_decode("a%20b.bin").as_deref(), Some("a b.bin"));
+        assert_eq!(percent_decode("scene%2").as_deref(), Some("scene%2"));
+        assert_eq!(percent_decode("scene%41").as_deref(), Some("sceneA"));
+        assert_eq!(percent_decode("%zz%").as_deref(), Some("%zz%"));
+        assert_eq!(percent_decode("%ff"), None);
+    }
+
+    #[test]
+    fn schemes_and_absolute_paths_are_refused_before_the_disk_is_touched() {
+        let nowhere = Path::new("/nonexistent-relight-folder");
+        for uri in ["/etc/passwd", "file:///etc/passwd", "http://x/y.bin", "%2Fetc%2Fpasswd"] {
+            let error = confined_path(uri, nowhere).unwrap_err();
+            assert!(error.contains(uri), "{error}");
+            assert!(
+                error.contains("absolute") || error.contains("not a local file"),
+                "{error}"
+            );
+        }
+    }
 }

@@ -1,26 +1,56 @@
 //! Materials as the baker needs them: the albedo (base colour factor × the mean of the base
-//! colour texture, decoded from sRGB to linear, cached per image).
+//! colour texture, decoded from sRGB to linear, cached per image). A texture that cannot be
+//! read or decoded is a note (the factor alone is used); one the loader refuses to read (a
+//! file outside the scene's folder, not a regular file, over `MAX_IMAGE_BYTES`) is an error.
 
 use glam::{Vec3, Vec4};
 
-use super::buffers::read_uri;
+use super::buffers::{read_uri, MAX_IMAGE_BYTES};
 use super::Loader;
+use crate::scene::SceneError;
+
+/// Most the image decoder may allocate: 512 MiB, an 8192² texture of 16-bit RGBA. A small file
+/// claiming a huge image is refused by the decoder instead of exhausting memory.
+const MAX_DECODED_BYTES: u64 = 512 << 20;
+/// Rows of a texture converted to f32 at a time.
+const STRIP_ROWS: u32 = 64;
+
+/// Why a texture was not used.
+enum TextureError {
+    /// The loader will not read it: an error.
+    Refused(String),
+    /// It could not be read or decoded: a note.
+    Unusable(String),
+}
+
+impl From<&str> for TextureError {
+    fn from(reason: &str) -> Self {
+        TextureError::Unusable(reason.into())
+    }
+}
 
 impl Loader<'_> {
     /// Base colour factor × the mean of the base colour texture (decoded, sRGB → linear).
-    pub(super) fn albedo(&mut self, material: &gltf::Material) -> Vec3 {
+    pub(super) fn albedo(&mut self, material: &gltf::Material) -> Result<Vec3, SceneError> {
         let pbr = material.pbr_metallic_roughness();
         let factor = Vec4::from(pbr.base_color_factor()).truncate();
         let Some(info) = pbr.base_color_texture() else {
-            return factor;
+            return Ok(factor);
         };
         let image_index = info.texture().source().index();
         if let Some(mean) = self.albedo_cache.get(&image_index) {
-            return factor * *mean;
+            return Ok(factor * *mean);
         }
         let mean = match self.texture_mean(image_index) {
             Ok(mean) => mean,
-            Err(reason) => {
+            Err(TextureError::Refused(reason)) => {
+                return Err(SceneError::BadImage {
+                    path: self.path.into(),
+                    image: image_index,
+                    reason,
+                })
+            }
+            Err(TextureError::Unusable(reason)) => {
                 self.report.notes.push(format!(
                     "base colour texture of material '{}' not used ({reason}); using the factor alone",
                     material.name().unwrap_or("?")
@@ -29,10 +59,10 @@ impl Loader<'_> {
             }
         };
         self.albedo_cache.insert(image_index, mean);
-        factor * mean
+        Ok(factor * mean)
     }
 
-    fn texture_mean(&mut self, image_index: usize) -> Result<Vec3, String> {
+    fn texture_mean(&mut self, image_index: usize) -> Result<Vec3, TextureError> {
         let image = self
             .gltf
             .images()
@@ -44,28 +74,62 @@ impl Loader<'_> {
                     .buffers
                     .get(view.buffer().index())
                     .ok_or("missing buffer")?;
-                buffer
-                    .get(view.offset()..view.offset() + view.length())
+                view.offset()
+                    .checked_add(view.length())
+                    .and_then(|end| buffer.get(view.offset()..end))
                     .ok_or("image view outside its buffer")?
                     .to_vec()
             }
-            gltf::image::Source::Uri { uri, .. } => read_uri(uri, self.base_dir)?,
+            gltf::image::Source::Uri { uri, .. } => {
+                let (bytes, longer) =
+                    read_uri(uri, self.base_dir, MAX_IMAGE_BYTES).map_err(|e| {
+                        if e.refused {
+                            TextureError::Refused(e.reason)
+                        } else {
+                            TextureError::Unusable(e.reason)
+                        }
+                    })?;
+                if longer {
+                    return Err(TextureError::Refused(format!(
+                        "'{uri}' is larger than {} MiB, the most an image may be",
+                        MAX_IMAGE_BYTES >> 20
+                    )));
+                }
+                bytes
+            }
         };
         self.hasher.update(&bytes);
-        let decoded = image::load_from_memory(&bytes)
-            .map_err(|e| e.to_string())?
-            .to_rgb32f();
-        let pixel_count = (decoded.width() as usize * decoded.height() as usize).max(1);
-        // Texels are sRGB-encoded: decode to linear before averaging.
-        let sum = decoded.pixels().fold(Vec3::ZERO, |sum, pixel| {
+        let mean = image_mean(&bytes).map_err(TextureError::Unusable)?;
+        Ok(mean)
+    }
+}
+
+/// The mean linear colour of an encoded image. Texels are sRGB-encoded: each is decoded to
+/// linear before averaging. What the decoder may allocate is bounded (`MAX_DECODED_BYTES`),
+/// and the image is converted to f32 a strip of rows at a time, not all at once.
+fn image_mean(bytes: &[u8]) -> Result<Vec3, String> {
+    let mut reader = image::ImageReader::new(std::io::Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(|e| e.to_string())?;
+    let mut limits = image::Limits::default();
+    limits.max_alloc = Some(MAX_DECODED_BYTES);
+    reader.limits(limits);
+    let decoded = reader.decode().map_err(|e| e.to_string())?;
+    let (width, height) = (decoded.width(), decoded.height());
+    let pixel_count = (width as usize * height as usize).max(1);
+    let mut sum = Vec3::ZERO;
+    for top in (0..height).step_by(STRIP_ROWS as usize) {
+        let rows = STRIP_ROWS.min(height - top);
+        let strip = decoded.crop_imm(0, top, width, rows).to_rgb32f();
+        sum = strip.pixels().fold(sum, |sum, pixel| {
             sum + Vec3::new(
                 srgb_to_linear(pixel[0]),
                 srgb_to_linear(pixel[1]),
                 srgb_to_linear(pixel[2]),
             )
         });
-        Ok(sum / pixel_count as f32)
     }
+    Ok(sum / pixel_count as f32)
 }
 
 /// sRGB transfer function, decoded: c ≤ 0.04045 → c/12.92, else ((c + 0.055)/1.055)^2.4.

@@ -5,6 +5,7 @@
 
 use glam::{Mat3, Mat4, Vec2, Vec3};
 
+use super::accessor::{self, Attribute};
 use super::Loader;
 use crate::scene::light::{Light, LightKind};
 use crate::scene::{MeshInstance, SceneError};
@@ -73,7 +74,7 @@ impl Loader<'_> {
             }
             let data = read_primitive(name, &primitive, buffers)?;
             let material = primitive.material();
-            let albedo = self.albedo(&material);
+            let albedo = self.albedo(&material)?;
             let emission = Vec3::from(material.emissive_factor())
                 * material.emissive_strength().unwrap_or(1.0);
             if !emission.is_finite() || emission.min_element() < 0.0 {
@@ -192,9 +193,9 @@ impl Loader<'_> {
     }
 }
 
-/// Reads a triangle primitive's vertex data and refuses what the baker cannot use: no
-/// POSITION or TEXCOORD_1, mismatched lengths, indices out of range, UVs outside [0,1],
-/// positions that are not finite.
+/// Reads a triangle primitive's vertex data (through `accessor`, every range checked) and
+/// refuses what the baker cannot use: no POSITION or TEXCOORD_1, accessors of the wrong type,
+/// mismatched lengths, indices out of range, UVs outside [0,1], positions that are not finite.
 fn read_primitive(
     name: &str,
     primitive: &gltf::Primitive,
@@ -204,21 +205,47 @@ fn read_primitive(
         mesh: name.into(),
         reason,
     };
-    let reader = primitive.reader(|buffer| buffers.get(buffer.index()).map(Vec::as_slice));
-    let positions: Vec<Vec3> = reader
-        .read_positions()
-        .ok_or_else(|| bad_mesh("a primitive has no POSITION".into()))?
-        .map(Vec3::from)
-        .collect();
-    let uvs: Vec<Vec2> = reader
-        .read_tex_coords(1)
-        .ok_or_else(|| SceneError::MissingLightmapUv { mesh: name.into() })?
-        .into_f32()
+    let bad_accessor = |attribute: String, accessor: &gltf::Accessor| {
+        let index = accessor.index();
+        move |reason: String| SceneError::BadAccessor {
+            mesh: name.into(),
+            attribute,
+            accessor: index,
+            reason,
+        }
+    };
+    let attribute = |attribute: Attribute| -> Option<gltf::Accessor> {
+        let semantic = match attribute {
+            Attribute::Position => gltf::Semantic::Positions,
+            Attribute::Normal => gltf::Semantic::Normals,
+            Attribute::TexCoord(set) => gltf::Semantic::TexCoords(set),
+        };
+        primitive.get(&semantic)
+    };
+    let read3 = |which: Attribute, accessor: gltf::Accessor| {
+        accessor::read_floats::<3>(&accessor, which, buffers)
+            .map(|v| v.into_iter().map(Vec3::from).collect::<Vec<_>>())
+            .map_err(bad_accessor(which.name(), &accessor))
+    };
+    let positions = read3(
+        Attribute::Position,
+        attribute(Attribute::Position)
+            .ok_or_else(|| bad_mesh("a primitive has no POSITION".into()))?,
+    )?;
+    let uv_accessor = attribute(Attribute::TexCoord(1))
+        .ok_or_else(|| SceneError::MissingLightmapUv { mesh: name.into() })?;
+    let uvs: Vec<Vec2> = accessor::read_floats::<2>(&uv_accessor, Attribute::TexCoord(1), buffers)
+        .map_err(bad_accessor(Attribute::TexCoord(1).name(), &uv_accessor))?
+        .into_iter()
         .map(Vec2::from)
         .collect();
-    let normals: Option<Vec<Vec3>> = reader.read_normals().map(|n| n.map(Vec3::from).collect());
-    let indices: Vec<u32> = match reader.read_indices() {
-        Some(indices) => indices.into_u32().collect(),
+    let normals = match attribute(Attribute::Normal) {
+        Some(accessor) => Some(read3(Attribute::Normal, accessor)?),
+        None => None,
+    };
+    let indices: Vec<u32> = match primitive.indices() {
+        Some(accessor) => accessor::read_indices(&accessor, buffers)
+            .map_err(bad_accessor("indices".into(), &accessor))?,
         None => (0..positions.len() as u32).collect(),
     };
     if uvs.len() != positions.len() {
@@ -227,6 +254,15 @@ fn read_primitive(
             uvs.len(),
             positions.len()
         )));
+    }
+    if let Some(normals) = &normals {
+        if normals.len() != positions.len() {
+            return Err(bad_mesh(format!(
+                "NORMAL has {} entries for {} positions",
+                normals.len(),
+                positions.len()
+            )));
+        }
     }
     if let Some(bad) = indices.iter().find(|&&i| i as usize >= positions.len()) {
         return Err(bad_mesh(format!(

@@ -8,7 +8,9 @@
 //! in the atlas (`layout`). `load_scene` does both. Every problem with the input is a
 //! `SceneError` naming its cause.
 
+mod accessor;
 mod buffers;
+mod hierarchy;
 mod layout;
 mod lights;
 mod material;
@@ -60,21 +62,22 @@ pub struct ParsedScene {
 /// Reads `path` with the marks `overrides` replace (toggleable objects, static lights); the
 /// atlas settings are `lay_out`'s.
 pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, SceneError> {
-    let bytes = std::fs::read(path).map_err(|source| SceneError::Io {
-        path: path.into(),
-        source,
-    })?;
+    let bytes = buffers::read_scene_file(path)?;
     buffers::check_glb_length(path, &bytes)?;
     lights::check_light_numbers(&bytes)?;
     let gltf = gltf::Gltf::from_slice(&bytes).map_err(|source| SceneError::Parse {
         path: path.into(),
         source,
     })?;
-    let base_dir = path.parent().unwrap_or(Path::new("."));
+    let base_dir = match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => dir,
+        _ => Path::new("."),
+    };
     let mut hasher = xxhash_rust::xxh3::Xxh3::new();
     hasher.update(&bytes);
     let buffers = buffers::load_buffers(&gltf, path, base_dir, &mut hasher)?;
     let mut loader = Loader {
+        path,
         base_dir,
         buffers: &buffers,
         gltf: &gltf,
@@ -94,9 +97,8 @@ pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, Sce
         .map(|s| marks::extras_value(s.extras()))
         .unwrap_or_default();
     if let Some(scene) = &scene {
-        for node in scene.nodes() {
-            loader.visit(&node, Mat4::IDENTITY, None)?;
-        }
+        hierarchy::check(&gltf, scene)?;
+        loader.walk(scene)?;
     }
     loader.check_names()?;
     if loader.raw_triangles.is_empty() {
@@ -115,6 +117,7 @@ pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, Sce
 
 /// The walk over the node hierarchy and what it has gathered so far.
 struct Loader<'a> {
+    path: &'a Path,
     base_dir: &'a Path,
     buffers: &'a [Vec<u8>],
     gltf: &'a gltf::Gltf,
@@ -149,14 +152,41 @@ impl Loader<'_> {
         marked
     }
 
+    /// Visits the scene's nodes depth first, parents before children and children in order,
+    /// with an explicit stack (`hierarchy::check` has made sure the nodes form a forest, so
+    /// every node is visited once however deep the hierarchy).
+    fn walk(&mut self, scene: &gltf::Scene) -> Result<(), SceneError> {
+        let mut stack: Vec<(gltf::Node, Mat4, Option<u32>)> = scene
+            .nodes()
+            .map(|node| (node, Mat4::IDENTITY, None))
+            .collect();
+        stack.reverse();
+        while let Some((node, parent, object)) = stack.pop() {
+            let (world, object) = self.visit(&node, parent, object)?;
+            let first_child = stack.len();
+            stack.extend(node.children().map(|child| (child, world, object)));
+            stack[first_child..].reverse();
+        }
+        Ok(())
+    }
+
+    /// One node's own content: its toggleable mark, mesh and light. Returns its world matrix
+    /// and the toggleable object its children belong to.
     fn visit(
         &mut self,
         node: &gltf::Node,
         parent: Mat4,
         object: Option<u32>,
-    ) -> Result<(), SceneError> {
+    ) -> Result<(Mat4, Option<u32>), SceneError> {
         let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
         let name = node_name(node);
+        if !world.is_finite() {
+            return Err(SceneError::BadNode {
+                node: node.index(),
+                name,
+                reason: "its world transform is not finite (NaN or infinity)".into(),
+            });
+        }
         let mut object = object;
         let has_geometry = node.mesh().is_some() || node.children().len() > 0;
         if has_geometry && self.is_toggleable(node, &name) {
@@ -178,9 +208,6 @@ impl Loader<'_> {
         if let Some(light) = node.light() {
             self.add_light(node, &name, &light, world)?;
         }
-        for child in node.children() {
-            self.visit(&child, world, object)?;
-        }
-        Ok(())
+        Ok((world, object))
     }
 }

@@ -1,0 +1,342 @@
+//! Accessor data read by hand, every range checked before a byte is touched: the accessor's
+//! type and component type against what its attribute may use (`encoding_for`), its
+//! byteOffset, byteStride and count against its buffer view, the view against its buffer,
+//! and sparse substitutions (indices strictly increasing and in range). The `gltf` crate's
+//! own reader trusts all of these and panics (or overflows) on a file that lies, so it is
+//! not used.
+
+use gltf::accessor::{DataType, Dimensions};
+
+/// Largest element count of an accessor without a buffer view (a sparse accessor over zeros):
+/// nothing else bounds what it allocates. 2^24 vertices is far beyond what a light-mapped mesh
+/// needs.
+const MAX_UNBACKED_COUNT: usize = 1 << 24;
+
+/// A vertex attribute the loader reads, and what glTF calls it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Attribute {
+    Position,
+    Normal,
+    TexCoord(u32),
+}
+
+impl Attribute {
+    pub(super) fn name(self) -> String {
+        match self {
+            Attribute::Position => "POSITION".into(),
+            Attribute::Normal => "NORMAL".into(),
+            Attribute::TexCoord(set) => format!("TEXCOORD_{set}"),
+        }
+    }
+
+    /// The element type the attribute must have.
+    fn dimensions(self) -> Dimensions {
+        match self {
+            Attribute::Position | Attribute::Normal => Dimensions::Vec3,
+            Attribute::TexCoord(_) => Dimensions::Vec2,
+        }
+    }
+}
+
+/// How one stored component becomes an f32.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) struct Encoding {
+    data_type: DataType,
+    normalized: bool,
+}
+
+/// The component encodings `attribute` may use. glTF 2.0 core: POSITION and NORMAL are float,
+/// TEXCOORD_n float or normalized unsigned byte / short. This is the one table to extend for
+/// KHR_mesh_quantization (issue 11: byte / short POSITION and TEXCOORD, normalized or not,
+/// normalized byte / short NORMAL); `Encoding::decode` already reads every integer type.
+fn encoding_for(attribute: Attribute, data_type: DataType, normalized: bool) -> Option<Encoding> {
+    let allowed = match (attribute, data_type) {
+        (_, DataType::F32) => true,
+        (Attribute::TexCoord(_), DataType::U8 | DataType::U16) => normalized,
+        _ => false,
+    };
+    allowed.then_some(Encoding {
+        data_type,
+        normalized: normalized && data_type != DataType::F32,
+    })
+}
+
+impl Encoding {
+    /// One component from its little-endian bytes (`bytes` is exactly its size). Normalized
+    /// integers map to [0,1] (unsigned) or [-1,1] (signed), as the glTF spec says.
+    fn decode(self, bytes: &[u8]) -> f32 {
+        let mut word = [0u8; 4];
+        for (slot, byte) in word.iter_mut().zip(bytes) {
+            *slot = *byte;
+        }
+        let [b0, b1, ..] = word;
+        match (self.data_type, self.normalized) {
+            (DataType::F32, _) => f32::from_le_bytes(word),
+            (DataType::U8, true) => b0 as f32 / 255.0,
+            (DataType::U8, false) => b0 as f32,
+            (DataType::I8, true) => (b0 as i8 as f32 / 127.0).max(-1.0),
+            (DataType::I8, false) => b0 as i8 as f32,
+            (DataType::U16, true) => u16::from_le_bytes([b0, b1]) as f32 / 65535.0,
+            (DataType::U16, false) => u16::from_le_bytes([b0, b1]) as f32,
+            (DataType::I16, true) => (i16::from_le_bytes([b0, b1]) as f32 / 32767.0).max(-1.0),
+            (DataType::I16, false) => i16::from_le_bytes([b0, b1]) as f32,
+            (DataType::U32, _) => u32::from_le_bytes(word) as f32,
+        }
+    }
+}
+
+/// Reads `accessor` as `attribute`: N floats per element, N = 3 for VEC3 and 2 for VEC2.
+pub(super) fn read_floats<const N: usize>(
+    accessor: &gltf::Accessor,
+    attribute: Attribute,
+    buffers: &[Vec<u8>],
+) -> Result<Vec<[f32; N]>, String> {
+    let dimensions = accessor.dimensions();
+    let data_type = accessor.data_type();
+    let encoding = encoding_for(attribute, data_type, accessor.normalized())
+        .filter(|_| dimensions == attribute.dimensions() && dimensions.multiplicity() == N)
+        .ok_or_else(|| {
+            format!(
+                "is {dimensions:?} of {}{data_type:?}, which {} cannot be read as (supported: {:?} \
+                 of F32{})",
+                if accessor.normalized() {
+                    "normalized "
+                } else {
+                    ""
+                },
+                attribute.name(),
+                attribute.dimensions(),
+                if matches!(attribute, Attribute::TexCoord(_)) {
+                    ", or of normalized U8 / U16"
+                } else {
+                    ""
+                }
+            )
+        })?;
+    let size = data_type.size();
+    read_elements(accessor, buffers, size * N, [0.0; N], |bytes| {
+        std::array::from_fn(|i| encoding.decode(bytes.get(i * size..(i + 1) * size).unwrap_or(&[])))
+    })
+}
+
+/// Reads an index accessor: SCALAR unsigned byte, short or int.
+pub(super) fn read_indices(
+    accessor: &gltf::Accessor,
+    buffers: &[Vec<u8>],
+) -> Result<Vec<u32>, String> {
+    let dimensions = accessor.dimensions();
+    let data_type = accessor.data_type();
+    if dimensions != Dimensions::Scalar || !matches!(data_type, DataType::U8 | DataType::U16 | DataType::U32)
+    {
+        return Err(format!(
+            "is {dimensions:?} of {data_type:?}; indices must be Scalar of U8, U16 or U32"
+        ));
+    }
+    let encoding = Encoding {
+        data_type,
+        normalized: false,
+    };
+    read_elements(accessor, buffers, data_type.size(), 0, |bytes| {
+        encoding.decode(bytes) as u32
+    })
+}
+
+/// The bytes of a buffer view, checked to lie inside its buffer's declared length.
+fn view_bytes<'b>(view: &gltf::buffer::View, buffers: &'b [Vec<u8>]) -> Result<&'b [u8], String> {
+    let buffer = view.buffer();
+    let (offset, length) = (view.offset(), view.length());
+    let declared = buffer.length();
+    let data = buffers
+        .get(buffer.index())
+        .ok_or_else(|| format!("buffer {} was not loaded", buffer.index()))?;
+    offset
+        .checked_add(length)
+        .filter(|&end| end <= declared)
+        .and_then(|end| data.get(offset..end))
+        .ok_or_else(|| {
+            format!(
+                "buffer view {} (byteOffset {offset}, byteLength {length}) runs past buffer {} \
+                 ({declared} bytes)",
+                view.index(),
+                buffer.index()
+            )
+        })
+}
+
+/// `count` elements of `element_size` bytes, `stride` apart from `offset`, inside `bytes`:
+/// the end of the last one, if it is in range.
+fn span_end(offset: usize, stride: usize, count: usize, element_size: usize) -> Option<usize> {
+    stride
+        .checked_mul(count.checked_sub(1)?)?
+        .checked_add(offset)?
+        .checked_add(element_size)
+}
+
+/// Every element of `accessor` (`element_size` bytes each) through `decode`, its sparse
+/// substitutions applied.
+fn read_elements<T: Copy>(
+    accessor: &gltf::Accessor,
+    buffers: &[Vec<u8>],
+    element_size: usize,
+    zero: T,
+    decode: impl Fn(&[u8]) -> T,
+) -> Result<Vec<T>, String> {
+    let count = accessor.count();
+    if count == 0 {
+        return Err("has count 0; glTF requires at least 1".into());
+    }
+    let mut values = match accessor.view() {
+        Some(view) => {
+            let bytes = view_bytes(&view, buffers)?;
+            let stride = view.stride().unwrap_or(element_size);
+            if stride < element_size {
+                return Err(format!(
+                    "buffer view {} has byteStride {stride}, less than the {element_size}-byte \
+                     element",
+                    view.index()
+                ));
+            }
+            let offset = accessor.offset();
+            let end = span_end(offset, stride, count, element_size);
+            if end.is_none_or(|end| end > bytes.len()) {
+                return Err(format!(
+                    "byteOffset {offset} + byteStride {stride} × (count {count} − 1) + \
+                     {element_size} bytes runs past buffer view {} ({} bytes)",
+                    view.index(),
+                    bytes.len()
+                ));
+            }
+            let mut values = Vec::with_capacity(count);
+            for i in 0..count {
+                let start = offset + i * stride;
+                let element = bytes
+                    .get(start..start + element_size)
+                    .ok_or("element out of range")?;
+                values.push(decode(element));
+            }
+            values
+        }
+        None if accessor.sparse().is_none() => {
+            return Err("has neither a bufferView nor sparse values".into())
+        }
+        None if count > MAX_UNBACKED_COUNT => {
+            return Err(format!(
+                "has count {count} without a bufferView; at most {MAX_UNBACKED_COUNT} are read"
+            ))
+        }
+        None => vec![zero; count],
+    };
+    if let Some(sparse) = accessor.sparse() {
+        substitute_sparse(&sparse, buffers, element_size, &decode, &mut values)
+            .map_err(|reason| format!("sparse: {reason}"))?;
+    }
+    Ok(values)
+}
+
+/// Applies a sparse accessor's (index, value) pairs to `values`.
+fn substitute_sparse<T>(
+    sparse: &gltf::accessor::sparse::Sparse,
+    buffers: &[Vec<u8>],
+    element_size: usize,
+    decode: &impl Fn(&[u8]) -> T,
+    values: &mut [T],
+) -> Result<(), String> {
+    let n = sparse.count();
+    if n == 0 || n > values.len() {
+        return Err(format!(
+            "count {n} must be between 1 and the accessor's count {}",
+            values.len()
+        ));
+    }
+    let (indices, substitutes) = (sparse.indices(), sparse.values());
+    let index_size = indices.index_type().size();
+    let index_bytes = packed_range(&indices.view(), indices.offset(), n, index_size, buffers)
+        .map_err(|reason| format!("indices: {reason}"))?;
+    let value_bytes = packed_range(&substitutes.view(), substitutes.offset(), n, element_size, buffers)
+        .map_err(|reason| format!("values: {reason}"))?;
+    let count = values.len();
+    let mut previous: Option<usize> = None;
+    for (index, value) in index_bytes
+        .chunks_exact(index_size)
+        .zip(value_bytes.chunks_exact(element_size))
+    {
+        let mut word = [0u8; 4];
+        for (slot, byte) in word.iter_mut().zip(index) {
+            *slot = *byte;
+        }
+        let target = u32::from_le_bytes(word) as usize;
+        if previous.is_some_and(|p| target <= p) {
+            return Err(format!("index {target} does not increase strictly"));
+        }
+        let slot = values.get_mut(target).ok_or_else(|| {
+            format!("index {target} is out of range for count {count}")
+        })?;
+        *slot = decode(value);
+        previous = Some(target);
+    }
+    Ok(())
+}
+
+/// `n` tightly packed elements of `size` bytes at `offset` in a sparse indices or values view.
+fn packed_range<'b>(
+    view: &gltf::buffer::View,
+    offset: usize,
+    n: usize,
+    size: usize,
+    buffers: &'b [Vec<u8>],
+) -> Result<&'b [u8], String> {
+    if view.stride().is_some() {
+        return Err(format!(
+            "buffer view {} has a byteStride, which sparse data must not",
+            view.index()
+        ));
+    }
+    let bytes = view_bytes(view, buffers)?;
+    n.checked_mul(size)
+        .and_then(|length| offset.checked_add(length))
+        .and_then(|end| bytes.get(offset..end))
+        .ok_or_else(|| {
+            format!(
+                "byteOffset {offset} + {n} × {size} bytes runs past buffer view {} ({} bytes)",
+                view.index(),
+                bytes.len()
+            )
+        })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn core_encodings_are_accepted_and_others_are_not() {
+        assert!(encoding_for(Attribute::Position, DataType::F32, false).is_some());
+        assert!(encoding_for(Attribute::Position, DataType::U16, false).is_none());
+        assert!(encoding_for(Attribute::Position, DataType::I16, true).is_none());
+        assert!(encoding_for(Attribute::Normal, DataType::I8, true).is_none());
+        assert!(encoding_for(Attribute::TexCoord(1), DataType::U16, true).is_some());
+        assert!(encoding_for(Attribute::TexCoord(1), DataType::U16, false).is_none());
+        assert!(encoding_for(Attribute::TexCoord(1), DataType::U32, true).is_none());
+    }
+
+    #[test]
+    fn normalized_integers_decode_as_the_spec_says() {
+        let e = |data_type, normalized| Encoding {
+            data_type,
+            normalized,
+        };
+        assert_eq!(e(DataType::U8, true).decode(&[255]), 1.0);
+        assert_eq!(e(DataType::I8, true).decode(&[0x80]), -1.0);
+        assert_eq!(e(DataType::U16, true).decode(&[0xff, 0xff]), 1.0);
+        assert_eq!(e(DataType::I16, false).decode(&[0xfe, 0xff]), -2.0);
+        assert_eq!(e(DataType::F32, false).decode(&1.5f32.to_le_bytes()), 1.5);
+    }
+
+    #[test]
+    fn spans_that_overflow_are_none() {
+        assert_eq!(span_end(4, 12, 2, 12), Some(28));
+        assert_eq!(span_end(0, 12, 0, 12), None);
+        assert_eq!(span_end(usize::MAX, 12, 1, 12), None);
+        assert_eq!(span_end(0, usize::MAX, 3, 12), None);
+    }
+}
