@@ -1,6 +1,11 @@
 //! Bad input of every kind gets an error naming its cause, never a panic: scene files
 //! (missing TEXCOORD_1, a truncated .glb, broken light intensities, UVs out of range,
-//! duplicate names), `--set` names, and corrupted bakes on disk.
+//! duplicate names; accessors, node hierarchies and URIs in `accessors`, `hierarchy` and
+//! `uris`), `--set` names, and corrupted bakes on disk.
+
+mod accessors;
+mod hierarchy;
+mod uris;
 
 use crate::support;
 

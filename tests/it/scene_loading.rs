@@ -176,3 +176,22 @@ fn base_colour_texture_contributes_its_linear_mean() {
         "{albedo:?} vs factor × {mean}"
     );
 }
+
+/// A chain of 100 000 nodes, each one metre further along x, loads: the walk keeps its own
+/// stack, so depth costs heap, not the thread's 2 MiB stack (the recursive walk overflowed).
+#[test]
+fn a_chain_of_a_hundred_thousand_nodes_loads() {
+    const DEPTH: usize = 100_000;
+    let mut json = support::handmade::triangle();
+    let mut nodes: Vec<serde_json::Value> = (0..DEPTH - 1)
+        .map(|i| serde_json::json!({ "translation": [1.0, 0.0, 0.0], "children": [i + 1] }))
+        .collect();
+    nodes.push(serde_json::json!({ "name": "tri", "mesh": 0, "translation": [1.0, 0.0, 0.0] }));
+    json["nodes"] = serde_json::Value::Array(nodes);
+    let scene = support::handmade::load_json(&json).unwrap();
+    let xs = scene.triangles[0].positions.map(|p| p.x);
+    assert_eq!(
+        (xs.iter().copied().fold(f32::MAX, f32::min), xs.iter().copied().fold(f32::MIN, f32::max)),
+        (DEPTH as f32, DEPTH as f32 + 1.0)
+    );
+}

@@ -1,7 +1,9 @@
 //! Helpers shared by the integration tests: small bakes, scene files in temporary
 //! directories, and light-map comparison with a relative tolerance; `server` adds what the
-//! service tests need (re-exported here, so every test says `support::…`).
+//! service tests need (re-exported here, so every test says `support::…`); `handmade` is a
+//! one-triangle glTF written by hand, for tests that break it one field at a time.
 
+pub mod handmade;
 mod server;
 
 pub use server::*;
