@@ -14,6 +14,7 @@ mod cache_sequence;
 mod cli;
 mod eval;
 mod export;
+mod fuzz_gltf;
 mod http_api;
 mod http_concurrency;
 mod scene_loading;

@@ -191,7 +191,10 @@ fn a_chain_of_a_hundred_thousand_nodes_loads() {
     let scene = support::handmade::load_json(&json).unwrap();
     let xs = scene.triangles[0].positions.map(|p| p.x);
     assert_eq!(
-        (xs.iter().copied().fold(f32::MAX, f32::min), xs.iter().copied().fold(f32::MIN, f32::max)),
+        (
+            xs.iter().copied().fold(f32::MAX, f32::min),
+            xs.iter().copied().fold(f32::MIN, f32::max)
+        ),
         (DEPTH as f32, DEPTH as f32 + 1.0)
     );
 }

@@ -126,7 +126,8 @@ pub(super) fn read_indices(
 ) -> Result<Vec<u32>, String> {
     let dimensions = accessor.dimensions();
     let data_type = accessor.data_type();
-    if dimensions != Dimensions::Scalar || !matches!(data_type, DataType::U8 | DataType::U16 | DataType::U32)
+    if dimensions != Dimensions::Scalar
+        || !matches!(data_type, DataType::U8 | DataType::U16 | DataType::U32)
     {
         return Err(format!(
             "is {dimensions:?} of {data_type:?}; indices must be Scalar of U8, U16 or U32"
@@ -252,8 +253,14 @@ fn substitute_sparse<T>(
     let index_size = indices.index_type().size();
     let index_bytes = packed_range(&indices.view(), indices.offset(), n, index_size, buffers)
         .map_err(|reason| format!("indices: {reason}"))?;
-    let value_bytes = packed_range(&substitutes.view(), substitutes.offset(), n, element_size, buffers)
-        .map_err(|reason| format!("values: {reason}"))?;
+    let value_bytes = packed_range(
+        &substitutes.view(),
+        substitutes.offset(),
+        n,
+        element_size,
+        buffers,
+    )
+    .map_err(|reason| format!("values: {reason}"))?;
     let count = values.len();
     let mut previous: Option<usize> = None;
     for (index, value) in index_bytes
@@ -268,9 +275,9 @@ fn substitute_sparse<T>(
         if previous.is_some_and(|p| target <= p) {
             return Err(format!("index {target} does not increase strictly"));
         }
-        let slot = values.get_mut(target).ok_or_else(|| {
-            format!("index {target} is out of range for count {count}")
-        })?;
+        let slot = values
+            .get_mut(target)
+            .ok_or_else(|| format!("index {target} is out of range for count {count}"))?;
         *slot = decode(value);
         previous = Some(target);
     }

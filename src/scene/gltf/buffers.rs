@@ -160,9 +160,9 @@ pub(super) fn read_uri(
         OpenError::Io(e) => {
             UriError::unreadable(format!("'{uri}': cannot read {}: {e}", file.display()))
         }
-        OpenError::NotRegular(what) => UriError::refused(format!(
-            "'{uri}' is {what}; only regular files are read"
-        )),
+        OpenError::NotRegular(what) => {
+            UriError::refused(format!("'{uri}' is {what}; only regular files are read"))
+        }
     })?;
     read_capped(opened, limit)
         .map_err(|e| UriError::unreadable(format!("'{uri}': cannot read {}: {e}", file.display())))
@@ -178,12 +178,13 @@ fn confined_path(uri: &str, base_dir: &Path) -> Result<PathBuf, String> {
             && chars.all(|c| c.is_ascii_alphanumeric() || "+-.".contains(c));
         if is_scheme {
             return Err(format!(
-                "'{uri}' is not a local file ({scheme}: URI); only relative paths inside the                  scene's folder and data URIs are read"
+                "'{uri}' is not a local file ({scheme}: URI); only relative paths inside the \
+                 scene's folder and data URIs are read"
             ));
         }
     }
-    let decoded = percent_decode(uri)
-        .ok_or_else(|| format!("'{uri}' is not UTF-8 once percent-decoded"))?;
+    let decoded =
+        percent_decode(uri).ok_or_else(|| format!("'{uri}' is not UTF-8 once percent-decoded"))?;
     if decoded.contains('\0') || decoded.is_empty() {
         return Err(format!("'{uri}' is not a file name"));
     }
@@ -209,7 +210,8 @@ fn confined_path(uri: &str, base_dir: &Path) -> Result<PathBuf, String> {
         .map_err(|e| format!("'{uri}': cannot read {}: {e}", joined.display()))?;
     if !resolved.starts_with(&base) {
         return Err(format!(
-            "'{uri}' resolves to {}, outside the scene's folder {}; only files inside it are              read",
+            "'{uri}' resolves to {}, outside the scene's folder {}; only files inside it are \
+             read",
             resolved.display(),
             base.display()
         ));
@@ -288,7 +290,9 @@ fn percent_decode(uri: &str) -> Option<String> {
     let mut i = 0;
     while i < bytes.len() {
         if bytes[i] == b'%' {
-            let hex = bytes.get(i + 1..i + 3).and_then(|h| std::str::from_utf8(h).ok());
+            let hex = bytes
+                .get(i + 1..i + 3)
+                .and_then(|h| std::str::from_utf8(h).ok());
             if let Some(value) = hex.and_then(|h| u8::from_str_radix(h, 16).ok()) {
                 out.push(value);
                 i += 3;
@@ -317,7 +321,12 @@ mod tests {
     #[test]
     fn schemes_and_absolute_paths_are_refused_before_the_disk_is_touched() {
         let nowhere = Path::new("/nonexistent-relight-folder");
-        for uri in ["/etc/passwd", "file:///etc/passwd", "http://x/y.bin", "%2Fetc%2Fpasswd"] {
+        for uri in [
+            "/etc/passwd",
+            "file:///etc/passwd",
+            "http://x/y.bin",
+            "%2Fetc%2Fpasswd",
+        ] {
             let error = confined_path(uri, nowhere).unwrap_err();
             assert!(error.contains(uri), "{error}");
             assert!(

@@ -8,19 +8,8 @@ use crate::scene::light::{Light, LightKind};
 use crate::scene::{marks, SceneError};
 
 /// Light intensities the glTF parser would only call "invalid type" (a string "NaN", say)
-/// are reported by light name before parsing.
-pub(super) fn check_light_numbers(bytes: &[u8]) -> Result<(), SceneError> {
-    let json_bytes = if bytes.starts_with(b"glTF") {
-        match gltf::binary::Glb::from_slice(bytes) {
-            Ok(glb) => glb.json.into_owned(),
-            Err(_) => return Ok(()),
-        }
-    } else {
-        bytes.to_vec()
-    };
-    let Ok(root) = serde_json::from_slice::<serde_json::Value>(&json_bytes) else {
-        return Ok(());
-    };
+/// are reported by light name before parsing (`root` is the file's JSON).
+pub(super) fn check_light_numbers(root: &serde_json::Value) -> Result<(), SceneError> {
     let Some(lights) = root
         .pointer("/extensions/KHR_lights_punctual/lights")
         .and_then(|l| l.as_array())

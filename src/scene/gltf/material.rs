@@ -63,13 +63,21 @@ impl Loader<'_> {
     }
 
     fn texture_mean(&mut self, image_index: usize) -> Result<Vec3, TextureError> {
+        // From the JSON, not `gltf::Image::source`, which unwraps a missing uri or mimeType.
         let image = self
             .gltf
-            .images()
-            .nth(image_index)
+            .document
+            .as_json()
+            .images
+            .get(image_index)
             .ok_or("image index out of range")?;
-        let bytes: Vec<u8> = match image.source() {
-            gltf::image::Source::View { view, .. } => {
+        let bytes: Vec<u8> = match (&image.buffer_view, &image.uri) {
+            (Some(view), _) => {
+                let view = self
+                    .gltf
+                    .views()
+                    .nth(view.value())
+                    .ok_or("bufferView out of range")?;
                 let buffer = self
                     .buffers
                     .get(view.buffer().index())
@@ -80,7 +88,7 @@ impl Loader<'_> {
                     .ok_or("image view outside its buffer")?
                     .to_vec()
             }
-            gltf::image::Source::Uri { uri, .. } => {
+            (None, Some(uri)) => {
                 let (bytes, longer) =
                     read_uri(uri, self.base_dir, MAX_IMAGE_BYTES).map_err(|e| {
                         if e.refused {
@@ -97,6 +105,7 @@ impl Loader<'_> {
                 }
                 bytes
             }
+            (None, None) => return Err("the image has neither a uri nor a bufferView".into()),
         };
         self.hasher.update(&bytes);
         let mean = image_mean(&bytes).map_err(TextureError::Unusable)?;

@@ -193,6 +193,33 @@ impl Loader<'_> {
     }
 }
 
+/// A primitive's POSITION must name an accessor that exists: the glTF parser's own validation
+/// indexes the accessors with it unchecked (gltf-json 1.4 `primitive_validate_hook`), so it is
+/// checked here first, on the parsed but not yet validated JSON.
+pub(super) fn check_position_references(root: &gltf::json::Root) -> Result<(), SceneError> {
+    use gltf::json::validation::Checked;
+    let positions = Checked::Valid(gltf::json::mesh::Semantic::Positions);
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for primitive in &mesh.primitives {
+            let Some(index) = primitive.attributes.get(&positions) else {
+                continue;
+            };
+            if index.value() >= root.accessors.len() {
+                return Err(SceneError::BadAccessor {
+                    mesh: mesh.name.clone().unwrap_or_else(|| format!("mesh{m}")),
+                    attribute: "POSITION".into(),
+                    accessor: index.value(),
+                    reason: format!(
+                        "does not exist; the file has {} accessors",
+                        root.accessors.len()
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Reads a triangle primitive's vertex data (through `accessor`, every range checked) and
 /// refuses what the baker cannot use: no POSITION or TEXCOORD_1, accessors of the wrong type,
 /// mismatched lengths, indices out of range, UVs outside [0,1], positions that are not finite.

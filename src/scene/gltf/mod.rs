@@ -64,11 +64,22 @@ pub struct ParsedScene {
 pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, SceneError> {
     let bytes = buffers::read_scene_file(path)?;
     buffers::check_glb_length(path, &bytes)?;
-    lights::check_light_numbers(&bytes)?;
-    let gltf = gltf::Gltf::from_slice(&bytes).map_err(|source| SceneError::Parse {
+    if let Some(root) = json_of(&bytes) {
+        lights::check_light_numbers(&root)?;
+    }
+    let parse_error = |source| SceneError::Parse {
         path: path.into(),
         source,
-    })?;
+    };
+    // Parsed, checked where the parser's own validation would panic, then validated.
+    let gltf::Gltf { document, blob } =
+        gltf::Gltf::from_slice_without_validation(&bytes).map_err(parse_error)?;
+    let json = document.into_json();
+    mesh::check_position_references(&json)?;
+    let gltf = gltf::Gltf {
+        document: gltf::Document::from_json(json).map_err(parse_error)?,
+        blob,
+    };
     let base_dir = match path.parent() {
         Some(dir) if !dir.as_os_str().is_empty() => dir,
         _ => Path::new("."),
@@ -113,6 +124,17 @@ pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, Sce
         scene_extras,
         content_hash: format!("{:016x}", hasher.digest()),
     })
+}
+
+/// The JSON of a .gltf or .glb, for the checks made before the glTF parser sees it; `None` if
+/// it is not JSON (the parser then says why).
+fn json_of(bytes: &[u8]) -> Option<serde_json::Value> {
+    if bytes.starts_with(b"glTF") {
+        let glb = gltf::binary::Glb::from_slice(bytes).ok()?;
+        serde_json::from_slice(&glb.json).ok()
+    } else {
+        serde_json::from_slice(bytes).ok()
+    }
 }
 
 /// The walk over the node hierarchy and what it has gathered so far.

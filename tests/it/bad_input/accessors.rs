@@ -79,9 +79,13 @@ fn ranges_past_the_view_or_the_buffer_are_refused() {
     let error = edited_triangle_error(|j| j["bufferViews"][0]["byteStride"] = json!(8));
     assert_accessor_error(&error, "POSITION", 0, &["byteStride 8", "less than"]);
     let error = edited_triangle_error(|j| j["bufferViews"][1]["byteLength"] = json!(1000));
-    assert_accessor_error(&error, "TEXCOORD_1", 1, &["buffer view 1", "buffer 0 (84 bytes)"]);
-    let error =
-        edited_triangle_error(|j| j["bufferViews"][2]["byteOffset"] = json!(u64::MAX - 2));
+    assert_accessor_error(
+        &error,
+        "TEXCOORD_1",
+        1,
+        &["buffer view 1", "buffer 0 (84 bytes)"],
+    );
+    let error = edited_triangle_error(|j| j["bufferViews"][2]["byteOffset"] = json!(u64::MAX - 2));
     assert_accessor_error(&error, "indices", 2, &["runs past buffer 0"]);
     let error = edited_triangle_error(|j| j["accessors"][0]["count"] = json!(0));
     assert_accessor_error(&error, "POSITION", 0, &["count 0"]);
@@ -102,10 +106,7 @@ fn sparse_accessors_are_read_or_refused() {
     json["accessors"][0]["max"] = json!([1.0, 0.0, 5.0]);
     let scene = load_json(&json).unwrap();
     assert!(
-        scene.triangles[0]
-            .positions
-            .iter()
-            .any(|p| p.z == 5.0),
+        scene.triangles[0].positions.iter().any(|p| p.z == 5.0),
         "{:?}",
         scene.triangles[0].positions
     );
@@ -120,7 +121,12 @@ fn sparse_accessors_are_read_or_refused() {
     let error = edited_triangle_error(|j| j["accessors"][0]["sparse"] = sparse(0, 4));
     assert_accessor_error(&error, "POSITION", 0, &["sparse", "count 4"]);
     let error = edited_triangle_error(|j| j["accessors"][0]["sparse"] = sparse(1, 1));
-    assert_accessor_error(&error, "POSITION", 0, &["sparse", "indices", "buffer view 3"]);
+    assert_accessor_error(
+        &error,
+        "POSITION",
+        0,
+        &["sparse", "indices", "buffer view 3"],
+    );
     let mut bad_index = triangle_buffer([0, 1, 2]);
     bad_index[68] = 7;
     let error = edited_triangle_error(|j| {

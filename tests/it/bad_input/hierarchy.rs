@@ -28,7 +28,10 @@ fn a_node_that_is_its_own_child_is_refused() {
 fn two_nodes_that_are_each_others_children_are_refused() {
     let error = edited_triangle_error(|j| {
         j["nodes"][0]["children"] = json!([1]);
-        j["nodes"].as_array_mut().unwrap().push(json!({ "name": "b", "children": [0] }));
+        j["nodes"]
+            .as_array_mut()
+            .unwrap()
+            .push(json!({ "name": "b", "children": [0] }));
     });
     assert_node_error(&error, 0, &["cycle", "0 → 1"]);
     // A longer cycle not reachable from the scene is refused as well.
@@ -45,21 +48,31 @@ fn two_nodes_that_are_each_others_children_are_refused() {
 fn a_node_reachable_twice_is_refused() {
     // Two groups share the triangle node: glTF allows one parent.
     let error = edited_triangle_error(|j| {
+        j["nodes"].as_array_mut().unwrap().extend([
+            json!({ "name": "a", "children": [0] }),
+            json!({ "name": "b", "children": [0] }),
+        ]);
+        j["scenes"][0]["nodes"] = json!([1, 2]);
+    });
+    assert_node_error(
+        &error,
+        0,
+        &["child of both node 1 and node 2", "one parent"],
+    );
+    let error = edited_triangle_error(|j| {
         j["nodes"]
             .as_array_mut()
             .unwrap()
-            .extend([json!({ "name": "a", "children": [0] }), json!({ "name": "b", "children": [0] })]);
-        j["scenes"][0]["nodes"] = json!([1, 2]);
-    });
-    assert_node_error(&error, 0, &["child of both node 1 and node 2", "one parent"]);
-    let error = edited_triangle_error(|j| {
-        j["nodes"].as_array_mut().unwrap().push(json!({ "name": "a", "children": [0, 0] }));
+            .push(json!({ "name": "a", "children": [0, 0] }));
         j["scenes"][0]["nodes"] = json!([1]);
     });
     assert_node_error(&error, 0, &["listed twice among node 1's children"]);
     // A root that is also a child, and a root listed twice.
     let error = edited_triangle_error(|j| {
-        j["nodes"].as_array_mut().unwrap().push(json!({ "name": "a", "children": [0] }));
+        j["nodes"]
+            .as_array_mut()
+            .unwrap()
+            .push(json!({ "name": "a", "children": [0] }));
         j["scenes"][0]["nodes"] = json!([1, 0]);
     });
     assert_node_error(&error, 0, &["root node of scene 0", "child of node 1"]);

@@ -41,7 +41,8 @@ fn layout(root: &Path) -> PathBuf {
 }
 
 fn edit(path: &Path, edit: impl FnOnce(&mut serde_json::Value)) {
-    let mut json: serde_json::Value = serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap();
+    let mut json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap();
     edit(&mut json);
     std::fs::write(path, serde_json::to_vec(&json).unwrap()).unwrap();
 }
@@ -59,8 +60,14 @@ fn assert_refused(result: Result<Scene, SceneError>, uri: &str, reason: &str) {
     };
     let text = error.to_string();
     println!("{uri}: {text}");
-    assert!(matches!(error, SceneError::BadBuffer { buffer: 0, .. }), "{text}");
-    assert!(text.contains(uri) && text.contains(reason), "{text} should name '{uri}' and '{reason}'");
+    assert!(
+        matches!(error, SceneError::BadBuffer { buffer: 0, .. }),
+        "{text}"
+    );
+    assert!(
+        text.contains(uri) && text.contains(reason),
+        "{text} should name '{uri}' and '{reason}'"
+    );
 }
 
 #[test]
@@ -68,12 +75,21 @@ fn absolute_paths_and_escapes_from_the_folder_are_refused() {
     let dir = support::temp_dir();
     let path = layout(dir.path());
     let secret = dir.path().join("secret.bin");
-    for uri in ["/etc/passwd", "/dev/zero", secret.to_str().unwrap(), "%2Fetc%2Fpasswd"] {
+    for uri in [
+        "/etc/passwd",
+        "/dev/zero",
+        secret.to_str().unwrap(),
+        "%2Fetc%2Fpasswd",
+    ] {
         assert_refused(with_buffer_uri(&path, uri), uri, "absolute path");
     }
     for uri in ["../secret.bin", "sub/../../secret.bin", "..%2Fsecret.bin"] {
         std::fs::create_dir_all(path.parent().unwrap().join("sub")).unwrap();
-        assert_refused(with_buffer_uri(&path, uri), uri, "outside the scene's folder");
+        assert_refused(
+            with_buffer_uri(&path, uri),
+            uri,
+            "outside the scene's folder",
+        );
     }
     assert_refused(
         with_buffer_uri(&path, "file:///etc/passwd"),
@@ -91,9 +107,17 @@ fn symbolic_links_out_of_the_folder_are_refused() {
     let path = layout(dir.path());
     let folder = path.parent().unwrap();
     std::os::unix::fs::symlink(dir.path().join("secret.bin"), folder.join("link.bin")).unwrap();
-    assert_refused(with_buffer_uri(&path, "link.bin"), "link.bin", "outside the scene's folder");
+    assert_refused(
+        with_buffer_uri(&path, "link.bin"),
+        "link.bin",
+        "outside the scene's folder",
+    );
     std::os::unix::fs::symlink("/dev/zero", folder.join("zero.bin")).unwrap();
-    assert_refused(with_buffer_uri(&path, "zero.bin"), "zero.bin", "resolves to /dev/zero");
+    assert_refused(
+        with_buffer_uri(&path, "zero.bin"),
+        "zero.bin",
+        "resolves to /dev/zero",
+    );
     // A link that stays inside is followed.
     std::os::unix::fs::symlink("scene.bin", folder.join("inner.bin")).unwrap();
     assert!(with_buffer_uri(&path, "inner.bin").is_ok());
@@ -118,7 +142,11 @@ fn named_pipes_and_directories_in_the_folder_are_refused_without_hanging() {
     std::fs::create_dir(folder.join("dir.bin")).unwrap();
     assert_refused(with_buffer_uri(&path, "dir.bin"), "dir.bin", "a directory");
     if mkfifo(&folder.join("pipe.bin")) {
-        assert_refused(with_buffer_uri(&path, "pipe.bin"), "pipe.bin", "a named pipe (FIFO)");
+        assert_refused(
+            with_buffer_uri(&path, "pipe.bin"),
+            "pipe.bin",
+            "a named pipe (FIFO)",
+        );
     }
 }
 
@@ -135,7 +163,10 @@ fn a_scene_file_that_is_not_a_regular_file_is_refused() {
         let error = load(&path).err().expect("refused");
         let text = error.to_string();
         assert!(matches!(error, SceneError::BadSceneFile { .. }), "{text}");
-        assert!(text.contains(&path.display().to_string()) && text.contains(what), "{text}");
+        assert!(
+            text.contains(&path.display().to_string()) && text.contains(what),
+            "{text}"
+        );
     }
 }
 
@@ -167,7 +198,8 @@ fn image_uris_are_confined_the_same_way() {
         edit(&path, |json| {
             json["images"] = json!([{ "uri": uri }]);
             json["textures"] = json!([{ "source": 0 }]);
-            json["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"] = json!({ "index": 0 });
+            json["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"] =
+                json!({ "index": 0 });
         });
         load(&path)
     };
@@ -182,7 +214,10 @@ fn image_uris_are_confined_the_same_way() {
     for (uri, reason) in cases {
         let error = with_image(uri).err().expect("refused");
         let text = error.to_string();
-        assert!(matches!(error, SceneError::BadImage { image: 0, .. }), "{text}");
+        assert!(
+            matches!(error, SceneError::BadImage { image: 0, .. }),
+            "{text}"
+        );
         assert!(text.contains(uri) && text.contains(reason), "{text}");
     }
     // An unreadable texture inside the folder is still only a note.
