@@ -169,11 +169,11 @@ fn seeds() -> Vec<Input> {
 /// A GLB of `json` and (if not empty) `bin`, each chunk padded to 4 bytes.
 fn glb(json: &[u8], bin: &[u8]) -> Vec<u8> {
     let mut json = json.to_vec();
-    while json.len() % 4 != 0 {
+    while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }
     let mut bin = bin.to_vec();
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let total = 12 + 8 + json.len() + if bin.is_empty() { 0 } else { 8 + bin.len() };
@@ -249,10 +249,10 @@ fn interesting_number(rng: &mut Rng, old: Option<&Value>) -> Value {
             }
         }
         2 => json!(*rng
-            .pick(&[0.5, -0.0, 1e-45, 1e-300, 3.4e38, 1e39, 1e300, -1e300, -0.5, 1.5, 6.28, 1e10])),
+            .pick(&[0.5, -0.0, 1e-45, 1e-300, 3.4e38, 1e39, 1e300, -1e300, -0.5, 1.5, 7.0, 1e10])),
         _ => {
             let old = old.and_then(Value::as_i64).unwrap_or(0);
-            json!(old + rng.below(9) as i64 - 4)
+            json!(old.saturating_add(rng.below(9) as i64 - 4))
         }
     }
 }

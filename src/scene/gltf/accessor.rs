@@ -8,9 +8,9 @@
 use gltf::accessor::{DataType, Dimensions};
 
 /// Largest element count of an accessor without a buffer view (a sparse accessor over zeros):
-/// nothing else bounds what it allocates. 2^24 vertices is far beyond what a light-mapped mesh
-/// needs.
-const MAX_UNBACKED_COUNT: usize = 1 << 24;
+/// no byte range bounds what it allocates. 2^20 elements is far beyond what such an accessor
+/// is used for.
+const MAX_UNBACKED_COUNT: usize = 1 << 20;
 
 /// A vertex attribute the loader reads, and what glTF calls it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

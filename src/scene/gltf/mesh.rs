@@ -10,6 +10,15 @@ use super::Loader;
 use crate::scene::light::{Light, LightKind};
 use crate::scene::{MeshInstance, SceneError};
 
+/// Most triangles a scene may have: 2^22 (4.2 M, about 0.5 GiB as raw triangles), one for every
+/// four texels of the largest atlas. Meshes may be instanced by many nodes, so a small file could
+/// otherwise ask for any number.
+pub(super) const MAX_TRIANGLES: usize = 1 << 22;
+/// Most vertex elements (POSITION, NORMAL and TEXCOORD_1 entries, and indices) read over every
+/// primitive of every mesh instance: 2^25. Bounds the work a small file with a large
+/// accessor instanced many times can ask for.
+pub(super) const MAX_ELEMENTS_READ: usize = 1 << 25;
+
 /// How far outside [0,1] a TEXCOORD_1 value may stray (float noise from exporters).
 const UV_TOLERANCE: f32 = 1e-4;
 
@@ -73,6 +82,13 @@ impl Loader<'_> {
                 continue;
             }
             let data = read_primitive(name, &primitive, buffers)?;
+            self.charge_reading(name, &data)?;
+            if self.raw_triangles.len() + data.indices.len() / 3 > MAX_TRIANGLES {
+                return Err(SceneError::BadMesh {
+                    mesh: name.into(),
+                    reason: format!("the scene has more than {MAX_TRIANGLES} triangles"),
+                });
+            }
             let material = primitive.material();
             let albedo = self.albedo(&material)?;
             let emission = Vec3::from(material.emissive_factor())
@@ -112,6 +128,23 @@ impl Loader<'_> {
             self.objects[object as usize].meshes.push(mesh_index);
         }
         self.add_area_light(name, mesh_index, sums.emission_triangles);
+        Ok(())
+    }
+
+    /// Counts what reading a primitive read against `MAX_ELEMENTS_READ`. One primitive reads
+    /// no more than its buffers hold; this bounds the total over many instances.
+    fn charge_reading(&mut self, name: &str, data: &Primitive) -> Result<(), SceneError> {
+        let elements = data.positions.len().saturating_mul(3) + data.indices.len();
+        self.elements_read = self.elements_read.saturating_add(elements);
+        if self.elements_read > MAX_ELEMENTS_READ {
+            return Err(SceneError::BadMesh {
+                mesh: name.into(),
+                reason: format!(
+                    "reading it brings the scene past {MAX_ELEMENTS_READ} vertex elements read \
+                     (counting every instance of every mesh)"
+                ),
+            });
+        }
         Ok(())
     }
 

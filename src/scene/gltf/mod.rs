@@ -100,6 +100,7 @@ pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, Sce
         albedo_cache: HashMap::new(),
         report: SceneReport::default(),
         used_toggleable: HashSet::new(),
+        elements_read: 0,
         hasher: &mut hasher,
     };
     let scene = gltf.default_scene().or_else(|| gltf.scenes().next());
@@ -152,6 +153,8 @@ struct Loader<'a> {
     albedo_cache: HashMap<usize, Vec3>,
     report: SceneReport,
     used_toggleable: HashSet<String>,
+    /// Vertex elements read so far, against `mesh::MAX_ELEMENTS_READ`.
+    elements_read: usize,
     hasher: &'a mut xxhash_rust::xxh3::Xxh3,
 }
 

@@ -160,3 +160,31 @@ fn counts_that_disagree_and_indices_out_of_range_name_the_mesh() {
         "{error}"
     );
 }
+
+/// A mesh instanced by many nodes is read once per instance: the work a small file asks for
+/// is bounded (here by a sparse POSITION of 2^20 zeros, which costs no bytes).
+#[test]
+fn instancing_a_large_accessor_is_bounded() {
+    let mut json = triangle();
+    for accessor in [0, 1] {
+        let values = json!({ "bufferView": 4 });
+        let entry = &mut json["accessors"][accessor];
+        entry.as_object_mut().unwrap().remove("bufferView");
+        entry["count"] = json!(1 << 20);
+        entry["sparse"] = json!({
+            "count": 1,
+            "indices": { "bufferView": 3, "componentType": U8 },
+            "values": values
+        });
+    }
+    json["accessors"][0]["max"] = json!([0.0, 0.0, 5.0]);
+    assert!(load_json(&json).is_ok(), "one instance is fine");
+    json["nodes"] = json!(vec![json!({ "name": "tri", "mesh": 0 }); 12]);
+    json["scenes"][0]["nodes"] = json!((0..12).collect::<Vec<_>>());
+    let error = load_json(&json).expect_err("twelve instances read too much");
+    assert!(
+        matches!(&error, SceneError::BadMesh { mesh, reason } if mesh == "tri"
+            && reason.contains("vertex elements")),
+        "{error}"
+    );
+}

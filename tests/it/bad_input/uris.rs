@@ -160,7 +160,7 @@ fn a_scene_file_that_is_not_a_regular_file_is_refused() {
     }
     candidates.push((dir.path().to_path_buf(), "a directory"));
     for (path, what) in candidates {
-        let error = load(&path).err().expect("refused");
+        let error = load(&path).expect_err("refused");
         let text = error.to_string();
         assert!(matches!(error, SceneError::BadSceneFile { .. }), "{text}");
         assert!(
@@ -212,7 +212,7 @@ fn image_uris_are_confined_the_same_way() {
         cases.push(("pipe.png", "a named pipe"));
     }
     for (uri, reason) in cases {
-        let error = with_image(uri).err().expect("refused");
+        let error = with_image(uri).expect_err("refused");
         let text = error.to_string();
         assert!(
             matches!(error, SceneError::BadImage { image: 0, .. }),
