@@ -84,7 +84,7 @@ pub(super) fn read_scene_file(path: &Path) -> Result<Vec<u8>, SceneError> {
         OpenError::NotRegular(what) => bad(format!("is {what}")),
     })?;
     let (bytes, longer) =
-        read_capped(file, MAX_SCENE_FILE_BYTES).map_err(|source| SceneError::Io {
+        read_capped(file, Limit::Whole(MAX_SCENE_FILE_BYTES)).map_err(|source| SceneError::Io {
             path: path.into(),
             source,
         })?;
@@ -115,7 +115,7 @@ pub(super) fn load_buffers(
             }
             gltf::buffer::Source::Uri(uri) => {
                 // A file longer than its declared byteLength is allowed: read no more.
-                read_uri(uri, base_dir, buffer.length() as u64)
+                read_uri(uri, base_dir, Limit::Prefix(buffer.length() as u64))
                     .map_err(|e| SceneError::BadBuffer {
                         path: path.into(),
                         buffer: buffer.index(),
@@ -138,12 +138,21 @@ pub(super) fn load_buffers(
     Ok(buffers)
 }
 
-/// Reads a `data:` URI (base64) or a file inside the glTF file's folder (`base_dir`), at most
-/// `limit` bytes of it; the flag says whether the file held more.
+/// How much of a file to read.
+#[derive(Clone, Copy, Debug)]
+pub(super) enum Limit {
+    /// Its first n bytes (a buffer's file may be longer than its byteLength).
+    Prefix(u64),
+    /// All of it, or nothing (left unread) if it is larger than n bytes.
+    Whole(u64),
+}
+
+/// Reads a `data:` URI (base64) or a file inside the glTF file's folder (`base_dir`) as far
+/// as `limit` allows; the flag says whether it held more.
 pub(super) fn read_uri(
     uri: &str,
     base_dir: &Path,
-    limit: u64,
+    limit: Limit,
 ) -> Result<(Vec<u8>, bool), UriError> {
     if let Some(rest) = uri.strip_prefix("data:") {
         let (_, payload) = rest
@@ -152,6 +161,7 @@ pub(super) fn read_uri(
         let data = base64::engine::general_purpose::STANDARD
             .decode(payload)
             .map_err(|e| UriError::unreadable(format!("bad base64 in data URI: {e}")))?;
+        let (Limit::Prefix(limit) | Limit::Whole(limit)) = limit;
         let longer = data.len() as u64 > limit;
         return Ok((data, longer));
     }
@@ -272,9 +282,15 @@ fn open_regular(path: &Path) -> Result<File, OpenError> {
     Ok(file)
 }
 
-/// The first `limit` bytes of `file`, and whether it holds more.
-fn read_capped(file: File, limit: u64) -> std::io::Result<(Vec<u8>, bool)> {
-    let expected = file.metadata().map(|m| m.len()).unwrap_or(0).min(limit);
+/// As much of `file` as `limit` says, and whether it holds more.
+fn read_capped(file: File, limit: Limit) -> std::io::Result<(Vec<u8>, bool)> {
+    let length = file.metadata()?.len();
+    let limit = match limit {
+        Limit::Whole(limit) if length > limit => return Ok((Vec::new(), true)),
+        Limit::Whole(limit) | Limit::Prefix(limit) => limit,
+    };
+    // The length is checked again while reading: the file may grow.
+    let expected = length.min(limit);
     let mut data = Vec::with_capacity(expected as usize);
     file.take(limit.saturating_add(1)).read_to_end(&mut data)?;
     let longer = data.len() as u64 > limit;

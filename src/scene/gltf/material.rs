@@ -5,7 +5,7 @@
 
 use glam::{Vec3, Vec4};
 
-use super::buffers::{read_uri, MAX_IMAGE_BYTES};
+use super::buffers::{read_uri, Limit, MAX_IMAGE_BYTES};
 use super::Loader;
 use crate::scene::SceneError;
 
@@ -89,14 +89,14 @@ impl Loader<'_> {
                     .to_vec()
             }
             (None, Some(uri)) => {
-                let (bytes, longer) =
-                    read_uri(uri, self.base_dir, MAX_IMAGE_BYTES).map_err(|e| {
-                        if e.refused {
-                            TextureError::Refused(e.reason)
-                        } else {
-                            TextureError::Unusable(e.reason)
-                        }
-                    })?;
+                let (bytes, longer) = read_uri(uri, self.base_dir, Limit::Whole(MAX_IMAGE_BYTES))
+                    .map_err(|e| {
+                    if e.refused {
+                        TextureError::Refused(e.reason)
+                    } else {
+                        TextureError::Unusable(e.reason)
+                    }
+                })?;
                 if longer {
                     return Err(TextureError::Refused(format!(
                         "'{uri}' is larger than {} MiB, the most an image may be",

@@ -229,3 +229,40 @@ fn image_uris_are_confined_the_same_way() {
         scene.report.notes
     );
 }
+
+/// A scene file or image over its size limit is refused without being read (both are sparse
+/// files here: reading them would take seconds and gigabytes).
+#[test]
+fn files_over_the_size_limits_are_refused_unread() {
+    let dir = support::temp_dir();
+    let path = layout(dir.path());
+    let huge = dir.path().join("huge.gltf");
+    std::fs::File::create(&huge)
+        .unwrap()
+        .set_len((2 << 30) + 1)
+        .unwrap();
+    let error = load(&huge).expect_err("refused");
+    assert!(
+        matches!(&error, SceneError::BadSceneFile { .. })
+            && error.to_string().contains("larger than 2048 MiB"),
+        "{error}"
+    );
+    let folder = path.parent().unwrap();
+    std::fs::File::create(folder.join("huge.png"))
+        .unwrap()
+        .set_len((256 << 20) + 1)
+        .unwrap();
+    edit(&path, |json| {
+        json["images"] = json!([{ "uri": "huge.png" }]);
+        json["textures"] = json!([{ "source": 0 }]);
+        json["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"] = json!({ "index": 0 });
+    });
+    let error = load(&path).expect_err("refused");
+    assert!(
+        matches!(&error, SceneError::BadImage { image: 0, .. })
+            && error
+                .to_string()
+                .contains("'huge.png' is larger than 256 MiB"),
+        "{error}"
+    );
+}
