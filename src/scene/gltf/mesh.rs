@@ -107,7 +107,27 @@ impl Loader<'_> {
                 emission,
                 double_sided: material.double_sided(),
             };
-            self.push_triangles(&data, &placement, template, albedo, &mut sums);
+            let world_positions: Vec<Vec3> = data
+                .positions
+                .iter()
+                .map(|p| placement.world.transform_point3(*p))
+                .collect();
+            if world_positions.iter().any(|p| !p.is_finite()) {
+                return Err(SceneError::BadMesh {
+                    mesh: name.into(),
+                    reason: "its positions in world space (POSITION × the node's world \
+                             transform) are not finite"
+                        .into(),
+                });
+            }
+            self.push_triangles(
+                &data,
+                &world_positions,
+                &placement,
+                template,
+                albedo,
+                &mut sums,
+            );
         }
         let triangle_count = self.raw_triangles.len() as u32 - first_triangle;
         let albedo = if sums.area > 0.0 {
@@ -148,20 +168,17 @@ impl Loader<'_> {
         Ok(())
     }
 
-    /// Transforms a primitive's triangles to world space and appends them, like `template`.
+    /// Appends a primitive's triangles in world space (`world_positions`, its normals
+    /// transformed here), like `template`.
     fn push_triangles(
         &mut self,
         data: &Primitive,
+        world_positions: &[Vec3],
         placement: &Placement,
         template: RawTriangle,
         albedo: Vec3,
         sums: &mut MeshSums,
     ) {
-        let world_positions: Vec<Vec3> = data
-            .positions
-            .iter()
-            .map(|p| placement.world.transform_point3(*p))
-            .collect();
         let world_normals: Option<Vec<Vec3>> = data.normals.as_ref().map(|ns| {
             ns.iter()
                 .map(|n| (placement.normal_matrix * *n).normalize_or_zero())

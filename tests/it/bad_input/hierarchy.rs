@@ -1,6 +1,8 @@
 //! Node hierarchies that are not a forest are refused naming the node: a node that is its own
 //! child, two nodes that are each other's children, a node with two parents, a scene root
 //! that is also a child. The recursive walk overflowed its stack on the cycles before.
+//! Transforms that overflow f32 (the world matrix, or the positions it places) are refused
+//! too.
 
 use relight::scene::SceneError;
 use serde_json::json;
@@ -91,4 +93,19 @@ fn a_transform_that_overflows_is_refused() {
         j["scenes"][0]["nodes"] = json!([1]);
     });
     assert_node_error(&error, 0, &["not finite"]);
+}
+
+/// A finite transform can still carry finite positions past f32's range.
+#[test]
+fn positions_that_overflow_in_world_space_are_refused() {
+    let error = edited_triangle_error(|j| {
+        j["nodes"][0]["scale"] = json!([3e38, 3e38, 3e38]);
+        j["nodes"][0]["translation"] = json!([3e38, 0.0, 0.0]);
+    });
+    let text = error.to_string();
+    assert!(
+        matches!(&error, SceneError::BadMesh { mesh, .. } if mesh == "tri")
+            && text.contains("not finite"),
+        "{text}"
+    );
 }
