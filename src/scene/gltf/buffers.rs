@@ -1,6 +1,9 @@
-//! The bytes of a glTF file: the .glb length check, and every buffer, whether in the GLB
-//! binary chunk, a data URI or a file beside the scene (percent-decoded), each added to the
-//! scene's content hash.
+//! The bytes of a glTF file: the scene file itself, the .glb length check, and every buffer,
+//! whether in the GLB binary chunk, a data URI or a file beside the scene (percent-decoded),
+//! each added to the scene's content hash. Files are read only if they are regular files
+//! inside the scene's folder (after `..` and symbolic links are resolved), opened so that a
+//! named pipe cannot block, and only as far as their limit: a buffer's declared byteLength,
+//! `MAX_IMAGE_BYTES` for an image, `MAX_SCENE_FILE_BYTES` for the scene file.
 
 use std::fs::File;
 use std::io::Read as _;
@@ -69,13 +72,6 @@ pub(super) fn read_scene_file(path: &Path) -> Result<Vec<u8>, SceneError> {
         path: path.into(),
         reason,
     };
-    let metadata = std::fs::metadata(path).map_err(|source| SceneError::Io {
-        path: path.into(),
-        source,
-    })?;
-    if !metadata.is_file() {
-        return Err(bad(format!("is {}", not_regular(&metadata))));
-    }
     let file = open_regular(path).map_err(|e| match e {
         OpenError::Io(source) => SceneError::Io {
             path: path.into(),

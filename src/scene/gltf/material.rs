@@ -149,3 +149,75 @@ pub fn srgb_to_linear(c: f32) -> f32 {
         ((c + 0.055) / 1.055).powf(2.4)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn crc32(bytes: &[u8]) -> u32 {
+        let mut crc = !0u32;
+        for &byte in bytes {
+            crc ^= byte as u32;
+            for _ in 0..8 {
+                crc = if crc & 1 != 0 {
+                    (crc >> 1) ^ 0xEDB8_8320
+                } else {
+                    crc >> 1
+                };
+            }
+        }
+        !crc
+    }
+
+    /// A 1×1 PNG whose header is rewritten to claim `width` × `height` (CRC fixed).
+    fn png_claiming(width: u32, height: u32) -> Vec<u8> {
+        let mut png = Vec::new();
+        image::ImageEncoder::write_image(
+            image::codecs::png::PngEncoder::new(&mut png),
+            &[200, 100, 50],
+            1,
+            1,
+            image::ExtendedColorType::Rgb8,
+        )
+        .unwrap();
+        // Signature (8), IHDR length (4), "IHDR" (4), width, height, …, CRC over type + data.
+        png[16..20].copy_from_slice(&width.to_be_bytes());
+        png[20..24].copy_from_slice(&height.to_be_bytes());
+        let crc = crc32(&png[12..29]);
+        png[29..33].copy_from_slice(&crc.to_be_bytes());
+        png
+    }
+
+    #[test]
+    fn a_texture_claiming_a_huge_size_is_refused_before_it_is_allocated() {
+        assert!(image_mean(&png_claiming(1, 1)).is_ok());
+        let error = image_mean(&png_claiming(100_000, 100_000)).unwrap_err();
+        assert!(error.to_lowercase().contains("limit"), "{error}");
+    }
+
+    #[test]
+    fn the_mean_is_taken_in_strips_over_every_row() {
+        // 3 × 130 rows (more than two strips): top half white, bottom half black.
+        let (width, height) = (3u32, 130u32);
+        let pixels: Vec<u8> = (0..height)
+            .flat_map(|y| {
+                let v = if y < height / 2 { 255 } else { 0 };
+                std::iter::repeat_n(v, 3 * width as usize)
+            })
+            .collect();
+        let mut png = Vec::new();
+        image::ImageEncoder::write_image(
+            image::codecs::png::PngEncoder::new(&mut png),
+            &pixels,
+            width,
+            height,
+            image::ExtendedColorType::Rgb8,
+        )
+        .unwrap();
+        let mean = image_mean(&png).unwrap();
+        assert!(
+            (mean - Vec3::splat(0.5)).abs().max_element() < 1e-6,
+            "{mean}"
+        );
+    }
+}

@@ -1,12 +1,15 @@
 //! glTF 2.0 (.gltf with external or data-URI buffers, or .glb) → `Scene`, in two steps.
 //!
-//! `parse` reads the file: it walks the default scene's node hierarchy with world transforms
-//! and reads every triangle primitive (`mesh`: POSITION, NORMAL, TEXCOORD_1, the light-map
-//! UV), its material (`material`: base colour; emissive × KHR_materials_emissive_strength),
-//! the KHR_lights_punctual lights (`lights`), the buffers they live in (`buffers`) and the
-//! `relight_*` marks, and checks the names (`names`). `ParsedScene::lay_out` then places it
-//! in the atlas (`layout`). `load_scene` does both. Every problem with the input is a
-//! `SceneError` naming its cause.
+//! `parse` reads the file (a regular file, at most 2 GiB): it checks that the node hierarchy
+//! is a forest (`hierarchy`) and walks the default scene's nodes with world transforms, with
+//! its own stack, and reads every triangle primitive (`mesh`: POSITION, NORMAL, TEXCOORD_1,
+//! the light-map UV, through `accessor`, which checks every range before it reads a byte), its
+//! material (`material`: base colour; emissive × KHR_materials_emissive_strength), the
+//! KHR_lights_punctual lights (`lights`), the buffers they live in (`buffers`: the GLB chunk,
+//! data URIs, or regular files inside the scene's folder) and the `relight_*` marks, and
+//! checks the names (`names`). `ParsedScene::lay_out` then places it in the atlas (`layout`).
+//! `load_scene` does both. Every problem with the input is a `SceneError` naming its cause;
+//! none panics, hangs or recurses with the input's depth.
 
 mod accessor;
 mod buffers;
