@@ -551,9 +551,30 @@ fn mutate_json(root: &mut Value, rng: &mut Rng) {
             }
         }
         _ => {
-            // Lights and scenes.
+            // Scenes, relight's marks, and lights.
             let nodes = array_len(root, "nodes");
-            if rng.chance(50) {
+            let choice = rng.below(4);
+            if choice == 0 {
+                let extras = match rng.below(3) {
+                    0 => json!({ "relight_toggleable": true }),
+                    1 => {
+                        json!({ "relight_static": true, "relight_angular_radius": interesting_number(rng, None) })
+                    }
+                    _ => json!({ "relight_toggleable": "yes", "relight_static": 1 }),
+                };
+                if let Some(node) = element(root, "nodes", rng) {
+                    set(node, "extras", extras);
+                }
+            } else if choice == 1 {
+                let extras = json!({
+                    "relight_atlas_size": interesting_number(rng, None),
+                    "relight_tile_size": interesting_number(rng, None),
+                    "relight_uv_layout": *rng.pick(&["per_mesh", "shared", "mesh", "bogus"]),
+                });
+                if let Some(scene) = element(root, "scenes", rng) {
+                    set(scene, "extras", extras);
+                }
+            } else if choice == 2 {
                 set(
                     root,
                     "scenes",
