@@ -72,7 +72,8 @@ pub(super) fn read_scene_file(path: &Path) -> Result<Vec<u8>, SceneError> {
         path: path.into(),
         reason,
     };
-    let file = open_regular(path).map_err(|e| match e {
+    // The scene file may be a symbolic link: it is the user's own path.
+    let file = open_regular(path, true).map_err(|e| match e {
         OpenError::Io(source) => SceneError::Io {
             path: path.into(),
             source,
@@ -162,7 +163,8 @@ pub(super) fn read_uri(
         return Ok((data, longer));
     }
     let file = confined_path(uri, base_dir).map_err(UriError::refused)?;
-    let opened = open_regular(&file).map_err(|e| match e {
+    // `file` is resolved: a link there now was put there since.
+    let opened = open_regular(&file, false).map_err(|e| match e {
         OpenError::Io(e) => {
             UriError::unreadable(format!("'{uri}': cannot read {}: {e}", file.display()))
         }
@@ -255,20 +257,24 @@ fn not_regular(metadata: &std::fs::Metadata) -> &'static str {
     "not a regular file"
 }
 
-/// Opens `path` for reading if it is a regular file. On Unix it is opened non-blocking and
-/// without following a final symbolic link, so a path swapped for a named pipe after it was
-/// checked cannot block the open, and what was opened is checked again.
-fn open_regular(path: &Path) -> Result<File, OpenError> {
+/// Opens `path` for reading if it is a regular file. On Unix it is opened non-blocking, so a
+/// path swapped for a named pipe after it was checked cannot block the open, and (unless
+/// `follow_link`) without following a final symbolic link, so a resolved path swapped for a
+/// link cannot lead out of the folder; what was opened is checked again.
+fn open_regular(path: &Path, follow_link: bool) -> Result<File, OpenError> {
     let metadata = std::fs::metadata(path).map_err(OpenError::Io)?;
     if !metadata.is_file() {
         return Err(OpenError::NotRegular(not_regular(&metadata)));
     }
     let mut options = std::fs::OpenOptions::new();
     options.read(true);
+    #[cfg(not(unix))]
+    let _ = follow_link;
     #[cfg(unix)]
     {
         use std::os::unix::fs::OpenOptionsExt as _;
-        options.custom_flags(libc::O_NONBLOCK);
+        let no_follow = if follow_link { 0 } else { libc::O_NOFOLLOW };
+        options.custom_flags(libc::O_NONBLOCK | no_follow);
     }
     let file = options.open(path).map_err(OpenError::Io)?;
     let opened = file.metadata().map_err(OpenError::Io)?;
@@ -346,5 +352,16 @@ mod tests {
                 "{error}"
             );
         }
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_resolved_path_that_became_a_link_is_not_followed() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("real.bin"), b"data").unwrap();
+        let link = dir.path().join("link.bin");
+        std::os::unix::fs::symlink("real.bin", &link).unwrap();
+        assert!(open_regular(&link, true).is_ok());
+        assert!(matches!(open_regular(&link, false), Err(OpenError::Io(_))));
     }
 }
