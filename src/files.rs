@@ -1,9 +1,11 @@
 //! Files written so that a reader never sees half of one, and read so that no file can make
 //! us hang or read without end. `write_atomic` writes a temporary file beside the target,
 //! syncs it, renames it over the target and syncs the directory (a bake directory is swapped
-//! in `store::replace`). `read_bounded` reads only a regular file (never a FIFO, a device or
-//! a directory, even through a symlink) and at most a given number of bytes.
+//! in `store::replace`). `open_regular` opens only a regular file (never a FIFO, a device or a
+//! directory, even through a symlink; non-blocking, so one swapped in cannot hang the open),
+//! `read_capped` reads no more than a limit, and `read_bounded` does both for a whole file.
 
+use std::fs::File;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
@@ -81,71 +83,115 @@ pub enum ReadError {
     },
 }
 
-/// What kind of file `metadata` describes, for messages.
-fn file_kind(metadata: &std::fs::Metadata) -> &'static str {
-    let file_type = metadata.file_type();
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::FileTypeExt;
-        if file_type.is_fifo() {
-            return "a named pipe";
-        }
-        if file_type.is_char_device() || file_type.is_block_device() {
-            return "a device";
-        }
-        if file_type.is_socket() {
-            return "a socket";
-        }
-    }
-    if file_type.is_dir() {
-        "a directory"
-    } else if file_type.is_file() {
-        "a regular file"
-    } else {
-        "not a file"
-    }
-}
-
-/// Reads the regular file at `path` (symlinks followed), refusing anything else before it is
-/// opened, so a named pipe cannot block and a device cannot be read without end; and refusing
-/// a file longer than `limit` bytes, read or not.
+/// Reads the regular file at `path` (a symlink to one is followed), refusing anything else
+/// before it can block or run forever, and refusing a file longer than `limit` bytes, unread.
 pub fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>, ReadError> {
     let io = |source| ReadError::Io {
         path: path.into(),
         source,
     };
-    let not_regular = |metadata: &std::fs::Metadata| ReadError::NotRegular {
-        path: path.into(),
-        kind: file_kind(metadata),
-    };
-    let metadata = std::fs::metadata(path).map_err(io)?;
+    let file = open_regular(path, true).map_err(|error| match error {
+        OpenError::Io(source) => io(source),
+        OpenError::NotRegular(kind) => ReadError::NotRegular {
+            path: path.into(),
+            kind,
+        },
+    })?;
+    match read_capped(file, Limit::Whole(limit)).map_err(io)? {
+        (_, true) => Err(ReadError::TooLarge {
+            path: path.into(),
+            limit,
+        }),
+        (bytes, false) => Ok(bytes),
+    }
+}
+
+/// How much of a file to read.
+#[derive(Clone, Copy, Debug)]
+pub enum Limit {
+    /// Its first n bytes (a buffer's file may be longer than its byteLength).
+    Prefix(u64),
+    /// All of it, or nothing (left unread) if it is larger than n bytes.
+    Whole(u64),
+}
+
+/// Why `open_regular` opened nothing.
+#[derive(Debug)]
+pub enum OpenError {
+    Io(std::io::Error),
+    NotRegular(&'static str),
+}
+
+/// What a file that is not a regular file is, for an error message.
+pub fn not_regular(metadata: &std::fs::Metadata) -> &'static str {
+    let kind = metadata.file_type();
+    if kind.is_dir() {
+        return "a directory";
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt as _;
+        if kind.is_fifo() {
+            return "a named pipe (FIFO)";
+        }
+        if kind.is_char_device() {
+            return "a character device";
+        }
+        if kind.is_block_device() {
+            return "a block device";
+        }
+        if kind.is_socket() {
+            return "a socket";
+        }
+    }
+    "not a regular file"
+}
+
+/// Opens `path` for reading if it is a regular file. On Unix it is opened non-blocking, so a
+/// path swapped for a named pipe after it was checked cannot block the open, and (unless
+/// `follow_link`) without following a final symbolic link, so a resolved path swapped for a
+/// link cannot lead out of the folder; what was opened is checked again.
+pub fn open_regular(path: &Path, follow_link: bool) -> Result<File, OpenError> {
+    let metadata = std::fs::metadata(path).map_err(OpenError::Io)?;
     if !metadata.is_file() {
-        return Err(not_regular(&metadata));
+        return Err(OpenError::NotRegular(not_regular(&metadata)));
     }
-    let file = std::fs::File::open(path).map_err(io)?;
-    // The name may have been swapped for something else between the two looks.
-    let opened = file.metadata().map_err(io)?;
+    let mut options = std::fs::OpenOptions::new();
+    options.read(true);
+    #[cfg(not(unix))]
+    let _ = follow_link;
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt as _;
+        let no_follow = if follow_link {
+            0
+        } else {
+            rustix::fs::OFlags::NOFOLLOW.bits() as i32
+        };
+        options.custom_flags(rustix::fs::OFlags::NONBLOCK.bits() as i32 | no_follow);
+    }
+    let file = options.open(path).map_err(OpenError::Io)?;
+    let opened = file.metadata().map_err(OpenError::Io)?;
     if !opened.is_file() {
-        return Err(not_regular(&opened));
+        return Err(OpenError::NotRegular(not_regular(&opened)));
     }
-    if opened.len() > limit {
-        return Err(ReadError::TooLarge {
-            path: path.into(),
-            limit,
-        });
-    }
-    let mut bytes = Vec::with_capacity(opened.len() as usize);
-    // One byte past the limit tells a file that grew while it was read.
-    file.take(limit.saturating_add(1))
-        .read_to_end(&mut bytes)
-        .map_err(io)?;
-    if bytes.len() as u64 > limit {
-        return Err(ReadError::TooLarge {
-            path: path.into(),
-            limit,
-        });
-    }
-    Ok(bytes)
+    Ok(file)
+}
+
+/// As much of `file` as `limit` says, and whether it holds more.
+pub fn read_capped(file: File, limit: Limit) -> std::io::Result<(Vec<u8>, bool)> {
+    let length = file.metadata()?.len();
+    let limit = match limit {
+        Limit::Whole(limit) if length > limit => return Ok((Vec::new(), true)),
+        Limit::Whole(limit) | Limit::Prefix(limit) => limit,
+    };
+    // The length is checked again while reading: the file may grow.
+    let expected = length.min(limit);
+    let mut data = Vec::with_capacity(expected as usize);
+    file.take(limit.saturating_add(1)).read_to_end(&mut data)?;
+    let longer = data.len() as u64 > limit;
+    data.truncate(limit as usize);
+    Ok((data, longer))
 }
 
 fn ignore_unsupported(error: std::io::Error) -> std::io::Result<()> {
@@ -192,7 +238,7 @@ mod tests {
         let link = dir.path().join("terms.bin");
         std::os::unix::fs::symlink("/dev/zero", &link).expect("symlink");
         let error = read_bounded(&link, 1 << 40).expect_err("a device");
-        assert!(error.to_string().contains("a device"), "{error}");
+        assert!(error.to_string().contains("character device"), "{error}");
     }
 
     #[cfg(unix)]

@@ -1,6 +1,11 @@
 //! Bad input of every kind gets an error naming its cause, never a panic: scene files
 //! (missing TEXCOORD_1, a truncated .glb, broken light intensities, UVs out of range,
-//! duplicate names), `--set` names, and corrupted bakes on disk.
+//! duplicate names; accessors, node hierarchies and URIs in `accessors`, `hierarchy` and
+//! `uris`), `--set` names, and corrupted bakes on disk.
+
+mod accessors;
+mod hierarchy;
+mod uris;
 
 use crate::support;
 
@@ -281,7 +286,7 @@ fn a_bake_file_that_is_not_a_regular_file_is_refused_unread() {
     let started = std::time::Instant::now();
     let error = store::load(&bake_dir).unwrap_err();
     assert!(
-        error.to_string().contains("terms.bin") && error.to_string().contains("a device"),
+        error.to_string().contains("terms.bin") && error.to_string().contains("character device"),
         "{error}"
     );
     assert!(started.elapsed() < std::time::Duration::from_secs(5));

@@ -16,6 +16,7 @@ mod crash_safety;
 mod eval;
 mod export;
 mod fuzz_bake;
+mod fuzz_gltf;
 mod http_api;
 mod http_concurrency;
 mod http_guard;

@@ -5,9 +5,19 @@
 
 use glam::{Mat3, Mat4, Vec2, Vec3};
 
+use super::accessor::{self, Attribute};
 use super::Loader;
 use crate::scene::light::{Light, LightKind};
 use crate::scene::{MeshInstance, SceneError};
+
+/// Most triangles a scene may have: 2^22 (4.2 M, about 0.5 GiB as raw triangles), one for every
+/// four texels of the largest atlas. Meshes may be instanced by many nodes, so a small file could
+/// otherwise ask for any number.
+pub(super) const MAX_TRIANGLES: usize = 1 << 22;
+/// Most vertex elements (POSITION, NORMAL and TEXCOORD_1 entries, and indices) read over every
+/// primitive of every mesh instance: 2^25. Bounds the work a small file with a large
+/// accessor instanced many times can ask for.
+pub(super) const MAX_ELEMENTS_READ: usize = 1 << 25;
 
 /// How far outside [0,1] a TEXCOORD_1 value may stray (float noise from exporters).
 const UV_TOLERANCE: f32 = 1e-4;
@@ -72,8 +82,15 @@ impl Loader<'_> {
                 continue;
             }
             let data = read_primitive(name, &primitive, buffers)?;
+            self.charge_reading(name, &data)?;
+            if self.raw_triangles.len() + data.indices.len() / 3 > MAX_TRIANGLES {
+                return Err(SceneError::BadMesh {
+                    mesh: name.into(),
+                    reason: format!("the scene has more than {MAX_TRIANGLES} triangles"),
+                });
+            }
             let material = primitive.material();
-            let albedo = self.albedo(&material);
+            let albedo = self.albedo(&material)?;
             let emission = Vec3::from(material.emissive_factor())
                 * material.emissive_strength().unwrap_or(1.0);
             if !emission.is_finite() || emission.min_element() < 0.0 {
@@ -90,7 +107,27 @@ impl Loader<'_> {
                 emission,
                 double_sided: material.double_sided(),
             };
-            self.push_triangles(&data, &placement, template, albedo, &mut sums);
+            let world_positions: Vec<Vec3> = data
+                .positions
+                .iter()
+                .map(|p| placement.world.transform_point3(*p))
+                .collect();
+            if world_positions.iter().any(|p| !p.is_finite()) {
+                return Err(SceneError::BadMesh {
+                    mesh: name.into(),
+                    reason: "its positions in world space (POSITION × the node's world \
+                             transform) are not finite"
+                        .into(),
+                });
+            }
+            self.push_triangles(
+                &data,
+                &world_positions,
+                &placement,
+                template,
+                albedo,
+                &mut sums,
+            );
         }
         let triangle_count = self.raw_triangles.len() as u32 - first_triangle;
         let albedo = if sums.area > 0.0 {
@@ -114,20 +151,34 @@ impl Loader<'_> {
         Ok(())
     }
 
-    /// Transforms a primitive's triangles to world space and appends them, like `template`.
+    /// Counts what reading a primitive read against `MAX_ELEMENTS_READ`. One primitive reads
+    /// no more than its buffers hold; this bounds the total over many instances.
+    fn charge_reading(&mut self, name: &str, data: &Primitive) -> Result<(), SceneError> {
+        let elements = data.positions.len().saturating_mul(3) + data.indices.len();
+        self.elements_read = self.elements_read.saturating_add(elements);
+        if self.elements_read > MAX_ELEMENTS_READ {
+            return Err(SceneError::BadMesh {
+                mesh: name.into(),
+                reason: format!(
+                    "reading it brings the scene past {MAX_ELEMENTS_READ} vertex elements read \
+                     (counting every instance of every mesh)"
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    /// Appends a primitive's triangles in world space (`world_positions`, its normals
+    /// transformed here), like `template`.
     fn push_triangles(
         &mut self,
         data: &Primitive,
+        world_positions: &[Vec3],
         placement: &Placement,
         template: RawTriangle,
         albedo: Vec3,
         sums: &mut MeshSums,
     ) {
-        let world_positions: Vec<Vec3> = data
-            .positions
-            .iter()
-            .map(|p| placement.world.transform_point3(*p))
-            .collect();
         let world_normals: Option<Vec<Vec3>> = data.normals.as_ref().map(|ns| {
             ns.iter()
                 .map(|n| (placement.normal_matrix * *n).normalize_or_zero())
@@ -192,9 +243,36 @@ impl Loader<'_> {
     }
 }
 
-/// Reads a triangle primitive's vertex data and refuses what the baker cannot use: no
-/// POSITION or TEXCOORD_1, mismatched lengths, indices out of range, UVs outside [0,1],
-/// positions that are not finite.
+/// A primitive's POSITION must name an accessor that exists: the glTF parser's own validation
+/// indexes the accessors with it unchecked (gltf-json 1.4 `primitive_validate_hook`), so it is
+/// checked here first, on the parsed but not yet validated JSON.
+pub(super) fn check_position_references(root: &gltf::json::Root) -> Result<(), SceneError> {
+    use gltf::json::validation::Checked;
+    let positions = Checked::Valid(gltf::json::mesh::Semantic::Positions);
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for primitive in &mesh.primitives {
+            let Some(index) = primitive.attributes.get(&positions) else {
+                continue;
+            };
+            if index.value() >= root.accessors.len() {
+                return Err(SceneError::BadAccessor {
+                    mesh: mesh.name.clone().unwrap_or_else(|| format!("mesh{m}")),
+                    attribute: "POSITION".into(),
+                    accessor: index.value(),
+                    reason: format!(
+                        "does not exist; the file has {} accessors",
+                        root.accessors.len()
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Reads a triangle primitive's vertex data (through `accessor`, every range checked) and
+/// refuses what the baker cannot use: no POSITION or TEXCOORD_1, accessors of the wrong type,
+/// mismatched lengths, indices out of range, UVs outside [0,1], positions that are not finite.
 fn read_primitive(
     name: &str,
     primitive: &gltf::Primitive,
@@ -204,21 +282,47 @@ fn read_primitive(
         mesh: name.into(),
         reason,
     };
-    let reader = primitive.reader(|buffer| buffers.get(buffer.index()).map(Vec::as_slice));
-    let positions: Vec<Vec3> = reader
-        .read_positions()
-        .ok_or_else(|| bad_mesh("a primitive has no POSITION".into()))?
-        .map(Vec3::from)
-        .collect();
-    let uvs: Vec<Vec2> = reader
-        .read_tex_coords(1)
-        .ok_or_else(|| SceneError::MissingLightmapUv { mesh: name.into() })?
-        .into_f32()
+    let bad_accessor = |attribute: String, accessor: &gltf::Accessor| {
+        let index = accessor.index();
+        move |reason: String| SceneError::BadAccessor {
+            mesh: name.into(),
+            attribute,
+            accessor: index,
+            reason,
+        }
+    };
+    let attribute = |attribute: Attribute| -> Option<gltf::Accessor> {
+        let semantic = match attribute {
+            Attribute::Position => gltf::Semantic::Positions,
+            Attribute::Normal => gltf::Semantic::Normals,
+            Attribute::TexCoord(set) => gltf::Semantic::TexCoords(set),
+        };
+        primitive.get(&semantic)
+    };
+    let read3 = |which: Attribute, accessor: gltf::Accessor| {
+        accessor::read_floats::<3>(&accessor, which, buffers)
+            .map(|v| v.into_iter().map(Vec3::from).collect::<Vec<_>>())
+            .map_err(bad_accessor(which.name(), &accessor))
+    };
+    let positions = read3(
+        Attribute::Position,
+        attribute(Attribute::Position)
+            .ok_or_else(|| bad_mesh("a primitive has no POSITION".into()))?,
+    )?;
+    let uv_accessor = attribute(Attribute::TexCoord(1))
+        .ok_or_else(|| SceneError::MissingLightmapUv { mesh: name.into() })?;
+    let uvs: Vec<Vec2> = accessor::read_floats::<2>(&uv_accessor, Attribute::TexCoord(1), buffers)
+        .map_err(bad_accessor(Attribute::TexCoord(1).name(), &uv_accessor))?
+        .into_iter()
         .map(Vec2::from)
         .collect();
-    let normals: Option<Vec<Vec3>> = reader.read_normals().map(|n| n.map(Vec3::from).collect());
-    let indices: Vec<u32> = match reader.read_indices() {
-        Some(indices) => indices.into_u32().collect(),
+    let normals = match attribute(Attribute::Normal) {
+        Some(accessor) => Some(read3(Attribute::Normal, accessor)?),
+        None => None,
+    };
+    let indices: Vec<u32> = match primitive.indices() {
+        Some(accessor) => accessor::read_indices(&accessor, buffers)
+            .map_err(bad_accessor("indices".into(), &accessor))?,
         None => (0..positions.len() as u32).collect(),
     };
     if uvs.len() != positions.len() {
@@ -227,6 +331,15 @@ fn read_primitive(
             uvs.len(),
             positions.len()
         )));
+    }
+    if let Some(normals) = &normals {
+        if normals.len() != positions.len() {
+            return Err(bad_mesh(format!(
+                "NORMAL has {} entries for {} positions",
+                normals.len(),
+                positions.len()
+            )));
+        }
     }
     if let Some(bad) = indices.iter().find(|&&i| i as usize >= positions.len()) {
         return Err(bad_mesh(format!(

@@ -40,7 +40,7 @@ impl Rng {
 pub fn budget(default_seconds: f64) -> Duration {
     let seconds = std::env::var("RELIGHT_FUZZ_SECONDS")
         .ok()
-        .and_then(|s| s.parse::<f64>().ok())
+        .and_then(|s| s.trim().parse::<f64>().ok())
         .filter(|s| s.is_finite() && *s >= 0.0)
         .unwrap_or(default_seconds);
     Duration::from_secs_f64(seconds)
@@ -50,7 +50,7 @@ pub fn budget(default_seconds: f64) -> Duration {
 pub fn base_seed(default: u64) -> u64 {
     std::env::var("RELIGHT_FUZZ_SEED")
         .ok()
-        .and_then(|s| s.parse().ok())
+        .and_then(|s| s.trim().parse().ok())
         .unwrap_or(default)
 }
 
@@ -108,8 +108,8 @@ const NASTY_NUMBERS: [f64; 14] = [
     18_446_744_073_709_551_615.0,
 ];
 
-/// Every JSON pointer into `value` (the root is "").
-fn pointers(value: &Value, at: String, out: &mut Vec<String>) {
+/// Every JSON pointer into `value` (the root is ""), depth first.
+pub fn pointers(value: &Value, at: String, out: &mut Vec<String>) {
     match value {
         Value::Object(map) => {
             for (key, child) in map {
