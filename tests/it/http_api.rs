@@ -15,7 +15,8 @@ use reqwest::{Method, StatusCode};
 use serde_json::{json, Value};
 
 use crate::support::{
-    bits, expected_atlas, expected_tile, gallery_bake, state_from_view, Reply, TestApp, TestServer,
+    bits, expected_atlas, expected_tile, first_modifiable, gallery_bake, state_from_view, Reply,
+    TestApp, TestServer,
 };
 
 async fn start(model: Model) -> TestApp {
@@ -45,16 +46,6 @@ fn header(headers: &axum::http::HeaderMap, name: &str) -> String {
         .and_then(|v| v.to_str().ok())
         .unwrap_or_default()
         .to_string()
-}
-
-fn first_modifiable(scene: &SceneView) -> String {
-    scene
-        .lights
-        .iter()
-        .find(|l| !l.is_static)
-        .expect("a modifiable light")
-        .name
-        .clone()
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

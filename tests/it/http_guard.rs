@@ -101,13 +101,7 @@ fn http(method: &str, path: &str, headers: &[String], body: &str) -> String {
 
 async fn a_light(server: &TestServer) -> String {
     let scene: SceneView = server.get_json("/api/scene").await;
-    scene
-        .lights
-        .iter()
-        .find(|l| !l.is_static)
-        .expect("a modifiable light")
-        .name
-        .clone()
+    crate::support::first_modifiable(&scene)
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -729,54 +723,31 @@ fn an_accepted_change_is_logged_with_who_made_it() {
     let token_file = dir.path().join("token");
     std::fs::write(&token_file, format!("{TOKEN}\n")).expect("write");
     let bake_dir = dir.path().join("cornell.bake");
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_relight"))
-        .arg("serve")
-        .arg(repo_path("scenes/cornell.gltf"))
-        .args(["--bake-dir", bake_dir.to_str().expect("path")])
-        .args([
+    let scene = repo_path("scenes/cornell.gltf");
+    let server = crate::support::ServeProcess::start_with(
+        dir.path(),
+        &[
+            scene.to_str().expect("path"),
+            "--bake-dir",
+            bake_dir.to_str().expect("path"),
             "--addr",
             "127.0.0.1:0",
             "--atlas-size",
             "64",
             "--tile-size",
             "16",
-        ])
-        .args(["--area-samples", "1", "--subsamples", "1", "--bounces", "0"])
-        .args(["--token-file", token_file.to_str().expect("path")])
-        .env("RUST_LOG", "info")
-        .env_remove("RELIGHT_TOKEN")
-        .stderr(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::null())
-        .spawn()
-        .expect("starting relight serve");
-    let stderr = child.stderr.take().expect("stderr");
-    let (lines, received) = std::sync::mpsc::channel::<String>();
-    std::thread::spawn(move || {
-        use std::io::BufRead;
-        for line in std::io::BufReader::new(stderr)
-            .lines()
-            .map_while(Result::ok)
-        {
-            if lines.send(line).is_err() {
-                break;
-            }
-        }
-    });
-    let mut log = String::new();
-    let address = loop {
-        let Ok(line) = received.recv_timeout(Duration::from_secs(120)) else {
-            let _ = child.kill();
-            panic!("relight serve did not start listening:\n{log}");
-        };
-        log.push_str(&line);
-        log.push('\n');
-        if let Some(rest) = line.split("serving on http://").nth(1) {
-            break rest
-                .chars()
-                .take_while(|c| c.is_ascii_digit() || *c == '.' || *c == ':')
-                .collect::<String>();
-        }
-    };
+            "--area-samples",
+            "1",
+            "--subsamples",
+            "1",
+            "--bounces",
+            "0",
+            "--token-file",
+            token_file.to_str().expect("path"),
+        ],
+        &["RELIGHT_TOKEN"],
+    );
+    let address = server.address.clone();
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
@@ -812,22 +783,7 @@ fn an_accepted_change_is_logged_with_who_made_it() {
         assert_eq!(accepted.status(), StatusCode::OK);
         light
     });
-    let _ = std::process::Command::new("kill")
-        .arg("-INT")
-        .arg(child.id().to_string())
-        .status();
-    let deadline = Instant::now() + Duration::from_secs(20);
-    while child.try_wait().expect("wait").is_none() {
-        if Instant::now() > deadline {
-            let _ = child.kill();
-            panic!("relight serve did not stop:\n{log}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    while let Ok(line) = received.recv_timeout(Duration::from_millis(200)) {
-        log.push_str(&line);
-        log.push('\n');
-    }
+    let (_, log) = server.interrupt();
     let log = strip_ansi(&log);
     assert!(log.contains("changes need the bearer token"), "{log}");
     let accepted: Vec<&str> = log

@@ -20,15 +20,23 @@ impl ServeProcess {
     /// Runs `relight serve ARGS` in `cwd` and waits (up to two minutes: it may bake) until
     /// it says where it listens.
     pub fn start(cwd: &Path, args: &[&str]) -> ServeProcess {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_relight"))
+        ServeProcess::start_with(cwd, args, &[])
+    }
+
+    /// `start`, with the environment variables `unset` removed.
+    pub fn start_with(cwd: &Path, args: &[&str], unset: &[&str]) -> ServeProcess {
+        let mut command = Command::new(env!("CARGO_BIN_EXE_relight"));
+        command
             .arg("serve")
             .args(args)
             .current_dir(cwd)
             .env("RUST_LOG", "info")
             .stderr(Stdio::piped())
-            .stdout(Stdio::null())
-            .spawn()
-            .expect("starting relight serve");
+            .stdout(Stdio::null());
+        for name in unset {
+            command.env_remove(name);
+        }
+        let mut child = command.spawn().expect("starting relight serve");
         let stderr = child.stderr.take().expect("stderr");
         let (sender, lines) = std::sync::mpsc::channel::<String>();
         std::thread::spawn(move || {

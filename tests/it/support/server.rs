@@ -376,3 +376,14 @@ impl TestApp {
             .unwrap_or_else(|e| panic!("{method} {path}: {e}"))
     }
 }
+
+/// The first light of the scene that a change may touch.
+pub fn first_modifiable(scene: &relight::server::api::SceneView) -> String {
+    scene
+        .lights
+        .iter()
+        .find(|l| !l.is_static)
+        .expect("a modifiable light")
+        .name
+        .clone()
+}
