@@ -18,6 +18,7 @@ mod export;
 mod fuzz_bake;
 mod http_api;
 mod http_concurrency;
+mod near_field;
 mod restart;
 mod scene_loading;
 mod serve_bake_cache;

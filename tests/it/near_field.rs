@@ -1,0 +1,267 @@
+//! Near-field emitters: a 1 × 1 m double-sided emissive quad a small gap below a 10 × 10 m
+//! ceiling, against the closed-form irradiance of a parallel Lambertian rectangle; and the
+//! measurements behind the area-light sampling (accuracy against sample count, cornell's
+//! per-mesh means), as ignored tests that print their tables:
+//!
+//! `cargo test --release --test it near_field -- --ignored --nocapture --test-threads 1`
+
+use crate::support;
+
+use std::f64::consts::PI;
+use std::time::Instant;
+
+use relight::bake::sampled_light::ShadingPoint;
+use relight::bake::{self, BakeOptions, TexelMap};
+use relight::cache::Model;
+use relight::lightmap::LightMap;
+use relight::scene::Scene;
+use relight::state::{LightSetting, LightingState};
+use relight_scenegen::{quad_facing, SceneBuilder, Transform};
+
+/// The ceiling's height (m): away from the origin, so that coordinates carry float error.
+pub const CEILING_Y: f32 = 3.0;
+/// The quad's luminance, cd/m².
+pub const NITS: f32 = 100.0;
+/// Side of the emitting quad, m.
+pub const SIDE: f32 = 1.0;
+
+/// A 10 × 10 m ceiling facing down at `CEILING_Y`, and under it, `gap` m lower, a
+/// `SIDE` × `SIDE` double-sided emitter of `NITS` facing down (its back lights the ceiling).
+pub fn scene_file(gap: f32) -> (tempfile::TempDir, std::path::PathBuf) {
+    let mut builder = SceneBuilder::new();
+    let white = builder.material("white", [0.5, 0.5, 0.5, 1.0]);
+    let ceiling = builder.mesh(
+        "ceiling",
+        &quad_facing(10.0, 10.0, [0.0, -1.0, 0.0]),
+        white,
+    );
+    builder.node("ceiling", ceiling, Transform::at([0.0, CEILING_Y, 0.0]), None);
+    let glow = builder.emissive_material("glow", [0.8; 4], [1.0; 3], NITS, true);
+    let panel = builder.mesh("panel", &quad_facing(SIDE, SIDE, [0.0, -1.0, 0.0]), glow);
+    builder.node(
+        "panel",
+        panel,
+        Transform::at([0.0, CEILING_Y - gap, 0.0]),
+        None,
+    );
+    let dir = support::temp_dir();
+    let path = dir.path().join("near_field.gltf");
+    builder.write_gltf(&path).expect("write scene");
+    (dir, path)
+}
+
+/// Form factor from a point at height h above the corner of a parallel x × y rectangle
+/// (signed: odd in x and in y), with A = x/h, B = y/h:
+/// F = 1/(2π) · [A/√(1+A²) · atan(B/√(1+A²)) + B/√(1+B²) · atan(A/√(1+B²))].
+fn corner_form_factor(x: f64, y: f64, h: f64) -> f64 {
+    let (a, b) = (x / h, y / h);
+    let (ra, rb) = ((1.0 + a * a).sqrt(), (1.0 + b * b).sqrt());
+    (a / ra * (b / ra).atan() + b / rb * (a / rb).atan()) / (2.0 * PI)
+}
+
+/// Irradiance (lux) at a point of a parallel plane h above a Lambertian square of side `side`
+/// and luminance L, offset (dx, dz) from the square's centre: E = π·L·F, F the sum of the four
+/// corner rectangles' signed form factors (inclusion–exclusion over the square's extent).
+pub fn analytic_irradiance(dx: f64, dz: f64, h: f64, side: f64, luminance: f64) -> f64 {
+    let half = side / 2.0;
+    let (x0, x1) = (-half - dx, half - dx);
+    let (z0, z1) = (-half - dz, half - dz);
+    let f = corner_form_factor(x1, z1, h) - corner_form_factor(x0, z1, h)
+        - corner_form_factor(x1, z0, h)
+        + corner_form_factor(x0, z0, h);
+    PI * luminance * f
+}
+
+/// A ceiling texel: its atlas coordinates, where its (single) slot lies, and the analytic
+/// irradiance there.
+pub struct Probe {
+    pub x: u32,
+    pub y: u32,
+    pub position: glam::Vec3,
+    pub expected: f64,
+}
+
+/// Every covered ceiling texel within `reach` m (in x and z) of the quad's centre, with one
+/// sub-texel slot per texel (`subsamples` = 1), so that a texel is the irradiance at one point.
+pub fn ceiling_probes(scene: &Scene, seed: u32, gap: f32, reach: f32) -> Vec<Probe> {
+    let texels = TexelMap::build(scene, 1, 0, seed);
+    let ceiling = scene
+        .meshes
+        .iter()
+        .position(|m| m.name == "ceiling")
+        .expect("a ceiling") as u32;
+    let width = scene.atlas.width;
+    let mut probes = Vec::new();
+    for (texel, &mesh) in texels.owner_mesh.iter().enumerate() {
+        let triangle = texels.slot_triangle[texel];
+        if mesh != ceiling || triangle == bake::raster::NO_TRIANGLE {
+            continue;
+        }
+        let (x, y) = (texel as u32 % width, texel as u32 / width);
+        let Some(point) = ShadingPoint::at_atlas_position(
+            &scene.triangles[triangle as usize],
+            scene.atlas,
+            texels.slot_position(x, y, 0),
+        ) else {
+            continue;
+        };
+        let p = point.position;
+        if p.x.abs() > reach || p.z.abs() > reach {
+            continue;
+        }
+        // The gap as the scene holds it (both heights are f32).
+        let h = p.y as f64 - (CEILING_Y - gap) as f64;
+        probes.push(Probe {
+            x,
+            y,
+            position: p,
+            expected: analytic_irradiance(p.x as f64, p.z as f64, h, SIDE as f64, NITS as f64),
+        });
+    }
+    probes
+}
+
+/// Options for one-slot texels and direct light only.
+pub fn probe_options(area_samples: u32) -> BakeOptions {
+    BakeOptions {
+        subsamples: 1,
+        dilation: 0,
+        area_samples,
+        bounces: 0,
+        ..BakeOptions::default()
+    }
+}
+
+/// The initial state's light map of a bake.
+pub fn bake_map(scene: &Scene, options: &BakeOptions) -> LightMap {
+    let baked = support::bake_scene(scene, options);
+    let state = LightingState::initial(baked.lights.len(), baked.objects.len());
+    support::compose_state(&baked, &state, Model::Exact)
+}
+
+/// √(Σ (v − r)² / Σ r²) over pairs (value, reference).
+fn relative_rmse(pairs: impl Iterator<Item = (f64, f64)>) -> f64 {
+    let (mut error, mut norm) = (0.0, 0.0);
+    for (v, r) in pairs {
+        error += (v - r) * (v - r);
+        norm += r * r;
+    }
+    (error / norm.max(f64::MIN_POSITIVE)).sqrt()
+}
+
+#[test]
+#[ignore = "measurement: prints a table (run in release)"]
+fn near_field_accuracy_table() {
+    println!("| gap (m) | area samples | rel. RMSE vs analytic (|x|,|z| ≤ 1 m) | centre / analytic | max texel / πL | bake time |");
+    println!("| --- | --- | --- | --- | --- | --- |");
+    for gap in [1.0f32, 0.1, 0.01, 0.001] {
+        let (_dir, path) = scene_file(gap);
+        let scene = support::load(&path, 128, 16);
+        for samples in [4u32, 16, 64] {
+            let options = probe_options(samples);
+            let probes = ceiling_probes(&scene, options.seed, gap, 1.0);
+            let started = Instant::now();
+            let map = bake_map(&scene, &options);
+            let time = started.elapsed();
+            let value = |p: &Probe| map.texel(p.x, p.y)[0] as f64;
+            let rmse = relative_rmse(probes.iter().map(|p| (value(p), p.expected)));
+            let centre = probes
+                .iter()
+                .min_by(|a, b| {
+                    let (da, db) = (a.position.x.hypot(a.position.z), b.position.x.hypot(b.position.z));
+                    da.total_cmp(&db)
+                })
+                .expect("a probe");
+            let peak = probes.iter().map(value).fold(0.0f64, f64::max);
+            println!(
+                "| {gap} | {samples} | {:.4} | {:.4} | {:.3} | {:.2?} |",
+                rmse,
+                value(centre) / centre.expected,
+                peak / (PI * NITS as f64),
+                time
+            );
+        }
+    }
+}
+
+/// Cornell with only its area light on.
+fn area_only(scene: &Scene) -> LightingState {
+    LightingState {
+        lights: scene
+            .lights
+            .iter()
+            .map(|l| LightSetting {
+                on: matches!(l.kind, relight::scene::LightKind::Area { .. }),
+                intensity: [1.0; 3],
+            })
+            .collect(),
+        visible: vec![true; scene.objects.len()],
+    }
+}
+
+#[test]
+#[ignore = "measurement: prints a table (run in release)"]
+fn cornell_area_light_convergence_table() {
+    let scene = support::load(&support::repo_path("scenes/cornell.gltf"), 128, 16);
+    let state = area_only(&scene);
+    let options = |samples| BakeOptions {
+        subsamples: 1,
+        area_samples: samples,
+        bounces: 0,
+        ..BakeOptions::default()
+    };
+    let reference = bake::rebake(&scene, &options(1024), &state);
+    let mean: f64 = reference.rgba.chunks_exact(4).map(|t| t[1] as f64).sum::<f64>()
+        / reference.rgba.chunks_exact(4).filter(|t| t[1] > 0.0).count().max(1) as f64;
+    println!("cornell 128², area light only, 1 slot per texel; reference: 1024 area samples (mean lit texel {mean:.2} lux, green)");
+    println!("| area samples | rel. RMSE vs 1024 | rebake time |");
+    println!("| --- | --- | --- |");
+    for samples in [4u32, 16, 64] {
+        let started = Instant::now();
+        let map = bake::rebake(&scene, &options(samples), &state);
+        let time = started.elapsed();
+        let rmse = relative_rmse(
+            map.rgba
+                .chunks_exact(4)
+                .zip(reference.rgba.chunks_exact(4))
+                .flat_map(|(a, b)| (0..3).map(move |c| (a[c] as f64, b[c] as f64))),
+        );
+        println!("| {samples} | {rmse:.4} | {time:.2?} |");
+    }
+}
+
+#[test]
+#[ignore = "measurement: prints a table (run in release)"]
+fn cornell_mesh_means() {
+    let scene = support::load(&support::repo_path("scenes/cornell.gltf"), 128, 16);
+    let texels = TexelMap::build(&scene, 2, 0, 1);
+    for bounces in [0u32, 3] {
+        let options = BakeOptions {
+            area_samples: 64,
+            bounces,
+            ..BakeOptions::default()
+        };
+        let map = bake_map(&scene, &options);
+        println!("cornell 128², 2² slots, 64 area samples, {bounces} bounces: mean lux (R, G, B) per mesh");
+        for (m, mesh) in scene.meshes.iter().enumerate() {
+            let mut sum = [0.0f64; 3];
+            let mut count = 0usize;
+            for (t, &owner) in texels.owner_mesh.iter().enumerate() {
+                if owner as usize == m && texels.source[t] as usize == t {
+                    for (c, s) in sum.iter_mut().enumerate() {
+                        *s += map.rgba[t * 4 + c] as f64;
+                    }
+                    count += 1;
+                }
+            }
+            let n = count.max(1) as f64;
+            println!(
+                "  {:<14} {:>9.3} {:>9.3} {:>9.3}  ({count} texels)",
+                mesh.name,
+                sum[0] / n,
+                sum[1] / n,
+                sum[2] / n
+            );
+        }
+    }
+}
