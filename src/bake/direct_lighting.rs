@@ -10,7 +10,7 @@ use glam::{Vec2, Vec3, Vec3A};
 use obvhs::ray::Ray;
 
 use super::raster::{TexelMap, NO_TEXEL, NO_TRIANGLE};
-use super::sampled_light::{SampledLight, ShadingPoint};
+use super::sampled_light::{PreparedPoint, SampledLight, ShadingPoint};
 use super::sampler;
 use super::BakeOptions;
 use crate::scene::Scene;
@@ -19,9 +19,12 @@ pub struct DirectLighting<'a> {
     pub scene: &'a Scene,
     pub texels: &'a TexelMap,
     pub lights: Vec<SampledLight>,
-    /// Distance a shadow ray starts off the surface, along the geometric normal.
+    /// Distance bounce rays and the cells' visibility tests start off a surface
+    /// (`BakeOptions::ray_offset` × the scene's diagonal). Shadow rays do not use it: they
+    /// start off by the float error of their own point (`ray_spawn`).
     pub ray_offset: f32,
-    /// Closest distance at which a light's 1/d² is evaluated.
+    /// Closest distance at which a point or spot light's 1/d² is evaluated (and an area
+    /// light's, where it is sampled by area).
     pub min_distance: f32,
     /// Length of shadow rays towards directional lights (beyond the whole scene).
     pub far: f32,
@@ -89,6 +92,7 @@ impl<'a> DirectLighting<'a> {
         let width = self.texels.atlas.width as usize;
         let (x, y) = ((source % width) as u32, (source / width) as u32);
         let mut count = 0;
+        let mut prepared = PreparedPoint::default();
         for (k, &triangle) in slot_triangles.iter().enumerate() {
             if triangle == NO_TRIANGLE {
                 continue;
@@ -98,42 +102,39 @@ impl<'a> DirectLighting<'a> {
             else {
                 continue;
             };
-            let origin = Vec3A::from(point.position + point.offset_normal * self.ray_offset);
+            // Lifted off the surface by the point's own float error, not a share of the scene.
+            let origin = Vec3A::from(point.position + point.offset_normal * point.ray_offset);
             for (index, light) in self.lights.iter().enumerate() {
                 let n = light.samples_per_point();
                 let weight = 1.0 / (covered as f32 * n as f32);
                 let rotation =
                     sampler::unit_pair(&[self.seed, source as u32, k as u32, index as u32]);
+                light.prepare(&point, &mut prepared);
                 for j in 0..n {
                     let Some(sample) =
-                        light.sample_li(&point, sampler::r2(j, rotation), self.min_distance)
+                        light.sample_li(&prepared, sampler::r2(j, rotation), self.min_distance)
                     else {
                         continue;
                     };
                     if sample.irradiance.max_element() <= 0.0 {
                         continue;
                     }
-                    let ray = if sample.distance.is_finite() {
-                        // Aim from the lifted origin at the sampled point itself and stop short
-                        // of it: aiming along the direction seen from the surface would end
-                        // the segment past an emitter's plane when the light comes in at a
-                        // grazing angle (a ceiling lit by a panel below it), and the emitter
-                        // would shadow itself.
-                        let target =
-                            Vec3A::from(point.position + sample.direction * sample.distance);
-                        let span = target - origin;
-                        let length = span.length();
-                        if !(length > 0.0 && length.is_finite()) {
-                            continue;
+                    let ray = match sample.end {
+                        Some(end) => {
+                            // Aim from the lifted origin at the sample's end (on an emitter,
+                            // lifted off it towards the point) and stop there: aiming along the
+                            // direction seen from the surface would end the segment past an
+                            // emitter's plane when the light comes in at a grazing angle (a
+                            // ceiling lit by a panel below it), and the emitter would shadow
+                            // itself.
+                            let span = Vec3A::from(end) - origin;
+                            let length = span.length();
+                            if !(length > 0.0 && length.is_finite()) {
+                                continue;
+                            }
+                            Ray::new(origin, span / length, 0.0, length)
                         }
-                        Ray::new(
-                            origin,
-                            span / length,
-                            0.0,
-                            (length - 2.0 * self.ray_offset).max(0.0),
-                        )
-                    } else {
-                        Ray::new(origin, Vec3A::from(sample.direction), 0.0, self.far)
+                        None => Ray::new(origin, Vec3A::from(sample.direction), 0.0, self.far),
                     };
                     count += 1;
                     visit(&TexelSample {

@@ -13,9 +13,11 @@ pub mod condition;
 pub mod direct_lighting;
 pub mod indirect;
 pub mod raster;
+pub mod ray_spawn;
 pub mod rebake;
 pub mod sampled_light;
 pub mod sampler;
+pub mod spherical_triangle;
 pub mod tracer;
 
 use std::collections::BTreeMap;
@@ -43,9 +45,15 @@ pub struct BakeOptions {
     /// How many texels charts are dilated into their gutters.
     pub dilation: u32,
     pub seed: u32,
-    /// Shadow-ray start offset, as a fraction of the scene's bounding-box diagonal.
+    /// Start offset of bounce rays and of the cells' visibility tests, as a fraction of the
+    /// scene's bounding-box diagonal. Shadow rays do not use it (since near-field emitters):
+    /// they start and stop off the surfaces at their ends by those points' float error
+    /// (`ray_spawn`), which scales with the coordinates, not the scene.
     pub ray_offset: f32,
-    /// Closest distance at which 1/d² is evaluated, as a fraction of the diagonal.
+    /// Closest distance at which a point or spot light's 1/d² is evaluated, as a fraction of
+    /// the diagonal (default 1e-6: only a light practically on the surface is clamped). Area
+    /// lights are sampled by solid angle and have no 1/d² to clamp, except triangles small and
+    /// far enough to be sampled by area, which are never that close.
     pub min_light_distance: f32,
     /// Term blocks whose largest value is at most this fraction of their light's peak texel
     /// are dropped (0: keep everything). The error this implies is bounded and reported.
@@ -85,7 +93,7 @@ impl Default for BakeOptions {
             dilation: 2,
             seed: 1,
             ray_offset: 1e-4,
-            min_light_distance: 1e-3,
+            min_light_distance: 1e-6,
             prune_threshold: 0.0,
             bounces: DEFAULT_BOUNCES,
             indirect_samples: default_indirect_samples(),

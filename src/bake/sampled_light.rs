@@ -1,22 +1,36 @@
 //! A light prepared for sampling (pbrt's `Light::SampleLi`): the irradiance it sends to a
 //! surface point, before any visibility test.
 //!
-//! One interface for every kind: `SampledLight::sample_li(point, u)` turns a point in [0,1)² into
-//! a direction, a segment length to test for shadows, and the unoccluded irradiance E (lux,
-//! RGB) of that sample; the caller averages `samples_per_point()` of them. The bake and the
-//! reference rebake call the same samplers with the same `u`, so they see the same samples.
+//! One interface for every kind: `SampledLight::prepare(point)` readies a light for one point
+//! (an emitter of a few triangles weighs them by the solid angle they subtend there), then
+//! `sample_li(prepared, u, …)` turns a point in [0,1)² into a direction, where a shadow ray
+//! must stop, and the unoccluded irradiance E (lux, RGB) of that sample; the caller averages
+//! `samples_per_point()` of them. The bake and the reference rebake call the same samplers with
+//! the same `u`, so they see the same samples.
+//!
+//! Area lights are sampled by solid angle (`spherical_triangle`): pdf 1/Ω, E = L · cos θ · Ω,
+//! bounded however close the emitter is. A triangle that subtends less than
+//! `MIN_SOLID_ANGLE` is small and far, and is sampled by area (pdf d² / (A cos θₑ)). Which
+//! triangle: with probability ∝ its solid angle from the point (≤ 64 triangles), ∝ a cheap
+//! stand-in for it (≤ 4096), or ∝ area (more); the estimate divides by that probability, so
+//! each choice is unbiased and only the noise differs.
 
-use glam::{Vec2, Vec3};
+use glam::{DVec2, DVec3, Vec2, Vec3};
 
+use super::ray_spawn::surface_offset;
+use super::spherical_triangle::{SphericalTriangle, MIN_SOLID_ANGLE};
 use crate::scene::{AtlasSpec, Light, LightKind, Scene, SceneTriangle};
 
-/// A point being lit: where it is, its shading normal, and the geometric normal turned to
-/// the shading normal's side (shadow rays leave along it).
-#[derive(Clone, Copy, Debug)]
+/// A point being lit: where it is, its shading normal, the geometric normal turned to
+/// the shading normal's side (shadow rays leave along it), and how far they start off it.
+#[derive(Clone, Copy, Debug, Default)]
 pub struct ShadingPoint {
     pub position: Vec3,
     pub normal: Vec3,
     pub offset_normal: Vec3,
+    /// The distance a ray leaving this point starts off its surface: the float error of the
+    /// point's coordinates (`ray_spawn::surface_offset`).
+    pub ray_offset: f32,
 }
 
 impl ShadingPoint {
@@ -44,6 +58,7 @@ impl ShadingPoint {
             position,
             normal,
             offset_normal,
+            ray_offset: surface_offset(position, &t.positions),
         })
     }
 
@@ -73,6 +88,10 @@ pub struct LightSample {
     pub direction: Vec3,
     /// Distance to the light sample; `f32::INFINITY` for directional lights.
     pub distance: f32,
+    /// Where a shadow ray towards the sample must stop: the sampled point itself, or on an
+    /// emitter, that point lifted off the emitter towards the lit point by its float error
+    /// (so the emitter cannot shadow itself). None for a light at infinity.
+    pub end: Option<Vec3>,
     /// Unoccluded irradiance of this one sample, lux per channel.
     pub irradiance: Vec3,
 }
@@ -112,8 +131,106 @@ pub struct EmitterTriangle {
     pub edge2: Vec3,
     /// Unit front-face normal (counter-clockwise winding).
     pub normal: Vec3,
+    pub area: f32,
     pub luminance: Vec3,
     pub double_sided: bool,
+    /// The vertices in f64, for solid angles.
+    vertices: [DVec3; 3],
+    normal64: DVec3,
+}
+
+/// Emitters of at most this many triangles choose a triangle by the solid angle it subtends
+/// from the point (all of them are measured once per point, ≈ 0.1 µs each).
+pub const SOLID_ANGLE_CHOICE_TRIANGLES: usize = 64;
+/// Emitters of up to this many choose by a cheap stand-in for it (`solid_angle_proxy`);
+/// larger ones by area. Either way the chosen triangle is then sampled by solid angle.
+pub const PROXY_CHOICE_TRIANGLES: usize = 4096;
+
+/// How one emitting triangle is sampled from one point.
+#[derive(Clone, Copy, Debug)]
+enum TriangleView {
+    /// Uniformly in the solid angle it subtends.
+    Spherical(SphericalTriangle),
+    /// Uniformly by area: it is small and far (Ω < `MIN_SOLID_ANGLE`).
+    ByArea,
+}
+
+/// A triangle as seen from a point: how to sample it and its solid angle (approximate when it
+/// is sampled by area). None where it sends the point nothing: the point behind a one-sided
+/// emitter, in the emitter's plane, or with the whole triangle below its horizon.
+fn view_triangle(emitter: &EmitterTriangle, point: &ShadingPoint) -> Option<(TriangleView, f64)> {
+    let p = point.position.as_dvec3();
+    let [v0, v1, v2] = emitter.vertices;
+    // Signed height of the point over the emitter's plane (+: its front).
+    let height = (p - v0).dot(emitter.normal64);
+    if height == 0.0 || (!emitter.double_sided && height < 0.0) {
+        return None;
+    }
+    let n = point.normal.as_dvec3();
+    if emitter.vertices.iter().all(|&v| n.dot(v - p) <= 0.0) {
+        return None;
+    }
+    match SphericalTriangle::new(p, [v0, v1, v2]) {
+        Some(s) if s.solid_angle() >= MIN_SOLID_ANGLE => {
+            Some((TriangleView::Spherical(s), s.solid_angle()))
+        }
+        Some(s) => Some((TriangleView::ByArea, s.solid_angle())),
+        None => {
+            // Too far or too thin for its triple product: Ω ≈ A · cos θₑ / d² at the centroid.
+            let centroid = (v0 + v1 + v2) / 3.0;
+            let d2 = (centroid - p).length_squared();
+            let omega = emitter.area as f64 * height.abs() / (d2 * d2.sqrt());
+            (omega > 0.0 && omega.is_finite()).then_some((TriangleView::ByArea, omega))
+        }
+    }
+}
+
+/// A stand-in for the solid angle of a triangle from a point, for choosing among many:
+/// w = min(2π, A / d²) with d the distance to the centroid (the solid angle of a disc of area A
+/// facing the point, as long as d is large). It need not be exact, only positive wherever the
+/// triangle sends light (the estimate divides by the probability it gives); 0 where it cannot.
+fn solid_angle_proxy(emitter: &EmitterTriangle, point: &ShadingPoint) -> f64 {
+    let p = point.position.as_dvec3();
+    let height = (p - emitter.vertices[0]).dot(emitter.normal64);
+    let n = point.normal.as_dvec3();
+    if height == 0.0
+        || (!emitter.double_sided && height < 0.0)
+        || emitter.vertices.iter().all(|&v| n.dot(v - p) <= 0.0)
+    {
+        return 0.0;
+    }
+    let [v0, v1, v2] = emitter.vertices;
+    let d2 = ((v0 + v1 + v2) / 3.0 - p).length_squared();
+    let w = (emitter.area as f64 / d2).min(std::f64::consts::TAU);
+    if w.is_finite() {
+        w.max(f64::MIN_POSITIVE)
+    } else {
+        std::f64::consts::TAU
+    }
+}
+
+/// A light readied for the samples of one point; reused from point to point (`prepare`).
+#[derive(Default)]
+pub struct PreparedPoint {
+    point: ShadingPoint,
+    choice: TriangleChoice,
+    /// For `BySolidAngle`: each triangle's view from the point (None: it sends nothing), and
+    /// the cumulative sums of their solid angles.
+    views: Vec<Option<TriangleView>>,
+    cumulative: Vec<f64>,
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+enum TriangleChoice {
+    /// Not an area light, or an emitter of many triangles: chosen by area, per sample.
+    #[default]
+    PerSample,
+    /// An emitter of few triangles: chosen with probability Ωᵢ / Σ Ω.
+    BySolidAngle,
+    /// An emitter of many: chosen with probability wᵢ / Σ w (`solid_angle_proxy`).
+    ByProxy,
+    /// No part of the light reaches the point.
+    Dark,
 }
 
 /// glTF's recommended range window: clamp(1 − (d/range)⁴, 0, 1).
@@ -122,6 +239,27 @@ fn range_window(distance: f32, range: Option<f32>) -> f32 {
         Some(range) => (1.0 - (distance / range).powi(4)).clamp(0.0, 1.0),
         None => 1.0,
     }
+}
+
+/// Picks an index from cumulative weights with `x` ∈ [0,1), and returns x rescaled to [0,1)
+/// within the picked slice (so one random number serves both choices).
+fn pick(cumulative: &[f64], x: f64) -> Option<(usize, f64, f64)> {
+    let total = *cumulative.last()?;
+    let target = x * total;
+    let index = cumulative
+        .partition_point(|&c| c <= target)
+        .min(cumulative.len() - 1);
+    let start = if index == 0 {
+        0.0
+    } else {
+        cumulative[index - 1]
+    };
+    let weight = cumulative[index] - start;
+    if weight <= 0.0 {
+        return None;
+    }
+    let rescaled = ((target - start) / weight).clamp(0.0, 1.0 - f64::EPSILON);
+    Some((index, rescaled, weight / total))
 }
 
 impl SampledLight {
@@ -181,6 +319,11 @@ impl SampledLight {
                     let [p0, p1, p2] = triangle.positions;
                     let cross = (p1 - p0).cross(p2 - p0);
                     let area = 0.5 * cross.length();
+                    let cross64 =
+                        (p1.as_dvec3() - p0.as_dvec3()).cross(p2.as_dvec3() - p0.as_dvec3());
+                    let Some(normal64) = cross64.try_normalize() else {
+                        continue;
+                    };
                     if area <= 0.0 || !area.is_finite() {
                         continue;
                     }
@@ -191,8 +334,11 @@ impl SampledLight {
                         edge1: p1 - p0,
                         edge2: p2 - p0,
                         normal: cross / (2.0 * area),
+                        area,
                         luminance: triangle.emission,
                         double_sided: triangle.double_sided,
+                        vertices: [p0, p1, p2].map(|p| p.as_dvec3()),
+                        normal64,
                     });
                 }
                 SampledLight::Area {
@@ -215,13 +361,58 @@ impl SampledLight {
         }
     }
 
-    /// One sample. `min_distance` bounds the 1/d² singularity: distances below it count as it.
+    /// Readies the light for the samples of one point, in `prepared` (whose buffers are
+    /// reused): for an emitter of at most `SOLID_ANGLE_CHOICE_TRIANGLES` triangles, each
+    /// triangle's view and solid angle; of at most `PROXY_CHOICE_TRIANGLES`, each one's
+    /// `solid_angle_proxy`.
+    pub fn prepare(&self, point: &ShadingPoint, prepared: &mut PreparedPoint) {
+        prepared.point = *point;
+        prepared.choice = TriangleChoice::PerSample;
+        prepared.views.clear();
+        prepared.cumulative.clear();
+        let SampledLight::Area { triangles, .. } = self else {
+            return;
+        };
+        if triangles.len() > PROXY_CHOICE_TRIANGLES {
+            return;
+        }
+        let mut total = 0.0;
+        if triangles.len() > SOLID_ANGLE_CHOICE_TRIANGLES {
+            for emitter in triangles {
+                total += solid_angle_proxy(emitter, point);
+                prepared.cumulative.push(total);
+            }
+            prepared.choice = if total > 0.0 {
+                TriangleChoice::ByProxy
+            } else {
+                TriangleChoice::Dark
+            };
+            return;
+        }
+        for emitter in triangles {
+            let view = view_triangle(emitter, point).map(|(view, omega)| {
+                total += omega;
+                view
+            });
+            prepared.views.push(view);
+            prepared.cumulative.push(total);
+        }
+        prepared.choice = if total > 0.0 {
+            TriangleChoice::BySolidAngle
+        } else {
+            TriangleChoice::Dark
+        };
+    }
+
+    /// One sample at a prepared point. `min_distance` bounds the 1/d² singularity of point
+    /// and spot lights and of area samples taken by area: distances below it count as it.
     pub fn sample_li(
         &self,
-        point: &ShadingPoint,
+        prepared: &PreparedPoint,
         u: Vec2,
         min_distance: f32,
     ) -> Option<LightSample> {
+        let point = &prepared.point;
         match self {
             SampledLight::Point {
                 position,
@@ -235,6 +426,7 @@ impl SampledLight {
                 Some(LightSample {
                     direction,
                     distance,
+                    end: Some(*position),
                     irradiance,
                 })
             }
@@ -254,6 +446,7 @@ impl SampledLight {
                 Some(LightSample {
                     direction,
                     distance,
+                    end: Some(*position),
                     irradiance,
                 })
             }
@@ -276,6 +469,7 @@ impl SampledLight {
                 Some(LightSample {
                     direction: to_light,
                     distance: f32::INFINITY,
+                    end: None,
                     irradiance: *illuminance * cos_theta,
                 })
             }
@@ -285,44 +479,139 @@ impl SampledLight {
                 total_area,
                 ..
             } => {
-                // Pick a triangle with probability ∝ area, reusing u.x within its slice.
-                let target = u.x * total_area;
-                let index = cumulative_area
-                    .partition_point(|&c| c <= target)
-                    .min(triangles.len() - 1);
-                let start = if index == 0 {
-                    0.0
-                } else {
-                    cumulative_area[index - 1]
+                let u = u.as_dvec2();
+                // Pick a triangle (probability `chosen`), reusing u.x within its slice.
+                let (index, ux, chosen, view) = match prepared.choice {
+                    TriangleChoice::Dark => return None,
+                    TriangleChoice::BySolidAngle => {
+                        let (index, ux, chosen) = pick(&prepared.cumulative, u.x)?;
+                        (index, ux, chosen, prepared.views[index]?)
+                    }
+                    TriangleChoice::ByProxy => {
+                        let (index, ux, chosen) = pick(&prepared.cumulative, u.x)?;
+                        (
+                            index,
+                            ux,
+                            chosen,
+                            view_triangle(&triangles[index], point)?.0,
+                        )
+                    }
+                    TriangleChoice::PerSample => {
+                        let (index, ux, _) = pick_by_area(cumulative_area, u.x)?;
+                        let emitter = &triangles[index];
+                        let chosen = emitter.area as f64 / *total_area as f64;
+                        (index, ux, chosen, view_triangle(emitter, point)?.0)
+                    }
                 };
-                let slice = (cumulative_area[index] - start).max(f32::MIN_POSITIVE);
-                let ux = ((target - start) / slice).clamp(0.0, 0.999_999_94);
                 let emitter = &triangles[index];
-                // Uniform point on the triangle: b1 = 1 − √ux, b2 = u.y·√ux.
-                let root = ux.sqrt();
-                let q = emitter.p0 + emitter.edge1 * (1.0 - root) + emitter.edge2 * (u.y * root);
-                let (direction, distance, cos_theta) = towards(point, q)?;
-                let facing = -emitter.normal.dot(direction);
-                let cos_emitter = if emitter.double_sided {
-                    facing.abs()
-                } else {
-                    facing
-                };
-                if cos_emitter <= 0.0 {
-                    return None;
+                let u = DVec2::new(ux, u.y);
+                match view {
+                    TriangleView::Spherical(spherical) => {
+                        sample_solid_angle(emitter, point, &spherical, u, chosen)
+                    }
+                    TriangleView::ByArea => sample_area(emitter, point, u, chosen, min_distance),
                 }
-                // E ≈ L · cos θ · cos θ_e / d² · A  (pdf 1/A for area-uniform sampling)
-                let d = distance.max(min_distance);
-                let irradiance =
-                    emitter.luminance * (cos_theta * cos_emitter / (d * d) * total_area);
-                Some(LightSample {
-                    direction,
-                    distance,
-                    irradiance,
-                })
             }
         }
     }
+}
+
+/// `pick` over f32 cumulative areas.
+fn pick_by_area(cumulative_area: &[f32], x: f64) -> Option<(usize, f64, f64)> {
+    let total = *cumulative_area.last()? as f64;
+    let target = x * total;
+    let index = cumulative_area
+        .partition_point(|&c| (c as f64) <= target)
+        .min(cumulative_area.len() - 1);
+    let start = if index == 0 {
+        0.0
+    } else {
+        cumulative_area[index - 1] as f64
+    };
+    let slice = (cumulative_area[index] as f64 - start).max(f64::MIN_POSITIVE);
+    let rescaled = ((target - start) / slice).clamp(0.0, 1.0 - f64::EPSILON);
+    Some((index, rescaled, slice / total))
+}
+
+/// A direction uniform in the triangle's solid angle: pdf p = chosen / Ω, so
+/// E = L · cos θ / p = L · cos θ · Ω / chosen (the emitted radiance is L towards every point in
+/// front of it, and the view already excluded the back of a one-sided emitter).
+fn sample_solid_angle(
+    emitter: &EmitterTriangle,
+    point: &ShadingPoint,
+    spherical: &SphericalTriangle,
+    u: DVec2,
+    chosen: f64,
+) -> Option<LightSample> {
+    let direction = spherical.sample(u)?;
+    let cos_theta = point.normal.as_dvec3().dot(direction);
+    if cos_theta <= 0.0 {
+        return None;
+    }
+    // Where the direction meets the emitter's plane: t = (v₀ − p)·n / (d·n).
+    let p = point.position.as_dvec3();
+    let along = direction.dot(emitter.normal64);
+    let distance = (emitter.vertices[0] - p).dot(emitter.normal64) / along;
+    if !(distance > 0.0 && distance.is_finite()) {
+        return None;
+    }
+    let target = (p + direction * distance).as_vec3();
+    let irradiance = emitter.luminance * (cos_theta * spherical.solid_angle() / chosen) as f32;
+    Some(LightSample {
+        direction: direction.as_vec3(),
+        distance: distance as f32,
+        end: Some(lift_off_emitter(emitter, target, point.position)),
+        irradiance,
+    })
+}
+
+/// A point uniform on the triangle's area: pdf p = chosen / A per unit area, so
+/// E = L · cos θ · cos θₑ / d² / p.
+fn sample_area(
+    emitter: &EmitterTriangle,
+    point: &ShadingPoint,
+    u: DVec2,
+    chosen: f64,
+    min_distance: f32,
+) -> Option<LightSample> {
+    // Uniform point on the triangle: b1 = 1 − √u.x, b2 = u.y·√u.x.
+    let root = (u.x as f32).sqrt();
+    let q = emitter.p0 + emitter.edge1 * (1.0 - root) + emitter.edge2 * (u.y as f32 * root);
+    let (direction, distance, cos_theta) = towards(point, q)?;
+    let facing = -emitter.normal.dot(direction);
+    let cos_emitter = if emitter.double_sided {
+        facing.abs()
+    } else {
+        facing
+    };
+    if cos_emitter <= 0.0 {
+        return None;
+    }
+    let d = distance.max(min_distance);
+    let irradiance = emitter.luminance
+        * (cos_theta * cos_emitter / (d * d) * (emitter.area as f64 / chosen) as f32);
+    Some(LightSample {
+        direction,
+        distance,
+        end: Some(lift_off_emitter(emitter, q, point.position)),
+        irradiance,
+    })
+}
+
+/// `target`, a point of the emitter, moved off its plane towards `from`'s side by the float
+/// error of its coordinates (`ray_spawn`), so a segment ending there cannot reach the emitter.
+fn lift_off_emitter(emitter: &EmitterTriangle, target: Vec3, from: Vec3) -> Vec3 {
+    let vertices = [
+        emitter.p0,
+        emitter.p0 + emitter.edge1,
+        emitter.p0 + emitter.edge2,
+    ];
+    let side = if emitter.normal.dot(from - target) < 0.0 {
+        -emitter.normal
+    } else {
+        emitter.normal
+    };
+    target + side * surface_offset(target, &vertices)
 }
 
 /// Direction and distance from the point to `target`, and cos θ at the point; None if the

@@ -240,3 +240,42 @@ fn a_double_sided_panel_lights_the_ceiling_above_it() {
         );
     }
 }
+
+/// A one-sided emitter lights only what its front faces, sampled by solid angle as by area:
+/// a quad 1 cm under the ceiling facing up lights the patch above it with π·L·F; turned to face
+/// down, it sends the ceiling nothing at all.
+#[test]
+fn a_one_sided_emitter_lights_its_front_only() {
+    use crate::near_field::{self, NITS};
+    let gap = 0.01;
+    let options = near_field::probe_options(1, 64);
+    for (normal, lit) in [([0.0, 1.0, 0.0], true), ([0.0, -1.0, 0.0], false)] {
+        let (_dir, path) = near_field::emitter_scene(gap, normal, false);
+        let scene = support::load(&path, 64, 16);
+        let map = near_field::bake_map(&scene, &options);
+        let probes = near_field::ceiling_probes(&scene, 1, options.seed, gap, 0.3);
+        let centre = near_field::centre_probe(&probes);
+        let value = map.texel(centre.x, centre.y)[0] as f64;
+        println!(
+            "one-sided quad facing {normal:?}: ceiling centre {value:.1} lux (analytic {:.1} if lit)",
+            centre.expected
+        );
+        if lit {
+            assert!(
+                (value - centre.expected).abs() < 0.05 * centre.expected,
+                "{value} against {}",
+                centre.expected
+            );
+            assert!(centre.expected > 0.95 * std::f64::consts::PI * NITS as f64);
+        } else {
+            let brightest = probes
+                .iter()
+                .map(|p| map.texel(p.x, p.y)[0])
+                .fold(0.0f32, f32::max);
+            assert_eq!(
+                brightest, 0.0,
+                "the back of a one-sided emitter emits nothing"
+            );
+        }
+    }
+}

@@ -16,7 +16,7 @@ use relight::cache::Model;
 use relight::lightmap::LightMap;
 use relight::scene::Scene;
 use relight::state::{LightSetting, LightingState};
-use relight_scenegen::{quad_facing, SceneBuilder, Transform};
+use relight_scenegen::{quad_facing, MeshData, SceneBuilder, Transform};
 
 /// The ceiling's height (m): away from the origin, so that coordinates carry float error.
 pub const CEILING_Y: f32 = 3.0;
@@ -28,26 +28,83 @@ pub const SIDE: f32 = 1.0;
 /// A 10 × 10 m ceiling facing down at `CEILING_Y`, and under it, `gap` m lower, a
 /// `SIDE` × `SIDE` double-sided emitter of `NITS` facing down (its back lights the ceiling).
 pub fn scene_file(gap: f32) -> (tempfile::TempDir, std::path::PathBuf) {
+    emitter_scene(gap, [0.0, -1.0, 0.0], true)
+}
+
+/// The same square emitter facing down, cut into `cells` × `cells` squares of two triangles.
+pub fn grid_quad(cells: u32) -> MeshData {
+    let mut mesh = MeshData::default();
+    let n = cells as f32;
+    for i in 0..cells {
+        for j in 0..cells {
+            let base = mesh.positions.len() as u32;
+            let (s0, s1) = (i as f32 / n, (i + 1) as f32 / n);
+            let (t0, t1) = (j as f32 / n, (j + 1) as f32 / n);
+            for (s, t) in [(s0, t0), (s1, t0), (s1, t1), (s0, t1)] {
+                // x along s, z along t: x × z = −y, the winding's normal.
+                mesh.positions
+                    .push([(s - 0.5) * SIDE, 0.0, (t - 0.5) * SIDE]);
+                mesh.normals.push([0.0, -1.0, 0.0]);
+                mesh.uv0.push([s, 1.0 - t]);
+                mesh.uv1.push([s, 1.0 - t]);
+            }
+            mesh.indices
+                .extend([base, base + 1, base + 2, base, base + 2, base + 3]);
+        }
+    }
+    mesh
+}
+
+/// The ceiling and a double-sided emitter `gap` m below it facing down, made of `mesh`.
+pub fn mesh_emitter_scene(gap: f32, mesh: &MeshData) -> (tempfile::TempDir, std::path::PathBuf) {
     let mut builder = SceneBuilder::new();
-    let white = builder.material("white", [0.5, 0.5, 0.5, 1.0]);
-    let ceiling = builder.mesh(
-        "ceiling",
-        &quad_facing(10.0, 10.0, [0.0, -1.0, 0.0]),
-        white,
-    );
-    builder.node("ceiling", ceiling, Transform::at([0.0, CEILING_Y, 0.0]), None);
+    add_ceiling(&mut builder);
     let glow = builder.emissive_material("glow", [0.8; 4], [1.0; 3], NITS, true);
-    let panel = builder.mesh("panel", &quad_facing(SIDE, SIDE, [0.0, -1.0, 0.0]), glow);
+    let panel = builder.mesh("panel", mesh, glow);
     builder.node(
         "panel",
         panel,
         Transform::at([0.0, CEILING_Y - gap, 0.0]),
         None,
     );
+    write(&builder)
+}
+
+fn add_ceiling(builder: &mut SceneBuilder) {
+    let white = builder.material("white", [0.5, 0.5, 0.5, 1.0]);
+    let ceiling = builder.mesh("ceiling", &quad_facing(10.0, 10.0, [0.0, -1.0, 0.0]), white);
+    builder.node(
+        "ceiling",
+        ceiling,
+        Transform::at([0.0, CEILING_Y, 0.0]),
+        None,
+    );
+}
+
+fn write(builder: &SceneBuilder) -> (tempfile::TempDir, std::path::PathBuf) {
     let dir = support::temp_dir();
     let path = dir.path().join("near_field.gltf");
     builder.write_gltf(&path).expect("write scene");
     (dir, path)
+}
+
+/// The ceiling and an emitter `gap` m below it facing `normal`, one- or double-sided.
+pub fn emitter_scene(
+    gap: f32,
+    normal: [f32; 3],
+    double_sided: bool,
+) -> (tempfile::TempDir, std::path::PathBuf) {
+    let mut builder = SceneBuilder::new();
+    add_ceiling(&mut builder);
+    let glow = builder.emissive_material("glow", [0.8; 4], [1.0; 3], NITS, double_sided);
+    let panel = builder.mesh("panel", &quad_facing(SIDE, SIDE, normal), glow);
+    builder.node(
+        "panel",
+        panel,
+        Transform::at([0.0, CEILING_Y - gap, 0.0]),
+        None,
+    );
+    write(&builder)
 }
 
 /// Form factor from a point at height h above the corner of a parallel x × y rectangle
@@ -66,14 +123,15 @@ pub fn analytic_irradiance(dx: f64, dz: f64, h: f64, side: f64, luminance: f64) 
     let half = side / 2.0;
     let (x0, x1) = (-half - dx, half - dx);
     let (z0, z1) = (-half - dz, half - dz);
-    let f = corner_form_factor(x1, z1, h) - corner_form_factor(x0, z1, h)
+    let f = corner_form_factor(x1, z1, h)
+        - corner_form_factor(x0, z1, h)
         - corner_form_factor(x1, z0, h)
         + corner_form_factor(x0, z0, h);
     PI * luminance * f
 }
 
-/// A ceiling texel: its atlas coordinates, where its (single) slot lies, and the analytic
-/// irradiance there.
+/// A ceiling texel: its atlas coordinates, the mean of its slots' positions, and the mean of
+/// the analytic irradiance at its slots (a texel is the mean of its slots' estimates).
 pub struct Probe {
     pub x: u32,
     pub y: u32,
@@ -81,10 +139,17 @@ pub struct Probe {
     pub expected: f64,
 }
 
-/// Every covered ceiling texel within `reach` m (in x and z) of the quad's centre, with one
-/// sub-texel slot per texel (`subsamples` = 1), so that a texel is the irradiance at one point.
-pub fn ceiling_probes(scene: &Scene, seed: u32, gap: f32, reach: f32) -> Vec<Probe> {
-    let texels = TexelMap::build(scene, 1, 0, seed);
+/// Every covered ceiling texel whose slots' mean lies within `reach` m (in x and z) of the
+/// quad's centre, for a bake with `subsamples`² slots per texel and no dilation.
+pub fn ceiling_probes(
+    scene: &Scene,
+    subsamples: u32,
+    seed: u32,
+    gap: f32,
+    reach: f32,
+) -> Vec<Probe> {
+    let texels = TexelMap::build(scene, subsamples, 0, seed);
+    let slots = texels.slots_per_texel();
     let ceiling = scene
         .meshes
         .iter()
@@ -93,38 +158,62 @@ pub fn ceiling_probes(scene: &Scene, seed: u32, gap: f32, reach: f32) -> Vec<Pro
     let width = scene.atlas.width;
     let mut probes = Vec::new();
     for (texel, &mesh) in texels.owner_mesh.iter().enumerate() {
-        let triangle = texels.slot_triangle[texel];
-        if mesh != ceiling || triangle == bake::raster::NO_TRIANGLE {
+        if mesh != ceiling || texels.source[texel] as usize != texel {
             continue;
         }
         let (x, y) = (texel as u32 % width, texel as u32 / width);
-        let Some(point) = ShadingPoint::at_atlas_position(
-            &scene.triangles[triangle as usize],
-            scene.atlas,
-            texels.slot_position(x, y, 0),
-        ) else {
-            continue;
-        };
-        let p = point.position;
-        if p.x.abs() > reach || p.z.abs() > reach {
+        let (mut position, mut expected, mut count) = (glam::Vec3::ZERO, 0.0, 0);
+        for k in 0..slots {
+            let triangle = texels.slot_triangle[texel * slots + k];
+            if triangle == bake::raster::NO_TRIANGLE {
+                continue;
+            }
+            let Some(point) = ShadingPoint::at_atlas_position(
+                &scene.triangles[triangle as usize],
+                scene.atlas,
+                texels.slot_position(x, y, k as u32),
+            ) else {
+                continue;
+            };
+            let p = point.position;
+            // The gap as the scene holds it (both heights are f32).
+            let h = p.y as f64 - (CEILING_Y - gap) as f64;
+            position += p;
+            expected += analytic_irradiance(p.x as f64, p.z as f64, h, SIDE as f64, NITS as f64);
+            count += 1;
+        }
+        if count == 0 {
             continue;
         }
-        // The gap as the scene holds it (both heights are f32).
-        let h = p.y as f64 - (CEILING_Y - gap) as f64;
+        let position = position / count as f32;
+        if position.x.abs() > reach || position.z.abs() > reach {
+            continue;
+        }
         probes.push(Probe {
             x,
             y,
-            position: p,
-            expected: analytic_irradiance(p.x as f64, p.z as f64, h, SIDE as f64, NITS as f64),
+            position,
+            expected: expected / count as f64,
         });
     }
     probes
 }
 
-/// Options for one-slot texels and direct light only.
-pub fn probe_options(area_samples: u32) -> BakeOptions {
+/// The probe nearest the point straight above the quad's centre.
+pub fn centre_probe(probes: &[Probe]) -> &Probe {
+    probes
+        .iter()
+        .min_by(|a, b| {
+            let distance = |p: &Probe| p.position.x.hypot(p.position.z);
+            distance(a).total_cmp(&distance(b))
+        })
+        .expect("a probe")
+}
+
+/// Options for `subsamples`² slots per texel, no dilation, direct light only.
+pub fn probe_options(subsamples: u32, area_samples: u32) -> BakeOptions {
     BakeOptions {
-        subsamples: 1,
+        subsamples,
         dilation: 0,
         area_samples,
         bounces: 0,
@@ -140,7 +229,7 @@ pub fn bake_map(scene: &Scene, options: &BakeOptions) -> LightMap {
 }
 
 /// √(Σ (v − r)² / Σ r²) over pairs (value, reference).
-fn relative_rmse(pairs: impl Iterator<Item = (f64, f64)>) -> f64 {
+pub fn relative_rmse(pairs: impl Iterator<Item = (f64, f64)>) -> f64 {
     let (mut error, mut norm) = (0.0, 0.0);
     for (v, r) in pairs {
         error += (v - r) * (v - r);
@@ -158,20 +247,14 @@ fn near_field_accuracy_table() {
         let (_dir, path) = scene_file(gap);
         let scene = support::load(&path, 128, 16);
         for samples in [4u32, 16, 64] {
-            let options = probe_options(samples);
-            let probes = ceiling_probes(&scene, options.seed, gap, 1.0);
+            let options = probe_options(1, samples);
+            let probes = ceiling_probes(&scene, 1, options.seed, gap, 1.0);
             let started = Instant::now();
             let map = bake_map(&scene, &options);
             let time = started.elapsed();
             let value = |p: &Probe| map.texel(p.x, p.y)[0] as f64;
             let rmse = relative_rmse(probes.iter().map(|p| (value(p), p.expected)));
-            let centre = probes
-                .iter()
-                .min_by(|a, b| {
-                    let (da, db) = (a.position.x.hypot(a.position.z), b.position.x.hypot(b.position.z));
-                    da.total_cmp(&db)
-                })
-                .expect("a probe");
+            let centre = centre_probe(&probes);
             let peak = probes.iter().map(value).fold(0.0f64, f64::max);
             println!(
                 "| {gap} | {samples} | {:.4} | {:.4} | {:.3} | {:.2?} |",
@@ -211,8 +294,17 @@ fn cornell_area_light_convergence_table() {
         ..BakeOptions::default()
     };
     let reference = bake::rebake(&scene, &options(1024), &state);
-    let mean: f64 = reference.rgba.chunks_exact(4).map(|t| t[1] as f64).sum::<f64>()
-        / reference.rgba.chunks_exact(4).filter(|t| t[1] > 0.0).count().max(1) as f64;
+    let mean: f64 = reference
+        .rgba
+        .chunks_exact(4)
+        .map(|t| t[1] as f64)
+        .sum::<f64>()
+        / reference
+            .rgba
+            .chunks_exact(4)
+            .filter(|t| t[1] > 0.0)
+            .count()
+            .max(1) as f64;
     println!("cornell 128², area light only, 1 slot per texel; reference: 1024 area samples (mean lit texel {mean:.2} lux, green)");
     println!("| area samples | rel. RMSE vs 1024 | rebake time |");
     println!("| --- | --- | --- |");

@@ -236,7 +236,8 @@ fn point_light_almost_touching_the_surface_is_bounded() {
     let state = all_visibility_states(&scene);
     check("point light 1 mm above the floor", &scene, &options, &state);
     // Documented bound: distances below min_light_distance × diagonal count as that distance,
-    // so no texel exceeds I / d_min².
+    // so no texel exceeds I / d_min². And the clamp (1e-6 of the diagonal) is far below the
+    // light's 1 mm: no texel exceeds the true peak I/h² right under the light.
     let d_min = options.min_light_distance * scene.extent();
     let bound = 100.0 / (d_min * d_min);
     let map = bake::rebake(&scene, &options, &state[0]);
@@ -246,6 +247,8 @@ fn point_light_almost_touching_the_surface_is_bounded() {
         peak.is_finite() && peak <= bound * 1.0001,
         "peak {peak} above the bound {bound}"
     );
+    assert!(d_min < 1e-5, "the clamp is far below the light's height");
+    assert!(peak <= 100.0 / (1e-3 * 1e-3), "peak {peak} above I/h²");
 }
 
 #[test]
@@ -627,4 +630,93 @@ fn tiny_atlases_bake_correctly_and_huge_ones_are_refused_up_front() {
             started.elapsed()
         );
     }
+}
+
+#[test]
+fn an_emitter_a_hair_below_the_ceiling_lights_it_as_the_integral_says() {
+    // Issue 11: a 1 × 1 m double-sided quad of 100 cd/m² a gap below a 10 m ceiling. The
+    // ceiling above it gets E = π·L·F (F the parallel square's form factor, → 1 as the gap
+    // closes: E → π·L ≈ 314 lux). Sampling by area and offsets that were shares of the scene
+    // gave 0 on most of the patch and isolated texels of thousands of lux.
+    use crate::near_field::{self, NITS};
+    let limit = std::f64::consts::PI * NITS as f64;
+    // 2² slots × 32 samples per texel, each texel against the mean of the analytic values at
+    // its slots, over the ceiling within 1.5 m of the centre (the patch and its falloff).
+    let (subsamples, samples) = (2, 32);
+    // The quad as two triangles, and cut into 4 × 4 squares (32 triangles, still chosen by
+    // solid angle), and 8 × 8 (128: chosen by a stand-in, then sampled by solid angle within).
+    for (cells, gap) in [1u32, 4, 8]
+        .into_iter()
+        .flat_map(|c| [1.0f32, 0.1, 0.01, 0.001].map(|g| (c, g)))
+    {
+        let (_dir, path) = near_field::mesh_emitter_scene(gap, &near_field::grid_quad(cells));
+        let scene = load_near(&path);
+        let options = near_field::probe_options(subsamples, samples);
+        let map = near_field::bake_map(&scene, &options);
+        let probes = near_field::ceiling_probes(&scene, subsamples, options.seed, gap, 1.5);
+        let value = |p: &near_field::Probe| map.texel(p.x, p.y)[0] as f64;
+        let centre = near_field::centre_probe(&probes);
+        let rmse = near_field::relative_rmse(probes.iter().map(|p| (value(p), p.expected)));
+        let (mut worst, mut worst_at) = (0.0f64, glam::Vec3::ZERO);
+        for p in &probes {
+            // Relative to the texel's own value, with a floor of 2 % of π·L where it is dark.
+            let error = (value(p) - p.expected).abs() / p.expected.max(0.02 * limit);
+            if error > worst {
+                (worst, worst_at) = (error, p.position);
+            }
+        }
+        let peak = probes.iter().map(value).fold(0.0f64, f64::max);
+        println!(
+            "{cells}² cells, gap {gap} m: centre {:.1} lux (analytic {:.1}), rel. RMSE over {} texels {rmse:.4}, worst texel {worst:.3} at ({:.2}, {:.2}), peak {:.3} π·L",
+            value(centre),
+            centre.expected,
+            probes.len(),
+            worst_at.x,
+            worst_at.z,
+            peak / limit
+        );
+        // The patch's mean: where sampling is unbiased but noisy, this still converges.
+        let mean_ratio =
+            probes.iter().map(value).sum::<f64>() / probes.iter().map(|p| p.expected).sum::<f64>();
+        println!("  patch mean / analytic {mean_ratio:.4}");
+        assert!(
+            (mean_ratio - 1.0).abs() < 0.02,
+            "{cells}² cells, gap {gap}: the patch's mean is off by {mean_ratio}"
+        );
+        if cells == 8 {
+            // 128 triangles are chosen by a stand-in for their solid angle, which undervalues
+            // the one right under a texel at a small gap: unbiased, but noisier (by area, the
+            // patch's RMSE was 0.74 at 1 cm).
+            assert!(rmse < 0.2, "8² cells, gap {gap}: relative RMSE {rmse}");
+            continue;
+        }
+        let centre_error = (value(centre) - centre.expected).abs() / centre.expected;
+        assert!(
+            centre_error < 0.04,
+            "{cells}² cells, gap {gap}: centre {} lux against {}",
+            value(centre),
+            centre.expected
+        );
+        assert!(
+            rmse < 0.03,
+            "{cells}² cells, gap {gap}: relative RMSE {rmse} over the patch"
+        );
+        assert!(
+            worst < 0.12,
+            "{cells}² cells, gap {gap}: a texel at ({}, {}) is off by {worst}",
+            worst_at.x,
+            worst_at.z
+        );
+        // Nothing can exceed π·L (a whole hemisphere of radiance L); 128 samples' noise is a
+        // few percent.
+        assert!(
+            peak < 1.06 * limit,
+            "{cells}² cells, gap {gap}: a texel of {peak} lux"
+        );
+    }
+}
+
+/// A 128² atlas: the ceiling's chart is about 10 cm a texel.
+fn load_near(path: &std::path::Path) -> Scene {
+    support::load(path, 128, 16)
 }
