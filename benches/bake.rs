@@ -4,6 +4,8 @@
 //!   texels per second are printed beside it.
 //! - `toggleables/*`: the same bake with all 26 objects toggleable against none toggleable
 //!   (the poster's approach would need 27 bakes; ours one, at a small premium).
+//! - `area_light/cornell_256_area{4,16,64}`: cornell's direct light at 256² (its emissive
+//!   ceiling panel sampled by solid angle, plus its lamp and spot) per area-sample count.
 //! - `compose/atlas_1024`: whole-atlas compose of the default 1024² bake in GB/s of term data
 //!   read, beside `compose/memcpy_same_bytes`, a plain copy of as many bytes.
 //!
@@ -79,6 +81,29 @@ fn bake_throughput(c: &mut Criterion) {
     group.finish();
 }
 
+fn area_light_cost(c: &mut Criterion) {
+    let cornell = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell.gltf");
+    let overrides = SceneOverrides {
+        atlas_size: Some(256),
+        tile_size: Some(32),
+        ..Default::default()
+    };
+    let scene = load_scene(&cornell, &overrides).expect("cornell loads");
+    let mut group = c.benchmark_group("area_light");
+    group.sample_size(10);
+    for samples in [4u32, 16, 64] {
+        let options = BakeOptions {
+            area_samples: samples,
+            bounces: 0,
+            ..BakeOptions::default()
+        };
+        group.bench_function(format!("cornell_256_area{samples}"), |b| {
+            b.iter(|| black_box(bake::bake(&scene, &options, &|_| {})))
+        });
+    }
+    group.finish();
+}
+
 fn compose_throughput(c: &mut Criterion) {
     let scene = load_scene(&gallery_path(), &SceneOverrides::default()).expect("gallery loads");
     let baked = bake::bake(&scene, &BakeOptions::default(), &|_| {});
@@ -126,5 +151,10 @@ fn compose_throughput(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bake_throughput, compose_throughput);
+criterion_group!(
+    benches,
+    bake_throughput,
+    area_light_cost,
+    compose_throughput
+);
 criterion_main!(benches);

@@ -357,3 +357,26 @@ fn cornell_mesh_means() {
         }
     }
 }
+
+#[test]
+#[ignore = "measurement: prints a table (run in release)"]
+fn cornell_bake_time() {
+    // The shipped atlas (512²), default slots, direct light only: best of three.
+    let scene = support::load(&support::repo_path("scenes/cornell.gltf"), 512, 32);
+    for samples in [4u32, 16, 64] {
+        let options = BakeOptions {
+            area_samples: samples,
+            bounces: 0,
+            ..BakeOptions::default()
+        };
+        let best = (0..3)
+            .map(|_| {
+                let started = Instant::now();
+                std::hint::black_box(support::bake_scene(&scene, &options));
+                started.elapsed()
+            })
+            .min()
+            .expect("three runs");
+        println!("cornell 512², 2² slots, {samples} area samples, no bounces: bake {best:.2?} (best of 3)");
+    }
+}
