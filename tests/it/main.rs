@@ -20,6 +20,7 @@ mod fuzz_gltf;
 mod http_api;
 mod http_concurrency;
 mod http_guard;
+mod near_field;
 mod restart;
 mod scene_loading;
 mod serve_bake_cache;
