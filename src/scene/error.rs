@@ -16,6 +16,12 @@ pub enum SceneError {
     BadSceneFile { path: PathBuf, reason: String },
     #[error("{path} is not valid glTF 2.0")]
     Parse { path: PathBuf, source: gltf::Error },
+    #[error("{path}: extensionsRequired names {extension}: {reason}")]
+    UnsupportedExtension {
+        path: PathBuf,
+        extension: String,
+        reason: String,
+    },
     #[error("{path} is a truncated .glb: {actual} bytes, {declared}")]
     TruncatedGlb {
         path: PathBuf,

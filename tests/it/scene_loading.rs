@@ -1,7 +1,10 @@
 //! Scene loading beyond the happy path of the shipped scenes: a .glb and its .gltf twin load
 //! to the same scene, node transforms compose through the hierarchy, base colour textures
 //! contribute their mean (decoded from sRGB), CLI marks replace file marks, and per-mesh UV
-//! squares are packed with their scale and offset recorded.
+//! squares are packed with their scale and offset recorded. Files as exporters write them
+//! (required extensions, quantized attributes, strips and fans, instancing) in `real_world`.
+
+mod real_world;
 
 use crate::support;
 

@@ -46,13 +46,24 @@ pub(super) struct Encoding {
 }
 
 /// The component encodings `attribute` may use. glTF 2.0 core: POSITION and NORMAL are float,
-/// TEXCOORD_n float or normalized unsigned byte / short. This is the one table to extend for
-/// KHR_mesh_quantization (issue 11: byte / short POSITION and TEXCOORD, normalized or not,
-/// normalized byte / short NORMAL); `Encoding::decode` already reads every integer type.
-fn encoding_for(attribute: Attribute, data_type: DataType, normalized: bool) -> Option<Encoding> {
+/// TEXCOORD_n float or normalized unsigned byte / short. With KHR_mesh_quantization
+/// (`quantized`): POSITION and TEXCOORD_n also any byte or short, normalized or not, and
+/// NORMAL normalized signed byte or short. `Encoding::decode` reads every integer type.
+fn encoding_for(
+    attribute: Attribute,
+    data_type: DataType,
+    normalized: bool,
+    quantized: bool,
+) -> Option<Encoding> {
+    let small_integer = matches!(
+        data_type,
+        DataType::I8 | DataType::U8 | DataType::I16 | DataType::U16
+    );
     let allowed = match (attribute, data_type) {
         (_, DataType::F32) => true,
-        (Attribute::TexCoord(_), DataType::U8 | DataType::U16) => normalized,
+        (Attribute::TexCoord(_), DataType::U8 | DataType::U16) if normalized => true,
+        (Attribute::Position | Attribute::TexCoord(_), _) => quantized && small_integer,
+        (Attribute::Normal, DataType::I8 | DataType::I16) => quantized && normalized,
         _ => false,
     };
     allowed.then_some(Encoding {
@@ -86,14 +97,16 @@ impl Encoding {
 }
 
 /// Reads `accessor` as `attribute`: N floats per element, N = 3 for VEC3 and 2 for VEC2.
+/// `quantized`: the file uses KHR_mesh_quantization.
 pub(super) fn read_floats<const N: usize>(
     accessor: &gltf::Accessor,
     attribute: Attribute,
     buffers: &[Vec<u8>],
+    quantized: bool,
 ) -> Result<Vec<[f32; N]>, String> {
     let dimensions = accessor.dimensions();
     let data_type = accessor.data_type();
-    let encoding = encoding_for(attribute, data_type, accessor.normalized())
+    let encoding = encoding_for(attribute, data_type, accessor.normalized(), quantized)
         .filter(|_| dimensions == attribute.dimensions() && dimensions.multiplicity() == N)
         .ok_or_else(|| {
             format!(
@@ -106,10 +119,18 @@ pub(super) fn read_floats<const N: usize>(
                 },
                 attribute.name(),
                 attribute.dimensions(),
-                if matches!(attribute, Attribute::TexCoord(_)) {
-                    ", or of normalized U8 / U16"
-                } else {
-                    ""
+                match (attribute, quantized) {
+                    (Attribute::TexCoord(_), false) => {
+                        ", or of normalized U8 / U16; other integers need KHR_mesh_quantization"
+                    }
+                    (Attribute::Position, false) => {
+                        "; integers need KHR_mesh_quantization"
+                    }
+                    (Attribute::Normal, false) => {
+                        "; normalized I8 / I16 need KHR_mesh_quantization"
+                    }
+                    (Attribute::Normal, true) => ", or of normalized I8 / I16",
+                    (_, true) => ", or of I8 / U8 / I16 / U16, normalized or not",
                 }
             )
         })?;
@@ -317,13 +338,30 @@ mod tests {
 
     #[test]
     fn core_encodings_are_accepted_and_others_are_not() {
-        assert!(encoding_for(Attribute::Position, DataType::F32, false).is_some());
-        assert!(encoding_for(Attribute::Position, DataType::U16, false).is_none());
-        assert!(encoding_for(Attribute::Position, DataType::I16, true).is_none());
-        assert!(encoding_for(Attribute::Normal, DataType::I8, true).is_none());
-        assert!(encoding_for(Attribute::TexCoord(1), DataType::U16, true).is_some());
-        assert!(encoding_for(Attribute::TexCoord(1), DataType::U16, false).is_none());
-        assert!(encoding_for(Attribute::TexCoord(1), DataType::U32, true).is_none());
+        let core = |a, t, n| encoding_for(a, t, n, false).is_some();
+        assert!(core(Attribute::Position, DataType::F32, false));
+        assert!(!core(Attribute::Position, DataType::U16, false));
+        assert!(!core(Attribute::Position, DataType::I16, true));
+        assert!(!core(Attribute::Normal, DataType::I8, true));
+        assert!(core(Attribute::TexCoord(1), DataType::U16, true));
+        assert!(!core(Attribute::TexCoord(1), DataType::U16, false));
+        assert!(!core(Attribute::TexCoord(1), DataType::U32, true));
+    }
+
+    #[test]
+    fn quantized_encodings_are_those_khr_mesh_quantization_lists() {
+        let q = |a, t, n| encoding_for(a, t, n, true).is_some();
+        for t in [DataType::I8, DataType::U8, DataType::I16, DataType::U16] {
+            for n in [false, true] {
+                assert!(q(Attribute::Position, t, n), "{t:?} {n}");
+                assert!(q(Attribute::TexCoord(1), t, n), "{t:?} {n}");
+            }
+        }
+        assert!(q(Attribute::Normal, DataType::I8, true));
+        assert!(q(Attribute::Normal, DataType::I16, true));
+        assert!(!q(Attribute::Normal, DataType::I16, false));
+        assert!(!q(Attribute::Normal, DataType::U8, true));
+        assert!(!q(Attribute::Position, DataType::U32, false));
     }
 
     #[test]
@@ -337,6 +375,11 @@ mod tests {
         assert_eq!(e(DataType::U16, true).decode(&[0xff, 0xff]), 1.0);
         assert_eq!(e(DataType::I16, false).decode(&[0xfe, 0xff]), -2.0);
         assert_eq!(e(DataType::F32, false).decode(&1.5f32.to_le_bytes()), 1.5);
+        // Signed normalized: max(c / 127, −1), so −128 and −127 both give −1.
+        assert_eq!(e(DataType::I8, true).decode(&[0x81]), -1.0);
+        assert_eq!(e(DataType::I8, true).decode(&[127]), 1.0);
+        assert_eq!(e(DataType::I16, true).decode(&[0x00, 0x80]), -1.0);
+        assert_eq!(e(DataType::U8, false).decode(&[200]), 200.0);
     }
 
     #[test]

@@ -2,6 +2,8 @@
 //! colour texture, decoded from sRGB to linear, cached per image). A texture that cannot be
 //! read or decoded is a note (the factor alone is used); one the loader refuses to read (a
 //! file outside the scene's folder, not a regular file, over `MAX_IMAGE_BYTES`) is an error.
+//! A texture whose only image is KHR_texture_basisu (KTX2) or EXT_texture_webp has no decoder
+//! here: it is noted once and the factor alone is used.
 
 use glam::{Vec3, Vec4};
 
@@ -38,7 +40,26 @@ impl Loader<'_> {
         let Some(info) = pbr.base_color_texture() else {
             return Ok(factor);
         };
-        let image_index = info.texture().source().index();
+        let texture = info.texture();
+        let Some(image) = texture.source() else {
+            // Only a KTX2 or WebP image (or none at all): the factor, noted once per texture.
+            if self.noted_textures.insert(texture.index()) {
+                let why = match self.undecodable_textures.get(&texture.index()) {
+                    Some(extension) => format!(
+                        "its image is only given as {extension}, which relight cannot decode"
+                    ),
+                    None => "it has no image".to_string(),
+                };
+                self.report.notes.push(format!(
+                    "base colour texture {} of material '{}' not used ({why}); using the factor \
+                     alone",
+                    texture.index(),
+                    material.name().unwrap_or("?")
+                ));
+            }
+            return Ok(factor);
+        };
+        let image_index = image.index();
         if let Some(mean) = self.albedo_cache.get(&image_index) {
             return Ok(factor * *mean);
         }

@@ -81,7 +81,7 @@ impl Loader<'_> {
                 ));
                 continue;
             }
-            let data = read_primitive(name, &primitive, buffers)?;
+            let data = read_primitive(name, &primitive, buffers, self.quantized)?;
             self.charge_reading(name, &data)?;
             if self.raw_triangles.len() + data.indices.len() / 3 > MAX_TRIANGLES {
                 return Err(SceneError::BadMesh {
@@ -277,6 +277,7 @@ fn read_primitive(
     name: &str,
     primitive: &gltf::Primitive,
     buffers: &[Vec<u8>],
+    quantized: bool,
 ) -> Result<Primitive, SceneError> {
     let bad_mesh = |reason: String| SceneError::BadMesh {
         mesh: name.into(),
@@ -300,7 +301,7 @@ fn read_primitive(
         primitive.get(&semantic)
     };
     let read3 = |which: Attribute, accessor: gltf::Accessor| {
-        accessor::read_floats::<3>(&accessor, which, buffers)
+        accessor::read_floats::<3>(&accessor, which, buffers, quantized)
             .map(|v| v.into_iter().map(Vec3::from).collect::<Vec<_>>())
             .map_err(bad_accessor(which.name(), &accessor))
     };
@@ -311,11 +312,12 @@ fn read_primitive(
     )?;
     let uv_accessor = attribute(Attribute::TexCoord(1))
         .ok_or_else(|| SceneError::MissingLightmapUv { mesh: name.into() })?;
-    let uvs: Vec<Vec2> = accessor::read_floats::<2>(&uv_accessor, Attribute::TexCoord(1), buffers)
-        .map_err(bad_accessor(Attribute::TexCoord(1).name(), &uv_accessor))?
-        .into_iter()
-        .map(Vec2::from)
-        .collect();
+    let uvs: Vec<Vec2> =
+        accessor::read_floats::<2>(&uv_accessor, Attribute::TexCoord(1), buffers, quantized)
+            .map_err(bad_accessor(Attribute::TexCoord(1).name(), &uv_accessor))?
+            .into_iter()
+            .map(Vec2::from)
+            .collect();
     let normals = match attribute(Attribute::Normal) {
         Some(accessor) => Some(read3(Attribute::Normal, accessor)?),
         None => None,

@@ -13,6 +13,7 @@
 
 mod accessor;
 mod buffers;
+mod extensions;
 mod hierarchy;
 mod layout;
 mod lights;
@@ -67,8 +68,9 @@ pub struct ParsedScene {
 pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, SceneError> {
     let bytes = buffers::read_scene_file(path)?;
     buffers::check_glb_length(path, &bytes)?;
-    if let Some(root) = json_of(&bytes) {
-        lights::check_light_numbers(&root)?;
+    let raw_json = json_of(&bytes);
+    if let Some(root) = &raw_json {
+        lights::check_light_numbers(root)?;
     }
     let parse_error = |source| SceneError::Parse {
         path: path.into(),
@@ -77,7 +79,8 @@ pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, Sce
     // Parsed, checked where the parser's own validation would panic, then validated.
     let gltf::Gltf { document, blob } =
         gltf::Gltf::from_slice_without_validation(&bytes).map_err(parse_error)?;
-    let json = document.into_json();
+    let mut json = document.into_json();
+    let quantized = extensions::accept_required(path, &mut json)?;
     mesh::check_position_references(&json)?;
     let gltf = gltf::Gltf {
         document: gltf::Document::from_json(json).map_err(parse_error)?,
@@ -101,6 +104,9 @@ pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, Sce
         objects: Vec::new(),
         lights: Vec::new(),
         albedo_cache: HashMap::new(),
+        undecodable_textures: extensions::undecodable_textures(raw_json.as_ref()),
+        noted_textures: HashSet::new(),
+        quantized,
         report: SceneReport::default(),
         used_toggleable: HashSet::new(),
         elements_read: 0,
@@ -154,6 +160,13 @@ struct Loader<'a> {
     lights: Vec<Light>,
     /// Mean linear albedo per image index.
     albedo_cache: HashMap<usize, Vec3>,
+    /// Textures whose only image is KTX2 or WebP (by texture index), with the extension; each
+    /// is noted once and the factor alone is used.
+    undecodable_textures: HashMap<usize, String>,
+    /// Textures already noted as not used.
+    noted_textures: HashSet<usize>,
+    /// Whether the file uses KHR_mesh_quantization (integer vertex attributes).
+    quantized: bool,
     report: SceneReport,
     used_toggleable: HashSet<String>,
     /// Vertex elements read so far, against `mesh::MAX_ELEMENTS_READ`.

@@ -1,0 +1,136 @@
+//! `extensionsRequired`, decided one extension at a time before the glTF parser's validation
+//! sees them (it refuses every required extension it was not built with): those that change
+//! neither geometry nor light transport as the baker sees it are accepted and taken off the
+//! list; compressed geometry (Draco, meshopt) and every other required extension are refused,
+//! by name, with what to do about it.
+
+use std::collections::HashMap;
+
+use crate::scene::SceneError;
+
+/// Required extensions the loader accepts, and why each is harmless to a light-map bake.
+const ACCEPTED: &[(&str, &str)] = &[
+    (
+        "KHR_lights_punctual",
+        "read as point, spot and directional lights",
+    ),
+    (
+        "KHR_materials_emissive_strength",
+        "read as emission × strength",
+    ),
+    (
+        "KHR_mesh_quantization",
+        "integer vertex attributes are read and dequantized",
+    ),
+    (
+        "KHR_texture_transform",
+        "only the mean of the base colour texture is used",
+    ),
+    (
+        "KHR_materials_variants",
+        "the default material of each primitive is used",
+    ),
+    ("KHR_materials_unlit", "the base colour is still the albedo"),
+    (
+        "KHR_texture_basisu",
+        "textures that only exist as KTX2 fall back to the factor",
+    ),
+    (
+        "EXT_texture_webp",
+        "textures that only exist as WebP fall back to the factor",
+    ),
+];
+
+/// Texture extensions whose images relight cannot decode.
+pub(super) const UNDECODABLE_TEXTURES: &[&str] = &["KHR_texture_basisu", "EXT_texture_webp"];
+
+/// What to do about compressed geometry.
+const DECOMPRESS: &str = "decompress it first, for example with glTF Transform: \
+     `npx @gltf-transform/cli copy in.glb out.glb` decodes Draco and meshopt on read and writes \
+     the geometry uncompressed";
+
+/// Checks `root.extensions_required`: refuses the first one the baker cannot honour, and
+/// removes the accepted ones so that the parser's validation does not refuse them. Returns
+/// whether KHR_mesh_quantization is in use (required or merely used).
+pub(super) fn accept_required(
+    path: &std::path::Path,
+    root: &mut gltf::json::Root,
+) -> Result<bool, SceneError> {
+    for name in &root.extensions_required {
+        if ACCEPTED.iter().any(|(accepted, _)| accepted == name) {
+            continue;
+        }
+        let reason = match name.as_str() {
+            "KHR_draco_mesh_compression"
+            | "EXT_meshopt_compression"
+            | "KHR_meshopt_compression" => {
+                format!(
+                    "its geometry is compressed ({name}), which relight does not decode; \
+                     {DECOMPRESS}"
+                )
+            }
+            _ => format!(
+                "it requires the glTF extension {name}, which relight does not support (it \
+                 accepts {}); export without it",
+                ACCEPTED
+                    .iter()
+                    .map(|(accepted, _)| *accepted)
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        };
+        return Err(SceneError::UnsupportedExtension {
+            path: path.into(),
+            extension: name.clone(),
+            reason,
+        });
+    }
+    root.extensions_required.clear();
+    let quantized = root
+        .extensions_used
+        .iter()
+        .any(|e| e == "KHR_mesh_quantization");
+    Ok(quantized)
+}
+
+/// Textures (by index) whose image is only given through an extension relight cannot decode,
+/// and that extension, from the file's raw JSON: the parser drops texture extensions.
+pub(super) fn undecodable_textures(root: Option<&serde_json::Value>) -> HashMap<usize, String> {
+    let Some(textures) = root
+        .and_then(|r| r.get("textures"))
+        .and_then(|t| t.as_array())
+    else {
+        return HashMap::new();
+    };
+    textures
+        .iter()
+        .enumerate()
+        .filter(|(_, texture)| texture.get("source").is_none())
+        .filter_map(|(index, texture)| {
+            let extensions = texture.get("extensions")?.as_object()?;
+            let name = UNDECODABLE_TEXTURES
+                .iter()
+                .find(|name| extensions.contains_key(**name))?;
+            Some((index, name.to_string()))
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_accepted_extension_has_a_reason_and_draco_is_refused_with_a_command() {
+        assert!(ACCEPTED.iter().all(|(_, why)| !why.is_empty()));
+        let mut root: gltf::json::Root = serde_json::from_str(
+            r#"{"asset":{"version":"2.0"},"extensionsRequired":["KHR_texture_transform",
+                "KHR_draco_mesh_compression"]}"#,
+        )
+        .unwrap();
+        let error = accept_required(std::path::Path::new("s.gltf"), &mut root).unwrap_err();
+        let text = error.to_string();
+        assert!(text.contains("KHR_draco_mesh_compression"), "{text}");
+        assert!(text.contains("gltf-transform"), "{text}");
+    }
+}

@@ -1,0 +1,242 @@
+//! glTF files as real exporters write them, built by hand byte by byte: required extensions
+//! that do not change what is baked load (and a texture only given as KTX2 is noted once),
+//! compressed geometry and unknown required extensions are refused by name, and
+//! KHR_mesh_quantization attributes load to the same triangles as their float twin.
+
+use relight::scene::{Scene, SceneError};
+use serde_json::{json, Value};
+
+use crate::support::handmade::{data_uri, load_json, triangle};
+
+const I8: u32 = 5120;
+const U8: u32 = 5121;
+const I16: u32 = 5122;
+const U16: u32 = 5123;
+
+fn with_required(extensions: &[&str]) -> Value {
+    let mut json = triangle();
+    json["extensionsUsed"] = json!(extensions);
+    json["extensionsRequired"] = json!(extensions);
+    json
+}
+
+#[test]
+fn required_extensions_that_do_not_change_the_bake_are_accepted() {
+    let accepted = [
+        "KHR_texture_transform",
+        "KHR_materials_variants",
+        "KHR_materials_unlit",
+        "KHR_materials_emissive_strength",
+        "KHR_lights_punctual",
+        "KHR_texture_basisu",
+        "EXT_texture_webp",
+        "KHR_mesh_quantization",
+    ];
+    for extension in accepted {
+        let scene =
+            load_json(&with_required(&[extension])).unwrap_or_else(|e| panic!("{extension}: {e}"));
+        assert_eq!(scene.triangles.len(), 1, "{extension}");
+    }
+    let scene = load_json(&with_required(&accepted)).unwrap();
+    assert_eq!(scene.triangles.len(), 1);
+}
+
+#[test]
+fn compressed_geometry_and_unknown_required_extensions_are_refused_by_name() {
+    for extension in ["KHR_draco_mesh_compression", "EXT_meshopt_compression"] {
+        let error = load_json(&with_required(&["KHR_texture_transform", extension])).unwrap_err();
+        let text = error.to_string();
+        assert!(
+            matches!(&error, SceneError::UnsupportedExtension { extension: e, .. } if e == extension),
+            "{text}"
+        );
+        assert!(
+            text.contains("decompress") && text.contains("gltf-transform"),
+            "{text}"
+        );
+    }
+    let error = load_json(&with_required(&["EXT_made_up"])).unwrap_err();
+    let text = error.to_string();
+    assert!(
+        text.contains("EXT_made_up") && text.contains("KHR_mesh_quantization"),
+        "{text}"
+    );
+}
+
+#[test]
+fn a_texture_only_given_as_ktx2_falls_back_to_the_factor_noted_once() {
+    let mut json = with_required(&["KHR_texture_basisu"]);
+    json["images"] = json!([{ "uri": "albedo.ktx2", "mimeType": "image/ktx2" }]);
+    json["textures"] = json!([{ "extensions": { "KHR_texture_basisu": { "source": 0 } } }]);
+    let material = |name: &str| {
+        json!({ "name": name, "pbrMetallicRoughness": {
+            "baseColorFactor": [0.5, 0.25, 1.0, 1.0], "baseColorTexture": { "index": 0 } } })
+    };
+    json["materials"] = json!([material("a"), material("b")]);
+    // Two primitives with two materials on the one texture.
+    let mut second = json["meshes"][0]["primitives"][0].clone();
+    second["material"] = json!(1);
+    json["meshes"][0]["primitives"][0]["material"] = json!(0);
+    json["meshes"][0]["primitives"]
+        .as_array_mut()
+        .unwrap()
+        .push(second);
+    let scene = load_json(&json).unwrap();
+    assert_eq!(scene.meshes[0].albedo, [0.5, 0.25, 1.0]);
+    let notes: Vec<&String> = scene
+        .report
+        .notes
+        .iter()
+        .filter(|n| n.contains("KHR_texture_basisu"))
+        .collect();
+    assert_eq!(notes.len(), 1, "{:?}", scene.report.notes);
+    assert!(
+        notes[0].contains("texture 0") && notes[0].contains("factor"),
+        "{}",
+        notes[0]
+    );
+}
+
+/// Little-endian bytes of `values` of component type `T`, each element padded to `stride`.
+fn packed<T: Copy>(
+    values: &[T],
+    per_element: usize,
+    stride: usize,
+    bytes: fn(T) -> Vec<u8>,
+) -> Vec<u8> {
+    let mut out = Vec::new();
+    for element in values.chunks(per_element) {
+        let start = out.len();
+        for v in element {
+            out.extend(bytes(*v));
+        }
+        out.resize(start + stride, 0);
+    }
+    out
+}
+
+/// The handmade triangle with its POSITION, NORMAL and TEXCOORD_1 replaced by the given
+/// (componentType, normalized, bytes, byteStride) accessors, KHR_mesh_quantization required,
+/// and the node scaled by `scale` (the dequantization transform); `max` is POSITION's max.
+fn quantized_triangle(
+    attributes: [(u32, bool, Vec<u8>, usize); 3],
+    max: [f32; 3],
+    scale: f32,
+) -> Value {
+    let mut json = with_required(&["KHR_mesh_quantization"]);
+    let mut buffer = Vec::new();
+    let mut views = Vec::new();
+    let mut accessors = Vec::new();
+    for (i, (component, normalized, bytes, stride)) in attributes.into_iter().enumerate() {
+        while buffer.len() % 4 != 0 {
+            buffer.push(0);
+        }
+        views.push(
+            json!({ "buffer": 0, "byteOffset": buffer.len(), "byteLength": bytes.len(),
+                           "byteStride": stride }),
+        );
+        let kind = if i == 2 { "VEC2" } else { "VEC3" };
+        accessors.push(json!({ "bufferView": i, "componentType": component,
+                               "normalized": normalized, "count": 3, "type": kind }));
+        buffer.extend(bytes);
+    }
+    json["bufferViews"] = json!(views);
+    accessors[0]["min"] = json!([0.0, 0.0, 0.0]);
+    accessors[0]["max"] = json!(max);
+    json["accessors"] = json!(accessors);
+    json["buffers"] = json!([{ "byteLength": buffer.len(), "uri": data_uri(&buffer) }]);
+    json["meshes"][0]["primitives"][0] =
+        json!({ "attributes": { "POSITION": 0, "NORMAL": 1, "TEXCOORD_1": 2 } });
+    json["nodes"][0]["scale"] = json!([scale, scale, scale]);
+    json
+}
+
+fn assert_same_triangles(a: &Scene, b: &Scene) {
+    assert_eq!(a.triangles.len(), b.triangles.len());
+    for (s, t) in a.triangles.iter().zip(&b.triangles) {
+        for k in 0..3 {
+            assert!(
+                (s.positions[k] - t.positions[k]).abs().max_element() < 1e-6,
+                "{s:?} {t:?}"
+            );
+            assert!(
+                (s.normals[k] - t.normals[k]).abs().max_element() < 1e-6,
+                "{s:?} {t:?}"
+            );
+            assert!(
+                (s.atlas_uv[k] - t.atlas_uv[k]).abs().max_element() < 1e-6,
+                "{s:?} {t:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn quantized_attributes_load_to_the_same_triangles_as_floats() {
+    // The float triangle (0,0,0) (1,0,0) (0,0,1) with UVs (0,0) (1,0) (0,1); its geometric
+    // normal is −y.
+    let float = load_json(&triangle()).unwrap();
+    assert!((float.triangles[0].normals[0] - glam::Vec3::NEG_Y).length() < 1e-6);
+    let le16 = |v: u16| v.to_le_bytes().to_vec();
+    let le16s = |v: i16| v.to_le_bytes().to_vec();
+    let byte = |v: u8| vec![v];
+    let sbyte = |v: i8| vec![v as u8];
+    // u16 positions at twice the size, the node scaled by ½; i8 normalized normals; plain u8
+    // TEXCOORD_1.
+    let a = quantized_triangle(
+        [
+            (
+                U16,
+                false,
+                packed(&[0u16, 0, 0, 2, 0, 0, 0, 0, 2], 3, 8, le16),
+                8,
+            ),
+            (
+                I8,
+                true,
+                packed(&[0i8, -127, 0, 0, -127, 0, 0, -127, 0], 3, 4, sbyte),
+                4,
+            ),
+            (U8, false, packed(&[0u8, 0, 1, 0, 0, 1], 2, 4, byte), 4),
+        ],
+        [2.0, 0.0, 2.0],
+        0.5,
+    );
+    assert_same_triangles(&load_json(&a).unwrap(), &float);
+    // i8 normalized positions (127 → 1), i16 normalized normals (−32768 → −1), i16
+    // normalized TEXCOORD_1.
+    let b = quantized_triangle(
+        [
+            (
+                I8,
+                true,
+                packed(&[0i8, 0, 0, 127, 0, 0, 0, 0, 127], 3, 4, sbyte),
+                4,
+            ),
+            (
+                I16,
+                true,
+                packed(&[0i16, -32768, 0, 0, -32767, 0, 0, -32767, 0], 3, 8, le16s),
+                8,
+            ),
+            (
+                I16,
+                true,
+                packed(&[0i16, 0, 32767, 0, 0, 32767], 2, 4, le16s),
+                4,
+            ),
+        ],
+        [1.0, 0.0, 1.0],
+        1.0,
+    );
+    assert_same_triangles(&load_json(&b).unwrap(), &float);
+    // The same file without the extension is refused, naming it.
+    let mut c = a.clone();
+    c["extensionsUsed"] = json!([]);
+    c["extensionsRequired"] = json!([]);
+    let text = load_json(&c).unwrap_err().to_string();
+    assert!(
+        text.contains("POSITION") && text.contains("KHR_mesh_quantization"),
+        "{text}"
+    );
+}
