@@ -1,9 +1,12 @@
 //! Mesh primitives → raw world-space triangles: POSITION, NORMAL and TEXCOORD_1 (the
 //! light-map UV) read and checked, transformed by the node's world matrix (mirrored
 //! transforms keep their winding), each mesh's albedo and area summed, and emissive meshes
-//! registered as area lights.
+//! registered as area lights. Triangle strips and fans become triangle lists (strips
+//! alternate their winding as the spec says); points and lines are skipped, with one note per
+//! mesh.
 
 use glam::{Mat3, Mat4, Vec2, Vec3};
+use gltf::mesh::Mode;
 
 use super::accessor::{self, Attribute};
 use super::Loader;
@@ -73,15 +76,21 @@ impl Loader<'_> {
         };
         let mut sums = MeshSums::default();
         let buffers = self.buffers;
+        let mut skipped: Vec<String> = Vec::new();
         for primitive in mesh.primitives() {
-            if primitive.mode() != gltf::mesh::Mode::Triangles {
-                self.report.notes.push(format!(
-                    "mesh '{name}': a primitive of mode {:?} is not triangles and is ignored",
-                    primitive.mode()
-                ));
+            let mode = primitive.mode();
+            if !matches!(
+                mode,
+                Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
+            ) {
+                let mode = format!("{mode:?}");
+                if !skipped.contains(&mode) {
+                    skipped.push(mode);
+                }
                 continue;
             }
-            let data = read_primitive(name, &primitive, buffers, self.quantized)?;
+            let mut data = read_primitive(name, &primitive, buffers, self.quantized)?;
+            data.indices = triangle_list(mode, &data.indices);
             self.charge_reading(name, &data)?;
             if self.raw_triangles.len() + data.indices.len() / 3 > MAX_TRIANGLES {
                 return Err(SceneError::BadMesh {
@@ -128,6 +137,12 @@ impl Loader<'_> {
                 albedo,
                 &mut sums,
             );
+        }
+        if !skipped.is_empty() {
+            self.report.notes.push(format!(
+                "mesh '{name}': primitives of mode {} are not surfaces and are ignored",
+                skipped.join(", ")
+            ));
         }
         let triangle_count = self.raw_triangles.len() as u32 - first_triangle;
         let albedo = if sums.area > 0.0 {
@@ -241,6 +256,31 @@ impl Loader<'_> {
             is_static: false,
         });
     }
+}
+
+/// A primitive's vertex order as a triangle list: unchanged for TRIANGLES; for
+/// TRIANGLE_STRIP triangle i is (i, i+1+i%2, i+2−i%2), so every triangle keeps the strip's
+/// front face; for TRIANGLE_FAN (i+1, i+2, 0). Strip and fan triangles that repeat a vertex
+/// (the degenerate joins strips are stitched with) are dropped.
+fn triangle_list(mode: Mode, indices: &[u32]) -> Vec<u32> {
+    let n = indices.len();
+    let corners: Vec<[u32; 3]> = match mode {
+        Mode::TriangleStrip => (0..n.saturating_sub(2))
+            .map(|i| {
+                let odd = i % 2;
+                [indices[i], indices[i + 1 + odd], indices[i + 2 - odd]]
+            })
+            .collect(),
+        Mode::TriangleFan => (1..n.saturating_sub(1))
+            .map(|i| [indices[i], indices[i + 1], indices[0]])
+            .collect(),
+        _ => return indices.to_vec(),
+    };
+    corners
+        .into_iter()
+        .filter(|[a, b, c]| a != b && b != c && a != c)
+        .flatten()
+        .collect()
 }
 
 /// A primitive's POSITION must name an accessor that exists: the glTF parser's own validation
@@ -380,4 +420,28 @@ fn check_uv_range(name: &str, uvs: &[Vec2]) -> Result<(), SceneError> {
         });
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn strips_alternate_and_fans_turn_around_the_first_vertex() {
+        assert_eq!(
+            triangle_list(Mode::TriangleStrip, &[0, 1, 2, 3, 4]),
+            [0, 1, 2, 1, 3, 2, 2, 3, 4]
+        );
+        // A degenerate join (2, 2) between two strips is dropped.
+        assert_eq!(
+            triangle_list(Mode::TriangleStrip, &[0, 1, 2, 2, 5]),
+            [0, 1, 2]
+        );
+        assert_eq!(
+            triangle_list(Mode::TriangleFan, &[0, 1, 2, 3]),
+            [1, 2, 0, 2, 3, 0]
+        );
+        assert!(triangle_list(Mode::TriangleFan, &[0, 1]).is_empty());
+        assert_eq!(triangle_list(Mode::Triangles, &[4, 5, 6]), [4, 5, 6]);
+    }
 }

@@ -240,3 +240,76 @@ fn quantized_attributes_load_to_the_same_triangles_as_floats() {
         "{text}"
     );
 }
+
+/// The unit square (0,0,0) (1,0,0) (0,0,1) (1,0,1), front face −y, as a strip (mesh and node
+/// "strip", indices 0 1 2 3) and as a fan around its first corner ("fan", 0 1 3 2), the fan's
+/// mesh also carrying a LINES and a LINE_STRIP primitive.
+fn strip_and_fan() -> Value {
+    let mut buffer = Vec::new();
+    for v in [
+        0.0f32, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 1.0,
+    ] {
+        buffer.extend(v.to_le_bytes());
+    }
+    for v in [0.0f32, 0.0, 1.0, 0.0, 0.0, 1.0, 1.0, 1.0] {
+        buffer.extend(v.to_le_bytes());
+    }
+    for i in [0u16, 1, 2, 3, 0, 1, 3, 2] {
+        buffer.extend(i.to_le_bytes());
+    }
+    let primitive = |mode: u32, indices: u32| json!({ "attributes": { "POSITION": 0, "TEXCOORD_1": 1 }, "indices": indices, "mode": mode });
+    json!({
+        "asset": { "version": "2.0" },
+        "scene": 0,
+        "scenes": [{ "nodes": [0, 1] }],
+        "nodes": [{ "name": "strip", "mesh": 0 }, { "name": "fan", "mesh": 1 }],
+        "meshes": [
+            { "name": "strip", "primitives": [primitive(5, 2)] },
+            { "name": "fan", "primitives": [primitive(6, 3), primitive(1, 2), primitive(3, 3)] }
+        ],
+        "accessors": [
+            { "bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3",
+              "min": [0.0, 0.0, 0.0], "max": [1.0, 0.0, 1.0] },
+            { "bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC2" },
+            { "bufferView": 2, "byteOffset": 0, "componentType": U16, "count": 4, "type": "SCALAR" },
+            { "bufferView": 2, "byteOffset": 8, "componentType": U16, "count": 4, "type": "SCALAR" }
+        ],
+        "bufferViews": [
+            { "buffer": 0, "byteOffset": 0, "byteLength": 48 },
+            { "buffer": 0, "byteOffset": 48, "byteLength": 32 },
+            { "buffer": 0, "byteOffset": 80, "byteLength": 16 }
+        ],
+        "buffers": [{ "byteLength": buffer.len(), "uri": data_uri(&buffer) }]
+    })
+}
+
+#[test]
+fn strips_and_fans_become_front_facing_triangles_and_lines_are_noted() {
+    let scene = load_json(&strip_and_fan()).unwrap();
+    for (m, name) in ["strip", "fan"].iter().enumerate() {
+        let mesh = &scene.meshes[m];
+        assert_eq!((mesh.name.as_str(), mesh.triangle_count), (*name, 2));
+        assert!((mesh.area - 1.0).abs() < 1e-6, "{name}: area {}", mesh.area);
+        let range = mesh.first_triangle as usize..(mesh.first_triangle + 2) as usize;
+        for triangle in &scene.triangles[range] {
+            // Winding decides the front face: every triangle faces −y, as the square does.
+            let facing = triangle.cross().normalize();
+            assert!(
+                (facing - glam::Vec3::NEG_Y).length() < 1e-6,
+                "{name}: {facing}"
+            );
+        }
+    }
+    let notes: Vec<&String> = scene
+        .report
+        .notes
+        .iter()
+        .filter(|n| n.contains("mode"))
+        .collect();
+    assert_eq!(notes.len(), 1, "{:?}", scene.report.notes);
+    assert!(
+        notes[0].contains("'fan'") && notes[0].contains("Lines") && notes[0].contains("LineStrip"),
+        "{}",
+        notes[0]
+    );
+}
