@@ -18,6 +18,10 @@ pub(super) enum Attribute {
     Position,
     Normal,
     TexCoord(u32),
+    /// EXT_mesh_gpu_instancing's per-instance attributes.
+    Translation,
+    Rotation,
+    Scale,
 }
 
 impl Attribute {
@@ -26,6 +30,9 @@ impl Attribute {
             Attribute::Position => "POSITION".into(),
             Attribute::Normal => "NORMAL".into(),
             Attribute::TexCoord(set) => format!("TEXCOORD_{set}"),
+            Attribute::Translation => "TRANSLATION".into(),
+            Attribute::Rotation => "ROTATION".into(),
+            Attribute::Scale => "SCALE".into(),
         }
     }
 
@@ -33,7 +40,9 @@ impl Attribute {
     fn dimensions(self) -> Dimensions {
         match self {
             Attribute::Position | Attribute::Normal => Dimensions::Vec3,
+            Attribute::Translation | Attribute::Scale => Dimensions::Vec3,
             Attribute::TexCoord(_) => Dimensions::Vec2,
+            Attribute::Rotation => Dimensions::Vec4,
         }
     }
 }
@@ -48,7 +57,9 @@ pub(super) struct Encoding {
 /// The component encodings `attribute` may use. glTF 2.0 core: POSITION and NORMAL are float,
 /// TEXCOORD_n float or normalized unsigned byte / short. With KHR_mesh_quantization
 /// (`quantized`): POSITION and TEXCOORD_n also any byte or short, normalized or not, and
-/// NORMAL normalized signed byte or short. `Encoding::decode` reads every integer type.
+/// NORMAL normalized signed byte or short. EXT_mesh_gpu_instancing: TRANSLATION and SCALE
+/// float, ROTATION float (or, quantized, normalized signed byte / short).
+/// `Encoding::decode` reads every integer type.
 fn encoding_for(
     attribute: Attribute,
     data_type: DataType,
@@ -63,7 +74,9 @@ fn encoding_for(
         (_, DataType::F32) => true,
         (Attribute::TexCoord(_), DataType::U8 | DataType::U16) if normalized => true,
         (Attribute::Position | Attribute::TexCoord(_), _) => quantized && small_integer,
-        (Attribute::Normal, DataType::I8 | DataType::I16) => quantized && normalized,
+        (Attribute::Normal | Attribute::Rotation, DataType::I8 | DataType::I16) => {
+            quantized && normalized
+        }
         _ => false,
     };
     allowed.then_some(Encoding {
@@ -129,7 +142,13 @@ pub(super) fn read_floats<const N: usize>(
                     (Attribute::Normal, false) => {
                         "; normalized I8 / I16 need KHR_mesh_quantization"
                     }
-                    (Attribute::Normal, true) => ", or of normalized I8 / I16",
+                    (Attribute::Normal | Attribute::Rotation, true) => {
+                        ", or of normalized I8 / I16"
+                    }
+                    (Attribute::Rotation, false) => {
+                        "; normalized I8 / I16 need KHR_mesh_quantization"
+                    }
+                    (Attribute::Translation | Attribute::Scale, _) => "",
                     (_, true) => ", or of I8 / U8 / I16 / U16, normalized or not",
                 }
             )

@@ -23,6 +23,10 @@ const ACCEPTED: &[(&str, &str)] = &[
         "integer vertex attributes are read and dequantized",
     ),
     (
+        "EXT_mesh_gpu_instancing",
+        "every instance becomes a mesh instance of its own",
+    ),
+    (
         "KHR_texture_transform",
         "only the mean of the base colour texture is used",
     ),

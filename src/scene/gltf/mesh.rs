@@ -337,6 +337,8 @@ fn read_primitive(
             Attribute::Position => gltf::Semantic::Positions,
             Attribute::Normal => gltf::Semantic::Normals,
             Attribute::TexCoord(set) => gltf::Semantic::TexCoords(set),
+            // Node attributes (EXT_mesh_gpu_instancing), never a primitive's.
+            Attribute::Translation | Attribute::Rotation | Attribute::Scale => return None,
         };
         primitive.get(&semantic)
     };

@@ -5,9 +5,10 @@
 //! its own stack, and reads every triangle primitive (`mesh`: POSITION, NORMAL, TEXCOORD_1,
 //! the light-map UV, through `accessor`, which checks every range before it reads a byte), its
 //! material (`material`: base colour; emissive × KHR_materials_emissive_strength), the
-//! KHR_lights_punctual lights (`lights`), the buffers they live in (`buffers`: the GLB chunk,
-//! data URIs, or regular files inside the scene's folder) and the `relight_*` marks, and
-//! checks the names (`names`). `ParsedScene::lay_out` then places it in the atlas (`layout`).
+//! KHR_lights_punctual lights (`lights`), EXT_mesh_gpu_instancing instances (`instancing`:
+//! each one a mesh instance of its own), the buffers they live in (`buffers`: the GLB
+//! chunk, data URIs, or regular files inside the scene's folder) and the `relight_*` marks,
+//! and checks the names (`names`) and, first, the required extensions (`extensions`). `ParsedScene::lay_out` then places it in the atlas (`layout`).
 //! `load_scene` does both. Every problem with the input is a `SceneError` naming its cause;
 //! none panics, hangs or recurses with the input's depth.
 
@@ -15,6 +16,7 @@ mod accessor;
 mod buffers;
 mod extensions;
 mod hierarchy;
+mod instancing;
 mod layout;
 mod lights;
 mod material;
@@ -106,6 +108,7 @@ pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, Sce
         albedo_cache: HashMap::new(),
         undecodable_textures: extensions::undecodable_textures(raw_json.as_ref()),
         noted_textures: HashSet::new(),
+        instanced: instancing::instanced_nodes(raw_json.as_ref()),
         quantized,
         report: SceneReport::default(),
         used_toggleable: HashSet::new(),
@@ -163,6 +166,8 @@ struct Loader<'a> {
     /// Textures whose only image is KTX2 or WebP (by texture index), with the extension; each
     /// is noted once and the factor alone is used.
     undecodable_textures: HashMap<usize, String>,
+    /// Nodes with EXT_mesh_gpu_instancing, by index: the extension's JSON.
+    instanced: HashMap<usize, serde_json::Value>,
     /// Textures already noted as not used.
     noted_textures: HashSet<usize>,
     /// Whether the file uses KHR_mesh_quantization (integer vertex attributes).
@@ -244,7 +249,14 @@ impl Loader<'_> {
             object = Some(self.objects.len() as u32 - 1);
         }
         if let Some(mesh) = node.mesh() {
-            self.add_mesh(&name, &mesh, world, object)?;
+            match self.instances(node, &name)? {
+                None => self.add_mesh(&name, &mesh, world, object)?,
+                Some(instances) => {
+                    for (i, instance) in instances.iter().enumerate() {
+                        self.add_mesh(&format!("{name}[{i}]"), &mesh, world * *instance, object)?;
+                    }
+                }
+            }
         }
         if let Some(light) = node.light() {
             self.add_light(node, &name, &light, world)?;

@@ -1,7 +1,9 @@
 //! glTF files as real exporters write them, built by hand byte by byte: required extensions
 //! that do not change what is baked load (and a texture only given as KTX2 is noted once),
 //! compressed geometry and unknown required extensions are refused by name, and
-//! KHR_mesh_quantization attributes load to the same triangles as their float twin.
+//! KHR_mesh_quantization attributes load to the same triangles as their float twin, strips
+//! and fans become triangles of the right winding (points and lines are noted), and every
+//! EXT_mesh_gpu_instancing instance is a mesh instance with its own texels.
 
 use relight::scene::{Scene, SceneError};
 use serde_json::{json, Value};
@@ -31,6 +33,7 @@ fn required_extensions_that_do_not_change_the_bake_are_accepted() {
         "KHR_texture_basisu",
         "EXT_texture_webp",
         "KHR_mesh_quantization",
+        "EXT_mesh_gpu_instancing",
     ];
     for extension in accepted {
         let scene =
@@ -311,5 +314,88 @@ fn strips_and_fans_become_front_facing_triangles_and_lines_are_noted() {
         notes[0].contains("'fan'") && notes[0].contains("Lines") && notes[0].contains("LineStrip"),
         "{}",
         notes[0]
+    );
+}
+
+/// The handmade triangle's node instanced by EXT_mesh_gpu_instancing: TRANSLATION (accessor
+/// 3) `translations`, and ROTATION (accessor 4) a quarter turn about y for the last instance.
+fn instanced_triangle(translations: &[[f32; 3]], rotations: usize) -> Value {
+    let mut json = with_required(&["EXT_mesh_gpu_instancing"]);
+    let mut extra = Vec::new();
+    for v in translations.iter().flatten() {
+        extra.extend(v.to_le_bytes());
+    }
+    let half = std::f32::consts::FRAC_1_SQRT_2;
+    for i in 0..rotations {
+        let q = if i + 1 == rotations {
+            [0.0, half, 0.0, half]
+        } else {
+            [0.0, 0.0, 0.0, 1.0]
+        };
+        for v in q {
+            extra.extend(v.to_le_bytes());
+        }
+    }
+    let views = json["bufferViews"].as_array_mut().unwrap();
+    views.push(json!({ "buffer": 1, "byteOffset": 0, "byteLength": 12 * translations.len() }));
+    views.push(json!({ "buffer": 1, "byteOffset": 12 * translations.len(),
+                       "byteLength": 16 * rotations.max(1) }));
+    let accessors = json["accessors"].as_array_mut().unwrap();
+    accessors.push(json!({ "bufferView": 5, "componentType": 5126,
+                           "count": translations.len(), "type": "VEC3" }));
+    accessors.push(
+        json!({ "bufferView": 6, "componentType": 5126, "count": rotations.max(1),
+                           "type": "VEC4" }),
+    );
+    extra.resize(12 * translations.len() + 16 * rotations.max(1), 0);
+    json["buffers"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({ "byteLength": extra.len(), "uri": data_uri(&extra) }));
+    json["nodes"][0]["extensions"] = json!({ "EXT_mesh_gpu_instancing": {
+        "attributes": { "TRANSLATION": 3, "ROTATION": 4 } } });
+    json
+}
+
+#[test]
+fn every_gpu_instance_is_a_mesh_instance_with_its_own_texels() {
+    let translations = [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [4.0, 1.0, 0.0]];
+    let scene = load_json(&instanced_triangle(&translations, 3)).unwrap();
+    let names: Vec<&str> = scene.meshes.iter().map(|m| m.name.as_str()).collect();
+    assert_eq!(names, ["tri[0]", "tri[1]", "tri[2]"]);
+    assert_eq!(scene.triangles.len(), 3);
+    // Instance 1 is moved by (2, 0, 0); instance 2 turned a quarter about y (x → −z), then
+    // moved by (4, 1, 0).
+    let p = |t: usize, k: usize| scene.triangles[t].positions[k];
+    assert!((p(1, 1) - glam::Vec3::new(3.0, 0.0, 0.0)).length() < 1e-6);
+    assert!(
+        (p(2, 1) - glam::Vec3::new(4.0, 1.0, -1.0)).length() < 1e-5,
+        "{}",
+        p(2, 1)
+    );
+    // The instances share TEXCOORD_1, so each gets its own square of the atlas.
+    assert!(
+        scene.report.uv_layout.starts_with("PerMesh"),
+        "{}",
+        scene.report.uv_layout
+    );
+    let squares: Vec<[f32; 4]> = scene.meshes.iter().map(|m| m.uv_scale_offset).collect();
+    assert!(
+        squares[0] != squares[1] && squares[1] != squares[2],
+        "{squares:?}"
+    );
+}
+
+#[test]
+fn gpu_instances_with_mismatched_counts_are_refused_naming_the_node() {
+    let error = load_json(&instanced_triangle(&[[0.0; 3], [1.0, 0.0, 0.0]], 3)).unwrap_err();
+    let text = error.to_string();
+    assert!(
+        matches!(&error, SceneError::BadNode { name, .. } if name == "tri"),
+        "{text}"
+    );
+    assert!(
+        text.contains("EXT_mesh_gpu_instancing") && text.contains("counts"),
+        "{text}"
     );
 }
