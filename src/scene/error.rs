@@ -60,8 +60,11 @@ pub enum SceneError {
         name: String,
         reason: String,
     },
-    #[error("mesh '{mesh}' has no TEXCOORD_1 (the light-map UV set); unwrap it a second UV map and export again")]
-    MissingLightmapUv { mesh: String },
+    /// Every (mesh name, node name) without TEXCOORD_1, in the order the walk met them.
+    #[error("{} no TEXCOORD_1 (the light-map UV set): {}; unwrap each a second UV map and export again",
+        if .meshes.len() == 1 { "a mesh has" } else { "meshes have" },
+        .meshes.iter().map(|(mesh, node)| format!("mesh '{mesh}' (node '{node}')")).collect::<Vec<_>>().join(", "))]
+    MissingLightmapUv { meshes: Vec<(String, String)> },
     #[error("mesh '{mesh}' has TEXCOORD_1 outside [0,1] (range {min:?} .. {max:?})")]
     UvOutOfRange {
         mesh: String,

@@ -65,16 +65,44 @@ fn edited_error(edit: impl FnOnce(&mut serde_json::Value)) -> SceneError {
 }
 
 #[test]
-fn missing_lightmap_uv_names_the_mesh() {
+fn missing_lightmap_uv_names_every_mesh_and_node() {
     let dir = support::temp_dir();
     let path = dir.path().join("no_uv1.gltf");
     small_scene(false).write_gltf(&path).unwrap();
     let error = load_error(&path);
     assert!(
-        matches!(&error, SceneError::MissingLightmapUv { mesh } if mesh == "cube"),
+        matches!(&error, SceneError::MissingLightmapUv { meshes }
+            if meshes == &[("cube".to_string(), "cube".to_string())]),
         "{error}"
     );
     assert!(error.to_string().contains("TEXCOORD_1"), "{error}");
+    // Two meshes without it, one of them used by two nodes: all three are listed at once.
+    let mut json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    for primitive in json["meshes"][0]["primitives"].as_array_mut().unwrap() {
+        primitive["attributes"]
+            .as_object_mut()
+            .unwrap()
+            .remove("TEXCOORD_1");
+    }
+    let mut second = json["nodes"][1].clone();
+    second["name"] = serde_json::json!("cube copy");
+    second["extras"] = serde_json::json!({});
+    json["nodes"].as_array_mut().unwrap().push(second);
+    let last = json["nodes"].as_array().unwrap().len() - 1;
+    json["scenes"][0]["nodes"]
+        .as_array_mut()
+        .unwrap()
+        .push(last.into());
+    std::fs::write(&path, serde_json::to_vec(&json).unwrap()).unwrap();
+    let text = load_error(&path).to_string();
+    for listed in [
+        "mesh 'floor' (node 'floor')",
+        "mesh 'cube' (node 'cube')",
+        "mesh 'cube' (node 'cube copy')",
+    ] {
+        assert!(text.contains(listed), "{text} should list {listed}");
+    }
 }
 
 #[test]

@@ -89,7 +89,22 @@ impl Loader<'_> {
                 }
                 continue;
             }
-            let mut data = read_primitive(name, &primitive, buffers, self.quantized)?;
+            let mut data = match read_primitive(name, &primitive, buffers, self.quantized) {
+                Ok(data) => data,
+                // Gathered over the whole scene, so that one error can list every mesh.
+                Err(SceneError::MissingLightmapUv { .. }) => {
+                    let mesh_name = mesh
+                        .name()
+                        .map(str::to_string)
+                        .unwrap_or_else(|| format!("mesh{}", mesh.index()));
+                    let entry = (mesh_name, name.to_string());
+                    if !self.missing_uv.contains(&entry) {
+                        self.missing_uv.push(entry);
+                    }
+                    continue;
+                }
+                Err(error) => return Err(error),
+            };
             data.indices = triangle_list(mode, &data.indices);
             self.charge_reading(name, &data)?;
             if self.raw_triangles.len() + data.indices.len() / 3 > MAX_TRIANGLES {
@@ -352,8 +367,10 @@ fn read_primitive(
         attribute(Attribute::Position)
             .ok_or_else(|| bad_mesh("a primitive has no POSITION".into()))?,
     )?;
-    let uv_accessor = attribute(Attribute::TexCoord(1))
-        .ok_or_else(|| SceneError::MissingLightmapUv { mesh: name.into() })?;
+    let uv_accessor =
+        attribute(Attribute::TexCoord(1)).ok_or_else(|| SceneError::MissingLightmapUv {
+            meshes: vec![(String::new(), name.into())],
+        })?;
     let uvs: Vec<Vec2> =
         accessor::read_floats::<2>(&uv_accessor, Attribute::TexCoord(1), buffers, quantized)
             .map_err(bad_accessor(Attribute::TexCoord(1).name(), &uv_accessor))?

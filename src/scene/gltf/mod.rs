@@ -109,6 +109,7 @@ pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, Sce
         undecodable_textures: extensions::undecodable_textures(raw_json.as_ref()),
         noted_textures: HashSet::new(),
         instanced: instancing::instanced_nodes(raw_json.as_ref()),
+        missing_uv: Vec::new(),
         quantized,
         report: SceneReport::default(),
         used_toggleable: HashSet::new(),
@@ -123,6 +124,11 @@ pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, Sce
     if let Some(scene) = &scene {
         hierarchy::check(&gltf, scene)?;
         loader.walk(scene)?;
+    }
+    if !loader.missing_uv.is_empty() {
+        return Err(SceneError::MissingLightmapUv {
+            meshes: loader.missing_uv,
+        });
     }
     loader.check_names()?;
     if loader.raw_triangles.is_empty() {
@@ -166,6 +172,8 @@ struct Loader<'a> {
     /// Textures whose only image is KTX2 or WebP (by texture index), with the extension; each
     /// is noted once and the factor alone is used.
     undecodable_textures: HashMap<usize, String>,
+    /// (mesh, node) pairs with a primitive without TEXCOORD_1, refused together after the walk.
+    missing_uv: Vec<(String, String)>,
     /// Nodes with EXT_mesh_gpu_instancing, by index: the extension's JSON.
     instanced: HashMap<usize, serde_json::Value>,
     /// Textures already noted as not used.
