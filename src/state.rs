@@ -73,12 +73,90 @@ pub enum StateError {
     BadIntensity(String),
     #[error("intensity {value:?} is invalid: every channel must be finite, ≥ 0 and ≤ {max}")]
     IntensityRange { value: [f32; 3], max: f32 },
-    #[error("no light named {0:?}")]
-    UnknownLight(String),
-    #[error("no toggleable object named {0:?}")]
-    UnknownObject(String),
+    #[error("no light named {0:?}{1}")]
+    UnknownLight(String, NameHint),
+    #[error("no toggleable object named {0:?}{1}")]
+    UnknownObject(String, NameHint),
     #[error("light {0:?} is static (marked relight_static or --static) and cannot be changed")]
     StaticLight(String),
+}
+
+/// What an unknown name might have meant: the nearest names (by edit distance, ignoring
+/// case), or, when none is near and there are few, all of them. Shown after the error.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct NameHint {
+    pub nearest: Vec<String>,
+    /// Every name, when none is near and there are at most `ALL_NAMES_SHOWN`.
+    pub all: Vec<String>,
+}
+
+/// Most names listed when none is near.
+const ALL_NAMES_SHOWN: usize = 8;
+/// Most near names suggested.
+const NEAREST_SHOWN: usize = 3;
+
+impl NameHint {
+    /// The hint for `name` among `candidates`: those within an edit distance of a third of
+    /// the name's length (at least 2), nearest first.
+    pub fn for_name(name: &str, candidates: &[&str]) -> NameHint {
+        let wanted = name.to_lowercase();
+        let limit = (wanted.chars().count() / 3).max(2);
+        let mut near: Vec<(usize, &str)> = candidates
+            .iter()
+            .map(|c| (edit_distance(&wanted, &c.to_lowercase()), *c))
+            .filter(|(d, _)| *d <= limit)
+            .collect();
+        near.sort();
+        near.truncate(NEAREST_SHOWN);
+        let all = if near.is_empty() && candidates.len() <= ALL_NAMES_SHOWN {
+            candidates.iter().map(|c| c.to_string()).collect()
+        } else {
+            Vec::new()
+        };
+        NameHint {
+            nearest: near.into_iter().map(|(_, c)| c.to_string()).collect(),
+            all,
+        }
+    }
+}
+
+impl std::fmt::Display for NameHint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let quoted = |names: &[String]| {
+            names
+                .iter()
+                .map(|n| format!("{n:?}"))
+                .collect::<Vec<_>>()
+                .join(" or ")
+        };
+        if !self.nearest.is_empty() {
+            write!(f, "; did you mean {}?", quoted(&self.nearest))
+        } else if !self.all.is_empty() {
+            write!(
+                f,
+                "; the scene has {}",
+                quoted(&self.all).replace(" or ", ", ")
+            )
+        } else {
+            Ok(())
+        }
+    }
+}
+
+/// Levenshtein distance between `a` and `b`, by characters.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut diagonal = row[0];
+        row[0] = i + 1;
+        for (j, cb) in b.iter().enumerate() {
+            let substitution = diagonal + usize::from(ca != *cb);
+            diagonal = row[j + 1];
+            row[j + 1] = substitution.min(row[j] + 1).min(diagonal + 1);
+        }
+    }
+    row[b.len()]
 }
 
 /// Checks an intensity triple: finite, non-negative, at most `MAX_INTENSITY`.
@@ -166,21 +244,25 @@ pub fn resolve(names: &dyn StateNames, name: &str, change: Change) -> Result<Tar
     match change {
         Change::LightOn(_) | Change::LightIntensity(_) => {
             let lights = names.light_names();
-            let index = lights
-                .iter()
-                .position(|(n, _)| *n == name)
-                .ok_or_else(|| StateError::UnknownLight(name.into()))?;
+            let index = lights.iter().position(|(n, _)| *n == name).ok_or_else(|| {
+                let candidates: Vec<&str> = lights.iter().map(|(n, _)| *n).collect();
+                StateError::UnknownLight(name.into(), NameHint::for_name(name, &candidates))
+            })?;
             if lights[index].1 {
                 return Err(StateError::StaticLight(name.into()));
             }
             Ok(Target::Light(index))
         }
-        Change::ObjectVisible(_) => names
-            .object_names()
-            .iter()
-            .position(|n| *n == name)
-            .map(Target::Object)
-            .ok_or_else(|| StateError::UnknownObject(name.into())),
+        Change::ObjectVisible(_) => {
+            let objects = names.object_names();
+            objects
+                .iter()
+                .position(|n| *n == name)
+                .map(Target::Object)
+                .ok_or_else(|| {
+                    StateError::UnknownObject(name.into(), NameHint::for_name(name, &objects))
+                })
+        }
     }
 }
 
@@ -280,18 +362,44 @@ mod tests {
             Err(StateError::IntensityRange { .. })
         ));
         let state = LightingState::initial(2, 1);
-        assert_eq!(
+        assert!(matches!(
             apply_sets(&Names, &state, &["nope.on=false".into()]),
-            Err(StateError::UnknownLight("nope".into()))
-        );
-        assert_eq!(
+            Err(StateError::UnknownLight(name, _)) if name == "nope"
+        ));
+        assert!(matches!(
             apply_sets(&Names, &state, &["lamp.visible=false".into()]),
-            Err(StateError::UnknownObject("lamp".into()))
-        );
+            Err(StateError::UnknownObject(name, _)) if name == "lamp"
+        ));
         assert_eq!(
             apply_sets(&Names, &state, &["sun.on=false".into()]),
             Err(StateError::StaticLight("sun".into()))
         );
+    }
+
+    #[test]
+    fn unknown_names_suggest_the_nearest() {
+        assert_eq!(edit_distance("kitten", "sitting"), 3);
+        assert_eq!(edit_distance("", "abc"), 3);
+        assert_eq!(edit_distance("same", "same"), 0);
+        let names = ["Point_Orientation", "Point_Desk", "Spot_Hall", "Sun"];
+        let hint = NameHint::for_name("point_orientaton", &names);
+        assert_eq!(hint.nearest, ["Point_Orientation"]);
+        let text = StateError::UnknownLight("point_orientaton".into(), hint).to_string();
+        assert!(
+            text.starts_with("no light named \"point_orientaton\"")
+                && text.ends_with("; did you mean \"Point_Orientation\"?"),
+            "{text}"
+        );
+        // Nothing near: a short list is shown whole, a long one not at all.
+        let hint = NameHint::for_name("garage", &names);
+        assert!(hint.nearest.is_empty());
+        assert!(
+            hint.to_string().contains("\"Spot_Hall\", \"Sun\""),
+            "{hint}"
+        );
+        let many: Vec<String> = (0..20).map(|i| format!("light_{i}")).collect();
+        let many: Vec<&str> = many.iter().map(String::as_str).collect();
+        assert_eq!(NameHint::for_name("garage", &many).to_string(), "");
     }
 
     #[test]

@@ -77,11 +77,13 @@ pub enum SceneError {
     BadLight { light: String, reason: String },
     #[error("names must be unique among lights and toggleable objects; duplicated: {}", .0.join(", "))]
     DuplicateNames(Vec<String>),
-    #[error("{flag} names {name:?}, which is not {expected} in the scene")]
+    #[error("{flag} names {name:?}, which is not {expected} in the scene{hint}")]
     UnknownName {
         flag: &'static str,
         name: String,
         expected: &'static str,
+        /// The nearest names, or all of them if there are few.
+        hint: crate::state::NameHint,
     },
     #[error("toggleable node '{inner}' is inside toggleable node '{outer}'; nested toggleable objects are not supported")]
     NestedToggleable { inner: String, outer: String },

@@ -82,7 +82,7 @@ impl IntoResponse for ApiError {
 impl From<SessionError> for ApiError {
     fn from(error: SessionError) -> ApiError {
         let status = match &error {
-            SessionError::State(StateError::UnknownLight(_) | StateError::UnknownObject(_)) => {
+            SessionError::State(StateError::UnknownLight(..) | StateError::UnknownObject(..)) => {
                 StatusCode::NOT_FOUND
             }
             SessionError::State(StateError::StaticLight(_)) => StatusCode::CONFLICT,

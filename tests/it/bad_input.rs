@@ -196,13 +196,24 @@ fn unknown_names_in_set_and_in_flags_are_errors() {
     small_scene(true).write_gltf(&path).unwrap();
     let scene = load_scene(&path, &SceneOverrides::default()).unwrap();
     let initial = LightingState::initial(scene.lights.len(), scene.objects.len());
-    assert_eq!(
-        apply_sets(&scene, &initial, &["lamp.on=false".into()]),
-        Err(StateError::UnknownLight("lamp".into()))
+    let error = apply_sets(&scene, &initial, &["lamp.on=false".into()]).unwrap_err();
+    assert!(
+        matches!(&error, StateError::UnknownLight(name, _) if name == "lamp"),
+        "{error}"
     );
-    assert_eq!(
-        apply_sets(&scene, &initial, &["floor.visible=false".into()]),
-        Err(StateError::UnknownObject("floor".into()))
+    // Nothing is near "lamp", so the scene's one light is listed.
+    assert!(
+        error.to_string().ends_with("; the scene has \"bulb\""),
+        "{error}"
+    );
+    let error = apply_sets(&scene, &initial, &["Cube.visible=false".into()]).unwrap_err();
+    assert!(
+        matches!(&error, StateError::UnknownObject(name, _) if name == "Cube"),
+        "{error}"
+    );
+    assert!(
+        error.to_string().contains("did you mean \"cube\"?"),
+        "{error}"
     );
     let overrides = SceneOverrides {
         toggleable: Some(vec!["ghost".into()]),
@@ -210,6 +221,15 @@ fn unknown_names_in_set_and_in_flags_are_errors() {
     };
     let error = load_scene(&path, &overrides).unwrap_err();
     assert!(error.to_string().contains("ghost"), "{error}");
+    let overrides = SceneOverrides {
+        static_lights: Some(vec!["blub".into()]),
+        ..Default::default()
+    };
+    let error = load_scene(&path, &overrides).unwrap_err();
+    assert!(
+        error.to_string().ends_with("did you mean \"bulb\"?"),
+        "{error}"
+    );
     let overrides = SceneOverrides {
         atlas_size: Some(100_000),
         ..Default::default()

@@ -126,7 +126,7 @@ fn run_sequence(model: Model, seed: u64, bounced: bool) {
             assert!(matches!(
                 error,
                 SessionError::State(
-                    StateError::UnknownLight(_)
+                    StateError::UnknownLight(..)
                         | StateError::StaticLight(_)
                         | StateError::IntensityRange { .. }
                 )

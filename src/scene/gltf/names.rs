@@ -1,11 +1,12 @@
 //! Names a scene is addressed by: the names given on the command line must exist, and names
 //! must be unique among lights and toggleable objects (an emissive toggleable object is
-//! legitimately both).
+//! legitimately both). An unknown name is answered with the nearest known ones.
 
 use std::collections::{BTreeMap, HashSet};
 
 use super::Loader;
 use crate::scene::{LightKind, SceneError};
+use crate::state::NameHint;
 
 impl Loader<'_> {
     /// Checks `--toggleable` and `--static` names (marking the static lights) and refuses
@@ -13,10 +14,12 @@ impl Loader<'_> {
     pub(super) fn check_names(&mut self) -> Result<(), SceneError> {
         if let Some(list) = &self.overrides.toggleable {
             if let Some(name) = list.iter().find(|n| !self.used_toggleable.contains(*n)) {
+                let nodes: Vec<&str> = self.meshes.iter().map(|m| m.name.as_str()).collect();
                 return Err(SceneError::UnknownName {
                     flag: "--toggleable",
                     name: name.clone(),
                     expected: "a mesh node",
+                    hint: NameHint::for_name(name, &nodes),
                 });
             }
         }
@@ -25,11 +28,14 @@ impl Loader<'_> {
                 match self.lights.iter_mut().find(|l| &l.name == name) {
                     Some(light) => light.is_static = true,
                     None => {
+                        let lights: Vec<&str> =
+                            self.lights.iter().map(|l| l.name.as_str()).collect();
                         return Err(SceneError::UnknownName {
                             flag: "--static",
                             name: name.clone(),
                             expected: "a light",
-                        })
+                            hint: NameHint::for_name(name, &lights),
+                        });
                     }
                 }
             }
