@@ -1,5 +1,6 @@
 //! KHR_lights_punctual lights (point, spot, directional) with their `relight_static` and
-//! `relight_angular_radius` marks, checked before and after the glTF parser sees them.
+//! `relight_angular_radius` marks, checked before and after the glTF parser sees them; and
+//! the notes on the scene's light balance (no light at all; emitters too faint to matter).
 
 use glam::{Mat4, Vec3};
 
@@ -134,5 +135,78 @@ impl Loader<'_> {
             is_static,
         });
         Ok(())
+    }
+}
+
+/// An emissive mesh this many times fainter than the brightest lamp (or fainter still) is
+/// reported: it adds nothing visible, which is almost never what was meant.
+const FAINT_EMITTER_RATIO: f32 = 1e-6;
+/// Most faint emissive meshes named in the note.
+const FAINT_EMITTERS_NAMED: usize = 5;
+
+impl Loader<'_> {
+    /// Notes what makes a bake black or an emitter invisible: a scene without any light, and
+    /// emissive meshes whose intensity (luminance × area, in cd, as seen face-on) is a
+    /// millionth of the brightest point or spot light's or less — typically an emission
+    /// exported without KHR_materials_emissive_strength beside lamps exported in candela.
+    pub(super) fn note_light_balance(&mut self) {
+        if self.lights.is_empty() {
+            self.report.notes.push(
+                "the scene has no light (no KHR_lights_punctual light and no emissive \
+                 material): every texel will be black"
+                    .into(),
+            );
+            return;
+        }
+        let Some((lamp, lamp_cd)) = self
+            .lights
+            .iter()
+            .filter(|l| matches!(l.kind, LightKind::Point { .. } | LightKind::Spot { .. }))
+            .map(|l| (l.name.as_str(), Vec3::from(l.emission).max_element()))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+        else {
+            return;
+        };
+        let faint: Vec<String> = self
+            .lights
+            .iter()
+            .filter_map(|l| {
+                let LightKind::Area {
+                    triangles, area, ..
+                } = &l.kind
+                else {
+                    return None;
+                };
+                let luminance = triangles
+                    .iter()
+                    .map(|&t| self.raw_triangles[t as usize].emission.max_element())
+                    .fold(0.0f32, f32::max);
+                let candela = luminance * area;
+                (candela <= lamp_cd * FAINT_EMITTER_RATIO).then(|| {
+                    format!(
+                        "'{}' ({luminance} cd/m² over {area} m², about {candela} cd)",
+                        l.name
+                    )
+                })
+            })
+            .collect();
+        if faint.is_empty() {
+            return;
+        }
+        let more = faint.len().saturating_sub(FAINT_EMITTERS_NAMED);
+        self.report.notes.push(format!(
+            "emissive {} {}{} a millionth as bright as lamp '{lamp}' ({lamp_cd} cd) or less and \
+             will add nothing visible; was the emission exported without its strength \
+             (KHR_materials_emissive_strength)?",
+            if faint.len() == 1 { "mesh" } else { "meshes" },
+            faint[..faint.len().min(FAINT_EMITTERS_NAMED)].join(", "),
+            if more > 0 {
+                format!(" and {more} more are")
+            } else if faint.len() == 1 {
+                " is".to_string()
+            } else {
+                " are".to_string()
+            },
+        ));
     }
 }

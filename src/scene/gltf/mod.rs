@@ -131,6 +131,7 @@ pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, Sce
         });
     }
     loader.check_names()?;
+    loader.note_light_balance();
     if loader.raw_triangles.is_empty() {
         return Err(SceneError::Empty);
     }

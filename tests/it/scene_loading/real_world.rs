@@ -399,3 +399,53 @@ fn gpu_instances_with_mismatched_counts_are_refused_naming_the_node() {
         "{text}"
     );
 }
+
+/// A floor and a 1 m² emissive panel of `luminance` cd/m² (unless 0), beside a point lamp of
+/// `lamp_cd` candela (unless 0).
+fn lamp_and_panel(lamp_cd: f32, luminance: f32) -> Scene {
+    use relight_scenegen::{quad, PointLight, SceneBuilder, Transform};
+    let mut builder = SceneBuilder::new();
+    let grey = builder.material("grey", [0.5, 0.5, 0.5, 1.0]);
+    let floor = builder.mesh("floor", &quad(2.0, 2.0), grey);
+    builder.node("floor", floor, Transform::IDENTITY, None);
+    if luminance > 0.0 {
+        let glow = builder.emissive_material("glow", [1.0; 4], [1.0; 3], luminance, false);
+        let panel = builder.mesh("panel", &quad(1.0, 1.0), glow);
+        builder.node("panel", panel, Transform::at([0.0, 1.0, 0.0]), None);
+    }
+    if lamp_cd > 0.0 {
+        let lamp = PointLight {
+            color: [1.0; 3],
+            intensity_cd: lamp_cd,
+            range: None,
+            position: [0.0, 2.0, 0.0],
+        };
+        builder.point_light("lamp", &lamp, None);
+    }
+    let dir = crate::support::temp_dir();
+    let path = dir.path().join("s.glb");
+    builder.write_glb(&path).unwrap();
+    relight::scene::load_scene(&path, &Default::default()).unwrap()
+}
+
+#[test]
+fn no_light_and_emitters_a_millionth_of_the_lamps_are_noted() {
+    let notes = |scene: &Scene| scene.report.notes.join("\n");
+    let dark = lamp_and_panel(0.0, 0.0);
+    assert!(notes(&dark).contains("no light"), "{}", notes(&dark));
+    // 1 cd/m² over 1 m² beside 10^7 cd: a ten-millionth.
+    let faint = lamp_and_panel(1e7, 1.0);
+    let text = notes(&faint);
+    assert!(
+        text.contains("emissive mesh 'panel'") && text.contains("lamp 'lamp'"),
+        "{text}"
+    );
+    // 100 cd/m² beside the same lamp: a hundred-thousandth, bright enough to be meant.
+    for scene in [lamp_and_panel(1e7, 100.0), lamp_and_panel(100.0, 0.0)] {
+        let text = notes(&scene);
+        assert!(
+            !text.contains("emissive") && !text.contains("no light"),
+            "{text}"
+        );
+    }
+}
