@@ -233,6 +233,38 @@ fn quantized_attributes_load_to_the_same_triangles_as_floats() {
         1.0,
     );
     assert_same_triangles(&load_json(&b).unwrap(), &float);
+    // And the same bake: a point lamp below the triangle (it faces −y) lights both alike.
+    let baked = |mut json: Value| {
+        let mut used = json["extensionsUsed"]
+            .as_array()
+            .cloned()
+            .unwrap_or_default();
+        used.push(json!("KHR_lights_punctual"));
+        json["extensionsUsed"] = Value::Array(used);
+        json["extensions"] = json!({ "KHR_lights_punctual": { "lights": [
+            { "type": "point", "intensity": 5.0 } ] } });
+        json["nodes"]
+            .as_array_mut()
+            .unwrap()
+            .push(json!({ "name": "lamp", "translation": [0.3, -1.0, 0.3],
+                          "extensions": { "KHR_lights_punctual": { "light": 0 } } }));
+        json["scenes"][0]["nodes"] = json!([0, 1]);
+        json["scenes"][0]["extras"] = json!({ "relight_atlas_size": 32, "relight_tile_size": 8 });
+        let scene = load_json(&json).unwrap();
+        let bake = crate::support::bake_scene(&scene, &crate::support::fast_options());
+        let state = relight::state::LightingState::initial(scene.lights.len(), 0);
+        crate::support::compose_state(&bake, &state, relight::cache::Model::Exact)
+    };
+    let reference = baked(triangle());
+    assert!(
+        reference.rgba.iter().any(|v| *v > 0.0),
+        "the lamp lights the triangle"
+    );
+    for quantized in [a.clone(), b] {
+        let (error, texel) =
+            crate::support::worst_relative_error(&reference, &baked(quantized), 1e-3);
+        assert!(error < 1e-4, "texel {texel}: relative error {error}");
+    }
     // The same file without the extension is refused, naming it.
     let mut c = a.clone();
     c["extensionsUsed"] = json!([]);
