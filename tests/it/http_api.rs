@@ -473,7 +473,7 @@ struct Refusal {
     path: String,
     body: String,
     status: StatusCode,
-    mention: &'static str,
+    mention: String,
 }
 
 /// A request, to be completed by what the answer must be (`refused`).
@@ -492,13 +492,13 @@ fn request(method: Method, path: impl Into<String>, body: impl Into<String>) -> 
 }
 
 impl Request {
-    fn refused(self, status: StatusCode, mention: &'static str) -> Refusal {
+    fn refused(self, status: StatusCode, mention: impl Into<String>) -> Refusal {
         Refusal {
             method: self.method,
             path: self.path,
             body: self.body,
             status,
-            mention,
+            mention: mention.into(),
         }
     }
 }
@@ -558,6 +558,8 @@ async fn bad_input_is_refused_by_name_and_changes_nothing() {
     let before: StateView = get_json(&server, "/api/state").await;
     let before_tiles = server.session().tiles().snapshot();
 
+    // The light's name with its last letter dropped: the answer suggests the light.
+    let typo: String = light.chars().take(light.chars().count() - 1).collect();
     let light_path = format!("/api/lights/{light}");
     let object_path = format!("/api/objects/{object}");
     let huge = format!(
@@ -568,6 +570,7 @@ async fn bad_input_is_refused_by_name_and_changes_nothing() {
         request(Method::PATCH, "/api/lights/no_such_light", r#"{"on": false}"#).refused(StatusCode::NOT_FOUND, "no_such_light"),
         request(Method::PATCH, "/api/objects/no_such_object", r#"{"visible": false}"#).refused(StatusCode::NOT_FOUND, "no_such_object"),
         request(Method::PATCH, format!("/api/lights/{object}"), r#"{"on": false}"#).refused(StatusCode::NOT_FOUND, "no light"),
+        request(Method::PATCH, format!("/api/lights/{typo}"), r#"{"on": false}"#).refused(StatusCode::NOT_FOUND, format!("did you mean \"{light}\"")),
         request(Method::PATCH, format!("/api/lights/{static_light}"), r#"{"on": false}"#).refused(StatusCode::CONFLICT, "static"),
         request(Method::PATCH, &light_path, r#"{"on": fal"#).refused(StatusCode::BAD_REQUEST, "malformed JSON"),
         request(Method::PATCH, &light_path, "").refused(StatusCode::BAD_REQUEST, "empty"),
@@ -661,7 +664,7 @@ async fn bad_input_is_refused_by_name_and_changes_nothing() {
             .as_str()
             .unwrap_or_else(|| panic!("{method} {path}: no \"error\": {text}"));
         assert!(
-            message.contains(mention),
+            message.contains(&mention),
             "{method} {path} {shown}: {message:?} should mention {mention:?}"
         );
     }
