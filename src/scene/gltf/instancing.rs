@@ -12,6 +12,10 @@ use super::accessor::{self, Attribute};
 use super::Loader;
 use crate::scene::SceneError;
 
+/// Most instances one node may have: 2^16. Every instance is a mesh instance with its own
+/// square of the atlas, and a few bytes of file each could otherwise ask for millions.
+pub(super) const MAX_INSTANCES: usize = 1 << 16;
+
 /// Each node's EXT_mesh_gpu_instancing object, by node index, from the file's raw JSON.
 pub(super) fn instanced_nodes(
     root: Option<&serde_json::Value>,
@@ -103,6 +107,12 @@ impl Loader<'_> {
         let count = *counts
             .first()
             .ok_or_else(|| bad("has none of TRANSLATION, ROTATION and SCALE".into()))?;
+        if count > MAX_INSTANCES {
+            return Err(bad(format!(
+                "has {count} instances; at most {MAX_INSTANCES} are baked (each gets its own \
+                 light-map square)"
+            )));
+        }
         if counts.iter().any(|&c| c != count) {
             return Err(bad(format!(
                 "TRANSLATION, ROTATION and SCALE have different counts ({counts:?})"

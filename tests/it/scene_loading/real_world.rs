@@ -481,3 +481,19 @@ fn no_light_and_emitters_a_millionth_of_the_lamps_are_noted() {
         );
     }
 }
+
+#[test]
+fn more_gpu_instances_than_the_limit_are_refused_naming_the_node() {
+    // A sparse TRANSLATION accessor of 70 000 zeros (one substituted): a few bytes of file.
+    let mut json = instanced_triangle(&[[0.0; 3]], 0);
+    json["nodes"][0]["extensions"]["EXT_mesh_gpu_instancing"]["attributes"] =
+        json!({ "TRANSLATION": 3 });
+    json["accessors"][3] = json!({ "componentType": 5126, "count": 70_000, "type": "VEC3",
+        "sparse": { "count": 1, "indices": { "bufferView": 3, "componentType": U8 },
+                    "values": { "bufferView": 4 } } });
+    let text = load_json(&json).unwrap_err().to_string();
+    assert!(
+        text.contains("'tri'") && text.contains("70000 instances") && text.contains("65536"),
+        "{text}"
+    );
+}
