@@ -48,10 +48,16 @@ const ACCEPTED: &[(&str, &str)] = &[
 /// Texture extensions whose images relight cannot decode.
 pub(super) const UNDECODABLE_TEXTURES: &[&str] = &["KHR_texture_basisu", "EXT_texture_webp"];
 
-/// What to do about compressed geometry.
-const DECOMPRESS: &str = "decompress it first, for example with glTF Transform: \
-     `npx @gltf-transform/cli copy in.glb out.glb` decodes Draco and meshopt on read and writes \
-     the geometry uncompressed";
+/// What to do about Draco geometry: glTF Transform decodes it on read, and its CLI does not
+/// encode it again unless asked (its maintainer, glTF-Transform issue #150).
+const UNDRACO: &str = "decompress it first, for example with glTF Transform: \
+     `npx @gltf-transform/cli copy in.glb out.glb` decodes Draco on read and writes the geometry \
+     uncompressed";
+/// What to do about meshopt geometry: a recent gltfpack reads meshopt input
+/// (meshoptimizer PR #691) and, without `-c`, writes uncompressed (quantized) buffers.
+const UNMESHOPT: &str = "decompress it first, for example with a recent gltfpack without -c: \
+     `gltfpack -i in.glb -o out.glb` reads meshopt input and writes the geometry uncompressed \
+     (its quantized attributes are KHR_mesh_quantization, which relight reads)";
 
 /// Checks `root.extensions_required`: refuses the first one the baker cannot honour, and
 /// removes the accepted ones so that the parser's validation does not refuse them. Returns
@@ -65,13 +71,13 @@ pub(super) fn accept_required(
             continue;
         }
         let reason = match name.as_str() {
-            "KHR_draco_mesh_compression"
-            | "EXT_meshopt_compression"
-            | "KHR_meshopt_compression" => {
+            "KHR_draco_mesh_compression" => {
                 format!(
-                    "its geometry is compressed ({name}), which relight does not decode; \
-                     {DECOMPRESS}"
+                    "its geometry is compressed ({name}), which relight does not decode; {UNDRACO}"
                 )
+            }
+            "EXT_meshopt_compression" | "KHR_meshopt_compression" => {
+                format!("its geometry is compressed ({name}), which relight does not decode; {UNMESHOPT}")
             }
             _ => format!(
                 "it requires the glTF extension {name}, which relight does not support (it \

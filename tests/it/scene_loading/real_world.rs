@@ -46,17 +46,17 @@ fn required_extensions_that_do_not_change_the_bake_are_accepted() {
 
 #[test]
 fn compressed_geometry_and_unknown_required_extensions_are_refused_by_name() {
-    for extension in ["KHR_draco_mesh_compression", "EXT_meshopt_compression"] {
+    for (extension, tool) in [
+        ("KHR_draco_mesh_compression", "gltf-transform"),
+        ("EXT_meshopt_compression", "gltfpack"),
+    ] {
         let error = load_json(&with_required(&["KHR_texture_transform", extension])).unwrap_err();
         let text = error.to_string();
         assert!(
             matches!(&error, SceneError::UnsupportedExtension { extension: e, .. } if e == extension),
             "{text}"
         );
-        assert!(
-            text.contains("decompress") && text.contains("gltf-transform"),
-            "{text}"
-        );
+        assert!(text.contains("decompress") && text.contains(tool), "{text}");
     }
     let error = load_json(&with_required(&["EXT_made_up"])).unwrap_err();
     let text = error.to_string();
