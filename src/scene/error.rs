@@ -16,6 +16,12 @@ pub enum SceneError {
     BadSceneFile { path: PathBuf, reason: String },
     #[error("{path} is not valid glTF 2.0")]
     Parse { path: PathBuf, source: gltf::Error },
+    #[error("{path}: extensionsRequired names {extension}: {reason}")]
+    UnsupportedExtension {
+        path: PathBuf,
+        extension: String,
+        reason: String,
+    },
     #[error("{path} is a truncated .glb: {actual} bytes, {declared}")]
     TruncatedGlb {
         path: PathBuf,
@@ -54,8 +60,11 @@ pub enum SceneError {
         name: String,
         reason: String,
     },
-    #[error("mesh '{mesh}' has no TEXCOORD_1 (the light-map UV set); unwrap it a second UV map and export again")]
-    MissingLightmapUv { mesh: String },
+    /// Every (mesh name, node name) without TEXCOORD_1, in the order the walk met them.
+    #[error("{} no TEXCOORD_1 (the light-map UV set): {}; unwrap each a second UV map and export again",
+        if .meshes.len() == 1 { "a mesh has" } else { "meshes have" },
+        .meshes.iter().map(|(mesh, node)| format!("mesh '{mesh}' (node '{node}')")).collect::<Vec<_>>().join(", "))]
+    MissingLightmapUv { meshes: Vec<(String, String)> },
     #[error("mesh '{mesh}' has TEXCOORD_1 outside [0,1] (range {min:?} .. {max:?})")]
     UvOutOfRange {
         mesh: String,
@@ -68,11 +77,13 @@ pub enum SceneError {
     BadLight { light: String, reason: String },
     #[error("names must be unique among lights and toggleable objects; duplicated: {}", .0.join(", "))]
     DuplicateNames(Vec<String>),
-    #[error("{flag} names {name:?}, which is not {expected} in the scene")]
+    #[error("{flag} names {name:?}, which is not {expected} in the scene{hint}")]
     UnknownName {
         flag: &'static str,
         name: String,
         expected: &'static str,
+        /// The nearest names, or all of them if there are few.
+        hint: crate::state::NameHint,
     },
     #[error("toggleable node '{inner}' is inside toggleable node '{outer}'; nested toggleable objects are not supported")]
     NestedToggleable { inner: String, outer: String },

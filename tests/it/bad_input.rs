@@ -65,16 +65,44 @@ fn edited_error(edit: impl FnOnce(&mut serde_json::Value)) -> SceneError {
 }
 
 #[test]
-fn missing_lightmap_uv_names_the_mesh() {
+fn missing_lightmap_uv_names_every_mesh_and_node() {
     let dir = support::temp_dir();
     let path = dir.path().join("no_uv1.gltf");
     small_scene(false).write_gltf(&path).unwrap();
     let error = load_error(&path);
     assert!(
-        matches!(&error, SceneError::MissingLightmapUv { mesh } if mesh == "cube"),
+        matches!(&error, SceneError::MissingLightmapUv { meshes }
+            if meshes == &[("cube".to_string(), "cube".to_string())]),
         "{error}"
     );
     assert!(error.to_string().contains("TEXCOORD_1"), "{error}");
+    // Two meshes without it, one of them used by two nodes: all three are listed at once.
+    let mut json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    for primitive in json["meshes"][0]["primitives"].as_array_mut().unwrap() {
+        primitive["attributes"]
+            .as_object_mut()
+            .unwrap()
+            .remove("TEXCOORD_1");
+    }
+    let mut second = json["nodes"][1].clone();
+    second["name"] = serde_json::json!("cube copy");
+    second["extras"] = serde_json::json!({});
+    json["nodes"].as_array_mut().unwrap().push(second);
+    let last = json["nodes"].as_array().unwrap().len() - 1;
+    json["scenes"][0]["nodes"]
+        .as_array_mut()
+        .unwrap()
+        .push(last.into());
+    std::fs::write(&path, serde_json::to_vec(&json).unwrap()).unwrap();
+    let text = load_error(&path).to_string();
+    for listed in [
+        "mesh 'floor' (node 'floor')",
+        "mesh 'cube' (node 'cube')",
+        "mesh 'cube' (node 'cube copy')",
+    ] {
+        assert!(text.contains(listed), "{text} should list {listed}");
+    }
 }
 
 #[test]
@@ -168,13 +196,24 @@ fn unknown_names_in_set_and_in_flags_are_errors() {
     small_scene(true).write_gltf(&path).unwrap();
     let scene = load_scene(&path, &SceneOverrides::default()).unwrap();
     let initial = LightingState::initial(scene.lights.len(), scene.objects.len());
-    assert_eq!(
-        apply_sets(&scene, &initial, &["lamp.on=false".into()]),
-        Err(StateError::UnknownLight("lamp".into()))
+    let error = apply_sets(&scene, &initial, &["lamp.on=false".into()]).unwrap_err();
+    assert!(
+        matches!(&error, StateError::UnknownLight(name, _) if name == "lamp"),
+        "{error}"
     );
-    assert_eq!(
-        apply_sets(&scene, &initial, &["floor.visible=false".into()]),
-        Err(StateError::UnknownObject("floor".into()))
+    // Nothing is near "lamp", so the scene's one light is listed.
+    assert!(
+        error.to_string().ends_with("; the scene has \"bulb\""),
+        "{error}"
+    );
+    let error = apply_sets(&scene, &initial, &["Cube.visible=false".into()]).unwrap_err();
+    assert!(
+        matches!(&error, StateError::UnknownObject(name, _) if name == "Cube"),
+        "{error}"
+    );
+    assert!(
+        error.to_string().contains("did you mean \"cube\"?"),
+        "{error}"
     );
     let overrides = SceneOverrides {
         toggleable: Some(vec!["ghost".into()]),
@@ -182,6 +221,15 @@ fn unknown_names_in_set_and_in_flags_are_errors() {
     };
     let error = load_scene(&path, &overrides).unwrap_err();
     assert!(error.to_string().contains("ghost"), "{error}");
+    let overrides = SceneOverrides {
+        static_lights: Some(vec!["blub".into()]),
+        ..Default::default()
+    };
+    let error = load_scene(&path, &overrides).unwrap_err();
+    assert!(
+        error.to_string().ends_with("did you mean \"bulb\"?"),
+        "{error}"
+    );
     let overrides = SceneOverrides {
         atlas_size: Some(100_000),
         ..Default::default()

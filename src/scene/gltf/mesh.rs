@@ -1,9 +1,12 @@
 //! Mesh primitives → raw world-space triangles: POSITION, NORMAL and TEXCOORD_1 (the
 //! light-map UV) read and checked, transformed by the node's world matrix (mirrored
 //! transforms keep their winding), each mesh's albedo and area summed, and emissive meshes
-//! registered as area lights.
+//! registered as area lights. Triangle strips and fans become triangle lists (strips
+//! alternate their winding as the spec says); points and lines are skipped, with one note per
+//! mesh.
 
 use glam::{Mat3, Mat4, Vec2, Vec3};
+use gltf::mesh::Mode;
 
 use super::accessor::{self, Attribute};
 use super::Loader;
@@ -73,15 +76,36 @@ impl Loader<'_> {
         };
         let mut sums = MeshSums::default();
         let buffers = self.buffers;
+        let mut skipped: Vec<String> = Vec::new();
         for primitive in mesh.primitives() {
-            if primitive.mode() != gltf::mesh::Mode::Triangles {
-                self.report.notes.push(format!(
-                    "mesh '{name}': a primitive of mode {:?} is not triangles and is ignored",
-                    primitive.mode()
-                ));
+            let mode = primitive.mode();
+            if !matches!(
+                mode,
+                Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
+            ) {
+                let mode = format!("{mode:?}");
+                if !skipped.contains(&mode) {
+                    skipped.push(mode);
+                }
                 continue;
             }
-            let data = read_primitive(name, &primitive, buffers)?;
+            let mut data = match read_primitive(name, &primitive, buffers, self.quantized) {
+                Ok(data) => data,
+                // Gathered over the whole scene, so that one error can list every mesh.
+                Err(SceneError::MissingLightmapUv { .. }) => {
+                    let mesh_name = mesh
+                        .name()
+                        .map(str::to_string)
+                        .unwrap_or_else(|| format!("mesh{}", mesh.index()));
+                    let entry = (mesh_name, name.to_string());
+                    if !self.missing_uv.contains(&entry) {
+                        self.missing_uv.push(entry);
+                    }
+                    continue;
+                }
+                Err(error) => return Err(error),
+            };
+            data.indices = triangle_list(mode, &data.indices);
             self.charge_reading(name, &data)?;
             if self.raw_triangles.len() + data.indices.len() / 3 > MAX_TRIANGLES {
                 return Err(SceneError::BadMesh {
@@ -128,6 +152,12 @@ impl Loader<'_> {
                 albedo,
                 &mut sums,
             );
+        }
+        if !skipped.is_empty() {
+            self.report.notes.push(format!(
+                "mesh '{name}': primitives of mode {} are not surfaces and are ignored",
+                skipped.join(", ")
+            ));
         }
         let triangle_count = self.raw_triangles.len() as u32 - first_triangle;
         let albedo = if sums.area > 0.0 {
@@ -243,6 +273,31 @@ impl Loader<'_> {
     }
 }
 
+/// A primitive's vertex order as a triangle list: unchanged for TRIANGLES; for
+/// TRIANGLE_STRIP triangle i is (i, i+1+i%2, i+2−i%2), so every triangle keeps the strip's
+/// front face; for TRIANGLE_FAN (i+1, i+2, 0). Strip and fan triangles that repeat a vertex
+/// (the degenerate joins strips are stitched with) are dropped.
+fn triangle_list(mode: Mode, indices: &[u32]) -> Vec<u32> {
+    let n = indices.len();
+    let corners: Vec<[u32; 3]> = match mode {
+        Mode::TriangleStrip => (0..n.saturating_sub(2))
+            .map(|i| {
+                let odd = i % 2;
+                [indices[i], indices[i + 1 + odd], indices[i + 2 - odd]]
+            })
+            .collect(),
+        Mode::TriangleFan => (1..n.saturating_sub(1))
+            .map(|i| [indices[i], indices[i + 1], indices[0]])
+            .collect(),
+        _ => return indices.to_vec(),
+    };
+    corners
+        .into_iter()
+        .filter(|[a, b, c]| a != b && b != c && a != c)
+        .flatten()
+        .collect()
+}
+
 /// A primitive's POSITION must name an accessor that exists: the glTF parser's own validation
 /// indexes the accessors with it unchecked (gltf-json 1.4 `primitive_validate_hook`), so it is
 /// checked here first, on the parsed but not yet validated JSON.
@@ -277,6 +332,7 @@ fn read_primitive(
     name: &str,
     primitive: &gltf::Primitive,
     buffers: &[Vec<u8>],
+    quantized: bool,
 ) -> Result<Primitive, SceneError> {
     let bad_mesh = |reason: String| SceneError::BadMesh {
         mesh: name.into(),
@@ -296,11 +352,13 @@ fn read_primitive(
             Attribute::Position => gltf::Semantic::Positions,
             Attribute::Normal => gltf::Semantic::Normals,
             Attribute::TexCoord(set) => gltf::Semantic::TexCoords(set),
+            // Node attributes (EXT_mesh_gpu_instancing), never a primitive's.
+            Attribute::Translation | Attribute::Rotation | Attribute::Scale => return None,
         };
         primitive.get(&semantic)
     };
     let read3 = |which: Attribute, accessor: gltf::Accessor| {
-        accessor::read_floats::<3>(&accessor, which, buffers)
+        accessor::read_floats::<3>(&accessor, which, buffers, quantized)
             .map(|v| v.into_iter().map(Vec3::from).collect::<Vec<_>>())
             .map_err(bad_accessor(which.name(), &accessor))
     };
@@ -309,13 +367,16 @@ fn read_primitive(
         attribute(Attribute::Position)
             .ok_or_else(|| bad_mesh("a primitive has no POSITION".into()))?,
     )?;
-    let uv_accessor = attribute(Attribute::TexCoord(1))
-        .ok_or_else(|| SceneError::MissingLightmapUv { mesh: name.into() })?;
-    let uvs: Vec<Vec2> = accessor::read_floats::<2>(&uv_accessor, Attribute::TexCoord(1), buffers)
-        .map_err(bad_accessor(Attribute::TexCoord(1).name(), &uv_accessor))?
-        .into_iter()
-        .map(Vec2::from)
-        .collect();
+    let uv_accessor =
+        attribute(Attribute::TexCoord(1)).ok_or_else(|| SceneError::MissingLightmapUv {
+            meshes: vec![(String::new(), name.into())],
+        })?;
+    let uvs: Vec<Vec2> =
+        accessor::read_floats::<2>(&uv_accessor, Attribute::TexCoord(1), buffers, quantized)
+            .map_err(bad_accessor(Attribute::TexCoord(1).name(), &uv_accessor))?
+            .into_iter()
+            .map(Vec2::from)
+            .collect();
     let normals = match attribute(Attribute::Normal) {
         Some(accessor) => Some(read3(Attribute::Normal, accessor)?),
         None => None,
@@ -378,4 +439,28 @@ fn check_uv_range(name: &str, uvs: &[Vec2]) -> Result<(), SceneError> {
         });
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn strips_alternate_and_fans_turn_around_the_first_vertex() {
+        assert_eq!(
+            triangle_list(Mode::TriangleStrip, &[0, 1, 2, 3, 4]),
+            [0, 1, 2, 1, 3, 2, 2, 3, 4]
+        );
+        // A degenerate join (2, 2) between two strips is dropped.
+        assert_eq!(
+            triangle_list(Mode::TriangleStrip, &[0, 1, 2, 2, 5]),
+            [0, 1, 2]
+        );
+        assert_eq!(
+            triangle_list(Mode::TriangleFan, &[0, 1, 2, 3]),
+            [1, 2, 0, 2, 3, 0]
+        );
+        assert!(triangle_list(Mode::TriangleFan, &[0, 1]).is_empty());
+        assert_eq!(triangle_list(Mode::Triangles, &[4, 5, 6]), [4, 5, 6]);
+    }
 }

@@ -5,15 +5,18 @@
 //! its own stack, and reads every triangle primitive (`mesh`: POSITION, NORMAL, TEXCOORD_1,
 //! the light-map UV, through `accessor`, which checks every range before it reads a byte), its
 //! material (`material`: base colour; emissive × KHR_materials_emissive_strength), the
-//! KHR_lights_punctual lights (`lights`), the buffers they live in (`buffers`: the GLB chunk,
-//! data URIs, or regular files inside the scene's folder) and the `relight_*` marks, and
-//! checks the names (`names`). `ParsedScene::lay_out` then places it in the atlas (`layout`).
+//! KHR_lights_punctual lights (`lights`), EXT_mesh_gpu_instancing instances (`instancing`:
+//! each one a mesh instance of its own), the buffers they live in (`buffers`: the GLB
+//! chunk, data URIs, or regular files inside the scene's folder) and the `relight_*` marks,
+//! and checks the names (`names`) and, first, the required extensions (`extensions`). `ParsedScene::lay_out` then places it in the atlas (`layout`).
 //! `load_scene` does both. Every problem with the input is a `SceneError` naming its cause;
 //! none panics, hangs or recurses with the input's depth.
 
 mod accessor;
 mod buffers;
+mod extensions;
 mod hierarchy;
+mod instancing;
 mod layout;
 mod lights;
 mod material;
@@ -67,8 +70,9 @@ pub struct ParsedScene {
 pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, SceneError> {
     let bytes = buffers::read_scene_file(path)?;
     buffers::check_glb_length(path, &bytes)?;
-    if let Some(root) = json_of(&bytes) {
-        lights::check_light_numbers(&root)?;
+    let raw_json = json_of(&bytes);
+    if let Some(root) = &raw_json {
+        lights::check_light_numbers(root)?;
     }
     let parse_error = |source| SceneError::Parse {
         path: path.into(),
@@ -77,7 +81,8 @@ pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, Sce
     // Parsed, checked where the parser's own validation would panic, then validated.
     let gltf::Gltf { document, blob } =
         gltf::Gltf::from_slice_without_validation(&bytes).map_err(parse_error)?;
-    let json = document.into_json();
+    let mut json = document.into_json();
+    let quantized = extensions::accept_required(path, &mut json)?;
     mesh::check_position_references(&json)?;
     let gltf = gltf::Gltf {
         document: gltf::Document::from_json(json).map_err(parse_error)?,
@@ -101,6 +106,11 @@ pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, Sce
         objects: Vec::new(),
         lights: Vec::new(),
         albedo_cache: HashMap::new(),
+        undecodable_textures: extensions::undecodable_textures(raw_json.as_ref()),
+        noted_textures: HashSet::new(),
+        instanced: instancing::instanced_nodes(raw_json.as_ref()),
+        missing_uv: Vec::new(),
+        quantized,
         report: SceneReport::default(),
         used_toggleable: HashSet::new(),
         elements_read: 0,
@@ -115,7 +125,13 @@ pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, Sce
         hierarchy::check(&gltf, scene)?;
         loader.walk(scene)?;
     }
+    if !loader.missing_uv.is_empty() {
+        return Err(SceneError::MissingLightmapUv {
+            meshes: loader.missing_uv,
+        });
+    }
     loader.check_names()?;
+    loader.note_light_balance();
     if loader.raw_triangles.is_empty() {
         return Err(SceneError::Empty);
     }
@@ -154,6 +170,17 @@ struct Loader<'a> {
     lights: Vec<Light>,
     /// Mean linear albedo per image index.
     albedo_cache: HashMap<usize, Vec3>,
+    /// Textures whose only image is KTX2 or WebP (by texture index), with the extension; each
+    /// is noted once and the factor alone is used.
+    undecodable_textures: HashMap<usize, String>,
+    /// (mesh, node) pairs with a primitive without TEXCOORD_1, refused together after the walk.
+    missing_uv: Vec<(String, String)>,
+    /// Nodes with EXT_mesh_gpu_instancing, by index: the extension's JSON.
+    instanced: HashMap<usize, serde_json::Value>,
+    /// Textures already noted as not used.
+    noted_textures: HashSet<usize>,
+    /// Whether the file uses KHR_mesh_quantization (integer vertex attributes).
+    quantized: bool,
     report: SceneReport,
     used_toggleable: HashSet<String>,
     /// Vertex elements read so far, against `mesh::MAX_ELEMENTS_READ`.
@@ -231,7 +258,14 @@ impl Loader<'_> {
             object = Some(self.objects.len() as u32 - 1);
         }
         if let Some(mesh) = node.mesh() {
-            self.add_mesh(&name, &mesh, world, object)?;
+            match self.instances(node, &name)? {
+                None => self.add_mesh(&name, &mesh, world, object)?,
+                Some(instances) => {
+                    for (i, instance) in instances.iter().enumerate() {
+                        self.add_mesh(&format!("{name}[{i}]"), &mesh, world * *instance, object)?;
+                    }
+                }
+            }
         }
         if let Some(light) = node.light() {
             self.add_light(node, &name, &light, world)?;
