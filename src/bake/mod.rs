@@ -314,8 +314,17 @@ pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync
     let (indirect, indirect_stats) =
         bake_bounced(scene, options, &texels, &tracer, &lighting, progress);
     let (gathered, shadow_rays) = bake_tiles(scene, &lighting, &tracer, &emitter_object, progress);
+    let peaks = light_peaks(&gathered, scene.lights.len());
     let assembled = assemble_terms(scene, options, gathered);
     let mut report = bake_report(scene, options, &texels, shadow_rays, &assembled.pruned);
+    for (light, peak) in scene.lights.iter().zip(&peaks) {
+        if *peak <= 0.0 {
+            report.notes.push(format!(
+                "light '{}' reaches no texel: it is outside its range of everything, points away, or is shadowed everywhere",
+                light.name
+            ));
+        }
+    }
     report.indirect_cells = indirect_stats.cells;
     report.bounce_rays = indirect_stats.bounce_rays;
     report.bounce_candidates = indirect_stats.candidates;

@@ -279,3 +279,33 @@ fn a_one_sided_emitter_lights_its_front_only() {
         }
     }
 }
+
+/// A light that lights nothing is named in the bake's notes (and one that lights something
+/// is not): here a lamp whose range ends a metre short of the floor.
+#[test]
+fn a_light_that_reaches_no_texel_is_noted() {
+    let (_dir, path) = floor_scene(|b| {
+        for (name, range) in [("bulb", None), ("far_lamp", Some(1.0))] {
+            b.point_light(
+                name,
+                &PointLight {
+                    color: [1.0; 3],
+                    intensity_cd: 100.0,
+                    range,
+                    position: [0.0, 2.0, 0.0],
+                },
+                None,
+            );
+        }
+    });
+    let scene = support::load(&path, 64, 16);
+    let baked = support::bake_scene(&scene, &options());
+    let notes: Vec<&String> = baked
+        .report
+        .notes
+        .iter()
+        .filter(|n| n.contains("reaches no texel"))
+        .collect();
+    assert_eq!(notes.len(), 1, "{:?}", baked.report.notes);
+    assert!(notes[0].contains("'far_lamp'"), "{}", notes[0]);
+}
