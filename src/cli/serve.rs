@@ -89,7 +89,12 @@ pub fn run(args: &Serve) -> Result<()> {
         reset: args.reset_state,
     };
     let (session, restored) = Session::open(baked, args.model, args.exposure, persistence)
-        .context("composing the initial light map")?;
+        .with_context(|| {
+            format!(
+                "starting the live session (state file {}; --state-file to put it elsewhere)",
+                state_path.display()
+            )
+        })?;
     log_restored(&state_path, restored.as_ref(), args.reset_state);
     tracing::info!(
             target: "relight",

@@ -25,7 +25,7 @@ const MAX_STATE_BYTES: u64 = 64 << 20;
 pub enum PersistError {
     #[error("reading the saved state {path}: {reason}; start with --reset-state to discard it")]
     Unreadable { path: PathBuf, reason: String },
-    #[error("saving the state to {path}: {source}")]
+    #[error("saving the state to {path}")]
     Write {
         path: PathBuf,
         source: std::io::Error,
