@@ -2,7 +2,8 @@
 //! the mesh instances and toggleable objects they belong to, and the lights.
 //!
 //! `gltf` reads glTF 2.0 into this form (`error` is every way it can refuse a file);
-//! `uv_layout` places per-mesh light-map UV squares into one atlas; `marks` reads the
+//! `uv_layout` places per-mesh light-map UV squares into one atlas; `unwrap` makes light-map
+//! UVs for meshes without TEXCOORD_1 (the `uvunwrap` crate); `marks` reads the
 //! `relight_*` flags from node extras. Nothing here knows about baking: this is the first
 //! stage of scene → bake → store → cache → compose.
 
@@ -10,6 +11,7 @@ pub mod error;
 pub mod gltf;
 pub mod light;
 pub mod marks;
+pub mod unwrap;
 pub mod uv_layout;
 
 use glam::{Vec2, Vec3};
@@ -18,6 +20,7 @@ use serde::{Deserialize, Serialize};
 pub use error::SceneError;
 pub use gltf::{load_scene, SceneOverrides};
 pub use light::{Light, LightKind};
+pub use unwrap::UvSource;
 pub use uv_layout::UvLayout;
 
 /// Index of a toggleable object in `Scene::objects`.
