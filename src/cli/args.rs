@@ -9,7 +9,7 @@ use clap::Args;
 use relight::bake::BakeOptions;
 use relight::encode;
 use relight::lightmap::LightMap;
-use relight::scene::{SceneOverrides, UvLayout};
+use relight::scene::{SceneOverrides, UvLayout, UvSource};
 use relight::server::{guard, ServeConfig, Token};
 
 #[derive(Args, Clone)]
@@ -29,6 +29,11 @@ pub struct SceneArgs {
     /// atlas (TEXCOORD_1 is one shared atlas) or per_mesh (one UV square per mesh, packed).
     #[arg(long)]
     uv_layout: Option<UvLayout>,
+    /// Light-map UVs: texcoord1 (the file's only; meshes without are refused) or auto (unwrap
+    /// every mesh). Default: the file's where every mesh has TEXCOORD_1, else the meshes
+    /// without it are unwrapped.
+    #[arg(long)]
+    uv: Option<UvSource>,
 }
 
 impl SceneArgs {
@@ -43,6 +48,7 @@ impl SceneArgs {
             atlas_size: self.atlas_size,
             tile_size: self.tile_size,
             uv_layout: self.uv_layout,
+            uv: self.uv,
         }
     }
 }

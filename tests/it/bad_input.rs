@@ -11,7 +11,7 @@ use crate::support;
 
 use std::path::Path;
 
-use relight::scene::{load_scene, SceneError, SceneOverrides};
+use relight::scene::{load_scene, SceneError, SceneOverrides, UvSource};
 use relight::state::{apply_sets, LightingState, StateError};
 use relight::store::{self, StoreError};
 use relight_scenegen::{box_mesh, quad, PointLight, SceneBuilder, Transform};
@@ -64,12 +64,24 @@ fn edited_error(edit: impl FnOnce(&mut serde_json::Value)) -> SceneError {
     load_error(&path)
 }
 
+/// The load error with `--uv texcoord1` (the file's light-map UVs only).
+fn texcoord1_error(path: &Path) -> SceneError {
+    let overrides = SceneOverrides {
+        uv: Some(UvSource::Texcoord1),
+        ..Default::default()
+    };
+    match load_scene(path, &overrides) {
+        Ok(_) => panic!("{} should not load with --uv texcoord1", path.display()),
+        Err(error) => error,
+    }
+}
+
 #[test]
 fn missing_lightmap_uv_names_every_mesh_and_node() {
     let dir = support::temp_dir();
     let path = dir.path().join("no_uv1.gltf");
     small_scene(false).write_gltf(&path).unwrap();
-    let error = load_error(&path);
+    let error = texcoord1_error(&path);
     assert!(
         matches!(&error, SceneError::MissingLightmapUv { meshes }
             if meshes == &[("cube".to_string(), "cube".to_string())]),
@@ -95,7 +107,7 @@ fn missing_lightmap_uv_names_every_mesh_and_node() {
         .unwrap()
         .push(last.into());
     std::fs::write(&path, serde_json::to_vec(&json).unwrap()).unwrap();
-    let text = load_error(&path).to_string();
+    let text = texcoord1_error(&path).to_string();
     for listed in [
         "mesh 'floor' (node 'floor')",
         "mesh 'cube' (node 'cube')",

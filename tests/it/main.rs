@@ -25,3 +25,4 @@ mod restart;
 mod scene_loading;
 mod serve_bake_cache;
 mod stability;
+mod unwrap;

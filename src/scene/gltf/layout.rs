@@ -1,11 +1,13 @@
 //! From a parsed scene to a bakeable one: the atlas size and tile size (overrides, then the
 //! scene's marks, then 512 / 32, validated), the light-map UV layout (chosen, marked or
-//! detected; per-mesh squares packed by area), every triangle's TEXCOORD_1 mapped into the
-//! atlas, and the scene's bounds.
+//! detected; per-mesh squares packed by area) or, for meshes without TEXCOORD_1 (every mesh
+//! with `--uv auto`), UVs unwrapped into the atlas (`scene::unwrap`), every triangle's UVs
+//! mapped into the atlas, and the scene's bounds.
 
 use glam::{Vec2, Vec3};
 
 use super::ParsedScene;
+use crate::scene::unwrap::{self, UnwrapInput, UvSource};
 use crate::scene::uv_layout::{self, UvLayout};
 use crate::scene::{marks, AtlasSpec, Scene, SceneError, SceneOverrides, SceneTriangle};
 
@@ -70,16 +72,21 @@ impl ParsedScene {
     /// (its other fields were used by `parse`).
     pub fn lay_out(mut self, overrides: &SceneOverrides) -> Result<Scene, SceneError> {
         let atlas = self.atlas_spec(overrides.atlas_size, overrides.tile_size)?;
-        let (layout, why) = self.choose_layout(overrides.uv_layout)?;
-        if layout == UvLayout::PerMesh {
-            let areas: Vec<f32> = self.meshes.iter().map(|m| m.area).collect();
-            let packed = uv_layout::pack_per_mesh(&areas, atlas, pack_gutter(atlas.width))
-                .map_err(SceneError::Layout)?;
-            for (mesh, scale_offset) in self.meshes.iter_mut().zip(packed) {
-                mesh.uv_scale_offset = scale_offset;
+        let to_unwrap: Vec<bool> = match overrides.uv {
+            Some(UvSource::Auto) => vec![true; self.meshes.len()],
+            _ => {
+                let mut flags = vec![false; self.meshes.len()];
+                for &mesh in &self.missing_uv {
+                    flags[mesh as usize] = true;
+                }
+                flags
             }
+        };
+        if to_unwrap.contains(&true) {
+            self.unwrap_uvs(&to_unwrap, atlas, overrides)?;
+        } else {
+            self.place_file_uvs(atlas, overrides.uv_layout)?;
         }
-        self.report.uv_layout = format!("{layout:?}: {why}");
         let triangles = self.atlas_triangles(atlas);
         let (bounds_min, bounds_max) = self.bounds(&triangles);
         Ok(Scene {
@@ -93,6 +100,110 @@ impl ParsedScene {
             content_hash: self.content_hash,
             report: self.report,
         })
+    }
+
+    /// Replaces the UVs of the meshes flagged in `to_unwrap` by unwrapped ones, all meshes
+    /// packed into the atlas together (the others' TEXCOORD_1 islands kept in shape), every
+    /// mesh then mapped 1:1; notes which meshes were unwrapped.
+    fn unwrap_uvs(
+        &mut self,
+        to_unwrap: &[bool],
+        atlas: AtlasSpec,
+        overrides: &SceneOverrides,
+    ) -> Result<(), SceneError> {
+        let started = std::time::Instant::now();
+        let inputs: Vec<UnwrapInput> = self
+            .meshes
+            .iter()
+            .zip(to_unwrap)
+            .map(|(mesh, &generate)| {
+                let range = mesh.first_triangle as usize
+                    ..(mesh.first_triangle + mesh.triangle_count) as usize;
+                let triangles = &self.raw_triangles[range];
+                UnwrapInput {
+                    name: &mesh.name,
+                    positions: triangles.iter().map(|t| t.positions).collect(),
+                    normals: triangles.iter().map(|t| t.normals).collect(),
+                    existing_uvs: (!generate).then(|| triangles.iter().map(|t| t.uv).collect()),
+                }
+            })
+            .collect();
+        let unwrapped = unwrap::unwrap(&inputs, atlas, unwrap::chart_padding(atlas.width))?;
+        for (mesh, uvs) in self.meshes.iter_mut().zip(&unwrapped.uvs) {
+            mesh.uv_scale_offset = [1.0, 1.0, 0.0, 0.0];
+            let first = mesh.first_triangle as usize;
+            for (raw, uv) in self.raw_triangles[first..].iter_mut().zip(uvs) {
+                raw.uv = *uv;
+            }
+        }
+        let unwrapped_names: Vec<String> = self
+            .meshes
+            .iter()
+            .zip(to_unwrap)
+            .filter(|(_, &generated)| generated)
+            .map(|(mesh, _)| format!("'{}'", mesh.name))
+            .collect();
+        let all = unwrapped_names.len() == self.meshes.len();
+        let why = match overrides.uv {
+            Some(UvSource::Auto) => "every mesh unwrapped (--uv auto)".to_string(),
+            _ => {
+                let lacking: Vec<String> = self
+                    .missing_uv_names
+                    .iter()
+                    .map(|(mesh, node)| format!("mesh '{mesh}' (node '{node}')"))
+                    .collect();
+                format!("no TEXCOORD_1 in {}", lacking.join(", "))
+            }
+        };
+        self.report.uv_layout = format!(
+            "Unwrapped: {why}; {} charts packed by {} at {:.1} texels per unit ({:.0}% of the \
+             atlas){}",
+            unwrapped.charts,
+            unwrap::UNWRAPPER,
+            unwrapped.texels_per_unit,
+            unwrapped.utilization * 100.0,
+            if all {
+                String::new()
+            } else {
+                "; the other meshes' TEXCOORD_1 charts repacked with them".to_string()
+            }
+        );
+        self.report.notes.push(format!(
+            "light-map UVs generated ({}) for {}: {}{}",
+            unwrap::UNWRAPPER,
+            if all { "every mesh" } else { "meshes" },
+            unwrapped_names.join(", "),
+            if overrides.uv_layout.is_some() {
+                "; --uv-layout applies to the file's own UVs and is not used"
+            } else {
+                ""
+            }
+        ));
+        tracing::debug!(
+            "unwrapped {} meshes in {:.0?}",
+            unwrapped_names.len(),
+            started.elapsed()
+        );
+        Ok(())
+    }
+
+    /// Maps the file's TEXCOORD_1 into the atlas by the chosen or detected layout.
+    fn place_file_uvs(
+        &mut self,
+        atlas: AtlasSpec,
+        uv_layout: Option<UvLayout>,
+    ) -> Result<(), SceneError> {
+        let (layout, why) = self.choose_layout(uv_layout)?;
+        if layout == UvLayout::PerMesh {
+            let areas: Vec<f32> = self.meshes.iter().map(|m| m.area).collect();
+            let packed = uv_layout::pack_per_mesh(&areas, atlas, pack_gutter(atlas.width))
+                .map_err(SceneError::Layout)?;
+            for (mesh, scale_offset) in self.meshes.iter_mut().zip(packed) {
+                mesh.uv_scale_offset = scale_offset;
+            }
+        }
+        self.report.uv_layout = format!("{layout:?}: {why}");
+        Ok(())
     }
 
     /// The layout `--uv-layout` chose, else the scene's `relight_uv_layout`, else detected

@@ -41,6 +41,8 @@ struct Primitive {
     positions: Vec<Vec3>,
     normals: Option<Vec<Vec3>>,
     uvs: Vec<Vec2>,
+    /// Whether the primitive has TEXCOORD_1 (else `uvs` are zero).
+    has_uv: bool,
     indices: Vec<u32>,
 }
 
@@ -89,22 +91,25 @@ impl Loader<'_> {
                 }
                 continue;
             }
-            let mut data = match read_primitive(name, &primitive, buffers, self.quantized) {
-                Ok(data) => data,
-                // Gathered over the whole scene, so that one error can list every mesh.
-                Err(SceneError::MissingLightmapUv { .. }) => {
-                    let mesh_name = mesh
-                        .name()
-                        .map(str::to_string)
-                        .unwrap_or_else(|| format!("mesh{}", mesh.index()));
-                    let entry = (mesh_name, name.to_string());
-                    if !self.missing_uv.contains(&entry) {
-                        self.missing_uv.push(entry);
-                    }
+            let mut data = read_primitive(name, &primitive, buffers, self.quantized)?;
+            if !data.has_uv {
+                // Gathered over the whole scene: one error lists every mesh, or
+                // `scene::unwrap` makes their UVs (`--uv`).
+                let mesh_name = mesh
+                    .name()
+                    .map(str::to_string)
+                    .unwrap_or_else(|| format!("mesh{}", mesh.index()));
+                let entry = (mesh_name, name.to_string());
+                if !self.missing_uv.contains(&entry) {
+                    self.missing_uv.push(entry);
+                }
+                if !self.unwrap_allowed() {
                     continue;
                 }
-                Err(error) => return Err(error),
-            };
+                if self.unwrap_meshes.last() != Some(&mesh_index) {
+                    self.unwrap_meshes.push(mesh_index);
+                }
+            }
             data.indices = triangle_list(mode, &data.indices);
             self.charge_reading(name, &data)?;
             if self.raw_triangles.len() + data.indices.len() / 3 > MAX_TRIANGLES {
@@ -326,7 +331,7 @@ pub(super) fn check_position_references(root: &gltf::json::Root) -> Result<(), S
 }
 
 /// Reads a triangle primitive's vertex data (through `accessor`, every range checked) and
-/// refuses what the baker cannot use: no POSITION or TEXCOORD_1, accessors of the wrong type,
+/// refuses what the baker cannot use: no POSITION, accessors of the wrong type,
 /// mismatched lengths, indices out of range, UVs outside [0,1], positions that are not finite.
 fn read_primitive(
     name: &str,
@@ -367,16 +372,19 @@ fn read_primitive(
         attribute(Attribute::Position)
             .ok_or_else(|| bad_mesh("a primitive has no POSITION".into()))?,
     )?;
-    let uv_accessor =
-        attribute(Attribute::TexCoord(1)).ok_or_else(|| SceneError::MissingLightmapUv {
-            meshes: vec![(String::new(), name.into())],
-        })?;
-    let uvs: Vec<Vec2> =
-        accessor::read_floats::<2>(&uv_accessor, Attribute::TexCoord(1), buffers, quantized)
-            .map_err(bad_accessor(Attribute::TexCoord(1).name(), &uv_accessor))?
-            .into_iter()
-            .map(Vec2::from)
-            .collect();
+    // Without TEXCOORD_1 the UVs are zero until `scene::unwrap` makes some (`has_uv` false).
+    let uv_accessor = attribute(Attribute::TexCoord(1));
+    let has_uv = uv_accessor.is_some();
+    let uvs: Vec<Vec2> = match uv_accessor {
+        Some(uv_accessor) => {
+            accessor::read_floats::<2>(&uv_accessor, Attribute::TexCoord(1), buffers, quantized)
+                .map_err(bad_accessor(Attribute::TexCoord(1).name(), &uv_accessor))?
+                .into_iter()
+                .map(Vec2::from)
+                .collect()
+        }
+        None => vec![Vec2::ZERO; positions.len()],
+    };
     let normals = match attribute(Attribute::Normal) {
         Some(accessor) => Some(read3(Attribute::Normal, accessor)?),
         None => None,
@@ -416,6 +424,7 @@ fn read_primitive(
         positions,
         normals,
         uvs,
+        has_uv,
         indices,
     })
 }

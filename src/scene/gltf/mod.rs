@@ -29,6 +29,7 @@ use std::path::Path;
 use glam::{Mat4, Vec3};
 
 use super::light::Light;
+use super::unwrap::UvSource;
 use super::uv_layout::UvLayout;
 use super::{marks, MeshInstance, Scene, SceneError, SceneReport, ToggleableObject};
 pub use layout::{pack_gutter, validate_atlas, MAX_ATLAS_SIZE, MIN_ATLAS_SIZE, MIN_TILE_SIZE};
@@ -45,6 +46,11 @@ pub struct SceneOverrides {
     pub atlas_size: Option<u32>,
     pub tile_size: Option<u32>,
     pub uv_layout: Option<UvLayout>,
+    /// `--uv`: where light-map UVs come from (`None`: the file's where every mesh has them,
+    /// else unwrapped for the meshes that lack them). Left out of the record when `None`, so
+    /// bakes made before the option existed stay current.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub uv: Option<UvSource>,
 }
 
 /// Reads `path` and lays it out in its atlas, both with `overrides`.
@@ -53,11 +59,14 @@ pub fn load_scene(path: &Path, overrides: &SceneOverrides) -> Result<Scene, Scen
 }
 
 /// A scene file read and checked, not yet placed in an atlas: triangles still carry their
-/// TEXCOORD_1.
+/// TEXCOORD_1 (zero for the meshes in `missing_uv`, which `lay_out` unwraps).
 #[derive(Clone)]
 pub struct ParsedScene {
     meshes: Vec<MeshInstance>,
     raw_triangles: Vec<RawTriangle>,
+    /// Meshes with a primitive without TEXCOORD_1, by index, with (mesh, node) names.
+    missing_uv: Vec<u32>,
+    missing_uv_names: Vec<(String, String)>,
     objects: Vec<ToggleableObject>,
     lights: Vec<Light>,
     report: SceneReport,
@@ -110,6 +119,7 @@ pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, Sce
         noted_textures: HashSet::new(),
         instanced: instancing::instanced_nodes(raw_json.as_ref()),
         missing_uv: Vec::new(),
+        unwrap_meshes: Vec::new(),
         quantized,
         report: SceneReport::default(),
         used_toggleable: HashSet::new(),
@@ -125,7 +135,7 @@ pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, Sce
         hierarchy::check(&gltf, scene)?;
         loader.walk(scene)?;
     }
-    if !loader.missing_uv.is_empty() {
+    if !loader.missing_uv.is_empty() && !loader.unwrap_allowed() {
         return Err(SceneError::MissingLightmapUv {
             meshes: loader.missing_uv,
         });
@@ -138,6 +148,8 @@ pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, Sce
     Ok(ParsedScene {
         meshes: loader.meshes,
         raw_triangles: loader.raw_triangles,
+        missing_uv: loader.unwrap_meshes,
+        missing_uv_names: loader.missing_uv,
         objects: loader.objects,
         lights: loader.lights,
         report: loader.report,
@@ -175,6 +187,8 @@ struct Loader<'a> {
     undecodable_textures: HashMap<usize, String>,
     /// (mesh, node) pairs with a primitive without TEXCOORD_1, refused together after the walk.
     missing_uv: Vec<(String, String)>,
+    /// Meshes (by index) with a primitive without TEXCOORD_1, when they may be unwrapped.
+    unwrap_meshes: Vec<u32>,
     /// Nodes with EXT_mesh_gpu_instancing, by index: the extension's JSON.
     instanced: HashMap<usize, serde_json::Value>,
     /// Textures already noted as not used.
@@ -196,6 +210,11 @@ fn node_name(node: &gltf::Node) -> String {
 }
 
 impl Loader<'_> {
+    /// Whether meshes without TEXCOORD_1 get unwrapped UVs (everything but `--uv texcoord1`).
+    fn unwrap_allowed(&self) -> bool {
+        self.overrides.uv != Some(UvSource::Texcoord1)
+    }
+
     fn is_toggleable(&mut self, node: &gltf::Node, name: &str) -> bool {
         let marked = match &self.overrides.toggleable {
             Some(list) => list.iter().any(|n| n == name),

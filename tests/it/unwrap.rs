@@ -1,0 +1,484 @@
+//! Light-map UVs for scenes without TEXCOORD_1 (`--uv`): every mesh of such a file is
+//! unwrapped (a box, a sphere, a thin slab, a floor) and bakes with area on every triangle and
+//! no texel claimed twice; an unwrapped room lit by a point light matches I·cos θ / d² texel
+//! by texel, as the TEXCOORD_1 version does; the same file bakes byte-identically twice; the
+//! choice is in the bake's record, so a changed `--uv` is noticed.
+
+use std::path::{Path, PathBuf};
+
+use crate::support;
+
+use relight::bake::{BakeOptions, TexelMap};
+use relight::cache::Model;
+use relight::scene::{load_scene, Scene, SceneOverrides, UvSource};
+use relight::state::LightingState;
+use relight_scenegen::{box_mesh, quad, room, MeshData, PointLight, SceneBuilder, Transform};
+
+/// A UV sphere of `radius` with `rings` × `segments` quads, smooth normals, no TEXCOORD_1.
+fn sphere(radius: f32, rings: u32, segments: u32) -> MeshData {
+    let mut mesh = MeshData::default();
+    for ring in 0..=rings {
+        let theta = std::f32::consts::PI * ring as f32 / rings as f32;
+        for segment in 0..=segments {
+            let phi = std::f32::consts::TAU * segment as f32 / segments as f32;
+            let n = [
+                theta.sin() * phi.cos(),
+                theta.cos(),
+                theta.sin() * phi.sin(),
+            ];
+            mesh.positions.push(n.map(|c| c * radius));
+            mesh.normals.push(n);
+            mesh.uv0
+                .push([segment as f32 / segments as f32, ring as f32 / rings as f32]);
+        }
+    }
+    let row = segments + 1;
+    for ring in 0..rings {
+        for segment in 0..segments {
+            let a = ring * row + segment;
+            let (b, c, d) = (a + 1, a + row, a + row + 1);
+            if ring > 0 {
+                mesh.indices.extend([a, b, c]);
+            }
+            if ring + 1 < rings {
+                mesh.indices.extend([b, d, c]);
+            }
+        }
+    }
+    mesh
+}
+
+fn without_uv1(mut mesh: MeshData) -> MeshData {
+    mesh.uv1.clear();
+    mesh
+}
+
+fn bulb(builder: &mut SceneBuilder, intensity_cd: f32, position: [f32; 3]) {
+    builder.point_light(
+        "bulb",
+        &PointLight {
+            color: [1.0; 3],
+            intensity_cd,
+            range: None,
+            position,
+        },
+        None,
+    );
+}
+
+/// A floor, a box, a sphere and a thin slab, none with TEXCOORD_1 (but the floor's when
+/// `floor_uv1`), under a bulb.
+fn shapes_scene(floor_uv1: bool) -> (tempfile::TempDir, PathBuf) {
+    let mut builder = SceneBuilder::new();
+    let grey = builder.material("grey", [0.5, 0.5, 0.5, 1.0]);
+    let floor = if floor_uv1 {
+        quad(4.0, 4.0)
+    } else {
+        without_uv1(quad(4.0, 4.0))
+    };
+    let meshes = [
+        ("floor", floor, [0.0, 0.0, 0.0]),
+        (
+            "box",
+            without_uv1(box_mesh([0.6, 0.6, 0.6])),
+            [-1.0, 0.3, 0.0],
+        ),
+        ("ball", sphere(0.4, 10, 16), [1.0, 0.4, 0.0]),
+        (
+            "slab",
+            without_uv1(box_mesh([1.5, 0.01, 0.4])),
+            [0.0, 1.2, 1.0],
+        ),
+    ];
+    for (name, data, at) in meshes {
+        let mesh = builder.mesh(name, &data, grey);
+        builder.node(name, mesh, Transform::at(at), None);
+    }
+    bulb(&mut builder, 50.0, [0.0, 2.5, 0.0]);
+    let dir = support::temp_dir();
+    let path = dir.path().join("shapes.gltf");
+    builder.write_gltf(&path).expect("write scene");
+    (dir, path)
+}
+
+fn load_with(path: &Path, atlas: u32, uv: Option<UvSource>) -> Scene {
+    let overrides = SceneOverrides {
+        atlas_size: Some(atlas),
+        tile_size: Some(32),
+        uv,
+        ..Default::default()
+    };
+    load_scene(path, &overrides).unwrap_or_else(|e| panic!("loading {}: {e}", path.display()))
+}
+
+/// Every triangle covers at least `min_texels` of the atlas, inside it.
+fn assert_uv_area_everywhere(scene: &Scene, min_texels: f32) {
+    let size = scene.atlas.width as f32 * scene.atlas.height as f32;
+    for (i, t) in scene.triangles.iter().enumerate() {
+        let uv = t.atlas_uv;
+        let texels = (uv[1] - uv[0]).perp_dot(uv[2] - uv[0]).abs() * size;
+        let mesh = &scene.meshes[t.mesh as usize].name;
+        assert!(
+            texels >= min_texels,
+            "triangle {i} of '{mesh}' covers {texels} texels: {uv:?}"
+        );
+        assert!(
+            uv.iter()
+                .all(|p| (0.0..=1.0).contains(&p.x) && (0.0..=1.0).contains(&p.y)),
+            "triangle {i} of '{mesh}' leaves the atlas: {uv:?}"
+        );
+    }
+    assert_eq!(scene.report.zero_uv_area_triangles, 0);
+}
+
+/// Texels whose centre lies inside two triangles' atlas UVs (edges shared by a chart's
+/// neighbouring triangles counted once: a centre exactly on an edge goes to one side only).
+fn texels_claimed_twice(scene: &Scene) -> usize {
+    let (w, h) = (scene.atlas.width as usize, scene.atlas.height as usize);
+    let mut claims = vec![0u32; w * h];
+    for t in &scene.triangles {
+        let p = t
+            .atlas_uv
+            .map(|uv| uv * glam::Vec2::new(w as f32, h as f32));
+        let area = (p[1] - p[0]).perp_dot(p[2] - p[0]);
+        if area == 0.0 {
+            continue;
+        }
+        let lo = p[0].min(p[1]).min(p[2]).floor().max(glam::Vec2::ZERO);
+        let hi = p[0].max(p[1]).max(p[2]).ceil();
+        for y in lo.y as usize..(hi.y as usize).min(h) {
+            for x in lo.x as usize..(hi.x as usize).min(w) {
+                let c = glam::Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+                // Top-left style tie-break: strictly inside, or on an edge with a positive
+                // edge function when the triangle is turned to positive area.
+                let inside = (0..3).all(|k| {
+                    let (a, b) = (p[k], p[(k + 1) % 3]);
+                    let e = (b - a).perp_dot(c - a) * area.signum();
+                    e > 0.0 || (e == 0.0 && (b - a).y * area.signum() > 0.0)
+                });
+                if inside {
+                    claims[y * w + x] += 1;
+                }
+            }
+        }
+    }
+    claims.iter().filter(|&&n| n > 1).count()
+}
+
+#[test]
+fn every_mesh_without_texcoord1_is_unwrapped_and_bakes_without_overlaps() {
+    let (_dir, path) = shapes_scene(false);
+    let started = std::time::Instant::now();
+    let scene = load_with(&path, 256, None);
+    println!(
+        "loaded and unwrapped {} triangles in {:.0?}: {}",
+        scene.triangles.len(),
+        started.elapsed(),
+        scene.report.uv_layout
+    );
+    let note = scene
+        .report
+        .notes
+        .iter()
+        .find(|n| n.contains("light-map UVs generated"))
+        .expect("a note on the generated UVs");
+    for mesh in ["floor", "box", "ball", "slab"] {
+        assert!(note.contains(&format!("'{mesh}'")), "{note}");
+    }
+    assert!(
+        scene.report.uv_layout.contains("no TEXCOORD_1"),
+        "{}",
+        scene.report.uv_layout
+    );
+    assert_uv_area_everywhere(&scene, 0.05);
+    assert_eq!(texels_claimed_twice(&scene), 0, "texels claimed twice");
+    let texels = TexelMap::build(&scene, 2, 0, 7);
+    assert!(texels.overlapping_slots.iter().all(|&n| n == 0));
+    assert_eq!(texels.shared_slots, 0);
+    // Charts of different meshes stand at least 2 × padding (4) texels apart.
+    let (w, h) = (256i64, 256i64);
+    let owner = |x: i64, y: i64| texels.owner_mesh[(y * w + x) as usize];
+    for y in 0..h {
+        for x in 0..w {
+            let mine = owner(x, y);
+            if mine == u32::MAX {
+                continue;
+            }
+            for (dx, dy) in (-3..=3).flat_map(|dx| (-3..=3).map(move |dy| (dx, dy))) {
+                let (nx, ny) = (x + dx, y + dy);
+                if (0..w).contains(&nx) && (0..h).contains(&ny) {
+                    let other = owner(nx, ny);
+                    assert!(
+                        other == u32::MAX || other == mine,
+                        "texel ({x}, {y}) of mesh {mine} is {dx},{dy} from mesh {other}"
+                    );
+                }
+            }
+        }
+    }
+    let baked = support::bake_scene(&scene, &support::fast_options());
+    assert!(baked.report.overlapping_charts.is_empty());
+    assert_eq!(baked.report.shared_slots, 0);
+    assert!(baked.report.covered_texels > 0);
+    let state = LightingState::initial(baked.lights.len(), baked.objects.len());
+    let map = support::compose_state(&baked, &state, Model::Exact);
+    for (mesh, m) in scene.meshes.iter().enumerate() {
+        let lit = (0..map.width * map.height)
+            .filter(|&i| texels.owner_mesh[i as usize] == mesh as u32)
+            .any(|i| map.texel(i % map.width, i / map.width)[0] > 0.0);
+        assert!(lit, "mesh '{}' has no lit texel", m.name);
+    }
+}
+
+#[test]
+fn meshes_with_texcoord1_keep_it_unless_uv_auto() {
+    // Every mesh with TEXCOORD_1: the file's, as before.
+    let mut builder = SceneBuilder::new();
+    let grey = builder.material("grey", [0.5, 0.5, 0.5, 1.0]);
+    let floor = builder.mesh("floor", &quad(2.0, 2.0), grey);
+    builder.node("floor", floor, Transform::IDENTITY, None);
+    bulb(&mut builder, 10.0, [0.0, 1.0, 0.0]);
+    let dir = support::temp_dir();
+    let path = dir.path().join("floor.gltf");
+    builder.write_gltf(&path).expect("write scene");
+    let file = load_with(&path, 64, None);
+    assert!(!file.report.uv_layout.starts_with("Unwrapped"));
+    assert_eq!(
+        load_with(&path, 64, Some(UvSource::Texcoord1)).triangles[0].atlas_uv,
+        file.triangles[0].atlas_uv
+    );
+    let auto = load_with(&path, 64, Some(UvSource::Auto));
+    assert!(
+        auto.report.uv_layout.contains("--uv auto"),
+        "{}",
+        auto.report.uv_layout
+    );
+    assert_uv_area_everywhere(&auto, 1.0);
+
+    // A mixed scene: only the meshes without TEXCOORD_1 are named as unwrapped.
+    let (_dir, path) = shapes_scene(true);
+    let mixed = load_with(&path, 256, None);
+    let note = mixed
+        .report
+        .notes
+        .iter()
+        .find(|n| n.contains("light-map UVs generated"))
+        .expect("a note");
+    assert!(
+        !note.contains("'floor'") && note.contains("'ball'"),
+        "{note}"
+    );
+    assert_uv_area_everywhere(&mixed, 0.05);
+    assert_eq!(texels_claimed_twice(&mixed), 0);
+    let error = load_scene(
+        &path,
+        &SceneOverrides {
+            uv: Some(UvSource::Texcoord1),
+            ..Default::default()
+        },
+    )
+    .expect_err("refused with --uv texcoord1");
+    assert!(
+        error.to_string().contains("mesh 'ball' (node 'ball')"),
+        "{error}"
+    );
+}
+
+/// A 4 × 3 × 4 m closed room, optionally without TEXCOORD_1, with a bulb off-centre.
+fn room_scene(uv1: bool) -> (tempfile::TempDir, PathBuf) {
+    let mut builder = SceneBuilder::new();
+    let grey = builder.material("grey", [0.5, 0.5, 0.5, 1.0]);
+    let r = room([4.0, 3.0, 4.0]);
+    for (name, mut data) in [
+        ("floor", r.floor),
+        ("ceiling", r.ceiling),
+        ("back", r.back),
+        ("front", r.front),
+        ("left", r.left),
+        ("right", r.right),
+    ] {
+        if !uv1 {
+            data.uv1.clear();
+        }
+        let mesh = builder.mesh(name, &data, grey);
+        builder.node(name, mesh, Transform::IDENTITY, None);
+    }
+    bulb(&mut builder, 200.0, [0.4, 1.8, -0.7]);
+    let dir = support::temp_dir();
+    let path = dir.path().join("room.gltf");
+    builder.write_gltf(&path).expect("write scene");
+    (dir, path)
+}
+
+#[test]
+fn an_unwrapped_room_matches_the_point_light_texel_by_texel() {
+    let light = glam::Vec3::new(0.4, 1.8, -0.7);
+    let options = BakeOptions {
+        subsamples: 1,
+        dilation: 0,
+        bounces: 0,
+        ..BakeOptions::default()
+    };
+    for uv1 in [true, false] {
+        let (_dir, path) = room_scene(uv1);
+        let scene = load_with(&path, 128, None);
+        assert_eq!(scene.report.uv_layout.starts_with("Unwrapped"), !uv1);
+        let baked = support::bake_scene(&scene, &options);
+        let state = LightingState::initial(baked.lights.len(), baked.objects.len());
+        let map = support::compose_state(&baked, &state, Model::Exact);
+        let texels = TexelMap::build(&scene, 1, 0, options.seed);
+        let (mut checked, mut worst) = (0usize, 0.0f32);
+        for y in 0..128u32 {
+            for x in 0..128u32 {
+                let triangle = texels.slot_triangle[(y * 128 + x) as usize];
+                if triangle == u32::MAX {
+                    continue;
+                }
+                let t = &scene.triangles[triangle as usize];
+                let point = relight::bake::sampled_light::ShadingPoint::at_atlas_position(
+                    t,
+                    scene.atlas,
+                    texels.slot_position(x, y, 0),
+                )
+                .expect("a shading point");
+                let to_light = light - point.position;
+                let d = to_light.length();
+                let expected = 200.0 * point.normal.dot(to_light).max(0.0) / (d * d * d);
+                let ours = map.texel(x, y)[0];
+                let error = (ours - expected).abs() / expected.max(1.0);
+                worst = worst.max(error);
+                assert!(
+                    error < 0.005,
+                    "uv1 {uv1}: texel ({x}, {y}) at {}: {ours} lux against {expected}",
+                    point.position
+                );
+                checked += 1;
+            }
+        }
+        println!(
+            "room {}: {checked} texels against I·cos θ/d², worst relative error {worst:.2e}",
+            if uv1 { "with TEXCOORD_1" } else { "unwrapped" }
+        );
+        assert!(checked > 128 * 128 / 3, "only {checked} texels covered");
+    }
+}
+
+/// Every file of a bake directory, by name.
+fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut out: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .expect("bake dir")
+        .map(|e| {
+            let e = e.expect("entry");
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                std::fs::read(e.path()).expect("read"),
+            )
+        })
+        .collect();
+    out.sort();
+    out
+}
+
+#[test]
+fn unwrapped_bakes_are_byte_identical_and_record_the_choice() {
+    let (dir, path) = shapes_scene(false);
+    let overrides = SceneOverrides {
+        atlas_size: Some(128),
+        tile_size: Some(32),
+        ..Default::default()
+    };
+    let options = support::fast_options();
+    let mut bakes = Vec::new();
+    for run in 0..2 {
+        let scene = load_scene(&path, &overrides).expect("loads");
+        let out = dir.path().join(format!("bake{run}"));
+        relight::store::reuse::bake_into(&path, &scene, &overrides, &options, &out, &|_| {})
+            .expect("bakes");
+        bakes.push(out);
+    }
+    let (first, second) = (files(&bakes[0]), files(&bakes[1]));
+    assert!(!first.is_empty());
+    assert_eq!(
+        first.iter().map(|f| &f.0).collect::<Vec<_>>(),
+        second.iter().map(|f| &f.0).collect::<Vec<_>>()
+    );
+    for ((name, a), (_, b)) in first.iter().zip(&second) {
+        assert!(a == b, "{name} differs between two bakes of the same file");
+    }
+    // The default leaves no trace in the record (older bakes stay current); --uv does.
+    let scene = load_scene(&path, &overrides).expect("loads");
+    assert!(relight::store::reuse::bake_is_current(
+        &bakes[0], &scene, &overrides, &options
+    ));
+    let auto = SceneOverrides {
+        uv: Some(UvSource::Auto),
+        ..overrides.clone()
+    };
+    let record = serde_json::to_value(&auto).expect("json");
+    assert_eq!(record["uv"], "auto");
+    assert!(serde_json::to_value(&overrides)
+        .expect("json")
+        .get("uv")
+        .is_none());
+    let scene = load_scene(&path, &auto).expect("loads");
+    assert!(!relight::store::reuse::bake_is_current(
+        &bakes[0], &scene, &auto, &options
+    ));
+}
+
+/// `/api/scene.glb` is built from the scene loaded with the bake's recorded overrides, so it
+/// carries the generated UVs: TEXCOORD_1 of every served mesh is its triangles' atlas UVs.
+#[test]
+fn served_scene_glb_carries_the_generated_uvs() {
+    let (dir, path) = shapes_scene(true);
+    let overrides = SceneOverrides {
+        atlas_size: Some(128),
+        tile_size: Some(32),
+        uv: Some(UvSource::Auto),
+        ..Default::default()
+    };
+    let scene = load_scene(&path, &overrides).expect("loads");
+    let out = dir.path().join("bake");
+    let options = BakeOptions {
+        subsamples: 1,
+        bounces: 0,
+        ..BakeOptions::default()
+    };
+    relight::store::reuse::bake_into(&path, &scene, &overrides, &options, &out, &|_| {})
+        .expect("bakes");
+    let relight::server::preview::SceneGlb::Ready(bytes) =
+        relight::server::preview::SceneGlb::for_bake_dir(&out)
+    else {
+        panic!("no scene.glb");
+    };
+    let glb = gltf::Gltf::from_slice(&bytes).expect("a GLB");
+    let blob = glb.blob.clone();
+    let document = glb.document;
+    let mut served = 0;
+    for node in document.nodes() {
+        let (Some(mesh), Some(name)) = (node.mesh(), node.name()) else {
+            continue;
+        };
+        let ours = scene
+            .meshes
+            .iter()
+            .find(|m| m.name == name)
+            .expect("a mesh");
+        let first = ours.first_triangle as usize;
+        let want: Vec<[f32; 2]> = scene.triangles[first..first + ours.triangle_count as usize]
+            .iter()
+            .flat_map(|t| t.atlas_uv.map(|uv| uv.to_array()))
+            .collect();
+        for primitive in mesh.primitives() {
+            let reader = primitive.reader(|_| blob.as_deref());
+            let uv1: Vec<[f32; 2]> = reader
+                .read_tex_coords(1)
+                .expect("TEXCOORD_1")
+                .into_f32()
+                .collect();
+            assert_eq!(uv1, want, "{name}");
+        }
+        served += 1;
+    }
+    assert_eq!(served, scene.meshes.len());
+}
