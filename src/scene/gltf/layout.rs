@@ -136,24 +136,26 @@ impl ParsedScene {
                 raw.uv = *uv;
             }
         }
-        let unwrapped_names: Vec<String> = self
-            .meshes
-            .iter()
-            .zip(to_unwrap)
-            .filter(|(_, &generated)| generated)
-            .map(|(mesh, _)| format!("'{}'", mesh.name))
-            .collect();
-        let all = unwrapped_names.len() == self.meshes.len();
-        let why = match overrides.uv {
-            Some(UvSource::Auto) => "every mesh unwrapped (--uv auto)".to_string(),
-            _ => {
-                let lacking: Vec<String> = self
-                    .missing_uv_names
+        let all = to_unwrap.iter().all(|&generated| generated);
+        let (why, listed) = match overrides.uv {
+            Some(UvSource::Auto) => (
+                "every mesh unwrapped (--uv auto)".to_string(),
+                self.meshes
+                    .iter()
+                    .map(|mesh| format!("'{}'", mesh.name))
+                    .collect::<Vec<_>>(),
+            ),
+            _ => (
+                format!(
+                    "no TEXCOORD_1 in {} of {} meshes",
+                    self.missing_uv.len(),
+                    self.meshes.len()
+                ),
+                self.missing_uv_names
                     .iter()
                     .map(|(mesh, node)| format!("mesh '{mesh}' (node '{node}')"))
-                    .collect();
-                format!("no TEXCOORD_1 in {}", lacking.join(", "))
-            }
+                    .collect(),
+            ),
         };
         self.report.uv_layout = format!(
             "Unwrapped: {why}; {} charts packed by {} at {:.1} texels per unit ({:.0}% of the \
@@ -169,10 +171,9 @@ impl ParsedScene {
             }
         );
         self.report.notes.push(format!(
-            "light-map UVs generated ({}) for {}: {}{}",
+            "light-map UVs generated ({}) for {}{}",
             unwrap::UNWRAPPER,
-            if all { "every mesh" } else { "meshes" },
-            unwrapped_names.join(", "),
+            listed.join(", "),
             if overrides.uv_layout.is_some() {
                 "; --uv-layout applies to the file's own UVs and is not used"
             } else {
@@ -181,7 +182,7 @@ impl ParsedScene {
         ));
         tracing::debug!(
             "unwrapped {} meshes in {:.0?}",
-            unwrapped_names.len(),
+            listed.len(),
             started.elapsed()
         );
         Ok(())
