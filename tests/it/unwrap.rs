@@ -482,3 +482,55 @@ fn served_scene_glb_carries_the_generated_uvs() {
     }
     assert_eq!(served, scene.meshes.len());
 }
+
+/// `relight bake` on a file without TEXCOORD_1: the summary names the unwrapped meshes;
+/// `--uv texcoord1` refuses it naming every mesh, and writes nothing.
+#[test]
+fn bake_command_says_which_meshes_were_unwrapped() {
+    let (dir, path) = shapes_scene(true);
+    let run = |extra: &[&str], out: &str| {
+        let out = dir.path().join(out);
+        let mut args = vec![
+            "bake".to_string(),
+            path.to_string_lossy().into_owned(),
+            "-o".to_string(),
+            out.to_string_lossy().into_owned(),
+        ];
+        args.extend(
+            ["--atlas-size", "128", "--subsamples", "1", "--bounces", "0"]
+                .iter()
+                .chain(extra)
+                .map(|a| a.to_string()),
+        );
+        let output = std::process::Command::new(env!("CARGO_BIN_EXE_relight"))
+            .args(&args)
+            .output()
+            .expect("run relight");
+        (output, out)
+    };
+    let (output, _) = run(&[], "default.bake");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(
+        stdout.contains("light-map UVs generated")
+            && stdout.contains("mesh 'ball' (node 'ball')")
+            && !stdout.contains("mesh 'floor'"),
+        "{stdout}"
+    );
+    let (output, out) = run(&["--uv", "texcoord1"], "refused.bake");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success());
+    for mesh in ["box", "ball", "slab"] {
+        assert!(
+            stderr.contains(&format!("mesh '{mesh}' (node '{mesh}')")),
+            "{stderr}"
+        );
+    }
+    assert!(!out.exists(), "a refused bake writes nothing");
+    let (output, _) = run(&["--uv", "lscm"], "bad.bake");
+    assert!(String::from_utf8_lossy(&output.stderr).contains("expected 'auto' or 'texcoord1'"));
+}
