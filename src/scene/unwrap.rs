@@ -240,6 +240,34 @@ mod tests {
     }
 
     #[test]
+    fn empty_and_degenerate_meshes_unwrap_beside_a_cube() {
+        let atlas = AtlasSpec {
+            width: 64,
+            height: 64,
+            tile_size: 16,
+        };
+        let empty = UnwrapInput {
+            name: "lines only",
+            positions: Vec::new(),
+            normals: Vec::new(),
+            existing_uvs: None,
+        };
+        let flat = [Vec3::ZERO, Vec3::X, Vec3::X * 2.0];
+        let degenerate = UnwrapInput {
+            name: "sliver",
+            positions: vec![flat],
+            normals: vec![[Vec3::Y; 3]],
+            existing_uvs: None,
+        };
+        let unwrapped = unwrap(&[cube(), empty, degenerate], atlas, 1).expect("unwraps");
+        assert_eq!(unwrapped.uvs[1].len(), 0);
+        assert_eq!(unwrapped.uvs[2].len(), 1);
+        assert!(unwrapped.uvs[2][0]
+            .iter()
+            .all(|p| p.is_finite() && (0.0..=1.0).contains(&p.x)));
+    }
+
+    #[test]
     fn uv_source_parses_both_names() {
         assert_eq!("auto".parse::<UvSource>(), Ok(UvSource::Auto));
         assert_eq!("texcoord1".parse::<UvSource>(), Ok(UvSource::Texcoord1));
