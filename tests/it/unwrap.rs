@@ -534,3 +534,59 @@ fn bake_command_says_which_meshes_were_unwrapped() {
     let (output, _) = run(&["--uv", "lscm"], "bad.bake");
     assert!(String::from_utf8_lossy(&output.stderr).contains("expected 'auto' or 'texcoord1'"));
 }
+
+/// The shipped cornell scene baked with its own TEXCOORD_1 and with `--uv auto`, bounced
+/// light included: each large mesh's mean light is the same whichever UVs carry it (the
+/// unwrap's gutters keep charts apart for dilation and the bounce cells alike).
+#[test]
+fn cornell_unwrapped_lights_each_mesh_as_its_own_uvs_do() {
+    let path = support::repo_path("scenes/cornell.gltf");
+    let options = BakeOptions {
+        dilation: 0,
+        ..support::fast_options()
+    };
+    let means = |uv: Option<UvSource>| {
+        let scene = load_with(&path, 128, uv);
+        let baked = support::bake_scene(&scene, &options);
+        let state = LightingState::initial(baked.lights.len(), baked.objects.len());
+        let map = support::compose_state(&baked, &state, Model::Exact);
+        // Weighted by the world area a texel stands for (its triangle's area over its
+        // texels), as the two layouts give a mesh's faces different texel densities.
+        let texels = TexelMap::build(&scene, options.subsamples, 0, options.seed);
+        let size = 128.0 * 128.0;
+        let mut sums = vec![(0.0f64, 0.0f64, 0usize); scene.meshes.len()];
+        let slots = texels.slots_per_texel();
+        for (slot, &triangle) in texels.slot_triangle.iter().enumerate() {
+            let Some(t) = scene.triangles.get(triangle as usize) else {
+                continue;
+            };
+            let uv = t.atlas_uv;
+            let uv_texels = (uv[1] - uv[0]).perp_dot(uv[2] - uv[0]).abs() as f64 * size;
+            let weight = t.area() as f64 / uv_texels.max(1e-9) / slots as f64;
+            let i = (slot / slots) as u32;
+            let (x, y) = (i % map.width, i / map.width);
+            let sum = &mut sums[t.mesh as usize];
+            sum.0 += weight * map.texel(x, y)[..3].iter().sum::<f32>() as f64;
+            sum.1 += weight;
+            sum.2 += 1;
+        }
+        let names: Vec<String> = scene.meshes.iter().map(|m| m.name.clone()).collect();
+        (names, sums)
+    };
+    let (names, file) = means(None);
+    let (_, auto) = means(Some(UvSource::Auto));
+    let mut compared = 0;
+    for ((name, (a, wa, na)), (b, wb, nb)) in names.iter().zip(&file).zip(&auto) {
+        if *na < 600 || *nb < 600 {
+            continue;
+        }
+        let (a, b) = (a / wa, b / wb);
+        let error = (a - b).abs() / a.max(b).max(1e-9);
+        println!(
+            "{name}: {na} slots {a:.3} (TEXCOORD_1), {nb} slots {b:.3} (unwrapped), {error:.2e}"
+        );
+        assert!(error < 0.05, "{name}: {a} with TEXCOORD_1, {b} unwrapped");
+        compared += 1;
+    }
+    assert!(compared >= 5, "only {compared} meshes compared");
+}
