@@ -5,6 +5,10 @@
 //! *every* toggleable object the segment passes through (the sample's condition). The
 //! expensive all-hits query never touches static geometry.
 //!
+//! Alpha-tested triangles (`scene::surface`) are hits only where their alpha reaches the
+//! cutoff: both tracers ask the same question of the same triangle at the same t, so the bake
+//! and `rebake` see the same cut-outs.
+//!
 //! `StateTracer` serves `rebake`: one BVH over exactly the geometry present in one state,
 //! asked the plain any-hit question. It knows nothing of objects or conditions.
 
@@ -17,7 +21,15 @@ use obvhs::ray::Ray;
 use obvhs::triangle::Triangle;
 use obvhs::BvhBuildParams;
 
+use crate::scene::surface::{self, SurfaceMaterial, TriangleSurface};
 use crate::scene::Scene;
+
+/// An alpha-tested triangle as the tracer tests it.
+struct MaskedTriangle {
+    positions: [glam::Vec3; 3],
+    surface: TriangleSurface,
+    material: SurfaceMaterial,
+}
 
 /// A BVH with its triangles stored in BVH order, so a callback id indexes them directly.
 struct TriangleBvh {
@@ -27,6 +39,8 @@ struct TriangleBvh {
     tags: Vec<u32>,
     /// For each triangle in BVH order, its index in `Scene::triangles`.
     scene_triangles: Vec<u32>,
+    /// For each triangle in BVH order, its alpha test if it has one (empty: none has).
+    masked: Vec<Option<Box<MaskedTriangle>>>,
 }
 
 /// A ray's hit on the scene: distance along the ray and the `Scene::triangles` index.
@@ -93,6 +107,7 @@ impl SplitGeometry {
 
 impl TriangleBvh {
     fn build_from(
+        scene: &Scene,
         (triangles, tags, scene_triangles): (Vec<Triangle>, Vec<u32>, Vec<u32>),
     ) -> Option<TriangleBvh> {
         if triangles.is_empty() {
@@ -106,19 +121,45 @@ impl TriangleBvh {
         let order = &bvh.primitive_indices;
         let triangles_in_order = order.iter().map(|&i| triangles[i as usize]).collect();
         let tags_in_order = order.iter().map(|&i| tags[i as usize]).collect();
-        let scene_in_order = order.iter().map(|&i| scene_triangles[i as usize]).collect();
+        let scene_in_order: Vec<u32> = order.iter().map(|&i| scene_triangles[i as usize]).collect();
+        let masked = if scene.surfaces.is_empty() {
+            Vec::new()
+        } else {
+            scene_in_order
+                .iter()
+                .map(|&index| masked_triangle(scene, index as usize))
+                .collect()
+        };
         Some(TriangleBvh {
             bvh,
             triangles: triangles_in_order,
             tags: tags_in_order,
             scene_triangles: scene_in_order,
+            masked,
         })
+    }
+
+    /// The distance to triangle `id` (BVH order) along the ray, ∞ for a miss or where the
+    /// triangle is cut out (hit point p = o + t·d).
+    fn intersect(&self, ray: &Ray, id: usize) -> f32 {
+        let t = self.triangles[id].intersect(ray);
+        match self.masked.get(id) {
+            Some(Some(masked)) if t < f32::INFINITY => {
+                let point = glam::Vec3::from(ray.origin + ray.direction * t);
+                if surface::cut_out(&masked.material, &masked.surface, &masked.positions, point) {
+                    f32::INFINITY
+                } else {
+                    t
+                }
+            }
+            _ => t,
+        }
     }
 
     fn blocked(&self, ray: Ray) -> bool {
         !self
             .bvh
-            .ray_traverse_miss(ray, |ray, id| self.triangles[id].intersect(ray))
+            .ray_traverse_miss(ray, |ray, id| self.intersect(ray, id))
     }
 
     /// The closest hit (obvhs keeps the first one found among equal distances; the BVH is
@@ -126,7 +167,7 @@ impl TriangleBvh {
     fn closest(&self, ray: Ray) -> Option<SurfaceHit> {
         let mut hit = obvhs::ray::RayHit::none();
         self.bvh
-            .ray_traverse(ray, &mut hit, |ray, id| self.triangles[id].intersect(ray))
+            .ray_traverse(ray, &mut hit, |ray, id| self.intersect(ray, id))
             .then(|| SurfaceHit {
                 t: hit.t,
                 triangle: self.scene_triangles[hit.primitive_id as usize],
@@ -139,7 +180,7 @@ impl TriangleBvh {
     fn first_hits_per_tag(&self, ray: Ray, before: f32, hits: &mut Vec<ObjectHit>) {
         hits.clear();
         self.bvh.ray_traverse_anyhit(ray, |ray, id| {
-            let t = self.triangles[id].intersect(ray);
+            let t = self.intersect(ray, id);
             // A miss is ∞; NaN never counts as a hit.
             if t >= before || t.is_nan() {
                 return;
@@ -165,6 +206,18 @@ impl TriangleBvh {
     }
 }
 
+/// Scene triangle `index`'s alpha test, if it has one.
+fn masked_triangle(scene: &Scene, index: usize) -> Option<Box<MaskedTriangle>> {
+    let triangle = &scene.triangles[index];
+    let surface = *scene.surfaces.get(triangle.surface? as usize)?;
+    let material = scene.materials.get(surface.material as usize)?.clone();
+    Some(Box::new(MaskedTriangle {
+        positions: triangle.positions,
+        surface,
+        material,
+    }))
+}
+
 fn to_obvhs(positions: &[glam::Vec3; 3]) -> Triangle {
     Triangle {
         v0: Vec3A::from(positions[0]),
@@ -188,8 +241,8 @@ impl SceneTracer {
     pub fn new(scene: &Scene) -> SceneTracer {
         let split = SplitGeometry::new(scene, |_| true);
         SceneTracer {
-            static_geometry: TriangleBvh::build_from(split.fixed),
-            toggleable_geometry: TriangleBvh::build_from(split.toggle),
+            static_geometry: TriangleBvh::build_from(scene, split.fixed),
+            toggleable_geometry: TriangleBvh::build_from(scene, split.toggle),
         }
     }
 
@@ -231,7 +284,7 @@ impl SceneTracer {
             return;
         };
         geometry.bvh.ray_traverse_anyhit(ray, |ray, id| {
-            if geometry.triangles[id].intersect(ray) < f32::INFINITY {
+            if geometry.intersect(ray, id) < f32::INFINITY {
                 objects.push(geometry.tags[id]);
             }
         });
@@ -254,9 +307,9 @@ impl StateTracer {
         let keep = |object: u32| visible[object as usize];
         let present = SplitGeometry::new(scene, keep);
         StateTracer {
-            geometry: TriangleBvh::build_from(SplitGeometry::combined(scene, keep)),
-            static_surfaces: TriangleBvh::build_from(present.fixed),
-            visible_surfaces: TriangleBvh::build_from(present.toggle),
+            geometry: TriangleBvh::build_from(scene, SplitGeometry::combined(scene, keep)),
+            static_surfaces: TriangleBvh::build_from(scene, present.fixed),
+            visible_surfaces: TriangleBvh::build_from(scene, present.toggle),
         }
     }
 

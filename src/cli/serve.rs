@@ -39,7 +39,7 @@ pub struct Serve {
 /// Where the preview page's geometry comes from.
 enum Geometry {
     /// The scene just baked from, or found current for the reused bake: no second parse.
-    Loaded(Scene),
+    Loaded(Box<Scene>),
     /// The scene file the bake in this directory records (parsed and checked against it).
     Recorded(PathBuf),
 }
@@ -197,7 +197,7 @@ fn obtain(
             // A reused bake is current for this scene's content, but may record another path
             // to it; the geometry is then taken from the recorded file, as the bake says.
             let geometry = if obtained.manifest.scene.path == scene.display().to_string() {
-                Geometry::Loaded(obtained.scene)
+                Geometry::Loaded(Box::new(obtained.scene))
             } else {
                 Geometry::Recorded(bake_dir.clone())
             };

@@ -10,6 +10,7 @@ pub mod error;
 pub mod gltf;
 pub mod light;
 pub mod marks;
+pub mod surface;
 pub mod uv_layout;
 
 use glam::{Vec2, Vec3};
@@ -18,6 +19,7 @@ use serde::{Deserialize, Serialize};
 pub use error::SceneError;
 pub use gltf::{load_scene, SceneOverrides};
 pub use light::{Light, LightKind};
+pub use surface::{SurfaceMaterial, TriangleSurface};
 pub use uv_layout::UvLayout;
 
 /// Index of a toggleable object in `Scene::objects`.
@@ -35,6 +37,8 @@ pub struct SceneTriangle {
     pub emission: Vec3,
     /// Whether an emissive triangle emits from both faces (`doubleSided` material).
     pub double_sided: bool,
+    /// For an alpha-tested triangle, its index in `Scene::surfaces`.
+    pub surface: Option<u32>,
 }
 
 impl SceneTriangle {
@@ -52,18 +56,7 @@ impl SceneTriangle {
     /// w1 = ((p − p0)·(e1 (e2·e2) − e2 (e1·e2))) / D, w2 likewise, D = |e1|²|e2|² − (e1·e2)²
     /// (least squares in the plane, so a point a rounding error off the plane still maps).
     pub fn barycentric(&self, point: Vec3) -> Vec3 {
-        let e1 = self.positions[1] - self.positions[0];
-        let e2 = self.positions[2] - self.positions[0];
-        let d = point - self.positions[0];
-        let (d11, d12, d22) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
-        let (d1, d2) = (d.dot(e1), d.dot(e2));
-        let denominator = d11 * d22 - d12 * d12;
-        if denominator <= 0.0 || !denominator.is_finite() {
-            return Vec3::new(1.0, 0.0, 0.0);
-        }
-        let w1 = (d22 * d1 - d12 * d2) / denominator;
-        let w2 = (d11 * d2 - d12 * d1) / denominator;
-        Vec3::new(1.0 - w1 - w2, w1, w2)
+        barycentric(&self.positions, point)
     }
 
     /// Light-map UV (atlas, [0,1]²) at barycentric weights.
@@ -77,6 +70,22 @@ impl SceneTriangle {
     pub fn is_degenerate(&self) -> bool {
         self.area() <= f32::EPSILON * self.positions[0].abs().max_element().max(1.0).powi(2)
     }
+}
+
+/// Barycentric weights of `point` in the triangle `positions` (see `SceneTriangle::barycentric`).
+pub fn barycentric(positions: &[Vec3; 3], point: Vec3) -> Vec3 {
+    let e1 = positions[1] - positions[0];
+    let e2 = positions[2] - positions[0];
+    let d = point - positions[0];
+    let (d11, d12, d22) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
+    let (d1, d2) = (d.dot(e1), d.dot(e2));
+    let denominator = d11 * d22 - d12 * d12;
+    if denominator <= 0.0 || !denominator.is_finite() {
+        return Vec3::new(1.0, 0.0, 0.0);
+    }
+    let w1 = (d22 * d1 - d12 * d2) / denominator;
+    let w2 = (d11 * d2 - d12 * d1) / denominator;
+    Vec3::new(1.0 - w1 - w2, w1, w2)
 }
 
 /// A node's mesh: the unit that owns light-map texels, addressed by its node name.
@@ -175,6 +184,10 @@ pub struct Scene {
     /// xxh3-64 of the scene file and every file it references, as hex.
     pub content_hash: String,
     pub report: SceneReport,
+    /// Materials of alpha-tested triangles (`TriangleSurface::material` indexes them).
+    pub materials: Vec<SurfaceMaterial>,
+    /// Texture coordinates of alpha-tested triangles (`SceneTriangle::surface` indexes them).
+    pub surfaces: Vec<TriangleSurface>,
 }
 
 impl Scene {
@@ -183,6 +196,19 @@ impl Scene {
         (self.bounds_max - self.bounds_min)
             .length()
             .max(f32::MIN_POSITIVE)
+    }
+
+    /// Whether a ray reaching `point` on triangle `triangle` passes through it: the triangle
+    /// is alpha-tested and alpha there (factor × texture) is below the cutoff.
+    pub fn cut_out(&self, triangle: usize, point: Vec3) -> bool {
+        let triangle = &self.triangles[triangle];
+        let Some(surface) = triangle.surface.and_then(|s| self.surfaces.get(s as usize)) else {
+            return false;
+        };
+        let Some(material) = self.materials.get(surface.material as usize) else {
+            return false;
+        };
+        surface::cut_out(material, surface, &triangle.positions, point)
     }
 
     /// The toggleable object a triangle belongs to, if any.

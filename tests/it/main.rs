@@ -5,6 +5,7 @@
 
 mod support;
 
+mod alpha_mask;
 mod bad_input;
 mod bake_cornell;
 mod bake_units;

@@ -28,7 +28,7 @@ const ACCEPTED: &[(&str, &str)] = &[
     ),
     (
         "KHR_texture_transform",
-        "only the mean of the base colour texture is used",
+        "read for alpha tests; the albedo is the base colour texture's mean",
     ),
     (
         "KHR_materials_variants",

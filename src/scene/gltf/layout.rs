@@ -92,6 +92,8 @@ impl ParsedScene {
             bounds_max,
             content_hash: self.content_hash,
             report: self.report,
+            materials: self.materials,
+            surfaces: self.surfaces,
         })
     }
 
@@ -133,6 +135,7 @@ impl ParsedScene {
                 mesh: raw.mesh,
                 emission: raw.emission,
                 double_sided: raw.double_sided,
+                surface: raw.surface,
             };
             if triangle.is_degenerate() {
                 self.report.degenerate_triangles += 1;

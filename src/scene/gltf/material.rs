@@ -4,12 +4,21 @@
 //! file outside the scene's folder, not a regular file, over `MAX_IMAGE_BYTES`) is an error.
 //! A texture whose only image is KHR_texture_basisu (KTX2) or EXT_texture_webp has no decoder
 //! here: it is noted once and the factor alone is used.
+//!
+//! Alpha-tested materials (alphaMode MASK, and BLEND, taken as MASK at 0.5 and noted) become a
+//! `SurfaceMaterial` that keeps its decoded base colour texture, its KHR_texture_transform
+//! (read from the texture info's extension JSON) and its sampler's wrap modes, for the rays.
 
-use glam::{Vec3, Vec4};
+use std::sync::Arc;
+
+use glam::{Vec2, Vec3, Vec4};
+use gltf::material::AlphaMode;
+use gltf::texture::WrappingMode;
 
 use super::buffers::{read_uri, MAX_IMAGE_BYTES};
 use super::Loader;
 use crate::files::Limit;
+use crate::scene::surface::{BaseColourTexture, SurfaceMaterial, Texture, TextureTransform, Wrap};
 use crate::scene::SceneError;
 
 /// Most the image decoder may allocate: 512 MiB, an 8192² texture of 16-bit RGBA. A small file
@@ -84,7 +93,103 @@ impl Loader<'_> {
         Ok(factor * mean)
     }
 
+    /// The alpha test of a primitive's material, cached per material: `None` for OPAQUE,
+    /// else the index in `Scene::materials` and the TEXCOORD set its texture reads.
+    pub(super) fn alpha_material(
+        &mut self,
+        material: &gltf::Material,
+    ) -> Result<Option<(u32, u32)>, SceneError> {
+        let cutoff = match material.alpha_mode() {
+            AlphaMode::Opaque => return Ok(None),
+            AlphaMode::Mask => material.alpha_cutoff().unwrap_or(0.5),
+            AlphaMode::Blend => 0.5,
+        };
+        let Some(index) = material.index() else {
+            return Ok(None);
+        };
+        if let Some(known) = self.alpha_materials.get(&index) {
+            return Ok(*known);
+        }
+        let name = material.name().unwrap_or("?").to_string();
+        if material.alpha_mode() == AlphaMode::Blend {
+            self.report.notes.push(format!(
+                "material '{name}' is alphaMode BLEND: light maps treat it as MASK at 0.5 \
+                 (light passes where alpha < 0.5)"
+            ));
+        }
+        let pbr = material.pbr_metallic_roughness();
+        let mut texture = None;
+        let mut set = 0;
+        if let Some(info) = pbr.base_color_texture() {
+            let (transform, tex_coord) = texture_transform(self.raw_material(index));
+            set = tex_coord.unwrap_or(info.tex_coord());
+            let sampler = info.texture().sampler();
+            let wrap = [sampler.wrap_s(), sampler.wrap_t()].map(|mode| match mode {
+                WrappingMode::ClampToEdge => Wrap::ClampToEdge,
+                WrappingMode::MirroredRepeat => Wrap::MirroredRepeat,
+                WrappingMode::Repeat => Wrap::Repeat,
+            });
+            if let Some(image) = info.texture().source() {
+                match self.decoded_texture(image.index()) {
+                    Ok(image) => {
+                        texture = Some(BaseColourTexture {
+                            image,
+                            transform,
+                            wrap,
+                        })
+                    }
+                    Err(TextureError::Refused(reason)) => {
+                        return Err(SceneError::BadImage {
+                            path: self.path.into(),
+                            image: image.index(),
+                            reason,
+                        })
+                    }
+                    // `albedo` has noted it already.
+                    Err(TextureError::Unusable(_)) => {}
+                }
+            }
+        }
+        let id = self.materials.len() as u32;
+        self.materials.push(SurfaceMaterial {
+            factor: Vec4::from(pbr.base_color_factor()),
+            texture,
+            alpha_cutoff: cutoff,
+        });
+        let known = Some((id, set));
+        self.alpha_materials.insert(index, known);
+        Ok(known)
+    }
+
+    /// Material `index` as the file's JSON has it (Null if unreadable).
+    fn raw_material(&self, index: usize) -> serde_json::Value {
+        self.raw_json
+            .as_ref()
+            .and_then(|root| root.get("materials"))
+            .and_then(|m| m.get(index))
+            .cloned()
+            .unwrap_or_default()
+    }
+
+    /// An image decoded to RGBA8 (kept for alpha tests), cached per image.
+    fn decoded_texture(&mut self, image_index: usize) -> Result<Arc<Texture>, TextureError> {
+        if let Some(texture) = self.textures.get(&image_index) {
+            return Ok(texture.clone());
+        }
+        let bytes = self.image_bytes(image_index)?;
+        let texture = Arc::new(decode_rgba8(&bytes).map_err(TextureError::Unusable)?);
+        self.textures.insert(image_index, texture.clone());
+        Ok(texture)
+    }
+
     fn texture_mean(&mut self, image_index: usize) -> Result<Vec3, TextureError> {
+        let bytes = self.image_bytes(image_index)?;
+        let mean = image_mean(&bytes).map_err(TextureError::Unusable)?;
+        Ok(mean)
+    }
+
+    /// The encoded bytes of an image (hashed into the scene's content hash).
+    fn image_bytes(&mut self, image_index: usize) -> Result<Vec<u8>, TextureError> {
         // From the JSON, not `gltf::Image::source`, which unwraps a missing uri or mimeType.
         let image = self
             .gltf
@@ -130,9 +235,51 @@ impl Loader<'_> {
             (None, None) => return Err("the image has neither a uri nor a bufferView".into()),
         };
         self.hasher.update(&bytes);
-        let mean = image_mean(&bytes).map_err(TextureError::Unusable)?;
-        Ok(mean)
+        Ok(bytes)
     }
+}
+
+/// KHR_texture_transform of `material`'s base colour texture info, from its JSON, and the
+/// TEXCOORD set it overrides (if it does). Missing or malformed fields keep their defaults.
+fn texture_transform(material: serde_json::Value) -> (TextureTransform, Option<u32>) {
+    let extension = &material["pbrMetallicRoughness"]["baseColorTexture"]["extensions"]
+        ["KHR_texture_transform"];
+    let pair = |key: &str, default: Vec2| match extension[key].as_array().map(|a| a.as_slice()) {
+        Some([x, y]) => match (x.as_f64(), y.as_f64()) {
+            (Some(x), Some(y)) if x.is_finite() && y.is_finite() => Vec2::new(x as f32, y as f32),
+            _ => default,
+        },
+        _ => default,
+    };
+    let transform = TextureTransform {
+        offset: pair("offset", Vec2::ZERO),
+        rotation: extension["rotation"]
+            .as_f64()
+            .filter(|r| r.is_finite())
+            .unwrap_or(0.0) as f32,
+        scale: pair("scale", Vec2::ONE),
+    };
+    let tex_coord = extension["texCoord"]
+        .as_u64()
+        .and_then(|set| u32::try_from(set).ok());
+    (transform, tex_coord)
+}
+
+/// An encoded image decoded to RGBA8, what the decoder may allocate bounded as for the mean.
+fn decode_rgba8(bytes: &[u8]) -> Result<Texture, String> {
+    let mut reader = image::ImageReader::new(std::io::Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(|e| e.to_string())?;
+    let mut limits = image::Limits::default();
+    limits.max_alloc = Some(MAX_DECODED_BYTES);
+    reader.limits(limits);
+    let decoded = reader.decode().map_err(|e| e.to_string())?.to_rgba8();
+    let (width, height) = decoded.dimensions();
+    Ok(Texture {
+        width,
+        height,
+        rgba: decoded.pixels().map(|p| p.0).collect(),
+    })
 }
 
 /// The mean linear colour of an encoded image. Texels are sRGB-encoded: each is decoded to

@@ -11,7 +11,7 @@ use gltf::mesh::Mode;
 use super::accessor::{self, Attribute};
 use super::Loader;
 use crate::scene::light::{Light, LightKind};
-use crate::scene::{MeshInstance, SceneError};
+use crate::scene::{MeshInstance, SceneError, TriangleSurface};
 
 /// Most triangles a scene may have: 2^22 (4.2 M, about 0.5 GiB as raw triangles), one for every
 /// four texels of the largest atlas. Meshes may be instanced by many nodes, so a small file could
@@ -34,6 +34,7 @@ pub(super) struct RawTriangle {
     pub mesh: u32,
     pub emission: Vec3,
     pub double_sided: bool,
+    pub surface: Option<u32>,
 }
 
 /// One triangle primitive's vertex data in object space, checked.
@@ -42,6 +43,9 @@ struct Primitive {
     normals: Option<Vec<Vec3>>,
     uvs: Vec<Vec2>,
     indices: Vec<u32>,
+    /// For an alpha-tested material: its index in `Scene::materials` and, per vertex, the
+    /// texture coordinates its texture reads.
+    alpha: Option<(u32, Vec<Vec2>)>,
 }
 
 /// A mesh's world transform: the matrix, its normal matrix, and whether it mirrors.
@@ -115,6 +119,11 @@ impl Loader<'_> {
             }
             let material = primitive.material();
             let albedo = self.albedo(&material)?;
+            let alpha = self.alpha_material(&material)?;
+            data.alpha = match alpha {
+                Some((id, set)) => Some((id, self.texture_uvs(name, &primitive, set, &data)?)),
+                None => None,
+            };
             let emission = Vec3::from(material.emissive_factor())
                 * material.emissive_strength().unwrap_or(1.0);
             if !emission.is_finite() || emission.min_element() < 0.0 {
@@ -130,6 +139,7 @@ impl Loader<'_> {
                 mesh: mesh_index,
                 emission,
                 double_sided: material.double_sided(),
+                surface: None,
             };
             let world_positions: Vec<Vec3> = data
                 .positions
@@ -231,10 +241,18 @@ impl Loader<'_> {
                 }),
                 None => [geometric; 3],
             };
+            let surface = data.alpha.as_ref().map(|&(material, ref uvs)| {
+                self.surfaces.push(TriangleSurface {
+                    material,
+                    uv: order.map(|i| uvs.get(i).copied().unwrap_or(Vec2::ZERO)),
+                });
+                self.surfaces.len() as u32 - 1
+            });
             let triangle = RawTriangle {
                 positions: p,
                 normals: n,
                 uv: order.map(|i| data.uvs[i]),
+                surface,
                 ..template
             };
             let area = 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length();
@@ -246,6 +264,48 @@ impl Loader<'_> {
             }
             self.raw_triangles.push(triangle);
         }
+    }
+
+    /// The texture coordinates an alpha-tested primitive's base colour texture reads
+    /// (TEXCOORD_`set`), one per vertex. A primitive without them reads the texture at (0, 0)
+    /// everywhere, noted.
+    fn texture_uvs(
+        &mut self,
+        name: &str,
+        primitive: &gltf::Primitive,
+        set: u32,
+        data: &Primitive,
+    ) -> Result<Vec<Vec2>, SceneError> {
+        let Some(accessor) = primitive.get(&gltf::Semantic::TexCoords(set)) else {
+            self.report.notes.push(format!(
+                "mesh '{name}': its alpha-tested material's texture reads TEXCOORD_{set}, which a \
+                 primitive lacks; alpha there is read at texture coordinate (0, 0)"
+            ));
+            return Ok(vec![Vec2::ZERO; data.positions.len()]);
+        };
+        let which = Attribute::TexCoord(set);
+        let uvs: Vec<Vec2> =
+            accessor::read_floats::<2>(&accessor, which, self.buffers, self.quantized)
+                .map_err(|reason| SceneError::BadAccessor {
+                    mesh: name.into(),
+                    attribute: which.name(),
+                    accessor: accessor.index(),
+                    reason,
+                })?
+                .into_iter()
+                .map(Vec2::from)
+                .collect();
+        if uvs.len() != data.positions.len() {
+            return Err(SceneError::BadMesh {
+                mesh: name.into(),
+                reason: format!(
+                    "TEXCOORD_{set} has {} entries for {} positions",
+                    uvs.len(),
+                    data.positions.len()
+                ),
+            });
+        }
+        Ok(uvs)
     }
 
     /// An emissive mesh (any triangle with emission and area) is an area light of its name.
@@ -417,6 +477,7 @@ fn read_primitive(
         normals,
         uvs,
         indices,
+        alpha: None,
     })
 }
 

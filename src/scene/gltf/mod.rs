@@ -61,6 +61,8 @@ pub struct ParsedScene {
     objects: Vec<ToggleableObject>,
     lights: Vec<Light>,
     report: SceneReport,
+    materials: Vec<crate::scene::SurfaceMaterial>,
+    surfaces: Vec<crate::scene::TriangleSurface>,
     scene_extras: serde_json::Value,
     content_hash: String,
 }
@@ -109,6 +111,11 @@ pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, Sce
         undecodable_textures: extensions::undecodable_textures(raw_json.as_ref()),
         noted_textures: HashSet::new(),
         instanced: instancing::instanced_nodes(raw_json.as_ref()),
+        raw_json,
+        alpha_materials: HashMap::new(),
+        textures: HashMap::new(),
+        materials: Vec::new(),
+        surfaces: Vec::new(),
         missing_uv: Vec::new(),
         quantized,
         report: SceneReport::default(),
@@ -141,6 +148,8 @@ pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, Sce
         objects: loader.objects,
         lights: loader.lights,
         report: loader.report,
+        materials: loader.materials,
+        surfaces: loader.surfaces,
         scene_extras,
         content_hash: format!("{:016x}", hasher.digest()),
     })
@@ -179,6 +188,14 @@ struct Loader<'a> {
     instanced: HashMap<usize, serde_json::Value>,
     /// Textures already noted as not used.
     noted_textures: HashSet<usize>,
+    /// The file's JSON as parsed by serde (extension fields the gltf crate does not read).
+    raw_json: Option<serde_json::Value>,
+    /// Alpha-tested materials by glTF material index: index in `materials` and TEXCOORD set.
+    alpha_materials: HashMap<usize, Option<(u32, u32)>>,
+    /// Decoded images kept for alpha tests, by image index.
+    textures: HashMap<usize, std::sync::Arc<crate::scene::surface::Texture>>,
+    materials: Vec<crate::scene::SurfaceMaterial>,
+    surfaces: Vec<crate::scene::TriangleSurface>,
     /// Whether the file uses KHR_mesh_quantization (integer vertex attributes).
     quantized: bool,
     report: SceneReport,
