@@ -154,12 +154,7 @@ pub fn bake_indirect(
         }
         entry_start.push(entries.len() as u32);
     }
-    let cell_albedo = layout
-        .field
-        .cell_mesh
-        .iter()
-        .map(|&mesh| scene.meshes[mesh as usize].albedo)
-        .collect();
+    let cell_albedo = super::cell_albedo::cell_albedo(scene, texels, &layout.field);
     (
         Indirect {
             bounces,

@@ -8,6 +8,7 @@
 //!
 //! `rebake` is the independent reference: it traces one state's own scene directly.
 
+pub mod cell_albedo;
 pub mod cells;
 pub mod condition;
 pub mod direct_lighting;
@@ -572,12 +573,19 @@ fn baked_lights(
 }
 
 /// 1 + Σ_{k=1..N} ρ_max^k: how much N bounces can amplify an error in the direct light
-/// (ρ_max the largest albedo channel of any mesh).
+/// (ρ_max the largest albedo channel of any mesh, or of any textured material's factor: a
+/// texture ≤ 1 sampled per cell can exceed its mesh's mean, never its factor).
 fn bounce_gain(scene: &Scene, options: &BakeOptions) -> f32 {
     let rho = scene
         .meshes
         .iter()
         .flat_map(|m| m.albedo)
+        .chain(
+            scene
+                .materials
+                .iter()
+                .flat_map(|m| m.factor.truncate().to_array()),
+        )
         .fold(0.0f32, f32::max);
     1.0 + (1..=options.bounces)
         .map(|k| rho.powi(k as i32))

@@ -132,11 +132,9 @@ fn bounced_light(
                 .collect()
         })
         .collect();
-    let albedo: Vec<glam::Vec3> = layout
-        .field
-        .cell_mesh
-        .iter()
-        .map(|&m| glam::Vec3::from(scene.meshes[m as usize].albedo))
+    let albedo: Vec<glam::Vec3> = super::cell_albedo::cell_albedo(scene, texels, &layout.field)
+        .into_iter()
+        .map(glam::Vec3::from)
         .collect();
     let mut level: Vec<[f32; 3]> = layout.field.cell_means(|texel| {
         let i = texel * 4;

@@ -211,6 +211,9 @@ fn masked_triangle(scene: &Scene, index: usize) -> Option<Box<MaskedTriangle>> {
     let triangle = &scene.triangles[index];
     let surface = *scene.surfaces.get(triangle.surface? as usize)?;
     let material = scene.materials.get(surface.material as usize)?.clone();
+    if !material.alpha_tested() {
+        return None;
+    }
     Some(Box::new(MaskedTriangle {
         positions: triangle.positions,
         surface,

@@ -37,7 +37,7 @@ pub struct SceneTriangle {
     pub emission: Vec3,
     /// Whether an emissive triangle emits from both faces (`doubleSided` material).
     pub double_sided: bool,
-    /// For an alpha-tested triangle, its index in `Scene::surfaces`.
+    /// For an alpha-tested or textured triangle, its index in `Scene::surfaces`.
     pub surface: Option<u32>,
 }
 
@@ -184,9 +184,9 @@ pub struct Scene {
     /// xxh3-64 of the scene file and every file it references, as hex.
     pub content_hash: String,
     pub report: SceneReport,
-    /// Materials of alpha-tested triangles (`TriangleSurface::material` indexes them).
+    /// Materials of alpha-tested and textured triangles (`TriangleSurface::material`).
     pub materials: Vec<SurfaceMaterial>,
-    /// Texture coordinates of alpha-tested triangles (`SceneTriangle::surface` indexes them).
+    /// Texture coordinates of alpha-tested and textured triangles (`SceneTriangle::surface`).
     pub surfaces: Vec<TriangleSurface>,
 }
 

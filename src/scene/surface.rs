@@ -2,9 +2,10 @@
 //! factor and texture (with its KHR_texture_transform and sampler wrap modes) and its alpha
 //! cutoff, and per triangle the texture coordinates it is sampled at.
 //!
-//! Only alpha-tested triangles carry a `TriangleSurface` (alphaMode MASK, and BLEND, which the
-//! baker treats as MASK at 0.5): a ray meets such a triangle only where
-//! alpha = factor.a × texture.a(uv) ≥ cutoff. Textures are sampled at the nearest texel.
+//! Alpha-tested triangles (alphaMode MASK, and BLEND, which the baker treats as MASK at 0.5)
+//! and textured ones carry a `TriangleSurface`: a ray meets an alpha-tested triangle only where
+//! alpha = factor.a × texture.a(uv) ≥ cutoff, and a cell's albedo is the base colour sampled
+//! at its texels (`bake::cell_albedo`). Textures are sampled at the nearest texel.
 
 use std::sync::Arc;
 
@@ -104,11 +105,17 @@ pub struct SurfaceMaterial {
     /// baseColorFactor, linear RGBA.
     pub factor: Vec4,
     pub texture: Option<BaseColourTexture>,
-    /// Light passes where alpha < cutoff (alphaMode MASK; BLEND as MASK at 0.5).
+    /// Light passes where alpha < cutoff (alphaMode MASK; BLEND as MASK at 0.5); −∞ for an
+    /// opaque material (kept for its texture).
     pub alpha_cutoff: f32,
 }
 
 impl SurfaceMaterial {
+    /// Whether rays test alpha on this material.
+    pub fn alpha_tested(&self) -> bool {
+        self.alpha_cutoff > f32::NEG_INFINITY
+    }
+
     /// factor × texture(uv): linear RGB and alpha.
     pub fn colour_at(&self, uv: Vec2) -> Vec4 {
         match &self.texture {
@@ -118,7 +125,7 @@ impl SurfaceMaterial {
     }
 }
 
-/// An alpha-tested triangle's material (index into `Scene::materials`) and its texture
+/// An alpha-tested or textured triangle's material (index into `Scene::materials`) and its texture
 /// coordinates (the set the base colour texture names) at the three corners.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TriangleSurface {

@@ -9,6 +9,7 @@ mod alpha_mask;
 mod bad_input;
 mod bake_cornell;
 mod bake_units;
+mod base_colour;
 mod bounce;
 mod browser;
 mod cache_sequence;

@@ -28,7 +28,7 @@ const ACCEPTED: &[(&str, &str)] = &[
     ),
     (
         "KHR_texture_transform",
-        "read for alpha tests; the albedo is the base colour texture's mean",
+        "read for alpha tests and the albedo sampled per bounce cell",
     ),
     (
         "KHR_materials_variants",

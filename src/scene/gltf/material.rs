@@ -5,9 +5,10 @@
 //! A texture whose only image is KHR_texture_basisu (KTX2) or EXT_texture_webp has no decoder
 //! here: it is noted once and the factor alone is used.
 //!
-//! Alpha-tested materials (alphaMode MASK, and BLEND, taken as MASK at 0.5 and noted) become a
-//! `SurfaceMaterial` that keeps its decoded base colour texture, its KHR_texture_transform
-//! (read from the texture info's extension JSON) and its sampler's wrap modes, for the rays.
+//! Alpha-tested materials (alphaMode MASK, and BLEND, taken as MASK at 0.5 and noted) and
+//! materials with a decodable base colour texture become a `SurfaceMaterial` that keeps the
+//! decoded texture, its KHR_texture_transform (read from the texture info's extension JSON)
+//! and its sampler's wrap modes: rays test alpha with it, cells sample their albedo with it.
 
 use std::sync::Arc;
 
@@ -93,14 +94,15 @@ impl Loader<'_> {
         Ok(factor * mean)
     }
 
-    /// The alpha test of a primitive's material, cached per material: `None` for OPAQUE,
+    /// A primitive's material as rays see it, cached per material: `None` for an opaque
+    /// material without a decodable base colour texture (its mean albedo is all there is),
     /// else the index in `Scene::materials` and the TEXCOORD set its texture reads.
-    pub(super) fn alpha_material(
+    pub(super) fn surface_material(
         &mut self,
         material: &gltf::Material,
     ) -> Result<Option<(u32, u32)>, SceneError> {
         let cutoff = match material.alpha_mode() {
-            AlphaMode::Opaque => return Ok(None),
+            AlphaMode::Opaque => f32::NEG_INFINITY,
             AlphaMode::Mask => material.alpha_cutoff().unwrap_or(0.5),
             AlphaMode::Blend => 0.5,
         };
@@ -150,6 +152,10 @@ impl Loader<'_> {
                 }
             }
         }
+        if texture.is_none() && cutoff == f32::NEG_INFINITY {
+            self.alpha_materials.insert(index, None);
+            return Ok(None);
+        }
         let id = self.materials.len() as u32;
         self.materials.push(SurfaceMaterial {
             factor: Vec4::from(pbr.base_color_factor()),
@@ -171,7 +177,7 @@ impl Loader<'_> {
             .unwrap_or_default()
     }
 
-    /// An image decoded to RGBA8 (kept for alpha tests), cached per image.
+    /// An image decoded to RGBA8 (kept for alpha tests and sampled albedo), cached per image.
     fn decoded_texture(&mut self, image_index: usize) -> Result<Arc<Texture>, TextureError> {
         if let Some(texture) = self.textures.get(&image_index) {
             return Ok(texture.clone());

@@ -43,8 +43,8 @@ struct Primitive {
     normals: Option<Vec<Vec3>>,
     uvs: Vec<Vec2>,
     indices: Vec<u32>,
-    /// For an alpha-tested material: its index in `Scene::materials` and, per vertex, the
-    /// texture coordinates its texture reads.
+    /// For an alpha-tested or textured material: its index in `Scene::materials` and, per
+    /// vertex, the texture coordinates its texture reads.
     alpha: Option<(u32, Vec<Vec2>)>,
 }
 
@@ -119,7 +119,7 @@ impl Loader<'_> {
             }
             let material = primitive.material();
             let albedo = self.albedo(&material)?;
-            let alpha = self.alpha_material(&material)?;
+            let alpha = self.surface_material(&material)?;
             data.alpha = match alpha {
                 Some((id, set)) => Some((id, self.texture_uvs(name, &primitive, set, &data)?)),
                 None => None,
@@ -266,7 +266,7 @@ impl Loader<'_> {
         }
     }
 
-    /// The texture coordinates an alpha-tested primitive's base colour texture reads
+    /// The texture coordinates a primitive's base colour texture reads
     /// (TEXCOORD_`set`), one per vertex. A primitive without them reads the texture at (0, 0)
     /// everywhere, noted.
     fn texture_uvs(
@@ -278,8 +278,8 @@ impl Loader<'_> {
     ) -> Result<Vec<Vec2>, SceneError> {
         let Some(accessor) = primitive.get(&gltf::Semantic::TexCoords(set)) else {
             self.report.notes.push(format!(
-                "mesh '{name}': its alpha-tested material's texture reads TEXCOORD_{set}, which a \
-                 primitive lacks; alpha there is read at texture coordinate (0, 0)"
+                "mesh '{name}': its material's base colour texture reads TEXCOORD_{set}, which a \
+                 primitive lacks; the texture there is read at texture coordinate (0, 0)"
             ));
             return Ok(vec![Vec2::ZERO; data.positions.len()]);
         };

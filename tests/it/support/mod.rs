@@ -83,3 +83,36 @@ pub fn worst_relative_error(
 pub fn temp_dir() -> tempfile::TempDir {
     tempfile::tempdir().expect("temporary directory")
 }
+
+/// World position of texel (x, y)'s centre on triangle `triangle`.
+pub fn world_position(scene: &Scene, triangle: usize, x: u32, y: u32, size: u32) -> glam::Vec3 {
+    let t = &scene.triangles[triangle];
+    let at = glam::Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+    let [a, b, c] = t.atlas_uv.map(|uv| uv * size as f32);
+    let area = (b - a).perp_dot(c - a);
+    let w1 = (at - a).perp_dot(c - a) / area;
+    let w2 = (b - a).perp_dot(at - a) / area;
+    t.positions[0] * (1.0 - w1 - w2) + t.positions[1] * w1 + t.positions[2] * w2
+}
+
+/// Every covered texel of mesh `name` with its centre's world position and its RGB value.
+pub fn mesh_texels(scene: &Scene, map: &LightMap, name: &str) -> Vec<(glam::Vec3, [f32; 3])> {
+    let texels = bake::TexelMap::build(scene, 1, 0, 1);
+    let mesh = scene
+        .meshes
+        .iter()
+        .position(|m| m.name == name)
+        .expect("the mesh") as u32;
+    let mut out = Vec::new();
+    for (texel, &owner) in texels.owner_mesh.iter().enumerate() {
+        let triangle = texels.slot_triangle[texel];
+        if owner != mesh || triangle == bake::raster::NO_TRIANGLE {
+            continue;
+        }
+        let (x, y) = (texel as u32 % map.width, texel as u32 / map.width);
+        let position = world_position(scene, triangle as usize, x, y, map.width);
+        let [r, g, b, _] = map.texel(x, y);
+        out.push((position, [r, g, b]));
+    }
+    out
+}
