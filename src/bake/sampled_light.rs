@@ -14,11 +14,16 @@
 //! triangle: with probability ∝ its solid angle from the point (≤ 64 triangles), ∝ a cheap
 //! stand-in for it (≤ 4096), or ∝ area (more); the estimate divides by that probability, so
 //! each choice is unbiased and only the noise differs.
+//!
+//! An emissive texture scales the luminance point by point: L(x) = L · texture(uv(x)), and
+//! each triangle's choice weight is multiplied by its `power` (the texture's mean over it), so
+//! a black triangle is never chosen and a dim one seldom.
 
 use glam::{DVec2, DVec3, Vec2, Vec3};
 
 use super::ray_spawn::surface_offset;
 use super::spherical_triangle::{SphericalTriangle, MIN_SOLID_ANGLE};
+use crate::scene::surface::{BaseColourTexture, TriangleSurface};
 use crate::scene::{AtlasSpec, Light, LightKind, Scene, SceneTriangle};
 
 /// A point being lit: where it is, its shading normal, the geometric normal turned to
@@ -118,6 +123,7 @@ pub enum SampledLight {
     },
     Area {
         triangles: Vec<EmitterTriangle>,
+        /// Running sums of area × power (`EmitterTriangle::power`), and their total.
         cumulative_area: Vec<f32>,
         total_area: f32,
         samples: u32,
@@ -137,6 +143,50 @@ pub struct EmitterTriangle {
     /// The vertices in f64, for solid angles.
     vertices: [DVec3; 3],
     normal64: DVec3,
+    /// The emissive texture and the corners' texture coordinates, if the emission is textured.
+    texture: Option<Box<(BaseColourTexture, TriangleSurface)>>,
+    /// Factor on the choice weight: the texture's mean RGB over the triangle (1 untextured).
+    power: f64,
+}
+
+/// Stratified points per side of the grid a textured emitter's `power` is averaged over.
+const POWER_GRID: u32 = 8;
+
+impl EmitterTriangle {
+    /// The luminance at `target`, a point of the triangle: L · texture(uv(target)).
+    fn luminance_at(&self, target: Vec3) -> Vec3 {
+        match &self.texture {
+            None => self.luminance,
+            Some(textured) => {
+                let (texture, surface) = textured.as_ref();
+                let corners = [self.p0, self.p0 + self.edge1, self.p0 + self.edge2];
+                let weights = crate::scene::barycentric(&corners, target);
+                self.luminance * texture.sample(surface.uv_at(weights)).truncate()
+            }
+        }
+    }
+}
+
+/// The mean of a texture's RGB over a triangle, at `POWER_GRID`² stratified points mapped
+/// uniformly onto it (b1 = 1 − √x, b2 = y√x), at least 1 % of the texture's brightest sample
+/// there, so a thin bright line the grid misses still gets chosen now and then. Zero only when
+/// every sample is black.
+fn texture_power(texture: &BaseColourTexture, surface: &TriangleSurface) -> f64 {
+    let (mut sum, mut brightest) = (0.0f64, 0.0f64);
+    for i in 0..POWER_GRID {
+        for j in 0..POWER_GRID {
+            let x = (i as f32 + 0.5) / POWER_GRID as f32;
+            let y = (j as f32 + 0.5) / POWER_GRID as f32;
+            let root = x.sqrt();
+            let (b1, b2) = (1.0 - root, y * root);
+            let weights = Vec3::new(1.0 - b1 - b2, b1, b2);
+            let rgb = texture.sample(surface.uv_at(weights)).truncate();
+            let value = (rgb.x + rgb.y + rgb.z) as f64 / 3.0;
+            sum += value;
+            brightest = brightest.max(value);
+        }
+    }
+    (sum / (POWER_GRID * POWER_GRID) as f64).max(0.01 * brightest)
 }
 
 /// Emitters of at most this many triangles choose a triangle by the solid angle it subtends
@@ -327,7 +377,12 @@ impl SampledLight {
                     if area <= 0.0 || !area.is_finite() {
                         continue;
                     }
-                    total_area += area;
+                    let texture = emissive_texture(scene, triangle);
+                    let power = texture.as_ref().map_or(1.0, |t| texture_power(&t.0, &t.1));
+                    if power <= 0.0 {
+                        continue;
+                    }
+                    total_area += (area as f64 * power) as f32;
                     cumulative_area.push(total_area);
                     emitters.push(EmitterTriangle {
                         p0,
@@ -339,6 +394,8 @@ impl SampledLight {
                         double_sided: triangle.double_sided,
                         vertices: [p0, p1, p2].map(|p| p.as_dvec3()),
                         normal64,
+                        texture,
+                        power,
                     });
                 }
                 SampledLight::Area {
@@ -379,7 +436,7 @@ impl SampledLight {
         let mut total = 0.0;
         if triangles.len() > SOLID_ANGLE_CHOICE_TRIANGLES {
             for emitter in triangles {
-                total += solid_angle_proxy(emitter, point);
+                total += solid_angle_proxy(emitter, point) * emitter.power;
                 prepared.cumulative.push(total);
             }
             prepared.choice = if total > 0.0 {
@@ -391,7 +448,7 @@ impl SampledLight {
         }
         for emitter in triangles {
             let view = view_triangle(emitter, point).map(|(view, omega)| {
-                total += omega;
+                total += omega * emitter.power;
                 view
             });
             prepared.views.push(view);
@@ -476,7 +533,6 @@ impl SampledLight {
             SampledLight::Area {
                 triangles,
                 cumulative_area,
-                total_area,
                 ..
             } => {
                 let u = u.as_dvec2();
@@ -497,9 +553,9 @@ impl SampledLight {
                         )
                     }
                     TriangleChoice::PerSample => {
-                        let (index, ux, _) = pick_by_area(cumulative_area, u.x)?;
+                        // Probability: the triangle's slice of area × power.
+                        let (index, ux, chosen) = pick_by_area(cumulative_area, u.x)?;
                         let emitter = &triangles[index];
-                        let chosen = emitter.area as f64 / *total_area as f64;
                         (index, ux, chosen, view_triangle(emitter, point)?.0)
                     }
                 };
@@ -514,6 +570,20 @@ impl SampledLight {
             }
         }
     }
+}
+
+/// A triangle's emissive texture with its texture coordinates, if its material has one.
+fn emissive_texture(
+    scene: &Scene,
+    triangle: &SceneTriangle,
+) -> Option<Box<(BaseColourTexture, TriangleSurface)>> {
+    let surface = *scene.surfaces.get(triangle.surface? as usize)?;
+    let texture = scene
+        .materials
+        .get(surface.material as usize)?
+        .emissive
+        .clone()?;
+    Some(Box::new((texture, surface)))
 }
 
 /// `pick` over f32 cumulative areas.
@@ -556,7 +626,8 @@ fn sample_solid_angle(
         return None;
     }
     let target = (p + direction * distance).as_vec3();
-    let irradiance = emitter.luminance * (cos_theta * spherical.solid_angle() / chosen) as f32;
+    let irradiance =
+        emitter.luminance_at(target) * (cos_theta * spherical.solid_angle() / chosen) as f32;
     Some(LightSample {
         direction: direction.as_vec3(),
         distance: distance as f32,
@@ -588,7 +659,7 @@ fn sample_area(
         return None;
     }
     let d = distance.max(min_distance);
-    let irradiance = emitter.luminance
+    let irradiance = emitter.luminance_at(q)
         * (cos_theta * cos_emitter / (d * d) * (emitter.area as f64 / chosen) as f32);
     Some(LightSample {
         direction,

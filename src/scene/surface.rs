@@ -108,6 +108,9 @@ pub struct SurfaceMaterial {
     /// Light passes where alpha < cutoff (alphaMode MASK; BLEND as MASK at 0.5); −∞ for an
     /// opaque material (kept for its texture).
     pub alpha_cutoff: f32,
+    /// The emissive texture (sRGB RGB, read at the same texture coordinates), which scales the
+    /// triangle's emission (factor × strength) point by point.
+    pub emissive: Option<BaseColourTexture>,
 }
 
 impl SurfaceMaterial {

@@ -15,6 +15,7 @@ mod browser;
 mod cache_sequence;
 mod cli;
 mod crash_safety;
+mod emissive_texture;
 mod eval;
 mod export;
 mod fuzz_bake;

@@ -123,14 +123,11 @@ impl Loader<'_> {
         let mut texture = None;
         let mut set = 0;
         if let Some(info) = pbr.base_color_texture() {
-            let (transform, tex_coord) = texture_transform(self.raw_material(index));
+            let raw = self.raw_material(index);
+            let (transform, tex_coord) =
+                texture_transform(&raw["pbrMetallicRoughness"]["baseColorTexture"]);
             set = tex_coord.unwrap_or(info.tex_coord());
-            let sampler = info.texture().sampler();
-            let wrap = [sampler.wrap_s(), sampler.wrap_t()].map(|mode| match mode {
-                WrappingMode::ClampToEdge => Wrap::ClampToEdge,
-                WrappingMode::MirroredRepeat => Wrap::MirroredRepeat,
-                WrappingMode::Repeat => Wrap::Repeat,
-            });
+            let wrap = wrap_of(&info.texture().sampler());
             if let Some(image) = info.texture().source() {
                 match self.decoded_texture(image.index()) {
                     Ok(image) => {
@@ -152,7 +149,8 @@ impl Loader<'_> {
                 }
             }
         }
-        if texture.is_none() && cutoff == f32::NEG_INFINITY {
+        let emissive = self.emissive_texture(material, index, &mut set, texture.is_some())?;
+        if texture.is_none() && emissive.is_none() && cutoff == f32::NEG_INFINITY {
             self.alpha_materials.insert(index, None);
             return Ok(None);
         }
@@ -161,10 +159,60 @@ impl Loader<'_> {
             factor: Vec4::from(pbr.base_color_factor()),
             texture,
             alpha_cutoff: cutoff,
+            emissive,
         });
         let known = Some((id, set));
         self.alpha_materials.insert(index, known);
         Ok(known)
+    }
+
+    /// The emissive texture of material `index`, decoded, if it has one that reads TEXCOORD
+    /// set `set` (or sets it, when the base colour has no texture); another set is noted and
+    /// the emission stays the factor's.
+    fn emissive_texture(
+        &mut self,
+        material: &gltf::Material,
+        index: usize,
+        set: &mut u32,
+        has_base_texture: bool,
+    ) -> Result<Option<BaseColourTexture>, SceneError> {
+        let Some(info) = material.emissive_texture() else {
+            return Ok(None);
+        };
+        let raw = self.raw_material(index);
+        let (transform, tex_coord) = texture_transform(&raw["emissiveTexture"]);
+        let emissive_set = tex_coord.unwrap_or(info.tex_coord());
+        if has_base_texture && emissive_set != *set {
+            self.report.notes.push(format!(
+                "material '{}': its emissive texture reads TEXCOORD_{emissive_set} and its base \
+                 colour texture TEXCOORD_{set}; the emissive texture is not used",
+                material.name().unwrap_or("?")
+            ));
+            return Ok(None);
+        }
+        *set = emissive_set;
+        let Some(image) = info.texture().source() else {
+            return Ok(None);
+        };
+        match self.decoded_texture(image.index()) {
+            Ok(decoded) => Ok(Some(BaseColourTexture {
+                image: decoded,
+                transform,
+                wrap: wrap_of(&info.texture().sampler()),
+            })),
+            Err(TextureError::Refused(reason)) => Err(SceneError::BadImage {
+                path: self.path.into(),
+                image: image.index(),
+                reason,
+            }),
+            Err(TextureError::Unusable(reason)) => {
+                self.report.notes.push(format!(
+                    "emissive texture of material '{}' not used ({reason}); using the factor alone",
+                    material.name().unwrap_or("?")
+                ));
+                Ok(None)
+            }
+        }
     }
 
     /// Material `index` as the file's JSON has it (Null if unreadable).
@@ -245,11 +293,19 @@ impl Loader<'_> {
     }
 }
 
-/// KHR_texture_transform of `material`'s base colour texture info, from its JSON, and the
-/// TEXCOORD set it overrides (if it does). Missing or malformed fields keep their defaults.
-fn texture_transform(material: serde_json::Value) -> (TextureTransform, Option<u32>) {
-    let extension = &material["pbrMetallicRoughness"]["baseColorTexture"]["extensions"]
-        ["KHR_texture_transform"];
+/// A sampler's wrap modes (S, T).
+fn wrap_of(sampler: &gltf::texture::Sampler) -> [Wrap; 2] {
+    [sampler.wrap_s(), sampler.wrap_t()].map(|mode| match mode {
+        WrappingMode::ClampToEdge => Wrap::ClampToEdge,
+        WrappingMode::MirroredRepeat => Wrap::MirroredRepeat,
+        WrappingMode::Repeat => Wrap::Repeat,
+    })
+}
+
+/// KHR_texture_transform of a texture info, from its JSON, and the TEXCOORD set it overrides
+/// (if it does). Missing or malformed fields keep their defaults.
+fn texture_transform(info: &serde_json::Value) -> (TextureTransform, Option<u32>) {
+    let extension = &info["extensions"]["KHR_texture_transform"];
     let pair = |key: &str, default: Vec2| match extension[key].as_array().map(|a| a.as_slice()) {
         Some([x, y]) => match (x.as_f64(), y.as_f64()) {
             (Some(x), Some(y)) if x.is_finite() && y.is_finite() => Vec2::new(x as f32, y as f32),
