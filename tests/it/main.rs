@@ -5,14 +5,17 @@
 
 mod support;
 
+mod alpha_mask;
 mod bad_input;
 mod bake_cornell;
 mod bake_units;
+mod base_colour;
 mod bounce;
 mod browser;
 mod cache_sequence;
 mod cli;
 mod crash_safety;
+mod emissive_texture;
 mod eval;
 mod export;
 mod fuzz_bake;

@@ -28,7 +28,7 @@ const ACCEPTED: &[(&str, &str)] = &[
     ),
     (
         "KHR_texture_transform",
-        "only the mean of the base colour texture is used",
+        "read for alpha tests and the albedo sampled per bounce cell",
     ),
     (
         "KHR_materials_variants",

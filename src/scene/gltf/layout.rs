@@ -99,6 +99,8 @@ impl ParsedScene {
             bounds_max,
             content_hash: self.content_hash,
             report: self.report,
+            materials: self.materials,
+            surfaces: self.surfaces,
         })
     }
 
@@ -245,6 +247,7 @@ impl ParsedScene {
                 mesh: raw.mesh,
                 emission: raw.emission,
                 double_sided: raw.double_sided,
+                surface: raw.surface,
             };
             if triangle.is_degenerate() {
                 self.report.degenerate_triangles += 1;
