@@ -343,7 +343,7 @@ fn floor_sides(scene: &Scene, map: &LightMap) -> (f32, f32) {
             continue;
         }
         let (x, y) = (texel as u32 % map.width, texel as u32 / map.width);
-        let position = world_position(scene, triangle as usize, x, y, map.width);
+        let position = support::world_position(scene, triangle as usize, x, y, map.width);
         if position.x > 0.05 {
             dark = dark.max(map.texel(x, y)[0]);
         } else if position.x < -0.02 {
@@ -351,16 +351,6 @@ fn floor_sides(scene: &Scene, map: &LightMap) -> (f32, f32) {
         }
     }
     (dark, lit)
-}
-
-fn world_position(scene: &Scene, triangle: usize, x: u32, y: u32, size: u32) -> glam::Vec3 {
-    let t = &scene.triangles[triangle];
-    let at = glam::Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
-    let [a, b, c] = t.atlas_uv.map(|uv| uv * size as f32);
-    let area = (b - a).perp_dot(c - a);
-    let w1 = (at - a).perp_dot(c - a) / area;
-    let w2 = (b - a).perp_dot(at - a) / area;
-    t.positions[0] * (1.0 - w1 - w2) + t.positions[1] * w1 + t.positions[2] * w2
 }
 
 #[test]

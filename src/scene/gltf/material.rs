@@ -327,15 +327,20 @@ fn texture_transform(info: &serde_json::Value) -> (TextureTransform, Option<u32>
     (transform, tex_coord)
 }
 
-/// An encoded image decoded to RGBA8, what the decoder may allocate bounded as for the mean.
-fn decode_rgba8(bytes: &[u8]) -> Result<Texture, String> {
+/// An encoded image decoded, the decoder's allocations bounded by `MAX_DECODED_BYTES`.
+fn decode_bounded(bytes: &[u8]) -> Result<image::DynamicImage, String> {
     let mut reader = image::ImageReader::new(std::io::Cursor::new(bytes))
         .with_guessed_format()
         .map_err(|e| e.to_string())?;
     let mut limits = image::Limits::default();
     limits.max_alloc = Some(MAX_DECODED_BYTES);
     reader.limits(limits);
-    let decoded = reader.decode().map_err(|e| e.to_string())?.to_rgba8();
+    reader.decode().map_err(|e| e.to_string())
+}
+
+/// An encoded image decoded to RGBA8, what the decoder may allocate bounded as for the mean.
+fn decode_rgba8(bytes: &[u8]) -> Result<Texture, String> {
+    let decoded = decode_bounded(bytes)?.to_rgba8();
     let (width, height) = decoded.dimensions();
     Ok(Texture {
         width,
@@ -348,13 +353,7 @@ fn decode_rgba8(bytes: &[u8]) -> Result<Texture, String> {
 /// linear before averaging. What the decoder may allocate is bounded (`MAX_DECODED_BYTES`),
 /// and the image is converted to f32 a strip of rows at a time, not all at once.
 fn image_mean(bytes: &[u8]) -> Result<Vec3, String> {
-    let mut reader = image::ImageReader::new(std::io::Cursor::new(bytes))
-        .with_guessed_format()
-        .map_err(|e| e.to_string())?;
-    let mut limits = image::Limits::default();
-    limits.max_alloc = Some(MAX_DECODED_BYTES);
-    reader.limits(limits);
-    let decoded = reader.decode().map_err(|e| e.to_string())?;
+    let decoded = decode_bounded(bytes)?;
     let (width, height) = (decoded.width(), decoded.height());
     let pixel_count = (width as usize * height as usize).max(1);
     let mut sum = Vec3::ZERO;
