@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::bake::Bake;
-use crate::state::{LightSetting, LightingState, MAX_INTENSITY};
+use crate::state::{LightSetting, LightingState};
 
 const FORMAT_NAME: &str = "relight-state";
 const FORMAT_VERSION: u32 = 1;
@@ -126,15 +126,8 @@ impl StateFile {
         let mut state = LightingState::initial(bake.lights.len(), bake.objects.len());
         let mut dropped = Vec::new();
         for (name, setting) in &record.lights {
-            let valid = setting
-                .intensity
-                .iter()
-                .all(|c| c.is_finite() && (0.0..=MAX_INTENSITY).contains(c));
-            if !valid {
-                return Err(unreadable(format!(
-                    "light {name:?} has the intensity {:?}",
-                    setting.intensity
-                )));
+            if let Err(error) = crate::state::validate_intensity(setting.intensity) {
+                return Err(unreadable(format!("light {name:?}: {error}")));
             }
             match bake
                 .lights

@@ -87,15 +87,25 @@ pub struct BaseColourTexture {
 }
 
 impl BaseColourTexture {
-    /// The texel at `uv` (texture coordinates before the transform): linear RGB, alpha.
-    pub fn sample(&self, uv: Vec2) -> Vec4 {
+    /// The stored texel at `uv` (texture coordinates before the transform), RGBA8.
+    fn texel(&self, uv: Vec2) -> [u8; 4] {
         let uv = self.transform.apply(uv);
         let x = self.wrap[0].texel(uv.x, self.image.width);
         let y = self.wrap[1].texel(uv.y, self.image.height);
         let index = y as usize * self.image.width as usize + x as usize;
-        let [r, g, b, a] = self.image.rgba.get(index).copied().unwrap_or([255; 4]);
+        self.image.rgba.get(index).copied().unwrap_or([255; 4])
+    }
+
+    /// The texel at `uv`: linear RGB, alpha.
+    pub fn sample(&self, uv: Vec2) -> Vec4 {
+        let [r, g, b, a] = self.texel(uv);
         let linear = |c: u8| super::gltf::srgb_to_linear(c as f32 / 255.0);
         Vec4::new(linear(r), linear(g), linear(b), a as f32 / 255.0)
+    }
+
+    /// The texel's alpha at `uv` alone (no sRGB decoding: what an alpha test needs).
+    fn alpha(&self, uv: Vec2) -> f32 {
+        self.texel(uv)[3] as f32 / 255.0
     }
 }
 
@@ -126,6 +136,14 @@ impl SurfaceMaterial {
             None => self.factor,
         }
     }
+
+    /// factor.a × texture.a(uv): `colour_at(uv).w`, without decoding the colour.
+    pub fn alpha_at(&self, uv: Vec2) -> f32 {
+        match &self.texture {
+            Some(texture) => self.factor.w * texture.alpha(uv),
+            None => self.factor.w,
+        }
+    }
 }
 
 /// An alpha-tested or textured triangle's material (index into `Scene::materials`) and its texture
@@ -152,7 +170,7 @@ pub fn cut_out(
     point: Vec3,
 ) -> bool {
     let uv = surface.uv_at(super::barycentric(positions, point));
-    material.colour_at(uv).w < material.alpha_cutoff
+    material.alpha_at(uv) < material.alpha_cutoff
 }
 
 #[cfg(test)]

@@ -91,7 +91,7 @@ async fn acknowledged_changes_survive_kill_9_and_no_etag_names_other_bytes() {
             .expect("state JSON");
         let version = state["version"].as_u64().expect("version");
         // The one change that may have been in flight when the last server was killed.
-        let in_flight = (round > 0).then(|| (next_value - 1.0, lights.clone()));
+        let in_flight = (round > 0).then_some(next_value - 1.0);
         if version == acknowledged_version {
             for (light, value) in &acknowledged {
                 assert_eq!(
@@ -103,7 +103,7 @@ async fn acknowledged_changes_survive_kill_9_and_no_etag_names_other_bytes() {
         } else {
             // Saved but not answered: it must be the last change sent, one version on.
             assert_eq!(version, acknowledged_version + 1, "round {round}: {state}");
-            let (value, _) = in_flight.expect("a change was in flight");
+            let value = in_flight.expect("a change was in flight");
             assert!(
                 lights.iter().any(|l| intensity_of(&state, l) == value),
                 "round {round}: the unanswered change {value} is what moved the version"
@@ -115,9 +115,8 @@ async fn acknowledged_changes_survive_kill_9_and_no_etag_names_other_bytes() {
             unanswered_kept += 1;
         }
         // Old ETags get the tile again, never a 304 for what is now other content.
-        for (tag, _) in tagged.clone() {
-            let path = tag.split('|').next().expect("path");
-            let etag = tag.split('|').nth(1).expect("etag");
+        for key in tagged.keys() {
+            let (path, etag) = key.split_once('|').expect("path|etag");
             let response = client
                 .get(server.url(path))
                 .header("If-None-Match", etag)

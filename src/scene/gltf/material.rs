@@ -242,8 +242,11 @@ impl Loader<'_> {
         Ok(mean)
     }
 
-    /// The encoded bytes of an image (hashed into the scene's content hash).
-    fn image_bytes(&mut self, image_index: usize) -> Result<Vec<u8>, TextureError> {
+    /// The encoded bytes of an image, read (and hashed into the scene's content hash) once.
+    fn image_bytes(&mut self, image_index: usize) -> Result<Arc<[u8]>, TextureError> {
+        if let Some(bytes) = self.image_bytes.get(&image_index) {
+            return Ok(bytes.clone());
+        }
         // From the JSON, not `gltf::Image::source`, which unwraps a missing uri or mimeType.
         let image = self
             .gltf
@@ -289,6 +292,8 @@ impl Loader<'_> {
             (None, None) => return Err("the image has neither a uri nor a bufferView".into()),
         };
         self.hasher.update(&bytes);
+        let bytes: Arc<[u8]> = bytes.into();
+        self.image_bytes.insert(image_index, bytes.clone());
         Ok(bytes)
     }
 }

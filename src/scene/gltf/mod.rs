@@ -123,6 +123,7 @@ pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, Sce
         raw_json,
         alpha_materials: HashMap::new(),
         textures: HashMap::new(),
+        image_bytes: HashMap::new(),
         materials: Vec::new(),
         surfaces: Vec::new(),
         missing_uv: Vec::new(),
@@ -208,6 +209,9 @@ struct Loader<'a> {
     alpha_materials: HashMap<usize, Option<(u32, u32)>>,
     /// Decoded images kept for alpha tests, by image index.
     textures: HashMap<usize, std::sync::Arc<crate::scene::surface::Texture>>,
+    /// Encoded images read so far, by image index: each is read and hashed once, though both
+    /// the mean albedo and the sampled texture decode it.
+    image_bytes: HashMap<usize, std::sync::Arc<[u8]>>,
     materials: Vec<crate::scene::SurfaceMaterial>,
     surfaces: Vec<crate::scene::TriangleSurface>,
     /// Whether the file uses KHR_mesh_quantization (integer vertex attributes).
