@@ -1,7 +1,7 @@
 //! The albedo a bounce cell reflects with: the base colour (factor × texture at the texture
-//! coordinates, through KHR_texture_transform) sampled at every slot of every texel of the
-//! cell and averaged, ρ(c) = 1/|c| Σ_{t∈c} 1/|S_t| Σ_{s∈S_t} ρ(x_s); the mesh's mean albedo
-//! for triangles without a texture.
+//! coordinates, through KHR_texture_transform, × COLOR_0) sampled at every slot of every
+//! texel of the cell and averaged, ρ(c) = 1/|c| Σ_{t∈c} 1/|S_t| Σ_{s∈S_t} ρ(x_s); the mesh's
+//! mean albedo for plain triangles (no texture, no vertex colour, no alpha test).
 //!
 //! Bounced light is cached per cell (docs/architecture.md, bounced light), so a cell's
 //! albedo is the finest the cache can use: a texture's detail inside one cell is averaged,
@@ -37,10 +37,9 @@ fn texel_albedo(scene: &Scene, texels: &TexelMap, field: &CellField, texel: usiz
             .and_then(|s| scene.surfaces.get(s as usize))
             .and_then(|surface| {
                 let material = scene.materials.get(surface.material as usize)?;
-                material.texture.as_ref()?;
                 let at = texels.slot_position(x, y, k as u32);
                 let weights = atlas_weights(t.atlas_uv.map(|uv| uv * atlas), at);
-                Some(material.colour_at(surface.uv_at(weights)).truncate())
+                Some(surface.base_colour(material, weights).truncate())
             });
         sum += sampled.unwrap_or_else(|| Vec3::from(scene.meshes[t.mesh as usize].albedo));
         count += 1;

@@ -40,7 +40,8 @@ pub struct SceneTriangle {
     pub emission: Vec3,
     /// Whether an emissive triangle emits from both faces (`doubleSided` material).
     pub double_sided: bool,
-    /// For an alpha-tested or textured triangle, its index in `Scene::surfaces`.
+    /// For an alpha-tested, textured or vertex-coloured triangle, its index in
+    /// `Scene::surfaces`.
     pub surface: Option<u32>,
 }
 
@@ -97,7 +98,8 @@ pub struct MeshInstance {
     pub name: String,
     /// The toggleable object this mesh belongs to, if any.
     pub object: Option<ObjectId>,
-    /// Mean albedo (base colour factor × mean base colour texture), linear RGB.
+    /// Mean albedo (base colour factor × mean base colour texture × mean COLOR_0, weighted
+    /// by area), linear RGB.
     pub albedo: [f32; 3],
     /// TEXCOORD_1 → atlas UV: `atlas = uv · (su, sv) + (ou, ov)`.
     pub uv_scale_offset: [f32; 4],
@@ -187,9 +189,10 @@ pub struct Scene {
     /// xxh3-64 of the scene file and every file it references, as hex.
     pub content_hash: String,
     pub report: SceneReport,
-    /// Materials of alpha-tested and textured triangles (`TriangleSurface::material`).
+    /// Materials of alpha-tested, textured and vertex-coloured triangles
+    /// (`TriangleSurface::material`).
     pub materials: Vec<SurfaceMaterial>,
-    /// Texture coordinates of alpha-tested and textured triangles (`SceneTriangle::surface`).
+    /// Texture coordinates and vertex colours of those triangles (`SceneTriangle::surface`).
     pub surfaces: Vec<TriangleSurface>,
 }
 

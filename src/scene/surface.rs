@@ -2,10 +2,11 @@
 //! factor and texture (with its KHR_texture_transform and sampler wrap modes) and its alpha
 //! cutoff, and per triangle the texture coordinates it is sampled at.
 //!
-//! Alpha-tested triangles (alphaMode MASK, and BLEND, which the baker treats as MASK at 0.5)
-//! and textured ones carry a `TriangleSurface`: a ray meets an alpha-tested triangle only where
-//! alpha = factor.a × texture.a(uv) ≥ cutoff, and a cell's albedo is the base colour sampled
-//! at its texels (`bake::cell_albedo`). Textures are sampled at the nearest texel.
+//! Alpha-tested triangles (alphaMode MASK, and BLEND, which the baker treats as MASK at 0.5),
+//! textured ones and vertex-coloured ones (COLOR_0) carry a `TriangleSurface`: a ray meets an
+//! alpha-tested triangle only where alpha = factor.a × texture.a(uv) × COLOR_0.a ≥ cutoff, and
+//! a cell's albedo is the base colour factor × texture(uv) × COLOR_0 sampled at its texels
+//! (`bake::cell_albedo`). Textures are sampled at the nearest texel.
 
 use std::sync::Arc;
 
@@ -146,12 +147,14 @@ impl SurfaceMaterial {
     }
 }
 
-/// An alpha-tested or textured triangle's material (index into `Scene::materials`) and its texture
-/// coordinates (the set the base colour texture names) at the three corners.
+/// An alpha-tested, textured or vertex-coloured triangle's material (index into
+/// `Scene::materials`), its texture coordinates (the set the base colour texture names) and its
+/// COLOR_0 (linear RGBA, white without one) at the three corners.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TriangleSurface {
     pub material: u32,
     pub uv: [Vec2; 3],
+    pub colour: [Vec4; 3],
 }
 
 impl TriangleSurface {
@@ -159,18 +162,30 @@ impl TriangleSurface {
     pub fn uv_at(&self, weights: Vec3) -> Vec2 {
         self.uv[0] * weights.x + self.uv[1] * weights.y + self.uv[2] * weights.z
     }
+
+    /// COLOR_0 at barycentric weights.
+    pub fn colour_at(&self, weights: Vec3) -> Vec4 {
+        self.colour[0] * weights.x + self.colour[1] * weights.y + self.colour[2] * weights.z
+    }
+
+    /// The base colour at barycentric weights, as glTF defines it:
+    /// factor × texture(uv) × COLOR_0, linear RGB and alpha.
+    pub fn base_colour(&self, material: &SurfaceMaterial, weights: Vec3) -> Vec4 {
+        material.colour_at(self.uv_at(weights)) * self.colour_at(weights)
+    }
 }
 
 /// Whether a ray reaching `point` on the triangle `positions` passes through it: alpha there
-/// (factor × texture at the interpolated texture coordinates) is below the cutoff.
+/// (factor.a × texture.a at the interpolated texture coordinates × COLOR_0.a) is below the
+/// cutoff.
 pub fn cut_out(
     material: &SurfaceMaterial,
     surface: &TriangleSurface,
     positions: &[Vec3; 3],
     point: Vec3,
 ) -> bool {
-    let uv = surface.uv_at(super::barycentric(positions, point));
-    material.alpha_at(uv) < material.alpha_cutoff
+    let weights = super::barycentric(positions, point);
+    material.alpha_at(surface.uv_at(weights)) * surface.colour_at(weights).w < material.alpha_cutoff
 }
 
 #[cfg(test)]

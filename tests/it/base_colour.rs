@@ -69,11 +69,80 @@ fn red_white_scene(dir: &Path) -> std::path::PathBuf {
     path
 }
 
-#[test]
-fn bounced_light_takes_the_colour_of_the_texture_half_it_comes_from() {
-    let dir = support::temp_dir();
-    let path = red_white_scene(dir.path());
-    let scene = support::load(&path, 128, 32);
+/// The room of `red_white_scene` with an untextured floor whose COLOR_0 (normalized RGBA8) is
+/// red at its x < 0 corners and white at its x > 0 ones, interpolated between.
+fn vertex_coloured_scene(dir: &Path) -> std::path::PathBuf {
+    let path = red_white_scene(dir);
+    let mut gltf: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&path).expect("read")).expect("json");
+    let materials = gltf["materials"].as_array_mut().expect("materials");
+    let floor = materials
+        .iter_mut()
+        .find(|m| m["name"] == "floor")
+        .expect("floor material");
+    floor["pbrMetallicRoughness"]
+        .as_object_mut()
+        .expect("pbr")
+        .remove("baseColorTexture");
+    let colours: Vec<u8> = quad(2.0, 2.0)
+        .positions
+        .iter()
+        .flat_map(|p| {
+            if p[0] < 0.0 {
+                [255, 0, 0, 255]
+            } else {
+                [255, 255, 255, 255]
+            }
+        })
+        .collect();
+    add_colour_accessor(&mut gltf, "floor", &colours, "VEC4");
+    std::fs::write(&path, serde_json::to_vec(&gltf).expect("json")).expect("write gltf");
+    path
+}
+
+/// Gives mesh `mesh`'s primitives the COLOR_0 `bytes` (normalized UNSIGNED_BYTE of `kind`),
+/// in a buffer of their own (a data URI).
+fn add_colour_accessor(gltf: &mut serde_json::Value, mesh: &str, bytes: &[u8], kind: &str) {
+    use base64::Engine;
+    let components = match kind {
+        "VEC2" => 2,
+        "VEC3" => 3,
+        _ => 4,
+    };
+    let buffers = gltf["buffers"].as_array_mut().expect("buffers");
+    buffers.push(json!({
+        "byteLength": bytes.len(),
+        "uri": format!(
+            "data:application/octet-stream;base64,{}",
+            base64::engine::general_purpose::STANDARD.encode(bytes)
+        ),
+    }));
+    let buffer = buffers.len() - 1;
+    let views = gltf["bufferViews"].as_array_mut().expect("views");
+    views.push(json!({ "buffer": buffer, "byteLength": bytes.len() }));
+    let view = views.len() - 1;
+    let accessors = gltf["accessors"].as_array_mut().expect("accessors");
+    accessors.push(json!({
+        "bufferView": view,
+        "componentType": 5121,
+        "normalized": true,
+        "count": bytes.len() / components,
+        "type": kind,
+    }));
+    let accessor = accessors.len() - 1;
+    let meshes = gltf["meshes"].as_array_mut().expect("meshes");
+    let entry = meshes
+        .iter_mut()
+        .find(|m| m["name"] == mesh)
+        .expect("the mesh");
+    for primitive in entry["primitives"].as_array_mut().expect("primitives") {
+        primitive["attributes"]["COLOR_0"] = json!(accessor);
+    }
+}
+
+/// Bounced G/R on the wall's lower part, above the floor's left (x < 0) and right halves.
+fn wall_bounce_green_over_red(path: &Path) -> (f32, f32) {
+    let scene = support::load(path, 128, 32);
     let wall = |bounces| {
         let baked = support::bake_scene(&scene, &options(bounces));
         let state = LightingState::initial(baked.lights.len(), baked.objects.len());
@@ -94,13 +163,67 @@ fn bounced_light_takes_the_colour_of_the_texture_half_it_comes_from() {
         side[0] += with[0] - without[0];
         side[1] += with[1] - without[1];
     }
-    let (left_ratio, right_ratio) = (left[1] / left[0], right[1] / right[0]);
+    assert!(left[0] > 0.0 && right[0] > 0.0, "{left:?} {right:?}");
+    (left[1] / left[0], right[1] / right[0])
+}
+
+#[test]
+fn bounced_light_takes_the_colour_of_the_texture_half_it_comes_from() {
+    let dir = support::temp_dir();
+    let (left_ratio, right_ratio) = wall_bounce_green_over_red(&red_white_scene(dir.path()));
     println!(
         "wall bounce G/R: above the red half {left_ratio:.3}, above the white half {right_ratio:.3}"
     );
-    assert!(left[0] > 0.0 && right[0] > 0.0, "{left:?} {right:?}");
     assert!(
         left_ratio < 0.75 * right_ratio,
         "above red G/R {left_ratio}, above white {right_ratio}"
+    );
+}
+
+/// COLOR_0 multiplies the base colour where light bounces (glTF: factor × texture × COLOR_0),
+/// and the mesh's mean albedo with it.
+#[test]
+fn bounced_light_takes_the_colour_of_the_vertex_colours_it_comes_from() {
+    let dir = support::temp_dir();
+    let path = vertex_coloured_scene(dir.path());
+    let scene = support::load(&path, 128, 32);
+    let floor = scene
+        .meshes
+        .iter()
+        .find(|m| m.name == "floor")
+        .expect("floor");
+    // Mean of COLOR_0 over the floor: R 1, G and B ½ (red and white corners in equal area).
+    let [r, g, b] = floor.albedo;
+    assert!(
+        (r - 1.0).abs() < 1e-4 && (g - 0.5).abs() < 1e-4 && (b - 0.5).abs() < 1e-4,
+        "{:?}",
+        floor.albedo
+    );
+    let (left_ratio, right_ratio) = wall_bounce_green_over_red(&path);
+    println!(
+        "wall bounce G/R: above the reddened half {left_ratio:.3}, above the whiter half \
+         {right_ratio:.3}"
+    );
+    assert!(
+        left_ratio < 0.75 * right_ratio,
+        "above red G/R {left_ratio}, above white {right_ratio}"
+    );
+}
+
+/// A COLOR_0 the baker cannot read (VEC2) is refused, naming the accessor and the mesh.
+#[test]
+fn a_colour_attribute_of_the_wrong_type_is_refused_by_name() {
+    let dir = support::temp_dir();
+    let path = red_white_scene(dir.path());
+    let mut gltf: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&path).expect("read")).expect("json");
+    add_colour_accessor(&mut gltf, "floor", &[255; 8], "VEC2");
+    std::fs::write(&path, serde_json::to_vec(&gltf).expect("json")).expect("write gltf");
+    let error = relight::scene::load_scene(&path, &Default::default())
+        .expect_err("refused")
+        .to_string();
+    assert!(
+        error.contains("COLOR_0") && error.contains("floor"),
+        "{error}"
     );
 }

@@ -18,6 +18,10 @@ pub(super) enum Attribute {
     Position,
     Normal,
     TexCoord(u32),
+    /// COLOR_0: RGB (`alpha` false, VEC3) or RGBA (VEC4).
+    Colour {
+        alpha: bool,
+    },
     /// EXT_mesh_gpu_instancing's per-instance attributes.
     Translation,
     Rotation,
@@ -30,6 +34,7 @@ impl Attribute {
             Attribute::Position => "POSITION".into(),
             Attribute::Normal => "NORMAL".into(),
             Attribute::TexCoord(set) => format!("TEXCOORD_{set}"),
+            Attribute::Colour { .. } => "COLOR_0".into(),
             Attribute::Translation => "TRANSLATION".into(),
             Attribute::Rotation => "ROTATION".into(),
             Attribute::Scale => "SCALE".into(),
@@ -43,6 +48,8 @@ impl Attribute {
             Attribute::Translation | Attribute::Scale => Dimensions::Vec3,
             Attribute::TexCoord(_) => Dimensions::Vec2,
             Attribute::Rotation => Dimensions::Vec4,
+            Attribute::Colour { alpha: false } => Dimensions::Vec3,
+            Attribute::Colour { alpha: true } => Dimensions::Vec4,
         }
     }
 }
@@ -57,7 +64,8 @@ pub(super) struct Encoding {
 /// The component encodings `attribute` may use. glTF 2.0 core: POSITION and NORMAL are float,
 /// TEXCOORD_n float or normalized unsigned byte / short. With KHR_mesh_quantization
 /// (`quantized`): POSITION and TEXCOORD_n also any byte or short, normalized or not, and
-/// NORMAL normalized signed byte or short. EXT_mesh_gpu_instancing: TRANSLATION and SCALE
+/// NORMAL normalized signed byte or short. COLOR_0 is float or normalized unsigned byte /
+/// short (quantization adds nothing). EXT_mesh_gpu_instancing: TRANSLATION and SCALE
 /// float, ROTATION float (or, quantized, normalized signed byte / short).
 /// `Encoding::decode` reads every integer type.
 fn encoding_for(
@@ -72,7 +80,11 @@ fn encoding_for(
     );
     let allowed = match (attribute, data_type) {
         (_, DataType::F32) => true,
-        (Attribute::TexCoord(_), DataType::U8 | DataType::U16) if normalized => true,
+        (Attribute::TexCoord(_) | Attribute::Colour { .. }, DataType::U8 | DataType::U16)
+            if normalized =>
+        {
+            true
+        }
         (Attribute::Position | Attribute::TexCoord(_), _) => quantized && small_integer,
         (Attribute::Normal | Attribute::Rotation, DataType::I8 | DataType::I16) => {
             quantized && normalized
@@ -149,6 +161,7 @@ pub(super) fn read_floats<const N: usize>(
                         "; normalized I8 / I16 need KHR_mesh_quantization"
                     }
                     (Attribute::Translation | Attribute::Scale, _) => "",
+                    (Attribute::Colour { .. }, _) => ", or of normalized U8 / U16",
                     (_, true) => ", or of I8 / U8 / I16 / U16, normalized or not",
                 }
             )

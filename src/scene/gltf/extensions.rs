@@ -41,12 +41,12 @@ const ACCEPTED: &[(&str, &str)] = &[
     ),
     (
         "EXT_texture_webp",
-        "textures that only exist as WebP fall back to the factor",
+        "WebP images are decoded (in preference to a fallback source)",
     ),
 ];
 
 /// Texture extensions whose images relight cannot decode.
-pub(super) const UNDECODABLE_TEXTURES: &[&str] = &["KHR_texture_basisu", "EXT_texture_webp"];
+pub(super) const UNDECODABLE_TEXTURES: &[&str] = &["KHR_texture_basisu"];
 
 /// What to do about Draco geometry: glTF Transform decodes it on read, and its CLI does not
 /// encode it again unless asked (its maintainer, glTF-Transform issue #150).

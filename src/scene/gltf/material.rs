@@ -2,8 +2,10 @@
 //! colour texture, decoded from sRGB to linear, cached per image). A texture that cannot be
 //! read or decoded is a note (the factor alone is used); one the loader refuses to read (a
 //! file outside the scene's folder, not a regular file, over `MAX_IMAGE_BYTES`) is an error.
-//! A texture whose only image is KHR_texture_basisu (KTX2) or EXT_texture_webp has no decoder
-//! here: it is noted once and the factor alone is used.
+//! EXT_texture_webp images are decoded (the `image` crate's pure-Rust WebP decoder) in
+//! preference to a texture's fallback source. A texture whose only image is
+//! KHR_texture_basisu (KTX2) has no decoder here: it is noted once and the factor alone is
+//! used.
 //!
 //! Alpha-tested materials (alphaMode MASK, and BLEND, taken as MASK at 0.5 and noted) and
 //! materials with a decodable base colour texture become a `SurfaceMaterial` that keeps the
@@ -51,7 +53,7 @@ impl Loader<'_> {
             return Ok(factor);
         };
         let texture = info.texture();
-        let Some(image) = texture.source() else {
+        let Some(image) = self.texture_source(&texture) else {
             // Only a KTX2 or WebP image (or none at all): the factor, noted once per texture.
             if self.noted_textures.insert(texture.index()) {
                 let why = match self.undecodable_textures.get(&texture.index()) {
@@ -69,7 +71,7 @@ impl Loader<'_> {
             }
             return Ok(factor);
         };
-        let image_index = image.index();
+        let image_index = image;
         if let Some(mean) = self.albedo_cache.get(&image_index) {
             return Ok(factor * *mean);
         }
@@ -128,8 +130,8 @@ impl Loader<'_> {
                 texture_transform(&raw["pbrMetallicRoughness"]["baseColorTexture"]);
             set = tex_coord.unwrap_or(info.tex_coord());
             let wrap = wrap_of(&info.texture().sampler());
-            if let Some(image) = info.texture().source() {
-                match self.decoded_texture(image.index()) {
+            if let Some(image) = self.texture_source(&info.texture()) {
+                match self.decoded_texture(image) {
                     Ok(image) => {
                         texture = Some(BaseColourTexture {
                             image,
@@ -140,7 +142,7 @@ impl Loader<'_> {
                     Err(TextureError::Refused(reason)) => {
                         return Err(SceneError::BadImage {
                             path: self.path.into(),
-                            image: image.index(),
+                            image,
                             reason,
                         })
                     }
@@ -164,6 +166,23 @@ impl Loader<'_> {
         let known = Some((id, set));
         self.alpha_materials.insert(index, known);
         Ok(known)
+    }
+
+    /// An opaque, untextured material as rays see it (its factor alone), for primitives whose
+    /// COLOR_0 varies the base colour; cached per material (`None`: glTF's default material).
+    pub(super) fn plain_material(&mut self, material: &gltf::Material) -> u32 {
+        if let Some(&id) = self.plain_materials.get(&material.index()) {
+            return id;
+        }
+        let id = self.materials.len() as u32;
+        self.materials.push(SurfaceMaterial {
+            factor: Vec4::from(material.pbr_metallic_roughness().base_color_factor()),
+            texture: None,
+            alpha_cutoff: f32::NEG_INFINITY,
+            emissive: None,
+        });
+        self.plain_materials.insert(material.index(), id);
+        id
     }
 
     /// The emissive texture of material `index`, decoded, if it has one that reads TEXCOORD
@@ -191,10 +210,10 @@ impl Loader<'_> {
             return Ok(None);
         }
         *set = emissive_set;
-        let Some(image) = info.texture().source() else {
+        let Some(image) = self.texture_source(&info.texture()) else {
             return Ok(None);
         };
-        match self.decoded_texture(image.index()) {
+        match self.decoded_texture(image) {
             Ok(decoded) => Ok(Some(BaseColourTexture {
                 image: decoded,
                 transform,
@@ -202,7 +221,7 @@ impl Loader<'_> {
             })),
             Err(TextureError::Refused(reason)) => Err(SceneError::BadImage {
                 path: self.path.into(),
-                image: image.index(),
+                image,
                 reason,
             }),
             Err(TextureError::Unusable(reason)) => {
@@ -223,6 +242,20 @@ impl Loader<'_> {
             .and_then(|m| m.get(index))
             .cloned()
             .unwrap_or_default()
+    }
+
+    /// The image a texture reads: its EXT_texture_webp source where it names one (the
+    /// decoder reads WebP), else its core `source` (PNG or JPEG; a KTX2-only texture has none).
+    fn texture_source(&self, texture: &gltf::Texture) -> Option<usize> {
+        let images = self.gltf.document.as_json().images.len();
+        let webp = self
+            .raw_json
+            .as_ref()
+            .and_then(|root| root.get("textures")?.get(texture.index()))
+            .and_then(|entry| entry["extensions"]["EXT_texture_webp"]["source"].as_u64())
+            .and_then(|index| usize::try_from(index).ok())
+            .filter(|&index| index < images);
+        webp.or_else(|| texture.source().map(|image| image.index()))
     }
 
     /// An image decoded to RGBA8 (kept for alpha tests and sampled albedo), cached per image.

@@ -5,7 +5,7 @@
 //! alternate their winding as the spec says); points and lines are skipped, with one note per
 //! mesh.
 
-use glam::{Mat3, Mat4, Vec2, Vec3};
+use glam::{Mat3, Mat4, Vec2, Vec3, Vec4};
 use gltf::mesh::Mode;
 
 use super::accessor::{self, Attribute};
@@ -45,9 +45,11 @@ struct Primitive {
     /// Whether the primitive has TEXCOORD_1 (else `uvs` are zero).
     has_uv: bool,
     indices: Vec<u32>,
-    /// For an alpha-tested or textured material: its index in `Scene::materials` and, per
-    /// vertex, the texture coordinates its texture reads.
+    /// For an alpha-tested, textured or vertex-coloured primitive: its material's index in
+    /// `Scene::materials` and, per vertex, the texture coordinates its texture reads.
     alpha: Option<(u32, Vec<Vec2>)>,
+    /// COLOR_0 (linear RGBA; alpha 1 for VEC3), unless absent or white everywhere.
+    colours: Option<Vec<Vec4>>,
 }
 
 /// A mesh's world transform: the matrix, its normal matrix, and whether it mirrors.
@@ -124,9 +126,14 @@ impl Loader<'_> {
             }
             let material = primitive.material();
             let albedo = self.albedo(&material)?;
-            let alpha = self.surface_material(&material)?;
-            data.alpha = match alpha {
+            data.alpha = match self.surface_material(&material)? {
                 Some((id, set)) => Some((id, self.texture_uvs(name, &primitive, set, &data)?)),
+                // COLOR_0 varies the base colour of an otherwise plain material: rays need it
+                // per triangle too, with no texture to read.
+                None if data.colours.is_some() => Some((
+                    self.plain_material(&material),
+                    vec![Vec2::ZERO; data.positions.len()],
+                )),
                 None => None,
             };
             let emission = Vec3::from(material.emissive_factor())
@@ -246,10 +253,17 @@ impl Loader<'_> {
                 }),
                 None => [geometric; 3],
             };
+            let colour = order.map(|i| {
+                data.colours
+                    .as_ref()
+                    .and_then(|colours| colours.get(i).copied())
+                    .unwrap_or(Vec4::ONE)
+            });
             let surface = data.alpha.as_ref().map(|&(material, ref uvs)| {
                 self.surfaces.push(TriangleSurface {
                     material,
                     uv: order.map(|i| uvs.get(i).copied().unwrap_or(Vec2::ZERO)),
+                    colour,
                 });
                 self.surfaces.len() as u32 - 1
             });
@@ -262,7 +276,10 @@ impl Loader<'_> {
             };
             let area = 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length();
             sums.area += area;
-            sums.albedo += albedo * area;
+            // The mesh's mean albedo: ρ̄ = Σ A_t ρ_material c̄_t / Σ A_t, c̄_t the mean COLOR_0
+            // of the triangle's corners.
+            let mean_colour = (colour[0] + colour[1] + colour[2]).truncate() / 3.0;
+            sums.albedo += albedo * mean_colour * area;
             if triangle.emission.max_element() > 0.0 && area > 0.0 {
                 sums.emission_triangles
                     .push(self.raw_triangles.len() as u32);
@@ -417,6 +434,7 @@ fn read_primitive(
             Attribute::Position => gltf::Semantic::Positions,
             Attribute::Normal => gltf::Semantic::Normals,
             Attribute::TexCoord(set) => gltf::Semantic::TexCoords(set),
+            Attribute::Colour { .. } => gltf::Semantic::Colors(0),
             // Node attributes (EXT_mesh_gpu_instancing), never a primitive's.
             Attribute::Translation | Attribute::Rotation | Attribute::Scale => return None,
         };
@@ -447,6 +465,40 @@ fn read_primitive(
     };
     let normals = match attribute(Attribute::Normal) {
         Some(accessor) => Some(read3(Attribute::Normal, accessor)?),
+        None => None,
+    };
+    let colours = match attribute(Attribute::Colour { alpha: false }) {
+        Some(accessor) => {
+            let which = Attribute::Colour {
+                alpha: accessor.dimensions() == gltf::accessor::Dimensions::Vec4,
+            };
+            let colours: Vec<Vec4> = match which {
+                Attribute::Colour { alpha: true } => {
+                    accessor::read_floats::<4>(&accessor, which, buffers, quantized)
+                        .map(|v| v.into_iter().map(Vec4::from).collect())
+                }
+                _ => accessor::read_floats::<3>(&accessor, which, buffers, quantized)
+                    .map(|v| v.into_iter().map(|c| Vec3::from(c).extend(1.0)).collect()),
+            }
+            .map_err(bad_accessor(which.name(), &accessor))?;
+            if colours.len() != positions.len() {
+                return Err(bad_mesh(format!(
+                    "COLOR_0 has {} entries for {} positions",
+                    colours.len(),
+                    positions.len()
+                )));
+            }
+            if colours
+                .iter()
+                .any(|c| !c.is_finite() || c.min_element() < 0.0)
+            {
+                return Err(bad_mesh(
+                    "COLOR_0 holds a negative, NaN or infinite component".into(),
+                ));
+            }
+            // Colours above 1 are kept: COLOR_0 multiplies the base colour as it stands.
+            colours.iter().any(|c| *c != Vec4::ONE).then_some(colours)
+        }
         None => None,
     };
     let indices: Vec<u32> = match primitive.indices() {
@@ -487,6 +539,7 @@ fn read_primitive(
         has_uv,
         indices,
         alpha: None,
+        colours,
     })
 }
 

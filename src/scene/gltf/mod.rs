@@ -122,6 +122,7 @@ pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, Sce
         instanced: instancing::instanced_nodes(raw_json.as_ref()),
         raw_json,
         alpha_materials: HashMap::new(),
+        plain_materials: HashMap::new(),
         textures: HashMap::new(),
         image_bytes: HashMap::new(),
         materials: Vec::new(),
@@ -207,6 +208,8 @@ struct Loader<'a> {
     raw_json: Option<serde_json::Value>,
     /// Alpha-tested materials by glTF material index: index in `materials` and TEXCOORD set.
     alpha_materials: HashMap<usize, Option<(u32, u32)>>,
+    /// Plain materials made for vertex-coloured primitives (`plain_material`), by material.
+    plain_materials: HashMap<Option<usize>, u32>,
     /// Decoded images kept for alpha tests, by image index.
     textures: HashMap<usize, std::sync::Arc<crate::scene::surface::Texture>>,
     /// Encoded images read so far, by image index: each is read and hashed once, though both

@@ -1,5 +1,6 @@
 //! glTF files as real exporters write them, built by hand byte by byte: required extensions
-//! that do not change what is baked load (and a texture only given as KTX2 is noted once),
+//! that do not change what is baked load (a texture only given as KTX2 is noted once, a WebP
+//! one is decoded),
 //! compressed geometry and unknown required extensions are refused by name, and
 //! KHR_mesh_quantization attributes load to the same triangles as their float twin, strips
 //! and fans become triangles of the right winding (points and lines are noted), and every
@@ -97,6 +98,57 @@ fn a_texture_only_given_as_ktx2_falls_back_to_the_factor_noted_once() {
         notes[0].contains("texture 0") && notes[0].contains("factor"),
         "{}",
         notes[0]
+    );
+}
+
+/// EXT_texture_webp: the WebP image is decoded and preferred over the texture's fallback PNG
+/// source (here a white one), so the albedo is the WebP's colour.
+#[test]
+fn a_webp_texture_is_decoded_in_preference_to_its_fallback() {
+    let encode = |rgb: [u8; 3], webp: bool| {
+        let mut bytes = Vec::new();
+        let pixels = [rgb, rgb, rgb, rgb].concat();
+        let colour = image::ExtendedColorType::Rgb8;
+        if webp {
+            image::codecs::webp::WebPEncoder::new_lossless(&mut bytes)
+                .encode(&pixels, 2, 2, colour)
+                .expect("encode webp");
+        } else {
+            image::ImageEncoder::write_image(
+                image::codecs::png::PngEncoder::new(&mut bytes),
+                &pixels,
+                2,
+                2,
+                colour,
+            )
+            .expect("encode png");
+        }
+        bytes
+    };
+    let mut json = with_required(&["EXT_texture_webp"]);
+    json["images"] = json!([
+        { "uri": data_uri(&encode([255, 255, 255], false)).replace("application/octet-stream", "image/png") },
+        { "uri": data_uri(&encode([255, 0, 0], true)).replace("application/octet-stream", "image/webp") },
+    ]);
+    json["textures"] =
+        json!([{ "source": 0, "extensions": { "EXT_texture_webp": { "source": 1 } } }]);
+    json["materials"] = json!([{ "pbrMetallicRoughness": { "baseColorTexture": { "index": 0 } } }]);
+    json["meshes"][0]["primitives"][0]["material"] = json!(0);
+    let scene = load_json(&json).unwrap_or_else(|e| panic!("{e}"));
+    let [r, g, b] = scene.meshes[0].albedo;
+    assert!(
+        (r - 1.0).abs() < 1e-3 && g < 1e-3 && b < 1e-3,
+        "albedo {:?}",
+        scene.meshes[0].albedo
+    );
+    assert!(
+        !scene
+            .report
+            .notes
+            .iter()
+            .any(|n| n.contains("webp") || n.contains("WebP")),
+        "{:?}",
+        scene.report.notes
     );
 }
 
