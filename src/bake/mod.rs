@@ -12,6 +12,7 @@ pub mod cell_albedo;
 pub mod cells;
 pub mod condition;
 pub mod direct_lighting;
+pub mod emitter;
 pub mod indirect;
 pub mod raster;
 pub mod ray_spawn;

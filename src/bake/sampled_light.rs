@@ -15,15 +15,18 @@
 //! stand-in for it (≤ 4096), or ∝ area (more); the estimate divides by that probability, so
 //! each choice is unbiased and only the noise differs.
 //!
-//! An emissive texture scales the luminance point by point: L(x) = L · texture(uv(x)), and
-//! each triangle's choice weight is multiplied by its `power` (the texture's mean over it), so
-//! a black triangle is never chosen and a dim one seldom.
+//! An emissive texture scales the luminance point by point: L(x) = L · texture(uv(x)); each
+//! triangle's choice weight is multiplied by its `power` (the texture's mean over it), so a
+//! black triangle is never chosen and a dim one seldom, and within a textured triangle a
+//! piece of about one texture texel is picked by its power before it is sampled
+//! (`emitter`), so emission is sampled texel by texel.
 
-use glam::{DVec2, DVec3, Vec2, Vec3};
+use glam::{DVec2, Vec2, Vec3};
 
+use super::emitter;
+pub use super::emitter::EmitterTriangle;
 use super::ray_spawn::surface_offset;
 use super::spherical_triangle::{SphericalTriangle, MIN_SOLID_ANGLE};
-use crate::scene::surface::{BaseColourTexture, TriangleSurface};
 use crate::scene::{AtlasSpec, Light, LightKind, Scene, SceneTriangle};
 
 /// A point being lit: where it is, its shading normal, the geometric normal turned to
@@ -130,65 +133,6 @@ pub enum SampledLight {
     },
 }
 
-/// One emitting triangle, prepared for sampling.
-pub struct EmitterTriangle {
-    pub p0: Vec3,
-    pub edge1: Vec3,
-    pub edge2: Vec3,
-    /// Unit front-face normal (counter-clockwise winding).
-    pub normal: Vec3,
-    pub area: f32,
-    pub luminance: Vec3,
-    pub double_sided: bool,
-    /// The vertices in f64, for solid angles.
-    vertices: [DVec3; 3],
-    normal64: DVec3,
-    /// The emissive texture and the corners' texture coordinates, if the emission is textured.
-    texture: Option<Box<(BaseColourTexture, TriangleSurface)>>,
-    /// Factor on the choice weight: the texture's mean RGB over the triangle (1 untextured).
-    power: f64,
-}
-
-/// Stratified points per side of the grid a textured emitter's `power` is averaged over.
-const POWER_GRID: u32 = 8;
-
-impl EmitterTriangle {
-    /// The luminance at `target`, a point of the triangle: L · texture(uv(target)).
-    fn luminance_at(&self, target: Vec3) -> Vec3 {
-        match &self.texture {
-            None => self.luminance,
-            Some(textured) => {
-                let (texture, surface) = textured.as_ref();
-                let corners = [self.p0, self.p0 + self.edge1, self.p0 + self.edge2];
-                let weights = crate::scene::barycentric(&corners, target);
-                self.luminance * texture.sample(surface.uv_at(weights)).truncate()
-            }
-        }
-    }
-}
-
-/// The mean of a texture's RGB over a triangle, at `POWER_GRID`² stratified points mapped
-/// uniformly onto it (b1 = 1 − √x, b2 = y√x), at least 1 % of the texture's brightest sample
-/// there, so a thin bright line the grid misses still gets chosen now and then. Zero only when
-/// every sample is black.
-fn texture_power(texture: &BaseColourTexture, surface: &TriangleSurface) -> f64 {
-    let (mut sum, mut brightest) = (0.0f64, 0.0f64);
-    for i in 0..POWER_GRID {
-        for j in 0..POWER_GRID {
-            let x = (i as f32 + 0.5) / POWER_GRID as f32;
-            let y = (j as f32 + 0.5) / POWER_GRID as f32;
-            let root = x.sqrt();
-            let (b1, b2) = (1.0 - root, y * root);
-            let weights = Vec3::new(1.0 - b1 - b2, b1, b2);
-            let rgb = texture.sample(surface.uv_at(weights)).truncate();
-            let value = (rgb.x + rgb.y + rgb.z) as f64 / 3.0;
-            sum += value;
-            brightest = brightest.max(value);
-        }
-    }
-    (sum / (POWER_GRID * POWER_GRID) as f64).max(0.01 * brightest)
-}
-
 /// Emitters of at most this many triangles choose a triangle by the solid angle it subtends
 /// from the point (all of them are measured once per point, ≈ 0.1 µs each).
 pub const SOLID_ANGLE_CHOICE_TRIANGLES: usize = 64;
@@ -293,7 +237,7 @@ fn range_window(distance: f32, range: Option<f32>) -> f32 {
 
 /// Picks an index from cumulative weights with `x` ∈ [0,1), and returns x rescaled to [0,1)
 /// within the picked slice (so one random number serves both choices).
-fn pick(cumulative: &[f64], x: f64) -> Option<(usize, f64, f64)> {
+pub(super) fn pick(cumulative: &[f64], x: f64) -> Option<(usize, f64, f64)> {
     let total = *cumulative.last()?;
     let target = x * total;
     let index = cumulative
@@ -361,42 +305,12 @@ impl SampledLight {
                 },
             },
             LightKind::Area { triangles, .. } => {
-                let mut emitters = Vec::with_capacity(triangles.len());
-                let mut cumulative_area = Vec::with_capacity(triangles.len());
+                let emitters = emitter::emitters(scene, triangles);
+                let mut cumulative_area = Vec::with_capacity(emitters.len());
                 let mut total_area = 0.0f32;
-                for &t in triangles {
-                    let triangle = &scene.triangles[t as usize];
-                    let [p0, p1, p2] = triangle.positions;
-                    let cross = (p1 - p0).cross(p2 - p0);
-                    let area = 0.5 * cross.length();
-                    let cross64 =
-                        (p1.as_dvec3() - p0.as_dvec3()).cross(p2.as_dvec3() - p0.as_dvec3());
-                    let Some(normal64) = cross64.try_normalize() else {
-                        continue;
-                    };
-                    if area <= 0.0 || !area.is_finite() {
-                        continue;
-                    }
-                    let texture = emissive_texture(scene, triangle);
-                    let power = texture.as_ref().map_or(1.0, |t| texture_power(&t.0, &t.1));
-                    if power <= 0.0 {
-                        continue;
-                    }
-                    total_area += (area as f64 * power) as f32;
+                for emitter in &emitters {
+                    total_area += (emitter.area as f64 * emitter.power) as f32;
                     cumulative_area.push(total_area);
-                    emitters.push(EmitterTriangle {
-                        p0,
-                        edge1: p1 - p0,
-                        edge2: p2 - p0,
-                        normal: cross / (2.0 * area),
-                        area,
-                        luminance: triangle.emission,
-                        double_sided: triangle.double_sided,
-                        vertices: [p0, p1, p2].map(|p| p.as_dvec3()),
-                        normal64,
-                        texture,
-                        power,
-                    });
                 }
                 SampledLight::Area {
                     triangles: emitters,
@@ -559,7 +473,17 @@ impl SampledLight {
                         (index, ux, chosen, view_triangle(emitter, point)?.0)
                     }
                 };
-                let emitter = &triangles[index];
+                // A textured triangle cut into pieces: one picked by its power, then sampled.
+                let whole = &triangles[index];
+                let (emitter, ux, chosen, view) = match whole.pick_piece(ux)? {
+                    (piece, ux, probability) if !std::ptr::eq(piece, whole) => (
+                        piece,
+                        ux,
+                        chosen * probability,
+                        view_triangle(piece, point)?.0,
+                    ),
+                    _ => (whole, ux, chosen, view),
+                };
                 let u = DVec2::new(ux, u.y);
                 match view {
                     TriangleView::Spherical(spherical) => {
@@ -570,20 +494,6 @@ impl SampledLight {
             }
         }
     }
-}
-
-/// A triangle's emissive texture with its texture coordinates, if its material has one.
-fn emissive_texture(
-    scene: &Scene,
-    triangle: &SceneTriangle,
-) -> Option<Box<(BaseColourTexture, TriangleSurface)>> {
-    let surface = *scene.surfaces.get(triangle.surface? as usize)?;
-    let texture = scene
-        .materials
-        .get(surface.material as usize)?
-        .emissive
-        .clone()?;
-    Some(Box::new((texture, surface)))
 }
 
 /// `pick` over f32 cumulative areas.
