@@ -107,13 +107,19 @@ impl<'a> DirectLighting<'a> {
             for (index, light) in self.lights.iter().enumerate() {
                 let n = light.samples_per_point();
                 let weight = 1.0 / (covered as f32 * n as f32);
-                let rotation =
-                    sampler::unit_pair(&[self.seed, source as u32, k as u32, index as u32]);
+                // One R2 sequence per texel and light, rotated per texel (Cranley–Patterson),
+                // over its slots and their light samples together: slot k takes points
+                // k·n … k·n + n − 1, so the texel's |S|·n light samples are one
+                // low-discrepancy set, not |S| independently rotated ones.
+                let rotation = sampler::unit_pair(&[self.seed, source as u32, index as u32]);
                 light.prepare(&point, &mut prepared);
                 for j in 0..n {
-                    let Some(sample) =
-                        light.sample_li(&prepared, sampler::r2(j, rotation), self.min_distance)
-                    else {
+                    let sequence_index = (k as u32).wrapping_mul(n).wrapping_add(j);
+                    let Some(sample) = light.sample_li(
+                        &prepared,
+                        sampler::r2(sequence_index, rotation),
+                        self.min_distance,
+                    ) else {
                         continue;
                     };
                     if sample.irradiance.max_element() <= 0.0 {
