@@ -1,12 +1,55 @@
 //! `relight eval SCENE -o DIR`: speed against accuracy (`relight::eval`), with a progress bar,
 //! then the headline figures on stdout.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
+use clap::Args;
+
+use relight::eval::cycles::CyclesOptions;
 
 use super::args::SceneArgs;
 use super::progress;
+
+/// Blender Cycles as a second curve in the bake-quality chart (opt-in).
+#[derive(Args, Clone)]
+pub struct CyclesArgs {
+    /// A python with bpy 4.5, numpy and OpenEXR (the oracle's venv): adds Cycles' own
+    /// time-against-error curve, both against a converged Cycles reference.
+    #[arg(long, value_name = "PATH")]
+    cycles_python: Option<PathBuf>,
+    /// The folder of the oracle's scripts (cycles_bake.py, atlas_vs_meshes.py).
+    #[arg(long, value_name = "DIR", default_value = "../shared/oracle")]
+    oracle: PathBuf,
+    /// Cycles' samples per texel along its curve.
+    #[arg(long, value_delimiter = ',', default_value = "16,64,256")]
+    cycles_samples: Vec<u32>,
+    /// Samples per texel of the converged Cycles reference.
+    #[arg(long, default_value_t = 1024)]
+    cycles_reference_samples: u32,
+    /// Texels per side of the reference, per mesh.
+    #[arg(long, default_value_t = 128)]
+    cycles_resolution: u32,
+}
+
+impl CyclesArgs {
+    fn options(&self) -> Result<Option<CyclesOptions>> {
+        let Some(python) = &self.cycles_python else {
+            return Ok(None);
+        };
+        if self.cycles_reference_samples == 0 || self.cycles_resolution == 0 {
+            bail!("--cycles-reference-samples and --cycles-resolution must be positive");
+        }
+        let options = CyclesOptions {
+            samples: self.cycles_samples.clone(),
+            reference_samples: self.cycles_reference_samples,
+            resolution: self.cycles_resolution,
+            ..CyclesOptions::new(python.clone(), self.oracle.clone())
+        };
+        options.check()?;
+        Ok(Some(options))
+    }
+}
 
 pub fn run(
     scene: &Path,
@@ -14,16 +57,22 @@ pub fn run(
     states: Option<usize>,
     quick: bool,
     bounces: Option<u32>,
+    cycles: &CyclesArgs,
     scene_args: &SceneArgs,
 ) -> Result<()> {
     if states == Some(0) {
         bail!("--states must be at least 1");
+    }
+    let cycles = cycles.options()?;
+    if cycles.is_none() {
+        eprintln!("Cycles curve skipped (opt-in: --cycles-python PATH, see ../shared/oracle)");
     }
     let options = relight::eval::EvalOptions {
         overrides: scene_args.overrides(),
         states,
         quick,
         bounces,
+        cycles,
     };
     let bar = progress::eval_bar();
     let started = std::time::Instant::now();
@@ -62,6 +111,24 @@ pub fn run(
         );
     }
     println!("pruning bounds hold: {}", h.prune_bounds_hold);
+    if let Some(cycles) = &results.cycles {
+        for row in &cycles.equal_error {
+            match (row.relight_seconds, row.speed_up) {
+                (Some(relight), Some(speed_up)) => println!(
+                    "Cycles {} spp: rel. RMSE {:.4} in {:.2} s; relight reaches it in {:.2} s \
+                     ({speed_up:.2}× faster)",
+                    row.cycles_samples, row.rel_rmse, row.cycles_seconds, relight
+                ),
+                _ => println!(
+                    "Cycles {} spp: rel. RMSE {:.4} in {:.2} s; relight's curve does not reach it",
+                    row.cycles_samples, row.rel_rmse, row.cycles_seconds
+                ),
+            }
+        }
+        for note in &cycles.notes {
+            println!("{note}");
+        }
+    }
     println!("report: {}", output.join("report.md").display());
     Ok(())
 }

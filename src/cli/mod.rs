@@ -125,6 +125,8 @@ enum Command {
         #[arg(long)]
         bounces: Option<u32>,
         #[command(flatten)]
+        cycles: eval::CyclesArgs,
+        #[command(flatten)]
         scene_args: SceneArgs,
     },
 }
@@ -180,7 +182,16 @@ pub fn run(cli: Cli) -> Result<()> {
             states,
             quick,
             bounces,
+            cycles,
             scene_args,
-        } => eval::run(&scene, &output, states, quick, bounces, &scene_args),
+        } => eval::run(
+            &scene,
+            &output,
+            states,
+            quick,
+            bounces,
+            &cycles,
+            &scene_args,
+        ),
     }
 }

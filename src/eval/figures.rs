@@ -7,6 +7,7 @@ use std::path::Path;
 use anyhow::{Context, Result};
 
 use super::charts::{Figure, Marker, Panel, Point, Series};
+use super::cycles::{CurvePoint, CyclesComparison};
 use super::heatmap::{self, HeatScale, PanelImage, TexelKind};
 use super::metrics::error_map;
 use super::runs::{BakeQualityRow, Method, ModelErrors, PruneRow, StateMaps};
@@ -19,7 +20,7 @@ const PANEL: (u32, u32) = (600, 460);
 
 /// Figure 1: error against bake time, one series per sub-texel count, points labelled with
 /// their area-light sample counts.
-pub fn bake_quality(rows: &[BakeQualityRow]) -> Figure {
+pub fn bake_quality(rows: &[BakeQualityRow], cycles: Option<&CyclesComparison>) -> Figure {
     let mut subsamples: Vec<u32> = rows.iter().map(|r| r.subsamples).collect();
     subsamples.dedup();
     let series = |value: fn(&BakeQualityRow) -> f64| -> Vec<Series> {
@@ -43,23 +44,71 @@ pub fn bake_quality(rows: &[BakeQualityRow]) -> Figure {
             })
             .collect()
     };
+    let mut panels = vec![
+        Panel {
+            title: "RMSE against the converged reference".into(),
+            x_label: "bake time (s)".into(),
+            y_label: "RMSE (lux)".into(),
+            series: series(|r| r.error.rmse),
+        },
+        Panel {
+            title: "Mean relative error against the reference".into(),
+            x_label: "bake time (s)".into(),
+            y_label: "mean relative error".into(),
+            series: series(|r| r.error.mean_relative),
+        },
+    ];
+    if let Some(cycles) = cycles {
+        panels.push(against_cycles(cycles));
+    }
     Figure {
-        title: "Bake quality against bake time (labels: area-light samples)".into(),
-        panels: vec![
-            Panel {
-                title: "RMSE against the converged reference".into(),
-                x_label: "bake time (s)".into(),
-                y_label: "RMSE (lux)".into(),
-                series: series(|r| r.error.rmse),
-            },
-            Panel {
-                title: "Mean relative error against the reference".into(),
-                x_label: "bake time (s)".into(),
-                y_label: "mean relative error".into(),
-                series: series(|r| r.error.mean_relative),
-            },
-        ],
+        title: "Bake quality against bake time (labels: area-light samples; Cycles: samples)"
+            .into(),
+        panels,
         panel_size: PANEL,
+    }
+}
+
+/// Figure 1's third panel: relight's curves and Cycles' against one converged Cycles
+/// reference (`cycles`).
+fn against_cycles(cycles: &CyclesComparison) -> Panel {
+    let curve = |points: &[CurvePoint]| -> Vec<Point> {
+        points
+            .iter()
+            .map(|p| Point::labelled(p.seconds, p.rel_rmse, p.label.clone()))
+            .collect()
+    };
+    let mut series: Vec<Series> = cycles
+        .relight
+        .iter()
+        .enumerate()
+        .map(|(i, (n, points))| Series {
+            name: format!("relight, {n}×{n} sub-texel"),
+            points: curve(points),
+            joined: true,
+            marker: if i == 0 {
+                Marker::Circle
+            } else {
+                Marker::Square
+            },
+            ..Series::default()
+        })
+        .collect();
+    series.push(Series {
+        name: "Blender Cycles, same atlas".into(),
+        points: curve(&cycles.cycles),
+        joined: true,
+        marker: Marker::Triangle,
+        ..Series::default()
+    });
+    Panel {
+        title: format!(
+            "Against Cycles at {} samples ({}² per mesh)",
+            cycles.reference_samples, cycles.reference_resolution
+        ),
+        x_label: "bake time (s)".into(),
+        y_label: "relative RMSE".into(),
+        series,
     }
 }
 

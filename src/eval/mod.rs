@@ -12,6 +12,7 @@
 
 pub mod bounces;
 pub mod charts;
+pub mod cycles;
 pub mod figures;
 pub mod heatmap;
 pub mod metrics;
@@ -127,6 +128,8 @@ pub struct Results {
     pub bounces: Vec<bounces::BounceRow>,
     /// Heat map of the service's bake's bounced share of each texel's light.
     pub bounced_share_map: String,
+    /// relight against Blender Cycles at equal error (`--cycles-python`; None without it).
+    pub cycles: Option<cycles::CyclesComparison>,
     pub headline: Headline,
     /// Every file written, relative to the output directory.
     pub files: Vec<String>,
@@ -167,6 +170,10 @@ pub fn command_line(scene_path: &Path, out: &Path, options: &EvalOptions, plan: 
     if plan.quick {
         words.push("--quick".into());
     }
+    if let Some(cycles) = &options.cycles {
+        words.push(format!("--cycles-python {}", cycles.python.display()));
+        words.push(format!("--oracle {}", cycles.oracle.display()));
+    }
     words.join(" ")
 }
 
@@ -202,7 +209,12 @@ pub fn run(
     let scene = parsed.lay_out(&overrides).with_context(loading)?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
 
-    let total = plan.steps();
+    let sweep = plan.sweep_area_samples.len() * plan.sweep_subsamples.len();
+    let total = plan.steps()
+        + options
+            .cycles
+            .as_ref()
+            .map_or(0, |c| (1 + sweep + c.samples.len()) as u64);
     let mut done = 0u64;
     let mut step = |what: &str| {
         progress(done, total, what);
@@ -213,7 +225,25 @@ pub fn run(
     // 1. Bake quality against bake time.
     step("converged reference of the initial state");
     let (reference_seconds, reference) = timed(|| bake::rebake(&scene, &plan.reference, &initial));
-    let bake_quality = runs::bake_quality(&scene, &plan, &reference, &mut step);
+    let cycles_work = out.join("cycles");
+    let keep = options.cycles.as_ref().map(|_| cycles_work.as_path());
+    if let Some(dir) = keep {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let (bake_quality, relight_atlases) =
+        runs::bake_quality(&scene, &plan, &reference, keep, &mut step)?;
+    let cycles = match &options.cycles {
+        Some(cycles_options) => Some(cycles::compare(
+            cycles_options,
+            scene_path,
+            &scene,
+            &plan.bake,
+            &relight_atlases,
+            &cycles_work,
+            &mut step,
+        )?),
+        None => None,
+    };
     step("the per-state references' own error");
     let check = bake::rebake(&scene, &plan.state_reference, &initial);
     let state_reference_check = metrics::compare(&reference, &check);
@@ -299,6 +329,7 @@ pub fn run(
         failure,
         bounces: bounce_rows,
         bounced_share_map,
+        cycles,
         files: Vec::new(),
         plan,
     };

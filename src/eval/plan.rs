@@ -24,6 +24,8 @@ pub struct EvalOptions {
     pub quick: bool,
     /// Bounces of the service's bake (default `bake::DEFAULT_BOUNCES`).
     pub bounces: Option<u32>,
+    /// Blender Cycles as a second baker in figure 1 (`--cycles-python`); None skips it.
+    pub cycles: Option<super::cycles::CyclesOptions>,
 }
 
 /// Seed of the references' samples: anything far from the bakes' seed.

@@ -9,12 +9,14 @@
 //! 3. `pruning`: bakes pruned at several thresholds against the unpruned exact compose.
 //! 4. `failure_state`: the state where the poster's model is furthest from rebake.
 
+use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::cycles;
 use super::metrics::{compare, ErrorStats};
 use super::plan::Plan;
 use super::states::{changes_between, EvalState};
@@ -92,12 +94,17 @@ pub struct BakeQualityRow {
     pub error: ErrorStats,
 }
 
+/// Bakes every sweep point and compares it with `reference`; with `keep`, also writes each
+/// one's light map there as `relight_s{subsamples}_a{area samples}.exr` (for the Cycles
+/// comparison), returned with the rows.
 pub fn bake_quality(
     scene: &Scene,
     plan: &Plan,
     reference: &LightMap,
+    keep: Option<&Path>,
     step: &mut dyn FnMut(&str),
-) -> Vec<BakeQualityRow> {
+) -> Result<(Vec<BakeQualityRow>, Vec<cycles::RelightAtlas>)> {
+    let mut kept = Vec::new();
     let initial = LightingState::initial(scene.lights.len(), scene.objects.len());
     let mut rows = Vec::new();
     for &subsamples in &plan.sweep_subsamples {
@@ -113,6 +120,17 @@ pub fn bake_quality(
             let (seconds, baked) = timed(|| bake::bake(scene, &options, &|_| {}));
             let index = TileIndex::new(&baked);
             let map = compose_state(&baked, &index, &initial, Model::Exact);
+            if let Some(dir) = keep {
+                let exr = dir.join(format!("relight_s{subsamples}_a{area_samples}.exr"));
+                encode::write_lightmap(&map, &exr, false, 1.0)
+                    .with_context(|| format!("writing {}", exr.display()))?;
+                kept.push(cycles::RelightAtlas {
+                    subsamples,
+                    area_samples,
+                    seconds,
+                    exr,
+                });
+            }
             rows.push(BakeQualityRow {
                 subsamples,
                 area_samples,
@@ -122,7 +140,7 @@ pub fn bake_quality(
             });
         }
     }
-    rows
+    Ok((rows, kept))
 }
 
 // ---- 2. Ways to reach a new state ----

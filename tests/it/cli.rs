@@ -171,4 +171,40 @@ fn bad_flags_are_explained() {
         !dir.path().join("a.bake").exists(),
         "a refused bake writes nothing"
     );
+    // The Cycles comparison is checked before anything runs: a python that does not exist,
+    // and an oracle folder without its scripts, are named, and no report is begun.
+    let eval_out = dir.path().join("eval");
+    let output = relight(&[
+        "eval",
+        &scene,
+        "-o",
+        &eval_out.to_string_lossy(),
+        "--quick",
+        "--cycles-python",
+        &dir.path().join("no-python").to_string_lossy(),
+    ]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        !output.status.success()
+            && stderr.contains("--cycles-python")
+            && stderr.contains("no-python"),
+        "{stderr}"
+    );
+    let output = relight(&[
+        "eval",
+        &scene,
+        "-o",
+        &eval_out.to_string_lossy(),
+        "--quick",
+        "--cycles-python",
+        env!("CARGO_BIN_EXE_relight"),
+        "--oracle",
+        &dir.path().to_string_lossy(),
+    ]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        !output.status.success() && stderr.contains("cycles_bake.py"),
+        "{stderr}"
+    );
+    assert!(!eval_out.exists(), "a refused eval writes nothing");
 }

@@ -29,6 +29,7 @@ fn quick_eval_writes_a_complete_and_honest_report() {
         states: Some(3),
         quick: true,
         bounces: None,
+        cycles: None,
     };
     let results = eval::run(
         &support::repo_path("scenes/cornell.gltf"),
@@ -119,6 +120,9 @@ fn quick_eval_writes_a_complete_and_honest_report() {
         "bounces.png",
         "## Bounced light",
         "--quick",
+        // Without `--cycles-python` the Cycles curve is skipped, and the report says how to
+        // ask for it.
+        "Cycles' curve was skipped",
     ] {
         assert!(
             report.contains(needle),

@@ -217,6 +217,80 @@ fn bake_quality_section(w: &mut String, r: &Results) {
         );
     }
     let _ = writeln!(w, "\n{}\n", figure1_meaning(r));
+    against_cycles_section(w, r);
+}
+
+/// Figure 1's third panel in words: relight and Cycles against one Cycles reference.
+fn against_cycles_section(w: &mut String, r: &Results) {
+    let Some(c) = &r.cycles else {
+        let _ = writeln!(w, "Blender Cycles' curve was skipped: it is opt-in (`--cycles-python PATH`, the oracle's python; `--oracle DIR`, its scripts).\n");
+        return;
+    };
+    let _ = writeln!(w, "### Against Blender Cycles\n");
+    let _ = writeln!(
+        w,
+        "Third panel: relight's sweep and Cycles' own bake of the same atlas, both compared with one converged Cycles bake ({} samples per texel, {}² per mesh, {} bounces; {} s) by the oracle's `atlas_vs_meshes.py` (chart interiors, relative RMSE of luminance over every mesh). Cycles' time is its bake alone (import and set-up excluded); relight's is the whole term bake. Commands:\n",
+        c.reference_samples,
+        c.reference_resolution,
+        c.bounces,
+        sig(c.reference_seconds)
+    );
+    for command in &c.commands {
+        let _ = writeln!(w, "    {command}");
+    }
+    let _ = writeln!(w);
+    let _ = writeln!(
+        w,
+        "| baker | setting | time | relative RMSE | ratio of means |"
+    );
+    let _ = writeln!(w, "|---|---|---:|---:|---:|");
+    for (n, points) in &c.relight {
+        for p in points {
+            let _ = writeln!(
+                w,
+                "| relight | {n}×{n} sub-texel, {} area samples | {} | {} | {} |",
+                p.label,
+                ms(p.seconds),
+                sig(p.rel_rmse),
+                sig(p.ratio_of_means)
+            );
+        }
+    }
+    for p in &c.cycles {
+        let _ = writeln!(
+            w,
+            "| Cycles | {} samples | {} | {} | {} |",
+            p.label,
+            ms(p.seconds),
+            sig(p.rel_rmse),
+            sig(p.ratio_of_means)
+        );
+    }
+    let _ = writeln!(w);
+    for e in &c.equal_error {
+        let _ = match (e.relight_seconds, e.speed_up) {
+            (Some(t), Some(speed_up)) => writeln!(
+                w,
+                "- At Cycles' {} samples (relative RMSE {}, {}): relight needs {}, **{:.2}× faster**.",
+                e.cycles_samples,
+                sig(e.rel_rmse),
+                ms(e.cycles_seconds),
+                ms(t),
+                speed_up
+            ),
+            _ => writeln!(
+                w,
+                "- At Cycles' {} samples (relative RMSE {}, {}): relight's curve does not reach that error.",
+                e.cycles_samples,
+                sig(e.rel_rmse),
+                ms(e.cycles_seconds)
+            ),
+        };
+    }
+    for note in &c.notes {
+        let _ = writeln!(w, "- {note}");
+    }
+    let _ = writeln!(w);
 }
 
 /// Section 2: ways to reach a new state (figure 2, its table and the states).

@@ -183,7 +183,10 @@ fn write_file(dir: &Path, name: &str, contents: &str, files: &mut Vec<String>) -
 pub fn write(out: &Path, mut results: Results) -> Result<Results> {
     let mut files = Vec::new();
     for (stem, figure) in [
-        ("bake_quality", figures::bake_quality(&results.bake_quality)),
+        (
+            "bake_quality",
+            figures::bake_quality(&results.bake_quality, results.cycles.as_ref()),
+        ),
         (
             "ways_to_a_state",
             figures::ways_to_a_state(&results.method_summary),
