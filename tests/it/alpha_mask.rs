@@ -1,5 +1,5 @@
 //! Alpha-tested materials (alphaMode MASK, and BLEND taken as MASK at 0.5): light passes where
-//! alpha = baseColorFactor.a × baseColorTexture.a < alphaCutoff, for shadow rays and bounce
+//! alpha = baseColorFactor.a × baseColorTexture.a × COLOR_0.a < alphaCutoff, for shadow rays and bounce
 //! rays alike. A striped fence between a lamp and a floor casts a striped shadow.
 
 use crate::support;
@@ -155,6 +155,30 @@ fn a_masked_fence_casts_a_fence_shaped_shadow() {
     let state = LightingState::initial(baked.lights.len(), baked.objects.len());
     let map = support::compose_state(&baked, &state, Model::Exact);
     assert_striped_shadow(&scene, &map, &STRIPES, 0.5);
+}
+
+/// COLOR_0's alpha multiplies the texture's: an opaque fence whose vertex alpha runs from 0 at
+/// x = −½ to 1 at x = +½ lets the lamp through where it is below the cutoff, its x < 0 half.
+#[test]
+fn vertex_alpha_cuts_the_fence_where_it_falls_below_the_cutoff() {
+    let dir = support::temp_dir();
+    let path = fence_scene(dir.path(), &[255; 8], "MASK", false, false);
+    let mut gltf: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&path).expect("read")).expect("json");
+    let colours: Vec<u8> = quad_facing(1.0, 1.0, [0.0, -1.0, 0.0])
+        .positions
+        .iter()
+        .flat_map(|p| [255, 255, 255, if p[0] < 0.0 { 0 } else { 255 }])
+        .collect();
+    support::handmade::add_colour_accessor(&mut gltf, "fence", &colours, "VEC4");
+    std::fs::write(&path, serde_json::to_vec(&gltf).expect("json")).expect("write gltf");
+    let scene = support::load(&path, 128, 32);
+    let baked = support::bake_scene(&scene, &options(0));
+    let state = LightingState::initial(baked.lights.len(), baked.objects.len());
+    let map = support::compose_state(&baked, &state, Model::Exact);
+    // Stripe by stripe, the alpha the fence has there: below ½ on its x < 0 half only.
+    let effective = [0, 0, 0, 0, 255, 255, 255, 255];
+    assert_striped_shadow(&scene, &map, &effective, 0.5);
 }
 
 #[test]

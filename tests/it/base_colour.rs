@@ -95,49 +95,9 @@ fn vertex_coloured_scene(dir: &Path) -> std::path::PathBuf {
             }
         })
         .collect();
-    add_colour_accessor(&mut gltf, "floor", &colours, "VEC4");
+    support::handmade::add_colour_accessor(&mut gltf, "floor", &colours, "VEC4");
     std::fs::write(&path, serde_json::to_vec(&gltf).expect("json")).expect("write gltf");
     path
-}
-
-/// Gives mesh `mesh`'s primitives the COLOR_0 `bytes` (normalized UNSIGNED_BYTE of `kind`),
-/// in a buffer of their own (a data URI).
-fn add_colour_accessor(gltf: &mut serde_json::Value, mesh: &str, bytes: &[u8], kind: &str) {
-    use base64::Engine;
-    let components = match kind {
-        "VEC2" => 2,
-        "VEC3" => 3,
-        _ => 4,
-    };
-    let buffers = gltf["buffers"].as_array_mut().expect("buffers");
-    buffers.push(json!({
-        "byteLength": bytes.len(),
-        "uri": format!(
-            "data:application/octet-stream;base64,{}",
-            base64::engine::general_purpose::STANDARD.encode(bytes)
-        ),
-    }));
-    let buffer = buffers.len() - 1;
-    let views = gltf["bufferViews"].as_array_mut().expect("views");
-    views.push(json!({ "buffer": buffer, "byteLength": bytes.len() }));
-    let view = views.len() - 1;
-    let accessors = gltf["accessors"].as_array_mut().expect("accessors");
-    accessors.push(json!({
-        "bufferView": view,
-        "componentType": 5121,
-        "normalized": true,
-        "count": bytes.len() / components,
-        "type": kind,
-    }));
-    let accessor = accessors.len() - 1;
-    let meshes = gltf["meshes"].as_array_mut().expect("meshes");
-    let entry = meshes
-        .iter_mut()
-        .find(|m| m["name"] == mesh)
-        .expect("the mesh");
-    for primitive in entry["primitives"].as_array_mut().expect("primitives") {
-        primitive["attributes"]["COLOR_0"] = json!(accessor);
-    }
 }
 
 /// Bounced G/R on the wall's lower part, above the floor's left (x < 0) and right halves.
@@ -217,7 +177,7 @@ fn a_colour_attribute_of_the_wrong_type_is_refused_by_name() {
     let path = red_white_scene(dir.path());
     let mut gltf: serde_json::Value =
         serde_json::from_slice(&std::fs::read(&path).expect("read")).expect("json");
-    add_colour_accessor(&mut gltf, "floor", &[255; 8], "VEC2");
+    support::handmade::add_colour_accessor(&mut gltf, "floor", &[255; 8], "VEC2");
     std::fs::write(&path, serde_json::to_vec(&gltf).expect("json")).expect("write gltf");
     let error = relight::scene::load_scene(&path, &Default::default())
         .expect_err("refused")

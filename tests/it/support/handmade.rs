@@ -97,3 +97,39 @@ pub fn edited_triangle_error(edit: impl FnOnce(&mut Value)) -> SceneError {
         Err(error) => error,
     }
 }
+
+/// Gives mesh `mesh`'s primitives the COLOR_0 `bytes` (normalized UNSIGNED_BYTE of `kind`),
+/// in a buffer of their own (a data URI).
+pub fn add_colour_accessor(gltf: &mut serde_json::Value, mesh: &str, bytes: &[u8], kind: &str) {
+    let components = match kind {
+        "VEC2" => 2,
+        "VEC3" => 3,
+        _ => 4,
+    };
+    let buffers = gltf["buffers"].as_array_mut().expect("buffers");
+    buffers.push(json!({
+        "byteLength": bytes.len(),
+        "uri": data_uri(bytes),
+    }));
+    let buffer = buffers.len() - 1;
+    let views = gltf["bufferViews"].as_array_mut().expect("views");
+    views.push(json!({ "buffer": buffer, "byteLength": bytes.len() }));
+    let view = views.len() - 1;
+    let accessors = gltf["accessors"].as_array_mut().expect("accessors");
+    accessors.push(json!({
+        "bufferView": view,
+        "componentType": 5121,
+        "normalized": true,
+        "count": bytes.len() / components,
+        "type": kind,
+    }));
+    let accessor = accessors.len() - 1;
+    let meshes = gltf["meshes"].as_array_mut().expect("meshes");
+    let entry = meshes
+        .iter_mut()
+        .find(|m| m["name"] == mesh)
+        .expect("the mesh");
+    for primitive in entry["primitives"].as_array_mut().expect("primitives") {
+        primitive["attributes"]["COLOR_0"] = json!(accessor);
+    }
+}
