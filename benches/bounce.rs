@@ -94,6 +94,7 @@ fn main() {
         path: scene_path.display().to_string(),
         hash: scene.content_hash.clone(),
         overrides: serde_json::to_value(options).unwrap_or_default(),
+        unwrapper: None,
     };
     store::save(&direct, record(&direct_options), &dir.path().join("d.bake")).expect("save");
     store::save(

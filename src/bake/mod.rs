@@ -236,6 +236,34 @@ pub struct BakeReport {
     pub bounce_candidates: u64,
     #[serde(default)]
     pub bounce_escaped: u64,
+    /// What the unwrap made, when meshes were unwrapped (charts, texels per unit).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unwrap: Option<crate::scene::UnwrapReport>,
+}
+
+impl BakeReport {
+    /// Covered texels over atlas texels: how much of the atlas the charts fill, whatever
+    /// made the UVs (gutters and dilated texels count as empty).
+    pub fn fill_ratio(&self, atlas: AtlasSpec) -> f64 {
+        self.covered_texels as f64 / atlas.texel_count().max(1) as f64
+    }
+}
+
+/// Seconds each phase of one bake took: a measurement for the bake summary, never recorded.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BakeTimings {
+    /// Rasterizing every triangle into the atlas (`TexelMap`).
+    pub texel_map: f64,
+    /// Building the BVHs of the static and the toggleable geometry.
+    pub bvh: f64,
+    /// Bounced light's cells and gather table.
+    pub bounced: f64,
+    /// Direct light, tile by tile.
+    pub direct: f64,
+    /// Terms folded, pruned and laid out.
+    pub assemble: f64,
+    /// The whole bake.
+    pub total: f64,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -304,8 +332,28 @@ pub fn progress_units(scene: &Scene, options: &BakeOptions) -> u64 {
 /// Bakes every term of the scene. `progress` is called with the units just done (see
 /// `progress_units`: a tile of direct light each, and bounced light's share).
 pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync)) -> Bake {
+    bake_timed(scene, options, progress).0
+}
+
+/// `bake`, and how long each of its phases took.
+pub fn bake_timed(
+    scene: &Scene,
+    options: &BakeOptions,
+    progress: &(dyn Fn(u64) + Sync),
+) -> (Bake, BakeTimings) {
+    let started = std::time::Instant::now();
+    let mut lap = started;
+    let mut split = || {
+        let now = std::time::Instant::now();
+        let seconds = (now - lap).as_secs_f64();
+        lap = now;
+        seconds
+    };
+    let mut timings = BakeTimings::default();
     let texels = TexelMap::build(scene, options.subsamples, options.dilation, options.seed);
+    timings.texel_map = split();
     let tracer = SceneTracer::new(scene);
+    timings.bvh = split();
     let lighting = DirectLighting::new(scene, &texels, options);
     let emitter_object: Vec<Option<u32>> = scene
         .lights
@@ -314,9 +362,12 @@ pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync
         .collect();
     let (indirect, indirect_stats) =
         bake_bounced(scene, options, &texels, &tracer, &lighting, progress);
+    timings.bounced = split();
     let (gathered, shadow_rays) = bake_tiles(scene, &lighting, &tracer, &emitter_object, progress);
+    timings.direct = split();
     let peaks = light_peaks(&gathered, scene.lights.len());
     let assembled = assemble_terms(scene, options, gathered);
+    timings.assemble = split();
     let mut report = bake_report(scene, options, &texels, shadow_rays, &assembled.pruned);
     for (light, peak) in scene.lights.iter().zip(&peaks) {
         if *peak <= 0.0 {
@@ -336,7 +387,9 @@ pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync
         &assembled.shadowed_static,
         &mut report.notes,
     );
-    Bake {
+    timings.total = started.elapsed().as_secs_f64();
+    tracing::debug!("bake phases: {timings:?}");
+    let bake = Bake {
         atlas: scene.atlas,
         options: options.clone(),
         scene_hash: scene.content_hash.clone(),
@@ -359,7 +412,8 @@ pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync
         data: assembled.data,
         indirect,
         report,
-    }
+    };
+    (bake, timings)
 }
 
 /// Bounced light's cells and gather table, when the options ask for bounces.
@@ -539,6 +593,7 @@ fn bake_report(
         degenerate_triangles: scene.report.degenerate_triangles,
         zero_uv_area_triangles: scene.report.zero_uv_area_triangles,
         notes: scene.report.notes.clone(),
+        unwrap: scene.report.unwrap.clone(),
         ..BakeReport::default()
     }
 }

@@ -34,6 +34,11 @@ pub struct SceneArgs {
     /// without it are unwrapped.
     #[arg(long)]
     uv: Option<UvSource>,
+    /// Texel density of unwrapped meshes, in texels per scene unit, the same everywhere
+    /// (default: the highest at which every chart fits the atlas). Refused, naming the
+    /// density that fits, if it does not fit.
+    #[arg(long, value_name = "TEXELS")]
+    texels_per_unit: Option<f32>,
 }
 
 impl SceneArgs {
@@ -49,6 +54,7 @@ impl SceneArgs {
             tile_size: self.tile_size,
             uv_layout: self.uv_layout,
             uv: self.uv,
+            texels_per_unit: self.texels_per_unit,
         }
     }
 }

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use anyhow::Result;
 
-use relight::bake::Bake;
+use relight::bake::{Bake, BakeTimings};
 use relight::scene::load_scene;
 use relight::store::{self, Manifest};
 
@@ -20,30 +20,77 @@ pub fn run(
 ) -> Result<()> {
     let overrides = scene_args.overrides();
     let options = bake_args.options();
+    let load_started = std::time::Instant::now();
     let loaded = load_scene(scene, &overrides)?;
+    let load = LoadTimings {
+        seconds: load_started.elapsed().as_secs_f64(),
+        unwrap_seconds: loaded.report.unwrap_seconds,
+        triangles: loaded.triangles.len(),
+        meshes: loaded.meshes.len(),
+    };
     let bar = progress::bake_bar(relight::bake::progress_units(&loaded, &options));
-    let (baked, manifest, seconds) =
+    let (baked, manifest, timings) =
         store::reuse::bake_into(scene, &loaded, &overrides, &options, output, &|n| {
             bar.inc(n)
         })?;
     drop(loaded);
     bar.finish_and_clear();
     println!("baked {} → {}", scene.display(), output.display());
-    print_summary(&baked, &manifest, seconds);
+    print_summary(&baked, &manifest, &load, &timings);
     Ok(())
 }
 
-/// The summary after the first line: atlas, rays, terms, layout, warnings and notes.
-fn print_summary(baked: &Bake, manifest: &Manifest, seconds: f64) {
+/// How long loading the scene took, and how large it was.
+struct LoadTimings {
+    seconds: f64,
+    unwrap_seconds: Option<f64>,
+    triangles: usize,
+    meshes: usize,
+}
+
+/// The summary after the first line: atlas, fill, rays, terms, layout, times, warnings and
+/// notes.
+fn print_summary(baked: &Bake, manifest: &Manifest, load: &LoadTimings, timings: &BakeTimings) {
     let report = &baked.report;
+    let seconds = timings.total;
     println!(
-        "  atlas {}×{} in {}×{} tiles; {} texels covered, {} dilated",
+        "  atlas {}×{} in {}×{} tiles; {} texels covered, {} dilated; fill ratio {:.3} \
+         (covered / atlas texels)",
         baked.atlas.width,
         baked.atlas.height,
         baked.atlas.tiles_x(),
         baked.atlas.tiles_y(),
         report.covered_texels,
-        report.dilated_texels
+        report.dilated_texels,
+        report.fill_ratio(baked.atlas)
+    );
+    if let Some(unwrap) = &report.unwrap {
+        println!(
+            "  unwrapped {} meshes: {} charts at {:.3} texels per unit{}",
+            unwrap.meshes,
+            unwrap.charts,
+            unwrap.texels_per_unit,
+            if unwrap.density_fixed {
+                " (--texels-per-unit)"
+            } else {
+                " (the highest that fits)"
+            }
+        );
+    }
+    println!(
+        "  times: load {:.2} s ({} triangles, {} meshes{}), bake {seconds:.2} s (texel map \
+         {:.2} s, BVH build {:.2} s, bounced light {:.2} s, direct light {:.2} s, terms {:.2} s)",
+        load.seconds,
+        load.triangles,
+        load.meshes,
+        load.unwrap_seconds
+            .map(|s| format!("; unwrap {s:.2} s"))
+            .unwrap_or_default(),
+        timings.texel_map,
+        timings.bvh,
+        timings.bounced,
+        timings.direct,
+        timings.assemble
     );
     println!(
         "  {} shadow rays in {seconds:.2} s ({:.2} M rays/s, {:.0} texels/s)",

@@ -14,6 +14,15 @@ pub fn run(bake_dir: &Path, model: Model, state_output: &StateOutput) -> Result<
     let (baked, _) = store::load(bake_dir)?;
     let initial = LightingState::initial(baked.lights.len(), baked.objects.len());
     let state = apply_sets(&baked, &initial, &state_output.sets)?;
-    let map = compose::compose_state(&baked, &TileIndex::new(&baked), &state, model);
+    let index = TileIndex::new(&baked);
+    let started = std::time::Instant::now();
+    let map = compose::compose_state(&baked, &index, &state, model);
+    eprintln!(
+        "composed {}×{} ({} terms) in {:.1} ms",
+        map.width,
+        map.height,
+        baked.terms.len(),
+        started.elapsed().as_secs_f64() * 1e3
+    );
     state_output.write(&map)
 }

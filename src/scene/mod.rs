@@ -22,7 +22,7 @@ pub use error::SceneError;
 pub use gltf::{load_scene, SceneOverrides};
 pub use light::{Light, LightKind};
 pub use surface::{SurfaceMaterial, TriangleSurface};
-pub use unwrap::UvSource;
+pub use unwrap::{UnwrapReport, UvSource};
 pub use uv_layout::UvLayout;
 
 /// Index of a toggleable object in `Scene::objects`.
@@ -172,6 +172,12 @@ pub struct SceneReport {
     pub zero_uv_area_triangles: usize,
     /// Static lights that a toggleable object can shadow (they keep their own terms).
     pub notes: Vec<String>,
+    /// What the unwrap made, when meshes were unwrapped (`--uv`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unwrap: Option<unwrap::UnwrapReport>,
+    /// Seconds the unwrap took (a measurement, never part of a bake's record).
+    #[serde(skip)]
+    pub unwrap_seconds: Option<f64>,
 }
 
 /// A loaded scene ready to bake.

@@ -3,7 +3,8 @@
 //! where flat), packed by shape into the scene's one atlas.
 //!
 //! The meshes are unwrapped together from their world-space triangles, so texel density is
-//! the same everywhere in the world (the highest at which every chart fits the atlas). Each
+//! the same everywhere in the world: the highest at which every chart fits the atlas, or the
+//! one `--texels-per-unit` asks for (refused, naming the highest that fits, if it does not). Each
 //! mesh's corners are welded back into vertices by position and normal, so hard edges
 //! (split normals) become chart seams. Meshes that keep the file's TEXCOORD_1 in a mixed
 //! scene pass it as `existing_uvs`: their UV islands are kept in shape and repacked with
@@ -42,8 +43,39 @@ impl std::str::FromStr for UvSource {
     }
 }
 
-/// The crate and version that makes the UVs, for the bake summary.
+/// The crate and version that makes the UVs, for the bake summary and the bake's record (a
+/// bake unwrapped by another version is not reused).
 pub const UNWRAPPER: &str = "uvunwrap 0.3";
+
+/// What the unwrap of a scene made, for the bake summary, its record and `/api/scene`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct UnwrapReport {
+    /// The unwrapper and version that made the UVs (`UNWRAPPER`).
+    pub unwrapper: String,
+    /// Meshes whose UVs were unwrapped (the others' TEXCOORD_1 islands were repacked).
+    pub meshes: u32,
+    /// Charts packed into the atlas, unwrapped and repacked.
+    pub charts: u32,
+    /// Texels per world unit along a surface, the same everywhere (`--texels-per-unit`, or
+    /// the highest that fits).
+    pub texels_per_unit: f32,
+    /// Whether `texels_per_unit` was asked for (`--texels-per-unit`) rather than the highest
+    /// that fits.
+    pub density_fixed: bool,
+    /// Fraction of the atlas the charts' surface covers, by `uvunwrap`'s count.
+    pub chart_utilization: f32,
+}
+
+/// Refuses a `--texels-per-unit` that is not a finite positive number.
+pub fn validate_texels_per_unit(texels_per_unit: f32) -> Result<(), SceneError> {
+    if texels_per_unit.is_finite() && texels_per_unit > 0.0 {
+        Ok(())
+    } else {
+        Err(SceneError::Layout(format!(
+            "--texels-per-unit {texels_per_unit} must be a finite number above 0"
+        )))
+    }
+}
 
 /// Empty texels around every chart: half the per-mesh pack gutter (charts then stand as far
 /// apart as packed per-mesh squares do), at least 1, so the bake's dilation (2 texels by
@@ -67,6 +99,9 @@ pub struct Unwrapped {
     pub charts: u32,
     pub texels_per_unit: f32,
     pub utilization: f32,
+    /// Seconds of each `uvunwrap` stage (segmenting, parameterizing, packing, output), from
+    /// its first progress report to the next stage's.
+    pub stage_seconds: Vec<(String, f64)>,
 }
 
 /// A mesh welded into vertices: corners with bit-identical position, normal (and kept UV)
@@ -104,11 +139,13 @@ fn weld(mesh: &UnwrapInput) -> Welded {
     welded
 }
 
-/// Unwraps `meshes` together into the atlas, charts `padding` texels clear.
+/// Unwraps `meshes` together into the atlas, charts `padding` texels clear, at
+/// `texels_per_unit` (`None`: the highest density that fits).
 pub fn unwrap(
     meshes: &[UnwrapInput],
     atlas: AtlasSpec,
     padding: u32,
+    texels_per_unit: Option<f32>,
 ) -> Result<Unwrapped, SceneError> {
     let welded: Vec<Welded> = meshes.iter().map(weld).collect();
     let inputs: Vec<uvunwrap::MeshInput> = meshes
@@ -119,13 +156,13 @@ pub fn unwrap(
             ..uvunwrap::MeshInput::new(&w.positions, &w.indices)
         })
         .collect();
-    let options = uvunwrap::Options {
-        density: uvunwrap::Density::Auto {
-            page_size: atlas.width.min(atlas.height),
-        },
+    let page_size = atlas.width.min(atlas.height);
+    let options = |density| uvunwrap::Options {
+        density,
         padding,
         ..uvunwrap::Options::default()
     };
+    let highest = uvunwrap::Density::Auto { page_size };
     let names = || {
         meshes
             .iter()
@@ -133,8 +170,48 @@ pub fn unwrap(
             .collect::<Vec<_>>()
             .join(", ")
     };
-    let generated = uvunwrap::generate(&inputs, &options)
-        .map_err(|error| SceneError::Layout(format!("unwrapping meshes {}: {error}", names())))?;
+    let unwrap_error =
+        |error| SceneError::Layout(format!("unwrapping meshes {}: {error}", names()));
+    let stages = StageClock::default();
+    let generated = match texels_per_unit {
+        None => uvunwrap::generate_with_progress(&inputs, &options(highest), |p| {
+            stages.saw(p.stage)
+        })
+        .map_err(unwrap_error)?,
+        Some(asked) => {
+            validate_texels_per_unit(asked)?;
+            let fixed = uvunwrap::Density::Fixed {
+                texels_per_unit: asked,
+                page_size: Some(page_size),
+            };
+            match uvunwrap::generate_with_progress(&inputs, &options(fixed), |p| {
+                stages.saw(p.stage)
+            }) {
+                Ok(generated) if generated.page_count <= 1 => generated,
+                // Too dense for one page (or one chart larger than the page): say which
+                // density does fit, the one the automatic choice would take.
+                Ok(_) | Err(uvunwrap::Error::ChartTooLarge { .. }) => {
+                    let fits = uvunwrap::generate(&inputs, &options(highest))
+                        .map_err(unwrap_error)?;
+                    let what_fits = if fits.page_count <= 1 {
+                        format!(
+                            "at most {:.3} texels per unit fit (the default density)",
+                            fits.texels_per_unit
+                        )
+                    } else {
+                        "no density fits one page".to_string()
+                    };
+                    return Err(SceneError::Layout(format!(
+                        "--texels-per-unit {asked} does not fit the {}×{} atlas with {padding} \
+                         texels of padding: {what_fits}; ask for fewer or use a larger \
+                         --atlas-size",
+                        atlas.width, atlas.height,
+                    )));
+                }
+                Err(error) => return Err(unwrap_error(error)),
+            }
+        }
+    };
     if generated.page_count > 1 {
         return Err(SceneError::Layout(format!(
             "the charts unwrapped for meshes {} need {} pages of {}×{} texels at any density \
@@ -173,7 +250,39 @@ pub fn unwrap(
         charts: generated.chart_count,
         texels_per_unit: generated.texels_per_unit,
         utilization: generated.utilization,
+        stage_seconds: stages.seconds(),
     })
+}
+
+/// When each of `uvunwrap`'s stages was first reported, to say where an unwrap's time goes.
+#[derive(Default)]
+struct StageClock {
+    started: std::sync::Mutex<Vec<(uvunwrap::Stage, std::time::Instant)>>,
+}
+
+impl StageClock {
+    /// Notes `stage` if it is new; never cancels the unwrap.
+    fn saw(&self, stage: uvunwrap::Stage) -> bool {
+        let mut started = self.started.lock().unwrap_or_else(|e| e.into_inner());
+        if started.last().is_none_or(|(last, _)| *last != stage) {
+            started.push((stage, std::time::Instant::now()));
+        }
+        true
+    }
+
+    /// Each stage's name and seconds, up to the next stage's start (the last: until now).
+    fn seconds(&self) -> Vec<(String, f64)> {
+        let started = self.started.lock().unwrap_or_else(|e| e.into_inner());
+        let now = std::time::Instant::now();
+        started
+            .iter()
+            .enumerate()
+            .map(|(i, (stage, at))| {
+                let end = started.get(i + 1).map_or(now, |next| next.1);
+                (format!("{stage:?}"), (end - *at).as_secs_f64())
+            })
+            .collect()
+    }
 }
 
 #[cfg(test)]
@@ -225,8 +334,8 @@ mod tests {
             height: 128,
             tile_size: 32,
         };
-        let first = unwrap(&[cube()], atlas, 2).expect("unwraps");
-        let second = unwrap(&[cube()], atlas, 2).expect("unwraps");
+        let first = unwrap(&[cube()], atlas, 2, None).expect("unwraps");
+        let second = unwrap(&[cube()], atlas, 2, None).expect("unwraps");
         assert_eq!(first.uvs, second.uvs);
         assert_eq!(first.uvs[0].len(), 12);
         for uv in &first.uvs[0] {
@@ -259,12 +368,40 @@ mod tests {
             normals: vec![[Vec3::Y; 3]],
             existing_uvs: None,
         };
-        let unwrapped = unwrap(&[cube(), empty, degenerate], atlas, 1).expect("unwraps");
+        let unwrapped = unwrap(&[cube(), empty, degenerate], atlas, 1, None).expect("unwraps");
         assert_eq!(unwrapped.uvs[1].len(), 0);
         assert_eq!(unwrapped.uvs[2].len(), 1);
         assert!(unwrapped.uvs[2][0]
             .iter()
             .all(|p| p.is_finite() && (0.0..=1.0).contains(&p.x)));
+    }
+
+    #[test]
+    fn a_fixed_density_is_kept_and_one_too_high_names_the_density_that_fits() {
+        let atlas = AtlasSpec {
+            width: 128,
+            height: 128,
+            tile_size: 32,
+        };
+        let highest = unwrap(&[cube()], atlas, 2, None).expect("unwraps");
+        let half = highest.texels_per_unit / 2.0;
+        let fixed = unwrap(&[cube()], atlas, 2, Some(half)).expect("half the density fits");
+        assert_eq!(fixed.texels_per_unit, half);
+        // A unit cube's face is 1 × 1 units: at `half` texels per unit it spans `half` texels.
+        let side = (fixed.uvs[0][0][1] - fixed.uvs[0][0][0]).length() * 128.0;
+        assert!((side - half).abs() < 0.01 * half, "{side} texels for {half}");
+        let Err(SceneError::Layout(message)) =
+            unwrap(&[cube()], atlas, 2, Some(highest.texels_per_unit * 4.0))
+        else {
+            panic!("four times the highest density fits");
+        };
+        assert!(
+            message.contains(&format!("at most {:.3}", highest.texels_per_unit)),
+            "{message}"
+        );
+        for bad in [0.0, -1.0, f32::NAN, f32::INFINITY] {
+            assert!(unwrap(&[cube()], atlas, 2, Some(bad)).is_err(), "{bad}");
+        }
     }
 
     #[test]

@@ -166,6 +166,23 @@ pub struct SceneView {
     pub terms: usize,
     /// Diffuse bounces of indirect light in the light map (0: direct light only).
     pub bounces: u32,
+    /// Covered texels over atlas texels (whatever made the UVs: unwrapped or the file's).
+    pub fill_ratio: f64,
+    /// When meshes were unwrapped: how many, into how many charts, at what texel density.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unwrap: Option<UnwrapView>,
+}
+
+/// `/api/scene`'s `unwrap`: what the unwrap made.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct UnwrapView {
+    /// The unwrapper and version (`uvunwrap 0.3`).
+    pub unwrapper: String,
+    pub meshes: u32,
+    pub charts: u32,
+    pub texels_per_unit: f32,
+    /// Whether `texels_per_unit` was asked for (`--texels-per-unit`), not the highest that fits.
+    pub density_fixed: bool,
 }
 
 impl SceneView {
@@ -187,6 +204,14 @@ impl SceneView {
             },
             png_exposure: session.default_exposure(),
             bounces: bake.indirect.as_ref().map_or(0, |i| i.bounces),
+            fill_ratio: bake.report.fill_ratio(atlas),
+            unwrap: bake.report.unwrap.as_ref().map(|unwrap| UnwrapView {
+                unwrapper: unwrap.unwrapper.clone(),
+                meshes: unwrap.meshes,
+                charts: unwrap.charts,
+                texels_per_unit: unwrap.texels_per_unit,
+                density_fixed: unwrap.density_fixed,
+            }),
             lights: bake
                 .lights
                 .iter()

@@ -42,6 +42,11 @@ pub struct SceneRecord {
     pub hash: String,
     /// Command-line overrides the scene was loaded with (marks, atlas), as text.
     pub overrides: serde_json::Value,
+    /// The unwrapper and version (`scene::unwrap::UNWRAPPER`) that made light-map UVs, when
+    /// any mesh was unwrapped; absent otherwise, so bakes of file UVs made before it stay
+    /// current.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unwrapper: Option<String>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -1,7 +1,8 @@
 //! Baking a scene into a bake directory, and reusing that bake while it is current.
 //!
 //! A bake records where it came from (`SceneRecord`: the scene path, the content hash of the
-//! scene file and everything it references, the overrides) and its options; it is current for
+//! scene file and everything it references, the overrides, the unwrapper if one made UVs) and
+//! its options; it is current for
 //! a scene as long as all of those are unchanged. These functions know no default paths: the
 //! command line (`src/cli/`) decides which scene and which directory.
 
@@ -9,7 +10,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 
-use crate::bake::{self, Bake, BakeOptions};
+use crate::bake::{self, Bake, BakeOptions, BakeTimings};
 use crate::scene::{load_scene, Scene, SceneOverrides};
 use crate::store::{self, Manifest, SceneRecord};
 
@@ -36,11 +37,22 @@ pub fn scene_record(scene_path: &Path, scene: &Scene, overrides: &SceneOverrides
         path: scene_path.display().to_string(),
         hash: scene.content_hash.clone(),
         overrides: serde_json::to_value(overrides).unwrap_or_default(),
+        unwrapper: unwrapper_of(scene),
     }
 }
 
+/// The unwrapper that made `scene`'s UVs, if any mesh was unwrapped: part of a bake's record,
+/// so a bake by another unwrapper (version) is not reused.
+fn unwrapper_of(scene: &Scene) -> Option<String> {
+    scene
+        .report
+        .unwrap
+        .as_ref()
+        .map(|_| crate::scene::unwrap::UNWRAPPER.to_string())
+}
+
 /// Bakes `scene` (loaded from `scene_path` with `overrides`) into the directory `out`;
-/// returns the bake, its manifest and the seconds the bake took.
+/// returns the bake, its manifest and how long the bake's phases took.
 pub fn bake_into(
     scene_path: &Path,
     scene: &Scene,
@@ -48,17 +60,15 @@ pub fn bake_into(
     options: &BakeOptions,
     out: &Path,
     progress: &(dyn Fn(u64) + Sync),
-) -> Result<(Bake, Manifest, f64)> {
+) -> Result<(Bake, Manifest, BakeTimings)> {
     options
         .validate()
         .map_err(anyhow::Error::msg)
         .context("bad bake options")?;
-    let started = std::time::Instant::now();
-    let baked = bake::bake(scene, options, progress);
-    let seconds = started.elapsed().as_secs_f64();
+    let (baked, timings) = bake::bake_timed(scene, options, progress);
     let manifest = store::save(&baked, scene_record(scene_path, scene, overrides), out)
         .with_context(|| format!("writing the bake to {}", out.display()))?;
-    Ok((baked, manifest, seconds))
+    Ok((baked, manifest, timings))
 }
 
 /// Whether the bake at `bake_dir` was made from this very scene content, overrides and options.
@@ -73,6 +83,7 @@ pub fn bake_is_current(
             manifest.scene.hash == scene.content_hash
                 && manifest.options == *options
                 && manifest.scene.overrides == serde_json::to_value(overrides).unwrap_or_default()
+                && manifest.scene.unwrapper == unwrapper_of(scene)
         }
         Err(_) => false,
     }
@@ -109,12 +120,14 @@ pub fn bake_or_reuse(
             }
         }
     }
-    let (bake, manifest, seconds) =
+    let (bake, manifest, timings) =
         bake_into(scene_path, &scene, overrides, options, bake_dir, progress)?;
     Ok(Obtained {
         scene,
         bake,
         manifest,
-        provenance: Provenance::Baked { seconds },
+        provenance: Provenance::Baked {
+            seconds: timings.total,
+        },
     })
 }

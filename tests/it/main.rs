@@ -29,3 +29,5 @@ mod scene_loading;
 mod serve_bake_cache;
 mod stability;
 mod unwrap;
+mod unwrap_bad_uv;
+mod unwrap_density;

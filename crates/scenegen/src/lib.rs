@@ -1,16 +1,19 @@
 //! Scene generation for relight's development (not part of the product, not published): a
 //! small glTF 2.0 writer (`SceneBuilder`), the flat-faced shapes the project's test scenes
 //! are built of, the shared light-map atlas layout, and the two scenes the project ships
-//! (`cornell`, `gallery`; `cargo run --example make_scenes` writes them). relight's tests and
-//! examples use it as a dev-dependency.
+//! (`cornell`, `gallery`; `cargo run --example make_scenes` writes them); and the scale scene
+//! `atrium` (procedural shapes, generated on demand by the `relight-scenegen` binary, never
+//! checked in). relight's tests and examples use it as a dev-dependency.
 //!
 //! Scenes follow the conventions of docs/architecture.md and the README: metres, KHR_lights_punctual lights (candela,
 //! lux), emissive meshes as area lights (cd/m²), TEXCOORD_1 as the light-map UV, and marks in
 //! node `extras` (`relight_toggleable`, `relight_static`).
 
 mod atlas_layout;
+mod atrium;
 mod builder;
 mod glb;
+mod procedural;
 mod scenes;
 mod shapes;
 #[cfg(test)]
@@ -18,10 +21,12 @@ mod test_support;
 mod transform;
 
 pub use atlas_layout::{AtlasLayout, ChartPlacement};
+pub use atrium::{atrium, AtriumSize};
 pub use builder::{
     DirectionalLight, MaterialId, MeshId, NodeId, PointLight, SceneBuilder, SpotLight,
     KHR_LIGHTS_PUNCTUAL, KHR_MATERIALS_EMISSIVE_STRENGTH,
 };
+pub use procedural::{arch, cylinder, foliage_cards, ground_grid, Scatter};
 pub use scenes::{cornell, gallery, static_extras, toggleable_extras};
 pub use shapes::{
     box_mesh, quad, quad_facing, room, wall_with_opening, MeshData, RoomMeshes, UvChart, UvRect,

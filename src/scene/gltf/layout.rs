@@ -72,6 +72,9 @@ impl ParsedScene {
     /// (its other fields were used by `parse`).
     pub fn lay_out(mut self, overrides: &SceneOverrides) -> Result<Scene, SceneError> {
         let atlas = self.atlas_spec(overrides.atlas_size, overrides.tile_size)?;
+        if let Some(density) = overrides.texels_per_unit {
+            unwrap::validate_texels_per_unit(density)?;
+        }
         let to_unwrap: Vec<bool> = match overrides.uv {
             Some(UvSource::Auto) => vec![true; self.meshes.len()],
             _ => {
@@ -86,6 +89,13 @@ impl ParsedScene {
             self.unwrap_uvs(&to_unwrap, atlas, overrides)?;
         } else {
             self.place_file_uvs(atlas, overrides.uv_layout)?;
+            if overrides.texels_per_unit.is_some() {
+                self.report.notes.push(
+                    "--texels-per-unit applies to unwrapped meshes and no mesh was unwrapped; \
+                     it is not used"
+                        .to_string(),
+                );
+            }
         }
         let triangles = self.atlas_triangles(atlas);
         let (bounds_min, bounds_max) = self.bounds(&triangles);
@@ -130,7 +140,15 @@ impl ParsedScene {
                 }
             })
             .collect();
-        let unwrapped = unwrap::unwrap(&inputs, atlas, unwrap::chart_padding(atlas.width))?;
+        let unwrapped = unwrap::unwrap(
+            &inputs,
+            atlas,
+            unwrap::chart_padding(atlas.width),
+            overrides.texels_per_unit,
+        )?;
+        let unwrap_seconds = started.elapsed().as_secs_f64();
+        let triangle_count: usize = inputs.iter().map(|input| input.positions.len()).sum();
+        drop(inputs);
         for (mesh, uvs) in self.meshes.iter_mut().zip(&unwrapped.uvs) {
             mesh.uv_scale_offset = [1.0, 1.0, 0.0, 0.0];
             let first = mesh.first_triangle as usize;
@@ -160,11 +178,16 @@ impl ParsedScene {
             ),
         };
         self.report.uv_layout = format!(
-            "Unwrapped: {why}; {} charts packed by {} at {:.1} texels per unit ({:.0}% of the \
+            "Unwrapped: {why}; {} charts packed by {} at {:.1} texels per unit{} ({:.0}% of the \
              atlas){}",
             unwrapped.charts,
             unwrap::UNWRAPPER,
             unwrapped.texels_per_unit,
+            if overrides.texels_per_unit.is_some() {
+                " (--texels-per-unit)"
+            } else {
+                ""
+            },
             unwrapped.utilization * 100.0,
             if all {
                 String::new()
@@ -182,10 +205,27 @@ impl ParsedScene {
                 ""
             }
         ));
-        tracing::debug!(
-            "unwrapped {} meshes in {:.0?}",
+        self.report.unwrap = Some(unwrap::UnwrapReport {
+            unwrapper: unwrap::UNWRAPPER.to_string(),
+            meshes: to_unwrap.iter().filter(|&&generated| generated).count() as u32,
+            charts: unwrapped.charts,
+            texels_per_unit: unwrapped.texels_per_unit,
+            density_fixed: overrides.texels_per_unit.is_some(),
+            chart_utilization: unwrapped.utilization,
+        });
+        self.report.unwrap_seconds = Some(unwrap_seconds);
+        tracing::info!(
+            "unwrapped {} meshes ({} triangles) into {} charts in {unwrap_seconds:.2} s \
+             (uvunwrap stages: {})",
             listed.len(),
-            started.elapsed()
+            triangle_count,
+            unwrapped.charts,
+            unwrapped
+                .stage_seconds
+                .iter()
+                .map(|(stage, seconds)| format!("{stage} {seconds:.2} s"))
+                .collect::<Vec<_>>()
+                .join(", ")
         );
         Ok(())
     }

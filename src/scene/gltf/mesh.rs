@@ -44,6 +44,9 @@ struct Primitive {
     uvs: Vec<Vec2>,
     /// Whether the primitive has TEXCOORD_1 (else `uvs` are zero).
     has_uv: bool,
+    /// Under `--uv auto`: why the file's TEXCOORD_1 would not do as a light-map UV, if it
+    /// would not (it is not used; `uvs` are zero).
+    ignored_uv: Option<String>,
     indices: Vec<u32>,
     /// For an alpha-tested or textured material: its index in `Scene::materials` and, per
     /// vertex, the texture coordinates its texture reads.
@@ -95,7 +98,13 @@ impl Loader<'_> {
                 }
                 continue;
             }
-            let mut data = read_primitive(name, &primitive, buffers, self.quantized)?;
+            let file_uv = self.file_uv_used();
+            let mut data = read_primitive(name, &primitive, buffers, self.quantized, file_uv)?;
+            if let Some(reason) = data.ignored_uv.take() {
+                self.report.notes.push(format!(
+                    "{reason}; not used, its UVs are unwrapped (--uv auto)"
+                ));
+            }
             if !data.has_uv {
                 // Gathered over the whole scene: one error lists every mesh, or
                 // `scene::unwrap` makes their UVs (`--uv`).
@@ -393,11 +402,14 @@ pub(super) fn check_position_references(root: &gltf::json::Root) -> Result<(), S
 /// Reads a triangle primitive's vertex data (through `accessor`, every range checked) and
 /// refuses what the baker cannot use: no POSITION, accessors of the wrong type,
 /// mismatched lengths, indices out of range, UVs outside [0,1], positions that are not finite.
+/// Without `file_uv` (`--uv auto`) TEXCOORD_1 is not a light-map UV: only its bytes must lie
+/// in its buffer; what would refuse it as one becomes `ignored_uv`.
 fn read_primitive(
     name: &str,
     primitive: &gltf::Primitive,
     buffers: &[Vec<u8>],
     quantized: bool,
+    file_uv: bool,
 ) -> Result<Primitive, SceneError> {
     let bad_mesh = |reason: String| SceneError::BadMesh {
         mesh: name.into(),
@@ -435,13 +447,17 @@ fn read_primitive(
     // Without TEXCOORD_1 the UVs are zero until `scene::unwrap` makes some (`has_uv` false).
     let uv_accessor = attribute(Attribute::TexCoord(1));
     let has_uv = uv_accessor.is_some();
+    let mut ignored_uv = None;
     let uvs: Vec<Vec2> = match uv_accessor {
+        Some(uv_accessor) if file_uv => {
+            read_light_map_uvs(name, &uv_accessor, positions.len(), buffers, quantized)?
+        }
         Some(uv_accessor) => {
-            accessor::read_floats::<2>(&uv_accessor, Attribute::TexCoord(1), buffers, quantized)
-                .map_err(bad_accessor(Attribute::TexCoord(1).name(), &uv_accessor))?
-                .into_iter()
-                .map(Vec2::from)
-                .collect()
+            accessor::check_in_buffer(&uv_accessor, buffers)
+                .map_err(bad_accessor(Attribute::TexCoord(1).name(), &uv_accessor))?;
+            let read = read_light_map_uvs(name, &uv_accessor, positions.len(), buffers, quantized);
+            ignored_uv = read.err().map(|refusal| refusal.to_string());
+            vec![Vec2::ZERO; positions.len()]
         }
         None => vec![Vec2::ZERO; positions.len()],
     };
@@ -454,13 +470,6 @@ fn read_primitive(
             .map_err(bad_accessor("indices".into(), &accessor))?,
         None => (0..positions.len() as u32).collect(),
     };
-    if uvs.len() != positions.len() {
-        return Err(bad_mesh(format!(
-            "TEXCOORD_1 has {} entries for {} positions",
-            uvs.len(),
-            positions.len()
-        )));
-    }
     if let Some(normals) = &normals {
         if normals.len() != positions.len() {
             return Err(bad_mesh(format!(
@@ -476,7 +485,6 @@ fn read_primitive(
             positions.len()
         )));
     }
-    check_uv_range(name, &uvs)?;
     if positions.iter().any(|p| !p.is_finite()) {
         return Err(bad_mesh("POSITION holds NaN or infinity".into()));
     }
@@ -485,17 +493,56 @@ fn read_primitive(
         normals,
         uvs,
         has_uv,
+        ignored_uv,
         indices,
         alpha: None,
     })
 }
 
+/// TEXCOORD_1 read as the light-map UV: VEC2 of a readable encoding, one per position, in
+/// [0,1].
+fn read_light_map_uvs(
+    name: &str,
+    uv_accessor: &gltf::Accessor,
+    positions: usize,
+    buffers: &[Vec<u8>],
+    quantized: bool,
+) -> Result<Vec<Vec2>, SceneError> {
+    let which = Attribute::TexCoord(1);
+    let uvs: Vec<Vec2> = accessor::read_floats::<2>(uv_accessor, which, buffers, quantized)
+        .map_err(|reason| SceneError::BadAccessor {
+            mesh: name.into(),
+            attribute: which.name(),
+            accessor: uv_accessor.index(),
+            reason,
+        })?
+        .into_iter()
+        .map(Vec2::from)
+        .collect();
+    if uvs.len() != positions {
+        return Err(SceneError::BadMesh {
+            mesh: name.into(),
+            reason: format!(
+                "TEXCOORD_1 has {} entries for {positions} positions",
+                uvs.len()
+            ),
+        });
+    }
+    check_uv_range(name, &uvs)?;
+    Ok(uvs)
+}
+
 /// TEXCOORD_1 must lie in [0,1] (within `UV_TOLERANCE`) and be finite.
 fn check_uv_range(name: &str, uvs: &[Vec2]) -> Result<(), SceneError> {
-    let (uv_min, uv_max) = uvs.iter().fold(
+    let (mut uv_min, uv_max) = uvs.iter().fold(
         (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)),
         |(lo, hi), uv| (lo.min(*uv), hi.max(*uv)),
     );
+    // f32::min and max pass over NaN, so the fold alone never sees one: report it as the
+    // range's low end.
+    if uvs.iter().any(|uv| uv.is_nan()) {
+        uv_min = Vec2::NAN;
+    }
     if !uvs.is_empty()
         && (uv_min.min_element() < -UV_TOLERANCE
             || uv_max.max_element() > 1.0 + UV_TOLERANCE

@@ -51,6 +51,10 @@ pub struct SceneOverrides {
     /// bakes made before the option existed stay current.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub uv: Option<UvSource>,
+    /// `--texels-per-unit`: the texel density of unwrapped meshes (`None`: the highest that
+    /// fits the atlas). Left out of the record when `None`, like `uv`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub texels_per_unit: Option<f32>,
 }
 
 /// Reads `path` and lays it out in its atlas, both with `overrides`.
@@ -234,6 +238,12 @@ impl Loader<'_> {
     /// Whether meshes without TEXCOORD_1 get unwrapped UVs (everything but `--uv texcoord1`).
     fn unwrap_allowed(&self) -> bool {
         self.overrides.uv != Some(UvSource::Texcoord1)
+    }
+
+    /// Whether the file's TEXCOORD_1 is the light-map UV (everything but `--uv auto`, which
+    /// unwraps every mesh and reads TEXCOORD_1 only to check the file).
+    fn file_uv_used(&self) -> bool {
+        self.overrides.uv != Some(UvSource::Auto)
     }
 
     fn is_toggleable(&mut self, node: &gltf::Node, name: &str) -> bool {

@@ -1,0 +1,42 @@
+//! `relight-scenegen`: writes one generated scene to a file, `.glb` or `.gltf` (+ `.bin`) by
+//! its extension. The scale scene is made this way on demand rather than checked in:
+//!
+//!     cargo run -p relight-scenegen --release -- atrium /tmp/atrium.glb
+//!
+//! Scenes: `atrium` (267 k triangles), `atrium-small`, `cornell`, `gallery`.
+
+use anyhow::{bail, Context, Result};
+use relight_scenegen as scenegen;
+use std::path::PathBuf;
+
+fn main() -> Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let [name, out] = args.as_slice() else {
+        bail!("usage: relight-scenegen atrium|atrium-small|cornell|gallery OUT.glb|OUT.gltf");
+    };
+    let scene = match name.as_str() {
+        "atrium" => scenegen::atrium(scenegen::AtriumSize::FULL)?,
+        "atrium-small" => scenegen::atrium(scenegen::AtriumSize::SMALL)?,
+        "cornell" => scenegen::cornell(),
+        "gallery" => scenegen::gallery()?,
+        other => bail!("unknown scene '{other}' (expected atrium, atrium-small, cornell or gallery)"),
+    };
+    let out = PathBuf::from(out);
+    let glb = out
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("glb"));
+    if glb {
+        scene.write_glb(&out)
+    } else {
+        scene.write_gltf(&out)
+    }
+    .with_context(|| format!("writing {}", out.display()))?;
+    let (meshes, triangles) = scene
+        .meshes()
+        .fold((0, 0), |(m, t), mesh| (m + 1, t + mesh.triangle_count()));
+    println!(
+        "wrote {} ({triangles} triangles in {meshes} meshes)",
+        out.display()
+    );
+    Ok(())
+}
