@@ -10,7 +10,7 @@ use relight::scene::load_scene;
 use relight::store::{self, Manifest};
 
 use super::args::{BakeArgs, SceneArgs};
-use super::progress;
+use super::{cpu_time, progress};
 
 pub fn run(
     scene: &Path,
@@ -21,7 +21,9 @@ pub fn run(
     let overrides = scene_args.overrides();
     let options = bake_args.options();
     let load_started = std::time::Instant::now();
+    let cpu_at_start = cpu_time::process_cpu_seconds();
     let loaded = load_scene(scene, &overrides)?;
+    let cpu_after_load = cpu_time::process_cpu_seconds();
     let load = LoadTimings {
         seconds: load_started.elapsed().as_secs_f64(),
         unwrap_seconds: loaded.report.unwrap_seconds,
@@ -33,10 +35,19 @@ pub fn run(
         store::reuse::bake_into(scene, &loaded, &overrides, &options, output, &|n| {
             bar.inc(n)
         })?;
+    let cpu_after_bake = cpu_time::process_cpu_seconds();
     drop(loaded);
     bar.finish_and_clear();
     println!("baked {} → {}", scene.display(), output.display());
     print_summary(&baked, &manifest, &load, &timings);
+    if let (Some(start), Some(loaded), Some(baked)) = (cpu_at_start, cpu_after_load, cpu_after_bake)
+    {
+        println!(
+            "  CPU time (all threads): load {:.2} s, bake and write {:.2} s",
+            loaded - start,
+            baked - loaded
+        );
+    }
     Ok(())
 }
 

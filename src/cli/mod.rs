@@ -1,12 +1,14 @@
 //! The `relight` command line: the clap types and one module per command, over the library.
 //!
-//! `args` holds the argument groups commands share, `progress` the progress bars, `source`
+//! `args` holds the argument groups commands share, `progress` the progress bars, `cpu_time`
+//! the process's CPU seconds for the bake summary, `source`
 //! where `serve` gets its bake (and the default scene and cache paths). Each command loads
 //! its scene or bake once and threads it through.
 
 mod args;
 mod bake;
 mod compose;
+mod cpu_time;
 mod eval;
 mod export;
 mod inspect;

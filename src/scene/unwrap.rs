@@ -174,10 +174,10 @@ pub fn unwrap(
         |error| SceneError::Layout(format!("unwrapping meshes {}: {error}", names()));
     let stages = StageClock::default();
     let generated = match texels_per_unit {
-        None => uvunwrap::generate_with_progress(&inputs, &options(highest), |p| {
-            stages.saw(p.stage)
-        })
-        .map_err(unwrap_error)?,
+        None => {
+            uvunwrap::generate_with_progress(&inputs, &options(highest), |p| stages.saw(p.stage))
+                .map_err(unwrap_error)?
+        }
         Some(asked) => {
             validate_texels_per_unit(asked)?;
             let fixed = uvunwrap::Density::Fixed {
@@ -191,8 +191,8 @@ pub fn unwrap(
                 // Too dense for one page (or one chart larger than the page): say which
                 // density does fit, the one the automatic choice would take.
                 Ok(_) | Err(uvunwrap::Error::ChartTooLarge { .. }) => {
-                    let fits = uvunwrap::generate(&inputs, &options(highest))
-                        .map_err(unwrap_error)?;
+                    let fits =
+                        uvunwrap::generate(&inputs, &options(highest)).map_err(unwrap_error)?;
                     let what_fits = if fits.page_count <= 1 {
                         format!(
                             "at most {:.3} texels per unit fit (the default density)",
@@ -389,7 +389,10 @@ mod tests {
         assert_eq!(fixed.texels_per_unit, half);
         // A unit cube's face is 1 × 1 units: at `half` texels per unit it spans `half` texels.
         let side = (fixed.uvs[0][0][1] - fixed.uvs[0][0][0]).length() * 128.0;
-        assert!((side - half).abs() < 0.01 * half, "{side} texels for {half}");
+        assert!(
+            (side - half).abs() < 0.01 * half,
+            "{side} texels for {half}"
+        );
         let Err(SceneError::Layout(message)) =
             unwrap(&[cube()], atlas, 2, Some(highest.texels_per_unit * 4.0))
         else {

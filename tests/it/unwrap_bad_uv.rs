@@ -78,7 +78,8 @@ fn a_bad_texcoord1_refuses_the_file_unless_uv_auto_leaves_it_unused() {
         let texels = (uv[1] - uv[0]).perp_dot(uv[2] - uv[0]).abs() * 32.0 * 32.0;
         assert!(texels > 1.0, "{what}: {uv:?}");
         assert!(
-            uv.iter().all(|p| p.is_finite() && p.min_element() >= 0.0 && p.max_element() <= 1.0),
+            uv.iter()
+                .all(|p| p.is_finite() && p.min_element() >= 0.0 && p.max_element() <= 1.0),
             "{what}: {uv:?}"
         );
         assert!(

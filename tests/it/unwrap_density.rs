@@ -158,10 +158,15 @@ fn the_density_and_the_unwrapper_are_in_the_record() {
 
 /// The first lines of `relight bake`'s summary for `scene` with `extra` flags.
 fn bake_summary(scene: &Path, out: &Path, extra: &[&str]) -> String {
-    let mut args: Vec<String> = ["bake", &scene.to_string_lossy(), "-o", &out.to_string_lossy()]
-        .iter()
-        .map(|a| a.to_string())
-        .collect();
+    let mut args: Vec<String> = [
+        "bake",
+        &scene.to_string_lossy(),
+        "-o",
+        &out.to_string_lossy(),
+    ]
+    .iter()
+    .map(|a| a.to_string())
+    .collect();
     args.extend(
         ["--subsamples", "1", "--bounces", "0"]
             .iter()
@@ -182,20 +187,29 @@ fn bake_summary(scene: &Path, out: &Path, extra: &[&str]) -> String {
 
 /// The number after `label` in `text`.
 fn number_after(text: &str, label: &str) -> f64 {
-    let rest = &text[text.find(label).unwrap_or_else(|| panic!("{label} in {text}")) + label.len()..];
+    let rest = &text[text
+        .find(label)
+        .unwrap_or_else(|| panic!("{label} in {text}"))
+        + label.len()..];
     let number: String = rest
         .trim_start()
         .chars()
         .take_while(|c| c.is_ascii_digit() || *c == '.')
         .collect();
-    number.parse().unwrap_or_else(|_| panic!("a number after {label} in {text}"))
+    number
+        .parse()
+        .unwrap_or_else(|_| panic!("a number after {label} in {text}"))
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_summary_and_the_api_report_fill_ratio_charts_and_density() {
     let (dir, path) = two_meshes();
     let out = dir.path().join("summary.bake");
-    let stdout = bake_summary(&path, &out, &["--atlas-size", "128", "--texels-per-unit", "8"]);
+    let stdout = bake_summary(
+        &path,
+        &out,
+        &["--atlas-size", "128", "--texels-per-unit", "8"],
+    );
     let fill = number_after(&stdout, "fill ratio");
     let atlas_line = stdout
         .lines()
@@ -204,18 +218,31 @@ async fn the_summary_and_the_api_report_fill_ratio_charts_and_density() {
     let covered = number_after(atlas_line, "tiles;");
     assert!((fill - covered / (128.0 * 128.0)).abs() < 1e-3, "{stdout}");
     assert!(fill > 0.05 && fill < 1.0, "{stdout}");
-    assert!(stdout.contains("at 8.000 texels per unit (--texels-per-unit)"), "{stdout}");
-    assert!(number_after(&stdout, "unwrapped 2 meshes:") >= 2.0, "{stdout}");
-    assert!(stdout.contains("unwrap") && stdout.contains("BVH build"), "{stdout}");
+    assert!(
+        stdout.contains("at 8.000 texels per unit (--texels-per-unit)"),
+        "{stdout}"
+    );
+    assert!(
+        number_after(&stdout, "unwrapped 2 meshes:") >= 2.0,
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("unwrap") && stdout.contains("BVH build"),
+        "{stdout}"
+    );
 
     let (baked, _) = relight::store::load(&out).expect("loads");
-    let server = TestServer::start(Session::new(baked.clone(), Model::Exact, None).expect("session")).await;
+    let server =
+        TestServer::start(Session::new(baked.clone(), Model::Exact, None).expect("session")).await;
     let raw: Value = server.get_json("/api/scene").await;
     let view: SceneView = serde_json::from_value(raw.clone()).expect("a scene view");
     assert_eq!(raw["unwrap"]["unwrapper"], "uvunwrap 0.3");
     assert_eq!(raw["unwrap"]["texels_per_unit"], 8.0);
     assert_eq!(raw["unwrap"]["density_fixed"], true);
-    assert!(raw["unwrap"]["charts"].as_u64().is_some_and(|c| c >= 2), "{raw}");
+    assert!(
+        raw["unwrap"]["charts"].as_u64().is_some_and(|c| c >= 2),
+        "{raw}"
+    );
     let texel_mesh_covered = baked.report.covered_texels as f64 / (128.0 * 128.0);
     assert!((view.fill_ratio - texel_mesh_covered).abs() < 1e-9);
     assert!((view.fill_ratio - fill).abs() < 1e-3);
@@ -230,7 +257,9 @@ async fn the_summary_and_the_api_report_fill_ratio_charts_and_density() {
     let server = TestServer::start(Session::new(baked, Model::Exact, None).expect("session")).await;
     let raw: Value = server.get_json("/api/scene").await;
     assert!(raw.get("unwrap").is_none(), "{raw}");
-    assert!(raw["fill_ratio"].as_f64().is_some_and(|f| f > 0.1 && f < 1.0));
+    assert!(raw["fill_ratio"]
+        .as_f64()
+        .is_some_and(|f| f > 0.1 && f < 1.0));
 }
 
 /// The scale scene, small: no TEXCOORD_1 but on the walls, curved, thin and many parts;
@@ -249,14 +278,26 @@ fn the_small_atrium_unwraps_and_bakes() {
     };
     let loaded = load_scene(&path, &overrides).expect("loads");
     let report = loaded.report.unwrap.clone().expect("unwrapped");
-    assert_eq!(report.meshes as usize, loaded.meshes.len() - 4, "all but the walls");
+    assert_eq!(
+        report.meshes as usize,
+        loaded.meshes.len() - 4,
+        "all but the walls"
+    );
     assert!(report.charts as usize > loaded.meshes.len(), "{report:?}");
-    assert!(loaded.report.uv_layout.contains("TEXCOORD_1 charts repacked"));
+    assert!(loaded
+        .report
+        .uv_layout
+        .contains("TEXCOORD_1 charts repacked"));
     let size = 256.0 * 256.0;
     for t in &loaded.triangles {
         let uv = t.atlas_uv;
         let texels = (uv[1] - uv[0]).perp_dot(uv[2] - uv[0]).abs() * size;
-        assert!(texels > 0.0 && uv.iter().all(|p| p.min_element() >= 0.0 && p.max_element() <= 1.0));
+        assert!(
+            texels > 0.0
+                && uv
+                    .iter()
+                    .all(|p| p.min_element() >= 0.0 && p.max_element() <= 1.0)
+        );
     }
     let options = BakeOptions {
         subsamples: 1,
@@ -266,9 +307,17 @@ fn the_small_atrium_unwraps_and_bakes() {
     };
     let baked = support::bake_scene(&loaded, &options);
     assert_eq!(baked.report.shared_slots, 0, "charts of two meshes overlap");
-    assert!(baked.report.fill_ratio(baked.atlas) > 0.2, "{:?}", baked.report.covered_texels);
     assert!(
-        !baked.report.notes.iter().any(|n| n.contains("reaches no texel")),
+        baked.report.fill_ratio(baked.atlas) > 0.2,
+        "{:?}",
+        baked.report.covered_texels
+    );
+    assert!(
+        !baked
+            .report
+            .notes
+            .iter()
+            .any(|n| n.contains("reaches no texel")),
         "{:?}",
         baked.report.notes
     );
@@ -278,5 +327,8 @@ fn the_small_atrium_unwraps_and_bakes() {
         ..overrides
     };
     let all = load_scene(&path, &auto).expect("loads");
-    assert_eq!(all.report.unwrap.expect("unwrapped").meshes as usize, all.meshes.len());
+    assert_eq!(
+        all.report.unwrap.expect("unwrapped").meshes as usize,
+        all.meshes.len()
+    );
 }

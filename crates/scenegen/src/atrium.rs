@@ -78,10 +78,20 @@ pub fn atrium(size: AtriumSize) -> Result<SceneBuilder> {
     let leaf = scene.material("leaf", [0.2, 0.45, 0.15, 1.0]);
     let clay = scene.material("clay", [0.6, 0.3, 0.18, 1.0]);
     // 2000 cd/m² over 6 m²: ≈ 120 lux 5 m in front of it.
-    let panel = scene.emissive_material("panel", [0.8, 0.8, 0.8, 1.0], [1.0, 0.95, 0.85], 2000.0, false);
+    let panel = scene.emissive_material(
+        "panel",
+        [0.8, 0.8, 0.8, 1.0],
+        [1.0, 0.95, 0.85],
+        2000.0,
+        false,
+    );
 
     let [width, height, depth] = SIZE;
-    let floor = scene.mesh("floor", &ground_grid(width, depth, size.floor_cells), floor_tile);
+    let floor = scene.mesh(
+        "floor",
+        &ground_grid(width, depth, size.floor_cells),
+        floor_tile,
+    );
     scene.node("floor", floor, Transform::IDENTITY, None);
     let walls = room(SIZE);
     for (name, mesh) in [
@@ -96,7 +106,12 @@ pub fn atrium(size: AtriumSize) -> Result<SceneBuilder> {
 
     let columns = size.bays + 1;
     let spacing = COLONNADE_LENGTH / size.bays as f32;
-    let column = cylinder(COLUMN_RADIUS, COLUMN_HEIGHT, size.column_sides, size.column_rings);
+    let column = cylinder(
+        COLUMN_RADIUS,
+        COLUMN_HEIGHT,
+        size.column_sides,
+        size.column_rings,
+    );
     let base = without_uv1(box_mesh([1.2, 0.5, 1.2]));
     let bay_arch = arch(spacing, 0.5, 0.9, size.arch_segments);
     for (row, z) in [("n", -COLONNADE_Z), ("s", COLONNADE_Z)] {
@@ -164,7 +179,10 @@ pub fn atrium(size: AtriumSize) -> Result<SceneBuilder> {
             None,
         );
     }
-    for (name, x) in [("spot_west", -0.5 * width + 1.0), ("spot_east", 0.5 * width - 1.0)] {
+    for (name, x) in [
+        ("spot_west", -0.5 * width + 1.0),
+        ("spot_east", 0.5 * width - 1.0),
+    ] {
         scene.spot_light(
             name,
             &SpotLight {

@@ -19,7 +19,9 @@ fn main() -> Result<()> {
         "atrium-small" => scenegen::atrium(scenegen::AtriumSize::SMALL)?,
         "cornell" => scenegen::cornell(),
         "gallery" => scenegen::gallery()?,
-        other => bail!("unknown scene '{other}' (expected atrium, atrium-small, cornell or gallery)"),
+        other => {
+            bail!("unknown scene '{other}' (expected atrium, atrium-small, cornell or gallery)")
+        }
     };
     let out = PathBuf::from(out);
     let glb = out

@@ -104,7 +104,8 @@ pub fn cylinder(radius: f32, height: f32, sides: u32, rings: u32) -> MeshData {
         mesh.positions
             .push([radius * phi.cos(), height, -radius * phi.sin()]);
         mesh.normals.push([0.0, 1.0, 0.0]);
-        mesh.uv0.push([0.5 + 0.5 * phi.cos(), 0.5 + 0.5 * phi.sin()]);
+        mesh.uv0
+            .push([0.5 + 0.5 * phi.cos(), 0.5 + 0.5 * phi.sin()]);
     }
     for side in 0..sides {
         mesh.indices
@@ -131,8 +132,7 @@ pub fn arch(span: f32, thickness: f32, depth: f32, segments: u32) -> MeshData {
             for a in 0..=across {
                 let s = a as f32 / across as f32;
                 let (rr, zz) = (r[0] + s * (r[1] - r[0]), z[0] + s * (z[1] - z[0]));
-                mesh.positions
-                    .push((radial * rr + Vec3::Z * zz).to_array());
+                mesh.positions.push((radial * rr + Vec3::Z * zz).to_array());
                 mesh.normals.push(normal(theta).to_array());
                 mesh.uv0.push([k as f32 / segments as f32, s]);
             }
@@ -144,7 +144,9 @@ pub fn arch(span: f32, thickness: f32, depth: f32, segments: u32) -> MeshData {
                 let (q, r, t) = (p + 1, p + row, p + row + 1);
                 // Wound so the face's normal is its front, whichever way it points.
                 let [x0, x1, x2] = [p, r, t].map(|i| Vec3::from(mesh.positions[i as usize]));
-                let facing = (x1 - x0).cross(x2 - x0).dot(Vec3::from(mesh.normals[p as usize]));
+                let facing = (x1 - x0)
+                    .cross(x2 - x0)
+                    .dot(Vec3::from(mesh.normals[p as usize]));
                 if facing >= 0.0 {
                     mesh.indices.extend([p, r, t, p, t, q]);
                 } else {

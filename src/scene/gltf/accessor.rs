@@ -162,7 +162,10 @@ pub(super) fn read_floats<const N: usize>(
 /// Checks that every element of `accessor` lies inside its buffer view and buffer (and its
 /// sparse parts in theirs), whatever its type: the file is readable even where the values
 /// are not used.
-pub(super) fn check_in_buffer(accessor: &gltf::Accessor, buffers: &[Vec<u8>]) -> Result<(), String> {
+pub(super) fn check_in_buffer(
+    accessor: &gltf::Accessor,
+    buffers: &[Vec<u8>],
+) -> Result<(), String> {
     let element_size = accessor.data_type().size() * accessor.dimensions().multiplicity();
     read_elements(accessor, buffers, element_size, (), |_| ()).map(|_| ())
 }
