@@ -5,7 +5,7 @@
 //! so the loader unwraps every other mesh (and repacks the walls' charts with them): curved
 //! surfaces (columns, arches), thin ones (cards) and many small parts.
 //!
-//! `AtriumSize::FULL` has 267 k triangles in 123 meshes (`cargo run -p relight-scenegen
+//! `AtriumSize::FULL` has 268 k triangles in 124 meshes (`cargo run -p relight-scenegen
 //! --release -- atrium OUT.glb`); `AtriumSize::SMALL` is the same scene in a few thousand
 //! triangles, for tests.
 
@@ -34,7 +34,7 @@ pub struct AtriumSize {
 }
 
 impl AtriumSize {
-    /// 267 k triangles, 123 meshes: the scale test.
+    /// 268 234 triangles, 124 meshes: the scale test.
     pub const FULL: AtriumSize = AtriumSize {
         bays: 11,
         column_sides: 48,

@@ -3,7 +3,7 @@
 //!
 //!     cargo run -p relight-scenegen --release -- atrium /tmp/atrium.glb
 //!
-//! Scenes: `atrium` (267 k triangles), `atrium-small`, `cornell`, `gallery`.
+//! Scenes: `atrium` (268 k triangles), `atrium-small`, `cornell`, `gallery`.
 
 use anyhow::{bail, Context, Result};
 use relight_scenegen as scenegen;
