@@ -27,13 +27,19 @@ mod tests {
         let Some(before) = process_cpu_seconds() else {
             return; // not Linux
         };
+        // Spin until the process has used 50 ms of CPU (on a loaded machine that can take
+        // longer than 50 ms of wall time), giving up after 20 s.
         let mut x = 0u64;
         let started = std::time::Instant::now();
-        while started.elapsed().as_millis() < 300 {
-            x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
+        while process_cpu_seconds().is_some_and(|now| now - before < 0.05)
+            && started.elapsed().as_secs() < 20
+        {
+            for _ in 0..100_000 {
+                x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
+            }
         }
         std::hint::black_box(x);
         let after = process_cpu_seconds().expect("still readable");
-        assert!(after - before >= 0.1, "{before} → {after}");
+        assert!(after - before >= 0.05, "{before} → {after}");
     }
 }

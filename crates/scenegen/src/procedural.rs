@@ -16,7 +16,7 @@ impl Scatter {
     }
 
     /// The next number in [0, 1).
-    pub fn next(&mut self) -> f32 {
+    pub fn unit(&mut self) -> f32 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
@@ -27,7 +27,7 @@ impl Scatter {
 
     /// A number in [lo, hi).
     pub fn between(&mut self, lo: f32, hi: f32) -> f32 {
-        lo + (hi - lo) * self.next()
+        lo + (hi - lo) * self.unit()
     }
 }
 
@@ -230,8 +230,8 @@ mod tests {
     fn scatter_is_deterministic_and_in_range() {
         let (mut a, mut b) = (Scatter::new(3), Scatter::new(3));
         for _ in 0..1000 {
-            let x = a.next();
-            assert_eq!(x, b.next());
+            let x = a.unit();
+            assert_eq!(x, b.unit());
             assert!((0.0..1.0).contains(&x));
         }
     }
