@@ -14,6 +14,7 @@ mod progress;
 mod rebake;
 mod serve;
 mod source;
+mod unwrap;
 
 use std::path::PathBuf;
 
@@ -107,6 +108,19 @@ enum Command {
         #[command(flatten)]
         http_args: HttpArgs,
     },
+    /// Write the scene back with generated light-map UVs (TEXCOORD_1), everything else kept.
+    ///
+    /// OUTPUT ends in .glb (binary glTF) or .gltf (the buffer embedded as a data URI). The
+    /// UVs are those `bake` with the same scene options would use; the scene's extras record
+    /// the atlas size and `relight_uv_layout: "atlas"`, so a later bake of OUTPUT lays it out
+    /// the same. A mesh used by several nodes is copied per node (each has its own charts).
+    Unwrap {
+        scene: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
+        #[command(flatten)]
+        scene_args: SceneArgs,
+    },
     /// Measure speed against accuracy: bake sweeps, ways to reach a state, pruning, where the
     /// poster's model fails; writes report.md, charts (PNG, SVG), heat maps, CSV and JSON.
     ///
@@ -174,6 +188,11 @@ pub fn run(cli: Cli) -> Result<()> {
             scene_args,
             bake_args,
         }),
+        Command::Unwrap {
+            scene,
+            output,
+            scene_args,
+        } => unwrap::run(&scene, &output, &scene_args),
         Command::Eval {
             scene,
             output,

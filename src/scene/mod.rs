@@ -4,13 +4,16 @@
 //! `gltf` reads glTF 2.0 into this form (`error` is every way it can refuse a file);
 //! `uv_layout` places per-mesh light-map UV squares into one atlas; `unwrap` makes light-map
 //! UVs for meshes without TEXCOORD_1 (the `uvunwrap` crate); `marks` reads the
-//! `relight_*` flags from node extras. Nothing here knows about baking: this is the first
-//! stage of scene → bake → store → cache → compose.
+//! `relight_*` flags from node extras; `rewrite` writes the file back with the scene's
+//! light-map UVs as TEXCOORD_1 (`relight unwrap`), in `glb`'s container. Nothing here knows
+//! about baking: this is the first stage of scene → bake → store → cache → compose.
 
 pub mod error;
+pub mod glb;
 pub mod gltf;
 pub mod light;
 pub mod marks;
+pub mod rewrite;
 pub mod surface;
 pub mod unwrap;
 pub mod uv_layout;
@@ -19,7 +22,7 @@ use glam::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 
 pub use error::SceneError;
-pub use gltf::{load_scene, SceneOverrides};
+pub use gltf::{load_scene, load_scene_with_source, SceneOverrides, SceneSource};
 pub use light::{Light, LightKind};
 pub use surface::{SurfaceMaterial, TriangleSurface};
 pub use unwrap::UvSource;

@@ -11,15 +11,11 @@ use anyhow::{ensure, Context, Result};
 use serde_json::{json, Map, Value};
 use std::collections::HashSet;
 
-const ARRAY_BUFFER: u32 = 34962;
-const ELEMENT_ARRAY_BUFFER: u32 = 34963;
+use crate::scene::glb::{BufferViews, ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER};
+
 const FLOAT: u32 = 5126;
 const UNSIGNED_INT: u32 = 5125;
 const KHR_MATERIALS_EMISSIVE_STRENGTH: &str = "KHR_materials_emissive_strength";
-const GLB_MAGIC: u32 = 0x4654_6C67; // "glTF"
-const GLB_VERSION: u32 = 2;
-const CHUNK_JSON: u32 = 0x4E4F_534A; // "JSON"
-const CHUNK_BIN: u32 = 0x004E_4942; // "BIN\0"
 
 /// One mesh's vertex data, world space.
 #[derive(Clone, Debug, Default)]
@@ -90,13 +86,13 @@ pub fn glb_bytes(nodes: &[GlbNode]) -> Result<Vec<u8>> {
     );
     root.insert("meshes".into(), Value::Array(meshes));
     root.insert("accessors".into(), Value::Array(accessors));
-    root.insert("bufferViews".into(), Value::Array(buffer.views));
+    root.insert("bufferViews".into(), Value::Array(buffer.0.views));
     root.insert(
         "buffers".into(),
-        json!([{"byteLength": buffer.bytes.len()}]),
+        json!([{"byteLength": buffer.0.bytes.len()}]),
     );
     let text = serde_json::to_string_pretty(&Value::Object(root))?;
-    Ok(container(&text, &buffer.bytes))
+    container(&text, &buffer.0.bytes)
 }
 
 fn validate(nodes: &[GlbNode]) -> Result<()> {
@@ -269,59 +265,19 @@ fn json_f32s(values: &[f32]) -> Value {
     Value::Array(values.iter().map(|&v| json_f32(v)).collect())
 }
 
-/// The binary buffer and the 4-byte aligned `bufferViews` that slice it.
+/// The binary buffer and its views (`scene::glb`), filled with 32-bit words.
 #[derive(Default)]
-struct Buffer {
-    bytes: Vec<u8>,
-    views: Vec<Value>,
-}
+struct Buffer(BufferViews);
 
 impl Buffer {
     /// Appends little-endian 32-bit words in a new view; returns the view's index.
     fn push(&mut self, words: impl Iterator<Item = u32>, target: u32) -> usize {
-        pad_to_4(&mut self.bytes, 0);
-        let offset = self.bytes.len();
-        for word in words {
-            self.bytes.extend_from_slice(&word.to_le_bytes());
-        }
-        self.views.push(json!({
-            "buffer": 0,
-            "byteOffset": offset,
-            "byteLength": self.bytes.len() - offset,
-            "target": target,
-        }));
-        self.views.len() - 1
+        let bytes: Vec<u8> = words.flat_map(u32::to_le_bytes).collect();
+        self.0.push(&bytes, Some(target), None)
     }
 }
 
-fn pad_to_4(bytes: &mut Vec<u8>, fill: u8) {
-    while !bytes.len().is_multiple_of(4) {
-        bytes.push(fill);
-    }
-}
-
-/// The GLB container: header, the JSON chunk padded with spaces, the BIN chunk (if any)
-/// padded with zeros.
-fn container(json: &str, bin: &[u8]) -> Vec<u8> {
-    let mut json_chunk = json.as_bytes().to_vec();
-    pad_to_4(&mut json_chunk, b' ');
-    let mut bin_chunk = bin.to_vec();
-    pad_to_4(&mut bin_chunk, 0);
-    let mut total = 12 + 8 + json_chunk.len();
-    if !bin_chunk.is_empty() {
-        total += 8 + bin_chunk.len();
-    }
-    let mut out = Vec::with_capacity(total);
-    for word in [GLB_MAGIC, GLB_VERSION, total as u32] {
-        out.extend_from_slice(&word.to_le_bytes());
-    }
-    out.extend_from_slice(&(json_chunk.len() as u32).to_le_bytes());
-    out.extend_from_slice(&CHUNK_JSON.to_le_bytes());
-    out.extend_from_slice(&json_chunk);
-    if !bin_chunk.is_empty() {
-        out.extend_from_slice(&(bin_chunk.len() as u32).to_le_bytes());
-        out.extend_from_slice(&CHUNK_BIN.to_le_bytes());
-        out.extend_from_slice(&bin_chunk);
-    }
-    out
+/// The GLB container (`scene::glb`).
+fn container(json: &str, bin: &[u8]) -> Result<Vec<u8>> {
+    crate::scene::glb::container(json, bin).context("the scene is larger than a GLB can hold")
 }

@@ -29,3 +29,4 @@ mod scene_loading;
 mod serve_bake_cache;
 mod stability;
 mod unwrap;
+mod unwrap_file;

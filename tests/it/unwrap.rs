@@ -131,40 +131,6 @@ fn assert_uv_area_everywhere(scene: &Scene, min_texels: f32) {
     assert_eq!(scene.report.zero_uv_area_triangles, 0);
 }
 
-/// Texels whose centre lies inside two triangles' atlas UVs (edges shared by a chart's
-/// neighbouring triangles counted once: a centre exactly on an edge goes to one side only).
-fn texels_claimed_twice(scene: &Scene) -> usize {
-    let (w, h) = (scene.atlas.width as usize, scene.atlas.height as usize);
-    let mut claims = vec![0u32; w * h];
-    for t in &scene.triangles {
-        let p = t
-            .atlas_uv
-            .map(|uv| uv * glam::Vec2::new(w as f32, h as f32));
-        let area = (p[1] - p[0]).perp_dot(p[2] - p[0]);
-        if area == 0.0 {
-            continue;
-        }
-        let lo = p[0].min(p[1]).min(p[2]).floor().max(glam::Vec2::ZERO);
-        let hi = p[0].max(p[1]).max(p[2]).ceil();
-        for y in lo.y as usize..(hi.y as usize).min(h) {
-            for x in lo.x as usize..(hi.x as usize).min(w) {
-                let c = glam::Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
-                // Top-left style tie-break: strictly inside, or on an edge with a positive
-                // edge function when the triangle is turned to positive area.
-                let inside = (0..3).all(|k| {
-                    let (a, b) = (p[k], p[(k + 1) % 3]);
-                    let e = (b - a).perp_dot(c - a) * area.signum();
-                    e > 0.0 || (e == 0.0 && (b - a).y * area.signum() > 0.0)
-                });
-                if inside {
-                    claims[y * w + x] += 1;
-                }
-            }
-        }
-    }
-    claims.iter().filter(|&&n| n > 1).count()
-}
-
 #[test]
 fn every_mesh_without_texcoord1_is_unwrapped_and_bakes_without_overlaps() {
     let (_dir, path) = shapes_scene(false);
@@ -191,7 +157,11 @@ fn every_mesh_without_texcoord1_is_unwrapped_and_bakes_without_overlaps() {
         scene.report.uv_layout
     );
     assert_uv_area_everywhere(&scene, 0.05);
-    assert_eq!(texels_claimed_twice(&scene), 0, "texels claimed twice");
+    assert_eq!(
+        support::texels_claimed_twice(&scene),
+        0,
+        "texels claimed twice"
+    );
     let texels = TexelMap::build(&scene, 2, 0, 7);
     assert!(texels.overlapping_slots.iter().all(|&n| n == 0));
     assert_eq!(texels.shared_slots, 0);
@@ -269,7 +239,7 @@ fn meshes_with_texcoord1_keep_it_unless_uv_auto() {
         "{note}"
     );
     assert_uv_area_everywhere(&mixed, 0.05);
-    assert_eq!(texels_claimed_twice(&mixed), 0);
+    assert_eq!(support::texels_claimed_twice(&mixed), 0);
     let error = load_scene(
         &path,
         &SceneOverrides {

@@ -109,6 +109,15 @@ impl Encoding {
     }
 }
 
+/// One component's stored value, integers not normalized (as glTF's `min` / `max` give it).
+pub(crate) fn stored_value(bytes: &[u8], data_type: DataType) -> f32 {
+    Encoding {
+        data_type,
+        normalized: false,
+    }
+    .decode(bytes)
+}
+
 /// Reads `accessor` as `attribute`: N floats per element, N = 3 for VEC3 and 2 for VEC2.
 /// `quantized`: the file uses KHR_mesh_quantization.
 pub(super) fn read_floats<const N: usize>(
@@ -179,6 +188,58 @@ pub(super) fn read_indices(
     };
     read_elements(accessor, buffers, data_type.size(), 0, |bytes| {
         encoding.decode(bytes) as u32
+    })
+}
+
+/// An accessor's elements as stored: `bytes` holds `count` elements of `element_size` bytes,
+/// tightly packed, whatever their type.
+pub(crate) struct ElementBytes {
+    pub bytes: Vec<u8>,
+    pub element_size: usize,
+}
+
+/// The size of one element as a buffer stores it: components × component size, except that
+/// matrix columns of 1- and 2-byte components are padded to 4 bytes (glTF 2.0 §3.6.2.4).
+pub(crate) fn element_size(dimensions: Dimensions, data_type: DataType) -> usize {
+    let component = data_type.size();
+    let column = |rows: usize| (rows * component).next_multiple_of(4);
+    match dimensions {
+        Dimensions::Mat2 => 2 * column(2),
+        Dimensions::Mat3 => 3 * column(3),
+        Dimensions::Mat4 => 4 * column(4),
+        other => other.multiplicity() * component,
+    }
+}
+
+/// Every element of `accessor` as its bytes, with every range checked as for any attribute
+/// and sparse substitutions applied (a sparse accessor comes out dense).
+pub(crate) fn read_element_bytes(
+    accessor: &gltf::Accessor,
+    buffers: &[Vec<u8>],
+) -> Result<ElementBytes, String> {
+    /// Elements read into fixed arrays of `N` ≥ `size` bytes, then packed.
+    fn packed<const N: usize>(
+        accessor: &gltf::Accessor,
+        buffers: &[Vec<u8>],
+        size: usize,
+    ) -> Result<Vec<u8>, String> {
+        let elements = read_elements(accessor, buffers, size, [0u8; N], |bytes| {
+            let mut element = [0u8; N];
+            element[..bytes.len()].copy_from_slice(bytes);
+            element
+        })?;
+        Ok(elements.iter().flat_map(|e| &e[..size]).copied().collect())
+    }
+    let size = element_size(accessor.dimensions(), accessor.data_type());
+    let bytes = match size {
+        0..=4 => packed::<4>(accessor, buffers, size),
+        5..=8 => packed::<8>(accessor, buffers, size),
+        9..=16 => packed::<16>(accessor, buffers, size),
+        _ => packed::<64>(accessor, buffers, size),
+    }?;
+    Ok(ElementBytes {
+        bytes,
+        element_size: size,
     })
 }
 
@@ -399,6 +460,15 @@ mod tests {
         assert_eq!(e(DataType::I8, true).decode(&[127]), 1.0);
         assert_eq!(e(DataType::I16, true).decode(&[0x00, 0x80]), -1.0);
         assert_eq!(e(DataType::U8, false).decode(&[200]), 200.0);
+    }
+
+    #[test]
+    fn matrix_columns_of_small_components_are_padded_to_four_bytes() {
+        assert_eq!(element_size(Dimensions::Vec3, DataType::F32), 12);
+        assert_eq!(element_size(Dimensions::Vec3, DataType::U8), 3);
+        assert_eq!(element_size(Dimensions::Mat2, DataType::U8), 8);
+        assert_eq!(element_size(Dimensions::Mat3, DataType::I16), 24);
+        assert_eq!(element_size(Dimensions::Mat4, DataType::F32), 64);
     }
 
     #[test]

@@ -38,13 +38,13 @@ pub(super) fn check_glb_length(path: &Path, bytes: &[u8]) -> Result<(), SceneErr
 pub(super) const MAX_SCENE_FILE_BYTES: u64 = 2 << 30;
 
 /// Largest image file read for a base colour texture: a 16k² RGBA PNG is well under it.
-pub(super) const MAX_IMAGE_BYTES: u64 = 256 << 20;
+pub(crate) const MAX_IMAGE_BYTES: u64 = 256 << 20;
 
 /// Why a URI was not read: `refused` if it names something the loader will not read at all
 /// (outside the scene's folder, not a regular file, too large, another scheme), otherwise it
 /// could not be read (missing, unreadable, bad base64).
 #[derive(Debug)]
-pub(super) struct UriError {
+pub(crate) struct UriError {
     pub refused: bool,
     pub reason: String,
 }
@@ -136,7 +136,7 @@ pub(super) fn load_buffers(
 
 /// Reads a `data:` URI (base64) or a file inside the glTF file's folder (`base_dir`) as far
 /// as `limit` allows; the flag says whether it held more.
-pub(super) fn read_uri(
+pub(crate) fn read_uri(
     uri: &str,
     base_dir: &Path,
     limit: Limit,

@@ -48,6 +48,14 @@ struct Primitive {
     /// For an alpha-tested or textured material: its index in `Scene::materials` and, per
     /// vertex, the texture coordinates its texture reads.
     alpha: Option<(u32, Vec<Vec2>)>,
+    /// Its index in the glTF mesh's `primitives`.
+    index: u32,
+}
+
+/// Whether a world transform mirrors (its 3×3 part has determinant < 0): its triangles'
+/// corners 1 and 2 are then swapped to keep the front face.
+pub(super) fn mirrors(world: &Mat4) -> bool {
+    Mat3::from_mat4(*world).determinant() < 0.0
 }
 
 /// A mesh's world transform: the matrix, its normal matrix, and whether it mirrors.
@@ -78,7 +86,7 @@ impl Loader<'_> {
         let placement = Placement {
             world,
             normal_matrix: Mat3::from_mat4(world).inverse().transpose(),
-            mirrored: Mat3::from_mat4(world).determinant() < 0.0,
+            mirrored: mirrors(&world),
         };
         let mut sums = MeshSums::default();
         let buffers = self.buffers;
@@ -230,6 +238,12 @@ impl Loader<'_> {
                 .collect()
         });
         for corner in data.indices.chunks_exact(3) {
+            if let Some(origins) = &mut self.origins {
+                origins.triangles.push(super::TriangleOrigin {
+                    primitive: data.index,
+                    vertices: [corner[0], corner[1], corner[2]],
+                });
+            }
             let mut order = [corner[0] as usize, corner[1] as usize, corner[2] as usize];
             if placement.mirrored {
                 order.swap(1, 2);
@@ -487,6 +501,7 @@ fn read_primitive(
         has_uv,
         indices,
         alpha: None,
+        index: primitive.index() as u32,
     })
 }
 

@@ -22,6 +22,7 @@ mod lights;
 mod material;
 mod mesh;
 mod names;
+mod source;
 
 use std::collections::{HashMap, HashSet};
 use std::path::Path;
@@ -32,9 +33,12 @@ use super::light::Light;
 use super::unwrap::UvSource;
 use super::uv_layout::UvLayout;
 use super::{marks, MeshInstance, Scene, SceneError, SceneReport, ToggleableObject};
+pub(crate) use accessor::{element_size, read_element_bytes, stored_value};
+pub(crate) use buffers::{read_uri, MAX_IMAGE_BYTES};
 pub use layout::{pack_gutter, validate_atlas, MAX_ATLAS_SIZE, MIN_ATLAS_SIZE, MIN_TILE_SIZE};
 pub use material::srgb_to_linear;
 use mesh::RawTriangle;
+pub use source::{MeshOrigin, SceneSource, TriangleOrigin};
 
 /// Command-line overrides of what the file says.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -58,6 +62,20 @@ pub fn load_scene(path: &Path, overrides: &SceneOverrides) -> Result<Scene, Scen
     parse(path, overrides)?.lay_out(overrides)
 }
 
+/// `load_scene`, and the file it came from with where every mesh instance and triangle
+/// came from in it (for writing the file back, `relight unwrap`).
+pub fn load_scene_with_source(
+    path: &Path,
+    overrides: &SceneOverrides,
+) -> Result<(Scene, SceneSource), SceneError> {
+    let (parsed, source) = read(path, overrides, true)?;
+    let source = source.ok_or_else(|| SceneError::BadSceneFile {
+        path: path.into(),
+        reason: "its glTF JSON could not be read".into(),
+    })?;
+    Ok((parsed.lay_out(overrides)?, source))
+}
+
 /// A scene file read and checked, not yet placed in an atlas: triangles still carry their
 /// TEXCOORD_1 (zero for the meshes in `missing_uv`, which `lay_out` unwraps).
 #[derive(Clone)]
@@ -79,6 +97,15 @@ pub struct ParsedScene {
 /// Reads `path` with the marks `overrides` replace (toggleable objects, static lights); the
 /// atlas settings are `lay_out`'s.
 pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, SceneError> {
+    Ok(read(path, overrides, false)?.0)
+}
+
+/// `parse`, and with `record` the file's source and origins.
+fn read(
+    path: &Path,
+    overrides: &SceneOverrides,
+    record: bool,
+) -> Result<(ParsedScene, Option<SceneSource>), SceneError> {
     let bytes = buffers::read_scene_file(path)?;
     buffers::check_glb_length(path, &bytes)?;
     let raw_json = json_of(&bytes);
@@ -133,6 +160,7 @@ pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, Sce
         used_toggleable: HashSet::new(),
         elements_read: 0,
         hasher: &mut hasher,
+        origins: record.then(source::Origins::default),
     };
     let scene = gltf.default_scene().or_else(|| gltf.scenes().next());
     let scene_extras = scene
@@ -153,7 +181,8 @@ pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, Sce
     if loader.raw_triangles.is_empty() {
         return Err(SceneError::Empty);
     }
-    Ok(ParsedScene {
+    let recorded = (loader.origins.take(), loader.raw_json.take());
+    let parsed = ParsedScene {
         meshes: loader.meshes,
         raw_triangles: loader.raw_triangles,
         missing_uv: loader.unwrap_meshes,
@@ -165,7 +194,19 @@ pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, Sce
         surfaces: loader.surfaces,
         scene_extras,
         content_hash: format!("{:016x}", hasher.digest()),
-    })
+    };
+    let source = match recorded {
+        (Some(origins), Some(json)) => Some(SceneSource {
+            json,
+            document: gltf.document,
+            buffers,
+            base_dir: base_dir.to_path_buf(),
+            meshes: origins.meshes,
+            triangles: origins.triangles,
+        }),
+        _ => None,
+    };
+    Ok((parsed, source))
 }
 
 /// The JSON of a .gltf or .glb, for the checks made before the glTF parser sees it; `None` if
@@ -221,6 +262,8 @@ struct Loader<'a> {
     /// Vertex elements read so far, against `mesh::MAX_ELEMENTS_READ`.
     elements_read: usize,
     hasher: &'a mut xxhash_rust::xxh3::Xxh3,
+    /// Where each mesh instance and triangle came from, when asked (`load_scene_with_source`).
+    origins: Option<source::Origins>,
 }
 
 /// A node's name, or `node<index>` for an unnamed node.
@@ -299,10 +342,15 @@ impl Loader<'_> {
         }
         if let Some(mesh) = node.mesh() {
             match self.instances(node, &name)? {
-                None => self.add_mesh(&name, &mesh, world, object)?,
+                None => {
+                    self.record_mesh_origin(node, &mesh, None, world);
+                    self.add_mesh(&name, &mesh, world, object)?
+                }
                 Some(instances) => {
                     for (i, instance) in instances.iter().enumerate() {
-                        self.add_mesh(&format!("{name}[{i}]"), &mesh, world * *instance, object)?;
+                        let world = world * *instance;
+                        self.record_mesh_origin(node, &mesh, Some(i as u32), world);
+                        self.add_mesh(&format!("{name}[{i}]"), &mesh, world, object)?;
                     }
                 }
             }
@@ -311,5 +359,25 @@ impl Loader<'_> {
             self.add_light(node, &name, &light, world)?;
         }
         Ok((world, object))
+    }
+}
+
+impl Loader<'_> {
+    /// Notes the node and glTF mesh of the mesh instance about to be added, when recording.
+    fn record_mesh_origin(
+        &mut self,
+        node: &gltf::Node,
+        mesh: &gltf::Mesh,
+        gpu_instance: Option<u32>,
+        world: Mat4,
+    ) {
+        if let Some(origins) = &mut self.origins {
+            origins.meshes.push(MeshOrigin {
+                node: node.index() as u32,
+                mesh: mesh.index() as u32,
+                gpu_instance,
+                mirrored: mesh::mirrors(&world),
+            });
+        }
     }
 }

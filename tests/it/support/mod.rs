@@ -116,3 +116,37 @@ pub fn mesh_texels(scene: &Scene, map: &LightMap, name: &str) -> Vec<(glam::Vec3
     }
     out
 }
+
+/// Texels whose centre lies inside two triangles' atlas UVs (edges shared by a chart's
+/// neighbouring triangles counted once: a centre exactly on an edge goes to one side only).
+pub fn texels_claimed_twice(scene: &Scene) -> usize {
+    let (w, h) = (scene.atlas.width as usize, scene.atlas.height as usize);
+    let mut claims = vec![0u32; w * h];
+    for t in &scene.triangles {
+        let p = t
+            .atlas_uv
+            .map(|uv| uv * glam::Vec2::new(w as f32, h as f32));
+        let area = (p[1] - p[0]).perp_dot(p[2] - p[0]);
+        if area == 0.0 {
+            continue;
+        }
+        let lo = p[0].min(p[1]).min(p[2]).floor().max(glam::Vec2::ZERO);
+        let hi = p[0].max(p[1]).max(p[2]).ceil();
+        for y in lo.y as usize..(hi.y as usize).min(h) {
+            for x in lo.x as usize..(hi.x as usize).min(w) {
+                let c = glam::Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+                // Top-left style tie-break: strictly inside, or on an edge with a positive
+                // edge function when the triangle is turned to positive area.
+                let inside = (0..3).all(|k| {
+                    let (a, b) = (p[k], p[(k + 1) % 3]);
+                    let e = (b - a).perp_dot(c - a) * area.signum();
+                    e > 0.0 || (e == 0.0 && (b - a).y * area.signum() > 0.0)
+                });
+                if inside {
+                    claims[y * w + x] += 1;
+                }
+            }
+        }
+    }
+    claims.iter().filter(|&&n| n > 1).count()
+}

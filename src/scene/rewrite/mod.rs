@@ -1,0 +1,345 @@
+//! A scene file written back with the loaded scene's light-map UVs as TEXCOORD_1
+//! (`relight unwrap`): the input's JSON with everything kept (materials, textures, nodes,
+//! extras, extensions, animations, skins), every triangle primitive re-indexed over a new
+//! vertex set, and one binary buffer (`binary`) in a .glb, or as a data URI in a .gltf.
+//!
+//! TEXCOORD_1 of a corner is its triangle's atlas UV, mapping included (`atlas = uv · s + o`
+//! with s = 1, o = 0), so loading the output with `--uv texcoord1 --uv-layout atlas` gives
+//! the same atlas UVs bit for bit; the scene's extras say `relight_uv_layout: "atlas"` and
+//! keep the atlas and tile size. Unwrapping splits vertices at chart seams: a new vertex is
+//! an (old vertex, atlas UV) pair, and every attribute is re-gathered through the new → old
+//! map (`gather`). A mesh used by several nodes has one chart set per node in the atlas but
+//! a glTF mesh holds one TEXCOORD_1, so the first node keeps the mesh and every other node
+//! gets a copy of it. EXT_mesh_gpu_instancing instances cannot each carry UVs in one mesh and
+//! are refused. The old accessors stay in the file, unreferenced by the rewritten meshes.
+
+mod binary;
+mod gather;
+
+use std::collections::{BTreeMap, HashMap, HashSet};
+
+use anyhow::{bail, Context, Result};
+use base64::Engine as _;
+use serde_json::{json, Value};
+
+use crate::scene::gltf::SceneSource;
+use crate::scene::Scene;
+use binary::Binary;
+use gather::Accessors;
+
+/// Whether the output is one binary file or glTF JSON with the buffer as a data URI.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Container {
+    Glb,
+    Gltf,
+}
+
+/// What was written.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Rewritten {
+    pub bytes: Vec<u8>,
+    /// Triangle primitives given a new TEXCOORD_1 (one per node using them).
+    pub primitives: usize,
+    /// Meshes copied for a second or later node using them.
+    pub copied_meshes: usize,
+    /// Vertices of the rewritten primitives, before (per node) and after the seams split them.
+    pub vertices_before: usize,
+    pub vertices_after: usize,
+    pub triangles: usize,
+    /// Images read from files beside the input and embedded.
+    pub embedded_images: usize,
+    /// Materials of rewritten primitives whose textures read TEXCOORD_1, which now holds the
+    /// light-map UVs (their textures will read those).
+    pub materials_reading_texcoord1: Vec<String>,
+}
+
+/// The file of `scene` (loaded with `load_scene_with_source`) with TEXCOORD_1 = its atlas
+/// UVs, as `container` says.
+pub fn rewrite(scene: &Scene, source: &SceneSource, container: Container) -> Result<Rewritten> {
+    let mut json = source.json.clone();
+    let mut binary = Binary::merge(&mut json, &source.buffers)?;
+    let mut summary = Rewritten {
+        embedded_images: binary.embed_images(&mut json, &source.base_dir)?,
+        ..Rewritten::default()
+    };
+    let meshes_json = json
+        .get("meshes")
+        .and_then(Value::as_array)
+        .cloned()
+        .unwrap_or_default();
+    let mut accessors_json = match json.get_mut("accessors").map(Value::take) {
+        Some(Value::Array(list)) => list,
+        _ => Vec::new(),
+    };
+    let mut meshes_out = meshes_json.clone();
+    let mut kept: HashSet<u32> = HashSet::new();
+    let mut node_meshes: Vec<(u32, usize)> = Vec::new();
+    let mut accessors = Accessors {
+        source,
+        binary: &mut binary,
+        list: &mut accessors_json,
+    };
+    for (instance, origin) in source.meshes.iter().enumerate() {
+        let mesh = scene
+            .meshes
+            .get(instance)
+            .context("the scene and its source disagree on the mesh instances")?;
+        if origin.gpu_instance.is_some() {
+            let node = json["nodes"][origin.node as usize]["name"]
+                .as_str()
+                .map_or_else(|| format!("node{}", origin.node), str::to_string);
+            bail!(
+                "node '{node}' uses EXT_mesh_gpu_instancing: each of its instances has its own \
+                 charts in the atlas, but one glTF mesh holds one TEXCOORD_1; expand the \
+                 instances into nodes first"
+            );
+        }
+        let original = meshes_json.get(origin.mesh as usize).with_context(|| {
+            format!(
+                "node '{}' shows mesh {}, which is missing",
+                mesh.name, origin.mesh
+            )
+        })?;
+        let range =
+            mesh.first_triangle as usize..(mesh.first_triangle + mesh.triangle_count) as usize;
+        let disagree = || anyhow::anyhow!("the scene and its source disagree on the triangles");
+        let atlas_uvs: Vec<[[f32; 2]; 3]> = scene
+            .triangles
+            .get(range.clone())
+            .ok_or_else(disagree)?
+            .iter()
+            .map(|t| t.atlas_uv.map(|uv| uv.to_array()))
+            .collect();
+        let rewritten = rewrite_mesh(
+            original,
+            &atlas_uvs,
+            source.triangles.get(range).ok_or_else(disagree)?,
+            origin.mirrored,
+            &mut accessors,
+            &mut summary,
+        )
+        .with_context(|| format!("mesh of node '{}'", mesh.name))?;
+        if kept.insert(origin.mesh) {
+            meshes_out[origin.mesh as usize] = rewritten;
+        } else {
+            meshes_out.push(rewritten);
+            node_meshes.push((origin.node, meshes_out.len() - 1));
+            summary.copied_meshes += 1;
+        }
+    }
+    summary.materials_reading_texcoord1 = materials_reading_texcoord1(&json, &meshes_out);
+    json["meshes"] = Value::Array(meshes_out);
+    json["accessors"] = Value::Array(accessors_json);
+    for (node, mesh) in node_meshes {
+        let node = json
+            .get_mut("nodes")
+            .and_then(|nodes| nodes.get_mut(node as usize))
+            .and_then(Value::as_object_mut)
+            .with_context(|| format!("node {node} is missing"))?;
+        node.insert("mesh".into(), json!(mesh));
+    }
+    mark_scene(&mut json, scene)?;
+    let bytes = match container {
+        Container::Glb => {
+            let bin = binary.finish(&mut json, |_| None);
+            let text = serde_json::to_string(&json)?;
+            crate::scene::glb::container(&text, &bin)
+                .context("the scene is larger than a GLB can hold (4 GiB)")?
+        }
+        Container::Gltf => {
+            binary.finish(&mut json, |bytes| {
+                Some(format!(
+                    "data:application/octet-stream;base64,{}",
+                    base64::engine::general_purpose::STANDARD.encode(bytes)
+                ))
+            });
+            serde_json::to_vec(&json)?
+        }
+    };
+    Ok(Rewritten { bytes, ..summary })
+}
+
+/// A copy of the glTF mesh `original` for one node: each triangle primitive re-indexed over
+/// (old vertex, atlas UV) pairs, given the node's `atlas_uvs` (per scene triangle, corner
+/// order) and `origins` (the same triangles' primitive and file vertices).
+fn rewrite_mesh(
+    original: &Value,
+    atlas_uvs: &[[[f32; 2]; 3]],
+    origins: &[crate::scene::gltf::TriangleOrigin],
+    mirrored: bool,
+    accessors: &mut Accessors,
+    summary: &mut Rewritten,
+) -> Result<Value> {
+    let mut by_primitive: BTreeMap<u32, Vec<usize>> = BTreeMap::new();
+    for (t, origin) in origins.iter().enumerate() {
+        by_primitive.entry(origin.primitive).or_default().push(t);
+    }
+    let mut mesh = original.clone();
+    let primitives = mesh
+        .get_mut("primitives")
+        .and_then(Value::as_array_mut)
+        .context("has no primitives")?;
+    for (index, primitive) in primitives.iter_mut().enumerate() {
+        let mode = primitive.get("mode").and_then(Value::as_u64).unwrap_or(4);
+        if !(4..=6).contains(&mode) {
+            continue; // points and lines: not surfaces, kept as they are.
+        }
+        let triangles = by_primitive.remove(&(index as u32)).unwrap_or_default();
+        let attributes = primitive
+            .get("attributes")
+            .and_then(Value::as_object)
+            .cloned()
+            .with_context(|| format!("primitive {index} has no attributes"))?;
+        if triangles.is_empty() {
+            // No triangle with area came of it: zero light-map UVs, so it still loads.
+            let position = attribute(&attributes, "POSITION", index)?;
+            let count = accessors
+                .list
+                .get(position)
+                .and_then(|a| a.get("count"))
+                .and_then(Value::as_u64)
+                .unwrap_or(0) as usize;
+            let uv = accessors.texcoords(&vec![[0.0; 2]; count]);
+            primitive["attributes"]["TEXCOORD_1"] = json!(uv);
+            continue;
+        }
+        // A new vertex per (old vertex, atlas UV bits); corners in file order.
+        let mut new_index: HashMap<(u32, [u32; 2]), u32> = HashMap::new();
+        let (mut new_to_old, mut uvs, mut indices) = (Vec::new(), Vec::new(), Vec::new());
+        for &t in &triangles {
+            let corners = origins[t].corner_vertices(mirrored);
+            let mut file_order = [0u32; 3];
+            for (k, &old) in corners.iter().enumerate() {
+                let uv = atlas_uvs[t][k];
+                let next = new_to_old.len() as u32;
+                let index = *new_index.entry((old, uv.map(f32::to_bits))).or_insert(next);
+                if index == next {
+                    new_to_old.push(old);
+                    uvs.push(uv);
+                }
+                // Corner k of a mirrored triangle is file corner [0, 2, 1][k].
+                file_order[if mirrored { [0, 2, 1][k] } else { k }] = index;
+            }
+            indices.extend(file_order);
+        }
+        summary.vertices_before += distinct(&new_to_old);
+        summary.vertices_after += new_to_old.len();
+        summary.triangles += triangles.len();
+        summary.primitives += 1;
+        let mut rewritten = serde_json::Map::new();
+        for (name, value) in &attributes {
+            if name == "TEXCOORD_1" {
+                continue;
+            }
+            let old = value
+                .as_u64()
+                .with_context(|| format!("primitive {index}: {name} is not an accessor index"))?;
+            let new = accessors
+                .gathered(old as usize, &new_to_old, name == "POSITION")
+                .with_context(|| format!("primitive {index}, {name}"))?;
+            rewritten.insert(name.clone(), json!(new));
+        }
+        rewritten.insert("TEXCOORD_1".into(), json!(accessors.texcoords(&uvs)));
+        primitive["attributes"] = Value::Object(rewritten);
+        primitive["indices"] = json!(accessors.indices(&indices)?);
+        primitive["mode"] = json!(4);
+        if let Some(targets) = primitive.get_mut("targets").and_then(Value::as_array_mut) {
+            for (t, target) in targets.iter_mut().enumerate() {
+                let Some(target) = target.as_object_mut() else {
+                    bail!("primitive {index}: morph target {t} is not an object");
+                };
+                for (name, value) in target.iter_mut() {
+                    let old = value.as_u64().with_context(|| {
+                        format!("primitive {index}: morph target {t} {name} is not an accessor")
+                    })?;
+                    let new = accessors
+                        .gathered(old as usize, &new_to_old, name == "POSITION")
+                        .with_context(|| format!("primitive {index}, morph target {t} {name}"))?;
+                    *value = json!(new);
+                }
+            }
+        }
+    }
+    if let Some((primitive, _)) = by_primitive.into_iter().next() {
+        bail!("triangles name primitive {primitive}, which the mesh does not have");
+    }
+    Ok(mesh)
+}
+
+fn attribute(
+    attributes: &serde_json::Map<String, Value>,
+    name: &str,
+    primitive: usize,
+) -> Result<usize> {
+    attributes
+        .get(name)
+        .and_then(Value::as_u64)
+        .map(|a| a as usize)
+        .with_context(|| format!("primitive {primitive} has no {name}"))
+}
+
+/// How many different old vertices `new_to_old` names.
+fn distinct(new_to_old: &[u32]) -> usize {
+    new_to_old.iter().collect::<HashSet<_>>().len()
+}
+
+/// Sets the default scene's `relight_uv_layout` to "atlas" and its `relight_atlas_size` and
+/// `relight_tile_size` to the scene's, so a later bake of the file lays it out the same.
+fn mark_scene(json: &mut Value, scene: &Scene) -> Result<()> {
+    let index = json.get("scene").and_then(Value::as_u64).unwrap_or(0) as usize;
+    let Some(target) = json.get_mut("scenes").and_then(|s| s.get_mut(index)) else {
+        bail!("the file has no scene {index} to record the atlas in");
+    };
+    let extras = target
+        .as_object_mut()
+        .context("the scene is not a JSON object")?
+        .entry("extras")
+        .or_insert_with(|| json!({}));
+    if extras.is_null() {
+        *extras = json!({});
+    }
+    let Some(extras) = extras.as_object_mut() else {
+        bail!(
+            "the scene's extras are not a JSON object, so relight_atlas_size and \
+             relight_uv_layout cannot be recorded in them"
+        );
+    };
+    extras.insert("relight_uv_layout".into(), json!("atlas"));
+    extras.insert("relight_atlas_size".into(), json!(scene.atlas.width));
+    extras.insert("relight_tile_size".into(), json!(scene.atlas.tile_size));
+    Ok(())
+}
+
+/// The names of materials used by a rewritten mesh that read TEXCOORD_1 in any texture
+/// (`texCoord: 1` anywhere in the material, extensions included).
+fn materials_reading_texcoord1(json: &Value, meshes: &[Value]) -> Vec<String> {
+    fn reads_set_1(value: &Value) -> bool {
+        match value {
+            Value::Object(map) => map
+                .iter()
+                .any(|(key, v)| (key == "texCoord" && v.as_u64() == Some(1)) || reads_set_1(v)),
+            Value::Array(list) => list.iter().any(reads_set_1),
+            _ => false,
+        }
+    }
+    let used: HashSet<u64> = meshes
+        .iter()
+        .filter_map(|m| m.get("primitives").and_then(Value::as_array))
+        .flatten()
+        .filter_map(|p| p.get("material").and_then(Value::as_u64))
+        .collect();
+    let materials = json.get("materials").and_then(Value::as_array);
+    let mut names: Vec<String> = materials
+        .into_iter()
+        .flatten()
+        .enumerate()
+        .filter(|(i, m)| used.contains(&(*i as u64)) && reads_set_1(m))
+        .map(|(i, m)| {
+            m.get("name")
+                .and_then(Value::as_str)
+                .map_or_else(|| format!("material{i}"), str::to_string)
+        })
+        .collect();
+    names.sort();
+    names
+}
