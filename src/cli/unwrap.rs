@@ -28,7 +28,7 @@ pub fn run(scene: &Path, output: &Path, scene_args: &SceneArgs) -> Result<()> {
         loaded.atlas.width, loaded.atlas.height, loaded.report.uv_layout
     );
     println!(
-        "  TEXCOORD_1 on {} primitives: {} triangles, {} vertices split to {} at chart seams{}",
+        "  TEXCOORD_1 on {} primitives: {} triangles; {} vertices, {} once split at chart seams{}",
         written.primitives,
         written.triangles,
         written.vertices_before,

@@ -2,7 +2,7 @@
 //! TEXCOORD_1 (a floor, a textured box with vertex colours, one mesh shown by two nodes, one
 //! of them mirrored) written back with TEXCOORD_1 loads with `--uv texcoord1` to the same
 //! triangles, normals, materials and atlas UVs as the in-memory unwrap of the input, with no
-//! texel claimed twice, bakes to the same light map, and passes the Khronos glTF validator
+//! texel claimed twice, bakes to the same light map bit for bit, and passes the Khronos glTF validator
 //! as .glb and .gltf. Sparse accessors come out dense; GPU instancing, a missing output
 //! folder, a file that is not glTF and an output that is the input are refused, leaving
 //! nothing behind.
@@ -245,7 +245,7 @@ fn unwrapped_file_loads_with_its_own_texcoord1_as_the_unwrap_and_bakes_the_same(
         &output,
         SceneOverrides {
             uv: Some(UvSource::Texcoord1),
-            uv_layout: Some(UvLayout::Atlas),
+            uv_layout: Some(UvLayout::SharedAtlas),
             ..sized(128)
         },
     );
@@ -345,7 +345,10 @@ fn unwrapped_file_loads_with_its_own_texcoord1_as_the_unwrap_and_bakes_the_same(
     let (worst, at) = support::worst_relative_error(&a, &b, 1e-6);
     println!("bake of the unwrapped file against the in-memory unwrap: worst relative error {worst:.1e} at texel {at}");
     assert!(a.rgba.iter().any(|&v| v > 0.0));
-    assert!(worst <= 1e-6, "worst relative error {worst} at texel {at}");
+    assert!(
+        a.rgba == b.rgba,
+        "worst relative error {worst} at texel {at}"
+    );
 }
 
 /// `node tests/browser/validate-gltf.mjs FILE`'s error count and report, or why it cannot run
@@ -431,6 +434,9 @@ fn sparse_accessors_come_out_dense() {
         .as_u64()
         .expect("POSITION") as usize;
     assert!(after["accessors"][position].get("sparse").is_none());
+    // glTF wants TEXCOORD_0 beside TEXCOORD_1: zeros where the input had none.
+    let texcoord0 = &after["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"];
+    assert!(texcoord0.is_u64(), "{}", after["meshes"][0]);
     assert_eq!(after["accessors"][position]["max"], json!([1.0, 0.0, 5.0]));
     let scene = load_with(
         &output,

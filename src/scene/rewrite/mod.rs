@@ -11,7 +11,9 @@
 //! map (`gather`). A mesh used by several nodes has one chart set per node in the atlas but
 //! a glTF mesh holds one TEXCOORD_1, so the first node keeps the mesh and every other node
 //! gets a copy of it. EXT_mesh_gpu_instancing instances cannot each carry UVs in one mesh and
-//! are refused. The old accessors stay in the file, unreferenced by the rewritten meshes.
+//! are refused. A primitive without TEXCOORD_0 gets one of zeros (glTF wants set 0 before
+//! set 1; zeros are what its textures read without one). The old accessors stay in the file,
+//! unreferenced by the rewritten meshes.
 
 mod binary;
 mod gather;
@@ -199,8 +201,11 @@ fn rewrite_mesh(
                 .and_then(|a| a.get("count"))
                 .and_then(Value::as_u64)
                 .unwrap_or(0) as usize;
-            let uv = accessors.texcoords(&vec![[0.0; 2]; count]);
-            primitive["attributes"]["TEXCOORD_1"] = json!(uv);
+            let zeros = vec![[0.0; 2]; count];
+            primitive["attributes"]["TEXCOORD_1"] = json!(accessors.texcoords(&zeros));
+            if !attributes.contains_key("TEXCOORD_0") {
+                primitive["attributes"]["TEXCOORD_0"] = json!(accessors.texcoords(&zeros));
+            }
             continue;
         }
         // A new vertex per (old vertex, atlas UV bits); corners in file order.
@@ -240,6 +245,12 @@ fn rewrite_mesh(
             rewritten.insert(name.clone(), json!(new));
         }
         rewritten.insert("TEXCOORD_1".into(), json!(accessors.texcoords(&uvs)));
+        // glTF wants TEXCOORD_0 wherever TEXCOORD_1 is. Zeros: what a texture of the
+        // material reads where a primitive has no TEXCOORD_0, so nothing looks different.
+        if !rewritten.contains_key("TEXCOORD_0") {
+            let zeros = vec![[0.0; 2]; uvs.len()];
+            rewritten.insert("TEXCOORD_0".into(), json!(accessors.texcoords(&zeros)));
+        }
         primitive["attributes"] = Value::Object(rewritten);
         primitive["indices"] = json!(accessors.indices(&indices)?);
         primitive["mode"] = json!(4);
