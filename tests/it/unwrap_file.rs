@@ -115,7 +115,7 @@ fn scene_without_uv1(dir: &Path) -> PathBuf {
             })
         })
         .collect();
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let offset = bin.len();
