@@ -9,7 +9,8 @@
 //! each one a mesh instance of its own), the buffers they live in (`buffers`: the GLB
 //! chunk, data URIs, or regular files inside the scene's folder) and the `relight_*` marks,
 //! and checks the names (`names`) and, first, the required extensions (`extensions`). `ParsedScene::lay_out` then places it in the atlas (`layout`).
-//! `load_scene` does both. Every problem with the input is a `SceneError` naming its cause;
+//! `load_scene` does both; `load_scene_with_source` also keeps the file and where each mesh
+//! instance and triangle came from in it (`source`), for writing it back (`scene::rewrite`). Every problem with the input is a `SceneError` naming its cause;
 //! none panics, hangs or recurses with the input's depth.
 
 mod accessor;
