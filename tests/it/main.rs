@@ -31,3 +31,4 @@ mod stability;
 mod unwrap;
 mod unwrap_bad_uv;
 mod unwrap_density;
+mod unwrap_file;

@@ -53,6 +53,14 @@ struct Primitive {
     alpha: Option<(u32, Vec<Vec2>)>,
     /// COLOR_0 (linear RGBA; alpha 1 for VEC3), unless absent or white everywhere.
     colours: Option<Vec<Vec4>>,
+    /// Its index in the glTF mesh's `primitives`.
+    index: u32,
+}
+
+/// Whether a world transform mirrors (its 3×3 part has determinant < 0): its triangles'
+/// corners 1 and 2 are then swapped to keep the front face.
+pub(super) fn mirrors(world: &Mat4) -> bool {
+    Mat3::from_mat4(*world).determinant() < 0.0
 }
 
 /// A mesh's world transform: the matrix, its normal matrix, and whether it mirrors.
@@ -83,7 +91,7 @@ impl Loader<'_> {
         let placement = Placement {
             world,
             normal_matrix: Mat3::from_mat4(world).inverse().transpose(),
-            mirrored: Mat3::from_mat4(world).determinant() < 0.0,
+            mirrored: mirrors(&world),
         };
         let mut sums = MeshSums::default();
         let buffers = self.buffers;
@@ -246,6 +254,12 @@ impl Loader<'_> {
                 .collect()
         });
         for corner in data.indices.chunks_exact(3) {
+            if let Some(origins) = &mut self.origins {
+                origins.triangles.push(super::TriangleOrigin {
+                    primitive: data.index,
+                    vertices: [corner[0], corner[1], corner[2]],
+                });
+            }
             let mut order = [corner[0] as usize, corner[1] as usize, corner[2] as usize];
             if placement.mirrored {
                 order.swap(1, 2);
@@ -549,6 +563,7 @@ fn read_primitive(
         indices,
         alpha: None,
         colours,
+        index: primitive.index() as u32,
     })
 }
 
