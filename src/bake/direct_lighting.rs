@@ -32,6 +32,7 @@ pub struct DirectLighting<'a> {
 }
 
 /// One light sample of a texel.
+#[derive(Clone, Copy, Debug)]
 pub struct TexelSample {
     pub light: u32,
     pub ray: Ray,

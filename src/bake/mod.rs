@@ -13,12 +13,14 @@ pub mod cells;
 pub mod condition;
 pub mod direct_lighting;
 pub mod indirect;
+pub mod object_bounds;
 pub mod raster;
 pub mod ray_spawn;
 pub mod rebake;
 pub mod sampled_light;
 pub mod sampler;
 pub mod spherical_triangle;
+pub mod texel_shadows;
 pub mod tracer;
 
 use std::collections::BTreeMap;
@@ -666,7 +668,8 @@ fn bake_tile(
     let (x0, y0) = atlas.tile_origin(tile);
     let mut tile_terms: BTreeMap<TermKey, Vec<f32>> = BTreeMap::new();
     let mut entries: Vec<TexelEntry> = Vec::new();
-    let mut hits: Vec<u32> = Vec::new();
+    let mut samples: Vec<direct_lighting::TexelSample> = Vec::new();
+    let mut shadows = texel_shadows::TexelShadows::default();
     let mut rays = 0u64;
     for local_y in 0..size {
         for local_x in 0..size {
@@ -675,11 +678,11 @@ fn bake_tile(
                 continue;
             }
             entries.clear();
+            samples.clear();
             rays += lighting.for_each_sample((y * atlas.width + x) as usize, |sample| {
-                if tracer.static_blocked(sample.ray) {
-                    return;
-                }
-                tracer.toggleable_hits(sample.ray, &mut hits);
+                samples.push(*sample)
+            });
+            shadows.trace(tracer, &samples, |sample, hits| {
                 let present: &[u32] = match &emitter_object[sample.light as usize] {
                     Some(object) => std::slice::from_ref(object),
                     None => &[],
@@ -694,7 +697,7 @@ fn bake_tile(
                         light: sample.light,
                         condition: Condition {
                             present: present.to_vec(),
-                            absent: hits.clone(),
+                            absent: hits.to_vec(),
                         },
                         value: sample.weighted_irradiance,
                     }),

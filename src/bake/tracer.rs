@@ -9,6 +9,10 @@
 //! cutoff: both tracers ask the same question of the same triangle at the same t, so the bake
 //! and `rebake` see the same cut-outs.
 //!
+//! The bake's shadow query (`shadow_condition`, `shadow_condition_near`) skips the
+//! toggleable walk where the segment meets no toggleable object's padded box
+//! (`bake::object_bounds`): a skip that changes no answer.
+//!
 //! `StateTracer` serves `rebake`: one BVH over exactly the geometry present in one state,
 //! asked the plain any-hit question. It knows nothing of objects or conditions.
 
@@ -21,6 +25,7 @@ use obvhs::ray::Ray;
 use obvhs::triangle::Triangle;
 use obvhs::BvhBuildParams;
 
+use super::object_bounds::{Bounds, ObjectBounds};
 use crate::scene::surface::{self, SurfaceMaterial, TriangleSurface};
 use crate::scene::Scene;
 
@@ -238,15 +243,56 @@ fn traceable(positions: &[glam::Vec3; 3]) -> bool {
 pub struct SceneTracer {
     static_geometry: Option<TriangleBvh>,
     toggleable_geometry: Option<TriangleBvh>,
+    /// A padded box per toggleable object, over the same triangles as `toggleable_geometry`.
+    object_bounds: ObjectBounds,
 }
 
 impl SceneTracer {
     pub fn new(scene: &Scene) -> SceneTracer {
         let split = SplitGeometry::new(scene, |_| true);
+        let (triangles, tags, _) = &split.toggle;
+        let object_bounds = ObjectBounds::new(
+            tags.iter()
+                .zip(triangles)
+                .map(|(&object, t)| (object, [t.v0, t.v1, t.v2])),
+        );
         SceneTracer {
             static_geometry: TriangleBvh::build_from(scene, split.fixed),
             toggleable_geometry: TriangleBvh::build_from(scene, split.toggle),
+            object_bounds,
         }
+    }
+
+    /// The toggleable objects' boxes (indices for `shadow_condition_near`) that a segment
+    /// inside `region` could meet.
+    pub fn toggleables_near(&self, region: &Bounds, near: &mut Vec<u32>) {
+        self.object_bounds.near(region, near);
+    }
+
+    /// The bake's shadow query: false if static geometry blocks the segment; else true, with
+    /// `objects` the toggleable objects it passes through (as `toggleable_hits` gives them).
+    pub fn shadow_condition(&self, ray: Ray, objects: &mut Vec<u32>) -> bool {
+        if self.static_blocked(ray) {
+            return false;
+        }
+        objects.clear();
+        if self.object_bounds.segment_may_meet_any(&ray) {
+            self.toggleable_hits(ray, objects);
+        }
+        true
+    }
+
+    /// `shadow_condition` for a segment inside a region whose nearby boxes are `near`
+    /// (from `toggleables_near`): only those are tested before the toggleable walk.
+    pub fn shadow_condition_near(&self, ray: Ray, near: &[u32], objects: &mut Vec<u32>) -> bool {
+        if self.static_blocked(ray) {
+            return false;
+        }
+        objects.clear();
+        if self.object_bounds.segment_may_meet(&ray, near) {
+            self.toggleable_hits(ray, objects);
+        }
+        true
     }
 
     /// True if any geometry, static or toggleable, blocks the segment.

@@ -1,0 +1,281 @@
+//! Where the toggleable objects can be: one padded axis-aligned box per object, so a shadow
+//! ray that meets none of them needs no walk of the toggleable BVH (issue 13: each shadow ray
+//! walked two BVHs).
+//!
+//! The test only ever says "cannot meet" when exact arithmetic agrees: each box is its
+//! object's triangles' bounds grown by a pad far above float error (`PAD_OF_EXTENT` of the
+//! object's diagonal plus `PAD_OF_MAGNITUDE` of its coordinates, against ~10⁻⁷ rounding), each
+//! ray or region grows it by `PAD_OF_MAGNITUDE` of its own coordinates (a far origin rounds
+//! more), the t interval is widened by the same amounts, and a ray with a direction component
+//! too small to divide by is always "may meet". A hit the BVH walk finds lies on a triangle inside its box
+//! at t ∈ [t_min, t_max], so where the test says no, the walk finds nothing: skipping it
+//! changes no result.
+
+use glam::Vec3A;
+use obvhs::ray::Ray;
+
+/// Pad of an object's box, as a share of its diagonal.
+const PAD_OF_EXTENT: f32 = 1e-3;
+/// Pad of an object's box, as a share of its largest coordinate's magnitude (a flat object
+/// far from the origin still gets a pad many ulps wide).
+const PAD_OF_MAGNITUDE: f32 = 1e-4;
+/// Direction components smaller than this are not divided by (the ray is "may meet").
+const SMALLEST_COMPONENT: f32 = 1e-20;
+
+/// An axis-aligned box; empty (min > max) until a point is added.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bounds {
+    pub min: Vec3A,
+    pub max: Vec3A,
+}
+
+impl Default for Bounds {
+    fn default() -> Self {
+        Bounds::EMPTY
+    }
+}
+
+impl Bounds {
+    pub const EMPTY: Bounds = Bounds {
+        min: Vec3A::splat(f32::INFINITY),
+        max: Vec3A::splat(f32::NEG_INFINITY),
+    };
+
+    pub fn add(&mut self, point: Vec3A) {
+        self.min = self.min.min(point);
+        self.max = self.max.max(point);
+    }
+
+    /// The segment of `ray` from t_min to t_max: both ends. The segment lies in their box.
+    pub fn add_segment(&mut self, ray: &Ray) {
+        self.add(ray.origin + ray.direction * ray.tmin);
+        self.add(ray.origin + ray.direction * ray.tmax);
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.min.cmpgt(self.max).any()
+    }
+
+    /// Whether the two boxes share a point (touching counts).
+    pub fn overlaps(&self, other: &Bounds) -> bool {
+        self.min.cmple(other.max).all() && other.min.cmple(self.max).all()
+    }
+
+    /// The largest coordinate's magnitude.
+    fn magnitude(&self) -> f32 {
+        self.min.abs().max(self.max.abs()).max_element()
+    }
+
+    /// Grown by `pad` on every side.
+    fn padded(&self, pad: f32) -> Bounds {
+        Bounds {
+            min: self.min - Vec3A::splat(pad),
+            max: self.max + Vec3A::splat(pad),
+        }
+    }
+}
+
+/// A box an object lies in, padded, and the pad (which also widens the ray's t interval).
+#[derive(Clone, Copy, Debug)]
+struct ObjectBox {
+    object: u32,
+    bounds: Bounds,
+    pad: f32,
+}
+
+/// Every toggleable object's padded box.
+#[derive(Clone, Debug, Default)]
+pub struct ObjectBounds {
+    boxes: Vec<ObjectBox>,
+}
+
+/// A ray's reciprocal direction, or None where a component is too small to divide by.
+fn reciprocal(direction: Vec3A) -> Option<Vec3A> {
+    if direction.abs().min_element() < SMALLEST_COMPONENT || !direction.is_finite() {
+        return None;
+    }
+    Some(direction.recip())
+}
+
+impl ObjectBounds {
+    /// From (object, triangle) pairs: each object's box holds all of its triangles.
+    pub fn new(triangles: impl IntoIterator<Item = (u32, [Vec3A; 3])>) -> ObjectBounds {
+        let mut raw: Vec<(u32, Bounds)> = Vec::new();
+        for (object, positions) in triangles {
+            let index = match raw.iter().position(|(o, _)| *o == object) {
+                Some(index) => index,
+                None => {
+                    raw.push((object, Bounds::EMPTY));
+                    raw.len() - 1
+                }
+            };
+            for p in positions {
+                raw[index].1.add(p);
+            }
+        }
+        let boxes = raw
+            .into_iter()
+            .filter(|(_, b)| !b.is_empty())
+            .map(|(object, bounds)| {
+                let extent = (bounds.max - bounds.min).length();
+                let pad = PAD_OF_EXTENT * extent + PAD_OF_MAGNITUDE * bounds.magnitude();
+                ObjectBox {
+                    object,
+                    bounds: bounds.padded(pad),
+                    pad,
+                }
+            })
+            .collect();
+        ObjectBounds { boxes }
+    }
+
+    pub fn len(&self) -> usize {
+        self.boxes.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.boxes.is_empty()
+    }
+
+    /// The boxes (by index) that overlap `region`: the only ones a segment inside it can meet.
+    pub fn near(&self, region: &Bounds, near: &mut Vec<u32>) {
+        near.clear();
+        if region.is_empty() {
+            return;
+        }
+        let region = region.padded(PAD_OF_MAGNITUDE * region.magnitude());
+        near.extend(
+            self.boxes
+                .iter()
+                .enumerate()
+                .filter(|(_, b)| b.bounds.overlaps(&region))
+                .map(|(i, _)| i as u32),
+        );
+    }
+
+    /// Whether the segment of `ray` can meet any of the boxes `near` (indices from `near`).
+    pub fn segment_may_meet(&self, ray: &Ray, near: &[u32]) -> bool {
+        if near.is_empty() {
+            return false;
+        }
+        let Some(inverse) = reciprocal(ray.direction) else {
+            return true;
+        };
+        let slack = ray_slack(ray);
+        near.iter()
+            .any(|&i| slab_test(ray, inverse, slack, &self.boxes[i as usize]))
+    }
+
+    /// Whether the segment of `ray` can meet any object's box.
+    pub fn segment_may_meet_any(&self, ray: &Ray) -> bool {
+        if self.boxes.is_empty() {
+            return false;
+        }
+        let Some(inverse) = reciprocal(ray.direction) else {
+            return true;
+        };
+        let slack = ray_slack(ray);
+        self.boxes
+            .iter()
+            .any(|b| slab_test(ray, inverse, slack, b))
+    }
+
+    /// The object of box `index`.
+    pub fn object(&self, index: u32) -> u32 {
+        self.boxes[index as usize].object
+    }
+}
+
+/// The rounding room a ray needs beyond a box's own pad, in space: `PAD_OF_MAGNITUDE` of the
+/// largest coordinate at either end of its segment; and 1/|d|, to turn room in space into t.
+fn ray_slack(ray: &Ray) -> (f32, f32) {
+    let mut ends = Bounds::EMPTY;
+    ends.add_segment(ray);
+    (
+        PAD_OF_MAGNITUDE * ends.magnitude(),
+        ray.direction.length().recip(),
+    )
+}
+
+/// Slab test (Kay–Kajiya) on the box grown by s (`slack.0`): on each axis the ray o + t·d is
+/// inside it for t ∈ [(min − s − o)/d, (max + s − o)/d] (swapped where d < 0); it meets the box
+/// where the three intervals and [t_min − r, t_max + r] overlap, r = (pad + s)/|d|.
+fn slab_test(ray: &Ray, inverse: Vec3A, slack: (f32, f32), object_box: &ObjectBox) -> bool {
+    let (grow, per_length) = slack;
+    let to_min = (object_box.bounds.min - Vec3A::splat(grow) - ray.origin) * inverse;
+    let to_max = (object_box.bounds.max + Vec3A::splat(grow) - ray.origin) * inverse;
+    let room = (object_box.pad + grow) * per_length;
+    let near = to_min.min(to_max).max_element().max(ray.tmin - room);
+    let far = to_min.max(to_max).min_element().min(ray.tmax + room);
+    near <= far
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec3;
+
+    fn unit_cube_at(offset: Vec3) -> Vec<[Vec3; 3]> {
+        vec![
+            [offset, offset + Vec3::X, offset + Vec3::Y],
+            [offset + Vec3::ONE, offset + Vec3::X, offset + Vec3::Z],
+        ]
+    }
+
+    fn bounds_of(objects: &[(u32, Vec<[Vec3; 3]>)]) -> ObjectBounds {
+        ObjectBounds::new(
+            objects
+                .iter()
+                .flat_map(|(o, tris)| tris.iter().map(move |t| (*o, t.map(Vec3A::from)))),
+        )
+    }
+
+    fn segment(from: Vec3, to: Vec3) -> Ray {
+        let span = Vec3A::from(to - from);
+        let length = span.length();
+        Ray::new(Vec3A::from(from), span / length, 0.0, length)
+    }
+
+    #[test]
+    fn segments_that_pass_a_box_may_meet_it_and_those_that_stop_short_do_not() {
+        let bounds = bounds_of(&[(3, unit_cube_at(Vec3::ZERO))]);
+        let all = [0u32];
+        assert_eq!(bounds.object(0), 3);
+        // Straight through, and diagonally through a corner region.
+        assert!(bounds.segment_may_meet(&segment(Vec3::new(-1.0, 0.5, 0.5), Vec3::new(2.0, 0.5, 0.5)), &all));
+        assert!(bounds.segment_may_meet(&segment(Vec3::new(-1.0, -1.0, -1.0), Vec3::new(2.0, 2.0, 2.0)), &all));
+        // Stops 0.5 short of the box; passes beside it; points away from it.
+        assert!(!bounds.segment_may_meet(&segment(Vec3::new(-1.5, 0.5, 0.5), Vec3::new(-0.5, 0.5, 0.5)), &all));
+        assert!(!bounds.segment_may_meet(&segment(Vec3::new(-1.0, 1.5, 0.5), Vec3::new(2.0, 1.5, 0.5)), &all));
+        assert!(!bounds.segment_may_meet(&segment(Vec3::new(-1.0, 0.5, 0.5), Vec3::new(-3.0, 0.5, 0.5)), &all));
+        // An axis-parallel ray (zero components) is always "may meet": never wrongly skipped.
+        let parallel = Ray::new(Vec3A::new(-1.0, 5.0, 5.0), Vec3A::X, 0.0, 3.0);
+        assert!(bounds.segment_may_meet(&parallel, &all));
+        assert!(!bounds.segment_may_meet(&parallel, &[]));
+    }
+
+    #[test]
+    fn a_segment_ending_exactly_on_a_face_may_meet_it() {
+        // The pad keeps rounding at the box's own faces from skipping a real hit.
+        let bounds = bounds_of(&[(0, unit_cube_at(Vec3::splat(1000.0)))]);
+        let face = Vec3::new(1000.0, 1000.5, 1000.5);
+        let ray = segment(Vec3::new(990.0, 1000.3, 1000.7), face);
+        assert!(bounds.segment_may_meet_any(&ray));
+    }
+
+    #[test]
+    fn near_keeps_only_boxes_overlapping_the_region() {
+        let bounds = bounds_of(&[
+            (0, unit_cube_at(Vec3::ZERO)),
+            (1, unit_cube_at(Vec3::new(10.0, 0.0, 0.0))),
+        ]);
+        let mut region = Bounds::EMPTY;
+        region.add_segment(&segment(Vec3::new(9.0, 0.5, 0.5), Vec3::new(12.0, 0.5, 0.5)));
+        let mut near = Vec::new();
+        bounds.near(&region, &mut near);
+        assert_eq!(near.iter().map(|&i| bounds.object(i)).collect::<Vec<_>>(), vec![1]);
+        bounds.near(&Bounds::EMPTY, &mut near);
+        assert!(near.is_empty());
+        assert_eq!(bounds.len(), 2);
+    }
+}

@@ -1,0 +1,55 @@
+//! One texel's shadow rays traced as a batch: per light, the box around every segment the
+//! texel sends to it picks the toggleable objects that could lie on any of them
+//! (`SceneTracer::toggleables_near`); each ray then tests only those boxes before it walks the
+//! toggleable BVH, and most rays of most texels walk it not at all.
+//!
+//! A segment lies in the box of its two ends, so a texel's segments to light l lie in
+//! R_l = ∪_j box(o_j, e_j); an object whose padded box misses R_l is on none of them. The
+//! samples are traced and handed on in their own order, so what the bake sums is summed as
+//! before, bit for bit.
+
+use super::direct_lighting::TexelSample;
+use super::object_bounds::Bounds;
+use super::tracer::SceneTracer;
+
+/// Buffers reused from texel to texel (no allocation per ray).
+#[derive(Default)]
+pub struct TexelShadows {
+    /// Per light: the box around the texel's segments to it.
+    regions: Vec<Bounds>,
+    /// Per light: the toggleable boxes near its region.
+    near: Vec<Vec<u32>>,
+    objects: Vec<u32>,
+}
+
+impl TexelShadows {
+    /// Traces `samples` (one texel's, in order); calls `visit` with each sample that static
+    /// geometry does not block and the toggleable objects on its segment (sorted, no repeats).
+    pub fn trace(
+        &mut self,
+        tracer: &SceneTracer,
+        samples: &[TexelSample],
+        mut visit: impl FnMut(&TexelSample, &[u32]),
+    ) {
+        for region in &mut self.regions {
+            *region = Bounds::EMPTY;
+        }
+        for sample in samples {
+            let light = sample.light as usize;
+            if light >= self.regions.len() {
+                self.regions.resize(light + 1, Bounds::EMPTY);
+            }
+            self.regions[light].add_segment(&sample.ray);
+        }
+        self.near.resize_with(self.regions.len(), Vec::new);
+        for (region, near) in self.regions.iter().zip(&mut self.near) {
+            tracer.toggleables_near(region, near);
+        }
+        for sample in samples {
+            let near = &self.near[sample.light as usize];
+            if tracer.shadow_condition_near(sample.ray, near, &mut self.objects) {
+                visit(sample, &self.objects);
+            }
+        }
+    }
+}
