@@ -4,12 +4,13 @@
 //!
 //! The test only ever says "cannot meet" when exact arithmetic agrees: each box is its
 //! object's triangles' bounds grown by a pad far above float error (`PAD_OF_EXTENT` of the
-//! object's diagonal plus `PAD_OF_MAGNITUDE` of its coordinates, against ~10⁻⁷ rounding), each
-//! ray or region grows it by `PAD_OF_MAGNITUDE` of its own coordinates (a far origin rounds
-//! more), the t interval is widened by the same amounts, and a ray with a direction component
-//! too small to divide by is always "may meet". A hit the BVH walk finds lies on a triangle inside its box
-//! at t ∈ [t_min, t_max], so where the test says no, the walk finds nothing: skipping it
-//! changes no result.
+//! object's diagonal plus `PAD_OF_MAGNITUDE` of its coordinates, against ~10⁻⁷ rounding), the
+//! region a batch of segments lies in grows it by `PAD_OF_MAGNITUDE` of the region's own
+//! coordinates (a far origin rounds more), the t interval is widened by the same room (the
+//! triangle test's t = n·(v₀ − o)/(n·d) loses precision at grazing angles, its barycentrics do
+//! not), and a ray with a direction component too small to divide by is always "may meet". A
+//! hit the BVH walk finds lies on a triangle inside its box at t ∈ [t_min, t_max], so where the
+//! test says no, the walk finds nothing: skipping it changes no result.
 
 use glam::Vec3A;
 use obvhs::ray::Ray;
@@ -19,6 +20,9 @@ const PAD_OF_EXTENT: f32 = 1e-3;
 /// Pad of an object's box, as a share of its largest coordinate's magnitude (a flat object
 /// far from the origin still gets a pad many ulps wide).
 const PAD_OF_MAGNITUDE: f32 = 1e-4;
+/// A ray tests at most this many boxes itself; with more near it, the BVH walk (eight boxes
+/// a node, in SIMD) sorts them out faster, so it walks.
+const MOST_BOXES_PER_RAY: usize = 6;
 /// Direction components smaller than this are not divided by (the ray is "may meet").
 const SMALLEST_COMPONENT: f32 = 1e-20;
 
@@ -137,74 +141,95 @@ impl ObjectBounds {
         self.boxes.is_empty()
     }
 
-    /// The boxes (by index) that overlap `region`: the only ones a segment inside it can meet.
-    pub fn near(&self, region: &Bounds, near: &mut Vec<u32>) {
-        near.clear();
+    /// The boxes that overlap `region` (the only ones a segment inside it can meet), grown by
+    /// the region's rounding room, ready for `NearBoxes::segment_may_meet`.
+    pub fn near(&self, region: &Bounds, near: &mut NearBoxes) {
+        near.boxes.clear();
         if region.is_empty() {
             return;
         }
-        let region = region.padded(PAD_OF_MAGNITUDE * region.magnitude());
-        near.extend(
+        // s = `PAD_OF_MAGNITUDE` of the region's largest coordinate: at least that of either
+        // end of any segment in it (a far origin rounds more).
+        let grow = PAD_OF_MAGNITUDE * region.magnitude();
+        let region = region.padded(grow);
+        near.boxes.extend(
             self.boxes
                 .iter()
-                .enumerate()
-                .filter(|(_, b)| b.bounds.overlaps(&region))
-                .map(|(i, _)| i as u32),
+                .filter(|b| b.bounds.overlaps(&region))
+                .map(|b| GrownBox {
+                    object: b.object,
+                    bounds: b.bounds.padded(grow),
+                    room: b.pad + grow,
+                }),
         );
     }
 
-    /// Whether the segment of `ray` can meet any of the boxes `near` (indices from `near`).
-    pub fn segment_may_meet(&self, ray: &Ray, near: &[u32]) -> bool {
-        if near.is_empty() {
-            return false;
-        }
-        let Some(inverse) = reciprocal(ray.direction) else {
-            return true;
-        };
-        let slack = ray_slack(ray);
-        near.iter()
-            .any(|&i| slab_test(ray, inverse, slack, &self.boxes[i as usize]))
+    /// Whether the segment of `ray` can meet any object's box (the near boxes of its own
+    /// segment, built on the spot).
+    pub fn segment_may_meet_any(&self, ray: &Ray) -> bool {
+        let mut region = Bounds::EMPTY;
+        region.add_segment(ray);
+        let mut near = NearBoxes::default();
+        self.near(&region, &mut near);
+        near.segment_may_meet(ray)
+    }
+}
+
+/// An object's box grown by a region's rounding room s, and the room in space, pad + s, that
+/// also widens a ray's t interval.
+#[derive(Clone, Copy, Debug)]
+struct GrownBox {
+    object: u32,
+    bounds: Bounds,
+    room: f32,
+}
+
+/// The boxes near one region (`ObjectBounds::near`): what its segments test.
+#[derive(Clone, Debug, Default)]
+pub struct NearBoxes {
+    boxes: Vec<GrownBox>,
+}
+
+impl NearBoxes {
+    pub fn is_empty(&self) -> bool {
+        self.boxes.is_empty()
     }
 
-    /// Whether the segment of `ray` can meet any object's box.
-    pub fn segment_may_meet_any(&self, ray: &Ray) -> bool {
+    pub fn len(&self) -> usize {
+        self.boxes.len()
+    }
+
+    /// The objects whose boxes these are, in order.
+    pub fn objects(&self) -> impl Iterator<Item = u32> + '_ {
+        self.boxes.iter().map(|b| b.object)
+    }
+
+    /// Whether the segment of `ray`, which lies in the region these boxes were picked for,
+    /// can meet any of them.
+    pub fn segment_may_meet(&self, ray: &Ray) -> bool {
         if self.boxes.is_empty() {
             return false;
         }
+        if self.boxes.len() > MOST_BOXES_PER_RAY {
+            return true;
+        }
         let Some(inverse) = reciprocal(ray.direction) else {
             return true;
         };
-        let slack = ray_slack(ray);
+        let per_length = ray.direction.length_recip();
         self.boxes
             .iter()
-            .any(|b| slab_test(ray, inverse, slack, b))
-    }
-
-    /// The object of box `index`.
-    pub fn object(&self, index: u32) -> u32 {
-        self.boxes[index as usize].object
+            .any(|b| slab_test(ray, inverse, per_length, b))
     }
 }
 
-/// The rounding room a ray needs beyond a box's own pad, in space: `PAD_OF_MAGNITUDE` of the
-/// largest coordinate at either end of its segment; and 1/|d|, to turn room in space into t.
-fn ray_slack(ray: &Ray) -> (f32, f32) {
-    let mut ends = Bounds::EMPTY;
-    ends.add_segment(ray);
-    (
-        PAD_OF_MAGNITUDE * ends.magnitude(),
-        ray.direction.length().recip(),
-    )
-}
-
-/// Slab test (Kay–Kajiya) on the box grown by s (`slack.0`): on each axis the ray o + t·d is
-/// inside it for t ∈ [(min − s − o)/d, (max + s − o)/d] (swapped where d < 0); it meets the box
-/// where the three intervals and [t_min − r, t_max + r] overlap, r = (pad + s)/|d|.
-fn slab_test(ray: &Ray, inverse: Vec3A, slack: (f32, f32), object_box: &ObjectBox) -> bool {
-    let (grow, per_length) = slack;
-    let to_min = (object_box.bounds.min - Vec3A::splat(grow) - ray.origin) * inverse;
-    let to_max = (object_box.bounds.max + Vec3A::splat(grow) - ray.origin) * inverse;
-    let room = (object_box.pad + grow) * per_length;
+/// Slab test (Kay–Kajiya): on each axis the ray o + t·d is inside the box for
+/// t ∈ [(min − o)/d, (max − o)/d] (swapped where d < 0); it meets the box where the three
+/// intervals and [t_min − r, t_max + r] overlap, r = room/|d|.
+fn slab_test(ray: &Ray, inverse: Vec3A, per_length: f32, grown: &GrownBox) -> bool {
+    let to_min = (grown.bounds.min - ray.origin) * inverse;
+    let to_max = (grown.bounds.max - ray.origin) * inverse;
+    let room = grown.room * per_length;
     let near = to_min.min(to_max).max_element().max(ray.tmin - room);
     let far = to_min.max(to_max).min_element().min(ray.tmax + room);
     near <= far
@@ -239,19 +264,26 @@ mod tests {
     #[test]
     fn segments_that_pass_a_box_may_meet_it_and_those_that_stop_short_do_not() {
         let bounds = bounds_of(&[(3, unit_cube_at(Vec3::ZERO))]);
-        let all = [0u32];
-        assert_eq!(bounds.object(0), 3);
+        let may_meet = |ray: &Ray| {
+            let mut region = Bounds::EMPTY;
+            region.add_segment(ray);
+            let mut near = NearBoxes::default();
+            bounds.near(&region, &mut near);
+            let direct = near.segment_may_meet(ray);
+            assert_eq!(direct, bounds.segment_may_meet_any(ray));
+            direct
+        };
         // Straight through, and diagonally through a corner region.
-        assert!(bounds.segment_may_meet(&segment(Vec3::new(-1.0, 0.5, 0.5), Vec3::new(2.0, 0.5, 0.5)), &all));
-        assert!(bounds.segment_may_meet(&segment(Vec3::new(-1.0, -1.0, -1.0), Vec3::new(2.0, 2.0, 2.0)), &all));
+        assert!(may_meet(&segment(Vec3::new(-1.0, 0.5, 0.5), Vec3::new(2.0, 0.5, 0.5))));
+        assert!(may_meet(&segment(Vec3::new(-1.0, -1.0, -1.0), Vec3::new(2.0, 2.0, 2.0))));
         // Stops 0.5 short of the box; passes beside it; points away from it.
-        assert!(!bounds.segment_may_meet(&segment(Vec3::new(-1.5, 0.5, 0.5), Vec3::new(-0.5, 0.5, 0.5)), &all));
-        assert!(!bounds.segment_may_meet(&segment(Vec3::new(-1.0, 1.5, 0.5), Vec3::new(2.0, 1.5, 0.5)), &all));
-        assert!(!bounds.segment_may_meet(&segment(Vec3::new(-1.0, 0.5, 0.5), Vec3::new(-3.0, 0.5, 0.5)), &all));
+        assert!(!may_meet(&segment(Vec3::new(-1.5, 0.5, 0.5), Vec3::new(-0.5, 0.5, 0.5))));
+        assert!(!may_meet(&segment(Vec3::new(-1.0, 1.5, 0.5), Vec3::new(2.0, 1.5, 0.5))));
+        assert!(!may_meet(&segment(Vec3::new(-1.0, 0.5, 0.5), Vec3::new(-3.0, 0.5, 0.5))));
         // An axis-parallel ray (zero components) is always "may meet": never wrongly skipped.
         let parallel = Ray::new(Vec3A::new(-1.0, 5.0, 5.0), Vec3A::X, 0.0, 3.0);
-        assert!(bounds.segment_may_meet(&parallel, &all));
-        assert!(!bounds.segment_may_meet(&parallel, &[]));
+        assert!(may_meet(&parallel));
+        assert!(!NearBoxes::default().segment_may_meet(&parallel));
     }
 
     #[test]
@@ -271,9 +303,9 @@ mod tests {
         ]);
         let mut region = Bounds::EMPTY;
         region.add_segment(&segment(Vec3::new(9.0, 0.5, 0.5), Vec3::new(12.0, 0.5, 0.5)));
-        let mut near = Vec::new();
+        let mut near = NearBoxes::default();
         bounds.near(&region, &mut near);
-        assert_eq!(near.iter().map(|&i| bounds.object(i)).collect::<Vec<_>>(), vec![1]);
+        assert_eq!(near.objects().collect::<Vec<_>>(), vec![1]);
         bounds.near(&Bounds::EMPTY, &mut near);
         assert!(near.is_empty());
         assert_eq!(bounds.len(), 2);

@@ -9,7 +9,7 @@
 //! before, bit for bit.
 
 use super::direct_lighting::TexelSample;
-use super::object_bounds::Bounds;
+use super::object_bounds::{Bounds, NearBoxes};
 use super::tracer::SceneTracer;
 
 /// Buffers reused from texel to texel (no allocation per ray).
@@ -18,7 +18,7 @@ pub struct TexelShadows {
     /// Per light: the box around the texel's segments to it.
     regions: Vec<Bounds>,
     /// Per light: the toggleable boxes near its region.
-    near: Vec<Vec<u32>>,
+    near: Vec<NearBoxes>,
     objects: Vec<u32>,
 }
 
@@ -41,7 +41,7 @@ impl TexelShadows {
             }
             self.regions[light].add_segment(&sample.ray);
         }
-        self.near.resize_with(self.regions.len(), Vec::new);
+        self.near.resize_with(self.regions.len(), NearBoxes::default);
         for (region, near) in self.regions.iter().zip(&mut self.near) {
             tracer.toggleables_near(region, near);
         }

@@ -25,7 +25,7 @@ use obvhs::ray::Ray;
 use obvhs::triangle::Triangle;
 use obvhs::BvhBuildParams;
 
-use super::object_bounds::{Bounds, ObjectBounds};
+use super::object_bounds::{Bounds, NearBoxes, ObjectBounds};
 use crate::scene::surface::{self, SurfaceMaterial, TriangleSurface};
 use crate::scene::Scene;
 
@@ -263,9 +263,9 @@ impl SceneTracer {
         }
     }
 
-    /// The toggleable objects' boxes (indices for `shadow_condition_near`) that a segment
-    /// inside `region` could meet.
-    pub fn toggleables_near(&self, region: &Bounds, near: &mut Vec<u32>) {
+    /// The toggleable objects' boxes (for `shadow_condition_near`) that a segment inside
+    /// `region` could meet.
+    pub fn toggleables_near(&self, region: &Bounds, near: &mut NearBoxes) {
         self.object_bounds.near(region, near);
     }
 
@@ -284,12 +284,12 @@ impl SceneTracer {
 
     /// `shadow_condition` for a segment inside a region whose nearby boxes are `near`
     /// (from `toggleables_near`): only those are tested before the toggleable walk.
-    pub fn shadow_condition_near(&self, ray: Ray, near: &[u32], objects: &mut Vec<u32>) -> bool {
+    pub fn shadow_condition_near(&self, ray: Ray, near: &NearBoxes, objects: &mut Vec<u32>) -> bool {
         if self.static_blocked(ray) {
             return false;
         }
         objects.clear();
-        if self.object_bounds.segment_may_meet(&ray, near) {
+        if near.segment_may_meet(&ray) {
             self.toggleable_hits(ray, objects);
         }
         true
