@@ -166,8 +166,14 @@ fn shadow_ray_throughput(c: &mut Criterion) {
         let before = two_walks(&tracer, &set, &mut objects);
         let batched = texel_batches(&tracer, &set, &mut shadows);
         let per_ray = per_ray_boxes(&tracer, &set, &mut objects);
-        assert_eq!(before, batched, "{name}: the batched query gives the same answers");
-        assert_eq!(before, per_ray, "{name}: the per-ray query gives the same answers");
+        assert_eq!(
+            before, batched,
+            "{name}: the batched query gives the same answers"
+        );
+        assert_eq!(
+            before, per_ray,
+            "{name}: the per-ray query gives the same answers"
+        );
         println!(
             "{name}: {} shadow rays, {} unblocked by static geometry, {} toggleable crossings",
             set.samples.len(),

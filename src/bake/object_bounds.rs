@@ -164,14 +164,30 @@ impl ObjectBounds {
         );
     }
 
-    /// Whether the segment of `ray` can meet any object's box (the near boxes of its own
-    /// segment, built on the spot).
+    /// Whether the segment of `ray` can meet any object's box: each box grown by the
+    /// segment's own rounding room, as `near` grows them for a region.
     pub fn segment_may_meet_any(&self, ray: &Ray) -> bool {
+        if self.boxes.is_empty() {
+            return false;
+        }
+        if self.boxes.len() > MOST_BOXES_PER_RAY {
+            return true;
+        }
+        let Some(inverse) = reciprocal(ray.direction) else {
+            return true;
+        };
         let mut region = Bounds::EMPTY;
         region.add_segment(ray);
-        let mut near = NearBoxes::default();
-        self.near(&region, &mut near);
-        near.segment_may_meet(ray)
+        let grow = PAD_OF_MAGNITUDE * region.magnitude();
+        let per_length = ray.direction.length_recip();
+        self.boxes.iter().any(|b| {
+            let grown = GrownBox {
+                object: b.object,
+                bounds: b.bounds.padded(grow),
+                room: b.pad + grow,
+            };
+            slab_test(ray, inverse, per_length, &grown)
+        })
     }
 }
 
@@ -274,12 +290,27 @@ mod tests {
             direct
         };
         // Straight through, and diagonally through a corner region.
-        assert!(may_meet(&segment(Vec3::new(-1.0, 0.5, 0.5), Vec3::new(2.0, 0.5, 0.5))));
-        assert!(may_meet(&segment(Vec3::new(-1.0, -1.0, -1.0), Vec3::new(2.0, 2.0, 2.0))));
+        assert!(may_meet(&segment(
+            Vec3::new(-1.0, 0.5, 0.5),
+            Vec3::new(2.0, 0.5, 0.5)
+        )));
+        assert!(may_meet(&segment(
+            Vec3::new(-1.0, -1.0, -1.0),
+            Vec3::new(2.0, 2.0, 2.0)
+        )));
         // Stops 0.5 short of the box; passes beside it; points away from it.
-        assert!(!may_meet(&segment(Vec3::new(-1.5, 0.5, 0.5), Vec3::new(-0.5, 0.5, 0.5))));
-        assert!(!may_meet(&segment(Vec3::new(-1.0, 1.5, 0.5), Vec3::new(2.0, 1.5, 0.5))));
-        assert!(!may_meet(&segment(Vec3::new(-1.0, 0.5, 0.5), Vec3::new(-3.0, 0.5, 0.5))));
+        assert!(!may_meet(&segment(
+            Vec3::new(-1.5, 0.5, 0.5),
+            Vec3::new(-0.5, 0.5, 0.5)
+        )));
+        assert!(!may_meet(&segment(
+            Vec3::new(-1.0, 1.5, 0.5),
+            Vec3::new(2.0, 1.5, 0.5)
+        )));
+        assert!(!may_meet(&segment(
+            Vec3::new(-1.0, 0.5, 0.5),
+            Vec3::new(-3.0, 0.5, 0.5)
+        )));
         // An axis-parallel ray (zero components) is always "may meet": never wrongly skipped.
         let parallel = Ray::new(Vec3A::new(-1.0, 5.0, 5.0), Vec3A::X, 0.0, 3.0);
         assert!(may_meet(&parallel));
@@ -302,7 +333,10 @@ mod tests {
             (1, unit_cube_at(Vec3::new(10.0, 0.0, 0.0))),
         ]);
         let mut region = Bounds::EMPTY;
-        region.add_segment(&segment(Vec3::new(9.0, 0.5, 0.5), Vec3::new(12.0, 0.5, 0.5)));
+        region.add_segment(&segment(
+            Vec3::new(9.0, 0.5, 0.5),
+            Vec3::new(12.0, 0.5, 0.5),
+        ));
         let mut near = NearBoxes::default();
         bounds.near(&region, &mut near);
         assert_eq!(near.objects().collect::<Vec<_>>(), vec![1]);

@@ -41,7 +41,8 @@ impl TexelShadows {
             }
             self.regions[light].add_segment(&sample.ray);
         }
-        self.near.resize_with(self.regions.len(), NearBoxes::default);
+        self.near
+            .resize_with(self.regions.len(), NearBoxes::default);
         for (region, near) in self.regions.iter().zip(&mut self.near) {
             tracer.toggleables_near(region, near);
         }

@@ -284,7 +284,12 @@ impl SceneTracer {
 
     /// `shadow_condition` for a segment inside a region whose nearby boxes are `near`
     /// (from `toggleables_near`): only those are tested before the toggleable walk.
-    pub fn shadow_condition_near(&self, ray: Ray, near: &NearBoxes, objects: &mut Vec<u32>) -> bool {
+    pub fn shadow_condition_near(
+        &self,
+        ray: Ray,
+        near: &NearBoxes,
+        objects: &mut Vec<u32>,
+    ) -> bool {
         if self.static_blocked(ray) {
             return false;
         }

@@ -86,8 +86,15 @@ fn check_scene(path: &str, atlas_size: u32) -> Checked {
 fn batched_shadow_queries_answer_as_the_two_walks_on_cornell_and_gallery() {
     for (path, size) in [("scenes/cornell.gltf", 64), ("scenes/gallery.gltf", 64)] {
         let checked = check_scene(path, size);
-        assert!(checked.samples > 10_000, "{path}: {} samples", checked.samples);
-        assert!(checked.crossings > 100, "{path}: rays cross toggleable objects");
+        assert!(
+            checked.samples > 10_000,
+            "{path}: {} samples",
+            checked.samples
+        );
+        assert!(
+            checked.crossings > 100,
+            "{path}: rays cross toggleable objects"
+        );
         assert!(
             checked.skipped_groups * 5 > checked.groups,
             "{path}: {} of {} texel-light groups skip the toggleable walk",
@@ -149,9 +156,16 @@ fn rays_that_graze_or_end_on_a_flat_panel_are_never_wrongly_skipped() {
             let along = Ray::new(Vec3A::new(x - 2.0, 1000.0, z), Vec3A::X, 0.0, 4.0);
             let expected = two_walks(&tracer, along);
             let clear = tracer.shadow_condition(along, &mut objects);
-            assert_eq!(clear.then(|| objects.clone()), expected, "in-plane ray at z {z}");
+            assert_eq!(
+                clear.then(|| objects.clone()),
+                expected,
+                "in-plane ray at z {z}"
+            );
         }
     }
-    assert!(crossing > rays / 10, "{crossing} of {rays} rays cross the panel");
+    assert!(
+        crossing > rays / 10,
+        "{crossing} of {rays} rays cross the panel"
+    );
     assert!(crossing < rays, "some rays miss the panel");
 }
