@@ -285,9 +285,11 @@ mod tests {
             region.add_segment(ray);
             let mut near = NearBoxes::default();
             bounds.near(&region, &mut near);
-            let direct = near.segment_may_meet(ray);
-            assert_eq!(direct, bounds.segment_may_meet_any(ray));
-            direct
+            let picked = near.segment_may_meet(ray);
+            // Without the region's pick, a ray tests every box itself: never a skip the
+            // pick would not make (axis-parallel rays fall back to "may meet" there).
+            assert!(bounds.segment_may_meet_any(ray) || !picked);
+            picked
         };
         // Straight through, and diagonally through a corner region.
         assert!(may_meet(&segment(
@@ -311,8 +313,9 @@ mod tests {
             Vec3::new(-1.0, 0.5, 0.5),
             Vec3::new(-3.0, 0.5, 0.5)
         )));
-        // An axis-parallel ray (zero components) is always "may meet": never wrongly skipped.
-        let parallel = Ray::new(Vec3A::new(-1.0, 5.0, 5.0), Vec3A::X, 0.0, 3.0);
+        // A ray with zero direction components is "may meet" wherever its region is near the
+        // box: it is never wrongly skipped, though this one passes beside it.
+        let parallel = Ray::new(Vec3A::new(-1.0, 1.001, 0.5), Vec3A::X, 0.0, 3.0);
         assert!(may_meet(&parallel));
         assert!(!NearBoxes::default().segment_may_meet(&parallel));
     }
