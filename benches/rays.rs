@@ -11,7 +11,8 @@
 //!     segments; each ray tests only those boxes and walks the toggleable BVH only if one
 //!     meets its segment;
 //!   - `per_ray_boxes`: the same per ray alone (`SceneTracer::shadow_condition`, every
-//!     object's box tested), to show what the per-texel pick adds;
+//!     object's box tested; with more than 6 objects, as in gallery, every ray walks), to
+//!     show what the per-texel pick adds;
 //!   - `static_only`: the static any-hit walk alone, the least any shadow query can cost here.
 //! - `bake_texels/SCENE`: whole `bake::bake` (direct light only, both cores), lit texels per
 //!   second.
