@@ -21,7 +21,7 @@
 //! lamp and spot) and `cornell_area` (cornell with its emissive panel only, the scene the
 //! Cycles comparison bakes). 16 area samples, 2×2 sub-texel slots (the defaults).
 //!
-//! Run: `cargo bench --bench rays` (about four minutes here).
+//! Run: `cargo bench --bench rays` (about seven minutes here with the machine shared).
 
 use std::hint::black_box;
 use std::path::Path;
