@@ -30,6 +30,10 @@ pub struct CyclesArgs {
     /// Texels per side of the reference, per mesh.
     #[arg(long, default_value_t = 128)]
     cycles_resolution: u32,
+    /// Use this per-mesh Cycles reference (a `cycles_bake.py --per-mesh` folder from an
+    /// earlier run, e.g. DIR/cycles/reference) instead of baking one.
+    #[arg(long, value_name = "DIR")]
+    cycles_reference: Option<PathBuf>,
 }
 
 impl CyclesArgs {
@@ -44,6 +48,7 @@ impl CyclesArgs {
             samples: self.cycles_samples.clone(),
             reference_samples: self.cycles_reference_samples,
             resolution: self.cycles_resolution,
+            reuse_reference: self.cycles_reference.clone(),
             ..CyclesOptions::new(python.clone(), self.oracle.clone())
         };
         options.check()?;

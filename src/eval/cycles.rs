@@ -9,12 +9,13 @@
 //!
 //! - The reference: `cycles_bake.py --per-mesh` at `reference_samples` (1024), `resolution`²
 //!   per mesh, the bake's bounce count (`--direct-only` for 0), emitters kept as lights.
-//! - Cycles' curve: `cycles_bake.py --out` into one atlas at the evaluation's atlas size, the
-//!   file's TEXCOORD_1 as the atlas (so Cycles bakes the same texels relight does), at each of
-//!   `samples`, timed by Cycles' own bake time (import and set-up excluded, as issue 13 timed
-//!   it). Only where every mesh's atlas UVs are its TEXCOORD_1 unchanged; else skipped, noted.
-//! - Both curves' atlases are compared with the reference by `atlas_vs_meshes.py` (chart
-//!   interiors, relative RMSE of luminance pooled over all meshes).
+//! - Cycles' curve: `cycles_bake.py --per-mesh` at the reference's resolution (another seed),
+//!   at each of `samples`, timed by Cycles' own bake time (import and set-up excluded, as
+//!   issue 13 timed it), compared with the reference texel by texel on the same grid
+//!   (`compare_per_mesh`: the comparer's chart interiors and metric, without resampling).
+//! - relight's atlases are compared with the reference by the oracle's `atlas_vs_meshes.py`
+//!   (bilinear resampling onto the reference's texels, chart interiors eroded by 2 texels,
+//!   relative RMSE of luminance Y pooled over all meshes).
 //! - Equal error: for each Cycles point, the time relight's curve (the service's sub-texel
 //!   count) needs for the same error, interpolated in log–log between its two neighbours;
 //!   the ratio of the two times is the speed-up.
@@ -27,10 +28,6 @@ use serde::{Deserialize, Serialize};
 
 use crate::bake::BakeOptions;
 use crate::scene::Scene;
-
-/// Lux per texel of a Cycles DIFFUSE bake (colour pass off, the importer's SPEC lighting
-/// mode): E = texel · 683 · π (the oracle's README, measured).
-pub const LUX_PER_CYCLES_TEXEL: f64 = 683.0 * std::f64::consts::PI;
 
 /// Where the oracle is and what it bakes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -45,6 +42,9 @@ pub struct CyclesOptions {
     pub reference_samples: u32,
     /// The reference's texels per side, per mesh.
     pub resolution: u32,
+    /// A per-mesh reference baked before (a `cycles_bake.py --per-mesh` folder) to use instead
+    /// of baking one; its `bake.json` gives its samples, resolution and bounces.
+    pub reuse_reference: Option<PathBuf>,
 }
 
 impl CyclesOptions {
@@ -55,6 +55,7 @@ impl CyclesOptions {
             samples: vec![16, 64, 256],
             reference_samples: 1024,
             resolution: 128,
+            reuse_reference: None,
         }
     }
 
@@ -111,7 +112,7 @@ pub struct CyclesComparison {
     pub bounces: u32,
     /// relight's sweep, per sub-texel count: (subsamples, points labelled by area samples).
     pub relight: Vec<(u32, Vec<CurvePoint>)>,
-    /// Cycles in the same atlas (empty when the atlas is not the file's TEXCOORD_1).
+    /// Cycles per mesh, at the reference's resolution.
     pub cycles: Vec<CurvePoint>,
     pub equal_error: Vec<EqualError>,
     /// What was skipped and why.
@@ -163,20 +164,30 @@ pub fn compare(
     };
 
     step("Cycles: converged reference");
-    let reference = work.join("reference");
-    let mut args = vec![
-        "--per-mesh".to_string(),
-        path_arg(&reference),
-        "--res".into(),
-        options.resolution.to_string(),
-        "--samples".into(),
-        options.reference_samples.to_string(),
-        "--emission".into(),
-    ];
-    args.extend(light_args.iter().cloned());
-    let (line, output) = run_bake(options, scene_path, &args)?;
-    result.commands.push(line);
-    result.reference_seconds = bake_seconds(&output)?;
+    let reference = match &options.reuse_reference {
+        Some(dir) => {
+            reuse_reference(dir, bounces, &mut result)?;
+            dir.clone()
+        }
+        None => {
+            let reference = work.join("reference");
+            let mut args = vec![
+                "--per-mesh".to_string(),
+                path_arg(&reference),
+                "--res".into(),
+                options.resolution.to_string(),
+                "--samples".into(),
+                options.reference_samples.to_string(),
+                "--emission".into(),
+            ];
+            args.extend(light_args.iter().cloned());
+            let (line, output) = run_bake(options, scene_path, &args)?;
+            result.commands.push(line);
+            result.reference_seconds = bake_seconds(&output)?;
+            reference
+        }
+    };
+    let resolution = result.reference_resolution;
 
     let compare_atlas = |exr: &Path, scale: f64| -> Result<(f64, f64)> {
         let out = Command::new(&options.python)
@@ -231,41 +242,32 @@ pub fn compare(
         }
     }
 
-    let identity = scene
-        .meshes
-        .iter()
-        .all(|m| m.uv_scale_offset == [1.0, 1.0, 0.0, 0.0]);
-    if !identity || scene.atlas.width != scene.atlas.height {
-        result.notes.push(
-            "Cycles' curve skipped: the atlas is not the file's own TEXCOORD_1 (a per-mesh layout \
-             or unwrapped UVs), so Cycles cannot bake the same texels"
-                .into(),
-        );
-    } else {
-        for &samples in &options.samples {
-            step(&format!("Cycles: {samples} samples in the atlas"));
-            let exr = work.join(format!("cycles_{samples}spp.exr"));
-            let mut args = vec![
-                "--out".to_string(),
-                path_arg(&exr),
-                "--res".into(),
-                scene.atlas.width.to_string(),
-                "--samples".into(),
-                samples.to_string(),
-                "--emission".into(),
-            ];
-            args.extend(light_args.iter().cloned());
-            let (line, output) = run_bake(options, scene_path, &args)?;
-            result.commands.push(line);
-            let seconds = bake_seconds(&output)?;
-            let (rel_rmse, ratio_of_means) = compare_atlas(&exr, LUX_PER_CYCLES_TEXEL)?;
-            result.cycles.push(CurvePoint {
-                label: samples.to_string(),
-                seconds,
-                rel_rmse,
-                ratio_of_means,
-            });
-        }
+    for &samples in &options.samples {
+        step(&format!("Cycles: {samples} samples per mesh"));
+        let dir = work.join(format!("cycles_{samples}spp"));
+        let mut args = vec![
+            "--per-mesh".to_string(),
+            path_arg(&dir),
+            "--res".into(),
+            resolution.to_string(),
+            "--samples".into(),
+            samples.to_string(),
+            "--emission".into(),
+            // Another seed than the reference's 0, so the two do not share samples.
+            "--seed".into(),
+            "1".into(),
+        ];
+        args.extend(light_args.iter().cloned());
+        let (line, output) = run_bake(options, scene_path, &args)?;
+        result.commands.push(line);
+        let seconds = bake_seconds(&output)?;
+        let (rel_rmse, ratio_of_means) = compare_per_mesh(&dir, &reference)?;
+        result.cycles.push(CurvePoint {
+            label: samples.to_string(),
+            seconds,
+            rel_rmse,
+            ratio_of_means,
+        });
     }
     let curve = result
         .relight
@@ -289,6 +291,107 @@ pub fn compare(
         })
         .collect();
     Ok(result)
+}
+
+/// Takes a reference baked before: its samples, resolution and bake time from its
+/// `bake.json`, refused if it was baked with other bounces than the bake it judges.
+fn reuse_reference(dir: &Path, bounces: u32, result: &mut CyclesComparison) -> Result<()> {
+    let listing = dir.join("bake.json");
+    let meta: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(&listing).with_context(|| format!("reading {}", listing.display()))?,
+    )
+    .with_context(|| format!("parsing {}", listing.display()))?;
+    let field = |name: &str| {
+        meta[name]
+            .as_u64()
+            .with_context(|| format!("{} has no {name}", listing.display()))
+    };
+    let baked_bounces = field("bounces")?;
+    ensure!(
+        baked_bounces == bounces as u64,
+        "the reference {} was baked with {baked_bounces} bounces, the bake here has {bounces}",
+        dir.display()
+    );
+    result.reference_samples = u32::try_from(field("samples")?)?;
+    result.reference_resolution = u32::try_from(field("res")?)?;
+    result.reference_seconds = meta["times_s"]["bake"].as_f64().unwrap_or(0.0);
+    result.notes.push(format!(
+        "the reference was baked before and reused: {}",
+        dir.display()
+    ));
+    Ok(())
+}
+
+/// Erosion of the compared texels, as `atlas_vs_meshes.py`'s default: a texel counts only if
+/// every texel within this Chebyshev distance is covered (chart interiors).
+const EROSION: i64 = 2;
+/// Rec. 709 luminance weights, the comparer's default channel.
+const LUMA: [f64; 3] = [0.2126, 0.7152, 0.0722];
+
+/// Relative RMSE and ratio of means of a per-mesh Cycles bake `candidate` against the per-mesh
+/// reference `reference`, same resolution, pooled over every mesh the reference lists:
+/// rel RMSE = √(mean (o − r)²) / mean r over chart interiors (reference A = 1 on the texel and
+/// on every texel within `EROSION`), on luminance Y. Both are in the same units (texels), so
+/// the ratio is unit-free.
+pub fn compare_per_mesh(candidate: &Path, reference: &Path) -> Result<(f64, f64)> {
+    let listing = reference.join("bake.json");
+    let meta: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(&listing).with_context(|| format!("reading {}", listing.display()))?,
+    )
+    .with_context(|| format!("parsing {}", listing.display()))?;
+    let meshes = meta["meshes"]
+        .as_object()
+        .with_context(|| format!("{} lists no meshes", listing.display()))?;
+    let (mut squared, mut sum_reference, mut sum_candidate, mut count) = (0.0, 0.0, 0.0, 0usize);
+    for (name, entry) in meshes {
+        let file = entry["file"]
+            .as_str()
+            .with_context(|| format!("{}: mesh {name} has no file", listing.display()))?;
+        let (width, height, r) = read_exr(&reference.join(file))?;
+        let (cw, ch, c) = read_exr(&candidate.join(file))?;
+        ensure!(
+            (cw, ch) == (width, height),
+            "{}: {cw}×{ch}, the reference is {width}×{height}",
+            candidate.join(file).display()
+        );
+        let (w, h) = (width as i64, height as i64);
+        let covered = |x: i64, y: i64| {
+            (0..w).contains(&x) && (0..h).contains(&y) && r[((y * w + x) * 4 + 3) as usize] == 1.0
+        };
+        for y in 0..h {
+            for x in 0..w {
+                let interior = (-EROSION..=EROSION)
+                    .all(|dy| (-EROSION..=EROSION).all(|dx| covered(x + dx, y + dy)));
+                if !interior {
+                    continue;
+                }
+                let at = ((y * w + x) * 4) as usize;
+                let luma = |p: &[f32]| (0..3).map(|k| LUMA[k] * p[at + k] as f64).sum::<f64>();
+                let (o, e) = (luma(&c), luma(&r));
+                squared += (o - e) * (o - e);
+                sum_reference += e;
+                sum_candidate += o;
+                count += 1;
+            }
+        }
+    }
+    ensure!(
+        count > 0 && sum_reference > 0.0,
+        "no lit chart interior to compare in {}",
+        reference.display()
+    );
+    let mean = sum_reference / count as f64;
+    Ok((
+        (squared / count as f64).sqrt() / mean,
+        sum_candidate / sum_reference,
+    ))
+}
+
+/// An EXR's size and RGBA.
+fn read_exr(path: &Path) -> Result<(u32, u32, Vec<f32>)> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    crate::encode::exr_codec::decode_exr(&bytes)
+        .with_context(|| format!("decoding {}", path.display()))
 }
 
 fn path_arg(path: &Path) -> String {
@@ -386,6 +489,45 @@ mod tests {
         assert_eq!(time_at_error(&curve, 0.005), None);
         assert_eq!(time_at_error(&curve, 0.08), None);
         assert_eq!(time_at_error(&[], 0.02), None);
+    }
+
+    /// A per-mesh folder of one 8 × 8 mesh: covered where `covered(x, y)`, value `value`.
+    fn per_mesh_dir(dir: &Path, value: impl Fn(usize, usize) -> f32) {
+        std::fs::create_dir_all(dir).expect("dir");
+        let mut rgba = Vec::new();
+        for y in 0..8 {
+            for x in 0..8 {
+                let v = value(x, y);
+                rgba.extend([v, v, v, if x < 7 { 1.0 } else { 0.0 }]);
+            }
+        }
+        let exr = crate::encode::exr_codec::encode_exr(8, 8, &rgba, false).expect("exr");
+        std::fs::write(dir.join("m.exr"), exr).expect("write");
+        std::fs::write(
+            dir.join("bake.json"),
+            r#"{"meshes": {"m": {"file": "m.exr"}}}"#,
+        )
+        .expect("write");
+    }
+
+    #[test]
+    fn per_mesh_comparison_pools_chart_interiors_only() {
+        let root = std::env::temp_dir().join(format!("relight-cycles-test-{}", std::process::id()));
+        let (reference, candidate) = (root.join("ref"), root.join("cand"));
+        per_mesh_dir(&reference, |_, _| 1.0);
+        // 10 % high in the interior, wildly off at the edges (which erosion leaves out).
+        per_mesh_dir(&candidate, |x, y| {
+            if (2..5).contains(&x) && (2..6).contains(&y) {
+                1.1
+            } else {
+                50.0
+            }
+        });
+        let (rel_rmse, ratio) = compare_per_mesh(&candidate, &reference).expect("compares");
+        std::fs::remove_dir_all(&root).ok();
+        // Interior: columns 2..=4 (column 7 uncovered, so 5 and 6 are within 2 of it), rows 2..=5.
+        assert!((rel_rmse - 0.1).abs() < 1e-5, "{rel_rmse}");
+        assert!((ratio - 1.1).abs() < 1e-5, "{ratio}");
     }
 
     #[test]

@@ -95,7 +95,7 @@ fn against_cycles(cycles: &CyclesComparison) -> Panel {
         })
         .collect();
     series.push(Series {
-        name: "Blender Cycles, same atlas".into(),
+        name: "Blender Cycles, per mesh".into(),
         points: curve(&cycles.cycles),
         joined: true,
         marker: Marker::Triangle,

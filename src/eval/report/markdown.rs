@@ -229,7 +229,7 @@ fn against_cycles_section(w: &mut String, r: &Results) {
     let _ = writeln!(w, "### Against Blender Cycles\n");
     let _ = writeln!(
         w,
-        "Third panel: relight's sweep and Cycles' own bake of the same atlas, both compared with one converged Cycles bake ({} samples per texel, {}² per mesh, {} bounces; {} s) by the oracle's `atlas_vs_meshes.py` (chart interiors, relative RMSE of luminance over every mesh). Cycles' time is its bake alone (import and set-up excluded); relight's is the whole term bake. Commands:\n",
+        "Third panel: relight's sweep and Cycles' own per-mesh bakes, both compared with one converged Cycles bake ({} samples per texel, {}² per mesh, {} bounces; {} s of Cycles' bake): relight's atlases by the oracle's `atlas_vs_meshes.py` (bilinear onto the reference's texels), Cycles' bakes texel by texel on the reference's own grid (`eval::cycles::compare_per_mesh`); both over chart interiors (2 texels eroded), relative RMSE of luminance pooled over every mesh. Cycles' time is its bake alone (import and set-up excluded); relight's is the whole term bake, every toggle condition included. Commands:\n",
         c.reference_samples,
         c.reference_resolution,
         c.bounces,
