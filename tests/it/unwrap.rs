@@ -560,3 +560,83 @@ fn cornell_unwrapped_lights_each_mesh_as_its_own_uvs_do() {
     }
     assert!(compared >= 5, "only {compared} meshes compared");
 }
+
+/// No crack at a seam: a flat 2 m floor cut into two meshes (so two charts) at x = 0, without
+/// TEXCOORD_1, under a lamp above the cut. With the default bake (2×2 sub-texel samples,
+/// dilation), the texels on either side of the cut, where a renderer's bilinear filter meets,
+/// hold what their neighbours across it hold: I·h/d³ at the seam, to within the shift of half
+/// a texel either way (the field is flat there, ∂E/∂x = 0 under the lamp).
+#[test]
+fn a_seam_between_two_charts_of_one_flat_floor_shows_no_crack() {
+    let mut builder = SceneBuilder::new();
+    let grey = builder.material("grey", [0.5, 0.5, 0.5, 1.0]);
+    for (name, x) in [("floor_left", -0.5), ("floor_right", 0.5)] {
+        let mesh = builder.mesh(name, &without_uv1(quad(1.0, 2.0)), grey);
+        builder.node(name, mesh, Transform::at([x, 0.0, 0.0]), None);
+    }
+    bulb(&mut builder, 100.0, [0.0, 1.0, 0.0]);
+    let dir = support::temp_dir();
+    let path = dir.path().join("cut.gltf");
+    builder.write_gltf(&path).expect("write scene");
+    let scene = load_with(&path, 128, None);
+    assert!(
+        scene.report.uv_layout.starts_with("Unwrapped"),
+        "{}",
+        scene.report.uv_layout
+    );
+    let baked = support::bake_scene(
+        &scene,
+        &BakeOptions {
+            bounces: 0,
+            ..BakeOptions::default()
+        },
+    );
+    let state = LightingState::initial(baked.lights.len(), baked.objects.len());
+    let map = support::compose_state(&baked, &state, Model::Exact);
+    // Texels whose centre is within one texel of the cut, on each side, by z.
+    let texel_size = 2.0 / (scene.atlas.width as f32 * 0.5);
+    let side = |name: &str| -> Vec<(f32, f32)> {
+        support::mesh_texels(&scene, &map, name)
+            .into_iter()
+            .filter(|(p, _)| p.x.abs() < texel_size && p.z.abs() < 0.8)
+            .map(|(p, rgb)| (p.z, rgb[0]))
+            .collect()
+    };
+    let (left, right) = (side("floor_left"), side("floor_right"));
+    assert!(
+        left.len() > 10 && right.len() > 10,
+        "{} and {} seam texels",
+        left.len(),
+        right.len()
+    );
+    let mut worst = 0.0f32;
+    for (this, across) in [(&left, &right), (&right, &left)] {
+        for &(z, value) in this.iter() {
+            // E = I·h/d³ on the cut.
+            let expected = 100.0 / (1.0 + z * z).powf(1.5);
+            let error = (value - expected).abs() / expected;
+            assert!(
+                error < 0.03,
+                "seam texel at z = {z}: {value} lux, the lamp gives {expected}"
+            );
+            // The nearest texel across the cut is at most a texel away in z: E changes by
+            // less than |∂E/∂z| · texel ≤ 0.86 · I/h² · texel there.
+            let neighbour = across
+                .iter()
+                .min_by(|a, b| (a.0 - z).abs().total_cmp(&(b.0 - z).abs()))
+                .expect("a texel across the seam");
+            let jump = (value - neighbour.1).abs() / expected;
+            worst = worst.max(jump);
+            assert!(
+                jump < 0.86 * 1.5 * texel_size + 0.01,
+                "a crack at z = {z}: {value} against {} across the seam",
+                neighbour.1
+            );
+        }
+    }
+    println!(
+        "{} + {} texels along the seam; worst jump across it {worst:.4} of the lamp's value",
+        left.len(),
+        right.len()
+    );
+}
