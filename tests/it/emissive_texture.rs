@@ -42,30 +42,37 @@ fn panel_scene(
     let path = dir.join("panel.gltf");
     builder.write_gltf(&path).expect("write scene");
     if let Some((w, h, texels)) = texels {
-        let mut png = Vec::new();
-        image::ImageEncoder::write_image(
-            image::codecs::png::PngEncoder::new(&mut png),
-            &texels,
-            w,
-            h,
-            image::ExtendedColorType::Rgb8,
-        )
-        .expect("encode png");
-        std::fs::write(dir.join("half.png"), png).expect("write png");
-        let mut gltf: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(&path).expect("read")).expect("json");
-        gltf["images"] = json!([{ "uri": "half.png" }]);
-        gltf["samplers"] = json!([{ "magFilter": 9728, "minFilter": 9728 }]);
-        gltf["textures"] = json!([{ "source": 0, "sampler": 0 }]);
-        let materials = gltf["materials"].as_array_mut().expect("materials");
-        let glow = materials
-            .iter_mut()
-            .find(|m| m["name"] == "glow")
-            .expect("glow material");
-        glow["emissiveTexture"] = json!({ "index": 0 });
-        std::fs::write(&path, serde_json::to_vec(&gltf).expect("json")).expect("write gltf");
+        give_glow_emissive_texture(&path, "half.png", (w, h, texels));
     }
     path
+}
+
+/// Writes `image` as the PNG `file` beside the glTF at `path` and makes it the emissive
+/// texture (nearest filtering) of the material named "glow".
+fn give_glow_emissive_texture(path: &Path, file: &str, (width, height, texels): EmissiveImage) {
+    let mut png = Vec::new();
+    image::ImageEncoder::write_image(
+        image::codecs::png::PngEncoder::new(&mut png),
+        &texels,
+        width,
+        height,
+        image::ExtendedColorType::Rgb8,
+    )
+    .expect("encode png");
+    let dir = path.parent().expect("the scene's folder");
+    std::fs::write(dir.join(file), png).expect("write png");
+    let mut gltf: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(path).expect("read")).expect("json");
+    gltf["images"] = json!([{ "uri": file }]);
+    gltf["samplers"] = json!([{ "magFilter": 9728, "minFilter": 9728 }]);
+    gltf["textures"] = json!([{ "source": 0, "sampler": 0 }]);
+    let materials = gltf["materials"].as_array_mut().expect("materials");
+    let glow = materials
+        .iter_mut()
+        .find(|m| m["name"] == "glow")
+        .expect("glow material");
+    glow["emissiveTexture"] = json!({ "index": 0 });
+    std::fs::write(path, serde_json::to_vec(&gltf).expect("json")).expect("write gltf");
 }
 
 /// The floor's texels: world position and composed RGB.
@@ -152,28 +159,7 @@ fn two_panel_scene(dir: &Path, texels: Option<Vec<u8>>) -> PathBuf {
     let path = dir.join("panels.gltf");
     builder.write_gltf(&path).expect("write scene");
     if let Some(texels) = texels {
-        let mut png = Vec::new();
-        image::ImageEncoder::write_image(
-            image::codecs::png::PngEncoder::new(&mut png),
-            &texels,
-            16,
-            16,
-            image::ExtendedColorType::Rgb8,
-        )
-        .expect("encode png");
-        std::fs::write(dir.join("spot.png"), png).expect("write png");
-        let mut gltf: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(&path).expect("read")).expect("json");
-        gltf["images"] = json!([{ "uri": "spot.png" }]);
-        gltf["samplers"] = json!([{ "magFilter": 9728, "minFilter": 9728 }]);
-        gltf["textures"] = json!([{ "source": 0, "sampler": 0 }]);
-        let materials = gltf["materials"].as_array_mut().expect("materials");
-        let glow = materials
-            .iter_mut()
-            .find(|m| m["name"] == "glow")
-            .expect("glow material");
-        glow["emissiveTexture"] = json!({ "index": 0 });
-        std::fs::write(&path, serde_json::to_vec(&gltf).expect("json")).expect("write gltf");
+        give_glow_emissive_texture(&path, "spot.png", (16, 16, texels));
     }
     path
 }
