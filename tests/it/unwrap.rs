@@ -14,40 +14,6 @@ use relight::scene::{load_scene, Scene, SceneOverrides, UvSource};
 use relight::state::LightingState;
 use relight_scenegen::{box_mesh, quad, room, MeshData, PointLight, SceneBuilder, Transform};
 
-/// A UV sphere of `radius` with `rings` × `segments` quads, smooth normals, no TEXCOORD_1.
-fn sphere(radius: f32, rings: u32, segments: u32) -> MeshData {
-    let mut mesh = MeshData::default();
-    for ring in 0..=rings {
-        let theta = std::f32::consts::PI * ring as f32 / rings as f32;
-        for segment in 0..=segments {
-            let phi = std::f32::consts::TAU * segment as f32 / segments as f32;
-            let n = [
-                theta.sin() * phi.cos(),
-                theta.cos(),
-                theta.sin() * phi.sin(),
-            ];
-            mesh.positions.push(n.map(|c| c * radius));
-            mesh.normals.push(n);
-            mesh.uv0
-                .push([segment as f32 / segments as f32, ring as f32 / rings as f32]);
-        }
-    }
-    let row = segments + 1;
-    for ring in 0..rings {
-        for segment in 0..segments {
-            let a = ring * row + segment;
-            let (b, c, d) = (a + 1, a + row, a + row + 1);
-            if ring > 0 {
-                mesh.indices.extend([a, b, c]);
-            }
-            if ring + 1 < rings {
-                mesh.indices.extend([b, d, c]);
-            }
-        }
-    }
-    mesh
-}
-
 fn without_uv1(mut mesh: MeshData) -> MeshData {
     mesh.uv1.clear();
     mesh
@@ -83,7 +49,7 @@ fn shapes_scene(floor_uv1: bool) -> (tempfile::TempDir, PathBuf) {
             without_uv1(box_mesh([0.6, 0.6, 0.6])),
             [-1.0, 0.3, 0.0],
         ),
-        ("ball", sphere(0.4, 10, 16), [1.0, 0.4, 0.0]),
+        ("ball", support::uv_sphere(0.4, 10, 16), [1.0, 0.4, 0.0]),
         (
             "slab",
             without_uv1(box_mesh([1.5, 0.01, 0.4])),

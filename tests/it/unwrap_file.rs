@@ -41,6 +41,9 @@ fn scene_without_uv1(dir: &Path) -> PathBuf {
     cube.uv1.clear();
     let cube = builder.mesh("box", &cube, textured);
     builder.node("box_a", cube, Transform::at([-0.8, 0.3, 0.0]), None);
+    // A smooth sphere: vertices shared across every chart seam, so the unwrap splits them.
+    let ball = builder.mesh("ball", &support::uv_sphere(0.3, 10, 16), grey);
+    builder.node("ball", ball, Transform::at([0.9, 0.4, -0.9]), None);
     builder.point_light(
         "bulb",
         &PointLight {
@@ -264,7 +267,7 @@ fn unwrapped_file_loads_with_its_own_texcoord1_as_the_unwrap_and_bakes_the_same(
         "texels claimed twice"
     );
     let names: Vec<&str> = plain.meshes.iter().map(|m| m.name.as_str()).collect();
-    assert_eq!(names, ["floor", "box_a", "box_b"]);
+    assert_eq!(names, ["floor", "box_a", "ball", "box_b"]);
 
     // Everything else kept; the shared mesh now one per node, each with its TEXCOORD_1.
     let (before, after) = (json_of(&input), json_of(&output));
@@ -290,6 +293,27 @@ fn unwrapped_file_loads_with_its_own_texcoord1_as_the_unwrap_and_bakes_the_same(
             .expect("node")
     };
     assert_ne!(mesh_of("box_a"), mesh_of("box_b"));
+    // The sphere's vertices were split at its seams: more vertices, the same triangles (the
+    // triangles themselves are compared above).
+    let vertices = |json: &Value, mesh: u64| {
+        let position = json["meshes"][mesh as usize]["primitives"][0]["attributes"]["POSITION"]
+            .as_u64()
+            .expect("POSITION");
+        json["accessors"][position as usize]["count"]
+            .as_u64()
+            .expect("count")
+    };
+    let ball_before = before["nodes"]
+        .as_array()
+        .and_then(|n| n.iter().find(|n| n["name"] == "ball"))
+        .and_then(|n| n["mesh"].as_u64())
+        .expect("ball");
+    let (split, unsplit) = (
+        vertices(&after, mesh_of("ball")),
+        vertices(&before, ball_before),
+    );
+    println!("sphere: {unsplit} vertices in the input, {split} after the unwrap's seams");
+    assert!(split > unsplit, "{split} vertices after, {unsplit} before");
     assert_eq!(after["images"][0]["mimeType"], "image/png");
     assert!(
         after["images"][0].get("uri").is_none(),

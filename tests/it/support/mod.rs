@@ -150,3 +150,37 @@ pub fn texels_claimed_twice(scene: &Scene) -> usize {
     }
     claims.iter().filter(|&&n| n > 1).count()
 }
+
+/// A UV sphere of `radius` with `rings` × `segments` quads, smooth normals, no TEXCOORD_1.
+pub fn uv_sphere(radius: f32, rings: u32, segments: u32) -> relight_scenegen::MeshData {
+    let mut mesh = relight_scenegen::MeshData::default();
+    for ring in 0..=rings {
+        let theta = std::f32::consts::PI * ring as f32 / rings as f32;
+        for segment in 0..=segments {
+            let phi = std::f32::consts::TAU * segment as f32 / segments as f32;
+            let n = [
+                theta.sin() * phi.cos(),
+                theta.cos(),
+                theta.sin() * phi.sin(),
+            ];
+            mesh.positions.push(n.map(|c| c * radius));
+            mesh.normals.push(n);
+            mesh.uv0
+                .push([segment as f32 / segments as f32, ring as f32 / rings as f32]);
+        }
+    }
+    let row = segments + 1;
+    for ring in 0..rings {
+        for segment in 0..segments {
+            let a = ring * row + segment;
+            let (b, c, d) = (a + 1, a + row, a + row + 1);
+            if ring > 0 {
+                mesh.indices.extend([a, b, c]);
+            }
+            if ring + 1 < rings {
+                mesh.indices.extend([b, d, c]);
+            }
+        }
+    }
+    mesh
+}
