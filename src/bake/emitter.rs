@@ -106,13 +106,16 @@ impl EmitterTriangle {
         }
     }
 
+    /// Whether the triangle is cut into pieces (a sample then picks one, `pick_piece`).
+    pub fn is_cut(&self) -> bool {
+        self.pieces.is_some()
+    }
+
     /// For a triangle cut into pieces, one picked with probability ∝ its power using `x`
-    /// ∈ [0,1): the piece, `x` rescaled within its slice, and its probability. The triangle
-    /// itself (probability 1) when it is not cut.
+    /// ∈ [0,1): the piece, `x` rescaled within its slice, and its probability. None for a
+    /// triangle that is not cut.
     pub fn pick_piece(&self, x: f64) -> Option<(&EmitterTriangle, f64, f64)> {
-        let Some(pieces) = &self.pieces else {
-            return Some((self, x, 1.0));
-        };
+        let pieces = self.pieces.as_ref()?;
         let (index, x, probability) = super::sampled_light::pick(&pieces.cumulative, x)?;
         Some((&pieces.pieces[index], x, probability))
     }
@@ -121,24 +124,24 @@ impl EmitterTriangle {
 /// The emitters of an area light's triangles: untextured triangles as they are, textured ones
 /// cut into pieces (module docs). Triangles without area or black everywhere are left out.
 pub fn emitters(scene: &Scene, triangles: &[u32]) -> Vec<EmitterTriangle> {
-    let textured = triangles
+    let sources: Vec<(&SceneTriangle, Option<(BaseColourTexture, TriangleSurface)>)> = triangles
         .iter()
-        .filter(|&&t| emissive_texture(scene, &scene.triangles[t as usize]).is_some())
-        .count();
+        .map(|&t| {
+            let triangle = &scene.triangles[t as usize];
+            (triangle, emissive_texture(scene, triangle))
+        })
+        .collect();
+    let textured = sources.iter().filter(|(_, t)| t.is_some()).count();
     // k_max = √(budget / textured triangles), so k² pieces each stay within the budget.
     let side_limit = ((MAX_PIECES_PER_LIGHT / textured.max(1)) as f64)
         .sqrt()
         .floor()
         .clamp(1.0, MAX_PIECES_SIDE as f64) as u32;
-    triangles
-        .iter()
-        .filter_map(|&t| {
-            let triangle = &scene.triangles[t as usize];
-            let texture = emissive_texture(scene, triangle);
-            match texture {
-                None => EmitterTriangle::new(triangle, triangle.positions, None),
-                Some(texture) => textured_emitter(triangle, texture, side_limit),
-            }
+    sources
+        .into_iter()
+        .filter_map(|(triangle, texture)| match texture {
+            None => EmitterTriangle::new(triangle, triangle.positions, None),
+            Some(texture) => textured_emitter(triangle, texture, side_limit),
         })
         .collect()
 }

@@ -156,39 +156,52 @@ impl ObjectBounds {
             self.boxes
                 .iter()
                 .filter(|b| b.bounds.overlaps(&region))
-                .map(|b| GrownBox {
-                    object: b.object,
-                    bounds: b.bounds.padded(grow),
-                    room: b.pad + grow,
-                }),
+                .map(|b| b.grown(grow)),
         );
     }
 
     /// Whether the segment of `ray` can meet any object's box: each box grown by the
     /// segment's own rounding room, as `near` grows them for a region.
     pub fn segment_may_meet_any(&self, ray: &Ray) -> bool {
-        if self.boxes.is_empty() {
-            return false;
-        }
-        if self.boxes.len() > MOST_BOXES_PER_RAY {
-            return true;
-        }
-        let Some(inverse) = reciprocal(ray.direction) else {
-            return true;
-        };
-        let mut region = Bounds::EMPTY;
-        region.add_segment(ray);
-        let grow = PAD_OF_MAGNITUDE * region.magnitude();
-        let per_length = ray.direction.length_recip();
-        self.boxes.iter().any(|b| {
-            let grown = GrownBox {
-                object: b.object,
-                bounds: b.bounds.padded(grow),
-                room: b.pad + grow,
-            };
-            slab_test(ray, inverse, per_length, &grown)
+        segment_may_meet(ray, self.boxes.len(), || {
+            let mut region = Bounds::EMPTY;
+            region.add_segment(ray);
+            let grow = PAD_OF_MAGNITUDE * region.magnitude();
+            self.boxes.iter().map(move |b| b.grown(grow))
         })
     }
+}
+
+impl ObjectBox {
+    /// The box grown by a region's rounding room `grow`.
+    fn grown(&self, grow: f32) -> GrownBox {
+        GrownBox {
+            object: self.object,
+            bounds: self.bounds.padded(grow),
+            room: self.pad + grow,
+        }
+    }
+}
+
+/// Whether the segment of `ray` can meet one of `count` boxes (made by `boxes` only when they
+/// must be tested): none can meet no box; more than `MOST_BOXES_PER_RAY`, or a direction too
+/// small to invert, answer "may" without a test (the BVH walk is then cheaper, or needed).
+fn segment_may_meet<I: Iterator<Item = GrownBox>>(
+    ray: &Ray,
+    count: usize,
+    boxes: impl FnOnce() -> I,
+) -> bool {
+    if count == 0 {
+        return false;
+    }
+    if count > MOST_BOXES_PER_RAY {
+        return true;
+    }
+    let Some(inverse) = reciprocal(ray.direction) else {
+        return true;
+    };
+    let per_length = ray.direction.length_recip();
+    boxes().any(|b| slab_test(ray, inverse, per_length, &b))
 }
 
 /// An object's box grown by a region's rounding room s, and the room in space, pad + s, that
@@ -223,19 +236,7 @@ impl NearBoxes {
     /// Whether the segment of `ray`, which lies in the region these boxes were picked for,
     /// can meet any of them.
     pub fn segment_may_meet(&self, ray: &Ray) -> bool {
-        if self.boxes.is_empty() {
-            return false;
-        }
-        if self.boxes.len() > MOST_BOXES_PER_RAY {
-            return true;
-        }
-        let Some(inverse) = reciprocal(ray.direction) else {
-            return true;
-        };
-        let per_length = ray.direction.length_recip();
-        self.boxes
-            .iter()
-            .any(|b| slab_test(ray, inverse, per_length, b))
+        segment_may_meet(ray, self.boxes.len(), || self.boxes.iter().copied())
     }
 }
 

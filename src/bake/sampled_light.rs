@@ -475,14 +475,12 @@ impl SampledLight {
                 };
                 // A textured triangle cut into pieces: one picked by its power, then sampled.
                 let whole = &triangles[index];
-                let (emitter, ux, chosen, view) = match whole.pick_piece(ux)? {
-                    (piece, ux, probability) if !std::ptr::eq(piece, whole) => (
-                        piece,
-                        ux,
-                        chosen * probability,
-                        view_triangle(piece, point)?.0,
-                    ),
-                    _ => (whole, ux, chosen, view),
+                let (emitter, ux, chosen, view) = if whole.is_cut() {
+                    let (piece, ux, probability) = whole.pick_piece(ux)?;
+                    let view = view_triangle(piece, point)?.0;
+                    (piece, ux, chosen * probability, view)
+                } else {
+                    (whole, ux, chosen, view)
                 };
                 let u = DVec2::new(ux, u.y);
                 match view {

@@ -41,18 +41,13 @@ impl CyclesArgs {
         let Some(python) = &self.cycles_python else {
             return Ok(None);
         };
-        if self.cycles_reference_samples == 0 || self.cycles_resolution == 0 {
-            bail!("--cycles-reference-samples and --cycles-resolution must be positive");
-        }
-        let options = CyclesOptions {
+        Ok(Some(CyclesOptions {
             samples: self.cycles_samples.clone(),
             reference_samples: self.cycles_reference_samples,
             resolution: self.cycles_resolution,
             reuse_reference: self.cycles_reference.clone(),
             ..CyclesOptions::new(python.clone(), self.oracle.clone())
-        };
-        options.check()?;
-        Ok(Some(options))
+        }))
     }
 }
 

@@ -76,7 +76,11 @@ impl CyclesOptions {
         }
         ensure!(
             !self.samples.is_empty() && self.samples.iter().all(|&s| s > 0),
-            "Cycles sample counts must be positive"
+            "Cycles sample counts (--cycles-samples) must be positive"
+        );
+        ensure!(
+            self.reference_samples > 0 && self.resolution > 0,
+            "--cycles-reference-samples and --cycles-resolution must be positive"
         );
         Ok(())
     }
@@ -130,7 +134,8 @@ pub struct RelightAtlas {
 }
 
 /// Runs the comparison in `work` (created): the reference, Cycles' curve, and every relight
-/// atlas of `relight` compared with the reference. `bake` is the service's bake: its bounces
+/// atlas of `relight` compared with the reference. `options` are checked first
+/// (`CyclesOptions::check`, which `eval::run` does before it writes anything). `bake` is the service's bake: its bounces
 /// are baked by Cycles too, and its sub-texel count names relight's curve for equal error.
 pub fn compare(
     options: &CyclesOptions,
@@ -142,7 +147,6 @@ pub fn compare(
     step: &mut dyn FnMut(&str),
 ) -> Result<CyclesComparison> {
     let (bounces, service_subsamples) = (bake.bounces, bake.subsamples);
-    options.check()?;
     std::fs::create_dir_all(work).with_context(|| format!("creating {}", work.display()))?;
     let mut result = CyclesComparison {
         reference_samples: options.reference_samples,
@@ -296,11 +300,7 @@ pub fn compare(
 /// Takes a reference baked before: its samples, resolution and bake time from its
 /// `bake.json`, refused if it was baked with other bounces than the bake it judges.
 fn reuse_reference(dir: &Path, bounces: u32, result: &mut CyclesComparison) -> Result<()> {
-    let listing = dir.join("bake.json");
-    let meta: serde_json::Value = serde_json::from_slice(
-        &std::fs::read(&listing).with_context(|| format!("reading {}", listing.display()))?,
-    )
-    .with_context(|| format!("parsing {}", listing.display()))?;
+    let (listing, meta) = read_listing(dir)?;
     let field = |name: &str| {
         meta[name]
             .as_u64()
@@ -334,11 +334,7 @@ const LUMA: [f64; 3] = [0.2126, 0.7152, 0.0722];
 /// on every texel within `EROSION`), on luminance Y. Both are in the same units (texels), so
 /// the ratio is unit-free.
 pub fn compare_per_mesh(candidate: &Path, reference: &Path) -> Result<(f64, f64)> {
-    let listing = reference.join("bake.json");
-    let meta: serde_json::Value = serde_json::from_slice(
-        &std::fs::read(&listing).with_context(|| format!("reading {}", listing.display()))?,
-    )
-    .with_context(|| format!("parsing {}", listing.display()))?;
+    let (listing, meta) = read_listing(reference)?;
     let meshes = meta["meshes"]
         .as_object()
         .with_context(|| format!("{} lists no meshes", listing.display()))?;
@@ -385,6 +381,16 @@ pub fn compare_per_mesh(candidate: &Path, reference: &Path) -> Result<(f64, f64)
         (squared / count as f64).sqrt() / mean,
         sum_candidate / sum_reference,
     ))
+}
+
+/// A per-mesh folder's `bake.json` (its path, for messages, and its JSON).
+fn read_listing(dir: &Path) -> Result<(PathBuf, serde_json::Value)> {
+    let listing = dir.join("bake.json");
+    let bytes =
+        std::fs::read(&listing).with_context(|| format!("reading {}", listing.display()))?;
+    let meta =
+        serde_json::from_slice(&bytes).with_context(|| format!("parsing {}", listing.display()))?;
+    Ok((listing, meta))
 }
 
 /// An EXR's size and RGBA.

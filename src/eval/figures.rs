@@ -27,20 +27,17 @@ pub fn bake_quality(rows: &[BakeQualityRow], cycles: Option<&CyclesComparison>) 
         subsamples
             .iter()
             .enumerate()
-            .map(|(i, &n)| Series {
-                name: format!("{n}×{n} sub-texel samples"),
-                points: rows
-                    .iter()
-                    .filter(|r| r.subsamples == n)
-                    .map(|r| Point::labelled(r.bake_seconds, value(r), r.area_samples.to_string()))
-                    .collect(),
-                joined: true,
-                marker: if i == 0 {
-                    Marker::Circle
-                } else {
-                    Marker::Square
-                },
-                ..Series::default()
+            .map(|(i, &n)| {
+                sweep_series(
+                    i,
+                    format!("{n}×{n} sub-texel samples"),
+                    rows.iter()
+                        .filter(|r| r.subsamples == n)
+                        .map(|r| {
+                            Point::labelled(r.bake_seconds, value(r), r.area_samples.to_string())
+                        })
+                        .collect(),
+                )
             })
             .collect()
     };
@@ -69,6 +66,21 @@ pub fn bake_quality(rows: &[BakeQualityRow], cycles: Option<&CyclesComparison>) 
     }
 }
 
+/// One sub-texel count's curve of figure 1, joined, circles for the first and squares after.
+fn sweep_series(index: usize, name: String, points: Vec<Point>) -> Series {
+    Series {
+        name,
+        points,
+        joined: true,
+        marker: if index == 0 {
+            Marker::Circle
+        } else {
+            Marker::Square
+        },
+        ..Series::default()
+    }
+}
+
 /// Figure 1's third panel: relight's curves and Cycles' against one converged Cycles
 /// reference (`cycles`).
 fn against_cycles(cycles: &CyclesComparison) -> Panel {
@@ -82,16 +94,8 @@ fn against_cycles(cycles: &CyclesComparison) -> Panel {
         .relight
         .iter()
         .enumerate()
-        .map(|(i, (n, points))| Series {
-            name: format!("relight, {n}×{n} sub-texel"),
-            points: curve(points),
-            joined: true,
-            marker: if i == 0 {
-                Marker::Circle
-            } else {
-                Marker::Square
-            },
-            ..Series::default()
+        .map(|(i, (n, points))| {
+            sweep_series(i, format!("relight, {n}×{n} sub-texel"), curve(points))
         })
         .collect();
     series.push(Series {

@@ -193,6 +193,9 @@ pub fn run(
     ] {
         o.validate().map_err(|e| anyhow!("{what} options: {e}"))?;
     }
+    if let Some(cycles) = &options.cycles {
+        cycles.check()?;
+    }
     let loading = || format!("loading {}", scene_path.display());
     let mut overrides = options.overrides.clone();
     // Parsed once; laid out at the scene's own atlas size first if the tile size follows it.

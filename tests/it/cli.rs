@@ -5,14 +5,10 @@
 use crate::support;
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
 fn relight(args: &[&str]) -> Output {
-    let output = Command::new(env!("CARGO_BIN_EXE_relight"))
-        .args(args)
-        .output()
-        .expect("run relight");
-    output
+    support::run_relight(args)
 }
 
 fn ok(args: &[&str]) -> String {

@@ -438,11 +438,7 @@ fn bake_command_says_which_meshes_were_unwrapped() {
                 .chain(extra)
                 .map(|a| a.to_string()),
         );
-        let output = std::process::Command::new(env!("CARGO_BIN_EXE_relight"))
-            .args(&args)
-            .output()
-            .expect("run relight");
-        (output, out)
+        (support::run_relight(&args), out)
     };
     let (output, _) = run(&[], "default.bake");
     let stdout = String::from_utf8_lossy(&output.stdout);

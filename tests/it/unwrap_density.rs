@@ -173,10 +173,7 @@ fn bake_summary(scene: &Path, out: &Path, extra: &[&str]) -> String {
             .chain(extra)
             .map(|a| a.to_string()),
     );
-    let output = std::process::Command::new(env!("CARGO_BIN_EXE_relight"))
-        .args(&args)
-        .output()
-        .expect("run relight");
+    let output = support::run_relight(&args);
     assert!(
         output.status.success(),
         "{}",

@@ -147,11 +147,7 @@ fn scene_without_uv1(dir: &Path) -> PathBuf {
 
 /// `relight unwrap` with `args` after the command.
 fn unwrap_command(args: &[&std::ffi::OsStr]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_relight"))
-        .arg("unwrap")
-        .args(args)
-        .output()
-        .expect("run relight unwrap")
+    support::run_relight(std::iter::once("unwrap".as_ref()).chain(args.iter().copied()))
 }
 
 fn unwrap_to(input: &Path, output: &Path, extra: &[&str]) -> Output {

@@ -184,3 +184,13 @@ pub fn uv_sphere(radius: f32, rings: u32, segments: u32) -> relight_scenegen::Me
     }
     mesh
 }
+
+/// Runs the relight binary with `args` and waits for it.
+pub fn run_relight<S: AsRef<std::ffi::OsStr>>(
+    args: impl IntoIterator<Item = S>,
+) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_relight"))
+        .args(args)
+        .output()
+        .expect("run relight")
+}
