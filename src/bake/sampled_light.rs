@@ -23,6 +23,7 @@
 
 use glam::{DVec2, Vec2, Vec3};
 
+use super::bilinear::sample_bilinear;
 use super::emitter;
 pub use super::emitter::EmitterTriangle;
 use super::ray_spawn::surface_offset;
@@ -511,9 +512,11 @@ fn pick_by_area(cumulative_area: &[f32], x: f64) -> Option<(usize, f64, f64)> {
     Some((index, rescaled, slice / total))
 }
 
-/// A direction uniform in the triangle's solid angle: pdf p = chosen / Ω, so
-/// E = L · cos θ / p = L · cos θ · Ω / chosen (the emitted radiance is L towards every point in
-/// front of it, and the view already excluded the back of a one-sided emitter).
+/// A direction in the triangle's solid angle, uniform but for a bilinear warp of u towards
+/// the vertices of large cos θ (`bilinear`, weights `corner_weights`, density p_w): pdf
+/// p = chosen · p_w / Ω, so E = L · cos θ / p = L · cos θ · Ω / (chosen · p_w) (the emitted
+/// radiance is L towards every point in front of it, and the view already excluded the back
+/// of a one-sided emitter).
 fn sample_solid_angle(
     emitter: &EmitterTriangle,
     point: &ShadingPoint,
@@ -521,7 +524,9 @@ fn sample_solid_angle(
     u: DVec2,
     chosen: f64,
 ) -> Option<LightSample> {
-    let direction = spherical.sample(u)?;
+    let weights = spherical.corner_weights(point.normal.as_dvec3());
+    let (warped, warp_pdf) = sample_bilinear(u, weights);
+    let direction = spherical.sample(warped)?;
     let cos_theta = point.normal.as_dvec3().dot(direction);
     if cos_theta <= 0.0 {
         return None;
@@ -534,8 +539,8 @@ fn sample_solid_angle(
         return None;
     }
     let target = (p + direction * distance).as_vec3();
-    let irradiance =
-        emitter.luminance_at(target) * (cos_theta * spherical.solid_angle() / chosen) as f32;
+    let irradiance = emitter.luminance_at(target)
+        * (cos_theta * spherical.solid_angle() / (chosen * warp_pdf)) as f32;
     Some(LightSample {
         direction: direction.as_vec3(),
         distance: distance as f32,

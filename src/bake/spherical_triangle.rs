@@ -13,6 +13,9 @@ use glam::{DVec2, DVec3};
 /// and cheaper (pbrt uses the same bound).
 pub const MIN_SOLID_ANGLE: f64 = 3e-4;
 
+/// The least weight of a corner in `SphericalTriangle::corner_weights` (pbrt-v4's).
+pub const MIN_CORNER_COSINE: f64 = 0.01;
+
 /// A triangle projected onto the unit sphere around a point.
 #[derive(Clone, Copy, Debug)]
 pub struct SphericalTriangle {
@@ -79,6 +82,16 @@ impl SphericalTriangle {
     /// Ω, in steradians.
     pub fn solid_angle(&self) -> f64 {
         self.solid_angle
+    }
+
+    /// Weights for the corners of `sample`'s square (`bilinear`'s order (0,0), (1,0), (0,1),
+    /// (1,1)) that follow cos θ = n · ω towards the vertex each corner maps to: u.y = 0 is B
+    /// whatever u.x, (0,1) is A and (1,1) is C. Floored at `MIN_CORNER_COSINE` so that no part
+    /// of the triangle gets no samples (a vertex below the horizon still has an edge above it).
+    pub fn corner_weights(&self, normal: DVec3) -> [f64; 4] {
+        let weight = |v: DVec3| normal.dot(v).max(MIN_CORNER_COSINE);
+        let b = weight(self.b);
+        [b, b, weight(self.a), weight(self.c)]
     }
 
     /// A unit direction inside the triangle, uniform in solid angle (pdf 1/Ω), from u ∈ [0,1)².
@@ -272,5 +285,66 @@ mod tests {
         assert!(SphericalTriangle::new(DVec3::new(0.2, 0.0, 0.2), vertices).is_none());
         assert!(SphericalTriangle::new(DVec3::new(3.0, 0.0, 0.2), vertices).is_none());
         assert!(SphericalTriangle::new(DVec3::ZERO, vertices).is_none());
+    }
+
+    /// The irradiance estimate of 16 jittered samples of a triangle from `point` (normal
+    /// `n`), uniform or warped by `corner_weights`; the mean and spread over many such.
+    fn spread_of_estimates(point: DVec3, vertices: [DVec3; 3], n: DVec3, warp: bool) -> (f64, f64) {
+        use super::super::bilinear::sample_bilinear;
+        let tri = SphericalTriangle::new(point, vertices).unwrap();
+        let mut rng = 0x2545_f491_4f6c_dd1du64;
+        let mut random = move || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let estimates: Vec<f64> = (0..2000)
+            .map(|_| {
+                let mut sum = 0.0;
+                for i in 0..4 {
+                    for j in 0..4 {
+                        let u =
+                            DVec2::new((i as f64 + random()) / 4.0, (j as f64 + random()) / 4.0);
+                        let (u, pdf) = if warp {
+                            sample_bilinear(u, tri.corner_weights(n))
+                        } else {
+                            (u, 1.0)
+                        };
+                        let d = tri.sample(u).expect("a sample");
+                        sum += n.dot(d).max(0.0) * tri.solid_angle() / pdf;
+                    }
+                }
+                sum / 16.0
+            })
+            .collect();
+        let mean = estimates.iter().sum::<f64>() / estimates.len() as f64;
+        let variance = estimates.iter().map(|e| (e - mean).powi(2)).sum::<f64>()
+            / (estimates.len() - 1) as f64;
+        (mean, variance.sqrt())
+    }
+
+    #[test]
+    fn the_cosine_warp_is_unbiased_and_quiets_a_panel_seen_at_a_slant() {
+        // A floor point 0.3 m from the foot of a wall panel 2 m wide, 0.1–1.3 m high: cos θ
+        // runs from ≈ 0 (the panel's top far off) to ≈ 0.9 (its foot) across it.
+        let point = DVec3::new(0.3, 0.0, 0.2);
+        let n = DVec3::Y;
+        let vertices = [
+            DVec3::new(0.0, 0.1, -1.0),
+            DVec3::new(0.0, 0.1, 1.0),
+            DVec3::new(0.0, 1.3, -1.0),
+        ];
+        let exact = projected_solid_angle(point, vertices, n);
+        let (uniform_mean, uniform_spread) = spread_of_estimates(point, vertices, n, false);
+        let (warped_mean, warped_spread) = spread_of_estimates(point, vertices, n, true);
+        for mean in [uniform_mean, warped_mean] {
+            assert!((mean / exact - 1.0).abs() < 2e-3, "{mean} vs {exact}");
+        }
+        // Measured: 0.0205 against 0.0251 (−19 %); the same seed every run.
+        assert!(
+            warped_spread < 0.85 * uniform_spread,
+            "warped {warped_spread} vs uniform {uniform_spread}"
+        );
     }
 }
