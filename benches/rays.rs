@@ -85,7 +85,7 @@ impl RaySet {
 }
 
 fn bake_rays(scene: &Scene, options: &BakeOptions) -> RaySet {
-    let texels = TexelMap::build(scene, options.subsamples, options.dilation, options.seed);
+    let texels = TexelMap::build(scene, options);
     let lighting = DirectLighting::new(scene, &texels, options);
     let atlas = scene.atlas;
     let mut set = RaySet {

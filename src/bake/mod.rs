@@ -8,6 +8,7 @@
 //!
 //! `rebake` is the independent reference: it traces one state's own scene directly.
 
+pub mod bilinear;
 pub mod cell_albedo;
 pub mod cells;
 pub mod condition;
@@ -73,6 +74,19 @@ pub struct BakeOptions {
     /// Side of the blocks cells are cut from, in texels.
     #[serde(default = "default_indirect_cell")]
     pub indirect_cell: u32,
+    /// Side of the square, centred on the texel, over which its sub-texel slots are spread,
+    /// as a fraction of the texel (1: the whole texel, a box filter over its area). Blender's
+    /// bake spreads its samples over the central half (its barycentric differentials carry a
+    /// factor ½), so matching Cycles texel for texel takes 0.5 (`CYCLES_TEXEL_FOOTPRINT`).
+    #[serde(default = "default_texel_footprint")]
+    pub texel_footprint: f32,
+}
+
+/// The footprint of a Blender Cycles bake's texel (see `BakeOptions::texel_footprint`).
+pub const CYCLES_TEXEL_FOOTPRINT: f32 = 0.5;
+
+fn default_texel_footprint() -> f32 {
+    1.0
 }
 
 /// Three bounces: in a room of albedo 0.5 they hold 1 − 0.5³ = 87.5 % of all bounced light
@@ -102,6 +116,7 @@ impl Default for BakeOptions {
             bounces: DEFAULT_BOUNCES,
             indirect_samples: default_indirect_samples(),
             indirect_cell: default_indirect_cell(),
+            texel_footprint: default_texel_footprint(),
         }
     }
 }
@@ -145,6 +160,12 @@ impl BakeOptions {
             return Err(format!(
                 "min light distance {} must be in (0, 0.1) of the scene size",
                 self.min_light_distance
+            ));
+        }
+        if !(self.texel_footprint > 0.0 && self.texel_footprint <= 1.0) {
+            return Err(format!(
+                "texel footprint {} must be in (0, 1] of a texel",
+                self.texel_footprint
             ));
         }
         if self.bounces > 16 {
@@ -353,7 +374,7 @@ pub fn bake_timed(
         seconds
     };
     let mut timings = BakeTimings::default();
-    let texels = TexelMap::build(scene, options.subsamples, options.dilation, options.seed);
+    let texels = TexelMap::build(scene, options);
     timings.texel_map = split();
     let tracer = SceneTracer::new(scene);
     timings.bvh = split();

@@ -8,7 +8,7 @@
 
 use glam::Vec2;
 
-use super::sampler;
+use super::{sampler, BakeOptions};
 use crate::scene::{AtlasSpec, Scene};
 
 pub const NO_TRIANGLE: u32 = u32::MAX;
@@ -19,6 +19,8 @@ pub struct TexelMap {
     pub atlas: AtlasSpec,
     /// Sub-samples per texel side (n); slots per texel = n².
     pub subsamples: u32,
+    /// Side of the centred square the slots are spread over, in texels (`BakeOptions`).
+    pub footprint: f32,
     pub seed: u32,
     /// Triangle covering slot k of texel t at `t · n² + k`, or `NO_TRIANGLE`.
     pub slot_triangle: Vec<u32>,
@@ -40,7 +42,7 @@ impl TexelMap {
 
     /// Where slot `k` of texel (x, y) lies, in atlas pixel coordinates.
     pub fn slot_position(&self, x: u32, y: u32, k: u32) -> Vec2 {
-        slot_position(self.seed, self.subsamples, x, y, k)
+        slot_position(self.seed, self.subsamples, self.footprint, x, y, k)
     }
 
     /// Texels that are covered or dilated (the ones that carry light).
@@ -48,8 +50,11 @@ impl TexelMap {
         self.source.iter().filter(|&&s| s != NO_TEXEL).count()
     }
 
-    /// Builds the map for a scene. `dilation` is the gutter reach in texels.
-    pub fn build(scene: &Scene, subsamples: u32, dilation: u32, seed: u32) -> TexelMap {
+    /// Builds the map for a scene with the options' sub-texel samples, footprint, seed and
+    /// dilation (the gutter reach in texels).
+    pub fn build(scene: &Scene, options: &BakeOptions) -> TexelMap {
+        let (subsamples, footprint) = (options.subsamples, options.texel_footprint);
+        let (dilation, seed) = (options.dilation, options.seed);
         let atlas = scene.atlas;
         let (width, height) = (atlas.width as usize, atlas.height as usize);
         let slots = (subsamples * subsamples) as usize;
@@ -73,7 +78,7 @@ impl TexelMap {
                 for x in lo.x as u32..hi.x as u32 {
                     let texel = y as usize * width + x as usize;
                     for k in 0..slots as u32 {
-                        let q = slot_position(seed, subsamples, x, y, k);
+                        let q = slot_position(seed, subsamples, footprint, x, y, k);
                         let inside = edge(p[1], p[2], q) * sign >= 0.0
                             && edge(p[2], p[0], q) * sign >= 0.0
                             && edge(p[0], p[1], q) * sign >= 0.0;
@@ -124,6 +129,7 @@ impl TexelMap {
         TexelMap {
             atlas,
             subsamples,
+            footprint,
             seed,
             slot_triangle,
             owner_mesh,
@@ -140,9 +146,18 @@ fn edge(a: Vec2, b: Vec2, c: Vec2) -> f32 {
     (b - a).perp_dot(c - a)
 }
 
-fn slot_position(seed: u32, n: u32, x: u32, y: u32, k: u32) -> Vec2 {
+/// Slot k of texel (x, y): stratum k of an n × n jittered grid over the texel, shrunk about
+/// the texel's centre to `footprint` of its side: c + (o − ½) · f, c = (x + ½, y + ½), o the
+/// offset in [0, 1)². A footprint of 1 takes o as it is (the same bits as before there was one).
+fn slot_position(seed: u32, n: u32, footprint: f32, x: u32, y: u32, k: u32) -> Vec2 {
     let jitter = sampler::unit_pair(&[seed, 0x5eed_7e11, x, y, k]);
-    Vec2::new(x as f32, y as f32) + sampler::stratified_offset(k, n, jitter)
+    let offset = sampler::stratified_offset(k, n, jitter);
+    let offset = if footprint == 1.0 {
+        offset
+    } else {
+        Vec2::splat(0.5) + (offset - Vec2::splat(0.5)) * footprint
+    };
+    Vec2::new(x as f32, y as f32) + offset
 }
 
 /// Gives every uncovered texel within `reach` texels (Chebyshev) of a covered one the
@@ -177,6 +192,38 @@ fn dilate(owner_mesh: &mut [u32], source: &mut [u32], width: usize, height: usiz
                 source[texel] = neighbour as u32;
                 owner_mesh[texel] = owner_mesh[neighbour];
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_whole_texel_footprint_keeps_the_jittered_strata_bit_for_bit() {
+        for k in 0..16 {
+            let jitter = sampler::unit_pair(&[7, 0x5eed_7e11, 3, 5, k]);
+            let expected = Vec2::new(3.0, 5.0) + sampler::stratified_offset(k, 4, jitter);
+            assert_eq!(slot_position(7, 4, 1.0, 3, 5, k), expected);
+        }
+    }
+
+    #[test]
+    fn a_half_footprint_spreads_the_slots_over_the_texels_central_half() {
+        // 8 × 8 slots of texel (3, 5): all inside [3.25, 3.75) × [5.25, 5.75), and one in each
+        // of the 8 × 8 strata of that square (so the footprint is covered evenly).
+        let mut strata = [false; 64];
+        for k in 0..64 {
+            let p = slot_position(7, 8, 0.5, 3, 5, k);
+            let local = (p - Vec2::new(3.25, 5.25)) / 0.5;
+            assert!(
+                (0.0..1.0).contains(&local.x) && (0.0..1.0).contains(&local.y),
+                "slot {k} at {p}"
+            );
+            let stratum = (local.y * 8.0) as usize * 8 + (local.x * 8.0) as usize;
+            assert!(!strata[stratum], "two slots in stratum {stratum}");
+            strata[stratum] = true;
         }
     }
 }

@@ -21,7 +21,7 @@ use crate::scene::Scene;
 use crate::state::LightingState;
 
 pub fn rebake(scene: &Scene, options: &BakeOptions, state: &LightingState) -> LightMap {
-    let texels = TexelMap::build(scene, options.subsamples, options.dilation, options.seed);
+    let texels = TexelMap::build(scene, options);
     let visible = &state.visible;
     let tracer = StateTracer::new(scene, visible);
     let lighting = DirectLighting::new(scene, &texels, options);

@@ -87,6 +87,10 @@ pub struct BakeArgs {
     /// Side, in texels, of the atlas blocks indirect cells are cut from.
     #[arg(long, default_value_t = BakeOptions::default().indirect_cell)]
     indirect_cell: u32,
+    /// Side of the centred square a texel's sub-texel samples cover, as a fraction of the
+    /// texel (1: its whole area; 0.5: what Blender's bake covers).
+    #[arg(long, default_value_t = BakeOptions::default().texel_footprint)]
+    texel_footprint: f32,
 }
 
 impl BakeArgs {
@@ -101,6 +105,7 @@ impl BakeArgs {
             bounces: self.bounces,
             indirect_samples: self.indirect_samples,
             indirect_cell: self.indirect_cell,
+            texel_footprint: self.texel_footprint,
             ..BakeOptions::default()
         }
     }

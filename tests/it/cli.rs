@@ -167,6 +167,22 @@ fn bad_flags_are_explained() {
         !dir.path().join("a.bake").exists(),
         "a refused bake writes nothing"
     );
+    for footprint in ["0", "1.5", "NaN"] {
+        let output = relight(&[
+            "bake",
+            &scene,
+            "-o",
+            &dir.path().join("a.bake").to_string_lossy(),
+            "--texel-footprint",
+            footprint,
+        ]);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(
+            !output.status.success() && stderr.contains("texel footprint"),
+            "{footprint}: {stderr}"
+        );
+        assert!(!dir.path().join("a.bake").exists());
+    }
     // The Cycles comparison is checked before anything runs: a python that does not exist,
     // and an oracle folder without its scripts, are named, and no report is begun.
     let eval_out = dir.path().join("eval");

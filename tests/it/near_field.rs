@@ -148,7 +148,13 @@ pub fn ceiling_probes(
     gap: f32,
     reach: f32,
 ) -> Vec<Probe> {
-    let texels = TexelMap::build(scene, subsamples, 0, seed);
+    let options = BakeOptions {
+        subsamples,
+        dilation: 0,
+        seed,
+        ..BakeOptions::default()
+    };
+    let texels = TexelMap::build(scene, &options);
     let slots = texels.slots_per_texel();
     let ceiling = scene
         .meshes
@@ -326,7 +332,15 @@ fn cornell_area_light_convergence_table() {
 #[ignore = "measurement: prints a table (run in release)"]
 fn cornell_mesh_means() {
     let scene = support::load(&support::repo_path("scenes/cornell.gltf"), 128, 16);
-    let texels = TexelMap::build(&scene, 2, 0, 1);
+    let texels = TexelMap::build(
+        &scene,
+        &relight::bake::BakeOptions {
+            subsamples: 2,
+            dilation: 0,
+            seed: 1,
+            ..relight::bake::BakeOptions::default()
+        },
+    );
     for bounces in [0u32, 3] {
         let options = BakeOptions {
             area_samples: 64,

@@ -36,7 +36,7 @@ struct Checked {
 fn check_scene(path: &str, atlas_size: u32) -> Checked {
     let scene = support::load(&support::repo_path(path), atlas_size, 16);
     let options = support::fast_options();
-    let texels = TexelMap::build(&scene, options.subsamples, options.dilation, options.seed);
+    let texels = TexelMap::build(&scene, &options);
     let lighting = DirectLighting::new(&scene, &texels, &options);
     let tracer = SceneTracer::new(&scene);
     let mut shadows = TexelShadows::default();

@@ -97,7 +97,15 @@ pub fn world_position(scene: &Scene, triangle: usize, x: u32, y: u32, size: u32)
 
 /// Every covered texel of mesh `name` with its centre's world position and its RGB value.
 pub fn mesh_texels(scene: &Scene, map: &LightMap, name: &str) -> Vec<(glam::Vec3, [f32; 3])> {
-    let texels = bake::TexelMap::build(scene, 1, 0, 1);
+    let texels = bake::TexelMap::build(
+        scene,
+        &relight::bake::BakeOptions {
+            subsamples: 1,
+            dilation: 0,
+            seed: 1,
+            ..relight::bake::BakeOptions::default()
+        },
+    );
     let mesh = scene
         .meshes
         .iter()
