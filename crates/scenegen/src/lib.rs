@@ -16,6 +16,7 @@ mod glb;
 mod procedural;
 mod scenes;
 mod shapes;
+mod studio;
 #[cfg(test)]
 mod test_support;
 mod transform;
@@ -32,4 +33,5 @@ pub use shapes::{
     box_mesh, quad, quad_facing, room, wall_with_opening, MeshData, RoomMeshes, UvChart, UvRect,
     CHART_MARGIN,
 };
+pub use studio::{studio, STUDIO_SIZE};
 pub use transform::{rotation_from_direction, Transform};

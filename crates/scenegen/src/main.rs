@@ -3,7 +3,8 @@
 //!
 //!     cargo run -p relight-scenegen --release -- atrium /tmp/atrium.glb
 //!
-//! Scenes: `atrium` (268 k triangles), `atrium-small`, `cornell`, `gallery`.
+//! Scenes: `atrium` (268 k triangles), `atrium-small`, `cornell`, `gallery`, `studio` (area
+//! lights only).
 
 use anyhow::{bail, Context, Result};
 use relight_scenegen as scenegen;
@@ -12,15 +13,18 @@ use std::path::PathBuf;
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let [name, out] = args.as_slice() else {
-        bail!("usage: relight-scenegen atrium|atrium-small|cornell|gallery OUT.glb|OUT.gltf");
+        bail!(
+            "usage: relight-scenegen atrium|atrium-small|cornell|gallery|studio OUT.glb|OUT.gltf"
+        );
     };
     let scene = match name.as_str() {
         "atrium" => scenegen::atrium(scenegen::AtriumSize::FULL)?,
         "atrium-small" => scenegen::atrium(scenegen::AtriumSize::SMALL)?,
         "cornell" => scenegen::cornell(),
         "gallery" => scenegen::gallery()?,
+        "studio" => scenegen::studio(),
         other => {
-            bail!("unknown scene '{other}' (expected atrium, atrium-small, cornell or gallery)")
+            bail!("unknown scene '{other}' (expected atrium, atrium-small, cornell, gallery or studio)")
         }
     };
     let out = PathBuf::from(out);

@@ -30,12 +30,12 @@ const WHITE: [f32; 3] = [1.0, 1.0, 1.0];
 
 /// A box of `size` standing on the floor (or on whatever is at `base_y`) at `(x, z)`,
 /// turned `degrees` about its vertical axis.
-fn standing(size: [f32; 3], x: f32, base_y: f32, z: f32, degrees: f32) -> Transform {
+pub(crate) fn standing(size: [f32; 3], x: f32, base_y: f32, z: f32, degrees: f32) -> Transform {
     Transform::at([x, base_y + 0.5 * size[1], z]).rotated_y(degrees.to_radians())
 }
 
 /// Adds a box mesh and the node showing it; mesh and node share `name`.
-fn add_box(
+pub(crate) fn add_box(
     scene: &mut SceneBuilder,
     name: &str,
     size: [f32; 3],
