@@ -27,11 +27,18 @@ pub struct CyclesArgs {
     /// Samples per texel of the converged Cycles reference.
     #[arg(long, default_value_t = 1024)]
     cycles_reference_samples: u32,
-    /// Texels per side of the reference, per mesh.
+    /// Which texels Cycles bakes: `atlas`, relight's own atlas written into the scene as
+    /// TEXCOORD_1 (equal footprint, compared texel by texel), or `per-mesh`, RES² per mesh
+    /// over the file's TEXCOORD_1 (relight's atlas resampled onto it).
+    #[arg(long, default_value = "atlas", value_parser = ["atlas", "per-mesh"])]
+    cycles_layout: String,
+    /// Texels per side of the per-mesh layout's images (the atlas layout bakes at the atlas
+    /// size).
     #[arg(long, default_value_t = 128)]
     cycles_resolution: u32,
-    /// Use this per-mesh Cycles reference (a `cycles_bake.py --per-mesh` folder from an
-    /// earlier run, e.g. DIR/cycles/reference) instead of baking one.
+    /// Use this Cycles reference from an earlier run (DIR/cycles/reference: a
+    /// `cycles_bake.py --per-mesh` folder, or the atlas layout's reference.exr with its
+    /// bake.json) instead of baking one.
     #[arg(long, value_name = "DIR")]
     cycles_reference: Option<PathBuf>,
 }
@@ -44,6 +51,7 @@ impl CyclesArgs {
         Ok(Some(CyclesOptions {
             samples: self.cycles_samples.clone(),
             reference_samples: self.cycles_reference_samples,
+            layout: self.cycles_layout.parse()?,
             resolution: self.cycles_resolution,
             reuse_reference: self.cycles_reference.clone(),
             ..CyclesOptions::new(python.clone(), self.oracle.clone())
@@ -113,14 +121,14 @@ pub fn run(
     println!("pruning bounds hold: {}", h.prune_bounds_hold);
     if let Some(cycles) = &results.cycles {
         for row in &cycles.equal_error {
-            match (row.relight_seconds, row.speed_up) {
-                (Some(relight), Some(speed_up)) => println!(
+            match (row.relight_seconds, row.speed_up, &row.relight_settings) {
+                (Some(relight), Some(speed_up), Some((faster, slower))) => println!(
                     "Cycles {} spp: rel. RMSE {:.4} in {:.2} s; relight reaches it in {:.2} s \
-                     ({speed_up:.2}× faster)",
+                     ({speed_up:.2}× faster; between {faster} and {slower})",
                     row.cycles_samples, row.rel_rmse, row.cycles_seconds, relight
                 ),
                 _ => println!(
-                    "Cycles {} spp: rel. RMSE {:.4} in {:.2} s; relight's curve does not reach it",
+                    "Cycles {} spp: rel. RMSE {:.4} in {:.2} s; relight's sweep does not reach it",
                     row.cycles_samples, row.rel_rmse, row.cycles_seconds
                 ),
             }

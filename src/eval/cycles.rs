@@ -7,15 +7,25 @@
 //! `--oracle DIR`) run under the given python with `bpy`. They are not part of relight and not
 //! copied into it: this module only starts them and reads what they print.
 //!
-//! - The reference: `cycles_bake.py --per-mesh` at `reference_samples` (1024), `resolution`²
-//!   per mesh, the bake's bounce count (`--direct-only` for 0), emitters kept as lights.
-//! - Cycles' curve: `cycles_bake.py --per-mesh` at the reference's resolution (another seed),
-//!   at each of `samples`, timed by Cycles' own bake time (import and set-up excluded, as
-//!   issue 13 timed it), compared with the reference texel by texel on the same grid
-//!   (`compare_per_mesh`: the comparer's chart interiors and metric, without resampling).
-//! - relight's atlases are compared with the reference by the oracle's `atlas_vs_meshes.py`
-//!   (bilinear resampling onto the reference's texels, chart interiors eroded by 2 texels,
-//!   relative RMSE of luminance Y pooled over all meshes).
+//! Two layouts (`CyclesLayout`):
+//!
+//! - **atlas** (the default: equal footprint). The scene is written back with relight's own
+//!   atlas UVs as TEXCOORD_1 (`scene::rewrite`, as `relight unwrap` does) and Cycles bakes
+//!   that atlas in one image (`cycles_bake.py --out`) at the atlas size. Every baker's texel
+//!   is then the same patch of surface: Cycles jitters its samples uniformly over the texel as
+//!   relight spreads its sub-texel positions, so both estimate the same texel mean and the
+//!   comparison is texel by texel with no resampling (`compare_atlases`).
+//! - **per-mesh** (issue 13's own set-up). `cycles_bake.py --per-mesh`, `resolution`² per
+//!   mesh over its TEXCOORD_1; relight's atlases are compared by the oracle's
+//!   `atlas_vs_meshes.py` (bilinear resampling onto the reference's texels). The resampling
+//!   smears relight's texels across shadow edges, which floors relight's error near 1 %
+//!   whatever its samples: a difference of footprint, not of accuracy.
+//!
+//! In both, the reference has `reference_samples` (1024) at the bake's bounce count
+//! (`--direct-only` for 0), emitters kept as lights; Cycles' curve is the same bake with
+//! another seed at each of `samples`, timed by Cycles' own bake time (import and set-up
+//! excluded, as issue 13 timed it); all errors are over chart interiors (reference coverage
+//! eroded by 2 texels), relative RMSE of luminance Y pooled over every mesh.
 //! - Equal error: for each Cycles point, the time relight's curve (the service's sub-texel
 //!   count) needs for the same error, interpolated in log–log between its two neighbours;
 //!   the ratio of the two times is the speed-up.
@@ -27,7 +37,43 @@ use anyhow::{bail, ensure, Context, Result};
 use serde::{Deserialize, Serialize};
 
 use crate::bake::BakeOptions;
-use crate::scene::Scene;
+use crate::scene::rewrite::{self, Container};
+use crate::scene::{load_scene_with_source, Scene, SceneOverrides};
+
+/// Lux per Cycles texel: the oracle's DIFFUSE bake stores E/π in Blender watts, 683 lm/W
+/// (`cycles_bake.py`'s UNITS), so E [lx] = texel · 683 · π.
+pub const LUX_PER_CYCLES_TEXEL: f64 = 683.0 * std::f64::consts::PI;
+
+/// Which texels Cycles bakes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CyclesLayout {
+    /// relight's own atlas, written into the scene as TEXCOORD_1: the same texels as relight.
+    #[default]
+    Atlas,
+    /// One `resolution`² image per mesh over the file's TEXCOORD_1.
+    PerMesh,
+}
+
+impl CyclesLayout {
+    pub fn name(self) -> &'static str {
+        match self {
+            CyclesLayout::Atlas => "atlas",
+            CyclesLayout::PerMesh => "per-mesh",
+        }
+    }
+}
+
+impl std::str::FromStr for CyclesLayout {
+    type Err = anyhow::Error;
+    fn from_str(s: &str) -> Result<CyclesLayout> {
+        match s {
+            "atlas" => Ok(CyclesLayout::Atlas),
+            "per-mesh" => Ok(CyclesLayout::PerMesh),
+            _ => bail!("unknown Cycles layout {s:?} (atlas or per-mesh)"),
+        }
+    }
+}
 
 /// Where the oracle is and what it bakes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -40,10 +86,14 @@ pub struct CyclesOptions {
     pub samples: Vec<u32>,
     /// The converged reference's samples per texel.
     pub reference_samples: u32,
-    /// The reference's texels per side, per mesh.
+    /// Which texels Cycles bakes.
+    pub layout: CyclesLayout,
+    /// The per-mesh layout's texels per side, per mesh (the atlas layout bakes at the atlas
+    /// size).
     pub resolution: u32,
-    /// A per-mesh reference baked before (a `cycles_bake.py --per-mesh` folder) to use instead
-    /// of baking one; its `bake.json` gives its samples, resolution and bounces.
+    /// A reference baked before, to use instead of baking one: a `cycles_bake.py --per-mesh`
+    /// folder, or an atlas reference folder of an earlier run (`reference.exr` and its
+    /// `bake.json`); its `bake.json` gives its layout, samples, resolution and bounces.
     pub reuse_reference: Option<PathBuf>,
 }
 
@@ -54,6 +104,7 @@ impl CyclesOptions {
             oracle,
             samples: vec![16, 64, 256],
             reference_samples: 1024,
+            layout: CyclesLayout::Atlas,
             resolution: 128,
             reuse_reference: None,
         }
@@ -102,21 +153,29 @@ pub struct EqualError {
     pub cycles_samples: u32,
     pub rel_rmse: f64,
     pub cycles_seconds: f64,
-    /// None where relight's curve does not reach that error.
+    /// On the front of relight's whole sweep (`pareto_front`: the fastest setting for each
+    /// error); None where it does not reach that error.
     pub relight_seconds: Option<f64>,
     pub speed_up: Option<f64>,
+    /// The two sweep settings around that error on the front ("n×n sub-texel, a area").
+    pub relight_settings: Option<(String, String)>,
+    /// The same on the curve of the service's own sub-texel count alone.
+    pub service_seconds: Option<f64>,
+    pub service_speed_up: Option<f64>,
 }
 
 /// Everything the Cycles comparison measured.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct CyclesComparison {
+    pub layout: CyclesLayout,
     pub reference_samples: u32,
+    /// Texels per side: per mesh, or of the whole atlas.
     pub reference_resolution: u32,
     pub reference_seconds: f64,
     pub bounces: u32,
     /// relight's sweep, per sub-texel count: (subsamples, points labelled by area samples).
     pub relight: Vec<(u32, Vec<CurvePoint>)>,
-    /// Cycles per mesh, at the reference's resolution.
+    /// Cycles on the reference's texels.
     pub cycles: Vec<CurvePoint>,
     pub equal_error: Vec<EqualError>,
     /// What was skipped and why.
@@ -135,12 +194,16 @@ pub struct RelightAtlas {
 
 /// Runs the comparison in `work` (created): the reference, Cycles' curve, and every relight
 /// atlas of `relight` compared with the reference. `options` are checked first
-/// (`CyclesOptions::check`, which `eval::run` does before it writes anything). `bake` is the service's bake: its bounces
-/// are baked by Cycles too, and its sub-texel count names relight's curve for equal error.
+/// (`CyclesOptions::check`, which `eval::run` does before it writes anything). `bake` is the
+/// service's bake: its bounces are baked by Cycles too, and its sub-texel count names
+/// relight's curve for equal error. `overrides` are those `scene` was laid out with (the
+/// atlas layout writes the scene again with them).
+#[allow(clippy::too_many_arguments)]
 pub fn compare(
     options: &CyclesOptions,
     scene_path: &Path,
     scene: &Scene,
+    overrides: &SceneOverrides,
     bake: &BakeOptions,
     relight: &[RelightAtlas],
     work: &Path,
@@ -148,88 +211,112 @@ pub fn compare(
 ) -> Result<CyclesComparison> {
     let (bounces, service_subsamples) = (bake.bounces, bake.subsamples);
     std::fs::create_dir_all(work).with_context(|| format!("creating {}", work.display()))?;
+    let layout = options.layout;
     let mut result = CyclesComparison {
+        layout,
         reference_samples: options.reference_samples,
-        reference_resolution: options.resolution,
+        reference_resolution: match layout {
+            CyclesLayout::Atlas => scene.atlas.width,
+            CyclesLayout::PerMesh => options.resolution,
+        },
         bounces,
         ..CyclesComparison::default()
     };
-    let mapping = work.join("mapping.json");
-    let mut map = serde_json::Map::new();
-    for mesh in &scene.meshes {
-        map.insert(mesh.name.clone(), serde_json::json!(mesh.uv_scale_offset));
-    }
-    std::fs::write(&mapping, serde_json::to_vec_pretty(&map)?)
-        .with_context(|| format!("writing {}", mapping.display()))?;
-    let light_args: Vec<String> = if bounces == 0 {
-        vec!["--direct-only".into()]
+    let mut light_args: Vec<String> = vec!["--emission".into()];
+    if bounces == 0 {
+        light_args.push("--direct-only".into());
     } else {
-        vec!["--bounces".into(), bounces.to_string()]
+        light_args.extend(["--bounces".into(), bounces.to_string()]);
+    }
+    let target = |name: &str| -> Vec<String> {
+        let path = match layout {
+            CyclesLayout::Atlas => work.join(format!("{name}.exr")),
+            CyclesLayout::PerMesh => work.join(name),
+        };
+        vec![
+            match layout {
+                CyclesLayout::Atlas => "--out",
+                CyclesLayout::PerMesh => "--per-mesh",
+            }
+            .into(),
+            path_arg(&path),
+        ]
     };
+
+    // The scene Cycles bakes: the input, or (atlas layout) the input with relight's atlas UVs.
+    let cycles_scene = match layout {
+        CyclesLayout::PerMesh => scene_path.to_path_buf(),
+        CyclesLayout::Atlas => {
+            step("Cycles: the scene with relight's atlas as TEXCOORD_1");
+            ensure!(
+                scene.atlas.width == scene.atlas.height,
+                "the atlas layout needs a square atlas ({}×{})",
+                scene.atlas.width,
+                scene.atlas.height
+            );
+            write_atlas_scene(scene_path, scene, overrides, &work.join("scene_atlas.glb"))?
+        }
+    };
+    let resolution = result.reference_resolution.to_string();
 
     step("Cycles: converged reference");
     let reference = match &options.reuse_reference {
         Some(dir) => {
-            reuse_reference(dir, bounces, &mut result)?;
+            reuse_reference(dir, &mut result)?;
             dir.clone()
         }
         None => {
-            let reference = work.join("reference");
-            let mut args = vec![
-                "--per-mesh".to_string(),
-                path_arg(&reference),
+            let dir = work.join("reference");
+            let mut args = match layout {
+                CyclesLayout::Atlas => {
+                    std::fs::create_dir_all(&dir)
+                        .with_context(|| format!("creating {}", dir.display()))?;
+                    vec!["--out".into(), path_arg(&dir.join(ATLAS_REFERENCE))]
+                }
+                CyclesLayout::PerMesh => vec!["--per-mesh".into(), path_arg(&dir)],
+            };
+            args.extend([
                 "--res".into(),
-                options.resolution.to_string(),
+                resolution.clone(),
                 "--samples".into(),
                 options.reference_samples.to_string(),
-                "--emission".into(),
-            ];
+            ]);
             args.extend(light_args.iter().cloned());
-            let (line, output) = run_bake(options, scene_path, &args)?;
+            let (line, output) = run_bake(options, &cycles_scene, &args)?;
             result.commands.push(line);
             result.reference_seconds = bake_seconds(&output)?;
-            reference
-        }
-    };
-    let resolution = result.reference_resolution;
-
-    let compare_atlas = |exr: &Path, scale: f64| -> Result<(f64, f64)> {
-        let out = Command::new(&options.python)
-            .arg(options.oracle.join("atlas_vs_meshes.py"))
-            .arg(exr)
-            .arg(&mapping)
-            .arg(&reference)
-            .arg("--atlas-scale")
-            .arg(scale.to_string())
-            .output()
-            .with_context(|| format!("starting {}", options.python.display()))?;
-        ensure!(
-            out.status.success(),
-            "atlas_vs_meshes.py on {} failed: {}",
-            exr.display(),
-            String::from_utf8_lossy(&out.stderr).trim()
-        );
-        let report: serde_json::Value = serde_json::from_slice(&out.stdout)
-            .with_context(|| format!("reading atlas_vs_meshes.py's report on {}", exr.display()))?;
-        let overall = &report["overall"];
-        match (
-            overall["rel_rmse"].as_f64(),
-            overall["ratio_of_means"].as_f64(),
-        ) {
-            (Some(rel_rmse), Some(ratio)) => Ok((rel_rmse, ratio)),
-            _ => bail!(
-                "atlas_vs_meshes.py's report on {} has no overall rel_rmse",
-                exr.display()
-            ),
+            if layout == CyclesLayout::Atlas {
+                write_atlas_listing(&dir, &result)?;
+            }
+            dir
         }
     };
 
+    let mapping = work.join("mapping.json");
+    if layout == CyclesLayout::PerMesh {
+        let mut map = serde_json::Map::new();
+        for mesh in &scene.meshes {
+            map.insert(mesh.name.clone(), serde_json::json!(mesh.uv_scale_offset));
+        }
+        std::fs::write(&mapping, serde_json::to_vec_pretty(&map)?)
+            .with_context(|| format!("writing {}", mapping.display()))?;
+    }
     for atlas in relight {
         step(&format!(
             "Cycles reference vs relight {} area samples, {}² sub-texel",
             atlas.area_samples, atlas.subsamples
         ));
-        let (rel_rmse, ratio_of_means) = compare_atlas(&atlas.exr, 1.0)?;
+        let (rel_rmse, ratio_of_means) = match layout {
+            CyclesLayout::Atlas => compare_atlases(
+                &atlas.exr,
+                1.0,
+                &reference.join(ATLAS_REFERENCE),
+                LUX_PER_CYCLES_TEXEL,
+            )?,
+            CyclesLayout::PerMesh => {
+                resampled_onto_meshes(options, &atlas.exr, &mapping, &reference)?
+            }
+        };
         let point = CurvePoint {
             label: atlas.area_samples.to_string(),
             seconds: atlas.seconds,
@@ -247,25 +334,31 @@ pub fn compare(
     }
 
     for &samples in &options.samples {
-        step(&format!("Cycles: {samples} samples per mesh"));
-        let dir = work.join(format!("cycles_{samples}spp"));
-        let mut args = vec![
-            "--per-mesh".to_string(),
-            path_arg(&dir),
+        step(&format!("Cycles: {samples} samples per texel"));
+        let name = format!("cycles_{samples}spp");
+        let mut args = target(&name);
+        args.extend([
             "--res".into(),
-            resolution.to_string(),
+            resolution.clone(),
             "--samples".into(),
             samples.to_string(),
-            "--emission".into(),
             // Another seed than the reference's 0, so the two do not share samples.
             "--seed".into(),
             "1".into(),
-        ];
+        ]);
         args.extend(light_args.iter().cloned());
-        let (line, output) = run_bake(options, scene_path, &args)?;
+        let (line, output) = run_bake(options, &cycles_scene, &args)?;
         result.commands.push(line);
         let seconds = bake_seconds(&output)?;
-        let (rel_rmse, ratio_of_means) = compare_per_mesh(&dir, &reference)?;
+        let (rel_rmse, ratio_of_means) = match layout {
+            CyclesLayout::Atlas => compare_atlases(
+                &work.join(format!("{name}.exr")),
+                1.0,
+                &reference.join(ATLAS_REFERENCE),
+                1.0,
+            )?,
+            CyclesLayout::PerMesh => compare_per_mesh(&work.join(&name), &reference)?,
+        };
         result.cycles.push(CurvePoint {
             label: samples.to_string(),
             seconds,
@@ -273,47 +366,151 @@ pub fn compare(
             ratio_of_means,
         });
     }
-    let curve = result
+    let service = result
         .relight
         .iter()
         .find(|(n, _)| *n == service_subsamples)
         .map(|(_, points)| points.as_slice())
         .unwrap_or_default();
+    let front = pareto_front(&result.relight);
     result.equal_error = result
         .cycles
         .iter()
         .zip(&options.samples)
         .map(|(point, &samples)| {
-            let relight_seconds = time_at_error(curve, point.rel_rmse);
+            let relight_seconds = time_at_error(&front, point.rel_rmse);
+            let service_seconds = time_at_error(service, point.rel_rmse);
             EqualError {
                 cycles_samples: samples,
                 rel_rmse: point.rel_rmse,
                 cycles_seconds: point.seconds,
                 relight_seconds,
                 speed_up: relight_seconds.map(|t| point.seconds / t),
+                relight_settings: bracket(&front, point.rel_rmse)
+                    .map(|(a, b)| (a.label.clone(), b.label.clone())),
+                service_seconds,
+                service_speed_up: service_seconds.map(|t| point.seconds / t),
             }
         })
         .collect();
     Ok(result)
 }
 
+/// The atlas reference's image inside its folder (beside its `bake.json`).
+const ATLAS_REFERENCE: &str = "reference.exr";
+
+/// Writes `scene_path` again as a .glb at `output` with `scene`'s atlas UVs as TEXCOORD_1
+/// (`scene::rewrite`), after checking that loading it with `overrides` gives that atlas.
+fn write_atlas_scene(
+    scene_path: &Path,
+    scene: &Scene,
+    overrides: &SceneOverrides,
+    output: &Path,
+) -> Result<PathBuf> {
+    let (loaded, source) = load_scene_with_source(scene_path, overrides)
+        .with_context(|| format!("loading {} with its source", scene_path.display()))?;
+    ensure!(
+        loaded.atlas == scene.atlas && loaded.triangles.len() == scene.triangles.len(),
+        "{} laid out again is not the atlas the bake uses",
+        scene_path.display()
+    );
+    let written = rewrite::rewrite(&loaded, &source, Container::Glb)
+        .with_context(|| format!("writing {} with relight's atlas UVs", scene_path.display()))?;
+    crate::files::write_atomic(output, &written.bytes)
+        .map_err(|e| anyhow::anyhow!("cannot write {}: {}", e.path.display(), e.source))?;
+    Ok(output.to_path_buf())
+}
+
+/// The atlas reference's `bake.json` (the per-mesh script writes its own): what
+/// `reuse_reference` reads back.
+fn write_atlas_listing(dir: &Path, result: &CyclesComparison) -> Result<()> {
+    let listing = dir.join("bake.json");
+    let meta = serde_json::json!({
+        "mode": CyclesLayout::Atlas.name(),
+        "file": ATLAS_REFERENCE,
+        "res": result.reference_resolution,
+        "samples": result.reference_samples,
+        "bounces": result.bounces,
+        "seed": 0,
+        "times_s": { "bake": result.reference_seconds },
+        "commands": result.commands,
+    });
+    std::fs::write(&listing, serde_json::to_vec_pretty(&meta)?)
+        .with_context(|| format!("writing {}", listing.display()))
+}
+
+/// relight's atlas `exr` against the per-mesh `reference` by the oracle's
+/// `atlas_vs_meshes.py` (bilinear onto the reference's texels through `mapping`).
+fn resampled_onto_meshes(
+    options: &CyclesOptions,
+    exr: &Path,
+    mapping: &Path,
+    reference: &Path,
+) -> Result<(f64, f64)> {
+    let out = Command::new(&options.python)
+        .arg(options.oracle.join("atlas_vs_meshes.py"))
+        .arg(exr)
+        .arg(mapping)
+        .arg(reference)
+        .output()
+        .with_context(|| format!("starting {}", options.python.display()))?;
+    ensure!(
+        out.status.success(),
+        "atlas_vs_meshes.py on {} failed: {}",
+        exr.display(),
+        String::from_utf8_lossy(&out.stderr).trim()
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout)
+        .with_context(|| format!("reading atlas_vs_meshes.py's report on {}", exr.display()))?;
+    let overall = &report["overall"];
+    match (
+        overall["rel_rmse"].as_f64(),
+        overall["ratio_of_means"].as_f64(),
+    ) {
+        (Some(rel_rmse), Some(ratio)) => Ok((rel_rmse, ratio)),
+        _ => bail!(
+            "atlas_vs_meshes.py's report on {} has no overall rel_rmse",
+            exr.display()
+        ),
+    }
+}
+
 /// Takes a reference baked before: its samples, resolution and bake time from its
-/// `bake.json`, refused if it was baked with other bounces than the bake it judges.
-fn reuse_reference(dir: &Path, bounces: u32, result: &mut CyclesComparison) -> Result<()> {
+/// `bake.json`, refused if its layout, bounces or (atlas) size differ from the run's.
+fn reuse_reference(dir: &Path, result: &mut CyclesComparison) -> Result<()> {
     let (listing, meta) = read_listing(dir)?;
     let field = |name: &str| {
         meta[name]
             .as_u64()
             .with_context(|| format!("{} has no {name}", listing.display()))
     };
+    let layout = match meta["mode"].as_str() {
+        Some("atlas") => CyclesLayout::Atlas,
+        _ => CyclesLayout::PerMesh,
+    };
+    ensure!(
+        layout == result.layout,
+        "the reference {} is a {} bake; this run compares on the {} layout (--cycles-layout)",
+        dir.display(),
+        layout.name(),
+        result.layout.name()
+    );
     let baked_bounces = field("bounces")?;
     ensure!(
-        baked_bounces == bounces as u64,
-        "the reference {} was baked with {baked_bounces} bounces, the bake here has {bounces}",
-        dir.display()
+        baked_bounces == result.bounces as u64,
+        "the reference {} was baked with {baked_bounces} bounces, the bake here has {}",
+        dir.display(),
+        result.bounces
+    );
+    let resolution = u32::try_from(field("res")?)?;
+    ensure!(
+        layout == CyclesLayout::PerMesh || resolution == result.reference_resolution,
+        "the atlas reference {} is {resolution}² texels, the atlas here {}²",
+        dir.display(),
+        result.reference_resolution
     );
     result.reference_samples = u32::try_from(field("samples")?)?;
-    result.reference_resolution = u32::try_from(field("res")?)?;
+    result.reference_resolution = resolution;
     result.reference_seconds = meta["times_s"]["bake"].as_f64().unwrap_or(0.0);
     result.notes.push(format!(
         "the reference was baked before and reused: {}",
@@ -328,31 +525,30 @@ const EROSION: i64 = 2;
 /// Rec. 709 luminance weights, the comparer's default channel.
 const LUMA: [f64; 3] = [0.2126, 0.7152, 0.0722];
 
-/// Relative RMSE and ratio of means of a per-mesh Cycles bake `candidate` against the per-mesh
-/// reference `reference`, same resolution, pooled over every mesh the reference lists:
-/// rel RMSE = √(mean (o − r)²) / mean r over chart interiors (reference A = 1 on the texel and
-/// on every texel within `EROSION`), on luminance Y. Both are in the same units (texels), so
-/// the ratio is unit-free.
-pub fn compare_per_mesh(candidate: &Path, reference: &Path) -> Result<(f64, f64)> {
-    let (listing, meta) = read_listing(reference)?;
-    let meshes = meta["meshes"]
-        .as_object()
-        .with_context(|| format!("{} lists no meshes", listing.display()))?;
-    let (mut squared, mut sum_reference, mut sum_candidate, mut count) = (0.0, 0.0, 0.0, 0usize);
-    for (name, entry) in meshes {
-        let file = entry["file"]
-            .as_str()
-            .with_context(|| format!("{}: mesh {name} has no file", listing.display()))?;
-        let (width, height, r) = read_exr(&reference.join(file))?;
-        let (cw, ch, c) = read_exr(&candidate.join(file))?;
-        ensure!(
-            (cw, ch) == (width, height),
-            "{}: {cw}×{ch}, the reference is {width}×{height}",
-            candidate.join(file).display()
-        );
+/// Sums over chart interiors of image pairs, for rel RMSE = √(mean (o − r)²) / mean r and the
+/// ratio of means Σo / Σr, on luminance Y.
+#[derive(Default)]
+struct Pooled {
+    squared: f64,
+    sum_reference: f64,
+    sum_candidate: f64,
+    count: usize,
+}
+
+impl Pooled {
+    /// Adds every texel of a `width`×`height` RGBA pair whose reference A is 1 on it and on
+    /// every texel within `EROSION`; each image is multiplied by its scale first (to lux).
+    fn add(
+        &mut self,
+        (width, height): (u32, u32),
+        (candidate, candidate_scale): (&[f32], f64),
+        (reference, reference_scale): (&[f32], f64),
+    ) {
         let (w, h) = (width as i64, height as i64);
         let covered = |x: i64, y: i64| {
-            (0..w).contains(&x) && (0..h).contains(&y) && r[((y * w + x) * 4 + 3) as usize] == 1.0
+            (0..w).contains(&x)
+                && (0..h).contains(&y)
+                && reference[((y * w + x) * 4 + 3) as usize] == 1.0
         };
         for y in 0..h {
             for x in 0..w {
@@ -363,24 +559,80 @@ pub fn compare_per_mesh(candidate: &Path, reference: &Path) -> Result<(f64, f64)
                 }
                 let at = ((y * w + x) * 4) as usize;
                 let luma = |p: &[f32]| (0..3).map(|k| LUMA[k] * p[at + k] as f64).sum::<f64>();
-                let (o, e) = (luma(&c), luma(&r));
-                squared += (o - e) * (o - e);
-                sum_reference += e;
-                sum_candidate += o;
-                count += 1;
+                let (o, e) = (
+                    luma(candidate) * candidate_scale,
+                    luma(reference) * reference_scale,
+                );
+                self.squared += (o - e) * (o - e);
+                self.sum_reference += e;
+                self.sum_candidate += o;
+                self.count += 1;
             }
         }
     }
+
+    /// (relative RMSE, ratio of means); an error if nothing lit was compared.
+    fn finish(self, reference: &Path) -> Result<(f64, f64)> {
+        ensure!(
+            self.count > 0 && self.sum_reference > 0.0,
+            "no lit chart interior to compare in {}",
+            reference.display()
+        );
+        let mean = self.sum_reference / self.count as f64;
+        Ok((
+            (self.squared / self.count as f64).sqrt() / mean,
+            self.sum_candidate / self.sum_reference,
+        ))
+    }
+}
+
+/// Relative RMSE and ratio of means of a per-mesh Cycles bake `candidate` against the per-mesh
+/// reference `reference`, same resolution, pooled over every mesh the reference lists
+/// (`Pooled`). Both are in the same units (texels), so the ratio is unit-free.
+pub fn compare_per_mesh(candidate: &Path, reference: &Path) -> Result<(f64, f64)> {
+    let (listing, meta) = read_listing(reference)?;
+    let meshes = meta["meshes"]
+        .as_object()
+        .with_context(|| format!("{} lists no meshes", listing.display()))?;
+    let mut pooled = Pooled::default();
+    for (name, entry) in meshes {
+        let file = entry["file"]
+            .as_str()
+            .with_context(|| format!("{}: mesh {name} has no file", listing.display()))?;
+        let (width, height, r) = read_exr(&reference.join(file))?;
+        let c = read_same_size(&candidate.join(file), (width, height))?;
+        pooled.add((width, height), (&c, 1.0), (&r, 1.0));
+    }
+    pooled.finish(reference)
+}
+
+/// Relative RMSE and ratio of means of the atlas EXR `candidate` against the atlas EXR
+/// `reference` of the same size, texel by texel over the reference's chart interiors
+/// (`Pooled`), each multiplied by its lux per unit first.
+pub fn compare_atlases(
+    candidate: &Path,
+    candidate_lux: f64,
+    reference: &Path,
+    reference_lux: f64,
+) -> Result<(f64, f64)> {
+    let (width, height, r) = read_exr(reference)?;
+    let c = read_same_size(candidate, (width, height))?;
+    let mut pooled = Pooled::default();
+    pooled.add((width, height), (&c, candidate_lux), (&r, reference_lux));
+    pooled.finish(reference)
+}
+
+/// An EXR's RGBA, refused unless it is `size`.
+fn read_same_size(path: &Path, size: (u32, u32)) -> Result<Vec<f32>> {
+    let (width, height, rgba) = read_exr(path)?;
     ensure!(
-        count > 0 && sum_reference > 0.0,
-        "no lit chart interior to compare in {}",
-        reference.display()
+        (width, height) == size,
+        "{}: {width}×{height}, the reference is {}×{}",
+        path.display(),
+        size.0,
+        size.1
     );
-    let mean = sum_reference / count as f64;
-    Ok((
-        (squared / count as f64).sqrt() / mean,
-        sum_candidate / sum_reference,
-    ))
+    Ok(rgba)
 }
 
 /// A per-mesh folder's `bake.json` (its path, for messages, and its JSON).
@@ -450,6 +702,44 @@ fn bake_seconds(output: &str) -> Result<f64> {
         })
 }
 
+/// The fastest of relight's settings for each error: every sweep point (labelled "n×n
+/// sub-texel, a area") in order of time, keeping those with less error than every faster one.
+/// Time then falls with error along it, as `time_at_error` needs.
+pub fn pareto_front(sweep: &[(u32, Vec<CurvePoint>)]) -> Vec<CurvePoint> {
+    let mut all: Vec<CurvePoint> = sweep
+        .iter()
+        .flat_map(|(n, points)| {
+            points.iter().map(move |p| CurvePoint {
+                label: format!("{n}×{n} sub-texel, {} area", p.label),
+                ..p.clone()
+            })
+        })
+        .filter(|p| p.seconds > 0.0 && p.rel_rmse.is_finite())
+        .collect();
+    all.sort_by(|a, b| a.seconds.total_cmp(&b.seconds));
+    let mut front: Vec<CurvePoint> = Vec::new();
+    for point in all {
+        if front
+            .last()
+            .is_none_or(|last| point.rel_rmse < last.rel_rmse)
+        {
+            front.push(point);
+        }
+    }
+    front
+}
+
+/// The two neighbours of a curve around error `target` (as `time_at_error` finds them).
+fn bracket(curve: &[CurvePoint], target: f64) -> Option<(&CurvePoint, &CurvePoint)> {
+    curve.windows(2).find_map(|pair| {
+        let (high, low) = (
+            pair[0].rel_rmse.max(pair[1].rel_rmse),
+            pair[0].rel_rmse.min(pair[1].rel_rmse),
+        );
+        (target <= high && target >= low).then_some((&pair[0], &pair[1]))
+    })
+}
+
 /// The time a curve (points in order of increasing samples) needs for error `target`:
 /// log–log interpolation between the two points around it, log t = log t₀ + (log e − log e₀) ·
 /// (log t₁ − log t₀) / (log e₁ − log e₀). None when no two neighbours bracket it.
@@ -497,6 +787,27 @@ mod tests {
         assert_eq!(time_at_error(&[], 0.02), None);
     }
 
+    #[test]
+    fn the_front_keeps_the_fastest_setting_for_each_error() {
+        let sweep = vec![
+            (
+                1,
+                vec![point(1.0, 0.10), point(2.0, 0.08), point(4.0, 0.07)],
+            ),
+            (
+                2,
+                vec![point(1.5, 0.06), point(3.0, 0.04), point(6.0, 0.03)],
+            ),
+        ];
+        let front = pareto_front(&sweep);
+        let seconds: Vec<f64> = front.iter().map(|p| p.seconds).collect();
+        // 2 s and 4 s on one sub-texel sample are beaten by 1.5 s on four.
+        assert_eq!(seconds, [1.0, 1.5, 3.0, 6.0]);
+        assert_eq!(front[1].label, "2×2 sub-texel,  area");
+        let t = time_at_error(&front, 0.05).expect("on the front");
+        assert!(t > 1.5 && t < 3.0, "{t}");
+    }
+
     /// A per-mesh folder of one 8 × 8 mesh: covered where `covered(x, y)`, value `value`.
     fn per_mesh_dir(dir: &Path, value: impl Fn(usize, usize) -> f32) {
         std::fs::create_dir_all(dir).expect("dir");
@@ -534,6 +845,38 @@ mod tests {
         // Interior: columns 2..=4 (column 7 uncovered, so 5 and 6 are within 2 of it), rows 2..=5.
         assert!((rel_rmse - 0.1).abs() < 1e-5, "{rel_rmse}");
         assert!((ratio - 1.1).abs() < 1e-5, "{ratio}");
+    }
+
+    #[test]
+    fn atlas_comparison_is_texel_by_texel_in_lux() {
+        let root =
+            std::env::temp_dir().join(format!("relight-cycles-atlas-{}", std::process::id()));
+        let (reference, candidate) = (root.join("ref"), root.join("cand"));
+        // The reference in Cycles texels (1 = 683π lx), relight's atlas in lux, 5 % low
+        // inside; relight has no alpha of its own (its A says nothing to the comparison).
+        per_mesh_dir(&reference, |_, _| 1.0);
+        per_mesh_dir(&candidate, |x, _| {
+            if x < 5 {
+                0.95 * LUX_PER_CYCLES_TEXEL as f32
+            } else {
+                0.0
+            }
+        });
+        let (rel_rmse, ratio) = compare_atlases(
+            &candidate.join("m.exr"),
+            1.0,
+            &reference.join("m.exr"),
+            LUX_PER_CYCLES_TEXEL,
+        )
+        .expect("compares");
+        let mismatched =
+            compare_atlases(&candidate.join("m.exr"), 1.0, &reference.join("m.exr"), 1.0)
+                .expect("compares");
+        std::fs::remove_dir_all(&root).ok();
+        assert!((rel_rmse - 0.05).abs() < 1e-5, "{rel_rmse}");
+        assert!((ratio - 0.95).abs() < 1e-5, "{ratio}");
+        // The same images without the unit: wildly off, so the scale is what made it agree.
+        assert!(mismatched.1 > 1000.0, "{mismatched:?}");
     }
 
     #[test]

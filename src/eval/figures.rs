@@ -7,7 +7,7 @@ use std::path::Path;
 use anyhow::{Context, Result};
 
 use super::charts::{Figure, Marker, Panel, Point, Series};
-use super::cycles::{CurvePoint, CyclesComparison};
+use super::cycles::{CurvePoint, CyclesComparison, CyclesLayout};
 use super::heatmap::{self, HeatScale, PanelImage, TexelKind};
 use super::metrics::error_map;
 use super::runs::{BakeQualityRow, Method, ModelErrors, PruneRow, StateMaps};
@@ -99,7 +99,7 @@ fn against_cycles(cycles: &CyclesComparison) -> Panel {
         })
         .collect();
     series.push(Series {
-        name: "Blender Cycles, per mesh".into(),
+        name: format!("Blender Cycles, {}", cycles.layout.name()),
         points: curve(&cycles.cycles),
         joined: true,
         marker: Marker::Triangle,
@@ -107,8 +107,13 @@ fn against_cycles(cycles: &CyclesComparison) -> Panel {
     });
     Panel {
         title: format!(
-            "Against Cycles at {} samples ({}² per mesh)",
-            cycles.reference_samples, cycles.reference_resolution
+            "Against Cycles at {} samples ({}² {})",
+            cycles.reference_samples,
+            cycles.reference_resolution,
+            match cycles.layout {
+                CyclesLayout::Atlas => "atlas, same texels",
+                CyclesLayout::PerMesh => "per mesh",
+            }
         ),
         x_label: "bake time (s)".into(),
         y_label: "relative RMSE".into(),

@@ -173,6 +173,7 @@ pub fn command_line(scene_path: &Path, out: &Path, options: &EvalOptions, plan: 
     if let Some(cycles) = &options.cycles {
         words.push(format!("--cycles-python {}", cycles.python.display()));
         words.push(format!("--oracle {}", cycles.oracle.display()));
+        words.push(format!("--cycles-layout {}", cycles.layout.name()));
     }
     words.join(" ")
 }
@@ -195,6 +196,11 @@ pub fn run(
     }
     if let Some(cycles) = &options.cycles {
         cycles.check()?;
+        // Cycles' texels are the mean over their central half: bake that too, so both
+        // bakers estimate the same values (`eval::cycles`).
+        if cycles.layout == cycles::CyclesLayout::Atlas {
+            plan.set_texel_footprint(crate::bake::CYCLES_TEXEL_FOOTPRINT);
+        }
     }
     let loading = || format!("loading {}", scene_path.display());
     let mut overrides = options.overrides.clone();
@@ -214,10 +220,10 @@ pub fn run(
 
     let sweep = plan.sweep_area_samples.len() * plan.sweep_subsamples.len();
     let total = plan.steps()
-        + options
-            .cycles
-            .as_ref()
-            .map_or(0, |c| (1 + sweep + c.samples.len()) as u64);
+        + options.cycles.as_ref().map_or(0, |c| {
+            let rewrite = usize::from(c.layout == cycles::CyclesLayout::Atlas);
+            (1 + rewrite + sweep + c.samples.len()) as u64
+        });
     let mut done = 0u64;
     let mut step = |what: &str| {
         progress(done, total, what);
@@ -240,6 +246,7 @@ pub fn run(
             cycles_options,
             scene_path,
             &scene,
+            &overrides,
             &plan.bake,
             &relight_atlases,
             &cycles_work,

@@ -103,7 +103,9 @@ impl Plan {
                 states: options.states.unwrap_or(24),
                 state_seed: STATE_SEED,
                 sweep_area_samples: vec![1, 2, 4, 8, 16, 32, 64],
-                sweep_subsamples: vec![1, 2],
+                // 4 × 4: at shadow edges the texel's area, not the light, is what is left
+                // to sample once the light samples are many.
+                sweep_subsamples: vec![1, 2, 4],
                 reference: reference(256, 4),
                 state_reference: reference(64, 4),
                 rebake_area_samples: vec![1, 4, 16, 64],
@@ -112,6 +114,18 @@ impl Plan {
                 sweep_bounces: vec![0, 1, 2, 3, 4, 6],
                 bake,
             }
+        }
+    }
+
+    /// Every bake of the plan spreads its sub-texel samples over `footprint` of the texel
+    /// (`BakeOptions::texel_footprint`): to estimate the same texel values as another baker.
+    pub fn set_texel_footprint(&mut self, footprint: f32) {
+        for options in [
+            &mut self.bake,
+            &mut self.reference,
+            &mut self.state_reference,
+        ] {
+            options.texel_footprint = footprint;
         }
     }
 

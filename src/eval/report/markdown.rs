@@ -4,6 +4,7 @@
 use std::fmt::Write as _;
 
 use super::super::charts::format_tick;
+use super::super::cycles::CyclesLayout;
 use super::super::metrics::LIT_FLOOR;
 use super::super::runs::Method;
 use super::super::Results;
@@ -227,11 +228,21 @@ fn against_cycles_section(w: &mut String, r: &Results) {
         return;
     };
     let _ = writeln!(w, "### Against Blender Cycles\n");
+    let how = match c.layout {
+        CyclesLayout::Atlas => format!(
+            "Cycles baked relight's own atlas ({0}², the scene written back with relight's atlas as TEXCOORD_1), so every texel is the same patch of surface for both bakers, and relight spread its sub-texel samples over the texel's central {1} as Blender's bake does (its barycentric differentials carry a factor ½; `BakeOptions::texel_footprint`); relight's atlases and Cycles' bakes are compared with the reference texel by texel (`eval::cycles::compare_atlases`)",
+            c.reference_resolution,
+            r.plan.bake.texel_footprint
+        ),
+        CyclesLayout::PerMesh => format!(
+            "Cycles baked {0}² per mesh; relight's atlases are compared by the oracle's `atlas_vs_meshes.py` (bilinear onto the reference's texels, which smears relight's texels across shadow edges), Cycles' bakes texel by texel on the reference's own grid (`eval::cycles::compare_per_mesh`)",
+            c.reference_resolution
+        ),
+    };
     let _ = writeln!(
         w,
-        "Third panel: relight's sweep and Cycles' own per-mesh bakes, both compared with one converged Cycles bake ({} samples per texel, {}² per mesh, {} bounces; {} s of Cycles' bake): relight's atlases by the oracle's `atlas_vs_meshes.py` (bilinear onto the reference's texels), Cycles' bakes texel by texel on the reference's own grid (`eval::cycles::compare_per_mesh`); both over chart interiors (2 texels eroded), relative RMSE of luminance pooled over every mesh. Cycles' time is its bake alone (import and set-up excluded); relight's is the whole term bake, every toggle condition included. Commands:\n",
+        "Third panel: relight's sweep and Cycles' own bakes, both compared with one converged Cycles bake ({} samples per texel, {} bounces; {} s of Cycles' bake). {how}; both over chart interiors (2 texels eroded), relative RMSE of luminance pooled over every mesh. Cycles' time is its bake alone (import and set-up excluded); relight's is the whole term bake, every toggle condition included. Commands:\n",
         c.reference_samples,
-        c.reference_resolution,
         c.bounces,
         sig(c.reference_seconds)
     );
@@ -267,11 +278,18 @@ fn against_cycles_section(w: &mut String, r: &Results) {
         );
     }
     let _ = writeln!(w);
+    let _ = writeln!(w, "Equal error: the time relight needs for each Cycles point's error, interpolated in log–log on the front of its whole sweep (the fastest setting for each error), and on the service's own {0}×{0} sub-texel curve alone.\n", r.plan.bake.subsamples);
     for e in &c.equal_error {
-        let _ = match (e.relight_seconds, e.speed_up) {
-            (Some(t), Some(speed_up)) => writeln!(
+        let service = match (e.service_seconds, e.service_speed_up) {
+            (Some(t), Some(speed_up)) => {
+                format!("{} on the service's curve ({speed_up:.2}×)", ms(t))
+            }
+            _ => "the service's curve does not reach it".into(),
+        };
+        let _ = match (e.relight_seconds, e.speed_up, &e.relight_settings) {
+            (Some(t), Some(speed_up), Some((faster, slower))) => writeln!(
                 w,
-                "- At Cycles' {} samples (relative RMSE {}, {}): relight needs {}, **{:.2}× faster**.",
+                "- At Cycles' {} samples (relative RMSE {}, {}): relight needs {} (between {faster} and {slower}), **{:.2}× faster**; {service}.",
                 e.cycles_samples,
                 sig(e.rel_rmse),
                 ms(e.cycles_seconds),
@@ -280,7 +298,7 @@ fn against_cycles_section(w: &mut String, r: &Results) {
             ),
             _ => writeln!(
                 w,
-                "- At Cycles' {} samples (relative RMSE {}, {}): relight's curve does not reach that error.",
+                "- At Cycles' {} samples (relative RMSE {}, {}): relight's sweep does not reach that error; {service}.",
                 e.cycles_samples,
                 sig(e.rel_rmse),
                 ms(e.cycles_seconds)
