@@ -127,10 +127,18 @@ pub fn run(
                      ({speed_up:.2}× faster; between {faster} and {slower})",
                     row.cycles_samples, row.rel_rmse, row.cycles_seconds, relight
                 ),
-                _ => println!(
-                    "Cycles {} spp: rel. RMSE {:.4} in {:.2} s; relight's sweep does not reach it",
-                    row.cycles_samples, row.rel_rmse, row.cycles_seconds
-                ),
+                _ => match &row.fastest_is_better {
+                    Some((fastest, bound)) => println!(
+                        "Cycles {} spp: rel. RMSE {:.4} in {:.2} s; relight's fastest setting \
+                         ({fastest}) has less error: at least {bound:.2}× faster",
+                        row.cycles_samples, row.rel_rmse, row.cycles_seconds
+                    ),
+                    None => println!(
+                        "Cycles {} spp: rel. RMSE {:.4} in {:.2} s; relight's sweep does not \
+                         reach it",
+                        row.cycles_samples, row.rel_rmse, row.cycles_seconds
+                    ),
+                },
             }
         }
         for note in &cycles.notes {

@@ -162,6 +162,10 @@ pub struct EqualError {
     /// The same on the curve of the service's own sub-texel count alone.
     pub service_seconds: Option<f64>,
     pub service_speed_up: Option<f64>,
+    /// Where even relight's fastest setting has less error than this Cycles point (no
+    /// neighbours bracket it): that setting, and the speed-up it bounds from below
+    /// (Cycles' time over its time).
+    pub fastest_is_better: Option<(String, f64)>,
 }
 
 /// Everything the Cycles comparison measured.
@@ -377,21 +381,7 @@ pub fn compare(
         .cycles
         .iter()
         .zip(&options.samples)
-        .map(|(point, &samples)| {
-            let relight_seconds = time_at_error(&front, point.rel_rmse);
-            let service_seconds = time_at_error(service, point.rel_rmse);
-            EqualError {
-                cycles_samples: samples,
-                rel_rmse: point.rel_rmse,
-                cycles_seconds: point.seconds,
-                relight_seconds,
-                speed_up: relight_seconds.map(|t| point.seconds / t),
-                relight_settings: bracket(&front, point.rel_rmse)
-                    .map(|(a, b)| (a.label.clone(), b.label.clone())),
-                service_seconds,
-                service_speed_up: service_seconds.map(|t| point.seconds / t),
-            }
-        })
+        .map(|(point, &samples)| equal_error(point, samples, &front, service))
         .collect();
     Ok(result)
 }
@@ -702,6 +692,33 @@ fn bake_seconds(output: &str) -> Result<f64> {
         })
 }
 
+/// Cycles' point `point` (at `samples`) against relight's `front` (`pareto_front`) and the
+/// service's own curve `service`.
+fn equal_error(
+    point: &CurvePoint,
+    samples: u32,
+    front: &[CurvePoint],
+    service: &[CurvePoint],
+) -> EqualError {
+    let relight_seconds = time_at_error(front, point.rel_rmse);
+    let service_seconds = time_at_error(service, point.rel_rmse);
+    EqualError {
+        cycles_samples: samples,
+        rel_rmse: point.rel_rmse,
+        cycles_seconds: point.seconds,
+        relight_seconds,
+        speed_up: relight_seconds.map(|t| point.seconds / t),
+        relight_settings: bracket(front, point.rel_rmse)
+            .map(|(a, b)| (a.label.clone(), b.label.clone())),
+        service_seconds,
+        service_speed_up: service_seconds.map(|t| point.seconds / t),
+        fastest_is_better: front
+            .first()
+            .filter(|fastest| fastest.rel_rmse < point.rel_rmse)
+            .map(|fastest| (fastest.label.clone(), point.seconds / fastest.seconds)),
+    }
+}
+
 /// The fastest of relight's settings for each error: every sweep point (labelled "n×n
 /// sub-texel, a area") in order of time, keeping those with less error than every faster one.
 /// Time then falls with error along it, as `time_at_error` needs.
@@ -805,6 +822,15 @@ mod tests {
         assert_eq!(seconds, [1.0, 1.5, 3.0, 6.0]);
         assert_eq!(front[1].label, "2×2 sub-texel,  area");
         let t = time_at_error(&front, 0.05).expect("on the front");
+        let bracketed = equal_error(&point(10.0, 0.05), 64, &front, &sweep[1].1);
+        assert_eq!(bracketed.relight_seconds, Some(t));
+        assert!((bracketed.speed_up.expect("a speed-up") - 10.0 / t).abs() < 1e-12);
+        assert_eq!(bracketed.fastest_is_better, None);
+        // Cycles noisier than relight's fastest point: no bracket, a bound from below.
+        let noisy = equal_error(&point(5.0, 0.5), 16, &front, &sweep[1].1);
+        assert_eq!(noisy.speed_up, None);
+        let (label, bound) = noisy.fastest_is_better.expect("a bound");
+        assert_eq!((label.as_str(), bound), ("1×1 sub-texel,  area", 5.0));
         assert!(t > 1.5 && t < 3.0, "{t}");
     }
 

@@ -279,12 +279,22 @@ fn against_cycles_section(w: &mut String, r: &Results) {
     }
     let _ = writeln!(w);
     let _ = writeln!(w, "Equal error: the time relight needs for each Cycles point's error, interpolated in log–log on the front of its whole sweep (the fastest setting for each error), and on the service's own {0}×{0} sub-texel curve alone.\n", r.plan.bake.subsamples);
+    let service_curve = c
+        .relight
+        .iter()
+        .find(|(n, _)| *n == r.plan.bake.subsamples)
+        .map(|(_, points)| points.as_slice())
+        .unwrap_or_default();
+    let service_range = match (service_curve.first(), service_curve.last()) {
+        (Some(first), Some(last)) => format!("{} to {}", sig(first.rel_rmse), sig(last.rel_rmse)),
+        _ => "none".into(),
+    };
     for e in &c.equal_error {
         let service = match (e.service_seconds, e.service_speed_up) {
             (Some(t), Some(speed_up)) => {
                 format!("{} on the service's curve ({speed_up:.2}×)", ms(t))
             }
-            _ => "the service's curve does not reach it".into(),
+            _ => format!("the service's curve (errors {service_range}) does not span it"),
         };
         let _ = match (e.relight_seconds, e.speed_up, &e.relight_settings) {
             (Some(t), Some(speed_up), Some((faster, slower))) => writeln!(
@@ -296,13 +306,22 @@ fn against_cycles_section(w: &mut String, r: &Results) {
                 ms(t),
                 speed_up
             ),
-            _ => writeln!(
-                w,
-                "- At Cycles' {} samples (relative RMSE {}, {}): relight's sweep does not reach that error; {service}.",
-                e.cycles_samples,
-                sig(e.rel_rmse),
-                ms(e.cycles_seconds)
-            ),
+            _ => match &e.fastest_is_better {
+                Some((fastest, bound)) => writeln!(
+                    w,
+                    "- At Cycles' {} samples (relative RMSE {}, {}): relight's fastest setting ({fastest}) already has less error: **at least {bound:.2}× faster**; {service}.",
+                    e.cycles_samples,
+                    sig(e.rel_rmse),
+                    ms(e.cycles_seconds)
+                ),
+                None => writeln!(
+                    w,
+                    "- At Cycles' {} samples (relative RMSE {}, {}): relight's sweep does not reach that error; {service}.",
+                    e.cycles_samples,
+                    sig(e.rel_rmse),
+                    ms(e.cycles_seconds)
+                ),
+            },
         };
     }
     for note in &c.notes {
