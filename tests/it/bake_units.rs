@@ -215,15 +215,7 @@ fn a_double_sided_panel_lights_the_ceiling_above_it() {
     let [su, sv, ou, ov] = baked.meshes[ceiling_mesh as usize].uv_scale_offset;
     // With one sub-texel slot, a texel holds the irradiance at its slot's point: find that
     // point in the world and integrate there.
-    let texels = relight::bake::TexelMap::build(
-        &scene,
-        &relight::bake::BakeOptions {
-            subsamples: 1,
-            dilation: 0,
-            seed: options.seed,
-            ..relight::bake::BakeOptions::default()
-        },
-    );
+    let texels = support::texel_map(&scene, 1, 0, options.seed);
     for u in [0.5f32, 0.6, 0.7, 0.8, 0.9] {
         let (tx, ty) = (
             ((u * su + ou) * 128.0) as u32,

@@ -11,7 +11,7 @@ use std::f64::consts::PI;
 use std::time::Instant;
 
 use relight::bake::sampled_light::ShadingPoint;
-use relight::bake::{self, BakeOptions, TexelMap};
+use relight::bake::{self, BakeOptions};
 use relight::cache::Model;
 use relight::lightmap::LightMap;
 use relight::scene::Scene;
@@ -148,13 +148,7 @@ pub fn ceiling_probes(
     gap: f32,
     reach: f32,
 ) -> Vec<Probe> {
-    let options = BakeOptions {
-        subsamples,
-        dilation: 0,
-        seed,
-        ..BakeOptions::default()
-    };
-    let texels = TexelMap::build(scene, &options);
+    let texels = support::texel_map(scene, subsamples, 0, seed);
     let slots = texels.slots_per_texel();
     let ceiling = scene
         .meshes
@@ -332,15 +326,7 @@ fn cornell_area_light_convergence_table() {
 #[ignore = "measurement: prints a table (run in release)"]
 fn cornell_mesh_means() {
     let scene = support::load(&support::repo_path("scenes/cornell.gltf"), 128, 16);
-    let texels = TexelMap::build(
-        &scene,
-        &relight::bake::BakeOptions {
-            subsamples: 2,
-            dilation: 0,
-            seed: 1,
-            ..relight::bake::BakeOptions::default()
-        },
-    );
+    let texels = support::texel_map(&scene, 2, 0, 1);
     for bounces in [0u32, 3] {
         let options = BakeOptions {
             area_samples: 64,

@@ -334,15 +334,7 @@ fn no_leak_through_a_wall_one_texel_thick() {
 
 /// Brightest floor texel with x > 1 texel behind the wall, and in front of it (x < 0).
 fn floor_sides(scene: &Scene, map: &LightMap) -> (f32, f32) {
-    let texels = bake::TexelMap::build(
-        scene,
-        &relight::bake::BakeOptions {
-            subsamples: 1,
-            dilation: 0,
-            seed: 1,
-            ..relight::bake::BakeOptions::default()
-        },
-    );
+    let texels = support::texel_map(scene, 1, 0, 1);
     let floor = scene.meshes.iter().position(|m| m.name == "floor").unwrap() as u32;
     let (mut dark, mut lit) = (0.0f32, 0.0f32);
     for (texel, &mesh) in texels.owner_mesh.iter().enumerate() {
@@ -386,15 +378,7 @@ fn no_acne_on_flat_floors_at_grazing_light_and_on_coplanar_surfaces() {
             ..support::fast_options()
         };
         let map = bake::rebake(&scene, &options, &all_visibility_states(&scene)[0]);
-        let texels = bake::TexelMap::build(
-            &scene,
-            &relight::bake::BakeOptions {
-                subsamples: options.subsamples,
-                dilation: 0,
-                seed: options.seed,
-                ..relight::bake::BakeOptions::default()
-            },
-        );
+        let texels = support::texel_map(&scene, options.subsamples, 0, options.seed);
         let expected = 1000.0 * angle.cos();
         let mut worst = 0.0f32;
         for (texel, &source) in texels.source.iter().enumerate() {

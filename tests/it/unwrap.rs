@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use crate::support;
 
-use relight::bake::{BakeOptions, TexelMap};
+use relight::bake::BakeOptions;
 use relight::cache::Model;
 use relight::scene::{load_scene, Scene, SceneOverrides, UvSource};
 use relight::state::LightingState;
@@ -128,15 +128,7 @@ fn every_mesh_without_texcoord1_is_unwrapped_and_bakes_without_overlaps() {
         0,
         "texels claimed twice"
     );
-    let texels = TexelMap::build(
-        &scene,
-        &relight::bake::BakeOptions {
-            subsamples: 2,
-            dilation: 0,
-            seed: 7,
-            ..relight::bake::BakeOptions::default()
-        },
-    );
+    let texels = support::texel_map(&scene, 2, 0, 7);
     assert!(texels.overlapping_slots.iter().all(|&n| n == 0));
     assert_eq!(texels.shared_slots, 0);
     // Charts of different meshes stand at least 2 × padding (4) texels apart.
@@ -270,15 +262,7 @@ fn an_unwrapped_room_matches_the_point_light_texel_by_texel() {
         let baked = support::bake_scene(&scene, &options);
         let state = LightingState::initial(baked.lights.len(), baked.objects.len());
         let map = support::compose_state(&baked, &state, Model::Exact);
-        let texels = TexelMap::build(
-            &scene,
-            &relight::bake::BakeOptions {
-                subsamples: 1,
-                dilation: 0,
-                seed: options.seed,
-                ..relight::bake::BakeOptions::default()
-            },
-        );
+        let texels = support::texel_map(&scene, 1, 0, options.seed);
         let (mut checked, mut worst) = (0usize, 0.0f32);
         for y in 0..128u32 {
             for x in 0..128u32 {
@@ -500,15 +484,7 @@ fn cornell_unwrapped_lights_each_mesh_as_its_own_uvs_do() {
         let map = support::compose_state(&baked, &state, Model::Exact);
         // Weighted by the world area a texel stands for (its triangle's area over its
         // texels), as the two layouts give a mesh's faces different texel densities.
-        let texels = TexelMap::build(
-            &scene,
-            &relight::bake::BakeOptions {
-                subsamples: options.subsamples,
-                dilation: 0,
-                seed: options.seed,
-                ..relight::bake::BakeOptions::default()
-            },
-        );
+        let texels = support::texel_map(&scene, options.subsamples, 0, options.seed);
         let size = 128.0 * 128.0;
         let mut sums = vec![(0.0f64, 0.0f64, 0usize); scene.meshes.len()];
         let slots = texels.slots_per_texel();

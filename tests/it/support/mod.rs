@@ -96,16 +96,22 @@ pub fn world_position(scene: &Scene, triangle: usize, x: u32, y: u32, size: u32)
 }
 
 /// Every covered texel of mesh `name` with its centre's world position and its RGB value.
-pub fn mesh_texels(scene: &Scene, map: &LightMap, name: &str) -> Vec<(glam::Vec3, [f32; 3])> {
-    let texels = bake::TexelMap::build(
+/// The bake's texel map of `scene` with `subsamples`² slots, `dilation` and `seed` (the other
+/// options the bake's defaults).
+pub fn texel_map(scene: &Scene, subsamples: u32, dilation: u32, seed: u32) -> bake::TexelMap {
+    bake::TexelMap::build(
         scene,
-        &relight::bake::BakeOptions {
-            subsamples: 1,
-            dilation: 0,
-            seed: 1,
-            ..relight::bake::BakeOptions::default()
+        &BakeOptions {
+            subsamples,
+            dilation,
+            seed,
+            ..BakeOptions::default()
         },
-    );
+    )
+}
+
+pub fn mesh_texels(scene: &Scene, map: &LightMap, name: &str) -> Vec<(glam::Vec3, [f32; 3])> {
+    let texels = texel_map(scene, 1, 0, 1);
     let mesh = scene
         .meshes
         .iter()
