@@ -133,8 +133,29 @@ impl CyclesOptions {
             self.reference_samples > 0 && self.resolution > 0,
             "--cycles-reference-samples and --cycles-resolution must be positive"
         );
+        if let Some(dir) = &self.reuse_reference {
+            let (_, meta) = read_listing(dir)?;
+            check_layout(dir, &meta, self.layout)?;
+        }
         Ok(())
     }
+}
+
+/// A reference folder's layout (its `bake.json`'s `mode`; the per-mesh script writes
+/// "per-mesh") must be the run's.
+fn check_layout(dir: &Path, meta: &serde_json::Value, layout: CyclesLayout) -> Result<()> {
+    let baked = match meta["mode"].as_str() {
+        Some("atlas") => CyclesLayout::Atlas,
+        _ => CyclesLayout::PerMesh,
+    };
+    ensure!(
+        baked == layout,
+        "the reference {} is a {} bake; this run compares on the {} layout (--cycles-layout)",
+        dir.display(),
+        baked.name(),
+        layout.name()
+    );
+    Ok(())
 }
 
 /// One point of a curve: a bake's time and its error against the Cycles reference.
@@ -474,17 +495,8 @@ fn reuse_reference(dir: &Path, result: &mut CyclesComparison) -> Result<()> {
             .as_u64()
             .with_context(|| format!("{} has no {name}", listing.display()))
     };
-    let layout = match meta["mode"].as_str() {
-        Some("atlas") => CyclesLayout::Atlas,
-        _ => CyclesLayout::PerMesh,
-    };
-    ensure!(
-        layout == result.layout,
-        "the reference {} is a {} bake; this run compares on the {} layout (--cycles-layout)",
-        dir.display(),
-        layout.name(),
-        result.layout.name()
-    );
+    check_layout(dir, &meta, result.layout)?;
+    let layout = result.layout;
     let baked_bounces = field("bounces")?;
     ensure!(
         baked_bounces == result.bounces as u64,

@@ -219,4 +219,38 @@ fn bad_flags_are_explained() {
         "{stderr}"
     );
     assert!(!eval_out.exists(), "a refused eval writes nothing");
+    // A reference reused from the other layout is named before anything runs: the atlas
+    // layout (the default) given a per-mesh folder.
+    let oracle = dir.path().join("oracle");
+    let reference = dir.path().join("reference");
+    for folder in [&oracle, &reference] {
+        std::fs::create_dir_all(folder).expect("a folder");
+    }
+    for script in ["cycles_bake.py", "atlas_vs_meshes.py"] {
+        std::fs::write(oracle.join(script), "").expect("a script");
+    }
+    std::fs::write(
+        reference.join("bake.json"),
+        r#"{"mode": "per-mesh", "res": 128, "samples": 1024, "bounces": 0, "meshes": {}}"#,
+    )
+    .expect("a listing");
+    let output = relight(&[
+        "eval",
+        &scene,
+        "-o",
+        &eval_out.to_string_lossy(),
+        "--quick",
+        "--cycles-python",
+        env!("CARGO_BIN_EXE_relight"),
+        "--oracle",
+        &oracle.to_string_lossy(),
+        "--cycles-reference",
+        &reference.to_string_lossy(),
+    ]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        !output.status.success() && stderr.contains("per-mesh bake") && stderr.contains("atlas"),
+        "{stderr}"
+    );
+    assert!(!eval_out.exists(), "a refused eval writes nothing");
 }
