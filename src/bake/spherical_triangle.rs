@@ -338,6 +338,7 @@ mod tests {
         let exact = projected_solid_angle(point, vertices, n);
         let (uniform_mean, uniform_spread) = spread_of_estimates(point, vertices, n, false);
         let (warped_mean, warped_spread) = spread_of_estimates(point, vertices, n, true);
+        println!("spread of 16-sample estimates: uniform {uniform_spread}, warped {warped_spread}");
         for mean in [uniform_mean, warped_mean] {
             assert!((mean / exact - 1.0).abs() < 2e-3, "{mean} vs {exact}");
         }

@@ -12,23 +12,25 @@
 //! - **atlas** (the default: equal footprint). The scene is written back with relight's own
 //!   atlas UVs as TEXCOORD_1 (`scene::rewrite`, as `relight unwrap` does) and Cycles bakes
 //!   that atlas in one image (`cycles_bake.py --out`) at the atlas size. Every baker's texel
-//!   is then the same patch of surface: Cycles jitters its samples uniformly over the texel as
-//!   relight spreads its sub-texel positions, so both estimate the same texel mean and the
-//!   comparison is texel by texel with no resampling (`compare_atlases`).
+//!   is then the same patch of surface. Cycles jitters its samples over the central half of
+//!   each texel (Blender's bake differentials carry a factor ½), so `eval::run` bakes relight
+//!   with `CYCLES_TEXEL_FOOTPRINT` too: both estimate the same mean, compared texel by texel
+//!   with no resampling (`compare_atlases`).
 //! - **per-mesh** (issue 13's own set-up). `cycles_bake.py --per-mesh`, `resolution`² per
 //!   mesh over its TEXCOORD_1; relight's atlases are compared by the oracle's
-//!   `atlas_vs_meshes.py` (bilinear resampling onto the reference's texels). The resampling
-//!   smears relight's texels across shadow edges, which floors relight's error near 1 %
-//!   whatever its samples: a difference of footprint, not of accuracy.
+//!   `atlas_vs_meshes.py` (bilinear resampling onto the reference's texels), so relight's
+//!   texels and Cycles' cover different patches: its error floors near 1 % at shadow edges
+//!   whatever its samples, a difference of footprint, not of accuracy.
 //!
 //! In both, the reference has `reference_samples` (1024) at the bake's bounce count
 //! (`--direct-only` for 0), emitters kept as lights; Cycles' curve is the same bake with
 //! another seed at each of `samples`, timed by Cycles' own bake time (import and set-up
 //! excluded, as issue 13 timed it); all errors are over chart interiors (reference coverage
 //! eroded by 2 texels), relative RMSE of luminance Y pooled over every mesh.
-//! - Equal error: for each Cycles point, the time relight's curve (the service's sub-texel
-//!   count) needs for the same error, interpolated in log–log between its two neighbours;
-//!   the ratio of the two times is the speed-up.
+//!
+//! Equal error: for each Cycles point, the time relight needs for the same error on the front
+//! of its whole sweep (`pareto_front`), interpolated in log–log between its two neighbours;
+//! the ratio of the two times is the speed-up (and the service's own curve beside it).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -300,13 +302,11 @@ pub fn compare(
                 }
                 CyclesLayout::PerMesh => vec!["--per-mesh".into(), path_arg(&dir)],
             };
-            args.extend([
-                "--res".into(),
-                resolution.clone(),
-                "--samples".into(),
-                options.reference_samples.to_string(),
-            ]);
-            args.extend(light_args.iter().cloned());
+            args.extend(sampling(
+                &resolution,
+                options.reference_samples,
+                &light_args,
+            ));
             let (line, output) = run_bake(options, &cycles_scene, &args)?;
             result.commands.push(line);
             result.reference_seconds = bake_seconds(&output)?;
@@ -362,16 +362,9 @@ pub fn compare(
         step(&format!("Cycles: {samples} samples per texel"));
         let name = format!("cycles_{samples}spp");
         let mut args = target(&name);
-        args.extend([
-            "--res".into(),
-            resolution.clone(),
-            "--samples".into(),
-            samples.to_string(),
-            // Another seed than the reference's 0, so the two do not share samples.
-            "--seed".into(),
-            "1".into(),
-        ]);
-        args.extend(light_args.iter().cloned());
+        args.extend(sampling(&resolution, samples, &light_args));
+        // Another seed than the reference's 0, so the two do not share samples.
+        args.extend(["--seed".into(), "1".into()]);
         let (line, output) = run_bake(options, &cycles_scene, &args)?;
         result.commands.push(line);
         let seconds = bake_seconds(&output)?;
@@ -405,6 +398,18 @@ pub fn compare(
         .map(|(point, &samples)| equal_error(point, samples, &front, service))
         .collect();
     Ok(result)
+}
+
+/// `cycles_bake.py`'s resolution, samples and light arguments.
+fn sampling(resolution: &str, samples: u32, light_args: &[String]) -> Vec<String> {
+    let mut args = vec![
+        "--res".to_string(),
+        resolution.to_string(),
+        "--samples".into(),
+        samples.to_string(),
+    ];
+    args.extend(light_args.iter().cloned());
+    args
 }
 
 /// The atlas reference's image inside its folder (beside its `bake.json`).
@@ -496,7 +501,6 @@ fn reuse_reference(dir: &Path, result: &mut CyclesComparison) -> Result<()> {
             .with_context(|| format!("{} has no {name}", listing.display()))
     };
     check_layout(dir, &meta, result.layout)?;
-    let layout = result.layout;
     let baked_bounces = field("bounces")?;
     ensure!(
         baked_bounces == result.bounces as u64,
@@ -506,7 +510,7 @@ fn reuse_reference(dir: &Path, result: &mut CyclesComparison) -> Result<()> {
     );
     let resolution = u32::try_from(field("res")?)?;
     ensure!(
-        layout == CyclesLayout::PerMesh || resolution == result.reference_resolution,
+        result.layout == CyclesLayout::PerMesh || resolution == result.reference_resolution,
         "the atlas reference {} is {resolution}² texels, the atlas here {}²",
         dir.display(),
         result.reference_resolution
@@ -758,14 +762,12 @@ pub fn pareto_front(sweep: &[(u32, Vec<CurvePoint>)]) -> Vec<CurvePoint> {
     front
 }
 
-/// The two neighbours of a curve around error `target` (as `time_at_error` finds them).
+/// The first two neighbours of a curve, both timed, whose errors bracket `target`.
 fn bracket(curve: &[CurvePoint], target: f64) -> Option<(&CurvePoint, &CurvePoint)> {
     curve.windows(2).find_map(|pair| {
-        let (high, low) = (
-            pair[0].rel_rmse.max(pair[1].rel_rmse),
-            pair[0].rel_rmse.min(pair[1].rel_rmse),
-        );
-        (target <= high && target >= low).then_some((&pair[0], &pair[1]))
+        let (a, b) = (&pair[0], &pair[1]);
+        let (high, low) = (a.rel_rmse.max(b.rel_rmse), a.rel_rmse.min(b.rel_rmse));
+        (target <= high && target >= low && a.seconds > 0.0 && b.seconds > 0.0).then_some((a, b))
     })
 }
 
@@ -776,18 +778,12 @@ pub fn time_at_error(curve: &[CurvePoint], target: f64) -> Option<f64> {
     if target <= 0.0 || target.is_nan() {
         return None;
     }
-    curve.windows(2).find_map(|pair| {
-        let (a, b) = (&pair[0], &pair[1]);
-        let (high, low) = (a.rel_rmse.max(b.rel_rmse), a.rel_rmse.min(b.rel_rmse));
-        if !(target <= high && target >= low) || a.seconds <= 0.0 || b.seconds <= 0.0 {
-            return None;
-        }
-        if a.rel_rmse == b.rel_rmse {
-            return Some(a.seconds.min(b.seconds));
-        }
-        let s = (target.ln() - a.rel_rmse.ln()) / (b.rel_rmse.ln() - a.rel_rmse.ln());
-        Some((a.seconds.ln() + s * (b.seconds.ln() - a.seconds.ln())).exp())
-    })
+    let (a, b) = bracket(curve, target)?;
+    if a.rel_rmse == b.rel_rmse {
+        return Some(a.seconds.min(b.seconds));
+    }
+    let s = (target.ln() - a.rel_rmse.ln()) / (b.rel_rmse.ln() - a.rel_rmse.ln());
+    Some((a.seconds.ln() + s * (b.seconds.ln() - a.seconds.ln())).exp())
 }
 
 #[cfg(test)]
