@@ -111,6 +111,9 @@ pub fn run(args: &Serve) -> Result<()> {
     let addr = args.addr;
     let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
     runtime.block_on(async {
+        // Before the address is announced, so that a signal sent once it is cannot kill the
+        // process by the default action.
+        let shutdown = relight::server::shutdown_signal();
         let listener = tokio::net::TcpListener::bind(addr)
             .await
             .with_context(|| format!("listening on {addr}"))?;
@@ -122,7 +125,7 @@ pub fn run(args: &Serve) -> Result<()> {
         if args.http.token.is_some() {
             tracing::info!(target: "relight", "changes need the bearer token; reads are open");
         }
-        relight::server::serve_with(listener, app, args.http.clone(), relight::server::ctrl_c())
+        relight::server::serve_with(listener, app, args.http.clone(), shutdown)
             .await
             .context("serving")
     })

@@ -165,13 +165,82 @@ pub async fn serve_with(
     .await
 }
 
-/// Completes on Ctrl-C (or never, if the signal cannot be listened for).
-pub async fn ctrl_c() {
-    match tokio::signal::ctrl_c().await {
-        Ok(()) => tracing::info!("Ctrl-C: shutting down"),
-        Err(error) => {
-            tracing::warn!("cannot listen for Ctrl-C ({error}); stop the server another way");
-            std::future::pending::<()>().await
+/// Listens for Ctrl-C (SIGINT) and, on Unix, SIGTERM, and returns a future that completes on
+/// the first of them. The handlers are installed here, before the future is first polled: a
+/// signal that arrives once the caller has announced the address (and a client has been
+/// served) must shut down gracefully, not kill the process by the default action. Must be
+/// called inside the Tokio runtime. If a signal cannot be listened for, the future waits on
+/// the others (or forever) and says so.
+pub fn shutdown_signal() -> impl Future<Output = ()> + Send + 'static {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{signal, SignalKind};
+        let listen = |kind: SignalKind, name: &'static str| match signal(kind) {
+            Ok(stream) => Some((stream, name)),
+            Err(error) => {
+                tracing::warn!("cannot listen for {name} ({error}); stop the server another way");
+                None
+            }
+        };
+        let interrupt = listen(SignalKind::interrupt(), "Ctrl-C");
+        let terminate = listen(SignalKind::terminate(), "SIGTERM");
+        async move {
+            let received = |signal: Option<(tokio::signal::unix::Signal, &'static str)>| async move {
+                match signal {
+                    Some((mut stream, name)) => {
+                        stream.recv().await;
+                        name
+                    }
+                    None => std::future::pending().await,
+                }
+            };
+            let name = tokio::select! {
+                name = received(interrupt) => name,
+                name = received(terminate) => name,
+            };
+            tracing::info!("{name}: shutting down");
         }
+    }
+    #[cfg(not(unix))]
+    {
+        async {
+            match tokio::signal::ctrl_c().await {
+                Ok(()) => tracing::info!("Ctrl-C: shutting down"),
+                Err(error) => {
+                    tracing::warn!(
+                        "cannot listen for Ctrl-C ({error}); stop the server another way"
+                    );
+                    std::future::pending::<()>().await
+                }
+            }
+        }
+    }
+}
+
+#[cfg(all(test, unix))]
+mod tests {
+    use super::shutdown_signal;
+    use std::time::Duration;
+
+    /// A signal that arrives before the future is first polled is still seen: the handler was
+    /// installed by `shutdown_signal` itself. (Were it installed on first poll, SIGTERM's
+    /// default action would end this test binary here.)
+    #[test]
+    fn a_signal_before_the_first_poll_completes_the_future() {
+        let runtime = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .expect("runtime");
+        runtime.block_on(async {
+            let shutdown = shutdown_signal();
+            let sent = std::process::Command::new("kill")
+                .args(["-TERM", &std::process::id().to_string()])
+                .status()
+                .expect("kill -TERM");
+            assert!(sent.success());
+            tokio::time::timeout(Duration::from_secs(10), shutdown)
+                .await
+                .expect("the signal sent before the first poll completes the future");
+        });
     }
 }

@@ -216,3 +216,40 @@ fn serve_with_no_argument_bakes_the_default_scene_once_and_reuses_it() {
     let fourth = serve_once(dir.path(), &["out/cornell.bake", "--addr", "127.0.0.1:0"]);
     assert!(fourth.contains("loaded out/cornell.bake"), "{fourth}");
 }
+
+/// The signal handlers are installed before the address is announced: SIGINT or SIGTERM sent
+/// the moment `serving on` is logged stops the server cleanly (exit 0, "shutting down"),
+/// never by the default action. (CI once saw SIGINT kill a server that had already answered a
+/// request, because Ctrl-C was listened for only once the accept loop first polled it.)
+#[test]
+fn a_signal_sent_as_soon_as_the_address_is_logged_shuts_down_cleanly() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    copy_cornell(dir.path());
+    let args = [
+        "--addr",
+        "127.0.0.1:0",
+        "--atlas-size",
+        "64",
+        "--area-samples",
+        "1",
+        "--subsamples",
+        "1",
+    ];
+    for round in 0..4 {
+        let server = support::ServeProcess::start(dir.path(), &args);
+        let (status, log) = if round % 2 == 0 {
+            server.interrupt()
+        } else {
+            server.terminate()
+        };
+        assert!(
+            status.success(),
+            "round {round}: exited with {status}:\n{log}"
+        );
+        let said = if round % 2 == 0 { "Ctrl-C" } else { "SIGTERM" };
+        assert!(
+            log.contains(&format!("{said}: shutting down")),
+            "round {round}:\n{log}"
+        );
+    }
+}

@@ -1,5 +1,5 @@
 //! `relight serve` as a child process: started in a folder, its address read from its log,
-//! then stopped with SIGINT (a clean stop) or SIGKILL (`kill -9`: no clean-up at all).
+//! then stopped with SIGINT or SIGTERM (a clean stop) or SIGKILL (`kill -9`: no clean-up at all).
 
 use std::io::{BufRead, BufReader};
 use std::path::Path;
@@ -94,13 +94,23 @@ impl ServeProcess {
     }
 
     /// SIGINT (Ctrl-C), then waits up to 20 s for it to exit; its status and log.
-    pub fn interrupt(mut self) -> (ExitStatus, String) {
+    pub fn interrupt(self) -> (ExitStatus, String) {
+        self.stop_with("INT")
+    }
+
+    /// SIGTERM (what a service manager or `docker stop` sends), then as `interrupt`.
+    pub fn terminate(self) -> (ExitStatus, String) {
+        self.stop_with("TERM")
+    }
+
+    /// Sends `kill -SIGNAL`, then waits up to 20 s for it to exit; its status and log.
+    fn stop_with(mut self, signal: &str) -> (ExitStatus, String) {
         let signalled = Command::new("kill")
-            .arg("-INT")
+            .arg(format!("-{signal}"))
             .arg(self.child.id().to_string())
             .status()
-            .expect("kill -INT");
-        assert!(signalled.success());
+            .expect("kill");
+        assert!(signalled.success(), "kill -{signal}");
         let deadline = std::time::Instant::now() + Duration::from_secs(20);
         let status = loop {
             if let Some(status) = self.child.try_wait().expect("wait") {
@@ -108,7 +118,7 @@ impl ServeProcess {
             }
             if std::time::Instant::now() > deadline {
                 let log = self.kill_hard();
-                panic!("relight serve did not stop on SIGINT:\n{log}");
+                panic!("relight serve did not stop on SIG{signal}:\n{log}");
             }
             std::thread::sleep(Duration::from_millis(20));
         };
