@@ -39,6 +39,7 @@ use anyhow::{bail, ensure, Context, Result};
 use serde::{Deserialize, Serialize};
 
 use crate::bake::BakeOptions;
+use crate::lightmap::LightMap;
 use crate::scene::rewrite::{self, Container};
 use crate::scene::{load_scene_with_source, Scene, SceneOverrides};
 
@@ -112,8 +113,10 @@ impl CyclesOptions {
         }
     }
 
-    /// Checks that the python and both scripts exist before anything runs.
-    pub fn check(&self) -> Result<()> {
+    /// Checks, before anything runs, that the python and both scripts exist and that a reused
+    /// reference was baked for this run: its layout, `bounces` and, on the atlas layout,
+    /// `atlas_size`.
+    pub fn check(&self, bounces: u32, atlas_size: u32) -> Result<()> {
         ensure!(
             self.python.is_file(),
             "--cycles-python {} is not a file",
@@ -136,16 +139,29 @@ impl CyclesOptions {
             "--cycles-reference-samples and --cycles-resolution must be positive"
         );
         if let Some(dir) = &self.reuse_reference {
-            let (_, meta) = read_listing(dir)?;
-            check_layout(dir, &meta, self.layout)?;
+            check_reused(dir, self.layout, bounces, atlas_size)?;
         }
         Ok(())
     }
 }
 
-/// A reference folder's layout (its `bake.json`'s `mode`; the per-mesh script writes
-/// "per-mesh") must be the run's.
-fn check_layout(dir: &Path, meta: &serde_json::Value, layout: CyclesLayout) -> Result<()> {
+/// The whole number `name` of a reference's `bake.json` (`listing`), or an error naming both.
+fn listed_number(listing: &Path, meta: &serde_json::Value, name: &str) -> Result<u64> {
+    meta[name]
+        .as_u64()
+        .with_context(|| format!("{} has no {name}", listing.display()))
+}
+
+/// A reused reference folder must have been baked for this run: its `bake.json`'s layout
+/// (`mode`; the per-mesh script writes "per-mesh"), its bounces and, on the atlas layout, its
+/// size. Returns the listing's path and contents.
+fn check_reused(
+    dir: &Path,
+    layout: CyclesLayout,
+    bounces: u32,
+    atlas_size: u32,
+) -> Result<(PathBuf, serde_json::Value)> {
+    let (listing, meta) = read_listing(dir)?;
     let baked = match meta["mode"].as_str() {
         Some("atlas") => CyclesLayout::Atlas,
         _ => CyclesLayout::PerMesh,
@@ -157,7 +173,22 @@ fn check_layout(dir: &Path, meta: &serde_json::Value, layout: CyclesLayout) -> R
         baked.name(),
         layout.name()
     );
-    Ok(())
+    let field = |name: &str| listed_number(&listing, &meta, name);
+    let baked_bounces = field("bounces")?;
+    ensure!(
+        baked_bounces == u64::from(bounces),
+        "the reference {} was baked with {baked_bounces} bounces, the bake here has {bounces} \
+         (--bounces)",
+        dir.display()
+    );
+    let resolution = field("res")?;
+    ensure!(
+        layout == CyclesLayout::PerMesh || resolution == u64::from(atlas_size),
+        "the atlas reference {} is {resolution}² texels, the atlas here {atlas_size}² \
+         (--atlas-size)",
+        dir.display()
+    );
+    Ok((listing, meta))
 }
 
 /// One point of a curve: a bake's time and its error against the Cycles reference.
@@ -494,27 +525,14 @@ fn resampled_onto_meshes(
 /// Takes a reference baked before: its samples, resolution and bake time from its
 /// `bake.json`, refused if its layout, bounces or (atlas) size differ from the run's.
 fn reuse_reference(dir: &Path, result: &mut CyclesComparison) -> Result<()> {
-    let (listing, meta) = read_listing(dir)?;
-    let field = |name: &str| {
-        meta[name]
-            .as_u64()
-            .with_context(|| format!("{} has no {name}", listing.display()))
-    };
-    check_layout(dir, &meta, result.layout)?;
-    let baked_bounces = field("bounces")?;
-    ensure!(
-        baked_bounces == result.bounces as u64,
-        "the reference {} was baked with {baked_bounces} bounces, the bake here has {}",
-        dir.display(),
-        result.bounces
-    );
+    let (listing, meta) = check_reused(
+        dir,
+        result.layout,
+        result.bounces,
+        result.reference_resolution,
+    )?;
+    let field = |name: &str| listed_number(&listing, &meta, name);
     let resolution = u32::try_from(field("res")?)?;
-    ensure!(
-        result.layout == CyclesLayout::PerMesh || resolution == result.reference_resolution,
-        "the atlas reference {} is {resolution}² texels, the atlas here {}²",
-        dir.display(),
-        result.reference_resolution
-    );
     result.reference_samples = u32::try_from(field("samples")?)?;
     result.reference_resolution = resolution;
     result.reference_seconds = meta["times_s"]["bake"].as_f64().unwrap_or(0.0);
@@ -577,12 +595,12 @@ impl Pooled {
         }
     }
 
-    /// (relative RMSE, ratio of means); an error if nothing lit was compared.
-    fn finish(self, reference: &Path) -> Result<(f64, f64)> {
+    /// (relative RMSE, ratio of means); an error naming `reference` if nothing lit was
+    /// compared.
+    fn finish(self, reference: &dyn std::fmt::Display) -> Result<(f64, f64)> {
         ensure!(
             self.count > 0 && self.sum_reference > 0.0,
-            "no lit chart interior to compare in {}",
-            reference.display()
+            "no lit chart interior to compare in {reference}"
         );
         let mean = self.sum_reference / self.count as f64;
         Ok((
@@ -609,7 +627,7 @@ pub fn compare_per_mesh(candidate: &Path, reference: &Path) -> Result<(f64, f64)
         let c = read_same_size(&candidate.join(file), (width, height))?;
         pooled.add((width, height), (&c, 1.0), (&r, 1.0));
     }
-    pooled.finish(reference)
+    pooled.finish(&reference.display())
 }
 
 /// Relative RMSE and ratio of means of the atlas EXR `candidate` against the atlas EXR
@@ -625,7 +643,28 @@ pub fn compare_atlases(
     let c = read_same_size(candidate, (width, height))?;
     let mut pooled = Pooled::default();
     pooled.add((width, height), (&c, candidate_lux), (&r, reference_lux));
-    pooled.finish(reference)
+    pooled.finish(&reference.display())
+}
+
+/// Relative RMSE and ratio of means of the light map `candidate` against `reference` (both
+/// relight's, in lux, the same size), by the same measure as `compare_atlases`: what the
+/// time-to-error bench reads its errors with, so they are the README's.
+pub fn compare_light_maps(candidate: &LightMap, reference: &LightMap) -> Result<(f64, f64)> {
+    ensure!(
+        (candidate.width, candidate.height) == (reference.width, reference.height),
+        "the light maps differ in size: {}×{} against the reference's {}×{}",
+        candidate.width,
+        candidate.height,
+        reference.width,
+        reference.height
+    );
+    let mut pooled = Pooled::default();
+    pooled.add(
+        (reference.width, reference.height),
+        (&candidate.rgba, 1.0),
+        (&reference.rgba, 1.0),
+    );
+    pooled.finish(&"the reference light map")
 }
 
 /// An EXR's RGBA, refused unless it is `size`.

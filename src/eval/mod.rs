@@ -195,7 +195,7 @@ pub fn run(
         o.validate().map_err(|e| anyhow!("{what} options: {e}"))?;
     }
     if let Some(cycles) = &options.cycles {
-        cycles.check()?;
+        cycles.check(plan.bake.bounces, plan.atlas_size)?;
         // Cycles' texels are the mean over their central half: bake that too, so both
         // bakers estimate the same values (`eval::cycles`).
         if cycles.layout == cycles::CyclesLayout::Atlas {

@@ -219,8 +219,9 @@ fn bad_flags_are_explained() {
         "{stderr}"
     );
     assert!(!eval_out.exists(), "a refused eval writes nothing");
-    // A reference reused from the other layout is named before anything runs: the atlas
-    // layout (the default) given a per-mesh folder.
+    // A reused reference baked for another run is named before anything runs: the other
+    // layout (a per-mesh folder for the default atlas layout), other bounces (the quick run
+    // bakes 3), another atlas size (the quick run's is 64²).
     let oracle = dir.path().join("oracle");
     let reference = dir.path().join("reference");
     for folder in [&oracle, &reference] {
@@ -229,28 +230,39 @@ fn bad_flags_are_explained() {
     for script in ["cycles_bake.py", "atlas_vs_meshes.py"] {
         std::fs::write(oracle.join(script), "").expect("a script");
     }
-    std::fs::write(
-        reference.join("bake.json"),
-        r#"{"mode": "per-mesh", "res": 128, "samples": 1024, "bounces": 0, "meshes": {}}"#,
-    )
-    .expect("a listing");
-    let output = relight(&[
-        "eval",
-        &scene,
-        "-o",
-        &eval_out.to_string_lossy(),
-        "--quick",
-        "--cycles-python",
-        env!("CARGO_BIN_EXE_relight"),
-        "--oracle",
-        &oracle.to_string_lossy(),
-        "--cycles-reference",
-        &reference.to_string_lossy(),
-    ]);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(
-        !output.status.success() && stderr.contains("per-mesh bake") && stderr.contains("atlas"),
-        "{stderr}"
-    );
-    assert!(!eval_out.exists(), "a refused eval writes nothing");
+    for (listing, named) in [
+        (
+            r#"{"mode": "per-mesh", "res": 128, "samples": 1024, "bounces": 0, "meshes": {}}"#,
+            ["per-mesh bake", "atlas layout"],
+        ),
+        (
+            r#"{"mode": "atlas", "res": 64, "samples": 1024, "bounces": 0}"#,
+            ["0 bounces", "--bounces"],
+        ),
+        (
+            r#"{"mode": "atlas", "res": 128, "samples": 1024, "bounces": 3}"#,
+            ["128² texels", "--atlas-size"],
+        ),
+    ] {
+        std::fs::write(reference.join("bake.json"), listing).expect("a listing");
+        let output = relight(&[
+            "eval",
+            &scene,
+            "-o",
+            &eval_out.to_string_lossy(),
+            "--quick",
+            "--cycles-python",
+            env!("CARGO_BIN_EXE_relight"),
+            "--oracle",
+            &oracle.to_string_lossy(),
+            "--cycles-reference",
+            &reference.to_string_lossy(),
+        ]);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(
+            !output.status.success() && named.iter().all(|words| stderr.contains(words)),
+            "{listing}: {stderr}"
+        );
+        assert!(!eval_out.exists(), "a refused eval writes nothing");
+    }
 }
