@@ -7,6 +7,7 @@
 
 mod args;
 mod bake;
+mod compare;
 mod compose;
 mod cpu_time;
 mod eval;
@@ -77,6 +78,17 @@ enum Command {
     },
     /// Show a bake's lights, objects, terms and memory.
     Inspect { bake: PathBuf },
+    /// Print a light map's relative RMSE and ratio of means against a reference (both EXR,
+    /// the same size), luminance over the reference's chart interiors: eval's measure
+    /// against Cycles, for bakes made by hand.
+    Compare {
+        candidate: PathBuf,
+        reference: PathBuf,
+        /// The reference is a Cycles bake of the oracle (E/π in Blender watts, 683 lm/W):
+        /// its texels are multiplied by 683·π to lux. Without it both are relight's (lux).
+        #[arg(long)]
+        cycles: bool,
+    },
     /// Serve a bake over HTTP, recompositing only the tiles each change touches.
     ///
     /// SCENE_OR_BAKE is a .bake directory (loaded as is) or a scene file (baked into
@@ -169,6 +181,11 @@ pub fn run(cli: Cli) -> Result<()> {
         } => rebake::run(&scene, &scene_args, &bake_args, &state_output),
         Command::Export { bake, output } => export::run(&bake, &output),
         Command::Inspect { bake } => inspect::run(&bake),
+        Command::Compare {
+            candidate,
+            reference,
+            cycles,
+        } => compare::run(&candidate, &reference, cycles),
         Command::Serve {
             scene_or_bake,
             addr,

@@ -84,6 +84,55 @@ fn bake_compose_rebake_export_inspect() {
         "compose and rebake disagree through the CLI: {worst}"
     );
 
+    // `relight compare`: eval's measure between two light maps. A map against itself is 0 and
+    // 1; every modifiable light doubled is a ratio of means above 1.5 (static light stays);
+    // a Cycles reference's texels are 683·π lux each.
+    let compared = ok(&["compare", &composed, &reference]);
+    assert!(
+        compared.contains("relative RMSE 0.0000, ratio of means 1.0000"),
+        "{compared}"
+    );
+    let initial = out("initial.exr");
+    ok(&["compose", &bake_dir, "-o", &initial]);
+    let doubled = out("doubled.exr");
+    ok(&[
+        "compose",
+        &bake_dir,
+        "-o",
+        &doubled,
+        "--set",
+        "ceiling.intensity=2,2,2",
+        "--set",
+        "lamp.intensity=2,2,2",
+        "--set",
+        "spot.intensity=2,2,2",
+    ]);
+    let ratio = |text: &str| -> f64 {
+        text.split("ratio of means ")
+            .nth(1)
+            .and_then(|rest| rest.split_whitespace().next())
+            .and_then(|number| number.parse().ok())
+            .unwrap_or_else(|| panic!("no ratio of means in {text}"))
+    };
+    let compared = ok(&["compare", &doubled, &initial]);
+    assert!(
+        ratio(&compared) > 1.5 && ratio(&compared) <= 2.0 + 1e-4,
+        "{compared}"
+    );
+    let compared = ok(&["compare", &initial, &initial, "--cycles"]);
+    let expected = 1.0 / (683.0 * std::f64::consts::PI);
+    assert!((ratio(&compared) - expected).abs() < 1e-6, "{compared}");
+    let not_exr = out("not_an.exr");
+    std::fs::write(&not_exr, "not an image").expect("a file");
+    for bad in [out("missing.exr"), not_exr] {
+        let output = relight(&["compare", &bad, &initial]);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(
+            !output.status.success() && stderr.contains(&bad),
+            "{stderr}"
+        );
+    }
+
     let png = out("state.png");
     ok(&[
         "compose",
