@@ -5,7 +5,8 @@
 //! and 4 sub-texel slots per side × 1 to 64 area samples) is baked once, untimed, and compared
 //! with a converged reference of the initial state (eval's 4096 light samples per texel and its
 //! seed, spread over 8×8 slots) by the Cycles comparison's measure: relative RMSE of luminance
-//! over chart interiors (`eval::cycles::compare_light_maps`). Every bake, the reference too,
+//! over chart interiors, the texels the reference's raster covers, 2 eroded
+//! (`eval::cycles::compare_light_maps`). Every bake, the reference too,
 //! spreads its slots over the texel's central half, as eval does when it compares with Cycles
 //! (`CYCLES_TEXEL_FOOTPRINT`): the README's equal-error figures are read at that footprint. Then, per sub-texel count, the bake with the fewest
 //! area samples that reaches the target is timed whole (`bake::bake`, every condition term,
@@ -22,7 +23,7 @@ use std::path::Path;
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use relight::bake::{self, BakeOptions, CYCLES_TEXEL_FOOTPRINT};
+use relight::bake::{self, BakeOptions, TexelMap, CYCLES_TEXEL_FOOTPRINT};
 use relight::eval::cycles::compare_light_maps;
 use relight::eval::{EvalOptions, Plan};
 use relight::lightmap::LightMap;
@@ -92,9 +93,14 @@ fn options(plan: &Plan, subsamples: u32, area_samples: u32) -> BakeOptions {
     }
 }
 
-/// Per sub-texel count, the fewest area samples of the sweep that reach `case.target`, with
-/// the error they reach (printed with every point tried).
-fn routes_to_target(case: &Case, plan: &Plan, reference: &LightMap) -> Vec<(u32, u32, f64)> {
+/// Per sub-texel count, the fewest area samples of the sweep that reach `case.target` over
+/// the `covered` texels' interiors, with the error they reach (printed with every point tried).
+fn routes_to_target(
+    case: &Case,
+    plan: &Plan,
+    reference: &LightMap,
+    covered: &[bool],
+) -> Vec<(u32, u32, f64)> {
     let initial = LightingState::initial(case.scene.lights.len(), case.scene.objects.len());
     let mut routes = Vec::new();
     for &subsamples in &plan.sweep_subsamples {
@@ -106,7 +112,7 @@ fn routes_to_target(case: &Case, plan: &Plan, reference: &LightMap) -> Vec<(u32,
                 &initial,
             );
             let (error, _) =
-                compare_light_maps(&light_map, reference).expect("lit chart interiors");
+                compare_light_maps(&light_map, reference, covered).expect("lit chart interiors");
             tried.push(format!("{area_samples}: {error:.4}"));
             (error <= case.target).then_some((subsamples, area_samples, error))
         });
@@ -140,7 +146,12 @@ fn time_to_error(c: &mut Criterion) {
         };
         let initial = LightingState::initial(case.scene.lights.len(), case.scene.objects.len());
         let reference = bake::rebake(&case.scene, &reference_options, &initial);
-        let routes = routes_to_target(&case, &plan, &reference);
+        // The texels the reference's raster covers itself (not dilated into): its charts.
+        let texels = TexelMap::build(&case.scene, &reference_options);
+        let covered: Vec<bool> = (0..texels.source.len())
+            .map(|texel| texels.source[texel] == texel as u32)
+            .collect();
+        let routes = routes_to_target(&case, &plan, &reference, &covered);
         if routes.is_empty() {
             println!(
                 "{}: no point of the sweep reaches {}",

@@ -8,20 +8,32 @@ use anyhow::{Context, Result};
 
 use relight::eval::cycles::{compare_atlases, LUX_PER_CYCLES_TEXEL};
 
-pub fn run(candidate: &Path, reference: &Path, cycles_reference: bool) -> Result<()> {
+pub fn run(
+    candidate: &Path,
+    reference: &Path,
+    cycles_reference: bool,
+    mask: Option<&Path>,
+) -> Result<()> {
     let reference_lux = if cycles_reference {
         LUX_PER_CYCLES_TEXEL
     } else {
         1.0
     };
-    let (rel_rmse, ratio_of_means) = compare_atlases(candidate, 1.0, reference, reference_lux)
-        .with_context(|| {
+    let (rel_rmse, ratio_of_means) =
+        compare_atlases(candidate, 1.0, reference, reference_lux, mask).with_context(|| {
             format!(
                 "comparing {} with {}",
                 candidate.display(),
                 reference.display()
             )
         })?;
+    if mask.is_none() && !cycles_reference {
+        eprintln!(
+            "note: without --mask the charts are where the reference's A is 1; a relight light \
+             map's A is 1 on its gutters and empty texels too (give --mask a Cycles bake of the \
+             same atlas, whose A is its coverage)"
+        );
+    }
     println!(
         "relative RMSE {rel_rmse:.4}, ratio of means {ratio_of_means:.6} (luminance over the \
          reference's chart interiors)"

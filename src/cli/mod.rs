@@ -88,6 +88,10 @@ enum Command {
         /// its texels are multiplied by 683·π to lux. Without it both are relight's (lux).
         #[arg(long)]
         cycles: bool,
+        /// Compare where this EXR's A is 1 (a Cycles bake of the same atlas: its coverage)
+        /// instead of where the reference's is.
+        #[arg(long, value_name = "EXR")]
+        mask: Option<PathBuf>,
     },
     /// Serve a bake over HTTP, recompositing only the tiles each change touches.
     ///
@@ -185,7 +189,8 @@ pub fn run(cli: Cli) -> Result<()> {
             candidate,
             reference,
             cycles,
-        } => compare::run(&candidate, &reference, cycles),
+            mask,
+        } => compare::run(&candidate, &reference, cycles, mask.as_deref()),
         Command::Serve {
             scene_or_bake,
             addr,

@@ -368,6 +368,7 @@ pub fn compare(
                 1.0,
                 &reference.join(ATLAS_REFERENCE),
                 LUX_PER_CYCLES_TEXEL,
+                None,
             )?,
             CyclesLayout::PerMesh => {
                 resampled_onto_meshes(options, &atlas.exr, &mapping, &reference)?
@@ -405,6 +406,7 @@ pub fn compare(
                 1.0,
                 &reference.join(ATLAS_REFERENCE),
                 1.0,
+                None,
             )?,
             CyclesLayout::PerMesh => compare_per_mesh(&work.join(&name), &reference)?,
         };
@@ -560,19 +562,18 @@ struct Pooled {
 }
 
 impl Pooled {
-    /// Adds every texel of a `width`×`height` RGBA pair whose reference A is 1 on it and on
-    /// every texel within `EROSION`; each image is multiplied by its scale first (to lux).
+    /// Adds every texel of a `width`×`height` RGBA pair that is `covered` and has every texel
+    /// within `EROSION` covered; each image is multiplied by its scale first (to lux).
     fn add(
         &mut self,
         (width, height): (u32, u32),
         (candidate, candidate_scale): (&[f32], f64),
         (reference, reference_scale): (&[f32], f64),
+        covered: &[bool],
     ) {
         let (w, h) = (width as i64, height as i64);
         let covered = |x: i64, y: i64| {
-            (0..w).contains(&x)
-                && (0..h).contains(&y)
-                && reference[((y * w + x) * 4 + 3) as usize] == 1.0
+            (0..w).contains(&x) && (0..h).contains(&y) && covered[(y * w + x) as usize]
         };
         for y in 0..h {
             for x in 0..w {
@@ -625,44 +626,71 @@ pub fn compare_per_mesh(candidate: &Path, reference: &Path) -> Result<(f64, f64)
             .with_context(|| format!("{}: mesh {name} has no file", listing.display()))?;
         let (width, height, r) = read_exr(&reference.join(file))?;
         let c = read_same_size(&candidate.join(file), (width, height))?;
-        pooled.add((width, height), (&c, 1.0), (&r, 1.0));
+        pooled.add((width, height), (&c, 1.0), (&r, 1.0), &alpha_coverage(&r));
     }
     pooled.finish(&reference.display())
 }
 
 /// Relative RMSE and ratio of means of the atlas EXR `candidate` against the atlas EXR
-/// `reference` of the same size, texel by texel over the reference's chart interiors
-/// (`Pooled`), each multiplied by its lux per unit first.
+/// `reference` of the same size, texel by texel over chart interiors (`Pooled`), each
+/// multiplied by its lux per unit first. The charts are where the A of `mask` (another EXR of
+/// that size) is 1, or without it the reference's: a Cycles bake's A is its coverage.
 pub fn compare_atlases(
     candidate: &Path,
     candidate_lux: f64,
     reference: &Path,
     reference_lux: f64,
+    mask: Option<&Path>,
 ) -> Result<(f64, f64)> {
     let (width, height, r) = read_exr(reference)?;
     let c = read_same_size(candidate, (width, height))?;
+    let covered = match mask {
+        Some(mask) => alpha_coverage(&read_same_size(mask, (width, height))?),
+        None => alpha_coverage(&r),
+    };
     let mut pooled = Pooled::default();
-    pooled.add((width, height), (&c, candidate_lux), (&r, reference_lux));
+    pooled.add(
+        (width, height),
+        (&c, candidate_lux),
+        (&r, reference_lux),
+        &covered,
+    );
     pooled.finish(&reference.display())
 }
 
+/// Where an RGBA image's A is 1: a Cycles bake's coverage (texel centre in a triangle). A
+/// relight light map's A is 1 on every texel of a shown object, gutters and empty texels too.
+pub fn alpha_coverage(rgba: &[f32]) -> Vec<bool> {
+    rgba.chunks_exact(4).map(|texel| texel[3] == 1.0).collect()
+}
+
 /// Relative RMSE and ratio of means of the light map `candidate` against `reference` (both
-/// relight's, in lux, the same size), by the same measure as `compare_atlases`: what the
-/// time-to-error bench reads its errors with, so they are the README's.
-pub fn compare_light_maps(candidate: &LightMap, reference: &LightMap) -> Result<(f64, f64)> {
+/// relight's, in lux, the same size) over the chart interiors of `covered` (one flag per
+/// texel, as `TexelMap` rasterises them: relight's own A cannot tell gutters from charts), by
+/// the same measure as `compare_atlases`: what the time-to-error bench reads its errors with.
+pub fn compare_light_maps(
+    candidate: &LightMap,
+    reference: &LightMap,
+    covered: &[bool],
+) -> Result<(f64, f64)> {
+    let size = (reference.width, reference.height);
     ensure!(
-        (candidate.width, candidate.height) == (reference.width, reference.height),
-        "the light maps differ in size: {}×{} against the reference's {}×{}",
+        (candidate.width, candidate.height) == size
+            && covered.len() == size.0 as usize * size.1 as usize,
+        "the light maps and the coverage differ in size: {}×{} and {} flags against the \
+         reference's {}×{}",
         candidate.width,
         candidate.height,
-        reference.width,
-        reference.height
+        covered.len(),
+        size.0,
+        size.1
     );
     let mut pooled = Pooled::default();
     pooled.add(
-        (reference.width, reference.height),
+        size,
         (&candidate.rgba, 1.0),
         (&reference.rgba, 1.0),
+        covered,
     );
     pooled.finish(&"the reference light map")
 }
@@ -881,6 +909,35 @@ mod tests {
         assert!(t > 1.5 && t < 3.0, "{t}");
     }
 
+    /// Only the covered texels' interiors count: a 12 × 12 map, covered on its left 8
+    /// columns, whose right 4 are far off; and a relative error of 0.05 is 0.05.
+    #[test]
+    fn light_maps_are_compared_over_the_interiors_of_the_covered_texels() {
+        let (width, height) = (12u32, 12u32);
+        let map = |value: &dyn Fn(u32) -> f32| LightMap {
+            width,
+            height,
+            rgba: (0..width * height)
+                .flat_map(|texel| {
+                    let v = value(texel % width);
+                    [v, v, v, 1.0]
+                })
+                .collect(),
+        };
+        let reference = map(&|_| 10.0);
+        let candidate = map(&|x| if x < 8 { 10.5 } else { 1000.0 });
+        let covered: Vec<bool> = (0..width * height).map(|t| t % width < 8).collect();
+        let (rel_rmse, ratio) =
+            compare_light_maps(&candidate, &reference, &covered).expect("compares");
+        assert!((rel_rmse - 0.05).abs() < 1e-6 && (ratio - 1.05).abs() < 1e-6);
+        // Every texel covered (what relight's own A says): the gutter's error counts.
+        let everything = vec![true; covered.len()];
+        let (with_gutter, _) =
+            compare_light_maps(&candidate, &reference, &everything).expect("compares");
+        assert!(with_gutter > 10.0, "{with_gutter}");
+        assert!(compare_light_maps(&candidate, &reference, &covered[1..]).is_err());
+    }
+
     /// A per-mesh folder of one 8 × 8 mesh: covered where `covered(x, y)`, value `value`.
     fn per_mesh_dir(dir: &Path, value: impl Fn(usize, usize) -> f32) {
         std::fs::create_dir_all(dir).expect("dir");
@@ -940,11 +997,17 @@ mod tests {
             1.0,
             &reference.join("m.exr"),
             LUX_PER_CYCLES_TEXEL,
+            None,
         )
         .expect("compares");
-        let mismatched =
-            compare_atlases(&candidate.join("m.exr"), 1.0, &reference.join("m.exr"), 1.0)
-                .expect("compares");
+        let mismatched = compare_atlases(
+            &candidate.join("m.exr"),
+            1.0,
+            &reference.join("m.exr"),
+            1.0,
+            None,
+        )
+        .expect("compares");
         std::fs::remove_dir_all(&root).ok();
         assert!((rel_rmse - 0.05).abs() < 1e-5, "{rel_rmse}");
         assert!((ratio - 0.95).abs() < 1e-5, "{ratio}");
