@@ -174,6 +174,32 @@ fn bake_compose_rebake_export_inspect() {
     );
 }
 
+/// `relight eval SCENE -o OUT --quick --cycles-python <a file> --oracle ORACLE EXTRA…`, which
+/// must fail: its stderr.
+fn refused_quick_eval_with_oracle(
+    scene: &str,
+    out: &Path,
+    oracle: &Path,
+    extra: &[&str],
+) -> String {
+    let (out, oracle) = (out.to_string_lossy(), oracle.to_string_lossy());
+    let mut args = vec![
+        "eval",
+        scene,
+        "-o",
+        &out,
+        "--quick",
+        "--cycles-python",
+        env!("CARGO_BIN_EXE_relight"),
+        "--oracle",
+        &oracle,
+    ];
+    args.extend(extra);
+    let output = relight(&args);
+    assert!(!output.status.success(), "relight {args:?} succeeded");
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
 #[test]
 fn bad_flags_are_explained() {
     let dir = support::temp_dir();
@@ -251,22 +277,8 @@ fn bad_flags_are_explained() {
             && stderr.contains("no-python"),
         "{stderr}"
     );
-    let output = relight(&[
-        "eval",
-        &scene,
-        "-o",
-        &eval_out.to_string_lossy(),
-        "--quick",
-        "--cycles-python",
-        env!("CARGO_BIN_EXE_relight"),
-        "--oracle",
-        &dir.path().to_string_lossy(),
-    ]);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(
-        !output.status.success() && stderr.contains("cycles_bake.py"),
-        "{stderr}"
-    );
+    let stderr = refused_quick_eval_with_oracle(&scene, &eval_out, dir.path(), &[]);
+    assert!(stderr.contains("cycles_bake.py"), "{stderr}");
     assert!(!eval_out.exists(), "a refused eval writes nothing");
     // A reused reference baked for another run is named before anything runs: the other
     // layout (a per-mesh folder for the default atlas layout), other bounces (the quick run
@@ -294,22 +306,14 @@ fn bad_flags_are_explained() {
         ),
     ] {
         std::fs::write(reference.join("bake.json"), listing).expect("a listing");
-        let output = relight(&[
-            "eval",
+        let stderr = refused_quick_eval_with_oracle(
             &scene,
-            "-o",
-            &eval_out.to_string_lossy(),
-            "--quick",
-            "--cycles-python",
-            env!("CARGO_BIN_EXE_relight"),
-            "--oracle",
-            &oracle.to_string_lossy(),
-            "--cycles-reference",
-            &reference.to_string_lossy(),
-        ]);
-        let stderr = String::from_utf8_lossy(&output.stderr);
+            &eval_out,
+            &oracle,
+            &["--cycles-reference", &reference.to_string_lossy()],
+        );
         assert!(
-            !output.status.success() && named.iter().all(|words| stderr.contains(words)),
+            named.iter().all(|words| stderr.contains(words)),
             "{listing}: {stderr}"
         );
         assert!(!eval_out.exists(), "a refused eval writes nothing");

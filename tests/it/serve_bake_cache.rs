@@ -225,16 +225,7 @@ fn serve_with_no_argument_bakes_the_default_scene_once_and_reuses_it() {
 fn a_signal_sent_as_soon_as_the_address_is_logged_shuts_down_cleanly() {
     let dir = tempfile::tempdir().expect("temp dir");
     copy_cornell(dir.path());
-    let args = [
-        "--addr",
-        "127.0.0.1:0",
-        "--atlas-size",
-        "64",
-        "--area-samples",
-        "1",
-        "--subsamples",
-        "1",
-    ];
+    let args = ["--addr", "127.0.0.1:0", "--atlas-size", "64"];
     for round in 0..4 {
         let server = support::ServeProcess::start(dir.path(), &args);
         let (status, log) = if round % 2 == 0 {
