@@ -20,13 +20,15 @@ pub fn run(
         1.0
     };
     let (rel_rmse, ratio_of_means) =
-        compare_atlases(candidate, 1.0, reference, reference_lux, mask).with_context(|| {
-            format!(
-                "comparing {} with {}",
-                candidate.display(),
-                reference.display()
-            )
-        })?;
+        compare_atlases(candidate, 1.0, reference, reference_lux, mask, None).with_context(
+            || {
+                format!(
+                    "comparing {} with {}",
+                    candidate.display(),
+                    reference.display()
+                )
+            },
+        )?;
     if mask.is_none() && !cycles_reference {
         eprintln!(
             "note: without --mask the charts are where the reference's A is 1; a relight light \

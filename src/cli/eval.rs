@@ -41,6 +41,10 @@ pub struct CyclesArgs {
     /// bake.json) instead of baking one.
     #[arg(long, value_name = "DIR")]
     cycles_reference: Option<PathBuf>,
+    /// Leave out of the comparison the texels a spot lights from between its inner and outer
+    /// cone, where Blender's falloff is not glTF's (the oracle's advice; atlas layout only).
+    #[arg(long)]
+    cycles_inner_cones: bool,
 }
 
 impl CyclesArgs {
@@ -54,6 +58,7 @@ impl CyclesArgs {
             layout: self.cycles_layout.parse()?,
             resolution: self.cycles_resolution,
             reuse_reference: self.cycles_reference.clone(),
+            inner_cones_only: self.cycles_inner_cones,
             ..CyclesOptions::new(python.clone(), self.oracle.clone())
         }))
     }

@@ -98,6 +98,10 @@ pub struct CyclesOptions {
     /// folder, or an atlas reference folder of an earlier run (`reference.exr` and its
     /// `bake.json`); its `bake.json` gives its layout, samples, resolution and bounces.
     pub reuse_reference: Option<PathBuf>,
+    /// Leave out of every comparison the texels a spot lights between its inner and outer
+    /// cone (`spot_penumbra_texels`), as the oracle's README advises: Blender's cone falloff
+    /// is not glTF's there. Atlas layout only.
+    pub inner_cones_only: bool,
 }
 
 impl CyclesOptions {
@@ -110,6 +114,7 @@ impl CyclesOptions {
             layout: CyclesLayout::Atlas,
             resolution: 128,
             reuse_reference: None,
+            inner_cones_only: false,
         }
     }
 
@@ -137,6 +142,10 @@ impl CyclesOptions {
         ensure!(
             self.reference_samples > 0 && self.resolution > 0,
             "--cycles-reference-samples and --cycles-resolution must be positive"
+        );
+        ensure!(
+            !self.inner_cones_only || self.layout == CyclesLayout::Atlas,
+            "--cycles-inner-cones compares texel by texel: it needs --cycles-layout atlas"
         );
         if let Some(dir) = &self.reuse_reference {
             check_reused(dir, self.layout, bounces, atlas_size)?;
@@ -357,6 +366,16 @@ pub fn compare(
         std::fs::write(&mapping, serde_json::to_vec_pretty(&map)?)
             .with_context(|| format!("writing {}", mapping.display()))?;
     }
+    let excluded = options
+        .inner_cones_only
+        .then(|| spot_penumbra_texels(scene, bake));
+    if let Some(excluded) = &excluded {
+        let count = excluded.iter().filter(|&&e| e).count();
+        result.notes.push(format!(
+            "{count} texels lit from between a spot's inner and outer cone are left out of \
+             every comparison (--cycles-inner-cones: Blender's cone falloff is not glTF's there)"
+        ));
+    }
     for atlas in relight {
         step(&format!(
             "Cycles reference vs relight {} area samples, {}² sub-texel",
@@ -369,6 +388,7 @@ pub fn compare(
                 &reference.join(ATLAS_REFERENCE),
                 LUX_PER_CYCLES_TEXEL,
                 None,
+                excluded.as_deref(),
             )?,
             CyclesLayout::PerMesh => {
                 resampled_onto_meshes(options, &atlas.exr, &mapping, &reference)?
@@ -407,6 +427,7 @@ pub fn compare(
                 &reference.join(ATLAS_REFERENCE),
                 1.0,
                 None,
+                excluded.as_deref(),
             )?,
             CyclesLayout::PerMesh => compare_per_mesh(&work.join(&name), &reference)?,
         };
@@ -634,20 +655,34 @@ pub fn compare_per_mesh(candidate: &Path, reference: &Path) -> Result<(f64, f64)
 /// Relative RMSE and ratio of means of the atlas EXR `candidate` against the atlas EXR
 /// `reference` of the same size, texel by texel over chart interiors (`Pooled`), each
 /// multiplied by its lux per unit first. The charts are where the A of `mask` (another EXR of
-/// that size) is 1, or without it the reference's: a Cycles bake's A is its coverage.
+/// that size) is 1, or without it the reference's: a Cycles bake's A is its coverage; less
+/// the texels `excluded` flags (one per texel).
 pub fn compare_atlases(
     candidate: &Path,
     candidate_lux: f64,
     reference: &Path,
     reference_lux: f64,
     mask: Option<&Path>,
+    excluded: Option<&[bool]>,
 ) -> Result<(f64, f64)> {
     let (width, height, r) = read_exr(reference)?;
     let c = read_same_size(candidate, (width, height))?;
-    let covered = match mask {
+    let mut covered = match mask {
         Some(mask) => alpha_coverage(&read_same_size(mask, (width, height))?),
         None => alpha_coverage(&r),
     };
+    if let Some(excluded) = excluded {
+        ensure!(
+            excluded.len() == covered.len(),
+            "{} texels excluded from {}, which has {}",
+            excluded.len(),
+            reference.display(),
+            covered.len()
+        );
+        for (covered, &excluded) in covered.iter_mut().zip(excluded) {
+            *covered &= !excluded;
+        }
+    }
     let mut pooled = Pooled::default();
     pooled.add(
         (width, height),
@@ -656,6 +691,53 @@ pub fn compare_atlases(
         &covered,
     );
     pooled.finish(&reference.display())
+}
+
+/// The texels (one flag per atlas texel) some light sample of which sees a spot from between
+/// its inner and its outer cone: cos θ_outer < cos θ < cos θ_inner, θ the angle between the
+/// spot's axis and the direction to the sample's point. There glTF's falloff (relight:
+/// ((cos θ − cos θ_outer) / (cos θ_inner − cos θ_outer))²) and Blender's (a smoothstep blend
+/// over spot_size = 2·θ_outer) are different functions; inside the inner cone both are 1.
+/// The samples are `options`' (no ray is traced), so a texel counts when any of its slots
+/// lies in a penumbra.
+pub fn spot_penumbra_texels(scene: &Scene, options: &BakeOptions) -> Vec<bool> {
+    use crate::scene::LightKind;
+    let texels = crate::bake::TexelMap::build(scene, options);
+    let lighting = crate::bake::DirectLighting::new(scene, &texels, options);
+    let cones: Vec<Option<(glam::Vec3, f32, f32)>> = scene
+        .lights
+        .iter()
+        .map(|light| match &light.kind {
+            LightKind::Spot {
+                direction,
+                inner_cone_angle,
+                outer_cone_angle,
+                ..
+            } => Some((
+                glam::Vec3::from(*direction).normalize_or_zero(),
+                inner_cone_angle.cos(),
+                outer_cone_angle.cos(),
+            )),
+            _ => None,
+        })
+        .collect();
+    if cones.iter().all(Option::is_none) {
+        return vec![false; texels.source.len()];
+    }
+    (0..texels.source.len())
+        .map(|texel| {
+            let mut in_penumbra = false;
+            lighting.for_each_sample(texel, |sample| {
+                if let Some(Some((axis, cos_inner, cos_outer))) = cones.get(sample.light as usize) {
+                    // The ray runs from the point to the spot: the spot sees −direction.
+                    let towards_point = -glam::Vec3::from(sample.ray.direction).normalize_or_zero();
+                    let cos_theta = towards_point.dot(*axis);
+                    in_penumbra |= cos_theta > *cos_outer && cos_theta < *cos_inner;
+                }
+            });
+            in_penumbra
+        })
+        .collect()
 }
 
 /// Where an RGBA image's A is 1: a Cycles bake's coverage (texel centre in a triangle). A
@@ -909,6 +991,50 @@ mod tests {
         assert!(t > 1.5 && t < 3.0, "{t}");
     }
 
+    /// cornell's spot has a penumbra some texels see it from, not all; with its inner cone
+    /// widened to the outer, none; without spots, none.
+    #[test]
+    fn spot_penumbrae_are_the_texels_between_the_cones() {
+        use crate::scene::{load_scene, LightKind};
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell.gltf");
+        let overrides = SceneOverrides {
+            atlas_size: Some(64),
+            ..SceneOverrides::default()
+        };
+        let mut scene = load_scene(&path, &overrides).expect("cornell loads");
+        let options = BakeOptions {
+            area_samples: 1,
+            ..BakeOptions::default()
+        };
+        let count = |scene: &Scene| {
+            spot_penumbra_texels(scene, &options)
+                .iter()
+                .filter(|&&p| p)
+                .count()
+        };
+        let texels = crate::bake::TexelMap::build(&scene, &options).lit_texels();
+        let penumbra = count(&scene);
+        assert!(
+            penumbra > 0 && penumbra < texels / 2,
+            "{penumbra} of {texels}"
+        );
+        for light in &mut scene.lights {
+            if let LightKind::Spot {
+                inner_cone_angle,
+                outer_cone_angle,
+                ..
+            } = &mut light.kind
+            {
+                *inner_cone_angle = *outer_cone_angle;
+            }
+        }
+        assert_eq!(count(&scene), 0, "a hard-edged spot has no penumbra");
+        scene
+            .lights
+            .retain(|light| !matches!(light.kind, LightKind::Spot { .. }));
+        assert_eq!(count(&scene), 0);
+    }
+
     /// Only the covered texels' interiors count: a 12 × 12 map, covered on its left 8
     /// columns, whose right 4 are far off; and a relative error of 0.05 is 0.05.
     #[test]
@@ -998,6 +1124,7 @@ mod tests {
             &reference.join("m.exr"),
             LUX_PER_CYCLES_TEXEL,
             None,
+            None,
         )
         .expect("compares");
         let mismatched = compare_atlases(
@@ -1005,6 +1132,7 @@ mod tests {
             1.0,
             &reference.join("m.exr"),
             1.0,
+            None,
             None,
         )
         .expect("compares");

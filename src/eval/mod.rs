@@ -174,6 +174,9 @@ pub fn command_line(scene_path: &Path, out: &Path, options: &EvalOptions, plan: 
         words.push(format!("--cycles-python {}", cycles.python.display()));
         words.push(format!("--oracle {}", cycles.oracle.display()));
         words.push(format!("--cycles-layout {}", cycles.layout.name()));
+        if cycles.inner_cones_only {
+            words.push("--cycles-inner-cones".into());
+        }
     }
     words.join(" ")
 }

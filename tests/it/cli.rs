@@ -318,4 +318,13 @@ fn bad_flags_are_explained() {
         );
         assert!(!eval_out.exists(), "a refused eval writes nothing");
     }
+    // Leaving spot penumbrae out is a texel-by-texel matter: not on the per-mesh layout.
+    let stderr = refused_quick_eval_with_oracle(
+        &scene,
+        &eval_out,
+        &oracle,
+        &["--cycles-inner-cones", "--cycles-layout", "per-mesh"],
+    );
+    assert!(stderr.contains("--cycles-inner-cones"), "{stderr}");
+    assert!(!eval_out.exists(), "a refused eval writes nothing");
 }
