@@ -251,6 +251,17 @@ pub struct CyclesComparison {
     pub commands: Vec<String>,
 }
 
+impl CyclesComparison {
+    /// relight's curve at `subsamples`² sub-texel samples (empty if the sweep had none).
+    pub fn relight_curve(&self, subsamples: u32) -> &[CurvePoint] {
+        self.relight
+            .iter()
+            .find(|(n, _)| *n == subsamples)
+            .map(|(_, points)| points.as_slice())
+            .unwrap_or_default()
+    }
+}
+
 /// A relight sweep atlas written as EXR, to compare.
 pub struct RelightAtlas {
     pub subsamples: u32,
@@ -438,12 +449,7 @@ pub fn compare(
             ratio_of_means,
         });
     }
-    let service = result
-        .relight
-        .iter()
-        .find(|(n, _)| *n == service_subsamples)
-        .map(|(_, points)| points.as_slice())
-        .unwrap_or_default();
+    let service = result.relight_curve(service_subsamples);
     let front = pareto_front(&result.relight);
     result.equal_error = result
         .cycles
@@ -698,12 +704,18 @@ pub fn compare_atlases(
 /// spot's axis and the direction to the sample's point. There glTF's falloff (relight:
 /// ((cos θ − cos θ_outer) / (cos θ_inner − cos θ_outer))²) and Blender's (a smoothstep blend
 /// over spot_size = 2·θ_outer) are different functions; inside the inner cone both are 1.
-/// The samples are `options`' (no ray is traced), so a texel counts when any of its slots
+/// The slots are `options`' (no ray is traced), so a texel counts when any of its slots
 /// lies in a penumbra.
 pub fn spot_penumbra_texels(scene: &Scene, options: &BakeOptions) -> Vec<bool> {
     use crate::scene::LightKind;
     let texels = crate::bake::TexelMap::build(scene, options);
-    let lighting = crate::bake::DirectLighting::new(scene, &texels, options);
+    // A spot has one sample per slot whatever the counts: draw one of every other light too.
+    let one_sample = BakeOptions {
+        area_samples: 1,
+        directional_samples: 1,
+        ..options.clone()
+    };
+    let lighting = crate::bake::DirectLighting::new(scene, &texels, &one_sample);
     let cones: Vec<Option<(glam::Vec3, f32, f32)>> = scene
         .lights
         .iter()

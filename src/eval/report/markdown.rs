@@ -279,12 +279,7 @@ fn against_cycles_section(w: &mut String, r: &Results) {
     }
     let _ = writeln!(w);
     let _ = writeln!(w, "Equal error: the time relight needs for each Cycles point's error, interpolated in log–log on the front of its whole sweep (the fastest setting for each error), and on the service's own {0}×{0} sub-texel curve alone.\n", r.plan.bake.subsamples);
-    let service_curve = c
-        .relight
-        .iter()
-        .find(|(n, _)| *n == r.plan.bake.subsamples)
-        .map(|(_, points)| points.as_slice())
-        .unwrap_or_default();
+    let service_curve = c.relight_curve(r.plan.bake.subsamples);
     let service_range = match (service_curve.first(), service_curve.last()) {
         (Some(first), Some(last)) => format!("{} to {}", sig(first.rel_rmse), sig(last.rel_rmse)),
         _ => "none".into(),
