@@ -66,13 +66,20 @@ export async function getLightmap() {
   const response = await fetch('/api/lightmap.png', { cache: 'no-store' });
   if (!response.ok) throw await failure(response);
   const version = Number(response.headers.get('x-relight-version') ?? 0);
-  return { version, image: await decode(await response.blob()) };
+  return { version, epoch: contentEpoch(response), image: await decode(await response.blob()) };
 }
 
-function contentVersion(response) {
-  const tag = response.headers.get('etag') ?? '';
-  const number = Number(tag.replace(/^W\//, '').replaceAll('"', ''));
-  return Number.isFinite(number) ? number : 0;
+/** The content version in an ETag `"EPOCH-V"` (0 when there is none). */
+export function contentVersion(response) {
+  const tag = (response.headers.get('etag') ?? '').replace(/^W\//, '').replaceAll('"', '');
+  const number = Number(tag.slice(tag.lastIndexOf('-') + 1));
+  return Number.isSafeInteger(number) ? number : 0;
+}
+
+/** The epoch in an ETag `"EPOCH-V"` ('' when there is none). */
+export function contentEpoch(response) {
+  const tag = (response.headers.get('etag') ?? '').replace(/^W\//, '').replaceAll('"', '');
+  return tag.includes('-') ? tag.slice(0, tag.lastIndexOf('-')) : '';
 }
 
 /**
@@ -80,12 +87,39 @@ function contentVersion(response) {
  * version `held`. Answers `{modified: false}` on 304, else `{modified: true, version, image}`
  * where `version` is the tile's content version (its ETag).
  */
-export async function getTile(tx, ty, held) {
-  const headers = held > 0 ? { 'if-none-match': `"${held}"` } : {};
+export async function getTile(tx, ty, held, epoch) {
+  const headers = held > 0 && epoch ? { 'if-none-match': `"${epoch}-${held}"` } : {};
   const response = await fetch(`/api/tiles/${tx}/${ty}.png`, { cache: 'no-store', headers });
   if (response.status === 304) return { modified: false, version: held };
   if (!response.ok) throw await failure(response);
   return { modified: true, version: contentVersion(response), image: await decode(await response.blob()) };
+}
+
+/**
+ * GET /api/bundle?since=V: every tile whose PNG changed after version `since`, in one
+ * response (docs/protocol.md), with `If-None-Match: "EPOCH-since"` when the page knows the
+ * server's epoch. Answers `{version, reload, tiles: [{tx, ty, version, image}]}`; on 304,
+ * `{version: since, reload: false, tiles: []}`. `reload` means: fetch the whole light map.
+ */
+export async function getBundle(since, epoch) {
+  const headers = epoch ? { 'if-none-match': `"${epoch}-${since}"` } : {};
+  const response = await fetch(`/api/bundle?since=${since}`, { cache: 'no-store', headers });
+  if (response.status === 304) return { version: since, reload: false, tiles: [] };
+  if (!response.ok) throw await failure(response);
+  const body = await response.arrayBuffer();
+  const view = new DataView(body);
+  const magic = new TextDecoder().decode(new Uint8Array(body, 0, 4));
+  if (magic !== 'RLB1') throw new ApiError(response.status, `not a tile bundle (starts ${JSON.stringify(magic)})`);
+  const headerLength = view.getUint32(4, true);
+  const header = JSON.parse(new TextDecoder().decode(new Uint8Array(body, 8, headerLength)));
+  const start = 8 + headerLength;
+  const tiles = await Promise.all(header.tiles.map(async (tile) => ({
+    tx: tile.tx,
+    ty: tile.ty,
+    version: tile.png_version,
+    image: await decode(new Blob([new Uint8Array(body, start + tile.offset, tile.length)], { type: 'image/png' })),
+  })));
+  return { version: header.version, reload: header.reload, epoch: contentEpoch(response), tiles };
 }
 
 /**

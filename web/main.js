@@ -2,14 +2,16 @@
 //
 // Load: GET /api/scene (atlas, lights, objects), open GET /api/events and wait for its hello,
 // then GET /api/lightmap.png once (its X-Relight-Version says which version it shows) and
-// GET /api/scene.glb. From then on the page never fetches the whole light map again: each
-// change names its tiles, and the page fetches exactly those (GET /api/tiles/TX/TY.png, with
-// If-None-Match) and patches them into the WebGL texture (texSubImage2D) and the atlas canvas.
+// GET /api/scene.glb. From then on the page follows the change protocol (docs/protocol.md):
+// whenever a newer version exists (its own change answered, or an event), it asks for
+// everything that changed since the version it shows in one request, GET /api/bundle?since=V
+// with If-None-Match, and patches the tiles in it into the WebGL texture (texSubImage2D) and
+// the atlas canvas; a bundle that says `reload` is answered by the whole light map.
 //
-// A change this page makes is answered with its dirty tiles; the page fetches them at once
-// and ignores the feed's event for that version. A change made elsewhere comes only as an
-// event; the page fetches its tiles and GET /api/state to show the new settings. Every
-// version's tiles are fetched once, and a tile is only replaced by a newer content version.
+// Catch-ups run one at a time, and one that finds the page already at the version it was
+// asked for sends nothing: one request per change at most, fewer when changes come fast. A
+// change made elsewhere also brings GET /api/state to show the new settings. A tile is only
+// replaced by a newer content version, so a late answer never paints an older tile.
 //
 // `window.__relight` exposes what the browser tests read: readiness, the version shown,
 // the time of the last input and of the last patch (performance.now() milliseconds).
@@ -60,11 +62,11 @@ async function main() {
   }
   page.viewer = viewer;
 
-  /** Versions whose tiles are fetched (or were in the first full load). */
-  const handled = new Set();
+  /** Versions this page's own changes made (their settings come with the answer). */
+  const own = new Set();
   let loadedVersion = -1;
-  /** Changes this page has sent and not yet been answered for. */
-  const pending = new Set();
+  /** The server's epoch (ETags are `"EPOCH-V"`), from the first full load. */
+  let epoch = '';
   /** Content version (ETag) of every tile the page holds, by `tx,ty`. */
   const tileVersions = new Map();
 
@@ -82,22 +84,7 @@ async function main() {
     applySettings(state);
   };
 
-  /** Fetches the tiles of one version and patches them in; resolves once they are drawn. */
-  const patchTiles = async (version, tiles) => {
-    const size = atlas.tile_size;
-    const fetched = await Promise.all(tiles.map(async ([tx, ty]) => {
-      const key = `${tx},${ty}`;
-      const tile = await api.getTile(tx, ty, tileVersions.get(key) ?? 0);
-      return { tx, ty, key, tile };
-    }));
-    for (const { tx, ty, key, tile } of fetched) {
-      // A slower answer for an older version must not overwrite a newer tile.
-      if (!tile.modified || tile.version < (tileVersions.get(key) ?? 0)) continue;
-      tileVersions.set(key, tile.version);
-      viewer?.patch(tx * size, ty * size, tile.image);
-      atlasView.patch(tx * size, ty * size, tile.image);
-      tile.image.close();
-    }
+  const markPatched = (version, tiles) => {
     viewer?.render();
     atlasView.flash(tiles);
     page.version = Math.max(page.version, version);
@@ -106,24 +93,52 @@ async function main() {
     requestAnimationFrame(() => { page.lastFrameAt = performance.now(); });
   };
 
+  /** Brings the page to at least `version` with one bundle (or the whole map on `reload`). */
+  const catchUp = async (version) => {
+    if (page.version >= version) return;
+    const bundle = await api.getBundle(page.version, epoch);
+    if (bundle.reload) {
+      const lightmap = await api.getLightmap();
+      atlasView.setLightmap(lightmap.image);
+      viewer?.setLightmap(lightmap.image);
+      lightmap.image.close();
+      tileVersions.clear();
+      markPatched(lightmap.version, []);
+      return;
+    }
+    const size = atlas.tile_size;
+    const patched = [];
+    for (const tile of bundle.tiles) {
+      const key = `${tile.tx},${tile.ty}`;
+      // An answer older than the tile the page holds must not overwrite it.
+      if (tile.version >= (tileVersions.get(key) ?? 0)) {
+        tileVersions.set(key, tile.version);
+        viewer?.patch(tile.tx * size, tile.ty * size, tile.image);
+        atlasView.patch(tile.tx * size, tile.ty * size, tile.image);
+        patched.push([tile.tx, tile.ty]);
+      }
+      tile.image.close();
+    }
+    markPatched(bundle.version, patched);
+  };
+  let syncing = Promise.resolve();
+  /** Queues a catch-up to `version`; resolves when the page shows it (or a newer one). */
+  const follow = (version) => {
+    syncing = syncing.then(() => catchUp(version)).catch(report);
+    return syncing;
+  };
+
   const send = async (request) => {
-    const answer = request().then((applied) => {
-      if (applied.changed) handled.add(applied.version);
-      return applied;
-    });
-    pending.add(answer);
     try {
-      const applied = await answer;
-      pending.delete(answer);
+      const applied = await request();
+      if (applied.changed) own.add(applied.version);
       // Ask for the tiles first: the panel can be updated while they are on their way.
-      // Only tiles whose PNG changed: bounced light moves many tiles by less than one 8-bit step.
-      const patched = applied.changed ? patchTiles(applied.version, applied.png_tiles ?? applied.dirty_tiles) : null;
+      const patched = applied.changed ? follow(applied.version) : null;
       panel.showMessage('');
       showState(applied.state);
-      panel.showChange({ version: applied.version, dirty: applied.dirty_tiles.length, recompositeMs: applied.recomposite_ms, own: true });
+      panel.showChange({ version: applied.version, dirty: applied.png_tiles.length, recompositeMs: applied.recomposite_ms, own: true });
       await patched;
     } catch (error) {
-      pending.delete(answer);
       report(error);
       // Show the server's state again, so a refused change does not look applied.
       api.getState().then(showState, report);
@@ -136,20 +151,17 @@ async function main() {
   });
   applySettings({ version: scene.version, lights: Object.fromEntries(scene.lights.map((l) => [l.name, l])), objects: Object.fromEntries(scene.objects.map((o) => [o.name, o])) });
 
-  // Change events, queued until the first full load is in place, then handled in order.
+  // Change events, held until the first full load is in place.
   let releaseQueue;
-  let queue = new Promise((resolve) => { releaseQueue = resolve; });
+  const loaded = new Promise((resolve) => { releaseQueue = resolve; });
   let lastEventVersion = null;
   const onChange = (change) => {
     lastEventVersion = Math.max(lastEventVersion ?? 0, change.version);
-    queue = queue.then(async () => {
-      if (change.version <= loadedVersion || handled.has(change.version)) return;
-      // Our own change may be in flight: its answer lists the same tiles, so wait for it.
-      await Promise.allSettled([...pending]);
-      if (handled.has(change.version)) return;
-      handled.add(change.version);
-      panel.showChange({ version: change.version, dirty: change.tiles.length, recompositeMs: null, own: false });
-      await Promise.all([patchTiles(change.version, change.png_tiles ?? change.tiles), api.getState().then(showState)]);
+    loaded.then(async () => {
+      if (change.version <= loadedVersion) return;
+      const elsewhere = !own.has(change.version);
+      if (elsewhere) panel.showChange({ version: change.version, dirty: (change.png_tiles ?? change.tiles).length, recompositeMs: null, own: false });
+      await Promise.all([follow(change.version), elsewhere ? api.getState().then(showState) : null]);
     }).catch(report);
   };
   let firstHello = null;
@@ -181,6 +193,7 @@ async function main() {
     api.getSceneGlb().catch((error) => ({ error })),
   ]);
   loadedVersion = lightmap.version;
+  epoch = lightmap.epoch;
   atlasView.setLightmap(lightmap.image);
   if (viewer) {
     viewer.setLightmap(lightmap.image);

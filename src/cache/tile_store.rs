@@ -5,25 +5,55 @@
 //!
 //! A tile has two versions: `version`, when its linear values last changed (the EXR's ETag),
 //! and `png_version`, when its PNG at the default exposure last changed. Bounced light moves
-//! almost every texel a little on every change, mostly below one 8-bit step: a thin client
-//! that follows `png_tiles` fetches only tiles that look different.
+//! almost every texel a little on every change, mostly below one 8-bit step: the live
+//! session re-sends a tile's PNG only when a texel would leave the tolerance band around it
+//! (`live::png_band`), so a thin client that follows `png_tiles` fetches only tiles that look
+//! different. Such a tile's exact texels are computed when first read (`TileEntry::deferred`).
 
 use std::collections::VecDeque;
 use std::sync::{Arc, OnceLock, RwLock};
 
+use bytes::Bytes;
+
+/// Computes a tile's RGBA when it is first needed (a tile whose PNG did not have to be
+/// looked at when its light changed).
+pub type DeferredRgba = Box<dyn Fn() -> Vec<f32> + Send + Sync>;
+
+/// A tile's served PNG: its bytes, the 8-bit RGBA they hold, and the version they are new at.
+#[derive(Clone, Debug, Default)]
+pub struct ServedPng {
+    pub png: Bytes,
+    pub pixels: Arc<Vec<u8>>,
+    pub version: u64,
+}
+
 /// One tile of the current light map: RGBA f32 texels and its encodings.
-#[derive(Debug)]
 pub struct TileEntry {
     /// The version at which this tile's linear values last changed (the EXR ETag).
     pub version: u64,
     /// The version at which its default-exposure PNG bytes last changed (the PNG ETag).
     pub png_version: u64,
-    pub rgba: Vec<f32>,
-    /// PNG at the store's default exposure, encoded when the tile was composed.
-    pub png: Vec<u8>,
+    /// The texels, exact for the state at `version`: given, or computed on first read.
+    rgba: OnceLock<Vec<f32>>,
+    deferred: Option<DeferredRgba>,
+    /// PNG at the store's default exposure: the tile's served PNG (see `live::png_band`).
+    pub png: Bytes,
+    /// The 8-bit RGBA that PNG holds (empty for a tile made by `new`).
+    pub png_pixels: Arc<Vec<u8>>,
     /// EXR f32 and f16, encoded on first request.
     pub exr: OnceLock<Vec<u8>>,
     pub exr_half: OnceLock<Vec<u8>>,
+}
+
+impl std::fmt::Debug for TileEntry {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TileEntry")
+            .field("version", &self.version)
+            .field("png_version", &self.png_version)
+            .field("rgba_ready", &self.rgba.get().is_some())
+            .field("png_bytes", &self.png.len())
+            .finish()
+    }
 }
 
 impl TileEntry {
@@ -39,14 +69,63 @@ impl TileEntry {
             Some(old) if old.png == png => old.png_version,
             _ => version,
         };
+        let served = ServedPng {
+            png: Bytes::from(png),
+            pixels: Arc::default(),
+            version: png_version,
+        };
+        TileEntry::with_png(version, rgba, served)
+    }
+
+    /// A tile whose linear values are new at `version`, serving `png`.
+    pub fn with_png(version: u64, rgba: Vec<f32>, png: ServedPng) -> TileEntry {
         TileEntry {
             version,
-            png_version,
-            rgba,
-            png,
+            png_version: png.version,
+            rgba: OnceLock::from(rgba),
+            deferred: None,
+            png: png.png,
+            png_pixels: png.pixels,
             exr: OnceLock::new(),
             exr_half: OnceLock::new(),
         }
+    }
+
+    /// A tile whose linear values are new at `version` and computed by `rgba` when first
+    /// read; it still serves `png`.
+    pub fn deferred(version: u64, rgba: DeferredRgba, png: ServedPng) -> TileEntry {
+        TileEntry {
+            version,
+            png_version: png.version,
+            rgba: OnceLock::new(),
+            deferred: Some(rgba),
+            png: png.png,
+            png_pixels: png.pixels,
+            exr: OnceLock::new(),
+            exr_half: OnceLock::new(),
+        }
+    }
+
+    /// The tile's RGBA at `version` (computed now if it was deferred).
+    pub fn rgba(&self) -> &[f32] {
+        self.rgba.get_or_init(|| match &self.deferred {
+            Some(compute) => compute(),
+            None => Vec::new(),
+        })
+    }
+
+    /// What this tile serves as PNG, to be served on by a newer entry.
+    pub fn served_png(&self) -> ServedPng {
+        ServedPng {
+            png: self.png.clone(),
+            pixels: self.png_pixels.clone(),
+            version: self.png_version,
+        }
+    }
+
+    /// Whether the texels are computed (false: deferred and not read yet).
+    pub fn rgba_ready(&self) -> bool {
+        self.rgba.get().is_some()
     }
 }
 
@@ -176,7 +255,13 @@ impl TileStore {
 
     /// Tiles changed after `since` (sorted, unique); every tile if the log no longer reaches back.
     pub fn changes_since(&self, since: u64) -> Changes {
-        let inner = self.read();
+        self.read().changes_since(since)
+    }
+}
+
+impl Inner {
+    fn changes_since(&self, since: u64) -> Changes {
+        let inner = self;
         let oldest_known = inner
             .log
             .front()
@@ -207,6 +292,34 @@ impl TileStore {
             tiles: gather(|entry| &entry.tiles),
             png_tiles: gather(|entry| &entry.png_tiles),
             complete_reload: false,
+        }
+    }
+}
+
+/// The tiles whose PNG changed after some version, with their entries, read under one lock.
+#[derive(Clone, Debug)]
+pub struct PngChanges {
+    /// The store version the tiles were read at.
+    pub version: u64,
+    /// (tile, entry), ascending by tile.
+    pub tiles: Vec<(u32, Arc<TileEntry>)>,
+    /// True when the asked version was too old for the log and every tile is given.
+    pub complete_reload: bool,
+}
+
+impl TileStore {
+    /// Every tile whose PNG changed after `since`, with its entry, all at one version.
+    pub fn png_changes_since(&self, since: u64) -> PngChanges {
+        let inner = self.read();
+        let changes = inner.changes_since(since);
+        PngChanges {
+            version: inner.version,
+            tiles: changes
+                .png_tiles
+                .iter()
+                .map(|&tile| (tile, inner.tiles[tile as usize].clone()))
+                .collect(),
+            complete_reload: changes.complete_reload,
         }
     }
 }

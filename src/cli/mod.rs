@@ -108,6 +108,11 @@ enum Command {
         /// PNG exposure multiplier (default: the median lit texel of the initial state maps to 0.5).
         #[arg(long)]
         exposure: Option<f32>,
+        /// A served tile PNG stays within this many 8-bit steps of the exact state's
+        /// encoding, and is re-sent only when a texel would leave that band (0: every PNG is
+        /// byte-identical to a fresh encode of the state). EXR is always exact.
+        #[arg(long, default_value_t = relight::live::DEFAULT_PNG_TOLERANCE)]
+        png_tolerance: u8,
         /// Where a scene's bake is cached (default: out/<scene>.bake).
         #[arg(long)]
         bake_dir: Option<PathBuf>,
@@ -196,6 +201,7 @@ pub fn run(cli: Cli) -> Result<()> {
             addr,
             model,
             exposure,
+            png_tolerance,
             bake_dir,
             state_file,
             reset_state,
@@ -208,6 +214,7 @@ pub fn run(cli: Cli) -> Result<()> {
             addr,
             model,
             exposure,
+            png_tolerance,
             bake_dir,
             state_file,
             reset_state,

@@ -11,7 +11,7 @@ use anyhow::{bail, Context, Result};
 use relight::bake::Bake;
 use relight::cache::Model;
 use relight::encode::Exposure;
-use relight::live::{Persistence, Restored, Session, StateFile};
+use relight::live::{LiveOptions, Persistence, Restored, Session, StateFile};
 use relight::scene::Scene;
 use relight::server::preview::SceneGlb;
 use relight::server::AppState;
@@ -27,6 +27,7 @@ pub struct Serve {
     pub addr: SocketAddr,
     pub model: Model,
     pub exposure: Option<f32>,
+    pub png_tolerance: u8,
     pub bake_dir: Option<PathBuf>,
     pub state_file: Option<PathBuf>,
     pub reset_state: bool,
@@ -88,7 +89,11 @@ pub fn run(args: &Serve) -> Result<()> {
         file: StateFile::new(&state_path, &baked),
         reset: args.reset_state,
     };
-    let (session, restored) = Session::open(baked, args.model, args.exposure, persistence)
+    let options = LiveOptions {
+        png_tolerance: args.png_tolerance,
+    };
+    let (session, restored) =
+        Session::open_with(baked, args.model, args.exposure, persistence, options)
         .with_context(|| {
             format!(
                 "starting the live session (state file {}; --state-file to put it elsewhere)",

@@ -6,19 +6,97 @@
 //! its source cell. The bounced light is I = Σ_{k=1..N} X_k, per cell; a texel reads it
 //! through its stencil and adds it to its direct light (hidden texels stay masked).
 
+use std::sync::Arc;
+
 use rayon::prelude::*;
 
 use crate::bake::cells::CellField;
 use crate::bake::indirect::Indirect;
 use crate::lightmap::LightMap;
+use crate::scene::AtlasSpec;
 
-/// h_E per condition: 1.0 where it holds in `visible`, else 0.0.
-pub fn condition_mask(indirect: &Indirect, visible: &[bool]) -> Vec<f32> {
+/// The gather table resolved for one visibility state E: per cell, the entries whose
+/// condition holds, as (source cell, ray count). Entries that do not hold add exactly +0 to a
+/// bounce's sum, so leaving them out changes no bit; a state's passes then read 8 bytes an
+/// entry and no condition. Built once per visibility state (`resolve`), read by every pass.
+#[derive(Clone, Debug)]
+pub struct ResolvedGather {
+    /// Per cell, its entries that hold: (source cell, ray count). A row is shared between
+    /// the states it is the same in, so re-resolving a few cells copies no other row.
+    rows: Vec<Arc<[(u32, f32)]>>,
+}
+
+impl ResolvedGather {
+    /// Entries that hold in this state.
+    pub fn len(&self) -> usize {
+        self.rows.iter().map(|row| row.len()).sum()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.rows.iter().all(|row| row.is_empty())
+    }
+
+    /// This table with the rows of `cells` resolved again for `visible` (the other rows are
+    /// taken as they are: their conditions do not tell the two states apart).
+    pub fn with_rows(&self, indirect: &Indirect, visible: &[bool], cells: &[u32]) -> ResolvedGather {
+        let holds = holding(indirect, visible);
+        let mut rows = self.rows.clone();
+        let fresh: Vec<(u32, Arc<[(u32, f32)]>)> = cells
+            .par_iter()
+            .map(|&cell| (cell, resolve_row(indirect, &holds, cell as usize)))
+            .collect();
+        for (cell, row) in fresh {
+            rows[cell as usize] = row;
+        }
+        ResolvedGather { rows }
+    }
+}
+
+/// Whether each condition of `indirect` holds in `visible`.
+fn holding(indirect: &Indirect, visible: &[bool]) -> Vec<bool> {
     indirect
         .conditions
         .iter()
-        .map(|condition| condition.holds(visible) as u32 as f32)
+        .map(|condition| condition.holds(visible))
         .collect()
+}
+
+fn resolve_row(indirect: &Indirect, holds: &[bool], cell: usize) -> Arc<[(u32, f32)]> {
+    indirect
+        .cell_entries(cell)
+        .iter()
+        .filter(|entry| holds[entry.condition as usize])
+        .map(|entry| (entry.source, entry.count as f32))
+        .collect()
+}
+
+/// The entries of `indirect` whose condition holds in `visible`, in table order.
+pub fn resolve(indirect: &Indirect, visible: &[bool]) -> ResolvedGather {
+    let holds = holding(indirect, visible);
+    let rows = (0..indirect.field.cell_count())
+        .into_par_iter()
+        .with_min_len(256)
+        .map(|cell| resolve_row(indirect, &holds, cell))
+        .collect();
+    ResolvedGather { rows }
+}
+
+/// Per object, the cells with an entry whose condition names it (ascending): the rows a
+/// toggle of that object resolves differently.
+pub fn object_cells(indirect: &Indirect, objects: usize) -> Vec<Vec<u32>> {
+    let mut cells: Vec<Vec<u32>> = vec![Vec::new(); objects];
+    for cell in 0..indirect.field.cell_count() {
+        for entry in indirect.cell_entries(cell) {
+            let condition = &indirect.conditions[entry.condition as usize];
+            for &object in condition.present.iter().chain(&condition.absent) {
+                let list = &mut cells[object as usize];
+                if list.last() != Some(&(cell as u32)) {
+                    list.push(cell as u32);
+                }
+            }
+        }
+    }
+    cells
 }
 
 /// X_0: each cell's mean of the direct light map's RGB.
@@ -29,32 +107,35 @@ pub fn direct_cells(field: &CellField, direct: &LightMap) -> Vec<[f32; 3]> {
     })
 }
 
-/// I = Σ_{k=1..N} X_k per cell, from X_0 = `direct`.
-pub fn propagate(indirect: &Indirect, mask: &[f32], direct: &[[f32; 3]]) -> Vec<[f32; 3]> {
+/// I = Σ_{k=1..N} X_k per cell, from X_0 = `direct`, through the state's resolved table.
+pub fn propagate(
+    indirect: &Indirect,
+    gather: &ResolvedGather,
+    direct: &[[f32; 3]],
+) -> Vec<[f32; 3]> {
     let cells = indirect.field.cell_count();
     let mut total = vec![[0.0f32; 3]; cells];
     let mut previous = direct.to_vec();
     let inverse_samples = 1.0 / indirect.samples_per_cell.max(1) as f32;
     for _ in 0..indirect.bounces {
-        // ρ ⊙ X_k once per cell, then every entry reads it.
-        let reflected: Vec<[f32; 3]> = previous
+        // ρ ⊙ X_k once per cell, then every entry reads it (padded to 4 lanes: one load).
+        let reflected: Vec<[f32; 4]> = previous
             .iter()
             .zip(&indirect.cell_albedo)
-            .map(|(x, rho)| [x[0] * rho[0], x[1] * rho[1], x[2] * rho[2]])
+            .map(|(x, rho)| [x[0] * rho[0], x[1] * rho[1], x[2] * rho[2], 0.0])
             .collect();
         let next: Vec<[f32; 3]> = (0..cells)
             .into_par_iter()
             .with_min_len(256)
             .map(|cell| {
-                let mut sum = [0.0f32; 3];
-                for entry in indirect.cell_entries(cell) {
-                    let weight = mask[entry.condition as usize] * entry.count as f32;
-                    let y = reflected[entry.source as usize];
-                    sum[0] += weight * y[0];
-                    sum[1] += weight * y[1];
-                    sum[2] += weight * y[2];
+                let mut sum = [0.0f32; 4];
+                for &(source, weight) in gather.rows[cell].iter() {
+                    let y = reflected[source as usize];
+                    for lane in 0..4 {
+                        sum[lane] += weight * y[lane];
+                    }
                 }
-                sum.map(|s| s * inverse_samples)
+                [sum[0], sum[1], sum[2]].map(|s| s * inverse_samples)
             })
             .collect();
         for (t, n) in total.iter_mut().zip(&next) {
@@ -69,8 +150,36 @@ pub fn propagate(indirect: &Indirect, mask: &[f32], direct: &[[f32; 3]]) -> Vec<
 
 /// The bounced light of a state per cell, from its direct light map.
 pub fn bounced_cells(indirect: &Indirect, direct: &LightMap, visible: &[bool]) -> Vec<[f32; 3]> {
-    let mask = condition_mask(indirect, visible);
-    propagate(indirect, &mask, &direct_cells(&indirect.field, direct))
+    propagate(
+        indirect,
+        &resolve(indirect, visible),
+        &direct_cells(&indirect.field, direct),
+    )
+}
+
+/// Tile `tile` of `atlas` with the per-cell bounced light added to its direct light `direct`
+/// (RGBA, tile order) at every visible texel (alpha > 0), as `add_bounced` does for the atlas.
+pub fn add_bounced_to_tile(
+    atlas: AtlasSpec,
+    field: &CellField,
+    cells: &[[f32; 3]],
+    tile: u32,
+    direct: &[f32],
+) -> Vec<f32> {
+    let size = atlas.tile_size as usize;
+    let (x0, y0) = atlas.tile_origin(tile);
+    let mut rgba = direct.to_vec();
+    for (local, texel) in rgba.chunks_exact_mut(4).enumerate() {
+        let (x, y) = (x0 as usize + local % size, y0 as usize + local / size);
+        if x >= atlas.width as usize || y >= atlas.height as usize || texel[3] == 0.0 {
+            continue;
+        }
+        let bounced = field.stencils[y * atlas.width as usize + x].read(cells);
+        texel[0] += bounced[0];
+        texel[1] += bounced[1];
+        texel[2] += bounced[2];
+    }
+    rgba
 }
 
 /// Adds the per-cell bounced light to every visible texel of `map` (alpha > 0).

@@ -6,7 +6,10 @@ pub mod exr_codec;
 pub mod png_codec;
 
 pub use exr_codec::{decode_exr, encode_exr};
-pub use png_codec::{auto_exposure, decode_png, encode_png, tone_map, Exposure};
+pub use png_codec::{
+    alpha_byte, auto_exposure, decode_png, encode_png, encode_png_pixels, png_pixels, tone_map,
+    ByteTable, Exposure,
+};
 
 use thiserror::Error;
 

@@ -40,14 +40,17 @@ fn to_byte(linear: f32, exposure: f32) -> u8 {
     (linear_to_srgb(tone_map(v)) * 255.0 + 0.5) as u8
 }
 
-/// thresholds[k − 1] = the smallest non-negative f32 v with to_byte(v, exposure) ≥ k.
-struct ByteTable {
+/// The byte every linear value maps to at one exposure, and the linear interval each byte
+/// (or band of bytes) covers: thresholds[k − 1] = the smallest non-negative f32 v with
+/// to_byte(v, exposure) ≥ k.
+#[derive(Clone, Debug)]
+pub struct ByteTable {
     exposure_bits: u32,
     thresholds: [f32; 255],
 }
 
 impl ByteTable {
-    fn new(exposure: f32) -> ByteTable {
+    pub fn new(exposure: f32) -> ByteTable {
         let mut thresholds = [f32::INFINITY; 255];
         for (k, threshold) in thresholds.iter_mut().enumerate() {
             let wanted = k as u8 + 1;
@@ -72,11 +75,73 @@ impl ByteTable {
         }
     }
 
+    /// The exposure this table is for.
+    pub fn exposure(&self) -> f32 {
+        f32::from_bits(self.exposure_bits)
+    }
+
+    /// The byte `linear` encodes to: the formula's, found in 8 comparisons.
     #[inline]
-    fn byte(&self, linear: f32) -> u8 {
+    pub fn byte(&self, linear: f32) -> u8 {
         // NaN and negatives are below every threshold: 0, as the formula gives.
         self.thresholds.partition_point(|&t| t <= linear) as u8
     }
+
+    /// The linear values [low, high) whose byte is within `tolerance` steps of `byte`:
+    /// low = thresholds[byte − tolerance − 1] (−∞ when that is below byte 1), high =
+    /// thresholds[byte + tolerance] (+∞ past byte 254).
+    #[inline]
+    pub fn band(&self, byte: u8, tolerance: u8) -> (f32, f32) {
+        let (byte, tolerance) = (byte as usize, tolerance as usize);
+        let low = match byte.checked_sub(tolerance + 1) {
+            Some(k) => self.thresholds[k],
+            None => f32::NEG_INFINITY,
+        };
+        let high = self
+            .thresholds
+            .get(byte + tolerance)
+            .copied()
+            .unwrap_or(f32::INFINITY);
+        (low, high)
+    }
+}
+
+/// The 8-bit RGBA a PNG of `rgba` holds at `exposure` (alpha 255 where the mask is > ½).
+pub fn png_pixels(rgba: &[f32], exposure: f32) -> Vec<u8> {
+    with_table(exposure, |table| {
+        rgba.chunks_exact(4)
+            .flat_map(|t| {
+                [
+                    table.byte(t[0]),
+                    table.byte(t[1]),
+                    table.byte(t[2]),
+                    alpha_byte(t[3]),
+                ]
+            })
+            .collect()
+    })
+}
+
+/// The byte a mask value becomes: 255 where it is > ½, else 0.
+#[inline]
+pub fn alpha_byte(mask: f32) -> u8 {
+    if mask > 0.5 {
+        255
+    } else {
+        0
+    }
+}
+
+/// `f` with this thread's byte table for `exposure` (made once per exposure and thread).
+fn with_table<T>(exposure: f32, f: impl FnOnce(&ByteTable) -> T) -> T {
+    BYTE_TABLE.with(|cell| {
+        let mut cached = cell.borrow_mut();
+        let table = match cached.as_ref() {
+            Some(table) if table.exposure_bits == exposure.to_bits() => table,
+            _ => cached.insert(ByteTable::new(exposure)),
+        };
+        f(table)
+    })
 }
 
 thread_local! {
@@ -95,26 +160,20 @@ pub fn encode_png(
             rgba.len()
         )));
     }
-    let bytes: Vec<u8> = BYTE_TABLE.with(|cell| {
-        let mut cached = cell.borrow_mut();
-        let table = match cached.as_ref() {
-            Some(table) if table.exposure_bits == exposure.to_bits() => table,
-            _ => cached.insert(ByteTable::new(exposure)),
-        };
-        rgba.chunks_exact(4)
-            .flat_map(|t| {
-                [
-                    table.byte(t[0]),
-                    table.byte(t[1]),
-                    table.byte(t[2]),
-                    if t[3] > 0.5 { 255 } else { 0 },
-                ]
-            })
-            .collect()
-    });
+    encode_png_pixels(width, height, &png_pixels(rgba, exposure))
+}
+
+/// PNG bytes of 8-bit RGBA `pixels` (fast compression, the Up filter).
+pub fn encode_png_pixels(width: u32, height: u32, pixels: &[u8]) -> Result<Vec<u8>, EncodeError> {
+    if pixels.len() != width as usize * height as usize * 4 {
+        return Err(EncodeError::Png(format!(
+            "{} bytes for a {width}×{height} RGBA8 image",
+            pixels.len()
+        )));
+    }
     let mut out = Vec::new();
     PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Up)
-        .write_image(&bytes, width, height, ExtendedColorType::Rgba8)
+        .write_image(pixels, width, height, ExtendedColorType::Rgba8)
         .map_err(|e| EncodeError::Png(e.to_string()))?;
     Ok(out)
 }
@@ -195,6 +254,28 @@ mod tests {
             for v in [0.0, -1.0, f32::NAN, f32::INFINITY, f32::MAX] {
                 assert_eq!(table.byte(v), to_byte(v, exposure), "value {v}");
             }
+        }
+    }
+
+    #[test]
+    fn a_band_holds_exactly_the_values_whose_byte_is_within_the_tolerance() {
+        let table = ByteTable::new(0.0137);
+        let mut value = 1e-6f32;
+        while value < 1e6 {
+            let byte = table.byte(value);
+            for tolerance in [0u8, 1, 3] {
+                let (low, high) = table.band(byte, tolerance);
+                assert!(low <= value && value < high, "{value} in its own band");
+                for probe in [low, low.next_down(), high, high.next_down()] {
+                    if !probe.is_finite() || probe < 0.0 {
+                        continue;
+                    }
+                    let inside = (low..high).contains(&probe);
+                    let near = table.byte(probe).abs_diff(byte) <= tolerance;
+                    assert_eq!(inside, near, "probe {probe} of byte {byte} ± {tolerance}");
+                }
+            }
+            value *= 1.07;
         }
     }
 

@@ -337,7 +337,7 @@ fn through_session(
         times.push(seconds);
         if result.is_none() {
             let snapshot = session.tiles().snapshot();
-            let tiles: Vec<&[f32]> = snapshot.tiles.iter().map(|t| t.rgba.as_slice()).collect();
+            let tiles: Vec<&[f32]> = snapshot.tiles.iter().map(|t| t.rgba()).collect();
             result = Some((
                 applied.dirty_tiles.len(),
                 compose::assemble(bake.atlas, &tiles),

@@ -3,99 +3,123 @@
 //!
 //! A change first recomposites the direct light of its dirty tiles (as without bounces);
 //! then the bounced light is propagated again from the new direct light in the new
-//! visibility state (`compose::bounce`, every bounce, every cell: it is a few passes over the
-//! gather table) and the tiles to recomposite grow by every tile that reads a cell whose
-//! bounced light changed. `plan` computes all of that without touching the current state;
-//! `commit` takes it, so a refused or failed change leaves nothing half-applied.
+//! visibility state (`compose::bounce`, every bounce, every cell: a few passes over the
+//! gather table resolved for that state, resolved again only when the visibility changes),
+//! and every tile that reads a cell whose bounced light changed has new linear values.
+//! Which of those must be looked at, and re-sent, is `png_band`'s business. `plan` computes
+//! all of that without touching the current state; `commit` takes it, so a refused or failed
+//! change leaves nothing half-applied.
+
+use std::sync::Arc;
 
 use rayon::prelude::*;
 
 use crate::bake::cells::{CellField, NO_CELL};
 use crate::bake::Bake;
-use crate::compose::bounce;
-use crate::lightmap::LightMap;
+use crate::compose::bounce::{self, ResolvedGather};
 
 pub struct LiveBounce {
-    /// The direct light of the current state, whole atlas.
-    direct: LightMap,
     /// X_0: the current direct light's mean per cell.
     direct_cells: Vec<[f32; 3]>,
+    /// The gather table resolved for the current visibility state, and that state.
+    gather: Arc<ResolvedGather>,
+    visible: Vec<bool>,
     /// The bounced light of the current state, per cell.
-    cells: Vec<[f32; 3]>,
+    cells: Arc<Vec<[f32; 3]>>,
     /// Per cell, the tiles with a texel whose stencil reads it (ascending).
     cell_tiles: Vec<Vec<u32>>,
+    /// Per tile, the cells its texels' stencils read (ascending).
+    read_cells: Vec<Vec<u32>>,
     /// Per cell, its covered texels (ascending): `cell_texels[cell_start[c]..cell_start[c+1]]`.
     cell_start: Vec<u32>,
     cell_texels: Vec<u32>,
     /// Per tile, the cells with a covered texel in it (ascending).
     tile_cells: Vec<Vec<u32>>,
+    /// Per object, the cells whose gather rows its visibility changes (`bounce::object_cells`).
+    object_cells: Vec<Vec<u32>>,
 }
 
 /// A change's bounced light, computed but not yet current.
 pub struct BouncePlan {
     direct_cells: Vec<[f32; 3]>,
-    cells: Vec<[f32; 3]>,
+    /// The table resolved for the new visibility, when it changed.
+    gather: Option<(Arc<ResolvedGather>, Vec<bool>)>,
+    /// The bounced light of the new state, per cell.
+    pub cells: Arc<Vec<[f32; 3]>>,
     /// Tiles whose bounced light changed (ascending).
     pub dirty_tiles: Vec<u32>,
 }
 
 impl LiveBounce {
     /// From the initial state's direct tiles (RGBA, tile order).
-    pub fn new(bake: &Bake, direct_tiles: &[Vec<f32>], visible: &[bool]) -> Option<LiveBounce> {
+    pub fn new(bake: &Bake, direct_tiles: &[&[f32]], visible: &[bool]) -> Option<LiveBounce> {
         let indirect = bake.indirect.as_ref()?;
         let direct = crate::compose::assemble(bake.atlas, direct_tiles);
         let direct_cells = bounce::direct_cells(&indirect.field, &direct);
-        let mask = bounce::condition_mask(indirect, visible);
-        let cells = bounce::propagate(indirect, &mask, &direct_cells);
+        let gather = bounce::resolve(indirect, visible);
+        let cells = bounce::propagate(indirect, &gather, &direct_cells);
         let (cell_start, cell_texels, tile_cells) = cell_texels(bake, &indirect.field);
+        let cell_tiles = cell_tiles(bake, &indirect.field);
+        let mut read_cells: Vec<Vec<u32>> = vec![Vec::new(); bake.atlas.tile_count()];
+        for (cell, tiles) in cell_tiles.iter().enumerate() {
+            for &tile in tiles {
+                read_cells[tile as usize].push(cell as u32);
+            }
+        }
         Some(LiveBounce {
-            direct,
             direct_cells,
-            cells,
-            cell_tiles: cell_tiles(bake, &indirect.field),
+            gather: Arc::new(gather),
+            visible: visible.to_vec(),
+            cells: Arc::new(cells),
+            cell_tiles,
+            read_cells,
             cell_start,
             cell_texels,
             tile_cells,
+            object_cells: bounce::object_cells(indirect, visible.len()),
         })
     }
 
-    /// The bounced light after replacing `new_direct` tiles of the direct light, in
-    /// visibility state `visible`, and the tiles it changes.
+    /// The bounced light of the current state, per cell.
+    pub fn cells(&self) -> &Arc<Vec<[f32; 3]>> {
+        &self.cells
+    }
+
+    /// Per tile, the cells its texels read.
+    pub fn read_cells(&self) -> &[Vec<u32>] {
+        &self.read_cells
+    }
+
+    /// The bounced light after replacing `new_direct` tiles of the direct light `direct`
+    /// (every tile's, current), in visibility state `visible`, and the tiles it changes.
     pub fn plan(
         &self,
         bake: &Bake,
-        new_direct: &[(u32, Vec<f32>)],
+        direct: &[Arc<Vec<f32>>],
+        new_direct: &[(u32, Arc<Vec<f32>>)],
         visible: &[bool],
     ) -> BouncePlan {
         let Some(indirect) = bake.indirect.as_ref() else {
             return BouncePlan {
                 direct_cells: Vec::new(),
-                cells: Vec::new(),
+                gather: None,
+                cells: self.cells.clone(),
                 dirty_tiles: Vec::new(),
             };
         };
         let atlas = bake.atlas;
-        let mut replaced: Vec<Option<&[f32]>> = vec![None; atlas.tile_count()];
+        let mut replaced: Vec<&[f32]> = direct.iter().map(|t| t.as_slice()).collect();
         for (tile, rgba) in new_direct {
-            replaced[*tile as usize] = Some(rgba);
+            replaced[*tile as usize] = rgba;
         }
         let size = atlas.tile_size as usize;
         let width = atlas.width as usize;
         let direct_value = |texel: usize| {
             let (x, y) = (texel % width, texel / width);
             let tile = atlas.tile_of(x as u32, y as u32) as usize;
-            let i = match replaced[tile] {
-                Some(rgba) => {
-                    let local = ((y % size) * size + x % size) * 4;
-                    return [rgba[local], rgba[local + 1], rgba[local + 2]];
-                }
-                None => texel * 4,
-            };
-            [
-                self.direct.rgba[i],
-                self.direct.rgba[i + 1],
-                self.direct.rgba[i + 2],
-            ]
+            let rgba = replaced[tile];
+            let local = ((y % size) * size + x % size) * 4;
+            [rgba[local], rgba[local + 1], rgba[local + 2]]
         };
         // X_0 changes only in cells with a texel in a recomposited tile: recompute those (in
         // parallel, each over its texels in the order `cell_means` takes them, so the bits are
@@ -119,11 +143,23 @@ impl LiveBounce {
         for (cell, value) in means {
             direct_cells[cell as usize] = value;
         }
-        let mask = bounce::condition_mask(indirect, visible);
-        let cells = bounce::propagate(indirect, &mask, &direct_cells);
+        // The table is resolved again only where the visibility changed: the rows of the
+        // cells with an entry conditioned on a toggled object.
+        let mut rows: Vec<u32> = (0..visible.len())
+            .filter(|&object| visible[object] != self.visible[object])
+            .flat_map(|object| self.object_cells[object].iter().copied())
+            .collect();
+        rows.sort_unstable();
+        rows.dedup();
+        let gather = (visible != self.visible.as_slice()).then(|| {
+            let resolved = self.gather.with_rows(indirect, visible, &rows);
+            (Arc::new(resolved), visible.to_vec())
+        });
+        let resolved = gather.as_ref().map_or(&self.gather, |(g, _)| g);
+        let cells = bounce::propagate(indirect, resolved, &direct_cells);
         let mut dirty: Vec<u32> = cells
             .iter()
-            .zip(&self.cells)
+            .zip(self.cells.iter())
             .enumerate()
             .filter(|(_, (new, old))| new.map(f32::to_bits) != old.map(f32::to_bits))
             .flat_map(|(cell, _)| self.cell_tiles[cell].iter().copied())
@@ -132,54 +168,20 @@ impl LiveBounce {
         dirty.dedup();
         BouncePlan {
             direct_cells,
-            cells,
+            gather,
+            cells: Arc::new(cells),
             dirty_tiles: dirty,
         }
     }
 
-    /// Makes a plan and its direct tiles current.
-    pub fn commit(&mut self, bake: &Bake, plan: BouncePlan, new_direct: &[(u32, Vec<f32>)]) {
-        let atlas = bake.atlas;
-        for (tile, rgba) in new_direct {
-            let (x0, y0) = atlas.tile_origin(*tile);
-            self.direct.put_tile(x0, y0, atlas.tile_size, rgba);
-        }
+    /// Makes a plan current.
+    pub fn commit(&mut self, plan: BouncePlan) {
         self.cells = plan.cells;
         self.direct_cells = plan.direct_cells;
-    }
-
-    /// Tile `tile`'s final RGBA: its direct light (`direct`, or the current direct light map
-    /// when None) plus the bounced light of `plan` (or of the current state).
-    pub fn tile(
-        &self,
-        bake: &Bake,
-        tile: u32,
-        direct: Option<&[f32]>,
-        plan: Option<&BouncePlan>,
-    ) -> Vec<f32> {
-        let atlas = bake.atlas;
-        let size = atlas.tile_size as usize;
-        let (x0, y0) = atlas.tile_origin(tile);
-        let mut rgba = match direct {
-            Some(rgba) => rgba.to_vec(),
-            None => self.direct.tile(x0, y0, atlas.tile_size),
-        };
-        let Some(indirect) = bake.indirect.as_ref() else {
-            return rgba;
-        };
-        let cells = plan.map_or(&self.cells, |p| &p.cells);
-        for local in 0..size * size {
-            let (x, y) = (x0 as usize + local % size, y0 as usize + local / size);
-            if x >= atlas.width as usize || y >= atlas.height as usize || rgba[local * 4 + 3] == 0.0
-            {
-                continue;
-            }
-            let bounced = indirect.field.stencils[y * atlas.width as usize + x].read(cells);
-            for channel in 0..3 {
-                rgba[local * 4 + channel] += bounced[channel];
-            }
+        if let Some((gather, visible)) = plan.gather {
+            self.gather = gather;
+            self.visible = visible;
         }
-        rgba
     }
 }
 

@@ -9,11 +9,12 @@
 //! across restarts.
 
 pub mod bounced;
+pub mod png_band;
 pub mod persist;
 pub mod session;
 
 pub use persist::{PersistError, Restored, StateFile};
 pub use session::{
-    validate_exposure, Applied, AtlasFormat, ChangeEvent, Encoded, NamedChange, Persistence,
-    Session, SessionError, VersionedState,
+    validate_exposure, Applied, AtlasFormat, ChangeEvent, Encoded, LiveOptions, NamedChange,
+    Persistence, PngBundle, Session, SessionError, VersionedState, DEFAULT_PNG_TOLERANCE,
 };

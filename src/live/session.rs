@@ -34,11 +34,12 @@ use thiserror::Error;
 use tokio::sync::broadcast;
 
 use super::bounced::LiveBounce;
+use super::png_band::{Checked, PngBands};
 use super::persist::{PersistError, Restored, StateFile};
 use crate::bake::Bake;
 use crate::cache::tile_store::Changes;
 use crate::cache::{
-    dirty_tiles, term_weights, Model, TermWeights, TileEntry, TileIndex, TileStore,
+    dirty_tiles, term_weights, Model, ServedPng, TermWeights, TileEntry, TileIndex, TileStore,
 };
 use crate::compose;
 use crate::encode::{self, EncodeError, Exposure};
@@ -147,18 +148,54 @@ pub struct Encoded {
     pub bytes: Bytes,
 }
 
+/// The tiles whose served PNG changed after `since`, all at `version` (`Session::png_bundle`).
+#[derive(Clone, Debug)]
+pub struct PngBundle {
+    pub version: u64,
+    pub since: u64,
+    /// The client should fetch the whole atlas instead (`tiles` is then empty).
+    pub reload: bool,
+    /// (tile, entry), ascending by tile.
+    pub tiles: Vec<(u32, Arc<TileEntry>)>,
+}
+
 /// Whole-atlas encodings kept at most this many formats at a time (PNG exposures vary).
 const ATLAS_CACHE_FORMATS: usize = 8;
 
 struct Writer {
     state: LightingState,
     weights: TermWeights,
+    /// The direct light of the current state, per tile (RGBA, tile order).
+    direct: Vec<Arc<Vec<f32>>>,
     /// The current bounced light, when the bake has any.
     bounce: Option<LiveBounce>,
+    /// What every tile serves as PNG, and how far it may drift before it is looked at again.
+    bands: PngBands,
+}
+
+/// How a session serves what it composes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LiveOptions {
+    /// A served tile PNG's texels stay within this many 8-bit steps of the exact state's
+    /// encoding; a tile is re-sent only when one would leave that band (0: every served PNG
+    /// is byte-identical to a fresh encode of the state). EXR is always exact.
+    pub png_tolerance: u8,
+}
+
+/// The default `png_tolerance`: one 8-bit step, below what an eye sees.
+pub const DEFAULT_PNG_TOLERANCE: u8 = 1;
+
+impl Default for LiveOptions {
+    fn default() -> LiveOptions {
+        LiveOptions {
+            png_tolerance: DEFAULT_PNG_TOLERANCE,
+        }
+    }
 }
 
 pub struct Session {
-    bake: Bake,
+    bake: Arc<Bake>,
+    options: LiveOptions,
     index: TileIndex,
     model: Model,
     /// The current state and weights; held for the whole of an `apply`, so writers queue.
@@ -191,6 +228,17 @@ impl Session {
         exposure: Option<f32>,
         persistence: Persistence,
     ) -> Result<(Session, Option<Restored>), SessionError> {
+        Session::open_with(bake, model, exposure, persistence, LiveOptions::default())
+    }
+
+    /// `open` with `options` (the PNG tolerance).
+    pub fn open_with(
+        bake: Bake,
+        model: Model,
+        exposure: Option<f32>,
+        persistence: Persistence,
+        options: LiveOptions,
+    ) -> Result<(Session, Option<Restored>), SessionError> {
         let authored = LightingState::initial(bake.lights.len(), bake.objects.len());
         let (state_file, restored, reset) = match persistence {
             Persistence::None => (None, None, false),
@@ -216,7 +264,7 @@ impl Session {
             Some(r) => (r.version, r.state.clone()),
             None => (0, authored),
         };
-        let session = Session::build(bake, model, exposure, version, state, state_file)?;
+        let session = Session::build(bake, model, exposure, version, state, state_file, options)?;
         if let Some(file) = &session.state_file {
             // Written at once: a state file that cannot be written fails the start, not the
             // first change.
@@ -232,33 +280,55 @@ impl Session {
         version: u64,
         state: LightingState,
         state_file: Option<StateFile>,
+        options: LiveOptions,
     ) -> Result<Session, SessionError> {
+        let bake = Arc::new(bake);
         let index = TileIndex::new(&bake);
         let weights = term_weights(&bake, &state, model);
         let tile_count = bake.atlas.tile_count() as u32;
+        let direct: Vec<Arc<Vec<f32>>> = (0..tile_count)
+            .into_par_iter()
+            .map(|tile| {
+                Arc::new(compose::compose_tile_vec(
+                    &bake,
+                    &index,
+                    &weights,
+                    &state.visible,
+                    tile,
+                ))
+            })
+            .collect();
+        let direct_slices: Vec<&[f32]> = direct.iter().map(|t| t.as_slice()).collect();
+        let bounce = LiveBounce::new(&bake, &direct_slices, &state.visible);
         let tiles_rgba: Vec<Vec<f32>> = (0..tile_count)
             .into_par_iter()
-            .map(|tile| compose::compose_tile_vec(&bake, &index, &weights, &state.visible, tile))
+            .map(|tile| final_tile(&bake, bounce.as_ref().map(|b| b.cells()), tile, &direct[tile as usize]))
             .collect();
-        let bounce = LiveBounce::new(&bake, &tiles_rgba, &state.visible);
-        let tiles_rgba: Vec<Vec<f32>> = match &bounce {
-            Some(live) => (0..tile_count)
-                .into_par_iter()
-                .map(|tile| live.tile(&bake, tile, Some(&tiles_rgba[tile as usize]), None))
-                .collect(),
-            None => tiles_rgba,
-        };
         let default_exposure = match exposure {
             Some(e) => validate_exposure(e)?,
             None => encode::auto_exposure(&compose::assemble(bake.atlas, &tiles_rgba).rgba),
         };
+        let tile_slices: Vec<&[f32]> = tiles_rgba.iter().map(Vec::as_slice).collect();
+        let no_cells = Vec::new();
+        let (read_cells, cells) = match &bounce {
+            Some(live) => (live.read_cells(), live.cells().as_slice()),
+            None => (&[][..], &no_cells[..]),
+        };
+        let bands = PngBands::new(
+            options.png_tolerance,
+            default_exposure,
+            &tile_slices,
+            read_cells,
+            cells,
+        );
         let size = bake.atlas.tile_size;
         let entries: Vec<TileEntry> = tiles_rgba
             .into_par_iter()
             .enumerate()
             .map(|(tile, rgba)| {
-                let png = tile_png(size, &rgba, default_exposure, || format!("tile {tile}"))?;
-                Ok(TileEntry::new(version, rgba, png, None))
+                let pixels = bands.served_pixels(tile as u32).clone();
+                let png = tile_png_of(size, &pixels, || format!("tile {tile}"))?;
+                Ok(TileEntry::with_png(version, rgba, ServedPng { png, pixels, version }))
             })
             .collect::<Result<_, SessionError>>()?;
         let (events, _) = broadcast::channel(EVENT_BUFFER);
@@ -271,10 +341,13 @@ impl Session {
             writer: Mutex::new(Writer {
                 state,
                 weights,
+                direct,
                 bounce,
+                bands,
             }),
             tiles: TileStore::starting_at(version, entries),
             bake,
+            options,
             index,
             model,
             default_exposure,
@@ -283,6 +356,11 @@ impl Session {
             epoch,
             state_file,
         })
+    }
+
+    /// How this session serves what it composes.
+    pub fn options(&self) -> LiveOptions {
+        self.options
     }
 
     /// This start's epoch: a content tag is `EPOCH-VERSION`.
@@ -354,7 +432,7 @@ impl Session {
                 }
                 other => other,
             };
-            let target = state::resolve(&self.bake, &named.name, change)?;
+            let target = state::resolve(&*self.bake, &named.name, change)?;
             state::apply(&mut next, target, change);
         }
         let started = Instant::now();
@@ -376,7 +454,7 @@ impl Session {
             &writer.state.visible,
             &next.visible,
         );
-        let new_direct: Vec<(u32, Vec<f32>)> = direct_dirty
+        let new_direct: Vec<(u32, Arc<Vec<f32>>)> = direct_dirty
             .par_iter()
             .map(|&tile| {
                 let rgba = compose::compose_tile_vec(
@@ -386,14 +464,14 @@ impl Session {
                     &next.visible,
                     tile,
                 );
-                (tile, rgba)
+                (tile, Arc::new(rgba))
             })
             .collect();
         // Bounced light moves wherever the direct light or the visibility moved it.
         let plan = writer
             .bounce
             .as_ref()
-            .map(|live| live.plan(&self.bake, &new_direct, &next.visible));
+            .map(|live| live.plan(&self.bake, &writer.direct, &new_direct, &next.visible));
         let mut dirty = direct_dirty;
         if let Some(plan) = &plan {
             dirty.extend_from_slice(&plan.dirty_tiles);
@@ -401,37 +479,54 @@ impl Session {
             dirty.dedup();
         }
         let version = self.tiles.version() + 1;
-        let size = self.bake.atlas.tile_size;
-        let updates: Vec<(u32, TileEntry)> = dirty
+        let cells = plan.as_ref().map(|p| &p.cells);
+        let read_cells = writer.bounce.as_ref().map(|live| live.read_cells());
+        let writer_ref = &*writer;
+        let updates: Vec<(u32, TileEntry, Option<Checked>)> = dirty
             .par_iter()
             .map(|&tile| {
-                let direct = new_direct
+                let fresh = new_direct
                     .binary_search_by_key(&tile, |(t, _)| *t)
                     .ok()
-                    .map(|i| new_direct[i].1.as_slice());
-                let rgba = match &writer.bounce {
-                    Some(live) => live.tile(&self.bake, tile, direct, plan.as_ref()),
-                    // Without bounced light every dirty tile was recomposited above.
-                    None => direct.map(<[f32]>::to_vec).unwrap_or_else(|| {
-                        compose::compose_tile_vec(
-                            &self.bake,
-                            &self.index,
-                            &weights,
-                            &next.visible,
-                            tile,
-                        )
-                    }),
-                };
-                let png = tile_png(size, &rgba, self.default_exposure, || {
-                    format!("tile {:?}", self.bake.atlas.tile_coords(tile))
-                })?;
+                    .map(|i| new_direct[i].1.clone());
+                let direct_changed = fresh.is_some();
+                let direct = fresh.unwrap_or_else(|| writer_ref.direct[tile as usize].clone());
+                let reads: &[u32] = read_cells.map_or(&[], |r| r[tile as usize].as_slice());
+                let cell_values: &[[f32; 3]] = cells.map_or(&[], |c| c.as_slice());
                 let previous = self.tiles.tile(tile as usize).map(|(_, entry)| entry);
-                Ok((
-                    tile,
-                    TileEntry::new(version, rgba, png, previous.as_deref()),
-                ))
+                let served = previous.as_ref().map(|e| e.served_png()).unwrap_or_default();
+                if !direct_changed && !writer_ref.bands.may_have_left(tile, reads, cell_values) {
+                    // No texel can have left its band: the PNG stands, the texels wait.
+                    let (bake, cells) = (self.bake.clone(), cells.cloned());
+                    let compute = Box::new(move || final_tile(&bake, cells.as_ref(), tile, &direct));
+                    let entry = TileEntry::deferred(version, compute, served);
+                    return Ok((tile, entry, None));
+                }
+                let rgba = final_tile(&self.bake, cells, tile, &direct);
+                let checked = writer_ref.bands.check(tile, &rgba, reads, cell_values);
+                let entry = match &checked.resend {
+                    None => TileEntry::with_png(version, rgba, served),
+                    Some(pixels) => {
+                        let png = tile_png_of(self.bake.atlas.tile_size, pixels, || {
+                            format!("tile {:?}", self.bake.atlas.tile_coords(tile))
+                        })?;
+                        let pixels = pixels.clone();
+                        TileEntry::with_png(version, rgba, ServedPng { png, pixels, version })
+                    }
+                };
+                Ok((tile, entry, Some(checked)))
             })
             .collect::<Result<_, SessionError>>()?;
+        let mut checks = Vec::new();
+        let updates: Vec<(u32, TileEntry)> = updates
+            .into_iter()
+            .map(|(tile, entry, checked)| {
+                if let Some(checked) = checked {
+                    checks.push((tile, checked));
+                }
+                (tile, entry)
+            })
+            .collect();
         // On disk before anyone can see it: a change that was answered survives a kill.
         if let Some(file) = &self.state_file {
             file.write(&self.bake, version, &next)?;
@@ -450,15 +545,17 @@ impl Session {
             *current = published.clone();
             png_tiles
         };
-        let mut bounce = writer.bounce.take();
-        if let (Some(live), Some(plan)) = (bounce.as_mut(), plan) {
-            live.commit(&self.bake, plan, &new_direct);
+        if let (Some(live), Some(plan)) = (writer.bounce.as_mut(), plan) {
+            live.commit(plan);
         }
-        *writer = Writer {
-            state: next,
-            weights,
-            bounce,
-        };
+        for (tile, checked) in checks {
+            writer.bands.commit(tile, checked);
+        }
+        for (tile, rgba) in new_direct {
+            writer.direct[tile as usize] = rgba;
+        }
+        writer.state = next;
+        writer.weights = weights;
         let recomposite_ms = started.elapsed().as_secs_f64() * 1e3;
         // Sent under the writer lock, so events leave in version order. No subscriber: fine.
         let _ = self.events.send(ChangeEvent {
@@ -492,17 +589,50 @@ impl Session {
             Some(e) if e.to_bits() != self.default_exposure.to_bits() => {
                 let size = self.bake.atlas.tile_size;
                 (
-                    Bytes::from(tile_png(size, &entry.rgba, e, || format!("tile {tile}"))?),
+                    Bytes::from(tile_png(size, entry.rgba(), e, || format!("tile {tile}"))?),
                     entry.version,
                 )
             }
-            _ => (Bytes::copy_from_slice(&entry.png), entry.png_version),
+            _ => (entry.png.clone(), entry.png_version),
         };
         Ok(Some(Encoded {
             version,
             content_version,
             bytes,
         }))
+    }
+
+    /// Every tile whose served PNG changed after version `since`, read at one version: what a
+    /// client holding `since` fetches to be current (`docs/protocol.md`). When that would be
+    /// more bytes than the whole atlas's served PNG (or `since` is older than the change log),
+    /// the answer holds no tiles and says to reload the whole atlas instead.
+    pub fn png_bundle(&self, since: u64) -> Result<PngBundle, SessionError> {
+        let changes = self.tiles.png_changes_since(since);
+        let bytes: usize = changes.tiles.iter().map(|(_, t)| t.png.len()).sum();
+        // Only a large bundle can outgrow the whole atlas: look at its size only then.
+        let whole = if changes.complete_reload || bytes * 2 > self.largest_tile_bundle() {
+            let whole = self.atlas(AtlasFormat::png(self.default_exposure))?;
+            changes.complete_reload || bytes >= whole.bytes.len()
+        } else {
+            false
+        };
+        Ok(PngBundle {
+            version: changes.version,
+            since,
+            reload: whole,
+            tiles: if whole { Vec::new() } else { changes.tiles },
+        })
+    }
+
+    /// About the bytes of every tile's PNG together: what a bundle is compared against.
+    fn largest_tile_bundle(&self) -> usize {
+        // A whole-atlas PNG compresses rows across tiles: it is no larger than its tiles.
+        self.tiles
+            .snapshot()
+            .tiles
+            .iter()
+            .map(|t| t.png.len())
+            .sum()
     }
 
     /// A tile's EXR (f32, or f16 if `half`), encoded on its first request and kept.
@@ -515,7 +645,7 @@ impl Session {
             Some(bytes) => bytes,
             None => {
                 let size = self.bake.atlas.tile_size;
-                let exr = encode::encode_exr(size, size, &entry.rgba, half).map_err(|source| {
+                let exr = encode::encode_exr(size, size, entry.rgba(), half).map_err(|source| {
                     SessionError::Encode {
                         what: format!("tile {tile} as EXR"),
                         source,
@@ -533,18 +663,36 @@ impl Session {
         }))
     }
 
-    /// The store version and content version a whole-atlas request would be answered at,
-    /// without encoding anything (for `If-None-Match`).
-    pub fn atlas_versions(&self) -> (u64, u64) {
+    /// The store version and content version a whole-atlas request in `format` would be
+    /// answered at, without encoding anything (for `If-None-Match`).
+    pub fn atlas_versions(&self, format: AtlasFormat) -> (u64, u64) {
         let snapshot = self.tiles.snapshot();
-        (snapshot.version, content_version(&snapshot.tiles))
+        (snapshot.version, self.content_of(format, &snapshot.tiles))
+    }
+
+    /// Whether `format` is the served PNG: tile PNGs' exposure, whose whole atlas is made of
+    /// the tiles' served pixels (so it is the same picture as the tiles, and within the
+    /// tolerance of the exact state's encoding).
+    fn is_served_png(&self, format: AtlasFormat) -> bool {
+        format == AtlasFormat::png(self.default_exposure)
+    }
+
+    /// The version `format`'s whole atlas last changed at: the newest tile version in it
+    /// (for the served PNG, the newest PNG version).
+    fn content_of(&self, format: AtlasFormat, tiles: &[Arc<TileEntry>]) -> u64 {
+        let newest = if self.is_served_png(format) {
+            tiles.iter().map(|t| t.png_version).max()
+        } else {
+            tiles.iter().map(|t| t.version).max()
+        };
+        newest.unwrap_or(0)
     }
 
     /// The whole atlas, assembled from one snapshot of the tile store (never recomposited),
     /// encoded once per content version and format.
     pub fn atlas(&self, format: AtlasFormat) -> Result<Encoded, SessionError> {
         let snapshot = self.tiles.snapshot();
-        let content = content_version(&snapshot.tiles);
+        let content = self.content_of(format, &snapshot.tiles);
         if let Some(cached) = self
             .lock_atlas_cache()
             .get(&format)
@@ -555,12 +703,22 @@ impl Session {
                 ..cached.clone()
             });
         }
+        let atlas = self.bake.atlas;
+        if self.is_served_png(format) {
+            let pixels = served_pixels(atlas, &snapshot.tiles);
+            let bytes = encode::encode_png_pixels(atlas.width, atlas.height, &pixels)
+                .map_err(|source| SessionError::Encode {
+                    what: "the light map".into(),
+                    source,
+                })?;
+            return Ok(self.cache_atlas(format, snapshot.version, content, bytes));
+        }
         let map = compose::assemble(
-            self.bake.atlas,
+            atlas,
             &snapshot
                 .tiles
-                .iter()
-                .map(|t| t.rgba.as_slice())
+                .par_iter()
+                .map(|t| t.rgba())
                 .collect::<Vec<_>>(),
         );
         let bytes = match format {
@@ -576,13 +734,17 @@ impl Session {
             what: "the light map".into(),
             source,
         })?;
+        Ok(self.cache_atlas(format, snapshot.version, content, bytes))
+    }
+
+    /// Keeps a whole-atlas encoding for its content version (newer ones win) and answers it.
+    fn cache_atlas(&self, format: AtlasFormat, version: u64, content: u64, bytes: Vec<u8>) -> Encoded {
         let encoded = Encoded {
-            version: snapshot.version,
+            version,
             content_version: content,
             bytes: Bytes::from(bytes),
         };
         let mut cache = self.lock_atlas_cache();
-        cache.retain(|_, cached| cached.content_version >= content);
         if cache.len() >= ATLAS_CACHE_FORMATS {
             cache.clear();
         }
@@ -592,7 +754,7 @@ impl Session {
         if !newer_is_cached {
             cache.insert(format, encoded.clone());
         }
-        Ok(encoded)
+        encoded
     }
 
     fn lock_atlas_cache(&self) -> std::sync::MutexGuard<'_, HashMap<AtlasFormat, Encoded>> {
@@ -617,9 +779,23 @@ fn new_epoch(bake: &Bake) -> String {
     format!("{:012x}", xxhash_rust::xxh3::xxh3_64(seed.as_bytes()) >> 16)
 }
 
-/// The newest tile version in a snapshot: two snapshots with the same one hold the same tiles.
-fn content_version(tiles: &[Arc<TileEntry>]) -> u64 {
-    tiles.iter().map(|t| t.version).max().unwrap_or(0)
+/// The tiles' served 8-bit RGBA put together into the whole atlas.
+fn served_pixels(atlas: crate::scene::AtlasSpec, tiles: &[Arc<TileEntry>]) -> Vec<u8> {
+    let (width, height, size) = (atlas.width as usize, atlas.height as usize, atlas.tile_size as usize);
+    let mut pixels = vec![0u8; width * height * 4];
+    for (tile, entry) in tiles.iter().enumerate() {
+        let (x0, y0) = atlas.tile_origin(tile as u32);
+        let (x0, y0) = (x0 as usize, y0 as usize);
+        let columns = width.saturating_sub(x0).min(size);
+        for row in 0..size.min(height.saturating_sub(y0)) {
+            let dst = ((y0 + row) * width + x0) * 4;
+            let src = row * size * 4;
+            if let Some(line) = entry.png_pixels.get(src..src + columns * 4) {
+                pixels[dst..dst + columns * 4].copy_from_slice(line);
+            }
+        }
+    }
+    pixels
 }
 
 /// A PNG exposure must be finite and positive (`encode::Exposure`).
@@ -627,6 +803,27 @@ pub fn validate_exposure(exposure: f32) -> Result<f32, SessionError> {
     Exposure::new(exposure)
         .map(Exposure::get)
         .ok_or(SessionError::BadExposure(exposure))
+}
+
+/// Tile `tile`'s final RGBA: its direct light plus, with bounced light, what its texels read
+/// of the per-cell bounced light `cells`.
+fn final_tile(bake: &Bake, cells: Option<&Arc<Vec<[f32; 3]>>>, tile: u32, direct: &[f32]) -> Vec<f32> {
+    match (bake.indirect.as_ref(), cells) {
+        (Some(indirect), Some(cells)) => {
+            compose::bounce::add_bounced_to_tile(bake.atlas, &indirect.field, cells, tile, direct)
+        }
+        _ => direct.to_vec(),
+    }
+}
+
+/// PNG bytes of one tile's 8-bit RGBA; an error says which tile (`tile` names it).
+fn tile_png_of(size: u32, pixels: &[u8], tile: impl FnOnce() -> String) -> Result<Bytes, SessionError> {
+    encode::encode_png_pixels(size, size, pixels)
+        .map(Bytes::from)
+        .map_err(|source| SessionError::Encode {
+            what: format!("{} as PNG", tile()),
+            source,
+        })
 }
 
 /// One tile's RGBA as PNG at `exposure`; an error says which tile (`tile` names it).

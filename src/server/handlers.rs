@@ -137,7 +137,7 @@ async fn atlas(
     headers: &HeaderMap,
     content_type: &'static str,
 ) -> Result<Response, ApiError> {
-    let (version, content_version) = app.session.atlas_versions();
+    let (version, content_version) = app.session.atlas_versions(format);
     if etag_matches(&app, headers, content_version) {
         return Ok(not_modified(&app, version, content_version));
     }
@@ -222,6 +222,37 @@ pub async fn changes(
         &changes.png_tiles,
         changes.complete_reload,
     )))
+}
+
+/// `GET /api/bundle?since=V`: the tiles whose served PNG changed after V, in one body
+/// (`server::bundle`). With `If-None-Match` naming V (`"EPOCH-V"`) and nothing changed
+/// since, 304.
+pub async fn bundle(
+    State(app): State<Arc<AppState>>,
+    mut params: QueryParams,
+    headers: HeaderMap,
+) -> Result<Response, ApiError> {
+    let since = params.since()?;
+    params.finish()?;
+    let worker = app.clone();
+    let bundle = tokio::task::spawn_blocking(move || worker.session.png_bundle(since))
+        .await
+        .map_err(|e| ApiError::internal(format!("the bundle task failed: {e}")))??;
+    let unchanged = bundle.tiles.is_empty() && !bundle.reload;
+    if unchanged && etag_matches(&app, &headers, since) {
+        return Ok(not_modified(&app, bundle.version, since));
+    }
+    let body = super::bundle::encode(app.session.bake().atlas, &bundle);
+    let headers = version_headers(&app, bundle.version, bundle.version);
+    Ok((
+        headers,
+        [(
+            header::CONTENT_TYPE,
+            HeaderValue::from_static(super::bundle::CONTENT_TYPE),
+        )],
+        body,
+    )
+        .into_response())
 }
 
 pub async fn no_route(method: Method, uri: Uri) -> ApiError {

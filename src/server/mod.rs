@@ -11,6 +11,7 @@
 //! business (`src/cli/`).
 
 pub mod api;
+pub mod bundle;
 pub mod error;
 pub mod events;
 pub mod glb;

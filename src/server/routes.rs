@@ -16,6 +16,7 @@
 //! | GET    | /api/tiles/{tx}/{ty}.png    | one tile (`?exposure=E`), ETag, 304             |
 //! | GET    | /api/tiles/{tx}/{ty}.exr    | one tile (`?half=true`), ETag, 304              |
 //! | GET    | /api/changes?since=V        | `{"version", "tiles", "complete_reload"}`       |
+//! | GET    | /api/bundle?since=V         | every tile PNG changed after V, one body, 304   |
 //! | GET    | /api/events                 | server-sent events, one per change              |
 //! | GET    | /metrics                    | Prometheus text                                 |
 //! | GET    | /                           | the preview page (`web/index.html`, embedded)   |
@@ -63,6 +64,7 @@ pub fn router_with(app: Arc<AppState>, guard: Arc<Guard>) -> Router {
         // axum 0.8 cannot capture "{ty}.png": the handler splits "{file}" itself.
         .route("/api/tiles/{tx}/{file}", get(handlers::tile))
         .route("/api/changes", get(handlers::changes))
+        .route("/api/bundle", get(handlers::bundle))
         .route("/api/events", get(events::stream))
         .route("/metrics", get(metrics::render))
         .route("/", get(preview::index))

@@ -3,12 +3,15 @@
 //
 // Two pages are opened side by side. A light is switched off by clicking its checkbox in the
 // first, and the test asserts that
-//   1. the requests the first page made after the click were the PATCH and one GET of each
-//      tile the PATCH answer listed as dirty, nothing else;
-//   2. the atlas view's pixels (canvas readback) changed inside those tiles only, and are
-//      now exactly the server's whole light map (fetched by a third, helper page);
+//   1. the requests the first page made after the click were the PATCH and one GET of the
+//      change bundle (GET /api/bundle?since=V, with If-None-Match), nothing else;
+//   2. the atlas view's pixels (canvas readback) changed inside the tiles the PATCH answer
+//      listed as re-sent (`png_tiles`) only, and are now exactly the server's whole light
+//      map (fetched by a third, helper page);
 //   3. the second page shows the same pixels and the light as off; and the other way round
-//      when the second page switches it back on.
+//      when the second page switches it back on, after which both are within the PNG
+//      tolerance (one 8-bit step) of the first light map.
+// A bundle answer held back until after a newer change never paints over the newer tiles.
 // It also checks that the 3D view holds every mesh of scene.glb and orbits and zooms.
 // Then every light and object is toggled off and on from the first page to measure bytes sent
 // per toggle (against the whole light map as PNG) and the time from click to tiles on screen.
@@ -158,8 +161,26 @@ async function clickAndFollow(page, selector) {
   return { applied, recording, times };
 }
 
-const expectedRequests = (patchPath, tiles) =>
-  [`PATCH ${patchPath}`, ...tiles.map(([tx, ty]) => `GET /api/tiles/${tx}/${ty}.png`)].sort();
+/** The requests a change should cost: its PATCH and one bundle since the version shown. */
+function assertChangeRequests(requests, patchPath, what) {
+  const described = requests.map(describe).sort();
+  assert.equal(described.length, 2, `${what}: ${described.join(', ')}`);
+  assert.equal(described[0], `GET /api/bundle?since=${new URL(requests.find((r) => r.method() === 'GET').url()).searchParams.get('since')}`, what);
+  assert.equal(described[1], `PATCH ${patchPath}`, what);
+  const bundle = requests.find((r) => r.method() === 'GET');
+  assert.match(bundle.headers()['if-none-match'] ?? '', /^"[0-9a-f]+-\d+"$/, `${what}: the bundle request names the version it holds`);
+}
+
+/** The largest difference between two RGBA images, byte by byte. */
+function largestDifference(a, b) {
+  assert.equal(a.length, b.length);
+  let largest = 0;
+  for (let i = 0; i < a.length; i += 1) largest = Math.max(largest, Math.abs(a[i] - b[i]));
+  return largest;
+}
+
+// The server's default --png-tolerance.
+const PNG_TOLERANCE = 1;
 
 test('the preview follows a light switched off, tile by tile, in both pages', async () => {
   const scene = await (await fetch(`${base}/api/scene`)).json();
@@ -191,17 +212,13 @@ test('the preview follows a light switched off, tile by tile, in both pages', as
   );
   await first.waitForTimeout(SETTLE_MS);
   recording.stop();
-  const dirty = applied.dirty_tiles;
+  const dirty = applied.png_tiles;
   const dirtyKeys = new Set(dirty.map(([tx, ty]) => `${tx},${ty}`));
   assert.ok(dirty.length > 0 && dirty.length < atlas.tiles_x * atlas.tiles_y,
-    `switching ${light.name} off should dirty some tiles but not all (${dirty.length})`);
+    `switching ${light.name} off should re-send some tiles but not all (${dirty.length})`);
 
-  // 1. Exactly the PATCH and one GET per dirty tile.
-  assert.deepEqual(
-    recording.requests.map(describe).sort(),
-    expectedRequests(`/api/lights/${encodeURIComponent(light.name)}`, dirty),
-    'the first page\'s requests after the click',
-  );
+  // 1. Exactly the PATCH and one bundle.
+  assertChangeRequests(recording.requests, `/api/lights/${encodeURIComponent(light.name)}`, 'the first page\'s requests after the click');
   const patch = recording.requests.find((r) => r.method() === 'PATCH');
   assert.deepEqual(JSON.parse(patch.postData()), { on: false });
 
@@ -228,7 +245,10 @@ test('the preview follows a light switched off, tile by tile, in both pages', as
     [back.applied.version, checkbox],
     POLL,
   );
-  assert.ok((await readAtlas(first)).equals(before), 'switched back on, the first page should show the first light map');
+  const backPixels = await readAtlas(first);
+  assert.ok(backPixels.equals((await serverLightmap(helper)).pixels), 'switched back on, the first page shows the server\'s light map');
+  assert.ok((await readAtlas(second)).equals(backPixels), 'switched back on, both pages show the same');
+  assert.ok(largestDifference(backPixels, before) <= PNG_TOLERANCE, 'switched back on, the first light map within the PNG tolerance');
   await first.screenshot({ path: path.join(artifacts, '4-first-page-light-back-on.png') });
 
   // The 3D view orbits on a drag and zooms on the wheel.
@@ -270,13 +290,15 @@ test('the preview follows a light switched off, tile by tile, in both pages', as
       await first.waitForTimeout(SETTLE_MS);
       run.recording.stop();
       const patchPath = new URL(run.recording.requests.find((r) => r.method() === 'PATCH').url()).pathname;
-      assert.deepEqual(run.recording.requests.map(describe).sort(), expectedRequests(patchPath, run.applied.png_tiles), `${what} ${step}`);
+      assertChangeRequests(run.recording.requests, patchPath, `${what} ${step}`);
       const bytes = await bytesOf(run.recording.requests);
       rows.push({ what, step, tiles: run.applied.dirty_tiles.length, ...bytes, ...run.times, recomposite: run.applied.recomposite_ms });
     }
   }
   await first.screenshot({ path: path.join(artifacts, '7-first-page-after-all-toggles.png') });
-  assert.ok((await readAtlas(first)).equals(before), 'every control toggled off and on again: the first light map');
+  const end = await readAtlas(first);
+  assert.ok(end.equals((await serverLightmap(helper)).pixels), 'every control toggled off and on again: the server\'s light map');
+  assert.ok(largestDifference(end, before) <= PNG_TOLERANCE, 'every control toggled off and on again: the first light map within the PNG tolerance');
   const median = (values) => [...values].sort((a, b) => a - b)[Math.floor(values.length / 2)];
   console.log(`figure: whole light map as PNG: ${wholeBytes} B (${atlas.width}×${atlas.height}, ${atlas.tiles_x * atlas.tiles_y} tiles of ${atlas.tile_size}²)`);
   for (const row of rows) {
@@ -293,6 +315,44 @@ test('the preview follows a light switched off, tile by tile, in both pages', as
   fs.writeFileSync(path.join(artifacts, 'figures.json'), JSON.stringify({ wholeBytes, atlas, rows }, null, 2));
 
   assert.deepEqual([...first.errors, ...second.errors], [], 'errors in the pages');
+});
+
+test('a bundle answered late never paints over a newer change', async () => {
+  const scene = await (await fetch(`${base}/api/scene`)).json();
+  const light = scene.lights.find((l) => !l.static);
+  const page = await openPreview('late page');
+  const helper = await context.newPage();
+  await helper.goto(`${base}/api/health`);
+  // Hold the first bundle answer back until a second change has been made and shown.
+  let held = null;
+  let release = null;
+  const released = new Promise((resolve) => { release = resolve; });
+  await page.route('**/api/bundle*', async (route) => {
+    if (held !== null) return route.continue();
+    // The answer as the server gave it at the first change's version, delivered late.
+    const response = await route.fetch();
+    held = response;
+    await released;
+    return route.fulfill({ response });
+  });
+  const checkbox = `#light-${light.name}-on`;
+  await page.bringToFront();
+  await page.locator(checkbox).click();
+  while (held === null) await page.waitForTimeout(10);
+  // A second change, made elsewhere while the first answer is held.
+  const again = await (await fetch(`${base}/api/lights/${encodeURIComponent(light.name)}`, {
+    method: 'PATCH', headers: { 'content-type': 'application/json' }, body: JSON.stringify({ on: true }),
+  })).json();
+  release();
+  await page.waitForFunction((version) => window.__relight.version >= version, again.version, POLL);
+  await page.waitForTimeout(SETTLE_MS);
+  const shown = await readAtlas(page);
+  const now = await serverLightmap(helper);
+  assert.equal(now.version, again.version);
+  assert.ok(shown.equals(now.pixels), 'the page shows the newest light map, not the held answer\'s');
+  assert.deepEqual(page.errors, [], 'errors in the page');
+  await page.close();
+  await helper.close();
 });
 
 test('the page and its files are served, and unknown files are refused', async () => {

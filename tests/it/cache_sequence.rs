@@ -4,18 +4,24 @@
 //! visibility changed; versions grow by one per state change and not at all for a no-op;
 //! every tile's version is the last change that dirtied it; refused changes change nothing;
 //! and the atlas held by the cache equals a from-scratch compose of the state, bit for bit
-//! (every 50 changes and at the end). Both models, on a bake of direct light; and with
-//! bounced light, where `png_tiles` must name exactly the tiles whose PNG changed.
+//! (every 50 changes and at the end; every change with bounced light). Both models, on a
+//! bake of direct light; and with bounced light at PNG tolerances 0 and 1, where after every
+//! change every served PNG texel is within the tolerance of the exact state's encoding, a
+//! tile's PNG is re-sent only when one of its texels would have left that band, and
+//! `png_tiles` names exactly the tiles whose PNG changed.
 
 use crate::support::{bits, expected_atlas, gallery_bake, gallery_bake_direct, Lcg};
 use relight::cache::{term_weights, Model};
 use relight::compose;
 use relight::encode;
-use relight::live::{NamedChange, Session, SessionError};
+use relight::live::{LiveOptions, NamedChange, Persistence, Session, SessionError};
 use relight::state::{self, Change, LightingState, StateError, StateNames};
 
 /// State-changing changes per run (no-ops and refused batches come on top).
 const STATE_CHANGES: usize = 500;
+
+/// With bounced light every change is checked against a fresh compose: fewer of them.
+const BOUNCED_STATE_CHANGES: usize = 200;
 
 /// A random change: a toggle, an intensity (often one already set), a visibility, or a batch.
 fn random_changes(
@@ -59,14 +65,21 @@ fn random_changes(
 /// bounced light moves nearly everywhere, and the checks are that every changed tile is
 /// reported, that `png_tiles` names exactly the tiles whose PNG bytes changed, and that a
 /// tile whose PNG did not change keeps its PNG version (its ETag).
-fn run_sequence(model: Model, seed: u64, bounced: bool) {
+fn run_sequence(model: Model, seed: u64, bounced: bool, png_tolerance: u8) {
     let bake = if bounced {
         gallery_bake()
     } else {
         gallery_bake_direct()
     };
     assert_eq!(bake.indirect.is_some(), bounced);
-    let session = Session::new(bake.clone(), model, None).expect("session");
+    let options = LiveOptions { png_tolerance };
+    let (session, _) = Session::open_with(bake.clone(), model, None, Persistence::None, options)
+        .expect("session");
+    let state_changes_wanted = if bounced {
+        BOUNCED_STATE_CHANGES
+    } else {
+        STATE_CHANGES
+    };
     let index = session.index();
     let tile_count = bake.atlas.tile_count();
     let modifiable: Vec<(usize, String)> = bake
@@ -97,10 +110,10 @@ fn run_sequence(model: Model, seed: u64, bounced: bool) {
     let mut png_total = 0usize;
 
     let mut step = 0;
-    while state_changes < STATE_CHANGES {
+    while state_changes < state_changes_wanted {
         step += 1;
         assert!(
-            step < 10 * STATE_CHANGES,
+            step < 10 * state_changes_wanted,
             "the sequence keeps changing the state"
         );
         let before = session.tiles().snapshot();
@@ -198,7 +211,7 @@ fn run_sequence(model: Model, seed: u64, bounced: bool) {
 
         // Every tile whose content changed was reported dirty.
         for (tile, (old, new)) in before.tiles.iter().zip(&after.tiles).enumerate() {
-            if bits(&old.rgba) != bits(&new.rgba) {
+            if bits(old.rgba()) != bits(new.rgba()) {
                 assert!(
                     dirty.binary_search(&(tile as u32)).is_ok(),
                     "step {step}: tile {tile} changed but was not reported dirty"
@@ -231,6 +244,7 @@ fn run_sequence(model: Model, seed: u64, bounced: bool) {
             }
         }
         png_total += applied.png_tiles.len();
+        check_served_pngs(&session, &before, &after, &applied.png_tiles, png_tolerance, step);
         // Without bounced light, every reported tile has a reason: a term on it changed
         // weight, or an object's texels on it changed visibility.
         let weights_before = term_weights(&bake, &before_state, model);
@@ -250,14 +264,10 @@ fn run_sequence(model: Model, seed: u64, bounced: bool) {
             );
         }
 
-        if step % 50 == 0 {
+        if bounced || step % 50 == 0 {
             let held = compose::assemble(
                 bake.atlas,
-                &after
-                    .tiles
-                    .iter()
-                    .map(|t| t.rgba.as_slice())
-                    .collect::<Vec<_>>(),
+                &after.tiles.iter().map(|t| t.rgba()).collect::<Vec<_>>(),
             );
             assert_eq!(
                 bits(&held.rgba),
@@ -270,11 +280,7 @@ fn run_sequence(model: Model, seed: u64, bounced: bool) {
     let snapshot = session.tiles().snapshot();
     let held = compose::assemble(
         bake.atlas,
-        &snapshot
-            .tiles
-            .iter()
-            .map(|t| t.rgba.as_slice())
-            .collect::<Vec<_>>(),
+        &snapshot.tiles.iter().map(|t| t.rgba()).collect::<Vec<_>>(),
     );
     let expected = expected_atlas(&bake, index, &expected_state, model);
     assert_eq!(
@@ -282,12 +288,12 @@ fn run_sequence(model: Model, seed: u64, bounced: bool) {
         bits(&expected.rgba),
         "the cache's atlas equals a from-scratch compose, bit for bit"
     );
-    // The cached tile PNGs are the encodings of the tiles they sit beside.
+    // The cached tile PNGs hold the pixels they are said to.
     let size = bake.atlas.tile_size;
     for (tile, entry) in snapshot.tiles.iter().enumerate() {
-        let png = encode::encode_png(size, size, &entry.rgba, session.default_exposure())
-            .expect("encode");
-        assert_eq!(entry.png, png, "tile {tile}'s PNG is its own");
+        let (width, height, pixels) = encode::decode_png(&entry.png).expect("decode");
+        assert_eq!((width, height), (size, size));
+        assert_eq!(&pixels, entry.png_pixels.as_ref(), "tile {tile}'s PNG is its own");
     }
     assert!(noops > 20 && refused > 10, "the sequence exercised every path: {state_changes} changes, {noops} no-ops, {refused} refused");
     assert!(
@@ -298,22 +304,61 @@ fn run_sequence(model: Model, seed: u64, bounced: bool) {
         png_total > 0 && png_total <= dirtied_total,
         "some PNGs change ({png_total} of {dirtied_total} recomposited tiles)"
     );
-    eprintln!("{model:?}, bounced light {bounced}: {state_changes} changes, {noops} no-ops, {refused} refused, {dirtied_total} tiles recomposited, {png_total} PNGs changed");
+    eprintln!("{model:?}, bounced light {bounced}, tolerance {png_tolerance}: {state_changes} changes, {noops} no-ops, {refused} refused, {dirtied_total} tiles recomposited, {png_total} PNGs changed");
+}
+
+/// After a change: every served tile PNG is within `tolerance` 8-bit steps of the exact
+/// state's encoding (alpha equal), and every tile re-sent had a texel that would otherwise
+/// have left that band.
+fn check_served_pngs(
+    session: &Session,
+    before: &relight::cache::Snapshot,
+    after: &relight::cache::Snapshot,
+    png_tiles: &[u32],
+    tolerance: u8,
+    step: usize,
+) {
+    let exposure = session.default_exposure();
+    let out_of_band = |served: &[u8], exact: &[u8]| {
+        served
+            .iter()
+            .zip(exact)
+            .enumerate()
+            .any(|(i, (s, e))| if i % 4 == 3 { s != e } else { s.abs_diff(*e) > tolerance })
+    };
+    for (tile, (old, new)) in before.tiles.iter().zip(&after.tiles).enumerate() {
+        let exact = encode::png_pixels(new.rgba(), exposure);
+        assert!(
+            !out_of_band(&new.png_pixels, &exact),
+            "step {step}: tile {tile} serves a texel more than {tolerance} steps from the exact encoding"
+        );
+        if png_tiles.binary_search(&(tile as u32)).is_ok() {
+            assert!(
+                out_of_band(&old.png_pixels, &exact),
+                "step {step}: tile {tile} was re-sent though every texel stayed within {tolerance}"
+            );
+        }
+    }
 }
 
 #[test]
 fn random_sequence_exact_model() {
-    run_sequence(Model::Exact, 0x5eed_0001, false);
+    run_sequence(Model::Exact, 0x5eed_0001, false, 1);
 }
 
 #[test]
 fn random_sequence_paper_model() {
-    run_sequence(Model::Poster, 0x5eed_0002, false);
+    run_sequence(Model::Poster, 0x5eed_0002, false, 0);
 }
 
 #[test]
-fn random_sequence_with_bounced_light() {
-    run_sequence(Model::Exact, 0x5eed_0003, true);
+fn random_sequence_with_bounced_light_at_tolerance_0() {
+    run_sequence(Model::Exact, 0x5eed_0003, true, 0);
+}
+
+#[test]
+fn random_sequence_with_bounced_light_at_tolerance_1() {
+    run_sequence(Model::Exact, 0x5eed_0004, true, 1);
 }
 
 #[test]
