@@ -98,13 +98,14 @@ export async function getTile(tx, ty, held, epoch) {
 /**
  * GET /api/bundle?since=V: every tile whose PNG changed after version `since`, in one
  * response (docs/protocol.md), with `If-None-Match: "EPOCH-since"` when the page knows the
- * server's epoch. Answers `{version, reload, tiles: [{tx, ty, version, image}]}`; on 304,
- * `{version: since, reload: false, tiles: []}`. `reload` means: fetch the whole light map.
+ * server's epoch. Answers `{version, whole, tiles: [{tx, ty, version, image}]}`, where
+ * `whole` is the whole light map's image when the server sent it instead of tiles (else
+ * null); on 304, `{version: since, whole: null, tiles: []}`.
  */
 export async function getBundle(since, epoch) {
   const headers = epoch ? { 'if-none-match': `"${epoch}-${since}"` } : {};
   const response = await fetch(`/api/bundle?since=${since}`, { cache: 'no-store', headers });
-  if (response.status === 304) return { version: since, reload: false, tiles: [] };
+  if (response.status === 304) return { version: since, whole: null, tiles: [] };
   if (!response.ok) throw await failure(response);
   const body = await response.arrayBuffer();
   const view = new DataView(body);
@@ -113,13 +114,15 @@ export async function getBundle(since, epoch) {
   const headerLength = view.getUint32(4, true);
   const header = JSON.parse(new TextDecoder().decode(new Uint8Array(body, 8, headerLength)));
   const start = 8 + headerLength;
+  const part = ({ offset, length }) => new Blob([new Uint8Array(body, start + offset, length)], { type: 'image/png' });
+  const whole = header.whole ? await decode(part(header.whole)) : null;
   const tiles = await Promise.all(header.tiles.map(async (tile) => ({
     tx: tile.tx,
     ty: tile.ty,
     version: tile.png_version,
-    image: await decode(new Blob([new Uint8Array(body, start + tile.offset, tile.length)], { type: 'image/png' })),
+    image: await decode(part(tile)),
   })));
-  return { version: header.version, reload: header.reload, epoch: contentEpoch(response), tiles };
+  return { version: header.version, whole, tiles };
 }
 
 /**

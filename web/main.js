@@ -6,7 +6,7 @@
 // whenever a newer version exists (its own change answered, or an event), it asks for
 // everything that changed since the version it shows in one request, GET /api/bundle?since=V
 // with If-None-Match, and patches the tiles in it into the WebGL texture (texSubImage2D) and
-// the atlas canvas; a bundle that says `reload` is answered by the whole light map.
+// the atlas canvas; a bundle may bring the whole light map instead, when that is smaller.
 //
 // Catch-ups run one at a time, and one that finds the page already at the version it was
 // asked for sends nothing: one request per change at most, fewer when changes come fast. A
@@ -64,6 +64,8 @@ async function main() {
 
   /** Versions this page's own changes made (their settings come with the answer). */
   const own = new Set();
+  /** This page's changes not yet answered. */
+  const pending = new Set();
   let loadedVersion = -1;
   /** The server's epoch (ETags are `"EPOCH-V"`), from the first full load. */
   let epoch = '';
@@ -93,17 +95,16 @@ async function main() {
     requestAnimationFrame(() => { page.lastFrameAt = performance.now(); });
   };
 
-  /** Brings the page to at least `version` with one bundle (or the whole map on `reload`). */
+  /** Brings the page to at least `version` with one bundle. */
   const catchUp = async (version) => {
     if (page.version >= version) return;
     const bundle = await api.getBundle(page.version, epoch);
-    if (bundle.reload) {
-      const lightmap = await api.getLightmap();
-      atlasView.setLightmap(lightmap.image);
-      viewer?.setLightmap(lightmap.image);
-      lightmap.image.close();
+    if (bundle.whole) {
+      atlasView.setLightmap(bundle.whole);
+      viewer?.setLightmap(bundle.whole);
+      bundle.whole.close();
       tileVersions.clear();
-      markPatched(lightmap.version, []);
+      markPatched(bundle.version, []);
       return;
     }
     const size = atlas.tile_size;
@@ -129,9 +130,14 @@ async function main() {
   };
 
   const send = async (request) => {
-    try {
-      const applied = await request();
+    const answer = request().then((applied) => {
       if (applied.changed) own.add(applied.version);
+      return applied;
+    });
+    pending.add(answer);
+    try {
+      const applied = await answer;
+      pending.delete(answer);
       // Ask for the tiles first: the panel can be updated while they are on their way.
       const patched = applied.changed ? follow(applied.version) : null;
       panel.showMessage('');
@@ -139,6 +145,7 @@ async function main() {
       panel.showChange({ version: applied.version, dirty: applied.png_tiles.length, recompositeMs: applied.recomposite_ms, own: true });
       await patched;
     } catch (error) {
+      pending.delete(answer);
       report(error);
       // Show the server's state again, so a refused change does not look applied.
       api.getState().then(showState, report);
@@ -159,6 +166,8 @@ async function main() {
     lastEventVersion = Math.max(lastEventVersion ?? 0, change.version);
     loaded.then(async () => {
       if (change.version <= loadedVersion) return;
+      // Our own change may be in flight: its answer brings its settings, so wait for it.
+      await Promise.allSettled([...pending]);
       const elsewhere = !own.has(change.version);
       if (elsewhere) panel.showChange({ version: change.version, dirty: (change.png_tiles ?? change.tiles).length, recompositeMs: null, own: false });
       await Promise.all([follow(change.version), elsewhere ? api.getState().then(showState) : null]);

@@ -93,13 +93,14 @@ pub fn run(args: &Serve) -> Result<()> {
         png_tolerance: args.png_tolerance,
     };
     let (session, restored) =
-        Session::open_with(baked, args.model, args.exposure, persistence, options)
-        .with_context(|| {
-            format!(
-                "starting the live session (state file {}; --state-file to put it elsewhere)",
-                state_path.display()
-            )
-        })?;
+        Session::open_with(baked, args.model, args.exposure, persistence, options).with_context(
+            || {
+                format!(
+                    "starting the live session (state file {}; --state-file to put it elsewhere)",
+                    state_path.display()
+                )
+            },
+        )?;
     log_restored(&state_path, restored.as_ref(), args.reset_state);
     tracing::info!(
             target: "relight",

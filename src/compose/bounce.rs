@@ -19,11 +19,14 @@ use crate::scene::AtlasSpec;
 /// condition holds, as (source cell, ray count). Entries that do not hold add exactly +0 to a
 /// bounce's sum, so leaving them out changes no bit; a state's passes then read 8 bytes an
 /// entry and no condition. Built once per visibility state (`resolve`), read by every pass.
+/// One cell's entries that hold: (source cell, ray count).
+type GatherRow = Arc<[(u32, f32)]>;
+
 #[derive(Clone, Debug)]
 pub struct ResolvedGather {
     /// Per cell, its entries that hold: (source cell, ray count). A row is shared between
     /// the states it is the same in, so re-resolving a few cells copies no other row.
-    rows: Vec<Arc<[(u32, f32)]>>,
+    rows: Vec<GatherRow>,
 }
 
 impl ResolvedGather {
@@ -38,10 +41,15 @@ impl ResolvedGather {
 
     /// This table with the rows of `cells` resolved again for `visible` (the other rows are
     /// taken as they are: their conditions do not tell the two states apart).
-    pub fn with_rows(&self, indirect: &Indirect, visible: &[bool], cells: &[u32]) -> ResolvedGather {
+    pub fn with_rows(
+        &self,
+        indirect: &Indirect,
+        visible: &[bool],
+        cells: &[u32],
+    ) -> ResolvedGather {
         let holds = holding(indirect, visible);
         let mut rows = self.rows.clone();
-        let fresh: Vec<(u32, Arc<[(u32, f32)]>)> = cells
+        let fresh: Vec<(u32, GatherRow)> = cells
             .par_iter()
             .map(|&cell| (cell, resolve_row(indirect, &holds, cell as usize)))
             .collect();
@@ -61,7 +69,7 @@ fn holding(indirect: &Indirect, visible: &[bool]) -> Vec<bool> {
         .collect()
 }
 
-fn resolve_row(indirect: &Indirect, holds: &[bool], cell: usize) -> Arc<[(u32, f32)]> {
+fn resolve_row(indirect: &Indirect, holds: &[bool], cell: usize) -> GatherRow {
     indirect
         .cell_entries(cell)
         .iter()

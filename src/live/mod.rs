@@ -9,8 +9,8 @@
 //! across restarts.
 
 pub mod bounced;
-pub mod png_band;
 pub mod persist;
+pub mod png_band;
 pub mod session;
 
 pub use persist::{PersistError, Restored, StateFile};

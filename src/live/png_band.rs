@@ -9,28 +9,33 @@
 //! The band of byte q is an interval of linear values, [low, high) = `ByteTable::band(q, t)`,
 //! so the test is exact in linear space. Checking every texel on every change would cost a
 //! stencil read and a byte look-up per texel of the atlas, because bounced light moves every
-//! lit tile a little. Instead each tile keeps its **slack** s: the least distance, over its
-//! lit texels and channels, from v to the nearer edge of its band, measured when the tile was
-//! last checked, less a float margin. Between checks a tile's direct light is unchanged (a
-//! change of it is a check), and its texels read the bounced cells through convex stencils,
-//! so |v' − v| ≤ Σ w · max |c' − c| ≤ 1.001 · drift with drift the largest change of any cell
-//! the tile reads since the check (its **anchor**). While 1.001 · drift < s no texel can have
-//! left the band and the tile is not looked at; otherwise its exact texels are computed and
-//! checked, and it is re-sent only if one is out.
+//! lit tile a little. Instead a tile keeps, for each cell c its texels read, a **slack** s_c:
+//! the least distance, over the lit texels that read c and their channels, from v to the
+//! nearer edge of its band, measured when the tile was last checked, less a float margin.
+//! Between checks a tile's direct light is unchanged (a change of it is a check), and a
+//! texel reads the bounced cells through a convex stencil, so
+//! |v' − v| ≤ Σ_c w_c · |c' − c| ≤ 1.001 · max_c drift_c over the cells it reads, with drift_c
+//! the change of cell c since the check (its **anchor**). While 1.001 · drift_c < s_c for
+//! every cell, no texel can have left its band and the tile is not looked at; otherwise its
+//! exact texels are computed and checked, and it is re-sent only if one is out. Slack per
+//! cell rather than per tile keeps a dark corner from making the whole tile look fragile.
 
 use std::sync::Arc;
 
 use rayon::prelude::*;
 
+use crate::bake::cells::CellField;
 use crate::encode::{alpha_byte, png_pixels, ByteTable};
+use crate::scene::AtlasSpec;
 
 /// What the band knows of one served tile.
 #[derive(Clone, Debug)]
 struct ServedTile {
     /// The served PNG's 8-bit RGBA.
     pixels: Arc<Vec<u8>>,
-    /// How far (linear) any lit texel may still move before it could leave the band.
-    slack: f32,
+    /// Per cell the tile reads, how far (linear) it may still move before a texel reading
+    /// it could leave its band.
+    slack: Vec<f32>,
     /// The bounced light of each cell the tile reads, when `slack` was measured.
     anchor: Vec<[f32; 3]>,
 }
@@ -48,8 +53,40 @@ pub struct PngBands {
 pub struct Checked {
     /// New pixels to serve, or None when every texel is still in its band.
     pub resend: Option<Arc<Vec<u8>>>,
-    slack: f32,
+    slack: Vec<f32>,
     anchor: Vec<[f32; 3]>,
+}
+
+/// What a tile's texels read of the bounced light: the cells (ascending) and, per texel, the
+/// stencil they are read through. No field: the bake has no bounced light.
+#[derive(Clone, Copy)]
+pub struct TileReads<'a> {
+    pub tile: u32,
+    pub cells: &'a [u32],
+    pub field: Option<&'a CellField>,
+    pub atlas: AtlasSpec,
+}
+
+impl TileReads<'_> {
+    /// Indices into `cells` of the cells texel `local` (tile order) reads with weight > 0.
+    fn texel_cells(&self, local: usize) -> impl Iterator<Item = usize> + '_ {
+        let size = self.atlas.tile_size as usize;
+        let (x0, y0) = self.atlas.tile_origin(self.tile);
+        let (x, y) = (x0 as usize + local % size, y0 as usize + local / size);
+        let inside = x < self.atlas.width as usize && y < self.atlas.height as usize;
+        let stencil = self
+            .field
+            .filter(|_| inside)
+            .map(|field| &field.stencils[y * self.atlas.width as usize + x]);
+        stencil.into_iter().flat_map(move |stencil| {
+            stencil
+                .cells
+                .iter()
+                .zip(&stencil.weights)
+                .filter(|(_, &weight)| weight > 0)
+                .filter_map(move |(cell, _)| self.cells.binary_search(cell).ok())
+        })
+    }
 }
 
 /// The largest bound drift is multiplied by: a stencil's weights, u16 fractions of one, may
@@ -62,12 +99,12 @@ const RELATIVE_MARGIN: f32 = 1.0 / 65536.0;
 
 impl PngBands {
     /// Bands of tiles served as the exact encodings of `tiles` (RGBA, tile order), whose
-    /// texels read the bounced light of `read_cells[tile]`, now `cells`.
-    pub fn new(
+    /// texels read the bounced light as `reads(tile)` says, now `cells`.
+    pub fn new<'a>(
         tolerance: u8,
         exposure: f32,
         tiles: &[&[f32]],
-        read_cells: &[Vec<u32>],
+        reads: impl Fn(u32) -> TileReads<'a> + Sync,
         cells: &[[f32; 3]],
     ) -> PngBands {
         let table = ByteTable::new(exposure);
@@ -75,12 +112,14 @@ impl PngBands {
             .par_iter()
             .enumerate()
             .map(|(tile, rgba)| {
+                let reads = reads(tile as u32);
                 let pixels = png_pixels(rgba, exposure);
-                let slack = slack(&table, tolerance, rgba, &pixels).unwrap_or(0.0);
+                let slack = slack(&table, tolerance, rgba, &pixels, &reads)
+                    .unwrap_or_else(|| vec![0.0; reads.cells.len()]);
                 ServedTile {
                     pixels: Arc::new(pixels),
                     slack,
-                    anchor: anchor(read_cells.get(tile).map_or(&[], Vec::as_slice), cells),
+                    anchor: anchor(reads.cells, cells),
                 }
             })
             .collect();
@@ -96,31 +135,29 @@ impl PngBands {
     }
 
     /// Whether tile `tile`'s texels may have left their band now that the bounced light of
-    /// the cells it reads (`read_cells`) is `cells`: drift since its check ≥ its slack.
+    /// the cells it reads (`read_cells`) is `cells`: some cell drifted by its slack or more.
     pub fn may_have_left(&self, tile: u32, read_cells: &[u32], cells: &[[f32; 3]]) -> bool {
         let served = &self.tiles[tile as usize];
-        let mut drift = 0.0f32;
-        for (&cell, old) in read_cells.iter().zip(&served.anchor) {
-            let new = cells[cell as usize];
-            for channel in 0..3 {
-                drift = drift.max((new[channel] - old[channel]).abs());
-            }
-        }
-        !(drift * STENCIL_SUM < served.slack)
+        read_cells
+            .iter()
+            .zip(&served.anchor)
+            .zip(&served.slack)
+            .any(|((&cell, old), &slack)| {
+                let new = cells[cell as usize];
+                let drift = (0..3)
+                    .map(|channel| (new[channel] - old[channel]).abs())
+                    .fold(0.0f32, f32::max);
+                // NaN drift counts as having left: a look settles it.
+                drift * STENCIL_SUM >= slack || drift.is_nan()
+            })
     }
 
-    /// Checks tile `tile`'s exact texels `rgba` against what it serves; re-sends the exact
+    /// Checks a tile's exact texels `rgba` against what it serves; re-sends the exact
     /// encoding when any texel is out of its band (or its alpha changed).
-    pub fn check(
-        &self,
-        tile: u32,
-        rgba: &[f32],
-        read_cells: &[u32],
-        cells: &[[f32; 3]],
-    ) -> Checked {
-        let served = &self.tiles[tile as usize];
-        let anchor = anchor(read_cells, cells);
-        if let Some(slack) = slack(&self.table, self.tolerance, rgba, &served.pixels) {
+    pub fn check(&self, reads: &TileReads, rgba: &[f32], cells: &[[f32; 3]]) -> Checked {
+        let served = &self.tiles[reads.tile as usize];
+        let anchor = anchor(reads.cells, cells);
+        if let Some(slack) = slack(&self.table, self.tolerance, rgba, &served.pixels, reads) {
             return Checked {
                 resend: None,
                 slack,
@@ -128,7 +165,8 @@ impl PngBands {
             };
         }
         let pixels = png_pixels(rgba, self.table.exposure());
-        let slack = slack(&self.table, self.tolerance, rgba, &pixels).unwrap_or(0.0);
+        let slack = slack(&self.table, self.tolerance, rgba, &pixels, reads)
+            .unwrap_or_else(|| vec![0.0; reads.cells.len()]);
         Checked {
             resend: Some(Arc::new(pixels)),
             slack,
@@ -157,13 +195,21 @@ fn anchor(read_cells: &[u32], cells: &[[f32; 3]]) -> Vec<[f32; 3]> {
     read_cells.iter().map(|&c| cells[c as usize]).collect()
 }
 
-/// The slack of texels `rgba` served as `pixels`, or None when a texel is out of its band.
-fn slack(table: &ByteTable, tolerance: u8, rgba: &[f32], pixels: &[u8]) -> Option<f32> {
-    let mut least = f32::INFINITY;
-    for (texel, served) in rgba.chunks_exact(4).zip(pixels.chunks_exact(4)) {
+/// Per cell of `reads`, the slack of the texels `rgba` (served as `pixels`) that read it; None
+/// when a texel is out of its band.
+fn slack(
+    table: &ByteTable,
+    tolerance: u8,
+    rgba: &[f32],
+    pixels: &[u8],
+    reads: &TileReads,
+) -> Option<Vec<f32>> {
+    let mut cell_slack = vec![f32::INFINITY; reads.cells.len()];
+    for (local, (texel, served)) in rgba.chunks_exact(4).zip(pixels.chunks_exact(4)).enumerate() {
         if alpha_byte(texel[3]) != served[3] {
             return None;
         }
+        let mut least = f32::INFINITY;
         for channel in 0..3 {
             let value = texel[channel];
             let (low, high) = table.band(served[channel], tolerance);
@@ -177,23 +223,53 @@ fn slack(table: &ByteTable, tolerance: u8, rgba: &[f32], pixels: &[u8]) -> Optio
             if !inside {
                 return None;
             }
-            // Hidden texels take no bounced light: only a check can move them.
-            if texel[3] == 0.0 {
-                continue;
-            }
             let distance = (value - low).min(high - value);
             if distance.is_finite() {
                 let margin = RELATIVE_MARGIN * (value.abs() + distance);
                 least = least.min(distance - margin);
             }
         }
+        // Hidden texels take no bounced light: only a check can move them.
+        if texel[3] == 0.0 {
+            continue;
+        }
+        for index in reads.texel_cells(local) {
+            cell_slack[index] = cell_slack[index].min(least.max(0.0));
+        }
     }
-    Some(least.max(0.0))
+    Some(cell_slack)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::bake::cells::Stencil;
+
+    /// A 2×2 atlas of one 2×2 tile whose texels read cell `read[i]` alone (or nothing).
+    fn field(read: [Option<u32>; 4]) -> (CellField, AtlasSpec) {
+        let stencils = read
+            .iter()
+            .map(|cell| match cell {
+                Some(c) => Stencil {
+                    cells: [*c, 0, 0, 0],
+                    weights: [crate::bake::cells::STENCIL_ONE, 0, 0, 0],
+                },
+                None => Stencil::EMPTY,
+            })
+            .collect();
+        let field = CellField {
+            cell_size: 2,
+            cell_mesh: vec![0; 4],
+            texel_cell: vec![0; 4],
+            stencils,
+        };
+        let atlas = AtlasSpec {
+            width: 2,
+            height: 2,
+            tile_size: 2,
+        };
+        (field, atlas)
+    }
 
     fn tile(values: &[f32]) -> Vec<f32> {
         values.iter().flat_map(|&v| [v, v, v, 1.0]).collect()
@@ -203,46 +279,80 @@ mod tests {
     fn a_tile_is_resent_only_when_a_texel_leaves_its_band() {
         let exposure = 0.01;
         let table = ByteTable::new(exposure);
+        let (field, atlas) = field([Some(0); 4]);
+        let cells = [[0.0; 3]; 4];
+        let reads = TileReads {
+            tile: 0,
+            cells: &[0],
+            field: Some(&field),
+            atlas,
+        };
         let start = tile(&[10.0, 50.0, 200.0, 0.0]);
-        let bands = PngBands::new(1, exposure, &[&start], &[vec![0]], &[[0.0; 3]]);
+        let bands = PngBands::new(1, exposure, &[&start], |_| reads, &cells);
         let byte = table.byte(50.0);
         // Just inside byte + 1's upper edge, and just past it.
         let (_, high) = table.band(byte, 1);
         let inside = tile(&[10.0, high.next_down(), 200.0, 0.0]);
         let outside = tile(&[10.0, high, 200.0, 0.0]);
-        assert!(bands.check(0, &inside, &[0], &[[0.0; 3]]).resend.is_none());
-        let resent = bands.check(0, &outside, &[0], &[[0.0; 3]]).resend;
+        assert!(bands.check(&reads, &inside, &cells).resend.is_none());
+        let resent = bands.check(&reads, &outside, &cells).resend;
         assert_eq!(resent.as_deref(), Some(&png_pixels(&outside, exposure)));
-        let at_zero = PngBands::new(0, exposure, &[&start], &[vec![0]], &[[0.0; 3]]);
+        let at_zero = PngBands::new(0, exposure, &[&start], |_| reads, &cells);
         let (_, high) = table.band(byte, 0);
         let next_byte = tile(&[10.0, high, 200.0, 0.0]);
-        assert!(at_zero.check(0, &next_byte, &[0], &[[0.0; 3]]).resend.is_some());
+        assert!(at_zero.check(&reads, &next_byte, &cells).resend.is_some());
     }
 
     #[test]
-    fn drift_under_the_slack_needs_no_look_and_over_it_does() {
+    fn drift_under_a_cells_slack_needs_no_look_and_over_it_does() {
         let exposure = 0.01;
-        let start = tile(&[50.0; 4]);
-        let bands = PngBands::new(1, exposure, &[&start], &[vec![3]], &[[0.0; 3]; 4]);
-        let slack = bands.tiles[0].slack;
-        assert!(slack > 0.0 && slack.is_finite(), "slack {slack}");
+        // Texels 0 and 1 read cell 3 and are bright; texel 2 reads cell 1 and is dark (a
+        // tight band); texel 3 reads nothing.
+        let (field, atlas) = field([Some(3), Some(3), Some(1), None]);
+        let reads = TileReads {
+            tile: 0,
+            cells: &[1, 3],
+            field: Some(&field),
+            atlas,
+        };
+        let start = tile(&[200.0, 200.0, 0.5, 0.5]);
         let mut cells = [[0.0f32; 3]; 4];
+        let bands = PngBands::new(1, exposure, &[&start], |_| reads, &cells);
+        let [dark, bright] = [bands.tiles[0].slack[0], bands.tiles[0].slack[1]];
+        assert!(
+            0.0 < dark && dark < bright && bright.is_finite(),
+            "slack {dark} {bright}"
+        );
         cells[0] = [1e6; 3];
         assert!(
-            !bands.may_have_left(0, &[3], &cells),
+            !bands.may_have_left(0, reads.cells, &cells),
             "a cell the tile does not read moved"
         );
-        cells[3] = [slack * 0.5; 3];
-        assert!(!bands.may_have_left(0, &[3], &cells));
-        cells[3] = [slack; 3];
-        assert!(bands.may_have_left(0, &[3], &cells));
+        cells[3] = [(dark + bright) / 2.0; 3];
+        assert!(
+            !bands.may_have_left(0, reads.cells, &cells),
+            "the bright texels' cell moved by more than the dark texel's slack, less than theirs"
+        );
+        cells[3] = [bright; 3];
+        assert!(bands.may_have_left(0, reads.cells, &cells));
+        cells[3] = [0.0; 3];
+        cells[1] = [dark; 3];
+        assert!(bands.may_have_left(0, reads.cells, &cells));
     }
 
     #[test]
     fn an_alpha_change_is_always_resent() {
-        let start = tile(&[50.0]);
-        let bands = PngBands::new(3, 0.01, &[&start], &[vec![]], &[]);
-        let hidden = vec![50.0, 50.0, 50.0, 0.0];
-        assert!(bands.check(0, &hidden, &[], &[]).resend.is_some());
+        let (field, atlas) = field([None; 4]);
+        let reads = TileReads {
+            tile: 0,
+            cells: &[],
+            field: Some(&field),
+            atlas,
+        };
+        let start = tile(&[50.0; 4]);
+        let bands = PngBands::new(3, 0.01, &[&start], |_| reads, &[]);
+        let mut hidden = start.clone();
+        hidden[3] = 0.0;
+        assert!(bands.check(&reads, &hidden, &[]).resend.is_some());
     }
 }

@@ -34,8 +34,8 @@ use thiserror::Error;
 use tokio::sync::broadcast;
 
 use super::bounced::LiveBounce;
-use super::png_band::{Checked, PngBands};
 use super::persist::{PersistError, Restored, StateFile};
+use super::png_band::{Checked, PngBands, TileReads};
 use crate::bake::Bake;
 use crate::cache::tile_store::Changes;
 use crate::cache::{
@@ -153,8 +153,8 @@ pub struct Encoded {
 pub struct PngBundle {
     pub version: u64,
     pub since: u64,
-    /// The client should fetch the whole atlas instead (`tiles` is then empty).
-    pub reload: bool,
+    /// The whole atlas's served PNG, when it is smaller than the tiles (`tiles` is then empty).
+    pub whole: Option<Bytes>,
     /// (tile, entry), ascending by tile.
     pub tiles: Vec<(u32, Arc<TileEntry>)>,
 }
@@ -302,7 +302,14 @@ impl Session {
         let bounce = LiveBounce::new(&bake, &direct_slices, &state.visible);
         let tiles_rgba: Vec<Vec<f32>> = (0..tile_count)
             .into_par_iter()
-            .map(|tile| final_tile(&bake, bounce.as_ref().map(|b| b.cells()), tile, &direct[tile as usize]))
+            .map(|tile| {
+                final_tile(
+                    &bake,
+                    bounce.as_ref().map(|b| b.cells()),
+                    tile,
+                    &direct[tile as usize],
+                )
+            })
             .collect();
         let default_exposure = match exposure {
             Some(e) => validate_exposure(e)?,
@@ -310,15 +317,14 @@ impl Session {
         };
         let tile_slices: Vec<&[f32]> = tiles_rgba.iter().map(Vec::as_slice).collect();
         let no_cells = Vec::new();
-        let (read_cells, cells) = match &bounce {
-            Some(live) => (live.read_cells(), live.cells().as_slice()),
-            None => (&[][..], &no_cells[..]),
-        };
+        let cells = bounce
+            .as_ref()
+            .map_or(&no_cells, |live| live.cells().as_ref());
         let bands = PngBands::new(
             options.png_tolerance,
             default_exposure,
             &tile_slices,
-            read_cells,
+            |tile| tile_reads(&bake, bounce.as_ref(), tile),
             cells,
         );
         let size = bake.atlas.tile_size;
@@ -328,7 +334,15 @@ impl Session {
             .map(|(tile, rgba)| {
                 let pixels = bands.served_pixels(tile as u32).clone();
                 let png = tile_png_of(size, &pixels, || format!("tile {tile}"))?;
-                Ok(TileEntry::with_png(version, rgba, ServedPng { png, pixels, version }))
+                Ok(TileEntry::with_png(
+                    version,
+                    rgba,
+                    ServedPng {
+                        png,
+                        pixels,
+                        version,
+                    },
+                ))
             })
             .collect::<Result<_, SessionError>>()?;
         let (events, _) = broadcast::channel(EVENT_BUFFER);
@@ -480,7 +494,6 @@ impl Session {
         }
         let version = self.tiles.version() + 1;
         let cells = plan.as_ref().map(|p| &p.cells);
-        let read_cells = writer.bounce.as_ref().map(|live| live.read_cells());
         let writer_ref = &*writer;
         let updates: Vec<(u32, TileEntry, Option<Checked>)> = dirty
             .par_iter()
@@ -491,19 +504,27 @@ impl Session {
                     .map(|i| new_direct[i].1.clone());
                 let direct_changed = fresh.is_some();
                 let direct = fresh.unwrap_or_else(|| writer_ref.direct[tile as usize].clone());
-                let reads: &[u32] = read_cells.map_or(&[], |r| r[tile as usize].as_slice());
+                let reads = tile_reads(&self.bake, writer_ref.bounce.as_ref(), tile);
                 let cell_values: &[[f32; 3]] = cells.map_or(&[], |c| c.as_slice());
                 let previous = self.tiles.tile(tile as usize).map(|(_, entry)| entry);
-                let served = previous.as_ref().map(|e| e.served_png()).unwrap_or_default();
-                if !direct_changed && !writer_ref.bands.may_have_left(tile, reads, cell_values) {
+                let served = previous
+                    .as_ref()
+                    .map(|e| e.served_png())
+                    .unwrap_or_default();
+                if !direct_changed
+                    && !writer_ref
+                        .bands
+                        .may_have_left(tile, reads.cells, cell_values)
+                {
                     // No texel can have left its band: the PNG stands, the texels wait.
                     let (bake, cells) = (self.bake.clone(), cells.cloned());
-                    let compute = Box::new(move || final_tile(&bake, cells.as_ref(), tile, &direct));
+                    let compute =
+                        Box::new(move || final_tile(&bake, cells.as_ref(), tile, &direct));
                     let entry = TileEntry::deferred(version, compute, served);
                     return Ok((tile, entry, None));
                 }
                 let rgba = final_tile(&self.bake, cells, tile, &direct);
-                let checked = writer_ref.bands.check(tile, &rgba, reads, cell_values);
+                let checked = writer_ref.bands.check(&reads, &rgba, cell_values);
                 let entry = match &checked.resend {
                     None => TileEntry::with_png(version, rgba, served),
                     Some(pixels) => {
@@ -511,7 +532,15 @@ impl Session {
                             format!("tile {:?}", self.bake.atlas.tile_coords(tile))
                         })?;
                         let pixels = pixels.clone();
-                        TileEntry::with_png(version, rgba, ServedPng { png, pixels, version })
+                        TileEntry::with_png(
+                            version,
+                            rgba,
+                            ServedPng {
+                                png,
+                                pixels,
+                                version,
+                            },
+                        )
                     }
                 };
                 Ok((tile, entry, Some(checked)))
@@ -605,22 +634,28 @@ impl Session {
     /// Every tile whose served PNG changed after version `since`, read at one version: what a
     /// client holding `since` fetches to be current (`docs/protocol.md`). When that would be
     /// more bytes than the whole atlas's served PNG (or `since` is older than the change log),
-    /// the answer holds no tiles and says to reload the whole atlas instead.
+    /// the answer holds that whole PNG instead of tiles.
     pub fn png_bundle(&self, since: u64) -> Result<PngBundle, SessionError> {
         let changes = self.tiles.png_changes_since(since);
         let bytes: usize = changes.tiles.iter().map(|(_, t)| t.png.len()).sum();
         // Only a large bundle can outgrow the whole atlas: look at its size only then.
-        let whole = if changes.complete_reload || bytes * 2 > self.largest_tile_bundle() {
+        if changes.complete_reload || bytes * 2 > self.largest_tile_bundle() {
             let whole = self.atlas(AtlasFormat::png(self.default_exposure))?;
-            changes.complete_reload || bytes >= whole.bytes.len()
-        } else {
-            false
-        };
+            // The whole atlas read after the tiles can only be newer: it is one state too.
+            if changes.complete_reload || bytes >= whole.bytes.len() {
+                return Ok(PngBundle {
+                    version: whole.version,
+                    since,
+                    whole: Some(whole.bytes),
+                    tiles: Vec::new(),
+                });
+            }
+        }
         Ok(PngBundle {
             version: changes.version,
             since,
-            reload: whole,
-            tiles: if whole { Vec::new() } else { changes.tiles },
+            whole: None,
+            tiles: changes.tiles,
         })
     }
 
@@ -706,11 +741,12 @@ impl Session {
         let atlas = self.bake.atlas;
         if self.is_served_png(format) {
             let pixels = served_pixels(atlas, &snapshot.tiles);
-            let bytes = encode::encode_png_pixels(atlas.width, atlas.height, &pixels)
-                .map_err(|source| SessionError::Encode {
+            let bytes = encode::encode_png_pixels(atlas.width, atlas.height, &pixels).map_err(
+                |source| SessionError::Encode {
                     what: "the light map".into(),
                     source,
-                })?;
+                },
+            )?;
             return Ok(self.cache_atlas(format, snapshot.version, content, bytes));
         }
         let map = compose::assemble(
@@ -738,7 +774,13 @@ impl Session {
     }
 
     /// Keeps a whole-atlas encoding for its content version (newer ones win) and answers it.
-    fn cache_atlas(&self, format: AtlasFormat, version: u64, content: u64, bytes: Vec<u8>) -> Encoded {
+    fn cache_atlas(
+        &self,
+        format: AtlasFormat,
+        version: u64,
+        content: u64,
+        bytes: Vec<u8>,
+    ) -> Encoded {
         let encoded = Encoded {
             version,
             content_version: content,
@@ -781,7 +823,11 @@ fn new_epoch(bake: &Bake) -> String {
 
 /// The tiles' served 8-bit RGBA put together into the whole atlas.
 fn served_pixels(atlas: crate::scene::AtlasSpec, tiles: &[Arc<TileEntry>]) -> Vec<u8> {
-    let (width, height, size) = (atlas.width as usize, atlas.height as usize, atlas.tile_size as usize);
+    let (width, height, size) = (
+        atlas.width as usize,
+        atlas.height as usize,
+        atlas.tile_size as usize,
+    );
     let mut pixels = vec![0u8; width * height * 4];
     for (tile, entry) in tiles.iter().enumerate() {
         let (x0, y0) = atlas.tile_origin(tile as u32);
@@ -807,7 +853,12 @@ pub fn validate_exposure(exposure: f32) -> Result<f32, SessionError> {
 
 /// Tile `tile`'s final RGBA: its direct light plus, with bounced light, what its texels read
 /// of the per-cell bounced light `cells`.
-fn final_tile(bake: &Bake, cells: Option<&Arc<Vec<[f32; 3]>>>, tile: u32, direct: &[f32]) -> Vec<f32> {
+fn final_tile(
+    bake: &Bake,
+    cells: Option<&Arc<Vec<[f32; 3]>>>,
+    tile: u32,
+    direct: &[f32],
+) -> Vec<f32> {
     match (bake.indirect.as_ref(), cells) {
         (Some(indirect), Some(cells)) => {
             compose::bounce::add_bounced_to_tile(bake.atlas, &indirect.field, cells, tile, direct)
@@ -816,8 +867,22 @@ fn final_tile(bake: &Bake, cells: Option<&Arc<Vec<[f32; 3]>>>, tile: u32, direct
     }
 }
 
+/// What tile `tile`'s texels read of the bounced light (nothing without it).
+fn tile_reads<'a>(bake: &'a Bake, bounce: Option<&'a LiveBounce>, tile: u32) -> TileReads<'a> {
+    TileReads {
+        tile,
+        cells: bounce.map_or(&[], |live| live.read_cells()[tile as usize].as_slice()),
+        field: bake.indirect.as_ref().map(|indirect| &indirect.field),
+        atlas: bake.atlas,
+    }
+}
+
 /// PNG bytes of one tile's 8-bit RGBA; an error says which tile (`tile` names it).
-fn tile_png_of(size: u32, pixels: &[u8], tile: impl FnOnce() -> String) -> Result<Bytes, SessionError> {
+fn tile_png_of(
+    size: u32,
+    pixels: &[u8],
+    tile: impl FnOnce() -> String,
+) -> Result<Bytes, SessionError> {
     encode::encode_png_pixels(size, size, pixels)
         .map(Bytes::from)
         .map_err(|source| SessionError::Encode {

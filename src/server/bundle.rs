@@ -7,14 +7,13 @@
 //! |-----------|-------------------------------------------------------------------|
 //! | 0..4      | `RLB1`                                                            |
 //! | 4..8      | N, the JSON header's length (u32)                                 |
-//! | 8..8+N    | the header: `{"version", "since", "reload", "tile_size", "tiles":  |
+//! | 8..8+N    | the header: `{"version", "since", "tile_size", "whole", "tiles":   |
 //! |           | [{"tx", "ty", "png_version", "offset", "length"}]}`               |
-//! | 8+N..     | the tiles' PNGs back to back; a tile's PNG is `length` bytes at    |
-//! |           | `offset`, counted from the end of the header                      |
+//! | 8+N..     | the PNGs back to back; each is `length` bytes at `offset`, counted |
+//! |           | from the end of the header                                        |
 //!
-//! `reload: true` (and no tiles) when the client should fetch `/api/lightmap.png` instead:
-//! its version is too old for the change log, or the tiles would be more bytes than the
-//! whole atlas.
+//! `whole` is null, or `{"offset", "length"}` of the whole atlas's served PNG, given instead
+//! of tiles when `since` is too old for the change log or the tiles would be more bytes.
 
 use bytes::{BufMut, Bytes, BytesMut};
 use serde::Serialize;
@@ -31,9 +30,15 @@ pub const CONTENT_TYPE: &str = "application/vnd.relight.bundle";
 struct Header {
     version: u64,
     since: u64,
-    reload: bool,
     tile_size: u32,
+    whole: Option<Part>,
     tiles: Vec<TilePart>,
+}
+
+#[derive(Serialize)]
+struct Part {
+    offset: usize,
+    length: usize,
 }
 
 #[derive(Serialize)]
@@ -64,11 +69,19 @@ pub fn encode(atlas: AtlasSpec, bundle: &PngBundle) -> Bytes {
             part
         })
         .collect();
+    let whole = bundle.whole.as_ref().map(|png| {
+        let part = Part {
+            offset,
+            length: png.len(),
+        };
+        offset += png.len();
+        part
+    });
     let header = Header {
         version: bundle.version,
         since: bundle.since,
-        reload: bundle.reload,
         tile_size: atlas.tile_size,
+        whole,
         tiles,
     };
     // A struct of numbers and bools always serialises.
@@ -79,6 +92,9 @@ pub fn encode(atlas: AtlasSpec, bundle: &PngBundle) -> Bytes {
     body.put_slice(&json);
     for (_, entry) in &bundle.tiles {
         body.put_slice(&entry.png);
+    }
+    if let Some(png) = &bundle.whole {
+        body.put_slice(png);
     }
     body.freeze()
 }

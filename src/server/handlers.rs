@@ -238,7 +238,7 @@ pub async fn bundle(
     let bundle = tokio::task::spawn_blocking(move || worker.session.png_bundle(since))
         .await
         .map_err(|e| ApiError::internal(format!("the bundle task failed: {e}")))??;
-    let unchanged = bundle.tiles.is_empty() && !bundle.reload;
+    let unchanged = bundle.tiles.is_empty() && bundle.whole.is_none();
     if unchanged && etag_matches(&app, &headers, since) {
         return Ok(not_modified(&app, bundle.version, since));
     }

@@ -9,7 +9,10 @@
 //! the test prints why and passes, unless `RELIGHT_REQUIRE_BROWSER` is set (CI sets it): then
 //! it fails.
 //! `RELIGHT_BROWSER_ATLAS_SIZE` and `RELIGHT_BROWSER_TILE_SIZE` change the bake (default
-//! 128 and 16), for the figures at other sizes.
+//! 128 and 16), and `RELIGHT_BROWSER_SCENE` the scene (default `scenes/cornell.gltf`), for
+//! the figures at other sizes: `RELIGHT_BROWSER_SCENE=scenes/gallery.gltf
+//! RELIGHT_BROWSER_ATLAS_SIZE=1024 RELIGHT_BROWSER_TILE_SIZE=32 cargo test --release --test it
+//! browser -- --nocapture`.
 
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
@@ -149,12 +152,14 @@ fn preview_page_in_headless_chromium() {
     }
 
     let dir = tempfile::tempdir().expect("temp dir");
-    let bake = dir.path().join("cornell.bake");
+    let bake = dir.path().join("scene.bake");
+    let scene =
+        std::env::var("RELIGHT_BROWSER_SCENE").unwrap_or_else(|_| "scenes/cornell.gltf".into());
     let atlas_size = size_from_env("RELIGHT_BROWSER_ATLAS_SIZE", 128);
     let tile_size = size_from_env("RELIGHT_BROWSER_TILE_SIZE", 16);
     let baked = Command::new(env!("CARGO_BIN_EXE_relight"))
         .arg("bake")
-        .arg(repo_path("scenes/cornell.gltf"))
+        .arg(repo_path(&scene))
         .arg("-o")
         .arg(&bake)
         .args(["--atlas-size", &atlas_size, "--tile-size", &tile_size])

@@ -73,8 +73,8 @@ fn run_sequence(model: Model, seed: u64, bounced: bool, png_tolerance: u8) {
     };
     assert_eq!(bake.indirect.is_some(), bounced);
     let options = LiveOptions { png_tolerance };
-    let (session, _) = Session::open_with(bake.clone(), model, None, Persistence::None, options)
-        .expect("session");
+    let (session, _) =
+        Session::open_with(bake.clone(), model, None, Persistence::None, options).expect("session");
     let state_changes_wanted = if bounced {
         BOUNCED_STATE_CHANGES
     } else {
@@ -244,7 +244,14 @@ fn run_sequence(model: Model, seed: u64, bounced: bool, png_tolerance: u8) {
             }
         }
         png_total += applied.png_tiles.len();
-        check_served_pngs(&session, &before, &after, &applied.png_tiles, png_tolerance, step);
+        check_served_pngs(
+            &session,
+            &before,
+            &after,
+            &applied.png_tiles,
+            png_tolerance,
+            step,
+        );
         // Without bounced light, every reported tile has a reason: a term on it changed
         // weight, or an object's texels on it changed visibility.
         let weights_before = term_weights(&bake, &before_state, model);
@@ -293,7 +300,11 @@ fn run_sequence(model: Model, seed: u64, bounced: bool, png_tolerance: u8) {
     for (tile, entry) in snapshot.tiles.iter().enumerate() {
         let (width, height, pixels) = encode::decode_png(&entry.png).expect("decode");
         assert_eq!((width, height), (size, size));
-        assert_eq!(&pixels, entry.png_pixels.as_ref(), "tile {tile}'s PNG is its own");
+        assert_eq!(
+            &pixels,
+            entry.png_pixels.as_ref(),
+            "tile {tile}'s PNG is its own"
+        );
     }
     assert!(noops > 20 && refused > 10, "the sequence exercised every path: {state_changes} changes, {noops} no-ops, {refused} refused");
     assert!(
@@ -320,11 +331,13 @@ fn check_served_pngs(
 ) {
     let exposure = session.default_exposure();
     let out_of_band = |served: &[u8], exact: &[u8]| {
-        served
-            .iter()
-            .zip(exact)
-            .enumerate()
-            .any(|(i, (s, e))| if i % 4 == 3 { s != e } else { s.abs_diff(*e) > tolerance })
+        served.iter().zip(exact).enumerate().any(|(i, (s, e))| {
+            if i % 4 == 3 {
+                s != e
+            } else {
+                s.abs_diff(*e) > tolerance
+            }
+        })
     };
     for (tile, (old, new)) in before.tiles.iter().zip(&after.tiles).enumerate() {
         let exact = encode::png_pixels(new.rgba(), exposure);

@@ -204,8 +204,13 @@ async fn changes_are_visible_to_the_next_get_in_every_format() {
                 "f16 {got} vs {want}"
             );
         }
-        // PNG at the default and at a given exposure: the pixels of encoding the compose.
-        for (query, exposure) in [("", session.default_exposure()), ("?exposure=0.05", 0.05)] {
+        // PNG at the default exposure: within the PNG tolerance of encoding the compose (the
+        // tiles' served pixels); at another exposure: the pixels of encoding the compose.
+        let tolerance = session.options().png_tolerance;
+        for (query, exposure, allowed) in [
+            ("", session.default_exposure(), tolerance),
+            ("?exposure=0.05", 0.05, 0),
+        ] {
             let response = get(&server, &format!("/api/lightmap.png{query}")).await;
             assert_eq!(header(response.headers(), "content-type"), "image/png");
             let served = encode::decode_png(&response.bytes().await.expect("body")).expect("PNG");
@@ -213,7 +218,12 @@ async fn changes_are_visible_to_the_next_get_in_every_format() {
                 &encode::encode_png(256, 256, &expected.rgba, exposure).expect("encode"),
             )
             .expect("PNG");
-            assert_eq!(served, wanted, "{model:?}: PNG{query}");
+            assert_within(
+                &served.2,
+                &wanted.2,
+                allowed,
+                &format!("{model:?}: PNG{query}"),
+            );
         }
         // Every tile, both formats.
         let state = state_from_view(bake, &state);
@@ -233,12 +243,13 @@ async fn changes_are_visible_to_the_next_get_in_every_format() {
                 .bytes()
                 .await
                 .expect("body");
-            let wanted =
-                encode::encode_png(32, 32, &want, session.default_exposure()).expect("encode");
-            assert_eq!(
-                encode::decode_png(&png).expect("PNG"),
-                encode::decode_png(&wanted).expect("PNG"),
-                "tile ({tx}, {ty}) PNG"
+            let wanted = encode::png_pixels(&want, session.default_exposure());
+            let (_, _, served) = encode::decode_png(&png).expect("PNG");
+            assert_within(
+                &served,
+                &wanted,
+                tolerance,
+                &format!("tile ({tx}, {ty}) PNG"),
             );
         }
         // A tile at another exposure, and a tile as f16.
@@ -763,4 +774,17 @@ async fn a_change_must_be_sent_as_json() {
     let state: StateView = get_json(&server, "/api/state").await;
     assert!(!state.lights[&light].on);
     assert_eq!(state.version, 1);
+}
+
+/// `served` and `wanted` (RGBA8) differ by at most `tolerance` in every colour byte and not
+/// at all in alpha.
+fn assert_within(served: &[u8], wanted: &[u8], tolerance: u8, what: &str) {
+    assert_eq!(served.len(), wanted.len(), "{what}: sizes");
+    for (i, (s, w)) in served.iter().zip(wanted).enumerate() {
+        let allowed = if i % 4 == 3 { 0 } else { tolerance };
+        assert!(
+            s.abs_diff(*w) <= allowed,
+            "{what}: byte {i} is {s}, the exact encoding's is {w} (tolerance {allowed})"
+        );
+    }
 }
