@@ -14,6 +14,7 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
+use super::png_band::{TileReads, NO_READ};
 use crate::bake::cells::{CellField, NO_CELL};
 use crate::bake::Bake;
 use crate::compose::bounce::{self, ResolvedGather};
@@ -30,6 +31,8 @@ pub struct LiveBounce {
     cell_tiles: Vec<Vec<u32>>,
     /// Per tile, the cells its texels' stencils read (ascending).
     read_cells: Vec<Vec<u32>>,
+    /// Per tile, per texel (tile order), the indices into `read_cells` of what it reads.
+    texel_reads: Vec<Vec<[u16; 4]>>,
     /// Per cell, its covered texels (ascending): `cell_texels[cell_start[c]..cell_start[c+1]]`.
     cell_start: Vec<u32>,
     cell_texels: Vec<u32>,
@@ -66,7 +69,9 @@ impl LiveBounce {
                 read_cells[tile as usize].push(cell as u32);
             }
         }
+        let texel_reads = texel_reads(bake, &indirect.field, &read_cells);
         Some(LiveBounce {
+            texel_reads,
             direct_cells,
             gather: Arc::new(gather),
             visible: visible.to_vec(),
@@ -85,9 +90,13 @@ impl LiveBounce {
         &self.cells
     }
 
-    /// Per tile, the cells its texels read.
-    pub fn read_cells(&self) -> &[Vec<u32>] {
-        &self.read_cells
+    /// What tile `tile`'s texels read of the bounced light.
+    pub fn tile_reads(&self, tile: u32) -> TileReads<'_> {
+        TileReads {
+            tile,
+            cells: &self.read_cells[tile as usize],
+            texels: &self.texel_reads[tile as usize],
+        }
     }
 
     /// The bounced light after replacing `new_direct` tiles of the direct light `direct`
@@ -216,6 +225,43 @@ fn cell_texels(bake: &Bake, field: &CellField) -> (Vec<u32>, Vec<u32>, Vec<Vec<u
         cells.dedup();
     });
     (start, texels, tile_cells)
+}
+
+/// Per tile, per texel, the indices into the tile's `read_cells` of the cells its stencil
+/// reads with weight > 0 (`NO_READ` elsewhere, and past the atlas's edge).
+fn texel_reads(bake: &Bake, field: &CellField, read_cells: &[Vec<u32>]) -> Vec<Vec<[u16; 4]>> {
+    let atlas = bake.atlas;
+    let size = atlas.tile_size as usize;
+    (0..atlas.tile_count() as u32)
+        .into_par_iter()
+        .map(|tile| {
+            let cells = &read_cells[tile as usize];
+            let (x0, y0) = atlas.tile_origin(tile);
+            (0..size * size)
+                .map(|local| {
+                    let (x, y) = (x0 as usize + local % size, y0 as usize + local / size);
+                    let mut reads = [NO_READ; 4];
+                    if x >= atlas.width as usize || y >= atlas.height as usize {
+                        return reads;
+                    }
+                    let stencil = &field.stencils[y * atlas.width as usize + x];
+                    for (slot, (cell, &weight)) in reads
+                        .iter_mut()
+                        .zip(stencil.cells.iter().zip(&stencil.weights))
+                    {
+                        if weight > 0 {
+                            // Every cell a texel reads is in its tile's list, at an index a
+                            // tile's few dozen cells keep far below NO_READ.
+                            if let Ok(index) = cells.binary_search(cell) {
+                                *slot = index.min(NO_READ as usize - 1) as u16;
+                            }
+                        }
+                    }
+                    reads
+                })
+                .collect()
+        })
+        .collect()
 }
 
 /// For every cell, the tiles that read it.

@@ -24,9 +24,7 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
-use crate::bake::cells::CellField;
 use crate::encode::{alpha_byte, png_pixels, ByteTable};
-use crate::scene::AtlasSpec;
 
 /// What the band knows of one served tile.
 #[derive(Clone, Debug)]
@@ -57,35 +55,28 @@ pub struct Checked {
     anchor: Vec<[f32; 3]>,
 }
 
-/// What a tile's texels read of the bounced light: the cells (ascending) and, per texel, the
-/// stencil they are read through. No field: the bake has no bounced light.
+/// What a tile's texels read of the bounced light: the cells (ascending) and, per texel (tile
+/// order), the indices into them of the cells its stencil reads with weight > 0
+/// (`NO_READ` for none). Empty `texels`: the bake has no bounced light.
 #[derive(Clone, Copy)]
 pub struct TileReads<'a> {
     pub tile: u32,
     pub cells: &'a [u32],
-    pub field: Option<&'a CellField>,
-    pub atlas: AtlasSpec,
+    pub texels: &'a [[u16; 4]],
 }
 
+/// An unused slot of a texel's reads.
+pub const NO_READ: u16 = u16::MAX;
+
 impl TileReads<'_> {
-    /// Indices into `cells` of the cells texel `local` (tile order) reads with weight > 0.
+    /// Indices into `cells` of the cells texel `local` reads.
     fn texel_cells(&self, local: usize) -> impl Iterator<Item = usize> + '_ {
-        let size = self.atlas.tile_size as usize;
-        let (x0, y0) = self.atlas.tile_origin(self.tile);
-        let (x, y) = (x0 as usize + local % size, y0 as usize + local / size);
-        let inside = x < self.atlas.width as usize && y < self.atlas.height as usize;
-        let stencil = self
-            .field
-            .filter(|_| inside)
-            .map(|field| &field.stencils[y * self.atlas.width as usize + x]);
-        stencil.into_iter().flat_map(move |stencil| {
-            stencil
-                .cells
-                .iter()
-                .zip(&stencil.weights)
-                .filter(|(_, &weight)| weight > 0)
-                .filter_map(move |(cell, _)| self.cells.binary_search(cell).ok())
-        })
+        self.texels
+            .get(local)
+            .into_iter()
+            .flatten()
+            .filter(|&&index| index != NO_READ)
+            .map(|&index| index as usize)
     }
 }
 
@@ -243,32 +234,12 @@ fn slack(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bake::cells::Stencil;
 
-    /// A 2×2 atlas of one 2×2 tile whose texels read cell `read[i]` alone (or nothing).
-    fn field(read: [Option<u32>; 4]) -> (CellField, AtlasSpec) {
-        let stencils = read
-            .iter()
-            .map(|cell| match cell {
-                Some(c) => Stencil {
-                    cells: [*c, 0, 0, 0],
-                    weights: [crate::bake::cells::STENCIL_ONE, 0, 0, 0],
-                },
-                None => Stencil::EMPTY,
-            })
-            .collect();
-        let field = CellField {
-            cell_size: 2,
-            cell_mesh: vec![0; 4],
-            texel_cell: vec![0; 4],
-            stencils,
-        };
-        let atlas = AtlasSpec {
-            width: 2,
-            height: 2,
-            tile_size: 2,
-        };
-        (field, atlas)
+    /// A tile of 4 texels each reading cell index `read[i]` of its cells (or nothing).
+    fn texels(read: [Option<u16>; 4]) -> Vec<[u16; 4]> {
+        read.iter()
+            .map(|index| [index.unwrap_or(NO_READ), NO_READ, NO_READ, NO_READ])
+            .collect()
     }
 
     fn tile(values: &[f32]) -> Vec<f32> {
@@ -279,13 +250,12 @@ mod tests {
     fn a_tile_is_resent_only_when_a_texel_leaves_its_band() {
         let exposure = 0.01;
         let table = ByteTable::new(exposure);
-        let (field, atlas) = field([Some(0); 4]);
+        let texels = texels([Some(0); 4]);
         let cells = [[0.0; 3]; 4];
         let reads = TileReads {
             tile: 0,
             cells: &[0],
-            field: Some(&field),
-            atlas,
+            texels: &texels,
         };
         let start = tile(&[10.0, 50.0, 200.0, 0.0]);
         let bands = PngBands::new(1, exposure, &[&start], |_| reads, &cells);
@@ -308,12 +278,11 @@ mod tests {
         let exposure = 0.01;
         // Texels 0 and 1 read cell 3 and are bright; texel 2 reads cell 1 and is dark (a
         // tight band); texel 3 reads nothing.
-        let (field, atlas) = field([Some(3), Some(3), Some(1), None]);
+        let texels = texels([Some(1), Some(1), Some(0), None]);
         let reads = TileReads {
             tile: 0,
             cells: &[1, 3],
-            field: Some(&field),
-            atlas,
+            texels: &texels,
         };
         let start = tile(&[200.0, 200.0, 0.5, 0.5]);
         let mut cells = [[0.0f32; 3]; 4];
@@ -342,12 +311,11 @@ mod tests {
 
     #[test]
     fn an_alpha_change_is_always_resent() {
-        let (field, atlas) = field([None; 4]);
+        let texels = texels([None; 4]);
         let reads = TileReads {
             tile: 0,
             cells: &[],
-            field: Some(&field),
-            atlas,
+            texels: &texels,
         };
         let start = tile(&[50.0; 4]);
         let bands = PngBands::new(3, 0.01, &[&start], |_| reads, &[]);

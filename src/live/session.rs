@@ -324,7 +324,7 @@ impl Session {
             options.png_tolerance,
             default_exposure,
             &tile_slices,
-            |tile| tile_reads(&bake, bounce.as_ref(), tile),
+            |tile| tile_reads(bounce.as_ref(), tile),
             cells,
         );
         let size = bake.atlas.tile_size;
@@ -504,7 +504,7 @@ impl Session {
                     .map(|i| new_direct[i].1.clone());
                 let direct_changed = fresh.is_some();
                 let direct = fresh.unwrap_or_else(|| writer_ref.direct[tile as usize].clone());
-                let reads = tile_reads(&self.bake, writer_ref.bounce.as_ref(), tile);
+                let reads = tile_reads(writer_ref.bounce.as_ref(), tile);
                 let cell_values: &[[f32; 3]] = cells.map_or(&[], |c| c.as_slice());
                 let previous = self.tiles.tile(tile as usize).map(|(_, entry)| entry);
                 let served = previous
@@ -868,12 +868,14 @@ fn final_tile(
 }
 
 /// What tile `tile`'s texels read of the bounced light (nothing without it).
-fn tile_reads<'a>(bake: &'a Bake, bounce: Option<&'a LiveBounce>, tile: u32) -> TileReads<'a> {
-    TileReads {
-        tile,
-        cells: bounce.map_or(&[], |live| live.read_cells()[tile as usize].as_slice()),
-        field: bake.indirect.as_ref().map(|indirect| &indirect.field),
-        atlas: bake.atlas,
+fn tile_reads(bounce: Option<&LiveBounce>, tile: u32) -> TileReads<'_> {
+    match bounce {
+        Some(live) => live.tile_reads(tile),
+        None => TileReads {
+            tile,
+            cells: &[],
+            texels: &[],
+        },
     }
 }
 
