@@ -13,6 +13,14 @@
 //! scenes/gallery.gltf` uses) and reused while current. After criterion's report, a summary
 //! prints medians of its own timing runs and the ratios.
 //!
+//! Then **a change's cost with bounced light**: the same four changes (the two spots, a small
+//! sculpture hidden, the sunlit plinth hidden) through `Session::apply` on the default
+//! 3-bounce bake and on the direct-only bake (`out/gallery_direct.bake`), each at PNG
+//! tolerance 0 and 1, interleaved round by round: median time, tiles whose linear values
+//! changed, tiles re-sent, and the bytes of the bundle a client fetches to catch up
+//! (`GET /api/bundle`), with the 3-bounce/direct ratios at each tolerance. That table alone:
+//! `RELIGHT_BENCH_BOUNCED_ONLY=1 cargo bench --bench toggle`.
+//!
 //! Run: `cargo bench --bench toggle`.
 
 use std::hint::black_box;
@@ -25,7 +33,7 @@ use relight::bake::{self, BakeOptions};
 use relight::cache::{term_weights, Model};
 use relight::compose;
 use relight::encode;
-use relight::live::{NamedChange, Session};
+use relight::live::{LiveOptions, NamedChange, Persistence, Session};
 use relight::scene::{Scene, SceneOverrides};
 use relight::state::{Change, LightingState};
 use relight::store::reuse::bake_or_reuse;
@@ -166,6 +174,11 @@ fn load_average() -> String {
 }
 
 fn main() {
+    // The bounced-cost table alone (minutes less): RELIGHT_BENCH_BOUNCED_ONLY=1.
+    if std::env::var_os("RELIGHT_BENCH_BOUNCED_ONLY").is_some() {
+        bounced_costs();
+        return;
+    }
     let setup = setup();
     let (widest, widest_dirty) = setup.lights.first().cloned().expect("a modifiable light");
     let (narrowest, narrowest_dirty) = setup.lights.last().cloned().expect("a modifiable light");
@@ -288,4 +301,161 @@ fn main() {
         rebake / toggle_narrow
     );
     println!("  rebake / recomposite: {:.0}×", rebake / atlas);
+    drop(setup);
+    bounced_costs();
+}
+
+/// One change the bounced-cost table measures: a light switched, or an object shown.
+struct Flip {
+    name: &'static str,
+    light: bool,
+}
+
+const FLIPS: [Flip; 4] = [
+    Flip {
+        name: "spot_display",
+        light: true,
+    },
+    Flip {
+        name: "spot_sculpture",
+        light: true,
+    },
+    Flip {
+        name: "sculpture_1",
+        light: false,
+    },
+    Flip {
+        name: "plinth_sun",
+        light: false,
+    },
+];
+
+/// Per flip: (milliseconds, tiles changed, tiles re-sent, bundle bytes) of each call.
+type FlipSamples = Vec<Vec<(f64, usize, usize, usize)>>;
+
+/// Sessions on the 3-bounce and the direct-only gallery at tolerances 0 and 1.
+fn bounced_costs() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let scene_path = root.join("scenes/gallery.gltf");
+    let bounced_options = BakeOptions::default();
+    let direct_options = BakeOptions {
+        bounces: 0,
+        ..bounced_options.clone()
+    };
+    let load = |cache: &str, options: &BakeOptions| {
+        bake_or_reuse(
+            &scene_path,
+            &root.join(cache),
+            &SceneOverrides::default(),
+            options,
+            &|_| {},
+        )
+        .expect("baking gallery")
+        .bake
+    };
+    let bounced = load("out/gallery.bake", &bounced_options);
+    let direct = load("out/gallery_direct.bake", &direct_options);
+    // (label, session); the bounced and direct sessions of one tolerance side by side.
+    let sessions: Vec<(String, Session)> = [0u8, 1]
+        .iter()
+        .flat_map(|&png_tolerance| {
+            [("3 bounces", &bounced), ("direct", &direct)].map(|(what, bake)| {
+                let options = LiveOptions { png_tolerance };
+                let (session, _) = Session::open_with(
+                    bake.clone(),
+                    Model::Exact,
+                    None,
+                    Persistence::None,
+                    options,
+                )
+                .expect("session");
+                (format!("{what}, tolerance {png_tolerance}"), session)
+            })
+        })
+        .collect();
+    let whole_png = sessions[1]
+        .1
+        .atlas(relight::live::AtlasFormat::png(
+            sessions[1].1.default_exposure(),
+        ))
+        .expect("whole atlas")
+        .bytes
+        .len();
+    let mut samples: Vec<FlipSamples> = vec![vec![Vec::new(); FLIPS.len()]; sessions.len()];
+    const ROUNDS: usize = 15;
+    for round in 0..ROUNDS * 2 {
+        for (flip_index, flip) in FLIPS.iter().enumerate() {
+            for (session_index, (_, session)) in sessions.iter().enumerate() {
+                let on = round % 2 == 1;
+                let change = if flip.light {
+                    Change::LightOn(on)
+                } else {
+                    Change::ObjectVisible(on)
+                };
+                let since = session.tiles().version();
+                let started = Instant::now();
+                let applied = session
+                    .apply(&[NamedChange::new(flip.name, change)])
+                    .expect("change");
+                let ms = started.elapsed().as_secs_f64() * 1e3;
+                let bundle = session.png_bundle(since).expect("bundle");
+                let bytes = relight::server::bundle::encode(session.bake().atlas, &bundle).len();
+                samples[session_index][flip_index].push((
+                    ms,
+                    applied.dirty_tiles.len(),
+                    applied.png_tiles.len(),
+                    bytes,
+                ));
+            }
+        }
+    }
+    println!(
+        "\na change's cost with bounced light (gallery {}², medians of {} changes, off and on interleaved; whole-atlas PNG {whole_png} B; load average {})",
+        bounced.atlas.width,
+        ROUNDS * 2,
+        load_average()
+    );
+    println!(
+        "  {:<16} {:<22} {:>9} {:>8} {:>8} {:>9} {:>8}",
+        "change", "bake, PNG tolerance", "ms", "changed", "re-sent", "bundle B", "of PNG"
+    );
+    let medians: Vec<Vec<[f64; 4]>> = samples
+        .iter()
+        .map(|per_flip| {
+            per_flip
+                .iter()
+                .map(|calls| {
+                    let pick = |f: fn(&(f64, usize, usize, usize)) -> f64| {
+                        median(calls.iter().map(f).collect())
+                    };
+                    [
+                        pick(|c| c.0),
+                        pick(|c| c.1 as f64),
+                        pick(|c| c.2 as f64),
+                        pick(|c| c.3 as f64),
+                    ]
+                })
+                .collect()
+        })
+        .collect();
+    for (flip_index, flip) in FLIPS.iter().enumerate() {
+        for (session_index, (label, _)) in sessions.iter().enumerate() {
+            let [ms, changed, resent, bytes] = medians[session_index][flip_index];
+            println!(
+                "  {:<16} {label:<22} {ms:>9.2} {changed:>8} {resent:>8} {bytes:>9} {:>7.1}%",
+                flip.name,
+                100.0 * bytes / whole_png as f64
+            );
+        }
+        for tolerance in [0, 1] {
+            let [bounced_ms, _, _, bounced_bytes] = medians[tolerance * 2][flip_index];
+            let [direct_ms, _, _, direct_bytes] = medians[tolerance * 2 + 1][flip_index];
+            println!(
+                "  {:<16} ratio 3 bounces / direct at tolerance {tolerance}: time {:.1}×, bytes {:.2}×",
+                flip.name,
+                bounced_ms / direct_ms,
+                bounced_bytes / direct_bytes
+            );
+        }
+    }
 }

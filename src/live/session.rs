@@ -25,6 +25,7 @@
 //! `apply` is CPU-bound and blocking: async callers run it on `spawn_blocking`.
 
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, RwLock};
 use std::time::Instant;
 
@@ -205,6 +206,8 @@ pub struct Session {
     tiles: TileStore,
     default_exposure: f32,
     atlas_cache: Mutex<HashMap<AtlasFormat, Encoded>>,
+    /// Bytes of the last whole-atlas served PNG encoded (0 before the first).
+    served_atlas_bytes: AtomicUsize,
     events: broadcast::Sender<ChangeEvent>,
     /// Drawn anew at every start: the prefix of every content tag served.
     epoch: String,
@@ -333,16 +336,8 @@ impl Session {
             .enumerate()
             .map(|(tile, rgba)| {
                 let pixels = bands.served_pixels(tile as u32).clone();
-                let png = tile_png_of(size, &pixels, || format!("tile {tile}"))?;
-                Ok(TileEntry::with_png(
-                    version,
-                    rgba,
-                    ServedPng {
-                        png,
-                        pixels,
-                        version,
-                    },
-                ))
+                let png = served_png(size, pixels, version, || format!("tile {tile}"))?;
+                Ok(TileEntry::with_png(version, rgba, png))
             })
             .collect::<Result<_, SessionError>>()?;
         let (events, _) = broadcast::channel(EVENT_BUFFER);
@@ -366,6 +361,7 @@ impl Session {
             model,
             default_exposure,
             atlas_cache: Mutex::new(HashMap::new()),
+            served_atlas_bytes: AtomicUsize::new(0),
             events,
             epoch,
             state_file,
@@ -528,19 +524,11 @@ impl Session {
                 let entry = match &checked.resend {
                     None => TileEntry::with_png(version, rgba, served),
                     Some(pixels) => {
-                        let png = tile_png_of(self.bake.atlas.tile_size, pixels, || {
-                            format!("tile {:?}", self.bake.atlas.tile_coords(tile))
+                        let atlas = self.bake.atlas;
+                        let png = served_png(atlas.tile_size, pixels.clone(), version, || {
+                            format!("tile {:?}", atlas.tile_coords(tile))
                         })?;
-                        let pixels = pixels.clone();
-                        TileEntry::with_png(
-                            version,
-                            rgba,
-                            ServedPng {
-                                png,
-                                pixels,
-                                version,
-                            },
-                        )
+                        TileEntry::with_png(version, rgba, png)
                     }
                 };
                 Ok((tile, entry, Some(checked)))
@@ -633,16 +621,20 @@ impl Session {
 
     /// Every tile whose served PNG changed after version `since`, read at one version: what a
     /// client holding `since` fetches to be current (`docs/protocol.md`). When that would be
-    /// more bytes than the whole atlas's served PNG (or `since` is older than the change log),
-    /// the answer holds that whole PNG instead of tiles.
+    /// more bytes than the whole atlas's served PNG, or a quarter of the tiles or more, or
+    /// `since` is older than the change log, the answer holds that whole PNG instead.
     pub fn png_bundle(&self, since: u64) -> Result<PngBundle, SessionError> {
         let changes = self.tiles.png_changes_since(since);
         let bytes: usize = changes.tiles.iter().map(|(_, t)| t.png.len()).sum();
-        // Only a large bundle can outgrow the whole atlas: look at its size only then.
-        if changes.complete_reload || bytes * 2 > self.largest_tile_bundle() {
+        // Only a bundle near the whole atlas's size can outgrow it: look at it only then (the
+        // size of the last one encoded is the guide; whole atlases change size slowly).
+        // A quarter of the tiles or more: one image decodes far faster than hundreds.
+        let many = changes.tiles.len() * 4 > self.bake.atlas.tile_count();
+        let guide = self.served_atlas_bytes.load(Ordering::Relaxed);
+        if changes.complete_reload || many || bytes * 2 > guide {
             let whole = self.atlas(AtlasFormat::png(self.default_exposure))?;
             // The whole atlas read after the tiles can only be newer: it is one state too.
-            if changes.complete_reload || bytes >= whole.bytes.len() {
+            if changes.complete_reload || many || bytes >= whole.bytes.len() {
                 return Ok(PngBundle {
                     version: whole.version,
                     since,
@@ -657,17 +649,6 @@ impl Session {
             whole: None,
             tiles: changes.tiles,
         })
-    }
-
-    /// About the bytes of every tile's PNG together: what a bundle is compared against.
-    fn largest_tile_bundle(&self) -> usize {
-        // A whole-atlas PNG compresses rows across tiles: it is no larger than its tiles.
-        self.tiles
-            .snapshot()
-            .tiles
-            .iter()
-            .map(|t| t.png.len())
-            .sum()
     }
 
     /// A tile's EXR (f32, or f16 if `half`), encoded on its first request and kept.
@@ -747,6 +728,8 @@ impl Session {
                     source,
                 },
             )?;
+            self.served_atlas_bytes
+                .store(bytes.len(), Ordering::Relaxed);
             return Ok(self.cache_atlas(format, snapshot.version, content, bytes));
         }
         let map = compose::assemble(
@@ -879,18 +862,24 @@ fn tile_reads(bounce: Option<&LiveBounce>, tile: u32) -> TileReads<'_> {
     }
 }
 
-/// PNG bytes of one tile's 8-bit RGBA; an error says which tile (`tile` names it).
-fn tile_png_of(
+/// A tile's 8-bit RGBA `pixels` served as PNG from `version` on; an error says which tile
+/// (`tile` names it).
+fn served_png(
     size: u32,
-    pixels: &[u8],
+    pixels: Arc<Vec<u8>>,
+    version: u64,
     tile: impl FnOnce() -> String,
-) -> Result<Bytes, SessionError> {
-    encode::encode_png_pixels(size, size, pixels)
-        .map(Bytes::from)
-        .map_err(|source| SessionError::Encode {
+) -> Result<ServedPng, SessionError> {
+    let png =
+        encode::encode_png_pixels(size, size, &pixels).map_err(|source| SessionError::Encode {
             what: format!("{} as PNG", tile()),
             source,
-        })
+        })?;
+    Ok(ServedPng {
+        png: Bytes::from(png),
+        pixels,
+        version,
+    })
 }
 
 /// One tile's RGBA as PNG at `exposure`; an error says which tile (`tile` names it).

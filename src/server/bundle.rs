@@ -13,7 +13,8 @@
 //! |           | from the end of the header                                        |
 //!
 //! `whole` is null, or `{"offset", "length"}` of the whole atlas's served PNG, given instead
-//! of tiles when `since` is too old for the change log or the tiles would be more bytes.
+//! of tiles when `since` is too old for the change log, the tiles would be more bytes, or they
+//! are a quarter of the atlas's tiles or more.
 
 use bytes::{BufMut, Bytes, BytesMut};
 use serde::Serialize;

@@ -9,7 +9,8 @@
 //! the test prints why and passes, unless `RELIGHT_REQUIRE_BROWSER` is set (CI sets it): then
 //! it fails.
 //! `RELIGHT_BROWSER_ATLAS_SIZE` and `RELIGHT_BROWSER_TILE_SIZE` change the bake (default
-//! 128 and 16), and `RELIGHT_BROWSER_SCENE` the scene (default `scenes/cornell.gltf`), for
+//! 128 and 16), `RELIGHT_BROWSER_BOUNCES` its bounces (default 3), and `RELIGHT_BROWSER_SCENE`
+//! the scene (default `scenes/cornell.gltf`), for
 //! the figures at other sizes: `RELIGHT_BROWSER_SCENE=scenes/gallery.gltf
 //! RELIGHT_BROWSER_ATLAS_SIZE=1024 RELIGHT_BROWSER_TILE_SIZE=32 cargo test --release --test it
 //! browser -- --nocapture`.
@@ -164,6 +165,7 @@ fn preview_page_in_headless_chromium() {
         .arg(&bake)
         .args(["--atlas-size", &atlas_size, "--tile-size", &tile_size])
         .args(["--area-samples", "4"])
+        .args(["--bounces", &size_from_env("RELIGHT_BROWSER_BOUNCES", 3)])
         .output()
         .expect("run relight bake");
     assert!(
