@@ -160,6 +160,9 @@ pub struct SceneView {
     pub atlas: AtlasView,
     /// The exposure tile PNGs are encoded at.
     pub png_exposure: f32,
+    /// A served PNG texel is within this many 8-bit steps of the exact state's encoding
+    /// (`--png-tolerance`; docs/protocol.md).
+    pub png_tolerance: u8,
     pub lights: Vec<LightView>,
     pub objects: Vec<ObjectView>,
     pub meshes: Vec<MeshView>,
@@ -203,6 +206,7 @@ impl SceneView {
                 tiles_y: atlas.tiles_y(),
             },
             png_exposure: session.default_exposure(),
+            png_tolerance: session.options().png_tolerance,
             bounces: bake.indirect.as_ref().map_or(0, |i| i.bounces),
             fill_ratio: bake.report.fill_ratio(atlas),
             unwrap: bake.report.unwrap.as_ref().map(|unwrap| UnwrapView {

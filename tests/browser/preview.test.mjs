@@ -179,11 +179,13 @@ function largestDifference(a, b) {
   return largest;
 }
 
-// The server's default --png-tolerance.
-const PNG_TOLERANCE = 1;
+// The server's --png-tolerance, as /api/scene reports it.
+let PNG_TOLERANCE = null;
 
 test('the preview follows a light switched off, tile by tile, in both pages', async () => {
   const scene = await (await fetch(`${base}/api/scene`)).json();
+  PNG_TOLERANCE = scene.png_tolerance;
+  assert.ok(Number.isInteger(PNG_TOLERANCE), '/api/scene says the PNG tolerance');
   const atlas = scene.atlas;
   const lights = scene.lights.filter((light) => !light.static);
   assert.ok(lights.length > 0, 'the scene needs a light that can be switched');

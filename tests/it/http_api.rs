@@ -807,6 +807,7 @@ async fn a_bundle_brings_a_client_current_in_one_request() {
     let session = server.session();
     let scene: SceneView = get_json(&server, "/api/scene").await;
     let light = first_modifiable(&scene);
+    assert_eq!(scene.png_tolerance, relight::live::DEFAULT_PNG_TOLERANCE);
     let epoch = session.epoch().to_string();
 
     // Nothing changed since 0: 304 for a client that names version 0 of this epoch, an empty
