@@ -88,6 +88,9 @@ pub struct NameHint {
     pub nearest: Vec<String>,
     /// Every name, when none is near and there are at most `ALL_NAMES_SHOWN`.
     pub all: Vec<String>,
+    /// The name is of the other kind (an object asked for as a light, or a light as an
+    /// object): the fields that kind takes, shown instead.
+    pub other_kind: Option<Box<str>>,
 }
 
 /// Most names listed when none is near.
@@ -116,6 +119,7 @@ impl NameHint {
         NameHint {
             nearest: near.into_iter().map(|(_, c)| c.to_string()).collect(),
             all,
+            other_kind: None,
         }
     }
 }
@@ -129,7 +133,9 @@ impl std::fmt::Display for NameHint {
                 .collect::<Vec<_>>()
                 .join(" or ")
         };
-        if !self.nearest.is_empty() {
+        if let Some(fields) = &self.other_kind {
+            write!(f, "; it is {fields}")
+        } else if !self.nearest.is_empty() {
             write!(f, "; did you mean {}?", quoted(&self.nearest))
         } else if !self.all.is_empty() {
             write!(
@@ -246,7 +252,13 @@ pub fn resolve(names: &dyn StateNames, name: &str, change: Change) -> Result<Tar
             let lights = names.light_names();
             let index = lights.iter().position(|(n, _)| *n == name).ok_or_else(|| {
                 let candidates: Vec<&str> = lights.iter().map(|(n, _)| *n).collect();
-                StateError::UnknownLight(name.into(), NameHint::for_name(name, &candidates))
+                let mut hint = NameHint::for_name(name, &candidates);
+                if names.object_names().contains(&name) {
+                    hint.other_kind = Some(format!(
+                        "a toggleable object: its field is visible ({name}.visible=false, or {{\"visible\": false}} over HTTP)"
+                    ).into());
+                }
+                StateError::UnknownLight(name.into(), hint)
             })?;
             if lights[index].1 {
                 return Err(StateError::StaticLight(name.into()));
@@ -260,7 +272,13 @@ pub fn resolve(names: &dyn StateNames, name: &str, change: Change) -> Result<Tar
                 .position(|n| *n == name)
                 .map(Target::Object)
                 .ok_or_else(|| {
-                    StateError::UnknownObject(name.into(), NameHint::for_name(name, &objects))
+                    let mut hint = NameHint::for_name(name, &objects);
+                    if names.light_names().iter().any(|(n, _)| *n == name) {
+                        hint.other_kind = Some(format!(
+                            "a light: its fields are on and intensity ({name}.on=false, or {{\"on\": false}} over HTTP)"
+                        ).into());
+                    }
+                    StateError::UnknownObject(name.into(), hint)
                 })
         }
     }
@@ -373,6 +391,29 @@ mod tests {
         assert_eq!(
             apply_sets(&Names, &state, &["sun.on=false".into()]),
             Err(StateError::StaticLight("sun".into()))
+        );
+    }
+
+    #[test]
+    fn a_name_of_the_other_kind_says_which_fields_it_takes() {
+        let state = LightingState::initial(2, 1);
+        let object_as_light = apply_sets(&Names, &state, &["box_a.on=false".into()])
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(
+            object_as_light.contains("no light named \"box_a\"")
+                && object_as_light.contains("toggleable object")
+                && object_as_light.contains("visible"),
+            "{object_as_light}"
+        );
+        let light_as_object = apply_sets(&Names, &state, &["lamp.visible=false".into()])
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(
+            light_as_object.contains("a light") && light_as_object.contains("on and intensity"),
+            "{light_as_object}"
         );
     }
 

@@ -135,6 +135,28 @@ struct OutputArgs {
 }
 
 impl StateOutput {
+    /// Refuses an output that cannot be written (not .exr or .png) or a bad exposure before
+    /// any work is done.
+    pub fn check(&self) -> Result<()> {
+        let extension = self
+            .output
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
+        if !matches!(extension.as_deref(), Some("exr" | "png")) {
+            bail!(
+                "the output {} must end in .exr or .png",
+                self.output.display()
+            );
+        }
+        if let Some(e) = self.output_args.exposure {
+            if encode::Exposure::new(e).is_none() {
+                bail!("--exposure {e} must be a positive number");
+            }
+        }
+        Ok(())
+    }
+
     /// Writes `map` as EXR or PNG by the output's extension, and says so on stderr.
     pub fn write(&self, map: &LightMap) -> Result<()> {
         let (output, args) = (&self.output, &self.output_args);

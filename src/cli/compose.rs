@@ -11,6 +11,7 @@ use relight::{compose, store};
 use super::args::StateOutput;
 
 pub fn run(bake_dir: &Path, model: Model, state_output: &StateOutput) -> Result<()> {
+    state_output.check()?;
     let (baked, _) = store::load(bake_dir)?;
     let initial = LightingState::initial(baked.lights.len(), baked.objects.len());
     let state = apply_sets(&baked, &initial, &state_output.sets)?;

@@ -21,6 +21,7 @@ pub fn run(
     bake_args: &BakeArgs,
     state_output: &StateOutput,
 ) -> Result<()> {
+    state_output.check()?;
     let overrides = scene_args.overrides();
     let options = bake_args.options();
     options.validate().map_err(anyhow::Error::msg)?;

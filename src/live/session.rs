@@ -106,6 +106,8 @@ pub enum SessionError {
     Encode { what: String, source: EncodeError },
     #[error(transparent)]
     Persist(#[from] PersistError),
+    #[error("the state is at version {0}, the last a version can be: versions never go back, so no further state can be numbered (start a new state file: --state-file)")]
+    VersionsExhausted(u64),
 }
 
 /// Where a session's state comes from and is saved to.
@@ -258,11 +260,16 @@ impl Session {
                 (Some(file), restored, reset)
             }
         };
+        let next = |version: u64| {
+            version
+                .checked_add(1)
+                .ok_or(SessionError::VersionsExhausted(version))
+        };
         let (version, state) = match &restored {
             // Versions keep counting after a reset or a new bake, so that none is ever reused
             // for another state or another light map.
-            Some(r) if reset => (r.version + 1, authored),
-            Some(r) if r.other_bake => (r.version + 1, r.state.clone()),
+            Some(r) if reset => (next(r.version)?, authored),
+            Some(r) if r.other_bake => (next(r.version)?, r.state.clone()),
             // The same bake and state: the version still names it.
             Some(r) => (r.version, r.state.clone()),
             None => (0, authored),
@@ -488,7 +495,10 @@ impl Session {
             dirty.sort_unstable();
             dirty.dedup();
         }
-        let version = self.tiles.version() + 1;
+        let current = self.tiles.version();
+        let version = current
+            .checked_add(1)
+            .ok_or(SessionError::VersionsExhausted(current))?;
         let cells = plan.as_ref().map(|p| &p.cells);
         let writer_ref = &*writer;
         let updates: Vec<(u32, TileEntry, Option<Checked>)> = dirty

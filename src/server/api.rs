@@ -34,19 +34,56 @@ pub struct LightPatch {
     pub intensity: Option<[f32; 3]>,
 }
 
-/// `[r, g, b]`, naming the length when there are more or fewer channels (serde's own array
-/// reader calls a fourth element "trailing characters").
+/// `[r, g, b]`, or one number for all three (as `--set NAME.intensity=2` takes), naming the
+/// length when there are more or fewer channels (serde's own array reader calls a fourth
+/// element "trailing characters").
 fn three_channels<'de, D: Deserializer<'de>>(
     deserializer: D,
 ) -> Result<Option<[f32; 3]>, D::Error> {
-    let Some(channels) = Option::<Vec<f32>>::deserialize(deserializer)? else {
-        return Ok(None);
-    };
-    <[f32; 3]>::try_from(channels)
-        .map(Some)
-        .map_err(|channels| {
-            serde::de::Error::invalid_length(channels.len(), &"3 channels [r, g, b]")
-        })
+    struct Channels;
+    impl<'de> serde::de::Visitor<'de> for Channels {
+        type Value = Option<[f32; 3]>;
+
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("3 channels [r, g, b] or one number")
+        }
+
+        fn visit_none<E: serde::de::Error>(self) -> Result<Self::Value, E> {
+            Ok(None)
+        }
+
+        fn visit_unit<E: serde::de::Error>(self) -> Result<Self::Value, E> {
+            Ok(None)
+        }
+
+        fn visit_f64<E: serde::de::Error>(self, value: f64) -> Result<Self::Value, E> {
+            Ok(Some([value as f32; 3]))
+        }
+
+        fn visit_i64<E: serde::de::Error>(self, value: i64) -> Result<Self::Value, E> {
+            Ok(Some([value as f32; 3]))
+        }
+
+        fn visit_u64<E: serde::de::Error>(self, value: u64) -> Result<Self::Value, E> {
+            Ok(Some([value as f32; 3]))
+        }
+
+        fn visit_seq<A: serde::de::SeqAccess<'de>>(
+            self,
+            mut seq: A,
+        ) -> Result<Self::Value, A::Error> {
+            let mut channels: Vec<f32> = Vec::with_capacity(3);
+            while let Some(channel) = seq.next_element::<f32>()? {
+                channels.push(channel);
+            }
+            <[f32; 3]>::try_from(channels)
+                .map(Some)
+                .map_err(|channels| {
+                    serde::de::Error::invalid_length(channels.len(), &"3 channels [r, g, b]")
+                })
+        }
+    }
+    deserializer.deserialize_any(Channels)
 }
 
 /// `PATCH /api/objects/{name}`, and one object of `POST /api/state`.

@@ -91,6 +91,7 @@ impl From<SessionError> for ApiError {
             SessionError::Encode { .. } => StatusCode::INTERNAL_SERVER_ERROR,
             // The change could not be made durable, so it was not made.
             SessionError::Persist(_) => StatusCode::SERVICE_UNAVAILABLE,
+            SessionError::VersionsExhausted(_) => StatusCode::SERVICE_UNAVAILABLE,
         };
         // The message and every cause under it, as `anyhow`'s `{:#}` would print them.
         let mut message = error.to_string();

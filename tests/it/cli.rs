@@ -219,6 +219,38 @@ fn bad_flags_are_explained() {
     assert!(!output.status.success());
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains("no light named \"nope\""), "{stderr}");
+    // An object named as a light says which field an object has.
+    let output = relight(&[
+        "rebake",
+        &scene,
+        "--atlas-size",
+        "64",
+        "--set",
+        "box_a.on=false",
+        "-o",
+        &dir.path().join("x.exr").to_string_lossy(),
+    ]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        !output.status.success() && stderr.contains("box_a.visible=false"),
+        "{stderr}"
+    );
+    // An output that cannot be written is refused before anything is loaded or composed:
+    // the missing bake and scene are not what the error names.
+    for command in ["compose", "rebake"] {
+        let output = relight(&[
+            command,
+            &dir.path().join("missing").to_string_lossy(),
+            "-o",
+            &dir.path().join("x.jpg").to_string_lossy(),
+        ]);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(
+            !output.status.success() && stderr.contains("must end in .exr or .png"),
+            "{command}: {stderr}"
+        );
+        assert!(!dir.path().join("x.jpg").exists());
+    }
     let output = relight(&[
         "compose",
         &dir.path().join("missing.bake").to_string_lossy(),

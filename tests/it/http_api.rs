@@ -591,7 +591,8 @@ async fn bad_input_is_refused_by_name_and_changes_nothing() {
         request(Method::PATCH, &light_path, r#"{"onn": false}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "unknown field `onn`"),
         request(Method::PATCH, &light_path, r#"{}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "nothing to change"),
         request(Method::PATCH, &light_path, r#"{"intensity": [1, 2]}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "invalid length 2"),
-        request(Method::PATCH, &light_path, r#"{"intensity": 2}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "invalid type"),
+        request(Method::PATCH, &light_path, r#"{"intensity": "2"}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "invalid type"),
+        request(Method::PATCH, &light_path, r#"{"intensity": -2}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "intensity"),
         request(Method::PATCH, &light_path, r#"{"intensity": [-1, 1, 1]}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "intensity"),
         request(Method::PATCH, &light_path, r#"{"intensity": [1, 1, 1e7]}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "1000000"),
         request(Method::PATCH, &light_path, r#"{"intensity": [1e39, 1, 1]}"#).refused(StatusCode::UNPROCESSABLE_ENTITY, "inf"),
@@ -954,4 +955,24 @@ async fn a_bundle_brings_a_client_current_in_one_request() {
         let error: Value = reply.json().await.expect("an error body");
         assert!(error["error"].is_string(), "{error}");
     }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn one_number_sets_every_channel_of_an_intensity() {
+    let server = start(Model::Exact).await;
+    let scene: SceneView = get_json(&server, "/api/scene").await;
+    let light = first_modifiable(&scene);
+    let path = format!("/api/lights/{light}");
+    let applied = change(&server, Method::PATCH, &path, json!({"intensity": 2})).await;
+    assert_eq!(applied.state.lights[&light].intensity, [2.0; 3]);
+    let applied = change(&server, Method::PATCH, &path, json!({"intensity": 0.5})).await;
+    assert_eq!(applied.state.lights[&light].intensity, [0.5; 3]);
+    let applied = change(
+        &server,
+        Method::POST,
+        "/api/state",
+        json!({"lights": {light.clone(): {"intensity": 3}}}),
+    )
+    .await;
+    assert_eq!(applied.state.lights[&light].intensity, [3.0; 3]);
 }

@@ -343,3 +343,50 @@ fn the_library_resumes_by_name_and_refuses_what_it_cannot_save() {
     let (session, _) = open(baked, true).expect("--reset-state starts anyway");
     assert_eq!(session.current().version, 0);
 }
+
+/// A state file at the last version there is: the state is served, but no change (and no
+/// reset) can take a version, so each is refused by name and nothing moves; versions never
+/// wrap to 0.
+#[test]
+fn versions_never_go_back_not_even_at_the_last_one() {
+    let dir = support::temp_dir();
+    let options = BakeOptions {
+        bounces: 0,
+        ..support::fast_options()
+    };
+    let (_, baked) = saved_cornell(dir.path(), &options);
+    let light = changeable_lights(&baked)[0].clone();
+    let path = dir.path().join("state.json");
+    let initial = relight::state::LightingState::initial(baked.lights.len(), baked.objects.len());
+    StateFile::new(&path, &baked)
+        .write(&baked, u64::MAX, &initial)
+        .expect("a state file at the last version");
+    let open = |reset: bool| {
+        let file = StateFile::new(&path, &baked);
+        Session::open(
+            baked.clone(),
+            Model::Exact,
+            None,
+            Persistence::File { file, reset },
+        )
+    };
+    let (session, _) = open(false).expect("the saved state is served");
+    assert_eq!(session.current().version, u64::MAX);
+    let refused = session
+        .apply(&change(&light, Change::LightOn(false)))
+        .expect_err("no version is left for a change");
+    assert!(matches!(refused, SessionError::VersionsExhausted(u64::MAX)));
+    assert!(refused.to_string().contains("--state-file"), "{refused}");
+    assert_eq!(session.current().version, u64::MAX);
+    assert_eq!(
+        session.current().state,
+        initial,
+        "a refused change moves nothing"
+    );
+    drop(session);
+    let reset = open(true).err().expect("a reset needs a version too");
+    assert!(
+        matches!(reset, SessionError::VersionsExhausted(u64::MAX)),
+        "{reset}"
+    );
+}
