@@ -20,7 +20,8 @@ pub struct SceneArgs {
     /// Exactly these lights are static (replaces the file's marks; empty for none).
     #[arg(long = "static", value_delimiter = ',', num_args = 0..)]
     static_lights: Option<Vec<String>>,
-    /// Atlas side in texels (default: the scene's relight_atlas_size, else 512).
+    /// Atlas side in texels (default: the scene's relight_atlas_size, else 512; for eval, 256,
+    /// or 64 with --quick).
     #[arg(long)]
     atlas_size: Option<u32>,
     /// Tile side in texels (default: the scene's relight_tile_size, else 32).

@@ -39,6 +39,19 @@ pub async fn scene(State(app): State<Arc<AppState>>) -> Json<SceneView> {
     Json(SceneView::new(&app.session))
 }
 
+/// `GET /api/lights`: `{"version", "lights"}`, each light as `/api/scene` lists it.
+pub async fn lights(State(app): State<Arc<AppState>>) -> Json<serde_json::Value> {
+    let scene = SceneView::new(&app.session);
+    Json(serde_json::json!({"version": scene.version, "lights": scene.lights}))
+}
+
+/// `GET /api/objects`: `{"version", "objects"}`, each toggleable object as `/api/scene`
+/// lists it.
+pub async fn objects(State(app): State<Arc<AppState>>) -> Json<serde_json::Value> {
+    let scene = SceneView::new(&app.session);
+    Json(serde_json::json!({"version": scene.version, "objects": scene.objects}))
+}
+
 pub async fn state(State(app): State<Arc<AppState>>) -> Json<StateView> {
     Json(StateView::new(&app.session, &app.session.current()))
 }

@@ -9,6 +9,8 @@
 //! | GET    | /api/scene                  | atlas, lights, objects, meshes, version, model  |
 //! | GET    | /api/state                  | `{"version", "lights": {..}, "objects": {..}}`  |
 //! | POST   | /api/state                  | a batch of changes, applied atomically          |
+//! | GET    | /api/lights                 | `{"version", "lights"}` as in /api/scene        |
+//! | GET    | /api/objects                | `{"version", "objects"}` as in /api/scene       |
 //! | PATCH  | /api/lights/{name}          | `{"on"?, "intensity"?}`                         |
 //! | PATCH  | /api/objects/{name}         | `{"visible"}`                                   |
 //! | GET    | /api/lightmap.exr           | the atlas, f32 RGBA (`?half=true`: f16)         |
@@ -57,6 +59,8 @@ pub fn router_with(app: Arc<AppState>, guard: Arc<Guard>) -> Router {
             "/api/state",
             get(handlers::state).post(handlers::post_state),
         )
+        .route("/api/lights", get(handlers::lights))
+        .route("/api/objects", get(handlers::objects))
         .route("/api/lights/{name}", patch(handlers::patch_light))
         .route("/api/objects/{name}", patch(handlers::patch_object))
         .route("/api/lightmap.exr", get(handlers::lightmap_exr))

@@ -958,10 +958,22 @@ async fn a_bundle_brings_a_client_current_in_one_request() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn one_number_sets_every_channel_of_an_intensity() {
+async fn one_number_sets_every_channel_of_an_intensity_and_the_listings_answer() {
     let server = start(Model::Exact).await;
     let scene: SceneView = get_json(&server, "/api/scene").await;
     let light = first_modifiable(&scene);
+    // The listings say what /api/scene says.
+    let lights: Value = get_json(&server, "/api/lights").await;
+    assert_eq!(
+        lights["lights"],
+        serde_json::to_value(&scene.lights).expect("lights")
+    );
+    let objects: Value = get_json(&server, "/api/objects").await;
+    assert_eq!(
+        objects["objects"],
+        serde_json::to_value(&scene.objects).expect("objects")
+    );
+    assert_eq!(objects["version"], json!(0));
     let path = format!("/api/lights/{light}");
     let applied = change(&server, Method::PATCH, &path, json!({"intensity": 2})).await;
     assert_eq!(applied.state.lights[&light].intensity, [2.0; 3]);
