@@ -250,6 +250,9 @@ pub struct BakeReport {
     pub pruned_error_bound: f32,
     pub degenerate_triangles: usize,
     pub zero_uv_area_triangles: usize,
+    /// The share of the surface on those triangles (world area).
+    #[serde(default)]
+    pub zero_uv_area_fraction: f64,
     pub notes: Vec<String>,
     /// Bounced light: cells, bounce rays, candidate vertices, rays that reached no cell.
     #[serde(default)]
@@ -616,6 +619,7 @@ fn bake_report(
         pruned_error_bound: pruned.bound() * bounce_gain(scene, options),
         degenerate_triangles: scene.report.degenerate_triangles,
         zero_uv_area_triangles: scene.report.zero_uv_area_triangles,
+        zero_uv_area_fraction: scene.report.zero_uv_area_fraction,
         notes: scene.report.notes.clone(),
         unwrap: scene.report.unwrap.clone(),
         ..BakeReport::default()

@@ -63,7 +63,7 @@ impl TexelMap {
         let mut shared_slots = 0u64;
         let size = Vec2::new(width as f32, height as f32);
         for (index, triangle) in scene.triangles.iter().enumerate() {
-            if triangle.area() <= 0.0 || !triangle.cross().is_finite() {
+            if triangle.is_degenerate() {
                 continue;
             }
             let p = triangle.atlas_uv.map(|uv| uv * size);

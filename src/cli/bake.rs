@@ -12,6 +12,9 @@ use relight::store::{self, Manifest};
 use super::args::{BakeArgs, SceneArgs};
 use super::{cpu_time, progress};
 
+/// The share of the surface a bake may leave without texels before it says so loudly.
+const SURFACE_SLIVER: f64 = 1e-3;
+
 pub fn run(
     scene: &Path,
     output: &Path,
@@ -134,10 +137,25 @@ fn print_summary(baked: &Bake, manifest: &Manifest, load: &LoadTimings, timings:
             report.shared_slots
         );
     }
-    if report.degenerate_triangles > 0 || report.zero_uv_area_triangles > 0 {
+    if report.degenerate_triangles > 0 {
         println!(
-            "  note: {} degenerate triangles and {} triangles with zero light-map UV area were skipped",
-            report.degenerate_triangles, report.zero_uv_area_triangles
+            "  note: {} degenerate triangles (no area next to their own edges) were skipped",
+            report.degenerate_triangles
+        );
+    }
+    if report.zero_uv_area_triangles > 0 {
+        // More than a sliver of the surface with no texels is light the map cannot hold.
+        let loud = report.zero_uv_area_fraction > SURFACE_SLIVER;
+        println!(
+            "  {}: {} triangles with zero light-map UV area get no texels: {:.2} % of the surface{}",
+            if loud { "warning" } else { "note" },
+            report.zero_uv_area_triangles,
+            100.0 * report.zero_uv_area_fraction,
+            if loud {
+                " holds no baked light (give them TEXCOORD_1 area, or bake with --uv auto)"
+            } else {
+                ""
+            }
         );
     }
     for note in &report.notes {

@@ -71,11 +71,19 @@ impl SceneTriangle {
         self.atlas_uv[0] * weights.x + self.atlas_uv[1] * weights.y + self.atlas_uv[2] * weights.z
     }
 
-    /// Whether the triangle has (near) zero world area: at most f32::EPSILON × the square of
-    /// its first corner's largest coordinate (at least 1), so the test scales with the scene.
-    /// Counted in `SceneReport::degenerate_triangles`; the baker skips such triangles.
+    /// Whether the triangle has no area to speak of: |e1 × e2| (twice its area) at most
+    /// f32::EPSILON × the square of its longest edge, so its height is below float precision
+    /// next to its own size, at any scale (a 2 cm model's triangles are as whole as a 20 m
+    /// room's); or a corner is not finite. Counted in `SceneReport::degenerate_triangles`;
+    /// the baker skips such triangles (they hold no surface).
     pub fn is_degenerate(&self) -> bool {
-        self.area() <= f32::EPSILON * self.positions[0].abs().max_element().max(1.0).powi(2)
+        let [a, b, c] = self.positions;
+        let longest = (b - a)
+            .length_squared()
+            .max((c - b).length_squared())
+            .max((a - c).length_squared());
+        let twice_area = self.cross().length();
+        !(twice_area.is_finite() && longest.is_finite()) || twice_area <= f32::EPSILON * longest
     }
 }
 
@@ -175,6 +183,10 @@ pub struct SceneReport {
     pub degenerate_triangles: usize,
     /// Triangles with zero area in light-map UV space (they get no texels).
     pub zero_uv_area_triangles: usize,
+    /// The share of the scene's surface (world area) on those triangles: light that no
+    /// texel holds.
+    #[serde(default)]
+    pub zero_uv_area_fraction: f64,
     /// Static lights that a toggleable object can shadow (they keep their own terms).
     pub notes: Vec<String>,
     /// What the unwrap made, when meshes were unwrapped (`--uv`).
@@ -229,5 +241,52 @@ impl Scene {
     /// The toggleable object a triangle belongs to, if any.
     pub fn triangle_object(&self, triangle: usize) -> Option<ObjectId> {
         self.meshes[self.triangles[triangle].mesh as usize].object
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn triangle(positions: [Vec3; 3]) -> SceneTriangle {
+        SceneTriangle {
+            positions,
+            normals: [Vec3::Z; 3],
+            atlas_uv: [Vec2::ZERO, Vec2::X, Vec2::Y],
+            mesh: 0,
+            emission: Vec3::ZERO,
+            double_sided: false,
+            surface: None,
+        }
+    }
+
+    #[test]
+    fn degeneracy_is_judged_against_the_triangles_own_size_at_every_scale() {
+        let shape = [
+            Vec3::ZERO,
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(0.3, 0.8, 0.0),
+        ];
+        // Far from the origin too: the test looks at edges, not coordinates.
+        for offset in [Vec3::ZERO, Vec3::splat(1.0e3)] {
+            for scale in [1.0e-5f32, 1.0e-3, 0.02, 1.0, 1.0e3, 1.0e5] {
+                let t = triangle(shape.map(|p| p * scale + offset * scale));
+                assert!(!t.is_degenerate(), "a whole triangle at scale {scale}");
+            }
+        }
+        // A sliver 1e-4 of its length high is still a triangle; collinear corners, a
+        // repeated corner, or a non-finite one are not.
+        let sliver = triangle([Vec3::ZERO, Vec3::X, Vec3::new(0.5, 1.0e-4, 0.0)]);
+        assert!(!sliver.is_degenerate());
+        let collinear = triangle([Vec3::ZERO, Vec3::X, Vec3::new(2.0, 0.0, 0.0)]);
+        let repeated = triangle([Vec3::ZERO, Vec3::X, Vec3::X]);
+        let broken = triangle([Vec3::ZERO, Vec3::X, Vec3::new(f32::NAN, 1.0, 0.0)]);
+        for (what, t) in [
+            ("collinear", collinear),
+            ("repeated", repeated),
+            ("NaN", broken),
+        ] {
+            assert!(t.is_degenerate(), "{what}");
+        }
     }
 }

@@ -277,6 +277,8 @@ impl ParsedScene {
     /// degenerate ones and those with no area in the atlas.
     fn atlas_triangles(&mut self, atlas: AtlasSpec) -> Vec<SceneTriangle> {
         let mut triangles = Vec::with_capacity(self.raw_triangles.len());
+        // World area of the whole surface, and of the part no texel maps.
+        let (mut surface, mut unmapped) = (0.0f64, 0.0f64);
         for raw in &self.raw_triangles {
             let [su, sv, ou, ov] = self.meshes[raw.mesh as usize].uv_scale_offset;
             let atlas_uv = raw.uv.map(|uv| Vec2::new(uv.x * su + ou, uv.y * sv + ov));
@@ -291,12 +293,19 @@ impl ParsedScene {
             };
             if triangle.is_degenerate() {
                 self.report.degenerate_triangles += 1;
-            }
-            let uv_area = (atlas_uv[1] - atlas_uv[0]).perp_dot(atlas_uv[2] - atlas_uv[0]);
-            if uv_area.abs() * (atlas.width as f32 * atlas.height as f32) < 1e-9 {
-                self.report.zero_uv_area_triangles += 1;
+            } else {
+                let area = triangle.area() as f64;
+                surface += area;
+                let uv_area = (atlas_uv[1] - atlas_uv[0]).perp_dot(atlas_uv[2] - atlas_uv[0]);
+                if uv_area.abs() * (atlas.width as f32 * atlas.height as f32) < 1e-9 {
+                    self.report.zero_uv_area_triangles += 1;
+                    unmapped += area;
+                }
             }
             triangles.push(triangle);
+        }
+        if surface > 0.0 {
+            self.report.zero_uv_area_fraction = unmapped / surface;
         }
         triangles
     }
