@@ -226,3 +226,45 @@ impl HttpArgs {
         Ok(config)
     }
 }
+
+/// `--addr`: an IP address and port, or a host name and port resolved now (an IPv4 address
+/// first, where the name has one, as `localhost` usually has both).
+pub fn socket_address(text: &str) -> std::result::Result<std::net::SocketAddr, String> {
+    use std::net::ToSocketAddrs;
+    if let Ok(address) = text.parse() {
+        return Ok(address);
+    }
+    let resolved: Vec<std::net::SocketAddr> = text
+        .to_socket_addrs()
+        .map_err(|e| format!("{text:?} is not HOST:PORT that resolves here: {e}"))?
+        .collect();
+    resolved
+        .iter()
+        .find(|a| a.is_ipv4())
+        .or(resolved.first())
+        .copied()
+        .ok_or_else(|| format!("{text:?} resolves to no address"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::socket_address;
+
+    #[test]
+    fn an_address_may_name_its_host() {
+        let ip = socket_address("127.0.0.1:8090").expect("an IP address");
+        assert_eq!(ip.to_string(), "127.0.0.1:8090");
+        let named = socket_address("localhost:8090").expect("localhost resolves");
+        assert!(named.ip().is_loopback() && named.port() == 8090, "{named}");
+        assert!(named.is_ipv4(), "IPv4 first where the name has it: {named}");
+        for bad in [
+            "localhost",
+            "no-such-host.invalid:80",
+            "127.0.0.1:99999",
+            "",
+        ] {
+            let error = socket_address(bad).expect_err(bad);
+            assert!(error.contains(&format!("{bad:?}")), "{bad}: {error}");
+        }
+    }
+}

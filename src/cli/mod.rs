@@ -100,7 +100,8 @@ enum Command {
     /// Without it: scenes/cornell.gltf, cached in out/cornell.bake.
     Serve {
         scene_or_bake: Option<PathBuf>,
-        #[arg(long, default_value = "127.0.0.1:8080")]
+        /// HOST:PORT to listen on; HOST may be a name (localhost:8090), resolved at start.
+        #[arg(long, default_value = "127.0.0.1:8080", value_parser = args::socket_address)]
         addr: std::net::SocketAddr,
         /// exact (condition-keyed terms) or paper (Öztürk & Akyüz 2017)
         #[arg(long, default_value = "exact")]

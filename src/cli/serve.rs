@@ -69,6 +69,12 @@ pub fn run(args: &Serve) -> Result<()> {
     {
         *cached = chosen.clone();
     }
+    // The address first: a port that is taken fails the start before any bake is loaded or
+    // made and before the state file is touched. Connections wait in the backlog meanwhile.
+    let addr = args.addr;
+    let listener = std::net::TcpListener::bind(addr)
+        .and_then(|listener| listener.set_nonblocking(true).map(|()| listener))
+        .with_context(|| format!("listening on {addr}"))?;
     let started = std::time::Instant::now();
     let (baked, geometry) = obtain(&source, &args.scene_args, &args.bake_args)?;
     let (width, height, tiles, terms) = (
@@ -114,14 +120,12 @@ pub fn run(args: &Serve) -> Result<()> {
         tracing::warn!(target: "relight", "the preview page will show the atlas only: {reason}");
     }
     let app = AppState::with_scene_glb(session, scene_glb);
-    let addr = args.addr;
     let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
     runtime.block_on(async {
         // Before the address is announced, so that a signal sent once it is cannot kill the
         // process by the default action.
         let shutdown = relight::server::shutdown_signal();
-        let listener = tokio::net::TcpListener::bind(addr)
-            .await
+        let listener = tokio::net::TcpListener::from_std(listener)
             .with_context(|| format!("listening on {addr}"))?;
         tracing::info!(
             target: "relight",

@@ -360,3 +360,31 @@ fn bad_flags_are_explained() {
     assert!(stderr.contains("--cycles-inner-cones"), "{stderr}");
     assert!(!eval_out.exists(), "a refused eval writes nothing");
 }
+
+/// `serve` takes its address before anything else: with the port taken it fails at once,
+/// naming the address, before it looks for the scene or writes a state file.
+#[test]
+fn serve_binds_before_it_bakes_or_resumes() {
+    let dir = support::temp_dir();
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").expect("a port");
+    let address = taken.local_addr().expect("its address").to_string();
+    let state = dir.path().join("state.json");
+    let output = relight(&[
+        "serve",
+        &dir.path().join("missing.gltf").to_string_lossy(),
+        "--addr",
+        &address,
+        "--state-file",
+        &state.to_string_lossy(),
+    ]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        !output.status.success() && stderr.contains(&format!("listening on {address}")),
+        "{stderr}"
+    );
+    assert!(
+        !stderr.contains("missing.gltf"),
+        "the address is checked first: {stderr}"
+    );
+    assert!(!state.exists(), "no state file is written");
+}
