@@ -261,23 +261,22 @@ impl TileStore {
 
 impl Inner {
     fn changes_since(&self, since: u64) -> Changes {
-        let inner = self;
-        let oldest_known = inner
+        let oldest_known = self
             .log
             .front()
             .map(|entry| entry.version - 1)
-            .unwrap_or(inner.version);
-        if since < oldest_known || since > inner.version {
-            let every: Vec<u32> = (0..inner.tiles.len() as u32).collect();
+            .unwrap_or(self.version);
+        if since < oldest_known || since > self.version {
+            let every: Vec<u32> = (0..self.tiles.len() as u32).collect();
             return Changes {
-                version: inner.version,
+                version: self.version,
                 tiles: every.clone(),
                 png_tiles: every,
                 complete_reload: true,
             };
         }
         let gather = |pick: fn(&LogEntry) -> &Vec<u32>| {
-            let mut tiles: Vec<u32> = inner
+            let mut tiles: Vec<u32> = self
                 .log
                 .iter()
                 .filter(|entry| entry.version > since)
@@ -288,7 +287,7 @@ impl Inner {
             tiles
         };
         Changes {
-            version: inner.version,
+            version: self.version,
             tiles: gather(|entry| &entry.tiles),
             png_tiles: gather(|entry| &entry.png_tiles),
             complete_reload: false,

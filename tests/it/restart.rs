@@ -261,6 +261,18 @@ async fn a_clean_restart_resumes_and_reset_state_starts_over() {
     assert!(log.contains("--reset-state"), "{log}");
 }
 
+/// A direct-light cornell saved in `dir`, its first changeable light, and where its state
+/// file goes.
+fn direct_cornell_and_state_path(dir: &Path) -> (Bake, String, PathBuf) {
+    let options = BakeOptions {
+        bounces: 0,
+        ..support::fast_options()
+    };
+    let (_, baked) = saved_cornell(dir, &options);
+    let light = changeable_lights(&baked)[0].clone();
+    (baked, light, dir.join("state.json"))
+}
+
 fn change(name: &str, change: Change) -> Vec<NamedChange> {
     vec![NamedChange::new(name, change)]
 }
@@ -268,14 +280,8 @@ fn change(name: &str, change: Change) -> Vec<NamedChange> {
 #[test]
 fn the_library_resumes_by_name_and_refuses_what_it_cannot_save() {
     let dir = support::temp_dir();
-    let options = BakeOptions {
-        bounces: 0,
-        ..support::fast_options()
-    };
-    let (_, baked) = saved_cornell(dir.path(), &options);
-    let light = changeable_lights(&baked)[0].clone();
+    let (baked, light, path) = direct_cornell_and_state_path(dir.path());
     let object = baked.objects[0].name.clone();
-    let path = dir.path().join("state.json");
     let open = |bake: Bake, reset: bool| {
         let file = StateFile::new(&path, &bake);
         Session::open(bake, Model::Exact, None, Persistence::File { file, reset })
@@ -350,13 +356,7 @@ fn the_library_resumes_by_name_and_refuses_what_it_cannot_save() {
 #[test]
 fn versions_never_go_back_not_even_at_the_last_one() {
     let dir = support::temp_dir();
-    let options = BakeOptions {
-        bounces: 0,
-        ..support::fast_options()
-    };
-    let (_, baked) = saved_cornell(dir.path(), &options);
-    let light = changeable_lights(&baked)[0].clone();
-    let path = dir.path().join("state.json");
+    let (baked, light, path) = direct_cornell_and_state_path(dir.path());
     let initial = relight::state::LightingState::initial(baked.lights.len(), baked.objects.len());
     StateFile::new(&path, &baked)
         .write(&baked, u64::MAX, &initial)
