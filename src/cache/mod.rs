@@ -10,5 +10,5 @@ pub mod weights;
 
 pub use dirty::dirty_tiles;
 pub use tile_index::TileIndex;
-pub use tile_store::{PngChanges, ServedPng, Snapshot, TileEntry, TileStore};
-pub use weights::{term_weights, Model, TermWeights};
+pub use tile_store::{DeferredRgba, PngChanges, ServedPng, Snapshot, TileEntry, TileStore};
+pub use weights::{light_factors, term_weights, Model, TermWeights};

@@ -6,27 +6,113 @@
 //! visibility state (`compose::bounce`, every bounce, every cell: a few passes over the
 //! gather table resolved for that state, resolved again only when the visibility changes),
 //! and every tile that reads a cell whose bounced light changed has new linear values.
+//! A change of light factors alone, where the PNG tolerance allows, skips the passes: its
+//! bounced light is a sum of per-light vectors (`light_vectors`), within a stated bound of
+//! the exact cells, which are then computed only when an EXR (or another exposure's PNG)
+//! asks for them (`ExactCells`).
 //! Which of those must be looked at, and re-sent, is `png_band`'s business. `plan` computes
 //! all of that without touching the current state; `commit` takes it, so a refused or failed
 //! change leaves nothing half-applied.
 
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 use rayon::prelude::*;
 
+use super::light_vectors::{bound_gamma, LightVector, LightVectors, Summed};
 use super::png_band::{TileReads, NO_READ};
 use crate::bake::cells::{CellField, NO_CELL};
+use crate::bake::indirect::Indirect;
 use crate::bake::Bake;
 use crate::compose::bounce::{self, ResolvedGather};
 
+/// The exact bounced light of one state, per cell: known, or propagated on first need from
+/// the state's resolved table and direct light (one pass set, shared by every tile of it).
+pub struct ExactCells {
+    cells: OnceLock<Arc<Vec<[f32; 3]>>>,
+    inputs: Option<PassInputs>,
+}
+
+/// What the passes of one state start from: its resolved table and its X_0.
+type PassInputs = (Arc<ResolvedGather>, Arc<Vec<[f32; 3]>>);
+
+impl ExactCells {
+    fn known(cells: Arc<Vec<[f32; 3]>>) -> ExactCells {
+        ExactCells {
+            cells: OnceLock::from(cells),
+            inputs: None,
+        }
+    }
+
+    fn pending(gather: Arc<ResolvedGather>, direct_cells: Arc<Vec<[f32; 3]>>) -> ExactCells {
+        ExactCells {
+            cells: OnceLock::new(),
+            inputs: Some((gather, direct_cells)),
+        }
+    }
+
+    /// The cells, propagated now if they were not yet.
+    pub fn get(&self, indirect: &Indirect) -> &Arc<Vec<[f32; 3]>> {
+        self.cells.get_or_init(|| match &self.inputs {
+            Some((gather, direct_cells)) => {
+                Arc::new(bounce::propagate(indirect, gather, direct_cells))
+            }
+            None => Arc::new(Vec::new()),
+        })
+    }
+
+    /// Whether the cells are known (without computing them).
+    pub fn is_known(&self) -> bool {
+        self.cells.get().is_some()
+    }
+}
+
+/// How a change's bounced light was found.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BounceMethod {
+    /// The gather passes from the new direct light: the exact cells.
+    Propagated,
+    /// The passes over the direct light's change, kept as the light's vector, and summed.
+    NewVector,
+    /// Summed from light vectors already kept: no pass.
+    Summed,
+}
+
+impl BounceMethod {
+    pub fn name(self) -> &'static str {
+        match self {
+            BounceMethod::Propagated => "propagated",
+            BounceMethod::NewVector => "new_vector",
+            BounceMethod::Summed => "summed",
+        }
+    }
+}
+
+/// What a change does to the light vectors when it is committed.
+enum VectorUpdate {
+    /// Nothing: the change was summed from vectors already kept.
+    None,
+    /// A light's first change in this visibility state made its vector.
+    Keep(u32, Arc<LightVector>),
+    /// Propagated exactly in the same visibility state: the new base.
+    Rebase(Arc<Vec<[f32; 3]>>, Vec<[f32; 3]>),
+    /// Propagated exactly in another visibility state.
+    Switch(Arc<Vec<[f32; 3]>>, Vec<[f32; 3]>),
+}
+
 pub struct LiveBounce {
     /// X_0: the current direct light's mean per cell.
-    direct_cells: Vec<[f32; 3]>,
+    direct_cells: Arc<Vec<[f32; 3]>>,
     /// The gather table resolved for the current visibility state, and that state.
     gather: Arc<ResolvedGather>,
     visible: Vec<bool>,
-    /// The bounced light of the current state, per cell.
+    /// The bounced light of the current state as served, per cell.
     cells: Arc<Vec<[f32; 3]>>,
+    /// Per cell, a bound on |cells − exact cells| (None: they are the exact cells).
+    margins: Option<Arc<Vec<f32>>>,
+    /// The current state's exact cells.
+    exact: Arc<ExactCells>,
+    /// Per-light vectors of the current visibility state.
+    vectors: LightVectors,
     /// Per cell, the tiles with a texel whose stencil reads it (ascending).
     cell_tiles: Vec<Vec<u32>>,
     /// Per tile, the cells its texels' stencils read (ascending).
@@ -44,23 +130,42 @@ pub struct LiveBounce {
 
 /// A change's bounced light, computed but not yet current.
 pub struct BouncePlan {
-    direct_cells: Vec<[f32; 3]>,
+    direct_cells: Arc<Vec<[f32; 3]>>,
     /// The table resolved for the new visibility, when it changed.
     gather: Option<(Arc<ResolvedGather>, Vec<bool>)>,
-    /// The bounced light of the new state, per cell.
+    /// The bounced light of the new state as served, per cell.
     pub cells: Arc<Vec<[f32; 3]>>,
+    /// Per cell, a bound on |cells − exact cells| (None: `cells` are exact).
+    pub margins: Option<Arc<Vec<f32>>>,
+    /// The new state's exact cells (to be computed when `margins` is Some).
+    pub exact: Arc<ExactCells>,
+    vectors: VectorUpdate,
+    pub method: BounceMethod,
     /// Tiles whose bounced light changed (ascending).
     pub dirty_tiles: Vec<u32>,
 }
 
 impl LiveBounce {
-    /// From the initial state's direct tiles (RGBA, tile order).
-    pub fn new(bake: &Bake, direct_tiles: &[&[f32]], visible: &[bool]) -> Option<LiveBounce> {
+    /// From the initial state's direct tiles (RGBA, tile order), whose texels sum at most
+    /// `direct_terms` terms each, with light factors `factors`.
+    pub fn new(
+        bake: &Bake,
+        direct_tiles: &[&[f32]],
+        direct_terms: usize,
+        visible: &[bool],
+        factors: Vec<[f32; 3]>,
+    ) -> Option<LiveBounce> {
         let indirect = bake.indirect.as_ref()?;
         let direct = crate::compose::assemble(bake.atlas, direct_tiles);
         let direct_cells = bounce::direct_cells(&indirect.field, &direct);
         let gather = bounce::resolve(indirect, visible);
-        let cells = bounce::propagate(indirect, &gather, &direct_cells);
+        let cells = Arc::new(bounce::propagate(indirect, &gather, &direct_cells));
+        // A resolved row is never longer than the cell's whole row.
+        let longest_row = (0..indirect.field.cell_count())
+            .map(|cell| indirect.cell_entries(cell).len())
+            .max()
+            .unwrap_or(0);
+        let gamma = bound_gamma(indirect.bounces, longest_row, direct_terms);
         let (cell_start, cell_texels, tile_cells) = cell_texels(bake, &indirect.field);
         let cell_tiles = cell_tiles(bake, &indirect.field);
         let mut read_cells: Vec<Vec<u32>> = vec![Vec::new(); bake.atlas.tile_count()];
@@ -72,10 +177,13 @@ impl LiveBounce {
         let texel_reads = texel_reads(bake, &indirect.field, &read_cells);
         Some(LiveBounce {
             texel_reads,
-            direct_cells,
+            direct_cells: Arc::new(direct_cells),
             gather: Arc::new(gather),
             visible: visible.to_vec(),
-            cells: Arc::new(cells),
+            margins: None,
+            exact: Arc::new(ExactCells::known(cells.clone())),
+            vectors: LightVectors::new(gamma, cells.clone(), factors),
+            cells,
             cell_tiles,
             read_cells,
             cell_start,
@@ -99,23 +207,113 @@ impl LiveBounce {
         }
     }
 
+    /// The current state's exact cells (computed on first need).
+    pub fn exact(&self) -> &Arc<ExactCells> {
+        &self.exact
+    }
+
+    /// Per cell, a bound on how far the served cells are from the exact ones (None: exact).
+    pub fn margins(&self) -> Option<&Arc<Vec<f32>>> {
+        self.margins.as_ref()
+    }
+
     /// The bounced light after replacing `new_direct` tiles of the direct light `direct`
-    /// (every tile's, current), in visibility state `visible`, and the tiles it changes.
+    /// (every tile's, current), in visibility state `visible` with light factors `factors`
+    /// (now `factors_before`), and the tiles it changes. With `approximate`, a change of
+    /// light factors alone may be served from the light vectors (within `margins`).
+    #[allow(clippy::too_many_arguments)]
     pub fn plan(
         &self,
         bake: &Bake,
         direct: &[Arc<Vec<f32>>],
         new_direct: &[(u32, Arc<Vec<f32>>)],
         visible: &[bool],
+        factors_before: &[[f32; 3]],
+        factors: &[[f32; 3]],
+        approximate: bool,
     ) -> BouncePlan {
         let Some(indirect) = bake.indirect.as_ref() else {
             return BouncePlan {
-                direct_cells: Vec::new(),
+                direct_cells: self.direct_cells.clone(),
                 gather: None,
                 cells: self.cells.clone(),
+                margins: None,
+                exact: self.exact.clone(),
+                vectors: VectorUpdate::None,
+                method: BounceMethod::Propagated,
                 dirty_tiles: Vec::new(),
             };
         };
+        let direct_cells = Arc::new(self.direct_cells_after(bake, indirect, direct, new_direct));
+        let same_visibility = visible == self.visible.as_slice();
+        let summed = (approximate && same_visibility)
+            .then(|| self.sum(indirect, factors_before, factors, &direct_cells))
+            .flatten();
+        let (cells, margins, exact, gather, vectors) = match summed {
+            Some((summed, update)) => {
+                let exact = ExactCells::pending(self.gather.clone(), direct_cells.clone());
+                let margins = Some(Arc::new(summed.margins));
+                (summed.cells, margins, exact, None, update)
+            }
+            None => {
+                // The table is resolved again only where the visibility changed: the rows of
+                // the cells with an entry conditioned on a toggled object.
+                let gather = (!same_visibility).then(|| {
+                    let mut rows: Vec<u32> = (0..visible.len())
+                        .filter(|&object| visible[object] != self.visible[object])
+                        .flat_map(|object| self.object_cells[object].iter().copied())
+                        .collect();
+                    rows.sort_unstable();
+                    rows.dedup();
+                    let resolved = self.gather.with_rows(indirect, visible, &rows);
+                    (Arc::new(resolved), visible.to_vec())
+                });
+                let resolved = gather.as_ref().map_or(&self.gather, |(g, _)| g);
+                let cells = Arc::new(bounce::propagate(indirect, resolved, &direct_cells));
+                let update = if same_visibility {
+                    VectorUpdate::Rebase(cells.clone(), factors.to_vec())
+                } else {
+                    VectorUpdate::Switch(cells.clone(), factors.to_vec())
+                };
+                let exact = ExactCells::known(cells.clone());
+                let cells = Arc::try_unwrap(cells).unwrap_or_else(|shared| (*shared).clone());
+                (cells, None, exact, gather, update)
+            }
+        };
+        let mut dirty: Vec<u32> = cells
+            .iter()
+            .zip(self.cells.iter())
+            .enumerate()
+            .filter(|(_, (new, old))| new.map(f32::to_bits) != old.map(f32::to_bits))
+            .flat_map(|(cell, _)| self.cell_tiles[cell].iter().copied())
+            .collect();
+        dirty.sort_unstable();
+        dirty.dedup();
+        let method = match vectors {
+            VectorUpdate::None => BounceMethod::Summed,
+            VectorUpdate::Keep(..) => BounceMethod::NewVector,
+            VectorUpdate::Rebase(..) | VectorUpdate::Switch(..) => BounceMethod::Propagated,
+        };
+        BouncePlan {
+            direct_cells,
+            gather,
+            cells: Arc::new(cells),
+            margins,
+            exact: Arc::new(exact),
+            vectors,
+            method,
+            dirty_tiles: dirty,
+        }
+    }
+
+    /// X_0 after replacing `new_direct` tiles of `direct`.
+    fn direct_cells_after(
+        &self,
+        bake: &Bake,
+        indirect: &Indirect,
+        direct: &[Arc<Vec<f32>>],
+        new_direct: &[(u32, Arc<Vec<f32>>)],
+    ) -> Vec<[f32; 3]> {
         let atlas = bake.atlas;
         let mut replaced: Vec<&[f32]> = direct.iter().map(|t| t.as_slice()).collect();
         for (tile, rgba) in new_direct {
@@ -148,45 +346,63 @@ impl LiveBounce {
                 (cell, indirect.field.cell_mean(texels, direct_value))
             })
             .collect();
-        let mut direct_cells = self.direct_cells.clone();
+        let mut direct_cells = (*self.direct_cells).clone();
         for (cell, value) in means {
             direct_cells[cell as usize] = value;
         }
-        // The table is resolved again only where the visibility changed: the rows of the
-        // cells with an entry conditioned on a toggled object.
-        let mut rows: Vec<u32> = (0..visible.len())
-            .filter(|&object| visible[object] != self.visible[object])
-            .flat_map(|object| self.object_cells[object].iter().copied())
-            .collect();
-        rows.sort_unstable();
-        rows.dedup();
-        let gather = (visible != self.visible.as_slice()).then(|| {
-            let resolved = self.gather.with_rows(indirect, visible, &rows);
-            (Arc::new(resolved), visible.to_vec())
-        });
-        let resolved = gather.as_ref().map_or(&self.gather, |(g, _)| g);
-        let cells = bounce::propagate(indirect, resolved, &direct_cells);
-        let mut dirty: Vec<u32> = cells
-            .iter()
-            .zip(self.cells.iter())
-            .enumerate()
-            .filter(|(_, (new, old))| new.map(f32::to_bits) != old.map(f32::to_bits))
-            .flat_map(|(cell, _)| self.cell_tiles[cell].iter().copied())
-            .collect();
-        dirty.sort_unstable();
-        dirty.dedup();
-        BouncePlan {
-            direct_cells,
-            gather,
-            cells: Arc::new(cells),
-            dirty_tiles: dirty,
+        direct_cells
+    }
+
+    /// The bounced light of a change of light factors alone (from `factors_before` to
+    /// `factors`, direct light now `direct_cells`) from the light vectors: summed from those
+    /// kept, or, for the first change of one light here, from its new vector (one set of
+    /// passes over ΔX_0). None when neither serves.
+    fn sum(
+        &self,
+        indirect: &Indirect,
+        factors_before: &[[f32; 3]],
+        factors: &[[f32; 3]],
+        direct_cells: &[[f32; 3]],
+    ) -> Option<(Summed, VectorUpdate)> {
+        if let Some(summed) = self.vectors.sum(factors) {
+            return Some((summed, VectorUpdate::None));
         }
+        let mut changed = (0..factors.len()).filter(|&l| factors[l] != factors_before[l]);
+        let light = changed.next()?;
+        if changed.next().is_some() {
+            return None;
+        }
+        let delta: [f32; 3] =
+            std::array::from_fn(|channel| factors[light][channel] - factors_before[light][channel]);
+        // ΔX_0 = X_0' − X_0; V = P_E(ΔX_0).
+        let change_direct: Vec<[f32; 3]> = direct_cells
+            .iter()
+            .zip(self.direct_cells.iter())
+            .map(|(new, old)| std::array::from_fn(|channel| new[channel] - old[channel]))
+            .collect();
+        let change = bounce::propagate(indirect, &self.gather, &change_direct);
+        let (vector, summed) =
+            self.vectors
+                .sum_with_new(factors, light as u32, delta, change, &self.cells)?;
+        Some((summed, VectorUpdate::Keep(light as u32, vector)))
     }
 
     /// Makes a plan current.
     pub fn commit(&mut self, plan: BouncePlan) {
         self.cells = plan.cells;
+        self.margins = plan.margins;
+        self.exact = plan.exact;
         self.direct_cells = plan.direct_cells;
+        match plan.vectors {
+            VectorUpdate::None => {}
+            VectorUpdate::Keep(light, vector) => self.vectors.keep(light, vector),
+            VectorUpdate::Rebase(base, factors) => self.vectors.rebase(base, factors),
+            VectorUpdate::Switch(base, factors) => {
+                if let Some((_, visible)) = &plan.gather {
+                    self.vectors.switch(&self.visible, visible, base, factors);
+                }
+            }
+        }
         if let Some((gather, visible)) = plan.gather {
             self.gather = gather;
             self.visible = visible;

@@ -5,10 +5,12 @@
 //! computes dirty tiles, recomposites and encodes them in parallel and commits them as one
 //! version. It sits between `compose`/`encode` and any front end (`server` over HTTP, `eval`
 //! measuring it, the benches); nothing in it knows about HTTP. `bounced` keeps the state's
-//! bounced light and says which tiles a change moves it in; `persist` keeps the state on disk
+//! bounced light and says which tiles a change moves it in (`light_vectors` sums a light
+//! change's from per-light vectors); `persist` keeps the state on disk
 //! across restarts.
 
 pub mod bounced;
+pub mod light_vectors;
 pub mod persist;
 pub mod png_band;
 pub mod session;

@@ -19,6 +19,11 @@
 //! every cell, no texel can have left its band and the tile is not looked at; otherwise its
 //! exact texels are computed and checked, and it is re-sent only if one is out. Slack per
 //! cell rather than per tile keeps a dark corner from making the whole tile look fragile.
+//!
+//! When the served cells are within a bound m_c of the exact state's, not equal to them
+//! (`light_vectors`), the texels computed from them are within 1.001 · max_c m_c of the exact
+//! texels: a check then also asks every texel to be that far inside its band, and the no-look
+//! test becomes 1.001 · (drift_c + max m) < s_c, with max m over the cells the tile reads.
 
 use std::sync::Arc;
 
@@ -105,7 +110,13 @@ impl PngBands {
             .map(|(tile, rgba)| {
                 let reads = reads(tile as u32);
                 let pixels = png_pixels(rgba, exposure);
-                let slack = slack(&table, tolerance, rgba, &pixels, &reads)
+                let bands = Bands {
+                    table: &table,
+                    tolerance,
+                    margins: None,
+                };
+                let slack = bands
+                    .slack(rgba, &pixels, &reads)
                     .unwrap_or_else(|| vec![0.0; reads.cells.len()]);
                 ServedTile {
                     pixels: Arc::new(pixels),
@@ -126,9 +137,17 @@ impl PngBands {
     }
 
     /// Whether tile `tile`'s texels may have left their band now that the bounced light of
-    /// the cells it reads (`read_cells`) is `cells`: some cell drifted by its slack or more.
-    pub fn may_have_left(&self, tile: u32, read_cells: &[u32], cells: &[[f32; 3]]) -> bool {
+    /// the cells it reads (`read_cells`) is `cells`, each within `margins` of the exact cells
+    /// (None: exact): some cell drifted by its slack or more.
+    pub fn may_have_left(
+        &self,
+        tile: u32,
+        read_cells: &[u32],
+        cells: &[[f32; 3]],
+        margins: Option<&[f32]>,
+    ) -> bool {
         let served = &self.tiles[tile as usize];
+        let margin = margins.map_or(0.0, |m| largest_margin(read_cells, m));
         read_cells
             .iter()
             .zip(&served.anchor)
@@ -139,16 +158,28 @@ impl PngBands {
                     .map(|channel| (new[channel] - old[channel]).abs())
                     .fold(0.0f32, f32::max);
                 // NaN drift counts as having left: a look settles it.
-                drift * STENCIL_SUM >= slack || drift.is_nan()
+                (drift + margin) * STENCIL_SUM >= slack || drift.is_nan()
             })
     }
 
-    /// Checks a tile's exact texels `rgba` against what it serves; re-sends the exact
-    /// encoding when any texel is out of its band (or its alpha changed).
-    pub fn check(&self, reads: &TileReads, rgba: &[f32], cells: &[[f32; 3]]) -> Checked {
+    /// Checks a tile's texels `rgba`, computed from `cells` (within `margins` of the exact
+    /// cells; None: exact), against what it serves; re-sends their encoding when any texel is
+    /// out of its band, or too near its edge for the margin (or its alpha changed).
+    pub fn check(
+        &self,
+        reads: &TileReads,
+        rgba: &[f32],
+        cells: &[[f32; 3]],
+        margins: Option<&[f32]>,
+    ) -> Checked {
         let served = &self.tiles[reads.tile as usize];
         let anchor = anchor(reads.cells, cells);
-        if let Some(slack) = slack(&self.table, self.tolerance, rgba, &served.pixels, reads) {
+        let bands = Bands {
+            table: &self.table,
+            tolerance: self.tolerance,
+            margins,
+        };
+        if let Some(slack) = bands.slack(rgba, &served.pixels, reads) {
             return Checked {
                 resend: None,
                 slack,
@@ -156,7 +187,8 @@ impl PngBands {
             };
         }
         let pixels = png_pixels(rgba, self.table.exposure());
-        let slack = slack(&self.table, self.tolerance, rgba, &pixels, reads)
+        let slack = bands
+            .slack(rgba, &pixels, reads)
             .unwrap_or_else(|| vec![0.0; reads.cells.len()]);
         Checked {
             resend: Some(Arc::new(pixels)),
@@ -186,49 +218,75 @@ fn anchor(read_cells: &[u32], cells: &[[f32; 3]]) -> Vec<[f32; 3]> {
     read_cells.iter().map(|&c| cells[c as usize]).collect()
 }
 
-/// Per cell of `reads`, the slack of the texels `rgba` (served as `pixels`) that read it; None
-/// when a texel is out of its band.
-fn slack(
-    table: &ByteTable,
+/// The largest of `margins` over `read_cells`.
+fn largest_margin(read_cells: &[u32], margins: &[f32]) -> f32 {
+    read_cells
+        .iter()
+        .map(|&cell| margins[cell as usize])
+        .fold(0.0f32, f32::max)
+}
+
+/// What a slack is measured against: the byte table, the tolerance, and the cells' margins.
+struct Bands<'a> {
+    table: &'a ByteTable,
     tolerance: u8,
-    rgba: &[f32],
-    pixels: &[u8],
-    reads: &TileReads,
-) -> Option<Vec<f32>> {
-    let mut cell_slack = vec![f32::INFINITY; reads.cells.len()];
-    for (local, (texel, served)) in rgba.chunks_exact(4).zip(pixels.chunks_exact(4)).enumerate() {
-        if alpha_byte(texel[3]) != served[3] {
-            return None;
-        }
-        let mut least = f32::INFINITY;
-        for channel in 0..3 {
-            let value = texel[channel];
-            let (low, high) = table.band(served[channel], tolerance);
-            // In the band exactly when b(value) is within the tolerance of the served byte
-            // (NaN is byte 0: in the band of a byte ≤ the tolerance, whose low is −∞).
-            let inside = if value.is_nan() {
-                low == f32::NEG_INFINITY
-            } else {
-                low <= value && (value < high || high == f32::INFINITY)
-            };
-            if !inside {
+    margins: Option<&'a [f32]>,
+}
+
+impl Bands<'_> {
+    /// Per cell of `reads`, the slack of the texels `rgba` (served as `pixels`) that read it;
+    /// None when a texel is out of its band, or nearer its edge than its margin.
+    fn slack(&self, rgba: &[f32], pixels: &[u8], reads: &TileReads) -> Option<Vec<f32>> {
+        let mut cell_slack = vec![f32::INFINITY; reads.cells.len()];
+        for (local, (texel, served)) in rgba.chunks_exact(4).zip(pixels.chunks_exact(4)).enumerate()
+        {
+            if alpha_byte(texel[3]) != served[3] {
                 return None;
             }
-            let distance = (value - low).min(high - value);
-            if distance.is_finite() {
-                let margin = RELATIVE_MARGIN * (value.abs() + distance);
-                least = least.min(distance - margin);
+            // How far the texel may be from the exact state's: 1.001 · max m over its cells.
+            let texel_margin = match self.margins {
+                Some(margins) if texel[3] != 0.0 => {
+                    STENCIL_SUM
+                        * reads
+                            .texel_cells(local)
+                            .map(|index| margins[reads.cells[index] as usize])
+                            .fold(0.0f32, f32::max)
+                }
+                _ => 0.0,
+            };
+            let mut least = f32::INFINITY;
+            for channel in 0..3 {
+                let value = texel[channel];
+                let (low, high) = self.table.band(served[channel], self.tolerance);
+                // In the band exactly when b(value) is within the tolerance of the served
+                // byte (NaN is byte 0: in the band of a byte ≤ the tolerance, whose low is −∞).
+                let inside = if value.is_nan() {
+                    low == f32::NEG_INFINITY
+                } else {
+                    low <= value && (value < high || high == f32::INFINITY)
+                };
+                if !inside {
+                    return None;
+                }
+                let distance = (value - low).min(high - value);
+                if distance.is_finite() {
+                    if texel_margin > 0.0 && distance <= texel_margin {
+                        return None;
+                    }
+                    let margin = RELATIVE_MARGIN * (value.abs() + distance);
+                    least = least.min(distance - margin);
+                }
+            }
+            // Hidden texels take no bounced light: only a check can move them.
+            if texel[3] == 0.0 {
+                continue;
+            }
+            for index in reads.texel_cells(local) {
+                cell_slack[index] = cell_slack[index].min(least.max(0.0));
             }
         }
-        // Hidden texels take no bounced light: only a check can move them.
-        if texel[3] == 0.0 {
-            continue;
-        }
-        for index in reads.texel_cells(local) {
-            cell_slack[index] = cell_slack[index].min(least.max(0.0));
-        }
+        Some(cell_slack)
     }
-    Some(cell_slack)
 }
 
 #[cfg(test)]
@@ -264,13 +322,16 @@ mod tests {
         let (_, high) = table.band(byte, 1);
         let inside = tile(&[10.0, high.next_down(), 200.0, 0.0]);
         let outside = tile(&[10.0, high, 200.0, 0.0]);
-        assert!(bands.check(&reads, &inside, &cells).resend.is_none());
-        let resent = bands.check(&reads, &outside, &cells).resend;
+        assert!(bands.check(&reads, &inside, &cells, None).resend.is_none());
+        let resent = bands.check(&reads, &outside, &cells, None).resend;
         assert_eq!(resent.as_deref(), Some(&png_pixels(&outside, exposure)));
         let at_zero = PngBands::new(0, exposure, &[&start], |_| reads, &cells);
         let (_, high) = table.band(byte, 0);
         let next_byte = tile(&[10.0, high, 200.0, 0.0]);
-        assert!(at_zero.check(&reads, &next_byte, &cells).resend.is_some());
+        assert!(at_zero
+            .check(&reads, &next_byte, &cells, None)
+            .resend
+            .is_some());
     }
 
     #[test]
@@ -294,19 +355,55 @@ mod tests {
         );
         cells[0] = [1e6; 3];
         assert!(
-            !bands.may_have_left(0, reads.cells, &cells),
+            !bands.may_have_left(0, reads.cells, &cells, None),
             "a cell the tile does not read moved"
         );
         cells[3] = [(dark + bright) / 2.0; 3];
         assert!(
-            !bands.may_have_left(0, reads.cells, &cells),
+            !bands.may_have_left(0, reads.cells, &cells, None),
             "the bright texels' cell moved by more than the dark texel's slack, less than theirs"
         );
         cells[3] = [bright; 3];
-        assert!(bands.may_have_left(0, reads.cells, &cells));
+        assert!(bands.may_have_left(0, reads.cells, &cells, None));
         cells[3] = [0.0; 3];
         cells[1] = [dark; 3];
-        assert!(bands.may_have_left(0, reads.cells, &cells));
+        assert!(bands.may_have_left(0, reads.cells, &cells, None));
+    }
+
+    #[test]
+    fn texels_known_within_a_margin_must_be_that_far_inside_their_band() {
+        let exposure = 0.01;
+        let table = ByteTable::new(exposure);
+        let texels = texels([Some(0); 4]);
+        let reads = TileReads {
+            tile: 0,
+            cells: &[0],
+            texels: &texels,
+        };
+        let start = tile(&[50.0; 4]);
+        let cells = [[0.0f32; 3]];
+        let bands = PngBands::new(1, exposure, &[&start], |_| reads, &cells);
+        // A texel 0.01 inside its band's upper edge: inside when exact, ambiguous when known
+        // only within 0.02 of the exact value.
+        let (_, high) = table.band(table.byte(50.0), 1);
+        let near = tile(&[50.0, 50.0, high - 0.01, 50.0]);
+        assert!(bands.check(&reads, &near, &cells, None).resend.is_none());
+        let narrow = [0.001 / STENCIL_SUM];
+        assert!(bands
+            .check(&reads, &near, &cells, Some(&narrow))
+            .resend
+            .is_none());
+        let wide = [0.02];
+        assert!(bands
+            .check(&reads, &near, &cells, Some(&wide))
+            .resend
+            .is_some());
+        // The no-look test counts the margin as drift.
+        let slack = bands.tiles[0].slack[0];
+        let drifted = [[slack * 0.6; 3]];
+        assert!(!bands.may_have_left(0, reads.cells, &drifted, None));
+        let margin = [slack * 0.6];
+        assert!(bands.may_have_left(0, reads.cells, &drifted, Some(&margin)));
     }
 
     #[test]
@@ -321,6 +418,6 @@ mod tests {
         let bands = PngBands::new(3, 0.01, &[&start], |_| reads, &[]);
         let mut hidden = start.clone();
         hidden[3] = 0.0;
-        assert!(bands.check(&reads, &hidden, &[]).resend.is_some());
+        assert!(bands.check(&reads, &hidden, &[], None).resend.is_some());
     }
 }

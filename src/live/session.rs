@@ -34,13 +34,14 @@ use rayon::prelude::*;
 use thiserror::Error;
 use tokio::sync::broadcast;
 
-use super::bounced::LiveBounce;
+use super::bounced::{BounceMethod, ExactCells, LiveBounce};
 use super::persist::{PersistError, Restored, StateFile};
 use super::png_band::{Checked, PngBands, TileReads};
 use crate::bake::Bake;
 use crate::cache::tile_store::Changes;
 use crate::cache::{
-    dirty_tiles, term_weights, Model, ServedPng, TermWeights, TileEntry, TileIndex, TileStore,
+    dirty_tiles, light_factors, term_weights, DeferredRgba, Model, ServedPng, TermWeights,
+    TileEntry, TileIndex, TileStore,
 };
 use crate::compose;
 use crate::encode::{self, EncodeError, Exposure};
@@ -92,6 +93,8 @@ pub struct Applied {
     pub png_tiles: Vec<u32>,
     /// Weights, dirty set, recomposite, encode and commit, in milliseconds.
     pub recomposite_ms: f64,
+    /// How the bounced light was found (None: the bake has none, or nothing changed).
+    pub bounce_method: Option<BounceMethod>,
     /// The state at `version`.
     pub state: Arc<VersionedState>,
 }
@@ -309,7 +312,15 @@ impl Session {
             })
             .collect();
         let direct_slices: Vec<&[f32]> = direct.iter().map(|t| t.as_slice()).collect();
-        let bounce = LiveBounce::new(&bake, &direct_slices, &state.visible);
+        // A texel sums at most its tile's terms and the base.
+        let direct_terms = index.tile_terms.iter().map(Vec::len).max().unwrap_or(0) + 1;
+        let bounce = LiveBounce::new(
+            &bake,
+            &direct_slices,
+            direct_terms,
+            &state.visible,
+            light_factors(&bake, &state),
+        );
         let tiles_rgba: Vec<Vec<f32>> = (0..tile_count)
             .into_par_iter()
             .map(|tile| {
@@ -460,6 +471,7 @@ impl Session {
                 dirty_tiles: Vec::new(),
                 png_tiles: Vec::new(),
                 recomposite_ms: started.elapsed().as_secs_f64() * 1e3,
+                bounce_method: None,
                 state: self.current(),
             });
         }
@@ -484,11 +496,26 @@ impl Session {
                 (tile, Arc::new(rgba))
             })
             .collect();
-        // Bounced light moves wherever the direct light or the visibility moved it.
-        let plan = writer
-            .bounce
+        // Bounced light moves wherever the direct light or the visibility moved it. A change of
+        // light factors alone may be summed from light vectors, within a bound of the exact
+        // cells: where the tolerance leaves room for it, and under the exact model (whose
+        // terms are all non-negative, as the bound needs).
+        let approximate = self.options.png_tolerance >= 1 && self.model == Model::Exact;
+        let plan = writer.bounce.as_ref().map(|live| {
+            live.plan(
+                &self.bake,
+                &writer.direct,
+                &new_direct,
+                &next.visible,
+                &light_factors(&self.bake, &writer.state),
+                &light_factors(&self.bake, &next),
+                approximate,
+            )
+        });
+        let bounce_method = plan
             .as_ref()
-            .map(|live| live.plan(&self.bake, &writer.direct, &new_direct, &next.visible));
+            .filter(|_| self.bake.indirect.is_some())
+            .map(|p| p.method);
         let mut dirty = direct_dirty;
         if let Some(plan) = &plan {
             dirty.extend_from_slice(&plan.dirty_tiles);
@@ -500,6 +527,10 @@ impl Session {
             .checked_add(1)
             .ok_or(SessionError::VersionsExhausted(current))?;
         let cells = plan.as_ref().map(|p| &p.cells);
+        let margins = plan
+            .as_ref()
+            .and_then(|p| p.margins.as_deref().map(Vec::as_slice));
+        let exact = plan.as_ref().map(|p| &p.exact);
         let writer_ref = &*writer;
         let updates: Vec<(u32, TileEntry, Option<Checked>)> = dirty
             .par_iter()
@@ -517,29 +548,36 @@ impl Session {
                     .as_ref()
                     .map(|e| e.served_png())
                     .unwrap_or_default();
+                // The tile's exact texels, when first read: from the exact cells, which are
+                // propagated then if the change was summed from light vectors.
+                let exact_texels = || -> DeferredRgba {
+                    let (bake, exact, direct) = (self.bake.clone(), exact.cloned(), direct.clone());
+                    Box::new(move || exact_tile(&bake, exact.as_deref(), tile, &direct))
+                };
                 if !direct_changed
                     && !writer_ref
                         .bands
-                        .may_have_left(tile, reads.cells, cell_values)
+                        .may_have_left(tile, reads.cells, cell_values, margins)
                 {
                     // No texel can have left its band: the PNG stands, the texels wait.
-                    let (bake, cells) = (self.bake.clone(), cells.cloned());
-                    let compute =
-                        Box::new(move || final_tile(&bake, cells.as_ref(), tile, &direct));
-                    let entry = TileEntry::deferred(version, compute, served);
+                    let entry = TileEntry::deferred(version, exact_texels(), served);
                     return Ok((tile, entry, None));
                 }
                 let rgba = final_tile(&self.bake, cells, tile, &direct);
-                let checked = writer_ref.bands.check(&reads, &rgba, cell_values);
-                let entry = match &checked.resend {
-                    None => TileEntry::with_png(version, rgba, served),
+                let checked = writer_ref.bands.check(&reads, &rgba, cell_values, margins);
+                let png = match &checked.resend {
+                    None => served,
                     Some(pixels) => {
                         let atlas = self.bake.atlas;
-                        let png = served_png(atlas.tile_size, pixels.clone(), version, || {
+                        served_png(atlas.tile_size, pixels.clone(), version, || {
                             format!("tile {:?}", atlas.tile_coords(tile))
-                        })?;
-                        TileEntry::with_png(version, rgba, png)
+                        })?
                     }
+                };
+                // Texels from summed cells are not the exact ones: those wait for a reader.
+                let entry = match margins {
+                    None => TileEntry::with_png(version, rgba, png),
+                    Some(_) => TileEntry::deferred(version, exact_texels(), png),
                 };
                 Ok((tile, entry, Some(checked)))
             })
@@ -596,6 +634,7 @@ impl Session {
             dirty_tiles: dirty,
             png_tiles,
             recomposite_ms,
+            bounce_method,
             state: published,
         })
     }
@@ -856,6 +895,20 @@ fn final_tile(
         (Some(indirect), Some(cells)) => {
             compose::bounce::add_bounced_to_tile(bake.atlas, &indirect.field, cells, tile, direct)
         }
+        _ => direct.to_vec(),
+    }
+}
+
+/// A tile's exact texels: its direct light `direct` and the state's exact bounced cells.
+fn exact_tile(bake: &Bake, exact: Option<&ExactCells>, tile: u32, direct: &[f32]) -> Vec<f32> {
+    match (bake.indirect.as_ref(), exact) {
+        (Some(indirect), Some(exact)) => compose::bounce::add_bounced_to_tile(
+            bake.atlas,
+            &indirect.field,
+            exact.get(indirect),
+            tile,
+            direct,
+        ),
         _ => direct.to_vec(),
     }
 }

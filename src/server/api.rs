@@ -363,6 +363,10 @@ pub struct AppliedView {
     pub dirty_tiles: Vec<[u32; 2]>,
     pub png_tiles: Vec<[u32; 2]>,
     pub recomposite_ms: f64,
+    /// How the bounced light was found: "propagated", "new_vector" or "summed" (absent
+    /// without bounced light or change).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bounce_method: Option<String>,
     pub state: StateView,
 }
 
@@ -382,6 +386,7 @@ impl AppliedView {
                 .map(|&t| session.bake().atlas.tile_coords(t))
                 .collect(),
             recomposite_ms: applied.recomposite_ms,
+            bounce_method: applied.bounce_method.map(|m| m.name().to_string()),
             state: StateView::new(session, &applied.state),
         }
     }

@@ -108,6 +108,7 @@ fn run_sequence(model: Model, seed: u64, bounced: bool, png_tolerance: u8) {
     let mut last_dirtied = vec![0u64; tile_count];
     let (mut state_changes, mut noops, mut refused, mut dirtied_total) = (0, 0, 0, 0usize);
     let mut png_total = 0usize;
+    let mut methods = std::collections::BTreeMap::new();
 
     let mut step = 0;
     while state_changes < state_changes_wanted {
@@ -244,6 +245,9 @@ fn run_sequence(model: Model, seed: u64, bounced: bool, png_tolerance: u8) {
             }
         }
         png_total += applied.png_tiles.len();
+        if let Some(method) = applied.bounce_method {
+            *methods.entry(method.name()).or_insert(0usize) += 1;
+        }
         check_served_pngs(
             &session,
             &before,
@@ -315,12 +319,28 @@ fn run_sequence(model: Model, seed: u64, bounced: bool, png_tolerance: u8) {
         png_total > 0 && png_total <= dirtied_total,
         "some PNGs change ({png_total} of {dirtied_total} recomposited tiles)"
     );
-    eprintln!("{model:?}, bounced light {bounced}, tolerance {png_tolerance}: {state_changes} changes, {noops} no-ops, {refused} refused, {dirtied_total} tiles recomposited, {png_total} PNGs changed");
+    // Light changes are summed from light vectors where the tolerance allows it, never at 0.
+    let summed = methods.get("summed").copied().unwrap_or(0);
+    if bounced && png_tolerance > 0 {
+        assert!(
+            summed > state_changes / 10 && methods.contains_key("new_vector"),
+            "light changes were summed: {methods:?}"
+        );
+    } else {
+        assert_eq!(
+            summed + methods.get("new_vector").copied().unwrap_or(0),
+            0,
+            "{methods:?}"
+        );
+    }
+    eprintln!("{model:?}, bounced light {bounced}, tolerance {png_tolerance}: {state_changes} changes, {noops} no-ops, {refused} refused, {dirtied_total} tiles recomposited, {png_total} PNGs changed; bounced light {methods:?}");
 }
 
 /// After a change: every served tile PNG is within `tolerance` 8-bit steps of the exact
 /// state's encoding (alpha equal), and every tile re-sent had a texel that would otherwise
-/// have left that band.
+/// have left that band, or (a change summed from light vectors, whose texels are known only
+/// within a float bound) lay within that bound of the band's edge: 10⁻³ of its value here,
+/// well above the bound's ≈ 2·10⁻⁴ on this scene.
 fn check_served_pngs(
     session: &Session,
     before: &relight::cache::Snapshot,
@@ -330,6 +350,7 @@ fn check_served_pngs(
     step: usize,
 ) {
     let exposure = session.default_exposure();
+    let table = encode::ByteTable::new(exposure);
     let out_of_band = |served: &[u8], exact: &[u8]| {
         served.iter().zip(exact).enumerate().any(|(i, (s, e))| {
             if i % 4 == 3 {
@@ -339,6 +360,17 @@ fn check_served_pngs(
             }
         })
     };
+    let near_an_edge = |served: &[u8], rgba: &[f32]| {
+        tolerance > 0
+            && served
+                .iter()
+                .zip(rgba)
+                .enumerate()
+                .any(|(i, (&s, &value))| {
+                    let (low, high) = table.band(s, tolerance);
+                    i % 4 != 3 && (value - low).min(high - value) <= 1e-3 * value.abs()
+                })
+    };
     for (tile, (old, new)) in before.tiles.iter().zip(&after.tiles).enumerate() {
         let exact = encode::png_pixels(new.rgba(), exposure);
         assert!(
@@ -347,7 +379,7 @@ fn check_served_pngs(
         );
         if png_tiles.binary_search(&(tile as u32)).is_ok() {
             assert!(
-                out_of_band(&old.png_pixels, &exact),
+                out_of_band(&old.png_pixels, &exact) || near_an_edge(&old.png_pixels, new.rgba()),
                 "step {step}: tile {tile} was re-sent though every texel stayed within {tolerance}"
             );
         }

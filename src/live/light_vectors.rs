@@ -1,0 +1,334 @@
+//! A light change's bounced light as a weighted sum of per-light cell vectors, no gather pass.
+//!
+//! For a fixed visibility state E the bounce operator P_E (`compose::bounce::propagate`) is
+//! linear in the direct light X_0, and a light's direct light is linear in its factor w_l
+//! (`cache::light_factors`): so the bounced light of a state that differs from a base state
+//! x only in light factors is
+//!
+//!   I = P_E(X_0) = I_x + Σ_l r_l ⊙ V_l,   r_l = (w_l − w_l,x) ⊘ Δw_l,
+//!
+//! where V_l = P_E(ΔX_0) is the bounced light one earlier change Δw_l of light l alone added
+//! (its first change in E: one pass of the gather table, kept). Later changes of any light
+//! already met in E cost a sum over cells. The vectors depend on E alone, so a visibility
+//! state met again (an object hidden and shown) gets its vectors back from a small stash.
+//!
+//! **Exactness.** The sum rounds differently from a fresh propagate of the state, so its
+//! cells come with a per-cell bound on the difference (`margins`), which the PNG band keeps
+//! off every slack (`png_band`); EXR answers use the exact propagate, run when first read
+//! (`bounced::ExactCells`). The bound, in floats with unit roundoff u = 2⁻²⁴: every quantity
+//! here is a sum of non-negative terms (lights, albedos, ray counts, the direct basis), and a
+//! float sum of n such terms is within γ_n = n·u/(1 − n·u) of its real value, relative. A
+//! state's exact cells are within γ·I of the real I, with n = N·(R + 2) + N + D for N
+//! bounces, the longest resolved gather row R and D the most terms a texel's direct light
+//! sums (plus its cell mean's one rounding). A vector's error is at most
+//! γ·P_E(X_0 + X_0') ≤ 2γ·(I_before + I_after) (bounded by the served cells of the change it
+//! was made in, each within a hair of the real ones). So
+//!
+//!   |I_served − I_real| ≤ γ·I_x + Σ_l |r_l|·bound_l + (k + 1)·u·|I_served|
+//!
+//! (k vectors summed, each sum rounding once), and the margin against the exact state's
+//! cells adds their own γ·I. Because r_l is taken from the base state and not step by step,
+//! the error does not grow with the number of changes: a light switched off and on again
+//! has r_l = 0 and adds nothing.
+
+use std::collections::{HashMap, VecDeque};
+use std::sync::Arc;
+
+use rayon::prelude::*;
+
+/// Unit roundoff of f32.
+const UNIT_ROUNDOFF: f32 = f32::EPSILON / 2.0;
+
+/// Visibility states whose vectors are kept besides the current one.
+const STASHED_STATES: usize = 16;
+
+/// V_l: the bounced light one change Δw of one light added in one visibility state.
+#[derive(Debug)]
+pub struct LightVector {
+    /// Δw: the change of the light's factor (RGB) this vector is the bounced light of.
+    delta: [f32; 3],
+    /// V = P_E(ΔX_0), per cell.
+    change: Vec<[f32; 3]>,
+    /// Per cell, a bound on |V − V_real| (largest channel).
+    bound: Vec<f32>,
+}
+
+/// Per light, its vector in one visibility state.
+type VectorsByLight = HashMap<u32, Arc<LightVector>>;
+
+/// Served cells from the vectors: the bounced light and a bound on its distance from the
+/// exact state's.
+pub struct Summed {
+    pub cells: Vec<[f32; 3]>,
+    pub margins: Vec<f32>,
+}
+
+/// The vectors of the current visibility state and the base state they are added to.
+pub struct LightVectors {
+    /// γ of the bound (see the module's comment).
+    gamma: f32,
+    /// I_x: the last cells propagated exactly in this visibility state.
+    base: Arc<Vec<[f32; 3]>>,
+    /// w_x: every light's factor in that state.
+    base_factors: Vec<[f32; 3]>,
+    /// Per light, its vector in the current visibility state.
+    vectors: HashMap<u32, Arc<LightVector>>,
+    /// Vectors of visibility states met before, newest last.
+    stash: VecDeque<(Vec<bool>, VectorsByLight)>,
+}
+
+/// γ_n for a float computation of depth n over non-negative terms (`gamma` of the module's
+/// bound): `bounces` passes over rows of at most `longest_row` entries, on a direct light of
+/// at most `direct_terms` terms a texel.
+pub fn bound_gamma(bounces: u32, longest_row: usize, direct_terms: usize) -> f32 {
+    let bounces = bounces as f64;
+    let depth = bounces * (longest_row as f64 + 2.0) + bounces + direct_terms as f64 + 2.0;
+    let nu = depth * UNIT_ROUNDOFF as f64;
+    (nu / (1.0 - nu).max(f64::MIN_POSITIVE)) as f32
+}
+
+impl LightVectors {
+    /// No vectors yet; `base` is the exact bounced light of a state with light factors
+    /// `factors`.
+    pub fn new(gamma: f32, base: Arc<Vec<[f32; 3]>>, factors: Vec<[f32; 3]>) -> LightVectors {
+        LightVectors {
+            gamma,
+            base,
+            base_factors: factors,
+            vectors: HashMap::new(),
+            stash: VecDeque::new(),
+        }
+    }
+
+    /// The ratios r_l = (w_l − w_l,x) ⊘ Δw_l of the lights whose factors differ from the base
+    /// state's, ascending by light, if every such light has a vector that can express it (a
+    /// channel its vector's Δw lacks cannot be scaled from it). `extra` is a vector being
+    /// made now for a light that has none.
+    fn ratios<'a>(
+        &'a self,
+        factors: &[[f32; 3]],
+        extra: Option<(u32, &'a Arc<LightVector>)>,
+    ) -> Option<Vec<([f32; 3], &'a Arc<LightVector>)>> {
+        let mut ratios = Vec::new();
+        for (light, (now, base)) in factors.iter().zip(&self.base_factors).enumerate() {
+            if now == base {
+                continue;
+            }
+            let light = light as u32;
+            let vector = match extra {
+                Some((l, vector)) if l == light => vector,
+                _ => self.vectors.get(&light)?,
+            };
+            let mut ratio = [0.0f32; 3];
+            for channel in 0..3 {
+                let difference = now[channel] - base[channel];
+                if difference == 0.0 {
+                    continue;
+                }
+                if vector.delta[channel] == 0.0 {
+                    return None;
+                }
+                ratio[channel] = difference / vector.delta[channel];
+            }
+            ratios.push((ratio, vector));
+        }
+        Some(ratios)
+    }
+
+    /// I = I_x + Σ_l r_l ⊙ V_l for a state of light factors `factors` in this visibility
+    /// state, with the bound on its distance from the exact state's cells; None when a light
+    /// that differs from the base state has no vector (or one that cannot express it).
+    pub fn sum(&self, factors: &[[f32; 3]]) -> Option<Summed> {
+        self.sum_with(factors, None)
+    }
+
+    fn sum_with(
+        &self,
+        factors: &[[f32; 3]],
+        extra: Option<(u32, &Arc<LightVector>)>,
+    ) -> Option<Summed> {
+        let ratios = self.ratios(factors, extra)?;
+        let gamma = self.gamma;
+        let roundings = (ratios.len() + 1) as f32 * UNIT_ROUNDOFF;
+        let (cells, margins): (Vec<[f32; 3]>, Vec<f32>) = self
+            .base
+            .par_iter()
+            .enumerate()
+            .with_min_len(1024)
+            .map(|(cell, base)| {
+                let mut value = *base;
+                let mut deviation = gamma * largest(base);
+                for (ratio, vector) in &ratios {
+                    let change = vector.change[cell];
+                    for channel in 0..3 {
+                        value[channel] += ratio[channel] * change[channel];
+                    }
+                    deviation += largest(ratio) * vector.bound[cell];
+                }
+                deviation += roundings * largest(&value);
+                // Against the exact state's cells, which are within γ·I of the real ones too.
+                let margin = deviation + gamma * (largest(&value) + deviation);
+                (value, margin)
+            })
+            .unzip();
+        Some(Summed { cells, margins })
+    }
+
+    /// A new vector for light `light`: `change` = P_E(ΔX_0) for its factor's change `delta`
+    /// from the state with cells `before`, with what the sum then serves. None when the
+    /// vector cannot express the change, or the light already has one.
+    pub fn sum_with_new(
+        &self,
+        factors: &[[f32; 3]],
+        light: u32,
+        delta: [f32; 3],
+        change: Vec<[f32; 3]>,
+        before: &[[f32; 3]],
+    ) -> Option<(Arc<LightVector>, Summed)> {
+        if self.vectors.contains_key(&light) {
+            return None;
+        }
+        // The bound 2γ·(I_before + I_after), I_after = I_before + V within a hair.
+        let gamma = self.gamma;
+        let bound = change
+            .par_iter()
+            .zip(before)
+            .with_min_len(1024)
+            .map(|(v, b)| {
+                let after = [b[0] + v[0], b[1] + v[1], b[2] + v[2]];
+                2.0 * gamma * (largest(b) + largest(&after)) * (1.0 + 4.0 * UNIT_ROUNDOFF)
+            })
+            .collect();
+        let vector = Arc::new(LightVector {
+            delta,
+            change,
+            bound,
+        });
+        let summed = self.sum_with(factors, Some((light, &vector)))?;
+        Some((vector, summed))
+    }
+
+    /// Keeps `vector` as light `light`'s in the current visibility state.
+    pub fn keep(&mut self, light: u32, vector: Arc<LightVector>) {
+        self.vectors.insert(light, vector);
+    }
+
+    /// A new base state in the same visibility state: its exact cells and light factors (the
+    /// vectors stay: they depend on the visibility state alone).
+    pub fn rebase(&mut self, base: Arc<Vec<[f32; 3]>>, factors: Vec<[f32; 3]>) {
+        self.base = base;
+        self.base_factors = factors;
+    }
+
+    /// Moves to another visibility state `visible` (left: `leaving`), whose exact cells and
+    /// light factors are the new base; its vectors come back if it was met before.
+    pub fn switch(
+        &mut self,
+        leaving: &[bool],
+        visible: &[bool],
+        base: Arc<Vec<[f32; 3]>>,
+        factors: Vec<[f32; 3]>,
+    ) {
+        let vectors = match self.stash.iter().position(|(state, _)| state == visible) {
+            Some(at) => self.stash.remove(at).map(|(_, v)| v).unwrap_or_default(),
+            None => HashMap::new(),
+        };
+        let left = std::mem::replace(&mut self.vectors, vectors);
+        if !left.is_empty() {
+            self.stash.push_back((leaving.to_vec(), left));
+            if self.stash.len() > STASHED_STATES {
+                self.stash.pop_front();
+            }
+        }
+        self.rebase(base, factors);
+    }
+
+    /// Lights with a vector in the current visibility state.
+    pub fn lights(&self) -> usize {
+        self.vectors.len()
+    }
+}
+
+fn largest(rgb: &[f32; 3]) -> f32 {
+    rgb[0].abs().max(rgb[1].abs()).max(rgb[2].abs())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn vectors(base: Vec<[f32; 3]>, factors: Vec<[f32; 3]>) -> LightVectors {
+        LightVectors::new(bound_gamma(3, 100, 4), Arc::new(base), factors)
+    }
+
+    #[test]
+    fn a_sum_scales_each_lights_vector_by_its_change_since_the_base() {
+        let mut set = vectors(vec![[1.0, 1.0, 1.0], [2.0, 2.0, 2.0]], vec![[1.0; 3]; 2]);
+        // Light 0 from 1 to 3: its vector is the bounced light of Δw = 2.
+        let made = set
+            .sum_with_new(
+                &[[3.0; 3], [1.0; 3]],
+                0,
+                [2.0; 3],
+                vec![[0.5; 3], [0.25; 3]],
+                &[[1.0; 3], [2.0; 3]],
+            )
+            .expect("a vector for light 0");
+        assert_eq!(made.1.cells, vec![[1.5; 3], [2.25; 3]]);
+        set.keep(0, made.0);
+        // Back to 1: r = 0, the base exactly; to 2: half the vector.
+        let back = set
+            .sum(&[[1.0; 3], [1.0; 3]])
+            .expect("light 0 has a vector");
+        assert_eq!(back.cells, vec![[1.0; 3], [2.0; 3]]);
+        let half = set
+            .sum(&[[2.0; 3], [1.0; 3]])
+            .expect("light 0 has a vector");
+        assert_eq!(half.cells, vec![[1.25; 3], [2.125; 3]]);
+        assert!(half.margins.iter().zip(&back.margins).all(|(h, b)| h > b));
+        // Light 1 has no vector: no sum.
+        assert!(set.sum(&[[1.0; 3], [2.0; 3]]).is_none());
+    }
+
+    #[test]
+    fn a_channel_the_vector_lacks_cannot_be_scaled() {
+        let mut set = vectors(vec![[1.0; 3]], vec![[1.0; 3]]);
+        let red_only = [2.0, 1.0, 1.0];
+        let (vector, _) = set
+            .sum_with_new(
+                &[red_only],
+                0,
+                [1.0, 0.0, 0.0],
+                vec![[0.5, 0.0, 0.0]],
+                &[[1.0; 3]],
+            )
+            .expect("a red vector");
+        set.keep(0, vector);
+        assert!(set.sum(&[[3.0, 1.0, 1.0]]).is_some());
+        assert!(set.sum(&[[2.0, 2.0, 1.0]]).is_none(), "green is not in it");
+    }
+
+    #[test]
+    fn a_visibility_state_met_again_gets_its_vectors_back() {
+        let mut set = vectors(vec![[1.0; 3]], vec![[1.0; 3]]);
+        let (vector, _) = set
+            .sum_with_new(&[[2.0; 3]], 0, [1.0; 3], vec![[1.0; 3]], &[[1.0; 3]])
+            .expect("a vector");
+        set.keep(0, vector);
+        let (all, hidden) = ([true, true], [true, false]);
+        set.switch(&all, &hidden, Arc::new(vec![[0.5; 3]]), vec![[2.0; 3]]);
+        assert_eq!(set.lights(), 0);
+        set.switch(&hidden, &all, Arc::new(vec![[2.0; 3]]), vec![[2.0; 3]]);
+        assert_eq!(set.lights(), 1);
+        let off = set.sum(&[[0.0; 3]]).expect("the vector is back");
+        assert_eq!(off.cells, vec![[0.0; 3]]);
+    }
+
+    #[test]
+    fn the_bound_grows_with_the_work() {
+        assert!(bound_gamma(3, 1000, 8) > bound_gamma(3, 100, 8));
+        assert!(bound_gamma(3, 100, 8) > bound_gamma(1, 100, 8));
+        let gamma = bound_gamma(3, 1000, 8);
+        assert!(gamma > 3000.0 * UNIT_ROUNDOFF && gamma < 1e-3, "{gamma}");
+    }
+}
