@@ -33,6 +33,7 @@ use relight::bake::{self, BakeOptions};
 use relight::cache::{term_weights, Model};
 use relight::compose;
 use relight::encode;
+use relight::live::bounced::BounceMethod;
 use relight::live::{LiveOptions, NamedChange, Persistence, Session};
 use relight::scene::{Scene, SceneOverrides};
 use relight::state::{Change, LightingState};
@@ -330,8 +331,12 @@ const FLIPS: [Flip; 4] = [
     },
 ];
 
-/// Per flip: (milliseconds, tiles changed, tiles re-sent, bundle bytes) of each call.
-type FlipSamples = Vec<Vec<(f64, usize, usize, usize)>>;
+/// One call: milliseconds, tiles changed, tiles re-sent, bundle bytes, and whether the
+/// bounced light was summed from light vectors (no gather pass).
+type Call = (f64, usize, usize, usize, bool);
+
+/// Per flip, its calls.
+type FlipSamples = Vec<Vec<Call>>;
 
 /// Sessions on the 3-bounce and the direct-only gallery at tolerances 0 and 1.
 fn bounced_costs() {
@@ -400,11 +405,13 @@ fn bounced_costs() {
                 let ms = started.elapsed().as_secs_f64() * 1e3;
                 let bundle = session.png_bundle(since).expect("bundle");
                 let bytes = relight::server::bundle::encode(session.bake().atlas, &bundle).len();
+                let summed = applied.bounce_method == Some(BounceMethod::Summed);
                 samples[session_index][flip_index].push((
                     ms,
                     applied.dirty_tiles.len(),
                     applied.png_tiles.len(),
                     bytes,
+                    summed,
                 ));
             }
         }
@@ -425,9 +432,7 @@ fn bounced_costs() {
             per_flip
                 .iter()
                 .map(|calls| {
-                    let pick = |f: fn(&(f64, usize, usize, usize)) -> f64| {
-                        median(calls.iter().map(f).collect())
-                    };
+                    let pick = |f: fn(&Call) -> f64| median(calls.iter().map(f).collect());
                     [
                         pick(|c| c.0),
                         pick(|c| c.1 as f64),
@@ -445,6 +450,31 @@ fn bounced_costs() {
                 "  {:<16} {label:<22} {ms:>9.2} {changed:>8} {resent:>8} {bytes:>9} {:>7.1}%",
                 flip.name,
                 100.0 * bytes / whole_png as f64
+            );
+        }
+        // A light met again in a visibility state, or a visibility state met again, is summed
+        // from light vectors; the first meeting runs the passes.
+        for (session_index, (label, _)) in sessions.iter().enumerate() {
+            let calls = &samples[session_index][flip_index];
+            let (summed, passes): (Vec<&Call>, Vec<&Call>) = calls.iter().partition(|c| c.4);
+            if summed.is_empty() {
+                continue;
+            }
+            let time = |calls: &[&Call]| {
+                if calls.is_empty() {
+                    f64::NAN
+                } else {
+                    median(calls.iter().map(|c| c.0).collect())
+                }
+            };
+            println!(
+                "  {:<16} {label}: summed in {} of {} changes, median {:.2} ms; with gather passes {:.2} ms ({} changes)",
+                flip.name,
+                summed.len(),
+                calls.len(),
+                time(&summed),
+                time(&passes),
+                passes.len()
             );
         }
         for tolerance in [0, 1] {

@@ -22,7 +22,7 @@ use crate::scene::AtlasSpec;
 /// One cell's entries that hold: (source cell, ray count).
 type GatherRow = Arc<[(u32, f32)]>;
 
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct ResolvedGather {
     /// Per cell, its entries that hold: (source cell, ray count). A row is shared between
     /// the states it is the same in, so re-resolving a few cells copies no other row.

@@ -97,6 +97,8 @@ enum VectorUpdate {
     Rebase(Arc<Vec<[f32; 3]>>, Vec<[f32; 3]>),
     /// Propagated exactly in another visibility state.
     Switch(Arc<Vec<[f32; 3]>>, Vec<[f32; 3]>),
+    /// Summed in another visibility state, met before.
+    Restore,
 }
 
 pub struct LiveBounce {
@@ -158,7 +160,7 @@ impl LiveBounce {
         let indirect = bake.indirect.as_ref()?;
         let direct = crate::compose::assemble(bake.atlas, direct_tiles);
         let direct_cells = bounce::direct_cells(&indirect.field, &direct);
-        let gather = bounce::resolve(indirect, visible);
+        let gather = Arc::new(bounce::resolve(indirect, visible));
         let cells = Arc::new(bounce::propagate(indirect, &gather, &direct_cells));
         // A resolved row is never longer than the cell's whole row.
         let longest_row = (0..indirect.field.cell_count())
@@ -178,11 +180,11 @@ impl LiveBounce {
         Some(LiveBounce {
             texel_reads,
             direct_cells: Arc::new(direct_cells),
-            gather: Arc::new(gather),
+            gather: gather.clone(),
             visible: visible.to_vec(),
             margins: None,
             exact: Arc::new(ExactCells::known(cells.clone())),
-            vectors: LightVectors::new(gamma, cells.clone(), factors),
+            vectors: LightVectors::new(gamma, cells.clone(), factors, gather.clone()),
             cells,
             cell_tiles,
             read_cells,
@@ -246,14 +248,29 @@ impl LiveBounce {
         };
         let direct_cells = Arc::new(self.direct_cells_after(bake, indirect, direct, new_direct));
         let same_visibility = visible == self.visible.as_slice();
-        let summed = (approximate && same_visibility)
-            .then(|| self.sum(indirect, factors_before, factors, &direct_cells))
-            .flatten();
+        let summed = match (approximate, same_visibility) {
+            (false, _) => None,
+            (true, true) => self
+                .sum(indirect, factors_before, factors, &direct_cells)
+                .map(|(summed, update)| (summed, None, update)),
+            // A visibility state met before: its base and vectors.
+            (true, false) => self
+                .vectors
+                .sum_visited(visible, factors)
+                .map(|(summed, gather)| {
+                    (
+                        summed,
+                        Some((gather, visible.to_vec())),
+                        VectorUpdate::Restore,
+                    )
+                }),
+        };
         let (cells, margins, exact, gather, vectors) = match summed {
-            Some((summed, update)) => {
-                let exact = ExactCells::pending(self.gather.clone(), direct_cells.clone());
+            Some((summed, gather, update)) => {
+                let resolved = gather.as_ref().map_or(&self.gather, |(g, _)| g);
+                let exact = ExactCells::pending(resolved.clone(), direct_cells.clone());
                 let margins = Some(Arc::new(summed.margins));
-                (summed.cells, margins, exact, None, update)
+                (summed.cells, margins, exact, gather, update)
             }
             None => {
                 // The table is resolved again only where the visibility changed: the rows of
@@ -280,17 +297,21 @@ impl LiveBounce {
                 (cells, None, exact, gather, update)
             }
         };
-        let mut dirty: Vec<u32> = cells
-            .iter()
-            .zip(self.cells.iter())
-            .enumerate()
-            .filter(|(_, (new, old))| new.map(f32::to_bits) != old.map(f32::to_bits))
-            .flat_map(|(cell, _)| self.cell_tiles[cell].iter().copied())
+        // Every tile that reads a cell whose bounced light changed (a mask, not a sort: with
+        // bounced light nearly every cell moves).
+        let mut tile_dirty = vec![false; self.read_cells.len()];
+        for (cell, (new, old)) in cells.iter().zip(self.cells.iter()).enumerate() {
+            if new.map(f32::to_bits) != old.map(f32::to_bits) {
+                for &tile in &self.cell_tiles[cell] {
+                    tile_dirty[tile as usize] = true;
+                }
+            }
+        }
+        let dirty: Vec<u32> = (0..tile_dirty.len() as u32)
+            .filter(|&tile| tile_dirty[tile as usize])
             .collect();
-        dirty.sort_unstable();
-        dirty.dedup();
         let method = match vectors {
-            VectorUpdate::None => BounceMethod::Summed,
+            VectorUpdate::None | VectorUpdate::Restore => BounceMethod::Summed,
             VectorUpdate::Keep(..) => BounceMethod::NewVector,
             VectorUpdate::Rebase(..) | VectorUpdate::Switch(..) => BounceMethod::Propagated,
         };
@@ -398,8 +419,15 @@ impl LiveBounce {
             VectorUpdate::Keep(light, vector) => self.vectors.keep(light, vector),
             VectorUpdate::Rebase(base, factors) => self.vectors.rebase(base, factors),
             VectorUpdate::Switch(base, factors) => {
-                if let Some((_, visible)) = &plan.gather {
-                    self.vectors.switch(&self.visible, visible, base, factors);
+                if let Some((gather, visible)) = &plan.gather {
+                    let gather = gather.clone();
+                    self.vectors
+                        .switch(&self.visible, visible, base, factors, gather);
+                }
+            }
+            VectorUpdate::Restore => {
+                if let Some((gather, visible)) = &plan.gather {
+                    self.vectors.restore(&self.visible, visible, gather.clone());
                 }
             }
         }

@@ -10,7 +10,8 @@
 //! where V_l = P_E(ΔX_0) is the bounced light one earlier change Δw_l of light l alone added
 //! (its first change in E: one pass of the gather table, kept). Later changes of any light
 //! already met in E cost a sum over cells. The vectors depend on E alone, so a visibility
-//! state met again (an object hidden and shown) gets its vectors back from a small stash.
+//! state met again (an object hidden and shown again) gets its base and vectors back from a
+//! small stash of the last 16 visited, and its bounced light is a sum too.
 //!
 //! **Exactness.** The sum rounds differently from a fresh propagate of the state, so its
 //! cells come with a per-cell bound on the difference (`margins`), which the PNG band keeps
@@ -36,6 +37,8 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
+use crate::compose::bounce::ResolvedGather;
+
 /// Unit roundoff of f32.
 const UNIT_ROUNDOFF: f32 = f32::EPSILON / 2.0;
 
@@ -53,9 +56,6 @@ pub struct LightVector {
     bound: Vec<f32>,
 }
 
-/// Per light, its vector in one visibility state.
-type VectorsByLight = HashMap<u32, Arc<LightVector>>;
-
 /// Served cells from the vectors: the bounced light and a bound on its distance from the
 /// exact state's.
 pub struct Summed {
@@ -63,18 +63,25 @@ pub struct Summed {
     pub margins: Vec<f32>,
 }
 
-/// The vectors of the current visibility state and the base state they are added to.
-pub struct LightVectors {
-    /// γ of the bound (see the module's comment).
-    gamma: f32,
+/// What is kept of one visibility state: a base state propagated exactly in it, the light
+/// vectors made in it, and its resolved gather table.
+struct Visit {
     /// I_x: the last cells propagated exactly in this visibility state.
     base: Arc<Vec<[f32; 3]>>,
     /// w_x: every light's factor in that state.
     base_factors: Vec<[f32; 3]>,
-    /// Per light, its vector in the current visibility state.
+    /// Per light, its vector in this visibility state.
     vectors: HashMap<u32, Arc<LightVector>>,
-    /// Vectors of visibility states met before, newest last.
-    stash: VecDeque<(Vec<bool>, VectorsByLight)>,
+    gather: Arc<ResolvedGather>,
+}
+
+/// The current visibility state's vectors and base, and those of states met before.
+pub struct LightVectors {
+    /// γ of the bound (see the module's comment).
+    gamma: f32,
+    current: Visit,
+    /// Visibility states met before, newest last.
+    stash: VecDeque<(Vec<bool>, Visit)>,
 }
 
 /// γ_n for a float computation of depth n over non-negative terms (`gamma` of the module's
@@ -87,23 +94,11 @@ pub fn bound_gamma(bounces: u32, longest_row: usize, direct_terms: usize) -> f32
     (nu / (1.0 - nu).max(f64::MIN_POSITIVE)) as f32
 }
 
-impl LightVectors {
-    /// No vectors yet; `base` is the exact bounced light of a state with light factors
-    /// `factors`.
-    pub fn new(gamma: f32, base: Arc<Vec<[f32; 3]>>, factors: Vec<[f32; 3]>) -> LightVectors {
-        LightVectors {
-            gamma,
-            base,
-            base_factors: factors,
-            vectors: HashMap::new(),
-            stash: VecDeque::new(),
-        }
-    }
-
+impl Visit {
     /// The ratios r_l = (w_l − w_l,x) ⊘ Δw_l of the lights whose factors differ from the base
-    /// state's, ascending by light, if every such light has a vector that can express it (a
-    /// channel its vector's Δw lacks cannot be scaled from it). `extra` is a vector being
-    /// made now for a light that has none.
+    /// state's, if every such light has a vector that can express it (a channel its vector's
+    /// Δw lacks cannot be scaled from it). `extra` is a vector being made now for a light
+    /// that has none.
     fn ratios<'a>(
         &'a self,
         factors: &[[f32; 3]],
@@ -135,20 +130,14 @@ impl LightVectors {
         Some(ratios)
     }
 
-    /// I = I_x + Σ_l r_l ⊙ V_l for a state of light factors `factors` in this visibility
-    /// state, with the bound on its distance from the exact state's cells; None when a light
-    /// that differs from the base state has no vector (or one that cannot express it).
-    pub fn sum(&self, factors: &[[f32; 3]]) -> Option<Summed> {
-        self.sum_with(factors, None)
-    }
-
-    fn sum_with(
+    /// I = I_x + Σ_l r_l ⊙ V_l for light factors `factors`, with its bound.
+    fn sum(
         &self,
+        gamma: f32,
         factors: &[[f32; 3]],
         extra: Option<(u32, &Arc<LightVector>)>,
     ) -> Option<Summed> {
         let ratios = self.ratios(factors, extra)?;
-        let gamma = self.gamma;
         let roundings = (ratios.len() + 1) as f32 * UNIT_ROUNDOFF;
         let (cells, margins): (Vec<[f32; 3]>, Vec<f32>) = self
             .base
@@ -173,6 +162,48 @@ impl LightVectors {
             .unzip();
         Some(Summed { cells, margins })
     }
+}
+
+impl LightVectors {
+    /// No vectors yet; `base` is the exact bounced light of a state with light factors
+    /// `factors`, in a visibility state whose resolved table is `gather`.
+    pub fn new(
+        gamma: f32,
+        base: Arc<Vec<[f32; 3]>>,
+        factors: Vec<[f32; 3]>,
+        gather: Arc<ResolvedGather>,
+    ) -> LightVectors {
+        LightVectors {
+            gamma,
+            current: Visit {
+                base,
+                base_factors: factors,
+                vectors: HashMap::new(),
+                gather,
+            },
+            stash: VecDeque::new(),
+        }
+    }
+
+    /// I = I_x + Σ_l r_l ⊙ V_l for a state of light factors `factors` in the current
+    /// visibility state, with the bound on its distance from the exact state's cells; None
+    /// when a light that differs from the base state has no vector (or one that cannot
+    /// express it).
+    pub fn sum(&self, factors: &[[f32; 3]]) -> Option<Summed> {
+        self.current.sum(self.gamma, factors, None)
+    }
+
+    /// The same in visibility state `visible`, met before: the sum and that state's
+    /// resolved table; None if it was not met (or the sum cannot be made there).
+    pub fn sum_visited(
+        &self,
+        visible: &[bool],
+        factors: &[[f32; 3]],
+    ) -> Option<(Summed, Arc<ResolvedGather>)> {
+        let (_, visit) = self.stash.iter().find(|(state, _)| state == visible)?;
+        let summed = visit.sum(self.gamma, factors, None)?;
+        Some((summed, visit.gather.clone()))
+    }
 
     /// A new vector for light `light`: `change` = P_E(ΔX_0) for its factor's change `delta`
     /// from the state with cells `before`, with what the sum then serves. None when the
@@ -185,7 +216,7 @@ impl LightVectors {
         change: Vec<[f32; 3]>,
         before: &[[f32; 3]],
     ) -> Option<(Arc<LightVector>, Summed)> {
-        if self.vectors.contains_key(&light) {
+        if self.current.vectors.contains_key(&light) {
             return None;
         }
         // The bound 2γ·(I_before + I_after), I_after = I_before + V within a hair.
@@ -204,48 +235,76 @@ impl LightVectors {
             change,
             bound,
         });
-        let summed = self.sum_with(factors, Some((light, &vector)))?;
+        let summed = self.current.sum(gamma, factors, Some((light, &vector)))?;
         Some((vector, summed))
     }
 
     /// Keeps `vector` as light `light`'s in the current visibility state.
     pub fn keep(&mut self, light: u32, vector: Arc<LightVector>) {
-        self.vectors.insert(light, vector);
+        self.current.vectors.insert(light, vector);
     }
 
     /// A new base state in the same visibility state: its exact cells and light factors (the
     /// vectors stay: they depend on the visibility state alone).
     pub fn rebase(&mut self, base: Arc<Vec<[f32; 3]>>, factors: Vec<[f32; 3]>) {
-        self.base = base;
-        self.base_factors = factors;
+        self.current.base = base;
+        self.current.base_factors = factors;
     }
 
-    /// Moves to another visibility state `visible` (left: `leaving`), whose exact cells and
-    /// light factors are the new base; its vectors come back if it was met before.
+    /// Moves to visibility state `visible` (leaving `leaving`, which is kept), whose exact
+    /// cells `base` for light factors `factors` were just propagated through `gather`; its
+    /// vectors come back if it was met before.
     pub fn switch(
         &mut self,
         leaving: &[bool],
         visible: &[bool],
         base: Arc<Vec<[f32; 3]>>,
         factors: Vec<[f32; 3]>,
+        gather: Arc<ResolvedGather>,
     ) {
-        let vectors = match self.stash.iter().position(|(state, _)| state == visible) {
-            Some(at) => self.stash.remove(at).map(|(_, v)| v).unwrap_or_default(),
-            None => HashMap::new(),
+        let vectors = self
+            .take_visited(visible)
+            .map(|visit| visit.vectors)
+            .unwrap_or_default();
+        let visit = Visit {
+            base,
+            base_factors: factors,
+            vectors,
+            gather,
         };
-        let left = std::mem::replace(&mut self.vectors, vectors);
-        if !left.is_empty() {
-            self.stash.push_back((leaving.to_vec(), left));
-            if self.stash.len() > STASHED_STATES {
-                self.stash.pop_front();
-            }
+        self.stash_current(leaving, visit);
+    }
+
+    /// Moves to visibility state `visible`, met before (`sum_visited` served it), leaving
+    /// `leaving`. Should it no longer be kept (it is: the writer lock is held from the sum
+    /// to here), the state gets a base no light factors match, so the next change
+    /// propagates.
+    pub fn restore(&mut self, leaving: &[bool], visible: &[bool], gather: Arc<ResolvedGather>) {
+        let visit = self.take_visited(visible).unwrap_or_else(|| Visit {
+            base: self.current.base.clone(),
+            base_factors: vec![[f32::NAN; 3]; self.current.base_factors.len()],
+            vectors: HashMap::new(),
+            gather,
+        });
+        self.stash_current(leaving, visit);
+    }
+
+    fn take_visited(&mut self, visible: &[bool]) -> Option<Visit> {
+        let at = self.stash.iter().position(|(state, _)| state == visible)?;
+        self.stash.remove(at).map(|(_, visit)| visit)
+    }
+
+    fn stash_current(&mut self, leaving: &[bool], next: Visit) {
+        let left = std::mem::replace(&mut self.current, next);
+        self.stash.push_back((leaving.to_vec(), left));
+        if self.stash.len() > STASHED_STATES {
+            self.stash.pop_front();
         }
-        self.rebase(base, factors);
     }
 
     /// Lights with a vector in the current visibility state.
     pub fn lights(&self) -> usize {
-        self.vectors.len()
+        self.current.vectors.len()
     }
 }
 
@@ -257,8 +316,12 @@ fn largest(rgb: &[f32; 3]) -> f32 {
 mod tests {
     use super::*;
 
+    fn gather() -> Arc<ResolvedGather> {
+        Arc::new(ResolvedGather::default())
+    }
+
     fn vectors(base: Vec<[f32; 3]>, factors: Vec<[f32; 3]>) -> LightVectors {
-        LightVectors::new(bound_gamma(3, 100, 4), Arc::new(base), factors)
+        LightVectors::new(bound_gamma(3, 100, 4), Arc::new(base), factors, gather())
     }
 
     #[test]
@@ -316,12 +379,27 @@ mod tests {
             .expect("a vector");
         set.keep(0, vector);
         let (all, hidden) = ([true, true], [true, false]);
-        set.switch(&all, &hidden, Arc::new(vec![[0.5; 3]]), vec![[2.0; 3]]);
+        set.switch(
+            &all,
+            &hidden,
+            Arc::new(vec![[0.5; 3]]),
+            vec![[2.0; 3]],
+            gather(),
+        );
         assert_eq!(set.lights(), 0);
-        set.switch(&hidden, &all, Arc::new(vec![[2.0; 3]]), vec![[2.0; 3]]);
+        // Back in the first state with light 0 at 2: its base (at 1) and vector sum it.
+        let (back, _) = set
+            .sum_visited(&all, &[[2.0; 3]])
+            .expect("the first state was met");
+        assert_eq!(back.cells, vec![[2.0; 3]]);
+        assert!(set.sum_visited(&[false, false], &[[2.0; 3]]).is_none());
+        set.restore(&hidden, &all, gather());
         assert_eq!(set.lights(), 1);
         let off = set.sum(&[[0.0; 3]]).expect("the vector is back");
         assert_eq!(off.cells, vec![[0.0; 3]]);
+        // And the hidden state's base is kept for a return there.
+        let (hidden_again, _) = set.sum_visited(&hidden, &[[2.0; 3]]).expect("kept");
+        assert_eq!(hidden_again.cells, vec![[0.5; 3]]);
     }
 
     #[test]

@@ -406,6 +406,100 @@ fn random_sequence_with_bounced_light_at_tolerance_1() {
     run_sequence(Model::Exact, 0x5eed_0004, true, 1);
 }
 
+/// Bounced light is summed, not propagated, for a light met again in a visibility state and
+/// for a visibility state met again; what is served stays exact (EXR) and within the band
+/// (PNG) all along, and a tolerance of 0 never sums.
+#[test]
+fn light_and_visibility_states_met_again_are_summed_and_stay_exact() {
+    let bake = gallery_bake();
+    let light = bake
+        .lights
+        .iter()
+        .find(|l| !l.is_static && l.emitter_object.is_none())
+        .expect("a modifiable light")
+        .name
+        .clone();
+    let object = bake.objects[0].name.clone();
+    let steps = [
+        (
+            NamedChange::new(light.as_str(), Change::LightOn(false)),
+            "new_vector",
+        ),
+        (
+            NamedChange::new(light.as_str(), Change::LightOn(true)),
+            "summed",
+        ),
+        (
+            NamedChange::new(light.as_str(), Change::LightIntensity([2.0, 0.5, 1.5])),
+            "summed",
+        ),
+        (
+            NamedChange::new(object.as_str(), Change::ObjectVisible(false)),
+            "propagated",
+        ),
+        (
+            NamedChange::new(object.as_str(), Change::ObjectVisible(true)),
+            "summed",
+        ),
+        (
+            NamedChange::new(light.as_str(), Change::LightOn(false)),
+            "summed",
+        ),
+        // Hidden again, but the light, now off, has no vector there: the passes.
+        (
+            NamedChange::new(object.as_str(), Change::ObjectVisible(false)),
+            "propagated",
+        ),
+        (
+            NamedChange::new(light.as_str(), Change::LightOn(true)),
+            "new_vector",
+        ),
+        (
+            NamedChange::new(object.as_str(), Change::ObjectVisible(true)),
+            "summed",
+        ),
+    ];
+    for tolerance in [1u8, 0] {
+        let options = LiveOptions {
+            png_tolerance: tolerance,
+        };
+        let (session, _) =
+            Session::open_with(bake.clone(), Model::Exact, None, Persistence::None, options)
+                .expect("session");
+        let mut state = LightingState::initial(bake.lights.len(), bake.objects.len());
+        for (step, (change, method)) in steps.iter().enumerate() {
+            let before = session.tiles().snapshot();
+            let applied = session.apply(std::slice::from_ref(change)).expect("change");
+            let target = state::resolve(&bake, &change.name, change.change).expect("names");
+            state::apply(&mut state, target, change.change);
+            let expected = if tolerance == 0 { "propagated" } else { method };
+            assert_eq!(
+                applied.bounce_method.map(|m| m.name()),
+                Some(expected),
+                "tolerance {tolerance}, step {step}: {change:?}"
+            );
+            let after = session.tiles().snapshot();
+            let held = compose::assemble(
+                bake.atlas,
+                &after.tiles.iter().map(|t| t.rgba()).collect::<Vec<_>>(),
+            );
+            assert_eq!(
+                bits(&held.rgba),
+                bits(&expected_atlas(&bake, session.index(), &state, Model::Exact).rgba),
+                "tolerance {tolerance}, step {step}: the EXR is exact"
+            );
+            check_served_pngs(
+                &session,
+                &before,
+                &after,
+                &applied.png_tiles,
+                tolerance,
+                step,
+            );
+        }
+    }
+}
+
 #[test]
 fn setting_a_value_it_already_has_dirties_nothing() {
     let bake = gallery_bake();
