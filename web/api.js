@@ -100,14 +100,19 @@ export async function getTile(tx, ty, held, epoch) {
  * response (docs/protocol.md), with `If-None-Match: "EPOCH-since"` when the page knows the
  * server's epoch. Answers `{version, whole, tiles: [{tx, ty, version, image}]}`, where
  * `whole` is the whole light map's image when the server sent it instead of tiles (else
- * null); on 304, `{version: since, whole: null, tiles: []}`.
+ * null), and `requestedAt`, `respondedAt`, `fetchedAt` when it was asked for, answered and
+ * its body had arrived (performance.now()); on 304,
+ * `{version: since, whole: null, tiles: []}`.
  */
 export async function getBundle(since, epoch) {
   const headers = epoch ? { 'if-none-match': `"${epoch}-${since}"` } : {};
+  const requestedAt = performance.now();
   const response = await fetch(`/api/bundle?since=${since}`, { cache: 'no-store', headers });
-  if (response.status === 304) return { version: since, whole: null, tiles: [] };
+  const respondedAt = performance.now();
+  if (response.status === 304) return { version: since, whole: null, tiles: [], requestedAt, respondedAt, fetchedAt: respondedAt };
   if (!response.ok) throw await failure(response);
   const body = await response.arrayBuffer();
+  const fetchedAt = performance.now();
   const view = new DataView(body);
   const magic = new TextDecoder().decode(new Uint8Array(body, 0, 4));
   if (magic !== 'RLB1') throw new ApiError(response.status, `not a tile bundle (starts ${JSON.stringify(magic)})`);
@@ -122,7 +127,7 @@ export async function getBundle(since, epoch) {
     version: tile.png_version,
     image: await decode(part(tile)),
   })));
-  return { version: header.version, whole, tiles };
+  return { version: header.version, whole, tiles, requestedAt, respondedAt, fetchedAt };
 }
 
 /**

@@ -32,11 +32,15 @@ export class AtlasView {
     this.map.drawImage(image, x, y);
   }
 
-  /** Starts the flash of these `[tx, ty]` tiles. */
+  /** Highlights these `[tx, ty]` tiles for FLASH_MS: drawn once and cleared once (an
+   * animated fade would redraw the page every frame, which costs a software-rendered
+   * browser as much as the change itself). */
   flash(tiles) {
+    if (tiles.length === 0) return;
     const start = performance.now();
     for (const [tx, ty] of tiles) this.flashes.push({ tx, ty, start });
     this.requestFrame();
+    setTimeout(() => this.requestFrame(), FLASH_MS + 1);
   }
 
   /** RGBA bytes of the light map as the page holds it. */
@@ -59,9 +63,8 @@ export class AtlasView {
     context.clearRect(0, 0, width, height);
     const now = performance.now();
     this.flashes = this.flashes.filter((f) => now - f.start < FLASH_MS);
-    for (const { tx, ty, start } of this.flashes) {
-      const alpha = 0.6 * (1 - (now - start) / FLASH_MS);
-      context.fillStyle = `rgba(255, 196, 0, ${alpha.toFixed(3)})`;
+    context.fillStyle = 'rgba(255, 196, 0, 0.45)';
+    for (const { tx, ty } of this.flashes) {
       context.fillRect(tx * size * sx, ty * size * sy, size * sx, size * sy);
     }
     context.strokeStyle = 'rgba(120, 200, 255, 0.45)';
@@ -78,6 +81,5 @@ export class AtlasView {
       context.lineTo(width, Math.round(y) + 0.5);
     }
     context.stroke();
-    if (this.flashes.length > 0) this.requestFrame();
   }
 }

@@ -28,6 +28,9 @@ const page = {
   version: 0,
   lastInputAt: null,
   lastPatchedAt: null,
+  /** When the last change's steps were done (performance.now()): its PATCH answered, its
+   * bundle asked for, answered, fetched and decoded, its tiles drawn. */
+  lastTimings: null,
   lastFrameAt: null,
   lastPatch: null,
   errors: [],
@@ -86,8 +89,15 @@ async function main() {
     applySettings(state);
   };
 
+  /** The steps of the change being followed, for `lastTimings`. */
+  let timings = {};
   const markPatched = (version, tiles) => {
-    viewer?.render();
+    timings.drawn = performance.now();
+    page.lastTimings = timings;
+    timings = {};
+    // The 3D view draws its patched texture in the next frame (a page in the background,
+    // whose frames are throttled, does not draw at all until it is shown).
+    viewer?.requestFrame();
     atlasView.flash(tiles);
     page.version = Math.max(page.version, version);
     page.lastPatchedAt = performance.now();
@@ -99,6 +109,10 @@ async function main() {
   const catchUp = async (version) => {
     if (page.version >= version) return;
     const bundle = await api.getBundle(page.version, epoch);
+    timings.requested = bundle.requestedAt;
+    timings.responded = bundle.respondedAt;
+    timings.fetched = bundle.fetchedAt;
+    timings.decoded = performance.now();
     if (bundle.whole) {
       atlasView.setLightmap(bundle.whole);
       viewer?.setLightmap(bundle.whole);
@@ -137,6 +151,7 @@ async function main() {
     pending.add(answer);
     try {
       const applied = await answer;
+      timings.answered = performance.now();
       pending.delete(answer);
       // Ask for the tiles first: the panel can be updated while they are on their way.
       const patched = applied.changed ? follow(applied.version) : null;

@@ -208,6 +208,7 @@ export class Viewer {
 
   /** Which toggleable objects are hidden (their meshes are not drawn). */
   setObjectVisible(name, visible) {
+    if (visible === !this.hiddenObjects.has(name)) return;
     if (visible) this.hiddenObjects.delete(name);
     else this.hiddenObjects.add(name);
     this.requestFrame();
@@ -215,8 +216,11 @@ export class Viewer {
 
   /** An area light's setting, for its emitting mesh: `{on, intensity: [r, g, b]}`. */
   setLight(name, setting) {
+    const old = this.lightSettings.get(name);
     this.lightSettings.set(name, setting);
-    this.requestFrame();
+    // Only an area light's emitting mesh shows its setting: redraw when it changed.
+    const same = old && old.on === setting.on && old.intensity.every((c, i) => c === setting.intensity[i]);
+    if (!same) this.requestFrame();
   }
 
   /** `ev` stops over the server's exposure; `pngExposure` scales emission like the tiles. */
@@ -259,7 +263,8 @@ export class Viewer {
     this.scheduleFrame();
   }
 
-  /** Draws now (tile patches call this directly, so they never wait for a frame callback). */
+  /** Draws now; everything else asks for a frame (`requestFrame`), one draw per frame at
+   * most, and none while the page is in the background. */
   render() {
     const gl = this.gl;
     const canvas = this.canvas;

@@ -125,6 +125,11 @@ enum Command {
         /// version keeps counting).
         #[arg(long)]
         reset_state: bool,
+        /// The `three` npm package the three.js example page (/examples/three/) loads
+        /// (default: web/three/node_modules/three of the source tree relight was built from;
+        /// `npm ci --prefix web/three` installs it).
+        #[arg(long)]
+        three_dir: Option<PathBuf>,
         #[command(flatten)]
         scene_args: SceneArgs,
         #[command(flatten)]
@@ -206,6 +211,7 @@ pub fn run(cli: Cli) -> Result<()> {
             bake_dir,
             state_file,
             reset_state,
+            three_dir,
             scene_args,
             bake_args,
             http_args,
@@ -219,6 +225,7 @@ pub fn run(cli: Cli) -> Result<()> {
             bake_dir,
             state_file,
             reset_state,
+            three_dir,
             scene_args,
             bake_args,
         }),

@@ -31,6 +31,8 @@ pub struct Serve {
     pub bake_dir: Option<PathBuf>,
     pub state_file: Option<PathBuf>,
     pub reset_state: bool,
+    /// The three.js package of the example page (None: the source tree's).
+    pub three_dir: Option<PathBuf>,
     pub scene_args: SceneArgs,
     pub bake_args: BakeArgs,
     /// Token, Host names, CORS origins, connection limit and timeouts (checked already).
@@ -119,7 +121,11 @@ pub fn run(args: &Serve) -> Result<()> {
     if let SceneGlb::Unavailable(reason) = &scene_glb {
         tracing::warn!(target: "relight", "the preview page will show the atlas only: {reason}");
     }
-    let app = AppState::with_scene_glb(session, scene_glb);
+    let three_dir = args
+        .three_dir
+        .clone()
+        .unwrap_or_else(relight::server::three_example::default_three_dir);
+    let app = AppState::with_three_dir(session, scene_glb, three_dir);
     let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
     runtime.block_on(async {
         // Before the address is announced, so that a signal sent once it is cannot kill the

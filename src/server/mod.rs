@@ -21,6 +21,7 @@ pub mod listener;
 pub mod metrics;
 pub mod preview;
 pub mod routes;
+pub mod three_example;
 
 use std::future::Future;
 use std::sync::Arc;
@@ -42,6 +43,8 @@ pub struct AppState {
     pub metrics: Metrics,
     /// The scene geometry `GET /api/scene.glb` answers, built once at start-up.
     pub scene_glb: preview::SceneGlb,
+    /// The three.js npm package the example page loads (`three_example`).
+    pub three_dir: std::path::PathBuf,
     /// Flips to true when the server begins shutting down (ends the event streams).
     shutdown: watch::Sender<bool>,
 }
@@ -54,14 +57,24 @@ impl AppState {
         )
     }
 
-    /// `new`, with the geometry for the preview page's 3D view.
-    pub fn with_scene_glb(session: Session, scene_glb: preview::SceneGlb) -> Arc<AppState> {
+    /// `with_scene_glb`, with the three.js package at `three_dir`.
+    pub fn with_three_dir(
+        session: Session,
+        scene_glb: preview::SceneGlb,
+        three_dir: std::path::PathBuf,
+    ) -> Arc<AppState> {
         Arc::new(AppState {
             session,
             metrics: Metrics::default(),
             scene_glb,
+            three_dir,
             shutdown: watch::Sender::new(false),
         })
+    }
+
+    /// `new`, with the geometry for the preview page's 3D view.
+    pub fn with_scene_glb(session: Session, scene_glb: preview::SceneGlb) -> Arc<AppState> {
+        AppState::with_three_dir(session, scene_glb, three_example::default_three_dir())
     }
 
     /// Ends every open event stream, so graceful shutdown is not held up by them.

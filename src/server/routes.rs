@@ -24,6 +24,8 @@
 //! | GET    | /                           | the preview page (`web/index.html`, embedded)   |
 //! | GET    | /web/{file}                 | the page's scripts and style sheet              |
 //! | GET    | /api/scene.glb              | the scene geometry, atlas UVs, binary glTF      |
+//! | GET    | /examples/three/            | the three.js example page (and its main.js)     |
+//! | GET    | /examples/three/vendor/{*p} | three.js from its npm package (`--three-dir`)   |
 
 use std::sync::Arc;
 
@@ -36,7 +38,7 @@ use tower_http::cors::{AllowOrigin, CorsLayer};
 use tower_http::trace::TraceLayer;
 
 use super::guard::{self, Guard};
-use super::{events, handlers, metrics, preview, AppState, ServeConfig};
+use super::{events, handlers, metrics, preview, three_example, AppState, ServeConfig};
 
 /// Largest request body accepted (413 above it): a batch of changes for hundreds of lights.
 pub const MAX_BODY_BYTES: usize = 64 * 1024;
@@ -74,6 +76,9 @@ pub fn router_with(app: Arc<AppState>, guard: Arc<Guard>) -> Router {
         .route("/", get(preview::index))
         .route("/web/{file}", get(preview::web_file))
         .route("/api/scene.glb", get(preview::scene_glb))
+        .route("/examples/three/", get(three_example::index))
+        .route("/examples/three/{file}", get(three_example::file))
+        .route("/examples/three/vendor/{*path}", get(three_example::vendor))
         .fallback(handlers::no_route)
         .method_not_allowed_fallback(handlers::method_not_allowed)
         .layer(middleware::from_fn_with_state(guard, guard::check));

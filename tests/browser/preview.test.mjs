@@ -154,10 +154,21 @@ async function clickAndFollow(page, selector) {
   assert.equal(applied.changed, true, `${selector}: the click changed nothing`);
   await page.waitForFunction((version) => window.__relight.version >= version, applied.version, POLL);
   await page.waitForFunction(() => window.__relight.lastFrameAt >= window.__relight.lastPatchedAt, null, POLL);
-  const times = await page.evaluate(() => ({
-    patched: window.__relight.lastPatchedAt - window.__relight.lastInputAt,
-    frame: window.__relight.lastFrameAt - window.__relight.lastInputAt,
-  }));
+  const times = await page.evaluate(() => {
+    const page = window.__relight;
+    const since = (at) => (at == null ? NaN : at - page.lastInputAt);
+    const steps = page.lastTimings ?? {};
+    return {
+      patched: page.lastPatchedAt - page.lastInputAt,
+      frame: page.lastFrameAt - page.lastInputAt,
+      answered: since(steps.answered),
+      requested: since(steps.requested),
+      responded: since(steps.responded),
+      fetched: since(steps.fetched),
+      decoded: since(steps.decoded),
+      drawn: since(steps.drawn),
+    };
+  });
   return { applied, recording, times };
 }
 
@@ -313,6 +324,12 @@ test('the preview follows a light switched off, tile by tile, in both pages', as
   console.log(
     `figure: median over ${rows.length} toggles: ${median(rows.map((r) => r.body))} B per toggle vs ${wholeBytes} B whole PNG; ` +
     `click→tiles patched ${median(rows.map((r) => r.patched)).toFixed(1)} ms, →next frame ${median(rows.map((r) => r.frame)).toFixed(1)} ms`,
+  );
+  // Where the time goes, median of each step's end after the click.
+  const step = (key) => median(rows.map((r) => r[key])).toFixed(1);
+  console.log(
+    `figure: median steps after the click: PATCH answered ${step('answered')} ms (server ${median(rows.map((r) => r.recomposite)).toFixed(1)} ms), ` +
+    `bundle asked for ${step('requested')} ms, answered ${step('responded')} ms, fetched ${step('fetched')} ms, decoded ${step('decoded')} ms, tiles drawn ${step('drawn')} ms, next frame ${step('frame')} ms`,
   );
   fs.writeFileSync(path.join(artifacts, 'figures.json'), JSON.stringify({ wholeBytes, atlas, rows }, null, 2));
 

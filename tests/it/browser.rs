@@ -1,8 +1,10 @@
-//! Browser tests of the preview page, started by `cargo test`: bakes a small cornell with the
-//! real binary, starts `relight serve` on an ephemeral port, and runs the Playwright tests in
-//! `tests/browser/` (`node --test`) against it in headless Chromium.
+//! Browser tests of the preview page and the three.js example page, started by `cargo test`:
+//! bakes a small cornell with the real binary, starts `relight serve` on an ephemeral port,
+//! and runs the Playwright tests in `tests/browser/` (`node --test`, one file at a time)
+//! against it in headless Chromium.
 //!
-//! Needs `/usr/bin/chromium` (or `RELIGHT_CHROMIUM`), `node`, and `tests/browser/node_modules`.
+//! Needs `/usr/bin/chromium` (or `RELIGHT_CHROMIUM`), `node`, `tests/browser/node_modules` and
+//! `web/three/node_modules`.
 //! When any is missing the test first runs `.ci/install-browser-deps` itself (Debian's
 //! chromium and the pinned npm packages; skip that with `RELIGHT_NO_BROWSER_INSTALL=1`), so a
 //! plain `cargo test` on a fresh machine runs the browser tests too. If they are still missing
@@ -43,6 +45,9 @@ fn missing_prerequisites() -> Vec<String> {
     }
     if !repo_path("tests/browser/node_modules/playwright-core/package.json").is_file() {
         missing.push("tests/browser/node_modules (npm ci --prefix tests/browser)".to_string());
+    }
+    if !repo_path("web/three/node_modules/three/package.json").is_file() {
+        missing.push("web/three/node_modules (npm ci --prefix web/three)".to_string());
     }
     missing
 }
@@ -183,8 +188,10 @@ fn preview_page_in_headless_chromium() {
     tests.sort();
     assert!(!tests.is_empty(), "no *.test.mjs in tests/browser");
     println!("browser tests against {url} ({atlas_size}² atlas, {tile_size}² tiles)");
+    // One file at a time: they share the server and its state.
     let status = Command::new("node")
         .arg("--test")
+        .arg("--test-concurrency=1")
         .args(&tests)
         .current_dir(repo_path("."))
         .env("RELIGHT_BASE_URL", &url)

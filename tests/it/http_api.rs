@@ -988,3 +988,43 @@ async fn one_number_sets_every_channel_of_an_intensity_and_the_listings_answer()
     .await;
     assert_eq!(applied.state.lights[&light].intensity, [3.0; 3]);
 }
+
+/// The three.js example page is served from the binary, three.js from its npm package
+/// directory; without the package, its files answer 404 naming the install command (the page
+/// itself still loads and shows that error). The page in Chromium: tests/browser/three.test.mjs.
+#[tokio::test]
+async fn the_three_example_names_what_is_missing_without_three() {
+    let missing = crate::support::temp_dir();
+    let app = relight::server::AppState::with_three_dir(
+        Session::new(gallery_bake(), Model::Exact, None).expect("session"),
+        relight::server::preview::SceneGlb::unavailable("not needed here"),
+        missing.path().join("three"),
+    );
+    let server = TestApp::with_app(app);
+    let page = get(&server, "/examples/three/").await;
+    assert_eq!(page.status(), StatusCode::OK);
+    assert!(page.text().await.expect("text").contains("importmap"));
+    let script = get(&server, "/examples/three/main.js").await;
+    assert_eq!(script.status(), StatusCode::OK);
+    assert!(header(script.headers(), "content-type").contains("javascript"));
+    let vendor = get(&server, "/examples/three/vendor/build/three.module.js").await;
+    assert_eq!(vendor.status(), StatusCode::NOT_FOUND);
+    let error: Value = vendor.json().await.expect("an error body");
+    let text = error["error"].as_str().unwrap_or_default();
+    assert!(
+        text.contains("npm ci --prefix web/three") && text.contains("--three-dir"),
+        "{text}"
+    );
+    // The package in the source tree, where the browser tests install it.
+    let installed = relight::server::three_example::default_three_dir();
+    if installed.join("package.json").is_file() {
+        let server = start(Model::Exact).await;
+        let module = get(&server, "/examples/three/vendor/build/three.module.js").await;
+        assert_eq!(module.status(), StatusCode::OK);
+        assert!(!module.bytes().await.expect("body").is_empty());
+        for refused in ["package.json", "build/three.cjs", "..%2Fpackage.json"] {
+            let answer = get(&server, &format!("/examples/three/vendor/{refused}")).await;
+            assert_eq!(answer.status(), StatusCode::NOT_FOUND, "{refused}");
+        }
+    }
+}

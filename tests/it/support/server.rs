@@ -277,7 +277,11 @@ impl Reply {
 
 impl TestApp {
     pub fn new(session: Session) -> TestApp {
-        let app = AppState::new(session);
+        TestApp::with_app(AppState::new(session))
+    }
+
+    /// The router over an `AppState` built by the caller.
+    pub fn with_app(app: Arc<AppState>) -> TestApp {
         TestApp {
             router: relight::server::router(app.clone()),
             app,
