@@ -1,7 +1,9 @@
 //! The albedo a bounce cell reflects with: the base colour (factor × texture at the texture
 //! coordinates, through KHR_texture_transform, × COLOR_0) sampled at every slot of every
-//! texel of the cell and averaged, ρ(c) = 1/|c| Σ_{t∈c} 1/|S_t| Σ_{s∈S_t} ρ(x_s); the mesh's
-//! mean albedo for plain triangles (no texture, no vertex colour, no alpha test).
+//! texel of the cell and averaged, ρ(c) = 1/|c| Σ_{t∈c} 1/|S_t| Σ_{s∈S_t} ρ(x_s); a plain
+//! triangle (no texture, no vertex colour, no alpha test) reflects with its own material's
+//! albedo, so a mesh of several materials (a Cornell box's walls as one mesh) keeps its red
+//! and its green wall apart instead of reflecting their mean.
 //!
 //! Bounced light is cached per cell (docs/architecture.md, bounced light), so a cell's
 //! albedo is the finest the cache can use: a texture's detail inside one cell is averaged,
@@ -41,7 +43,7 @@ fn texel_albedo(scene: &Scene, texels: &TexelMap, field: &CellField, texel: usiz
                 let weights = atlas_weights(t.atlas_uv.map(|uv| uv * atlas), at);
                 Some(surface.base_colour(material, weights).truncate())
             });
-        sum += sampled.unwrap_or_else(|| Vec3::from(scene.meshes[t.mesh as usize].albedo));
+        sum += sampled.unwrap_or(t.albedo);
         count += 1;
     }
     if count == 0 {

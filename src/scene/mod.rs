@@ -46,6 +46,9 @@ pub struct SceneTriangle {
     /// For an alpha-tested, textured or vertex-coloured triangle, its index in
     /// `Scene::surfaces`.
     pub surface: Option<u32>,
+    /// Its material's albedo (base colour factor × the texture's mean), linear RGB: what a
+    /// plain triangle reflects with, where a mesh has several materials.
+    pub albedo: Vec3,
 }
 
 impl SceneTriangle {
@@ -257,6 +260,7 @@ mod tests {
             emission: Vec3::ZERO,
             double_sided: false,
             surface: None,
+            albedo: Vec3::splat(0.5),
         }
     }
 

@@ -295,7 +295,7 @@ fn corrupted_bakes_are_refused_with_the_cause() {
     let manifest = std::fs::read_to_string(&manifest_path).unwrap();
     write_manifest(
         &bake_dir,
-        manifest.replace("\"format_version\": 2", "\"format_version\": 99"),
+        manifest.replace("\"format_version\": 3", "\"format_version\": 99"),
     );
     assert!(matches!(
         store::load(&bake_dir),

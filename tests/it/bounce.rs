@@ -217,6 +217,96 @@ fn a_red_wall_bleeds_red_onto_a_white_floor_within_bounds() {
     }
 }
 
+/// The same, with the wall and the floor one mesh of two materials (as a Cornell box's walls
+/// often are): each cell reflects with its own material's albedo, not the mesh's mean, so the
+/// red part's cells are red, the white part's white, and the floor's bounced light is as red
+/// as it is with two meshes.
+#[test]
+fn a_red_wall_bleeds_red_onto_a_white_floor_of_the_same_mesh() {
+    let mut builder = SceneBuilder::new();
+    let white = builder.material("white", [0.8, 0.8, 0.8, 1.0]);
+    let red = builder.material("red", [0.8, 0.1, 0.1, 1.0]);
+    let floor = builder.mesh("floor", &quad(4.0, 4.0), white);
+    builder.node("room", floor, Transform::IDENTITY, None);
+    let mut wall = relight_scenegen::quad_facing(4.0, 2.0, [1.0, 0.0, 0.0]);
+    for p in &mut wall.positions {
+        p[0] -= 1.0;
+        p[1] += 1.0;
+    }
+    let wall = builder.mesh("wall", &wall, red);
+    builder.node("wall", wall, Transform::IDENTITY, None);
+    builder.point_light(
+        "lamp",
+        &PointLight {
+            color: [1.0; 3],
+            intensity_cd: 400.0,
+            range: None,
+            position: [0.0, 1.5, 0.0],
+        },
+        None,
+    );
+    // One atlas for both, so that their TEXCOORD_1 do not overlap once they are one mesh.
+    builder.pack_shared_atlas(64, 3).expect("the two quads fit");
+    let case = write(&builder);
+    // The wall's primitive moves into the floor's mesh; the wall's node leaves the scene.
+    let mut gltf: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&case.path).expect("read")).expect("json");
+    let wall_primitive = gltf["meshes"][1]["primitives"][0].clone();
+    gltf["meshes"][0]["primitives"]
+        .as_array_mut()
+        .expect("primitives")
+        .push(wall_primitive);
+    let nodes = gltf["scenes"][0]["nodes"].as_array_mut().expect("nodes");
+    nodes.retain(|node| gltf_node_name(&case.path, node) != Some("wall".into()));
+    std::fs::write(&case.path, serde_json::to_vec(&gltf).expect("json")).expect("write");
+    let scene = support::load(&case.path, 64, 16);
+    assert_eq!(scene.meshes.len(), 1, "one mesh of two materials");
+    let bounces = 3;
+    let baked = support::bake_scene(&scene, &options(bounces));
+    let indirect = baked.indirect.as_ref().expect("bounced light");
+    let ratio = |rgb: &[f32; 3]| rgb[0] / rgb[1].max(1e-6);
+    let red_cells = indirect
+        .cell_albedo
+        .iter()
+        .filter(|a| ratio(a) > 7.9)
+        .count();
+    let white_cells = indirect
+        .cell_albedo
+        .iter()
+        .filter(|a| (ratio(a) - 1.0).abs() < 1e-3)
+        .count();
+    assert!(
+        red_cells > 0 && white_cells > 0 && red_cells + white_cells == indirect.cell_albedo.len(),
+        "cells red {red_cells}, white {white_cells} of {} (none may take the mean)",
+        indirect.cell_albedo.len()
+    );
+    let (total, direct) = total_and_direct(&baked);
+    let (mut red_sum, mut green_sum) = (0.0f64, 0.0f64);
+    for (texel, &cell) in indirect.field.texel_cell.iter().enumerate() {
+        let white = indirect
+            .cell_albedo
+            .get(cell as usize)
+            .is_some_and(|a| (ratio(a) - 1.0).abs() < 1e-3);
+        if white {
+            let (t, d) = (rgb(&total, texel), rgb(&direct, texel));
+            red_sum += (t[0] - d[0]) as f64;
+            green_sum += (t[1] - d[1]) as f64;
+        }
+    }
+    let bleed = red_sum / green_sum;
+    println!("one mesh: the floor's bounced light R/G = {bleed:.2} (wall albedo ratio 8)");
+    assert!(red_sum > 0.0 && bleed > 7.0, "R/G {bleed}");
+}
+
+/// The `name` of glTF node `node` (an index into the file's `nodes`).
+fn gltf_node_name(path: &std::path::Path, node: &serde_json::Value) -> Option<String> {
+    let gltf: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()?;
+    gltf["nodes"][node.as_u64()? as usize]["name"]
+        .as_str()
+        .map(String::from)
+}
+
 /// A 4 × 2 × 2 m room split at x = 0 by a wall 1 cm thick (less than a texel), a lamp in
 /// the left half: the right half of the floor (one mesh with the left half) gets nothing,
 /// neither direct nor bounced light.

@@ -290,6 +290,7 @@ impl ParsedScene {
                 emission: raw.emission,
                 double_sided: raw.double_sided,
                 surface: raw.surface,
+                albedo: raw.albedo,
             };
             if triangle.is_degenerate() {
                 self.report.degenerate_triangles += 1;

@@ -35,6 +35,8 @@ pub(super) struct RawTriangle {
     pub emission: Vec3,
     pub double_sided: bool,
     pub surface: Option<u32>,
+    /// The material's albedo: base colour factor × its texture's mean, linear RGB.
+    pub albedo: Vec3,
 }
 
 /// One triangle primitive's vertex data in object space, checked.
@@ -169,6 +171,7 @@ impl Loader<'_> {
                 emission,
                 double_sided: material.double_sided(),
                 surface: None,
+                albedo,
             };
             let world_positions: Vec<Vec3> = data
                 .positions
