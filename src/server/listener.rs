@@ -171,6 +171,11 @@ pub async fn run(
                 }
             },
         };
+        // Answers go out as soon as they are written: without TCP_NODELAY, Nagle's algorithm
+        // holds a response's last small segment until the client's delayed ACK (≈ 40 ms).
+        if let Err(error) = stream.set_nodelay(true) {
+            tracing::debug!(%peer, "TCP_NODELAY could not be set: {error}");
+        }
         let (id, slot) = match slots.admit(limits.max_connections) {
             Admission::Admitted(id, slot) => (id, slot),
             Admission::MadeRoom(id, slot) => {

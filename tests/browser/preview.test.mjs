@@ -13,8 +13,9 @@
 //      tolerance (one 8-bit step) of the first light map.
 // A bundle answer held back until after a newer change never paints over the newer tiles.
 // It also checks that the 3D view holds every mesh of scene.glb and orbits and zooms.
-// Then every light and object is toggled off and on from the first page to measure bytes sent
-// per toggle (against the whole light map as PNG) and the time from click to tiles on screen.
+// Then every light and object is toggled off and on from the first page, alone, to measure
+// bytes sent per toggle (against the whole light map as PNG) and the time from click to tiles
+// on screen.
 // Screenshots go to tests/browser/artifacts/ (or RELIGHT_ARTIFACTS).
 
 import { test, before, after } from 'node:test';
@@ -291,7 +292,10 @@ test('the preview follows a light switched off, tile by tile, in both pages', as
     `→next frame ${times.frame.toFixed(1)} ms; server recomposite ${applied.recomposite_ms.toFixed(2)} ms`,
   );
 
-  // Figures for every control: off and on again, from the first page.
+  // Figures for every control: off and on again, from the first page, with it the only page
+  // open (what one user at one page waits for; the second page has shown that others follow).
+  const secondErrors = [...second.errors];
+  await second.close();
   const rows = [];
   const controls = [
     ...lights.map((l) => ({ what: `light ${l.name}`, selector: `#light-${l.name}-on` })),
@@ -333,7 +337,7 @@ test('the preview follows a light switched off, tile by tile, in both pages', as
   );
   fs.writeFileSync(path.join(artifacts, 'figures.json'), JSON.stringify({ wholeBytes, atlas, rows }, null, 2));
 
-  assert.deepEqual([...first.errors, ...second.errors], [], 'errors in the pages');
+  assert.deepEqual([...first.errors, ...secondErrors], [], 'errors in the pages');
 });
 
 test('a bundle answered late never paints over a newer change', async () => {
