@@ -59,11 +59,6 @@ impl ExactCells {
             None => Arc::new(Vec::new()),
         })
     }
-
-    /// Whether the cells are known (without computing them).
-    pub fn is_known(&self) -> bool {
-        self.cells.get().is_some()
-    }
 }
 
 /// How a change's bounced light was found.
@@ -207,16 +202,6 @@ impl LiveBounce {
             cells: &self.read_cells[tile as usize],
             texels: &self.texel_reads[tile as usize],
         }
-    }
-
-    /// The current state's exact cells (computed on first need).
-    pub fn exact(&self) -> &Arc<ExactCells> {
-        &self.exact
-    }
-
-    /// Per cell, a bound on how far the served cells are from the exact ones (None: exact).
-    pub fn margins(&self) -> Option<&Arc<Vec<f32>>> {
-        self.margins.as_ref()
     }
 
     /// The bounced light after replacing `new_direct` tiles of the direct light `direct`

@@ -1,6 +1,7 @@
 //! The route handlers: each parses its input, calls the session, and shapes the answer.
-//! Changes and whole-atlas encodings run on `spawn_blocking` (they are CPU-bound); single
-//! tiles are served from the store directly. Tiles and the atlas carry an `ETag` (this
+//! Changes, whole-atlas encodings and a tile's EXR or other-exposure PNG run on
+//! `spawn_blocking` (they are CPU-bound: the texels of a tile may first need the state's
+//! exact bounced light); a tile's served PNG is answered from the store directly. Tiles and the atlas carry an `ETag` (this
 //! start's epoch and the version their content last changed at) and answer `If-None-Match` with 304; every image
 //! response also says the store version it was read at in `X-Relight-Version`.
 
@@ -161,6 +162,15 @@ async fn atlas(
     Ok(image_response(&app, encoded, content_type))
 }
 
+/// `work` on the blocking pool.
+async fn blocking<T: Send + 'static>(
+    work: impl FnOnce() -> T + Send + 'static,
+) -> Result<T, ApiError> {
+    tokio::task::spawn_blocking(work)
+        .await
+        .map_err(|e| ApiError::internal(format!("the encode task failed: {e}")))
+}
+
 enum TileFormat {
     Png,
     Exr,
@@ -204,12 +214,26 @@ pub async fn tile(
         TileFormat::Png => {
             let exposure = params.exposure()?;
             params.finish()?;
-            (session.tile_png(tile, exposure), PNG)
+            match exposure {
+                // The served PNG: cached bytes, answered here.
+                None => (session.tile_png(tile, None), PNG),
+                // Encoded now from the tile's texels, which may first need the state's
+                // exact bounced light (a set of gather passes): off the async threads.
+                Some(exposure) => {
+                    let worker = app.clone();
+                    let task = move || worker.session.tile_png(tile, Some(exposure));
+                    (blocking(task).await?, PNG)
+                }
+            }
         }
         TileFormat::Exr => {
             let half = params.half()?;
             params.finish()?;
-            (session.tile_exr(tile, half), EXR)
+            let worker = app.clone();
+            (
+                blocking(move || worker.session.tile_exr(tile, half)).await?,
+                EXR,
+            )
         }
     };
     let encoded = encoded?.ok_or_else(|| {
