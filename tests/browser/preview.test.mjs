@@ -21,43 +21,19 @@
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import fs from 'node:fs';
-import os from 'node:os';
 import path from 'node:path';
-import { fileURLToPath } from 'node:url';
-import { chromium } from 'playwright-core';
+import { base, artifacts, SETTLE_MS, POLL, launchBrowser, serverLightmap } from './support.mjs';
 
-const base = process.env.RELIGHT_BASE_URL;
-const chromiumPath = process.env.RELIGHT_CHROMIUM ?? '/usr/bin/chromium';
-const artifacts = process.env.RELIGHT_ARTIFACTS ?? path.join(path.dirname(fileURLToPath(import.meta.url)), 'artifacts');
-
-// Settle time after an update, so that a stray extra request would be seen.
-const SETTLE_MS = 400;
-// Poll on a timer: frame-driven polling stalls in a page that is not in front.
-const POLL = { polling: 10 };
-
+let browser;
 let context;
-let userDataDir;
 
 before(async () => {
-  assert.ok(base, 'set RELIGHT_BASE_URL to the address of a running `relight serve`');
-  fs.mkdirSync(artifacts, { recursive: true });
-  userDataDir = fs.mkdtempSync(path.join(os.tmpdir(), 'relight-chromium-'));
-  context = await chromium.launchPersistentContext(userDataDir, {
-    executablePath: chromiumPath,
-    headless: true,
-    viewport: { width: 1400, height: 760 },
-    args: [
-      '--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
-      '--disable-background-networking', '--disable-component-update', '--disable-sync',
-      // WebGL2 without a GPU: ANGLE on SwiftShader.
-      '--use-angle=swiftshader', '--enable-unsafe-swiftshader',
-    ],
-  });
+  browser = await launchBrowser({ width: 1400, height: 760 });
+  context = browser.context;
 });
 
 after(async () => {
-  await context?.close();
-  if (userDataDir) fs.rmSync(userDataDir, { recursive: true, force: true });
+  await browser?.close();
 });
 
 /** A page on the preview, ready, with its errors collected. */
@@ -83,22 +59,6 @@ async function readAtlas(page) {
     return btoa(text);
   });
   return Buffer.from(encoded, 'base64');
-}
-
-/** The server's whole light map, decoded the same way the page decodes tiles. */
-async function serverLightmap(helper) {
-  const { encoded, version } = await helper.evaluate(async () => {
-    const response = await fetch('/api/lightmap.png', { cache: 'no-store' });
-    const image = await createImageBitmap(await response.blob(), { premultiplyAlpha: 'none', colorSpaceConversion: 'none' });
-    const canvas = new OffscreenCanvas(image.width, image.height);
-    const context2d = canvas.getContext('2d');
-    context2d.drawImage(image, 0, 0);
-    const pixels = context2d.getImageData(0, 0, image.width, image.height).data;
-    let text = '';
-    for (let at = 0; at < pixels.length; at += 0x8000) text += String.fromCharCode(...pixels.subarray(at, at + 0x8000));
-    return { encoded: btoa(text), version: Number(response.headers.get('x-relight-version')) };
-  });
-  return { pixels: Buffer.from(encoded, 'base64'), version };
 }
 
 /** The `tx,ty` keys of the tiles in which two RGBA images differ. */

@@ -9,39 +9,19 @@
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import fs from 'node:fs';
-import os from 'node:os';
 import path from 'node:path';
-import { fileURLToPath } from 'node:url';
-import { chromium } from 'playwright-core';
+import { base, artifacts, SETTLE_MS, POLL, launchBrowser, serverLightmap } from './support.mjs';
 
-const base = process.env.RELIGHT_BASE_URL;
-const chromiumPath = process.env.RELIGHT_CHROMIUM ?? '/usr/bin/chromium';
-const artifacts = process.env.RELIGHT_ARTIFACTS ?? path.join(path.dirname(fileURLToPath(import.meta.url)), 'artifacts');
-const POLL = { polling: 10 };
-const SETTLE_MS = 400;
-
+let browser;
 let context;
-let userDataDir;
 
 before(async () => {
-  assert.ok(base, 'set RELIGHT_BASE_URL to the address of a running `relight serve`');
-  fs.mkdirSync(artifacts, { recursive: true });
-  userDataDir = fs.mkdtempSync(path.join(os.tmpdir(), 'relight-three-'));
-  context = await chromium.launchPersistentContext(userDataDir, {
-    executablePath: chromiumPath,
-    headless: true,
-    viewport: { width: 1100, height: 700 },
-    args: [
-      '--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
-      '--disable-background-networking', '--disable-component-update', '--disable-sync',
-      '--use-angle=swiftshader', '--enable-unsafe-swiftshader',
-    ],
-  });
+  browser = await launchBrowser({ width: 1100, height: 700 });
+  context = browser.context;
 });
 
 after(async () => {
-  await context?.close();
-  if (userDataDir) fs.rmSync(userDataDir, { recursive: true, force: true });
+  await browser?.close();
 });
 
 async function openExample(name) {
@@ -72,18 +52,7 @@ async function pagePixels(page) {
 
 /** The server's light map PNG, decoded as the page decodes it. */
 async function serverPixels(page) {
-  const encoded = await page.evaluate(async () => {
-    const response = await fetch('/api/lightmap.png', { cache: 'no-store' });
-    const image = await createImageBitmap(await response.blob(), { premultiplyAlpha: 'none', colorSpaceConversion: 'none' });
-    const canvas = new OffscreenCanvas(image.width, image.height);
-    const context2d = canvas.getContext('2d');
-    context2d.drawImage(image, 0, 0);
-    const pixels = context2d.getImageData(0, 0, image.width, image.height).data;
-    let text = '';
-    for (let at = 0; at < pixels.length; at += 0x8000) text += String.fromCharCode(...pixels.subarray(at, at + 0x8000));
-    return btoa(text);
-  });
-  return Buffer.from(encoded, 'base64');
+  return (await serverLightmap(page)).pixels;
 }
 
 /** How many distinct colours a screenshot of the 3D view has (a blank view has one). */

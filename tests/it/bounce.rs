@@ -85,6 +85,34 @@ fn rgb(map: &LightMap, texel: usize) -> [f32; 3] {
     ]
 }
 
+/// A 4 × 4 m white floor (node and mesh `floor`), a 4 × 2 m red wall standing at x = −1
+/// facing +x (`wall`), and a 400 cd lamp 1.5 m above the floor's centre.
+fn red_wall_beside_a_white_floor() -> SceneBuilder {
+    let mut builder = SceneBuilder::new();
+    let white = builder.material("white", [0.8, 0.8, 0.8, 1.0]);
+    let red = builder.material("red", [0.8, 0.1, 0.1, 1.0]);
+    let floor = builder.mesh("floor", &quad(4.0, 4.0), white);
+    builder.node("floor", floor, Transform::IDENTITY, None);
+    let mut wall = relight_scenegen::quad_facing(4.0, 2.0, [1.0, 0.0, 0.0]);
+    for p in &mut wall.positions {
+        p[0] -= 1.0;
+        p[1] += 1.0;
+    }
+    let wall = builder.mesh("wall", &wall, red);
+    builder.node("wall", wall, Transform::IDENTITY, None);
+    builder.point_light(
+        "lamp",
+        &PointLight {
+            color: [1.0; 3],
+            intensity_cd: 400.0,
+            range: None,
+            position: [0.0, 1.5, 0.0],
+        },
+        None,
+    );
+    builder
+}
+
 /// The six inner faces of a `size` room (floor at y = 0) moved by `offset`, as meshes and
 /// nodes named `{prefix}floor`, `{prefix}ceiling`, … of `material`.
 fn add_room(
@@ -166,28 +194,7 @@ fn furnace_converges_to_the_geometric_series() {
 /// Σ_{k≤N} ρ_max^k.
 #[test]
 fn a_red_wall_bleeds_red_onto_a_white_floor_within_bounds() {
-    let mut builder = SceneBuilder::new();
-    let white = builder.material("white", [0.8, 0.8, 0.8, 1.0]);
-    let red = builder.material("red", [0.8, 0.1, 0.1, 1.0]);
-    let floor = builder.mesh("floor", &quad(4.0, 4.0), white);
-    builder.node("floor", floor, Transform::IDENTITY, None);
-    let mut wall = relight_scenegen::quad_facing(4.0, 2.0, [1.0, 0.0, 0.0]);
-    for p in &mut wall.positions {
-        p[0] -= 1.0;
-        p[1] += 1.0;
-    }
-    let wall = builder.mesh("wall", &wall, red);
-    builder.node("wall", wall, Transform::IDENTITY, None);
-    builder.point_light(
-        "lamp",
-        &PointLight {
-            color: [1.0; 3],
-            intensity_cd: 400.0,
-            range: None,
-            position: [0.0, 1.5, 0.0],
-        },
-        None,
-    );
+    let builder = red_wall_beside_a_white_floor();
     let case = write(&builder);
     let scene = support::load(&case.path, 64, 16);
     let bounces = 3;
@@ -223,28 +230,7 @@ fn a_red_wall_bleeds_red_onto_a_white_floor_within_bounds() {
 /// as it is with two meshes.
 #[test]
 fn a_red_wall_bleeds_red_onto_a_white_floor_of_the_same_mesh() {
-    let mut builder = SceneBuilder::new();
-    let white = builder.material("white", [0.8, 0.8, 0.8, 1.0]);
-    let red = builder.material("red", [0.8, 0.1, 0.1, 1.0]);
-    let floor = builder.mesh("floor", &quad(4.0, 4.0), white);
-    builder.node("room", floor, Transform::IDENTITY, None);
-    let mut wall = relight_scenegen::quad_facing(4.0, 2.0, [1.0, 0.0, 0.0]);
-    for p in &mut wall.positions {
-        p[0] -= 1.0;
-        p[1] += 1.0;
-    }
-    let wall = builder.mesh("wall", &wall, red);
-    builder.node("wall", wall, Transform::IDENTITY, None);
-    builder.point_light(
-        "lamp",
-        &PointLight {
-            color: [1.0; 3],
-            intensity_cd: 400.0,
-            range: None,
-            position: [0.0, 1.5, 0.0],
-        },
-        None,
-    );
+    let mut builder = red_wall_beside_a_white_floor();
     // One atlas for both, so that their TEXCOORD_1 do not overlap once they are one mesh.
     builder.pack_shared_atlas(64, 3).expect("the two quads fit");
     let case = write(&builder);
