@@ -115,11 +115,39 @@ pub fn direct_cells(field: &CellField, direct: &LightMap) -> Vec<[f32; 3]> {
     })
 }
 
-/// I = Σ_{k=1..N} X_k per cell, from X_0 = `direct`, through the state's resolved table.
+/// I = Σ_{k=1..N} X_k per cell, from X_0 = `direct`, through the state's resolved table
+/// (the passes on rayon's pool).
 pub fn propagate(
     indirect: &Indirect,
     gather: &ResolvedGather,
     direct: &[[f32; 3]],
+) -> Vec<[f32; 3]> {
+    propagate_on(indirect, gather, direct, Workers::Pool)
+}
+
+/// `propagate` on threads of its own, not rayon's pool, with the same bits: for a caller that
+/// may hold a lock rayon's workers could be waiting on (a value computed once on first read,
+/// which pool tasks read too), where handing the passes to the pool would deadlock.
+pub fn propagate_outside_pool(
+    indirect: &Indirect,
+    gather: &ResolvedGather,
+    direct: &[[f32; 3]],
+) -> Vec<[f32; 3]> {
+    propagate_on(indirect, gather, direct, Workers::Scoped)
+}
+
+/// Who runs a pass's cells.
+#[derive(Clone, Copy)]
+enum Workers {
+    Pool,
+    Scoped,
+}
+
+fn propagate_on(
+    indirect: &Indirect,
+    gather: &ResolvedGather,
+    direct: &[[f32; 3]],
+    workers: Workers,
 ) -> Vec<[f32; 3]> {
     let cells = indirect.field.cell_count();
     let mut total = vec![[0.0f32; 3]; cells];
@@ -132,20 +160,25 @@ pub fn propagate(
             .zip(&indirect.cell_albedo)
             .map(|(x, rho)| [x[0] * rho[0], x[1] * rho[1], x[2] * rho[2], 0.0])
             .collect();
-        let next: Vec<[f32; 3]> = (0..cells)
-            .into_par_iter()
-            .with_min_len(256)
-            .map(|cell| {
-                let mut sum = [0.0f32; 4];
-                for &(source, weight) in gather.rows[cell].iter() {
-                    let y = reflected[source as usize];
-                    for lane in 0..4 {
-                        sum[lane] += weight * y[lane];
-                    }
+        // X_{k+1}(c) = 1/M Σ_e n_e · (ρ ⊙ X_k)(s_e), each cell's sum in row order.
+        let gathered = |cell: usize| {
+            let mut sum = [0.0f32; 4];
+            for &(source, weight) in gather.rows[cell].iter() {
+                let y = reflected[source as usize];
+                for lane in 0..4 {
+                    sum[lane] += weight * y[lane];
                 }
-                [sum[0], sum[1], sum[2]].map(|s| s * inverse_samples)
-            })
-            .collect();
+            }
+            [sum[0], sum[1], sum[2]].map(|s| s * inverse_samples)
+        };
+        let next: Vec<[f32; 3]> = match workers {
+            Workers::Pool => (0..cells)
+                .into_par_iter()
+                .with_min_len(256)
+                .map(gathered)
+                .collect(),
+            Workers::Scoped => scoped_map(cells, &gathered),
+        };
         for (t, n) in total.iter_mut().zip(&next) {
             t[0] += n[0];
             t[1] += n[1];
@@ -154,6 +187,28 @@ pub fn propagate(
         previous = next;
     }
     total
+}
+
+/// `value(i)` for i in 0..count, in order, on as many scoped threads as the machine has cores.
+fn scoped_map(count: usize, value: &(dyn Fn(usize) -> [f32; 3] + Sync)) -> Vec<[f32; 3]> {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let chunk = count.div_ceil(threads.max(1)).max(1);
+    std::thread::scope(|scope| {
+        let parts: Vec<_> = (0..count)
+            .step_by(chunk)
+            .map(|start| {
+                let end = (start + chunk).min(count);
+                scope.spawn(move || (start..end).map(value).collect::<Vec<_>>())
+            })
+            .collect();
+        parts
+            .into_iter()
+            .flat_map(|part| {
+                part.join()
+                    .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+            })
+            .collect()
+    })
 }
 
 /// The bounced light of a state per cell, from its direct light map.

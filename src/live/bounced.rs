@@ -50,12 +50,16 @@ impl ExactCells {
         }
     }
 
-    /// The cells, propagated now if they were not yet.
+    /// The cells, propagated now if they were not yet. Tiles read them from rayon's pool (a
+    /// whole atlas assembled in parallel), so the passes run outside it: a pool worker
+    /// waiting here must not be the one they need.
     pub fn get(&self, indirect: &Indirect) -> &Arc<Vec<[f32; 3]>> {
         self.cells.get_or_init(|| match &self.inputs {
-            Some((gather, direct_cells)) => {
-                Arc::new(bounce::propagate(indirect, gather, direct_cells))
-            }
+            Some((gather, direct_cells)) => Arc::new(bounce::propagate_outside_pool(
+                indirect,
+                gather,
+                direct_cells,
+            )),
             None => Arc::new(Vec::new()),
         })
     }
