@@ -108,10 +108,6 @@ pub struct LiveBounce {
     visible: Vec<bool>,
     /// The bounced light of the current state as served, per cell.
     cells: Arc<Vec<[f32; 3]>>,
-    /// Per cell, a bound on |cells − exact cells| (None: they are the exact cells).
-    margins: Option<Arc<Vec<f32>>>,
-    /// The current state's exact cells.
-    exact: Arc<ExactCells>,
     /// Per-light vectors of the current visibility state.
     vectors: LightVectors,
     /// Per cell, the tiles with a texel whose stencil reads it (ascending).
@@ -181,8 +177,6 @@ impl LiveBounce {
             direct_cells: Arc::new(direct_cells),
             gather: gather.clone(),
             visible: visible.to_vec(),
-            margins: None,
-            exact: Arc::new(ExactCells::known(cells.clone())),
             vectors: LightVectors::new(gamma, cells.clone(), factors, gather.clone()),
             cells,
             cell_tiles,
@@ -229,7 +223,7 @@ impl LiveBounce {
                 gather: None,
                 cells: self.cells.clone(),
                 margins: None,
-                exact: self.exact.clone(),
+                exact: Arc::new(ExactCells::known(self.cells.clone())),
                 vectors: VectorUpdate::None,
                 method: BounceMethod::Propagated,
                 dirty_tiles: Vec::new(),
@@ -400,8 +394,6 @@ impl LiveBounce {
     /// Makes a plan current.
     pub fn commit(&mut self, plan: BouncePlan) {
         self.cells = plan.cells;
-        self.margins = plan.margins;
-        self.exact = plan.exact;
         self.direct_cells = plan.direct_cells;
         match plan.vectors {
             VectorUpdate::None => {}

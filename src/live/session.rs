@@ -263,16 +263,11 @@ impl Session {
                 (Some(file), restored, reset)
             }
         };
-        let next = |version: u64| {
-            version
-                .checked_add(1)
-                .ok_or(SessionError::VersionsExhausted(version))
-        };
         let (version, state) = match &restored {
             // Versions keep counting after a reset or a new bake, so that none is ever reused
             // for another state or another light map.
-            Some(r) if reset => (next(r.version)?, authored),
-            Some(r) if r.other_bake => (next(r.version)?, r.state.clone()),
+            Some(r) if reset => (next_version(r.version)?, authored),
+            Some(r) if r.other_bake => (next_version(r.version)?, r.state.clone()),
             // The same bake and state: the version still names it.
             Some(r) => (r.version, r.state.clone()),
             None => (0, authored),
@@ -512,20 +507,14 @@ impl Session {
                 approximate,
             )
         });
-        let bounce_method = plan
-            .as_ref()
-            .filter(|_| self.bake.indirect.is_some())
-            .map(|p| p.method);
+        let bounce_method = plan.as_ref().map(|p| p.method);
         let mut dirty = direct_dirty;
         if let Some(plan) = &plan {
             dirty.extend_from_slice(&plan.dirty_tiles);
             dirty.sort_unstable();
             dirty.dedup();
         }
-        let current = self.tiles.version();
-        let version = current
-            .checked_add(1)
-            .ok_or(SessionError::VersionsExhausted(current))?;
+        let version = next_version(self.tiles.version())?;
         let cells = plan.as_ref().map(|p| &p.cells);
         let margins = plan
             .as_ref()
@@ -899,18 +888,17 @@ fn final_tile(
     }
 }
 
-/// A tile's exact texels: its direct light `direct` and the state's exact bounced cells.
+/// The version after `version`; versions never wrap.
+fn next_version(version: u64) -> Result<u64, SessionError> {
+    version
+        .checked_add(1)
+        .ok_or(SessionError::VersionsExhausted(version))
+}
+
+/// A tile's exact texels: `final_tile` with the state's exact bounced cells.
 fn exact_tile(bake: &Bake, exact: Option<&ExactCells>, tile: u32, direct: &[f32]) -> Vec<f32> {
-    match (bake.indirect.as_ref(), exact) {
-        (Some(indirect), Some(exact)) => compose::bounce::add_bounced_to_tile(
-            bake.atlas,
-            &indirect.field,
-            exact.get(indirect),
-            tile,
-            direct,
-        ),
-        _ => direct.to_vec(),
-    }
+    let cells = bake.indirect.as_ref().zip(exact).map(|(i, e)| e.get(i));
+    final_tile(bake, cells, tile, direct)
 }
 
 /// What tile `tile`'s texels read of the bounced light (nothing without it).

@@ -82,9 +82,16 @@ pub async fn vendor(
     let relative = vendor_path(&path)?;
     let dir = app.three_dir.clone();
     let file = dir.join(&relative);
-    let bytes = tokio::task::spawn_blocking(move || files::read_bounded(&file, VENDOR_FILE_LIMIT))
-        .await
-        .map_err(|error| ApiError::internal(format!("reading {path}: {error}")))?;
+    // The file, and (when it cannot be read) whether the package is there at all: both are
+    // file-system calls, off the async threads.
+    let package = dir.join("package.json");
+    let (bytes, installed) = tokio::task::spawn_blocking(move || {
+        let bytes = files::read_bounded(&file, VENDOR_FILE_LIMIT);
+        let installed = bytes.is_ok() || package.is_file();
+        (bytes, installed)
+    })
+    .await
+    .map_err(|error| ApiError::internal(format!("reading {path}: {error}")))?;
     match bytes {
         Ok(bytes) => Ok((
             [
@@ -94,7 +101,7 @@ pub async fn vendor(
             bytes,
         )
             .into_response()),
-        Err(error) if !dir.join("package.json").is_file() => Err(ApiError::not_found(format!(
+        Err(error) if !installed => Err(ApiError::not_found(format!(
             "three.js is not installed in {} ({error}): run `npm ci --prefix web/three` in the \
              relight source tree, or start `relight serve --three-dir DIR` with DIR the `three` \
              package's directory",
