@@ -164,7 +164,7 @@ impl TriangleBvh {
     fn blocked(&self, ray: Ray) -> bool {
         !self
             .bvh
-            .ray_traverse_miss(ray, |ray, id| self.intersect(ray, id))
+            .ray_traverse_miss(padded(ray), |ray, id| self.intersect(ray, id))
     }
 
     /// The closest hit (obvhs keeps the first one found among equal distances; the BVH is
@@ -172,9 +172,9 @@ impl TriangleBvh {
     fn closest(&self, ray: Ray) -> Option<SurfaceHit> {
         let mut hit = obvhs::ray::RayHit::none();
         self.bvh
-            .ray_traverse(ray, &mut hit, |ray, id| self.intersect(ray, id))
+            .ray_traverse(padded(ray), &mut hit, |ray, id| self.intersect(ray, id))
             .then(|| SurfaceHit {
-                t: hit.t,
+                t: hit.t - NODE_T_PAD,
                 triangle: self.scene_triangles[hit.primitive_id as usize],
             })
     }
@@ -184,12 +184,14 @@ impl TriangleBvh {
     /// BVH, so a BVH over fewer objects finds the same first hits.
     fn first_hits_per_tag(&self, ray: Ray, before: f32, hits: &mut Vec<ObjectHit>) {
         hits.clear();
-        self.bvh.ray_traverse_anyhit(ray, |ray, id| {
+        let before = before + NODE_T_PAD;
+        self.bvh.ray_traverse_anyhit(padded(ray), |ray, id| {
             let t = self.intersect(ray, id);
             // A miss is ∞; NaN never counts as a hit.
             if t >= before || t.is_nan() {
                 return;
             }
+            let t = t - NODE_T_PAD;
             let candidate = SurfaceHit {
                 t,
                 triangle: self.scene_triangles[id],
@@ -209,6 +211,25 @@ impl TriangleBvh {
         });
         hits.sort_unstable_by(|a, b| a.hit.t.total_cmp(&b.hit.t).then(a.object.cmp(&b.object)));
     }
+}
+
+/// obvhs's wide-BVH node test starts every ray at t ≥ 1e-4 whatever its `tmin`
+/// (`cwbvh::node::EPSILON`), so a box the ray enters and leaves before that (a wall's flat
+/// box met by a ray that starts 0.1 mm from it: a bounce ray from a room's corner) is never
+/// opened and its triangles are missed; in a closed room that let 2.4 % of the bounce rays
+/// out. Every query therefore runs on the same line started `NODE_T_PAD` earlier, with
+/// `tmin` and `tmax` moved by as much, and its distances are moved back.
+const NODE_T_PAD: f32 = 2e-4;
+
+/// The ray with origin o − pad·d, tmin + pad, tmax + pad: the same segment, parametrised so
+/// that its first pad of t lies before its start.
+fn padded(ray: Ray) -> Ray {
+    Ray::new(
+        ray.origin - ray.direction * NODE_T_PAD,
+        ray.direction,
+        ray.tmin + NODE_T_PAD,
+        ray.tmax + NODE_T_PAD,
+    )
 }
 
 /// Scene triangle `index`'s alpha test, if it has one.
@@ -337,7 +358,7 @@ impl SceneTracer {
         let Some(geometry) = &self.toggleable_geometry else {
             return;
         };
-        geometry.bvh.ray_traverse_anyhit(ray, |ray, id| {
+        geometry.bvh.ray_traverse_anyhit(padded(ray), |ray, id| {
             if geometry.intersect(ray, id) < f32::INFINITY {
                 objects.push(geometry.tags[id]);
             }
