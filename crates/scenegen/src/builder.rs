@@ -103,6 +103,9 @@ struct Mesh {
     name: String,
     data: MeshData,
     material: MaterialId,
+    /// Runs of `data.indices`, each written as a primitive of its own material over the same
+    /// vertices; empty: one primitive of `material`.
+    parts: Vec<(std::ops::Range<usize>, MaterialId)>,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -197,6 +200,26 @@ impl SceneBuilder {
             name: name.into(),
             data: data.clone(),
             material,
+            parts: Vec::new(),
+        });
+        MeshId(self.meshes.len() - 1)
+    }
+
+    /// A mesh of several materials: one primitive per run of `data.indices` in `parts`
+    /// (which must cover the indices in order, whole triangles each), all over the same
+    /// vertices and light-map charts (a Cornell box's walls as one mesh).
+    pub fn mesh_of_materials(
+        &mut self,
+        name: impl Into<String>,
+        data: &MeshData,
+        parts: &[(std::ops::Range<usize>, MaterialId)],
+    ) -> MeshId {
+        let material = parts.first().map_or(MaterialId(0), |(_, m)| *m);
+        self.meshes.push(Mesh {
+            name: name.into(),
+            data: data.clone(),
+            material,
+            parts: parts.to_vec(),
         });
         MeshId(self.meshes.len() - 1)
     }
@@ -494,10 +517,28 @@ impl SceneBuilder {
         for mesh in &self.meshes {
             validate_mesh(mesh).with_context(|| format!("mesh {:?}", mesh.name))?;
             ensure!(
-                mesh.material.0 < self.materials.len(),
+                mesh.material.0 < self.materials.len()
+                    && mesh.parts.iter().all(|(_, m)| m.0 < self.materials.len()),
                 "mesh {:?} uses a material that does not exist",
                 mesh.name
             );
+            if !mesh.parts.is_empty() {
+                let mut next = 0;
+                for (range, _) in &mesh.parts {
+                    ensure!(
+                        range.start == next && range.end > range.start && range.len() % 3 == 0,
+                        "mesh {:?}: parts must cover the indices in order, whole triangles each",
+                        mesh.name
+                    );
+                    next = range.end;
+                }
+                ensure!(
+                    next == mesh.data.indices.len(),
+                    "mesh {:?}: parts cover {next} of {} indices",
+                    mesh.name,
+                    mesh.data.indices.len()
+                );
+            }
         }
         for light in &self.lights {
             let name = &light.name;
@@ -736,16 +777,29 @@ fn mesh_json(mesh: &Mesh, buffer: &mut BufferBuilder, accessors: &mut Vec<Value>
         let view = buffer.push_f32s(data.uv1.iter().flatten().copied(), ARRAY_BUFFER);
         attributes["TEXCOORD_1"] = json!(accessor(view, n, "VEC2", FLOAT, None));
     }
-    let view = buffer.push_u32s(data.indices.iter().copied(), ELEMENT_ARRAY_BUFFER);
-    let indices = accessor(view, data.indices.len(), "SCALAR", UNSIGNED_INT, None);
+    let whole = [(0..data.indices.len(), mesh.material)];
+    let parts = if mesh.parts.is_empty() {
+        &whole[..]
+    } else {
+        &mesh.parts[..]
+    };
+    let primitives: Vec<Value> = parts
+        .iter()
+        .map(|(range, material)| {
+            let slice = &data.indices[range.clone()];
+            let view = buffer.push_u32s(slice.iter().copied(), ELEMENT_ARRAY_BUFFER);
+            let indices = accessor(view, slice.len(), "SCALAR", UNSIGNED_INT, None);
+            json!({
+                "attributes": attributes,
+                "indices": indices,
+                "material": material.0,
+                "mode": 4,
+            })
+        })
+        .collect();
     json!({
         "name": mesh.name,
-        "primitives": [{
-            "attributes": attributes,
-            "indices": indices,
-            "material": mesh.material.0,
-            "mode": 4,
-        }],
+        "primitives": primitives,
     })
 }
 

@@ -12,6 +12,7 @@
 mod atlas_layout;
 mod atrium;
 mod builder;
+mod cornell_box;
 mod glb;
 mod procedural;
 mod scenes;
@@ -27,11 +28,12 @@ pub use builder::{
     DirectionalLight, MaterialId, MeshId, NodeId, PointLight, SceneBuilder, SpotLight,
     KHR_LIGHTS_PUNCTUAL, KHR_MATERIALS_EMISSIVE_STRENGTH,
 };
+pub use cornell_box::{cornell_box, CORNELL_BOX_PANEL_GAP, CORNELL_BOX_SIZE};
 pub use procedural::{arch, cylinder, foliage_cards, ground_grid, Scatter};
 pub use scenes::{cornell, gallery, static_extras, toggleable_extras};
 pub use shapes::{
-    box_mesh, quad, quad_facing, room, wall_with_opening, MeshData, RoomMeshes, UvChart, UvRect,
-    CHART_MARGIN,
+    box_mesh, open_room, quad, quad_facing, room, wall_with_opening, MeshData, RoomMeshes, UvChart,
+    UvRect, CHART_MARGIN,
 };
 pub use studio::{studio, STUDIO_SIZE};
 pub use transform::{rotation_from_direction, Transform};

@@ -262,6 +262,33 @@ pub fn room(size: [f32; 3]) -> RoomMeshes {
     }
 }
 
+/// The five inner faces of a room of `size = [width (X), height (Y), depth (Z)]` open at
+/// +Z (a Cornell box: floor at y = 0, centred on the Y axis) as one mesh: floor, ceiling,
+/// back (z = −depth/2), left (x = −width/2) and right, facing inwards, in that order, face k
+/// being indices `6k..6k + 6`. The light map holds them in a 3×2 grid of one square.
+pub fn open_room(size: [f32; 3]) -> MeshData {
+    let [w, h, d] = size;
+    let faces = [
+        (Vec3::new(0.0, 0.0, 0.0), Vec3::Y, w, d),
+        (Vec3::new(0.0, h, 0.0), Vec3::NEG_Y, w, d),
+        (Vec3::new(0.0, 0.5 * h, -0.5 * d), Vec3::Z, w, h),
+        (Vec3::new(-0.5 * w, 0.5 * h, 0.0), Vec3::X, d, h),
+        (Vec3::new(0.5 * w, 0.5 * h, 0.0), Vec3::NEG_X, d, h),
+    ];
+    let mut mesh = MeshData::default();
+    for (face, (center, normal, along, across)) in faces.into_iter().enumerate() {
+        let (u, v) = plane_axes(normal);
+        let rect = UvRect::UNIT.grid_cell(3, 2, face as u32 % 3, face as u32 / 3);
+        let first = mesh.positions.len() as u32;
+        mesh.push_plane_rect(center, u, v, along, across, [0.0, 0.0, 1.0, 1.0], rect);
+        mesh.charts.push(UvChart {
+            vertices: first..first + 4,
+            rect,
+        });
+    }
+    mesh
+}
+
 /// A wall in the z = 0 plane facing +Z, `x` ∈ [-width/2, width/2], `y` ∈ [0, height], with a
 /// rectangular hole `opening = [x0, y0, x1, y1]` (wall coordinates, x measured from the left
 /// edge). Built of up to four quads around the hole; one light-map chart for the whole wall.
