@@ -245,6 +245,13 @@ pub struct CyclesComparison {
     /// Cycles on the reference's texels.
     pub cycles: Vec<CurvePoint>,
     pub equal_error: Vec<EqualError>,
+    /// The atlas layout's per-chart, per-mesh and whole-scene ratios of means per colour
+    /// channel of `channels_of` against the reference (`eval::chart_channels`).
+    #[serde(default)]
+    pub channels: Vec<super::chart_channels::ChannelRatios>,
+    /// Which relight atlas `channels` measures (its sweep setting).
+    #[serde(default)]
+    pub channels_of: String,
     /// What was skipped and why.
     pub notes: Vec<String>,
     /// The commands that reproduce the Cycles side.
@@ -419,6 +426,41 @@ pub fn compare(
             Some((_, points)) => points.push(point),
             None => result.relight.push((atlas.subsamples, vec![point])),
         }
+    }
+
+    // Per chart and channel: the service's sub-texel curve's most converged atlas, whose
+    // direct light is nearest the reference's, so what differs is bounced light.
+    let converged = relight
+        .iter()
+        .filter(|a| a.subsamples == service_subsamples)
+        .max_by_key(|a| a.area_samples);
+    if let (CyclesLayout::Atlas, Some(atlas)) = (layout, converged) {
+        step("Cycles reference vs relight, per chart and channel");
+        let (width, height, r) = read_exr(&reference.join(ATLAS_REFERENCE))?;
+        let c = read_same_size(&atlas.exr, (width, height))?;
+        let mut covered = alpha_coverage(&r);
+        if let Some(excluded) = &excluded {
+            for (covered, &excluded) in covered.iter_mut().zip(excluded.iter()) {
+                *covered &= !excluded;
+            }
+        }
+        let compared = super::chart_channels::interior_texels(&covered, width, height, EROSION);
+        let reference_lux: Vec<f32> = r
+            .iter()
+            .map(|&v| (v as f64 * LUX_PER_CYCLES_TEXEL) as f32)
+            .collect();
+        let options = BakeOptions {
+            subsamples: atlas.subsamples,
+            area_samples: atlas.area_samples,
+            ..bake.clone()
+        };
+        let texels = crate::bake::TexelMap::build(scene, &options);
+        result.channels =
+            super::chart_channels::channel_ratios(scene, &texels, &c, &reference_lux, &compared);
+        result.channels_of = format!(
+            "{0}×{0} sub-texel, {1} area samples",
+            atlas.subsamples, atlas.area_samples
+        );
     }
 
     for &samples in &options.samples {
@@ -598,15 +640,11 @@ impl Pooled {
         (reference, reference_scale): (&[f32], f64),
         covered: &[bool],
     ) {
-        let (w, h) = (width as i64, height as i64);
-        let covered = |x: i64, y: i64| {
-            (0..w).contains(&x) && (0..h).contains(&y) && covered[(y * w + x) as usize]
-        };
-        for y in 0..h {
+        let interior = super::chart_channels::interior_texels(covered, width, height, EROSION);
+        let w = width as i64;
+        for y in 0..height as i64 {
             for x in 0..w {
-                let interior = (-EROSION..=EROSION)
-                    .all(|dy| (-EROSION..=EROSION).all(|dx| covered(x + dx, y + dy)));
-                if !interior {
+                if !interior[(y * w + x) as usize] {
                     continue;
                 }
                 let at = ((y * w + x) * 4) as usize;

@@ -11,6 +11,7 @@
 //! for the dirty-tile recomposite, so the time measured is the time the service takes.
 
 pub mod bounces;
+pub mod chart_channels;
 pub mod charts;
 pub mod cycles;
 pub mod figures;

@@ -323,6 +323,36 @@ fn against_cycles_section(w: &mut String, r: &Results) {
         let _ = writeln!(w, "- {note}");
     }
     let _ = writeln!(w);
+    if !c.channels.is_empty() {
+        let _ = writeln!(
+            w,
+            "Per chart and colour channel ({}, against the reference; ratio of means over chart interiors; a chart is a connected part of a mesh, named by the axis it faces; `all` rows pool a mesh, `scene` everything):\n",
+            c.channels_of
+        );
+        let _ = writeln!(
+            w,
+            "| mesh | faces | texels | reference mean R, G, B (lux) | ratio R | ratio G | ratio B | ratio Y |"
+        );
+        let _ = writeln!(w, "|---|---|---:|---:|---:|---:|---:|---:|");
+        for row in &c.channels {
+            let [r, g, b] = row.reference_mean;
+            let _ = writeln!(
+                w,
+                "| {} | {} | {} | {}, {}, {} | {:.3} | {:.3} | {:.3} | {:.3} |",
+                row.mesh,
+                row.facing,
+                row.texels,
+                sig(r),
+                sig(g),
+                sig(b),
+                row.ratio[0],
+                row.ratio[1],
+                row.ratio[2],
+                row.luminance_ratio
+            );
+        }
+        let _ = writeln!(w);
+    }
 }
 
 /// Section 2: ways to reach a new state (figure 2, its table and the states).
