@@ -16,9 +16,15 @@ use super::cells::CellField;
 use super::raster::{TexelMap, NO_TRIANGLE};
 use crate::scene::Scene;
 
-/// Per cell, its albedo (linear RGB).
+/// Per cell, its albedo (linear RGB); a back cell reflects with its front cell's (glTF's
+/// double-sided material is the same on both sides).
 pub fn cell_albedo(scene: &Scene, texels: &TexelMap, field: &CellField) -> Vec<[f32; 3]> {
-    field.cell_means(|texel| texel_albedo(scene, texels, field, texel))
+    let mut albedo = field.cell_means(|texel| texel_albedo(scene, texels, field, texel));
+    let front_count = field.front_count();
+    for (back, &front) in field.back_of.iter().enumerate() {
+        albedo[front_count + back] = albedo[front as usize];
+    }
+    albedo
 }
 
 /// The mean albedo over a covered texel's slots.

@@ -13,6 +13,15 @@
 //! texel's own surface (same mesh, same facing, near in the world, in sight), renormalised
 //! over the corners that have one. A dilated gutter texel reads as its source texel reads.
 //!
+//! A double-sided surface has two sides that light reaches and leaves by, and one light map
+//! (its front's). Each cell on a double-sided triangle therefore gets a **back cell**: the
+//! same texels seen from behind, with bounce rays of its own into the back half-space. Rays
+//! that reach the back of a double-sided surface read its back cell; the back of a
+//! one-sided surface stays black. No texel reads a back cell and none holds direct light
+//! (the light map has only the front's), so a back cell carries only bounced light: the
+//! light a ceiling throws onto the back of a panel hung under it, and back. Direct light
+//! that falls on the back side itself is not bounced (docs/architecture.md, "Bounced light").
+//!
 //! The layout is shared by the term bake and by `rebake`, as the texel map is: both gather
 //! on the same cells with the same rays, so they can be compared to float rounding.
 
@@ -21,6 +30,7 @@ use obvhs::ray::Ray;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::cell_split;
 use super::raster::{TexelMap, NO_TEXEL, NO_TRIANGLE};
 use super::sampled_light::ShadingPoint;
 use super::sampler;
@@ -28,6 +38,16 @@ use super::tracer::SceneTracer;
 use crate::scene::{AtlasSpec, Scene};
 
 pub const NO_CELL: u32 = u32::MAX;
+
+/// Where a bounce ray's hit lands.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Landing {
+    Cell(u32),
+    /// The back of a one-sided surface: black.
+    OneSidedBack,
+    /// A surface with no cell near the hit (a texel no clean cell reaches, or no texel).
+    NoCell,
+}
 
 /// Normals of texels in one cell, and of a texel and the cells it reads, agree at least this
 /// much (cos 45°).
@@ -79,11 +99,24 @@ pub struct CellField {
     pub texel_cell: Vec<u32>,
     /// Per texel, how it reads the cells (`Stencil::EMPTY` for texels of no mesh).
     pub stencils: Vec<Stencil>,
+    /// The front cell of each back cell; back cell i is cell `front_count() + i`.
+    pub back_of: Vec<u32>,
 }
 
 impl CellField {
     pub fn cell_count(&self) -> usize {
         self.cell_mesh.len()
+    }
+
+    /// Cells on the front side (the ones texels read); back cells follow them.
+    pub fn front_count(&self) -> usize {
+        self.cell_mesh.len() - self.back_of.len()
+    }
+
+    /// The front cell `cell` is the back of, or None for a front cell.
+    pub fn front_of(&self, cell: u32) -> Option<u32> {
+        let front = self.front_count() as u32;
+        (cell >= front).then(|| self.back_of[(cell - front) as usize])
     }
 
     /// Per cell, the mean of `value(texel)` over its covered texels: X(c) = 1/|c| Σ_{t∈c} v(t).
@@ -138,8 +171,11 @@ fn mean(sum: [f64; 3], count: u32) -> [f32; 3] {
 /// start and how they are drawn.
 pub struct CellLayout<'a> {
     pub field: CellField,
-    /// Per cell, its (texel, slot) ray origins, in texel then slot order.
+    /// Per front cell, its (texel, slot) ray origins, in texel then slot order (a back
+    /// cell's rays start from its front cell's).
     origins: Vec<Vec<(u32, u32)>>,
+    /// Per front cell, its back cell (`NO_CELL` when none of its texels is double-sided).
+    back_cell: Vec<u32>,
     /// Per covered texel, its surface points (for mapping hits onto cells).
     points: Vec<Option<TexelPoints>>,
     /// The whole scene's geometry, for visibility between surface points.
@@ -197,6 +233,10 @@ impl TexelSurface {
 }
 
 impl<'a> CellLayout<'a> {
+    /// The cells of the atlas. `light` is each texel's unshadowed direct light
+    /// (`cell_split::unshadowed_luminance`): where it changes sharply, blocks are cut into
+    /// smaller cells (`cell_split::leaves`).
+    #[allow(clippy::too_many_arguments)]
     pub fn build(
         scene: &Scene,
         texels: &TexelMap,
@@ -205,6 +245,7 @@ impl<'a> CellLayout<'a> {
         seed: u32,
         ray_offset: f32,
         far: f32,
+        light: &[f32],
     ) -> CellLayout<'a> {
         let atlas = texels.atlas;
         let (width, height) = (atlas.width as usize, atlas.height as usize);
@@ -215,56 +256,65 @@ impl<'a> CellLayout<'a> {
             .collect();
         let texel_length = mesh_texel_lengths(scene, &points, &texels.owner_mesh);
         let cs = cell_size.max(1) as usize;
-        let (blocks_x, blocks_y) = (width.div_ceil(cs), height.div_ceil(cs));
+        let member = |texel: usize| surfaces[texel].map(|_| texels.owner_mesh[texel]);
+        let leaves = cell_split::leaves(atlas, cs as u32, &member, light);
+        // The side of the leaf each texel lies in.
+        let mut leaf_size = vec![cs as u32; width * height];
+        for leaf in &leaves {
+            for y in leaf.y..(leaf.y + leaf.size).min(atlas.height) {
+                for x in leaf.x..(leaf.x + leaf.size).min(atlas.width) {
+                    leaf_size[y as usize * width + x as usize] = leaf.size;
+                }
+            }
+        }
 
-        // Cells, block by block: each covered texel joins the first cell of its block that
+        // Cells, leaf by leaf: each covered texel joins the first cell of its leaf that
         // continues its surface, or starts one.
         let mut cell_mesh = Vec::new();
         let mut cell_first: Vec<TexelSurface> = Vec::new();
         let mut cell_sum: Vec<(Vec3, Vec3, u32)> = Vec::new();
-        let mut block_cells = vec![0u32..0u32; blocks_x * blocks_y];
         let mut texel_cell = vec![NO_CELL; width * height];
         let mut origins: Vec<Vec<(u32, u32)>> = Vec::new();
         let slots = texels.slots_per_texel();
-        for by in 0..blocks_y {
-            for bx in 0..blocks_x {
-                let first = cell_mesh.len() as u32;
-                for y in by * cs..((by + 1) * cs).min(height) {
-                    for x in bx * cs..((bx + 1) * cs).min(width) {
-                        let texel = y * width + x;
-                        let Some(surface) = surfaces[texel] else {
-                            continue;
-                        };
-                        let mesh = texels.owner_mesh[texel];
-                        let reach = CELL_REACH * cs as f32 * texel_length[mesh as usize];
-                        let joined = (first..cell_mesh.len() as u32).find(|&c| {
-                            let start = cell_first[c as usize];
-                            cell_mesh[c as usize] == mesh
-                                && start.normal.dot(surface.normal) > SAME_FACING
-                                && start.position.distance(surface.position) <= reach
-                                && start.sees(&surface, tracer, ray_offset)
-                        });
-                        let cell = joined.unwrap_or_else(|| {
-                            cell_mesh.push(mesh);
-                            cell_first.push(surface);
-                            cell_sum.push((Vec3::ZERO, Vec3::ZERO, 0));
-                            origins.push(Vec::new());
-                            cell_mesh.len() as u32 - 1
-                        });
-                        texel_cell[texel] = cell;
-                        let sum = &mut cell_sum[cell as usize];
-                        sum.0 += surface.position;
-                        sum.1 += surface.normal;
-                        sum.2 += 1;
-                        let cell_origins = &mut origins[cell as usize];
-                        for k in 0..slots {
-                            if texels.slot_triangle[texel * slots + k] != NO_TRIANGLE {
-                                cell_origins.push((texel as u32, k as u32));
-                            }
+        for leaf in &leaves {
+            let first = cell_mesh.len() as u32;
+            let side = leaf.size as usize;
+            // The reach of a cell is that of a whole block, as before cells were cut: a
+            // smaller cell's texels are nearer each other anyway.
+            for y in leaf.y as usize..(leaf.y as usize + side).min(height) {
+                for x in leaf.x as usize..(leaf.x as usize + side).min(width) {
+                    let texel = y * width + x;
+                    let Some(surface) = surfaces[texel] else {
+                        continue;
+                    };
+                    let mesh = texels.owner_mesh[texel];
+                    let reach = CELL_REACH * cs as f32 * texel_length[mesh as usize];
+                    let joined = (first..cell_mesh.len() as u32).find(|&c| {
+                        let start = cell_first[c as usize];
+                        cell_mesh[c as usize] == mesh
+                            && start.normal.dot(surface.normal) > SAME_FACING
+                            && start.position.distance(surface.position) <= reach
+                            && start.sees(&surface, tracer, ray_offset)
+                    });
+                    let cell = joined.unwrap_or_else(|| {
+                        cell_mesh.push(mesh);
+                        cell_first.push(surface);
+                        cell_sum.push((Vec3::ZERO, Vec3::ZERO, 0));
+                        origins.push(Vec::new());
+                        cell_mesh.len() as u32 - 1
+                    });
+                    texel_cell[texel] = cell;
+                    let sum = &mut cell_sum[cell as usize];
+                    sum.0 += surface.position;
+                    sum.1 += surface.normal;
+                    sum.2 += 1;
+                    let cell_origins = &mut origins[cell as usize];
+                    for k in 0..slots {
+                        if texels.slot_triangle[texel * slots + k] != NO_TRIANGLE {
+                            cell_origins.push((texel as u32, k as u32));
                         }
                     }
                 }
-                block_cells[by * blocks_x + bx] = first..cell_mesh.len() as u32;
             }
         }
         let centroids: Vec<TexelSurface> = cell_sum
@@ -274,8 +324,29 @@ impl<'a> CellLayout<'a> {
                 normal: normal.normalize_or_zero(),
             })
             .collect();
+        // Per leaf side met, per square of that side: the cells with a texel in it.
+        let mut square_cells: Vec<(u32, Vec<Vec<u32>>)> = Vec::new();
+        let mut sides: Vec<u32> = leaves.iter().map(|l| l.size).collect();
+        sides.sort_unstable();
+        sides.dedup();
+        for &side in &sides {
+            let squares_x = atlas.width.div_ceil(side) as usize;
+            let mut lists = vec![Vec::new(); squares_x * atlas.height.div_ceil(side) as usize];
+            for (texel, &cell) in texel_cell.iter().enumerate() {
+                if cell != NO_CELL {
+                    let (x, y) = (texel % width, texel / width);
+                    let list: &mut Vec<u32> =
+                        &mut lists[(y / side as usize) * squares_x + x / side as usize];
+                    if !list.contains(&cell) {
+                        list.push(cell);
+                    }
+                }
+            }
+            square_cells.push((side, lists));
+        }
 
-        // Stencils: bilinear over the four block centres around a texel.
+        // Stencils: bilinear over the centres of the four squares of the texel's own leaf
+        // side around it (for an uncut atlas, the block centres).
         let mut stencils = vec![Stencil::EMPTY; width * height];
         for y in 0..height {
             for x in 0..width {
@@ -286,26 +357,34 @@ impl<'a> CellLayout<'a> {
                 let (surface, cell) = (texel_points.surface(), texel_cell[texel]);
                 let mesh = texels.owner_mesh[texel];
                 let reach = CELL_REACH * cs as f32 * texel_length[mesh as usize];
-                // Block coordinates of the texel centre, relative to block centres.
-                let u = (x as f32 + 0.5) / cs as f32 - 0.5;
-                let v = (y as f32 + 0.5) / cs as f32 - 0.5;
+                let side = leaf_size[texel];
+                let Some((_, squares)) = square_cells.iter().find(|(s, _)| *s == side) else {
+                    continue;
+                };
+                let squares_x = atlas.width.div_ceil(side) as f32;
+                let squares_y = atlas.height.div_ceil(side) as f32;
+                // Square coordinates of the texel centre, relative to square centres.
+                let u = (x as f32 + 0.5) / side as f32 - 0.5;
+                let v = (y as f32 + 0.5) / side as f32 - 0.5;
                 let (bx0, by0) = (u.floor(), v.floor());
                 let (fx, fy) = (u - bx0, v - by0);
+                let own = (x / side as usize, y / side as usize);
                 let mut corners = [(NO_CELL, 0.0f32); 4];
                 for (i, corner) in corners.iter_mut().enumerate() {
                     let (dx, dy) = ((i % 2) as f32, (i / 2) as f32);
                     let (cbx, cby) = (bx0 + dx, by0 + dy);
-                    if cbx < 0.0 || cby < 0.0 || cbx >= blocks_x as f32 || cby >= blocks_y as f32 {
+                    if cbx < 0.0 || cby < 0.0 || cbx >= squares_x || cby >= squares_y {
                         continue;
                     }
                     let (cbx, cby) = (cbx as usize, cby as usize);
                     let weight = (if dx == 0.0 { 1.0 - fx } else { fx })
                         * (if dy == 0.0 { 1.0 - fy } else { fy });
-                    let chosen = if (cbx, cby) == (x / cs, y / cs) && cell != NO_CELL {
+                    let chosen = if (cbx, cby) == own && cell != NO_CELL {
                         Some(cell)
                     } else {
-                        block_cells[cby * blocks_x + cbx]
-                            .clone()
+                        squares[cby * squares_x as usize + cbx]
+                            .iter()
+                            .copied()
                             .filter(|&c| {
                                 let centre = centroids[c as usize];
                                 cell_mesh[c as usize] == mesh
@@ -333,14 +412,34 @@ impl<'a> CellLayout<'a> {
                 stencils[texel] = stencils[source as usize];
             }
         }
+        // Back cells: one behind each cell a ray origin of which is on a double-sided
+        // triangle, numbered after the front cells in front-cell order.
+        let front_count = cell_mesh.len();
+        let mut back_cell = vec![NO_CELL; front_count];
+        let mut back_of = Vec::new();
+        for (cell, cell_origins) in origins.iter().enumerate() {
+            let double_sided = cell_origins.iter().any(|&(texel, slot)| {
+                let triangle = texels.slot_triangle[texel as usize * slots + slot as usize];
+                scene.triangles[triangle as usize].double_sided
+            });
+            if double_sided {
+                back_cell[cell] = (front_count + back_of.len()) as u32;
+                back_of.push(cell as u32);
+            }
+        }
+        for &front in &back_of {
+            cell_mesh.push(cell_mesh[front as usize]);
+        }
         CellLayout {
             field: CellField {
                 cell_size: cs as u32,
                 cell_mesh,
                 texel_cell,
                 stencils,
+                back_of,
             },
             origins,
+            back_cell,
             points,
             tracer,
             atlas,
@@ -352,10 +451,16 @@ impl<'a> CellLayout<'a> {
 
     /// Bounce ray `j` of `cell`: from one of the cell's slots (cycled through from a per-cell
     /// start), cosine-distributed about the shading normal (pdf cos θ / π), the direction an
-    /// R2 point with a per-cell rotation. None when the direction dips under the surface or
-    /// the slot has no shading point: such a sample carries nothing but still counts.
+    /// R2 point with a per-cell rotation. A back cell's rays start from its front cell's
+    /// slots, about the reversed normals, off the back. None when the direction dips under
+    /// the surface or the slot has no shading point: such a sample carries nothing but
+    /// still counts.
     pub fn bounce_ray(&self, scene: &Scene, texels: &TexelMap, cell: u32, j: u32) -> Option<Ray> {
-        let origins = &self.origins[cell as usize];
+        let (front, side) = match self.field.front_of(cell) {
+            Some(front) => (front, -1.0),
+            None => (cell, 1.0),
+        };
+        let origins = &self.origins[front as usize];
         if origins.is_empty() {
             return None;
         }
@@ -368,11 +473,12 @@ impl<'a> CellLayout<'a> {
         let point =
             ShadingPoint::at_atlas_position(&scene.triangles[triangle as usize], self.atlas, at)?;
         let rotation = sampler::unit_pair(&[self.seed, 0xb0b0_0001, cell]);
-        let direction = cosine_direction(point.normal, sampler::r2(j, rotation));
-        if direction.dot(point.offset_normal) <= 0.0 {
+        let (normal, offset_normal) = (point.normal * side, point.offset_normal * side);
+        let direction = cosine_direction(normal, sampler::r2(j, rotation));
+        if direction.dot(offset_normal) <= 0.0 {
             return None;
         }
-        let origin = point.position + point.offset_normal * self.ray_offset;
+        let origin = point.position + offset_normal * self.ray_offset;
         Some(Ray::new(
             Vec3A::from(origin),
             Vec3A::from(direction),
@@ -381,9 +487,9 @@ impl<'a> CellLayout<'a> {
         ))
     }
 
-    /// The cell a ray's hit on `triangle` at distance `t` reads from, or None when the hit
-    /// is on the surface's back (the light map holds the front side's light only; the back
-    /// of a one-sided surface counts as black) or on no cell of its mesh.
+    /// The cell a ray's hit on `triangle` at distance `t` reads from: on a front, the cell
+    /// there; on the back of a double-sided surface, that cell's back cell. None on the back
+    /// of a one-sided surface (black) or on no cell of its mesh.
     pub fn hit_cell(
         &self,
         scene: &Scene,
@@ -392,25 +498,64 @@ impl<'a> CellLayout<'a> {
         triangle: u32,
         t: f32,
     ) -> Option<u32> {
+        match self.landing(scene, texels, ray, triangle, t) {
+            Landing::Cell(cell) => Some(cell),
+            Landing::OneSidedBack | Landing::NoCell => None,
+        }
+    }
+
+    /// Where a ray's hit on `triangle` at distance `t` lands, and if on no cell, why.
+    pub fn landing(
+        &self,
+        scene: &Scene,
+        texels: &TexelMap,
+        ray: &Ray,
+        triangle: u32,
+        t: f32,
+    ) -> Landing {
         let surface = &scene.triangles[triangle as usize];
         let point = Vec3::from(ray.origin + ray.direction * t);
         let weights = surface.barycentric(point);
-        let shading = ShadingPoint::on_triangle(surface, weights)?;
-        if Vec3::from(ray.direction).dot(shading.offset_normal) >= 0.0 {
-            return None;
+        let Some(shading) = ShadingPoint::on_triangle(surface, weights) else {
+            return Landing::NoCell;
+        };
+        let back = Vec3::from(ray.direction).dot(shading.offset_normal) >= 0.0;
+        if back && !surface.double_sided {
+            return Landing::OneSidedBack;
         }
+        let side = if back { -1.0 } else { 1.0 };
         let uv = surface.atlas_uv_at(weights);
         let hit = TexelSurface {
             position: shading.position,
-            normal: shading.offset_normal,
+            normal: shading.offset_normal * side,
         };
-        self.cell_near(texels, surface.mesh, uv, &hit)
+        let cell = self
+            .cell_near(texels, surface.mesh, uv, &hit, side)
+            .map(|cell| {
+                if back {
+                    self.back_cell[cell as usize]
+                } else {
+                    cell
+                }
+            });
+        match cell {
+            Some(cell) if cell != NO_CELL => Landing::Cell(cell),
+            _ => Landing::NoCell,
+        }
     }
 
-    /// The cell of mesh `mesh` for a hit at atlas UV `uv`: the texel's own if the hit point
-    /// sees its surface; else (a texel a wall crosses, or a gutter) the cell of the nearest
-    /// texel within two texels, in the world, that the hit point sees.
-    fn cell_near(&self, texels: &TexelMap, mesh: u32, uv: Vec2, hit: &TexelSurface) -> Option<u32> {
+    /// The (front) cell of mesh `mesh` for a hit at atlas UV `uv`: the texel's own if the hit
+    /// point sees its surface; else (a texel a wall crosses, or a gutter) the cell of the
+    /// nearest texel within two texels, in the world, that the hit point sees. `side` is −1
+    /// for a hit on the back: texels' surfaces are then lifted off their back.
+    fn cell_near(
+        &self,
+        texels: &TexelMap,
+        mesh: u32,
+        uv: Vec2,
+        hit: &TexelSurface,
+        side: f32,
+    ) -> Option<u32> {
         let (width, height) = (self.atlas.width as i64, self.atlas.height as i64);
         let x = ((uv.x * width as f32).floor() as i64).clamp(0, width - 1);
         let y = ((uv.y * height as f32).floor() as i64).clamp(0, height - 1);
@@ -422,7 +567,13 @@ impl<'a> CellLayout<'a> {
         // The texel under the hit, if its surface is in sight of the hit point: a texel a
         // wall crosses may have all its slots on the far side of it.
         let in_sight = |texel: usize| {
-            self.points[texel].is_some_and(|p| hit.sees(&p.mean, self.tracer, self.ray_offset))
+            self.points[texel].is_some_and(|p| {
+                let surface = TexelSurface {
+                    position: p.mean.position,
+                    normal: p.mean.normal * side,
+                };
+                hit.sees(&surface, self.tracer, self.ray_offset)
+            })
         };
         let under = (y * width + x) as usize;
         if let Some(cell) = of(under).filter(|_| in_sight(under)) {

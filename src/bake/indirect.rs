@@ -22,9 +22,9 @@ use std::collections::HashMap;
 
 use rayon::prelude::*;
 
-use super::cells::{CellField, CellLayout};
+use super::cells::{CellField, CellLayout, Landing};
 use super::condition::Condition;
-use super::raster::TexelMap;
+use super::raster::{TexelMap, NO_TEXEL};
 use super::tracer::{ObjectHit, SceneTracer};
 use super::BakeOptions;
 use crate::scene::Scene;
@@ -85,15 +85,32 @@ impl Indirect {
     }
 }
 
-/// What baking bounced light did, for the report.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+/// What baking bounced light did, for the report. Where a ray ends is taken with every
+/// object shown: its first hit then.
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct IndirectStats {
     pub cells: u64,
+    /// Of them, back cells (behind double-sided surfaces).
+    pub back_cells: u64,
     pub bounce_rays: u64,
     /// Candidate vertices recorded (a ray past toggleable objects has several).
     pub candidates: u64,
-    /// Rays that left the scene or met a surface's back.
+    /// Rays that left the scene (no surface ahead).
     pub escaped: u64,
+    /// Rays whose first hit is the back of a one-sided surface (black by definition).
+    pub one_sided_backs: u64,
+    /// Rays that met a surface but no cell there: the light they would carry is lost.
+    pub lost: Vec<LostHit>,
+}
+
+/// A bounce ray that met a surface and found no cell there: the cell it left, the atlas
+/// texel under its hit (`NO_TEXEL` when off every chart) and the albedo there, so that a
+/// caller holding a state's direct light can say how much bounced energy such rays lose.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LostHit {
+    pub cell: u32,
+    pub texel: u32,
+    pub albedo: [f32; 3],
 }
 
 /// Bakes the gather table on `layout`'s cells with `options.indirect_samples` rays each; reports
@@ -133,6 +150,7 @@ pub fn bake_indirect(
     let mut entries = Vec::new();
     let mut stats = IndirectStats {
         cells: cell_count as u64,
+        back_cells: layout.field.back_of.len() as u64,
         ..IndirectStats::default()
     };
     entry_start.push(0);
@@ -140,6 +158,8 @@ pub fn bake_indirect(
         stats.bounce_rays += cell_stats.bounce_rays;
         stats.candidates += cell_stats.candidates;
         stats.escaped += cell_stats.escaped;
+        stats.one_sided_backs += cell_stats.one_sided_backs;
+        stats.lost.extend(cell_stats.lost);
         for (source, condition, count) in candidates {
             let next = conditions.len() as u32;
             let id = *ids.entry(condition.clone()).or_insert_with(|| {
@@ -194,8 +214,20 @@ fn cell_candidates(
         let fixed = tracer.static_closest(ray);
         let before = fixed.map_or(f32::INFINITY, |hit| hit.t);
         tracer.toggleable_first_hits(ray, before, &mut hits);
+        // The first hit with every object shown: the nearest toggleable one, else the fixed.
+        match hits.first().map(|h| h.hit).or(fixed) {
+            None => stats.escaped += 1,
+            Some(first) => match layout.landing(scene, texels, &ray, first.triangle, first.t) {
+                Landing::Cell(_) => {}
+                Landing::OneSidedBack => stats.one_sided_backs += 1,
+                Landing::NoCell => stats.lost.push(LostHit {
+                    cell,
+                    texel: texel_under(scene, texels, &ray, first.triangle, first.t),
+                    albedo: scene.triangles[first.triangle as usize].albedo.to_array(),
+                }),
+            },
+        }
         let mut passed: Vec<u32> = Vec::with_capacity(hits.len());
-        let mut landed = false;
         for object_hit in &hits {
             let source = layout.hit_cell(
                 scene,
@@ -214,7 +246,6 @@ fn cell_candidates(
                         absent,
                     },
                 ));
-                landed = true;
             }
             passed.push(object_hit.object);
         }
@@ -228,10 +259,8 @@ fn cell_candidates(
                         absent: passed,
                     },
                 ));
-                landed = true;
             }
         }
-        stats.escaped += !landed as u64;
     }
     stats.candidates = found.len() as u64;
     found.sort_unstable();
@@ -243,4 +272,25 @@ fn cell_candidates(
         }
     }
     (merged, stats)
+}
+
+/// The atlas texel under a hit on `triangle` at distance `t` (its source texel if a gutter),
+/// or `NO_TEXEL`.
+fn texel_under(
+    scene: &Scene,
+    texels: &TexelMap,
+    ray: &obvhs::ray::Ray,
+    triangle: u32,
+    t: f32,
+) -> u32 {
+    let surface = &scene.triangles[triangle as usize];
+    let point = glam::Vec3::from(ray.origin + ray.direction * t);
+    let uv = surface.atlas_uv_at(surface.barycentric(point));
+    let (width, height) = (texels.atlas.width, texels.atlas.height);
+    let x = (uv.x * width as f32).floor();
+    let y = (uv.y * height as f32).floor();
+    if !(x >= 0.0 && y >= 0.0 && x < width as f32 && y < height as f32) {
+        return NO_TEXEL;
+    }
+    texels.source[y as usize * width as usize + x as usize]
 }

@@ -10,6 +10,7 @@
 
 pub mod bilinear;
 pub mod cell_albedo;
+pub mod cell_split;
 pub mod cells;
 pub mod condition;
 pub mod direct_lighting;
@@ -254,15 +255,27 @@ pub struct BakeReport {
     #[serde(default)]
     pub zero_uv_area_fraction: f64,
     pub notes: Vec<String>,
-    /// Bounced light: cells, bounce rays, candidate vertices, rays that reached no cell.
+    /// Bounced light: cells (back cells among them), bounce rays, candidate vertices; rays
+    /// that left the scene, met a one-sided surface's back, or met a surface but no cell
+    /// (with every object shown).
     #[serde(default)]
     pub indirect_cells: u64,
+    #[serde(default)]
+    pub back_cells: u64,
     #[serde(default)]
     pub bounce_rays: u64,
     #[serde(default)]
     pub bounce_candidates: u64,
     #[serde(default)]
     pub bounce_escaped: u64,
+    #[serde(default)]
+    pub bounce_one_sided_backs: u64,
+    #[serde(default)]
+    pub bounce_lost: u64,
+    /// Those lost rays, for a caller that can weigh them with a state's direct light
+    /// (`relight bake` reports the share of bounced energy they lose); not stored.
+    #[serde(skip)]
+    pub bounce_lost_hits: Vec<indirect::LostHit>,
     /// What the unwrap made, when meshes were unwrapped (charts, texels per unit).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub unwrap: Option<crate::scene::UnwrapReport>,
@@ -408,6 +421,10 @@ pub fn bake_timed(
     report.bounce_rays = indirect_stats.bounce_rays;
     report.bounce_candidates = indirect_stats.candidates;
     report.bounce_escaped = indirect_stats.escaped;
+    report.back_cells = indirect_stats.back_cells;
+    report.bounce_one_sided_backs = indirect_stats.one_sided_backs;
+    report.bounce_lost = indirect_stats.lost.len() as u64;
+    report.bounce_lost_hits = indirect_stats.lost;
     let lights = baked_lights(
         scene,
         &emitter_object,
@@ -455,6 +472,7 @@ fn bake_bounced(
     if options.bounces == 0 {
         return (None, indirect::IndirectStats::default());
     }
+    let light = cell_split::unshadowed_luminance(scene, texels, lighting);
     let layout = cells::CellLayout::build(
         scene,
         texels,
@@ -463,6 +481,7 @@ fn bake_bounced(
         options.seed,
         lighting.ray_offset,
         lighting.far,
+        &light,
     );
     let (indirect, stats) = indirect::bake_indirect(
         scene,

@@ -84,6 +84,7 @@ pub fn rebake(scene: &Scene, options: &BakeOptions, state: &LightingState) -> Li
     if options.bounces > 0 {
         // The layout is the bake's: cut with the whole scene's geometry, whatever the state.
         let whole_scene = SceneTracer::new(scene);
+        let light = super::cell_split::unshadowed_luminance(scene, &texels, &lighting);
         let layout = CellLayout::build(
             scene,
             &texels,
@@ -92,6 +93,7 @@ pub fn rebake(scene: &Scene, options: &BakeOptions, state: &LightingState) -> Li
             options.seed,
             lighting.ray_offset,
             lighting.far,
+            &light,
         );
         let bounced = bounced_light(scene, &texels, &tracer, &layout, options, &map);
         for (texel, stencil) in layout.field.stencils.iter().enumerate() {

@@ -6,7 +6,10 @@ use std::path::Path;
 use anyhow::Result;
 
 use relight::bake::{Bake, BakeTimings};
+use relight::cache::{term_weights, Model, TileIndex};
+use relight::compose;
 use relight::scene::load_scene;
+use relight::state::LightingState;
 use relight::store::{self, Manifest};
 
 use super::args::{BakeArgs, SceneArgs};
@@ -158,7 +161,42 @@ fn print_summary(baked: &Bake, manifest: &Manifest, load: &LoadTimings, timings:
             }
         );
     }
+    if let Some(indirect) = &baked.indirect {
+        print_bounce_rays(baked, indirect);
+    }
     for note in &report.notes {
         println!("  note: {note}");
     }
+}
+
+/// Where bounce rays went, and the share of the initial state's first-bounce energy that the
+/// rays which met a surface but no cell lose (`compose::bounce::lost_energy_share`).
+fn print_bounce_rays(baked: &Bake, indirect: &relight::bake::Indirect) {
+    let report = &baked.report;
+    let state = LightingState::initial(baked.lights.len(), baked.objects.len());
+    let direct = compose::compose_atlas(
+        baked,
+        &TileIndex::new(baked),
+        &term_weights(baked, &state, Model::Exact),
+        &state.visible,
+    );
+    let share = compose::bounce::lost_energy_share(
+        indirect,
+        &direct,
+        &state.visible,
+        &report.bounce_lost_hits,
+    );
+    let rays = report.bounce_rays.max(1) as f64;
+    println!(
+        "  bounced light: {} cells ({} behind double-sided surfaces), {} rays: {:.2} % left the \
+         scene, {:.2} % met a one-sided back, {:.3} % met no cell ({:.3} % of the first bounce's \
+         energy)",
+        report.indirect_cells,
+        report.back_cells,
+        report.bounce_rays,
+        100.0 * report.bounce_escaped as f64 / rays,
+        100.0 * report.bounce_one_sided_backs as f64 / rays,
+        100.0 * report.bounce_lost as f64 / rays,
+        100.0 * share
+    );
 }

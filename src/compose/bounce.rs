@@ -260,3 +260,71 @@ pub fn add_bounced(field: &CellField, cells: &[[f32; 3]], map: &mut LightMap) {
             texel[2] += bounced[2];
         });
 }
+
+/// The share of a state's first-bounce energy that bounce rays meeting no cell lose:
+/// L / (L + G), with G = Σ_c |c| Σ_{e holding} n_e ρ(s_e)·X_0(s_e) over the entries that
+/// hold in `visible` and L = Σ_lost |c| ρ(y)·E_0(y) over the `lost` rays (E_0 the direct
+/// light at the texel under the hit, 0 off every chart), each summed over R, G and B and
+/// weighted by the size |c| of the cell the ray left (so a cell counts as its surface does).
+pub fn lost_energy_share(
+    indirect: &Indirect,
+    direct: &LightMap,
+    visible: &[bool],
+    lost: &[crate::bake::indirect::LostHit],
+) -> f64 {
+    let field = &indirect.field;
+    let mut size = vec![0u32; field.cell_count()];
+    for &cell in &field.texel_cell {
+        if cell != crate::bake::cells::NO_CELL {
+            size[cell as usize] += 1;
+        }
+    }
+    // A back cell's rays leave the surface its front cell covers.
+    for (back, &front) in field.back_of.iter().enumerate() {
+        size[field.front_count() + back] = size[front as usize];
+    }
+    let level = direct_cells(field, direct);
+    let gathered = resolve(indirect, visible);
+    let energy = |albedo: [f32; 3], light: [f32; 3]| -> f64 {
+        (0..3).map(|k| albedo[k] as f64 * light[k] as f64).sum()
+    };
+    let landed: f64 = gathered
+        .rows
+        .iter()
+        .enumerate()
+        .map(|(cell, row)| {
+            let weight = size[cell] as f64;
+            row.iter()
+                .map(|&(source, count)| {
+                    count as f64
+                        * energy(
+                            indirect.cell_albedo[source as usize],
+                            level[source as usize],
+                        )
+                })
+                .sum::<f64>()
+                * weight
+        })
+        .sum();
+    let lost: f64 = lost
+        .iter()
+        .map(|hit| {
+            let texel = hit.texel as usize;
+            let light = if hit.texel == crate::bake::raster::NO_TEXEL {
+                [0.0; 3]
+            } else {
+                [
+                    direct.rgba[texel * 4],
+                    direct.rgba[texel * 4 + 1],
+                    direct.rgba[texel * 4 + 2],
+                ]
+            };
+            size.get(hit.cell as usize).copied().unwrap_or(0) as f64 * energy(hit.albedo, light)
+        })
+        .fold(0.0, |sum, energy| sum + energy);
+    if landed + lost > 0.0 {
+        lost / (landed + lost)
+    } else {
+        0.0
+    }
+}

@@ -41,7 +41,8 @@ pub struct SceneTriangle {
     pub mesh: u32,
     /// Emitted luminance in cd/m² (emissiveFactor × emissive strength); zero if not emissive.
     pub emission: Vec3,
-    /// Whether an emissive triangle emits from both faces (`doubleSided` material).
+    /// Whether its material is `doubleSided`: an emissive triangle emits from both faces,
+    /// and bounced light reaches and leaves both (back cells, `bake::cells`).
     pub double_sided: bool,
     /// For an alpha-tested, textured or vertex-coloured triangle, its index in
     /// `Scene::surfaces`.

@@ -1,7 +1,8 @@
 //! `indirect.bin`: bounced light's cells and gather table, little-endian.
 //!
-//! Layout: seven u32 counts (bounces, samples per cell, cell size, cells C, texels T,
-//! conditions K, entries N), then per cell its mesh (u32) and albedo (3 × f32), per texel its
+//! Layout: eight u32 counts (bounces, samples per cell, cell size, cells C, back cells B,
+//! texels T, conditions K, entries N), then per cell its mesh (u32) and albedo (3 × f32),
+//! per back cell its front cell (u32; back cells are the last B cells), per texel its
 //! cell (u32) and stencil (4 × u32 cells, 4 × u16 weights), per condition |P|, |A| and their
 //! object ids (u32 each), C + 1 entry offsets (u32), and N entries (source, condition,
 //! count: 3 × u32). Decoding checks every count against the file's length and every index
@@ -22,6 +23,7 @@ pub fn encode(indirect: &Indirect) -> Vec<u8> {
         indirect.samples_per_cell,
         field.cell_size,
         field.cell_mesh.len() as u32,
+        field.back_of.len() as u32,
         field.texel_cell.len() as u32,
         indirect.conditions.len() as u32,
         indirect.entries.len() as u32,
@@ -33,6 +35,9 @@ pub fn encode(indirect: &Indirect) -> Vec<u8> {
         for channel in albedo {
             out.extend_from_slice(&channel.to_le_bytes());
         }
+    }
+    for &front in &field.back_of {
+        put(front, &mut out);
     }
     for (cell, stencil) in field.texel_cell.iter().zip(&field.stencils) {
         put(*cell, &mut out);
@@ -123,6 +128,10 @@ pub fn decode(bytes: &[u8], limits: &Limits) -> Result<Indirect, String> {
         ));
     }
     let cells = r.count(16, "cells")?;
+    let back_cells = r.count(4, "back cells")?;
+    if back_cells > cells {
+        return Err(format!("has {back_cells} back cells of {cells} cells"));
+    }
     let texels = r.count(28, "texels")?;
     if texels != limits.texels {
         return Err(format!("has {texels} texels, the atlas {}", limits.texels));
@@ -143,9 +152,32 @@ pub fn decode(bytes: &[u8], limits: &Limits) -> Result<Indirect, String> {
         cell_mesh.push(mesh);
         cell_albedo.push(albedo);
     }
+    let front_count = cells - back_cells;
+    let mut back_of = Vec::with_capacity(back_cells);
+    for back in 0..back_cells {
+        let front = r.u32()?;
+        if front as usize >= front_count
+            || cell_mesh[front as usize] != cell_mesh[front_count + back]
+        {
+            return Err(format!(
+                "back cell {back} names front cell {front} (of {front_count}, or of another mesh)"
+            ));
+        }
+        back_of.push(front);
+    }
     let cell_index = |cell: u32| -> Result<u32, String> {
         if cell as usize >= cells {
             Err(format!("names cell {cell} of {cells}"))
+        } else {
+            Ok(cell)
+        }
+    };
+    // Texels read front cells only.
+    let front_index = |cell: u32| -> Result<u32, String> {
+        if cell as usize >= front_count {
+            Err(format!(
+                "a texel reads cell {cell}, not a front cell (of {front_count})"
+            ))
         } else {
             Ok(cell)
         }
@@ -157,7 +189,7 @@ pub fn decode(bytes: &[u8], limits: &Limits) -> Result<Indirect, String> {
         texel_cell.push(if cell == NO_CELL {
             cell
         } else {
-            cell_index(cell)?
+            front_index(cell)?
         });
         let mut stencil = Stencil::EMPTY;
         for c in stencil.cells.iter_mut() {
@@ -169,7 +201,7 @@ pub fn decode(bytes: &[u8], limits: &Limits) -> Result<Indirect, String> {
         let mut sum = 0u32;
         for (&c, &w) in stencil.cells.iter().zip(&stencil.weights) {
             if w > 0 {
-                cell_index(c)?;
+                front_index(c)?;
                 sum += w as u32;
             }
         }
@@ -242,6 +274,7 @@ pub fn decode(bytes: &[u8], limits: &Limits) -> Result<Indirect, String> {
             cell_mesh,
             texel_cell,
             stencils,
+            back_of,
         },
         cell_albedo,
         conditions,

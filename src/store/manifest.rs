@@ -12,7 +12,9 @@ pub const FORMAT_NAME: &str = "relight-bake";
 /// 2: `manifest.xxh3` holds the manifest's checksum (bakes of version 1 are baked again).
 /// 3: a cell of a multi-material mesh reflects with its own material's albedo, not the
 /// mesh's mean (bakes of version 2 are baked again).
-pub const FORMAT_VERSION: u32 = 3;
+/// 4: double-sided surfaces have back cells (`indirect.bin` counts them; bakes of version 3
+/// are baked again).
+pub const FORMAT_VERSION: u32 = 4;
 pub const MANIFEST_FILE: &str = "manifest.json";
 /// The xxh3-64 of `manifest.json`'s bytes, hex, written after it.
 pub const MANIFEST_SUM_FILE: &str = "manifest.xxh3";

@@ -295,7 +295,10 @@ fn corrupted_bakes_are_refused_with_the_cause() {
     let manifest = std::fs::read_to_string(&manifest_path).unwrap();
     write_manifest(
         &bake_dir,
-        manifest.replace("\"format_version\": 3", "\"format_version\": 99"),
+        manifest.replace(
+            &format!("\"format_version\": {}", store::manifest::FORMAT_VERSION),
+            "\"format_version\": 99",
+        ),
     );
     assert!(matches!(
         store::load(&bake_dir),
@@ -473,9 +476,9 @@ fn an_inconsistent_gather_table_is_refused() {
         }
         write_manifest(&bake_dir, serde_json::to_vec(&value).unwrap());
     };
-    // Bytes 28..32 are the first cell's mesh (after seven u32 counts).
+    // Bytes 32..36 are the first cell's mesh (after eight u32 counts).
     let mut bad_mesh = original.clone();
-    bad_mesh[28..32].copy_from_slice(&999_999u32.to_le_bytes());
+    bad_mesh[32..36].copy_from_slice(&999_999u32.to_le_bytes());
     write_checked(&bad_mesh);
     let error = store::load(&bake_dir).unwrap_err();
     assert!(
@@ -489,6 +492,13 @@ fn an_inconsistent_gather_table_is_refused() {
     write_checked(&too_many);
     let error = store::load(&bake_dir).unwrap_err();
     assert!(error.to_string().contains("cells"), "{error}");
+    // Bytes 16..20 count the back cells: more than there are cells.
+    let cells = u32::from_le_bytes(original[12..16].try_into().unwrap());
+    let mut too_many_backs = original.clone();
+    too_many_backs[16..20].copy_from_slice(&(cells + 1).to_le_bytes());
+    write_checked(&too_many_backs);
+    let error = store::load(&bake_dir).unwrap_err();
+    assert!(error.to_string().contains("back cells"), "{error}");
     write_checked(&original);
     assert!(store::load(&bake_dir).is_ok());
 }

@@ -188,6 +188,155 @@ fn furnace_converges_to_the_geometric_series() {
     }
 }
 
+/// The furnace lit unevenly: a closed room of uniform albedo ρ, not a cube (so its walls have
+/// different texel densities), lit by one lamp off its centre. Every bounce ray lands on the
+/// room, so by reciprocity each bounce keeps the fraction ρ of the flux: the area-weighted
+/// mean bounced irradiance is the mean direct irradiance times ρ + ρ² + … + ρᴺ. No ray may
+/// leave the room, meet a wall's back or find no cell (a leak at the corners would).
+#[test]
+fn furnace_lit_by_one_lamp_keeps_the_flux_of_every_bounce() {
+    for rho in [0.5f32, 0.8] {
+        let mut builder = SceneBuilder::new();
+        let grey = builder.material("grey", [rho, rho, rho, 1.0]);
+        add_room(&mut builder, "", [4.0, 2.5, 3.0], [0.0; 3], grey);
+        builder.point_light(
+            "lamp",
+            &PointLight {
+                color: [1.0; 3],
+                intensity_cd: 200.0,
+                range: None,
+                position: [-1.1, 1.7, 0.6],
+            },
+            None,
+        );
+        let case = write(&builder);
+        let scene: Scene = support::load(&case.path, 128, 16);
+        let bounces = 16;
+        let baked = support::bake_scene(&scene, &options(bounces));
+        let report = &baked.report;
+        assert_eq!(
+            (
+                report.bounce_escaped,
+                report.bounce_one_sided_backs,
+                report.bounce_lost
+            ),
+            (0, 0, 0),
+            "of {} bounce rays some left the room, met a back or found no cell",
+            report.bounce_rays
+        );
+        let (total, direct) = total_and_direct(&baked);
+        // Each covered texel stands for its mesh's area over its mesh's covered texels
+        // (gutter texels repeat a neighbour and stand for no surface).
+        let texel_map = relight::bake::TexelMap::build(&scene, &options(bounces));
+        let covered: Vec<usize> = (0..texel_map.source.len())
+            .filter(|&t| texel_map.source[t] as usize == t)
+            .collect();
+        let mut texels_of = vec![0usize; baked.meshes.len()];
+        for &texel in &covered {
+            texels_of[baked.texel_mesh[texel] as usize] += 1;
+        }
+        let (mut bounced_flux, mut direct_flux) = (0.0f64, 0.0f64);
+        for &texel in &covered {
+            let mesh = baked.texel_mesh[texel];
+            let m = &baked.meshes[mesh as usize];
+            let area = m.area as f64 / texels_of[mesh as usize] as f64;
+            let (t, d) = (rgb(&total, texel)[1] as f64, rgb(&direct, texel)[1] as f64);
+            bounced_flux += area * (t - d);
+            direct_flux += area * d;
+        }
+        let series: f64 = (1..=bounces).map(|k| (rho as f64).powi(k as i32)).sum();
+        let ratio = bounced_flux / direct_flux;
+        println!(
+            "lamp-lit furnace ρ={rho}, {bounces} bounces: bounced/direct flux {ratio:.4}, ρ+…+ρ¹⁶ = {series:.4}"
+        );
+        assert!(
+            (ratio / series - 1.0).abs() < 0.01,
+            "ρ={rho}: bounced/direct {ratio} against {series}"
+        );
+    }
+}
+
+/// A double-sided emissive panel hung 1 cm under a white ceiling: its back lights the ceiling,
+/// and that light bounces between the ceiling and the panel's back. Two plates this close
+/// exchange nearly all their light (form factor ≈ 1), so after N bounces the ceiling above the
+/// panel's middle holds E_d · Σ_{k ≤ N/2} (ρ_c ρ_p)^k of bounced light over its direct E_d
+/// (odd bounces add nothing there: the panel's back holds no direct light). While backs were
+/// black to bounce rays a Cornell box's ceiling got 0.18 lux of bounced light there where
+/// Cycles has 134.
+#[test]
+fn a_double_sided_panel_under_a_ceiling_bounces_light_off_its_back() {
+    let (rho_ceiling, rho_panel) = (0.8f32, 0.7f32);
+    let mut builder = SceneBuilder::new();
+    let white = builder.material("white", [rho_ceiling, rho_ceiling, rho_ceiling, 1.0]);
+    let glow = builder.emissive_material(
+        "glow",
+        [rho_panel, rho_panel, rho_panel, 1.0],
+        [1.0; 3],
+        100.0,
+        true,
+    );
+    let mut ceiling = relight_scenegen::quad_facing(3.0, 3.0, [0.0, -1.0, 0.0]);
+    for p in &mut ceiling.positions {
+        p[1] += 2.0;
+    }
+    let ceiling = builder.mesh("ceiling", &ceiling, white);
+    builder.node("ceiling", ceiling, Transform::IDENTITY, None);
+    let panel = builder.mesh(
+        "panel",
+        &relight_scenegen::quad_facing(1.0, 1.0, [0.0, -1.0, 0.0]),
+        glow,
+    );
+    builder.node("panel", panel, Transform::at([0.0, 1.99, 0.0]), None);
+    let case = write(&builder);
+    let scene = support::load(&case.path, 128, 16);
+    let bounces = 4;
+    let baked = support::bake_scene(&scene, &options(bounces));
+    let indirect = baked.indirect.as_ref().expect("bounced light");
+    assert!(
+        !indirect.field.back_of.is_empty(),
+        "the panel has back cells"
+    );
+    let panel_mesh = baked
+        .meshes
+        .iter()
+        .position(|m| m.name == "panel")
+        .expect("panel") as u32;
+    assert!(
+        indirect
+            .field
+            .back_of
+            .iter()
+            .all(|&front| indirect.field.cell_mesh[front as usize] == panel_mesh),
+        "only the double-sided panel has back cells"
+    );
+    let (total, direct) = total_and_direct(&baked);
+    // The ceiling above the panel's middle: the central 0.5 m of the 3 m ceiling.
+    let above: Vec<usize> = mesh_texels(&baked, "ceiling")
+        .into_iter()
+        .filter(|(_, uv)| uv.iter().all(|c| (0.42..0.58).contains(c)))
+        .map(|(t, _)| t)
+        .collect();
+    assert!(!above.is_empty());
+    let mean = |map: &LightMap| {
+        above.iter().map(|&t| rgb(map, t)[1] as f64).sum::<f64>() / above.len() as f64
+    };
+    let (e_total, e_direct) = (mean(&total), mean(&direct));
+    let exchange = (rho_ceiling * rho_panel) as f64;
+    let expected: f64 = (1..=bounces / 2).map(|k| exchange.powi(k as i32)).sum();
+    let ratio = (e_total - e_direct) / e_direct;
+    println!(
+        "ceiling over the panel: direct {e_direct:.1} lux, bounced/direct {ratio:.3} (two plates: {expected:.3})"
+    );
+    assert!(
+        e_direct > 100.0,
+        "the panel's back lights the ceiling: {e_direct}"
+    );
+    assert!(
+        (ratio / expected - 1.0).abs() < 0.1,
+        "bounced/direct {ratio} against {expected}"
+    );
+}
+
 /// A white floor beside a red wall, lit from above: the floor's bounced light is red, by
 /// about the wall's red-to-green albedo ratio (8) or more (light that bounced twice off the
 /// wall is redder still); no texel's bounced light exceeds the brightest direct light times
@@ -505,4 +654,81 @@ fn progress_adds_up_to_its_units() {
             "bounces {bounces}"
         );
     }
+}
+
+/// The Cornell box built as third-party files build it (`relight_scenegen::cornell_box`: the
+/// walls one mesh of three materials, a double-sided panel 1 cm under the ceiling, two
+/// toggleable boxes) composes exactly what a rebake of each state gives: back cells, cells
+/// cut around the panel's bright patch and per-material albedo change no contract. The box
+/// faces towards the red wall get redder bounced light than green, those towards the green
+/// wall greener.
+#[test]
+fn the_cornell_box_composes_exactly_in_every_state_with_its_colours_apart() {
+    let case = write(&relight_scenegen::cornell_box());
+    let scene = support::load(&case.path, 128, 32);
+    let options = BakeOptions {
+        subsamples: 1,
+        area_samples: 4,
+        bounces: 3,
+        indirect_samples: 64,
+        ..BakeOptions::default()
+    };
+    let baked = support::bake_scene(&scene, &options);
+    let indirect = baked.indirect.as_ref().expect("bounced light");
+    assert!(
+        !indirect.field.back_of.is_empty(),
+        "the panel has back cells"
+    );
+    for mask in 0..4u32 {
+        let mut state = LightingState::initial(baked.lights.len(), baked.objects.len());
+        state.visible = vec![mask & 1 != 0, mask & 2 != 0];
+        let reference = relight::bake::rebake(&scene, &options, &state);
+        let composed = support::compose_state(&baked, &state, Model::Exact);
+        let (worst, texel) = support::worst_relative_error(&reference, &composed, 1e-6);
+        assert!(
+            worst <= 1e-5,
+            "boxes {:?}: compose differs from rebake by {worst:e} at texel {texel}",
+            state.visible
+        );
+    }
+    let (total, direct) = total_and_direct(&baked);
+    // The short box's faces that look at the walls (x = −1 red, x = +1 green), by where
+    // their texels' bounced light comes from: a face's red-to-green ratio.
+    let texel_map = relight::bake::TexelMap::build(&scene, &options);
+    let slots = texel_map.slots_per_texel();
+    let short_box = baked
+        .meshes
+        .iter()
+        .position(|m| m.name == "short_box")
+        .expect("short box") as u32;
+    let mut sums = [[0.0f64; 2]; 2]; // [facing −X, facing +X] × [R, G]
+    for (texel, &mesh) in baked.texel_mesh.iter().enumerate() {
+        if mesh != short_box || texel_map.source[texel] as usize != texel {
+            continue;
+        }
+        let Some(&triangle) = texel_map.slot_triangle[texel * slots..(texel + 1) * slots]
+            .iter()
+            .find(|&&t| t != u32::MAX)
+        else {
+            continue;
+        };
+        let normal = scene.triangles[triangle as usize].cross().normalize();
+        let side = if normal.x < -0.9 {
+            0
+        } else if normal.x > 0.9 {
+            1
+        } else {
+            continue;
+        };
+        let (t, d) = (rgb(&total, texel), rgb(&direct, texel));
+        sums[side][0] += (t[0] - d[0]) as f64;
+        sums[side][1] += (t[1] - d[1]) as f64;
+    }
+    let towards_red = sums[0][0] / sums[0][1];
+    let towards_green = sums[1][0] / sums[1][1];
+    println!("short box: bounced R/G towards the red wall {towards_red:.2}, towards the green {towards_green:.2}");
+    assert!(
+        towards_red > 1.2 && towards_green < 0.8,
+        "R/G towards red {towards_red}, towards green {towards_green}"
+    );
 }
