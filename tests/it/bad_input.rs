@@ -174,7 +174,7 @@ fn broken_light_intensities_name_the_light() {
 }
 
 #[test]
-fn uvs_outside_the_unit_square_and_duplicate_names_are_errors() {
+fn uvs_outside_the_unit_square_are_errors_and_duplicate_names_get_a_suffix() {
     let dir = support::temp_dir();
     let path = dir.path().join("scene.gltf");
     let mut builder = SceneBuilder::new();
@@ -190,14 +190,43 @@ fn uvs_outside_the_unit_square_and_duplicate_names_are_errors() {
         matches!(load_error(&path), SceneError::UvOutOfRange { mesh, .. } if mesh == "stretched")
     );
 
-    let error = edited_error(|json| {
-        let nodes = json["nodes"].as_array_mut().unwrap();
-        let bulb = nodes.iter().position(|n| n["name"] == "bulb").unwrap();
-        nodes[bulb]["name"] = serde_json::json!("cube");
-    });
+    // glTF does not require unique names: the later node of two named alike gets a
+    // Blender-style suffix, the same on every load, and a note says so.
+    small_scene(true).write_gltf(&path).unwrap();
+    let mut json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    let nodes = json["nodes"].as_array_mut().unwrap();
+    let cube = nodes.iter().position(|n| n["name"] == "cube").unwrap();
+    let bulb = nodes.iter().position(|n| n["name"] == "bulb").unwrap();
+    nodes[bulb]["name"] = serde_json::json!("cube");
+    std::fs::write(&path, serde_json::to_vec(&json).unwrap()).unwrap();
+    let scene = load_scene(&path, &SceneOverrides::default()).expect("duplicate names load");
+    let (light_name, object_name) = if bulb > cube {
+        ("cube.001", "cube")
+    } else {
+        ("cube", "cube.001")
+    };
+    assert_eq!(
+        scene.lights.iter().filter(|l| l.name == light_name).count(),
+        1
+    );
+    assert_eq!(
+        scene
+            .objects
+            .iter()
+            .filter(|o| o.name == object_name)
+            .count(),
+        1
+    );
     assert!(
-        matches!(&error, SceneError::DuplicateNames(names) if names == &vec!["cube".to_string()]),
-        "{error}"
+        scene.report.notes.iter().any(|n| n.contains("cube.001")),
+        "{:?}",
+        scene.report.notes
+    );
+    let again = load_scene(&path, &SceneOverrides::default()).unwrap();
+    assert_eq!(
+        again.lights.iter().map(|l| &l.name).collect::<Vec<_>>(),
+        scene.lights.iter().map(|l| &l.name).collect::<Vec<_>>()
     );
 }
 

@@ -45,6 +45,21 @@ const ACCEPTED: &[(&str, &str)] = &[
     ),
 ];
 
+/// Required material extensions that change how a surface reflects specularly, transmits or
+/// scatters light, never its diffuse albedo, which is all a light-map bake of diffuse
+/// irradiance reads: accepted, with a note that the bake ignores them.
+const DIFFUSE_NEUTRAL: &[&str] = &[
+    "KHR_materials_anisotropy",
+    "KHR_materials_clearcoat",
+    "KHR_materials_dispersion",
+    "KHR_materials_ior",
+    "KHR_materials_iridescence",
+    "KHR_materials_sheen",
+    "KHR_materials_specular",
+    "KHR_materials_transmission",
+    "KHR_materials_volume",
+];
+
 /// Texture extensions whose images relight cannot decode.
 pub(super) const UNDECODABLE_TEXTURES: &[&str] = &["KHR_texture_basisu"];
 
@@ -59,15 +74,30 @@ const UNMESHOPT: &str = "decompress it first, for example with a recent gltfpack
      `gltfpack -i in.glb -o out.glb` reads meshopt input and writes the geometry uncompressed \
      (its quantized attributes are KHR_mesh_quantization, which relight reads)";
 
+/// What `accept_required` found: whether KHR_mesh_quantization is in use (required or
+/// merely used), and a note for each required extension accepted but ignored.
+#[derive(Debug)]
+pub(super) struct Accepted {
+    pub quantized: bool,
+    pub notes: Vec<String>,
+}
+
 /// Checks `root.extensions_required`: refuses the first one the baker cannot honour, and
-/// removes the accepted ones so that the parser's validation does not refuse them. Returns
-/// whether KHR_mesh_quantization is in use (required or merely used).
+/// removes the accepted ones so that the parser's validation does not refuse them.
 pub(super) fn accept_required(
     path: &std::path::Path,
     root: &mut gltf::json::Root,
-) -> Result<bool, SceneError> {
+) -> Result<Accepted, SceneError> {
+    let mut notes = Vec::new();
     for name in &root.extensions_required {
         if ACCEPTED.iter().any(|(accepted, _)| accepted == name) {
+            continue;
+        }
+        if DIFFUSE_NEUTRAL.contains(&name.as_str()) {
+            notes.push(format!(
+                "the file requires {name}; it changes specular, transmitted or scattered light, \
+                 not the diffuse albedo a light map is baked with, so the bake ignores it"
+            ));
             continue;
         }
         let reason = match name.as_str() {
@@ -85,6 +115,7 @@ pub(super) fn accept_required(
                 ACCEPTED
                     .iter()
                     .map(|(accepted, _)| *accepted)
+                    .chain(DIFFUSE_NEUTRAL.iter().copied())
                     .collect::<Vec<_>>()
                     .join(", ")
             ),
@@ -100,7 +131,7 @@ pub(super) fn accept_required(
         .extensions_used
         .iter()
         .any(|e| e == "KHR_mesh_quantization");
-    Ok(quantized)
+    Ok(Accepted { quantized, notes })
 }
 
 /// Textures (by index) whose image is only given through an extension relight cannot decode,
@@ -142,5 +173,31 @@ mod tests {
         let text = error.to_string();
         assert!(text.contains("KHR_draco_mesh_compression"), "{text}");
         assert!(text.contains("gltf-transform"), "{text}");
+    }
+
+    #[test]
+    fn material_extensions_that_keep_the_diffuse_albedo_are_accepted_with_a_note() {
+        let mut root: gltf::json::Root = serde_json::from_str(
+            r#"{"asset":{"version":"2.0"},"extensionsRequired":["KHR_materials_clearcoat",
+                "KHR_materials_iridescence","KHR_texture_transform"]}"#,
+        )
+        .unwrap();
+        let accepted = accept_required(std::path::Path::new("s.gltf"), &mut root).unwrap();
+        assert!(root.extensions_required.is_empty());
+        assert_eq!(accepted.notes.len(), 2, "{:?}", accepted.notes);
+        assert!(accepted.notes[0].contains("KHR_materials_clearcoat"));
+        assert!(accepted.notes[1].contains("KHR_materials_iridescence"));
+        let mut refused: gltf::json::Root = serde_json::from_str(
+            r#"{"asset":{"version":"2.0"},"extensionsRequired":["KHR_materials_made_up"]}"#,
+        )
+        .unwrap();
+        let text = accept_required(std::path::Path::new("s.gltf"), &mut refused)
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(
+            text.contains("KHR_materials_made_up") && text.contains("KHR_materials_sheen"),
+            "{text}"
+        );
     }
 }

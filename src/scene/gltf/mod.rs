@@ -24,6 +24,7 @@ mod material;
 mod mesh;
 mod names;
 mod source;
+mod unique_names;
 
 use std::collections::{HashMap, HashSet};
 use std::path::Path;
@@ -125,7 +126,8 @@ fn read(
     let gltf::Gltf { document, blob } =
         gltf::Gltf::from_slice_without_validation(&bytes).map_err(parse_error)?;
     let mut json = document.into_json();
-    let quantized = extensions::accept_required(path, &mut json)?;
+    let accepted = extensions::accept_required(path, &mut json)?;
+    let mut notes = accepted.notes;
     mesh::check_position_references(&json)?;
     let gltf = gltf::Gltf {
         document: gltf::Document::from_json(json).map_err(parse_error)?,
@@ -138,6 +140,8 @@ fn read(
     let mut hasher = xxhash_rust::xxh3::Xxh3::new();
     hasher.update(&bytes);
     let buffers = buffers::load_buffers(&gltf, path, base_dir, &mut hasher)?;
+    let (node_names, renamed) = unique_names::unique_node_names(&gltf);
+    notes.extend(renamed);
     let mut loader = Loader {
         path,
         base_dir,
@@ -161,12 +165,16 @@ fn read(
         surfaces: Vec::new(),
         missing_uv: Vec::new(),
         unwrap_meshes: Vec::new(),
-        quantized,
-        report: SceneReport::default(),
+        quantized: accepted.quantized,
+        report: SceneReport {
+            notes,
+            ..SceneReport::default()
+        },
         used_toggleable: HashSet::new(),
         elements_read: 0,
         hasher: &mut hasher,
         origins: record.then(source::Origins::default),
+        node_names,
     };
     let scene = gltf.default_scene().or_else(|| gltf.scenes().next());
     let scene_extras = scene
@@ -272,6 +280,8 @@ struct Loader<'a> {
     hasher: &'a mut xxhash_rust::xxh3::Xxh3,
     /// Where each mesh instance and triangle came from, when asked (`load_scene_with_source`).
     origins: Option<source::Origins>,
+    /// Per node, its name made unique (`unique_names`).
+    node_names: Vec<String>,
 }
 
 /// A node's name, or `node<index>` for an unnamed node.
@@ -331,7 +341,11 @@ impl Loader<'_> {
         object: Option<u32>,
     ) -> Result<(Mat4, Option<u32>), SceneError> {
         let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
-        let name = node_name(node);
+        let name = self
+            .node_names
+            .get(node.index())
+            .cloned()
+            .unwrap_or_else(|| node_name(node));
         if !world.is_finite() {
             return Err(SceneError::BadNode {
                 node: node.index(),

@@ -182,8 +182,9 @@ fn instancing_a_large_accessor_is_bounded() {
     json["nodes"] = json!(vec![json!({ "name": "tri", "mesh": 0 }); 12]);
     json["scenes"][0]["nodes"] = json!((0..12).collect::<Vec<_>>());
     let error = load_json(&json).expect_err("twelve instances read too much");
+    // The twelve nodes share a name: the one that reads too much is one of `tri.001` ….
     assert!(
-        matches!(&error, SceneError::BadMesh { mesh, reason } if mesh == "tri"
+        matches!(&error, SceneError::BadMesh { mesh, reason } if mesh.starts_with("tri.0")
             && reason.contains("vertex elements")),
         "{error}"
     );
