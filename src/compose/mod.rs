@@ -14,8 +14,9 @@ use crate::cache::{term_weights, Model, TermWeights, TileIndex};
 use crate::lightmap::LightMap;
 use crate::state::LightingState;
 
-/// Composes tile `tile` into `out` (tile_size² RGBA texels, row-major; texels past the
-/// atlas edge are left 0 with alpha 1).
+/// Composes tile `tile` into `out` (tile_size² RGBA texels, row-major). Alpha is coverage:
+/// 1 on charts and their gutters, 0 on texels no chart covers and on hidden objects' texels
+/// (whose light is 0 too); texels past the atlas edge are left 0 with alpha 1.
 pub fn compose_tile(
     bake: &Bake,
     index: &TileIndex,
@@ -73,9 +74,12 @@ pub fn compose_tile(
     let (x0, y0) = atlas.tile_origin(tile);
     for local in 0..texels {
         let (x, y) = (x0 as usize + local % size, y0 as usize + local / size);
-        let hidden = x < atlas.width as usize && y < atlas.height as usize && {
-            let object = index.texel_object[y * atlas.width as usize + x];
-            object != NO_OBJECT && !visible[object as usize]
+        let inside = x < atlas.width as usize && y < atlas.height as usize;
+        // Alpha is coverage: 0 on texels no chart or gutter covers, and on hidden objects'.
+        let hidden = inside && {
+            let texel = y * atlas.width as usize + x;
+            let object = index.texel_object[texel];
+            bake.texel_mesh[texel] == u32::MAX || (object != NO_OBJECT && !visible[object as usize])
         };
         let texel = &mut out[local * 4..local * 4 + 4];
         if hidden {

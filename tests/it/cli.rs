@@ -83,6 +83,24 @@ fn bake_compose_rebake_export_inspect() {
         worst <= 1e-5,
         "compose and rebake disagree through the CLI: {worst}"
     );
+    // The EXR's alpha is coverage: 1 on charts and their gutters, 0 where no chart is and on
+    // the hidden box's texels, in the composed and the rebaked map alike.
+    let (baked, _) = relight::store::load(Path::new(&bake_dir)).expect("the bake loads");
+    let box_a = baked
+        .meshes
+        .iter()
+        .position(|m| m.name == "box_a")
+        .expect("box_a") as u32;
+    for map in [read_exr(Path::new(&composed)), read_exr(Path::new(&reference))] {
+        let mut empty = 0;
+        for (texel, &mesh) in baked.texel_mesh.iter().enumerate() {
+            let alpha = map.rgba[texel * 4 + 3];
+            let expected = if mesh == u32::MAX || mesh == box_a { 0.0 } else { 1.0 };
+            assert_eq!(alpha, expected, "texel {texel} of mesh {mesh}");
+            empty += (mesh == u32::MAX) as usize;
+        }
+        assert!(empty > 0, "the atlas has texels no chart covers");
+    }
 
     // `relight compare`: eval's measure between two light maps. A map against itself is 0 and
     // 1; every modifiable light doubled is a ratio of means above 1.5 (static light stays);
