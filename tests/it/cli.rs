@@ -91,11 +91,18 @@ fn bake_compose_rebake_export_inspect() {
         .iter()
         .position(|m| m.name == "box_a")
         .expect("box_a") as u32;
-    for map in [read_exr(Path::new(&composed)), read_exr(Path::new(&reference))] {
+    for map in [
+        read_exr(Path::new(&composed)),
+        read_exr(Path::new(&reference)),
+    ] {
         let mut empty = 0;
         for (texel, &mesh) in baked.texel_mesh.iter().enumerate() {
             let alpha = map.rgba[texel * 4 + 3];
-            let expected = if mesh == u32::MAX || mesh == box_a { 0.0 } else { 1.0 };
+            let expected = if mesh == u32::MAX || mesh == box_a {
+                0.0
+            } else {
+                1.0
+            };
             assert_eq!(alpha, expected, "texel {texel} of mesh {mesh}");
             empty += (mesh == u32::MAX) as usize;
         }
