@@ -38,8 +38,9 @@ pub struct Leaf {
 }
 
 /// Per texel, the luminance (Rec. 709) of the direct light it would get from every light at
-/// its authored intensity with nothing in the way: the sum of its light samples' weighted
-/// irradiance, less an emitter's samples on its own texels (a flat panel does not light
+/// its authored intensity with nothing in the way, at its first covered slot (a quarter of
+/// the work of all its slots; a cut needs no more): the sum of that slot's light samples'
+/// weighted irradiance, less an emitter's samples on its own texels (a flat panel does not light
 /// itself, but its samples seen from a point lifted off it do not know that). Texels with no
 /// sample (uncovered) get 0.
 pub fn unshadowed_luminance(
@@ -61,7 +62,7 @@ pub fn unshadowed_luminance(
         .map(|texel| {
             let own = Some(texels.owner_mesh[texel]);
             let mut sum = glam::Vec3::ZERO;
-            lighting.for_each_sample(texel, |sample| {
+            lighting.for_each_first_slot_sample(texel, |sample| {
                 if emitter_mesh[sample.light as usize] != own {
                     sum += sample.weighted_irradiance;
                 }

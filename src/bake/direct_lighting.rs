@@ -77,7 +77,23 @@ impl<'a> DirectLighting<'a> {
     }
 
     /// Calls `visit` for every light sample of `texel`, in a fixed order; returns the number.
-    pub fn for_each_sample(&self, texel: usize, mut visit: impl FnMut(&TexelSample)) -> u64 {
+    pub fn for_each_sample(&self, texel: usize, visit: impl FnMut(&TexelSample)) -> u64 {
+        self.samples_of(texel, false, visit)
+    }
+
+    /// `for_each_sample` over the texel's first covered slot alone, weighted as if it were
+    /// the only one (the same light samples that slot gets in the bake): a quarter of the
+    /// work at 2 × 2 slots, for estimates that need not be the texel's mean.
+    pub fn for_each_first_slot_sample(&self, texel: usize, visit: impl FnMut(&TexelSample)) -> u64 {
+        self.samples_of(texel, true, visit)
+    }
+
+    fn samples_of(
+        &self,
+        texel: usize,
+        first_slot_only: bool,
+        mut visit: impl FnMut(&TexelSample),
+    ) -> u64 {
         let source = self.texels.source[texel];
         if source == NO_TEXEL {
             return 0;
@@ -90,14 +106,21 @@ impl<'a> DirectLighting<'a> {
         if covered == 0 {
             return 0;
         }
+        let (covered, slots_visited) = if first_slot_only {
+            (1, 1)
+        } else {
+            (covered, covered)
+        };
         let width = self.texels.atlas.width as usize;
         let (x, y) = ((source % width) as u32, (source / width) as u32);
         let mut count = 0;
         let mut prepared = PreparedPoint::default();
-        for (k, &triangle) in slot_triangles.iter().enumerate() {
-            if triangle == NO_TRIANGLE {
-                continue;
-            }
+        for (k, &triangle) in slot_triangles
+            .iter()
+            .enumerate()
+            .filter(|(_, &t)| t != NO_TRIANGLE)
+            .take(slots_visited)
+        {
             let Some(point) =
                 self.shading_point(triangle as usize, self.texels.slot_position(x, y, k as u32))
             else {
