@@ -1,16 +1,17 @@
 //! Cells: the coarse grid bounced light is gathered on.
 //!
-//! Bounced light is smooth, so it is estimated per cell rather than per texel: a cell is the
-//! set of covered texels of one `cell_size × cell_size` block of the atlas that belong to one
-//! mesh, face one way (normals within ≈45°) and lie together in the world (within two cell
-//! widths). Two sides of a thin wall, or two charts of a mesh packed side by side, therefore
+//! Bounced light is mostly smooth, so it is estimated per cell rather than per texel: a cell
+//! is the set of covered texels of one square of the atlas that belong to one mesh, face one
+//! way (normals within ≈45°) and lie together in the world (within two block widths). The
+//! squares are `cell_size × cell_size` blocks, cut into quarters down to single texels where
+//! the light changes sharply (`cell_split`). Two sides of a thin wall, or two charts of a mesh packed side by side, therefore
 //! never share a cell, so bounced light does not bleed across them; nor do texels that
 //! cannot see each other (the floor on either side of a wall one texel thick). A cell's
 //! bounce rays start from its texels' sub-texel slots.
 //!
-//! Each texel reads a cell field back through its `Stencil`: bilinear weights over the four
-//! block centres around it, each taken from the cell of that block that continues the
-//! texel's own surface (same mesh, same facing, near in the world, in sight), renormalised
+//! Each texel reads a cell field back through its `Stencil`: bilinear weights over the
+//! centres of the four squares of its own square's side around it, each taken from the cell
+//! with texels in that square that continues the texel's own surface (same mesh, same facing, near in the world, in sight), renormalised
 //! over the corners that have one. A dilated gutter texel reads as its source texel reads.
 //!
 //! A double-sided surface has two sides that light reaches and leaves by, and one light map
