@@ -201,3 +201,40 @@ fn a_chain_of_a_hundred_thousand_nodes_loads() {
         (DEPTH as f32, DEPTH as f32 + 1.0)
     );
 }
+
+/// A file Blender wrote with its exporter's defaults (no punctual lights, no custom
+/// properties) gets notes naming the options to tick; the same file from elsewhere, or from
+/// Blender with a lamp and a mark, gets none.
+#[test]
+fn a_blender_export_without_lamps_or_marks_is_told_which_options_to_tick() {
+    let dir = support::temp_dir();
+    let path = dir.path().join("scene.gltf");
+    let notes_for = |generator: &str, strip: bool| -> Vec<String> {
+        two_boxes().write_gltf(&path).expect("write");
+        let mut json: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&path).expect("read")).expect("json");
+        json["asset"]["generator"] = serde_json::json!(generator);
+        if strip {
+            for node in json["nodes"].as_array_mut().expect("nodes") {
+                if let Some(node) = node.as_object_mut() {
+                    node.remove("extras");
+                    node.remove("extensions");
+                }
+            }
+        }
+        std::fs::write(&path, serde_json::to_vec(&json).expect("json")).expect("write");
+        let scene = load_scene(&path, &SceneOverrides::default()).expect("loads");
+        scene
+            .report
+            .notes
+            .into_iter()
+            .filter(|n| n.contains("exported by Blender"))
+            .collect()
+    };
+    let stripped = notes_for("Khronos glTF Blender I/O v4.2.69", true);
+    assert_eq!(stripped.len(), 2, "{stripped:?}");
+    assert!(stripped[0].contains("Punctual Lights"), "{stripped:?}");
+    assert!(stripped[1].contains("Custom Properties"), "{stripped:?}");
+    assert!(notes_for("Khronos glTF Blender I/O v4.2.69", false).is_empty());
+    assert!(notes_for("some other tool", true).is_empty());
+}

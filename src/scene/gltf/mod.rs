@@ -14,6 +14,7 @@
 //! none panics, hangs or recurses with the input's depth.
 
 mod accessor;
+mod blender_hint;
 mod buffers;
 mod extensions;
 mod hierarchy;
@@ -192,6 +193,7 @@ fn read(
     }
     loader.check_names()?;
     loader.note_light_balance();
+    loader.note_blender_export();
     if loader.raw_triangles.is_empty() {
         return Err(SceneError::Empty);
     }
