@@ -11,7 +11,7 @@ use crate::support::{
 };
 use relight::cache::Model;
 use relight::encode;
-use relight::live::Session;
+use relight::live::{Session, DEFAULT_PNG_TOLERANCE};
 use relight::server::api::{SceneView, StateView};
 use reqwest::{Method, StatusCode};
 use serde_json::json;
@@ -179,10 +179,22 @@ async fn concurrent_clients_see_only_states_the_server_passed_through() {
     for read in &reads {
         match read {
             Read::TilePng { tile, etag, bytes } => {
+                // The PNG contract at the session's tolerance t: every channel within t steps
+                // of the exact state's encoding, alpha equal (byte-identical only at t = 0:
+                // a tile re-sent in a state summed from light vectors holds the summed
+                // texels' encoding, within their bound of the exact ones).
                 let want = expected_tile(bake, index, &state_at(*etag), Model::Exact, *tile);
-                let png =
-                    encode::encode_png(32, 32, &want, session.default_exposure()).expect("encode");
-                assert_eq!(bytes, &png, "tile {tile} PNG at version {etag}");
+                let exact = encode::png_pixels(&want, session.default_exposure());
+                let (_, _, served) = encode::decode_png(bytes).expect("PNG");
+                assert_eq!(served.len(), exact.len(), "tile {tile} PNG size");
+                for (i, (&s, &e)) in served.iter().zip(&exact).enumerate() {
+                    let allowed = if i % 4 == 3 { 0 } else { DEFAULT_PNG_TOLERANCE };
+                    assert!(
+                        s.abs_diff(e) <= allowed,
+                        "tile {tile} PNG at version {etag}: byte {i} is {s}, the exact \
+                         encoding's {e} (tolerance {DEFAULT_PNG_TOLERANCE})"
+                    );
+                }
                 tiles_checked += 1;
             }
             Read::TileExr { tile, etag, bytes } => {
