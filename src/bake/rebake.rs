@@ -45,14 +45,13 @@ pub fn rebake(scene: &Scene, options: &BakeOptions, state: &LightingState) -> Li
         .collect();
     let atlas = scene.atlas;
     // Alpha 0 (and no light) on texels no chart covers and on hidden objects', as compose.
-    let hidden_texel = |texel: usize| {
-        texels.owner_mesh.get(texel).is_none_or(|&m| m == u32::MAX)
-            || texels
-                .owner_mesh
-                .get(texel)
-                .and_then(|&m| scene.meshes.get(m as usize))
-                .and_then(|m| m.object)
-                .is_some_and(|object| !visible[object as usize])
+    let hidden_texel = |texel: usize| match texels
+        .owner_mesh
+        .get(texel)
+        .and_then(|&m| scene.meshes.get(m as usize))
+    {
+        None => true,
+        Some(mesh) => mesh.object.is_some_and(|object| !visible[object as usize]),
     };
     let rows: Vec<Vec<f32>> = (0..atlas.height)
         .into_par_iter()
