@@ -16,7 +16,7 @@
 //! no ray traced), so the cut is the same in every state and the same for the bake and for
 //! `rebake`; shadows do not cut cells.
 
-use super::direct_lighting::DirectLighting;
+use super::direct_lighting::{DirectLighting, TexelSample};
 use super::raster::TexelMap;
 use crate::scene::{AtlasSpec, LightKind, Scene};
 
@@ -49,27 +49,54 @@ pub fn unshadowed_luminance(
     lighting: &DirectLighting,
 ) -> Vec<f32> {
     use rayon::prelude::*;
-    let emitter_mesh: Vec<Option<u32>> = scene
-        .lights
-        .iter()
-        .map(|light| match light.kind {
-            LightKind::Area { mesh, .. } => Some(mesh),
-            _ => None,
-        })
-        .collect();
+    let unshadowed = UnshadowedLight::new(scene);
     (0..texels.atlas.texel_count())
         .into_par_iter()
         .map(|texel| {
-            let own = Some(texels.owner_mesh[texel]);
+            let own = texels.owner_mesh[texel];
             let mut sum = glam::Vec3::ZERO;
-            lighting.for_each_first_slot_sample(texel, |sample| {
-                if emitter_mesh[sample.light as usize] != own {
-                    sum += sample.weighted_irradiance;
-                }
-            });
-            0.2126 * sum.x + 0.7152 * sum.y + 0.0722 * sum.z
+            lighting
+                .for_each_first_slot_sample(texel, |sample| unshadowed.add(&mut sum, own, sample));
+            UnshadowedLight::luminance(sum)
         })
         .collect()
+}
+
+/// The sum `unshadowed_luminance` takes, one sample at a time: the bake's direct pass visits
+/// every sample of every slot anyway, so it sums the first slot's on the way, in the same
+/// order and to the same bits, and no separate pass is needed.
+pub struct UnshadowedLight {
+    /// Per light, the mesh that emits it (area lights).
+    emitter_mesh: Vec<Option<u32>>,
+}
+
+impl UnshadowedLight {
+    pub fn new(scene: &Scene) -> UnshadowedLight {
+        let emitter_mesh = scene
+            .lights
+            .iter()
+            .map(|light| match light.kind {
+                LightKind::Area { mesh, .. } => Some(mesh),
+                _ => None,
+            })
+            .collect();
+        UnshadowedLight { emitter_mesh }
+    }
+
+    /// Adds `sample` of a texel of mesh `own_mesh` to `sum` if it is of the first covered
+    /// slot and not of the texel's own emitter.
+    #[inline]
+    pub fn add(&self, sum: &mut glam::Vec3, own_mesh: u32, sample: &TexelSample) {
+        if sample.first_slot && self.emitter_mesh[sample.light as usize] != Some(own_mesh) {
+            *sum += sample.slot_irradiance;
+        }
+    }
+
+    /// Y = 0.2126 R + 0.7152 G + 0.0722 B.
+    #[inline]
+    pub fn luminance(sum: glam::Vec3) -> f32 {
+        0.2126 * sum.x + 0.7152 * sum.y + 0.0722 * sum.z
+    }
 }
 
 /// The leaves of the atlas's quadtree, block by block in raster order and inside a block

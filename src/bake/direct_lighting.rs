@@ -38,6 +38,10 @@ pub struct TexelSample {
     pub ray: Ray,
     /// E_l(s, u_j) / (|S| · N_l), lux per channel.
     pub weighted_irradiance: Vec3,
+    /// E_l(s, u_j) / N_l: weighted as if its slot were the texel's only one.
+    pub slot_irradiance: Vec3,
+    /// Whether the sample is of the texel's first covered slot.
+    pub first_slot: bool,
 }
 
 impl<'a> DirectLighting<'a> {
@@ -115,11 +119,12 @@ impl<'a> DirectLighting<'a> {
         let (x, y) = ((source % width) as u32, (source / width) as u32);
         let mut count = 0;
         let mut prepared = PreparedPoint::default();
-        for (k, &triangle) in slot_triangles
+        for (visited, (k, &triangle)) in slot_triangles
             .iter()
             .enumerate()
             .filter(|(_, &t)| t != NO_TRIANGLE)
             .take(slots_visited)
+            .enumerate()
         {
             let Some(point) =
                 self.shading_point(triangle as usize, self.texels.slot_position(x, y, k as u32))
@@ -131,6 +136,7 @@ impl<'a> DirectLighting<'a> {
             for (index, light) in self.lights.iter().enumerate() {
                 let n = light.samples_per_point();
                 let weight = 1.0 / (covered as f32 * n as f32);
+                let slot_weight = 1.0 / n as f32;
                 // One R2 sequence per texel and light, rotated per texel (Cranley–Patterson),
                 // over its slots and their light samples together: slot k takes points
                 // k·n … k·n + n − 1, so the texel's |S|·n light samples are one
@@ -171,6 +177,8 @@ impl<'a> DirectLighting<'a> {
                         light: index as u32,
                         ray,
                         weighted_irradiance: sample.irradiance * weight,
+                        slot_irradiance: sample.irradiance * slot_weight,
+                        first_slot: visited == 0,
                     });
                 }
             }

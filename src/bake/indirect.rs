@@ -113,36 +113,76 @@ pub struct LostHit {
     pub albedo: [f32; 3],
 }
 
-/// Bakes the gather table on `layout`'s cells with `options.indirect_samples` rays each; reports
-/// `progress_units` in all, spread over the cells.
-pub fn bake_indirect(
+/// One cell's traced bounce rays: its candidate vertices merged, (source cell, condition,
+/// count) sorted by source then condition, and what its rays did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CellOutput {
+    pub cell: u32,
+    pub candidates: Vec<(u32, Condition, u32)>,
+    pub stats: IndirectStats,
+}
+
+/// What tracing cells' bounce rays needs: the scene, its texel map and tracer, the cells,
+/// and the rays per cell (M).
+pub struct CellRays<'a> {
+    pub scene: &'a Scene,
+    pub texels: &'a TexelMap,
+    pub tracer: &'a SceneTracer,
+    pub layout: &'a CellLayout<'a>,
+    pub samples: u32,
+}
+
+impl CellRays<'_> {
+    /// Traces `cells` in parallel; their outputs in the order given. Reports
+    /// `progress_units` in all, spread over the cells given.
+    pub fn trace(
+        &self,
+        cells: &[u32],
+        progress_units: u64,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Vec<CellOutput> {
+        // The i-th cell reports the units ⌊(i+1)·U/C⌋ − ⌊i·U/C⌋, so all together report U.
+        let units_through = |done: u64| done * progress_units / cells.len().max(1) as u64;
+        let outputs = cells
+            .par_iter()
+            .enumerate()
+            .map(|(position, &cell)| {
+                let (candidates, stats) = cell_candidates(
+                    self.scene,
+                    self.texels,
+                    self.tracer,
+                    self.layout,
+                    cell,
+                    self.samples,
+                );
+                let units = units_through(position as u64 + 1) - units_through(position as u64);
+                if units > 0 {
+                    progress(units);
+                }
+                CellOutput {
+                    cell,
+                    candidates,
+                    stats,
+                }
+            })
+            .collect();
+        if cells.is_empty() {
+            progress(progress_units);
+        }
+        outputs
+    }
+}
+
+/// The gather table of `layout`'s cells from every cell's output (`per_cell`, in cell
+/// order, one per cell).
+pub fn assemble_indirect(
     scene: &Scene,
     texels: &TexelMap,
-    tracer: &SceneTracer,
     layout: CellLayout,
     options: &BakeOptions,
-    progress_units: u64,
-    progress: &(dyn Fn(u64) + Sync),
+    per_cell: Vec<CellOutput>,
 ) -> (Indirect, IndirectStats) {
-    let (samples_per_cell, bounces) = (options.indirect_samples, options.bounces);
     let cell_count = layout.field.cell_count();
-    // Cell c reports the units ⌊(c+1)·U/C⌋ − ⌊c·U/C⌋, so all cells together report U.
-    let units_through = |cells: u64| cells * progress_units / cell_count.max(1) as u64;
-    let per_cell: Vec<CellCandidates> = (0..cell_count as u32)
-        .into_par_iter()
-        .map(|cell| {
-            let out = cell_candidates(scene, texels, tracer, &layout, cell, samples_per_cell);
-            let units = units_through(cell as u64 + 1) - units_through(cell as u64);
-            if units > 0 {
-                progress(units);
-            }
-            out
-        })
-        .collect();
-    if cell_count == 0 {
-        progress(progress_units);
-    }
-
     // Conditions numbered in cell order: the same bake gives the same ids.
     let mut ids: HashMap<Condition, u32> = HashMap::new();
     let mut conditions = Vec::new();
@@ -154,13 +194,14 @@ pub fn bake_indirect(
         ..IndirectStats::default()
     };
     entry_start.push(0);
-    for (candidates, cell_stats) in per_cell {
+    for output in per_cell {
+        let cell_stats = output.stats;
         stats.bounce_rays += cell_stats.bounce_rays;
         stats.candidates += cell_stats.candidates;
         stats.escaped += cell_stats.escaped;
         stats.one_sided_backs += cell_stats.one_sided_backs;
         stats.lost.extend(cell_stats.lost);
-        for (source, condition, count) in candidates {
+        for (source, condition, count) in output.candidates {
             let next = conditions.len() as u32;
             let id = *ids.entry(condition.clone()).or_insert_with(|| {
                 conditions.push(condition);
@@ -177,8 +218,8 @@ pub fn bake_indirect(
     let cell_albedo = super::cell_albedo::cell_albedo(scene, texels, &layout.field);
     (
         Indirect {
-            bounces,
-            samples_per_cell,
+            bounces: options.bounces,
+            samples_per_cell: options.indirect_samples,
             field: layout.field,
             cell_albedo,
             conditions,

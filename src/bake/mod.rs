@@ -8,12 +8,14 @@
 //!
 //! `rebake` is the independent reference: it traces one state's own scene directly.
 
+pub mod assemble;
 pub mod bilinear;
 pub mod cell_albedo;
 pub mod cell_split;
 pub mod cells;
 pub mod condition;
 pub mod direct_lighting;
+pub mod direct_tiles;
 pub mod emitter;
 pub mod indirect;
 pub mod object_bounds;
@@ -22,22 +24,22 @@ pub mod ray_spawn;
 pub mod rebake;
 pub mod sampled_light;
 pub mod sampler;
+pub mod shard;
 pub mod spherical_triangle;
 pub mod texel_shadows;
 pub mod tracer;
 
-use std::collections::BTreeMap;
-
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 pub use condition::Condition;
 pub use direct_lighting::DirectLighting;
-pub use indirect::Indirect;
+pub use direct_tiles::{TermKey, TileOutput};
+pub use indirect::{CellOutput, Indirect};
 pub use raster::TexelMap;
 pub use rebake::rebake;
 
 use crate::scene::{AtlasSpec, LightKind, Scene, ToggleableObject};
+use cells::CellLayout;
 use tracer::SceneTracer;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -354,10 +356,6 @@ impl crate::state::StateNames for Bake {
     }
 }
 
-type TermKey = (u32, Condition);
-/// One tile's bake: its (term, RGB block) pairs in key order, and the shadow rays it traced.
-type TileOutput = (Vec<(TermKey, Vec<f32>)>, u64);
-
 /// The units `bake` reports progress in: one per tile of direct light, and as many again
 /// for bounced light's cells when there are bounces.
 pub fn progress_units(scene: &Scene, options: &BakeOptions) -> u64 {
@@ -375,7 +373,9 @@ pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync
     bake_timed(scene, options, progress).0
 }
 
-/// `bake`, and how long each of its phases took.
+/// `bake`, and how long each of its phases took. The stages, which `shard` runs apart:
+/// plan (texel map, BVHs, lights), trace the tiles' direct light, lay out the bounce cells
+/// (cut by the tiles' unshadowed light), trace the cells' bounce rays, assemble.
 pub fn bake_timed(
     scene: &Scene,
     options: &BakeOptions,
@@ -394,351 +394,144 @@ pub fn bake_timed(
     timings.texel_map = split();
     let tracer = SceneTracer::new(scene);
     timings.bvh = split();
-    let lighting = DirectLighting::new(scene, &texels, options);
-    let emitter_object: Vec<Option<u32>> = scene
-        .lights
-        .iter()
-        .map(|l| emitter_of(scene, &l.kind))
-        .collect();
-    let (indirect, indirect_stats) =
-        bake_bounced(scene, options, &texels, &tracer, &lighting, progress);
-    timings.bounced = split();
-    let (gathered, shadow_rays) = bake_tiles(scene, &lighting, &tracer, &emitter_object, progress);
+    let plan = Plan::from_parts(scene, options, texels, tracer);
+    let lighting = plan.lighting();
+    let all_tiles: Vec<u32> = (0..scene.atlas.tile_count() as u32).collect();
+    let tiles = plan.trace_tiles(&lighting, &all_tiles, progress);
     timings.direct = split();
-    let peaks = light_peaks(&gathered, scene.lights.len());
-    let assembled = assemble_terms(scene, options, gathered);
+    let bounced = plan.bounces().then(|| {
+        let layout = plan.layout(
+            &lighting,
+            &direct_tiles::unshadowed_map(scene.atlas, &tiles),
+        );
+        let all_cells: Vec<u32> = (0..layout.field.cell_count() as u32).collect();
+        let units = scene.atlas.tile_count() as u64;
+        let cells = plan.trace_cells(&layout, &all_cells, units, progress);
+        (layout, cells)
+    });
+    timings.bounced = split();
+    let bake = plan.assemble(tiles, bounced);
     timings.assemble = split();
-    let mut report = bake_report(scene, options, &texels, shadow_rays, &assembled.pruned);
-    for (light, peak) in scene.lights.iter().zip(&peaks) {
-        if *peak <= 0.0 {
-            report.notes.push(format!(
-                "light '{}' reaches no texel: it is outside its range of everything, points away, or is shadowed everywhere",
-                light.name
-            ));
-        }
-    }
-    report.indirect_cells = indirect_stats.cells;
-    report.bounce_rays = indirect_stats.bounce_rays;
-    report.bounce_candidates = indirect_stats.candidates;
-    report.bounce_escaped = indirect_stats.escaped;
-    report.back_cells = indirect_stats.back_cells;
-    report.bounce_one_sided_backs = indirect_stats.one_sided_backs;
-    report.bounce_lost = indirect_stats.lost.len() as u64;
-    report.bounce_lost_hits = indirect_stats.lost;
-    let lights = baked_lights(
-        scene,
-        &emitter_object,
-        &assembled.shadowed_static,
-        &mut report.notes,
-    );
     timings.total = started.elapsed().as_secs_f64();
     tracing::debug!("bake phases: {timings:?}");
-    let bake = Bake {
-        atlas: scene.atlas,
-        options: options.clone(),
-        scene_hash: scene.content_hash.clone(),
-        lights,
-        objects: scene.objects.clone(),
-        meshes: scene
-            .meshes
-            .iter()
-            .map(|m| BakedMesh {
-                name: m.name.clone(),
-                object: m.object,
-                albedo: m.albedo,
-                uv_scale_offset: m.uv_scale_offset,
-                area: m.area,
-            })
-            .collect(),
-        texel_mesh: texels.owner_mesh.clone(),
-        terms: assembled.terms,
-        base: assembled.base,
-        data: assembled.data,
-        indirect,
-        report,
-    };
     (bake, timings)
 }
 
-/// Bounced light's cells and gather table, when the options ask for bounces.
-fn bake_bounced(
-    scene: &Scene,
-    options: &BakeOptions,
-    texels: &TexelMap,
-    tracer: &SceneTracer,
-    lighting: &DirectLighting,
-    progress: &(dyn Fn(u64) + Sync),
-) -> (Option<Indirect>, indirect::IndirectStats) {
-    if options.bounces == 0 {
-        return (None, indirect::IndirectStats::default());
-    }
-    let light = cell_split::unshadowed_luminance(scene, texels, lighting);
-    let layout = cells::CellLayout::build(
-        scene,
-        texels,
-        tracer,
-        options.indirect_cell,
-        options.seed,
-        lighting.ray_offset,
-        lighting.far,
-        &light,
-    );
-    let (indirect, stats) = indirect::bake_indirect(
-        scene,
-        texels,
-        tracer,
-        layout,
-        options,
-        scene.atlas.tile_count() as u64,
-        progress,
-    );
-    (Some(indirect), stats)
+/// What every stage of a bake starts from, and any machine builds the same from the scene
+/// and the options: the texel map, the BVHs, and which object emits each light.
+pub struct Plan<'a> {
+    pub scene: &'a Scene,
+    pub options: &'a BakeOptions,
+    pub texels: TexelMap,
+    pub tracer: SceneTracer,
+    /// Per light, the toggleable object that emits it (an emissive toggleable mesh).
+    pub emitter_object: Vec<Option<u32>>,
 }
 
-/// Every (light, condition)'s RGB blocks, per tile in tile order.
-type Gathered = BTreeMap<TermKey, Vec<(u32, Vec<f32>)>>;
-
-/// Direct light, tile by tile in parallel, gathered per term in tile order (deterministic
-/// whatever the thread order); and the shadow rays traced.
-fn bake_tiles(
-    scene: &Scene,
-    lighting: &DirectLighting,
-    tracer: &SceneTracer,
-    emitter_object: &[Option<u32>],
-    progress: &(dyn Fn(u64) + Sync),
-) -> (Gathered, u64) {
-    let atlas = scene.atlas;
-    let tile_outputs: Vec<TileOutput> = (0..atlas.tile_count() as u32)
-        .into_par_iter()
-        .map(|tile| {
-            let output = bake_tile(lighting, tracer, emitter_object, atlas, tile);
-            progress(1);
-            output
-        })
-        .collect();
-    let mut shadow_rays = 0;
-    let mut gathered: Gathered = BTreeMap::new();
-    for (tile, (entries, rays)) in tile_outputs.into_iter().enumerate() {
-        shadow_rays += rays;
-        for (key, values) in entries {
-            gathered.entry(key).or_default().push((tile as u32, values));
-        }
+impl<'a> Plan<'a> {
+    pub fn new(scene: &'a Scene, options: &'a BakeOptions) -> Plan<'a> {
+        let texels = TexelMap::build(scene, options);
+        let tracer = SceneTracer::new(scene);
+        Plan::from_parts(scene, options, texels, tracer)
     }
-    (gathered, shadow_rays)
-}
 
-/// The bake's terms, base map and data, laid out.
-struct Assembled {
-    terms: Vec<Term>,
-    base: Vec<Block>,
-    data: Vec<f32>,
-    /// Per light: static, and shadowed by a toggleable object (it keeps conditioned terms).
-    shadowed_static: Vec<bool>,
-    pruned: Pruned,
-}
-
-/// Folds static lights' unconditional light into the base map B, prunes, and lays every
-/// term's blocks out in one data array (terms first, then the base map).
-fn assemble_terms(scene: &Scene, options: &BakeOptions, gathered: Gathered) -> Assembled {
-    let atlas = scene.atlas;
-    let block_len = (atlas.tile_size * atlas.tile_size * 3) as usize;
-    let mut data: Vec<f32> = Vec::new();
-    let mut base_tiles: BTreeMap<u32, Vec<f32>> = BTreeMap::new();
-    let mut terms = Vec::new();
-    let mut shadowed_static = vec![false; scene.lights.len()];
-    let light_peaks = light_peaks(&gathered, scene.lights.len());
-    let mut pruned = Pruned::default();
-    for ((light, condition), blocks) in gathered {
-        let is_static = scene.lights[light as usize].is_static;
-        if is_static && condition.is_unconditional() {
-            // B(x) = Σ over static lights' unconditional terms: nobody can change them.
-            for (tile, values) in blocks {
-                let sum = base_tiles
-                    .entry(tile)
-                    .or_insert_with(|| vec![0.0; block_len]);
-                sum.iter_mut().zip(&values).for_each(|(s, v)| *s += v);
-            }
-            continue;
-        }
-        let mut term = Term {
-            light,
-            condition,
-            blocks: Vec::with_capacity(blocks.len()),
-        };
-        let limit = options.prune_threshold * light_peaks[light as usize];
-        for (tile, values) in blocks {
-            if options.prune_threshold > 0.0
-                && values.iter().fold(0.0f32, |m, v| m.max(*v)) <= limit
-            {
-                pruned.add(tile, &values);
-                continue;
-            }
-            term.blocks.push(Block {
-                tile,
-                offset: data.len() as u64,
-            });
-            data.extend_from_slice(&values);
-        }
-        if !term.blocks.is_empty() {
-            shadowed_static[light as usize] |= is_static;
-            terms.push(term);
-        }
-    }
-    let mut base = Vec::with_capacity(base_tiles.len());
-    for (tile, values) in base_tiles {
-        base.push(Block {
-            tile,
-            offset: data.len() as u64,
-        });
-        data.extend_from_slice(&values);
-    }
-    Assembled {
-        terms,
-        base,
-        data,
-        shadowed_static,
-        pruned,
-    }
-}
-
-/// What the bake did, for its summary and the manifest (bounced light's figures aside).
-fn bake_report(
-    scene: &Scene,
-    options: &BakeOptions,
-    texels: &TexelMap,
-    shadow_rays: u64,
-    pruned: &Pruned,
-) -> BakeReport {
-    BakeReport {
-        covered_texels: texels
-            .source
+    fn from_parts(
+        scene: &'a Scene,
+        options: &'a BakeOptions,
+        texels: TexelMap,
+        tracer: SceneTracer,
+    ) -> Plan<'a> {
+        let emitter_object = scene
+            .lights
             .iter()
-            .enumerate()
-            .filter(|(i, &s)| s as usize == *i)
-            .count() as u64,
-        dilated_texels: texels
-            .source
-            .iter()
-            .enumerate()
-            .filter(|(i, &s)| s != raster::NO_TEXEL && s as usize != *i)
-            .count() as u64,
-        shadow_rays,
-        uv_layout: scene.report.uv_layout.clone(),
-        overlapping_charts: scene
-            .meshes
-            .iter()
-            .zip(&texels.overlapping_slots)
-            .filter(|(_, &count)| count > 0)
-            .map(|(mesh, &count)| (mesh.name.clone(), count))
-            .collect(),
-        shared_slots: texels.shared_slots,
-        pruned_blocks: pruned.blocks,
-        // Bounced light carries a direct-light error e on: each bounce is a mean of ρ × the
-        // level below, so the total error is at most e · (1 + Σ_{k=1..N} ρ_max^k).
-        pruned_error_bound: pruned.bound() * bounce_gain(scene, options),
-        degenerate_triangles: scene.report.degenerate_triangles,
-        zero_uv_area_triangles: scene.report.zero_uv_area_triangles,
-        zero_uv_area_fraction: scene.report.zero_uv_area_fraction,
-        notes: scene.report.notes.clone(),
-        unwrap: scene.report.unwrap.clone(),
-        ..BakeReport::default()
+            .map(|l| emitter_of(scene, &l.kind))
+            .collect();
+        Plan {
+            scene,
+            options,
+            texels,
+            tracer,
+            emitter_object,
+        }
     }
-}
 
-/// The bake's record of every light; a note for each static light that keeps terms.
-fn baked_lights(
-    scene: &Scene,
-    emitter_object: &[Option<u32>],
-    shadowed_static: &[bool],
-    notes: &mut Vec<String>,
-) -> Vec<BakedLight> {
-    scene
-        .lights
-        .iter()
-        .enumerate()
-        .map(|(i, light)| {
-            if light.is_static && shadowed_static[i] {
-                notes.push(format!(
-                    "static light '{}' is shadowed by toggleable objects: it keeps its own conditioned terms (its unshadowed light is in the base map)",
-                    light.name
-                ));
-            }
-            let (position, direction) = match &light.kind {
-                LightKind::Point { position, .. } => (Some(*position), None),
-                LightKind::Spot { position, direction, .. } => (Some(*position), Some(*direction)),
-                LightKind::Directional { direction, .. } => (None, Some(*direction)),
-                LightKind::Area { .. } => (None, None),
-            };
-            BakedLight {
-                name: light.name.clone(),
-                kind: light.kind.name().to_string(),
-                is_static: light.is_static,
-                in_base: light.is_static && !shadowed_static[i],
-                emission: light.emission,
-                position,
-                direction,
-                emitter_object: emitter_object[i],
-            }
-        })
-        .collect()
-}
+    /// Whether the bake has bounced light.
+    pub fn bounces(&self) -> bool {
+        self.options.bounces > 0
+    }
 
-/// 1 + Σ_{k=1..N} ρ_max^k: how much N bounces can amplify an error in the direct light
-/// (ρ_max the largest albedo channel of any mesh, or of any textured material's factor: a
-/// texture ≤ 1 sampled per cell can exceed its mesh's mean, never its factor).
-fn bounce_gain(scene: &Scene, options: &BakeOptions) -> f32 {
-    let rho = scene
-        .meshes
-        .iter()
-        .flat_map(|m| m.albedo)
-        .chain(
-            scene
-                .materials
-                .iter()
-                .flat_map(|m| m.factor.truncate().to_array()),
+    /// The lights' samplers over the texel map.
+    pub fn lighting(&self) -> DirectLighting<'_> {
+        DirectLighting::new(self.scene, &self.texels, self.options)
+    }
+
+    /// Direct light of `tiles`, in the order given; `progress(1)` per tile.
+    pub fn trace_tiles(
+        &self,
+        lighting: &DirectLighting,
+        tiles: &[u32],
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Vec<TileOutput> {
+        direct_tiles::TileTracer {
+            lighting,
+            tracer: &self.tracer,
+            emitter_object: &self.emitter_object,
+            unshadowed: cell_split::UnshadowedLight::new(self.scene),
+        }
+        .trace(tiles, progress)
+    }
+
+    /// The bounce cells, cut where the atlas's unshadowed light (`unshadowed`, texel order,
+    /// from every tile) changes sharply.
+    pub fn layout(&self, lighting: &DirectLighting, unshadowed: &[f32]) -> CellLayout<'_> {
+        CellLayout::build(
+            self.scene,
+            &self.texels,
+            &self.tracer,
+            self.options.indirect_cell,
+            self.options.seed,
+            lighting.ray_offset,
+            lighting.far,
+            unshadowed,
         )
-        .fold(0.0f32, f32::max);
-    1.0 + (1..=options.bounces)
-        .map(|k| rho.powi(k as i32))
-        .sum::<f32>()
-}
-
-/// Each light's brightest texel value over all its terms (the scale pruning is relative to).
-fn light_peaks(gathered: &Gathered, light_count: usize) -> Vec<f32> {
-    let mut peaks = vec![0.0f32; light_count];
-    for ((light, _), blocks) in gathered {
-        for (_, values) in blocks {
-            let peak = &mut peaks[*light as usize];
-            *peak = values.iter().fold(*peak, |m, v| m.max(*v));
-        }
-    }
-    peaks
-}
-
-/// What pruning dropped: per tile, per texel, the sum of the largest channel of dropped values.
-#[derive(Default)]
-struct Pruned {
-    blocks: u64,
-    per_tile: BTreeMap<u32, Vec<f32>>,
-}
-
-impl Pruned {
-    fn add(&mut self, tile: u32, values: &[f32]) {
-        self.blocks += 1;
-        let sums = self
-            .per_tile
-            .entry(tile)
-            .or_insert_with(|| vec![0.0; values.len() / 3]);
-        for (sum, rgb) in sums.iter_mut().zip(values.chunks_exact(3)) {
-            *sum += rgb[0].max(rgb[1]).max(rgb[2]);
-        }
     }
 
-    fn bound(&self) -> f32 {
-        self.per_tile
-            .values()
-            .flatten()
-            .fold(0.0f32, |m, v| m.max(*v))
+    /// Bounce rays of `cells` of `layout`, in the order given; reports `progress_units` in
+    /// all, spread over them.
+    pub fn trace_cells(
+        &self,
+        layout: &CellLayout,
+        cells: &[u32],
+        progress_units: u64,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Vec<CellOutput> {
+        indirect::CellRays {
+            scene: self.scene,
+            texels: &self.texels,
+            tracer: &self.tracer,
+            layout,
+            samples: self.options.indirect_samples,
+        }
+        .trace(cells, progress_units, progress)
+    }
+
+    /// The bake from every tile's output (tile order) and, with bounces, every cell's.
+    pub fn assemble(
+        &self,
+        tiles: Vec<TileOutput>,
+        bounced: Option<(CellLayout, Vec<CellOutput>)>,
+    ) -> Bake {
+        let bounced = bounced.map(|(layout, cells)| {
+            indirect::assemble_indirect(self.scene, &self.texels, layout, self.options, cells)
+        });
+        assemble::assemble_bake(
+            self.scene,
+            self.options,
+            &self.texels,
+            tiles,
+            bounced,
+            &self.emitter_object,
+        )
     }
 }
 
@@ -748,69 +541,4 @@ pub fn emitter_of(scene: &Scene, kind: &LightKind) -> Option<u32> {
         LightKind::Area { mesh, .. } => scene.meshes[*mesh as usize].object,
         _ => None,
     }
-}
-
-/// One texel's accumulated light under one (light, condition).
-struct TexelEntry {
-    light: u32,
-    condition: Condition,
-    value: glam::Vec3,
-}
-
-fn bake_tile(
-    lighting: &DirectLighting,
-    tracer: &SceneTracer,
-    emitter_object: &[Option<u32>],
-    atlas: AtlasSpec,
-    tile: u32,
-) -> TileOutput {
-    let size = atlas.tile_size;
-    let (x0, y0) = atlas.tile_origin(tile);
-    let mut tile_terms: BTreeMap<TermKey, Vec<f32>> = BTreeMap::new();
-    let mut entries: Vec<TexelEntry> = Vec::new();
-    let mut samples: Vec<direct_lighting::TexelSample> = Vec::new();
-    let mut shadows = texel_shadows::TexelShadows::default();
-    let mut rays = 0u64;
-    for local_y in 0..size {
-        for local_x in 0..size {
-            let (x, y) = (x0 + local_x, y0 + local_y);
-            if x >= atlas.width || y >= atlas.height {
-                continue;
-            }
-            entries.clear();
-            samples.clear();
-            rays += lighting.for_each_sample((y * atlas.width + x) as usize, |sample| {
-                samples.push(*sample)
-            });
-            shadows.trace(tracer, &samples, |sample, hits| {
-                let present: &[u32] = match &emitter_object[sample.light as usize] {
-                    Some(object) => std::slice::from_ref(object),
-                    None => &[],
-                };
-                match entries.iter_mut().find(|e| {
-                    e.light == sample.light
-                        && e.condition.absent == hits
-                        && e.condition.present == present
-                }) {
-                    Some(entry) => entry.value += sample.weighted_irradiance,
-                    None => entries.push(TexelEntry {
-                        light: sample.light,
-                        condition: Condition {
-                            present: present.to_vec(),
-                            absent: hits.to_vec(),
-                        },
-                        value: sample.weighted_irradiance,
-                    }),
-                }
-            });
-            let local = ((local_y * size + local_x) * 3) as usize;
-            for entry in entries.drain(..) {
-                let values = tile_terms
-                    .entry((entry.light, entry.condition))
-                    .or_insert_with(|| vec![0.0; (size * size * 3) as usize]);
-                values[local..local + 3].copy_from_slice(&entry.value.to_array());
-            }
-        }
-    }
-    (tile_terms.into_iter().collect(), rays)
 }

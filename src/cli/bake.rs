@@ -36,14 +36,17 @@ pub fn run(
         triangles: loaded.triangles.len(),
         meshes: loaded.meshes.len(),
     };
-    let bar = progress::bake_bar(relight::bake::progress_units(&loaded, &options));
+    let bar = progress::BakeProgress::new(
+        progress::bake_stages(loaded.atlas.tile_count() as u64, options.bounces > 0),
+        false,
+    );
     let (baked, manifest, timings) =
         store::reuse::bake_into(scene, &loaded, &overrides, &options, output, &|n| {
             bar.inc(n)
         })?;
     let cpu_after_bake = cpu_time::process_cpu_seconds();
     drop(loaded);
-    bar.finish_and_clear();
+    bar.finish();
     println!("baked {} → {}", scene.display(), output.display());
     print_summary(&baked, &manifest, &load, &timings);
     if let (Some(start), Some(loaded), Some(baked)) = (cpu_at_start, cpu_after_load, cpu_after_bake)

@@ -16,6 +16,7 @@ mod inspect;
 mod progress;
 mod rebake;
 mod serve;
+mod shard;
 mod source;
 mod unwrap;
 
@@ -42,14 +43,36 @@ pub struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Bake a glTF scene into condition-keyed light terms (a .bake directory).
+    ///
+    /// With --shard I/N, trace one shard of one stage into OUTPUT, a directory of shard
+    /// files (`direct-I-of-N.shard`, `bounce-I-of-N.shard`) that `relight merge` joins into
+    /// the bake one machine makes. Stage `direct` first, for every I; then, with bounces,
+    /// stage `bounce` (it reads every direct shard in OUTPUT). deploy/ runs them on Slurm or
+    /// Kubernetes.
     Bake {
         scene: PathBuf,
         #[arg(short, long)]
         output: PathBuf,
+        /// Trace only shard I of N (0 ≤ I < N) of --stage.
+        #[arg(long, value_name = "I/N")]
+        shard: Option<relight::bake::shard::ShardSpec>,
+        /// The stage --shard traces: direct (tiles) or bounce (bounced light's cells).
+        #[arg(long, default_value = "direct", requires = "shard")]
+        stage: relight::store::shard_file::Stage,
         #[command(flatten)]
         scene_args: SceneArgs,
         #[command(flatten)]
         bake_args: BakeArgs,
+    },
+    /// Join shard files (`relight bake --shard`) into one bake, byte-identical to the bake one
+    /// machine makes; refuses an incomplete, doubled or mixed set. The scene is read again
+    /// from the path the shards recorded.
+    Merge {
+        /// Directories holding the shard files.
+        #[arg(required = true)]
+        shard_dirs: Vec<PathBuf>,
+        #[arg(short, long)]
+        output: PathBuf,
     },
     /// Compose the light map of one state from a bake.
     Compose {
@@ -180,9 +203,20 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Bake {
             scene,
             output,
+            shard: None,
             scene_args,
             bake_args,
+            ..
         } => bake::run(&scene, &output, &scene_args, &bake_args),
+        Command::Bake {
+            scene,
+            output,
+            shard: Some(spec),
+            stage,
+            scene_args,
+            bake_args,
+        } => shard::run_stage(&scene, &output, &scene_args, &bake_args, spec, stage),
+        Command::Merge { shard_dirs, output } => shard::run_merge(&shard_dirs, &output),
         Command::Compose {
             bake,
             model,

@@ -195,15 +195,16 @@ fn obtain(
             Ok((baked, Geometry::Recorded(dir.clone())))
         }
         BakeSource::Scene { scene, bake_dir } => {
-            let bar = progress::hidden_bake_bar();
+            // Hidden until a bake starts (a reused bake shows nothing); its size unknown here.
+            let bar = progress::BakeProgress::new(Vec::new(), true);
             let obtained = reuse::bake_or_reuse(
                 scene,
                 bake_dir,
                 &scene_args.overrides(),
                 &bake_args.options(),
-                &|n| progress::show_and_inc(&bar, n),
+                &|n| bar.inc(n),
             )?;
-            bar.finish_and_clear();
+            bar.finish();
             match obtained.provenance {
                 reuse::Provenance::Reused => tracing::info!(
                 target: "relight",

@@ -8,9 +8,9 @@
 //! count: 3 × u32). Decoding checks every count against the file's length and every index
 //! against what it indexes, so a decoded table can be gathered without bounds surprises.
 
+use super::le_bytes::{put_condition, Reader};
 use crate::bake::cells::{CellField, Stencil, NO_CELL, STENCIL_ONE};
 use crate::bake::indirect::{GatherEntry, Indirect};
-use crate::bake::Condition;
 
 pub const INDIRECT_FILE: &str = "indirect.bin";
 
@@ -49,11 +49,7 @@ pub fn encode(indirect: &Indirect) -> Vec<u8> {
         }
     }
     for condition in &indirect.conditions {
-        put(condition.present.len() as u32, &mut out);
-        put(condition.absent.len() as u32, &mut out);
-        for &object in condition.present.iter().chain(&condition.absent) {
-            put(object, &mut out);
-        }
+        put_condition(&mut out, condition);
     }
     for &start in &indirect.entry_start {
         put(start, &mut out);
@@ -73,52 +69,8 @@ pub struct Limits {
     pub objects: u32,
 }
 
-struct Reader<'a> {
-    bytes: &'a [u8],
-    at: usize,
-}
-
-impl Reader<'_> {
-    fn take(&mut self, n: usize) -> Result<&[u8], String> {
-        let end = self
-            .at
-            .checked_add(n)
-            .filter(|&end| end <= self.bytes.len())
-            .ok_or_else(|| format!("ends at byte {} before its data does", self.bytes.len()))?;
-        let slice = &self.bytes[self.at..end];
-        self.at = end;
-        Ok(slice)
-    }
-
-    fn u32(&mut self) -> Result<u32, String> {
-        let b = self.take(4)?;
-        Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-    }
-
-    fn u16(&mut self) -> Result<u16, String> {
-        let b = self.take(2)?;
-        Ok(u16::from_le_bytes([b[0], b[1]]))
-    }
-
-    fn f32(&mut self) -> Result<f32, String> {
-        self.u32().map(f32::from_bits)
-    }
-
-    /// A count of items of at least `item_bytes` each that must still fit in the file.
-    fn count(&mut self, item_bytes: usize, what: &str) -> Result<usize, String> {
-        let count = self.u32()? as usize;
-        let left = self.bytes.len() - self.at;
-        if count.saturating_mul(item_bytes) > left {
-            return Err(format!(
-                "claims {count} {what}, more than its {left} bytes hold"
-            ));
-        }
-        Ok(count)
-    }
-}
-
 pub fn decode(bytes: &[u8], limits: &Limits) -> Result<Indirect, String> {
-    let mut r = Reader { bytes, at: 0 };
+    let mut r = Reader::new(bytes);
     let bounces = r.u32()?;
     let samples_per_cell = r.u32()?;
     let cell_size = r.u32()?;
@@ -214,23 +166,7 @@ pub fn decode(bytes: &[u8], limits: &Limits) -> Result<Indirect, String> {
     }
     let mut conditions = Vec::with_capacity(condition_count);
     for _ in 0..condition_count {
-        let present = r.count(4, "present objects")?;
-        let absent = r.count(4, "absent objects")?;
-        let mut ids = |n: usize| -> Result<Vec<u32>, String> {
-            let list = (0..n)
-                .map(|_| r.u32())
-                .collect::<Result<Vec<u32>, String>>()?;
-            if list.iter().any(|&m| m >= limits.objects) || list.windows(2).any(|w| w[0] >= w[1]) {
-                return Err(format!(
-                    "a condition's objects {list:?} are not sorted ids below {}",
-                    limits.objects
-                ));
-            }
-            Ok(list)
-        };
-        let present = ids(present)?;
-        let absent = ids(absent)?;
-        conditions.push(Condition { present, absent });
+        conditions.push(r.condition(limits.objects)?);
     }
     let mut entry_start = Vec::with_capacity(cells + 1);
     for _ in 0..=cells {
@@ -263,8 +199,8 @@ pub fn decode(bytes: &[u8], limits: &Limits) -> Result<Indirect, String> {
             count,
         });
     }
-    if r.at != bytes.len() {
-        return Err(format!("has {} bytes past its data", bytes.len() - r.at));
+    if r.left() != 0 {
+        return Err(format!("has {} bytes past its data", r.left()));
     }
     Ok(Indirect {
         bounces,

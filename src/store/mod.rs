@@ -9,9 +9,11 @@
 
 pub mod export;
 pub mod indirect_file;
+mod le_bytes;
 pub mod manifest;
 pub mod replace;
 pub mod reuse;
+pub mod shard_file;
 mod validate;
 
 use std::path::{Path, PathBuf};

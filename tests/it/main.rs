@@ -28,6 +28,7 @@ mod ray_skip;
 mod restart;
 mod scene_loading;
 mod serve_bake_cache;
+mod shard;
 mod stability;
 mod unwrap;
 mod unwrap_bad_uv;

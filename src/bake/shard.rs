@@ -1,0 +1,332 @@
+//! A bake split into shards that any machine can trace, and merged into the very bake one
+//! machine makes, bit for bit.
+//!
+//! The bake's stages (`Plan`): plan, trace the tiles' direct light, lay the bounce cells out
+//! (cut by the tiles' unshadowed light), trace the cells' bounce rays, assemble. Tracing is
+//! nearly all of the work and is a pure function of each tile and each cell, so shard I of N
+//! traces the tiles t with t mod N = I (stage `direct`) and, once every direct shard is done,
+//! the cells c with c mod N = I (stage `bounce`: it needs the whole atlas's unshadowed light
+//! to lay the cells out, which the direct shards carry). Striding by index spreads each
+//! shard's work over the whole atlas, so costly regions are shared evenly. The plan and the
+//! cell layout are rebuilt the same on every machine from the scene and the options; `merge`
+//! checks that the shards are one complete set of one scene and one set of options, then
+//! assembles them in tile and cell order, as `bake` does.
+//!
+//! Running the shards is an existing engine's business (Slurm job arrays, a Kubernetes
+//! Indexed Job: `deploy/`); this module only cuts and joins.
+
+use std::fmt;
+use std::str::FromStr;
+
+use thiserror::Error;
+
+use super::direct_tiles::{self, TileOutput};
+use super::indirect::CellOutput;
+use super::{Bake, Plan};
+
+/// Shard `index` of `count` (0 ≤ index < count), written `I/N`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct ShardSpec {
+    index: u32,
+    count: u32,
+}
+
+/// The largest shard count: far more than any farm runs for one bake, and small enough that
+/// a shard's file names and lists stay small.
+pub const MAX_SHARDS: u32 = 4096;
+
+impl ShardSpec {
+    pub fn new(index: u32, count: u32) -> Result<ShardSpec, ShardError> {
+        if count == 0 || count > MAX_SHARDS || index >= count {
+            return Err(ShardError::Spec(format!(
+                "{index}/{count}: the index must be below the count, and the count between 1 and {MAX_SHARDS}"
+            )));
+        }
+        Ok(ShardSpec { index, count })
+    }
+
+    pub fn index(self) -> u32 {
+        self.index
+    }
+
+    pub fn count(self) -> u32 {
+        self.count
+    }
+
+    /// The items of `0..total` this shard traces: every `count`-th from `index`.
+    pub fn items(self, total: usize) -> Vec<u32> {
+        (self.index as usize..total)
+            .step_by(self.count as usize)
+            .map(|item| item as u32)
+            .collect()
+    }
+
+    /// Whether this shard traces item `item`.
+    pub fn owns(self, item: u32) -> bool {
+        item % self.count == self.index
+    }
+}
+
+impl fmt::Display for ShardSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+impl FromStr for ShardSpec {
+    type Err = ShardError;
+
+    fn from_str(text: &str) -> Result<ShardSpec, ShardError> {
+        let bad = || ShardError::Spec(format!("'{text}' is not I/N (for instance 0/4)"));
+        let (index, count) = text.split_once('/').ok_or_else(bad)?;
+        let index = index.trim().parse().map_err(|_| bad())?;
+        let count = count.trim().parse().map_err(|_| bad())?;
+        ShardSpec::new(index, count)
+    }
+}
+
+/// What went wrong cutting or joining shards.
+#[derive(Debug, Error)]
+pub enum ShardError {
+    #[error("bad shard {0}")]
+    Spec(String),
+    #[error("the shards are not one complete set: {0}")]
+    Incomplete(String),
+    #[error("shard {shard} does not hold what its index says: {reason}")]
+    Mismatch { shard: ShardSpec, reason: String },
+}
+
+/// A direct shard's output: its tiles' direct light, in tile order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DirectShard {
+    pub spec: ShardSpec,
+    pub tiles: Vec<TileOutput>,
+}
+
+/// A bounce shard's output: its cells' bounce rays, in cell order, of a layout of
+/// `cell_count` cells.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BounceShard {
+    pub spec: ShardSpec,
+    pub cell_count: u32,
+    pub cells: Vec<CellOutput>,
+}
+
+/// Stage `direct` of shard `spec`: its tiles' direct light. `progress(1)` per tile.
+pub fn trace_direct(plan: &Plan, spec: ShardSpec, progress: &(dyn Fn(u64) + Sync)) -> DirectShard {
+    let lighting = plan.lighting();
+    let tiles = spec.items(plan.scene.atlas.tile_count());
+    DirectShard {
+        spec,
+        tiles: plan.trace_tiles(&lighting, &tiles, progress),
+    }
+}
+
+/// The atlas's unshadowed light from a complete set of direct shards' tiles
+/// (`direct_tiles::unshadowed_map`); the stage `bounce` lays its cells out by it.
+pub fn unshadowed_light(plan: &Plan, shards: &[DirectShard]) -> Result<Vec<f32>, ShardError> {
+    check_direct(plan, shards)?;
+    Ok(direct_tiles::unshadowed_map(
+        plan.scene.atlas,
+        shards.iter().flat_map(|s| &s.tiles),
+    ))
+}
+
+/// Stage `bounce` of shard `spec`: its cells' bounce rays, the cells laid out by the atlas's
+/// unshadowed light (`unshadowed_light`). Reports `bounce_units(plan, spec)` units of
+/// progress in all.
+pub fn trace_bounce(
+    plan: &Plan,
+    spec: ShardSpec,
+    unshadowed: &[f32],
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<BounceShard, ShardError> {
+    if !plan.bounces() {
+        return Err(ShardError::Spec(
+            "the bake has no bounced light (bounces 0): there is no bounce stage".into(),
+        ));
+    }
+    let lighting = plan.lighting();
+    let layout = plan.layout(&lighting, unshadowed);
+    let cell_count = layout.field.cell_count();
+    let cells = spec.items(cell_count);
+    Ok(BounceShard {
+        spec,
+        cell_count: cell_count as u32,
+        cells: plan.trace_cells(&layout, &cells, bounce_units(plan, spec), progress),
+    })
+}
+
+/// The progress units of a shard's bounce stage: as many as its stage `direct` has tiles.
+pub fn bounce_units(plan: &Plan, spec: ShardSpec) -> u64 {
+    spec.items(plan.scene.atlas.tile_count()).len() as u64
+}
+
+/// The bake from one complete set of direct shards and, with bounces, one complete set of
+/// bounce shards (each set in any order; the two sets may have different counts).
+pub fn merge(
+    plan: &Plan,
+    mut direct: Vec<DirectShard>,
+    mut bounce: Vec<BounceShard>,
+) -> Result<Bake, ShardError> {
+    direct.sort_by_key(|s| s.spec);
+    bounce.sort_by_key(|s| s.spec);
+    check_direct(plan, &direct)?;
+    let mut tiles: Vec<TileOutput> = direct.into_iter().flat_map(|s| s.tiles).collect();
+    tiles.sort_by_key(|t| t.tile);
+    if !plan.bounces() {
+        if !bounce.is_empty() {
+            return Err(ShardError::Incomplete(
+                "bounce shards were given for a bake without bounced light".into(),
+            ));
+        }
+        return Ok(plan.assemble(tiles, None));
+    }
+    let lighting = plan.lighting();
+    let layout = plan.layout(
+        &lighting,
+        &direct_tiles::unshadowed_map(plan.scene.atlas, &tiles),
+    );
+    let cell_count = layout.field.cell_count();
+    check_set(bounce.iter().map(|s| s.spec), "bounce")?;
+    for shard in &bounce {
+        if shard.cell_count as usize != cell_count {
+            return Err(ShardError::Mismatch {
+                shard: shard.spec,
+                reason: format!(
+                    "it traced a layout of {} cells, the direct shards give {cell_count}",
+                    shard.cell_count
+                ),
+            });
+        }
+        let expected = shard.spec.items(cell_count);
+        if shard
+            .cells
+            .iter()
+            .map(|c| c.cell)
+            .ne(expected.iter().copied())
+        {
+            return Err(ShardError::Mismatch {
+                shard: shard.spec,
+                reason: format!("it does not hold exactly its {} cells", expected.len()),
+            });
+        }
+    }
+    let mut cells: Vec<CellOutput> = bounce.into_iter().flat_map(|s| s.cells).collect();
+    cells.sort_by_key(|c| c.cell);
+    Ok(plan.assemble(tiles, Some((layout, cells))))
+}
+
+/// That `shards` are one complete set (every index of one count, once) and that each holds
+/// exactly its own tiles of the plan's atlas.
+fn check_direct(plan: &Plan, shards: &[DirectShard]) -> Result<(), ShardError> {
+    check_set(shards.iter().map(|s| s.spec), "direct")?;
+    let tile_count = plan.scene.atlas.tile_count();
+    let texels = (plan.scene.atlas.tile_size * plan.scene.atlas.tile_size) as usize;
+    for shard in shards {
+        let expected = shard.spec.items(tile_count);
+        let mut held = shard.tiles.iter().map(|t| t.tile);
+        if held.by_ref().ne(expected.iter().copied()) {
+            return Err(ShardError::Mismatch {
+                shard: shard.spec,
+                reason: format!("it does not hold exactly its {} tiles", expected.len()),
+            });
+        }
+        let block = texels * 3;
+        if let Some(tile) = shard.tiles.iter().find(|t| {
+            t.unshadowed.len() != texels
+                || t.terms.iter().any(|(_, values)| values.len() != block)
+                || t.terms.windows(2).any(|w| w[0].0 >= w[1].0)
+                || t.terms
+                    .iter()
+                    .any(|((light, _), _)| *light as usize >= plan.scene.lights.len())
+        }) {
+            return Err(ShardError::Mismatch {
+                shard: shard.spec,
+                reason: format!(
+                    "tile {} holds blocks of the wrong size, unsorted terms or an unknown light",
+                    tile.tile
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// That `specs` are every index of one count, each once.
+fn check_set(specs: impl Iterator<Item = ShardSpec>, stage: &str) -> Result<(), ShardError> {
+    let mut specs: Vec<ShardSpec> = specs.collect();
+    specs.sort();
+    let Some(first) = specs.first() else {
+        return Err(ShardError::Incomplete(format!(
+            "no {stage} shard was given"
+        )));
+    };
+    let count = first.count;
+    if let Some(other) = specs.iter().find(|s| s.count != count) {
+        return Err(ShardError::Incomplete(format!(
+            "{stage} shards of two splits: {first} and {other}"
+        )));
+    }
+    if let Some(pair) = specs.windows(2).find(|w| w[0] == w[1]) {
+        return Err(ShardError::Incomplete(format!(
+            "{stage} shard {} was given twice",
+            pair[0]
+        )));
+    }
+    let missing: Vec<String> = (0..count)
+        .filter(|&index| specs.binary_search(&ShardSpec { index, count }).is_err())
+        .map(|index| format!("{index}/{count}"))
+        .collect();
+    if !missing.is_empty() {
+        return Err(ShardError::Incomplete(format!(
+            "{stage} shard{} {} missing",
+            if missing.len() == 1 { "" } else { "s" },
+            missing.join(", ")
+        )));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn specs_parse_and_refuse_what_is_not_a_shard() {
+        let spec: ShardSpec = "2/4".parse().expect("a shard");
+        assert_eq!((spec.index(), spec.count()), (2, 4));
+        assert_eq!(spec.to_string(), "2/4");
+        for bad in ["4/4", "1/0", "x/2", "1", "-1/3", "1/5000", ""] {
+            assert!(bad.parse::<ShardSpec>().is_err(), "{bad} was taken");
+        }
+    }
+
+    #[test]
+    fn the_shards_of_one_count_own_every_item_once() {
+        let total = 23;
+        let mut owners = vec![0; total];
+        for index in 0..5 {
+            let spec = ShardSpec::new(index, 5).expect("a shard");
+            for item in spec.items(total) {
+                assert!(spec.owns(item));
+                owners[item as usize] += 1;
+            }
+        }
+        assert!(owners.iter().all(|&n| n == 1), "{owners:?}");
+    }
+
+    #[test]
+    fn an_incomplete_or_doubled_set_is_named() {
+        let spec = |i, n| ShardSpec::new(i, n).expect("a shard");
+        let complete = [spec(1, 3), spec(0, 3), spec(2, 3)];
+        assert!(check_set(complete.into_iter(), "direct").is_ok());
+        let missing = check_set([spec(0, 3), spec(2, 3)].into_iter(), "direct");
+        assert!(missing.is_err_and(|e| e.to_string().contains("1/3 missing")));
+        let twice = check_set([spec(0, 2), spec(0, 2), spec(1, 2)].into_iter(), "bounce");
+        assert!(twice.is_err_and(|e| e.to_string().contains("0/2 was given twice")));
+        let mixed = check_set([spec(0, 2), spec(1, 3)].into_iter(), "direct");
+        assert!(mixed.is_err_and(|e| e.to_string().contains("two splits")));
+        assert!(check_set(std::iter::empty(), "direct").is_err());
+    }
+}

@@ -1,0 +1,483 @@
+//! Shard files: what one shard of a bake traced (`bake::shard`), on disk until `merge`.
+//!
+//! `direct-I-of-N.shard` and `bounce-I-of-N.shard`, written atomically (a reader sees a
+//! whole file or none). Layout: the magic line `relight-shard\n`, a u32 header length, the
+//! JSON header (`ShardHeader`: stage, shard, the scene's record and the bake options, the
+//! atlas, and per section its length and xxh3), then the sections, little-endian:
+//!
+//! - direct, section `light`: per tile (in tile order) its id and `tile_size²` f32 of
+//!   unshadowed light; section `terms`: per tile its id, shadow rays (u64) and terms (count,
+//!   then per term its light, its condition as |P|, |A| and ids, and `tile_size² × 3` f32).
+//! - bounce, section `cells`: the layout's cell count, then per cell its id, its rays' stats
+//!   (4 × u64), lost hits (count, then cell, texel, 3 × f32 albedo) and candidates (count,
+//!   then source, condition, count).
+//!
+//! Reading checks the magic, the header, every section's length and checksum, and every
+//! count and index against the scene it is read for, and names the file and the cause.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::le_bytes::{put_condition, put_f32s, put_u32, put_u64, Reader};
+use super::manifest::{FileRecord, FORMAT_VERSION};
+use super::{checksum, io_error, SceneRecord, StoreError};
+use crate::bake::indirect::{CellOutput, IndirectStats, LostHit};
+use crate::bake::shard::{BounceShard, DirectShard, ShardSpec};
+use crate::bake::{BakeOptions, TileOutput};
+use crate::scene::AtlasSpec;
+
+const MAGIC: &[u8] = b"relight-shard\n";
+const FORMAT_NAME: &str = "relight-shard";
+/// The largest header a shard file may have.
+const MAX_HEADER_BYTES: usize = 1 << 20;
+
+/// A shard's stage.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Stage {
+    /// The tiles' direct light (and unshadowed light).
+    Direct,
+    /// The cells' bounce rays.
+    Bounce,
+}
+
+impl std::str::FromStr for Stage {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Stage, String> {
+        match text {
+            "direct" => Ok(Stage::Direct),
+            "bounce" => Ok(Stage::Bounce),
+            other => Err(format!("'{other}' is not a stage (direct or bounce)")),
+        }
+    }
+}
+
+impl Stage {
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Direct => "direct",
+            Stage::Bounce => "bounce",
+        }
+    }
+}
+
+/// What a shard file says it is.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ShardHeader {
+    pub format: String,
+    /// The bake format the shard is of (`manifest::FORMAT_VERSION`).
+    pub format_version: u32,
+    pub stage: Stage,
+    pub index: u32,
+    pub count: u32,
+    pub scene: SceneRecord,
+    pub options: BakeOptions,
+    pub atlas: AtlasSpec,
+    pub sections: Vec<FileRecord>,
+}
+
+impl ShardHeader {
+    pub fn spec(&self) -> Result<ShardSpec, String> {
+        ShardSpec::new(self.index, self.count).map_err(|e| e.to_string())
+    }
+
+    /// Whether this shard is of the same bake as `other` (scene, overrides, options, atlas).
+    pub fn same_bake(&self, other: &ShardHeader) -> bool {
+        self.scene == other.scene && self.options == other.options && self.atlas == other.atlas
+    }
+}
+
+/// What a shard file's content must fit: the scene it is read for.
+#[derive(Clone, Copy, Debug)]
+pub struct ShardLimits {
+    pub lights: u32,
+    pub objects: u32,
+    pub tiles: u32,
+    /// Texels per tile.
+    pub tile_texels: usize,
+    pub atlas_texels: u32,
+}
+
+/// The file name of a shard: `direct-I-of-N.shard`.
+pub fn file_name(stage: Stage, spec: ShardSpec) -> String {
+    format!(
+        "{}-{}-of-{}.shard",
+        stage.name(),
+        spec.index(),
+        spec.count()
+    )
+}
+
+/// Writes a direct shard into the directory `dir` (made if missing); returns its path.
+pub fn write_direct(
+    dir: &Path,
+    shard: &DirectShard,
+    scene: &SceneRecord,
+    options: &BakeOptions,
+    atlas: AtlasSpec,
+) -> Result<PathBuf, StoreError> {
+    let mut light = Vec::new();
+    let mut terms = Vec::new();
+    for tile in &shard.tiles {
+        put_u32(&mut light, tile.tile);
+        put_f32s(&mut light, &tile.unshadowed);
+        put_u32(&mut terms, tile.tile);
+        put_u64(&mut terms, tile.shadow_rays);
+        put_u32(&mut terms, tile.terms.len() as u32);
+        for ((light_index, condition), values) in &tile.terms {
+            put_u32(&mut terms, *light_index);
+            put_condition(&mut terms, condition);
+            put_f32s(&mut terms, values);
+        }
+    }
+    let header = header(Stage::Direct, shard.spec, scene, options, atlas);
+    write(dir, header, vec![("light", light), ("terms", terms)])
+}
+
+/// Writes a bounce shard into the directory `dir` (made if missing); returns its path.
+pub fn write_bounce(
+    dir: &Path,
+    shard: &BounceShard,
+    scene: &SceneRecord,
+    options: &BakeOptions,
+    atlas: AtlasSpec,
+) -> Result<PathBuf, StoreError> {
+    let mut cells = Vec::new();
+    put_u32(&mut cells, shard.cell_count);
+    for cell in &shard.cells {
+        put_u32(&mut cells, cell.cell);
+        let stats = &cell.stats;
+        for count in [
+            stats.bounce_rays,
+            stats.candidates,
+            stats.escaped,
+            stats.one_sided_backs,
+        ] {
+            put_u64(&mut cells, count);
+        }
+        put_u32(&mut cells, stats.lost.len() as u32);
+        for lost in &stats.lost {
+            put_u32(&mut cells, lost.cell);
+            put_u32(&mut cells, lost.texel);
+            put_f32s(&mut cells, &lost.albedo);
+        }
+        put_u32(&mut cells, cell.candidates.len() as u32);
+        for (source, condition, count) in &cell.candidates {
+            put_u32(&mut cells, *source);
+            put_condition(&mut cells, condition);
+            put_u32(&mut cells, *count);
+        }
+    }
+    let header = header(Stage::Bounce, shard.spec, scene, options, atlas);
+    write(dir, header, vec![("cells", cells)])
+}
+
+fn header(
+    stage: Stage,
+    spec: ShardSpec,
+    scene: &SceneRecord,
+    options: &BakeOptions,
+    atlas: AtlasSpec,
+) -> ShardHeader {
+    ShardHeader {
+        format: FORMAT_NAME.into(),
+        format_version: FORMAT_VERSION,
+        stage,
+        index: spec.index(),
+        count: spec.count(),
+        scene: scene.clone(),
+        options: options.clone(),
+        atlas,
+        sections: Vec::new(),
+    }
+}
+
+fn write(
+    dir: &Path,
+    mut header: ShardHeader,
+    sections: Vec<(&str, Vec<u8>)>,
+) -> Result<PathBuf, StoreError> {
+    header.sections = sections
+        .iter()
+        .map(|(name, bytes)| FileRecord {
+            name: name.to_string(),
+            bytes: bytes.len() as u64,
+            xxh3: checksum(bytes),
+        })
+        .collect();
+    let json = serde_json::to_vec(&header).map_err(|e| StoreError::NotABake {
+        path: dir.to_path_buf(),
+        reason: format!("the shard header cannot be written: {e}"),
+    })?;
+    let mut bytes = Vec::with_capacity(
+        MAGIC.len() + 4 + json.len() + sections.iter().map(|(_, b)| b.len()).sum::<usize>(),
+    );
+    bytes.extend_from_slice(MAGIC);
+    put_u32(&mut bytes, json.len() as u32);
+    bytes.extend_from_slice(&json);
+    for (_, section) in &sections {
+        bytes.extend_from_slice(section);
+    }
+    std::fs::create_dir_all(dir).map_err(io_error(dir))?;
+    let spec = header.spec().map_err(|reason| StoreError::NotABake {
+        path: dir.to_path_buf(),
+        reason,
+    })?;
+    let path = dir.join(file_name(header.stage, spec));
+    crate::files::write_atomic(&path, &bytes).map_err(|e| StoreError::Io {
+        path: e.path,
+        source: e.source,
+    })?;
+    Ok(path)
+}
+
+/// A shard file read whole, its header checked; its sections not yet decoded.
+pub struct ShardFile {
+    pub path: PathBuf,
+    pub header: ShardHeader,
+    spec: ShardSpec,
+    bytes: Vec<u8>,
+    /// Where the sections start.
+    payload: usize,
+}
+
+/// Every shard file (`*.shard`) in the directories `dirs`, sorted by path.
+pub fn shard_paths(dirs: &[PathBuf]) -> Result<Vec<PathBuf>, StoreError> {
+    let mut paths = Vec::new();
+    for dir in dirs {
+        for entry in std::fs::read_dir(dir).map_err(io_error(dir))? {
+            let path = entry.map_err(io_error(dir))?.path();
+            if path.extension().is_some_and(|e| e == "shard") {
+                paths.push(path);
+            }
+        }
+    }
+    paths.sort();
+    Ok(paths)
+}
+
+impl ShardFile {
+    /// Reads the file at `path` and checks its magic, header and section lengths.
+    pub fn open(path: &Path) -> Result<ShardFile, StoreError> {
+        let bytes = std::fs::read(path).map_err(io_error(path))?;
+        let not_a_shard = |reason: String| StoreError::NotABake {
+            path: path.to_path_buf(),
+            reason: format!("not a whole relight shard file: {reason}"),
+        };
+        if !bytes.starts_with(MAGIC) {
+            return Err(not_a_shard("it does not start with 'relight-shard'".into()));
+        }
+        let mut reader = Reader::new(&bytes[MAGIC.len()..]);
+        let length = reader.u32().map_err(not_a_shard)? as usize;
+        if length > MAX_HEADER_BYTES {
+            return Err(not_a_shard(format!("a header of {length} bytes")));
+        }
+        let json = reader.take(length).map_err(not_a_shard)?;
+        let header: ShardHeader = serde_json::from_slice(json)
+            .map_err(|e| not_a_shard(format!("its header does not read: {e}")))?;
+        if header.format != FORMAT_NAME {
+            return Err(not_a_shard(format!("its format is '{}'", header.format)));
+        }
+        if header.format_version != FORMAT_VERSION {
+            return Err(StoreError::Version {
+                path: path.to_path_buf(),
+                found: header.format_version,
+            });
+        }
+        let spec = header.spec().map_err(not_a_shard)?;
+        let payload = MAGIC.len() + 4 + length;
+        let expected: u64 = header.sections.iter().map(|s| s.bytes).sum();
+        let found = (bytes.len() - payload) as u64;
+        if expected != found {
+            return Err(not_a_shard(format!(
+                "its sections should take {expected} bytes, the file holds {found} (truncated or appended to)"
+            )));
+        }
+        Ok(ShardFile {
+            path: path.to_path_buf(),
+            header,
+            spec,
+            bytes,
+            payload,
+        })
+    }
+
+    /// The bytes of section `name`, checksum checked.
+    fn section(&self, name: &str) -> Result<&[u8], StoreError> {
+        let mut start = self.payload;
+        for record in &self.header.sections {
+            let end = start + record.bytes as usize;
+            if record.name == name {
+                let bytes = &self.bytes[start..end];
+                if checksum(bytes) != record.xxh3 {
+                    return Err(self.corrupt(format!("section '{name}' fails its checksum")));
+                }
+                return Ok(bytes);
+            }
+            start = end;
+        }
+        Err(self.corrupt(format!("it has no section '{name}'")))
+    }
+
+    fn corrupt(&self, reason: String) -> StoreError {
+        StoreError::Corrupt {
+            path: self.path.clone(),
+            file: "shard".into(),
+            reason,
+        }
+    }
+
+    pub fn spec(&self) -> ShardSpec {
+        self.spec
+    }
+
+    fn expect_stage(&self, stage: Stage) -> Result<(), StoreError> {
+        if self.header.stage == stage {
+            Ok(())
+        } else {
+            Err(self.corrupt(format!(
+                "it is a {} shard, not a {} shard",
+                self.header.stage.name(),
+                stage.name()
+            )))
+        }
+    }
+
+    /// A direct shard's tiles with their unshadowed light alone (no terms): what the bounce
+    /// stage lays its cells out by.
+    pub fn read_light(&self, limits: &ShardLimits) -> Result<DirectShard, StoreError> {
+        self.expect_stage(Stage::Direct)?;
+        let mut reader = Reader::new(self.section("light")?);
+        let mut tiles = Vec::new();
+        while reader.left() > 0 {
+            let tile = self.tile_id(&mut reader, limits)?;
+            let unshadowed = reader
+                .f32s(limits.tile_texels)
+                .map_err(|e| self.corrupt(e))?;
+            tiles.push(TileOutput {
+                tile,
+                terms: Vec::new(),
+                shadow_rays: 0,
+                unshadowed,
+            });
+        }
+        Ok(DirectShard {
+            spec: self.spec(),
+            tiles,
+        })
+    }
+
+    /// A direct shard whole.
+    pub fn read_direct(&self, limits: &ShardLimits) -> Result<DirectShard, StoreError> {
+        let mut shard = self.read_light(limits)?;
+        let mut reader = Reader::new(self.section("terms")?);
+        let bad = |e: String| self.corrupt(e);
+        for output in &mut shard.tiles {
+            let tile = self.tile_id(&mut reader, limits)?;
+            if tile != output.tile {
+                return Err(bad(format!(
+                    "its sections list tiles {} and {tile} in the same place",
+                    output.tile
+                )));
+            }
+            output.shadow_rays = reader.u64().map_err(bad)?;
+            let count = reader
+                .count(12 + 12 * limits.tile_texels, "terms")
+                .map_err(bad)?;
+            for _ in 0..count {
+                let light = reader.u32().map_err(bad)?;
+                if light >= limits.lights {
+                    return Err(bad(format!(
+                        "a term of light {light}, of {}",
+                        limits.lights
+                    )));
+                }
+                let condition = reader.condition(limits.objects).map_err(bad)?;
+                let values = reader.f32s(3 * limits.tile_texels).map_err(bad)?;
+                output.terms.push(((light, condition), values));
+            }
+        }
+        if reader.left() > 0 {
+            return Err(bad(
+                "its terms section holds more tiles than its light".into()
+            ));
+        }
+        Ok(shard)
+    }
+
+    /// A bounce shard whole.
+    pub fn read_bounce(&self, limits: &ShardLimits) -> Result<BounceShard, StoreError> {
+        self.expect_stage(Stage::Bounce)?;
+        let mut reader = Reader::new(self.section("cells")?);
+        let bad = |e: String| self.corrupt(e);
+        let cell_count = reader.u32().map_err(bad)?;
+        let mut cells = Vec::new();
+        while reader.left() > 0 {
+            let cell = reader.u32().map_err(bad)?;
+            if cell >= cell_count {
+                return Err(bad(format!("cell {cell} of {cell_count}")));
+            }
+            let mut stats = IndirectStats {
+                bounce_rays: reader.u64().map_err(bad)?,
+                candidates: reader.u64().map_err(bad)?,
+                escaped: reader.u64().map_err(bad)?,
+                one_sided_backs: reader.u64().map_err(bad)?,
+                ..IndirectStats::default()
+            };
+            let lost = reader.count(20, "lost hits").map_err(bad)?;
+            for _ in 0..lost {
+                let hit = LostHit {
+                    cell: reader.u32().map_err(bad)?,
+                    texel: reader.u32().map_err(bad)?,
+                    albedo: [
+                        reader.f32().map_err(bad)?,
+                        reader.f32().map_err(bad)?,
+                        reader.f32().map_err(bad)?,
+                    ],
+                };
+                if hit.cell >= cell_count
+                    || (hit.texel >= limits.atlas_texels
+                        && hit.texel != crate::bake::raster::NO_TEXEL)
+                {
+                    return Err(bad(format!(
+                        "a lost hit of cell {} at texel {}",
+                        hit.cell, hit.texel
+                    )));
+                }
+                stats.lost.push(hit);
+            }
+            let count = reader.count(16, "candidates").map_err(bad)?;
+            let mut candidates = Vec::with_capacity(count);
+            for _ in 0..count {
+                let source = reader.u32().map_err(bad)?;
+                if source >= cell_count {
+                    return Err(bad(format!(
+                        "a ray of cell {cell} reaches cell {source} of {cell_count}"
+                    )));
+                }
+                let condition = reader.condition(limits.objects).map_err(bad)?;
+                candidates.push((source, condition, reader.u32().map_err(bad)?));
+            }
+            cells.push(CellOutput {
+                cell,
+                candidates,
+                stats,
+            });
+        }
+        Ok(BounceShard {
+            spec: self.spec(),
+            cell_count,
+            cells,
+        })
+    }
+
+    fn tile_id(&self, reader: &mut Reader, limits: &ShardLimits) -> Result<u32, StoreError> {
+        let tile = reader.u32().map_err(|e| self.corrupt(e))?;
+        if tile >= limits.tiles {
+            return Err(self.corrupt(format!("tile {tile} of {}", limits.tiles)));
+        }
+        Ok(tile)
+    }
+}

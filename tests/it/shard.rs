@@ -1,0 +1,361 @@
+//! A bake split into shards (`bake::shard`, `store::shard_file`, `relight bake --shard`,
+//! `relight merge`): merged, it is the one-machine bake byte for byte, direct and bounced
+//! light, for N = 1, 2, 3 on cornell and gallery; a shard set that is incomplete, doubled,
+//! truncated, of another scene or of other options is refused by name, and nothing is left
+//! at the output path.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use relight::bake::shard::{self, ShardSpec};
+use relight::bake::{self, BakeOptions, Plan};
+use relight::scene::{load_scene, SceneOverrides};
+use relight::store::reuse::scene_record;
+use relight::store::shard_file::{self, ShardFile, ShardLimits, Stage};
+use relight::store::{self};
+
+use crate::support::{fast_options, repo_path, run_relight, temp_dir};
+
+/// Every file of a bake directory, name → bytes.
+fn directory_bytes(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(dir)
+        .expect("a bake directory")
+        .map(|entry| {
+            let path = entry.expect("an entry").path();
+            let name = path
+                .file_name()
+                .expect("a name")
+                .to_string_lossy()
+                .to_string();
+            (name, std::fs::read(&path).expect("a file"))
+        })
+        .collect()
+}
+
+fn overrides(atlas_size: u32, tile_size: u32) -> SceneOverrides {
+    SceneOverrides {
+        atlas_size: Some(atlas_size),
+        tile_size: Some(tile_size),
+        ..SceneOverrides::default()
+    }
+}
+
+/// Bakes `scene_file` on one machine and as `shards` direct and bounce shards (written to
+/// shard files and read back), merges them, and asserts the two bake directories are equal.
+fn assert_merge_is_the_bake(scene_file: &str, options: &BakeOptions, atlas: u32, shards: u32) {
+    let path = repo_path(scene_file);
+    let overrides = overrides(atlas, 16);
+    let scene = load_scene(&path, &overrides).expect("the scene loads");
+    let record = scene_record(&path, &scene, &overrides);
+    let dir = temp_dir();
+    let whole = dir.path().join("whole.bake");
+    store::save(
+        &bake::bake(&scene, options, &|_| {}),
+        record.clone(),
+        &whole,
+    )
+    .expect("saved");
+
+    let shard_dir = dir.path().join("shards");
+    let plan = Plan::new(&scene, options);
+    for index in 0..shards {
+        let spec = ShardSpec::new(index, shards).expect("a shard");
+        let traced = shard::trace_direct(&plan, spec, &|_| {});
+        shard_file::write_direct(&shard_dir, &traced, &record, options, scene.atlas)
+            .expect("direct shard written");
+    }
+    let limits = limits_of(&scene);
+    let files = shard_file::shard_paths(std::slice::from_ref(&shard_dir)).expect("listed");
+    let light: Vec<_> = files
+        .iter()
+        .map(|p| ShardFile::open(p).and_then(|f| f.read_light(&limits)))
+        .collect::<Result<_, _>>()
+        .expect("the light reads back");
+    let unshadowed = shard::unshadowed_light(&plan, &light).expect("a complete set");
+    if options.bounces > 0 {
+        for index in 0..shards {
+            let spec = ShardSpec::new(index, shards).expect("a shard");
+            let traced = shard::trace_bounce(&plan, spec, &unshadowed, &|_| {}).expect("traced");
+            shard_file::write_bounce(&shard_dir, &traced, &record, options, scene.atlas)
+                .expect("bounce shard written");
+        }
+    }
+    let (mut direct, mut bounce) = (Vec::new(), Vec::new());
+    for path in shard_file::shard_paths(&[shard_dir]).expect("listed") {
+        let file = ShardFile::open(&path).expect("opens");
+        match file.header.stage {
+            Stage::Direct => direct.push(file.read_direct(&limits).expect("reads")),
+            Stage::Bounce => bounce.push(file.read_bounce(&limits).expect("reads")),
+        }
+    }
+    assert_eq!(direct.len() as u32, shards);
+    let merged = shard::merge(&plan, direct, bounce).expect("merged");
+    let merged_dir = dir.path().join("merged.bake");
+    store::save(&merged, record, &merged_dir).expect("saved");
+    let (expected, found) = (directory_bytes(&whole), directory_bytes(&merged_dir));
+    assert_eq!(
+        expected.keys().collect::<Vec<_>>(),
+        found.keys().collect::<Vec<_>>()
+    );
+    for (name, bytes) in &expected {
+        assert!(
+            found[name] == *bytes,
+            "{scene_file} in {shards} shards: {name} differs from the one-machine bake"
+        );
+    }
+}
+
+fn limits_of(scene: &relight::scene::Scene) -> ShardLimits {
+    ShardLimits {
+        lights: scene.lights.len() as u32,
+        objects: scene.objects.len() as u32,
+        tiles: scene.atlas.tile_count() as u32,
+        tile_texels: (scene.atlas.tile_size * scene.atlas.tile_size) as usize,
+        atlas_texels: scene.atlas.texel_count() as u32,
+    }
+}
+
+#[test]
+fn cornell_merged_from_one_two_or_three_shards_is_the_one_machine_bake() {
+    let options = BakeOptions {
+        bounces: 3,
+        ..fast_options()
+    };
+    for shards in 1..=3 {
+        assert_merge_is_the_bake("scenes/cornell.gltf", &options, 128, shards);
+    }
+}
+
+#[test]
+fn gallery_merged_from_one_two_or_three_shards_is_the_one_machine_bake() {
+    let options = BakeOptions {
+        bounces: 2,
+        ..fast_options()
+    };
+    for shards in 1..=3 {
+        assert_merge_is_the_bake("scenes/gallery.gltf", &options, 128, shards);
+    }
+    let direct_only = BakeOptions {
+        bounces: 0,
+        ..fast_options()
+    };
+    assert_merge_is_the_bake("scenes/gallery.gltf", &direct_only, 128, 2);
+}
+
+/// `relight` with the scene options every command below shares.
+fn relight(args: &[&str]) -> std::process::Output {
+    run_relight(args)
+}
+
+fn stderr(output: &std::process::Output) -> String {
+    String::from_utf8_lossy(&output.stderr).to_string()
+}
+
+/// Runs stage `stage` of shard `spec` of cornell at 64² into `dir` with `extra` options.
+fn stage(scene: &str, dir: &Path, spec: &str, stage: &str, extra: &[&str]) -> std::process::Output {
+    let scene = repo_path(scene);
+    let scene = scene.to_string_lossy();
+    let dir = dir.to_string_lossy();
+    let mut args = vec![
+        "bake",
+        &scene,
+        "-o",
+        &dir,
+        "--shard",
+        spec,
+        "--stage",
+        stage,
+        "--atlas-size",
+        "64",
+        "--subsamples",
+        "2",
+        "--area-samples",
+        "4",
+        "--indirect-samples",
+        "16",
+    ];
+    args.extend_from_slice(extra);
+    relight(&args)
+}
+
+fn merge(dirs: &[&Path], output: &Path) -> std::process::Output {
+    let mut args: Vec<String> = vec!["merge".into()];
+    args.extend(dirs.iter().map(|d| d.to_string_lossy().to_string()));
+    args.extend(["-o".into(), output.to_string_lossy().to_string()]);
+    run_relight(&args)
+}
+
+#[test]
+fn the_command_line_merges_a_sharded_bake_and_refuses_a_bad_set_by_name() {
+    let dir = temp_dir();
+    let shards: PathBuf = dir.path().join("shards");
+    let cornell = "scenes/cornell.gltf";
+    // The bounce stage needs the direct shards first.
+    let early = stage(cornell, &shards, "0/2", "bounce", &[]);
+    assert!(!early.status.success());
+    assert!(
+        stderr(&early).contains("no direct shards"),
+        "{}",
+        stderr(&early)
+    );
+    for spec in ["0/2", "1/2"] {
+        let out = stage(cornell, &shards, spec, "direct", &[]);
+        assert!(out.status.success(), "{}", stderr(&out));
+        // Not a terminal: the progress comes as lines with the stage and the time left.
+        assert!(
+            stderr(&out).contains("bake: direct light") && stderr(&out).contains("done"),
+            "{}",
+            stderr(&out)
+        );
+    }
+    let output = dir.path().join("merged.bake");
+    // Direct shards alone, with bounces on: the bounce stage is missing.
+    let without_bounce = merge(&[&shards], &output);
+    assert!(!without_bounce.status.success());
+    assert!(
+        stderr(&without_bounce).contains("no bounce shard"),
+        "{}",
+        stderr(&without_bounce)
+    );
+    assert!(!output.exists(), "a failed merge left {}", output.display());
+    for spec in ["0/3", "1/3", "2/3"] {
+        let out = stage(cornell, &shards, spec, "bounce", &[]);
+        assert!(out.status.success(), "{}", stderr(&out));
+    }
+    let merged = merge(&[&shards], &output);
+    assert!(merged.status.success(), "{}", stderr(&merged));
+
+    // The one-machine bake of the same scene and options is the same bytes.
+    let whole = dir.path().join("whole.bake");
+    let scene = repo_path(cornell);
+    let baked = relight(&[
+        "bake",
+        &scene.to_string_lossy(),
+        "-o",
+        &whole.to_string_lossy(),
+        "--atlas-size",
+        "64",
+        "--subsamples",
+        "2",
+        "--area-samples",
+        "4",
+        "--indirect-samples",
+        "16",
+    ]);
+    assert!(baked.status.success(), "{}", stderr(&baked));
+    assert_eq!(directory_bytes(&whole), directory_bytes(&output));
+
+    let refused = |dirs: &[&Path], cause: &str| {
+        let target = dir.path().join("refused.bake");
+        let out = merge(dirs, &target);
+        assert!(!out.status.success(), "a merge with {cause} succeeded");
+        assert!(
+            stderr(&out).contains(cause),
+            "the error does not say '{cause}': {}",
+            stderr(&out)
+        );
+        assert!(
+            !target.exists(),
+            "a refused merge left {}",
+            target.display()
+        );
+    };
+
+    // A shard given twice (the same file in two directories).
+    let twice = dir.path().join("twice");
+    std::fs::create_dir_all(&twice).expect("a directory");
+    std::fs::copy(
+        shards.join("direct-0-of-2.shard"),
+        twice.join("direct-0-of-2.shard"),
+    )
+    .expect("copied");
+    refused(&[&shards, &twice], "direct shard 0/2 was given twice");
+
+    // A shard missing.
+    let partial = dir.path().join("partial");
+    std::fs::create_dir_all(&partial).expect("a directory");
+    for name in [
+        "direct-0-of-2.shard",
+        "bounce-0-of-3.shard",
+        "bounce-1-of-3.shard",
+        "bounce-2-of-3.shard",
+    ] {
+        std::fs::copy(shards.join(name), partial.join(name)).expect("copied");
+    }
+    refused(&[&partial], "direct shard 1/2 missing");
+
+    // A truncated shard.
+    let truncated = dir.path().join("truncated");
+    std::fs::create_dir_all(&truncated).expect("a directory");
+    for entry in std::fs::read_dir(&shards).expect("listed") {
+        let path = entry.expect("an entry").path();
+        std::fs::copy(&path, truncated.join(path.file_name().expect("a name"))).expect("copied");
+    }
+    let cut = truncated.join("bounce-1-of-3.shard");
+    let bytes = std::fs::read(&cut).expect("read");
+    std::fs::write(&cut, &bytes[..bytes.len() - 100]).expect("written");
+    refused(&[&truncated], "truncated");
+    // A flipped byte in a section.
+    let mut flipped = bytes.clone();
+    let at = flipped.len() - 10;
+    flipped[at] ^= 0x55;
+    std::fs::write(&cut, &flipped).expect("written");
+    refused(&[&truncated], "checksum");
+
+    // Other options, and another scene.
+    let other_options = dir.path().join("other_options");
+    let out = stage(cornell, &other_options, "1/2", "direct", &["--seed", "7"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    std::fs::copy(
+        shards.join("direct-0-of-2.shard"),
+        other_options.join("direct-0-of-2.shard"),
+    )
+    .expect("copied");
+    refused(&[&other_options], "different bakes");
+    let other_scene = dir.path().join("other_scene");
+    let out = stage("scenes/gallery.gltf", &other_scene, "1/2", "direct", &[]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    std::fs::copy(
+        shards.join("direct-0-of-2.shard"),
+        other_scene.join("direct-0-of-2.shard"),
+    )
+    .expect("copied");
+    refused(&[&other_scene], "different bakes");
+
+    // Not a shard at all, and a bad spec.
+    let junk = dir.path().join("junk");
+    std::fs::create_dir_all(&junk).expect("a directory");
+    std::fs::write(junk.join("direct-0-of-1.shard"), b"not a shard").expect("written");
+    refused(&[&junk], "not a whole relight shard file");
+    let bad_spec = stage(cornell, &shards, "2/2", "direct", &[]);
+    assert!(!bad_spec.status.success());
+    assert!(
+        stderr(&bad_spec).contains("index must be below the count"),
+        "{}",
+        stderr(&bad_spec)
+    );
+}
+
+#[test]
+fn the_unshadowed_light_summed_in_the_direct_pass_is_the_cut_criterions_own() {
+    // The bake sums the cut criterion on its way through the tiles; `rebake` (and anything
+    // that needs the cells without the terms) computes it apart: the same bits, or rebake's
+    // cells would not be the bake's.
+    for scene_file in ["scenes/cornell.gltf", "scenes/gallery.gltf"] {
+        let scene = load_scene(&repo_path(scene_file), &overrides(64, 16)).expect("loads");
+        let options = fast_options();
+        let plan = Plan::new(&scene, &options);
+        let lighting = plan.lighting();
+        let tiles: Vec<u32> = (0..scene.atlas.tile_count() as u32).collect();
+        let traced = plan.trace_tiles(&lighting, &tiles, &|_| {});
+        let summed = relight::bake::direct_tiles::unshadowed_map(scene.atlas, &traced);
+        let apart =
+            relight::bake::cell_split::unshadowed_luminance(&scene, &plan.texels, &lighting);
+        assert!(summed.iter().any(|&v| v > 0.0), "{scene_file}: no light");
+        assert_eq!(
+            summed.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            apart.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            "{scene_file}"
+        );
+    }
+}
