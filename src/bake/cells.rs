@@ -348,64 +348,72 @@ impl<'a> CellLayout<'a> {
 
         // Stencils: bilinear over the centres of the four squares of the texel's own leaf
         // side around it (for an uncut atlas, the block centres).
+        // Each texel's stencil depends on nothing but the cells: rows in parallel.
         let mut stencils = vec![Stencil::EMPTY; width * height];
-        for y in 0..height {
-            for x in 0..width {
-                let texel = y * width + x;
-                let Some(texel_points) = points[texel] else {
-                    continue;
-                };
-                let (surface, cell) = (texel_points.surface(), texel_cell[texel]);
-                let mesh = texels.owner_mesh[texel];
-                let reach = CELL_REACH * cs as f32 * texel_length[mesh as usize];
-                let side = leaf_size[texel];
-                let Some((_, squares)) = square_cells.iter().find(|(s, _)| *s == side) else {
-                    continue;
-                };
-                let squares_x = atlas.width.div_ceil(side) as f32;
-                let squares_y = atlas.height.div_ceil(side) as f32;
-                // Square coordinates of the texel centre, relative to square centres.
-                let u = (x as f32 + 0.5) / side as f32 - 0.5;
-                let v = (y as f32 + 0.5) / side as f32 - 0.5;
-                let (bx0, by0) = (u.floor(), v.floor());
-                let (fx, fy) = (u - bx0, v - by0);
-                let own = (x / side as usize, y / side as usize);
-                let mut corners = [(NO_CELL, 0.0f32); 4];
-                for (i, corner) in corners.iter_mut().enumerate() {
-                    let (dx, dy) = ((i % 2) as f32, (i / 2) as f32);
-                    let (cbx, cby) = (bx0 + dx, by0 + dy);
-                    if cbx < 0.0 || cby < 0.0 || cbx >= squares_x || cby >= squares_y {
+        stencils
+            .par_chunks_mut(width)
+            .enumerate()
+            .for_each(|(y, row)| {
+                for (x, stencil) in row.iter_mut().enumerate() {
+                    let texel = y * width + x;
+                    let Some(texel_points) = points[texel] else {
                         continue;
-                    }
-                    let (cbx, cby) = (cbx as usize, cby as usize);
-                    let weight = (if dx == 0.0 { 1.0 - fx } else { fx })
-                        * (if dy == 0.0 { 1.0 - fy } else { fy });
-                    let chosen = if (cbx, cby) == own && cell != NO_CELL {
-                        Some(cell)
-                    } else {
-                        squares[cby * squares_x as usize + cbx]
-                            .iter()
-                            .copied()
-                            .filter(|&c| {
-                                let centre = centroids[c as usize];
-                                cell_mesh[c as usize] == mesh
-                                    && centre.normal.dot(surface.normal) > SAME_FACING
-                                    && centre.position.distance(surface.position) <= reach
-                            })
-                            .min_by(|&a, &b| {
-                                let da = centroids[a as usize].position.distance(surface.position);
-                                let db = centroids[b as usize].position.distance(surface.position);
-                                da.total_cmp(&db).then(a.cmp(&b))
-                            })
-                            .filter(|&c| cell_first[c as usize].sees(&surface, tracer, ray_offset))
                     };
-                    if let Some(c) = chosen {
-                        *corner = (c, weight);
+                    let (surface, cell) = (texel_points.surface(), texel_cell[texel]);
+                    let mesh = texels.owner_mesh[texel];
+                    let reach = CELL_REACH * cs as f32 * texel_length[mesh as usize];
+                    let side = leaf_size[texel];
+                    let Some((_, squares)) = square_cells.iter().find(|(s, _)| *s == side) else {
+                        continue;
+                    };
+                    let squares_x = atlas.width.div_ceil(side) as f32;
+                    let squares_y = atlas.height.div_ceil(side) as f32;
+                    // Square coordinates of the texel centre, relative to square centres.
+                    let u = (x as f32 + 0.5) / side as f32 - 0.5;
+                    let v = (y as f32 + 0.5) / side as f32 - 0.5;
+                    let (bx0, by0) = (u.floor(), v.floor());
+                    let (fx, fy) = (u - bx0, v - by0);
+                    let own = (x / side as usize, y / side as usize);
+                    let mut corners = [(NO_CELL, 0.0f32); 4];
+                    for (i, corner) in corners.iter_mut().enumerate() {
+                        let (dx, dy) = ((i % 2) as f32, (i / 2) as f32);
+                        let (cbx, cby) = (bx0 + dx, by0 + dy);
+                        if cbx < 0.0 || cby < 0.0 || cbx >= squares_x || cby >= squares_y {
+                            continue;
+                        }
+                        let (cbx, cby) = (cbx as usize, cby as usize);
+                        let weight = (if dx == 0.0 { 1.0 - fx } else { fx })
+                            * (if dy == 0.0 { 1.0 - fy } else { fy });
+                        let chosen = if (cbx, cby) == own && cell != NO_CELL {
+                            Some(cell)
+                        } else {
+                            squares[cby * squares_x as usize + cbx]
+                                .iter()
+                                .copied()
+                                .filter(|&c| {
+                                    let centre = centroids[c as usize];
+                                    cell_mesh[c as usize] == mesh
+                                        && centre.normal.dot(surface.normal) > SAME_FACING
+                                        && centre.position.distance(surface.position) <= reach
+                                })
+                                .min_by(|&a, &b| {
+                                    let da =
+                                        centroids[a as usize].position.distance(surface.position);
+                                    let db =
+                                        centroids[b as usize].position.distance(surface.position);
+                                    da.total_cmp(&db).then(a.cmp(&b))
+                                })
+                                .filter(|&c| {
+                                    cell_first[c as usize].sees(&surface, tracer, ray_offset)
+                                })
+                        };
+                        if let Some(c) = chosen {
+                            *corner = (c, weight);
+                        }
                     }
+                    *stencil = fixed_point_stencil(corners, cell);
                 }
-                stencils[texel] = fixed_point_stencil(corners, cell);
-            }
-        }
+            });
         // Dilated texels read as their source texel reads.
         for texel in 0..width * height {
             let source = texels.source[texel];

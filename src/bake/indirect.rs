@@ -202,11 +202,16 @@ pub fn assemble_indirect(
         stats.one_sided_backs += cell_stats.one_sided_backs;
         stats.lost.extend(cell_stats.lost);
         for (source, condition, count) in output.candidates {
-            let next = conditions.len() as u32;
-            let id = *ids.entry(condition.clone()).or_insert_with(|| {
-                conditions.push(condition);
-                next
-            });
+            // Looked up before it is cloned: most entries meet a condition met before.
+            let id = match ids.get(&condition) {
+                Some(&id) => id,
+                None => {
+                    let id = conditions.len() as u32;
+                    ids.insert(condition.clone(), id);
+                    conditions.push(condition);
+                    id
+                }
+            };
             entries.push(GatherEntry {
                 source,
                 condition: id,

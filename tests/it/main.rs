@@ -29,6 +29,7 @@ mod restart;
 mod scene_loading;
 mod serve_bake_cache;
 mod shard;
+mod slurm;
 mod stability;
 mod unwrap;
 mod unwrap_bad_uv;

@@ -1,0 +1,106 @@
+//! A sharded bake of gallery through a real Slurm cluster (`deploy/slurm/submit.sh`: a job
+//! array of direct shards, one of bounce shards after it, a merge job after that), byte
+//! for byte the one-machine bake. Opt-in, as it needs a running cluster:
+//!
+//!     deploy/slurm/local-cluster.sh install && deploy/slurm/local-cluster.sh start
+//!     cargo test --test it slurm -- --ignored
+//!     deploy/slurm/local-cluster.sh stop
+//!
+//! (`.ci/run` does this.)
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::Command;
+
+use crate::support::{repo_path, temp_dir};
+
+fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|entry| {
+            let path = entry.expect("an entry").path();
+            let name = path
+                .file_name()
+                .expect("a name")
+                .to_string_lossy()
+                .to_string();
+            (name, std::fs::read(&path).expect("a file"))
+        })
+        .collect()
+}
+
+#[test]
+#[ignore = "needs a Slurm cluster: deploy/slurm/local-cluster.sh start, then --ignored"]
+fn gallery_baked_as_slurm_shards_is_the_one_machine_bake() {
+    let sinfo = Command::new("sinfo").args(["-h", "-o", "%t"]).output();
+    let up = sinfo.as_ref().is_ok_and(|o| {
+        String::from_utf8_lossy(&o.stdout)
+            .lines()
+            .any(|state| ["idle", "mix", "alloc"].contains(&state.trim()))
+    });
+    assert!(
+        up,
+        "no Slurm node is up (sinfo: {sinfo:?}); start one with deploy/slurm/local-cluster.sh start"
+    );
+    let dir = temp_dir();
+    let scene = repo_path("scenes/gallery.gltf");
+    let options = ["--atlas-size", "256"];
+    let sharded = dir.path().join("sharded.bake");
+    let submitted = Command::new("bash")
+        .arg(repo_path("deploy/slurm/submit.sh"))
+        .arg("--wait")
+        .arg(&scene)
+        .arg("4")
+        .arg(&sharded)
+        .args(options)
+        .env("RELIGHT", env!("CARGO_BIN_EXE_relight"))
+        .current_dir(dir.path())
+        .output()
+        .expect("submit.sh runs");
+    let logs = dir.path().join("sharded.bake.shards");
+    let log = |name: &str| std::fs::read_to_string(logs.join(name)).unwrap_or_default();
+    assert!(
+        submitted.status.success(),
+        "the Slurm jobs failed: {}\n{}\nmerge log: {}",
+        String::from_utf8_lossy(&submitted.stdout),
+        String::from_utf8_lossy(&submitted.stderr),
+        log("merge.log")
+    );
+    // Four direct tasks and four bounce tasks ran, each its own shard.
+    for stage in ["direct", "bounce"] {
+        for index in 0..4 {
+            assert!(
+                log(&format!("{stage}-{index}.log"))
+                    .contains(&format!("traced {stage} shard {index}/4")),
+                "{stage} task {index}: {}",
+                log(&format!("{stage}-{index}.log"))
+            );
+        }
+    }
+    let whole = dir.path().join("whole.bake");
+    let baked = Command::new(env!("CARGO_BIN_EXE_relight"))
+        .arg("bake")
+        .arg(&scene)
+        .arg("-o")
+        .arg(&whole)
+        .args(options)
+        .current_dir(dir.path())
+        .output()
+        .expect("relight bake runs");
+    assert!(
+        baked.status.success(),
+        "{}",
+        String::from_utf8_lossy(&baked.stderr)
+    );
+    let (expected, found) = (files(&whole), files(&sharded));
+    assert_eq!(
+        expected.keys().collect::<Vec<_>>(),
+        found.keys().collect::<Vec<_>>()
+    );
+    for (name, bytes) in &expected {
+        assert!(
+            found[name] == *bytes,
+            "{name} differs from the one-machine bake"
+        );
+    }
+}
