@@ -1,0 +1,56 @@
+#!/usr/bin/env bash
+# The sharded bake against the one-machine bake, on one machine, one process at a time:
+# wall and CPU seconds of the whole bake, of every shard of both stages and of the merge;
+# the largest shard over the mean per stage, the shards' CPU over the bake's, the merge over
+# the bake, and whether the merged bake is byte-identical.
+#
+#   benches/shards/run.sh [SCENE [N [relight bake options…]]]   # default scenes/gallery.gltf 4
+#
+# Builds the release binary first. Figures in the README (*Sharded bakes*).
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+scene="${1:-$root/scenes/gallery.gltf}"
+count="${2:-4}"
+shift $(($# < 2 ? $# : 2))
+cargo build --release --quiet --manifest-path "$root/Cargo.toml" --bin relight
+relight="$root/target/release/relight"
+work="$(mktemp -d)"
+trap 'rm -rf "$work"' EXIT
+
+# "wall cpu" of one command (its output kept in $work/last.log).
+measure() {
+  local started ended
+  started=$(date +%s.%N)
+  /usr/bin/time -f "%U %S" -o "$work/time" "$@" >"$work/last.log" 2>&1
+  ended=$(date +%s.%N)
+  read -r user system <"$work/time"
+  echo "$(echo "$ended - $started" | bc -l) $(echo "$user + $system" | bc -l)"
+}
+
+read -r bake_wall bake_cpu < <(measure "$relight" bake "$scene" -o "$work/whole.bake" "$@")
+printf 'one machine: %.2f s wall, %.2f s CPU\n' "$bake_wall" "$bake_cpu"
+shard_cpu=0
+for stage in direct bounce; do
+  walls=()
+  for ((i = 0; i < count; i++)); do
+    read -r wall cpu < <(measure "$relight" bake "$scene" --shard "$i/$count" --stage "$stage" \
+      -o "$work/shards" "$@")
+    walls+=("$wall")
+    shard_cpu=$(echo "$shard_cpu + $cpu" | bc -l)
+    printf '  %s %d/%d: %.2f s wall, %.2f s CPU\n' "$stage" "$i" "$count" "$wall" "$cpu"
+  done
+  max=$(printf '%s\n' "${walls[@]}" | sort -g | tail -1)
+  mean=$(printf '%s\n' "${walls[@]}" | awk '{s += $1} END {print s / NR}')
+  printf '%s stage: largest shard / mean = %.3f\n' "$stage" "$(echo "$max / $mean" | bc -l)"
+done
+read -r merge_wall merge_cpu < <(measure "$relight" merge "$work/shards" -o "$work/merged.bake")
+printf 'merge: %.2f s wall, %.2f s CPU (%.1f %% of the bake'"'"'s wall time)\n' \
+  "$merge_wall" "$merge_cpu" "$(echo "100 * $merge_wall / $bake_wall" | bc -l)"
+printf 'shards'"'"' CPU / the bake'"'"'s: %.3f (with the merge: %.3f)\n' \
+  "$(echo "$shard_cpu / $bake_cpu" | bc -l)" "$(echo "($shard_cpu + $merge_cpu) / $bake_cpu" | bc -l)"
+if diff -r "$work/whole.bake" "$work/merged.bake" >/dev/null; then
+  echo "merged bake: byte-identical to the one-machine bake"
+else
+  echo "merged bake: DIFFERS from the one-machine bake" >&2
+  exit 1
+fi
