@@ -201,11 +201,7 @@ mod tests {
     use super::*;
 
     fn atlas(size: u32) -> AtlasSpec {
-        AtlasSpec {
-            width: size,
-            height: size,
-            tile_size: size,
-        }
+        AtlasSpec::new(size, size, size)
     }
 
     #[test]

@@ -80,6 +80,9 @@ enum Command {
         /// exact (condition-keyed terms) or paper (Öztürk & Akyüz 2017)
         #[arg(long, default_value = "exact")]
         model: Model,
+        /// Write only this page of a bake of several pages (default: every page, stacked).
+        #[arg(long)]
+        page: Option<u32>,
         #[command(flatten)]
         state_output: StateOutput,
     },
@@ -220,8 +223,9 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Compose {
             bake,
             model,
+            page,
             state_output,
-        } => compose::run(&bake, model, &state_output),
+        } => compose::run(&bake, model, page, &state_output),
         Command::Rebake {
             scene,
             scene_args,

@@ -143,6 +143,9 @@ impl AtlasFormat {
     }
 }
 
+/// A cached whole-atlas encoding's key: its format and page (None: every page, stacked).
+type AtlasKey = (AtlasFormat, Option<u32>);
+
 /// Encoded bytes read at one store version.
 #[derive(Clone, Debug)]
 pub struct Encoded {
@@ -210,7 +213,7 @@ pub struct Session {
     published: RwLock<Arc<VersionedState>>,
     tiles: TileStore,
     default_exposure: f32,
-    atlas_cache: Mutex<HashMap<AtlasFormat, Encoded>>,
+    atlas_cache: Mutex<HashMap<AtlasKey, Encoded>>,
     /// Bytes of the last whole-atlas served PNG encoded (0 before the first).
     served_atlas_bytes: AtomicUsize,
     events: broadcast::Sender<ChangeEvent>,
@@ -720,8 +723,35 @@ impl Session {
     /// The store version and content version a whole-atlas request in `format` would be
     /// answered at, without encoding anything (for `If-None-Match`).
     pub fn atlas_versions(&self, format: AtlasFormat) -> (u64, u64) {
+        self.page_versions(format, None)
+    }
+
+    /// `atlas_versions` of one page (None: the whole, stacked atlas).
+    pub fn page_versions(&self, format: AtlasFormat, page: Option<u32>) -> (u64, u64) {
         let snapshot = self.tiles.snapshot();
-        (snapshot.version, self.content_of(format, &snapshot.tiles))
+        let (_, tiles) = self.region(page);
+        let tiles = snapshot.tiles.get(tiles).unwrap_or_default();
+        (snapshot.version, self.content_of(format, tiles))
+    }
+
+    /// The atlas of page `page` (None: the whole atlas, every page stacked) and its tiles: a
+    /// page is whole rows of tiles, so its tiles are consecutive. A page past the last is
+    /// empty (callers check `page < pages` first).
+    fn region(&self, page: Option<u32>) -> (crate::scene::AtlasSpec, std::ops::Range<usize>) {
+        let atlas = self.bake.atlas;
+        match page {
+            None => (atlas, 0..atlas.tile_count()),
+            Some(page) => {
+                let per_page = (atlas.tiles_x() * atlas.page_tiles_y()) as usize;
+                let start = (page as usize * per_page).min(atlas.tile_count());
+                let end = (start + per_page).min(atlas.tile_count());
+                let rows = atlas.page_height();
+                (
+                    crate::scene::AtlasSpec::new(atlas.width, rows, atlas.tile_size),
+                    start..end,
+                )
+            }
+        }
     }
 
     /// Whether `format` is the served PNG: tile PNGs' exposure, whose whole atlas is made of
@@ -745,11 +775,22 @@ impl Session {
     /// The whole atlas, assembled from one snapshot of the tile store (never recomposited),
     /// encoded once per content version and format.
     pub fn atlas(&self, format: AtlasFormat) -> Result<Encoded, SessionError> {
+        self.page_atlas(format, None)
+    }
+
+    /// `atlas` of one page (None: every page, stacked), cached per page.
+    pub fn page_atlas(
+        &self,
+        format: AtlasFormat,
+        page: Option<u32>,
+    ) -> Result<Encoded, SessionError> {
         let snapshot = self.tiles.snapshot();
-        let content = self.content_of(format, &snapshot.tiles);
+        let (atlas, range) = self.region(page);
+        let tiles = snapshot.tiles.get(range).unwrap_or_default();
+        let content = self.content_of(format, tiles);
         if let Some(cached) = self
             .lock_atlas_cache()
-            .get(&format)
+            .get(&(format, page))
             .filter(|c| c.content_version == content)
         {
             return Ok(Encoded {
@@ -757,26 +798,24 @@ impl Session {
                 ..cached.clone()
             });
         }
-        let atlas = self.bake.atlas;
+        let key = (format, page);
         if self.is_served_png(format) {
-            let pixels = served_pixels(atlas, &snapshot.tiles);
+            let pixels = served_pixels(atlas, tiles);
             let bytes = encode::encode_png_pixels(atlas.width, atlas.height, &pixels).map_err(
                 |source| SessionError::Encode {
                     what: "the light map".into(),
                     source,
                 },
             )?;
-            self.served_atlas_bytes
-                .store(bytes.len(), Ordering::Relaxed);
-            return Ok(self.cache_atlas(format, snapshot.version, content, bytes));
+            if page.is_none() {
+                self.served_atlas_bytes
+                    .store(bytes.len(), Ordering::Relaxed);
+            }
+            return Ok(self.cache_atlas(key, snapshot.version, content, bytes));
         }
         let map = compose::assemble(
             atlas,
-            &snapshot
-                .tiles
-                .par_iter()
-                .map(|t| t.rgba())
-                .collect::<Vec<_>>(),
+            &tiles.par_iter().map(|t| t.rgba()).collect::<Vec<_>>(),
         );
         let bytes = match format {
             AtlasFormat::Exr { half } => encode::encode_exr(map.width, map.height, &map.rgba, half),
@@ -791,17 +830,11 @@ impl Session {
             what: "the light map".into(),
             source,
         })?;
-        Ok(self.cache_atlas(format, snapshot.version, content, bytes))
+        Ok(self.cache_atlas(key, snapshot.version, content, bytes))
     }
 
     /// Keeps a whole-atlas encoding for its content version (newer ones win) and answers it.
-    fn cache_atlas(
-        &self,
-        format: AtlasFormat,
-        version: u64,
-        content: u64,
-        bytes: Vec<u8>,
-    ) -> Encoded {
+    fn cache_atlas(&self, format: AtlasKey, version: u64, content: u64, bytes: Vec<u8>) -> Encoded {
         let encoded = Encoded {
             version,
             content_version: content,
@@ -820,7 +853,7 @@ impl Session {
         encoded
     }
 
-    fn lock_atlas_cache(&self) -> std::sync::MutexGuard<'_, HashMap<AtlasFormat, Encoded>> {
+    fn lock_atlas_cache(&self) -> std::sync::MutexGuard<'_, HashMap<AtlasKey, Encoded>> {
         // The cache holds only finished encodings: a poisoned lock still holds valid ones.
         self.atlas_cache
             .lock()

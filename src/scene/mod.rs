@@ -133,14 +133,64 @@ pub struct ToggleableObject {
 }
 
 /// Atlas resolution in texels and the tile size the cache cuts it into.
+///
+/// A scene whose charts do not fit one page is laid out on `pages` pages of `width` ×
+/// `height / pages` texels, stacked top to bottom: page p is rows [p·h, (p + 1)·h) of the
+/// atlas, with h = `page_height()` a whole number of tiles. Everything below the scene (bake,
+/// cache, compose, live) works on the stacked atlas as on any other; pages are a matter of
+/// the layout and of how the atlas is addressed (`page_of_tile`, `page_tile`). One page is
+/// today's atlas: the field is then left out of every record.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct AtlasSpec {
     pub width: u32,
     pub height: u32,
     pub tile_size: u32,
+    #[serde(default = "one_page", skip_serializing_if = "is_one_page")]
+    pub pages: u32,
+}
+
+fn one_page() -> u32 {
+    1
+}
+
+fn is_one_page(pages: &u32) -> bool {
+    *pages == 1
 }
 
 impl AtlasSpec {
+    /// A one-page atlas.
+    pub fn new(width: u32, height: u32, tile_size: u32) -> AtlasSpec {
+        AtlasSpec {
+            width,
+            height,
+            tile_size,
+            pages: 1,
+        }
+    }
+
+    /// Rows of one page.
+    pub fn page_height(&self) -> u32 {
+        self.height / self.pages.max(1)
+    }
+
+    /// Tile rows of one page.
+    pub fn page_tiles_y(&self) -> u32 {
+        self.page_height().div_ceil(self.tile_size)
+    }
+
+    /// The page tile `tile` is on.
+    pub fn page_of_tile(&self, tile: u32) -> u32 {
+        self.tile_coords(tile)[1] / self.page_tiles_y().max(1)
+    }
+
+    /// The tile in column `tx`, row `ty` of page `page`, if there is one.
+    pub fn page_tile(&self, page: u32, tx: u32, ty: u32) -> Option<u32> {
+        if page >= self.pages || ty >= self.page_tiles_y() {
+            return None;
+        }
+        self.tile_at(tx, page * self.page_tiles_y() + ty)
+    }
+
     pub fn tiles_x(&self) -> u32 {
         self.width.div_ceil(self.tile_size)
     }

@@ -95,7 +95,9 @@ pub struct UnwrapInput<'a> {
 
 /// What the unwrap made: per mesh, per triangle, the atlas UVs of its corners.
 pub struct Unwrapped {
+    /// Per mesh, per triangle, its corners' UVs in the stacked atlas of `pages` pages.
     pub uvs: Vec<Vec<[Vec2; 3]>>,
+    pub pages: u32,
     pub charts: u32,
     pub texels_per_unit: f32,
     pub utilization: f32,
@@ -187,46 +189,36 @@ pub fn unwrap(
             match uvunwrap::generate_with_progress(&inputs, &options(fixed), |p| {
                 stages.saw(p.stage)
             }) {
-                Ok(generated) if generated.page_count <= 1 => generated,
-                // Too dense for one page (or one chart larger than the page): say which
-                // density does fit, the one the automatic choice would take.
-                Ok(_) | Err(uvunwrap::Error::ChartTooLarge { .. }) => {
+                // More than one page at the asked density: that many pages (`pages_fit`).
+                Ok(generated) => generated,
+                // One chart larger than a page: say which density does fit, the one the
+                // automatic choice would take.
+                Err(uvunwrap::Error::ChartTooLarge { .. }) => {
                     let fits =
                         uvunwrap::generate(&inputs, &options(highest)).map_err(unwrap_error)?;
-                    let what_fits = if fits.page_count <= 1 {
-                        format!(
-                            "at most {:.3} texels per unit fit (the default density)",
-                            fits.texels_per_unit
-                        )
-                    } else {
-                        "no density fits one page".to_string()
-                    };
                     return Err(SceneError::Layout(format!(
-                        "--texels-per-unit {asked} does not fit the {}×{} atlas with {padding} \
-                         texels of padding: {what_fits}; ask for fewer or use a larger \
-                         --atlas-size",
-                        atlas.width, atlas.height,
+                        "--texels-per-unit {asked} makes a chart larger than the {}×{} page \
+                         with {padding} texels of padding: at most {:.3} texels per unit fit \
+                         (the default density); ask for fewer or use a larger --atlas-size",
+                        atlas.width, atlas.height, fits.texels_per_unit
                     )));
                 }
                 Err(error) => return Err(unwrap_error(error)),
             }
         }
     };
-    if generated.page_count > 1 {
-        return Err(SceneError::Layout(format!(
-            "the charts unwrapped for meshes {} need {} pages of {}×{} texels at any density \
-             with {padding} texels of padding; use a larger --atlas-size",
-            names(),
-            generated.page_count,
-            generated.width,
-            generated.width
-        )));
-    }
-    // uvunwrap's UVs are page coordinates; the page may be cropped below the atlas.
+    let pages = generated.page_count.max(1);
+    pages_fit(atlas, pages, padding, &names())?;
+    // uvunwrap's UVs are page coordinates; the page may be cropped below the atlas's page.
+    // Page p of K is rows [p·N, (p + 1)·N) of the stacked atlas: v = (p + v_page·h/N) / K.
     let scale = Vec2::new(
         generated.width as f32 / atlas.width as f32,
         generated.height as f32 / atlas.height as f32,
     );
+    let stack = |uv: Vec2, page: u32| {
+        let uv = uv * scale;
+        Vec2::new(uv.x, (page as f32 + uv.y) / pages as f32)
+    };
     let uvs = generated
         .meshes
         .iter()
@@ -235,11 +227,9 @@ pub fn unwrap(
                 .chunks_exact(3)
                 .map(|corner| {
                     [0, 1, 2].map(|k| {
-                        let uv = out
-                            .vertices
+                        out.vertices
                             .get(corner[k] as usize)
-                            .map_or(Vec2::ZERO, |v| Vec2::from(v.uv));
-                        uv * scale
+                            .map_or(Vec2::ZERO, |v| stack(Vec2::from(v.uv), v.page.unwrap_or(0)))
                     })
                 })
                 .collect()
@@ -247,11 +237,46 @@ pub fn unwrap(
         .collect();
     Ok(Unwrapped {
         uvs,
+        pages,
         charts: generated.chart_count,
         texels_per_unit: generated.texels_per_unit,
         utilization: generated.utilization,
         stage_seconds: stages.seconds(),
     })
+}
+
+/// The most pages an atlas may have.
+pub const MAX_PAGES: u32 = 64;
+
+/// Refuses `pages` pages of `atlas` when they are more than `MAX_PAGES`, hold more texels
+/// than the largest one-page atlas, or cut tiles in two (a page must be whole tiles).
+pub fn pages_fit(
+    atlas: AtlasSpec,
+    pages: u32,
+    padding: u32,
+    meshes: &str,
+) -> Result<(), SceneError> {
+    if pages <= 1 {
+        return Ok(());
+    }
+    let largest = crate::scene::gltf::MAX_ATLAS_SIZE as u64;
+    let texels = atlas.width as u64 * atlas.height as u64 * pages as u64;
+    if pages > MAX_PAGES || texels > largest * largest {
+        return Err(SceneError::Layout(format!(
+            "the charts unwrapped for meshes {meshes} need {pages} pages of {}×{} texels with \
+             {padding} texels of padding, more than {MAX_PAGES} pages or {largest}² texels in \
+             all; use a lower --texels-per-unit",
+            atlas.width, atlas.height
+        )));
+    }
+    if !atlas.height.is_multiple_of(atlas.tile_size) {
+        return Err(SceneError::Layout(format!(
+            "the charts need {pages} pages of {}×{} texels, and pages must be whole tiles: \
+             the atlas size must be a multiple of the tile size {}",
+            atlas.width, atlas.height, atlas.tile_size
+        )));
+    }
+    Ok(())
 }
 
 /// When each of `uvunwrap`'s stages was first reported, to say where an unwrap's time goes.
@@ -329,11 +354,7 @@ mod tests {
 
     #[test]
     fn a_cube_unwraps_into_the_atlas_with_area_everywhere_and_the_same_twice() {
-        let atlas = AtlasSpec {
-            width: 128,
-            height: 128,
-            tile_size: 32,
-        };
+        let atlas = AtlasSpec::new(128, 128, 32);
         let first = unwrap(&[cube()], atlas, 2, None).expect("unwraps");
         let second = unwrap(&[cube()], atlas, 2, None).expect("unwraps");
         assert_eq!(first.uvs, second.uvs);
@@ -350,11 +371,7 @@ mod tests {
 
     #[test]
     fn empty_and_degenerate_meshes_unwrap_beside_a_cube() {
-        let atlas = AtlasSpec {
-            width: 64,
-            height: 64,
-            tile_size: 16,
-        };
+        let atlas = AtlasSpec::new(64, 64, 16);
         let empty = UnwrapInput {
             name: "lines only",
             positions: Vec::new(),
@@ -378,11 +395,7 @@ mod tests {
 
     #[test]
     fn a_fixed_density_is_kept_and_one_too_high_names_the_density_that_fits() {
-        let atlas = AtlasSpec {
-            width: 128,
-            height: 128,
-            tile_size: 32,
-        };
+        let atlas = AtlasSpec::new(128, 128, 32);
         let highest = unwrap(&[cube()], atlas, 2, None).expect("unwraps");
         let half = highest.texels_per_unit / 2.0;
         let fixed = unwrap(&[cube()], atlas, 2, Some(half)).expect("half the density fits");

@@ -217,11 +217,7 @@ mod tests {
 
     #[test]
     fn packed_squares_are_disjoint_with_gutter_and_sized_by_area() {
-        let atlas = AtlasSpec {
-            width: 256,
-            height: 256,
-            tile_size: 32,
-        };
+        let atlas = AtlasSpec::new(256, 256, 32);
         let areas = [4.0, 1.0, 1.0, 0.25, 9.0, 0.0];
         let layout = pack_per_mesh(&areas, atlas, 4).expect("fits");
         let rects: Vec<[f32; 4]> = layout
@@ -249,11 +245,7 @@ mod tests {
 
     #[test]
     fn too_many_meshes_for_the_atlas_is_an_error() {
-        let atlas = AtlasSpec {
-            width: 16,
-            height: 16,
-            tile_size: 8,
-        };
+        let atlas = AtlasSpec::new(16, 16, 8);
         let error = pack_per_mesh(&[1.0; 40], atlas, 4).unwrap_err();
         assert!(error.contains("cannot hold 40 meshes"), "{error}");
     }

@@ -143,10 +143,24 @@ impl StatePatch {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct AtlasView {
     pub width: u32,
+    /// Every page's rows, stacked (`pages × page_height`).
     pub height: u32,
     pub tile_size: u32,
     pub tiles_x: u32,
     pub tiles_y: u32,
+    /// Pages of `width × page_height` texels, stacked top to bottom in the whole atlas;
+    /// `?page=P` on the light map and tile routes addresses one (tile rows then count within
+    /// it, `page_tiles_y` of them).
+    #[serde(default = "one")]
+    pub pages: u32,
+    #[serde(default)]
+    pub page_height: u32,
+    #[serde(default)]
+    pub page_tiles_y: u32,
+}
+
+fn one() -> u32 {
+    1
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -185,6 +199,9 @@ pub struct ObjectView {
 pub struct MeshView {
     pub name: String,
     pub uv_scale_offset: [f32; 4],
+    /// The atlas pages its texels are on (`[0]` for a one-page atlas).
+    #[serde(default)]
+    pub pages: Vec<u32>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub object: Option<String>,
 }
@@ -241,6 +258,9 @@ impl SceneView {
                 tile_size: atlas.tile_size,
                 tiles_x: atlas.tiles_x(),
                 tiles_y: atlas.tiles_y(),
+                pages: atlas.pages,
+                page_height: atlas.page_height(),
+                page_tiles_y: atlas.page_tiles_y(),
             },
             png_exposure: session.default_exposure(),
             png_tolerance: session.options().png_tolerance,
@@ -291,15 +311,42 @@ impl SceneView {
             meshes: bake
                 .meshes
                 .iter()
-                .map(|mesh| MeshView {
+                .zip(mesh_pages(bake))
+                .map(|(mesh, pages)| MeshView {
                     name: mesh.name.clone(),
                     uv_scale_offset: mesh.uv_scale_offset,
+                    pages,
                     object: mesh.object.and_then(object_name),
                 })
                 .collect(),
             terms: bake.terms.len(),
         }
     }
+}
+
+/// Per mesh, the pages its texels are on (ascending).
+fn mesh_pages(bake: &crate::bake::Bake) -> Vec<Vec<u32>> {
+    let atlas = bake.atlas;
+    if atlas.pages <= 1 {
+        return vec![vec![0]; bake.meshes.len()];
+    }
+    let page_texels = atlas.width as usize * atlas.page_height() as usize;
+    let mut on_page = vec![vec![false; atlas.pages as usize]; bake.meshes.len()];
+    for (texel, &mesh) in bake.texel_mesh.iter().enumerate() {
+        if let Some(pages) = on_page.get_mut(mesh as usize) {
+            if let Some(flag) = pages.get_mut(texel / page_texels.max(1)) {
+                *flag = true;
+            }
+        }
+    }
+    on_page
+        .into_iter()
+        .map(|pages| {
+            (0..pages.len() as u32)
+                .filter(|&p| pages[p as usize])
+                .collect()
+        })
+        .collect()
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -563,6 +610,24 @@ impl QueryParams {
                 "since {text:?} must be a non-negative integer version"
             ))
         })
+    }
+
+    /// `page=P`: one page of an atlas of `pages` (absent: every page, stacked top to
+    /// bottom, which is the whole atlas when it has one page).
+    pub fn page(&mut self, pages: u32) -> Result<Option<u32>, ApiError> {
+        let Some(text) = self.take("page")? else {
+            return Ok(None);
+        };
+        match text.trim().parse::<u32>() {
+            Ok(page) if page < pages => Ok(Some(page)),
+            Ok(page) => Err(ApiError::not_found(format!(
+                "page {page} is past the atlas's {pages} page{} (pages count from 0)",
+                if pages == 1 { "" } else { "s" }
+            ))),
+            Err(_) => Err(ApiError::bad_request(format!(
+                "page {text:?} must be a non-negative integer"
+            ))),
+        }
     }
 
     /// Refuses parameters no one took.

@@ -131,8 +131,9 @@ pub async fn lightmap_exr(
     headers: HeaderMap,
 ) -> Result<Response, ApiError> {
     let half = params.half()?;
+    let page = params.page(app.session.bake().atlas.pages)?;
     params.finish()?;
-    atlas(app, AtlasFormat::Exr { half }, &headers, EXR).await
+    atlas(app, AtlasFormat::Exr { half }, page, &headers, EXR).await
 }
 
 pub async fn lightmap_png(
@@ -141,22 +142,24 @@ pub async fn lightmap_png(
     headers: HeaderMap,
 ) -> Result<Response, ApiError> {
     let exposure = params.exposure()?.unwrap_or(app.session.default_exposure());
+    let page = params.page(app.session.bake().atlas.pages)?;
     params.finish()?;
-    atlas(app, AtlasFormat::png(exposure), &headers, PNG).await
+    atlas(app, AtlasFormat::png(exposure), page, &headers, PNG).await
 }
 
 async fn atlas(
     app: Arc<AppState>,
     format: AtlasFormat,
+    page: Option<u32>,
     headers: &HeaderMap,
     content_type: &'static str,
 ) -> Result<Response, ApiError> {
-    let (version, content_version) = app.session.atlas_versions(format);
+    let (version, content_version) = app.session.page_versions(format, page);
     if etag_matches(&app, headers, content_version) {
         return Ok(not_modified(&app, version, content_version));
     }
     let worker = app.clone();
-    let encoded = tokio::task::spawn_blocking(move || worker.session.atlas(format))
+    let encoded = tokio::task::spawn_blocking(move || worker.session.page_atlas(format, page))
         .await
         .map_err(|e| ApiError::internal(format!("the encode task failed: {e}")))??;
     Ok(image_response(&app, encoded, content_type))
@@ -203,13 +206,24 @@ pub async fn tile(
     let (tx, ty) = (parse("x", &tx_text)?, parse("y", ty_text)?);
     let session = &app.session;
     let atlas = session.bake().atlas;
-    let tile = atlas.tile_at(tx, ty).ok_or_else(|| {
-        ApiError::not_found(format!(
-            "tile ({tx}, {ty}) is outside the atlas's {}×{} tiles",
-            atlas.tiles_x(),
-            atlas.tiles_y()
-        ))
-    })?;
+    // `?page=P` names the page and TY counts within it; without, TY counts down the
+    // stacked atlas (one page: the same thing).
+    let tile = match params.page(atlas.pages)? {
+        None => atlas.tile_at(tx, ty).ok_or_else(|| {
+            ApiError::not_found(format!(
+                "tile ({tx}, {ty}) is outside the atlas's {}×{} tiles",
+                atlas.tiles_x(),
+                atlas.tiles_y()
+            ))
+        })?,
+        Some(page) => atlas.page_tile(page, tx, ty).ok_or_else(|| {
+            ApiError::not_found(format!(
+                "tile ({tx}, {ty}) is outside page {page}'s {}×{} tiles",
+                atlas.tiles_x(),
+                atlas.page_tiles_y()
+            ))
+        })?,
+    };
     let (encoded, content_type) = match format {
         TileFormat::Png => {
             let exposure = params.exposure()?;

@@ -224,6 +224,21 @@ pub fn scene_glb_bytes(scene: &Scene) -> Result<Vec<u8>> {
         if let Some(light) = area_lights.get(&(index as u32)) {
             extras["relight_area_light"] = json!(light);
         }
+        // TEXCOORD_1 is the stacked atlas's UV; with pages, say which pages the mesh is on
+        // (page p holds v in [p/K, (p + 1)/K)).
+        let pages = scene.atlas.pages;
+        if pages > 1 {
+            let mut on: Vec<u32> = triangles
+                .iter()
+                .map(|t| {
+                    let v = (t.atlas_uv[0].y + t.atlas_uv[1].y + t.atlas_uv[2].y) / 3.0;
+                    ((v * pages as f32).floor().max(0.0) as u32).min(pages - 1)
+                })
+                .collect();
+            on.sort_unstable();
+            on.dedup();
+            extras["relight_pages"] = json!(on);
+        }
         nodes.push(GlbNode {
             name: mesh.name.clone(),
             mesh: data,

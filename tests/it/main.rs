@@ -24,6 +24,7 @@ mod http_api;
 mod http_concurrency;
 mod http_guard;
 mod near_field;
+mod pages;
 mod ray_skip;
 mod restart;
 mod scene_loading;

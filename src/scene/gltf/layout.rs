@@ -61,11 +61,7 @@ impl ParsedScene {
             None => marks::positive_integer(&self.scene_extras, "relight_tile_size").unwrap_or(32),
         };
         validate_atlas(size, tile)?;
-        Ok(AtlasSpec {
-            width: size as u32,
-            height: size as u32,
-            tile_size: tile as u32,
-        })
+        Ok(AtlasSpec::new(size as u32, size as u32, tile as u32))
     }
 
     /// Places the scene in its atlas with the atlas settings and UV layout of `overrides`
@@ -85,9 +81,23 @@ impl ParsedScene {
                 flags
             }
         };
-        if to_unwrap.contains(&true) {
-            self.unwrap_uvs(&to_unwrap, atlas, overrides)?;
+        let atlas = if to_unwrap.contains(&true) {
+            self.unwrap_uvs(&to_unwrap, atlas, overrides)?
         } else {
+            // A file `relight unwrap` wrote onto several pages says so: its TEXCOORD_1 is the
+            // stacked atlas's.
+            let atlas = match marks::positive_integer(&self.scene_extras, "relight_atlas_pages") {
+                Some(pages) if pages > 1 => {
+                    let pages = pages.min(u32::MAX as u64) as u32;
+                    unwrap::pages_fit(atlas, pages, 0, "of this file")?;
+                    AtlasSpec {
+                        height: atlas.height * pages,
+                        pages,
+                        ..atlas
+                    }
+                }
+                _ => atlas,
+            };
             self.place_file_uvs(atlas, overrides.uv_layout)?;
             if overrides.texels_per_unit.is_some() {
                 self.report.notes.push(
@@ -96,7 +106,8 @@ impl ParsedScene {
                         .to_string(),
                 );
             }
-        }
+            atlas
+        };
         let triangles = self.atlas_triangles(atlas);
         let (bounds_min, bounds_max) = self.bounds(&triangles);
         Ok(Scene {
@@ -116,13 +127,14 @@ impl ParsedScene {
 
     /// Replaces the UVs of the meshes flagged in `to_unwrap` by unwrapped ones, all meshes
     /// packed into the atlas together (the others' TEXCOORD_1 islands kept in shape), every
-    /// mesh then mapped 1:1; notes which meshes were unwrapped.
+    /// mesh then mapped 1:1; notes which meshes were unwrapped. Returns the atlas: of as many
+    /// pages as the charts need (`AtlasSpec::pages`).
     fn unwrap_uvs(
         &mut self,
         to_unwrap: &[bool],
         atlas: AtlasSpec,
         overrides: &SceneOverrides,
-    ) -> Result<(), SceneError> {
+    ) -> Result<AtlasSpec, SceneError> {
         let started = std::time::Instant::now();
         let inputs: Vec<UnwrapInput> = self
             .meshes
@@ -214,6 +226,18 @@ impl ParsedScene {
             chart_utilization: unwrapped.utilization,
         });
         self.report.unwrap_seconds = Some(unwrap_seconds);
+        let pages = unwrapped.pages;
+        if pages > 1 {
+            self.report.notes.push(format!(
+                "the charts need {pages} pages of {}×{} texels at {:.3} texels per unit: the \
+                 atlas is {pages} pages, stacked ({}×{} texels)",
+                atlas.width,
+                atlas.height,
+                unwrapped.texels_per_unit,
+                atlas.width,
+                atlas.height * pages
+            ));
+        }
         tracing::info!(
             "unwrapped {} meshes ({} triangles) into {} charts in {unwrap_seconds:.2} s \
              (uvunwrap stages: {})",
@@ -227,7 +251,11 @@ impl ParsedScene {
                 .collect::<Vec<_>>()
                 .join(", ")
         );
-        Ok(())
+        Ok(AtlasSpec {
+            height: atlas.height * pages,
+            pages,
+            ..atlas
+        })
     }
 
     /// Maps the file's TEXCOORD_1 into the atlas by the chosen or detected layout.

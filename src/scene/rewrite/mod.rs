@@ -318,6 +318,10 @@ fn mark_scene(json: &mut Value, scene: &Scene) -> Result<()> {
     extras.insert("relight_uv_layout".into(), json!("atlas"));
     extras.insert("relight_atlas_size".into(), json!(scene.atlas.width));
     extras.insert("relight_tile_size".into(), json!(scene.atlas.tile_size));
+    if scene.atlas.pages > 1 {
+        // TEXCOORD_1 is then the stacked atlas's: the bake must stack as many pages.
+        extras.insert("relight_atlas_pages".into(), json!(scene.atlas.pages));
+    }
     Ok(())
 }
 
