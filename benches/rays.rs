@@ -28,7 +28,7 @@ use std::path::Path;
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use relight::bake::direct_lighting::TexelSample;
+use relight::bake::ray_tracer::ShadowRay;
 use relight::bake::texel_shadows::TexelShadows;
 use relight::bake::tracer::SceneTracer;
 use relight::bake::{self, BakeOptions, DirectLighting, TexelMap};
@@ -72,12 +72,12 @@ fn direct_only() -> BakeOptions {
 /// The light samples of every `TILE_STRIDE`th tile, in the bake's order, and where each
 /// texel's samples start.
 struct RaySet {
-    samples: Vec<TexelSample>,
+    samples: Vec<ShadowRay>,
     texel_starts: Vec<usize>,
 }
 
 impl RaySet {
-    fn texels(&self) -> impl Iterator<Item = &[TexelSample]> {
+    fn texels(&self) -> impl Iterator<Item = &[ShadowRay]> {
         self.texel_starts
             .windows(2)
             .map(|w| &self.samples[w[0]..w[1]])
@@ -97,7 +97,10 @@ fn bake_rays(scene: &Scene, options: &BakeOptions) -> RaySet {
         for y in y0..(y0 + atlas.tile_size).min(atlas.height) {
             for x in x0..(x0 + atlas.tile_size).min(atlas.width) {
                 lighting.for_each_sample((y * atlas.width + x) as usize, |sample| {
-                    set.samples.push(*sample)
+                    set.samples.push(ShadowRay {
+                        ray: sample.ray,
+                        group: sample.light,
+                    })
                 });
                 set.texel_starts.push(set.samples.len());
             }
@@ -126,7 +129,7 @@ fn two_walks(tracer: &SceneTracer, set: &RaySet, objects: &mut Vec<u32>) -> Tall
 fn texel_batches(tracer: &SceneTracer, set: &RaySet, shadows: &mut TexelShadows) -> Tally {
     let mut tally = (0, 0);
     for texel in set.texels() {
-        shadows.trace(tracer, texel, |_, objects| {
+        shadows.trace(tracer, texel, &mut |_, objects| {
             tally.0 += 1;
             tally.1 += objects.len() as u64;
         });

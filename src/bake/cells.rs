@@ -33,9 +33,9 @@ use serde::{Deserialize, Serialize};
 
 use super::cell_split;
 use super::raster::{TexelMap, NO_TEXEL, NO_TRIANGLE};
+use super::ray_tracer::Tracer;
 use super::sampled_light::ShadingPoint;
 use super::sampler;
-use super::tracer::SceneTracer;
 use crate::scene::{AtlasSpec, Scene};
 
 pub const NO_CELL: u32 = u32::MAX;
@@ -180,7 +180,7 @@ pub struct CellLayout<'a> {
     /// Per covered texel, its surface points (for mapping hits onto cells).
     points: Vec<Option<TexelPoints>>,
     /// The whole scene's geometry, for visibility between surface points.
-    tracer: &'a SceneTracer,
+    tracer: &'a dyn Tracer,
     atlas: AtlasSpec,
     seed: u32,
     ray_offset: f32,
@@ -220,7 +220,7 @@ impl TexelSurface {
     /// Whether the segment between two surface points, each lifted off its surface by
     /// `offset`, is clear of all geometry (toggleable included, so the layout is the same in
     /// every state).
-    fn sees(&self, other: &TexelSurface, tracer: &SceneTracer, offset: f32) -> bool {
+    fn sees(&self, other: &TexelSurface, tracer: &dyn Tracer, offset: f32) -> bool {
         let from = self.position + self.normal * offset;
         let to = other.position + other.normal * offset;
         let span = to - from;
@@ -241,7 +241,7 @@ impl<'a> CellLayout<'a> {
     pub fn build(
         scene: &Scene,
         texels: &TexelMap,
-        tracer: &'a SceneTracer,
+        tracer: &'a dyn Tracer,
         cell_size: u32,
         seed: u32,
         ray_offset: f32,
@@ -666,7 +666,7 @@ fn fixed_point_stencil(corners: [(u32, f32); 4], own: u32) -> Stencil {
 fn texel_points(
     scene: &Scene,
     texels: &TexelMap,
-    tracer: &SceneTracer,
+    tracer: &dyn Tracer,
     offset: f32,
 ) -> Vec<Option<TexelPoints>> {
     let atlas = texels.atlas;

@@ -14,8 +14,7 @@ use rayon::prelude::*;
 use super::cell_split::UnshadowedLight;
 use super::condition::Condition;
 use super::direct_lighting::{self, DirectLighting};
-use super::texel_shadows;
-use super::tracer::SceneTracer;
+use super::ray_tracer::{ShadowRay, Tracer};
 use crate::scene::AtlasSpec;
 
 /// A term's key: (light, condition).
@@ -36,7 +35,7 @@ pub struct TileOutput {
 /// What tracing tiles needs, shared by all of them.
 pub struct TileTracer<'a> {
     pub lighting: &'a DirectLighting<'a>,
-    pub tracer: &'a SceneTracer,
+    pub tracer: &'a dyn Tracer,
     /// Per light, the toggleable object that emits it (its terms' P set).
     pub emitter_object: &'a [Option<u32>],
     pub unshadowed: UnshadowedLight,
@@ -64,7 +63,7 @@ impl TileTracer<'_> {
         let mut unshadowed = vec![0.0f32; (size * size) as usize];
         let mut entries: Vec<TexelEntry> = Vec::new();
         let mut samples: Vec<direct_lighting::TexelSample> = Vec::new();
-        let mut shadows = texel_shadows::TexelShadows::default();
+        let mut shadow_rays: Vec<ShadowRay> = Vec::new();
         let mut rays = 0u64;
         for local_y in 0..size {
             for local_x in 0..size {
@@ -85,7 +84,13 @@ impl TileTracer<'_> {
                 }
                 unshadowed[(local_y * size + local_x) as usize] =
                     UnshadowedLight::luminance(unshadowed_sum);
-                shadows.trace(self.tracer, &samples, |sample, hits| {
+                shadow_rays.clear();
+                shadow_rays.extend(samples.iter().map(|sample| ShadowRay {
+                    ray: sample.ray,
+                    group: sample.light,
+                }));
+                self.tracer.shadow_batch(&shadow_rays, &mut |index, hits| {
+                    let sample = &samples[index];
                     let present: &[u32] = match &self.emitter_object[sample.light as usize] {
                         Some(object) => std::slice::from_ref(object),
                         None => &[],

@@ -25,7 +25,7 @@ use rayon::prelude::*;
 use super::cells::{CellField, CellLayout, Landing};
 use super::condition::Condition;
 use super::raster::{TexelMap, NO_TEXEL};
-use super::tracer::{ObjectHit, SceneTracer};
+use super::ray_tracer::Tracer;
 use super::BakeOptions;
 use crate::scene::Scene;
 
@@ -127,7 +127,7 @@ pub struct CellOutput {
 pub struct CellRays<'a> {
     pub scene: &'a Scene,
     pub texels: &'a TexelMap,
-    pub tracer: &'a SceneTracer,
+    pub tracer: &'a dyn Tracer,
     pub layout: &'a CellLayout<'a>,
     pub samples: u32,
 }
@@ -244,22 +244,19 @@ type CellCandidates = (Vec<(u32, Condition, u32)>, IndirectStats);
 fn cell_candidates(
     scene: &Scene,
     texels: &TexelMap,
-    tracer: &SceneTracer,
+    tracer: &dyn Tracer,
     layout: &CellLayout,
     cell: u32,
     samples: u32,
 ) -> CellCandidates {
     let mut found: Vec<(u32, Condition)> = Vec::new();
-    let mut hits: Vec<ObjectHit> = Vec::new();
     let mut stats = IndirectStats::default();
-    for j in 0..samples {
-        let Some(ray) = layout.bounce_ray(scene, texels, cell, j) else {
-            continue;
-        };
-        stats.bounce_rays += 1;
-        let fixed = tracer.static_closest(ray);
-        let before = fixed.map_or(f32::INFINITY, |hit| hit.t);
-        tracer.toggleable_first_hits(ray, before, &mut hits);
+    let rays: Vec<obvhs::ray::Ray> = (0..samples)
+        .filter_map(|j| layout.bounce_ray(scene, texels, cell, j))
+        .collect();
+    stats.bounce_rays = rays.len() as u64;
+    tracer.bounce_batch(&rays, &mut |index, fixed, hits| {
+        let ray = rays[index];
         // The first hit with every object shown: the nearest toggleable one, else the fixed.
         match hits.first().map(|h| h.hit).or(fixed) {
             None => stats.escaped += 1,
@@ -274,7 +271,7 @@ fn cell_candidates(
             },
         }
         let mut passed: Vec<u32> = Vec::with_capacity(hits.len());
-        for object_hit in &hits {
+        for object_hit in hits {
             let source = layout.hit_cell(
                 scene,
                 texels,
@@ -307,7 +304,7 @@ fn cell_candidates(
                 ));
             }
         }
-    }
+    });
     stats.candidates = found.len() as u64;
     found.sort_unstable();
     let mut merged: Vec<(u32, Condition, u32)> = Vec::with_capacity(found.len());

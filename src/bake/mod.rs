@@ -21,6 +21,7 @@ pub mod indirect;
 pub mod object_bounds;
 pub mod raster;
 pub mod ray_spawn;
+pub mod ray_tracer;
 pub mod rebake;
 pub mod sampled_light;
 pub mod sampler;
@@ -392,7 +393,7 @@ pub fn bake_timed(
     let mut timings = BakeTimings::default();
     let texels = TexelMap::build(scene, options);
     timings.texel_map = split();
-    let tracer = SceneTracer::new(scene);
+    let tracer = Box::new(SceneTracer::new(scene));
     timings.bvh = split();
     let plan = Plan::from_parts(scene, options, texels, tracer);
     let lighting = plan.lighting();
@@ -423,7 +424,8 @@ pub struct Plan<'a> {
     pub scene: &'a Scene,
     pub options: &'a BakeOptions,
     pub texels: TexelMap,
-    pub tracer: SceneTracer,
+    /// The geometry's tracer (the BVHs, `SceneTracer`, unless `with_tracer` chose another).
+    pub tracer: Box<dyn ray_tracer::Tracer>,
     /// Per light, the toggleable object that emits it (an emissive toggleable mesh).
     pub emitter_object: Vec<Option<u32>>,
 }
@@ -431,15 +433,25 @@ pub struct Plan<'a> {
 impl<'a> Plan<'a> {
     pub fn new(scene: &'a Scene, options: &'a BakeOptions) -> Plan<'a> {
         let texels = TexelMap::build(scene, options);
-        let tracer = SceneTracer::new(scene);
+        let tracer = Box::new(SceneTracer::new(scene));
         Plan::from_parts(scene, options, texels, tracer)
+    }
+
+    /// A plan tracing through `tracer` (any implementation of `ray_tracer::Tracer` over the
+    /// scene's geometry) instead of the BVHs.
+    pub fn with_tracer(
+        scene: &'a Scene,
+        options: &'a BakeOptions,
+        tracer: Box<dyn ray_tracer::Tracer>,
+    ) -> Plan<'a> {
+        Plan::from_parts(scene, options, TexelMap::build(scene, options), tracer)
     }
 
     fn from_parts(
         scene: &'a Scene,
         options: &'a BakeOptions,
         texels: TexelMap,
-        tracer: SceneTracer,
+        tracer: Box<dyn ray_tracer::Tracer>,
     ) -> Plan<'a> {
         let emitter_object = scene
             .lights
@@ -474,7 +486,7 @@ impl<'a> Plan<'a> {
     ) -> Vec<TileOutput> {
         direct_tiles::TileTracer {
             lighting,
-            tracer: &self.tracer,
+            tracer: self.tracer.as_ref(),
             emitter_object: &self.emitter_object,
             unshadowed: cell_split::UnshadowedLight::new(self.scene),
         }
@@ -487,7 +499,7 @@ impl<'a> Plan<'a> {
         CellLayout::build(
             self.scene,
             &self.texels,
-            &self.tracer,
+            self.tracer.as_ref(),
             self.options.indirect_cell,
             self.options.seed,
             lighting.ray_offset,
@@ -508,7 +520,7 @@ impl<'a> Plan<'a> {
         indirect::CellRays {
             scene: self.scene,
             texels: &self.texels,
-            tracer: &self.tracer,
+            tracer: self.tracer.as_ref(),
             layout,
             samples: self.options.indirect_samples,
         }

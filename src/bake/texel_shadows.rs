@@ -8,8 +8,8 @@
 //! samples are traced and handed on in their own order, so what the bake sums is summed as
 //! before, bit for bit.
 
-use super::direct_lighting::TexelSample;
 use super::object_bounds::{Bounds, NearBoxes};
+use super::ray_tracer::ShadowRay;
 use super::tracer::SceneTracer;
 
 /// Buffers reused from texel to texel (no allocation per ray).
@@ -23,19 +23,20 @@ pub struct TexelShadows {
 }
 
 impl TexelShadows {
-    /// Traces `samples` (one texel's, in order); calls `visit` with each sample that static
-    /// geometry does not block and the toggleable objects on its segment (sorted, no repeats).
+    /// Traces `samples` (one texel's, in order; a group per light); calls `visit` with the
+    /// index of each segment that static geometry does not block and the toggleable objects
+    /// on it (sorted, no repeats).
     pub fn trace(
         &mut self,
         tracer: &SceneTracer,
-        samples: &[TexelSample],
-        mut visit: impl FnMut(&TexelSample, &[u32]),
+        samples: &[ShadowRay],
+        visit: &mut dyn FnMut(usize, &[u32]),
     ) {
         for region in &mut self.regions {
             *region = Bounds::EMPTY;
         }
         for sample in samples {
-            let light = sample.light as usize;
+            let light = sample.group as usize;
             if light >= self.regions.len() {
                 self.regions.resize(light + 1, Bounds::EMPTY);
             }
@@ -46,10 +47,10 @@ impl TexelShadows {
         for (region, near) in self.regions.iter().zip(&mut self.near) {
             tracer.toggleables_near(region, near);
         }
-        for sample in samples {
-            let near = &self.near[sample.light as usize];
+        for (index, sample) in samples.iter().enumerate() {
+            let near = &self.near[sample.group as usize];
             if tracer.shadow_condition_near(sample.ray, near, &mut self.objects) {
-                visit(sample, &self.objects);
+                visit(index, &self.objects);
             }
         }
     }

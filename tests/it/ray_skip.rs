@@ -9,7 +9,7 @@ use glam::Vec3A;
 use obvhs::ray::Ray;
 use relight::bake::direct_lighting::TexelSample;
 use relight::bake::object_bounds::{Bounds, NearBoxes};
-use relight::bake::texel_shadows::TexelShadows;
+use relight::bake::ray_tracer::{ShadowRay, Tracer};
 use relight::bake::tracer::SceneTracer;
 use relight::bake::{DirectLighting, TexelMap};
 use relight_scenegen::{quad_facing, toggleable_extras, SceneBuilder, Transform};
@@ -39,7 +39,6 @@ fn check_scene(path: &str, atlas_size: u32) -> Checked {
     let texels = TexelMap::build(&scene, &options);
     let lighting = DirectLighting::new(&scene, &texels, &options);
     let tracer = SceneTracer::new(&scene);
-    let mut shadows = TexelShadows::default();
     let mut samples: Vec<TexelSample> = Vec::new();
     let mut checked = Checked {
         samples: 0,
@@ -60,8 +59,18 @@ fn check_scene(path: &str, atlas_size: u32) -> Checked {
             .iter()
             .filter_map(|s| two_walks(&tracer, s.ray).map(|objects| key(s, &objects)))
             .collect();
+        // Through the bake's interface (`Tracer::shadow_batch`, the BVH's texel batches).
+        let rays: Vec<ShadowRay> = samples
+            .iter()
+            .map(|s| ShadowRay {
+                ray: s.ray,
+                group: s.light,
+            })
+            .collect();
         let mut got = Vec::new();
-        shadows.trace(&tracer, &samples, |s, objects| got.push(key(s, objects)));
+        Tracer::shadow_batch(&tracer, &rays, &mut |i, objects| {
+            got.push(key(&samples[i], objects))
+        });
         assert_eq!(got, expected, "{path}: texel {texel}");
         checked.crossings += expected.iter().map(|e| e.3.len()).sum::<usize>();
         checked.samples += samples.len();

@@ -359,3 +359,93 @@ fn the_unshadowed_light_summed_in_the_direct_pass_is_the_cut_criterions_own() {
         );
     }
 }
+
+/// A tracer of our own behind the bake's interface: the BVHs, counting the batches.
+struct CountingTracer {
+    inner: relight::bake::tracer::SceneTracer,
+    shadow_batches: std::sync::atomic::AtomicU64,
+    bounce_rays: std::sync::atomic::AtomicU64,
+}
+
+impl relight::bake::ray_tracer::Tracer for CountingTracer {
+    fn shadow_batch(
+        &self,
+        batch: &[relight::bake::ray_tracer::ShadowRay],
+        visit: &mut dyn FnMut(usize, &[u32]),
+    ) {
+        self.shadow_batches
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        self.inner.shadow_batch(batch, visit)
+    }
+
+    fn bounce_batch(
+        &self,
+        rays: &[obvhs::ray::Ray],
+        visit: &mut relight::bake::ray_tracer::BounceVisit,
+    ) {
+        self.bounce_rays
+            .fetch_add(rays.len() as u64, std::sync::atomic::Ordering::Relaxed);
+        self.inner.bounce_batch(rays, visit)
+    }
+
+    fn any_blocked(&self, ray: obvhs::ray::Ray) -> bool {
+        relight::bake::ray_tracer::Tracer::any_blocked(&self.inner, ray)
+    }
+}
+
+#[test]
+fn every_ray_of_a_bake_goes_through_the_tracer_interface() {
+    use std::sync::atomic::Ordering;
+    let scene = load_scene(&repo_path("scenes/cornell.gltf"), &overrides(64, 16)).expect("loads");
+    let options = BakeOptions {
+        bounces: 2,
+        ..fast_options()
+    };
+    let tracer = std::sync::Arc::new(CountingTracer {
+        inner: relight::bake::tracer::SceneTracer::new(&scene),
+        shadow_batches: Default::default(),
+        bounce_rays: Default::default(),
+    });
+    struct Shared(std::sync::Arc<CountingTracer>);
+    impl relight::bake::ray_tracer::Tracer for Shared {
+        fn shadow_batch(
+            &self,
+            batch: &[relight::bake::ray_tracer::ShadowRay],
+            visit: &mut dyn FnMut(usize, &[u32]),
+        ) {
+            self.0.shadow_batch(batch, visit)
+        }
+        fn bounce_batch(
+            &self,
+            rays: &[obvhs::ray::Ray],
+            visit: &mut relight::bake::ray_tracer::BounceVisit,
+        ) {
+            self.0.bounce_batch(rays, visit)
+        }
+        fn any_blocked(&self, ray: obvhs::ray::Ray) -> bool {
+            self.0.any_blocked(ray)
+        }
+    }
+    let plan = Plan::with_tracer(&scene, &options, Box::new(Shared(tracer.clone())));
+    let lighting = plan.lighting();
+    let tiles: Vec<u32> = (0..scene.atlas.tile_count() as u32).collect();
+    let traced = plan.trace_tiles(&lighting, &tiles, &|_| {});
+    let layout = plan.layout(
+        &lighting,
+        &relight::bake::direct_tiles::unshadowed_map(scene.atlas, &traced),
+    );
+    let cells: Vec<u32> = (0..layout.field.cell_count() as u32).collect();
+    let cell_outputs = plan.trace_cells(&layout, &cells, 1, &|_| {});
+    let through_ours = plan.assemble(traced, Some((layout, cell_outputs)));
+    let whole = bake::bake(&scene, &options, &|_| {});
+    assert!(
+        through_ours == whole,
+        "the bake through another tracer differs"
+    );
+    assert!(tracer.shadow_batches.load(Ordering::Relaxed) > 0);
+    assert_eq!(
+        tracer.bounce_rays.load(Ordering::Relaxed),
+        whole.report.bounce_rays,
+        "every bounce ray went through bounce_batch"
+    );
+}
