@@ -36,10 +36,15 @@ pub struct SceneArgs {
     #[arg(long)]
     uv: Option<UvSource>,
     /// Texel density of unwrapped meshes, in texels per scene unit, the same everywhere
-    /// (default: the highest at which every chart fits the atlas). Refused, naming the
-    /// density that fits, if it does not fit.
+    /// (default: the highest at which every chart fits one page). Charts that do not fit
+    /// one page at it go on as many pages as they need; refused, naming the density that
+    /// fits, if one chart is larger than a page.
     #[arg(long, value_name = "TEXELS")]
     texels_per_unit: Option<f32>,
+    /// Lay unwrapped meshes out on K atlas pages of --atlas-size², at the highest texel
+    /// density that fits K pages (instead of the highest that fits one).
+    #[arg(long, value_name = "K", conflicts_with = "texels_per_unit")]
+    pages: Option<u32>,
 }
 
 impl SceneArgs {
@@ -56,6 +61,7 @@ impl SceneArgs {
             uv_layout: self.uv_layout,
             uv: self.uv,
             texels_per_unit: self.texels_per_unit,
+            pages: self.pages,
         }
     }
 }

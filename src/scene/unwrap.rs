@@ -148,6 +148,7 @@ pub fn unwrap(
     atlas: AtlasSpec,
     padding: u32,
     texels_per_unit: Option<f32>,
+    asked_pages: Option<u32>,
 ) -> Result<Unwrapped, SceneError> {
     let welded: Vec<Welded> = meshes.iter().map(weld).collect();
     let inputs: Vec<uvunwrap::MeshInput> = meshes
@@ -177,8 +178,23 @@ pub fn unwrap(
     let stages = StageClock::default();
     let generated = match texels_per_unit {
         None => {
-            uvunwrap::generate_with_progress(&inputs, &options(highest), |p| stages.saw(p.stage))
-                .map_err(unwrap_error)?
+            let one_page = uvunwrap::generate_with_progress(&inputs, &options(highest), |p| {
+                stages.saw(p.stage)
+            })
+            .map_err(unwrap_error)?;
+            match asked_pages {
+                Some(pages) if pages > 1 => {
+                    pages_fit(atlas, pages, padding, &names())?;
+                    densest_on_pages(pages, one_page, |density| {
+                        let fixed = uvunwrap::Density::Fixed {
+                            texels_per_unit: density,
+                            page_size: Some(page_size),
+                        };
+                        uvunwrap::generate(&inputs, &options(fixed)).ok()
+                    })
+                }
+                _ => one_page,
+            }
         }
         Some(asked) => {
             validate_texels_per_unit(asked)?;
@@ -207,7 +223,8 @@ pub fn unwrap(
             }
         }
     };
-    let pages = generated.page_count.max(1);
+    // `--pages K` asks for K pages even when the densest layout that fits leaves one empty.
+    let pages = generated.page_count.max(asked_pages.unwrap_or(1)).max(1);
     pages_fit(atlas, pages, padding, &names())?;
     // uvunwrap's UVs are page coordinates; the page may be cropped below the atlas's page.
     // Page p of K is rows [p·N, (p + 1)·N) of the stacked atlas: v = (p + v_page·h/N) / K.
@@ -243,6 +260,34 @@ pub fn unwrap(
         utilization: generated.utilization,
         stage_seconds: stages.seconds(),
     })
+}
+
+/// Steps of the search for the densest layout on K pages: the density is known within
+/// 2⁻⁸ of the bracket after them.
+const PAGE_DENSITY_STEPS: u32 = 8;
+
+/// The densest layout that `layout(density)` fits on at most `pages` pages, bisecting
+/// between `one_page`'s density (which fits one page) and √K times it (K pages hold K times
+/// the texels, so a density that much higher cannot fit them with padding to spare).
+fn densest_on_pages(
+    pages: u32,
+    one_page: uvunwrap::Atlas,
+    layout: impl Fn(f32) -> Option<uvunwrap::Atlas>,
+) -> uvunwrap::Atlas {
+    let mut low = one_page.texels_per_unit;
+    let mut high = low * (pages as f32).sqrt();
+    let mut best = one_page;
+    for _ in 0..PAGE_DENSITY_STEPS {
+        let middle = 0.5 * (low + high);
+        match layout(middle) {
+            Some(output) if output.page_count <= pages => {
+                low = middle;
+                best = output;
+            }
+            _ => high = middle,
+        }
+    }
+    best
 }
 
 /// The most pages an atlas may have.
@@ -355,8 +400,8 @@ mod tests {
     #[test]
     fn a_cube_unwraps_into_the_atlas_with_area_everywhere_and_the_same_twice() {
         let atlas = AtlasSpec::new(128, 128, 32);
-        let first = unwrap(&[cube()], atlas, 2, None).expect("unwraps");
-        let second = unwrap(&[cube()], atlas, 2, None).expect("unwraps");
+        let first = unwrap(&[cube()], atlas, 2, None, None).expect("unwraps");
+        let second = unwrap(&[cube()], atlas, 2, None, None).expect("unwraps");
         assert_eq!(first.uvs, second.uvs);
         assert_eq!(first.uvs[0].len(), 12);
         for uv in &first.uvs[0] {
@@ -385,7 +430,8 @@ mod tests {
             normals: vec![[Vec3::Y; 3]],
             existing_uvs: None,
         };
-        let unwrapped = unwrap(&[cube(), empty, degenerate], atlas, 1, None).expect("unwraps");
+        let unwrapped =
+            unwrap(&[cube(), empty, degenerate], atlas, 1, None, None).expect("unwraps");
         assert_eq!(unwrapped.uvs[1].len(), 0);
         assert_eq!(unwrapped.uvs[2].len(), 1);
         assert!(unwrapped.uvs[2][0]
@@ -396,9 +442,9 @@ mod tests {
     #[test]
     fn a_fixed_density_is_kept_and_one_too_high_names_the_density_that_fits() {
         let atlas = AtlasSpec::new(128, 128, 32);
-        let highest = unwrap(&[cube()], atlas, 2, None).expect("unwraps");
+        let highest = unwrap(&[cube()], atlas, 2, None, None).expect("unwraps");
         let half = highest.texels_per_unit / 2.0;
-        let fixed = unwrap(&[cube()], atlas, 2, Some(half)).expect("half the density fits");
+        let fixed = unwrap(&[cube()], atlas, 2, Some(half), None).expect("half the density fits");
         assert_eq!(fixed.texels_per_unit, half);
         // A unit cube's face is 1 × 1 units: at `half` texels per unit it spans `half` texels.
         let side = (fixed.uvs[0][0][1] - fixed.uvs[0][0][0]).length() * 128.0;
@@ -406,9 +452,13 @@ mod tests {
             (side - half).abs() < 0.01 * half,
             "{side} texels for {half}"
         );
-        let Err(SceneError::Layout(message)) =
-            unwrap(&[cube()], atlas, 2, Some(highest.texels_per_unit * 4.0))
-        else {
+        let Err(SceneError::Layout(message)) = unwrap(
+            &[cube()],
+            atlas,
+            2,
+            Some(highest.texels_per_unit * 4.0),
+            None,
+        ) else {
             panic!("four times the highest density fits");
         };
         assert!(
@@ -416,7 +466,10 @@ mod tests {
             "{message}"
         );
         for bad in [0.0, -1.0, f32::NAN, f32::INFINITY] {
-            assert!(unwrap(&[cube()], atlas, 2, Some(bad)).is_err(), "{bad}");
+            assert!(
+                unwrap(&[cube()], atlas, 2, Some(bad), None).is_err(),
+                "{bad}"
+            );
         }
     }
 

@@ -291,3 +291,66 @@ fn compose_writes_one_page_and_a_one_page_bake_records_no_pages() {
         "a one-page manifest names pages"
     );
 }
+
+#[test]
+fn pages_asked_for_take_the_densest_layout_that_fits_them() {
+    let path = repo_path("scenes/cornell.gltf");
+    let asked = |pages: Option<u32>| SceneOverrides {
+        atlas_size: Some(128),
+        tile_size: Some(16),
+        uv: Some(UvSource::Auto),
+        pages,
+        ..SceneOverrides::default()
+    };
+    let one = load_scene(&path, &asked(None)).expect("one page");
+    let three = load_scene(&path, &asked(Some(3))).expect("three pages");
+    assert_eq!((one.atlas.pages, three.atlas.pages), (1, 3));
+    assert_eq!(three.atlas.height, 3 * 128);
+    let density = |scene: &Scene| {
+        scene
+            .report
+            .unwrap
+            .as_ref()
+            .expect("unwrapped")
+            .texels_per_unit
+    };
+    // Three pages hold up to three times the texels: the density rises, by at most √3.
+    let ratio = density(&three) / density(&one);
+    assert!(
+        ratio > 1.2 && ratio <= 3f32.sqrt() + 1e-3,
+        "density {} on 3 pages against {} on one",
+        density(&three),
+        density(&one)
+    );
+    // And the layout on three pages really is denser: more covered texels.
+    let covered = |scene: &Scene| {
+        let texels = bake::TexelMap::build(scene, &fast_options());
+        texels.owner_mesh.iter().filter(|&&m| m != u32::MAX).count()
+    };
+    assert!(covered(&three) > covered(&one));
+    for bad in [Some(0), Some(65)] {
+        let error = load_scene(&path, &asked(bad)).expect_err("refused");
+        assert!(error.to_string().contains("--pages"), "{error}");
+    }
+    let both = SceneOverrides {
+        texels_per_unit: Some(10.0),
+        ..asked(Some(2))
+    };
+    let error = load_scene(&path, &both).expect_err("refused");
+    assert!(error.to_string().contains("give one"), "{error}");
+    // File UVs are not unwrapped: --pages is noted as not used.
+    let file_uvs = load_scene(
+        &path,
+        &SceneOverrides {
+            pages: Some(2),
+            ..SceneOverrides::default()
+        },
+    )
+    .expect("loads");
+    assert_eq!(file_uvs.atlas.pages, 1);
+    assert!(file_uvs
+        .report
+        .notes
+        .iter()
+        .any(|n| n.contains("--pages applies to unwrapped meshes")));
+}

@@ -71,6 +71,20 @@ impl ParsedScene {
         if let Some(density) = overrides.texels_per_unit {
             unwrap::validate_texels_per_unit(density)?;
         }
+        match overrides.pages {
+            Some(pages) if pages == 0 || pages > unwrap::MAX_PAGES => {
+                return Err(SceneError::InvalidAtlas(format!(
+                    "--pages {pages} is outside 1..={}",
+                    unwrap::MAX_PAGES
+                )))
+            }
+            Some(_) if overrides.texels_per_unit.is_some() => {
+                return Err(SceneError::InvalidAtlas(
+                    "--pages and --texels-per-unit each choose the density: give one".into(),
+                ))
+            }
+            _ => {}
+        }
         let to_unwrap: Vec<bool> = match overrides.uv {
             Some(UvSource::Auto) => vec![true; self.meshes.len()],
             _ => {
@@ -99,12 +113,16 @@ impl ParsedScene {
                 _ => atlas,
             };
             self.place_file_uvs(atlas, overrides.uv_layout)?;
-            if overrides.texels_per_unit.is_some() {
-                self.report.notes.push(
-                    "--texels-per-unit applies to unwrapped meshes and no mesh was unwrapped; \
-                     it is not used"
-                        .to_string(),
-                );
+            for (flag, given) in [
+                ("--texels-per-unit", overrides.texels_per_unit.is_some()),
+                ("--pages", overrides.pages.is_some()),
+            ] {
+                if given {
+                    self.report.notes.push(format!(
+                        "{flag} applies to unwrapped meshes and no mesh was unwrapped; it is \
+                         not used"
+                    ));
+                }
             }
             atlas
         };
@@ -157,6 +175,7 @@ impl ParsedScene {
             atlas,
             unwrap::chart_padding(atlas.width),
             overrides.texels_per_unit,
+            overrides.pages,
         )?;
         let unwrap_seconds = started.elapsed().as_secs_f64();
         let triangle_count: usize = inputs.iter().map(|input| input.positions.len()).sum();

@@ -62,6 +62,10 @@ pub struct SceneOverrides {
     /// fits the atlas). Left out of the record when `None`, like `uv`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub texels_per_unit: Option<f32>,
+    /// `--pages K`: unwrapped meshes on K pages at the highest density that fits them
+    /// (`None`: one page, or as many as `texels_per_unit` needs). Left out when `None`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pages: Option<u32>,
 }
 
 /// Reads `path` and lays it out in its atlas, both with `overrides`.
