@@ -125,7 +125,7 @@ pub fn run_merge(dirs: &[PathBuf], output: &Path) -> Result<()> {
         .validate()
         .map_err(anyhow::Error::msg)
         .with_context(|| format!("{}: the recorded bake options", first.path.display()))?;
-    let limits = limits(&scene);
+    let limits = ShardLimits::of(&scene);
     let mut direct: Vec<DirectShard> = Vec::new();
     let mut bounce: Vec<BounceShard> = Vec::new();
     for path in &paths {
@@ -167,7 +167,7 @@ fn read_light(
             dir.display()
         );
     }
-    let limits = limits(scene);
+    let limits = ShardLimits::of(scene);
     let mut shards = Vec::new();
     for path in shard_file::shard_paths(&[dir.to_path_buf()])? {
         let file = ShardFile::open(&path)?;
@@ -203,15 +203,4 @@ fn check_same_bake(file: &ShardFile, first: &ShardFile) -> Result<()> {
         );
     }
     Ok(())
-}
-
-fn limits(scene: &Scene) -> ShardLimits {
-    let atlas = scene.atlas;
-    ShardLimits {
-        lights: scene.lights.len() as u32,
-        objects: scene.objects.len() as u32,
-        tiles: atlas.tile_count() as u32,
-        tile_texels: (atlas.tile_size * atlas.tile_size) as usize,
-        atlas_texels: atlas.texel_count() as u32,
-    }
 }

@@ -100,6 +100,20 @@ pub struct ShardLimits {
     pub atlas_texels: u32,
 }
 
+impl ShardLimits {
+    /// The limits of `scene`'s shards.
+    pub fn of(scene: &crate::scene::Scene) -> ShardLimits {
+        let atlas = scene.atlas;
+        ShardLimits {
+            lights: scene.lights.len() as u32,
+            objects: scene.objects.len() as u32,
+            tiles: atlas.tile_count() as u32,
+            tile_texels: (atlas.tile_size * atlas.tile_size) as usize,
+            atlas_texels: atlas.texel_count() as u32,
+        }
+    }
+}
+
 /// The file name of a shard: `direct-I-of-N.shard`.
 pub fn file_name(stage: Stage, spec: ShardSpec) -> String {
     format!(

@@ -4,8 +4,9 @@
 //! truncated, of another scene or of other options is refused by name, and nothing is left
 //! at the output path.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
 
 use relight::bake::shard::{self, ShardSpec};
 use relight::bake::{self, BakeOptions, Plan};
@@ -14,23 +15,7 @@ use relight::store::reuse::scene_record;
 use relight::store::shard_file::{self, ShardFile, ShardLimits, Stage};
 use relight::store::{self};
 
-use crate::support::{fast_options, repo_path, run_relight, temp_dir};
-
-/// Every file of a bake directory, name → bytes.
-fn directory_bytes(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-    std::fs::read_dir(dir)
-        .expect("a bake directory")
-        .map(|entry| {
-            let path = entry.expect("an entry").path();
-            let name = path
-                .file_name()
-                .expect("a name")
-                .to_string_lossy()
-                .to_string();
-            (name, std::fs::read(&path).expect("a file"))
-        })
-        .collect()
-}
+use crate::support::{assert_same_bake, fast_options, repo_path, run_relight, temp_dir};
 
 fn overrides(atlas_size: u32, tile_size: u32) -> SceneOverrides {
     SceneOverrides {
@@ -64,7 +49,7 @@ fn assert_merge_is_the_bake(scene_file: &str, options: &BakeOptions, atlas: u32,
         shard_file::write_direct(&shard_dir, &traced, &record, options, scene.atlas)
             .expect("direct shard written");
     }
-    let limits = limits_of(&scene);
+    let limits = ShardLimits::of(&scene);
     let files = shard_file::shard_paths(std::slice::from_ref(&shard_dir)).expect("listed");
     let light: Vec<_> = files
         .iter()
@@ -92,27 +77,11 @@ fn assert_merge_is_the_bake(scene_file: &str, options: &BakeOptions, atlas: u32,
     let merged = shard::merge(&plan, direct, bounce).expect("merged");
     let merged_dir = dir.path().join("merged.bake");
     store::save(&merged, record, &merged_dir).expect("saved");
-    let (expected, found) = (directory_bytes(&whole), directory_bytes(&merged_dir));
-    assert_eq!(
-        expected.keys().collect::<Vec<_>>(),
-        found.keys().collect::<Vec<_>>()
+    assert_same_bake(
+        &whole,
+        &merged_dir,
+        &format!("{scene_file} merged from {shards} shards against the one-machine bake"),
     );
-    for (name, bytes) in &expected {
-        assert!(
-            found[name] == *bytes,
-            "{scene_file} in {shards} shards: {name} differs from the one-machine bake"
-        );
-    }
-}
-
-fn limits_of(scene: &relight::scene::Scene) -> ShardLimits {
-    ShardLimits {
-        lights: scene.lights.len() as u32,
-        objects: scene.objects.len() as u32,
-        tiles: scene.atlas.tile_count() as u32,
-        tile_texels: (scene.atlas.tile_size * scene.atlas.tile_size) as usize,
-        atlas_texels: scene.atlas.texel_count() as u32,
-    }
 }
 
 #[test]
@@ -243,7 +212,7 @@ fn the_command_line_merges_a_sharded_bake_and_refuses_a_bad_set_by_name() {
         "16",
     ]);
     assert!(baked.status.success(), "{}", stderr(&baked));
-    assert_eq!(directory_bytes(&whole), directory_bytes(&output));
+    assert_same_bake(&whole, &output, "merged on the command line");
 
     let refused = |dirs: &[&Path], cause: &str| {
         let target = dir.path().join("refused.bake");
@@ -363,8 +332,8 @@ fn the_unshadowed_light_summed_in_the_direct_pass_is_the_cut_criterions_own() {
 /// A tracer of our own behind the bake's interface: the BVHs, counting the batches.
 struct CountingTracer {
     inner: relight::bake::tracer::SceneTracer,
-    shadow_batches: std::sync::atomic::AtomicU64,
-    bounce_rays: std::sync::atomic::AtomicU64,
+    shadow_batches: Arc<AtomicU64>,
+    bounce_rays: Arc<AtomicU64>,
 }
 
 impl relight::bake::ray_tracer::Tracer for CountingTracer {
@@ -373,8 +342,7 @@ impl relight::bake::ray_tracer::Tracer for CountingTracer {
         batch: &[relight::bake::ray_tracer::ShadowRay],
         visit: &mut dyn FnMut(usize, &[u32]),
     ) {
-        self.shadow_batches
-            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        self.shadow_batches.fetch_add(1, Ordering::Relaxed);
         self.inner.shadow_batch(batch, visit)
     }
 
@@ -384,7 +352,7 @@ impl relight::bake::ray_tracer::Tracer for CountingTracer {
         visit: &mut relight::bake::ray_tracer::BounceVisit,
     ) {
         self.bounce_rays
-            .fetch_add(rays.len() as u64, std::sync::atomic::Ordering::Relaxed);
+            .fetch_add(rays.len() as u64, Ordering::Relaxed);
         self.inner.bounce_batch(rays, visit)
     }
 
@@ -395,38 +363,18 @@ impl relight::bake::ray_tracer::Tracer for CountingTracer {
 
 #[test]
 fn every_ray_of_a_bake_goes_through_the_tracer_interface() {
-    use std::sync::atomic::Ordering;
     let scene = load_scene(&repo_path("scenes/cornell.gltf"), &overrides(64, 16)).expect("loads");
     let options = BakeOptions {
         bounces: 2,
         ..fast_options()
     };
-    let tracer = std::sync::Arc::new(CountingTracer {
+    let (shadow_batches, bounce_rays) = (Arc::new(AtomicU64::new(0)), Arc::new(AtomicU64::new(0)));
+    let tracer = CountingTracer {
         inner: relight::bake::tracer::SceneTracer::new(&scene),
-        shadow_batches: Default::default(),
-        bounce_rays: Default::default(),
-    });
-    struct Shared(std::sync::Arc<CountingTracer>);
-    impl relight::bake::ray_tracer::Tracer for Shared {
-        fn shadow_batch(
-            &self,
-            batch: &[relight::bake::ray_tracer::ShadowRay],
-            visit: &mut dyn FnMut(usize, &[u32]),
-        ) {
-            self.0.shadow_batch(batch, visit)
-        }
-        fn bounce_batch(
-            &self,
-            rays: &[obvhs::ray::Ray],
-            visit: &mut relight::bake::ray_tracer::BounceVisit,
-        ) {
-            self.0.bounce_batch(rays, visit)
-        }
-        fn any_blocked(&self, ray: obvhs::ray::Ray) -> bool {
-            self.0.any_blocked(ray)
-        }
-    }
-    let plan = Plan::with_tracer(&scene, &options, Box::new(Shared(tracer.clone())));
+        shadow_batches: shadow_batches.clone(),
+        bounce_rays: bounce_rays.clone(),
+    };
+    let plan = Plan::with_tracer(&scene, &options, Box::new(tracer));
     let lighting = plan.lighting();
     let tiles: Vec<u32> = (0..scene.atlas.tile_count() as u32).collect();
     let traced = plan.trace_tiles(&lighting, &tiles, &|_| {});
@@ -442,9 +390,9 @@ fn every_ray_of_a_bake_goes_through_the_tracer_interface() {
         through_ours == whole,
         "the bake through another tracer differs"
     );
-    assert!(tracer.shadow_batches.load(Ordering::Relaxed) > 0);
+    assert!(shadow_batches.load(Ordering::Relaxed) > 0);
     assert_eq!(
-        tracer.bounce_rays.load(Ordering::Relaxed),
+        bounce_rays.load(Ordering::Relaxed),
         whole.report.bounce_rays,
         "every bounce ray went through bounce_batch"
     );

@@ -8,26 +8,9 @@
 //!
 //! (`.ci/run` does this.)
 
-use std::collections::BTreeMap;
-use std::path::Path;
 use std::process::Command;
 
-use crate::support::{repo_path, temp_dir};
-
-fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-    std::fs::read_dir(dir)
-        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
-        .map(|entry| {
-            let path = entry.expect("an entry").path();
-            let name = path
-                .file_name()
-                .expect("a name")
-                .to_string_lossy()
-                .to_string();
-            (name, std::fs::read(&path).expect("a file"))
-        })
-        .collect()
-}
+use crate::support::{assert_same_bake, repo_path, temp_dir};
 
 #[test]
 #[ignore = "needs a Slurm cluster: deploy/slurm/local-cluster.sh start, then --ignored"]
@@ -92,15 +75,9 @@ fn gallery_baked_as_slurm_shards_is_the_one_machine_bake() {
         "{}",
         String::from_utf8_lossy(&baked.stderr)
     );
-    let (expected, found) = (files(&whole), files(&sharded));
-    assert_eq!(
-        expected.keys().collect::<Vec<_>>(),
-        found.keys().collect::<Vec<_>>()
+    assert_same_bake(
+        &whole,
+        &sharded,
+        "baked through Slurm against the one-machine bake",
     );
-    for (name, bytes) in &expected {
-        assert!(
-            found[name] == *bytes,
-            "{name} differs from the one-machine bake"
-        );
-    }
 }

@@ -208,3 +208,34 @@ pub fn run_relight<S: AsRef<std::ffi::OsStr>>(
         .output()
         .expect("run relight")
 }
+
+/// Every file of a directory (a bake), name → bytes: two bakes are the same bake when these
+/// are equal.
+pub fn directory_bytes(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|entry| {
+            let path = entry.expect("an entry").path();
+            let name = path
+                .file_name()
+                .expect("a name")
+                .to_string_lossy()
+                .to_string();
+            (name, std::fs::read(&path).expect("a file"))
+        })
+        .collect()
+}
+
+/// Asserts that the bake directories `expected` and `found` hold the same files, byte for
+/// byte (`what` names the comparison in the failure).
+pub fn assert_same_bake(expected: &Path, found: &Path, what: &str) {
+    let (expected, found) = (directory_bytes(expected), directory_bytes(found));
+    assert_eq!(
+        expected.keys().collect::<Vec<_>>(),
+        found.keys().collect::<Vec<_>>(),
+        "{what}: other files"
+    );
+    for (name, bytes) in &expected {
+        assert!(found[name] == *bytes, "{what}: {name} differs");
+    }
+}
