@@ -48,15 +48,17 @@ pub fn detect(mesh_uv_triangles: &[Vec<[Vec2; 3]>]) -> (UvLayout, String) {
     // owner[cell] = first mesh covering the cell centre; shared counts cells claimed twice.
     let mut owner = vec![u32::MAX; DETECT_GRID * DETECT_GRID];
     let mut shared_cell = vec![false; DETECT_GRID * DETECT_GRID];
+    // seen_by[cell] = the last mesh that saw the cell: one grid for all meshes, not one
+    // cleared grid per mesh (200 000 instances would clear 3 GB).
+    let mut seen_by = vec![u32::MAX; DETECT_GRID * DETECT_GRID];
     let (mut covered, mut shared) = (0usize, 0usize);
     for (mesh, triangles) in mesh_uv_triangles.iter().enumerate() {
-        let mut seen = vec![false; DETECT_GRID * DETECT_GRID];
         for uv in triangles {
             for_each_cell_centre(uv, DETECT_GRID, |cell| {
-                if seen[cell] {
+                if seen_by[cell] == mesh as u32 {
                     return;
                 }
-                seen[cell] = true;
+                seen_by[cell] = mesh as u32;
                 if owner[cell] == u32::MAX {
                     owner[cell] = mesh as u32;
                     covered += 1;
@@ -138,7 +140,16 @@ pub fn pack_per_mesh(
     };
     let upper = ((atlas.width as f64 * atlas.height as f64) / total_area.max(1e-30)).sqrt();
     let smallest = sides_at(0.0);
-    let mut best = try_pack(&smallest, atlas, gutter).ok_or_else(|| {
+    // The squares and their gutters cannot take more texels than the atlas has: refused
+    // before any packing (a file of 200 000 instances is refused at once).
+    let least_texels = mesh_areas.len() as u64 * ((smallest_side + gutter) as u64).pow(2);
+    let fits_by_area = least_texels <= atlas.width as u64 * atlas.height as u64;
+    let packed = if fits_by_area {
+        try_pack(&smallest, atlas, gutter)
+    } else {
+        None
+    };
+    let mut best = packed.ok_or_else(|| {
         format!(
             "the {}×{} atlas cannot hold {} meshes of at least {smallest_side}×{smallest_side} texels with a {gutter}-texel gutter; use a larger --atlas-size",
             atlas.width,
