@@ -6,6 +6,10 @@
 //! "complete_reload"}` as `/api/changes` answers. A subscriber that falls behind the
 //! broadcast buffer gets one `change` event covering everything since the last version it
 //! saw. The stream ends when the server shuts down.
+//!
+//! At most half the connection limit may be event streams (`stream_limit`); past it a new
+//! subscriber gets 503 naming the limit and the polling routes to use instead, so idle
+//! subscribers can never take the connections health checks and changes need.
 
 use std::convert::Infallible;
 use std::sync::Arc;
@@ -15,7 +19,10 @@ use axum::response::sse::{Event, KeepAlive, Sse};
 use futures_util::stream::{self, Stream};
 use tokio::sync::{broadcast, watch};
 
+use std::sync::atomic::Ordering;
+
 use super::api::ChangesView;
+use super::error::ApiError;
 use super::AppState;
 use crate::live::ChangeEvent;
 
@@ -26,11 +33,39 @@ struct Feed {
     /// The newest version this subscriber has been told about.
     last_version: u64,
     greeted: bool,
+    /// Held while the stream is open.
+    _slot: StreamSlot,
+}
+
+/// The share of the connection limit event streams may take.
+pub const MAX_SHARE: f64 = 0.5;
+
+/// The most event streams open at once under a limit of `max_connections` connections.
+pub fn stream_limit(max_connections: usize) -> usize {
+    ((max_connections as f64 * MAX_SHARE) as usize).max(1)
+}
+
+/// An open stream's place among `AppState::event_streams`, given back when it ends.
+struct StreamSlot(Arc<AppState>);
+
+impl Drop for StreamSlot {
+    fn drop(&mut self) {
+        self.0.event_streams.fetch_sub(1, Ordering::AcqRel);
+    }
 }
 
 pub async fn stream(
     State(app): State<Arc<AppState>>,
-) -> Sse<impl Stream<Item = Result<Event, Infallible>>> {
+) -> Result<Sse<impl Stream<Item = Result<Event, Infallible>>>, ApiError> {
+    let limit = app.max_event_streams.load(Ordering::Relaxed);
+    let open = app.event_streams.fetch_add(1, Ordering::AcqRel);
+    let slot = StreamSlot(app.clone());
+    if open >= limit {
+        drop(slot);
+        return Err(ApiError::unavailable(format!(
+            "{limit} event streams are open, the most this server keeps (half its connection limit); poll GET /api/changes?since=V or /api/bundle?since=V instead, or retry later"
+        )));
+    }
     // Subscribe before reading the version, so no change falls between the two.
     let receiver = app.session.subscribe();
     let last_version = app.session.tiles().version();
@@ -41,8 +76,9 @@ pub async fn stream(
         shutdown,
         last_version,
         greeted: false,
+        _slot: slot,
     };
-    Sse::new(stream::unfold(feed, next_event)).keep_alive(KeepAlive::default())
+    Ok(Sse::new(stream::unfold(feed, next_event)).keep_alive(KeepAlive::default()))
 }
 
 async fn next_event(mut feed: Feed) -> Option<(Result<Event, Infallible>, Feed)> {

@@ -47,6 +47,11 @@ pub struct AppState {
     pub three_dir: std::path::PathBuf,
     /// Flips to true when the server begins shutting down (ends the event streams).
     shutdown: watch::Sender<bool>,
+    /// Event streams open now, and the most that may be (`events::MAX_SHARE` of the
+    /// connection limit): the rest of the connections stay free for health checks, reads
+    /// and changes, however many idle subscribers there are.
+    pub(crate) event_streams: std::sync::atomic::AtomicUsize,
+    pub(crate) max_event_streams: std::sync::atomic::AtomicUsize,
 }
 
 impl AppState {
@@ -69,6 +74,10 @@ impl AppState {
             scene_glb,
             three_dir,
             shutdown: watch::Sender::new(false),
+            event_streams: std::sync::atomic::AtomicUsize::new(0),
+            max_event_streams: std::sync::atomic::AtomicUsize::new(events::stream_limit(
+                DEFAULT_MAX_CONNECTIONS,
+            )),
         })
     }
 
@@ -167,6 +176,10 @@ pub async fn serve_with(
         return Err(invalid(reason));
     }
     let guard = guard::Guard::new(&config, Some(bound)).map_err(invalid)?;
+    app.max_event_streams.store(
+        events::stream_limit(config.max_connections),
+        std::sync::atomic::Ordering::Relaxed,
+    );
     let router = routes::router_with(app.clone(), Arc::new(guard));
     let limits = listener::Limits {
         max_connections: config.max_connections,

@@ -629,9 +629,9 @@ async fn slow_headers_are_cut_off_and_cannot_lock_out_health() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn event_streams_outlive_the_timeouts_and_count_against_the_limit() {
+async fn event_streams_outlive_the_timeouts_and_cannot_take_the_connections_writers_need() {
     let server = start(ServeConfig {
-        max_connections: 2,
+        max_connections: 4,
         header_timeout: Duration::from_secs(1),
         ..ServeConfig::default()
     })
@@ -641,9 +641,20 @@ async fn event_streams_outlive_the_timeouts_and_count_against_the_limit() {
     let second = server.get("/api/events").await;
     assert_eq!(first.status(), StatusCode::OK);
     assert_eq!(second.status(), StatusCode::OK);
-    // Both connections stream: a third is answered 503 at once, not queued.
+    // Half the connection limit streams: a third subscriber is answered 503 at once,
+    // naming the limit and the routes to poll instead.
     let started = Instant::now();
-    let reply = raw(
+    let third = server.get("/api/events").await;
+    assert_eq!(third.status(), StatusCode::SERVICE_UNAVAILABLE);
+    let error: Value = third.json().await.expect("JSON");
+    let error = error["error"].as_str().unwrap_or_default().to_string();
+    assert!(
+        error.contains("event streams") && error.contains("/api/changes"),
+        "{error}"
+    );
+    assert!(started.elapsed() < Duration::from_secs(1));
+    // Health and changes still get connections, however many subscribers wait.
+    let health = raw(
         server.address,
         &http(
             "GET",
@@ -653,13 +664,14 @@ async fn event_streams_outlive_the_timeouts_and_count_against_the_limit() {
         ),
     )
     .await;
-    assert_eq!(reply.status, 503);
-    assert!(reply.error().contains("connection"), "{}", reply.error());
-    assert!(started.elapsed() < Duration::from_secs(1));
+    assert_eq!(health.status, 200, "{}", health.body);
     // Past the header timeout, the stream still delivers.
     tokio::time::sleep(Duration::from_millis(2500)).await;
     drop(second);
     tokio::time::sleep(Duration::from_millis(500)).await;
+    // The closed stream's place is free again.
+    let again = server.get("/api/events").await;
+    assert_eq!(again.status(), StatusCode::OK);
     let applied = server
         .change(
             Method::PATCH,
