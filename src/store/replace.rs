@@ -19,7 +19,8 @@ use std::path::{Path, PathBuf};
 
 use super::{io_error, StoreError};
 
-/// The environment variable that makes `save` abort at a step (tests only).
+/// The environment variable that makes `save` abort at a step (builds with the `test-hooks`
+/// feature only: `cargo test`).
 pub const KILL_AT_VARIABLE: &str = "RELIGHT_TEST_KILL_AT";
 /// Set to `1`, `save` does not use RENAME_EXCHANGE (tests of the fallback path).
 pub const NO_EXCHANGE_VARIABLE: &str = "RELIGHT_TEST_NO_EXCHANGE";
@@ -27,9 +28,10 @@ pub const NO_EXCHANGE_VARIABLE: &str = "RELIGHT_TEST_NO_EXCHANGE";
 /// The steps `RELIGHT_TEST_KILL_AT` can name, in the order `save` reaches them.
 pub const KILL_STEPS: [&str; 4] = ["staged", "written", "aside", "swapped"];
 
-/// Aborts the process if `RELIGHT_TEST_KILL_AT` names `step`.
+/// Aborts the process if `RELIGHT_TEST_KILL_AT` names `step` (test builds only: the
+/// `test-hooks` feature).
 pub(super) fn kill_point(step: &str) {
-    if std::env::var(KILL_AT_VARIABLE).is_ok_and(|at| at == step) {
+    if cfg!(feature = "test-hooks") && std::env::var(KILL_AT_VARIABLE).is_ok_and(|at| at == step) {
         eprintln!("{KILL_AT_VARIABLE}={step}: aborting");
         std::process::abort();
     }
@@ -128,7 +130,7 @@ pub(super) fn replace_dir(staging: &Staging, target: &Path) -> Result<(), StoreE
 #[cfg(target_os = "linux")]
 fn exchange(a: &Path, b: &Path) -> Result<bool, StoreError> {
     use rustix::fs::{renameat_with, RenameFlags, CWD};
-    if std::env::var(NO_EXCHANGE_VARIABLE).is_ok_and(|v| v == "1") {
+    if cfg!(feature = "test-hooks") && std::env::var(NO_EXCHANGE_VARIABLE).is_ok_and(|v| v == "1") {
         return Ok(false);
     }
     match renameat_with(CWD, a, CWD, b, RenameFlags::EXCHANGE) {
