@@ -22,11 +22,22 @@ pub(super) fn check_manifest(path: &Path, manifest: &Manifest) -> Result<(), Sto
         return fail(format!("options: {reason}"));
     }
     let atlas = manifest.atlas;
-    for side in [atlas.width, atlas.height] {
+    // A page is at most the largest atlas; pages stack whole (`AtlasSpec::pages`).
+    if atlas.pages == 0 || !atlas.height.is_multiple_of(atlas.pages.max(1)) {
+        return fail(format!(
+            "atlas: {} pages do not divide its {} rows",
+            atlas.pages, atlas.height
+        ));
+    }
+    for side in [atlas.width, atlas.page_height()] {
         if let Err(error) = crate::scene::gltf::validate_atlas(side as u64, atlas.tile_size as u64)
         {
             return fail(format!("atlas: {error}"));
         }
+    }
+    let one_page = crate::scene::AtlasSpec::new(atlas.width, atlas.page_height(), atlas.tile_size);
+    if let Err(error) = crate::scene::unwrap::pages_fit(one_page, atlas.pages, 0, "of this bake") {
+        return fail(format!("atlas: {error}"));
     }
     if let Err(reason) = check_files(&manifest.files, manifest.options.bounces > 0) {
         return fail(reason);
