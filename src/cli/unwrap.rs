@@ -38,6 +38,9 @@ pub fn run(scene: &Path, output: &Path, scene_args: &SceneArgs) -> Result<()> {
             n => format!("; {n} meshes copied for the second and later nodes sharing a mesh"),
         }
     );
+    for note in &written.image_notes {
+        println!("  note: {note}");
+    }
     if written.embedded_images > 0 {
         println!("  {} images embedded", written.embedded_images);
     }

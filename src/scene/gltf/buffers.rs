@@ -152,7 +152,7 @@ pub(crate) fn read_uri(
         let longer = data.len() as u64 > limit;
         return Ok((data, longer));
     }
-    let file = confined_path(uri, base_dir).map_err(UriError::refused)?;
+    let file = confined_path(uri, base_dir)?;
     // `file` is resolved: a link there now was put there since.
     let opened = open_regular(&file, false).map_err(|e| match e {
         OpenError::Io(e) => {
@@ -169,22 +169,33 @@ pub(crate) fn read_uri(
 /// The file a relative URI names inside `base_dir`: refused if the URI has a scheme, is an
 /// absolute path, or resolves (through `..` or a symbolic link) to somewhere outside
 /// `base_dir`.
-fn confined_path(uri: &str, base_dir: &Path) -> Result<PathBuf, String> {
+///
+/// A path that does not resolve (a missing file) is `unreadable`, not refused: nothing was
+/// read, and a missing texture falls back to its factor, noted.
+fn confined_path(uri: &str, base_dir: &Path) -> Result<PathBuf, UriError> {
+    confined_path_inner(uri, base_dir).map_err(|(refused, reason)| UriError { refused, reason })
+}
+
+/// `confined_path`'s checks; the error says whether the path was refused.
+fn confined_path_inner(uri: &str, base_dir: &Path) -> Result<PathBuf, (bool, String)> {
     if let Some((scheme, _)) = uri.split_once(':') {
         let mut chars = scheme.chars();
         let is_scheme = chars.next().is_some_and(|c| c.is_ascii_alphabetic())
             && chars.all(|c| c.is_ascii_alphanumeric() || "+-.".contains(c));
         if is_scheme {
-            return Err(format!(
-                "'{uri}' is not a local file ({scheme}: URI); only relative paths inside the \
-                 scene's folder and data URIs are read"
+            return Err((
+                true,
+                format!(
+                    "'{uri}' is not a local file ({scheme}: URI); only relative paths inside \
+                     the scene's folder and data URIs are read"
+                ),
             ));
         }
     }
-    let decoded =
-        percent_decode(uri).ok_or_else(|| format!("'{uri}' is not UTF-8 once percent-decoded"))?;
+    let decoded = percent_decode(uri)
+        .ok_or_else(|| (true, format!("'{uri}' is not UTF-8 once percent-decoded")))?;
     if decoded.contains('\0') || decoded.is_empty() {
-        return Err(format!("'{uri}' is not a file name"));
+        return Err((true, format!("'{uri}' is not a file name")));
     }
     let relative = Path::new(&decoded);
     let rooted = relative.has_root()
@@ -192,26 +203,36 @@ fn confined_path(uri: &str, base_dir: &Path) -> Result<PathBuf, String> {
             .components()
             .any(|c| matches!(c, Component::Prefix(_) | Component::RootDir));
     if rooted {
-        return Err(format!(
-            "'{uri}' is an absolute path; only files inside the scene's folder are read"
+        return Err((
+            true,
+            format!("'{uri}' is an absolute path; only files inside the scene's folder are read"),
         ));
     }
     let base = base_dir.canonicalize().map_err(|e| {
-        format!(
-            "cannot resolve the scene's folder {}: {e}",
-            base_dir.display()
+        (
+            false,
+            format!(
+                "cannot resolve the scene's folder {}: {e}",
+                base_dir.display()
+            ),
         )
     })?;
     let joined = base.join(relative);
-    let resolved = joined
-        .canonicalize()
-        .map_err(|e| format!("'{uri}': cannot read {}: {e}", joined.display()))?;
+    let resolved = joined.canonicalize().map_err(|e| {
+        (
+            false,
+            format!("'{uri}': cannot read {}: {e}", joined.display()),
+        )
+    })?;
     if !resolved.starts_with(&base) {
-        return Err(format!(
-            "'{uri}' resolves to {}, outside the scene's folder {}; only files inside it are \
-             read",
-            resolved.display(),
-            base.display()
+        return Err((
+            true,
+            format!(
+                "'{uri}' resolves to {}, outside the scene's folder {}; only files inside it \
+                 are read",
+                resolved.display(),
+                base.display()
+            ),
         ));
     }
     Ok(resolved)
@@ -263,12 +284,24 @@ mod tests {
             "%2Fetc%2Fpasswd",
         ] {
             let error = confined_path(uri, nowhere).unwrap_err();
+            assert!(error.refused, "{}", error.reason);
+            let error = error.reason;
             assert!(error.contains(uri), "{error}");
             assert!(
                 error.contains("absolute") || error.contains("not a local file"),
                 "{error}"
             );
         }
+    }
+
+    #[test]
+    fn a_missing_file_is_unreadable_not_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let error = confined_path("missing.png", dir.path()).unwrap_err();
+        assert!(!error.refused, "{}", error.reason);
+        assert!(error.reason.contains("missing.png"), "{}", error.reason);
+        let outside = confined_path("../../../../../../etc/passwd", dir.path()).unwrap_err();
+        assert!(outside.refused, "{}", outside.reason);
     }
 
     #[cfg(unix)]

@@ -64,11 +64,18 @@ impl Binary {
 
     /// Embeds every image given as a file (a relative URI, read inside `base_dir` as the
     /// loader reads it) as a view of the buffer with its MIME type; data URIs and views stay.
-    pub fn embed_images(&mut self, json: &mut Value, base_dir: &Path) -> Result<usize> {
+    /// An image file that is missing or unreadable is left as the input had it (the loader
+    /// fell back to its factor) and named in the notes returned.
+    pub fn embed_images(
+        &mut self,
+        json: &mut Value,
+        base_dir: &Path,
+    ) -> Result<(usize, Vec<String>)> {
         let Some(images) = json.get_mut("images").and_then(Value::as_array_mut) else {
-            return Ok(0);
+            return Ok((0, Vec::new()));
         };
         let mut embedded = 0;
+        let mut notes = Vec::new();
         for (index, image) in images.iter_mut().enumerate() {
             let Some(uri) = image.get("uri").and_then(Value::as_str) else {
                 continue;
@@ -76,8 +83,19 @@ impl Binary {
             if uri.starts_with("data:") {
                 continue;
             }
-            let (bytes, longer) = read_uri(uri, base_dir, Limit::Whole(MAX_IMAGE_BYTES))
-                .map_err(|e| anyhow::anyhow!("image {index}: {}", e.reason))?;
+            let (bytes, longer) = match read_uri(uri, base_dir, Limit::Whole(MAX_IMAGE_BYTES)) {
+                Ok(read) => read,
+                // Missing or unreadable: the loader fell back to the factor (noted), and the
+                // file written keeps the image's URI as the input had it.
+                Err(e) if !e.refused => {
+                    notes.push(format!(
+                        "image {index} ({}) is kept as a reference, not embedded",
+                        e.reason
+                    ));
+                    continue;
+                }
+                Err(e) => bail!("image {index}: {}", e.reason),
+            };
             if longer {
                 bail!(
                     "image {index} ('{uri}') is larger than {} MiB",
@@ -102,7 +120,7 @@ impl Binary {
             object.insert("mimeType".into(), json!(mime));
             embedded += 1;
         }
-        Ok(embedded)
+        Ok((embedded, notes))
     }
 
     /// The buffer's bytes, with `bufferViews` and `buffers` (one buffer, given `uri` or none,

@@ -50,6 +50,8 @@ pub struct Rewritten {
     pub triangles: usize,
     /// Images read from files beside the input and embedded.
     pub embedded_images: usize,
+    /// Images that could not be read (missing, unreadable), kept as references: one note each.
+    pub image_notes: Vec<String>,
     /// Materials of rewritten primitives whose textures read TEXCOORD_1, which now holds the
     /// light-map UVs (their textures will read those).
     pub materials_reading_texcoord1: Vec<String>,
@@ -60,8 +62,10 @@ pub struct Rewritten {
 pub fn rewrite(scene: &Scene, source: &SceneSource, container: Container) -> Result<Rewritten> {
     let mut json = source.json.clone();
     let mut binary = Binary::merge(&mut json, &source.buffers)?;
+    let (embedded_images, image_notes) = binary.embed_images(&mut json, &source.base_dir)?;
     let mut summary = Rewritten {
-        embedded_images: binary.embed_images(&mut json, &source.base_dir)?,
+        embedded_images,
+        image_notes,
         ..Rewritten::default()
     };
     let meshes_json = json

@@ -228,6 +228,36 @@ fn image_uris_are_confined_the_same_way() {
         "{:?}",
         scene.report.notes
     );
+    // So is a missing one, in every command: the bake and `serve` load it with the factor
+    // (noted), and `unwrap` writes the file with the image left as a reference (noted).
+    let scene = with_image("missing.png").unwrap();
+    assert!(
+        scene
+            .report
+            .notes
+            .iter()
+            .any(|n| n.contains("not used") && n.contains("missing.png")),
+        "{:?}",
+        scene.report.notes
+    );
+    let written = dir.path().join("written.glb");
+    let unwrapped = support::run_relight([
+        "unwrap".as_ref(),
+        path.as_os_str(),
+        "-o".as_ref(),
+        written.as_os_str(),
+        "--uv".as_ref(),
+        "auto".as_ref(),
+    ]);
+    let stdout = String::from_utf8_lossy(&unwrapped.stdout);
+    assert!(
+        unwrapped.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&unwrapped.stderr)
+    );
+    assert!(stdout.contains("kept as a reference"), "{stdout}");
+    assert!(stdout.contains("not used"), "{stdout}");
+    load_scene(&written, &SceneOverrides::default()).expect("the written file loads");
 }
 
 /// A scene file or image over its size limit is refused without being read (both are sparse
