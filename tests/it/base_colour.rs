@@ -187,3 +187,56 @@ fn a_colour_attribute_of_the_wrong_type_is_refused_by_name() {
         "{error}"
     );
 }
+
+/// A `KHR_materials_pbrSpecularGlossiness` material (required) bakes with its diffuse factor ×
+/// diffuse texture as the albedo, as the metallic-roughness base colour would: the same floor
+/// texture and the same bounced light.
+#[test]
+fn a_specular_glossiness_material_reflects_its_diffuse_colour() {
+    let dir = support::temp_dir();
+    let metal_rough = red_white_scene(dir.path());
+    let spec_gloss = dir.path().join("spec_gloss.gltf");
+    let mut gltf: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&metal_rough).expect("read")).expect("json");
+    for material in gltf["materials"].as_array_mut().expect("materials") {
+        let pbr = material["pbrMetallicRoughness"].take();
+        let mut extension = json!({ "diffuseFactor": pbr["baseColorFactor"].clone() });
+        if !pbr["baseColorTexture"].is_null() {
+            extension["diffuseTexture"] = pbr["baseColorTexture"].clone();
+        }
+        material
+            .as_object_mut()
+            .expect("an object")
+            .remove("pbrMetallicRoughness");
+        material["extensions"] = json!({ "KHR_materials_pbrSpecularGlossiness": extension });
+    }
+    let mut used = gltf["extensionsUsed"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
+    used.push(json!("KHR_materials_pbrSpecularGlossiness"));
+    gltf["extensionsUsed"] = json!(used);
+    gltf["extensionsRequired"] = json!(["KHR_materials_pbrSpecularGlossiness"]);
+    std::fs::write(&spec_gloss, serde_json::to_vec(&gltf).expect("json")).expect("write");
+
+    let load = |path: &Path| support::load(path, 64, 16);
+    let (expected, found) = (load(&metal_rough), load(&spec_gloss));
+    let albedo = |scene: &relight::scene::Scene, name: &str| {
+        scene
+            .meshes
+            .iter()
+            .find(|m| m.name == name)
+            .unwrap_or_else(|| panic!("mesh {name}"))
+            .albedo
+    };
+    for mesh in ["floor", "wall"] {
+        assert_eq!(albedo(&found, mesh), albedo(&expected, mesh), "{mesh}");
+    }
+    // Not the default white: the texture's red half is in the floor's mean.
+    let floor = albedo(&found, "floor");
+    assert!(floor[0] > 1.5 * floor[1], "{floor:?}");
+    assert_eq!(
+        wall_bounce_green_over_red(&spec_gloss),
+        wall_bounce_green_over_red(&metal_rough)
+    );
+}

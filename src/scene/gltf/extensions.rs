@@ -36,6 +36,10 @@ const ACCEPTED: &[(&str, &str)] = &[
     ),
     ("KHR_materials_unlit", "the base colour is still the albedo"),
     (
+        "KHR_materials_pbrSpecularGlossiness",
+        "its diffuse factor × diffuse texture is the albedo",
+    ),
+    (
         "KHR_texture_basisu",
         "textures that only exist as KTX2 fall back to the factor",
     ),

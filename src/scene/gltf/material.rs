@@ -44,12 +44,45 @@ impl From<&str> for TextureError {
     }
 }
 
+/// The diffuse colour a material gives the bake: the metallic-roughness base colour, or for
+/// a `KHR_materials_pbrSpecularGlossiness` material its diffuse factor and texture (both
+/// sRGB-encoded colour, linear factor, as the base colour is); and where the texture
+/// reference sits in the material's JSON (its `KHR_texture_transform`).
+struct Diffuse<'a> {
+    factor: Vec4,
+    texture: Option<gltf::texture::Info<'a>>,
+    json_path: [&'static str; 3],
+}
+
+fn diffuse<'a>(material: &gltf::Material<'a>) -> Diffuse<'a> {
+    match material.pbr_specular_glossiness() {
+        Some(spec_gloss) => Diffuse {
+            factor: Vec4::from(spec_gloss.diffuse_factor()),
+            texture: spec_gloss.diffuse_texture(),
+            json_path: [
+                "extensions",
+                "KHR_materials_pbrSpecularGlossiness",
+                "diffuseTexture",
+            ],
+        },
+        None => {
+            let pbr = material.pbr_metallic_roughness();
+            Diffuse {
+                factor: Vec4::from(pbr.base_color_factor()),
+                texture: pbr.base_color_texture(),
+                json_path: ["pbrMetallicRoughness", "baseColorTexture", ""],
+            }
+        }
+    }
+}
+
 impl Loader<'_> {
-    /// Base colour factor × the mean of the base colour texture (decoded, sRGB → linear).
+    /// Base colour factor × the mean of the base colour texture (decoded, sRGB → linear); the
+    /// diffuse factor and texture of a specular-glossiness material.
     pub(super) fn albedo(&mut self, material: &gltf::Material) -> Result<Vec3, SceneError> {
-        let pbr = material.pbr_metallic_roughness();
-        let factor = Vec4::from(pbr.base_color_factor()).truncate();
-        let Some(info) = pbr.base_color_texture() else {
+        let diffuse = diffuse(material);
+        let factor = diffuse.factor.truncate();
+        let Some(info) = diffuse.texture else {
             return Ok(factor);
         };
         let texture = info.texture();
@@ -121,13 +154,17 @@ impl Loader<'_> {
                  (light passes where alpha < 0.5)"
             ));
         }
-        let pbr = material.pbr_metallic_roughness();
+        let diffuse = diffuse(material);
         let mut texture = None;
         let mut set = 0;
-        if let Some(info) = pbr.base_color_texture() {
+        if let Some(info) = &diffuse.texture {
             let raw = self.raw_material(index);
-            let (transform, tex_coord) =
-                texture_transform(&raw["pbrMetallicRoughness"]["baseColorTexture"]);
+            let reference = diffuse
+                .json_path
+                .iter()
+                .filter(|key| !key.is_empty())
+                .fold(&raw, |value, key| &value[*key]);
+            let (transform, tex_coord) = texture_transform(reference);
             set = tex_coord.unwrap_or(info.tex_coord());
             let wrap = wrap_of(&info.texture().sampler());
             if let Some(image) = self.texture_source(&info.texture()) {
@@ -158,7 +195,7 @@ impl Loader<'_> {
         }
         let id = self.materials.len() as u32;
         self.materials.push(SurfaceMaterial {
-            factor: Vec4::from(pbr.base_color_factor()),
+            factor: diffuse.factor,
             texture,
             alpha_cutoff: cutoff,
             emissive,
@@ -176,7 +213,7 @@ impl Loader<'_> {
         }
         let id = self.materials.len() as u32;
         self.materials.push(SurfaceMaterial {
-            factor: Vec4::from(material.pbr_metallic_roughness().base_color_factor()),
+            factor: diffuse(material).factor,
             texture: None,
             alpha_cutoff: f32::NEG_INFINITY,
             emissive: None,
