@@ -15,7 +15,8 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 /// Units are tiles of direct light, then as many again for bounced light's cells
 /// (`bake::progress_units`).
 const BAKE_TEMPLATE: &str = "baking {bar:40} {pos}/{len}  {elapsed} (eta {eta})";
-const EVAL_TEMPLATE: &str = "eval {bar:30} {pos}/{len} {elapsed_precise} {wide_msg}";
+/// The estimate takes every step as equal: eval's steps are not, so it is a rough guide.
+const EVAL_TEMPLATE: &str = "eval {bar:30} {pos}/{len} {elapsed_precise} (eta {eta}) {wide_msg}";
 /// The longest a bake writing to a log stays silent.
 const LOG_EVERY: Duration = Duration::from_secs(30);
 
