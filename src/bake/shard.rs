@@ -225,8 +225,12 @@ fn check_direct(plan: &Plan, shards: &[DirectShard]) -> Result<(), ShardError> {
     let texels = (plan.scene.atlas.tile_size * plan.scene.atlas.tile_size) as usize;
     for shard in shards {
         let expected = shard.spec.items(tile_count);
-        let mut held = shard.tiles.iter().map(|t| t.tile);
-        if held.by_ref().ne(expected.iter().copied()) {
+        if shard
+            .tiles
+            .iter()
+            .map(|t| t.tile)
+            .ne(expected.iter().copied())
+        {
             return Err(ShardError::Mismatch {
                 shard: shard.spec,
                 reason: format!("it does not hold exactly its {} tiles", expected.len()),
