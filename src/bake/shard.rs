@@ -199,18 +199,12 @@ pub fn merge(
                 ),
             });
         }
-        let expected = shard.spec.items(cell_count);
-        if shard
-            .cells
-            .iter()
-            .map(|c| c.cell)
-            .ne(expected.iter().copied())
-        {
-            return Err(ShardError::Mismatch {
-                shard: shard.spec,
-                reason: format!("it does not hold exactly its {} cells", expected.len()),
-            });
-        }
+        holds_exactly_its_own(
+            shard.spec,
+            shard.cells.iter().map(|c| c.cell),
+            cell_count,
+            "cells",
+        )?;
     }
     let mut cells: Vec<CellOutput> = bounce.into_iter().flat_map(|s| s.cells).collect();
     cells.sort_by_key(|c| c.cell);
@@ -224,18 +218,12 @@ fn check_direct(plan: &Plan, shards: &[DirectShard]) -> Result<(), ShardError> {
     let tile_count = plan.scene.atlas.tile_count();
     let texels = (plan.scene.atlas.tile_size * plan.scene.atlas.tile_size) as usize;
     for shard in shards {
-        let expected = shard.spec.items(tile_count);
-        if shard
-            .tiles
-            .iter()
-            .map(|t| t.tile)
-            .ne(expected.iter().copied())
-        {
-            return Err(ShardError::Mismatch {
-                shard: shard.spec,
-                reason: format!("it does not hold exactly its {} tiles", expected.len()),
-            });
-        }
+        holds_exactly_its_own(
+            shard.spec,
+            shard.tiles.iter().map(|t| t.tile),
+            tile_count,
+            "tiles",
+        )?;
         let block = texels * 3;
         if let Some(tile) = shard.tiles.iter().find(|t| {
             t.unshadowed.len() != texels
@@ -253,6 +241,23 @@ fn check_direct(plan: &Plan, shards: &[DirectShard]) -> Result<(), ShardError> {
                 ),
             });
         }
+    }
+    Ok(())
+}
+
+/// That shard `spec` holds `held`, exactly its own items of `0..total`, in order.
+fn holds_exactly_its_own(
+    spec: ShardSpec,
+    held: impl Iterator<Item = u32>,
+    total: usize,
+    what: &str,
+) -> Result<(), ShardError> {
+    let expected = spec.items(total);
+    if held.ne(expected.iter().copied()) {
+        return Err(ShardError::Mismatch {
+            shard: spec,
+            reason: format!("it does not hold exactly its {} {what}", expected.len()),
+        });
     }
     Ok(())
 }
