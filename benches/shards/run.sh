@@ -29,8 +29,17 @@ measure() {
 
 read -r bake_wall bake_cpu < <(measure "$relight" bake "$scene" -o "$work/whole.bake" "$@")
 printf 'one machine: %.2f s wall, %.2f s CPU\n' "$bake_wall" "$bake_cpu"
+# A bake with --bounces 0 has no bounce stage.
+stages=(direct bounce)
+previous=""
+for argument in "$@"; do
+  if [[ "$previous" == "--bounces" && "$argument" == "0" ]] || [[ "$argument" == "--bounces=0" ]]; then
+    stages=(direct)
+  fi
+  previous="$argument"
+done
 shard_cpu=0
-for stage in direct bounce; do
+for stage in "${stages[@]}"; do
   walls=()
   for ((i = 0; i < count; i++)); do
     read -r wall cpu < <(measure "$relight" bake "$scene" --shard "$i/$count" --stage "$stage" \

@@ -337,6 +337,32 @@ impl Bake {
         &self.data[start..start + self.block_len()]
     }
 
+    /// Per mesh, the atlas pages its texels are on (ascending; `[0]` for one page).
+    pub fn mesh_pages(&self) -> Vec<Vec<u32>> {
+        let atlas = self.atlas;
+        if atlas.pages <= 1 {
+            return vec![vec![0]; self.meshes.len()];
+        }
+        let page_texels = (atlas.width as usize * atlas.page_height() as usize).max(1);
+        let mut on_page = vec![vec![false; atlas.pages as usize]; self.meshes.len()];
+        for (texel, &mesh) in self.texel_mesh.iter().enumerate() {
+            if let Some(flag) = on_page
+                .get_mut(mesh as usize)
+                .and_then(|pages| pages.get_mut(texel / page_texels))
+            {
+                *flag = true;
+            }
+        }
+        on_page
+            .into_iter()
+            .map(|pages| {
+                (0..pages.len() as u32)
+                    .filter(|&p| pages[p as usize])
+                    .collect()
+            })
+            .collect()
+    }
+
     /// The toggleable object owning a texel, if any.
     pub fn texel_object(&self, texel: usize) -> Option<u32> {
         self.meshes
@@ -357,15 +383,23 @@ impl crate::state::StateNames for Bake {
     }
 }
 
-/// The units `bake` reports progress in: one per tile of direct light, and as many again
-/// for bounced light's cells when there are bounces.
-pub fn progress_units(scene: &Scene, options: &BakeOptions) -> u64 {
+/// The units `bake` reports progress in, stage by stage: one per tile of direct light, and
+/// as many again for bounced light's cells when there are bounces.
+pub fn progress_stages(scene: &Scene, options: &BakeOptions) -> Vec<(&'static str, u64)> {
     let tiles = scene.atlas.tile_count() as u64;
+    let mut stages = vec![("direct light", tiles)];
     if options.bounces > 0 {
-        2 * tiles
-    } else {
-        tiles
+        stages.push(("bounced light", tiles));
     }
+    stages
+}
+
+/// All the units `bake` reports (`progress_stages`, summed).
+pub fn progress_units(scene: &Scene, options: &BakeOptions) -> u64 {
+    progress_stages(scene, options)
+        .iter()
+        .map(|(_, units)| units)
+        .sum()
 }
 
 /// Bakes every term of the scene. `progress` is called with the units just done (see

@@ -36,10 +36,7 @@ pub fn run(
         triangles: loaded.triangles.len(),
         meshes: loaded.meshes.len(),
     };
-    let bar = progress::BakeProgress::new(
-        progress::bake_stages(loaded.atlas.tile_count() as u64, options.bounces > 0),
-        false,
-    );
+    let bar = progress::BakeProgress::new(relight::bake::progress_stages(&loaded, &options), false);
     let (baked, manifest, timings) =
         store::reuse::bake_into(scene, &loaded, &overrides, &options, output, &|n| {
             bar.inc(n)

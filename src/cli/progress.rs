@@ -27,18 +27,9 @@ fn styled(bar: ProgressBar, template: &str) -> ProgressBar {
     bar
 }
 
-/// What the units of a bake are, stage by stage: (name, units) in order.
+/// What the units of a bake are, stage by stage: (name, units) in order
+/// (`relight::bake::progress_stages`).
 pub type Stages = Vec<(&'static str, u64)>;
-
-/// The stages of a whole bake of `tiles` tiles: direct light, then bounced light's cells
-/// (as many units) when `bounces`.
-pub fn bake_stages(tiles: u64, bounces: bool) -> Stages {
-    let mut stages = vec![("direct light", tiles)];
-    if bounces {
-        stages.push(("bounced light", tiles));
-    }
-    stages
-}
 
 /// A bake's progress: a bar on a terminal, lines in a log.
 pub struct BakeProgress {

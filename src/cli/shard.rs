@@ -174,10 +174,7 @@ fn read_light(
         if file.header.stage != Stage::Direct {
             continue;
         }
-        if file.header.scene != *record
-            || file.header.options != *plan.options
-            || file.header.atlas != scene.atlas
-        {
+        if !file.header.is_of(record, plan.options, scene.atlas) {
             bail!(
                 "{} is a shard of another scene or other options than this bake's",
                 path.display()

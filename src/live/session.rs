@@ -214,6 +214,8 @@ pub struct Session {
     tiles: TileStore,
     default_exposure: f32,
     atlas_cache: Mutex<HashMap<AtlasKey, Encoded>>,
+    /// Per mesh, the pages its texels are on (`Bake::mesh_pages`), found on first need.
+    mesh_pages: std::sync::OnceLock<Vec<Vec<u32>>>,
     /// Bytes of the last whole-atlas served PNG encoded (0 before the first).
     served_atlas_bytes: AtomicUsize,
     events: broadcast::Sender<ChangeEvent>,
@@ -377,6 +379,7 @@ impl Session {
             model,
             default_exposure,
             atlas_cache: Mutex::new(HashMap::new()),
+            mesh_pages: std::sync::OnceLock::new(),
             served_atlas_bytes: AtomicUsize::new(0),
             events,
             epoch,
@@ -406,6 +409,11 @@ impl Session {
 
     pub fn bake(&self) -> &Bake {
         &self.bake
+    }
+
+    /// Per mesh, the atlas pages its texels are on (computed once: a scan of every texel).
+    pub fn mesh_pages(&self) -> &[Vec<u32>] {
+        self.mesh_pages.get_or_init(|| self.bake.mesh_pages())
     }
 
     pub fn index(&self) -> &TileIndex {

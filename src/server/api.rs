@@ -311,42 +311,17 @@ impl SceneView {
             meshes: bake
                 .meshes
                 .iter()
-                .zip(mesh_pages(bake))
+                .zip(session.mesh_pages())
                 .map(|(mesh, pages)| MeshView {
                     name: mesh.name.clone(),
                     uv_scale_offset: mesh.uv_scale_offset,
-                    pages,
+                    pages: pages.clone(),
                     object: mesh.object.and_then(object_name),
                 })
                 .collect(),
             terms: bake.terms.len(),
         }
     }
-}
-
-/// Per mesh, the pages its texels are on (ascending).
-fn mesh_pages(bake: &crate::bake::Bake) -> Vec<Vec<u32>> {
-    let atlas = bake.atlas;
-    if atlas.pages <= 1 {
-        return vec![vec![0]; bake.meshes.len()];
-    }
-    let page_texels = atlas.width as usize * atlas.page_height() as usize;
-    let mut on_page = vec![vec![false; atlas.pages as usize]; bake.meshes.len()];
-    for (texel, &mesh) in bake.texel_mesh.iter().enumerate() {
-        if let Some(pages) = on_page.get_mut(mesh as usize) {
-            if let Some(flag) = pages.get_mut(texel / page_texels.max(1)) {
-                *flag = true;
-            }
-        }
-    }
-    on_page
-        .into_iter()
-        .map(|pages| {
-            (0..pages.len() as u32)
-                .filter(|&p| pages[p as usize])
-                .collect()
-        })
-        .collect()
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

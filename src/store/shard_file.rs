@@ -83,9 +83,15 @@ impl ShardHeader {
         ShardSpec::new(self.index, self.count).map_err(|e| e.to_string())
     }
 
+    /// Whether this shard is of the bake of `scene` (record: path, content, overrides) with
+    /// `options` on `atlas`.
+    pub fn is_of(&self, scene: &SceneRecord, options: &BakeOptions, atlas: AtlasSpec) -> bool {
+        self.scene == *scene && self.options == *options && self.atlas == atlas
+    }
+
     /// Whether this shard is of the same bake as `other` (scene, overrides, options, atlas).
     pub fn same_bake(&self, other: &ShardHeader) -> bool {
-        self.scene == other.scene && self.options == other.options && self.atlas == other.atlas
+        self.is_of(&other.scene, &other.options, other.atlas)
     }
 }
 
