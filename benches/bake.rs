@@ -16,11 +16,11 @@ use std::path::Path;
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use relight::bake::{self, BakeOptions};
-use relight::cache::{term_weights, Model, TileIndex};
-use relight::compose;
-use relight::scene::{load_scene, SceneOverrides};
-use relight::state::LightingState;
+use relight_core::bake::{self, BakeOptions};
+use relight_core::cache::{term_weights, Model, TileIndex};
+use relight_core::compose;
+use relight_core::scene::{load_scene, SceneOverrides};
+use relight_core::state::LightingState;
 
 fn gallery_path() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/gallery.gltf")

@@ -16,13 +16,13 @@
 use std::path::Path;
 use std::time::Instant;
 
-use relight::bake::{self, Bake, BakeOptions};
-use relight::cache::{term_weights, Model, TileIndex};
-use relight::compose;
-use relight::live::{NamedChange, Session};
-use relight::scene::{load_scene, SceneOverrides};
-use relight::state::{Change, LightingState};
-use relight::store::{self, SceneRecord};
+use relight_core::bake::{self, Bake, BakeOptions};
+use relight_core::cache::{term_weights, Model, TileIndex};
+use relight_core::compose;
+use relight_core::live::{NamedChange, Session};
+use relight_core::scene::{load_scene, SceneOverrides};
+use relight_core::state::{Change, LightingState};
+use relight_core::store::{self, SceneRecord};
 
 fn median(mut values: Vec<f64>) -> f64 {
     values.sort_by(f64::total_cmp);
@@ -41,7 +41,7 @@ fn directory_bytes(path: &Path) -> u64 {
         .unwrap_or(0)
 }
 
-fn timed_bake(scene: &relight::scene::Scene, options: &BakeOptions) -> (Bake, f64) {
+fn timed_bake(scene: &relight_core::scene::Scene, options: &BakeOptions) -> (Bake, f64) {
     let started = Instant::now();
     let baked = bake::bake(scene, options, &|_| {});
     (baked, started.elapsed().as_secs_f64())

@@ -6,7 +6,7 @@
 //! with a converged reference of the initial state (eval's 4096 light samples per texel and its
 //! seed, spread over 8×8 slots) by the Cycles comparison's measure: relative RMSE of luminance
 //! over chart interiors, the texels the reference's raster covers, 2 eroded
-//! (`eval::cycles::compare_light_maps`). Every bake, the reference too,
+//! (`eval::measure::compare_light_maps`). Every bake, the reference too,
 //! spreads its slots over the texel's central half, as eval does when it compares with Cycles
 //! (`CYCLES_TEXEL_FOOTPRINT`): the README's equal-error figures are read at that footprint. Then, per sub-texel count, the bake with the fewest
 //! area samples that reaches the target is timed whole (`bake::bake`, every condition term,
@@ -23,12 +23,13 @@ use std::path::Path;
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use relight::bake::{self, BakeOptions, TexelMap, CYCLES_TEXEL_FOOTPRINT};
-use relight::eval::cycles::compare_light_maps;
-use relight::eval::{EvalOptions, Plan};
-use relight::lightmap::LightMap;
-use relight::scene::{load_scene, LightKind, Scene, SceneOverrides};
-use relight::state::LightingState;
+use relight_core::bake::{self, BakeOptions, TexelMap};
+use relight_core::lightmap::LightMap;
+use relight_core::scene::{load_scene, LightKind, Scene, SceneOverrides};
+use relight_core::state::LightingState;
+use relight_eval::cycles::CYCLES_TEXEL_FOOTPRINT;
+use relight_eval::measure::compare_light_maps;
+use relight_eval::{EvalOptions, Plan};
 
 /// One bake-to-error case.
 struct Case {

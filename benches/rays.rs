@@ -28,11 +28,11 @@ use std::path::Path;
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use relight::bake::ray_tracer::ShadowRay;
-use relight::bake::texel_shadows::TexelShadows;
-use relight::bake::tracer::SceneTracer;
-use relight::bake::{self, BakeOptions, DirectLighting, TexelMap};
-use relight::scene::{load_scene, LightKind, Scene, SceneOverrides};
+use relight_core::bake::ray_tracer::ShadowRay;
+use relight_core::bake::texel_shadows::TexelShadows;
+use relight_core::bake::tracer::SceneTracer;
+use relight_core::bake::{self, BakeOptions, DirectLighting, TexelMap};
+use relight_core::scene::{load_scene, LightKind, Scene, SceneOverrides};
 
 /// Every `TILE_STRIDE`th tile's rays go into the set (an eighth of the bake's rays).
 const TILE_STRIDE: u32 = 8;

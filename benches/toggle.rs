@@ -29,15 +29,15 @@ use std::time::{Duration, Instant};
 
 use criterion::Criterion;
 use rayon::prelude::*;
-use relight::bake::{self, BakeOptions};
-use relight::cache::{term_weights, Model};
-use relight::compose;
-use relight::encode;
-use relight::live::bounced::BounceMethod;
-use relight::live::{LiveOptions, NamedChange, Persistence, Session};
-use relight::scene::{Scene, SceneOverrides};
-use relight::state::{Change, LightingState};
-use relight::store::reuse::bake_or_reuse;
+use relight_core::bake::{self, BakeOptions};
+use relight_core::cache::{term_weights, Model};
+use relight_core::compose;
+use relight_core::encode;
+use relight_core::live::bounced::BounceMethod;
+use relight_core::live::{LiveOptions, NamedChange, Persistence, Session};
+use relight_core::scene::{Scene, SceneOverrides};
+use relight_core::state::{Change, LightingState};
+use relight_core::store::reuse::bake_or_reuse;
 
 struct Setup {
     scene: Scene,
@@ -130,7 +130,7 @@ fn state_with_off(setup: &Setup, light: &str) -> LightingState {
     state
 }
 
-fn compose_atlas(setup: &Setup, state: &LightingState) -> relight::lightmap::LightMap {
+fn compose_atlas(setup: &Setup, state: &LightingState) -> relight_core::lightmap::LightMap {
     compose::compose_state(
         setup.session.bake(),
         setup.session.index(),
@@ -380,7 +380,7 @@ fn bounced_costs() {
         .collect();
     let whole_png = sessions[1]
         .1
-        .atlas(relight::live::AtlasFormat::png(
+        .atlas(relight_core::live::AtlasFormat::png(
             sessions[1].1.default_exposure(),
         ))
         .expect("whole atlas")
@@ -404,7 +404,7 @@ fn bounced_costs() {
                     .expect("change");
                 let ms = started.elapsed().as_secs_f64() * 1e3;
                 let bundle = session.png_bundle(since).expect("bundle");
-                let bytes = relight::server::bundle::encode(session.bake().atlas, &bundle).len();
+                let bytes = relight_server::bundle::encode(session.bake().atlas, &bundle).len();
                 let summed = applied.bounce_method == Some(BounceMethod::Summed);
                 samples[session_index][flip_index].push((
                     ms,

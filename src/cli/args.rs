@@ -6,11 +6,11 @@ use std::path::PathBuf;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 
-use relight::bake::BakeOptions;
-use relight::encode;
-use relight::lightmap::LightMap;
-use relight::scene::{SceneOverrides, UvLayout, UvSource};
-use relight::server::{guard, ServeConfig, Token};
+use relight_core::bake::BakeOptions;
+use relight_core::encode;
+use relight_core::lightmap::LightMap;
+use relight_core::scene::{SceneOverrides, UvLayout, UvSource};
+use relight_server::{ServeConfig, Token, TOKEN_ENV};
 
 #[derive(Args, Clone)]
 pub struct SceneArgs {
@@ -194,13 +194,13 @@ pub struct HttpArgs {
     #[arg(long = "cors-origin", value_name = "ORIGIN")]
     cors_origins: Vec<String>,
     /// Connections open at once; past it the oldest idle one is closed, or the new one.
-    #[arg(long, default_value_t = relight::server::DEFAULT_MAX_CONNECTIONS)]
+    #[arg(long, default_value_t = relight_server::DEFAULT_MAX_CONNECTIONS)]
     max_connections: usize,
     /// Seconds a client has to send a request's headers (and to keep an idle connection).
-    #[arg(long, value_name = "SECONDS", default_value_t = relight::server::DEFAULT_TIMEOUT.as_secs())]
+    #[arg(long, value_name = "SECONDS", default_value_t = relight_server::DEFAULT_TIMEOUT.as_secs())]
     header_timeout: u64,
     /// Seconds a change's body has to arrive in (408 after).
-    #[arg(long, value_name = "SECONDS", default_value_t = relight::server::DEFAULT_TIMEOUT.as_secs())]
+    #[arg(long, value_name = "SECONDS", default_value_t = relight_server::DEFAULT_TIMEOUT.as_secs())]
     body_timeout: u64,
 }
 
@@ -210,12 +210,12 @@ impl HttpArgs {
     pub fn config(&self, addr: std::net::SocketAddr) -> Result<ServeConfig> {
         let token = match &self.token_file {
             Some(path) => Some(Token::from_file(path).map_err(anyhow::Error::msg)?),
-            None => match std::env::var(guard::TOKEN_ENV) {
-                Ok(text) => Some(
-                    Token::new(&text).map_err(|e| anyhow::anyhow!("{}: {e}", guard::TOKEN_ENV))?,
-                ),
+            None => match std::env::var(TOKEN_ENV) {
+                Ok(text) => {
+                    Some(Token::new(&text).map_err(|e| anyhow::anyhow!("{}: {e}", TOKEN_ENV))?)
+                }
                 Err(std::env::VarError::NotPresent) => None,
-                Err(e) => bail!("{}: {e}", guard::TOKEN_ENV),
+                Err(e) => bail!("{}: {e}", TOKEN_ENV),
             },
         };
         let config = ServeConfig {

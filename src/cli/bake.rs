@@ -5,12 +5,12 @@ use std::path::Path;
 
 use anyhow::Result;
 
-use relight::bake::{Bake, BakeTimings};
-use relight::cache::{term_weights, Model, TileIndex};
-use relight::compose;
-use relight::scene::load_scene;
-use relight::state::LightingState;
-use relight::store::{self, Manifest};
+use relight_core::bake::{Bake, BakeTimings};
+use relight_core::cache::{term_weights, Model, TileIndex};
+use relight_core::compose;
+use relight_core::scene::load_scene;
+use relight_core::state::LightingState;
+use relight_core::store::{self, Manifest};
 
 use super::args::{BakeArgs, SceneArgs};
 use super::{cpu_time, progress};
@@ -36,7 +36,10 @@ pub fn run(
         triangles: loaded.triangles.len(),
         meshes: loaded.meshes.len(),
     };
-    let bar = progress::BakeProgress::new(relight::bake::progress_stages(&loaded, &options), false);
+    let bar = progress::BakeProgress::new(
+        relight_core::bake::progress_stages(&loaded, &options),
+        false,
+    );
     let (baked, manifest, timings) =
         store::reuse::bake_into(scene, &loaded, &overrides, &options, output, &|n| {
             bar.inc(n)
@@ -171,7 +174,7 @@ fn print_summary(baked: &Bake, manifest: &Manifest, load: &LoadTimings, timings:
 
 /// Where bounce rays went, and the share of the initial state's first-bounce energy that the
 /// rays which met a surface but no cell lose (`compose::bounce::lost_energy_share`).
-fn print_bounce_rays(baked: &Bake, indirect: &relight::bake::Indirect) {
+fn print_bounce_rays(baked: &Bake, indirect: &relight_core::bake::Indirect) {
     let report = &baked.report;
     let state = LightingState::initial(baked.lights.len(), baked.objects.len());
     let direct = compose::compose_atlas(

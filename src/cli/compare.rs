@@ -1,12 +1,13 @@
 //! `relight compare CANDIDATE.exr REFERENCE.exr`: one light map's error against another, by
-//! the measure `relight eval` compares with Cycles (`eval::cycles::compare_atlases`), so a
+//! the measure `relight eval` compares with Cycles (`eval::measure::compare_atlases`), so a
 //! bake made by hand can be placed on eval's chart.
 
 use std::path::Path;
 
 use anyhow::{Context, Result};
 
-use relight::eval::cycles::{compare_atlases, LUX_PER_CYCLES_TEXEL};
+use relight_eval::cycles::LUX_PER_CYCLES_TEXEL;
+use relight_eval::measure::compare_atlases;
 
 pub fn run(
     candidate: &Path,

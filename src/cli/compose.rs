@@ -4,10 +4,10 @@ use std::path::Path;
 
 use anyhow::{bail, Context, Result};
 
-use relight::cache::{Model, TileIndex};
-use relight::lightmap::LightMap;
-use relight::state::{apply_sets, LightingState};
-use relight::{compose, store};
+use relight_core::cache::{Model, TileIndex};
+use relight_core::lightmap::LightMap;
+use relight_core::state::{apply_sets, LightingState};
+use relight_core::{compose, store};
 
 use super::args::StateOutput;
 

@@ -1,4 +1,4 @@
-//! `relight eval SCENE -o DIR`: speed against accuracy (`relight::eval`), with a progress bar,
+//! `relight eval SCENE -o DIR`: speed against accuracy (`relight_eval`), with a progress bar,
 //! then the headline figures on stdout.
 
 use std::path::{Path, PathBuf};
@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 
-use relight::eval::cycles::CyclesOptions;
+use relight_eval::cycles::CyclesOptions;
 
 use super::args::SceneArgs;
 use super::progress;
@@ -18,9 +18,10 @@ pub struct CyclesArgs {
     /// time-against-error curve, both against a converged Cycles reference.
     #[arg(long, value_name = "PATH")]
     cycles_python: Option<PathBuf>,
-    /// The folder of the oracle's scripts (cycles_bake.py, atlas_vs_meshes.py).
-    #[arg(long, value_name = "DIR", default_value = "../shared/oracle")]
-    oracle: PathBuf,
+    /// The folder of the oracle's scripts (cycles_bake.py, atlas_vs_meshes.py); needed with
+    /// --cycles-python. They are not part of relight, so there is no default.
+    #[arg(long, value_name = "DIR")]
+    oracle: Option<PathBuf>,
     /// Cycles' samples per texel along its curve.
     #[arg(long, value_delimiter = ',', default_value = "16,64,256")]
     cycles_samples: Vec<u32>,
@@ -52,6 +53,12 @@ impl CyclesArgs {
         let Some(python) = &self.cycles_python else {
             return Ok(None);
         };
+        let Some(oracle) = &self.oracle else {
+            bail!(
+                "--cycles-python needs --oracle DIR: the folder of the oracle's scripts \
+                 (cycles_bake.py, atlas_vs_meshes.py)"
+            );
+        };
         Ok(Some(CyclesOptions {
             samples: self.cycles_samples.clone(),
             reference_samples: self.cycles_reference_samples,
@@ -59,7 +66,7 @@ impl CyclesArgs {
             resolution: self.cycles_resolution,
             reuse_reference: self.cycles_reference.clone(),
             inner_cones_only: self.cycles_inner_cones,
-            ..CyclesOptions::new(python.clone(), self.oracle.clone())
+            ..CyclesOptions::new(python.clone(), oracle.clone())
         }))
     }
 }
@@ -78,9 +85,9 @@ pub fn run(
     }
     let cycles = cycles.options()?;
     if cycles.is_none() {
-        eprintln!("Cycles curve skipped (opt-in: --cycles-python PATH, see ../shared/oracle)");
+        eprintln!("Cycles curve skipped (opt-in: --cycles-python PATH --oracle DIR)");
     }
-    let options = relight::eval::EvalOptions {
+    let options = relight_eval::EvalOptions {
         overrides: scene_args.overrides(),
         states,
         quick,
@@ -94,7 +101,7 @@ pub fn run(
         bar.set_position(done);
         bar.set_message(what.to_string());
     };
-    let results = relight::eval::run(scene, output, &options, &progress)
+    let results = relight_eval::run(scene, output, &options, &progress)
         .with_context(|| format!("evaluating {}", scene.display()))?;
     bar.finish_and_clear();
     let h = &results.headline;

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use anyhow::Result;
 
-use relight::store;
+use relight_core::store;
 
 pub fn run(bake: &Path, output: &Path) -> Result<()> {
     let (baked, _) = store::load(bake)?;

@@ -5,8 +5,8 @@ use std::path::Path;
 
 use anyhow::Result;
 
-use relight::bake::Bake;
-use relight::store;
+use relight_core::bake::Bake;
+use relight_core::store;
 
 pub fn run(bake: &Path) -> Result<()> {
     let (baked, manifest) = store::load(bake)?;

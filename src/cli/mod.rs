@@ -25,7 +25,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
-use relight::cache::Model;
+use relight_core::cache::Model;
 
 use args::{BakeArgs, HttpArgs, SceneArgs, StateOutput};
 
@@ -55,10 +55,10 @@ enum Command {
         output: PathBuf,
         /// Trace only shard I of N (0 ≤ I < N) of --stage.
         #[arg(long, value_name = "I/N")]
-        shard: Option<relight::bake::shard::ShardSpec>,
+        shard: Option<relight_core::bake::shard::ShardSpec>,
         /// The stage --shard traces: direct (tiles) or bounce (bounced light's cells).
         #[arg(long, default_value = "direct", requires = "shard")]
-        stage: relight::store::shard_file::Stage,
+        stage: relight_core::store::shard_file::Stage,
         #[command(flatten)]
         scene_args: SceneArgs,
         #[command(flatten)]
@@ -138,7 +138,7 @@ enum Command {
         /// A served tile PNG stays within this many 8-bit steps of the exact state's
         /// encoding, and is re-sent only when a texel would leave that band (0: every PNG is
         /// byte-identical to a fresh encode of the state). EXR is always exact.
-        #[arg(long, default_value_t = relight::live::DEFAULT_PNG_TOLERANCE)]
+        #[arg(long, default_value_t = relight_core::live::DEFAULT_PNG_TOLERANCE)]
         png_tolerance: u8,
         /// Where a scene's bake is cached (default: out/<scene>.bake).
         #[arg(long)]

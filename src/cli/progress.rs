@@ -28,7 +28,7 @@ fn styled(bar: ProgressBar, template: &str) -> ProgressBar {
 }
 
 /// What the units of a bake are, stage by stage: (name, units) in order
-/// (`relight::bake::progress_stages`).
+/// (`relight_core::bake::progress_stages`).
 pub type Stages = Vec<(&'static str, u64)>;
 
 /// A bake's progress: a bar on a terminal, lines in a log.

@@ -9,9 +9,9 @@ use std::path::Path;
 
 use anyhow::Result;
 
-use relight::bake;
-use relight::scene::load_scene;
-use relight::state::{apply_sets, LightingState};
+use relight_core::bake;
+use relight_core::scene::load_scene;
+use relight_core::state::{apply_sets, LightingState};
 
 use super::args::{BakeArgs, SceneArgs, StateOutput};
 
@@ -24,7 +24,7 @@ pub fn run(
     state_output.check()?;
     let overrides = scene_args.overrides();
     let options = bake_args.options();
-    options.validate().map_err(anyhow::Error::msg)?;
+    options.validate()?;
     let scene_data = load_scene(scene, &overrides)?;
     let initial = LightingState::initial(scene_data.lights.len(), scene_data.objects.len());
     let state = apply_sets(&scene_data, &initial, &state_output.sets)?;

@@ -8,14 +8,14 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 
-use relight::bake::Bake;
-use relight::cache::Model;
-use relight::encode::Exposure;
-use relight::live::{LiveOptions, Persistence, Restored, Session, StateFile};
-use relight::scene::Scene;
-use relight::server::preview::SceneGlb;
-use relight::server::AppState;
-use relight::store::{self, reuse};
+use relight_core::bake::Bake;
+use relight_core::cache::Model;
+use relight_core::encode::Exposure;
+use relight_core::live::{LiveOptions, Persistence, Restored, Session, StateFile};
+use relight_core::scene::Scene;
+use relight_core::store::{self, reuse};
+use relight_server::AppState;
+use relight_server::SceneGlb;
 
 use super::args::{BakeArgs, SceneArgs};
 use super::progress;
@@ -36,7 +36,7 @@ pub struct Serve {
     pub scene_args: SceneArgs,
     pub bake_args: BakeArgs,
     /// Token, Host names, CORS origins, connection limit and timeouts (checked already).
-    pub http: relight::server::ServeConfig,
+    pub http: relight_server::ServeConfig,
 }
 
 /// Where the preview page's geometry comes from.
@@ -124,13 +124,13 @@ pub fn run(args: &Serve) -> Result<()> {
     let three_dir = args
         .three_dir
         .clone()
-        .unwrap_or_else(relight::server::three_example::default_three_dir);
+        .unwrap_or_else(relight_server::default_three_dir);
     let app = AppState::with_three_dir(session, scene_glb, three_dir);
     let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
     runtime.block_on(async {
         // Before the address is announced, so that a signal sent once it is cannot kill the
         // process by the default action.
-        let shutdown = relight::server::shutdown_signal();
+        let shutdown = relight_server::shutdown_signal();
         let listener = tokio::net::TcpListener::from_std(listener)
             .with_context(|| format!("listening on {addr}"))?;
         tracing::info!(
@@ -141,7 +141,7 @@ pub fn run(args: &Serve) -> Result<()> {
         if args.http.token.is_some() {
             tracing::info!(target: "relight", "changes need the bearer token; reads are open");
         }
-        relight::server::serve_with(listener, app, args.http.clone(), shutdown)
+        relight_server::serve_with(listener, app, args.http.clone(), shutdown)
             .await
             .context("serving")
     })

@@ -1,17 +1,17 @@
 //! `relight bake SCENE --shard I/N [--stage direct|bounce] -o DIR` and `relight merge DIR… -o
 //! X.bake`: one shard of one stage of a bake into a shard file, and a complete set of shard
-//! files into the bake (`relight::bake::shard`, `relight::store::shard_file`).
+//! files into the bake (`relight_core::bake::shard`, `relight_core::store::shard_file`).
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 
-use relight::bake::shard::{self, BounceShard, DirectShard, ShardSpec};
-use relight::bake::Plan;
-use relight::scene::{load_scene, Scene, SceneOverrides};
-use relight::store::reuse::scene_record;
-use relight::store::shard_file::{self, ShardFile, ShardLimits, Stage};
-use relight::store::{self, SceneRecord};
+use relight_core::bake::shard::{self, BounceShard, DirectShard, ShardSpec};
+use relight_core::bake::Plan;
+use relight_core::scene::{load_scene, Scene, SceneOverrides};
+use relight_core::store::reuse::scene_record;
+use relight_core::store::shard_file::{self, ShardFile, ShardLimits, Stage};
+use relight_core::store::{self, SceneRecord};
 
 use super::args::{BakeArgs, SceneArgs};
 use super::{cpu_time, progress};
@@ -26,10 +26,7 @@ pub fn run_stage(
 ) -> Result<()> {
     let overrides = scene_args.overrides();
     let options = bake_args.options();
-    options
-        .validate()
-        .map_err(anyhow::Error::msg)
-        .context("bad bake options")?;
+    options.validate().context("bad bake options")?;
     if stage == Stage::Bounce && options.bounces == 0 {
         bail!("--stage bounce: the bake has no bounced light (--bounces 0); its direct shards are all merge needs");
     }
@@ -123,7 +120,6 @@ pub fn run_merge(dirs: &[PathBuf], output: &Path) -> Result<()> {
     let options = first.header.options.clone();
     options
         .validate()
-        .map_err(anyhow::Error::msg)
         .with_context(|| format!("{}: the recorded bake options", first.path.display()))?;
     let limits = ShardLimits::of(&scene);
     let mut direct: Vec<DirectShard> = Vec::new();

@@ -7,9 +7,9 @@ use std::path::Path;
 
 use anyhow::{bail, Context, Result};
 
-use relight::files;
-use relight::scene::load_scene_with_source;
-use relight::scene::rewrite::{self, Container};
+use relight_core::files;
+use relight_core::scene::load_scene_with_source;
+use relight_core::scene::rewrite::{self, Container};
 
 use super::args::SceneArgs;
 

@@ -6,11 +6,11 @@ use crate::support;
 
 use std::path::{Path, PathBuf};
 
-use relight::bake::{self, BakeOptions};
-use relight::cache::Model;
-use relight::lightmap::LightMap;
-use relight::scene::Scene;
-use relight::state::LightingState;
+use relight_core::bake::{self, BakeOptions};
+use relight_core::cache::Model;
+use relight_core::lightmap::LightMap;
+use relight_core::scene::Scene;
+use relight_core::state::LightingState;
 use relight_scenegen::{quad, quad_facing, PointLight, SceneBuilder, Transform};
 use serde_json::json;
 

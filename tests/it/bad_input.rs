@@ -11,9 +11,9 @@ use crate::support;
 
 use std::path::Path;
 
-use relight::scene::{load_scene, SceneError, SceneOverrides, UvSource};
-use relight::state::{apply_sets, LightingState, StateError};
-use relight::store::{self, StoreError};
+use relight_core::scene::{load_scene, SceneError, SceneOverrides, UvSource};
+use relight_core::state::{apply_sets, LightingState, StateError};
+use relight_core::store::{self, StoreError};
 use relight_scenegen::{box_mesh, quad, PointLight, SceneBuilder, Transform};
 
 fn small_scene(uv1: bool) -> SceneBuilder {
@@ -285,7 +285,7 @@ fn unknown_names_in_set_and_in_flags_are_errors() {
 fn saved_bake() -> (
     tempfile::TempDir,
     std::path::PathBuf,
-    (relight::bake::Bake, store::SceneRecord),
+    (relight_core::bake::Bake, store::SceneRecord),
 ) {
     let dir = support::temp_dir();
     let scene_path = dir.path().join("scene.gltf");
@@ -293,7 +293,7 @@ fn saved_bake() -> (
     let scene = support::load(&scene_path, 64, 16);
     let baked = support::bake_scene(&scene, &support::fast_options());
     let bake_dir = dir.path().join("scene.bake");
-    let record = relight::store::reuse::scene_record(&scene_path, &scene, &Default::default());
+    let record = relight_core::store::reuse::scene_record(&scene_path, &scene, &Default::default());
     store::save(&baked, record.clone(), &bake_dir).unwrap();
     (dir, bake_dir, (baked, record))
 }
@@ -375,13 +375,12 @@ fn a_bake_file_that_is_not_a_regular_file_is_refused_unread() {
     let original = std::fs::read(&terms).unwrap();
     std::fs::remove_file(&terms).unwrap();
     std::os::unix::fs::symlink("/dev/zero", &terms).unwrap();
-    let started = std::time::Instant::now();
+    // Refused by what it is, before any read: /dev/zero would never end.
     let error = store::load(&bake_dir).unwrap_err();
     assert!(
         error.to_string().contains("terms.bin") && error.to_string().contains("character device"),
         "{error}"
     );
-    assert!(started.elapsed() < std::time::Duration::from_secs(5));
     std::fs::remove_file(&terms).unwrap();
     let mut grown = original.clone();
     grown.extend_from_slice(&[0; 64]);

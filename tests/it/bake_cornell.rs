@@ -5,10 +5,10 @@
 
 use crate::support;
 
-use relight::bake::{self, Bake};
-use relight::cache::Model;
-use relight::scene::Scene;
-use relight::state::{LightSetting, LightingState};
+use relight_core::bake::{self, Bake};
+use relight_core::cache::Model;
+use relight_core::scene::Scene;
+use relight_core::state::{LightSetting, LightingState};
 
 /// 1e-5 relative, plus an absolute floor of 1e-6 of the brightest texel.
 const TOLERANCE: f32 = 1e-5;
@@ -137,14 +137,14 @@ fn two_bakes_are_byte_identical() {
     let second = support::bake_scene(&scene, &support::fast_options());
     assert_eq!(first, second);
     let dir = support::temp_dir();
-    let record = relight::store::reuse::scene_record(
+    let record = relight_core::store::reuse::scene_record(
         std::path::Path::new("scenes/cornell.gltf"),
         &scene,
         &Default::default(),
     );
     let (a, b) = (dir.path().join("a.bake"), dir.path().join("b.bake"));
-    relight::store::save(&first, record.clone(), &a).unwrap();
-    relight::store::save(&second, record, &b).unwrap();
+    relight_core::store::save(&first, record.clone(), &a).unwrap();
+    relight_core::store::save(&second, record, &b).unwrap();
     for file in ["manifest.json", "terms.bin", "texels.bin"] {
         let (x, y) = (
             std::fs::read(a.join(file)).unwrap(),
@@ -153,14 +153,14 @@ fn two_bakes_are_byte_identical() {
         assert!(x == y, "{file} differs between two bakes");
     }
     // And a reload is the same bake.
-    let (loaded, _) = relight::store::load(&a).unwrap();
+    let (loaded, _) = relight_core::store::load(&a).unwrap();
     assert_eq!(loaded, first);
 }
 
 #[test]
 fn pruning_drops_blocks_within_its_reported_bound() {
     let (scene, full) = cornell();
-    let options = relight::bake::BakeOptions {
+    let options = relight_core::bake::BakeOptions {
         prune_threshold: 0.05,
         ..support::fast_options()
     };

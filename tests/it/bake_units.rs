@@ -4,9 +4,9 @@
 
 use crate::support;
 
-use relight::bake::BakeOptions;
-use relight::cache::Model;
-use relight::state::LightingState;
+use relight_core::bake::BakeOptions;
+use relight_core::cache::Model;
+use relight_core::state::LightingState;
 use relight_scenegen::{quad, DirectionalLight, PointLight, SceneBuilder, SpotLight, Transform};
 
 /// A 2 m × 2 m floor at y = 0 with the given lights, written to a temporary .gltf.
@@ -33,7 +33,7 @@ fn options() -> BakeOptions {
 }
 
 /// The light map of the initial state, and the centre texel's red channel.
-fn centre_value(path: &std::path::Path) -> (relight::lightmap::LightMap, f32) {
+fn centre_value(path: &std::path::Path) -> (relight_core::lightmap::LightMap, f32) {
     let scene = support::load(path, 64, 16);
     let baked = support::bake_scene(&scene, &options());
     let state = LightingState::initial(baked.lights.len(), baked.objects.len());
@@ -224,7 +224,7 @@ fn a_double_sided_panel_lights_the_ceiling_above_it() {
         let texel = (ty * 128 + tx) as usize;
         let triangle = texels.slot_triangle[texel];
         assert_ne!(triangle, u32::MAX, "the probe is on the ceiling");
-        let point = relight::bake::sampled_light::ShadingPoint::at_atlas_position(
+        let point = relight_core::bake::sampled_light::ShadingPoint::at_atlas_position(
             &scene.triangles[triangle as usize],
             scene.atlas,
             texels.slot_position(tx, ty, 0),

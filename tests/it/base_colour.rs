@@ -6,9 +6,9 @@ use crate::support;
 
 use std::path::Path;
 
-use relight::bake::BakeOptions;
-use relight::cache::Model;
-use relight::state::LightingState;
+use relight_core::bake::BakeOptions;
+use relight_core::cache::Model;
+use relight_core::state::LightingState;
 use relight_scenegen::{quad, quad_facing, PointLight, SceneBuilder, Transform};
 use serde_json::json;
 
@@ -179,7 +179,7 @@ fn a_colour_attribute_of_the_wrong_type_is_refused_by_name() {
         serde_json::from_slice(&std::fs::read(&path).expect("read")).expect("json");
     support::handmade::add_colour_accessor(&mut gltf, "floor", &[255; 8], "VEC2");
     std::fs::write(&path, serde_json::to_vec(&gltf).expect("json")).expect("write gltf");
-    let error = relight::scene::load_scene(&path, &Default::default())
+    let error = relight_core::scene::load_scene(&path, &Default::default())
         .expect_err("refused")
         .to_string();
     assert!(
@@ -221,7 +221,7 @@ fn a_specular_glossiness_material_reflects_its_diffuse_colour() {
 
     let load = |path: &Path| support::load(path, 64, 16);
     let (expected, found) = (load(&metal_rough), load(&spec_gloss));
-    let albedo = |scene: &relight::scene::Scene, name: &str| {
+    let albedo = |scene: &relight_core::scene::Scene, name: &str| {
         scene
             .meshes
             .iter()

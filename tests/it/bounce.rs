@@ -6,12 +6,12 @@ use std::path::PathBuf;
 
 use crate::support;
 
-use relight::bake::{Bake, BakeOptions};
-use relight::cache::{term_weights, Model, TileIndex};
-use relight::compose;
-use relight::lightmap::LightMap;
-use relight::scene::Scene;
-use relight::state::LightingState;
+use relight_core::bake::{Bake, BakeOptions};
+use relight_core::cache::{term_weights, Model, TileIndex};
+use relight_core::compose;
+use relight_core::lightmap::LightMap;
+use relight_core::scene::Scene;
+use relight_core::state::LightingState;
 use relight_scenegen::{
     box_mesh, quad, room, DirectionalLight, MeshData, PointLight, SceneBuilder, Transform,
 };
@@ -227,7 +227,7 @@ fn furnace_lit_by_one_lamp_keeps_the_flux_of_every_bounce() {
         let (total, direct) = total_and_direct(&baked);
         // Each covered texel stands for its mesh's area over its mesh's covered texels
         // (gutter texels repeat a neighbour and stand for no surface).
-        let texel_map = relight::bake::TexelMap::build(&scene, &options(bounces));
+        let texel_map = relight_core::bake::TexelMap::build(&scene, &options(bounces));
         let covered: Vec<usize> = (0..texel_map.source.len())
             .filter(|&t| texel_map.source[t] as usize == t)
             .collect();
@@ -645,12 +645,12 @@ fn progress_adds_up_to_its_units() {
             ..BakeOptions::default()
         };
         let done = std::sync::atomic::AtomicU64::new(0);
-        relight::bake::bake(&scene, &options, &|n| {
+        relight_core::bake::bake(&scene, &options, &|n| {
             done.fetch_add(n, std::sync::atomic::Ordering::Relaxed);
         });
         assert_eq!(
             done.into_inner(),
-            relight::bake::progress_units(&scene, &options),
+            relight_core::bake::progress_units(&scene, &options),
             "bounces {bounces}"
         );
     }
@@ -682,7 +682,7 @@ fn the_cornell_box_composes_exactly_in_every_state_with_its_colours_apart() {
     for mask in 0..4u32 {
         let mut state = LightingState::initial(baked.lights.len(), baked.objects.len());
         state.visible = vec![mask & 1 != 0, mask & 2 != 0];
-        let reference = relight::bake::rebake(&scene, &options, &state);
+        let reference = relight_core::bake::rebake(&scene, &options, &state);
         let composed = support::compose_state(&baked, &state, Model::Exact);
         let (worst, texel) = support::worst_relative_error(&reference, &composed, 1e-6);
         assert!(
@@ -694,7 +694,7 @@ fn the_cornell_box_composes_exactly_in_every_state_with_its_colours_apart() {
     let (total, direct) = total_and_direct(&baked);
     // The short box's faces that look at the walls (x = −1 red, x = +1 green), by where
     // their texels' bounced light comes from: a face's red-to-green ratio.
-    let texel_map = relight::bake::TexelMap::build(&scene, &options);
+    let texel_map = relight_core::bake::TexelMap::build(&scene, &options);
     let slots = texel_map.slots_per_texel();
     let short_box = baked
         .meshes

@@ -11,11 +11,11 @@
 //! `png_tiles` names exactly the tiles whose PNG changed.
 
 use crate::support::{bits, expected_atlas, gallery_bake, gallery_bake_direct, Lcg};
-use relight::cache::{term_weights, Model};
-use relight::compose;
-use relight::encode;
-use relight::live::{LiveOptions, NamedChange, Persistence, Session, SessionError};
-use relight::state::{self, Change, LightingState, StateError, StateNames};
+use relight_core::cache::{term_weights, Model};
+use relight_core::compose;
+use relight_core::encode;
+use relight_core::live::{LiveOptions, NamedChange, Persistence, Session, SessionError};
+use relight_core::state::{self, Change, LightingState, StateError, StateNames};
 
 /// State-changing changes per run (no-ops and refused batches come on top).
 const STATE_CHANGES: usize = 500;
@@ -343,8 +343,8 @@ fn run_sequence(model: Model, seed: u64, bounced: bool, png_tolerance: u8) {
 /// well above the bound's ≈ 2·10⁻⁴ on this scene.
 fn check_served_pngs(
     session: &Session,
-    before: &relight::cache::Snapshot,
-    after: &relight::cache::Snapshot,
+    before: &relight_core::cache::Snapshot,
+    after: &relight_core::cache::Snapshot,
     png_tiles: &[u32],
     tolerance: u8,
     step: usize,

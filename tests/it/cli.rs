@@ -22,9 +22,10 @@ fn ok(args: &[&str]) -> String {
     stdout
 }
 
-fn read_exr(path: &Path) -> relight::lightmap::LightMap {
-    let (width, height, rgba) = relight::encode::decode_exr(&std::fs::read(path).unwrap()).unwrap();
-    relight::lightmap::LightMap {
+fn read_exr(path: &Path) -> relight_core::lightmap::LightMap {
+    let (width, height, rgba) =
+        relight_core::encode::decode_exr(&std::fs::read(path).unwrap()).unwrap();
+    relight_core::lightmap::LightMap {
         width,
         height,
         rgba,
@@ -85,7 +86,7 @@ fn bake_compose_rebake_export_inspect() {
     );
     // The EXR's alpha is coverage: 1 on charts and their gutters, 0 where no chart is and on
     // the hidden box's texels, in the composed and the rebaked map alike.
-    let (baked, _) = relight::store::load(Path::new(&bake_dir)).expect("the bake loads");
+    let (baked, _) = relight_core::store::load(Path::new(&bake_dir)).expect("the bake loads");
     let box_a = baked
         .meshes
         .iter()
@@ -169,7 +170,7 @@ fn bake_compose_rebake_export_inspect() {
         "-o",
         &png,
     ]);
-    let (w, h, _) = relight::encode::decode_png(&std::fs::read(&png).unwrap()).unwrap();
+    let (w, h, _) = relight_core::encode::decode_png(&std::fs::read(&png).unwrap()).unwrap();
     assert_eq!((w, h), (128, 128));
     let half = out("half.exr");
     ok(&["compose", &bake_dir, "--half", "-o", &half]);
@@ -318,15 +319,28 @@ fn bad_flags_are_explained() {
     // The Cycles comparison is checked before anything runs: a python that does not exist,
     // and an oracle folder without its scripts, are named, and no report is begun.
     let eval_out = dir.path().join("eval");
-    let output = relight(&[
-        "eval",
-        &scene,
-        "-o",
-        &eval_out.to_string_lossy(),
-        "--quick",
-        "--cycles-python",
-        &dir.path().join("no-python").to_string_lossy(),
-    ]);
+    let no_python = dir.path().join("no-python");
+    let eval_with = |extra: &[&str]| {
+        let mut args = vec![
+            "eval",
+            &scene,
+            "-o",
+            eval_out.to_str().expect("a UTF-8 temp path"),
+            "--quick",
+            "--cycles-python",
+            no_python.to_str().expect("a UTF-8 temp path"),
+        ];
+        args.extend(extra);
+        relight(&args)
+    };
+    // The oracle's scripts are not relight's: there is no default folder to find them in.
+    let output = eval_with(&[]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        !output.status.success() && stderr.contains("needs --oracle DIR"),
+        "{stderr}"
+    );
+    let output = eval_with(&["--oracle", dir.path().to_str().expect("a UTF-8 temp path")]);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(
         !output.status.success()

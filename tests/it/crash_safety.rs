@@ -8,7 +8,7 @@ use std::path::Path;
 use std::process::Command;
 
 use crate::support;
-use relight::store::{self, replace};
+use relight_core::store::{self, replace};
 
 /// `relight bake` of cornell into `out` with `seed`, and extra environment variables.
 fn bake(cwd: &Path, out: &Path, seed: u32, env: &[(&str, &str)]) -> std::process::ExitStatus {

@@ -5,9 +5,9 @@ use crate::support;
 
 use std::path::{Path, PathBuf};
 
-use relight::bake::BakeOptions;
-use relight::cache::Model;
-use relight::state::LightingState;
+use relight_core::bake::BakeOptions;
+use relight_core::cache::Model;
+use relight_core::state::LightingState;
 use relight_scenegen::{quad, quad_facing, SceneBuilder, Transform};
 use serde_json::json;
 

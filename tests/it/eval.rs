@@ -4,8 +4,8 @@
 
 use crate::support;
 
-use relight::eval::{self, EvalOptions};
-use relight::scene::SceneOverrides;
+use relight_core::scene::SceneOverrides;
+use relight_eval::{self as eval, EvalOptions};
 use serde_json::Value;
 
 fn number(value: &Value, path: &[&str]) -> f64 {

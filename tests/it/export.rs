@@ -7,8 +7,8 @@ use crate::support;
 use std::collections::HashMap;
 
 use exr::prelude::*;
-use relight::cache::Model;
-use relight::state::{LightSetting, LightingState};
+use relight_core::cache::Model;
+use relight_core::state::{LightSetting, LightingState};
 
 /// Layer name → full-atlas RGB, placed by each layer's data window.
 fn read_layers(path: &std::path::Path, width: usize, height: usize) -> HashMap<String, Vec<f32>> {
@@ -55,14 +55,14 @@ fn read_layers(path: &std::path::Path, width: usize, height: usize) -> HashMap<S
 fn poster_layers_recompose_the_paper_model() {
     let scene = support::load(&support::repo_path("scenes/cornell.gltf"), 128, 16);
     // The poster's layers are direct light (it has no bounced light).
-    let options = relight::bake::BakeOptions {
+    let options = relight_core::bake::BakeOptions {
         bounces: 0,
         ..support::fast_options()
     };
     let baked = support::bake_scene(&scene, &options);
     let dir = support::temp_dir();
     let path = dir.path().join("layers.exr");
-    let count = relight::store::export::export_poster_exr(&baked, &path).unwrap();
+    let count = relight_core::store::export::export_poster_exr(&baked, &path).unwrap();
     let (w, h) = (baked.atlas.width as usize, baked.atlas.height as usize);
     let layers = read_layers(&path, w, h);
     assert_eq!(layers.len(), count);

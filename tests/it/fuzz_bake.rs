@@ -10,21 +10,22 @@
 //! is built on it and every object and light toggled. Any panic or hang fails the test with
 //! the input's seed.
 //!
-//! - `RELIGHT_FUZZ_SECONDS` (default 5): how long to run.
+//! - `RELIGHT_FUZZ_SECONDS` (default 5): how long to run, after `RELIGHT_FUZZ_MIN_INPUTS`
+//!   inputs (`support::fuzz::Budget`), never past `RELIGHT_FUZZ_MAX_INPUTS`.
 //! - `RELIGHT_FUZZ_SEED`: the base seed; input `i` has seed `base + i`.
 
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use serde_json::Value;
 
 use crate::support;
 use crate::support::fuzz::{self, Outcome, Rng};
-use relight::bake::{Bake, BakeOptions};
-use relight::cache::Model;
-use relight::live::{NamedChange, Session};
-use relight::state::Change;
-use relight::store;
+use relight_core::bake::{Bake, BakeOptions};
+use relight_core::cache::Model;
+use relight_core::live::{NamedChange, Session};
+use relight_core::state::Change;
+use relight_core::store;
 
 const HANG: Duration = Duration::from_secs(20);
 const DATA_FILES: [&str; 3] = ["terms.bin", "texels.bin", "indirect.bin"];
@@ -132,7 +133,7 @@ fn load_and_serve(dir: PathBuf) -> Result<(), String> {
     for name in &lights {
         let _ = session.apply(&[NamedChange::new(name.as_str(), Change::LightOn(false))]);
     }
-    let _ = session.atlas(relight::live::AtlasFormat::Exr { half: true });
+    let _ = session.atlas(relight_core::live::AtlasFormat::Exr { half: true });
     Ok(())
 }
 
@@ -177,12 +178,12 @@ fn the_bake_loader_survives_mutated_bakes() {
     let dir = support::temp_dir();
     let (seed_path, _) = fuzz_bake(dir.path());
     let original = BakeFiles::read(&seed_path);
-    let budget = fuzz::budget(5.0);
+    // ≈ 750 inputs in 5 s on a loaded 2-core machine: 300 come first whatever the time.
+    let budget = fuzz::Budget::new(5.0, 300, 20_000);
     let base = fuzz::base_seed(0x5eed_ba4e);
-    let started = Instant::now();
     let (mut inputs, mut loaded) = (0u64, 0u64);
     let input_dir = dir.path().join("input.bake");
-    while started.elapsed() < budget || inputs == 0 {
+    while budget.more(inputs) {
         let seed = base + inputs;
         let (files, must_fail) = mutated(&original, seed);
         files.write(&input_dir);
@@ -210,9 +211,14 @@ fn the_bake_loader_survives_mutated_bakes() {
     }
     eprintln!(
         "fuzz_bake: {inputs} mutated bakes in {:.1} s, {loaded} loaded and were served, 0 panics, 0 hangs",
-        started.elapsed().as_secs_f64()
+        budget.elapsed_seconds()
     );
-    assert!(inputs >= 10, "the fuzzer ran ({inputs} inputs)");
+    assert!(
+        inputs >= budget.min_inputs() && loaded > 0,
+        "the fuzzer ran {inputs} inputs ({loaded} loaded); it must run at least {} and some \
+         mutations must leave a bake that loads",
+        budget.min_inputs()
+    );
 }
 
 /// One corpus entry: JSON-patch edits (replace, remove, copy) of a fresh bake's manifest, and

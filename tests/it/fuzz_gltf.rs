@@ -8,10 +8,11 @@
 //! fractional, keys deleted, arrays duplicated, accessor types / component types / counts /
 //! offsets, view strides, node children, URIs and lights changed) and byte-level ones (bit
 //! flips, truncation, splices, overwritten words). Every input is loaded by
-//! `relight::scene::load_scene` under `catch_unwind` on a thread with the default 2 MiB stack
+//! `relight_core::scene::load_scene` under `catch_unwind` on a thread with the default 2 MiB stack
 //! (so recursion deep enough to overflow it fails the run too), with a timeout for hangs.
 //!
-//! - `RELIGHT_FUZZ_SECONDS` (default 5): how long to run.
+//! - `RELIGHT_FUZZ_SECONDS` (default 5): how long to run, after `RELIGHT_FUZZ_MIN_INPUTS`
+//!   inputs (`support::fuzz::Budget`), never past `RELIGHT_FUZZ_MAX_INPUTS`.
 //! - `RELIGHT_FUZZ_SEED` (default fixed): the base seed; input `i` has seed `base + i`.
 //! - `RELIGHT_FUZZ_ONLY=<input seed>`: replay that one input (with the same corpus).
 //!
@@ -19,9 +20,9 @@
 //! it to `tests/corpus/gltf/` once fixed.
 
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use relight::scene::{load_scene, SceneOverrides};
+use relight_core::scene::{load_scene, SceneOverrides};
 use relight_scenegen::{box_mesh, quad, PointLight, SceneBuilder, Transform};
 use serde_json::{json, Value};
 
@@ -678,18 +679,18 @@ fn env_u64(name: &str) -> Option<u64> {
 #[test]
 fn the_loader_survives_mutated_scenes() {
     let seeds = seeds();
-    let budget = fuzz::budget(5.0);
+    // ≈ 2 000 inputs in 5 s on a loaded 2-core machine: 1 000 come first whatever the time.
+    let budget = fuzz::Budget::new(5.0, 1_000, 50_000);
     let base = fuzz::base_seed(0x5EED_0010);
     let only = env_u64("RELIGHT_FUZZ_ONLY");
     let dir = support::temp_dir();
-    let started = Instant::now();
     let (mut ran, mut loaded) = (0u64, 0u64);
     let mut failures = Vec::new();
     for i in 0.. {
         let seed = match only {
             Some(seed) if i == 0 => seed,
             Some(_) => break,
-            None if started.elapsed() >= budget && i > 0 => break,
+            None if !budget.more(i) => break,
             None => base.wrapping_add(i),
         };
         let input = make_input(seed, &seeds);
@@ -730,7 +731,7 @@ fn the_loader_survives_mutated_scenes() {
             }
         }
     }
-    let elapsed = started.elapsed().as_secs_f64();
+    let elapsed = budget.elapsed_seconds();
     println!(
         "fuzz_gltf: {ran} inputs in {elapsed:.1} s ({:.0}/s), {loaded} loaded, the rest refused; \
          base seed {base:#x}, {} seeds",

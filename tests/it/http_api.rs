@@ -7,10 +7,10 @@
 
 use std::collections::BTreeSet;
 
-use relight::cache::Model;
-use relight::encode;
-use relight::live::Session;
-use relight::server::api::{AppliedView, ChangesView, SceneView, StateView};
+use relight_core::cache::Model;
+use relight_core::encode;
+use relight_core::live::Session;
+use relight_server::api::{AppliedView, ChangesView, SceneView, StateView};
 use reqwest::{Method, StatusCode};
 use serde_json::{json, Value};
 
@@ -794,7 +794,7 @@ fn assert_within(served: &[u8], wanted: &[u8], tolerance: u8, what: &str) {
 fn parse_bundle(body: &[u8]) -> (Value, &[u8]) {
     assert_eq!(
         &body[..4],
-        relight::server::bundle::MAGIC,
+        relight_server::bundle::MAGIC,
         "a bundle starts RLB1"
     );
     let length = u32::from_le_bytes([body[4], body[5], body[6], body[7]]) as usize;
@@ -808,7 +808,10 @@ async fn a_bundle_brings_a_client_current_in_one_request() {
     let session = server.session();
     let scene: SceneView = get_json(&server, "/api/scene").await;
     let light = first_modifiable(&scene);
-    assert_eq!(scene.png_tolerance, relight::live::DEFAULT_PNG_TOLERANCE);
+    assert_eq!(
+        scene.png_tolerance,
+        relight_core::live::DEFAULT_PNG_TOLERANCE
+    );
     let epoch = session.epoch().to_string();
 
     // Nothing changed since 0: 304 for a client that names version 0 of this epoch, an empty
@@ -824,7 +827,7 @@ async fn a_bundle_brings_a_client_current_in_one_request() {
     assert_eq!(empty.status(), StatusCode::OK);
     assert_eq!(
         header(empty.headers(), "content-type"),
-        relight::server::bundle::CONTENT_TYPE
+        relight_server::bundle::CONTENT_TYPE
     );
     let body = empty.bytes().await.expect("body");
     let (head, _) = parse_bundle(&body);
@@ -995,9 +998,9 @@ async fn one_number_sets_every_channel_of_an_intensity_and_the_listings_answer()
 #[tokio::test]
 async fn the_three_example_names_what_is_missing_without_three() {
     let missing = crate::support::temp_dir();
-    let app = relight::server::AppState::with_three_dir(
+    let app = relight_server::AppState::with_three_dir(
         Session::new(gallery_bake(), Model::Exact, None).expect("session"),
-        relight::server::preview::SceneGlb::unavailable("not needed here"),
+        relight_server::SceneGlb::unavailable("not needed here"),
         missing.path().join("three"),
     );
     let server = TestApp::with_app(app);
@@ -1016,7 +1019,7 @@ async fn the_three_example_names_what_is_missing_without_three() {
         "{text}"
     );
     // The package in the source tree, where the browser tests install it.
-    let installed = relight::server::three_example::default_three_dir();
+    let installed = relight_server::default_three_dir();
     if installed.join("package.json").is_file() {
         let server = start(Model::Exact).await;
         let module = get(&server, "/examples/three/vendor/build/three.module.js").await;

@@ -9,10 +9,10 @@ use std::sync::{Arc, Mutex};
 use crate::support::{
     bits, expected_atlas, expected_tile, gallery_bake, state_from_view, Lcg, TestServer,
 };
-use relight::cache::Model;
-use relight::encode;
-use relight::live::{Session, DEFAULT_PNG_TOLERANCE};
-use relight::server::api::{SceneView, StateView};
+use relight_core::cache::Model;
+use relight_core::encode;
+use relight_core::live::{Session, DEFAULT_PNG_TOLERANCE};
+use relight_server::api::{SceneView, StateView};
 use reqwest::{Method, StatusCode};
 use serde_json::json;
 
@@ -260,9 +260,9 @@ fn a_reader_never_sees_the_state_behind_a_tile_it_read() {
     };
     for step in 0..300 {
         let light = &lights[step % lights.len()];
-        let change = relight::state::Change::LightOn(step % 2 == 0);
+        let change = relight_core::state::Change::LightOn(step % 2 == 0);
         session
-            .apply(&[relight::live::NamedChange::new(light.as_str(), change)])
+            .apply(&[relight_core::live::NamedChange::new(light.as_str(), change)])
             .expect("change");
     }
     done.store(true, std::sync::atomic::Ordering::Relaxed);

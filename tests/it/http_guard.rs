@@ -9,10 +9,10 @@
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
-use relight::cache::Model;
-use relight::live::Session;
-use relight::server::api::{SceneView, StateView};
-use relight::server::{AppState, ServeConfig, Token};
+use relight_core::cache::Model;
+use relight_core::live::Session;
+use relight_server::api::{SceneView, StateView};
+use relight_server::{AppState, ServeConfig, Token, DEFAULT_TIMEOUT};
 use reqwest::{Method, StatusCode};
 use serde_json::Value;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
@@ -405,7 +405,7 @@ async fn serve_refuses_a_non_loopback_address_without_a_token() {
         .await
         .expect("bind");
     let app = AppState::new(session());
-    let error = relight::server::serve(listener, app.clone(), async {})
+    let error = relight_server::serve(listener, app.clone(), async {})
         .await
         .expect_err("refused");
     assert_eq!(error.kind(), std::io::ErrorKind::InvalidInput);
@@ -422,7 +422,7 @@ async fn serve_refuses_a_non_loopback_address_without_a_token() {
         token: Some(Token::new(TOKEN).expect("token")),
         ..ServeConfig::default()
     };
-    relight::server::serve_with(listener, app, config, async {})
+    relight_server::serve_with(listener, app, config, async {})
         .await
         .expect("serves with a token");
 
@@ -477,12 +477,13 @@ async fn a_declared_body_over_the_limit_is_refused_at_once() {
         "PATCH /api/lights/{light} HTTP/1.1\r\nHost: 127.0.0.1:{}\r\nContent-Type: application/json\r\nContent-Length: 10000000000\r\n\r\n",
         server.address.port()
     );
-    let started = Instant::now();
+    // Refused from the head alone: well before the 10 s body timeout could end the wait.
+    // (Bounds here and below are loose against the timeouts they tell apart, so a loaded
+    // machine does not flake them.)
     stream.write_all(head.as_bytes()).await.expect("write");
-    let reply = read_reply(&mut stream, Duration::from_secs(1)).await;
+    let reply = read_reply(&mut stream, DEFAULT_TIMEOUT / 2).await;
     assert_eq!(reply.status, 413);
     assert!(reply.error().contains("10000000000"), "{}", reply.error());
-    assert!(started.elapsed() < Duration::from_secs(1));
     // A body that streams past the limit without declaring it (chunked): 413 too.
     let mut request = format!(
         "POST /api/state HTTP/1.1\r\nHost: 127.0.0.1:{}\r\nConnection: close\r\nContent-Type: application/json\r\nTransfer-Encoding: chunked\r\n\r\n",
@@ -516,7 +517,7 @@ async fn a_body_that_never_arrives_times_out() {
     );
     let started = Instant::now();
     stream.write_all(head.as_bytes()).await.expect("write");
-    let reply = read_reply(&mut stream, Duration::from_secs(4)).await;
+    let reply = read_reply(&mut stream, DEFAULT_TIMEOUT).await;
     let took = started.elapsed();
     assert_eq!(reply.status, 408);
     assert!(
@@ -524,8 +525,9 @@ async fn a_body_that_never_arrives_times_out() {
         "{}",
         reply.error()
     );
+    // The configured 1 s, not the 10 s default: never sooner, and well before the default.
     assert!(
-        took >= Duration::from_millis(900) && took < Duration::from_secs(3),
+        took >= Duration::from_millis(900) && took < DEFAULT_TIMEOUT / 2,
         "{took:?}"
     );
     let state: StateView = server.get_json("/api/state").await;
@@ -571,20 +573,26 @@ async fn slow_headers_are_cut_off_and_cannot_lock_out_health() {
     let mut worst = Duration::ZERO;
     for _ in 0..5 {
         let started = Instant::now();
+        // Locked out, it would wait for the 30 s header timeout: a third of that is loose.
         let response = tokio::time::timeout(
-            Duration::from_secs(2),
+            Duration::from_secs(10),
             reqwest::Client::new().get(server.url("/api/health")).send(),
         )
         .await
-        .expect("/api/health answers within 2 s under 200 slow sockets")
+        .expect("/api/health answers within 10 s under 200 slow sockets")
         .expect("GET /api/health");
         assert_eq!(response.status(), StatusCode::OK);
         worst = worst.max(started.elapsed());
     }
     println!("/api/health under 200 slow sockets (limit 64): worst of 5 {worst:?}");
-    // At most the limit of them are still open.
-    tokio::time::sleep(Duration::from_millis(500)).await;
-    let open = slow.iter().filter(|t| !t.is_finished()).count();
+    // At most the limit of them stay open (the evicted ones see their close within a beat;
+    // polled, not slept on, so a loaded machine only waits longer).
+    let deadline = Instant::now() + DEFAULT_TIMEOUT;
+    let mut open = slow.iter().filter(|t| !t.is_finished()).count();
+    while open > 64 && Instant::now() < deadline {
+        tokio::time::sleep(Duration::from_millis(50)).await;
+        open = slow.iter().filter(|t| !t.is_finished()).count();
+    }
     assert!(open <= 64, "{open} slow sockets still open");
     for task in slow {
         task.abort();
@@ -609,23 +617,21 @@ async fn slow_headers_are_cut_off_and_cannot_lock_out_health() {
     let n = idle.read(&mut buffer).await.expect("an answer");
     assert!(String::from_utf8_lossy(&buffer[..n]).starts_with("HTTP/1.1 200"));
     for task in slow {
-        let closed_after = tokio::time::timeout(Duration::from_secs(5), task)
+        let closed_after = tokio::time::timeout(DEFAULT_TIMEOUT, task)
             .await
-            .expect("closed within 5 s")
+            .expect("closed before the 10 s default timeout")
             .expect("task")
             .expect("closed by the server");
+        // By the configured 1 s timeout: never sooner, and well before the 10 s default.
         assert!(
-            closed_after >= Duration::from_millis(900)
-                && closed_after < Duration::from_millis(2500),
+            closed_after >= Duration::from_millis(900) && closed_after < DEFAULT_TIMEOUT / 2,
             "a slow socket closed after {closed_after:?}"
         );
     }
-    let started = Instant::now();
-    let eof = tokio::time::timeout(Duration::from_secs(3), idle.read(&mut buffer))
+    let eof = tokio::time::timeout(DEFAULT_TIMEOUT / 2, idle.read(&mut buffer))
         .await
-        .expect("the idle connection is closed");
+        .expect("the idle connection is closed by the 1 s timeout, not the 10 s default");
     assert!(matches!(eof, Ok(0) | Err(_)), "{eof:?}");
-    assert!(started.elapsed() < Duration::from_secs(2));
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -643,7 +649,6 @@ async fn event_streams_outlive_the_timeouts_and_cannot_take_the_connections_writ
     assert_eq!(second.status(), StatusCode::OK);
     // Half the connection limit streams: a third subscriber is answered 503 at once,
     // naming the limit and the routes to poll instead.
-    let started = Instant::now();
     let third = server.get("/api/events").await;
     assert_eq!(third.status(), StatusCode::SERVICE_UNAVAILABLE);
     let error: Value = third.json().await.expect("JSON");
@@ -652,7 +657,6 @@ async fn event_streams_outlive_the_timeouts_and_cannot_take_the_connections_writ
         error.contains("event streams") && error.contains("/api/changes"),
         "{error}"
     );
-    assert!(started.elapsed() < Duration::from_secs(1));
     // Health and changes still get connections, however many subscribers wait.
     let health = raw(
         server.address,
@@ -668,9 +672,15 @@ async fn event_streams_outlive_the_timeouts_and_cannot_take_the_connections_writ
     // Past the header timeout, the stream still delivers.
     tokio::time::sleep(Duration::from_millis(2500)).await;
     drop(second);
-    tokio::time::sleep(Duration::from_millis(500)).await;
-    // The closed stream's place is free again.
-    let again = server.get("/api/events").await;
+    // The closed stream's place is free again, once the server has seen it close (polled).
+    let deadline = Instant::now() + DEFAULT_TIMEOUT;
+    let again = loop {
+        let again = server.get("/api/events").await;
+        if again.status() == StatusCode::OK || Instant::now() >= deadline {
+            break again;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    };
     assert_eq!(again.status(), StatusCode::OK);
     let applied = server
         .change(

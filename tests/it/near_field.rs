@@ -10,12 +10,12 @@ use crate::support;
 use std::f64::consts::PI;
 use std::time::Instant;
 
-use relight::bake::sampled_light::ShadingPoint;
-use relight::bake::{self, BakeOptions};
-use relight::cache::Model;
-use relight::lightmap::LightMap;
-use relight::scene::Scene;
-use relight::state::{LightSetting, LightingState};
+use relight_core::bake::sampled_light::ShadingPoint;
+use relight_core::bake::{self, BakeOptions};
+use relight_core::cache::Model;
+use relight_core::lightmap::LightMap;
+use relight_core::scene::Scene;
+use relight_core::state::{LightSetting, LightingState};
 use relight_scenegen::{quad_facing, MeshData, SceneBuilder, Transform};
 
 /// The ceiling's height (m): away from the origin, so that coordinates carry float error.
@@ -274,7 +274,7 @@ fn area_only(scene: &Scene) -> LightingState {
             .lights
             .iter()
             .map(|l| LightSetting {
-                on: matches!(l.kind, relight::scene::LightKind::Area { .. }),
+                on: matches!(l.kind, relight_core::scene::LightKind::Area { .. }),
                 intensity: [1.0; 3],
             })
             .collect(),

@@ -6,14 +6,14 @@
 
 use std::collections::BTreeSet;
 
-use relight::bake::{self, BakeOptions};
-use relight::cache::{dirty_tiles, term_weights, Model, TileIndex};
-use relight::compose;
-use relight::live::Session;
-use relight::scene::unwrap::UvSource;
-use relight::scene::{load_scene, Scene, SceneOverrides};
-use relight::server::api::SceneView;
-use relight::state::LightingState;
+use relight_core::bake::{self, BakeOptions};
+use relight_core::cache::{dirty_tiles, term_weights, Model, TileIndex};
+use relight_core::compose;
+use relight_core::live::Session;
+use relight_core::scene::unwrap::UvSource;
+use relight_core::scene::{load_scene, Scene, SceneOverrides};
+use relight_core::state::LightingState;
+use relight_server::api::SceneView;
 use reqwest::StatusCode;
 
 use crate::support::{
@@ -121,8 +121,8 @@ fn a_bake_on_pages_composes_every_state_as_rebake_and_dirties_only_what_changes(
 
 #[test]
 fn a_sharded_bake_on_pages_merges_byte_for_byte() {
-    use relight::bake::shard::{self, ShardSpec};
-    use relight::bake::Plan;
+    use relight_core::bake::shard::{self, ShardSpec};
+    use relight_core::bake::Plan;
     let scene = paged_scene();
     let options = options(2);
     let plan = Plan::new(&scene, &options);
@@ -263,7 +263,7 @@ fn compose_writes_one_page_and_a_one_page_bake_records_no_pages() {
         );
     }
     let read = |path: &std::path::Path| {
-        relight::encode::decode_exr(&std::fs::read(path).expect("written")).expect("an EXR")
+        relight_core::encode::decode_exr(&std::fs::read(path).expect("written")).expect("an EXR")
     };
     let ((width, height, whole), (page_width, page_height, page)) = (read(&whole), read(&page));
     assert_eq!((width, height), (128, 256));

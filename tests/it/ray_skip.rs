@@ -7,11 +7,11 @@ use crate::support;
 
 use glam::Vec3A;
 use obvhs::ray::Ray;
-use relight::bake::direct_lighting::TexelSample;
-use relight::bake::object_bounds::{Bounds, NearBoxes};
-use relight::bake::ray_tracer::{ShadowRay, Tracer};
-use relight::bake::tracer::SceneTracer;
-use relight::bake::{DirectLighting, TexelMap};
+use relight_core::bake::direct_lighting::TexelSample;
+use relight_core::bake::object_bounds::{Bounds, NearBoxes};
+use relight_core::bake::ray_tracer::{ShadowRay, Tracer};
+use relight_core::bake::tracer::SceneTracer;
+use relight_core::bake::{DirectLighting, TexelMap};
 use relight_scenegen::{quad_facing, toggleable_extras, SceneBuilder, Transform};
 
 /// The two walks' answer for one ray: None if static geometry blocks it, else the objects.

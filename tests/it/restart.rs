@@ -9,11 +9,11 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use crate::support::{self, ServeProcess};
-use relight::bake::{Bake, BakeOptions};
-use relight::cache::Model;
-use relight::live::{NamedChange, Persistence, Session, SessionError, StateFile};
-use relight::state::Change;
-use relight::store;
+use relight_core::bake::{Bake, BakeOptions};
+use relight_core::cache::Model;
+use relight_core::live::{NamedChange, Persistence, Session, SessionError, StateFile};
+use relight_core::state::Change;
+use relight_core::store;
 
 /// A small cornell bake saved in `dir` (64² atlas, direct light and one bounce).
 fn saved_cornell(dir: &Path, options: &BakeOptions) -> (PathBuf, Bake) {
@@ -357,7 +357,8 @@ fn the_library_resumes_by_name_and_refuses_what_it_cannot_save() {
 fn versions_never_go_back_not_even_at_the_last_one() {
     let dir = support::temp_dir();
     let (baked, light, path) = direct_cornell_and_state_path(dir.path());
-    let initial = relight::state::LightingState::initial(baked.lights.len(), baked.objects.len());
+    let initial =
+        relight_core::state::LightingState::initial(baked.lights.len(), baked.objects.len());
     StateFile::new(&path, &baked)
         .write(&baked, u64::MAX, &initial)
         .expect("a state file at the last version");

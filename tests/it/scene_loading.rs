@@ -9,7 +9,7 @@ mod real_world;
 use crate::support;
 
 use base64::Engine as _;
-use relight::scene::{load_scene, LightKind, SceneOverrides, UvLayout};
+use relight_core::scene::{load_scene, LightKind, SceneOverrides, UvLayout};
 use relight_scenegen::{box_mesh, quad, PointLight, SceneBuilder, Transform};
 
 fn two_boxes() -> SceneBuilder {

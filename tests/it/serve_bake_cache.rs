@@ -8,9 +8,9 @@
 use std::path::Path;
 
 use crate::support::{self, repo_path};
-use relight::bake::BakeOptions;
-use relight::scene::SceneOverrides;
-use relight::store::reuse::{bake_or_reuse, Provenance};
+use relight_core::bake::BakeOptions;
+use relight_core::scene::SceneOverrides;
+use relight_core::store::reuse::{bake_or_reuse, Provenance};
 
 fn tiny_options() -> BakeOptions {
     BakeOptions {
@@ -126,7 +126,7 @@ fn a_current_bake_is_reused_and_any_change_bakes_again() {
 
     // A .bake directory is loaded as it is, whatever the options say (that a directory is
     // taken for a bake is tested in `cli::source`; `relight serve out/cornell.bake` below).
-    let (loaded, _) = relight::store::load(bake_dir).expect("load");
+    let (loaded, _) = relight_core::store::load(bake_dir).expect("load");
     assert_eq!(loaded.atlas.width, 64);
 }
 
@@ -144,7 +144,7 @@ fn a_missing_scene_or_bake_is_an_error_that_names_it() {
     .err()
     .expect("no scene");
     assert!(format!("{error:#}").contains("nowhere.gltf"), "{error:#}");
-    let error = relight::store::load(&dir.path().join("nothing.bake")).expect_err("no bake");
+    let error = relight_core::store::load(&dir.path().join("nothing.bake")).expect_err("no bake");
     assert!(format!("{error:#}").contains("nothing.bake"), "{error:#}");
 }
 

@@ -8,12 +8,12 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
-use relight::bake::shard::{self, ShardSpec};
-use relight::bake::{self, BakeOptions, Plan};
-use relight::scene::{load_scene, SceneOverrides};
-use relight::store::reuse::scene_record;
-use relight::store::shard_file::{self, ShardFile, ShardLimits, Stage};
-use relight::store::{self};
+use relight_core::bake::shard::{self, ShardSpec};
+use relight_core::bake::{self, BakeOptions, Plan};
+use relight_core::scene::{load_scene, SceneOverrides};
+use relight_core::store::reuse::scene_record;
+use relight_core::store::shard_file::{self, ShardFile, ShardLimits, Stage};
+use relight_core::store::{self};
 
 use crate::support::{assert_same_bake, fast_options, repo_path, run_relight, temp_dir};
 
@@ -317,9 +317,9 @@ fn the_unshadowed_light_summed_in_the_direct_pass_is_the_cut_criterions_own() {
         let lighting = plan.lighting();
         let tiles: Vec<u32> = (0..scene.atlas.tile_count() as u32).collect();
         let traced = plan.trace_tiles(&lighting, &tiles, &|_| {});
-        let summed = relight::bake::direct_tiles::unshadowed_map(scene.atlas, &traced);
+        let summed = relight_core::bake::direct_tiles::unshadowed_map(scene.atlas, &traced);
         let apart =
-            relight::bake::cell_split::unshadowed_luminance(&scene, &plan.texels, &lighting);
+            relight_core::bake::cell_split::unshadowed_luminance(&scene, &plan.texels, &lighting);
         assert!(summed.iter().any(|&v| v > 0.0), "{scene_file}: no light");
         assert_eq!(
             summed.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
@@ -331,15 +331,15 @@ fn the_unshadowed_light_summed_in_the_direct_pass_is_the_cut_criterions_own() {
 
 /// A tracer of our own behind the bake's interface: the BVHs, counting the batches.
 struct CountingTracer {
-    inner: relight::bake::tracer::SceneTracer,
+    inner: relight_core::bake::tracer::SceneTracer,
     shadow_batches: Arc<AtomicU64>,
     bounce_rays: Arc<AtomicU64>,
 }
 
-impl relight::bake::ray_tracer::Tracer for CountingTracer {
+impl relight_core::bake::ray_tracer::Tracer for CountingTracer {
     fn shadow_batch(
         &self,
-        batch: &[relight::bake::ray_tracer::ShadowRay],
+        batch: &[relight_core::bake::ray_tracer::ShadowRay],
         visit: &mut dyn FnMut(usize, &[u32]),
     ) {
         self.shadow_batches.fetch_add(1, Ordering::Relaxed);
@@ -349,7 +349,7 @@ impl relight::bake::ray_tracer::Tracer for CountingTracer {
     fn bounce_batch(
         &self,
         rays: &[obvhs::ray::Ray],
-        visit: &mut relight::bake::ray_tracer::BounceVisit,
+        visit: &mut relight_core::bake::ray_tracer::BounceVisit,
     ) {
         self.bounce_rays
             .fetch_add(rays.len() as u64, Ordering::Relaxed);
@@ -357,7 +357,7 @@ impl relight::bake::ray_tracer::Tracer for CountingTracer {
     }
 
     fn any_blocked(&self, ray: obvhs::ray::Ray) -> bool {
-        relight::bake::ray_tracer::Tracer::any_blocked(&self.inner, ray)
+        relight_core::bake::ray_tracer::Tracer::any_blocked(&self.inner, ray)
     }
 }
 
@@ -370,7 +370,7 @@ fn every_ray_of_a_bake_goes_through_the_tracer_interface() {
     };
     let (shadow_batches, bounce_rays) = (Arc::new(AtomicU64::new(0)), Arc::new(AtomicU64::new(0)));
     let tracer = CountingTracer {
-        inner: relight::bake::tracer::SceneTracer::new(&scene),
+        inner: relight_core::bake::tracer::SceneTracer::new(&scene),
         shadow_batches: shadow_batches.clone(),
         bounce_rays: bounce_rays.clone(),
     };
@@ -380,7 +380,7 @@ fn every_ray_of_a_bake_goes_through_the_tracer_interface() {
     let traced = plan.trace_tiles(&lighting, &tiles, &|_| {});
     let layout = plan.layout(
         &lighting,
-        &relight::bake::direct_tiles::unshadowed_map(scene.atlas, &traced),
+        &relight_core::bake::direct_tiles::unshadowed_map(scene.atlas, &traced),
     );
     let cells: Vec<u32> = (0..layout.field.cell_count() as u32).collect();
     let cell_outputs = plan.trace_cells(&layout, &cells, 1, &|_| {});

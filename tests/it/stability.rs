@@ -11,11 +11,11 @@ use crate::support;
 
 use std::path::PathBuf;
 
-use relight::bake::{self, BakeOptions};
-use relight::cache::Model;
-use relight::lightmap::LightMap;
-use relight::scene::{load_scene, Scene, SceneError, SceneOverrides};
-use relight::state::{LightSetting, LightingState};
+use relight_core::bake::{self, BakeOptions};
+use relight_core::cache::Model;
+use relight_core::lightmap::LightMap;
+use relight_core::scene::{load_scene, Scene, SceneError, SceneOverrides};
+use relight_core::state::{LightSetting, LightingState};
 use relight_scenegen::{box_mesh, quad, MeshData, PointLight, SceneBuilder, Transform};
 use serde_json::json;
 
@@ -484,7 +484,7 @@ fn degenerate_geometry_and_awkward_uv_charts() {
     let overrides = SceneOverrides {
         atlas_size: Some(64),
         tile_size: Some(16),
-        uv_layout: Some(relight::scene::UvLayout::SharedAtlas),
+        uv_layout: Some(relight_core::scene::UvLayout::SharedAtlas),
         ..Default::default()
     };
     let scene = load_scene(&case.path, &overrides).unwrap();
@@ -568,8 +568,8 @@ fn intensities_from_a_millionth_to_a_million() {
         map.rgba.iter().any(|v| *v > 65504.0),
         "the bright state exceeds the f16 range"
     );
-    let bytes = relight::encode::encode_exr(map.width, map.height, &map.rgba, true).unwrap();
-    let (_, _, half) = relight::encode::decode_exr(&bytes).unwrap();
+    let bytes = relight_core::encode::encode_exr(map.width, map.height, &map.rgba, true).unwrap();
+    let (_, _, half) = relight_core::encode::decode_exr(&bytes).unwrap();
     assert!(half
         .iter()
         .all(|v| v.is_finite() && *v >= 0.0 && *v <= 65504.0));

@@ -8,10 +8,10 @@ use std::path::{Path, PathBuf};
 
 use crate::support;
 
-use relight::bake::BakeOptions;
-use relight::cache::Model;
-use relight::scene::{load_scene, Scene, SceneOverrides, UvSource};
-use relight::state::LightingState;
+use relight_core::bake::BakeOptions;
+use relight_core::cache::Model;
+use relight_core::scene::{load_scene, Scene, SceneOverrides, UvSource};
+use relight_core::state::LightingState;
 use relight_scenegen::{box_mesh, quad, room, MeshData, PointLight, SceneBuilder, Transform};
 
 fn without_uv1(mut mesh: MeshData) -> MeshData {
@@ -271,7 +271,7 @@ fn an_unwrapped_room_matches_the_point_light_texel_by_texel() {
                     continue;
                 }
                 let t = &scene.triangles[triangle as usize];
-                let point = relight::bake::sampled_light::ShadingPoint::at_atlas_position(
+                let point = relight_core::bake::sampled_light::ShadingPoint::at_atlas_position(
                     t,
                     scene.atlas,
                     texels.slot_position(x, y, 0),
@@ -328,7 +328,7 @@ fn unwrapped_bakes_are_byte_identical_and_record_the_choice() {
     for run in 0..2 {
         let scene = load_scene(&path, &overrides).expect("loads");
         let out = dir.path().join(format!("bake{run}"));
-        relight::store::reuse::bake_into(&path, &scene, &overrides, &options, &out, &|_| {})
+        relight_core::store::reuse::bake_into(&path, &scene, &overrides, &options, &out, &|_| {})
             .expect("bakes");
         bakes.push(out);
     }
@@ -343,7 +343,7 @@ fn unwrapped_bakes_are_byte_identical_and_record_the_choice() {
     }
     // The default leaves no trace in the record (older bakes stay current); --uv does.
     let scene = load_scene(&path, &overrides).expect("loads");
-    assert!(relight::store::reuse::bake_is_current(
+    assert!(relight_core::store::reuse::bake_is_current(
         &bakes[0], &scene, &overrides, &options
     ));
     let auto = SceneOverrides {
@@ -357,7 +357,7 @@ fn unwrapped_bakes_are_byte_identical_and_record_the_choice() {
         .get("uv")
         .is_none());
     let scene = load_scene(&path, &auto).expect("loads");
-    assert!(!relight::store::reuse::bake_is_current(
+    assert!(!relight_core::store::reuse::bake_is_current(
         &bakes[0], &scene, &auto, &options
     ));
 }
@@ -380,10 +380,9 @@ fn served_scene_glb_carries_the_generated_uvs() {
         bounces: 0,
         ..BakeOptions::default()
     };
-    relight::store::reuse::bake_into(&path, &scene, &overrides, &options, &out, &|_| {})
+    relight_core::store::reuse::bake_into(&path, &scene, &overrides, &options, &out, &|_| {})
         .expect("bakes");
-    let relight::server::preview::SceneGlb::Ready(bytes) =
-        relight::server::preview::SceneGlb::for_bake_dir(&out)
+    let relight_server::SceneGlb::Ready(bytes) = relight_server::SceneGlb::for_bake_dir(&out)
     else {
         panic!("no scene.glb");
     };

@@ -4,7 +4,7 @@
 //! not used); they still do without `--uv auto`. An accessor whose bytes run past its buffer
 //! view makes the file unreadable and is refused either way.
 
-use relight::scene::{load_scene, Scene, SceneError, SceneOverrides, UvSource};
+use relight_core::scene::{load_scene, Scene, SceneError, SceneOverrides, UvSource};
 use serde_json::{json, Value};
 
 use crate::support::handmade::{data_uri, triangle, triangle_buffer, write_json};

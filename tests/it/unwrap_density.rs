@@ -6,12 +6,12 @@
 
 use std::path::{Path, PathBuf};
 
-use relight::bake::BakeOptions;
-use relight::cache::Model;
-use relight::live::Session;
-use relight::scene::{load_scene, Scene, SceneError, SceneOverrides, UvSource};
-use relight::server::api::SceneView;
+use relight_core::bake::BakeOptions;
+use relight_core::cache::Model;
+use relight_core::live::Session;
+use relight_core::scene::{load_scene, Scene, SceneError, SceneOverrides, UvSource};
 use relight_scenegen::{box_mesh, quad, AtriumSize, PointLight, SceneBuilder, Transform};
+use relight_server::api::SceneView;
 use serde_json::Value;
 
 use crate::support;
@@ -118,17 +118,17 @@ fn the_density_and_the_unwrapper_are_in_the_record() {
     let scene = load_scene(&path, &automatic).expect("loads");
     let out = dir.path().join("auto.bake");
     let (baked, manifest, _) =
-        relight::store::reuse::bake_into(&path, &scene, &automatic, &options, &out, &|_| {})
+        relight_core::store::reuse::bake_into(&path, &scene, &automatic, &options, &out, &|_| {})
             .expect("bakes");
     assert_eq!(manifest.scene.unwrapper.as_deref(), Some("uvunwrap 0.3"));
     assert!(manifest.scene.overrides.get("texels_per_unit").is_none());
-    assert!(relight::store::reuse::bake_is_current(
+    assert!(relight_core::store::reuse::bake_is_current(
         &out, &scene, &automatic, &options
     ));
     // Another density: not current.
     let fixed = overrides(Some(10.0));
     let fixed_scene = load_scene(&path, &fixed).expect("loads");
-    assert!(!relight::store::reuse::bake_is_current(
+    assert!(!relight_core::store::reuse::bake_is_current(
         &out,
         &fixed_scene,
         &fixed,
@@ -137,11 +137,11 @@ fn the_density_and_the_unwrapper_are_in_the_record() {
     let record = serde_json::to_value(&fixed).expect("json");
     assert_eq!(record["texels_per_unit"], 10.0);
     // Another unwrapper: the same bake recorded as made by it is not current.
-    let mut record = relight::store::reuse::scene_record(&path, &scene, &automatic);
+    let mut record = relight_core::store::reuse::scene_record(&path, &scene, &automatic);
     record.unwrapper = Some("uvunwrap 0.2".to_string());
     let other = dir.path().join("other.bake");
-    relight::store::save(&baked, record, &other).expect("saves");
-    assert!(!relight::store::reuse::bake_is_current(
+    relight_core::store::save(&baked, record, &other).expect("saves");
+    assert!(!relight_core::store::reuse::bake_is_current(
         &other, &scene, &automatic, &options
     ));
     // File UVs record no unwrapper.
@@ -152,7 +152,7 @@ fn the_density_and_the_unwrapper_are_in_the_record() {
         ..Default::default()
     };
     let scene = load_scene(&cornell, &file_uvs).expect("loads");
-    let record = relight::store::reuse::scene_record(&cornell, &scene, &file_uvs);
+    let record = relight_core::store::reuse::scene_record(&cornell, &scene, &file_uvs);
     assert_eq!(record.unwrapper, None);
 }
 
@@ -228,7 +228,7 @@ async fn the_summary_and_the_api_report_fill_ratio_charts_and_density() {
         "{stdout}"
     );
 
-    let (baked, _) = relight::store::load(&out).expect("loads");
+    let (baked, _) = relight_core::store::load(&out).expect("loads");
     let server =
         TestServer::start(Session::new(baked.clone(), Model::Exact, None).expect("session")).await;
     let raw: Value = server.get_json("/api/scene").await;
@@ -250,7 +250,7 @@ async fn the_summary_and_the_api_report_fill_ratio_charts_and_density() {
     let stdout = bake_summary(&cornell, &out, &["--atlas-size", "64", "--tile-size", "16"]);
     assert!(number_after(&stdout, "fill ratio") > 0.1, "{stdout}");
     assert!(!stdout.contains("texels per unit"), "{stdout}");
-    let (baked, _) = relight::store::load(&out).expect("loads");
+    let (baked, _) = relight_core::store::load(&out).expect("loads");
     let server = TestServer::start(Session::new(baked, Model::Exact, None).expect("session")).await;
     let raw: Value = server.get_json("/api/scene").await;
     assert!(raw.get("unwrap").is_none(), "{raw}");

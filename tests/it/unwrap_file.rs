@@ -12,10 +12,10 @@ use std::process::{Command, Output};
 
 use crate::support::{self, handmade};
 
-use relight::bake::BakeOptions;
-use relight::cache::Model;
-use relight::scene::{load_scene, Scene, SceneOverrides, UvLayout, UvSource};
-use relight::state::LightingState;
+use relight_core::bake::BakeOptions;
+use relight_core::cache::Model;
+use relight_core::scene::{load_scene, Scene, SceneOverrides, UvLayout, UvSource};
+use relight_core::state::LightingState;
 use relight_scenegen::{box_mesh, quad, PointLight, SceneBuilder, Transform};
 use serde_json::{json, Value};
 
@@ -202,7 +202,7 @@ fn assert_same_scene(input: &Scene, output: &Scene) {
             (a.mesh, a.emission, a.double_sided),
             (b.mesh, b.emission, b.double_sided)
         );
-        let surface = |scene: &Scene, t: &relight::scene::SceneTriangle| {
+        let surface = |scene: &Scene, t: &relight_core::scene::SceneTriangle| {
             t.surface.map(|s| scene.surfaces[s as usize].uv)
         };
         assert_eq!(

@@ -3,7 +3,7 @@
 //! buffer view or buffer, broken sparse data, counts that disagree, indices out of range.
 //! Each of these panicked inside the `gltf` crate's reader (or indexed out of bounds) before.
 
-use relight::scene::SceneError;
+use relight_core::scene::SceneError;
 use serde_json::json;
 
 use crate::support::handmade::{

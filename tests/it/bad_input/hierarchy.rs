@@ -4,7 +4,7 @@
 //! Transforms that overflow f32 (the world matrix, or the positions it places) are refused
 //! too.
 
-use relight::scene::SceneError;
+use relight_core::scene::SceneError;
 use serde_json::json;
 
 use crate::support::handmade::edited_triangle_error;

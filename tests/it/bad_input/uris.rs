@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use relight::scene::{load_scene, Scene, SceneError, SceneOverrides};
+use relight_core::scene::{load_scene, Scene, SceneError, SceneOverrides};
 use serde_json::json;
 
 use super::small_scene;

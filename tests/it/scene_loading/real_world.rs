@@ -6,7 +6,7 @@
 //! and fans become triangles of the right winding (points and lines are noted), and every
 //! EXT_mesh_gpu_instancing instance is a mesh instance with its own texels.
 
-use relight::scene::{Scene, SceneError};
+use relight_core::scene::{Scene, SceneError};
 use serde_json::{json, Value};
 
 use crate::support::handmade::{data_uri, load_json, triangle};
@@ -304,8 +304,8 @@ fn quantized_attributes_load_to_the_same_triangles_as_floats() {
         json["scenes"][0]["extras"] = json!({ "relight_atlas_size": 32, "relight_tile_size": 8 });
         let scene = load_json(&json).unwrap();
         let bake = crate::support::bake_scene(&scene, &crate::support::fast_options());
-        let state = relight::state::LightingState::initial(scene.lights.len(), 0);
-        crate::support::compose_state(&bake, &state, relight::cache::Model::Exact)
+        let state = relight_core::state::LightingState::initial(scene.lights.len(), 0);
+        crate::support::compose_state(&bake, &state, relight_core::cache::Model::Exact)
     };
     let reference = baked(triangle());
     assert!(
@@ -509,7 +509,7 @@ fn lamp_and_panel(lamp_cd: f32, luminance: f32) -> Scene {
     let dir = crate::support::temp_dir();
     let path = dir.path().join("s.glb");
     builder.write_glb(&path).unwrap();
-    relight::scene::load_scene(&path, &Default::default()).unwrap()
+    relight_core::scene::load_scene(&path, &Default::default()).unwrap()
 }
 
 #[test]

@@ -1,11 +1,11 @@
-//! What the bounded in-test fuzzers share: a seeded generator, the time budget
-//! (`RELIGHT_FUZZ_SECONDS`), a guard that runs one input on its own thread with the default
+//! What the bounded in-test fuzzers share: a seeded generator, the budget (`Budget`: a
+//! minimum count of inputs, then a time, then a maximum count), a guard that runs one input on its own thread with the default
 //! 2 MiB stack under `catch_unwind` and a timeout (so a panic, a stack overflow's abort would
 //! be caught by the harness running the test binary, and a hang is reported, not waited for),
 //! and structure-blind mutations of JSON values and of bytes.
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
@@ -36,14 +36,60 @@ impl Rng {
     }
 }
 
-/// How long a fuzzer runs: `RELIGHT_FUZZ_SECONDS`, or `default`.
-pub fn budget(default_seconds: f64) -> Duration {
-    let seconds = std::env::var("RELIGHT_FUZZ_SECONDS")
-        .ok()
-        .and_then(|s| s.trim().parse::<f64>().ok())
-        .filter(|s| s.is_finite() && *s >= 0.0)
-        .unwrap_or(default_seconds);
-    Duration::from_secs_f64(seconds)
+/// How much a fuzzer runs. At least `min_inputs` (`RELIGHT_FUZZ_MIN_INPUTS`), however slow the
+/// machine, so a loaded machine still tries that many inputs and a pass means the same
+/// everywhere; past that, on until `seconds` (`RELIGHT_FUZZ_SECONDS`) are spent, but never more
+/// than `max_inputs` (`RELIGHT_FUZZ_MAX_INPUTS`; a `RELIGHT_FUZZ_SECONDS` given without it lifts
+/// the default maximum, so a long run runs its whole time). No assertion reads the clock: time
+/// only lets a fast machine try more.
+pub struct Budget {
+    started: Instant,
+    seconds: Duration,
+    min_inputs: u64,
+    max_inputs: u64,
+}
+
+impl Budget {
+    /// The budget from the environment, or these defaults; it starts now.
+    pub fn new(default_seconds: f64, default_min_inputs: u64, default_max_inputs: u64) -> Budget {
+        let given_seconds = std::env::var("RELIGHT_FUZZ_SECONDS")
+            .ok()
+            .and_then(|s| s.trim().parse::<f64>().ok())
+            .filter(|s| s.is_finite() && *s >= 0.0);
+        let seconds = given_seconds.unwrap_or(default_seconds);
+        let default_max_inputs = match given_seconds {
+            Some(_) => u64::MAX,
+            None => default_max_inputs,
+        };
+        let count = |name: &str, default: u64| {
+            std::env::var(name)
+                .ok()
+                .and_then(|s| s.trim().parse::<u64>().ok())
+                .unwrap_or(default)
+        };
+        let min_inputs = count("RELIGHT_FUZZ_MIN_INPUTS", default_min_inputs);
+        Budget {
+            started: Instant::now(),
+            seconds: Duration::from_secs_f64(seconds),
+            min_inputs,
+            max_inputs: count("RELIGHT_FUZZ_MAX_INPUTS", default_max_inputs).max(min_inputs),
+        }
+    }
+
+    /// Whether to try another input after `ran`.
+    pub fn more(&self, ran: u64) -> bool {
+        ran < self.min_inputs || (ran < self.max_inputs && self.started.elapsed() < self.seconds)
+    }
+
+    /// Seconds since the budget started, for the summary line.
+    pub fn elapsed_seconds(&self) -> f64 {
+        self.started.elapsed().as_secs_f64()
+    }
+
+    /// The inputs a pass stands for (what the summary line is checked against).
+    pub fn min_inputs(&self) -> u64 {
+        self.min_inputs
+    }
 }
 
 /// The base seed: `RELIGHT_FUZZ_SEED`, or `default`.

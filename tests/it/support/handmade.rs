@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use base64::Engine as _;
-use relight::scene::{load_scene, Scene, SceneError, SceneOverrides};
+use relight_core::scene::{load_scene, Scene, SceneError, SceneOverrides};
 use serde_json::{json, Value};
 
 /// componentType codes.

@@ -13,12 +13,12 @@ pub use server::*;
 
 use std::path::{Path, PathBuf};
 
-use relight::bake::{self, Bake, BakeOptions};
-use relight::cache::{Model, TileIndex};
-use relight::compose;
-use relight::lightmap::LightMap;
-use relight::scene::{load_scene, Scene, SceneOverrides};
-use relight::state::LightingState;
+use relight_core::bake::{self, Bake, BakeOptions};
+use relight_core::cache::{Model, TileIndex};
+use relight_core::compose;
+use relight_core::lightmap::LightMap;
+use relight_core::scene::{load_scene, Scene, SceneOverrides};
+use relight_core::state::LightingState;
 
 pub fn repo_path(relative: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(relative)

@@ -3,15 +3,15 @@
 
 use std::sync::{Arc, OnceLock};
 
-use relight::bake::{self, Bake, BakeOptions};
-use relight::cache::{Model, TileIndex};
-use relight::compose;
-use relight::lightmap::LightMap;
-use relight::live::Session;
-use relight::scene::{load_scene, SceneOverrides};
-use relight::server::api::{AppliedView, StateView};
-use relight::server::{AppState, ServeConfig};
-use relight::state::{LightSetting, LightingState};
+use relight_core::bake::{self, Bake, BakeOptions};
+use relight_core::cache::{Model, TileIndex};
+use relight_core::compose;
+use relight_core::lightmap::LightMap;
+use relight_core::live::Session;
+use relight_core::scene::{load_scene, SceneOverrides};
+use relight_core::state::{LightSetting, LightingState};
+use relight_server::api::{AppliedView, StateView};
+use relight_server::{AppState, ServeConfig};
 
 use super::repo_path;
 
@@ -155,7 +155,7 @@ impl TestServer {
             let shutdown = async move {
                 let _ = stopped.await;
             };
-            relight::server::serve_with(listener, served, config, shutdown)
+            relight_server::serve_with(listener, served, config, shutdown)
                 .await
                 .expect("serving");
         });
@@ -283,7 +283,7 @@ impl TestApp {
     /// The router over an `AppState` built by the caller.
     pub fn with_app(app: Arc<AppState>) -> TestApp {
         TestApp {
-            router: relight::server::router(app.clone()),
+            router: relight_server::router(app.clone()),
             app,
         }
     }
@@ -382,7 +382,7 @@ impl TestApp {
 }
 
 /// The first light of the scene that a change may touch.
-pub fn first_modifiable(scene: &relight::server::api::SceneView) -> String {
+pub fn first_modifiable(scene: &relight_server::api::SceneView) -> String {
     scene
         .lights
         .iter()

@@ -1,0 +1,600 @@
+//! Baking: the scene's direct light into condition-keyed terms.
+//!
+//! Every light sample a texel takes is a shadow ray; static geometry on it kills it, the set
+//! of toggleable objects on it becomes its condition (docs/architecture.md). Samples of one light with
+//! one condition are summed into a term: a sparse RGB map, stored only on the tiles where it is
+//! non-zero. Static lights' unconditional terms fold into one base map B. The result, `Bake`,
+//! holds every term, so that any state's light map is a weighted sum of them.
+//!
+//! `rebake` is the independent reference: it traces one state's own scene directly.
+
+pub mod assemble;
+pub mod bilinear;
+mod bvh_tracer;
+pub mod cell_albedo;
+pub mod cell_split;
+pub mod cells;
+pub mod condition;
+pub mod direct_lighting;
+pub mod direct_tiles;
+mod discrete_distribution;
+pub mod emitter;
+pub mod indirect;
+pub mod object_bounds;
+pub mod raster;
+pub mod ray_spawn;
+pub mod ray_tracer;
+pub mod rebake;
+pub mod sampled_light;
+pub mod sampler;
+pub mod shard;
+pub mod spherical_triangle;
+pub mod texel_shadows;
+pub mod tracer;
+
+use serde::{Deserialize, Serialize};
+
+pub use condition::Condition;
+pub use direct_lighting::DirectLighting;
+pub use direct_tiles::{TermKey, TileOutput};
+pub use indirect::{CellOutput, Indirect};
+pub use raster::TexelMap;
+pub use rebake::rebake;
+
+use crate::scene::{AtlasSpec, LightKind, Scene, ToggleableObject};
+use cells::CellLayout;
+use tracer::SceneTracer;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BakeOptions {
+    /// Sub-texel samples per side: n² jittered slots per texel.
+    pub subsamples: u32,
+    /// Samples per slot of each area light.
+    pub area_samples: u32,
+    /// Samples per slot of a directional light with a non-zero angular radius.
+    pub directional_samples: u32,
+    /// How many texels charts are dilated into their gutters.
+    pub dilation: u32,
+    pub seed: u32,
+    /// Start offset of bounce rays and of the cells' visibility tests, as a fraction of the
+    /// scene's bounding-box diagonal. Shadow rays do not use it (since near-field emitters):
+    /// they start and stop off the surfaces at their ends by those points' float error
+    /// (`ray_spawn`), which scales with the coordinates, not the scene.
+    pub ray_offset: f32,
+    /// Closest distance at which a point or spot light's 1/d² is evaluated, as a fraction of
+    /// the diagonal (default 1e-6: only a light practically on the surface is clamped). Area
+    /// lights are sampled by solid angle and have no 1/d² to clamp, except triangles small and
+    /// far enough to be sampled by area, which are never that close.
+    pub min_light_distance: f32,
+    /// Term blocks whose largest value is at most this fraction of their light's peak texel
+    /// are dropped (0: keep everything). The error this implies is bounded and reported.
+    #[serde(default)]
+    pub prune_threshold: f32,
+    /// Diffuse bounces of indirect light (0: direct light only). Bakes made before bounced
+    /// light existed read as 0.
+    #[serde(default)]
+    pub bounces: u32,
+    /// Bounce rays per cell (M).
+    #[serde(default = "default_indirect_samples")]
+    pub indirect_samples: u32,
+    /// Side of the blocks cells are cut from, in texels.
+    #[serde(default = "default_indirect_cell")]
+    pub indirect_cell: u32,
+    /// Side of the square, centred on the texel, over which its sub-texel slots are spread,
+    /// as a fraction of the texel (1: the whole texel, a box filter over its area). Blender's
+    /// bake spreads its samples over the central half (its barycentric differentials carry a
+    /// factor ½), so matching Cycles texel for texel takes 0.5 (the eval's
+    /// `cycles::CYCLES_TEXEL_FOOTPRINT`).
+    #[serde(default = "default_texel_footprint")]
+    pub texel_footprint: f32,
+}
+
+fn default_texel_footprint() -> f32 {
+    1.0
+}
+
+/// Three bounces: in a room of albedo 0.5 they hold 1 − 0.5³ = 87.5 % of all bounced light
+/// (the limit is ρ/(1 − ρ) of the direct light), and each further one costs a full gather
+/// pass on every change for an eighth of what is left.
+pub const DEFAULT_BOUNCES: u32 = 3;
+
+fn default_indirect_samples() -> u32 {
+    256
+}
+
+fn default_indirect_cell() -> u32 {
+    8
+}
+
+impl Default for BakeOptions {
+    fn default() -> Self {
+        BakeOptions {
+            subsamples: 2,
+            area_samples: 16,
+            directional_samples: 8,
+            dilation: 2,
+            seed: 1,
+            ray_offset: 1e-4,
+            min_light_distance: 1e-6,
+            prune_threshold: 0.0,
+            bounces: DEFAULT_BOUNCES,
+            indirect_samples: default_indirect_samples(),
+            indirect_cell: default_indirect_cell(),
+            texel_footprint: default_texel_footprint(),
+        }
+    }
+}
+
+/// Bake options out of range: the option, its value and the range it must lie in.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct InvalidOptions(pub String);
+
+impl BakeOptions {
+    /// Every option in its range, or the first that is not.
+    pub fn validate(&self) -> Result<(), InvalidOptions> {
+        self.check().map_err(InvalidOptions)
+    }
+
+    fn check(&self) -> Result<(), String> {
+        if !(1..=8).contains(&self.subsamples) {
+            return Err(format!(
+                "subsamples {} must be 1..=8 per texel side",
+                self.subsamples
+            ));
+        }
+        if !(1..=4096).contains(&self.area_samples) {
+            return Err(format!(
+                "area samples {} must be 1..=4096",
+                self.area_samples
+            ));
+        }
+        if !(1..=4096).contains(&self.directional_samples) {
+            return Err(format!(
+                "directional samples {} must be 1..=4096",
+                self.directional_samples
+            ));
+        }
+        if self.dilation > 16 {
+            return Err(format!(
+                "dilation {} must be at most 16 texels",
+                self.dilation
+            ));
+        }
+        if !(self.ray_offset.is_finite() && self.ray_offset > 0.0 && self.ray_offset < 0.01) {
+            return Err(format!(
+                "ray offset {} must be in (0, 0.01) of the scene size",
+                self.ray_offset
+            ));
+        }
+        if !(self.min_light_distance.is_finite()
+            && self.min_light_distance > 0.0
+            && self.min_light_distance < 0.1)
+        {
+            return Err(format!(
+                "min light distance {} must be in (0, 0.1) of the scene size",
+                self.min_light_distance
+            ));
+        }
+        if !(self.texel_footprint > 0.0 && self.texel_footprint <= 1.0) {
+            return Err(format!(
+                "texel footprint {} must be in (0, 1] of a texel",
+                self.texel_footprint
+            ));
+        }
+        if self.bounces > 16 {
+            return Err(format!("bounces {} must be at most 16", self.bounces));
+        }
+        if !(1..=16384).contains(&self.indirect_samples) {
+            return Err(format!(
+                "indirect samples {} must be 1..=16384 per cell",
+                self.indirect_samples
+            ));
+        }
+        if !(1..=32).contains(&self.indirect_cell) {
+            return Err(format!(
+                "indirect cell {} must be 1..=32 texels",
+                self.indirect_cell
+            ));
+        }
+        if !(self.prune_threshold.is_finite() && (0.0..1.0).contains(&self.prune_threshold)) {
+            return Err(format!(
+                "prune threshold {} must be in [0, 1)",
+                self.prune_threshold
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// A tile's data for one term: `tile_size² × 3` floats (RGB) at `offset` in `Bake::data`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Block {
+    pub tile: u32,
+    pub offset: u64,
+}
+
+/// Σ of one light's samples under one condition, sparse over tiles.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Term {
+    pub light: u32,
+    pub condition: Condition,
+    pub blocks: Vec<Block>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BakedLight {
+    pub name: String,
+    pub kind: String,
+    pub is_static: bool,
+    /// Static and shadowed by no toggleable object: wholly folded into the base map.
+    pub in_base: bool,
+    /// colour × intensity as authored (cd, lux; 1 for area lights).
+    pub emission: [f32; 3],
+    pub position: Option<[f32; 3]>,
+    pub direction: Option<[f32; 3]>,
+    /// The toggleable object that emits it (an emissive toggleable mesh).
+    pub emitter_object: Option<u32>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BakedMesh {
+    pub name: String,
+    pub object: Option<u32>,
+    pub albedo: [f32; 3],
+    pub uv_scale_offset: [f32; 4],
+    pub area: f32,
+}
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct BakeReport {
+    pub covered_texels: u64,
+    pub dilated_texels: u64,
+    pub shadow_rays: u64,
+    pub uv_layout: String,
+    /// (mesh, slots) where a mesh's own charts overlap.
+    pub overlapping_charts: Vec<(String, u64)>,
+    pub shared_slots: u64,
+    /// Term blocks dropped by pruning, and the largest sum over one texel of what they held
+    /// (lux at authored intensities, largest channel): no state's texel is off by more than
+    /// this times the largest intensity multiplier in it.
+    #[serde(default)]
+    pub pruned_blocks: u64,
+    #[serde(default)]
+    pub pruned_error_bound: f32,
+    pub degenerate_triangles: usize,
+    pub zero_uv_area_triangles: usize,
+    /// The share of the surface on those triangles (world area).
+    #[serde(default)]
+    pub zero_uv_area_fraction: f64,
+    pub notes: Vec<String>,
+    /// Bounced light: cells (back cells among them), bounce rays, candidate vertices; rays
+    /// that left the scene, met a one-sided surface's back, or met a surface but no cell
+    /// (with every object shown).
+    #[serde(default)]
+    pub indirect_cells: u64,
+    #[serde(default)]
+    pub back_cells: u64,
+    #[serde(default)]
+    pub bounce_rays: u64,
+    #[serde(default)]
+    pub bounce_candidates: u64,
+    #[serde(default)]
+    pub bounce_escaped: u64,
+    #[serde(default)]
+    pub bounce_one_sided_backs: u64,
+    #[serde(default)]
+    pub bounce_lost: u64,
+    /// Those lost rays, for a caller that can weigh them with a state's direct light
+    /// (`relight bake` reports the share of bounced energy they lose); not stored.
+    #[serde(skip)]
+    pub bounce_lost_hits: Vec<indirect::LostHit>,
+    /// What the unwrap made, when meshes were unwrapped (charts, texels per unit).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unwrap: Option<crate::scene::UnwrapReport>,
+}
+
+impl BakeReport {
+    /// Covered texels over atlas texels: how much of the atlas the charts fill, whatever
+    /// made the UVs (gutters and dilated texels count as empty).
+    pub fn fill_ratio(&self, atlas: AtlasSpec) -> f64 {
+        self.covered_texels as f64 / atlas.texel_count().max(1) as f64
+    }
+}
+
+/// Seconds each phase of one bake took: a measurement for the bake summary, never recorded.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BakeTimings {
+    /// Rasterizing every triangle into the atlas (`TexelMap`).
+    pub texel_map: f64,
+    /// Building the BVHs of the static and the toggleable geometry.
+    pub bvh: f64,
+    /// Bounced light's cells and gather table.
+    pub bounced: f64,
+    /// Direct light, tile by tile.
+    pub direct: f64,
+    /// Terms folded, pruned and laid out.
+    pub assemble: f64,
+    /// The whole bake.
+    pub total: f64,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Bake {
+    pub atlas: AtlasSpec,
+    pub options: BakeOptions,
+    pub scene_hash: String,
+    pub lights: Vec<BakedLight>,
+    pub objects: Vec<ToggleableObject>,
+    pub meshes: Vec<BakedMesh>,
+    /// Owning mesh of each texel (u32::MAX: no mesh).
+    pub texel_mesh: Vec<u32>,
+    pub terms: Vec<Term>,
+    pub base: Vec<Block>,
+    pub data: Vec<f32>,
+    /// Bounced light's gather table (None: direct light only).
+    pub indirect: Option<Indirect>,
+    pub report: BakeReport,
+}
+
+impl Bake {
+    pub fn block_len(&self) -> usize {
+        (self.atlas.tile_size * self.atlas.tile_size * 3) as usize
+    }
+
+    pub fn block(&self, block: &Block) -> &[f32] {
+        let start = block.offset as usize;
+        &self.data[start..start + self.block_len()]
+    }
+
+    /// Per mesh, the atlas pages its texels are on (ascending; `[0]` for one page).
+    pub fn mesh_pages(&self) -> Vec<Vec<u32>> {
+        let atlas = self.atlas;
+        if atlas.pages <= 1 {
+            return vec![vec![0]; self.meshes.len()];
+        }
+        let page_texels = (atlas.width as usize * atlas.page_height() as usize).max(1);
+        let mut on_page = vec![vec![false; atlas.pages as usize]; self.meshes.len()];
+        for (texel, &mesh) in self.texel_mesh.iter().enumerate() {
+            if let Some(flag) = on_page
+                .get_mut(mesh as usize)
+                .and_then(|pages| pages.get_mut(texel / page_texels))
+            {
+                *flag = true;
+            }
+        }
+        on_page
+            .into_iter()
+            .map(|pages| {
+                (0..pages.len() as u32)
+                    .filter(|&p| pages[p as usize])
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// The toggleable object owning a texel, if any.
+    pub fn texel_object(&self, texel: usize) -> Option<u32> {
+        self.meshes
+            .get(self.texel_mesh[texel] as usize)
+            .and_then(|m| m.object)
+    }
+}
+
+impl crate::state::StateNames for Bake {
+    fn light_names(&self) -> Vec<(&str, bool)> {
+        self.lights
+            .iter()
+            .map(|l| (l.name.as_str(), l.is_static))
+            .collect()
+    }
+    fn object_names(&self) -> Vec<&str> {
+        self.objects.iter().map(|o| o.name.as_str()).collect()
+    }
+}
+
+/// The units `bake` reports progress in, stage by stage: one per tile of direct light, and
+/// as many again for bounced light's cells when there are bounces.
+pub fn progress_stages(scene: &Scene, options: &BakeOptions) -> Vec<(&'static str, u64)> {
+    let tiles = scene.atlas.tile_count() as u64;
+    let mut stages = vec![("direct light", tiles)];
+    if options.bounces > 0 {
+        stages.push(("bounced light", tiles));
+    }
+    stages
+}
+
+/// All the units `bake` reports (`progress_stages`, summed).
+pub fn progress_units(scene: &Scene, options: &BakeOptions) -> u64 {
+    progress_stages(scene, options)
+        .iter()
+        .map(|(_, units)| units)
+        .sum()
+}
+
+/// Bakes every term of the scene. `progress` is called with the units just done (see
+/// `progress_units`: a tile of direct light each, and bounced light's share).
+pub fn bake(scene: &Scene, options: &BakeOptions, progress: &(dyn Fn(u64) + Sync)) -> Bake {
+    bake_timed(scene, options, progress).0
+}
+
+/// `bake`, and how long each of its phases took. The stages, which `shard` runs apart:
+/// plan (texel map, BVHs, lights), trace the tiles' direct light, lay out the bounce cells
+/// (cut by the tiles' unshadowed light), trace the cells' bounce rays, assemble.
+pub fn bake_timed(
+    scene: &Scene,
+    options: &BakeOptions,
+    progress: &(dyn Fn(u64) + Sync),
+) -> (Bake, BakeTimings) {
+    let started = std::time::Instant::now();
+    let mut lap = started;
+    let mut split = || {
+        let now = std::time::Instant::now();
+        let seconds = (now - lap).as_secs_f64();
+        lap = now;
+        seconds
+    };
+    let mut timings = BakeTimings::default();
+    let texels = TexelMap::build(scene, options);
+    timings.texel_map = split();
+    let tracer = Box::new(SceneTracer::new(scene));
+    timings.bvh = split();
+    let plan = Plan::from_parts(scene, options, texels, tracer);
+    let lighting = plan.lighting();
+    let all_tiles: Vec<u32> = (0..scene.atlas.tile_count() as u32).collect();
+    let tiles = plan.trace_tiles(&lighting, &all_tiles, progress);
+    timings.direct = split();
+    let bounced = plan.bounces().then(|| {
+        let layout = plan.layout(
+            &lighting,
+            &direct_tiles::unshadowed_map(scene.atlas, &tiles),
+        );
+        let all_cells: Vec<u32> = (0..layout.field.cell_count() as u32).collect();
+        let units = scene.atlas.tile_count() as u64;
+        let cells = plan.trace_cells(&layout, &all_cells, units, progress);
+        (layout, cells)
+    });
+    timings.bounced = split();
+    let bake = plan.assemble(tiles, bounced);
+    timings.assemble = split();
+    timings.total = started.elapsed().as_secs_f64();
+    tracing::debug!("bake phases: {timings:?}");
+    (bake, timings)
+}
+
+/// What every stage of a bake starts from, and any machine builds the same from the scene
+/// and the options: the texel map, the BVHs, and which object emits each light.
+pub struct Plan<'a> {
+    pub scene: &'a Scene,
+    pub options: &'a BakeOptions,
+    pub texels: TexelMap,
+    /// The geometry's tracer (the BVHs, `SceneTracer`, unless `with_tracer` chose another).
+    pub tracer: Box<dyn ray_tracer::Tracer>,
+    /// Per light, the toggleable object that emits it (an emissive toggleable mesh).
+    pub emitter_object: Vec<Option<u32>>,
+}
+
+impl<'a> Plan<'a> {
+    pub fn new(scene: &'a Scene, options: &'a BakeOptions) -> Plan<'a> {
+        let texels = TexelMap::build(scene, options);
+        let tracer = Box::new(SceneTracer::new(scene));
+        Plan::from_parts(scene, options, texels, tracer)
+    }
+
+    /// A plan tracing through `tracer` (any implementation of `ray_tracer::Tracer` over the
+    /// scene's geometry) instead of the BVHs.
+    pub fn with_tracer(
+        scene: &'a Scene,
+        options: &'a BakeOptions,
+        tracer: Box<dyn ray_tracer::Tracer>,
+    ) -> Plan<'a> {
+        Plan::from_parts(scene, options, TexelMap::build(scene, options), tracer)
+    }
+
+    fn from_parts(
+        scene: &'a Scene,
+        options: &'a BakeOptions,
+        texels: TexelMap,
+        tracer: Box<dyn ray_tracer::Tracer>,
+    ) -> Plan<'a> {
+        let emitter_object = scene
+            .lights
+            .iter()
+            .map(|l| emitter_of(scene, &l.kind))
+            .collect();
+        Plan {
+            scene,
+            options,
+            texels,
+            tracer,
+            emitter_object,
+        }
+    }
+
+    /// Whether the bake has bounced light.
+    pub fn bounces(&self) -> bool {
+        self.options.bounces > 0
+    }
+
+    /// The lights' samplers over the texel map.
+    pub fn lighting(&self) -> DirectLighting<'_> {
+        DirectLighting::new(self.scene, &self.texels, self.options)
+    }
+
+    /// Direct light of `tiles`, in the order given; `progress(1)` per tile.
+    pub fn trace_tiles(
+        &self,
+        lighting: &DirectLighting,
+        tiles: &[u32],
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Vec<TileOutput> {
+        direct_tiles::TileTracer {
+            lighting,
+            tracer: self.tracer.as_ref(),
+            emitter_object: &self.emitter_object,
+            unshadowed: cell_split::UnshadowedLight::new(self.scene),
+        }
+        .trace(tiles, progress)
+    }
+
+    /// The bounce cells, cut where the atlas's unshadowed light (`unshadowed`, texel order,
+    /// from every tile) changes sharply.
+    pub fn layout(&self, lighting: &DirectLighting, unshadowed: &[f32]) -> CellLayout<'_> {
+        CellLayout::build(
+            self.scene,
+            &self.texels,
+            self.tracer.as_ref(),
+            self.options.indirect_cell,
+            self.options.seed,
+            lighting.ray_offset,
+            lighting.far,
+            unshadowed,
+        )
+    }
+
+    /// Bounce rays of `cells` of `layout`, in the order given; reports `progress_units` in
+    /// all, spread over them.
+    pub fn trace_cells(
+        &self,
+        layout: &CellLayout,
+        cells: &[u32],
+        progress_units: u64,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Vec<CellOutput> {
+        indirect::CellRays {
+            scene: self.scene,
+            texels: &self.texels,
+            tracer: self.tracer.as_ref(),
+            layout,
+            samples: self.options.indirect_samples,
+        }
+        .trace(cells, progress_units, progress)
+    }
+
+    /// The bake from every tile's output (tile order) and, with bounces, every cell's.
+    pub fn assemble(
+        &self,
+        tiles: Vec<TileOutput>,
+        bounced: Option<(CellLayout, Vec<CellOutput>)>,
+    ) -> Bake {
+        let bounced = bounced.map(|(layout, cells)| {
+            indirect::assemble_indirect(self.scene, &self.texels, layout, self.options, cells)
+        });
+        assemble::assemble_bake(
+            self.scene,
+            self.options,
+            &self.texels,
+            tiles,
+            bounced,
+            &self.emitter_object,
+        )
+    }
+}
+
+/// The toggleable object whose mesh emits an area light, if any (the light's P set).
+pub fn emitter_of(scene: &Scene, kind: &LightKind) -> Option<u32> {
+    match kind {
+        LightKind::Area { mesh, .. } => scene.meshes[*mesh as usize].object,
+        _ => None,
+    }
+}

@@ -1,0 +1,392 @@
+//! Shadow-ray queries on obvhs compressed wide BVHs.
+//!
+//! `SceneTracer` serves the term bake: a BVH over static geometry answers "is this segment
+//! blocked" with an early exit, and a second, small BVH over the toggleable objects returns
+//! *every* toggleable object the segment passes through (the sample's condition). The
+//! expensive all-hits query never touches static geometry.
+//!
+//! Alpha-tested triangles (`scene::surface`) are hits only where their alpha reaches the
+//! cutoff: both tracers ask the same question of the same triangle at the same t, so the bake
+//! and `rebake` see the same cut-outs.
+//!
+//! The bake's shadow query (`shadow_condition`, `shadow_condition_near`) skips the
+//! toggleable walk where the segment meets no toggleable object's padded box
+//! (`bake::object_bounds`): a skip that changes no answer.
+//!
+//! `StateTracer` serves `rebake`: one BVH over exactly the geometry present in one state,
+//! asked the plain any-hit question. It knows nothing of objects or conditions.
+
+use std::time::Duration;
+
+use glam::Vec3A;
+use obvhs::cwbvh::builder::build_cwbvh_from_tris;
+use obvhs::cwbvh::CwBvh;
+use obvhs::ray::Ray;
+use obvhs::triangle::Triangle;
+use obvhs::BvhBuildParams;
+
+use super::object_bounds::{Bounds, NearBoxes, ObjectBounds};
+use super::ray_tracer::{ObjectHit, SurfaceHit};
+use crate::scene::surface::{self, SurfaceMaterial, TriangleSurface};
+use crate::scene::Scene;
+
+/// An alpha-tested triangle as the tracer tests it.
+struct MaskedTriangle {
+    positions: [glam::Vec3; 3],
+    surface: TriangleSurface,
+    material: SurfaceMaterial,
+}
+
+/// A BVH with its triangles stored in BVH order, so a callback id indexes them directly.
+struct TriangleBvh {
+    bvh: CwBvh,
+    triangles: Vec<Triangle>,
+    /// For each triangle in BVH order, a caller-chosen tag (the object id for toggleables).
+    tags: Vec<u32>,
+    /// For each triangle in BVH order, its index in `Scene::triangles`.
+    scene_triangles: Vec<u32>,
+    /// For each triangle in BVH order, its alpha test if it has one (empty: none has).
+    masked: Vec<Option<Box<MaskedTriangle>>>,
+}
+
+/// Geometry split for tracing: (triangles, object tags, scene indices) of the static part
+/// and of the toggleable part, skipping triangles the tracer cannot use.
+struct SplitGeometry {
+    fixed: (Vec<Triangle>, Vec<u32>, Vec<u32>),
+    toggle: (Vec<Triangle>, Vec<u32>, Vec<u32>),
+}
+
+impl SplitGeometry {
+    /// `keep_object` says which toggleable objects take part.
+    fn new(scene: &Scene, keep_object: impl Fn(u32) -> bool) -> SplitGeometry {
+        let mut split = SplitGeometry {
+            fixed: Default::default(),
+            toggle: Default::default(),
+        };
+        for (index, triangle) in scene.triangles.iter().enumerate() {
+            if !traceable(&triangle.positions) {
+                continue;
+            }
+            let (part, tag) = match scene.triangle_object(index) {
+                Some(object) if keep_object(object) => (&mut split.toggle, object),
+                Some(_) => continue,
+                None => (&mut split.fixed, 0),
+            };
+            part.0.push(to_obvhs(&triangle.positions));
+            part.1.push(tag);
+            part.2.push(index as u32);
+        }
+        split
+    }
+
+    /// The static and the kept toggleable triangles together, in scene order.
+    fn combined(
+        scene: &Scene,
+        keep_object: impl Fn(u32) -> bool,
+    ) -> (Vec<Triangle>, Vec<u32>, Vec<u32>) {
+        let mut part: (Vec<Triangle>, Vec<u32>, Vec<u32>) = Default::default();
+        for (index, triangle) in scene.triangles.iter().enumerate() {
+            let kept = scene.triangle_object(index).is_none_or(&keep_object);
+            if kept && traceable(&triangle.positions) {
+                part.0.push(to_obvhs(&triangle.positions));
+                part.1.push(0);
+                part.2.push(index as u32);
+            }
+        }
+        part
+    }
+}
+
+impl TriangleBvh {
+    fn build_from(
+        scene: &Scene,
+        (triangles, tags, scene_triangles): (Vec<Triangle>, Vec<u32>, Vec<u32>),
+    ) -> Option<TriangleBvh> {
+        if triangles.is_empty() {
+            return None;
+        }
+        let bvh = build_cwbvh_from_tris(
+            &triangles,
+            BvhBuildParams::medium_build(),
+            &mut Duration::default(),
+        );
+        let order = &bvh.primitive_indices;
+        let triangles_in_order = order.iter().map(|&i| triangles[i as usize]).collect();
+        let tags_in_order = order.iter().map(|&i| tags[i as usize]).collect();
+        let scene_in_order: Vec<u32> = order.iter().map(|&i| scene_triangles[i as usize]).collect();
+        let masked = if scene.surfaces.is_empty() {
+            Vec::new()
+        } else {
+            scene_in_order
+                .iter()
+                .map(|&index| masked_triangle(scene, index as usize))
+                .collect()
+        };
+        Some(TriangleBvh {
+            bvh,
+            triangles: triangles_in_order,
+            tags: tags_in_order,
+            scene_triangles: scene_in_order,
+            masked,
+        })
+    }
+
+    /// The distance to triangle `id` (BVH order) along the ray, ∞ for a miss or where the
+    /// triangle is cut out (hit point p = o + t·d).
+    fn intersect(&self, ray: &Ray, id: usize) -> f32 {
+        let t = self.triangles[id].intersect(ray);
+        match self.masked.get(id) {
+            Some(Some(masked)) if t < f32::INFINITY => {
+                let point = glam::Vec3::from(ray.origin + ray.direction * t);
+                if surface::cut_out(&masked.material, &masked.surface, &masked.positions, point) {
+                    f32::INFINITY
+                } else {
+                    t
+                }
+            }
+            _ => t,
+        }
+    }
+
+    fn blocked(&self, ray: Ray) -> bool {
+        !self
+            .bvh
+            .ray_traverse_miss(padded(ray), |ray, id| self.intersect(ray, id))
+    }
+
+    /// The closest hit (obvhs keeps the first one found among equal distances; the BVH is
+    /// built the same way for the bake and the reference, so both see the same one).
+    fn closest(&self, ray: Ray) -> Option<SurfaceHit> {
+        let mut hit = obvhs::ray::RayHit::none();
+        self.bvh
+            .ray_traverse(padded(ray), &mut hit, |ray, id| self.intersect(ray, id))
+            .then(|| SurfaceHit {
+                t: hit.t - NODE_T_PAD,
+                triangle: self.scene_triangles[hit.primitive_id as usize],
+            })
+    }
+
+    /// For every tagged object on the ray before `before` (exclusive), its first hit: the
+    /// smallest (t, triangle). Sorted by (t, object): an order that does not depend on the
+    /// BVH, so a BVH over fewer objects finds the same first hits.
+    fn first_hits_per_tag(&self, ray: Ray, before: f32, hits: &mut Vec<ObjectHit>) {
+        hits.clear();
+        let before = before + NODE_T_PAD;
+        self.bvh.ray_traverse_anyhit(padded(ray), |ray, id| {
+            let t = self.intersect(ray, id);
+            // A miss is ∞; NaN never counts as a hit.
+            if t >= before || t.is_nan() {
+                return;
+            }
+            let t = t - NODE_T_PAD;
+            let candidate = SurfaceHit {
+                t,
+                triangle: self.scene_triangles[id],
+            };
+            let object = self.tags[id];
+            match hits.iter_mut().find(|h| h.object == object) {
+                Some(existing) => {
+                    if (t, candidate.triangle) < (existing.hit.t, existing.hit.triangle) {
+                        existing.hit = candidate;
+                    }
+                }
+                None => hits.push(ObjectHit {
+                    object,
+                    hit: candidate,
+                }),
+            }
+        });
+        hits.sort_unstable_by(|a, b| a.hit.t.total_cmp(&b.hit.t).then(a.object.cmp(&b.object)));
+    }
+}
+
+/// obvhs's wide-BVH node test starts every ray at t ≥ 1e-4 whatever its `tmin`
+/// (`cwbvh::node::EPSILON`), so a box the ray enters and leaves before that (a wall's flat
+/// box met by a ray that starts 0.1 mm from it: a bounce ray from a room's corner) is never
+/// opened and its triangles are missed; in a closed room that let 2.4 % of the bounce rays
+/// out. Every query therefore runs on the same line started `NODE_T_PAD` earlier, with
+/// `tmin` and `tmax` moved by as much, and its distances are moved back.
+const NODE_T_PAD: f32 = 2e-4;
+
+/// The ray with origin o − pad·d, tmin + pad, tmax + pad: the same segment, parametrised so
+/// that its first pad of t lies before its start.
+fn padded(ray: Ray) -> Ray {
+    Ray::new(
+        ray.origin - ray.direction * NODE_T_PAD,
+        ray.direction,
+        ray.tmin + NODE_T_PAD,
+        ray.tmax + NODE_T_PAD,
+    )
+}
+
+/// Scene triangle `index`'s alpha test, if it has one.
+fn masked_triangle(scene: &Scene, index: usize) -> Option<Box<MaskedTriangle>> {
+    let triangle = &scene.triangles[index];
+    let surface = *scene.surfaces.get(triangle.surface? as usize)?;
+    let material = scene.materials.get(surface.material as usize)?.clone();
+    if !material.alpha_tested() {
+        return None;
+    }
+    Some(Box::new(MaskedTriangle {
+        positions: triangle.positions,
+        surface,
+        material,
+    }))
+}
+
+fn to_obvhs(positions: &[glam::Vec3; 3]) -> Triangle {
+    Triangle {
+        v0: Vec3A::from(positions[0]),
+        v1: Vec3A::from(positions[1]),
+        v2: Vec3A::from(positions[2]),
+    }
+}
+
+/// Triangles the tracer can use: non-degenerate, finite.
+fn traceable(positions: &[glam::Vec3; 3]) -> bool {
+    let cross = (positions[1] - positions[0]).cross(positions[2] - positions[0]);
+    cross.is_finite() && cross.length_squared() > 0.0
+}
+
+pub struct SceneTracer {
+    static_geometry: Option<TriangleBvh>,
+    toggleable_geometry: Option<TriangleBvh>,
+    /// A padded box per toggleable object, over the same triangles as `toggleable_geometry`.
+    object_bounds: ObjectBounds,
+}
+
+impl SceneTracer {
+    pub fn new(scene: &Scene) -> SceneTracer {
+        let split = SplitGeometry::new(scene, |_| true);
+        let (triangles, tags, _) = &split.toggle;
+        let object_bounds = ObjectBounds::new(
+            tags.iter()
+                .zip(triangles)
+                .map(|(&object, t)| (object, [t.v0, t.v1, t.v2])),
+        );
+        SceneTracer {
+            static_geometry: TriangleBvh::build_from(scene, split.fixed),
+            toggleable_geometry: TriangleBvh::build_from(scene, split.toggle),
+            object_bounds,
+        }
+    }
+
+    /// The toggleable objects' boxes (for `shadow_condition_near`) that a segment inside
+    /// `region` could meet.
+    pub fn toggleables_near(&self, region: &Bounds, near: &mut NearBoxes) {
+        self.object_bounds.near(region, near);
+    }
+
+    /// The bake's shadow query: false if static geometry blocks the segment; else true, with
+    /// `objects` the toggleable objects it passes through (as `toggleable_hits` gives them).
+    pub fn shadow_condition(&self, ray: Ray, objects: &mut Vec<u32>) -> bool {
+        if self.static_blocked(ray) {
+            return false;
+        }
+        objects.clear();
+        if self.object_bounds.segment_may_meet_any(&ray) {
+            self.toggleable_hits(ray, objects);
+        }
+        true
+    }
+
+    /// `shadow_condition` for a segment inside a region whose nearby boxes are `near`
+    /// (from `toggleables_near`): only those are tested before the toggleable walk.
+    pub fn shadow_condition_near(
+        &self,
+        ray: Ray,
+        near: &NearBoxes,
+        objects: &mut Vec<u32>,
+    ) -> bool {
+        if self.static_blocked(ray) {
+            return false;
+        }
+        objects.clear();
+        if near.segment_may_meet(&ray) {
+            self.toggleable_hits(ray, objects);
+        }
+        true
+    }
+
+    /// True if any geometry, static or toggleable, blocks the segment.
+    pub fn any_blocked(&self, ray: Ray) -> bool {
+        self.static_blocked(ray)
+            || self
+                .toggleable_geometry
+                .as_ref()
+                .is_some_and(|g| g.blocked(ray))
+    }
+
+    /// The closest static surface on the ray.
+    pub fn static_closest(&self, ray: Ray) -> Option<SurfaceHit> {
+        self.static_geometry.as_ref().and_then(|g| g.closest(ray))
+    }
+
+    /// Every toggleable object the ray meets before distance `before`, with its first hit,
+    /// nearest first: the candidate vertices of a bounce (docs/architecture.md, bounced light).
+    pub fn toggleable_first_hits(&self, ray: Ray, before: f32, hits: &mut Vec<ObjectHit>) {
+        hits.clear();
+        if let Some(geometry) = &self.toggleable_geometry {
+            geometry.first_hits_per_tag(ray, before, hits);
+        }
+    }
+
+    /// True if static geometry blocks the segment.
+    pub fn static_blocked(&self, ray: Ray) -> bool {
+        self.static_geometry
+            .as_ref()
+            .is_some_and(|g| g.blocked(ray))
+    }
+
+    /// Every toggleable object the segment passes through, sorted and without repeats
+    /// (a ray usually crosses a closed object twice).
+    pub fn toggleable_hits(&self, ray: Ray, objects: &mut Vec<u32>) {
+        objects.clear();
+        let Some(geometry) = &self.toggleable_geometry else {
+            return;
+        };
+        geometry.bvh.ray_traverse_anyhit(padded(ray), |ray, id| {
+            if geometry.intersect(ray, id) < f32::INFINITY {
+                objects.push(geometry.tags[id]);
+            }
+        });
+        objects.sort_unstable();
+        objects.dedup();
+    }
+}
+
+pub struct StateTracer {
+    geometry: Option<TriangleBvh>,
+    /// For closest hits: the static surfaces, and the visible toggleable ones apart, so that
+    /// a tie between the two resolves as the bake resolves it (the static surface wins).
+    static_surfaces: Option<TriangleBvh>,
+    visible_surfaces: Option<TriangleBvh>,
+}
+
+impl StateTracer {
+    /// A BVH over the static geometry and the toggleable objects visible in `visible`.
+    pub fn new(scene: &Scene, visible: &[bool]) -> StateTracer {
+        let keep = |object: u32| visible[object as usize];
+        let present = SplitGeometry::new(scene, keep);
+        StateTracer {
+            geometry: TriangleBvh::build_from(scene, SplitGeometry::combined(scene, keep)),
+            static_surfaces: TriangleBvh::build_from(scene, present.fixed),
+            visible_surfaces: TriangleBvh::build_from(scene, present.toggle),
+        }
+    }
+
+    pub fn blocked(&self, ray: Ray) -> bool {
+        self.geometry.as_ref().is_some_and(|g| g.blocked(ray))
+    }
+
+    /// The surface a ray hits first in this state.
+    pub fn closest(&self, ray: Ray) -> Option<SurfaceHit> {
+        let fixed = self.static_surfaces.as_ref().and_then(|g| g.closest(ray));
+        let before = fixed.map_or(f32::INFINITY, |hit| hit.t);
+        let mut hits = Vec::new();
+        if let Some(geometry) = &self.visible_surfaces {
+            geometry.first_hits_per_tag(ray, before, &mut hits);
+        }
+        hits.first().map(|h| h.hit).or(fixed)
+    }
+}

@@ -1,0 +1,646 @@
+//! The live relighting session: one bake, its tile index and model, the current lighting
+//! state with its term weights, and the versioned store of finished tiles.
+//!
+//! Writers are serialised by one mutex around (state, weights). `apply` validates every
+//! change before anything moves (a refused batch changes nothing), computes the new weights,
+//! the dirty tiles (`cache::dirty_tiles`), recomposites and PNG-encodes them in parallel with
+//! rayon, and commits them to the `TileStore` as one new version, so a reader sees either the
+//! old tiles or the new ones and never a version older than one it has seen. A change that
+//! leaves the state as it was dirties nothing and keeps the version; every other change gets
+//! a new version (even one that dirties no tile, such as dimming a light that is off), so a
+//! version always names exactly one state.
+//!
+//! With a `StateFile` (`Session::open`), every new state is written to disk before it is
+//! committed, and a restart resumes at the saved state and version (`persist`). Every start
+//! draws a new `epoch`, which prefixes the content tags (ETags) of what it serves: a tag never
+//! names other bytes than it named before a restart, even where recompositing from scratch
+//! rounds differently from the incremental path.
+//!
+//! The published state and the tile store move together: tiles are committed while the
+//! published state's write lock is held, so a reader that saw a tile at version V never reads
+//! a state older than V afterwards.
+//!
+//! Readers never composite: tiles come from the store, whole-atlas EXR/PNG are assembled from
+//! one store snapshot and cached per content version (the newest tile version in it).
+//! `apply` is CPU-bound and blocking: async callers run it on `spawn_blocking`.
+
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, RwLock};
+use std::time::Instant;
+
+use bytes::Bytes;
+use rayon::prelude::*;
+use thiserror::Error;
+use tokio::sync::broadcast;
+
+mod changes;
+mod reads;
+
+pub use changes::{Applied, ChangeEvent, NamedChange, VersionedState};
+use reads::AtlasKey;
+pub use reads::{AtlasFormat, Encoded, PngBundle};
+
+use super::bounced::{ExactCells, LiveBounce};
+use super::persist::{PersistError, Restored, StateFile};
+use super::png_band::{Checked, PngBands, TileReads};
+use crate::bake::Bake;
+use crate::cache::tile_store::Changes;
+use crate::cache::{
+    dirty_tiles, light_factors, term_weights, DeferredRgba, Model, ServedPng, TermWeights,
+    TileEntry, TileIndex, TileStore,
+};
+use crate::compose;
+use crate::encode::{self, EncodeError, Exposure};
+use crate::state::{self, Change, LightingState, StateError};
+
+#[derive(Debug, Error)]
+pub enum SessionError {
+    #[error(transparent)]
+    State(#[from] StateError),
+    #[error("exposure {0} must be a finite number greater than 0")]
+    BadExposure(f32),
+    #[error("encoding {what}")]
+    Encode { what: String, source: EncodeError },
+    #[error(transparent)]
+    Persist(#[from] PersistError),
+    #[error("the state is at version {0}, the last a version can be: versions never go back, so no further state can be numbered (start a new state file: --state-file)")]
+    VersionsExhausted(u64),
+}
+
+/// Where a session's state comes from and is saved to.
+#[derive(Clone, Debug)]
+pub enum Persistence {
+    /// Start from the scene's authored state; nothing is saved.
+    None,
+    /// Resume from this file (or start from the authored state where there is none) and save
+    /// every change to it; with `reset`, start from the authored state whatever it holds.
+    File { file: StateFile, reset: bool },
+}
+
+/// Whole-atlas encodings kept at most this many formats at a time (PNG exposures vary).
+const ATLAS_CACHE_FORMATS: usize = 8;
+
+struct Writer {
+    state: LightingState,
+    weights: TermWeights,
+    /// The direct light of the current state, per tile (RGBA, tile order).
+    direct: Vec<Arc<Vec<f32>>>,
+    /// The current bounced light, when the bake has any.
+    bounce: Option<LiveBounce>,
+    /// What every tile serves as PNG, and how far it may drift before it is looked at again.
+    bands: PngBands,
+}
+
+/// How a session serves what it composes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LiveOptions {
+    /// A served tile PNG's texels stay within this many 8-bit steps of the exact state's
+    /// encoding; a tile is re-sent only when one would leave that band (0: every served PNG
+    /// is byte-identical to a fresh encode of the state). EXR is always exact.
+    pub png_tolerance: u8,
+}
+
+/// The default `png_tolerance`: one 8-bit step, below what an eye sees.
+pub const DEFAULT_PNG_TOLERANCE: u8 = 1;
+
+impl Default for LiveOptions {
+    fn default() -> LiveOptions {
+        LiveOptions {
+            png_tolerance: DEFAULT_PNG_TOLERANCE,
+        }
+    }
+}
+
+pub struct Session {
+    bake: Arc<Bake>,
+    options: LiveOptions,
+    index: TileIndex,
+    model: Model,
+    /// The current state and weights; held for the whole of an `apply`, so writers queue.
+    writer: Mutex<Writer>,
+    /// The newest committed state, for readers (never held while compositing).
+    published: RwLock<Arc<VersionedState>>,
+    tiles: TileStore,
+    default_exposure: f32,
+    atlas_cache: Mutex<HashMap<AtlasKey, Encoded>>,
+    /// Per mesh, the pages its texels are on (`Bake::mesh_pages`), found on first need.
+    mesh_pages: std::sync::OnceLock<Vec<Vec<u32>>>,
+    /// Bytes of the last whole-atlas served PNG encoded (0 before the first).
+    served_atlas_bytes: AtomicUsize,
+    events: broadcast::Sender<ChangeEvent>,
+    /// Drawn anew at every start: the prefix of every content tag served.
+    epoch: String,
+    state_file: Option<StateFile>,
+}
+
+/// Change events a slow subscriber may fall behind by before it is told to reload.
+const EVENT_BUFFER: usize = 256;
+
+impl Session {
+    /// Composes and encodes every tile of the initial state (all lights on as authored, all
+    /// objects visible). The PNG exposure defaults to `encode::auto_exposure` of that atlas.
+    pub fn new(bake: Bake, model: Model, exposure: Option<f32>) -> Result<Session, SessionError> {
+        Session::open(bake, model, exposure, Persistence::None).map(|(session, _)| session)
+    }
+
+    /// `new`, resuming from and saving to `persistence`; also says what was restored.
+    pub fn open(
+        bake: Bake,
+        model: Model,
+        exposure: Option<f32>,
+        persistence: Persistence,
+    ) -> Result<(Session, Option<Restored>), SessionError> {
+        Session::open_with(bake, model, exposure, persistence, LiveOptions::default())
+    }
+
+    /// `open` with `options` (the PNG tolerance).
+    pub fn open_with(
+        bake: Bake,
+        model: Model,
+        exposure: Option<f32>,
+        persistence: Persistence,
+        options: LiveOptions,
+    ) -> Result<(Session, Option<Restored>), SessionError> {
+        let authored = LightingState::initial(bake.lights.len(), bake.objects.len());
+        let (state_file, restored, reset) = match persistence {
+            Persistence::None => (None, None, false),
+            Persistence::File { file, reset } => {
+                let restored = match file.read(&bake) {
+                    Ok(restored) => restored,
+                    // Discarding a state that cannot be read is what --reset-state asks for.
+                    Err(error) if reset => {
+                        tracing::warn!("{error}: starting from the scene's state");
+                        None
+                    }
+                    Err(error) => return Err(error.into()),
+                };
+                (Some(file), restored, reset)
+            }
+        };
+        let (version, state) = match &restored {
+            // Versions keep counting after a reset or a new bake, so that none is ever reused
+            // for another state or another light map.
+            Some(r) if reset => (next_version(r.version)?, authored),
+            Some(r) if r.other_bake => (next_version(r.version)?, r.state.clone()),
+            // The same bake and state: the version still names it.
+            Some(r) => (r.version, r.state.clone()),
+            None => (0, authored),
+        };
+        let session = Session::build(bake, model, exposure, version, state, state_file, options)?;
+        if let Some(file) = &session.state_file {
+            // Written at once: a state file that cannot be written fails the start, not the
+            // first change.
+            file.write(&session.bake, version, &session.current().state)?;
+        }
+        Ok((session, restored))
+    }
+
+    fn build(
+        bake: Bake,
+        model: Model,
+        exposure: Option<f32>,
+        version: u64,
+        state: LightingState,
+        state_file: Option<StateFile>,
+        options: LiveOptions,
+    ) -> Result<Session, SessionError> {
+        let bake = Arc::new(bake);
+        let index = TileIndex::new(&bake);
+        let weights = term_weights(&bake, &state, model);
+        let tile_count = bake.atlas.tile_count() as u32;
+        let direct: Vec<Arc<Vec<f32>>> = (0..tile_count)
+            .into_par_iter()
+            .map(|tile| {
+                Arc::new(compose::compose_tile_vec(
+                    &bake,
+                    &index,
+                    &weights,
+                    &state.visible,
+                    tile,
+                ))
+            })
+            .collect();
+        let direct_slices: Vec<&[f32]> = direct.iter().map(|t| t.as_slice()).collect();
+        // A texel sums at most its tile's terms and the base.
+        let direct_terms = index.tile_terms.iter().map(Vec::len).max().unwrap_or(0) + 1;
+        let bounce = LiveBounce::new(
+            &bake,
+            &direct_slices,
+            direct_terms,
+            &state.visible,
+            light_factors(&bake, &state),
+        );
+        let tiles_rgba: Vec<Vec<f32>> = (0..tile_count)
+            .into_par_iter()
+            .map(|tile| {
+                final_tile(
+                    &bake,
+                    bounce.as_ref().map(|b| b.cells()),
+                    tile,
+                    &direct[tile as usize],
+                )
+            })
+            .collect();
+        let default_exposure = match exposure {
+            Some(e) => validate_exposure(e)?,
+            None => encode::auto_exposure(&compose::assemble(bake.atlas, &tiles_rgba).rgba),
+        };
+        let tile_slices: Vec<&[f32]> = tiles_rgba.iter().map(Vec::as_slice).collect();
+        let no_cells = Vec::new();
+        let cells = bounce
+            .as_ref()
+            .map_or(&no_cells, |live| live.cells().as_ref());
+        let bands = PngBands::new(
+            options.png_tolerance,
+            default_exposure,
+            &tile_slices,
+            |tile| tile_reads(bounce.as_ref(), tile),
+            cells,
+        );
+        let size = bake.atlas.tile_size;
+        let entries: Vec<TileEntry> = tiles_rgba
+            .into_par_iter()
+            .enumerate()
+            .map(|(tile, rgba)| {
+                let pixels = bands.served_pixels(tile as u32).clone();
+                let png = served_png(size, pixels, version, || format!("tile {tile}"))?;
+                Ok(TileEntry::with_png(version, rgba, png))
+            })
+            .collect::<Result<_, SessionError>>()?;
+        let (events, _) = broadcast::channel(EVENT_BUFFER);
+        let epoch = new_epoch(&bake);
+        Ok(Session {
+            published: RwLock::new(Arc::new(VersionedState {
+                version,
+                state: state.clone(),
+            })),
+            writer: Mutex::new(Writer {
+                state,
+                weights,
+                direct,
+                bounce,
+                bands,
+            }),
+            tiles: TileStore::starting_at(version, entries),
+            bake,
+            options,
+            index,
+            model,
+            default_exposure,
+            atlas_cache: Mutex::new(HashMap::new()),
+            mesh_pages: std::sync::OnceLock::new(),
+            served_atlas_bytes: AtomicUsize::new(0),
+            events,
+            epoch,
+            state_file,
+        })
+    }
+
+    /// How this session serves what it composes.
+    pub fn options(&self) -> LiveOptions {
+        self.options
+    }
+
+    /// This start's epoch: a content tag is `EPOCH-VERSION`.
+    pub fn epoch(&self) -> &str {
+        &self.epoch
+    }
+
+    /// The tag naming content that last changed at `content_version`, unique across restarts.
+    pub fn content_tag(&self, content_version: u64) -> String {
+        format!("{}-{content_version}", self.epoch)
+    }
+
+    /// The file the state is saved to, if any.
+    pub fn state_file(&self) -> Option<&StateFile> {
+        self.state_file.as_ref()
+    }
+
+    pub fn bake(&self) -> &Bake {
+        &self.bake
+    }
+
+    /// Per mesh, the atlas pages its texels are on (computed once: a scan of every texel).
+    pub fn mesh_pages(&self) -> &[Vec<u32>] {
+        self.mesh_pages.get_or_init(|| self.bake.mesh_pages())
+    }
+
+    pub fn index(&self) -> &TileIndex {
+        &self.index
+    }
+
+    pub fn model(&self) -> Model {
+        self.model
+    }
+
+    pub fn tiles(&self) -> &TileStore {
+        &self.tiles
+    }
+
+    /// The exposure tile PNGs are encoded at, and whole-atlas PNGs default to.
+    pub fn default_exposure(&self) -> f32 {
+        self.default_exposure
+    }
+
+    /// The newest committed state and its version.
+    pub fn current(&self) -> Arc<VersionedState> {
+        self.published
+            .read()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
+            .clone()
+    }
+
+    /// Change events from now on, one per new version.
+    pub fn subscribe(&self) -> broadcast::Receiver<ChangeEvent> {
+        self.events.subscribe()
+    }
+
+    /// Tiles changed after `since` (every tile if the log does not reach back that far).
+    pub fn changes_since(&self, since: u64) -> Changes {
+        self.tiles.changes_since(since)
+    }
+
+    /// Applies a batch of changes as one step: all or nothing.
+    pub fn apply(&self, changes: &[NamedChange]) -> Result<Applied, SessionError> {
+        let mut writer = self
+            .writer
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        let mut next = writer.state.clone();
+        for named in changes {
+            let change = match named.change {
+                // + 0.0 turns −0 into +0, so equal intensities compare equal bit for bit.
+                Change::LightIntensity(rgb) => {
+                    Change::LightIntensity(state::validate_intensity(rgb)?.map(|c| c + 0.0))
+                }
+                other => other,
+            };
+            let target = state::resolve(&*self.bake, &named.name, change)?;
+            state::apply(&mut next, target, change);
+        }
+        let started = Instant::now();
+        if next == writer.state {
+            return Ok(Applied {
+                version: self.tiles.version(),
+                changed: false,
+                dirty_tiles: Vec::new(),
+                png_tiles: Vec::new(),
+                recomposite_ms: started.elapsed().as_secs_f64() * 1e3,
+                bounce_method: None,
+                state: self.current(),
+            });
+        }
+        let weights = term_weights(&self.bake, &next, self.model);
+        let direct_dirty = dirty_tiles(
+            &self.index,
+            &writer.weights,
+            &weights,
+            &writer.state.visible,
+            &next.visible,
+        );
+        let new_direct: Vec<(u32, Arc<Vec<f32>>)> = direct_dirty
+            .par_iter()
+            .map(|&tile| {
+                let rgba = compose::compose_tile_vec(
+                    &self.bake,
+                    &self.index,
+                    &weights,
+                    &next.visible,
+                    tile,
+                );
+                (tile, Arc::new(rgba))
+            })
+            .collect();
+        // Bounced light moves wherever the direct light or the visibility moved it. A change of
+        // light factors alone may be summed from light vectors, within a bound of the exact
+        // cells: where the tolerance leaves room for it, and under the exact model (whose
+        // terms are all non-negative, as the bound needs).
+        let approximate = self.options.png_tolerance >= 1 && self.model == Model::Exact;
+        let plan = writer.bounce.as_ref().map(|live| {
+            live.plan(
+                &self.bake,
+                &writer.direct,
+                &new_direct,
+                &next.visible,
+                &light_factors(&self.bake, &writer.state),
+                &light_factors(&self.bake, &next),
+                approximate,
+            )
+        });
+        let bounce_method = plan.as_ref().map(|p| p.method);
+        let mut dirty = direct_dirty;
+        if let Some(plan) = &plan {
+            dirty.extend_from_slice(&plan.dirty_tiles);
+            dirty.sort_unstable();
+            dirty.dedup();
+        }
+        let version = next_version(self.tiles.version())?;
+        let cells = plan.as_ref().map(|p| &p.cells);
+        let margins = plan
+            .as_ref()
+            .and_then(|p| p.margins.as_deref().map(Vec::as_slice));
+        let exact = plan.as_ref().map(|p| &p.exact);
+        let writer_ref = &*writer;
+        let updates: Vec<(u32, TileEntry, Option<Checked>)> = dirty
+            .par_iter()
+            .map(|&tile| {
+                let fresh = new_direct
+                    .binary_search_by_key(&tile, |(t, _)| *t)
+                    .ok()
+                    .map(|i| new_direct[i].1.clone());
+                let direct_changed = fresh.is_some();
+                let direct = fresh.unwrap_or_else(|| writer_ref.direct[tile as usize].clone());
+                let reads = tile_reads(writer_ref.bounce.as_ref(), tile);
+                let cell_values: &[[f32; 3]] = cells.map_or(&[], |c| c.as_slice());
+                let previous = self.tiles.tile(tile as usize).map(|(_, entry)| entry);
+                let served = previous
+                    .as_ref()
+                    .map(|e| e.served_png())
+                    .unwrap_or_default();
+                // The tile's exact texels, when first read: from the exact cells, which are
+                // propagated then if the change was summed from light vectors.
+                let exact_texels = || -> DeferredRgba {
+                    let (bake, exact, direct) = (self.bake.clone(), exact.cloned(), direct.clone());
+                    Box::new(move || exact_tile(&bake, exact.as_deref(), tile, &direct))
+                };
+                if !direct_changed
+                    && !writer_ref
+                        .bands
+                        .may_have_left(tile, reads.cells, cell_values, margins)
+                {
+                    // No texel can have left its band: the PNG stands, the texels wait.
+                    let entry = TileEntry::deferred(version, exact_texels(), served);
+                    return Ok((tile, entry, None));
+                }
+                let rgba = final_tile(&self.bake, cells, tile, &direct);
+                let checked = writer_ref.bands.check(&reads, &rgba, cell_values, margins);
+                let png = match &checked.resend {
+                    None => served,
+                    Some(pixels) => {
+                        let atlas = self.bake.atlas;
+                        served_png(atlas.tile_size, pixels.clone(), version, || {
+                            format!("tile {:?}", atlas.tile_coords(tile))
+                        })?
+                    }
+                };
+                // Texels from summed cells are not the exact ones: those wait for a reader.
+                let entry = match margins {
+                    None => TileEntry::with_png(version, rgba, png),
+                    Some(_) => TileEntry::deferred(version, exact_texels(), png),
+                };
+                Ok((tile, entry, Some(checked)))
+            })
+            .collect::<Result<_, SessionError>>()?;
+        let mut checks = Vec::new();
+        let updates: Vec<(u32, TileEntry)> = updates
+            .into_iter()
+            .map(|(tile, entry, checked)| {
+                if let Some(checked) = checked {
+                    checks.push((tile, checked));
+                }
+                (tile, entry)
+            })
+            .collect();
+        // On disk before anyone can see it: a change that was answered survives a kill.
+        if let Some(file) = &self.state_file {
+            file.write(&self.bake, version, &next)?;
+        }
+        let published = Arc::new(VersionedState {
+            version,
+            state: next.clone(),
+        });
+        let png_tiles = {
+            // Tiles and state in one step: a reader of the state waits for the tiles.
+            let mut current = self
+                .published
+                .write()
+                .unwrap_or_else(|poisoned| poisoned.into_inner());
+            let png_tiles = self.tiles.commit(version, updates);
+            *current = published.clone();
+            png_tiles
+        };
+        if let (Some(live), Some(plan)) = (writer.bounce.as_mut(), plan) {
+            live.commit(plan);
+        }
+        for (tile, checked) in checks {
+            writer.bands.commit(tile, checked);
+        }
+        for (tile, rgba) in new_direct {
+            writer.direct[tile as usize] = rgba;
+        }
+        writer.state = next;
+        writer.weights = weights;
+        let recomposite_ms = started.elapsed().as_secs_f64() * 1e3;
+        // Sent under the writer lock, so events leave in version order. No subscriber: fine.
+        let _ = self.events.send(ChangeEvent {
+            version,
+            tiles: dirty.clone(),
+            png_tiles: png_tiles.clone(),
+        });
+        Ok(Applied {
+            version,
+            changed: true,
+            dirty_tiles: dirty,
+            png_tiles,
+            recomposite_ms,
+            bounce_method,
+            state: published,
+        })
+    }
+}
+
+/// 12 hex digits no earlier start of this bake drew (time, process and bake hashed).
+fn new_epoch(bake: &Bake) -> String {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos())
+        .unwrap_or(0);
+    let seed = format!(
+        "{nanos}-{}-{}",
+        std::process::id(),
+        super::persist::bake_identity(bake)
+    );
+    format!("{:012x}", xxhash_rust::xxh3::xxh3_64(seed.as_bytes()) >> 16)
+}
+
+/// A PNG exposure must be finite and positive (`encode::Exposure`).
+pub fn validate_exposure(exposure: f32) -> Result<f32, SessionError> {
+    Exposure::new(exposure)
+        .map(Exposure::get)
+        .ok_or(SessionError::BadExposure(exposure))
+}
+
+/// Tile `tile`'s final RGBA: its direct light plus, with bounced light, what its texels read
+/// of the per-cell bounced light `cells`.
+fn final_tile(
+    bake: &Bake,
+    cells: Option<&Arc<Vec<[f32; 3]>>>,
+    tile: u32,
+    direct: &[f32],
+) -> Vec<f32> {
+    match (bake.indirect.as_ref(), cells) {
+        (Some(indirect), Some(cells)) => {
+            compose::bounce::add_bounced_to_tile(bake.atlas, &indirect.field, cells, tile, direct)
+        }
+        _ => direct.to_vec(),
+    }
+}
+
+/// The version after `version`; versions never wrap.
+fn next_version(version: u64) -> Result<u64, SessionError> {
+    version
+        .checked_add(1)
+        .ok_or(SessionError::VersionsExhausted(version))
+}
+
+/// A tile's exact texels: `final_tile` with the state's exact bounced cells.
+fn exact_tile(bake: &Bake, exact: Option<&ExactCells>, tile: u32, direct: &[f32]) -> Vec<f32> {
+    let cells = bake.indirect.as_ref().zip(exact).map(|(i, e)| e.get(i));
+    final_tile(bake, cells, tile, direct)
+}
+
+/// What tile `tile`'s texels read of the bounced light (nothing without it).
+fn tile_reads(bounce: Option<&LiveBounce>, tile: u32) -> TileReads<'_> {
+    match bounce {
+        Some(live) => live.tile_reads(tile),
+        None => TileReads {
+            tile,
+            cells: &[],
+            texels: &[],
+        },
+    }
+}
+
+/// A tile's 8-bit RGBA `pixels` served as PNG from `version` on; an error says which tile
+/// (`tile` names it).
+fn served_png(
+    size: u32,
+    pixels: Arc<Vec<u8>>,
+    version: u64,
+    tile: impl FnOnce() -> String,
+) -> Result<ServedPng, SessionError> {
+    let png =
+        encode::encode_png_pixels(size, size, &pixels).map_err(|source| SessionError::Encode {
+            what: format!("{} as PNG", tile()),
+            source,
+        })?;
+    Ok(ServedPng {
+        png: Bytes::from(png),
+        pixels,
+        version,
+    })
+}
+
+/// One tile's RGBA as PNG at `exposure`; an error says which tile (`tile` names it).
+fn tile_png(
+    size: u32,
+    rgba: &[f32],
+    exposure: f32,
+    tile: impl FnOnce() -> String,
+) -> Result<Vec<u8>, SessionError> {
+    encode::encode_png(size, size, rgba, exposure).map_err(|source| SessionError::Encode {
+        what: format!("{} as PNG", tile()),
+        source,
+    })
+}

@@ -1,0 +1,416 @@
+//! glTF 2.0 (.gltf with external or data-URI buffers, or .glb) → `Scene`, in two steps.
+//!
+//! `parse` reads the file (a regular file, at most 2 GiB): it checks that the node hierarchy
+//! is a forest (`hierarchy`) and walks the default scene's nodes with world transforms, with
+//! its own stack, and reads every triangle primitive (`mesh`: POSITION, NORMAL, TEXCOORD_1,
+//! the light-map UV, through `accessor`, which checks every range before it reads a byte), its
+//! material (`material`: base colour; emissive × KHR_materials_emissive_strength), the
+//! KHR_lights_punctual lights (`lights`), EXT_mesh_gpu_instancing instances (`instancing`:
+//! each one a mesh instance of its own), the buffers they live in (`buffers`: the GLB
+//! chunk, data URIs, or regular files inside the scene's folder) and the `relight_*` marks,
+//! and checks the names (`names`) and, first, the required extensions (`extensions`). `ParsedScene::lay_out` then places it in the atlas (`layout`).
+//! `load_scene` does both; `load_scene_with_source` also keeps the file and where each mesh
+//! instance and triangle came from in it (`source`), for writing it back (`scene::rewrite`). Every problem with the input is a `SceneError` naming its cause;
+//! none panics, hangs or recurses with the input's depth.
+
+mod accessor;
+mod blender_hint;
+mod buffers;
+mod extensions;
+mod hierarchy;
+mod instancing;
+mod layout;
+mod lights;
+mod material;
+mod mesh;
+mod names;
+mod source;
+mod unique_names;
+
+use std::collections::{HashMap, HashSet};
+use std::path::Path;
+
+use glam::{Mat4, Vec3};
+
+use super::light::Light;
+use super::unwrap::UvSource;
+use super::uv_layout::UvLayout;
+use super::{marks, MeshInstance, Scene, SceneError, SceneReport, ToggleableObject};
+pub(crate) use accessor::{element_size, read_element_bytes, stored_value};
+pub(crate) use buffers::{read_uri, MAX_IMAGE_BYTES};
+pub use layout::validate_atlas;
+use mesh::RawTriangle;
+pub use source::{MeshOrigin, SceneSource, TriangleOrigin};
+
+/// Command-line overrides of what the file says.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SceneOverrides {
+    /// Replaces the file's `relight_toggleable` marks: exactly these mesh nodes are toggleable.
+    pub toggleable: Option<Vec<String>>,
+    /// Replaces the file's `relight_static` marks: exactly these lights are static.
+    pub static_lights: Option<Vec<String>>,
+    pub atlas_size: Option<u32>,
+    pub tile_size: Option<u32>,
+    pub uv_layout: Option<UvLayout>,
+    /// `--uv`: where light-map UVs come from (`None`: the file's where every mesh has them,
+    /// else unwrapped for the meshes that lack them). Left out of the record when `None`, so
+    /// bakes made before the option existed stay current.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub uv: Option<UvSource>,
+    /// `--texels-per-unit`: the texel density of unwrapped meshes (`None`: the highest that
+    /// fits the atlas). Left out of the record when `None`, like `uv`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub texels_per_unit: Option<f32>,
+    /// `--pages K`: unwrapped meshes on K pages at the highest density that fits them
+    /// (`None`: one page, or as many as `texels_per_unit` needs). Left out when `None`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pages: Option<u32>,
+}
+
+/// Reads `path` and lays it out in its atlas, both with `overrides`.
+pub fn load_scene(path: &Path, overrides: &SceneOverrides) -> Result<Scene, SceneError> {
+    parse(path, overrides)?.lay_out(overrides)
+}
+
+/// `load_scene`, and the file it came from with where every mesh instance and triangle
+/// came from in it (for writing the file back, `relight unwrap`).
+pub fn load_scene_with_source(
+    path: &Path,
+    overrides: &SceneOverrides,
+) -> Result<(Scene, SceneSource), SceneError> {
+    let (parsed, source) = read(path, overrides, true)?;
+    let source = source.ok_or_else(|| SceneError::BadSceneFile {
+        path: path.into(),
+        reason: "its glTF JSON could not be read".into(),
+    })?;
+    Ok((parsed.lay_out(overrides)?, source))
+}
+
+/// A scene file read and checked, not yet placed in an atlas: triangles still carry their
+/// TEXCOORD_1 (zero for the meshes in `missing_uv`, which `lay_out` unwraps).
+#[derive(Clone)]
+pub struct ParsedScene {
+    meshes: Vec<MeshInstance>,
+    raw_triangles: Vec<RawTriangle>,
+    /// Meshes with a primitive without TEXCOORD_1, by index, with (mesh, node) names.
+    missing_uv: Vec<u32>,
+    missing_uv_names: Vec<(String, String)>,
+    objects: Vec<ToggleableObject>,
+    lights: Vec<Light>,
+    report: SceneReport,
+    materials: Vec<crate::scene::SurfaceMaterial>,
+    surfaces: Vec<crate::scene::TriangleSurface>,
+    scene_extras: serde_json::Value,
+    content_hash: String,
+}
+
+/// Reads `path` with the marks `overrides` replace (toggleable objects, static lights); the
+/// atlas settings are `lay_out`'s.
+pub fn parse(path: &Path, overrides: &SceneOverrides) -> Result<ParsedScene, SceneError> {
+    Ok(read(path, overrides, false)?.0)
+}
+
+/// `parse`, and with `record` the file's source and origins.
+fn read(
+    path: &Path,
+    overrides: &SceneOverrides,
+    record: bool,
+) -> Result<(ParsedScene, Option<SceneSource>), SceneError> {
+    let bytes = buffers::read_scene_file(path)?;
+    buffers::check_glb_length(path, &bytes)?;
+    let raw_json = json_of(&bytes);
+    if let Some(root) = &raw_json {
+        lights::check_light_numbers(root)?;
+    }
+    let parse_error = |source| SceneError::Parse {
+        path: path.into(),
+        source,
+    };
+    // Parsed, checked where the parser's own validation would panic, then validated.
+    let gltf::Gltf { document, blob } =
+        gltf::Gltf::from_slice_without_validation(&bytes).map_err(parse_error)?;
+    let mut json = document.into_json();
+    let accepted = extensions::accept_required(path, &mut json)?;
+    let mut notes = accepted.notes;
+    mesh::check_position_references(&json)?;
+    let gltf = gltf::Gltf {
+        document: gltf::Document::from_json(json).map_err(parse_error)?,
+        blob,
+    };
+    let base_dir = match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => dir,
+        _ => Path::new("."),
+    };
+    let mut hasher = xxhash_rust::xxh3::Xxh3::new();
+    hasher.update(&bytes);
+    let buffers = buffers::load_buffers(&gltf, path, base_dir, &mut hasher)?;
+    let (node_names, renamed) = unique_names::unique_node_names(&gltf);
+    notes.extend(renamed);
+    let mut loader = Loader {
+        path,
+        base_dir,
+        buffers: &buffers,
+        gltf: &gltf,
+        overrides,
+        meshes: Vec::new(),
+        raw_triangles: Vec::new(),
+        objects: Vec::new(),
+        lights: Vec::new(),
+        albedo_cache: HashMap::new(),
+        undecodable_textures: extensions::undecodable_textures(raw_json.as_ref()),
+        noted_textures: HashSet::new(),
+        instanced: instancing::instanced_nodes(raw_json.as_ref()),
+        raw_json,
+        alpha_materials: HashMap::new(),
+        plain_materials: HashMap::new(),
+        textures: HashMap::new(),
+        image_bytes: HashMap::new(),
+        materials: Vec::new(),
+        surfaces: Vec::new(),
+        missing_uv: Vec::new(),
+        unwrap_meshes: Vec::new(),
+        quantized: accepted.quantized,
+        report: SceneReport {
+            notes,
+            ..SceneReport::default()
+        },
+        used_toggleable: HashSet::new(),
+        elements_read: 0,
+        hasher: &mut hasher,
+        origins: record.then(source::Origins::default),
+        node_names,
+    };
+    let scene = gltf.default_scene().or_else(|| gltf.scenes().next());
+    let scene_extras = scene
+        .as_ref()
+        .map(|s| marks::extras_value(s.extras()))
+        .unwrap_or_default();
+    if let Some(scene) = &scene {
+        hierarchy::check(&gltf, scene)?;
+        loader.walk(scene)?;
+    }
+    if !loader.missing_uv.is_empty() && !loader.unwrap_allowed() {
+        return Err(SceneError::MissingLightmapUv {
+            meshes: loader.missing_uv,
+        });
+    }
+    loader.check_names()?;
+    loader.note_light_balance();
+    loader.note_blender_export();
+    if loader.raw_triangles.is_empty() {
+        return Err(SceneError::Empty);
+    }
+    let recorded = (loader.origins.take(), loader.raw_json.take());
+    let parsed = ParsedScene {
+        meshes: loader.meshes,
+        raw_triangles: loader.raw_triangles,
+        missing_uv: loader.unwrap_meshes,
+        missing_uv_names: loader.missing_uv,
+        objects: loader.objects,
+        lights: loader.lights,
+        report: loader.report,
+        materials: loader.materials,
+        surfaces: loader.surfaces,
+        scene_extras,
+        content_hash: format!("{:016x}", hasher.digest()),
+    };
+    let source = match recorded {
+        (Some(origins), Some(json)) => Some(SceneSource {
+            json,
+            document: gltf.document,
+            buffers,
+            base_dir: base_dir.to_path_buf(),
+            meshes: origins.meshes,
+            triangles: origins.triangles,
+        }),
+        _ => None,
+    };
+    Ok((parsed, source))
+}
+
+/// The JSON of a .gltf or .glb, for the checks made before the glTF parser sees it; `None` if
+/// it is not JSON (the parser then says why).
+fn json_of(bytes: &[u8]) -> Option<serde_json::Value> {
+    if bytes.starts_with(b"glTF") {
+        let glb = gltf::binary::Glb::from_slice(bytes).ok()?;
+        serde_json::from_slice(&glb.json).ok()
+    } else {
+        serde_json::from_slice(bytes).ok()
+    }
+}
+
+/// The walk over the node hierarchy and what it has gathered so far.
+struct Loader<'a> {
+    path: &'a Path,
+    base_dir: &'a Path,
+    buffers: &'a [Vec<u8>],
+    gltf: &'a gltf::Gltf,
+    overrides: &'a SceneOverrides,
+    meshes: Vec<MeshInstance>,
+    raw_triangles: Vec<RawTriangle>,
+    objects: Vec<ToggleableObject>,
+    lights: Vec<Light>,
+    /// Mean linear albedo per image index.
+    albedo_cache: HashMap<usize, Vec3>,
+    /// Textures whose only image is KTX2 or WebP (by texture index), with the extension; each
+    /// is noted once and the factor alone is used.
+    undecodable_textures: HashMap<usize, String>,
+    /// (mesh, node) pairs with a primitive without TEXCOORD_1, refused together after the walk.
+    missing_uv: Vec<(String, String)>,
+    /// Meshes (by index) with a primitive without TEXCOORD_1, when they may be unwrapped.
+    unwrap_meshes: Vec<u32>,
+    /// Nodes with EXT_mesh_gpu_instancing, by index: the extension's JSON.
+    instanced: HashMap<usize, serde_json::Value>,
+    /// Textures already noted as not used.
+    noted_textures: HashSet<usize>,
+    /// The file's JSON as parsed by serde (extension fields the gltf crate does not read).
+    raw_json: Option<serde_json::Value>,
+    /// Alpha-tested materials by glTF material index: index in `materials` and TEXCOORD set.
+    alpha_materials: HashMap<usize, Option<(u32, u32)>>,
+    /// Plain materials made for vertex-coloured primitives (`plain_material`), by material.
+    plain_materials: HashMap<Option<usize>, u32>,
+    /// Decoded images kept for alpha tests, by image index.
+    textures: HashMap<usize, std::sync::Arc<crate::scene::surface::Texture>>,
+    /// Encoded images read so far, by image index: each is read and hashed once, though both
+    /// the mean albedo and the sampled texture decode it.
+    image_bytes: HashMap<usize, std::sync::Arc<[u8]>>,
+    materials: Vec<crate::scene::SurfaceMaterial>,
+    surfaces: Vec<crate::scene::TriangleSurface>,
+    /// Whether the file uses KHR_mesh_quantization (integer vertex attributes).
+    quantized: bool,
+    report: SceneReport,
+    used_toggleable: HashSet<String>,
+    /// Vertex elements read so far, against `mesh::MAX_ELEMENTS_READ`.
+    elements_read: usize,
+    hasher: &'a mut xxhash_rust::xxh3::Xxh3,
+    /// Where each mesh instance and triangle came from, when asked (`load_scene_with_source`).
+    origins: Option<source::Origins>,
+    /// Per node, its name made unique (`unique_names`).
+    node_names: Vec<String>,
+}
+
+/// A node's name, or `node<index>` for an unnamed node.
+fn node_name(node: &gltf::Node) -> String {
+    node.name()
+        .map(str::to_string)
+        .unwrap_or_else(|| format!("node{}", node.index()))
+}
+
+impl Loader<'_> {
+    /// Whether meshes without TEXCOORD_1 get unwrapped UVs (everything but `--uv texcoord1`).
+    fn unwrap_allowed(&self) -> bool {
+        self.overrides.uv != Some(UvSource::Texcoord1)
+    }
+
+    /// Whether the file's TEXCOORD_1 is the light-map UV (everything but `--uv auto`, which
+    /// unwraps every mesh and reads TEXCOORD_1 only to check the file).
+    fn file_uv_used(&self) -> bool {
+        self.overrides.uv != Some(UvSource::Auto)
+    }
+
+    fn is_toggleable(&mut self, node: &gltf::Node, name: &str) -> bool {
+        let marked = match &self.overrides.toggleable {
+            Some(list) => list.iter().any(|n| n == name),
+            None => marks::flag(&marks::extras_value(node.extras()), "relight_toggleable"),
+        };
+        if marked {
+            self.used_toggleable.insert(name.to_string());
+        }
+        marked
+    }
+
+    /// Visits the scene's nodes depth first, parents before children and children in order,
+    /// with an explicit stack (`hierarchy::check` has made sure the nodes form a forest, so
+    /// every node is visited once however deep the hierarchy).
+    fn walk(&mut self, scene: &gltf::Scene) -> Result<(), SceneError> {
+        let mut stack: Vec<(gltf::Node, Mat4, Option<u32>)> = scene
+            .nodes()
+            .map(|node| (node, Mat4::IDENTITY, None))
+            .collect();
+        stack.reverse();
+        while let Some((node, parent, object)) = stack.pop() {
+            let (world, object) = self.visit(&node, parent, object)?;
+            let first_child = stack.len();
+            stack.extend(node.children().map(|child| (child, world, object)));
+            stack[first_child..].reverse();
+        }
+        Ok(())
+    }
+
+    /// One node's own content: its toggleable mark, mesh and light. Returns its world matrix
+    /// and the toggleable object its children belong to.
+    fn visit(
+        &mut self,
+        node: &gltf::Node,
+        parent: Mat4,
+        object: Option<u32>,
+    ) -> Result<(Mat4, Option<u32>), SceneError> {
+        let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
+        let name = self
+            .node_names
+            .get(node.index())
+            .cloned()
+            .unwrap_or_else(|| node_name(node));
+        if !world.is_finite() {
+            return Err(SceneError::BadNode {
+                node: node.index(),
+                name,
+                reason: "its world transform is not finite (NaN or infinity)".into(),
+            });
+        }
+        let mut object = object;
+        let has_geometry = node.mesh().is_some() || node.children().len() > 0;
+        if has_geometry && self.is_toggleable(node, &name) {
+            if let Some(outer) = object {
+                return Err(SceneError::NestedToggleable {
+                    inner: name,
+                    outer: self.objects[outer as usize].name.clone(),
+                });
+            }
+            self.objects.push(ToggleableObject {
+                name: name.clone(),
+                meshes: Vec::new(),
+            });
+            object = Some(self.objects.len() as u32 - 1);
+        }
+        if let Some(mesh) = node.mesh() {
+            match self.instances(node, &name)? {
+                None => {
+                    self.record_mesh_origin(node, &mesh, None, world);
+                    self.add_mesh(&name, &mesh, world, object)?
+                }
+                Some(instances) => {
+                    for (i, instance) in instances.iter().enumerate() {
+                        let world = world * *instance;
+                        self.record_mesh_origin(node, &mesh, Some(i as u32), world);
+                        self.add_mesh(&format!("{name}[{i}]"), &mesh, world, object)?;
+                    }
+                }
+            }
+        }
+        if let Some(light) = node.light() {
+            self.add_light(node, &name, &light, world)?;
+        }
+        Ok((world, object))
+    }
+}
+
+impl Loader<'_> {
+    /// Notes the node and glTF mesh of the mesh instance about to be added, when recording.
+    fn record_mesh_origin(
+        &mut self,
+        node: &gltf::Node,
+        mesh: &gltf::Mesh,
+        gpu_instance: Option<u32>,
+        world: Mat4,
+    ) {
+        if let Some(origins) = &mut self.origins {
+            origins.meshes.push(MeshOrigin {
+                node: node.index() as u32,
+                mesh: mesh.index() as u32,
+                gpu_instance,
+                mirrored: mesh::mirrors(&world),
+            });
+        }
+    }
+}
