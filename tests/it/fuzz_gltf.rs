@@ -103,7 +103,7 @@ fn scenegen_scene() -> SceneBuilder {
 }
 
 /// Every seed input: the shipped scenes, scenegen's output as .gltf and .glb, the hand-made
-/// triangle, and the corpus.
+/// triangle, the corpus, and compressed (Draco, meshopt) files.
 fn seeds() -> Vec<Input> {
     let scenes = support::repo_path("scenes");
     let mut seeds = vec![
@@ -134,6 +134,15 @@ fn seeds() -> Vec<Input> {
         side: vec![],
     });
     seeds.extend(corpus_files().iter().map(|p| file_input(p, &[])));
+    // Draco and meshopt streams (tests/data/compressed), for the decoders.
+    let compressed = support::repo_path("tests/data/compressed");
+    for name in [
+        "cornell.draco.glb",
+        "cornell.meshopt.glb",
+        "cornell.gltfpack-khr.glb",
+    ] {
+        seeds.push(file_input(&compressed.join(name), &[]));
+    }
     seeds
 }
 

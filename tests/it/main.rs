@@ -14,6 +14,7 @@ mod bounce;
 mod browser;
 mod cache_sequence;
 mod cli;
+mod compressed;
 mod crash_safety;
 mod emissive_texture;
 mod eval;

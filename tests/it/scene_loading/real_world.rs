@@ -1,7 +1,7 @@
 //! glTF files as real exporters write them, built by hand byte by byte: required extensions
 //! that do not change what is baked load (a texture only given as KTX2 is noted once, a WebP
 //! one is decoded),
-//! compressed geometry and unknown required extensions are refused by name, and
+//! unknown required extensions are refused by name (compressed geometry: `compressed.rs`), and
 //! KHR_mesh_quantization attributes load to the same triangles as their float twin, strips
 //! and fans become triangles of the right winding (points and lines are noted), and every
 //! EXT_mesh_gpu_instancing instance is a mesh instance with its own texels.
@@ -35,6 +35,10 @@ fn required_extensions_that_do_not_change_the_bake_are_accepted() {
         "EXT_texture_webp",
         "KHR_mesh_quantization",
         "EXT_mesh_gpu_instancing",
+        // Decoded where used; a file that requires them and uses none still loads.
+        "KHR_draco_mesh_compression",
+        "EXT_meshopt_compression",
+        "KHR_meshopt_compression",
     ];
     for extension in accepted {
         let scene =
@@ -46,19 +50,7 @@ fn required_extensions_that_do_not_change_the_bake_are_accepted() {
 }
 
 #[test]
-fn compressed_geometry_and_unknown_required_extensions_are_refused_by_name() {
-    for (extension, tool) in [
-        ("KHR_draco_mesh_compression", "gltf-transform"),
-        ("EXT_meshopt_compression", "gltfpack"),
-    ] {
-        let error = load_json(&with_required(&["KHR_texture_transform", extension])).unwrap_err();
-        let text = error.to_string();
-        assert!(
-            matches!(&error, SceneError::UnsupportedExtension { extension: e, .. } if e == extension),
-            "{text}"
-        );
-        assert!(text.contains("decompress") && text.contains(tool), "{text}");
-    }
+fn unknown_required_extensions_are_refused_by_name() {
     let error = load_json(&with_required(&["EXT_made_up"])).unwrap_err();
     let text = error.to_string();
     assert!(

@@ -41,6 +41,20 @@ pub enum SceneError {
         buffer: usize,
         reason: String,
     },
+    #[error("{path}: buffer view {view} ({extension}): {reason}")]
+    BadCompressedView {
+        path: PathBuf,
+        view: usize,
+        extension: String,
+        reason: String,
+    },
+    #[error("{path}: mesh '{mesh}', primitive {primitive} (KHR_draco_mesh_compression): {reason}")]
+    BadDracoPrimitive {
+        path: PathBuf,
+        mesh: String,
+        primitive: usize,
+        reason: String,
+    },
     #[error("{path}: image {image}: {reason}")]
     BadImage {
         path: PathBuf,

@@ -93,14 +93,34 @@ pub(super) fn read_scene_file(path: &Path) -> Result<Vec<u8>, SceneError> {
     Ok(bytes)
 }
 
+/// Every buffer's bytes. A meshopt fallback buffer (in `fallbacks`) has no data of its own:
+/// it is `byteLength` zeros, which `meshopt::decode_views` fills (their total is capped).
 pub(super) fn load_buffers(
     gltf: &gltf::Gltf,
     path: &Path,
     base_dir: &Path,
+    fallbacks: &std::collections::HashSet<usize>,
     hasher: &mut xxhash_rust::xxh3::Xxh3,
 ) -> Result<Vec<Vec<u8>>, SceneError> {
     let mut buffers = Vec::new();
+    let mut fallback_bytes = 0u64;
     for buffer in gltf.buffers() {
+        if fallbacks.contains(&buffer.index()) {
+            fallback_bytes = fallback_bytes.saturating_add(buffer.length() as u64);
+            if fallback_bytes > super::meshopt::MAX_FALLBACK_BYTES {
+                return Err(SceneError::BadBuffer {
+                    path: path.into(),
+                    buffer: buffer.index(),
+                    reason: format!(
+                        "the meshopt fallback buffers declare more than {} MiB of decoded \
+                         geometry, the most a scene may hold",
+                        super::meshopt::MAX_FALLBACK_BYTES >> 20
+                    ),
+                });
+            }
+            buffers.push(vec![0; buffer.length()]);
+            continue;
+        }
         let data = match buffer.source() {
             gltf::buffer::Source::Bin => {
                 gltf.blob.clone().ok_or_else(|| SceneError::BadBuffer {

@@ -1,8 +1,8 @@
 //! `extensionsRequired`, decided one extension at a time before the glTF parser's validation
 //! sees them (it refuses every required extension it was not built with): those that change
 //! neither geometry nor light transport as the baker sees it are accepted and taken off the
-//! list; compressed geometry (Draco, meshopt) and every other required extension are refused,
-//! by name, with what to do about it.
+//! list; compressed geometry (Draco, meshopt) is accepted and decoded (`draco`, `meshopt`);
+//! every other required extension is refused, by name, with what to do about it.
 
 use std::collections::HashMap;
 
@@ -40,6 +40,18 @@ const ACCEPTED: &[(&str, &str)] = &[
         "its diffuse factor × diffuse texture is the albedo",
     ),
     (
+        "KHR_draco_mesh_compression",
+        "Draco geometry is decoded (draco-core)",
+    ),
+    (
+        "EXT_meshopt_compression",
+        "meshopt geometry is decoded (meshoptimizer)",
+    ),
+    (
+        "KHR_meshopt_compression",
+        "meshopt geometry is decoded (meshoptimizer)",
+    ),
+    (
         "KHR_texture_basisu",
         "textures that only exist as KTX2 fall back to the factor",
     ),
@@ -67,17 +79,6 @@ const DIFFUSE_NEUTRAL: &[&str] = &[
 /// Texture extensions whose images relight cannot decode.
 pub(super) const UNDECODABLE_TEXTURES: &[&str] = &["KHR_texture_basisu"];
 
-/// What to do about Draco geometry: glTF Transform decodes it on read, and its CLI does not
-/// encode it again unless asked (its maintainer, glTF-Transform issue #150).
-const UNDRACO: &str = "decompress it first, for example with glTF Transform: \
-     `npx @gltf-transform/cli copy in.glb out.glb` decodes Draco on read and writes the geometry \
-     uncompressed";
-/// What to do about meshopt geometry: a recent gltfpack reads meshopt input
-/// (meshoptimizer PR #691) and, without `-c`, writes uncompressed (quantized) buffers.
-const UNMESHOPT: &str = "decompress it first, for example with a recent gltfpack without -c: \
-     `gltfpack -i in.glb -o out.glb` reads meshopt input and writes the geometry uncompressed \
-     (its quantized attributes are KHR_mesh_quantization, which relight reads)";
-
 /// What `accept_required` found: whether KHR_mesh_quantization is in use (required or
 /// merely used), and a note for each required extension accepted but ignored.
 #[derive(Debug)]
@@ -104,26 +105,16 @@ pub(super) fn accept_required(
             ));
             continue;
         }
-        let reason = match name.as_str() {
-            "KHR_draco_mesh_compression" => {
-                format!(
-                    "its geometry is compressed ({name}), which relight does not decode; {UNDRACO}"
-                )
-            }
-            "EXT_meshopt_compression" | "KHR_meshopt_compression" => {
-                format!("its geometry is compressed ({name}), which relight does not decode; {UNMESHOPT}")
-            }
-            _ => format!(
-                "it requires the glTF extension {name}, which relight does not support (it \
-                 accepts {}); export without it",
-                ACCEPTED
-                    .iter()
-                    .map(|(accepted, _)| *accepted)
-                    .chain(DIFFUSE_NEUTRAL.iter().copied())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ),
-        };
+        let reason = format!(
+            "it requires the glTF extension {name}, which relight does not support (it \
+             accepts {}); export without it",
+            ACCEPTED
+                .iter()
+                .map(|(accepted, _)| *accepted)
+                .chain(DIFFUSE_NEUTRAL.iter().copied())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
         return Err(SceneError::UnsupportedExtension {
             path: path.into(),
             extension: name.clone(),
@@ -166,17 +157,17 @@ mod tests {
     use super::*;
 
     #[test]
-    fn every_accepted_extension_has_a_reason_and_draco_is_refused_with_a_command() {
+    fn every_accepted_extension_has_a_reason_and_an_unknown_one_is_refused_by_name() {
         assert!(ACCEPTED.iter().all(|(_, why)| !why.is_empty()));
         let mut root: gltf::json::Root = serde_json::from_str(
             r#"{"asset":{"version":"2.0"},"extensionsRequired":["KHR_texture_transform",
-                "KHR_draco_mesh_compression"]}"#,
+                "KHR_draco_mesh_compression", "EXT_meshopt_compression", "EXT_made_up"]}"#,
         )
         .unwrap();
         let error = accept_required(std::path::Path::new("s.gltf"), &mut root).unwrap_err();
         let text = error.to_string();
-        assert!(text.contains("KHR_draco_mesh_compression"), "{text}");
-        assert!(text.contains("gltf-transform"), "{text}");
+        assert!(text.contains("EXT_made_up"), "{text}");
+        assert!(!text.contains("names KHR_draco"), "{text}");
     }
 
     #[test]

@@ -16,6 +16,7 @@
 mod accessor;
 mod blender_hint;
 mod buffers;
+mod draco;
 mod extensions;
 mod hierarchy;
 mod instancing;
@@ -23,6 +24,7 @@ mod layout;
 mod lights;
 mod material;
 mod mesh;
+mod meshopt;
 mod names;
 mod source;
 mod unique_names;
@@ -38,8 +40,10 @@ use super::uv_layout::UvLayout;
 use super::{marks, MeshInstance, Scene, SceneError, SceneReport, ToggleableObject};
 pub(crate) use accessor::{element_size, read_element_bytes, stored_value};
 pub(crate) use buffers::{read_uri, MAX_IMAGE_BYTES};
+pub(crate) use draco::DRACO_EXTENSION;
 pub use layout::validate_atlas;
 use mesh::RawTriangle;
+pub(crate) use meshopt::MESHOPT_EXTENSIONS;
 pub use source::{MeshOrigin, SceneSource, TriangleOrigin};
 
 /// Command-line overrides of what the file says.
@@ -118,7 +122,7 @@ fn read(
 ) -> Result<(ParsedScene, Option<SceneSource>), SceneError> {
     let bytes = buffers::read_scene_file(path)?;
     buffers::check_glb_length(path, &bytes)?;
-    let raw_json = json_of(&bytes);
+    let mut raw_json = json_of(&bytes);
     if let Some(root) = &raw_json {
         lights::check_light_numbers(root)?;
     }
@@ -133,17 +137,30 @@ fn read(
     let accepted = extensions::accept_required(path, &mut json)?;
     let mut notes = accepted.notes;
     mesh::check_position_references(&json)?;
-    let gltf = gltf::Gltf {
-        document: gltf::Document::from_json(json).map_err(parse_error)?,
-        blob,
+    // A Draco primitive's accessors have no buffer view until it is decoded, which the
+    // validator refuses; such a file is validated once they have one (`decompress`).
+    let document = if raw_json.as_ref().is_some_and(draco::uses_draco) {
+        gltf::Document::from_json_without_validation(json)
+    } else {
+        gltf::Document::from_json(json).map_err(parse_error)?
     };
+    let gltf = gltf::Gltf { document, blob };
     let base_dir = match path.parent() {
         Some(dir) if !dir.as_os_str().is_empty() => dir,
         _ => Path::new("."),
     };
     let mut hasher = xxhash_rust::xxh3::Xxh3::new();
     hasher.update(&bytes);
-    let buffers = buffers::load_buffers(&gltf, path, base_dir, &mut hasher)?;
+    let fallbacks = meshopt::fallback_buffers(raw_json.as_ref());
+    let mut buffers = buffers::load_buffers(&gltf, path, base_dir, &fallbacks, &mut hasher)?;
+    let gltf = decompress(
+        path,
+        gltf,
+        raw_json.as_mut(),
+        &fallbacks,
+        &mut buffers,
+        &mut notes,
+    )?;
     let (node_names, renamed) = unique_names::unique_node_names(&gltf);
     notes.extend(renamed);
     let mut loader = Loader {
@@ -226,6 +243,53 @@ fn read(
         _ => None,
     };
     Ok((parsed, source))
+}
+
+/// Compressed geometry decoded: meshopt views into their fallback buffers, Draco primitives
+/// into a new buffer their accessors get views of. The document is rebuilt (and validated)
+/// to say so, and `raw_json`, the file's own JSON kept for `relight unwrap`, is given the same
+/// buffer and views. A note says what was decoded, once per file.
+fn decompress(
+    path: &Path,
+    gltf: gltf::Gltf,
+    raw_json: Option<&mut serde_json::Value>,
+    fallbacks: &HashSet<usize>,
+    buffers: &mut Vec<Vec<u8>>,
+    notes: &mut Vec<String>,
+) -> Result<gltf::Gltf, SceneError> {
+    let views = meshopt::decode_views(path, raw_json.as_deref(), fallbacks, buffers)?;
+    if views > 0 {
+        notes.push(format!(
+            "{views} meshopt-compressed buffer views decoded (meshoptimizer's decoder)"
+        ));
+    }
+    let decoded = draco::decode_primitives(path, raw_json.as_deref(), buffers)?;
+    let accessors = decoded.len();
+    let Some(packed) = draco::DecodedBuffer::pack(decoded) else {
+        return Ok(gltf);
+    };
+    notes.push(format!(
+        "{accessors} Draco-compressed accessors decoded (draco-core)"
+    ));
+    let bad_file = |reason| SceneError::BadSceneFile {
+        path: path.into(),
+        reason,
+    };
+    let gltf::Gltf { document, blob } = gltf;
+    let mut json = serde_json::to_value(document.into_json())
+        .map_err(|e| bad_file(format!("its glTF JSON cannot be rebuilt: {e}")))?;
+    packed.attach_to(&mut json).map_err(bad_file)?;
+    if let Some(raw) = raw_json {
+        packed.attach_to(raw).map_err(bad_file)?;
+    }
+    buffers.push(packed.into_data());
+    let json: gltf::json::Root = serde_json::from_value(json)
+        .map_err(|e| bad_file(format!("its decoded glTF JSON does not parse: {e}")))?;
+    let document = gltf::Document::from_json(json).map_err(|source| SceneError::Parse {
+        path: path.into(),
+        source,
+    })?;
+    Ok(gltf::Gltf { document, blob })
 }
 
 /// The JSON of a .gltf or .glb, for the checks made before the glTF parser sees it; `None` if

@@ -24,7 +24,7 @@ use anyhow::{bail, Context, Result};
 use base64::Engine as _;
 use serde_json::{json, Value};
 
-use crate::scene::gltf::SceneSource;
+use crate::scene::gltf::{SceneSource, DRACO_EXTENSION, MESHOPT_EXTENSIONS};
 use crate::scene::Scene;
 use binary::Binary;
 use gather::Accessors;
@@ -144,6 +144,7 @@ pub fn rewrite(scene: &Scene, source: &SceneSource, container: Container) -> Res
             .with_context(|| format!("node {node} is missing"))?;
         node.insert("mesh".into(), json!(mesh));
     }
+    drop_decoded_compression(&mut json);
     mark_scene(&mut json, scene)?;
     let bytes = match container {
         Container::Glb => {
@@ -163,6 +164,46 @@ pub fn rewrite(scene: &Scene, source: &SceneSource, container: Container) -> Res
         }
     };
     Ok(Rewritten { bytes, ..summary })
+}
+
+/// The output's buffer holds decoded geometry: meshopt views were decoded in place by the
+/// loader, and Draco accessors were given views of the decoded data (in the file's JSON as in
+/// the parser's), and both merged into the one buffer like any other. So no primitive, view
+/// or buffer needs its compression extension any more: they go, from every item and from
+/// the file's lists (the compressed bytes stay in the buffer, unreferenced, as the old
+/// accessors of rewritten primitives do).
+fn drop_decoded_compression(json: &mut Value) {
+    let strip = |item: &mut Value| {
+        let Some(extensions) = item.get_mut("extensions").and_then(Value::as_object_mut) else {
+            return;
+        };
+        for name in MESHOPT_EXTENSIONS.iter().chain([&DRACO_EXTENSION]) {
+            extensions.remove(*name);
+        }
+        if extensions.is_empty() {
+            if let Some(item) = item.as_object_mut() {
+                item.remove("extensions");
+            }
+        }
+    };
+    let each = |json: &mut Value, list: &str, strip: &dyn Fn(&mut Value)| {
+        if let Some(items) = json.get_mut(list).and_then(Value::as_array_mut) {
+            items.iter_mut().for_each(strip);
+        }
+    };
+    each(json, "bufferViews", &strip);
+    each(json, "buffers", &strip);
+    each(json, "meshes", &|mesh: &mut Value| {
+        each(mesh, "primitives", &strip);
+    });
+    for list in ["extensionsUsed", "extensionsRequired"] {
+        if let Some(names) = json.get_mut(list).and_then(Value::as_array_mut) {
+            names.retain(|name| {
+                let name = name.as_str().unwrap_or_default();
+                !MESHOPT_EXTENSIONS.contains(&name) && name != DRACO_EXTENSION
+            });
+        }
+    }
 }
 
 /// A copy of the glTF mesh `original` for one node: each triangle primitive re-indexed over
