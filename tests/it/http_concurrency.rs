@@ -271,3 +271,64 @@ fn a_reader_never_sees_the_state_behind_a_tile_it_read() {
         .expect("the reader saw the state behind a tile");
     assert!(checked > 300, "the reader ran alongside ({checked} reads)");
 }
+
+/// `relight_atlas_encodes_total` from `/metrics`.
+async fn atlas_encodes(server: &TestServer) -> u64 {
+    let text = server.get("/metrics").await.text().await.expect("metrics");
+    text.lines()
+        .find_map(|line| line.strip_prefix("relight_atlas_encodes_total "))
+        .and_then(|value| value.parse().ok())
+        .unwrap_or_else(|| panic!("no relight_atlas_encodes_total in:\n{text}"))
+}
+
+/// Readers that ask for a whole atlas no one has encoded yet, all at once, share one
+/// encoding: each would otherwise make (and hold, until its slow client had read it) a copy
+/// of its own. After a change the next crowd again makes exactly one.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn readers_that_come_together_share_one_atlas_encoding() {
+    let server = Arc::new(
+        TestServer::start(Session::new(gallery_bake(), Model::Exact, None).expect("session")).await,
+    );
+    let scene: SceneView = server.get_json("/api/scene").await;
+    let light = scene
+        .lights
+        .iter()
+        .find(|l| !l.is_static)
+        .expect("a switchable light")
+        .name
+        .clone();
+    let crowd = |server: Arc<TestServer>| async move {
+        let readers: Vec<_> = (0..48)
+            .map(|_| {
+                let server = server.clone();
+                tokio::spawn(async move {
+                    let response = server.get("/api/lightmap.exr").await;
+                    assert_eq!(response.status(), StatusCode::OK);
+                    response.bytes().await.expect("EXR body")
+                })
+            })
+            .collect();
+        let mut bodies = Vec::new();
+        for reader in readers {
+            bodies.push(reader.await.expect("reader"));
+        }
+        assert!(
+            bodies.windows(2).all(|pair| pair[0] == pair[1]),
+            "one state, one image"
+        );
+        bodies.swap_remove(0)
+    };
+    assert_eq!(atlas_encodes(&server).await, 0);
+    let before = crowd(server.clone()).await;
+    assert_eq!(atlas_encodes(&server).await, 1, "48 readers, one encoding");
+    server
+        .change(
+            Method::PATCH,
+            &format!("/api/lights/{light}"),
+            json!({"on": false}),
+        )
+        .await;
+    let after = crowd(server.clone()).await;
+    assert_eq!(atlas_encodes(&server).await, 2, "one more after the change");
+    assert_ne!(before, after, "the change shows in the atlas");
+}

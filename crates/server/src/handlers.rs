@@ -158,10 +158,12 @@ async fn atlas(
     if etag_matches(&app, headers, content_version) {
         return Ok(not_modified(&app, version, content_version));
     }
+    // Encoded already (the common case): answered here, without a blocking thread.
+    if let Some(encoded) = app.session.cached_page_atlas(format, page) {
+        return Ok(image_response(&app, encoded, content_type));
+    }
     let worker = app.clone();
-    let encoded = tokio::task::spawn_blocking(move || worker.session.page_atlas(format, page))
-        .await
-        .map_err(|e| ApiError::internal(format!("the encode task failed: {e}")))??;
+    let encoded = blocking(move || worker.session.page_atlas(format, page)).await??;
     Ok(image_response(&app, encoded, content_type))
 }
 

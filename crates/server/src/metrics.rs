@@ -11,6 +11,7 @@
 //!   counted), `relight_http_request_duration_seconds` (histogram),
 //! - `relight_changes_total{changed}`, `relight_recomposite_seconds` and
 //!   `relight_dirty_tiles` (histograms per change that changed the state),
+//! - `relight_atlas_encodes_total` (whole-atlas EXR and PNG encodings made),
 //! - gauges `relight_version`, `relight_tiles`, `relight_terms`.
 
 use std::collections::BTreeMap;
@@ -208,6 +209,11 @@ impl Metrics {
             &mut out,
             "relight_dirty_tiles",
             "Tiles recomposited per change.",
+        );
+        let _ = writeln!(
+            out,
+            "# HELP relight_atlas_encodes_total Whole-atlas images encoded (requests that come together share one).\n# TYPE relight_atlas_encodes_total counter\nrelight_atlas_encodes_total {}",
+            session.atlas_encodes()
         );
         let gauges = [
             (

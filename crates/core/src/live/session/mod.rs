@@ -25,7 +25,7 @@
 //! `apply` is CPU-bound and blocking: async callers run it on `spawn_blocking`.
 
 use std::collections::HashMap;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, RwLock};
 use std::time::Instant;
 
@@ -124,6 +124,10 @@ pub struct Session {
     tiles: TileStore,
     default_exposure: f32,
     atlas_cache: Mutex<HashMap<AtlasKey, Encoded>>,
+    /// Held while a whole atlas is encoded (`page_atlas`), so one is made at a time.
+    atlas_encode: Mutex<()>,
+    /// Whole-atlas encodings made (`atlas_encodes`).
+    atlas_encodes: AtomicU64,
     /// Per mesh, the pages its texels are on (`Bake::mesh_pages`), found on first need.
     mesh_pages: std::sync::OnceLock<Vec<Vec<u32>>>,
     /// Bytes of the last whole-atlas served PNG encoded (0 before the first).
@@ -291,6 +295,8 @@ impl Session {
             atlas_cache: Mutex::new(HashMap::new()),
             mesh_pages: std::sync::OnceLock::new(),
             served_atlas_bytes: AtomicUsize::new(0),
+            atlas_encode: Mutex::new(()),
+            atlas_encodes: AtomicU64::new(0),
             events,
             epoch,
             state_file,

@@ -203,20 +203,23 @@ impl Session {
         format: AtlasFormat,
         page: Option<u32>,
     ) -> Result<Encoded, SessionError> {
+        if let Some(cached) = self.cached_page_atlas(format, page) {
+            return Ok(cached);
+        }
+        // One encode at a time: requests that missed together wait for the first one's
+        // encoding (found in the cache below) instead of each making and holding a copy.
+        let _one_encode = self
+            .atlas_encode
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
         let snapshot = self.tiles.snapshot();
         let (atlas, range) = self.region(page);
         let tiles = snapshot.tiles.get(range).unwrap_or_default();
         let content = self.content_of(format, tiles);
-        if let Some(cached) = self
-            .lock_atlas_cache()
-            .get(&(format, page))
-            .filter(|c| c.content_version == content)
-        {
-            return Ok(Encoded {
-                version: snapshot.version,
-                ..cached.clone()
-            });
+        if let Some(cached) = self.cached(format, page, snapshot.version, content) {
+            return Ok(cached);
         }
+        self.atlas_encodes.fetch_add(1, Ordering::Relaxed);
         let key = (format, page);
         if self.is_served_png(format) {
             let pixels = served_pixels(atlas, tiles);
@@ -250,6 +253,45 @@ impl Session {
             source,
         })?;
         Ok(self.cache_atlas(key, snapshot.version, content, bytes))
+    }
+
+    /// `page_atlas` if it is encoded for the current content already (cheap: no encoding is
+    /// made, so an async caller may ask before handing the work to a thread).
+    pub fn cached_page_atlas(&self, format: AtlasFormat, page: Option<u32>) -> Option<Encoded> {
+        let snapshot = self.tiles.snapshot();
+        let (_, range) = self.region(page);
+        let tiles = snapshot.tiles.get(range).unwrap_or_default();
+        self.cached(
+            format,
+            page,
+            snapshot.version,
+            self.content_of(format, tiles),
+        )
+    }
+
+    /// Whole-atlas encodings made since the start (each request that found none cached and
+    /// no other encoding it at the same time makes one).
+    pub fn atlas_encodes(&self) -> u64 {
+        self.atlas_encodes.load(Ordering::Relaxed)
+    }
+
+    /// The cached encoding of `format` and `page` at content version `content`, answered at
+    /// state `version`.
+    fn cached(
+        &self,
+        format: AtlasFormat,
+        page: Option<u32>,
+        version: u64,
+        content: u64,
+    ) -> Option<Encoded> {
+        let cache = self.lock_atlas_cache();
+        let cached = cache
+            .get(&(format, page))
+            .filter(|c| c.content_version == content)?;
+        Some(Encoded {
+            version,
+            ..cached.clone()
+        })
     }
 
     /// Keeps a whole-atlas encoding for its content version (newer ones win) and answers it.
