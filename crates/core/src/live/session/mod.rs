@@ -27,13 +27,13 @@
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, RwLock};
-use std::time::Instant;
 
 use bytes::Bytes;
 use rayon::prelude::*;
 use thiserror::Error;
 use tokio::sync::broadcast;
 
+mod apply;
 mod changes;
 mod reads;
 
@@ -43,16 +43,15 @@ pub use reads::{AtlasFormat, Encoded, PngBundle};
 
 use super::bounced::{ExactCells, LiveBounce};
 use super::persist::{PersistError, Restored, StateFile};
-use super::png_band::{Checked, PngBands, TileReads};
+use super::png_band::{PngBands, TileReads};
 use crate::bake::Bake;
 use crate::cache::tile_store::Changes;
 use crate::cache::{
-    dirty_tiles, light_factors, term_weights, DeferredRgba, Model, ServedPng, TermWeights,
-    TileEntry, TileIndex, TileStore,
+    light_factors, term_weights, Model, ServedPng, TermWeights, TileEntry, TileIndex, TileStore,
 };
 use crate::compose;
 use crate::encode::{self, EncodeError, Exposure};
-use crate::state::{self, Change, LightingState, StateError};
+use crate::state::{LightingState, StateError};
 
 #[derive(Debug, Error)]
 pub enum SessionError {
@@ -365,194 +364,6 @@ impl Session {
     /// Tiles changed after `since` (every tile if the log does not reach back that far).
     pub fn changes_since(&self, since: u64) -> Changes {
         self.tiles.changes_since(since)
-    }
-
-    /// Applies a batch of changes as one step: all or nothing.
-    pub fn apply(&self, changes: &[NamedChange]) -> Result<Applied, SessionError> {
-        let mut writer = self
-            .writer
-            .lock()
-            .unwrap_or_else(|poisoned| poisoned.into_inner());
-        let mut next = writer.state.clone();
-        for named in changes {
-            let change = match named.change {
-                // + 0.0 turns −0 into +0, so equal intensities compare equal bit for bit.
-                Change::LightIntensity(rgb) => {
-                    Change::LightIntensity(state::validate_intensity(rgb)?.map(|c| c + 0.0))
-                }
-                other => other,
-            };
-            let target = state::resolve(&*self.bake, &named.name, change)?;
-            state::apply(&mut next, target, change);
-        }
-        let started = Instant::now();
-        if next == writer.state {
-            return Ok(Applied {
-                version: self.tiles.version(),
-                changed: false,
-                dirty_tiles: Vec::new(),
-                png_tiles: Vec::new(),
-                recomposite_ms: started.elapsed().as_secs_f64() * 1e3,
-                bounce_method: None,
-                state: self.current(),
-            });
-        }
-        let weights = term_weights(&self.bake, &next, self.model);
-        let direct_dirty = dirty_tiles(
-            &self.index,
-            &writer.weights,
-            &weights,
-            &writer.state.visible,
-            &next.visible,
-        );
-        let new_direct: Vec<(u32, Arc<Vec<f32>>)> = direct_dirty
-            .par_iter()
-            .map(|&tile| {
-                let rgba = compose::compose_tile_vec(
-                    &self.bake,
-                    &self.index,
-                    &weights,
-                    &next.visible,
-                    tile,
-                );
-                (tile, Arc::new(rgba))
-            })
-            .collect();
-        // Bounced light moves wherever the direct light or the visibility moved it. A change of
-        // light factors alone may be summed from light vectors, within a bound of the exact
-        // cells: where the tolerance leaves room for it, and under the exact model (whose
-        // terms are all non-negative, as the bound needs).
-        let approximate = self.options.png_tolerance >= 1 && self.model == Model::Exact;
-        let plan = writer.bounce.as_ref().map(|live| {
-            live.plan(
-                &self.bake,
-                &writer.direct,
-                &new_direct,
-                &next.visible,
-                &light_factors(&self.bake, &writer.state),
-                &light_factors(&self.bake, &next),
-                approximate,
-            )
-        });
-        let bounce_method = plan.as_ref().map(|p| p.method);
-        let mut dirty = direct_dirty;
-        if let Some(plan) = &plan {
-            dirty.extend_from_slice(&plan.dirty_tiles);
-            dirty.sort_unstable();
-            dirty.dedup();
-        }
-        let version = next_version(self.tiles.version())?;
-        let cells = plan.as_ref().map(|p| &p.cells);
-        let margins = plan
-            .as_ref()
-            .and_then(|p| p.margins.as_deref().map(Vec::as_slice));
-        let exact = plan.as_ref().map(|p| &p.exact);
-        let writer_ref = &*writer;
-        let updates: Vec<(u32, TileEntry, Option<Checked>)> = dirty
-            .par_iter()
-            .map(|&tile| {
-                let fresh = new_direct
-                    .binary_search_by_key(&tile, |(t, _)| *t)
-                    .ok()
-                    .map(|i| new_direct[i].1.clone());
-                let direct_changed = fresh.is_some();
-                let direct = fresh.unwrap_or_else(|| writer_ref.direct[tile as usize].clone());
-                let reads = tile_reads(writer_ref.bounce.as_ref(), tile);
-                let cell_values: &[[f32; 3]] = cells.map_or(&[], |c| c.as_slice());
-                let previous = self.tiles.tile(tile as usize).map(|(_, entry)| entry);
-                let served = previous
-                    .as_ref()
-                    .map(|e| e.served_png())
-                    .unwrap_or_default();
-                // The tile's exact texels, when first read: from the exact cells, which are
-                // propagated then if the change was summed from light vectors.
-                let exact_texels = || -> DeferredRgba {
-                    let (bake, exact, direct) = (self.bake.clone(), exact.cloned(), direct.clone());
-                    Box::new(move || exact_tile(&bake, exact.as_deref(), tile, &direct))
-                };
-                if !direct_changed
-                    && !writer_ref
-                        .bands
-                        .may_have_left(tile, reads.cells, cell_values, margins)
-                {
-                    // No texel can have left its band: the PNG stands, the texels wait.
-                    let entry = TileEntry::deferred(version, exact_texels(), served);
-                    return Ok((tile, entry, None));
-                }
-                let rgba = final_tile(&self.bake, cells, tile, &direct);
-                let checked = writer_ref.bands.check(&reads, &rgba, cell_values, margins);
-                let png = match &checked.resend {
-                    None => served,
-                    Some(pixels) => {
-                        let atlas = self.bake.atlas;
-                        served_png(atlas.tile_size, pixels.clone(), version, || {
-                            format!("tile {:?}", atlas.tile_coords(tile))
-                        })?
-                    }
-                };
-                // Texels from summed cells are not the exact ones: those wait for a reader.
-                let entry = match margins {
-                    None => TileEntry::with_png(version, rgba, png),
-                    Some(_) => TileEntry::deferred(version, exact_texels(), png),
-                };
-                Ok((tile, entry, Some(checked)))
-            })
-            .collect::<Result<_, SessionError>>()?;
-        let mut checks = Vec::new();
-        let updates: Vec<(u32, TileEntry)> = updates
-            .into_iter()
-            .map(|(tile, entry, checked)| {
-                if let Some(checked) = checked {
-                    checks.push((tile, checked));
-                }
-                (tile, entry)
-            })
-            .collect();
-        // On disk before anyone can see it: a change that was answered survives a kill.
-        if let Some(file) = &self.state_file {
-            file.write(&self.bake, version, &next)?;
-        }
-        let published = Arc::new(VersionedState {
-            version,
-            state: next.clone(),
-        });
-        let png_tiles = {
-            // Tiles and state in one step: a reader of the state waits for the tiles.
-            let mut current = self
-                .published
-                .write()
-                .unwrap_or_else(|poisoned| poisoned.into_inner());
-            let png_tiles = self.tiles.commit(version, updates);
-            *current = published.clone();
-            png_tiles
-        };
-        if let (Some(live), Some(plan)) = (writer.bounce.as_mut(), plan) {
-            live.commit(plan);
-        }
-        for (tile, checked) in checks {
-            writer.bands.commit(tile, checked);
-        }
-        for (tile, rgba) in new_direct {
-            writer.direct[tile as usize] = rgba;
-        }
-        writer.state = next;
-        writer.weights = weights;
-        let recomposite_ms = started.elapsed().as_secs_f64() * 1e3;
-        // Sent under the writer lock, so events leave in version order. No subscriber: fine.
-        let _ = self.events.send(ChangeEvent {
-            version,
-            tiles: dirty.clone(),
-            png_tiles: png_tiles.clone(),
-        });
-        Ok(Applied {
-            version,
-            changed: true,
-            dirty_tiles: dirty,
-            png_tiles,
-            recomposite_ms,
-            bounce_method,
-            state: published,
-        })
     }
 }
 
