@@ -9,9 +9,9 @@
 //! --release -- atrium OUT.glb`); `AtriumSize::SMALL` is the same scene in a few thousand
 //! triangles, for tests.
 
-use super::builder::{DirectionalLight, PointLight, SceneBuilder, SpotLight};
+use super::builder::{DirectionalLight, MaterialId, PointLight, SceneBuilder, SpotLight};
+use super::marks::{static_extras, toggleable_extras};
 use super::procedural::{arch, cylinder, foliage_cards, ground_grid, Scatter};
-use super::scenes::{static_extras, toggleable_extras};
 use super::shapes::{box_mesh, quad_facing, room, MeshData};
 use super::transform::Transform;
 use anyhow::Result;
@@ -72,6 +72,27 @@ fn without_uv1(mut mesh: MeshData) -> MeshData {
 pub fn atrium(size: AtriumSize) -> Result<SceneBuilder> {
     let mut scene = SceneBuilder::new();
     scene.scene_extras(json!({"relight_atlas_size": 2048, "relight_tile_size": 32}));
+    // The order of these steps is the order of the file's materials, meshes, nodes and lights.
+    let materials = atrium_materials(&mut scene);
+    atrium_floor_and_walls(&mut scene, size, &materials);
+    atrium_colonnades(&mut scene, size, &materials);
+    atrium_planters(&mut scene, size, &materials);
+    atrium_panel(&mut scene, &materials);
+    atrium_lights(&mut scene);
+    Ok(scene)
+}
+
+/// The atrium's materials, made in this order (their indices are part of the file).
+struct AtriumMaterials {
+    stone: MaterialId,
+    floor_tile: MaterialId,
+    plaster: MaterialId,
+    leaf: MaterialId,
+    clay: MaterialId,
+    panel: MaterialId,
+}
+
+fn atrium_materials(scene: &mut SceneBuilder) -> AtriumMaterials {
     let stone = scene.material("stone", [0.72, 0.68, 0.6, 1.0]);
     let floor_tile = scene.material("floor_tile", [0.45, 0.42, 0.38, 1.0]);
     let plaster = scene.material("plaster", [0.8, 0.78, 0.72, 1.0]);
@@ -85,12 +106,23 @@ pub fn atrium(size: AtriumSize) -> Result<SceneBuilder> {
         2000.0,
         false,
     );
+    AtriumMaterials {
+        stone,
+        floor_tile,
+        plaster,
+        leaf,
+        clay,
+        panel,
+    }
+}
 
-    let [width, height, depth] = SIZE;
+/// The subdivided floor and the four walls, the only meshes that keep TEXCOORD_1; no roof.
+fn atrium_floor_and_walls(scene: &mut SceneBuilder, size: AtriumSize, m: &AtriumMaterials) {
+    let [width, _, depth] = SIZE;
     let floor = scene.mesh(
         "floor",
         &ground_grid(width, depth, size.floor_cells),
-        floor_tile,
+        m.floor_tile,
     );
     scene.node("floor", floor, Transform::IDENTITY, None);
     let walls = room(SIZE);
@@ -100,10 +132,13 @@ pub fn atrium(size: AtriumSize) -> Result<SceneBuilder> {
         ("wall_left", &walls.left),
         ("wall_right", &walls.right),
     ] {
-        let mesh = scene.mesh(name, mesh, plaster);
+        let mesh = scene.mesh(name, mesh, m.plaster);
         scene.node(name, mesh, Transform::IDENTITY, None);
     }
+}
 
+/// The two colonnades: round columns on square bases, joined by arches.
+fn atrium_colonnades(scene: &mut SceneBuilder, size: AtriumSize, m: &AtriumMaterials) {
     let columns = size.bays + 1;
     let spacing = COLONNADE_LENGTH / size.bays as f32;
     let column = cylinder(
@@ -118,21 +153,25 @@ pub fn atrium(size: AtriumSize) -> Result<SceneBuilder> {
         for i in 0..columns {
             let x = -0.5 * COLONNADE_LENGTH + spacing * i as f32;
             let name = format!("column_{row}{i}");
-            let mesh = scene.mesh(name.as_str(), &column, stone);
+            let mesh = scene.mesh(name.as_str(), &column, m.stone);
             scene.node(name.as_str(), mesh, Transform::at([x, 0.5, z]), None);
             let name = format!("base_{row}{i}");
-            let mesh = scene.mesh(name.as_str(), &base, stone);
+            let mesh = scene.mesh(name.as_str(), &base, m.stone);
             scene.node(name.as_str(), mesh, Transform::at([x, 0.25, z]), None);
             if i + 1 < columns {
                 let name = format!("arch_{row}{i}");
-                let mesh = scene.mesh(name.as_str(), &bay_arch, stone);
+                let mesh = scene.mesh(name.as_str(), &bay_arch, m.stone);
                 let at = [x + 0.5 * spacing, 0.5 + COLUMN_HEIGHT, z];
                 scene.node(name.as_str(), mesh, Transform::at(at), None);
             }
         }
     }
+}
 
-    // Planters with plants down the middle, between the colonnades; every third toggleable.
+/// Planters with plants down the middle, between the colonnades; every third toggleable.
+fn atrium_planters(scene: &mut SceneBuilder, size: AtriumSize, m: &AtriumMaterials) {
+    let columns = size.bays + 1;
+    let spacing = COLONNADE_LENGTH / size.bays as f32;
     let mut scatter = Scatter::new(2017);
     let planter = without_uv1(box_mesh([1.0, 0.6, 1.0]));
     for (row, z) in [("n", -3.0f32), ("s", 3.0)] {
@@ -140,24 +179,33 @@ pub fn atrium(size: AtriumSize) -> Result<SceneBuilder> {
             let x = -0.5 * COLONNADE_LENGTH + spacing * i as f32;
             let extras = (i % 3 == 1).then(toggleable_extras).flatten();
             let name = format!("planter_{row}{i}");
-            let mesh = scene.mesh(name.as_str(), &planter, clay);
+            let mesh = scene.mesh(name.as_str(), &planter, m.clay);
             scene.node(name.as_str(), mesh, Transform::at([x, 0.3, z]), None);
             let name = format!("plant_{row}{i}");
             let cards = foliage_cards(size.cards_per_plant, 0.4, 2.2, &mut scatter);
-            let mesh = scene.mesh(name.as_str(), &cards, leaf);
+            let mesh = scene.mesh(name.as_str(), &cards, m.leaf);
             scene.node(name.as_str(), mesh, Transform::at([x, 0.6, z]), extras);
         }
     }
+}
 
+/// The emissive panel on the back wall.
+fn atrium_panel(scene: &mut SceneBuilder, m: &AtriumMaterials) {
+    let depth = SIZE[2];
     let panel_mesh = without_uv1(quad_facing(4.0, 1.5, [0.0, 0.0, 1.0]));
-    let panel_mesh = scene.mesh("panel", &panel_mesh, panel);
+    let panel_mesh = scene.mesh("panel", &panel_mesh, m.panel);
     scene.node(
         "panel",
         panel_mesh,
         Transform::at([0.0, 6.0, -0.5 * depth + 0.05]),
         None,
     );
+}
 
+/// The sun (static) through the open roof, four point lamps down the middle, and two spots
+/// on the side walls.
+fn atrium_lights(scene: &mut SceneBuilder) {
+    let [width, height, _] = SIZE;
     scene.directional_light(
         "sun",
         &DirectionalLight {
@@ -197,7 +245,6 @@ pub fn atrium(size: AtriumSize) -> Result<SceneBuilder> {
             None,
         );
     }
-    Ok(scene)
 }
 
 #[cfg(test)]

@@ -12,8 +12,9 @@
 use serde_json::json;
 
 use super::builder::SceneBuilder;
-use super::scenes::{add_box, standing, toggleable_extras};
+use super::marks::toggleable_extras;
 use super::shapes::{open_room, quad_facing};
+use super::standing_box::{add_box, standing};
 use super::transform::Transform;
 
 /// Side of the box's cube, in metres.

@@ -12,11 +12,17 @@
 mod atlas_layout;
 mod atrium;
 mod builder;
+mod cornell;
 mod cornell_box;
+mod gallery;
 mod glb;
+mod light_colors;
+mod marks;
 mod procedural;
-mod scenes;
+#[cfg(test)]
+mod scene_checks;
 mod shapes;
+mod standing_box;
 mod studio;
 #[cfg(test)]
 mod test_support;
@@ -28,9 +34,11 @@ pub use builder::{
     DirectionalLight, MaterialId, MeshId, NodeId, PointLight, SceneBuilder, SpotLight,
     KHR_LIGHTS_PUNCTUAL, KHR_MATERIALS_EMISSIVE_STRENGTH,
 };
+pub use cornell::cornell;
 pub use cornell_box::{cornell_box, CORNELL_BOX_PANEL_GAP, CORNELL_BOX_SIZE};
+pub use gallery::gallery;
+pub use marks::{static_extras, toggleable_extras};
 pub use procedural::{arch, cylinder, foliage_cards, ground_grid, Scatter};
-pub use scenes::{cornell, gallery, static_extras, toggleable_extras};
 pub use shapes::{
     box_mesh, open_room, quad, quad_facing, room, wall_with_opening, MeshData, RoomMeshes, UvChart,
     UvRect, CHART_MARGIN,
