@@ -5,7 +5,8 @@
 //! SVG, heat maps of where the poster's model fails, and every number as CSV and in
 //! `results.json`. `plan` chooses the sample counts, `states` the lighting states, `runs` does
 //! the four experiments, `metrics` measures errors, `charts` and `heatmap` draw, `figures`
-//! turns results into charts, `report` writes the text and the raw numbers.
+//! turns results into charts, `report` writes the text and the raw numbers, `results` holds
+//! what a run measured.
 //!
 //! `measure` is the one comparison of light maps every figure uses, and `cycles` runs Blender
 //! Cycles beside relight (opt-in). It sits at the end of the pipeline beside the server and
@@ -24,171 +25,25 @@ pub mod measure;
 mod metrics;
 mod plan;
 mod report;
+mod results;
 mod runs;
 mod states;
 
 use std::path::Path;
 
 use anyhow::{anyhow, Context, Result};
-use serde::{Deserialize, Serialize};
 
 pub use plan::{EvalOptions, Plan};
+pub use results::{Failure, Headline, MethodSummary, Results, StateRecord};
 
+use cycles::{CyclesComparison, CyclesLayout, CyclesOptions};
 use metrics::ErrorStats;
-use relight_core::bake::{self, BakeReport};
+use relight_core::bake::{self, Bake};
 use relight_core::cache::TileIndex;
-use relight_core::scene::{self, AtlasSpec, SceneOverrides};
+use relight_core::scene::{self, Scene, SceneOverrides};
 use relight_core::state::LightingState;
-use runs::{timed, BakeQualityRow, Method, MethodRun, ModelErrors, PruneRow, Spread};
+use runs::{timed, BakeQualityRow, Method, MethodRun, ModelErrors};
 use states::EvalState;
-
-/// A state with the `--set` arguments that reproduce it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct StateRecord {
-    /// The state: its name, what changed, and its lights and objects (flattened into this
-    /// record in JSON).
-    #[serde(flatten)]
-    pub state: EvalState,
-    /// The `--set` arguments that make it from the initial state.
-    pub sets: Vec<String>,
-}
-
-/// One method over every state: spreads of its time and errors.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct MethodSummary {
-    /// The method summarised.
-    pub method: Method,
-    /// How the report names it (`Method::label`).
-    pub label: String,
-    /// Time to reach each state, seconds.
-    pub seconds: Spread,
-    /// Tiles recomposited per state (recomposite methods only).
-    pub tiles: Option<Spread>,
-    /// RMSE against each state's converged reference, lux.
-    pub rmse: Spread,
-    /// Each state's mean relative error against its converged reference.
-    pub mean_relative: Spread,
-    /// Each state's worst relative error against its converged reference.
-    pub worst_relative: Spread,
-    /// Each state's 99th-percentile relative error against its converged reference.
-    pub p99_relative: Spread,
-    /// Against the rebake with the bake's own samples (recomposite methods only).
-    pub same_samples_worst_relative: Option<f64>,
-    /// The mean over the states of each state's mean relative error against that rebake
-    /// (recomposite methods only).
-    pub same_samples_mean_relative: Option<f64>,
-}
-
-/// The state of figure 4 and its heat maps.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Failure {
-    /// The state's name.
-    pub state: String,
-    /// What changed from the initial state, in words.
-    pub description: String,
-    /// The `--set` arguments that make it from the initial state.
-    pub sets: Vec<String>,
-    /// The poster's model against the rebake with the bake's own samples.
-    pub paper: ErrorStats,
-    /// The exact model against the same rebake.
-    pub exact: ErrorStats,
-    /// The logarithmic colour scale all the heat maps share, lux.
-    pub scale: heatmap::HeatScale,
-    /// The images written, relative to the output directory: the panel, both heat maps,
-    /// the rebake and the colour bar (PNG and SVG).
-    pub files: Vec<String>,
-}
-
-/// The figures the README and the issue ask for.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Headline {
-    /// Exact model (dirty tiles and whole atlas) against rebake with the same samples, over
-    /// every state tried: float rounding.
-    pub exact_worst_relative_same_samples: f64,
-    /// The same comparison's largest texel difference, lux.
-    pub exact_max_abs_same_samples: f64,
-    /// Poster's model against rebake with the same samples, over every state tried.
-    pub paper_worst_relative_same_samples: f64,
-    /// The same comparison's mean over the states of each state's mean relative error.
-    pub paper_mean_relative_same_samples: f64,
-    /// Against the converged references (figure 2's states).
-    /// Exact model (dirty tiles): the mean over the states of each state's mean relative
-    /// error.
-    pub exact_mean_relative_converged: f64,
-    /// The poster's model's (dirty tiles) worst relative error, over figure 2's states.
-    pub paper_worst_relative_converged: f64,
-    /// The poster's model's (dirty tiles) mean over the states of each state's mean
-    /// relative error.
-    pub paper_mean_relative_converged: f64,
-    /// Per state, dirty-tile time over whole-atlas time.
-    pub dirty_over_whole: Spread,
-    /// Per rebake sample count, per state, dirty-tile time over rebake time.
-    pub dirty_over_rebake: Vec<(u32, Spread)>,
-    /// Figure 1, the bake's sub-texel count: RMSE ∝ time^slope (least squares in log–log).
-    pub rebake_rmse_time_slope: f64,
-    /// The same for the mean relative error: mean relative error ∝ time^slope.
-    pub rebake_mean_relative_time_slope: f64,
-    /// Figure 2's rebakes: (area samples, median seconds, median mean relative error).
-    pub rebake_error_by_samples: Vec<(u32, f64, f64)>,
-    /// Every pruned bake's measured worst error is within its bound.
-    pub prune_bounds_hold: bool,
-}
-
-/// Everything one run measured: what `results.json` holds and `report.md` is written from.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Results {
-    /// The scene file, as given.
-    pub scene: String,
-    /// The command line that reproduces the run (`command_line`).
-    pub command: String,
-    /// The atlas, states, sample counts and thresholds the run used.
-    pub plan: Plan,
-    /// The atlas the scene was laid out in.
-    pub atlas: AtlasSpec,
-    /// Threads the bakes and recomposites ran on (rayon's pool).
-    pub threads: usize,
-    /// Lights in the scene, static ones included.
-    pub lights: usize,
-    /// Lights that are not static: those a state may change.
-    pub modifiable_lights: usize,
-    /// Toggleable objects.
-    pub objects: usize,
-    /// Terms of the service's bake (one per light and toggle condition).
-    pub terms: usize,
-    /// The service's bake's time, seconds.
-    pub bake_seconds: f64,
-    /// The service's bake's own report (texels, rays, pruning, bounced light).
-    pub bake_report: BakeReport,
-    /// Figure 1's converged reference's rebake time, seconds.
-    pub reference_seconds: f64,
-    /// Figures 2–4's reference options in the initial state against figure 1's reference:
-    /// how far the per-state references themselves are from converged.
-    pub state_reference_check: ErrorStats,
-    /// Every state visited: the random ones, then the designed one.
-    pub states: Vec<StateRecord>,
-    /// Figure 1: one row per sweep bake.
-    pub bake_quality: Vec<BakeQualityRow>,
-    /// Figure 2: each method's run to each random state.
-    pub methods: Vec<MethodRun>,
-    /// Figure 2: one summary per method, in the report's order.
-    pub method_summary: Vec<MethodSummary>,
-    /// Figure 3: one row per prune threshold.
-    pub pruning: Vec<PruneRow>,
-    /// Both models against the same-samples rebake, every state tried (random and designed).
-    pub model_errors: Vec<ModelErrors>,
-    /// Figure 4: the state where the poster's model is furthest from rebake.
-    pub failure: Failure,
-    /// The indirect axis: bounce counts against bake time, memory and error.
-    pub bounces: Vec<bounces::BounceRow>,
-    /// Heat map of the service's bake's bounced share of each texel's light.
-    pub bounced_share_map: String,
-    /// relight against Blender Cycles at equal error (`--cycles-python`; None without it).
-    pub cycles: Option<cycles::CyclesComparison>,
-    /// The headline figures of the report's first section.
-    pub headline: Headline,
-    /// Every file written, relative to the output directory.
-    pub files: Vec<String>,
-}
 
 /// The command line that reproduces a run.
 pub fn command_line(scene_path: &Path, out: &Path, options: &EvalOptions, plan: &Plan) -> String {
@@ -244,78 +99,26 @@ pub fn run(
     options: &EvalOptions,
     progress: &dyn Fn(u64, u64, &str),
 ) -> Result<Results> {
-    let mut plan = Plan::new(options);
-    for (what, o) in [
-        ("bake", &plan.bake),
-        ("reference", &plan.reference),
-        ("state reference", &plan.state_reference),
-    ] {
-        o.validate().map_err(|e| anyhow!("{what} options: {e}"))?;
-    }
-    if let Some(cycles) = &options.cycles {
-        cycles.check(plan.bake.bounces, plan.atlas_size)?;
-        // Cycles' texels are the mean over their central half: bake that too, so both
-        // bakers estimate the same values (`eval::cycles`).
-        if cycles.layout == cycles::CyclesLayout::Atlas {
-            plan.set_texel_footprint(cycles::CYCLES_TEXEL_FOOTPRINT);
-        }
-    }
-    let loading = || format!("loading {}", scene_path.display());
-    let mut overrides = options.overrides.clone();
-    // Parsed once; laid out at the scene's own atlas size first if the tile size follows it.
-    let parsed = scene::gltf::parse(scene_path, &overrides).with_context(loading)?;
-    if overrides.tile_size.is_none() {
-        let native = SceneOverrides {
-            atlas_size: None,
-            ..overrides.clone()
-        };
-        plan.resolve_tile_size(parsed.clone().lay_out(&native).with_context(loading)?.atlas);
-    }
-    overrides.atlas_size = Some(plan.atlas_size);
-    overrides.tile_size = Some(plan.tile_size);
-    let scene = parsed.lay_out(&overrides).with_context(loading)?;
+    let mut plan = checked_plan(options)?;
+    let (scene, overrides) = lay_out_scene(scene_path, &options.overrides, &mut plan)?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
 
-    let sweep = plan.sweep_area_samples.len() * plan.sweep_subsamples.len();
-    let total = plan.steps()
-        + options.cycles.as_ref().map_or(0, |c| {
-            let rewrite = usize::from(c.layout == cycles::CyclesLayout::Atlas);
-            (1 + rewrite + sweep + c.samples.len()) as u64
-        });
+    let total = step_count(&plan, options.cycles.as_ref());
     let mut done = 0u64;
     let mut step = |what: &str| {
         progress(done, total, what);
         done += 1;
     };
-    let initial = LightingState::initial(scene.lights.len(), scene.objects.len());
 
     // 1. Bake quality against bake time.
-    step("converged reference of the initial state");
-    let (reference_seconds, reference) = timed(|| bake::rebake(&scene, &plan.reference, &initial));
-    let cycles_work = out.join("cycles");
-    let keep = options.cycles.as_ref().map(|_| cycles_work.as_path());
-    if let Some(dir) = keep {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
-    let (bake_quality, relight_atlases) =
-        runs::bake_quality(&scene, &plan, &reference, keep, &mut step)?;
-    let cycles = match &options.cycles {
-        Some(cycles_options) => Some(cycles::compare(
-            cycles_options,
-            scene_path,
-            &scene,
-            &overrides,
-            &plan.bake,
-            &relight_atlases,
-            &cycles_work,
-            &mut step,
-        )?),
-        None => None,
-    };
-    step("the per-state references' own error");
-    let check = bake::rebake(&scene, &plan.state_reference, &initial);
-    let state_reference_check = metrics::compare(&reference, &check);
-    drop((reference, check));
+    let BakeQuality {
+        reference_seconds,
+        rows: bake_quality,
+        cycles,
+        state_reference_check,
+    } = bake_quality(
+        scene_path, out, options, &plan, &scene, &overrides, &mut step,
+    )?;
 
     // 2. Ways to reach a new state.
     step("the service's bake");
@@ -331,38 +134,8 @@ pub fn run(
 
     // 4. Where the poster's model fails.
     step("where the poster's model fails");
-    let index = TileIndex::new(&baked);
-    let designed_maps = runs::state_maps(&scene, &plan, &baked, &index, &designed.state);
-    let mut model_errors: Vec<ModelErrors> = random
-        .iter()
-        .filter_map(|s| {
-            let of = |method: Method| {
-                methods
-                    .iter()
-                    .find(|r| r.state == s.name && r.method == method)
-                    .and_then(|r| r.vs_same_samples)
-            };
-            Some(ModelErrors {
-                state: s.name.clone(),
-                paper: of(Method::DirtyPoster)?,
-                exact: of(Method::DirtyExact)?,
-            })
-        })
-        .collect();
-    model_errors.push(runs::model_errors(&designed.name, &designed_maps));
-    let worst = runs::failure_state(&model_errors)
-        .context("no state was evaluated")?
-        .clone();
-    let worst_state = every_state
-        .iter()
-        .find(|s| s.name == worst.state)
-        .context("the failure state")?;
-    let failure_maps = if worst_state.name == designed.name {
-        designed_maps
-    } else {
-        runs::state_maps(&scene, &plan, &baked, &index, &worst_state.state)
-    };
-    let failure = figures::failure_figures(out, &baked, worst_state, &worst, &failure_maps)?;
+    let (model_errors, failure) =
+        where_the_poster_fails(out, &scene, &plan, &baked, &random, &designed, &methods)?;
 
     // 5. Bounced light: how many bounces, at what cost, and where it lies.
     let bounce_rows = bounces::bounce_sweep(&scene, &plan, &mut step);
@@ -381,13 +154,7 @@ pub fn run(
         bake_report: baked.report.clone(),
         reference_seconds,
         state_reference_check,
-        states: every_state
-            .iter()
-            .map(|s| StateRecord {
-                state: s.clone(),
-                sets: states::set_arguments(&baked, &s.state),
-            })
-            .collect(),
+        states: state_records(&baked, &every_state),
         method_summary: report::summarise(&methods, &plan),
         headline: report::headline(&plan, &bake_quality, &methods, &pruning, &model_errors),
         bake_quality,
@@ -402,4 +169,184 @@ pub fn run(
         plan,
     };
     report::write(out, results)
+}
+
+/// The run's plan, its bake and reference options checked; with Cycles, its options checked
+/// too and, on the atlas layout, relight's texel footprint set to Cycles'.
+fn checked_plan(options: &EvalOptions) -> Result<Plan> {
+    let mut plan = Plan::new(options);
+    for (what, o) in [
+        ("bake", &plan.bake),
+        ("reference", &plan.reference),
+        ("state reference", &plan.state_reference),
+    ] {
+        o.validate().map_err(|e| anyhow!("{what} options: {e}"))?;
+    }
+    if let Some(cycles) = &options.cycles {
+        cycles.check(plan.bake.bounces, plan.atlas_size)?;
+        // Cycles' texels are the mean over their central half: bake that too, so both
+        // bakers estimate the same values (`eval::cycles`).
+        if cycles.layout == cycles::CyclesLayout::Atlas {
+            plan.set_texel_footprint(cycles::CYCLES_TEXEL_FOOTPRINT);
+        }
+    }
+    Ok(plan)
+}
+
+/// The scene laid out at the plan's atlas size and tile size (a tile size that follows the
+/// scene's own atlas is resolved into `plan` first), and the overrides it was laid out with.
+fn lay_out_scene(
+    scene_path: &Path,
+    overrides: &SceneOverrides,
+    plan: &mut Plan,
+) -> Result<(Scene, SceneOverrides)> {
+    let loading = || format!("loading {}", scene_path.display());
+    let mut overrides = overrides.clone();
+    // Parsed once; laid out at the scene's own atlas size first if the tile size follows it.
+    let parsed = scene::gltf::parse(scene_path, &overrides).with_context(loading)?;
+    if overrides.tile_size.is_none() {
+        let native = SceneOverrides {
+            atlas_size: None,
+            ..overrides.clone()
+        };
+        plan.resolve_tile_size(parsed.clone().lay_out(&native).with_context(loading)?.atlas);
+    }
+    overrides.atlas_size = Some(plan.atlas_size);
+    overrides.tile_size = Some(plan.tile_size);
+    let scene = parsed.lay_out(&overrides).with_context(loading)?;
+    Ok((scene, overrides))
+}
+
+/// Steps the progress callback counts: the plan's, and with Cycles the atlas scene's (atlas
+/// layout), the reference's, one per relight sweep atlas and one per Cycles sample count.
+fn step_count(plan: &Plan, cycles: Option<&CyclesOptions>) -> u64 {
+    let sweep = plan.sweep_area_samples.len() * plan.sweep_subsamples.len();
+    plan.steps()
+        + cycles.map_or(0, |c| {
+            let rewrite = usize::from(c.layout == CyclesLayout::Atlas);
+            (1 + rewrite + sweep + c.samples.len()) as u64
+        })
+}
+
+/// Figure 1 and what is measured beside it.
+struct BakeQuality {
+    /// The converged reference's rebake time, seconds.
+    reference_seconds: f64,
+    /// One row per sweep bake.
+    rows: Vec<BakeQualityRow>,
+    /// The sweep against Blender Cycles (`--cycles-python`).
+    cycles: Option<CyclesComparison>,
+    /// The per-state references' options in the initial state against the reference.
+    state_reference_check: ErrorStats,
+}
+
+/// Figure 1: the initial state's converged reference, the sweep against it (kept as EXR in
+/// `out/cycles` for the Cycles comparison, which runs next), then the per-state references'
+/// own error against it.
+fn bake_quality(
+    scene_path: &Path,
+    out: &Path,
+    options: &EvalOptions,
+    plan: &Plan,
+    scene: &Scene,
+    overrides: &SceneOverrides,
+    step: &mut dyn FnMut(&str),
+) -> Result<BakeQuality> {
+    let initial = LightingState::initial(scene.lights.len(), scene.objects.len());
+    step("converged reference of the initial state");
+    let (reference_seconds, reference) = timed(|| bake::rebake(scene, &plan.reference, &initial));
+    let cycles_work = out.join("cycles");
+    let keep = options.cycles.as_ref().map(|_| cycles_work.as_path());
+    if let Some(dir) = keep {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let (rows, relight_atlases) = runs::bake_quality(scene, plan, &reference, keep, step)?;
+    let cycles = match &options.cycles {
+        Some(cycles_options) => Some(cycles::compare(
+            cycles_options,
+            scene_path,
+            scene,
+            overrides,
+            &plan.bake,
+            &relight_atlases,
+            &cycles_work,
+            step,
+        )?),
+        None => None,
+    };
+    step("the per-state references' own error");
+    let check = bake::rebake(scene, &plan.state_reference, &initial);
+    let state_reference_check = metrics::compare(&reference, &check);
+    drop((reference, check));
+    Ok(BakeQuality {
+        reference_seconds,
+        rows,
+        cycles,
+        state_reference_check,
+    })
+}
+
+/// Figure 4: both models against the same-samples rebake in every state tried (the random
+/// states' from figure 2's runs, the designed one's measured here), and the failure figures
+/// of the state where the poster's model is furthest from it.
+fn where_the_poster_fails(
+    out: &Path,
+    scene: &Scene,
+    plan: &Plan,
+    baked: &Bake,
+    random: &[EvalState],
+    designed: &EvalState,
+    methods: &[MethodRun],
+) -> Result<(Vec<ModelErrors>, Failure)> {
+    let index = TileIndex::new(baked);
+    let designed_maps = runs::state_maps(scene, plan, baked, &index, &designed.state);
+    let mut model_errors = same_samples_model_errors(random, methods);
+    model_errors.push(runs::model_errors(&designed.name, &designed_maps));
+    let worst = runs::failure_state(&model_errors)
+        .context("no state was evaluated")?
+        .clone();
+    let worst_state = random
+        .iter()
+        .chain(std::iter::once(designed))
+        .find(|s| s.name == worst.state)
+        .context("the failure state")?;
+    let failure_maps = if worst_state.name == designed.name {
+        designed_maps
+    } else {
+        runs::state_maps(scene, plan, baked, &index, &worst_state.state)
+    };
+    let failure = figures::failure_figures(out, baked, worst_state, &worst, &failure_maps)?;
+    Ok((model_errors, failure))
+}
+
+/// Both models' errors against the same-samples rebake in each random state, from figure 2's
+/// dirty-tile runs (states missing either are left out).
+fn same_samples_model_errors(random: &[EvalState], methods: &[MethodRun]) -> Vec<ModelErrors> {
+    random
+        .iter()
+        .filter_map(|s| {
+            let of = |method: Method| {
+                methods
+                    .iter()
+                    .find(|r| r.state == s.name && r.method == method)
+                    .and_then(|r| r.vs_same_samples)
+            };
+            Some(ModelErrors {
+                state: s.name.clone(),
+                paper: of(Method::DirtyPoster)?,
+                exact: of(Method::DirtyExact)?,
+            })
+        })
+        .collect()
+}
+
+/// Every state visited with the `--set` arguments that make it from the initial state.
+fn state_records(baked: &Bake, states: &[EvalState]) -> Vec<StateRecord> {
+    states
+        .iter()
+        .map(|s| StateRecord {
+            state: s.clone(),
+            sets: states::set_arguments(baked, &s.state),
+        })
+        .collect()
 }

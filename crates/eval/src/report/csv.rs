@@ -9,7 +9,20 @@ pub(super) fn text(value: &str) -> String {
     format!("\"{}\"", value.replace('"', "\"\""))
 }
 
+/// Every CSV file: its name and contents, in the order they are written.
 pub(super) fn csv_files(results: &Results) -> Vec<(&'static str, String)> {
+    vec![
+        ("bounces.csv", bounces(results)),
+        ("bake_quality.csv", bake_quality(results)),
+        ("ways_to_a_state.csv", ways_to_a_state(results)),
+        ("ways_to_a_state_runs.csv", ways_to_a_state_runs(results)),
+        ("memory_accuracy.csv", memory_accuracy(results)),
+        ("model_errors.csv", model_errors(results)),
+    ]
+}
+
+/// Figure 1: one row per sweep bake.
+fn bake_quality(results: &Results) -> String {
     let mut quality = String::from("subsamples,area_samples,bake_seconds,shadow_rays,rmse_lux,mean_relative,p99_relative,worst_relative,max_abs_lux,lit_texels\n");
     for r in &results.bake_quality {
         let e = &r.error;
@@ -28,6 +41,11 @@ pub(super) fn csv_files(results: &Results) -> Vec<(&'static str, String)> {
             e.lit_texels
         );
     }
+    quality
+}
+
+/// Figure 2 per run: one row per method and state.
+fn ways_to_a_state_runs(results: &Results) -> String {
     let mut runs = String::from(
         "state,method,seconds,tiles,rmse_lux,mean_relative,p99_relative,worst_relative,max_abs_lux,same_samples_mean_relative,same_samples_worst_relative,same_samples_max_abs_lux\n",
     );
@@ -56,6 +74,11 @@ pub(super) fn csv_files(results: &Results) -> Vec<(&'static str, String)> {
             same(|s| s.max_abs)
         );
     }
+    runs
+}
+
+/// Figure 2 summarised: one row per method.
+fn ways_to_a_state(results: &Results) -> String {
     let mut summary = String::from(
         "method,label,seconds_median,seconds_min,seconds_max,tiles_median,mean_relative_median,mean_relative_min,mean_relative_max,rmse_median_lux,p99_relative_median,worst_relative_max,same_samples_worst_relative,same_samples_mean_relative\n",
     );
@@ -80,6 +103,11 @@ pub(super) fn csv_files(results: &Results) -> Vec<(&'static str, String)> {
             opt(s.same_samples_mean_relative)
         );
     }
+    summary
+}
+
+/// Figure 3: one row per prune threshold.
+fn memory_accuracy(results: &Results) -> String {
     let mut prune = String::from(
         "threshold,term_bytes,blocks,pruned_blocks,bake_seconds,error_bound_lux,allowed_abs_lux,worst_abs_lux,worst_relative,mean_relative,bound_holds\n",
     );
@@ -100,6 +128,11 @@ pub(super) fn csv_files(results: &Results) -> Vec<(&'static str, String)> {
             r.bound_holds
         );
     }
+    prune
+}
+
+/// Both models against the same-samples rebake, one row per state tried.
+fn model_errors(results: &Results) -> String {
     let mut models = String::from("state,paper_rmse_lux,paper_mean_relative,paper_worst_relative,exact_rmse_lux,exact_mean_relative,exact_worst_relative\n");
     for m in &results.model_errors {
         let _ = writeln!(
@@ -114,6 +147,11 @@ pub(super) fn csv_files(results: &Results) -> Vec<(&'static str, String)> {
             m.exact.worst_relative
         );
     }
+    models
+}
+
+/// The indirect axis: one row per bounce count.
+fn bounces(results: &Results) -> String {
     let mut bounces = String::from("bounces,bake_seconds,direct_bytes,indirect_bytes,rmse_lux,mean_relative,p99_relative,worst_relative,mean_bounced_share\n");
     for r in &results.bounces {
         let e = &r.error;
@@ -131,12 +169,5 @@ pub(super) fn csv_files(results: &Results) -> Vec<(&'static str, String)> {
             r.mean_bounced_share
         );
     }
-    vec![
-        ("bounces.csv", bounces),
-        ("bake_quality.csv", quality),
-        ("ways_to_a_state.csv", summary),
-        ("ways_to_a_state_runs.csv", runs),
-        ("memory_accuracy.csv", prune),
-        ("model_errors.csv", models),
-    ]
+    bounces
 }
