@@ -13,7 +13,7 @@
 use glam::{DVec3, Vec3};
 
 use crate::scene::surface::{BaseColourTexture, TriangleSurface};
-use crate::scene::{Scene, SceneTriangle};
+use crate::scene::{LightKind, Scene, SceneTriangle};
 
 /// Stratified points per side of the grid a textured emitter's power is averaged over.
 const POWER_GRID: u32 = 8;
@@ -273,6 +273,14 @@ fn emissive_texture(
         .emissive
         .clone()?;
     Some((texture, surface))
+}
+
+/// The toggleable object whose mesh emits an area light, if any (the light's P set).
+pub fn emitter_of(scene: &Scene, kind: &LightKind) -> Option<u32> {
+    match kind {
+        LightKind::Area { mesh, .. } => scene.meshes[*mesh as usize].object,
+        _ => None,
+    }
 }
 
 #[cfg(test)]

@@ -1,10 +1,10 @@
 //! Baking: the scene's direct light into condition-keyed terms.
 //!
-//! Every light sample a texel takes is a shadow ray; static geometry on it kills it, the set
-//! of toggleable objects on it becomes its condition (docs/architecture.md). Samples of one light with
-//! one condition are summed into a term: a sparse RGB map, stored only on the tiles where it is
-//! non-zero. Static lights' unconditional terms fold into one base map B. The result, `Bake`,
-//! holds every term, so that any state's light map is a weighted sum of them.
+//! Every light sample a texel takes is a shadow ray; static geometry on it kills it, the set of
+//! toggleable objects on it becomes its condition (docs/architecture.md). Samples of one light
+//! with one condition are summed into a term: a sparse RGB map, stored only on the tiles where
+//! it is non-zero. Static lights' unconditional terms fold into one base map B. The result,
+//! `Bake`, holds every term, so any state's light map is a weighted sum of them.
 //!
 //! `rebake` is the independent reference: it traces one state's own scene directly.
 
@@ -19,6 +19,7 @@ pub mod direct_lighting;
 pub mod direct_tiles;
 mod discrete_distribution;
 pub mod emitter;
+pub use emitter::emitter_of;
 pub mod indirect;
 pub mod object_bounds;
 pub mod raster;
@@ -27,6 +28,7 @@ pub mod ray_tracer;
 pub mod rebake;
 pub mod sampled_light;
 pub mod sampler;
+pub mod shading_point;
 pub mod shard;
 pub mod spherical_triangle;
 pub mod texel_shadows;
@@ -41,7 +43,7 @@ pub use indirect::{CellOutput, Indirect};
 pub use raster::TexelMap;
 pub use rebake::rebake;
 
-use crate::scene::{AtlasSpec, LightKind, Scene, ToggleableObject};
+use crate::scene::{AtlasSpec, Scene, ToggleableObject};
 use cells::CellLayout;
 use tracer::SceneTracer;
 
@@ -588,13 +590,5 @@ impl<'a> Plan<'a> {
             bounced,
             &self.emitter_object,
         )
-    }
-}
-
-/// The toggleable object whose mesh emits an area light, if any (the light's P set).
-pub fn emitter_of(scene: &Scene, kind: &LightKind) -> Option<u32> {
-    match kind {
-        LightKind::Area { mesh, .. } => scene.meshes[*mesh as usize].object,
-        _ => None,
     }
 }

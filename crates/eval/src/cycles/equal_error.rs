@@ -2,35 +2,7 @@
 //! of its whole sweep (`pareto_front`) and on the service's own curve, interpolated in log–log
 //! between the two neighbours that bracket it (`time_at_error`).
 
-use serde::{Deserialize, Serialize};
-
-use super::comparison::CurvePoint;
-
-/// relight's bake against Cycles at equal error.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct EqualError {
-    /// The Cycles point's samples per texel.
-    pub cycles_samples: u32,
-    /// Its relative RMSE of luminance: the error relight must match.
-    pub rel_rmse: f64,
-    /// Its bake time, seconds.
-    pub cycles_seconds: f64,
-    /// On the front of relight's whole sweep (`pareto_front`: the fastest setting for each
-    /// error); None where it does not reach that error.
-    pub relight_seconds: Option<f64>,
-    /// Cycles' time over `relight_seconds`: how many times faster relight is at that error.
-    pub speed_up: Option<f64>,
-    /// The two sweep settings around that error on the front ("n×n sub-texel, a area").
-    pub relight_settings: Option<(String, String)>,
-    /// The same on the curve of the service's own sub-texel count alone.
-    pub service_seconds: Option<f64>,
-    /// Cycles' time over `service_seconds`.
-    pub service_speed_up: Option<f64>,
-    /// Where even relight's fastest setting has less error than this Cycles point (no
-    /// neighbours bracket it): that setting, and the speed-up it bounds from below
-    /// (Cycles' time over its time).
-    pub fastest_is_better: Option<(String, f64)>,
-}
+use super::comparison::{CurvePoint, EqualError};
 
 /// Cycles' point `point` (at `samples`) against relight's `front` (`pareto_front`) and the
 /// service's own curve `service`.

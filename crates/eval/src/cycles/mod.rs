@@ -47,8 +47,8 @@ mod spot_penumbra;
 mod texel;
 
 pub use compare::{compare, RelightAtlas};
-pub use comparison::{CurvePoint, CyclesComparison};
-pub use equal_error::{pareto_front, time_at_error, EqualError};
+pub use comparison::{CurvePoint, CyclesComparison, EqualError};
+pub use equal_error::{pareto_front, time_at_error};
 pub use layout::CyclesLayout;
 pub use options::CyclesOptions;
 pub use per_mesh::compare_per_mesh;

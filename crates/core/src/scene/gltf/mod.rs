@@ -26,6 +26,7 @@ mod material;
 mod mesh;
 mod meshopt;
 mod names;
+mod primitive;
 mod source;
 mod unique_names;
 
@@ -136,7 +137,7 @@ fn read(
     let mut json = document.into_json();
     let accepted = extensions::accept_required(path, &mut json)?;
     let mut notes = accepted.notes;
-    mesh::check_position_references(&json)?;
+    primitive::check_position_references(&json)?;
     // A Draco primitive's accessors have no buffer view until it is decoded, which the
     // validator refuses; such a file is validated once they have one (`decompress`).
     let document = if raw_json.as_ref().is_some_and(draco::uses_draco) {
