@@ -45,53 +45,28 @@ const JS: &str = "text/javascript; charset=utf-8";
 const CSS: &str = "text/css; charset=utf-8";
 const GLB: &str = "model/gltf-binary";
 
+/// An `Asset` of the file `web/NAME`, embedded at build time.
+macro_rules! web_asset {
+    ($name:literal, $content_type:expr) => {
+        Asset {
+            name: $name,
+            content_type: $content_type,
+            bytes: include_bytes!(concat!("../../../web/", $name)),
+        }
+    };
+}
+
 /// Every file under `web/` the page loads; `index.html` is also served at `/`.
 const ASSETS: &[Asset] = &[
-    Asset {
-        name: "index.html",
-        content_type: HTML,
-        bytes: include_bytes!("../../../web/index.html"),
-    },
-    Asset {
-        name: "style.css",
-        content_type: CSS,
-        bytes: include_bytes!("../../../web/style.css"),
-    },
-    Asset {
-        name: "main.js",
-        content_type: JS,
-        bytes: include_bytes!("../../../web/main.js"),
-    },
-    Asset {
-        name: "api.js",
-        content_type: JS,
-        bytes: include_bytes!("../../../web/api.js"),
-    },
-    Asset {
-        name: "viewer.js",
-        content_type: JS,
-        bytes: include_bytes!("../../../web/viewer.js"),
-    },
-    Asset {
-        name: "atlas.js",
-        content_type: JS,
-        bytes: include_bytes!("../../../web/atlas.js"),
-    },
-    Asset {
-        name: "panel.js",
-        content_type: JS,
-        bytes: include_bytes!("../../../web/panel.js"),
-    },
-    Asset {
-        name: "canvas.js",
-        content_type: JS,
-        bytes: include_bytes!("../../../web/canvas.js"),
-    },
-    Asset {
-        name: "glb.js",
-        content_type: JS,
-        bytes: include_bytes!("../../../web/glb.js"),
-    },
+    web_asset!("index.html", HTML),
+    web_asset!("style.css", CSS),
+    web_asset!("main.js", JS),
+    web_asset!("api.js", JS),
+    web_asset!("viewer.js", JS),
+    web_asset!("atlas.js", JS),
+    web_asset!("panel.js", JS),
+    web_asset!("canvas.js", JS),
+    web_asset!("glb.js", JS),
 ];
 
 /// The scene geometry for the 3D view, built once at start-up, or why there is none.
