@@ -19,7 +19,7 @@ use obvhs::ray::Ray;
 const PAD_OF_EXTENT: f32 = 1e-3;
 /// Pad of an object's box, as a share of its largest coordinate's magnitude (a flat object
 /// far from the origin still gets a pad many ulps wide).
-const PAD_OF_MAGNITUDE: f32 = 1e-4;
+pub(crate) const PAD_OF_MAGNITUDE: f32 = 1e-4;
 /// A ray tests at most this many boxes itself; with more near it, the BVH walk (eight boxes
 /// a node, in SIMD) sorts them out faster, so it walks.
 const MOST_BOXES_PER_RAY: usize = 6;
@@ -66,12 +66,12 @@ impl Bounds {
     }
 
     /// The largest coordinate's magnitude.
-    fn magnitude(&self) -> f32 {
+    pub(crate) fn magnitude(&self) -> f32 {
         self.min.abs().max(self.max.abs()).max_element()
     }
 
     /// Grown by `pad` on every side.
-    fn padded(&self, pad: f32) -> Bounds {
+    pub(crate) fn padded(&self, pad: f32) -> Bounds {
         Bounds {
             min: self.min - Vec3A::splat(pad),
             max: self.max + Vec3A::splat(pad),

@@ -85,8 +85,9 @@ pub const PROXY_CHOICE_TRIANGLES: usize = 4096;
 /// How one emitting triangle is sampled from one point.
 #[derive(Clone, Copy, Debug)]
 enum TriangleView {
-    /// Uniformly in the solid angle it subtends.
-    Spherical(SphericalTriangle),
+    /// Uniformly in the solid angle it subtends, warped by the bilinear corner weights
+    /// (`SphericalTriangle::corner_weights`) of the point's normal.
+    Spherical(SphericalTriangle, [f64; 4]),
     /// Uniformly by area: it is small and far (Ω < `MIN_SOLID_ANGLE`).
     ByArea,
 }
@@ -107,9 +108,10 @@ fn view_triangle(emitter: &EmitterTriangle, point: &ShadingPoint) -> Option<(Tri
         return None;
     }
     match SphericalTriangle::new(p, [v0, v1, v2]) {
-        Some(s) if s.solid_angle() >= MIN_SOLID_ANGLE => {
-            Some((TriangleView::Spherical(s), s.solid_angle()))
-        }
+        Some(s) if s.solid_angle() >= MIN_SOLID_ANGLE => Some((
+            TriangleView::Spherical(s, s.corner_weights(n)),
+            s.solid_angle(),
+        )),
         Some(s) => Some((TriangleView::ByArea, s.solid_angle())),
         None => {
             // Too far or too thin for its triple product: Ω ≈ A · cos θₑ / d² at the centroid.
@@ -371,42 +373,41 @@ impl SampledLight {
                 ..
             } => {
                 let u = u.as_dvec2();
-                // Pick a triangle (probability `chosen`), reusing u.x within its slice.
+                // Pick a triangle (probability `chosen`), reusing u.x within its slice. The
+                // view is borrowed where `prepare` made it (no copy per sample).
+                let computed_view;
                 let (index, ux, chosen, view) = match prepared.choice {
                     TriangleChoice::Dark => return None,
                     TriangleChoice::BySolidAngle => {
                         let (index, ux, chosen) = pick(&prepared.cumulative, u.x)?;
-                        (index, ux, chosen, prepared.views[index]?)
+                        (index, ux, chosen, prepared.views[index].as_ref()?)
                     }
                     TriangleChoice::ByProxy => {
                         let (index, ux, chosen) = pick(&prepared.cumulative, u.x)?;
-                        (
-                            index,
-                            ux,
-                            chosen,
-                            view_triangle(&triangles[index], point)?.0,
-                        )
+                        computed_view = view_triangle(&triangles[index], point)?.0;
+                        (index, ux, chosen, &computed_view)
                     }
                     TriangleChoice::PerSample => {
                         // Probability: the triangle's slice of area × power.
                         let (index, ux, chosen) = pick_by_area(cumulative_area, u.x)?;
-                        let emitter = &triangles[index];
-                        (index, ux, chosen, view_triangle(emitter, point)?.0)
+                        computed_view = view_triangle(&triangles[index], point)?.0;
+                        (index, ux, chosen, &computed_view)
                     }
                 };
                 // A textured triangle cut into pieces: one picked by its power, then sampled.
                 let whole = &triangles[index];
+                let piece_view;
                 let (emitter, ux, chosen, view) = if whole.is_cut() {
                     let (piece, ux, probability) = whole.pick_piece(ux)?;
-                    let view = view_triangle(piece, point)?.0;
-                    (piece, ux, chosen * probability, view)
+                    piece_view = view_triangle(piece, point)?.0;
+                    (piece, ux, chosen * probability, &piece_view)
                 } else {
                     (whole, ux, chosen, view)
                 };
                 let u = DVec2::new(ux, u.y);
                 match view {
-                    TriangleView::Spherical(spherical) => {
-                        sample_solid_angle(emitter, point, &spherical, u, chosen)
+                    TriangleView::Spherical(spherical, weights) => {
+                        sample_solid_angle(emitter, point, spherical, *weights, u, chosen)
                     }
                     TriangleView::ByArea => sample_area(emitter, point, u, chosen, min_distance),
                 }
@@ -441,10 +442,10 @@ fn sample_solid_angle(
     emitter: &EmitterTriangle,
     point: &ShadingPoint,
     spherical: &SphericalTriangle,
+    weights: [f64; 4],
     u: DVec2,
     chosen: f64,
 ) -> Option<LightSample> {
-    let weights = spherical.corner_weights(point.normal.as_dvec3());
     let (warped, warp_pdf) = sample_bilinear(u, weights);
     let direction = spherical.sample(warped)?;
     let cos_theta = point.normal.as_dvec3().dot(direction);

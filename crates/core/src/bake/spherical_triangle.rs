@@ -23,8 +23,12 @@ pub struct SphericalTriangle {
     a: DVec3,
     b: DVec3,
     c: DVec3,
-    /// Interior angle at `a`.
+    /// Interior angle at `a`, and its sine and cosine (every sample needs them).
     alpha: f64,
+    sin_alpha: f64,
+    cos_alpha: f64,
+    /// ⊥(C, A): the direction in which the arc from A to C leaves A (None where C ∥ A).
+    c_away_from_a: Option<DVec3>,
     /// cos of the arc from `a` to `b`.
     cos_c: f64,
     /// Ω = α + β + γ − π.
@@ -69,11 +73,15 @@ impl SphericalTriangle {
         let gamma = angle_between(ca, -bc);
         // Girard: Ω = α + β + γ − π.
         let solid_angle = alpha + beta + gamma - std::f64::consts::PI;
+        let (sin_alpha, cos_alpha) = alpha.sin_cos();
         (solid_angle > 0.0 && solid_angle.is_finite()).then_some(SphericalTriangle {
             a,
             b,
             c,
             alpha,
+            sin_alpha,
+            cos_alpha,
+            c_away_from_a: away_from(c, a),
             cos_c: a.dot(b),
             solid_angle,
         })
@@ -106,7 +114,7 @@ impl SphericalTriangle {
     /// ⊥(v, w) the unit part of v orthogonal to w. None in the measure-zero cases where a
     /// ⊥ vanishes or the arithmetic does not stay finite.
     pub fn sample(&self, u: DVec2) -> Option<DVec3> {
-        let (sin_alpha, cos_alpha) = self.alpha.sin_cos();
+        let (sin_alpha, cos_alpha) = (self.sin_alpha, self.cos_alpha);
         let (s, t) = (u.x * self.solid_angle - self.alpha).sin_cos();
         let u_ = t - cos_alpha;
         let v_ = s + sin_alpha * self.cos_c;
@@ -115,7 +123,7 @@ impl SphericalTriangle {
             return None;
         }
         let q = q.clamp(-1.0, 1.0);
-        let c_hat = self.a * q + away_from(self.c, self.a)? * (1.0 - q * q).max(0.0).sqrt();
+        let c_hat = self.a * q + self.c_away_from_a? * (1.0 - q * q).max(0.0).sqrt();
         let z = (1.0 - u.y * (1.0 - c_hat.dot(self.b))).clamp(-1.0, 1.0);
         let direction = match away_from(c_hat, self.b) {
             Some(tangent) => self.b * z + tangent * (1.0 - z * z).max(0.0).sqrt(),

@@ -10,7 +10,7 @@
 
 use super::object_bounds::{Bounds, NearBoxes};
 use super::ray_tracer::ShadowRay;
-use super::tracer::SceneTracer;
+use super::tracer::{NearTriangles, SceneTracer};
 
 /// Buffers reused from texel to texel (no allocation per ray).
 #[derive(Default)]
@@ -19,6 +19,8 @@ pub struct TexelShadows {
     regions: Vec<Bounds>,
     /// Per light: the toggleable boxes near its region.
     near: Vec<NearBoxes>,
+    /// Per light: the static triangles near its region.
+    near_static: Vec<NearTriangles>,
     objects: Vec<u32>,
 }
 
@@ -44,12 +46,21 @@ impl TexelShadows {
         }
         self.near
             .resize_with(self.regions.len(), NearBoxes::default);
-        for (region, near) in self.regions.iter().zip(&mut self.near) {
+        self.near_static
+            .resize_with(self.regions.len(), NearTriangles::default);
+        for ((region, near), near_static) in self
+            .regions
+            .iter()
+            .zip(&mut self.near)
+            .zip(&mut self.near_static)
+        {
             tracer.toggleables_near(region, near);
+            tracer.static_near(region, near_static);
         }
         for (index, sample) in samples.iter().enumerate() {
-            let near = &self.near[sample.group as usize];
-            if tracer.shadow_condition_near(sample.ray, near, &mut self.objects) {
+            let light = sample.group as usize;
+            let (near, near_static) = (&self.near[light], &self.near_static[light]);
+            if tracer.shadow_condition_near(sample.ray, near, near_static, &mut self.objects) {
                 visit(index, &self.objects);
             }
         }

@@ -11,21 +11,25 @@
 //!
 //! The bake's shadow query (`shadow_condition`, `shadow_condition_near`) skips the
 //! toggleable walk where the segment meets no toggleable object's padded box
-//! (`bake::object_bounds`): a skip that changes no answer.
+//! (`bake::object_bounds`): a skip that changes no answer. For a batch of segments that lie
+//! in one small region (a texel's rays to one light), `static_near` lists the static
+//! triangles whose boxes meet the region; when they are few, each segment is tested against
+//! them alone instead of walking the static BVH. Both ask the same triangle test of every
+//! triangle the segment could hit, so the answer is the same; only the walk is saved.
 //!
 //! `StateTracer` serves `rebake`: one BVH over exactly the geometry present in one state,
 //! asked the plain any-hit question. It knows nothing of objects or conditions.
 
 use std::time::Duration;
 
-use glam::Vec3A;
+use glam::{UVec2, Vec3A};
 use obvhs::cwbvh::builder::build_cwbvh_from_tris;
 use obvhs::cwbvh::CwBvh;
 use obvhs::ray::Ray;
 use obvhs::triangle::Triangle;
 use obvhs::BvhBuildParams;
 
-use super::object_bounds::{Bounds, NearBoxes, ObjectBounds};
+use super::object_bounds::{Bounds, NearBoxes, ObjectBounds, PAD_OF_MAGNITUDE};
 use super::ray_tracer::{ObjectHit, SurfaceHit};
 use crate::scene::surface::{self, SurfaceMaterial, TriangleSurface};
 use crate::scene::Scene;
@@ -37,10 +41,32 @@ struct MaskedTriangle {
     material: SurfaceMaterial,
 }
 
+/// A region's static triangles are tested one by one, without the BVH, when there are at
+/// most this many (a triangle test costs about a tenth of a walk of a small scene's BVH).
+const MOST_NEAR_TRIANGLES: usize = 8;
+
+/// How far (in ulps of the coordinates' magnitude) a region must lie from a triangle's plane
+/// for `region_beside_plane` to drop the triangle: above the triangle test's ≲ 10 ulps of
+/// error in the signed distance, below the 32-ulp lift of the rays' ends (`ray_spawn`).
+const PLANE_MARGIN_ULPS: f64 = 16.0;
+
+/// The static triangles that segments inside one region could hit (`SceneTracer::static_near`).
+#[derive(Default)]
+pub struct NearTriangles {
+    /// BVH-order ids of the triangles whose boxes meet the region.
+    ids: Vec<u32>,
+    /// More than `MOST_NEAR_TRIANGLES` meet it (or the region is unbounded): walk the BVH.
+    walk: bool,
+}
+
 /// A BVH with its triangles stored in BVH order, so a callback id indexes them directly.
 struct TriangleBvh {
     bvh: CwBvh,
     triangles: Vec<Triangle>,
+    /// For each triangle in BVH order, the box of its vertices.
+    boxes: Vec<Bounds>,
+    /// The largest coordinate's magnitude over all triangles.
+    magnitude: f32,
     /// For each triangle in BVH order, a caller-chosen tag (the object id for toggleables).
     tags: Vec<u32>,
     /// For each triangle in BVH order, its index in `Scene::triangles`.
@@ -111,7 +137,17 @@ impl TriangleBvh {
             &mut Duration::default(),
         );
         let order = &bvh.primitive_indices;
-        let triangles_in_order = order.iter().map(|&i| triangles[i as usize]).collect();
+        let triangles_in_order: Vec<Triangle> =
+            order.iter().map(|&i| triangles[i as usize]).collect();
+        let boxes: Vec<Bounds> = triangles_in_order
+            .iter()
+            .map(|t| {
+                let mut bounds = Bounds::EMPTY;
+                [t.v0, t.v1, t.v2].into_iter().for_each(|p| bounds.add(p));
+                bounds
+            })
+            .collect();
+        let magnitude = boxes.iter().fold(0.0f32, |m, b| m.max(b.magnitude()));
         let tags_in_order = order.iter().map(|&i| tags[i as usize]).collect();
         let scene_in_order: Vec<u32> = order.iter().map(|&i| scene_triangles[i as usize]).collect();
         let masked = if scene.surfaces.is_empty() {
@@ -125,6 +161,8 @@ impl TriangleBvh {
         Some(TriangleBvh {
             bvh,
             triangles: triangles_in_order,
+            boxes,
+            magnitude,
             tags: tags_in_order,
             scene_triangles: scene_in_order,
             masked,
@@ -152,6 +190,84 @@ impl TriangleBvh {
         !self
             .bvh
             .ray_traverse_miss(padded(ray), |ray, id| self.intersect(ray, id))
+    }
+
+    /// `blocked` for a segment inside the region `near` was made for: the triangles near it
+    /// tested one by one (the hit rule of `ray_traverse_miss`: t < t_max), else the walk.
+    fn blocked_near(&self, ray: Ray, near: &NearTriangles) -> bool {
+        if near.walk {
+            return self.blocked(ray);
+        }
+        let ray = padded(ray);
+        near.ids
+            .iter()
+            .any(|&id| self.intersect(&ray, id as usize) < ray.tmax)
+    }
+
+    /// Whether `region` lies wholly on one side of triangle `id`'s plane, by more than the
+    /// triangle test's rounding of the signed distance (≲ 10 ulps of the coordinates'
+    /// magnitude, `ray_spawn`; `PLANE_MARGIN_ULPS` are allowed): then no segment inside it
+    /// crosses the plane, and the test, asked, would answer no. This is what drops the
+    /// surface a texel's rays start from and the emitter they end at (both lifted off by
+    /// 32 ulps) from the texel's list. Signed distance s(x) = n̂·(x − v₀), over the box
+    /// centre c and half extent e: s(c) ± e·|n̂|.
+    fn region_beside_plane(&self, id: usize, region: &Bounds) -> bool {
+        let triangle = &self.triangles[id];
+        let [v0, v1, v2] = [triangle.v0, triangle.v1, triangle.v2].map(|v| v.as_dvec3());
+        let Some(normal) = (v1 - v0).cross(v2 - v0).try_normalize() else {
+            return false;
+        };
+        let (min, max) = (region.min.as_dvec3(), region.max.as_dvec3());
+        let centre = (min + max) * 0.5;
+        let half_extent = (max - min) * 0.5;
+        let distance = normal.dot(centre - v0);
+        let radius = half_extent.dot(normal.abs());
+        let magnitude = self.boxes[id].magnitude().max(region.magnitude()) as f64;
+        let margin = PLANE_MARGIN_ULPS * f32::EPSILON as f64 * magnitude;
+        distance - radius > margin || distance + radius < -margin
+    }
+
+    /// The triangles whose boxes meet `region` grown by its rounding room, into `near`; or
+    /// `near.walk` when more than `MOST_NEAR_TRIANGLES` do. A triangle a segment inside the
+    /// region hits has its hit point in both boxes, up to rounding far below the room
+    /// (`PAD_OF_MAGNITUDE` of the largest coordinate in the scene or the region).
+    fn triangles_near(&self, region: &Bounds, near: &mut NearTriangles) {
+        near.ids.clear();
+        near.walk = false;
+        if region.is_empty() {
+            return;
+        }
+        let room = PAD_OF_MAGNITUDE * self.magnitude.max(region.magnitude());
+        let exact_region = region;
+        let region = region.padded(room);
+        if !(region.min.is_finite() && region.max.is_finite()) {
+            near.walk = true;
+            return;
+        }
+        let query = obvhs::aabb::Aabb::new(region.min, region.max);
+        // The direction only orders the children; any order finds the same set.
+        let mut state = self.bvh.new_traversal(Vec3A::X);
+        let mut node;
+        'walk: {
+            obvhs::traverse!(
+                self.bvh,
+                node,
+                state,
+                node.intersect_aabb(&query, state.oct_inv4),
+                {
+                    let id = state.primitive_id;
+                    if self.boxes[id as usize].overlaps(&region)
+                        && !self.region_beside_plane(id as usize, exact_region)
+                    {
+                        if near.ids.len() == MOST_NEAR_TRIANGLES {
+                            near.walk = true;
+                            break 'walk;
+                        }
+                        near.ids.push(id);
+                    }
+                }
+            );
+        }
     }
 
     /// The closest hit (obvhs keeps the first one found among equal distances; the BVH is
@@ -290,15 +406,33 @@ impl SceneTracer {
         true
     }
 
-    /// `shadow_condition` for a segment inside a region whose nearby boxes are `near`
-    /// (from `toggleables_near`): only those are tested before the toggleable walk.
+    /// The static triangles a segment inside `region` could hit, for `shadow_condition_near`.
+    pub fn static_near(&self, region: &Bounds, near: &mut NearTriangles) {
+        match &self.static_geometry {
+            Some(geometry) => geometry.triangles_near(region, near),
+            None => {
+                near.ids.clear();
+                near.walk = false;
+            }
+        }
+    }
+
+    /// `shadow_condition` for a segment inside a region whose nearby toggleable boxes are
+    /// `near` (from `toggleables_near`) and whose nearby static triangles are `near_static`
+    /// (from `static_near`): only those boxes are tested before the toggleable walk, and only
+    /// those triangles when they are few.
     pub fn shadow_condition_near(
         &self,
         ray: Ray,
         near: &NearBoxes,
+        near_static: &NearTriangles,
         objects: &mut Vec<u32>,
     ) -> bool {
-        if self.static_blocked(ray) {
+        if self
+            .static_geometry
+            .as_ref()
+            .is_some_and(|g| g.blocked_near(ray, near_static))
+        {
             return false;
         }
         objects.clear();
