@@ -25,7 +25,9 @@ pub fn pad_to_4(bytes: &mut Vec<u8>, fill: u8) {
 /// A binary buffer being assembled and the `bufferViews` that slice it.
 #[derive(Default)]
 pub struct BufferViews {
+    /// The buffer's bytes so far, each view starting on a 4-byte boundary.
     pub bytes: Vec<u8>,
+    /// The `bufferViews` JSON objects, in push order (a view's index is its position).
     pub views: Vec<Value>,
 }
 

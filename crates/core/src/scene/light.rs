@@ -10,18 +10,28 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum LightKind {
+    /// A point light, emitting the same intensity (cd) in every direction.
     Point {
+        /// World-space position (the node's origin).
         position: [f32; 3],
+        /// Distance past which the light is cut off, faded by glTF's window
+        /// clamp(1 − (d/range)⁴, 0, 1); `None` reaches everywhere.
         range: Option<f32>,
     },
+    /// A spot light: a point light inside a cone, faded between the inner and outer angle.
     Spot {
+        /// World-space position (the node's origin).
         position: [f32; 3],
         /// Unit vector the spot points along (the node's −Z).
         direction: [f32; 3],
+        /// Half-angle in radians of the cone of full intensity (0 ≤ inner ≤ outer).
         inner_cone_angle: f32,
+        /// Half-angle in radians past which nothing is emitted (at most π/2).
         outer_cone_angle: f32,
+        /// As a point light's `range`.
         range: Option<f32>,
     },
+    /// A directional light (a sun): parallel light of the same illuminance (lux) everywhere.
     Directional {
         /// Unit vector the light travels along (the node's −Z).
         direction: [f32; 3],
@@ -30,6 +40,7 @@ pub enum LightKind {
     },
     /// An emissive mesh: luminance lives on its triangles (`SceneTriangle::emission`).
     Area {
+        /// Index into `Scene::meshes` of the emissive mesh.
         mesh: u32,
         /// Indices into `Scene::triangles` of the emitting triangles.
         triangles: Vec<u32>,
@@ -57,7 +68,10 @@ impl LightKind {
 /// A light addressed by its glTF node name.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Light {
+    /// Its node's unique name (for an area light, its mesh instance's), by which states and
+    /// the API address it.
     pub name: String,
+    /// Its kind and geometry.
     #[serde(flatten)]
     pub kind: LightKind,
     /// colour × intensity, in the light kind's unit (cd, lux; (1,1,1) for area lights, whose
@@ -68,7 +82,8 @@ pub struct Light {
 }
 
 impl Light {
-    pub fn emission(&self) -> Vec3 {
+    /// `emission` as a vector: colour × intensity in the kind's unit (cd, lux), linear RGB.
+    pub(crate) fn emission(&self) -> Vec3 {
         Vec3::from(self.emission)
     }
 }

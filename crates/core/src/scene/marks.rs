@@ -40,7 +40,8 @@ pub fn positive_integer(extras: &Value, key: &str) -> Option<u64> {
     })
 }
 
-pub fn text<'a>(extras: &'a Value, key: &str) -> Option<&'a str> {
+/// A text setting such as `relight_uv_layout`; `None` if absent or not a string.
+pub(crate) fn text<'a>(extras: &'a Value, key: &str) -> Option<&'a str> {
     extras.get(key).and_then(Value::as_str)
 }
 

@@ -41,8 +41,14 @@ pub type ObjectId = u32;
 /// One world-space triangle with its light-map UVs already mapped into the atlas ([0,1]²).
 #[derive(Clone, Debug)]
 pub struct SceneTriangle {
+    /// Corners in world space (scene units, metres in glTF), counter-clockwise seen from the
+    /// front face; a mirrored node's corners 1 and 2 are swapped to keep it.
     pub positions: [Vec3; 3],
+    /// Unit shading normal at each corner, world space: the file's NORMAL through the normal
+    /// matrix, or the geometric normal where the file has none (or a zero one).
     pub normals: [Vec3; 3],
+    /// Light-map UV of each corner in the atlas, [0,1]²: TEXCOORD_1 (or the unwrap's UV)
+    /// through the mesh's `uv_scale_offset`.
     pub atlas_uv: [Vec2; 3],
     /// Index into `Scene::meshes`.
     pub mesh: u32,
@@ -117,6 +123,7 @@ pub fn barycentric(positions: &[Vec3; 3], point: Vec3) -> Vec3 {
 /// A node's mesh: the unit that owns light-map texels, addressed by its node name.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct MeshInstance {
+    /// The node's unique name (`name[i]` for the i-th instance of EXT_mesh_gpu_instancing).
     pub name: String,
     /// The toggleable object this mesh belongs to, if any.
     pub object: Option<ObjectId>,
@@ -129,13 +136,16 @@ pub struct MeshInstance {
     pub area: f32,
     /// Range of this mesh's triangles in `Scene::triangles`.
     pub first_triangle: u32,
+    /// Number of triangles in that range.
     pub triangle_count: u32,
 }
 
 /// An object a user can show or hide: a node marked `relight_toggleable` and its subtree.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ToggleableObject {
+    /// The marked node's unique name, by which states and the API address the object.
     pub name: String,
+    /// Indices into `Scene::meshes` of the meshes in the node's subtree.
     pub meshes: Vec<u32>,
 }
 
@@ -149,9 +159,13 @@ pub struct ToggleableObject {
 /// today's atlas: the field is then left out of every record.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct AtlasSpec {
+    /// Atlas width in texels.
     pub width: u32,
+    /// Atlas height in texels, every page included.
     pub height: u32,
+    /// Side of a square tile in texels; tiles at the right and bottom edges may be cut short.
     pub tile_size: u32,
+    /// Number of pages stacked in `height` (at least 1).
     #[serde(default = "one_page", skip_serializing_if = "is_one_page")]
     pub pages: u32,
 }
@@ -198,15 +212,19 @@ impl AtlasSpec {
         self.tile_at(tx, page * self.page_tiles_y() + ty)
     }
 
+    /// Tile columns: ⌈width / tile_size⌉.
     pub fn tiles_x(&self) -> u32 {
         self.width.div_ceil(self.tile_size)
     }
+    /// Tile rows over every page: ⌈height / tile_size⌉.
     pub fn tiles_y(&self) -> u32 {
         self.height.div_ceil(self.tile_size)
     }
+    /// Tiles in the atlas: `tiles_x · tiles_y`.
     pub fn tile_count(&self) -> usize {
         self.tiles_x() as usize * self.tiles_y() as usize
     }
+    /// Texels in the atlas: `width · height`.
     pub fn texel_count(&self) -> usize {
         self.width as usize * self.height as usize
     }
@@ -261,15 +279,23 @@ pub struct SceneReport {
 /// A loaded scene ready to bake.
 #[derive(Clone, Debug)]
 pub struct Scene {
+    /// Every triangle of every mesh instance, world space, mesh by mesh in `meshes` order.
     pub triangles: Vec<SceneTriangle>,
+    /// The mesh instances, in the order the node walk met them (depth first).
     pub meshes: Vec<MeshInstance>,
+    /// The toggleable objects, indexed by `ObjectId`.
     pub objects: Vec<ToggleableObject>,
+    /// Punctual lights and the area lights of emissive meshes.
     pub lights: Vec<Light>,
+    /// The light-map atlas the triangles' `atlas_uv` map into.
     pub atlas: AtlasSpec,
+    /// Smallest corner of the world-space box around every triangle and point or spot light.
     pub bounds_min: Vec3,
+    /// Largest corner of that box.
     pub bounds_max: Vec3,
     /// xxh3-64 of the scene file and every file it references, as hex.
     pub content_hash: String,
+    /// What the loader noticed on the way (notes, skipped triangles, the unwrap).
     pub report: SceneReport,
     /// Materials of alpha-tested, textured and vertex-coloured triangles
     /// (`TriangleSurface::material`).

@@ -16,16 +16,22 @@ use glam::{Vec2, Vec3, Vec4};
 /// top, as glTF's UV (0,0) is the image's top-left corner.
 #[derive(Clone, Debug)]
 pub struct Texture {
+    /// Width in texels.
     pub width: u32,
+    /// Height in texels.
     pub height: u32,
+    /// The `width × height` texels, row by row from the top.
     pub rgba: Vec<[u8; 4]>,
 }
 
 /// How a texture coordinate outside [0,1] maps back into the image (glTF sampler wrapS/T).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Wrap {
+    /// The image tiles the plane: the coordinate's fractional part.
     Repeat,
+    /// The image tiles the plane, every other copy mirrored.
     MirroredRepeat,
+    /// Coordinates outside [0,1] read the nearest edge texel.
     ClampToEdge,
 }
 
@@ -56,8 +62,11 @@ impl Wrap {
 /// R = [[cos r, sin r], [−sin r, cos r]] as the extension defines it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TextureTransform {
+    /// Added last, in texture coordinates.
     pub offset: Vec2,
+    /// Rotation r in radians, applied after the scale (R above).
     pub rotation: f32,
+    /// Per-axis scale, applied first.
     pub scale: Vec2,
 }
 
@@ -72,7 +81,8 @@ impl Default for TextureTransform {
 }
 
 impl TextureTransform {
-    pub fn apply(&self, uv: Vec2) -> Vec2 {
+    /// The transformed coordinate uv' = offset + R(rotation) · (scale ∘ uv).
+    pub(crate) fn apply(&self, uv: Vec2) -> Vec2 {
         let s = uv * self.scale;
         let (sin, cos) = self.rotation.sin_cos();
         self.offset + Vec2::new(cos * s.x + sin * s.y, -sin * s.x + cos * s.y)
@@ -82,8 +92,11 @@ impl TextureTransform {
 /// A base colour texture as a material uses it.
 #[derive(Clone, Debug)]
 pub struct BaseColourTexture {
+    /// The decoded image, shared by every material that uses it.
     pub image: Arc<Texture>,
+    /// The texture info's KHR_texture_transform (identity without one).
     pub transform: TextureTransform,
+    /// The sampler's wrap modes along S (u) and T (v).
     pub wrap: [Wrap; 2],
 }
 
@@ -115,6 +128,7 @@ impl BaseColourTexture {
 pub struct SurfaceMaterial {
     /// baseColorFactor, linear RGBA.
     pub factor: Vec4,
+    /// The base colour texture (sRGB RGB, linear alpha), multiplied into `factor`.
     pub texture: Option<BaseColourTexture>,
     /// Light passes where alpha < cutoff (alphaMode MASK; BLEND as MASK at 0.5); −∞ for an
     /// opaque material (kept for its texture).
@@ -152,8 +166,12 @@ impl SurfaceMaterial {
 /// COLOR_0 (linear RGBA, white without one) at the three corners.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TriangleSurface {
+    /// Index into `Scene::materials`.
     pub material: u32,
+    /// Texture coordinates at the corners, in the set the base colour texture names (zero
+    /// for a plain vertex-coloured material).
     pub uv: [Vec2; 3],
+    /// COLOR_0 at the corners, linear RGBA (white without one).
     pub colour: [Vec4; 3],
 }
 

@@ -86,8 +86,12 @@ pub fn chart_padding(atlas_size: u32) -> u32 {
 
 /// One mesh to unwrap: its world-space triangles, and optionally UVs to keep in shape.
 pub struct UnwrapInput<'a> {
+    /// The mesh instance's name, for errors.
     pub name: &'a str,
+    /// Per triangle, its corners in world space (scene units).
     pub positions: Vec<[Vec3; 3]>,
+    /// Per triangle, its corners' shading normals: corners weld into one vertex only where
+    /// position and normal agree, so hard edges become chart seams.
     pub normals: Vec<[Vec3; 3]>,
     /// The file's TEXCOORD_1 per corner, repacked rather than unwrapped.
     pub existing_uvs: Option<Vec<[Vec2; 3]>>,
@@ -97,9 +101,13 @@ pub struct UnwrapInput<'a> {
 pub struct Unwrapped {
     /// Per mesh, per triangle, its corners' UVs in the stacked atlas of `pages` pages.
     pub uvs: Vec<Vec<[Vec2; 3]>>,
+    /// Pages the charts were laid out on (at least 1, at least `--pages`).
     pub pages: u32,
+    /// Charts packed, unwrapped and repacked.
     pub charts: u32,
+    /// Texel density in texels per scene unit, the same for every chart.
     pub texels_per_unit: f32,
+    /// Fraction of the atlas the charts' surface covers, by `uvunwrap`'s count.
     pub utilization: f32,
     /// Seconds of each `uvunwrap` stage (segmenting, parameterizing, packing, output), from
     /// its first progress report to the next stage's.

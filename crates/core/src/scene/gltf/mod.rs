@@ -54,8 +54,14 @@ pub struct SceneOverrides {
     pub toggleable: Option<Vec<String>>,
     /// Replaces the file's `relight_static` marks: exactly these lights are static.
     pub static_lights: Option<Vec<String>>,
+    /// `--atlas-size`: the atlas side in texels (`None`: the scene's `relight_atlas_size`
+    /// mark, else 512).
     pub atlas_size: Option<u32>,
+    /// `--tile-size`: the tile side in texels (`None`: the scene's `relight_tile_size` mark,
+    /// else 32).
     pub tile_size: Option<u32>,
+    /// `--uv-layout`: how TEXCOORD_1 maps to the atlas (`None`: the scene's
+    /// `relight_uv_layout` mark, else detected from the UVs).
     pub uv_layout: Option<UvLayout>,
     /// `--uv`: where light-map UVs come from (`None`: the file's where every mesh has them,
     /// else unwrapped for the meshes that lack them). Left out of the record when `None`, so

@@ -46,12 +46,18 @@ impl TriangleOrigin {
 /// relative URIs resolve in, and where every mesh instance and triangle came from.
 #[derive(Clone, Debug)]
 pub struct SceneSource {
+    /// The file's own glTF JSON, with any decoded compressed geometry attached as a new
+    /// buffer and views (as the parsed document has it).
     pub json: serde_json::Value,
     /// The parsed document, whose accessors read `buffers`.
     pub document: gltf::Document,
+    /// Every buffer's bytes, by index in `buffers`.
     pub buffers: Vec<Vec<u8>>,
+    /// The folder the file's relative URIs resolve in.
     pub base_dir: PathBuf,
+    /// Per `Scene::meshes` entry (same index), where it came from.
     pub meshes: Vec<MeshOrigin>,
+    /// Per `Scene::triangles` entry (same index), where it came from.
     pub triangles: Vec<TriangleOrigin>,
 }
 

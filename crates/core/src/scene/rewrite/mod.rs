@@ -32,13 +32,16 @@ use gather::Accessors;
 /// Whether the output is one binary file or glTF JSON with the buffer as a data URI.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Container {
+    /// A binary .glb: JSON chunk and BIN chunk in one file.
     Glb,
+    /// A .gltf: JSON with the binary buffer embedded as a base64 data URI.
     Gltf,
 }
 
 /// What was written.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Rewritten {
+    /// The whole output file, in the chosen container.
     pub bytes: Vec<u8>,
     /// Triangle primitives given a new TEXCOORD_1 (one per node using them).
     pub primitives: usize,
@@ -46,7 +49,9 @@ pub struct Rewritten {
     pub copied_meshes: usize,
     /// Vertices of the rewritten primitives, before (per node) and after the seams split them.
     pub vertices_before: usize,
+    /// Vertices of the rewritten primitives after the seams split them.
     pub vertices_after: usize,
+    /// Triangles written in the rewritten primitives.
     pub triangles: usize,
     /// Images read from files beside the input and embedded.
     pub embedded_images: usize,
