@@ -103,9 +103,8 @@ pub enum SceneError {
         /// Why it does not decode.
         reason: String,
     },
-    /// A base colour texture's image the loader refuses to read (outside the scene's
-    /// folder, too large, not a regular file). An image that merely fails to decode is a
-    /// note instead.
+    /// A texture's image the loader refuses to read (outside the scene's folder, too large,
+    /// not a regular file). An image that merely fails to decode is a note instead.
     #[error("{path}: image {image}: {reason}")]
     BadImage {
         /// The scene file.

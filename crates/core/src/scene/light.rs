@@ -31,7 +31,8 @@ pub enum LightKind {
         /// As a point light's `range`.
         range: Option<f32>,
     },
-    /// A directional light (a sun): parallel light of the same illuminance (lux) everywhere.
+    /// A directional light (a sun): illuminance in lux from one direction, or from a small
+    /// disc around it.
     Directional {
         /// Unit vector the light travels along (the node's −Z).
         direction: [f32; 3],

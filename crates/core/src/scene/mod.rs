@@ -165,7 +165,7 @@ pub struct AtlasSpec {
     pub height: u32,
     /// Side of a square tile in texels; tiles at the right and bottom edges may be cut short.
     pub tile_size: u32,
-    /// Number of pages stacked in `height` (at least 1).
+    /// Number of pages stacked in `height` (1 for a one-page atlas).
     #[serde(default = "one_page", skip_serializing_if = "is_one_page")]
     pub pages: u32,
 }
