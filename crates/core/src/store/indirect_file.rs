@@ -12,9 +12,11 @@ use super::le_bytes::{put_condition, Reader};
 use crate::bake::cells::{CellField, Stencil, NO_CELL, STENCIL_ONE};
 use crate::bake::indirect::{GatherEntry, Indirect};
 
-pub const INDIRECT_FILE: &str = "indirect.bin";
+/// The file's name in the bake directory; present only in bakes with bounces.
+pub(crate) const INDIRECT_FILE: &str = "indirect.bin";
 
-pub fn encode(indirect: &Indirect) -> Vec<u8> {
+/// The bounce table `indirect` as the bytes of `indirect.bin`, in the layout above.
+pub(crate) fn encode(indirect: &Indirect) -> Vec<u8> {
     let field = &indirect.field;
     let mut out = Vec::with_capacity(indirect.data_bytes() as usize + 64);
     let put = |value: u32, out: &mut Vec<u8>| out.extend_from_slice(&value.to_le_bytes());
@@ -63,13 +65,18 @@ pub fn encode(indirect: &Indirect) -> Vec<u8> {
 }
 
 /// What the rest of the bake says the table must fit.
-pub struct Limits {
+pub(crate) struct Limits {
+    /// Texels in the atlas: the table must have one entry per texel.
     pub texels: usize,
+    /// Meshes in the bake: every cell's mesh must be below it.
     pub meshes: u32,
+    /// Toggleable objects in the bake: every condition's object ids must be below it.
     pub objects: u32,
 }
 
-pub fn decode(bytes: &[u8], limits: &Limits) -> Result<Indirect, String> {
+/// Reads `indirect.bin` back into a bounce table, checking every count against the length
+/// and every index against `limits`. An error says what in the file is wrong.
+pub(crate) fn decode(bytes: &[u8], limits: &Limits) -> Result<Indirect, String> {
     let mut r = Reader::new(bytes);
     let bounces = r.u32()?;
     let samples_per_cell = r.u32()?;

@@ -27,21 +27,44 @@ use manifest::{
 };
 pub use manifest::{Manifest, SceneRecord};
 
+/// Why a bake (or a shard file) could not be saved or loaded. A load that fails never gives
+/// part of a bake: the error names the directory, the file and what is wrong with it.
 #[derive(Debug, Error)]
 pub enum StoreError {
+    /// A file or directory could not be created, read, written, synced or renamed.
     #[error("{path}")]
     Io {
+        /// The file or directory at fault.
         path: PathBuf,
+        /// The operating system's error.
         source: std::io::Error,
     },
+    /// The path does not hold a relight bake (not a directory, no `"format"` in its
+    /// manifest, not a shard file), or a record could not be written as JSON.
     #[error("{path} is not a relight bake: {reason}")]
-    NotABake { path: PathBuf, reason: String },
+    NotABake {
+        /// The bake directory or shard file.
+        path: PathBuf,
+        /// What is missing or wrong.
+        reason: String,
+    },
+    /// A bake of another format version than `FORMAT_VERSION`: it must be baked again.
     #[error("{path}: bake format version {found} is not supported (this build reads version {FORMAT_VERSION}); bake the scene again")]
-    Version { path: PathBuf, found: u32 },
+    Version {
+        /// The bake directory.
+        path: PathBuf,
+        /// The manifest's `format_version` (0 if absent).
+        found: u32,
+    },
+    /// A file of the bake fails its checks: checksum, length, JSON, or consistency with the
+    /// manifest.
     #[error("{path}: {file} is corrupt: {reason}")]
     Corrupt {
+        /// The bake directory (or shard file).
         path: PathBuf,
+        /// The file's name in the bake (`manifest.json`, `terms.bin`, …).
         file: String,
+        /// What check it fails.
         reason: String,
     },
 }

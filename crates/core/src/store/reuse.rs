@@ -44,14 +44,21 @@ pub enum Provenance {
     /// The cached bake was current and was reused.
     Reused,
     /// Baked now (there was no current bake), in this many seconds.
-    Baked { seconds: f64 },
+    Baked {
+        /// Wall-clock seconds the whole bake took.
+        seconds: f64,
+    },
 }
 
 /// A scene loaded once, and its bake.
 pub struct Obtained {
+    /// The scene as loaded from the scene path.
     pub scene: Scene,
+    /// Its bake, reused or made now.
     pub bake: Bake,
+    /// The bake's manifest, as on disk in the bake directory.
     pub manifest: Manifest,
+    /// Whether the bake was reused or made now.
     pub provenance: Provenance,
 }
 

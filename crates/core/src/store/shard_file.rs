@@ -55,6 +55,7 @@ impl std::str::FromStr for Stage {
 }
 
 impl Stage {
+    /// The stage as the command line and shard file names spell it: `direct` or `bounce`.
     pub fn name(self) -> &'static str {
         match self {
             Stage::Direct => "direct",
@@ -66,20 +67,29 @@ impl Stage {
 /// What a shard file says it is.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ShardHeader {
+    /// Always `relight-shard`: another value is not a shard file.
     pub format: String,
     /// The bake format the shard is of (`manifest::FORMAT_VERSION`).
     pub format_version: u32,
+    /// Which stage traced it.
     pub stage: Stage,
+    /// The shard's index I, below `count`.
     pub index: u32,
+    /// The number of shards N the bake is split into.
     pub count: u32,
+    /// The scene the shard was traced for, as a bake's manifest records it.
     pub scene: SceneRecord,
+    /// The bake options it was traced with.
     pub options: BakeOptions,
+    /// The scene's atlas.
     pub atlas: AtlasSpec,
+    /// Per section, in file order, its name, length and checksum.
     pub sections: Vec<FileRecord>,
 }
 
 impl ShardHeader {
-    pub fn spec(&self) -> Result<ShardSpec, String> {
+    /// `index` of `count` as a shard spec; an error if they are out of range.
+    fn spec(&self) -> Result<ShardSpec, String> {
         ShardSpec::new(self.index, self.count).map_err(|e| e.to_string())
     }
 
@@ -98,11 +108,15 @@ impl ShardHeader {
 /// What a shard file's content must fit: the scene it is read for.
 #[derive(Clone, Copy, Debug)]
 pub struct ShardLimits {
+    /// Lights in the scene: every term's light must be below it.
     pub lights: u32,
+    /// Toggleable objects: every condition's object ids must be below it.
     pub objects: u32,
+    /// Tiles in the atlas: every tile id must be below it.
     pub tiles: u32,
     /// Texels per tile.
     pub tile_texels: usize,
+    /// Texels in the atlas: every lost hit's texel must be below it (or be no texel).
     pub atlas_texels: u32,
 }
 
@@ -255,7 +269,9 @@ fn write(
 
 /// A shard file read whole, its header checked; its sections not yet decoded.
 pub struct ShardFile {
+    /// Where it was read from.
     pub path: PathBuf,
+    /// Its header, checked.
     pub header: ShardHeader,
     spec: ShardSpec,
     bytes: Vec<u8>,
@@ -349,7 +365,8 @@ impl ShardFile {
         }
     }
 
-    pub fn spec(&self) -> ShardSpec {
+    /// Which shard of how many this is (from the header, checked).
+    fn spec(&self) -> ShardSpec {
         self.spec
     }
 
