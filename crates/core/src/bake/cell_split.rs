@@ -32,8 +32,11 @@ pub const MIN_LEAF: u32 = 1;
 /// (clipped to the atlas).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Leaf {
+    /// Column of its top-left texel.
     pub x: u32,
+    /// Row of its top-left texel.
     pub y: u32,
+    /// Its side in texels: `cell_size`, halved at each cut (never below `MIN_LEAF`).
     pub size: u32,
 }
 
@@ -65,7 +68,7 @@ pub fn unshadowed_luminance(
 /// The sum `unshadowed_luminance` takes, one sample at a time: the bake's direct pass visits
 /// every sample of every slot anyway, so it sums the first slot's on the way, in the same
 /// order and to the same bits, and no separate pass is needed.
-pub struct UnshadowedLight {
+pub(crate) struct UnshadowedLight {
     /// Per light, the mesh that emits it (area lights).
     emitter_mesh: Vec<Option<u32>>,
 }

@@ -4,6 +4,8 @@
 
 use serde::{Deserialize, Serialize};
 
+/// When a baked contribution shows: the toggleable objects that must be present (P) and those
+/// that must be absent (A). It holds in visibility state E exactly when P ⊆ E and A ∩ E = ∅.
 #[derive(Clone, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 pub struct Condition {
     /// P, sorted, no repeats.
@@ -13,7 +15,7 @@ pub struct Condition {
 }
 
 impl Condition {
-    pub fn is_unconditional(&self) -> bool {
+    pub(crate) fn is_unconditional(&self) -> bool {
         self.present.is_empty() && self.absent.is_empty()
     }
 

@@ -15,9 +15,14 @@ use super::sampler;
 use super::BakeOptions;
 use crate::scene::Scene;
 
+/// Every light of a scene readied for sampling over a texel map, with the lengths that shape
+/// the shadow rays: what yields each texel's light samples (`for_each_sample`).
 pub struct DirectLighting<'a> {
+    /// The scene lit.
     pub scene: &'a Scene,
+    /// The texel map whose sub-texel slots are lit.
     pub texels: &'a TexelMap,
+    /// Each of the scene's lights readied for sampling, in `Scene::lights` order.
     pub lights: Vec<SampledLight>,
     /// Distance bounce rays and the cells' visibility tests start off a surface
     /// (`BakeOptions::ray_offset` × the scene's diagonal). Shadow rays do not use it: they
@@ -28,13 +33,17 @@ pub struct DirectLighting<'a> {
     pub min_distance: f32,
     /// Length of shadow rays towards directional lights (beyond the whole scene).
     pub far: f32,
+    /// Seed of the per-texel rotation of the light samples (`BakeOptions::seed`).
     pub seed: u32,
 }
 
 /// One light sample of a texel.
 #[derive(Clone, Copy, Debug)]
 pub struct TexelSample {
+    /// The light sampled, an index into `Scene::lights`.
     pub light: u32,
+    /// The shadow segment: from the slot's point, lifted off its surface by its float error,
+    /// to the sample's end (or `far` towards a light at infinity).
     pub ray: Ray,
     /// E_l(s, u_j) / (|S| · N_l), lux per channel.
     pub weighted_irradiance: Vec3,
@@ -45,6 +54,8 @@ pub struct TexelSample {
 }
 
 impl<'a> DirectLighting<'a> {
+    /// The lights of `scene` readied with the options' sample counts, over `texels`; the
+    /// ray offset and the closest light distance become lengths (× the scene's diagonal).
     pub fn new(
         scene: &'a Scene,
         texels: &'a TexelMap,

@@ -23,9 +23,11 @@ pub type TermKey = (u32, Condition);
 /// One tile's direct light.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TileOutput {
+    /// The tile, an index in the atlas's tile order.
     pub tile: u32,
     /// Its (term, RGB block of `tile_size² × 3`) pairs, in key order.
     pub terms: Vec<(TermKey, Vec<f32>)>,
+    /// Shadow rays its texels traced: one per light sample that carries any light.
     pub shadow_rays: u64,
     /// Per texel (tile order, `tile_size²`; 0 past the atlas's edge), the unshadowed
     /// luminance `cell_split` cuts cells by.
@@ -33,7 +35,7 @@ pub struct TileOutput {
 }
 
 /// What tracing tiles needs, shared by all of them.
-pub struct TileTracer<'a> {
+pub(crate) struct TileTracer<'a> {
     pub lighting: &'a DirectLighting<'a>,
     pub tracer: &'a dyn Tracer,
     /// Per light, the toggleable object that emits it (its terms' P set).

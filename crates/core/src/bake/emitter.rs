@@ -25,16 +25,24 @@ const MAX_PIECES_PER_LIGHT: usize = 1 << 18;
 
 /// One emitting triangle (or piece of one), prepared for sampling.
 pub struct EmitterTriangle {
+    /// Its first corner, in world space.
     pub p0: Vec3,
+    /// Second corner minus the first: p1 − p0.
     pub edge1: Vec3,
+    /// Third corner minus the first: p2 − p0.
     pub edge2: Vec3,
     /// Unit front-face normal (counter-clockwise winding).
     pub normal: Vec3,
+    /// World area A, in scene units².
     pub area: f32,
+    /// Emitted luminance L in cd/m² per channel (the source triangle's emission); an
+    /// emissive texture scales it point by point (`luminance_at`).
     pub luminance: Vec3,
+    /// Whether it emits from both faces (a `doubleSided` material).
     pub double_sided: bool,
     /// The vertices in f64, for solid angles.
     pub vertices: [DVec3; 3],
+    /// The unit front-face normal in f64, for solid angles and heights over its plane.
     pub normal64: DVec3,
     /// The emissive texture and the corners' texture coordinates, if the emission is textured.
     texture: Option<Box<(BaseColourTexture, TriangleSurface)>>,

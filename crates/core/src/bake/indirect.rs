@@ -32,8 +32,11 @@ use crate::scene::Scene;
 /// `count` of a cell's M bounce rays reach cell `source` under condition `condition`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct GatherEntry {
+    /// The cell the rays reach (back cells included).
     pub source: u32,
+    /// The condition under which they reach it, an index into `Indirect::conditions`.
     pub condition: u32,
+    /// How many of the cell's M rays reach it so.
     pub count: u32,
 }
 
@@ -44,6 +47,7 @@ pub struct Indirect {
     pub bounces: u32,
     /// Bounce rays per cell (M).
     pub samples_per_cell: u32,
+    /// The cells, the cell of each texel and how each texel reads them.
     pub field: CellField,
     /// Albedo of each cell's surface, linear RGB.
     pub cell_albedo: Vec<[f32; 3]>,
@@ -51,11 +55,12 @@ pub struct Indirect {
     pub conditions: Vec<Condition>,
     /// Cell c's entries are `entries[entry_start[c] .. entry_start[c + 1]]`.
     pub entry_start: Vec<u32>,
+    /// Every cell's entries, cell after cell, each cell's sorted by source then condition.
     pub entries: Vec<GatherEntry>,
 }
 
 impl Indirect {
-    pub fn cell_entries(&self, cell: usize) -> &[GatherEntry] {
+    pub(crate) fn cell_entries(&self, cell: usize) -> &[GatherEntry] {
         &self.entries[self.entry_start[cell] as usize..self.entry_start[cell + 1] as usize]
     }
 
@@ -89,9 +94,11 @@ impl Indirect {
 /// object shown: its first hit then.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct IndirectStats {
+    /// Cells in the layout, back cells among them.
     pub cells: u64,
     /// Of them, back cells (behind double-sided surfaces).
     pub back_cells: u64,
+    /// Bounce rays traced: M per cell, less those `CellLayout::bounce_ray` gives none for.
     pub bounce_rays: u64,
     /// Candidate vertices recorded (a ray past toggleable objects has several).
     pub candidates: u64,
@@ -108,8 +115,11 @@ pub struct IndirectStats {
 /// caller holding a state's direct light can say how much bounced energy such rays lose.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LostHit {
+    /// The cell the ray left.
     pub cell: u32,
+    /// The texel under the hit (its source texel in a gutter), or `NO_TEXEL` off every chart.
     pub texel: u32,
+    /// The albedo of the triangle hit, linear RGB.
     pub albedo: [f32; 3],
 }
 
@@ -117,14 +127,18 @@ pub struct LostHit {
 /// count) sorted by source then condition, and what its rays did.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CellOutput {
+    /// The cell whose rays these are.
     pub cell: u32,
+    /// Its candidate vertices merged: (source cell, condition, rays), by source then
+    /// condition.
     pub candidates: Vec<(u32, Condition, u32)>,
+    /// What its rays did, for the report.
     pub stats: IndirectStats,
 }
 
 /// What tracing cells' bounce rays needs: the scene, its texel map and tracer, the cells,
 /// and the rays per cell (M).
-pub struct CellRays<'a> {
+pub(crate) struct CellRays<'a> {
     pub scene: &'a Scene,
     pub texels: &'a TexelMap,
     pub tracer: &'a dyn Tracer,

@@ -47,6 +47,8 @@ use crate::scene::{AtlasSpec, Scene, ToggleableObject};
 use cells::CellLayout;
 use tracer::SceneTracer;
 
+/// How a scene is baked: sub-texel and light samples, gutters, the seed, ray offsets, pruning
+/// and bounced light. Stored with the bake; `validate` checks that every option is in range.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BakeOptions {
     /// Sub-texel samples per side: n² jittered slots per texel.
@@ -57,6 +59,8 @@ pub struct BakeOptions {
     pub directional_samples: u32,
     /// How many texels charts are dilated into their gutters.
     pub dilation: u32,
+    /// Seed of every random choice (the slots' jitter, the light samples' rotations, the cells'
+    /// bounce rays): the same scene, options and seed give the same bake, bit for bit.
     pub seed: u32,
     /// Start offset of bounce rays and of the cells' visibility tests, as a fraction of the
     /// scene's bounding-box diagonal. Shadow rays do not use it (since near-field emitters):
@@ -212,79 +216,119 @@ impl BakeOptions {
 /// A tile's data for one term: `tile_size² × 3` floats (RGB) at `offset` in `Bake::data`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Block {
+    /// The tile, an index in the atlas's tile order (`AtlasSpec::tile_origin`).
     pub tile: u32,
+    /// Where the block's floats start in `Bake::data`: an index of floats, not of bytes.
     pub offset: u64,
 }
 
 /// Σ of one light's samples under one condition, sparse over tiles.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Term {
+    /// The light whose samples it sums, an index into `Bake::lights`.
     pub light: u32,
+    /// When it shows: the objects that must be present (P) and those that must be absent (A).
     pub condition: Condition,
+    /// Its blocks, one per tile it is non-zero on (less those pruned), ascending by tile.
     pub blocks: Vec<Block>,
 }
 
+/// A light as the bake records it: its name and kind, whether it can change, what it emits
+/// and where it is.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BakedLight {
+    /// The light's glTF node name: how states and the API address it.
     pub name: String,
+    /// Its kind's name: `point`, `spot`, `directional` or `area` (`LightKind::name`).
     pub kind: String,
+    /// Marked `relight_static`: nobody can change it at run time.
     pub is_static: bool,
     /// Static and shadowed by no toggleable object: wholly folded into the base map.
     pub in_base: bool,
     /// colour × intensity as authored (cd, lux; 1 for area lights).
     pub emission: [f32; 3],
+    /// World-space position of a point or spot light (None for the other kinds).
     pub position: Option<[f32; 3]>,
+    /// Unit vector a spot points along or a directional light travels along (None for point
+    /// and area lights).
     pub direction: Option<[f32; 3]>,
     /// The toggleable object that emits it (an emissive toggleable mesh).
     pub emitter_object: Option<u32>,
 }
 
+/// A mesh as the bake records it: its name, its object, what it reflects and where its
+/// charts are in the atlas.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BakedMesh {
+    /// The mesh's name, as the scene gives it.
     pub name: String,
+    /// The toggleable object it belongs to, an index into `Bake::objects` (None: static).
     pub object: Option<u32>,
+    /// Mean albedo, linear RGB (base colour factor × mean texture × mean vertex colour,
+    /// weighted by area).
     pub albedo: [f32; 3],
+    /// TEXCOORD_1 → atlas UV, `[su, sv, ou, ov]`: `atlas = uv · (su, sv) + (ou, ov)`.
     pub uv_scale_offset: [f32; 4],
+    /// World surface area in scene units².
     pub area: f32,
 }
 
+/// What a bake did, for its summary and the manifest: texels covered, rays traced, what
+/// pruning dropped, the scene's problems and bounced light's figures.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct BakeReport {
+    /// Texels some triangle covers (dilated ones not counted).
     pub covered_texels: u64,
+    /// Gutter texels that copy their nearest covered neighbour (dilation).
     pub dilated_texels: u64,
+    /// Shadow rays traced for direct light: one per light sample that carries any light.
     pub shadow_rays: u64,
+    /// Which light-map UV layout was used, and why (from the scene's report).
     pub uv_layout: String,
     /// (mesh, slots) where a mesh's own charts overlap.
     pub overlapping_charts: Vec<(String, u64)>,
+    /// Slots claimed by triangles of two different meshes (charts of meshes touching).
     pub shared_slots: u64,
     /// Term blocks dropped by pruning, and the largest sum over one texel of what they held
     /// (lux at authored intensities, largest channel): no state's texel is off by more than
     /// this times the largest intensity multiplier in it.
     #[serde(default)]
     pub pruned_blocks: u64,
+    /// The bound above: the largest per-texel sum of pruned values, times 1 + Σ_{k=1..N}
+    /// ρ_max^k for the N bounces that carry it on (ρ_max: the largest albedo channel).
     #[serde(default)]
     pub pruned_error_bound: f32,
+    /// Triangles with (near) zero world area, skipped by the baker.
     pub degenerate_triangles: usize,
+    /// Triangles with zero area in light-map UV space: they get no texels.
     pub zero_uv_area_triangles: usize,
     /// The share of the surface on those triangles (world area).
     #[serde(default)]
     pub zero_uv_area_fraction: f64,
+    /// Notes for the summary: the scene's, then the bake's (a light that reaches no texel, a
+    /// static light shadowed by toggleable objects).
     pub notes: Vec<String>,
     /// Bounced light: cells (back cells among them), bounce rays, candidate vertices; rays
     /// that left the scene, met a one-sided surface's back, or met a surface but no cell
     /// (with every object shown).
     #[serde(default)]
     pub indirect_cells: u64,
+    /// Of the cells, back cells (behind double-sided surfaces).
     #[serde(default)]
     pub back_cells: u64,
+    /// Bounce rays traced, over all cells.
     #[serde(default)]
     pub bounce_rays: u64,
+    /// Candidate vertices recorded (a ray past toggleable objects has several).
     #[serde(default)]
     pub bounce_candidates: u64,
+    /// Bounce rays that left the scene.
     #[serde(default)]
     pub bounce_escaped: u64,
+    /// Bounce rays whose first hit is the back of a one-sided surface (black).
     #[serde(default)]
     pub bounce_one_sided_backs: u64,
+    /// Bounce rays that met a surface but no cell there (`bounce_lost_hits`).
     #[serde(default)]
     pub bounce_lost: u64,
     /// Those lost rays, for a caller that can weigh them with a state's direct light
@@ -321,30 +365,46 @@ pub struct BakeTimings {
     pub total: f64,
 }
 
+/// A baked scene: every light's condition-keyed terms and the base map, as sparse RGB blocks
+/// over the atlas's tiles, with what composing any state needs (lights, objects, meshes,
+/// the texels' owners, bounced light's gather table).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Bake {
+    /// The light-map atlas: its size, tile size and pages.
     pub atlas: AtlasSpec,
+    /// The options it was baked with.
     pub options: BakeOptions,
+    /// The baked scene's `Scene::content_hash` (xxh3-64 of its files, as hex).
     pub scene_hash: String,
+    /// Every light, in the scene's order (terms and states index it).
     pub lights: Vec<BakedLight>,
+    /// The toggleable objects, in the scene's order (conditions and visibility flags index
+    /// it).
     pub objects: Vec<ToggleableObject>,
+    /// Every mesh, in the scene's order (`texel_mesh` indexes it).
     pub meshes: Vec<BakedMesh>,
     /// Owning mesh of each texel (u32::MAX: no mesh).
     pub texel_mesh: Vec<u32>,
+    /// Every term that kept a block, sorted by (light, condition).
     pub terms: Vec<Term>,
+    /// The base map B's blocks (static lights' unconditional light), ascending by tile.
     pub base: Vec<Block>,
+    /// Every block's texels, `tile_size² × 3` floats each: linear RGB irradiance in lux at
+    /// authored intensities, the terms' blocks first, then the base map's.
     pub data: Vec<f32>,
     /// Bounced light's gather table (None: direct light only).
     pub indirect: Option<Indirect>,
+    /// What the bake did: texels, rays, pruning, bounced light's figures and notes.
     pub report: BakeReport,
 }
 
 impl Bake {
+    /// Floats in one block: `tile_size² × 3`, RGB per texel.
     pub fn block_len(&self) -> usize {
         (self.atlas.tile_size * self.atlas.tile_size * 3) as usize
     }
 
-    pub fn block(&self, block: &Block) -> &[f32] {
+    pub(crate) fn block(&self, block: &Block) -> &[f32] {
         let start = block.offset as usize;
         &self.data[start..start + self.block_len()]
     }
@@ -467,8 +527,11 @@ pub fn bake_timed(
 /// What every stage of a bake starts from, and any machine builds the same from the scene
 /// and the options: the texel map, the BVHs, and which object emits each light.
 pub struct Plan<'a> {
+    /// The scene baked.
     pub scene: &'a Scene,
+    /// The options it is baked with.
     pub options: &'a BakeOptions,
+    /// The scene's texel map, built from the options (`TexelMap::build`).
     pub texels: TexelMap,
     /// The geometry's tracer (the BVHs, `SceneTracer`, unless `with_tracer` chose another).
     pub tracer: Box<dyn ray_tracer::Tracer>,
@@ -477,6 +540,8 @@ pub struct Plan<'a> {
 }
 
 impl<'a> Plan<'a> {
+    /// The plan of a bake of `scene` with `options`, tracing through the BVHs
+    /// (`SceneTracer`).
     pub fn new(scene: &'a Scene, options: &'a BakeOptions) -> Plan<'a> {
         let texels = TexelMap::build(scene, options);
         let tracer = Box::new(SceneTracer::new(scene));

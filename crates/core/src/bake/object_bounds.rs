@@ -29,7 +29,9 @@ const SMALLEST_COMPONENT: f32 = 1e-20;
 /// An axis-aligned box; empty (min > max) until a point is added.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Bounds {
+    /// The smallest corner (+∞ on every axis while empty).
     pub min: Vec3A,
+    /// The largest corner (−∞ on every axis while empty).
     pub max: Vec3A,
 }
 
@@ -40,12 +42,13 @@ impl Default for Bounds {
 }
 
 impl Bounds {
+    /// The box that holds no point (min +∞, max −∞): adding a point makes it that point.
     pub const EMPTY: Bounds = Bounds {
         min: Vec3A::splat(f32::INFINITY),
         max: Vec3A::splat(f32::NEG_INFINITY),
     };
 
-    pub fn add(&mut self, point: Vec3A) {
+    pub(crate) fn add(&mut self, point: Vec3A) {
         self.min = self.min.min(point);
         self.max = self.max.max(point);
     }
@@ -56,6 +59,7 @@ impl Bounds {
         self.add(ray.origin + ray.direction * ray.tmax);
     }
 
+    /// Whether the box holds no point (min > max on some axis).
     pub fn is_empty(&self) -> bool {
         self.min.cmpgt(self.max).any()
     }
@@ -133,10 +137,12 @@ impl ObjectBounds {
         ObjectBounds { boxes }
     }
 
+    /// How many objects have a box (those with at least one triangle).
     pub fn len(&self) -> usize {
         self.boxes.len()
     }
 
+    /// Whether no object has a box: then no segment can meet one.
     pub fn is_empty(&self) -> bool {
         self.boxes.is_empty()
     }
@@ -220,12 +226,9 @@ pub struct NearBoxes {
 }
 
 impl NearBoxes {
+    /// Whether no box is near the region: its segments then meet no toggleable object.
     pub fn is_empty(&self) -> bool {
         self.boxes.is_empty()
-    }
-
-    pub fn len(&self) -> usize {
-        self.boxes.len()
     }
 
     /// The objects whose boxes these are, in order.

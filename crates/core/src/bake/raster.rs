@@ -11,16 +11,23 @@ use glam::Vec2;
 use super::{sampler, BakeOptions};
 use crate::scene::{AtlasSpec, Scene};
 
+/// Marks a slot that no triangle covers (`TexelMap::slot_triangle`).
 pub const NO_TRIANGLE: u32 = u32::MAX;
+/// Marks the absence of a texel: a texel neither covered nor dilated has no source
+/// (`TexelMap::source`).
 pub const NO_TEXEL: u32 = u32::MAX;
 
+/// The atlas rasterized: per sub-texel slot the triangle covering it, per texel its mesh and
+/// the covered texel whose slots it uses.
 #[derive(Clone, Debug)]
 pub struct TexelMap {
+    /// The atlas it covers.
     pub atlas: AtlasSpec,
     /// Sub-samples per texel side (n); slots per texel = n².
     pub subsamples: u32,
     /// Side of the centred square the slots are spread over, in texels (`BakeOptions`).
     pub footprint: f32,
+    /// Seed of the slots' jitter (`BakeOptions::seed`).
     pub seed: u32,
     /// Triangle covering slot k of texel t at `t · n² + k`, or `NO_TRIANGLE`.
     pub slot_triangle: Vec<u32>,
@@ -36,6 +43,7 @@ pub struct TexelMap {
 }
 
 impl TexelMap {
+    /// Slots per texel: n², n the sub-samples per side.
     pub fn slots_per_texel(&self) -> usize {
         (self.subsamples * self.subsamples) as usize
     }

@@ -14,14 +14,18 @@ use obvhs::ray::Ray;
 /// A ray's hit on the scene: distance along the ray and the `Scene::triangles` index.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SurfaceHit {
+    /// Distance along the ray: the hit is at origin + t · direction.
     pub t: f32,
+    /// The triangle hit, an index into `Scene::triangles`.
     pub triangle: u32,
 }
 
 /// The first hit of a bounce ray on one toggleable object.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ObjectHit {
+    /// The toggleable object, an index into `Scene::objects`.
     pub object: u32,
+    /// The ray's first hit on it.
     pub hit: SurfaceHit,
 }
 
@@ -29,7 +33,10 @@ pub struct ObjectHit {
 /// light) lie near each other, which an implementation may use to cull work per group.
 #[derive(Clone, Copy, Debug)]
 pub struct ShadowRay {
+    /// The segment: from its origin, t from `tmin` to `tmax` along its direction.
     pub ray: Ray,
+    /// Its group, a small index: the bake gives the light's (`SceneTracer` keeps a box per
+    /// group up to the largest).
     pub group: u32,
 }
 

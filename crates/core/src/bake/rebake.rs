@@ -20,6 +20,9 @@ use crate::lightmap::LightMap;
 use crate::scene::Scene;
 use crate::state::LightingState;
 
+/// The light map of `state` baked from scratch (the module's reference): linear RGB
+/// irradiance in lux, direct light plus `options.bounces` bounces, with alpha as `compose`
+/// gives it (0, and no light, on uncovered texels and on hidden objects' texels).
 pub fn rebake(scene: &Scene, options: &BakeOptions, state: &LightingState) -> LightMap {
     let texels = TexelMap::build(scene, options);
     let visible = &state.visible;

@@ -32,6 +32,8 @@ pub use super::shading_point::ShadingPoint;
 use super::spherical_triangle::{SphericalTriangle, MIN_SOLID_ANGLE};
 use crate::scene::{Light, LightKind, Scene};
 
+/// One sample of a light at a point (`SampledLight::sample_li`): where it comes from, where
+/// its shadow ray stops, and the irradiance it brings if nothing blocks it.
 #[derive(Clone, Copy, Debug)]
 pub struct LightSample {
     /// Unit vector from the point towards the light.
@@ -46,31 +48,57 @@ pub struct LightSample {
     pub irradiance: Vec3,
 }
 
+/// One light of the scene readied for sampling: `prepare` it for a point, then draw
+/// `samples_per_point` samples of it with `sample_li`.
 pub enum SampledLight {
+    /// A point light: E = I · cos θ / d² · window(d), one sample per point.
     Point {
+        /// Its world-space position.
         position: Vec3,
+        /// Intensity I, colour × intensity in cd per channel.
         emission: Vec3,
+        /// glTF's range: the light fades by clamp(1 − (d/range)⁴, 0, 1) (None: no fade).
         range: Option<f32>,
     },
+    /// A spot light: a point light times the cone's falloff clamp(cos θ_s · s + o, 0, 1)²,
+    /// θ_s the angle off its axis, o = −cos θ_o · s.
     Spot {
+        /// Its world-space position.
         position: Vec3,
+        /// Unit vector along its axis, the way it points.
         direction: Vec3,
+        /// Intensity I on its axis, colour × intensity in cd per channel.
         emission: Vec3,
+        /// glTF's range: the light fades by clamp(1 − (d/range)⁴, 0, 1) (None: no fade).
         range: Option<f32>,
+        /// cos θ_o, θ_o the outer cone angle: no light beyond it.
         cos_outer: f32,
+        /// s = 1 / max(0.001, cos θ_i − cos θ_o), θ_i the inner cone angle.
         angle_scale: f32,
     },
+    /// A directional light (a sun): E = E⊥ · cos θ, sampled over its disc when it has one.
     Directional {
+        /// Unit vector the light travels along.
         direction: Vec3,
+        /// E⊥, the illuminance at normal incidence: colour × intensity in lux per channel.
         illuminance: Vec3,
+        /// Cosine of the disc's angular radius (1 for a sharp sun).
         cos_radius: f32,
+        /// Samples per point: `BakeOptions::directional_samples` for a disc, 1 for a sharp
+        /// sun.
         samples: u32,
     },
+    /// An emissive mesh: per sample one triangle is chosen (∝ its solid angle, a stand-in for
+    /// it, or its area, each × its power), then sampled by solid angle, or by area when it is
+    /// small and far.
     Area {
+        /// Its emitting triangles, prepared for sampling.
         triangles: Vec<EmitterTriangle>,
         /// Running sums of area × power (`EmitterTriangle::power`), and their total.
         cumulative_area: Vec<f32>,
+        /// Σ area × power over its triangles (the last running sum).
         total_area: f32,
+        /// Samples per point (`BakeOptions::area_samples`, at least 1).
         samples: u32,
     },
 }

@@ -11,8 +11,12 @@ use crate::scene::{AtlasSpec, SceneTriangle};
 /// the shading normal's side (shadow rays leave along it), and how far they start off it.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct ShadingPoint {
+    /// Its world-space position.
     pub position: Vec3,
+    /// The unit shading normal: the vertex normals interpolated (the geometric normal where
+    /// they cancel out).
     pub normal: Vec3,
+    /// The unit geometric normal, turned to the shading normal's side: rays leave along it.
     pub offset_normal: Vec3,
     /// The distance a ray leaving this point starts off its surface: the float error of the
     /// point's coordinates (`ray_spawn::surface_offset`).

@@ -36,6 +36,8 @@ pub struct ShardSpec {
 pub const MAX_SHARDS: u32 = 4096;
 
 impl ShardSpec {
+    /// Shard `index` of `count`; `ShardError::Spec` unless index < count and count is 1 to
+    /// `MAX_SHARDS`.
     pub fn new(index: u32, count: u32) -> Result<ShardSpec, ShardError> {
         if count == 0 || count > MAX_SHARDS || index >= count {
             return Err(ShardError::Spec(format!(
@@ -45,11 +47,11 @@ impl ShardSpec {
         Ok(ShardSpec { index, count })
     }
 
-    pub fn index(self) -> u32 {
+    pub(crate) fn index(self) -> u32 {
         self.index
     }
 
-    pub fn count(self) -> u32 {
+    pub(crate) fn count(self) -> u32 {
         self.count
     }
 
@@ -88,18 +90,31 @@ impl FromStr for ShardSpec {
 /// What went wrong cutting or joining shards.
 #[derive(Debug, Error)]
 pub enum ShardError {
+    /// A shard that cannot be: not `I/N`, out of range, or a bounce stage of a bake without
+    /// bounced light.
     #[error("bad shard {0}")]
     Spec(String),
+    /// The shards given are not every index of one count once each (none, two splits, one
+    /// twice, some missing), or bounce shards were given for a bake without bounced light.
     #[error("the shards are not one complete set: {0}")]
     Incomplete(String),
+    /// A shard holds other tiles or cells than its index says, or does not fit the plan:
+    /// blocks of the wrong size, unsorted terms, an unknown light, another cell layout.
     #[error("shard {shard} does not hold what its index says: {reason}")]
-    Mismatch { shard: ShardSpec, reason: String },
+    Mismatch {
+        /// The shard at fault.
+        shard: ShardSpec,
+        /// What is wrong with what it holds.
+        reason: String,
+    },
 }
 
 /// A direct shard's output: its tiles' direct light, in tile order.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DirectShard {
+    /// Which shard it is.
     pub spec: ShardSpec,
+    /// Its tiles' direct light, in tile order.
     pub tiles: Vec<TileOutput>,
 }
 
@@ -107,8 +122,11 @@ pub struct DirectShard {
 /// `cell_count` cells.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BounceShard {
+    /// Which shard it is.
     pub spec: ShardSpec,
+    /// Cells in the whole layout it traced (`merge` checks it against the direct shards').
     pub cell_count: u32,
+    /// Its cells' bounce rays, in cell order.
     pub cells: Vec<CellOutput>,
 }
 

@@ -248,6 +248,9 @@ fn traceable(positions: &[glam::Vec3; 3]) -> bool {
     cross.is_finite() && cross.length_squared() > 0.0
 }
 
+/// The term bake's tracer: a BVH over the static geometry, a second over the toggleable
+/// objects (every object a segment passes, each object's first hit), and a padded box per
+/// object so that most segments skip the second walk.
 pub struct SceneTracer {
     static_geometry: Option<TriangleBvh>,
     toggleable_geometry: Option<TriangleBvh>,
@@ -256,6 +259,8 @@ pub struct SceneTracer {
 }
 
 impl SceneTracer {
+    /// Both BVHs and the objects' boxes over every traceable (finite, non-degenerate)
+    /// triangle of `scene`.
     pub fn new(scene: &Scene) -> SceneTracer {
         let split = SplitGeometry::new(scene, |_| true);
         let (triangles, tags, _) = &split.toggle;
@@ -355,7 +360,7 @@ impl SceneTracer {
     }
 }
 
-pub struct StateTracer {
+pub(crate) struct StateTracer {
     geometry: Option<TriangleBvh>,
     /// For closest hits: the static surfaces, and the visible toggleable ones apart, so that
     /// a tie between the two resolves as the bake resolves it (the static surface wins).

@@ -40,15 +40,17 @@ use super::sampled_light::ShadingPoint;
 use super::sampler;
 use crate::scene::{AtlasSpec, Scene};
 use grouping::Grouping;
+pub use stencil::Stencil;
 use stencil::StencilInputs;
-pub use stencil::{Stencil, STENCIL_ONE};
+pub(crate) use stencil::STENCIL_ONE;
 use texel_surface::{mesh_texel_lengths, texel_points, TexelPoints, TexelSurface};
 
-pub const NO_CELL: u32 = u32::MAX;
+pub(crate) const NO_CELL: u32 = u32::MAX;
 
 /// Where a bounce ray's hit lands.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Landing {
+    /// This cell: the one there, or its back cell on the back of a double-sided surface.
     Cell(u32),
     /// The back of a one-sided surface: black.
     OneSidedBack,
@@ -65,6 +67,7 @@ const CELL_REACH: f32 = 2.0;
 /// What the compositor needs of the cells, and what a bake stores.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CellField {
+    /// Side of the blocks cells are cut from, in texels (`BakeOptions::indirect_cell`).
     pub cell_size: u32,
     /// Mesh of each cell.
     pub cell_mesh: Vec<u32>,
@@ -77,6 +80,7 @@ pub struct CellField {
 }
 
 impl CellField {
+    /// Cells in all: the front cells, then the back cells.
     pub fn cell_count(&self) -> usize {
         self.cell_mesh.len()
     }
@@ -143,6 +147,7 @@ fn mean(sum: [f64; 3], count: u32) -> [f32; 3] {
 /// The cells of a scene's atlas with what baking them needs: where each cell's bounce rays
 /// start and how they are drawn.
 pub struct CellLayout<'a> {
+    /// The cells as the compositor reads them and a bake stores them.
     pub field: CellField,
     /// Per front cell, its (texel, slot) ray origins, in texel then slot order (a back
     /// cell's rays start from its front cell's).

@@ -19,14 +19,17 @@ use crate::scene::AtlasSpec;
 /// to `STENCIL_ONE`; unused corners have weight 0 and cell `NO_CELL`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Stencil {
+    /// The cells read, indices into the field's cells (`NO_CELL` at an unused corner).
     pub cells: [u32; 4],
+    /// Each cell's weight in fixed point, `u16::MAX` being 1: the four sum to exactly
+    /// `u16::MAX`, or to 0 for a texel that reads no cell.
     pub weights: [u16; 4],
 }
 
-pub const STENCIL_ONE: u16 = u16::MAX;
+pub(crate) const STENCIL_ONE: u16 = u16::MAX;
 
 impl Stencil {
-    pub const EMPTY: Stencil = Stencil {
+    pub(crate) const EMPTY: Stencil = Stencil {
         cells: [NO_CELL; 4],
         weights: [0; 4],
     };
