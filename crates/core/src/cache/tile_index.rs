@@ -6,13 +6,18 @@ use crate::bake::Bake;
 /// A term present on a tile: its index and the offset of its block in `Bake::data`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct TileTerm {
+    /// The term, an index into `Bake::terms`.
     pub term: u32,
+    /// The term's light, an index into `Bake::lights`.
     pub light: u32,
+    /// Where its block's floats start in `Bake::data`.
     pub offset: u64,
 }
 
-pub const NO_OBJECT: u32 = u32::MAX;
+pub(crate) const NO_OBJECT: u32 = u32::MAX;
 
+/// A bake's terms, base map and objects indexed by tile: what composing a tile reads, and
+/// which tiles a change of weights or of visibility dirties.
 #[derive(Clone, Debug)]
 pub struct TileIndex {
     /// Per tile, its terms sorted by (light, term).
@@ -28,6 +33,8 @@ pub struct TileIndex {
 }
 
 impl TileIndex {
+    /// Indexes `bake`: each term's blocks and the base map's by tile, and each toggleable
+    /// object's texels by the tiles that hold them.
     pub fn new(bake: &Bake) -> TileIndex {
         let atlas = bake.atlas;
         let tile_count = atlas.tile_count();

@@ -22,8 +22,11 @@ pub type DeferredRgba = Box<dyn Fn() -> Vec<f32> + Send + Sync>;
 /// A tile's served PNG: its bytes, the 8-bit RGBA they hold, and the version they are new at.
 #[derive(Clone, Debug, Default)]
 pub struct ServedPng {
+    /// The PNG file's bytes.
     pub png: Bytes,
+    /// The 8-bit RGBA those bytes hold (empty for a tile made by `TileEntry::new`).
     pub pixels: Arc<Vec<u8>>,
+    /// The store version at which these bytes are new (the PNG ETag).
     pub version: u64,
 }
 
@@ -42,6 +45,7 @@ pub struct TileEntry {
     pub png_pixels: Arc<Vec<u8>>,
     /// EXR f32 and f16, encoded on first request.
     pub exr: OnceLock<Vec<u8>>,
+    /// The tile as a half-float (f16) EXR, encoded on first request.
     pub exr_half: OnceLock<Vec<u8>>,
 }
 
@@ -132,7 +136,9 @@ impl TileEntry {
 /// All tiles at one version.
 #[derive(Clone, Debug)]
 pub struct Snapshot {
+    /// The store version every tile is at.
     pub version: u64,
+    /// Every tile of the atlas, in tile order.
     pub tiles: Vec<Arc<TileEntry>>,
 }
 
@@ -157,6 +163,8 @@ struct LogEntry {
     png_tiles: Vec<u32>,
 }
 
+/// The versioned store of a live session's tiles: a commit swaps a change's tiles and bumps
+/// the version at once, so a snapshot never mixes two versions (module doc).
 #[derive(Debug)]
 pub struct TileStore {
     inner: RwLock<Inner>,
@@ -165,7 +173,9 @@ pub struct TileStore {
 /// What changed after some version.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Changes {
+    /// The store's version now, the one these changes lead up to.
     pub version: u64,
+    /// The tiles whose linear values changed, sorted and unique (all on a complete reload).
     pub tiles: Vec<u32>,
     /// The tiles whose default-exposure PNG changed (a subset of `tiles`).
     pub png_tiles: Vec<u32>,
@@ -174,6 +184,7 @@ pub struct Changes {
 }
 
 impl TileStore {
+    /// A store of `tiles` (in tile order) at version 0.
     pub fn new(tiles: Vec<TileEntry>) -> TileStore {
         TileStore::starting_at(0, tiles)
     }
@@ -197,14 +208,17 @@ impl TileStore {
             .unwrap_or_else(|poisoned| poisoned.into_inner())
     }
 
+    /// The current version: the last commit's, or the first version before any commit.
     pub fn version(&self) -> u64 {
         self.read().version
     }
 
+    /// How many tiles the store holds: the atlas's tile count.
     pub fn tile_count(&self) -> usize {
         self.read().tiles.len()
     }
 
+    /// Every tile at the current version, read under one lock: never a mix of versions.
     pub fn snapshot(&self) -> Snapshot {
         let inner = self.read();
         Snapshot {

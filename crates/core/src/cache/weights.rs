@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::bake::Bake;
 use crate::state::LightingState;
 
+/// How a state's light map is made from the bake's terms (the module doc's formulas).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Model {
@@ -37,6 +38,7 @@ impl std::str::FromStr for Model {
 }
 
 impl Model {
+    /// Its name on the command line, in the API and in bakes' reports: `exact` or `paper`.
     pub fn name(self) -> &'static str {
         match self {
             Model::Exact => "exact",
@@ -48,7 +50,9 @@ impl Model {
 /// Per term, its RGB weight in one state under one model.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TermWeights {
+    /// The model they are weights of.
     pub model: Model,
+    /// Per term of `Bake::terms`, in order, its RGB weight w.
     pub per_term: Vec<[f32; 3]>,
 }
 
@@ -72,6 +76,9 @@ pub fn light_factors(bake: &Bake, state: &LightingState) -> Vec<[f32; 3]> {
         .collect()
 }
 
+/// Every term's RGB weight in `state` under `model`: w = I_l · h, where h is 1 if the term's
+/// condition holds and 0 if not, except under the poster's model for a term no object emits,
+/// where h = 1 − |A ∩ E|.
 pub fn term_weights(bake: &Bake, state: &LightingState, model: Model) -> TermWeights {
     let factors = light_factors(bake, state);
     let per_term = bake

@@ -15,13 +15,13 @@ use crate::bake::indirect::Indirect;
 use crate::lightmap::LightMap;
 use crate::scene::AtlasSpec;
 
+/// One cell's entries that hold: (source cell, ray count).
+type GatherRow = Arc<[(u32, f32)]>;
+
 /// The gather table resolved for one visibility state E: per cell, the entries whose
 /// condition holds, as (source cell, ray count). Entries that do not hold add exactly +0 to a
 /// bounce's sum, so leaving them out changes no bit; a state's passes then read 8 bytes an
 /// entry and no condition. Built once per visibility state (`resolve`), read by every pass.
-/// One cell's entries that hold: (source cell, ray count).
-type GatherRow = Arc<[(u32, f32)]>;
-
 #[derive(Clone, Debug, Default)]
 pub struct ResolvedGather {
     /// Per cell, its entries that hold: (source cell, ray count). A row is shared between
@@ -35,6 +35,7 @@ impl ResolvedGather {
         self.rows.iter().map(|row| row.len()).sum()
     }
 
+    /// Whether no entry holds in this state.
     pub fn is_empty(&self) -> bool {
         self.rows.iter().all(|row| row.is_empty())
     }
