@@ -94,7 +94,7 @@ impl Indirect {
 /// object shown: its first hit then.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct IndirectStats {
-    /// Cells in the layout, back cells among them.
+    /// Cells in the layout, back cells among them (left 0 in one cell's `CellOutput::stats`).
     pub cells: u64,
     /// Of them, back cells (behind double-sided surfaces).
     pub back_cells: u64,

@@ -22,7 +22,7 @@ use crate::state::LightingState;
 
 /// The light map of `state` baked from scratch (the module's reference): linear RGB
 /// irradiance in lux, direct light plus `options.bounces` bounces, with alpha as `compose`
-/// gives it (0, and no light, on uncovered texels and on hidden objects' texels).
+/// gives it (0, and no light, on texels no chart or gutter covers and on hidden objects').
 pub fn rebake(scene: &Scene, options: &BakeOptions, state: &LightingState) -> LightMap {
     let texels = TexelMap::build(scene, options);
     let visible = &state.visible;
