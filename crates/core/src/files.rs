@@ -12,7 +12,9 @@ use std::path::{Path, PathBuf};
 /// An I/O error and the path it happened on (the temporary file, the target or the directory).
 #[derive(Debug)]
 pub struct WriteError {
+    /// The file or directory the failing operation was on.
     pub path: PathBuf,
+    /// The I/O error.
     pub source: std::io::Error,
 }
 
@@ -72,13 +74,28 @@ pub fn sync_parent(path: &Path) -> Result<(), WriteError> {
 /// Why `read_bounded` read nothing.
 #[derive(Debug, thiserror::Error)]
 pub enum ReadError {
+    /// The path is not a regular file (a directory, a device, a FIFO …).
     #[error("{path} is not a regular file ({kind})")]
-    NotRegular { path: PathBuf, kind: &'static str },
+    NotRegular {
+        /// The path asked for.
+        path: PathBuf,
+        /// What it is instead, for the message (`not_regular`).
+        kind: &'static str,
+    },
+    /// The file is longer than the limit; none of it was read.
     #[error("{path} is larger than the {limit} bytes expected of it")]
-    TooLarge { path: PathBuf, limit: u64 },
+    TooLarge {
+        /// The file asked for.
+        path: PathBuf,
+        /// The most bytes the caller accepts.
+        limit: u64,
+    },
+    /// Reading `path` failed (`NotFound` when there is no file).
     #[error("{path}: {source}")]
     Io {
+        /// The file being read.
         path: PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
 }
@@ -118,7 +135,10 @@ pub enum Limit {
 /// Why `open_regular` opened nothing.
 #[derive(Debug)]
 pub enum OpenError {
+    /// Reading the metadata or opening the file failed (with `follow_link` false, a final
+    /// symbolic link fails here on Unix).
     Io(std::io::Error),
+    /// The path is not a regular file: what it is instead (`not_regular`).
     NotRegular(&'static str),
 }
 

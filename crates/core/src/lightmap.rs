@@ -13,15 +13,21 @@ pub fn luminance([red, green, blue]: [f32; 3]) -> f32 {
     w_red * red + w_green * green + w_blue * blue
 }
 
+/// A `width × height` light map: RGB irradiance in lux and the visibility mask in alpha, 4 f32
+/// per texel, row-major from the top-left texel.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LightMap {
+    /// Width in texels.
     pub width: u32,
+    /// Height in texels.
     pub height: u32,
+    /// The texels' RGBA: `width × height × 4` values, texel (x, y) at `(y · width + x) · 4`.
     pub rgba: Vec<f32>,
 }
 
 impl LightMap {
-    pub fn new(width: u32, height: u32) -> LightMap {
+    /// A black map of `width × height` texels: RGB 0, alpha 1 (nothing hidden).
+    pub(crate) fn new(width: u32, height: u32) -> LightMap {
         let mut rgba = vec![0.0; width as usize * height as usize * 4];
         for texel in rgba.chunks_exact_mut(4) {
             texel[3] = 1.0;
@@ -33,6 +39,7 @@ impl LightMap {
         }
     }
 
+    /// The RGBA of texel (x, y), counted from the top-left (x < `width`, y < `height`).
     pub fn texel(&self, x: u32, y: u32) -> [f32; 4] {
         let i = (y as usize * self.width as usize + x as usize) * 4;
         [

@@ -11,9 +11,14 @@ use thiserror::Error;
 /// Largest intensity multiplier accepted on any channel.
 pub const MAX_INTENSITY: f32 = 1.0e6;
 
+/// One light's setting: switched on or off, and its RGB intensity multiplier (kept while off).
+/// The default is on, as authored (`[1, 1, 1]`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LightSetting {
+    /// Whether the light shines.
     pub on: bool,
+    /// Per-channel factor on the authored emission (linear RGB): finite, ≥ 0 and at most
+    /// `MAX_INTENSITY` (`validate_intensity`).
     pub intensity: [f32; 3],
 }
 
@@ -37,9 +42,13 @@ impl LightSetting {
     }
 }
 
+/// A whole lighting state: a setting per light and a visibility per toggleable object, both in
+/// the bake's order (`Bake::lights`, `Bake::objects`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LightingState {
+    /// Per light, in the bake's light order.
     pub lights: Vec<LightSetting>,
+    /// Per toggleable object, in the bake's object order: whether it is shown.
     pub visible: Vec<bool>,
 }
 
@@ -56,27 +65,49 @@ impl LightingState {
 /// One change to a state.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Change {
+    /// Switch a light on (true) or off (false).
     LightOn(bool),
+    /// Set a light's RGB intensity multiplier.
     LightIntensity([f32; 3]),
+    /// Show (true) or hide (false) a toggleable object.
     ObjectVisible(bool),
 }
 
+/// Why a change could not be parsed or applied; nothing was changed.
 #[derive(Debug, Error, PartialEq)]
 pub enum StateError {
+    /// The `--set` text is not `NAME.FIELD=VALUE` (or the name is empty): the whole text.
     #[error("--set expects NAME.FIELD=VALUE (FIELD is on, intensity or visible), got {0:?}")]
     Syntax(String),
+    /// The field is none of `on`, `intensity` and `visible`.
     #[error("unknown field {field:?} in {text:?}: use on, intensity or visible")]
-    UnknownField { field: String, text: String },
+    UnknownField {
+        /// The field given.
+        field: String,
+        /// The whole `--set` text.
+        text: String,
+    },
+    /// The value of `on` or `visible` is not a boolean word: the value given.
     #[error("{0:?} is not a boolean (true/false)")]
     NotBool(String),
+    /// The intensity is neither one number nor three comma-separated ones: the value given.
     #[error("intensity {0:?} must be one number or three comma-separated numbers")]
     BadIntensity(String),
+    /// A channel of the intensity is not finite, negative, or above the maximum.
     #[error("intensity {value:?} is invalid: every channel must be finite, ≥ 0 and ≤ {max}")]
-    IntensityRange { value: [f32; 3], max: f32 },
+    IntensityRange {
+        /// The intensity given (RGB).
+        value: [f32; 3],
+        /// The largest value a channel may have (`MAX_INTENSITY`).
+        max: f32,
+    },
+    /// No light has this name: the name, and what it might have meant.
     #[error("no light named {0:?}{1}")]
     UnknownLight(String, NameHint),
+    /// No toggleable object has this name: the name, and what it might have meant.
     #[error("no toggleable object named {0:?}{1}")]
     UnknownObject(String, NameHint),
+    /// The light of this name is static (`relight_static` or `--static`): it cannot change.
     #[error("light {0:?} is static (marked relight_static or --static) and cannot be changed")]
     StaticLight(String),
 }
@@ -85,6 +116,7 @@ pub enum StateError {
 /// case), or, when none is near and there are few, all of them. Shown after the error.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct NameHint {
+    /// The names within the edit-distance limit, nearest first (at most `NEAREST_SHOWN`).
     pub nearest: Vec<String>,
     /// Every name, when none is near and there are at most `ALL_NAMES_SHOWN`.
     pub all: Vec<String>,
@@ -228,7 +260,9 @@ fn parse_bool(value: &str) -> Result<bool, StateError> {
 
 /// The names a state is addressed by: lights (with whether each is static) and objects.
 pub trait StateNames {
+    /// Every light's name, in state order, with whether the light is static.
     fn light_names(&self) -> Vec<(&str, bool)>;
+    /// Every toggleable object's name, in state order.
     fn object_names(&self) -> Vec<&str>;
 }
 
@@ -271,9 +305,12 @@ pub fn resolve(names: &dyn StateNames, name: &str, change: Change) -> Result<Tar
     }
 }
 
+/// What a named change addresses, by index into the state.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Target {
+    /// The light at this index of `LightingState::lights`.
     Light(usize),
+    /// The object at this index of `LightingState::visible`.
     Object(usize),
 }
 

@@ -13,6 +13,9 @@ use super::EncodeError;
 /// Largest finite f16: values above it are clamped to it instead of turning into infinity.
 pub const F16_MAX: f32 = 65504.0;
 
+/// EXR bytes of a `width × height` RGBA image (`rgba`: linear f32, row-major, 4 values a
+/// texel): f32 samples, or f16 if `half` (NaN becomes 0, values beyond ±`F16_MAX` are
+/// clamped to it). A buffer of the wrong length is an error.
 pub fn encode_exr(
     width: u32,
     height: u32,

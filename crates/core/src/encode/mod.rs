@@ -13,15 +13,23 @@ pub use png_codec::{
 
 use thiserror::Error;
 
+/// Why an image could not be encoded, decoded or written.
 #[derive(Debug, Error)]
 pub enum EncodeError {
+    /// The EXR could not be encoded or decoded (a wrong buffer size, or the `exr` crate's
+    /// message).
     #[error("EXR: {0}")]
     Exr(String),
+    /// The PNG could not be encoded or decoded (a wrong buffer size, or the `image` crate's
+    /// message).
     #[error("PNG: {0}")]
     Png(String),
+    /// Writing the file failed, or its extension is neither `.exr` nor `.png`.
     #[error("{path}")]
     Io {
+        /// The file that failed (the temporary file, the target or its directory).
         path: std::path::PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
 }

@@ -50,6 +50,8 @@ pub struct ByteTable {
 }
 
 impl ByteTable {
+    /// The table for `exposure`: each of the 255 thresholds found by bisection on the f32 bit
+    /// patterns (+∞ for a byte no finite value reaches).
     pub fn new(exposure: f32) -> ByteTable {
         let mut thresholds = [f32::INFINITY; 255];
         for (k, threshold) in thresholds.iter_mut().enumerate() {
@@ -148,6 +150,9 @@ thread_local! {
     static BYTE_TABLE: RefCell<Option<ByteTable>> = const { RefCell::new(None) };
 }
 
+/// PNG bytes of a `width × height` RGBA image (`rgba`: linear f32, row-major): RGB scaled by
+/// `exposure`, tone-mapped and sRGB-encoded to 8 bits, alpha 255 where the mask is > ½, else
+/// 0. A buffer of the wrong length is an error.
 pub fn encode_png(
     width: u32,
     height: u32,
@@ -197,7 +202,8 @@ impl Exposure {
         (value.is_finite() && value > 0.0).then_some(Exposure(value))
     }
 
-    pub fn get(self) -> f32 {
+    /// The multiplier, finite and greater than 0.
+    pub(crate) fn get(self) -> f32 {
         self.0
     }
 }

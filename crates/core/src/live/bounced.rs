@@ -77,6 +77,8 @@ pub enum BounceMethod {
 }
 
 impl BounceMethod {
+    /// The method's name as the HTTP API and the benches report it: `propagated`,
+    /// `new_vector` or `summed`.
     pub fn name(self) -> &'static str {
         match self {
             BounceMethod::Propagated => "propagated",
@@ -100,7 +102,10 @@ enum VectorUpdate {
     Restore,
 }
 
-pub struct LiveBounce {
+/// The bounced light of the session's current state, kept with what a change needs to
+/// update it: the direct light per cell (X_0), the gather table resolved for the current
+/// visibility, the light vectors, and the cell↔tile↔texel maps of who reads what.
+pub(crate) struct LiveBounce {
     /// X_0: the current direct light's mean per cell.
     direct_cells: Arc<Vec<[f32; 3]>>,
     /// The gather table resolved for the current visibility state, and that state.
@@ -126,7 +131,7 @@ pub struct LiveBounce {
 }
 
 /// A change's bounced light, computed but not yet current.
-pub struct BouncePlan {
+pub(crate) struct BouncePlan {
     direct_cells: Arc<Vec<[f32; 3]>>,
     /// The table resolved for the new visibility, when it changed.
     gather: Option<(Arc<ResolvedGather>, Vec<bool>)>,
@@ -137,6 +142,7 @@ pub struct BouncePlan {
     /// The new state's exact cells (to be computed when `margins` is Some).
     pub exact: Arc<ExactCells>,
     vectors: VectorUpdate,
+    /// How `cells` were found (what `Applied::bounce_method` reports).
     pub method: BounceMethod,
     /// Tiles whose bounced light changed (ascending).
     pub dirty_tiles: Vec<u32>,

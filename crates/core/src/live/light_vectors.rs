@@ -59,8 +59,10 @@ pub struct LightVector {
 /// Served cells from the vectors: the bounced light and a bound on its distance from the
 /// exact state's.
 pub struct Summed {
-    pub cells: Vec<[f32; 3]>,
-    pub margins: Vec<f32>,
+    /// I = I_x + Σ_l r_l ⊙ V_l: the bounced light per cell (linear RGB).
+    pub(crate) cells: Vec<[f32; 3]>,
+    /// Per cell, a bound on |cells − exact cells| (largest channel; see the module's bound).
+    pub(crate) margins: Vec<f32>,
 }
 
 /// What is kept of one visibility state: a base state propagated exactly in it, the light

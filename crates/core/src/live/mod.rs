@@ -12,7 +12,7 @@
 pub mod bounced;
 pub mod light_vectors;
 pub mod persist;
-pub mod png_band;
+pub(crate) mod png_band;
 pub mod session;
 
 pub use persist::{PersistError, Restored, StateFile};

@@ -21,13 +21,24 @@ const FORMAT_VERSION: u32 = 1;
 /// Largest state file read (a scene of 10⁵ named lights stays far below it).
 const MAX_STATE_BYTES: u64 = 64 << 20;
 
+/// Why the state file could not be read or written.
 #[derive(Debug, Error)]
 pub enum PersistError {
+    /// The file exists but cannot be used: unreadable, not a state file of this format and
+    /// version, or holding an invalid intensity.
     #[error("reading the saved state {path}: {reason}; start with --reset-state to discard it")]
-    Unreadable { path: PathBuf, reason: String },
+    Unreadable {
+        /// The state file.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// Serialising or writing the file atomically failed.
     #[error("saving the state to {path}")]
     Write {
+        /// The file (or its temporary file or directory) the write failed on.
         path: PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
 }
@@ -49,7 +60,10 @@ struct StateRecord {
 /// A state read back, and what of it could not be kept.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Restored {
+    /// The version saved with the state.
     pub version: u64,
+    /// The saved state mapped onto this bake's lights and objects; what the file does not
+    /// name is as authored.
     pub state: LightingState,
     /// The file was written for another bake (the scene or the options changed since).
     pub other_bake: bool,
@@ -90,15 +104,12 @@ impl StateFile {
         bake_dir.with_file_name(name)
     }
 
+    /// The state file at `path`, for `bake` (its `bake_identity` is written into the file).
     pub fn new(path: impl Into<PathBuf>, bake: &Bake) -> StateFile {
         StateFile {
             path: path.into(),
             bake: bake_identity(bake),
         }
-    }
-
-    pub fn path(&self) -> &Path {
-        &self.path
     }
 
     /// The state in the file, mapped onto `bake` by name; `None` if there is no file.

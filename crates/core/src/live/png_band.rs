@@ -65,8 +65,11 @@ pub struct Checked {
 /// (`NO_READ` for none). Empty `texels`: the bake has no bounced light.
 #[derive(Clone, Copy)]
 pub struct TileReads<'a> {
+    /// The tile's number.
     pub tile: u32,
+    /// The cells its texels read, ascending.
     pub cells: &'a [u32],
+    /// Per texel, up to 4 indices into `cells` (`NO_READ` where unused).
     pub texels: &'a [[u16; 4]],
 }
 
@@ -130,10 +133,6 @@ impl PngBands {
             table,
             tiles: served,
         }
-    }
-
-    pub fn tolerance(&self) -> u8 {
-        self.tolerance
     }
 
     /// Whether tile `tile`'s texels may have left their band now that the bounced light of

@@ -9,11 +9,14 @@ use crate::state::{Change, LightingState};
 /// One change addressed by the light's or object's glTF node name.
 #[derive(Clone, Debug, PartialEq)]
 pub struct NamedChange {
+    /// The light's or object's glTF node name.
     pub name: String,
+    /// What to change about it.
     pub change: Change,
 }
 
 impl NamedChange {
+    /// `change` addressed to the light or object named `name`.
     pub fn new(name: impl Into<String>, change: Change) -> NamedChange {
         NamedChange {
             name: name.into(),
@@ -25,13 +28,16 @@ impl NamedChange {
 /// A lighting state and the version that names it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct VersionedState {
+    /// The version: it names this state and no other, across restarts.
     pub version: u64,
+    /// The lighting state at that version.
     pub state: LightingState,
 }
 
 /// What one committed change did: broadcast to the change feed, one per version.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ChangeEvent {
+    /// The new version the change was committed as.
     pub version: u64,
     /// Tile numbers (`AtlasSpec::tile_at`) whose linear values changed, ascending.
     pub tiles: Vec<u32>,

@@ -53,16 +53,28 @@ use crate::compose;
 use crate::encode::{self, EncodeError, Exposure};
 use crate::state::{LightingState, StateError};
 
+/// Why a session could not start, apply a change or answer a read. A refused change changes
+/// nothing.
 #[derive(Debug, Error)]
 pub enum SessionError {
+    /// A change names no light or object of the bake, a static light, or an invalid value.
     #[error(transparent)]
     State(#[from] StateError),
+    /// A PNG exposure that is not finite and greater than 0: the value given.
     #[error("exposure {0} must be a finite number greater than 0")]
     BadExposure(f32),
+    /// Encoding a tile or the atlas failed.
     #[error("encoding {what}")]
-    Encode { what: String, source: EncodeError },
+    Encode {
+        /// What was being encoded (`tile 12 as PNG`).
+        what: String,
+        /// The encoder's error.
+        source: EncodeError,
+    },
+    /// The state file could not be read at the start, or the new state not saved.
     #[error(transparent)]
     Persist(#[from] PersistError),
+    /// The version is `u64::MAX`: no further state can be numbered.
     #[error("the state is at version {0}, the last a version can be: versions never go back, so no further state can be numbered (start a new state file: --state-file)")]
     VersionsExhausted(u64),
 }
@@ -74,7 +86,13 @@ pub enum Persistence {
     None,
     /// Resume from this file (or start from the authored state where there is none) and save
     /// every change to it; with `reset`, start from the authored state whatever it holds.
-    File { file: StateFile, reset: bool },
+    File {
+        /// The state file to resume from and save to.
+        file: StateFile,
+        /// Discard what the file holds and start from the authored state (numbered after
+        /// the saved version).
+        reset: bool,
+    },
 }
 
 /// Whole-atlas encodings kept at most this many formats at a time (PNG exposures vary).
@@ -111,6 +129,9 @@ impl Default for LiveOptions {
     }
 }
 
+/// One bake relit live: the current lighting state and its term weights, the bounced light
+/// and the PNG bands, and the versioned store of finished tiles. Changes go through `apply`
+/// (one writer at a time); reads take committed tiles and never composite.
 pub struct Session {
     bake: Arc<Bake>,
     options: LiveOptions,
@@ -322,6 +343,7 @@ impl Session {
         self.state_file.as_ref()
     }
 
+    /// The bake being relit.
     pub fn bake(&self) -> &Bake {
         &self.bake
     }
@@ -331,14 +353,17 @@ impl Session {
         self.mesh_pages.get_or_init(|| self.bake.mesh_pages())
     }
 
+    /// The bake's term↔tile index: per tile its terms, per object its tiles.
     pub fn index(&self) -> &TileIndex {
         &self.index
     }
 
+    /// The model terms are weighted by: exact, or the poster's.
     pub fn model(&self) -> Model {
         self.model
     }
 
+    /// The versioned store of committed tiles (linear RGBA and served PNG per tile).
     pub fn tiles(&self) -> &TileStore {
         &self.tiles
     }

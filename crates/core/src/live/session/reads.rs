@@ -7,16 +7,20 @@ use super::*;
 /// A whole-atlas encoding a client can ask for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum AtlasFormat {
+    /// EXR of the exact linear values.
     Exr {
+        /// f16 samples (clamped to the f16 range) instead of f32.
         half: bool,
     },
     /// PNG at an exposure, kept as its bit pattern so the format can be a map key.
     Png {
+        /// `f32::to_bits` of the exposure multiplier.
         exposure_bits: u32,
     },
 }
 
 impl AtlasFormat {
+    /// PNG at `exposure` (not checked here: `Session::atlas` refuses an invalid one).
     pub fn png(exposure: f32) -> AtlasFormat {
         AtlasFormat::Png {
             exposure_bits: exposure.to_bits(),
@@ -35,13 +39,16 @@ pub struct Encoded {
     /// The version at which this content last changed (a tile's own version; for the whole
     /// atlas, the newest tile version in the snapshot). Used as the ETag.
     pub content_version: u64,
+    /// The encoded file (PNG or EXR).
     pub bytes: Bytes,
 }
 
 /// The tiles whose served PNG changed after `since`, all at `version` (`Session::png_bundle`).
 #[derive(Clone, Debug)]
 pub struct PngBundle {
+    /// The store version every tile (or the whole atlas) was read at.
     pub version: u64,
+    /// The version the client holds, as asked.
     pub since: u64,
     /// The whole atlas's served PNG, when it is smaller than the tiles (`tiles` is then empty).
     pub whole: Option<Bytes>,
