@@ -77,7 +77,7 @@ pub enum BounceMethod {
 }
 
 impl BounceMethod {
-    /// The method's name as the HTTP API and the benches report it: `propagated`,
+    /// The name the HTTP API reports the method by (`bounce_method`): `propagated`,
     /// `new_vector` or `summed`.
     pub fn name(self) -> &'static str {
         match self {
