@@ -37,10 +37,13 @@ impl ChartPlacement {
 /// A packing of all charts of a set of meshes into one square atlas.
 #[derive(Clone, Debug)]
 pub struct AtlasLayout {
+    /// The atlas's side, in texels.
     pub atlas_size: u32,
+    /// The least gap, in texels, between two charts and between a chart and the border.
     pub gap_texels: u32,
     /// Texels per world unit along the charts.
     pub texels_per_unit: f64,
+    /// Every placed chart, by mesh and then chart (meshes without TEXCOORD_1 have none).
     pub placements: Vec<ChartPlacement>,
 }
 

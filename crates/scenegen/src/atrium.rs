@@ -22,8 +22,9 @@ use serde_json::json;
 pub struct AtriumSize {
     /// Arches per colonnade (columns per colonnade: one more).
     pub bays: u32,
-    /// Quads around a column, and up it.
+    /// Quads around a column.
     pub column_sides: u32,
+    /// Quads up a column.
     pub column_rings: u32,
     /// Steps along an arch's half circle.
     pub arch_segments: u32,

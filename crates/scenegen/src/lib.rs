@@ -9,6 +9,8 @@
 //! lux), emissive meshes as area lights (cd/m²), TEXCOORD_1 as the light-map UV, and marks in
 //! node `extras` (`relight_toggleable`, `relight_static`).
 
+#![deny(missing_docs)]
+
 mod atlas_layout;
 mod atrium;
 mod builder;

@@ -11,7 +11,8 @@ use glam::Vec3;
 pub struct Scatter(u64);
 
 impl Scatter {
-    pub fn new(seed: u64) -> Self {
+    /// The generator started from `seed`: one seed, one sequence.
+    pub(crate) fn new(seed: u64) -> Self {
         Scatter(seed)
     }
 

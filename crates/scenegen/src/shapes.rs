@@ -16,21 +16,26 @@ pub const CHART_MARGIN: f32 = 1.0 / 32.0;
 /// An axis-aligned rectangle in UV space.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct UvRect {
+    /// The corner with the smallest (u, v).
     pub min: [f32; 2],
+    /// The corner with the largest (u, v).
     pub max: [f32; 2],
 }
 
 impl UvRect {
+    /// The whole [0,1]² square.
     pub const UNIT: UvRect = UvRect {
         min: [0.0, 0.0],
         max: [1.0, 1.0],
     };
 
-    pub fn width(&self) -> f32 {
+    /// Extent along u.
+    pub(crate) fn width(&self) -> f32 {
         self.max[0] - self.min[0]
     }
 
-    pub fn height(&self) -> f32 {
+    /// Extent along v.
+    pub(crate) fn height(&self) -> f32 {
         self.max[1] - self.min[1]
     }
 
@@ -63,7 +68,9 @@ impl UvRect {
 /// this chart) whose TEXCOORD_1 lies in `rect`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct UvChart {
+    /// The chart's vertices, as indices into the mesh's vertex arrays.
     pub vertices: Range<u32>,
+    /// A rectangle holding the chart's TEXCOORD_1.
     pub rect: UvRect,
 }
 
@@ -73,19 +80,27 @@ pub struct UvChart {
 /// TEXCOORD_1. `charts` may be left empty too, which means "the whole mesh is one chart".
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct MeshData {
+    /// Vertex positions in the mesh's own frame (metres).
     pub positions: Vec<[f32; 3]>,
+    /// Unit normals, one per vertex.
     pub normals: Vec<[f32; 3]>,
+    /// TEXCOORD_0 (the material UV), one per vertex.
     pub uv0: Vec<[f32; 2]>,
+    /// TEXCOORD_1 (the light-map UV), one per vertex, or empty.
     pub uv1: Vec<[f32; 2]>,
+    /// Triangle list: three indices into the vertex arrays per triangle.
     pub indices: Vec<u32>,
+    /// The light-map charts, each a run of vertices (empty: the whole mesh is one chart).
     pub charts: Vec<UvChart>,
 }
 
 impl MeshData {
+    /// Number of vertices (`positions.len()`).
     pub fn vertex_count(&self) -> usize {
         self.positions.len()
     }
 
+    /// Number of triangles (`indices.len() / 3`).
     pub fn triangle_count(&self) -> usize {
         self.indices.len() / 3
     }

@@ -7,8 +7,11 @@ use glam::{Mat4, Quat, Vec3};
 /// A glTF node transform: `T · R · S`, rotation as a unit quaternion `[x, y, z, w]`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Transform {
+    /// Translation T, in the parent's frame (metres).
     pub translation: [f32; 3],
+    /// Rotation R, a unit quaternion `[x, y, z, w]`.
     pub rotation: [f32; 4],
+    /// Scale S, per axis.
     pub scale: [f32; 3],
 }
 
@@ -19,6 +22,7 @@ impl Default for Transform {
 }
 
 impl Transform {
+    /// No translation, no rotation, unit scale.
     pub const IDENTITY: Transform = Transform {
         translation: [0.0; 3],
         rotation: [0.0, 0.0, 0.0, 1.0],

@@ -25,10 +25,13 @@ pub struct PointLight {
 /// A spot light (KHR_lights_punctual `spot`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SpotLight {
+    /// Linear RGB in [0,1].
     pub color: [f32; 3],
     /// Luminous intensity on the axis, in candela.
     pub intensity_cd: f32,
+    /// Distance beyond which the light may be cut off; `None` is unlimited.
     pub range: Option<f32>,
+    /// Position in the parent's frame (the world, unless made a child).
     pub position: [f32; 3],
     /// Where the cone points, in the parent's frame; need not be normalized.
     pub direction: [f32; 3],
@@ -41,6 +44,7 @@ pub struct SpotLight {
 /// A directional light (KHR_lights_punctual `directional`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DirectionalLight {
+    /// Linear RGB in [0,1].
     pub color: [f32; 3],
     /// Illuminance in lux on a surface facing the light.
     pub illuminance_lux: f32,

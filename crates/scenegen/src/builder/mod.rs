@@ -31,10 +31,13 @@ pub const KHR_LIGHTS_PUNCTUAL: &str = "KHR_lights_punctual";
 /// The glTF extension that lets emissive colour exceed 1.
 pub const KHR_MATERIALS_EMISSIVE_STRENGTH: &str = "KHR_materials_emissive_strength";
 
+/// A material added to a `SceneBuilder` (`material`, `emissive_material`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct MaterialId(usize);
+/// A mesh added to a `SceneBuilder` (`mesh`, `mesh_of_materials`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct MeshId(usize);
+/// A node added to a `SceneBuilder` (`node`, or a light's own node).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct NodeId(usize);
 
@@ -72,6 +75,7 @@ pub struct SceneBuilder {
 }
 
 impl SceneBuilder {
+    /// An empty scene: no materials, meshes, nodes or lights.
     pub fn new() -> Self {
         Self::default()
     }
