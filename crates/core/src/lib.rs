@@ -11,6 +11,8 @@
 //! docs/architecture.md describes the model, the data flow, the crates, the module map and
 //! the invariants.
 
+#![deny(missing_docs)]
+
 pub mod bake;
 pub mod cache;
 pub mod compose;
