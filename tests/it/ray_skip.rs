@@ -10,7 +10,7 @@ use obvhs::ray::Ray;
 use relight_core::bake::direct_lighting::TexelSample;
 use relight_core::bake::object_bounds::{Bounds, NearBoxes};
 use relight_core::bake::ray_tracer::{ShadowRay, Tracer};
-use relight_core::bake::tracer::SceneTracer;
+use relight_core::bake::tracer::{NearTriangles, SceneTracer};
 use relight_core::bake::{DirectLighting, TexelMap};
 use relight_scenegen::{quad_facing, toggleable_extras, SceneBuilder, Transform};
 
@@ -31,6 +31,10 @@ struct Checked {
     crossings: usize,
     groups: usize,
     skipped_groups: usize,
+    /// Groups whose segments test no static triangle and walk no static BVH.
+    static_free_groups: usize,
+    /// Groups whose segments walk the static BVH.
+    static_walk_groups: usize,
 }
 
 fn check_scene(path: &str, atlas_size: u32) -> Checked {
@@ -45,8 +49,11 @@ fn check_scene(path: &str, atlas_size: u32) -> Checked {
         crossings: 0,
         groups: 0,
         skipped_groups: 0,
+        static_free_groups: 0,
+        static_walk_groups: 0,
     };
     let mut near = NearBoxes::default();
+    let mut near_static = NearTriangles::default();
     for texel in 0..scene.atlas.texel_count() {
         samples.clear();
         lighting.for_each_sample(texel, |s| samples.push(*s));
@@ -86,6 +93,9 @@ fn check_scene(path: &str, atlas_size: u32) -> Checked {
             tracer.toggleables_near(&region, &mut near);
             checked.groups += 1;
             checked.skipped_groups += near.is_empty() as usize;
+            tracer.static_near(&region, &mut near_static);
+            checked.static_free_groups += near_static.is_empty() as usize;
+            checked.static_walk_groups += near_static.walks() as usize;
         }
     }
     checked
@@ -110,6 +120,23 @@ fn batched_shadow_queries_answer_as_the_two_walks_on_cornell_and_gallery() {
             checked.skipped_groups,
             checked.groups
         );
+        // Cornell (14 static triangles): a texel's segments to a light meet few of them, and
+        // the planes they start and end on are dropped, so most groups test none at all.
+        // Gallery's sun segments cross the whole room: some groups must still walk.
+        println!(
+            "{path}: {} groups, {} free of static tests, {} walk",
+            checked.groups, checked.static_free_groups, checked.static_walk_groups
+        );
+        if path.contains("cornell") {
+            assert!(
+                checked.static_free_groups * 2 > checked.groups,
+                "{path}: {} of {} groups free of static tests",
+                checked.static_free_groups,
+                checked.groups
+            );
+        } else {
+            assert!(checked.static_walk_groups > 0, "{path}: some groups walk");
+        }
     }
 }
 
@@ -177,4 +204,91 @@ fn rays_that_graze_or_end_on_a_flat_panel_are_never_wrongly_skipped() {
         "{crossing} of {rays} rays cross the panel"
     );
     assert!(crossing < rays, "some rays miss the panel");
+}
+
+/// A static floor at y = 990 and a static 1 × 1 m panel at y = 1000 (where coordinates round
+/// coarsely, 6e-5 m an ulp), nothing toggleable.
+fn static_panel_scene() -> (tempfile::TempDir, SceneTracer) {
+    let mut builder = SceneBuilder::new();
+    let white = builder.material("white", [0.5, 0.5, 0.5, 1.0]);
+    let floor = builder.mesh("floor", &quad_facing(4.0, 4.0, [0.0, 1.0, 0.0]), white);
+    builder.node("floor", floor, Transform::at([0.0, 990.0, 0.0]), None);
+    let panel = builder.mesh("panel", &quad_facing(1.0, 1.0, [0.0, -1.0, 0.0]), white);
+    builder.node("panel", panel, Transform::at([0.0, 1000.0, 0.0]), None);
+    let dir = support::temp_dir();
+    let path = dir.path().join("static_panel.gltf");
+    builder.write_gltf(&path).expect("write scene");
+    let scene = support::load(&path, 64, 16);
+    assert!(scene.objects.is_empty());
+    (dir, SceneTracer::new(&scene))
+}
+
+/// The static answer of a batch through the bake's interface: for each ray, blocked or not.
+fn batch_blocked(tracer: &SceneTracer, rays: &[Ray]) -> Vec<bool> {
+    let batch: Vec<ShadowRay> = rays
+        .iter()
+        .map(|&ray| ShadowRay { ray, group: 0 })
+        .collect();
+    let mut blocked = vec![true; rays.len()];
+    Tracer::shadow_batch(tracer, &batch, &mut |i, _| blocked[i] = false);
+    blocked
+}
+
+#[test]
+fn segments_tested_against_their_near_triangles_answer_as_the_static_walk() {
+    let (_dir, tracer) = static_panel_scene();
+    let ray_to = |from: Vec3A, end: Vec3A| {
+        let span = end - from;
+        Ray::new(from, span / span.length(), 0.0, span.length())
+    };
+    let edge = [-0.5f32, -0.5 + 1e-6, 0.5 - 1e-6, 0.5, 0.5 + 1e-6];
+    let mut rays = Vec::new();
+    // Through, onto and just around the panel's edges from below; ending on its plane, just
+    // below it and just above it.
+    for &x in &edge {
+        for &z in &edge {
+            for k in 0..8 {
+                let angle = k as f32 * 0.79;
+                let from = Vec3A::new(3.0 * angle.cos(), 995.0 - k as f32 * 0.6, 3.0 * angle.sin());
+                for dy in [0.0, -1e-4, 1e-4, 2.0] {
+                    rays.push(ray_to(from, Vec3A::new(x, 1000.0 + dy, z)));
+                }
+            }
+            // In the panel's plane, and grazing it from just below.
+            rays.push(ray_to(
+                Vec3A::new(x - 2.0, 1000.0, z),
+                Vec3A::new(x + 2.0, 1000.0, z),
+            ));
+            rays.push(ray_to(
+                Vec3A::new(x - 2.0, 999.999, z),
+                Vec3A::new(x + 2.0, 1000.0, z),
+            ));
+        }
+    }
+    // Leaving the floor at grazing angles from heights around the plane test's margin
+    // (16 ulps of 1000 m ≈ 1.9 mm) and the rays' own lift (32 ulps ≈ 3.8 mm), and from on it.
+    for height in [0.0f32, 1e-4, 1e-3, 1.9e-3, 2.5e-3, 3.8e-3, 1e-2] {
+        for slope in [1e-5f32, 1e-3, 0.1, 1.0] {
+            let from = Vec3A::new(-1.7, 990.0 + height, 0.3);
+            rays.push(ray_to(from, from + Vec3A::new(3.0, 3.0 * slope, 0.1)));
+            rays.push(ray_to(from, from + Vec3A::new(3.0, -3.0 * slope, 0.1)));
+        }
+    }
+    let expected: Vec<bool> = rays.iter().map(|&ray| tracer.static_blocked(ray)).collect();
+    // One ray a batch (its region is its own box, planes dropped where it lies beside them)
+    // and all rays in one batch (one region over all of them): both as the walk answers.
+    for (i, &ray) in rays.iter().enumerate() {
+        assert_eq!(
+            batch_blocked(&tracer, &[ray]),
+            [expected[i]],
+            "ray {i}: {ray:?}"
+        );
+    }
+    assert_eq!(batch_blocked(&tracer, &rays), expected);
+    let blocked = expected.iter().filter(|&&b| b).count();
+    assert!(
+        blocked > 10 && blocked < rays.len() - 10,
+        "{blocked} of {} blocked",
+        rays.len()
+    );
 }

@@ -399,48 +399,60 @@ impl SampledLight {
                 triangles,
                 cumulative_area,
                 ..
-            } => {
-                let u = u.as_dvec2();
-                // Pick a triangle (probability `chosen`), reusing u.x within its slice. The
-                // view is borrowed where `prepare` made it (no copy per sample).
-                let computed_view;
-                let (index, ux, chosen, view) = match prepared.choice {
-                    TriangleChoice::Dark => return None,
-                    TriangleChoice::BySolidAngle => {
-                        let (index, ux, chosen) = pick(&prepared.cumulative, u.x)?;
-                        (index, ux, chosen, prepared.views[index].as_ref()?)
-                    }
-                    TriangleChoice::ByProxy => {
-                        let (index, ux, chosen) = pick(&prepared.cumulative, u.x)?;
-                        computed_view = view_triangle(&triangles[index], point)?.0;
-                        (index, ux, chosen, &computed_view)
-                    }
-                    TriangleChoice::PerSample => {
-                        // Probability: the triangle's slice of area × power.
-                        let (index, ux, chosen) = pick_by_area(cumulative_area, u.x)?;
-                        computed_view = view_triangle(&triangles[index], point)?.0;
-                        (index, ux, chosen, &computed_view)
-                    }
-                };
-                // A textured triangle cut into pieces: one picked by its power, then sampled.
-                let whole = &triangles[index];
-                let piece_view;
-                let (emitter, ux, chosen, view) = if whole.is_cut() {
-                    let (piece, ux, probability) = whole.pick_piece(ux)?;
-                    piece_view = view_triangle(piece, point)?.0;
-                    (piece, ux, chosen * probability, &piece_view)
-                } else {
-                    (whole, ux, chosen, view)
-                };
-                let u = DVec2::new(ux, u.y);
-                match view {
-                    TriangleView::Spherical(spherical, weights) => {
-                        sample_solid_angle(emitter, point, spherical, *weights, u, chosen)
-                    }
-                    TriangleView::ByArea => sample_area(emitter, point, u, chosen, min_distance),
-                }
-            }
+            } => sample_emitter(triangles, cumulative_area, prepared, u, min_distance),
         }
+    }
+}
+
+/// One sample of an emitter at a prepared point: a triangle picked (probability `chosen`,
+/// u.x reused within its slice), a piece of it if it is cut, then a direction in it by solid
+/// angle or a point on it by area.
+fn sample_emitter(
+    triangles: &[EmitterTriangle],
+    cumulative_area: &[f32],
+    prepared: &PreparedPoint,
+    u: Vec2,
+    min_distance: f32,
+) -> Option<LightSample> {
+    let point = &prepared.point;
+    let u = u.as_dvec2();
+    // Pick a triangle (probability `chosen`), reusing u.x within its slice. The
+    // view is borrowed where `prepare` made it (no copy per sample).
+    let computed_view;
+    let (index, ux, chosen, view) = match prepared.choice {
+        TriangleChoice::Dark => return None,
+        TriangleChoice::BySolidAngle => {
+            let (index, ux, chosen) = pick(&prepared.cumulative, u.x)?;
+            (index, ux, chosen, prepared.views[index].as_ref()?)
+        }
+        TriangleChoice::ByProxy => {
+            let (index, ux, chosen) = pick(&prepared.cumulative, u.x)?;
+            computed_view = view_triangle(&triangles[index], point)?.0;
+            (index, ux, chosen, &computed_view)
+        }
+        TriangleChoice::PerSample => {
+            // Probability: the triangle's slice of area × power.
+            let (index, ux, chosen) = pick_by_area(cumulative_area, u.x)?;
+            computed_view = view_triangle(&triangles[index], point)?.0;
+            (index, ux, chosen, &computed_view)
+        }
+    };
+    // A textured triangle cut into pieces: one picked by its power, then sampled.
+    let whole = &triangles[index];
+    let piece_view;
+    let (emitter, ux, chosen, view) = if whole.is_cut() {
+        let (piece, ux, probability) = whole.pick_piece(ux)?;
+        piece_view = view_triangle(piece, point)?.0;
+        (piece, ux, chosen * probability, &piece_view)
+    } else {
+        (whole, ux, chosen, view)
+    };
+    let u = DVec2::new(ux, u.y);
+    match view {
+        TriangleView::Spherical(spherical, weights) => {
+            sample_solid_angle(emitter, point, spherical, *weights, u, chosen)
+        }
+        TriangleView::ByArea => sample_area(emitter, point, u, chosen, min_distance),
     }
 }
 

@@ -45,14 +45,22 @@ pub fn stratified_offset(k: u32, n: u32, jitter: Vec2) -> Vec2 {
     )
 }
 
+/// x − ⌊x⌋ for 0 ≤ x < 2⁵³, equal to `x.fract()` bit for bit: truncating through an integer
+/// is one instruction where `f64::trunc` on baseline x86-64 (no SSE4.1) is a libm call, once
+/// per light sample.
+#[inline]
+fn fract_of_non_negative(x: f64) -> f64 {
+    x - (x as u64) as f64
+}
+
 /// R2 sequence point `i` rotated by `rotation` (Roberts 2018): x_i = frac(r + i·(1/φ₂, 1/φ₂²)),
 /// φ₂ the plastic number. Well spread for any sample count, unlike a square grid.
 #[inline]
 pub fn r2(i: u32, rotation: Vec2) -> Vec2 {
     const A1: f64 = 0.754_877_666_246_692_8; // 1/φ₂
     const A2: f64 = 0.569_840_290_998_053_3; // 1/φ₂²
-    let x = (rotation.x as f64 + A1 * i as f64).fract();
-    let y = (rotation.y as f64 + A2 * i as f64).fract();
+    let x = fract_of_non_negative(rotation.x as f64 + A1 * i as f64);
+    let y = fract_of_non_negative(rotation.y as f64 + A2 * i as f64);
     // Keep strictly below 1 after the f32 cast.
     Vec2::new((x as f32).min(0.999_999_94), (y as f32).min(0.999_999_94))
 }
@@ -78,6 +86,26 @@ mod tests {
             cells[(p.x * 4.0) as usize + 4 * (p.y * 4.0) as usize] += 1;
         }
         assert!(cells.iter().all(|&c| (7..=13).contains(&c)), "{cells:?}");
+    }
+
+    #[test]
+    fn the_integer_fract_is_fract() {
+        for x in [
+            0.0,
+            0.25,
+            0.999_999_9,
+            1.0,
+            1.5,
+            7.75,
+            4_294_967_295.5,
+            1e15 + 0.5,
+        ] {
+            assert_eq!(
+                fract_of_non_negative(x).to_bits(),
+                x.fract().to_bits(),
+                "{x}"
+            );
+        }
     }
 
     #[test]

@@ -59,6 +59,24 @@ pub struct NearTriangles {
     walk: bool,
 }
 
+impl NearTriangles {
+    /// Whether segments in the region walk the static BVH (too many triangles near it).
+    pub fn walks(&self) -> bool {
+        self.walk
+    }
+
+    /// How many static triangles each segment in the region is tested against when it does
+    /// not walk (0: static geometry cannot block any of them).
+    pub fn len(&self) -> usize {
+        self.ids.len()
+    }
+
+    /// Whether no static triangle is near (and the BVH is not walked either).
+    pub fn is_empty(&self) -> bool {
+        self.ids.is_empty() && !self.walk
+    }
+}
+
 /// A BVH with its triangles stored in BVH order, so a callback id indexes them directly.
 struct TriangleBvh {
     bvh: CwBvh,
@@ -198,6 +216,9 @@ impl TriangleBvh {
         if near.walk {
             return self.blocked(ray);
         }
+        if near.ids.is_empty() {
+            return false;
+        }
         let ray = padded(ray);
         near.ids
             .iter()
@@ -326,13 +347,14 @@ const NODE_T_PAD: f32 = 2e-4;
 
 /// The ray with origin o − pad·d, tmin + pad, tmax + pad: the same segment, parametrised so
 /// that its first pad of t lies before its start.
+/// The direction is unchanged, so is its reciprocal (`Ray::new` would divide again).
 fn padded(ray: Ray) -> Ray {
-    Ray::new(
-        ray.origin - ray.direction * NODE_T_PAD,
-        ray.direction,
-        ray.tmin + NODE_T_PAD,
-        ray.tmax + NODE_T_PAD,
-    )
+    Ray {
+        origin: ray.origin - ray.direction * NODE_T_PAD,
+        tmin: ray.tmin + NODE_T_PAD,
+        tmax: ray.tmax + NODE_T_PAD,
+        ..ray
+    }
 }
 
 /// Scene triangle `index`'s alpha test, if it has one.
