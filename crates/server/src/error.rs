@@ -108,15 +108,20 @@ impl From<SessionError> for ApiError {
             SessionError::Persist(_) => StatusCode::SERVICE_UNAVAILABLE,
             SessionError::VersionsExhausted(_) => StatusCode::SERVICE_UNAVAILABLE,
         };
-        // The message and every cause under it, as `anyhow`'s `{:#}` would print them.
-        let mut message = error.to_string();
-        let mut cause = std::error::Error::source(&error);
-        while let Some(inner) = cause {
-            message = format!("{message}: {inner}");
-            cause = inner.source();
-        }
-        ApiError::new(status, message)
+        ApiError::new(status, chain(&error))
     }
+}
+
+/// `error`'s message and every cause under it, joined by ": ", as `anyhow`'s `{:#}` prints
+/// them.
+pub(crate) fn chain(error: &dyn std::error::Error) -> String {
+    let mut message = error.to_string();
+    let mut cause = error.source();
+    while let Some(inner) = cause {
+        message = format!("{message}: {inner}");
+        cause = inner.source();
+    }
+    message
 }
 
 /// The body could not be read: over the size limit (413) or a broken connection.

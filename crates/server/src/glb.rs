@@ -7,15 +7,103 @@
 //! keys sorted, floats as the shortest decimal that reads back as the same f32, 4-byte
 //! aligned views), so the page gets the file it always got.
 
-use anyhow::{ensure, Context, Result};
 use serde_json::{json, Map, Value};
 use std::collections::HashSet;
+use thiserror::Error;
 
 use relight_core::scene::glb::{BufferViews, ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER};
 
 const FLOAT: u32 = 5126;
 const UNSIGNED_INT: u32 = 5125;
 const KHR_MATERIALS_EMISSIVE_STRENGTH: &str = "KHR_materials_emissive_strength";
+
+/// Why `glb_bytes` refused the nodes it was given.
+#[derive(Debug, Error)]
+pub enum GlbError {
+    /// A node's name is empty.
+    #[error("a node has an empty name")]
+    EmptyNodeName,
+    /// Two nodes have the same name.
+    #[error("node name {name:?} is used more than once")]
+    RepeatedNodeName {
+        /// The repeated name.
+        name: String,
+    },
+    /// A component of a material's base colour is outside [0, 1] (or not a number).
+    #[error("material {material:?}: base colour must lie in [0,1]")]
+    BaseColour {
+        /// The material's name, which is its node's.
+        material: String,
+    },
+    /// A component of a material's emissive factor is outside [0, 1] (or not a number).
+    #[error(
+        "material {material:?}: emissive factor must lie in [0,1] (use the strength for more)"
+    )]
+    EmissiveFactor {
+        /// The material's name, which is its node's.
+        material: String,
+    },
+    /// A material's emissive strength is negative, infinite or not a number.
+    #[error("material {material:?}: emissive strength must be finite and non-negative")]
+    EmissiveStrength {
+        /// The material's name, which is its node's.
+        material: String,
+    },
+    /// A node's vertex data cannot be written.
+    #[error("mesh {mesh:?}")]
+    Mesh {
+        /// The mesh's name, which is its node's.
+        mesh: String,
+        /// What is wrong with its vertex data.
+        #[source]
+        error: GlbMeshError,
+    },
+    /// The file's JSON could not be written out.
+    #[error(transparent)]
+    Json(#[from] serde_json::Error),
+    /// The file would not fit the GLB container's 32-bit lengths.
+    #[error("the scene is larger than a GLB can hold")]
+    TooLarge,
+}
+
+/// What is wrong with a mesh's vertex data (`GlbError::Mesh` names the mesh).
+#[derive(Debug, Error)]
+pub enum GlbMeshError {
+    /// The mesh has no vertices.
+    #[error("has no vertices")]
+    NoVertices,
+    /// A vertex attribute has another count than the positions.
+    #[error("has {count} {attribute} for {vertices} vertices")]
+    AttributeCount {
+        /// How many values the attribute has.
+        count: usize,
+        /// The attribute: `normals`, `TEXCOORD_0` or `TEXCOORD_1`.
+        attribute: &'static str,
+        /// How many positions the mesh has.
+        vertices: usize,
+    },
+    /// More vertices than 32-bit indices can name.
+    #[error("has too many vertices")]
+    TooManyVertices,
+    /// No indices, or a count that is not a whole number of triangles.
+    #[error("has {count} indices, not a positive multiple of 3")]
+    IndexCount {
+        /// How many indices the mesh has.
+        count: usize,
+    },
+    /// An index names a vertex the mesh does not have.
+    #[error("has an index out of range")]
+    IndexOutOfRange,
+    /// A position or UV is infinite or not a number.
+    #[error("has a non-finite vertex attribute")]
+    NonFinite,
+    /// A normal is not of unit length.
+    #[error("has a normal of length {length}")]
+    NormalLength {
+        /// The normal's length.
+        length: f32,
+    },
+}
 
 /// One mesh's vertex data, world space.
 #[derive(Clone, Debug, Default)]
@@ -47,7 +135,7 @@ pub struct GlbNode {
 
 /// `nodes` as one binary glTF file. Fails, naming the cause, on an empty or repeated node
 /// name or unusable vertex data.
-pub fn glb_bytes(nodes: &[GlbNode]) -> Result<Vec<u8>> {
+pub fn glb_bytes(nodes: &[GlbNode]) -> Result<Vec<u8>, GlbError> {
     validate(nodes)?;
     let mut buffer = Buffer::default();
     let mut accessors = Vec::new();
@@ -95,71 +183,88 @@ pub fn glb_bytes(nodes: &[GlbNode]) -> Result<Vec<u8>> {
     container(&text, &buffer.0.bytes)
 }
 
-fn validate(nodes: &[GlbNode]) -> Result<()> {
+fn validate(nodes: &[GlbNode]) -> Result<(), GlbError> {
     let mut names = HashSet::new();
     for node in nodes {
-        ensure!(!node.name.is_empty(), "a node has an empty name");
-        ensure!(
-            names.insert(node.name.as_str()),
-            "node name {:?} is used more than once",
-            node.name
-        );
+        if node.name.is_empty() {
+            return Err(GlbError::EmptyNodeName);
+        }
+        if !names.insert(node.name.as_str()) {
+            return Err(GlbError::RepeatedNodeName {
+                name: node.name.clone(),
+            });
+        }
     }
     for node in nodes {
         let m = &node.material;
-        let name = &node.name;
-        ensure!(
-            m.base_color.iter().all(|c| (0.0..=1.0).contains(c)),
-            "material {name:?}: base colour must lie in [0,1]"
-        );
-        ensure!(
-            m.emissive_factor.iter().all(|c| (0.0..=1.0).contains(c)),
-            "material {name:?}: emissive factor must lie in [0,1] (use the strength for more)"
-        );
-        ensure!(
-            m.emissive_strength.is_finite() && m.emissive_strength >= 0.0,
-            "material {name:?}: emissive strength must be finite and non-negative"
-        );
+        let material = || node.name.clone();
+        if !m.base_color.iter().all(|c| (0.0..=1.0).contains(c)) {
+            return Err(GlbError::BaseColour {
+                material: material(),
+            });
+        }
+        if !m.emissive_factor.iter().all(|c| (0.0..=1.0).contains(c)) {
+            return Err(GlbError::EmissiveFactor {
+                material: material(),
+            });
+        }
+        if !(m.emissive_strength.is_finite() && m.emissive_strength >= 0.0) {
+            return Err(GlbError::EmissiveStrength {
+                material: material(),
+            });
+        }
     }
     for node in nodes {
-        validate_mesh(&node.mesh).with_context(|| format!("mesh {:?}", node.name))?;
+        validate_mesh(&node.mesh).map_err(|error| GlbError::Mesh {
+            mesh: node.name.clone(),
+            error,
+        })?;
     }
     Ok(())
 }
 
-fn validate_mesh(data: &GlbMesh) -> Result<()> {
+fn validate_mesh(data: &GlbMesh) -> Result<(), GlbMeshError> {
     let n = data.positions.len();
-    ensure!(n > 0, "has no vertices");
-    for (what, count) in [
+    if n == 0 {
+        return Err(GlbMeshError::NoVertices);
+    }
+    for (attribute, count) in [
         ("normals", data.normals.len()),
         ("TEXCOORD_0", data.uv0.len()),
         ("TEXCOORD_1", data.uv1.len()),
     ] {
-        ensure!(count == n, "has {count} {what} for {n} vertices");
+        if count != n {
+            return Err(GlbMeshError::AttributeCount {
+                count,
+                attribute,
+                vertices: n,
+            });
+        }
     }
-    ensure!(n <= u32::MAX as usize, "has too many vertices");
-    ensure!(
-        !data.indices.is_empty() && data.indices.len().is_multiple_of(3),
-        "has {} indices, not a positive multiple of 3",
-        data.indices.len()
-    );
-    ensure!(
-        data.indices.iter().all(|&i| (i as usize) < n),
-        "has an index out of range"
-    );
+    if n > u32::MAX as usize {
+        return Err(GlbMeshError::TooManyVertices);
+    }
+    if data.indices.is_empty() || !data.indices.len().is_multiple_of(3) {
+        return Err(GlbMeshError::IndexCount {
+            count: data.indices.len(),
+        });
+    }
+    if !data.indices.iter().all(|&i| (i as usize) < n) {
+        return Err(GlbMeshError::IndexOutOfRange);
+    }
     let finite = |values: &[f32]| values.iter().all(|v| v.is_finite());
-    ensure!(
-        data.positions.iter().all(|p| finite(p))
-            && data.uv0.iter().all(|p| finite(p))
-            && data.uv1.iter().all(|p| finite(p)),
-        "has a non-finite vertex attribute"
-    );
+    if !(data.positions.iter().all(|p| finite(p))
+        && data.uv0.iter().all(|p| finite(p))
+        && data.uv1.iter().all(|p| finite(p)))
+    {
+        return Err(GlbMeshError::NonFinite);
+    }
     for normal in &data.normals {
         let length = normal.iter().map(|v| v * v).sum::<f32>().sqrt();
-        ensure!(
-            (length - 1.0).abs() < 1e-3,
-            "has a normal of length {length}"
-        );
+        let unit = (length - 1.0).abs() < 1e-3; // false for a NaN length too
+        if !unit {
+            return Err(GlbMeshError::NormalLength { length });
+        }
     }
     Ok(())
 }
@@ -278,7 +383,59 @@ impl Buffer {
 }
 
 /// The GLB container (`scene::glb`).
-fn container(json: &str, bin: &[u8]) -> Result<Vec<u8>> {
-    relight_core::scene::glb::container(json, bin)
-        .context("the scene is larger than a GLB can hold")
+fn container(json: &str, bin: &[u8]) -> Result<Vec<u8>, GlbError> {
+    relight_core::scene::glb::container(json, bin).ok_or(GlbError::TooLarge)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn triangle(name: &str) -> GlbNode {
+        GlbNode {
+            name: name.into(),
+            mesh: GlbMesh {
+                positions: vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+                normals: vec![[0.0, 0.0, 1.0]; 3],
+                uv0: vec![[0.0; 2]; 3],
+                uv1: vec![[0.0; 2]; 3],
+                indices: vec![0, 1, 2],
+            },
+            material: GlbMaterial {
+                base_color: [1.0; 4],
+                emissive_factor: [0.0; 3],
+                emissive_strength: 1.0,
+                double_sided: false,
+            },
+            extras: json!({}),
+        }
+    }
+
+    #[test]
+    fn refusals_name_the_node_and_the_cause() {
+        assert!(glb_bytes(&[triangle("a"), triangle("b")]).is_ok());
+        let error = glb_bytes(&[triangle("a"), triangle("a")]).expect_err("repeated");
+        assert_eq!(error.to_string(), "node name \"a\" is used more than once");
+        let mut bright = triangle("lamp");
+        bright.material.emissive_strength = f32::NAN;
+        let error = glb_bytes(&[bright]).expect_err("NaN strength");
+        assert_eq!(
+            error.to_string(),
+            "material \"lamp\": emissive strength must be finite and non-negative"
+        );
+        let mut bent = triangle("bent");
+        bent.mesh.normals[1] = [f32::NAN; 3];
+        let error = glb_bytes(&[bent]).expect_err("NaN normal");
+        assert_eq!(
+            crate::error::chain(&error),
+            "mesh \"bent\": has a normal of length NaN"
+        );
+        let mut short = triangle("short");
+        short.mesh.uv1.pop();
+        let error = glb_bytes(&[short]).expect_err("short UVs");
+        assert_eq!(
+            crate::error::chain(&error),
+            "mesh \"short\": has 2 TEXCOORD_1 for 3 vertices"
+        );
+    }
 }

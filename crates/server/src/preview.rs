@@ -15,10 +15,9 @@
 //! shows the flat atlas.
 
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use anyhow::{ensure, Context, Result};
 use axum::extract::rejection::PathRejection;
 use axum::extract::{Path as UrlPath, State};
 use axum::http::{header, HeaderValue};
@@ -26,12 +25,13 @@ use axum::response::{IntoResponse, Response};
 use bytes::Bytes;
 use glam::Vec3;
 use serde_json::json;
+use thiserror::Error;
 
-use super::error::ApiError;
-use super::glb::{glb_bytes, GlbMaterial, GlbMesh, GlbNode};
+use super::error::{chain, ApiError};
+use super::glb::{glb_bytes, GlbError, GlbMaterial, GlbMesh, GlbNode};
 use super::AppState;
-use relight_core::scene::{load_scene, LightKind, Scene, SceneOverrides};
-use relight_core::store;
+use relight_core::scene::{load_scene, LightKind, Scene, SceneError, SceneOverrides};
+use relight_core::store::{self, StoreError};
 
 /// One file of the page, embedded at build time.
 struct Asset {
@@ -69,6 +69,67 @@ const ASSETS: &[Asset] = &[
     web_asset!("glb.js", JS),
 ];
 
+/// Why there is no scene geometry for the 3D view: the bake's record of its scene cannot be
+/// read, the scene file is gone or changed, or its meshes cannot be written as glTF. A
+/// variant that wraps another error says where it happened; `chain` gives the whole reason.
+#[derive(Debug, Error)]
+pub enum SceneGlbError {
+    /// The bake's manifest could not be read.
+    #[error("reading the manifest of the bake {dir}")]
+    Manifest {
+        /// The bake directory.
+        dir: PathBuf,
+        /// Why the manifest could not be read.
+        #[source]
+        error: StoreError,
+    },
+    /// The scene overrides the manifest records are not ones this build reads.
+    #[error("the overrides recorded in the bake {dir}")]
+    Overrides {
+        /// The bake directory.
+        dir: PathBuf,
+        /// Why the overrides could not be read.
+        #[source]
+        error: serde_json::Error,
+    },
+    /// The scene file the bake records is not there.
+    #[error(
+        "the scene file {scene} that the bake {dir} was made from is missing (relative paths          are taken from the directory relight serve was started in)"
+    )]
+    SceneMissing {
+        /// The scene file, as the manifest records it.
+        scene: PathBuf,
+        /// The bake directory.
+        dir: PathBuf,
+    },
+    /// The scene file the bake records could not be loaded.
+    #[error("loading the scene file {scene}")]
+    LoadScene {
+        /// The scene file, as the manifest records it.
+        scene: PathBuf,
+        /// Why it could not be loaded (boxed: a `SceneError` is large).
+        #[source]
+        error: Box<SceneError>,
+    },
+    /// The scene file no longer hashes to what was baked.
+    #[error(
+        "the scene file {scene} has changed since the bake {dir} was made (content hash          {hash}, baked {baked}): its geometry would not match the light map"
+    )]
+    SceneChanged {
+        /// The scene file, as the manifest records it.
+        scene: PathBuf,
+        /// The bake directory.
+        dir: PathBuf,
+        /// The scene's content hash now.
+        hash: String,
+        /// The content hash the bake records.
+        baked: String,
+    },
+    /// The scene's meshes could not be written as binary glTF.
+    #[error("writing the scene geometry as glTF")]
+    Glb(#[source] GlbError),
+}
+
 /// The scene geometry for the 3D view, built once at start-up, or why there is none.
 #[derive(Clone, Debug)]
 pub enum SceneGlb {
@@ -84,7 +145,7 @@ impl SceneGlb {
     pub fn for_scene(scene: &Scene) -> SceneGlb {
         match scene_glb_bytes(scene) {
             Ok(bytes) => SceneGlb::Ready(Bytes::from(bytes)),
-            Err(error) => SceneGlb::Unavailable(format!("{error:#}")),
+            Err(error) => SceneGlb::Unavailable(chain(&error)),
         }
     }
 
@@ -93,7 +154,7 @@ impl SceneGlb {
     pub fn for_bake_dir(dir: &Path) -> SceneGlb {
         match load_recorded_scene(dir).and_then(|scene| scene_glb_bytes(&scene)) {
             Ok(bytes) => SceneGlb::Ready(Bytes::from(bytes)),
-            Err(error) => SceneGlb::Unavailable(format!("{error:#}")),
+            Err(error) => SceneGlb::Unavailable(chain(&error)),
         }
     }
 
@@ -104,36 +165,41 @@ impl SceneGlb {
 }
 
 /// The scene a bake was made from, as it was baked (or an error naming why not).
-fn load_recorded_scene(dir: &Path) -> Result<Scene> {
-    let manifest = store::read_manifest(dir)
-        .with_context(|| format!("reading the manifest of the bake {}", dir.display()))?;
+fn load_recorded_scene(dir: &Path) -> Result<Scene, SceneGlbError> {
+    let manifest = store::read_manifest(dir).map_err(|error| SceneGlbError::Manifest {
+        dir: dir.to_path_buf(),
+        error,
+    })?;
     let record = manifest.scene;
-    let overrides: SceneOverrides = serde_json::from_value(record.overrides)
-        .with_context(|| format!("the overrides recorded in the bake {}", dir.display()))?;
+    let overrides: SceneOverrides =
+        serde_json::from_value(record.overrides).map_err(|error| SceneGlbError::Overrides {
+            dir: dir.to_path_buf(),
+            error,
+        })?;
     let path = Path::new(&record.path);
-    ensure!(
-        path.is_file(),
-        "the scene file {} that the bake {} was made from is missing (relative paths are \
-         taken from the directory relight serve was started in)",
-        path.display(),
-        dir.display()
-    );
-    let scene = load_scene(path, &overrides)
-        .with_context(|| format!("loading the scene file {}", path.display()))?;
-    ensure!(
-        scene.content_hash == record.hash,
-        "the scene file {} has changed since the bake {} was made (content hash {}, baked {}): \
-         its geometry would not match the light map",
-        path.display(),
-        dir.display(),
-        scene.content_hash,
-        record.hash
-    );
+    if !path.is_file() {
+        return Err(SceneGlbError::SceneMissing {
+            scene: path.to_path_buf(),
+            dir: dir.to_path_buf(),
+        });
+    }
+    let scene = load_scene(path, &overrides).map_err(|error| SceneGlbError::LoadScene {
+        scene: path.to_path_buf(),
+        error: Box::new(error),
+    })?;
+    if scene.content_hash != record.hash {
+        return Err(SceneGlbError::SceneChanged {
+            scene: path.to_path_buf(),
+            dir: dir.to_path_buf(),
+            hash: scene.content_hash,
+            baked: record.hash,
+        });
+    }
     Ok(scene)
 }
 
 /// The scene's light-mapped meshes as a binary glTF (see the module docs for its layout).
-pub fn scene_glb_bytes(scene: &Scene) -> Result<Vec<u8>> {
+pub fn scene_glb_bytes(scene: &Scene) -> Result<Vec<u8>, SceneGlbError> {
     let area_lights: HashMap<u32, &str> = scene
         .lights
         .iter()
@@ -224,7 +290,7 @@ pub fn scene_glb_bytes(scene: &Scene) -> Result<Vec<u8>> {
             extras,
         });
     }
-    glb_bytes(&nodes).context("writing the scene geometry as glTF")
+    glb_bytes(&nodes).map_err(SceneGlbError::Glb)
 }
 
 fn asset_response(asset: &Asset) -> Response {
@@ -387,6 +453,46 @@ mod tests {
 
         let (status, _) = runtime.block_on(answer(bake, SceneGlb::unavailable("none")));
         assert_eq!(status, 404);
+    }
+
+    #[test]
+    fn unavailable_geometry_reads_as_it_always_did() {
+        let missing = SceneGlbError::SceneMissing {
+            scene: "scenes/x.gltf".into(),
+            dir: "x.bake".into(),
+        };
+        assert_eq!(
+            chain(&missing),
+            "the scene file scenes/x.gltf that the bake x.bake was made from is missing \
+             (relative paths are taken from the directory relight serve was started in)"
+        );
+        let changed = SceneGlbError::SceneChanged {
+            scene: "x.gltf".into(),
+            dir: "x.bake".into(),
+            hash: "ab".into(),
+            baked: "cd".into(),
+        };
+        assert_eq!(
+            chain(&changed),
+            "the scene file x.gltf has changed since the bake x.bake was made (content hash ab, \
+             baked cd): its geometry would not match the light map"
+        );
+        let glb = SceneGlbError::Glb(GlbError::Mesh {
+            mesh: "floor".into(),
+            error: crate::glb::GlbMeshError::NoVertices,
+        });
+        assert_eq!(
+            chain(&glb),
+            "writing the scene geometry as glTF: mesh \"floor\": has no vertices"
+        );
+        let gone = SceneGlb::for_bake_dir(Path::new("/nonexistent/relight.bake"));
+        let SceneGlb::Unavailable(text) = gone else {
+            panic!("no bake, no geometry");
+        };
+        assert!(
+            text.starts_with("reading the manifest of the bake /nonexistent/relight.bake: "),
+            "{text}"
+        );
     }
 
     /// The library's minimal GLB writer writes, byte for byte, what the scene generator's

@@ -4,9 +4,9 @@
 
 use std::path::Path;
 
-use anyhow::{bail, Context, Result};
 use serde_json::{json, Value};
 
+use super::error::RewriteError;
 use crate::files::Limit;
 use crate::scene::glb::BufferViews;
 use crate::scene::gltf::{read_uri, MAX_IMAGE_BYTES};
@@ -19,7 +19,7 @@ pub struct Binary {
 impl Binary {
     /// Copies every buffer of `json` (from `buffers`, as loaded) into one, and points the
     /// file's buffer views at it.
-    pub fn merge(json: &mut Value, buffers: &[Vec<u8>]) -> Result<Self> {
+    pub fn merge(json: &mut Value, buffers: &[Vec<u8>]) -> Result<Self, RewriteError> {
         let mut buffer = BufferViews::default();
         let mut starts = Vec::new();
         let declared = json
@@ -31,11 +31,11 @@ impl Binary {
             let length = entry
                 .get("byteLength")
                 .and_then(Value::as_u64)
-                .with_context(|| format!("buffer {index} has no byteLength"))?;
+                .ok_or(RewriteError::BufferLength { index })?;
             let data = buffers
                 .get(index)
                 .and_then(|data| data.get(..length as usize))
-                .with_context(|| format!("buffer {index} was not read whole"))?;
+                .ok_or(RewriteError::BufferNotRead { index })?;
             crate::scene::glb::pad_to_4(&mut buffer.bytes, 0);
             starts.push(buffer.bytes.len() as u64);
             buffer.bytes.extend_from_slice(data);
@@ -48,7 +48,7 @@ impl Binary {
             let old = view.get("buffer").and_then(Value::as_u64);
             let start = old
                 .and_then(|b| starts.get(b as usize))
-                .with_context(|| format!("buffer view {index} names no buffer"))?;
+                .ok_or(RewriteError::ViewWithoutBuffer { index })?;
             let offset = view.get("byteOffset").and_then(Value::as_u64).unwrap_or(0);
             view["buffer"] = json!(0);
             view["byteOffset"] = json!(start + offset);
@@ -70,7 +70,7 @@ impl Binary {
         &mut self,
         json: &mut Value,
         base_dir: &Path,
-    ) -> Result<(usize, Vec<String>)> {
+    ) -> Result<(usize, Vec<String>), RewriteError> {
         let Some(images) = json.get_mut("images").and_then(Value::as_array_mut) else {
             return Ok((0, Vec::new()));
         };
@@ -94,27 +94,31 @@ impl Binary {
                     ));
                     continue;
                 }
-                Err(e) => bail!("image {index}: {}", e.reason),
+                Err(e) => {
+                    return Err(RewriteError::ImageRefused {
+                        index,
+                        reason: e.reason,
+                    })
+                }
             };
             if longer {
-                bail!(
-                    "image {index} ('{uri}') is larger than {} MiB",
-                    MAX_IMAGE_BYTES >> 20
-                );
+                return Err(RewriteError::ImageTooLarge {
+                    index,
+                    uri: uri.to_string(),
+                    max_mib: MAX_IMAGE_BYTES >> 20,
+                });
             }
             let mime = match image.get("mimeType").and_then(Value::as_str) {
                 Some(mime) => mime.to_string(),
-                None => mime_type(&bytes, uri).with_context(|| {
-                    format!(
-                        "image {index} ('{uri}') has no mimeType and is neither PNG, JPEG, \
-                         WebP nor KTX2, so it cannot be embedded"
-                    )
+                None => mime_type(&bytes, uri).ok_or_else(|| RewriteError::ImageType {
+                    index,
+                    uri: uri.to_string(),
                 })?,
             };
             let view = self.push(&bytes, None, None);
             let object = image
                 .as_object_mut()
-                .with_context(|| format!("image {index} is not an object"))?;
+                .ok_or(RewriteError::ImageNotObject { index })?;
             object.remove("uri");
             object.insert("bufferView".into(), json!(view));
             object.insert("mimeType".into(), json!(mime));

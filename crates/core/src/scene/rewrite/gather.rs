@@ -4,11 +4,11 @@
 //! element 4-byte aligned as glTF wants of vertex attributes, `min` / `max` recomputed over
 //! the elements kept; and the new TEXCOORD_1 and indices.
 
-use anyhow::{bail, Context, Result};
 use gltf::accessor::{DataType, Dimensions};
 use serde_json::{json, Value};
 
 use super::binary::Binary;
+use super::error::{AccessorError, MeshError};
 use crate::scene::glb::{ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER};
 use crate::scene::gltf::{element_size, read_element_bytes, stored_value, SceneSource};
 
@@ -27,25 +27,33 @@ pub struct Accessors<'a> {
 impl Accessors<'_> {
     /// A new accessor whose element i is element `new_to_old[i]` of accessor `index`, with
     /// bounds (`min`, `max`) where the old one had them or `bounds` asks (POSITION must).
-    pub fn gathered(&mut self, index: usize, new_to_old: &[u32], bounds: bool) -> Result<usize> {
+    pub fn gathered(
+        &mut self,
+        index: usize,
+        new_to_old: &[u32],
+        bounds: bool,
+    ) -> Result<usize, AccessorError> {
         let accessor = self
             .source
             .document
             .accessors()
             .nth(index)
-            .with_context(|| format!("accessor {index} does not exist"))?;
+            .ok_or(AccessorError::Missing { index })?;
         let elements = read_element_bytes(&accessor, &self.source.buffers)
-            .map_err(|reason| anyhow::anyhow!("accessor {index} {reason}"))?;
+            .map_err(|reason| AccessorError::Unreadable { index, reason })?;
         let size = elements.element_size;
         let count = elements.bytes.len() / size.max(1);
         let stride = size.next_multiple_of(4);
         let mut bytes = Vec::with_capacity(new_to_old.len() * stride);
         for &old in new_to_old {
             let start = old as usize * size;
-            let element = elements
-                .bytes
-                .get(start..start + size)
-                .with_context(|| format!("vertex {old} is past accessor {index} ({count})"))?;
+            let Some(element) = elements.bytes.get(start..start + size) else {
+                return Err(AccessorError::PastEnd {
+                    vertex: old,
+                    index,
+                    count,
+                });
+            };
             bytes.extend_from_slice(element);
             bytes.resize(bytes.len() + stride - size, 0);
         }
@@ -58,10 +66,10 @@ impl Accessors<'_> {
             .list
             .get(index)
             .cloned()
-            .with_context(|| format!("accessor {index} does not exist"))?;
+            .ok_or(AccessorError::Missing { index })?;
         let object = json
             .as_object_mut()
-            .with_context(|| format!("accessor {index} is not an object"))?;
+            .ok_or(AccessorError::NotObject { index })?;
         object.remove("sparse");
         object.remove("byteOffset");
         object.insert("bufferView".into(), json!(view));
@@ -88,9 +96,9 @@ impl Accessors<'_> {
 
     /// A new index accessor: UNSIGNED_SHORT when every index fits below 65535 (the restart
     /// value), else UNSIGNED_INT.
-    pub fn indices(&mut self, indices: &[u32]) -> Result<usize> {
+    pub fn indices(&mut self, indices: &[u32]) -> Result<usize, MeshError> {
         if indices.is_empty() {
-            bail!("a primitive has no triangles left to index");
+            return Err(MeshError::NoTriangles);
         }
         let short = indices.iter().all(|&i| i < u16::MAX as u32);
         let bytes: Vec<u8> = if short {

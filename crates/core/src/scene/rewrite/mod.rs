@@ -16,17 +16,18 @@
 //! unreferenced by the rewritten meshes.
 
 mod binary;
+mod error;
 mod gather;
 
 use std::collections::{BTreeMap, HashMap, HashSet};
 
-use anyhow::{bail, Context, Result};
 use base64::Engine as _;
 use serde_json::{json, Value};
 
 use crate::scene::gltf::{SceneSource, DRACO_EXTENSION, MESHOPT_EXTENSIONS};
 use crate::scene::Scene;
 use binary::Binary;
+pub use error::{AccessorError, MeshError, RewriteError};
 use gather::Accessors;
 
 /// Whether the output is one binary file or glTF JSON with the buffer as a data URI.
@@ -64,7 +65,11 @@ pub struct Rewritten {
 
 /// The file of `scene` (loaded with `load_scene_with_source`) with TEXCOORD_1 = its atlas
 /// UVs, as `container` says.
-pub fn rewrite(scene: &Scene, source: &SceneSource, container: Container) -> Result<Rewritten> {
+pub fn rewrite(
+    scene: &Scene,
+    source: &SceneSource,
+    container: Container,
+) -> Result<Rewritten, RewriteError> {
     let mut json = source.json.clone();
     let mut binary = Binary::merge(&mut json, &source.buffers)?;
     let (embedded_images, image_notes) = binary.embed_images(&mut json, &source.base_dir)?;
@@ -94,26 +99,24 @@ pub fn rewrite(scene: &Scene, source: &SceneSource, container: Container) -> Res
         let mesh = scene
             .meshes
             .get(instance)
-            .context("the scene and its source disagree on the mesh instances")?;
+            .ok_or(RewriteError::InstancesDisagree { instance })?;
         if origin.gpu_instance.is_some() {
             let node = json["nodes"][origin.node as usize]["name"]
                 .as_str()
                 .map_or_else(|| format!("node{}", origin.node), str::to_string);
-            bail!(
-                "node '{node}' uses EXT_mesh_gpu_instancing: each of its instances has its own \
-                 charts in the atlas, but one glTF mesh holds one TEXCOORD_1; expand the \
-                 instances into nodes first"
-            );
+            return Err(RewriteError::GpuInstancing { node });
         }
-        let original = meshes_json.get(origin.mesh as usize).with_context(|| {
-            format!(
-                "node '{}' shows mesh {}, which is missing",
-                mesh.name, origin.mesh
-            )
-        })?;
+        let Some(original) = meshes_json.get(origin.mesh as usize) else {
+            return Err(RewriteError::MissingMesh {
+                node: mesh.name.clone(),
+                mesh: origin.mesh,
+            });
+        };
         let range =
             mesh.first_triangle as usize..(mesh.first_triangle + mesh.triangle_count) as usize;
-        let disagree = || anyhow::anyhow!("the scene and its source disagree on the triangles");
+        let disagree = || RewriteError::TrianglesDisagree {
+            mesh: mesh.name.clone(),
+        };
         let atlas_uvs: Vec<[[f32; 2]; 3]> = scene
             .triangles
             .get(range.clone())
@@ -129,7 +132,10 @@ pub fn rewrite(scene: &Scene, source: &SceneSource, container: Container) -> Res
             &mut accessors,
             &mut summary,
         )
-        .with_context(|| format!("mesh of node '{}'", mesh.name))?;
+        .map_err(|error| RewriteError::Mesh {
+            node: mesh.name.clone(),
+            error,
+        })?;
         if kept.insert(origin.mesh) {
             meshes_out[origin.mesh as usize] = rewritten;
         } else {
@@ -146,7 +152,7 @@ pub fn rewrite(scene: &Scene, source: &SceneSource, container: Container) -> Res
             .get_mut("nodes")
             .and_then(|nodes| nodes.get_mut(node as usize))
             .and_then(Value::as_object_mut)
-            .with_context(|| format!("node {node} is missing"))?;
+            .ok_or(RewriteError::MissingNode { node })?;
         node.insert("mesh".into(), json!(mesh));
     }
     drop_decoded_compression(&mut json);
@@ -155,8 +161,7 @@ pub fn rewrite(scene: &Scene, source: &SceneSource, container: Container) -> Res
         Container::Glb => {
             let bin = binary.finish(&mut json, |_| None);
             let text = serde_json::to_string(&json)?;
-            crate::scene::glb::container(&text, &bin)
-                .context("the scene is larger than a GLB can hold (4 GiB)")?
+            crate::scene::glb::container(&text, &bin).ok_or(RewriteError::TooLargeForGlb)?
         }
         Container::Gltf => {
             binary.finish(&mut json, |bytes| {
@@ -221,7 +226,7 @@ fn rewrite_mesh(
     mirrored: bool,
     accessors: &mut Accessors,
     summary: &mut Rewritten,
-) -> Result<Value> {
+) -> Result<Value, MeshError> {
     let mut by_primitive: BTreeMap<u32, Vec<usize>> = BTreeMap::new();
     for (t, origin) in origins.iter().enumerate() {
         by_primitive.entry(origin.primitive).or_default().push(t);
@@ -230,7 +235,7 @@ fn rewrite_mesh(
     let primitives = mesh
         .get_mut("primitives")
         .and_then(Value::as_array_mut)
-        .context("has no primitives")?;
+        .ok_or(MeshError::NoPrimitives)?;
     for (index, primitive) in primitives.iter_mut().enumerate() {
         let mode = primitive.get("mode").and_then(Value::as_u64).unwrap_or(4);
         if !(4..=6).contains(&mode) {
@@ -241,7 +246,7 @@ fn rewrite_mesh(
             .get("attributes")
             .and_then(Value::as_object)
             .cloned()
-            .with_context(|| format!("primitive {index} has no attributes"))?;
+            .ok_or(MeshError::NoAttributes { primitive: index })?;
         if triangles.is_empty() {
             // No triangle with area came of it: zero light-map UVs, so it still loads.
             let position = attribute(&attributes, "POSITION", index)?;
@@ -288,10 +293,17 @@ fn rewrite_mesh(
             }
             let old = value
                 .as_u64()
-                .with_context(|| format!("primitive {index}: {name} is not an accessor index"))?;
+                .ok_or_else(|| MeshError::AttributeNotAccessor {
+                    primitive: index,
+                    name: name.clone(),
+                })?;
             let new = accessors
                 .gathered(old as usize, &new_to_old, name == "POSITION")
-                .with_context(|| format!("primitive {index}, {name}"))?;
+                .map_err(|error| MeshError::Attribute {
+                    primitive: index,
+                    name: name.clone(),
+                    error,
+                })?;
             rewritten.insert(name.clone(), json!(new));
         }
         rewritten.insert("TEXCOORD_1".into(), json!(accessors.texcoords(&uvs)));
@@ -307,22 +319,32 @@ fn rewrite_mesh(
         if let Some(targets) = primitive.get_mut("targets").and_then(Value::as_array_mut) {
             for (t, target) in targets.iter_mut().enumerate() {
                 let Some(target) = target.as_object_mut() else {
-                    bail!("primitive {index}: morph target {t} is not an object");
+                    return Err(MeshError::TargetNotObject {
+                        primitive: index,
+                        target: t,
+                    });
                 };
                 for (name, value) in target.iter_mut() {
-                    let old = value.as_u64().with_context(|| {
-                        format!("primitive {index}: morph target {t} {name} is not an accessor")
+                    let old = value.as_u64().ok_or_else(|| MeshError::TargetNotAccessor {
+                        primitive: index,
+                        target: t,
+                        name: name.clone(),
                     })?;
                     let new = accessors
                         .gathered(old as usize, &new_to_old, name == "POSITION")
-                        .with_context(|| format!("primitive {index}, morph target {t} {name}"))?;
+                        .map_err(|error| MeshError::TargetAttribute {
+                            primitive: index,
+                            target: t,
+                            name: name.clone(),
+                            error,
+                        })?;
                     *value = json!(new);
                 }
             }
         }
     }
     if let Some((primitive, _)) = by_primitive.into_iter().next() {
-        bail!("triangles name primitive {primitive}, which the mesh does not have");
+        return Err(MeshError::UnknownPrimitive { primitive });
     }
     Ok(mesh)
 }
@@ -331,12 +353,15 @@ fn attribute(
     attributes: &serde_json::Map<String, Value>,
     name: &str,
     primitive: usize,
-) -> Result<usize> {
+) -> Result<usize, MeshError> {
     attributes
         .get(name)
         .and_then(Value::as_u64)
         .map(|a| a as usize)
-        .with_context(|| format!("primitive {primitive} has no {name}"))
+        .ok_or_else(|| MeshError::MissingAttribute {
+            primitive,
+            name: name.to_string(),
+        })
 }
 
 /// How many different old vertices `new_to_old` names.
@@ -346,24 +371,21 @@ fn distinct(new_to_old: &[u32]) -> usize {
 
 /// Sets the default scene's `relight_uv_layout` to "atlas" and its `relight_atlas_size` and
 /// `relight_tile_size` to the scene's, so a later bake of the file lays it out the same.
-fn mark_scene(json: &mut Value, scene: &Scene) -> Result<()> {
+fn mark_scene(json: &mut Value, scene: &Scene) -> Result<(), RewriteError> {
     let index = json.get("scene").and_then(Value::as_u64).unwrap_or(0) as usize;
     let Some(target) = json.get_mut("scenes").and_then(|s| s.get_mut(index)) else {
-        bail!("the file has no scene {index} to record the atlas in");
+        return Err(RewriteError::NoScene { index });
     };
     let extras = target
         .as_object_mut()
-        .context("the scene is not a JSON object")?
+        .ok_or(RewriteError::SceneNotObject)?
         .entry("extras")
         .or_insert_with(|| json!({}));
     if extras.is_null() {
         *extras = json!({});
     }
     let Some(extras) = extras.as_object_mut() else {
-        bail!(
-            "the scene's extras are not a JSON object, so relight_atlas_size and \
-             relight_uv_layout cannot be recorded in them"
-        );
+        return Err(RewriteError::SceneExtras);
     };
     extras.insert("relight_uv_layout".into(), json!("atlas"));
     extras.insert("relight_atlas_size".into(), json!(scene.atlas.width));
