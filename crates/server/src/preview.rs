@@ -94,7 +94,8 @@ pub enum SceneGlbError {
     },
     /// The scene file the bake records is not there.
     #[error(
-        "the scene file {scene} that the bake {dir} was made from is missing (relative paths          are taken from the directory relight serve was started in)"
+        "the scene file {scene} that the bake {dir} was made from is missing (relative paths \
+         are taken from the directory relight serve was started in)"
     )]
     SceneMissing {
         /// The scene file, as the manifest records it.
@@ -113,7 +114,8 @@ pub enum SceneGlbError {
     },
     /// The scene file no longer hashes to what was baked.
     #[error(
-        "the scene file {scene} has changed since the bake {dir} was made (content hash          {hash}, baked {baked}): its geometry would not match the light map"
+        "the scene file {scene} has changed since the bake {dir} was made (content hash \
+         {hash}, baked {baked}): its geometry would not match the light map"
     )]
     SceneChanged {
         /// The scene file, as the manifest records it.
