@@ -78,6 +78,53 @@ pub(crate) struct Limits {
 /// and every index against `limits`. An error says what in the file is wrong.
 pub(crate) fn decode(bytes: &[u8], limits: &Limits) -> Result<Indirect, String> {
     let mut r = Reader::new(bytes);
+    let header = read_header(&mut r, limits)?;
+    let cells = header.cells;
+    let (cell_mesh, cell_albedo) = read_cells(&mut r, cells, limits)?;
+    let front_count = cells - header.back_cells;
+    let back_of = read_back_cells(&mut r, &cell_mesh, front_count, header.back_cells)?;
+    let (texel_cell, stencils) = read_texels(&mut r, header.texels, front_count)?;
+    let mut conditions = Vec::with_capacity(header.condition_count);
+    for _ in 0..header.condition_count {
+        conditions.push(r.condition(limits.objects)?);
+    }
+    let entry_start = read_entry_start(&mut r, cells, header.entry_count)?;
+    let entries = read_entries(&mut r, &header)?;
+    if r.left() != 0 {
+        return Err(format!("has {} bytes past its data", r.left()));
+    }
+    Ok(Indirect {
+        bounces: header.bounces,
+        samples_per_cell: header.samples_per_cell,
+        field: CellField {
+            cell_size: header.cell_size,
+            cell_mesh,
+            texel_cell,
+            stencils,
+            back_of,
+        },
+        cell_albedo,
+        conditions,
+        entry_start,
+        entries,
+    })
+}
+
+/// The file's eight counts, checked.
+struct Header {
+    bounces: u32,
+    samples_per_cell: u32,
+    cell_size: u32,
+    cells: usize,
+    back_cells: usize,
+    texels: usize,
+    condition_count: usize,
+    entry_count: usize,
+}
+
+/// Reads the eight counts, each checked against the bytes left and against `limits` as it
+/// is read.
+fn read_header(r: &mut Reader, limits: &Limits) -> Result<Header, String> {
     let bounces = r.u32()?;
     let samples_per_cell = r.u32()?;
     let cell_size = r.u32()?;
@@ -97,6 +144,24 @@ pub(crate) fn decode(bytes: &[u8], limits: &Limits) -> Result<Indirect, String> 
     }
     let condition_count = r.count(8, "conditions")?;
     let entry_count = r.count(12, "entries")?;
+    Ok(Header {
+        bounces,
+        samples_per_cell,
+        cell_size,
+        cells,
+        back_cells,
+        texels,
+        condition_count,
+        entry_count,
+    })
+}
+
+/// Per cell, its mesh and its albedo.
+type CellsRead = (Vec<u32>, Vec<[f32; 3]>);
+
+/// Reads `cells` cells' meshes (each below `limits.meshes`) and albedos (finite, not
+/// negative).
+fn read_cells(r: &mut Reader, cells: usize, limits: &Limits) -> Result<CellsRead, String> {
     let mut cell_mesh = Vec::with_capacity(cells);
     let mut cell_albedo = Vec::with_capacity(cells);
     for _ in 0..cells {
@@ -111,7 +176,16 @@ pub(crate) fn decode(bytes: &[u8], limits: &Limits) -> Result<Indirect, String> 
         cell_mesh.push(mesh);
         cell_albedo.push(albedo);
     }
-    let front_count = cells - back_cells;
+    Ok((cell_mesh, cell_albedo))
+}
+
+/// Reads each back cell's front cell: one of the `front_count` front cells, of the same mesh.
+fn read_back_cells(
+    r: &mut Reader,
+    cell_mesh: &[u32],
+    front_count: usize,
+    back_cells: usize,
+) -> Result<Vec<u32>, String> {
     let mut back_of = Vec::with_capacity(back_cells);
     for back in 0..back_cells {
         let front = r.u32()?;
@@ -124,13 +198,16 @@ pub(crate) fn decode(bytes: &[u8], limits: &Limits) -> Result<Indirect, String> 
         }
         back_of.push(front);
     }
-    let cell_index = |cell: u32| -> Result<u32, String> {
-        if cell as usize >= cells {
-            Err(format!("names cell {cell} of {cells}"))
-        } else {
-            Ok(cell)
-        }
-    };
+    Ok(back_of)
+}
+
+/// Reads every texel's cell and stencil: front cells only, stencil weights summing to 0 or
+/// `STENCIL_ONE`.
+fn read_texels(
+    r: &mut Reader,
+    texels: usize,
+    front_count: usize,
+) -> Result<(Vec<u32>, Vec<Stencil>), String> {
     // Texels read front cells only.
     let front_index = |cell: u32| -> Result<u32, String> {
         if cell as usize >= front_count {
@@ -171,10 +248,11 @@ pub(crate) fn decode(bytes: &[u8], limits: &Limits) -> Result<Indirect, String> 
         }
         stencils.push(stencil);
     }
-    let mut conditions = Vec::with_capacity(condition_count);
-    for _ in 0..condition_count {
-        conditions.push(r.condition(limits.objects)?);
-    }
+    Ok((texel_cell, stencils))
+}
+
+/// Reads the `cells + 1` entry offsets: from 0 to `entry_count`, in order.
+fn read_entry_start(r: &mut Reader, cells: usize, entry_count: usize) -> Result<Vec<u32>, String> {
     let mut entry_start = Vec::with_capacity(cells + 1);
     for _ in 0..=cells {
         entry_start.push(r.u32()?);
@@ -185,8 +263,26 @@ pub(crate) fn decode(bytes: &[u8], limits: &Limits) -> Result<Indirect, String> 
     {
         return Err("entry offsets do not run from 0 to the entry count in order".into());
     }
-    let mut entries = Vec::with_capacity(entry_count);
-    for _ in 0..entry_count {
+    Ok(entry_start)
+}
+
+/// Reads the gather entries: each a cell, a condition of the file and a count of 1 to the
+/// samples per cell.
+fn read_entries(r: &mut Reader, header: &Header) -> Result<Vec<GatherEntry>, String> {
+    let (cells, condition_count, samples_per_cell) = (
+        header.cells,
+        header.condition_count,
+        header.samples_per_cell,
+    );
+    let cell_index = |cell: u32| -> Result<u32, String> {
+        if cell as usize >= cells {
+            Err(format!("names cell {cell} of {cells}"))
+        } else {
+            Ok(cell)
+        }
+    };
+    let mut entries = Vec::with_capacity(header.entry_count);
+    for _ in 0..header.entry_count {
         let source = cell_index(r.u32()?)?;
         let condition = r.u32()?;
         if condition as usize >= condition_count {
@@ -206,22 +302,5 @@ pub(crate) fn decode(bytes: &[u8], limits: &Limits) -> Result<Indirect, String> 
             count,
         });
     }
-    if r.left() != 0 {
-        return Err(format!("has {} bytes past its data", r.left()));
-    }
-    Ok(Indirect {
-        bounces,
-        samples_per_cell,
-        field: CellField {
-            cell_size,
-            cell_mesh,
-            texel_cell,
-            stencils,
-            back_of,
-        },
-        cell_albedo,
-        conditions,
-        entry_start,
-        entries,
-    })
+    Ok(entries)
 }
