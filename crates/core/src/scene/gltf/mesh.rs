@@ -58,7 +58,71 @@ struct MeshSums {
     emission_triangles: Vec<u32>,
 }
 
+/// The mesh instance a primitive belongs to: its node's name, its glTF mesh, its index in
+/// `Loader::meshes` and its world transform.
+struct Instance<'m> {
+    name: &'m str,
+    mesh: &'m gltf::Mesh<'m>,
+    mesh_index: u32,
+    placement: &'m Placement,
+}
+
+/// Whether primitives of draw mode `mode` are surfaces (triangles, strips or fans); the
+/// other modes are gathered in `skipped`, each once.
+fn is_surface(mode: Mode, skipped: &mut Vec<String>) -> bool {
+    if !matches!(
+        mode,
+        Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
+    ) {
+        let mode = format!("{mode:?}");
+        if !skipped.contains(&mode) {
+            skipped.push(mode);
+        }
+        return false;
+    }
+    true
+}
+
+/// A material's emission (emissive factor × KHR_materials_emissive_strength), refused if
+/// negative or not finite.
+fn emission(name: &str, material: &gltf::Material) -> Result<Vec3, SceneError> {
+    let emission =
+        Vec3::from(material.emissive_factor()) * material.emissive_strength().unwrap_or(1.0);
+    if !emission.is_finite() || emission.min_element() < 0.0 {
+        return Err(SceneError::BadLight {
+            light: name.into(),
+            reason: format!("emission {emission} is negative or not finite"),
+        });
+    }
+    Ok(emission)
+}
+
+/// A primitive's positions in world space, refused if any is not finite.
+fn world_positions(
+    name: &str,
+    data: &Primitive,
+    placement: &Placement,
+) -> Result<Vec<Vec3>, SceneError> {
+    let world_positions: Vec<Vec3> = data
+        .positions
+        .iter()
+        .map(|p| placement.world.transform_point3(*p))
+        .collect();
+    if world_positions.iter().any(|p| !p.is_finite()) {
+        return Err(SceneError::BadMesh {
+            mesh: name.into(),
+            reason: "its positions in world space (POSITION × the node's world \
+                     transform) are not finite"
+                .into(),
+        });
+    }
+    Ok(world_positions)
+}
+
 impl Loader<'_> {
+    /// Adds one mesh instance (node `name`, glTF `mesh`, placed by `world`, in toggleable
+    /// `object`): its triangle primitives' triangles, its mean albedo and area, and its area
+    /// light if it emits.
     pub(super) fn add_mesh(
         &mut self,
         name: &str,
@@ -74,104 +138,19 @@ impl Loader<'_> {
             mirrored: mirrors(&world),
         };
         let mut sums = MeshSums::default();
-        let buffers = self.buffers;
         let mut skipped: Vec<String> = Vec::new();
         for primitive in mesh.primitives() {
             let mode = primitive.mode();
-            if !matches!(
-                mode,
-                Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
-            ) {
-                let mode = format!("{mode:?}");
-                if !skipped.contains(&mode) {
-                    skipped.push(mode);
-                }
+            if !is_surface(mode, &mut skipped) {
                 continue;
             }
-            let file_uv = self.file_uv_used();
-            let mut data = read_primitive(name, &primitive, buffers, self.quantized, file_uv)?;
-            if let Some(reason) = data.ignored_uv.take() {
-                self.report.notes.push(format!(
-                    "{reason}; not used, its UVs are unwrapped (--uv auto)"
-                ));
-            }
-            if !data.has_uv {
-                // Gathered over the whole scene: one error lists every mesh, or
-                // `scene::unwrap` makes their UVs (`--uv`).
-                let mesh_name = mesh
-                    .name()
-                    .map(str::to_string)
-                    .unwrap_or_else(|| format!("mesh{}", mesh.index()));
-                let entry = (mesh_name, name.to_string());
-                if !self.missing_uv.contains(&entry) {
-                    self.missing_uv.push(entry);
-                }
-                if !self.unwrap_allowed() {
-                    continue;
-                }
-                if self.unwrap_meshes.last() != Some(&mesh_index) {
-                    self.unwrap_meshes.push(mesh_index);
-                }
-            }
-            data.indices = triangle_list(mode, &data.indices);
-            self.charge_reading(name, &data)?;
-            if self.raw_triangles.len() + data.indices.len() / 3 > MAX_TRIANGLES {
-                return Err(SceneError::BadMesh {
-                    mesh: name.into(),
-                    reason: format!("the scene has more than {MAX_TRIANGLES} triangles"),
-                });
-            }
-            let material = primitive.material();
-            let albedo = self.albedo(&material)?;
-            data.alpha = match self.surface_material(&material)? {
-                Some((id, set)) => Some((id, self.texture_uvs(name, &primitive, set, &data)?)),
-                // COLOR_0 varies the base colour of an otherwise plain material: rays need it
-                // per triangle too, with no texture to read.
-                None if data.colours.is_some() => Some((
-                    self.plain_material(&material),
-                    vec![Vec2::ZERO; data.positions.len()],
-                )),
-                None => None,
+            let instance = Instance {
+                name,
+                mesh,
+                mesh_index,
+                placement: &placement,
             };
-            let emission = Vec3::from(material.emissive_factor())
-                * material.emissive_strength().unwrap_or(1.0);
-            if !emission.is_finite() || emission.min_element() < 0.0 {
-                return Err(SceneError::BadLight {
-                    light: name.into(),
-                    reason: format!("emission {emission} is negative or not finite"),
-                });
-            }
-            let template = RawTriangle {
-                positions: [Vec3::ZERO; 3],
-                normals: [Vec3::ZERO; 3],
-                uv: [Vec2::ZERO; 3],
-                mesh: mesh_index,
-                emission,
-                double_sided: material.double_sided(),
-                surface: None,
-                albedo,
-            };
-            let world_positions: Vec<Vec3> = data
-                .positions
-                .iter()
-                .map(|p| placement.world.transform_point3(*p))
-                .collect();
-            if world_positions.iter().any(|p| !p.is_finite()) {
-                return Err(SceneError::BadMesh {
-                    mesh: name.into(),
-                    reason: "its positions in world space (POSITION × the node's world \
-                             transform) are not finite"
-                        .into(),
-                });
-            }
-            self.push_triangles(
-                &data,
-                &world_positions,
-                &placement,
-                template,
-                albedo,
-                &mut sums,
-            );
+            self.add_primitive(&instance, &primitive, mode, &mut sums)?;
         }
         if !skipped.is_empty() {
             self.report.notes.push(format!(
@@ -199,6 +178,106 @@ impl Loader<'_> {
         }
         self.add_area_light(name, mesh_index, sums.emission_triangles);
         Ok(())
+    }
+
+    /// Reads one triangle primitive (of draw mode `mode`) of the mesh instance and appends its
+    /// triangles, adding them to `sums`; a primitive without TEXCOORD_1 is only noted where
+    /// its mesh may not be unwrapped.
+    fn add_primitive(
+        &mut self,
+        instance: &Instance,
+        primitive: &gltf::Primitive,
+        mode: Mode,
+        sums: &mut MeshSums,
+    ) -> Result<(), SceneError> {
+        let name = instance.name;
+        let file_uv = self.file_uv_used();
+        let mut data = read_primitive(name, primitive, self.buffers, self.quantized, file_uv)?;
+        if let Some(reason) = data.ignored_uv.take() {
+            self.report.notes.push(format!(
+                "{reason}; not used, its UVs are unwrapped (--uv auto)"
+            ));
+        }
+        if !data.has_uv && !self.note_missing_uv(instance) {
+            return Ok(());
+        }
+        data.indices = triangle_list(mode, &data.indices);
+        self.charge_reading(name, &data)?;
+        if self.raw_triangles.len() + data.indices.len() / 3 > MAX_TRIANGLES {
+            return Err(SceneError::BadMesh {
+                mesh: name.into(),
+                reason: format!("the scene has more than {MAX_TRIANGLES} triangles"),
+            });
+        }
+        let material = primitive.material();
+        let albedo = self.albedo(&material)?;
+        data.alpha = self.primitive_surface(name, primitive, &material, &data)?;
+        let emission = emission(name, &material)?;
+        let template = RawTriangle {
+            positions: [Vec3::ZERO; 3],
+            normals: [Vec3::ZERO; 3],
+            uv: [Vec2::ZERO; 3],
+            mesh: instance.mesh_index,
+            emission,
+            double_sided: material.double_sided(),
+            surface: None,
+            albedo,
+        };
+        let world_positions = world_positions(name, &data, instance.placement)?;
+        self.push_triangles(
+            &data,
+            &world_positions,
+            instance.placement,
+            template,
+            albedo,
+            sums,
+        );
+        Ok(())
+    }
+
+    /// Notes that a primitive of the mesh instance has no TEXCOORD_1, and, where its mesh may
+    /// be unwrapped, that it is to be. Returns whether its triangles are to be read.
+    fn note_missing_uv(&mut self, instance: &Instance) -> bool {
+        // Gathered over the whole scene: one error lists every mesh, or
+        // `scene::unwrap` makes their UVs (`--uv`).
+        let mesh = instance.mesh;
+        let mesh_name = mesh
+            .name()
+            .map(str::to_string)
+            .unwrap_or_else(|| format!("mesh{}", mesh.index()));
+        let entry = (mesh_name, instance.name.to_string());
+        if !self.missing_uv.contains(&entry) {
+            self.missing_uv.push(entry);
+        }
+        if !self.unwrap_allowed() {
+            return false;
+        }
+        if self.unwrap_meshes.last() != Some(&instance.mesh_index) {
+            self.unwrap_meshes.push(instance.mesh_index);
+        }
+        true
+    }
+
+    /// What rays need of a primitive's surface beyond its albedo: its alpha-tested or
+    /// textured material with the texture coordinates it reads, or a plain material for
+    /// COLOR_0; `None` for neither.
+    fn primitive_surface(
+        &mut self,
+        name: &str,
+        primitive: &gltf::Primitive,
+        material: &gltf::Material,
+        data: &Primitive,
+    ) -> Result<Option<(u32, Vec<Vec2>)>, SceneError> {
+        Ok(match self.surface_material(material)? {
+            Some((id, set)) => Some((id, self.texture_uvs(name, primitive, set, data)?)),
+            // COLOR_0 varies the base colour of an otherwise plain material: rays need it
+            // per triangle too, with no texture to read.
+            None if data.colours.is_some() => Some((
+                self.plain_material(material),
+                vec![Vec2::ZERO; data.positions.len()],
+            )),
+            None => None,
+        })
     }
 
     /// Counts what reading a primitive read against `MAX_ELEMENTS_READ`. One primitive reads

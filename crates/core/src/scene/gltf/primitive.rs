@@ -96,118 +96,33 @@ pub(super) fn read_primitive(
     quantized: bool,
     file_uv: bool,
 ) -> Result<Primitive, SceneError> {
-    let bad_mesh = |reason: String| SceneError::BadMesh {
-        mesh: name.into(),
-        reason,
+    let source = Source {
+        name,
+        primitive,
+        buffers,
+        quantized,
     };
-    let bad_accessor = |attribute: String, accessor: &gltf::Accessor| {
-        let index = accessor.index();
-        move |reason: String| SceneError::BadAccessor {
-            mesh: name.into(),
-            attribute,
-            accessor: index,
-            reason,
-        }
-    };
-    let attribute = |attribute: Attribute| -> Option<gltf::Accessor> {
-        let semantic = match attribute {
-            Attribute::Position => gltf::Semantic::Positions,
-            Attribute::Normal => gltf::Semantic::Normals,
-            Attribute::TexCoord(set) => gltf::Semantic::TexCoords(set),
-            Attribute::Colour { .. } => gltf::Semantic::Colors(0),
-            // Node attributes (EXT_mesh_gpu_instancing), never a primitive's.
-            Attribute::Translation | Attribute::Rotation | Attribute::Scale => return None,
-        };
-        primitive.get(&semantic)
-    };
-    let read3 = |which: Attribute, accessor: gltf::Accessor| {
-        accessor::read_floats::<3>(&accessor, which, buffers, quantized)
-            .map(|v| v.into_iter().map(Vec3::from).collect::<Vec<_>>())
-            .map_err(bad_accessor(which.name(), &accessor))
-    };
-    let positions = read3(
+    let positions = source.read3(
         Attribute::Position,
-        attribute(Attribute::Position)
-            .ok_or_else(|| bad_mesh("a primitive has no POSITION".into()))?,
+        source
+            .attribute(Attribute::Position)
+            .ok_or_else(|| source.bad_mesh("a primitive has no POSITION".into()))?,
     )?;
     // Without TEXCOORD_1 the UVs are zero until `scene::unwrap` makes some (`has_uv` false).
-    let uv_accessor = attribute(Attribute::TexCoord(1));
+    let uv_accessor = source.attribute(Attribute::TexCoord(1));
     let has_uv = uv_accessor.is_some();
-    let mut ignored_uv = None;
-    let uvs: Vec<Vec2> = match uv_accessor {
-        Some(uv_accessor) if file_uv => {
-            read_light_map_uvs(name, &uv_accessor, positions.len(), buffers, quantized)?
-        }
-        Some(uv_accessor) => {
-            accessor::check_in_buffer(&uv_accessor, buffers)
-                .map_err(bad_accessor(Attribute::TexCoord(1).name(), &uv_accessor))?;
-            let read = read_light_map_uvs(name, &uv_accessor, positions.len(), buffers, quantized);
-            ignored_uv = read.err().map(|refusal| refusal.to_string());
-            vec![Vec2::ZERO; positions.len()]
-        }
-        None => vec![Vec2::ZERO; positions.len()],
-    };
-    let normals = match attribute(Attribute::Normal) {
-        Some(accessor) => Some(read3(Attribute::Normal, accessor)?),
+    let (uvs, ignored_uv) = source.light_map_uvs(uv_accessor, positions.len(), file_uv)?;
+    let normals = match source.attribute(Attribute::Normal) {
+        Some(accessor) => Some(source.read3(Attribute::Normal, accessor)?),
         None => None,
     };
-    let colours = match attribute(Attribute::Colour { alpha: false }) {
-        Some(accessor) => {
-            let which = Attribute::Colour {
-                alpha: accessor.dimensions() == gltf::accessor::Dimensions::Vec4,
-            };
-            let colours: Vec<Vec4> = match which {
-                Attribute::Colour { alpha: true } => {
-                    accessor::read_floats::<4>(&accessor, which, buffers, quantized)
-                        .map(|v| v.into_iter().map(Vec4::from).collect())
-                }
-                _ => accessor::read_floats::<3>(&accessor, which, buffers, quantized)
-                    .map(|v| v.into_iter().map(|c| Vec3::from(c).extend(1.0)).collect()),
-            }
-            .map_err(bad_accessor(which.name(), &accessor))?;
-            if colours.len() != positions.len() {
-                return Err(bad_mesh(format!(
-                    "COLOR_0 has {} entries for {} positions",
-                    colours.len(),
-                    positions.len()
-                )));
-            }
-            if colours
-                .iter()
-                .any(|c| !c.is_finite() || c.min_element() < 0.0)
-            {
-                return Err(bad_mesh(
-                    "COLOR_0 holds a negative, NaN or infinite component".into(),
-                ));
-            }
-            // Colours above 1 are kept: COLOR_0 multiplies the base colour as it stands.
-            colours.iter().any(|c| *c != Vec4::ONE).then_some(colours)
-        }
-        None => None,
-    };
+    let colours = source.colours(positions.len())?;
     let indices: Vec<u32> = match primitive.indices() {
         Some(accessor) => accessor::read_indices(&accessor, buffers)
-            .map_err(bad_accessor("indices".into(), &accessor))?,
+            .map_err(source.bad_accessor("indices".into(), &accessor))?,
         None => (0..positions.len() as u32).collect(),
     };
-    if let Some(normals) = &normals {
-        if normals.len() != positions.len() {
-            return Err(bad_mesh(format!(
-                "NORMAL has {} entries for {} positions",
-                normals.len(),
-                positions.len()
-            )));
-        }
-    }
-    if let Some(bad) = indices.iter().find(|&&i| i as usize >= positions.len()) {
-        return Err(bad_mesh(format!(
-            "index {bad} is out of range for {} vertices",
-            positions.len()
-        )));
-    }
-    if positions.iter().any(|p| !p.is_finite()) {
-        return Err(bad_mesh("POSITION holds NaN or infinity".into()));
-    }
+    source.check_vertices(&positions, normals.as_deref(), &indices)?;
     Ok(Primitive {
         positions,
         normals,
@@ -219,6 +134,153 @@ pub(super) fn read_primitive(
         colours,
         index: primitive.index() as u32,
     })
+}
+
+/// What `read_primitive` reads: the primitive of mesh `name`, from `buffers`, with
+/// KHR_mesh_quantization or not.
+struct Source<'s, 'g> {
+    name: &'s str,
+    primitive: &'s gltf::Primitive<'g>,
+    buffers: &'s [Vec<u8>],
+    quantized: bool,
+}
+
+impl<'s, 'g> Source<'s, 'g> {
+    /// The mesh refused for `reason`.
+    fn bad_mesh(&self, reason: String) -> SceneError {
+        SceneError::BadMesh {
+            mesh: self.name.into(),
+            reason,
+        }
+    }
+
+    /// How an error reading `accessor` as `attribute` becomes the mesh's refusal.
+    fn bad_accessor(
+        &self,
+        attribute: String,
+        accessor: &gltf::Accessor,
+    ) -> impl FnOnce(String) -> SceneError + 's {
+        let name = self.name;
+        let index = accessor.index();
+        move |reason: String| SceneError::BadAccessor {
+            mesh: name.into(),
+            attribute,
+            accessor: index,
+            reason,
+        }
+    }
+
+    /// The primitive's accessor for `attribute`, if it has one.
+    fn attribute(&self, attribute: Attribute) -> Option<gltf::Accessor<'g>> {
+        let semantic = match attribute {
+            Attribute::Position => gltf::Semantic::Positions,
+            Attribute::Normal => gltf::Semantic::Normals,
+            Attribute::TexCoord(set) => gltf::Semantic::TexCoords(set),
+            Attribute::Colour { .. } => gltf::Semantic::Colors(0),
+            // Node attributes (EXT_mesh_gpu_instancing), never a primitive's.
+            Attribute::Translation | Attribute::Rotation | Attribute::Scale => return None,
+        };
+        self.primitive.get(&semantic)
+    }
+
+    /// `accessor` read as `which`, three components per element.
+    fn read3(&self, which: Attribute, accessor: gltf::Accessor) -> Result<Vec<Vec3>, SceneError> {
+        accessor::read_floats::<3>(&accessor, which, self.buffers, self.quantized)
+            .map(|v| v.into_iter().map(Vec3::from).collect::<Vec<_>>())
+            .map_err(self.bad_accessor(which.name(), &accessor))
+    }
+
+    /// The light-map UVs from TEXCOORD_1 (`uv_accessor`) where `file_uv`, else zero; without
+    /// `file_uv` TEXCOORD_1's bytes must still lie in its buffer, and why it would be refused
+    /// as a light-map UV is returned.
+    fn light_map_uvs(
+        &self,
+        uv_accessor: Option<gltf::Accessor>,
+        positions: usize,
+        file_uv: bool,
+    ) -> Result<(Vec<Vec2>, Option<String>), SceneError> {
+        let (name, buffers, quantized) = (self.name, self.buffers, self.quantized);
+        let mut ignored_uv = None;
+        let uvs: Vec<Vec2> = match uv_accessor {
+            Some(uv_accessor) if file_uv => {
+                read_light_map_uvs(name, &uv_accessor, positions, buffers, quantized)?
+            }
+            Some(uv_accessor) => {
+                accessor::check_in_buffer(&uv_accessor, buffers)
+                    .map_err(self.bad_accessor(Attribute::TexCoord(1).name(), &uv_accessor))?;
+                let read = read_light_map_uvs(name, &uv_accessor, positions, buffers, quantized);
+                ignored_uv = read.err().map(|refusal| refusal.to_string());
+                vec![Vec2::ZERO; positions]
+            }
+            None => vec![Vec2::ZERO; positions],
+        };
+        Ok((uvs, ignored_uv))
+    }
+
+    /// COLOR_0 as linear RGBA (alpha 1 for VEC3), one per position, finite and not negative;
+    /// `None` if absent or white everywhere.
+    fn colours(&self, positions: usize) -> Result<Option<Vec<Vec4>>, SceneError> {
+        let (buffers, quantized) = (self.buffers, self.quantized);
+        let Some(accessor) = self.attribute(Attribute::Colour { alpha: false }) else {
+            return Ok(None);
+        };
+        let which = Attribute::Colour {
+            alpha: accessor.dimensions() == gltf::accessor::Dimensions::Vec4,
+        };
+        let colours: Vec<Vec4> = match which {
+            Attribute::Colour { alpha: true } => {
+                accessor::read_floats::<4>(&accessor, which, buffers, quantized)
+                    .map(|v| v.into_iter().map(Vec4::from).collect())
+            }
+            _ => accessor::read_floats::<3>(&accessor, which, buffers, quantized)
+                .map(|v| v.into_iter().map(|c| Vec3::from(c).extend(1.0)).collect()),
+        }
+        .map_err(self.bad_accessor(which.name(), &accessor))?;
+        if colours.len() != positions {
+            return Err(self.bad_mesh(format!(
+                "COLOR_0 has {} entries for {} positions",
+                colours.len(),
+                positions
+            )));
+        }
+        if colours
+            .iter()
+            .any(|c| !c.is_finite() || c.min_element() < 0.0)
+        {
+            return Err(self.bad_mesh("COLOR_0 holds a negative, NaN or infinite component".into()));
+        }
+        // Colours above 1 are kept: COLOR_0 multiplies the base colour as it stands.
+        Ok(colours.iter().any(|c| *c != Vec4::ONE).then_some(colours))
+    }
+
+    /// Refuses NORMAL of another length than POSITION, indices out of range and positions
+    /// that are not finite.
+    fn check_vertices(
+        &self,
+        positions: &[Vec3],
+        normals: Option<&[Vec3]>,
+        indices: &[u32],
+    ) -> Result<(), SceneError> {
+        if let Some(normals) = normals {
+            if normals.len() != positions.len() {
+                return Err(self.bad_mesh(format!(
+                    "NORMAL has {} entries for {} positions",
+                    normals.len(),
+                    positions.len()
+                )));
+            }
+        }
+        if let Some(bad) = indices.iter().find(|&&i| i as usize >= positions.len()) {
+            return Err(self.bad_mesh(format!(
+                "index {bad} is out of range for {} vertices",
+                positions.len()
+            )));
+        }
+        if positions.iter().any(|p| !p.is_finite()) {
+            return Err(self.bad_mesh("POSITION holds NaN or infinity".into()));
+        }
+        Ok(())
+    }
 }
 
 /// TEXCOORD_1 read as the light-map UV: VEC2 of a readable encoding, one per position, in
