@@ -160,6 +160,8 @@ pub(super) fn decode_primitives(
     Ok(decoded)
 }
 
+/// Decodes one Draco primitive's stream into the accessors it fills that have no data yet
+/// (its attributes the stream carries, and its indices), adding them to `decoded`.
 fn decode_primitive(
     root: &Value,
     buffers: &[Vec<u8>],
@@ -169,24 +171,7 @@ fn decode_primitive(
 ) -> Result<(), String> {
     // The accessors still to fill: the primitive's attributes the stream carries, and its
     // indices.
-    let attributes = primitive.get("attributes").and_then(Value::as_object);
-    let stream_ids = ext.get("attributes").and_then(Value::as_object);
-    let mut wanted = Vec::new();
-    for (semantic, id) in stream_ids.into_iter().flatten() {
-        let id = id
-            .as_u64()
-            .and_then(|id| u32::try_from(id).ok())
-            .ok_or_else(|| format!("attribute {semantic}'s Draco id {id} is not an integer"))?;
-        let accessor = attributes
-            .and_then(|a| a.get(semantic))
-            .and_then(Value::as_u64)
-            .ok_or_else(|| format!("the stream carries {semantic}, which the primitive lacks"))?
-            as usize;
-        let shape = accessor_shape(root, accessor)?;
-        if !shape.has_view && !decoded.contains_key(&accessor) {
-            wanted.push((semantic.as_str(), id, accessor, shape));
-        }
-    }
+    let wanted = wanted_attributes(root, primitive, ext, decoded)?;
     let indices = primitive
         .get("indices")
         .and_then(Value::as_u64)
@@ -205,61 +190,120 @@ fn decode_primitive(
     let mesh = decode_stream(stream)?;
     let points = mesh.num_points();
     for (semantic, id, accessor, shape) in wanted {
-        let attribute = mesh
-            .attribute_by_unique_id(id)
-            .ok_or_else(|| format!("the stream has no attribute {id} ({semantic})"))?;
-        if shape.count != points {
-            return Err(format!(
-                "{semantic} accessor {accessor} declares {} elements; the stream decodes {points} points",
-                shape.count
-            ));
-        }
-        let values = attribute.read_f32s(points, shape.components);
-        let size = component_size(shape.component_type).unwrap_or(4);
-        let mut bytes = Vec::with_capacity(values.len() * size);
-        for value in values {
-            push_component(&mut bytes, shape.component_type, value);
-        }
+        let bytes = attribute_bytes(&mesh, points, semantic, id, accessor, &shape)?;
         decoded.insert(accessor, bytes);
     }
     if let Some((accessor, shape)) = indices {
-        let faces = mesh.faces();
-        if shape.count != faces.len() * 3 || shape.components != 1 {
-            return Err(format!(
-                "indices accessor {accessor} declares {} elements; the stream decodes {} faces",
-                shape.count,
-                faces.len()
-            ));
-        }
-        let largest = match shape.component_type {
-            5121 => u8::MAX as u32,
-            5123 => u16::MAX as u32,
-            5125 => u32::MAX,
-            other => {
-                return Err(format!(
-                    "indices accessor {accessor} has componentType {other}"
-                ))
-            }
-        };
-        let mut bytes =
-            Vec::with_capacity(shape.count * component_size(shape.component_type).unwrap_or(4));
-        for index in faces.iter().flatten().map(|point| point.0) {
-            if index > largest || index as usize >= points {
-                return Err(format!(
-                    "the stream's face index {index} does not fit indices accessor {accessor} \
-                     ({points} points)"
-                ));
-            }
-            push_component(&mut bytes, shape.component_type, index as f32);
-            if shape.component_type == 5125 {
-                // f32 is exact only below 2²⁴: write a 32-bit index as itself.
-                let end = bytes.len();
-                bytes[end - 4..].copy_from_slice(&index.to_le_bytes());
-            }
-        }
+        let bytes = index_bytes(&mesh, points, accessor, &shape)?;
         decoded.insert(accessor, bytes);
     }
     Ok(())
+}
+
+/// An attribute to decode: its semantic, its id in the stream, its accessor and that
+/// accessor's shape.
+type WantedAttribute<'j> = (&'j str, u32, usize, AccessorShape);
+
+/// The primitive's attributes the stream carries (by the extension's `attributes`) whose
+/// accessors have no data yet, in the extension's order.
+fn wanted_attributes<'j>(
+    root: &Value,
+    primitive: &Value,
+    ext: &'j Value,
+    decoded: &DecodedAccessors,
+) -> Result<Vec<WantedAttribute<'j>>, String> {
+    let attributes = primitive.get("attributes").and_then(Value::as_object);
+    let stream_ids = ext.get("attributes").and_then(Value::as_object);
+    let mut wanted = Vec::new();
+    for (semantic, id) in stream_ids.into_iter().flatten() {
+        let id = id
+            .as_u64()
+            .and_then(|id| u32::try_from(id).ok())
+            .ok_or_else(|| format!("attribute {semantic}'s Draco id {id} is not an integer"))?;
+        let accessor = attributes
+            .and_then(|a| a.get(semantic))
+            .and_then(Value::as_u64)
+            .ok_or_else(|| format!("the stream carries {semantic}, which the primitive lacks"))?
+            as usize;
+        let shape = accessor_shape(root, accessor)?;
+        if !shape.has_view && !decoded.contains_key(&accessor) {
+            wanted.push((semantic.as_str(), id, accessor, shape));
+        }
+    }
+    Ok(wanted)
+}
+
+/// Stream attribute `id` (`semantic`) as the bytes of its accessor, which must hold one
+/// element per point.
+fn attribute_bytes(
+    mesh: &draco_core::Mesh,
+    points: usize,
+    semantic: &str,
+    id: u32,
+    accessor: usize,
+    shape: &AccessorShape,
+) -> Result<Vec<u8>, String> {
+    let attribute = mesh
+        .attribute_by_unique_id(id)
+        .ok_or_else(|| format!("the stream has no attribute {id} ({semantic})"))?;
+    if shape.count != points {
+        return Err(format!(
+            "{semantic} accessor {accessor} declares {} elements; the stream decodes {points} points",
+            shape.count
+        ));
+    }
+    let values = attribute.read_f32s(points, shape.components);
+    let size = component_size(shape.component_type).unwrap_or(4);
+    let mut bytes = Vec::with_capacity(values.len() * size);
+    for value in values {
+        push_component(&mut bytes, shape.component_type, value);
+    }
+    Ok(bytes)
+}
+
+/// The stream's faces as the bytes of the indices accessor, which must hold three scalars
+/// per face of an index type every point's index fits.
+fn index_bytes(
+    mesh: &draco_core::Mesh,
+    points: usize,
+    accessor: usize,
+    shape: &AccessorShape,
+) -> Result<Vec<u8>, String> {
+    let faces = mesh.faces();
+    if shape.count != faces.len() * 3 || shape.components != 1 {
+        return Err(format!(
+            "indices accessor {accessor} declares {} elements; the stream decodes {} faces",
+            shape.count,
+            faces.len()
+        ));
+    }
+    let largest = match shape.component_type {
+        5121 => u8::MAX as u32,
+        5123 => u16::MAX as u32,
+        5125 => u32::MAX,
+        other => {
+            return Err(format!(
+                "indices accessor {accessor} has componentType {other}"
+            ))
+        }
+    };
+    let mut bytes =
+        Vec::with_capacity(shape.count * component_size(shape.component_type).unwrap_or(4));
+    for index in faces.iter().flatten().map(|point| point.0) {
+        if index > largest || index as usize >= points {
+            return Err(format!(
+                "the stream's face index {index} does not fit indices accessor {accessor} \
+                 ({points} points)"
+            ));
+        }
+        push_component(&mut bytes, shape.component_type, index as f32);
+        if shape.component_type == 5125 {
+            // f32 is exact only below 2²⁴: write a 32-bit index as itself.
+            let end = bytes.len();
+            bytes[end - 4..].copy_from_slice(&index.to_le_bytes());
+        }
+    }
+    Ok(bytes)
 }
 
 /// One Draco triangle-mesh stream decoded, within the decoder's default limits (far above any

@@ -127,35 +127,54 @@ fn read(
     overrides: &SceneOverrides,
     record: bool,
 ) -> Result<(ParsedScene, Option<SceneSource>), SceneError> {
+    let mut file = read_file(path)?;
+    let (node_names, renamed) = unique_names::unique_node_names(&file.gltf);
+    file.notes.extend(renamed);
+    let mut loader = Loader::new(path, overrides, record, &mut file, node_names);
+    let scene_extras = loader.walk_default_scene()?;
+    loader.check_walked()?;
+    let recorded = (loader.origins.take(), loader.raw_json.take());
+    let parsed = loader.into_parsed(scene_extras);
+    let source = match recorded {
+        (Some(origins), Some(json)) => Some(SceneSource {
+            json,
+            document: file.gltf.document,
+            buffers: file.buffers,
+            base_dir: file.base_dir.to_path_buf(),
+            meshes: origins.meshes,
+            triangles: origins.triangles,
+        }),
+        _ => None,
+    };
+    Ok((parsed, source))
+}
+
+/// A scene file read, before its nodes are walked: its glTF (compressed geometry decoded),
+/// buffers and own JSON, the folder its URIs are resolved in, the notes made so far, and the
+/// hash of its bytes and buffers.
+struct SceneFile<'p> {
+    base_dir: &'p Path,
+    gltf: gltf::Gltf,
+    buffers: Vec<Vec<u8>>,
+    raw_json: Option<serde_json::Value>,
+    /// Whether the file uses KHR_mesh_quantization.
+    quantized: bool,
+    notes: Vec<String>,
+    hasher: xxhash_rust::xxh3::Xxh3,
+}
+
+/// Reads the scene file `path`: its bytes checked, its glTF parsed and validated, its
+/// buffers loaded and its compressed geometry decoded.
+fn read_file(path: &Path) -> Result<SceneFile<'_>, SceneError> {
     let bytes = buffers::read_scene_file(path)?;
     buffers::check_glb_length(path, &bytes)?;
     let mut raw_json = json_of(&bytes);
     if let Some(root) = &raw_json {
         lights::check_light_numbers(root)?;
     }
-    let parse_error = |source| SceneError::Parse {
-        path: path.into(),
-        source,
-    };
-    // Parsed, checked where the parser's own validation would panic, then validated.
-    let gltf::Gltf { document, blob } =
-        gltf::Gltf::from_slice_without_validation(&bytes).map_err(parse_error)?;
-    let mut json = document.into_json();
-    let accepted = extensions::accept_required(path, &mut json)?;
+    let (gltf, accepted) = parse_document(path, &bytes, raw_json.as_ref())?;
     let mut notes = accepted.notes;
-    primitive::check_position_references(&json)?;
-    // A Draco primitive's accessors have no buffer view until it is decoded, which the
-    // validator refuses; such a file is validated once they have one (`decompress`).
-    let document = if raw_json.as_ref().is_some_and(draco::uses_draco) {
-        gltf::Document::from_json_without_validation(json)
-    } else {
-        gltf::Document::from_json(json).map_err(parse_error)?
-    };
-    let gltf = gltf::Gltf { document, blob };
-    let base_dir = match path.parent() {
-        Some(dir) if !dir.as_os_str().is_empty() => dir,
-        _ => Path::new("."),
-    };
+    let base_dir = base_dir_of(path);
     let mut hasher = xxhash_rust::xxh3::Xxh3::new();
     hasher.update(&bytes);
     let fallbacks = meshopt::fallback_buffers(raw_json.as_ref());
@@ -168,88 +187,51 @@ fn read(
         &mut buffers,
         &mut notes,
     )?;
-    let (node_names, renamed) = unique_names::unique_node_names(&gltf);
-    notes.extend(renamed);
-    let mut loader = Loader {
-        path,
+    Ok(SceneFile {
         base_dir,
-        buffers: &buffers,
-        gltf: &gltf,
-        overrides,
-        meshes: Vec::new(),
-        raw_triangles: Vec::new(),
-        objects: Vec::new(),
-        lights: Vec::new(),
-        albedo_cache: HashMap::new(),
-        undecodable_textures: extensions::undecodable_textures(raw_json.as_ref()),
-        noted_textures: HashSet::new(),
-        instanced: instancing::instanced_nodes(raw_json.as_ref()),
+        gltf,
+        buffers,
         raw_json,
-        alpha_materials: HashMap::new(),
-        plain_materials: HashMap::new(),
-        textures: HashMap::new(),
-        image_bytes: HashMap::new(),
-        materials: Vec::new(),
-        surfaces: Vec::new(),
-        missing_uv: Vec::new(),
-        unwrap_meshes: Vec::new(),
         quantized: accepted.quantized,
-        report: SceneReport {
-            notes,
-            ..SceneReport::default()
-        },
-        used_toggleable: HashSet::new(),
-        elements_read: 0,
-        hasher: &mut hasher,
-        origins: record.then(source::Origins::default),
-        node_names,
+        notes,
+        hasher,
+    })
+}
+
+/// The file's glTF parsed, checked where the parser's own validation would panic, and
+/// validated (a file with Draco primitives once they are decoded, by `decompress`); with
+/// what `extensions::accept_required` found.
+fn parse_document(
+    path: &Path,
+    bytes: &[u8],
+    raw_json: Option<&serde_json::Value>,
+) -> Result<(gltf::Gltf, extensions::Accepted), SceneError> {
+    let parse_error = |source| SceneError::Parse {
+        path: path.into(),
+        source,
     };
-    let scene = gltf.default_scene().or_else(|| gltf.scenes().next());
-    let scene_extras = scene
-        .as_ref()
-        .map(|s| marks::extras_value(s.extras()))
-        .unwrap_or_default();
-    if let Some(scene) = &scene {
-        hierarchy::check(&gltf, scene)?;
-        loader.walk(scene)?;
-    }
-    if !loader.missing_uv.is_empty() && !loader.unwrap_allowed() {
-        return Err(SceneError::MissingLightmapUv {
-            meshes: loader.missing_uv,
-        });
-    }
-    loader.check_names()?;
-    loader.note_light_balance();
-    loader.note_blender_export();
-    if loader.raw_triangles.is_empty() {
-        return Err(SceneError::Empty);
-    }
-    let recorded = (loader.origins.take(), loader.raw_json.take());
-    let parsed = ParsedScene {
-        meshes: loader.meshes,
-        raw_triangles: loader.raw_triangles,
-        missing_uv: loader.unwrap_meshes,
-        missing_uv_names: loader.missing_uv,
-        objects: loader.objects,
-        lights: loader.lights,
-        report: loader.report,
-        materials: loader.materials,
-        surfaces: loader.surfaces,
-        scene_extras,
-        content_hash: format!("{:016x}", hasher.digest()),
+    // Parsed, checked where the parser's own validation would panic, then validated.
+    let gltf::Gltf { document, blob } =
+        gltf::Gltf::from_slice_without_validation(bytes).map_err(parse_error)?;
+    let mut json = document.into_json();
+    let accepted = extensions::accept_required(path, &mut json)?;
+    primitive::check_position_references(&json)?;
+    // A Draco primitive's accessors have no buffer view until it is decoded, which the
+    // validator refuses; such a file is validated once they have one (`decompress`).
+    let document = if raw_json.is_some_and(draco::uses_draco) {
+        gltf::Document::from_json_without_validation(json)
+    } else {
+        gltf::Document::from_json(json).map_err(parse_error)?
     };
-    let source = match recorded {
-        (Some(origins), Some(json)) => Some(SceneSource {
-            json,
-            document: gltf.document,
-            buffers,
-            base_dir: base_dir.to_path_buf(),
-            meshes: origins.meshes,
-            triangles: origins.triangles,
-        }),
-        _ => None,
-    };
-    Ok((parsed, source))
+    Ok((gltf::Gltf { document, blob }, accepted))
+}
+
+/// The folder a scene file's relative URIs are resolved in.
+fn base_dir_of(path: &Path) -> &Path {
+    match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => dir,
+        _ => Path::new("."),
+    }
 }
 
 /// Compressed geometry decoded: meshopt views into their fallback buffers, Draco primitives
@@ -367,7 +349,54 @@ fn node_name(node: &gltf::Node) -> String {
         .unwrap_or_else(|| format!("node{}", node.index()))
 }
 
-impl Loader<'_> {
+impl<'a> Loader<'a> {
+    /// The walk over `file` (its node names made unique: `node_names`) about to begin, with
+    /// the marks `overrides` replace; with `record`, noting where everything comes from. The
+    /// file's JSON and notes move to the loader.
+    fn new(
+        path: &'a Path,
+        overrides: &'a SceneOverrides,
+        record: bool,
+        file: &'a mut SceneFile,
+        node_names: Vec<String>,
+    ) -> Loader<'a> {
+        let raw_json = file.raw_json.take();
+        Loader {
+            path,
+            base_dir: file.base_dir,
+            buffers: &file.buffers,
+            gltf: &file.gltf,
+            overrides,
+            meshes: Vec::new(),
+            raw_triangles: Vec::new(),
+            objects: Vec::new(),
+            lights: Vec::new(),
+            albedo_cache: HashMap::new(),
+            undecodable_textures: extensions::undecodable_textures(raw_json.as_ref()),
+            noted_textures: HashSet::new(),
+            instanced: instancing::instanced_nodes(raw_json.as_ref()),
+            raw_json,
+            alpha_materials: HashMap::new(),
+            plain_materials: HashMap::new(),
+            textures: HashMap::new(),
+            image_bytes: HashMap::new(),
+            materials: Vec::new(),
+            surfaces: Vec::new(),
+            missing_uv: Vec::new(),
+            unwrap_meshes: Vec::new(),
+            quantized: file.quantized,
+            report: SceneReport {
+                notes: std::mem::take(&mut file.notes),
+                ..SceneReport::default()
+            },
+            used_toggleable: HashSet::new(),
+            elements_read: 0,
+            hasher: &mut file.hasher,
+            origins: record.then(source::Origins::default),
+            node_names,
+        }
+    }
+
     /// Whether meshes without TEXCOORD_1 get unwrapped UVs (everything but `--uv texcoord1`).
     fn unwrap_allowed(&self) -> bool {
         self.overrides.uv != Some(UvSource::Texcoord1)
@@ -482,6 +511,59 @@ impl Loader<'_> {
                 gpu_instance,
                 mirrored: mesh::mirrors(&world),
             });
+        }
+    }
+}
+
+impl Loader<'_> {
+    /// Walks the file's default scene (else its first), its hierarchy checked first; returns
+    /// the scene's extras (its marks).
+    fn walk_default_scene(&mut self) -> Result<serde_json::Value, SceneError> {
+        let gltf = self.gltf;
+        let scene = gltf.default_scene().or_else(|| gltf.scenes().next());
+        let scene_extras = scene
+            .as_ref()
+            .map(|s| marks::extras_value(s.extras()))
+            .unwrap_or_default();
+        if let Some(scene) = &scene {
+            hierarchy::check(gltf, scene)?;
+            self.walk(scene)?;
+        }
+        Ok(scene_extras)
+    }
+
+    /// What the walk found, checked: meshes without TEXCOORD_1 refused together where they
+    /// may not be unwrapped, the names checked, the light balance and a Blender export
+    /// noted, and a scene without triangles refused.
+    fn check_walked(&mut self) -> Result<(), SceneError> {
+        if !self.missing_uv.is_empty() && !self.unwrap_allowed() {
+            return Err(SceneError::MissingLightmapUv {
+                meshes: std::mem::take(&mut self.missing_uv),
+            });
+        }
+        self.check_names()?;
+        self.note_light_balance();
+        self.note_blender_export();
+        if self.raw_triangles.is_empty() {
+            return Err(SceneError::Empty);
+        }
+        Ok(())
+    }
+
+    /// The scene the walk gathered, with the scene's extras and the hash of everything read.
+    fn into_parsed(self, scene_extras: serde_json::Value) -> ParsedScene {
+        ParsedScene {
+            meshes: self.meshes,
+            raw_triangles: self.raw_triangles,
+            missing_uv: self.unwrap_meshes,
+            missing_uv_names: self.missing_uv,
+            objects: self.objects,
+            lights: self.lights,
+            report: self.report,
+            materials: self.materials,
+            surfaces: self.surfaces,
+            scene_extras,
+            content_hash: format!("{:016x}", self.hasher.digest()),
         }
     }
 }
