@@ -167,73 +167,129 @@ pub fn unwrap(
             ..uvunwrap::MeshInput::new(&w.positions, &w.indices)
         })
         .collect();
-    let page_size = atlas.width.min(atlas.height);
-    let options = |density| uvunwrap::Options {
-        density,
+    let run = Generation {
+        meshes,
+        inputs: &inputs,
+        atlas,
         padding,
-        ..uvunwrap::Options::default()
+        page_size: atlas.width.min(atlas.height),
+        stages: StageClock::default(),
     };
-    let highest = uvunwrap::Density::Auto { page_size };
-    let names = || {
-        meshes
+    let generated = match texels_per_unit {
+        None => run.densest(asked_pages)?,
+        Some(asked) => run.at_density(asked)?,
+    };
+    // `--pages K` asks for K pages even when the densest layout that fits leaves one empty.
+    let pages = generated.page_count.max(asked_pages.unwrap_or(1)).max(1);
+    pages_fit(atlas, pages, padding, &run.names())?;
+    Ok(Unwrapped {
+        uvs: stacked_uvs(&generated, atlas, pages),
+        pages,
+        charts: generated.chart_count,
+        texels_per_unit: generated.texels_per_unit,
+        utilization: generated.utilization,
+        stage_seconds: run.stages.seconds(),
+    })
+}
+
+/// One unwrap's meshes, as given and welded for `uvunwrap`, with the atlas they go into,
+/// the charts' padding, and the clock of `uvunwrap`'s stages.
+struct Generation<'m, 'i> {
+    meshes: &'m [UnwrapInput<'m>],
+    inputs: &'i [uvunwrap::MeshInput<'i>],
+    atlas: AtlasSpec,
+    padding: u32,
+    page_size: u32,
+    stages: StageClock,
+}
+
+impl Generation<'_, '_> {
+    /// `uvunwrap`'s options at `density`, with the padding.
+    fn options(&self, density: uvunwrap::Density) -> uvunwrap::Options {
+        uvunwrap::Options {
+            density,
+            padding: self.padding,
+            ..uvunwrap::Options::default()
+        }
+    }
+
+    /// The highest density at which every chart fits one page.
+    fn highest(&self) -> uvunwrap::Density {
+        uvunwrap::Density::Auto {
+            page_size: self.page_size,
+        }
+    }
+
+    /// `texels_per_unit`, on pages of the atlas's page size.
+    fn fixed(&self, texels_per_unit: f32) -> uvunwrap::Density {
+        uvunwrap::Density::Fixed {
+            texels_per_unit,
+            page_size: Some(self.page_size),
+        }
+    }
+
+    /// The meshes' names, quoted, for errors.
+    fn names(&self) -> String {
+        self.meshes
             .iter()
             .map(|m| format!("'{}'", m.name))
             .collect::<Vec<_>>()
             .join(", ")
-    };
-    let unwrap_error =
-        |error| SceneError::Layout(format!("unwrapping meshes {}: {error}", names()));
-    let stages = StageClock::default();
-    let generated = match texels_per_unit {
-        None => {
-            let one_page = uvunwrap::generate_with_progress(&inputs, &options(highest), |p| {
-                stages.saw(p.stage)
+    }
+
+    /// `uvunwrap`'s refusal, naming the meshes.
+    fn unwrap_error(&self, error: uvunwrap::Error) -> SceneError {
+        SceneError::Layout(format!("unwrapping meshes {}: {error}", self.names()))
+    }
+
+    /// The layout at the highest density that fits one page, or, with `asked_pages` K > 1,
+    /// the densest that fits K pages.
+    fn densest(&self, asked_pages: Option<u32>) -> Result<uvunwrap::Atlas, SceneError> {
+        let one_page =
+            uvunwrap::generate_with_progress(self.inputs, &self.options(self.highest()), |p| {
+                self.stages.saw(p.stage)
             })
-            .map_err(unwrap_error)?;
-            match asked_pages {
-                Some(pages) if pages > 1 => {
-                    pages_fit(atlas, pages, padding, &names())?;
-                    densest_on_pages(pages, one_page, |density| {
-                        let fixed = uvunwrap::Density::Fixed {
-                            texels_per_unit: density,
-                            page_size: Some(page_size),
-                        };
-                        uvunwrap::generate(&inputs, &options(fixed)).ok()
-                    })
-                }
-                _ => one_page,
+            .map_err(|error| self.unwrap_error(error))?;
+        Ok(match asked_pages {
+            Some(pages) if pages > 1 => {
+                pages_fit(self.atlas, pages, self.padding, &self.names())?;
+                densest_on_pages(pages, one_page, |density| {
+                    uvunwrap::generate(self.inputs, &self.options(self.fixed(density))).ok()
+                })
             }
-        }
-        Some(asked) => {
-            validate_texels_per_unit(asked)?;
-            let fixed = uvunwrap::Density::Fixed {
-                texels_per_unit: asked,
-                page_size: Some(page_size),
-            };
-            match uvunwrap::generate_with_progress(&inputs, &options(fixed), |p| {
-                stages.saw(p.stage)
-            }) {
-                // More than one page at the asked density: that many pages (`pages_fit`).
-                Ok(generated) => generated,
-                // One chart larger than a page: say which density does fit, the one the
-                // automatic choice would take.
-                Err(uvunwrap::Error::ChartTooLarge { .. }) => {
-                    let fits =
-                        uvunwrap::generate(&inputs, &options(highest)).map_err(unwrap_error)?;
-                    return Err(SceneError::Layout(format!(
-                        "--texels-per-unit {asked} makes a chart larger than the {}×{} page \
-                         with {padding} texels of padding: at most {:.3} texels per unit fit \
-                         (the default density); ask for fewer or use a larger --atlas-size",
-                        atlas.width, atlas.height, fits.texels_per_unit
-                    )));
-                }
-                Err(error) => return Err(unwrap_error(error)),
+            _ => one_page,
+        })
+    }
+
+    /// The layout at `asked` texels per unit (`--texels-per-unit`), on as many pages as it
+    /// needs; refused, naming the density that fits, if one chart is larger than a page.
+    fn at_density(&self, asked: f32) -> Result<uvunwrap::Atlas, SceneError> {
+        validate_texels_per_unit(asked)?;
+        let (atlas, padding) = (self.atlas, self.padding);
+        match uvunwrap::generate_with_progress(self.inputs, &self.options(self.fixed(asked)), |p| {
+            self.stages.saw(p.stage)
+        }) {
+            // More than one page at the asked density: that many pages (`pages_fit`).
+            Ok(generated) => Ok(generated),
+            // One chart larger than a page: say which density does fit, the one the
+            // automatic choice would take.
+            Err(uvunwrap::Error::ChartTooLarge { .. }) => {
+                let fits = uvunwrap::generate(self.inputs, &self.options(self.highest()))
+                    .map_err(|error| self.unwrap_error(error))?;
+                Err(SceneError::Layout(format!(
+                    "--texels-per-unit {asked} makes a chart larger than the {}×{} page \
+                     with {padding} texels of padding: at most {:.3} texels per unit fit \
+                     (the default density); ask for fewer or use a larger --atlas-size",
+                    atlas.width, atlas.height, fits.texels_per_unit
+                )))
             }
+            Err(error) => Err(self.unwrap_error(error)),
         }
-    };
-    // `--pages K` asks for K pages even when the densest layout that fits leaves one empty.
-    let pages = generated.page_count.max(asked_pages.unwrap_or(1)).max(1);
-    pages_fit(atlas, pages, padding, &names())?;
+    }
+}
+
+/// Every mesh's triangles' corners in the stacked atlas of `pages` pages.
+fn stacked_uvs(generated: &uvunwrap::Atlas, atlas: AtlasSpec, pages: u32) -> Vec<Vec<[Vec2; 3]>> {
     // uvunwrap's UVs are page coordinates; the page may be cropped below the atlas's page.
     // Page p of K is rows [p·N, (p + 1)·N) of the stacked atlas: v = (p + v_page·h/N) / K.
     let scale = Vec2::new(
@@ -244,7 +300,7 @@ pub fn unwrap(
         let uv = uv * scale;
         Vec2::new(uv.x, (page as f32 + uv.y) / pages as f32)
     };
-    let uvs = generated
+    generated
         .meshes
         .iter()
         .map(|out| {
@@ -259,15 +315,7 @@ pub fn unwrap(
                 })
                 .collect()
         })
-        .collect();
-    Ok(Unwrapped {
-        uvs,
-        pages,
-        charts: generated.chart_count,
-        texels_per_unit: generated.texels_per_unit,
-        utilization: generated.utilization,
-        stage_seconds: stages.seconds(),
-    })
+        .collect()
 }
 
 /// Steps of the search for the densest layout on K pages: the density is known within

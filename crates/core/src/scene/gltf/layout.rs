@@ -139,8 +139,56 @@ impl ParsedScene {
         overrides: &SceneOverrides,
     ) -> Result<AtlasSpec, SceneError> {
         let started = std::time::Instant::now();
-        let inputs: Vec<UnwrapInput> = self
-            .meshes
+        let inputs = self.unwrap_inputs(to_unwrap);
+        let unwrapped = unwrap::unwrap(
+            &inputs,
+            atlas,
+            unwrap::chart_padding(atlas.width),
+            overrides.texels_per_unit,
+            overrides.pages,
+        )?;
+        let unwrap_seconds = started.elapsed().as_secs_f64();
+        let triangle_count: usize = inputs.iter().map(|input| input.positions.len()).sum();
+        drop(inputs);
+        self.set_unwrapped_uvs(&unwrapped.uvs);
+        let meshes_listed = self.report_unwrap(to_unwrap, &unwrapped, overrides);
+        self.report.unwrap_seconds = Some(unwrap_seconds);
+        let pages = unwrapped.pages;
+        if pages > 1 {
+            self.report.notes.push(format!(
+                "the charts need {pages} pages of {}×{} texels at {:.3} texels per unit: the \
+                 atlas is {pages} pages, stacked ({}×{} texels)",
+                atlas.width,
+                atlas.height,
+                unwrapped.texels_per_unit,
+                atlas.width,
+                atlas.height * pages
+            ));
+        }
+        tracing::info!(
+            "unwrapped {} meshes ({} triangles) into {} charts in {unwrap_seconds:.2} s \
+             (uvunwrap stages: {})",
+            meshes_listed,
+            triangle_count,
+            unwrapped.charts,
+            unwrapped
+                .stage_seconds
+                .iter()
+                .map(|(stage, seconds)| format!("{stage} {seconds:.2} s"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        Ok(AtlasSpec {
+            height: atlas.height * pages,
+            pages,
+            ..atlas
+        })
+    }
+
+    /// Every mesh's world-space triangles for the unwrapper, with its TEXCOORD_1 where
+    /// `to_unwrap` keeps it.
+    fn unwrap_inputs(&self, to_unwrap: &[bool]) -> Vec<UnwrapInput<'_>> {
+        self.meshes
             .iter()
             .zip(to_unwrap)
             .map(|(mesh, &generate)| {
@@ -154,26 +202,24 @@ impl ParsedScene {
                     existing_uvs: (!generate).then(|| triangles.iter().map(|t| t.uv).collect()),
                 }
             })
-            .collect();
-        let unwrapped = unwrap::unwrap(
-            &inputs,
-            atlas,
-            unwrap::chart_padding(atlas.width),
-            overrides.texels_per_unit,
-            overrides.pages,
-        )?;
-        let unwrap_seconds = started.elapsed().as_secs_f64();
-        let triangle_count: usize = inputs.iter().map(|input| input.positions.len()).sum();
-        drop(inputs);
-        for (mesh, uvs) in self.meshes.iter_mut().zip(&unwrapped.uvs) {
+            .collect()
+    }
+
+    /// Gives every mesh its unwrapped `uvs` (per mesh, per triangle), mapped 1:1.
+    fn set_unwrapped_uvs(&mut self, uvs: &[Vec<[Vec2; 3]>]) {
+        for (mesh, uvs) in self.meshes.iter_mut().zip(uvs) {
             mesh.uv_scale_offset = [1.0, 1.0, 0.0, 0.0];
             let first = mesh.first_triangle as usize;
             for (raw, uv) in self.raw_triangles[first..].iter_mut().zip(uvs) {
                 raw.uv = *uv;
             }
         }
-        let all = to_unwrap.iter().all(|&generated| generated);
-        let (why, listed) = match overrides.uv {
+    }
+
+    /// Why meshes were unwrapped (`--uv auto`, or TEXCOORD_1 missing), and the meshes that
+    /// were, named.
+    fn why_unwrapped(&self, uv: Option<UvSource>) -> (String, Vec<String>) {
+        match uv {
             Some(UvSource::Auto) => (
                 "every mesh unwrapped (--uv auto)".to_string(),
                 self.meshes
@@ -192,7 +238,19 @@ impl ParsedScene {
                     .map(|(mesh, node)| format!("mesh '{mesh}' (node '{node}')"))
                     .collect(),
             ),
-        };
+        }
+    }
+
+    /// Reports the unwrap: the light-map layout line, a note naming the unwrapped meshes, and
+    /// the unwrap's record. Returns how many meshes the note names.
+    fn report_unwrap(
+        &mut self,
+        to_unwrap: &[bool],
+        unwrapped: &unwrap::Unwrapped,
+        overrides: &SceneOverrides,
+    ) -> usize {
+        let all = to_unwrap.iter().all(|&generated| generated);
+        let (why, listed) = self.why_unwrapped(overrides.uv);
         self.report.uv_layout = format!(
             "Unwrapped: {why}; {} charts packed by {} at {:.1} texels per unit{} ({:.0}% of the \
              atlas){}",
@@ -229,37 +287,7 @@ impl ParsedScene {
             density_fixed: overrides.texels_per_unit.is_some(),
             chart_utilization: unwrapped.utilization,
         });
-        self.report.unwrap_seconds = Some(unwrap_seconds);
-        let pages = unwrapped.pages;
-        if pages > 1 {
-            self.report.notes.push(format!(
-                "the charts need {pages} pages of {}×{} texels at {:.3} texels per unit: the \
-                 atlas is {pages} pages, stacked ({}×{} texels)",
-                atlas.width,
-                atlas.height,
-                unwrapped.texels_per_unit,
-                atlas.width,
-                atlas.height * pages
-            ));
-        }
-        tracing::info!(
-            "unwrapped {} meshes ({} triangles) into {} charts in {unwrap_seconds:.2} s \
-             (uvunwrap stages: {})",
-            listed.len(),
-            triangle_count,
-            unwrapped.charts,
-            unwrapped
-                .stage_seconds
-                .iter()
-                .map(|(stage, seconds)| format!("{stage} {seconds:.2} s"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        );
-        Ok(AtlasSpec {
-            height: atlas.height * pages,
-            pages,
-            ..atlas
-        })
+        listed.len()
     }
 
     /// Maps the file's TEXCOORD_1 into the atlas by the chosen or detected layout.
