@@ -102,6 +102,32 @@ enum VectorUpdate {
     Restore,
 }
 
+impl VectorUpdate {
+    /// How the cells of a change making this update were found.
+    fn method(&self) -> BounceMethod {
+        match self {
+            VectorUpdate::None | VectorUpdate::Restore => BounceMethod::Summed,
+            VectorUpdate::Keep(..) => BounceMethod::NewVector,
+            VectorUpdate::Rebase(..) | VectorUpdate::Switch(..) => BounceMethod::Propagated,
+        }
+    }
+}
+
+/// The gather table resolved for a change's new visibility state, with that state (`None`:
+/// the visibility is the current one).
+type NewGather = Option<(Arc<ResolvedGather>, Vec<bool>)>;
+
+/// A change's bounced light per cell, before the tiles it changes are known.
+struct NewCells {
+    /// The bounced light of the new state as served, per cell.
+    cells: Vec<[f32; 3]>,
+    /// Per cell, a bound on |cells − exact cells| (None: `cells` are exact).
+    margins: Option<Arc<Vec<f32>>>,
+    exact: ExactCells,
+    gather: NewGather,
+    vectors: VectorUpdate,
+}
+
 /// The bounced light of the session's current state, kept with what a change needs to
 /// update it: the direct light per cell (X_0), the gather table resolved for the current
 /// visibility, the light vectors, and the cell↔tile↔texel maps of who reads what.
@@ -224,16 +250,7 @@ impl LiveBounce {
         approximate: bool,
     ) -> BouncePlan {
         let Some(indirect) = bake.indirect.as_ref() else {
-            return BouncePlan {
-                direct_cells: self.direct_cells.clone(),
-                gather: None,
-                cells: self.cells.clone(),
-                margins: None,
-                exact: Arc::new(ExactCells::known(self.cells.clone())),
-                vectors: VectorUpdate::None,
-                method: BounceMethod::Propagated,
-                dirty_tiles: Vec::new(),
-            };
+            return self.unchanged();
         };
         let direct_cells = Arc::new(self.direct_cells_after(bake, indirect, direct, new_direct));
         let same_visibility = visible == self.visible.as_slice();
@@ -254,38 +271,105 @@ impl LiveBounce {
                     )
                 }),
         };
-        let (cells, margins, exact, gather, vectors) = match summed {
+        let new = match summed {
             Some((summed, gather, update)) => {
-                let resolved = gather.as_ref().map_or(&self.gather, |(g, _)| g);
-                let exact = ExactCells::pending(resolved.clone(), direct_cells.clone());
-                let margins = Some(Arc::new(summed.margins));
-                (summed.cells, margins, exact, gather, update)
+                self.summed_cells(summed, gather, update, &direct_cells)
             }
             None => {
-                // The table is resolved again only where the visibility changed: the rows of
-                // the cells with an entry conditioned on a toggled object.
-                let gather = (!same_visibility).then(|| {
-                    let mut rows: Vec<u32> = (0..visible.len())
-                        .filter(|&object| visible[object] != self.visible[object])
-                        .flat_map(|object| self.object_cells[object].iter().copied())
-                        .collect();
-                    rows.sort_unstable();
-                    rows.dedup();
-                    let resolved = self.gather.with_rows(indirect, visible, &rows);
-                    (Arc::new(resolved), visible.to_vec())
-                });
-                let resolved = gather.as_ref().map_or(&self.gather, |(g, _)| g);
-                let cells = Arc::new(bounce::propagate(indirect, resolved, &direct_cells));
-                let update = if same_visibility {
-                    VectorUpdate::Rebase(cells.clone(), factors.to_vec())
-                } else {
-                    VectorUpdate::Switch(cells.clone(), factors.to_vec())
-                };
-                let exact = ExactCells::known(cells.clone());
-                let cells = Arc::try_unwrap(cells).unwrap_or_else(|shared| (*shared).clone());
-                (cells, None, exact, gather, update)
+                self.propagated_cells(indirect, visible, same_visibility, factors, &direct_cells)
             }
         };
+        let dirty = self.dirty_tiles(&new.cells);
+        let method = new.vectors.method();
+        BouncePlan {
+            direct_cells,
+            gather: new.gather,
+            cells: Arc::new(new.cells),
+            margins: new.margins,
+            exact: Arc::new(new.exact),
+            vectors: new.vectors,
+            method,
+            dirty_tiles: dirty,
+        }
+    }
+
+    /// The plan of a bake without bounced light: everything stays as it is.
+    fn unchanged(&self) -> BouncePlan {
+        BouncePlan {
+            direct_cells: self.direct_cells.clone(),
+            gather: None,
+            cells: self.cells.clone(),
+            margins: None,
+            exact: Arc::new(ExactCells::known(self.cells.clone())),
+            vectors: VectorUpdate::None,
+            method: BounceMethod::Propagated,
+            dirty_tiles: Vec::new(),
+        }
+    }
+
+    /// The new cells as `summed` from the light vectors (in the new visibility's table
+    /// `gather`, if it changed), their exact values left pending.
+    fn summed_cells(
+        &self,
+        summed: Summed,
+        gather: NewGather,
+        update: VectorUpdate,
+        direct_cells: &Arc<Vec<[f32; 3]>>,
+    ) -> NewCells {
+        let resolved = gather.as_ref().map_or(&self.gather, |(g, _)| g);
+        let exact = ExactCells::pending(resolved.clone(), direct_cells.clone());
+        let margins = Some(Arc::new(summed.margins));
+        NewCells {
+            cells: summed.cells,
+            margins,
+            exact,
+            gather,
+            vectors: update,
+        }
+    }
+
+    /// The new cells propagated exactly from `direct_cells` in visibility state `visible`
+    /// with light factors `factors`: the new base of the light vectors.
+    fn propagated_cells(
+        &self,
+        indirect: &Indirect,
+        visible: &[bool],
+        same_visibility: bool,
+        factors: &[[f32; 3]],
+        direct_cells: &[[f32; 3]],
+    ) -> NewCells {
+        // The table is resolved again only where the visibility changed: the rows of
+        // the cells with an entry conditioned on a toggled object.
+        let gather = (!same_visibility).then(|| {
+            let mut rows: Vec<u32> = (0..visible.len())
+                .filter(|&object| visible[object] != self.visible[object])
+                .flat_map(|object| self.object_cells[object].iter().copied())
+                .collect();
+            rows.sort_unstable();
+            rows.dedup();
+            let resolved = self.gather.with_rows(indirect, visible, &rows);
+            (Arc::new(resolved), visible.to_vec())
+        });
+        let resolved = gather.as_ref().map_or(&self.gather, |(g, _)| g);
+        let cells = Arc::new(bounce::propagate(indirect, resolved, direct_cells));
+        let update = if same_visibility {
+            VectorUpdate::Rebase(cells.clone(), factors.to_vec())
+        } else {
+            VectorUpdate::Switch(cells.clone(), factors.to_vec())
+        };
+        let exact = ExactCells::known(cells.clone());
+        let cells = Arc::try_unwrap(cells).unwrap_or_else(|shared| (*shared).clone());
+        NewCells {
+            cells,
+            margins: None,
+            exact,
+            gather,
+            vectors: update,
+        }
+    }
+
+    /// The tiles that the new `cells` change, ascending.
+    fn dirty_tiles(&self, cells: &[[f32; 3]]) -> Vec<u32> {
         // Every tile that reads a cell whose bounced light changed (a mask, not a sort: with
         // bounced light nearly every cell moves).
         let mut tile_dirty = vec![false; self.read_cells.len()];
@@ -296,24 +380,9 @@ impl LiveBounce {
                 }
             }
         }
-        let dirty: Vec<u32> = (0..tile_dirty.len() as u32)
+        (0..tile_dirty.len() as u32)
             .filter(|&tile| tile_dirty[tile as usize])
-            .collect();
-        let method = match vectors {
-            VectorUpdate::None | VectorUpdate::Restore => BounceMethod::Summed,
-            VectorUpdate::Keep(..) => BounceMethod::NewVector,
-            VectorUpdate::Rebase(..) | VectorUpdate::Switch(..) => BounceMethod::Propagated,
-        };
-        BouncePlan {
-            direct_cells,
-            gather,
-            cells: Arc::new(cells),
-            margins,
-            exact: Arc::new(exact),
-            vectors,
-            method,
-            dirty_tiles: dirty,
-        }
+            .collect()
     }
 
     /// X_0 after replacing `new_direct` tiles of `direct`.

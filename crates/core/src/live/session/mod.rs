@@ -220,6 +220,9 @@ impl Session {
         Ok((session, restored))
     }
 
+    /// The session at `version` in `state`: every tile's direct and bounced light composed,
+    /// the PNG bands and every tile's PNG made, the PNG exposure `exposure` (else the
+    /// atlas's `encode::auto_exposure`).
     fn build(
         bake: Bake,
         model: Model,
@@ -233,65 +236,20 @@ impl Session {
         let index = TileIndex::new(&bake);
         let weights = term_weights(&bake, &state, model);
         let tile_count = bake.atlas.tile_count() as u32;
-        let direct: Vec<Arc<Vec<f32>>> = (0..tile_count)
-            .into_par_iter()
-            .map(|tile| {
-                Arc::new(compose::compose_tile_vec(
-                    &bake,
-                    &index,
-                    &weights,
-                    &state.visible,
-                    tile,
-                ))
-            })
-            .collect();
-        let direct_slices: Vec<&[f32]> = direct.iter().map(|t| t.as_slice()).collect();
-        // A texel sums at most its tile's terms and the base.
-        let direct_terms = index.tile_terms.iter().map(Vec::len).max().unwrap_or(0) + 1;
-        let bounce = LiveBounce::new(
-            &bake,
-            &direct_slices,
-            direct_terms,
-            &state.visible,
-            light_factors(&bake, &state),
-        );
-        let tiles_rgba: Vec<Vec<f32>> = (0..tile_count)
-            .into_par_iter()
-            .map(|tile| {
-                final_tile(
-                    &bake,
-                    bounce.as_ref().map(|b| b.cells()),
-                    tile,
-                    &direct[tile as usize],
-                )
-            })
-            .collect();
+        let direct = compose_direct(&bake, &index, &weights, &state.visible, tile_count);
+        let bounce = start_bounce(&bake, &index, &direct, &state);
+        let tiles_rgba = final_tiles(&bake, bounce.as_ref(), &direct, tile_count);
         let default_exposure = match exposure {
             Some(e) => validate_exposure(e)?,
             None => encode::auto_exposure(&compose::assemble(bake.atlas, &tiles_rgba).rgba),
         };
-        let tile_slices: Vec<&[f32]> = tiles_rgba.iter().map(Vec::as_slice).collect();
-        let no_cells = Vec::new();
-        let cells = bounce
-            .as_ref()
-            .map_or(&no_cells, |live| live.cells().as_ref());
-        let bands = PngBands::new(
+        let bands = start_bands(
             options.png_tolerance,
             default_exposure,
-            &tile_slices,
-            |tile| tile_reads(bounce.as_ref(), tile),
-            cells,
+            &tiles_rgba,
+            bounce.as_ref(),
         );
-        let size = bake.atlas.tile_size;
-        let entries: Vec<TileEntry> = tiles_rgba
-            .into_par_iter()
-            .enumerate()
-            .map(|(tile, rgba)| {
-                let pixels = bands.served_pixels(tile as u32).clone();
-                let png = served_png(size, pixels, version, || format!("tile {tile}"))?;
-                Ok(TileEntry::with_png(version, rgba, png))
-            })
-            .collect::<Result<_, SessionError>>()?;
+        let entries = tile_entries(bake.atlas.tile_size, &bands, tiles_rgba, version)?;
         let (events, _) = broadcast::channel(EVENT_BUFFER);
         let epoch = new_epoch(&bake);
         Ok(Session {
@@ -404,6 +362,102 @@ fn new_epoch(bake: &Bake) -> String {
         super::persist::bake_identity(bake)
     );
     format!("{:012x}", xxhash_rust::xxh3::xxh3_64(seed.as_bytes()) >> 16)
+}
+
+/// Every tile's direct light (RGBA, tile order) with term weights `weights` and objects
+/// `visible`, composed in parallel.
+fn compose_direct(
+    bake: &Bake,
+    index: &TileIndex,
+    weights: &TermWeights,
+    visible: &[bool],
+    tile_count: u32,
+) -> Vec<Arc<Vec<f32>>> {
+    (0..tile_count)
+        .into_par_iter()
+        .map(|tile| {
+            Arc::new(compose::compose_tile_vec(
+                bake, index, weights, visible, tile,
+            ))
+        })
+        .collect()
+}
+
+/// The bounced light of `state` from its direct tiles `direct`, when the bake has any.
+fn start_bounce(
+    bake: &Bake,
+    index: &TileIndex,
+    direct: &[Arc<Vec<f32>>],
+    state: &LightingState,
+) -> Option<LiveBounce> {
+    let direct_slices: Vec<&[f32]> = direct.iter().map(|t| t.as_slice()).collect();
+    // A texel sums at most its tile's terms and the base.
+    let direct_terms = index.tile_terms.iter().map(Vec::len).max().unwrap_or(0) + 1;
+    LiveBounce::new(
+        bake,
+        &direct_slices,
+        direct_terms,
+        &state.visible,
+        light_factors(bake, state),
+    )
+}
+
+/// Every tile's final RGBA (`final_tile`), in parallel.
+fn final_tiles(
+    bake: &Bake,
+    bounce: Option<&LiveBounce>,
+    direct: &[Arc<Vec<f32>>],
+    tile_count: u32,
+) -> Vec<Vec<f32>> {
+    (0..tile_count)
+        .into_par_iter()
+        .map(|tile| {
+            final_tile(
+                bake,
+                bounce.map(|b| b.cells()),
+                tile,
+                &direct[tile as usize],
+            )
+        })
+        .collect()
+}
+
+/// The PNG bands of the final tiles `tiles_rgba` at `exposure`, within `tolerance`.
+fn start_bands(
+    tolerance: u8,
+    exposure: f32,
+    tiles_rgba: &[Vec<f32>],
+    bounce: Option<&LiveBounce>,
+) -> PngBands {
+    let tile_slices: Vec<&[f32]> = tiles_rgba.iter().map(Vec::as_slice).collect();
+    let no_cells = Vec::new();
+    let cells = bounce.map_or(&no_cells, |live| live.cells().as_ref());
+    PngBands::new(
+        tolerance,
+        exposure,
+        &tile_slices,
+        |tile| tile_reads(bounce, tile),
+        cells,
+    )
+}
+
+/// Every tile's store entry at `version`: its RGBA and the PNG of what `bands` serves of it,
+/// encoded in parallel.
+fn tile_entries(
+    size: u32,
+    bands: &PngBands,
+    tiles_rgba: Vec<Vec<f32>>,
+    version: u64,
+) -> Result<Vec<TileEntry>, SessionError> {
+    tiles_rgba
+        .into_par_iter()
+        .enumerate()
+        .map(|(tile, rgba)| {
+            let pixels = bands.served_pixels(tile as u32).clone();
+            let png = served_png(size, pixels, version, || format!("tile {tile}"))?;
+            Ok(TileEntry::with_png(version, rgba, png))
+        })
+        .collect::<Result<_, SessionError>>()
 }
 
 /// A PNG exposure must be finite and positive (`encode::Exposure`).
