@@ -5,7 +5,7 @@ use std::path::Path;
 
 use anyhow::Result;
 
-use relight_core::bake::{Bake, BakeTimings};
+use relight_core::bake::{Bake, BakeReport, BakeTimings};
 use relight_core::cache::{term_weights, Model, TileIndex};
 use relight_core::compose;
 use relight_core::scene::load_scene;
@@ -72,7 +72,36 @@ struct LoadTimings {
 /// notes.
 fn print_summary(baked: &Bake, manifest: &Manifest, load: &LoadTimings, timings: &BakeTimings) {
     let report = &baked.report;
-    let seconds = timings.total;
+    print_atlas(baked);
+    print_times(baked, load, timings);
+    println!(
+        "  {} lights, {} toggleable objects, {} terms in {} tile blocks, base map on {} tiles, {:.1} MiB",
+        baked.lights.len(),
+        baked.objects.len(),
+        baked.terms.len(),
+        baked.terms.iter().map(|t| t.blocks.len()).sum::<usize>(),
+        baked.base.len(),
+        manifest.files.iter().map(|f| f.bytes).sum::<u64>() as f64 / (1024.0 * 1024.0)
+    );
+    println!("  light-map layout: {}", report.uv_layout);
+    for light in baked.lights.iter().filter(|l| l.in_base) {
+        println!(
+            "  static light '{}' is folded into the base map",
+            light.name
+        );
+    }
+    print_surface_warnings(report);
+    if let Some(indirect) = &baked.indirect {
+        print_bounce_rays(baked, indirect);
+    }
+    for note in &report.notes {
+        println!("  note: {note}");
+    }
+}
+
+/// The atlas, its fill, and the unwrap's charts and density.
+fn print_atlas(baked: &Bake) {
+    let report = &baked.report;
     println!(
         "  atlas {}×{} in {}×{} tiles; {} texels covered, {} dilated; fill ratio {:.3} \
          (covered / atlas texels)",
@@ -97,6 +126,12 @@ fn print_summary(baked: &Bake, manifest: &Manifest, load: &LoadTimings, timings:
             }
         );
     }
+}
+
+/// How long loading and each bake stage took, and the shadow rays' rate.
+fn print_times(baked: &Bake, load: &LoadTimings, timings: &BakeTimings) {
+    let report = &baked.report;
+    let seconds = timings.total;
     println!(
         "  times: load {:.2} s ({} triangles, {} meshes{}), bake {seconds:.2} s (texel map \
          {:.2} s, BVH build {:.2} s, bounced light {:.2} s, direct light {:.2} s, terms {:.2} s)",
@@ -118,22 +153,11 @@ fn print_summary(baked: &Bake, manifest: &Manifest, load: &LoadTimings, timings:
         report.shadow_rays as f64 / seconds / 1e6,
         (report.covered_texels + report.dilated_texels) as f64 / seconds
     );
-    println!(
-        "  {} lights, {} toggleable objects, {} terms in {} tile blocks, base map on {} tiles, {:.1} MiB",
-        baked.lights.len(),
-        baked.objects.len(),
-        baked.terms.len(),
-        baked.terms.iter().map(|t| t.blocks.len()).sum::<usize>(),
-        baked.base.len(),
-        manifest.files.iter().map(|f| f.bytes).sum::<u64>() as f64 / (1024.0 * 1024.0)
-    );
-    println!("  light-map layout: {}", report.uv_layout);
-    for light in baked.lights.iter().filter(|l| l.in_base) {
-        println!(
-            "  static light '{}' is folded into the base map",
-            light.name
-        );
-    }
+}
+
+/// Warnings and notes about the surface the light map covers: overlapping and shared charts,
+/// degenerate triangles and triangles without UV area.
+fn print_surface_warnings(report: &BakeReport) {
     for (mesh, slots) in &report.overlapping_charts {
         println!("  warning: mesh '{mesh}' has overlapping light-map charts ({slots} sub-texel samples covered twice)");
     }
@@ -163,12 +187,6 @@ fn print_summary(baked: &Bake, manifest: &Manifest, load: &LoadTimings, timings:
                 ""
             }
         );
-    }
-    if let Some(indirect) = &baked.indirect {
-        print_bounce_rays(baked, indirect);
-    }
-    for note in &report.notes {
-        println!("  note: {note}");
     }
 }
 

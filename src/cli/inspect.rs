@@ -17,6 +17,24 @@ pub fn run(bake: &Path) -> Result<()> {
 fn inspect_text(baked: &Bake, manifest: &store::Manifest) -> String {
     let mut text = String::new();
     let block_bytes = baked.block_len() as u64 * 4;
+    write_header(&mut text, baked, manifest);
+    write_lights(&mut text, baked, block_bytes);
+    write_objects(&mut text, baked);
+    write_memory_by_kind(&mut text, baked, block_bytes);
+    write_light_memory(&mut text, baked, block_bytes);
+    write_pruning(&mut text, baked);
+    let total: u64 = manifest.files.iter().map(|f| f.bytes).sum();
+    let _ = writeln!(
+        text,
+        "on disk: {:.2} MiB in {} files",
+        total as f64 / 1048576.0,
+        manifest.files.len()
+    );
+    text
+}
+
+/// The bake's scene, atlas and options.
+fn write_header(text: &mut String, baked: &Bake, manifest: &store::Manifest) {
     let _ = writeln!(
         text,
         "bake of {} (scene hash {})",
@@ -35,6 +53,10 @@ fn inspect_text(baked: &Bake, manifest: &store::Manifest) -> String {
         "options {}",
         serde_json::to_string(&baked.options).unwrap_or_default()
     );
+}
+
+/// Per light: its kind, whether it is static, and its terms, blocks and memory.
+fn write_lights(text: &mut String, baked: &Bake, block_bytes: u64) {
     let _ = writeln!(text, "lights:");
     for (i, light) in baked.lights.iter().enumerate() {
         let terms: Vec<_> = baked.terms.iter().filter(|t| t.light == i as u32).collect();
@@ -57,6 +79,10 @@ fn inspect_text(baked: &Bake, manifest: &store::Manifest) -> String {
             (blocks as u64 * block_bytes) as f64 / 1048576.0
         );
     }
+}
+
+/// Per toggleable object: its meshes and the terms that name it.
+fn write_objects(text: &mut String, baked: &Bake) {
     let _ = writeln!(text, "objects:");
     for (i, object) in baked.objects.iter().enumerate() {
         let terms = baked
@@ -71,6 +97,10 @@ fn inspect_text(baked: &Bake, manifest: &store::Manifest) -> String {
             object.meshes.len()
         );
     }
+}
+
+/// Terms, blocks and memory by the kind of condition the terms hold under, and the base map.
+fn write_memory_by_kind(text: &mut String, baked: &Bake, block_bytes: u64) {
     let _ = writeln!(text, "memory by term kind:");
     let mut kinds: std::collections::BTreeMap<String, (usize, usize)> = Default::default();
     for term in &baked.terms {
@@ -92,6 +122,10 @@ fn inspect_text(baked: &Bake, manifest: &store::Manifest) -> String {
             (blocks as u64 * block_bytes) as f64 / 1048576.0
         );
     }
+}
+
+/// The memory of the direct light's term blocks, and what the bounced light holds.
+fn write_light_memory(text: &mut String, baked: &Bake, block_bytes: u64) {
     let direct_bytes: u64 = baked
         .terms
         .iter()
@@ -125,6 +159,10 @@ fn inspect_text(baked: &Bake, manifest: &store::Manifest) -> String {
             let _ = writeln!(text, "bounced light: none (baked with --bounces 0)");
         }
     }
+}
+
+/// What pruning dropped, and the error it allows.
+fn write_pruning(text: &mut String, baked: &Bake) {
     if baked.options.prune_threshold > 0.0 {
         let _ = writeln!(
             text,
@@ -137,12 +175,4 @@ fn inspect_text(baked: &Bake, manifest: &store::Manifest) -> String {
             "pruning: none (every term block kept; compose is exact)"
         );
     }
-    let total: u64 = manifest.files.iter().map(|f| f.bytes).sum();
-    let _ = writeln!(
-        text,
-        "on disk: {:.2} MiB in {} files",
-        total as f64 / 1048576.0,
-        manifest.files.len()
-    );
-    text
 }
