@@ -140,31 +140,27 @@ fn batched_shadow_queries_answer_as_the_two_walks_on_cornell_and_gallery() {
     }
 }
 
-/// A static floor and, 1000 m up (where coordinates round coarsely), a toggleable 1 × 1 m
-/// panel in the plane y = 1000: a box of zero thickness.
-fn panel_scene() -> (tempfile::TempDir, SceneTracer) {
+/// A static floor at y = 990 and, 1000 m up (where coordinates round coarsely, 6e-5 m an
+/// ulp), a 1 × 1 m panel in the plane y = 1000: a box of zero thickness, toggleable or static.
+fn panel_scene(toggleable: bool) -> (tempfile::TempDir, SceneTracer) {
     let mut builder = SceneBuilder::new();
     let white = builder.material("white", [0.5, 0.5, 0.5, 1.0]);
     let floor = builder.mesh("floor", &quad_facing(4.0, 4.0, [0.0, 1.0, 0.0]), white);
     builder.node("floor", floor, Transform::at([0.0, 990.0, 0.0]), None);
     let panel = builder.mesh("panel", &quad_facing(1.0, 1.0, [0.0, -1.0, 0.0]), white);
-    builder.node(
-        "panel",
-        panel,
-        Transform::at([0.0, 1000.0, 0.0]),
-        toggleable_extras(),
-    );
+    let extras = toggleable.then(toggleable_extras).flatten();
+    builder.node("panel", panel, Transform::at([0.0, 1000.0, 0.0]), extras);
     let dir = support::temp_dir();
     let path = dir.path().join("panel.gltf");
     builder.write_gltf(&path).expect("write scene");
     let scene = support::load(&path, 64, 16);
-    assert_eq!(scene.objects.len(), 1);
+    assert_eq!(scene.objects.len(), toggleable as usize);
     (dir, SceneTracer::new(&scene))
 }
 
 #[test]
 fn rays_that_graze_or_end_on_a_flat_panel_are_never_wrongly_skipped() {
-    let (_dir, tracer) = panel_scene();
+    let (_dir, tracer) = panel_scene(true);
     let mut objects = Vec::new();
     let (mut rays, mut crossing) = (0, 0);
     // Ends on and just around the panel's edges and corners, from below at many angles, and
@@ -206,23 +202,6 @@ fn rays_that_graze_or_end_on_a_flat_panel_are_never_wrongly_skipped() {
     assert!(crossing < rays, "some rays miss the panel");
 }
 
-/// A static floor at y = 990 and a static 1 × 1 m panel at y = 1000 (where coordinates round
-/// coarsely, 6e-5 m an ulp), nothing toggleable.
-fn static_panel_scene() -> (tempfile::TempDir, SceneTracer) {
-    let mut builder = SceneBuilder::new();
-    let white = builder.material("white", [0.5, 0.5, 0.5, 1.0]);
-    let floor = builder.mesh("floor", &quad_facing(4.0, 4.0, [0.0, 1.0, 0.0]), white);
-    builder.node("floor", floor, Transform::at([0.0, 990.0, 0.0]), None);
-    let panel = builder.mesh("panel", &quad_facing(1.0, 1.0, [0.0, -1.0, 0.0]), white);
-    builder.node("panel", panel, Transform::at([0.0, 1000.0, 0.0]), None);
-    let dir = support::temp_dir();
-    let path = dir.path().join("static_panel.gltf");
-    builder.write_gltf(&path).expect("write scene");
-    let scene = support::load(&path, 64, 16);
-    assert!(scene.objects.is_empty());
-    (dir, SceneTracer::new(&scene))
-}
-
 /// The static answer of a batch through the bake's interface: for each ray, blocked or not.
 fn batch_blocked(tracer: &SceneTracer, rays: &[Ray]) -> Vec<bool> {
     let batch: Vec<ShadowRay> = rays
@@ -236,7 +215,7 @@ fn batch_blocked(tracer: &SceneTracer, rays: &[Ray]) -> Vec<bool> {
 
 #[test]
 fn segments_tested_against_their_near_triangles_answer_as_the_static_walk() {
-    let (_dir, tracer) = static_panel_scene();
+    let (_dir, tracer) = panel_scene(false);
     let ray_to = |from: Vec3A, end: Vec3A| {
         let span = end - from;
         Ray::new(from, span / span.length(), 0.0, span.length())

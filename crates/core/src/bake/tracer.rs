@@ -65,24 +65,31 @@ impl NearTriangles {
         self.walk
     }
 
-    /// How many static triangles each segment in the region is tested against when it does
-    /// not walk (0: static geometry cannot block any of them).
-    pub fn len(&self) -> usize {
-        self.ids.len()
-    }
-
     /// Whether no static triangle is near (and the BVH is not walked either).
     pub fn is_empty(&self) -> bool {
         self.ids.is_empty() && !self.walk
     }
+
+    /// No triangle near, no walk: the state before a region is looked at.
+    fn clear(&mut self) {
+        self.ids.clear();
+        self.walk = false;
+    }
+}
+
+/// The box of a triangle's three vertices.
+fn triangle_bounds(triangle: &Triangle) -> Bounds {
+    let mut bounds = Bounds::EMPTY;
+    [triangle.v0, triangle.v1, triangle.v2]
+        .into_iter()
+        .for_each(|p| bounds.add(p));
+    bounds
 }
 
 /// A BVH with its triangles stored in BVH order, so a callback id indexes them directly.
 struct TriangleBvh {
     bvh: CwBvh,
     triangles: Vec<Triangle>,
-    /// For each triangle in BVH order, the box of its vertices.
-    boxes: Vec<Bounds>,
     /// The largest coordinate's magnitude over all triangles.
     magnitude: f32,
     /// For each triangle in BVH order, a caller-chosen tag (the object id for toggleables).
@@ -157,15 +164,9 @@ impl TriangleBvh {
         let order = &bvh.primitive_indices;
         let triangles_in_order: Vec<Triangle> =
             order.iter().map(|&i| triangles[i as usize]).collect();
-        let boxes: Vec<Bounds> = triangles_in_order
+        let magnitude = triangles_in_order
             .iter()
-            .map(|t| {
-                let mut bounds = Bounds::EMPTY;
-                [t.v0, t.v1, t.v2].into_iter().for_each(|p| bounds.add(p));
-                bounds
-            })
-            .collect();
-        let magnitude = boxes.iter().fold(0.0f32, |m, b| m.max(b.magnitude()));
+            .fold(0.0f32, |m, t| m.max(triangle_bounds(t).magnitude()));
         let tags_in_order = order.iter().map(|&i| tags[i as usize]).collect();
         let scene_in_order: Vec<u32> = order.iter().map(|&i| scene_triangles[i as usize]).collect();
         let masked = if scene.surfaces.is_empty() {
@@ -179,7 +180,6 @@ impl TriangleBvh {
         Some(TriangleBvh {
             bvh,
             triangles: triangles_in_order,
-            boxes,
             magnitude,
             tags: tags_in_order,
             scene_triangles: scene_in_order,
@@ -232,7 +232,7 @@ impl TriangleBvh {
     /// surface a texel's rays start from and the emitter they end at (both lifted off by
     /// 32 ulps) from the texel's list. Signed distance s(x) = n̂·(x − v₀), over the box
     /// centre c and half extent e: s(c) ± e·|n̂|.
-    fn region_beside_plane(&self, id: usize, region: &Bounds) -> bool {
+    fn region_beside_plane(&self, id: usize, triangle_box: &Bounds, region: &Bounds) -> bool {
         let triangle = &self.triangles[id];
         let [v0, v1, v2] = [triangle.v0, triangle.v1, triangle.v2].map(|v| v.as_dvec3());
         let Some(normal) = (v1 - v0).cross(v2 - v0).try_normalize() else {
@@ -243,7 +243,7 @@ impl TriangleBvh {
         let half_extent = (max - min) * 0.5;
         let distance = normal.dot(centre - v0);
         let radius = half_extent.dot(normal.abs());
-        let magnitude = self.boxes[id].magnitude().max(region.magnitude()) as f64;
+        let magnitude = triangle_box.magnitude().max(region.magnitude()) as f64;
         let margin = PLANE_MARGIN_ULPS * f32::EPSILON as f64 * magnitude;
         distance - radius > margin || distance + radius < -margin
     }
@@ -253,8 +253,7 @@ impl TriangleBvh {
     /// region hits has its hit point in both boxes, up to rounding far below the room
     /// (`PAD_OF_MAGNITUDE` of the largest coordinate in the scene or the region).
     fn triangles_near(&self, region: &Bounds, near: &mut NearTriangles) {
-        near.ids.clear();
-        near.walk = false;
+        near.clear();
         if region.is_empty() {
             return;
         }
@@ -277,8 +276,9 @@ impl TriangleBvh {
                 node.intersect_aabb(&query, state.oct_inv4),
                 {
                     let id = state.primitive_id;
-                    if self.boxes[id as usize].overlaps(&region)
-                        && !self.region_beside_plane(id as usize, exact_region)
+                    let triangle_box = triangle_bounds(&self.triangles[id as usize]);
+                    if triangle_box.overlaps(&region)
+                        && !self.region_beside_plane(id as usize, &triangle_box, exact_region)
                     {
                         if near.ids.len() == MOST_NEAR_TRIANGLES {
                             near.walk = true;
@@ -346,8 +346,7 @@ impl TriangleBvh {
 const NODE_T_PAD: f32 = 2e-4;
 
 /// The ray with origin o − pad·d, tmin + pad, tmax + pad: the same segment, parametrised so
-/// that its first pad of t lies before its start.
-/// The direction is unchanged, so is its reciprocal (`Ray::new` would divide again).
+/// that its first pad of t lies before its start. The direction is unchanged, so is its reciprocal (`Ray::new` would divide again).
 fn padded(ray: Ray) -> Ray {
     Ray {
         origin: ray.origin - ray.direction * NODE_T_PAD,
@@ -437,10 +436,7 @@ impl SceneTracer {
     pub fn static_near(&self, region: &Bounds, near: &mut NearTriangles) {
         match &self.static_geometry {
             Some(geometry) => geometry.triangles_near(region, near),
-            None => {
-                near.ids.clear();
-                near.walk = false;
-            }
+            None => near.clear(),
         }
     }
 
