@@ -252,8 +252,11 @@ impl TileStore {
             .filter(|(_, e)| e.png_version == version)
             .map(|(t, _)| *t)
             .collect();
+        // The entries replaced are dropped after the lock is released: readers need not
+        // wait for their texels and encodings to be freed.
+        let mut replaced = Vec::with_capacity(prepared.len());
         for (tile, entry) in prepared {
-            inner.tiles[tile as usize] = entry;
+            replaced.push(std::mem::replace(&mut inner.tiles[tile as usize], entry));
         }
         inner.version = version;
         inner.log.push_back(LogEntry {
@@ -264,6 +267,8 @@ impl TileStore {
         while inner.log.len() > CHANGE_LOG_CAPACITY {
             inner.log.pop_front();
         }
+        drop(inner);
+        drop(replaced);
         png_changed
     }
 

@@ -232,16 +232,25 @@ pub fn add_bounced_to_tile(
 ) -> Vec<f32> {
     let size = atlas.tile_size as usize;
     let (x0, y0) = atlas.tile_origin(tile);
+    let (x0, y0, width) = (x0 as usize, y0 as usize, atlas.width as usize);
     let mut rgba = direct.to_vec();
-    for (local, texel) in rgba.chunks_exact_mut(4).enumerate() {
-        let (x, y) = (x0 as usize + local % size, y0 as usize + local / size);
-        if x >= atlas.width as usize || y >= atlas.height as usize || texel[3] == 0.0 {
-            continue;
+    // Row by row: the texels of a tile row inside the atlas, and their stencils.
+    let columns = size.min(width.saturating_sub(x0));
+    for (row, texels) in rgba.chunks_exact_mut(4 * size).enumerate() {
+        let y = y0 + row;
+        if y >= atlas.height as usize {
+            break;
         }
-        let bounced = field.stencils[y * atlas.width as usize + x].read(cells);
-        texel[0] += bounced[0];
-        texel[1] += bounced[1];
-        texel[2] += bounced[2];
+        let stencils = &field.stencils[y * width + x0..y * width + x0 + columns];
+        for (texel, stencil) in texels.chunks_exact_mut(4).zip(stencils) {
+            if texel[3] == 0.0 {
+                continue;
+            }
+            let bounced = stencil.read(cells);
+            texel[0] += bounced[0];
+            texel[1] += bounced[1];
+            texel[2] += bounced[2];
+        }
     }
     rgba
 }

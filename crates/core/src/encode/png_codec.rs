@@ -43,11 +43,31 @@ fn to_byte(linear: f32, exposure: f32) -> u8 {
 /// The byte every linear value maps to at one exposure, and the linear interval each byte
 /// (or band of bytes) covers: thresholds[k − 1] = the smallest non-negative f32 v with
 /// to_byte(v, exposure) ≥ k.
-#[derive(Clone, Debug)]
+#[derive(Clone)]
 pub struct ByteTable {
     exposure_bits: u32,
     thresholds: [f32; 255],
+    /// Per bucket of positive f32 bit patterns (`bits >> BUCKET_SHIFT`), the byte of the
+    /// bucket's smallest value: the number of thresholds ≤ it.
+    bucket_start: Box<[u8]>,
 }
+
+impl std::fmt::Debug for ByteTable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ByteTable")
+            .field("exposure", &self.exposure())
+            .field("thresholds", &self.thresholds)
+            .finish_non_exhaustive()
+    }
+}
+
+/// The bit patterns of non-negative f32s order like the values; dropping the low 17 bits
+/// leaves the exponent and 6 mantissa bits: 64 buckets per octave, each ≈ 1.1 % wide, within
+/// which the byte steps up at most a few times.
+const BUCKET_SHIFT: u32 = 17;
+
+/// Buckets over every non-negative f32 bit pattern (sign bit clear).
+const BUCKETS: usize = 1 << (31 - BUCKET_SHIFT);
 
 impl ByteTable {
     /// The table for `exposure`: each of the 255 thresholds found by bisection on the f32 bit
@@ -71,9 +91,16 @@ impl ByteTable {
             }
             *threshold = f32::from_bits(low);
         }
+        let bucket_start = (0..BUCKETS as u32)
+            .map(|bucket| {
+                let smallest = f32::from_bits(bucket << BUCKET_SHIFT);
+                thresholds.partition_point(|&t| t <= smallest) as u8
+            })
+            .collect();
         ByteTable {
             exposure_bits: exposure.to_bits(),
             thresholds,
+            bucket_start,
         }
     }
 
@@ -82,11 +109,22 @@ impl ByteTable {
         f32::from_bits(self.exposure_bits)
     }
 
-    /// The byte `linear` encodes to: the formula's, found in 8 comparisons.
+    /// The byte `linear` encodes to: the formula's, the number of thresholds ≤ `linear`.
     #[inline]
     pub fn byte(&self, linear: f32) -> u8 {
-        // NaN and negatives are below every threshold: 0, as the formula gives.
-        self.thresholds.partition_point(|&t| t <= linear) as u8
+        // NaN, zero and negatives are below every threshold (each is > 0): 0, as the
+        // formula gives.
+        if !(linear > 0.0) {
+            return 0;
+        }
+        // Every value of the bucket is ≥ its smallest: start at that one's byte and step up
+        // past the thresholds ≤ `linear`.
+        let bucket = (linear.to_bits() >> BUCKET_SHIFT) as usize;
+        let mut byte = self.bucket_start.get(bucket).copied().unwrap_or(u8::MAX) as usize;
+        while byte < self.thresholds.len() && self.thresholds[byte] <= linear {
+            byte += 1;
+        }
+        byte as u8
     }
 
     /// The linear values [low, high) whose byte is within `tolerance` steps of `byte`:
@@ -259,6 +297,26 @@ mod tests {
             }
             for v in [0.0, -1.0, f32::NAN, f32::INFINITY, f32::MAX] {
                 assert_eq!(table.byte(v), to_byte(v, exposure), "value {v}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_bucket_index_counts_the_thresholds_exactly_at_their_edges() {
+        for exposure in [1.0f32, 0.0137, 250.0, 1e-6] {
+            let table = ByteTable::new(exposure);
+            for &threshold in table.thresholds.iter().filter(|t| t.is_finite()) {
+                let mut probe = threshold.next_down().next_down();
+                for _ in 0..5 {
+                    let counted = table.thresholds.partition_point(|&t| t <= probe) as u8;
+                    assert_eq!(table.byte(probe), counted, "{probe} at exposure {exposure}");
+                    probe = probe.next_up();
+                }
+            }
+            for bucket in [0u32, 1, 1000, (BUCKETS - 1) as u32] {
+                let smallest = f32::from_bits(bucket << BUCKET_SHIFT);
+                let counted = table.thresholds.partition_point(|&t| t <= smallest) as u8;
+                assert_eq!(table.byte(smallest), counted, "bucket {bucket}");
             }
         }
     }

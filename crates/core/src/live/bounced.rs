@@ -141,15 +141,18 @@ pub(crate) struct LiveBounce {
     cells: Arc<Vec<[f32; 3]>>,
     /// Per-light vectors of the current visibility state.
     vectors: LightVectors,
-    /// Per cell, the tiles with a texel whose stencil reads it (ascending).
-    cell_tiles: Vec<Vec<u32>>,
+    /// Per cell, the tiles with a texel whose stencil reads it (ascending), in one list:
+    /// `cell_tiles[cell_tile_start[c]..cell_tile_start[c + 1]]`.
+    cell_tile_start: Vec<u32>,
+    cell_tiles: Vec<u32>,
     /// Per tile, the cells its texels' stencils read (ascending).
     read_cells: Vec<Vec<u32>>,
     /// Per tile, per texel (tile order), the indices into `read_cells` of what it reads.
     texel_reads: Vec<Vec<[u16; 4]>>,
-    /// Per cell, its covered texels (ascending): `cell_texels[cell_start[c]..cell_start[c+1]]`.
+    /// Per cell, its covered texels (ascending in the atlas) as (tile, index of the texel's
+    /// first channel in the tile's RGBA): `cell_texels[cell_start[c]..cell_start[c+1]]`.
     cell_start: Vec<u32>,
-    cell_texels: Vec<u32>,
+    cell_texels: Vec<(u32, u32)>,
     /// Per tile, the cells with a covered texel in it (ascending).
     tile_cells: Vec<Vec<u32>>,
     /// Per object, the cells whose gather rows its visibility changes (`bounce::object_cells`).
@@ -197,6 +200,12 @@ impl LiveBounce {
         let gamma = bound_gamma(indirect.bounces, longest_row, direct_terms);
         let (cell_start, cell_texels, tile_cells) = cell_texels(bake, &indirect.field);
         let cell_tiles = cell_tiles(bake, &indirect.field);
+        let cell_tile_start: Vec<u32> = std::iter::once(0)
+            .chain(cell_tiles.iter().scan(0u32, |end, tiles| {
+                *end += tiles.len() as u32;
+                Some(*end)
+            }))
+            .collect();
         let mut read_cells: Vec<Vec<u32>> = vec![Vec::new(); bake.atlas.tile_count()];
         for (cell, tiles) in cell_tiles.iter().enumerate() {
             for &tile in tiles {
@@ -211,7 +220,8 @@ impl LiveBounce {
             visible: visible.to_vec(),
             vectors: LightVectors::new(gamma, cells.clone(), factors, gather.clone()),
             cells,
-            cell_tiles,
+            cell_tile_start,
+            cell_tiles: cell_tiles.into_iter().flatten().collect(),
             read_cells,
             cell_start,
             cell_texels,
@@ -252,7 +262,7 @@ impl LiveBounce {
         let Some(indirect) = bake.indirect.as_ref() else {
             return self.unchanged();
         };
-        let direct_cells = Arc::new(self.direct_cells_after(bake, indirect, direct, new_direct));
+        let direct_cells = Arc::new(self.direct_cells_after(indirect, direct, new_direct));
         let same_visibility = visible == self.visible.as_slice();
         let summed = match (approximate, same_visibility) {
             (false, _) => None,
@@ -375,7 +385,9 @@ impl LiveBounce {
         let mut tile_dirty = vec![false; self.read_cells.len()];
         for (cell, (new, old)) in cells.iter().zip(self.cells.iter()).enumerate() {
             if new.map(f32::to_bits) != old.map(f32::to_bits) {
-                for &tile in &self.cell_tiles[cell] {
+                let range =
+                    self.cell_tile_start[cell] as usize..self.cell_tile_start[cell + 1] as usize;
+                for &tile in &self.cell_tiles[range] {
                     tile_dirty[tile as usize] = true;
                 }
             }
@@ -388,25 +400,14 @@ impl LiveBounce {
     /// X_0 after replacing `new_direct` tiles of `direct`.
     fn direct_cells_after(
         &self,
-        bake: &Bake,
         indirect: &Indirect,
         direct: &[Arc<Vec<f32>>],
         new_direct: &[(u32, Arc<Vec<f32>>)],
     ) -> Vec<[f32; 3]> {
-        let atlas = bake.atlas;
         let mut replaced: Vec<&[f32]> = direct.iter().map(|t| t.as_slice()).collect();
         for (tile, rgba) in new_direct {
             replaced[*tile as usize] = rgba;
         }
-        let size = atlas.tile_size as usize;
-        let width = atlas.width as usize;
-        let direct_value = |texel: usize| {
-            let (x, y) = (texel % width, texel / width);
-            let tile = atlas.tile_of(x as u32, y as u32) as usize;
-            let rgba = replaced[tile];
-            let local = ((y % size) * size + x % size) * 4;
-            [rgba[local], rgba[local + 1], rgba[local + 2]]
-        };
         // X_0 changes only in cells with a texel in a recomposited tile: recompute those (in
         // parallel, each over its texels in the order `cell_means` takes them, so the bits are
         // those of a full recompute).
@@ -421,8 +422,13 @@ impl LiveBounce {
             .map(|&cell| {
                 let range = self.cell_start[cell as usize] as usize
                     ..self.cell_start[cell as usize + 1] as usize;
-                let texels = self.cell_texels[range].iter().map(|&t| t as usize);
-                (cell, indirect.field.cell_mean(texels, direct_value))
+                let direct_value = |at: usize| {
+                    let (tile, first) = self.cell_texels[at];
+                    let rgba = replaced[tile as usize];
+                    let first = first as usize;
+                    [rgba[first], rgba[first + 1], rgba[first + 2]]
+                };
+                (cell, indirect.field.cell_mean(range, direct_value))
             })
             .collect();
         let mut direct_cells = (*self.direct_cells).clone();
@@ -494,10 +500,14 @@ impl LiveBounce {
     }
 }
 
-/// Every cell's covered texels, ascending, as (offsets, texels); and every tile's cells.
-fn cell_texels(bake: &Bake, field: &CellField) -> (Vec<u32>, Vec<u32>, Vec<Vec<u32>>) {
+/// Every cell's covered texels, ascending, as (offsets, (tile, first channel in the tile));
+/// and every tile's cells.
+type CellTexels = (Vec<u32>, Vec<(u32, u32)>, Vec<Vec<u32>>);
+
+/// Every cell's covered texels and every tile's cells (`CellTexels`).
+fn cell_texels(bake: &Bake, field: &CellField) -> CellTexels {
     let atlas = bake.atlas;
-    let width = atlas.width as usize;
+    let (width, size) = (atlas.width as usize, atlas.tile_size as usize);
     let mut counts = vec![0u32; field.cell_count() + 1];
     for &cell in &field.texel_cell {
         if cell != NO_CELL {
@@ -509,15 +519,17 @@ fn cell_texels(bake: &Bake, field: &CellField) -> (Vec<u32>, Vec<u32>, Vec<Vec<u
     }
     let start = counts.clone();
     let mut next = counts;
-    let mut texels = vec![0u32; start.last().copied().unwrap_or(0) as usize];
+    let mut texels = vec![(0u32, 0u32); start.last().copied().unwrap_or(0) as usize];
     let mut tile_cells: Vec<Vec<u32>> = vec![Vec::new(); atlas.tile_count()];
     for (texel, &cell) in field.texel_cell.iter().enumerate() {
         if cell == NO_CELL {
             continue;
         }
-        texels[next[cell as usize] as usize] = texel as u32;
+        let (x, y) = (texel % width, texel / width);
+        let tile = atlas.tile_of(x as u32, y as u32);
+        let first = (((y % size) * size + x % size) * 4) as u32;
+        texels[next[cell as usize] as usize] = (tile, first);
         next[cell as usize] += 1;
-        let tile = atlas.tile_of((texel % width) as u32, (texel / width) as u32);
         tile_cells[tile as usize].push(cell);
     }
     tile_cells.par_iter_mut().for_each(|cells| {

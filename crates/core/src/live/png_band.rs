@@ -36,19 +36,43 @@ use crate::encode::{alpha_byte, png_pixels, ByteTable};
 struct ServedTile {
     /// The served PNG's 8-bit RGBA.
     pixels: Arc<Vec<u8>>,
-    /// Per cell the tile reads, how far (linear) it may still move before a texel reading
-    /// it could leave its band.
-    slack: Vec<f32>,
-    /// The bounced light of each cell the tile reads, when `slack` was measured.
-    anchor: Vec<[f32; 3]>,
+    /// The states in which these pixels were last checked, newest first (at most
+    /// `WATCHES`, all at the tile's current direct light).
+    watches: Vec<Watch>,
 }
+
+/// One check of a served tile: per cell the tile reads, [r, g, b, s]: the cell's bounced
+/// light when checked (its anchor) and its slack, how far (linear) it may move from there
+/// before a texel reading it could leave its band.
+type Watch = Vec<[f32; 4]>;
+
+/// Checks kept per tile. Every kept check bounds the texels on its own, so a tile need not
+/// be looked at when the cells are near any one of them: a state met again (a light switched
+/// back, an object shown again) finds its own check.
+const WATCHES: usize = 4;
 
 /// The served tiles' bands at one exposure and tolerance.
 #[derive(Clone, Debug)]
 pub struct PngBands {
-    tolerance: u8,
     table: ByteTable,
+    bands: ByteBands,
     tiles: Vec<ServedTile>,
+}
+
+/// Per served byte q, its band [low, high) at one tolerance (`ByteTable::band`), looked up
+/// once per byte rather than once per texel and channel.
+#[derive(Clone, Debug)]
+struct ByteBands(Vec<(f32, f32)>);
+
+impl ByteBands {
+    fn new(table: &ByteTable, tolerance: u8) -> ByteBands {
+        ByteBands((0..=u8::MAX).map(|q| table.band(q, tolerance)).collect())
+    }
+
+    #[inline]
+    fn of(&self, byte: u8) -> (f32, f32) {
+        self.0[byte as usize]
+    }
 }
 
 /// The outcome of checking a tile's exact texels against what it serves.
@@ -56,8 +80,9 @@ pub struct PngBands {
 pub struct Checked {
     /// New pixels to serve, or None when every texel is still in its band.
     pub resend: Option<Arc<Vec<u8>>>,
-    slack: Vec<f32>,
-    anchor: Vec<[f32; 3]>,
+    watch: Watch,
+    /// The tile's direct light changed: the older checks no longer bound it.
+    direct_changed: bool,
 }
 
 /// What a tile's texels read of the bounced light: the cells (ascending) and, per texel (tile
@@ -75,18 +100,6 @@ pub struct TileReads<'a> {
 
 /// An unused slot of a texel's reads.
 pub const NO_READ: u16 = u16::MAX;
-
-impl TileReads<'_> {
-    /// Indices into `cells` of the cells texel `local` reads.
-    fn texel_cells(&self, local: usize) -> impl Iterator<Item = usize> + '_ {
-        self.texels
-            .get(local)
-            .into_iter()
-            .flatten()
-            .filter(|&&index| index != NO_READ)
-            .map(|&index| index as usize)
-    }
-}
 
 /// The largest bound drift is multiplied by: a stencil's weights, u16 fractions of one, may
 /// sum to a hair over 1.
@@ -107,30 +120,28 @@ impl PngBands {
         cells: &[[f32; 3]],
     ) -> PngBands {
         let table = ByteTable::new(exposure);
+        let bands = ByteBands::new(&table, tolerance);
         let served = tiles
             .par_iter()
             .enumerate()
             .map(|(tile, rgba)| {
                 let reads = reads(tile as u32);
                 let pixels = png_pixels(rgba, exposure);
-                let bands = Bands {
-                    table: &table,
-                    tolerance,
-                    margins: None,
-                };
-                let slack = bands
-                    .slack(rgba, &pixels, &reads)
-                    .unwrap_or_else(|| vec![0.0; reads.cells.len()]);
+                let slack = Bands {
+                    bands: &bands,
+                    texel_margins: None,
+                }
+                .slack(rgba, &pixels, &reads)
+                .unwrap_or_else(|| vec![0.0; reads.cells.len()]);
                 ServedTile {
                     pixels: Arc::new(pixels),
-                    slack,
-                    anchor: anchor(reads.cells, cells),
+                    watches: vec![watch(reads.cells, cells, &slack)],
                 }
             })
             .collect();
         PngBands {
-            tolerance,
             table,
+            bands,
             tiles: served,
         }
     }
@@ -147,63 +158,65 @@ impl PngBands {
     ) -> bool {
         let served = &self.tiles[tile as usize];
         let margin = margins.map_or(0.0, |m| largest_margin(read_cells, m));
-        read_cells
-            .iter()
-            .zip(&served.anchor)
-            .zip(&served.slack)
-            .any(|((&cell, old), &slack)| {
+        // Out of every kept check's reach (none kept: a look settles it).
+        served.watches.iter().all(|watch| {
+            read_cells.iter().zip(watch).any(|(&cell, watched)| {
                 let new = cells[cell as usize];
                 let drift = (0..3)
-                    .map(|channel| (new[channel] - old[channel]).abs())
+                    .map(|channel| (new[channel] - watched[channel]).abs())
                     .fold(0.0f32, f32::max);
                 // NaN drift counts as having left: a look settles it.
-                (drift + margin) * STENCIL_SUM >= slack || drift.is_nan()
+                (drift + margin) * STENCIL_SUM >= watched[3] || drift.is_nan()
             })
+        })
     }
 
     /// Checks a tile's texels `rgba`, computed from `cells` (within `margins` of the exact
     /// cells; None: exact), against what it serves; re-sends their encoding when any texel is
     /// out of its band, or too near its edge for the margin (or its alpha changed).
+    /// `direct_changed`: the tile's direct light changed since its last check.
     pub fn check(
         &self,
         reads: &TileReads,
         rgba: &[f32],
         cells: &[[f32; 3]],
         margins: Option<&[f32]>,
+        direct_changed: bool,
     ) -> Checked {
         let served = &self.tiles[reads.tile as usize];
-        let anchor = anchor(reads.cells, cells);
+        let texel_margins = margins.map(|margins| texel_margins(reads, rgba, margins));
         let bands = Bands {
-            table: &self.table,
-            tolerance: self.tolerance,
-            margins,
+            bands: &self.bands,
+            texel_margins: texel_margins.as_deref(),
         };
         if let Some(slack) = bands.slack(rgba, &served.pixels, reads) {
             return Checked {
                 resend: None,
-                slack,
-                anchor,
+                watch: watch(reads.cells, cells, &slack),
+                direct_changed,
             };
         }
-        let pixels = png_pixels(rgba, self.table.exposure());
-        let slack = bands
-            .slack(rgba, &pixels, reads)
-            .unwrap_or_else(|| vec![0.0; reads.cells.len()]);
+        let (pixels, slack) = bands.fresh(&self.table, rgba, reads);
+        let slack = slack.unwrap_or_else(|| vec![0.0; reads.cells.len()]);
         Checked {
             resend: Some(Arc::new(pixels)),
-            slack,
-            anchor,
+            watch: watch(reads.cells, cells, &slack),
+            direct_changed,
         }
     }
 
-    /// Makes a check's outcome what tile `tile` serves.
+    /// Makes a check's outcome what tile `tile` serves. New pixels, or a new direct light,
+    /// leave only this check; else it joins the kept ones, newest first.
     pub fn commit(&mut self, tile: u32, checked: Checked) {
         let served = &mut self.tiles[tile as usize];
+        if checked.resend.is_some() || checked.direct_changed {
+            served.watches.clear();
+        }
         if let Some(pixels) = checked.resend {
             served.pixels = pixels;
         }
-        served.slack = checked.slack;
-        served.anchor = checked.anchor;
+        served.watches.insert(0, checked.watch);
+        served.watches.truncate(WATCHES);
     }
 
     /// The pixels tile `tile` serves.
@@ -212,9 +225,17 @@ impl PngBands {
     }
 }
 
-/// The bounced light of each cell in `read_cells`, now.
-fn anchor(read_cells: &[u32], cells: &[[f32; 3]]) -> Vec<[f32; 3]> {
-    read_cells.iter().map(|&c| cells[c as usize]).collect()
+/// A check's watch: each cell in `read_cells` at its bounced light now (in `cells`), with its
+/// slack.
+fn watch(read_cells: &[u32], cells: &[[f32; 3]], slack: &[f32]) -> Watch {
+    read_cells
+        .iter()
+        .zip(slack)
+        .map(|(&cell, &slack)| {
+            let [r, g, b] = cells[cell as usize];
+            [r, g, b, slack]
+        })
+        .collect()
 }
 
 /// The largest of `margins` over `read_cells`.
@@ -225,66 +246,157 @@ fn largest_margin(read_cells: &[u32], margins: &[f32]) -> f32 {
         .fold(0.0f32, f32::max)
 }
 
-/// What a slack is measured against: the byte table, the tolerance, and the cells' margins.
+/// How far each texel of `rgba` may be from the exact state's, when the cells it reads are
+/// each within `margins` of the exact cells: 1.001 · max m over its cells (0 where hidden).
+fn texel_margins(reads: &TileReads, rgba: &[f32], margins: &[f32]) -> Vec<f32> {
+    // The tile's cells' margins, and a 0 past them for the unused reads (`NO_READ`).
+    let unused = reads.cells.len();
+    let cell_margins: Vec<f32> = reads
+        .cells
+        .iter()
+        .map(|&cell| margins[cell as usize])
+        .chain([0.0])
+        .collect();
+    rgba.chunks_exact(4)
+        .enumerate()
+        .map(|(local, texel)| {
+            if texel[3] == 0.0 {
+                return 0.0;
+            }
+            let slots = reads.texels.get(local).copied().unwrap_or([NO_READ; 4]);
+            STENCIL_SUM
+                * slots
+                    .iter()
+                    .map(|&index| cell_margins[(index as usize).min(unused)])
+                    .fold(0.0f32, f32::max)
+        })
+        .collect()
+}
+
+/// What a slack is measured against: the bands of the served bytes, and how far each texel
+/// may be from the exact state's (None: exact).
 struct Bands<'a> {
-    table: &'a ByteTable,
-    tolerance: u8,
-    margins: Option<&'a [f32]>,
+    bands: &'a ByteBands,
+    texel_margins: Option<&'a [f32]>,
 }
 
 impl Bands<'_> {
     /// Per cell of `reads`, the slack of the texels `rgba` (served as `pixels`) that read it;
     /// None when a texel is out of its band, or nearer its edge than its margin.
     fn slack(&self, rgba: &[f32], pixels: &[u8], reads: &TileReads) -> Option<Vec<f32>> {
-        let mut cell_slack = vec![f32::INFINITY; reads.cells.len()];
+        let mut slack = CellSlack::new(reads);
         for (local, (texel, served)) in rgba.chunks_exact(4).zip(pixels.chunks_exact(4)).enumerate()
         {
             if alpha_byte(texel[3]) != served[3] {
                 return None;
             }
-            // How far the texel may be from the exact state's: 1.001 · max m over its cells.
-            let texel_margin = match self.margins {
-                Some(margins) if texel[3] != 0.0 => {
-                    STENCIL_SUM
-                        * reads
-                            .texel_cells(local)
-                            .map(|index| margins[reads.cells[index] as usize])
-                            .fold(0.0f32, f32::max)
+            let least = self.texel_slack(texel, served, local)?;
+            slack.take(local, texel, least);
+        }
+        Some(slack.finish())
+    }
+
+    /// The exact state's encoding of `rgba` (with `table`, as `encode::png_pixels` makes it)
+    /// and, measured in the same pass, its slack as `slack` would give it.
+    fn fresh(
+        &self,
+        table: &ByteTable,
+        rgba: &[f32],
+        reads: &TileReads,
+    ) -> (Vec<u8>, Option<Vec<f32>>) {
+        let mut pixels = Vec::with_capacity(rgba.len());
+        let mut slack = Some(CellSlack::new(reads));
+        for (local, texel) in rgba.chunks_exact(4).enumerate() {
+            let served = [
+                table.byte(texel[0]),
+                table.byte(texel[1]),
+                table.byte(texel[2]),
+                alpha_byte(texel[3]),
+            ];
+            pixels.extend_from_slice(&served);
+            if let Some(cells) = slack.as_mut() {
+                match self.texel_slack(texel, &served, local) {
+                    Some(least) => cells.take(local, texel, least),
+                    None => slack = None,
                 }
-                _ => 0.0,
-            };
-            let mut least = f32::INFINITY;
-            for channel in 0..3 {
-                let value = texel[channel];
-                let (low, high) = self.table.band(served[channel], self.tolerance);
-                // In the band exactly when b(value) is within the tolerance of the served
-                // byte (NaN is byte 0: in the band of a byte ≤ the tolerance, whose low is −∞).
-                let inside = if value.is_nan() {
-                    low == f32::NEG_INFINITY
-                } else {
-                    low <= value && (value < high || high == f32::INFINITY)
-                };
-                if !inside {
-                    return None;
-                }
-                let distance = (value - low).min(high - value);
-                if distance.is_finite() {
-                    if texel_margin > 0.0 && distance <= texel_margin {
-                        return None;
-                    }
-                    let margin = RELATIVE_MARGIN * (value.abs() + distance);
-                    least = least.min(distance - margin);
-                }
-            }
-            // Hidden texels take no bounced light: only a check can move them.
-            if texel[3] == 0.0 {
-                continue;
-            }
-            for index in reads.texel_cells(local) {
-                cell_slack[index] = cell_slack[index].min(least.max(0.0));
             }
         }
-        Some(cell_slack)
+        (pixels, slack.map(CellSlack::finish))
+    }
+
+    /// How far texel `local` of value `texel`, served as bytes `served`, is from the nearer
+    /// edge of its band over its channels, less a float margin (≥ 0); None when it is out of
+    /// its band, or nearer its edge than its margin.
+    #[inline(always)]
+    fn texel_slack(&self, texel: &[f32], served: &[u8], local: usize) -> Option<f32> {
+        let texel_margin = self
+            .texel_margins
+            .and_then(|margins| margins.get(local).copied())
+            .unwrap_or(0.0);
+        let mut least = f32::INFINITY;
+        for channel in 0..3 {
+            let value = texel[channel];
+            let (low, high) = self.bands.of(served[channel]);
+            // In the band exactly when b(value) is within the tolerance of the served byte
+            // (NaN is byte 0: in the band of a byte ≤ the tolerance, whose low is −∞).
+            let inside = if value.is_nan() {
+                low == f32::NEG_INFINITY
+            } else {
+                low <= value && (value < high || high == f32::INFINITY)
+            };
+            if !inside {
+                return None;
+            }
+            let distance = (value - low).min(high - value);
+            if distance.is_finite() {
+                // A texel known only within its margin must be that far inside.
+                if distance <= texel_margin && texel_margin > 0.0 {
+                    return None;
+                }
+                let margin = RELATIVE_MARGIN * (value.abs() + distance);
+                least = least.min(distance - margin);
+            }
+        }
+        Some(least.max(0.0))
+    }
+}
+
+/// Per cell a tile reads, the least slack of the texels reading it, gathered texel by texel.
+struct CellSlack<'a> {
+    reads: &'a TileReads<'a>,
+    /// One slot per cell and one past them that takes the unused reads (`NO_READ`), so a
+    /// texel's update needs no test per slot.
+    slack: Vec<f32>,
+}
+
+impl<'a> CellSlack<'a> {
+    fn new(reads: &'a TileReads<'a>) -> CellSlack<'a> {
+        CellSlack {
+            reads,
+            slack: vec![f32::INFINITY; reads.cells.len() + 1],
+        }
+    }
+
+    /// Texel `local` (value `texel`) has slack `least` on every cell it reads.
+    #[inline(always)]
+    fn take(&mut self, local: usize, texel: &[f32], least: f32) {
+        // Hidden texels take no bounced light: only a check can move them.
+        if texel[3] == 0.0 {
+            return;
+        }
+        let unused = self.reads.cells.len();
+        if let Some(slots) = self.reads.texels.get(local) {
+            // `NO_READ` (and any index past the cells) lands in the unused slot.
+            for &index in slots {
+                let slot = (index as usize).min(unused);
+                self.slack[slot] = self.slack[slot].min(least);
+            }
+        }
+    }
+
+    fn finish(mut self) -> Vec<f32> {
+        self.slack.truncate(self.reads.cells.len());
+        self.slack
     }
 }
 
@@ -321,14 +433,17 @@ mod tests {
         let (_, high) = table.band(byte, 1);
         let inside = tile(&[10.0, high.next_down(), 200.0, 0.0]);
         let outside = tile(&[10.0, high, 200.0, 0.0]);
-        assert!(bands.check(&reads, &inside, &cells, None).resend.is_none());
-        let resent = bands.check(&reads, &outside, &cells, None).resend;
+        assert!(bands
+            .check(&reads, &inside, &cells, None, true)
+            .resend
+            .is_none());
+        let resent = bands.check(&reads, &outside, &cells, None, true).resend;
         assert_eq!(resent.as_deref(), Some(&png_pixels(&outside, exposure)));
         let at_zero = PngBands::new(0, exposure, &[&start], |_| reads, &cells);
         let (_, high) = table.band(byte, 0);
         let next_byte = tile(&[10.0, high, 200.0, 0.0]);
         assert!(at_zero
-            .check(&reads, &next_byte, &cells, None)
+            .check(&reads, &next_byte, &cells, None, true)
             .resend
             .is_some());
     }
@@ -347,7 +462,10 @@ mod tests {
         let start = tile(&[200.0, 200.0, 0.5, 0.5]);
         let mut cells = [[0.0f32; 3]; 4];
         let bands = PngBands::new(1, exposure, &[&start], |_| reads, &cells);
-        let [dark, bright] = [bands.tiles[0].slack[0], bands.tiles[0].slack[1]];
+        let [dark, bright] = [
+            bands.tiles[0].watches[0][0][3],
+            bands.tiles[0].watches[0][1][3],
+        ];
         assert!(
             0.0 < dark && dark < bright && bright.is_finite(),
             "slack {dark} {bright}"
@@ -386,19 +504,22 @@ mod tests {
         // only within 0.02 of the exact value.
         let (_, high) = table.band(table.byte(50.0), 1);
         let near = tile(&[50.0, 50.0, high - 0.01, 50.0]);
-        assert!(bands.check(&reads, &near, &cells, None).resend.is_none());
+        assert!(bands
+            .check(&reads, &near, &cells, None, true)
+            .resend
+            .is_none());
         let narrow = [0.001 / STENCIL_SUM];
         assert!(bands
-            .check(&reads, &near, &cells, Some(&narrow))
+            .check(&reads, &near, &cells, Some(&narrow), true)
             .resend
             .is_none());
         let wide = [0.02];
         assert!(bands
-            .check(&reads, &near, &cells, Some(&wide))
+            .check(&reads, &near, &cells, Some(&wide), true)
             .resend
             .is_some());
         // The no-look test counts the margin as drift.
-        let slack = bands.tiles[0].slack[0];
+        let slack = bands.tiles[0].watches[0][0][3];
         let drifted = [[slack * 0.6; 3]];
         assert!(!bands.may_have_left(0, reads.cells, &drifted, None));
         let margin = [slack * 0.6];
@@ -417,6 +538,47 @@ mod tests {
         let bands = PngBands::new(3, 0.01, &[&start], |_| reads, &[]);
         let mut hidden = start.clone();
         hidden[3] = 0.0;
-        assert!(bands.check(&reads, &hidden, &[], None).resend.is_some());
+        assert!(bands
+            .check(&reads, &hidden, &[], None, true)
+            .resend
+            .is_some());
+    }
+
+    #[test]
+    fn a_state_checked_before_needs_no_look_until_the_pixels_or_the_direct_light_change() {
+        let exposure = 0.01;
+        let texels = texels([Some(0); 4]);
+        let reads = TileReads {
+            tile: 0,
+            cells: &[0],
+            texels: &texels,
+        };
+        let start = tile(&[50.0; 4]);
+        let state_a = [[0.0f32; 3]];
+        let mut bands = PngBands::new(1, exposure, &[&start], |_| reads, &state_a);
+        let slack = bands.tiles[0].watches[0][0][3];
+        // State B moves the cell by more than the slack; its check finds every texel still
+        // in its band (the same values: this tile's bounced light is the test's to choose).
+        let state_b = [[slack * 2.0; 3]];
+        assert!(bands.may_have_left(0, reads.cells, &state_b, None));
+        let at_b = bands.check(&reads, &start, &state_b, None, false);
+        assert!(at_b.resend.is_none());
+        bands.commit(0, at_b);
+        assert!(!bands.may_have_left(0, reads.cells, &state_b, None));
+        assert!(
+            !bands.may_have_left(0, reads.cells, &state_a, None),
+            "back in state A, A's own check still bounds the texels"
+        );
+        // A check after the tile's direct light changed keeps only itself.
+        let moved = bands.check(&reads, &start, &state_b, None, true);
+        bands.commit(0, moved);
+        assert!(bands.may_have_left(0, reads.cells, &state_a, None));
+        // New pixels, likewise.
+        let far = tile(&[5000.0; 4]);
+        let resent = bands.check(&reads, &far, &state_a, None, false);
+        assert!(resent.resend.is_some());
+        bands.commit(0, resent);
+        assert_eq!(bands.tiles[0].watches.len(), 1);
+        assert_eq!(bands.tiles[0].watches[0][0][..3], state_a[0]);
     }
 }

@@ -2,7 +2,7 @@
 //! the batch checked and applied to a copy of the state (`next_state`); the new term
 //! weights and the tiles whose direct light they change, recomposited (`recomposite_direct`);
 //! the bounced light planned from those (`plan_bounce`); every dirty tile's entry made
-//! (`tile_update`: re-encoded where a texel may have left its PNG band, else deferred); the
+//! (`tile_updates`: re-encoded where a texel may have left its PNG band, else deferred); the
 //! state saved, then tiles and state published together (`publish`); and last the writer's
 //! own copies moved on, and the change announced.
 
@@ -58,10 +58,7 @@ impl Session {
             dirty.dedup();
         }
         let version = next_version(self.tiles.version())?;
-        let updates: Vec<TileUpdate> = dirty
-            .par_iter()
-            .map(|&tile| self.tile_update(&writer, &new_direct, plan.as_ref(), tile, version))
-            .collect::<Result<_, SessionError>>()?;
+        let updates = self.tile_updates(&writer, &new_direct, plan.as_ref(), &dirty, version)?;
         let mut checks = Vec::new();
         let entries: Vec<(u32, TileEntry)> = updates
             .into_iter()
@@ -179,12 +176,74 @@ impl Session {
         })
     }
 
-    /// Dirty tile `tile`'s entry at `version`. Where neither its direct light changed nor
-    /// any texel can have left its PNG band, the served PNG stands and the texels wait for a
-    /// reader (deferred); else its final RGBA is made, checked against the bands and
-    /// re-encoded where one left. Texels summed from light vectors are not the exact ones:
-    /// those are deferred too, to be propagated when first read.
-    fn tile_update(
+    /// Every dirty tile's entry at `version` (ascending by tile). Where neither its direct
+    /// light changed nor any texel can have left its PNG band, the served PNG stands and the
+    /// texels wait for a reader (deferred); else its final RGBA is made, checked against the
+    /// bands and re-encoded where one left. Texels summed from light vectors are not the
+    /// exact ones: those are deferred too, to be propagated when first read.
+    fn tile_updates(
+        &self,
+        writer: &Writer,
+        new_direct: &NewDirect,
+        plan: Option<&BouncePlan>,
+        dirty: &[u32],
+        version: u64,
+    ) -> Result<Vec<TileUpdate>, SessionError> {
+        let looks: Vec<bool> = dirty
+            .par_iter()
+            .map(|&tile| self.needs_look(writer, new_direct, plan, tile))
+            .collect();
+        let (look, defer): (Vec<(u32, bool)>, Vec<(u32, bool)>) = dirty
+            .iter()
+            .copied()
+            .zip(looks)
+            .partition(|&(_, look)| look);
+        // The looks are the work, done in parallel.
+        let mut updates: Vec<TileUpdate> = look
+            .par_iter()
+            .map(|&(tile, _)| self.looked_update(writer, new_direct, plan, tile, version))
+            .collect::<Result<_, SessionError>>()?;
+        // The rest (with bounced light, most of a change's tiles) only share the state's
+        // exact texels: made on one thread, so the reference counts they share do not bounce
+        // between cores, from one snapshot of the served tiles.
+        let served = self.tiles.snapshot();
+        updates.extend(defer.iter().map(|&(tile, _)| {
+            let png = served
+                .tiles
+                .get(tile as usize)
+                .map(|entry| entry.served_png())
+                .unwrap_or_default();
+            let direct = tile_direct(writer, new_direct, tile);
+            let entry = TileEntry::deferred(version, self.exact_texels(plan, tile, direct), png);
+            (tile, entry, None)
+        }));
+        updates.sort_unstable_by_key(|(tile, _, _)| *tile);
+        Ok(updates)
+    }
+
+    /// Whether dirty tile `tile` must be looked at: its direct light changed, or a texel may
+    /// have left its PNG band.
+    fn needs_look(
+        &self,
+        writer: &Writer,
+        new_direct: &NewDirect,
+        plan: Option<&BouncePlan>,
+        tile: u32,
+    ) -> bool {
+        if new_direct.binary_search_by_key(&tile, |(t, _)| *t).is_ok() {
+            return true;
+        }
+        let cells: &[[f32; 3]] = plan.map_or(&[], |p| p.cells.as_slice());
+        let margins = plan.and_then(|p| p.margins.as_deref().map(Vec::as_slice));
+        let reads = tile_reads(writer.bounce.as_ref(), tile);
+        writer
+            .bands
+            .may_have_left(tile, reads.cells, cells, margins)
+    }
+
+    /// The entry of a tile that must be looked at: its final RGBA checked against the bands
+    /// and re-encoded where a texel left (its exact texels deferred when summed).
+    fn looked_update(
         &self,
         writer: &Writer,
         new_direct: &NewDirect,
@@ -192,12 +251,7 @@ impl Session {
         tile: u32,
         version: u64,
     ) -> Result<TileUpdate, SessionError> {
-        let fresh = new_direct
-            .binary_search_by_key(&tile, |(t, _)| *t)
-            .ok()
-            .map(|i| new_direct[i].1.clone());
-        let direct_changed = fresh.is_some();
-        let direct = fresh.unwrap_or_else(|| writer.direct[tile as usize].clone());
+        let direct = tile_direct(writer, new_direct, tile);
         let cells = plan.map(|p| &p.cells);
         let margins = plan.and_then(|p| p.margins.as_deref().map(Vec::as_slice));
         let reads = tile_reads(writer.bounce.as_ref(), tile);
@@ -207,24 +261,11 @@ impl Session {
             .tile(tile as usize)
             .map(|(_, entry)| entry.served_png())
             .unwrap_or_default();
-        let exact_texels = || -> DeferredRgba {
-            let (bake, exact, direct) = (
-                self.bake.clone(),
-                plan.map(|p| p.exact.clone()),
-                direct.clone(),
-            );
-            Box::new(move || exact_tile(&bake, exact.as_deref(), tile, &direct))
-        };
-        if !direct_changed
-            && !writer
-                .bands
-                .may_have_left(tile, reads.cells, cell_values, margins)
-        {
-            let entry = TileEntry::deferred(version, exact_texels(), served);
-            return Ok((tile, entry, None));
-        }
         let rgba = final_tile(&self.bake, cells, tile, &direct);
-        let checked = writer.bands.check(&reads, &rgba, cell_values, margins);
+        let direct_changed = new_direct.binary_search_by_key(&tile, |(t, _)| *t).is_ok();
+        let checked = writer
+            .bands
+            .check(&reads, &rgba, cell_values, margins, direct_changed);
         let png = match &checked.resend {
             None => served,
             Some(pixels) => {
@@ -236,9 +277,20 @@ impl Session {
         };
         let entry = match margins {
             None => TileEntry::with_png(version, rgba, png),
-            Some(_) => TileEntry::deferred(version, exact_texels(), png),
+            Some(_) => TileEntry::deferred(version, self.exact_texels(plan, tile, direct), png),
         };
         Ok((tile, entry, Some(checked)))
+    }
+
+    /// Tile `tile`'s exact texels in the planned state, made when first read.
+    fn exact_texels(
+        &self,
+        plan: Option<&BouncePlan>,
+        tile: u32,
+        direct: Arc<Vec<f32>>,
+    ) -> DeferredRgba {
+        let (bake, exact) = (self.bake.clone(), plan.map(|p| p.exact.clone()));
+        Box::new(move || exact_tile(&bake, exact.as_deref(), tile, &direct))
     }
 
     /// `next` at `version` saved (with a state file: on disk before anyone can see it, so a
@@ -265,5 +317,13 @@ impl Session {
         let png_tiles = self.tiles.commit(version, entries);
         *current = published.clone();
         Ok((published, png_tiles))
+    }
+}
+
+/// Tile `tile`'s direct light after the change: recomposited, or the writer's.
+fn tile_direct(writer: &Writer, new_direct: &NewDirect, tile: u32) -> Arc<Vec<f32>> {
+    match new_direct.binary_search_by_key(&tile, |(t, _)| *t) {
+        Ok(at) => new_direct[at].1.clone(),
+        Err(_) => writer.direct[tile as usize].clone(),
     }
 }
