@@ -114,7 +114,7 @@ impl ByteTable {
     pub fn byte(&self, linear: f32) -> u8 {
         // NaN, zero and negatives are below every threshold (each is > 0): 0, as the
         // formula gives.
-        if !(linear > 0.0) {
+        if linear.is_nan() || linear <= 0.0 {
             return 0;
         }
         // Every value of the bucket is ≥ its smallest: start at that one's byte and step up

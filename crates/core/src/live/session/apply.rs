@@ -193,21 +193,25 @@ impl Session {
             .par_iter()
             .map(|&tile| self.needs_look(writer, new_direct, plan, tile))
             .collect();
-        let (look, defer): (Vec<(u32, bool)>, Vec<(u32, bool)>) = dirty
-            .iter()
-            .copied()
-            .zip(looks)
-            .partition(|&(_, look)| look);
+        let mut look = Vec::new();
+        let mut defer = Vec::new();
+        for (&tile, needs) in dirty.iter().zip(looks) {
+            if needs {
+                look.push(tile);
+            } else {
+                defer.push(tile);
+            }
+        }
         // The looks are the work, done in parallel.
         let mut updates: Vec<TileUpdate> = look
             .par_iter()
-            .map(|&(tile, _)| self.looked_update(writer, new_direct, plan, tile, version))
+            .map(|&tile| self.looked_update(writer, new_direct, plan, tile, version))
             .collect::<Result<_, SessionError>>()?;
         // The rest (with bounced light, most of a change's tiles) only share the state's
         // exact texels: made on one thread, so the reference counts they share do not bounce
         // between cores, from one snapshot of the served tiles.
         let served = self.tiles.snapshot();
-        updates.extend(defer.iter().map(|&(tile, _)| {
+        updates.extend(defer.iter().map(|&tile| {
             let png = served
                 .tiles
                 .get(tile as usize)
