@@ -24,8 +24,10 @@ use std::collections::{BTreeMap, HashMap, HashSet};
 use base64::Engine as _;
 use serde_json::{json, Value};
 
-use crate::scene::gltf::{SceneSource, DRACO_EXTENSION, MESHOPT_EXTENSIONS};
-use crate::scene::Scene;
+use crate::scene::gltf::{
+    MeshOrigin, SceneSource, TriangleOrigin, DRACO_EXTENSION, MESHOPT_EXTENSIONS,
+};
+use crate::scene::{MeshInstance, Scene};
 use binary::Binary;
 pub use error::{AccessorError, MeshError, RewriteError};
 use gather::Accessors;
@@ -78,33 +80,60 @@ pub fn rewrite(
         image_notes,
         ..Rewritten::default()
     };
-    let meshes_json = json
-        .get("meshes")
-        .and_then(Value::as_array)
-        .cloned()
-        .unwrap_or_default();
     let mut accessors_json = match json.get_mut("accessors").map(Value::take) {
         Some(Value::Array(list)) => list,
         _ => Vec::new(),
     };
-    let mut meshes_out = meshes_json.clone();
-    let mut kept: HashSet<u32> = HashSet::new();
-    let mut node_meshes: Vec<(u32, usize)> = Vec::new();
     let mut accessors = Accessors {
         source,
         binary: &mut binary,
         list: &mut accessors_json,
     };
+    let RewrittenMeshes { meshes, copies } =
+        rewrite_meshes(scene, &json, &mut accessors, &mut summary)?;
+    summary.materials_reading_texcoord1 = materials_reading_texcoord1(&json, &meshes);
+    json["meshes"] = Value::Array(meshes);
+    json["accessors"] = Value::Array(accessors_json);
+    point_nodes_at_copies(&mut json, copies)?;
+    drop_decoded_compression(&mut json);
+    mark_scene(&mut json, scene)?;
+    let bytes = container_bytes(json, binary, container)?;
+    Ok(Rewritten { bytes, ..summary })
+}
+
+/// The file's meshes once rewritten, and the nodes that are to use a copy.
+struct RewrittenMeshes {
+    /// The file's `meshes`, each rewritten for its first node, the copies for later nodes
+    /// appended.
+    meshes: Vec<Value>,
+    /// Each node given a copy, and the copy's index in `meshes`.
+    copies: Vec<(u32, usize)>,
+}
+
+/// The file's meshes with every mesh instance's rewritten (a copy for every later node).
+fn rewrite_meshes(
+    scene: &Scene,
+    json: &Value,
+    accessors: &mut Accessors,
+    summary: &mut Rewritten,
+) -> Result<RewrittenMeshes, RewriteError> {
+    let source = accessors.source;
+    let meshes_json: &[Value] = json
+        .get("meshes")
+        .and_then(Value::as_array)
+        .map_or(&[], Vec::as_slice);
+    let mut out = RewrittenMeshes {
+        meshes: meshes_json.to_vec(),
+        copies: Vec::new(),
+    };
+    let mut kept: HashSet<u32> = HashSet::new();
     for (instance, origin) in source.meshes.iter().enumerate() {
         let mesh = scene
             .meshes
             .get(instance)
             .ok_or(RewriteError::InstancesDisagree { instance })?;
         if origin.gpu_instance.is_some() {
-            let node = json["nodes"][origin.node as usize]["name"]
-                .as_str()
-                .map_or_else(|| format!("node{}", origin.node), str::to_string);
-            return Err(RewriteError::GpuInstancing { node });
+            return Err(gpu_instancing(json, origin.node));
         }
         let Some(original) = meshes_json.get(origin.mesh as usize) else {
             return Err(RewriteError::MissingMesh {
@@ -112,42 +141,64 @@ pub fn rewrite(
                 mesh: origin.mesh,
             });
         };
-        let range =
-            mesh.first_triangle as usize..(mesh.first_triangle + mesh.triangle_count) as usize;
-        let disagree = || RewriteError::TrianglesDisagree {
-            mesh: mesh.name.clone(),
-        };
-        let atlas_uvs: Vec<[[f32; 2]; 3]> = scene
-            .triangles
-            .get(range.clone())
-            .ok_or_else(disagree)?
-            .iter()
-            .map(|t| t.atlas_uv.map(|uv| uv.to_array()))
-            .collect();
-        let rewritten = rewrite_mesh(
-            original,
-            &atlas_uvs,
-            source.triangles.get(range).ok_or_else(disagree)?,
-            origin.mirrored,
-            &mut accessors,
-            &mut summary,
-        )
-        .map_err(|error| RewriteError::Mesh {
-            node: mesh.name.clone(),
-            error,
-        })?;
+        let rewritten = rewrite_instance(scene, mesh, origin, original, accessors, summary)?;
         if kept.insert(origin.mesh) {
-            meshes_out[origin.mesh as usize] = rewritten;
+            out.meshes[origin.mesh as usize] = rewritten;
         } else {
-            meshes_out.push(rewritten);
-            node_meshes.push((origin.node, meshes_out.len() - 1));
+            out.meshes.push(rewritten);
+            out.copies.push((origin.node, out.meshes.len() - 1));
             summary.copied_meshes += 1;
         }
     }
-    summary.materials_reading_texcoord1 = materials_reading_texcoord1(&json, &meshes_out);
-    json["meshes"] = Value::Array(meshes_out);
-    json["accessors"] = Value::Array(accessors_json);
-    for (node, mesh) in node_meshes {
+    Ok(out)
+}
+
+/// The refusal of node `node` (EXT_mesh_gpu_instancing), named as the file names it.
+fn gpu_instancing(json: &Value, node: u32) -> RewriteError {
+    let node = json["nodes"][node as usize]["name"]
+        .as_str()
+        .map_or_else(|| format!("node{node}"), str::to_string);
+    RewriteError::GpuInstancing { node }
+}
+
+/// The glTF mesh `original` rewritten over the triangles of the mesh instance `mesh`.
+fn rewrite_instance(
+    scene: &Scene,
+    mesh: &MeshInstance,
+    origin: &MeshOrigin,
+    original: &Value,
+    accessors: &mut Accessors,
+    summary: &mut Rewritten,
+) -> Result<Value, RewriteError> {
+    let range = mesh.first_triangle as usize..(mesh.first_triangle + mesh.triangle_count) as usize;
+    let disagree = || RewriteError::TrianglesDisagree {
+        mesh: mesh.name.clone(),
+    };
+    let atlas_uvs: Vec<[[f32; 2]; 3]> = scene
+        .triangles
+        .get(range.clone())
+        .ok_or_else(disagree)?
+        .iter()
+        .map(|t| t.atlas_uv.map(|uv| uv.to_array()))
+        .collect();
+    let origins = accessors.source.triangles.get(range).ok_or_else(disagree)?;
+    rewrite_mesh(
+        original,
+        &atlas_uvs,
+        origins,
+        origin.mirrored,
+        accessors,
+        summary,
+    )
+    .map_err(|error| RewriteError::Mesh {
+        node: mesh.name.clone(),
+        error,
+    })
+}
+
+/// Points every node given a copy of its mesh at that copy (`copies`: node, copy).
+fn point_nodes_at_copies(json: &mut Value, copies: Vec<(u32, usize)>) -> Result<(), RewriteError> {
+    for (node, mesh) in copies {
         let node = json
             .get_mut("nodes")
             .and_then(|nodes| nodes.get_mut(node as usize))
@@ -155,9 +206,16 @@ pub fn rewrite(
             .ok_or(RewriteError::MissingNode { node })?;
         node.insert("mesh".into(), json!(mesh));
     }
-    drop_decoded_compression(&mut json);
-    mark_scene(&mut json, scene)?;
-    let bytes = match container {
+    Ok(())
+}
+
+/// The whole output file: `json` with `binary` as its one buffer, in `container`.
+fn container_bytes(
+    mut json: Value,
+    binary: Binary,
+    container: Container,
+) -> Result<Vec<u8>, RewriteError> {
+    Ok(match container {
         Container::Glb => {
             let bin = binary.finish(&mut json, |_| None);
             let text = serde_json::to_string(&json)?;
@@ -172,8 +230,7 @@ pub fn rewrite(
             });
             serde_json::to_vec(&json)?
         }
-    };
-    Ok(Rewritten { bytes, ..summary })
+    })
 }
 
 /// The output's buffer holds decoded geometry: meshopt views were decoded in place by the
@@ -222,7 +279,7 @@ fn drop_decoded_compression(json: &mut Value) {
 fn rewrite_mesh(
     original: &Value,
     atlas_uvs: &[[[f32; 2]; 3]],
-    origins: &[crate::scene::gltf::TriangleOrigin],
+    origins: &[TriangleOrigin],
     mirrored: bool,
     accessors: &mut Accessors,
     summary: &mut Rewritten,
@@ -249,99 +306,15 @@ fn rewrite_mesh(
             .ok_or(MeshError::NoAttributes { primitive: index })?;
         if triangles.is_empty() {
             // No triangle with area came of it: zero light-map UVs, so it still loads.
-            let position = attribute(&attributes, "POSITION", index)?;
-            let count = accessors
-                .list
-                .get(position)
-                .and_then(|a| a.get("count"))
-                .and_then(Value::as_u64)
-                .unwrap_or(0) as usize;
-            let zeros = vec![[0.0; 2]; count];
-            primitive["attributes"]["TEXCOORD_1"] = json!(accessors.texcoords(&zeros));
-            if !attributes.contains_key("TEXCOORD_0") {
-                primitive["attributes"]["TEXCOORD_0"] = json!(accessors.texcoords(&zeros));
-            }
+            give_zero_uvs(primitive, &attributes, index, accessors)?;
             continue;
         }
-        // A new vertex per (old vertex, atlas UV bits); corners in file order.
-        let mut new_index: HashMap<(u32, [u32; 2]), u32> = HashMap::new();
-        let (mut new_to_old, mut uvs, mut indices) = (Vec::new(), Vec::new(), Vec::new());
-        for &t in &triangles {
-            let corners = origins[t].corner_vertices(mirrored);
-            let mut file_order = [0u32; 3];
-            for (k, &old) in corners.iter().enumerate() {
-                let uv = atlas_uvs[t][k];
-                let next = new_to_old.len() as u32;
-                let index = *new_index.entry((old, uv.map(f32::to_bits))).or_insert(next);
-                if index == next {
-                    new_to_old.push(old);
-                    uvs.push(uv);
-                }
-                // Corner k of a mirrored triangle is file corner [0, 2, 1][k].
-                file_order[if mirrored { [0, 2, 1][k] } else { k }] = index;
-            }
-            indices.extend(file_order);
-        }
-        summary.vertices_before += distinct(&new_to_old);
-        summary.vertices_after += new_to_old.len();
+        let split = split_at_seams(&triangles, atlas_uvs, origins, mirrored);
+        summary.vertices_before += distinct(&split.new_to_old);
+        summary.vertices_after += split.new_to_old.len();
         summary.triangles += triangles.len();
         summary.primitives += 1;
-        let mut rewritten = serde_json::Map::new();
-        for (name, value) in &attributes {
-            if name == "TEXCOORD_1" {
-                continue;
-            }
-            let old = value
-                .as_u64()
-                .ok_or_else(|| MeshError::AttributeNotAccessor {
-                    primitive: index,
-                    name: name.clone(),
-                })?;
-            let new = accessors
-                .gathered(old as usize, &new_to_old, name == "POSITION")
-                .map_err(|error| MeshError::Attribute {
-                    primitive: index,
-                    name: name.clone(),
-                    error,
-                })?;
-            rewritten.insert(name.clone(), json!(new));
-        }
-        rewritten.insert("TEXCOORD_1".into(), json!(accessors.texcoords(&uvs)));
-        // glTF wants TEXCOORD_0 wherever TEXCOORD_1 is. Zeros: what a texture of the
-        // material reads where a primitive has no TEXCOORD_0, so nothing looks different.
-        if !rewritten.contains_key("TEXCOORD_0") {
-            let zeros = vec![[0.0; 2]; uvs.len()];
-            rewritten.insert("TEXCOORD_0".into(), json!(accessors.texcoords(&zeros)));
-        }
-        primitive["attributes"] = Value::Object(rewritten);
-        primitive["indices"] = json!(accessors.indices(&indices)?);
-        primitive["mode"] = json!(4);
-        if let Some(targets) = primitive.get_mut("targets").and_then(Value::as_array_mut) {
-            for (t, target) in targets.iter_mut().enumerate() {
-                let Some(target) = target.as_object_mut() else {
-                    return Err(MeshError::TargetNotObject {
-                        primitive: index,
-                        target: t,
-                    });
-                };
-                for (name, value) in target.iter_mut() {
-                    let old = value.as_u64().ok_or_else(|| MeshError::TargetNotAccessor {
-                        primitive: index,
-                        target: t,
-                        name: name.clone(),
-                    })?;
-                    let new = accessors
-                        .gathered(old as usize, &new_to_old, name == "POSITION")
-                        .map_err(|error| MeshError::TargetAttribute {
-                            primitive: index,
-                            target: t,
-                            name: name.clone(),
-                            error,
-                        })?;
-                    *value = json!(new);
-                }
-            }
-        }
+        reindex_primitive(primitive, &attributes, &split, index, accessors)?;
     }
     if let Some((primitive, _)) = by_primitive.into_iter().next() {
         return Err(MeshError::UnknownPrimitive { primitive });
@@ -349,6 +322,161 @@ fn rewrite_mesh(
     Ok(mesh)
 }
 
+/// Gives primitive `index` (no triangle of area) zero TEXCOORD_1, and TEXCOORD_0 if none.
+fn give_zero_uvs(
+    primitive: &mut Value,
+    attributes: &serde_json::Map<String, Value>,
+    index: usize,
+    accessors: &mut Accessors,
+) -> Result<(), MeshError> {
+    let position = attribute(attributes, "POSITION", index)?;
+    let count = accessors
+        .list
+        .get(position)
+        .and_then(|a| a.get("count"))
+        .and_then(Value::as_u64)
+        .unwrap_or(0) as usize;
+    let zeros = vec![[0.0; 2]; count];
+    primitive["attributes"]["TEXCOORD_1"] = json!(accessors.texcoords(&zeros));
+    if !attributes.contains_key("TEXCOORD_0") {
+        primitive["attributes"]["TEXCOORD_0"] = json!(accessors.texcoords(&zeros));
+    }
+    Ok(())
+}
+
+/// A primitive's vertices split at chart seams: one new vertex per (old vertex, atlas UV).
+struct SplitVertices {
+    /// The old (file) vertex of each new vertex.
+    new_to_old: Vec<u32>,
+    /// The atlas UV of each new vertex.
+    uvs: Vec<[f32; 2]>,
+    /// The triangles over the new vertices, corners in file order.
+    indices: Vec<u32>,
+}
+
+/// The vertices of `triangles` split: one per (old vertex, atlas UV bits), in corner order.
+fn split_at_seams(
+    triangles: &[usize],
+    atlas_uvs: &[[[f32; 2]; 3]],
+    origins: &[TriangleOrigin],
+    mirrored: bool,
+) -> SplitVertices {
+    let mut new_index: HashMap<(u32, [u32; 2]), u32> = HashMap::new();
+    let (mut new_to_old, mut uvs, mut indices) = (Vec::new(), Vec::new(), Vec::new());
+    for &t in triangles {
+        let corners = origins[t].corner_vertices(mirrored);
+        let mut file_order = [0u32; 3];
+        for (k, &old) in corners.iter().enumerate() {
+            let uv = atlas_uvs[t][k];
+            let next = new_to_old.len() as u32;
+            let index = *new_index.entry((old, uv.map(f32::to_bits))).or_insert(next);
+            if index == next {
+                new_to_old.push(old);
+                uvs.push(uv);
+            }
+            // Corner k of a mirrored triangle is file corner [0, 2, 1][k].
+            file_order[if mirrored { [0, 2, 1][k] } else { k }] = index;
+        }
+        indices.extend(file_order);
+    }
+    SplitVertices {
+        new_to_old,
+        uvs,
+        indices,
+    }
+}
+
+/// Rewrites primitive `index` over `split`: attributes, morph targets, indices, triangle mode.
+fn reindex_primitive(
+    primitive: &mut Value,
+    attributes: &serde_json::Map<String, Value>,
+    split: &SplitVertices,
+    index: usize,
+    accessors: &mut Accessors,
+) -> Result<(), MeshError> {
+    let rewritten = gathered_attributes(attributes, split, index, accessors)?;
+    primitive["attributes"] = Value::Object(rewritten);
+    primitive["indices"] = json!(accessors.indices(&split.indices)?);
+    primitive["mode"] = json!(4);
+    if let Some(targets) = primitive.get_mut("targets").and_then(Value::as_array_mut) {
+        for (t, target) in targets.iter_mut().enumerate() {
+            gather_target(target, t, &split.new_to_old, index, accessors)?;
+        }
+    }
+    Ok(())
+}
+
+/// The `attributes` over `split`, TEXCOORD_1 the atlas UVs (and TEXCOORD_0 zeros if none).
+fn gathered_attributes(
+    attributes: &serde_json::Map<String, Value>,
+    split: &SplitVertices,
+    index: usize,
+    accessors: &mut Accessors,
+) -> Result<serde_json::Map<String, Value>, MeshError> {
+    let mut rewritten = serde_json::Map::new();
+    for (name, value) in attributes {
+        if name == "TEXCOORD_1" {
+            continue;
+        }
+        let old = value
+            .as_u64()
+            .ok_or_else(|| MeshError::AttributeNotAccessor {
+                primitive: index,
+                name: name.clone(),
+            })?;
+        let new = accessors
+            .gathered(old as usize, &split.new_to_old, name == "POSITION")
+            .map_err(|error| MeshError::Attribute {
+                primitive: index,
+                name: name.clone(),
+                error,
+            })?;
+        rewritten.insert(name.clone(), json!(new));
+    }
+    rewritten.insert("TEXCOORD_1".into(), json!(accessors.texcoords(&split.uvs)));
+    // glTF wants TEXCOORD_0 wherever TEXCOORD_1 is. Zeros: what a texture of the
+    // material reads where a primitive has no TEXCOORD_0, so nothing looks different.
+    if !rewritten.contains_key("TEXCOORD_0") {
+        let zeros = vec![[0.0; 2]; split.uvs.len()];
+        rewritten.insert("TEXCOORD_0".into(), json!(accessors.texcoords(&zeros)));
+    }
+    Ok(rewritten)
+}
+
+/// Gathers every attribute of morph target `t` of primitive `index` through `new_to_old`.
+fn gather_target(
+    target: &mut Value,
+    t: usize,
+    new_to_old: &[u32],
+    index: usize,
+    accessors: &mut Accessors,
+) -> Result<(), MeshError> {
+    let Some(target) = target.as_object_mut() else {
+        return Err(MeshError::TargetNotObject {
+            primitive: index,
+            target: t,
+        });
+    };
+    for (name, value) in target.iter_mut() {
+        let old = value.as_u64().ok_or_else(|| MeshError::TargetNotAccessor {
+            primitive: index,
+            target: t,
+            name: name.clone(),
+        })?;
+        let new = accessors
+            .gathered(old as usize, new_to_old, name == "POSITION")
+            .map_err(|error| MeshError::TargetAttribute {
+                primitive: index,
+                target: t,
+                name: name.clone(),
+                error,
+            })?;
+        *value = json!(new);
+    }
+    Ok(())
+}
+
+/// The accessor index of attribute `name` of primitive `primitive`, or why there is none.
 fn attribute(
     attributes: &serde_json::Map<String, Value>,
     name: &str,
