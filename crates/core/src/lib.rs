@@ -5,9 +5,10 @@
 //! term↔tile index, weights, dirty sets, versions) → `compose` (a tile for a state) →
 //! `live` (the session: a state, its dirty tiles, the versioned tile store) → `encode` (EXR,
 //! PNG). `state` and `lightmap` are the shared vocabulary, `files` the careful reads and
-//! writes. The crates beside this one take it from there: `relight-server` (HTTP over a live
-//! session) and `relight-eval` (speed against accuracy); this crate knows neither. The
-//! `relight` binary's command line decides where bakes come from and go.
+//! writes, `error_chain` an error and its causes on one line. The crates beside this one
+//! take it from there: `relight-server` (HTTP over a live session) and `relight-eval`
+//! (speed against accuracy); this crate knows neither. The `relight` binary's command line
+//! decides where bakes come from and go.
 //! docs/architecture.md describes the model, the data flow, the crates, the module map and
 //! the invariants.
 
@@ -23,3 +24,15 @@ pub mod live;
 pub mod scene;
 pub mod state;
 pub mod store;
+
+/// `error`'s message and every cause under it, joined by ": ", as `anyhow`'s `{:#}` prints
+/// them: each error of this crate that wraps another says only where it happened.
+pub fn error_chain(error: &dyn std::error::Error) -> String {
+    let mut message = error.to_string();
+    let mut cause = error.source();
+    while let Some(inner) = cause {
+        message = format!("{message}: {inner}");
+        cause = inner.source();
+    }
+    message
+}

@@ -8,6 +8,7 @@ use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 
+use relight_core::error_chain;
 use relight_core::live::SessionError;
 use relight_core::state::StateError;
 
@@ -108,20 +109,8 @@ impl From<SessionError> for ApiError {
             SessionError::Persist(_) => StatusCode::SERVICE_UNAVAILABLE,
             SessionError::VersionsExhausted(_) => StatusCode::SERVICE_UNAVAILABLE,
         };
-        ApiError::new(status, chain(&error))
+        ApiError::new(status, error_chain(&error))
     }
-}
-
-/// `error`'s message and every cause under it, joined by ": ", as `anyhow`'s `{:#}` prints
-/// them.
-pub(crate) fn chain(error: &dyn std::error::Error) -> String {
-    let mut message = error.to_string();
-    let mut cause = error.source();
-    while let Some(inner) = cause {
-        message = format!("{message}: {inner}");
-        cause = inner.source();
-    }
-    message
 }
 
 /// The body could not be read: over the size limit (413) or a broken connection.

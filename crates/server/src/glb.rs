@@ -427,14 +427,14 @@ mod tests {
         bent.mesh.normals[1] = [f32::NAN; 3];
         let error = glb_bytes(&[bent]).expect_err("NaN normal");
         assert_eq!(
-            crate::error::chain(&error),
+            relight_core::error_chain(&error),
             "mesh \"bent\": has a normal of length NaN"
         );
         let mut short = triangle("short");
         short.mesh.uv1.pop();
         let error = glb_bytes(&[short]).expect_err("short UVs");
         assert_eq!(
-            crate::error::chain(&error),
+            relight_core::error_chain(&error),
             "mesh \"short\": has 2 TEXCOORD_1 for 3 vertices"
         );
     }

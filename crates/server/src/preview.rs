@@ -27,9 +27,10 @@ use glam::Vec3;
 use serde_json::json;
 use thiserror::Error;
 
-use super::error::{chain, ApiError};
+use super::error::ApiError;
 use super::glb::{glb_bytes, GlbError, GlbMaterial, GlbMesh, GlbNode};
 use super::AppState;
+use relight_core::error_chain;
 use relight_core::scene::{load_scene, LightKind, Scene, SceneError, SceneOverrides};
 use relight_core::store::{self, StoreError};
 
@@ -71,7 +72,8 @@ const ASSETS: &[Asset] = &[
 
 /// Why there is no scene geometry for the 3D view: the bake's record of its scene cannot be
 /// read, the scene file is gone or changed, or its meshes cannot be written as glTF. A
-/// variant that wraps another error says where it happened; `chain` gives the whole reason.
+/// variant that wraps another error says where it happened; `error_chain` gives the whole
+/// reason.
 #[derive(Debug, Error)]
 pub enum SceneGlbError {
     /// The bake's manifest could not be read.
@@ -147,7 +149,7 @@ impl SceneGlb {
     pub fn for_scene(scene: &Scene) -> SceneGlb {
         match scene_glb_bytes(scene) {
             Ok(bytes) => SceneGlb::Ready(Bytes::from(bytes)),
-            Err(error) => SceneGlb::Unavailable(chain(&error)),
+            Err(error) => SceneGlb::Unavailable(error_chain(&error)),
         }
     }
 
@@ -156,7 +158,7 @@ impl SceneGlb {
     pub fn for_bake_dir(dir: &Path) -> SceneGlb {
         match load_recorded_scene(dir).and_then(|scene| scene_glb_bytes(&scene)) {
             Ok(bytes) => SceneGlb::Ready(Bytes::from(bytes)),
-            Err(error) => SceneGlb::Unavailable(chain(&error)),
+            Err(error) => SceneGlb::Unavailable(error_chain(&error)),
         }
     }
 
@@ -464,7 +466,7 @@ mod tests {
             dir: "x.bake".into(),
         };
         assert_eq!(
-            chain(&missing),
+            error_chain(&missing),
             "the scene file scenes/x.gltf that the bake x.bake was made from is missing \
              (relative paths are taken from the directory relight serve was started in)"
         );
@@ -475,7 +477,7 @@ mod tests {
             baked: "cd".into(),
         };
         assert_eq!(
-            chain(&changed),
+            error_chain(&changed),
             "the scene file x.gltf has changed since the bake x.bake was made (content hash ab, \
              baked cd): its geometry would not match the light map"
         );
@@ -484,7 +486,7 @@ mod tests {
             error: crate::glb::GlbMeshError::NoVertices,
         });
         assert_eq!(
-            chain(&glb),
+            error_chain(&glb),
             "writing the scene geometry as glTF: mesh \"floor\": has no vertices"
         );
         let gone = SceneGlb::for_bake_dir(Path::new("/nonexistent/relight.bake"));

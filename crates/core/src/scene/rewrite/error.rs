@@ -251,17 +251,7 @@ pub enum AccessorError {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// The message and every source under it, joined by ": " (`anyhow`'s `{:#}`).
-    fn chain(error: &dyn std::error::Error) -> String {
-        let mut message = error.to_string();
-        let mut cause = error.source();
-        while let Some(inner) = cause {
-            message = format!("{message}: {inner}");
-            cause = inner.source();
-        }
-        message
-    }
+    use crate::error_chain;
 
     #[test]
     fn messages_read_as_they_always_did() {
@@ -314,7 +304,7 @@ mod tests {
         };
         assert_eq!(error.to_string(), "mesh of node 'floor'");
         assert_eq!(
-            chain(&error),
+            error_chain(&error),
             "mesh of node 'floor': primitive 1, morph target 0 POSITION: vertex 7 is past \
              accessor 3 (5)"
         );
