@@ -9,11 +9,11 @@
 use std::collections::HashMap;
 
 use glam::Vec3;
-use serde_json::json;
+use serde_json::{json, Value};
 
 use super::scene_glb::SceneGlbError;
 use crate::glb::{glb_bytes, GlbMaterial, GlbMesh, GlbNode};
-use relight_core::scene::{LightKind, Scene};
+use relight_core::scene::{LightKind, Scene, SceneTriangle};
 
 /// The scene's light-mapped meshes as a binary glTF (the module docs say its layout).
 pub fn scene_glb_bytes(scene: &Scene) -> Result<Vec<u8>, SceneGlbError> {
@@ -35,79 +35,107 @@ pub fn scene_glb_bytes(scene: &Scene) -> Result<Vec<u8>, SceneGlbError> {
         else {
             continue;
         };
-        let mut data = GlbMesh::default();
-        let mut emission = Vec3::ZERO;
-        let mut double_sided = false;
-        for triangle in triangles {
-            let face = triangle.cross().normalize_or(Vec3::Y);
-            for k in 0..3 {
-                data.positions.push(triangle.positions[k].to_array());
-                data.normals
-                    .push(triangle.normals[k].normalize_or(face).to_array());
-                let uv = triangle.atlas_uv[k].to_array();
-                data.uv0.push(uv);
-                data.uv1.push(uv);
-            }
-            let base = data.indices.len() as u32;
-            data.indices.extend([base, base + 1, base + 2]);
-            emission = emission.max(triangle.emission);
-            double_sided |= triangle.double_sided;
-        }
-        let [r, g, b] = mesh.albedo.map(|c| {
-            if c.is_finite() {
-                c.clamp(0.0, 1.0)
-            } else {
-                0.0
-            }
-        });
-        let strength = emission.max_element();
-        let material = if strength.is_finite() && strength > 0.0 {
-            GlbMaterial {
-                base_color: [r, g, b, 1.0],
-                emissive_factor: (emission / strength)
-                    .clamp(Vec3::ZERO, Vec3::ONE)
-                    .to_array(),
-                emissive_strength: strength,
-                double_sided,
-            }
-        } else {
-            GlbMaterial {
-                base_color: [r, g, b, 1.0],
-                emissive_factor: [0.0; 3],
-                emissive_strength: 1.0,
-                double_sided: false,
-            }
-        };
-        let mut extras = json!({ "relight_mesh": index });
-        if let Some(object) = mesh.object.and_then(|o| scene.objects.get(o as usize)) {
-            extras["relight_object"] = json!(object.name);
-        }
-        if let Some(light) = area_lights.get(&(index as u32)) {
-            extras["relight_area_light"] = json!(light);
-        }
-        // TEXCOORD_1 is the stacked atlas's UV; with pages, say which pages the mesh is on
-        // (page p holds v in [p/K, (p + 1)/K)).
-        let pages = scene.atlas.pages;
-        if pages > 1 {
-            let mut on: Vec<u32> = triangles
-                .iter()
-                .map(|t| {
-                    let v = (t.atlas_uv[0].y + t.atlas_uv[1].y + t.atlas_uv[2].y) / 3.0;
-                    ((v * pages as f32).floor().max(0.0) as u32).min(pages - 1)
-                })
-                .collect();
-            on.sort_unstable();
-            on.dedup();
-            extras["relight_pages"] = json!(on);
-        }
+        let (data, emission, double_sided) = drawn_mesh(triangles);
         nodes.push(GlbNode {
             name: mesh.name.clone(),
             mesh: data,
-            material,
-            extras,
+            material: material(mesh.albedo, emission, double_sided),
+            extras: node_extras(scene, index, triangles, &area_lights),
         });
     }
     glb_bytes(&nodes).map_err(SceneGlbError::Glb)
+}
+
+/// `triangles` as one mesh of their own corners (atlas UV in both sets), with their
+/// brightest emission and whether any of them is double-sided.
+fn drawn_mesh(triangles: &[SceneTriangle]) -> (GlbMesh, Vec3, bool) {
+    let mut data = GlbMesh::default();
+    let mut emission = Vec3::ZERO;
+    let mut double_sided = false;
+    for triangle in triangles {
+        let face = triangle.cross().normalize_or(Vec3::Y);
+        for k in 0..3 {
+            data.positions.push(triangle.positions[k].to_array());
+            data.normals
+                .push(triangle.normals[k].normalize_or(face).to_array());
+            let uv = triangle.atlas_uv[k].to_array();
+            data.uv0.push(uv);
+            data.uv1.push(uv);
+        }
+        let base = data.indices.len() as u32;
+        data.indices.extend([base, base + 1, base + 2]);
+        emission = emission.max(triangle.emission);
+        double_sided |= triangle.double_sided;
+    }
+    (data, emission, double_sided)
+}
+
+/// A mesh's material in the view: its albedo (clamped, 0 if not finite), and its emission
+/// as factor × strength, double-sided as its triangles where it emits.
+fn material(albedo: [f32; 3], emission: Vec3, double_sided: bool) -> GlbMaterial {
+    let [r, g, b] = albedo.map(|c| {
+        if c.is_finite() {
+            c.clamp(0.0, 1.0)
+        } else {
+            0.0
+        }
+    });
+    let strength = emission.max_element();
+    if strength.is_finite() && strength > 0.0 {
+        GlbMaterial {
+            base_color: [r, g, b, 1.0],
+            emissive_factor: (emission / strength)
+                .clamp(Vec3::ZERO, Vec3::ONE)
+                .to_array(),
+            emissive_strength: strength,
+            double_sided,
+        }
+    } else {
+        GlbMaterial {
+            base_color: [r, g, b, 1.0],
+            emissive_factor: [0.0; 3],
+            emissive_strength: 1.0,
+            double_sided: false,
+        }
+    }
+}
+
+/// Mesh `index`'s node `extras`: the mesh, its toggleable object, its area light, its pages.
+fn node_extras(
+    scene: &Scene,
+    index: usize,
+    triangles: &[SceneTriangle],
+    area_lights: &HashMap<u32, &str>,
+) -> Value {
+    let mesh = &scene.meshes[index];
+    let mut extras = json!({ "relight_mesh": index });
+    if let Some(object) = mesh.object.and_then(|o| scene.objects.get(o as usize)) {
+        extras["relight_object"] = json!(object.name);
+    }
+    if let Some(light) = area_lights.get(&(index as u32)) {
+        extras["relight_area_light"] = json!(light);
+    }
+    // TEXCOORD_1 is the stacked atlas's UV; with pages, say which pages the mesh is on.
+    let pages = scene.atlas.pages;
+    if pages > 1 {
+        extras["relight_pages"] = json!(pages_of(triangles, pages));
+    }
+    extras
+}
+
+/// The atlas pages of `pages` that `triangles` lie on, ascending (page p holds v in
+/// [p/K, (p + 1)/K)).
+fn pages_of(triangles: &[SceneTriangle], pages: u32) -> Vec<u32> {
+    let mut on: Vec<u32> = triangles
+        .iter()
+        .map(|t| {
+            let v = (t.atlas_uv[0].y + t.atlas_uv[1].y + t.atlas_uv[2].y) / 3.0;
+            ((v * pages as f32).floor().max(0.0) as u32).min(pages - 1)
+        })
+        .collect();
+    on.sort_unstable();
+    on.dedup();
+    on
 }
 
 #[cfg(test)]
