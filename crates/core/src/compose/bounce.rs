@@ -10,7 +10,7 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
-use crate::bake::cells::CellField;
+use crate::bake::cells::{CellField, Stencil};
 use crate::bake::indirect::Indirect;
 use crate::lightmap::LightMap;
 use crate::scene::AtlasSpec;
@@ -243,13 +243,7 @@ pub fn add_bounced_to_tile(
         }
         let stencils = &field.stencils[y * width + x0..y * width + x0 + columns];
         for (texel, stencil) in texels.chunks_exact_mut(4).zip(stencils) {
-            if texel[3] == 0.0 {
-                continue;
-            }
-            let bounced = stencil.read(cells);
-            texel[0] += bounced[0];
-            texel[1] += bounced[1];
-            texel[2] += bounced[2];
+            add_read(texel, stencil, cells);
         }
     }
     rgba
@@ -260,15 +254,19 @@ pub fn add_bounced(field: &CellField, cells: &[[f32; 3]], map: &mut LightMap) {
     map.rgba
         .par_chunks_exact_mut(4)
         .zip(field.stencils.par_iter())
-        .for_each(|(texel, stencil)| {
-            if texel[3] == 0.0 {
-                return;
-            }
-            let bounced = stencil.read(cells);
-            texel[0] += bounced[0];
-            texel[1] += bounced[1];
-            texel[2] += bounced[2];
-        });
+        .for_each(|(texel, stencil)| add_read(texel, stencil, cells));
+}
+
+/// Adds what `stencil` reads of `cells` to `texel` (RGBA), if it is visible (alpha > 0).
+#[inline]
+fn add_read(texel: &mut [f32], stencil: &Stencil, cells: &[[f32; 3]]) {
+    if texel[3] == 0.0 {
+        return;
+    }
+    let bounced = stencil.read(cells);
+    texel[0] += bounced[0];
+    texel[1] += bounced[1];
+    texel[2] += bounced[2];
 }
 
 /// The share of a state's first-bounce energy that bounce rays meeting no cell lose:

@@ -487,17 +487,25 @@ mod tests {
         assert!(bands.may_have_left(0, reads.cells, &cells, None));
     }
 
-    #[test]
-    fn texels_known_within_a_margin_must_be_that_far_inside_their_band() {
-        let exposure = 0.01;
-        let table = ByteTable::new(exposure);
+    /// Calls `test` with a tile of 4 texels that all read its one cell (cell 0), all at 50.
+    fn one_cell_tile(test: impl FnOnce(TileReads<'_>, Vec<f32>)) {
         let texels = texels([Some(0); 4]);
         let reads = TileReads {
             tile: 0,
             cells: &[0],
             texels: &texels,
         };
-        let start = tile(&[50.0; 4]);
+        test(reads, tile(&[50.0; 4]));
+    }
+
+    #[test]
+    fn texels_known_within_a_margin_must_be_that_far_inside_their_band() {
+        one_cell_tile(margins_keep_texels_inside);
+    }
+
+    fn margins_keep_texels_inside(reads: TileReads<'_>, start: Vec<f32>) {
+        let exposure = 0.01;
+        let table = ByteTable::new(exposure);
         let cells = [[0.0f32; 3]];
         let bands = PngBands::new(1, exposure, &[&start], |_| reads, &cells);
         // A texel 0.01 inside its band's upper edge: inside when exact, ambiguous when known
@@ -546,14 +554,11 @@ mod tests {
 
     #[test]
     fn a_state_checked_before_needs_no_look_until_the_pixels_or_the_direct_light_change() {
+        one_cell_tile(kept_checks_bound_states_met_again);
+    }
+
+    fn kept_checks_bound_states_met_again(reads: TileReads<'_>, start: Vec<f32>) {
         let exposure = 0.01;
-        let texels = texels([Some(0); 4]);
-        let reads = TileReads {
-            tile: 0,
-            cells: &[0],
-            texels: &texels,
-        };
-        let start = tile(&[50.0; 4]);
         let state_a = [[0.0f32; 3]];
         let mut bands = PngBands::new(1, exposure, &[&start], |_| reads, &state_a);
         let slack = bands.tiles[0].watches[0][0][3];
