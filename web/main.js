@@ -153,12 +153,18 @@ async function main() {
       const applied = await answer;
       timings.answered = performance.now();
       pending.delete(answer);
-      // Ask for the tiles first: the panel can be updated while they are on their way.
+      // Ask for the tiles first: the panel can be updated while they are on their way. The
+      // 3D view draws the new settings with the new light map, once.
       const patched = applied.changed ? follow(applied.version) : null;
-      panel.showMessage('');
-      showState(applied.state);
-      panel.showChange({ version: applied.version, dirty: applied.png_tiles.length, recompositeMs: applied.recomposite_ms, own: true });
-      await patched;
+      if (patched) viewer?.hold();
+      try {
+        panel.showMessage('');
+        showState(applied.state);
+        panel.showChange({ version: applied.version, dirty: applied.png_tiles.length, recompositeMs: applied.recomposite_ms, own: true });
+        await patched;
+      } finally {
+        viewer?.release();
+      }
     } catch (error) {
       pending.delete(answer);
       report(error);

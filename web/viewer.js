@@ -259,8 +259,28 @@ export class Viewer {
   }
 
   requestFrame() {
+    if (this.held) {
+      this.frameHeld = true;
+      return;
+    }
     this.scheduleFrame ??= frameRequester(() => this.render());
     this.scheduleFrame();
+  }
+
+  /** Holds the frames asked for until `release`: a change's settings arrive before its light
+   * map, and drawing them on their own would be a second draw of the view per change (on a
+   * software renderer, one that the light map's answer waits behind). */
+  hold() {
+    this.held = true;
+  }
+
+  /** Ends a `hold`, asking for the frame held back, if any. */
+  release() {
+    this.held = false;
+    if (this.frameHeld) {
+      this.frameHeld = false;
+      this.requestFrame();
+    }
   }
 
   /** Draws now; everything else asks for a frame (`requestFrame`), one draw per frame at
