@@ -11,7 +11,7 @@ use std::collections::HashMap;
 use glam::Vec3;
 use serde_json::{json, Value};
 
-use super::scene_glb::SceneGlbError;
+use super::scene_glb_error::SceneGlbError;
 use crate::glb::{glb_bytes, GlbMaterial, GlbMesh, GlbNode};
 use relight_core::scene::{LightKind, Scene, SceneTriangle};
 

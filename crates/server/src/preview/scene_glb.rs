@@ -3,90 +3,23 @@
 //! (`SceneGlbError`, whole as `error_chain` gives it); and `GET /api/scene.glb`, which
 //! answers it, or 404 with the reason (the page then still shows the flat atlas).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 
 use axum::extract::State;
 use axum::http::{header, HeaderValue};
 use axum::response::{IntoResponse, Response};
 use bytes::Bytes;
-use thiserror::Error;
 
 use super::geometry::scene_glb_bytes;
 use super::recorded_scene::load_recorded_scene;
 use crate::error::ApiError;
-use crate::glb::GlbError;
 use crate::AppState;
 use relight_core::error_chain;
-use relight_core::scene::{Scene, SceneError};
-use relight_core::store::StoreError;
+use relight_core::scene::Scene;
 
 /// The content type of binary glTF.
 const GLB: &str = "model/gltf-binary";
-
-/// Why there is no scene geometry for the 3D view: the bake's record of its scene cannot be
-/// read, the scene file is gone or changed, or its meshes cannot be written as glTF. A
-/// variant that wraps another error says where it happened; `error_chain` gives the whole
-/// reason.
-#[derive(Debug, Error)]
-pub enum SceneGlbError {
-    /// The bake's manifest could not be read.
-    #[error("reading the manifest of the bake {dir}")]
-    Manifest {
-        /// The bake directory.
-        dir: PathBuf,
-        /// Why the manifest could not be read.
-        #[source]
-        error: StoreError,
-    },
-    /// The scene overrides the manifest records are not ones this build reads.
-    #[error("the overrides recorded in the bake {dir}")]
-    Overrides {
-        /// The bake directory.
-        dir: PathBuf,
-        /// Why the overrides could not be read.
-        #[source]
-        error: serde_json::Error,
-    },
-    /// The scene file the bake records is not there.
-    #[error(
-        "the scene file {scene} that the bake {dir} was made from is missing (relative paths \
-         are taken from the directory relight serve was started in)"
-    )]
-    SceneMissing {
-        /// The scene file, as the manifest records it.
-        scene: PathBuf,
-        /// The bake directory.
-        dir: PathBuf,
-    },
-    /// The scene file the bake records could not be loaded.
-    #[error("loading the scene file {scene}")]
-    LoadScene {
-        /// The scene file, as the manifest records it.
-        scene: PathBuf,
-        /// Why it could not be loaded (boxed: a `SceneError` is large).
-        #[source]
-        error: Box<SceneError>,
-    },
-    /// The scene file no longer hashes to what was baked.
-    #[error(
-        "the scene file {scene} has changed since the bake {dir} was made (content hash \
-         {hash}, baked {baked}): its geometry would not match the light map"
-    )]
-    SceneChanged {
-        /// The scene file, as the manifest records it.
-        scene: PathBuf,
-        /// The bake directory.
-        dir: PathBuf,
-        /// The scene's content hash now.
-        hash: String,
-        /// The content hash the bake records.
-        baked: String,
-    },
-    /// The scene's meshes could not be written as binary glTF.
-    #[error("writing the scene geometry as glTF")]
-    Glb(#[source] GlbError),
-}
 
 /// The scene geometry for the 3D view, built once at start-up, or why there is none.
 #[derive(Clone, Debug)]
@@ -141,7 +74,10 @@ pub async fn scene_glb(State(app): State<Arc<AppState>>) -> Result<Response, Api
 
 #[cfg(test)]
 mod tests {
+    use super::super::scene_glb_error::SceneGlbError;
     use super::*;
+    use crate::glb::GlbError;
+    use relight_core::scene::{load_scene, SceneOverrides};
 
     #[test]
     fn unavailable_geometry_reads_as_it_always_did() {
@@ -181,5 +117,89 @@ mod tests {
             text.starts_with("reading the manifest of the bake /nonexistent/relight.bake: "),
             "{text}"
         );
+    }
+
+    /// A small cornell baked from a copy of the scene files in a temp dir, so they can be
+    /// changed and removed.
+    fn baked_copy() -> (
+        tempfile::TempDir,
+        std::path::PathBuf,
+        relight_core::bake::Bake,
+    ) {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes");
+        for file in ["cornell.gltf", "cornell.bin"] {
+            std::fs::copy(scenes.join(file), dir.path().join(file)).expect("copy the scene");
+        }
+        let overrides = SceneOverrides {
+            atlas_size: Some(64),
+            tile_size: Some(16),
+            ..Default::default()
+        };
+        let options = relight_core::bake::BakeOptions {
+            subsamples: 1,
+            area_samples: 1,
+            ..Default::default()
+        };
+        let bake_dir = dir.path().join("cornell.bake");
+        let scene_path = dir.path().join("cornell.gltf");
+        let scene = load_scene(&scene_path, &overrides).expect("load");
+        let (bake, _, _) = relight_core::store::reuse::bake_into(
+            &scene_path,
+            &scene,
+            &overrides,
+            &options,
+            &bake_dir,
+            &|_| {},
+        )
+        .expect("bake");
+        (dir, bake_dir, bake)
+    }
+
+    async fn answer(bake: relight_core::bake::Bake, glb: SceneGlb) -> (u16, Vec<u8>) {
+        let session =
+            relight_core::live::Session::new(bake, relight_core::cache::Model::Exact, None)
+                .expect("session");
+        let app = AppState::with_scene_glb(session, glb);
+        let response = scene_glb(State(app)).await.into_response();
+        let status = response.status().as_u16();
+        let body = axum::body::to_bytes(response.into_body(), 1 << 24)
+            .await
+            .expect("body");
+        (status, body.to_vec())
+    }
+
+    #[test]
+    fn scene_glb_is_refused_with_the_reason_when_the_scene_is_changed_or_gone() {
+        let runtime = tokio::runtime::Builder::new_current_thread()
+            .build()
+            .expect("runtime");
+        let (dir, bake_dir, bake) = baked_copy();
+        let ready = SceneGlb::for_bake_dir(&bake_dir);
+        assert!(matches!(ready, SceneGlb::Ready(_)), "{ready:?}");
+        let (status, body) = runtime.block_on(answer(bake.clone(), ready));
+        assert_eq!(status, 200);
+        assert_eq!(&body[0..4], b"glTF");
+
+        // A changed buffer changes the content hash.
+        let bin = dir.path().join("cornell.bin");
+        let mut bytes = std::fs::read(&bin).expect("read bin");
+        bytes[0] ^= 0xff;
+        std::fs::write(&bin, bytes).expect("write bin");
+        let changed = SceneGlb::for_bake_dir(&bake_dir);
+        let (status, body) = runtime.block_on(answer(bake.clone(), changed));
+        assert_eq!(status, 404);
+        let error: serde_json::Value = serde_json::from_slice(&body).expect("JSON");
+        let text = error["error"].as_str().expect("error text");
+        assert!(text.contains("has changed since the bake"), "{text}");
+
+        std::fs::remove_file(dir.path().join("cornell.gltf")).expect("remove the scene");
+        let SceneGlb::Unavailable(text) = SceneGlb::for_bake_dir(&bake_dir) else {
+            panic!("a missing scene must make the geometry unavailable");
+        };
+        assert!(text.contains("is missing"), "{text}");
+
+        let (status, _) = runtime.block_on(answer(bake, SceneGlb::unavailable("none")));
+        assert_eq!(status, 404);
     }
 }
