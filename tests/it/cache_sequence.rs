@@ -8,13 +8,19 @@
 //! bake of direct light; and with bounced light at PNG tolerances 0 and 1, where after every
 //! change every served PNG texel is within the tolerance of the exact state's encoding, a
 //! tile's PNG is re-sent only when one of its texels would have left that band, and
-//! `png_tiles` names exactly the tiles whose PNG changed.
+//! `png_tiles` names exactly the tiles whose PNG changed. Chosen (not random) sequences:
+//! `chosen_changes`.
+
+mod chosen_changes;
+
+use std::collections::BTreeMap;
 
 use crate::support::{bits, expected_atlas, gallery_bake, gallery_bake_direct, Lcg};
-use relight_core::cache::{term_weights, Model};
+use relight_core::bake::Bake;
+use relight_core::cache::{term_weights, Model, Snapshot};
 use relight_core::compose;
 use relight_core::encode;
-use relight_core::live::{LiveOptions, NamedChange, Persistence, Session, SessionError};
+use relight_core::live::{Applied, LiveOptions, NamedChange, Persistence, Session, SessionError};
 use relight_core::state::{self, Change, LightingState, StateError, StateNames};
 
 /// State-changing changes per run (no-ops and refused batches come on top).
@@ -60,12 +66,37 @@ fn random_changes(
     }
 }
 
-/// `bounced`: bake with bounced light. Without it every dirty tile must have a direct reason
-/// (a term on it changed weight, or an object's texels on it changed visibility); with it,
-/// bounced light moves nearly everywhere, and the checks are that every changed tile is
-/// reported, that `png_tiles` names exactly the tiles whose PNG bytes changed, and that a
-/// tile whose PNG did not change keeps its PNG version (its ETag).
-fn run_sequence(model: Model, seed: u64, bounced: bool, png_tolerance: u8) {
+/// What a sequence runs on: the session over the gallery's bake, and the names it changes.
+struct Setup {
+    bake: Bake,
+    session: Session,
+    model: Model,
+    bounced: bool,
+    png_tolerance: u8,
+    light_names: Vec<String>,
+    /// Each of `light_names`' index among the bake's lights.
+    light_index: Vec<usize>,
+    object_names: Vec<String>,
+    static_light: Option<String>,
+}
+
+/// What the sequence expects next, and what it has counted so far.
+struct Progress {
+    expected_state: LightingState,
+    expected_version: u64,
+    /// Per tile, the version that last dirtied it.
+    last_dirtied: Vec<u64>,
+    state_changes: usize,
+    noops: usize,
+    refused: usize,
+    dirtied_total: usize,
+    png_total: usize,
+    /// How often each way of finding the bounced light was taken.
+    methods: BTreeMap<&'static str, usize>,
+}
+
+/// The gallery's session (with bounced light or without) and the names to change.
+fn setup(model: Model, bounced: bool, png_tolerance: u8) -> Setup {
     let bake = if bounced {
         gallery_bake()
     } else {
@@ -75,13 +106,6 @@ fn run_sequence(model: Model, seed: u64, bounced: bool, png_tolerance: u8) {
     let options = LiveOptions { png_tolerance };
     let (session, _) =
         Session::open_with(bake.clone(), model, None, Persistence::None, options).expect("session");
-    let state_changes_wanted = if bounced {
-        BOUNCED_STATE_CHANGES
-    } else {
-        STATE_CHANGES
-    };
-    let index = session.index();
-    let tile_count = bake.atlas.tile_count();
     let modifiable: Vec<(usize, String)> = bake
         .lights
         .iter()
@@ -101,179 +125,76 @@ fn run_sequence(model: Model, seed: u64, bounced: bool, png_tolerance: u8) {
         light_names.len() >= 4 && object_names.len() >= 4,
         "the gallery has lights and objects to change"
     );
+    Setup {
+        bake,
+        session,
+        model,
+        bounced,
+        png_tolerance,
+        light_names,
+        light_index,
+        object_names,
+        static_light,
+    }
+}
 
+/// `bounced`: bake with bounced light. Without it every dirty tile must have a direct reason
+/// (a term on it changed weight, or an object's texels on it changed visibility); with it,
+/// bounced light moves nearly everywhere, and the checks are that every changed tile is
+/// reported, that `png_tiles` names exactly the tiles whose PNG bytes changed, and that a
+/// tile whose PNG did not change keeps its PNG version (its ETag).
+fn run_sequence(model: Model, seed: u64, bounced: bool, png_tolerance: u8) {
+    let s = setup(model, bounced, png_tolerance);
+    let (bake, session) = (&s.bake, &s.session);
+    let state_changes_wanted = if bounced {
+        BOUNCED_STATE_CHANGES
+    } else {
+        STATE_CHANGES
+    };
     let mut rng = Lcg(seed);
-    let mut expected_state = LightingState::initial(bake.lights.len(), bake.objects.len());
-    let mut expected_version = 0u64;
-    let mut last_dirtied = vec![0u64; tile_count];
-    let (mut state_changes, mut noops, mut refused, mut dirtied_total) = (0, 0, 0, 0usize);
-    let mut png_total = 0usize;
-    let mut methods = std::collections::BTreeMap::new();
+    let mut p = Progress {
+        expected_state: LightingState::initial(bake.lights.len(), bake.objects.len()),
+        expected_version: 0,
+        last_dirtied: vec![0u64; bake.atlas.tile_count()],
+        state_changes: 0,
+        noops: 0,
+        refused: 0,
+        dirtied_total: 0,
+        png_total: 0,
+        methods: BTreeMap::new(),
+    };
 
     let mut step = 0;
-    while state_changes < state_changes_wanted {
+    while p.state_changes < state_changes_wanted {
         step += 1;
         assert!(
             step < 10 * state_changes_wanted,
             "the sequence keeps changing the state"
         );
         let before = session.tiles().snapshot();
-        let before_state = expected_state.clone();
+        let before_state = p.expected_state.clone();
 
         // Now and then a refused batch: a good change followed by a bad one changes nothing.
         if rng.chance(5) {
-            let good = NamedChange::new(
-                light_names[0].clone(),
-                Change::LightOn(!expected_state.lights[light_index[0]].on),
-            );
-            let bad = match (rng.below(3), &static_light) {
-                (0, _) => NamedChange::new("no_such_light", Change::LightOn(false)),
-                (1, Some(name)) => NamedChange::new(name.clone(), Change::LightOn(false)),
-                _ => NamedChange::new(
-                    light_names[1].clone(),
-                    Change::LightIntensity([1.0, f32::NAN, 1.0]),
-                ),
-            };
-            let error = session
-                .apply(&[good, bad])
-                .expect_err("a batch with a bad change is refused");
-            assert!(matches!(
-                error,
-                SessionError::State(
-                    StateError::UnknownLight(..)
-                        | StateError::StaticLight(_)
-                        | StateError::IntensityRange { .. }
-                )
-            ));
-            assert_eq!(
-                session.tiles().version(),
-                expected_version,
-                "step {step}: a refused change keeps the version"
-            );
-            assert_eq!(
-                session.current().state,
-                expected_state,
-                "step {step}: a refused change keeps the state"
-            );
-            refused += 1;
+            refuse_a_bad_batch(&s, &p, &mut rng, step);
+            p.refused += 1;
             continue;
         }
 
-        let changes = random_changes(
-            &mut rng,
-            &light_names,
-            &object_names,
-            &expected_state,
-            &light_index,
-        );
-        for named in &changes {
-            let target = state::resolve(&bake, &named.name, named.change)
-                .expect("the sequence names real lights and objects");
-            state::apply(&mut expected_state, target, named.change);
-        }
-        let applied = session
-            .apply(&changes)
-            .unwrap_or_else(|e| panic!("step {step}: {e}"));
-        let after = session.tiles().snapshot();
-        assert_eq!(
-            applied.state.state, expected_state,
-            "step {step}: the session is in the state the changes describe"
-        );
-        assert_eq!(after.version, applied.version);
-
-        if expected_state == before_state {
-            assert!(
-                !applied.changed && applied.dirty_tiles.is_empty(),
-                "step {step}: a no-op dirties nothing"
-            );
-            assert_eq!(
-                applied.version, expected_version,
-                "step {step}: a no-op keeps the version"
-            );
-            noops += 1;
-        } else {
-            expected_version += 1;
-            assert!(applied.changed);
-            assert_eq!(
-                applied.version, expected_version,
-                "step {step}: one version per change"
-            );
-            state_changes += 1;
-        }
-        let dirty = &applied.dirty_tiles;
-        assert!(
-            dirty.windows(2).all(|w| w[0] < w[1]),
-            "the dirty set is sorted and unique"
-        );
-        for &tile in dirty {
-            last_dirtied[tile as usize] = applied.version;
-        }
-        dirtied_total += dirty.len();
-
-        // Every tile whose content changed was reported dirty.
-        for (tile, (old, new)) in before.tiles.iter().zip(&after.tiles).enumerate() {
-            if bits(old.rgba()) != bits(new.rgba()) {
-                assert!(
-                    dirty.binary_search(&(tile as u32)).is_ok(),
-                    "step {step}: tile {tile} changed but was not reported dirty"
-                );
-            }
-            assert_eq!(
-                new.version, last_dirtied[tile],
-                "step {step}: tile {tile} carries the version that last dirtied it"
-            );
-        }
-        assert!(
-            applied
-                .png_tiles
-                .iter()
-                .all(|t| dirty.binary_search(t).is_ok()),
-            "step {step}: png_tiles are dirty tiles"
-        );
-        for (tile, (old, new)) in before.tiles.iter().zip(&after.tiles).enumerate() {
-            let png_changed = old.png != new.png;
-            assert_eq!(
-                applied.png_tiles.binary_search(&(tile as u32)).is_ok(),
-                png_changed,
-                "step {step}: tile {tile} is in png_tiles exactly when its PNG changed"
-            );
-            if !png_changed {
-                assert_eq!(
-                    old.png_version, new.png_version,
-                    "step {step}: tile {tile}'s PNG ETag stays while its PNG does"
-                );
-            }
-        }
-        png_total += applied.png_tiles.len();
+        let (applied, after) = apply_random_changes(&s, &mut p, &mut rng, &before_state, step);
+        check_the_dirty_and_png_tiles(&mut p, &applied, &before, &after, step);
         if let Some(method) = applied.bounce_method {
-            *methods.entry(method.name()).or_insert(0usize) += 1;
+            *p.methods.entry(method.name()).or_insert(0usize) += 1;
         }
         check_served_pngs(
-            &session,
+            session,
             &before,
             &after,
             &applied.png_tiles,
             png_tolerance,
             step,
         );
-        // Without bounced light, every reported tile has a reason: a term on it changed
-        // weight, or an object's texels on it changed visibility.
-        let weights_before = term_weights(&bake, &before_state, model);
-        let weights_after = term_weights(&bake, &expected_state, model);
-        for &tile in dirty.iter().filter(|_| !bounced) {
-            let term_changed = index.tile_terms[tile as usize].iter().any(|t| {
-                let term = t.term as usize;
-                bits(&weights_before.per_term[term]) != bits(&weights_after.per_term[term])
-            });
-            let mask_changed = (0..bake.objects.len()).any(|object| {
-                before_state.visible[object] != expected_state.visible[object]
-                    && index.object_tiles[object].binary_search(&tile).is_ok()
-            });
-            assert!(
-                term_changed || mask_changed,
-                "step {step}: tile {tile} was dirtied for no reason"
-            );
-        }
+        check_every_dirty_tile_has_a_reason(&s, &before_state, &p, &applied.dirty_tiles, step);
 
         if bounced || step % 50 == 0 {
             let held = compose::assemble(
@@ -282,18 +203,215 @@ fn run_sequence(model: Model, seed: u64, bounced: bool, png_tolerance: u8) {
             );
             assert_eq!(
                 bits(&held.rgba),
-                bits(&expected_atlas(&bake, index, &expected_state, model).rgba),
+                bits(&expected_atlas(bake, session.index(), &p.expected_state, model).rgba),
                 "step {step}"
             );
         }
     }
+    check_the_end(&s, &p);
+}
 
-    let snapshot = session.tiles().snapshot();
+/// A good change followed by a bad one (an unknown light, a static light or a NaN
+/// intensity): refused, and neither the version nor the state moves.
+fn refuse_a_bad_batch(s: &Setup, p: &Progress, rng: &mut Lcg, step: usize) {
+    let good = NamedChange::new(
+        s.light_names[0].clone(),
+        Change::LightOn(!p.expected_state.lights[s.light_index[0]].on),
+    );
+    let bad = match (rng.below(3), &s.static_light) {
+        (0, _) => NamedChange::new("no_such_light", Change::LightOn(false)),
+        (1, Some(name)) => NamedChange::new(name.clone(), Change::LightOn(false)),
+        _ => NamedChange::new(
+            s.light_names[1].clone(),
+            Change::LightIntensity([1.0, f32::NAN, 1.0]),
+        ),
+    };
+    let error = s
+        .session
+        .apply(&[good, bad])
+        .expect_err("a batch with a bad change is refused");
+    assert!(matches!(
+        error,
+        SessionError::State(
+            StateError::UnknownLight(..)
+                | StateError::StaticLight(_)
+                | StateError::IntensityRange { .. }
+        )
+    ));
+    assert_eq!(
+        s.session.tiles().version(),
+        p.expected_version,
+        "step {step}: a refused change keeps the version"
+    );
+    assert_eq!(
+        s.session.current().state,
+        p.expected_state,
+        "step {step}: a refused change keeps the state"
+    );
+}
+
+/// Random changes applied to the session and to the expected state: the session is in that
+/// state, at one version more for a change of state and at the same for a no-op (counted).
+/// Returns the answer and the tiles after it.
+fn apply_random_changes(
+    s: &Setup,
+    p: &mut Progress,
+    rng: &mut Lcg,
+    before_state: &LightingState,
+    step: usize,
+) -> (Applied, Snapshot) {
+    let changes = random_changes(
+        rng,
+        &s.light_names,
+        &s.object_names,
+        &p.expected_state,
+        &s.light_index,
+    );
+    for named in &changes {
+        let target = state::resolve(&s.bake, &named.name, named.change)
+            .expect("the sequence names real lights and objects");
+        state::apply(&mut p.expected_state, target, named.change);
+    }
+    let applied = s
+        .session
+        .apply(&changes)
+        .unwrap_or_else(|e| panic!("step {step}: {e}"));
+    let after = s.session.tiles().snapshot();
+    assert_eq!(
+        applied.state.state, p.expected_state,
+        "step {step}: the session is in the state the changes describe"
+    );
+    assert_eq!(after.version, applied.version);
+
+    if p.expected_state == *before_state {
+        assert!(
+            !applied.changed && applied.dirty_tiles.is_empty(),
+            "step {step}: a no-op dirties nothing"
+        );
+        assert_eq!(
+            applied.version, p.expected_version,
+            "step {step}: a no-op keeps the version"
+        );
+        p.noops += 1;
+    } else {
+        p.expected_version += 1;
+        assert!(applied.changed);
+        assert_eq!(
+            applied.version, p.expected_version,
+            "step {step}: one version per change"
+        );
+        p.state_changes += 1;
+    }
+    (applied, after)
+}
+
+/// The dirty set is sorted and holds every tile whose content changed; every tile carries
+/// the version that last dirtied it; `png_tiles` are dirty tiles, exactly those whose PNG
+/// changed, and a tile whose PNG stayed keeps its PNG version.
+fn check_the_dirty_and_png_tiles(
+    p: &mut Progress,
+    applied: &Applied,
+    before: &Snapshot,
+    after: &Snapshot,
+    step: usize,
+) {
+    let dirty = &applied.dirty_tiles;
+    assert!(
+        dirty.windows(2).all(|w| w[0] < w[1]),
+        "the dirty set is sorted and unique"
+    );
+    for &tile in dirty {
+        p.last_dirtied[tile as usize] = applied.version;
+    }
+    p.dirtied_total += dirty.len();
+
+    // Every tile whose content changed was reported dirty.
+    for (tile, (old, new)) in before.tiles.iter().zip(&after.tiles).enumerate() {
+        if bits(old.rgba()) != bits(new.rgba()) {
+            assert!(
+                dirty.binary_search(&(tile as u32)).is_ok(),
+                "step {step}: tile {tile} changed but was not reported dirty"
+            );
+        }
+        assert_eq!(
+            new.version, p.last_dirtied[tile],
+            "step {step}: tile {tile} carries the version that last dirtied it"
+        );
+    }
+    assert!(
+        applied
+            .png_tiles
+            .iter()
+            .all(|t| dirty.binary_search(t).is_ok()),
+        "step {step}: png_tiles are dirty tiles"
+    );
+    for (tile, (old, new)) in before.tiles.iter().zip(&after.tiles).enumerate() {
+        let png_changed = old.png != new.png;
+        assert_eq!(
+            applied.png_tiles.binary_search(&(tile as u32)).is_ok(),
+            png_changed,
+            "step {step}: tile {tile} is in png_tiles exactly when its PNG changed"
+        );
+        if !png_changed {
+            assert_eq!(
+                old.png_version, new.png_version,
+                "step {step}: tile {tile}'s PNG ETag stays while its PNG does"
+            );
+        }
+    }
+    p.png_total += applied.png_tiles.len();
+}
+
+/// Without bounced light, every reported tile has a reason: a term on it changed weight, or
+/// an object's texels on it changed visibility.
+fn check_every_dirty_tile_has_a_reason(
+    s: &Setup,
+    before_state: &LightingState,
+    p: &Progress,
+    dirty: &[u32],
+    step: usize,
+) {
+    let (bake, index) = (&s.bake, s.session.index());
+    let weights_before = term_weights(bake, before_state, s.model);
+    let weights_after = term_weights(bake, &p.expected_state, s.model);
+    for &tile in dirty.iter().filter(|_| !s.bounced) {
+        let term_changed = index.tile_terms[tile as usize].iter().any(|t| {
+            let term = t.term as usize;
+            bits(&weights_before.per_term[term]) != bits(&weights_after.per_term[term])
+        });
+        let mask_changed = (0..bake.objects.len()).any(|object| {
+            before_state.visible[object] != p.expected_state.visible[object]
+                && index.object_tiles[object].binary_search(&tile).is_ok()
+        });
+        assert!(
+            term_changed || mask_changed,
+            "step {step}: tile {tile} was dirtied for no reason"
+        );
+    }
+}
+
+/// At the end: the cache's atlas is a from-scratch compose, the cached tile PNGs hold their
+/// pixels, the sequence took every path, and bounced light was summed exactly where the
+/// tolerance allows it.
+fn check_the_end(s: &Setup, p: &Progress) {
+    let (bake, index, model) = (&s.bake, s.session.index(), s.model);
+    let (bounced, png_tolerance) = (s.bounced, s.png_tolerance);
+    let Progress {
+        state_changes,
+        noops,
+        refused,
+        dirtied_total,
+        png_total,
+        ref methods,
+        ..
+    } = *p;
+    let tile_count = bake.atlas.tile_count();
+    let snapshot = s.session.tiles().snapshot();
     let held = compose::assemble(
         bake.atlas,
         &snapshot.tiles.iter().map(|t| t.rgba()).collect::<Vec<_>>(),
     );
-    let expected = expected_atlas(&bake, index, &expected_state, model);
+    let expected = expected_atlas(bake, index, &p.expected_state, model);
     assert_eq!(
         bits(&held.rgba),
         bits(&expected.rgba),
@@ -404,154 +522,4 @@ fn random_sequence_with_bounced_light_at_tolerance_0() {
 #[test]
 fn random_sequence_with_bounced_light_at_tolerance_1() {
     run_sequence(Model::Exact, 0x5eed_0004, true, 1);
-}
-
-/// Bounced light is summed, not propagated, for a light met again in a visibility state and
-/// for a visibility state met again; what is served stays exact (EXR) and within the band
-/// (PNG) all along, and a tolerance of 0 never sums.
-#[test]
-fn light_and_visibility_states_met_again_are_summed_and_stay_exact() {
-    let bake = gallery_bake();
-    let light = bake
-        .lights
-        .iter()
-        .find(|l| !l.is_static && l.emitter_object.is_none())
-        .expect("a modifiable light")
-        .name
-        .clone();
-    let object = bake.objects[0].name.clone();
-    let steps = [
-        (
-            NamedChange::new(light.as_str(), Change::LightOn(false)),
-            "new_vector",
-        ),
-        (
-            NamedChange::new(light.as_str(), Change::LightOn(true)),
-            "summed",
-        ),
-        (
-            NamedChange::new(light.as_str(), Change::LightIntensity([2.0, 0.5, 1.5])),
-            "summed",
-        ),
-        (
-            NamedChange::new(object.as_str(), Change::ObjectVisible(false)),
-            "propagated",
-        ),
-        (
-            NamedChange::new(object.as_str(), Change::ObjectVisible(true)),
-            "summed",
-        ),
-        (
-            NamedChange::new(light.as_str(), Change::LightOn(false)),
-            "summed",
-        ),
-        // Hidden again, but the light, now off, has no vector there: the passes.
-        (
-            NamedChange::new(object.as_str(), Change::ObjectVisible(false)),
-            "propagated",
-        ),
-        (
-            NamedChange::new(light.as_str(), Change::LightOn(true)),
-            "new_vector",
-        ),
-        (
-            NamedChange::new(object.as_str(), Change::ObjectVisible(true)),
-            "summed",
-        ),
-    ];
-    for tolerance in [1u8, 0] {
-        let options = LiveOptions {
-            png_tolerance: tolerance,
-        };
-        let (session, _) =
-            Session::open_with(bake.clone(), Model::Exact, None, Persistence::None, options)
-                .expect("session");
-        let mut state = LightingState::initial(bake.lights.len(), bake.objects.len());
-        for (step, (change, method)) in steps.iter().enumerate() {
-            let before = session.tiles().snapshot();
-            let applied = session.apply(std::slice::from_ref(change)).expect("change");
-            let target = state::resolve(&bake, &change.name, change.change).expect("names");
-            state::apply(&mut state, target, change.change);
-            let expected = if tolerance == 0 { "propagated" } else { method };
-            assert_eq!(
-                applied.bounce_method.map(|m| m.name()),
-                Some(expected),
-                "tolerance {tolerance}, step {step}: {change:?}"
-            );
-            let after = session.tiles().snapshot();
-            let held = compose::assemble(
-                bake.atlas,
-                &after.tiles.iter().map(|t| t.rgba()).collect::<Vec<_>>(),
-            );
-            assert_eq!(
-                bits(&held.rgba),
-                bits(&expected_atlas(&bake, session.index(), &state, Model::Exact).rgba),
-                "tolerance {tolerance}, step {step}: the EXR is exact"
-            );
-            check_served_pngs(
-                &session,
-                &before,
-                &after,
-                &applied.png_tiles,
-                tolerance,
-                step,
-            );
-        }
-    }
-}
-
-#[test]
-fn setting_a_value_it_already_has_dirties_nothing() {
-    let bake = gallery_bake();
-    let session = Session::new(bake.clone(), Model::Exact, None).expect("session");
-    let light = bake
-        .lights
-        .iter()
-        .find(|l| !l.is_static)
-        .expect("a modifiable light")
-        .name
-        .clone();
-    let object = bake.objects[0].name.clone();
-    for change in [
-        NamedChange::new(light.clone(), Change::LightOn(true)),
-        NamedChange::new(light.clone(), Change::LightIntensity([1.0; 3])),
-        NamedChange::new(light.clone(), Change::LightIntensity([-0.0 + 1.0; 3])),
-        NamedChange::new(object.clone(), Change::ObjectVisible(true)),
-    ] {
-        let applied = session.apply(std::slice::from_ref(&change)).expect("apply");
-        assert!(
-            !applied.changed && applied.dirty_tiles.is_empty() && applied.version == 0,
-            "{change:?}"
-        );
-    }
-    // Off, then off again: the second dirties nothing. Dimming a light that is off changes
-    // the state (a new version) but no tile.
-    let off = session
-        .apply(&[NamedChange::new(light.clone(), Change::LightOn(false))])
-        .expect("off");
-    assert!(off.changed && !off.dirty_tiles.is_empty());
-    let again = session
-        .apply(&[NamedChange::new(light.clone(), Change::LightOn(false))])
-        .expect("off again");
-    assert!(!again.changed && again.dirty_tiles.is_empty() && again.version == off.version);
-    let dim = session
-        .apply(&[NamedChange::new(
-            light.clone(),
-            Change::LightIntensity([0.5; 3]),
-        )])
-        .expect("dim");
-    assert!(dim.changed && dim.dirty_tiles.is_empty() && dim.version == off.version + 1);
-    // Hiding an object dirties at least its own texels' tiles.
-    let hide = session
-        .apply(&[NamedChange::new(
-            object.clone(),
-            Change::ObjectVisible(false),
-        )])
-        .expect("hide");
-    for tile in &session.index().object_tiles[0] {
-        assert!(
-            hide.dirty_tiles.contains(tile),
-            "the hidden object's own tile {tile} is dirty"
-        );
-    }
 }
