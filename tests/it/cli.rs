@@ -35,7 +35,7 @@ fn read_exr(path: &Path) -> relight_core::lightmap::LightMap {
 #[test]
 fn bake_compose_rebake_export_inspect() {
     let dir = support::temp_dir();
-    let out = |name: &str| dir.path().join(name).to_string_lossy().into_owned();
+    let dir = dir.path();
     let scene = support::repo_path("scenes/cornell.gltf")
         .to_string_lossy()
         .into_owned();
@@ -49,7 +49,7 @@ fn bake_compose_rebake_export_inspect() {
     ];
 
     let mut args = vec!["bake", scene.as_str(), "-o"];
-    let bake_dir = out("cornell.bake");
+    let bake_dir = out_path(dir, "cornell.bake");
     args.push(&bake_dir);
     args.extend(sample_flags);
     let summary = ok(&args);
@@ -58,6 +58,25 @@ fn bake_compose_rebake_export_inspect() {
         "{summary}"
     );
 
+    let (composed, reference) = compose_and_rebake_agree(dir, &scene, &bake_dir, &sample_flags);
+    check_alpha_is_coverage(&bake_dir, &composed, &reference);
+    check_compare(dir, &bake_dir, &composed, &reference);
+    check_png_half_export_and_inspect(dir, &bake_dir);
+}
+
+/// `DIR/name`, as an argument.
+fn out_path(dir: &Path, name: &str) -> String {
+    dir.join(name).to_string_lossy().into_owned()
+}
+
+/// A state composed from the bake and rebaked from the scene agree through the command line;
+/// returns the two EXR files (composed, rebaked).
+fn compose_and_rebake_agree(
+    dir: &Path,
+    scene: &str,
+    bake_dir: &str,
+    sample_flags: &[&str],
+) -> (String, String) {
     let sets = [
         "--set",
         "lamp.on=false",
@@ -66,12 +85,12 @@ fn bake_compose_rebake_export_inspect() {
         "--set",
         "ceiling.intensity=2,1.5,1",
     ];
-    let composed = out("state.exr");
-    let mut args = vec!["compose", bake_dir.as_str(), "-o", composed.as_str()];
+    let composed = out_path(dir, "state.exr");
+    let mut args = vec!["compose", bake_dir, "-o", composed.as_str()];
     args.extend(sets);
     ok(&args);
-    let reference = out("ref.exr");
-    let mut args = vec!["rebake", scene.as_str(), "-o", reference.as_str()];
+    let reference = out_path(dir, "ref.exr");
+    let mut args = vec!["rebake", scene, "-o", reference.as_str()];
     args.extend(sets);
     args.extend(sample_flags);
     ok(&args);
@@ -84,17 +103,21 @@ fn bake_compose_rebake_export_inspect() {
         worst <= 1e-5,
         "compose and rebake disagree through the CLI: {worst}"
     );
-    // The EXR's alpha is coverage: 1 on charts and their gutters, 0 where no chart is and on
-    // the hidden box's texels, in the composed and the rebaked map alike.
-    let (baked, _) = relight_core::store::load(Path::new(&bake_dir)).expect("the bake loads");
+    (composed, reference)
+}
+
+/// The EXR's alpha is coverage: 1 on charts and their gutters, 0 where no chart is and on the
+/// hidden box's texels, in the composed and the rebaked map alike.
+fn check_alpha_is_coverage(bake_dir: &str, composed: &str, reference: &str) {
+    let (baked, _) = relight_core::store::load(Path::new(bake_dir)).expect("the bake loads");
     let box_a = baked
         .meshes
         .iter()
         .position(|m| m.name == "box_a")
         .expect("box_a") as u32;
     for map in [
-        read_exr(Path::new(&composed)),
-        read_exr(Path::new(&reference)),
+        read_exr(Path::new(composed)),
+        read_exr(Path::new(reference)),
     ] {
         let mut empty = 0;
         for (texel, &mesh) in baked.texel_mesh.iter().enumerate() {
@@ -109,21 +132,23 @@ fn bake_compose_rebake_export_inspect() {
         }
         assert!(empty > 0, "the atlas has texels no chart covers");
     }
+}
 
-    // `relight compare`: eval's measure between two light maps. A map against itself is 0 and
-    // 1; every modifiable light doubled is a ratio of means above 1.5 (static light stays);
-    // a Cycles reference's texels are 683·π lux each.
-    let compared = ok(&["compare", &composed, &reference]);
+/// `relight compare`: eval's measure between two light maps. A map against itself is 0 and 1;
+/// every modifiable light doubled is a ratio of means above 1.5 (static light stays); a
+/// Cycles reference's texels are 683·π lux each; a missing or unreadable map is named.
+fn check_compare(dir: &Path, bake_dir: &str, composed: &str, reference: &str) {
+    let compared = ok(&["compare", composed, reference]);
     assert!(
         compared.contains("relative RMSE 0.0000, ratio of means 1.0000"),
         "{compared}"
     );
-    let initial = out("initial.exr");
-    ok(&["compose", &bake_dir, "-o", &initial]);
-    let doubled = out("doubled.exr");
+    let initial = out_path(dir, "initial.exr");
+    ok(&["compose", bake_dir, "-o", &initial]);
+    let doubled = out_path(dir, "doubled.exr");
     ok(&[
         "compose",
-        &bake_dir,
+        bake_dir,
         "-o",
         &doubled,
         "--set",
@@ -148,9 +173,9 @@ fn bake_compose_rebake_export_inspect() {
     let compared = ok(&["compare", &initial, &initial, "--cycles"]);
     let expected = 1.0 / (683.0 * std::f64::consts::PI);
     assert!((ratio(&compared) - expected).abs() < 1e-6, "{compared}");
-    let not_exr = out("not_an.exr");
+    let not_exr = out_path(dir, "not_an.exr");
     std::fs::write(&not_exr, "not an image").expect("a file");
-    for bad in [out("missing.exr"), not_exr] {
+    for bad in [out_path(dir, "missing.exr"), not_exr] {
         let output = relight(&["compare", &bad, &initial]);
         let stderr = String::from_utf8_lossy(&output.stderr);
         assert!(
@@ -158,11 +183,15 @@ fn bake_compose_rebake_export_inspect() {
             "{stderr}"
         );
     }
+}
 
-    let png = out("state.png");
+/// A PNG composed with the poster's model at an exposure, an f16 EXR, the export's layers
+/// and `inspect`'s summary.
+fn check_png_half_export_and_inspect(dir: &Path, bake_dir: &str) {
+    let png = out_path(dir, "state.png");
     ok(&[
         "compose",
-        &bake_dir,
+        bake_dir,
         "--model",
         "paper",
         "--exposure",
@@ -172,12 +201,12 @@ fn bake_compose_rebake_export_inspect() {
     ]);
     let (w, h, _) = relight_core::encode::decode_png(&std::fs::read(&png).unwrap()).unwrap();
     assert_eq!((w, h), (128, 128));
-    let half = out("half.exr");
-    ok(&["compose", &bake_dir, "--half", "-o", &half]);
+    let half = out_path(dir, "half.exr");
+    ok(&["compose", bake_dir, "--half", "-o", &half]);
     assert_eq!(read_exr(Path::new(&half)).width, 128);
 
-    let layers = out("layers.exr");
-    ok(&["export", &bake_dir, "-o", &layers]);
+    let layers = out_path(dir, "layers.exr");
+    ok(&["export", bake_dir, "-o", &layers]);
     let image = exr::prelude::read_all_data_from_file(&layers).expect("export is a readable EXR");
     let names: Vec<String> = image
         .layer_data
@@ -193,7 +222,7 @@ fn bake_compose_rebake_export_inspect() {
         "{names:?}"
     );
 
-    let inspect = ok(&["inspect", &bake_dir]);
+    let inspect = ok(&["inspect", bake_dir]);
     assert!(
         inspect.contains("lamp") && inspect.contains("memory by term kind"),
         "{inspect}"
@@ -229,57 +258,70 @@ fn refused_quick_eval_with_oracle(
 #[test]
 fn bad_flags_are_explained() {
     let dir = support::temp_dir();
+    let dir = dir.path();
     let scene = support::repo_path("scenes/cornell.gltf")
         .to_string_lossy()
         .into_owned();
+    check_bad_sets_are_named(dir, &scene);
+    check_bad_outputs_and_bake_flags_are_refused(dir, &scene);
+    check_the_cycles_comparison_is_checked_first(dir, &scene);
+    check_a_reference_of_another_run_is_named(dir, &scene);
+}
+
+/// A light that does not exist, and an object named as a light (the answer says which field
+/// an object has).
+fn check_bad_sets_are_named(dir: &Path, scene: &str) {
     let output = relight(&[
         "rebake",
-        &scene,
+        scene,
         "--atlas-size",
         "64",
         "--set",
         "nope.on=false",
         "-o",
-        &dir.path().join("x.exr").to_string_lossy(),
+        &dir.join("x.exr").to_string_lossy(),
     ]);
     assert!(!output.status.success());
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains("no light named \"nope\""), "{stderr}");
-    // An object named as a light says which field an object has.
     let output = relight(&[
         "rebake",
-        &scene,
+        scene,
         "--atlas-size",
         "64",
         "--set",
         "box_a.on=false",
         "-o",
-        &dir.path().join("x.exr").to_string_lossy(),
+        &dir.join("x.exr").to_string_lossy(),
     ]);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(
         !output.status.success() && stderr.contains("box_a.visible=false"),
         "{stderr}"
     );
-    // An output that cannot be written is refused before anything is loaded or composed:
-    // the missing bake and scene are not what the error names.
+}
+
+/// An output that cannot be written is refused before anything is loaded or composed (the
+/// missing bake and scene are not what the error names); a missing bake, `--subsamples 0`
+/// and bad texel footprints are refused, and a refused bake writes nothing.
+fn check_bad_outputs_and_bake_flags_are_refused(dir: &Path, scene: &str) {
     for command in ["compose", "rebake"] {
         let output = relight(&[
             command,
-            &dir.path().join("missing").to_string_lossy(),
+            &dir.join("missing").to_string_lossy(),
             "-o",
-            &dir.path().join("x.jpg").to_string_lossy(),
+            &dir.join("x.jpg").to_string_lossy(),
         ]);
         let stderr = String::from_utf8_lossy(&output.stderr);
         assert!(
             !output.status.success() && stderr.contains("must end in .exr or .png"),
             "{command}: {stderr}"
         );
-        assert!(!dir.path().join("x.jpg").exists());
+        assert!(!dir.join("x.jpg").exists());
     }
     let output = relight(&[
         "compose",
-        &dir.path().join("missing.bake").to_string_lossy(),
+        &dir.join("missing.bake").to_string_lossy(),
         "-o",
         "x.exr",
     ]);
@@ -289,23 +331,23 @@ fn bad_flags_are_explained() {
     );
     let output = relight(&[
         "bake",
-        &scene,
+        scene,
         "-o",
-        &dir.path().join("a.bake").to_string_lossy(),
+        &dir.join("a.bake").to_string_lossy(),
         "--subsamples",
         "0",
     ]);
     assert!(String::from_utf8_lossy(&output.stderr).contains("subsamples 0"));
     assert!(
-        !dir.path().join("a.bake").exists(),
+        !dir.join("a.bake").exists(),
         "a refused bake writes nothing"
     );
     for footprint in ["0", "1.5", "NaN"] {
         let output = relight(&[
             "bake",
-            &scene,
+            scene,
             "-o",
-            &dir.path().join("a.bake").to_string_lossy(),
+            &dir.join("a.bake").to_string_lossy(),
             "--texel-footprint",
             footprint,
         ]);
@@ -314,16 +356,19 @@ fn bad_flags_are_explained() {
             !output.status.success() && stderr.contains("texel footprint"),
             "{footprint}: {stderr}"
         );
-        assert!(!dir.path().join("a.bake").exists());
+        assert!(!dir.join("a.bake").exists());
     }
-    // The Cycles comparison is checked before anything runs: a python that does not exist,
-    // and an oracle folder without its scripts, are named, and no report is begun.
-    let eval_out = dir.path().join("eval");
-    let no_python = dir.path().join("no-python");
+}
+
+/// The Cycles comparison is checked before anything runs: a python that does not exist, and
+/// an oracle folder without its scripts, are named, and no report is begun.
+fn check_the_cycles_comparison_is_checked_first(dir: &Path, scene: &str) {
+    let eval_out = dir.join("eval");
+    let no_python = dir.join("no-python");
     let eval_with = |extra: &[&str]| {
         let mut args = vec![
             "eval",
-            &scene,
+            scene,
             "-o",
             eval_out.to_str().expect("a UTF-8 temp path"),
             "--quick",
@@ -340,7 +385,7 @@ fn bad_flags_are_explained() {
         !output.status.success() && stderr.contains("needs --oracle DIR"),
         "{stderr}"
     );
-    let output = eval_with(&["--oracle", dir.path().to_str().expect("a UTF-8 temp path")]);
+    let output = eval_with(&["--oracle", dir.to_str().expect("a UTF-8 temp path")]);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(
         !output.status.success()
@@ -348,14 +393,19 @@ fn bad_flags_are_explained() {
             && stderr.contains("no-python"),
         "{stderr}"
     );
-    let stderr = refused_quick_eval_with_oracle(&scene, &eval_out, dir.path(), &[]);
+    let stderr = refused_quick_eval_with_oracle(scene, &eval_out, dir, &[]);
     assert!(stderr.contains("cycles_bake.py"), "{stderr}");
     assert!(!eval_out.exists(), "a refused eval writes nothing");
-    // A reused reference baked for another run is named before anything runs: the other
-    // layout (a per-mesh folder for the default atlas layout), other bounces (the quick run
-    // bakes 3), another atlas size (the quick run's is 64²).
-    let oracle = dir.path().join("oracle");
-    let reference = dir.path().join("reference");
+}
+
+/// A reused reference baked for another run is named before anything runs: the other layout
+/// (a per-mesh folder for the default atlas layout), other bounces (the quick run bakes 3),
+/// another atlas size (the quick run's is 64²); and spot penumbrae left out on the per-mesh
+/// layout.
+fn check_a_reference_of_another_run_is_named(dir: &Path, scene: &str) {
+    let eval_out = dir.join("eval");
+    let oracle = dir.join("oracle");
+    let reference = dir.join("reference");
     for folder in [&oracle, &reference] {
         std::fs::create_dir_all(folder).expect("a folder");
     }
@@ -378,7 +428,7 @@ fn bad_flags_are_explained() {
     ] {
         std::fs::write(reference.join("bake.json"), listing).expect("a listing");
         let stderr = refused_quick_eval_with_oracle(
-            &scene,
+            scene,
             &eval_out,
             &oracle,
             &["--cycles-reference", &reference.to_string_lossy()],
@@ -391,7 +441,7 @@ fn bad_flags_are_explained() {
     }
     // Leaving spot penumbrae out is a texel-by-texel matter: not on the per-mesh layout.
     let stderr = refused_quick_eval_with_oracle(
-        &scene,
+        scene,
         &eval_out,
         &oracle,
         &["--cycles-inner-cones", "--cycles-layout", "per-mesh"],

@@ -4,8 +4,10 @@
 
 use crate::support;
 
+use std::path::Path;
+
 use relight_core::scene::SceneOverrides;
-use relight_eval::{self as eval, EvalOptions};
+use relight_eval::{self as eval, EvalOptions, Results};
 use serde_json::Value;
 
 fn number(value: &Value, path: &[&str]) -> f64 {
@@ -38,7 +40,15 @@ fn quick_eval_writes_a_complete_and_honest_report() {
         &|_, _, _| {},
     )
     .expect("quick eval on cornell");
+    check_every_file_is_there_and_readable(&out, &results);
+    check_bounced_light_comes_closer_with_bounces(&results);
+    check_the_report_names_its_parts(&out);
+    check_the_figures_in_results_json(&out);
+}
 
+/// The charts (PNG and SVG), heat maps, failure panel and CSV files decode and hold
+/// something; every listed file is there, and the bounce files are listed.
+fn check_every_file_is_there_and_readable(out: &Path, results: &Results) {
     for chart in [
         "bake_quality",
         "ways_to_a_state",
@@ -90,8 +100,11 @@ fn quick_eval_writes_a_complete_and_honest_report() {
             "{file} is not listed"
         );
     }
-    // Bounced light in cornell is a large share: leaving it out is far from the reference,
-    // and three bounces come much closer than none.
+}
+
+/// Bounced light in cornell is a large share: leaving it out is far from the reference, and
+/// three bounces come much closer than none.
+fn check_bounced_light_comes_closer_with_bounces(results: &Results) {
     let error_at = |bounces: u32| {
         results
             .bounces
@@ -109,6 +122,10 @@ fn quick_eval_writes_a_complete_and_honest_report() {
         error_at(3) < 0.5 * error_at(0),
         "three bounces should halve the error at least"
     );
+}
+
+/// report.md names its charts and sections, and how to ask for the skipped Cycles curve.
+fn check_the_report_names_its_parts(out: &Path) {
     let report = std::fs::read_to_string(out.join("report.md")).expect("report.md");
     for needle in [
         "relight eval",
@@ -129,7 +146,11 @@ fn quick_eval_writes_a_complete_and_honest_report() {
             "report.md does not mention {needle}"
         );
     }
+}
 
+/// results.json: the exact model is float rounding against rebake and the poster's model is
+/// not, rebake converges with samples, and pruning's bound holds.
+fn check_the_figures_in_results_json(out: &Path) {
     let json: Value = serde_json::from_str(
         &std::fs::read_to_string(out.join("results.json")).expect("results.json"),
     )

@@ -14,7 +14,7 @@ use relight_core::encode;
 use relight_core::live::{Session, DEFAULT_PNG_TOLERANCE};
 use relight_server::api::{SceneView, StateView};
 use reqwest::{Method, StatusCode};
-use serde_json::json;
+use serde_json::{json, Value};
 
 const CLIENTS: u64 = 8;
 const REQUESTS_PER_CLIENT: usize = 60;
@@ -88,71 +88,9 @@ async fn concurrent_clients_see_only_states_the_server_passed_through() {
             objects.clone(),
             states.clone(),
         );
-        clients.push(tokio::spawn(async move {
-            let mut rng = Lcg(0xc0ffee + client);
-            let mut reads = Vec::new();
-            let mut newest_seen = 0u64;
-            let mut saw = |version: u64, what: &str| {
-                assert!(version >= newest_seen, "client {client}: {what} at version {version} after seeing {newest_seen}");
-                newest_seen = version;
-            };
-            for _ in 0..REQUESTS_PER_CLIENT {
-                match rng.below(10) {
-                    0..=3 => {
-                        let (path, body) = match rng.below(4) {
-                            0 => (format!("/api/lights/{}", lights[rng.below(lights.len())]), json!({"on": rng.chance(50)})),
-                            1 => (
-                                format!("/api/lights/{}", lights[rng.below(lights.len())]),
-                                json!({"intensity": [rng.unit() * 3.0, rng.unit() * 3.0, rng.unit() * 3.0]}),
-                            ),
-                            2 => (format!("/api/objects/{}", objects[rng.below(objects.len())]), json!({"visible": rng.chance(50)})),
-                            _ => (
-                                "/api/state".to_string(),
-                                json!({
-                                    "lights": {lights[rng.below(lights.len())].clone(): {"on": rng.chance(50)}},
-                                    "objects": {objects[rng.below(objects.len())].clone(): {"visible": rng.chance(50)}},
-                                }),
-                            ),
-                        };
-                        let method = if path == "/api/state" { Method::POST } else { Method::PATCH };
-                        let applied = server.change(method, &path, body).await;
-                        saw(applied.version, "a change");
-                        assert_eq!(applied.state.version, applied.version);
-                        let mut states = states.lock().expect("states");
-                        if let Some(known) = states.get(&applied.version) {
-                            assert_eq!(known, &applied.state, "one version, one state");
-                        }
-                        states.insert(applied.version, applied.state);
-                    }
-                    4..=6 => {
-                        let tile = rng.below(64) as u32;
-                        let (tx, ty) = (tile % 8, tile / 8);
-                        let png = rng.chance(50);
-                        let path = format!("/api/tiles/{tx}/{ty}.{}", if png { "png" } else { "exr" });
-                        let response = server.get(&path).await;
-                        assert_eq!(response.status(), StatusCode::OK);
-                        saw(store_version(&response), "a tile");
-                        let etag = parse_etag(&response);
-                        assert!(etag <= store_version(&response), "a tile is no newer than the store it came from");
-                        let bytes = response.bytes().await.expect("body").to_vec();
-                        reads.push(if png { Read::TilePng { tile, etag, bytes } } else { Read::TileExr { tile, etag, bytes } });
-                    }
-                    7 => {
-                        let response = server.get("/api/lightmap.exr").await;
-                        assert_eq!(response.status(), StatusCode::OK);
-                        saw(store_version(&response), "the atlas");
-                        let etag = parse_etag(&response);
-                        reads.push(Read::AtlasExr { etag, bytes: response.bytes().await.expect("body").to_vec() });
-                    }
-                    _ => {
-                        let state: StateView = server.get_json("/api/state").await;
-                        saw(state.version, "the state");
-                        reads.push(Read::State(state));
-                    }
-                }
-            }
-            reads
-        }));
+        clients.push(tokio::spawn(run_client(
+            client, server, lights, objects, states,
+        )));
     }
     let mut reads = Vec::new();
     for client in clients {
@@ -172,11 +110,120 @@ async fn concurrent_clients_see_only_states_the_server_passed_through() {
         "the clients changed the state many times ({final_version})"
     );
 
-    let session = server.session();
+    check_every_read(server.session(), &states, &reads);
+}
+
+/// One client: `REQUESTS_PER_CLIENT` random changes and reads (its own seed), each change's
+/// state recorded at its version in `states`; every version it sees is no older than the
+/// last. Returns what it read.
+async fn run_client(
+    client: u64,
+    server: Arc<TestServer>,
+    lights: Arc<Vec<String>>,
+    objects: Arc<Vec<String>>,
+    states: Arc<Mutex<BTreeMap<u64, StateView>>>,
+) -> Vec<Read> {
+    let mut rng = Lcg(0xc0ffee + client);
+    let mut reads = Vec::new();
+    let mut newest_seen = 0u64;
+    let mut saw = |version: u64, what: &str| {
+        assert!(
+            version >= newest_seen,
+            "client {client}: {what} at version {version} after seeing {newest_seen}"
+        );
+        newest_seen = version;
+    };
+    for _ in 0..REQUESTS_PER_CLIENT {
+        match rng.below(10) {
+            0..=3 => {
+                let (path, body) = random_change(&mut rng, &lights, &objects);
+                let method = if path == "/api/state" {
+                    Method::POST
+                } else {
+                    Method::PATCH
+                };
+                let applied = server.change(method, &path, body).await;
+                saw(applied.version, "a change");
+                assert_eq!(applied.state.version, applied.version);
+                let mut states = states.lock().expect("states");
+                if let Some(known) = states.get(&applied.version) {
+                    assert_eq!(known, &applied.state, "one version, one state");
+                }
+                states.insert(applied.version, applied.state);
+            }
+            4..=6 => {
+                let tile = rng.below(64) as u32;
+                let (tx, ty) = (tile % 8, tile / 8);
+                let png = rng.chance(50);
+                let path = format!("/api/tiles/{tx}/{ty}.{}", if png { "png" } else { "exr" });
+                let response = server.get(&path).await;
+                assert_eq!(response.status(), StatusCode::OK);
+                saw(store_version(&response), "a tile");
+                let etag = parse_etag(&response);
+                assert!(
+                    etag <= store_version(&response),
+                    "a tile is no newer than the store it came from"
+                );
+                let bytes = response.bytes().await.expect("body").to_vec();
+                reads.push(if png {
+                    Read::TilePng { tile, etag, bytes }
+                } else {
+                    Read::TileExr { tile, etag, bytes }
+                });
+            }
+            7 => {
+                let response = server.get("/api/lightmap.exr").await;
+                assert_eq!(response.status(), StatusCode::OK);
+                saw(store_version(&response), "the atlas");
+                let etag = parse_etag(&response);
+                reads.push(Read::AtlasExr {
+                    etag,
+                    bytes: response.bytes().await.expect("body").to_vec(),
+                });
+            }
+            _ => {
+                let state: StateView = server.get_json("/api/state").await;
+                saw(state.version, "the state");
+                reads.push(Read::State(state));
+            }
+        }
+    }
+    reads
+}
+
+/// A random change: a light on or off, a light's intensity, an object shown or hidden, or a
+/// batch of a light and an object; its path and body.
+fn random_change(rng: &mut Lcg, lights: &[String], objects: &[String]) -> (String, Value) {
+    match rng.below(4) {
+        0 => (
+            format!("/api/lights/{}", lights[rng.below(lights.len())]),
+            json!({"on": rng.chance(50)}),
+        ),
+        1 => (
+            format!("/api/lights/{}", lights[rng.below(lights.len())]),
+            json!({"intensity": [rng.unit() * 3.0, rng.unit() * 3.0, rng.unit() * 3.0]}),
+        ),
+        2 => (
+            format!("/api/objects/{}", objects[rng.below(objects.len())]),
+            json!({"visible": rng.chance(50)}),
+        ),
+        _ => (
+            "/api/state".to_string(),
+            json!({
+                "lights": {lights[rng.below(lights.len())].clone(): {"on": rng.chance(50)}},
+                "objects": {objects[rng.below(objects.len())].clone(): {"visible": rng.chance(50)}},
+            }),
+        ),
+    }
+}
+
+/// Every tile, atlas and state read is the from-scratch compose (or the state) at the
+/// version it was tagged with; enough tiles and atlases were read to make that count.
+fn check_every_read(session: &Session, states: &BTreeMap<u64, StateView>, reads: &[Read]) {
     let (bake, index) = (session.bake(), session.index());
     let state_at = |version: u64| state_from_view(bake, &states[&version]);
     let (mut tiles_checked, mut atlases_checked) = (0, 0);
-    for read in &reads {
+    for read in reads {
         match read {
             Read::TilePng { tile, etag, bytes } => {
                 // The PNG contract at the session's tolerance t: every channel within t steps

@@ -71,60 +71,20 @@ async fn acknowledged_changes_survive_kill_9_and_no_etag_names_other_bytes() {
     let args = ["--addr", "127.0.0.1:0", bake_arg.as_str()];
     let client = reqwest::Client::new();
     let mut dice = Dice(0x9e37_79b9_7f4a_7c15);
-    // What every light was last acknowledged at, and the version that acknowledged it.
-    let mut acknowledged: HashMap<String, f64> = HashMap::new();
-    let mut acknowledged_version = 0u64;
-    // Every ETag seen, and the bytes it came with.
-    let mut tagged: HashMap<String, Vec<u8>> = HashMap::new();
-    let mut next_value = 1.0f64;
+    let mut seen = Seen {
+        values: HashMap::new(),
+        version: 0,
+        tagged: HashMap::new(),
+        next_value: 1.0,
+    };
     let (mut total_acknowledged, mut unanswered_kept) = (0, 0);
     let rounds = 8;
     for round in 0..rounds {
         let server = ServeProcess::start(dir.path(), &args);
-        let state: serde_json::Value = client
-            .get(server.url("/api/state"))
-            .send()
-            .await
-            .expect("GET /api/state")
-            .json()
-            .await
-            .expect("state JSON");
-        let version = state["version"].as_u64().expect("version");
-        // The one change that may have been in flight when the last server was killed.
-        let in_flight = (round > 0).then_some(next_value - 1.0);
-        if version == acknowledged_version {
-            for (light, value) in &acknowledged {
-                assert_eq!(
-                    intensity_of(&state, light),
-                    *value,
-                    "round {round}: {light}"
-                );
-            }
-        } else {
-            // Saved but not answered: it must be the last change sent, one version on.
-            assert_eq!(version, acknowledged_version + 1, "round {round}: {state}");
-            let value = in_flight.expect("a change was in flight");
-            assert!(
-                lights.iter().any(|l| intensity_of(&state, l) == value),
-                "round {round}: the unanswered change {value} is what moved the version"
-            );
-            for light in &lights {
-                acknowledged.insert(light.clone(), intensity_of(&state, light));
-            }
-            acknowledged_version = version;
+        if !check_the_restarted_state(&client, &server, &lights, &mut seen, round).await {
             unanswered_kept += 1;
         }
-        // Old ETags get the tile again, never a 304 for what is now other content.
-        for key in tagged.keys() {
-            let (path, etag) = key.split_once('|').expect("path|etag");
-            let response = client
-                .get(server.url(path))
-                .header("If-None-Match", etag)
-                .send()
-                .await
-                .expect("conditional GET");
-            assert_eq!(response.status(), 200, "round {round}: {path} {etag}");
-        }
+        check_old_etags_get_the_tile_again(&client, &server, &seen, round).await;
         // Changes, acknowledged one by one, while a kill comes at a random moment.
         let pid = server.pid();
         let delay = Duration::from_millis(50 + dice.below(400));
@@ -135,46 +95,7 @@ async fn acknowledged_changes_survive_kill_9_and_no_etag_names_other_bytes() {
                 .arg(pid.to_string())
                 .status();
         });
-        let mut sent = 0;
-        loop {
-            let light = &lights[dice.below(lights.len() as u64) as usize];
-            let value = next_value;
-            next_value += 1.0;
-            let answer = client
-                .patch(server.url(&format!("/api/lights/{light}")))
-                .header("Content-Type", "application/json")
-                .body(serde_json::json!({ "intensity": [value, value, value] }).to_string())
-                .timeout(Duration::from_secs(10))
-                .send()
-                .await;
-            let Ok(response) = answer else { break };
-            if response.status() != 200 {
-                break;
-            }
-            let Ok(applied) = response.json::<serde_json::Value>().await else {
-                break;
-            };
-            acknowledged.insert(light.clone(), value);
-            acknowledged_version = applied["version"].as_u64().expect("version");
-            sent += 1;
-            // Read a tile now and then: its ETag and bytes are remembered.
-            if sent % 3 == 0 {
-                let path = format!("/api/tiles/{}/{}.png", dice.below(4), dice.below(4));
-                if let Ok(response) = client.get(server.url(&path)).send().await {
-                    let etag = response
-                        .headers()
-                        .get("etag")
-                        .and_then(|v| v.to_str().ok())
-                        .map(str::to_string);
-                    if let (Some(etag), Ok(bytes)) = (etag, response.bytes().await) {
-                        let seen = tagged
-                            .entry(format!("{path}|{etag}"))
-                            .or_insert_with(|| bytes.to_vec());
-                        assert_eq!(*seen, bytes.to_vec(), "{path}: {etag} named two images");
-                    }
-                }
-            }
-        }
+        let sent = change_until_killed(&client, &server, &lights, &mut dice, &mut seen).await;
         killer.join().expect("killer thread");
         server.kill_hard();
         assert!(
@@ -186,7 +107,7 @@ async fn acknowledged_changes_survive_kill_9_and_no_etag_names_other_bytes() {
     eprintln!(
         "{rounds} kills: {total_acknowledged} acknowledged changes all kept, {unanswered_kept} \
          saved-but-unanswered changes found on restart, {} ETags never reused",
-        tagged.len()
+        seen.tagged.len()
     );
     // A last clean start shows the last acknowledged state.
     let server = ServeProcess::start(dir.path(), &args);
@@ -198,10 +119,140 @@ async fn acknowledged_changes_survive_kill_9_and_no_etag_names_other_bytes() {
         .json()
         .await
         .expect("JSON");
-    assert!(state["version"].as_u64().expect("version") >= acknowledged_version);
+    assert!(state["version"].as_u64().expect("version") >= seen.version);
     let (status, log) = server.interrupt();
     assert!(status.success(), "{log}");
     assert!(log.contains("resumed the state saved in"), "{log}");
+}
+
+/// What the kill rounds have been told so far.
+struct Seen {
+    /// What every light was last acknowledged at, and the version that acknowledged it.
+    values: HashMap<String, f64>,
+    version: u64,
+    /// Every ETag seen (`path|etag`), and the bytes it came with.
+    tagged: HashMap<String, Vec<u8>>,
+    /// The intensity the next change sets (each change sets another).
+    next_value: f64,
+}
+
+/// The state a restarted server starts from is the last acknowledged one, or one version on
+/// with the change that was in flight when the last server was killed (then taken as
+/// acknowledged). False in that second case.
+async fn check_the_restarted_state(
+    client: &reqwest::Client,
+    server: &ServeProcess,
+    lights: &[String],
+    seen: &mut Seen,
+    round: usize,
+) -> bool {
+    let state: serde_json::Value = client
+        .get(server.url("/api/state"))
+        .send()
+        .await
+        .expect("GET /api/state")
+        .json()
+        .await
+        .expect("state JSON");
+    let version = state["version"].as_u64().expect("version");
+    // The one change that may have been in flight when the last server was killed.
+    let in_flight = (round > 0).then_some(seen.next_value - 1.0);
+    if version == seen.version {
+        for (light, value) in &seen.values {
+            assert_eq!(
+                intensity_of(&state, light),
+                *value,
+                "round {round}: {light}"
+            );
+        }
+        true
+    } else {
+        // Saved but not answered: it must be the last change sent, one version on.
+        assert_eq!(version, seen.version + 1, "round {round}: {state}");
+        let value = in_flight.expect("a change was in flight");
+        assert!(
+            lights.iter().any(|l| intensity_of(&state, l) == value),
+            "round {round}: the unanswered change {value} is what moved the version"
+        );
+        for light in lights {
+            seen.values
+                .insert(light.clone(), intensity_of(&state, light));
+        }
+        seen.version = version;
+        false
+    }
+}
+
+/// Old ETags get the tile again, never a 304 for what is now other content.
+async fn check_old_etags_get_the_tile_again(
+    client: &reqwest::Client,
+    server: &ServeProcess,
+    seen: &Seen,
+    round: usize,
+) {
+    for key in seen.tagged.keys() {
+        let (path, etag) = key.split_once('|').expect("path|etag");
+        let response = client
+            .get(server.url(path))
+            .header("If-None-Match", etag)
+            .send()
+            .await
+            .expect("conditional GET");
+        assert_eq!(response.status(), 200, "round {round}: {path} {etag}");
+    }
+}
+
+/// Changes, acknowledged one by one, until the server is gone (killed); a tile read now and
+/// then, its ETag and bytes remembered. Returns how many were acknowledged.
+async fn change_until_killed(
+    client: &reqwest::Client,
+    server: &ServeProcess,
+    lights: &[String],
+    dice: &mut Dice,
+    seen: &mut Seen,
+) -> usize {
+    let mut sent = 0;
+    loop {
+        let light = &lights[dice.below(lights.len() as u64) as usize];
+        let value = seen.next_value;
+        seen.next_value += 1.0;
+        let answer = client
+            .patch(server.url(&format!("/api/lights/{light}")))
+            .header("Content-Type", "application/json")
+            .body(serde_json::json!({ "intensity": [value, value, value] }).to_string())
+            .timeout(Duration::from_secs(10))
+            .send()
+            .await;
+        let Ok(response) = answer else { break };
+        if response.status() != 200 {
+            break;
+        }
+        let Ok(applied) = response.json::<serde_json::Value>().await else {
+            break;
+        };
+        seen.values.insert(light.clone(), value);
+        seen.version = applied["version"].as_u64().expect("version");
+        sent += 1;
+        // Read a tile now and then: its ETag and bytes are remembered.
+        if sent % 3 == 0 {
+            let path = format!("/api/tiles/{}/{}.png", dice.below(4), dice.below(4));
+            if let Ok(response) = client.get(server.url(&path)).send().await {
+                let etag = response
+                    .headers()
+                    .get("etag")
+                    .and_then(|v| v.to_str().ok())
+                    .map(str::to_string);
+                if let (Some(etag), Ok(bytes)) = (etag, response.bytes().await) {
+                    let first = seen
+                        .tagged
+                        .entry(format!("{path}|{etag}"))
+                        .or_insert_with(|| bytes.to_vec());
+                    assert_eq!(*first, bytes.to_vec(), "{path}: {etag} named two images");
+                }
+            }
+        }
+    }
+    sent
 }
 
 /// Ctrl-C and start again: the state and version are back; `--reset-state` starts from the

@@ -158,9 +158,20 @@ fn merge(dirs: &[&Path], output: &Path) -> std::process::Output {
 fn the_command_line_merges_a_sharded_bake_and_refuses_a_bad_set_by_name() {
     let dir = temp_dir();
     let shards: PathBuf = dir.path().join("shards");
+    let output = dir.path().join("merged.bake");
+    stage_cornell_in_shards_and_merge(&shards, &output);
+    assert_the_one_machine_bake_is_the_merge(dir.path(), &output);
+    refuse_a_doubled_missing_or_damaged_shard(dir.path(), &shards);
+    refuse_other_bakes_junk_and_a_bad_spec(dir.path(), &shards);
+}
+
+/// Cornell staged as two direct and three bounce shards on the command line (the bounce
+/// stage refused before the direct one, a merge refused before the bounce one), and merged
+/// into `output`.
+fn stage_cornell_in_shards_and_merge(shards: &Path, output: &Path) {
     let cornell = "scenes/cornell.gltf";
     // The bounce stage needs the direct shards first.
-    let early = stage(cornell, &shards, "0/2", "bounce", &[]);
+    let early = stage(cornell, shards, "0/2", "bounce", &[]);
     assert!(!early.status.success());
     assert!(
         stderr(&early).contains("no direct shards"),
@@ -168,7 +179,7 @@ fn the_command_line_merges_a_sharded_bake_and_refuses_a_bad_set_by_name() {
         stderr(&early)
     );
     for spec in ["0/2", "1/2"] {
-        let out = stage(cornell, &shards, spec, "direct", &[]);
+        let out = stage(cornell, shards, spec, "direct", &[]);
         assert!(out.status.success(), "{}", stderr(&out));
         // Not a terminal: the progress comes as lines with the stage and the time left.
         assert!(
@@ -177,9 +188,8 @@ fn the_command_line_merges_a_sharded_bake_and_refuses_a_bad_set_by_name() {
             stderr(&out)
         );
     }
-    let output = dir.path().join("merged.bake");
     // Direct shards alone, with bounces on: the bounce stage is missing.
-    let without_bounce = merge(&[&shards], &output);
+    let without_bounce = merge(&[shards], output);
     assert!(!without_bounce.status.success());
     assert!(
         stderr(&without_bounce).contains("no bounce shard"),
@@ -188,14 +198,17 @@ fn the_command_line_merges_a_sharded_bake_and_refuses_a_bad_set_by_name() {
     );
     assert!(!output.exists(), "a failed merge left {}", output.display());
     for spec in ["0/3", "1/3", "2/3"] {
-        let out = stage(cornell, &shards, spec, "bounce", &[]);
+        let out = stage(cornell, shards, spec, "bounce", &[]);
         assert!(out.status.success(), "{}", stderr(&out));
     }
-    let merged = merge(&[&shards], &output);
+    let merged = merge(&[shards], output);
     assert!(merged.status.success(), "{}", stderr(&merged));
+}
 
-    // The one-machine bake of the same scene and options is the same bytes.
-    let whole = dir.path().join("whole.bake");
+/// The one-machine bake of the same scene and options is the same bytes as the merge.
+fn assert_the_one_machine_bake_is_the_merge(dir: &Path, output: &Path) {
+    let cornell = "scenes/cornell.gltf";
+    let whole = dir.join("whole.bake");
     let scene = repo_path(cornell);
     let baked = relight(&[
         "bake",
@@ -212,36 +225,40 @@ fn the_command_line_merges_a_sharded_bake_and_refuses_a_bad_set_by_name() {
         "16",
     ]);
     assert!(baked.status.success(), "{}", stderr(&baked));
-    assert_same_bake(&whole, &output, "merged on the command line");
+    assert_same_bake(&whole, output, "merged on the command line");
+}
 
-    let refused = |dirs: &[&Path], cause: &str| {
-        let target = dir.path().join("refused.bake");
-        let out = merge(dirs, &target);
-        assert!(!out.status.success(), "a merge with {cause} succeeded");
-        assert!(
-            stderr(&out).contains(cause),
-            "the error does not say '{cause}': {}",
-            stderr(&out)
-        );
-        assert!(
-            !target.exists(),
-            "a refused merge left {}",
-            target.display()
-        );
-    };
+/// A merge of `dirs` fails, saying `cause`, and leaves nothing at its output.
+fn assert_merge_refused(dir: &Path, dirs: &[&Path], cause: &str) {
+    let target = dir.join("refused.bake");
+    let out = merge(dirs, &target);
+    assert!(!out.status.success(), "a merge with {cause} succeeded");
+    assert!(
+        stderr(&out).contains(cause),
+        "the error does not say '{cause}': {}",
+        stderr(&out)
+    );
+    assert!(
+        !target.exists(),
+        "a refused merge left {}",
+        target.display()
+    );
+}
 
+/// A shard given twice, a shard missing, a truncated shard and a flipped byte: refused.
+fn refuse_a_doubled_missing_or_damaged_shard(dir: &Path, shards: &Path) {
     // A shard given twice (the same file in two directories).
-    let twice = dir.path().join("twice");
+    let twice = dir.join("twice");
     std::fs::create_dir_all(&twice).expect("a directory");
     std::fs::copy(
         shards.join("direct-0-of-2.shard"),
         twice.join("direct-0-of-2.shard"),
     )
     .expect("copied");
-    refused(&[&shards, &twice], "direct shard 0/2 was given twice");
+    assert_merge_refused(dir, &[shards, &twice], "direct shard 0/2 was given twice");
 
     // A shard missing.
-    let partial = dir.path().join("partial");
+    let partial = dir.join("partial");
     std::fs::create_dir_all(&partial).expect("a directory");
     for name in [
         "direct-0-of-2.shard",
@@ -251,28 +268,33 @@ fn the_command_line_merges_a_sharded_bake_and_refuses_a_bad_set_by_name() {
     ] {
         std::fs::copy(shards.join(name), partial.join(name)).expect("copied");
     }
-    refused(&[&partial], "direct shard 1/2 missing");
+    assert_merge_refused(dir, &[&partial], "direct shard 1/2 missing");
 
     // A truncated shard.
-    let truncated = dir.path().join("truncated");
+    let truncated = dir.join("truncated");
     std::fs::create_dir_all(&truncated).expect("a directory");
-    for entry in std::fs::read_dir(&shards).expect("listed") {
+    for entry in std::fs::read_dir(shards).expect("listed") {
         let path = entry.expect("an entry").path();
         std::fs::copy(&path, truncated.join(path.file_name().expect("a name"))).expect("copied");
     }
     let cut = truncated.join("bounce-1-of-3.shard");
     let bytes = std::fs::read(&cut).expect("read");
     std::fs::write(&cut, &bytes[..bytes.len() - 100]).expect("written");
-    refused(&[&truncated], "truncated");
+    assert_merge_refused(dir, &[&truncated], "truncated");
     // A flipped byte in a section.
     let mut flipped = bytes.clone();
     let at = flipped.len() - 10;
     flipped[at] ^= 0x55;
     std::fs::write(&cut, &flipped).expect("written");
-    refused(&[&truncated], "checksum");
+    assert_merge_refused(dir, &[&truncated], "checksum");
+}
 
+/// Shards of other options or of another scene, a file that is no shard, and a bad spec:
+/// refused.
+fn refuse_other_bakes_junk_and_a_bad_spec(dir: &Path, shards: &Path) {
+    let cornell = "scenes/cornell.gltf";
     // Other options, and another scene.
-    let other_options = dir.path().join("other_options");
+    let other_options = dir.join("other_options");
     let out = stage(cornell, &other_options, "1/2", "direct", &["--seed", "7"]);
     assert!(out.status.success(), "{}", stderr(&out));
     std::fs::copy(
@@ -280,8 +302,8 @@ fn the_command_line_merges_a_sharded_bake_and_refuses_a_bad_set_by_name() {
         other_options.join("direct-0-of-2.shard"),
     )
     .expect("copied");
-    refused(&[&other_options], "different bakes");
-    let other_scene = dir.path().join("other_scene");
+    assert_merge_refused(dir, &[&other_options], "different bakes");
+    let other_scene = dir.join("other_scene");
     let out = stage("scenes/gallery.gltf", &other_scene, "1/2", "direct", &[]);
     assert!(out.status.success(), "{}", stderr(&out));
     std::fs::copy(
@@ -289,14 +311,14 @@ fn the_command_line_merges_a_sharded_bake_and_refuses_a_bad_set_by_name() {
         other_scene.join("direct-0-of-2.shard"),
     )
     .expect("copied");
-    refused(&[&other_scene], "different bakes");
+    assert_merge_refused(dir, &[&other_scene], "different bakes");
 
     // Not a shard at all, and a bad spec.
-    let junk = dir.path().join("junk");
+    let junk = dir.join("junk");
     std::fs::create_dir_all(&junk).expect("a directory");
     std::fs::write(junk.join("direct-0-of-1.shard"), b"not a shard").expect("written");
-    refused(&[&junk], "not a whole relight shard file");
-    let bad_spec = stage(cornell, &shards, "2/2", "direct", &[]);
+    assert_merge_refused(dir, &[&junk], "not a whole relight shard file");
+    let bad_spec = stage(cornell, shards, "2/2", "direct", &[]);
     assert!(!bad_spec.status.success());
     assert!(
         stderr(&bad_spec).contains("index must be below the count"),

@@ -30,6 +30,21 @@ fn colour_at(p: [f32; 3]) -> [u8; 4] {
 /// no TEXCOORD_1. The box's material has a 2 × 2 PNG base colour texture (TEXCOORD_0, a file
 /// beside the scene) and the box has COLOR_0 (normalized u8 VEC4, added to the buffer here).
 fn scene_without_uv1(dir: &Path) -> PathBuf {
+    let path = generated_scene(dir);
+    write_the_checker_png(dir);
+
+    let mut gltf: Value =
+        serde_json::from_slice(&std::fs::read(&path).expect("read")).expect("json");
+    let box_mesh_index = texture_and_mirror_the_box(&mut gltf);
+    add_box_colours(dir, &mut gltf, &box_mesh_index);
+    gltf["extras"] = json!({ "kept": "as is" });
+    std::fs::write(&path, serde_json::to_vec_pretty(&gltf).expect("json")).expect("write gltf");
+    path
+}
+
+/// The generated part of `scene_without_uv1`: floor, box (node "box_a"), ball and bulb,
+/// written as input.gltf (and input.bin) in `dir`.
+fn generated_scene(dir: &Path) -> PathBuf {
     let mut builder = SceneBuilder::new();
     let grey = builder.material("grey", [0.6, 0.6, 0.6, 1.0]);
     let textured = builder.material("checker", [1.0, 1.0, 1.0, 1.0]);
@@ -56,7 +71,11 @@ fn scene_without_uv1(dir: &Path) -> PathBuf {
     );
     let path = dir.join("input.gltf");
     builder.write_gltf(&path).expect("write scene");
+    path
+}
 
+/// checker.png: the 2 × 2 base colour texture beside the scene.
+fn write_the_checker_png(dir: &Path) {
     let mut png = Vec::new();
     image::ImageEncoder::write_image(
         image::codecs::png::PngEncoder::new(&mut png),
@@ -67,9 +86,11 @@ fn scene_without_uv1(dir: &Path) -> PathBuf {
     )
     .expect("encode png");
     std::fs::write(dir.join("checker.png"), png).expect("write png");
+}
 
-    let mut gltf: Value =
-        serde_json::from_slice(&std::fs::read(&path).expect("read")).expect("json");
+/// The checker texture on the box's material, and the box shown a second time ("box_b"),
+/// mirrored: one mesh, two nodes. Returns the box's mesh index.
+fn texture_and_mirror_the_box(gltf: &mut Value) -> Value {
     gltf["images"] = json!([{ "uri": "checker.png" }]);
     gltf["textures"] = json!([{ "source": 0 }]);
     for material in gltf["materials"].as_array_mut().expect("materials") {
@@ -93,7 +114,11 @@ fn scene_without_uv1(dir: &Path) -> PathBuf {
         .as_array_mut()
         .expect("roots")
         .push(json!(box_b));
-    // COLOR_0 for the box, appended to the .bin.
+    box_mesh_index
+}
+
+/// COLOR_0 for the box (`colour_at` of each position), appended to input.bin.
+fn add_box_colours(dir: &Path, gltf: &mut Value, box_mesh_index: &Value) {
     let bin_path = dir.join("input.bin");
     let mut bin = std::fs::read(&bin_path).expect("bin");
     let primitive =
@@ -140,9 +165,6 @@ fn scene_without_uv1(dir: &Path) -> PathBuf {
     let colour = accessors.len() - 1;
     gltf["meshes"][box_mesh_index.as_u64().expect("index") as usize]["primitives"][0]
         ["attributes"]["COLOR_0"] = json!(colour);
-    gltf["extras"] = json!({ "kept": "as is" });
-    std::fs::write(&path, serde_json::to_vec_pretty(&gltf).expect("json")).expect("write gltf");
-    path
 }
 
 /// `relight unwrap` with `args` after the command.
@@ -264,9 +286,15 @@ fn unwrapped_file_loads_with_its_own_texcoord1_as_the_unwrap_and_bakes_the_same(
     );
     let names: Vec<&str> = plain.meshes.iter().map(|m| m.name.as_str()).collect();
     assert_eq!(names, ["floor", "box_a", "ball", "box_b"]);
+    check_everything_else_is_kept(&input, &output);
+    check_colours_follow_their_vertices(&output);
+    check_the_same_light_map(&unwrapped, &plain);
+}
 
-    // Everything else kept; the shared mesh now one per node, each with its TEXCOORD_1.
-    let (before, after) = (json_of(&input), json_of(&output));
+/// Everything else kept; the shared mesh now one per node, each with its TEXCOORD_1; the
+/// sphere split at its seams; the image embedded; the atlas size marked.
+fn check_everything_else_is_kept(input: &Path, output: &Path) {
+    let (before, after) = (json_of(input), json_of(output));
     for key in [
         "materials",
         "textures",
@@ -316,9 +344,11 @@ fn unwrapped_file_loads_with_its_own_texcoord1_as_the_unwrap_and_bakes_the_same(
         "the image is embedded"
     );
     assert_eq!(after["scenes"][0]["extras"]["relight_atlas_size"], 128);
+}
 
-    // COLOR_0 re-gathered with its vertices: still the colour of each vertex's position.
-    let glb = gltf::Gltf::from_slice(&std::fs::read(&output).expect("read")).expect("GLB");
+/// COLOR_0 re-gathered with its vertices: still the colour of each vertex's position.
+fn check_colours_follow_their_vertices(output: &Path) {
+    let glb = gltf::Gltf::from_slice(&std::fs::read(output).expect("read")).expect("GLB");
     let blob = glb.blob.clone();
     let mut coloured = 0;
     for node in glb
@@ -350,8 +380,10 @@ fn unwrapped_file_loads_with_its_own_texcoord1_as_the_unwrap_and_bakes_the_same(
         }
     }
     assert!(coloured >= 2 * 24, "{coloured} coloured vertices");
+}
 
-    // The same light map from the output's own UVs as from the in-memory unwrap.
+/// The same light map from the output's own UVs as from the in-memory unwrap.
+fn check_the_same_light_map(unwrapped: &Scene, plain: &Scene) {
     let options = BakeOptions {
         bounces: 1,
         ..support::fast_options()
@@ -361,7 +393,7 @@ fn unwrapped_file_loads_with_its_own_texcoord1_as_the_unwrap_and_bakes_the_same(
         let state = LightingState::initial(baked.lights.len(), baked.objects.len());
         support::compose_state(&baked, &state, Model::Exact)
     };
-    let (a, b) = (map(&unwrapped), map(&plain));
+    let (a, b) = (map(unwrapped), map(plain));
     let (worst, at) = support::worst_relative_error(&a, &b, 1e-6);
     println!("bake of the unwrapped file against the in-memory unwrap: worst relative error {worst:.1e} at texel {at}");
     assert!(a.rgba.iter().any(|&v| v > 0.0));
