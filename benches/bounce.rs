@@ -20,7 +20,7 @@ use relight_core::bake::{self, Bake, BakeOptions};
 use relight_core::cache::{term_weights, Model, TileIndex};
 use relight_core::compose;
 use relight_core::live::{NamedChange, Session};
-use relight_core::scene::{load_scene, SceneOverrides};
+use relight_core::scene::{load_scene, Scene, SceneOverrides};
 use relight_core::state::{Change, LightingState};
 use relight_core::store::{self, SceneRecord};
 
@@ -41,7 +41,7 @@ fn directory_bytes(path: &Path) -> u64 {
         .unwrap_or(0)
 }
 
-fn timed_bake(scene: &relight_core::scene::Scene, options: &BakeOptions) -> (Bake, f64) {
+fn timed_bake(scene: &Scene, options: &BakeOptions) -> (Bake, f64) {
     let started = Instant::now();
     let baked = bake::bake(scene, options, &|_| {});
     (baked, started.elapsed().as_secs_f64())
@@ -88,23 +88,13 @@ fn main() {
     );
     let (direct, direct_seconds) = timed_bake(&scene, &direct_options);
     let (bounced, bounced_seconds) = timed_bake(&scene, &bounced_options);
-
     let dir = tempfile::tempdir().expect("temporary directory");
-    let record = |options: &BakeOptions| SceneRecord {
-        path: scene_path.display().to_string(),
-        hash: scene.content_hash.clone(),
-        overrides: serde_json::to_value(options).unwrap_or_default(),
-        unwrapper: None,
-    };
-    store::save(&direct, record(&direct_options), &dir.path().join("d.bake")).expect("save");
-    store::save(
-        &bounced,
-        record(&bounced_options),
-        &dir.path().join("b.bake"),
-    )
-    .expect("save");
-    let direct_bytes = directory_bytes(&dir.path().join("d.bake"));
-    let bounced_bytes = directory_bytes(&dir.path().join("b.bake"));
+    let sizes = saved_sizes(
+        &scene,
+        &scene_path,
+        [(&direct, &direct_options), (&bounced, &bounced_options)],
+        dir.path(),
+    );
 
     let indirect = bounced.indirect.as_ref().expect("bounced light");
     println!(
@@ -115,10 +105,59 @@ fn main() {
         indirect.data_bytes() as f64 / (1 << 20) as f64
     );
 
-    // Whole-atlas recomposite of the direct-only bake: the budget's yardstick.
-    let direct_index = TileIndex::new(&direct);
+    let toggles = time_toggles(&direct, &bounced);
+    print_table(
+        bounced.atlas.tile_count(),
+        [direct_seconds, bounced_seconds],
+        sizes,
+        toggles,
+    );
+}
+
+/// Bytes on disk of each of `bakes` (the direct-only, then the bounced one), each written with
+/// `store::save` into `dir`.
+fn saved_sizes(
+    scene: &Scene,
+    scene_path: &Path,
+    bakes: [(&Bake, &BakeOptions); 2],
+    dir: &Path,
+) -> [u64; 2] {
+    let record = |options: &BakeOptions| SceneRecord {
+        path: scene_path.display().to_string(),
+        hash: scene.content_hash.clone(),
+        overrides: serde_json::to_value(options).unwrap_or_default(),
+        unwrapper: None,
+    };
+    let [(direct, direct_options), (bounced, bounced_options)] = bakes;
+    store::save(direct, record(direct_options), &dir.join("d.bake")).expect("save");
+    store::save(bounced, record(bounced_options), &dir.join("b.bake")).expect("save");
+    [
+        directory_bytes(&dir.join("d.bake")),
+        directory_bytes(&dir.join("b.bake")),
+    ]
+}
+
+/// The interleaved runs' milliseconds, and the tiles the last toggles of the bounced bake
+/// touched (recomposited, PNGs changed).
+struct Toggles {
+    light: String,
+    object: String,
+    /// The direct-only bake's whole-atlas recomposite.
+    whole: Vec<f64>,
+    /// The light toggled on the direct-only bake.
+    direct_toggle: Vec<f64>,
+    light_toggle: Vec<f64>,
+    object_toggle: Vec<f64>,
+    light_tiles: (usize, usize),
+    object_tiles: (usize, usize),
+}
+
+/// 15 interleaved rounds of: the direct-only bake's whole-atlas recomposite (the budget's
+/// yardstick), its light toggle, and a light and an object toggle on the bounced bake.
+fn time_toggles(direct: &Bake, bounced: &Bake) -> Toggles {
+    let direct_index = TileIndex::new(direct);
     let initial = LightingState::initial(direct.lights.len(), direct.objects.len());
-    let weights = term_weights(&direct, &initial, Model::Exact);
+    let weights = term_weights(direct, &initial, Model::Exact);
     let direct_session = Session::new(direct.clone(), Model::Exact, None).expect("session");
     let bounced_session = Session::new(bounced.clone(), Model::Exact, None).expect("session");
     let light = bounced
@@ -138,7 +177,7 @@ fn main() {
     for _ in 0..15 {
         let started = Instant::now();
         std::hint::black_box(compose::compose_atlas(
-            &direct,
+            direct,
             &direct_index,
             &weights,
             &initial.visible,
@@ -152,8 +191,34 @@ fn main() {
         object_toggle.push(ms);
         object_tiles = (dirty, png);
     }
+    Toggles {
+        light,
+        object,
+        whole,
+        direct_toggle,
+        light_toggle,
+        object_toggle,
+        light_tiles,
+        object_tiles,
+    }
+}
+
+/// The budget table: bake time and size (direct-only, bounced), the whole-atlas recomposite,
+/// and the toggles against it.
+fn print_table(tiles: usize, seconds: [f64; 2], sizes: [u64; 2], toggles: Toggles) {
+    let [direct_seconds, bounced_seconds] = seconds;
+    let [direct_bytes, bounced_bytes] = sizes;
+    let Toggles {
+        light,
+        object,
+        whole,
+        direct_toggle,
+        light_toggle,
+        object_toggle,
+        light_tiles,
+        object_tiles,
+    } = toggles;
     let whole = median(whole);
-    let tiles = bounced.atlas.tile_count();
     println!();
     println!("| measure | direct only | with bounced light | ratio | target |");
     println!("|---|---|---|---|---|");

@@ -29,7 +29,7 @@ use std::time::{Duration, Instant};
 
 use criterion::Criterion;
 use rayon::prelude::*;
-use relight_core::bake::{self, BakeOptions};
+use relight_core::bake::{self, Bake, BakeOptions};
 use relight_core::cache::{term_weights, Model};
 use relight_core::compose;
 use relight_core::encode;
@@ -181,14 +181,25 @@ fn main() {
         return;
     }
     let setup = setup();
-    let (widest, widest_dirty) = setup.lights.first().cloned().expect("a modifiable light");
-    let (narrowest, narrowest_dirty) = setup.lights.last().cloned().expect("a modifiable light");
-    let state = state_with_off(&setup, &widest);
+    let widest = setup.lights.first().cloned().expect("a modifiable light");
+    let narrowest = setup.lights.last().cloned().expect("a modifiable light");
+    let state = state_with_off(&setup, &widest.0);
+    bench_with_criterion(&setup, [&widest.0, &narrowest.0], &state);
 
+    let load_before = load_average();
+    let medians = interleaved_medians(&setup, &widest.0, &narrowest.0, &state);
+    print_summary(&setup, &load_before, &widest, &narrowest, medians);
+    drop(setup);
+    bounced_costs();
+}
+
+/// Criterion's groups: `toggle/<light>` for each of `lights`, `recomposite/atlas` and
+/// `recomposite/atlas_and_tile_pngs` of `state`, and `rebake/state`; then its summary.
+fn bench_with_criterion(setup: &Setup, lights: [&String; 2], state: &LightingState) {
     let mut criterion = Criterion::default().configure_from_args();
     {
         let mut group = criterion.benchmark_group("toggle");
-        for light in [&widest, &narrowest] {
+        for light in lights {
             let mut toggle = toggler(&setup.session, light);
             group.bench_function(light.as_str(), |b| b.iter(|| black_box(toggle())));
         }
@@ -198,10 +209,10 @@ fn main() {
         let mut group = criterion.benchmark_group("recomposite");
         group.sample_size(20);
         group.bench_function("atlas", |b| {
-            b.iter(|| black_box(compose_atlas(&setup, &state)))
+            b.iter(|| black_box(compose_atlas(setup, state)))
         });
         group.bench_function("atlas_and_tile_pngs", |b| {
-            b.iter(|| black_box(compose_atlas_and_pngs(&setup, &state)))
+            b.iter(|| black_box(compose_atlas_and_pngs(setup, state)))
         });
         group.finish();
     }
@@ -212,57 +223,80 @@ fn main() {
             .warm_up_time(Duration::from_secs(1))
             .measurement_time(Duration::from_secs(10));
         group.bench_function("state", |b| {
-            b.iter(|| black_box(bake::rebake(&setup.scene, &setup.options, &state)))
+            b.iter(|| black_box(bake::rebake(&setup.scene, &setup.options, state)))
         });
         group.finish();
     }
     criterion.final_summary();
+}
 
-    // Our own medians, for the ratios. The machine may be shared: the measurements are
-    // interleaved round by round, so a change in load hits all of them alike.
-    let load_before = load_average();
+/// Rounds of the summary's own timing runs.
+const SUMMARY_ROUNDS: usize = 15;
+
+/// Our own medians, for the ratios: `widest` off and on, `narrowest` off and on, the
+/// whole-atlas recomposite of `state` without and with tile PNGs, and its rebake (every
+/// fifth round). The machine may be shared: the measurements are interleaved round by round,
+/// so a change in load hits all of them alike.
+fn interleaved_medians(
+    setup: &Setup,
+    widest: &str,
+    narrowest: &str,
+    state: &LightingState,
+) -> [f64; 7] {
     let mut samples: [Vec<f64>; 7] = Default::default();
     let time = |samples: &mut Vec<f64>, run: &mut dyn FnMut()| {
         let started = Instant::now();
         run();
         samples.push(started.elapsed().as_secs_f64());
     };
-    const ROUNDS: usize = 15;
-    for round in 0..ROUNDS {
+    for round in 0..SUMMARY_ROUNDS {
         for (slot, light, on) in [
-            (0, &widest, false),
-            (1, &widest, true),
-            (2, &narrowest, false),
-            (3, &narrowest, true),
+            (0, widest, false),
+            (1, widest, true),
+            (2, narrowest, false),
+            (3, narrowest, true),
         ] {
             time(&mut samples[slot], &mut || {
                 black_box(
                     setup
                         .session
-                        .apply(&[NamedChange::new(light.as_str(), Change::LightOn(on))])
+                        .apply(&[NamedChange::new(light, Change::LightOn(on))])
                         .expect("toggle"),
                 );
             });
         }
         time(&mut samples[4], &mut || {
-            black_box(compose_atlas(&setup, &state));
+            black_box(compose_atlas(setup, state));
         });
         time(&mut samples[5], &mut || {
-            black_box(compose_atlas_and_pngs(&setup, &state));
+            black_box(compose_atlas_and_pngs(setup, state));
         });
         if round % 5 == 2 {
             time(&mut samples[6], &mut || {
-                black_box(bake::rebake(&setup.scene, &setup.options, &state));
+                black_box(bake::rebake(&setup.scene, &setup.options, state));
             });
         }
     }
-    let [wide_off, wide_on, narrow_off, narrow_on, atlas, atlas_pngs, rebake] = samples.map(median);
+    samples.map(median)
+}
+
+/// The summary of `medians` (as `interleaved_medians` returns them) and their ratios;
+/// `widest` and `narrowest` are (light, tiles its toggle dirties).
+fn print_summary(
+    setup: &Setup,
+    load_before: &str,
+    widest: &(String, usize),
+    narrowest: &(String, usize),
+    medians: [f64; 7],
+) {
+    let ((widest, widest_dirty), (narrowest, narrowest_dirty)) = (widest, narrowest);
+    let [wide_off, wide_on, narrow_off, narrow_on, atlas, atlas_pngs, rebake] = medians;
     let toggle_wide = (wide_off + wide_on) / 2.0;
     let toggle_narrow = (narrow_off + narrow_on) / 2.0;
     let ms = |s: f64| s * 1e3;
     let tiles = setup.session.bake().atlas.tile_count();
     println!(
-        "\nsummary (medians of {ROUNDS} interleaved rounds, 3 for rebake; {} rayon threads; load average {load_before} before, {} after)",
+        "\nsummary (medians of {SUMMARY_ROUNDS} interleaved rounds, 3 for rebake; {} rayon threads; load average {load_before} before, {} after)",
         rayon::current_num_threads(),
         load_average()
     );
@@ -302,8 +336,6 @@ fn main() {
         rebake / toggle_narrow
     );
     println!("  rebake / recomposite: {:.0}×", rebake / atlas);
-    drop(setup);
-    bounced_costs();
 }
 
 /// One change the bounced-cost table measures: a light switched, or an object shown.
@@ -338,8 +370,57 @@ type Call = (f64, usize, usize, usize, bool);
 /// Per flip, its calls.
 type FlipSamples = Vec<Vec<Call>>;
 
+/// Rounds of the bounced-cost table: each flips every change off and on once.
+const BOUNCED_ROUNDS: usize = 15;
+
 /// Sessions on the 3-bounce and the direct-only gallery at tolerances 0 and 1.
 fn bounced_costs() {
+    let (bounced, direct) = gallery_bakes();
+    let sessions = bounced_and_direct_sessions(&bounced, &direct);
+    let whole_png = sessions[1]
+        .1
+        .atlas(relight_core::live::AtlasFormat::png(
+            sessions[1].1.default_exposure(),
+        ))
+        .expect("whole atlas")
+        .bytes
+        .len();
+    let samples = time_flips(&sessions);
+    println!(
+        "\na change's cost with bounced light (gallery {}², medians of {} changes, off and on interleaved; whole-atlas PNG {whole_png} B; load average {})",
+        bounced.atlas.width,
+        BOUNCED_ROUNDS * 2,
+        load_average()
+    );
+    println!(
+        "  {:<16} {:<22} {:>9} {:>8} {:>8} {:>9} {:>8}",
+        "change", "bake, PNG tolerance", "ms", "changed", "re-sent", "bundle B", "of PNG"
+    );
+    let medians: Vec<Vec<[f64; 4]>> = samples
+        .iter()
+        .map(|per_flip| {
+            per_flip
+                .iter()
+                .map(|calls| {
+                    let pick = |f: fn(&Call) -> f64| median(calls.iter().map(f).collect());
+                    [
+                        pick(|c| c.0),
+                        pick(|c| c.1 as f64),
+                        pick(|c| c.2 as f64),
+                        pick(|c| c.3 as f64),
+                    ]
+                })
+                .collect()
+        })
+        .collect();
+    for (flip_index, flip) in FLIPS.iter().enumerate() {
+        print_flip(flip_index, flip, &sessions, &samples, &medians, whole_png);
+    }
+}
+
+/// The gallery baked with the default 3 bounces (`out/gallery.bake`) and direct-only
+/// (`out/gallery_direct.bake`), each reused while current.
+fn gallery_bakes() -> (Bake, Bake) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let scene_path = root.join("scenes/gallery.gltf");
     let bounced_options = BakeOptions::default();
@@ -360,11 +441,16 @@ fn bounced_costs() {
     };
     let bounced = load("out/gallery.bake", &bounced_options);
     let direct = load("out/gallery_direct.bake", &direct_options);
-    // (label, session); the bounced and direct sessions of one tolerance side by side.
-    let sessions: Vec<(String, Session)> = [0u8, 1]
+    (bounced, direct)
+}
+
+/// (label, session) at tolerances 0 and 1; the bounced and direct sessions of one tolerance
+/// side by side.
+fn bounced_and_direct_sessions(bounced: &Bake, direct: &Bake) -> Vec<(String, Session)> {
+    [0u8, 1]
         .iter()
         .flat_map(|&png_tolerance| {
-            [("3 bounces", &bounced), ("direct", &direct)].map(|(what, bake)| {
+            [("3 bounces", bounced), ("direct", direct)].map(|(what, bake)| {
                 let options = LiveOptions { png_tolerance };
                 let (session, _) = Session::open_with(
                     bake.clone(),
@@ -377,18 +463,14 @@ fn bounced_costs() {
                 (format!("{what}, tolerance {png_tolerance}"), session)
             })
         })
-        .collect();
-    let whole_png = sessions[1]
-        .1
-        .atlas(relight_core::live::AtlasFormat::png(
-            sessions[1].1.default_exposure(),
-        ))
-        .expect("whole atlas")
-        .bytes
-        .len();
+        .collect()
+}
+
+/// Every flip off and on `BOUNCED_ROUNDS` times on every session, interleaved: per session,
+/// per flip, its calls.
+fn time_flips(sessions: &[(String, Session)]) -> Vec<FlipSamples> {
     let mut samples: Vec<FlipSamples> = vec![vec![Vec::new(); FLIPS.len()]; sessions.len()];
-    const ROUNDS: usize = 15;
-    for round in 0..ROUNDS * 2 {
+    for round in 0..BOUNCED_ROUNDS * 2 {
         for (flip_index, flip) in FLIPS.iter().enumerate() {
             for (session_index, (_, session)) in sessions.iter().enumerate() {
                 let on = round % 2 == 1;
@@ -416,76 +498,60 @@ fn bounced_costs() {
             }
         }
     }
-    println!(
-        "\na change's cost with bounced light (gallery {}², medians of {} changes, off and on interleaved; whole-atlas PNG {whole_png} B; load average {})",
-        bounced.atlas.width,
-        ROUNDS * 2,
-        load_average()
-    );
-    println!(
-        "  {:<16} {:<22} {:>9} {:>8} {:>8} {:>9} {:>8}",
-        "change", "bake, PNG tolerance", "ms", "changed", "re-sent", "bundle B", "of PNG"
-    );
-    let medians: Vec<Vec<[f64; 4]>> = samples
-        .iter()
-        .map(|per_flip| {
-            per_flip
-                .iter()
-                .map(|calls| {
-                    let pick = |f: fn(&Call) -> f64| median(calls.iter().map(f).collect());
-                    [
-                        pick(|c| c.0),
-                        pick(|c| c.1 as f64),
-                        pick(|c| c.2 as f64),
-                        pick(|c| c.3 as f64),
-                    ]
-                })
-                .collect()
-        })
-        .collect();
-    for (flip_index, flip) in FLIPS.iter().enumerate() {
-        for (session_index, (label, _)) in sessions.iter().enumerate() {
-            let [ms, changed, resent, bytes] = medians[session_index][flip_index];
-            println!(
-                "  {:<16} {label:<22} {ms:>9.2} {changed:>8} {resent:>8} {bytes:>9} {:>7.1}%",
-                flip.name,
-                100.0 * bytes / whole_png as f64
-            );
+    samples
+}
+
+/// One flip's rows: its medians on every session, how often it was summed and at what
+/// time, and the 3-bounce/direct ratios at each tolerance.
+fn print_flip(
+    flip_index: usize,
+    flip: &Flip,
+    sessions: &[(String, Session)],
+    samples: &[FlipSamples],
+    medians: &[Vec<[f64; 4]>],
+    whole_png: usize,
+) {
+    for (session_index, (label, _)) in sessions.iter().enumerate() {
+        let [ms, changed, resent, bytes] = medians[session_index][flip_index];
+        println!(
+            "  {:<16} {label:<22} {ms:>9.2} {changed:>8} {resent:>8} {bytes:>9} {:>7.1}%",
+            flip.name,
+            100.0 * bytes / whole_png as f64
+        );
+    }
+    // A light met again in a visibility state, or a visibility state met again, is summed
+    // from light vectors; the first meeting runs the passes.
+    for (session_index, (label, _)) in sessions.iter().enumerate() {
+        let calls = &samples[session_index][flip_index];
+        let (summed, passes): (Vec<&Call>, Vec<&Call>) = calls.iter().partition(|c| c.4);
+        if summed.is_empty() {
+            continue;
         }
-        // A light met again in a visibility state, or a visibility state met again, is summed
-        // from light vectors; the first meeting runs the passes.
-        for (session_index, (label, _)) in sessions.iter().enumerate() {
-            let calls = &samples[session_index][flip_index];
-            let (summed, passes): (Vec<&Call>, Vec<&Call>) = calls.iter().partition(|c| c.4);
-            if summed.is_empty() {
-                continue;
+        let time = |calls: &[&Call]| {
+            if calls.is_empty() {
+                f64::NAN
+            } else {
+                median(calls.iter().map(|c| c.0).collect())
             }
-            let time = |calls: &[&Call]| {
-                if calls.is_empty() {
-                    f64::NAN
-                } else {
-                    median(calls.iter().map(|c| c.0).collect())
-                }
-            };
-            println!(
-                "  {:<16} {label}: summed in {} of {} changes, median {:.2} ms; with gather passes {:.2} ms ({} changes)",
-                flip.name,
-                summed.len(),
-                calls.len(),
-                time(&summed),
-                time(&passes),
-                passes.len()
-            );
-        }
-        for tolerance in [0, 1] {
-            let [bounced_ms, _, _, bounced_bytes] = medians[tolerance * 2][flip_index];
-            let [direct_ms, _, _, direct_bytes] = medians[tolerance * 2 + 1][flip_index];
-            println!(
-                "  {:<16} ratio 3 bounces / direct at tolerance {tolerance}: time {:.1}×, bytes {:.2}×",
-                flip.name,
-                bounced_ms / direct_ms,
-                bounced_bytes / direct_bytes
-            );
-        }
+        };
+        println!(
+            "  {:<16} {label}: summed in {} of {} changes, median {:.2} ms; with gather passes {:.2} ms ({} changes)",
+            flip.name,
+            summed.len(),
+            calls.len(),
+            time(&summed),
+            time(&passes),
+            passes.len()
+        );
+    }
+    for tolerance in [0, 1] {
+        let [bounced_ms, _, _, bounced_bytes] = medians[tolerance * 2][flip_index];
+        let [direct_ms, _, _, direct_bytes] = medians[tolerance * 2 + 1][flip_index];
+        println!(
+            "  {:<16} ratio 3 bounces / direct at tolerance {tolerance}: time {:.1}×, bytes {:.2}×",
+            flip.name,
+            bounced_ms / direct_ms,
+            bounced_bytes / direct_bytes
+        );
     }
 }
