@@ -50,6 +50,10 @@ pub struct ByteTable {
     /// Per bucket of positive f32 bit patterns (`bits >> BUCKET_SHIFT`), the byte of the
     /// bucket's smallest value: the number of thresholds ≤ it.
     bucket_start: Box<[u8]>,
+    /// Every bucket holds at most one threshold past its smallest value (true for every
+    /// exposure the formula meets, checked when the table is made): a byte is then its
+    /// bucket's start plus one comparison, with no loop whose exit the CPU must guess.
+    one_step: bool,
 }
 
 impl std::fmt::Debug for ByteTable {
@@ -61,10 +65,12 @@ impl std::fmt::Debug for ByteTable {
     }
 }
 
-/// The bit patterns of non-negative f32s order like the values; dropping the low 17 bits
-/// leaves the exponent and 6 mantissa bits: 64 buckets per octave, each ≈ 1.1 % wide, within
-/// which the byte steps up at most a few times.
-const BUCKET_SHIFT: u32 = 17;
+/// The bit patterns of non-negative f32s order like the values; dropping the low 16 bits
+/// leaves the exponent and 7 mantissa bits: 128 buckets per octave, each ≈ 0.54 % wide.
+/// A byte step is wider than that everywhere (sRGB's narrowest, at byte 255, is
+/// 2.4/(255 + 14) ≈ 0.9 % of the value, and ACES only widens it in linear terms, or at its
+/// toe by less than the step's growth there), so a bucket holds at most one threshold.
+const BUCKET_SHIFT: u32 = 16;
 
 /// Buckets over every non-negative f32 bit pattern (sign bit clear).
 const BUCKETS: usize = 1 << (31 - BUCKET_SHIFT);
@@ -91,16 +97,33 @@ impl ByteTable {
             }
             *threshold = f32::from_bits(low);
         }
-        let bucket_start = (0..BUCKETS as u32)
+        // One walk up the buckets and the thresholds together: per bucket, the thresholds
+        // ≤ its smallest value (NaN buckets, never looked up, count none).
+        let mut counted = 0usize;
+        let bucket_start: Box<[u8]> = (0..BUCKETS as u32)
             .map(|bucket| {
                 let smallest = f32::from_bits(bucket << BUCKET_SHIFT);
-                thresholds.partition_point(|&t| t <= smallest) as u8
+                if smallest.is_nan() {
+                    return 0;
+                }
+                while counted < thresholds.len() && thresholds[counted] <= smallest {
+                    counted += 1;
+                }
+                counted as u8
             })
             .collect();
+        // A bucket steps twice exactly when two thresholds fall in it above its smallest
+        // value; thresholds ascend, so neighbours are enough to look at.
+        let one_step = !thresholds.windows(2).any(|pair| {
+            let bucket = |t: f32| t.to_bits() >> BUCKET_SHIFT;
+            let above_smallest = pair[0].to_bits() & ((1 << BUCKET_SHIFT) - 1) != 0;
+            bucket(pair[0]) == bucket(pair[1]) && above_smallest
+        });
         ByteTable {
             exposure_bits: exposure.to_bits(),
             thresholds,
             bucket_start,
+            one_step,
         }
     }
 
@@ -121,10 +144,28 @@ impl ByteTable {
         // past the thresholds ≤ `linear`.
         let bucket = (linear.to_bits() >> BUCKET_SHIFT) as usize;
         let mut byte = self.bucket_start.get(bucket).copied().unwrap_or(u8::MAX) as usize;
+        if self.one_step {
+            let steps_up = self.thresholds.get(byte).is_some_and(|&t| t <= linear);
+            return (byte + usize::from(steps_up)) as u8;
+        }
         while byte < self.thresholds.len() && self.thresholds[byte] <= linear {
             byte += 1;
         }
         byte as u8
+    }
+
+    /// The 8-bit RGBA a PNG of `rgba` holds at this table's exposure (`png_pixels`).
+    pub fn pixels(&self, rgba: &[f32]) -> Vec<u8> {
+        rgba.chunks_exact(4)
+            .flat_map(|t| {
+                [
+                    self.byte(t[0]),
+                    self.byte(t[1]),
+                    self.byte(t[2]),
+                    alpha_byte(t[3]),
+                ]
+            })
+            .collect()
     }
 
     /// The linear values [low, high) whose byte is within `tolerance` steps of `byte`:
@@ -148,18 +189,7 @@ impl ByteTable {
 
 /// The 8-bit RGBA a PNG of `rgba` holds at `exposure` (alpha 255 where the mask is > ½).
 pub fn png_pixels(rgba: &[f32], exposure: f32) -> Vec<u8> {
-    with_table(exposure, |table| {
-        rgba.chunks_exact(4)
-            .flat_map(|t| {
-                [
-                    table.byte(t[0]),
-                    table.byte(t[1]),
-                    table.byte(t[2]),
-                    alpha_byte(t[3]),
-                ]
-            })
-            .collect()
-    })
+    with_table(exposure, |table| table.pixels(rgba))
 }
 
 /// The byte a mask value becomes: 255 where it is > ½, else 0.
@@ -302,6 +332,36 @@ mod tests {
     }
 
     #[test]
+    fn a_bucket_holds_at_most_one_step_at_every_exposure_from_1e_minus_6_to_1e6() {
+        let mut exposure = 1e-6f32;
+        while exposure < 1e6 {
+            assert!(ByteTable::new(exposure).one_step, "exposure {exposure}");
+            exposure *= 1.7;
+        }
+    }
+
+    #[test]
+    fn the_one_step_lookup_gives_the_bytes_the_stepping_loop_gives() {
+        for exposure in [1.0f32, 0.0137, 250.0] {
+            let table = ByteTable::new(exposure);
+            let looping = ByteTable {
+                one_step: false,
+                ..table.clone()
+            };
+            let mut value = 1e-9f32;
+            while value < 1e9 {
+                for probe in [value.next_down(), value, value.next_up()] {
+                    assert_eq!(table.byte(probe), looping.byte(probe), "{probe}");
+                }
+                value *= 1.0021;
+            }
+            for v in [f32::INFINITY, f32::MAX, f32::MIN_POSITIVE, f32::NAN] {
+                assert_eq!(table.byte(v), looping.byte(v), "{v}");
+            }
+        }
+    }
+
+    #[test]
     fn the_bucket_index_counts_the_thresholds_exactly_at_their_edges() {
         for exposure in [1.0f32, 0.0137, 250.0, 1e-6] {
             let table = ByteTable::new(exposure);
@@ -317,6 +377,14 @@ mod tests {
                 let smallest = f32::from_bits(bucket << BUCKET_SHIFT);
                 let counted = table.thresholds.partition_point(|&t| t <= smallest) as u8;
                 assert_eq!(table.byte(smallest), counted, "bucket {bucket}");
+            }
+            // Every bucket's start is the count of thresholds ≤ its smallest value.
+            for bucket in 0..BUCKETS as u32 {
+                let smallest = f32::from_bits(bucket << BUCKET_SHIFT);
+                if !smallest.is_nan() {
+                    let counted = table.thresholds.partition_point(|&t| t <= smallest) as u8;
+                    assert_eq!(table.bucket_start[bucket as usize], counted, "{bucket}");
+                }
             }
         }
     }

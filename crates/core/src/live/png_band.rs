@@ -29,7 +29,7 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
-use crate::encode::{alpha_byte, png_pixels, ByteTable};
+use crate::encode::{alpha_byte, ByteTable};
 
 /// What the band knows of one served tile.
 #[derive(Clone, Debug)]
@@ -55,6 +55,7 @@ const WATCHES: usize = 4;
 #[derive(Clone, Debug)]
 pub struct PngBands {
     table: ByteTable,
+    tolerance: u8,
     bands: ByteBands,
     tiles: Vec<ServedTile>,
 }
@@ -126,7 +127,7 @@ impl PngBands {
             .enumerate()
             .map(|(tile, rgba)| {
                 let reads = reads(tile as u32);
-                let pixels = png_pixels(rgba, exposure);
+                let pixels = table.pixels(rgba);
                 let slack = Bands {
                     bands: &bands,
                     texel_margins: None,
@@ -141,6 +142,7 @@ impl PngBands {
             .collect();
         PngBands {
             table,
+            tolerance,
             bands,
             tiles: served,
         }
@@ -189,17 +191,31 @@ impl PngBands {
             bands: &self.bands,
             texel_margins: texel_margins.as_deref(),
         };
-        if let Some(slack) = bands.slack(rgba, &served.pixels, reads) {
-            return Checked {
-                resend: None,
-                watch: watch(reads.cells, cells, &slack),
-                direct_changed,
-            };
+        // The exact state's bytes first: a texel is in its served byte's band exactly when
+        // |b(v) − q| ≤ t, so whether the tile stays is settled bytewise, without the slack
+        // pass that would otherwise run until the first texel out.
+        let fresh = self.table.pixels(rgba);
+        let tolerance = self.tolerance;
+        let within = fresh
+            .chunks_exact(4)
+            .zip(served.pixels.chunks_exact(4))
+            .all(|(new, old)| {
+                new[3] == old[3] && (0..3).all(|c| new[c].abs_diff(old[c]) <= tolerance)
+            });
+        if within && fresh.len() == served.pixels.len() {
+            if let Some(slack) = bands.slack(rgba, &served.pixels, reads) {
+                return Checked {
+                    resend: None,
+                    watch: watch(reads.cells, cells, &slack),
+                    direct_changed,
+                };
+            }
         }
-        let (pixels, slack) = bands.fresh(&self.table, rgba, reads);
-        let slack = slack.unwrap_or_else(|| vec![0.0; reads.cells.len()]);
+        let slack = bands
+            .slack(rgba, &fresh, reads)
+            .unwrap_or_else(|| vec![0.0; reads.cells.len()]);
         Checked {
-            resend: Some(Arc::new(pixels)),
+            resend: Some(Arc::new(fresh)),
             watch: watch(reads.cells, cells, &slack),
             direct_changed,
         }
@@ -296,34 +312,6 @@ impl Bands<'_> {
         Some(slack.finish())
     }
 
-    /// The exact state's encoding of `rgba` (with `table`, as `encode::png_pixels` makes it)
-    /// and, measured in the same pass, its slack as `slack` would give it.
-    fn fresh(
-        &self,
-        table: &ByteTable,
-        rgba: &[f32],
-        reads: &TileReads,
-    ) -> (Vec<u8>, Option<Vec<f32>>) {
-        let mut pixels = Vec::with_capacity(rgba.len());
-        let mut slack = Some(CellSlack::new(reads));
-        for (local, texel) in rgba.chunks_exact(4).enumerate() {
-            let served = [
-                table.byte(texel[0]),
-                table.byte(texel[1]),
-                table.byte(texel[2]),
-                alpha_byte(texel[3]),
-            ];
-            pixels.extend_from_slice(&served);
-            if let Some(cells) = slack.as_mut() {
-                match self.texel_slack(texel, &served, local) {
-                    Some(least) => cells.take(local, texel, least),
-                    None => slack = None,
-                }
-            }
-        }
-        (pixels, slack.map(CellSlack::finish))
-    }
-
     /// How far texel `local` of value `texel`, served as bytes `served`, is from the nearer
     /// edge of its band over its channels, less a float margin (≥ 0); None when it is out of
     /// its band, or nearer its edge than its margin.
@@ -403,6 +391,7 @@ impl<'a> CellSlack<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::encode::png_pixels;
 
     /// A tile of 4 texels each reading cell index `read[i]` of its cells (or nothing).
     fn texels(read: [Option<u16>; 4]) -> Vec<[u16; 4]> {
