@@ -5,7 +5,8 @@
 //! The byte a value maps to depends only on the value (for one exposure) and never decreases
 //! with it, so instead of two `powf` per channel the encoder looks the byte up: a table of the
 //! 255 thresholds where the byte steps up (found once per exposure by bisection on the f32
-//! bit patterns), searched in 8 comparisons. It gives the very bytes the formula gives.
+//! bit patterns), entered by the value's bit pattern (the byte at its bucket's start) and
+//! finished with one comparison. It gives the very bytes the formula gives.
 
 use std::cell::RefCell;
 
