@@ -486,7 +486,13 @@ fn time_flips(sessions: &[(String, Session)]) -> Vec<FlipSamples> {
                     .expect("change");
                 let ms = started.elapsed().as_secs_f64() * 1e3;
                 let bundle = session.png_bundle(since).expect("bundle");
-                let bytes = relight_server::bundle::encode(session.bake().atlas, &bundle).len();
+                let bytes = relight_server::bundle::encode(
+                    session.bake().atlas,
+                    &bundle,
+                    relight_server::bundle::TileFormat::Png,
+                    session.default_exposure(),
+                )
+                .len();
                 let summed = applied.bounce_method == Some(BounceMethod::Summed);
                 samples[session_index][flip_index].push((
                     ms,

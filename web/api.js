@@ -98,16 +98,18 @@ export async function getTile(tx, ty, held, epoch) {
 /**
  * GET /api/bundle?since=V: every tile whose PNG changed after version `since`, in one
  * response (docs/protocol.md), with `If-None-Match: "EPOCH-since"` when the page knows the
- * server's epoch. Answers `{version, whole, tiles: [{tx, ty, version, image}]}`, where
- * `whole` is the whole light map's image when the server sent it instead of tiles (else
- * null), and `requestedAt`, `respondedAt`, `fetchedAt` when it was asked for, answered and
- * its body had arrived (performance.now()); on 304,
- * `{version: since, whole: null, tiles: []}`.
+ * server's epoch. `format` 'rgba' asks for the tiles' raw pixels, which need no decode (each
+ * tile's `image` is then an ImageData), 'png' (the default) for PNG files (ImageBitmaps).
+ * Answers `{version, whole, tiles: [{tx, ty, version, image}]}`, where `whole` is the whole
+ * light map's image (an ImageBitmap) when the server sent it instead of tiles (else null),
+ * and `requestedAt`, `respondedAt`, `fetchedAt` when it was asked for, answered and its body
+ * had arrived (performance.now()); on 304, `{version: since, whole: null, tiles: []}`.
  */
-export async function getBundle(since, epoch) {
+export async function getBundle(since, epoch, format = 'png') {
   const headers = epoch ? { 'if-none-match': `"${epoch}-${since}"` } : {};
   const requestedAt = performance.now();
-  const response = await fetch(`/api/bundle?since=${since}`, { cache: 'no-store', headers });
+  const query = format === 'png' ? '' : `&format=${format}`;
+  const response = await fetch(`/api/bundle?since=${since}${query}`, { cache: 'no-store', headers });
   const respondedAt = performance.now();
   if (response.status === 304) return { version: since, whole: null, tiles: [], requestedAt, respondedAt, fetchedAt: respondedAt };
   if (!response.ok) throw await failure(response);
@@ -120,12 +122,14 @@ export async function getBundle(since, epoch) {
   const header = JSON.parse(new TextDecoder().decode(new Uint8Array(body, 8, headerLength)));
   const start = 8 + headerLength;
   const part = ({ offset, length }) => new Blob([new Uint8Array(body, start + offset, length)], { type: 'image/png' });
+  const size = header.tile_size;
+  const pixels = ({ offset, length }) => new ImageData(new Uint8ClampedArray(body, start + offset, length), size, size);
   const whole = header.whole ? await decode(part(header.whole)) : null;
   const tiles = await Promise.all(header.tiles.map(async (tile) => ({
     tx: tile.tx,
     ty: tile.ty,
     version: tile.png_version,
-    image: await decode(part(tile)),
+    image: header.format === 'rgba' ? pixels(tile) : await decode(part(tile)),
   })));
   return { version: header.version, whole, tiles, requestedAt, respondedAt, fetchedAt };
 }

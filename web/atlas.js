@@ -25,8 +25,13 @@ export class AtlasView {
     this.map.drawImage(image, 0, 0);
   }
 
-  /** Replaces the texels of one tile (texels with alpha 0 must not keep the old ones). */
+  /** Replaces the texels of one tile (texels with alpha 0 must not keep the old ones): an
+   * ImageData is put as it is, an image drawn on the cleared rectangle. */
   patch(x, y, image) {
+    if (image instanceof ImageData) {
+      this.map.putImageData(image, x, y);
+      return;
+    }
     const size = this.atlas.tile_size;
     this.map.clearRect(x, y, size, size);
     this.map.drawImage(image, x, y);

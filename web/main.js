@@ -105,10 +105,13 @@ async function main() {
     requestAnimationFrame(() => { page.lastFrameAt = performance.now(); });
   };
 
+  // Raw pixels by default: the page is usually beside the server, where a decode per tile
+  // costs more than the bytes; `?tiles=png` asks for PNG files (docs/protocol.md).
+  const tileFormat = new URLSearchParams(location.search).get('tiles') === 'png' ? 'png' : 'rgba';
   /** Brings the page to at least `version` with one bundle. */
   const catchUp = async (version) => {
     if (page.version >= version) return;
-    const bundle = await api.getBundle(page.version, epoch);
+    const bundle = await api.getBundle(page.version, epoch, tileFormat);
     timings.requested = bundle.requestedAt;
     timings.responded = bundle.respondedAt;
     timings.fetched = bundle.fetchedAt;
@@ -132,7 +135,7 @@ async function main() {
         atlasView.patch(tile.tx * size, tile.ty * size, tile.image);
         patched.push([tile.tx, tile.ty]);
       }
-      tile.image.close();
+      tile.image.close?.();
     }
     markPatched(bundle.version, patched);
   };

@@ -4,7 +4,7 @@
 // Two pages are opened side by side. A light is switched off by clicking its checkbox in the
 // first, and the test asserts that
 //   1. the requests the first page made after the click were the PATCH and one GET of the
-//      change bundle (GET /api/bundle?since=V, with If-None-Match), nothing else;
+//      change bundle (GET /api/bundle?since=V&format=rgba, with If-None-Match), nothing else;
 //   2. the atlas view's pixels (canvas readback) changed inside the tiles the PATCH answer
 //      listed as re-sent (`png_tiles`) only, and are now exactly the server's whole light
 //      map (fetched by a third, helper page);
@@ -16,7 +16,8 @@
 // Then every light and object is toggled off and on from the first page, alone, to measure
 // bytes sent per toggle (against the whole light map as PNG) and the time from click to tiles
 // on screen.
-// Screenshots go to tests/browser/artifacts/ (or RELIGHT_ARTIFACTS).
+// Screenshots go to tests/browser/artifacts/ (or RELIGHT_ARTIFACTS). RELIGHT_BROWSER_TILES=png
+// opens the pages with ?tiles=png, so their bundles bring PNG files instead of raw pixels.
 
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
@@ -26,6 +27,8 @@ import { base, artifacts, SETTLE_MS, POLL, launchBrowser, serverLightmap } from 
 
 let browser;
 let context;
+/** How the pages ask for a bundle's tiles: 'rgba' (the page's default) or 'png'. */
+const TILES = process.env.RELIGHT_BROWSER_TILES === 'png' ? 'png' : 'rgba';
 
 before(async () => {
   browser = await launchBrowser({ width: 1400, height: 760 });
@@ -44,7 +47,7 @@ async function openPreview(name) {
   page.on('console', (message) => {
     if (message.type() === 'error') page.errors.push(`${name} console: ${message.text()}`);
   });
-  await page.goto(`${base}/`);
+  await page.goto(`${base}/${TILES === 'rgba' ? '' : `?tiles=${TILES}`}`);
   await page.waitForFunction(() => window.__relight?.ready === true || window.__relight?.errors.length > 0, null, POLL);
   assert.deepEqual(await page.evaluate(() => window.__relight.errors), [], `${name} failed to load`);
   return page;
@@ -137,7 +140,9 @@ async function clickAndFollow(page, selector) {
 function assertChangeRequests(requests, patchPath, what) {
   const described = requests.map(describe).sort();
   assert.equal(described.length, 2, `${what}: ${described.join(', ')}`);
-  assert.equal(described[0], `GET /api/bundle?since=${new URL(requests.find((r) => r.method() === 'GET').url()).searchParams.get('since')}`, what);
+  // The page asks for raw pixels, which need no decode, unless it was opened with ?tiles=png.
+  const format = TILES === 'rgba' ? '&format=rgba' : '';
+  assert.equal(described[0], `GET /api/bundle?since=${new URL(requests.find((r) => r.method() === 'GET').url()).searchParams.get('since')}${format}`, what);
   assert.equal(described[1], `PATCH ${patchPath}`, what);
   const bundle = requests.find((r) => r.method() === 'GET');
   assert.match(bundle.headers()['if-none-match'] ?? '', /^"[0-9a-f]+-\d+"$/, `${what}: the bundle request names the version it holds`);

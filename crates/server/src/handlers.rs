@@ -277,26 +277,34 @@ pub async fn changes(
     )))
 }
 
-/// `GET /api/bundle?since=V`: the tiles whose served PNG changed after V, in one body
-/// (`server::bundle`). With `If-None-Match` naming V (`"EPOCH-V"`) and nothing changed
-/// since, 304.
+/// `GET /api/bundle?since=V[&format=png|rgba]`: the tiles whose served PNG changed after V,
+/// in one body (`server::bundle`). With `If-None-Match` naming V (`"EPOCH-V"`) and nothing
+/// changed since, 304.
 pub async fn bundle(
     State(app): State<Arc<AppState>>,
     mut params: QueryParams,
     headers: HeaderMap,
 ) -> Result<Response, ApiError> {
     let since = params.since()?;
+    let format = params.tile_format()?;
     params.finish()?;
     let worker = app.clone();
-    let bundle = tokio::task::spawn_blocking(move || worker.session.png_bundle(since))
-        .await
-        .map_err(|e| ApiError::internal(format!("the bundle task failed: {e}")))??;
-    let unchanged = bundle.tiles.is_empty() && bundle.whole.is_none();
+    // Raw pixels of a tile without kept ones are encoded again: off the async threads.
+    let (version, unchanged, body) = tokio::task::spawn_blocking(move || {
+        let session = &worker.session;
+        session.png_bundle(since).map(|bundle| {
+            let unchanged = bundle.tiles.is_empty() && bundle.whole.is_none();
+            let exposure = session.default_exposure();
+            let body = super::bundle::encode(session.bake().atlas, &bundle, format, exposure);
+            (bundle.version, unchanged, body)
+        })
+    })
+    .await
+    .map_err(|e| ApiError::internal(format!("the bundle task failed: {e}")))??;
     if unchanged && etag_matches(&app, &headers, since) {
-        return Ok(not_modified(&app, bundle.version, since));
+        return Ok(not_modified(&app, version, since));
     }
-    let body = super::bundle::encode(app.session.bake().atlas, &bundle);
-    let headers = version_headers(&app, bundle.version, bundle.version);
+    let headers = version_headers(&app, version, version);
     Ok((
         headers,
         [(

@@ -18,7 +18,7 @@
 //! | GET    | /api/tiles/{tx}/{ty}.png    | one tile (`?exposure=E`), ETag, 304             |
 //! | GET    | /api/tiles/{tx}/{ty}.exr    | one tile (`?half=true`), ETag, 304              |
 //! | GET    | /api/changes?since=V        | `{"version", "tiles", "complete_reload"}`       |
-//! | GET    | /api/bundle?since=V         | every tile PNG changed after V, one body, 304   |
+//! | GET    | /api/bundle?since=V         | changed tiles in one body, 304; `&format=rgba`  |
 //! | GET    | /api/events                 | server-sent events, one per change              |
 //! | GET    | /metrics                    | Prometheus text                                 |
 //! | GET    | /                           | the preview page (`web/index.html`, embedded)   |

@@ -3,11 +3,12 @@
 //! already current in this epoch, and bad queries refused.
 
 use relight_core::cache::Model;
+use relight_core::live::Session;
 use relight_server::api::SceneView;
 use reqwest::{Method, StatusCode};
 use serde_json::{json, Value};
 
-use crate::support::{first_modifiable, TestApp};
+use crate::support::{first_modifiable, gallery_bake_direct, TestApp};
 
 use super::{change, get, get_json, header, start};
 
@@ -165,6 +166,72 @@ async fn check_the_resent_tiles(
     }
 }
 
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_raw_pixel_bundle_holds_what_the_png_bundle_decodes_to() {
+    // Direct light only: hiding a small object re-sends a few tiles, not the whole atlas.
+    let session = Session::new(gallery_bake_direct(), Model::Exact, None).expect("session");
+    let server = TestApp::new(session);
+    let scene: SceneView = get_json(&server, "/api/scene").await;
+    // An object whose hiding re-sends under a quarter of the tiles: a bundle of tiles, not
+    // the whole atlas.
+    let mut objects: Vec<_> = scene.objects.iter().collect();
+    objects.sort_by_key(|o| o.tiles.len());
+    let mut since = None;
+    for object in objects {
+        let path = format!("/api/objects/{}", object.name);
+        let hidden = change(&server, Method::PATCH, &path, json!({"visible": false})).await;
+        if (1..scene.atlas.tiles_x * scene.atlas.tiles_y / 4)
+            .contains(&(hidden.png_tiles.len() as u32))
+        {
+            since = Some(hidden.version - 1);
+            break;
+        }
+        change(&server, Method::PATCH, &path, json!({"visible": true})).await;
+    }
+    let since = since.expect("an object whose hiding re-sends a few tiles");
+    let fetch = |format: &'static str| {
+        let server = &server;
+        async move {
+            let reply = get(
+                server,
+                &format!("/api/bundle?since={since}&format={format}"),
+            )
+            .await;
+            assert_eq!(reply.status(), StatusCode::OK, "format {format}");
+            reply.bytes().await.expect("body")
+        }
+    };
+    let (png_body, rgba_body) = (fetch("png").await, fetch("rgba").await);
+    let (png_head, pngs) = parse_bundle(&png_body);
+    let (rgba_head, pixels) = parse_bundle(&rgba_body);
+    assert_eq!(
+        (&png_head["format"], &rgba_head["format"]),
+        (&json!("png"), &json!("rgba"))
+    );
+    let (png_tiles, rgba_tiles) = (png_head["tiles"].as_array(), rgba_head["tiles"].as_array());
+    let (png_tiles, rgba_tiles) = (png_tiles.expect("tiles"), rgba_tiles.expect("tiles"));
+    assert!(
+        !png_tiles.is_empty() && png_head["whole"].is_null(),
+        "{png_head}"
+    );
+    assert_eq!(png_tiles.len(), rgba_tiles.len());
+    let size = scene.atlas.tile_size as usize;
+    let part = |bytes: &[u8], tile: &Value| -> Vec<u8> {
+        let offset = tile["offset"].as_u64().unwrap_or(0) as usize;
+        bytes[offset..][..tile["length"].as_u64().unwrap_or(0) as usize].to_vec()
+    };
+    for (png_tile, rgba_tile) in png_tiles.iter().zip(rgba_tiles) {
+        for key in ["tx", "ty", "png_version"] {
+            assert_eq!(png_tile[key], rgba_tile[key], "{key}");
+        }
+        let (width, height, decoded) =
+            relight_core::encode::decode_png(&part(pngs, png_tile)).expect("a tile PNG");
+        assert_eq!((width as usize, height as usize), (size, size));
+        assert_eq!(rgba_tile["length"], json!(size * size * 4));
+        assert_eq!(part(pixels, rgba_tile), decoded, "tile {png_tile}");
+    }
+}
+
 /// A missing, malformed, repeated or unknown query parameter: 400 with an `{"error"}` body.
 async fn bad_bundle_queries_are_refused(server: &TestApp) {
     for (query, status) in [
@@ -172,6 +239,8 @@ async fn bad_bundle_queries_are_refused(server: &TestApp) {
         ("?since=x", 400),
         ("?since=1&since=2", 400),
         ("?since=0&what=1", 400),
+        ("?since=0&format=jpeg", 400),
+        ("?since=0&format=png&format=rgba", 400),
     ] {
         let reply = get(server, &format!("/api/bundle{query}")).await;
         assert_eq!(reply.status().as_u16(), status, "/api/bundle{query}");

@@ -145,6 +145,18 @@ impl QueryParams {
         })
     }
 
+    /// `format=png|rgba`: how a bundle's tiles come (absent: PNG files).
+    pub fn tile_format(&mut self) -> Result<crate::bundle::TileFormat, ApiError> {
+        let Some(text) = self.take("format")? else {
+            return Ok(crate::bundle::TileFormat::Png);
+        };
+        crate::bundle::TileFormat::from_name(text.trim()).ok_or_else(|| {
+            ApiError::bad_request(format!(
+                "format {text:?} must be \"png\" (PNG files, the default) or \"rgba\" (raw 8-bit RGBA)"
+            ))
+        })
+    }
+
     /// `page=P`: one page of an atlas of `pages` (absent: every page, stacked top to
     /// bottom, which is the whole atlas when it has one page).
     pub fn page(&mut self, pages: u32) -> Result<Option<u32>, ApiError> {
