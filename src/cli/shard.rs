@@ -5,8 +5,9 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
+use rayon::prelude::*;
 
-use relight_core::bake::shard::{self, BounceShard, DirectShard, ShardSpec};
+use relight_core::bake::shard::{self, BounceShard, DirectShard, ShardLayout, ShardSpec};
 use relight_core::bake::Plan;
 use relight_core::scene::{load_scene, Scene, SceneOverrides};
 use relight_core::store::reuse::scene_record;
@@ -122,19 +123,14 @@ pub fn run_merge(dirs: &[PathBuf], output: &Path) -> Result<()> {
         .validate()
         .with_context(|| format!("{}: the recorded bake options", first.path.display()))?;
     let limits = ShardLimits::of(&scene);
-    let mut direct: Vec<DirectShard> = Vec::new();
-    let mut bounce: Vec<BounceShard> = Vec::new();
-    for path in &paths {
-        let file = ShardFile::open(path)?;
-        check_same_bake(&file, &first)?;
-        match file.header.stage {
-            Stage::Direct => direct.push(file.read_direct(&limits)?),
-            Stage::Bounce => bounce.push(file.read_bounce(&limits)?),
-        }
-    }
+    // The texel map is built while the shards are read.
+    let (plan, shards) = rayon::join(
+        || shard::MergePlan::new(&scene, &options),
+        || read_shards(&paths, &first, &limits),
+    );
+    let (direct, bounce) = shards?;
     let (direct_count, bounce_count) = (direct.len(), bounce.len());
-    let plan = Plan::new(&scene, &options);
-    let baked = shard::merge(&plan, direct, bounce).context("merging the shards")?;
+    let baked = plan.merge(direct, bounce).context("merging the shards")?;
     let manifest = store::save(&baked, record, output)
         .with_context(|| format!("writing the bake to {}", output.display()))?;
     println!(
@@ -148,6 +144,59 @@ pub fn run_merge(dirs: &[PathBuf], output: &Path) -> Result<()> {
         println!("  CPU time (all threads): {:.2} s", end - start);
     }
     Ok(())
+}
+
+/// The shard files at `paths`, read in parallel, each checked to be of `first`'s bake: the
+/// direct shards whole, the bounce shards without their cell layout but one's (the others'
+/// digests stand for theirs: `shard::merge` checks they are the same).
+fn read_shards(
+    paths: &[PathBuf],
+    first: &ShardFile,
+    limits: &ShardLimits,
+) -> Result<(Vec<DirectShard>, Vec<BounceShard>)> {
+    // The one bounce shard read whole: the first named so, or (below) the first read.
+    let named_bounce = paths.iter().position(|p| {
+        p.file_name()
+            .is_some_and(|n| n.to_string_lossy().starts_with(Stage::Bounce.name()))
+    });
+    let read = |path: &Path, whole: bool| -> Result<Shard> {
+        let file = if whole {
+            ShardFile::open(path)?
+        } else {
+            ShardFile::open_without_layout(path)?
+        };
+        check_same_bake(&file, first)?;
+        Ok(match file.header.stage {
+            Stage::Direct => Shard::Direct(file.read_direct(limits)?),
+            Stage::Bounce => Shard::Bounce(file.read_bounce(limits)?),
+        })
+    };
+    let shards: Vec<Result<Shard>> = paths
+        .par_iter()
+        .enumerate()
+        .map(|(at, path)| read(path, named_bounce == Some(at)))
+        .collect();
+    let (mut direct, mut bounce) = (Vec::new(), Vec::new());
+    for (path, shard) in paths.iter().zip(shards) {
+        match shard? {
+            Shard::Direct(shard) => direct.push(shard),
+            Shard::Bounce(shard) => bounce.push((path, shard)),
+        }
+    }
+    let whole = |s: &BounceShard| matches!(s.layout, ShardLayout::Whole { .. });
+    if !bounce.iter().any(|(_, s)| whole(s)) {
+        if let Some((path, shard)) = bounce.first_mut() {
+            if let Shard::Bounce(again) = read(path, true)? {
+                *shard = again;
+            }
+        }
+    }
+    Ok((direct, bounce.into_iter().map(|(_, s)| s).collect()))
+}
+
+enum Shard {
+    Direct(DirectShard),
+    Bounce(BounceShard),
 }
 
 /// Every direct shard's unshadowed light in `dir`, each checked to be of this bake.
@@ -166,7 +215,7 @@ fn read_light(
     let limits = ShardLimits::of(scene);
     let mut shards = Vec::new();
     for path in shard_file::shard_paths(&[dir.to_path_buf()])? {
-        let file = ShardFile::open(&path)?;
+        let file = ShardFile::open_light(&path)?;
         if file.header.stage != Stage::Direct {
             continue;
         }

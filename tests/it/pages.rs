@@ -135,7 +135,7 @@ fn a_sharded_bake_on_pages_merges_byte_for_byte() {
     let bounce: Vec<_> = (0..2)
         .map(|i| shard::trace_bounce(&plan, spec(i), &unshadowed, &|_| {}).expect("traced"))
         .collect();
-    let merged = shard::merge(&plan, direct, bounce).expect("merged");
+    let merged = shard::merge(&scene, &options, direct, bounce).expect("merged");
     assert!(merged == whole, "the merged bake on pages differs");
 }
 

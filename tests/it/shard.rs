@@ -74,7 +74,7 @@ fn assert_merge_is_the_bake(scene_file: &str, options: &BakeOptions, atlas: u32,
         }
     }
     assert_eq!(direct.len() as u32, shards);
-    let merged = shard::merge(&plan, direct, bounce).expect("merged");
+    let merged = shard::merge(&scene, options, direct, bounce).expect("merged");
     let merged_dir = dir.path().join("merged.bake");
     store::save(&merged, record, &merged_dir).expect("saved");
     assert_same_bake(
@@ -406,7 +406,7 @@ fn every_ray_of_a_bake_goes_through_the_tracer_interface() {
     );
     let cells: Vec<u32> = (0..layout.field.cell_count() as u32).collect();
     let cell_outputs = plan.trace_cells(&layout, &cells, 1, &|_| {});
-    let through_ours = plan.assemble(traced, Some((layout, cell_outputs)));
+    let through_ours = plan.assemble(traced, Some((layout.field, cell_outputs)));
     let whole = bake::bake(&scene, &options, &|_| {});
     assert!(
         through_ours == whole,

@@ -19,6 +19,7 @@
 //! carry their bounced light with them for any number of bounces.
 
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
 
 use rayon::prelude::*;
 
@@ -192,19 +193,21 @@ impl CellRays<'_> {
 pub fn assemble_indirect(
     scene: &Scene,
     texels: &TexelMap,
-    layout: CellLayout,
+    field: CellField,
     options: &BakeOptions,
     per_cell: Vec<CellOutput>,
 ) -> (Indirect, IndirectStats) {
-    let cell_count = layout.field.cell_count();
-    // Conditions numbered in cell order: the same bake gives the same ids.
-    let mut ids: HashMap<Condition, u32> = HashMap::new();
+    let cell_count = field.cell_count();
+    // Conditions numbered in cell order: the same bake gives the same ids. Most entries are
+    // unconditional or meet the condition the entry before met: both are found unhashed.
+    let mut ids: HashMap<Condition, u32, BuildHasherDefault<FoldHasher>> = HashMap::default();
+    let (mut unconditional, mut last) = (None, u32::MAX);
     let mut conditions = Vec::new();
     let mut entry_start = Vec::with_capacity(cell_count + 1);
     let mut entries = Vec::new();
     let mut stats = IndirectStats {
         cells: cell_count as u64,
-        back_cells: layout.field.back_of.len() as u64,
+        back_cells: field.back_of.len() as u64,
         ..IndirectStats::default()
     };
     entry_start.push(0);
@@ -216,16 +219,24 @@ pub fn assemble_indirect(
         stats.one_sided_backs += cell_stats.one_sided_backs;
         stats.lost.extend(cell_stats.lost);
         for (source, condition, count) in output.candidates {
-            // Looked up before it is cloned: most entries meet a condition met before.
-            let id = match ids.get(&condition) {
-                Some(&id) => id,
-                None => {
-                    let id = conditions.len() as u32;
-                    ids.insert(condition.clone(), id);
-                    conditions.push(condition);
-                    id
-                }
+            let id = match unconditional {
+                Some(id) if condition.is_unconditional() => id,
+                _ if conditions.get(last as usize) == Some(&condition) => last,
+                // Looked up before it is cloned: most entries meet a condition met before.
+                _ => match ids.get(&condition) {
+                    Some(&id) => id,
+                    None => {
+                        let id = conditions.len() as u32;
+                        if condition.is_unconditional() {
+                            unconditional = Some(id);
+                        }
+                        ids.insert(condition.clone(), id);
+                        conditions.push(condition);
+                        id
+                    }
+                },
             };
+            last = id;
             entries.push(GatherEntry {
                 source,
                 condition: id,
@@ -234,12 +245,12 @@ pub fn assemble_indirect(
         }
         entry_start.push(entries.len() as u32);
     }
-    let cell_albedo = super::cell_albedo::cell_albedo(scene, texels, &layout.field);
+    let cell_albedo = super::cell_albedo::cell_albedo(scene, texels, &field);
     (
         Indirect {
             bounces: options.bounces,
             samples_per_cell: options.indirect_samples,
-            field: layout.field,
+            field,
             cell_albedo,
             conditions,
             entry_start,
@@ -247,6 +258,39 @@ pub fn assemble_indirect(
         },
         stats,
     )
+}
+
+/// A multiply-rotate hasher (FxHash's) for the conditions' interning: far cheaper than
+/// SipHash on a few object ids, and only ever hashes the bake's own conditions.
+#[derive(Default)]
+struct FoldHasher(u64);
+
+impl FoldHasher {
+    fn add(&mut self, word: u64) {
+        self.0 = (self.0.rotate_left(5) ^ word).wrapping_mul(0x517c_c1b7_2722_0a95);
+    }
+}
+
+impl Hasher for FoldHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+
+    fn write(&mut self, bytes: &[u8]) {
+        for chunk in bytes.chunks(8) {
+            let mut word = [0u8; 8];
+            word[..chunk.len()].copy_from_slice(chunk);
+            self.add(u64::from_le_bytes(word));
+        }
+    }
+
+    fn write_u32(&mut self, value: u32) {
+        self.add(value as u64);
+    }
+
+    fn write_usize(&mut self, value: usize) {
+        self.add(value as u64);
+    }
 }
 
 /// One cell's candidate vertices over its M rays, merged: (source cell, condition, count),

@@ -46,7 +46,7 @@ pub use raster::TexelMap;
 pub use rebake::rebake;
 
 use crate::scene::{AtlasSpec, Scene, ToggleableObject};
-use cells::CellLayout;
+use cells::{CellField, CellLayout};
 use tracer::SceneTracer;
 
 /// A tile's data for one term: `tile_size² × 3` floats (RGB) at `offset` in `Bake::data`.
@@ -350,7 +350,7 @@ pub fn bake_timed(
         let all_cells: Vec<u32> = (0..layout.field.cell_count() as u32).collect();
         let units = scene.atlas.tile_count() as u64;
         let cells = plan.trace_cells(&layout, &all_cells, units, progress);
-        (layout, cells)
+        (layout.field, cells)
     });
     timings.bounced = split();
     let bake = plan.assemble(tiles, bounced);
@@ -400,17 +400,12 @@ impl<'a> Plan<'a> {
         texels: TexelMap,
         tracer: Box<dyn ray_tracer::Tracer>,
     ) -> Plan<'a> {
-        let emitter_object = scene
-            .lights
-            .iter()
-            .map(|l| emitter_of(scene, &l.kind))
-            .collect();
         Plan {
             scene,
             options,
             texels,
             tracer,
-            emitter_object,
+            emitter_object: emitter_objects(scene),
         }
     }
 
@@ -474,22 +469,44 @@ impl<'a> Plan<'a> {
         .trace(cells, progress_units, progress)
     }
 
-    /// The bake from every tile's output (tile order) and, with bounces, every cell's.
+    /// The bake from every tile's output (tile order) and, with bounces, the cells' layout
+    /// (`CellLayout::field`) and every cell's output (cell order).
     pub fn assemble(
         &self,
         tiles: Vec<TileOutput>,
-        bounced: Option<(CellLayout, Vec<CellOutput>)>,
+        bounced: Option<(CellField, Vec<CellOutput>)>,
     ) -> Bake {
-        let bounced = bounced.map(|(layout, cells)| {
-            indirect::assemble_indirect(self.scene, &self.texels, layout, self.options, cells)
-        });
-        assemble::assemble_bake(
+        assemble_parts(
             self.scene,
             self.options,
             &self.texels,
+            &self.emitter_object,
             tiles,
             bounced,
-            &self.emitter_object,
         )
     }
+}
+
+/// Per light of `scene`, the toggleable object that emits it (an emissive toggleable mesh).
+pub(crate) fn emitter_objects(scene: &Scene) -> Vec<Option<u32>> {
+    scene
+        .lights
+        .iter()
+        .map(|l| emitter_of(scene, &l.kind))
+        .collect()
+}
+
+/// `Plan::assemble` from the parts of a plan assembling needs: no tracer, so a merge of
+/// shards (`shard::merge`) builds no BVH.
+pub(crate) fn assemble_parts(
+    scene: &Scene,
+    options: &BakeOptions,
+    texels: &TexelMap,
+    emitter_object: &[Option<u32>],
+    tiles: Vec<TileOutput>,
+    bounced: Option<(CellField, Vec<CellOutput>)>,
+) -> Bake {
+    let bounced = bounced
+        .map(|(field, cells)| indirect::assemble_indirect(scene, texels, field, options, cells));
+    assemble::assemble_bake(scene, options, texels, tiles, bounced, emitter_object)
 }

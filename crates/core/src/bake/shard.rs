@@ -8,9 +8,11 @@
 //! the cells c with c mod N = I (stage `bounce`: it needs the whole atlas's unshadowed light
 //! to lay the cells out, which the direct shards carry). Striding by index spreads each
 //! shard's work over the whole atlas, so costly regions are shared evenly. The plan and the
-//! cell layout are rebuilt the same on every machine from the scene and the options; `merge`
-//! checks that the shards are one complete set of one scene and one set of options, then
-//! assembles them in tile and cell order, as `bake` does.
+//! cell layout are rebuilt the same on every machine from the scene and the options, and
+//! every bounce shard carries the layout it traced; `merge` checks that the shards are one
+//! complete set of one scene and one set of options and that every bounce shard traced the
+//! same layout, then assembles them in tile and cell order, as `bake` does, with the layout
+//! of one of them: it lays no cells out and builds no BVH.
 //!
 //! Running the shards is an existing engine's business (Slurm job arrays, a Kubernetes
 //! Indexed Job: `deploy/`); this module only cuts and joins.
@@ -20,9 +22,12 @@ use std::str::FromStr;
 
 use thiserror::Error;
 
+use super::cells::CellField;
 use super::direct_tiles::{self, TileOutput};
 use super::indirect::CellOutput;
-use super::{Bake, Plan};
+use super::{Bake, BakeOptions, Plan, TexelMap};
+use crate::scene::Scene;
+use crate::store::indirect_file::field_digest;
 
 /// Shard `index` of `count` (0 ≤ index < count), written `I/N`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -107,6 +112,19 @@ pub enum ShardError {
         /// What is wrong with what it holds.
         reason: String,
     },
+    /// A bounce shard traced another cell layout than the others (of other direct shards,
+    /// or of another build), or holds one that does not fit the bake.
+    #[error(
+        "bounce shard {shard} traced another cell layout than bounce shard {reference}: {reason}"
+    )]
+    Layout {
+        /// The shard at fault.
+        shard: ShardSpec,
+        /// The shard whose layout the merge takes.
+        reference: ShardSpec,
+        /// What differs.
+        reason: String,
+    },
 }
 
 /// A direct shard's output: its tiles' direct light, in tile order.
@@ -119,15 +137,49 @@ pub struct DirectShard {
 }
 
 /// A bounce shard's output: its cells' bounce rays, in cell order, of a layout of
-/// `cell_count` cells.
+/// `cell_count` cells, and that layout.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BounceShard {
     /// Which shard it is.
     pub spec: ShardSpec,
-    /// Cells in the whole layout it traced (`merge` checks it against the direct shards').
+    /// Cells in the whole layout it traced.
     pub cell_count: u32,
+    /// The cell layout it traced (the same for every bounce shard of one bake).
+    pub layout: ShardLayout,
     /// Its cells' bounce rays, in cell order.
     pub cells: Vec<CellOutput>,
+}
+
+/// The cell layout a bounce shard traced, as far as it was kept: `merge` needs one shard's
+/// layout whole and, of the others, only proof that theirs is the same.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ShardLayout {
+    /// The layout itself, and its digest if known (a shard file records it).
+    Whole {
+        /// The cells.
+        field: CellField,
+        /// `field_digest(field)`, if known.
+        digest: Option<u64>,
+    },
+    /// Only its digest (`store::indirect_file::field_digest`): read from a shard file
+    /// without the layout.
+    Digest(u64),
+}
+
+impl ShardLayout {
+    /// The layout and its digest, if whole, leaving its digest (or 0) in its place.
+    fn take_whole(&mut self) -> Option<(CellField, Option<u64>)> {
+        match self {
+            ShardLayout::Whole { digest, .. } => {
+                let left = ShardLayout::Digest(digest.unwrap_or_default());
+                match std::mem::replace(self, left) {
+                    ShardLayout::Whole { field, digest } => Some((field, digest)),
+                    ShardLayout::Digest(_) => None,
+                }
+            }
+            ShardLayout::Digest(_) => None,
+        }
+    }
 }
 
 /// Stage `direct` of shard `spec`: its tiles' direct light. `progress(1)` per tile.
@@ -143,7 +195,7 @@ pub fn trace_direct(plan: &Plan, spec: ShardSpec, progress: &(dyn Fn(u64) + Sync
 /// The atlas's unshadowed light from a complete set of direct shards' tiles
 /// (`direct_tiles::unshadowed_map`); the stage `bounce` lays its cells out by it.
 pub fn unshadowed_light(plan: &Plan, shards: &[DirectShard]) -> Result<Vec<f32>, ShardError> {
-    check_direct(plan, shards)?;
+    check_direct(plan.scene, shards)?;
     Ok(direct_tiles::unshadowed_map(
         plan.scene.atlas,
         shards.iter().flat_map(|s| &s.tiles),
@@ -168,10 +220,15 @@ pub fn trace_bounce(
     let layout = plan.layout(&lighting, unshadowed);
     let cell_count = layout.field.cell_count();
     let cells = spec.items(cell_count);
+    let cells = plan.trace_cells(&layout, &cells, bounce_units(plan, spec), progress);
     Ok(BounceShard {
         spec,
         cell_count: cell_count as u32,
-        cells: plan.trace_cells(&layout, &cells, bounce_units(plan, spec), progress),
+        layout: ShardLayout::Whole {
+            field: layout.field,
+            digest: None,
+        },
+        cells,
     })
 }
 
@@ -180,61 +237,159 @@ pub fn bounce_units(plan: &Plan, spec: ShardSpec) -> u64 {
     spec.items(plan.scene.atlas.tile_count()).len() as u64
 }
 
-/// The bake from one complete set of direct shards and, with bounces, one complete set of
-/// bounce shards (each set in any order; the two sets may have different counts).
+/// The bake of `scene` with `options` from one complete set of direct shards and, with
+/// bounces, one complete set of bounce shards: `MergePlan::new(scene, options).merge(…)`.
 pub fn merge(
-    plan: &Plan,
-    mut direct: Vec<DirectShard>,
-    mut bounce: Vec<BounceShard>,
+    scene: &Scene,
+    options: &BakeOptions,
+    direct: Vec<DirectShard>,
+    bounce: Vec<BounceShard>,
 ) -> Result<Bake, ShardError> {
-    direct.sort_by_key(|s| s.spec);
-    bounce.sort_by_key(|s| s.spec);
-    check_direct(plan, &direct)?;
-    let mut tiles: Vec<TileOutput> = direct.into_iter().flat_map(|s| s.tiles).collect();
-    tiles.sort_by_key(|t| t.tile);
-    if !plan.bounces() {
-        if !bounce.is_empty() {
-            return Err(ShardError::Incomplete(
-                "bounce shards were given for a bake without bounced light".into(),
+    MergePlan::new(scene, options).merge(direct, bounce)
+}
+
+/// What `merge` assembles shards with: of a bake's plan, the texel map and which object
+/// emits each light, but no tracer (no BVH) and no cell layout (the bounce shards carry it).
+pub struct MergePlan<'a> {
+    scene: &'a Scene,
+    options: &'a BakeOptions,
+    texels: TexelMap,
+    emitter_object: Vec<Option<u32>>,
+}
+
+impl<'a> MergePlan<'a> {
+    /// The merge plan of a bake of `scene` with `options` (builds the texel map).
+    pub fn new(scene: &'a Scene, options: &'a BakeOptions) -> MergePlan<'a> {
+        MergePlan {
+            scene,
+            options,
+            texels: TexelMap::build(scene, options),
+            emitter_object: super::emitter_objects(scene),
+        }
+    }
+
+    /// The bake from one complete set of direct shards and, with bounces, one complete set
+    /// of bounce shards (each set in any order; the two sets may have different counts), all
+    /// of which traced the same cell layout; assembled with the layout of the first bounce
+    /// shard that carries it whole.
+    pub fn merge(
+        &self,
+        mut direct: Vec<DirectShard>,
+        mut bounce: Vec<BounceShard>,
+    ) -> Result<Bake, ShardError> {
+        let (scene, options) = (self.scene, self.options);
+        direct.sort_by_key(|s| s.spec);
+        bounce.sort_by_key(|s| s.spec);
+        check_direct(scene, &direct)?;
+        let mut tiles: Vec<TileOutput> = direct.into_iter().flat_map(|s| s.tiles).collect();
+        tiles.sort_by_key(|t| t.tile);
+        let bounced = if options.bounces == 0 {
+            if !bounce.is_empty() {
+                return Err(ShardError::Incomplete(
+                    "bounce shards were given for a bake without bounced light".into(),
+                ));
+            }
+            None
+        } else {
+            check_set(bounce.iter().map(|s| s.spec), "bounce")?;
+            let field = one_layout(scene, options, &mut bounce)?;
+            for shard in &bounce {
+                holds_exactly_its_own(
+                    shard.spec,
+                    shard.cells.iter().map(|c| c.cell),
+                    field.cell_count(),
+                    "cells",
+                )?;
+            }
+            let mut cells: Vec<CellOutput> = bounce.into_iter().flat_map(|s| s.cells).collect();
+            cells.sort_by_key(|c| c.cell);
+            Some((field, cells))
+        };
+        Ok(super::assemble_parts(
+            scene,
+            options,
+            &self.texels,
+            &self.emitter_object,
+            tiles,
+            bounced,
+        ))
+    }
+}
+
+/// The cell layout every one of `shards` (sorted, non-empty) traced, taken from the first
+/// that carries it whole; `ShardError::Layout` naming the first shard whose layout (or its
+/// digest, or its cell count) differs, or if the layout does not fit the bake.
+fn one_layout(
+    scene: &Scene,
+    options: &BakeOptions,
+    shards: &mut [BounceShard],
+) -> Result<CellField, ShardError> {
+    let Some((reference, field, mut digest)) = shards.iter_mut().find_map(|s| {
+        s.layout
+            .take_whole()
+            .map(|(field, digest)| (s.spec, field, digest))
+    }) else {
+        return Err(ShardError::Incomplete(
+            "no bounce shard carries its cell layout whole".into(),
+        ));
+    };
+    let differs = |shard: ShardSpec, reason: String| ShardError::Layout {
+        shard,
+        reference,
+        reason,
+    };
+    if field.cell_size != options.indirect_cell
+        || field.texel_cell.len() != scene.atlas.texel_count()
+    {
+        return Err(differs(
+            reference,
+            format!(
+                "its cells of {} texels over {} texels do not fit the bake (cells of {}, {} texels)",
+                field.cell_size,
+                field.texel_cell.len(),
+                options.indirect_cell,
+                scene.atlas.texel_count()
+            ),
+        ));
+    }
+    for shard in shards.iter() {
+        if shard.cell_count as usize != field.cell_count() {
+            return Err(differs(
+                shard.spec,
+                format!(
+                    "it traced {} cells, the other {}",
+                    shard.cell_count,
+                    field.cell_count()
+                ),
             ));
         }
-        return Ok(plan.assemble(tiles, None));
-    }
-    let lighting = plan.lighting();
-    let layout = plan.layout(
-        &lighting,
-        &direct_tiles::unshadowed_map(plan.scene.atlas, &tiles),
-    );
-    let cell_count = layout.field.cell_count();
-    check_set(bounce.iter().map(|s| s.spec), "bounce")?;
-    for shard in &bounce {
-        if shard.cell_count as usize != cell_count {
-            return Err(ShardError::Mismatch {
-                shard: shard.spec,
-                reason: format!(
-                    "it traced a layout of {} cells, the direct shards give {cell_count}",
-                    shard.cell_count
-                ),
-            });
+        let same = match &shard.layout {
+            _ if shard.spec == reference => true,
+            ShardLayout::Whole {
+                digest: Some(theirs),
+                ..
+            } if digest.is_some() => Some(*theirs) == digest,
+            ShardLayout::Whole { field: theirs, .. } => *theirs == field,
+            ShardLayout::Digest(theirs) => {
+                *theirs == *digest.get_or_insert_with(|| field_digest(&field))
+            }
+        };
+        if !same {
+            return Err(differs(
+                shard.spec,
+                "its cells or stencils differ (the bounce shards were traced from different direct shards or by different builds)".into(),
+            ));
         }
-        holds_exactly_its_own(
-            shard.spec,
-            shard.cells.iter().map(|c| c.cell),
-            cell_count,
-            "cells",
-        )?;
     }
-    let mut cells: Vec<CellOutput> = bounce.into_iter().flat_map(|s| s.cells).collect();
-    cells.sort_by_key(|c| c.cell);
-    Ok(plan.assemble(tiles, Some((layout, cells))))
+    Ok(field)
 }
 
 /// That `shards` are one complete set (every index of one count, once) and that each holds
 /// exactly its own tiles of the plan's atlas.
-fn check_direct(plan: &Plan, shards: &[DirectShard]) -> Result<(), ShardError> {
+fn check_direct(scene: &Scene, shards: &[DirectShard]) -> Result<(), ShardError> {
     check_set(shards.iter().map(|s| s.spec), "direct")?;
-    let tile_count = plan.scene.atlas.tile_count();
-    let texels = (plan.scene.atlas.tile_size * plan.scene.atlas.tile_size) as usize;
+    let tile_count = scene.atlas.tile_count();
+    let texels = (scene.atlas.tile_size * scene.atlas.tile_size) as usize;
     for shard in shards {
         holds_exactly_its_own(
             shard.spec,
@@ -249,7 +404,7 @@ fn check_direct(plan: &Plan, shards: &[DirectShard]) -> Result<(), ShardError> {
                 || t.terms.windows(2).any(|w| w[0].0 >= w[1].0)
                 || t.terms
                     .iter()
-                    .any(|((light, _), _)| *light as usize >= plan.scene.lights.len())
+                    .any(|((light, _), _)| *light as usize >= scene.lights.len())
         }) {
             return Err(ShardError::Mismatch {
                 shard: shard.spec,

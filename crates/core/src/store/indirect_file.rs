@@ -7,6 +7,10 @@
 //! object ids (u32 each), C + 1 entry offsets (u32), and N entries (source, condition,
 //! count: 3 × u32). Decoding checks every count against the file's length and every index
 //! against what it indexes, so a decoded table can be gathered without bounds surprises.
+//!
+//! A bounce shard carries its cell layout (`encode_field`): cell size, cells C, back cells B
+//! and texels T (u32 each), per cell its mesh, per back cell its front cell, and per texel its
+//! cell and stencil, as above; `decode_field` checks it as `decode` does.
 
 use super::le_bytes::{put_condition, Reader};
 use crate::bake::cells::{CellField, Stencil, NO_CELL, STENCIL_ONE};
@@ -62,6 +66,82 @@ pub(crate) fn encode(indirect: &Indirect) -> Vec<u8> {
         put(entry.count, &mut out);
     }
     out
+}
+
+/// The cells `field` as the bytes of a bounce shard's `layout` section (module doc).
+pub(crate) fn encode_field(field: &CellField) -> Vec<u8> {
+    let mut out = Vec::with_capacity(16 + 4 * field.cell_mesh.len() + 28 * field.texel_cell.len());
+    let put = |value: u32, out: &mut Vec<u8>| out.extend_from_slice(&value.to_le_bytes());
+    for count in [
+        field.cell_size,
+        field.cell_mesh.len() as u32,
+        field.back_of.len() as u32,
+        field.texel_cell.len() as u32,
+    ] {
+        put(count, &mut out);
+    }
+    for &mesh in &field.cell_mesh {
+        put(mesh, &mut out);
+    }
+    for &front in &field.back_of {
+        put(front, &mut out);
+    }
+    for (cell, stencil) in field.texel_cell.iter().zip(&field.stencils) {
+        put(*cell, &mut out);
+        for c in stencil.cells {
+            put(c, &mut out);
+        }
+        for w in stencil.weights {
+            out.extend_from_slice(&w.to_le_bytes());
+        }
+    }
+    out
+}
+
+/// The digest of the cells `field`: xxh3-64 of `encode_field(field)`, what a bounce shard
+/// file records as its `layout` section's checksum.
+pub fn field_digest(field: &CellField) -> u64 {
+    xxhash_rust::xxh3::xxh3_64(&encode_field(field))
+}
+
+/// Reads a `layout` section (`encode_field`) back into the cells, checking every count
+/// against the length and every index against `limits` (its `objects` unused).
+pub(crate) fn decode_field(bytes: &[u8], limits: &Limits) -> Result<CellField, String> {
+    let mut r = Reader::new(bytes);
+    let cell_size = r.u32()?;
+    if cell_size == 0 {
+        return Err("a cell size of 0".into());
+    }
+    let cells = r.count(4, "cells")?;
+    let back_cells = r.count(4, "back cells")?;
+    if back_cells > cells {
+        return Err(format!("has {back_cells} back cells of {cells} cells"));
+    }
+    let texels = r.count(28, "texels")?;
+    if texels != limits.texels {
+        return Err(format!("has {texels} texels, the atlas {}", limits.texels));
+    }
+    let mut cell_mesh = Vec::with_capacity(cells);
+    for _ in 0..cells {
+        let mesh = r.u32()?;
+        if mesh >= limits.meshes {
+            return Err(format!("a cell names mesh {mesh} of {}", limits.meshes));
+        }
+        cell_mesh.push(mesh);
+    }
+    let front_count = cells - back_cells;
+    let back_of = read_back_cells(&mut r, &cell_mesh, front_count, back_cells)?;
+    let (texel_cell, stencils) = read_texels(&mut r, texels, front_count)?;
+    if r.left() != 0 {
+        return Err(format!("has {} bytes past its data", r.left()));
+    }
+    Ok(CellField {
+        cell_size,
+        cell_mesh,
+        texel_cell,
+        stencils,
+        back_of,
+    })
 }
 
 /// What the rest of the bake says the table must fit.

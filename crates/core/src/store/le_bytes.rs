@@ -101,9 +101,11 @@ impl<'a> Reader<'a> {
         let present = self.count(4, "present objects")?;
         let absent = self.count(4, "absent objects")?;
         let mut ids = |n: usize| -> Result<Vec<u32>, String> {
-            let list = (0..n)
-                .map(|_| self.u32())
-                .collect::<Result<Vec<u32>, String>>()?;
+            let list: Vec<u32> = self
+                .take(4 * n)?
+                .chunks_exact(4)
+                .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                .collect();
             if list.iter().any(|&m| m >= objects) || list.windows(2).any(|w| w[0] >= w[1]) {
                 return Err(format!(
                     "a condition's objects {list:?} are not sorted ids below {objects}"

@@ -13,6 +13,7 @@ mod le_bytes;
 pub mod manifest;
 pub mod replace;
 pub mod reuse;
+mod shard_cells;
 pub mod shard_file;
 mod validate;
 
@@ -54,6 +55,15 @@ pub enum StoreError {
         /// The bake directory.
         path: PathBuf,
         /// The manifest's `format_version` (0 if absent).
+        found: u32,
+    },
+    /// A shard file of another shard format version than `shard_file::SHARD_FORMAT_VERSION`
+    /// (written by another build): its shards must be traced again.
+    #[error("{path}: shard file format version {found} is not supported (this build reads version {}); trace the shards again with this build", shard_file::SHARD_FORMAT_VERSION)]
+    ShardVersion {
+        /// The shard file.
+        path: PathBuf,
+        /// Its header's `shard_version` (1 if absent).
         found: u32,
     },
     /// A file of the bake fails its checks: checksum, length, JSON, or consistency with the

@@ -10,20 +10,27 @@
 //!   then per term its light, its condition as |P|, |A| and ids, and `tile_size² × 3` f32).
 //! - bounce, section `cells`: the layout's cell count, then per cell its id, its rays' stats
 //!   (4 × u64), lost hits (count, then cell, texel, 3 × f32 albedo) and candidates (count,
-//!   then source, condition, count).
+//!   then source, condition, count); then section `layout`, last: the cell layout it traced
+//!   (`indirect_file::encode_field`), the same in every bounce shard of one bake, so its
+//!   checksum is the layout's digest (`indirect_file::field_digest`) and `merge` reads one
+//!   shard's layout and the others' digests alone (`ShardFile::open_without_layout`).
 //!
-//! Reading checks the magic, the header, every section's length and checksum, and every
-//! count and index against the scene it is read for, and names the file and the cause.
+//! Reading checks the magic, the header, the shard format version (`SHARD_FORMAT_VERSION`:
+//! files of another version are refused, to be traced again), every section's length and
+//! checksum, and every count and index against the scene it is read for, and names the file
+//! and the cause.
 
+use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use super::indirect_file::{decode_field, encode_field, Limits};
 use super::le_bytes::{put_condition, put_f32s, put_u32, put_u64, Reader};
 use super::manifest::{FileRecord, FORMAT_VERSION};
+use super::shard_cells;
 use super::{checksum, io_error, SceneRecord, StoreError};
-use crate::bake::indirect::{CellOutput, IndirectStats, LostHit};
-use crate::bake::shard::{BounceShard, DirectShard, ShardSpec};
+use crate::bake::shard::{BounceShard, DirectShard, ShardLayout, ShardSpec};
 use crate::bake::{BakeOptions, TileOutput};
 use crate::scene::AtlasSpec;
 
@@ -31,6 +38,15 @@ const MAGIC: &[u8] = b"relight-shard\n";
 const FORMAT_NAME: &str = "relight-shard";
 /// The largest header a shard file may have.
 const MAX_HEADER_BYTES: usize = 1 << 20;
+/// The shard file layout this build writes and reads: 2 since bounce shards carry their cell
+/// layout (files without the field are version 1).
+pub const SHARD_FORMAT_VERSION: u32 = 2;
+/// The bounce shard's section holding its cell layout, last in the file.
+const LAYOUT: &str = "layout";
+
+fn first_shard_version() -> u32 {
+    1
+}
 
 /// A shard's stage.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -71,6 +87,9 @@ pub struct ShardHeader {
     pub format: String,
     /// The bake format the shard is of (`manifest::FORMAT_VERSION`).
     pub format_version: u32,
+    /// The shard file's own layout (`SHARD_FORMAT_VERSION`; 1 if absent).
+    #[serde(default = "first_shard_version")]
+    pub shard_version: u32,
     /// Which stage traced it.
     pub stage: Stage,
     /// The shard's index I, below `count`.
@@ -118,6 +137,8 @@ pub struct ShardLimits {
     pub tile_texels: usize,
     /// Texels in the atlas: every lost hit's texel must be below it (or be no texel).
     pub atlas_texels: u32,
+    /// Meshes in the scene: every cell's mesh must be below it.
+    pub meshes: u32,
 }
 
 impl ShardLimits {
@@ -130,6 +151,7 @@ impl ShardLimits {
             tiles: atlas.tile_count() as u32,
             tile_texels: (atlas.tile_size * atlas.tile_size) as usize,
             atlas_texels: atlas.texel_count() as u32,
+            meshes: scene.meshes.len() as u32,
         }
     }
 }
@@ -178,34 +200,21 @@ pub fn write_bounce(
     options: &BakeOptions,
     atlas: AtlasSpec,
 ) -> Result<PathBuf, StoreError> {
-    let mut cells = Vec::new();
-    put_u32(&mut cells, shard.cell_count);
-    for cell in &shard.cells {
-        put_u32(&mut cells, cell.cell);
-        let stats = &cell.stats;
-        for count in [
-            stats.bounce_rays,
-            stats.candidates,
-            stats.escaped,
-            stats.one_sided_backs,
-        ] {
-            put_u64(&mut cells, count);
-        }
-        put_u32(&mut cells, stats.lost.len() as u32);
-        for lost in &stats.lost {
-            put_u32(&mut cells, lost.cell);
-            put_u32(&mut cells, lost.texel);
-            put_f32s(&mut cells, &lost.albedo);
-        }
-        put_u32(&mut cells, cell.candidates.len() as u32);
-        for (source, condition, count) in &cell.candidates {
-            put_u32(&mut cells, *source);
-            put_condition(&mut cells, condition);
-            put_u32(&mut cells, *count);
-        }
-    }
+    let ShardLayout::Whole { field, .. } = &shard.layout else {
+        return Err(StoreError::NotABake {
+            path: dir.to_path_buf(),
+            reason: format!("bounce shard {} has no cell layout to write", shard.spec),
+        });
+    };
     let header = header(Stage::Bounce, shard.spec, scene, options, atlas);
-    write(dir, header, vec![("cells", cells)])
+    write(
+        dir,
+        header,
+        vec![
+            ("cells", shard_cells::encode(shard)),
+            (LAYOUT, encode_field(field)),
+        ],
+    )
 }
 
 fn header(
@@ -218,6 +227,7 @@ fn header(
     ShardHeader {
         format: FORMAT_NAME.into(),
         format_version: FORMAT_VERSION,
+        shard_version: SHARD_FORMAT_VERSION,
         stage,
         index: spec.index(),
         count: spec.count(),
@@ -274,9 +284,10 @@ pub struct ShardFile {
     /// Its header, checked.
     pub header: ShardHeader,
     spec: ShardSpec,
+    /// The sections read, one after another.
     bytes: Vec<u8>,
-    /// Where the sections start.
-    payload: usize,
+    /// Per section of the header, where it is in `bytes`, if it was read.
+    ranges: Vec<Option<std::ops::Range<usize>>>,
 }
 
 /// Every shard file (`*.shard`) in the directories `dirs`, sorted by path.
@@ -295,66 +306,110 @@ pub fn shard_paths(dirs: &[PathBuf]) -> Result<Vec<PathBuf>, StoreError> {
 }
 
 impl ShardFile {
-    /// Reads the file at `path` and checks its magic, header and section lengths.
+    /// Reads the file at `path` whole and checks its magic, header and section lengths.
     pub fn open(path: &Path) -> Result<ShardFile, StoreError> {
-        let bytes = std::fs::read(path).map_err(io_error(path))?;
+        ShardFile::read(path, &|_| true)
+    }
+
+    /// `open`, but a bounce shard's cell layout is left unread: the section's recorded
+    /// checksum, the layout's digest, stands for it (`read_bounce` gives
+    /// `ShardLayout::Digest`). What a merge reads of every bounce shard but one.
+    pub fn open_without_layout(path: &Path) -> Result<ShardFile, StoreError> {
+        ShardFile::read(path, &|name| name != LAYOUT)
+    }
+
+    /// `open`, but of a direct shard only its unshadowed light (`read_light`, all the
+    /// bounce stage needs of it) is read.
+    pub fn open_light(path: &Path) -> Result<ShardFile, StoreError> {
+        ShardFile::read(path, &|name| name == "light")
+    }
+
+    /// `open`, reading only the sections `wanted` names (the others skipped over).
+    fn read(path: &Path, wanted: &dyn Fn(&str) -> bool) -> Result<ShardFile, StoreError> {
+        let mut file = std::fs::File::open(path).map_err(io_error(path))?;
+        let file_bytes = file.metadata().map_err(io_error(path))?.len();
         let not_a_shard = |reason: String| StoreError::NotABake {
             path: path.to_path_buf(),
             reason: format!("not a whole relight shard file: {reason}"),
         };
+        let mut bytes = Vec::new();
+        read_more(&mut file, &mut bytes, MAGIC.len() + 4, path)?;
         if !bytes.starts_with(MAGIC) {
             return Err(not_a_shard("it does not start with 'relight-shard'".into()));
         }
-        let mut reader = Reader::new(&bytes[MAGIC.len()..]);
-        let length = reader.u32().map_err(not_a_shard)? as usize;
+        let length = Reader::new(&bytes[MAGIC.len()..])
+            .u32()
+            .map_err(not_a_shard)? as usize;
         if length > MAX_HEADER_BYTES {
             return Err(not_a_shard(format!("a header of {length} bytes")));
         }
-        let json = reader.take(length).map_err(not_a_shard)?;
+        let payload = MAGIC.len() + 4 + length;
+        read_more(&mut file, &mut bytes, length, path)?;
+        let json = Reader::new(&bytes[MAGIC.len() + 4..])
+            .take(length)
+            .map_err(not_a_shard)?;
         let header: ShardHeader = serde_json::from_slice(json)
             .map_err(|e| not_a_shard(format!("its header does not read: {e}")))?;
-        if header.format != FORMAT_NAME {
-            return Err(not_a_shard(format!("its format is '{}'", header.format)));
-        }
-        if header.format_version != FORMAT_VERSION {
-            return Err(StoreError::Version {
-                path: path.to_path_buf(),
-                found: header.format_version,
-            });
-        }
+        check_versions(path, &header).map_err(|e| {
+            e.unwrap_or_else(|| not_a_shard(format!("its format is '{}'", header.format)))
+        })?;
         let spec = header.spec().map_err(not_a_shard)?;
-        let payload = MAGIC.len() + 4 + length;
         let expected: u64 = header.sections.iter().map(|s| s.bytes).sum();
-        let found = (bytes.len() - payload) as u64;
+        let found = file_bytes.saturating_sub(payload as u64);
         if expected != found {
             return Err(not_a_shard(format!(
                 "its sections should take {expected} bytes, the file holds {found} (truncated or appended to)"
             )));
         }
+        let mut sections = Vec::new();
+        let mut ranges = Vec::with_capacity(header.sections.len());
+        for record in &header.sections {
+            let length = record.bytes as usize;
+            if wanted(&record.name) {
+                let start = sections.len();
+                sections.reserve_exact(length);
+                read_more(&mut file, &mut sections, length, path)?;
+                if sections.len() != start + length {
+                    return Err(not_a_shard("it was cut short while it was read".into()));
+                }
+                ranges.push(Some(start..start + length));
+            } else {
+                use std::io::Seek;
+                file.seek(std::io::SeekFrom::Current(record.bytes as i64))
+                    .map_err(io_error(path))?;
+                ranges.push(None);
+            }
+        }
         Ok(ShardFile {
             path: path.to_path_buf(),
             header,
             spec,
-            bytes,
-            payload,
+            bytes: sections,
+            ranges,
         })
     }
 
     /// The bytes of section `name`, checksum checked.
     fn section(&self, name: &str) -> Result<&[u8], StoreError> {
-        let mut start = self.payload;
-        for record in &self.header.sections {
-            let end = start + record.bytes as usize;
-            if record.name == name {
-                let bytes = &self.bytes[start..end];
-                if checksum(bytes) != record.xxh3 {
-                    return Err(self.corrupt(format!("section '{name}' fails its checksum")));
-                }
-                return Ok(bytes);
-            }
-            start = end;
+        let Some(at) = self.header.sections.iter().position(|s| s.name == name) else {
+            return Err(self.corrupt(format!("it has no section '{name}'")));
+        };
+        let Some(bytes) = self.ranges[at].clone().and_then(|r| self.bytes.get(r)) else {
+            return Err(self.corrupt(format!("its section '{name}' was not read")));
+        };
+        if checksum(bytes) != self.header.sections[at].xxh3 {
+            return Err(self.corrupt(format!("section '{name}' fails its checksum")));
         }
-        Err(self.corrupt(format!("it has no section '{name}'")))
+        Ok(bytes)
+    }
+
+    /// Whether section `name` is there and was read.
+    fn has_read(&self, name: &str) -> bool {
+        self.header
+            .sections
+            .iter()
+            .position(|s| s.name == name)
+            .is_some_and(|at| self.ranges[at].is_some())
     }
 
     fn corrupt(&self, reason: String) -> StoreError {
@@ -447,66 +502,38 @@ impl ShardFile {
     /// A bounce shard whole.
     pub fn read_bounce(&self, limits: &ShardLimits) -> Result<BounceShard, StoreError> {
         self.expect_stage(Stage::Bounce)?;
-        let mut reader = Reader::new(self.section("cells")?);
-        let bad = |e: String| self.corrupt(e);
-        let cell_count = reader.u32().map_err(bad)?;
-        let mut cells = Vec::new();
-        while reader.left() > 0 {
-            let cell = reader.u32().map_err(bad)?;
-            if cell >= cell_count {
-                return Err(bad(format!("cell {cell} of {cell_count}")));
-            }
-            let mut stats = IndirectStats {
-                bounce_rays: reader.u64().map_err(bad)?,
-                candidates: reader.u64().map_err(bad)?,
-                escaped: reader.u64().map_err(bad)?,
-                one_sided_backs: reader.u64().map_err(bad)?,
-                ..IndirectStats::default()
-            };
-            let lost = reader.count(20, "lost hits").map_err(bad)?;
-            for _ in 0..lost {
-                let hit = LostHit {
-                    cell: reader.u32().map_err(bad)?,
-                    texel: reader.u32().map_err(bad)?,
-                    albedo: [
-                        reader.f32().map_err(bad)?,
-                        reader.f32().map_err(bad)?,
-                        reader.f32().map_err(bad)?,
-                    ],
-                };
-                if hit.cell >= cell_count
-                    || (hit.texel >= limits.atlas_texels
-                        && hit.texel != crate::bake::raster::NO_TEXEL)
-                {
-                    return Err(bad(format!(
-                        "a lost hit of cell {} at texel {}",
-                        hit.cell, hit.texel
-                    )));
-                }
-                stats.lost.push(hit);
-            }
-            let count = reader.count(16, "candidates").map_err(bad)?;
-            let mut candidates = Vec::with_capacity(count);
-            for _ in 0..count {
-                let source = reader.u32().map_err(bad)?;
-                if source >= cell_count {
-                    return Err(bad(format!(
-                        "a ray of cell {cell} reaches cell {source} of {cell_count}"
-                    )));
-                }
-                let condition = reader.condition(limits.objects).map_err(bad)?;
-                candidates.push((source, condition, reader.u32().map_err(bad)?));
-            }
-            cells.push(CellOutput {
-                cell,
-                candidates,
-                stats,
-            });
-        }
+        let (cell_count, cells) =
+            shard_cells::decode(self.section("cells")?, limits.objects, limits.atlas_texels)
+                .map_err(|e| self.corrupt(e))?;
         Ok(BounceShard {
             spec: self.spec(),
             cell_count,
+            layout: self.layout(limits)?,
             cells,
+        })
+    }
+
+    /// A bounce shard's cell layout: whole, or its digest alone if it was left unread
+    /// (`open_without_layout`).
+    fn layout(&self, limits: &ShardLimits) -> Result<ShardLayout, StoreError> {
+        let Some(record) = self.header.sections.iter().find(|s| s.name == LAYOUT) else {
+            return Err(self.corrupt(format!("it has no section '{LAYOUT}'")));
+        };
+        let digest = u64::from_str_radix(&record.xxh3, 16)
+            .map_err(|_| self.corrupt(format!("its layout's checksum '{}'", record.xxh3)))?;
+        if !self.has_read(LAYOUT) {
+            return Ok(ShardLayout::Digest(digest));
+        }
+        let limits = Limits {
+            texels: limits.atlas_texels as usize,
+            meshes: limits.meshes,
+            objects: limits.objects,
+        };
+        let field = decode_field(self.section(LAYOUT)?, &limits)
+            .map_err(|e| self.corrupt(format!("its cell layout {e}")))?;
+        Ok(ShardLayout::Whole {
+            field,
+            digest: Some(digest),
         })
     }
 
@@ -517,4 +544,38 @@ impl ShardFile {
         }
         Ok(tile)
     }
+}
+
+/// Appends up to `count` more bytes of `file` to `bytes` (fewer at its end).
+fn read_more(
+    file: &mut std::fs::File,
+    bytes: &mut Vec<u8>,
+    count: usize,
+    path: &Path,
+) -> Result<(), StoreError> {
+    file.take(count as u64)
+        .read_to_end(bytes)
+        .map(|_| ())
+        .map_err(io_error(path))
+}
+
+/// That `header` is a shard file's of the bake and shard formats this build reads: `Err(None)`
+/// for another format name (the caller says it is no shard file), else the version refused.
+fn check_versions(path: &Path, header: &ShardHeader) -> Result<(), Option<StoreError>> {
+    if header.format != FORMAT_NAME {
+        return Err(None);
+    }
+    if header.shard_version != SHARD_FORMAT_VERSION {
+        return Err(Some(StoreError::ShardVersion {
+            path: path.to_path_buf(),
+            found: header.shard_version,
+        }));
+    }
+    if header.format_version != FORMAT_VERSION {
+        return Err(Some(StoreError::Version {
+            path: path.to_path_buf(),
+            found: header.format_version,
+        }));
+    }
+    Ok(())
 }
