@@ -6,14 +6,15 @@
 #
 #   benches/shards/run.sh [SCENE [N [relight bake options…]]]   # default scenes/gallery.gltf 4
 #
-# Builds the release binary first. Figures in the README (*Sharded bakes*).
+# Builds the release binary first (into $CARGO_TARGET_DIR if set, else target/). Figures in
+# the README (*Sharded bakes*).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 scene="${1:-$root/scenes/gallery.gltf}"
 count="${2:-4}"
 shift $(($# < 2 ? $# : 2))
 cargo build --release --quiet --manifest-path "$root/Cargo.toml" --bin relight
-relight="$root/target/release/relight"
+relight="${CARGO_TARGET_DIR:-$root/target}/release/relight"
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
-use relight_core::bake::shard::{self, ShardSpec};
+use relight_core::bake::shard::{self, ShardLayout, ShardSpec};
 use relight_core::bake::{self, BakeOptions, Plan};
 use relight_core::scene::{load_scene, SceneOverrides};
 use relight_core::store::reuse::scene_record;
@@ -163,6 +163,7 @@ fn the_command_line_merges_a_sharded_bake_and_refuses_a_bad_set_by_name() {
     assert_the_one_machine_bake_is_the_merge(dir.path(), &output);
     refuse_a_doubled_missing_or_damaged_shard(dir.path(), &shards);
     refuse_other_bakes_junk_and_a_bad_spec(dir.path(), &shards);
+    refuse_another_layout_and_an_old_shard_format(dir.path(), &shards);
 }
 
 /// Cornell staged as two direct and three bounce shards on the command line (the bounce
@@ -324,6 +325,80 @@ fn refuse_other_bakes_junk_and_a_bad_spec(dir: &Path, shards: &Path) {
         stderr(&bad_spec).contains("index must be below the count"),
         "{}",
         stderr(&bad_spec)
+    );
+}
+
+/// A copy of the shard files in `shards` in a new directory `dir/name`.
+fn copy_shards(dir: &Path, shards: &Path, name: &str) -> PathBuf {
+    let copy = dir.join(name);
+    std::fs::create_dir_all(&copy).expect("a directory");
+    for entry in std::fs::read_dir(shards).expect("listed") {
+        let path = entry.expect("an entry").path();
+        std::fs::copy(&path, copy.join(path.file_name().expect("a name"))).expect("copied");
+    }
+    copy
+}
+
+/// A bounce shard whose cell layout differs from the others' (one texel moved to another
+/// cell, the file otherwise whole and checksummed), and a shard file of the old format
+/// (version 1, before bounce shards carried their layout): refused, by name.
+fn refuse_another_layout_and_an_old_shard_format(dir: &Path, shards: &Path) {
+    let other_layout = copy_shards(dir, shards, "other_layout");
+    let path = other_layout.join("bounce-1-of-3.shard");
+    let file = ShardFile::open(&path).expect("opens");
+    let header = file.header.clone();
+    let overrides: SceneOverrides =
+        serde_json::from_value(header.scene.overrides.clone()).expect("overrides");
+    let scene = load_scene(Path::new(&header.scene.path), &overrides).expect("loads");
+    let mut traced = file.read_bounce(&ShardLimits::of(&scene)).expect("reads");
+    let ShardLayout::Whole { field, digest } = &mut traced.layout else {
+        panic!("opened whole, the layout is not");
+    };
+    let front = (field.cell_count() - field.back_of.len()) as u32;
+    let texel = field
+        .texel_cell
+        .iter()
+        .position(|&c| c < front)
+        .expect("a covered texel");
+    field.texel_cell[texel] = (field.texel_cell[texel] + 1) % front;
+    *digest = None;
+    std::fs::remove_file(&path).expect("removed");
+    shard_file::write_bounce(
+        &other_layout,
+        &traced,
+        &header.scene,
+        &header.options,
+        header.atlas,
+    )
+    .expect("written");
+    assert_merge_refused(
+        dir,
+        &[&other_layout],
+        "bounce shard 1/3 traced another cell layout than bounce shard 0/3",
+    );
+
+    // The old format: the header without `shard_version`.
+    let old_format = copy_shards(dir, shards, "old_format");
+    let path = old_format.join("direct-1-of-2.shard");
+    let bytes = std::fs::read(&path).expect("read");
+    let magic = b"relight-shard\n".len();
+    let length = u32::from_le_bytes(bytes[magic..magic + 4].try_into().expect("4 bytes")) as usize;
+    let mut json: serde_json::Value =
+        serde_json::from_slice(&bytes[magic + 4..magic + 4 + length]).expect("a header");
+    json.as_object_mut()
+        .expect("an object")
+        .remove("shard_version")
+        .expect("a shard version");
+    let json = serde_json::to_vec(&json).expect("written");
+    let mut old = bytes[..magic].to_vec();
+    old.extend_from_slice(&(json.len() as u32).to_le_bytes());
+    old.extend_from_slice(&json);
+    old.extend_from_slice(&bytes[magic + 4 + length..]);
+    std::fs::write(&path, old).expect("written");
+    assert_merge_refused(
+        dir,
+        &[&old_format],
+        "shard file format version 1 is not supported",
     );
 }
 

@@ -384,3 +384,62 @@ fn read_entries(r: &mut Reader, header: &Header) -> Result<Vec<GatherEntry>, Str
     }
     Ok(entries)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn field() -> CellField {
+        let stencil = |a: u32, b: u32| Stencil {
+            cells: [a, b, NO_CELL, NO_CELL],
+            weights: [STENCIL_ONE - 1000, 1000, 0, 0],
+        };
+        CellField {
+            cell_size: 4,
+            cell_mesh: vec![0, 1, 1],
+            texel_cell: vec![0, 1, NO_CELL, 1],
+            stencils: vec![stencil(0, 1), stencil(1, 0), Stencil::EMPTY, stencil(1, 1)],
+            back_of: vec![1],
+        }
+    }
+
+    fn limits() -> Limits {
+        Limits {
+            texels: 4,
+            meshes: 2,
+            objects: 0,
+        }
+    }
+
+    #[test]
+    fn a_cell_layout_reads_back_as_written_and_its_digest_is_its_bytes() {
+        let field = field();
+        let bytes = encode_field(&field);
+        assert_eq!(decode_field(&bytes, &limits()).expect("decodes"), field);
+        assert_eq!(field_digest(&field), xxhash_rust::xxh3::xxh3_64(&bytes));
+        let mut moved = field.clone();
+        moved.texel_cell[0] = 1;
+        assert_ne!(field_digest(&moved), field_digest(&field));
+    }
+
+    #[test]
+    fn a_cell_layout_that_does_not_fit_is_refused() {
+        let bytes = encode_field(&field());
+        let short = decode_field(&bytes[..bytes.len() - 1], &limits());
+        assert!(short.is_err());
+        let other_atlas = Limits {
+            texels: 5,
+            ..limits()
+        };
+        assert!(decode_field(&bytes, &other_atlas).is_err_and(|e| e.contains("texels")));
+        let fewer_meshes = Limits {
+            meshes: 1,
+            ..limits()
+        };
+        assert!(decode_field(&bytes, &fewer_meshes).is_err_and(|e| e.contains("mesh")));
+        // A texel reading the back cell (cell 2) is refused: texels read front cells only.
+        let mut back = field();
+        back.texel_cell[1] = 2;
+        assert!(decode_field(&encode_field(&back), &limits()).is_err());
+    }
+}
