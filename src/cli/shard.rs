@@ -100,7 +100,7 @@ pub fn run_merge(dirs: &[PathBuf], output: &Path) -> Result<()> {
                 .join(", ")
         );
     };
-    let first = ShardFile::open(first)?;
+    let first = ShardFile::open_header(first)?;
     let record = first.header.scene.clone();
     let overrides: SceneOverrides = serde_json::from_value(record.overrides.clone())
         .with_context(|| format!("{}: the recorded scene overrides", first.path.display()))?;

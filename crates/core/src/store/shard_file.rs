@@ -324,6 +324,11 @@ impl ShardFile {
         ShardFile::read(path, &|name| name == "light")
     }
 
+    /// `open`, reading no section: the header alone, checked.
+    pub fn open_header(path: &Path) -> Result<ShardFile, StoreError> {
+        ShardFile::read(path, &|_| false)
+    }
+
     /// `open`, reading only the sections `wanted` names (the others skipped over).
     fn read(path: &Path, wanted: &dyn Fn(&str) -> bool) -> Result<ShardFile, StoreError> {
         let mut file = std::fs::File::open(path).map_err(io_error(path))?;
