@@ -13,6 +13,7 @@ mod le_bytes;
 pub mod manifest;
 pub mod replace;
 pub mod reuse;
+mod sections;
 mod shard_cells;
 pub mod shard_file;
 mod validate;

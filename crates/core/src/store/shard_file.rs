@@ -12,15 +12,15 @@
 //!   (4 × u64), lost hits (count, then cell, texel, 3 × f32 albedo) and candidates (count,
 //!   then source, condition, count); then section `layout`, last: the cell layout it traced
 //!   (`indirect_file::encode_field`), the same in every bounce shard of one bake, so its
-//!   checksum is the layout's digest (`indirect_file::field_digest`) and `merge` reads one
-//!   shard's layout and the others' digests alone (`ShardFile::open_without_layout`).
+//!   checksum is the layout's digest (`indirect_file::field_digest`) and `merge` decodes one
+//!   shard's layout and of the others only checks the bytes against their digests, which
+//!   must be the same (`ShardFile::open_without_layout`).
 //!
 //! Reading checks the magic, the header, the shard format version (`SHARD_FORMAT_VERSION`:
 //! files of another version are refused, to be traced again), every section's length and
 //! checksum, and every count and index against the scene it is read for, and names the file
 //! and the cause.
 
-use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -28,6 +28,7 @@ use serde::{Deserialize, Serialize};
 use super::indirect_file::{decode_field, encode_field, Limits};
 use super::le_bytes::{put_condition, put_f32s, put_u32, put_u64, Reader};
 use super::manifest::{FileRecord, FORMAT_VERSION};
+use super::sections::{read_more, read_sections, Want};
 use super::shard_cells;
 use super::{checksum, io_error, SceneRecord, StoreError};
 use crate::bake::shard::{BounceShard, DirectShard, ShardLayout, ShardSpec};
@@ -308,29 +309,41 @@ pub fn shard_paths(dirs: &[PathBuf]) -> Result<Vec<PathBuf>, StoreError> {
 impl ShardFile {
     /// Reads the file at `path` whole and checks its magic, header and section lengths.
     pub fn open(path: &Path) -> Result<ShardFile, StoreError> {
-        ShardFile::read(path, &|_| true)
+        ShardFile::read(path, &|_| Want::Keep)
     }
 
-    /// `open`, but a bounce shard's cell layout is left unread: the section's recorded
-    /// checksum, the layout's digest, stands for it (`read_bounce` gives
+    /// `open`, but a bounce shard's cell layout is only checked against its checksum, not
+    /// kept: that checksum, the layout's digest, stands for it (`read_bounce` gives
     /// `ShardLayout::Digest`). What a merge reads of every bounce shard but one.
     pub fn open_without_layout(path: &Path) -> Result<ShardFile, StoreError> {
-        ShardFile::read(path, &|name| name != LAYOUT)
+        ShardFile::read(path, &|name| {
+            if name == LAYOUT {
+                Want::Check
+            } else {
+                Want::Keep
+            }
+        })
     }
 
     /// `open`, but of a direct shard only its unshadowed light (`read_light`, all the
     /// bounce stage needs of it) is read.
     pub fn open_light(path: &Path) -> Result<ShardFile, StoreError> {
-        ShardFile::read(path, &|name| name == "light")
+        ShardFile::read(path, &|name| {
+            if name == "light" {
+                Want::Keep
+            } else {
+                Want::Skip
+            }
+        })
     }
 
     /// `open`, reading no section: the header alone, checked.
     pub fn open_header(path: &Path) -> Result<ShardFile, StoreError> {
-        ShardFile::read(path, &|_| false)
+        ShardFile::read(path, &|_| Want::Skip)
     }
 
-    /// `open`, reading only the sections `wanted` names (the others skipped over).
-    fn read(path: &Path, wanted: &dyn Fn(&str) -> bool) -> Result<ShardFile, StoreError> {
+    /// `open`, keeping, checking or skipping over each section as `wanted` says.
+    fn read(path: &Path, wanted: &dyn Fn(&str) -> Want) -> Result<ShardFile, StoreError> {
         let mut file = std::fs::File::open(path).map_err(io_error(path))?;
         let file_bytes = file.metadata().map_err(io_error(path))?.len();
         let not_a_shard = |reason: String| StoreError::NotABake {
@@ -366,25 +379,7 @@ impl ShardFile {
                 "its sections should take {expected} bytes, the file holds {found} (truncated or appended to)"
             )));
         }
-        let mut sections = Vec::new();
-        let mut ranges = Vec::with_capacity(header.sections.len());
-        for record in &header.sections {
-            let length = record.bytes as usize;
-            if wanted(&record.name) {
-                let start = sections.len();
-                sections.reserve_exact(length);
-                read_more(&mut file, &mut sections, length, path)?;
-                if sections.len() != start + length {
-                    return Err(not_a_shard("it was cut short while it was read".into()));
-                }
-                ranges.push(Some(start..start + length));
-            } else {
-                use std::io::Seek;
-                file.seek(std::io::SeekFrom::Current(record.bytes as i64))
-                    .map_err(io_error(path))?;
-                ranges.push(None);
-            }
-        }
+        let (sections, ranges) = read_sections(&mut file, &header.sections, wanted, path)?;
         Ok(ShardFile {
             path: path.to_path_buf(),
             header,
@@ -549,19 +544,6 @@ impl ShardFile {
         }
         Ok(tile)
     }
-}
-
-/// Appends up to `count` more bytes of `file` to `bytes` (fewer at its end).
-fn read_more(
-    file: &mut std::fs::File,
-    bytes: &mut Vec<u8>,
-    count: usize,
-    path: &Path,
-) -> Result<(), StoreError> {
-    file.take(count as u64)
-        .read_to_end(bytes)
-        .map(|_| ())
-        .map_err(io_error(path))
 }
 
 /// That `header` is a shard file's of the bake and shard formats this build reads: `Err(None)`
