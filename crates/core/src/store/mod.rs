@@ -123,35 +123,39 @@ pub fn save(bake: &Bake, scene: SceneRecord, path: &Path) -> Result<Manifest, St
 fn write_into(bake: &Bake, scene: SceneRecord, dir: &Path) -> Result<Manifest, StoreError> {
     std::fs::create_dir_all(dir).map_err(io_error(dir))?;
     let mut files = Vec::new();
-    // terms.bin: every term's blocks in order, then the base map's, as the manifest lists them.
-    let mut terms_bytes = Vec::with_capacity(bake.data.len() * 4);
-    let blocks = bake
-        .terms
-        .iter()
-        .flat_map(|t| t.blocks.iter())
-        .chain(bake.base.iter());
-    for block in blocks {
-        for value in bake.block(block) {
-            terms_bytes.extend_from_slice(&value.to_le_bytes());
-        }
-    }
-    let texel_bytes: Vec<u8> = bake
-        .texel_mesh
-        .iter()
-        .flat_map(|m| m.to_le_bytes())
-        .collect();
-    let indirect_bytes = bake.indirect.as_ref().map(indirect_file::encode);
+    // The files are encoded and checksummed in parallel, then written one by one.
+    let (terms_bytes, (texel_bytes, indirect_bytes)) = rayon::join(
+        || terms_bytes(bake),
+        || {
+            let texel_bytes: Vec<u8> = bake
+                .texel_mesh
+                .iter()
+                .flat_map(|m| m.to_le_bytes())
+                .collect();
+            (
+                texel_bytes,
+                bake.indirect.as_ref().map(indirect_file::encode),
+            )
+        },
+    );
     let mut data_files = vec![(TERMS_FILE, &terms_bytes), (TEXELS_FILE, &texel_bytes)];
     if let Some(bytes) = &indirect_bytes {
         data_files.push((indirect_file::INDIRECT_FILE, bytes));
     }
-    for (name, bytes) in data_files {
+    let sums: Vec<String> = {
+        use rayon::prelude::*;
+        data_files
+            .par_iter()
+            .map(|(_, bytes)| checksum(bytes))
+            .collect()
+    };
+    for ((name, bytes), xxh3) in data_files.into_iter().zip(sums) {
         write_synced(&dir.join(name), bytes)?;
         replace::kill_point("staged");
         files.push(FileRecord {
             name: name.into(),
             bytes: bytes.len() as u64,
-            xxh3: checksum(bytes),
+            xxh3,
         });
     }
     let manifest = Manifest {
@@ -186,6 +190,22 @@ fn write_into(bake: &Bake, scene: SceneRecord, dir: &Path) -> Result<Manifest, S
         format!("{}\n", checksum(&text)).as_bytes(),
     )?;
     Ok(manifest)
+}
+
+/// `terms.bin`: every term's blocks in order, then the base map's, as the manifest lists them.
+fn terms_bytes(bake: &Bake) -> Vec<u8> {
+    let mut bytes = Vec::with_capacity(bake.data.len() * 4);
+    let blocks = bake
+        .terms
+        .iter()
+        .flat_map(|t| t.blocks.iter())
+        .chain(bake.base.iter());
+    for block in blocks {
+        for value in bake.block(block) {
+            bytes.extend_from_slice(&value.to_le_bytes());
+        }
+    }
+    bytes
 }
 
 fn write_synced(path: &Path, bytes: &[u8]) -> Result<(), StoreError> {
