@@ -7,6 +7,10 @@
 //! object ids (u32 each), C + 1 entry offsets (u32), and N entries (source, condition,
 //! count: 3 × u32). Decoding checks every count against the file's length and every index
 //! against what it indexes, so a decoded table can be gathered without bounds surprises.
+//!
+//! A bounce shard carries its cell layout (`encode_field`): cell size, cells C, back cells B
+//! and texels T (u32 each), per cell its mesh, per back cell its front cell, and per texel its
+//! cell and stencil, as above; `decode_field` checks it as `decode` does.
 
 use super::le_bytes::{put_condition, Reader};
 use crate::bake::cells::{CellField, Stencil, NO_CELL, STENCIL_ONE};
@@ -62,6 +66,82 @@ pub(crate) fn encode(indirect: &Indirect) -> Vec<u8> {
         put(entry.count, &mut out);
     }
     out
+}
+
+/// The cells `field` as the bytes of a bounce shard's `layout` section (module doc).
+pub(crate) fn encode_field(field: &CellField) -> Vec<u8> {
+    let mut out = Vec::with_capacity(16 + 4 * field.cell_mesh.len() + 28 * field.texel_cell.len());
+    let put = |value: u32, out: &mut Vec<u8>| out.extend_from_slice(&value.to_le_bytes());
+    for count in [
+        field.cell_size,
+        field.cell_mesh.len() as u32,
+        field.back_of.len() as u32,
+        field.texel_cell.len() as u32,
+    ] {
+        put(count, &mut out);
+    }
+    for &mesh in &field.cell_mesh {
+        put(mesh, &mut out);
+    }
+    for &front in &field.back_of {
+        put(front, &mut out);
+    }
+    for (cell, stencil) in field.texel_cell.iter().zip(&field.stencils) {
+        put(*cell, &mut out);
+        for c in stencil.cells {
+            put(c, &mut out);
+        }
+        for w in stencil.weights {
+            out.extend_from_slice(&w.to_le_bytes());
+        }
+    }
+    out
+}
+
+/// The digest of the cells `field`: xxh3-64 of `encode_field(field)`, what a bounce shard
+/// file records as its `layout` section's checksum.
+pub fn field_digest(field: &CellField) -> u64 {
+    xxhash_rust::xxh3::xxh3_64(&encode_field(field))
+}
+
+/// Reads a `layout` section (`encode_field`) back into the cells, checking every count
+/// against the length and every index against `limits` (its `objects` unused).
+pub(crate) fn decode_field(bytes: &[u8], limits: &Limits) -> Result<CellField, String> {
+    let mut r = Reader::new(bytes);
+    let cell_size = r.u32()?;
+    if cell_size == 0 {
+        return Err("a cell size of 0".into());
+    }
+    let cells = r.count(4, "cells")?;
+    let back_cells = r.count(4, "back cells")?;
+    if back_cells > cells {
+        return Err(format!("has {back_cells} back cells of {cells} cells"));
+    }
+    let texels = r.count(28, "texels")?;
+    if texels != limits.texels {
+        return Err(format!("has {texels} texels, the atlas {}", limits.texels));
+    }
+    let mut cell_mesh = Vec::with_capacity(cells);
+    for _ in 0..cells {
+        let mesh = r.u32()?;
+        if mesh >= limits.meshes {
+            return Err(format!("a cell names mesh {mesh} of {}", limits.meshes));
+        }
+        cell_mesh.push(mesh);
+    }
+    let front_count = cells - back_cells;
+    let back_of = read_back_cells(&mut r, &cell_mesh, front_count, back_cells)?;
+    let (texel_cell, stencils) = read_texels(&mut r, texels, front_count)?;
+    if r.left() != 0 {
+        return Err(format!("has {} bytes past its data", r.left()));
+    }
+    Ok(CellField {
+        cell_size,
+        cell_mesh,
+        texel_cell,
+        stencils,
+        back_of,
+    })
 }
 
 /// What the rest of the bake says the table must fit.
@@ -303,4 +383,63 @@ fn read_entries(r: &mut Reader, header: &Header) -> Result<Vec<GatherEntry>, Str
         });
     }
     Ok(entries)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn field() -> CellField {
+        let stencil = |a: u32, b: u32| Stencil {
+            cells: [a, b, NO_CELL, NO_CELL],
+            weights: [STENCIL_ONE - 1000, 1000, 0, 0],
+        };
+        CellField {
+            cell_size: 4,
+            cell_mesh: vec![0, 1, 1],
+            texel_cell: vec![0, 1, NO_CELL, 1],
+            stencils: vec![stencil(0, 1), stencil(1, 0), Stencil::EMPTY, stencil(1, 1)],
+            back_of: vec![1],
+        }
+    }
+
+    fn limits() -> Limits {
+        Limits {
+            texels: 4,
+            meshes: 2,
+            objects: 0,
+        }
+    }
+
+    #[test]
+    fn a_cell_layout_reads_back_as_written_and_its_digest_is_its_bytes() {
+        let field = field();
+        let bytes = encode_field(&field);
+        assert_eq!(decode_field(&bytes, &limits()).expect("decodes"), field);
+        assert_eq!(field_digest(&field), xxhash_rust::xxh3::xxh3_64(&bytes));
+        let mut moved = field.clone();
+        moved.texel_cell[0] = 1;
+        assert_ne!(field_digest(&moved), field_digest(&field));
+    }
+
+    #[test]
+    fn a_cell_layout_that_does_not_fit_is_refused() {
+        let bytes = encode_field(&field());
+        let short = decode_field(&bytes[..bytes.len() - 1], &limits());
+        assert!(short.is_err());
+        let other_atlas = Limits {
+            texels: 5,
+            ..limits()
+        };
+        assert!(decode_field(&bytes, &other_atlas).is_err_and(|e| e.contains("texels")));
+        let fewer_meshes = Limits {
+            meshes: 1,
+            ..limits()
+        };
+        assert!(decode_field(&bytes, &fewer_meshes).is_err_and(|e| e.contains("mesh")));
+        // A texel reading the back cell (cell 2) is refused: texels read front cells only.
+        let mut back = field();
+        back.texel_cell[1] = 2;
+        assert!(decode_field(&encode_field(&back), &limits()).is_err());
+    }
 }
