@@ -188,19 +188,28 @@ fn preview_page_in_headless_chromium() {
     tests.sort();
     assert!(!tests.is_empty(), "no *.test.mjs in tests/browser");
     println!("browser tests against {url} ({atlas_size}² atlas, {tile_size}² tiles)");
-    // One file at a time: they share the server and its state.
-    let status = Command::new("node")
-        .arg("--test")
-        .arg("--test-concurrency=1")
-        .args(&tests)
-        .current_dir(repo_path("."))
-        .env("RELIGHT_BASE_URL", &url)
-        .env("RELIGHT_CHROMIUM", chromium())
-        .status()
-        .expect("run node --test");
-    assert!(
-        status.success(),
-        "the browser tests failed ({status}); the server's log:\n{}",
-        server.log()
-    );
+    // One file at a time: they share the server and its state. Then the preview once more
+    // with its pages asking for PNG tiles (`?tiles=png`) instead of raw pixels.
+    let preview: Vec<PathBuf> = tests
+        .iter()
+        .filter(|path| path.ends_with("preview.test.mjs"))
+        .cloned()
+        .collect();
+    for (tiles, files) in [("rgba", &tests), ("png", &preview)] {
+        let status = Command::new("node")
+            .arg("--test")
+            .arg("--test-concurrency=1")
+            .args(files)
+            .current_dir(repo_path("."))
+            .env("RELIGHT_BASE_URL", &url)
+            .env("RELIGHT_CHROMIUM", chromium())
+            .env("RELIGHT_BROWSER_TILES", tiles)
+            .status()
+            .expect("run node --test");
+        assert!(
+            status.success(),
+            "the browser tests with {tiles} tiles failed ({status}); the server's log:\n{}",
+            server.log()
+        );
+    }
 }
