@@ -42,18 +42,7 @@ pub(crate) fn encode(indirect: &Indirect) -> Vec<u8> {
             out.extend_from_slice(&channel.to_le_bytes());
         }
     }
-    for &front in &field.back_of {
-        put(front, &mut out);
-    }
-    for (cell, stencil) in field.texel_cell.iter().zip(&field.stencils) {
-        put(*cell, &mut out);
-        for c in stencil.cells {
-            put(c, &mut out);
-        }
-        for w in stencil.weights {
-            out.extend_from_slice(&w.to_le_bytes());
-        }
-    }
+    put_texels(field, &mut out);
     for condition in &indirect.conditions {
         put_condition(&mut out, condition);
     }
@@ -66,6 +55,24 @@ pub(crate) fn encode(indirect: &Indirect) -> Vec<u8> {
         put(entry.count, &mut out);
     }
     out
+}
+
+/// The back cells' front cells, then every texel's cell and stencil, as both the indirect
+/// file and a `layout` section hold them (`read_back_cells`, `read_texels` read them back).
+fn put_texels(field: &CellField, out: &mut Vec<u8>) {
+    let put = |value: u32, out: &mut Vec<u8>| out.extend_from_slice(&value.to_le_bytes());
+    for &front in &field.back_of {
+        put(front, out);
+    }
+    for (cell, stencil) in field.texel_cell.iter().zip(&field.stencils) {
+        put(*cell, out);
+        for c in stencil.cells {
+            put(c, out);
+        }
+        for w in stencil.weights {
+            out.extend_from_slice(&w.to_le_bytes());
+        }
+    }
 }
 
 /// The cells `field` as the bytes of a bounce shard's `layout` section (module doc).
@@ -83,18 +90,7 @@ pub(crate) fn encode_field(field: &CellField) -> Vec<u8> {
     for &mesh in &field.cell_mesh {
         put(mesh, &mut out);
     }
-    for &front in &field.back_of {
-        put(front, &mut out);
-    }
-    for (cell, stencil) in field.texel_cell.iter().zip(&field.stencils) {
-        put(*cell, &mut out);
-        for c in stencil.cells {
-            put(c, &mut out);
-        }
-        for w in stencil.weights {
-            out.extend_from_slice(&w.to_le_bytes());
-        }
-    }
+    put_texels(field, &mut out);
     out
 }
 
