@@ -5,10 +5,12 @@
 //! Here: the scenes and measures the parts share, bounces 0 against more, and the bake's
 //! progress. `energy`: the furnace and light exchanged between close plates;
 //! `colour_bleeding`: a red wall's light on a white floor, and the Cornell box's colours;
-//! `leaks`: thin walls, chart edges and corners.
+//! `leaks`: thin walls, chart edges and corners; `gather_edges`: cells cut where what a
+//! surface sees jumps.
 
 mod colour_bleeding;
 mod energy;
+mod gather_edges;
 mod leaks;
 
 use std::path::PathBuf;

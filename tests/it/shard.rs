@@ -480,6 +480,11 @@ fn every_ray_of_a_bake_goes_through_the_tracer_interface() {
         &relight_core::bake::direct_tiles::unshadowed_map(scene.atlas, &traced),
     );
     let cells: Vec<u32> = (0..layout.field.cell_count() as u32).collect();
+    let probe_rays = layout.probe_rays;
+    assert!(
+        probe_rays > 0,
+        "the gather probe traces through the interface too"
+    );
     let cell_outputs = plan.trace_cells(&layout, &cells, 1, &|_| {});
     let through_ours = plan.assemble(traced, Some((layout.field, cell_outputs)));
     let whole = bake::bake(&scene, &options, &|_| {});
@@ -490,7 +495,7 @@ fn every_ray_of_a_bake_goes_through_the_tracer_interface() {
     assert!(shadow_batches.load(Ordering::Relaxed) > 0);
     assert_eq!(
         bounce_rays.load(Ordering::Relaxed),
-        whole.report.bounce_rays,
-        "every bounce ray went through bounce_batch"
+        whole.report.bounce_rays + probe_rays,
+        "every bounce ray and every probe ray went through bounce_batch"
     );
 }

@@ -15,6 +15,11 @@
 //! would get with nothing in the way (`unshadowed_luminance`: the bake's own light samples,
 //! no ray traced), so the cut is the same in every state and the same for the bake and for
 //! `rebake`; shadows do not cut cells.
+//!
+//! Bounced light also jumps where direct light does not: where what a surface sees changes
+//! (the ceiling over a panel hung under it sees the panel's black back). So a block is cut,
+//! by the same rule with its own thresholds, where the first bounce its texels gather with
+//! nothing shadowed (`cells::gather_probe`, a few probe rays per texel) jumps.
 
 use super::direct_lighting::{DirectLighting, TexelSample};
 use super::raster::TexelMap;
@@ -25,6 +30,13 @@ use crate::scene::{AtlasSpec, LightKind, Scene};
 pub const SPLIT_RATIO: f32 = 3.0;
 /// … and the two differ by more than this share of the scene's mean unshadowed light.
 pub const SPLIT_FLOOR: f32 = 0.25;
+/// A block is also cut when the first bounce its texels gather (`gather_probe`, smoothed)
+/// differs by more than this ratio between two of its texels of one mesh…
+pub const GATHER_SPLIT_RATIO: f32 = 2.0;
+/// … and by more than this share of the scene's mean gathered light. Measured on
+/// cornell_area at 512² against a 1024-sample Cycles bake: 0.5 cut 15 % more cells than
+/// none for the same error as 1.0, which cuts 5 %; 1.5 left half the gain (docs/architecture.md).
+pub const GATHER_SPLIT_FLOOR: f32 = 1.0;
 /// Leaves are never cut below this side, in texels.
 pub const MIN_LEAF: u32 = 1;
 
@@ -104,19 +116,35 @@ impl UnshadowedLight {
 
 /// The leaves of the atlas's quadtree, block by block in raster order and inside a block
 /// depth first (top-left, top-right, bottom-left, bottom-right). `member(texel)` is the mesh
-/// of a texel that joins a cell, or None; `light` is `unshadowed_luminance`.
+/// of a texel that joins a cell, or None; `light` is `unshadowed_luminance`, `gathered` the
+/// smoothed probe of the first bounce (`cells::gather_probe`): a block is cut where either
+/// jumps.
 pub fn leaves(
     atlas: AtlasSpec,
     cell_size: u32,
     member: &dyn Fn(usize) -> Option<u32>,
     light: &[f32],
+    gathered: &[f32],
 ) -> Vec<Leaf> {
     let (width, height) = (atlas.width, atlas.height);
     let members: Vec<usize> = (0..(width * height) as usize)
         .filter(|&t| member(t).is_some())
         .collect();
-    let mean = members.iter().map(|&t| light[t] as f64).sum::<f64>() / members.len().max(1) as f64;
-    let floor = SPLIT_FLOOR * mean as f32;
+    let mean_of = |values: &[f32]| {
+        members.iter().map(|&t| values[t] as f64).sum::<f64>() / members.len().max(1) as f64
+    };
+    let measures = [
+        Measure {
+            values: light,
+            ratio: SPLIT_RATIO,
+            floor: SPLIT_FLOOR * mean_of(light) as f32,
+        },
+        Measure {
+            values: gathered,
+            ratio: GATHER_SPLIT_RATIO,
+            floor: GATHER_SPLIT_FLOOR * mean_of(gathered) as f32,
+        },
+    ];
     let mut out = Vec::new();
     let cs = cell_size.max(1);
     for by in 0..height.div_ceil(cs) {
@@ -129,8 +157,7 @@ pub fn leaves(
                 },
                 atlas,
                 member,
-                light,
-                floor,
+                &measures,
                 &mut out,
             );
         }
@@ -138,19 +165,27 @@ pub fn leaves(
     out
 }
 
+/// One per-texel measure a block is judged by, with its thresholds.
+struct Measure<'a> {
+    values: &'a [f32],
+    ratio: f32,
+    floor: f32,
+}
+
 /// Appends `leaf`, or its four quarters' leaves when its light changes too sharply.
 fn split_into(
     leaf: Leaf,
     atlas: AtlasSpec,
     member: &dyn Fn(usize) -> Option<u32>,
-    light: &[f32],
-    floor: f32,
+    measures: &[Measure],
     out: &mut Vec<Leaf>,
 ) {
     let half = leaf.size / 2;
     if !leaf.size.is_multiple_of(2)
         || half < MIN_LEAF
-        || !too_sharp(leaf, atlas, member, light, floor)
+        || !measures
+            .iter()
+            .any(|measure| too_sharp(leaf, atlas, member, measure))
     {
         out.push(leaf);
         return;
@@ -162,19 +197,18 @@ fn split_into(
             size: half,
         };
         if quarter.x < atlas.width && quarter.y < atlas.height {
-            split_into(quarter, atlas, member, light, floor, out);
+            split_into(quarter, atlas, member, measures, out);
         }
     }
 }
 
-/// Whether some mesh's texels in `leaf` hold unshadowed light L with
-/// L_max > `SPLIT_RATIO` · L_min and L_max − L_min > `floor`.
+/// Whether some mesh's texels in `leaf` hold values v of the measure with
+/// v_max > ratio · v_min and v_max − v_min > floor.
 fn too_sharp(
     leaf: Leaf,
     atlas: AtlasSpec,
     member: &dyn Fn(usize) -> Option<u32>,
-    light: &[f32],
-    floor: f32,
+    measure: &Measure,
 ) -> bool {
     // (mesh, min, max) per mesh met; a block holds one or two meshes.
     let mut ranges: Vec<(u32, f32, f32)> = Vec::new();
@@ -184,7 +218,7 @@ fn too_sharp(
             let Some(mesh) = member(texel) else {
                 continue;
             };
-            let value = light[texel];
+            let value = measure.values[texel];
             match ranges.iter_mut().find(|r| r.0 == mesh) {
                 Some(range) => {
                     range.1 = range.1.min(value);
@@ -196,7 +230,7 @@ fn too_sharp(
     }
     ranges
         .iter()
-        .any(|&(_, min, max)| max > SPLIT_RATIO * min && max - min > floor)
+        .any(|&(_, min, max)| max > measure.ratio * min && max - min > measure.floor)
 }
 
 #[cfg(test)]
@@ -214,7 +248,7 @@ mod tests {
             .map(|t| if t % 16 < 5 { 100.0 } else { 1.0 })
             .collect();
         let member = |_: usize| Some(0u32);
-        let leaves = leaves(atlas(16), 8, &member, &light);
+        let leaves = leaves(atlas(16), 8, &member, &light, &[0.0; 256]);
         // The leaves tile the atlas exactly once.
         let mut covered = vec![0u32; 256];
         for leaf in &leaves {
@@ -248,7 +282,7 @@ mod tests {
         let gentle: Vec<f32> = (0..256)
             .map(|t| 100.0 + 100.0 * (t % 16) as f32 / 15.0)
             .collect();
-        assert_eq!(leaves(atlas(16), 8, &member, &gentle).len(), 4);
+        assert_eq!(leaves(atlas(16), 8, &member, &gentle, &[0.0; 256]).len(), 4);
         // 10× but a few lux against a mean of hundreds: under the floor.
         let mut dim = vec![500.0f32; 256];
         for (t, value) in dim.iter_mut().enumerate() {
@@ -256,7 +290,46 @@ mod tests {
                 *value = if t % 2 == 0 { 0.5 } else { 5.0 };
             }
         }
-        assert_eq!(leaves(atlas(16), 8, &member, &dim).len(), 4);
+        assert_eq!(leaves(atlas(16), 8, &member, &dim, &[0.0; 256]).len(), 4);
+    }
+
+    #[test]
+    fn a_jump_in_the_gathered_light_cuts_where_direct_light_is_even() {
+        // Direct light even; the gather sees 0 left of x = 5 (a panel's black back) and 50
+        // right of it, against a mean of 34: cut down to single texels along the edge.
+        let member = |_: usize| Some(0u32);
+        let light = vec![100.0f32; 256];
+        let gathered: Vec<f32> = (0..256)
+            .map(|t| if t % 16 < 5 { 0.0 } else { 50.0 })
+            .collect();
+        let cut = leaves(atlas(16), 8, &member, &light, &gathered);
+        assert!(
+            cut.contains(&Leaf {
+                x: 4,
+                y: 0,
+                size: 1
+            }),
+            "{cut:?}"
+        );
+        assert!(
+            cut.contains(&Leaf {
+                x: 5,
+                y: 0,
+                size: 1
+            }),
+            "{cut:?}"
+        );
+        assert!(
+            cut.contains(&Leaf {
+                x: 8,
+                y: 0,
+                size: 8
+            }),
+            "{cut:?}"
+        );
+        // A gentle change of what the texels gather does not cut.
+        let gentle: Vec<f32> = (0..256).map(|t| 40.0 + (t % 16) as f32).collect();
+        assert_eq!(leaves(atlas(16), 8, &member, &light, &gentle).len(), 4);
     }
 
     #[test]
@@ -266,6 +339,6 @@ mod tests {
             .map(|t| if t % 8 < 4 { 100.0 } else { 1.0 })
             .collect();
         let member = |t: usize| Some(if t % 8 < 4 { 0u32 } else { 1 });
-        assert_eq!(leaves(atlas(8), 8, &member, &light).len(), 1);
+        assert_eq!(leaves(atlas(8), 8, &member, &light, &[0.0; 64]).len(), 1);
     }
 }

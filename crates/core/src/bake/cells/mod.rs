@@ -26,6 +26,7 @@
 //! The layout is shared by the term bake and by `rebake`, as the texel map is: both gather
 //! on the same cells with the same rays, so they can be compared to float rounding.
 
+mod gather_probe;
 mod grouping;
 mod stencil;
 mod texel_surface;
@@ -149,6 +150,8 @@ fn mean(sum: [f64; 3], count: u32) -> [f32; 3] {
 pub struct CellLayout<'a> {
     /// The cells as the compositor reads them and a bake stores them.
     pub field: CellField,
+    /// Rays the gather probe traced to lay the cells out (`gather_probe`).
+    pub probe_rays: u64,
     /// Per front cell, its (texel, slot) ray origins, in texel then slot order (a back
     /// cell's rays start from its front cell's).
     origins: Vec<Vec<(u32, u32)>>,
@@ -192,7 +195,20 @@ impl<'a> CellLayout<'a> {
             .map(|&texel_length| CELL_REACH * cs as f32 * texel_length)
             .collect();
         let member = |texel: usize| surfaces[texel].map(|_| texels.owner_mesh[texel]);
-        let leaves = cell_split::leaves(atlas, cs, &member, light);
+        let (gathered, probe_rays) = gather_probe::gather_probe(
+            scene,
+            &gather_probe::ProbeInputs {
+                texels,
+                points: &points,
+                member: &member,
+                light,
+                tracer,
+                seed,
+                ray_offset,
+                far,
+            },
+        );
+        let leaves = cell_split::leaves(atlas, cs, &member, light, &gathered);
         let cells = Grouping::of_leaves(
             texels,
             &leaves,
@@ -229,6 +245,7 @@ impl<'a> CellLayout<'a> {
                 stencils,
                 back_of,
             },
+            probe_rays,
             origins,
             back_cell,
             points,
