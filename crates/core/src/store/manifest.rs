@@ -16,7 +16,9 @@ pub(crate) const FORMAT_NAME: &str = "relight-bake";
 /// mesh's mean (bakes of version 2 are baked again).
 /// 4: double-sided surfaces have back cells (`indirect.bin` counts them; bakes of version 3
 /// are baked again).
-pub const FORMAT_VERSION: u32 = 4;
+/// 5: cells are also cut where the first bounce a texel gathers jumps (`cells::gather_probe`),
+/// so a version-4 bake's cells are not the ones `rebake` lays out (baked again).
+pub const FORMAT_VERSION: u32 = 5;
 /// The manifest's file name in the bake directory.
 pub(crate) const MANIFEST_FILE: &str = "manifest.json";
 /// The xxh3-64 of `manifest.json`'s bytes, hex, written after it.
