@@ -8,130 +8,14 @@
 //! almost every texel a little on every change, mostly below one 8-bit step: the live
 //! session re-sends a tile's PNG only when a texel would leave the tolerance band around it
 //! (`live::png_band`), so a thin client that follows `png_tiles` fetches only tiles that look
-//! different. Such a tile's exact texels are computed when first read (`TileEntry::deferred`).
+//! different. Such a tile's exact texels are computed when first read: a change's deferred
+//! tiles are one shared layer (`tile_layer`), committed with its entries in the same step.
 
 use std::collections::VecDeque;
-use std::sync::{Arc, OnceLock, RwLock};
+use std::sync::{Arc, RwLock};
 
-use bytes::Bytes;
-
-/// Computes a tile's RGBA when it is first needed (a tile whose PNG did not have to be
-/// looked at when its light changed).
-pub type DeferredRgba = Box<dyn Fn() -> Vec<f32> + Send + Sync>;
-
-/// A tile's served PNG: its bytes, the 8-bit RGBA they hold, and the version they are new at.
-#[derive(Clone, Debug, Default)]
-pub struct ServedPng {
-    /// The PNG file's bytes.
-    pub png: Bytes,
-    /// The 8-bit RGBA those bytes hold (empty for a tile made by `TileEntry::new`).
-    pub pixels: Arc<Vec<u8>>,
-    /// The store version at which these bytes are new (the PNG ETag).
-    pub version: u64,
-}
-
-/// One tile of the current light map: RGBA f32 texels and its encodings.
-pub struct TileEntry {
-    /// The version at which this tile's linear values last changed (the EXR ETag).
-    pub version: u64,
-    /// The version at which its default-exposure PNG bytes last changed (the PNG ETag).
-    pub png_version: u64,
-    /// The texels, exact for the state at `version`: given, or computed on first read.
-    rgba: OnceLock<Vec<f32>>,
-    deferred: Option<DeferredRgba>,
-    /// PNG at the store's default exposure: the tile's served PNG (see `live::png_band`).
-    pub png: Bytes,
-    /// The 8-bit RGBA that PNG holds (empty for a tile made by `new`).
-    pub png_pixels: Arc<Vec<u8>>,
-    /// EXR f32 and f16, encoded on first request.
-    pub exr: OnceLock<Vec<u8>>,
-    /// The tile as a half-float (f16) EXR, encoded on first request.
-    pub exr_half: OnceLock<Vec<u8>>,
-}
-
-impl std::fmt::Debug for TileEntry {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("TileEntry")
-            .field("version", &self.version)
-            .field("png_version", &self.png_version)
-            .field("rgba_ready", &self.rgba.get().is_some())
-            .field("png_bytes", &self.png.len())
-            .finish()
-    }
-}
-
-impl TileEntry {
-    /// A tile whose linear values are new at `version`; its PNG is new too unless it equals
-    /// `previous`'s bytes, in which case it keeps `previous`'s PNG version.
-    pub fn new(
-        version: u64,
-        rgba: Vec<f32>,
-        png: Vec<u8>,
-        previous: Option<&TileEntry>,
-    ) -> TileEntry {
-        let png_version = match previous {
-            Some(old) if old.png == png => old.png_version,
-            _ => version,
-        };
-        let served = ServedPng {
-            png: Bytes::from(png),
-            pixels: Arc::default(),
-            version: png_version,
-        };
-        TileEntry::with_png(version, rgba, served)
-    }
-
-    /// A tile whose linear values are new at `version`, serving `png`.
-    pub fn with_png(version: u64, rgba: Vec<f32>, png: ServedPng) -> TileEntry {
-        TileEntry {
-            version,
-            png_version: png.version,
-            rgba: OnceLock::from(rgba),
-            deferred: None,
-            png: png.png,
-            png_pixels: png.pixels,
-            exr: OnceLock::new(),
-            exr_half: OnceLock::new(),
-        }
-    }
-
-    /// A tile whose linear values are new at `version` and computed by `rgba` when first
-    /// read; it still serves `png`.
-    pub fn deferred(version: u64, rgba: DeferredRgba, png: ServedPng) -> TileEntry {
-        TileEntry {
-            version,
-            png_version: png.version,
-            rgba: OnceLock::new(),
-            deferred: Some(rgba),
-            png: png.png,
-            png_pixels: png.pixels,
-            exr: OnceLock::new(),
-            exr_half: OnceLock::new(),
-        }
-    }
-
-    /// The tile's RGBA at `version` (computed now if it was deferred).
-    pub fn rgba(&self) -> &[f32] {
-        self.rgba.get_or_init(|| match &self.deferred {
-            Some(compute) => compute(),
-            None => Vec::new(),
-        })
-    }
-
-    /// What this tile serves as PNG, to be served on by a newer entry.
-    pub fn served_png(&self) -> ServedPng {
-        ServedPng {
-            png: self.png.clone(),
-            pixels: self.png_pixels.clone(),
-            version: self.png_version,
-        }
-    }
-
-    /// Whether the texels are computed (false: deferred and not read yet).
-    pub fn rgba_ready(&self) -> bool {
-        self.rgba.get().is_some()
-    }
-}
+pub use super::tile_entry::{ServedPng, StateTexels, TileEntry};
+use super::tile_layer::{DeferredLayer, Slot};
 
 /// All tiles at one version.
 #[derive(Clone, Debug)]
@@ -148,7 +32,7 @@ pub const CHANGE_LOG_CAPACITY: usize = 4096;
 #[derive(Debug)]
 struct Inner {
     version: u64,
-    tiles: Vec<Arc<TileEntry>>,
+    tiles: Vec<Slot>,
     /// What each version changed, oldest first.
     log: VecDeque<LogEntry>,
 }
@@ -194,7 +78,10 @@ impl TileStore {
         TileStore {
             inner: RwLock::new(Inner {
                 version,
-                tiles: tiles.into_iter().map(Arc::new).collect(),
+                tiles: tiles
+                    .into_iter()
+                    .map(|entry| Slot::Own(Arc::new(entry)))
+                    .collect(),
                 log: VecDeque::new(),
             }),
         }
@@ -220,43 +107,79 @@ impl TileStore {
 
     /// Every tile at the current version, read under one lock: never a mix of versions.
     pub fn snapshot(&self) -> Snapshot {
-        let inner = self.read();
+        let (version, slots) = {
+            let inner = self.read();
+            (inner.version, inner.tiles.clone())
+        };
+        // A layered tile's entry is made on its first read: outside the lock.
         Snapshot {
-            version: inner.version,
-            tiles: inner.tiles.clone(),
+            version,
+            tiles: slots.iter().map(Slot::entry).collect(),
         }
     }
 
     /// One tile and the store version it was read at.
     pub fn tile(&self, tile: usize) -> Option<(u64, Arc<TileEntry>)> {
-        let inner = self.read();
-        inner
+        let (version, slot) = {
+            let inner = self.read();
+            (inner.version, inner.tiles.get(tile)?.clone())
+        };
+        Some((version, slot.entry()))
+    }
+
+    /// What tile `tile` serves as PNG now (the default when there is no such tile).
+    pub fn served_png(&self, tile: usize) -> ServedPng {
+        self.read()
             .tiles
             .get(tile)
-            .map(|entry| (inner.version, entry.clone()))
+            .map(Slot::served_png)
+            .unwrap_or_default()
     }
 
     /// Makes a new version from `updates` (tile index, entry made for `next_version()`);
     /// returns the tiles whose PNG it changed, in the order given.
     pub fn commit(&self, version: u64, updates: Vec<(u32, TileEntry)>) -> Vec<u32> {
+        self.commit_layered(version, updates, None)
+    }
+
+    /// `commit`, with `layer`'s tiles (none of them in `updates`) new at `version` too, each
+    /// serving on the PNG it served.
+    pub fn commit_layered(
+        &self,
+        version: u64,
+        updates: Vec<(u32, TileEntry)>,
+        layer: Option<DeferredLayer>,
+    ) -> Vec<u32> {
         let prepared: Vec<(u32, Arc<TileEntry>)> =
             updates.into_iter().map(|(t, e)| (t, Arc::new(e))).collect();
-        let mut inner = self
-            .inner
-            .write()
-            .unwrap_or_else(|poisoned| poisoned.into_inner());
-        debug_assert!(version > inner.version);
-        let changed: Vec<u32> = prepared.iter().map(|(t, _)| *t).collect();
+        let layer = layer.map(Arc::new);
+        let layered = layer.as_ref().map_or(&[][..], |l| l.tiles());
+        debug_assert!(layer.as_ref().is_none_or(|l| l.version() == version));
+        let mut changed: Vec<u32> = prepared.iter().map(|(t, _)| *t).collect();
+        changed.extend_from_slice(layered);
         let png_changed: Vec<u32> = prepared
             .iter()
             .filter(|(_, e)| e.png_version == version)
             .map(|(t, _)| *t)
             .collect();
-        // The entries replaced are dropped after the lock is released: readers need not
-        // wait for their texels and encodings to be freed.
-        let mut replaced = Vec::with_capacity(prepared.len());
+        let mut inner = self
+            .inner
+            .write()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        debug_assert!(version > inner.version);
+        // The slots replaced are dropped after the lock is released: readers need not wait
+        // for their texels and encodings to be freed.
+        let mut replaced = Vec::with_capacity(changed.len());
         for (tile, entry) in prepared {
-            replaced.push(std::mem::replace(&mut inner.tiles[tile as usize], entry));
+            let slot = Slot::Own(entry);
+            replaced.push(std::mem::replace(&mut inner.tiles[tile as usize], slot));
+        }
+        if let Some(layer) = &layer {
+            for (at, &tile) in layered.iter().enumerate() {
+                let place = &mut inner.tiles[tile as usize];
+                let slot = place.onto_layer(layer, at as u32);
+                replaced.push(std::mem::replace(place, slot));
+            }
         }
         inner.version = version;
         inner.log.push_back(LogEntry {
@@ -328,14 +251,22 @@ pub struct PngChanges {
 impl TileStore {
     /// Every tile whose PNG changed after `since`, with its entry, all at one version.
     pub fn png_changes_since(&self, since: u64) -> PngChanges {
-        let inner = self.read();
-        let changes = inner.changes_since(since);
-        PngChanges {
-            version: inner.version,
-            tiles: changes
+        let (version, changes, slots) = {
+            let inner = self.read();
+            let changes = inner.changes_since(since);
+            let slots: Vec<(u32, Slot)> = changes
                 .png_tiles
                 .iter()
                 .map(|&tile| (tile, inner.tiles[tile as usize].clone()))
+                .collect();
+            (inner.version, changes, slots)
+        };
+        // Layered tiles' entries are made outside the lock, as in `snapshot`.
+        PngChanges {
+            version,
+            tiles: slots
+                .iter()
+                .map(|(tile, slot)| (*tile, slot.entry()))
                 .collect(),
             complete_reload: changes.complete_reload,
         }
@@ -404,6 +335,56 @@ mod tests {
             store.changes_since(7).complete_reload,
             "a version from the future is answered with everything"
         );
+    }
+
+    /// Texels of a state whose tile t holds t + version / 10 in every channel.
+    fn texels_at(version: u64) -> StateTexels {
+        Arc::new(move |tile| vec![tile as f32 + version as f32 / 10.0; 4])
+    }
+
+    #[test]
+    fn a_layers_tiles_read_as_separate_deferred_entries_would() {
+        let png = |byte: u8| TileEntry::new(0, vec![0.0; 4], vec![byte], None);
+        let store = TileStore::new(vec![png(7), png(8), png(9)]);
+        let layer = DeferredLayer::new(1, texels_at(1), vec![1, 2]);
+        let new_look = TileEntry::new(1, vec![5.0; 4], vec![6], None);
+        assert_eq!(
+            store.commit_layered(1, vec![(0, new_look)], Some(layer)),
+            vec![0]
+        );
+        let snapshot = store.snapshot();
+        for tile in [1u32, 2] {
+            let layered = &snapshot.tiles[tile as usize];
+            let own = TileEntry::deferred(1, texels_at(1), tile, png(7 + tile as u8).served_png());
+            assert!(!layered.rgba_ready(), "computed only when read");
+            assert_eq!(layered.rgba(), own.rgba());
+            assert_eq!(
+                (layered.version, layered.png_version, &layered.png),
+                (own.version, own.png_version, &own.png)
+            );
+            // Every reader gets the one entry made for the tile (its EXR is made once).
+            let again = store.tile(tile as usize).map(|(_, entry)| entry);
+            assert!(again.is_some_and(|entry| Arc::ptr_eq(&entry, layered)));
+        }
+        assert_eq!(store.changes_since(0).tiles, vec![0, 1, 2]);
+        assert_eq!(store.changes_since(0).png_tiles, vec![0]);
+        // Deferred again, a layered tile takes its PNG along; the one re-sent serves its own.
+        let layer = DeferredLayer::new(2, texels_at(2), vec![0, 1]);
+        assert!(store.commit_layered(2, Vec::new(), Some(layer)).is_empty());
+        let snapshot = store.snapshot();
+        let served: Vec<(u64, u64, Vec<u8>)> = snapshot
+            .tiles
+            .iter()
+            .map(|t| (t.version, t.png_version, t.png.to_vec()))
+            .collect();
+        assert_eq!(
+            served,
+            vec![(2, 1, vec![6]), (2, 0, vec![8]), (1, 0, vec![9])]
+        );
+        assert_eq!(snapshot.tiles[1].rgba(), texels_at(2)(1));
+        assert_eq!(store.served_png(2).png.to_vec(), vec![9]);
+        assert_eq!(store.changes_since(1).tiles, vec![0, 1]);
+        assert_eq!(store.png_changes_since(0).tiles.len(), 1);
     }
 
     #[test]

@@ -141,10 +141,6 @@ pub(crate) struct LiveBounce {
     cells: Arc<Vec<[f32; 3]>>,
     /// Per-light vectors of the current visibility state.
     vectors: LightVectors,
-    /// Per cell, the tiles with a texel whose stencil reads it (ascending), in one list:
-    /// `cell_tiles[cell_tile_start[c]..cell_tile_start[c + 1]]`.
-    cell_tile_start: Vec<u32>,
-    cell_tiles: Vec<u32>,
     /// Per tile, the cells its texels' stencils read (ascending).
     read_cells: Vec<Vec<u32>>,
     /// Per tile, per texel (tile order), the indices into `read_cells` of what it reads.
@@ -200,12 +196,6 @@ impl LiveBounce {
         let gamma = bound_gamma(indirect.bounces, longest_row, direct_terms);
         let (cell_start, cell_texels, tile_cells) = cell_texels(bake, &indirect.field);
         let cell_tiles = cell_tiles(bake, &indirect.field);
-        let cell_tile_start: Vec<u32> = std::iter::once(0)
-            .chain(cell_tiles.iter().scan(0u32, |end, tiles| {
-                *end += tiles.len() as u32;
-                Some(*end)
-            }))
-            .collect();
         let mut read_cells: Vec<Vec<u32>> = vec![Vec::new(); bake.atlas.tile_count()];
         for (cell, tiles) in cell_tiles.iter().enumerate() {
             for &tile in tiles {
@@ -220,8 +210,6 @@ impl LiveBounce {
             visible: visible.to_vec(),
             vectors: LightVectors::new(gamma, cells.clone(), factors, gather.clone()),
             cells,
-            cell_tile_start,
-            cell_tiles: cell_tiles.into_iter().flatten().collect(),
             read_cells,
             cell_start,
             cell_texels,
@@ -244,8 +232,8 @@ impl LiveBounce {
         }
     }
 
-    /// The bounced light after replacing `new_direct` tiles of the direct light `direct`
-    /// (every tile's, current), in visibility state `visible` with light factors `factors`
+    /// The bounced light of the direct light `direct` (every tile's, after the change, which
+    /// recomposited `new_direct`), in visibility state `visible` with light factors `factors`
     /// (now `factors_before`), and the tiles it changes. With `approximate`, a change of
     /// light factors alone may be served from the light vectors (within `margins`).
     #[allow(clippy::too_many_arguments)]
@@ -380,34 +368,31 @@ impl LiveBounce {
 
     /// The tiles that the new `cells` change, ascending.
     fn dirty_tiles(&self, cells: &[[f32; 3]]) -> Vec<u32> {
-        // Every tile that reads a cell whose bounced light changed (a mask, not a sort: with
-        // bounced light nearly every cell moves).
-        let mut tile_dirty = vec![false; self.read_cells.len()];
-        for (cell, (new, old)) in cells.iter().zip(self.cells.iter()).enumerate() {
-            if new.map(f32::to_bits) != old.map(f32::to_bits) {
-                let range =
-                    self.cell_tile_start[cell] as usize..self.cell_tile_start[cell + 1] as usize;
-                for &tile in &self.cell_tiles[range] {
-                    tile_dirty[tile as usize] = true;
-                }
-            }
-        }
-        (0..tile_dirty.len() as u32)
-            .filter(|&tile| tile_dirty[tile as usize])
+        // The cells whose bounced light changed (bit for bit), then every tile that reads
+        // one: with bounced light nearly every cell moves, so a tile's first cell mostly
+        // settles it.
+        let changed: Vec<bool> = cells
+            .iter()
+            .zip(self.cells.iter())
+            .map(|(new, old)| new.map(f32::to_bits) != old.map(f32::to_bits))
+            .collect();
+        (0..self.read_cells.len() as u32)
+            .filter(|&tile| {
+                self.read_cells[tile as usize]
+                    .iter()
+                    .any(|&cell| changed[cell as usize])
+            })
             .collect()
     }
 
-    /// X_0 after replacing `new_direct` tiles of `direct`.
+    /// X_0 of the direct light `direct` (every tile's), which differs from the current one
+    /// in the `new_direct` tiles.
     fn direct_cells_after(
         &self,
         indirect: &Indirect,
         direct: &[Arc<Vec<f32>>],
         new_direct: &[(u32, Arc<Vec<f32>>)],
     ) -> Vec<[f32; 3]> {
-        let mut replaced: Vec<&[f32]> = direct.iter().map(|t| t.as_slice()).collect();
-        for (tile, rgba) in new_direct {
-            replaced[*tile as usize] = rgba;
-        }
         // X_0 changes only in cells with a texel in a recomposited tile: recompute those (in
         // parallel, each over its texels in the order `cell_means` takes them, so the bits are
         // those of a full recompute).
@@ -424,7 +409,7 @@ impl LiveBounce {
                     ..self.cell_start[cell as usize + 1] as usize;
                 let direct_value = |at: usize| {
                     let (tile, first) = self.cell_texels[at];
-                    let rgba = replaced[tile as usize];
+                    let rgba = &direct[tile as usize];
                     let first = first as usize;
                     [rgba[first], rgba[first + 1], rgba[first + 2]]
                 };

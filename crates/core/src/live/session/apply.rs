@@ -1,21 +1,26 @@
 //! `Session::apply`: a batch of changes as one step, all or nothing. The steps, in order:
 //! the batch checked and applied to a copy of the state (`next_state`); the new term
 //! weights and the tiles whose direct light they change, recomposited (`recomposite_direct`);
-//! the bounced light planned from those (`plan_bounce`); every dirty tile's entry made
-//! (`tile_updates`: re-encoded where a texel may have left its PNG band, else deferred); the
-//! state saved, then tiles and state published together (`publish`); and last the writer's
-//! own copies moved on, and the change announced.
+//! the bounced light planned from those (`plan_bounce`); every dirty tile's update made
+//! (`tile_updates`: an entry of its own, re-encoded where a texel may have left its PNG
+//! band, else deferred: the change's deferred tiles are one shared layer of the store,
+//! whose texels are computed when first read); the state saved, then tiles and state
+//! published together (`publish`); and last the writer's own copies moved on, and the change
+//! announced.
 
 use std::sync::Arc;
 use std::time::Instant;
 
+use rayon::iter::Either;
 use rayon::prelude::*;
 
 use super::{
     exact_tile, final_tile, next_version, served_png, tile_reads, Applied, ChangeEvent,
     NamedChange, Session, SessionError, VersionedState, Writer,
 };
-use crate::cache::{dirty_tiles, light_factors, term_weights, DeferredRgba, Model, TileEntry};
+use crate::cache::{
+    dirty_tiles, light_factors, term_weights, DeferredLayer, Model, StateTexels, TileEntry,
+};
 use crate::compose;
 use crate::live::bounced::BouncePlan;
 use crate::live::png_band::Checked;
@@ -24,8 +29,18 @@ use crate::state::{self, Change, LightingState};
 /// Tiles whose direct light a change recomposited, with their new RGBA (ascending by tile).
 type NewDirect = Vec<(u32, Arc<Vec<f32>>)>;
 
-/// A dirty tile's new entry, and the band check it was given (None: deferred unchecked).
-type TileUpdate = (u32, TileEntry, Option<Checked>);
+/// A looked-at tile's new entry, and the band check it was given.
+type TileUpdate = (u32, TileEntry, Checked);
+
+/// Every direct tile of a state (RGBA, tile order), shared by the tiles deferred in it.
+pub(super) type DirectTiles = Arc<Vec<Arc<Vec<f32>>>>;
+
+/// A change's tile updates: the looked-at tiles' entries and checks (ascending), and the
+/// rest, deferred, as one layer (None: no tile deferred).
+struct TileUpdates {
+    looked: Vec<TileUpdate>,
+    layer: Option<DeferredLayer>,
+}
 
 impl Session {
     /// Applies a batch of changes as one step: all or nothing.
@@ -49,7 +64,14 @@ impl Session {
         }
         let weights = term_weights(&self.bake, &next, self.model);
         let new_direct = self.recomposite_direct(&writer, &weights, &next);
-        let plan = self.plan_bounce(&writer, &new_direct, &next);
+        // With bounced light, the bounced light and the texels of tiles deferred at this
+        // version are made from the direct tiles after it: a new array of them (the same
+        // tiles, `new_direct` replaced).
+        let direct_after = writer
+            .bounce
+            .as_ref()
+            .map(|_| direct_after(&writer.direct, &new_direct));
+        let plan = self.plan_bounce(&writer, direct_after.as_ref(), &new_direct, &next);
         let bounce_method = plan.as_ref().map(|p| p.method);
         let mut dirty: Vec<u32> = new_direct.iter().map(|(tile, _)| *tile).collect();
         if let Some(plan) = &plan {
@@ -58,18 +80,28 @@ impl Session {
             dirty.dedup();
         }
         let version = next_version(self.tiles.version())?;
-        let updates = self.tile_updates(&writer, &new_direct, plan.as_ref(), &dirty, version)?;
-        let mut checks = Vec::new();
+        let texels = plan
+            .as_ref()
+            .zip(direct_after.as_ref())
+            .map(|(plan, direct)| self.state_texels(plan, direct));
+        let updates = self.tile_updates(
+            &writer,
+            &new_direct,
+            plan.as_ref(),
+            texels.as_ref(),
+            &dirty,
+            version,
+        )?;
+        let mut checks = Vec::with_capacity(updates.looked.len());
         let entries: Vec<(u32, TileEntry)> = updates
+            .looked
             .into_iter()
             .map(|(tile, entry, checked)| {
-                if let Some(checked) = checked {
-                    checks.push((tile, checked));
-                }
+                checks.push((tile, checked));
                 (tile, entry)
             })
             .collect();
-        let (published, png_tiles) = self.publish(version, &next, entries)?;
+        let (published, png_tiles) = self.publish(version, &next, entries, updates.layer)?;
         // The writer's own copies move on only once the change is published.
         if let (Some(live), Some(plan)) = (writer.bounce.as_mut(), plan) {
             live.commit(plan);
@@ -77,8 +109,15 @@ impl Session {
         for (tile, checked) in checks {
             writer.bands.commit(tile, checked);
         }
-        for (tile, rgba) in new_direct {
-            writer.direct[tile as usize] = rgba;
+        match direct_after {
+            Some(direct) => writer.direct = direct,
+            // Shared with nothing (no tile was deferred to it): replaced in place.
+            None => {
+                let direct = Arc::make_mut(&mut writer.direct);
+                for (tile, rgba) in new_direct {
+                    direct[tile as usize] = rgba;
+                }
+            }
         }
         writer.state = next;
         writer.weights = weights;
@@ -156,73 +195,71 @@ impl Session {
     /// light or the visibility moved it. A change of light factors alone may be summed from
     /// light vectors, within a bound of the exact cells: where the tolerance leaves room for
     /// it, and under the exact model (whose terms are all non-negative, as the bound needs).
+    /// `direct_after`: every direct tile after the change, of which `new_direct` are new.
     fn plan_bounce(
         &self,
         writer: &Writer,
+        direct_after: Option<&DirectTiles>,
         new_direct: &NewDirect,
         next: &LightingState,
     ) -> Option<BouncePlan> {
         let approximate = self.options.png_tolerance >= 1 && self.model == Model::Exact;
-        writer.bounce.as_ref().map(|live| {
-            live.plan(
-                &self.bake,
-                &writer.direct,
-                new_direct,
-                &next.visible,
-                &light_factors(&self.bake, &writer.state),
-                &light_factors(&self.bake, next),
-                approximate,
-            )
-        })
+        writer
+            .bounce
+            .as_ref()
+            .zip(direct_after)
+            .map(|(live, direct)| {
+                live.plan(
+                    &self.bake,
+                    direct,
+                    new_direct,
+                    &next.visible,
+                    &light_factors(&self.bake, &writer.state),
+                    &light_factors(&self.bake, next),
+                    approximate,
+                )
+            })
     }
 
-    /// Every dirty tile's entry at `version` (ascending by tile). Where neither its direct
-    /// light changed nor any texel can have left its PNG band, the served PNG stands and the
-    /// texels wait for a reader (deferred); else its final RGBA is made, checked against the
-    /// bands and re-encoded where one left. Texels summed from light vectors are not the
-    /// exact ones: those are deferred too, to be propagated when first read.
+    /// Every dirty tile's update at `version`. Where neither its direct light changed nor any
+    /// texel can have left its PNG band, the served PNG stands and the texels wait for a
+    /// reader (deferred, in the change's layer, to `texels`); else its final RGBA is made,
+    /// checked against the bands and re-encoded where one left. Texels summed from light
+    /// vectors are not the exact ones: those are deferred too, to be propagated when first
+    /// read.
     fn tile_updates(
         &self,
         writer: &Writer,
         new_direct: &NewDirect,
         plan: Option<&BouncePlan>,
+        texels: Option<&StateTexels>,
         dirty: &[u32],
         version: u64,
-    ) -> Result<Vec<TileUpdate>, SessionError> {
-        let looks: Vec<bool> = dirty
-            .par_iter()
-            .map(|&tile| self.needs_look(writer, new_direct, plan, tile))
-            .collect();
-        let mut look = Vec::new();
-        let mut defer = Vec::new();
-        for (&tile, needs) in dirty.iter().zip(looks) {
-            if needs {
-                look.push(tile);
-            } else {
-                defer.push(tile);
+    ) -> Result<TileUpdates, SessionError> {
+        // Which tiles need a look, and the looks (the work), in one parallel pass; both
+        // lists stay ascending.
+        let (looked, defer): (Vec<Result<TileUpdate, SessionError>>, Vec<u32>) =
+            dirty.par_iter().partition_map(|&tile| {
+                if self.needs_look(writer, new_direct, plan, tile) {
+                    Either::Left(
+                        self.looked_update(writer, new_direct, plan, texels, tile, version),
+                    )
+                } else {
+                    Either::Right(tile)
+                }
+            });
+        let looked = looked
+            .into_iter()
+            .collect::<Result<Vec<_>, SessionError>>()?;
+        // The rest (with bounced light, most of a change's tiles) share the state's texels:
+        // one layer, no entry of their own.
+        let layer = match texels {
+            Some(texels) if !defer.is_empty() => {
+                Some(DeferredLayer::new(version, texels.clone(), defer))
             }
-        }
-        // The looks are the work, done in parallel.
-        let mut updates: Vec<TileUpdate> = look
-            .par_iter()
-            .map(|&tile| self.looked_update(writer, new_direct, plan, tile, version))
-            .collect::<Result<_, SessionError>>()?;
-        // The rest (with bounced light, most of a change's tiles) only share the state's
-        // exact texels: made on one thread, so the reference counts they share do not bounce
-        // between cores, from one snapshot of the served tiles.
-        let served = self.tiles.snapshot();
-        updates.extend(defer.iter().map(|&tile| {
-            let png = served
-                .tiles
-                .get(tile as usize)
-                .map(|entry| entry.served_png())
-                .unwrap_or_default();
-            let direct = tile_direct(writer, new_direct, tile);
-            let entry = TileEntry::deferred(version, self.exact_texels(plan, tile, direct), png);
-            (tile, entry, None)
-        }));
-        updates.sort_unstable_by_key(|(tile, _, _)| *tile);
-        Ok(updates)
+            _ => None,
+        };
+        Ok(TileUpdates { looked, layer })
     }
 
     /// Whether dirty tile `tile` must be looked at: its direct light changed, or a texel may
@@ -252,6 +289,7 @@ impl Session {
         writer: &Writer,
         new_direct: &NewDirect,
         plan: Option<&BouncePlan>,
+        texels: Option<&StateTexels>,
         tile: u32,
         version: u64,
     ) -> Result<TileUpdate, SessionError> {
@@ -260,12 +298,8 @@ impl Session {
         let margins = plan.and_then(|p| p.margins.as_deref().map(Vec::as_slice));
         let reads = tile_reads(writer.bounce.as_ref(), tile);
         let cell_values: &[[f32; 3]] = cells.map_or(&[], |c| c.as_slice());
-        let served = self
-            .tiles
-            .tile(tile as usize)
-            .map(|(_, entry)| entry.served_png())
-            .unwrap_or_default();
-        let rgba = final_tile(&self.bake, cells, tile, &direct);
+        let served = self.tiles.served_png(tile as usize);
+        let rgba = final_tile(&self.bake, cells, tile, direct);
         let direct_changed = new_direct.binary_search_by_key(&tile, |(t, _)| *t).is_ok();
         let checked = writer
             .bands
@@ -279,22 +313,21 @@ impl Session {
                 })?
             }
         };
-        let entry = match margins {
-            None => TileEntry::with_png(version, rgba, png),
-            Some(_) => TileEntry::deferred(version, self.exact_texels(plan, tile, direct), png),
+        let entry = match (margins, texels) {
+            (Some(_), Some(texels)) => TileEntry::deferred(version, texels.clone(), tile, png),
+            _ => TileEntry::with_png(version, rgba, png),
         };
-        Ok((tile, entry, Some(checked)))
+        Ok((tile, entry, checked))
     }
 
-    /// Tile `tile`'s exact texels in the planned state, made when first read.
-    fn exact_texels(
-        &self,
-        plan: Option<&BouncePlan>,
-        tile: u32,
-        direct: Arc<Vec<f32>>,
-    ) -> DeferredRgba {
-        let (bake, exact) = (self.bake.clone(), plan.map(|p| p.exact.clone()));
-        Box::new(move || exact_tile(&bake, exact.as_deref(), tile, &direct))
+    /// The planned state's exact texels, any tile's made when first read from `direct`, the
+    /// direct tiles after the change.
+    fn state_texels(&self, plan: &BouncePlan, direct: &DirectTiles) -> StateTexels {
+        let (bake, exact, direct) = (self.bake.clone(), plan.exact.clone(), direct.clone());
+        Arc::new(move |tile| {
+            let rgba = direct.get(tile as usize).map_or(&[][..], |t| t.as_slice());
+            exact_tile(&bake, Some(exact.as_ref()), tile, rgba)
+        })
     }
 
     /// `next` at `version` saved (with a state file: on disk before anyone can see it, so a
@@ -306,6 +339,7 @@ impl Session {
         version: u64,
         next: &LightingState,
         entries: Vec<(u32, TileEntry)>,
+        layer: Option<DeferredLayer>,
     ) -> Result<(Arc<VersionedState>, Vec<u32>), SessionError> {
         if let Some(file) = &self.state_file {
             file.write(&self.bake, version, next)?;
@@ -318,16 +352,29 @@ impl Session {
             .published
             .write()
             .unwrap_or_else(|poisoned| poisoned.into_inner());
-        let png_tiles = self.tiles.commit(version, entries);
+        let png_tiles = self.tiles.commit_layered(version, entries, layer);
         *current = published.clone();
         Ok((published, png_tiles))
     }
 }
 
 /// Tile `tile`'s direct light after the change: recomposited, or the writer's.
-fn tile_direct(writer: &Writer, new_direct: &NewDirect, tile: u32) -> Arc<Vec<f32>> {
+fn tile_direct<'a>(writer: &'a Writer, new_direct: &'a NewDirect, tile: u32) -> &'a [f32] {
     match new_direct.binary_search_by_key(&tile, |(t, _)| *t) {
-        Ok(at) => new_direct[at].1.clone(),
-        Err(_) => writer.direct[tile as usize].clone(),
+        Ok(at) => &new_direct[at].1,
+        Err(_) => &writer.direct[tile as usize],
     }
+}
+
+/// The direct tiles `direct` with `new_direct` replaced: a new array (the same one when
+/// nothing was recomposited).
+fn direct_after(direct: &DirectTiles, new_direct: &NewDirect) -> DirectTiles {
+    if new_direct.is_empty() {
+        return direct.clone();
+    }
+    let mut after = direct.as_ref().clone();
+    for (tile, rgba) in new_direct {
+        after[*tile as usize] = rgba.clone();
+    }
+    Arc::new(after)
 }

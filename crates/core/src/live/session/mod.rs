@@ -101,8 +101,9 @@ const ATLAS_CACHE_FORMATS: usize = 8;
 struct Writer {
     state: LightingState,
     weights: TermWeights,
-    /// The direct light of the current state, per tile (RGBA, tile order).
-    direct: Vec<Arc<Vec<f32>>>,
+    /// The direct light of the current state, per tile (RGBA, tile order); shared with the
+    /// tiles deferred in it.
+    direct: apply::DirectTiles,
     /// The current bounced light, when the bake has any.
     bounce: Option<LiveBounce>,
     /// What every tile serves as PNG, and how far it may drift before it is looked at again.
@@ -260,7 +261,7 @@ impl Session {
             writer: Mutex::new(Writer {
                 state,
                 weights,
-                direct,
+                direct: Arc::new(direct),
                 bounce,
                 bands,
             }),
