@@ -36,9 +36,12 @@ use crate::encode::{alpha_byte, ByteTable};
 struct ServedTile {
     /// The served PNG's 8-bit RGBA.
     pixels: Arc<Vec<u8>>,
-    /// The states in which these pixels were last checked, newest first (at most
-    /// `WATCHES`, all at the tile's current direct light).
-    watches: Vec<Watch>,
+    /// The states in which these pixels were last checked (at most `WATCHES`, all at the
+    /// tile's current direct light): their watches one after another in one array, newest
+    /// first, so the no-look test reads one run of memory per tile.
+    watches: Vec<[f32; 4]>,
+    /// How many watches `watches` holds.
+    kept: usize,
 }
 
 /// One check of a served tile: per cell the tile reads, [r, g, b, s]: the cell's bounced
@@ -130,13 +133,14 @@ impl PngBands {
                 let pixels = table.pixels(rgba);
                 let slack = Bands {
                     bands: &bands,
-                    texel_margins: None,
+                    cell_margins: None,
                 }
                 .slack(rgba, &pixels, &reads)
                 .unwrap_or_else(|| vec![0.0; reads.cells.len()]);
                 ServedTile {
                     pixels: Arc::new(pixels),
-                    watches: vec![watch(reads.cells, cells, &slack)],
+                    watches: watch(reads.cells, cells, &slack),
+                    kept: 1,
                 }
             })
             .collect();
@@ -159,9 +163,14 @@ impl PngBands {
         margins: Option<&[f32]>,
     ) -> bool {
         let served = &self.tiles[tile as usize];
+        // A tile that reads no cell is out of reach only with no check kept.
+        if read_cells.is_empty() {
+            return served.kept == 0;
+        }
         let margin = margins.map_or(0.0, |m| largest_margin(read_cells, m));
         // Out of every kept check's reach (none kept: a look settles it).
-        served.watches.iter().all(|watch| {
+        let watches = served.watches.chunks_exact(read_cells.len());
+        watches.take(served.kept).all(|watch| {
             read_cells.iter().zip(watch).any(|(&cell, watched)| {
                 let new = cells[cell as usize];
                 let drift = (0..3)
@@ -186,10 +195,10 @@ impl PngBands {
         direct_changed: bool,
     ) -> Checked {
         let served = &self.tiles[reads.tile as usize];
-        let texel_margins = margins.map(|margins| texel_margins(reads, rgba, margins));
+        let cell_margins = margins.map(|margins| cell_margins(reads, margins));
         let bands = Bands {
             bands: &self.bands,
-            texel_margins: texel_margins.as_deref(),
+            cell_margins: cell_margins.as_deref(),
         };
         // The exact state's bytes first: a texel is in its served byte's band exactly when
         // |b(v) − q| ≤ t, so whether the tile stays is settled bytewise, without the slack
@@ -226,13 +235,17 @@ impl PngBands {
     pub fn commit(&mut self, tile: u32, checked: Checked) {
         let served = &mut self.tiles[tile as usize];
         if checked.resend.is_some() || checked.direct_changed {
-            served.watches.clear();
+            served.kept = 0;
         }
         if let Some(pixels) = checked.resend {
             served.pixels = pixels;
         }
-        served.watches.insert(0, checked.watch);
-        served.watches.truncate(WATCHES);
+        let older = served.kept.min(WATCHES - 1);
+        let mut watches = checked.watch;
+        let length = watches.len();
+        watches.extend_from_slice(&served.watches[..older * length]);
+        served.watches = watches;
+        served.kept = older + 1;
     }
 
     /// The pixels tile `tile` serves.
@@ -262,38 +275,23 @@ fn largest_margin(read_cells: &[u32], margins: &[f32]) -> f32 {
         .fold(0.0f32, f32::max)
 }
 
-/// How far each texel of `rgba` may be from the exact state's, when the cells it reads are
-/// each within `margins` of the exact cells: 1.001 · max m over its cells (0 where hidden).
-fn texel_margins(reads: &TileReads, rgba: &[f32], margins: &[f32]) -> Vec<f32> {
-    // The tile's cells' margins, and a 0 past them for the unused reads (`NO_READ`).
-    let unused = reads.cells.len();
-    let cell_margins: Vec<f32> = reads
+/// Per cell of `reads`, 1.001 · its margin in `margins` (how far a texel reading it may be
+/// from the exact state's, when that cell is within its margin of the exact cell), and a 0
+/// past them for the unused reads (`NO_READ`).
+fn cell_margins(reads: &TileReads, margins: &[f32]) -> Vec<f32> {
+    reads
         .cells
         .iter()
-        .map(|&cell| margins[cell as usize])
+        .map(|&cell| STENCIL_SUM * margins[cell as usize])
         .chain([0.0])
-        .collect();
-    rgba.chunks_exact(4)
-        .enumerate()
-        .map(|(local, texel)| {
-            if texel[3] == 0.0 {
-                return 0.0;
-            }
-            let slots = reads.texels.get(local).copied().unwrap_or([NO_READ; 4]);
-            STENCIL_SUM
-                * slots
-                    .iter()
-                    .map(|&index| cell_margins[(index as usize).min(unused)])
-                    .fold(0.0f32, f32::max)
-        })
         .collect()
 }
 
-/// What a slack is measured against: the bands of the served bytes, and how far each texel
-/// may be from the exact state's (None: exact).
+/// What a slack is measured against: the bands of the served bytes, and how far a texel
+/// reading each cell may be from the exact state's (`cell_margins`; None: exact).
 struct Bands<'a> {
     bands: &'a ByteBands,
-    texel_margins: Option<&'a [f32]>,
+    cell_margins: Option<&'a [f32]>,
 }
 
 impl Bands<'_> {
@@ -306,21 +304,34 @@ impl Bands<'_> {
             if alpha_byte(texel[3]) != served[3] {
                 return None;
             }
-            let least = self.texel_slack(texel, served, local)?;
-            slack.take(local, texel, least);
+            let slots = reads.texels.get(local);
+            let least = self.texel_slack(texel, served, self.texel_margin(texel, slots))?;
+            slack.take(texel, slots, least);
         }
         Some(slack.finish())
     }
 
-    /// How far texel `local` of value `texel`, served as bytes `served`, is from the nearer
-    /// edge of its band over its channels, less a float margin (≥ 0); None when it is out of
-    /// its band, or nearer its edge than its margin.
+    /// How far texel `texel`, reading the cells at `slots` (indices into the tile's cells),
+    /// may be from the exact state's: 1.001 · max m over its cells (0 where hidden or exact).
     #[inline(always)]
-    fn texel_slack(&self, texel: &[f32], served: &[u8], local: usize) -> Option<f32> {
-        let texel_margin = self
-            .texel_margins
-            .and_then(|margins| margins.get(local).copied())
-            .unwrap_or(0.0);
+    fn texel_margin(&self, texel: &[f32], slots: Option<&[u16; 4]>) -> f32 {
+        match (self.cell_margins, slots) {
+            (Some(margins), Some(slots)) if texel[3] != 0.0 => {
+                let unused = margins.len() - 1;
+                slots
+                    .iter()
+                    .map(|&index| margins[(index as usize).min(unused)])
+                    .fold(0.0f32, f32::max)
+            }
+            _ => 0.0,
+        }
+    }
+
+    /// How far texel `texel`, served as bytes `served`, is from the nearer edge of its band
+    /// over its channels, less a float margin (≥ 0); None when it is out of its band, or
+    /// nearer its edge than `texel_margin`.
+    #[inline(always)]
+    fn texel_slack(&self, texel: &[f32], served: &[u8], texel_margin: f32) -> Option<f32> {
         let mut least = f32::INFINITY;
         for channel in 0..3 {
             let value = texel[channel];
@@ -365,15 +376,15 @@ impl<'a> CellSlack<'a> {
         }
     }
 
-    /// Texel `local` (value `texel`) has slack `least` on every cell it reads.
+    /// Texel `texel`, reading the cells at `slots`, has slack `least` on every one.
     #[inline(always)]
-    fn take(&mut self, local: usize, texel: &[f32], least: f32) {
+    fn take(&mut self, texel: &[f32], slots: Option<&[u16; 4]>, least: f32) {
         // Hidden texels take no bounced light: only a check can move them.
         if texel[3] == 0.0 {
             return;
         }
         let unused = self.reads.cells.len();
-        if let Some(slots) = self.reads.texels.get(local) {
+        if let Some(slots) = slots {
             // `NO_READ` (and any index past the cells) lands in the unused slot.
             for &index in slots {
                 let slot = (index as usize).min(unused);
@@ -451,10 +462,7 @@ mod tests {
         let start = tile(&[200.0, 200.0, 0.5, 0.5]);
         let mut cells = [[0.0f32; 3]; 4];
         let bands = PngBands::new(1, exposure, &[&start], |_| reads, &cells);
-        let [dark, bright] = [
-            bands.tiles[0].watches[0][0][3],
-            bands.tiles[0].watches[0][1][3],
-        ];
+        let [dark, bright] = [bands.tiles[0].watches[0][3], bands.tiles[0].watches[1][3]];
         assert!(
             0.0 < dark && dark < bright && bright.is_finite(),
             "slack {dark} {bright}"
@@ -516,7 +524,7 @@ mod tests {
             .resend
             .is_some());
         // The no-look test counts the margin as drift.
-        let slack = bands.tiles[0].watches[0][0][3];
+        let slack = bands.tiles[0].watches[0][3];
         let drifted = [[slack * 0.6; 3]];
         assert!(!bands.may_have_left(0, reads.cells, &drifted, None));
         let margin = [slack * 0.6];
@@ -550,7 +558,7 @@ mod tests {
         let exposure = 0.01;
         let state_a = [[0.0f32; 3]];
         let mut bands = PngBands::new(1, exposure, &[&start], |_| reads, &state_a);
-        let slack = bands.tiles[0].watches[0][0][3];
+        let slack = bands.tiles[0].watches[0][3];
         // State B moves the cell by more than the slack; its check finds every texel still
         // in its band (the same values: this tile's bounced light is the test's to choose).
         let state_b = [[slack * 2.0; 3]];
@@ -572,7 +580,7 @@ mod tests {
         let resent = bands.check(&reads, &far, &state_a, None, false);
         assert!(resent.resend.is_some());
         bands.commit(0, resent);
-        assert_eq!(bands.tiles[0].watches.len(), 1);
-        assert_eq!(bands.tiles[0].watches[0][0][..3], state_a[0]);
+        assert_eq!((bands.tiles[0].kept, bands.tiles[0].watches.len()), (1, 1));
+        assert_eq!(bands.tiles[0].watches[0][..3], state_a[0]);
     }
 }
