@@ -19,7 +19,8 @@ use std::sync::{Arc, OnceLock};
 use rayon::prelude::*;
 
 use super::light_vectors::{bound_gamma, LightVector, LightVectors, Summed};
-use super::png_band::{TileReads, NO_READ};
+use super::png_band::TileReads;
+use super::tile_reads::ReadMap;
 use crate::bake::cells::{CellField, NO_CELL};
 use crate::bake::indirect::Indirect;
 use crate::bake::Bake;
@@ -120,7 +121,7 @@ type NewGather = Option<(Arc<ResolvedGather>, Vec<bool>)>;
 /// A change's bounced light per cell, before the tiles it changes are known.
 struct NewCells {
     /// The bounced light of the new state as served, per cell.
-    cells: Vec<[f32; 3]>,
+    cells: Arc<Vec<[f32; 3]>>,
     /// Per cell, a bound on |cells − exact cells| (None: `cells` are exact).
     margins: Option<Arc<Vec<f32>>>,
     exact: ExactCells,
@@ -141,10 +142,9 @@ pub(crate) struct LiveBounce {
     cells: Arc<Vec<[f32; 3]>>,
     /// Per-light vectors of the current visibility state.
     vectors: LightVectors,
-    /// Per tile, the cells its texels' stencils read (ascending).
-    read_cells: Vec<Vec<u32>>,
-    /// Per tile, per texel (tile order), the indices into `read_cells` of what it reads.
-    texel_reads: Vec<Vec<[u16; 4]>>,
+    /// Per tile, the cells its texels read and how (shared with the texels of deferred
+    /// tiles, which are made from it).
+    reads: Arc<ReadMap>,
     /// Per cell, its covered texels (ascending in the atlas) as (tile, index of the texel's
     /// first channel in the tile's RGBA): `cell_texels[cell_start[c]..cell_start[c+1]]`.
     cell_start: Vec<u32>,
@@ -195,22 +195,14 @@ impl LiveBounce {
             .unwrap_or(0);
         let gamma = bound_gamma(indirect.bounces, longest_row, direct_terms);
         let (cell_start, cell_texels, tile_cells) = cell_texels(bake, &indirect.field);
-        let cell_tiles = cell_tiles(bake, &indirect.field);
-        let mut read_cells: Vec<Vec<u32>> = vec![Vec::new(); bake.atlas.tile_count()];
-        for (cell, tiles) in cell_tiles.iter().enumerate() {
-            for &tile in tiles {
-                read_cells[tile as usize].push(cell as u32);
-            }
-        }
-        let texel_reads = texel_reads(bake, &indirect.field, &read_cells);
+        let reads = Arc::new(ReadMap::new(bake.atlas, &indirect.field));
         Some(LiveBounce {
-            texel_reads,
+            reads,
             direct_cells: Arc::new(direct_cells),
             gather: gather.clone(),
             visible: visible.to_vec(),
             vectors: LightVectors::new(gamma, cells.clone(), factors, gather.clone()),
             cells,
-            read_cells,
             cell_start,
             cell_texels,
             tile_cells,
@@ -225,11 +217,12 @@ impl LiveBounce {
 
     /// What tile `tile`'s texels read of the bounced light.
     pub fn tile_reads(&self, tile: u32) -> TileReads<'_> {
-        TileReads {
-            tile,
-            cells: &self.read_cells[tile as usize],
-            texels: &self.texel_reads[tile as usize],
-        }
+        self.reads.tile_reads(tile)
+    }
+
+    /// Every tile's reads of the bounced light.
+    pub fn reads(&self) -> &Arc<ReadMap> {
+        &self.reads
     }
 
     /// The bounced light of the direct light `direct` (every tile's, after the change, which
@@ -282,7 +275,7 @@ impl LiveBounce {
         BouncePlan {
             direct_cells,
             gather: new.gather,
-            cells: Arc::new(new.cells),
+            cells: new.cells,
             margins: new.margins,
             exact: Arc::new(new.exact),
             vectors: new.vectors,
@@ -316,7 +309,7 @@ impl LiveBounce {
     ) -> NewCells {
         let resolved = gather.as_ref().map_or(&self.gather, |(g, _)| g);
         let exact = ExactCells::pending(resolved.clone(), direct_cells.clone());
-        let margins = Some(Arc::new(summed.margins));
+        let margins = Some(summed.margins);
         NewCells {
             cells: summed.cells,
             margins,
@@ -356,7 +349,6 @@ impl LiveBounce {
             VectorUpdate::Switch(cells.clone(), factors.to_vec())
         };
         let exact = ExactCells::known(cells.clone());
-        let cells = Arc::try_unwrap(cells).unwrap_or_else(|shared| (*shared).clone());
         NewCells {
             cells,
             margins: None,
@@ -376,9 +368,10 @@ impl LiveBounce {
             .zip(self.cells.iter())
             .map(|(new, old)| new.map(f32::to_bits) != old.map(f32::to_bits))
             .collect();
-        (0..self.read_cells.len() as u32)
+        (0..self.reads.tile_count() as u32)
             .filter(|&tile| {
-                self.read_cells[tile as usize]
+                self.reads
+                    .read_cells(tile)
                     .iter()
                     .any(|&cell| changed[cell as usize])
             })
@@ -522,61 +515,4 @@ fn cell_texels(bake: &Bake, field: &CellField) -> CellTexels {
         cells.dedup();
     });
     (start, texels, tile_cells)
-}
-
-/// Per tile, per texel, the indices into the tile's `read_cells` of the cells its stencil
-/// reads with weight > 0 (`NO_READ` elsewhere, and past the atlas's edge).
-fn texel_reads(bake: &Bake, field: &CellField, read_cells: &[Vec<u32>]) -> Vec<Vec<[u16; 4]>> {
-    let atlas = bake.atlas;
-    let size = atlas.tile_size as usize;
-    (0..atlas.tile_count() as u32)
-        .into_par_iter()
-        .map(|tile| {
-            let cells = &read_cells[tile as usize];
-            let (x0, y0) = atlas.tile_origin(tile);
-            (0..size * size)
-                .map(|local| {
-                    let (x, y) = (x0 as usize + local % size, y0 as usize + local / size);
-                    let mut reads = [NO_READ; 4];
-                    if x >= atlas.width as usize || y >= atlas.height as usize {
-                        return reads;
-                    }
-                    let stencil = &field.stencils[y * atlas.width as usize + x];
-                    for (slot, (cell, &weight)) in reads
-                        .iter_mut()
-                        .zip(stencil.cells.iter().zip(&stencil.weights))
-                    {
-                        if weight > 0 {
-                            // Every cell a texel reads is in its tile's list, at an index a
-                            // tile's few dozen cells keep far below NO_READ.
-                            if let Ok(index) = cells.binary_search(cell) {
-                                *slot = index.min(NO_READ as usize - 1) as u16;
-                            }
-                        }
-                    }
-                    reads
-                })
-                .collect()
-        })
-        .collect()
-}
-
-/// For every cell, the tiles that read it.
-fn cell_tiles(bake: &Bake, field: &CellField) -> Vec<Vec<u32>> {
-    let atlas = bake.atlas;
-    let width = atlas.width as usize;
-    let mut tiles: Vec<Vec<u32>> = vec![Vec::new(); field.cell_count()];
-    for (texel, stencil) in field.stencils.iter().enumerate() {
-        let tile = atlas.tile_of((texel % width) as u32, (texel / width) as u32);
-        for (&cell, &weight) in stencil.cells.iter().zip(&stencil.weights) {
-            if weight > 0 && tiles[cell as usize].last() != Some(&tile) {
-                tiles[cell as usize].push(tile);
-            }
-        }
-    }
-    tiles.par_iter_mut().for_each(|list| {
-        list.sort_unstable();
-        list.dedup();
-    });
-    tiles
 }

@@ -33,7 +33,7 @@
 //! has r_l = 0 and adds nothing.
 
 use std::collections::{HashMap, VecDeque};
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 use rayon::prelude::*;
 
@@ -60,9 +60,9 @@ pub struct LightVector {
 /// exact state's.
 pub struct Summed {
     /// I = I_x + Σ_l r_l ⊙ V_l: the bounced light per cell (linear RGB).
-    pub(crate) cells: Vec<[f32; 3]>,
+    pub(crate) cells: Arc<Vec<[f32; 3]>>,
     /// Per cell, a bound on |cells − exact cells| (largest channel; see the module's bound).
-    pub(crate) margins: Vec<f32>,
+    pub(crate) margins: Arc<Vec<f32>>,
 }
 
 /// What is kept of one visibility state: a base state propagated exactly in it, the light
@@ -75,6 +75,9 @@ struct Visit {
     /// Per light, its vector in this visibility state.
     vectors: HashMap<u32, Arc<LightVector>>,
     gather: Arc<ResolvedGather>,
+    /// The margins of the base state itself (no light differs from it), made when first
+    /// asked: a state met again as it was costs no pass over the cells.
+    base_margins: OnceLock<Arc<Vec<f32>>>,
 }
 
 /// The current visibility state's vectors and base, and those of states met before.
@@ -140,7 +143,21 @@ impl Visit {
         extra: Option<(u32, &Arc<LightVector>)>,
     ) -> Option<Summed> {
         let ratios = self.ratios(factors, extra)?;
-        let roundings = (ratios.len() + 1) as f32 * UNIT_ROUNDOFF;
+        if ratios.is_empty() {
+            // I = I_x: the base's cells as they are, with their margins.
+            let margins = self.base_margins.get_or_init(|| {
+                let margins = self.base.par_iter().with_min_len(1024);
+                Arc::new(
+                    margins
+                        .map(|base| margin(gamma, gamma * largest(base), base, 1))
+                        .collect(),
+                )
+            });
+            return Some(Summed {
+                cells: self.base.clone(),
+                margins: margins.clone(),
+            });
+        }
         let (cells, margins): (Vec<[f32; 3]>, Vec<f32>) = self
             .base
             .par_iter()
@@ -156,14 +173,23 @@ impl Visit {
                     }
                     deviation += largest(ratio) * vector.bound[cell];
                 }
-                deviation += roundings * largest(&value);
-                // Against the exact state's cells, which are within γ·I of the real ones too.
-                let margin = deviation + gamma * (largest(&value) + deviation);
-                (value, margin)
+                (value, margin(gamma, deviation, &value, ratios.len() + 1))
             })
             .unzip();
-        Some(Summed { cells, margins })
+        Some(Summed {
+            cells: Arc::new(cells),
+            margins: Arc::new(margins),
+        })
     }
+}
+
+/// A summed cell's margin against the exact state's: its `deviation` from the real value
+/// before the sum's own roundings, plus `sums` roundings of the sum `value`, plus the exact
+/// cell's own γ·I.
+fn margin(gamma: f32, deviation: f32, value: &[f32; 3], sums: usize) -> f32 {
+    let deviation = deviation + sums as f32 * UNIT_ROUNDOFF * largest(value);
+    // Against the exact state's cells, which are within γ·I of the real ones too.
+    deviation + gamma * (largest(value) + deviation)
 }
 
 impl LightVectors {
@@ -182,6 +208,7 @@ impl LightVectors {
                 base_factors: factors,
                 vectors: HashMap::new(),
                 gather,
+                base_margins: OnceLock::new(),
             },
             stash: VecDeque::new(),
         }
@@ -251,6 +278,7 @@ impl LightVectors {
     pub fn rebase(&mut self, base: Arc<Vec<[f32; 3]>>, factors: Vec<[f32; 3]>) {
         self.current.base = base;
         self.current.base_factors = factors;
+        self.current.base_margins = OnceLock::new();
     }
 
     /// Moves to visibility state `visible` (leaving `leaving`, which is kept), whose exact
@@ -273,6 +301,7 @@ impl LightVectors {
             base_factors: factors,
             vectors,
             gather,
+            base_margins: OnceLock::new(),
         };
         self.stash_current(leaving, visit);
     }
@@ -287,6 +316,7 @@ impl LightVectors {
             base_factors: vec![[f32::NAN; 3]; self.current.base_factors.len()],
             vectors: HashMap::new(),
             gather,
+            base_margins: OnceLock::new(),
         });
         self.stash_current(leaving, visit);
     }
@@ -339,20 +369,41 @@ mod tests {
                 &[[1.0; 3], [2.0; 3]],
             )
             .expect("a vector for light 0");
-        assert_eq!(made.1.cells, vec![[1.5; 3], [2.25; 3]]);
+        assert_eq!(*made.1.cells, vec![[1.5; 3], [2.25; 3]]);
         set.keep(0, made.0);
         // Back to 1: r = 0, the base exactly; to 2: half the vector.
         let back = set
             .sum(&[[1.0; 3], [1.0; 3]])
             .expect("light 0 has a vector");
-        assert_eq!(back.cells, vec![[1.0; 3], [2.0; 3]]);
+        assert_eq!(*back.cells, vec![[1.0; 3], [2.0; 3]]);
         let half = set
             .sum(&[[2.0; 3], [1.0; 3]])
             .expect("light 0 has a vector");
-        assert_eq!(half.cells, vec![[1.25; 3], [2.125; 3]]);
-        assert!(half.margins.iter().zip(&back.margins).all(|(h, b)| h > b));
+        assert_eq!(*half.cells, vec![[1.25; 3], [2.125; 3]]);
+        assert!(half
+            .margins
+            .iter()
+            .zip(back.margins.iter())
+            .all(|(h, b)| h > b));
         // Light 1 has no vector: no sum.
         assert!(set.sum(&[[1.0; 3], [2.0; 3]]).is_none());
+    }
+
+    #[test]
+    fn the_base_state_met_again_is_its_own_cells_with_the_sums_margins() {
+        let base = vec![[1.0, 2.0, 3.0], [0.5; 3]];
+        let set = vectors(base.clone(), vec![[1.0; 3]]);
+        let first = set.sum(&[[1.0; 3]]).expect("the base state");
+        let again = set.sum(&[[1.0; 3]]).expect("the base state");
+        assert_eq!(*first.cells, base);
+        assert!(Arc::ptr_eq(&first.margins, &again.margins), "made once");
+        // The margins of a sum of no vector: the base's γ·I and one rounding.
+        let gamma = bound_gamma(3, 100, 4);
+        for (cell, value) in base.iter().enumerate() {
+            let expected = margin(gamma, gamma * largest(value), value, 1);
+            assert_eq!(first.margins[cell], expected);
+            assert!(expected > gamma * largest(value));
+        }
     }
 
     #[test]
@@ -393,15 +444,15 @@ mod tests {
         let (back, _) = set
             .sum_visited(&all, &[[2.0; 3]])
             .expect("the first state was met");
-        assert_eq!(back.cells, vec![[2.0; 3]]);
+        assert_eq!(*back.cells, vec![[2.0; 3]]);
         assert!(set.sum_visited(&[false, false], &[[2.0; 3]]).is_none());
         set.restore(&hidden, &all, gather());
         assert_eq!(set.lights(), 1);
         let off = set.sum(&[[0.0; 3]]).expect("the vector is back");
-        assert_eq!(off.cells, vec![[0.0; 3]]);
+        assert_eq!(*off.cells, vec![[0.0; 3]]);
         // And the hidden state's base is kept for a return there.
         let (hidden_again, _) = set.sum_visited(&hidden, &[[2.0; 3]]).expect("kept");
-        assert_eq!(hidden_again.cells, vec![[0.5; 3]]);
+        assert_eq!(*hidden_again.cells, vec![[0.5; 3]]);
     }
 
     #[test]

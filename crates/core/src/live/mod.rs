@@ -14,6 +14,7 @@ pub mod light_vectors;
 pub mod persist;
 pub(crate) mod png_band;
 pub mod session;
+pub(crate) mod tile_reads;
 
 pub use persist::{PersistError, Restored, StateFile};
 pub use session::{

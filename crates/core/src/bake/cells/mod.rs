@@ -40,9 +40,9 @@ use super::sampled_light::ShadingPoint;
 use super::sampler;
 use crate::scene::{AtlasSpec, Scene};
 use grouping::Grouping;
-pub use stencil::Stencil;
 use stencil::StencilInputs;
 pub(crate) use stencil::STENCIL_ONE;
+pub use stencil::{weighted_sum, Stencil};
 use texel_surface::{mesh_texel_lengths, texel_points, TexelPoints, TexelSurface};
 
 pub(crate) const NO_CELL: u32 = u32::MAX;

@@ -37,19 +37,27 @@ impl Stencil {
     /// Σ_i w_i · field[cell_i]: the texel's value of a per-cell RGB field.
     #[inline]
     pub fn read(&self, field: &[[f32; 3]]) -> [f32; 3] {
-        let mut sum = [0.0f32; 3];
-        for (&cell, &weight) in self.cells.iter().zip(&self.weights) {
-            if weight == 0 {
-                continue;
-            }
-            let w = weight as f32 * (1.0 / STENCIL_ONE as f32);
-            let value = field[cell as usize];
-            sum[0] += w * value[0];
-            sum[1] += w * value[1];
-            sum[2] += w * value[2];
-        }
-        sum
+        weighted_sum(&self.weights, |slot| field[self.cells[slot] as usize])
     }
+}
+
+/// Σ_i w_i · value(i) over the slots i with a weight, in slot order, from +0: the sum every
+/// stencil read makes (`Stencil::read`, and the live session's per-tile copy of the reads),
+/// so that all of them give the same bits.
+#[inline(always)]
+pub fn weighted_sum(weights: &[u16; 4], mut value: impl FnMut(usize) -> [f32; 3]) -> [f32; 3] {
+    let mut sum = [0.0f32; 3];
+    for (slot, &weight) in weights.iter().enumerate() {
+        if weight == 0 {
+            continue;
+        }
+        let w = weight as f32 * (1.0 / STENCIL_ONE as f32);
+        let value = value(slot);
+        sum[0] += w * value[0];
+        sum[1] += w * value[1];
+        sum[2] += w * value[2];
+    }
+    sum
 }
 
 /// Per leaf side met, per square of that side: the cells with a texel in it.

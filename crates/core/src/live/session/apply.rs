@@ -42,6 +42,18 @@ struct TileUpdates {
     layer: Option<DeferredLayer>,
 }
 
+/// A change computed, not yet published: what `Session::prepare` gives.
+struct Prepared {
+    version: u64,
+    weights: crate::cache::TermWeights,
+    new_direct: NewDirect,
+    direct_after: Option<DirectTiles>,
+    plan: Option<BouncePlan>,
+    /// Every tile with new linear values, ascending.
+    dirty: Vec<u32>,
+    updates: TileUpdates,
+}
+
 impl Session {
     /// Applies a batch of changes as one step: all or nothing.
     pub fn apply(&self, changes: &[NamedChange]) -> Result<Applied, SessionError> {
@@ -62,36 +74,23 @@ impl Session {
                 state: self.current(),
             });
         }
-        let weights = term_weights(&self.bake, &next, self.model);
-        let new_direct = self.recomposite_direct(&writer, &weights, &next);
-        // With bounced light, the bounced light and the texels of tiles deferred at this
-        // version are made from the direct tiles after it: a new array of them (the same
-        // tiles, `new_direct` replaced).
-        let direct_after = writer
-            .bounce
-            .as_ref()
-            .map(|_| direct_after(&writer.direct, &new_direct));
-        let plan = self.plan_bounce(&writer, direct_after.as_ref(), &new_direct, &next);
-        let bounce_method = plan.as_ref().map(|p| p.method);
-        let mut dirty: Vec<u32> = new_direct.iter().map(|(tile, _)| *tile).collect();
-        if let Some(plan) = &plan {
-            dirty.extend_from_slice(&plan.dirty_tiles);
-            dirty.sort_unstable();
-            dirty.dedup();
-        }
-        let version = next_version(self.tiles.version())?;
-        let texels = plan
-            .as_ref()
-            .zip(direct_after.as_ref())
-            .map(|(plan, direct)| self.state_texels(plan, direct));
-        let updates = self.tile_updates(
-            &writer,
-            &new_direct,
-            plan.as_ref(),
-            texels.as_ref(),
-            &dirty,
+        // Computed on one of rayon's workers: its parallel steps then start from inside the
+        // pool, not each from outside it (a wake-up of the pool and a sleep of this thread
+        // apiece). Published from here.
+        let prepared = {
+            let writer: &Writer = &writer;
+            rayon::scope(|_| self.prepare(writer, &next))
+        }?;
+        let Prepared {
             version,
-        )?;
+            weights,
+            new_direct,
+            direct_after,
+            plan,
+            dirty,
+            updates,
+        } = prepared;
+        let bounce_method = plan.as_ref().map(|p| p.method);
         let mut checks = Vec::with_capacity(updates.looked.len());
         let entries: Vec<(u32, TileEntry)> = updates
             .looked
@@ -136,6 +135,48 @@ impl Session {
             recomposite_ms,
             bounce_method,
             state: published,
+        })
+    }
+
+    /// Everything a change to `next` computes before it is published: the new weights, the
+    /// recomposited direct tiles, the bounced light's plan and every dirty tile's update.
+    fn prepare(&self, writer: &Writer, next: &LightingState) -> Result<Prepared, SessionError> {
+        let weights = term_weights(&self.bake, next, self.model);
+        let new_direct = self.recomposite_direct(writer, &weights, next);
+        // With bounced light, the bounced light and the texels of tiles deferred at this
+        // version are made from the direct tiles after it: a new array of them (the same
+        // tiles, `new_direct` replaced).
+        let direct_after = writer
+            .bounce
+            .as_ref()
+            .map(|_| direct_after(&writer.direct, &new_direct));
+        let plan = self.plan_bounce(writer, direct_after.as_ref(), &new_direct, next);
+        let recomposited = new_direct.iter().map(|(tile, _)| *tile);
+        let dirty = match &plan {
+            Some(plan) => merged(recomposited, &plan.dirty_tiles),
+            None => recomposited.collect(),
+        };
+        let version = next_version(self.tiles.version())?;
+        let texels = plan
+            .as_ref()
+            .zip(direct_after.as_ref())
+            .map(|(plan, direct)| self.state_texels(writer, plan, direct));
+        let updates = self.tile_updates(
+            writer,
+            &new_direct,
+            plan.as_ref(),
+            texels.as_ref(),
+            &dirty,
+            version,
+        )?;
+        Ok(Prepared {
+            version,
+            weights,
+            new_direct,
+            direct_after,
+            plan,
+            dirty,
+            updates,
         })
     }
 
@@ -299,7 +340,8 @@ impl Session {
         let reads = tile_reads(writer.bounce.as_ref(), tile);
         let cell_values: &[[f32; 3]] = cells.map_or(&[], |c| c.as_slice());
         let served = self.tiles.served_png(tile as usize);
-        let rgba = final_tile(&self.bake, cells, tile, direct);
+        let live_reads = writer.bounce.as_ref().map(|live| live.reads().as_ref());
+        let rgba = final_tile(live_reads, cells, tile, direct);
         let direct_changed = new_direct.binary_search_by_key(&tile, |(t, _)| *t).is_ok();
         let checked = writer
             .bands
@@ -322,11 +364,17 @@ impl Session {
 
     /// The planned state's exact texels, any tile's made when first read from `direct`, the
     /// direct tiles after the change.
-    fn state_texels(&self, plan: &BouncePlan, direct: &DirectTiles) -> StateTexels {
+    fn state_texels(
+        &self,
+        writer: &Writer,
+        plan: &BouncePlan,
+        direct: &DirectTiles,
+    ) -> StateTexels {
         let (bake, exact, direct) = (self.bake.clone(), plan.exact.clone(), direct.clone());
+        let reads = writer.bounce.as_ref().map(|live| live.reads().clone());
         Arc::new(move |tile| {
             let rgba = direct.get(tile as usize).map_or(&[][..], |t| t.as_slice());
-            exact_tile(&bake, Some(exact.as_ref()), tile, rgba)
+            exact_tile(&bake, reads.as_deref(), Some(exact.as_ref()), tile, rgba)
         })
     }
 
@@ -366,6 +414,21 @@ fn tile_direct<'a>(writer: &'a Writer, new_direct: &'a NewDirect, tile: u32) -> 
     }
 }
 
+/// The union of two ascending lists of tiles, ascending.
+fn merged(first: impl Iterator<Item = u32>, second: &[u32]) -> Vec<u32> {
+    let mut union = Vec::with_capacity(second.len() + 64);
+    let mut second = second.iter().copied().peekable();
+    for tile in first {
+        while let Some(next) = second.next_if(|&next| next < tile) {
+            union.push(next);
+        }
+        second.next_if_eq(&tile);
+        union.push(tile);
+    }
+    union.extend(second);
+    union
+}
+
 /// The direct tiles `direct` with `new_direct` replaced: a new array (the same one when
 /// nothing was recomposited).
 fn direct_after(direct: &DirectTiles, new_direct: &NewDirect) -> DirectTiles {
@@ -377,4 +440,19 @@ fn direct_after(direct: &DirectTiles, new_direct: &NewDirect) -> DirectTiles {
         after[*tile as usize] = rgba.clone();
     }
     Arc::new(after)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::merged;
+
+    #[test]
+    fn merged_lists_are_the_ascending_union() {
+        assert_eq!(
+            merged([1, 4, 9].into_iter(), &[0, 4, 5, 10]),
+            vec![0, 1, 4, 5, 9, 10]
+        );
+        assert_eq!(merged([3].into_iter(), &[]), vec![3]);
+        assert_eq!(merged(std::iter::empty(), &[2, 7]), vec![2, 7]);
+    }
 }

@@ -44,6 +44,7 @@ pub use reads::{AtlasFormat, Encoded, PngBundle};
 use super::bounced::{ExactCells, LiveBounce};
 use super::persist::{PersistError, Restored, StateFile};
 use super::png_band::{PngBands, TileReads};
+use super::tile_reads::ReadMap;
 use crate::bake::Bake;
 use crate::cache::tile_store::Changes;
 use crate::cache::{
@@ -239,7 +240,7 @@ impl Session {
         let tile_count = bake.atlas.tile_count() as u32;
         let direct = compose_direct(&bake, &index, &weights, &state.visible, tile_count);
         let bounce = start_bounce(&bake, &index, &direct, &state);
-        let tiles_rgba = final_tiles(&bake, bounce.as_ref(), &direct, tile_count);
+        let tiles_rgba = final_tiles(bounce.as_ref(), &direct, tile_count);
         let default_exposure = match exposure {
             Some(e) => validate_exposure(e)?,
             None => encode::auto_exposure(&compose::assemble(bake.atlas, &tiles_rgba).rgba),
@@ -405,7 +406,6 @@ fn start_bounce(
 
 /// Every tile's final RGBA (`final_tile`), in parallel.
 fn final_tiles(
-    bake: &Bake,
     bounce: Option<&LiveBounce>,
     direct: &[Arc<Vec<f32>>],
     tile_count: u32,
@@ -414,7 +414,7 @@ fn final_tiles(
         .into_par_iter()
         .map(|tile| {
             final_tile(
-                bake,
+                bounce.map(|b| b.reads().as_ref()),
                 bounce.map(|b| b.cells()),
                 tile,
                 &direct[tile as usize],
@@ -469,17 +469,15 @@ pub fn validate_exposure(exposure: f32) -> Result<f32, SessionError> {
 }
 
 /// Tile `tile`'s final RGBA: its direct light plus, with bounced light, what its texels read
-/// of the per-cell bounced light `cells`.
+/// (`reads`) of the per-cell bounced light `cells`.
 fn final_tile(
-    bake: &Bake,
+    reads: Option<&ReadMap>,
     cells: Option<&Arc<Vec<[f32; 3]>>>,
     tile: u32,
     direct: &[f32],
 ) -> Vec<f32> {
-    match (bake.indirect.as_ref(), cells) {
-        (Some(indirect), Some(cells)) => {
-            compose::bounce::add_bounced_to_tile(bake.atlas, &indirect.field, cells, tile, direct)
-        }
+    match (reads, cells) {
+        (Some(reads), Some(cells)) => reads.add_bounced(tile, cells, direct),
         _ => direct.to_vec(),
     }
 }
@@ -492,9 +490,15 @@ fn next_version(version: u64) -> Result<u64, SessionError> {
 }
 
 /// A tile's exact texels: `final_tile` with the state's exact bounced cells.
-fn exact_tile(bake: &Bake, exact: Option<&ExactCells>, tile: u32, direct: &[f32]) -> Vec<f32> {
+fn exact_tile(
+    bake: &Bake,
+    reads: Option<&ReadMap>,
+    exact: Option<&ExactCells>,
+    tile: u32,
+    direct: &[f32],
+) -> Vec<f32> {
     let cells = bake.indirect.as_ref().zip(exact).map(|(i, e)| e.get(i));
-    final_tile(bake, cells, tile, direct)
+    final_tile(reads, cells, tile, direct)
 }
 
 /// What tile `tile`'s texels read of the bounced light (nothing without it).
