@@ -108,6 +108,16 @@ impl Slot {
         }
     }
 
+    /// Whether this slot and `other` are tiles of one layer.
+    pub(crate) fn same_layer(&self, other: Option<&Slot>) -> bool {
+        match (self, other) {
+            (Slot::Layered { layer, .. }, Some(Slot::Layered { layer: other, .. })) => {
+                Arc::ptr_eq(layer, other)
+            }
+            _ => false,
+        }
+    }
+
     /// The tile as the `at`-th of `layer`, serving on what it served here: taken along
     /// without a copy when it is layered already. Leaves this slot serving nothing (it is
     /// about to be replaced).

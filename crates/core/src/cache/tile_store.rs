@@ -169,7 +169,7 @@ impl TileStore {
         debug_assert!(version > inner.version);
         // The slots replaced are dropped after the lock is released: readers need not wait
         // for their texels and encodings to be freed.
-        let mut replaced = Vec::with_capacity(changed.len());
+        let mut replaced = Vec::with_capacity(prepared.len() + 4);
         for (tile, entry) in prepared {
             let slot = Slot::Own(entry);
             replaced.push(std::mem::replace(&mut inner.tiles[tile as usize], slot));
@@ -178,7 +178,12 @@ impl TileStore {
             for (at, &tile) in layered.iter().enumerate() {
                 let place = &mut inner.tiles[tile as usize];
                 let slot = place.onto_layer(layer, at as u32);
-                replaced.push(std::mem::replace(place, slot));
+                let old = std::mem::replace(place, slot);
+                // Of an older layer's slots one is kept (with it the layer, should this
+                // commit take its last tile); the others only let go of it here.
+                if !old.same_layer(replaced.last()) {
+                    replaced.push(old);
+                }
             }
         }
         inner.version = version;
@@ -191,7 +196,11 @@ impl TileStore {
             inner.log.pop_front();
         }
         drop(inner);
-        drop(replaced);
+        // With a layer, what they free (texels, an older layer's state) is freed on rayon's
+        // pool, off the writer's path.
+        if layer.is_some() {
+            rayon::spawn(move || drop(replaced));
+        }
         png_changed
     }
 
