@@ -75,7 +75,15 @@ impl ReadMap {
         // Only the texels inside the atlas, as there: the others are left as they are.
         let columns = size.min((self.atlas.width as usize).saturating_sub(x0 as usize));
         let rows = size.min((self.atlas.height as usize).saturating_sub(y0 as usize));
+        // The tile's cells' values in one small array (read once, not once per texel), and a
+        // zero past them where the unused slots (`NO_READ`) point.
         let tile_cells = &self.read_cells[tile as usize];
+        let mut values: Vec<[f32; 3]> = tile_cells
+            .iter()
+            .map(|&cell| cells.get(cell as usize).copied().unwrap_or_default())
+            .collect();
+        values.push([0.0; 3]);
+        let unused = tile_cells.len();
         let reads = &self.texel_reads[tile as usize];
         let weights = &self.texel_weights[tile as usize];
         let mut rgba = direct.to_vec();
@@ -90,14 +98,8 @@ impl ReadMap {
                     continue;
                 }
                 // Σ_i w_i · cells[c_i], slot by slot as the stencil's own read.
-                let bounced = weighted_sum(weights, |slot| {
-                    // A weighted slot always names one of the tile's cells.
-                    tile_cells
-                        .get(slots[slot] as usize)
-                        .and_then(|&cell| cells.get(cell as usize))
-                        .copied()
-                        .unwrap_or_default()
-                });
+                let bounced =
+                    weighted_sum(weights, |slot| values[(slots[slot] as usize).min(unused)]);
                 texel[0] += bounced[0];
                 texel[1] += bounced[1];
                 texel[2] += bounced[2];
