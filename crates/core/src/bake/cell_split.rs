@@ -34,8 +34,9 @@ pub const SPLIT_FLOOR: f32 = 0.25;
 /// differs by more than this ratio between two of its texels of one mesh…
 pub const GATHER_SPLIT_RATIO: f32 = 2.0;
 /// … and by more than this share of the scene's mean gathered light. Measured on
-/// cornell_area at 512² against a 1024-sample Cycles bake: 0.5 cut 15 % more cells than
-/// none for the same error as 1.0, which cuts 5 %; 1.5 left half the gain (docs/architecture.md).
+/// cornell_area at 512², 3 bounces, against a 1024-sample Cycles bake (relative RMSE 0.0157
+/// with no such cut): 0.5 made 15 % more cells for 0.0117, 1.0 5 % for 0.0119, 1.5 1 % for
+/// 0.0132 (docs/architecture.md, "Cells").
 pub const GATHER_SPLIT_FLOOR: f32 = 1.0;
 /// Leaves are never cut below this side, in texels.
 pub const MIN_LEAF: u32 = 1;
