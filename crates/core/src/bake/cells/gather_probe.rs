@@ -22,8 +22,8 @@ use glam::{Vec3, Vec3A};
 use obvhs::ray::Ray;
 use rayon::prelude::*;
 
-use super::cosine_direction;
 use super::texel_surface::TexelPoints;
+use super::{cosine_direction, texel_under};
 use crate::bake::raster::{TexelMap, NO_TEXEL};
 use crate::bake::ray_tracer::{SurfaceHit, Tracer};
 use crate::bake::sampled_light::ShadingPoint;
@@ -98,11 +98,8 @@ fn light_under(scene: &Scene, inputs: &ProbeInputs, ray: &Ray, hit: SurfaceHit) 
         return 0.0;
     }
     let atlas = inputs.texels.atlas;
-    let (width, height) = (atlas.width as i64, atlas.height as i64);
-    let uv = surface.atlas_uv_at(weights);
-    let x = ((uv.x * width as f32).floor() as i64).clamp(0, width - 1);
-    let y = ((uv.y * height as f32).floor() as i64).clamp(0, height - 1);
-    match inputs.texels.source[(y * width + x) as usize] {
+    let (x, y) = texel_under(atlas, surface.atlas_uv_at(weights));
+    match inputs.texels.source[(y * atlas.width as i64 + x) as usize] {
         NO_TEXEL => 0.0,
         source => inputs.light[source as usize],
     }

@@ -365,8 +365,7 @@ impl<'a> CellLayout<'a> {
         side: f32,
     ) -> Option<u32> {
         let (width, height) = (self.atlas.width as i64, self.atlas.height as i64);
-        let x = ((uv.x * width as f32).floor() as i64).clamp(0, width - 1);
-        let y = ((uv.y * height as f32).floor() as i64).clamp(0, height - 1);
+        let (x, y) = texel_under(self.atlas, uv);
         let field = &self.field;
         let of = |texel: usize| {
             let cell = field.texel_cell[texel];
@@ -412,6 +411,14 @@ impl<'a> CellLayout<'a> {
             .find(|&(_, texel, _)| texel != under && in_sight(texel))
             .map(|(_, _, cell)| cell)
     }
+}
+
+/// The atlas texel (column, row) under atlas UV `uv`, clamped to the atlas.
+fn texel_under(atlas: AtlasSpec, uv: Vec2) -> (i64, i64) {
+    let (width, height) = (atlas.width as i64, atlas.height as i64);
+    let x = ((uv.x * width as f32).floor() as i64).clamp(0, width - 1);
+    let y = ((uv.y * height as f32).floor() as i64).clamp(0, height - 1);
+    (x, y)
 }
 
 /// Cosine-weighted direction about `normal`: (√u·cos 2πv, √u·sin 2πv, √(1−u)) in its frame.
