@@ -134,7 +134,8 @@ fn print_times(baked: &Bake, load: &LoadTimings, timings: &BakeTimings) {
     let seconds = timings.total;
     println!(
         "  times: load {:.2} s ({} triangles, {} meshes{}), bake {seconds:.2} s (texel map \
-         {:.2} s, BVH build {:.2} s, bounced light {:.2} s, direct light {:.2} s, terms {:.2} s)",
+         {:.2} s, BVH build {:.2} s, direct light {:.2} s, cell layout {:.2} s, bounced light {:.2} s, \
+         terms {:.2} s)",
         load.seconds,
         load.triangles,
         load.meshes,
@@ -143,8 +144,9 @@ fn print_times(baked: &Bake, load: &LoadTimings, timings: &BakeTimings) {
             .unwrap_or_default(),
         timings.texel_map,
         timings.bvh,
-        timings.bounced,
         timings.direct,
+        timings.layout,
+        timings.bounced,
         timings.assemble
     );
     println!(

@@ -91,26 +91,36 @@ impl TileTracer<'_> {
                     ray: sample.ray,
                     group: sample.light,
                 }));
+                // Consecutive samples mostly share their entry (one light's unoccluded
+                // samples), so the last one matched is tried first.
+                let mut last = 0usize;
                 self.tracer.shadow_batch(&shadow_rays, &mut |index, hits| {
                     let sample = &samples[index];
-                    let present: &[u32] = match &self.emitter_object[sample.light as usize] {
-                        Some(object) => std::slice::from_ref(object),
-                        None => &[],
+                    let found = match entries.get(last) {
+                        Some(entry) if entry.holds(sample.light, hits) => Some(last),
+                        _ => entries.iter().position(|e| e.holds(sample.light, hits)),
                     };
-                    match entries.iter_mut().find(|e| {
-                        e.light == sample.light
-                            && e.condition.absent == hits
-                            && e.condition.present == present
-                    }) {
-                        Some(entry) => entry.value += sample.weighted_irradiance,
-                        None => entries.push(TexelEntry {
-                            light: sample.light,
-                            condition: Condition {
-                                present: present.to_vec(),
-                                absent: hits.to_vec(),
-                            },
-                            value: sample.weighted_irradiance,
-                        }),
+                    match found {
+                        Some(at) => {
+                            entries[at].value += sample.weighted_irradiance;
+                            last = at;
+                        }
+                        None => {
+                            // A light's P set is its emitter object, whatever the sample.
+                            let present = match self.emitter_object[sample.light as usize] {
+                                Some(object) => vec![object],
+                                None => Vec::new(),
+                            };
+                            last = entries.len();
+                            entries.push(TexelEntry {
+                                light: sample.light,
+                                condition: Condition {
+                                    present,
+                                    absent: hits.to_vec(),
+                                },
+                                value: sample.weighted_irradiance,
+                            });
+                        }
                     }
                 });
                 let local = ((local_y * size + local_x) * 3) as usize;
@@ -136,6 +146,19 @@ struct TexelEntry {
     light: u32,
     condition: Condition,
     value: glam::Vec3,
+}
+
+impl TexelEntry {
+    /// Whether a sample of `light` whose shadow ray met the toggleable objects `hits` adds
+    /// to this entry (the P set follows from the light). The ids are compared one by one:
+    /// they are few, mostly none, and a `memcmp` call per sample cost a third of the bake.
+    #[inline]
+    fn holds(&self, light: u32, hits: &[u32]) -> bool {
+        let absent = &self.condition.absent;
+        self.light == light
+            && absent.len() == hits.len()
+            && absent.iter().zip(hits).all(|(a, b)| a == b)
+    }
 }
 
 /// The atlas's unshadowed luminance (texel order) from every tile's output.

@@ -191,7 +191,10 @@ pub struct BakeTimings {
     pub texel_map: f64,
     /// Building the BVHs of the static and the toggleable geometry.
     pub bvh: f64,
-    /// Bounced light's cells and gather table.
+    /// Laying bounced light's cells out (`CellLayout::build`: texel points, gather probe,
+    /// grouping, stencils).
+    pub layout: f64,
+    /// Bounced light's gather table: the cells' bounce rays.
     pub bounced: f64,
     /// Direct light, tile by tile.
     pub direct: f64,
@@ -347,6 +350,7 @@ pub fn bake_timed(
             &lighting,
             &direct_tiles::unshadowed_map(scene.atlas, &tiles),
         );
+        timings.layout = split();
         let all_cells: Vec<u32> = (0..layout.field.cell_count() as u32).collect();
         let units = scene.atlas.tile_count() as u64;
         let cells = plan.trace_cells(&layout, &all_cells, units, progress);
