@@ -50,6 +50,9 @@ pub struct EmitterTriangle {
     pub power: f64,
     /// A textured triangle cut into pieces; a sample then picks one (`pick_piece`).
     pieces: Option<Box<Pieces>>,
+    /// The largest |coordinate| of its corners as samples rebuild them (p0, p0 + edge1,
+    /// p0 + edge2): what `ray_spawn::surface_offset` takes of them, made once.
+    pub corner_magnitude: f32,
 }
 
 /// A textured triangle's pieces and the running sums of their powers A_j · L̄_j.
@@ -85,10 +88,14 @@ impl EmitterTriangle {
         if area <= 0.0 || !area.is_finite() || power <= 0.0 || power.is_nan() {
             return None;
         }
+        let (edge1, edge2) = (p1 - p0, p2 - p0);
+        let corner_magnitude = [p0, p0 + edge1, p0 + edge2]
+            .iter()
+            .fold(0.0f32, |m, v| m.max(v.abs().max_element()));
         Some(EmitterTriangle {
             p0,
-            edge1: p1 - p0,
-            edge2: p2 - p0,
+            edge1,
+            edge2,
             normal: cross / (2.0 * area),
             area,
             luminance: source.emission,
@@ -98,6 +105,7 @@ impl EmitterTriangle {
             texture: texture.map(Box::new),
             power,
             pieces: None,
+            corner_magnitude,
         })
     }
 

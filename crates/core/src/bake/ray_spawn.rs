@@ -22,6 +22,12 @@ pub fn surface_offset(point: Vec3, vertices: &[Vec3; 3]) -> f32 {
     let magnitude = vertices.iter().fold(point.abs().max_element(), |m, v| {
         m.max(v.abs().max_element())
     });
+    offset_at_magnitude(magnitude)
+}
+
+/// δ = K · ε · m (never 0), for m the largest |coordinate| of the point and its triangle's
+/// vertices (`surface_offset`, when the vertices' part is known beforehand).
+pub fn offset_at_magnitude(magnitude: f32) -> f32 {
     (RELATIVE_OFFSET * magnitude).max(f32::MIN_POSITIVE)
 }
 

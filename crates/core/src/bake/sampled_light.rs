@@ -27,7 +27,7 @@ use super::bilinear::sample_bilinear;
 use super::discrete_distribution::pick;
 use super::emitter;
 pub use super::emitter::EmitterTriangle;
-use super::ray_spawn::surface_offset;
+use super::ray_spawn::offset_at_magnitude;
 pub use super::shading_point::ShadingPoint;
 use super::spherical_triangle::{SphericalTriangle, MIN_SOLID_ANGLE};
 use crate::scene::{Light, LightKind, Scene};
@@ -114,8 +114,9 @@ pub const PROXY_CHOICE_TRIANGLES: usize = 4096;
 #[derive(Clone, Copy, Debug)]
 enum TriangleView {
     /// Uniformly in the solid angle it subtends, warped by the bilinear corner weights
-    /// (`SphericalTriangle::corner_weights`) of the point's normal.
-    Spherical(SphericalTriangle, [f64; 4]),
+    /// (`SphericalTriangle::corner_weights`) of the point's normal; None where they are
+    /// so even (`WARP_MIN_SPREAD`) that the warp would change nothing worth its cost.
+    Spherical(SphericalTriangle, Option<[f64; 4]>),
     /// Uniformly by area: it is small and far (Ω < `MIN_SOLID_ANGLE`).
     ByArea,
 }
@@ -137,7 +138,7 @@ fn view_triangle(emitter: &EmitterTriangle, point: &ShadingPoint) -> Option<(Tri
     }
     match SphericalTriangle::new(p, [v0, v1, v2]) {
         Some(s) if s.solid_angle() >= MIN_SOLID_ANGLE => Some((
-            TriangleView::Spherical(s, s.corner_weights(n)),
+            TriangleView::Spherical(s, warp_weights(s.corner_weights(n))),
             s.solid_angle(),
         )),
         Some(s) => Some((TriangleView::ByArea, s.solid_angle())),
@@ -149,6 +150,18 @@ fn view_triangle(emitter: &EmitterTriangle, point: &ShadingPoint) -> Option<(Tri
             (omega > 0.0 && omega.is_finite()).then_some((TriangleView::ByArea, omega))
         }
     }
+}
+
+/// Corner weights whose largest is within this factor of their smallest warp nothing worth
+/// the warp's two square roots and divisions per sample: cos θ varies by less than 2 %
+/// across the triangle, and the uniform sample's estimate L · cos θ · Ω varies as little.
+const WARP_MIN_SPREAD: f64 = 1.02;
+
+/// `weights` for the bilinear warp, or None when they are even enough to sample uniformly.
+fn warp_weights(weights: [f64; 4]) -> Option<[f64; 4]> {
+    let largest = weights.iter().fold(0.0f64, |m, &w| m.max(w));
+    let smallest = weights.iter().fold(f64::INFINITY, |m, &w| m.min(w));
+    (largest > smallest * WARP_MIN_SPREAD).then_some(weights)
 }
 
 /// A stand-in for the solid angle of a triangle from a point, for choosing among many:
@@ -482,11 +495,14 @@ fn sample_solid_angle(
     emitter: &EmitterTriangle,
     point: &ShadingPoint,
     spherical: &SphericalTriangle,
-    weights: [f64; 4],
+    weights: Option<[f64; 4]>,
     u: DVec2,
     chosen: f64,
 ) -> Option<LightSample> {
-    let (warped, warp_pdf) = sample_bilinear(u, weights);
+    let (warped, warp_pdf) = match weights {
+        Some(weights) => sample_bilinear(u, weights),
+        None => (u, 1.0),
+    };
     let direction = spherical.sample(warped)?;
     let cos_theta = point.normal.as_dvec3().dot(direction);
     if cos_theta <= 0.0 {
@@ -546,17 +562,14 @@ fn sample_area(
 /// `target`, a point of the emitter, moved off its plane towards `from`'s side by the float
 /// error of its coordinates (`ray_spawn`), so a segment ending there cannot reach the emitter.
 fn lift_off_emitter(emitter: &EmitterTriangle, target: Vec3, from: Vec3) -> Vec3 {
-    let vertices = [
-        emitter.p0,
-        emitter.p0 + emitter.edge1,
-        emitter.p0 + emitter.edge2,
-    ];
+    // surface_offset(target, corners), the corners' magnitude made once per emitter.
+    let offset = offset_at_magnitude(target.abs().max_element().max(emitter.corner_magnitude));
     let side = if emitter.normal.dot(from - target) < 0.0 {
         -emitter.normal
     } else {
         emitter.normal
     };
-    target + side * surface_offset(target, &vertices)
+    target + side * offset
 }
 
 /// Direction and distance from the point to `target`, and cos θ at the point; None if the

@@ -23,8 +23,7 @@ pub struct SphericalTriangle {
     a: DVec3,
     b: DVec3,
     c: DVec3,
-    /// Interior angle at `a`, and its sine and cosine (every sample needs them).
-    alpha: f64,
+    /// Sine and cosine of the interior angle α at `a` (every sample needs them).
     sin_alpha: f64,
     cos_alpha: f64,
     /// ⊥(C, A): the direction in which the arc from A to C leaves A (None where C ∥ A).
@@ -33,16 +32,6 @@ pub struct SphericalTriangle {
     cos_c: f64,
     /// Ω = α + β + γ − π.
     solid_angle: f64,
-}
-
-/// The angle between two unit vectors, accurate near 0 and near π (where acos of the dot
-/// product is not): θ = 2·asin(|u − v|/2), or π − 2·asin(|u + v|/2) past a right angle.
-fn angle_between(u: DVec3, v: DVec3) -> f64 {
-    if u.dot(v) < 0.0 {
-        std::f64::consts::PI - 2.0 * ((u + v).length() / 2.0).min(1.0).asin()
-    } else {
-        2.0 * ((u - v).length() / 2.0).min(1.0).asin()
-    }
 }
 
 /// The unit vector along `v` without its component along the unit vector `w` (one step of
@@ -60,25 +49,27 @@ impl SphericalTriangle {
         let (a, b, c) = (a?, b?, c?);
         // In the triangle's plane the "triangle" is an arc or the whole great circle, and
         // which hemisphere it bounds is undefined; a triple product this small is that.
-        if a.dot(b.cross(c)).abs() < 1e-12 {
+        let triple = a.dot(b.cross(c));
+        if triple.abs() < 1e-12 {
             return None;
         }
-        // The interior angle at a vertex is the angle between the planes through it and each
-        // neighbour, whose normals are a×b and a×c (a×c = −(c×a)).
-        let ab = a.cross(b).try_normalize()?;
-        let bc = b.cross(c).try_normalize()?;
-        let ca = c.cross(a).try_normalize()?;
-        let alpha = angle_between(ab, -ca);
-        let beta = angle_between(bc, -ab);
-        let gamma = angle_between(ca, -bc);
-        // Girard: Ω = α + β + γ − π.
-        let solid_angle = alpha + beta + gamma - std::f64::consts::PI;
-        let (sin_alpha, cos_alpha) = alpha.sin_cos();
+        // The interior angle α at A is the angle between the planes through A and each
+        // neighbour, whose normals are a×b and a×c: cos α = (a×b)·(a×c) / (|a×b| |a×c|),
+        // sin α = |a·(b×c)| / (|a×b| |a×c|): both accurate at every angle (no acos near 0
+        // or π), and the samples need only them, not α.
+        let (ab, ac) = (a.cross(b), a.cross(c));
+        let lengths = ab.length() * ac.length();
+        if lengths.is_nan() || lengths <= 0.0 {
+            return None;
+        }
+        let (sin_alpha, cos_alpha) = (triple.abs() / lengths, ab.dot(ac) / lengths);
+        // Van Oosterom and Strackee: tan(Ω/2) = |a·(b×c)| / (1 + a·b + b·c + c·a), one atan2
+        // where Girard's Ω = α + β + γ − π takes three angles.
+        let solid_angle = 2.0 * triple.abs().atan2(1.0 + a.dot(b) + b.dot(c) + c.dot(a));
         (solid_angle > 0.0 && solid_angle.is_finite()).then_some(SphericalTriangle {
             a,
             b,
             c,
-            alpha,
             sin_alpha,
             cos_alpha,
             c_away_from_a: away_from(c, a),
@@ -115,7 +106,10 @@ impl SphericalTriangle {
     /// ⊥ vanishes or the arithmetic does not stay finite.
     pub fn sample(&self, u: DVec2) -> Option<DVec3> {
         let (sin_alpha, cos_alpha) = (self.sin_alpha, self.cos_alpha);
-        let (s, t) = (u.x * self.solid_angle - self.alpha).sin_cos();
+        // s, t = sin, cos of φ = Â − α, from those of Â and α (no α itself is needed).
+        let (sin_area, cos_area) = (u.x * self.solid_angle).sin_cos();
+        let s = sin_area * cos_alpha - cos_area * sin_alpha;
+        let t = cos_area * cos_alpha + sin_area * sin_alpha;
         let u_ = t - cos_alpha;
         let v_ = s + sin_alpha * self.cos_c;
         let q = ((v_ * t - u_ * s) * cos_alpha - v_) / ((v_ * s + u_ * t) * sin_alpha);
@@ -130,13 +124,24 @@ impl SphericalTriangle {
             // Ĉ = B: the arc is a point.
             None => self.b,
         };
-        direction.try_normalize()
+        // B and the tangent are orthonormal, so the direction is unit to rounding already.
+        direction.is_finite().then_some(direction)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The angle between two unit vectors, accurate near 0 and near π (where acos of the dot
+    /// product is not): θ = 2·asin(|u − v|/2), or π − 2·asin(|u + v|/2) past a right angle.
+    fn angle_between(u: DVec3, v: DVec3) -> f64 {
+        if u.dot(v) < 0.0 {
+            std::f64::consts::PI - 2.0 * ((u + v).length() / 2.0).min(1.0).asin()
+        } else {
+            2.0 * ((u - v).length() / 2.0).min(1.0).asin()
+        }
+    }
     use std::f64::consts::PI;
 
     /// Barycentric weights of the direction d in the cone of (a, b, c): d = wa·a + wb·b + wc·c.
