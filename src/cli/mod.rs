@@ -47,7 +47,9 @@ enum Command {
     /// With --shard I/N, trace one shard of one stage into OUTPUT, a directory of shard
     /// files (`direct-I-of-N.shard`, `bounce-I-of-N.shard`) that `relight merge` joins into
     /// the bake one machine makes. Stage `direct` first, for every I; then, with bounces,
-    /// stage `bounce` (it reads every direct shard in OUTPUT). deploy/ runs them on Slurm or
+    /// stage `layout` once (any I/N: it lays the cells out from every direct shard in OUTPUT
+    /// into OUTPUT/cells.layout) and stage `bounce` for every I (with the cells of
+    /// cells.layout; without it, each lays them out itself). deploy/ runs them on Slurm or
     /// Kubernetes.
     Bake {
         scene: PathBuf,
@@ -56,9 +58,10 @@ enum Command {
         /// Trace only shard I of N (0 ≤ I < N) of --stage.
         #[arg(long, value_name = "I/N")]
         shard: Option<relight_core::bake::shard::ShardSpec>,
-        /// The stage --shard traces: direct (tiles) or bounce (bounced light's cells).
+        /// The stage --shard traces: direct (tiles), layout (bounced light's cells, laid out
+        /// once for every bounce shard) or bounce (the cells' bounce rays).
         #[arg(long, default_value = "direct", requires = "shard")]
-        stage: relight_core::store::shard_file::Stage,
+        stage: shard::ShardStage,
         #[command(flatten)]
         scene_args: SceneArgs,
         #[command(flatten)]

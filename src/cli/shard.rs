@@ -1,6 +1,8 @@
-//! `relight bake SCENE --shard I/N [--stage direct|bounce] -o DIR` and `relight merge DIR… -o
-//! X.bake`: one shard of one stage of a bake into a shard file, and a complete set of shard
-//! files into the bake (`relight_core::bake::shard`, `relight_core::store::shard_file`).
+//! `relight bake SCENE --shard I/N [--stage direct|layout|bounce] -o DIR` and `relight merge
+//! DIR… -o X.bake`: one shard of one stage of a bake into a shard file (stage `layout`: the
+//! cells, laid out once for every bounce shard, into `DIR/cells.layout`), and a complete set
+//! of shard files into the bake (`relight_core::bake::shard`, `relight_core::store::shard_file`,
+//! `relight_core::store::layout_file`).
 
 use std::path::{Path, PathBuf};
 
@@ -10,6 +12,7 @@ use rayon::prelude::*;
 use relight_core::bake::shard::{self, BounceShard, DirectShard, ShardLayout, ShardSpec};
 use relight_core::bake::Plan;
 use relight_core::scene::{load_scene, Scene, SceneOverrides};
+use relight_core::store::layout_file::{self, LayoutFile, LAYOUT_FILE_NAME};
 use relight_core::store::reuse::scene_record;
 use relight_core::store::shard_file::{self, ShardFile, ShardLimits, Stage};
 use relight_core::store::{self, SceneRecord};
@@ -17,19 +20,60 @@ use relight_core::store::{self, SceneRecord};
 use super::args::{BakeArgs, SceneArgs};
 use super::{cpu_time, progress};
 
+/// The stage `--stage` names: a shard file's (`direct`, `bounce`), or `layout`, which lays
+/// the cells out once for every bounce shard.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ShardStage {
+    /// The tiles' direct light (every I of N).
+    Direct,
+    /// The cells, laid out once after every direct shard (any one I/N: the layout is the
+    /// same whatever the shard).
+    Layout,
+    /// The cells' bounce rays (every I of N, after the direct shards and the layout).
+    Bounce,
+}
+
+impl std::str::FromStr for ShardStage {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<ShardStage, String> {
+        match text {
+            "direct" => Ok(ShardStage::Direct),
+            "layout" => Ok(ShardStage::Layout),
+            "bounce" => Ok(ShardStage::Bounce),
+            other => Err(format!(
+                "'{other}' is not a stage (direct, layout or bounce)"
+            )),
+        }
+    }
+}
+
+impl ShardStage {
+    fn name(self) -> &'static str {
+        match self {
+            ShardStage::Direct => "direct",
+            ShardStage::Layout => "layout",
+            ShardStage::Bounce => "bounce",
+        }
+    }
+}
+
 pub fn run_stage(
     scene_path: &Path,
     output: &Path,
     scene_args: &SceneArgs,
     bake_args: &BakeArgs,
     spec: ShardSpec,
-    stage: Stage,
+    stage: ShardStage,
 ) -> Result<()> {
     let overrides = scene_args.overrides();
     let options = bake_args.options();
     options.validate().context("bad bake options")?;
-    if stage == Stage::Bounce && options.bounces == 0 {
-        bail!("--stage bounce: the bake has no bounced light (--bounces 0); its direct shards are all merge needs");
+    if stage != ShardStage::Direct && options.bounces == 0 {
+        bail!(
+            "--stage {}: the bake has no bounced light (--bounces 0); its direct shards are all merge needs",
+            stage.name()
+        );
     }
     let started = std::time::Instant::now();
     let cpu_at_start = cpu_time::process_cpu_seconds();
@@ -37,45 +81,18 @@ pub fn run_stage(
         .with_context(|| format!("loading {}", scene_path.display()))?;
     let record = scene_record(scene_path, &scene, &overrides);
     let plan = Plan::new(&scene, &options);
-    let tiles = scene.atlas.tile_count() as u64;
     let (path, what) = match stage {
-        Stage::Direct => {
-            let bar = progress::BakeProgress::new(
-                vec![("direct light", spec.items(tiles as usize).len() as u64)],
-                false,
-            );
-            let traced = shard::trace_direct(&plan, spec, &|n| bar.inc(n));
-            bar.finish();
-            let rays: u64 = traced.tiles.iter().map(|t| t.shadow_rays).sum();
-            let what = format!("{} tiles, {rays} shadow rays", traced.tiles.len());
-            let path = shard_file::write_direct(output, &traced, &record, &options, scene.atlas)
-                .with_context(|| format!("writing shard {spec} to {}", output.display()))?;
-            (path, what)
-        }
-        Stage::Bounce => {
-            let light = read_light(output, &scene, &record, &plan)?;
-            let unshadowed = shard::unshadowed_light(&plan, &light)
-                .with_context(|| format!("the direct shards in {}", output.display()))?;
-            drop(light);
-            let units = shard::bounce_units(&plan, spec);
-            let bar = progress::BakeProgress::new(vec![("bounced light", units)], false);
-            let traced = shard::trace_bounce(&plan, spec, &unshadowed, &|n| bar.inc(n))?;
-            bar.finish();
-            let rays: u64 = traced.cells.iter().map(|c| c.stats.bounce_rays).sum();
-            let what = format!(
-                "{} of {} cells, {rays} bounce rays",
-                traced.cells.len(),
-                traced.cell_count
-            );
-            let path = shard_file::write_bounce(output, &traced, &record, &options, scene.atlas)
-                .with_context(|| format!("writing shard {spec} to {}", output.display()))?;
-            (path, what)
-        }
+        ShardStage::Direct => direct_stage(&plan, spec, &record, output)?,
+        ShardStage::Layout => layout_stage(&plan, &record, output)?,
+        ShardStage::Bounce => bounce_stage(&plan, spec, &record, output)?,
     };
     let bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+    let done = match stage {
+        ShardStage::Layout => "laid out the cells (stage layout)".to_string(),
+        _ => format!("traced {} shard {spec}", stage.name()),
+    };
     println!(
-        "traced {} shard {spec} of {}: {what} in {:.2} s → {} ({:.1} MiB)",
-        stage.name(),
+        "{done} of {}: {what} in {:.2} s → {} ({:.1} MiB)",
         scene_path.display(),
         started.elapsed().as_secs_f64(),
         path.display(),
@@ -85,6 +102,102 @@ pub fn run_stage(
         println!("  CPU time (all threads): {:.2} s", end - start);
     }
     Ok(())
+}
+
+/// Stage `direct` of shard `spec` into a shard file in `output`: its path and what it holds.
+fn direct_stage(
+    plan: &Plan,
+    spec: ShardSpec,
+    record: &SceneRecord,
+    output: &Path,
+) -> Result<(PathBuf, String)> {
+    let tiles = plan.scene.atlas.tile_count();
+    let bar = progress::BakeProgress::new(
+        vec![("direct light", spec.items(tiles).len() as u64)],
+        false,
+    );
+    let traced = shard::trace_direct(plan, spec, &|n| bar.inc(n));
+    bar.finish();
+    let rays: u64 = traced.tiles.iter().map(|t| t.shadow_rays).sum();
+    let what = format!("{} tiles, {rays} shadow rays", traced.tiles.len());
+    let path = shard_file::write_direct(output, &traced, record, plan.options, plan.scene.atlas)
+        .with_context(|| format!("writing shard {spec} to {}", output.display()))?;
+    Ok((path, what))
+}
+
+/// Stage `layout` into `output/cells.layout`, from the direct shards there.
+fn layout_stage(plan: &Plan, record: &SceneRecord, output: &Path) -> Result<(PathBuf, String)> {
+    let unshadowed = unshadowed_light(output, plan, record)?;
+    let laid_out = shard::lay_out(plan, &unshadowed)?;
+    let field = &laid_out.field;
+    let what = format!(
+        "{} cells ({} back cells), {} gather probe rays",
+        field.cell_count(),
+        field.back_of.len(),
+        laid_out.probe_rays
+    );
+    let path = layout_file::write(output, &laid_out, record, plan.options, plan.scene.atlas)
+        .with_context(|| format!("writing the cell layout to {}", output.display()))?;
+    Ok((path, what))
+}
+
+/// Stage `bounce` of shard `spec` into a shard file in `output`: with the cells of
+/// `output/cells.layout` if stage `layout` wrote it (the shard then records the layout's
+/// digest alone), else laid out here from the direct shards' light (the shard carries them).
+fn bounce_stage(
+    plan: &Plan,
+    spec: ShardSpec,
+    record: &SceneRecord,
+    output: &Path,
+) -> Result<(PathBuf, String)> {
+    let layout_path = output.join(LAYOUT_FILE_NAME);
+    let shared = if layout_path.exists() {
+        let file = LayoutFile::open(&layout_path)?;
+        file.check_of(record, plan.options, plan.scene.atlas)?;
+        Some(file.read(&ShardLimits::of(plan.scene))?)
+    } else {
+        None
+    };
+    let from_file = shared.is_some();
+    let units = shard::bounce_units(plan, spec);
+    let traced = match shared {
+        Some(shared) => {
+            let bar = progress::BakeProgress::new(vec![("bounced light", units)], false);
+            let traced = shard::trace_bounce_shared(plan, spec, shared, &|n| bar.inc(n))
+                .with_context(|| format!("the cell layout {}", layout_path.display()))?;
+            bar.finish();
+            traced
+        }
+        None => {
+            let unshadowed = unshadowed_light(output, plan, record)?;
+            let bar = progress::BakeProgress::new(vec![("bounced light", units)], false);
+            let traced = shard::trace_bounce(plan, spec, &unshadowed, &|n| bar.inc(n))?;
+            bar.finish();
+            traced
+        }
+    };
+    let rays: u64 = traced.cells.iter().map(|c| c.stats.bounce_rays).sum();
+    let what = format!(
+        "{} of {} cells ({}), {rays} bounce rays",
+        traced.cells.len(),
+        traced.cell_count,
+        if from_file {
+            format!("laid out in {LAYOUT_FILE_NAME}")
+        } else {
+            "laid out here".to_string()
+        }
+    );
+    let path = shard_file::write_bounce(output, &traced, record, plan.options, plan.scene.atlas)
+        .with_context(|| format!("writing shard {spec} to {}", output.display()))?;
+    Ok((path, what))
+}
+
+/// The atlas's unshadowed light from every direct shard in `dir` (checked to be of this
+/// bake and one complete set): what the cells are laid out by.
+fn unshadowed_light(dir: &Path, plan: &Plan, record: &SceneRecord) -> Result<Vec<f32>> {
+    let light = read_light(dir, plan.scene, record, plan)?;
+    shard::unshadowed_light(plan, &light)
+        .with_context(|| format!("the direct shards in {}", dir.display()))
 }
 
 pub fn run_merge(dirs: &[PathBuf], output: &Path) -> Result<()> {
@@ -123,14 +236,27 @@ pub fn run_merge(dirs: &[PathBuf], output: &Path) -> Result<()> {
         .validate()
         .with_context(|| format!("{}: the recorded bake options", first.path.display()))?;
     let limits = ShardLimits::of(&scene);
-    // The texel map is built while the shards are read.
-    let (plan, shards) = rayon::join(
+    let layouts = layout_file::layout_paths(dirs);
+    // The texel map is built while the shards and the layout file are read.
+    let (plan, (shards, shared)) = rayon::join(
         || shard::MergePlan::new(&scene, &options),
-        || read_shards(&paths, &first, &limits),
+        || {
+            rayon::join(
+                || read_shards(&paths, &first, &limits, layouts.is_empty()),
+                || read_layout(&layouts, &first, &limits),
+            )
+        },
     );
     let (direct, bounce) = shards?;
+    let shared = shared?;
     let (direct_count, bounce_count) = (direct.len(), bounce.len());
-    let baked = plan.merge(direct, bounce).context("merging the shards")?;
+    let with_layout = match (&shared, layouts.first()) {
+        (Some(_), Some(path)) => format!(" with the cell layout {}", path.display()),
+        _ => String::new(),
+    };
+    let baked = plan
+        .merge_with(direct, bounce, shared)
+        .with_context(|| format!("merging the shards{with_layout}"))?;
     let manifest = store::save(&baked, record, output)
         .with_context(|| format!("writing the bake to {}", output.display()))?;
     println!(
@@ -146,19 +272,50 @@ pub fn run_merge(dirs: &[PathBuf], output: &Path) -> Result<()> {
     Ok(())
 }
 
+/// The cell layout of the layout files at `paths` (stage `layout`; none: None), each
+/// checked to be of `first`'s bake and, if there are several, to be the same.
+fn read_layout(
+    paths: &[PathBuf],
+    first: &ShardFile,
+    limits: &ShardLimits,
+) -> Result<Option<shard::SharedLayout>> {
+    let header = &first.header;
+    let mut shared: Option<(PathBuf, shard::SharedLayout)> = None;
+    for path in paths {
+        let file = LayoutFile::open(path)?;
+        file.check_of(&header.scene, &header.options, header.atlas)?;
+        let layout = file.read(limits)?;
+        match &shared {
+            Some((one, theirs)) if theirs.digest != layout.digest => bail!(
+                "{} and {} hold different cell layouts: keep one (run stage layout again)",
+                one.display(),
+                path.display()
+            ),
+            Some(_) => {}
+            None => shared = Some((path.clone(), layout)),
+        }
+    }
+    Ok(shared.map(|(_, layout)| layout))
+}
+
 /// The shard files at `paths`, read in parallel, each checked to be of `first`'s bake: the
-/// direct shards whole, the bounce shards without their cell layout but one's (the others'
-/// digests stand for theirs: `shard::merge` checks they are the same).
+/// direct shards whole, the bounce shards without their cell layout, but (if `one_whole`,
+/// there being no layout file) one's (the others' digests stand for theirs: `shard::merge`
+/// checks they are the same).
 fn read_shards(
     paths: &[PathBuf],
     first: &ShardFile,
     limits: &ShardLimits,
+    one_whole: bool,
 ) -> Result<(Vec<DirectShard>, Vec<BounceShard>)> {
     // The one bounce shard read whole: the first named so, or (below) the first read.
-    let named_bounce = paths.iter().position(|p| {
-        p.file_name()
-            .is_some_and(|n| n.to_string_lossy().starts_with(Stage::Bounce.name()))
-    });
+    let named_bounce = paths
+        .iter()
+        .position(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with(Stage::Bounce.name()))
+        })
+        .filter(|_| one_whole);
     let read = |path: &Path, whole: bool| -> Result<Shard> {
         let file = if whole {
             ShardFile::open(path)?
@@ -184,7 +341,7 @@ fn read_shards(
         }
     }
     let whole = |s: &BounceShard| matches!(s.layout, ShardLayout::Whole { .. });
-    if !bounce.iter().any(|(_, s)| whole(s)) {
+    if one_whole && !bounce.iter().any(|(_, s)| whole(s)) {
         if let Some((path, shard)) = bounce.first_mut() {
             if let Shard::Bounce(again) = read(path, true)? {
                 *shard = again;

@@ -454,6 +454,27 @@ impl<'a> Plan<'a> {
         )
     }
 
+    /// The bounce cells `field`, laid out before (`layout`, on this plan's scene and options,
+    /// maybe on another machine), made ready to trace again without laying them out
+    /// (`CellLayout::from_field`); `probe_rays` as their layout counted them.
+    pub fn layout_from_field(
+        &self,
+        lighting: &DirectLighting,
+        field: CellField,
+        probe_rays: u64,
+    ) -> CellLayout<'_> {
+        CellLayout::from_field(
+            self.scene,
+            &self.texels,
+            self.tracer.as_ref(),
+            field,
+            probe_rays,
+            self.options.seed,
+            lighting.ray_offset,
+            lighting.far,
+        )
+    }
+
     /// Bounce rays of `cells` of `layout`, in the order given; reports `progress_units` in
     /// all, spread over them.
     pub fn trace_cells(

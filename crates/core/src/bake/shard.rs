@@ -27,7 +27,9 @@ use super::direct_tiles::{self, TileOutput};
 use super::indirect::CellOutput;
 use super::{Bake, BakeOptions, Plan, TexelMap};
 use crate::scene::Scene;
-use crate::store::indirect_file::field_digest;
+
+mod layout;
+pub use layout::{lay_out, trace_bounce_shared, SharedLayout};
 
 /// Shard `index` of `count` (0 ≤ index < count), written `I/N`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -125,6 +127,17 @@ pub enum ShardError {
         /// What differs.
         reason: String,
     },
+    /// A bounce shard traced another cell layout than the layout file's (stage `layout`).
+    #[error("bounce shard {shard} traced another cell layout than the layout file: {reason}")]
+    LayoutFile {
+        /// The shard at fault.
+        shard: ShardSpec,
+        /// What differs.
+        reason: String,
+    },
+    /// The layout file's cells do not fit the bake (its cell size or its atlas).
+    #[error("the layout file's cells do not fit the bake: {0}")]
+    LayoutUnfit(String),
 }
 
 /// A direct shard's output: its tiles' direct light, in tile order.
@@ -211,11 +224,7 @@ pub fn trace_bounce(
     unshadowed: &[f32],
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<BounceShard, ShardError> {
-    if !plan.bounces() {
-        return Err(ShardError::Spec(
-            "the bake has no bounced light (bounces 0): there is no bounce stage".into(),
-        ));
-    }
+    layout::no_bounces_refused(plan)?;
     let lighting = plan.lighting();
     let layout = plan.layout(&lighting, unshadowed);
     let cell_count = layout.field.cell_count();
@@ -274,8 +283,20 @@ impl<'a> MergePlan<'a> {
     /// shard that carries it whole.
     pub fn merge(
         &self,
+        direct: Vec<DirectShard>,
+        bounce: Vec<BounceShard>,
+    ) -> Result<Bake, ShardError> {
+        self.merge_with(direct, bounce, None)
+    }
+
+    /// `merge`, assembled with the layout `shared` (stage `layout`'s) if given, which every
+    /// bounce shard must have traced (`ShardError::LayoutFile` names the first that did not):
+    /// then no bounce shard need carry the layout whole.
+    pub fn merge_with(
+        &self,
         mut direct: Vec<DirectShard>,
         mut bounce: Vec<BounceShard>,
+        shared: Option<SharedLayout>,
     ) -> Result<Bake, ShardError> {
         let (scene, options) = (self.scene, self.options);
         direct.sort_by_key(|s| s.spec);
@@ -292,7 +313,7 @@ impl<'a> MergePlan<'a> {
             None
         } else {
             check_set(bounce.iter().map(|s| s.spec), "bounce")?;
-            let field = one_layout(scene, options, &mut bounce)?;
+            let field = layout::one_layout(scene, options, &mut bounce, shared)?;
             for shard in &bounce {
                 holds_exactly_its_own(
                     shard.spec,
@@ -314,74 +335,6 @@ impl<'a> MergePlan<'a> {
             bounced,
         ))
     }
-}
-
-/// The cell layout every one of `shards` (sorted, non-empty) traced, taken from the first
-/// that carries it whole; `ShardError::Layout` naming the first shard whose layout (or its
-/// digest, or its cell count) differs, or if the layout does not fit the bake.
-fn one_layout(
-    scene: &Scene,
-    options: &BakeOptions,
-    shards: &mut [BounceShard],
-) -> Result<CellField, ShardError> {
-    let Some((reference, field, mut digest)) = shards.iter_mut().find_map(|s| {
-        s.layout
-            .take_whole()
-            .map(|(field, digest)| (s.spec, field, digest))
-    }) else {
-        return Err(ShardError::Incomplete(
-            "no bounce shard carries its cell layout whole".into(),
-        ));
-    };
-    let differs = |shard: ShardSpec, reason: String| ShardError::Layout {
-        shard,
-        reference,
-        reason,
-    };
-    if field.cell_size != options.indirect_cell
-        || field.texel_cell.len() != scene.atlas.texel_count()
-    {
-        return Err(differs(
-            reference,
-            format!(
-                "its cells of {} texels over {} texels do not fit the bake (cells of {}, {} texels)",
-                field.cell_size,
-                field.texel_cell.len(),
-                options.indirect_cell,
-                scene.atlas.texel_count()
-            ),
-        ));
-    }
-    for shard in shards.iter() {
-        if shard.cell_count as usize != field.cell_count() {
-            return Err(differs(
-                shard.spec,
-                format!(
-                    "it traced {} cells, the other {}",
-                    shard.cell_count,
-                    field.cell_count()
-                ),
-            ));
-        }
-        let same = match &shard.layout {
-            _ if shard.spec == reference => true,
-            ShardLayout::Whole {
-                digest: Some(theirs),
-                ..
-            } if digest.is_some() => Some(*theirs) == digest,
-            ShardLayout::Whole { field: theirs, .. } => *theirs == field,
-            ShardLayout::Digest(theirs) => {
-                *theirs == *digest.get_or_insert_with(|| field_digest(&field))
-            }
-        };
-        if !same {
-            return Err(differs(
-                shard.spec,
-                "its cells or stencils differ (the bounce shards were traced from different direct shards or by different builds)".into(),
-            ));
-        }
-    }
-    Ok(field)
 }
 
 /// That `shards` are one complete set (every index of one count, once) and that each holds

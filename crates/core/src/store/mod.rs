@@ -9,6 +9,7 @@
 
 pub mod export;
 pub mod indirect_file;
+pub mod layout_file;
 mod le_bytes;
 pub mod manifest;
 pub mod replace;
@@ -16,6 +17,7 @@ pub mod reuse;
 mod sections;
 mod shard_cells;
 pub mod shard_file;
+mod shard_limits;
 mod validate;
 
 use std::path::{Path, PathBuf};
@@ -60,12 +62,21 @@ pub enum StoreError {
     },
     /// A shard file of another shard format version than `shard_file::SHARD_FORMAT_VERSION`
     /// (written by another build): its shards must be traced again.
-    #[error("{path}: shard file format version {found} is not supported (this build reads version {}); trace the shards again with this build", shard_file::SHARD_FORMAT_VERSION)]
+    #[error("{path}: shard file format version {found} is not supported (this build reads versions {} to {}); trace the shards again with this build", shard_file::OLDEST_SHARD_FORMAT_VERSION, shard_file::SHARD_FORMAT_VERSION)]
     ShardVersion {
         /// The shard file.
         path: PathBuf,
         /// Its header's `shard_version` (1 if absent).
         found: u32,
+    },
+    /// A layout file (`layout_file`) that is not whole (truncated, no header), of another
+    /// format, or laid out for another bake.
+    #[error("{path} is not a usable cell layout file: {reason}")]
+    Layout {
+        /// The layout file.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
     },
     /// A file of the bake fails its checks: checksum, length, JSON, or consistency with the
     /// manifest.

@@ -14,7 +14,9 @@
 //!   (`indirect_file::encode_field`), the same in every bounce shard of one bake, so its
 //!   checksum is the layout's digest (`indirect_file::field_digest`) and `merge` decodes one
 //!   shard's layout and of the others only checks the bytes against their digests, which
-//!   must be the same (`ShardFile::open_without_layout`).
+//!   must be the same (`ShardFile::open_without_layout`). A bounce shard traced with the
+//!   layout of stage `layout` (`layout_file`) has instead a section `layout_digest`: that
+//!   layout's digest (u64), the layout itself in the layout file.
 //!
 //! Reading checks the magic, the header, the shard format version (`SHARD_FORMAT_VERSION`:
 //! files of another version are refused, to be traced again), every section's length and
@@ -30,6 +32,7 @@ use super::le_bytes::{put_condition, put_f32s, put_u32, put_u64, Reader};
 use super::manifest::{FileRecord, FORMAT_VERSION};
 use super::sections::{read_more, read_sections, Want};
 use super::shard_cells;
+pub use super::shard_limits::ShardLimits;
 use super::{checksum, io_error, SceneRecord, StoreError};
 use crate::bake::shard::{BounceShard, DirectShard, ShardLayout, ShardSpec};
 use crate::bake::{BakeOptions, TileOutput};
@@ -39,11 +42,18 @@ const MAGIC: &[u8] = b"relight-shard\n";
 const FORMAT_NAME: &str = "relight-shard";
 /// The largest header a shard file may have.
 const MAX_HEADER_BYTES: usize = 1 << 20;
-/// The shard file layout this build writes and reads: 2 since bounce shards carry their cell
-/// layout (files without the field are version 1).
-pub const SHARD_FORMAT_VERSION: u32 = 2;
+/// The shard file layout this build writes: 3 since a bounce shard traced from a layout file
+/// may record the layout's digest alone (section `layout_digest`); 2 carried the layout
+/// always, 1 not at all.
+pub const SHARD_FORMAT_VERSION: u32 = 3;
+/// The oldest shard file layout this build reads (a version 2 file is a version 3 file that
+/// carries its layout).
+pub const OLDEST_SHARD_FORMAT_VERSION: u32 = 2;
 /// The bounce shard's section holding its cell layout, last in the file.
 const LAYOUT: &str = "layout";
+/// Instead of `layout`, a bounce shard's section holding the layout's digest alone (u64): the
+/// layout file's (`layout_file`) that it traced.
+const LAYOUT_DIGEST: &str = "layout_digest";
 
 fn first_shard_version() -> u32 {
     1
@@ -125,38 +135,6 @@ impl ShardHeader {
     }
 }
 
-/// What a shard file's content must fit: the scene it is read for.
-#[derive(Clone, Copy, Debug)]
-pub struct ShardLimits {
-    /// Lights in the scene: every term's light must be below it.
-    pub lights: u32,
-    /// Toggleable objects: every condition's object ids must be below it.
-    pub objects: u32,
-    /// Tiles in the atlas: every tile id must be below it.
-    pub tiles: u32,
-    /// Texels per tile.
-    pub tile_texels: usize,
-    /// Texels in the atlas: every lost hit's texel must be below it (or be no texel).
-    pub atlas_texels: u32,
-    /// Meshes in the scene: every cell's mesh must be below it.
-    pub meshes: u32,
-}
-
-impl ShardLimits {
-    /// The limits of `scene`'s shards.
-    pub fn of(scene: &crate::scene::Scene) -> ShardLimits {
-        let atlas = scene.atlas;
-        ShardLimits {
-            lights: scene.lights.len() as u32,
-            objects: scene.objects.len() as u32,
-            tiles: atlas.tile_count() as u32,
-            tile_texels: (atlas.tile_size * atlas.tile_size) as usize,
-            atlas_texels: atlas.texel_count() as u32,
-            meshes: scene.meshes.len() as u32,
-        }
-    }
-}
-
 /// The file name of a shard: `direct-I-of-N.shard`.
 pub fn file_name(stage: Stage, spec: ShardSpec) -> String {
     format!(
@@ -201,20 +179,15 @@ pub fn write_bounce(
     options: &BakeOptions,
     atlas: AtlasSpec,
 ) -> Result<PathBuf, StoreError> {
-    let ShardLayout::Whole { field, .. } = &shard.layout else {
-        return Err(StoreError::NotABake {
-            path: dir.to_path_buf(),
-            reason: format!("bounce shard {} has no cell layout to write", shard.spec),
-        });
+    let layout = match &shard.layout {
+        ShardLayout::Whole { field, .. } => (LAYOUT, encode_field(field)),
+        ShardLayout::Digest(digest) => (LAYOUT_DIGEST, digest.to_le_bytes().to_vec()),
     };
     let header = header(Stage::Bounce, shard.spec, scene, options, atlas);
     write(
         dir,
         header,
-        vec![
-            ("cells", shard_cells::encode(shard)),
-            (LAYOUT, encode_field(field)),
-        ],
+        vec![("cells", shard_cells::encode(shard)), layout],
     )
 }
 
@@ -514,10 +487,16 @@ impl ShardFile {
     }
 
     /// A bounce shard's cell layout: whole, or its digest alone if it was left unread
-    /// (`open_without_layout`).
+    /// (`open_without_layout`) or the shard recorded only that (`layout_digest`).
     fn layout(&self, limits: &ShardLimits) -> Result<ShardLayout, StoreError> {
         let Some(record) = self.header.sections.iter().find(|s| s.name == LAYOUT) else {
-            return Err(self.corrupt(format!("it has no section '{LAYOUT}'")));
+            if !self.header.sections.iter().any(|s| s.name == LAYOUT_DIGEST) {
+                return Err(self.corrupt(format!("it has no section '{LAYOUT}'")));
+            }
+            let digest = Reader::new(self.section(LAYOUT_DIGEST)?)
+                .u64()
+                .map_err(|e| self.corrupt(format!("its layout digest: {e}")))?;
+            return Ok(ShardLayout::Digest(digest));
         };
         let digest = u64::from_str_radix(&record.xxh3, 16)
             .map_err(|_| self.corrupt(format!("its layout's checksum '{}'", record.xxh3)))?;
@@ -552,7 +531,7 @@ fn check_versions(path: &Path, header: &ShardHeader) -> Result<(), Option<StoreE
     if header.format != FORMAT_NAME {
         return Err(None);
     }
-    if header.shard_version != SHARD_FORMAT_VERSION {
+    if !(OLDEST_SHARD_FORMAT_VERSION..=SHARD_FORMAT_VERSION).contains(&header.shard_version) {
         return Err(Some(StoreError::ShardVersion {
             path: path.to_path_buf(),
             found: header.shard_version,

@@ -28,6 +28,7 @@
 
 mod gather_probe;
 mod grouping;
+mod rebuilt;
 mod stencil;
 mod texel_surface;
 
