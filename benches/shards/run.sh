@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The sharded bake against the one-machine bake, on one machine, one process at a time:
-# wall and CPU seconds of the whole bake, of every shard of both stages and of the merge;
+# wall and CPU seconds of the whole bake, of every shard of both stages, of the layout stage
+# between them (run once; its CPU counts with the shards') and of the merge;
 # the largest shard over the mean per stage, the shards' CPU over the bake's, the merge over
 # the bake, and whether the merged bake is byte-identical.
 #
@@ -30,8 +31,8 @@ measure() {
 
 read -r bake_wall bake_cpu < <(measure "$relight" bake "$scene" -o "$work/whole.bake" "$@")
 printf 'one machine: %.2f s wall, %.2f s CPU\n' "$bake_wall" "$bake_cpu"
-# A bake with --bounces 0 has no bounce stage.
-stages=(direct bounce)
+# A bake with --bounces 0 has no layout or bounce stage.
+stages=(direct layout bounce)
 previous=""
 for argument in "$@"; do
   if [[ "$previous" == "--bounces" && "$argument" == "0" ]] || [[ "$argument" == "--bounces=0" ]]; then
@@ -41,6 +42,14 @@ for argument in "$@"; do
 done
 shard_cpu=0
 for stage in "${stages[@]}"; do
+  if [[ "$stage" == layout ]]; then
+    # Once, after every direct shard: the cells for every bounce shard.
+    read -r wall cpu < <(measure "$relight" bake "$scene" --shard "0/$count" --stage layout \
+      -o "$work/shards" "$@")
+    shard_cpu=$(echo "$shard_cpu + $cpu" | bc -l)
+    printf 'layout stage (once): %.2f s wall, %.2f s CPU\n' "$wall" "$cpu"
+    continue
+  fi
   walls=()
   for ((i = 0; i < count; i++)); do
     read -r wall cpu < <(measure "$relight" bake "$scene" --shard "$i/$count" --stage "$stage" \

@@ -1,4 +1,5 @@
-# Stage bounce of a sharded bake: bounced light's cells (after every direct shard is done).
+# Stage bounce of a sharded bake: bounced light's cells' rays (after every direct shard and
+# the layout Job are done; the cells come from /work/shards/cells.layout).
 # An Indexed Job: pod i gets JOB_COMPLETION_INDEX = i and traces shard i of SHARDS. SHARDS
 # must equal completions; every pod and stage of one bake takes the same relight options
 # (merge refuses a mixed set). run.sh applies the jobs in order and waits for each.

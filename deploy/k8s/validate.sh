@@ -10,4 +10,4 @@ if [[ ! -x "$venv/bin/kubernetes-validate" ]]; then
   "$venv/bin/pip" install --quiet 'kubernetes-validate==1.37.0'
 fi
 "$venv/bin/kubernetes-validate" --strict --kubernetes-version "${RELIGHT_K8S_VERSION:-1.31.0}" \
-  "$here/volume.yaml" "$here/direct-job.yaml" "$here/bounce-job.yaml" "$here/merge-job.yaml"
+  "$here/volume.yaml" "$here/direct-job.yaml" "$here/layout-job.yaml" "$here/bounce-job.yaml" "$here/merge-job.yaml"

@@ -3,7 +3,8 @@
 #
 #   stage.sh STAGE COUNT SCENE SHARD_DIR [relight bake options…]
 #
-# STAGE is direct or bounce; the options (--atlas-size, --bounces, …) must be the same for
+# STAGE is direct, layout (run as a one-task array: the cells, laid out once into
+# SHARD_DIR/cells.layout for every bounce shard) or bounce; the options (--atlas-size, --bounces, …) must be the same for
 # every task and stage of one bake (merge refuses a mixed set). RELIGHT names the binary
 # (default: relight on PATH). submit.sh submits these.
 set -euo pipefail

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# Submits a sharded bake to Slurm: a job array of COUNT direct shards, then (with bounces) a
-# job array of COUNT bounce shards after all of them succeed, then one merge job after
-# those (--dependency=afterok). Prints the three job ids; with --wait, waits for the merge
-# and fails if any job failed.
+# Submits a sharded bake to Slurm: a job array of COUNT direct shards, then (with bounces)
+# one layout job after all of them succeed (the cells, laid out once for every bounce shard)
+# and a job array of COUNT bounce shards after it, then one merge job after those
+# (--dependency=afterok each). Prints the job ids; with --wait, waits for the merge and
+# fails if any job failed.
 #
 #   deploy/slurm/submit.sh [--wait] SCENE COUNT OUTPUT.bake [relight bake options…]
 #
@@ -31,7 +32,7 @@ shard_dir="${SHARD_DIR:-$output.shards}"
 relight="${RELIGHT:-relight}"
 export RELIGHT="$relight"
 mkdir -p "$shard_dir"
-# A bake with --bounces 0 has no bounce stage.
+# A bake with --bounces 0 has no layout or bounce stage.
 bounces=yes
 previous=""
 for argument in "$@"; do
@@ -47,10 +48,15 @@ direct=$(sbatch --parsable "${extra[@]}" --job-name=relight-direct --array="0-$l
 echo "direct shards: job $direct"
 after="$direct"
 if [[ "$bounces" == yes ]]; then
+  # One task (array index 0) lays the cells out into $shard_dir/cells.layout.
+  layout=$(sbatch --parsable "${extra[@]}" --job-name=relight-layout --array=0 \
+    --dependency="afterok:$direct" --kill-on-invalid-dep=yes --output="$shard_dir/layout.log" \
+    "$here/stage.sh" layout "$count" "$scene" "$shard_dir" "$@")
+  echo "layout: job $layout (after $direct)"
   bounce=$(sbatch --parsable "${extra[@]}" --job-name=relight-bounce --array="0-$last" \
-    --dependency="afterok:$direct" --kill-on-invalid-dep=yes --output="$shard_dir/bounce-%a.log" \
+    --dependency="afterok:$layout" --kill-on-invalid-dep=yes --output="$shard_dir/bounce-%a.log" \
     "$here/stage.sh" bounce "$count" "$scene" "$shard_dir" "$@")
-  echo "bounce shards: job $bounce (after $direct)"
+  echo "bounce shards: job $bounce (after $layout)"
   after="$bounce"
 fi
 merge=$(sbatch --parsable "${extra[@]}" "${wait[@]}" --job-name=relight-merge \

@@ -32,6 +32,7 @@ mod restart;
 mod scene_loading;
 mod serve_bake_cache;
 mod shard;
+mod shard_layout;
 mod shipped_scenes;
 mod slurm;
 mod stability;

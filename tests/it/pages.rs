@@ -135,8 +135,21 @@ fn a_sharded_bake_on_pages_merges_byte_for_byte() {
     let bounce: Vec<_> = (0..2)
         .map(|i| shard::trace_bounce(&plan, spec(i), &unshadowed, &|_| {}).expect("traced"))
         .collect();
-    let merged = shard::merge(&scene, &options, direct, bounce).expect("merged");
+    let merged = shard::merge(&scene, &options, direct.clone(), bounce).expect("merged");
     assert!(merged == whole, "the merged bake on pages differs");
+    // With the cells laid out once (stage layout) and shared by the bounce shards.
+    let shared = shard::lay_out(&plan, &unshadowed).expect("laid out");
+    let bounce: Vec<_> = (0..2)
+        .map(|i| shard::trace_bounce_shared(&plan, spec(i), shared.clone(), &|_| {}))
+        .collect::<Result<_, _>>()
+        .expect("traced");
+    let merged = shard::MergePlan::new(&scene, &options)
+        .merge_with(direct, bounce, Some(shared))
+        .expect("merged");
+    assert!(
+        merged == whole,
+        "the merged bake on pages, with the layout stage, differs"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -17,7 +17,7 @@ use relight_core::store::{self};
 
 use crate::support::{assert_same_bake, fast_options, repo_path, run_relight, temp_dir};
 
-fn overrides(atlas_size: u32, tile_size: u32) -> SceneOverrides {
+pub(crate) fn overrides(atlas_size: u32, tile_size: u32) -> SceneOverrides {
     SceneOverrides {
         atlas_size: Some(atlas_size),
         tile_size: Some(tile_size),
@@ -116,12 +116,18 @@ fn relight(args: &[&str]) -> std::process::Output {
     run_relight(args)
 }
 
-fn stderr(output: &std::process::Output) -> String {
+pub(crate) fn stderr(output: &std::process::Output) -> String {
     String::from_utf8_lossy(&output.stderr).to_string()
 }
 
 /// Runs stage `stage` of shard `spec` of cornell at 64² into `dir` with `extra` options.
-fn stage(scene: &str, dir: &Path, spec: &str, stage: &str, extra: &[&str]) -> std::process::Output {
+pub(crate) fn stage(
+    scene: &str,
+    dir: &Path,
+    spec: &str,
+    stage: &str,
+    extra: &[&str],
+) -> std::process::Output {
     let scene = repo_path(scene);
     let scene = scene.to_string_lossy();
     let dir = dir.to_string_lossy();
@@ -147,7 +153,7 @@ fn stage(scene: &str, dir: &Path, spec: &str, stage: &str, extra: &[&str]) -> st
     relight(&args)
 }
 
-fn merge(dirs: &[&Path], output: &Path) -> std::process::Output {
+pub(crate) fn merge(dirs: &[&Path], output: &Path) -> std::process::Output {
     let mut args: Vec<String> = vec!["merge".into()];
     args.extend(dirs.iter().map(|d| d.to_string_lossy().to_string()));
     args.extend(["-o".into(), output.to_string_lossy().to_string()]);
@@ -230,7 +236,7 @@ fn assert_the_one_machine_bake_is_the_merge(dir: &Path, output: &Path) {
 }
 
 /// A merge of `dirs` fails, saying `cause`, and leaves nothing at its output.
-fn assert_merge_refused(dir: &Path, dirs: &[&Path], cause: &str) {
+pub(crate) fn assert_merge_refused(dir: &Path, dirs: &[&Path], cause: &str) {
     let target = dir.join("refused.bake");
     let out = merge(dirs, &target);
     assert!(!out.status.success(), "a merge with {cause} succeeded");
@@ -329,7 +335,7 @@ fn refuse_other_bakes_junk_and_a_bad_spec(dir: &Path, shards: &Path) {
 }
 
 /// A copy of the shard files in `shards` in a new directory `dir/name`.
-fn copy_shards(dir: &Path, shards: &Path, name: &str) -> PathBuf {
+pub(crate) fn copy_shards(dir: &Path, shards: &Path, name: &str) -> PathBuf {
     let copy = dir.join(name);
     std::fs::create_dir_all(&copy).expect("a directory");
     for entry in std::fs::read_dir(shards).expect("listed") {

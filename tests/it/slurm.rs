@@ -1,6 +1,6 @@
 //! A sharded bake of gallery through a real Slurm cluster (`deploy/slurm/submit.sh`: a job
-//! array of direct shards, one of bounce shards after it, a merge job after that), byte
-//! for byte the one-machine bake. Opt-in, as it needs a running cluster:
+//! array of direct shards, the layout job after it, a job array of bounce shards after that,
+//! a merge job last), byte for byte the one-machine bake. Opt-in, as it needs a running cluster:
 //!
 //!     deploy/slurm/local-cluster.sh install && deploy/slurm/local-cluster.sh start
 //!     cargo test --test it slurm -- --ignored
@@ -59,6 +59,18 @@ fn gallery_baked_as_slurm_shards_is_the_one_machine_bake() {
                 log(&format!("{stage}-{index}.log"))
             );
         }
+    }
+    // The cells were laid out once, and every bounce shard traced with them.
+    assert!(
+        log("layout.log").contains("laid out the cells (stage layout)"),
+        "layout task: {}",
+        log("layout.log")
+    );
+    for index in 0..4 {
+        assert!(
+            log(&format!("bounce-{index}.log")).contains("laid out in cells.layout"),
+            "bounce task {index} laid the cells out itself"
+        );
     }
     let whole = dir.path().join("whole.bake");
     let baked = Command::new(env!("CARGO_BIN_EXE_relight"))
