@@ -112,7 +112,7 @@ fn assert_merge_with_the_layout_stage_is_the_bake(
         assert_eq!(sections, ["cells", "layout_digest"], "{scene_file}");
     }
     let (mut direct, mut bounce) = (Vec::new(), Vec::new());
-    for path in shard_file::shard_paths(&[shard_dir.clone()]).expect("listed") {
+    for path in shard_file::shard_paths(std::slice::from_ref(&shard_dir)).expect("listed") {
         let file = ShardFile::open(&path).expect("opens");
         match file.header.stage {
             Stage::Direct => direct.push(file.read_direct(&limits).expect("reads")),
@@ -260,7 +260,7 @@ fn the_command_line_lays_the_cells_out_once_and_refuses_a_bad_layout_file() {
 /// The one-machine bake of cornell with the options `stage` gives, into `whole`.
 fn staged_whole(whole: &Path) {
     let scene = repo_path(CORNELL);
-    let out = crate::support::run_relight(&[
+    let out = crate::support::run_relight([
         "bake",
         &scene.to_string_lossy(),
         "-o",

@@ -45,7 +45,7 @@ use grouping::Grouping;
 use stencil::StencilInputs;
 pub(crate) use stencil::STENCIL_ONE;
 pub use stencil::{weighted_sum, Stencil};
-use texel_surface::{mesh_texel_lengths, texel_points, TexelPoints, TexelSurface};
+use texel_surface::{mesh_texel_lengths, texel_points, TexelSurface};
 
 pub(crate) const NO_CELL: u32 = u32::MAX;
 
@@ -158,8 +158,8 @@ pub struct CellLayout<'a> {
     origins: Vec<Vec<(u32, u32)>>,
     /// Per front cell, its back cell (`NO_CELL` when none of its texels is double-sided).
     back_cell: Vec<u32>,
-    /// Per covered texel, its surface points (for mapping hits onto cells).
-    points: Vec<Option<TexelPoints>>,
+    /// Per covered texel, its mean surface point (for mapping hits onto cells).
+    points: Vec<Option<TexelSurface>>,
     /// The whole scene's geometry, for visibility between surface points.
     tracer: &'a dyn Tracer,
     atlas: AtlasSpec,
@@ -249,7 +249,7 @@ impl<'a> CellLayout<'a> {
             probe_rays,
             origins,
             back_cell,
-            points,
+            points: points.iter().map(|p| p.map(|p| p.mean)).collect(),
             tracer,
             atlas,
             seed,
@@ -377,8 +377,8 @@ impl<'a> CellLayout<'a> {
         let in_sight = |texel: usize| {
             self.points[texel].is_some_and(|p| {
                 let surface = TexelSurface {
-                    position: p.mean.position,
-                    normal: p.mean.normal * side,
+                    position: p.position,
+                    normal: p.normal * side,
                 };
                 hit.sees(&surface, self.tracer, self.ray_offset)
             })
@@ -399,8 +399,8 @@ impl<'a> CellLayout<'a> {
                     NO_TEXEL => continue,
                     source => source as usize,
                 };
-                if let (Some(cell), Some(points)) = (of(texel), self.points[texel]) {
-                    let distance = points.mean.position.distance(hit.position);
+                if let (Some(cell), Some(point)) = (of(texel), self.points[texel]) {
+                    let distance = point.position.distance(hit.position);
                     candidates.push((distance, texel, cell));
                 }
             }

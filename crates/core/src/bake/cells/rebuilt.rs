@@ -1,11 +1,11 @@
 //! A cell layout rebuilt from its `CellField` (a layout file's: `store::layout_file`), for a
 //! bounce shard that does not lay the cells out itself (stage `layout` did, once for every
 //! shard). What tracing cells needs beyond the field is light-independent and cheap to make
-//! again: the texel points, each front cell's ray origins and its back cell. Traced, the
+//! again: the texels' mean points, each front cell's ray origins and its back cell. Traced, the
 //! rebuilt layout gives the very cell outputs the built one gives
 //! (`tests/it/shard_layout.rs`).
 
-use super::texel_surface::texel_points;
+use super::texel_surface::texel_means;
 use super::{CellField, CellLayout, NO_CELL};
 use crate::bake::raster::{TexelMap, NO_TRIANGLE};
 use crate::bake::ray_tracer::Tracer;
@@ -27,8 +27,9 @@ impl<'a> CellLayout<'a> {
         ray_offset: f32,
         far: f32,
     ) -> CellLayout<'a> {
-        // The same points `build` computes first (no light needed).
-        let points = texel_points(scene, texels, tracer, ray_offset);
+        // The mean points `build` keeps (no light, and no visibility test between a texel's
+        // slots: only laying out needs to know whether a texel is clean).
+        let points = texel_means(scene, texels);
         let (origins, back_cell) = origins_and_back_cells(texels, &field);
         CellLayout {
             field,

@@ -65,46 +65,74 @@ pub(super) fn texel_points(
     tracer: &dyn Tracer,
     offset: f32,
 ) -> Vec<Option<TexelPoints>> {
-    let atlas = texels.atlas;
-    let slots = texels.slots_per_texel();
-    (0..atlas.texel_count())
+    (0..texels.atlas.texel_count())
         .into_par_iter()
         .map(|texel| {
-            if texels.source[texel] as usize != texel {
-                return None;
-            }
-            let width = atlas.width as usize;
-            let (x, y) = ((texel % width) as u32, (texel / width) as u32);
-            let mut surfaces: Vec<TexelSurface> = Vec::with_capacity(slots);
-            for k in 0..slots {
-                let triangle = texels.slot_triangle[texel * slots + k];
-                if triangle == NO_TRIANGLE {
-                    continue;
-                }
-                let at = texels.slot_position(x, y, k as u32);
-                if let Some(point) =
-                    ShadingPoint::at_atlas_position(&scene.triangles[triangle as usize], atlas, at)
-                {
-                    surfaces.push(TexelSurface {
-                        position: point.position,
-                        normal: point.offset_normal,
-                    });
-                }
-            }
+            let surfaces = slot_surfaces(scene, texels, texel);
             let first = *surfaces.first()?;
-            let count = surfaces.len() as f32;
-            let mean = TexelSurface {
-                position: surfaces.iter().map(|s| s.position).sum::<Vec3>() / count,
-                normal: surfaces
-                    .iter()
-                    .map(|s| s.normal)
-                    .sum::<Vec3>()
-                    .normalize_or_zero(),
-            };
             let clean = surfaces[1..].iter().all(|s| first.sees(s, tracer, offset));
-            Some(TexelPoints { mean, first, clean })
+            Some(TexelPoints {
+                mean: mean_surface(&surfaces),
+                first,
+                clean,
+            })
         })
         .collect()
+}
+
+/// Every covered texel's mean surface point, as `texel_points` gives it (None where it gives
+/// None), without the visibility tests between its slots: all a laid-out layout keeps of the
+/// points (`CellLayout::points`, for mapping hits onto cells).
+pub(super) fn texel_means(scene: &Scene, texels: &TexelMap) -> Vec<Option<TexelSurface>> {
+    (0..texels.atlas.texel_count())
+        .into_par_iter()
+        .map(|texel| {
+            let surfaces = slot_surfaces(scene, texels, texel);
+            (!surfaces.is_empty()).then(|| mean_surface(&surfaces))
+        })
+        .collect()
+}
+
+/// The shading points of a texel's covered slots, in slot order (none for a dilated or
+/// uncovered texel).
+fn slot_surfaces(scene: &Scene, texels: &TexelMap, texel: usize) -> Vec<TexelSurface> {
+    let atlas = texels.atlas;
+    let slots = texels.slots_per_texel();
+    if texels.source[texel] as usize != texel {
+        return Vec::new();
+    }
+    let width = atlas.width as usize;
+    let (x, y) = ((texel % width) as u32, (texel / width) as u32);
+    let mut surfaces: Vec<TexelSurface> = Vec::with_capacity(slots);
+    for k in 0..slots {
+        let triangle = texels.slot_triangle[texel * slots + k];
+        if triangle == NO_TRIANGLE {
+            continue;
+        }
+        let at = texels.slot_position(x, y, k as u32);
+        if let Some(point) =
+            ShadingPoint::at_atlas_position(&scene.triangles[triangle as usize], atlas, at)
+        {
+            surfaces.push(TexelSurface {
+                position: point.position,
+                normal: point.offset_normal,
+            });
+        }
+    }
+    surfaces
+}
+
+/// The mean position and the normalised mean normal of `surfaces` (not empty).
+fn mean_surface(surfaces: &[TexelSurface]) -> TexelSurface {
+    let count = surfaces.len() as f32;
+    TexelSurface {
+        position: surfaces.iter().map(|s| s.position).sum::<Vec3>() / count,
+        normal: surfaces
+            .iter()
+            .map(|s| s.normal)
+            .sum::<Vec3>()
+            .normalize_or_zero(),
+    }
 }
 
 /// Per mesh, the world length of one texel side: √(area / covered texels).
