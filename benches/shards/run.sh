@@ -7,6 +7,9 @@
 #
 #   benches/shards/run.sh [SCENE [N [relight bake options…]]]   # default scenes/gallery.gltf 4
 #
+# With NO_LAYOUT_STAGE=1 the layout stage is left out and every bounce shard lays the cells
+# out itself (the sharded bake before stage layout), for a comparison in the same hour.
+#
 # Builds the release binary first (into $CARGO_TARGET_DIR if set, else target/). Figures in
 # the README (*Sharded bakes*).
 set -euo pipefail
@@ -40,6 +43,9 @@ for argument in "$@"; do
   fi
   previous="$argument"
 done
+if [[ "${NO_LAYOUT_STAGE:-}" == 1 && "${#stages[@]}" -gt 1 ]]; then
+  stages=(direct bounce)
+fi
 shard_cpu=0
 for stage in "${stages[@]}"; do
   if [[ "$stage" == layout ]]; then

@@ -71,7 +71,8 @@ enum Command {
     /// machine makes; refuses an incomplete, doubled or mixed set. The scene is read again
     /// from the path the shards recorded.
     Merge {
-        /// Directories holding the shard files.
+        /// Directories holding the shard files (and the layout file, cells.layout, if stage
+        /// layout ran: the cells are then taken from it).
         #[arg(required = true)]
         shard_dirs: Vec<PathBuf>,
         #[arg(short, long)]

@@ -252,9 +252,34 @@ fn the_command_line_lays_the_cells_out_once_and_refuses_a_bad_layout_file() {
         "whole-layout bounce shards merged with a layout file",
     );
 
+    // A shard file of the previous format (version 2: bounce shards carried their layout
+    // always) still reads.
+    let version_2 = copy_shards(dir.path(), &shards, "version_2");
+    set_shard_version(&version_2.join("direct-1-of-2.shard"), 2);
+    let from_2 = dir.path().join("from_2.bake");
+    let merged = merge(&[&version_2], &from_2);
+    assert!(merged.status.success(), "{}", stderr(&merged));
+    assert_same_bake(&whole, &from_2, "merged with a version 2 shard file");
+
     refuse_a_layout_file_of_another_bake(dir.path(), &shards);
     refuse_a_damaged_layout_file(dir.path(), &shards);
     refuse_a_layout_the_shards_did_not_trace(dir.path(), &shards);
+}
+
+/// Rewrites the header of the shard file at `path` to say shard format `version`.
+fn set_shard_version(path: &Path, version: u32) {
+    let bytes = std::fs::read(path).expect("read");
+    let magic = b"relight-shard\n".len();
+    let length = u32::from_le_bytes(bytes[magic..magic + 4].try_into().expect("4 bytes")) as usize;
+    let mut json: serde_json::Value =
+        serde_json::from_slice(&bytes[magic + 4..magic + 4 + length]).expect("a header");
+    json["shard_version"] = version.into();
+    let json = serde_json::to_vec(&json).expect("written");
+    let mut edited = bytes[..magic].to_vec();
+    edited.extend_from_slice(&(json.len() as u32).to_le_bytes());
+    edited.extend_from_slice(&json);
+    edited.extend_from_slice(&bytes[magic + 4 + length..]);
+    std::fs::write(path, edited).expect("written");
 }
 
 /// The one-machine bake of cornell with the options `stage` gives, into `whole`.

@@ -5,14 +5,17 @@
 //! (cut by the tiles' unshadowed light), trace the cells' bounce rays, assemble. Tracing is
 //! nearly all of the work and is a pure function of each tile and each cell, so shard I of N
 //! traces the tiles t with t mod N = I (stage `direct`) and, once every direct shard is done,
-//! the cells c with c mod N = I (stage `bounce`: it needs the whole atlas's unshadowed light
-//! to lay the cells out, which the direct shards carry). Striding by index spreads each
-//! shard's work over the whole atlas, so costly regions are shared evenly. The plan and the
-//! cell layout are rebuilt the same on every machine from the scene and the options, and
-//! every bounce shard carries the layout it traced; `merge` checks that the shards are one
-//! complete set of one scene and one set of options and that every bounce shard traced the
-//! same layout, then assembles them in tile and cell order, as `bake` does, with the layout
-//! of one of them: it lays no cells out and builds no BVH.
+//! the cells c with c mod N = I (stage `bounce`). The cells are laid out by the whole
+//! atlas's unshadowed light, which the direct shards carry: once, by stage `layout`
+//! (`lay_out`, written to a layout file), whose cells every bounce shard then traces
+//! (`trace_bounce_shared`, recording the layout's digest only), or, without it, by every
+//! bounce shard itself (`trace_bounce`, carrying the layout it traced). Striding by index
+//! spreads each shard's work over the whole atlas, so costly regions are shared evenly. The
+//! plan and the cell layout are rebuilt the same on every machine from the scene and the
+//! options; `merge` checks that the shards are one complete set of one scene and one set of
+//! options and that every bounce shard traced the same layout (the layout file's, or one
+//! bounce shard's), then assembles them in tile and cell order, as `bake` does, with that
+//! layout: it lays no cells out and builds no BVH.
 //!
 //! Running the shards is an existing engine's business (Slurm job arrays, a Kubernetes
 //! Indexed Job: `deploy/`); this module only cuts and joins.
