@@ -1,7 +1,7 @@
 //! What a shard file's or a layout file's content must fit (`shard_file`, `layout_file`):
 //! the counts of the scene it is read for, against which every index read is checked.
 
-/// What a shard file's content must fit: the scene it is read for.
+/// What a shard file's or a layout file's content must fit: the scene it is read for.
 #[derive(Clone, Copy, Debug)]
 pub struct ShardLimits {
     /// Lights in the scene: every term's light must be below it.
