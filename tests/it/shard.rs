@@ -8,12 +8,12 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
-use relight_core::bake::shard::{self, ShardLayout, ShardSpec};
-use relight_core::bake::{self, BakeOptions, Plan};
+use relight_core::bake::shard::{self, BounceShard, DirectShard, ShardLayout, ShardSpec};
+use relight_core::bake::{self, Bake, BakeOptions, Plan};
 use relight_core::scene::{load_scene, SceneOverrides};
 use relight_core::store::reuse::scene_record;
 use relight_core::store::shard_file::{self, ShardFile, ShardLimits, Stage};
-use relight_core::store::{self};
+use relight_core::store::{self, SceneRecord};
 
 use crate::support::{assert_same_bake, fast_options, repo_path, run_relight, temp_dir};
 
@@ -25,6 +25,47 @@ pub(crate) fn overrides(atlas_size: u32, tile_size: u32) -> SceneOverrides {
     }
 }
 
+/// Saves the one-machine bake of `scene` with `options` at `dir/whole.bake`, and writes its
+/// `shards` direct shards into `dir/shards`; answers the two paths.
+pub(crate) fn bake_whole_and_trace_direct(
+    plan: &Plan,
+    record: &SceneRecord,
+    shards: u32,
+    dir: &Path,
+) -> (PathBuf, PathBuf) {
+    let whole = dir.join("whole.bake");
+    store::save(
+        &bake::bake(plan.scene, plan.options, &|_| {}),
+        record.clone(),
+        &whole,
+    )
+    .expect("saved");
+    let shard_dir = dir.join("shards");
+    for index in 0..shards {
+        let spec = ShardSpec::new(index, shards).expect("a shard");
+        let traced = shard::trace_direct(plan, spec, &|_| {});
+        shard_file::write_direct(&shard_dir, &traced, record, plan.options, plan.scene.atlas)
+            .expect("direct shard written");
+    }
+    (whole, shard_dir)
+}
+
+/// Every shard file in `shard_dir`, read whole: the direct shards and the bounce shards.
+pub(crate) fn read_all_shards(
+    shard_dir: &Path,
+    limits: &ShardLimits,
+) -> (Vec<DirectShard>, Vec<BounceShard>) {
+    let (mut direct, mut bounce) = (Vec::new(), Vec::new());
+    for path in shard_file::shard_paths(&[shard_dir.to_path_buf()]).expect("listed") {
+        let file = ShardFile::open(&path).expect("opens");
+        match file.header.stage {
+            Stage::Direct => direct.push(file.read_direct(limits).expect("reads")),
+            Stage::Bounce => bounce.push(file.read_bounce(limits).expect("reads")),
+        }
+    }
+    (direct, bounce)
+}
+
 /// Bakes `scene_file` on one machine and as `shards` direct and bounce shards (written to
 /// shard files and read back), merges them, and asserts the two bake directories are equal.
 fn assert_merge_is_the_bake(scene_file: &str, options: &BakeOptions, atlas: u32, shards: u32) {
@@ -33,22 +74,8 @@ fn assert_merge_is_the_bake(scene_file: &str, options: &BakeOptions, atlas: u32,
     let scene = load_scene(&path, &overrides).expect("the scene loads");
     let record = scene_record(&path, &scene, &overrides);
     let dir = temp_dir();
-    let whole = dir.path().join("whole.bake");
-    store::save(
-        &bake::bake(&scene, options, &|_| {}),
-        record.clone(),
-        &whole,
-    )
-    .expect("saved");
-
-    let shard_dir = dir.path().join("shards");
     let plan = Plan::new(&scene, options);
-    for index in 0..shards {
-        let spec = ShardSpec::new(index, shards).expect("a shard");
-        let traced = shard::trace_direct(&plan, spec, &|_| {});
-        shard_file::write_direct(&shard_dir, &traced, &record, options, scene.atlas)
-            .expect("direct shard written");
-    }
+    let (whole, shard_dir) = bake_whole_and_trace_direct(&plan, &record, shards, dir.path());
     let limits = ShardLimits::of(&scene);
     let files = shard_file::shard_paths(std::slice::from_ref(&shard_dir)).expect("listed");
     let light: Vec<_> = files
@@ -65,23 +92,29 @@ fn assert_merge_is_the_bake(scene_file: &str, options: &BakeOptions, atlas: u32,
                 .expect("bounce shard written");
         }
     }
-    let (mut direct, mut bounce) = (Vec::new(), Vec::new());
-    for path in shard_file::shard_paths(&[shard_dir]).expect("listed") {
-        let file = ShardFile::open(&path).expect("opens");
-        match file.header.stage {
-            Stage::Direct => direct.push(file.read_direct(&limits).expect("reads")),
-            Stage::Bounce => bounce.push(file.read_bounce(&limits).expect("reads")),
-        }
-    }
+    let (direct, bounce) = read_all_shards(&shard_dir, &limits);
     assert_eq!(direct.len() as u32, shards);
     let merged = shard::merge(&scene, options, direct, bounce).expect("merged");
-    let merged_dir = dir.path().join("merged.bake");
-    store::save(&merged, record, &merged_dir).expect("saved");
-    assert_same_bake(
+    assert_saved_is_the_bake(
+        &merged,
+        record,
+        dir.path(),
         &whole,
-        &merged_dir,
         &format!("{scene_file} merged from {shards} shards against the one-machine bake"),
     );
+}
+
+/// `merged`, saved into `dir/merged.bake`, is the same bake directory as `whole`.
+pub(crate) fn assert_saved_is_the_bake(
+    merged: &Bake,
+    record: SceneRecord,
+    dir: &Path,
+    whole: &Path,
+    what: &str,
+) {
+    let merged_dir = dir.join("merged.bake");
+    store::save(merged, record, &merged_dir).expect("saved");
+    assert_same_bake(whole, &merged_dir, what);
 }
 
 #[test]
@@ -178,13 +211,7 @@ fn the_command_line_merges_a_sharded_bake_and_refuses_a_bad_set_by_name() {
 fn stage_cornell_in_shards_and_merge(shards: &Path, output: &Path) {
     let cornell = "scenes/cornell.gltf";
     // The bounce stage needs the direct shards first.
-    let early = stage(cornell, shards, "0/2", "bounce", &[]);
-    assert!(!early.status.success());
-    assert!(
-        stderr(&early).contains("no direct shards"),
-        "{}",
-        stderr(&early)
-    );
+    assert_stage_refused(cornell, shards, "0/2", "bounce", "no direct shards");
     for spec in ["0/2", "1/2"] {
         let out = stage(cornell, shards, spec, "direct", &[]);
         assert!(out.status.success(), "{}", stderr(&out));
@@ -214,9 +241,15 @@ fn stage_cornell_in_shards_and_merge(shards: &Path, output: &Path) {
 
 /// The one-machine bake of the same scene and options is the same bytes as the merge.
 fn assert_the_one_machine_bake_is_the_merge(dir: &Path, output: &Path) {
-    let cornell = "scenes/cornell.gltf";
     let whole = dir.join("whole.bake");
-    let scene = repo_path(cornell);
+    bake_cornell_as_staged(&whole);
+    assert_same_bake(&whole, output, "merged on the command line");
+}
+
+/// The one-machine bake of cornell with the options the stages of these tests run with
+/// (`stage`), into `whole`.
+pub(crate) fn bake_cornell_as_staged(whole: &Path) {
+    let scene = repo_path("scenes/cornell.gltf");
     let baked = relight(&[
         "bake",
         &scene.to_string_lossy(),
@@ -232,7 +265,26 @@ fn assert_the_one_machine_bake_is_the_merge(dir: &Path, output: &Path) {
         "16",
     ]);
     assert!(baked.status.success(), "{}", stderr(&baked));
-    assert_same_bake(&whole, output, "merged on the command line");
+}
+
+/// Stage `name` of shard `spec` of `scene_file` into `dir` fails, saying `cause`.
+pub(crate) fn assert_stage_refused(
+    scene_file: &str,
+    dir: &Path,
+    spec: &str,
+    name: &str,
+    cause: &str,
+) {
+    let out = stage(scene_file, dir, spec, name, &[]);
+    assert!(
+        !out.status.success(),
+        "stage {name} {spec} with {cause} succeeded"
+    );
+    assert!(
+        stderr(&out).contains(cause),
+        "the error does not say '{cause}': {}",
+        stderr(&out)
+    );
 }
 
 /// A merge of `dirs` fails, saying `cause`, and leaves nothing at its output.

@@ -13,10 +13,12 @@ use relight_core::bake::{self, BakeOptions, Plan};
 use relight_core::scene::load_scene;
 use relight_core::store::layout_file::{self, LayoutFile, LAYOUT_FILE_NAME};
 use relight_core::store::reuse::scene_record;
-use relight_core::store::shard_file::{self, ShardFile, ShardLimits, Stage};
-use relight_core::store::{self};
+use relight_core::store::shard_file::{self, ShardFile, ShardLimits};
 
-use crate::shard::{assert_merge_refused, copy_shards, merge, overrides, stage, stderr};
+use crate::shard::{
+    assert_merge_refused, assert_saved_is_the_bake, assert_stage_refused, bake_cornell_as_staged,
+    bake_whole_and_trace_direct, copy_shards, merge, overrides, read_all_shards, stage, stderr,
+};
 use crate::support::{assert_same_bake, fast_options, repo_path, temp_dir};
 
 #[test]
@@ -68,22 +70,9 @@ fn assert_merge_with_the_layout_stage_is_the_bake(
     let scene = load_scene(&path, &overrides).expect("the scene loads");
     let record = scene_record(&path, &scene, &overrides);
     let dir = temp_dir();
-    let whole = dir.path().join("whole.bake");
-    store::save(
-        &bake::bake(&scene, options, &|_| {}),
-        record.clone(),
-        &whole,
-    )
-    .expect("saved");
-
-    let shard_dir = dir.path().join("shards");
     let plan = Plan::new(&scene, options);
     let spec = |index| ShardSpec::new(index, shards).expect("a shard");
-    for index in 0..shards {
-        let traced = shard::trace_direct(&plan, spec(index), &|_| {});
-        shard_file::write_direct(&shard_dir, &traced, &record, options, scene.atlas)
-            .expect("direct shard written");
-    }
+    let (whole, shard_dir) = bake_whole_and_trace_direct(&plan, &record, shards, dir.path());
     let limits = ShardLimits::of(&scene);
     // Stage layout: the direct shards' light, the cells laid out once, written.
     let light: Vec<_> = shard_file::shard_paths(std::slice::from_ref(&shard_dir))
@@ -111,14 +100,7 @@ fn assert_merge_with_the_layout_stage_is_the_bake(
         let sections: Vec<&str> = header.sections.iter().map(|s| s.name.as_str()).collect();
         assert_eq!(sections, ["cells", "layout_digest"], "{scene_file}");
     }
-    let (mut direct, mut bounce) = (Vec::new(), Vec::new());
-    for path in shard_file::shard_paths(std::slice::from_ref(&shard_dir)).expect("listed") {
-        let file = ShardFile::open(&path).expect("opens");
-        match file.header.stage {
-            Stage::Direct => direct.push(file.read_direct(&limits).expect("reads")),
-            Stage::Bounce => bounce.push(file.read_bounce(&limits).expect("reads")),
-        }
-    }
+    let (direct, bounce) = read_all_shards(&shard_dir, &limits);
     assert_eq!(bounce.len() as u32, shards);
     let shared = LayoutFile::open(&layout_path)
         .and_then(|f| f.read(&limits))
@@ -126,11 +108,11 @@ fn assert_merge_with_the_layout_stage_is_the_bake(
     let merged = shard::MergePlan::new(&scene, options)
         .merge_with(direct.clone(), bounce.clone(), Some(shared))
         .expect("merged");
-    let merged_dir = dir.path().join("merged.bake");
-    store::save(&merged, record, &merged_dir).expect("saved");
-    assert_same_bake(
+    assert_saved_is_the_bake(
+        &merged,
+        record,
+        dir.path(),
         &whole,
-        &merged_dir,
         &format!("{scene_file} merged from {shards} shards and a layout file against the one-machine bake"),
     );
     // Without the layout file, shards that carry only its digest cannot be merged.
@@ -208,13 +190,7 @@ fn the_command_line_lays_the_cells_out_once_and_refuses_a_bad_layout_file() {
     let dir = temp_dir();
     let shards = dir.path().join("shards");
     // The layout stage needs the direct shards first.
-    let early = stage(CORNELL, &shards, "0/1", "layout", &[]);
-    assert!(!early.status.success());
-    assert!(
-        stderr(&early).contains("no direct shards"),
-        "{}",
-        stderr(&early)
-    );
+    assert_stage_refused(CORNELL, &shards, "0/1", "layout", "no direct shards");
     for spec in ["0/2", "1/2"] {
         staged(CORNELL, &shards, spec, "direct", &[]);
     }
@@ -235,7 +211,7 @@ fn the_command_line_lays_the_cells_out_once_and_refuses_a_bad_layout_file() {
     let merged = merge(&[&shards], &output);
     assert!(merged.status.success(), "{}", stderr(&merged));
     let whole = dir.path().join("whole.bake");
-    staged_whole(&whole);
+    bake_cornell_as_staged(&whole);
     assert_same_bake(
         &whole,
         &output,
@@ -282,38 +258,9 @@ fn set_shard_version(path: &Path, version: u32) {
     std::fs::write(path, edited).expect("written");
 }
 
-/// The one-machine bake of cornell with the options `stage` gives, into `whole`.
-fn staged_whole(whole: &Path) {
-    let scene = repo_path(CORNELL);
-    let out = crate::support::run_relight([
-        "bake",
-        &scene.to_string_lossy(),
-        "-o",
-        &whole.to_string_lossy(),
-        "--atlas-size",
-        "64",
-        "--subsamples",
-        "2",
-        "--area-samples",
-        "4",
-        "--indirect-samples",
-        "16",
-    ]);
-    assert!(out.status.success(), "{}", stderr(&out));
-}
-
-/// A bounce stage into `dir` fails, saying `cause`, and writes no bounce shard.
+/// A bounce stage into `dir` fails, saying `cause`.
 fn assert_bounce_refused(dir: &Path, cause: &str) {
-    let out = stage(CORNELL, dir, "0/3", "bounce", &[]);
-    assert!(
-        !out.status.success(),
-        "a bounce stage with {cause} succeeded"
-    );
-    assert!(
-        stderr(&out).contains(cause),
-        "the error does not say '{cause}': {}",
-        stderr(&out)
-    );
+    assert_stage_refused(CORNELL, dir, "0/3", "bounce", cause);
 }
 
 /// `shards` (cornell) with the layout file of gallery, and with cornell's of other options:
