@@ -47,10 +47,11 @@ pub fn stratified_offset(k: u32, n: u32, jitter: Vec2) -> Vec2 {
 
 /// x − ⌊x⌋ for 0 ≤ x < 2⁵³, equal to `x.fract()` bit for bit: truncating through an integer
 /// is one instruction where `f64::trunc` on baseline x86-64 (no SSE4.1) is a libm call, once
-/// per light sample.
+/// per light sample. Through a signed integer: baseline x86-64 converts f64 to and from i64
+/// in one instruction each, and to u64 only with a compare and a branch around two.
 #[inline]
 fn fract_of_non_negative(x: f64) -> f64 {
-    x - (x as u64) as f64
+    x - (x as i64) as f64
 }
 
 /// R2 sequence point `i` rotated by `rotation` (Roberts 2018): x_i = frac(r + i·(1/φ₂, 1/φ₂²)),
