@@ -12,18 +12,18 @@
 //! and texels T (u32 each), per cell its mesh, per back cell its front cell, and per texel its
 //! cell and stencil, as above; `decode_field` checks it as `decode` does.
 
-use super::le_bytes::{put_condition, Reader};
+use super::le_bytes::{put_condition, put_u32, Put, Reader};
+use super::sink::Sink;
 use crate::bake::cells::{CellField, Stencil, NO_CELL, STENCIL_ONE};
 use crate::bake::indirect::{GatherEntry, Indirect};
 
 /// The file's name in the bake directory; present only in bakes with bounces.
 pub(crate) const INDIRECT_FILE: &str = "indirect.bin";
 
-/// The bounce table `indirect` as the bytes of `indirect.bin`, in the layout above.
-pub(crate) fn encode(indirect: &Indirect) -> Vec<u8> {
+/// The bounce table `indirect` as the bytes of `indirect.bin`, in the layout above, put
+/// into `out` as they are made.
+pub(crate) fn encode_into(indirect: &Indirect, out: &mut impl Put) {
     let field = &indirect.field;
-    let mut out = Vec::with_capacity(indirect.data_bytes() as usize + 64);
-    let put = |value: u32, out: &mut Vec<u8>| out.extend_from_slice(&value.to_le_bytes());
     for count in [
         indirect.bounces,
         indirect.samples_per_cell,
@@ -34,70 +34,84 @@ pub(crate) fn encode(indirect: &Indirect) -> Vec<u8> {
         indirect.conditions.len() as u32,
         indirect.entries.len() as u32,
     ] {
-        put(count, &mut out);
+        put_u32(out, count);
     }
     for (mesh, albedo) in field.cell_mesh.iter().zip(&indirect.cell_albedo) {
-        put(*mesh, &mut out);
-        for channel in albedo {
-            out.extend_from_slice(&channel.to_le_bytes());
+        let mut cell = [0u8; 16];
+        cell[..4].copy_from_slice(&mesh.to_le_bytes());
+        for (bytes, channel) in cell[4..].chunks_exact_mut(4).zip(albedo) {
+            bytes.copy_from_slice(&channel.to_le_bytes());
         }
+        out.put(&cell);
     }
-    put_texels(field, &mut out);
+    put_texels(field, out);
     for condition in &indirect.conditions {
-        put_condition(&mut out, condition);
+        put_condition(out, condition);
     }
     for &start in &indirect.entry_start {
-        put(start, &mut out);
+        put_u32(out, start);
     }
     for entry in &indirect.entries {
-        put(entry.source, &mut out);
-        put(entry.condition, &mut out);
-        put(entry.count, &mut out);
+        let mut bytes = [0u8; 12];
+        for (word, value) in
+            bytes
+                .chunks_exact_mut(4)
+                .zip([entry.source, entry.condition, entry.count])
+        {
+            word.copy_from_slice(&value.to_le_bytes());
+        }
+        out.put(&bytes);
     }
-    out
 }
 
 /// The back cells' front cells, then every texel's cell and stencil, as both the indirect
 /// file and a `layout` section hold them (`read_back_cells`, `read_texels` read them back).
-fn put_texels(field: &CellField, out: &mut Vec<u8>) {
-    let put = |value: u32, out: &mut Vec<u8>| out.extend_from_slice(&value.to_le_bytes());
+fn put_texels(field: &CellField, out: &mut impl Put) {
     for &front in &field.back_of {
-        put(front, out);
+        put_u32(out, front);
     }
     for (cell, stencil) in field.texel_cell.iter().zip(&field.stencils) {
-        put(*cell, out);
-        for c in stencil.cells {
-            put(c, out);
+        let mut texel = [0u8; 28];
+        let words = std::iter::once(*cell).chain(stencil.cells);
+        for (bytes, word) in texel[..20].chunks_exact_mut(4).zip(words) {
+            bytes.copy_from_slice(&word.to_le_bytes());
         }
-        for w in stencil.weights {
-            out.extend_from_slice(&w.to_le_bytes());
+        for (bytes, weight) in texel[20..].chunks_exact_mut(2).zip(stencil.weights) {
+            bytes.copy_from_slice(&weight.to_le_bytes());
         }
+        out.put(&texel);
     }
 }
 
 /// The cells `field` as the bytes of a bounce shard's `layout` section (module doc).
 pub(crate) fn encode_field(field: &CellField) -> Vec<u8> {
     let mut out = Vec::with_capacity(16 + 4 * field.cell_mesh.len() + 28 * field.texel_cell.len());
-    let put = |value: u32, out: &mut Vec<u8>| out.extend_from_slice(&value.to_le_bytes());
+    encode_field_into(field, &mut out);
+    out
+}
+
+/// `encode_field`, put into `out` as it is made.
+pub(crate) fn encode_field_into(field: &CellField, out: &mut impl Put) {
     for count in [
         field.cell_size,
         field.cell_mesh.len() as u32,
         field.back_of.len() as u32,
         field.texel_cell.len() as u32,
     ] {
-        put(count, &mut out);
+        put_u32(out, count);
     }
     for &mesh in &field.cell_mesh {
-        put(mesh, &mut out);
+        put_u32(out, mesh);
     }
-    put_texels(field, &mut out);
-    out
+    put_texels(field, out);
 }
 
 /// The digest of the cells `field`: xxh3-64 of `encode_field(field)`, what a bounce shard
-/// file records as its `layout` section's checksum.
+/// file records as its `layout` section's checksum (hashed as it is encoded, never whole).
 pub fn field_digest(field: &CellField) -> u64 {
-    xxhash_rust::xxh3::xxh3_64(&encode_field(field))
+    let mut hasher = Sink::hasher();
+    encode_field_into(field, &mut hasher);
+    hasher.digest()
 }
 
 /// Reads a `layout` section (`encode_field`) back into the cells, checking every count

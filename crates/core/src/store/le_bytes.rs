@@ -5,22 +5,39 @@
 
 use crate::bake::Condition;
 
-pub(crate) fn put_u32(out: &mut Vec<u8>, value: u32) {
-    out.extend_from_slice(&value.to_le_bytes());
+/// Where the `put_*` writers put bytes: a `Vec` (an image built whole) or a `sink::Sink`
+/// (written to a file, or only hashed, as they come).
+pub(crate) trait Put {
+    fn put(&mut self, bytes: &[u8]);
 }
 
-pub(crate) fn put_u64(out: &mut Vec<u8>, value: u64) {
-    out.extend_from_slice(&value.to_le_bytes());
+impl Put for Vec<u8> {
+    fn put(&mut self, bytes: &[u8]) {
+        self.extend_from_slice(bytes);
+    }
 }
 
-pub(crate) fn put_f32s(out: &mut Vec<u8>, values: &[f32]) {
-    for value in values {
-        out.extend_from_slice(&value.to_le_bytes());
+pub(crate) fn put_u32(out: &mut impl Put, value: u32) {
+    out.put(&value.to_le_bytes());
+}
+
+pub(crate) fn put_u64(out: &mut impl Put, value: u64) {
+    out.put(&value.to_le_bytes());
+}
+
+pub(crate) fn put_f32s(out: &mut impl Put, values: &[f32]) {
+    // In runs of 1024, so that a sink is called once per 4 KiB.
+    let mut run = [0u8; 4096];
+    for chunk in values.chunks(1024) {
+        for (bytes, value) in run.chunks_exact_mut(4).zip(chunk) {
+            bytes.copy_from_slice(&value.to_le_bytes());
+        }
+        out.put(&run[..4 * chunk.len()]);
     }
 }
 
 /// A condition as |P|, |A| and their object ids.
-pub(crate) fn put_condition(out: &mut Vec<u8>, condition: &Condition) {
+pub(crate) fn put_condition(out: &mut impl Put, condition: &Condition) {
     put_u32(out, condition.present.len() as u32);
     put_u32(out, condition.absent.len() as u32);
     for &object in condition.present.iter().chain(&condition.absent) {

@@ -18,6 +18,7 @@ mod sections;
 mod shard_cells;
 pub mod shard_file;
 mod shard_limits;
+mod sink;
 mod validate;
 
 use std::path::{Path, PathBuf};
@@ -133,42 +134,26 @@ pub fn save(bake: &Bake, scene: SceneRecord, path: &Path) -> Result<Manifest, St
 
 fn write_into(bake: &Bake, scene: SceneRecord, dir: &Path) -> Result<Manifest, StoreError> {
     std::fs::create_dir_all(dir).map_err(io_error(dir))?;
-    let mut files = Vec::new();
-    // The files are encoded and checksummed in parallel, then written one by one.
-    let (terms_bytes, (texel_bytes, indirect_bytes)) = rayon::join(
-        || terms_bytes(bake),
-        || {
-            let texel_bytes: Vec<u8> = bake
-                .texel_mesh
-                .iter()
-                .flat_map(|m| m.to_le_bytes())
-                .collect();
-            (
-                texel_bytes,
-                bake.indirect.as_ref().map(indirect_file::encode),
-            )
+    // Each data file is written as it is encoded, hashed on the way, and synced: no file is
+    // built whole in memory first. `terms.bin` is written beside the other two.
+    let (terms, others) = rayon::join(
+        || write_data(dir, TERMS_FILE, |out| put_terms(bake, out)),
+        || -> Result<Vec<FileRecord>, StoreError> {
+            let mut files = vec![write_data(dir, TEXELS_FILE, |out| {
+                for &mesh in &bake.texel_mesh {
+                    le_bytes::put_u32(out, mesh);
+                }
+            })?];
+            if let Some(indirect) = &bake.indirect {
+                files.push(write_data(dir, indirect_file::INDIRECT_FILE, |out| {
+                    indirect_file::encode_into(indirect, out)
+                })?);
+            }
+            Ok(files)
         },
     );
-    let mut data_files = vec![(TERMS_FILE, &terms_bytes), (TEXELS_FILE, &texel_bytes)];
-    if let Some(bytes) = &indirect_bytes {
-        data_files.push((indirect_file::INDIRECT_FILE, bytes));
-    }
-    let sums: Vec<String> = {
-        use rayon::prelude::*;
-        data_files
-            .par_iter()
-            .map(|(_, bytes)| checksum(bytes))
-            .collect()
-    };
-    for ((name, bytes), xxh3) in data_files.into_iter().zip(sums) {
-        write_synced(&dir.join(name), bytes)?;
-        replace::kill_point("staged");
-        files.push(FileRecord {
-            name: name.into(),
-            bytes: bytes.len() as u64,
-            xxh3,
-        });
-    }
+    let mut files = vec![terms?];
+    files.extend(others?);
     let manifest = Manifest {
         format: FORMAT_NAME.into(),
         format_version: FORMAT_VERSION,
@@ -203,20 +188,33 @@ fn write_into(bake: &Bake, scene: SceneRecord, dir: &Path) -> Result<Manifest, S
     Ok(manifest)
 }
 
+/// Writes the data file `name` into `dir` with what `encode` puts, synced: its record.
+fn write_data(
+    dir: &Path,
+    name: &str,
+    encode: impl FnOnce(&mut sink::Sink),
+) -> Result<FileRecord, StoreError> {
+    let mut out = sink::Sink::create(&dir.join(name))?;
+    encode(&mut out);
+    let (bytes, xxh3) = out.finish()?;
+    replace::kill_point("staged");
+    Ok(FileRecord {
+        name: name.into(),
+        bytes,
+        xxh3,
+    })
+}
+
 /// `terms.bin`: every term's blocks in order, then the base map's, as the manifest lists them.
-fn terms_bytes(bake: &Bake) -> Vec<u8> {
-    let mut bytes = Vec::with_capacity(bake.data.len() * 4);
+fn put_terms(bake: &Bake, out: &mut impl le_bytes::Put) {
     let blocks = bake
         .terms
         .iter()
         .flat_map(|t| t.blocks.iter())
         .chain(bake.base.iter());
     for block in blocks {
-        for value in bake.block(block) {
-            bytes.extend_from_slice(&value.to_le_bytes());
-        }
+        le_bytes::put_f32s(out, bake.block(block));
     }
-    bytes
 }
 
 fn write_synced(path: &Path, bytes: &[u8]) -> Result<(), StoreError> {
