@@ -176,7 +176,7 @@ fn bounce_stage(
             traced
         }
     };
-    let rays: u64 = traced.cells.iter().map(|c| c.stats.bounce_rays).sum();
+    let rays = traced.cells.bounce_rays();
     let what = format!(
         "{} of {} cells ({}), {rays} bounce rays",
         traced.cells.len(),
@@ -325,7 +325,7 @@ fn read_shards(
         check_same_bake(&file, first)?;
         Ok(match file.header.stage {
             Stage::Direct => Shard::Direct(file.read_direct(limits)?),
-            Stage::Bounce => Shard::Bounce(file.read_bounce(limits)?),
+            Stage::Bounce => Shard::Bounce(Box::new(file.read_bounce(limits)?)),
         })
     };
     let shards: Vec<Result<Shard>> = paths
@@ -337,14 +337,14 @@ fn read_shards(
     for (path, shard) in paths.iter().zip(shards) {
         match shard? {
             Shard::Direct(shard) => direct.push(shard),
-            Shard::Bounce(shard) => bounce.push((path, shard)),
+            Shard::Bounce(shard) => bounce.push((path, *shard)),
         }
     }
     let whole = |s: &BounceShard| matches!(s.layout, ShardLayout::Whole { .. });
     if one_whole && !bounce.iter().any(|(_, s)| whole(s)) {
         if let Some((path, shard)) = bounce.first_mut() {
             if let Shard::Bounce(again) = read(path, true)? {
-                *shard = again;
+                *shard = *again;
             }
         }
     }
@@ -353,7 +353,7 @@ fn read_shards(
 
 enum Shard {
     Direct(DirectShard),
-    Bounce(BounceShard),
+    Bounce(Box<BounceShard>),
 }
 
 /// Every direct shard's unshadowed light in `dir`, each checked to be of this bake.

@@ -202,15 +202,13 @@ pub fn assemble_indirect(
     // unconditional or meet the condition the entry before met: both are found unhashed.
     let mut ids: HashMap<Condition, u32, BuildHasherDefault<FoldHasher>> = HashMap::default();
     let (mut unconditional, mut last) = (None, u32::MAX);
-    let mut conditions = Vec::new();
-    let mut entry_start = Vec::with_capacity(cell_count + 1);
-    let mut entries = Vec::new();
-    let mut stats = IndirectStats {
-        cells: cell_count as u64,
-        back_cells: field.back_of.len() as u64,
-        ..IndirectStats::default()
+    let mut table = GatherTable {
+        conditions: Vec::new(),
+        entry_start: Vec::with_capacity(cell_count + 1),
+        entries: Vec::new(),
     };
-    entry_start.push(0);
+    let mut stats = IndirectStats::default();
+    table.entry_start.push(0);
     for output in per_cell {
         let cell_stats = output.stats;
         stats.bounce_rays += cell_stats.bounce_rays;
@@ -218,6 +216,7 @@ pub fn assemble_indirect(
         stats.escaped += cell_stats.escaped;
         stats.one_sided_backs += cell_stats.one_sided_backs;
         stats.lost.extend(cell_stats.lost);
+        let conditions = &mut table.conditions;
         for (source, condition, count) in output.candidates {
             let id = match unconditional {
                 Some(id) if condition.is_unconditional() => id,
@@ -237,14 +236,37 @@ pub fn assemble_indirect(
                 },
             };
             last = id;
-            entries.push(GatherEntry {
+            table.entries.push(GatherEntry {
                 source,
                 condition: id,
                 count,
             });
         }
-        entry_start.push(entries.len() as u32);
+        table.entry_start.push(table.entries.len() as u32);
     }
+    indirect_of_table(scene, texels, field, options, table, stats)
+}
+
+/// A gather table in the making: `Indirect`'s conditions, entry offsets and entries.
+pub(crate) struct GatherTable {
+    pub conditions: Vec<Condition>,
+    pub entry_start: Vec<u32>,
+    pub entries: Vec<GatherEntry>,
+}
+
+/// The bounce table of `field`'s cells from their gather table (in cell order, conditions
+/// numbered in the order the entries first name them) and their rays' `stats` (whose cell
+/// counts are set here).
+pub(crate) fn indirect_of_table(
+    scene: &Scene,
+    texels: &TexelMap,
+    field: CellField,
+    options: &BakeOptions,
+    table: GatherTable,
+    mut stats: IndirectStats,
+) -> (Indirect, IndirectStats) {
+    stats.cells = field.cell_count() as u64;
+    stats.back_cells = field.back_of.len() as u64;
     let cell_albedo = super::cell_albedo::cell_albedo(scene, texels, &field);
     (
         Indirect {
@@ -252,9 +274,9 @@ pub fn assemble_indirect(
             samples_per_cell: options.indirect_samples,
             field,
             cell_albedo,
-            conditions,
-            entry_start,
-            entries,
+            conditions: table.conditions,
+            entry_start: table.entry_start,
+            entries: table.entries,
         },
         stats,
     )
@@ -263,7 +285,7 @@ pub fn assemble_indirect(
 /// A multiply-rotate hasher (FxHash's) for the conditions' interning: far cheaper than
 /// SipHash on a few object ids, and only ever hashes the bake's own conditions.
 #[derive(Default)]
-struct FoldHasher(u64);
+pub(crate) struct FoldHasher(u64);
 
 impl FoldHasher {
     fn add(&mut self, word: u64) {

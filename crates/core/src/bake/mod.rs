@@ -507,7 +507,7 @@ impl<'a> Plan<'a> {
             &self.texels,
             &self.emitter_object,
             tiles,
-            bounced,
+            bounced.map(|(field, cells)| (field, CellsTraced::Outputs(cells))),
         )
     }
 }
@@ -529,9 +529,22 @@ pub(crate) fn assemble_parts(
     texels: &TexelMap,
     emitter_object: &[Option<u32>],
     tiles: Vec<TileOutput>,
-    bounced: Option<(CellField, Vec<CellOutput>)>,
+    bounced: Option<(CellField, CellsTraced)>,
 ) -> Bake {
-    let bounced = bounced
-        .map(|(field, cells)| indirect::assemble_indirect(scene, texels, field, options, cells));
+    let bounced = bounced.map(|(field, cells)| match cells {
+        CellsTraced::Outputs(cells) => {
+            indirect::assemble_indirect(scene, texels, field, options, cells)
+        }
+        CellsTraced::Table(table, stats) => {
+            indirect::indirect_of_table(scene, texels, field, options, table, stats)
+        }
+    });
     assemble::assemble_bake(scene, options, texels, tiles, bounced, emitter_object)
+}
+
+/// The cells' bounce rays as `assemble_parts` is given them: every cell's output (cell
+/// order), or their gather table made already (`shard::merge`).
+pub(crate) enum CellsTraced {
+    Outputs(Vec<CellOutput>),
+    Table(indirect::GatherTable, indirect::IndirectStats),
 }

@@ -27,11 +27,13 @@ use thiserror::Error;
 
 use super::cells::CellField;
 use super::direct_tiles::{self, TileOutput};
-use super::indirect::CellOutput;
 use super::{Bake, BakeOptions, Plan, TexelMap};
 use crate::scene::Scene;
 
+mod cells;
 mod layout;
+pub use cells::ShardCells;
+pub(crate) use cells::ShardCellsBuilder;
 pub use layout::{lay_out, trace_bounce_shared, SharedLayout};
 
 /// Shard `index` of `count` (0 ≤ index < count), written `I/N`.
@@ -163,7 +165,7 @@ pub struct BounceShard {
     /// The cell layout it traced (the same for every bounce shard of one bake).
     pub layout: ShardLayout,
     /// Its cells' bounce rays, in cell order.
-    pub cells: Vec<CellOutput>,
+    pub cells: ShardCells,
 }
 
 /// The cell layout a bounce shard traced, as far as it was kept: `merge` needs one shard's
@@ -233,6 +235,7 @@ pub fn trace_bounce(
     let cell_count = layout.field.cell_count();
     let cells = spec.items(cell_count);
     let cells = plan.trace_cells(&layout, &cells, bounce_units(plan, spec), progress);
+    let cells = ShardCells::from_outputs(cells);
     Ok(BounceShard {
         spec,
         cell_count: cell_count as u32,
@@ -320,14 +323,14 @@ impl<'a> MergePlan<'a> {
             for shard in &bounce {
                 holds_exactly_its_own(
                     shard.spec,
-                    shard.cells.iter().map(|c| c.cell),
+                    shard.cells.ids().iter().copied(),
                     field.cell_count(),
                     "cells",
                 )?;
             }
-            let mut cells: Vec<CellOutput> = bounce.into_iter().flat_map(|s| s.cells).collect();
-            cells.sort_by_key(|c| c.cell);
-            Some((field, cells))
+            let shards = bounce.into_iter().map(|s| s.cells).collect();
+            let (table, stats) = cells::gather(shards, field.cell_count());
+            Some((field, super::CellsTraced::Table(table, stats)))
         };
         Ok(super::assemble_parts(
             scene,

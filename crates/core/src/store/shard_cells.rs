@@ -3,62 +3,54 @@
 //! albedo) and candidates (count, then source, condition, count), little-endian.
 
 use super::le_bytes::{put_condition, put_f32s, put_u32, put_u64, Reader};
-use crate::bake::indirect::{CellOutput, IndirectStats, LostHit};
-use crate::bake::shard::BounceShard;
+use crate::bake::indirect::LostHit;
+use crate::bake::shard::{BounceShard, ShardCells, ShardCellsBuilder};
 
 /// The `cells` section of `shard`.
 pub(crate) fn encode(shard: &BounceShard) -> Vec<u8> {
-    let mut cells = Vec::new();
-    put_u32(&mut cells, shard.cell_count);
-    for cell in &shard.cells {
-        put_u32(&mut cells, cell.cell);
-        let stats = &cell.stats;
-        for count in [
-            stats.bounce_rays,
-            stats.candidates,
-            stats.escaped,
-            stats.one_sided_backs,
-        ] {
-            put_u64(&mut cells, count);
+    let mut out = Vec::new();
+    put_u32(&mut out, shard.cell_count);
+    for i in 0..shard.cells.len() {
+        let cell = shard.cells.cell(i);
+        put_u32(&mut out, cell.id);
+        for count in cell.stats {
+            put_u64(&mut out, count);
         }
-        put_u32(&mut cells, stats.lost.len() as u32);
-        for lost in &stats.lost {
-            put_u32(&mut cells, lost.cell);
-            put_u32(&mut cells, lost.texel);
-            put_f32s(&mut cells, &lost.albedo);
+        put_u32(&mut out, cell.lost.len() as u32);
+        for lost in cell.lost {
+            put_u32(&mut out, lost.cell);
+            put_u32(&mut out, lost.texel);
+            put_f32s(&mut out, &lost.albedo);
         }
-        put_u32(&mut cells, cell.candidates.len() as u32);
-        for (source, condition, count) in &cell.candidates {
-            put_u32(&mut cells, *source);
-            put_condition(&mut cells, condition);
-            put_u32(&mut cells, *count);
+        put_u32(&mut out, cell.candidates.len() as u32);
+        for (source, condition, count) in cell.candidates {
+            put_u32(&mut out, source);
+            put_condition(&mut out, condition);
+            put_u32(&mut out, count);
         }
     }
-    cells
+    out
 }
 
 /// The layout's cell count and the cells of a `cells` section, every index checked: cells
-/// below the count, condition ids below `objects`, texels below `atlas_texels`.
+/// below the count, condition ids below `objects`, texels below `atlas_texels`. Decoded
+/// straight into `ShardCells` (each distinct condition kept once).
 pub(crate) fn decode(
     bytes: &[u8],
     objects: u32,
     atlas_texels: u32,
-) -> Result<(u32, Vec<CellOutput>), String> {
+) -> Result<(u32, ShardCells), String> {
     let mut reader = Reader::new(bytes);
     let cell_count = reader.u32()?;
-    let mut cells = Vec::new();
+    // A cell takes at least 44 bytes: its id, stats and two counts.
+    let mut cells = ShardCellsBuilder::with_capacity(reader.left() / 44);
     while reader.left() > 0 {
         let cell = reader.u32()?;
         if cell >= cell_count {
             return Err(format!("cell {cell} of {cell_count}"));
         }
-        let mut stats = IndirectStats {
-            bounce_rays: reader.u64()?,
-            candidates: reader.u64()?,
-            escaped: reader.u64()?,
-            one_sided_backs: reader.u64()?,
-            ..IndirectStats::default()
-        };
+        let stats = [reader.u64()?, reader.u64()?, reader.u64()?, reader.u64()?];
+        cells.start_cell(cell, stats);
         let lost = reader.count(20, "lost hits")?;
         for _ in 0..lost {
             let hit = LostHit {
@@ -74,10 +66,9 @@ pub(crate) fn decode(
                     hit.cell, hit.texel
                 ));
             }
-            stats.lost.push(hit);
+            cells.push_lost(hit);
         }
         let count = reader.count(16, "candidates")?;
-        let mut candidates = Vec::with_capacity(count);
         for _ in 0..count {
             let source = reader.u32()?;
             if source >= cell_count {
@@ -86,13 +77,8 @@ pub(crate) fn decode(
                 ));
             }
             let condition = reader.condition(objects)?;
-            candidates.push((source, condition, reader.u32()?));
+            cells.push_candidate(source, condition, reader.u32()?);
         }
-        cells.push(CellOutput {
-            cell,
-            candidates,
-            stats,
-        });
     }
-    Ok((cell_count, cells))
+    Ok((cell_count, cells.finish()))
 }
