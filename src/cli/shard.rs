@@ -316,17 +316,21 @@ fn read_shards(
                 .is_some_and(|n| n.to_string_lossy().starts_with(Stage::Bounce.name()))
         })
         .filter(|_| one_whole);
+    // The files are read into a few buffers, each given back once its shard is decoded:
+    // reading touches little fresh memory.
+    let buffers = std::sync::Mutex::new(Vec::<Vec<u8>>::new());
     let read = |path: &Path, whole: bool| -> Result<Shard> {
-        let file = if whole {
-            ShardFile::open(path)?
-        } else {
-            ShardFile::open_without_layout(path)?
-        };
+        let buffer = buffers.lock().ok().and_then(|mut b| b.pop());
+        let file = ShardFile::open_into(path, whole, buffer.unwrap_or_default())?;
         check_same_bake(&file, first)?;
-        Ok(match file.header.stage {
+        let shard = match file.header.stage {
             Stage::Direct => Shard::Direct(file.read_direct(limits)?),
             Stage::Bounce => Shard::Bounce(Box::new(file.read_bounce(limits)?)),
-        })
+        };
+        if let Ok(mut free) = buffers.lock() {
+            free.push(file.into_buffer());
+        }
+        Ok(shard)
     };
     let shards: Vec<Result<Shard>> = paths
         .par_iter()

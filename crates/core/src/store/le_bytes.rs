@@ -101,6 +101,18 @@ impl<'a> Reader<'a> {
             .collect())
     }
 
+    /// Whether the next `N` bytes are all zero; if so, they are read.
+    pub(crate) fn skip_zeros<const N: usize>(&mut self) -> bool {
+        let zero = self
+            .bytes
+            .get(self.at..self.at + N)
+            .is_some_and(|b| b.iter().all(|&byte| byte == 0));
+        if zero {
+            self.at += N;
+        }
+        zero
+    }
+
     /// A count of items of at least `item_bytes` each that must still fit in the file.
     pub(crate) fn count(&mut self, item_bytes: usize, what: &str) -> Result<usize, String> {
         let count = self.u32()? as usize;

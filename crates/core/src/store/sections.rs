@@ -41,11 +41,30 @@ pub(crate) fn read_sections(
     wanted: &dyn Fn(&str) -> Want,
     path: &Path,
 ) -> Result<SectionsRead, StoreError> {
+    read_sections_into(file, records, wanted, path, Vec::new())
+}
+
+/// `read_sections` into `sections` (its bytes dropped, its room kept: a buffer one file
+/// after another is read into touches no fresh memory), reserved once for every section
+/// kept.
+pub(crate) fn read_sections_into(
+    file: &mut std::fs::File,
+    records: &[FileRecord],
+    wanted: &dyn Fn(&str) -> Want,
+    path: &Path,
+    mut sections: Vec<u8>,
+) -> Result<SectionsRead, StoreError> {
     let cut_short = || StoreError::NotABake {
         path: path.to_path_buf(),
         reason: "not a whole relight shard file: it was cut short while it was read".into(),
     };
-    let mut sections = Vec::new();
+    sections.clear();
+    let kept = records
+        .iter()
+        .filter(|r| wanted(&r.name) == Want::Keep)
+        .fold(0usize, |sum, r| sum.saturating_add(r.bytes as usize));
+    // The lengths were checked against the file's: no more than it holds is reserved.
+    sections.reserve_exact(kept);
     let mut ranges = Vec::with_capacity(records.len());
     let mut buffer = Vec::new();
     for record in records {
@@ -53,7 +72,6 @@ pub(crate) fn read_sections(
         match wanted(&record.name) {
             Want::Keep => {
                 let start = sections.len();
-                sections.reserve_exact(length);
                 read_more(file, &mut sections, length, path)?;
                 if sections.len() != start + length {
                     return Err(cut_short());

@@ -76,8 +76,13 @@ pub(crate) fn decode(
                     "a ray of cell {cell} reaches cell {source} of {cell_count}"
                 ));
             }
-            let condition = reader.condition(objects)?;
-            cells.push_candidate(source, condition, reader.u32()?);
+            // Most candidates are unconditional (|P| = |A| = 0): no condition is made for them.
+            if reader.skip_zeros::<8>() {
+                cells.push_unconditional(source, reader.u32()?);
+            } else {
+                let condition = reader.condition(objects)?;
+                cells.push_candidate(source, condition, reader.u32()?);
+            }
         }
     }
     Ok((cell_count, cells.finish()))

@@ -30,7 +30,7 @@ use serde::{Deserialize, Serialize};
 use super::indirect_file::{decode_field, encode_field, Limits};
 use super::le_bytes::{put_condition, put_f32s, put_u32, put_u64, Reader};
 use super::manifest::{FileRecord, FORMAT_VERSION};
-use super::sections::{read_more, read_sections, Want};
+use super::sections::{read_more, read_sections_into, Want};
 use super::shard_cells;
 pub use super::shard_limits::ShardLimits;
 use super::{checksum, io_error, SceneRecord, StoreError};
@@ -282,41 +282,55 @@ pub fn shard_paths(dirs: &[PathBuf]) -> Result<Vec<PathBuf>, StoreError> {
 impl ShardFile {
     /// Reads the file at `path` whole and checks its magic, header and section lengths.
     pub fn open(path: &Path) -> Result<ShardFile, StoreError> {
-        ShardFile::read(path, &|_| Want::Keep)
+        ShardFile::read(path, &|_| Want::Keep, Vec::new())
+    }
+
+    /// `open` (`open_without_layout` unless `whole`) into `buffer`, whose room is kept
+    /// (`into_buffer` gives it back): a merge reads every shard into a few buffers.
+    pub fn open_into(path: &Path, whole: bool, buffer: Vec<u8>) -> Result<ShardFile, StoreError> {
+        if whole {
+            ShardFile::read(path, &|_| Want::Keep, buffer)
+        } else {
+            ShardFile::read(path, &without_layout, buffer)
+        }
+    }
+
+    /// The buffer its sections were read into, for the next file (`open_into`).
+    pub fn into_buffer(self) -> Vec<u8> {
+        self.bytes
     }
 
     /// `open`, but a bounce shard's cell layout is only checked against its checksum, not
     /// kept: that checksum, the layout's digest, stands for it (`read_bounce` gives
     /// `ShardLayout::Digest`). What a merge reads of every bounce shard but one.
     pub fn open_without_layout(path: &Path) -> Result<ShardFile, StoreError> {
-        ShardFile::read(path, &|name| {
-            if name == LAYOUT {
-                Want::Check
-            } else {
-                Want::Keep
-            }
-        })
+        ShardFile::read(path, &without_layout, Vec::new())
     }
 
     /// `open`, but of a direct shard only its unshadowed light (`read_light`, all the
     /// bounce stage needs of it) is read.
     pub fn open_light(path: &Path) -> Result<ShardFile, StoreError> {
-        ShardFile::read(path, &|name| {
+        let light = |name: &str| {
             if name == "light" {
                 Want::Keep
             } else {
                 Want::Skip
             }
-        })
+        };
+        ShardFile::read(path, &light, Vec::new())
     }
 
     /// `open`, reading no section: the header alone, checked.
     pub fn open_header(path: &Path) -> Result<ShardFile, StoreError> {
-        ShardFile::read(path, &|_| Want::Skip)
+        ShardFile::read(path, &|_| Want::Skip, Vec::new())
     }
 
     /// `open`, keeping, checking or skipping over each section as `wanted` says.
-    fn read(path: &Path, wanted: &dyn Fn(&str) -> Want) -> Result<ShardFile, StoreError> {
+    fn read(
+        path: &Path,
+        wanted: &dyn Fn(&str) -> Want,
+        buffer: Vec<u8>,
+    ) -> Result<ShardFile, StoreError> {
         let mut file = std::fs::File::open(path).map_err(io_error(path))?;
         let file_bytes = file.metadata().map_err(io_error(path))?.len();
         let not_a_shard = |reason: String| StoreError::NotABake {
@@ -352,7 +366,8 @@ impl ShardFile {
                 "its sections should take {expected} bytes, the file holds {found} (truncated or appended to)"
             )));
         }
-        let (sections, ranges) = read_sections(&mut file, &header.sections, wanted, path)?;
+        let (sections, ranges) =
+            read_sections_into(&mut file, &header.sections, wanted, path, buffer)?;
         Ok(ShardFile {
             path: path.to_path_buf(),
             header,
@@ -522,6 +537,16 @@ impl ShardFile {
             return Err(self.corrupt(format!("tile {tile} of {}", limits.tiles)));
         }
         Ok(tile)
+    }
+}
+
+/// What `ShardFile::open_without_layout` does with each section: keeps all but the layout,
+/// which it checks only.
+fn without_layout(name: &str) -> Want {
+    if name == LAYOUT {
+        Want::Check
+    } else {
+        Want::Keep
     }
 }
 

@@ -180,6 +180,20 @@ impl ShardCellsBuilder {
         });
     }
 
+    /// An unconditional candidate of the open cell (`push_candidate` of the unconditional
+    /// condition, without making one).
+    pub(crate) fn push_unconditional(&mut self, source: u32, count: u32) {
+        let Some(id) = self.unconditional else {
+            return self.push_candidate(source, Condition::default(), count);
+        };
+        self.last = id;
+        self.cells.entries.push(GatherEntry {
+            source,
+            condition: id,
+            count,
+        });
+    }
+
     /// The cells built.
     pub(crate) fn finish(mut self) -> ShardCells {
         self.close_cell();
