@@ -28,10 +28,18 @@ pub fn temporary_path(path: &Path) -> PathBuf {
 /// Writes `bytes` to `path` atomically: a temporary file, fsync, rename, fsync the directory.
 /// A failed write leaves the old file (if any) and removes the temporary one.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
+    write_atomic_parts(path, &[bytes])
+}
+
+/// `write_atomic` of the file whose bytes are `parts`, one after another (never joined in
+/// memory).
+pub fn write_atomic_parts(path: &Path, parts: &[&[u8]]) -> Result<(), WriteError> {
     let temporary = temporary_path(path);
     let written = std::fs::File::create(&temporary)
         .and_then(|mut file| {
-            file.write_all(bytes)?;
+            for part in parts {
+                file.write_all(part)?;
+            }
             file.sync_all()
         })
         .map_err(|source| WriteError {

@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::indirect_file::{decode_field, encode_field, Limits};
-use super::le_bytes::{put_u32, Reader};
+use super::le_bytes::Reader;
 use super::manifest::{FileRecord, FORMAT_VERSION};
 use super::sections::{read_more, read_sections, Want};
 use super::shard_limits::ShardLimits;
@@ -94,14 +94,11 @@ pub fn write(
         path: dir.join(LAYOUT_FILE_NAME),
         reason: format!("the layout file's header cannot be written: {e}"),
     })?;
-    let mut bytes = Vec::with_capacity(MAGIC.len() + 4 + json.len() + cells.len());
-    bytes.extend_from_slice(MAGIC);
-    put_u32(&mut bytes, json.len() as u32);
-    bytes.extend_from_slice(&json);
-    bytes.extend_from_slice(&cells);
+    let length = (json.len() as u32).to_le_bytes();
     std::fs::create_dir_all(dir).map_err(io_error(dir))?;
     let path = dir.join(LAYOUT_FILE_NAME);
-    crate::files::write_atomic(&path, &bytes).map_err(|e| StoreError::Io {
+    let parts: [&[u8]; 4] = [MAGIC, &length, &json, &cells];
+    crate::files::write_atomic_parts(&path, &parts).map_err(|e| StoreError::Io {
         path: e.path,
         source: e.source,
     })?;

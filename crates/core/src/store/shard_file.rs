@@ -35,7 +35,7 @@ use super::shard_cells;
 pub use super::shard_limits::ShardLimits;
 use super::{checksum, io_error, SceneRecord, StoreError};
 use crate::bake::shard::{BounceShard, DirectShard, ShardLayout, ShardSpec};
-use crate::bake::{BakeOptions, TileOutput};
+use crate::bake::{BakeOptions, Condition, TileOutput};
 use crate::scene::AtlasSpec;
 
 const MAGIC: &[u8] = b"relight-shard\n";
@@ -153,8 +153,18 @@ pub fn write_direct(
     options: &BakeOptions,
     atlas: AtlasSpec,
 ) -> Result<PathBuf, StoreError> {
-    let mut light = Vec::new();
-    let mut terms = Vec::new();
+    // Each section's room reserved exactly: it is never moved while it grows.
+    let light_bytes: usize = shard.tiles.iter().map(|t| 4 + 4 * t.unshadowed.len()).sum();
+    let term_bytes: usize = (shard.tiles.iter())
+        .map(|t| {
+            let term = |((_, c), v): &((u32, Condition), Vec<f32>)| {
+                12 + 4 * (c.present.len() + c.absent.len() + v.len())
+            };
+            16 + t.terms.iter().map(term).sum::<usize>()
+        })
+        .sum();
+    let mut light = Vec::with_capacity(light_bytes);
+    let mut terms = Vec::with_capacity(term_bytes);
     for tile in &shard.tiles {
         put_u32(&mut light, tile.tile);
         put_f32s(&mut light, &tile.unshadowed);
@@ -229,22 +239,16 @@ fn write(
         path: dir.to_path_buf(),
         reason: format!("the shard header cannot be written: {e}"),
     })?;
-    let mut bytes = Vec::with_capacity(
-        MAGIC.len() + 4 + json.len() + sections.iter().map(|(_, b)| b.len()).sum::<usize>(),
-    );
-    bytes.extend_from_slice(MAGIC);
-    put_u32(&mut bytes, json.len() as u32);
-    bytes.extend_from_slice(&json);
-    for (_, section) in &sections {
-        bytes.extend_from_slice(section);
-    }
+    let length = (json.len() as u32).to_le_bytes();
+    let mut parts: Vec<&[u8]> = vec![MAGIC, &length, &json];
+    parts.extend(sections.iter().map(|(_, bytes)| bytes.as_slice()));
     std::fs::create_dir_all(dir).map_err(io_error(dir))?;
     let spec = header.spec().map_err(|reason| StoreError::NotABake {
         path: dir.to_path_buf(),
         reason,
     })?;
     let path = dir.join(file_name(header.stage, spec));
-    crate::files::write_atomic(&path, &bytes).map_err(|e| StoreError::Io {
+    crate::files::write_atomic_parts(&path, &parts).map_err(|e| StoreError::Io {
         path: e.path,
         source: e.source,
     })?;
