@@ -6,12 +6,30 @@ use serde::{Deserialize, Serialize};
 
 /// When a baked contribution shows: the toggleable objects that must be present (P) and those
 /// that must be absent (A). It holds in visibility state E exactly when P ⊆ E and A ∩ E = ∅.
-#[derive(Clone, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+// Hash is derived, equality written out below: the same relation (both sets' ids in order).
+#[allow(clippy::derived_hash_with_manual_eq)]
+#[derive(Clone, Debug, Default, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 pub struct Condition {
     /// P, sorted, no repeats.
     pub present: Vec<u32>,
     /// A, sorted, no repeats.
     pub absent: Vec<u32>,
+}
+
+/// The derived equality, but with the ids compared in place: the sets are few ids, mostly
+/// none, and the derived slice comparison calls `memcmp` per set, which cost a gather pass
+/// and the bake's hot loops more than the comparison itself.
+impl PartialEq for Condition {
+    #[inline]
+    fn eq(&self, other: &Condition) -> bool {
+        same_ids(&self.present, &other.present) && same_ids(&self.absent, &other.absent)
+    }
+}
+
+/// a == b for short id lists, element by element (no library call).
+#[inline]
+fn same_ids(a: &[u32], b: &[u32]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x == y)
 }
 
 impl Condition {
