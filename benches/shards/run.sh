@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The sharded bake against the one-machine bake, on one machine, one process at a time:
-# wall and CPU seconds of the whole bake, of every shard of both stages, of the layout stage
+# wall and CPU seconds and peak RSS of the whole bake, of every shard of both stages, of the layout stage
 # between them (run once; its CPU counts with the shards') and of the merge;
 # the largest shard over the mean per stage, the shards' CPU over the bake's, the merge over
 # the bake, and whether the merged bake is byte-identical.
@@ -22,18 +22,24 @@ relight="${CARGO_TARGET_DIR:-$root/target}/release/relight"
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 
-# "wall cpu" of one command (its output kept in $work/last.log).
+# "wall cpu peak-RSS-in-GB" of one command (its output kept in $work/last.log).
 measure() {
   local started ended
   started=$(date +%s.%N)
-  /usr/bin/time -f "%U %S" -o "$work/time" "$@" >"$work/last.log" 2>&1
+  /usr/bin/time -f "%U %S %M" -o "$work/time" "$@" >"$work/last.log" 2>&1
   ended=$(date +%s.%N)
-  read -r user system <"$work/time"
-  echo "$(echo "$ended - $started" | bc -l) $(echo "$user + $system" | bc -l)"
+  read -r user system rss_kb <"$work/time"
+  echo "$(echo "$ended - $started" | bc -l) $(echo "$user + $system" | bc -l) $(echo "$rss_kb / 1048576" | bc -l)"
+}
+# The largest peak RSS of any shard, layout or merge process.
+shard_rss=0
+note_rss() {
+  shard_rss=$(echo "if ($1 > $shard_rss) $1 else $shard_rss" | bc -l)
 }
 
-read -r bake_wall bake_cpu < <(measure "$relight" bake "$scene" -o "$work/whole.bake" "$@")
-printf 'one machine: %.2f s wall, %.2f s CPU\n' "$bake_wall" "$bake_cpu"
+read -r bake_wall bake_cpu bake_rss < <(measure "$relight" bake "$scene" -o "$work/whole.bake" "$@")
+printf 'one machine: %.2f s wall, %.2f s CPU, peak RSS %.2f GiB; bake %s\n' "$bake_wall" \
+  "$bake_cpu" "$bake_rss" "$(du -sh "$work/whole.bake" | cut -f1)"
 # A bake with --bounces 0 has no layout or bounce stage.
 stages=(direct layout bounce)
 previous=""
@@ -50,27 +56,32 @@ shard_cpu=0
 for stage in "${stages[@]}"; do
   if [[ "$stage" == layout ]]; then
     # Once, after every direct shard: the cells for every bounce shard.
-    read -r wall cpu < <(measure "$relight" bake "$scene" --shard "0/$count" --stage layout \
+    read -r wall cpu rss < <(measure "$relight" bake "$scene" --shard "0/$count" --stage layout \
       -o "$work/shards" "$@")
     shard_cpu=$(echo "$shard_cpu + $cpu" | bc -l)
-    printf 'layout stage (once): %.2f s wall, %.2f s CPU\n' "$wall" "$cpu"
+    note_rss "$rss"
+    printf 'layout stage (once): %.2f s wall, %.2f s CPU, peak RSS %.2f GiB\n' "$wall" "$cpu" "$rss"
     continue
   fi
   walls=()
   for ((i = 0; i < count; i++)); do
-    read -r wall cpu < <(measure "$relight" bake "$scene" --shard "$i/$count" --stage "$stage" \
+    read -r wall cpu rss < <(measure "$relight" bake "$scene" --shard "$i/$count" --stage "$stage" \
       -o "$work/shards" "$@")
     walls+=("$wall")
     shard_cpu=$(echo "$shard_cpu + $cpu" | bc -l)
-    printf '  %s %d/%d: %.2f s wall, %.2f s CPU\n' "$stage" "$i" "$count" "$wall" "$cpu"
+    note_rss "$rss"
+    printf '  %s %d/%d: %.2f s wall, %.2f s CPU, peak RSS %.2f GiB\n' "$stage" "$i" "$count" \
+      "$wall" "$cpu" "$rss"
   done
   max=$(printf '%s\n' "${walls[@]}" | sort -g | tail -1)
   mean=$(printf '%s\n' "${walls[@]}" | awk '{s += $1} END {print s / NR}')
   printf '%s stage: largest shard / mean = %.3f\n' "$stage" "$(echo "$max / $mean" | bc -l)"
 done
-read -r merge_wall merge_cpu < <(measure "$relight" merge "$work/shards" -o "$work/merged.bake")
-printf 'merge: %.2f s wall, %.2f s CPU (%.1f %% of the bake'"'"'s wall time)\n' \
-  "$merge_wall" "$merge_cpu" "$(echo "100 * $merge_wall / $bake_wall" | bc -l)"
+read -r merge_wall merge_cpu merge_rss < <(measure "$relight" merge "$work/shards" -o "$work/merged.bake")
+note_rss "$merge_rss"
+printf 'merge: %.2f s wall, %.2f s CPU, peak RSS %.2f GiB (%.1f %% of the bake'"'"'s wall time)\n' \
+  "$merge_wall" "$merge_cpu" "$merge_rss" "$(echo "100 * $merge_wall / $bake_wall" | bc -l)"
+printf 'largest peak RSS of a shard, the layout stage or the merge: %.2f GiB\n' "$shard_rss"
 printf 'shards'"'"' CPU / the bake'"'"'s: %.3f (with the merge: %.3f)\n' \
   "$(echo "$shard_cpu / $bake_cpu" | bc -l)" "$(echo "($shard_cpu + $merge_cpu) / $bake_cpu" | bc -l)"
 if diff -r "$work/whole.bake" "$work/merged.bake" >/dev/null; then

@@ -157,11 +157,25 @@ fn print_times(baked: &Bake, load: &LoadTimings, timings: &BakeTimings) {
     );
 }
 
+/// Meshes named one by one in the overlapping-charts warning; the rest are counted.
+const OVERLAPS_LISTED: usize = 8;
+
 /// Warnings and notes about the surface the light map covers: overlapping and shared charts,
 /// degenerate triangles and triangles without UV area.
 fn print_surface_warnings(report: &BakeReport) {
-    for (mesh, slots) in &report.overlapping_charts {
+    for (mesh, slots) in report.overlapping_charts.iter().take(OVERLAPS_LISTED) {
         println!("  warning: mesh '{mesh}' has overlapping light-map charts ({slots} sub-texel samples covered twice)");
+    }
+    if let Some(rest) = report
+        .overlapping_charts
+        .get(OVERLAPS_LISTED..)
+        .filter(|rest| !rest.is_empty())
+    {
+        let slots: u64 = rest.iter().map(|(_, slots)| slots).sum();
+        println!(
+            "  warning: {} more meshes have overlapping light-map charts ({slots} sub-texel samples covered twice in all)",
+            rest.len()
+        );
     }
     if report.shared_slots > 0 {
         println!(

@@ -2,8 +2,8 @@
 //! small glTF 2.0 writer (`SceneBuilder`), the flat-faced shapes the project's test scenes
 //! are built of, the shared light-map atlas layout, and the two scenes the project ships
 //! (`cornell`, `gallery`; `cargo run --example make_scenes` writes them); and the scale scene
-//! `atrium` (procedural shapes, generated on demand by the `relight-scenegen` binary, never
-//! checked in). relight's tests and examples use it as a dev-dependency.
+//! `atrium` and the big scene `interior` (procedural shapes, instanced furniture, generated on
+//! demand by the `relight-scenegen` binary, never checked in). relight's tests and examples use it as a dev-dependency.
 //!
 //! Scenes follow the conventions of docs/architecture.md and the README: metres, KHR_lights_punctual lights (candela,
 //! lux), emissive meshes as area lights (cd/m²), TEXCOORD_1 as the light-map UV, and marks in
@@ -18,6 +18,7 @@ mod cornell;
 mod cornell_box;
 mod gallery;
 mod glb;
+mod interior;
 mod light_colors;
 mod marks;
 mod procedural;
@@ -39,6 +40,7 @@ pub use builder::{
 pub use cornell::cornell;
 pub use cornell_box::{cornell_box, CORNELL_BOX_PANEL_GAP, CORNELL_BOX_SIZE};
 pub use gallery::gallery;
+pub use interior::{interior, InteriorSize};
 pub use marks::{static_extras, toggleable_extras};
 pub use procedural::{arch, cylinder, foliage_cards, ground_grid, Scatter};
 pub use shapes::{

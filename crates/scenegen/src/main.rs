@@ -3,7 +3,8 @@
 //!
 //!     cargo run -p relight-scenegen --release -- atrium /tmp/atrium.glb
 //!
-//! Scenes: `atrium` (268 k triangles), `atrium-small`, `cornell`, `cornell-box` (walls one
+//! Scenes: `atrium` (268 k triangles), `atrium-small`, `interior` (64 rooms, 1.36 M triangles of
+//! instanced furniture, 64 lamps), `interior-small`, `cornell`, `cornell-box` (walls one
 //! mesh of three materials, a double-sided panel: for bounced light against Cycles),
 //! `gallery`, `studio` (area lights only).
 
@@ -15,18 +16,20 @@ fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let [name, out] = args.as_slice() else {
         bail!(
-            "usage: relight-scenegen atrium|atrium-small|cornell|cornell-box|gallery|studio OUT.glb|OUT.gltf"
+            "usage: relight-scenegen atrium|atrium-small|interior|interior-small|cornell|cornell-box|gallery|studio OUT.glb|OUT.gltf"
         );
     };
     let scene = match name.as_str() {
         "atrium" => scenegen::atrium(scenegen::AtriumSize::FULL)?,
         "atrium-small" => scenegen::atrium(scenegen::AtriumSize::SMALL)?,
+        "interior" => scenegen::interior(scenegen::InteriorSize::FULL)?,
+        "interior-small" => scenegen::interior(scenegen::InteriorSize::SMALL)?,
         "cornell" => scenegen::cornell(),
         "cornell-box" => scenegen::cornell_box(),
         "gallery" => scenegen::gallery()?,
         "studio" => scenegen::studio(),
         other => {
-            bail!("unknown scene '{other}' (expected atrium, atrium-small, cornell, cornell-box, gallery or studio)")
+            bail!("unknown scene '{other}' (expected atrium, atrium-small, interior, interior-small, cornell, cornell-box, gallery or studio)")
         }
     };
     let out = PathBuf::from(out);

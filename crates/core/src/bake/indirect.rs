@@ -18,8 +18,7 @@
 //! The table is linear in the direct light, so light changes (on/off, intensity, colour)
 //! carry their bounced light with them for any number of bounces.
 
-use std::collections::HashMap;
-use std::hash::{BuildHasherDefault, Hasher};
+use std::hash::Hasher;
 
 use rayon::prelude::*;
 
@@ -27,6 +26,7 @@ use super::cells::{CellField, CellLayout, Landing};
 use super::condition::Condition;
 use super::raster::{TexelMap, NO_TEXEL};
 use super::ray_tracer::Tracer;
+use super::shard::{ShardCells, ShardCellsBuilder};
 use super::BakeOptions;
 use crate::scene::Scene;
 
@@ -124,19 +124,6 @@ pub struct LostHit {
     pub albedo: [f32; 3],
 }
 
-/// One cell's traced bounce rays: its candidate vertices merged, (source cell, condition,
-/// count) sorted by source then condition, and what its rays did.
-#[derive(Clone, Debug, PartialEq)]
-pub struct CellOutput {
-    /// The cell whose rays these are.
-    pub cell: u32,
-    /// Its candidate vertices merged: (source cell, condition, rays), by source then
-    /// condition.
-    pub candidates: Vec<(u32, Condition, u32)>,
-    /// What its rays did, for the report.
-    pub stats: IndirectStats,
-}
-
 /// What tracing cells' bounce rays needs: the scene, its texel map and tracer, the cells,
 /// and the rays per cell (M).
 pub(crate) struct CellRays<'a> {
@@ -147,104 +134,55 @@ pub(crate) struct CellRays<'a> {
     pub samples: u32,
 }
 
+/// Cells traced in parallel at a time before their candidates join the compact table: one
+/// candidate as traced is (source, `Condition`, count), 64 bytes, and as stored 12, so only a
+/// chunk of cells ever holds the first form (a million cells' would be tens of GB).
+const CELLS_PER_CHUNK: usize = 4096;
+
 impl CellRays<'_> {
-    /// Traces `cells` in parallel; their outputs in the order given. Reports
-    /// `progress_units` in all, spread over the cells given.
+    /// Traces `cells` in parallel, chunk by chunk; their candidates in the order given, in
+    /// the compact form a shard stores (`ShardCells`). Reports `progress_units` in all,
+    /// spread over the cells given.
     pub fn trace(
         &self,
         cells: &[u32],
         progress_units: u64,
         progress: &(dyn Fn(u64) + Sync),
-    ) -> Vec<CellOutput> {
+    ) -> ShardCells {
         // The i-th cell reports the units ⌊(i+1)·U/C⌋ − ⌊i·U/C⌋, so all together report U.
         let units_through = |done: u64| done * progress_units / cells.len().max(1) as u64;
-        let outputs = cells
-            .par_iter()
-            .enumerate()
-            .map(|(position, &cell)| {
-                let (candidates, stats) = cell_candidates(
-                    self.scene,
-                    self.texels,
-                    self.tracer,
-                    self.layout,
-                    cell,
-                    self.samples,
-                );
-                let units = units_through(position as u64 + 1) - units_through(position as u64);
-                if units > 0 {
-                    progress(units);
-                }
-                CellOutput {
-                    cell,
-                    candidates,
-                    stats,
-                }
-            })
-            .collect();
+        let mut built = ShardCellsBuilder::with_capacity(cells.len());
+        for (chunk_index, chunk) in cells.chunks(CELLS_PER_CHUNK).enumerate() {
+            let first = chunk_index * CELLS_PER_CHUNK;
+            let traced: Vec<CellCandidates> = chunk
+                .par_iter()
+                .enumerate()
+                .map(|(offset, &cell)| {
+                    let traced = cell_candidates(
+                        self.scene,
+                        self.texels,
+                        self.tracer,
+                        self.layout,
+                        cell,
+                        self.samples,
+                    );
+                    let position = (first + offset) as u64;
+                    let units = units_through(position + 1) - units_through(position);
+                    if units > 0 {
+                        progress(units);
+                    }
+                    traced
+                })
+                .collect();
+            for (&cell, (candidates, stats)) in chunk.iter().zip(traced) {
+                built.push_cell(cell, candidates, stats);
+            }
+        }
         if cells.is_empty() {
             progress(progress_units);
         }
-        outputs
+        built.finish()
     }
-}
-
-/// The gather table of `layout`'s cells from every cell's output (`per_cell`, in cell
-/// order, one per cell).
-pub fn assemble_indirect(
-    scene: &Scene,
-    texels: &TexelMap,
-    field: CellField,
-    options: &BakeOptions,
-    per_cell: Vec<CellOutput>,
-) -> (Indirect, IndirectStats) {
-    let cell_count = field.cell_count();
-    // Conditions numbered in cell order: the same bake gives the same ids. Most entries are
-    // unconditional or meet the condition the entry before met: both are found unhashed.
-    let mut ids: HashMap<Condition, u32, BuildHasherDefault<FoldHasher>> = HashMap::default();
-    let (mut unconditional, mut last) = (None, u32::MAX);
-    let mut table = GatherTable {
-        conditions: Vec::new(),
-        entry_start: Vec::with_capacity(cell_count + 1),
-        entries: Vec::new(),
-    };
-    let mut stats = IndirectStats::default();
-    table.entry_start.push(0);
-    for output in per_cell {
-        let cell_stats = output.stats;
-        stats.bounce_rays += cell_stats.bounce_rays;
-        stats.candidates += cell_stats.candidates;
-        stats.escaped += cell_stats.escaped;
-        stats.one_sided_backs += cell_stats.one_sided_backs;
-        stats.lost.extend(cell_stats.lost);
-        let conditions = &mut table.conditions;
-        for (source, condition, count) in output.candidates {
-            let id = match unconditional {
-                Some(id) if condition.is_unconditional() => id,
-                _ if conditions.get(last as usize) == Some(&condition) => last,
-                // Looked up before it is cloned: most entries meet a condition met before.
-                _ => match ids.get(&condition) {
-                    Some(&id) => id,
-                    None => {
-                        let id = conditions.len() as u32;
-                        if condition.is_unconditional() {
-                            unconditional = Some(id);
-                        }
-                        ids.insert(condition.clone(), id);
-                        conditions.push(condition);
-                        id
-                    }
-                },
-            };
-            last = id;
-            table.entries.push(GatherEntry {
-                source,
-                condition: id,
-                count,
-            });
-        }
-        table.entry_start.push(table.entries.len() as u32);
-    }
-    indirect_of_table(scene, texels, field, options, table, stats)
 }
 
 /// A gather table in the making: `Indirect`'s conditions, entry offsets and entries.
@@ -317,7 +255,7 @@ impl Hasher for FoldHasher {
 
 /// One cell's candidate vertices over its M rays, merged: (source cell, condition, count),
 /// sorted by source then condition; and what its rays did.
-type CellCandidates = (Vec<(u32, Condition, u32)>, IndirectStats);
+pub(crate) type CellCandidates = (Vec<(u32, Condition, u32)>, IndirectStats);
 
 /// One cell's candidate vertices over its M rays, merged: (source cell, condition, count),
 /// sorted by source then condition.

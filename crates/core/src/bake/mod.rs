@@ -40,7 +40,7 @@ use serde::{Deserialize, Serialize};
 pub use condition::Condition;
 pub use direct_lighting::DirectLighting;
 pub use direct_tiles::{TermKey, TileOutput};
-pub use indirect::{CellOutput, Indirect};
+pub use indirect::Indirect;
 pub use options::{BakeOptions, InvalidOptions, DEFAULT_BOUNCES};
 pub use raster::TexelMap;
 pub use rebake::rebake;
@@ -475,15 +475,15 @@ impl<'a> Plan<'a> {
         )
     }
 
-    /// Bounce rays of `cells` of `layout`, in the order given; reports `progress_units` in
-    /// all, spread over them.
+    /// Bounce rays of `cells` of `layout`, in the order given, as a shard stores them;
+    /// reports `progress_units` in all, spread over them.
     pub fn trace_cells(
         &self,
         layout: &CellLayout,
         cells: &[u32],
         progress_units: u64,
         progress: &(dyn Fn(u64) + Sync),
-    ) -> Vec<CellOutput> {
+    ) -> shard::ShardCells {
         indirect::CellRays {
             scene: self.scene,
             texels: &self.texels,
@@ -495,11 +495,11 @@ impl<'a> Plan<'a> {
     }
 
     /// The bake from every tile's output (tile order) and, with bounces, the cells' layout
-    /// (`CellLayout::field`) and every cell's output (cell order).
+    /// (`CellLayout::field`) and every cell's bounce rays, traced in cell order.
     pub fn assemble(
         &self,
         tiles: Vec<TileOutput>,
-        bounced: Option<(CellField, Vec<CellOutput>)>,
+        bounced: Option<(CellField, shard::ShardCells)>,
     ) -> Bake {
         assemble_parts(
             self.scene,
@@ -533,7 +533,8 @@ pub(crate) fn assemble_parts(
 ) -> Bake {
     let bounced = bounced.map(|(field, cells)| match cells {
         CellsTraced::Outputs(cells) => {
-            indirect::assemble_indirect(scene, texels, field, options, cells)
+            let (table, stats) = shard::gather(vec![cells], field.cell_count());
+            indirect::indirect_of_table(scene, texels, field, options, table, stats)
         }
         CellsTraced::Table(table, stats) => {
             indirect::indirect_of_table(scene, texels, field, options, table, stats)
@@ -542,9 +543,9 @@ pub(crate) fn assemble_parts(
     assemble::assemble_bake(scene, options, texels, tiles, bounced, emitter_object)
 }
 
-/// The cells' bounce rays as `assemble_parts` is given them: every cell's output (cell
-/// order), or their gather table made already (`shard::merge`).
+/// The cells' bounce rays as `assemble_parts` is given them: every cell's, traced in cell
+/// order on this machine, or their gather table made already (`shard::merge`).
 pub(crate) enum CellsTraced {
-    Outputs(Vec<CellOutput>),
+    Outputs(shard::ShardCells),
     Table(indirect::GatherTable, indirect::IndirectStats),
 }

@@ -33,7 +33,7 @@ use crate::scene::Scene;
 mod cells;
 mod layout;
 pub use cells::ShardCells;
-pub(crate) use cells::ShardCellsBuilder;
+pub(crate) use cells::{gather, ShardCellsBuilder};
 pub use layout::{lay_out, trace_bounce_shared, SharedLayout};
 
 /// Shard `index` of `count` (0 ≤ index < count), written `I/N`.
@@ -235,7 +235,6 @@ pub fn trace_bounce(
     let cell_count = layout.field.cell_count();
     let cells = spec.items(cell_count);
     let cells = plan.trace_cells(&layout, &cells, bounce_units(plan, spec), progress);
-    let cells = ShardCells::from_outputs(cells);
     Ok(BounceShard {
         spec,
         cell_count: cell_count as u32,

@@ -19,7 +19,8 @@ pub(super) struct Mesh {
 }
 
 impl SceneBuilder {
-    /// A mesh of one triangle-list primitive. A light-mapped mesh may be used by one node only.
+    /// A mesh of one triangle-list primitive. A mesh with TEXCOORD_1 may be used by one node
+    /// only; one without may be instanced by many.
     pub fn mesh(
         &mut self,
         name: impl Into<String>,

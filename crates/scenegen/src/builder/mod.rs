@@ -2,7 +2,7 @@
 //! writes them as glTF 2.0, either `.gltf` with a `.bin` beside it or a single `.glb`.
 //!
 //! Building never fails; everything is checked when the scene is written (unique node names,
-//! an acyclic hierarchy, one node per light-mapped mesh, consistent vertex data, sane lights),
+//! an acyclic hierarchy, one node per mesh with TEXCOORD_1, consistent vertex data, sane lights),
 //! so a mistake surfaces as one error message instead of a broken file.
 //!
 //! One file per part of the scene: `material`, `mesh`, `node`, `lights` (each with the calls

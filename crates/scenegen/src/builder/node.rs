@@ -1,5 +1,5 @@
 //! Nodes of a `SceneBuilder`: mesh nodes, groups and the nodes lights sit on; what is checked
-//! of them on writing (unique names, sane transforms, one node per light-mapped mesh, usable
+//! of them on writing (unique names, sane transforms, one node per mesh with TEXCOORD_1, usable
 //! light directions), and their glTF JSON.
 
 use super::{MeshId, NodeId, SceneBuilder, KHR_LIGHTS_PUNCTUAL};
@@ -86,7 +86,13 @@ impl SceneBuilder {
                         "node {:?} shows a mesh that does not exist",
                         node.name
                     );
-                    if let Some(other) = mesh_users.insert(mesh.0, &node.name) {
+                    // A mesh without TEXCOORD_1 may be instanced: the loader unwraps each
+                    // instance into charts of its own.
+                    let light_mapped = !self.meshes[mesh.0].data.uv1.is_empty();
+                    if let Some(other) = mesh_users
+                        .insert(mesh.0, &node.name)
+                        .filter(|_| light_mapped)
+                    {
                         bail!(
                             "mesh {:?} is shown by nodes {other:?} and {:?}; a light-mapped mesh needs a node of its own",
                             self.meshes[mesh.0].name,

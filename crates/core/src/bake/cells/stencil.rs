@@ -60,10 +60,26 @@ pub fn weighted_sum(weights: &[u16; 4], mut value: impl FnMut(usize) -> [f32; 3]
     sum
 }
 
-/// Per leaf side met, per square of that side: the cells with a texel in it.
-type SquareCells = Vec<(u32, Vec<Vec<u32>>)>;
+/// The cells with a texel in each square of one side, as one list per square in square
+/// order (row-major), each in the order of its texels: square i's are
+/// `cells[start[i]..start[i + 1]]`. One offset per square, not one `Vec` (an atlas of
+/// 16 M texels has 16 M squares of side 1).
+struct SquareLists {
+    start: Vec<u32>,
+    cells: Vec<u32>,
+}
 
-/// The cells of `grouping` found in each square of every leaf side of `leaves`.
+impl SquareLists {
+    fn square(&self, square: usize) -> &[u32] {
+        &self.cells[self.start[square] as usize..self.start[square + 1] as usize]
+    }
+}
+
+/// Per leaf side met, its squares' cells.
+type SquareCells = Vec<(u32, SquareLists)>;
+
+/// The cells of `grouping` found in each square of every leaf side of `leaves`, one row of
+/// squares at a time.
 fn square_cells(atlas: AtlasSpec, leaves: &[Leaf], texel_cell: &[u32]) -> SquareCells {
     let width = atlas.width as usize;
     let mut square_cells: SquareCells = Vec::new();
@@ -71,16 +87,31 @@ fn square_cells(atlas: AtlasSpec, leaves: &[Leaf], texel_cell: &[u32]) -> Square
     sides.sort_unstable();
     sides.dedup();
     for &side in &sides {
+        let side_texels = side as usize;
         let squares_x = atlas.width.div_ceil(side) as usize;
-        let mut lists = vec![Vec::new(); squares_x * atlas.height.div_ceil(side) as usize];
-        for (texel, &cell) in texel_cell.iter().enumerate() {
-            if cell != NO_CELL {
-                let (x, y) = (texel % width, texel / width);
-                let list: &mut Vec<u32> =
-                    &mut lists[(y / side as usize) * squares_x + x / side as usize];
-                if !list.contains(&cell) {
-                    list.push(cell);
+        let squares_y = atlas.height.div_ceil(side) as usize;
+        let mut lists = SquareLists {
+            start: Vec::with_capacity(squares_x * squares_y + 1),
+            cells: Vec::new(),
+        };
+        lists.start.push(0);
+        let mut row: Vec<Vec<u32>> = vec![Vec::new(); squares_x];
+        for square_y in 0..squares_y {
+            let rows =
+                square_y * side_texels..((square_y + 1) * side_texels).min(atlas.height as usize);
+            for texel in rows.start * width..rows.end * width {
+                let cell = texel_cell[texel];
+                if cell != NO_CELL {
+                    let list = &mut row[(texel % width) / side_texels];
+                    if !list.contains(&cell) {
+                        list.push(cell);
+                    }
                 }
+            }
+            for list in &mut row {
+                lists.cells.extend_from_slice(list);
+                lists.start.push(lists.cells.len() as u32);
+                list.clear();
             }
         }
         square_cells.push((side, lists));
@@ -142,7 +173,7 @@ pub(super) fn stencils(inputs: &StencilInputs) -> Vec<Stencil> {
 /// centres).
 fn texel_stencil(
     inputs: &StencilInputs,
-    squares: &[Vec<u32>],
+    squares: &SquareLists,
     side: u32,
     x: usize,
     y: usize,
@@ -177,7 +208,8 @@ fn texel_stencil(
         let chosen = if (cbx, cby) == own && cell != NO_CELL {
             Some(cell)
         } else {
-            squares[cby * squares_x as usize + cbx]
+            squares
+                .square(cby * squares_x as usize + cbx)
                 .iter()
                 .copied()
                 .filter(|&c| {

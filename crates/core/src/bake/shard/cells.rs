@@ -1,7 +1,8 @@
 //! A bounce shard's cells as `merge` joins them (`ShardCells`): per cell its id, its rays'
 //! stats and lost hits, and its candidates as gather entries whose conditions index the
 //! shard's own distinct conditions, decoded from a shard file straight into this form
-//! (`store::shard_cells`) and never as one `CellOutput` (and one condition) per candidate.
+//! (`store::shard_cells`), and built so as tracing goes (`indirect::CellRays::trace`): never
+//! as one `Condition` per candidate.
 //! `gather` joins a complete set, in cell order, into the bake's gather table: the very
 //! table `indirect::assemble_indirect` makes of the same cells.
 
@@ -9,9 +10,7 @@ use std::collections::HashMap;
 use std::hash::BuildHasherDefault;
 
 use crate::bake::condition::Condition;
-use crate::bake::indirect::{
-    CellOutput, FoldHasher, GatherEntry, GatherTable, IndirectStats, LostHit,
-};
+use crate::bake::indirect::{FoldHasher, GatherEntry, GatherTable, IndirectStats, LostHit};
 
 /// One bounce shard's cells, in cell order (module doc).
 #[derive(Clone, Debug, PartialEq)]
@@ -60,30 +59,6 @@ impl ShardCells {
         self.stats.iter().map(|s| s[0]).sum()
     }
 
-    /// The cells of tracing (`Plan::trace_cells`), in cell order.
-    pub fn from_outputs(outputs: Vec<CellOutput>) -> ShardCells {
-        let mut cells = ShardCellsBuilder::with_capacity(outputs.len());
-        for output in outputs {
-            let stats = &output.stats;
-            cells.start_cell(
-                output.cell,
-                [
-                    stats.bounce_rays,
-                    stats.candidates,
-                    stats.escaped,
-                    stats.one_sided_backs,
-                ],
-            );
-            for hit in &output.stats.lost {
-                cells.push_lost(*hit);
-            }
-            for (source, condition, count) in output.candidates {
-                cells.push_candidate(source, condition, count);
-            }
-        }
-        cells.finish()
-    }
-
     /// Cell i.
     pub(crate) fn cell(&self, i: usize) -> CellView<'_> {
         let lost = &self.lost[self.lost_start[i] as usize..self.lost_start[i + 1] as usize];
@@ -128,6 +103,31 @@ impl ShardCellsBuilder {
             ids: HashMap::default(),
             unconditional: None,
             last: u32::MAX,
+        }
+    }
+
+    /// One traced cell (`indirect::CellRays::trace`): its id, its merged candidates and
+    /// what its rays did.
+    pub(crate) fn push_cell(
+        &mut self,
+        id: u32,
+        candidates: Vec<(u32, Condition, u32)>,
+        stats: IndirectStats,
+    ) {
+        self.start_cell(
+            id,
+            [
+                stats.bounce_rays,
+                stats.candidates,
+                stats.escaped,
+                stats.one_sided_backs,
+            ],
+        );
+        for hit in stats.lost {
+            self.push_lost(hit);
+        }
+        for (source, condition, count) in candidates {
+            self.push_candidate(source, condition, count);
         }
     }
 

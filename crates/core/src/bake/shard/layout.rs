@@ -61,7 +61,7 @@ pub fn trace_bounce_shared(
     let cell_count = layout.field.cell_count();
     let cells = spec.items(cell_count);
     let units = super::bounce_units(plan, spec);
-    let cells = super::ShardCells::from_outputs(plan.trace_cells(&layout, &cells, units, progress));
+    let cells = plan.trace_cells(&layout, &cells, units, progress);
     Ok(BounceShard {
         spec,
         cell_count: cell_count as u32,

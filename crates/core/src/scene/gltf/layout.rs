@@ -272,7 +272,7 @@ impl ParsedScene {
         self.report.notes.push(format!(
             "light-map UVs generated ({}) for {}{}",
             unwrap::UNWRAPPER,
-            listed.join(", "),
+            briefly(&listed),
             if overrides.uv_layout.is_some() {
                 "; --uv-layout applies to the file's own UVs and is not used"
             } else {
@@ -389,5 +389,18 @@ impl ParsedScene {
             }
         }
         (bounds_min, bounds_max)
+    }
+}
+
+/// How many names a note lists before it counts the rest.
+const NAMES_LISTED: usize = 16;
+
+/// `names` joined by commas, the first `NAMES_LISTED` of them and then how many more: a
+/// scene of a thousand instances gets a note of one line.
+fn briefly(names: &[String]) -> String {
+    let shown = names[..names.len().min(NAMES_LISTED)].join(", ");
+    match names.len().saturating_sub(NAMES_LISTED) {
+        0 => shown,
+        more => format!("{shown} and {more} more"),
     }
 }
