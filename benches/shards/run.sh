@@ -10,6 +10,8 @@
 # With NO_LAYOUT_STAGE=1 the layout stage is left out and every bounce shard lays the cells
 # out itself (the sharded bake before stage layout), for a comparison in the same hour.
 #
+# With KEEP_BAKE=DIR the one-machine bake is kept there (for benches/big/serve.sh).
+#
 # Builds the release binary first (into $CARGO_TARGET_DIR if set, else target/). Figures in
 # the README (*Sharded bakes*).
 set -euo pipefail
@@ -89,4 +91,9 @@ if diff -r "$work/whole.bake" "$work/merged.bake" >/dev/null; then
 else
   echo "merged bake: DIFFERS from the one-machine bake" >&2
   exit 1
+fi
+if [[ -n "${KEEP_BAKE:-}" ]]; then
+  rm -rf "$KEEP_BAKE"
+  mv "$work/whole.bake" "$KEEP_BAKE"
+  echo "one-machine bake kept at $KEEP_BAKE"
 fi

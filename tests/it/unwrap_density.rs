@@ -10,7 +10,9 @@ use relight_core::bake::BakeOptions;
 use relight_core::cache::Model;
 use relight_core::live::Session;
 use relight_core::scene::{load_scene, Scene, SceneError, SceneOverrides, UvSource};
-use relight_scenegen::{box_mesh, quad, AtriumSize, PointLight, SceneBuilder, Transform};
+use relight_scenegen::{
+    box_mesh, quad, AtriumSize, InteriorSize, PointLight, SceneBuilder, Transform,
+};
 use relight_server::api::SceneView;
 use serde_json::Value;
 
@@ -327,5 +329,64 @@ fn the_small_atrium_unwraps_and_bakes() {
     assert_eq!(
         all.report.unwrap.expect("unwrapped").meshes as usize,
         all.meshes.len()
+    );
+}
+
+/// The big scene's layout, small: furniture instanced (one glTF mesh shown by many nodes),
+/// no TEXCOORD_1 anywhere, at a density that needs several pages. Every instance gets
+/// texels of its own, no chart is shared, every pendant reaches texels, and the summary's
+/// note names a few meshes and counts the rest.
+#[test]
+fn the_small_interior_gives_every_instance_its_own_texels_on_pages() {
+    let scene = relight_scenegen::interior(InteriorSize::SMALL).expect("builds");
+    let dir = support::temp_dir();
+    let path = dir.path().join("interior.glb");
+    scene.write_glb(&path).expect("writes");
+    let overrides = SceneOverrides {
+        atlas_size: Some(256),
+        tile_size: Some(32),
+        texels_per_unit: Some(14.0),
+        ..Default::default()
+    };
+    let loaded = load_scene(&path, &overrides).expect("loads");
+    assert!(loaded.atlas.pages >= 2, "{:?}", loaded.atlas);
+    assert_eq!(loaded.meshes.len(), 4 * 14, "one mesh instance per node");
+    let note = loaded
+        .report
+        .notes
+        .iter()
+        .find(|n| n.contains("light-map UVs generated"))
+        .expect("a note on the generated UVs");
+    assert!(note.ends_with("and 40 more"), "{note}");
+    let options = BakeOptions {
+        subsamples: 1,
+        area_samples: 1,
+        bounces: 0,
+        ..BakeOptions::default()
+    };
+    let baked = support::bake_scene(&loaded, &options);
+    assert_eq!(
+        baked.report.shared_slots, 0,
+        "charts of two instances overlap"
+    );
+    let mut texels_of = vec![0usize; baked.meshes.len()];
+    for &mesh in &baked.texel_mesh {
+        if let Some(count) = texels_of.get_mut(mesh as usize) {
+            *count += 1;
+        }
+    }
+    for (mesh, count) in baked.meshes.iter().zip(&texels_of) {
+        assert!(*count > 0, "instance '{}' has no texel", mesh.name);
+    }
+    let pages = baked.mesh_pages();
+    assert!(pages.iter().any(|p| p.contains(&1)), "{pages:?}");
+    assert!(
+        !baked
+            .report
+            .notes
+            .iter()
+            .any(|n| n.contains("reaches no texel")),
+        "{:?}",
+        baked.report.notes
     );
 }
