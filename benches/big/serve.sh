@@ -2,8 +2,9 @@
 # A finished bake served: the service's RSS once it answers and after the changes, and the
 # latency of light changes and object toggles (the PATCH answered, every dirty tile
 # recomposited) and of the bundle a client fetches after each, with its size. Each change is
-# made and undone REPS times (default 10), over different lights and objects; medians and
-# the largest are printed.
+# made and undone REPS times (default 10), over different lights and objects, and the light
+# changes once more (a light's bounced light is then summed from the vector its first change
+# kept); medians and the largest are printed.
 #
 #   benches/big/serve.sh BAKE_DIR LIGHT_PREFIX OBJECT_PREFIX [REPS]
 #   benches/big/serve.sh /tmp/interior.bake lamp_ sculpture_        # the big interior
@@ -72,6 +73,12 @@ for object in $(names objects "$object_prefix"); do
   change "objects/$object" '{"visible": false}' >>"$work/objects"
   change "objects/$object" '{"visible": true}' >>"$work/objects"
 done
+: >"$work/lights_again"
+for light in $(names lights "$light_prefix"); do
+  change "lights/$light" '{"on": false}' >>"$work/lights_again"
+  change "lights/$light" '{"on": true}' >>"$work/lights_again"
+done
 report "light off/on" "$work/lights"
+report "the same again (each light's bounced vector kept)" "$work/lights_again"
 report "object hide/show" "$work/objects"
 echo "RSS after the changes: $(rss VmRSS); peak $(rss VmHWM)"
