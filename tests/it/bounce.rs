@@ -8,6 +8,7 @@
 //! `leaks`: thin walls, chart edges and corners; `gather_edges`: cells cut where what a
 //! surface sees jumps.
 
+mod changed_passes;
 mod colour_bleeding;
 mod energy;
 mod gather_edges;

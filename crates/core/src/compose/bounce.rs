@@ -26,7 +26,7 @@ type GatherRow = Arc<[(u32, f32)]>;
 pub struct ResolvedGather {
     /// Per cell, its entries that hold: (source cell, ray count). A row is shared between
     /// the states it is the same in, so re-resolving a few cells copies no other row.
-    rows: Vec<GatherRow>,
+    pub(crate) rows: Vec<GatherRow>,
 }
 
 impl ResolvedGather {
@@ -123,6 +123,15 @@ pub fn propagate(
     gather: &ResolvedGather,
     direct: &[[f32; 3]],
 ) -> Vec<[f32; 3]> {
+    propagate_on(indirect, gather, direct, Workers::Pool).total
+}
+
+/// `propagate`, keeping every bounce's X_k beside their sum (for `changed_passes`).
+pub fn propagate_passes(
+    indirect: &Indirect,
+    gather: &ResolvedGather,
+    direct: &[[f32; 3]],
+) -> Passes {
     propagate_on(indirect, gather, direct, Workers::Pool)
 }
 
@@ -134,7 +143,16 @@ pub fn propagate_outside_pool(
     gather: &ResolvedGather,
     direct: &[[f32; 3]],
 ) -> Vec<[f32; 3]> {
-    propagate_on(indirect, gather, direct, Workers::Scoped)
+    propagate_on(indirect, gather, direct, Workers::Scoped).total
+}
+
+/// One state's passes: X_1 … X_N per cell, and I = Σ_k X_k summed in bounce order.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Passes {
+    /// X_k for k = 1..=N.
+    pub bounces: Vec<Vec<[f32; 3]>>,
+    /// I, per cell: ((0 + X_1) + X_2) + … in f32.
+    pub total: Vec<[f32; 3]>,
 }
 
 /// Who runs a pass's cells.
@@ -144,34 +162,58 @@ enum Workers {
     Scoped,
 }
 
+/// ρ ⊙ X_k per cell, padded to 4 lanes (one load per entry).
+pub(crate) fn reflected(indirect: &Indirect, previous: &[[f32; 3]]) -> Vec<[f32; 4]> {
+    previous
+        .iter()
+        .zip(&indirect.cell_albedo)
+        .map(|(x, rho)| [x[0] * rho[0], x[1] * rho[1], x[2] * rho[2], 0.0])
+        .collect()
+}
+
+/// X_{k+1}(c) = 1/M Σ_e n_e · (ρ ⊙ X_k)(s_e), the cell's sum in row order: the one
+/// arithmetic every pass (whole or of changed cells) uses, so their bits agree.
+#[inline]
+pub(crate) fn gathered_cell(
+    gather: &ResolvedGather,
+    reflected: &[[f32; 4]],
+    inverse_samples: f32,
+    cell: usize,
+) -> [f32; 3] {
+    let mut sum = [0.0f32; 4];
+    for &(source, weight) in gather.rows[cell].iter() {
+        let y = reflected[source as usize];
+        for lane in 0..4 {
+            sum[lane] += weight * y[lane];
+        }
+    }
+    [sum[0], sum[1], sum[2]].map(|s| s * inverse_samples)
+}
+
+/// I = Σ_k X_k accumulated as `propagate` does: from +0, bounce by bounce.
+pub(crate) fn summed<'a>(bounces: impl Iterator<Item = &'a [f32; 3]>) -> [f32; 3] {
+    let mut total = [0.0f32; 3];
+    for x in bounces {
+        total[0] += x[0];
+        total[1] += x[1];
+        total[2] += x[2];
+    }
+    total
+}
+
 fn propagate_on(
     indirect: &Indirect,
     gather: &ResolvedGather,
     direct: &[[f32; 3]],
     workers: Workers,
-) -> Vec<[f32; 3]> {
+) -> Passes {
     let cells = indirect.field.cell_count();
-    let mut total = vec![[0.0f32; 3]; cells];
-    let mut previous = direct.to_vec();
+    let mut bounces: Vec<Vec<[f32; 3]>> = Vec::with_capacity(indirect.bounces as usize);
     let inverse_samples = 1.0 / indirect.samples_per_cell.max(1) as f32;
     for _ in 0..indirect.bounces {
-        // ρ ⊙ X_k once per cell, then every entry reads it (padded to 4 lanes: one load).
-        let reflected: Vec<[f32; 4]> = previous
-            .iter()
-            .zip(&indirect.cell_albedo)
-            .map(|(x, rho)| [x[0] * rho[0], x[1] * rho[1], x[2] * rho[2], 0.0])
-            .collect();
-        // X_{k+1}(c) = 1/M Σ_e n_e · (ρ ⊙ X_k)(s_e), each cell's sum in row order.
-        let gathered = |cell: usize| {
-            let mut sum = [0.0f32; 4];
-            for &(source, weight) in gather.rows[cell].iter() {
-                let y = reflected[source as usize];
-                for lane in 0..4 {
-                    sum[lane] += weight * y[lane];
-                }
-            }
-            [sum[0], sum[1], sum[2]].map(|s| s * inverse_samples)
-        };
+        let previous = bounces.last().map_or(direct, |x| x.as_slice());
+        let reflected = reflected(indirect, previous);
+        let gathered = |cell: usize| gathered_cell(gather, &reflected, inverse_samples, cell);
         let next: Vec<[f32; 3]> = match workers {
             Workers::Pool => (0..cells)
                 .into_par_iter()
@@ -180,14 +222,17 @@ fn propagate_on(
                 .collect(),
             Workers::Scoped => scoped_map(cells, &gathered),
         };
-        for (t, n) in total.iter_mut().zip(&next) {
+        bounces.push(next);
+    }
+    let mut total = vec![[0.0f32; 3]; cells];
+    for x in &bounces {
+        for (t, n) in total.iter_mut().zip(x) {
             t[0] += n[0];
             t[1] += n[1];
             t[2] += n[2];
         }
-        previous = next;
     }
-    total
+    Passes { bounces, total }
 }
 
 /// `value(i)` for i in 0..count, in order, on as many scoped threads as the machine has cores.

@@ -5,6 +5,7 @@
 //! hidden object are masked: RGBA (0, 0, 0, 0); every other texel has alpha 1.
 
 pub mod bounce;
+pub mod changed_passes;
 
 use rayon::prelude::*;
 

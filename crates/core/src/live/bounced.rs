@@ -5,7 +5,9 @@
 //! then the bounced light is propagated again from the new direct light in the new
 //! visibility state (`compose::bounce`, every bounce, every cell: a few passes over the
 //! gather table resolved for that state, resolved again only when the visibility changes),
-//! and every tile that reads a cell whose bounced light changed has new linear values.
+//! and every tile that reads a cell whose bounced light changed has new linear values. The
+//! passes are recomputed only in the cells that differ from the last exactly propagated
+//! state's or read such cells (`changed_passes`), with the bits of whole passes.
 //! A change of light factors alone, where the PNG tolerance allows, skips the passes: its
 //! bounced light is a sum of per-light vectors (`light_vectors`), within a stated bound of
 //! the exact cells, which are then computed only when an EXR (or another exposure's PNG)
@@ -24,7 +26,8 @@ use super::tile_reads::ReadMap;
 use crate::bake::cells::{CellField, NO_CELL};
 use crate::bake::indirect::Indirect;
 use crate::bake::Bake;
-use crate::compose::bounce::{self, ResolvedGather};
+use crate::compose::bounce::{self, Passes, ResolvedGather};
+use crate::compose::changed_passes::{self, Readers};
 
 /// The exact bounced light of one state, per cell: known, or propagated on first need from
 /// the state's resolved table and direct light (one pass set, shared by every tile of it).
@@ -64,6 +67,15 @@ impl ExactCells {
             None => Arc::new(Vec::new()),
         })
     }
+}
+
+/// The last state whose bounced light was propagated exactly: its passes, its X_0 and its
+/// visibility. A later propagated change recomputes only what differs from it
+/// (`changed_passes`), however many summed changes came between.
+pub(crate) struct ExactBase {
+    passes: Passes,
+    direct_cells: Arc<Vec<[f32; 3]>>,
+    visible: Vec<bool>,
 }
 
 /// How a change's bounced light was found.
@@ -125,6 +137,8 @@ struct NewCells {
     /// Per cell, a bound on |cells − exact cells| (None: `cells` are exact).
     margins: Option<Arc<Vec<f32>>>,
     exact: ExactCells,
+    /// The new state as an exact base, when `cells` were propagated.
+    exact_base: Option<Arc<ExactBase>>,
     gather: NewGather,
     vectors: VectorUpdate,
 }
@@ -140,6 +154,11 @@ pub(crate) struct LiveBounce {
     visible: Vec<bool>,
     /// The bounced light of the current state as served, per cell.
     cells: Arc<Vec<[f32; 3]>>,
+    /// The last exactly propagated state: what the next propagated change recomputes only
+    /// where it differs.
+    exact_base: Arc<ExactBase>,
+    /// Per cell, the cells whose gather rows read it.
+    readers: Readers,
     /// Per-light vectors of the current visibility state.
     vectors: LightVectors,
     /// Per tile, the cells its texels read and how (shared with the texels of deferred
@@ -166,6 +185,8 @@ pub(crate) struct BouncePlan {
     pub margins: Option<Arc<Vec<f32>>>,
     /// The new state's exact cells (to be computed when `margins` is Some).
     pub exact: Arc<ExactCells>,
+    /// The new state as an exact base, when `cells` were propagated.
+    exact_base: Option<Arc<ExactBase>>,
     vectors: VectorUpdate,
     /// How `cells` were found (what `Applied::bounce_method` reports).
     pub method: BounceMethod,
@@ -187,7 +208,8 @@ impl LiveBounce {
         let direct = crate::compose::assemble(bake.atlas, direct_tiles);
         let direct_cells = bounce::direct_cells(&indirect.field, &direct);
         let gather = Arc::new(bounce::resolve(indirect, visible));
-        let cells = Arc::new(bounce::propagate(indirect, &gather, &direct_cells));
+        let passes = bounce::propagate_passes(indirect, &gather, &direct_cells);
+        let cells = Arc::new(passes.total.clone());
         // A resolved row is never longer than the cell's whole row.
         let longest_row = (0..indirect.field.cell_count())
             .map(|cell| indirect.cell_entries(cell).len())
@@ -196,9 +218,16 @@ impl LiveBounce {
         let gamma = bound_gamma(indirect.bounces, longest_row, direct_terms);
         let (cell_start, cell_texels, tile_cells) = cell_texels(bake, &indirect.field);
         let reads = Arc::new(ReadMap::new(bake.atlas, &indirect.field));
+        let direct_cells = Arc::new(direct_cells);
         Some(LiveBounce {
             reads,
-            direct_cells: Arc::new(direct_cells),
+            exact_base: Arc::new(ExactBase {
+                passes,
+                direct_cells: direct_cells.clone(),
+                visible: visible.to_vec(),
+            }),
+            readers: Readers::new(indirect),
+            direct_cells,
             gather: gather.clone(),
             visible: visible.to_vec(),
             vectors: LightVectors::new(gamma, cells.clone(), factors, gather.clone()),
@@ -278,6 +307,7 @@ impl LiveBounce {
             cells: new.cells,
             margins: new.margins,
             exact: Arc::new(new.exact),
+            exact_base: new.exact_base,
             vectors: new.vectors,
             method,
             dirty_tiles: dirty,
@@ -292,6 +322,7 @@ impl LiveBounce {
             cells: self.cells.clone(),
             margins: None,
             exact: Arc::new(ExactCells::known(self.cells.clone())),
+            exact_base: None,
             vectors: VectorUpdate::None,
             method: BounceMethod::Propagated,
             dirty_tiles: Vec::new(),
@@ -314,6 +345,7 @@ impl LiveBounce {
             cells: summed.cells,
             margins,
             exact,
+            exact_base: None,
             gather,
             vectors: update,
         }
@@ -327,7 +359,7 @@ impl LiveBounce {
         visible: &[bool],
         same_visibility: bool,
         factors: &[[f32; 3]],
-        direct_cells: &[[f32; 3]],
+        direct_cells: &Arc<Vec<[f32; 3]>>,
     ) -> NewCells {
         // The table is resolved again only where the visibility changed: the rows of
         // the cells with an entry conditioned on a toggled object.
@@ -342,7 +374,25 @@ impl LiveBounce {
             (Arc::new(resolved), visible.to_vec())
         });
         let resolved = gather.as_ref().map_or(&self.gather, |(g, _)| g);
-        let cells = Arc::new(bounce::propagate(indirect, resolved, direct_cells));
+        // Only where X_0 or a row differs from the last exact state's, and what reads those
+        // cells, bounce by bounce.
+        let base = &self.exact_base;
+        let mut base_rows: Vec<u32> = (0..visible.len())
+            .filter(|&object| visible[object] != base.visible[object])
+            .flat_map(|object| self.object_cells[object].iter().copied())
+            .collect();
+        base_rows.sort_unstable();
+        base_rows.dedup();
+        let passes = changed_passes::propagate_changed(
+            indirect,
+            resolved,
+            direct_cells,
+            &base.passes,
+            &base.direct_cells,
+            &base_rows,
+            &self.readers,
+        );
+        let cells = Arc::new(passes.total.clone());
         let update = if same_visibility {
             VectorUpdate::Rebase(cells.clone(), factors.to_vec())
         } else {
@@ -353,6 +403,11 @@ impl LiveBounce {
             cells,
             margins: None,
             exact,
+            exact_base: Some(Arc::new(ExactBase {
+                passes,
+                direct_cells: direct_cells.clone(),
+                visible: visible.to_vec(),
+            })),
             gather,
             vectors: update,
         }
@@ -454,6 +509,9 @@ impl LiveBounce {
     pub fn commit(&mut self, plan: BouncePlan) {
         self.cells = plan.cells;
         self.direct_cells = plan.direct_cells;
+        if let Some(base) = plan.exact_base {
+            self.exact_base = base;
+        }
         match plan.vectors {
             VectorUpdate::None => {}
             VectorUpdate::Keep(light, vector) => self.vectors.keep(light, vector),
