@@ -22,9 +22,30 @@
 //! Cycles comparison bakes). 16 area samples, 2×2 sub-texel slots (the defaults).
 //!
 //! Run: `cargo bench --bench rays` (about seven minutes here with the machine shared).
+//!
+//! **The same rays for another tracer.** With `RELIGHT_DUMP_RAYS=DIR` set, every scene's ray
+//! set and geometry are written to `DIR/SCENE/` before timing (`RELIGHT_DUMP_RAYS=DIR cargo
+//! bench --bench rays -- --test shadow_rays` writes them and times nothing), as `.npy` arrays
+//! (format 1.0, little-endian, C order; `numpy.load` reads them):
+//! - `rays.npy`, f32 (N, 8): origin xyz, direction xyz (unit), tmin, tmax; the segment is
+//!   t ∈ [tmin, tmax] (tmin is 0 for every bake ray), in the set's order;
+//! - `static_triangles.npy`, f32 (T, 9): the corners (xyz × 3) of every triangle the static
+//!   walk tests (`SceneTracer::static_triangles`: finite, non-degenerate, not toggleable);
+//! - `toggleable_triangles.npy`, f32 (K, 9), and `toggleable_objects.npy`, u32 (K): the
+//!   toggleable objects' triangles and each one's object;
+//! - `static_blocked.npy`, u8 (N): 1 where static geometry blocks the ray (`static_only`'s
+//!   answer); `any_blocked.npy`, u8 (N): 1 where any geometry, toggleable included, does
+//!   (`SceneTracer::any_blocked`).
+//!
+//! `benches/rays/embree.py` (Python, embreex) and `benches/rays/embree_occluded.c` (Embree's
+//! C API) trace them with Embree, for issue 23's comparison. No scene here has alpha-tested
+//! triangles; a dump of one that had would be refused (another tracer would not see its
+//! cut-outs).
 
+use std::fs::File;
 use std::hint::black_box;
-use std::path::Path;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
@@ -155,8 +176,100 @@ fn static_only(tracer: &SceneTracer, set: &RaySet) -> u64 {
         .count() as u64
 }
 
+/// Writes a `.npy` file (format 1.0): `descr` the numpy type (`<f4`, `<u4`, `|u1`), `shape`
+/// the array's, `data` its elements' little-endian bytes in C order.
+fn write_npy(path: &Path, descr: &str, shape: &[usize], data: &[u8]) -> std::io::Result<()> {
+    let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
+    let shape = match dims.as_slice() {
+        [one] => format!("({one},)"),
+        _ => format!("({})", dims.join(", ")),
+    };
+    let mut header = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}");
+    // Magic (6 bytes), version (2), header length (2), header and its '\n': a multiple of 64.
+    let unpadded = 10 + header.len() + 1;
+    header.extend(std::iter::repeat_n(' ', (64 - unpadded % 64) % 64));
+    header.push('\n');
+    let length = u16::try_from(header.len()).map_err(std::io::Error::other)?;
+    let mut file = BufWriter::new(File::create(path)?);
+    file.write_all(b"\x93NUMPY\x01\x00")?;
+    file.write_all(&length.to_le_bytes())?;
+    file.write_all(header.as_bytes())?;
+    file.write_all(data)?;
+    file.flush()
+}
+
+/// `values` as a little-endian f32 `.npy` array with `columns` columns.
+fn write_f32s(path: &Path, columns: usize, values: &[f32]) -> std::io::Result<()> {
+    let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
+    write_npy(path, "<f4", &[values.len() / columns, columns], &bytes)
+}
+
+/// Writes `set`, the geometry `tracer` traces and its answers into `dir` (module doc).
+fn dump_rays(dir: &Path, scene: &Scene, set: &RaySet, tracer: &SceneTracer) {
+    assert!(
+        !scene.materials.iter().any(|m| m.alpha_tested()),
+        "{}: alpha-tested triangles, which another tracer would not cut out",
+        dir.display()
+    );
+    std::fs::create_dir_all(dir).expect("dump directory");
+    let corners = |t: [glam::Vec3A; 3]| t.into_iter().flat_map(|p| p.to_array());
+    let rays: Vec<f32> = set
+        .samples
+        .iter()
+        .flat_map(|s| {
+            let ray = s.ray;
+            [ray.origin.to_array(), ray.direction.to_array()]
+                .into_iter()
+                .flatten()
+                .chain([ray.tmin, ray.tmax])
+        })
+        .collect();
+    let fixed: Vec<f32> = tracer.static_triangles().flat_map(corners).collect();
+    let (objects, toggleable): (Vec<u32>, Vec<[glam::Vec3A; 3]>) =
+        tracer.toggleable_triangles().unzip();
+    let toggleable: Vec<f32> = toggleable.into_iter().flat_map(corners).collect();
+    let static_blocked: Vec<u8> = set
+        .samples
+        .iter()
+        .map(|s| u8::from(tracer.static_blocked(s.ray)))
+        .collect();
+    let any_blocked: Vec<u8> = set
+        .samples
+        .iter()
+        .map(|s| u8::from(tracer.any_blocked(s.ray)))
+        .collect();
+    let n = set.samples.len();
+    let object_bytes: Vec<u8> = objects.iter().flat_map(|o| o.to_le_bytes()).collect();
+    write_f32s(&dir.join("rays.npy"), 8, &rays).expect("rays.npy");
+    write_f32s(&dir.join("static_triangles.npy"), 9, &fixed).expect("static_triangles.npy");
+    write_f32s(&dir.join("toggleable_triangles.npy"), 9, &toggleable)
+        .expect("toggleable_triangles.npy");
+    write_npy(
+        &dir.join("toggleable_objects.npy"),
+        "<u4",
+        &[objects.len()],
+        &object_bytes,
+    )
+    .expect("toggleable_objects.npy");
+    write_npy(
+        &dir.join("static_blocked.npy"),
+        "|u1",
+        &[n],
+        &static_blocked,
+    )
+    .expect("static_blocked.npy");
+    write_npy(&dir.join("any_blocked.npy"), "|u1", &[n], &any_blocked).expect("any_blocked.npy");
+    println!(
+        "{}: {n} rays, {} static and {} toggleable triangles written",
+        dir.display(),
+        fixed.len() / 9,
+        objects.len()
+    );
+}
+
 fn shadow_ray_throughput(c: &mut Criterion) {
     let options = direct_only();
+    let dump_dir = std::env::var_os("RELIGHT_DUMP_RAYS").map(PathBuf::from);
     let mut group = c.benchmark_group("shadow_rays");
     group
         .sample_size(10)
@@ -165,6 +278,9 @@ fn shadow_ray_throughput(c: &mut Criterion) {
     for (name, scene) in scenes() {
         let set = bake_rays(&scene, &options);
         let tracer = SceneTracer::new(&scene);
+        if let Some(dir) = &dump_dir {
+            dump_rays(&dir.join(name), &scene, &set, &tracer);
+        }
         let mut objects = Vec::new();
         let mut shadows = TexelShadows::default();
         let before = two_walks(&tracer, &set, &mut objects);

@@ -488,6 +488,25 @@ impl SceneTracer {
         }
     }
 
+    /// The triangles the static walk (`static_blocked`) tests, three corners each, in BVH
+    /// order: for tracing the same geometry with another tracer (`benches/rays.rs`).
+    pub fn static_triangles(&self) -> impl Iterator<Item = [Vec3A; 3]> + '_ {
+        self.static_geometry
+            .iter()
+            .flat_map(|g| g.triangles.iter().map(|t| [t.v0, t.v1, t.v2]))
+    }
+
+    /// The toggleable objects' triangles, each with its object (an index into
+    /// `Scene::objects`), in BVH order: the rest of the geometry `any_blocked` tests.
+    pub fn toggleable_triangles(&self) -> impl Iterator<Item = (u32, [Vec3A; 3])> + '_ {
+        self.toggleable_geometry.iter().flat_map(|g| {
+            g.tags
+                .iter()
+                .zip(&g.triangles)
+                .map(|(&object, t)| (object, [t.v0, t.v1, t.v2]))
+        })
+    }
+
     /// True if static geometry blocks the segment.
     pub fn static_blocked(&self, ray: Ray) -> bool {
         self.static_geometry
