@@ -79,16 +79,16 @@ def occluded(scene, origins, directions, tfar):
 
 
 def best_time(scene, origins, directions, tfar, reps):
-    """The shortest of `reps` timed passes over all rays, seconds (one pass first untimed,
-    which also commits, i.e. builds, the scene)."""
+    """The shortest and the median of `reps` timed passes over all rays, seconds (one pass
+    first untimed, which also commits, i.e. builds, the scene)."""
     occluded(scene, origins, directions, tfar)
-    best = float("inf")
+    times = []
     for _ in range(reps):
         distances = tfar.copy()
         start = time.perf_counter()
         scene.run(origins, directions, distances, query="OCCLUDED")
-        best = min(best, time.perf_counter() - start)
-    return best
+        times.append(time.perf_counter() - start)
+    return min(times), sorted(times)[len(times) // 2]
 
 
 def worker(folder, triangles_key, robust, part, parts, reps, barrier, results):
@@ -164,7 +164,7 @@ def main():
         cases.append(("all", everything, arrays["any_blocked"]))
 
     empty = build(np.zeros((0, 9), np.float32), robust=False)
-    seconds = best_time(empty, origins, directions, tfar, args.reps)
+    seconds, _ = best_time(empty, origins, directions, tfar, args.reps)
     print(f"empty scene (embreex's loop and the call): {count / seconds / 1e6:.2f} M rays/s, "
           f"{seconds / count * 1e9:.1f} ns a ray")
 
@@ -174,10 +174,11 @@ def main():
             embree_blocked = occluded(scene, origins, directions, tfar)
             differ = np.flatnonzero(embree_blocked != relight_blocked.astype(bool))
             only_embree = int(np.count_nonzero(embree_blocked[differ]))
-            seconds = best_time(scene, origins, directions, tfar, args.reps)
+            seconds, median = best_time(scene, origins, directions, tfar, args.reps)
             print(
                 f"{key} geometry, robust={robust}: {count / seconds / 1e6:.2f} M rays/s "
-                f"({seconds * 1e3:.1f} ms best of {args.reps}), one thread; "
+                f"({seconds * 1e3:.1f} ms best of {args.reps}; median "
+                f"{count / median / 1e6:.2f} M rays/s), one thread; "
                 f"{int(np.count_nonzero(embree_blocked))} blocked; answers differ from "
                 f"relight's on {len(differ)} of {count} rays ({only_embree} blocked only "
                 f"for Embree, {len(differ) - only_embree} only for relight); agreement "

@@ -102,8 +102,14 @@ static void *run_share(void *argument) {
     return NULL;
 }
 
-/* Best rays per second of `threads` threads on contiguous shares. */
-static double rate(size_t n, int threads, int reps) {
+static int compare_doubles(const void *a, const void *b) {
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+/* Rays per second of `threads` threads on contiguous shares: the best repetition's and the
+ * median one's (in `median`). */
+static double rate(size_t n, int threads, int reps, double *median) {
     pthread_t ids[64];
     struct share shares[64];
     double seconds[64][64];
@@ -116,13 +122,14 @@ static double rate(size_t n, int threads, int reps) {
     }
     for (int t = 0; t < threads; t++) pthread_join(ids[t], NULL);
     pthread_barrier_destroy(&barrier);
-    double best = INFINITY;
+    double slowest[64];
     for (int rep = 0; rep < reps; rep++) {
-        double slowest = 0.0;
-        for (int t = 0; t < threads; t++) slowest = fmax(slowest, seconds[t][rep]);
-        best = fmin(best, slowest);
+        slowest[rep] = 0.0;
+        for (int t = 0; t < threads; t++) slowest[rep] = fmax(slowest[rep], seconds[t][rep]);
     }
-    return n / best;
+    qsort(slowest, (size_t)reps, sizeof(double), compare_doubles);
+    *median = n / slowest[reps / 2];
+    return n / slowest[0];
 }
 
 int main(int argc, char **argv) {
@@ -202,10 +209,13 @@ int main(int argc, char **argv) {
            "Embree, %zu only for relight); agreement %.7f\n",
            count, only_embree + only_relight, only_embree, only_relight,
            1.0 - (double)(only_embree + only_relight) / n);
-    printf("1 thread: %.2f M rays/s (best of %d)\n", rate(n, 1, reps) / 1e6, reps);
-    if (threads > 1)
-        printf("%d threads: %.2f M rays/s (best of %d)\n", threads, rate(n, threads, reps) / 1e6,
-               reps);
+    double median, best = rate(n, 1, reps, &median);
+    printf("1 thread: %.2f M rays/s (best of %d; median %.2f)\n", best / 1e6, reps, median / 1e6);
+    if (threads > 1) {
+        best = rate(n, threads, reps, &median);
+        printf("%d threads: %.2f M rays/s (best of %d; median %.2f)\n", threads, best / 1e6, reps,
+               median / 1e6);
+    }
     rtcReleaseScene(scene);
     rtcReleaseDevice(device);
     return 0;
