@@ -128,51 +128,13 @@ fn joined(parts: &[(MeshData, [f32; 3])]) -> MeshData {
     mesh
 }
 
-/// An upright surface of revolution, radius r(y) = r₀ · (1 + 0.35 sin(2π y / h) − 0.25 y / h)
-/// from y = 0 to `height`, `sides` around and `rings` up, with smooth normals
-/// n ∝ (cos φ, −dr/dy, −sin φ) and a flat top cap.
+/// A vase: a surface of revolution (`procedural::lathe`) of radius
+/// r(y) = r₀ · (1 + 0.35 sin(2π y / h) − 0.25 y / h) from y = 0 to h = `height`.
 fn vase(radius: f32, height: f32, sides: u32, rings: u32) -> MeshData {
-    let (sides, rings) = (sides.max(3), rings.max(1));
     let tau = std::f32::consts::TAU;
     let r = |y: f32| radius * (1.0 + 0.35 * (tau * y / height).sin() - 0.25 * y / height);
     let dr = |y: f32| radius * (0.35 * tau / height * (tau * y / height).cos() - 0.25 / height);
-    let mut mesh = MeshData::default();
-    for ring in 0..=rings {
-        let y = height * ring as f32 / rings as f32;
-        for side in 0..=sides {
-            let phi = tau * side as f32 / sides as f32;
-            let (sin, cos) = phi.sin_cos();
-            mesh.positions.push([r(y) * cos, y, -r(y) * sin]);
-            let normal = Vec3::new(cos, -dr(y), -sin).normalize();
-            mesh.normals.push(normal.to_array());
-            mesh.uv0
-                .push([side as f32 / sides as f32, ring as f32 / rings as f32]);
-        }
-    }
-    let row = sides + 1;
-    for ring in 0..rings {
-        for side in 0..sides {
-            let a = ring * row + side;
-            let (b, c, d) = (a + 1, a + row, a + row + 1);
-            mesh.indices.extend([a, b, d, a, d, c]);
-        }
-    }
-    let centre = mesh.positions.len() as u32;
-    mesh.positions.push([0.0, height, 0.0]);
-    mesh.normals.push([0.0, 1.0, 0.0]);
-    mesh.uv0.push([0.5, 0.5]);
-    for side in 0..=sides {
-        let (sin, cos) = (tau * side as f32 / sides as f32).sin_cos();
-        mesh.positions
-            .push([r(height) * cos, height, -r(height) * sin]);
-        mesh.normals.push([0.0, 1.0, 0.0]);
-        mesh.uv0.push([0.5 + 0.5 * cos, 0.5 + 0.5 * sin]);
-    }
-    for side in 0..sides {
-        mesh.indices
-            .extend([centre, centre + 1 + side, centre + 2 + side]);
-    }
-    mesh
+    super::procedural::lathe(height, sides, rings, &r, &dr)
 }
 
 /// A leg: an upright cylinder (see `procedural::cylinder`).

@@ -74,16 +74,29 @@ pub fn ground_grid(width: f32, depth: f32, cells: [u32; 2]) -> MeshData {
 /// An upright cylinder of `radius` from y = 0 to `height`: `sides` around, `rings` up,
 /// smooth normals around, and a flat top cap (a fan of `sides` triangles).
 pub fn cylinder(radius: f32, height: f32, sides: u32, rings: u32) -> MeshData {
-    let sides = sides.max(3);
-    let rings = rings.max(1);
+    lathe(height, sides, rings, &|_| radius, &|_| 0.0)
+}
+
+/// An upright surface of revolution from y = 0 to `height`, of radius r(y) = `radius(y)`:
+/// `sides` quads around, `rings` up, smooth normals n ∝ (cos φ, −r′(y), −sin φ) with
+/// r′ = `slope(y)`, and a flat top cap (a fan of `sides` triangles).
+pub fn lathe(
+    height: f32,
+    sides: u32,
+    rings: u32,
+    radius: &dyn Fn(f32) -> f32,
+    slope: &dyn Fn(f32) -> f32,
+) -> MeshData {
+    let (sides, rings) = (sides.max(3), rings.max(1));
+    let tau = std::f32::consts::TAU;
     let mut mesh = MeshData::default();
     for ring in 0..=rings {
         let y = height * ring as f32 / rings as f32;
         for side in 0..=sides {
-            let phi = std::f32::consts::TAU * side as f32 / sides as f32;
-            let n = [phi.cos(), 0.0, -phi.sin()];
-            mesh.positions.push([radius * n[0], y, radius * n[2]]);
-            mesh.normals.push(n);
+            let (sin, cos) = (tau * side as f32 / sides as f32).sin_cos();
+            mesh.positions.push([radius(y) * cos, y, -radius(y) * sin]);
+            let normal = Vec3::new(cos, -slope(y), -sin).normalize();
+            mesh.normals.push(normal.to_array());
             mesh.uv0
                 .push([side as f32 / sides as f32, ring as f32 / rings as f32]);
         }
@@ -100,13 +113,12 @@ pub fn cylinder(radius: f32, height: f32, sides: u32, rings: u32) -> MeshData {
     mesh.positions.push([0.0, height, 0.0]);
     mesh.normals.push([0.0, 1.0, 0.0]);
     mesh.uv0.push([0.5, 0.5]);
+    let top = radius(height);
     for side in 0..=sides {
-        let phi = std::f32::consts::TAU * side as f32 / sides as f32;
-        mesh.positions
-            .push([radius * phi.cos(), height, -radius * phi.sin()]);
+        let (sin, cos) = (tau * side as f32 / sides as f32).sin_cos();
+        mesh.positions.push([top * cos, height, -top * sin]);
         mesh.normals.push([0.0, 1.0, 0.0]);
-        mesh.uv0
-            .push([0.5 + 0.5 * phi.cos(), 0.5 + 0.5 * phi.sin()]);
+        mesh.uv0.push([0.5 + 0.5 * cos, 0.5 + 0.5 * sin]);
     }
     for side in 0..sides {
         mesh.indices

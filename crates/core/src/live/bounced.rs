@@ -364,12 +364,7 @@ impl LiveBounce {
         // The table is resolved again only where the visibility changed: the rows of
         // the cells with an entry conditioned on a toggled object.
         let gather = (!same_visibility).then(|| {
-            let mut rows: Vec<u32> = (0..visible.len())
-                .filter(|&object| visible[object] != self.visible[object])
-                .flat_map(|object| self.object_cells[object].iter().copied())
-                .collect();
-            rows.sort_unstable();
-            rows.dedup();
+            let rows = self.rows_toggled(&self.visible, visible);
             let resolved = self.gather.with_rows(indirect, visible, &rows);
             (Arc::new(resolved), visible.to_vec())
         });
@@ -377,12 +372,7 @@ impl LiveBounce {
         // Only where X_0 or a row differs from the last exact state's, and what reads those
         // cells, bounce by bounce.
         let base = &self.exact_base;
-        let mut base_rows: Vec<u32> = (0..visible.len())
-            .filter(|&object| visible[object] != base.visible[object])
-            .flat_map(|object| self.object_cells[object].iter().copied())
-            .collect();
-        base_rows.sort_unstable();
-        base_rows.dedup();
+        let base_rows = self.rows_toggled(&base.visible, visible);
         let passes = changed_passes::propagate_changed(
             indirect,
             resolved,
@@ -411,6 +401,18 @@ impl LiveBounce {
             gather,
             vectors: update,
         }
+    }
+
+    /// The cells whose gather rows resolve differently in visibility `to` than in `from`:
+    /// those with an entry conditioned on an object that differs (ascending).
+    fn rows_toggled(&self, from: &[bool], to: &[bool]) -> Vec<u32> {
+        let mut rows: Vec<u32> = (0..to.len())
+            .filter(|&object| to[object] != from[object])
+            .flat_map(|object| self.object_cells[object].iter().copied())
+            .collect();
+        rows.sort_unstable();
+        rows.dedup();
+        rows
     }
 
     /// The tiles that the new `cells` change, ascending.
