@@ -261,15 +261,23 @@ async fn the_summary_and_the_api_report_fill_ratio_charts_and_density() {
         .is_some_and(|f| f > 0.1 && f < 1.0));
 }
 
+/// `scene` written as `name` in a new temporary directory (kept while the guard lives).
+fn written(scene: &SceneBuilder, name: &str) -> (tempfile::TempDir, std::path::PathBuf) {
+    let dir = support::temp_dir();
+    let path = dir.path().join(name);
+    scene.write_glb(&path).expect("writes");
+    (dir, path)
+}
+
 /// The scale scene, small: no TEXCOORD_1 but on the walls, curved, thin and many parts;
 /// every mesh gets UVs with area, charts are not shared between meshes, and it bakes with
 /// every light reaching texels.
 #[test]
 fn the_small_atrium_unwraps_and_bakes() {
-    let scene = relight_scenegen::atrium(AtriumSize::SMALL).expect("builds");
-    let dir = support::temp_dir();
-    let path = dir.path().join("atrium.glb");
-    scene.write_glb(&path).expect("writes");
+    let (_dir, path) = written(
+        &relight_scenegen::atrium(AtriumSize::SMALL).expect("builds"),
+        "atrium.glb",
+    );
     let overrides = SceneOverrides {
         atlas_size: Some(256),
         tile_size: Some(32),
@@ -338,10 +346,10 @@ fn the_small_atrium_unwraps_and_bakes() {
 /// note names a few meshes and counts the rest.
 #[test]
 fn the_small_interior_gives_every_instance_its_own_texels_on_pages() {
-    let scene = relight_scenegen::interior(InteriorSize::SMALL).expect("builds");
-    let dir = support::temp_dir();
-    let path = dir.path().join("interior.glb");
-    scene.write_glb(&path).expect("writes");
+    let (_dir, path) = written(
+        &relight_scenegen::interior(InteriorSize::SMALL).expect("builds"),
+        "interior.glb",
+    );
     let overrides = SceneOverrides {
         atlas_size: Some(256),
         tile_size: Some(32),
