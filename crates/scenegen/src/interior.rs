@@ -6,7 +6,7 @@
 //! instance into its own charts, on as many atlas pages as the density asks for.
 //!
 //! `InteriorSize::FULL` has 64 rooms, 64 lights, 40 toggleable objects (32 sculptures and the
-//! 8 tables of one row) and about 1.1 M triangles (`cargo run -p relight-scenegen --release --
+//! 8 tables of one row) and 1 364 096 triangles (`cargo run -p relight-scenegen --release --
 //! interior OUT.glb`); `InteriorSize::SMALL` is four rooms of low-poly furniture, for tests.
 
 use super::builder::{MaterialId, MeshId, PointLight, SceneBuilder};
@@ -30,7 +30,7 @@ pub struct InteriorSize {
 }
 
 impl InteriorSize {
-    /// 64 rooms, about 1.1 M triangles: the big scene.
+    /// 64 rooms, 1 364 096 triangles: the big scene.
     pub const FULL: InteriorSize = InteriorSize {
         rooms: [8, 8],
         sculpture: [96, 64],

@@ -16,7 +16,7 @@ fn bits(passes: &Passes) -> Vec<u32> {
     passes
         .bounces
         .iter()
-        .chain(std::iter::once(&passes.total))
+        .chain(std::iter::once(passes.total.as_ref()))
         .flat_map(|x| x.iter().flat_map(|c| c.map(f32::to_bits)))
         .collect()
 }

@@ -95,7 +95,7 @@ impl Indirect {
 /// object shown: its first hit then.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct IndirectStats {
-    /// Cells in the layout, back cells among them (left 0 in one cell's `CellOutput::stats`).
+    /// Cells in the layout, back cells among them (left 0 in one cell's stats).
     pub cells: u64,
     /// Of them, back cells (behind double-sided surfaces).
     pub back_cells: u64,

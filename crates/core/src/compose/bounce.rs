@@ -26,7 +26,7 @@ type GatherRow = Arc<[(u32, f32)]>;
 pub struct ResolvedGather {
     /// Per cell, its entries that hold: (source cell, ray count). A row is shared between
     /// the states it is the same in, so re-resolving a few cells copies no other row.
-    pub(crate) rows: Vec<GatherRow>,
+    rows: Vec<GatherRow>,
 }
 
 impl ResolvedGather {
@@ -123,7 +123,7 @@ pub fn propagate(
     gather: &ResolvedGather,
     direct: &[[f32; 3]],
 ) -> Vec<[f32; 3]> {
-    propagate_on(indirect, gather, direct, Workers::Pool).total
+    Arc::unwrap_or_clone(propagate_on(indirect, gather, direct, Workers::Pool).total)
 }
 
 /// `propagate`, keeping every bounce's X_k beside their sum (for `changed_passes`).
@@ -143,7 +143,7 @@ pub fn propagate_outside_pool(
     gather: &ResolvedGather,
     direct: &[[f32; 3]],
 ) -> Vec<[f32; 3]> {
-    propagate_on(indirect, gather, direct, Workers::Scoped).total
+    Arc::unwrap_or_clone(propagate_on(indirect, gather, direct, Workers::Scoped).total)
 }
 
 /// One state's passes: X_1 … X_N per cell, and I = Σ_k X_k summed in bounce order.
@@ -151,8 +151,8 @@ pub fn propagate_outside_pool(
 pub struct Passes {
     /// X_k for k = 1..=N.
     pub bounces: Vec<Vec<[f32; 3]>>,
-    /// I, per cell: ((0 + X_1) + X_2) + … in f32.
-    pub total: Vec<[f32; 3]>,
+    /// I, per cell: ((0 + X_1) + X_2) + … in f32 (shared with the cells served from it).
+    pub total: Arc<Vec<[f32; 3]>>,
 }
 
 /// Who runs a pass's cells.
@@ -224,15 +224,13 @@ fn propagate_on(
         };
         bounces.push(next);
     }
-    let mut total = vec![[0.0f32; 3]; cells];
-    for x in &bounces {
-        for (t, n) in total.iter_mut().zip(x) {
-            t[0] += n[0];
-            t[1] += n[1];
-            t[2] += n[2];
-        }
+    let total = (0..cells)
+        .map(|cell| summed(bounces.iter().map(|x| &x[cell])))
+        .collect();
+    Passes {
+        bounces,
+        total: Arc::new(total),
     }
-    Passes { bounces, total }
 }
 
 /// `value(i)` for i in 0..count, in order, on as many scoped threads as the machine has cores.

@@ -13,6 +13,8 @@
 //! hall every cell sees the change after one bounce and the pass covers all cells (when
 //! C_{k+1} holds more than half of them the whole pass is run, which costs no more).
 
+use std::sync::Arc;
+
 use rayon::prelude::*;
 
 use super::bounce::{gathered_cell, reflected, summed, Passes, ResolvedGather};
@@ -152,11 +154,14 @@ pub fn propagate_changed(
         }
         bounces.push(next);
     }
-    let mut total = before.total.clone();
+    let mut total = (*before.total).clone();
     for (cell, t) in total.iter_mut().enumerate() {
         if moved[cell] {
             *t = summed(bounces.iter().map(|x| &x[cell]));
         }
     }
-    Passes { bounces, total }
+    Passes {
+        bounces,
+        total: Arc::new(total),
+    }
 }

@@ -72,7 +72,7 @@ impl ExactCells {
 /// The last state whose bounced light was propagated exactly: its passes, its X_0 and its
 /// visibility. A later propagated change recomputes only what differs from it
 /// (`changed_passes`), however many summed changes came between.
-pub(crate) struct ExactBase {
+struct ExactBase {
     passes: Passes,
     direct_cells: Arc<Vec<[f32; 3]>>,
     visible: Vec<bool>,
@@ -209,7 +209,7 @@ impl LiveBounce {
         let direct_cells = bounce::direct_cells(&indirect.field, &direct);
         let gather = Arc::new(bounce::resolve(indirect, visible));
         let passes = bounce::propagate_passes(indirect, &gather, &direct_cells);
-        let cells = Arc::new(passes.total.clone());
+        let cells = passes.total.clone();
         // A resolved row is never longer than the cell's whole row.
         let longest_row = (0..indirect.field.cell_count())
             .map(|cell| indirect.cell_entries(cell).len())
@@ -382,7 +382,7 @@ impl LiveBounce {
             &base_rows,
             &self.readers,
         );
-        let cells = Arc::new(passes.total.clone());
+        let cells = passes.total.clone();
         let update = if same_visibility {
             VectorUpdate::Rebase(cells.clone(), factors.to_vec())
         } else {

@@ -3,8 +3,8 @@
 //! shard's own distinct conditions, decoded from a shard file straight into this form
 //! (`store::shard_cells`), and built so as tracing goes (`indirect::CellRays::trace`): never
 //! as one `Condition` per candidate.
-//! `gather` joins a complete set, in cell order, into the bake's gather table: the very
-//! table `indirect::assemble_indirect` makes of the same cells.
+//! `gather` joins a complete set, in cell order, into the bake's gather table, for a merge
+//! of shards as for one machine's cells (one shard of them all): the same table either way.
 
 use std::collections::HashMap;
 use std::hash::BuildHasherDefault;
@@ -154,7 +154,7 @@ impl ShardCellsBuilder {
     /// A candidate of the open cell.
     pub(crate) fn push_candidate(&mut self, source: u32, condition: Condition, count: u32) {
         // Most candidates are unconditional or meet the condition the one before met: both
-        // are found unhashed (as in `assemble_indirect`).
+        // are found unhashed.
         let conditions = &mut self.cells.conditions;
         let id = match self.unconditional {
             Some(id) if condition.is_unconditional() => id,
@@ -204,7 +204,7 @@ impl ShardCellsBuilder {
 /// The gather table and the rays' stats of every cell of `shards`, in cell order: `shards`
 /// are one complete set sorted by index, shard i holding exactly the cells c with
 /// c mod N = i (`holds_exactly_its_own`), of `cell_count` cells. Conditions are numbered in
-/// the order the cells' entries first name them, as `assemble_indirect` numbers them.
+/// the order the cells' entries first name them, whatever the shards.
 pub(crate) fn gather(
     mut shards: Vec<ShardCells>,
     cell_count: usize,
