@@ -122,6 +122,11 @@ enum Command {
         /// instead of where the reference's is.
         #[arg(long, value_name = "EXR")]
         mask: Option<PathBuf>,
+        /// A second reference of the same scene, baked with another seed: also print the
+        /// candidate's bias with the references' own noise taken out,
+        /// √(mean (o − r₁)(o − r₂)) / mean r̄, and that noise (charts where REFERENCE's A is 1).
+        #[arg(long, value_name = "EXR", conflicts_with = "mask")]
+        second_reference: Option<PathBuf>,
     },
     /// Serve a bake over HTTP, recompositing only the tiles each change touches.
     ///
@@ -243,7 +248,11 @@ pub fn run(cli: Cli) -> Result<()> {
             reference,
             cycles,
             mask,
-        } => compare::run(&candidate, &reference, cycles, mask.as_deref()),
+            second_reference,
+        } => match second_reference {
+            Some(second) => compare::run_two_references(&candidate, [&reference, &second], cycles),
+            None => compare::run(&candidate, &reference, cycles, mask.as_deref()),
+        },
         Command::Serve {
             scene_or_bake,
             addr,

@@ -8,7 +8,8 @@
 //! turns results into charts, `report` writes the text and the raw numbers, `results` holds
 //! what a run measured.
 //!
-//! `measure` is the one comparison of light maps every figure uses, and `cycles` runs Blender
+//! `measure` is the one comparison of light maps every figure uses (`two_references` its
+//! bias estimate through two noisy references), and `cycles` runs Blender
 //! Cycles beside relight (opt-in). It sits at the end of the pipeline beside the server and
 //! uses the service's own `Session` for the dirty-tile recomposite, so the time measured is
 //! the time the service takes.
@@ -28,6 +29,7 @@ mod report;
 mod results;
 mod runs;
 mod states;
+pub mod two_references;
 
 use std::path::Path;
 

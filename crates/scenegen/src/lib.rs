@@ -39,7 +39,7 @@ pub use builder::{
 };
 pub use cornell::cornell;
 pub use cornell_box::{cornell_box, CORNELL_BOX_PANEL_GAP, CORNELL_BOX_SIZE};
-pub use gallery::gallery;
+pub use gallery::{gallery, gallery_per_mesh};
 pub use interior::{interior, InteriorSize};
 pub use marks::{static_extras, toggleable_extras};
 pub use procedural::{arch, cylinder, foliage_cards, ground_grid, Scatter};

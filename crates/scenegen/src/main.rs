@@ -6,7 +6,8 @@
 //! Scenes: `atrium` (268 k triangles), `atrium-small`, `interior` (64 rooms, 1.36 M triangles of
 //! instanced furniture, 64 lamps), `interior-small`, `cornell`, `cornell-box` (walls one
 //! mesh of three materials, a double-sided panel: for bounced light against Cycles),
-//! `gallery`, `studio` (area lights only).
+//! `gallery`, `gallery-per-mesh` (its meshes' TEXCOORD_1 each over its own square, for Cycles'
+//! per-mesh bakes), `studio` (area lights only).
 
 use anyhow::{bail, Context, Result};
 use relight_scenegen as scenegen;
@@ -16,7 +17,7 @@ fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let [name, out] = args.as_slice() else {
         bail!(
-            "usage: relight-scenegen atrium|atrium-small|interior|interior-small|cornell|cornell-box|gallery|studio OUT.glb|OUT.gltf"
+            "usage: relight-scenegen atrium|atrium-small|interior|interior-small|cornell|cornell-box|gallery|gallery-per-mesh|studio OUT.glb|OUT.gltf"
         );
     };
     let scene = match name.as_str() {
@@ -27,9 +28,10 @@ fn main() -> Result<()> {
         "cornell" => scenegen::cornell(),
         "cornell-box" => scenegen::cornell_box(),
         "gallery" => scenegen::gallery()?,
+        "gallery-per-mesh" => scenegen::gallery_per_mesh()?,
         "studio" => scenegen::studio(),
         other => {
-            bail!("unknown scene '{other}' (expected atrium, atrium-small, interior, interior-small, cornell, cornell-box, gallery or studio)")
+            bail!("unknown scene '{other}' (expected atrium, atrium-small, interior, interior-small, cornell, cornell-box, gallery, gallery-per-mesh or studio)")
         }
     };
     let out = PathBuf::from(out);

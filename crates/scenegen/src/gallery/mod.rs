@@ -41,6 +41,15 @@ const _: () = assert!(
 /// Static: `bench_1` … `bench_3` and the `room_*` surfaces. Fails only if the atlas cannot
 /// be packed.
 pub fn gallery() -> Result<SceneBuilder> {
+    let mut scene = gallery_per_mesh()?;
+    scene.pack_shared_atlas(GALLERY_ATLAS_SIZE, GALLERY_CHART_GAP_TEXELS)?;
+    Ok(scene)
+}
+
+/// The gallery with every mesh's TEXCOORD_1 over its own [0, 1]² square, as many exporters
+/// write them (relight packs the squares into its atlas): what Cycles' per-mesh bakes
+/// (`cycles_bake.py --per-mesh`) need to give a small object as many texels as a large one.
+pub fn gallery_per_mesh() -> Result<SceneBuilder> {
     let mut scene = SceneBuilder::new();
     scene.scene_extras(json!({"relight_atlas_size": GALLERY_ATLAS_SIZE, "relight_tile_size": 32}));
     // The order of these steps is the order of the file's materials, meshes, nodes and lights.
@@ -54,7 +63,6 @@ pub fn gallery() -> Result<SceneBuilder> {
     gallery_plinths(&mut scene, &materials);
     gallery_display(&mut scene, &materials);
     gallery_benches(&mut scene, &materials);
-    scene.pack_shared_atlas(GALLERY_ATLAS_SIZE, GALLERY_CHART_GAP_TEXELS)?;
     Ok(scene)
 }
 
@@ -389,6 +397,39 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The per-mesh gallery is the gallery before its atlas: the same triangles, each mesh's
+    /// TEXCOORD_1 within its own unit square and covering more of it than of the shared atlas
+    /// (twenty times more for most), so the meshes overlap.
+    #[test]
+    fn the_per_mesh_gallery_gives_every_mesh_its_own_square() {
+        let (packed, per_mesh) = (
+            gallery().expect("builds"),
+            gallery_per_mesh().expect("builds"),
+        );
+        let pairs: Vec<_> = packed.meshes().zip(per_mesh.meshes()).collect();
+        assert_eq!(pairs.len(), packed.meshes().count());
+        assert_eq!(pairs.len(), per_mesh.meshes().count());
+        // Σ ½ |(b − a) × (c − a)| over the triangles, in TEXCOORD_1.
+        let uv_area = |mesh: &crate::shapes::MeshData| -> f32 {
+            mesh.indices
+                .chunks_exact(3)
+                .map(|t| {
+                    let [a, b, c] = [0, 1, 2].map(|k| mesh.uv1[t[k] as usize]);
+                    0.5 * ((b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1])).abs()
+                })
+                .sum()
+        };
+        let mut several_times = 0;
+        for (atlas, own) in pairs {
+            assert!(atlas.positions == own.positions && atlas.indices == own.indices);
+            assert!(own.uv1.iter().flatten().all(|t| (0.0..=1.0).contains(t)));
+            let (own, atlas) = (uv_area(own), uv_area(atlas));
+            assert!(own > atlas, "{own} {atlas}");
+            several_times += usize::from(own > 20.0 * atlas);
+        }
+        assert!(several_times >= 20, "{several_times}");
     }
 
     #[test]
