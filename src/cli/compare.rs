@@ -79,7 +79,8 @@ pub fn run_two_references(
         errors.texels
     );
     println!(
-        "bias {:.4} (the references' noise taken out); each reference's noise {:.4}",
+        "against the truth {:.4} (relative RMSE, the references' noise taken out: the candidate's \
+         bias and its own noise); each reference's noise {:.4}",
         errors.bias, errors.reference_noise
     );
     Ok(())

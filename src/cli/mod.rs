@@ -123,7 +123,7 @@ enum Command {
         #[arg(long, value_name = "EXR")]
         mask: Option<PathBuf>,
         /// A second reference of the same scene, baked with another seed: also print the
-        /// candidate's bias with the references' own noise taken out,
+        /// candidate's error against the truth with the references' own noise taken out,
         /// √(mean (o − r₁)(o − r₂)) / mean r̄, and that noise (charts where REFERENCE's A is 1).
         #[arg(long, value_name = "EXR", conflicts_with = "mask")]
         second_reference: Option<PathBuf>,

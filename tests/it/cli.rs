@@ -173,6 +173,7 @@ fn check_compare(dir: &Path, bake_dir: &str, composed: &str, reference: &str) {
     let compared = ok(&["compare", &initial, &initial, "--cycles"]);
     let expected = 1.0 / (683.0 * std::f64::consts::PI);
     assert!((ratio(&compared) - expected).abs() < 1e-6, "{compared}");
+    check_two_references(&initial, &doubled);
     let not_exr = out_path(dir, "not_an.exr");
     std::fs::write(&not_exr, "not an image").expect("a file");
     for bad in [out_path(dir, "missing.exr"), not_exr] {
@@ -183,6 +184,57 @@ fn check_compare(dir: &Path, bake_dir: &str, composed: &str, reference: &str) {
             "{stderr}"
         );
     }
+}
+
+/// `relight compare --second-reference`: one reference given twice has no noise, and the
+/// error against the truth is then the plain RMSE; a candidate equal to one of two references
+/// is at 0 from the truth by the cross term, and the references' noise is their RMS
+/// difference over √2. A missing second reference is named; it excludes `--mask`.
+fn check_two_references(initial: &str, doubled: &str) {
+    let number_after = |text: &str, label: &str| -> f64 {
+        text.split(label)
+            .nth(1)
+            .and_then(|rest| rest.split_whitespace().next())
+            .and_then(|number| number.trim_end_matches(';').parse().ok())
+            .unwrap_or_else(|| panic!("no {label:?} in {text}"))
+    };
+    let twice = ok(&["compare", doubled, initial, "--second-reference", initial]);
+    let plain = number_after(&twice, "relative RMSE ");
+    assert!(plain > 0.3, "{twice}");
+    assert_eq!(number_after(&twice, "against the truth "), plain, "{twice}");
+    assert_eq!(
+        number_after(&twice, "each reference's noise "),
+        0.0,
+        "{twice}"
+    );
+    let pair = ok(&["compare", initial, initial, "--second-reference", doubled]);
+    assert_eq!(number_after(&pair, "against the truth "), 0.0, "{pair}");
+    let noise = number_after(&pair, "each reference's noise ");
+    // "relative RMSE 0.0000 against …initial.exr, 0.3… against …doubled.exr; …"
+    let apart = number_after(&pair, ", ");
+    assert!((noise - apart / 2f64.sqrt()).abs() < 2e-4, "{pair}");
+    let output = relight(&[
+        "compare",
+        initial,
+        initial,
+        "--second-reference",
+        "missing.exr",
+    ]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        !output.status.success() && stderr.contains("missing.exr"),
+        "{stderr}"
+    );
+    let output = relight(&[
+        "compare",
+        initial,
+        initial,
+        "--second-reference",
+        doubled,
+        "--mask",
+        initial,
+    ]);
+    assert!(!output.status.success());
 }
 
 /// A PNG composed with the poster's model at an exposure, an f16 EXR, the export's layers

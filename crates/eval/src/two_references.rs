@@ -10,7 +10,8 @@
 //!
 //! so  bias = √(mean (o − r₁)(o − r₂)) / mean r̄  with r̄ = (r₁ + r₂)/2, over the same chart
 //! interiors and in the same luminance as `measure` (the sample counts of r₁ and r₂ need not
-//! be equal). The references' own noise comes out too: mean (r₁ − r₂)² = σ₁² + σ₂².
+//! be equal). That is o's whole error against the truth t: its bias, and its own noise if it
+//! has any. The references' own noise comes out too: mean (r₁ − r₂)² = σ₁² + σ₂².
 
 use std::path::Path;
 
@@ -27,8 +28,10 @@ pub struct TwoReferenceErrors {
     pub rel_rmse: [f64; 2],
     /// Ratio of means against the mean of the two references.
     pub ratio_of_means: f64,
-    /// The candidate's bias, √(max(0, mean (o − r₁)(o − r₂))) / mean r̄. Zero where the
-    /// cross term is negative (a candidate nearer the truth than the references can tell).
+    /// The candidate's relative RMSE against the truth, √(max(0, mean (o − r₁)(o − r₂))) /
+    /// mean r̄: its bias, and its own noise if it has any (a 64-sample Cycles bake's is all
+    /// noise). Zero where the cross term is negative (nearer the truth than the references
+    /// can tell).
     pub bias: f64,
     /// The references' noise, each: √(mean (r₁ − r₂)² / 2) / mean r̄ (exact for equal sample
     /// counts; for unequal ones the root mean of the two variances).
