@@ -4,11 +4,12 @@
     python3 benches/load/changes.py BOUNCED_URL DIRECT_URL [--rounds 15]
 
 What a client of the change protocol (docs/protocol.md) pays per change, as the issue on live
-cost with bounces measured it: for each change (a light switched, an object hidden) and its
-undo, on each server in turn, one PATCH (its round trip on a kept-alive connection, and the
-server's own `recomposite_ms`), then one `GET /api/bundle?since=V` (its round trip and bytes),
-interleaved round by round so a change in the machine's load hits both servers alike. Prints
-the medians and the bounced/direct ratios. Standard library only.
+cost with bounces measured it. For each change (the issue's four: two spots switched, a small
+sculpture and the sunlit plinth hidden; and a wide lamp switched) and its undo, on each server
+in turn: one PATCH (its round trip on a kept-alive connection, and the server's own
+`recomposite_ms`), then one `GET /api/bundle?since=V` (its round trip and bytes), interleaved
+round by round so a change in the machine's load hits both servers alike. Prints the medians
+and the bounced/direct ratios. Standard library only.
 """
 
 import argparse
@@ -24,6 +25,8 @@ CHANGES = [
     ("spot_sculpture", "lights", "on"),
     ("sculpture_1", "objects", "visible"),
     ("plinth_sun", "objects", "visible"),
+    # A wide light: a point lamp without a range, 612 of the 1024 tiles.
+    ("lamp_row", "lights", "on"),
 ]
 
 
