@@ -11,33 +11,44 @@ use relight_eval::cycles::LUX_PER_CYCLES_TEXEL;
 use relight_eval::measure::compare_atlases;
 use relight_eval::two_references::compare_with_two_references;
 
-/// Lux per unit of a reference: a Cycles bake's texels are E/π in Blender watts.
-fn reference_lux(cycles_reference: bool) -> f64 {
-    if cycles_reference {
+/// Which of the images are Cycles bakes (texels E/π in Blender watts) rather than relight's
+/// (lux).
+#[derive(Clone, Copy)]
+pub struct Units {
+    pub candidate_is_cycles: bool,
+    pub references_are_cycles: bool,
+}
+
+/// Lux per unit of an image: a Cycles bake's, or relight's.
+fn lux(cycles: bool) -> f64 {
+    if cycles {
         LUX_PER_CYCLES_TEXEL
     } else {
         1.0
     }
 }
 
-pub fn run(
-    candidate: &Path,
-    reference: &Path,
-    cycles_reference: bool,
-    mask: Option<&Path>,
-) -> Result<()> {
-    let reference_lux = reference_lux(cycles_reference);
-    let (rel_rmse, ratio_of_means) =
-        compare_atlases(candidate, 1.0, reference, reference_lux, mask, None).with_context(
-            || {
-                format!(
-                    "comparing {} with {}",
-                    candidate.display(),
-                    reference.display()
-                )
-            },
-        )?;
-    if mask.is_none() && !cycles_reference {
+pub fn run(candidate: &Path, reference: &Path, units: Units, mask: Option<&Path>) -> Result<()> {
+    let (candidate_lux, reference_lux) = (
+        lux(units.candidate_is_cycles),
+        lux(units.references_are_cycles),
+    );
+    let (rel_rmse, ratio_of_means) = compare_atlases(
+        candidate,
+        candidate_lux,
+        reference,
+        reference_lux,
+        mask,
+        None,
+    )
+    .with_context(|| {
+        format!(
+            "comparing {} with {}",
+            candidate.display(),
+            reference.display()
+        )
+    })?;
+    if mask.is_none() && !units.references_are_cycles {
         eprintln!(
             "note: without --mask the charts are where the reference's A is 1; a relight light \
              map's A is 1 on its gutters and empty texels too (give --mask a Cycles bake of the \
@@ -56,18 +67,22 @@ pub fn run(
 pub fn run_two_references(
     candidate: &Path,
     [first, second]: [&Path; 2],
-    cycles_reference: bool,
+    units: Units,
 ) -> Result<()> {
-    let lux = reference_lux(cycles_reference);
-    let errors = compare_with_two_references((candidate, 1.0), (first, lux), (second, lux))
-        .with_context(|| {
-            format!(
-                "comparing {} with {} and {}",
-                candidate.display(),
-                first.display(),
-                second.display()
-            )
-        })?;
+    let reference_lux = lux(units.references_are_cycles);
+    let errors = compare_with_two_references(
+        (candidate, lux(units.candidate_is_cycles)),
+        (first, reference_lux),
+        (second, reference_lux),
+    )
+    .with_context(|| {
+        format!(
+            "comparing {} with {} and {}",
+            candidate.display(),
+            first.display(),
+            second.display()
+        )
+    })?;
     println!(
         "relative RMSE {:.4} against {}, {:.4} against {}; ratio of means {:.6} (luminance over \
          the first reference's chart interiors, {} texels)",

@@ -118,6 +118,10 @@ enum Command {
         /// its texels are multiplied by 683·π to lux. Without it both are relight's (lux).
         #[arg(long)]
         cycles: bool,
+        /// The candidate is a Cycles bake too (its texels multiplied by 683·π to lux):
+        /// Cycles at fewer samples against Cycles converged.
+        #[arg(long)]
+        cycles_candidate: bool,
         /// Compare where this EXR's A is 1 (a Cycles bake of the same atlas: its coverage)
         /// instead of where the reference's is.
         #[arg(long, value_name = "EXR")]
@@ -247,12 +251,21 @@ pub fn run(cli: Cli) -> Result<()> {
             candidate,
             reference,
             cycles,
+            cycles_candidate,
             mask,
             second_reference,
-        } => match second_reference {
-            Some(second) => compare::run_two_references(&candidate, [&reference, &second], cycles),
-            None => compare::run(&candidate, &reference, cycles, mask.as_deref()),
-        },
+        } => {
+            let units = compare::Units {
+                candidate_is_cycles: cycles_candidate,
+                references_are_cycles: cycles,
+            };
+            match second_reference {
+                Some(second) => {
+                    compare::run_two_references(&candidate, [&reference, &second], units)
+                }
+                None => compare::run(&candidate, &reference, units, mask.as_deref()),
+            }
+        }
         Command::Serve {
             scene_or_bake,
             addr,

@@ -136,7 +136,8 @@ fn check_alpha_is_coverage(bake_dir: &str, composed: &str, reference: &str) {
 
 /// `relight compare`: eval's measure between two light maps. A map against itself is 0 and 1;
 /// every modifiable light doubled is a ratio of means above 1.5 (static light stays); a
-/// Cycles reference's texels are 683·π lux each; a missing or unreadable map is named.
+/// Cycles reference's texels are 683·π lux each (and a Cycles candidate's); a missing or
+/// unreadable map is named.
 fn check_compare(dir: &Path, bake_dir: &str, composed: &str, reference: &str) {
     let compared = ok(&["compare", composed, reference]);
     assert!(
@@ -173,6 +174,9 @@ fn check_compare(dir: &Path, bake_dir: &str, composed: &str, reference: &str) {
     let compared = ok(&["compare", &initial, &initial, "--cycles"]);
     let expected = 1.0 / (683.0 * std::f64::consts::PI);
     assert!((ratio(&compared) - expected).abs() < 1e-6, "{compared}");
+    // Both in Cycles' unit: the same scale on both sides.
+    let compared = ok(&["compare", &doubled, &initial, "--cycles", "--cycles-candidate"]);
+    assert!(ratio(&compared) > 1.5 && ratio(&compared) <= 2.0 + 1e-4, "{compared}");
     check_two_references(&initial, &doubled);
     let not_exr = out_path(dir, "not_an.exr");
     std::fs::write(&not_exr, "not an image").expect("a file");
