@@ -175,8 +175,17 @@ fn check_compare(dir: &Path, bake_dir: &str, composed: &str, reference: &str) {
     let expected = 1.0 / (683.0 * std::f64::consts::PI);
     assert!((ratio(&compared) - expected).abs() < 1e-6, "{compared}");
     // Both in Cycles' unit: the same scale on both sides.
-    let compared = ok(&["compare", &doubled, &initial, "--cycles", "--cycles-candidate"]);
-    assert!(ratio(&compared) > 1.5 && ratio(&compared) <= 2.0 + 1e-4, "{compared}");
+    let compared = ok(&[
+        "compare",
+        &doubled,
+        &initial,
+        "--cycles",
+        "--cycles-candidate",
+    ]);
+    assert!(
+        ratio(&compared) > 1.5 && ratio(&compared) <= 2.0 + 1e-4,
+        "{compared}"
+    );
     check_two_references(&initial, &doubled);
     let not_exr = out_path(dir, "not_an.exr");
     std::fs::write(&not_exr, "not an image").expect("a file");
