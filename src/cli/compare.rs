@@ -1,7 +1,7 @@
 //! `relight compare CANDIDATE.exr REFERENCE.exr`: one light map's error against another, by
 //! the measure `relight eval` compares with Cycles (`eval::measure::compare_atlases`), so a
-//! bake made by hand can be placed on eval's chart; with `--second-reference`, also its bias
-//! with the references' noise taken out (`eval::two_references`).
+//! bake made by hand can be placed on eval's chart; with `--second-reference`, also its error
+//! against the truth, the references' noise taken out (`eval::two_references`).
 
 use std::path::Path;
 
@@ -63,7 +63,7 @@ pub fn run(candidate: &Path, reference: &Path, units: Units, mask: Option<&Path>
 }
 
 /// `relight compare CANDIDATE R1 --second-reference R2`: both references' figures, and the
-/// candidate's bias and the references' noise from the pair.
+/// candidate's error against the truth and the references' noise from the pair.
 pub fn run_two_references(
     candidate: &Path,
     [first, second]: [&Path; 2],
@@ -96,7 +96,7 @@ pub fn run_two_references(
     println!(
         "against the truth {:.4} (relative RMSE, the references' noise taken out: the candidate's \
          bias and its own noise); each reference's noise {:.4}",
-        errors.bias, errors.reference_noise
+        errors.against_truth, errors.reference_noise
     );
     Ok(())
 }

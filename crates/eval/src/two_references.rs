@@ -1,4 +1,5 @@
-//! A light map's bias, measured through two noisy references.
+//! A light map's error against the truth (its bias, at enough samples), measured through two
+//! noisy references.
 //!
 //! A Monte Carlo reference r = t + n carries its own noise n, so the relative RMSE of a
 //! candidate o against it is √(bias² + σ_r²) / mean: at a floor of a few per cent a 2 048-sample
@@ -32,7 +33,7 @@ pub struct TwoReferenceErrors {
     /// mean r̄: its bias, and its own noise if it has any (a 64-sample Cycles bake's is all
     /// noise). Zero where the cross term is negative (nearer the truth than the references
     /// can tell).
-    pub bias: f64,
+    pub against_truth: f64,
     /// The references' noise, each: √(mean (r₁ − r₂)² / 2) / mean r̄ (exact for equal sample
     /// counts; for unequal ones the root mean of the two variances).
     pub reference_noise: f64,
@@ -73,7 +74,7 @@ impl CrossSums {
         Ok(TwoReferenceErrors {
             rel_rmse: [relative(self.squared[0]), relative(self.squared[1])],
             ratio_of_means: self.sum_candidate / self.sum_reference,
-            bias: relative(self.cross),
+            against_truth: relative(self.cross),
             reference_noise: relative(0.5 * self.between_references),
             texels: self.count,
         })
@@ -173,7 +174,7 @@ mod tests {
         .expect("compares");
         // Relative to the mean, the 3 % and 10 % are weighted by √(mean t²)/mean t = 1.039.
         assert!(errors.rel_rmse[0] > 0.1, "{errors:?}");
-        assert!((errors.bias - 0.0312).abs() < 0.002, "{errors:?}");
+        assert!((errors.against_truth - 0.0312).abs() < 0.002, "{errors:?}");
         assert!((errors.reference_noise - 0.104).abs() < 0.004, "{errors:?}");
         assert!((errors.ratio_of_means - 1.0).abs() < 0.01, "{errors:?}");
         // The same references against the truth itself: no bias (the estimate's own spread
@@ -186,7 +187,7 @@ mod tests {
             &covered,
         )
         .expect("compares");
-        assert!(unbiased.bias < 0.01, "{unbiased:?}");
+        assert!(unbiased.against_truth < 0.01, "{unbiased:?}");
         // One reference twice is not two references: the estimate is then the plain RMSE.
         let same = two_reference_errors(
             (width, height),
@@ -195,7 +196,9 @@ mod tests {
             &covered,
         )
         .expect("compares");
-        assert!((same.bias - same.rel_rmse[0]).abs() < 1e-12 && same.reference_noise == 0.0);
+        assert!(
+            (same.against_truth - same.rel_rmse[0]).abs() < 1e-12 && same.reference_noise == 0.0
+        );
         assert!(two_reference_errors(
             (width, height),
             (&candidate[4..], 1.0),
