@@ -165,13 +165,16 @@ mod tests {
         };
         let (first, second) = (noisy(0.1), noisy(0.1));
         let covered = vec![true; texels];
-        let errors = two_reference_errors(
-            (width, height),
-            (&candidate, 1.0),
-            [(&first, 1.0), (&second, 1.0)],
-            &covered,
-        )
-        .expect("compares");
+        let errors_of = |candidate: &[f32], [r1, r2]: [&[f32]; 2]| {
+            two_reference_errors(
+                (width, height),
+                (candidate, 1.0),
+                [(r1, 1.0), (r2, 1.0)],
+                &covered,
+            )
+            .expect("compares")
+        };
+        let errors = errors_of(&candidate, [&first, &second]);
         // Relative to the mean, the 3 % and 10 % are weighted by √(mean t²)/mean t = 1.039.
         assert!(errors.rel_rmse[0] > 0.1, "{errors:?}");
         assert!((errors.against_truth - 0.0312).abs() < 0.002, "{errors:?}");
@@ -179,23 +182,10 @@ mod tests {
         assert!((errors.ratio_of_means - 1.0).abs() < 0.01, "{errors:?}");
         // The same references against the truth itself: no bias (the estimate's own spread
         // is σ/N^¼ ≈ 0.005 here).
-        let exact = rgba(&|t| truth[t]);
-        let unbiased = two_reference_errors(
-            (width, height),
-            (&exact, 1.0),
-            [(&first, 1.0), (&second, 1.0)],
-            &covered,
-        )
-        .expect("compares");
+        let unbiased = errors_of(&rgba(&|t| truth[t]), [&first, &second]);
         assert!(unbiased.against_truth < 0.01, "{unbiased:?}");
         // One reference twice is not two references: the estimate is then the plain RMSE.
-        let same = two_reference_errors(
-            (width, height),
-            (&candidate, 1.0),
-            [(&first, 1.0), (&first, 1.0)],
-            &covered,
-        )
-        .expect("compares");
+        let same = errors_of(&candidate, [&first, &first]);
         assert!(
             (same.against_truth - same.rel_rmse[0]).abs() < 1e-12 && same.reference_noise == 0.0
         );
