@@ -17,8 +17,10 @@
 //! sculpture hidden, the sunlit plinth hidden) through `Session::apply` on the default
 //! 3-bounce bake and on the direct-only bake (`out/gallery_direct.bake`), each at PNG
 //! tolerance 0 and 1, interleaved round by round: median time, tiles whose linear values
-//! changed, tiles re-sent, and the bytes of the bundle a client fetches to catch up
-//! (`GET /api/bundle`), with the 3-bounce/direct ratios at each tolerance. That table alone:
+//! changed, tiles re-sent (and at tolerance 1 how many of them the contract required: a
+//! texel of the served PNG out of its band in the exact new state), and the bytes of the
+//! bundle a client fetches to catch up (`GET /api/bundle`), with the 3-bounce/direct ratios
+//! at each tolerance. That table alone:
 //! `RELIGHT_BENCH_BOUNCED_ONLY=1 cargo bench --bench toggle`.
 //!
 //! Run: `cargo bench --bench toggle`.
@@ -363,9 +365,10 @@ const FLIPS: [Flip; 4] = [
     },
 ];
 
-/// One call: milliseconds, tiles changed, tiles re-sent, bundle bytes, and whether the
-/// bounced light was summed from light vectors (no gather pass).
-type Call = (f64, usize, usize, usize, bool);
+/// One call: milliseconds, tiles changed, tiles re-sent, bundle bytes, whether the bounced
+/// light was summed from light vectors (no gather pass), and how many of the re-sent tiles
+/// had a texel that the exact state's encoding puts out of its band (`out_of_band`).
+type Call = (f64, usize, usize, usize, bool, usize);
 
 /// Per flip, its calls.
 type FlipSamples = Vec<Vec<Call>>;
@@ -480,11 +483,15 @@ fn time_flips(sessions: &[(String, Session)]) -> Vec<FlipSamples> {
                     Change::ObjectVisible(on)
                 };
                 let since = session.tiles().version();
+                let before = session.tiles().snapshot();
                 let started = Instant::now();
                 let applied = session
                     .apply(&[NamedChange::new(flip.name, change)])
                     .expect("change");
                 let ms = started.elapsed().as_secs_f64() * 1e3;
+                // Sessions come as tolerance 0 (two), then tolerance 1 (two).
+                let tolerance = (session_index / 2) as u8;
+                let out = out_of_band(session, &before, &applied.png_tiles, tolerance);
                 let bundle = session.png_bundle(since).expect("bundle");
                 let bytes = relight_server::bundle::encode(
                     session.bake().atlas,
@@ -500,11 +507,40 @@ fn time_flips(sessions: &[(String, Session)]) -> Vec<FlipSamples> {
                     applied.png_tiles.len(),
                     bytes,
                     summed,
+                    out,
                 ));
             }
         }
     }
     samples
+}
+
+/// How many of `png_tiles` (re-sent by the change after `before`) held, in `before`, a
+/// texel more than `tolerance` steps from the new exact state's encoding (or another alpha):
+/// the tiles the accuracy contract requires to be sent. The rest were re-sent for a texel
+/// within the summed cells' float bound of its band's edge.
+fn out_of_band(
+    session: &Session,
+    before: &relight_core::cache::Snapshot,
+    png_tiles: &[u32],
+    tolerance: u8,
+) -> usize {
+    let after = session.tiles().snapshot();
+    let exposure = session.default_exposure();
+    png_tiles
+        .iter()
+        .filter(|&&tile| {
+            let exact = encode::png_pixels(after.tiles[tile as usize].rgba(), exposure);
+            let served = &before.tiles[tile as usize].png_pixels;
+            served.iter().zip(&exact).enumerate().any(|(i, (s, e))| {
+                if i % 4 == 3 {
+                    s != e
+                } else {
+                    s.abs_diff(*e) > tolerance
+                }
+            })
+        })
+        .count()
 }
 
 /// One flip's rows: its medians on every session, how often it was summed and at what
@@ -548,6 +584,15 @@ fn print_flip(
             time(&summed),
             time(&passes),
             passes.len()
+        );
+    }
+    for (session_index, (label, _)) in sessions.iter().enumerate().skip(2) {
+        let calls = &samples[session_index][flip_index];
+        let resent: usize = calls.iter().map(|c| c.2).sum();
+        let required: usize = calls.iter().map(|c| c.5).sum();
+        println!(
+            "  {:<16} {label}: {required} of the {resent} tiles re-sent had a texel out of its band",
+            flip.name
         );
     }
     for tolerance in [0, 1] {
