@@ -32,7 +32,7 @@ use std::time::{Duration, Instant};
 use criterion::Criterion;
 use rayon::prelude::*;
 use relight_core::bake::{self, Bake, BakeOptions};
-use relight_core::cache::{term_weights, Model};
+use relight_core::cache::{term_weights, Model, Snapshot};
 use relight_core::compose;
 use relight_core::encode;
 use relight_core::live::bounced::BounceMethod;
@@ -346,23 +346,15 @@ struct Flip {
     light: bool,
 }
 
+const fn flip(name: &'static str, light: bool) -> Flip {
+    Flip { name, light }
+}
+
 const FLIPS: [Flip; 4] = [
-    Flip {
-        name: "spot_display",
-        light: true,
-    },
-    Flip {
-        name: "spot_sculpture",
-        light: true,
-    },
-    Flip {
-        name: "sculpture_1",
-        light: false,
-    },
-    Flip {
-        name: "plinth_sun",
-        light: false,
-    },
+    flip("spot_display", true),
+    flip("spot_sculpture", true),
+    flip("sculpture_1", false),
+    flip("plinth_sun", false),
 ];
 
 /// One call: milliseconds, tiles changed, tiles re-sent, bundle bytes, whether the bounced
@@ -515,30 +507,25 @@ fn time_flips(sessions: &[(String, Session)]) -> Vec<FlipSamples> {
     samples
 }
 
-/// How many of `png_tiles` (re-sent by the change after `before`) held, in `before`, a
-/// texel more than `tolerance` steps from the new exact state's encoding (or another alpha):
-/// the tiles the accuracy contract requires to be sent. The rest were re-sent for a texel
-/// within the summed cells' float bound of its band's edge.
-fn out_of_band(
-    session: &Session,
-    before: &relight_core::cache::Snapshot,
-    png_tiles: &[u32],
-    tolerance: u8,
-) -> usize {
+/// How many of `png_tiles` (re-sent by the change after `before`) held in `before` a texel
+/// more than `tolerance` steps from the exact new encoding, or another alpha: those the
+/// contract requires (the rest had a texel within the summed cells' bound of its band's edge).
+fn out_of_band(session: &Session, before: &Snapshot, png_tiles: &[u32], tolerance: u8) -> usize {
     let after = session.tiles().snapshot();
     let exposure = session.default_exposure();
+    let out =
+        |(i, (s, e)): (usize, (&u8, &u8))| s.abs_diff(*e) > if i % 4 == 3 { 0 } else { tolerance };
     png_tiles
         .iter()
-        .filter(|&&tile| {
-            let exact = encode::png_pixels(after.tiles[tile as usize].rgba(), exposure);
-            let served = &before.tiles[tile as usize].png_pixels;
-            served.iter().zip(&exact).enumerate().any(|(i, (s, e))| {
-                if i % 4 == 3 {
-                    s != e
-                } else {
-                    s.abs_diff(*e) > tolerance
-                }
-            })
+        .map(|&tile| tile as usize)
+        .filter(|&tile| {
+            let exact = encode::png_pixels(after.tiles[tile].rgba(), exposure);
+            before.tiles[tile]
+                .png_pixels
+                .iter()
+                .zip(&exact)
+                .enumerate()
+                .any(out)
         })
         .count()
 }

@@ -28,7 +28,26 @@ fn lux(cycles: bool) -> f64 {
     }
 }
 
-pub fn run(candidate: &Path, reference: &Path, units: Units, mask: Option<&Path>) -> Result<()> {
+/// `relight compare`: against one reference, or with `second` against two.
+pub fn run(
+    candidate: &Path,
+    reference: &Path,
+    units: Units,
+    mask: Option<&Path>,
+    second: Option<&Path>,
+) -> Result<()> {
+    match second {
+        Some(second) => run_two_references(candidate, [reference, second], units),
+        None => run_one_reference(candidate, reference, units, mask),
+    }
+}
+
+fn run_one_reference(
+    candidate: &Path,
+    reference: &Path,
+    units: Units,
+    mask: Option<&Path>,
+) -> Result<()> {
     let (candidate_lux, reference_lux) = (
         lux(units.candidate_is_cycles),
         lux(units.references_are_cycles),
@@ -64,11 +83,7 @@ pub fn run(candidate: &Path, reference: &Path, units: Units, mask: Option<&Path>
 
 /// `relight compare CANDIDATE R1 --second-reference R2`: both references' figures, and the
 /// candidate's error against the truth and the references' noise from the pair.
-pub fn run_two_references(
-    candidate: &Path,
-    [first, second]: [&Path; 2],
-    units: Units,
-) -> Result<()> {
+fn run_two_references(candidate: &Path, [first, second]: [&Path; 2], units: Units) -> Result<()> {
     let reference_lux = lux(units.references_are_cycles);
     let errors = compare_with_two_references(
         (candidate, lux(units.candidate_is_cycles)),

@@ -259,12 +259,8 @@ pub fn run(cli: Cli) -> Result<()> {
                 candidate_is_cycles: cycles_candidate,
                 references_are_cycles: cycles,
             };
-            match second_reference {
-                Some(second) => {
-                    compare::run_two_references(&candidate, [&reference, &second], units)
-                }
-                None => compare::run(&candidate, &reference, units, mask.as_deref()),
-            }
+            let second = second_reference.as_deref();
+            compare::run(&candidate, &reference, units, mask.as_deref(), second)
         }
         Command::Serve {
             scene_or_bake,
