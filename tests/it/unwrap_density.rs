@@ -306,27 +306,11 @@ fn the_small_atrium_unwraps_and_bakes() {
                     .all(|p| p.min_element() >= 0.0 && p.max_element() <= 1.0)
         );
     }
-    let options = BakeOptions {
-        subsamples: 1,
-        area_samples: 2,
-        bounces: 0,
-        ..BakeOptions::default()
-    };
-    let baked = support::bake_scene(&loaded, &options);
-    assert_eq!(baked.report.shared_slots, 0, "charts of two meshes overlap");
+    let baked = bake_direct_with_every_chart_its_own(&loaded, 2, "meshes");
     assert!(
         baked.report.fill_ratio(baked.atlas) > 0.2,
         "{:?}",
         baked.report.covered_texels
-    );
-    assert!(
-        !baked
-            .report
-            .notes
-            .iter()
-            .any(|n| n.contains("reaches no texel")),
-        "{:?}",
-        baked.report.notes
     );
     // With --uv auto the walls are unwrapped too.
     let auto = SceneOverrides {
@@ -366,17 +350,7 @@ fn the_small_interior_gives_every_instance_its_own_texels_on_pages() {
         .find(|n| n.contains("light-map UVs generated"))
         .expect("a note on the generated UVs");
     assert!(note.ends_with("and 40 more"), "{note}");
-    let options = BakeOptions {
-        subsamples: 1,
-        area_samples: 1,
-        bounces: 0,
-        ..BakeOptions::default()
-    };
-    let baked = support::bake_scene(&loaded, &options);
-    assert_eq!(
-        baked.report.shared_slots, 0,
-        "charts of two instances overlap"
-    );
+    let baked = bake_direct_with_every_chart_its_own(&loaded, 1, "instances");
     let mut texels_of = vec![0usize; baked.meshes.len()];
     for &mesh in &baked.texel_mesh {
         if let Some(count) = texels_of.get_mut(mesh as usize) {
@@ -388,6 +362,26 @@ fn the_small_interior_gives_every_instance_its_own_texels_on_pages() {
     }
     let pages = baked.mesh_pages();
     assert!(pages.iter().any(|p| p.contains(&1)), "{pages:?}");
+}
+
+/// `loaded` baked with direct light only (one sub-texel sample, `area_samples`): no two
+/// charts (of two `parts`: meshes, instances) share a texel, and every light reaches one.
+fn bake_direct_with_every_chart_its_own(
+    loaded: &relight_core::scene::Scene,
+    area_samples: u32,
+    parts: &str,
+) -> relight_core::bake::Bake {
+    let options = BakeOptions {
+        subsamples: 1,
+        area_samples,
+        bounces: 0,
+        ..BakeOptions::default()
+    };
+    let baked = support::bake_scene(loaded, &options);
+    assert_eq!(
+        baked.report.shared_slots, 0,
+        "charts of two {parts} overlap"
+    );
     assert!(
         !baked
             .report
@@ -397,4 +391,5 @@ fn the_small_interior_gives_every_instance_its_own_texels_on_pages() {
         "{:?}",
         baked.report.notes
     );
+    baked
 }

@@ -41,11 +41,10 @@ impl Pooled {
                 if !interior[(y * w + x) as usize] {
                     continue;
                 }
-                let at = ((y * w + x) * 4) as usize;
-                let luma = |p: &[f32]| (0..3).map(|k| LUMA[k] * p[at + k] as f64).sum::<f64>();
+                let at = (y * w + x) as usize;
                 let (o, e) = (
-                    luma(candidate) * candidate_scale,
-                    luma(reference) * reference_scale,
+                    luminance(candidate, at, candidate_scale),
+                    luminance(reference, at, reference_scale),
                 );
                 self.squared += (o - e) * (o - e);
                 self.sum_reference += e;
@@ -68,6 +67,14 @@ impl Pooled {
             self.sum_candidate / self.sum_reference,
         ))
     }
+}
+
+/// Luminance Y of texel `at` of an RGBA image, times `scale` (its lux per unit).
+pub(crate) fn luminance(rgba: &[f32], at: usize, scale: f64) -> f64 {
+    scale
+        * (0..3)
+            .map(|k| LUMA[k] * rgba[at * 4 + k] as f64)
+            .sum::<f64>()
 }
 
 /// Relative RMSE and ratio of means of the atlas EXR `candidate` against the atlas EXR

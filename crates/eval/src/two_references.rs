@@ -19,8 +19,7 @@ use std::path::Path;
 use anyhow::{ensure, Result};
 
 use crate::chart_channels::interior_texels;
-use crate::measure::{alpha_coverage, read_exr, read_same_size, EROSION};
-use relight_core::lightmap::LUMINANCE_WEIGHTS as LUMA;
+use crate::measure::{alpha_coverage, luminance, read_exr, read_same_size, EROSION};
 
 /// What two independent references say of one candidate (luminance, chart interiors).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -97,18 +96,13 @@ pub fn two_reference_errors(
         "the images and the coverage differ in size (expected {width}×{height})"
     );
     let interior = interior_texels(covered, width, height, EROSION);
-    let luma = |image: &[f32], at: usize, lux: f64| {
-        lux * (0..3)
-            .map(|k| LUMA[k] * image[at * 4 + k] as f64)
-            .sum::<f64>()
-    };
     let mut sums = CrossSums::default();
     for at in (0..texels).filter(|&at| interior[at]) {
         let [(r1, lux1), (r2, lux2)] = references;
         sums.add(
-            luma(candidate, at, candidate_lux),
-            luma(r1, at, lux1),
-            luma(r2, at, lux2),
+            luminance(candidate, at, candidate_lux),
+            luminance(r1, at, lux1),
+            luminance(r2, at, lux2),
         );
     }
     sums.finish()
